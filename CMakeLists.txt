@@ -1,0 +1,76 @@
+cmake_minimum_required(VERSION 3.20)
+project(nyqvol VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Nyquist-aware CPU volume ray caster (Bergner et al. 2006)")
+
+if(CMAKE_PROJECT_NAME STREQUAL PROJECT_NAME)
+  set(NYQVOL_TOP_LEVEL ON)
+else()
+  set(NYQVOL_TOP_LEVEL OFF)
+endif()
+
+option(NYQVOL_BUILD_APPS "Build the nyqvol command-line program" ${NYQVOL_TOP_LEVEL})
+option(NYQVOL_BUILD_TESTS "Build the Catch2 tests and benchmarks" ${NYQVOL_TOP_LEVEL})
+option(NYQVOL_INSTALL "Generate install rules and the CMake package" ${NYQVOL_TOP_LEVEL})
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Release means -O3: the OpenVDB samplers are ~2x slower at -O2 (docs/SETUP facts).
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG" CACHE STRING "" FORCE)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+include(GNUInstallDirs)
+
+# Debian ships only FindOpenVDB.cmake, in a folder that is not on the default path.
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+foreach(dir /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/x86_64-linux-gnu/cmake/OpenVDB
+            /usr/local/lib/cmake/OpenVDB)
+  if(EXISTS "${dir}/FindOpenVDB.cmake")
+    list(APPEND CMAKE_MODULE_PATH "${dir}")
+    break()
+  endif()
+endforeach()
+
+find_package(OpenVDB REQUIRED)
+find_package(TBB REQUIRED)
+find_package(glm REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(OpenImageIO REQUIRED CONFIG)
+include(nyqvolFixOIIO)
+nyqvol_fix_oiio_target()
+
+add_library(nyqvol_warnings INTERFACE)
+target_compile_options(nyqvol_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+
+add_subdirectory(src)
+if(NYQVOL_BUILD_APPS)
+  find_package(CLI11 REQUIRED)
+  add_subdirectory(apps)
+endif()
+if(NYQVOL_BUILD_TESTS)
+  enable_testing()
+  find_package(Catch2 2 REQUIRED)
+  add_subdirectory(tests)
+endif()
+
+if(NYQVOL_INSTALL)
+  include(CMakePackageConfigHelpers)
+  install(TARGETS nyqvol EXPORT nyqvolTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY include/nyqvol DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/nyqvol)
+  install(EXPORT nyqvolTargets NAMESPACE nyqvol:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
+  configure_package_config_file(cmake/nyqvolConfig.cmake.in
+      ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfig.cmake
+      INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfigVersion.cmake
+      COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfig.cmake
+                ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfigVersion.cmake
+                cmake/nyqvolFixOIIO.cmake
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
+endif()

@@ -1,0 +1,309 @@
+// nyqvol: the command-line renderer. Parsing, printing and exit codes only; the work is the library's.
+// Exit status: 0 success, 2 usage or input error (one line on stderr), 1 internal failure.
+#include "progress.h"
+
+#include <nyqvol/camera.h>
+#include <nyqvol/image.h>
+#include <nyqvol/io.h>
+#include <nyqvol/ray_caster.h>
+#include <nyqvol/transfer_function.h>
+#include <nyqvol/volume.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+using namespace nyqvol;
+
+namespace {
+
+constexpr int kExitInput = 2;
+constexpr int kExitInternal = 1;
+
+/// A usage error found after parsing (e.g. a malformed --size).
+struct UsageError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+std::vector<double> parseNumberList(const std::string& option, const std::string& text, char sep,
+                                    std::size_t count) {
+  std::vector<double> values;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, sep)) {
+    try {
+      std::size_t used = 0;
+      values.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw UsageError(option + " '" + text + "': '" + item + "' is not a number");
+    }
+  }
+  if (values.size() != count)
+    throw UsageError(option + " '" + text + "': expected " + std::to_string(count) + " numbers separated by '" +
+                     std::string(1, sep) + "'");
+  return values;
+}
+
+glm::ivec2 parseSize(const std::string& text) {
+  const auto v = parseNumberList("--size", text, 'x', 2);
+  if (v[0] != std::floor(v[0]) || v[1] != std::floor(v[1]) || v[0] < 1 || v[1] < 1 || v[0] > 65536 ||
+      v[1] > 65536)
+    throw UsageError("--size '" + text + "': width and height must be whole numbers from 1 to 65536");
+  return {int(v[0]), int(v[1])};
+}
+
+struct VolumeArgs {
+  std::string path;
+  std::string grid;
+  std::string dims;
+  std::string type;
+  std::string spacing;
+};
+
+void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
+  cmd->add_option("VOLUME", args.path, "Volume file: .vdb, .nrrd/.nhdr, or NAME_XxYxZ_TYPE.raw")->required();
+  cmd->add_option("--grid", args.grid, ".vdb: name of the grid to load (default: the first float grid)");
+  cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them");
+  cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64)");
+  cmd->add_option("--spacing", args.spacing, "raw: voxel spacing x,y,z in world units (default 1,1,1)");
+}
+
+Volume loadFromArgs(const VolumeArgs& args) {
+  LoadOptions options;
+  options.gridName = args.grid;
+  if (!args.dims.empty()) {
+    const auto d = parseNumberList("--dims", args.dims, 'x', 3);
+    options.rawDims = glm::ivec3(int(d[0]), int(d[1]), int(d[2]));
+  }
+  if (!args.type.empty()) {
+    try {
+      options.rawType = scalarTypeFromString(args.type);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--type: ") + e.what());
+    }
+  }
+  if (!args.spacing.empty()) {
+    const auto s = parseNumberList("--spacing", args.spacing, ',', 3);
+    options.spacing = glm::dvec3(s[0], s[1], s[2]);
+  }
+  return loadVolume(args.path, options);
+}
+
+struct WorldBox {
+  glm::dvec3 lo, hi;
+};
+
+WorldBox worldBox(const Volume& v) {
+  const glm::dvec3 a = glm::dvec3(v.indexMin());
+  const glm::dvec3 b = glm::dvec3(v.indexMin() + v.dims() - 1);
+  WorldBox box{glm::dvec3(std::numeric_limits<double>::infinity()),
+               glm::dvec3(-std::numeric_limits<double>::infinity())};
+  for (int c = 0; c < 8; ++c) {
+    const glm::dvec3 p((c & 1) ? b.x : a.x, (c & 2) ? b.y : a.y, (c & 4) ? b.z : a.z);
+    const glm::dvec3 w = glm::dvec3(v.indexToWorld() * glm::dvec4(p, 1.0));
+    box.lo = glm::min(box.lo, w);
+    box.hi = glm::max(box.hi, w);
+  }
+  return box;
+}
+
+struct RenderArgs {
+  VolumeArgs volume;
+  std::string tf;
+  std::string camera;
+  std::string view = "30,20";
+  std::string projection = "perspective";
+  double fov = 30.0;
+  std::string size = "512x512";
+  double step = 0.5;
+  double earlyExit = 0.0;
+  int threads = 0;
+  std::string out;
+  std::string stats;
+  bool quiet = false;
+};
+
+int runRender(const RenderArgs& a) {
+  const glm::ivec2 size = parseSize(a.size);
+  const fs::path out = a.out.empty() ? fs::path(fs::path(a.volume.path).stem().string() + ".png") : fs::path(a.out);
+  checkImageOutputPath(out);  // fail before any work, not after it
+  if (!a.stats.empty()) checkOutputFolder(a.stats);
+
+  Volume volume = loadFromArgs(a.volume);
+  std::string tfArg = a.tf;
+  if (tfArg.empty()) {
+    tfArg = presetForVolumeName(volume.name());
+    if (tfArg.empty())
+      throw UsageError("no --tf given and no preset matches volume '" + volume.name() +
+                       "' (presets: " + [] {
+                         std::string s;
+                         for (const auto& p : transferFunctionPresets()) s += (s.empty() ? "" : ", ") + p;
+                         return s;
+                       }() + ")");
+  }
+  TransferFunction tf = TransferFunction::load(resolveTransferFunction(tfArg));
+
+  const double aspect = double(size.x) / double(size.y);
+  std::optional<Camera> camera;
+  if (!a.camera.empty()) {
+    camera = Camera::load(a.camera);
+  } else {
+    const auto v = parseNumberList("--view", a.view, ',', 2);
+    Projection projection;
+    if (a.projection == "perspective") projection = Projection::Perspective;
+    else if (a.projection == "orthographic") projection = Projection::Orthographic;
+    else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
+    const WorldBox box = worldBox(volume);
+    camera = Camera::orbit(box.lo, box.hi, v[0], v[1], aspect, projection, a.fov);
+  }
+
+  RenderOptions options;
+  options.step = UniformStep{a.step};
+  options.earlyExitThreshold = a.earlyExit;
+  options.threads = a.threads;
+  validate(options);
+  app::ProgressBar bar("rendering " + volume.name());
+  if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
+
+  const RayCaster caster(volume, tf);
+  const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
+  bar.finish();
+
+  writeImage(result.image, out);
+  if (!a.stats.empty()) {
+    nlohmann::ordered_json j;
+    j["volume"] = volume.sourcePath().string();
+    j["transfer_function"] = tf.name();
+    j["camera"] = nlohmann::json::parse(camera->toJson());
+    j["image"] = out.string();
+    j["stats"] = nlohmann::json::parse(result.stats.toJson());
+    try {
+      writeTextFile(a.stats, j.dump(2) + "\n");
+    } catch (...) {
+      std::error_code ignored;
+      fs::remove(out, ignored);  // the command failed: leave neither file
+      throw;
+    }
+  }
+  const RenderStats& s = result.stats;
+  if (!a.quiet)
+    std::printf("%s: %dx%d, %s step %g, %llu samples (%llu nonzero), %.3f s, %.1f M samples/s on %d threads\n",
+                out.string().c_str(), s.width, s.height, s.mode.c_str(), s.stepVoxels,
+                (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
+                s.samplesPerSecond() * 1e-6, s.threads);
+  return 0;
+}
+
+int runInfo(const VolumeArgs& args, bool json) {
+  const Volume v = loadFromArgs(args);
+  nlohmann::ordered_json j;
+  j["name"] = v.name();
+  j["file"] = v.sourcePath().string();
+  j["grid"] = v.gridName();
+  nlohmann::json grids = nlohmann::json::array();
+  for (const auto& g : v.gridsInFile()) grids.push_back({{"name", g.name}, {"type", g.valueType}});
+  j["grids_in_file"] = grids;
+  j["dims"] = {v.dims().x, v.dims().y, v.dims().z};
+  j["index_min"] = {v.indexMin().x, v.indexMin().y, v.indexMin().z};
+  j["spacing"] = {v.spacing().x, v.spacing().y, v.spacing().z};
+  j["origin"] = {v.origin().x, v.origin().y, v.origin().z};
+  j["value_range"] = {v.minValue(), v.maxValue()};
+  j["background"] = v.background();
+  j["active_voxels"] = v.activeVoxelCount();
+  j["memory_bytes"] = v.memoryBytes();
+  if (json) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("name           %s\n", v.name().c_str());
+  std::printf("file           %s\n", v.sourcePath().string().c_str());
+  std::printf("grid           %s\n", v.gridName().c_str());
+  if (!v.gridsInFile().empty()) {
+    std::string names;
+    for (const auto& g : v.gridsInFile()) names += (names.empty() ? "" : ", ") + g.name + " (" + g.valueType + ")";
+    std::printf("grids in file  %s\n", names.c_str());
+  }
+  std::printf("dims           %d x %d x %d\n", v.dims().x, v.dims().y, v.dims().z);
+  std::printf("index min      %d, %d, %d\n", v.indexMin().x, v.indexMin().y, v.indexMin().z);
+  std::printf("spacing        %g, %g, %g\n", v.spacing().x, v.spacing().y, v.spacing().z);
+  std::printf("origin         %g, %g, %g\n", v.origin().x, v.origin().y, v.origin().z);
+  std::printf("value range    %g .. %g\n", v.minValue(), v.maxValue());
+  std::printf("background     %g\n", v.background());
+  std::printf("active voxels  %llu\n", (unsigned long long)v.activeVoxelCount());
+  std::printf("memory         %.2f MB\n", double(v.memoryBytes()) / 1e6);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
+               "the transfer function need (Bergner et al. 2006)", "nyqvol"};
+  app.set_version_flag("--version", "nyqvol " NYQVOL_VERSION);
+  app.require_subcommand(1);
+
+  RenderArgs render;
+  CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
+  addVolumeOptions(renderCmd, render.volume);
+  renderCmd->add_option("--tf", render.tf, "Transfer function: a JSON file or a preset name (default: the "
+                                           "preset matching the volume's name)");
+  renderCmd->add_option("--camera", render.camera, "Camera JSON file (overrides --view)");
+  renderCmd->add_option("--view", render.view, "Orbit view 'azimuth,elevation' in degrees around the volume")->capture_default_str();
+  renderCmd->add_option("--projection", render.projection, "perspective or orthographic (for --view)")->capture_default_str();
+  renderCmd->add_option("--fov", render.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
+  renderCmd->add_option("--size", render.size, "Image size WxH in pixels")->capture_default_str();
+  renderCmd->add_option("--step", render.step, "Uniform step in voxels")->capture_default_str();
+  renderCmd->add_option("--early-exit", render.earlyExit,
+                        "Stop a ray when its transmittance falls below T (0 = off)")->capture_default_str();
+  renderCmd->add_option("--threads", render.threads, "Worker threads (0 = all)")->capture_default_str();
+  renderCmd->add_option("--out", render.out, "Output image (.png .jpg .exr .tif); default VOLUME_STEM.png");
+  renderCmd->add_option("--stats", render.stats, "Write statistics as JSON to this file");
+  renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
+
+  VolumeArgs info;
+  bool infoJson = false;
+  CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory");
+  addVolumeOptions(infoCmd, info);
+  infoCmd->add_flag("--json", infoJson, "Print JSON");
+
+  const char* command = "nyqvol";
+  try {
+    app.parse(argc, argv);
+    if (renderCmd->parsed()) {
+      command = "nyqvol render";
+      return runRender(render);
+    }
+    if (infoCmd->parsed()) {
+      command = "nyqvol info";
+      return runInfo(info, infoJson);
+    }
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "%s: %s (see --help)\n", command, e.what());
+    return kExitInput;
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "%s: %s\n", command, e.what());
+    return kExitInput;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "%s: %s\n", command, e.what());
+    return kExitInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: internal error: %s\n", command, e.what());
+    return kExitInternal;
+  }
+  return kExitInternal;
+}

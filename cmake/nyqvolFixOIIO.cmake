@@ -1,0 +1,18 @@
+# Debian's OpenImageIO config lists /usr/include/opencv4, which does not exist,
+# so CMake fails at generate time. Drop include directories that are missing.
+function(nyqvol_fix_oiio_target)
+  foreach(tgt OpenImageIO::OpenImageIO OpenImageIO::OpenImageIO_Util)
+    if(TARGET ${tgt})
+      get_target_property(dirs ${tgt} INTERFACE_INCLUDE_DIRECTORIES)
+      if(dirs)
+        set(kept "")
+        foreach(d IN LISTS dirs)
+          if(EXISTS "${d}" OR d MATCHES "^\\$<")
+            list(APPEND kept "${d}")
+          endif()
+        endforeach()
+        set_target_properties(${tgt} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${kept}")
+      endif()
+    endif()
+  endforeach()
+endfunction()

@@ -1,0 +1,32 @@
+/// @file io.h
+/// File helpers: whole-file reads with clear errors and the temporary-file-then-rename rule.
+#pragma once
+
+#include <nyqvol/fwd.h>
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <string_view>
+
+namespace nyqvol {
+
+/// Reads a whole file. @throw InputError "'<path>': cannot open (...)" and similar.
+std::string readFile(const std::filesystem::path& path);
+
+/// Throws InputError unless path's folder exists and is a folder ("output folder '<dir>' does not exist").
+void checkOutputFolder(const std::filesystem::path& path);
+
+/// A temporary name beside path that keeps its extension (so format-by-extension writers work):
+/// FOLDER/.STEM.tmp-PID-N.EXT
+std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
+
+/// Calls write(temporary) then renames the temporary onto path; on any exception the temporary
+/// is removed and the exception rethrown, so no partial file is left behind.
+void writeAtomically(const std::filesystem::path& path,
+                     const std::function<void(const std::filesystem::path&)>& write);
+
+/// Writes text to path atomically. @throw InputError naming the path.
+void writeTextFile(const std::filesystem::path& path, std::string_view text);
+
+}  // namespace nyqvol

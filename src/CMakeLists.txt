@@ -1,0 +1,26 @@
+add_library(nyqvol SHARED
+  camera.cpp
+  image.cpp
+  io.cpp
+  ray_caster.cpp
+  transfer_function.cpp
+  volume.cpp
+  volume_io.cpp
+)
+add_library(nyqvol::nyqvol ALIAS nyqvol)
+set_target_properties(nyqvol PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+  EXPORT_NAME nyqvol)
+target_compile_features(nyqvol PUBLIC cxx_std_17)
+target_include_directories(nyqvol PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
+target_link_libraries(nyqvol
+  PUBLIC OpenVDB::openvdb glm::glm
+  PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB
+          $<BUILD_INTERFACE:nyqvol_warnings>)
+target_compile_definitions(nyqvol PRIVATE
+  NYQVOL_VERSION="${PROJECT_VERSION}"
+  NYQVOL_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  NYQVOL_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/nyqvol")

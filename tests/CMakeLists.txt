@@ -1,0 +1,46 @@
+include(Catch)
+
+add_library(nyqvol_test_main OBJECT test_main.cpp)
+target_link_libraries(nyqvol_test_main PUBLIC Catch2::Catch2)
+
+# One program per test file (tests mirror headers); every TEST_CASE is its own ctest entry.
+# Labels: "unit" for the default run, "cli" for tests that run the nyqvol program,
+# "bench" for benchmarks (excluded by the README's test command: ctest -LE bench).
+function(nyqvol_add_test name)
+  cmake_parse_arguments(ARG "" "LABEL" "" ${ARGN})
+  if(NOT ARG_LABEL)
+    set(ARG_LABEL unit)
+  endif()
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE nyqvol::nyqvol nyqvol_test_main Catch2::Catch2
+                        nlohmann_json::nlohmann_json nyqvol_warnings)
+  target_compile_definitions(${name} PRIVATE
+    NYQVOL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    NYQVOL_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    NYQVOL_CLI_PATH="$<TARGET_FILE:nyqvol_cli>")
+  catch_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
+                       ENVIRONMENT "NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+endfunction()
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+
+nyqvol_add_test(io_test)
+nyqvol_add_test(image_test)
+nyqvol_add_test(camera_test)
+nyqvol_add_test(transfer_function_test)
+nyqvol_add_test(volume_test)
+nyqvol_add_test(vdb_grid_test)
+nyqvol_add_test(sampler_test)
+nyqvol_add_test(ray_caster_test)
+nyqvol_add_test(cli_test LABEL cli)
+add_dependencies(cli_test nyqvol_cli)
+
+# The installed package works for an outside program: install into the build tree, then
+# configure, build and run tests/consumer against it with find_package(nyqvol).
+add_test(NAME consumer_find_package
+         COMMAND ${CMAKE_COMMAND}
+           -DNYQVOL_BUILD_DIR=${PROJECT_BINARY_DIR}
+           -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
+           -DGENERATOR=${CMAKE_GENERATOR}
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+set_tests_properties(consumer_find_package PROPERTIES LABELS "package" TIMEOUT 600)

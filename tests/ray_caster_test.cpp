@@ -1,0 +1,214 @@
+#include <nyqvol/ray_caster.h>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <functional>
+
+using namespace nyqvol;
+
+namespace {
+
+// The slab composites exactly for any step (constant segments), so only float storage of the
+// image is left: 1e-6 relative is the bound and ~10 float ulps.
+constexpr double kClosedFormRelative = 1e-6;
+
+TransferFunction constantTf(glm::vec3 color, double tau) {
+  return TransferFunction({{0.0, color, tau}}, {0.0, 1.0}, "constant");
+}
+
+/// An orthographic camera looking along +z at (x, y), one pixel.
+Camera lookAlongZ(double x, double y) {
+  return Camera::orthographic({x, y, -5.0}, {x, y, 0.0}, {0.0, 1.0, 0.0}, 1.0);
+}
+
+RenderOptions uniform(double step) {
+  RenderOptions o;
+  o.step = UniformStep{step};
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("an orthographic ray through a constant slab matches the closed form at any step", "[ray_caster]") {
+  constexpr int kDepth = 24;  // slab length L = kDepth - 1 voxels
+  const Volume slab = makeConstant({5, 5, kDepth}, 1.0f);
+  const glm::vec3 k(0.9f, 0.5f, 0.2f);
+  const double tau = 0.07;
+  const RayCaster caster(slab, constantTf(k, tau));
+  const double L = kDepth - 1;
+  const double alpha = 1.0 - std::exp(-tau * L);
+  for (const double step : {0.01, 0.37, 1.0, 7.0}) {
+    INFO("step " << step);
+    const auto result = caster.render(lookAlongZ(2.0, 2.0), 1, 1, uniform(step));
+    const glm::vec4 px = result.image.at(0, 0);
+    CHECK(px.w == Approx(alpha).epsilon(kClosedFormRelative));
+    CHECK(px.x == Approx(k.x * alpha).epsilon(kClosedFormRelative));
+    CHECK(px.y == Approx(k.y * alpha).epsilon(kClosedFormRelative));
+    CHECK(px.z == Approx(k.z * alpha).epsilon(kClosedFormRelative));
+    CHECK(result.stats.samples == std::uint64_t(std::ceil(L / step - 1e-9)));
+    CHECK(result.stats.samplesNonzero == result.stats.samples);
+  }
+}
+
+namespace {
+
+/// Reference for a ray along z through a ramp f(z) = slope * z on [0, L]: the emission-absorption
+/// integral by composite Simpson on a fine grid of the analytic integrand.
+glm::dvec4 rampReference(const TransferFunction& tf, double slope, double L) {
+  constexpr int kIntervals = 200000;
+  const double h = L / kIntervals;
+  double opticalDepth = 0.0;
+  glm::dvec3 color(0.0);
+  auto integrand = [&](double z, double depth) {
+    const TfSample s = tf(float(slope * z));
+    return glm::dvec4(glm::dvec3(s.color) * double(s.extinction) * std::exp(-depth), s.extinction);
+  };
+  // March interval by interval; depth at the interval's points by Simpson of tau as well.
+  for (int i = 0; i < kIntervals; ++i) {
+    const double z0 = i * h, zm = z0 + 0.5 * h, z1 = z0 + h;
+    const double t0 = tf.extinction(float(slope * z0)), tm = tf.extinction(float(slope * zm)),
+                 t1 = tf.extinction(float(slope * z1));
+    const double depthM = opticalDepth + 0.5 * h * (t0 + tm) / 2.0;
+    const double depth1 = opticalDepth + h * (t0 + 4.0 * tm + t1) / 6.0;
+    const glm::dvec4 a = integrand(z0, opticalDepth), b = integrand(zm, depthM), c = integrand(z1, depth1);
+    color += h * (glm::dvec3(a) + 4.0 * glm::dvec3(b) + glm::dvec3(c)) / 6.0;
+    opticalDepth = depth1;
+  }
+  return glm::dvec4(color, 1.0 - std::exp(-opticalDepth));
+}
+
+}  // namespace
+
+TEST_CASE("a ray through a linear ramp matches a numerically integrated reference", "[ray_caster]") {
+  constexpr int kDepth = 41;
+  // data units per voxel: f runs 0..92 along the ray; the kinks of the transfer function fall
+  // between segment boundaries of the steps used below
+  const double slope = 2.3;
+  const Volume ramp = makeRamp({3, 3, kDepth}, {0.0f, 0.0f, float(slope)}, 0.0f);
+  const TransferFunction tf({{10.0, {0.2f, 0.4f, 1.0f}, 0.0},
+                             {40.0, {1.0f, 0.6f, 0.2f}, 0.15},
+                             {70.0, {1.0f, 1.0f, 1.0f}, 0.02},
+                             {90.0, {0.5f, 0.5f, 0.5f}, 0.3}},
+                            {0.0, 100.0}, "ramp");
+  const RayCaster caster(ramp, tf);
+  const glm::dvec4 ref = rampReference(tf, slope, kDepth - 1);
+  // Midpoint segments are second order: at step 0.02 the error is ~1e-6 of the values here.
+  constexpr double kFineStepRelative = 1e-4;
+  const glm::vec4 fine = caster.render(lookAlongZ(1.0, 1.0), 1, 1, uniform(0.02)).image.at(0, 0);
+  for (int c = 0; c < 4; ++c) CHECK(fine[c] == Approx(ref[c]).epsilon(kFineStepRelative));
+
+  // Second order overall: an eighth of the step cuts the colour error by far more than eight.
+  // (Between single halvings the ratio wanders, because the transfer function's kinks fall at
+  // different places within the segments.)
+  const auto error = [&](double step) {
+    const glm::vec4 px = caster.render(lookAlongZ(1.0, 1.0), 1, 1, uniform(step)).image.at(0, 0);
+    return std::abs(double(px.x) - ref.x);
+  };
+  const double coarse = error(0.4), fine8 = error(0.05);
+  INFO("error at step 0.4: " << coarse << ", at 0.05: " << fine8);
+  CHECK(coarse > 16.0 * fine8);
+}
+
+TEST_CASE("renders on 1, 2 and many threads are identical bit for bit", "[ray_caster]") {
+  const Volume ml = makeMarschnerLobb(41);
+  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
+                             {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
+                            {0.0, 1.0}, "ml");
+  const RayCaster caster(ml, tf);
+  const Camera camera = Camera::orbit({0, 0, 0}, {40, 40, 40}, 30.0, 25.0, 1.0);
+  RenderOptions options = uniform(0.37);
+  options.tileSize = 8;
+  options.threads = 1;
+  const auto serial = caster.render(camera, 64, 48, options);
+  REQUIRE(serial.stats.samplesNonzero > 0);
+  for (const int threads : {2, 8}) {
+    options.threads = threads;
+    const auto parallel = caster.render(camera, 64, 48, options);
+    CHECK(parallel.image == serial.image);
+    CHECK(parallel.stats.samples == serial.stats.samples);
+    CHECK(parallel.stats.samplesNonzero == serial.stats.samplesNonzero);
+    CHECK(parallel.stats.marchedLength == serial.stats.marchedLength);
+  }
+  // and again: repeated runs do not change
+  options.threads = 0;
+  CHECK(caster.render(camera, 64, 48, options).image == serial.image);
+}
+
+TEST_CASE("early termination stops rays below the threshold and errs by at most T times the colour",
+          "[ray_caster]") {
+  const Volume slab = makeConstant({5, 5, 64}, 1.0f);
+  const RayCaster caster(slab, constantTf({1.0f, 1.0f, 1.0f}, 0.5));
+  RenderOptions exact = uniform(0.25);
+  RenderOptions early = exact;
+  early.earlyExitThreshold = 0.01;
+  const auto a = caster.render(lookAlongZ(2.0, 2.0), 1, 1, exact);
+  const auto b = caster.render(lookAlongZ(2.0, 2.0), 1, 1, early);
+  CHECK(b.stats.raysTerminatedEarly == 1);
+  CHECK(a.stats.raysTerminatedEarly == 0);
+  CHECK(b.stats.samples < a.stats.samples);
+  CHECK(b.image.at(0, 0).w >= 1.0f - 0.01f);
+  CHECK(std::abs(a.image.at(0, 0).x - b.image.at(0, 0).x) <= 0.01);
+}
+
+TEST_CASE("the ray is clipped to the domain box, robustly for axis-parallel and grazing rays", "[ray_caster]") {
+  const glm::dvec3 lo(0.0), hi(10.0, 5.0, 3.0);
+  auto span = clipRayToBox({-1.0, 2.0, 1.0}, {1.0, 0.0, 0.0}, lo, hi);
+  REQUIRE(span);
+  CHECK(span->first == Approx(1.0).margin(1e-12));
+  CHECK(span->second == Approx(11.0).margin(1e-12));
+  // inside: starts at 0
+  span = clipRayToBox({5.0, 2.0, 1.0}, {0.0, 0.0, 1.0}, lo, hi);
+  REQUIRE(span);
+  CHECK(span->first == 0.0);
+  CHECK(span->second == Approx(2.0).margin(1e-12));
+  // along a face and along an edge: inside (faces belong to the domain)
+  CHECK(clipRayToBox({-1.0, 5.0, 1.0}, {1.0, 0.0, 0.0}, lo, hi));
+  CHECK(clipRayToBox({-1.0, 5.0, 3.0}, {1.0, 0.0, 0.0}, lo, hi));
+  // just outside a face, parallel: a miss
+  CHECK_FALSE(clipRayToBox({-1.0, 5.0 + 1e-9, 1.0}, {1.0, 0.0, 0.0}, lo, hi));
+  // pointing away, behind the box
+  CHECK_FALSE(clipRayToBox({-1.0, 2.0, 1.0}, {-1.0, 0.0, 0.0}, lo, hi));
+  // a diagonal miss
+  CHECK_FALSE(clipRayToBox({-1.0, 6.0, 1.0}, glm::normalize(glm::dvec3(1.0, 0.2, 0.0)), lo, hi));
+}
+
+TEST_CASE("steps count index-space voxels, whatever the voxel spacing", "[ray_caster]") {
+  const std::vector<float> values(6 * 6 * 12, 1.0f);
+  const Volume unit = makeDenseVolume({6, 6, 12}, values, "unit");
+  const Volume stretched = makeDenseVolume({6, 6, 12}, values, "stretched", {3.0, 3.0, 0.5}, {100.0, -7.0, 2.0});
+  const TransferFunction tf = constantTf({1.0f, 0.5f, 0.5f}, 0.05);
+  const auto a = RayCaster(unit, tf).render(lookAlongZ(2.5, 2.5), 1, 1, uniform(0.5));
+  const auto b = RayCaster(stretched, tf)
+                     .render(Camera::orthographic({107.5, 0.5, -10.0}, {107.5, 0.5, 0.0}, {0, 1, 0}, 1.0), 1, 1,
+                             uniform(0.5));
+  CHECK(b.stats.samples == a.stats.samples);
+  CHECK(b.image.at(0, 0).w == Approx(a.image.at(0, 0).w).epsilon(kClosedFormRelative));
+}
+
+TEST_CASE("invalid render requests are refused", "[ray_caster]") {
+  const RayCaster caster(makeConstant({2, 2, 2}, 0.0f), constantTf({1, 1, 1}, 0.1));
+  const Camera camera = lookAlongZ(0.5, 0.5);
+  CHECK_THROWS_AS(caster.render(camera, 0, 10, uniform(0.5)), std::invalid_argument);
+  CHECK_THROWS_AS(caster.render(camera, 10, 10, uniform(0.0)), std::invalid_argument);
+  CHECK_THROWS_AS(caster.render(camera, 10, 10, uniform(-1.0)), std::invalid_argument);
+  CHECK_THROWS_AS(caster.render(camera, 10, 10, uniform(std::nan(""))), std::invalid_argument);
+  RenderOptions bad = uniform(0.5);
+  bad.earlyExitThreshold = 1.5;
+  CHECK_THROWS_AS(caster.render(camera, 10, 10, bad), std::invalid_argument);
+  bad = uniform(0.5);
+  bad.threads = -2;
+  CHECK_THROWS_AS(caster.render(camera, 10, 10, bad), std::invalid_argument);
+}
+
+TEST_CASE("render statistics are serialised with the conventions' fields", "[ray_caster]") {
+  const RayCaster caster(makeConstant({4, 4, 4}, 1.0f), constantTf({1, 1, 1}, 0.1));
+  const auto r = caster.render(lookAlongZ(1.5, 1.5), 3, 2, uniform(0.5));
+  const std::string json = r.stats.toJson();
+  for (const char* key : {"\"mode\"", "\"step_voxels\"", "\"rays\"", "\"samples\"", "\"samples_nonzero\"",
+                          "\"samples_skipped\"", "\"render_seconds\"", "\"setup_seconds\"", "\"threads\"",
+                          "\"early_exit_threshold\"", "\"samples_per_second\""})
+    CHECK(json.find(key) != std::string::npos);
+  CHECK(r.stats.rays == 6);
+  CHECK(r.stats.mode == "uniform");
+}
