@@ -86,7 +86,7 @@ TEST_CASE("nyqvol render writes the image and statistics of the tooth", "[cli]")
   REQUIRE(r.status == 0);
   REQUIRE(fs::exists(dir / "tooth.png"));
   const auto stats = nlohmann::json::parse(slurp(dir / "tooth.json"));
-  CHECK(stats["transfer_function"] == "tooth");
+  CHECK(stats["transfer_function"].get<std::string>().find("tf/tooth.json") != std::string::npos);
   CHECK(stats["stats"]["rays"] == 48 * 40);
   CHECK(stats["stats"]["samples_nonzero"].get<long>() > 0);
   CHECK(stats["stats"]["mode"] == "uniform");

@@ -129,11 +129,17 @@ struct RenderArgs {
   int threads = 0;
   std::string out;
   std::string stats;
+  std::string background;
   bool quiet = false;
 };
 
 int runRender(const RenderArgs& a) {
   const glm::ivec2 size = parseSize(a.size);
+  std::optional<glm::vec3> background;
+  if (!a.background.empty()) {
+    const auto bg = parseNumberList("--background", a.background, ',', 3);
+    background = glm::vec3(bg[0], bg[1], bg[2]);
+  }
   const fs::path out = a.out.empty() ? fs::path(fs::path(a.volume.path).stem().string() + ".png") : fs::path(a.out);
   checkImageOutputPath(out);  // fail before any work, not after it
   if (!a.stats.empty()) checkOutputFolder(a.stats);
@@ -178,7 +184,18 @@ int runRender(const RenderArgs& a) {
   const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
 
-  writeImage(result.image, out);
+  if (background) {
+    // Composite the premultiplied image over an opaque colour (e.g. for pictures in documents).
+    Image opaque = result.image;
+    for (int y = 0; y < opaque.height(); ++y)
+      for (int x = 0; x < opaque.width(); ++x) {
+        glm::vec4& p = opaque.at(x, y);
+        p = glm::vec4(glm::vec3(p) + (1.0f - p.w) * *background, 1.0f);
+      }
+    writeImage(opaque, out);
+  } else {
+    writeImage(result.image, out);
+  }
   if (!a.stats.empty()) {
     nlohmann::ordered_json j;
     j["volume"] = volume.sourcePath().string();
@@ -267,6 +284,8 @@ int main(int argc, char** argv) {
   renderCmd->add_option("--threads", render.threads, "Worker threads (0 = all)")->capture_default_str();
   renderCmd->add_option("--out", render.out, "Output image (.png .jpg .exr .tif); default VOLUME_STEM.png");
   renderCmd->add_option("--stats", render.stats, "Write statistics as JSON to this file");
+  renderCmd->add_option("--background", render.background,
+                        "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
 
   VolumeArgs info;
