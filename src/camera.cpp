@@ -138,7 +138,7 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
 Camera Camera::load(const fs::path& path) { return parse(readFile(path), path.string()); }
 
 Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg,
-                     double aspect, Projection projection, double fovYDeg) {
+                     double aspect, Projection projection, double fovYDeg, glm::dvec3 upAxis) {
   if (!isFinite(boxMin) || !isFinite(boxMax) || glm::any(glm::lessThan(boxMax, boxMin)))
     throw std::invalid_argument("camera orbit: box " + formatVec(boxMin) + " - " + formatVec(boxMax) +
                                 " must be finite with min <= max");
@@ -155,10 +155,20 @@ Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, do
   if (!(radius > 0.0))
     throw std::invalid_argument("camera orbit: box " + formatVec(boxMin) + " - " + formatVec(boxMax) +
                                 " has zero size");
+  int axis = -1;
+  for (int a = 0; a < 3; ++a)
+    if (std::abs(upAxis[a]) == 1.0 && upAxis[(a + 1) % 3] == 0.0 && upAxis[(a + 2) % 3] == 0.0) axis = a;
+  if (axis < 0)
+    throw std::invalid_argument("camera orbit: up axis " + formatVec(upAxis) +
+                                " must be a signed unit axis such as [0,0,1]");
+  // Frame: u = up axis, a = the next axis in cyclic order (azimuth 0), b = u x a (azimuth 90).
+  glm::dvec3 front(0.0);
+  front[(axis + 1) % 3] = 1.0;
+  const glm::dvec3 side = glm::cross(upAxis, front);
   const double az = glm::radians(azimuthDeg);
   const double el = glm::radians(elevationDeg);
-  const glm::dvec3 dir(std::cos(el) * std::sin(az), std::sin(el), std::cos(el) * std::cos(az));
-  const glm::dvec3 up = std::abs(std::cos(el)) < kPoleCosine ? glm::dvec3(0, 0, 1) : glm::dvec3(0, 1, 0);
+  const glm::dvec3 dir = std::cos(el) * (std::sin(az) * side + std::cos(az) * front) + std::sin(el) * upAxis;
+  const glm::dvec3 up = std::abs(std::cos(el)) < kPoleCosine ? front : upAxis;
 
   if (projection == Projection::Orthographic) {
     double height = 2.0 * radius * kOrbitMargin;

@@ -77,8 +77,6 @@ double requireNumber(const Json& obj, const char* key, const std::string& where,
 }
 
 /// Index of the segment [x[i-1], x[i]) holding v, as upper_bound: at a step (equal values) the
-/// right-hand point wins for v >= its value, and values beyond the ends clamp.
-/// Index of the segment [x[i-1], x[i]) holding v, as upper_bound: at a step (equal values) the
 /// right-hand point wins for v >= its value, and values beyond the ends clamp. (A branch-free
 /// search measured no faster for the handful of points a transfer function has.)
 inline std::size_t upperIndex(const std::vector<float>& values, float v) {

@@ -61,6 +61,17 @@ glm::ivec2 parseSize(const std::string& text) {
   return {int(v[0]), int(v[1])};
 }
 
+glm::dvec3 parseAxis(const std::string& text) {
+  static const char* const kNames[] = {"+x", "+y", "+z", "-x", "-y", "-z"};
+  for (int i = 0; i < 6; ++i)
+    if (text == kNames[i] || (i < 3 && text == kNames[i] + 1)) {
+      glm::dvec3 axis(0.0);
+      axis[i % 3] = i < 3 ? 1.0 : -1.0;
+      return axis;
+    }
+  throw UsageError("--up '" + text + "': must be one of +x +y +z -x -y -z");
+}
+
 struct VolumeArgs {
   std::string path;
   std::string grid;
@@ -123,6 +134,7 @@ struct RenderArgs {
   std::string view = "30,20";
   std::string projection = "perspective";
   double fov = 30.0;
+  std::string upAxis = "+y";
   std::string size = "512x512";
   double step = 0.5;
   double earlyExit = 0.0;
@@ -169,7 +181,7 @@ int runRender(const RenderArgs& a) {
     else if (a.projection == "orthographic") projection = Projection::Orthographic;
     else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
     const WorldBox box = worldBox(volume);
-    camera = Camera::orbit(box.lo, box.hi, v[0], v[1], aspect, projection, a.fov);
+    camera = Camera::orbit(box.lo, box.hi, v[0], v[1], aspect, projection, a.fov, parseAxis(a.upAxis));
   }
 
   RenderOptions options;
@@ -276,6 +288,8 @@ int main(int argc, char** argv) {
   renderCmd->add_option("--camera", render.camera, "Camera JSON file (overrides --view)");
   renderCmd->add_option("--view", render.view, "Orbit view 'azimuth,elevation' in degrees around the volume")->capture_default_str();
   renderCmd->add_option("--projection", render.projection, "perspective or orthographic (for --view)")->capture_default_str();
+  renderCmd->add_option("--up", render.upAxis, "World axis the --view orbit turns about and keeps up (+x +y +z -x -y -z)")
+      ->capture_default_str();
   renderCmd->add_option("--fov", render.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
   renderCmd->add_option("--size", render.size, "Image size WxH in pixels")->capture_default_str();
   renderCmd->add_option("--step", render.step, "Uniform step in voxels")->capture_default_str();

@@ -39,11 +39,14 @@ class Camera {
   static Camera load(const std::filesystem::path& path);
 
   /// A camera on a sphere around the box [boxMin, boxMax] (world units) that frames the whole
-  /// box for the given aspect (width / height). Azimuth turns about the world y axis starting
-  /// from +z; elevation lifts towards +y. Up is +y (or +z when looking straight along y).
+  /// box for the given aspect (width / height). The orbit turns about upAxis (a signed world axis,
+  /// +y by default): azimuth 0 looks from the next axis in cyclic order (+z for up +y, +x for up
+  /// +z, +y for up +x), azimuth 90 from up x that axis (+x for up +y); elevation lifts towards
+  /// upAxis. At |elevation| ~ 90 degrees the up vector becomes the azimuth-0 axis.
+  /// @throw std::invalid_argument for an empty box, bad aspect/fov, or upAxis not a signed unit axis.
   static Camera orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg,
                       double aspect, Projection projection = Projection::Perspective,
-                      double fovYDeg = 30.0);
+                      double fovYDeg = 30.0, glm::dvec3 upAxis = glm::dvec3(0.0, 1.0, 0.0));
 
   /// The ray through image position (x, y) in pixels: (col + 0.5, row + 0.5) is a pixel centre.
   Ray ray(double x, double y, int width, int height) const;
