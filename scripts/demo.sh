@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 ./scripts/setup.sh
 mkdir -p out
 "${NYQVOL_BUILD_DIR:-build}"/apps/nyqvol render data/tooth_103x94x161_uint8.raw --tf tooth \
-  --size 512x512 --step 0.5 --out out/tooth.png --stats out/tooth.json "$@"
+  --size 512x512 --step 0.5 --view 90,10 --up +z --out out/tooth.png --stats out/tooth.json "$@"

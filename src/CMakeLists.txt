@@ -2,6 +2,7 @@ add_library(nyqvol SHARED
   camera.cpp
   image.cpp
   io.cpp
+  max_filter.cpp
   ray_caster.cpp
   transfer_function.cpp
   volume.cpp

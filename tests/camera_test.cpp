@@ -320,3 +320,17 @@ TEST_CASE("ray rejects an empty image size", "[camera]") {
   REQUIRE_THROWS_AS(c.ray(0, 0, 0, 10), std::invalid_argument);
   REQUIRE_THROWS_AS(c.ray(0, 0, 10, 0), std::invalid_argument);
 }
+
+TEST_CASE("an orbit about +z keeps +z up and looks from +x at azimuth 0", "[camera]") {
+  const nyqvol::Camera cam = nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 0.0, 0.0, 1.0,
+                                                   nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
+  CHECK(cam.eye().x > 10.0);
+  CHECK(cam.eye().y == Approx(5.0).margin(1e-9));
+  CHECK(cam.trueUp().z == Approx(1.0).margin(1e-12));
+  const nyqvol::Camera side = nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 90.0, 0.0, 1.0,
+                                                    nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
+  CHECK(side.eye().y > 10.0);  // up x front = z x x = +y
+  CHECK_THROWS_AS(nyqvol::Camera::orbit({0, 0, 0}, {1, 1, 1}, 0.0, 0.0, 1.0, nyqvol::Projection::Perspective,
+                                        30.0, {0, 1, 1}),
+                  std::invalid_argument);
+}
