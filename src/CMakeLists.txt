@@ -2,7 +2,6 @@ add_library(nyqvol SHARED
   camera.cpp
   image.cpp
   io.cpp
-  max_filter.cpp
   ray_caster.cpp
   transfer_function.cpp
   volume.cpp
