@@ -1,7 +1,10 @@
 add_library(nyqvol SHARED
+  bandwidth.cpp
   camera.cpp
   image.cpp
   io.cpp
+  max_filter.cpp
+  nyquist.cpp
   ray_caster.cpp
   transfer_function.cpp
   volume.cpp

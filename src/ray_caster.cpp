@@ -1,4 +1,5 @@
 #include <nyqvol/ray_caster.h>
+#include <nyqvol/max_filter.h>
 #include <nyqvol/sampler.h>
 
 #include <nlohmann/json.hpp>
@@ -11,12 +12,15 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <mutex>
 
 namespace nyqvol {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 double secondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -36,91 +40,165 @@ struct Compositor {
   }
 };
 
-/// Marches [t0, t1] of the index-space ray o + t d with uniform steps; samples at
-/// t0 + (i + 1/2) step, the last segment shortened to end at t1. Positions are computed from i,
-/// not accumulated, so long rays do not drift.
-template <class Sampler>
-RayResult marchUniform(const Sampler& sampler, const TransferFunction& tf, const glm::dvec3& o,
-                       const glm::dvec3& d, double t0, double t1, const UniformStep& policy,
-                       double earlyExit) {
-  RayResult r;
-  r.hit = true;
-  r.marchedLength = t1 - t0;
-  Compositor comp;
-  const double step = policy.stepVoxels;
-  for (std::uint64_t i = 0;; ++i) {
-    const double a = t0 + double(i) * step;
-    if (!(a < t1)) break;
-    const double b = std::min(t0 + double(i + 1) * step, t1);
-    const double len = b - a;
-    if (!(len > 0.0)) break;  // step below the resolution of t: nothing more to integrate
-    const glm::dvec3 p = o + d * (0.5 * (a + b));
-    const TfSample s = tf(sampler.value(p));
-    ++r.samples;
-    if (s.extinction > 0.0f) {
-      ++r.samplesNonzero;
-      comp.add(s, len);
-      if (comp.transmittance < earlyExit) {
-        r.terminatedEarly = true;
-        break;
-      }
-    }
-  }
-  r.rgba = glm::vec4(glm::vec3(comp.color), float(1.0 - comp.transmittance));
-  return r;
-}
-
-/// World ray -> index-space origin and unit direction; t then counts voxel lengths.
+/// A ray in index space between its clipped entry and exit; t counts voxel lengths.
 struct IndexRay {
   glm::dvec3 origin;
   glm::dvec3 direction;
+  double t0 = 0.0, t1 = 0.0;
+  double jitter = 1.0;  ///< fraction (0,1] of the first step; 1 = no jitter
 };
 
-IndexRay toIndexSpace(const Volume& volume, const Ray& ray) {
-  const glm::dmat4& m = volume.worldToIndex();
-  const glm::dvec3 o = glm::dvec3(m * glm::dvec4(ray.origin, 1.0));
-  const glm::dvec3 d = glm::dmat3(m) * ray.direction;
-  return {o, glm::normalize(d)};
+/// Samples one segment [a, b] at its midpoint and composites it; false once the ray is done.
+template <class Sampler>
+bool segment(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double a, double b,
+             double earlyExit, Compositor& comp, RayResult& r) {
+  const TfSample s = tf(sampler.value(ray.origin + ray.direction * (0.5 * (a + b))));
+  ++r.samples;
+  r.marchedLength += b - a;
+  if (s.extinction > 0.0f) {
+    ++r.samplesNonzero;
+    comp.add(s, b - a);
+    if (comp.transmittance < earlyExit) {
+      r.terminatedEarly = true;
+      return false;
+    }
+  }
+  return true;
 }
 
-template <class Sampler>
-RayResult traceIndexRay(const Sampler& sampler, const Volume& volume, const TransferFunction& tf,
-                        const IndexRay& ray, const StepPolicy& policy, double earlyExit) {
+/// A resolved uniform march (uniform, global and kraus policies). Boundaries sit at
+/// t0 + (j + i) step with j the jitter fraction (the first segment is j * step long), computed
+/// from i rather than accumulated, so long rays do not drift.
+struct UniformMarch {
+  double step;
+  template <class Sampler>
+  void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
+                  Compositor& comp, RayResult& r) const {
+    r.smallestStep = step;
+    const double first = ray.jitter * step;
+    double a = ray.t0;
+    for (std::uint64_t i = 0;; ++i) {
+      if (!(a < ray.t1)) break;
+      const double b = std::min(ray.t0 + first + double(i) * step, ray.t1);
+      if (!(b > a)) break;  // step below the resolution of t: nothing more to integrate
+      if (!segment(sampler, tf, ray, a, b, earlyExit, comp, r)) break;
+      a = b;
+    }
+  }
+};
+
+/// The §4.1 adaptive march (see AdaptiveStep for why two cell-max lookups bound each segment).
+struct AdaptiveMarch {
+  const openvdb::FloatGrid* filtered;
+  glm::ivec3 lo, hi;
+  double tfBandwidth, oversampling, minStep, window;
+
+  double stepFor(double m) const { return adaptiveStep(tfBandwidth, m, oversampling, minStep, window); }
+
+  template <class Sampler>
+  void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
+                  Compositor& comp, RayResult& r, const CellMaxSampler& lookup) const {
+    double a = ray.t0;
+    double fraction = ray.jitter;
+    r.smallestStep = kInf;
+    while (a < ray.t1) {
+      // A guess from the segment start, then the bound from the guessed segment's midpoint; the
+      // final segment lies inside the guessed one, which the midpoint lookup covers.
+      const double guess = stepFor(lookup.cellMax(ray.origin + ray.direction * a));
+      const double mid = lookup.cellMax(ray.origin + ray.direction * (a + 0.5 * std::min(guess, ray.t1 - a)));
+      const double s = std::min(guess, stepFor(mid));
+      r.smallestStep = std::min(r.smallestStep, s);
+      const double b = std::min(a + fraction * s, ray.t1);
+      fraction = 1.0;
+      if (!(b > a)) break;
+      if (!segment(sampler, tf, ray, a, b, earlyExit, comp, r)) break;
+      a = b;
+    }
+  }
+};
+
+std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray) {
+  const glm::dmat4& m = volume.worldToIndex();
+  IndexRay r;
+  r.origin = glm::dvec3(m * glm::dvec4(ray.origin, 1.0));
+  r.direction = glm::normalize(glm::dmat3(m) * ray.direction);
   const glm::dvec3 lo = glm::dvec3(volume.indexMin());
   const glm::dvec3 hi = glm::dvec3(volume.indexMin() + volume.dims() - 1);
-  const auto span = clipRayToBox(ray.origin, ray.direction, lo, hi);
-  if (!span) return {};
-  return std::visit(
-      [&](const auto& p) {
-        return marchUniform(sampler, tf, ray.origin, ray.direction, span->first, span->second, p,
-                            earlyExit);
-      },
-      policy);
+  const auto span = clipRayToBox(r.origin, r.direction, lo, hi);
+  if (!span) return std::nullopt;
+  r.t0 = span->first;
+  r.t1 = span->second;
+  return r;
+}
+
+/// A fraction in (0, 1] from a pixel: a 64-bit integer hash (splitmix64), independent of threads.
+double jitterFraction(glm::ivec2 pixel) {
+  std::uint64_t z = (std::uint64_t(std::uint32_t(pixel.x)) << 32) ^ std::uint32_t(pixel.y);
+  z += 0x9e3779b97f4a7c15ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  z ^= z >> 31;
+  return (double(z >> 11) + 1.0) * (1.0 / 9007199254740992.0);  // (0, 1]
 }
 
 struct TileStats {
   std::uint64_t raysHit = 0, raysTerminatedEarly = 0, samples = 0, samplesNonzero = 0;
   double marchedLength = 0.0;
+  double smallestStep = kInf;
 };
 
+double clampUniform(double step, double minStep, double diagonal) {
+  return std::clamp(step, minStep, std::max(diagonal, minStep));
+}
+
 }  // namespace
+
+struct RayCaster::Cache {
+  std::mutex mutex;
+  openvdb::FloatGrid::ConstPtr gradient;
+  std::map<int, openvdb::FloatGrid::ConstPtr> filtered;
+  std::optional<double> tfBandwidth, dataBandwidth, maxGradient;
+};
 
 std::string stepPolicyName(const StepPolicy& policy) {
   return std::visit([](const auto& p) -> std::string {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) return "uniform";
+    else if constexpr (std::is_same_v<P, GlobalNyquistStep>) return "global";
+    else if constexpr (std::is_same_v<P, KrausStep>) return "kraus";
+    else return "adaptive";
   }, policy);
 }
+
+namespace {
+
+void requirePositiveOption(double x, const std::string& what) {
+  if (!(x > 0.0) || !std::isfinite(x))
+    throw std::invalid_argument(what + " " + std::to_string(x) + ": must be a positive, finite number");
+}
+
+}  // namespace
 
 void validate(const RenderOptions& options) {
   std::visit([](const auto& p) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
-      if (!(p.stepVoxels > 0.0) || !std::isfinite(p.stepVoxels))
-        throw std::invalid_argument("step " + std::to_string(p.stepVoxels) +
-                                    ": must be a positive, finite number of voxels");
+      requirePositiveOption(p.stepVoxels, "step (voxels)");
+    } else {
+      requirePositiveOption(p.oversampling, "oversampling");
+      requirePositiveOption(p.minStepVoxels, "min step (voxels)");
+      if constexpr (std::is_same_v<P, AdaptiveStep>) {
+        if (p.windowVoxels < 1)
+          throw std::invalid_argument("window " + std::to_string(p.windowVoxels) + ": must be >= 1 voxel");
+        if (p.minStepVoxels > p.windowVoxels)
+          throw std::invalid_argument("min step " + std::to_string(p.minStepVoxels) + ": must not exceed the window (" +
+                                      std::to_string(p.windowVoxels) + " voxels)");
+      }
     }
   }, options.step);
+  if (options.tfBandwidth && !(*options.tfBandwidth >= 0.0 && std::isfinite(*options.tfBandwidth)))
+    throw std::invalid_argument("transfer-function bandwidth " + std::to_string(*options.tfBandwidth) +
+                                ": must be finite and >= 0 (cycles per data unit)");
   if (!(options.earlyExitThreshold >= 0.0 && options.earlyExitThreshold < 1.0))
     throw std::invalid_argument("early-exit threshold " + std::to_string(options.earlyExitThreshold) +
                                 ": must be in [0, 1) (0 turns early termination off)");
@@ -134,7 +212,7 @@ void validate(const RenderOptions& options) {
 std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, const glm::dvec3& dir,
                                                       const glm::dvec3& lo, const glm::dvec3& hi) {
   double tEnter = 0.0;
-  double tExit = std::numeric_limits<double>::infinity();
+  double tExit = kInf;
   for (int a = 0; a < 3; ++a) {
     if (dir[a] == 0.0) {
       // Parallel to this slab: inside it for every t, or never (faces count as inside).
@@ -154,13 +232,135 @@ std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, 
 }
 
 RayCaster::RayCaster(Volume volume, TransferFunction transferFunction)
-    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)) {}
+    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)),
+      mCache(std::make_shared<Cache>()) {}
 
-RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options) const {
+openvdb::FloatGrid::ConstPtr RayCaster::gradientMagnitude() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->gradient) mCache->gradient = gradientMagnitudeGrid(mVolume);
+  return mCache->gradient;
+}
+
+openvdb::FloatGrid::ConstPtr RayCaster::filteredGradient(int windowVoxels) const {
+  const openvdb::FloatGrid::ConstPtr gradient = gradientMagnitude();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  auto& slot = mCache->filtered[windowVoxels];
+  if (!slot) {
+    const glm::ivec3 lo = mVolume.indexMin(), hi = mVolume.indexMin() + mVolume.dims() - 1;
+    slot = maxFilter(*gradient, openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)),
+                     windowVoxels);
+  }
+  return slot;
+}
+
+double RayCaster::tfBandwidth() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->tfBandwidth) mCache->tfBandwidth = transferFunctionBandwidth(mTransferFunction);
+  return *mCache->tfBandwidth;
+}
+
+double RayCaster::dataBandwidth() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->dataBandwidth) mCache->dataBandwidth = nyqvol::dataBandwidth(mVolume);
+  return *mCache->dataBandwidth;
+}
+
+double RayCaster::maxGradient() const {
+  const openvdb::FloatGrid::ConstPtr gradient = gradientMagnitude();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->maxGradient) {
+    float lo = 0.0f, hi = 0.0f;
+    gradient->evalMinMax(lo, hi);
+    mCache->maxGradient = std::max(0.0, double(hi));
+  }
+  return *mCache->maxGradient;
+}
+
+namespace {
+
+/// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
+using Resolved = std::variant<UniformMarch, AdaptiveMarch>;
+struct ResolvedPolicy {
+  Resolved march;
+  openvdb::FloatGrid::ConstPtr filtered;  ///< keeps AdaptiveMarch::filtered alive
+};
+
+/// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
+/// of stats; done once per render, never per sample.
+ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
+  const Volume& volume = caster.volume();
+  const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
+  const double diagonal = glm::length(glm::dvec3(hi - lo));
+  ResolvedPolicy out{UniformMarch{0.0}, nullptr};
+  std::visit([&](const auto& p) {
+    using P = std::decay_t<decltype(p)>;
+    if constexpr (std::is_same_v<P, UniformStep>) {
+      stats.stepVoxels = p.stepVoxels;
+      out.march = UniformMarch{p.stepVoxels};
+    } else {
+      stats.oversampling = p.oversampling;
+      stats.minStepVoxels = p.minStepVoxels;
+      stats.tfBandwidth = options.tfBandwidth ? *options.tfBandwidth : caster.tfBandwidth();
+      if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+        stats.maxGradient = caster.maxGradient();
+        stats.stepVoxels =
+            clampUniform(nyquistStep(stats.tfBandwidth, stats.maxGradient, p.oversampling), p.minStepVoxels, diagonal);
+        out.march = UniformMarch{stats.stepVoxels};
+      } else if constexpr (std::is_same_v<P, KrausStep>) {
+        stats.dataBandwidth = caster.dataBandwidth();
+        stats.stepVoxels =
+            clampUniform(krausStep(stats.tfBandwidth, stats.dataBandwidth, p.oversampling), p.minStepVoxels, diagonal);
+        out.march = UniformMarch{stats.stepVoxels};
+      } else {
+        stats.windowVoxels = p.windowVoxels;
+        stats.maxGradient = caster.maxGradient();
+        out.filtered = caster.filteredGradient(adaptiveFilterWindow(p.windowVoxels));
+        out.march = AdaptiveMarch{out.filtered.get(), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
+                                  double(p.windowVoxels)};
+      }
+    }
+  }, options.step);
+  return out;
+}
+
+/// Per-task query state for a march kind: the value sampler, and for adaptive the cell-max lookup.
+template <class March>
+struct TaskSamplers {
+  TaskSamplers(const Volume& volume, const March& march) : value(volume) {
+    if constexpr (std::is_same_v<March, AdaptiveMarch>) lookup.emplace(*march.filtered, march.lo, march.hi);
+  }
+  VdbSampler value;
+  std::optional<CellMaxSampler> lookup;
+};
+
+template <class March>
+RayResult traceWith(const March& march, const TaskSamplers<March>& samplers, const TransferFunction& tf,
+                    IndexRay ray, const RenderOptions& options, glm::ivec2 pixel) {
+  RayResult r;
+  r.hit = true;
+  if (options.jitter) ray.jitter = jitterFraction(pixel);
+  Compositor comp;
+  if constexpr (std::is_same_v<March, AdaptiveMarch>)
+    march(samplers.value, tf, ray, options.earlyExitThreshold, comp, r, *samplers.lookup);
+  else
+    march(samplers.value, tf, ray, options.earlyExitThreshold, comp, r);
+  r.rgba = glm::vec4(glm::vec3(comp.color), float(1.0 - comp.transmittance));
+  return r;
+}
+
+}  // namespace
+
+RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel) const {
   validate(options);
-  const VdbSampler sampler(mVolume);
-  return traceIndexRay(sampler, mVolume, mTransferFunction, toIndexSpace(mVolume, worldRay),
-                       options.step, options.earlyExitThreshold);
+  RenderStats stats;
+  const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
+  const auto ray = toIndexRay(mVolume, worldRay);
+  if (!ray) return {};
+  return std::visit([&](const auto& march) {
+    using M = std::decay_t<decltype(march)>;
+    const TaskSamplers<M> samplers(mVolume, march);
+    return traceWith(march, samplers, mTransferFunction, *ray, options, pixel);
+  }, policy.march);
 }
 
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
@@ -170,11 +370,13 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   Result result{Image(width, height), RenderStats{}};
   RenderStats& stats = result.stats;
   stats.mode = stepPolicyName(options.step);
-  if (const auto* u = std::get_if<UniformStep>(&options.step)) stats.stepVoxels = u->stepVoxels;
   stats.width = width;
   stats.height = height;
   stats.rays = std::uint64_t(width) * std::uint64_t(height);
   stats.earlyExitThreshold = options.earlyExitThreshold;
+  stats.jitter = options.jitter;
+
+  const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
 
   const int tile = options.tileSize;
   const int tilesX = (width + tile - 1) / tile;
@@ -188,46 +390,98 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
 
   const auto renderStart = Clock::now();
   Image& image = result.image;
-  arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tileCount, 1),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-      const VdbSampler sampler(mVolume);  // accessors are per task, not shared
-      for (std::size_t t = range.begin(); t != range.end(); ++t) {
-        const int x0 = int(t % std::size_t(tilesX)) * tile;
-        const int y0 = int(t / std::size_t(tilesX)) * tile;
-        const int x1 = std::min(x0 + tile, width);
-        const int y1 = std::min(y0 + tile, height);
-        TileStats& ts = tileStats[t];
-        for (int y = y0; y < y1; ++y) {
-          for (int x = x0; x < x1; ++x) {
-            const Ray ray = camera.ray(x + 0.5, y + 0.5, width, height);
-            const RayResult r = traceIndexRay(sampler, mVolume, mTransferFunction,
-                                              toIndexSpace(mVolume, ray), options.step,
-                                              options.earlyExitThreshold);
-            image.at(x, y) = r.rgba;
-            ts.raysHit += r.hit;
-            ts.raysTerminatedEarly += r.terminatedEarly;
-            ts.samples += r.samples;
-            ts.samplesNonzero += r.samplesNonzero;
-            ts.marchedLength += r.marchedLength;
+  // One instantiation of the tile loop per march kind: no dispatch inside the loop.
+  std::visit([&](const auto& march) {
+    using M = std::decay_t<decltype(march)>;
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tileCount, 1),
+                        [&](const tbb::blocked_range<std::size_t>& range) {
+        const TaskSamplers<M> samplers(mVolume, march);  // accessors are per task, not shared
+        for (std::size_t t = range.begin(); t != range.end(); ++t) {
+          const int x0 = int(t % std::size_t(tilesX)) * tile;
+          const int y0 = int(t / std::size_t(tilesX)) * tile;
+          const int x1 = std::min(x0 + tile, width);
+          const int y1 = std::min(y0 + tile, height);
+          TileStats& ts = tileStats[t];
+          for (int y = y0; y < y1; ++y) {
+            for (int x = x0; x < x1; ++x) {
+              const auto ray = toIndexRay(mVolume, camera.ray(x + 0.5, y + 0.5, width, height));
+              if (!ray) {
+                image.at(x, y) = glm::vec4(0.0f);
+                continue;
+              }
+              const RayResult rr = traceWith(march, samplers, mTransferFunction, *ray, options, {x, y});
+              image.at(x, y) = rr.rgba;
+              ++ts.raysHit;
+              ts.raysTerminatedEarly += rr.terminatedEarly;
+              ts.samples += rr.samples;
+              ts.samplesNonzero += rr.samplesNonzero;
+              ts.marchedLength += rr.marchedLength;
+              if (rr.samples > 0) ts.smallestStep = std::min(ts.smallestStep, rr.smallestStep);
+            }
           }
+          const std::size_t done = ++tilesDone;
+          if (options.progress) options.progress(done, tileCount);
         }
-        const std::size_t done = ++tilesDone;
-        if (options.progress) options.progress(done, tileCount);
-      }
-    }, tbb::simple_partitioner());
-  });
+      }, tbb::simple_partitioner());
+    });
+  }, policy.march);
   stats.renderSeconds = secondsSince(renderStart);
 
   // Summed in tile order, so the totals (marchedLength included) do not depend on scheduling.
+  double smallest = kInf;
   for (const TileStats& ts : tileStats) {
     stats.raysHit += ts.raysHit;
     stats.raysTerminatedEarly += ts.raysTerminatedEarly;
     stats.samples += ts.samples;
     stats.samplesNonzero += ts.samplesNonzero;
     stats.marchedLength += ts.marchedLength;
+    smallest = std::min(smallest, ts.smallestStep);
   }
+  stats.meanStepVoxels = stats.samples > 0 ? stats.marchedLength / double(stats.samples) : 0.0;
+  stats.smallestStepVoxels = std::isfinite(smallest) ? smallest : 0.0;
   return result;
+}
+
+SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
+                                  double minStepVoxels, std::optional<double> tfBandwidth) {
+  RenderOptions check;
+  check.step = AdaptiveStep{oversampling, windowVoxels, minStepVoxels};
+  check.tfBandwidth = tfBandwidth;
+  validate(check);
+  const Volume& volume = caster.volume();
+  const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
+  const double diagonal = glm::length(glm::dvec3(hi - lo));
+  SamplingSummary s;
+  s.tfBandwidth = tfBandwidth ? *tfBandwidth : caster.tfBandwidth();
+  s.maxGradient = caster.maxGradient();
+  s.vh = s.tfBandwidth * s.maxGradient;
+  s.globalStep = clampUniform(nyquistStep(s.tfBandwidth, s.maxGradient, oversampling), minStepVoxels, diagonal);
+  s.dataBandwidth = caster.dataBandwidth();
+  s.krausStep = clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, oversampling), minStepVoxels, diagonal);
+
+  const auto filtered = caster.filteredGradient(adaptiveFilterWindow(windowVoxels));
+  const auto acc = filtered->getConstAccessor();
+  std::vector<float> values;
+  values.reserve(std::size_t(volume.dims().x) * volume.dims().y * volume.dims().z);
+  double inverseSteps = 0.0;
+  for (int z = lo.z; z <= hi.z; ++z)
+    for (int y = lo.y; y <= hi.y; ++y)
+      for (int x = lo.x; x <= hi.x; ++x) {
+        const float m = acc.getValue(openvdb::Coord(x, y, z));
+        values.push_back(m);
+        inverseSteps += 1.0 / adaptiveStep(s.tfBandwidth, m, oversampling, minStepVoxels, windowVoxels);
+      }
+  std::sort(values.begin(), values.end());
+  const double fractions[5] = {0.0, 0.5, 0.9, 0.99, 1.0};
+  for (int i = 0; i < 5; ++i)
+    s.filteredPercentiles[i] = values[std::min(values.size() - 1, std::size_t(fractions[i] * double(values.size())))];
+  s.adaptiveSamplesPerVoxel = inverseSteps / double(values.size());
+  s.rayLengthVoxels = double(glm::max(glm::max(hi.x - lo.x, hi.y - lo.y), hi.z - lo.z));
+  s.globalSamplesPerRay = std::ceil(s.rayLengthVoxels / s.globalStep);
+  s.krausSamplesPerRay = std::ceil(s.rayLengthVoxels / s.krausStep);
+  s.adaptiveSamplesPerRay = s.rayLengthVoxels * s.adaptiveSamplesPerVoxel;
+  return s;
 }
 
 std::string RenderStats::toJson() const {
@@ -236,6 +490,11 @@ std::string RenderStats::toJson() const {
   j["step_voxels"] = stepVoxels;
   j["oversampling"] = oversampling;
   j["window_voxels"] = windowVoxels;
+  j["min_step_voxels"] = minStepVoxels;
+  j["tf_bandwidth"] = tfBandwidth;
+  j["max_gradient"] = maxGradient;
+  j["data_bandwidth"] = dataBandwidth;
+  j["jitter"] = jitter;
   j["width"] = width;
   j["height"] = height;
   j["rays"] = rays;
@@ -246,6 +505,8 @@ std::string RenderStats::toJson() const {
   j["samples_skipped"] = samplesSkipped;
   j["marched_length_voxels"] = marchedLength;
   j["skipped_length_voxels"] = skippedLength;
+  j["mean_step_voxels"] = meanStepVoxels;
+  j["smallest_step_voxels"] = smallestStepVoxels;
   j["early_exit_threshold"] = earlyExitThreshold;
   j["threads"] = threads;
   j["setup_seconds"] = setupSeconds;

@@ -163,3 +163,40 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
     requireInputError(run("render " + tooth + " --frobnicate" + out, dir), "frobnicate", dir);
   }
 }
+
+TEST_CASE("nyqvol render --sampling adaptive works on every bundled data set", "[cli]") {
+  const fs::path dir = scratch("adaptive");
+  for (const std::string volume : {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "neghip_64x64x64_uint8.raw",
+                                   "nucleon_41x41x41_uint8.raw", "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
+    const fs::path stats = dir / (volume + ".json");
+    const Run r = run("render " + data(volume) + " --sampling adaptive --size 24x24 --out '" +
+                          (dir / (volume + ".png")).string() + "' --stats '" + stats.string() + "'",
+                      dir);
+    INFO(volume << ": " << r.err);
+    REQUIRE(r.status == 0);
+    const auto j = nlohmann::json::parse(slurp(stats));
+    CHECK(j["stats"]["mode"] == "adaptive");
+    CHECK(j["stats"]["tf_bandwidth"].get<double>() > 0.0);
+    CHECK(j["stats"]["smallest_step_voxels"].get<double>() >= 0.01);
+    CHECK(j["stats"]["mean_step_voxels"].get<double>() <= 4.0);
+  }
+}
+
+TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
+  const fs::path dir = scratch("info-tf");
+  const Run r = run("info --json " + data("hipip_64x64x64_uint8.raw") + " --tf hipip --oversample 2 --window 4", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto n = nlohmann::json::parse(r.out)["nyquist"];
+  const double vg = n["tf_bandwidth"], m = n["max_gradient"];
+  CHECK(n["v_h"].get<double>() == Approx(vg * m).epsilon(1e-12));
+  CHECK(n["global_step_voxels"].get<double>() == Approx(1.0 / (4.0 * vg * m)).epsilon(1e-12));
+  CHECK(n["predicted_samples_per_ray"]["adaptive"].get<double>() <
+        n["predicted_samples_per_ray"]["global"].get<double>());
+  const Run text = run("info " + data("hipip_64x64x64_uint8.raw") + " --tf hipip", dir);
+  CHECK(text.status == 0);
+  CHECK(text.out.find("v_g") != std::string::npos);
+  CHECK(text.out.find("kraus step") != std::string::npos);
+  requireInputError(run("render " + data("hipip_64x64x64_uint8.raw") + " --sampling magic --size 4x4", dir),
+                    "--sampling", dir);
+}

@@ -127,6 +127,14 @@ WorldBox worldBox(const Volume& v) {
   return box;
 }
 
+StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep) {
+  if (sampling == "uniform") return UniformStep{step};
+  if (sampling == "global") return GlobalNyquistStep{q, minStep};
+  if (sampling == "kraus") return KrausStep{q, minStep};
+  if (sampling == "adaptive") return AdaptiveStep{q, window, minStep};
+  throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus or adaptive");
+}
+
 struct RenderArgs {
   VolumeArgs volume;
   std::string tf;
@@ -137,6 +145,12 @@ struct RenderArgs {
   std::string upAxis = "+y";
   std::string size = "512x512";
   double step = 0.5;
+  std::string sampling = "uniform";
+  double oversample = kDefaultOversampling;
+  int window = kDefaultWindowVoxels;
+  double minStep = kDefaultMinStepVoxels;
+  std::optional<double> tfBandwidth;
+  bool jitter = false;
   double earlyExit = 0.0;
   int threads = 0;
   std::string out;
@@ -185,7 +199,9 @@ int runRender(const RenderArgs& a) {
   }
 
   RenderOptions options;
-  options.step = UniformStep{a.step};
+  options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep);
+  options.tfBandwidth = a.tfBandwidth;
+  options.jitter = a.jitter;
   options.earlyExitThreshold = a.earlyExit;
   options.threads = a.threads;
   validate(options);
@@ -226,13 +242,26 @@ int runRender(const RenderArgs& a) {
   const RenderStats& s = result.stats;
   if (!a.quiet)
     std::printf("%s: %dx%d, %s step %g, %llu samples (%llu nonzero), %.3f s, %.1f M samples/s on %d threads\n",
-                out.string().c_str(), s.width, s.height, s.mode.c_str(), s.stepVoxels,
+                out.string().c_str(), s.width, s.height, s.mode.c_str(),
+                s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels,
                 (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
                 s.samplesPerSecond() * 1e-6, s.threads);
   return 0;
 }
 
-int runInfo(const VolumeArgs& args, bool json) {
+struct InfoArgs {
+  VolumeArgs volume;
+  bool json = false;
+  std::string tf;
+  double oversample = kDefaultOversampling;
+  int window = kDefaultWindowVoxels;
+  double minStep = kDefaultMinStepVoxels;
+  std::optional<double> tfBandwidth;
+};
+
+int runInfo(const InfoArgs& a) {
+  const VolumeArgs& args = a.volume;
+  const bool json = a.json;
   const Volume v = loadFromArgs(args);
   nlohmann::ordered_json j;
   j["name"] = v.name();
@@ -249,6 +278,31 @@ int runInfo(const VolumeArgs& args, bool json) {
   j["background"] = v.background();
   j["active_voxels"] = v.activeVoxelCount();
   j["memory_bytes"] = v.memoryBytes();
+  std::optional<SamplingSummary> nyq;
+  if (!a.tf.empty()) {
+    const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
+    nyq = summarizeSampling(RayCaster(v, tf), a.oversample, a.window, a.minStep, a.tfBandwidth);
+    nlohmann::ordered_json n;
+    n["transfer_function"] = tf.name();
+    n["oversampling"] = a.oversample;
+    n["window_voxels"] = a.window;
+    n["min_step_voxels"] = a.minStep;
+    n["tf_bandwidth"] = nyq->tfBandwidth;
+    n["max_gradient"] = nyq->maxGradient;
+    n["v_h"] = nyq->vh;
+    n["global_step_voxels"] = nyq->globalStep;
+    n["data_bandwidth"] = nyq->dataBandwidth;
+    n["kraus_step_voxels"] = nyq->krausStep;
+    n["filtered_gradient_percentiles"] = {{"p0", nyq->filteredPercentiles[0]}, {"p50", nyq->filteredPercentiles[1]},
+                                          {"p90", nyq->filteredPercentiles[2]}, {"p99", nyq->filteredPercentiles[3]},
+                                          {"p100", nyq->filteredPercentiles[4]}};
+    n["adaptive_samples_per_voxel"] = nyq->adaptiveSamplesPerVoxel;
+    n["ray_length_voxels"] = nyq->rayLengthVoxels;
+    n["predicted_samples_per_ray"] = {{"global", nyq->globalSamplesPerRay},
+                                      {"kraus", nyq->krausSamplesPerRay},
+                                      {"adaptive", nyq->adaptiveSamplesPerRay}};
+    j["nyquist"] = n;
+  }
   if (json) {
     std::cout << j.dump(2) << "\n";
     return 0;
@@ -269,6 +323,20 @@ int runInfo(const VolumeArgs& args, bool json) {
   std::printf("background     %g\n", v.background());
   std::printf("active voxels  %llu\n", (unsigned long long)v.activeVoxelCount());
   std::printf("memory         %.2f MB\n", double(v.memoryBytes()) / 1e6);
+  if (nyq) {
+    std::printf("\nNyquist (q = %g, W = %d, min step %g)\n", a.oversample, a.window, a.minStep);
+    std::printf("v_g            %.6g cycles per data unit (transfer function)\n", nyq->tfBandwidth);
+    std::printf("max|f'|        %.6g data units per voxel\n", nyq->maxGradient);
+    std::printf("v_h            %.6g cycles per voxel (eq. 13: v_g max|f'|)\n", nyq->vh);
+    std::printf("global step    %.6g voxels\n", nyq->globalStep);
+    std::printf("v_f            %.6g cycles per voxel (data)\n", nyq->dataBandwidth);
+    std::printf("kraus step     %.6g voxels (pi v_f v_g)\n", nyq->krausStep);
+    std::printf("filtered |f'|  p0 %.4g  p50 %.4g  p90 %.4g  p99 %.4g  max %.4g\n", nyq->filteredPercentiles[0],
+                nyq->filteredPercentiles[1], nyq->filteredPercentiles[2], nyq->filteredPercentiles[3],
+                nyq->filteredPercentiles[4]);
+    std::printf("samples / ray  global %.0f  kraus %.0f  adaptive %.1f  (a ray of %.0f voxels)\n",
+                nyq->globalSamplesPerRay, nyq->krausSamplesPerRay, nyq->adaptiveSamplesPerRay, nyq->rayLengthVoxels);
+  }
   return 0;
 }
 
@@ -292,7 +360,18 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   renderCmd->add_option("--fov", render.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
   renderCmd->add_option("--size", render.size, "Image size WxH in pixels")->capture_default_str();
-  renderCmd->add_option("--step", render.step, "Uniform step in voxels")->capture_default_str();
+  renderCmd->add_option("--sampling", render.sampling,
+                        "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
+                        "adaptive (paper 4.1)")->capture_default_str();
+  renderCmd->add_option("--step", render.step, "Uniform step in voxels (--sampling uniform)")->capture_default_str();
+  renderCmd->add_option("--oversample", render.oversample,
+                        "Oversampling factor q: step = 1/(2 q v_h)")->capture_default_str();
+  renderCmd->add_option("--window", render.window,
+                        "Adaptive: max-filter window W in voxels (also the largest step)")->capture_default_str();
+  renderCmd->add_option("--min-step", render.minStep, "Smallest step in voxels (Nyquist modes)")->capture_default_str();
+  renderCmd->add_option("--tf-bandwidth", render.tfBandwidth,
+                        "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
+  renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");
   renderCmd->add_option("--early-exit", render.earlyExit,
                         "Stop a ray when its transmittance falls below T (0 = off)")->capture_default_str();
   renderCmd->add_option("--threads", render.threads, "Worker threads (0 = all)")->capture_default_str();
@@ -302,11 +381,16 @@ int main(int argc, char** argv) {
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
 
-  VolumeArgs info;
-  bool infoJson = false;
-  CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory");
-  addVolumeOptions(infoCmd, info);
-  infoCmd->add_flag("--json", infoJson, "Print JSON");
+  InfoArgs info;
+  CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory; "
+                                                 "with --tf, the Nyquist estimates");
+  addVolumeOptions(infoCmd, info.volume);
+  infoCmd->add_flag("--json", info.json, "Print JSON");
+  infoCmd->add_option("--tf", info.tf, "Transfer function (file or preset): also print v_g, max|f'|, v_h, steps");
+  infoCmd->add_option("--oversample", info.oversample, "Oversampling factor q")->capture_default_str();
+  infoCmd->add_option("--window", info.window, "Max-filter window W in voxels")->capture_default_str();
+  infoCmd->add_option("--min-step", info.minStep, "Smallest step in voxels")->capture_default_str();
+  infoCmd->add_option("--tf-bandwidth", info.tfBandwidth, "Override v_g (cycles per data unit)");
 
   const char* command = "nyqvol";
   try {
@@ -317,7 +401,7 @@ int main(int argc, char** argv) {
     }
     if (infoCmd->parsed()) {
       command = "nyqvol info";
-      return runInfo(info, infoJson);
+      return runInfo(info);
     }
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);

@@ -3,14 +3,18 @@
 #pragma once
 
 #include <nyqvol/camera.h>
+#include <nyqvol/nyquist.h>
 #include <nyqvol/image.h>
 #include <nyqvol/transfer_function.h>
 #include <nyqvol/volume.h>
+#include <nyqvol/vdb_grid.h>
 
 #include <glm/glm.hpp>
 
+#include <array>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <variant>
@@ -23,11 +27,43 @@ struct UniformStep {
   double stepVoxels = 0.5;  ///< segment length d in index-space (voxel) units, > 0
 };
 
+/// Eq. 13 over the whole volume: one uniform step d = 1 / (2 q v_g max|f'|), max|f'| the largest
+/// voxel of the gradient-magnitude volume; clamped to [minStepVoxels, the domain's diagonal]
+/// (v_g max|f'| = 0 means a constant integrand: one segment per ray is exact).
+struct GlobalNyquistStep {
+  double oversampling = kDefaultOversampling;       ///< q > 0
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// The earlier bound (Kraus): one uniform step d = 1 / (2 q pi v_f v_g), v_f = dataBandwidth();
+/// clamped like GlobalNyquistStep. Kept for comparison.
+struct KrausStep {
+  double oversampling = kDefaultOversampling;
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// Paper §4.1: each segment's m bounds max|f'| over it, read from the gradient-magnitude volume
+/// max-filtered over a cube; the segment length is adaptiveStep(v_g, m, q, minStep, W).
+/// The bound: the filter window is adaptiveFilterWindow(W) = 2r+1 with r = ceil(W/2), centred.
+/// A CellMaxSampler lookup at a point c covers every voxel within [floor(c) - r, floor(c) + 1 + r]
+/// per axis, which holds every cell touched by a segment of length <= 2r >= W whose midpoint is
+/// c. The march takes a guess g = step(lookup at the segment start), looks up m at the midpoint
+/// of [a, a + g], and steps min(g, step(m)): a sub-segment of the covered one. So m bounds the
+/// gradient-magnitude voxels of every cell the segment crosses (tested against brute force).
+struct AdaptiveStep {
+  double oversampling = kDefaultOversampling;
+  int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// The max-filter window the adaptive march reads for a largest step of W voxels: 2 ceil(W/2) + 1.
+inline int adaptiveFilterWindow(int windowVoxels) { return 2 * ((windowVoxels + 1) / 2) + 1; }
+
 /// How the ray caster chooses segment lengths. A closed set; the marching kernel is
 /// instantiated per alternative, so the choice costs nothing per sample.
-using StepPolicy = std::variant<UniformStep>;
+using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, AdaptiveStep>;
 
-/// Name of a step policy for statistics ("uniform", ...).
+/// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive".
 std::string stepPolicyName(const StepPolicy& policy);
 
 /// Render settings.
@@ -38,6 +74,11 @@ struct RenderOptions {
   double earlyExitThreshold = 0.0;
   /// Worker threads; 0 = all hardware threads. The image does not depend on it.
   int threads = 0;
+  /// v_g override in cycles per data unit (`--tf-bandwidth`); default: transferFunctionBandwidth().
+  std::optional<double> tfBandwidth;
+  /// Offset each ray's first segment boundary by a per-pixel pseudo-random fraction of the step
+  /// (seeded from the pixel, not the thread): aliasing becomes noise (paper, Fig. 7).
+  bool jitter = false;
   /// Side of the square image tiles that form the parallel tasks, in pixels.
   int tileSize = 16;
   /// Called after each finished tile with (tiles done, tiles in all), from worker threads,
@@ -50,7 +91,14 @@ struct RenderStats {
   std::string mode;                 ///< step policy name
   double stepVoxels = 0.0;          ///< uniform step (0 for other policies)
   double oversampling = 0.0;        ///< Nyquist oversampling factor q (0 for uniform)
-  double windowVoxels = 0.0;        ///< max-filter window W (0 for uniform)
+  double windowVoxels = 0.0;        ///< max-filter window W (0 unless adaptive)
+  double minStepVoxels = 0.0;       ///< the minimum-step clamp (0 for uniform)
+  double tfBandwidth = 0.0;         ///< v_g used, cycles per data unit (0 for uniform)
+  double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
+  double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
+  double meanStepVoxels = 0.0;      ///< marched length / segments
+  double smallestStepVoxels = 0.0;  ///< smallest step chosen (before shortening at the exit)
+  bool jitter = false;
   int width = 0, height = 0;
   std::uint64_t rays = 0;           ///< one per pixel
   std::uint64_t raysHit = 0;        ///< rays that intersect the domain
@@ -75,6 +123,7 @@ struct RayResult {
   std::uint64_t samples = 0;
   std::uint64_t samplesNonzero = 0;
   double marchedLength = 0.0;
+  double smallestStep = 0.0;        ///< smallest step chosen (infinity when no segment)
   bool hit = false;
   bool terminatedEarly = false;
 };
@@ -98,16 +147,44 @@ class RayCaster {
   };
   Result render(const Camera& camera, int width, int height, const RenderOptions& options) const;
 
-  /// Traces one world-space ray (what render() does per pixel).
-  RayResult traceRay(const Ray& worldRay, const RenderOptions& options) const;
+  /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
+  RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;
+
+  /// Derived data, built on first use and kept (thread safe): the gradient-magnitude grid, its
+  /// max-filtered versions per window, v_g, v_f and max|f'|.
+  openvdb::FloatGrid::ConstPtr gradientMagnitude() const;
+  openvdb::FloatGrid::ConstPtr filteredGradient(int windowVoxels) const;
+  double tfBandwidth() const;
+  double dataBandwidth() const;
+  double maxGradient() const;
 
   const Volume& volume() const { return mVolume; }
   const TransferFunction& transferFunction() const { return mTransferFunction; }
 
  private:
+  struct Cache;
   Volume mVolume;
   TransferFunction mTransferFunction;
+  std::shared_ptr<Cache> mCache;
 };
+
+/// What the Nyquist estimators predict for one volume and transfer function (`nyqvol info --tf`).
+struct SamplingSummary {
+  double tfBandwidth = 0.0;     ///< v_g, cycles per data unit
+  double maxGradient = 0.0;     ///< max|f'| over the volume, data units per voxel
+  double vh = 0.0;              ///< v_g max|f'|, cycles per voxel (eq. 13)
+  double globalStep = 0.0;      ///< 1 / (2 q v_h), clamped as GlobalNyquistStep does
+  double dataBandwidth = 0.0;   ///< v_f, cycles per voxel
+  double krausStep = 0.0;       ///< 1 / (2 q pi v_f v_g), clamped
+  /// Filtered-gradient percentiles over the domain's voxels: 0, 50, 90, 99, 100 %.
+  std::array<double, 5> filteredPercentiles{};
+  double adaptiveSamplesPerVoxel = 0.0;  ///< mean over voxels of 1 / adaptive step
+  double rayLengthVoxels = 0.0;          ///< the longest axis of the domain, minus one
+  double globalSamplesPerRay = 0.0, krausSamplesPerRay = 0.0, adaptiveSamplesPerRay = 0.0;
+};
+/// Fills a SamplingSummary for oversampling q, window W and the minimum step.
+SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
+                                  double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
 /// [0,1), negative threads, tile size < 1), naming the option.

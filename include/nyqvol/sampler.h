@@ -12,6 +12,9 @@
 
 #include <glm/glm.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 namespace nyqvol {
 
 /// Trilinear sampling through an OpenVDB ConstAccessor.
@@ -41,6 +44,39 @@ class VdbSampler {
       if (h > 0.0) g[a] = (double(value(hi)) - double(value(lo))) / h;
     }
     return g;
+  }
+
+ private:
+  mutable openvdb::FloatGrid::ConstAccessor mAccessor;
+  glm::ivec3 mLo, mHi;
+};
+
+/// Conservative lookup in a max-filtered grid (max_filter.h): the largest value over the 8 voxels
+/// of the cell that holds p (p clamped to the domain box). Two such lookups, at both ends of a
+/// segment no longer than the filter window W, bound the grid's values over every voxel whose
+/// cell the segment crosses (see AdaptiveStep in ray_caster.h for the argument).
+/// @note Not thread safe; cheap to construct.
+class CellMaxSampler {
+ public:
+  CellMaxSampler(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 hi)
+      : mAccessor(grid.getConstAccessor()), mLo(lo), mHi(hi) {}
+
+  float cellMax(const glm::dvec3& p) const {
+    openvdb::Coord c0, c1;
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a], double(mLo[a]), double(mHi[a]));
+      int i = int(std::floor(x));
+      i = std::min(i, std::max(mHi[a] - 1, mLo[a]));
+      c0[a] = i;
+      c1[a] = std::min(i + 1, mHi[a]);
+    }
+    float m = mAccessor.getValue(c0);
+    for (int corner = 1; corner < 8; ++corner) {
+      const openvdb::Coord c((corner & 1) ? c1[0] : c0[0], (corner & 2) ? c1[1] : c0[1],
+                             (corner & 4) ? c1[2] : c0[2]);
+      m = std::max(m, mAccessor.getValue(c));
+    }
+    return m;
   }
 
  private:
