@@ -1,10 +1,13 @@
 add_library(nyqvol SHARED
   bandwidth.cpp
   camera.cpp
+  evaluation.cpp
   image.cpp
   io.cpp
   max_filter.cpp
+  metrics.cpp
   nyquist.cpp
+  plot.cpp
   ray_caster.cpp
   transfer_function.cpp
   volume.cpp

@@ -7,16 +7,20 @@ target_link_libraries(nyqvol_test_main PUBLIC Catch2::Catch2)
 # Labels: "unit" for the default run, "cli" for tests that run the nyqvol program,
 # "bench" for benchmarks (excluded by the README's test command: ctest -LE bench).
 function(nyqvol_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL" "" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;SOURCE" "" ${ARGN})
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
-  add_executable(${name} ${name}.cpp)
+  if(NOT ARG_SOURCE)
+    set(ARG_SOURCE ${name}.cpp)
+  endif()
+  add_executable(${name} ${ARG_SOURCE})
   target_link_libraries(${name} PRIVATE nyqvol::nyqvol nyqvol_test_main Catch2::Catch2
                         nlohmann_json::nlohmann_json nyqvol_warnings)
   target_compile_definitions(${name} PRIVATE
     NYQVOL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     NYQVOL_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    NYQVOL_BENCH_OUT_DIR="${PROJECT_BINARY_DIR}/bench"
     NYQVOL_CLI_PATH="$<TARGET_FILE:nyqvol_cli>")
   catch_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
                        ENVIRONMENT "NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
@@ -33,8 +37,12 @@ nyqvol_add_test(sampler_test)
 nyqvol_add_test(bandwidth_test)
 nyqvol_add_test(max_filter_test)
 nyqvol_add_test(nyquist_test)
+nyqvol_add_test(metrics_test)
+nyqvol_add_test(plot_test)
+nyqvol_add_test(evaluation_test)
 nyqvol_add_test(ray_caster_test)
 nyqvol_add_test(cli_test LABEL cli)
+nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
 add_dependencies(cli_test nyqvol_cli)
 
 # The installed package works for an outside program: install into the build tree, then

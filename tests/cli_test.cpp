@@ -200,3 +200,23 @@ TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
   requireInputError(run("render " + data("hipip_64x64x64_uint8.raw") + " --sampling magic --size 4x4", dir),
                     "--sampling", dir);
 }
+
+TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli]") {
+  const fs::path dir = scratch("compare");
+  const fs::path report = dir / "report";
+  const Run r = run("compare " + data("nucleon_41x41x41_uint8.raw") +
+                        " --size 12x12 --steps 2,1 --oversample 1,2 --windows 4 --truth-step 0.125 --report '" +
+                        report.string() + "'",
+                    dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  for (const char* f : {"index.html", "results.csv", "results.json", "snr_vs_samples.svg", "snr_vs_seconds.svg"})
+    CHECK(fs::exists(report / f));
+  CHECK(r.out.find("adaptive-q2-W4") != std::string::npos);
+  CHECK(r.err.find("ground truth") != std::string::npos);  // progress lines
+  const fs::path bad = scratch("compare-bad");
+  requireInputError(run("compare " + data("nucleon_41x41x41_uint8.raw") + " --size 8x8 --report '" +
+                            (bad / "missing" / "report").string() + "'",
+                        bad),
+                    "missing", bad);
+}

@@ -3,6 +3,7 @@
 #include "progress.h"
 
 #include <nyqvol/camera.h>
+#include <nyqvol/evaluation.h>
 #include <nyqvol/image.h>
 #include <nyqvol/io.h>
 #include <nyqvol/ray_caster.h>
@@ -12,6 +13,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -135,7 +139,8 @@ StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q
   throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus or adaptive");
 }
 
-struct RenderArgs {
+/// What render and compare share: the volume, transfer function, camera and image size.
+struct SceneArgs {
   VolumeArgs volume;
   std::string tf;
   std::string camera;
@@ -144,6 +149,61 @@ struct RenderArgs {
   double fov = 30.0;
   std::string upAxis = "+y";
   std::string size = "512x512";
+};
+
+void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize) {
+  a.size = defaultSize;
+  addVolumeOptions(cmd, a.volume);
+  cmd->add_option("--tf", a.tf, "Transfer function: a JSON file or a preset name (default: the "
+                                "preset matching the volume's name)");
+  cmd->add_option("--camera", a.camera, "Camera JSON file (overrides --view)");
+  cmd->add_option("--view", a.view, "Orbit view 'azimuth,elevation' in degrees around the volume")
+      ->capture_default_str();
+  cmd->add_option("--up", a.upAxis, "World axis the --view orbit turns about and keeps up (+x +y +z -x -y -z)")
+      ->capture_default_str();
+  cmd->add_option("--projection", a.projection, "perspective or orthographic (for --view)")->capture_default_str();
+  cmd->add_option("--fov", a.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
+  cmd->add_option("--size", a.size, "Image size WxH in pixels")->capture_default_str();
+}
+
+struct Scene {
+  Volume volume;
+  TransferFunction tf;
+  Camera camera;
+  glm::ivec2 size;
+};
+
+std::string presetList() {
+  std::string s;
+  for (const auto& p : transferFunctionPresets()) s += (s.empty() ? "" : ", ") + p;
+  return s;
+}
+
+Scene loadScene(const SceneArgs& a) {
+  const glm::ivec2 size = parseSize(a.size);
+  Volume volume = loadFromArgs(a.volume);
+  std::string tfArg = a.tf;
+  if (tfArg.empty()) {
+    tfArg = presetForVolumeName(volume.name());
+    if (tfArg.empty())
+      throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " +
+                       presetList() + ")");
+  }
+  TransferFunction tf = TransferFunction::load(resolveTransferFunction(tfArg));
+  if (!a.camera.empty()) return {volume, tf, Camera::load(a.camera), size};
+  const auto v = parseNumberList("--view", a.view, ',', 2);
+  Projection projection;
+  if (a.projection == "perspective") projection = Projection::Perspective;
+  else if (a.projection == "orthographic") projection = Projection::Orthographic;
+  else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
+  const WorldBox box = worldBox(volume);
+  Camera camera = Camera::orbit(box.lo, box.hi, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
+                                parseAxis(a.upAxis));
+  return {volume, tf, camera, size};
+}
+
+struct RenderArgs {
+  SceneArgs scene;
   double step = 0.5;
   std::string sampling = "uniform";
   double oversample = kDefaultOversampling;
@@ -160,43 +220,22 @@ struct RenderArgs {
 };
 
 int runRender(const RenderArgs& a) {
-  const glm::ivec2 size = parseSize(a.size);
+  parseSize(a.scene.size);
   std::optional<glm::vec3> background;
   if (!a.background.empty()) {
     const auto bg = parseNumberList("--background", a.background, ',', 3);
     background = glm::vec3(bg[0], bg[1], bg[2]);
   }
-  const fs::path out = a.out.empty() ? fs::path(fs::path(a.volume.path).stem().string() + ".png") : fs::path(a.out);
+  const fs::path out =
+      a.out.empty() ? fs::path(fs::path(a.scene.volume.path).stem().string() + ".png") : fs::path(a.out);
   checkImageOutputPath(out);  // fail before any work, not after it
   if (!a.stats.empty()) checkOutputFolder(a.stats);
 
-  Volume volume = loadFromArgs(a.volume);
-  std::string tfArg = a.tf;
-  if (tfArg.empty()) {
-    tfArg = presetForVolumeName(volume.name());
-    if (tfArg.empty())
-      throw UsageError("no --tf given and no preset matches volume '" + volume.name() +
-                       "' (presets: " + [] {
-                         std::string s;
-                         for (const auto& p : transferFunctionPresets()) s += (s.empty() ? "" : ", ") + p;
-                         return s;
-                       }() + ")");
-  }
-  TransferFunction tf = TransferFunction::load(resolveTransferFunction(tfArg));
-
-  const double aspect = double(size.x) / double(size.y);
-  std::optional<Camera> camera;
-  if (!a.camera.empty()) {
-    camera = Camera::load(a.camera);
-  } else {
-    const auto v = parseNumberList("--view", a.view, ',', 2);
-    Projection projection;
-    if (a.projection == "perspective") projection = Projection::Perspective;
-    else if (a.projection == "orthographic") projection = Projection::Orthographic;
-    else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
-    const WorldBox box = worldBox(volume);
-    camera = Camera::orbit(box.lo, box.hi, v[0], v[1], aspect, projection, a.fov, parseAxis(a.upAxis));
-  }
+  Scene scene = loadScene(a.scene);
+  const Volume& volume = scene.volume;
+  const TransferFunction& tf = scene.tf;
+  const glm::ivec2 size = scene.size;
+  const std::optional<Camera> camera = scene.camera;
 
   RenderOptions options;
   options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep);
@@ -246,6 +285,79 @@ int runRender(const RenderArgs& a) {
                 s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels,
                 (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
                 s.samplesPerSecond() * 1e-6, s.threads);
+  return 0;
+}
+
+struct CompareArgs {
+  SceneArgs scene;
+  std::string report;
+  std::string steps = "4,2,1,0.5,0.25,0.125";
+  std::string oversample = "0.5,1,2,4";
+  std::string windows = "2,4,8";
+  double truthStep = 1.0 / 16.0;
+  int refinements = 4;
+  bool noGlobal = false, noKraus = false, jitter = false, quiet = false;
+  double minStep = kDefaultMinStepVoxels;
+  std::optional<double> tfBandwidth;
+  int threads = 0;
+};
+
+std::vector<double> parseList(const std::string& option, const std::string& text) {
+  std::vector<double> values;
+  if (text.empty() || text == "none") return values;
+  const std::size_t n = std::size_t(std::count(text.begin(), text.end(), ',')) + 1;
+  return parseNumberList(option, text, ',', n);
+}
+
+int runCompare(const CompareArgs& a, const std::string& commandLine) {
+  parseSize(a.scene.size);
+  if (a.report.empty()) throw UsageError("--report DIR is required");
+  const fs::path reportParent = fs::absolute(a.report).lexically_normal().parent_path();
+  if (!fs::is_directory(reportParent))
+    throw InputError("report folder '" + a.report + "': its parent '" + reportParent.string() + "' does not exist");
+  SweepConfig config;
+  config.uniformSteps = parseList("--steps", a.steps);
+  config.oversampling = parseList("--oversample", a.oversample);
+  config.windows.clear();
+  for (double w : parseList("--windows", a.windows)) {
+    if (w != std::floor(w) || w < 1) throw UsageError("--windows '" + a.windows + "': windows are whole voxels >= 1");
+    config.windows.push_back(int(w));
+  }
+  config.global = !a.noGlobal;
+  config.kraus = !a.noKraus;
+  config.truthStepVoxels = a.truthStep;
+  config.maxTruthRefinements = a.refinements;
+  config.minStepVoxels = a.minStep;
+  config.tfBandwidth = a.tfBandwidth;
+  config.jitter = a.jitter;
+  config.threads = a.threads;
+
+  const Scene scene = loadScene(a.scene);
+  const RayCaster caster(scene.volume, scene.tf);
+  const auto start = std::chrono::steady_clock::now();
+  const Comparison c = runComparison(caster, scene.camera, scene.size.x, scene.size.y, config,
+                                     [&](std::size_t i, std::size_t n, const std::string& what) {
+    if (a.quiet) return;
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "[%zu/%zu %6.1fs] %s\n", i + 1, n, t, what.c_str());
+  });
+  ReportInfo info{scene.volume.sourcePath().string(), scene.tf.name(), scene.camera.toJson(), commandLine,
+                  scene.size.x, scene.size.y};
+  writeReport(c, info, a.report);
+
+  std::printf("truth: uniform %g voxels, convergence %.2f dB vs best sweep %.2f dB (%s%s)\n", c.truthStepVoxels,
+              c.truthConvergenceSnr, c.bestSweepSnr, c.truthGoodEnough ? "good enough" : "NOT good enough",
+              c.truthRefinements ? ", refined automatically" : "");
+  std::printf("%-22s %10s %12s %12s %9s %9s %9s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
+              "PSNR dB");
+  for (const SweepRun& r : c.runs)
+    std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f\n", r.label.c_str(), r.stepVoxels,
+                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero,
+                r.stats.renderSeconds, r.errors.snr, r.errors.psnr);
+  const Dominance d = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
+  std::printf("adaptive front dominates uniform on %zu of %zu comparable points%s\n", d.dominated, d.compared,
+              d.holds() ? " (dominates)" : "");
+  std::printf("report: %s/index.html\n", a.report.c_str());
   return 0;
 }
 
@@ -350,16 +462,7 @@ int main(int argc, char** argv) {
 
   RenderArgs render;
   CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
-  addVolumeOptions(renderCmd, render.volume);
-  renderCmd->add_option("--tf", render.tf, "Transfer function: a JSON file or a preset name (default: the "
-                                           "preset matching the volume's name)");
-  renderCmd->add_option("--camera", render.camera, "Camera JSON file (overrides --view)");
-  renderCmd->add_option("--view", render.view, "Orbit view 'azimuth,elevation' in degrees around the volume")->capture_default_str();
-  renderCmd->add_option("--projection", render.projection, "perspective or orthographic (for --view)")->capture_default_str();
-  renderCmd->add_option("--up", render.upAxis, "World axis the --view orbit turns about and keeps up (+x +y +z -x -y -z)")
-      ->capture_default_str();
-  renderCmd->add_option("--fov", render.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
-  renderCmd->add_option("--size", render.size, "Image size WxH in pixels")->capture_default_str();
+  addSceneOptions(renderCmd, render.scene, "512x512");
   renderCmd->add_option("--sampling", render.sampling,
                         "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
                         "adaptive (paper 4.1)")->capture_default_str();
@@ -381,6 +484,31 @@ int main(int argc, char** argv) {
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
 
+  CompareArgs compare;
+  CLI::App* compareCmd = app.add_subcommand(
+      "compare", "Render a fine-step ground truth and a sweep of step policies; report SNR against samples");
+  addSceneOptions(compareCmd, compare.scene, "128x128");
+  compareCmd->add_option("--report", compare.report, "Report folder (index.html, results.csv/json, plots, images)")
+      ->required();
+  compareCmd->add_option("--steps", compare.steps, "Uniform steps in voxels, comma separated ('none' for none)")
+      ->capture_default_str();
+  compareCmd->add_option("--oversample", compare.oversample, "Oversampling factors q for global, kraus, adaptive")
+      ->capture_default_str();
+  compareCmd->add_option("--windows", compare.windows, "Adaptive windows W in voxels")->capture_default_str();
+  compareCmd->add_option("--truth-step", compare.truthStep, "Ground-truth uniform step in voxels")
+      ->capture_default_str();
+  compareCmd->add_option("--truth-refinements", compare.refinements,
+                         "Halve the truth step up to this many times until it is 10 dB better than the sweep")
+      ->capture_default_str();
+  compareCmd->add_flag("--no-global", compare.noGlobal, "Leave out the global eq. 13 runs");
+  compareCmd->add_flag("--no-kraus", compare.noKraus, "Leave out the Kraus runs");
+  compareCmd->add_option("--min-step", compare.minStep, "Smallest step in voxels (Nyquist modes)")
+      ->capture_default_str();
+  compareCmd->add_option("--tf-bandwidth", compare.tfBandwidth, "Override v_g (cycles per data unit)");
+  compareCmd->add_flag("--jitter", compare.jitter, "Jitter the first step of every ray");
+  compareCmd->add_option("--threads", compare.threads, "Worker threads (0 = all)")->capture_default_str();
+  compareCmd->add_flag("--quiet,-q", compare.quiet, "No progress lines on stderr");
+
   InfoArgs info;
   CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory; "
                                                  "with --tf, the Nyquist estimates");
@@ -398,6 +526,12 @@ int main(int argc, char** argv) {
     if (renderCmd->parsed()) {
       command = "nyqvol render";
       return runRender(render);
+    }
+    if (compareCmd->parsed()) {
+      command = "nyqvol compare";
+      std::string commandLine = "nyqvol";
+      for (int i = 1; i < argc; ++i) commandLine += std::string(" ") + argv[i];
+      return runCompare(compare, commandLine);
     }
     if (infoCmd->parsed()) {
       command = "nyqvol info";
