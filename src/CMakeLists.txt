@@ -8,7 +8,9 @@ add_library(nyqvol SHARED
   metrics.cpp
   nyquist.cpp
   plot.cpp
+  preintegration.cpp
   ray_caster.cpp
+  spectrum.cpp
   transfer_function.cpp
   volume.cpp
   volume_io.cpp

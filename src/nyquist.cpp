@@ -30,11 +30,12 @@ double nyquistStep(double tfBandwidth, double maxDerivative, double oversampling
   return 1.0 / (2.0 * oversampling * vh);  // inf * anything stays inf; 1/inf = 0 never happens for finite q
 }
 
-double krausStep(double tfBandwidth, double dataBandwidth, double oversampling) {
+double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, double oversampling) {
   requireNonNegative(tfBandwidth, "transfer-function bandwidth");
   requireNonNegative(dataBandwidth, "data bandwidth");
+  requireNonNegative(dataRange, "data range");
   requirePositive(oversampling, "oversampling");
-  const double v = M_PI * dataBandwidth * tfBandwidth;
+  const double v = M_PI * dataBandwidth * tfBandwidth * dataRange;
   if (v == 0.0) return std::numeric_limits<double>::infinity();
   return 1.0 / (2.0 * oversampling * v);
 }

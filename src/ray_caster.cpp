@@ -147,6 +147,9 @@ struct TileStats {
   double smallestStep = kInf;
 };
 
+/// The range R the Kraus bound scales v_g by (the bound is derived for data in [0, 1]).
+double dataRange(const Volume& volume) { return double(volume.maxValue()) - double(volume.minValue()); }
+
 double clampUniform(double step, double minStep, double diagonal) {
   return std::clamp(step, minStep, std::max(diagonal, minStep));
 }
@@ -309,7 +312,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
       } else if constexpr (std::is_same_v<P, KrausStep>) {
         stats.dataBandwidth = caster.dataBandwidth();
         stats.stepVoxels =
-            clampUniform(krausStep(stats.tfBandwidth, stats.dataBandwidth, p.oversampling), p.minStepVoxels, diagonal);
+            clampUniform(krausStep(stats.tfBandwidth, stats.dataBandwidth, dataRange(volume), p.oversampling), p.minStepVoxels, diagonal);
         out.march = UniformMarch{stats.stepVoxels};
       } else {
         stats.windowVoxels = p.windowVoxels;
@@ -458,7 +461,7 @@ SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, 
   s.vh = s.tfBandwidth * s.maxGradient;
   s.globalStep = clampUniform(nyquistStep(s.tfBandwidth, s.maxGradient, oversampling), minStepVoxels, diagonal);
   s.dataBandwidth = caster.dataBandwidth();
-  s.krausStep = clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, oversampling), minStepVoxels, diagonal);
+  s.krausStep = clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, dataRange(volume), oversampling), minStepVoxels, diagonal);
 
   const auto filtered = caster.filteredGradient(adaptiveFilterWindow(windowVoxels));
   const auto acc = filtered->getConstAccessor();

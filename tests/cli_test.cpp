@@ -220,3 +220,14 @@ TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli
                         bad),
                     "missing", bad);
 }
+
+TEST_CASE("nyqvol spectrum prints the estimates and writes its pictures", "[cli]") {
+  const fs::path dir = scratch("spectrum");
+  const Run r = run("spectrum --preset mixture --json --spectra '" + (dir / "spectra.svg").string() + "'", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(fs::exists(dir / "spectra.svg"));
+  CHECK_NOTHROW(nlohmann::json::parse(r.out));
+  const fs::path bad = scratch("spectrum-bad");
+  requireInputError(run("spectrum --preset no_such_preset", bad), "no_such_preset", bad);
+}

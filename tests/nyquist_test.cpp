@@ -75,10 +75,12 @@ TEST_CASE("the global step of a linear ramp is 1/(2 q v_g a) exactly", "[nyquist
 
 TEST_CASE("the step estimators follow eq. 13 and the Kraus bound", "[nyquist]") {
   CHECK(nyquistStep(0.02, 5.0, 2.0) == Approx(1.0 / (2.0 * 2.0 * 0.1)).epsilon(1e-15));
-  CHECK(krausStep(0.02, 0.1, 2.0) == Approx(1.0 / (2.0 * 2.0 * M_PI * 0.002)).epsilon(1e-15));
+  CHECK(krausStep(0.02, 0.1, 1.0, 2.0) == Approx(1.0 / (2.0 * 2.0 * M_PI * 0.002)).epsilon(1e-15));
+  // data of range R: g's frequency per unit of [0,1]-scaled data is v_g R
+  CHECK(krausStep(0.02, 0.1, 255.0, 2.0) == Approx(1.0 / (2.0 * 2.0 * M_PI * 0.002 * 255.0)).epsilon(1e-15));
   CHECK(std::isinf(nyquistStep(0.0, 5.0, 2.0)));
   CHECK(std::isinf(nyquistStep(0.02, 0.0, 2.0)));
-  CHECK(std::isinf(krausStep(0.0, 0.3, 2.0)));
+  CHECK(std::isinf(krausStep(0.0, 0.3, 1.0, 2.0)));
   CHECK_THROWS_AS(nyquistStep(0.02, 5.0, 0.0), std::invalid_argument);
   CHECK_THROWS_AS(nyquistStep(-1.0, 5.0, 2.0), std::invalid_argument);
   CHECK_THROWS_AS(nyquistStep(0.02, std::nan(""), 2.0), std::invalid_argument);

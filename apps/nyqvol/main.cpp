@@ -1,6 +1,7 @@
 // nyqvol: the command-line renderer. Parsing, printing and exit codes only; the work is the library's.
 // Exit status: 0 success, 2 usage or input error (one line on stderr), 1 internal failure.
 #include "progress.h"
+#include "spectrum_command.h"
 
 #include <nyqvol/camera.h>
 #include <nyqvol/evaluation.h>
@@ -520,6 +521,8 @@ int main(int argc, char** argv) {
   infoCmd->add_option("--min-step", info.minStep, "Smallest step in voxels")->capture_default_str();
   infoCmd->add_option("--tf-bandwidth", info.tfBandwidth, "Override v_g (cycles per data unit)");
 
+  CLI::App* spectrumCmd = nyqvol::app::addSpectrumCommand(app);
+
   const char* command = "nyqvol";
   try {
     app.parse(argc, argv);
@@ -532,6 +535,10 @@ int main(int argc, char** argv) {
       std::string commandLine = "nyqvol";
       for (int i = 1; i < argc; ++i) commandLine += std::string(" ") + argv[i];
       return runCompare(compare, commandLine);
+    }
+    if (spectrumCmd->parsed()) {
+      command = "nyqvol spectrum";
+      return nyqvol::app::runSpectrumCommand();
     }
     if (infoCmd->parsed()) {
       command = "nyqvol info";

@@ -67,9 +67,11 @@ inline constexpr int kDefaultWindowVoxels = 4;
 /// negative or NaN v_g or m.
 double nyquistStep(double tfBandwidth, double maxDerivative, double oversampling);
 
-/// The earlier bound (Kraus; paper §2.1, §3.6): essential frequency pi v_f v_g, step
-/// 1 / (2 q pi v_f v_g); v_f in cycles per voxel. +infinity when the product is 0.
-double krausStep(double tfBandwidth, double dataBandwidth, double oversampling);
+/// The earlier bound (Kraus; paper §2.1, §3.6): essential frequency pi v_f v_g, derived for data
+/// scaled to [0, 1]; for data of range R (data units) g's frequency per unit of scaled data is
+/// v_g R, so the step is 1 / (2 q pi v_f v_g R). v_f in cycles per voxel, v_g in cycles per data
+/// unit. +infinity when the product is 0.
+double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, double oversampling);
 
 /// The §4.1 local step: nyquistStep(v_g, m, q) clamped to [minStepVoxels, windowVoxels];
 /// m = 0 gives windowVoxels. Never NaN: huge m gives minStepVoxels.
