@@ -1,6 +1,7 @@
 add_library(nyqvol SHARED
   bandwidth.cpp
   camera.cpp
+  empty_space.cpp
   evaluation.cpp
   image.cpp
   io.cpp
@@ -10,8 +11,10 @@ add_library(nyqvol SHARED
   plot.cpp
   preintegration.cpp
   ray_caster.cpp
+  sampler.cpp
   spectrum.cpp
   transfer_function.cpp
+  transfer_function_2d.cpp
   volume.cpp
   volume_io.cpp
 )

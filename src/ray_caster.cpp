@@ -1,4 +1,5 @@
 #include <nyqvol/ray_caster.h>
+#include <nyqvol/empty_space.h>
 #include <nyqvol/max_filter.h>
 #include <nyqvol/sampler.h>
 
@@ -66,42 +67,77 @@ bool segment(const Sampler& sampler, const TransferFunction& tf, const IndexRay&
   return true;
 }
 
-/// A resolved uniform march (uniform, global and kraus policies). Boundaries sit at
-/// t0 + (j + i) step with j the jitter fraction (the first segment is j * step long), computed
-/// from i rather than accumulated, so long rays do not drift.
+/// A resolved uniform march (uniform, global and kraus policies). Segment i spans
+/// [b(i-1), b(i)] with b(i) = t0 + j step + i step, j the jitter fraction (the first segment is
+/// j step long), computed from i rather than accumulated, so long rays do not drift.
+/// Skipping (when `skip` is set) drops segments whose midpoint lies in an empty macro-cell, and
+/// every later one whose midpoint lies before the ray leaves that cell: their samples have tau = 0,
+/// which composites to exactly nothing, so the image is bit for bit the one without skipping.
 struct UniformMarch {
   double step;
   template <class Sampler>
   void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
-                  Compositor& comp, RayResult& r) const {
+                  const EmptySpaceSkipper* skip, Compositor& comp, RayResult& r) const {
     r.smallestStep = step;
     const double first = ray.jitter * step;
-    double a = ray.t0;
+    const double base = ray.t0 + first;  // b(i) = base + i step
     for (std::uint64_t i = 0;; ++i) {
+      const double a = i == 0 ? ray.t0 : base + double(i - 1) * step;
       if (!(a < ray.t1)) break;
-      const double b = std::min(ray.t0 + first + double(i) * step, ray.t1);
+      const double b = std::min(base + double(i) * step, ray.t1);
       if (!(b > a)) break;  // step below the resolution of t: nothing more to integrate
+      if (skip) {
+        glm::ivec3 cell;
+        if (skip->emptyAt(ray.origin + ray.direction * (0.5 * (a + b)), cell)) {
+          // Midpoint of segment k >= 1 is base + (k - 1/2) step; skip every k < j, where
+          // j = floor(X + 1/2) with X = (exit - base) / step keeps midpoint(j - 1) <= exit - step.
+          const double exit = skip->exitT(ray.origin, ray.direction, cell);
+          const double x = (exit - base) / step;
+          std::uint64_t j = i + 1;
+          if (x > 0.5) j = std::max(j, std::uint64_t(std::floor(x + 0.5)));
+          const double next = std::min(base + double(j - 1) * step, ray.t1);
+          r.samplesSkipped += j - i;
+          r.skippedLength += next - a;
+          i = j - 1;
+          continue;
+        }
+      }
       if (!segment(sampler, tf, ray, a, b, earlyExit, comp, r)) break;
-      a = b;
     }
   }
 };
 
 /// The §4.1 adaptive march (see AdaptiveStep for why two cell-max lookups bound each segment).
-struct AdaptiveMarch {
-  const openvdb::FloatGrid* filtered;
+/// With skipping, a segment start inside an empty macro-cell jumps to where the ray leaves the
+/// cell: the whole interval lies in the cell, so tau = 0 on it. Later sample positions then
+/// differ from the unskipped march (both are valid adaptive discretisations).
+template <class Lookup>
+struct AdaptiveMarchT {
+  const Lookup* lookupSource;
   glm::ivec3 lo, hi;
   double tfBandwidth, oversampling, minStep, window;
 
   double stepFor(double m) const { return adaptiveStep(tfBandwidth, m, oversampling, minStep, window); }
 
-  template <class Sampler>
+  template <class Sampler, class CellMax>
   void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
-                  Compositor& comp, RayResult& r, const CellMaxSampler& lookup) const {
+                  const EmptySpaceSkipper* skip, Compositor& comp, RayResult& r, const CellMax& lookup) const {
     double a = ray.t0;
     double fraction = ray.jitter;
     r.smallestStep = kInf;
     while (a < ray.t1) {
+      if (skip) {
+        glm::ivec3 cell;
+        const glm::dvec3 p = ray.origin + ray.direction * a;
+        if (skip->emptyAt(p, cell)) {
+          const double exit = std::min(skip->exitT(ray.origin, ray.direction, cell), ray.t1);
+          if (exit > a) {
+            r.skippedLength += exit - a;
+            a = exit;
+            continue;
+          }
+        }
+      }
       // A guess from the segment start, then the bound from the guessed segment's midpoint; the
       // final segment lies inside the guessed one, which the midpoint lookup covers.
       const double guess = stepFor(lookup.cellMax(ray.origin + ray.direction * a));
@@ -116,6 +152,8 @@ struct AdaptiveMarch {
     }
   }
 };
+using AdaptiveMarch = AdaptiveMarchT<openvdb::FloatGrid>;
+using DenseAdaptiveMarch = AdaptiveMarchT<DenseGrid>;
 
 std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray) {
   const glm::dmat4& m = volume.worldToIndex();
@@ -142,8 +180,8 @@ double jitterFraction(glm::ivec2 pixel) {
 }
 
 struct TileStats {
-  std::uint64_t raysHit = 0, raysTerminatedEarly = 0, samples = 0, samplesNonzero = 0;
-  double marchedLength = 0.0;
+  std::uint64_t raysHit = 0, raysTerminatedEarly = 0, samples = 0, samplesNonzero = 0, samplesSkipped = 0;
+  double marchedLength = 0.0, skippedLength = 0.0;
   double smallestStep = kInf;
 };
 
@@ -158,8 +196,11 @@ double clampUniform(double step, double minStep, double diagonal) {
 
 struct RayCaster::Cache {
   std::mutex mutex;
+  std::shared_ptr<const DenseGrid> dense;
+  std::shared_ptr<const MacroCells> macroCells;
   openvdb::FloatGrid::ConstPtr gradient;
   std::map<int, openvdb::FloatGrid::ConstPtr> filtered;
+  std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient;
 };
 
@@ -256,6 +297,27 @@ openvdb::FloatGrid::ConstPtr RayCaster::filteredGradient(int windowVoxels) const
   return slot;
 }
 
+std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->dense) mCache->dense = std::make_shared<const DenseGrid>(denseCopy(mVolume));
+  return mCache->dense;
+}
+
+std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
+  const auto dense = denseVolume();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->macroCells) mCache->macroCells = std::make_shared<const MacroCells>(*dense);
+  return mCache->macroCells;
+}
+
+std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradient(int windowVoxels) const {
+  const auto filtered = filteredGradient(windowVoxels);
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  auto& slot = mCache->denseFiltered[windowVoxels];
+  if (!slot) slot = std::make_shared<const DenseGrid>(denseCopy(*filtered, mVolume.indexMin(), mVolume.dims()));
+  return slot;
+}
+
 double RayCaster::tfBandwidth() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   if (!mCache->tfBandwidth) mCache->tfBandwidth = transferFunctionBandwidth(mTransferFunction);
@@ -282,10 +344,16 @@ double RayCaster::maxGradient() const {
 namespace {
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
-using Resolved = std::variant<UniformMarch, AdaptiveMarch>;
+using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch>;
 struct ResolvedPolicy {
   Resolved march;
-  openvdb::FloatGrid::ConstPtr filtered;  ///< keeps AdaptiveMarch::filtered alive
+  openvdb::FloatGrid::ConstPtr filtered;           ///< keeps AdaptiveMarch's grid alive
+  std::shared_ptr<const DenseGrid> denseFiltered;  ///< keeps DenseAdaptiveMarch's grid alive
+  std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
+  std::shared_ptr<const MacroCells> macroCells;
+  std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
+  EmptySpaceSkipper skipper;
+  bool skip = false;
 };
 
 /// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
@@ -294,7 +362,9 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   const double diagonal = glm::length(glm::dvec3(hi - lo));
-  ResolvedPolicy out{UniformMarch{0.0}, nullptr};
+  ResolvedPolicy out;
+  out.march = UniformMarch{0.0};
+  const bool dense = options.sampler == SamplerKind::Dense;
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
@@ -317,38 +387,71 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
       } else {
         stats.windowVoxels = p.windowVoxels;
         stats.maxGradient = caster.maxGradient();
-        out.filtered = caster.filteredGradient(adaptiveFilterWindow(p.windowVoxels));
-        out.march = AdaptiveMarch{out.filtered.get(), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
-                                  double(p.windowVoxels)};
+        const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
+        if (dense) {
+          out.denseFiltered = caster.denseFilteredGradient(filterWindow);
+          out.march = DenseAdaptiveMarch{out.denseFiltered.get(), lo, hi, stats.tfBandwidth, p.oversampling,
+                                         p.minStepVoxels, double(p.windowVoxels)};
+        } else {
+          out.filtered = caster.filteredGradient(filterWindow);
+          out.march = AdaptiveMarch{out.filtered.get(), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
+                                    double(p.windowVoxels)};
+        }
       }
     }
   }, options.step);
+  if (dense) out.dense = caster.denseVolume();
+  if (options.skipEmpty) {
+    // Only the classification depends on the transfer function; the cells are kept per volume.
+    out.macroCells = caster.macroCells();
+    out.empty = out.macroCells->classify(caster.transferFunction());
+    out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
+    out.skip = true;
+  }
+  stats.sampler = dense ? "dense" : "openvdb";
+  stats.skipping = options.skipEmpty;
   return out;
 }
 
 /// Per-task query state for a march kind: the value sampler, and for adaptive the cell-max lookup.
-template <class March>
+template <class March, class ValueSampler>
 struct TaskSamplers {
-  TaskSamplers(const Volume& volume, const March& march) : value(volume) {
-    if constexpr (std::is_same_v<March, AdaptiveMarch>) lookup.emplace(*march.filtered, march.lo, march.hi);
+  TaskSamplers(const ValueSampler& v, const March& march) : value(v) {
+    if constexpr (std::is_same_v<March, AdaptiveMarch>) lookup.emplace(*march.lookupSource, march.lo, march.hi);
+    if constexpr (std::is_same_v<March, DenseAdaptiveMarch>) lookup.emplace(*march.lookupSource);
   }
-  VdbSampler value;
-  std::optional<CellMaxSampler> lookup;
+  ValueSampler value;
+  using Lookup = std::conditional_t<std::is_same_v<March, DenseAdaptiveMarch>, DenseCellMaxSampler, CellMaxSampler>;
+  std::optional<Lookup> lookup;
 };
 
-template <class March>
-RayResult traceWith(const March& march, const TaskSamplers<March>& samplers, const TransferFunction& tf,
-                    IndexRay ray, const RenderOptions& options, glm::ivec2 pixel) {
+template <class March, class ValueSampler>
+RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TransferFunction& tf,
+                    IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
   RayResult r;
   r.hit = true;
   if (options.jitter) ray.jitter = jitterFraction(pixel);
   Compositor comp;
-  if constexpr (std::is_same_v<March, AdaptiveMarch>)
-    march(samplers.value, tf, ray, options.earlyExitThreshold, comp, r, *samplers.lookup);
+  if constexpr (std::is_same_v<March, UniformMarch>)
+    march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r);
   else
-    march(samplers.value, tf, ray, options.earlyExitThreshold, comp, r);
+    march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r, *samplers.lookup);
   r.rgba = glm::vec4(glm::vec3(comp.color), float(1.0 - comp.transmittance));
   return r;
+}
+
+/// Calls f(march, valueSamplerFactory) once for the resolved march and sampler kind: the only
+/// dispatch of a render.
+template <class F>
+void dispatch(const ResolvedPolicy& policy, const Volume& volume, F&& f) {
+  std::visit([&](const auto& march) {
+    if (policy.dense) {
+      const DenseGrid* grid = policy.dense.get();
+      f(march, [grid] { return DenseSampler(*grid); });
+    } else {
+      f(march, [&volume] { return VdbSampler(volume); });
+    }
+  }, policy.march);
 }
 
 }  // namespace
@@ -359,11 +462,15 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
   const auto ray = toIndexRay(mVolume, worldRay);
   if (!ray) return {};
-  return std::visit([&](const auto& march) {
+  RayResult result;
+  dispatch(policy, mVolume, [&](const auto& march, auto makeSampler) {
     using M = std::decay_t<decltype(march)>;
-    const TaskSamplers<M> samplers(mVolume, march);
-    return traceWith(march, samplers, mTransferFunction, *ray, options, pixel);
-  }, policy.march);
+    using S = decltype(makeSampler());
+    const TaskSamplers<M, S> samplers(makeSampler(), march);
+    result = traceWith(march, samplers, mTransferFunction, *ray, options, policy.skip ? &policy.skipper : nullptr,
+                       pixel);
+  });
+  return result;
 }
 
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
@@ -393,13 +500,15 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
 
   const auto renderStart = Clock::now();
   Image& image = result.image;
-  // One instantiation of the tile loop per march kind: no dispatch inside the loop.
-  std::visit([&](const auto& march) {
+  // One instantiation of the tile loop per march and sampler kind: no dispatch inside the loop.
+  const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
+  dispatch(policy, mVolume, [&](const auto& march, auto makeSampler) {
     using M = std::decay_t<decltype(march)>;
+    using S = decltype(makeSampler());
     arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tileCount, 1),
                         [&](const tbb::blocked_range<std::size_t>& range) {
-        const TaskSamplers<M> samplers(mVolume, march);  // accessors are per task, not shared
+        const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
         for (std::size_t t = range.begin(); t != range.end(); ++t) {
           const int x0 = int(t % std::size_t(tilesX)) * tile;
           const int y0 = int(t / std::size_t(tilesX)) * tile;
@@ -413,13 +522,15 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                 image.at(x, y) = glm::vec4(0.0f);
                 continue;
               }
-              const RayResult rr = traceWith(march, samplers, mTransferFunction, *ray, options, {x, y});
+              const RayResult rr = traceWith(march, samplers, mTransferFunction, *ray, options, skip, {x, y});
               image.at(x, y) = rr.rgba;
               ++ts.raysHit;
               ts.raysTerminatedEarly += rr.terminatedEarly;
               ts.samples += rr.samples;
               ts.samplesNonzero += rr.samplesNonzero;
+              ts.samplesSkipped += rr.samplesSkipped;
               ts.marchedLength += rr.marchedLength;
+              ts.skippedLength += rr.skippedLength;
               if (rr.samples > 0) ts.smallestStep = std::min(ts.smallestStep, rr.smallestStep);
             }
           }
@@ -428,7 +539,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
         }
       }, tbb::simple_partitioner());
     });
-  }, policy.march);
+  });
   stats.renderSeconds = secondsSince(renderStart);
 
   // Summed in tile order, so the totals (marchedLength included) do not depend on scheduling.
@@ -438,7 +549,9 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
     stats.raysTerminatedEarly += ts.raysTerminatedEarly;
     stats.samples += ts.samples;
     stats.samplesNonzero += ts.samplesNonzero;
+    stats.samplesSkipped += ts.samplesSkipped;
     stats.marchedLength += ts.marchedLength;
+    stats.skippedLength += ts.skippedLength;
     smallest = std::min(smallest, ts.smallestStep);
   }
   stats.meanStepVoxels = stats.samples > 0 ? stats.marchedLength / double(stats.samples) : 0.0;
@@ -498,6 +611,8 @@ std::string RenderStats::toJson() const {
   j["max_gradient"] = maxGradient;
   j["data_bandwidth"] = dataBandwidth;
   j["jitter"] = jitter;
+  j["sampler"] = sampler;
+  j["skipping"] = skipping;
   j["width"] = width;
   j["height"] = height;
   j["rays"] = rays;

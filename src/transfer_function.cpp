@@ -76,13 +76,6 @@ double requireNumber(const Json& obj, const char* key, const std::string& where,
   return it->get<double>();
 }
 
-/// Index of the segment [x[i-1], x[i]) holding v, as upper_bound: at a step (equal values) the
-/// right-hand point wins for v >= its value, and values beyond the ends clamp. (A branch-free
-/// search measured no faster for the handful of points a transfer function has.)
-inline std::size_t upperIndex(const std::vector<float>& values, float v) {
-  return static_cast<std::size_t>(std::upper_bound(values.begin(), values.end(), v) - values.begin());
-}
-
 fs::path presetFolder() { return dataDirectory() / "tf"; }
 
 }  // namespace
@@ -91,8 +84,37 @@ TransferFunction::TransferFunction(std::vector<TfPoint> points, std::array<doubl
                                    std::string name)
     : mPoints(std::move(points)), mDomain(domain), mName(std::move(name)) {
   validate(mPoints, mDomain, mName);
-  mValues.reserve(mPoints.size());
-  for (const TfPoint& p : mPoints) mValues.push_back(static_cast<float>(p.value));
+  buildLookup();
+}
+
+void TransferFunction::buildLookup() {
+  mValues.clear();
+  mExtinctions.clear();
+  for (const TfPoint& p : mPoints) {
+    mValues.push_back(static_cast<float>(p.value));
+    mExtinctions.push_back(static_cast<float>(p.extinction));
+  }
+  // About four buckets per point keeps the scan to a step or two; at least one bucket.
+  const std::size_t buckets = std::max<std::size_t>(1, 4 * mValues.size());
+  const float span = mValues.back() - mValues.front();
+  mBucketScale = span > 0.0f ? float(buckets) / span : 0.0f;
+  mBucketStart.assign(buckets, 0);
+  std::vector<std::uint32_t> count(buckets + 1, 0);
+  for (float v : mValues) ++count[bucketOf(v) + 1];
+  for (std::size_t b = 1; b < buckets; ++b) count[b] += count[b - 1];
+  for (std::size_t b = 0; b < buckets; ++b) mBucketStart[b] = count[b];
+  mNonzeroBefore.assign(mPoints.size() + 1, 0);
+  for (std::size_t i = 0; i < mPoints.size(); ++i)
+    mNonzeroBefore[i + 1] = mNonzeroBefore[i] + (mPoints[i].extinction > 0.0 ? 1u : 0u);
+}
+
+bool TransferFunction::zeroExtinctionOver(float lo, float hi) const {
+  if (extinction(lo) != 0.0f || extinction(hi) != 0.0f) return false;
+  // Points with value in [lo, hi]: from lower_bound(lo) (= upper_bound of the float below lo)
+  // to upper_bound(hi).
+  const std::size_t first = upperIndex(std::nextafter(lo, -std::numeric_limits<float>::infinity()));
+  const std::size_t last = upperIndex(hi);
+  return last <= first || mNonzeroBefore[last] == mNonzeroBefore[first];
 }
 
 TransferFunction TransferFunction::parse(std::string_view jsonText, const std::string& sourceName) {
@@ -146,29 +168,6 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
 
 TransferFunction TransferFunction::load(const fs::path& path) {
   return parse(readFile(path), path.string());
-}
-
-TfSample TransferFunction::operator()(float v) const {
-  const std::size_t i = upperIndex(mValues, v);
-  if (i == 0) return {mPoints.front().color, static_cast<float>(mPoints.front().extinction)};
-  if (i == mValues.size()) return {mPoints.back().color, static_cast<float>(mPoints.back().extinction)};
-  const TfPoint& a = mPoints[i - 1];
-  const TfPoint& b = mPoints[i];
-  // mValues[i] > mValues[i-1] here (upper_bound), so the division is safe.
-  const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
-  const float ea = static_cast<float>(a.extinction);
-  const float eb = static_cast<float>(b.extinction);
-  return {a.color + t * (b.color - a.color), ea + t * (eb - ea)};
-}
-
-float TransferFunction::extinction(float v) const {
-  const std::size_t i = upperIndex(mValues, v);
-  if (i == 0) return static_cast<float>(mPoints.front().extinction);
-  if (i == mValues.size()) return static_cast<float>(mPoints.back().extinction);
-  const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
-  const float ea = static_cast<float>(mPoints[i - 1].extinction);
-  const float eb = static_cast<float>(mPoints[i].extinction);
-  return ea + t * (eb - ea);
 }
 
 double TransferFunction::maxExtinction() const {

@@ -140,6 +140,7 @@ TEST_CASE("early termination stops rays below the threshold and errs by at most 
   const Volume slab = makeConstant({5, 5, 64}, 1.0f);
   const RayCaster caster(slab, constantTf({1.0f, 1.0f, 1.0f}, 0.5));
   RenderOptions exact = uniform(0.25);
+  exact.earlyExitThreshold = 0.0;
   RenderOptions early = exact;
   early.earlyExitThreshold = 0.01;
   const auto a = caster.render(lookAlongZ(2.0, 2.0), 1, 1, exact);

@@ -60,3 +60,25 @@ TEST_CASE("samples outside the active voxels read as the background", "[sampler]
   CHECK(sampler.value({1.5, 1.0, 1.0}) == Approx(4.0).margin(1e-6));
   CHECK(sampler.value({3.0, 3.0, 3.0}) == Approx(0.0).margin(1e-6));
 }
+
+TEST_CASE("the dense sampler equals the OpenVDB sampler at random positions", "[sampler]") {
+  // Float rounding of two trilinear evaluations in different orders, values up to ~1.
+  constexpr double kRounding = 1e-6;
+  for (const Volume& v : {makeMarschnerLobb(23), makeGaussianBlobs({17, 9, 30}, {{{8, 4, 12}, 3.0, 1.0}})}) {
+    const DenseGrid dense = denseCopy(v);
+    const DenseSampler fast(dense);
+    const VdbSampler reference(v);
+    std::mt19937 rng(3);
+    const glm::dvec3 hi = glm::dvec3(v.dims() - 1);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int i = 0; i < 5000; ++i) {
+      const glm::dvec3 p(u(rng) * hi.x, u(rng) * hi.y, u(rng) * hi.z);
+      REQUIRE(fast.value(p) == Approx(reference.value(p)).margin(kRounding));
+      const glm::dvec3 gf = fast.gradient(p), gr = reference.gradient(p);
+      for (int a = 0; a < 3; ++a) REQUIRE(gf[a] == Approx(gr[a]).margin(10 * kRounding));
+    }
+    // the corners of the domain
+    CHECK(fast.value(hi) == Approx(reference.value(hi)).margin(kRounding));
+    CHECK(fast.value(glm::dvec3(0.0)) == Approx(reference.value(glm::dvec3(0.0))).margin(kRounding));
+  }
+}

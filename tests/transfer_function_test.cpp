@@ -3,6 +3,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <random>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -357,4 +360,38 @@ TEST_CASE("dataDirectory ignores NYQVOL_DATA_DIR when it names a missing folder"
   const ScopedEnv env("NYQVOL_DATA_DIR", (fs::path(NYQVOL_TEST_TMP_DIR) / "no_such_data_dir").string());
   // The source tree's data/ folder exists in a build tree, so it is the fallback.
   CHECK(fs::equivalent(dataDirectory(), fs::path(NYQVOL_TEST_DATA_DIR)));
+}
+
+TEST_CASE("the bucketed lookup finds the same point as std::upper_bound", "[transfer_function]") {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-100.0, 300.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    std::vector<double> values(1 + trial % 9);
+    for (double& v : values) v = u(rng);
+    std::sort(values.begin(), values.end());
+    if (trial % 5 == 0 && values.size() > 2) values[1] = values[2];  // a step
+    std::vector<nyqvol::TfPoint> points;
+    for (double v : values) points.push_back({v, {0.5f, 0.5f, 0.5f}, std::fmod(std::abs(v), 3.0) < 1.0 ? 0.0 : 0.2});
+    const nyqvol::TransferFunction tf(points, {-100.0, 300.0}, "random");
+    std::vector<float> fv;
+    for (double v : values) fv.push_back(float(v));
+    for (int k = 0; k < 2000; ++k) {
+      const float v = float(u(rng) * 1.1);
+      const std::size_t expected = std::size_t(std::upper_bound(fv.begin(), fv.end(), v) - fv.begin());
+      REQUIRE(tf.upperIndex(v) == expected);
+    }
+    for (float v : fv) REQUIRE(tf.upperIndex(v) == std::size_t(std::upper_bound(fv.begin(), fv.end(), v) - fv.begin()));
+    // zeroExtinctionOver agrees with dense sampling of the range (and is never wrongly true)
+    for (int k = 0; k < 200; ++k) {
+      float a = float(u(rng)), b = float(u(rng));
+      if (a > b) std::swap(a, b);
+      bool zero = tf.extinction(a) == 0.0f && tf.extinction(b) == 0.0f;
+      for (float v : fv)
+        if (v >= a && v <= b && tf.extinction(v) > 0.0f) zero = false;
+      for (int s = 0; s <= 200; ++s)
+        if (tf.extinction(a + (b - a) * float(s) / 200.0f) > 0.0f) zero = false;
+      INFO("[" << a << ", " << b << "]");
+      if (tf.zeroExtinctionOver(a, b)) REQUIRE(zero);
+    }
+  }
 }

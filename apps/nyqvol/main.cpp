@@ -212,7 +212,9 @@ struct RenderArgs {
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   bool jitter = false;
-  double earlyExit = 0.0;
+  double earlyExit = kDefaultEarlyExit;
+  bool noSkip = false;
+  std::string sampler = "dense";
   int threads = 0;
   std::string out;
   std::string stats;
@@ -243,6 +245,10 @@ int runRender(const RenderArgs& a) {
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
   options.earlyExitThreshold = a.earlyExit;
+  options.skipEmpty = !a.noSkip;
+  if (a.sampler == "dense") options.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb") options.sampler = SamplerKind::OpenVdb;
+  else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
   options.threads = a.threads;
   validate(options);
   app::ProgressBar bar("rendering " + volume.name());
@@ -476,6 +482,9 @@ int main(int argc, char** argv) {
   renderCmd->add_option("--tf-bandwidth", render.tfBandwidth,
                         "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
   renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");
+  renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
+  renderCmd->add_option("--sampler", render.sampler, "Reconstruction path: dense (fast) or openvdb (tree accessors)")
+      ->capture_default_str();
   renderCmd->add_option("--early-exit", render.earlyExit,
                         "Stop a ray when its transmittance falls below T (0 = off)")->capture_default_str();
   renderCmd->add_option("--threads", render.threads, "Worker threads (0 = all)")->capture_default_str();

@@ -21,6 +21,9 @@
 
 namespace nyqvol {
 
+struct DenseGrid;
+class MacroCells;
+
 /// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
 /// end at the exit point.
 struct UniformStep {
@@ -66,12 +69,25 @@ using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, Adapt
 /// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive".
 std::string stepPolicyName(const StepPolicy& policy);
 
+/// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
+/// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
+enum class SamplerKind { Dense, OpenVdb };
+
+/// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
+/// colour per channel, below the ground truth's own convergence error (~1e-5 relative, README).
+inline constexpr double kDefaultEarlyExit = 1e-6;
+
 /// Render settings.
 struct RenderOptions {
   StepPolicy step = UniformStep{};
   /// Stop a ray once its transmittance T falls below this; 0 turns early termination off.
   /// The colour left out is at most T times the largest emitted colour.
-  double earlyExitThreshold = 0.0;
+  double earlyExitThreshold = kDefaultEarlyExit;
+  /// Reconstruction path (see SamplerKind).
+  SamplerKind sampler = SamplerKind::Dense;
+  /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
+  /// uniform policies (bit for bit); for adaptive, skipped intervals have tau = 0 exactly.
+  bool skipEmpty = true;
   /// Worker threads; 0 = all hardware threads. The image does not depend on it.
   int threads = 0;
   /// v_g override in cycles per data unit (`--tf-bandwidth`); default: transferFunctionBandwidth().
@@ -96,6 +112,8 @@ struct RenderStats {
   double tfBandwidth = 0.0;         ///< v_g used, cycles per data unit (0 for uniform)
   double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
   double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
+  std::string sampler;              ///< "dense" or "openvdb"
+  bool skipping = false;            ///< empty-space skipping on
   double meanStepVoxels = 0.0;      ///< marched length / segments
   double smallestStepVoxels = 0.0;  ///< smallest step chosen (before shortening at the exit)
   bool jitter = false;
@@ -105,9 +123,9 @@ struct RenderStats {
   std::uint64_t raysTerminatedEarly = 0;
   std::uint64_t samples = 0;        ///< every reconstruction of f
   std::uint64_t samplesNonzero = 0; ///< samples where tau > 0 (the paper's count)
-  std::uint64_t samplesSkipped = 0; ///< samples avoided by skipping (none yet)
+  std::uint64_t samplesSkipped = 0; ///< uniform segments skipped in empty macro-cells
   double marchedLength = 0.0;       ///< sum of clipped ray lengths marched, voxels
-  double skippedLength = 0.0;       ///< ray length skipped, voxels (none yet)
+  double skippedLength = 0.0;       ///< ray length skipped in empty macro-cells, voxels
   double earlyExitThreshold = 0.0;
   int threads = 0;
   double setupSeconds = 0.0;        ///< building derived data for this render
@@ -122,7 +140,9 @@ struct RayResult {
   glm::vec4 rgba{0.0f};             ///< premultiplied colour, alpha = 1 - T
   std::uint64_t samples = 0;
   std::uint64_t samplesNonzero = 0;
-  double marchedLength = 0.0;
+  std::uint64_t samplesSkipped = 0; ///< segments skipped in empty macro-cells (uniform policies)
+  double marchedLength = 0.0;       ///< length covered by sampled segments, voxels
+  double skippedLength = 0.0;       ///< length skipped, voxels
   double smallestStep = 0.0;        ///< smallest step chosen (infinity when no segment)
   bool hit = false;
   bool terminatedEarly = false;
@@ -157,6 +177,11 @@ class RayCaster {
   double tfBandwidth() const;
   double dataBandwidth() const;
   double maxGradient() const;
+  /// The dense copy of the domain (DenseSampler), the macro-cells, and a dense copy of a filtered
+  /// gradient grid; built on first use and kept.
+  std::shared_ptr<const DenseGrid> denseVolume() const;
+  std::shared_ptr<const MacroCells> macroCells() const;
+  std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
 
   const Volume& volume() const { return mVolume; }
   const TransferFunction& transferFunction() const { return mTransferFunction; }

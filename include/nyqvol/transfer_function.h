@@ -7,6 +7,7 @@
 #include <glm/glm.hpp>
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -46,10 +47,38 @@ class TransferFunction {
   /// Reads and parses a file. @throw InputError if it cannot be read, plus what parse() throws.
   static TransferFunction load(const std::filesystem::path& path);
 
-  /// Colour and extinction at data value v.
-  TfSample operator()(float v) const;
+  /// Colour and extinction at data value v (NaN reads as the last point, as upper_bound gives).
+  TfSample operator()(float v) const {
+    const std::size_t i = upperIndex(v);
+    if (i == 0) return {mPoints.front().color, mExtinctions.front()};
+    if (i == mValues.size()) return {mPoints.back().color, mExtinctions.back()};
+    // mValues[i] > mValues[i-1] here (upper_bound), so the division is safe.
+    const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
+    const glm::vec3& ca = mPoints[i - 1].color;
+    return {ca + t * (mPoints[i].color - ca), mExtinctions[i - 1] + t * (mExtinctions[i] - mExtinctions[i - 1])};
+  }
   /// Extinction alone at data value v.
-  float extinction(float v) const;
+  float extinction(float v) const {
+    const std::size_t i = upperIndex(v);
+    if (i == 0) return mExtinctions.front();
+    if (i == mValues.size()) return mExtinctions.back();
+    const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
+    return mExtinctions[i - 1] + t * (mExtinctions[i] - mExtinctions[i - 1]);
+  }
+  /// True when tau(v) = 0 for every v in [lo, hi] (exact for the float evaluation above, given
+  /// lo <= hi): tau vanishes at both ends and no point inside has extinction > 0. O(1): two
+  /// bucketed index lookups and a prefix count. Used to classify macro-cells for skipping.
+  bool zeroExtinctionOver(float lo, float hi) const;
+  /// Index of the first point whose value is greater than v (std::upper_bound), in O(1) through
+  /// a bucket table over the points' range.
+  std::size_t upperIndex(float v) const {
+    const std::size_t n = mValues.size();
+    if (!(v >= mValues.front())) return v < mValues.front() ? 0 : n;  // below, or NaN
+    if (v >= mValues.back()) return n;
+    std::size_t i = mBucketStart[bucketOf(v)];
+    while (i < n && mValues[i] <= v) ++i;
+    return i;
+  }
 
   const std::vector<TfPoint>& points() const { return mPoints; }
   std::array<double, 2> domain() const { return mDomain; }
@@ -62,8 +91,20 @@ class TransferFunction {
   std::string toJson() const;
 
  private:
+  std::size_t bucketOf(float v) const {
+    const float x = (v - mValues.front()) * mBucketScale;
+    return x >= float(mBucketStart.size() - 1) ? mBucketStart.size() - 1 : std::size_t(x);
+  }
+  void buildLookup();
+
   std::vector<TfPoint> mPoints;
-  std::vector<float> mValues;  // mPoints[i].value as float, for the lookup
+  std::vector<float> mValues;       // mPoints[i].value as float, for the lookup
+  std::vector<float> mExtinctions;  // mPoints[i].extinction as float
+  // mBucketStart[b] = number of points whose bucket is below b, so it never passes upper_bound(v)
+  // for a v in bucket b (bucketOf is monotone); a short scan finishes the search exactly.
+  std::vector<std::uint32_t> mBucketStart;
+  float mBucketScale = 0.0f;
+  std::vector<std::uint32_t> mNonzeroBefore;  // points before index i with extinction > 0
   std::array<double, 2> mDomain;
   std::string mName;
 };
