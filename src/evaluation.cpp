@@ -63,6 +63,8 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
   };
   std::vector<Planned> plan;
   for (double s : config.uniformSteps) plan.push_back({"uniform", "uniform-" + formatNumber(s), UniformStep{s}});
+  for (double s : config.preintegratedSteps)
+    plan.push_back({"preintegrated", "preintegrated-" + formatNumber(s), PreintegratedStep{s}});
   for (double q : config.oversampling) {
     if (config.global)
       plan.push_back({"global", "global-q" + formatNumber(q), GlobalNyquistStep{q, config.minStepVoxels}, q});

@@ -1,6 +1,7 @@
 #include <nyqvol/ray_caster.h>
 #include <nyqvol/empty_space.h>
 #include <nyqvol/max_filter.h>
+#include <nyqvol/preintegration.h>
 #include <nyqvol/sampler.h>
 
 #include <nlohmann/json.hpp>
@@ -15,6 +16,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <tuple>
 
 namespace nyqvol {
 
@@ -152,6 +154,50 @@ struct AdaptiveMarchT {
     }
   }
 };
+/// The pre-integrated march (PreintegratedStep): uniform segments, f at both ends, table lookup.
+struct PreintegratedMarch {
+  const PreintegrationTable* table;
+  double step;
+  template <class Sampler>
+  void operator()(const Sampler& sampler, const TransferFunction&, const IndexRay& ray, double earlyExit,
+                  const EmptySpaceSkipper*, Compositor& comp, RayResult& r) const {
+    r.smallestStep = step;
+    const double first = ray.jitter * step;
+    const double base = ray.t0 + first;
+    float front = sampler.value(ray.origin + ray.direction * ray.t0);
+    ++r.samples;
+    for (std::uint64_t i = 0;; ++i) {
+      const double a = i == 0 ? ray.t0 : base + double(i - 1) * step;
+      if (!(a < ray.t1)) break;
+      const double b = std::min(base + double(i) * step, ray.t1);
+      if (!(b > a)) break;
+      const float back = sampler.value(ray.origin + ray.direction * b);
+      ++r.samples;
+      r.marchedLength += b - a;
+      glm::vec4 seg = (*table)(front, back);
+      front = back;
+      if (seg.w <= 0.0f) continue;
+      ++r.samplesNonzero;
+      double alpha = seg.w;
+      glm::dvec3 color(seg);
+      const double len = b - a;
+      if (len != step) {
+        // Length-normalised approximation for a segment of another length: exact for constant
+        // (k, tau), approximate otherwise.
+        const double scaled = -std::expm1(std::log1p(-std::min(alpha, 1.0 - 1e-16)) * (len / step));
+        color *= scaled / alpha;
+        alpha = scaled;
+      }
+      comp.color += comp.transmittance * color;
+      comp.transmittance *= 1.0 - alpha;
+      if (comp.transmittance < earlyExit) {
+        r.terminatedEarly = true;
+        break;
+      }
+    }
+  }
+};
+
 using AdaptiveMarch = AdaptiveMarchT<openvdb::FloatGrid>;
 using DenseAdaptiveMarch = AdaptiveMarchT<DenseGrid>;
 
@@ -201,6 +247,7 @@ struct RayCaster::Cache {
   openvdb::FloatGrid::ConstPtr gradient;
   std::map<int, openvdb::FloatGrid::ConstPtr> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
+  std::map<std::tuple<double, int, double>, std::shared_ptr<const PreintegrationTable>> tables;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient;
 };
 
@@ -210,6 +257,7 @@ std::string stepPolicyName(const StepPolicy& policy) {
     if constexpr (std::is_same_v<P, UniformStep>) return "uniform";
     else if constexpr (std::is_same_v<P, GlobalNyquistStep>) return "global";
     else if constexpr (std::is_same_v<P, KrausStep>) return "kraus";
+    else if constexpr (std::is_same_v<P, PreintegratedStep>) return "preintegrated";
     else return "adaptive";
   }, policy);
 }
@@ -228,6 +276,11 @@ void validate(const RenderOptions& options) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
       requirePositiveOption(p.stepVoxels, "step (voxels)");
+    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+      requirePositiveOption(p.stepVoxels, "step (voxels)");
+      requirePositiveOption(p.tableOversampling, "table oversampling");
+      if (p.tableResolution < 2)
+        throw std::invalid_argument("table resolution " + std::to_string(p.tableResolution) + ": must be >= 2");
     } else {
       requirePositiveOption(p.oversampling, "oversampling");
       requirePositiveOption(p.minStepVoxels, "min step (voxels)");
@@ -318,6 +371,20 @@ std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradient(int windowVoxe
   return slot;
 }
 
+std::shared_ptr<const PreintegrationTable> RayCaster::preintegrationTable(const PreintegratedStep& step) const {
+  const double vg = tfBandwidth();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  auto& slot = mCache->tables[{step.stepVoxels, step.tableResolution, step.tableOversampling}];
+  if (!slot) {
+    PreintegrationOptions o;
+    o.resolution = step.tableResolution;
+    o.oversampling = step.tableOversampling;
+    o.tfBandwidth = vg;
+    slot = std::make_shared<const PreintegrationTable>(mTransferFunction, step.stepVoxels, o);
+  }
+  return slot;
+}
+
 double RayCaster::tfBandwidth() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   if (!mCache->tfBandwidth) mCache->tfBandwidth = transferFunctionBandwidth(mTransferFunction);
@@ -344,13 +411,14 @@ double RayCaster::maxGradient() const {
 namespace {
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
-using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch>;
+using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch>;
 struct ResolvedPolicy {
   Resolved march;
   openvdb::FloatGrid::ConstPtr filtered;           ///< keeps AdaptiveMarch's grid alive
   std::shared_ptr<const DenseGrid> denseFiltered;  ///< keeps DenseAdaptiveMarch's grid alive
   std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
   std::shared_ptr<const MacroCells> macroCells;
+  std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
   EmptySpaceSkipper skipper;
   bool skip = false;
@@ -370,6 +438,14 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     if constexpr (std::is_same_v<P, UniformStep>) {
       stats.stepVoxels = p.stepVoxels;
       out.march = UniformMarch{p.stepVoxels};
+    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+      stats.stepVoxels = p.stepVoxels;
+      stats.oversampling = p.tableOversampling;
+      out.table = caster.preintegrationTable(p);
+      stats.tableSeconds = out.table->buildSeconds();
+      stats.tableBytes = out.table->memoryBytes();
+      stats.tfBandwidth = out.table->tfBandwidth();
+      out.march = PreintegratedMarch{out.table.get(), p.stepVoxels};
     } else {
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
@@ -401,7 +477,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     }
   }, options.step);
   if (dense) out.dense = caster.denseVolume();
-  if (options.skipEmpty) {
+  if (options.skipEmpty && !std::holds_alternative<PreintegratedStep>(options.step)) {
     // Only the classification depends on the transfer function; the cells are kept per volume.
     out.macroCells = caster.macroCells();
     out.empty = out.macroCells->classify(caster.transferFunction());
@@ -432,7 +508,7 @@ RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>&
   r.hit = true;
   if (options.jitter) ray.jitter = jitterFraction(pixel);
   Compositor comp;
-  if constexpr (std::is_same_v<March, UniformMarch>)
+  if constexpr (std::is_same_v<March, UniformMarch> || std::is_same_v<March, PreintegratedMarch>)
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r);
   else
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r, *samplers.lookup);
@@ -612,6 +688,8 @@ std::string RenderStats::toJson() const {
   j["data_bandwidth"] = dataBandwidth;
   j["jitter"] = jitter;
   j["sampler"] = sampler;
+  j["table_seconds"] = tableSeconds;
+  j["table_bytes"] = tableBytes;
   j["skipping"] = skipping;
   j["width"] = width;
   j["height"] = height;

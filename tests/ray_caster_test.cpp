@@ -213,3 +213,48 @@ TEST_CASE("render statistics are serialised with the conventions' fields", "[ray
   CHECK(r.stats.rays == 6);
   CHECK(r.stats.mode == "uniform");
 }
+
+TEST_CASE("pre-integrated rendering matches the closed form for a constant slab at any step", "[ray_caster]") {
+  constexpr int kDepth = 24;
+  const Volume slab = makeConstant({5, 5, kDepth}, 1.0f);
+  const glm::vec3 k(0.9f, 0.5f, 0.2f);
+  const double tau = 0.07;
+  const RayCaster caster(slab, constantTf(k, tau));
+  const double alpha = 1.0 - std::exp(-tau * (kDepth - 1));
+  // The table stores float entries, composited over up to 70 segments.
+  constexpr double kTableRelative = 1e-5;
+  for (const double step : {0.37, 1.0, 7.0}) {
+    RenderOptions o;
+    o.step = PreintegratedStep{step};
+    const glm::vec4 px = caster.render(lookAlongZ(2.0, 2.0), 1, 1, o).image.at(0, 0);
+    INFO("step " << step);
+    CHECK(px.w == Approx(alpha).epsilon(kTableRelative));
+    CHECK(px.x == Approx(k.x * alpha).epsilon(kTableRelative));
+  }
+}
+
+TEST_CASE("pre-integration beats post-classified sampling at a coarse step on a ramp", "[ray_caster]") {
+  const Volume ramp = makeRamp({3, 3, 41}, {0.0f, 0.0f, 2.3f}, 0.0f);
+  const TransferFunction tf({{10.0, {0.2f, 0.4f, 1.0f}, 0.0}, {40.0, {1.0f, 0.6f, 0.2f}, 0.15},
+                             {70.0, {1.0f, 1.0f, 1.0f}, 0.02}, {90.0, {0.5f, 0.5f, 0.5f}, 0.3}},
+                            {0.0, 100.0}, "ramp");
+  const RayCaster caster(ramp, tf);
+  RenderOptions fine = uniform(0.005);
+  // The table's value-domain step 1/(2 q v_g) must resolve the kinks the ray crosses; at the
+  // default q = 4 it leaves ~6e-4 here (at any step), at 16 far less.
+  constexpr double kTableQ = 16.0;
+  const glm::vec4 ref = caster.render(lookAlongZ(1.0, 1.0), 1, 1, fine).image.at(0, 0);
+  for (const double step : {2.0, 4.0}) {
+    RenderOptions pre;
+    pre.step = PreintegratedStep{step, 512, kTableQ};
+    const glm::vec4 p = caster.render(lookAlongZ(1.0, 1.0), 1, 1, pre).image.at(0, 0);
+    const glm::vec4 u = caster.render(lookAlongZ(1.0, 1.0), 1, 1, uniform(step)).image.at(0, 0);
+    double ep = 0.0, eu = 0.0;
+    for (int c = 0; c < 4; ++c) {
+      ep = std::max(ep, double(std::abs(p[c] - ref[c])));
+      eu = std::max(eu, double(std::abs(u[c] - ref[c])));
+    }
+    INFO("step " << step << ": pre-integrated error " << ep << ", post-classified " << eu);
+    CHECK(ep < eu / 4.0);
+  }
+}

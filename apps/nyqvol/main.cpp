@@ -132,12 +132,14 @@ WorldBox worldBox(const Volume& v) {
   return box;
 }
 
-StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep) {
+StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep,
+                              int tableResolution = 256, double tableOversampling = 16.0) {
   if (sampling == "uniform") return UniformStep{step};
+  if (sampling == "preintegrated") return PreintegratedStep{step, tableResolution, tableOversampling};
   if (sampling == "global") return GlobalNyquistStep{q, minStep};
   if (sampling == "kraus") return KrausStep{q, minStep};
   if (sampling == "adaptive") return AdaptiveStep{q, window, minStep};
-  throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus or adaptive");
+  throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus, adaptive or preintegrated");
 }
 
 /// What render and compare share: the volume, transfer function, camera and image size.
@@ -213,6 +215,8 @@ struct RenderArgs {
   std::optional<double> tfBandwidth;
   bool jitter = false;
   double earlyExit = kDefaultEarlyExit;
+  int tableResolution = 256;
+  double tableOversample = 16.0;
   bool noSkip = false;
   std::string sampler = "dense";
   int threads = 0;
@@ -241,7 +245,8 @@ int runRender(const RenderArgs& a) {
   const std::optional<Camera> camera = scene.camera;
 
   RenderOptions options;
-  options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep);
+  options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep, a.tableResolution,
+                                    a.tableOversample);
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
   options.earlyExitThreshold = a.earlyExit;
@@ -301,6 +306,7 @@ struct CompareArgs {
   std::string steps = "4,2,1,0.5,0.25,0.125";
   std::string oversample = "0.5,1,2,4";
   std::string windows = "2,4,8";
+  std::string preSteps = "4,2,1,0.5";
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
   bool noGlobal = false, noKraus = false, jitter = false, quiet = false;
@@ -330,6 +336,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
     if (w != std::floor(w) || w < 1) throw UsageError("--windows '" + a.windows + "': windows are whole voxels >= 1");
     config.windows.push_back(int(w));
   }
+  config.preintegratedSteps = parseList("--preintegrated-steps", a.preSteps);
   config.global = !a.noGlobal;
   config.kraus = !a.noKraus;
   config.truthStepVoxels = a.truthStep;
@@ -472,7 +479,11 @@ int main(int argc, char** argv) {
   addSceneOptions(renderCmd, render.scene, "512x512");
   renderCmd->add_option("--sampling", render.sampling,
                         "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
-                        "adaptive (paper 4.1)")->capture_default_str();
+                        "adaptive (paper 4.1), preintegrated (paper 4.2, at --step)")->capture_default_str();
+  renderCmd->add_option("--table-resolution", render.tableResolution,
+                        "Pre-integration table entries per axis")->capture_default_str();
+  renderCmd->add_option("--table-oversample", render.tableOversample,
+                        "Pre-integration: q of the value-domain step 1/(2 q v_g)")->capture_default_str();
   renderCmd->add_option("--step", render.step, "Uniform step in voxels (--sampling uniform)")->capture_default_str();
   renderCmd->add_option("--oversample", render.oversample,
                         "Oversampling factor q: step = 1/(2 q v_h)")->capture_default_str();
@@ -505,6 +516,8 @@ int main(int argc, char** argv) {
   compareCmd->add_option("--oversample", compare.oversample, "Oversampling factors q for global, kraus, adaptive")
       ->capture_default_str();
   compareCmd->add_option("--windows", compare.windows, "Adaptive windows W in voxels")->capture_default_str();
+  compareCmd->add_option("--preintegrated-steps", compare.preSteps, "Pre-integrated steps in voxels ('none' for none)")
+      ->capture_default_str();
   compareCmd->add_option("--truth-step", compare.truthStep, "Ground-truth uniform step in voxels")
       ->capture_default_str();
   compareCmd->add_option("--truth-refinements", compare.refinements,

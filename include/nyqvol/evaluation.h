@@ -19,6 +19,7 @@ struct SweepConfig {
   std::vector<double> uniformSteps{4.0, 2.0, 1.0, 0.5, 0.25, 0.125};  ///< voxels
   std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};  ///< q for global, kraus and adaptive
   std::vector<int> windows{2, 4, 8};                      ///< W for adaptive
+  std::vector<double> preintegratedSteps{4.0, 2.0, 1.0, 0.5};  ///< pre-integrated (§4.2) steps
   bool global = true;                                     ///< eq. 13 over the volume, at each q
   bool kraus = true;                                      ///< pi v_f v_g, at each q
   double minStepVoxels = kDefaultMinStepVoxels;
@@ -37,7 +38,7 @@ inline constexpr double kTruthMarginDb = 10.0;
 
 /// One rendered sweep point.
 struct SweepRun {
-  std::string mode;       ///< uniform, global, kraus, adaptive
+  std::string mode;       ///< uniform, global, kraus, adaptive, preintegrated
   std::string label;      ///< e.g. "uniform-0.5", "adaptive-q2-W4" (file names in the report)
   double stepVoxels = 0;  ///< uniform step (resolved for global and kraus; mean for adaptive)
   double oversampling = 0;

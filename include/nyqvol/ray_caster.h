@@ -23,6 +23,7 @@ namespace nyqvol {
 
 struct DenseGrid;
 class MacroCells;
+class PreintegrationTable;
 
 /// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
 /// end at the exit point.
@@ -59,14 +60,26 @@ struct AdaptiveStep {
   double minStepVoxels = kDefaultMinStepVoxels;
 };
 
+/// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
+/// f read at both ends of each segment, colour and opacity from an Engel–Kraus–Ertl table built
+/// for that length with the value-domain step 1 / (2 q v_g). The last, shorter segment of a ray
+/// uses the length-normalised approximation alpha' = 1 - (1 - alpha)^(l/d), colour scaled by
+/// alpha'/alpha (exact for a constant segment; its error is measured in the tests and README).
+/// Empty-space skipping does not apply to this mode.
+struct PreintegratedStep {
+  double stepVoxels = 1.0;
+  int tableResolution = 256;    ///< entries per axis over the transfer function's value range
+  double tableOversampling = 16.0; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
+};
+
 /// The max-filter window the adaptive march reads for a largest step of W voxels: 2 ceil(W/2) + 1.
 inline int adaptiveFilterWindow(int windowVoxels) { return 2 * ((windowVoxels + 1) / 2) + 1; }
 
 /// How the ray caster chooses segment lengths. A closed set; the marching kernel is
 /// instantiated per alternative, so the choice costs nothing per sample.
-using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, AdaptiveStep>;
+using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, AdaptiveStep, PreintegratedStep>;
 
-/// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive".
+/// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive", "preintegrated".
 std::string stepPolicyName(const StepPolicy& policy);
 
 /// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
@@ -114,6 +127,8 @@ struct RenderStats {
   double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
   std::string sampler;              ///< "dense" or "openvdb"
   bool skipping = false;            ///< empty-space skipping on
+  double tableSeconds = 0.0;        ///< pre-integration table build (included in setupSeconds)
+  std::size_t tableBytes = 0;       ///< pre-integration table memory
   double meanStepVoxels = 0.0;      ///< marched length / segments
   double smallestStepVoxels = 0.0;  ///< smallest step chosen (before shortening at the exit)
   bool jitter = false;
@@ -182,6 +197,8 @@ class RayCaster {
   std::shared_ptr<const DenseGrid> denseVolume() const;
   std::shared_ptr<const MacroCells> macroCells() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
+  /// The pre-integration table for a segment length (cached per length, resolution and q).
+  std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;
 
   const Volume& volume() const { return mVolume; }
   const TransferFunction& transferFunction() const { return mTransferFunction; }
