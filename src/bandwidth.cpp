@@ -1,7 +1,8 @@
 #include <nyqvol/nyquist.h>
 #include <nyqvol/vdb_grid.h>
 
-#include <kissfft/kissfft.hh>
+#include "fft.h"
+
 #include <openvdb/tools/Dense.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -10,47 +11,26 @@
 #include <cmath>
 #include <complex>
 #include <cstddef>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-// FFTs: KissFFT's header-only C++ template (BSD-3-Clause; FFTW would be GPL), which gives double
-// precision without linking a kissfft library.
+// FFTs: detail::Dft (fft.h), shared with spectrum.cpp and transfer_function_2d.cpp.
 
 namespace nyqvol {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// Non-DC power at or below this fraction of the signal's mean square (DC included) is rounding
 /// noise, not a frequency: double FFT round-off leaves ~1e-32 of it and float-stored data ~1e-14,
 /// so anything this small means "constant" and the bandwidth is 0 rather than a random bin.
 constexpr double kNegligiblePower = 1e-24;
 
-/// Largest prime factor of the half-length for which kissfft's own mixed-radix transform is used.
-/// kissfft's generic butterfly costs p multiply-adds per output for a prime factor p; Bluestein's
-/// chirp-z costs about three power-of-two FFTs of >= 4x the length, some 12 log2(4L) per output,
-/// which is more than 64 for every length we see. (A prime half-length such as 8191, the default
-/// transfer-function sampling, would otherwise cost O(L^2).)
-constexpr std::size_t kMaxDirectRadix = 64;
-
 /// Lines of a volume axis are split into this many chunks whatever the thread count, each summed
 /// in order and the chunks combined in order, so dataBandwidth() is bit-for-bit deterministic.
 /// 128 chunks give TBB ~8 per thread on 16 cores.
 constexpr std::size_t kLineChunks = 128;
-
-std::size_t largestPrimeFactor(std::size_t n) {
-  std::size_t largest = 1;
-  for (std::size_t p = 2; p * p <= n; ++p)
-    while (n % p == 0) {
-      largest = p;
-      n /= p;
-    }
-  return n > 1 ? n : largest;
-}
 
 void requireFraction(const char* function, double energyFraction) {
   if (!(energyFraction > 0.0 && energyFraction < 1.0)) {
@@ -69,41 +49,15 @@ void requireFraction(const char* function, double energyFraction) {
 /// function. A cosine with extrema at both ends then lands in one bin exactly; the half-sample
 /// extension (period 2n) would repeat the end samples and smear it. Its DFT is the DCT-I.
 /// Bin k (k = 0 .. n-1) is the frequency k / L cycles per sample.
-/// @note Not thread safe (scratch buffers; kissfft's generic butterfly has mutable scratch too):
-///       one object per task.
+/// @note Not thread safe (detail::Dft's scratch buffers): one object per task.
 class MirroredPowerSpectrum {
  public:
   using Complex = std::complex<double>;
 
-  explicit MirroredPowerSpectrum(std::size_t n) : mN(n), mL(2 * (n - 1)), mExtended(mL) {
-    const std::size_t half = n - 1;
-    if (largestPrimeFactor(half) <= kMaxDirectRadix) {
-      // A real sequence of length 2*half through a complex FFT of length half.
-      mDirect.emplace(half, false);
-      mOut.resize(half);
-      return;
-    }
-    // Bluestein: nk = (n^2 + k^2 - (k-n)^2) / 2 turns the DFT into a convolution with the chirp
-    // exp(i pi m^2 / L), done by power-of-two FFTs of length >= 2L - 1.
-    std::size_t m = 1;
-    while (m < 2 * mL - 1) m *= 2;
-    mForward.emplace(m, false);
-    mInverse.emplace(m, true);
-    mChirp.resize(mL);
-    for (std::size_t j = 0; j < mL; ++j) {
-      // exp(i pi j^2 / L) repeats when j^2 moves by 2L; reducing in integers keeps the phase
-      // exact for long signals where j^2 as a double would lose the low bits.
-      const std::size_t q = (j * j) % (2 * mL);
-      mChirp[j] = std::polar(1.0, kPi * double(q) / double(mL));
-    }
-    std::vector<Complex> kernel(m, Complex(0.0));
-    kernel[0] = mChirp[0];
-    for (std::size_t j = 1; j < mL; ++j) kernel[j] = kernel[m - j] = mChirp[j];
-    mKernelSpectrum.resize(m);
-    mForward->transform(kernel.data(), mKernelSpectrum.data());
-    mA.resize(m);
-    mB.resize(m);
-  }
+  /// The extension is real, so its transform is a real-input one (detail::Dft::forwardReal(): a
+  /// complex FFT of length n-1 where the length is smooth, else Bluestein).
+  explicit MirroredPowerSpectrum(std::size_t n)
+      : mN(n), mL(2 * (n - 1)), mExtended(mL), mDft(mL), mOut(n) {}
 
   /// Bins of the one-sided spectrum (= the number of samples).
   std::size_t bins() const { return mN; }
@@ -137,23 +91,10 @@ class MirroredPowerSpectrum {
 
     const std::size_t half = n - 1;
     const double scale = 1.0 / (double(mL) * double(mL));
-    const auto add = [&](std::size_t k, Complex xk) {
+    mDft.forwardReal(mExtended.data(), mOut.data());  // bins 0 .. L/2 = n-1
+    for (std::size_t k = 0; k <= half; ++k) {
       const double twins = (k == 0 || k == half) ? 1.0 : 2.0;
-      power[k] += twins * std::norm(xk) * scale;
-    };
-    if (mDirect) {
-      mDirect->transform_real(mExtended.data(), mOut.data());
-      add(0, mOut[0].real());
-      add(half, mOut[0].imag());  // transform_real packs X_{L/2} there
-      for (std::size_t k = 1; k < half; ++k) add(k, mOut[k]);
-    } else {
-      const std::size_t m = mA.size();
-      std::fill(mA.begin(), mA.end(), Complex(0.0));
-      for (std::size_t j = 0; j < mL; ++j) mA[j] = mExtended[j] * std::conj(mChirp[j]);
-      mForward->transform(mA.data(), mB.data());
-      for (std::size_t j = 0; j < m; ++j) mB[j] *= mKernelSpectrum[j];
-      mInverse->transform(mB.data(), mA.data());
-      for (std::size_t k = 0; k <= half; ++k) add(k, std::conj(mChirp[k]) * mA[k] / double(m));
+      power[k] += twins * std::norm(mOut[k]) * scale;
     }
     return meanSquare;
   }
@@ -162,14 +103,8 @@ class MirroredPowerSpectrum {
   std::size_t mN;
   std::size_t mL;
   std::vector<double> mExtended;
-  std::optional<kissfft<double>> mDirect;
+  detail::Dft mDft;
   std::vector<Complex> mOut;
-  std::optional<kissfft<double>> mForward;
-  std::optional<kissfft<double>> mInverse;
-  std::vector<Complex> mChirp;
-  std::vector<Complex> mKernelSpectrum;
-  std::vector<Complex> mA;
-  std::vector<Complex> mB;
 };
 
 /// The essential bandwidth of a one-sided power spectrum, in bins: the smallest b such that the

@@ -2,6 +2,7 @@
 #include <nyqvol/empty_space.h>
 #include <nyqvol/max_filter.h>
 #include <nyqvol/preintegration.h>
+#include <nyqvol/transfer_function_2d.h>
 #include <nyqvol/sampler.h>
 
 #include <nlohmann/json.hpp>
@@ -51,11 +52,27 @@ struct IndexRay {
   double jitter = 1.0;  ///< fraction (0,1] of the first step; 1 = no jitter
 };
 
-/// Samples one segment [a, b] at its midpoint and composites it; false once the ray is done.
+/// Classification of a 2D transfer function: f from the value sampler, |grad f| by trilinear
+/// interpolation of the (dense) gradient-magnitude grid at the same point.
+struct Classify2D {
+  const TransferFunction2D* tf;
+  const DenseGrid* gradient;
+};
+
 template <class Sampler>
-bool segment(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double a, double b,
+TfSample classifyAt(const TransferFunction& tf, const Sampler& sampler, const glm::dvec3& p) {
+  return tf(sampler.value(p));
+}
+template <class Sampler>
+TfSample classifyAt(const Classify2D& c, const Sampler& sampler, const glm::dvec3& p) {
+  return (*c.tf)(sampler.value(p), DenseSampler(*c.gradient).value(p));
+}
+
+/// Samples one segment [a, b] at its midpoint and composites it; false once the ray is done.
+template <class Sampler, class TF>
+bool segment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double a, double b,
              double earlyExit, Compositor& comp, RayResult& r) {
-  const TfSample s = tf(sampler.value(ray.origin + ray.direction * (0.5 * (a + b))));
+  const TfSample s = classifyAt(tf, sampler, ray.origin + ray.direction * (0.5 * (a + b)));
   ++r.samples;
   r.marchedLength += b - a;
   if (s.extinction > 0.0f) {
@@ -77,8 +94,8 @@ bool segment(const Sampler& sampler, const TransferFunction& tf, const IndexRay&
 /// which composites to exactly nothing, so the image is bit for bit the one without skipping.
 struct UniformMarch {
   double step;
-  template <class Sampler>
-  void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
+  template <class Sampler, class TF>
+  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
                   const EmptySpaceSkipper* skip, Compositor& comp, RayResult& r) const {
     r.smallestStep = step;
     const double first = ray.jitter * step;
@@ -97,6 +114,15 @@ struct UniformMarch {
           const double x = (exit - base) / step;
           std::uint64_t j = i + 1;
           if (x > 0.5) j = std::max(j, std::uint64_t(std::floor(x + 0.5)));
+          // The cell may reach past the ray's end: count only segments the ray has.
+          const auto exists = [&](std::uint64_t k) { return k == 0 || base + double(k - 1) * step < ray.t1; };
+          if (!exists(j - 1)) {
+            const double y = (ray.t1 - base) / step;
+            std::uint64_t last = y > 0.0 ? std::uint64_t(std::ceil(y)) : 0;
+            while (last > i && !exists(last)) --last;
+            while (exists(last + 1)) ++last;
+            j = std::max(i + 1, last + 1);
+          }
           const double next = std::min(base + double(j - 1) * step, ray.t1);
           r.samplesSkipped += j - i;
           r.skippedLength += next - a;
@@ -121,8 +147,8 @@ struct AdaptiveMarchT {
 
   double stepFor(double m) const { return adaptiveStep(tfBandwidth, m, oversampling, minStep, window); }
 
-  template <class Sampler, class CellMax>
-  void operator()(const Sampler& sampler, const TransferFunction& tf, const IndexRay& ray, double earlyExit,
+  template <class Sampler, class TF, class CellMax>
+  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
                   const EmptySpaceSkipper* skip, Compositor& comp, RayResult& r, const CellMax& lookup) const {
     double a = ray.t0;
     double fraction = ray.jitter;
@@ -158,8 +184,8 @@ struct AdaptiveMarchT {
 struct PreintegratedMarch {
   const PreintegrationTable* table;
   double step;
-  template <class Sampler>
-  void operator()(const Sampler& sampler, const TransferFunction&, const IndexRay& ray, double earlyExit,
+  template <class Sampler, class TF>
+  void operator()(const Sampler& sampler, const TF&, const IndexRay& ray, double earlyExit,
                   const EmptySpaceSkipper*, Compositor& comp, RayResult& r) const {
     r.smallestStep = step;
     const double first = ray.jitter * step;
@@ -194,6 +220,44 @@ struct PreintegratedMarch {
         r.terminatedEarly = true;
         break;
       }
+    }
+  }
+};
+
+/// The §4.1 march for a 2D transfer function (§3.5): m1 bounds |df/ds| and m2 |d|grad f|/ds| over
+/// the segment (the same two-lookup rule as AdaptiveMarchT, on the max-filtered |grad f| and
+/// |grad |grad f|| grids), and the frequency is bounded by m1 B(1,0) + m2 B(0,1) with B the
+/// eq. 21 bound of TransferFunction2D::eq21FrequencyBound — subadditive because B is a maximum
+/// of a sum over theta, so this never falls below eq. 21 (tested).
+struct Adaptive2DMarch {
+  const DenseGrid* filteredGradient;
+  const DenseGrid* filteredGradientGradient;
+  double b10, b01;  ///< eq21FrequencyBound(1, 0) and (0, 1), cycles per voxel per unit of m
+  double oversampling, minStep, window;
+
+  double stepFor(double m1, double m2) const {
+    const double v = m1 * b10 + m2 * b01;
+    if (!(v > 0.0)) return window;
+    return std::clamp(1.0 / (2.0 * oversampling * v), minStep, window);
+  }
+
+  template <class Sampler, class TF, class CellMax>
+  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
+                  const EmptySpaceSkipper*, Compositor& comp, RayResult& r, const CellMax& lookups) const {
+    double a = ray.t0;
+    double fraction = ray.jitter;
+    r.smallestStep = kInf;
+    while (a < ray.t1) {
+      const glm::dvec3 p = ray.origin + ray.direction * a;
+      const double guess = stepFor(lookups.first.cellMax(p), lookups.second.cellMax(p));
+      const glm::dvec3 c = ray.origin + ray.direction * (a + 0.5 * std::min(guess, ray.t1 - a));
+      const double s = std::min(guess, stepFor(lookups.first.cellMax(c), lookups.second.cellMax(c)));
+      r.smallestStep = std::min(r.smallestStep, s);
+      const double b = std::min(a + fraction * s, ray.t1);
+      fraction = 1.0;
+      if (!(b > a)) break;
+      if (!segment(sampler, tf, ray, a, b, earlyExit, comp, r)) break;
+      a = b;
     }
   }
 };
@@ -248,6 +312,9 @@ struct RayCaster::Cache {
   std::map<int, openvdb::FloatGrid::ConstPtr> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
   std::map<std::tuple<double, int, double>, std::shared_ptr<const PreintegrationTable>> tables;
+  std::shared_ptr<const DenseGrid> denseGradient;
+  openvdb::FloatGrid::ConstPtr gradientGradient;
+  std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient;
 };
 
@@ -332,6 +399,52 @@ RayCaster::RayCaster(Volume volume, TransferFunction transferFunction)
     : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)),
       mCache(std::make_shared<Cache>()) {}
 
+RayCaster::RayCaster(Volume volume, TransferFunction2D transferFunction)
+    : mVolume(std::move(volume)),
+      // The 1D slot holds a transparent stand-in; every path checks transferFunction2D() first.
+      mTransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}}, {0.0, 1.0}, transferFunction.name()),
+      mTransferFunction2D(std::make_shared<const TransferFunction2D>(std::move(transferFunction))),
+      mCache(std::make_shared<Cache>()) {}
+
+std::shared_ptr<const DenseGrid> RayCaster::denseGradient() const {
+  const auto gradient = gradientMagnitude();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->denseGradient)
+    mCache->denseGradient = std::make_shared<const DenseGrid>(denseCopy(*gradient, mVolume.indexMin(), mVolume.dims()));
+  return mCache->denseGradient;
+}
+
+openvdb::FloatGrid::ConstPtr RayCaster::gradientOfGradient() const {
+  const auto gradient = gradientMagnitude();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->gradientGradient) {
+    const glm::ivec3 lo = mVolume.indexMin(), hi = mVolume.indexMin() + mVolume.dims() - 1;
+    const Volume g = volumeFromGrid(gradient->deepCopy(), mVolume.name() + "_gradient",
+                                    openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)));
+    mCache->gradientGradient = gradientMagnitudeGrid(g);
+  }
+  return mCache->gradientGradient;
+}
+
+double RayCaster::maxGradientGradient() const {
+  float lo = 0.0f, hi = 0.0f;
+  gradientOfGradient()->evalMinMax(lo, hi);
+  return std::max(0.0, double(hi));
+}
+
+std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradientGradient(int filterWindowVoxels) const {
+  const auto gg = gradientOfGradient();
+  const glm::ivec3 lo = mVolume.indexMin(), hi = mVolume.indexMin() + mVolume.dims() - 1;
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  auto& slot = mCache->denseFilteredGradientGradient[filterWindowVoxels];
+  if (!slot) {
+    const auto filtered = maxFilter(*gg, openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)),
+                                    filterWindowVoxels);
+    slot = std::make_shared<const DenseGrid>(denseCopy(*filtered, mVolume.indexMin(), mVolume.dims()));
+  }
+  return slot;
+}
+
 openvdb::FloatGrid::ConstPtr RayCaster::gradientMagnitude() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   if (!mCache->gradient) mCache->gradient = gradientMagnitudeGrid(mVolume);
@@ -411,7 +524,7 @@ double RayCaster::maxGradient() const {
 namespace {
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
-using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch>;
+using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch>;
 struct ResolvedPolicy {
   Resolved march;
   openvdb::FloatGrid::ConstPtr filtered;           ///< keeps AdaptiveMarch's grid alive
@@ -419,6 +532,7 @@ struct ResolvedPolicy {
   std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
+  std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
   EmptySpaceSkipper skipper;
   bool skip = false;
@@ -432,6 +546,44 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   const double diagonal = glm::length(glm::dvec3(hi - lo));
   ResolvedPolicy out;
   out.march = UniformMarch{0.0};
+  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    // 2D transfer functions read |grad f| from a dense grid, so they take the dense path.
+    out.dense = caster.denseVolume();
+    out.denseGradient = caster.denseGradient();
+    stats.sampler = "dense";
+    stats.tfBandwidth = tf2->axisBandwidths()[0];
+    std::visit([&](const auto& p) {
+      using P = std::decay_t<decltype(p)>;
+      if constexpr (std::is_same_v<P, UniformStep>) {
+        stats.stepVoxels = p.stepVoxels;
+        out.march = UniformMarch{p.stepVoxels};
+      } else if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+        stats.oversampling = p.oversampling;
+        stats.minStepVoxels = p.minStepVoxels;
+        stats.maxGradient = caster.maxGradient();
+        // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
+        // f' can take, equal to eq. 13 for a value-only function; computed once per render.
+        const double v = tf2->boxFrequency(stats.maxGradient, caster.maxGradientGradient());
+        stats.stepVoxels = clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
+        out.march = UniformMarch{stats.stepVoxels};
+      } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
+        stats.oversampling = p.oversampling;
+        stats.minStepVoxels = p.minStepVoxels;
+        stats.windowVoxels = p.windowVoxels;
+        stats.maxGradient = caster.maxGradient();
+        const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
+        out.denseFiltered = caster.denseFilteredGradient(filterWindow);
+        out.denseFilteredGradientGradient = caster.denseFilteredGradientGradient(filterWindow);
+        out.march = Adaptive2DMarch{out.denseFiltered.get(), out.denseFilteredGradientGradient.get(),
+                                    tf2->eq21FrequencyBound(1.0, 0.0), tf2->eq21FrequencyBound(0.0, 1.0),
+                                    p.oversampling, p.minStepVoxels, double(p.windowVoxels)};
+      } else {
+        throw std::invalid_argument("sampling '" + stepPolicyName(options.step) +
+                                    "' needs a 1D transfer function (2D ones support uniform, global and adaptive)");
+      }
+    }, options.step);
+    return out;
+  }
   const bool dense = options.sampler == SamplerKind::Dense;
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
@@ -490,19 +642,33 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
 }
 
 /// Per-task query state for a march kind: the value sampler, and for adaptive the cell-max lookup.
+template <class March>
+struct LookupFor {
+  using Type = CellMaxSampler;
+};
+template <>
+struct LookupFor<DenseAdaptiveMarch> {
+  using Type = DenseCellMaxSampler;
+};
+template <>
+struct LookupFor<Adaptive2DMarch> {
+  using Type = std::pair<DenseCellMaxSampler, DenseCellMaxSampler>;
+};
+
 template <class March, class ValueSampler>
 struct TaskSamplers {
   TaskSamplers(const ValueSampler& v, const March& march) : value(v) {
     if constexpr (std::is_same_v<March, AdaptiveMarch>) lookup.emplace(*march.lookupSource, march.lo, march.hi);
     if constexpr (std::is_same_v<March, DenseAdaptiveMarch>) lookup.emplace(*march.lookupSource);
+    if constexpr (std::is_same_v<March, Adaptive2DMarch>)
+      lookup.emplace(DenseCellMaxSampler(*march.filteredGradient), DenseCellMaxSampler(*march.filteredGradientGradient));
   }
   ValueSampler value;
-  using Lookup = std::conditional_t<std::is_same_v<March, DenseAdaptiveMarch>, DenseCellMaxSampler, CellMaxSampler>;
-  std::optional<Lookup> lookup;
+  std::optional<typename LookupFor<March>::Type> lookup;
 };
 
-template <class March, class ValueSampler>
-RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TransferFunction& tf,
+template <class March, class ValueSampler, class TF>
+RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,
                     IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
   RayResult r;
   r.hit = true;
@@ -516,16 +682,23 @@ RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>&
   return r;
 }
 
-/// Calls f(march, valueSamplerFactory) once for the resolved march and sampler kind: the only
-/// dispatch of a render.
+/// Calls f(march, valueSamplerFactory, classifier) once for the resolved march, sampler kind and
+/// transfer-function kind: the only dispatch of a render.
 template <class F>
-void dispatch(const ResolvedPolicy& policy, const Volume& volume, F&& f) {
+void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
   std::visit([&](const auto& march) {
+    auto withTf = [&](auto makeSampler) {
+      if (const TransferFunction2D* tf2 = caster.transferFunction2D())
+        f(march, makeSampler, Classify2D{tf2, policy.denseGradient.get()});
+      else
+        f(march, makeSampler, caster.transferFunction());
+    };
     if (policy.dense) {
       const DenseGrid* grid = policy.dense.get();
-      f(march, [grid] { return DenseSampler(*grid); });
+      withTf([grid] { return DenseSampler(*grid); });
     } else {
-      f(march, [&volume] { return VdbSampler(volume); });
+      const Volume* volume = &caster.volume();
+      withTf([volume] { return VdbSampler(*volume); });
     }
   }, policy.march);
 }
@@ -539,12 +712,11 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   const auto ray = toIndexRay(mVolume, worldRay);
   if (!ray) return {};
   RayResult result;
-  dispatch(policy, mVolume, [&](const auto& march, auto makeSampler) {
+  dispatch(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     const TaskSamplers<M, S> samplers(makeSampler(), march);
-    result = traceWith(march, samplers, mTransferFunction, *ray, options, policy.skip ? &policy.skipper : nullptr,
-                       pixel);
+    result = traceWith(march, samplers, tf, *ray, options, policy.skip ? &policy.skipper : nullptr, pixel);
   });
   return result;
 }
@@ -578,7 +750,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   Image& image = result.image;
   // One instantiation of the tile loop per march and sampler kind: no dispatch inside the loop.
   const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
-  dispatch(policy, mVolume, [&](const auto& march, auto makeSampler) {
+  dispatch(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     arena.execute([&] {
@@ -598,7 +770,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                 image.at(x, y) = glm::vec4(0.0f);
                 continue;
               }
-              const RayResult rr = traceWith(march, samplers, mTransferFunction, *ray, options, skip, {x, y});
+              const RayResult rr = traceWith(march, samplers, tf, *ray, options, skip, {x, y});
               image.at(x, y) = rr.rgba;
               ++ts.raysHit;
               ts.raysTerminatedEarly += rr.terminatedEarly;

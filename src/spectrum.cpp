@@ -3,18 +3,18 @@
 #include <nyqvol/spectrum.h>
 #include <nyqvol/volume.h>
 
+#include "fft.h"
+
 #include <algorithm>
 #include <cmath>
-#include <kissfft/kissfft.hh>
 #include <limits>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
 
-// FFTs: the KissFFT template the bandwidth estimate uses (bandwidth.cpp), with the same
-// Bluestein fallback, so spectra here and essentialBandwidth() agree bin for bin.
+// FFTs: detail::Dft (fft.h), the transform the bandwidth estimate uses (bandwidth.cpp), so spectra
+// here and essentialBandwidth() agree bin for bin.
 
 namespace nyqvol {
 
@@ -22,16 +22,13 @@ namespace {
 
 using Complex = std::complex<double>;
 
-constexpr double kPi = 3.14159265358979323846;
+using detail::Dft;
+using detail::kPi;
 constexpr double kTwoPi = 2.0 * kPi;
 
 /// As in bandwidth.cpp: non-DC power at or below this fraction of the mean square is rounding
 /// noise (a constant signal), so the bandwidth is 0 rather than a random bin.
 constexpr double kNegligiblePower = 1e-24;
-
-/// Largest prime factor for which kissfft's own mixed-radix transform is used; beyond it its
-/// generic O(p) butterfly loses to Bluestein (the reasoning of bandwidth.cpp's kMaxDirectRadix).
-constexpr std::size_t kMaxDirectRadix = 64;
 
 /// Ai(0) and -Ai'(0) (DLMF 9.2.3, 9.2.4): the two constants of the Maclaurin series.
 constexpr double kAiryAt0 = 0.355028053887817239260;
@@ -46,16 +43,6 @@ constexpr double kGaussianCurveHalfWidthSigmas = 8.0;
 /// A cosine g's spectrum is measured over this many whole periods (its line then sits on a bin).
 constexpr int kCosineCurvePeriods = 16;
 
-std::size_t largestPrimeFactor(std::size_t n) {
-  std::size_t largest = 1;
-  for (std::size_t p = 2; p * p <= n; ++p)
-    while (n % p == 0) {
-      largest = p;
-      n /= p;
-    }
-  return n > 1 ? n : largest;
-}
-
 std::string str(double x) {
   std::ostringstream s;
   s << x;
@@ -66,58 +53,6 @@ void requireFraction(const char* what, double fraction) {
   if (!(fraction > 0.0 && fraction < 1.0))
     throw std::invalid_argument(std::string(what) + " " + str(fraction) + ": must lie in (0, 1), exclusive");
 }
-
-/// Forward DFT X_m = sum_j x_j exp(-2 pi i j m / n) of any length n >= 1.
-/// @note Not thread safe (scratch buffers): one object per task.
-class Dft {
- public:
-  explicit Dft(std::size_t n) : mN(n) {
-    if (largestPrimeFactor(n) <= kMaxDirectRadix) {
-      mDirect.emplace(n, false);
-      return;
-    }
-    // Bluestein: jm = (j^2 + m^2 - (m-j)^2) / 2 turns the DFT into a convolution with the chirp
-    // exp(i pi j^2 / n), done by power-of-two FFTs of length >= 2n - 1.
-    std::size_t m = 1;
-    while (m < 2 * n - 1) m *= 2;
-    mForward.emplace(m, false);
-    mInverse.emplace(m, true);
-    mChirp.resize(n);
-    for (std::size_t j = 0; j < n; ++j) {
-      // j^2 reduced modulo 2n in integers keeps the phase exact for long signals.
-      const std::size_t q = (j * j) % (2 * n);
-      mChirp[j] = std::polar(1.0, kPi * double(q) / double(n));
-    }
-    std::vector<Complex> kernel(m, Complex(0.0));
-    kernel[0] = mChirp[0];
-    for (std::size_t j = 1; j < n; ++j) kernel[j] = kernel[m - j] = mChirp[j];
-    mKernelSpectrum.resize(m);
-    mForward->transform(kernel.data(), mKernelSpectrum.data());
-    mA.resize(m);
-    mB.resize(m);
-  }
-
-  void forward(const std::vector<Complex>& in, std::vector<Complex>& out) {
-    out.resize(mN);
-    if (mDirect) {
-      mDirect->transform(in.data(), out.data());
-      return;
-    }
-    const std::size_t m = mA.size();
-    std::fill(mA.begin(), mA.end(), Complex(0.0));
-    for (std::size_t j = 0; j < mN; ++j) mA[j] = in[j] * std::conj(mChirp[j]);
-    mForward->transform(mA.data(), mB.data());
-    for (std::size_t j = 0; j < m; ++j) mB[j] *= mKernelSpectrum[j];
-    mInverse->transform(mB.data(), mA.data());
-    for (std::size_t k = 0; k < mN; ++k) out[k] = std::conj(mChirp[k]) * mA[k] / double(m);
-  }
-
- private:
-  std::size_t mN;
-  std::optional<kissfft<double>> mDirect;
-  std::optional<kissfft<double>> mForward, mInverse;
-  std::vector<Complex> mChirp, mKernelSpectrum, mA, mB;
-};
 
 void requireFiniteSamples(const char* function, const std::vector<double>& x) {
   const auto bad = std::find_if(x.begin(), x.end(), [](double v) { return !std::isfinite(v); });

@@ -1,5 +1,8 @@
 #include <nyqvol/io.h>
 #include <nyqvol/transfer_function_2d.h>
+
+#include "fft.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -10,7 +13,6 @@
 #include <complex>
 #include <cstddef>
 #include <cstdint>
-#include <kissfft/kissfft.hh>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -18,7 +20,7 @@
 #include <stdexcept>
 #include <utility>
 
-// FFTs: KissFFT's header-only C++ template, as in bandwidth.cpp (BSD-3-Clause, double precision).
+// FFTs: detail::Dft (fft.h), as in bandwidth.cpp.
 
 namespace nyqvol {
 
@@ -27,7 +29,7 @@ using Json = nlohmann::json;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using detail::kPi;
 constexpr double kFloatMax = std::numeric_limits<float>::max();
 
 /// Table nodes per axis: 4096^2 nodes of 16 bytes is 256 MB, far past any hand-made table; the
@@ -550,7 +552,7 @@ const TransferFunction2D::BandwidthCache& TransferFunction2D::cache() const {
         std::vector<Complex> rows(n * n);
         tbb::parallel_for(
             tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& r) {
-              const kissfft<double> fft(period, false);
+              detail::Dft dft(period);  // one per task: not thread safe
               std::vector<Complex> in(period), out(period);
               for (std::size_t j = r.begin(); j != r.end(); ++j) {
                 // Differences from the first sample: a constant channel becomes exact zeros.
@@ -559,7 +561,7 @@ const TransferFunction2D::BandwidthCache& TransferFunction2D::cache() const {
                   in[i] = d;
                   if (i > 0 && i + 1 < n) in[period - i] = d;
                 }
-                fft.transform(in.data(), out.data());
+                dft.forward(in.data(), out.data());
                 std::copy(out.begin(), out.begin() + std::ptrdiff_t(n), rows.begin() + std::ptrdiff_t(n * j));
               }
             });
@@ -567,14 +569,14 @@ const TransferFunction2D::BandwidthCache& TransferFunction2D::cache() const {
         const double scale = 1.0 / (double(period) * double(period) * double(period) * double(period));
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n),
                           [&](const tbb::blocked_range<std::size_t>& r) {
-                            const kissfft<double> fft(period, false);
+                            detail::Dft dft(period);  // one per task: not thread safe
                             std::vector<Complex> in(period), out(period);
                             for (std::size_t a = r.begin(); a != r.end(); ++a) {
                               for (std::size_t j = 0; j < n; ++j) {
                                 in[j] = rows[a + n * j];
                                 if (j > 0 && j + 1 < n) in[period - j] = rows[a + n * j];
                               }
-                              fft.transform(in.data(), out.data());
+                              dft.forward(in.data(), out.data());
                               for (std::size_t b = 0; b < n; ++b)
                                 power[a + n * b] = std::norm(out[b]) * scale;
                             }

@@ -48,6 +48,7 @@ nyqvol_add_test(ray_caster_test)
 nyqvol_add_test(cli_test LABEL cli)
 # The interrupt handler is the CLI's (apps/nyqvol/signals.cpp); its unit test lives in the stress suite.
 nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
+nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
 add_dependencies(cli_test nyqvol_cli)
 
 # The installed package works for an outside program: install into the build tree, then

@@ -62,12 +62,13 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   config.uniformSteps = {2.0, 1.0, 0.5};
   config.oversampling = {1.0, 2.0};
   config.windows = {2, 4};
+  config.preintegratedSteps = {1.0};
   config.truthStepVoxels = 1.0 / 8.0;
   std::size_t calls = 0;
   const Comparison c = runComparison(caster, camera, 12, 10, config, [&](std::size_t, std::size_t, const std::string&) {
     ++calls;
   });
-  CHECK(c.runs.size() == 3 + 2 * (1 + 1 + 2));
+  CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2));
   CHECK(calls >= c.runs.size() + 2);
   const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "evaluation" / "report";
   fs::create_directories(dir.parent_path());

@@ -1,4 +1,5 @@
 #include <nyqvol/ray_caster.h>
+#include <nyqvol/transfer_function_2d.h>
 
 #include <catch2/catch.hpp>
 
@@ -257,4 +258,66 @@ TEST_CASE("pre-integration beats post-classified sampling at a coarse step on a 
     INFO("step " << step << ": pre-integrated error " << ep << ", post-classified " << eu);
     CHECK(ep < eu / 4.0);
   }
+}
+
+namespace {
+
+double snrOf(const Image& truth, const Image& test) {
+  double s = 0.0, n = 0.0;
+  for (std::size_t i = 0; i < truth.pixels().size(); ++i)
+    for (int c = 0; c < 4; ++c) {
+      const double x = truth.pixels()[i][c], d = x - test.pixels()[i][c];
+      s += x * x;
+      n += d * d;
+    }
+  return 10.0 * std::log10(std::sqrt(s) / std::sqrt(n));
+}
+
+}  // namespace
+
+TEST_CASE("a 2D transfer function that varies only with the value renders and steps like the 1D one",
+          "[ray_caster]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
+                             {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
+                            {0.0, 1.0}, "ml");
+  const RayCaster one(ml, tf);
+  const RayCaster two(ml, TransferFunction2D(tf, {0.0, 8.0}));
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  const auto a = one.render(camera, 24, 24, uniform(0.5));
+  const auto b = two.render(camera, 24, 24, uniform(0.5));
+  CHECK(snrOf(a.image, b.image) > 60.0);  // the same function, evaluated through another path
+  RenderOptions g;
+  g.step = GlobalNyquistStep{2.0};
+  // v along the value axis from the 2D raster spectrum vs the 1D spectrum: ~0.1% apart.
+  constexpr double kRasterBandwidth = 0.02;
+  CHECK(two.render(camera, 4, 4, g).stats.stepVoxels ==
+        Approx(one.render(camera, 4, 4, g).stats.stepVoxels).epsilon(kRasterBandwidth));
+  RenderOptions bad;
+  bad.step = KrausStep{};
+  CHECK_THROWS_AS(two.render(camera, 4, 4, bad), std::invalid_argument);
+}
+
+TEST_CASE("adaptive rendering with a 2D transfer function converges to its fine-step truth", "[ray_caster]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const RayCaster caster(ml, TransferFunction2D::load(resolveTransferFunction("tooth_2d")));
+  (void)caster;
+  // A boundary-picking 2D function on Marschner-Lobb: value shell x gradient band.
+  const std::string json = R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [0, 0.2],
+      "primitives": [{"type": "gaussian", "center": [0.5, 0.08], "sigma": [0.08, 0.04],
+                      "color": [1.0, 0.6, 0.2], "extinction": 0.6}]})";
+  const RayCaster two(ml, TransferFunction2D::parse(json, "ml boundary"));
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  const auto truth = two.render(camera, 24, 24, uniform(1.0 / 16.0));
+  double last = -1.0;
+  for (const double q : {0.5, 2.0, 8.0}) {
+    RenderOptions o;
+    o.step = AdaptiveStep{q, 4};
+    const auto r = two.render(camera, 24, 24, o);
+    const double snr = snrOf(truth.image, r.image);
+    INFO("q " << q << ": SNR " << snr << " with " << r.stats.samples << " samples");
+    CHECK(snr > last);
+    last = snr;
+  }
+  CHECK(last > 35.0);
 }

@@ -9,6 +9,7 @@
 #include <nyqvol/io.h>
 #include <nyqvol/ray_caster.h>
 #include <nyqvol/transfer_function.h>
+#include <nyqvol/transfer_function_2d.h>
 #include <nyqvol/volume.h>
 
 #include <CLI/CLI.hpp>
@@ -171,9 +172,12 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
 
 struct Scene {
   Volume volume;
-  TransferFunction tf;
+  TransferFunction tf;                    ///< 1D (a transparent stand-in when tf2d is set)
+  std::optional<TransferFunction2D> tf2d;
   Camera camera;
   glm::ivec2 size;
+  RayCaster caster() const { return tf2d ? RayCaster(volume, *tf2d) : RayCaster(volume, tf); }
+  std::string tfName() const { return tf2d ? tf2d->name() : tf.name(); }
 };
 
 std::string presetList() {
@@ -192,8 +196,18 @@ Scene loadScene(const SceneArgs& a) {
       throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " +
                        presetList() + ")");
   }
-  TransferFunction tf = TransferFunction::load(resolveTransferFunction(tfArg));
-  if (!a.camera.empty()) return {volume, tf, Camera::load(a.camera), size};
+  const fs::path tfPath = resolveTransferFunction(tfArg);
+  const std::string tfText = readFile(tfPath);
+  std::optional<TransferFunction2D> tf2d;
+  std::optional<TransferFunction> tf1d;
+  if (TransferFunction2D::isTwoDimensional(tfText)) {
+    tf2d = TransferFunction2D::parse(tfText, tfPath.string());
+    tf1d = TransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}}, {0.0, 1.0}, tfPath.string());
+  } else {
+    tf1d = TransferFunction::parse(tfText, tfPath.string());
+  }
+  const TransferFunction& tf = *tf1d;
+  if (!a.camera.empty()) return {volume, tf, tf2d, Camera::load(a.camera), size};
   const auto v = parseNumberList("--view", a.view, ',', 2);
   Projection projection;
   if (a.projection == "perspective") projection = Projection::Perspective;
@@ -202,7 +216,7 @@ Scene loadScene(const SceneArgs& a) {
   const WorldBox box = worldBox(volume);
   Camera camera = Camera::orbit(box.lo, box.hi, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
                                 parseAxis(a.upAxis));
-  return {volume, tf, camera, size};
+  return {volume, tf, tf2d, camera, size};
 }
 
 struct RenderArgs {
@@ -240,7 +254,6 @@ int runRender(const RenderArgs& a) {
 
   Scene scene = loadScene(a.scene);
   const Volume& volume = scene.volume;
-  const TransferFunction& tf = scene.tf;
   const glm::ivec2 size = scene.size;
   const std::optional<Camera> camera = scene.camera;
 
@@ -259,7 +272,7 @@ int runRender(const RenderArgs& a) {
   app::ProgressBar bar("rendering " + volume.name());
   if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
 
-  const RayCaster caster(volume, tf);
+  const RayCaster caster = scene.caster();
   const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
 
@@ -278,7 +291,7 @@ int runRender(const RenderArgs& a) {
   if (!a.stats.empty()) {
     nlohmann::ordered_json j;
     j["volume"] = volume.sourcePath().string();
-    j["transfer_function"] = tf.name();
+    j["transfer_function"] = scene.tfName();
     j["camera"] = nlohmann::json::parse(camera->toJson());
     j["image"] = out.string();
     j["stats"] = nlohmann::json::parse(result.stats.toJson());
@@ -347,7 +360,12 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.threads = a.threads;
 
   const Scene scene = loadScene(a.scene);
-  const RayCaster caster(scene.volume, scene.tf);
+  if (scene.tf2d) {
+    // Kraus and pre-integration are 1D constructions.
+    config.kraus = false;
+    config.preintegratedSteps.clear();
+  }
+  const RayCaster caster = scene.caster();
   const auto start = std::chrono::steady_clock::now();
   const Comparison c = runComparison(caster, scene.camera, scene.size.x, scene.size.y, config,
                                      [&](std::size_t i, std::size_t n, const std::string& what) {
@@ -355,7 +373,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::fprintf(stderr, "[%zu/%zu %6.1fs] %s\n", i + 1, n, t, what.c_str());
   });
-  ReportInfo info{scene.volume.sourcePath().string(), scene.tf.name(), scene.camera.toJson(), commandLine,
+  ReportInfo info{scene.volume.sourcePath().string(), scene.tfName(), scene.camera.toJson(), commandLine,
                   scene.size.x, scene.size.y};
   writeReport(c, info, a.report);
 

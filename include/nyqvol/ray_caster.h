@@ -24,6 +24,7 @@ namespace nyqvol {
 struct DenseGrid;
 class MacroCells;
 class PreintegrationTable;
+class TransferFunction2D;
 
 /// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
 /// end at the exit point.
@@ -173,6 +174,10 @@ std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, 
 class RayCaster {
  public:
   RayCaster(Volume volume, TransferFunction transferFunction);
+  /// With a 2D (value, |grad f|) transfer function (paper §3.5): uniform, global (eq. 21 with the
+  /// global maxima) and adaptive (eq. 21 bound on filtered |grad f| and |grad |grad f||) steps,
+  /// on the dense path, without empty-space skipping; other policies throw std::invalid_argument.
+  RayCaster(Volume volume, TransferFunction2D transferFunction);
 
   /// Renders a width x height image. The same image bit for bit whatever options.threads.
   /// @throw std::invalid_argument for a zero-size image or invalid options.
@@ -199,14 +204,24 @@ class RayCaster {
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
   /// The pre-integration table for a segment length (cached per length, resolution and q).
   std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;
+  /// For 2D transfer functions: |grad f| as a dense grid (what the classifier interpolates),
+  /// |grad |grad f|| (central differences of the gradient-magnitude grid), its maximum, and its
+  /// max-filtered dense copy.
+  std::shared_ptr<const DenseGrid> denseGradient() const;
+  openvdb::FloatGrid::ConstPtr gradientOfGradient() const;
+  double maxGradientGradient() const;
+  std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
 
   const Volume& volume() const { return mVolume; }
   const TransferFunction& transferFunction() const { return mTransferFunction; }
+  /// The 2D transfer function, or nullptr for a 1D one.
+  const TransferFunction2D* transferFunction2D() const { return mTransferFunction2D.get(); }
 
  private:
   struct Cache;
   Volume mVolume;
   TransferFunction mTransferFunction;
+  std::shared_ptr<const TransferFunction2D> mTransferFunction2D;
   std::shared_ptr<Cache> mCache;
 };
 

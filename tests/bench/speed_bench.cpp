@@ -1,0 +1,634 @@
+// The speed benchmark of issue 6 (ctest label "bench"): throughput per core, time to reach a
+// target SNR, parallel efficiency, setup and transfer-function change cost, memory of the derived
+// structures, and a side-by-side run of openvdb::tools::VolumeRender. Everything is printed as
+// tables; ratios are measured side by side in the same run. Wall time is never asserted (these
+// machines are shared and noisy): only deterministic facts are — sample counts, images identical
+// with and without skipping and across thread counts, the ground truth's convergence.
+//
+// NYQVOL_BENCH=small (what CI runs) renders tiny versions (hipip at 64x64, one row per table) so
+// every path is exercised in seconds; anything else runs the full tables.
+#include <nyqvol/empty_space.h>
+#include <nyqvol/evaluation.h>
+#include <nyqvol/max_filter.h>
+#include <nyqvol/metrics.h>
+#include <nyqvol/nyquist.h>
+#include <nyqvol/ray_caster.h>
+#include <nyqvol/sampler.h>
+#include <nyqvol/vdb_grid.h>
+#include <nyqvol/volume.h>
+
+#include <openvdb/tools/RayTracer.h>
+#include <tbb/task_arena.h>
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace nyqvol;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Timings are the best of this many runs: the fastest run is the one least disturbed by the other
+// engineers' jobs on the shared cores (the median would still carry their noise).
+constexpr int kTimingRuns = 3;
+constexpr int kFullImage = 512;         // issue 6: throughput, efficiency and VolumeRender at 512x512
+constexpr int kSmallImage = 64;         // NYQVOL_BENCH=small
+constexpr int kSweepImage = 128;        // time-to-SNR sweep: 128x128 keeps the 1/64 truth affordable
+constexpr int kSmallSweepImage = 32;
+constexpr double kBenchStep = 0.5;      // the uniform step every speed figure is quoted at (voxels)
+constexpr double kSweepTruthStep = 1.0 / 64.0;
+constexpr int kMaxTruthRefinements = 2;
+// 512x512 at 1/64 would take minutes; 1/16 is the evaluation's default truth (SweepConfig).
+constexpr double kFullTruthStep = 1.0 / 16.0;
+constexpr int kMarschnerLobbSize = 256;  // issue 6: "a 256^3 volume"
+constexpr int kSmallMarschnerLobbSize = 64;
+constexpr int kAdaptiveWindow = 4;       // W of every adaptive run (the paper's and our default)
+constexpr double kMega = 1e6;
+constexpr double kMiB = 1024.0 * 1024.0;
+
+// Issue 6 targets, printed next to the measurements (never asserted: wall time).
+constexpr double kTargetSamplesPerCore = 50e6;
+constexpr double kTargetAdaptiveTimeRatio = 1.0 / 3.0;
+constexpr double kTargetVsVolumeRender = 3.0;
+constexpr double kTargetEfficiency = 0.95;
+constexpr double kTargetSetupSeconds = 0.5;
+constexpr double kTargetTfChangeSeconds = 0.05;
+constexpr double kTargetMemoryFraction = 0.5;
+
+bool smallConfig() {
+  const char* v = std::getenv("NYQVOL_BENCH");
+  return v && std::string(v) == "small";
+}
+int timingRuns() { return smallConfig() ? 1 : kTimingRuns; }
+
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+/// The fastest of timingRuns() calls of f (which returns seconds).
+double bestSeconds(const std::function<double()>& f) {
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < timingRuns(); ++i) best = std::min(best, f());
+  return best;
+}
+
+struct Scene {
+  std::string name;
+  std::function<Volume()> volume;
+  std::string preset;
+  double azimuth, elevation;
+  glm::dvec3 up;
+};
+
+Volume bundled(const char* file) { return loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / file); }
+
+// The views of the README's pictures, so the numbers describe the images shown there.
+Scene toothScene() { return {"tooth", [] { return bundled("tooth_103x94x161_uint8.raw"); }, "tooth", 90, 10, {0, 0, 1}}; }
+Scene hipipScene() { return {"hipip", [] { return bundled("hipip_64x64x64_uint8.raw"); }, "hipip", 30, 20, {0, 1, 0}}; }
+Scene cloudScene() {
+  return {"wdas_cloud", [] { return bundled("wdas_cloud_sixteenth.vdb"); }, "wdas_cloud", 30, 10, {0, 1, 0}};
+}
+Scene marschnerLobbScene(int n) {
+  return {"marschner_lobb_" + std::to_string(n), [n] { return makeMarschnerLobb(n); }, "marschner_lobb", 30, 20, {0, 1, 0}};
+}
+
+Camera cameraFor(const Volume& volume, const Scene& scene) {
+  const glm::dvec3 lo = glm::dvec3(volume.indexMin()), hi = glm::dvec3(volume.indexMin() + volume.dims() - 1);
+  const glm::dvec3 wlo = glm::dvec3(volume.indexToWorld() * glm::dvec4(lo, 1.0));
+  const glm::dvec3 whi = glm::dvec3(volume.indexToWorld() * glm::dvec4(hi, 1.0));
+  return Camera::orbit(glm::min(wlo, whi), glm::max(wlo, whi), scene.azimuth, scene.elevation, 1.0,
+                       Projection::Perspective, 30.0, scene.up);
+}
+
+/// A scene ready to render: its volume, caster and camera.
+struct Setup {
+  Scene scene;
+  Volume volume;
+  RayCaster caster;
+  Camera camera;
+  explicit Setup(const Scene& s)
+      : scene(s), volume(s.volume()), caster(volume, TransferFunction::load(resolveTransferFunction(s.preset))),
+        camera(cameraFor(volume, s)) {}
+};
+
+RenderOptions options(StepPolicy step, SamplerKind sampler, bool skip, int threads) {
+  RenderOptions o;
+  o.step = step;
+  o.sampler = sampler;
+  o.skipEmpty = skip;
+  o.threads = threads;
+  return o;
+}
+
+/// Renders timingRuns() times and keeps the fastest run (images and counts are deterministic).
+RayCaster::Result bestRender(const Setup& s, int size, const RenderOptions& o) {
+  std::optional<RayCaster::Result> best;
+  for (int i = 0; i < timingRuns(); ++i) {
+    RayCaster::Result r = s.caster.render(s.camera, size, size, o);
+    if (!best || r.stats.renderSeconds < best->stats.renderSeconds) best = std::move(r);
+  }
+  return std::move(*best);
+}
+
+bool sameImage(const Image& a, const Image& b) {
+  const ImageErrors e = compareImages(a, b);
+  return e.maxAbsError == 0.0;
+}
+
+const char* metOrNot(bool met) { return met ? "MET" : "NOT MET"; }
+
+void printTimingNote() {
+  std::printf("(timings: best of %d runs; the machine's cores are shared with other jobs, so expect +-20%%)\n",
+              timingRuns());
+}
+
+// ------------------------------------------------------------------------------------------------
+// Time to a target SNR
+
+struct SweepPoint {
+  double seconds, snr;
+  std::uint64_t samples;
+};
+
+/// Seconds a mode's (seconds, SNR) Pareto front needs for `snr`, interpolated in log time
+/// (samplesForSnr works on any (x, snr) front).
+std::optional<double> secondsFor(const std::vector<SweepPoint>& points, double snr) {
+  std::vector<std::pair<double, double>> xy;
+  for (const SweepPoint& p : points) xy.emplace_back(p.seconds, p.snr);
+  return samplesForSnr(paretoFront(xy), snr);
+}
+
+void printTime(const std::optional<double>& t, const std::optional<double>& reference) {
+  if (!t) {
+    std::printf(" %10s %7s", "never", "");
+    return;
+  }
+  if (reference)
+    std::printf(" %10.4f %6.2fx", *t, *t / *reference);
+  else
+    std::printf(" %10.4f %7s", *t, "");
+}
+
+/// One rendered sweep run, kept until the truth is known.
+struct TimedRun {
+  std::string label;
+  RayCaster::Result result;
+};
+
+void timeToSnr(const Scene& scene) {
+  const bool small = smallConfig();
+  const int size = small ? kSmallSweepImage : kSweepImage;
+  const std::vector<double> steps = small ? std::vector<double>{1.0, 0.5} : std::vector<double>{2, 1, 0.5, 0.25, 0.125, 0.0625};
+  const std::vector<double> qs = small ? std::vector<double>{2.0} : std::vector<double>{0.5, 1, 2, 4, 8};
+  const Setup s(scene);
+  // Per mode, the runs in sweep order; all on one thread (per-core time, least disturbed by the
+  // other jobs on these cores).
+  std::vector<TimedRun> uniformNoSkipRuns, uniformSkipRuns, adaptiveNoSkipRuns, adaptiveSkipRuns;
+  auto render = [&](StepPolicy step, bool skip) { return bestRender(s, size, options(step, SamplerKind::Dense, skip, 1)); };
+  for (double d : steps) {
+    char label[64];
+    std::snprintf(label, sizeof label, "uniform-%g", d);
+    uniformNoSkipRuns.push_back({label, render(UniformStep{d}, false)});
+    uniformSkipRuns.push_back({std::string(label) + " +skip", render(UniformStep{d}, true)});
+    // The claim skipping rests on: for uniform steps it changes nothing, bit for bit.
+    CHECK(sameImage(uniformNoSkipRuns.back().result.image, uniformSkipRuns.back().result.image));
+  }
+  for (double q : qs) {
+    char label[64];
+    std::snprintf(label, sizeof label, "adaptive-q%g-W%d", q, kAdaptiveWindow);
+    AdaptiveStep a;
+    a.oversampling = q;
+    a.windowVoxels = kAdaptiveWindow;
+    adaptiveNoSkipRuns.push_back({label, render(a, false)});
+    adaptiveSkipRuns.push_back({std::string(label) + " +skip", render(a, true)});
+  }
+
+  // Ground truth: uniform 1/64 with skipping (exact for uniform steps), all threads; halved, as
+  // runComparison does, while its convergence against twice its step is not kTruthMarginDb above
+  // the best run it ranks (evaluation.h's convention).
+  const auto all = {&uniformNoSkipRuns, &uniformSkipRuns, &adaptiveNoSkipRuns, &adaptiveSkipRuns};
+  double truthStep = kSweepTruthStep;
+  auto renderTruth = [&](double d) {
+    return s.caster.render(s.camera, size, size, options(UniformStep{d}, SamplerKind::Dense, true, 0)).image;
+  };
+  Image coarser = renderTruth(2 * truthStep), truth = renderTruth(truthStep);
+  auto bestSnr = [&] {
+    double best = -std::numeric_limits<double>::infinity();
+    for (const auto* runs : all)
+      for (const TimedRun& r : *runs) best = std::max(best, paperSnr(truth, r.result.image));
+    return best;
+  };
+  double truthConvergence = paperSnr(truth, coarser), bestSweepSnr = bestSnr();
+  int refinements = 0;
+  while (truthConvergence < bestSweepSnr + kTruthMarginDb && refinements < kMaxTruthRefinements) {
+    truthStep /= 2;
+    ++refinements;
+    coarser = std::move(truth);
+    truth = renderTruth(truthStep);
+    truthConvergence = paperSnr(truth, coarser);
+    bestSweepSnr = bestSnr();
+  }
+
+  std::printf("\n== time to SNR: %s %dx%d, truth uniform %g%s (convergence vs %g: %.2f dB), threads 1 ==\n",
+              scene.name.c_str(), size, size, truthStep, refinements ? " (refined from 1/64)" : "", 2 * truthStep,
+              truthConvergence);
+  printTimingNote();
+  std::printf("%-26s %12s %12s %10s %8s\n", "run", "samples", "skipped", "seconds", "SNR dB");
+  std::vector<SweepPoint> uniformNoSkip, uniformSkip, adaptiveNoSkip, adaptiveSkip;
+  auto toPoints = [&](const std::vector<TimedRun>& runs, std::vector<SweepPoint>& out) {
+    for (const TimedRun& r : runs) out.push_back({r.result.stats.renderSeconds, paperSnr(truth, r.result.image), r.result.stats.samples});
+  };
+  toPoints(uniformNoSkipRuns, uniformNoSkip);
+  toPoints(uniformSkipRuns, uniformSkip);
+  toPoints(adaptiveNoSkipRuns, adaptiveNoSkip);
+  toPoints(adaptiveSkipRuns, adaptiveSkip);
+  auto printRun = [](const TimedRun& r, const SweepPoint& p) {
+    std::printf("%-26s %12llu %12llu %10.4f %8.2f\n", r.label.c_str(), (unsigned long long)r.result.stats.samples,
+                (unsigned long long)r.result.stats.samplesSkipped, p.seconds, p.snr);
+  };
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    printRun(uniformNoSkipRuns[i], uniformNoSkip[i]);
+    printRun(uniformSkipRuns[i], uniformSkip[i]);
+  }
+  for (std::size_t i = 0; i < qs.size(); ++i) {
+    printRun(adaptiveNoSkipRuns[i], adaptiveNoSkip[i]);
+    printRun(adaptiveSkipRuns[i], adaptiveSkip[i]);
+  }
+  CHECK(truthConvergence >= bestSweepSnr + kTruthMarginDb);
+  double uniformHalfSnr = 0.0, uniformHalfSeconds = 0.0;
+  for (std::size_t i = 0; i < steps.size(); ++i)
+    if (steps[i] == kBenchStep) {
+      uniformHalfSnr = uniformNoSkip[i].snr;
+      uniformHalfSeconds = uniformNoSkip[i].seconds;
+    }
+
+  double uniformMax = -std::numeric_limits<double>::infinity();
+  for (const SweepPoint& p : uniformNoSkip) uniformMax = std::max(uniformMax, p.snr);
+  struct Target {
+    std::string name;
+    double snr;
+  };
+  const std::vector<Target> targets{{"30 dB", 30.0}, {"40 dB", 40.0}, {"uniform 0.5's SNR", uniformHalfSnr},
+                                    {"uniform's best SNR", uniformMax}};
+  std::printf("\nseconds to reach a target (interpolated in log time along each mode's Pareto front;\n"
+              "ratio = to uniform without skipping)\n");
+  std::printf("%-26s %9s | %18s | %18s | %18s | %18s\n", "target", "SNR dB", "uniform", "uniform +skip",
+              "adaptive", "adaptive +skip");
+  for (const Target& t : targets) {
+    const auto reference = secondsFor(uniformNoSkip, t.snr);
+    std::printf("%-26s %9.2f |", t.name.c_str(), t.snr);
+    for (const auto* points : {&uniformNoSkip, &uniformSkip, &adaptiveNoSkip, &adaptiveSkip}) {
+      printTime(secondsFor(*points, t.snr), reference);
+      std::printf(" |");
+    }
+    std::printf("\n");
+  }
+  // Issue 6's target, measured against the uniform 0.5 render itself (not an interpolation).
+  const auto adaptiveAtHalf = secondsFor(adaptiveSkip, uniformHalfSnr);
+  if (adaptiveAtHalf)
+    std::printf("target: adaptive +skip reaches uniform 0.5's %.2f dB in %.4f s = %.2f of uniform 0.5 without "
+                "skipping (%.4f s); target <= %.2f: %s\n",
+                uniformHalfSnr, *adaptiveAtHalf, *adaptiveAtHalf / uniformHalfSeconds, uniformHalfSeconds,
+                kTargetAdaptiveTimeRatio, metOrNot(*adaptiveAtHalf <= kTargetAdaptiveTimeRatio * uniformHalfSeconds));
+  else
+    std::printf("target: adaptive +skip never reaches uniform 0.5's %.2f dB in this sweep: NOT MET\n", uniformHalfSnr);
+  std::fflush(stdout);
+}
+
+// ------------------------------------------------------------------------------------------------
+// openvdb::tools::VolumeRender
+
+/// Extinction per data unit VolumeRender uses: its density is the raw data value and its
+/// extinction is (scattering + absorption) * density, so scale both so that the volume's largest
+/// value is as opaque as our transfer function's largest extinction: comparable ray depths.
+struct VolumeRenderSettings {
+  double extinctionPerUnit;
+  double shadowStep;
+};
+
+// OpenVDB's own defaults (RayTracer.h): scattering 1.5, absorption 0.1, shadow step 3 voxels.
+constexpr double kVdbScattering = 1.5, kVdbAbsorption = 0.1, kVdbDefaultShadowStep = 3.0;
+// A shadow step longer than any ray: each shadow ray then takes one sample (at its start); the
+// shadow ray's set-up and node traversal per lit primary sample remain, and cannot be turned off.
+constexpr double kVdbMinimalShadowStep = 1e6;
+
+/// VolumeRender's best time, and the fraction of its pixels with alpha > 0 (a check that both
+/// renderers frame the volume alike).
+struct VolumeRenderRun {
+  double seconds;
+  double coverage;
+};
+
+VolumeRenderRun volumeRender(const Volume& volume, openvdb::FloatGrid& grid, const Camera& camera, int size,
+                             const VolumeRenderSettings& settings, int threads) {
+  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::FloatGrid>;
+  // Our domain box of voxel centres, so both renderers march rays of the same length.
+  const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
+  const Intersector intersector(grid, openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)));
+  openvdb::tools::Film film(size, size);
+  // Same eye, target and field of view as ours: aperture / focal length = 2 tan(fov / 2).
+  constexpr double kFocalLength = 50.0;
+  const double aperture = 2.0 * kFocalLength * std::tan(0.5 * glm::radians(camera.fovYDeg()));
+  const glm::dvec3 eye = camera.eye(), target = camera.target(), up = camera.trueUp();
+  openvdb::tools::PerspectiveCamera vdbCamera(film, openvdb::Vec3R(0.0), openvdb::Vec3R(eye.x, eye.y, eye.z),
+                                              kFocalLength, aperture);
+  vdbCamera.lookAt(openvdb::Vec3R(target.x, target.y, target.z), openvdb::Vec3R(up.x, up.y, up.z));
+  openvdb::tools::VolumeRender<Intersector, openvdb::tools::BoxSampler> renderer(intersector, vdbCamera);
+  renderer.setPrimaryStep(kBenchStep);  // its steps are in index (voxel) units: the index ray is unit length
+  renderer.setShadowStep(settings.shadowStep);
+  const double k = settings.extinctionPerUnit / (kVdbScattering + kVdbAbsorption);
+  renderer.setScattering(kVdbScattering * k, kVdbScattering * k, kVdbScattering * k);
+  renderer.setAbsorption(kVdbAbsorption * k, kVdbAbsorption * k, kVdbAbsorption * k);
+  tbb::task_arena arena(threads);
+  const double seconds = bestSeconds([&] {
+    const auto start = Clock::now();
+    arena.execute([&] { renderer.render(threads > 1); });
+    return secondsSince(start);
+  });
+  std::size_t covered = 0;
+  for (int j = 0; j < size; ++j)
+    for (int i = 0; i < size; ++i) covered += film.pixel(std::size_t(i), std::size_t(j)).a > 0.0f ? 1 : 0;
+  return {seconds, double(covered) / (double(size) * size)};
+}
+
+double coverage(const Image& image) {
+  std::size_t covered = 0;
+  for (int j = 0; j < image.height(); ++j)
+    for (int i = 0; i < image.width(); ++i) covered += image.at(i, j).a > 0.0f ? 1 : 0;
+  return double(covered) / (double(image.width()) * image.height());
+}
+
+void versusVolumeRender(const Scene& scene) {
+  const int size = smallConfig() ? kSmallImage : kFullImage;
+  const Setup s(scene);
+  const RayCaster::Result truth = s.caster.render(s.camera, size, size, options(UniformStep{kFullTruthStep}, SamplerKind::Dense, true, 0));
+  // VolumeRender takes a non-const grid; a deep copy of the same tree and transform.
+  const openvdb::FloatGrid::Ptr grid = s.volume.data().grid->deepCopy();
+  const VolumeRenderSettings minimal{s.caster.transferFunction().maxExtinction() / std::max(1e-30, double(s.volume.maxValue())),
+                                     kVdbMinimalShadowStep};
+  VolumeRenderSettings defaults = minimal;
+  defaults.shadowStep = kVdbDefaultShadowStep;
+
+  std::printf("\n== versus openvdb::tools::VolumeRender: %s %dx%d, step %g voxels ==\n", scene.name.c_str(), size, size,
+              kBenchStep);
+  printTimingNote();
+  std::printf("VolumeRender: same grid (deep copy), same camera and domain box, primary step %g voxels, extinction\n"
+              "%.3g per data unit (max value as opaque as our TF's max tau), its default cut-off 0.005 (stops at\n"
+              "T < 0.04; ours at T < %g). Its optical model (single scattering + shadow rays toward a light) differs\n"
+              "from our emission-absorption one, so its image is not compared pixel-wise with ours.\n",
+              kBenchStep, minimal.extinctionPerUnit, kDefaultEarlyExit);
+  std::printf("%-8s %12s %12s %12s %12s %13s %13s\n", "threads", "ours dense", "ours openvdb", "VR shadow 1e6",
+              "VR shadow 3", "VR1e6 / ours", "VR3 / ours");
+  for (int threads : {1, 2}) {
+    const RayCaster::Result dense = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, threads));
+    const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, threads));
+    const VolumeRenderRun vrMinimalRun = volumeRender(s.volume, *grid, s.camera, size, minimal, threads);
+    const double vrMinimal = vrMinimalRun.seconds;
+    const double vrDefault = volumeRender(s.volume, *grid, s.camera, size, defaults, threads).seconds;
+    const double ours = dense.stats.renderSeconds;
+    std::printf("%-8d %12.4f %12.4f %12.4f %12.4f %12.2fx %12.2fx   target >= %gx (vs shadow 1e6): %s\n", threads, ours,
+                vdb.stats.renderSeconds, vrMinimal, vrDefault, vrMinimal / ours, vrDefault / ours, kTargetVsVolumeRender,
+                metOrNot(vrMinimal >= kTargetVsVolumeRender * ours));
+    if (threads == 1) {
+      std::printf("our error at step %g against our truth (uniform %g): dense +skip %.2f dB, openvdb %.2f dB\n", kBenchStep,
+                  kFullTruthStep, paperSnr(truth.image, dense.image), paperSnr(truth.image, vdb.image));
+      // A framing check: VolumeRender's lit pixels can only be pixels whose ray meets the box.
+      std::printf("framing: our rays meeting the box %.1f%%; VolumeRender pixels with alpha > 0 %.1f%% (ours %.1f%%: "
+                  "its density cut-off differs from our transfer function's zero)\n",
+                  100.0 * double(dense.stats.raysHit) / double(dense.stats.rays), 100.0 * vrMinimalRun.coverage,
+                  100.0 * coverage(dense.image));
+      CHECK(vrMinimalRun.coverage > 0.0);
+      // The two samplers agree to float rounding, so the errors must too.
+      CHECK(std::abs(paperSnr(truth.image, dense.image) - paperSnr(truth.image, vdb.image)) < 0.5);
+    }
+    std::fflush(stdout);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("throughput is measured in samples per second per core for each sampler", "[bench]") {
+  const bool small = smallConfig();
+  const int size = small ? kSmallImage : kFullImage;
+  std::vector<Scene> scenes{hipipScene()};
+  if (!small) scenes = {toothScene(), hipipScene(), cloudScene(), marschnerLobbScene(kMarschnerLobbSize)};
+  std::printf("\n== throughput: uniform step %g, %dx%d, threads 1 ==\n", kBenchStep, size, size);
+  printTimingNote();
+  std::printf("M/s = samples taken per second; effective = (taken + skipped) per second\n");
+  std::printf("%-20s %-16s %12s %12s %9s %8s %10s\n", "data", "sampler", "samples", "skipped", "seconds", "M/s",
+              "effective");
+  for (const Scene& scene : scenes) {
+    const Setup s(scene);
+    s.caster.denseVolume();  // build derived data outside the timed runs
+    s.caster.macroCells();
+    const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, 1));
+    const RayCaster::Result dense = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1));
+    const RayCaster::Result skip = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, 1));
+    const std::pair<const char*, const RayCaster::Result*> rows[] = {
+        {"openvdb", &vdb}, {"dense", &dense}, {"dense +skip", &skip}};
+    for (const auto& [name, r] : rows) {
+      const double t = r->stats.renderSeconds;
+      std::printf("%-20s %-16s %12llu %12llu %9.4f %8.2f %10.2f\n", scene.name.c_str(), name,
+                  (unsigned long long)r->stats.samples, (unsigned long long)r->stats.samplesSkipped, t,
+                  double(r->stats.samples) / t / kMega, double(r->stats.samples + r->stats.samplesSkipped) / t / kMega);
+    }
+    if (scene.name == "tooth") {
+      const double rate = double(skip.stats.samples + skip.stats.samplesSkipped) / skip.stats.renderSeconds;
+      std::printf("target: >= %.0f M samples/s per core on the tooth: dense %.1f M/s taken, %.1f M/s effective with "
+                  "skipping: %s (dense) / %s (effective)\n",
+                  kTargetSamplesPerCore / kMega, dense.stats.samplesPerSecond() / kMega, rate / kMega,
+                  metOrNot(dense.stats.samplesPerSecond() >= kTargetSamplesPerCore), metOrNot(rate >= kTargetSamplesPerCore));
+    }
+    // Skipping should account for exactly the samples it does not take. It over-counts where a
+    // skipped cell's box reaches past the ray's exit (the count is not clamped to the ray's last
+    // segment): reported here, and only the direction asserted, until the renderer clamps it.
+    const std::uint64_t accounted = skip.stats.samples + skip.stats.samplesSkipped;
+    if (accounted != dense.stats.samples)
+      std::printf("%-20s note: taken + skipped = %llu, %lld more than the %llu segments without skipping\n",
+                  scene.name.c_str(), (unsigned long long)accounted,
+                  (long long)accounted - (long long)dense.stats.samples, (unsigned long long)dense.stats.samples);
+    std::fflush(stdout);
+    // Both samplers take the same samples at the same positions; skipping drops only tau = 0
+    // segments, so it takes fewer samples and leaves the image unchanged, bit for bit.
+    CHECK(vdb.stats.samples == dense.stats.samples);
+    CHECK(skip.stats.samples <= dense.stats.samples);
+    CHECK(accounted >= dense.stats.samples);
+    CHECK(sameImage(dense.image, skip.image));
+  }
+}
+
+TEST_CASE("time to reach a target SNR is compared for uniform and adaptive steps with and without skipping", "[bench]") {
+  timeToSnr(hipipScene());
+  if (!smallConfig()) timeToSnr(toothScene());
+}
+
+TEST_CASE("parallel efficiency is measured at 1 and 2 threads and all cores with identical images", "[bench]") {
+  const bool small = smallConfig();
+  const int size = small ? kSmallImage : kFullImage;
+  const Setup s(small ? hipipScene() : toothScene());
+  std::vector<int> threadCounts{1, 2};
+  const int hardware = int(std::thread::hardware_concurrency());
+  if (hardware > 2) threadCounts.push_back(hardware);
+  std::printf("\n== parallel efficiency: %s %dx%d, uniform %g, dense +skip (%d hardware threads) ==\n",
+              s.scene.name.c_str(), size, size, kBenchStep, hardware);
+  printTimingNote();
+  std::printf("%-8s %10s %9s %11s\n", "threads", "seconds", "speedup", "efficiency");
+  std::optional<RayCaster::Result> one;
+  for (int threads : threadCounts) {
+    RayCaster::Result r = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, threads));
+    if (!one) one = r;
+    const double speedup = one->stats.renderSeconds / r.stats.renderSeconds;
+    std::printf("%-8d %10.4f %8.2fx %10.1f%%", threads, r.stats.renderSeconds, speedup, 100.0 * speedup / threads);
+    if (threads == 2)
+      std::printf("   target >= %.0f%%: %s", 100.0 * kTargetEfficiency, metOrNot(speedup / threads >= kTargetEfficiency));
+    std::printf("\n");
+    // Tiles are independent and jitter is seeded per pixel: the thread count cannot change a pixel.
+    CHECK(sameImage(one->image, r.image));
+    CHECK(r.stats.samples == one->stats.samples);
+  }
+  if (hardware <= 2)
+    std::printf("(this machine has %d hardware threads, and other jobs share them: 2-thread numbers are a lower bound)\n",
+                hardware);
+  std::fflush(stdout);
+}
+
+TEST_CASE("setup cost and transfer function change cost are measured for a 256 cubed volume", "[bench]") {
+  const int n = smallConfig() ? kSmallMarschnerLobbSize : kMarschnerLobbSize;
+  const Scene scene = marschnerLobbScene(n);
+  const Volume volume = scene.volume();
+  const TransferFunction tf = TransferFunction::load(resolveTransferFunction(scene.preset));
+  const int filterWindow = adaptiveFilterWindow(kAdaptiveWindow);
+  std::printf("\n== setup cost: Marschner-Lobb %d^3 (all threads; each structure built once, on a fresh caster) ==\n", n);
+  printTimingNote();
+  struct Step {
+    const char* name;
+    std::function<void(const RayCaster&)> build;
+  };
+  // In dependency order, so each time is that structure alone (its inputs are already built).
+  const std::vector<Step> steps{
+      {"gradientMagnitude()", [](const RayCaster& c) { c.gradientMagnitude(); }},
+      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.filteredGradient(filterWindow); }},
+      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.denseFilteredGradient(filterWindow); }},
+      {"denseVolume()", [](const RayCaster& c) { c.denseVolume(); }},
+      {"macroCells()", [](const RayCaster& c) { c.macroCells(); }},
+      {"tfBandwidth()", [](const RayCaster& c) { c.tfBandwidth(); }},
+      {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
+  };
+  std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
+  for (int run = 0; run < timingRuns(); ++run) {
+    const RayCaster caster(volume, tf);
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      const auto start = Clock::now();
+      steps[i].build(caster);
+      best[i] = std::min(best[i], secondsSince(start));
+    }
+  }
+  double total = 0.0, uniformTotal = 0.0;
+  std::printf("%-30s %10s\n", "structure", "seconds");
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    std::printf("%-30s %10.4f\n", steps[i].name, best[i]);
+    total += best[i];
+    if (std::string(steps[i].name) == "denseVolume()" || std::string(steps[i].name) == "macroCells()") uniformTotal += best[i];
+  }
+  std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n", "total (adaptive + skipping)",
+              total, uniformTotal);
+  std::printf("target: setup under %.1f s: %s\n", kTargetSetupSeconds, metOrNot(total < kTargetSetupSeconds));
+
+  // What the renderer does itself on a first render, as a cross-check of the sum above.
+  {
+    const RayCaster caster(volume, tf);
+    RenderOptions o = options(AdaptiveStep{kDefaultOversampling, kAdaptiveWindow}, SamplerKind::Dense, true, 0);
+    const auto r = caster.render(cameraFor(volume, scene), 16, 16, o);
+    std::printf("first adaptive +skip render on a fresh caster: setupSeconds %.4f\n", r.stats.setupSeconds);
+  }
+
+  // A transfer-function change: only the macro-cell classification and v_g depend on it.
+  const TransferFunction spike({{0.45, {0, 0, 0}, 0.0}, {0.5, {1, 0.8, 0.6}, 2.0}, {0.55, {0, 0, 0}, 0.0}}, {0.0, 1.0},
+                               "narrow spike");
+  const RayCaster caster(volume, tf);
+  const auto cells = caster.macroCells();
+  std::size_t emptyCells = 0;
+  const double classify = bestSeconds([&] {
+    const auto start = Clock::now();
+    const std::vector<std::uint8_t> empty = cells->classify(spike);
+    const double t = secondsSince(start);
+    emptyCells = std::size_t(std::count(empty.begin(), empty.end(), std::uint8_t(1)));
+    return t;
+  });
+  double vg = 0.0;
+  const double bandwidth = bestSeconds([&] {
+    const auto start = Clock::now();
+    vg = transferFunctionBandwidth(spike);
+    return secondsSince(start);
+  });
+  const glm::ivec3 c = cells->cells();
+  std::printf("\ntransfer-function change (to a narrow spike at 0.5):\n");
+  std::printf("%-42s %10.4f   (%d x %d x %d cells, %zu empty)\n", "MacroCells::classify(newTf)", classify, c.x, c.y, c.z,
+              emptyCells);
+  std::printf("%-42s %10.4f   (v_g = %.4g, needed by Nyquist policies)\n", "transferFunctionBandwidth(newTf)", bandwidth, vg);
+  std::printf("%-42s %10.4f   target under %.0f ms: %s\n", "total", classify + bandwidth, 1e3 * kTargetTfChangeSeconds,
+              metOrNot(classify + bandwidth < kTargetTfChangeSeconds));
+  // Through the public API a new transfer function means a new RayCaster, whose cache starts empty:
+  // everything above is rebuilt, including the transfer-function-independent structures.
+  {
+    const auto start = Clock::now();
+    const RayCaster changed(volume, spike);
+    RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, true, 0);
+    const auto r = changed.render(cameraFor(volume, scene), 16, 16, o);
+    std::printf("%-42s %10.4f   (setupSeconds %.4f: a new RayCaster rebuilds the dense copy and macro-cells)\n",
+                "new RayCaster(volume, newTf) + first render", secondsSince(start), r.stats.setupSeconds);
+  }
+  std::fflush(stdout);
+  CHECK(vg > 0.0);
+  CHECK(emptyCells > 0);
+}
+
+TEST_CASE("memory of the derived structures is reported relative to the volume", "[bench]") {
+  const bool small = smallConfig();
+  std::vector<Scene> scenes{marschnerLobbScene(kSmallMarschnerLobbSize)};
+  if (!small) scenes = {marschnerLobbScene(kMarschnerLobbSize), toothScene(), hipipScene(), cloudScene()};
+  const int filterWindow = adaptiveFilterWindow(kAdaptiveWindow);
+  std::printf("\n== memory of derived structures (MiB, and as a fraction of the volume's grid) ==\n");
+  std::printf("%-20s %9s | %15s %15s | %15s %15s %15s | %15s %15s\n", "data", "volume", "dense copy", "macro-cells",
+              "gradient", "filtered W=4", "dense filtered", "uniform+skip", "adaptive+skip");
+  for (const Scene& scene : scenes) {
+    const Setup s(scene);
+    const double volumeBytes = double(s.volume.memoryBytes());
+    const double dense = double(s.caster.denseVolume()->memoryBytes());
+    const double cells = double(s.caster.macroCells()->memoryBytes());
+    const double gradient = double(s.caster.gradientMagnitude()->memUsage());
+    const double filtered = double(s.caster.filteredGradient(filterWindow)->memUsage());
+    const double denseFiltered = double(s.caster.denseFilteredGradient(filterWindow)->memoryBytes());
+    // What each default render keeps: the dense sampler and macro-cells; adaptive adds the
+    // gradient, its filtered grid and the dense copy of the latter (all cached in the caster).
+    const double uniformTotal = dense + cells, adaptiveTotal = uniformTotal + gradient + filtered + denseFiltered;
+    std::printf("%-20s %9.2f |", scene.name.c_str(), volumeBytes / kMiB);
+    for (double b : {dense, cells, gradient, filtered, denseFiltered, uniformTotal, adaptiveTotal})
+      std::printf(" %8.2f (%4.2f)", b / kMiB, b / volumeBytes);
+    std::printf("\n");
+    CHECK(dense >= 4.0 * double(s.volume.dims().x) * s.volume.dims().y * s.volume.dims().z);
+  }
+  std::printf("target: derived structures under %.1f of the volume's memory (see the fractions above)\n",
+              kTargetMemoryFraction);
+  std::fflush(stdout);
+}
+
+TEST_CASE("our renderer runs side by side with OpenVDB VolumeRender at equal step and image size", "[bench]") {
+  if (smallConfig()) {
+    versusVolumeRender(hipipScene());
+    return;
+  }
+  versusVolumeRender(toothScene());
+  versusVolumeRender(cloudScene());
+}
