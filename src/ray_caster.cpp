@@ -295,6 +295,10 @@ struct TileStats {
   double smallestStep = kInf;
 };
 
+std::uint64_t domainVoxels(const Volume& v) {
+  return std::uint64_t(v.dims().x) * std::uint64_t(v.dims().y) * std::uint64_t(v.dims().z);
+}
+
 /// The range R the Kraus bound scales v_g by (the bound is derived for data in [0, 1]).
 double dataRange(const Volume& volume) { return double(volume.maxValue()) - double(volume.minValue()); }
 
@@ -548,6 +552,10 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   out.march = UniformMarch{0.0};
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     // 2D transfer functions read |grad f| from a dense grid, so they take the dense path.
+    if (domainVoxels(volume) > kMaxDenseVoxels)
+      throw std::invalid_argument("2D transfer function on '" + volume.name() + "': its domain of " +
+                                  std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
+                                  "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();
     stats.sampler = "dense";
@@ -584,7 +592,16 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     }, options.step);
     return out;
   }
-  const bool dense = options.sampler == SamplerKind::Dense;
+  // A sparse .vdb may span a huge box with few active voxels: the dense paths (dense sampler,
+  // macro-cells, the adaptive max filter) would allocate the box, so above kMaxDenseVoxels the
+  // render falls back to the tree and leaves skipping out; adaptive needs the dense filter.
+  const bool fitsDense = domainVoxels(volume) <= kMaxDenseVoxels;
+  const bool dense = options.sampler == SamplerKind::Dense && fitsDense;
+  if ((std::holds_alternative<AdaptiveStep>(options.step) || std::holds_alternative<KrausStep>(options.step)) &&
+      !fitsDense)
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': its domain of " +
+                                std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
+                                std::to_string(kMaxDenseVoxels) + " its dense analysis can hold; use uniform or global sampling");
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
@@ -629,7 +646,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     }
   }, options.step);
   if (dense) out.dense = caster.denseVolume();
-  if (options.skipEmpty && !std::holds_alternative<PreintegratedStep>(options.step)) {
+  if (options.skipEmpty && fitsDense && !std::holds_alternative<PreintegratedStep>(options.step)) {
     // Only the classification depends on the transfer function; the cells are kept per volume.
     out.macroCells = caster.macroCells();
     out.empty = out.macroCells->classify(caster.transferFunction());
@@ -637,7 +654,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     out.skip = true;
   }
   stats.sampler = dense ? "dense" : "openvdb";
-  stats.skipping = options.skipEmpty;
+  stats.skipping = out.skip;
   return out;
 }
 

@@ -321,3 +321,21 @@ TEST_CASE("adaptive rendering with a 2D transfer function converges to its fine-
   }
   CHECK(last > 35.0);
 }
+
+TEST_CASE("a sparse grid with a huge bounding box renders without allocating the box densely", "[ray_caster]") {
+  openvdb::initialize();
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  auto acc = grid->getAccessor();
+  acc.setValue(openvdb::Coord(0, 0, 0), 1.0f);
+  acc.setValue(openvdb::Coord(3000, 3000, 3000), 1.0f);  // a 27e9-voxel box: 108 GB as floats
+  const Volume v = volumeFromGrid(grid, "huge");
+  REQUIRE(std::uint64_t(v.dims().x) * v.dims().y * v.dims().z > kMaxDenseVoxels);
+  const RayCaster caster(v, constantTf({1, 1, 1}, 0.1));
+  const Camera camera = Camera::orthographic({0.0, 0.0, -10.0}, {0.0, 0.0, 0.0}, {0, 1, 0}, 2.0);
+  RenderOptions o = uniform(0.5);
+  const auto r = caster.render(camera, 2, 2, o);  // rays of ~3000 voxels through the tree
+  CHECK(r.stats.sampler == "openvdb");
+  CHECK_FALSE(r.stats.skipping);
+  o.step = AdaptiveStep{};
+  CHECK_THROWS_AS(caster.render(camera, 2, 2, o), std::invalid_argument);
+}

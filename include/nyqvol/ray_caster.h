@@ -87,6 +87,10 @@ std::string stepPolicyName(const StepPolicy& policy);
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
 enum class SamplerKind { Dense, OpenVdb };
 
+/// Largest domain (voxels) the dense structures are built for (1 GiB of floats). Beyond it a render
+/// uses the OpenVDB tree without skipping, and adaptive sampling is refused with a clear error.
+inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
+
 /// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
 /// colour per channel, below the ground truth's own convergence error (~1e-5 relative, README).
 inline constexpr double kDefaultEarlyExit = 1e-6;
