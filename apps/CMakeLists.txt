@@ -1,4 +1,4 @@
-add_executable(nyqvol_cli nyqvol/main.cpp nyqvol/progress.cpp nyqvol/spectrum_command.cpp)
+add_executable(nyqvol_cli nyqvol/main.cpp nyqvol/progress.cpp nyqvol/spectrum_command.cpp nyqvol/signals.cpp)
 set_target_properties(nyqvol_cli PROPERTIES OUTPUT_NAME nyqvol)
 target_link_libraries(nyqvol_cli PRIVATE nyqvol::nyqvol CLI11::CLI11 nlohmann_json::nlohmann_json nyqvol_warnings)
 target_compile_definitions(nyqvol_cli PRIVATE NYQVOL_VERSION="${PROJECT_VERSION}")

@@ -1,4 +1,9 @@
 #include <nyqvol/image.h>
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cstdio>
 #include <nyqvol/io.h>
 
 #include <OpenImageIO/filesystem.h>
@@ -69,13 +74,29 @@ bool isLinearColorSpace(const std::string& name) {
 
 }  // namespace
 
-Image::Image(int width, int height) : mWidth(width), mHeight(height) {
+void checkImageSize(int width, int height) {
   const std::string size = std::to_string(width) + "x" + std::to_string(height);
   if (width < 1 || height < 1)
     throw std::invalid_argument("image size " + size + ": width and height must be at least 1");
   if (std::uint64_t(width) * std::uint64_t(height) > kMaxPixels)
     throw std::invalid_argument("image size " + size + ": more than " + std::to_string(kMaxPixels) +
                                 " pixels");
+  // Fail up front instead of being killed: the image alone must fit in memory.
+  const double bytes = double(width) * double(height) * sizeof(glm::vec4);
+  double available = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE));
+  struct rlimit limit {};
+  if (::getrlimit(RLIMIT_AS, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY)
+    available = std::min(available, double(limit.rlim_cur));
+  if (available > 0.0 && bytes > available) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, ": needs %.1f GiB, more than the %.1f GiB of memory available", bytes / 1073741824.0,
+                  available / 1073741824.0);
+    throw std::invalid_argument("image size " + size + buf);
+  }
+}
+
+Image::Image(int width, int height) : mWidth(width), mHeight(height) {
+  checkImageSize(width, height);
   mPixels.assign(std::size_t(width) * std::size_t(height), glm::vec4(0.0f));
 }
 

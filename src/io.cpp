@@ -46,9 +46,26 @@ fs::path temporaryPathFor(const fs::path& path) {
   return dir / name;
 }
 
+namespace {
+TemporaryFileHook gCreated = nullptr;
+TemporaryFileHook gFinished = nullptr;
+}  // namespace
+
+void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished) {
+  gCreated = created;
+  gFinished = finished;
+}
+
 void writeAtomically(const fs::path& path, const std::function<void(const fs::path&)>& write) {
   checkOutputFolder(path);
   const fs::path tmp = temporaryPathFor(path);
+  if (gCreated) gCreated(tmp);
+  struct Finished {
+    const fs::path& p;
+    ~Finished() {
+      if (gFinished) gFinished(p);
+    }
+  } finished{tmp};
   try {
     write(tmp);
     std::error_code ec;

@@ -484,7 +484,8 @@ std::string Plot::toSvg() const {
          {left + 10, bottom - 10 - boxHeight}}};
     double bx = corners[0].first, by = corners[0].second;
     std::size_t fewest = std::numeric_limits<std::size_t>::max();
-    for (const auto& [cx, cy] : corners) {
+    for (const auto& corner : corners) {
+      const double cx = corner.first, cy = corner.second;  // not a structured binding: clang 14 cannot capture one
       const std::size_t hidden = std::count_if(drawn.begin(), drawn.end(), [&](const auto& p) {
         return p.first >= cx && p.first <= cx + boxWidth && p.second >= cy && p.second <= cy + boxHeight;
       });

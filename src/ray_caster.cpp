@@ -35,13 +35,17 @@ double secondsSince(Clock::time_point start) {
 struct Compositor {
   glm::dvec3 color{0.0};
   double transmittance = 1.0;
+  double depth = 0.0;  ///< accumulated optical depth: alpha = -expm1(-depth) keeps tiny alphas
 
   void add(const TfSample& s, double len) {
     const double opticalDepth = double(s.extinction) * len;
     const double alpha = -std::expm1(-opticalDepth);
     color += transmittance * alpha * glm::dvec3(s.color);
     transmittance *= std::exp(-opticalDepth);
+    depth += opticalDepth;
   }
+  /// Output alpha 1 - T, computed so that optical depths below 1e-16 do not round to 0.
+  double alpha() const { return -std::expm1(-depth); }
 };
 
 /// A ray in index space between its clipped entry and exit; t counts voxel lengths.
@@ -216,6 +220,7 @@ struct PreintegratedMarch {
       }
       comp.color += comp.transmittance * color;
       comp.transmittance *= 1.0 - alpha;
+      comp.depth -= std::log1p(-std::min(alpha, 1.0 - 1e-16));
       if (comp.transmittance < earlyExit) {
         r.terminatedEarly = true;
         break;
@@ -356,8 +361,9 @@ void validate(const RenderOptions& options) {
       requirePositiveOption(p.oversampling, "oversampling");
       requirePositiveOption(p.minStepVoxels, "min step (voxels)");
       if constexpr (std::is_same_v<P, AdaptiveStep>) {
-        if (p.windowVoxels < 1)
-          throw std::invalid_argument("window " + std::to_string(p.windowVoxels) + ": must be >= 1 voxel");
+        if (p.windowVoxels < 1 || p.windowVoxels > kMaxWindowVoxels)
+          throw std::invalid_argument("window " + std::to_string(p.windowVoxels) + ": must be from 1 to " +
+                                      std::to_string(kMaxWindowVoxels) + " voxels");
         if (p.minStepVoxels > p.windowVoxels)
           throw std::invalid_argument("min step " + std::to_string(p.minStepVoxels) + ": must not exceed the window (" +
                                       std::to_string(p.windowVoxels) + " voxels)");
@@ -695,7 +701,7 @@ RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>&
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r);
   else
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r, *samplers.lookup);
-  r.rgba = glm::vec4(glm::vec3(comp.color), float(1.0 - comp.transmittance));
+  r.rgba = glm::vec4(glm::vec3(comp.color), float(comp.alpha()));
   return r;
 }
 

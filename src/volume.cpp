@@ -283,6 +283,11 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
                                 std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" +
                                 std::to_string(dims.z) + " = " + std::to_string(voxelCount(dims)) +
                                 " voxels");
+  // OpenVDB refuses transforms with |det| < 3e-15 ("nearly singular"): say so in our own terms.
+  if (spacing.x * spacing.y * spacing.z < 3e-15)
+    throw std::invalid_argument("makeDenseVolume: spacing " + std::to_string(spacing.x) + "," + std::to_string(spacing.y) +
+                                "," + std::to_string(spacing.z) +
+                                " is too small: OpenVDB needs the voxel volume (the product) to be at least 3e-15");
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0))
       throw std::invalid_argument("makeDenseVolume: spacing must be finite and > 0 (axis " +

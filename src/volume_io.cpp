@@ -50,6 +50,19 @@ std::string dimsText(glm::ivec3 d) {
 
 std::uint64_t voxelCount(glm::ivec3 d) { return std::uint64_t(d.x) * std::uint64_t(d.y) * std::uint64_t(d.z); }
 
+/// Bytes that dims voxels of type occupy. A name or header may claim dims whose product wraps
+/// around 64 bits (2097152x2097152x4194304 is 2^64 voxels: "0 bytes"), which would let an empty file
+/// pass the size check: such claims are refused here.
+std::uint64_t checkedByteCount(const fs::path& path, glm::ivec3 d, ScalarType type) {
+  std::uint64_t n = 0;
+  if (__builtin_mul_overflow(std::uint64_t(d.x), std::uint64_t(d.y), &n) ||
+      __builtin_mul_overflow(n, std::uint64_t(d.z), &n) ||
+      __builtin_mul_overflow(n, std::uint64_t(scalarTypeSize(type)), &n))
+    throw InputError("'" + path.string() + "': dims " + dimsText(d) + " of " + std::string(toString(type)) +
+                     " need more than 2^64 bytes");
+  return n;
+}
+
 bool hostIsLittleEndian() {
   const std::uint16_t probe = 1;
   unsigned char first;
@@ -218,7 +231,7 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   std::error_code ec;
   const std::uint64_t actual = fs::file_size(path, ec);
   if (ec) throw InputError(quoted(path) + ": cannot read its size (" + ec.message() + ")");
-  const std::uint64_t expected = voxelCount(*dims) * scalarTypeSize(*type);
+  const std::uint64_t expected = checkedByteCount(path, *dims, *type);
   if (actual != expected) throw InputError(sizeProblem(path, actual, expected, *dims, *type, ""));
 
   const std::string bytes = readFile(path);
@@ -432,8 +445,16 @@ struct InflateStream {
   }
 };
 
+/// Deflate expands at most 1032:1 (a 258-byte match coded in 2 bits at best), so a header that
+/// asks more of the compressed bytes at hand is wrong; checking first keeps a tiny file from
+/// making us allocate whatever its header claims.
+constexpr std::uint64_t kMaxDeflateRatio = 1032;
+
 /// Inflates a gzip stream into exactly expected bytes.
-std::string gunzip(const fs::path& path, std::string_view in, std::size_t expected) {
+std::string gunzip(const fs::path& path, std::string_view in, std::uint64_t expected) {
+  if (expected > kMaxDeflateRatio * std::uint64_t(in.size()) + 64)
+    throw InputError(quoted(path) + ": gzip data of " + std::to_string(in.size()) + " bytes cannot hold the " +
+                     std::to_string(expected) + " bytes the header's sizes and type need (truncated, or wrong sizes)");
   InflateStream s;
   if (inflateInit2(&s.zs, 16 + MAX_WBITS) != Z_OK) throw InputError(quoted(path) + ": cannot start zlib");
   s.ready = true;
@@ -504,10 +525,13 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
 
   const glm::ivec3 dims = *h.sizes;
   const ScalarType type = *h.type;
-  const std::uint64_t expected = voxelCount(dims) * scalarTypeSize(type);
+  const std::uint64_t expected = checkedByteCount(dataPath, dims, type);
   std::string inflated;
   if (h.encoding == "gzip") {
-    inflated = gunzip(dataPath, data, std::size_t(expected + std::uint64_t(h.byteSkip)));
+    const std::uint64_t skip = std::uint64_t(h.byteSkip);
+    if (skip > std::numeric_limits<std::uint64_t>::max() - expected)
+      throw InputError(quoted(dataPath) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' is too large");
+    inflated = gunzip(dataPath, data, expected + skip);
     data = std::string_view(inflated).substr(std::size_t(h.byteSkip));
   } else if (h.byteSkip == -1) {
     // -1: the data are the last bytes of the file, whatever precedes them.

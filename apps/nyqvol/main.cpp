@@ -1,6 +1,7 @@
 // nyqvol: the command-line renderer. Parsing, printing and exit codes only; the work is the library's.
 // Exit status: 0 success, 2 usage or input error (one line on stderr), 1 internal failure.
 #include "progress.h"
+#include "signals.h"
 #include "spectrum_command.h"
 
 #include <nyqvol/camera.h>
@@ -241,7 +242,8 @@ struct RenderArgs {
 };
 
 int runRender(const RenderArgs& a) {
-  parseSize(a.scene.size);
+  const glm::ivec2 requested = parseSize(a.scene.size);
+  checkImageSize(requested.x, requested.y);
   std::optional<glm::vec3> background;
   if (!a.background.empty()) {
     const auto bg = parseNumberList("--background", a.background, ',', 3);
@@ -288,6 +290,8 @@ int runRender(const RenderArgs& a) {
   } else {
     writeImage(result.image, out);
   }
+  std::optional<app::TempFileGuard> imageGuard;  // an interrupt while the stats are written removes the image too
+  if (!a.stats.empty()) imageGuard.emplace(out);
   if (!a.stats.empty()) {
     nlohmann::ordered_json j;
     j["volume"] = volume.sourcePath().string();
@@ -336,7 +340,8 @@ std::vector<double> parseList(const std::string& option, const std::string& text
 }
 
 int runCompare(const CompareArgs& a, const std::string& commandLine) {
-  parseSize(a.scene.size);
+  const glm::ivec2 requested = parseSize(a.scene.size);
+  checkImageSize(requested.x, requested.y);
   if (a.report.empty()) throw UsageError("--report DIR is required");
   const fs::path reportParent = fs::absolute(a.report).lexically_normal().parent_path();
   if (!fs::is_directory(reportParent))
@@ -487,6 +492,9 @@ int runInfo(const InfoArgs& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGINT/SIGTERM remove unfinished temporary outputs and exit 130/143.
+  nyqvol::app::installInterruptHandlers();
+  nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
   CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
                "the transfer function need (Bergner et al. 2006)", "nyqvol"};
   app.set_version_flag("--version", "nyqvol " NYQVOL_VERSION);

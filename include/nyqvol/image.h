@@ -38,6 +38,11 @@ class Image {
   std::vector<glm::vec4> mPixels;
 };
 
+/// Throws std::invalid_argument when a width x height float RGBA image would need more memory than
+/// the machine has (physical memory, or the address-space limit if lower), naming both sizes;
+/// the Image constructor calls it, and the CLI calls it before loading anything.
+void checkImageSize(int width, int height);
+
 /// sRGB encoding of a linear value (clamped to [0,1]).
 float linearToSrgb(float linear);
 /// sRGB decoding to linear.

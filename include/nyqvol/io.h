@@ -26,6 +26,12 @@ std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
 void writeAtomically(const std::filesystem::path& path,
                      const std::function<void(const std::filesystem::path&)>& write);
 
+/// Called with each temporary file writeAtomically() creates, and again when it is renamed or
+/// removed: lets an application delete unfinished temporaries when it is interrupted (the CLI's
+/// SIGINT handler). Hooks must be set before any writing starts; null turns them off.
+using TemporaryFileHook = void (*)(const std::filesystem::path&);
+void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished);
+
 /// Writes text to path atomically. @throw InputError naming the path.
 void writeTextFile(const std::filesystem::path& path, std::string_view text);
 

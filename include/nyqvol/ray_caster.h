@@ -73,8 +73,15 @@ struct PreintegratedStep {
   double tableOversampling = 16.0; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
 };
 
+/// Largest adaptive window: keeps adaptiveFilterWindow() within int (larger windows cover any volume).
+inline constexpr int kMaxWindowVoxels = (1 << 30) - 1;
+
 /// The max-filter window the adaptive march reads for a largest step of W voxels: 2 ceil(W/2) + 1.
-inline int adaptiveFilterWindow(int windowVoxels) { return 2 * ((windowVoxels + 1) / 2) + 1; }
+/// Computed in 64 bits and clamped to int, so no window overflows.
+inline int adaptiveFilterWindow(int windowVoxels) {
+  const long long w = 2LL * ((static_cast<long long>(windowVoxels) + 1) / 2) + 1;
+  return w > 2147483647LL ? 2147483647 : static_cast<int>(w);
+}
 
 /// How the ray caster chooses segment lengths. A closed set; the marching kernel is
 /// instantiated per alternative, so the choice costs nothing per sample.

@@ -1,0 +1,89 @@
+#include "signals.h"
+
+#include <array>
+#include <atomic>
+#include <csignal>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+#include <unistd.h>
+
+namespace nyqvol::app {
+
+namespace {
+
+/// A slot's state: the handler reads only Ready slots, so it never sees a half-written path.
+enum SlotState : int { kFree = 0, kBusy = 1, kReady = 2 };
+
+struct Slot {
+  std::atomic<int> state{kFree};
+  char path[kMaxTemporaryPath + 1] = {};
+};
+
+static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs lock-free atomics");
+
+std::array<Slot, kMaxTemporaries> gSlots;
+std::atomic<bool> gInstalled{false};
+
+extern "C" void onInterrupt(int signal) {
+  // Only async-signal-safe calls here: atomic loads, unlink, _exit.
+  for (Slot& slot : gSlots)
+    if (slot.state.load(std::memory_order_acquire) == kReady) ::unlink(slot.path);
+  ::_exit(128 + signal);
+}
+
+}  // namespace
+
+void installInterruptHandlers() {
+  if (gInstalled.exchange(true)) return;
+  struct sigaction action {};
+  action.sa_handler = onInterrupt;
+  sigemptyset(&action.sa_mask);
+  // One cleanup at a time: a SIGTERM during the SIGINT cleanup waits (and never runs: _exit).
+  sigaddset(&action.sa_mask, SIGINT);
+  sigaddset(&action.sa_mask, SIGTERM);
+  action.sa_flags = 0;
+  for (const int signal : {SIGINT, SIGTERM}) {
+    // Respect an ignored signal (e.g. `nohup` or a background job started with SIGINT ignored).
+    struct sigaction previous {};
+    sigaction(signal, nullptr, &previous);
+    if (previous.sa_handler == SIG_IGN) continue;
+    sigaction(signal, &action, nullptr);
+  }
+}
+
+void registerTemporary(const std::filesystem::path& path) {
+  const std::string& text = path.native();
+  if (text.size() > kMaxTemporaryPath)
+    throw std::length_error("temporary file '" + text + "': path longer than " +
+                            std::to_string(kMaxTemporaryPath) + " bytes");
+  for (Slot& slot : gSlots)
+    if (slot.state.load(std::memory_order_acquire) == kReady && text == slot.path) return;
+  for (Slot& slot : gSlots) {
+    int expected = kFree;
+    if (!slot.state.compare_exchange_strong(expected, kBusy, std::memory_order_acq_rel)) continue;
+    std::memcpy(slot.path, text.c_str(), text.size() + 1);
+    slot.state.store(kReady, std::memory_order_release);
+    return;
+  }
+  throw std::length_error("temporary file '" + text + "': more than " + std::to_string(kMaxTemporaries) +
+                          " temporaries registered at once");
+}
+
+void unregisterTemporary(const std::filesystem::path& path) {
+  const std::string& text = path.native();
+  for (Slot& slot : gSlots) {
+    if (slot.state.load(std::memory_order_acquire) != kReady || text != slot.path) continue;
+    int expected = kReady;
+    if (!slot.state.compare_exchange_strong(expected, kBusy, std::memory_order_acq_rel)) continue;
+    slot.path[0] = '\0';
+    slot.state.store(kFree, std::memory_order_release);
+  }
+}
+
+TempFileGuard::TempFileGuard(std::filesystem::path path) : mPath(std::move(path)) { registerTemporary(mPath); }
+
+TempFileGuard::~TempFileGuard() { unregisterTemporary(mPath); }
+
+}  // namespace nyqvol::app

@@ -1,0 +1,40 @@
+/// @file signals.h
+/// SIGINT/SIGTERM handling for the CLI: temporary output files registered here are removed
+/// (unlink(), async-signal-safe) before the program exits with status 128 + signal (130 for SIGINT).
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+
+namespace nyqvol::app {
+
+/// Temporaries that can be registered at once; registering more throws std::length_error.
+inline constexpr std::size_t kMaxTemporaries = 64;
+/// Longest registered path in bytes (a longer one throws std::length_error).
+inline constexpr std::size_t kMaxTemporaryPath = 4095;
+
+/// Installs the SIGINT and SIGTERM handlers (idempotent). The handler unlinks every registered
+/// temporary file, then calls _exit(128 + signal).
+void installInterruptHandlers();
+
+/// Registers a temporary file to remove on interruption. Thread safe; lock-free, so the handler
+/// may run at any moment, on any thread. Registering the same path twice registers it once.
+/// @throw std::length_error when the path is too long or the registry is full.
+void registerTemporary(const std::filesystem::path& path);
+/// Forgets a path (it was renamed into place or removed). Unknown paths are ignored. Thread safe.
+void unregisterTemporary(const std::filesystem::path& path);
+
+/// Registers a path for its lifetime: construct before creating the temporary, destroy after the
+/// rename (or the removal on error).
+class TempFileGuard {
+ public:
+  explicit TempFileGuard(std::filesystem::path path);
+  ~TempFileGuard();
+  TempFileGuard(const TempFileGuard&) = delete;
+  TempFileGuard& operator=(const TempFileGuard&) = delete;
+
+ private:
+  std::filesystem::path mPath;
+};
+
+}  // namespace nyqvol::app

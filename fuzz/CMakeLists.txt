@@ -1,0 +1,13 @@
+# libFuzzer targets (NYQVOL_FUZZ=ON, clang). Run them with scripts/fuzz.sh.
+set(NYQVOL_FUZZ_TARGETS fuzz_raw fuzz_nrrd fuzz_vdb fuzz_tf_json fuzz_camera_json)
+foreach(target ${NYQVOL_FUZZ_TARGETS})
+  add_executable(${target} ${target}.cpp)
+  target_link_libraries(${target} PRIVATE nyqvol::nyqvol nyqvol_warnings)
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer)
+endforeach()
+add_custom_target(fuzz_all DEPENDS ${NYQVOL_FUZZ_TARGETS})
+
+# Regenerates fuzz/corpus/ from data/ (not a fuzz target): make_seeds DATA_DIR CORPUS_DIR.
+add_executable(make_seeds make_seeds.cpp)
+target_link_libraries(make_seeds PRIVATE nyqvol::nyqvol nyqvol_warnings)

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang (ASan + UBSan + libFuzzer) in build-fuzz/ and runs each
+# for a bounded time from its seed corpus (fuzz/corpus/<target>/). A crash reproducer is copied
+# to tests/fuzz_regressions/<target>/ (the stress suite replays that folder) and the script fails.
+#   scripts/fuzz.sh [SECONDS_PER_TARGET (default 20)] [TARGET ...]
+# Needs clang-14 and libclang-rt-14-dev (Debian): apt-get install -y clang-14 libclang-rt-14-dev
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+seconds=${1:-20}
+shift || true
+targets=("$@")
+[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_raw fuzz_nrrd fuzz_tf_json fuzz_camera_json fuzz_vdb)
+jobs=${NYQVOL_JOBS:-2}
+build=${NYQVOL_FUZZ_BUILD:-build-fuzz}
+
+cc=$(command -v clang-14 || command -v clang) || { echo "fuzz.sh: clang not found (apt-get install -y clang-14 libclang-rt-14-dev)" >&2; exit 2; }
+cxx=$(command -v clang++-14 || command -v clang++)
+cmake -S . -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
+  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNYQVOL_FUZZ=ON -DNYQVOL_SANITIZE=ON \
+  -DNYQVOL_BUILD_TESTS=OFF -DNYQVOL_BUILD_APPS=OFF -DNYQVOL_INSTALL=OFF >/dev/null
+cmake --build "$build" --target "${targets[@]}" -j"$jobs"
+
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export NYQVOL_DATA_DIR="$root/data"
+status=0
+for t in "${targets[@]}"; do
+  work="$build/fuzz-run/$t"
+  rm -rf "$work"
+  mkdir -p "$work/corpus" "$work/artifacts"
+  cp "fuzz/corpus/$t"/* "$work/corpus/"
+  # Inputs found earlier are seeds too: they must stay fixed.
+  [[ -d "tests/fuzz_regressions/$t" ]] && cp "tests/fuzz_regressions/$t"/* "$work/corpus/" 2>/dev/null || true
+  log="$work/fuzz.log"
+  echo "== $t: ${seconds} s"
+  # Fork mode keeps fuzzing after a crash; every artifact is classified below.
+  (cd "$work" && "$root/$build/fuzz/$t" -fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1 \
+     -max_total_time="$seconds" -max_len=65536 -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=10 \
+     -artifact_prefix=artifacts/ corpus) >"$log" 2>&1 || true
+  execs=$(grep -oE "^#[0-9]+" "$log" | tail -1 | tr -d '#')
+  echo "$t: ${execs:-?} executions, corpus $(ls "$work/corpus" | wc -l) inputs"
+  for a in "$work/artifacts"/*; do
+    [[ -f "$a" ]] || continue
+    replay="$a.log"
+    (cd "$work" && "$root/$build/fuzz/$t" -rss_limit_mb=2048 -malloc_limit_mb=1024 "$(realpath "$root/$a")") \
+      >"$replay" 2>&1 && continue  # does not reproduce
+    mkdir -p "tests/fuzz_regressions/$t"
+    # OpenVDB's reader allocates sizes read from the file (bloscFromStream, zipFromStream, ...). In
+    # a normal build that is std::bad_alloc, which loadVolume reports as InputError; under ASan it
+    # is a report. Kept as oom-* regressions (replayed in normal builds), not counted as findings.
+    if grep -qE "allocation-size-too-big|out of memory|out-of-memory" "$replay" &&
+       grep -E "^ +#[0-9]+ 0x" "$replay" | head -12 | grep -q "libopenvdb"; then
+      cp "$a" "tests/fuzz_regressions/$t/oom-$(basename "$a" | sed 's/^[a-z]*-//')"
+      echo "  upstream OpenVDB allocation from a file-supplied size: kept as oom- regression"
+      continue
+    fi
+    status=1
+    cp "$a" "tests/fuzz_regressions/$t/"
+    echo "$t: FOUND A CRASH, kept tests/fuzz_regressions/$t/$(basename "$a") (replay log: $replay)"
+    grep -E "ERROR|SUMMARY|runtime error|#[0-9]+ 0x" "$replay" | head -20
+  done
+done
+exit $status

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Builds everything with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ and runs the
+# default test set (ctest -LE bench) under them.   scripts/sanitize.sh [extra ctest arguments]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${NYQVOL_ASAN_BUILD:-build-asan}
+jobs=${NYQVOL_JOBS:-2}
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNYQVOL_SANITIZE=ON
+cmake --build "$build" -j"$jobs"
+# Leak checking stays off: OpenVDB and TBB keep process-lifetime singletons.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1:strict_string_checks=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+ctest --test-dir "$build" -LE bench --output-on-failure -j"$jobs" "$@"
