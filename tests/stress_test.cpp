@@ -7,6 +7,7 @@
 #include <nyqvol/image.h>
 #include <nyqvol/ray_caster.h>
 #include <nyqvol/transfer_function.h>
+#include <nyqvol/transfer_function_2d.h>
 #include <nyqvol/volume.h>
 
 #include "../apps/nyqvol/signals.h"
@@ -22,6 +23,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -692,33 +694,67 @@ TEST_CASE("transmittance does not drift over 1e7 steps of a constant segment", "
   }
 }
 
-TEST_CASE("every sampling mode gives the same image bit for bit on 1, 2 and 8 threads, with and without jitter",
+namespace {
+
+/// Renders with `options` at 1 thread, then at 2, 8 and all threads, with a fresh caster and again
+/// with the same one: every image and sample count must equal the first bit for bit.
+template <class MakeCaster>
+void requireDeterministic(const MakeCaster& makeCaster, RenderOptions options, const Camera& camera) {
+  const RayCaster caster = makeCaster();
+  options.threads = 1;
+  options.tileSize = 4;  // many tiles, so threads really interleave
+  const auto serial = caster.render(camera, 20, 16, options);
+  REQUIRE(serial.stats.samplesNonzero > 0);
+  for (const int threads : {2, 8, 0}) {
+    options.threads = threads;
+    const auto parallel = caster.render(camera, 20, 16, options);
+    INFO(threads << " threads");
+    CHECK(parallel.image == serial.image);
+    CHECK(parallel.stats.samples == serial.stats.samples);
+    CHECK(parallel.stats.samplesNonzero == serial.stats.samplesNonzero);
+    CHECK(parallel.stats.samplesSkipped == serial.stats.samplesSkipped);
+  }
+  // A fresh caster (nothing cached) and a repeated run give the same image.
+  options.threads = 2;
+  CHECK(makeCaster().render(camera, 20, 16, options).image == serial.image);
+  CHECK(caster.render(camera, 20, 16, options).image == serial.image);
+}
+
+}  // namespace
+
+TEST_CASE("every sampling mode gives the same image bit for bit on 1, 2, 8 and all threads, with and without "
+          "jitter, skipping and the dense sampler",
           "[stress]") {
   const Volume ml = makeMarschnerLobb(17);
   const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.6}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
                             {0.0, 1.0}, "ml");
-  const RayCaster caster(ml, tf);
   const Camera camera = Camera::orbit({0, 0, 0}, {16, 16, 16}, 30, 25, 1.25);
-  for (const StepPolicy& policy : everyPolicy(0.37))
+  std::vector<StepPolicy> policies = everyPolicy(0.37);
+  policies.push_back(PreintegratedStep{0.8});
+  int combinations = 0;
+  for (const StepPolicy& policy : policies)
+    for (const bool jitter : {false, true})
+      for (const bool skip : {false, true})
+        for (const SamplerKind sampler : {SamplerKind::Dense, SamplerKind::OpenVdb}) {
+          INFO(policyName(policy) << (jitter ? ", jitter" : "") << (skip ? ", skipping" : "")
+                                  << (sampler == SamplerKind::Dense ? ", dense" : ", openvdb"));
+          RenderOptions options = optionsFor(policy, jitter);
+          options.skipEmpty = skip;
+          options.sampler = sampler;
+          REQUIRE_SANE(RayCaster(ml, tf).render(camera, 20, 16, options).image, tf);
+          requireDeterministic([&] { return RayCaster(ml, tf); }, options, camera);
+          ++combinations;
+        }
+  CHECK(combinations == 40);
+  // 2D transfer functions (value, |grad f|) in each mode they support.
+  const std::string json = R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [0, 0.4],
+      "primitives": [{"type": "gaussian", "center": [0.5, 0.15], "sigma": [0.1, 0.08],
+                      "color": [1.0, 0.6, 0.2], "extinction": 0.6}]})";
+  const TransferFunction2D tf2 = TransferFunction2D::parse(json, "ml boundary");
+  for (const StepPolicy& policy : {StepPolicy{UniformStep{0.37}}, StepPolicy{GlobalNyquistStep{}}, StepPolicy{AdaptiveStep{}}})
     for (const bool jitter : {false, true}) {
-      INFO(policyName(policy) << (jitter ? " jitter" : ""));
-      RenderOptions options = optionsFor(policy, jitter, 1);
-      options.tileSize = 4;  // many tiles, so threads really interleave
-      const auto serial = caster.render(camera, 20, 16, options);
-      REQUIRE_SANE(serial.image, tf);
-      REQUIRE(serial.stats.samplesNonzero > 0);
-      for (const int threads : {2, 8, 0}) {
-        options.threads = threads;
-        const auto parallel = caster.render(camera, 20, 16, options);
-        INFO(threads << " threads");
-        CHECK(parallel.image == serial.image);
-        CHECK(parallel.stats.samples == serial.stats.samples);
-        CHECK(parallel.stats.samplesNonzero == serial.stats.samplesNonzero);
-      }
-      // A fresh caster (nothing cached) and a repeated run give the same image.
-      options.threads = 2;
-      CHECK(RayCaster(ml, tf).render(camera, 20, 16, options).image == serial.image);
-      CHECK(caster.render(camera, 20, 16, options).image == serial.image);
+      INFO("2D " << policyName(policy) << (jitter ? ", jitter" : ""));
+      requireDeterministic([&] { return RayCaster(ml, tf2); }, optionsFor(policy, jitter), camera);
     }
 }
 
@@ -882,9 +918,39 @@ TEST_CASE("the interrupt handler removes registered temporary files and exits 13
   }
 }
 
+namespace {
+
+/// A field of /proc/<pid>/status ("SigCgt:" is hex); 0 if unreadable.
+unsigned long long caughtSignals(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  const std::string field = "SigCgt:";
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind(field, 0) == 0) return std::stoull(line.substr(field.size()), nullptr, 16);
+  return 0;
+}
+
+/// CPU seconds (user + system) the process has used, from /proc/<pid>/stat; 0 if unreadable.
+double cpuSeconds(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t close = stat.rfind(')');  // the command name may hold spaces
+  if (close == std::string::npos) return 0.0;
+  std::istringstream fields(stat.substr(close + 2));
+  std::string f;
+  unsigned long long utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && fields >> f; ++i) {  // fields 14 and 15: utime, stime in clock ticks
+    if (i == 14) utime = std::stoull(f);
+    if (i == 15) stime = std::stoull(f);
+  }
+  return double(utime + stime) / double(::sysconf(_SC_CLK_TCK));
+}
+
+}  // namespace
+
 TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress][cli]") {
-  // Needs main.cpp to call app::installInterruptHandlers() and writeAtomically to register its
-  // temporary (see apps/nyqvol/signals.h). Until then SIGINT kills the process outright.
+  // main.cpp installs app::installInterruptHandlers() and writeAtomically registers its
+  // temporary (apps/nyqvol/signals.h): SIGINT mid-render removes it and exits 130.
   const fs::path out = scratchFolder("sigint-out");
   const fs::path logs = scratchFolder("sigint-logs");
   const std::string log = (logs / "stderr.txt").string();
@@ -901,7 +967,15 @@ TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress]
             "--threads", "2", "--quiet", "--out", png.c_str(), "--stats", stats.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // loading done, rendering
+  // Synchronise on the child's state, not on time: SIGINT is sent once the child has installed
+  // its handler (SigCgt in /proc) and is rendering: 0.5 CPU seconds in (loading the tooth takes
+  // milliseconds; this render takes minutes).
+  bool rendering = false;
+  for (int i = 0; i < 3000 && !rendering; ++i) {
+    rendering = (caughtSignals(child) & (1ull << (SIGINT - 1))) != 0 && cpuSeconds(child) >= 0.5;
+    if (!rendering) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  INFO("the child reached its render: " << rendering);
   ::kill(child, SIGINT);
   int status = 0;
   pid_t waited = 0;
