@@ -3,7 +3,7 @@
 # for a bounded time from its seed corpus (fuzz/corpus/<target>/). A crash reproducer is copied
 # to tests/fuzz_regressions/<target>/ (the stress suite replays that folder) and the script fails.
 #   scripts/fuzz.sh [SECONDS_PER_TARGET (default 20)] [TARGET ...]
-# Needs clang-14 and libclang-rt-14-dev (Debian): apt-get install -y clang-14 libclang-rt-14-dev
+# Needs clang-14 and libclang-rt-14-dev (Debian); installs them with apt-get when they are missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -14,6 +14,18 @@ targets=("$@")
 jobs=${NYQVOL_JOBS:-2}
 build=${NYQVOL_FUZZ_BUILD:-build-fuzz}
 
+# clang and its libFuzzer runtime (Debian), installed if missing, as scripts/setup.sh does.
+missing=()
+for p in clang-14 libclang-rt-14-dev; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})) && command -v apt-get >/dev/null; then
+  echo "fuzz.sh: installing ${missing[*]}" >&2
+  sudo=""
+  [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
 cc=$(command -v clang-14 || command -v clang) || { echo "fuzz.sh: clang not found (apt-get install -y clang-14 libclang-rt-14-dev)" >&2; exit 2; }
 cxx=$(command -v clang++-14 || command -v clang++)
 cmake -S . -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \

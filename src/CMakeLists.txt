@@ -35,3 +35,8 @@ target_compile_definitions(nyqvol PRIVATE
   NYQVOL_VERSION="${PROJECT_VERSION}"
   NYQVOL_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   NYQVOL_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/nyqvol")
+# A sanitized library needs its runtime linked first into every program that loads it: the
+# installed target carries the link flags, so find_package(nyqvol) consumers get them too.
+if(NYQVOL_SANITIZE)
+  target_link_options(nyqvol INTERFACE $<INSTALL_INTERFACE:${NYQVOL_SANITIZE_FLAGS}>)
+endif()

@@ -35,6 +35,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#if defined(__has_feature)
+#define NYQVOL_HAS_FEATURE(x) __has_feature(x)
+#else
+#define NYQVOL_HAS_FEATURE(x) 0
+#endif
+
 using namespace nyqvol;
 namespace fs = std::filesystem;
 
@@ -833,9 +839,14 @@ TEST_CASE("an image larger than the pixel limit fails up front with exit status 
 
 TEST_CASE("an image that needs more memory than the process may have fails with exit status 2", "[stress][cli]") {
   // 40000 x 40000 float RGBA is 25.6 GB: more than this machine's memory, and far more than the
-  // 8 GiB of address space the shell allows here (so the test is safe on any machine). Today
-  // the allocation throws std::bad_alloc and the CLI exits 1 ("internal error"); the contract is
-  // a check before any work (physical memory and RLIMIT_AS) and exit status 2.
+  // 8 GiB of address space the shell allows here (so the test is safe on any machine). The CLI
+  // checks physical memory and RLIMIT_AS before any work and exits 2, instead of meeting
+  // std::bad_alloc (exit 1) or the OOM killer halfway.
+#if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
+  WARN("skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
+       "sanitized program starts under ulimit -v; the normal build runs this case");
+  return;
+#endif
   const fs::path logs = scratchFolder("memory-logs"), out = scratchFolder("memory-out");
   const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 40000x40000 --out '" + (out / "x.exr").string() + "'",
                        logs, "ulimit -v 8388608; ");
