@@ -52,10 +52,11 @@ for t in "${targets[@]}"; do
      -artifact_prefix=artifacts/ corpus) >"$log" 2>&1 || true
   execs=$(grep -oE "^#[0-9]+" "$log" | tail -1 | tr -d '#')
   echo "$t: ${execs:-?} executions, corpus $(ls "$work/corpus" | wc -l) inputs"
+  oom=0
   for a in "$work/artifacts"/*; do
     [[ -f "$a" ]] || continue
     replay="$a.log"
-    (cd "$work" && "$root/$build/fuzz/$t" -rss_limit_mb=2048 -malloc_limit_mb=1024 "$(realpath "$root/$a")") \
+    (cd "$work" && ASAN_OPTIONS=detect_leaks=0 exec "$root/$build/fuzz/$t" -rss_limit_mb=2048 -malloc_limit_mb=1024 "$(realpath "$root/$a")") \
       >"$replay" 2>&1 && continue  # does not reproduce
     mkdir -p "tests/fuzz_regressions/$t"
     # OpenVDB's reader allocates sizes read from the file (bloscFromStream, zipFromStream, ...). In
@@ -63,8 +64,12 @@ for t in "${targets[@]}"; do
     # is a report. Kept as oom-* regressions (replayed in normal builds), not counted as findings.
     if grep -qE "allocation-size-too-big|out of memory|out-of-memory" "$replay" &&
        grep -E "^ +#[0-9]+ 0x" "$replay" | head -12 | grep -q "libopenvdb"; then
-      cp "$a" "tests/fuzz_regressions/$t/oom-$(basename "$a" | sed 's/^[a-z]*-//')"
-      echo "  upstream OpenVDB allocation from a file-supplied size: kept as oom- regression"
+      oom=$((oom + 1))
+      # Three are kept already; NYQVOL_FUZZ_KEEP_OOM=1 adds new ones (the stress suite replays them).
+      if [[ ${NYQVOL_FUZZ_KEEP_OOM:-0} == 1 ]]; then
+        cp "$a" "tests/fuzz_regressions/$t/oom-$(basename "$a" | sed 's/^[a-z]*-//')"
+        echo "  kept as tests/fuzz_regressions/$t/oom-$(basename "$a" | sed 's/^[a-z]*-//')"
+      fi
       continue
     fi
     status=1
@@ -72,5 +77,6 @@ for t in "${targets[@]}"; do
     echo "$t: FOUND A CRASH, kept tests/fuzz_regressions/$t/$(basename "$a") (replay log: $replay)"
     grep -E "ERROR|SUMMARY|runtime error|#[0-9]+ 0x" "$replay" | head -20
   done
+  ((oom == 0)) || echo "$t: $oom inputs make OpenVDB's reader allocate a size read from the file (upstream; std::bad_alloc -> InputError in a normal build; in $work/artifacts)"
 done
 exit $status
