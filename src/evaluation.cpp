@@ -286,6 +286,12 @@ void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& di
     throw InputError("report folder '" + dirIn.string() + "': exists and is not a folder");
   const fs::path tmp = parent / ("." + dir.filename().string() + ".tmp-" + std::to_string(::getpid()));
   fs::remove_all(tmp, ec);
+  // Registered before it exists, so an interrupted CLI removes the half-written folder.
+  temporaryCreated(tmp);
+  struct Finished {
+    const fs::path& p;
+    ~Finished() { temporaryFinished(p); }
+  } finished{tmp};
   try {
     fs::create_directories(tmp / "images");
     fs::create_directories(tmp / "errors");

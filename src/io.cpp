@@ -56,6 +56,14 @@ void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished
   gFinished = finished;
 }
 
+void temporaryCreated(const fs::path& path) {
+  if (gCreated) gCreated(path);
+}
+
+void temporaryFinished(const fs::path& path) {
+  if (gFinished) gFinished(path);
+}
+
 void writeAtomically(const fs::path& path, const std::function<void(const fs::path&)>& write) {
   checkOutputFolder(path);
   const fs::path tmp = temporaryPathFor(path);

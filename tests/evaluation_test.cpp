@@ -1,4 +1,5 @@
 #include <nyqvol/evaluation.h>
+#include <nyqvol/io.h>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
@@ -7,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 using namespace nyqvol;
 namespace fs = std::filesystem;
@@ -72,7 +75,25 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   CHECK(calls >= c.runs.size() + 2);
   const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "evaluation" / "report";
   fs::create_directories(dir.parent_path());
+  // The temporary folder goes through the temporary-file hooks (the CLI's SIGINT handler removes
+  // what they register): registered before anything is written, released after the rename.
+  static std::vector<std::pair<char, fs::path>> hookCalls;
+  static bool folderFullWhenReleased = false;
+  hookCalls.clear();
+  setTemporaryFileHooks([](const fs::path& p) { hookCalls.emplace_back('+', p); },
+                        [](const fs::path& p) {
+                          hookCalls.emplace_back('-', p);
+                          if (p.filename().string().rfind(".report.tmp-", 0) == 0)
+                            folderFullWhenReleased = !fs::exists(p) && fs::exists(p.parent_path() / "report" / "index.html");
+                        });
   writeReport(c, {"ml16", "ml", camera.toJson(), "test", 12, 10}, dir);
+  setTemporaryFileHooks(nullptr, nullptr);
+  REQUIRE(hookCalls.size() >= 2);
+  CHECK(hookCalls.front().first == '+');
+  CHECK(hookCalls.front().second.filename().string().rfind(".report.tmp-", 0) == 0);
+  CHECK(hookCalls.back().first == '-');
+  CHECK(hookCalls.back().second == hookCalls.front().second);
+  CHECK(folderFullWhenReleased);  // released only once renamed into place
   for (const char* f : {"index.html", "results.csv", "results.json", "snr_vs_samples.svg", "snr_vs_seconds.svg",
                         "images/truth.png"})
     CHECK(fs::exists(dir / f));

@@ -904,13 +904,24 @@ TEST_CASE("a read-only output folder fails with exit status 2 and leaves no file
 TEST_CASE("the interrupt handler removes registered temporary files and exits 130", "[stress][signals]") {
   const fs::path dir = scratchFolder("signals");
   const fs::path kept = dir / "kept.tmp", removed = dir / "removed.tmp", other = dir / "other.tmp";
-  for (const fs::path& p : {kept, removed, other}) std::ofstream(p) << "partial";
+  // A half-written report folder: files two levels deep, more than one getdents64 buffer of
+  // names, and a symbolic link to a file outside that must be removed, not followed.
+  const fs::path folder = dir / ".report.tmp-1", outside = dir / "outside.txt";
+  for (const fs::path& p : {kept, removed, other, outside}) std::ofstream(p) << "partial";
   for (const int sig : {SIGINT, SIGTERM}) {
     std::ofstream(removed) << "partial";
+    fs::create_directories(folder / "images" / "deeper");
+    for (int i = 0; i < 150; ++i)
+      std::ofstream(folder / "images" / ("uniform-with-a-long-label-" + std::to_string(i) + ".png")) << "png";
+    std::ofstream(folder / "images" / "deeper" / "x.svg") << "svg";
+    std::ofstream(folder / "index.html") << "<html>";
+    fs::create_symlink(outside, folder / "link-out");
+    fs::create_directory_symlink(dir, folder / "link-up");
     const pid_t child = ::fork();
     REQUIRE(child >= 0);
     if (child == 0) {
       app::installInterruptHandlers();
+      app::registerTemporary(folder);
       app::registerTemporary(removed);
       app::registerTemporary(kept);
       app::unregisterTemporary(kept);  // renamed into place: must survive
@@ -924,8 +935,10 @@ TEST_CASE("the interrupt handler removes registered temporary files and exits 13
     REQUIRE(WIFEXITED(status));
     CHECK(WEXITSTATUS(status) == 128 + sig);
     CHECK_FALSE(fs::exists(removed));
+    CHECK_FALSE(fs::exists(fs::symlink_status(folder)));
     CHECK(fs::exists(kept));
     CHECK(fs::exists(other));
+    CHECK(slurp(outside) == "partial");
   }
 }
 

@@ -7,6 +7,11 @@
 #include <stdexcept>
 #include <string>
 
+#include <cerrno>
+#include <cstdint>
+
+#include <fcntl.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 namespace nyqvol::app {
@@ -26,10 +31,52 @@ static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs l
 std::array<Slot, kMaxTemporaries> gSlots;
 std::atomic<bool> gInstalled{false};
 
+/// Deepest folder nesting removeTree() descends (a compare report is two deep).
+constexpr int kMaxTreeDepth = 6;
+
+/// Removes the folder open as `dir` (its contents, then itself via `parent`/`name`), with system
+/// calls only: openat, getdents64, unlinkat, close. Symbolic links are removed, never followed.
+/// Returns whether the folder is gone; each pass must remove something, so it always ends.
+bool removeTree(int parent, const char* name, int depth) {
+  const int dir = ::openat(parent, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (dir < 0) return false;
+  alignas(8) char buffer[2048];
+  bool removedAny = true;
+  // Re-read from the start after each pass: unlinking while iterating may skip entries.
+  while (removedAny) {
+    removedAny = false;
+    ::lseek(dir, 0, SEEK_SET);
+    long n;
+    while ((n = ::syscall(SYS_getdents64, dir, buffer, sizeof buffer)) > 0) {
+      for (long at = 0; at < n;) {
+        struct Entry {
+          std::uint64_t ino;
+          std::int64_t off;
+          unsigned short reclen;
+          unsigned char type;
+          char name[1];
+        };
+        const auto* e = reinterpret_cast<const Entry*>(buffer + at);
+        at += e->reclen;
+        if (std::strcmp(e->name, ".") == 0 || std::strcmp(e->name, "..") == 0) continue;
+        if (::unlinkat(dir, e->name, 0) == 0) {
+          removedAny = true;
+        } else if (errno == EISDIR && depth < kMaxTreeDepth && removeTree(dir, e->name, depth + 1)) {
+          removedAny = true;
+        }
+      }
+    }
+  }
+  ::close(dir);
+  return ::unlinkat(parent, name, AT_REMOVEDIR) == 0;
+}
+
 extern "C" void onInterrupt(int signal) {
-  // Only async-signal-safe calls here: atomic loads, unlink, _exit.
-  for (Slot& slot : gSlots)
-    if (slot.state.load(std::memory_order_acquire) == kReady) ::unlink(slot.path);
+  // Only async-signal-safe calls here: atomic loads, unlink, the system calls of removeTree, _exit.
+  for (Slot& slot : gSlots) {
+    if (slot.state.load(std::memory_order_acquire) != kReady) continue;
+    if (::unlink(slot.path) != 0 && errno == EISDIR) removeTree(AT_FDCWD, slot.path, 0);
+  }
   ::_exit(128 + signal);
 }
 

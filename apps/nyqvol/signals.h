@@ -1,6 +1,7 @@
 /// @file signals.h
 /// SIGINT/SIGTERM handling for the CLI: temporary output files registered here are removed
-/// (unlink(), async-signal-safe) before the program exits with status 128 + signal (130 for SIGINT).
+/// (unlink(), async-signal-safe), and registered folders with their contents (raw system calls),
+/// before the program exits with status 128 + signal (130 for SIGINT).
 #pragma once
 
 #include <cstddef>
@@ -14,7 +15,8 @@ inline constexpr std::size_t kMaxTemporaries = 64;
 inline constexpr std::size_t kMaxTemporaryPath = 4095;
 
 /// Installs the SIGINT and SIGTERM handlers (idempotent). The handler unlinks every registered
-/// temporary file, then calls _exit(128 + signal).
+/// temporary file, removes every registered folder with what it holds (up to 6 levels deep;
+/// symbolic links inside are removed, not followed), then calls _exit(128 + signal).
 void installInterruptHandlers();
 
 /// Registers a temporary file to remove on interruption. Thread safe; lock-free, so the handler

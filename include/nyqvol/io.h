@@ -32,6 +32,11 @@ void writeAtomically(const std::filesystem::path& path,
 using TemporaryFileHook = void (*)(const std::filesystem::path&);
 void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished);
 
+/// Calls the hooks for a temporary a writer made itself, e.g. the folder writeReport() fills
+/// before renaming it into place (a hook receiving a folder removes it with its contents).
+void temporaryCreated(const std::filesystem::path& path);
+void temporaryFinished(const std::filesystem::path& path);
+
 /// Writes text to path atomically. @throw InputError naming the path.
 void writeTextFile(const std::filesystem::path& path, std::string_view text);
 
