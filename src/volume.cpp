@@ -226,7 +226,7 @@ void initializeOpenVdb() {
 
 Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
                       std::optional<openvdb::CoordBBox> domain, std::filesystem::path sourcePath,
-                      std::vector<GridInfo> gridsInFile) {
+                      std::vector<GridInfo> gridsInFile, std::optional<glm::dmat4> indexToWorldOverride) {
   if (!grid) throw std::invalid_argument("volumeFromGrid: grid must not be null");
   initializeOpenVdb();
 
@@ -240,12 +240,16 @@ Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
   if (!grid->transform().isLinear())
     throw InputError(where + ": transform '" + grid->transform().mapType() +
                      "' is not affine (only linear index-to-world maps are supported)");
-  const glm::dmat4 indexToWorld = toGlm(grid->transform().baseMap()->getAffineMap()->getMat4());
+  const glm::dmat4 indexToWorld =
+      indexToWorldOverride ? *indexToWorldOverride : toGlm(grid->transform().baseMap()->getAffineMap()->getMat4());
   const double det = glm::determinant(glm::dmat3(indexToWorld));
   bool finiteMatrix = true;
   for (int c = 0; c < 4; ++c)
     for (int r = 0; r < 4; ++r) finiteMatrix = finiteMatrix && std::isfinite(indexToWorld[c][r]);
-  if (!finiteMatrix || !(std::abs(det) > 0.0))
+  const glm::dmat4 worldToIndex = glm::inverse(indexToWorld);
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) finiteMatrix = finiteMatrix && std::isfinite(worldToIndex[c][r]);
+  if (!finiteMatrix || !(std::abs(det) >= std::numeric_limits<double>::min()))
     throw InputError(where + ": transform is singular or not finite");
 
   const DomainScan scan = scanDomain(grid->tree(), box);
@@ -269,7 +273,8 @@ Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
   data->indexMin = glm::ivec3(box.min().x(), box.min().y(), box.min().z());
   data->dims = glm::ivec3(box.dim().x(), box.dim().y(), box.dim().z());
   data->indexToWorld = indexToWorld;
-  data->worldToIndex = glm::inverse(indexToWorld);
+  data->worldToIndex = worldToIndex;
+  data->gridHoldsTransform = !indexToWorldOverride;
   data->minValue = total.minValue;
   data->maxValue = total.maxValue;
   return Volume(std::move(data));
@@ -283,11 +288,6 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
                                 std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" +
                                 std::to_string(dims.z) + " = " + std::to_string(voxelCount(dims)) +
                                 " voxels");
-  // OpenVDB refuses transforms with |det| < 3e-15 ("nearly singular"): say so in our own terms.
-  if (spacing.x * spacing.y * spacing.z < 3e-15)
-    throw std::invalid_argument("makeDenseVolume: spacing " + std::to_string(spacing.x) + "," + std::to_string(spacing.y) +
-                                "," + std::to_string(spacing.z) +
-                                " is too small: OpenVDB needs the voxel volume (the product) to be at least 3e-15");
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0))
       throw std::invalid_argument("makeDenseVolume: spacing must be finite and > 0 (axis " +
@@ -311,15 +311,30 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
   // Tolerance 0: exactly the voxels equal to the background become inactive, values unchanged.
   openvdb::tools::copyFromDense(dense, *grid, 0.0f);
 
-  openvdb::Mat4d m = openvdb::Mat4d::identity();
+  glm::dmat4 exact(1.0);
   for (int a = 0; a < 3; ++a) {
-    m(a, a) = spacing[a];
-    m(3, a) = origin[a];  // row-vector convention: translation in row 3
+    exact[a][a] = spacing[a];
+    exact[3][a] = origin[a];
   }
+  const double voxelVolume = spacing.x * spacing.y * spacing.z;
+  if (!(voxelVolume >= std::numeric_limits<double>::min()) || !std::isfinite(voxelVolume))
+    throw std::invalid_argument("makeDenseVolume: spacing " + std::to_string(spacing.x) + "," +
+                                std::to_string(spacing.y) + "," + std::to_string(spacing.z) +
+                                ": the voxel volume (their product) must be a normal, finite double");
+  // OpenVDB's maps refuse |det| < 3e-15 ("nearly singular"). Finer voxels (micrometres in metres)
+  // keep a unit transform on the grid and their exact map in the volume: rendering works in index
+  // space and needs only the volume's map.
+  const bool vdbCanHold = voxelVolume >= kMinVdbVoxelVolume;
+  openvdb::Mat4d m = openvdb::Mat4d::identity();
+  if (vdbCanHold)
+    for (int a = 0; a < 3; ++a) {
+      m(a, a) = spacing[a];
+      m(3, a) = origin[a];  // row-vector convention: translation in row 3
+    }
   grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
   grid->setName("density");
   grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  return volumeFromGrid(grid, std::move(name), box);
+  return volumeFromGrid(grid, std::move(name), box, {}, {}, vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
 }
 
 Volume makeConstant(glm::ivec3 dims, float value) {

@@ -791,6 +791,13 @@ void writeNrrd(const Volume& volume, const fs::path& path, bool gzipEncoding) {
 }
 
 void writeVdb(const Volume& volume, const fs::path& path) {
+  if (!volume.data().gridHoldsTransform) {
+    const glm::dvec3 s = volume.spacing();
+    std::ostringstream limit;
+    limit << kMinVdbVoxelVolume;
+    throw InputError(quoted(path) + ": spacing " + vectorText(s) + " is finer than an OpenVDB transform can hold "
+                     "(voxel volume below " + limit.str() + "); write .nrrd instead");
+  }
   initializeOpenVdb();
   // A shallow copy shares the (read-only) tree, so renaming it does not touch the volume's grid.
   openvdb::FloatGrid::Ptr grid = openvdb::ConstPtrCast<openvdb::FloatGrid>(volume.data().grid)->copy();

@@ -590,54 +590,65 @@ TEST_CASE("cameras inside, on a face, on an edge, along each axis and grazing se
       }
 }
 
-TEST_CASE("a spacing of 1e-6 is rendered or refused with std::invalid_argument, and InputError from files",
-          "[stress]") {
-  // OpenVDB's AffineMap throws openvdb::ArithmeticError ("nearly singular matrix") when
-  // |det| < 3e-15, i.e. isotropic spacing below ~1.4e-5. That exception is neither of the documented
-  // ones, so the CLI reports it as an internal error (exit 1).
-  // Each call must succeed or throw a documented exception that names the spacing or the file.
-  const auto outcome = [](const std::function<void()>& call, const std::string& mention) -> std::string {
-    try {
-      call();
-      return {};
-    } catch (const InputError& e) {
-      return std::string(e.what()).find(mention) != std::string::npos ? "" : "InputError not naming it: " + std::string(e.what());
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what()).find("spacing") != std::string::npos ? "" : "invalid_argument: " + std::string(e.what());
-    } catch (const std::exception& e) {
-      return std::string("undocumented exception: ") + e.what();
-    }
-  };
+TEST_CASE("a spacing of 1e-6 loads from raw and NRRD and renders; .vdb output refuses it by name", "[stress]") {
+  // OpenVDB's maps throw ArithmeticError ("nearly singular") for |det| < 3e-15, i.e. isotropic
+  // spacing below ~1.4e-5: micrometre voxels in metres. The volume keeps the exact map itself.
   const std::vector<float> values(5 * 5 * 9, 1.0f);
   const glm::dvec3 tiny(1e-6);
-  CHECK(outcome([&] { makeDenseVolume({5, 5, 9}, values, "tiny", tiny, glm::dvec3(1e6)); }, "spacing") == "");
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "stress";
+  const Volume made = makeDenseVolume({5, 5, 9}, values, "tiny", tiny, glm::dvec3(1e6));
+  CHECK(made.spacing().x == Approx(1e-6).epsilon(1e-12));
+  CHECK(made.origin().z == 1e6);
+  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "stress-tiny-spacing";
+  fs::remove_all(dir);
   fs::create_directories(dir);
   const fs::path raw = dir / "tiny_5x5x9_uint8.raw";
   std::ofstream(raw, std::ios::binary) << std::string(5 * 5 * 9, '\x01');
   LoadOptions options;
   options.spacing = tiny;
-  CHECK(outcome([&] { loadVolume(raw, options); }, raw.filename().string()) == "");
+  const Volume fromRaw = loadVolume(raw, options);
+  CHECK(fromRaw.spacing().y == Approx(1e-6).epsilon(1e-12));
   const fs::path nrrd = dir / "tiny.nrrd";
   std::ofstream(nrrd, std::ios::binary) << "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1e-6 1e-6 1e-6\n"
                                            "encoding: raw\n\n" << std::string(8, '\x01');
-  CHECK(outcome([&] { loadVolume(nrrd); }, nrrd.filename().string()) == "");
+  const Volume fromNrrd = loadVolume(nrrd);
+  CHECK(fromNrrd.spacing().z == Approx(1e-6).epsilon(1e-12));
+  // The closed form through the whole 9-voxel column (8 voxel lengths), camera in metres.
+  const TransferFunction tf({{0.0, {1.0f, 0.5f, 0.25f}, 0.2}}, {0.0, 2.0}, "constant");
+  const glm::dvec3 from = glm::dvec3(1e6) + tiny * glm::dvec3(2.0, 2.0, -3.0);
+  const Camera along = Camera::orthographic(from, from + glm::dvec3(0, 0, 1), {0, 1, 0}, 1e-6);
+  for (const StepPolicy& policy : everyPolicy())
+    checkSlab(RayCaster(made, tf).render(along, 1, 1, optionsFor(policy)).image.at(0, 0), {1.0f, 0.5f, 0.25f}, 0.2, 8.0);
+  // NRRD keeps the spacing through a round trip; .vdb cannot, and says so naming the file.
+  writeNrrd(made, dir / "round.nrrd", false);
+  CHECK(loadVolume(dir / "round.nrrd").spacing().x == Approx(1e-6).epsilon(1e-12));
+  CHECK_THROWS_AS(writeVdb(made, dir / "tiny.vdb"), InputError);
+  CHECK_THROWS_WITH(writeVdb(made, dir / "tiny.vdb"), Catch::Contains("tiny.vdb") && Catch::Contains("spacing"));
+  CHECK_FALSE(fs::exists(dir / "tiny.vdb"));
+  // Zero, negative, non-finite and subnormal voxel volumes stay refused.
+  for (const glm::dvec3 bad : {glm::dvec3(0.0), glm::dvec3(-1e-6), glm::dvec3(1e-200)})
+    CHECK_THROWS_AS(makeDenseVolume({5, 5, 9}, values, "bad", bad), std::invalid_argument);
 }
 
-TEST_CASE("volumes far from the origin and with spacing 1e-5 or 1e6 render like their unit copies", "[stress]") {
+TEST_CASE("volumes far from the origin and with spacing 1e-12 to 1e6 render like their unit copies", "[stress]") {
   const glm::ivec3 dims(5, 5, 9);
   const std::size_t n = std::size_t(dims.x) * dims.y * dims.z;
   std::vector<float> constant(n, 1.0f), ramp(n);
   for (std::size_t i = 0; i < n; ++i) ramp[i] = 0.1f * float(i / (dims.x * dims.y)) + 0.02f * float(i % dims.x);
   const TransferFunction tf({{0.0, {0.0f, 0.2f, 1.0f}, 0.0}, {1.0, {1.0f, 0.8f, 0.4f}, 0.3}}, {0.0, 1.0}, "ramp");
-  // World coordinates near 1e6 with spacing 2e-5 keep ~1e-10 absolute, 5e-6 voxel: the ramp
-  // pixel moves by about that fraction.
+  // World coordinates near 1e6 keep ~1.2e-10 absolute in double: 1.2e-4 voxel at spacing 1e-6,
+  // so the ramp pixel moves by about that fraction. Spacing 1e-12 is placed at the origin only
+  // (at 1e6 double cannot tell its voxels apart).
   constexpr double kPlacementRelative = 1e-3;
   const Volume unitRamp = makeDenseVolume(dims, ramp, "unit");
-  // 1e-5 is about the smallest isotropic spacing OpenVDB's affine map accepts (|det| >= 3e-15);
-  // 1e-6 has its own case above.
-  for (const double spacing : {2e-5, 1.0, 1e6})
-    for (const double offset : {0.0, 1e6, -1e6}) {
+  // Below ~1.6e-5 (voxel volume 4e-15) OpenVDB's maps cannot hold the spacing: the volume keeps
+  // its exact map itself (VolumeData::gridHoldsTransform false); both paths are covered.
+  struct Placement {
+    double spacing, offset;
+  };
+  std::vector<Placement> placements = {{1e-12, 0.0}};
+  for (const double spacing : {1e-6, 2e-5, 1.0, 1e6})
+    for (const double offset : {0.0, 1e6, -1e6}) placements.push_back({spacing, offset});
+  for (const auto [spacing, offset] : placements) {
       const glm::dvec3 s(spacing), o(offset, -offset, offset);
       const Volume c = makeDenseVolume(dims, constant, "constant", s, o);
       const Volume r = makeDenseVolume(dims, ramp, "ramp", s, o);
