@@ -82,16 +82,25 @@ void checkImageSize(int width, int height) {
     throw std::invalid_argument("image size " + size + ": more than " + std::to_string(kMaxPixels) +
                                 " pixels");
   // Fail up front instead of being killed: the image alone must fit in memory.
-  const double bytes = double(width) * double(height) * sizeof(glm::vec4);
-  double available = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE));
+  checkMemory(double(width) * double(height) * sizeof(glm::vec4), "image size " + size);
+}
+
+double availableMemoryBytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
+  double available = pages > 0 && pageSize > 0 ? double(pages) * double(pageSize) : 0.0;
   struct rlimit limit {};
   if (::getrlimit(RLIMIT_AS, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY)
-    available = std::min(available, double(limit.rlim_cur));
+    available = available > 0.0 ? std::min(available, double(limit.rlim_cur)) : double(limit.rlim_cur);
+  return available;
+}
+
+void checkMemory(double bytes, const std::string& what) {
+  const double available = availableMemoryBytes();
   if (available > 0.0 && bytes > available) {
     char buf[160];
     std::snprintf(buf, sizeof buf, ": needs %.1f GiB, more than the %.1f GiB of memory available", bytes / 1073741824.0,
                   available / 1073741824.0);
-    throw std::invalid_argument("image size " + size + buf);
+    throw std::invalid_argument(what + buf);
   }
 }
 

@@ -744,9 +744,58 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   return result;
 }
 
+double RayCaster::memoryEstimate(int width, int height, const RenderOptions& options) const {
+  validate(options);
+  checkImageSize(width, height);
+  constexpr double kFloat = sizeof(float);
+  const double voxels = double(domainVoxels(mVolume));
+  const bool fitsDense = domainVoxels(mVolume) <= kMaxDenseVoxels;
+  // OpenVDB grids derived from the volume (gradient, filtered) have about its topology; a dense
+  // copy holds every voxel of the domain box.
+  const double grid = double(mVolume.memoryBytes());
+  const double denseCopy = voxels * kFloat;
+  double bytes = double(width) * double(height) * sizeof(glm::vec4);
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  const Cache& c = *mCache;
+  if (mTransferFunction2D) {
+    if (!c.dense) bytes += denseCopy;
+    if (!c.denseGradient) bytes += denseCopy;
+    if (!c.gradient) bytes += grid;
+    if (!std::holds_alternative<UniformStep>(options.step) && !c.gradientGradient) bytes += grid;
+    if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
+      const int w = adaptiveFilterWindow(a->windowVoxels);
+      if (!c.filtered.count(w)) bytes += grid;
+      if (!c.denseFiltered.count(w)) bytes += denseCopy;
+      if (!c.denseFilteredGradientGradient.count(w)) bytes += grid + denseCopy;
+    }
+    return bytes;
+  }
+  if (!fitsDense) return bytes;  // the tree path allocates nothing per voxel
+  const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
+  const bool dense = options.sampler == SamplerKind::Dense;
+  const bool skip = options.skipEmpty && !std::holds_alternative<PreintegratedStep>(options.step);
+  if ((dense || skip) && !c.dense) bytes += denseCopy;  // the macro-cells are built from it
+  if (skip && !c.macroCells) bytes += voxels / 512.0 * (sizeof(glm::vec2) + 1.0);
+  if ((adaptive || std::holds_alternative<GlobalNyquistStep>(options.step)) && !c.gradient) bytes += grid;
+  if (std::holds_alternative<KrausStep>(options.step) && !c.dataBandwidth) bytes += denseCopy;
+  if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
+    const int w = adaptiveFilterWindow(a->windowVoxels);
+    if (!c.filtered.count(w)) bytes += grid;
+    if (dense && !c.denseFiltered.count(w)) bytes += denseCopy;
+  }
+  if (const auto* p = std::get_if<PreintegratedStep>(&options.step))
+    if (!c.tables.count({p->stepVoxels, p->tableResolution, p->tableOversampling}))
+      bytes += double(p->tableResolution) * double(p->tableResolution) * sizeof(glm::vec4);
+  return bytes;
+}
+
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                                     const RenderOptions& options) const {
   validate(options);
+  // Fail up front, before building anything, when the image and derived data cannot fit.
+  checkMemory(memoryEstimate(width, height, options),
+              stepPolicyName(options.step) + " rendering of '" + mVolume.name() + "' at " + std::to_string(width) +
+                  "x" + std::to_string(height));
   const auto setupStart = Clock::now();
   Result result{Image(width, height), RenderStats{}};
   RenderStats& stats = result.stats;

@@ -339,3 +339,40 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
   o.step = AdaptiveStep{};
   CHECK_THROWS_AS(caster.render(camera, 2, 2, o), std::invalid_argument);
 }
+
+TEST_CASE("memoryEstimate counts the image and the derived data a render has still to build", "[ray_caster]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}}, {0.0, 1.0}, "ml");
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  const double image = 24.0 * 20.0 * sizeof(glm::vec4);
+  const double dense = 33.0 * 33.0 * 33.0 * sizeof(float);
+  const double grid = double(ml.memoryBytes());
+  {
+    // Uniform through the tree, no skipping: the image only.
+    RenderOptions o = uniform(0.5);
+    o.sampler = SamplerKind::OpenVdb;
+    o.skipEmpty = false;
+    CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == image);
+  }
+  {
+    // Adaptive, dense: the dense copy, the macro-cells, the gradient and filtered grids and the
+    // filtered dense copy; after one render they are cached and only the image is left.
+    const RayCaster caster(ml, tf);
+    RenderOptions o;
+    o.step = AdaptiveStep{};
+    const double first = caster.memoryEstimate(24, 20, o);
+    CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
+    caster.render(camera, 24, 20, o);
+    CHECK(caster.memoryEstimate(24, 20, o) == image);
+    o.step = AdaptiveStep{2.0, 8};  // another window: one more filtered grid and dense copy
+    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + grid + dense));
+  }
+  {
+    RenderOptions o;
+    o.step = PreintegratedStep{1.0, 512};
+    CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == Approx(image + dense + 512.0 * 512.0 * sizeof(glm::vec4)));
+  }
+  RenderOptions bad = uniform(-1.0);
+  CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(24, 20, bad), std::invalid_argument);
+  CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(0, 20, uniform(0.5)), std::invalid_argument);
+}

@@ -8,6 +8,7 @@
 #include <nyqvol/ray_caster.h>
 #include <nyqvol/transfer_function.h>
 #include <nyqvol/transfer_function_2d.h>
+#include <nyqvol/vdb_grid.h>
 #include <nyqvol/volume.h>
 
 #include "../apps/nyqvol/signals.h"
@@ -862,6 +863,40 @@ TEST_CASE("an image that needs more memory than the process may have fails with 
   const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 40000x40000 --out '" + (out / "x.exr").string() + "'",
                        logs, "ulimit -v 8388608; ");
   requireInputError(r, "40000x40000", out);
+}
+
+TEST_CASE("a sampling request whose derived data cannot fit fails up front with exit status 2", "[stress][cli]") {
+#if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
+  WARN("skipped under AddressSanitizer: no sanitized program starts under ulimit -v");
+  return;
+#endif
+  // A sparse .vdb of two voxels whose box (640^3 = 2.6e8 voxels) still takes the dense path:
+  // adaptive sampling needs a dense copy and a dense filtered gradient, 1.05 GB each, more than
+  // the 1.5 GiB of address space allowed. The file itself is a few kB and loads in that space;
+  // uniform sampling through the tree renders it.
+  const fs::path dir = scratchFolder("derived-memory"), logs = scratchFolder("derived-memory-logs");
+  const fs::path vdb = dir / "two_voxels.vdb";
+  {
+    initializeOpenVdb();
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->tree().setValue(openvdb::Coord(0, 0, 0), 1.0f);
+    grid->tree().setValue(openvdb::Coord(639, 639, 639), 1.0f);
+    openvdb::io::File file(vdb.string());
+    file.write({grid});
+    file.close();
+  }
+  const fs::path out = scratchFolder("derived-memory-out");
+  const std::string common = "render '" + vdb.string() + "' --tf nucleon --size 8x8 --quiet --out '" +
+                             (out / "x.png").string() + "'";
+  const Run refused = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
+  requireInputError(refused, "needs", out);
+  CHECK(refused.err.find("adaptive") != std::string::npos);
+  const Run uniform = runCli(common + " --sampling uniform --step 64 --no-skip --sampler openvdb", logs,
+                             "ulimit -v 1572864; ");
+  INFO("stderr: " << uniform.err);
+  CHECK(uniform.status == 0);
+  CHECK(fs::exists(out / "x.png"));
 }
 
 TEST_CASE("a write that runs out of space fails with exit status 2 and leaves no file", "[stress][cli]") {

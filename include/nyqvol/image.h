@@ -2,6 +2,8 @@
 /// Float RGBA images (linear, premultiplied alpha) and their files, through OpenImageIO.
 #pragma once
 
+#include <string>
+
 #include <nyqvol/fwd.h>
 
 #include <glm/glm.hpp>
@@ -42,6 +44,14 @@ class Image {
 /// the machine has (physical memory, or the address-space limit if lower), naming both sizes;
 /// the Image constructor calls it, and the CLI calls it before loading anything.
 void checkImageSize(int width, int height);
+
+/// The memory a process may use here: physical memory, or the address-space limit (RLIMIT_AS)
+/// when that is lower. 0 if neither is known.
+double availableMemoryBytes();
+
+/// Throws std::invalid_argument "<what>: needs X GiB, more than the Y GiB of memory available"
+/// when bytes exceed availableMemoryBytes(): fail up front instead of being killed.
+void checkMemory(double bytes, const std::string& what);
 
 /// sRGB encoding of a linear value (clamped to [0,1]).
 float linearToSrgb(float linear);

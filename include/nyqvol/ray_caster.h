@@ -198,6 +198,12 @@ class RayCaster {
   };
   Result render(const Camera& camera, int width, int height, const RenderOptions& options) const;
 
+  /// Bytes a render would still allocate: the image plus the derived data its options need that
+  /// this caster has not cached yet (dense copies, gradient and filtered grids, macro-cells, the
+  /// pre-integration table). render() checks it against availableMemoryBytes() before any work
+  /// and throws std::invalid_argument naming both sizes.
+  double memoryEstimate(int width, int height, const RenderOptions& options) const;
+
   /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
   RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;
 
