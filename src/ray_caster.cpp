@@ -6,6 +6,7 @@
 #include <nyqvol/sampler.h>
 
 #include <nlohmann/json.hpp>
+#include <openvdb/tools/Count.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -324,7 +325,7 @@ struct RayCaster::Cache {
   std::shared_ptr<const DenseGrid> denseGradient;
   openvdb::FloatGrid::ConstPtr gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
-  std::optional<double> tfBandwidth, dataBandwidth, maxGradient;
+  std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
 };
 
 std::string stepPolicyName(const StepPolicy& policy) {
@@ -437,9 +438,11 @@ openvdb::FloatGrid::ConstPtr RayCaster::gradientOfGradient() const {
 }
 
 double RayCaster::maxGradientGradient() const {
-  float lo = 0.0f, hi = 0.0f;
-  gradientOfGradient()->evalMinMax(lo, hi);
-  return std::max(0.0, double(hi));
+  const openvdb::FloatGrid::ConstPtr gg = gradientOfGradient();
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->maxGradientGradient)
+    mCache->maxGradientGradient = std::max(0.0, double(openvdb::tools::minMax(gg->tree()).max()));
+  return *mCache->maxGradientGradient;
 }
 
 std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradientGradient(int filterWindowVoxels) const {
@@ -523,11 +526,7 @@ double RayCaster::dataBandwidth() const {
 double RayCaster::maxGradient() const {
   const openvdb::FloatGrid::ConstPtr gradient = gradientMagnitude();
   std::lock_guard<std::mutex> lock(mCache->mutex);
-  if (!mCache->maxGradient) {
-    float lo = 0.0f, hi = 0.0f;
-    gradient->evalMinMax(lo, hi);
-    mCache->maxGradient = std::max(0.0, double(hi));
-  }
+  if (!mCache->maxGradient) mCache->maxGradient = std::max(0.0, double(openvdb::tools::minMax(gradient->tree()).max()));
   return *mCache->maxGradient;
 }
 
