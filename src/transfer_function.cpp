@@ -58,6 +58,10 @@ void validate(const std::vector<TfPoint>& points, const std::array<double, 2>& d
     if (i > 0 && p.value < points[i - 1].value)
       fail("points must be sorted by value (" + at + " has " + formatNumber(p.value) + " after " +
            formatNumber(points[i - 1].value) + ")");
+    // The lookup interpolates with t = (v - a) / (b - a) in float: b - a must be finite.
+    if (i > 0 && !std::isfinite(float(p.value) - float(points[i - 1].value)))
+      fail(at + " is " + formatNumber(p.value - points[i - 1].value) + " from the point before it (at most " +
+           formatNumber(kFloatMax) + ", the float range)");
     for (int c = 0; c < 3; ++c)
       if (!(p.color[c] >= 0.0f && p.color[c] <= 1.0f))
         fail(at + " has " + kChannel[c] + " " + formatNumber(p.color[c]) + " (colours must be in [0,1])");
@@ -96,8 +100,8 @@ void TransferFunction::buildLookup() {
   }
   // About four buckets per point keeps the scan to a step or two; at least one bucket.
   const std::size_t buckets = std::max<std::size_t>(1, 4 * mValues.size());
-  const float span = mValues.back() - mValues.front();
-  mBucketScale = span > 0.0f ? float(buckets) / span : 0.0f;
+  const double span = double(mValues.back()) - double(mValues.front());
+  mBucketScale = span > 0.0 ? double(buckets) / span : 0.0;
   mBucketStart.assign(buckets, 0);
   std::vector<std::uint32_t> count(buckets + 1, 0);
   for (float v : mValues) ++count[bucketOf(v) + 1];

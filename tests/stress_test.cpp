@@ -382,7 +382,19 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       const auto b = [&](int i) { return int(static_cast<unsigned char>(bytes[std::size_t(i)])); };
       const std::string name = "fuzz_" + std::to_string(1 + b(1) % 16) + "x" + std::to_string(1 + b(2) % 16) + "x" +
                                std::to_string(1 + b(3) % 16) + "_" + kTypes[b(0) % 8] + ".raw";
-      loadVolume(write(name, std::string_view(bytes).substr(4)));
+      // As fuzz/fuzz_raw.cpp: a 2x2 render with a function over the volume's own value range.
+      const Volume volume = loadVolume(write(name, std::string_view(bytes).substr(4)));
+      const double lo = volume.minValue(), hi = volume.maxValue();
+      const TransferFunction tf({{lo, {0.0f, 0.0f, 1.0f}, 0.0}, {hi, {1.0f, 1.0f, 1.0f}, 0.5}},
+                                {lo, hi > lo ? hi : lo + 1.0}, "fuzz");
+      const glm::dvec3 boxMax = glm::dvec3(volume.dims() - 1) + 1.0;
+      RenderOptions options;
+      options.step = UniformStep{0.5};
+      options.threads = 1;
+      const Image image =
+          RayCaster(volume, tf).render(Camera::orbit({-0.5, -0.5, -0.5}, boxMax - 0.5, 30.0, 20.0, 1.0), 2, 2, options).image;
+      const std::string problem = imageProblem(image, tf);
+      if (!problem.empty()) throw std::runtime_error("fuzz_raw replay: " + problem);
     } else if (target == "fuzz_nrrd") {
       const auto marker = bytes.find("\xFF\xFE");
       if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));

@@ -362,6 +362,43 @@ TEST_CASE("dataDirectory ignores NYQVOL_DATA_DIR when it names a missing folder"
   CHECK(fs::equivalent(dataDirectory(), fs::path(NYQVOL_TEST_DATA_DIR)));
 }
 
+TEST_CASE("the bucketed lookup stays exact for spans from subnormal to twice the float range",
+          "[transfer_function]") {
+  // Found by fuzz_raw: a float32 volume of 0 and 7.3e-40 gave a function over a subnormal span,
+  // whose float bucket scale was infinite (0 * inf = NaN, converted to an index: undefined).
+  const float maxF = std::numeric_limits<float>::max();
+  const float sub = std::numeric_limits<float>::denorm_min();
+  const std::vector<std::vector<double>> cases = {
+      {0.0, 7.3e-40},                  // the fuzzer's
+      {0.0, double(sub)},              // the smallest span there is
+      {-double(sub), 0.0, double(sub)},
+      {-double(maxF), 0.0, 1.0, double(maxF)},  // the whole span overflows float
+      {1e-30, 2e-30, 1e30}};
+  for (const auto& values : cases) {
+    std::vector<nyqvol::TfPoint> points;
+    for (double v : values) points.push_back({v, {0.5f, 0.5f, 0.5f}, 0.2});
+    const nyqvol::TransferFunction tf(points, {values.front() - 1.0, values.back() + 1.0}, "extreme");
+    std::vector<float> fv;
+    for (double v : values) fv.push_back(float(v));
+    std::vector<float> probes = {-maxF, -1.0f, -sub, 0.0f, sub, 2 * sub, 1e-39f, 1e-30f, 1.0f, 1e30f, maxF,
+                                 -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity()};
+    for (float v : fv) {
+      probes.push_back(v);
+      probes.push_back(std::nextafter(v, -maxF));
+      probes.push_back(std::nextafter(v, maxF));
+    }
+    for (const float v : probes) {
+      INFO("points from " << values.front() << " to " << values.back() << ", v = " << v);
+      CHECK(tf.upperIndex(v) == std::size_t(std::upper_bound(fv.begin(), fv.end(), v) - fv.begin()));
+      CHECK(std::isfinite(tf.extinction(v)));
+    }
+  }
+  // Adjacent points further apart than the float range would make t = inf / inf: refused.
+  CHECK_THROWS_WITH(nyqvol::TransferFunction({{-double(maxF), {0, 0, 0}, 0.0}, {double(maxF), {1, 1, 1}, 1.0}},
+                                             {-double(maxF), double(maxF)}, "wide"),
+                    Catch::Contains("point 1") && Catch::Contains("float range"));
+}
+
 TEST_CASE("the bucketed lookup finds the same point as std::upper_bound", "[transfer_function]") {
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(-100.0, 300.0);

@@ -91,9 +91,12 @@ class TransferFunction {
   std::string toJson() const;
 
  private:
+  /// Monotone in v for front <= v <= back. In double: differences of floats and their scale stay
+  /// finite (in float, a span below ~1e-38 made the scale infinite and 0 * inf a NaN, and a span
+  /// near 2 * FLT_MAX overflowed).
   std::size_t bucketOf(float v) const {
-    const float x = (v - mValues.front()) * mBucketScale;
-    return x >= float(mBucketStart.size() - 1) ? mBucketStart.size() - 1 : std::size_t(x);
+    const double x = (double(v) - double(mValues.front())) * mBucketScale;
+    return x >= double(mBucketStart.size() - 1) ? mBucketStart.size() - 1 : std::size_t(x);
   }
   void buildLookup();
 
@@ -103,7 +106,7 @@ class TransferFunction {
   // mBucketStart[b] = number of points whose bucket is below b, so it never passes upper_bound(v)
   // for a v in bucket b (bucketOf is monotone); a short scan finishes the search exactly.
   std::vector<std::uint32_t> mBucketStart;
-  float mBucketScale = 0.0f;
+  double mBucketScale = 0.0;
   std::vector<std::uint32_t> mNonzeroBefore;  // points before index i with extinction > 0
   std::array<double, 2> mDomain;
   std::string mName;
