@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const fs::path data = argv[1], corpus = argv[2];
-  for (const char* t : {"fuzz_raw", "fuzz_nrrd", "fuzz_vdb", "fuzz_tf_json", "fuzz_camera_json"})
+  for (const char* t : {"fuzz_raw", "fuzz_nrrd", "fuzz_vdb", "fuzz_tf_json", "fuzz_tf2d_json", "fuzz_camera_json"})
     fs::create_directories(corpus / t);
 
   // raw: a 4-byte prefix (type, dims - 1 mod 16) then the voxels.
@@ -74,8 +74,11 @@ int main(int argc, char** argv) {
 
   // JSON: the presets as they are, and cameras in both projections.
   for (const auto& e : fs::directory_iterator(data / "tf"))
-    if (e.path().extension() == ".json" && e.path().stem().string().find("_2d") == std::string::npos)
-      fs::copy_file(e.path(), corpus / "fuzz_tf_json" / e.path().filename(), fs::copy_options::overwrite_existing);
+    if (e.path().extension() == ".json")
+      fs::copy_file(e.path(),
+                    corpus / (e.path().stem().string().find("_2d") == std::string::npos ? "fuzz_tf_json" : "fuzz_tf2d_json") /
+                        e.path().filename(),
+                    fs::copy_options::overwrite_existing);
   writeBytes(corpus / "fuzz_camera_json" / "orbit_perspective.json",
              Camera::orbit({0, 0, 0}, {102, 93, 160}, 90, 10, 1.0, Projection::Perspective, 30, {0, 0, 1}).toJson());
   writeBytes(corpus / "fuzz_camera_json" / "orbit_orthographic.json",

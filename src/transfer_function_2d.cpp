@@ -110,6 +110,18 @@ void validateDomains(const std::array<double, 2>& value, const std::array<double
   if (!finite(gradient[0]) || !finite(gradient[1]) || !(gradient[0] >= 0.0) || !(gradient[0] < gradient[1]))
     check.fail("gradient_domain [" + formatNumber(gradient[0]) + ", " + formatNumber(gradient[1]) +
                "] must be finite with 0 <= lo < hi (gradient magnitudes are >= 0)");
+  // The raster lookup runs in float: (x - lo) * (n - 1) / (hi - lo) must stay finite for every
+  // x in the domain and raster size n, so the width must be a finite float and not tiny.
+  const auto widthOk = [](const std::array<double, 2>& d) {
+    const double width = double(float(d[1]) - float(d[0]));
+    return std::isfinite(float(d[1]) - float(d[0])) && width >= kMinDomainWidth2D;
+  };
+  if (!widthOk(value))
+    check.fail("value_domain [" + formatNumber(value[0]) + ", " + formatNumber(value[1]) + "] must be from " +
+               formatNumber(kMinDomainWidth2D) + " to " + formatNumber(kFloatMax) + " wide (as floats)");
+  if (!widthOk(gradient))
+    check.fail("gradient_domain [" + formatNumber(gradient[0]) + ", " + formatNumber(gradient[1]) + "] must be from " +
+               formatNumber(kMinDomainWidth2D) + " to " + formatNumber(kFloatMax) + " wide (as floats)");
 }
 
 void validateLayers(const TfLayers2D& layers, const std::array<double, 2>& valueDomain,

@@ -403,6 +403,16 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {
       TransferFunction::parse(TransferFunction::parse(bytes, "fuzz.json").toJson(), "round trip");
+    } else if (target == "fuzz_tf2d_json") {
+      const TransferFunction2D tf = TransferFunction2D::parse(bytes, "fuzz.json");
+      const auto [v0, v1] = tf.valueDomain();
+      const auto [g0, g1] = tf.gradientDomain();
+      for (const double v : {-1e30, v0, 0.5 * (v0 + v1), v1, 1e30})
+        for (const double g : {0.0, g0, 0.5 * (g0 + g1), g1, 1e30}) {
+          const TfSample s = tf(float(v), float(g));
+          if (!(s.extinction >= 0.0f) || !std::isfinite(s.extinction))
+            throw std::runtime_error("fuzz_tf2d_json replay: extinction " + std::to_string(s.extinction));
+        }
     } else if (target == "fuzz_camera_json") {
       Camera::parse(Camera::parse(bytes, "fuzz.json").toJson(), "round trip");
     }

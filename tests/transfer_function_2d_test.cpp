@@ -229,6 +229,13 @@ TEST_CASE("invalid values in a 2D transfer function are rejected with std::inval
           "gradient_domain");
   rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [2, 1], "primitives": []})",
           "gradient_domain");
+  // Widths the float raster cannot scale by (an infinite scale made NaN indices: a crash).
+  rejects(R"({"kind": "2d", "value_domain": [0, 1e-40], "gradient_domain": [0, 1], "primitives": []})",
+          "value_domain [0, 1e-40] must be from 1e-30");
+  rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [0, 1e-35], "primitives": []})",
+          "gradient_domain");
+  rejects(R"({"kind": "2d", "value_domain": [-3e38, 3e38], "gradient_domain": [0, 1], "primitives": []})",
+          "wide (as floats)");
   // Table sizes and entries.
   rejects(withLayers(R"("table": {"values": 0, "gradients": 1, "color": [], "extinction": []})"),
           "'values' is 0");

@@ -8,6 +8,7 @@
 ///   "description": "...",                       // optional, ignored
 ///   "value_domain": [lo, hi],                   // required, finite, lo < hi (data units)
 ///   "gradient_domain": [g0, g1],                // required, 0 <= g0 < g1 (data units per voxel)
+///                                               // each from 1e-30 to FLT_MAX wide
 ///   "points": [ {"value": v, "color": [r,g,b], "extinction": e}, ... ],   // optional
 ///   "table": { "values": nv, "gradients": ng,  // optional; nv, ng in [1, 4096]
 ///              "color": [[r,g,b], ...],        // nv*ng entries, value index fastest
@@ -54,6 +55,10 @@
 #include <vector>
 
 namespace nyqvol {
+
+/// Narrowest value or gradient domain of a 2D function: its float raster lookup scales by
+/// (nodes - 1) / width, which must stay finite for up to 4096 nodes.
+inline constexpr double kMinDomainWidth2D = 1e-30;
 
 /// A regular grid of colour + extinction nodes over the whole domain (value index fastest).
 struct TfTable2D {
