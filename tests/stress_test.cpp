@@ -236,7 +236,13 @@ TEST_CASE("the largest float data values render sane images under every policy",
   std::vector<float> values(4 * 4 * 4);
   for (std::size_t i = 0; i < values.size(); ++i) values[i] = (i % 3 == 0) ? big : (i % 3 == 1 ? -big : 0.0f);
   const Volume wild = makeDenseVolume({4, 4, 4}, values, "wild");
-  const TransferFunction tf({{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
+  // The widest function there is: adjacent points may be at most FLT_MAX apart (the lookup
+  // interpolates in float), so [-FLT_MAX, FLT_MAX] takes a point in the middle.
+  CHECK_THROWS_AS(TransferFunction({{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
+                                   {-double(big), double(big)}, "too wide"),
+                  std::invalid_argument);
+  const TransferFunction tf({{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {0.0, {0.0f, 1.0f, 0.0f}, 0.2},
+                             {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
                             {-double(big), double(big)}, "widest");
   const RayCaster caster(wild, tf);
   for (const StepPolicy& policy : everyPolicy())
