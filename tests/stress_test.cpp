@@ -450,8 +450,10 @@ TEST_CASE("inputs the fuzzers found are handled with documented errors", "[stres
       if (!target.is_directory()) continue;
       for (const auto& input : fs::directory_iterator(target.path())) {
         // oom-*: OpenVDB allocates a size read from the file; std::bad_alloc (then InputError) in a
-        // normal build, but ASan reports the allocation itself and stops.
-        if (kAddressSanitizer && input.path().filename().string().rfind("oom-", 0) == 0) {
+        // normal build, but ASan reports the allocation itself and stops. ub-openvdb-*: OpenVDB
+        // reads a file byte into a bool (cmake/sanitizer_ignorelist.txt); UBSan stops there.
+        const std::string file = input.path().filename().string();
+        if (kAddressSanitizer && (file.rfind("oom-", 0) == 0 || file.rfind("ub-openvdb-", 0) == 0)) {
           WARN("skipped under AddressSanitizer: " << input.path().filename().string());
           continue;
         }
