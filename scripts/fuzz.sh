@@ -43,7 +43,12 @@ for t in "${targets[@]}"; do
   mkdir -p "$work/corpus" "$work/artifacts"
   cp "fuzz/corpus/$t"/* "$work/corpus/"
   # Inputs found earlier are seeds too: they must stay fixed.
-  [[ -d "tests/fuzz_regressions/$t" ]] && cp "tests/fuzz_regressions/$t"/* "$work/corpus/" 2>/dev/null || true
+  # (Not the upstream OpenVDB ones, oom-* and ub-openvdb-*: they only stop or slow the fuzzer.)
+  if [[ -d "tests/fuzz_regressions/$t" ]]; then
+    for r in "tests/fuzz_regressions/$t"/*; do
+      case "$(basename "$r")" in oom-* | ub-openvdb-*) ;; *) cp "$r" "$work/corpus/" ;; esac
+    done
+  fi
   log="$work/fuzz.log"
   echo "== $t: ${seconds} s"
   # Fork mode keeps fuzzing after a crash; every artifact is classified below.
@@ -57,7 +62,7 @@ for t in "${targets[@]}"; do
   for a in "$work/artifacts"/*; do
     [[ -f "$a" ]] || continue
     replay="$a.log"
-    (cd "$work" && ASAN_OPTIONS=detect_leaks=0 exec "$root/$build/fuzz/$t" -rss_limit_mb=2048 -malloc_limit_mb=1024 "$(realpath "$root/$a")") \
+    (cd "$work" && ASAN_OPTIONS=detect_leaks=0 exec "$root/$build/fuzz/$t" -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=60 "$(realpath "$root/$a")") \
       >"$replay" 2>&1 && continue  # does not reproduce
     mkdir -p "tests/fuzz_regressions/$t"
     # OpenVDB's reader allocates sizes read from the file (bloscFromStream, zipFromStream, ...). In
