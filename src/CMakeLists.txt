@@ -3,6 +3,7 @@ add_library(nyqvol SHARED
   camera.cpp
   empty_space.cpp
   evaluation.cpp
+  file_identity.cpp
   image.cpp
   io.cpp
   max_filter.cpp
@@ -11,6 +12,7 @@ add_library(nyqvol SHARED
   plot.cpp
   preintegration.cpp
   ray_caster.cpp
+  report_folder.cpp
   sampler.cpp
   spectrum.cpp
   transfer_function.cpp

@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "json_fields.h"
+
 #include <glm/gtc/constants.hpp>
 
 #include <algorithm>
@@ -110,6 +112,10 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
     throw InputError(prefix(sourceName) + "malformed JSON: " + e.what());
   }
   if (!j.is_object()) throw InputError(prefix(sourceName) + "must be a JSON object");
+  if (const std::string problem =
+          detail::unknownField(j, {"description", "projection", "eye", "target", "up", "fov_y_deg", "height"});
+      !problem.empty())
+    throw InputError(prefix(sourceName) + problem);
 
   Projection projection = Projection::Perspective;
   if (const auto it = j.find("projection"); it != j.end()) {
@@ -125,10 +131,16 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
   const glm::dvec3 up = j.contains("up") ? requireVec3(j, "up", sourceName) : glm::dvec3(0.0, 1.0, 0.0);
   double fov = 0.0;
   double height = 0.0;
-  if (projection == Projection::Perspective)
+  // The other projection's field would be ignored: refused, like an unknown one.
+  if (projection == Projection::Perspective) {
+    if (j.contains("height"))
+      throw InputError(prefix(sourceName) + "'height' is for orthographic cameras (perspective ones take 'fov_y_deg')");
     fov = j.contains("fov_y_deg") ? requireNumber(j, "fov_y_deg", sourceName) : 30.0;
-  else
+  } else {
+    if (j.contains("fov_y_deg"))
+      throw InputError(prefix(sourceName) + "'fov_y_deg' is for perspective cameras (orthographic ones take 'height')");
     height = requireNumber(j, "height", sourceName);
+  }
 
   if (const std::string p = problem(projection, eye, target, up, fov, height); !p.empty())
     throw std::invalid_argument(prefix(sourceName) + p);

@@ -1,6 +1,7 @@
 #include <nyqvol/evaluation.h>
 #include <nyqvol/io.h>
 #include <nyqvol/plot.h>
+#include <nyqvol/report_folder.h>
 
 #include <nlohmann/json.hpp>
 
@@ -11,7 +12,6 @@
 #include <limits>
 #include <map>
 #include <sstream>
-#include <unistd.h>
 
 namespace nyqvol {
 
@@ -32,15 +32,72 @@ RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy) {
   o.threads = config.threads;
   o.tfBandwidth = config.tfBandwidth;
   o.jitter = config.jitter;
+  o.maxSamples = config.maxSamples;
   return o;
 }
 
 double finiteOr(double x, double fallback) { return std::isfinite(x) ? x : fallback; }
 
-/// JSON has no infinity: SNR of identical images is written as the string "inf".
+/// JSON has no infinity: the SNR of identical images (infinite) is written as null, so that every
+/// value of a numeric field is a number or null (docs/conventions.md).
 nlohmann::json jsonNumber(double x) {
   if (std::isfinite(x)) return x;
-  return x > 0 ? "inf" : "-inf";
+  return nullptr;
+}
+
+/// The renders of a comparison: the truth chain (the truth at step s, its convergence render at
+/// s/2, one more at half the last step per refinement) and the sweep; `run(i)` gives the sweep's
+/// i-th label and policy. Refuses, naming the options, work over config.maxSamples or memory over
+/// what is available, before anything renders.
+template <class Run>
+void checkComparisonWork(const RayCaster& caster, const Camera& camera, int width, int height,
+                         const SweepConfig& config, std::size_t runs, const Run& run) {
+  const int chainRenders = config.maxTruthRefinements + 2;
+  const std::size_t renders = std::size_t(chainRenders) + runs;
+  // Memory: every image the comparison keeps, with the largest derived data of one render (the
+  // caster's cache holds it for later ones); writeReport() adds an error image and a PNG copy.
+  const double pixels = double(width) * double(height);
+  double largestRender = 0.0;
+  for (std::size_t i = 0; i < runs; ++i)
+    largestRender = std::max(largestRender, caster.memoryEstimate(width, height, optionsFor(config, run(i).second)));
+  checkMemory(largestRender + double(runs + 1) * pixels * sizeof(glm::vec4) + pixels * (sizeof(glm::vec4) + 4.0),
+              "comparison at " + std::to_string(width) + "x" + std::to_string(height) + ": " +
+                  std::to_string(runs + 2) + " images kept for the report");
+  if (!(config.maxSamples > 0.0) || std::isinf(config.maxSamples)) return;
+  // Work: the quick bound first (no pass over the pixels, nothing built); the tight one if needed.
+  struct Total {
+    double all = 0.0, chain = 0.0, largestRun = 0.0;
+    std::string largestLabel;
+  };
+  const auto total = [&](RayCaster::Bound precision) {
+    Total t;
+    for (int k = 0; k < chainRenders; ++k)
+      t.chain += caster.sampleBound(camera, width, height,
+                                    optionsFor(config, UniformStep{std::ldexp(config.truthStepVoxels, -k)}), precision);
+    t.all = t.chain;
+    for (std::size_t i = 0; i < runs; ++i) {
+      const auto [label, policy] = run(i);
+      const double n = caster.sampleBound(camera, width, height, optionsFor(config, policy), precision);
+      t.all += n;
+      if (n > t.largestRun) {
+        t.largestRun = n;
+        t.largestLabel = label;
+      }
+    }
+    return t;
+  };
+  Total t = total(RayCaster::Bound::Quick);
+  if (t.all <= config.maxSamples) return;
+  t = total(RayCaster::Bound::Tight);
+  char chain[64], largest[64];
+  std::snprintf(chain, sizeof chain, "%.3g", t.chain);
+  std::snprintf(largest, sizeof largest, "%.3g", t.largestRun);
+  checkSamples(t.all, config.maxSamples,
+               "comparison of " + std::to_string(renders) + " renders at " + std::to_string(width) + "x" +
+                   std::to_string(height) + " (truth step " + formatNumber(config.truthStepVoxels) +
+                   " voxels, --truth-step, with up to " + std::to_string(config.maxTruthRefinements) +
+                   " refinements, --truth-refinements: about " + chain + " samples" +
+                   (runs ? "; largest sweep run '" + t.largestLabel + "': about " + largest + " samples" : "") + ")");
 }
 
 }  // namespace
@@ -52,8 +109,10 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
   for (double s : config.uniformSteps)
     if (!(s > 0.0) || !std::isfinite(s))
       throw std::invalid_argument("uniform step " + formatNumber(s) + ": must be positive and finite");
-  if (config.maxTruthRefinements < 0)
-    throw std::invalid_argument("truth refinements " + std::to_string(config.maxTruthRefinements) + ": must be >= 0");
+  if (config.maxTruthRefinements < 0 || config.maxTruthRefinements > kMaxTruthRefinements)
+    throw std::invalid_argument("truth refinements " + std::to_string(config.maxTruthRefinements) +
+                                " (SweepConfig::maxTruthRefinements, --truth-refinements): must be 0 to " +
+                                std::to_string(kMaxTruthRefinements) + " (each doubles the truth's work)");
 
   struct Planned {
     std::string mode, label;
@@ -75,6 +134,8 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
   }
   if (plan.empty()) throw std::invalid_argument("the sweep is empty: give uniform steps or oversampling factors");
   for (const Planned& p : plan) validate(optionsFor(config, p.policy));
+  checkComparisonWork(caster, camera, width, height, config, plan.size(),
+                      [&](std::size_t i) { return std::make_pair(plan[i].label, plan[i].policy); });
 
   const std::size_t total = plan.size() + 2;
   std::size_t index = 0;
@@ -276,22 +337,9 @@ double sharedErrorScale(const Comparison& c) {
 
 }  // namespace
 
-void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& dirIn) {
-  const fs::path dir = fs::absolute(dirIn).lexically_normal();
-  const fs::path parent = dir.parent_path();
-  std::error_code ec;
-  if (!fs::is_directory(parent, ec))
-    throw InputError("report folder '" + dirIn.string() + "': its parent '" + parent.string() + "' does not exist");
-  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-    throw InputError("report folder '" + dirIn.string() + "': exists and is not a folder");
-  const fs::path tmp = parent / ("." + dir.filename().string() + ".tmp-" + std::to_string(::getpid()));
-  fs::remove_all(tmp, ec);
-  // Registered before it exists, so an interrupted CLI removes the half-written folder.
-  temporaryCreated(tmp);
-  struct Finished {
-    const fs::path& p;
-    ~Finished() { temporaryFinished(p); }
-  } finished{tmp};
+void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& dirIn, bool overwrite) {
+  ReportFolder folder(dirIn, overwrite);
+  const fs::path& tmp = folder.staging();
   try {
     fs::create_directories(tmp / "images");
     fs::create_directories(tmp / "errors");
@@ -384,10 +432,8 @@ void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& di
     h << "</div>\n</body></html>\n";
     writeTextFile(tmp / "index.html", h.str());
 
-    if (fs::exists(dir, ec)) fs::remove_all(dir);
-    fs::rename(tmp, dir);
+    folder.commit();
   } catch (const std::exception& e) {
-    fs::remove_all(tmp, ec);
     if (dynamic_cast<const InputError*>(&e)) throw;
     throw InputError("report folder '" + dirIn.string() + "': " + e.what());
   }

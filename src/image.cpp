@@ -85,13 +85,38 @@ void checkImageSize(int width, int height) {
   checkMemory(double(width) * double(height) * sizeof(glm::vec4), "image size " + size);
 }
 
+namespace {
+
+/// The process's mapped address space (what RLIMIT_AS counts), bytes; 0 where /proc is missing.
+double mappedBytes() {
+  std::ifstream statm("/proc/self/statm");
+  double pages = 0.0;
+  const long pageSize = ::sysconf(_SC_PAGE_SIZE);
+  if (!(statm >> pages) || pageSize <= 0) return 0.0;
+  return pages * double(pageSize);
+}
+
+}  // namespace
+
 double availableMemoryBytes() {
   const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
   double available = pages > 0 && pageSize > 0 ? double(pages) * double(pageSize) : 0.0;
   struct rlimit limit {};
-  if (::getrlimit(RLIMIT_AS, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY)
-    available = available > 0.0 ? std::min(available, double(limit.rlim_cur)) : double(limit.rlim_cur);
+  if (::getrlimit(RLIMIT_AS, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY) {
+    // The limit counts everything mapped already (libraries, heaps, thread stacks) as well.
+    const double left = std::max(1.0, double(limit.rlim_cur) - mappedBytes());
+    available = available > 0.0 ? std::min(available, left) : left;
+  }
   return available;
+}
+
+double imageWriteBytes(int width, int height, const fs::path& path) {
+  const double pixels = double(std::max(width, 0)) * double(std::max(height, 0));
+  switch (formatOf(path)) {
+    case Format::Png: return 8.0 * pixels;  // the 8-bit pixels and, at most as large, the encoded file
+    case Format::Jpeg: return 6.0 * pixels;
+    default: return 0.0;
+  }
 }
 
 void checkMemory(double bytes, const std::string& what) {
@@ -152,12 +177,14 @@ void writeImage(const Image& image, const fs::path& path) {
                      " exceeds JPEG's limit of " + std::to_string(kJpegMaxDimension) + " pixels per side");
 
   writeAtomically(path, [&](const fs::path& tmp) {
-    // JPEG is encoded into memory: a libjpeg write error (disk full) would also call exit(), while
-    // our own write below reports it. Declared first: the writer may flush into it as it dies.
+    // JPEG and PNG are encoded into memory: a libjpeg write error (disk full) would also call exit(),
+    // and OIIO's PNG writer ignores failed writes (a file-size limit left a truncated PNG and exit
+    // 0), while our own write below reports both. Declared first: the writer may flush into it as it dies.
+    const bool inMemory = format == Format::Jpeg || format == Format::Png;
     OIIO::Filesystem::IOVecOutput memory;
     auto out = OIIO::ImageOutput::create(tmp.string());
     if (!out) throw InputError(quoted(path) + ": " + oiioError(""));
-    if (format == Format::Jpeg && !out->set_ioproxy(&memory))
+    if (inMemory && !out->set_ioproxy(&memory))
       throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
 
     OIIO::ImageSpec spec;
@@ -202,12 +229,12 @@ void writeImage(const Image& image, const fs::path& path) {
       throw InputError(quoted(path) + ": " + e);
     }
     if (!out->close()) throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
-    if (format == Format::Jpeg) {
+    if (inMemory) {
       std::ofstream file(tmp, std::ios::binary);
       file.write(reinterpret_cast<const char*>(memory.buffer().data()),
                  static_cast<std::streamsize>(memory.buffer().size()));
-      file.flush();
-      if (!file) throw InputError(quoted(path) + ": write failed (disk full?)");
+      file.close();
+      if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
     }
   });
 }

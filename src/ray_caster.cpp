@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <openvdb/tools/Count.h>
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -15,6 +17,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -382,6 +385,29 @@ void validate(const RenderOptions& options) {
                                 ": must be >= 0 (0 = all hardware threads)");
   if (options.tileSize < 1)
     throw std::invalid_argument("tile size " + std::to_string(options.tileSize) + ": must be >= 1");
+  if (!(options.maxSamples >= 0.0))
+    throw std::invalid_argument("max samples " + std::to_string(options.maxSamples) +
+                                ": must be >= 0 (0 = no limit)");
+}
+
+void checkSamples(double samples, double limit, const std::string& what) {
+  if (!(limit > 0.0) || std::isinf(limit) || samples <= limit) return;
+  char buf[200];
+  std::snprintf(buf, sizeof buf,
+                ": about %.3g samples, more than the limit %.3g (RenderOptions::maxSamples; raise it with "
+                "--max-samples, 0 = no limit)",
+                samples, limit);
+  throw std::invalid_argument(what + buf);
+}
+
+int effectiveThreads(int requested) {
+  // TBB runs at most max_allowed_parallelism threads (the hardware's unless a global_control
+  // lowers it), whatever an arena asks for: report that, not the request.
+  const int allowed = int(std::min<std::size_t>(
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), 1u << 30));
+  const int automatic = std::min(tbb::info::default_concurrency(), allowed);
+  if (requested <= 0) return std::max(1, automatic);
+  return std::max(1, std::min(requested, allowed));
 }
 
 std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, const glm::dvec3& dir,
@@ -547,12 +573,134 @@ struct ResolvedPolicy {
   bool skip = false;
 };
 
+double domainDiagonal(const Volume& volume) {
+  return glm::length(glm::dvec3(volume.dims() - 1));
+}
+
+/// The uniform step global (eq. 13) sampling resolves to; for a 2D transfer function the box
+/// reading of eq. 21 (TransferFunction2D::boxFrequency), equal to eq. 13 for a value-only one.
+double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth) {
+  const double diagonal = domainDiagonal(caster.volume());
+  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    const double v = tf2->boxFrequency(caster.maxGradient(), caster.maxGradientGradient());
+    return clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
+  }
+  return clampUniform(nyquistStep(tfBandwidth, caster.maxGradient(), p.oversampling), p.minStepVoxels, diagonal);
+}
+
+double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth) {
+  return clampUniform(krausStep(tfBandwidth, caster.dataBandwidth(), dataRange(caster.volume()), p.oversampling),
+                      p.minStepVoxels, domainDiagonal(caster.volume()));
+}
+
+/// v_g a 1D render uses: the override, else the transfer function's.
+double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options) {
+  return options.tfBandwidth ? *options.tfBandwidth : caster.tfBandwidth();
+}
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+
+/// The smallest segment a policy can take, and what sets it (naming the option, library and CLI).
+struct SmallestStep {
+  double stepVoxels = 0.0;
+  double perRay = 2.0;  ///< samples a ray may take beyond length / step: its first and last segments
+  std::string what;
+};
+
+SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight) {
+  SmallestStep out;
+  std::visit([&](const auto& p) {
+    using P = std::decay_t<decltype(p)>;
+    if constexpr (std::is_same_v<P, UniformStep>) {
+      out.stepVoxels = p.stepVoxels;
+      out.what = "step " + number(p.stepVoxels) + " voxels (UniformStep::stepVoxels, --step)";
+    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+      out.stepVoxels = p.stepVoxels;
+      out.perRay = 3.0;  // f at the front of the first segment too
+      out.what = "pre-integrated step " + number(p.stepVoxels) + " voxels (PreintegratedStep::stepVoxels, --step)";
+    } else {
+      const std::string q = "oversampling " + number(p.oversampling) + " (--oversample)";
+      const std::string minStep = "min step " + number(p.minStepVoxels) + " voxels (--min-step)";
+      out.stepVoxels = p.minStepVoxels;
+      out.what = stepPolicyName(options.step) + " steps down to the " + minStep;
+      if (!tight) return;
+      if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+        out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options));
+        out.what = "global step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
+      } else if constexpr (std::is_same_v<P, KrausStep>) {
+        out.stepVoxels = krausStepVoxels(caster, p, renderTfBandwidth(caster, options));
+        out.what = "kraus step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
+      } else {
+        // Every adaptive segment bounds max|f'| over it by at most the largest gradient (the
+        // max-filtered grid's values are the gradient grid's), so no step is below the step for it.
+        const double window = double(p.windowVoxels);
+        if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+          const double v = caster.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
+                           caster.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0);
+          out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
+        } else {
+          out.stepVoxels = adaptiveStep(renderTfBandwidth(caster, options), caster.maxGradient(), p.oversampling,
+                                        p.minStepVoxels, window);
+        }
+        out.what = "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " +
+                   minStep;
+      }
+    }
+  }, options.step);
+  return out;
+}
+
+/// Rays that may meet the domain box and their summed length inside it, voxels.
+struct RayLengths {
+  double rays = 0.0;
+  double lengthVoxels = 0.0;
+};
+
+/// Every ray counted with the box's diagonal, the longest chord it has.
+RayLengths quickRayLengths(const Volume& volume, int width, int height) {
+  const double rays = double(width) * double(height);
+  return {rays, rays * domainDiagonal(volume)};
+}
+
+/// Each pixel's ray clipped to the box; rows summed in order, so the sum does not depend on threads.
+RayLengths tightRayLengths(const Volume& volume, const Camera& camera, int width, int height, int threads) {
+  std::vector<RayLengths> rows(static_cast<std::size_t>(height));
+  tbb::task_arena arena(effectiveThreads(threads));
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const tbb::blocked_range<int>& range) {
+      for (int y = range.begin(); y != range.end(); ++y) {
+        RayLengths& row = rows[std::size_t(y)];
+        for (int x = 0; x < width; ++x)
+          if (const auto ray = toIndexRay(volume, camera.ray(x + 0.5, y + 0.5, width, height))) {
+            row.rays += 1.0;
+            row.lengthVoxels += ray->t1 - ray->t0;
+          }
+      }
+    });
+  });
+  RayLengths all;
+  for (const RayLengths& row : rows) {
+    all.rays += row.rays;
+    all.lengthVoxels += row.lengthVoxels;
+  }
+  return all;
+}
+
+/// Segments of a ray of length L at steps >= d: the first (jitter-shortened) one, ceil((L - first) / d)
+/// more; the relative slack covers the rounding of t.
+double samplesFor(const RayLengths& rays, const SmallestStep& step) {
+  return rays.lengthVoxels / step.stepVoxels * (1.0 + 1e-9) + step.perRay * rays.rays;
+}
+
 /// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
 /// of stats; done once per render, never per sample.
 ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
-  const double diagonal = glm::length(glm::dvec3(hi - lo));
   ResolvedPolicy out;
   out.march = UniformMarch{0.0};
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
@@ -576,8 +724,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
         stats.maxGradient = caster.maxGradient();
         // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
         // f' can take, equal to eq. 13 for a value-only function; computed once per render.
-        const double v = tf2->boxFrequency(stats.maxGradient, caster.maxGradientGradient());
-        stats.stepVoxels = clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
+        stats.stepVoxels = globalStepVoxels(caster, p, stats.tfBandwidth);
         out.march = UniformMarch{stats.stepVoxels};
       } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
         stats.oversampling = p.oversampling;
@@ -623,16 +770,14 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     } else {
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
-      stats.tfBandwidth = options.tfBandwidth ? *options.tfBandwidth : caster.tfBandwidth();
+      stats.tfBandwidth = renderTfBandwidth(caster, options);
       if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
         stats.maxGradient = caster.maxGradient();
-        stats.stepVoxels =
-            clampUniform(nyquistStep(stats.tfBandwidth, stats.maxGradient, p.oversampling), p.minStepVoxels, diagonal);
+        stats.stepVoxels = globalStepVoxels(caster, p, stats.tfBandwidth);
         out.march = UniformMarch{stats.stepVoxels};
       } else if constexpr (std::is_same_v<P, KrausStep>) {
         stats.dataBandwidth = caster.dataBandwidth();
-        stats.stepVoxels =
-            clampUniform(krausStep(stats.tfBandwidth, stats.dataBandwidth, dataRange(volume), p.oversampling), p.minStepVoxels, diagonal);
+        stats.stepVoxels = krausStepVoxels(caster, p, stats.tfBandwidth);
         out.march = UniformMarch{stats.stepVoxels};
       } else {
         stats.windowVoxels = p.windowVoxels;
@@ -729,9 +874,17 @@ void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
 
 RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel) const {
   validate(options);
+  const auto ray = toIndexRay(mVolume, worldRay);
+  if (ray && options.maxSamples > 0.0) {
+    // The work bound of render() for this one ray.
+    const RayLengths one{1.0, ray->t1 - ray->t0};
+    if (samplesFor(one, smallestStep(*this, options, false)) > options.maxSamples) {
+      const SmallestStep step = smallestStep(*this, options, true);
+      checkSamples(samplesFor(one, step), options.maxSamples, step.what + " for a ray through '" + mVolume.name() + "'");
+    }
+  }
   RenderStats stats;
   const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
-  const auto ray = toIndexRay(mVolume, worldRay);
   if (!ray) return {};
   RayResult result;
   dispatch(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
@@ -788,13 +941,33 @@ double RayCaster::memoryEstimate(int width, int height, const RenderOptions& opt
   return bytes;
 }
 
+double RayCaster::sampleBound(const Camera& camera, int width, int height, const RenderOptions& options,
+                              Bound precision) const {
+  validate(options);
+  if (width < 1 || height < 1)
+    throw std::invalid_argument("image size " + std::to_string(width) + "x" + std::to_string(height) +
+                                ": width and height must be at least 1");
+  const bool tight = precision == Bound::Tight;
+  const SmallestStep step = smallestStep(*this, options, tight);
+  const RayLengths rays = tight ? tightRayLengths(mVolume, camera, width, height, options.threads)
+                                : quickRayLengths(mVolume, width, height);
+  return samplesFor(rays, step);
+}
+
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                                     const RenderOptions& options) const {
   validate(options);
+  const std::string what = stepPolicyName(options.step) + " rendering of '" + mVolume.name() + "' at " +
+                           std::to_string(width) + "x" + std::to_string(height);
   // Fail up front, before building anything, when the image and derived data cannot fit.
-  checkMemory(memoryEstimate(width, height, options),
-              stepPolicyName(options.step) + " rendering of '" + mVolume.name() + "' at " + std::to_string(width) +
-                  "x" + std::to_string(height));
+  checkMemory(memoryEstimate(width, height, options), what);
+  // ... or when the work has no end in sight. The quick bound costs nothing; the tight one (a pass
+  // over the pixels, and max|f'| or v_f, which the render would build anyway) only when needed.
+  if (options.maxSamples > 0.0 && sampleBound(camera, width, height, options, Bound::Quick) > options.maxSamples) {
+    const SmallestStep step = smallestStep(*this, options, true);
+    checkSamples(samplesFor(tightRayLengths(mVolume, camera, width, height, options.threads), step),
+                 options.maxSamples, step.what + " for " + what);
+  }
   const auto setupStart = Clock::now();
   Result result{Image(width, height), RenderStats{}};
   RenderStats& stats = result.stats;
@@ -813,7 +986,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   const std::size_t tileCount = std::size_t(tilesX) * std::size_t(tilesY);
   std::vector<TileStats> tileStats(tileCount);
   std::atomic<std::size_t> tilesDone{0};
-  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+  tbb::task_arena arena(effectiveThreads(options.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
 

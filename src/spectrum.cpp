@@ -229,7 +229,7 @@ SampledSignal normalizedToUnitRange(const SampledSignal& f) {
 }
 
 RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
-                            const glm::dvec3& directionIndex, double stepVoxels) {
+                            const glm::dvec3& directionIndex, double stepVoxels, std::size_t maxSamples) {
   const double norm = glm::length(directionIndex);
   if (!(norm > 0.0) || !std::isfinite(norm))
     throw std::invalid_argument("sampleRayProfile: ray direction (" + str(directionIndex.x) + ", " +
@@ -247,8 +247,15 @@ RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
                                 str(originIndex.y) + ", " + str(originIndex.z) +
                                 ") misses the domain box of '" + volume.name() + "'");
   const double chord = hit->second - hit->first;
-  // A step that divides the chord up to rounding should reach the exit sample.
-  const std::size_t n = std::size_t(std::floor(chord / stepVoxels * (1.0 + 1e-12))) + 1;
+  // A step that divides the chord up to rounding should reach the exit sample. Counted in double:
+  // a tiny step must be refused, not overflow the conversion.
+  const double count = std::floor(chord / stepVoxels * (1.0 + 1e-12)) + 1.0;
+  if (!(count <= double(maxSamples)))
+    throw std::invalid_argument("sampleRayProfile: step " + str(stepVoxels) + " voxels (--step) over the ray's chord of " +
+                                str(chord) + " voxels through '" + volume.name() + "' needs " + str(count) +
+                                " samples, more than the limit of " + std::to_string(maxSamples) +
+                                " (--samples' range)");
+  const std::size_t n = std::size_t(count);
   if (n < 5)
     throw std::invalid_argument("sampleRayProfile: the ray's chord through '" + volume.name() + "' is " +
                                 str(chord) + " voxels, fewer than four steps of " + str(stepVoxels));
@@ -484,6 +491,10 @@ FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows) {
   const std::size_t n = f.values.size();
   if (n < 4)
     throw std::invalid_argument("frequencyMap: f needs at least 4 samples (got " + std::to_string(n) + ")");
+  if (double(n) * double(lRows) > double(kMaxFrequencyMapCells))
+    throw std::invalid_argument("frequencyMap: " + std::to_string(n) + " k bins (f's samples) x " +
+                                std::to_string(lRows) + " l rows (--l-rows) is more than the limit of " +
+                                std::to_string(kMaxFrequencyMapCells) + " cells; use fewer samples or rows");
   FrequencyMap map;
   map.kBins = int(n);
   map.lRows = lRows;

@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "json_fields.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -129,6 +131,9 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
     throw InputError(prefix(sourceName) + "malformed JSON: " + e.what());
   }
   if (!j.is_object()) throw InputError(prefix(sourceName) + "must be a JSON object with a 'points' array");
+  // A 1D function is named by its fields; "kind" is how other kinds announce themselves (2d).
+  if (const std::string problem = detail::unknownField(j, {"description", "domain", "points"}); !problem.empty())
+    throw InputError(prefix(sourceName) + problem);
 
   const auto pointsIt = j.find("points");
   if (pointsIt == j.end()) throw InputError(prefix(sourceName) + "missing field 'points'");
@@ -140,6 +145,8 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
     const Json& jp = (*pointsIt)[i];
     const std::string where = "point " + std::to_string(i) + ": ";
     if (!jp.is_object()) throw InputError(prefix(sourceName) + where + "must be an object");
+    if (const std::string problem = detail::unknownField(jp, {"value", "color", "extinction"}); !problem.empty())
+      throw InputError(prefix(sourceName) + where + problem);
     TfPoint p;
     p.value = requireNumber(jp, "value", where, sourceName);
     const auto colorIt = jp.find("color");

@@ -2,6 +2,7 @@
 #include <nyqvol/transfer_function_2d.h>
 
 #include "fft.h"
+#include "json_fields.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -315,12 +316,7 @@ float clampTo(float x, float lo, float hi) { return x > lo ? (x < hi ? x : hi) :
 
 void rejectUnknown(const Json& obj, std::initializer_list<const char*> allowed, const std::string& where,
                    const std::string& name) {
-  for (auto it = obj.begin(); it != obj.end(); ++it) {
-    if (std::any_of(allowed.begin(), allowed.end(), [&](const char* k) { return it.key() == k; })) continue;
-    std::string list;
-    for (const char* k : allowed) list += std::string(list.empty() ? "" : ", ") + k;
-    inputFail(name, where + "unknown field '" + it.key() + "' (allowed: " + list + ")");
-  }
+  if (const std::string problem = detail::unknownField(obj, allowed); !problem.empty()) inputFail(name, where + problem);
 }
 
 const Json& require(const Json& obj, const char* key, const std::string& where, const std::string& name) {

@@ -7,6 +7,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -331,10 +332,27 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
       m(a, a) = spacing[a];
       m(3, a) = origin[a];  // row-vector convention: translation in row 3
     }
-  grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
-  grid->setName("density");
-  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  return volumeFromGrid(grid, std::move(name), box, {}, {}, vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
+  // Some placements pass the checks above yet defeat OpenVDB's map arithmetic (an origin of 1e16
+  // with unit spacing throws ArithmeticError "Non-zero scale values required"): refused here as a
+  // bad parameter, so a loader can name its file.
+  try {
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    return volumeFromGrid(grid, std::move(name), box, {}, {}, vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
+  } catch (const openvdb::Exception& e) {
+    auto text = [](glm::dvec3 v) {
+      std::string t = "(";
+      for (int a = 0; a < 3; ++a) {
+        char buf[32];
+        t.append(buf, std::to_chars(buf, buf + sizeof buf, v[a]).ptr);
+        t += a < 2 ? "," : ")";
+      }
+      return t;
+    };
+    throw std::invalid_argument("makeDenseVolume: spacing " + text(spacing) + " with origin " + text(origin) +
+                                " cannot be held by an OpenVDB transform (" + e.what() + ")");
+  }
 }
 
 Volume makeConstant(glm::ivec3 dims, float value) {

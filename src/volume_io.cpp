@@ -2,6 +2,8 @@
 #include <nyqvol/vdb_grid.h>
 
 #include <openvdb/io/File.h>
+#include <openvdb/io/GridDescriptor.h>
+#include <openvdb/io/io.h>
 #include <openvdb/tools/Dense.h>
 
 #include <zlib.h>
@@ -87,8 +89,18 @@ bool parseNumber(std::string_view s, T& out) {
   return res.ec == std::errc() && res.ptr == s.data() + s.size();
 }
 
-/// Converts count voxels of a file type to float; files are little endian unless bigEndian.
-std::vector<float> decodeVoxels(const char* bytes, std::size_t count, ScalarType type, bool bigEndian) {
+std::string voxelText(std::size_t n, glm::ivec3 dims) {
+  const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
+  return "(" + std::to_string(n % dims.x) + "," + std::to_string(n / dims.x % dims.y) + "," +
+         std::to_string(n / plane) + ")";
+}
+
+/// Converts the voxels of a file type to float; files are little endian unless bigEndian. A
+/// finite float64 value beyond the float range would become inf (and pass for a value the file
+/// does not hold): refused naming the voxel, as requireFinite() refuses NaN and inf.
+std::vector<float> decodeVoxels(const fs::path& path, const char* bytes, glm::ivec3 dims, ScalarType type,
+                                bool bigEndian) {
+  const std::size_t count = std::size_t(voxelCount(dims));
   const std::size_t size = scalarTypeSize(type);
   const bool swap = size > 1 && (bigEndian == hostIsLittleEndian());
   std::vector<float> out(count);
@@ -105,6 +117,12 @@ std::vector<float> decodeVoxels(const char* bytes, std::size_t count, ScalarType
       T v;
       std::memcpy(&v, raw, sizeof(T));
       out[n] = float(v);
+      if constexpr (std::is_same_v<T, double>) {
+        if (std::isfinite(v) && !std::isfinite(out[n]))
+          throw InputError("'" + path.string() + "': voxel " + voxelText(n, dims) + " is " + numberText(v) +
+                           ", beyond the float range (volumes hold 32-bit floats, at most " +
+                           numberText(double(std::numeric_limits<float>::max())) + " in magnitude)");
+      }
     }
   };
   switch (type) {
@@ -126,10 +144,8 @@ void requireFinite(const std::vector<float>& values, glm::ivec3 dims, const fs::
   const auto bad = std::find_if(values.begin(), values.end(), [](float v) { return !std::isfinite(v); });
   if (bad == values.end()) return;
   const std::size_t n = std::size_t(bad - values.begin());
-  const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
   const std::string what = std::isnan(*bad) ? "nan" : (*bad > 0 ? "inf" : "-inf");
-  throw InputError(quoted(path) + ": voxel (" + std::to_string(n % dims.x) + "," +
-                   std::to_string(n / dims.x % dims.y) + "," + std::to_string(n / plane) + ") is " + what +
+  throw InputError(quoted(path) + ": voxel " + voxelText(n, dims) + " is " + what +
                    " (volumes must hold finite values)");
 }
 
@@ -211,16 +227,28 @@ void checkPlacementOptions(const LoadOptions& options) {
 Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   std::optional<RawName> parsed = splitRawName(path);
   std::optional<glm::ivec3> dims = options.rawDims;
+  if (parsed && options.rawDims && *options.rawDims != parsed->dims)
+    throw std::invalid_argument(quoted(path) + ": raw dims " + dimsText(*options.rawDims) +
+                                " contradict the dims " + dimsText(parsed->dims) +
+                                " in the file's name (give the name's dims, or none)");
   if (!dims && parsed) dims = parsed->dims;
   std::optional<ScalarType> type = options.rawType;
-  if (!type && parsed) {
+  std::optional<ScalarType> namedType;
+  if (parsed) {
     try {
-      type = scalarTypeFromString(parsed->type);
+      namedType = scalarTypeFromString(parsed->type);
     } catch (const std::invalid_argument&) {
-      throw InputError(quoted(path) + ": unknown voxel type '" + parsed->type +
-                       "' in the name (allowed: uint8, int8, uint16, int16, uint32, int32, float32, float64)");
+      // An explicit type replaces a name's unknown one (e.g. _uint12 data stored as int16).
+      if (!type)
+        throw InputError(quoted(path) + ": unknown voxel type '" + parsed->type +
+                         "' in the name (allowed: uint8, int8, uint16, int16, uint32, int32, float32, float64)");
     }
   }
+  if (type && namedType && *type != *namedType)
+    throw std::invalid_argument(quoted(path) + ": raw type " + std::string(toString(*type)) +
+                                " contradicts the type " + std::string(toString(*namedType)) +
+                                " in the file's name (give the name's type, or none)");
+  if (!type) type = namedType;
   if (!dims || !type)
     throw InputError(quoted(path) +
                      ": the name does not follow NAME_XxYxZ_TYPE.raw (e.g. tooth_103x94x161_uint8.raw); "
@@ -228,15 +256,11 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   if (dims->x < 1 || dims->y < 1 || dims->z < 1)
     throw InputError(quoted(path) + ": dims " + dimsText(*dims) + " in the name must be at least 1 along each axis");
 
-  std::error_code ec;
-  const std::uint64_t actual = fs::file_size(path, ec);
-  if (ec) throw InputError(quoted(path) + ": cannot read its size (" + ec.message() + ")");
+  const InputFile file(path);
   const std::uint64_t expected = checkedByteCount(path, *dims, *type);
-  if (actual != expected) throw InputError(sizeProblem(path, actual, expected, *dims, *type, ""));
-
-  const std::string bytes = readFile(path);
-  if (bytes.size() != expected) throw InputError(sizeProblem(path, bytes.size(), expected, *dims, *type, ""));
-  std::vector<float> values = decodeVoxels(bytes.data(), std::size_t(voxelCount(*dims)), *type, false);
+  if (file.size() != expected) throw InputError(sizeProblem(path, file.size(), expected, *dims, *type, ""));
+  const std::string bytes = file.readAll();
+  std::vector<float> values = decodeVoxels(path, bytes.data(), *dims, *type, false);
   return denseFromFile(path, *dims, std::move(values), options.spacing.value_or(glm::dvec3(1.0)),
                        options.origin.value_or(glm::dvec3(0.0)));
 }
@@ -272,6 +296,7 @@ struct NrrdHeader {
   std::string encoding;
   std::optional<glm::dvec3> spacings;
   std::optional<glm::dvec3> directionLengths;
+  glm::bvec3 mirrored{false};  ///< axes whose space direction points down its world axis
   std::optional<glm::dvec3> origin;
   long long byteSkip = 0;
   long long lineSkip = 0;
@@ -391,16 +416,31 @@ NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
         if (!v) throw bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
         const double len = glm::length(*v);
         if (!std::isfinite(len) || !(len > 0.0)) throw bad(field, value, "non-zero finite vectors");
-        // Only a per-axis spacing is kept (a Volume built from a file has a diagonal transform).
+        // A Volume built from a file has a diagonal transform: a rotation (or an axis swap)
+        // cannot be kept, so it is refused rather than dropped; a negative entry is kept as a
+        // mirrored axis.
         constexpr double kAxisAlignedTolerance = 1e-9;  // relative; beyond rounding of printed values
         for (int b = 0; b < 3; ++b)
           if (b != a && std::abs((*v)[b]) > kAxisAlignedTolerance * len)
             throw InputError(quoted(path) + ": 'space directions' " + value +
                              " are not axis aligned (axis " + std::to_string(a) + " is " + parts[a] +
-                             "); only diagonal directions are supported");
+                             "); only diagonal directions, positive or negative, are supported");
         lengths[a] = len;
+        h.mirrored[a] = (*v)[a] < 0.0;
       }
       h.directionLengths = lengths;
+    } else if (field == "kinds") {
+      // Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector,
+      // list, time, ...) says an axis holds components or samples that are not a spatial axis.
+      const auto words = splitWords(value);
+      if (words.size() != 3) throw bad(field, value, "3 kinds, one per axis, such as 'domain domain domain'");
+      for (int a = 0; a < 3; ++a) {
+        const std::string k = lower(words[std::size_t(a)]);
+        if (k != "domain" && k != "space" && k != "none" && k != "???")
+          throw InputError(quoted(path) + ": 'kinds' field '" + value + "': axis " + std::to_string(a) + " is '" +
+                           words[std::size_t(a)] +
+                           "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
+      }
     } else if (field == "space origin") {
       const auto v = parseVector(value);
       if (!v || !std::isfinite(v->x) || !std::isfinite(v->y) || !std::isfinite(v->z))
@@ -417,8 +457,8 @@ NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
                          "' names several files (LIST or a pattern); only a single data file is supported");
       h.dataFile = value;
     }
-    // Other fields (kinds, centers, labels, units, space, measurement frame...) do not affect
-    // the samples.
+    // Other fields (centers, labels, units, space, measurement frame...) do not affect the
+    // samples of a scalar volume.
   }
   h.dataOffset = pos;
 
@@ -493,63 +533,165 @@ std::string gunzip(const fs::path& path, std::string_view in, std::uint64_t expe
   return out;
 }
 
-Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
-  const std::string text = readFile(path);
-  const NrrdHeader h = parseNrrdHeader(path, text);
-  const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
+/// Bytes read at a time while looking for the end of a NRRD header or the lines a 'line skip' skips.
+constexpr std::uint64_t kScanChunkBytes = 64 * 1024;
 
-  std::string detached;
-  fs::path dataPath = path;
-  std::string_view data;
-  if (!h.dataFile.empty()) {
-    dataPath = fs::path(h.dataFile);
-    if (dataPath.is_relative()) dataPath = path.parent_path() / dataPath;
-    try {
-      detached = readFile(dataPath);
-    } catch (const InputError& e) {
-      throw InputError(quoted(path) + ": data file: " + e.what());
-    }
-    data = detached;
-  } else if (detachedHeader) {
-    throw InputError(quoted(path) + ": detached header without a 'data file' field");
-  } else {
-    data = std::string_view(text).substr(std::min(h.dataOffset, text.size()));
+/// The start of a NRRD file up to and including the blank line that ends an attached header, or
+/// the whole file where there is none (a detached header). The magic is checked on the first 8
+/// bytes before anything else is read, and the header is read in chunks so that finding it does
+/// not read a large attached payload; a header longer than kMaxTextFileBytes is refused.
+std::string readNrrdHeaderText(const InputFile& file) {
+  const fs::path& path = file.path();
+  std::string text = file.read(0, std::min<std::uint64_t>(file.size(), 8));
+  if (text.size() < 8 || text.compare(0, 7, "NRRD000") != 0 || !std::isdigit((unsigned char)text[7]))
+    throw InputError(quoted(path) + ": not a NRRD file (the first line must be the magic NRRD000x)");
+  while (text.size() < file.size()) {
+    const std::size_t searchFrom = text.size() < 2 ? 0 : text.size() - 2;
+    if (text.size() > kMaxTextFileBytes)
+      throw InputError(quoted(path) + ": header longer than " + std::to_string(kMaxTextFileBytes) +
+                       " bytes (no blank line ends it)");
+    text += file.read(text.size(), std::min<std::uint64_t>(kScanChunkBytes, file.size() - text.size()));
+    if (text.find("\n\n", searchFrom) != std::string::npos || text.find("\n\r\n", searchFrom) != std::string::npos)
+      break;
   }
+  return text;
+}
 
-  for (long long l = 0; l < h.lineSkip; ++l) {
-    const auto nl = data.find('\n');
-    if (nl == std::string_view::npos)
-      throw InputError(quoted(dataPath) + ": 'line skip: " + std::to_string(h.lineSkip) + "' skips past the end");
-    data.remove_prefix(nl + 1);
+/// A detached header's data file. Relative names resolve against the header's folder and, once
+/// symlinks and ../ are resolved, must stay inside it; absolute names are refused too, unless the
+/// caller allows data outside the folder (a header is often downloaded with its data, and should
+/// not make us read whatever file it names).
+fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside) {
+  const fs::path named(name);
+  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
+  const fs::path resolved = named.is_absolute() ? named : folder / named;
+  if (allowOutside) return resolved;
+  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
+  if (named.is_absolute())
+    throw InputError(quoted(header) + ": 'data file: " + name + "' is an absolute path, outside the header's folder" +
+                     advice);
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
+  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": 'data file: " + name + "': cannot resolve (" + ec.message() + ")");
+  const fs::path inside = target.lexically_relative(base);
+  if (inside.empty() || inside == "." || *inside.begin() == "..")
+    throw InputError(quoted(header) + ": 'data file: " + name + "' resolves to " + quoted(target) +
+                     ", outside the header's folder " + quoted(base) + advice);
+  return resolved;
+}
+
+/// Where the payload starts once 'line skip' lines are skipped (at most kMaxTextFileBytes of them).
+std::uint64_t skipLines(const InputFile& file, std::uint64_t start, long long lines) {
+  const fs::path& path = file.path();
+  std::uint64_t pos = start;
+  for (long long seen = 0; seen < lines;) {
+    if (pos >= file.size())
+      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips past the end");
+    if (pos - start > kMaxTextFileBytes)
+      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips more than " +
+                       std::to_string(kMaxTextFileBytes) + " bytes");
+    const std::string chunk = file.read(pos, std::min<std::uint64_t>(kScanChunkBytes, file.size() - pos));
+    std::size_t used = chunk.size();
+    for (std::size_t i = 0; i < chunk.size(); ++i)
+      if (chunk[i] == '\n' && ++seen == lines) {
+        used = i + 1;
+        break;
+      }
+    pos += used;
   }
+  return pos;
+}
 
+/// The voxel bytes of a NRRD payload starting at offset in file: skips applied, gzip inflated,
+/// exactly the bytes the sizes and type need. Sizes are checked before reading and only the
+/// bytes needed are read (a raw payload with 'byte skip: -1' reads just its tail).
+std::string readNrrdPayload(const InputFile& file, std::uint64_t offset, const NrrdHeader& h) {
+  const fs::path& path = file.path();
   const glm::ivec3 dims = *h.sizes;
   const ScalarType type = *h.type;
-  const std::uint64_t expected = checkedByteCount(dataPath, dims, type);
-  std::string inflated;
+  const std::uint64_t expected = checkedByteCount(path, dims, type);
+  const std::uint64_t start = skipLines(file, std::min(offset, file.size()), h.lineSkip);
+  const std::uint64_t remaining = file.size() - start;
   if (h.encoding == "gzip") {
     const std::uint64_t skip = std::uint64_t(h.byteSkip);
     if (skip > std::numeric_limits<std::uint64_t>::max() - expected)
-      throw InputError(quoted(dataPath) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' is too large");
-    inflated = gunzip(dataPath, data, expected + skip);
-    data = std::string_view(inflated).substr(std::size_t(h.byteSkip));
-  } else if (h.byteSkip == -1) {
-    // -1: the data are the last bytes of the file, whatever precedes them.
-    if (data.size() < expected) throw InputError(sizeProblem(dataPath, data.size(), expected, dims, type, "data holds "));
-    data.remove_prefix(data.size() - expected);
-  } else {
-    if (data.size() < std::uint64_t(h.byteSkip))
-      throw InputError(quoted(dataPath) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' skips past the end");
-    data.remove_prefix(std::size_t(h.byteSkip));
+      throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' is too large");
+    const std::uint64_t wanted = expected + skip;
+    // Deflate grows incompressible data by a few bytes per 16 KiB block; 1/64 plus 64 KiB is far
+    // beyond any encoder's overhead, so a payload larger than that is not this header's data.
+    const std::uint64_t cap = wanted + std::min(wanted / 64 + 65536, std::numeric_limits<std::uint64_t>::max() - wanted);
+    if (remaining > cap)
+      throw InputError(quoted(path) + ": gzip data of " + std::to_string(remaining) + " bytes is far more than a " +
+                       "stream of the " + std::to_string(wanted) + " bytes the header's sizes and type need (check sizes and type)");
+    std::string inflated = gunzip(path, file.read(start, remaining), wanted);
+    inflated.erase(0, std::size_t(skip));
+    return inflated;
   }
-  if (data.size() != expected) throw InputError(sizeProblem(dataPath, data.size(), expected, dims, type, "data holds "));
+  if (h.byteSkip == -1) {
+    // -1: the data are the last bytes of the file, whatever precedes them.
+    if (remaining < expected) throw InputError(sizeProblem(path, remaining, expected, dims, type, "data holds "));
+    return file.read(file.size() - expected, expected);
+  }
+  const std::uint64_t skip = std::uint64_t(h.byteSkip);
+  if (remaining < skip)
+    throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' skips past the end");
+  if (remaining - skip != expected)
+    throw InputError(sizeProblem(path, remaining - skip, expected, dims, type, "data holds "));
+  return file.read(start + skip, expected);
+}
 
-  std::vector<float> values = decodeVoxels(data.data(), std::size_t(voxelCount(dims)), type, *h.bigEndian);
+/// Reverses the x-fastest array along axis: the file's last voxel along it becomes voxel 0.
+void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis) {
+  const std::size_t nx = std::size_t(dims.x), ny = std::size_t(dims.y);
+  auto at = [&](int i, int j, int k) { return (std::size_t(k) * ny + std::size_t(j)) * nx + std::size_t(i); };
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i) {
+        glm::ivec3 m(i, j, k);
+        m[axis] = dims[axis] - 1 - m[axis];
+        const std::size_t a = at(i, j, k), b = at(m.x, m.y, m.z);
+        if (a < b) std::swap(values[a], values[b]);
+      }
+}
+
+Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
+  const InputFile file(path);
+  const std::string text = readNrrdHeaderText(file);
+  const NrrdHeader h = parseNrrdHeader(path, text);
+  const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
+
+  std::string data;
+  if (!h.dataFile.empty()) {
+    const fs::path dataPath = resolveDataFile(path, h.dataFile, options.allowDataOutsideHeaderFolder);
+    std::optional<InputFile> dataFile;
+    try {
+      dataFile.emplace(dataPath);
+    } catch (const InputError& e) {
+      throw InputError(quoted(path) + ": data file: " + e.what());
+    }
+    data = readNrrdPayload(*dataFile, 0, h);
+  } else if (detachedHeader) {
+    throw InputError(quoted(path) + ": detached header without a 'data file' field");
+  } else {
+    data = readNrrdPayload(file, h.dataOffset, h);
+  }
+
+  const glm::ivec3 dims = *h.sizes;
+  std::vector<float> values = decodeVoxels(path, data.data(), dims, *h.type, *h.bigEndian);
+  data = std::string();
+  requireFinite(values, dims, path);  // before mirroring, so the voxel named is the file's
   glm::dvec3 spacing(1.0);
   if (h.spacings) spacing = *h.spacings;
   if (h.directionLengths) spacing = *h.directionLengths;
   if (options.spacing) spacing = *options.spacing;
-  const glm::dvec3 origin = options.origin ? *options.origin : h.origin.value_or(glm::dvec3(0.0));
+  glm::dvec3 origin = options.origin ? *options.origin : h.origin.value_or(glm::dvec3(0.0));
+  for (int a = 0; a < 3; ++a)
+    if (h.mirrored[a]) {
+      mirrorAxis(values, dims, a);
+      origin[a] -= double(dims[a] - 1) * spacing[a];
+    }
   return denseFromFile(path, dims, std::move(values), spacing, origin);
 }
 
@@ -586,12 +728,67 @@ bool isScalarGridType(const std::string& valueType) {
          valueType == "bool";
 }
 
+/// Reads the layout a .vdb file's header promises, to tell a truncated file from a whole one:
+/// OpenVDB reads grid data without noticing the end of the file, so a .vdb cut short loads as a
+/// partial grid. Every grid descriptor records where its grid ends; all must lie within the file.
+/// Archive's header readers are protected, hence the subclass.
+class VdbLayout : public openvdb::io::Archive {
+ public:
+  /// Throws InputError "truncated" when the file ends before a grid does. Files written without
+  /// grid offsets (streams) carry no ends to check, and pass.
+  void checkComplete(const fs::path& shown, const fs::path& readable, std::uint64_t fileSize) {
+    std::ifstream in(readable, std::ios::binary);
+    if (!in) throw InputError(quoted(shown) + ": cannot open");
+    readHeader(in);
+    auto meta = std::make_shared<openvdb::io::StreamMetadata>();
+    meta->setSeekable(true);
+    openvdb::io::setStreamMetadataPtr(in, meta, /*transfer=*/false);
+    setFormatVersion(in);
+    setLibraryVersion(in);
+    setDataCompression(in);
+    openvdb::MetaMap().readMeta(in);
+    if (!in) throw InputError(quoted(shown) + ": truncated: the file ends inside its header");
+    if (!inputHasGridOffsets()) return;
+    const std::int32_t count = readGridCount(in);
+    for (std::int32_t g = 0; g < count; ++g) {
+      const std::streamoff at = in.tellg();
+      if (!in || at < 0 || std::uint64_t(at) >= fileSize)
+        throw InputError(quoted(shown) + ": truncated: the file is " + std::to_string(fileSize) + " bytes and ends before grid " +
+                         std::to_string(g + 1) + " of " + std::to_string(count));
+      openvdb::io::GridDescriptor gd;
+      gd.read(in);
+      if (!in)
+        throw InputError(quoted(shown) + ": truncated: the file ends inside the description of grid " +
+                         std::to_string(g + 1) + " of " + std::to_string(count));
+      const std::int64_t end = gd.getEndPos();
+      if (end < 0 || std::uint64_t(end) > fileSize)
+        throw InputError(quoted(shown) + ": truncated: grid '" + gd.gridName() + "' ends at byte " + std::to_string(end) +
+                         " but the file has " + std::to_string(fileSize) + " bytes");
+      gd.seekToEnd(in);
+    }
+  }
+};
+
+/// OpenVDB's messages name the file it opened, here /proc/self/fd/N: put the user's name back.
+std::string withShownName(std::string message, const fs::path& opened, const fs::path& shown) {
+  const std::string from = opened.string();
+  if (from == shown.string()) return message;
+  for (auto at = message.find(from); at != std::string::npos; at = message.find(from, at + shown.string().size()))
+    message.replace(at, from.size(), shown.string());
+  return message;
+}
+
 Volume loadVdb(const fs::path& path, const LoadOptions& options) {
   initializeOpenVdb();
+  // Opened (and checked to be a regular file) here; OpenVDB then opens the same file through
+  // its /proc/self/fd name, so nothing swapped in at path meanwhile is read.
+  const InputFile input(path);
+  const fs::path readable = input.pinnedPath();
   std::vector<GridInfo> infos;
   openvdb::GridBase::Ptr base;
   try {
-    openvdb::io::File file(path.string());
+    VdbLayout().checkComplete(path, readable, input.size());
+    openvdb::io::File file(readable.string());
     // No delayed loading: the grid must not depend on the file staying unchanged after loading.
     file.open(false);
     const openvdb::GridPtrVecPtr metas = file.readAllGridMetadata();
@@ -622,10 +819,8 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
     file.close();
   } catch (const InputError&) {
     throw;
-  } catch (const openvdb::Exception& e) {
-    throw InputError(quoted(path) + ": cannot read the OpenVDB file (" + e.what() + ")");
   } catch (const std::exception& e) {
-    throw InputError(quoted(path) + ": cannot read the OpenVDB file (" + e.what() + ")");
+    throw InputError(quoted(path) + ": cannot read the OpenVDB file (" + withShownName(e.what(), readable, path) + ")");
   }
 
   openvdb::FloatGrid::Ptr grid;
@@ -751,9 +946,8 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
     throw std::invalid_argument(quoted(path) + ": spacing and origin cannot be set for a .vdb file "
                                 "(its grid carries its own transform)");
 
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(quoted(path) + ": no such file");
-  if (fs::is_directory(path, ec)) throw InputError(quoted(path) + ": is a folder, not a file");
+  // Each reader opens its file as an InputFile, which refuses what is missing, a folder or not a
+  // regular file before reading it.
   if (vdb) return loadVdb(path, options);
   if (nrrd) return loadNrrd(path, options);
   return loadRaw(path, options);

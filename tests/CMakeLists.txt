@@ -53,6 +53,13 @@ add_dependencies(stress_test nyqvol_cli)
 nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
 nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
 add_dependencies(cli_test nyqvol_cli)
+# Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
+# bounds (no unbounded work). They run the program, so they need it built.
+foreach(t safety_output_test safety_input_test safety_bounds_test)
+  nyqvol_add_test(${t} LABEL stress)
+  target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  add_dependencies(${t} nyqvol_cli)
+endforeach()
 
 # The installed package works for an outside program: install into the build tree, then
 # configure, build and run tests/consumer against it with find_package(nyqvol).

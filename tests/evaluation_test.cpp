@@ -74,6 +74,7 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2));
   CHECK(calls >= c.runs.size() + 2);
   const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "evaluation" / "report";
+  fs::remove_all(dir);  // a report is written only into a new (or empty) folder
   fs::create_directories(dir.parent_path());
   // The temporary folder goes through the temporary-file hooks (the CLI's SIGINT handler removes
   // what they register): registered before anything is written, released after the rename.

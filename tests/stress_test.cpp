@@ -977,14 +977,15 @@ TEST_CASE("a read-only output folder fails with exit status 2 and leaves no file
   fs::permissions(out, fs::perms::owner_all, fs::perm_options::add);
 }
 
-TEST_CASE("the interrupt handler removes registered temporary files and exits 130", "[stress][signals]") {
+TEST_CASE("the interrupt handler removes registered temporary files and exits 128 + signal on SIGINT, SIGTERM, SIGHUP",
+          "[stress][signals]") {
   const fs::path dir = scratchFolder("signals");
   const fs::path kept = dir / "kept.tmp", removed = dir / "removed.tmp", other = dir / "other.tmp";
   // A half-written report folder: files two levels deep, more than one getdents64 buffer of
   // names, and a symbolic link to a file outside that must be removed, not followed.
   const fs::path folder = dir / ".report.tmp-1", outside = dir / "outside.txt";
   for (const fs::path& p : {kept, removed, other, outside}) std::ofstream(p) << "partial";
-  for (const int sig : {SIGINT, SIGTERM}) {
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP}) {
     std::ofstream(removed) << "partial";
     fs::create_directories(folder / "images" / "deeper");
     for (int i = 0; i < 150; ++i)

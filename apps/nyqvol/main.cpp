@@ -6,9 +6,11 @@
 
 #include <nyqvol/camera.h>
 #include <nyqvol/evaluation.h>
+#include <nyqvol/file_identity.h>
 #include <nyqvol/image.h>
 #include <nyqvol/io.h>
 #include <nyqvol/ray_caster.h>
+#include <nyqvol/report_folder.h>
 #include <nyqvol/transfer_function.h>
 #include <nyqvol/transfer_function_2d.h>
 #include <nyqvol/volume.h>
@@ -34,6 +36,13 @@ namespace {
 
 constexpr int kExitInput = 2;
 constexpr int kExitInternal = 1;
+
+constexpr const char* kThreadsHelp =
+    "Worker threads (0 = all; more than the hardware threads are clamped to them, and --stats and the "
+    "summary report the number used)";
+constexpr const char* kMaxSamplesHelp =
+    "Refuse, before rendering, a render that may take more samples than this: an upper bound from the "
+    "rays' lengths through the volume and the smallest step the sampling can take (0 = no limit)";
 
 /// A usage error found after parsing (e.g. a malformed --size).
 struct UsageError : std::invalid_argument {
@@ -85,21 +94,29 @@ struct VolumeArgs {
   std::string dims;
   std::string type;
   std::string spacing;
+  bool allowOutsideData = false;
 };
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("VOLUME", args.path, "Volume file: .vdb, .nrrd/.nhdr, or NAME_XxYxZ_TYPE.raw")->required();
   cmd->add_option("--grid", args.grid, ".vdb: name of the grid to load (default: the first float grid)");
-  cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them");
-  cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64)");
+  cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them (must agree with a name's)");
+  cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
   cmd->add_option("--spacing", args.spacing, "raw: voxel spacing x,y,z in world units (default 1,1,1)");
+  cmd->add_flag("--allow-outside-data", args.allowOutsideData,
+                ".nhdr: read a 'data file' outside the header's folder (absolute, ../ or a symlink out)");
 }
 
 Volume loadFromArgs(const VolumeArgs& args) {
   LoadOptions options;
   options.gridName = args.grid;
+  options.allowDataOutsideHeaderFolder = args.allowOutsideData;
   if (!args.dims.empty()) {
     const auto d = parseNumberList("--dims", args.dims, 'x', 3);
+    constexpr double kMaxDim = 2147483647.0;  // dims are ints
+    for (double v : d)
+      if (!(v >= 1.0 && v <= kMaxDim) || v != std::floor(v))
+        throw UsageError("--dims '" + args.dims + "': dims must be whole numbers from 1 to 2147483647");
     options.rawDims = glm::ivec3(int(d[0]), int(d[1]), int(d[2]));
   }
   if (!args.type.empty()) {
@@ -177,6 +194,7 @@ struct Scene {
   std::optional<TransferFunction2D> tf2d;
   Camera camera;
   glm::ivec2 size;
+  std::filesystem::path tfPath;  ///< the transfer function's file (a preset's too)
   RayCaster caster() const { return tf2d ? RayCaster(volume, *tf2d) : RayCaster(volume, tf); }
   std::string tfName() const { return tf2d ? tf2d->name() : tf.name(); }
 };
@@ -208,7 +226,7 @@ Scene loadScene(const SceneArgs& a) {
     tf1d = TransferFunction::parse(tfText, tfPath.string());
   }
   const TransferFunction& tf = *tf1d;
-  if (!a.camera.empty()) return {volume, tf, tf2d, Camera::load(a.camera), size};
+  if (!a.camera.empty()) return {volume, tf, tf2d, Camera::load(a.camera), size, tfPath};
   const auto v = parseNumberList("--view", a.view, ',', 2);
   Projection projection;
   if (a.projection == "perspective") projection = Projection::Perspective;
@@ -217,7 +235,12 @@ Scene loadScene(const SceneArgs& a) {
   const WorldBox box = worldBox(volume);
   Camera camera = Camera::orbit(box.lo, box.hi, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
                                 parseAxis(a.upAxis));
-  return {volume, tf, tf2d, camera, size};
+  return {volume, tf, tf2d, camera, size, tfPath};
+}
+
+/// The files a scene read, for the rule that no output replaces an input (file_identity.h).
+std::vector<RolePath> sceneInputs(const SceneArgs& a, const Scene& scene) {
+  return {{"the volume", a.volume.path}, {"the camera", a.camera}, {"the transfer function", scene.tfPath}};
 }
 
 struct RenderArgs {
@@ -235,6 +258,7 @@ struct RenderArgs {
   bool noSkip = false;
   std::string sampler = "dense";
   int threads = 0;
+  double maxSamples = kDefaultMaxSamples;
   std::string out;
   std::string stats;
   std::string background;
@@ -247,6 +271,9 @@ int runRender(const RenderArgs& a) {
   std::optional<glm::vec3> background;
   if (!a.background.empty()) {
     const auto bg = parseNumberList("--background", a.background, ',', 3);
+    for (const double c : bg)
+      if (!(c >= 0.0 && c <= 1.0))  // also refuses NaN
+        throw UsageError("--background '" + a.background + "': each component must be a number from 0 to 1");
     background = glm::vec3(bg[0], bg[1], bg[2]);
   }
   const fs::path out =
@@ -255,6 +282,7 @@ int runRender(const RenderArgs& a) {
   if (!a.stats.empty()) checkOutputFolder(a.stats);
 
   Scene scene = loadScene(a.scene);
+  checkOutputsAreNotInputs({{"--out", out}, {"--stats", a.stats}}, sceneInputs(a.scene, scene));
   const Volume& volume = scene.volume;
   const glm::ivec2 size = scene.size;
   const std::optional<Camera> camera = scene.camera;
@@ -270,11 +298,17 @@ int runRender(const RenderArgs& a) {
   else if (a.sampler == "openvdb") options.sampler = SamplerKind::OpenVdb;
   else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
   options.threads = a.threads;
+  options.maxSamples = a.maxSamples;
   validate(options);
   app::ProgressBar bar("rendering " + volume.name());
   if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
 
   const RayCaster caster = scene.caster();
+  // The writer's 8-bit copy and the --background composite live beside the image: count them too.
+  checkMemory(caster.memoryEstimate(size.x, size.y, options) + imageWriteBytes(size.x, size.y, out) +
+                  (background ? double(size.x) * double(size.y) * sizeof(glm::vec4) : 0.0),
+              stepPolicyName(options.step) + " rendering of '" + volume.name() + "' at " + a.scene.size + " to '" +
+                  out.string() + "'");
   const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
 
@@ -326,10 +360,11 @@ struct CompareArgs {
   std::string preSteps = "4,2,1,0.5";
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
-  bool noGlobal = false, noKraus = false, jitter = false, quiet = false;
+  bool noGlobal = false, noKraus = false, jitter = false, quiet = false, overwrite = false;
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   int threads = 0;
+  double maxSamples = kDefaultMaxSamples;
 };
 
 std::vector<double> parseList(const std::string& option, const std::string& text) {
@@ -343,9 +378,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   const glm::ivec2 requested = parseSize(a.scene.size);
   checkImageSize(requested.x, requested.y);
   if (a.report.empty()) throw UsageError("--report DIR is required");
-  const fs::path reportParent = fs::absolute(a.report).lexically_normal().parent_path();
-  if (!fs::is_directory(reportParent))
-    throw InputError("report folder '" + a.report + "': its parent '" + reportParent.string() + "' does not exist");
+  checkReportFolder(a.report, a.overwrite);  // before the sweep, not after it
   SweepConfig config;
   config.uniformSteps = parseList("--steps", a.steps);
   config.oversampling = parseList("--oversample", a.oversample);
@@ -363,6 +396,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.tfBandwidth = a.tfBandwidth;
   config.jitter = a.jitter;
   config.threads = a.threads;
+  config.maxSamples = a.maxSamples;
 
   const Scene scene = loadScene(a.scene);
   if (scene.tf2d) {
@@ -380,7 +414,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   });
   ReportInfo info{scene.volume.sourcePath().string(), scene.tfName(), scene.camera.toJson(), commandLine,
                   scene.size.x, scene.size.y};
-  writeReport(c, info, a.report);
+  writeReport(c, info, a.report, a.overwrite);
 
   std::printf("truth: uniform %g voxels, convergence %.2f dB vs best sweep %.2f dB (%s%s)\n", c.truthStepVoxels,
               c.truthConvergenceSnr, c.bestSweepSnr, c.truthGoodEnough ? "good enough" : "NOT good enough",
@@ -492,7 +526,7 @@ int runInfo(const InfoArgs& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // SIGINT/SIGTERM remove unfinished temporary outputs and exit 130/143.
+  // SIGINT/SIGTERM/SIGHUP remove unfinished temporary outputs and exit 130/143/129; SIGXFSZ is ignored.
   nyqvol::app::installInterruptHandlers();
   nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
   CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
@@ -524,7 +558,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   renderCmd->add_option("--early-exit", render.earlyExit,
                         "Stop a ray when its transmittance falls below T (0 = off)")->capture_default_str();
-  renderCmd->add_option("--threads", render.threads, "Worker threads (0 = all)")->capture_default_str();
+  renderCmd->add_option("--threads", render.threads, kThreadsHelp)->capture_default_str();
+  renderCmd->add_option("--max-samples", render.maxSamples, kMaxSamplesHelp)->capture_default_str();
   renderCmd->add_option("--out", render.out, "Output image (.png .jpg .exr .tif); default VOLUME_STEM.png");
   renderCmd->add_option("--stats", render.stats, "Write statistics as JSON to this file");
   renderCmd->add_option("--background", render.background,
@@ -537,6 +572,8 @@ int main(int argc, char** argv) {
   addSceneOptions(compareCmd, compare.scene, "128x128");
   compareCmd->add_option("--report", compare.report, "Report folder (index.html, results.csv/json, plots, images)")
       ->required();
+  compareCmd->add_flag("--overwrite", compare.overwrite,
+                       "Replace DIR when it holds an earlier nyqvol report and nothing else (never anything else)");
   compareCmd->add_option("--steps", compare.steps, "Uniform steps in voxels, comma separated ('none' for none)")
       ->capture_default_str();
   compareCmd->add_option("--oversample", compare.oversample, "Oversampling factors q for global, kraus, adaptive")
@@ -555,7 +592,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   compareCmd->add_option("--tf-bandwidth", compare.tfBandwidth, "Override v_g (cycles per data unit)");
   compareCmd->add_flag("--jitter", compare.jitter, "Jitter the first step of every ray");
-  compareCmd->add_option("--threads", compare.threads, "Worker threads (0 = all)")->capture_default_str();
+  compareCmd->add_option("--threads", compare.threads, kThreadsHelp)->capture_default_str();
+  compareCmd->add_option("--max-samples", compare.maxSamples,
+                         "Refuse, before rendering, a comparison whose renders (the truth with every "
+                         "refinement, the sweep) may take more samples in all than this (0 = no limit)")
+      ->capture_default_str();
   compareCmd->add_flag("--quiet,-q", compare.quiet, "No progress lines on stderr");
 
   InfoArgs info;

@@ -31,6 +31,9 @@ static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs l
 std::array<Slot, kMaxTemporaries> gSlots;
 std::atomic<bool> gInstalled{false};
 
+/// The signals that remove registered temporaries and end the program with 128 + signal.
+constexpr int kCleanupSignals[] = {SIGINT, SIGTERM, SIGHUP};
+
 /// Deepest folder nesting removeTree() descends (a compare report is two deep).
 constexpr int kMaxTreeDepth = 6;
 
@@ -88,16 +91,18 @@ void installInterruptHandlers() {
   action.sa_handler = onInterrupt;
   sigemptyset(&action.sa_mask);
   // One cleanup at a time: a SIGTERM during the SIGINT cleanup waits (and never runs: _exit).
-  sigaddset(&action.sa_mask, SIGINT);
-  sigaddset(&action.sa_mask, SIGTERM);
+  for (const int signal : kCleanupSignals) sigaddset(&action.sa_mask, signal);
   action.sa_flags = 0;
-  for (const int signal : {SIGINT, SIGTERM}) {
+  for (const int signal : kCleanupSignals) {
     // Respect an ignored signal (e.g. `nohup` or a background job started with SIGINT ignored).
     struct sigaction previous {};
     sigaction(signal, nullptr, &previous);
     if (previous.sa_handler == SIG_IGN) continue;
     sigaction(signal, &action, nullptr);
   }
+  // A file-size limit (ulimit -f) would otherwise kill the program mid-write, leaving the temporary;
+  // ignored, the write fails with EFBIG and the writer removes what it began.
+  std::signal(SIGXFSZ, SIG_IGN);
 }
 
 void registerTemporary(const std::filesystem::path& path) {

@@ -1,7 +1,8 @@
 /// @file signals.h
-/// SIGINT/SIGTERM handling for the CLI: temporary output files registered here are removed
+/// SIGINT/SIGTERM/SIGHUP handling for the CLI: temporary output files registered here are removed
 /// (unlink(), async-signal-safe), and registered folders with their contents (raw system calls),
-/// before the program exits with status 128 + signal (130 for SIGINT).
+/// before the program exits with status 128 + signal (130 for SIGINT, 143 SIGTERM, 129 SIGHUP).
+/// SIGXFSZ is ignored, so a write beyond a file-size limit fails (EFBIG) and is cleaned up.
 #pragma once
 
 #include <cstddef>
@@ -14,7 +15,7 @@ inline constexpr std::size_t kMaxTemporaries = 64;
 /// Longest registered path in bytes (a longer one throws std::length_error).
 inline constexpr std::size_t kMaxTemporaryPath = 4095;
 
-/// Installs the SIGINT and SIGTERM handlers (idempotent). The handler unlinks every registered
+/// Installs the SIGINT, SIGTERM and SIGHUP handlers and ignores SIGXFSZ (idempotent). The handler unlinks every registered
 /// temporary file, removes every registered folder with what it holds (up to 6 levels deep;
 /// symbolic links inside are removed, not followed), then calls _exit(128 + signal).
 void installInterruptHandlers();

@@ -1,6 +1,7 @@
 // `nyqvol spectrum`: options, printing and pictures only; the analysis is spectrum.h's.
 #include "spectrum_command.h"
 
+#include <nyqvol/file_identity.h>
 #include <nyqvol/image.h>
 #include <nyqvol/io.h>
 #include <nyqvol/plot.h>
@@ -49,7 +50,7 @@ struct SpectrumArgs {
   std::vector<std::string> gausses;
   double offset = 0.0;
   std::string interval;
-  int samples = 0;
+  std::optional<int> samples;  ///< unset: the preset's
   std::string boundary;
   bool normalize = false;
   std::string volume;
@@ -163,6 +164,9 @@ Input buildSignal(const SpectrumArgs& a) {
     if (a.ray.empty()) throw std::invalid_argument("--volume needs --ray X,Y,Z,DX,DY,DZ (index space)");
     if (!a.preset.empty() || !a.sines.empty() || !a.gausses.empty())
       throw std::invalid_argument("--volume cannot be combined with --preset, --sine or --gauss");
+    if (a.samples || !a.interval.empty() || !a.boundary.empty())
+      throw std::invalid_argument("--volume cannot be combined with --samples, --interval or --boundary (a "
+                                  "profile spans the ray's chord every --step)");
     const auto r = parseNumbers("--ray", a.ray, 6, 6);
     const Volume volume = loadVolume(a.volume);
     in.ray = sampleRayProfile(volume, {r[0], r[1], r[2]}, {r[3], r[4], r[5]}, a.step);
@@ -202,10 +206,11 @@ Input buildSignal(const SpectrumArgs& a) {
       p.x0 = v[0];
       p.x1 = v[1];
     }
-    if (a.samples != 0) {
-      if (a.samples < 16 || a.samples > (1 << 22))
-        throw std::invalid_argument("--samples " + std::to_string(a.samples) + ": must be 16 .. 4194304");
-      p.samples = a.samples;
+    if (a.samples) {
+      if (*a.samples < 16 || std::size_t(*a.samples) > kMaxSignalSamples)
+        throw std::invalid_argument("--samples " + std::to_string(*a.samples) + ": must be 16 .. " +
+                                    std::to_string(kMaxSignalSamples));
+      p.samples = *a.samples;
     }
     if (!a.boundary.empty()) p.boundary = boundaryNamed(a.boundary);
     in.f = sampleSignal(p.f, p.x0, p.x1 - p.x0, p.samples, p.boundary);
@@ -466,7 +471,8 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
   cmd->add_option("--offset", a.offset, "f: constant added to --sine/--gauss terms")->capture_default_str();
   cmd->add_option("--interval", a.interval,
                   "f: the interval 'x0,x1' (default: the preset's; [0,4] for --sine)");
-  cmd->add_option("--samples", a.samples, "f: samples over the interval (default: the preset's)");
+  cmd->add_option("--samples", a.samples,
+                  "f: samples over the interval, 16 .. 4194304 (default: the preset's)");
   cmd->add_option("--boundary", a.boundary,
                   "f: periodic (the samples are one period) or windowed (mirrored)");
   cmd->add_flag("--normalize", a.normalize,
@@ -474,7 +480,9 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
   cmd->add_option("--volume", a.volume,
                   "f: a profile through this volume (.vdb, .nrrd, NAME_XxYxZ_TYPE.raw)");
   cmd->add_option("--ray", a.ray, "With --volume: the ray 'x,y,z,dx,dy,dz' in index space (voxels)");
-  cmd->add_option("--step", a.step, "With --volume: trilinear sample spacing along the ray, voxels")
+  cmd->add_option("--step", a.step,
+                  "With --volume: trilinear sample spacing along the ray, voxels (at most 4194304 samples "
+                  "along the ray's chord, as --samples)")
       ->capture_default_str();
   cmd->add_option("--g", a.g,
                   "g: cos ((1+cos(2 pi v y))/2), gauss (a bump) or tf (default: tf with --tf, else cos)");
@@ -509,6 +517,16 @@ int runSpectrumCommand() {
   if (!a.map.empty()) checkImageOutputPath(a.map);
   for (const std::string* path : {&a.spectra, &a.airy, &a.signal})
     if (!path->empty()) checkOutputFolder(*path);
+  {
+    std::vector<RolePath> inputs{{"--volume", a.volume}};
+    try {
+      if (!a.tf.empty()) inputs.push_back({"--tf", resolveTransferFunction(a.tf)});
+    } catch (const std::exception&) {
+      // An unknown name is reported where the function is loaded; a missing file cannot be replaced.
+    }
+    checkOutputsAreNotInputs({{"--map", a.map}, {"--spectra", a.spectra}, {"--airy", a.airy}, {"--signal", a.signal}},
+                             inputs);
+  }
   if (a.lRows < 2 || a.lRows > 4096)
     throw std::invalid_argument("--l-rows " + std::to_string(a.lRows) + ": must be 2 .. 4096");
   if (a.lMax < 0.0) throw std::invalid_argument("--l-max " + fmt(a.lMax) + ": must be > 0");
@@ -519,6 +537,10 @@ int runSpectrumCommand() {
   options.measuredFractions = parseNumbers("--fractions", a.fractions, 1, 16);
   options.oversampling = a.oversample;
   const Input in = buildSignal(a);
+  if (!a.map.empty() && double(in.f.values.size()) * double(a.lRows) > double(kMaxFrequencyMapCells))
+    throw std::invalid_argument("--map: " + std::to_string(in.f.values.size()) + " samples of f x " +
+                                std::to_string(a.lRows) + " rows (--l-rows) is more than the limit of " +
+                                std::to_string(kMaxFrequencyMapCells) + " map cells; use fewer --samples or --l-rows");
   std::string gDescription;
   const TransferCurve g = buildCurve(a, gDescription);
   const CompositionReport r = analyzeComposition(in.f, g, options);

@@ -28,10 +28,19 @@ struct SweepConfig {
   /// Ground truth: uniform at this step; its convergence is measured against half of it.
   double truthStepVoxels = 1.0 / 16.0;
   /// When the truth's convergence SNR is not at least kTruthMarginDb above every sweep result,
-  /// halve the truth step (at most this many times) and say so.
+  /// halve the truth step (at most this many times, 0 .. kMaxTruthRefinements) and say so.
   int maxTruthRefinements = 4;
   int threads = 0;
+  /// Work limit of the whole comparison: runComparison() refuses, before rendering anything, a
+  /// sweep whose renders may take more samples in all than this — the truth, its convergence
+  /// render and every refinement's (each halving doubles the truth's work), and each sweep run,
+  /// each by RayCaster::sampleBound(). 0 = no limit.
+  double maxSamples = kDefaultMaxSamples;
 };
+
+/// Most truth refinements: each doubles the truth's work, so 10 already asks 2^12 - 1 times the
+/// work of the first truth render.
+inline constexpr int kMaxTruthRefinements = 10;
 
 /// CONVENTIONS: the truth must be at least 10 dB better than anything it ranks.
 inline constexpr double kTruthMarginDb = 10.0;
@@ -64,7 +73,10 @@ struct Comparison {
 using SweepProgress = std::function<void(std::size_t, std::size_t, const std::string&)>;
 
 /// Renders the truth, the sweep, and the truth's convergence; refines the truth if needed.
-/// @throw std::invalid_argument for an empty sweep or bad steps.
+/// Before any render it checks the work (SweepConfig::maxSamples) and the memory: every image the
+/// comparison keeps (the truth, its convergence render, one per run) and what writeReport() adds.
+/// @throw std::invalid_argument for an empty sweep, bad steps, too many refinements, or work or
+///        memory over the limits (naming the option).
 Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
                          const SweepConfig& config, const SweepProgress& progress = {});
 
@@ -97,10 +109,12 @@ struct ReportInfo {
 };
 
 /// Writes the report folder: results.csv, results.json, snr_vs_samples.svg, snr_vs_seconds.svg,
-/// images/*.png (truth and every run), errors/*.png (shared scale), index.html. Written into a
-/// temporary folder beside `dir` and renamed over it at the end, so a failure leaves nothing.
-/// @throw InputError naming the folder.
-void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir);
+/// images/*.png (truth and every run), errors/*.png (shared scale), index.html and the marker
+/// .nyqvol-report. Written into a temporary folder beside `dir` and moved into place at the end, so
+/// a failure leaves nothing; `dir` must be new or empty, or (overwrite) hold an earlier report and
+/// nothing else (report_folder.h). @throw InputError naming the folder.
+void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir,
+                 bool overwrite = false);
 
 /// The CSV columns of results.csv, in order (documented in the README).
 const std::vector<std::string>& resultColumns();

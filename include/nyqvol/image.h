@@ -45,8 +45,9 @@ class Image {
 /// the Image constructor calls it, and the CLI calls it before loading anything.
 void checkImageSize(int width, int height);
 
-/// The memory a process may use here: physical memory, or the address-space limit (RLIMIT_AS)
-/// when that is lower. 0 if neither is known.
+/// The memory a process may still use here: physical memory, or what the address-space limit
+/// (RLIMIT_AS) leaves beside the address space the process has already mapped, when that is
+/// lower. 0 if neither is known.
 double availableMemoryBytes();
 
 /// Throws std::invalid_argument "<what>: needs X GiB, more than the Y GiB of memory available"
@@ -62,6 +63,13 @@ float srgbToLinear(float encoded);
 /// (.exr, .png, .jpg/.jpeg, .tif/.tiff) and an existing, writable folder.
 /// @throw InputError naming the path and the problem.
 void checkImageOutputPath(const std::filesystem::path& path);
+
+/// Bytes writeImage() allocates, beside the image itself, to write a width x height image to
+/// `path`: the 8-bit copy for .png (4 per pixel); for .jpg the 8-bit copy and the encoded file,
+/// which is held in memory (3 + 3 per pixel: JPEG at quality 95 stays well below 3); 0 for .exr
+/// and .tif, which OIIO converts a few scanlines at a time. What a caller adds to a render's
+/// memoryEstimate() before rendering.
+double imageWriteBytes(int width, int height, const std::filesystem::path& path);
 
 /// Writes by extension: .exr and .tif keep linear float RGBA; .png and .jpg are 8-bit sRGB
 /// (.png with alpha, .jpg composited over black). Written to a temporary file in the same folder

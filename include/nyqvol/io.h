@@ -4,6 +4,7 @@
 
 #include <nyqvol/fwd.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -11,8 +12,45 @@
 
 namespace nyqvol {
 
-/// Reads a whole file. @throw InputError "'<path>': cannot open (...)" and similar.
-std::string readFile(const std::filesystem::path& path);
+/// The most bytes readFile() reads unless told otherwise: JSON files and NRRD headers (64 MiB).
+constexpr std::uint64_t kMaxTextFileBytes = std::uint64_t(64) << 20;
+
+/// A regular file open for reading. What is not one (a FIFO, a character or block device, a
+/// socket, also behind a symlink) is refused by name after stat() and before any open for reading;
+/// the open uses O_NONBLOCK, so a FIFO swapped in meanwhile cannot block, and fstat() on the open
+/// descriptor checks again. Its size is the one fstat() gave then.
+/// @throw InputError "'<path>': no such file", "is a folder, not a file",
+///        "is a FIFO (named pipe), not a regular file", "cannot open (...)".
+/// @note read() is positional (pread), so one InputFile may be read from several threads.
+class InputFile {
+ public:
+  explicit InputFile(const std::filesystem::path& path);
+  ~InputFile();
+  InputFile(const InputFile&) = delete;
+  InputFile& operator=(const InputFile&) = delete;
+
+  const std::filesystem::path& path() const { return mPath; }
+  /// Bytes, from fstat() when opened.
+  std::uint64_t size() const { return mSize; }
+  /// count bytes from offset. @throw InputError naming the path if the file ends first (it
+  /// shrank after opening) or a read fails.
+  std::string read(std::uint64_t offset, std::uint64_t count) const;
+  /// All size() bytes. @throw InputError as read(), and if the file grew after opening.
+  std::string readAll() const;
+  /// A name that opens this same file whatever happens to path() meanwhile (/proc/self/fd/N), for
+  /// libraries that open files by name; path() where the system has no such names.
+  std::filesystem::path pinnedPath() const;
+
+ private:
+  std::filesystem::path mPath;
+  int mFd = -1;
+  std::uint64_t mSize = 0;
+};
+
+/// Reads a whole regular file (see InputFile) of at most maxBytes, refusing a larger one by its
+/// size before reading. @throw InputError "'<path>': cannot open (...)", "too large (...)",
+/// "is a character device, not a regular file" and similar.
+std::string readFile(const std::filesystem::path& path, std::uint64_t maxBytes = kMaxTextFileBytes);
 
 /// Throws InputError unless path's folder exists and is a folder ("output folder '<dir>' does not exist").
 void checkOutputFolder(const std::filesystem::path& path);

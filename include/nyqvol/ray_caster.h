@@ -102,6 +102,11 @@ inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
 /// colour per channel, below the ground truth's own convergence error (~1e-5 relative, README).
 inline constexpr double kDefaultEarlyExit = 1e-6;
 
+/// Default work limit of a render (RenderOptions::maxSamples, `--max-samples`): about two hours
+/// on two cores (~12 M samples/s), minutes on a workstation. The bundled volumes at 512x512 and
+/// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
+inline constexpr double kDefaultMaxSamples = 1e11;
+
 /// Render settings.
 struct RenderOptions {
   StepPolicy step = UniformStep{};
@@ -113,8 +118,13 @@ struct RenderOptions {
   /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
   /// uniform policies (bit for bit); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
-  /// Worker threads; 0 = all hardware threads. The image does not depend on it.
+  /// Worker threads; 0 = all hardware threads. More than TBB may run (its max_allowed_parallelism,
+  /// the hardware threads unless a tbb::global_control lowers it) are clamped to that;
+  /// RenderStats::threads reports the count used. The image does not depend on it.
   int threads = 0;
+  /// Work limit: render() refuses, before building anything, a render whose sampleBound() exceeds
+  /// this many samples (std::invalid_argument naming the step and the bound); 0 = no limit.
+  double maxSamples = kDefaultMaxSamples;
   /// v_g override in cycles per data unit (`--tf-bandwidth`); default: transferFunctionBandwidth().
   std::optional<double> tfBandwidth;
   /// Offset each ray's first segment boundary by a per-pixel pseudo-random fraction of the step
@@ -154,7 +164,7 @@ struct RenderStats {
   double marchedLength = 0.0;       ///< sum of clipped ray lengths marched, voxels
   double skippedLength = 0.0;       ///< ray length skipped in empty macro-cells, voxels
   double earlyExitThreshold = 0.0;
-  int threads = 0;
+  int threads = 0;                  ///< worker threads used (RenderOptions::threads, clamped)
   double setupSeconds = 0.0;        ///< building derived data for this render
   double renderSeconds = 0.0;       ///< marching rays only
   double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
@@ -203,6 +213,25 @@ class RayCaster {
   /// pre-integration table). render() checks it against availableMemoryBytes() before any work
   /// and throws std::invalid_argument naming both sizes.
   double memoryEstimate(int width, int height, const RenderOptions& options) const;
+
+  /// How tight sampleBound() is, against what it costs.
+  enum class Bound {
+    /// O(1), builds nothing: every pixel's ray as long as the domain box's diagonal, the Nyquist
+    /// policies at their minimum step.
+    Quick,
+    /// Each pixel's ray clipped to the domain box (a pass over the pixels), global and kraus at
+    /// their resolved step, adaptive at the step of the largest gradient (which builds the derived
+    /// data render() would build anyway: max|f'|, v_f).
+    Tight,
+  };
+  /// An upper bound on RenderStats::samples for this render: the sum over the rays of (length
+  /// through the domain box, voxels) / (the smallest step the policy can take) + 2 for the
+  /// shortened first and last segments (+1 for the pre-integrated march's front sample). Skipping
+  /// and early termination only lower the count. Quick >= Tight >= the samples taken (tested).
+  /// render() checks Quick, and Tight only when Quick exceeds options.maxSamples.
+  /// @throw std::invalid_argument for invalid options or a zero-size image.
+  double sampleBound(const Camera& camera, int width, int height, const RenderOptions& options,
+                     Bound precision = Bound::Tight) const;
 
   /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
   RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;
@@ -261,7 +290,14 @@ SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, 
                                   double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
-/// [0,1), negative threads, tile size < 1), naming the option.
+/// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.
 void validate(const RenderOptions& options);
+
+/// Throws std::invalid_argument "<what>: about N samples, more than the limit L (RenderOptions::
+/// maxSamples; raise it with --max-samples, 0 = no limit)" when samples > limit > 0.
+void checkSamples(double samples, double limit, const std::string& what);
+
+/// The worker threads a render with RenderOptions::threads = `requested` uses (see there).
+int effectiveThreads(int requested);
 
 }  // namespace nyqvol

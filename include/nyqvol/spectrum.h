@@ -87,13 +87,21 @@ struct RayProfile {
   double maxGradientMagnitude = 0.0;  ///< max |∇f| at the samples (the 3D bound on |f'|), per voxel
 };
 
+/// Most samples of a signal the spectrum tools take (`nyqvol spectrum --samples`, and a volume
+/// profile's chord / --step): 2^22, a few seconds of FFTs.
+inline constexpr std::size_t kMaxSignalSamples = std::size_t(1) << 22;
+/// Most cells (k bins x l rows) of a frequencyMap(): 2 GiB of doubles.
+inline constexpr std::size_t kMaxFrequencyMapCells = std::size_t(1) << 28;
+
 /// f along origin + t direction (index space, direction normalised), trilinear, every stepVoxels
 /// from the entry into the domain box to the exit; f' and f''' by central differences of the
 /// samples (one-sided at the ends).
 /// @throw std::invalid_argument for a zero or non-finite direction, a step that is not > 0, a ray
-///        that misses the box, or one whose chord is shorter than four steps.
+///        that misses the box, one whose chord is shorter than four steps, or one that needs more
+///        than maxSamples samples (checked before anything is allocated).
 RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
-                            const glm::dvec3& directionIndex, double stepVoxels);
+                            const glm::dvec3& directionIndex, double stepVoxels,
+                            std::size_t maxSamples = kMaxSignalSamples);
 
 /// g(y) = (1 + cos(2π v y)) / 2: one frequency v, the analytic stand-in for a transfer function.
 struct CosineCurve {
@@ -220,7 +228,8 @@ struct FrequencyMap {
 };
 
 /// The map for l in [−lMax, lMax] over lRows rows. Columns cover the DFT's period in k, centred on 0.
-/// @throw std::invalid_argument for lMax not > 0 or lRows < 2.
+/// @throw std::invalid_argument for lMax not > 0, lRows < 2, or more than kMaxFrequencyMapCells
+///        cells (f's samples times lRows), before anything is allocated.
 FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows);
 
 /// Fraction of |P|² over the rows and columns with k² + l² >= minRadius² that lies outside the

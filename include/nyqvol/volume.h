@@ -50,10 +50,15 @@ struct GridInfo {
 /// Options for loadVolume().
 struct LoadOptions {
   std::string gridName;                ///< .vdb: grid to load; empty = the first float grid
-  std::optional<glm::ivec3> rawDims;   ///< raw: dims when the name does not carry them (or to override)
-  std::optional<ScalarType> rawType;   ///< raw: voxel type when the name does not carry it
+  std::optional<glm::ivec3> rawDims;   ///< raw: dims when the name does not carry them (must agree when it does)
+  std::optional<ScalarType> rawType;   ///< raw: voxel type when the name does not carry a known one (must agree when it does)
   std::optional<glm::dvec3> spacing;   ///< raw: world units per voxel (default 1,1,1); overrides NRRD
-  std::optional<glm::dvec3> origin;    ///< raw: world position of voxel (0,0,0) (default 0); overrides NRRD
+  /// raw: world position of voxel (0,0,0) (default 0); overrides a NRRD 'space origin' (the
+  /// position of the file's first voxel, also on a mirrored axis)
+  std::optional<glm::dvec3> origin;
+  /// NRRD: read a detached header's 'data file' even when it lies outside the header's folder (an
+  /// absolute path, a ../ escape, a symlink out); by default such a header is refused.
+  bool allowDataOutsideHeaderFolder = false;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -102,8 +107,14 @@ class Volume {
 };
 
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, otherwise raw.
-/// @throw InputError naming the file and the problem (missing, truncated, bad header, NaN voxel, ...)
-/// @throw std::invalid_argument for contradictory options.
+///
+/// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
+/// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its
+/// voxels are stored in reverse order with the origin moved to the file's last voxel, so every
+/// sample keeps the world position the header gives it and the spacing stays positive.
+/// @throw InputError naming the file and the problem (missing, not a regular file, truncated, bad
+///        header, rotated directions, non-spatial kinds, NaN or out-of-float-range voxel, ...)
+/// @throw std::invalid_argument for contradictory options (also raw dims or type that contradict the name).
 Volume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
 
 /// Builds a volume from a dense array (x fastest, then y, then z).

@@ -54,7 +54,8 @@ Outcome runScene(const Scene& scene) {
   const Comparison c = runComparison(caster, camera, size, size, config);
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / scene.name;
   fs::create_directories(dir.parent_path());
-  writeReport(c, {volume.name(), scene.preset, camera.toJson(), "compare_bench " + scene.name, size, size}, dir);
+  writeReport(c, {volume.name(), scene.preset, camera.toJson(), "compare_bench " + scene.name, size, size}, dir,
+              /*overwrite=*/true);
 
   std::printf("\n== %s (%dx%d) truth: uniform %g, convergence %.2f dB, best sweep %.2f dB%s ==\n",
               scene.name.c_str(), size, size, c.truthStepVoxels, c.truthConvergenceSnr, c.bestSweepSnr,
