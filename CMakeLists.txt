@@ -14,30 +14,40 @@ option(NYQVOL_INSTALL "Generate install rules and the CMake package" ${NYQVOL_TO
 option(NYQVOL_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(NYQVOL_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
 
+option(BUILD_SHARED_LIBS "Build libnyqvol as a shared library" ON)
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  # Release: GCC's and Clang's CMake default flags for it are -O3 -DNDEBUG (the OpenVDB samplers
+  # run about 2x slower at -O2).
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
-# Release means -O3: the OpenVDB samplers are ~2x slower at -O2 (docs/SETUP facts).
-set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG" CACHE STRING "" FORCE)
 set(CMAKE_CXX_EXTENSIONS OFF)
 
 include(GNUInstallDirs)
 
-# Debian ships only FindOpenVDB.cmake, in a folder that is not on the default path.
+# Installed programs and the library find libnyqvol beside them, wherever the prefix is moved.
+file(RELATIVE_PATH nyqvol_bin_to_lib "${CMAKE_INSTALL_FULL_BINDIR}" "${CMAKE_INSTALL_FULL_LIBDIR}")
+set(CMAKE_INSTALL_RPATH "$ORIGIN/${nyqvol_bin_to_lib}" "$ORIGIN")
+
+# Debian ships only FindOpenVDB.cmake, in a folder that is not on the default module path.
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
-foreach(dir /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/x86_64-linux-gnu/cmake/OpenVDB
-            /usr/local/lib/cmake/OpenVDB)
-  if(EXISTS "${dir}/FindOpenVDB.cmake")
-    list(APPEND CMAKE_MODULE_PATH "${dir}")
-    break()
-  endif()
-endforeach()
+find_path(NYQVOL_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+          PATH_SUFFIXES lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB lib/cmake/OpenVDB
+          DOC "Folder holding OpenVDB's FindOpenVDB.cmake")
+if(NYQVOL_OPENVDB_MODULE_DIR)
+  list(APPEND CMAKE_MODULE_PATH "${NYQVOL_OPENVDB_MODULE_DIR}")
+endif()
 
 find_package(OpenVDB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# KissFFT's header-only C++ template (Debian libkissfft-dev); no library is linked.
+find_path(NYQVOL_KISSFFT_INCLUDE_DIR kissfft/kissfft.hh DOC "Folder holding kissfft/kissfft.hh")
+if(NOT NYQVOL_KISSFFT_INCLUDE_DIR)
+  message(FATAL_ERROR "KissFFT not found (kissfft/kissfft.hh): install libkissfft-dev or set NYQVOL_KISSFFT_INCLUDE_DIR")
+endif()
 find_package(OpenImageIO REQUIRED CONFIG)
 include(nyqvolFixOIIO)
 nyqvol_fix_oiio_target()

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(cmake ninja-build g++ pkg-config
-  libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libtbb-dev
+  libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libopenimageio-dev openimageio-tools libglm-dev catch2
   libcli11-dev nlohmann-json3-dev zlib1g-dev libkissfft-dev)
 

@@ -1,4 +1,4 @@
-add_library(nyqvol SHARED
+add_library(nyqvol
   bandwidth.cpp
   camera.cpp
   empty_space.cpp
@@ -28,15 +28,28 @@ target_compile_features(nyqvol PUBLIC cxx_std_17)
 target_include_directories(nyqvol PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_KISSFFT_INCLUDE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
   PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB
           $<BUILD_INTERFACE:nyqvol_warnings>)
+# Where the bundled data (presets) lies relative to the folder of the library, or of a program the
+# library is linked into statically: installed, then in this build tree. Relative paths only, so
+# a moved install prefix still finds its data (transfer_function.cpp, dataDirectory()).
+set(data_candidates "")
+foreach(from ${CMAKE_INSTALL_FULL_LIBDIR} ${CMAKE_INSTALL_FULL_BINDIR})
+  file(RELATIVE_PATH rel "${from}" "${CMAKE_INSTALL_FULL_DATADIR}/nyqvol")
+  list(APPEND data_candidates "${rel}")
+endforeach()
+foreach(from src apps tests tests/bench fuzz)
+  file(RELATIVE_PATH rel "${PROJECT_BINARY_DIR}/${from}" "${PROJECT_SOURCE_DIR}/data")
+  list(APPEND data_candidates "${rel}")
+endforeach()
+list(JOIN data_candidates ":" data_candidates)
 target_compile_definitions(nyqvol PRIVATE
   NYQVOL_VERSION="${PROJECT_VERSION}"
-  NYQVOL_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-  NYQVOL_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/nyqvol")
+  NYQVOL_DATA_CANDIDATES="${data_candidates}")
 # A sanitized library needs its runtime linked first into every program that loads it: the
 # installed target carries the link flags, so find_package(nyqvol) consumers get them too.
 if(NYQVOL_SANITIZE)

@@ -359,8 +359,9 @@ void validate(const RenderOptions& options) {
     } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
       requirePositiveOption(p.stepVoxels, "step (voxels)");
       requirePositiveOption(p.tableOversampling, "table oversampling");
-      if (p.tableResolution < 2)
-        throw std::invalid_argument("table resolution " + std::to_string(p.tableResolution) + ": must be >= 2");
+      if (p.tableResolution < 2 || p.tableResolution > kMaxPreintegrationResolution)
+        throw std::invalid_argument("table resolution " + std::to_string(p.tableResolution) + ": must be from 2 to " +
+                                    std::to_string(kMaxPreintegrationResolution));
     } else {
       requirePositiveOption(p.oversampling, "oversampling");
       requirePositiveOption(p.minStepVoxels, "min step (voxels)");
@@ -696,6 +697,24 @@ double samplesFor(const RayLengths& rays, const SmallestStep& step) {
   return rays.lengthVoxels / step.stepVoxels * (1.0 + 1e-9) + step.perRay * rays.rays;
 }
 
+/// The transfer-function samples a PreintegrationTable build takes: entry (i, j) integrates with
+/// max(1, ceil(|v_j - v_i| / dv)) sub-steps, at most kMaxPreintegrationSubSteps, dv = 1 / (2 q v_g)
+/// over the function's value range (preintegration.h); summed by span |i - j|, O(resolution).
+double tableSubSteps(const TransferFunction& tf, const PreintegratedStep& p, double tfBandwidth) {
+  const std::vector<TfPoint>& points = tf.points();
+  const double lo = std::min(tf.domain()[0], points.front().value);
+  const double hi = std::max(tf.domain()[1], points.back().value);
+  const double spacing = (hi > lo ? hi - lo : 1.0) / double(p.tableResolution - 1);
+  const double valueStep = tfBandwidth > 0.0 ? 1.0 / (2.0 * p.tableOversampling * tfBandwidth) : kInf;
+  const double res = double(p.tableResolution);
+  double total = res;  // the diagonal: one sub-step each
+  for (int d = 1; d < p.tableResolution; ++d) {
+    const double n = std::isfinite(valueStep) ? std::ceil(double(d) * spacing / valueStep * (1.0 + 1e-12)) : 1.0;
+    total += 2.0 * (res - double(d)) * std::clamp(n, 1.0, double(kMaxPreintegrationSubSteps));
+  }
+  return total;
+}
+
 /// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
 /// of stats; done once per render, never per sample.
 ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
@@ -967,6 +986,19 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
     const SmallestStep step = smallestStep(*this, options, true);
     checkSamples(samplesFor(tightRayLengths(mVolume, camera, width, height, options.threads), step),
                  options.maxSamples, step.what + " for " + what);
+  }
+  // A pre-integration table not built yet is work of its own: its transfer-function samples.
+  if (const auto* p = std::get_if<PreintegratedStep>(&options.step); p && options.maxSamples > 0.0 && !mTransferFunction2D) {
+    bool cached = false;
+    {
+      std::lock_guard<std::mutex> lock(mCache->mutex);
+      cached = mCache->tables.count({p->stepVoxels, p->tableResolution, p->tableOversampling}) > 0;
+    }
+    if (!cached)
+      checkSamples(tableSubSteps(mTransferFunction, *p, tfBandwidth()), options.maxSamples,
+                   "pre-integration table of " + std::to_string(p->tableResolution) + "x" +
+                       std::to_string(p->tableResolution) + " entries (--table-resolution) at table oversampling " +
+                       number(p->tableOversampling) + " (--table-oversample) for " + what);
   }
   const auto setupStart = Clock::now();
   Result result{Image(width, height), RenderStats{}};

@@ -162,6 +162,7 @@ Volume::Volume(std::shared_ptr<const VolumeData> data) : mData(std::move(data)) 
 const std::string& Volume::name() const { return mData->name; }
 const std::string& Volume::gridName() const { return mData->gridName; }
 const std::filesystem::path& Volume::sourcePath() const { return mData->sourcePath; }
+const std::filesystem::path& Volume::dataFilePath() const { return mData->dataFilePath; }
 const std::vector<GridInfo>& Volume::gridsInFile() const { return mData->gridsInFile; }
 glm::ivec3 Volume::indexMin() const { return mData->indexMin; }
 glm::ivec3 Volume::dims() const { return mData->dims; }

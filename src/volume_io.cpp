@@ -663,8 +663,9 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
 
   std::string data;
+  fs::path dataPath;
   if (!h.dataFile.empty()) {
-    const fs::path dataPath = resolveDataFile(path, h.dataFile, options.allowDataOutsideHeaderFolder);
+    dataPath = resolveDataFile(path, h.dataFile, options.allowDataOutsideHeaderFolder);
     std::optional<InputFile> dataFile;
     try {
       dataFile.emplace(dataPath);
@@ -692,7 +693,11 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
       mirrorAxis(values, dims, a);
       origin[a] -= double(dims[a] - 1) * spacing[a];
     }
-  return denseFromFile(path, dims, std::move(values), spacing, origin);
+  const Volume volume = denseFromFile(path, dims, std::move(values), spacing, origin);
+  if (dataPath.empty()) return volume;
+  auto withData = std::make_shared<VolumeData>(volume.data());
+  withData->dataFilePath = dataPath;
+  return Volume(std::move(withData));
 }
 
 template <typename GridT>

@@ -17,6 +17,7 @@ function(nyqvol_add_test name)
   add_executable(${name} ${ARG_SOURCE})
   target_link_libraries(${name} PRIVATE nyqvol::nyqvol nyqvol_test_main Catch2::Catch2
                         nlohmann_json::nlohmann_json nyqvol_warnings)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # "support/..." helpers
   target_compile_definitions(${name} PRIVATE
     NYQVOL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     NYQVOL_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
@@ -57,7 +58,6 @@ add_dependencies(cli_test nyqvol_cli)
 # bounds (no unbounded work). They run the program, so they need it built.
 foreach(t safety_output_test safety_input_test safety_bounds_test)
   nyqvol_add_test(${t} LABEL stress)
-  target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${t} nyqvol_cli)
 endforeach()
 

@@ -6,6 +6,7 @@
 
 #include <nyqvol/evaluation.h>
 #include <nyqvol/image.h>
+#include <nyqvol/preintegration.h>
 #include <nyqvol/ray_caster.h>
 #include <nyqvol/spectrum.h>
 #include <nyqvol/transfer_function_2d.h>
@@ -20,11 +21,7 @@
 #include <string>
 #include <thread>
 
-#if defined(__has_feature)
-#define NYQVOL_HAS_FEATURE(x) __has_feature(x)
-#else
-#define NYQVOL_HAS_FEATURE(x) 0
-#endif
+#include "support/sanitizers.h"
 
 using namespace nyqvol;
 using namespace nyqvol::test;
@@ -166,6 +163,34 @@ TEST_CASE("render refuses work over maxSamples before building anything, naming 
   CHECK_NOTHROW(checkSamples(2e11, 0.0, "x"));
 }
 
+TEST_CASE("a pre-integration table's build counts against maxSamples until it is cached", "[safety][bounds]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  RenderOptions o;
+  o.step = PreintegratedStep{1.0, 64, 64.0};
+  const double steps = double(RayCaster(ml, mlTf()).preintegrationTable(std::get<PreintegratedStep>(o.step))->integrationSteps());
+  REQUIRE(steps > 1e5);  // far above the march's samples for a 2x2 image
+  {
+    // Just under the table's own count: refused before the table is built, naming its options.
+    const RayCaster caster(ml, mlTf());
+    o.maxSamples = steps - 1.0;
+    REQUIRE_THROWS_AS(caster.render(camera, 2, 2, o), std::invalid_argument);
+    try {
+      caster.render(camera, 2, 2, o);
+    } catch (const std::invalid_argument& e) {
+      CHECK(what(e).find("--table-resolution") != std::string::npos);
+    }
+    // The bound is the count, up to the rounding of the value spacing.
+    o.maxSamples = steps * 1.001;
+    CHECK_NOTHROW(caster.render(camera, 2, 2, o));
+    // Cached now: the next render does not pay for it again.
+    o.maxSamples = 1000.0;
+    CHECK_NOTHROW(caster.render(camera, 2, 2, o));
+  }
+  o.step = PreintegratedStep{1.0, kMaxPreintegrationResolution + 1, 16.0};
+  REQUIRE_THROWS_AS(validate(o), std::invalid_argument);
+}
+
 TEST_CASE("the bundled tooth at 512x512 and compare's default truth chain stay well under the default limit",
           "[safety][bounds]") {
   const Volume tooth = loadVolume(kTooth);
@@ -202,7 +227,9 @@ TEST_CASE("render refuses steps whose work has no end: exit 2 naming the option,
                         Case{"--sampling preintegrated --step 1e-9", "--step"},
                         Case{"--sampling global --min-step 1e-300 --oversample 1e300", "--min-step"},
                         Case{"--sampling kraus --min-step 1e-300 --oversample 1e300", "--oversample"},
-                        Case{"--sampling adaptive --min-step 1e-300 --oversample 1e300", "--min-step"}}) {
+                        Case{"--sampling adaptive --min-step 1e-300 --oversample 1e300", "--min-step"},
+                        Case{"--sampling preintegrated --table-resolution 8192 --table-oversample 1e9",
+                             "--table-oversample"}}) {
     INFO(c.args);
     const TimedRun t = timedCli("render '" + kTooth + "' " + c.args + out, dir);
     requireRefusedQuickly(t, {c.mention, "--max-samples", "samples"}, dir);
@@ -330,8 +357,8 @@ TEST_CASE("spectrum refuses a --step over --samples' limit, --samples 0, and a m
 
 // ---- memory ----------------------------------------------------------------------------------
 
-TEST_CASE("imageWriteBytes counts the writer's 8-bit copy and in-memory JPEG", "[safety][bounds]") {
-  CHECK(imageWriteBytes(100, 10, "x.png") == 4000.0);
+TEST_CASE("imageWriteBytes counts the writer's 8-bit copy and the encoded file it holds in memory", "[safety][bounds]") {
+  CHECK(imageWriteBytes(100, 10, "x.png") == 8000.0);
   CHECK(imageWriteBytes(100, 10, "x.JPG") == 6000.0);
   CHECK(imageWriteBytes(100, 10, "x.exr") == 0.0);
   CHECK(imageWriteBytes(100, 10, "x.tif") == 0.0);
@@ -345,8 +372,8 @@ TEST_CASE("an image whose PNG copy or background composite does not fit fails be
   return;
 #endif
   // 14500^2 float RGBA is 3.13 GiB, under the 3.8 GiB of address space allowed; its 8-bit PNG copy
-  // (0.78 GiB) and the program's own mappings are not. It used to render for 23 s, then fail with
-  // std::bad_alloc (exit 1).
+  // (0.78 GiB, and as much again for the encoded file) and the program's own mappings are not. It
+  // used to render for 23 s, then fail with std::bad_alloc (exit 1).
   const fs::path dir = freshFolder("safety_bounds", "memory");
   const std::string limit = "ulimit -v 4000000; ";
   requireRefusedQuickly(timedCli("render '" + kNucleon + "' --size 14500x14500 --out '" + (dir / "x.png").string() + "'",

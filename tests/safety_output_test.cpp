@@ -146,6 +146,15 @@ TEST_CASE("an output that is an input or another output is refused, by identity 
     CHECK_FALSE(fs::exists(dir / "out.png"));
     CHECK_FALSE(fs::exists(dir / "x.png"));
   }
+  // A detached NRRD header's data file is an input too.
+  fs::copy_file(dataFile("headsq.nhdr"), dir / "headsq.nhdr");
+  fs::copy_file(dataFile("headsq_64x64x93_int16.raw"), dir / "headsq_64x64x93_int16.raw");
+  const std::string rawBefore = slurp(dir / "headsq_64x64x93_int16.raw");
+  requireRefused(runCli("render headsq.nhdr --size 4x4 --quiet --out o.png --stats headsq_64x64x93_int16.raw", dir,
+                        "cd '" + dir.string() + "' &&"),
+                 "data file");
+  CHECK(slurp(dir / "headsq_64x64x93_int16.raw") == rawBefore);
+  CHECK_FALSE(fs::exists(dir / "o.png"));
   // Distinct files are fine.
   CHECK(runCli(scene + " --out out.png --stats out.json", dir, "cd '" + dir.string() + "' &&").status == 0);
 }
@@ -177,7 +186,7 @@ TEST_CASE("unknown keys in transfer-function and camera JSON are refused, naming
   }
 }
 
-TEST_CASE("--background must be three numbers from 0 to 1", "[stress][cli]") {
+TEST_CASE("a background colour must be three numbers from 0 to 1 (--background)", "[stress][cli]") {
   const fs::path dir = freshFolder("safety-output", "background");
   for (const std::string bg : {"nan,0,0", "inf,0,0", "0,-0.1,0", "0,0,1.5", "1e400,0,0"}) {
     INFO(bg);

@@ -36,11 +36,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#if defined(__has_feature)
-#define NYQVOL_HAS_FEATURE(x) __has_feature(x)
-#else
-#define NYQVOL_HAS_FEATURE(x) 0
-#endif
+#include "support/sanitizers.h"
 
 using namespace nyqvol;
 namespace fs = std::filesystem;
@@ -621,7 +617,7 @@ TEST_CASE("cameras inside, on a face, on an edge, along each axis and grazing se
       }
 }
 
-TEST_CASE("a spacing of 1e-6 loads from raw and NRRD and renders; .vdb output refuses it by name", "[stress]") {
+TEST_CASE("a spacing of 1e-6 loads from raw and NRRD and renders, and .vdb output refuses it by name", "[stress]") {
   // OpenVDB's maps throw ArithmeticError ("nearly singular") for |det| < 3e-15, i.e. isotropic
   // spacing below ~1.4e-5: micrometre voxels in metres. The volume keeps the exact map itself.
   const std::vector<float> values(5 * 5 * 9, 1.0f);

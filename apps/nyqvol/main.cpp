@@ -240,7 +240,10 @@ Scene loadScene(const SceneArgs& a) {
 
 /// The files a scene read, for the rule that no output replaces an input (file_identity.h).
 std::vector<RolePath> sceneInputs(const SceneArgs& a, const Scene& scene) {
-  return {{"the volume", a.volume.path}, {"the camera", a.camera}, {"the transfer function", scene.tfPath}};
+  return {{"the volume", a.volume.path},
+          {"the volume's data file", scene.volume.dataFilePath()},
+          {"the camera", a.camera},
+          {"the transfer function", scene.tfPath}};
 }
 
 struct RenderArgs {

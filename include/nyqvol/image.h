@@ -65,10 +65,10 @@ float srgbToLinear(float encoded);
 void checkImageOutputPath(const std::filesystem::path& path);
 
 /// Bytes writeImage() allocates, beside the image itself, to write a width x height image to
-/// `path`: the 8-bit copy for .png (4 per pixel); for .jpg the 8-bit copy and the encoded file,
-/// which is held in memory (3 + 3 per pixel: JPEG at quality 95 stays well below 3); 0 for .exr
-/// and .tif, which OIIO converts a few scanlines at a time. What a caller adds to a render's
-/// memoryEstimate() before rendering.
+/// `path`: .png and .jpg hold the 8-bit copy and the encoded file in memory (4 + 4 per pixel for
+/// PNG, whose deflate stream stays within a fraction of a percent of the raw bytes; 3 + 3 for JPEG
+/// at quality 95); 0 for .exr and .tif, which OIIO converts a few scanlines at a time. What a
+/// caller adds to a render's memoryEstimate() before rendering.
 double imageWriteBytes(int width, int height, const std::filesystem::path& path);
 
 /// Writes by extension: .exr and .tif keep linear float RGBA; .png and .jpg are 8-bit sRGB

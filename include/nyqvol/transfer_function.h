@@ -113,8 +113,8 @@ class TransferFunction {
 };
 
 /// Resolves a --tf argument: an existing file, or the name of a preset in the data folder
-/// (data/tf/NAME.json). The data folder is $NYQVOL_DATA_DIR, else the source tree's data/,
-/// else the installed share/nyqvol.
+/// (data/tf/NAME.json). The data folder is $NYQVOL_DATA_DIR, else share/nyqvol beside the installed
+/// library, else (in a build tree) the source tree's data/.
 /// @throw InputError naming the argument and listing the presets when neither exists.
 std::filesystem::path resolveTransferFunction(const std::string& fileOrPreset);
 /// Names of the presets in the data folder (sorted).

@@ -19,6 +19,7 @@ struct VolumeData {
   std::string name;
   std::string gridName;
   std::filesystem::path sourcePath;
+  std::filesystem::path dataFilePath;  ///< a detached header's data file (.nhdr), else empty
   std::vector<GridInfo> gridsInFile;
   glm::ivec3 indexMin{0};
   glm::ivec3 dims{1};

@@ -76,6 +76,8 @@ class Volume {
   const std::string& gridName() const;
   /// File the volume came from (empty for synthetic volumes).
   const std::filesystem::path& sourcePath() const;
+  /// The data file a detached header (.nhdr) names, resolved; empty for other sources.
+  const std::filesystem::path& dataFilePath() const;
   /// Grids the source .vdb file holds (empty for other sources).
   const std::vector<GridInfo>& gridsInFile() const;
 

@@ -1,4 +1,5 @@
-# Installs the build tree into WORK_DIR/prefix, then configures, builds and runs the consumer.
+# Installs the build tree into WORK_DIR/prefix, then configures, builds and runs the consumer;
+# then moves the prefix and runs the installed program from there.
 file(REMOVE_RECURSE "${WORK_DIR}")
 file(MAKE_DIRECTORY "${WORK_DIR}")
 function(run)
@@ -13,3 +14,15 @@ run(${CMAKE_COMMAND} -S "${CONSUMER_SOURCE_DIR}" -B "${WORK_DIR}/build" -G "${GE
     -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix")
 run(${CMAKE_COMMAND} --build "${WORK_DIR}/build")
 run("${WORK_DIR}/build/consumer")
+
+# The install prefix works wherever it is moved: the programs find libnyqvol by their relative run
+# path and the library finds its presets in share/nyqvol beside it (no absolute path is built in).
+file(RENAME "${WORK_DIR}/prefix" "${WORK_DIR}/moved")
+file(GLOB hipip "${WORK_DIR}/moved/share/nyqvol/hipip_*.raw")
+set(clean_env ${CMAKE_COMMAND} -E env --unset=NYQVOL_DATA_DIR --unset=LD_LIBRARY_PATH)
+run(${clean_env} "${WORK_DIR}/moved/bin/nyqvol" --version)
+run(${clean_env} "${WORK_DIR}/moved/bin/nyqvol" render "${hipip}" --size 16x16 --quiet
+    --out "${WORK_DIR}/moved.png")
+if(NOT EXISTS "${WORK_DIR}/moved.png")
+  message(FATAL_ERROR "the relocated nyqvol render wrote no image")
+endif()
