@@ -6,5 +6,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 nyqvol="${NYQVOL_BUILD_DIR:-build}/apps/nyqvol"
 mkdir -p docs/compare
-"$nyqvol" compare data/tooth_103x94x161_uint8.raw --view 90,10 --up +z --size 96x96 --report docs/compare/tooth "$@"
-"$nyqvol" compare data/hipip_64x64x64_uint8.raw --view 30,20 --size 96x96 --report docs/compare/hipip "$@"
+"$nyqvol" compare data/tooth_103x94x161_uint8.raw --view 90,10 --up +z --size 96x96 --report docs/compare/tooth --overwrite "$@"
+"$nyqvol" compare data/hipip_64x64x64_uint8.raw --view 30,20 --size 96x96 --report docs/compare/hipip --overwrite "$@"
