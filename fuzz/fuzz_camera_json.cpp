@@ -2,7 +2,7 @@
 // toJson() round trip.
 #include "fuzz_common.h"
 
-#include <nyqvol/camera.h>
+#include <nyqvol/render/camera.h>
 
 #include <cmath>
 #include <cstdlib>

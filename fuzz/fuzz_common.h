@@ -2,7 +2,7 @@
 /// Shared by the libFuzzer targets: bytes to a temporary file, and the documented-exception filter.
 #pragma once
 
-#include <nyqvol/fwd.h>
+#include <nyqvol/core/fwd.h>
 
 #include <cstddef>
 #include <cstdint>

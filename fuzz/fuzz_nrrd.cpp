@@ -3,7 +3,7 @@
 // followed by the bytes of "data.raw", one without is an attached-header .nrrd).
 #include "fuzz_common.h"
 
-#include <nyqvol/volume.h>
+#include <nyqvol/data/volume.h>
 
 #include <algorithm>
 #include <string_view>

@@ -3,7 +3,7 @@
 // inside its domain and beyond it.
 #include "fuzz_common.h"
 
-#include <nyqvol/transfer_function_2d.h>
+#include <nyqvol/theory/transfer_function_2d.h>
 
 #include <cmath>
 #include <cstdlib>

@@ -2,7 +2,7 @@
 // range and survive its own toJson() round trip.
 #include "fuzz_common.h"
 
-#include <nyqvol/transfer_function.h>
+#include <nyqvol/theory/transfer_function.h>
 
 #include <cmath>
 #include <cstdlib>

@@ -1,7 +1,7 @@
 // libFuzzer target: opening a .vdb file (OpenVDB's reader, then nyqvol's grid checks).
 #include "fuzz_common.h"
 
-#include <nyqvol/volume.h>
+#include <nyqvol/data/volume.h>
 
 using namespace nyqvol;
 

@@ -1,10 +1,10 @@
 // Writes the seed corpus (fuzz/corpus/<target>/) from small crops of the bundled data sets, so
 // every seed is a valid input a few hundred bytes long. Run: make_seeds DATA_DIR CORPUS_DIR.
-#include <nyqvol/camera.h>
-#include <nyqvol/io.h>
-#include <nyqvol/transfer_function.h>
-#include <nyqvol/vdb_grid.h>
-#include <nyqvol/volume.h>
+#include <nyqvol/render/camera.h>
+#include <nyqvol/core/io.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/data/volume.h>
 
 #include <openvdb/openvdb.h>
 

@@ -1,24 +1,28 @@
 add_library(nyqvol
-  bandwidth.cpp
-  camera.cpp
-  empty_space.cpp
-  evaluation.cpp
-  file_identity.cpp
-  image.cpp
-  io.cpp
-  max_filter.cpp
-  metrics.cpp
-  nyquist.cpp
-  plot.cpp
-  preintegration.cpp
-  ray_caster.cpp
-  report_folder.cpp
-  sampler.cpp
-  spectrum.cpp
-  transfer_function.cpp
-  transfer_function_2d.cpp
-  volume.cpp
-  volume_io.cpp
+  core/data_directory.cpp
+  core/file_identity.cpp
+  core/geometry.cpp
+  core/image.cpp
+  core/io.cpp
+  core/memory.cpp
+  data/max_filter.cpp
+  data/sampler.cpp
+  data/volume.cpp
+  data/volume_io.cpp
+  evaluation/evaluation.cpp
+  evaluation/metrics.cpp
+  output/image_io.cpp
+  output/plot.cpp
+  output/report_folder.cpp
+  render/camera.cpp
+  render/empty_space.cpp
+  render/ray_caster.cpp
+  theory/bandwidth.cpp
+  theory/nyquist.cpp
+  theory/preintegration.cpp
+  theory/spectrum.cpp
+  theory/transfer_function.cpp
+  theory/transfer_function_2d.cpp
 )
 add_library(nyqvol::nyqvol ALIAS nyqvol)
 set_target_properties(nyqvol PROPERTIES
@@ -29,6 +33,8 @@ target_include_directories(nyqvol PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_KISSFFT_INCLUDE_DIR})
+# Internal headers of the library (core/json_fields.h, theory/fft.h), included by part.
+target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
@@ -36,7 +42,7 @@ target_link_libraries(nyqvol
           $<BUILD_INTERFACE:nyqvol_warnings>)
 # Where the bundled data (presets) lies relative to the folder of the library, or of a program the
 # library is linked into statically: installed, then in this build tree. Relative paths only, so
-# a moved install prefix still finds its data (transfer_function.cpp, dataDirectory()).
+# a moved install prefix still finds its data (core/data_directory.cpp).
 set(data_candidates "")
 foreach(from ${CMAKE_INSTALL_FULL_LIBDIR} ${CMAKE_INSTALL_FULL_BINDIR})
   file(RELATIVE_PATH rel "${from}" "${CMAKE_INSTALL_FULL_DATADIR}/nyqvol")

@@ -3,7 +3,8 @@ include(Catch)
 add_library(nyqvol_test_main OBJECT test_main.cpp)
 target_link_libraries(nyqvol_test_main PUBLIC Catch2::Catch2)
 
-# One program per test file (tests mirror headers); every TEST_CASE is its own ctest entry.
+# One program per test file (tests/<part>/ mirrors include/nyqvol/<part>/, shared helpers in
+# tests/support/); every TEST_CASE is its own ctest entry.
 # Labels: "unit" for the default run, "cli" for tests that run the nyqvol program,
 # "bench" for benchmarks (excluded by the README's test command: ctest -LE bench).
 function(nyqvol_add_test name)
@@ -28,26 +29,26 @@ function(nyqvol_add_test name)
 endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
-nyqvol_add_test(io_test)
-nyqvol_add_test(image_test)
-nyqvol_add_test(camera_test)
-nyqvol_add_test(transfer_function_test)
-nyqvol_add_test(transfer_function_2d_test)
-nyqvol_add_test(volume_test)
-nyqvol_add_test(vdb_grid_test)
-nyqvol_add_test(sampler_test)
-nyqvol_add_test(bandwidth_test)
-nyqvol_add_test(max_filter_test)
-nyqvol_add_test(nyquist_test)
-nyqvol_add_test(preintegration_test)
-nyqvol_add_test(spectrum_test)
-nyqvol_add_test(metrics_test)
-nyqvol_add_test(plot_test)
-nyqvol_add_test(empty_space_test)
-nyqvol_add_test(evaluation_test)
-nyqvol_add_test(ray_caster_test)
-nyqvol_add_test(cli_test LABEL cli)
-nyqvol_add_test(stress_test LABEL stress)
+nyqvol_add_test(io_test SOURCE core/io_test.cpp)
+nyqvol_add_test(image_test SOURCE core/image_test.cpp)
+nyqvol_add_test(camera_test SOURCE render/camera_test.cpp)
+nyqvol_add_test(transfer_function_test SOURCE theory/transfer_function_test.cpp)
+nyqvol_add_test(transfer_function_2d_test SOURCE theory/transfer_function_2d_test.cpp)
+nyqvol_add_test(volume_test SOURCE data/volume_test.cpp)
+nyqvol_add_test(vdb_grid_test SOURCE data/vdb_grid_test.cpp)
+nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
+nyqvol_add_test(bandwidth_test SOURCE theory/bandwidth_test.cpp)
+nyqvol_add_test(max_filter_test SOURCE data/max_filter_test.cpp)
+nyqvol_add_test(nyquist_test SOURCE theory/nyquist_test.cpp)
+nyqvol_add_test(preintegration_test SOURCE theory/preintegration_test.cpp)
+nyqvol_add_test(spectrum_test SOURCE theory/spectrum_test.cpp)
+nyqvol_add_test(metrics_test SOURCE evaluation/metrics_test.cpp)
+nyqvol_add_test(plot_test SOURCE output/plot_test.cpp)
+nyqvol_add_test(empty_space_test SOURCE render/empty_space_test.cpp)
+nyqvol_add_test(evaluation_test SOURCE evaluation/evaluation_test.cpp)
+nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp)
+nyqvol_add_test(cli_test SOURCE apps/cli_test.cpp LABEL cli)
+nyqvol_add_test(stress_test SOURCE stress/stress_test.cpp LABEL stress)
 # The interrupt handler is the CLI's (apps/nyqvol/signals.cpp); its unit test lives in the stress suite.
 target_sources(stress_test PRIVATE ${PROJECT_SOURCE_DIR}/apps/nyqvol/signals.cpp)
 add_dependencies(stress_test nyqvol_cli)
@@ -57,7 +58,7 @@ add_dependencies(cli_test nyqvol_cli)
 # Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
 # bounds (no unbounded work). They run the program, so they need it built.
 foreach(t safety_output_test safety_input_test safety_bounds_test)
-  nyqvol_add_test(${t} LABEL stress)
+  nyqvol_add_test(${t} LABEL stress SOURCE stress/${t}.cpp)
   add_dependencies(${t} nyqvol_cli)
 endforeach()
 
@@ -71,3 +72,9 @@ add_test(NAME consumer_find_package
            -DGENERATOR=${CMAKE_GENERATOR}
            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES LABELS "package" TIMEOUT 600)
+
+# The parts depend on each other one way only, and public headers include OpenVDB only where that
+# is their job (cmake/check_include_directions.cmake; docs/ARCHITECTURE).
+add_test(NAME include_directions
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_include_directions.cmake)
+set_tests_properties(include_directions PROPERTIES LABELS "unit")

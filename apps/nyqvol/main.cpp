@@ -4,16 +4,18 @@
 #include "signals.h"
 #include "spectrum_command.h"
 
-#include <nyqvol/camera.h>
-#include <nyqvol/evaluation.h>
-#include <nyqvol/file_identity.h>
-#include <nyqvol/image.h>
-#include <nyqvol/io.h>
-#include <nyqvol/ray_caster.h>
-#include <nyqvol/report_folder.h>
-#include <nyqvol/transfer_function.h>
-#include <nyqvol/transfer_function_2d.h>
-#include <nyqvol/volume.h>
+#include <nyqvol/render/camera.h>
+#include <nyqvol/output/image_io.h>
+#include <nyqvol/core/memory.h>
+#include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/core/file_identity.h>
+#include <nyqvol/core/image.h>
+#include <nyqvol/core/io.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/output/report_folder.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/theory/transfer_function_2d.h>
+#include <nyqvol/data/volume.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>

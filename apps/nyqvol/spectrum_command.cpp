@@ -1,13 +1,14 @@
 // `nyqvol spectrum`: options, printing and pictures only; the analysis is spectrum.h's.
 #include "spectrum_command.h"
 
-#include <nyqvol/file_identity.h>
-#include <nyqvol/image.h>
-#include <nyqvol/io.h>
-#include <nyqvol/plot.h>
-#include <nyqvol/spectrum.h>
-#include <nyqvol/transfer_function.h>
-#include <nyqvol/volume.h>
+#include <nyqvol/core/file_identity.h>
+#include <nyqvol/output/image_io.h>
+#include <nyqvol/core/image.h>
+#include <nyqvol/core/io.h>
+#include <nyqvol/output/plot.h>
+#include <nyqvol/theory/spectrum.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/data/volume.h>
 
 #include <algorithm>
 #include <array>

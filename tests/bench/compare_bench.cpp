@@ -4,7 +4,7 @@
 //
 // NYQVOL_BENCH=small (what CI runs) renders hipip only at 32x32; anything else runs every data
 // set at 96x96 and asserts the quality relations recorded in kExpected (measured; see README).
-#include <nyqvol/evaluation.h>
+#include <nyqvol/evaluation/evaluation.h>
 
 #include <catch2/catch.hpp>
 

@@ -7,15 +7,15 @@
 //
 // NYQVOL_BENCH=small (what CI runs) renders tiny versions (hipip at 64x64, one row per table) so
 // every path is exercised in seconds; anything else runs the full tables.
-#include <nyqvol/empty_space.h>
-#include <nyqvol/evaluation.h>
-#include <nyqvol/max_filter.h>
-#include <nyqvol/metrics.h>
-#include <nyqvol/nyquist.h>
-#include <nyqvol/ray_caster.h>
-#include <nyqvol/sampler.h>
-#include <nyqvol/vdb_grid.h>
-#include <nyqvol/volume.h>
+#include <nyqvol/render/empty_space.h>
+#include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/data/max_filter.h>
+#include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/data/sampler.h>
+#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/data/volume.h>
 
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>

@@ -1,5 +1,5 @@
 // Renders a constant slab through the installed library and checks the closed form.
-#include <nyqvol/ray_caster.h>
+#include <nyqvol/render/ray_caster.h>
 
 #include <cmath>
 #include <cstdio>

@@ -1,0 +1,14 @@
+/// @file data_directory.h
+/// Where the bundled data (volumes and transfer-function presets) lies.
+#pragma once
+
+#include <filesystem>
+
+namespace nyqvol {
+
+/// The data folder used for presets and bundled volumes: $NYQVOL_DATA_DIR when it names a folder,
+/// else share/nyqvol beside the installed library (found relative to the library, so a moved
+/// install prefix still finds it), else, in a build tree, the source tree's data/.
+std::filesystem::path dataDirectory();
+
+}  // namespace nyqvol

@@ -1,0 +1,182 @@
+/// @file sampler.h
+/// Reconstruction of f from a Volume: trilinear values and central-difference gradients in index space.
+///
+/// A sampler holds per-thread query state (OpenVDB accessors cache tree nodes and are not thread
+/// safe): build one inside each parallel task. The ray caster is templated on the sampler type,
+/// so a faster sampler (NanoVDB, dense bricks) only has to offer the same two member functions.
+#pragma once
+
+#include <nyqvol/data/vdb_grid.h>
+
+#include <openvdb/tools/Interpolation.h>
+
+#include <glm/glm.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace nyqvol {
+
+/// Trilinear sampling through an OpenVDB ConstAccessor.
+/// @note Not thread safe; cheap to construct.
+class VdbSampler {
+ public:
+  explicit VdbSampler(const Volume& volume)
+      : mAccessor(volume.data().grid->getConstAccessor()),
+        mLo(volume.indexMin()),
+        mHi(volume.indexMin() + volume.dims() - 1) {}
+
+  /// f at index-space position p (voxel centres at integer coordinates); inactive voxels read
+  /// as the background.
+  float value(const glm::dvec3& p) const {
+    return openvdb::tools::BoxSampler::sample(mAccessor, openvdb::Vec3R(p.x, p.y, p.z));
+  }
+
+  /// Central-difference gradient of the trilinear f at p, in data units per voxel, one voxel
+  /// either side; one-sided where p +- 1 leaves the domain box (zero along an axis of one voxel).
+  glm::dvec3 gradient(const glm::dvec3& p) const {
+    glm::dvec3 g(0.0);
+    for (int a = 0; a < 3; ++a) {
+      glm::dvec3 lo = p, hi = p;
+      lo[a] = std::max(p[a] - 1.0, double(mLo[a]));
+      hi[a] = std::min(p[a] + 1.0, double(mHi[a]));
+      const double h = hi[a] - lo[a];
+      if (h > 0.0) g[a] = (double(value(hi)) - double(value(lo))) / h;
+    }
+    return g;
+  }
+
+ private:
+  mutable openvdb::FloatGrid::ConstAccessor mAccessor;
+  glm::ivec3 mLo, mHi;
+};
+
+/// Conservative lookup in a max-filtered grid (max_filter.h): the largest value over the 8 voxels
+/// of the cell that holds p (p clamped to the domain box). Two such lookups, at both ends of a
+/// segment no longer than the filter window W, bound the grid's values over every voxel whose
+/// cell the segment crosses (see AdaptiveStep in ray_caster.h for the argument).
+/// @note Not thread safe; cheap to construct.
+class CellMaxSampler {
+ public:
+  CellMaxSampler(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 hi)
+      : mAccessor(grid.getConstAccessor()), mLo(lo), mHi(hi) {}
+
+  float cellMax(const glm::dvec3& p) const {
+    openvdb::Coord c0, c1;
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a], double(mLo[a]), double(mHi[a]));
+      int i = int(std::floor(x));
+      i = std::min(i, std::max(mHi[a] - 1, mLo[a]));
+      c0[a] = i;
+      c1[a] = std::min(i + 1, mHi[a]);
+    }
+    float m = mAccessor.getValue(c0);
+    for (int corner = 1; corner < 8; ++corner) {
+      const openvdb::Coord c((corner & 1) ? c1[0] : c0[0], (corner & 2) ? c1[1] : c0[1],
+                             (corner & 4) ? c1[2] : c0[2]);
+      m = std::max(m, mAccessor.getValue(c));
+    }
+    return m;
+  }
+
+ private:
+  mutable openvdb::FloatGrid::ConstAccessor mAccessor;
+  glm::ivec3 mLo, mHi;
+};
+
+/// A dense copy of a box of a grid (x fastest), inactive voxels holding the background: what the
+/// fast samplers read. 4 bytes per voxel of the box.
+struct DenseGrid {
+  std::vector<float> values;
+  glm::ivec3 lo{0};    ///< index of the first voxel
+  glm::ivec3 dims{1};  ///< voxels per axis
+  float at(int i, int j, int k) const {  ///< local indices (0 .. dims-1)
+    return values[(std::size_t(k) * std::size_t(dims.y) + std::size_t(j)) * std::size_t(dims.x) + std::size_t(i)];
+  }
+  std::size_t memoryBytes() const { return values.size() * sizeof(float); }
+};
+
+/// The volume's domain box as a DenseGrid (TBB-parallel copy).
+DenseGrid denseCopy(const Volume& volume);
+/// A box [lo, lo + dims - 1] of any float grid as a DenseGrid.
+DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims);
+
+/// Trilinear sampling of a DenseGrid: the same values as VdbSampler inside the domain box (to
+/// float rounding), without tree traversal. Positions are clamped to the box.
+/// @note Read-only and cheap; safe to share between threads.
+class DenseSampler {
+ public:
+  explicit DenseSampler(const DenseGrid& grid) : mGrid(&grid), mHi(glm::dvec3(grid.dims - 1)) {}
+
+  float value(const glm::dvec3& p) const {
+    const glm::ivec3& n = mGrid->dims;
+    int i0[3], i1[3];
+    float w[3];
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a] - double(mGrid->lo[a]), 0.0, mHi[a]);
+      int i = int(x);
+      if (i > n[a] - 2) i = std::max(n[a] - 2, 0);
+      i0[a] = i;
+      i1[a] = std::min(i + 1, n[a] - 1);
+      w[a] = float(x - double(i));
+    }
+    const float* v = mGrid->values.data();
+    const std::size_t sx = 1, sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
+    const std::size_t b00 = std::size_t(i0[2]) * sz + std::size_t(i0[1]) * sy, b01 = std::size_t(i0[2]) * sz + std::size_t(i1[1]) * sy;
+    const std::size_t b10 = std::size_t(i1[2]) * sz + std::size_t(i0[1]) * sy, b11 = std::size_t(i1[2]) * sz + std::size_t(i1[1]) * sy;
+    const std::size_t x0 = std::size_t(i0[0]) * sx, x1 = std::size_t(i1[0]) * sx;
+    const float c00 = v[b00 + x0] + w[0] * (v[b00 + x1] - v[b00 + x0]);
+    const float c01 = v[b01 + x0] + w[0] * (v[b01 + x1] - v[b01 + x0]);
+    const float c10 = v[b10 + x0] + w[0] * (v[b10 + x1] - v[b10 + x0]);
+    const float c11 = v[b11 + x0] + w[0] * (v[b11 + x1] - v[b11 + x0]);
+    const float c0 = c00 + w[1] * (c01 - c00);
+    const float c1 = c10 + w[1] * (c11 - c10);
+    return c0 + w[2] * (c1 - c0);
+  }
+
+  /// As VdbSampler::gradient().
+  glm::dvec3 gradient(const glm::dvec3& p) const {
+    glm::dvec3 g(0.0);
+    for (int a = 0; a < 3; ++a) {
+      glm::dvec3 lo = p, hi = p;
+      lo[a] = std::max(p[a] - 1.0, double(mGrid->lo[a]));
+      hi[a] = std::min(p[a] + 1.0, double(mGrid->lo[a]) + mHi[a]);
+      const double h = hi[a] - lo[a];
+      if (h > 0.0) g[a] = (double(value(hi)) - double(value(lo))) / h;
+    }
+    return g;
+  }
+
+ private:
+  const DenseGrid* mGrid;
+  glm::dvec3 mHi;
+};
+
+/// CellMaxSampler over a DenseGrid of the max-filtered gradient.
+class DenseCellMaxSampler {
+ public:
+  explicit DenseCellMaxSampler(const DenseGrid& grid) : mGrid(&grid) {}
+
+  float cellMax(const glm::dvec3& p) const {
+    const glm::ivec3& n = mGrid->dims;
+    int i0[3], i1[3];
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a] - double(mGrid->lo[a]), 0.0, double(n[a] - 1));
+      int i = int(std::floor(x));
+      i = std::min(i, std::max(n[a] - 2, 0));
+      i0[a] = i;
+      i1[a] = std::min(i + 1, n[a] - 1);
+    }
+    float m = mGrid->at(i0[0], i0[1], i0[2]);
+    for (int corner = 1; corner < 8; ++corner)
+      m = std::max(m, mGrid->at((corner & 1) ? i1[0] : i0[0], (corner & 2) ? i1[1] : i0[1],
+                                (corner & 4) ? i1[2] : i0[2]));
+    return m;
+  }
+
+ private:
+  const DenseGrid* mGrid;
+};
+
+}  // namespace nyqvol

@@ -1,0 +1,154 @@
+/// @file volume.h
+/// Scalar volumes: loading (.vdb, raw, NRRD), writing, synthetic fields, and their metadata.
+///
+/// Every volume is an OpenVDB float grid with an index-to-world transform; this header keeps
+/// OpenVDB out of view (include nyqvol/vdb_grid.h for the grid itself). The domain is the box of
+/// voxel centres [indexMin, indexMin + dims - 1]; rays are clipped to it (docs/conventions.md).
+#pragma once
+
+#include <nyqvol/core/fwd.h>
+
+#include <glm/glm.hpp>
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace nyqvol {
+
+/// Voxel types of raw and NRRD files.
+enum class ScalarType { UInt8, Int8, UInt16, Int16, UInt32, Int32, Float32, Float64 };
+
+/// Canonical name ("uint8", "int16", "float32", ...).
+std::string_view toString(ScalarType type);
+/// Parses a canonical name. @throw std::invalid_argument naming the allowed names.
+ScalarType scalarTypeFromString(std::string_view name);
+/// Bytes per voxel.
+std::size_t scalarTypeSize(ScalarType type);
+
+/// Dims and type of a raw file, from its name NAME_XxYxZ_TYPE.raw.
+struct RawLayout {
+  glm::ivec3 dims{0};
+  ScalarType type = ScalarType::UInt8;
+};
+
+/// Parses NAME_XxYxZ_TYPE.raw (directory part ignored); std::nullopt when the name does not
+/// follow the pattern. @throw std::invalid_argument when it follows it with an unknown TYPE.
+std::optional<RawLayout> parseRawName(const std::filesystem::path& path);
+
+/// A grid found in a .vdb file.
+struct GridInfo {
+  std::string name;
+  std::string valueType;  ///< OpenVDB value type name: "float", "double", "vec3s", ...
+};
+
+/// Options for loadVolume().
+struct LoadOptions {
+  std::string gridName;                ///< .vdb: grid to load; empty = the first float grid
+  std::optional<glm::ivec3> rawDims;   ///< raw: dims when the name does not carry them (must agree when it does)
+  std::optional<ScalarType> rawType;   ///< raw: voxel type when the name does not carry a known one (must agree when it does)
+  std::optional<glm::dvec3> spacing;   ///< raw: world units per voxel (default 1,1,1); overrides NRRD
+  /// raw: world position of voxel (0,0,0) (default 0); overrides a NRRD 'space origin' (the
+  /// position of the file's first voxel, also on a mirrored axis)
+  std::optional<glm::dvec3> origin;
+  /// NRRD: read a detached header's 'data file' even when it lies outside the header's folder (an
+  /// absolute path, a ../ escape, a symlink out); by default such a header is refused.
+  bool allowDataOutsideHeaderFolder = false;
+};
+
+/// An immutable scalar volume (cheap to copy: shares its grid).
+/// @note Thread safe for concurrent reads.
+class Volume {
+ public:
+  explicit Volume(std::shared_ptr<const VolumeData> data);
+
+  const VolumeData& data() const { return *mData; }
+  std::shared_ptr<const VolumeData> dataPtr() const { return mData; }
+
+  /// Short name: the file stem or the synthetic field's name.
+  const std::string& name() const;
+  /// Name of the grid (the .vdb grid, or "density" for other sources).
+  const std::string& gridName() const;
+  /// File the volume came from (empty for synthetic volumes).
+  const std::filesystem::path& sourcePath() const;
+  /// The data file a detached header (.nhdr) names, resolved; empty for other sources.
+  const std::filesystem::path& dataFilePath() const;
+  /// Grids the source .vdb file holds (empty for other sources).
+  const std::vector<GridInfo>& gridsInFile() const;
+
+  /// Index of the first voxel of the domain box.
+  glm::ivec3 indexMin() const;
+  /// Voxels along each axis of the domain box (>= 1).
+  glm::ivec3 dims() const;
+  /// World units per voxel along each index axis.
+  glm::dvec3 spacing() const;
+  /// World position of index (0,0,0).
+  glm::dvec3 origin() const;
+  /// Affine index-to-world matrix (column vectors, world = M * (i,j,k,1)).
+  const glm::dmat4& indexToWorld() const;
+  /// Inverse of indexToWorld().
+  const glm::dmat4& worldToIndex() const;
+
+  /// Smallest and largest value over the domain box (inactive voxels count as the background).
+  float minValue() const;
+  float maxValue() const;
+  /// The grid's background value (what inactive voxels hold).
+  float background() const;
+  /// Active voxels of the grid (tiles counted by the voxels they cover).
+  std::uint64_t activeVoxelCount() const;
+  /// Bytes the grid occupies in memory.
+  std::size_t memoryBytes() const;
+
+ private:
+  std::shared_ptr<const VolumeData> mData;
+};
+
+/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, otherwise raw.
+///
+/// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
+/// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its
+/// voxels are stored in reverse order with the origin moved to the file's last voxel, so every
+/// sample keeps the world position the header gives it and the spacing stays positive.
+/// @throw InputError naming the file and the problem (missing, not a regular file, truncated, bad
+///        header, rotated directions, non-spatial kinds, NaN or out-of-float-range voxel, ...)
+/// @throw std::invalid_argument for contradictory options (also raw dims or type that contradict the name).
+Volume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
+
+/// Builds a volume from a dense array (x fastest, then y, then z).
+/// @param spacing world units per voxel; @param origin world position of voxel (0,0,0).
+/// @throw std::invalid_argument if values.size() != dims product, dims < 1, or a value is not finite.
+Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
+                       glm::dvec3 spacing = glm::dvec3(1.0), glm::dvec3 origin = glm::dvec3(0.0));
+
+/// Writes the domain box as NAME_XxYxZ_TYPE-style raw data (values converted to type, clamped).
+/// The file name is the caller's choice. Written to a temporary file and renamed.
+void writeRaw(const Volume& volume, const std::filesystem::path& path, ScalarType type);
+/// Writes an attached-header .nrrd (float32, spacings and origin), raw or gzip encoded.
+void writeNrrd(const Volume& volume, const std::filesystem::path& path, bool gzip);
+/// Writes the grid to a .vdb file under its gridName().
+void writeVdb(const Volume& volume, const std::filesystem::path& path);
+
+/// Synthetic fields (unit spacing, origin 0) for tests and demos.
+/// A constant field of the given value.
+Volume makeConstant(glm::ivec3 dims, float value);
+/// f(i,j,k) = offset + dot(gradientPerVoxel, (i,j,k)).
+Volume makeRamp(glm::ivec3 dims, glm::vec3 gradientPerVoxel, float offset);
+/// The Marschner–Lobb function (1994), range [0,1], on [-1,1]^3.
+double marschnerLobb(glm::dvec3 p, double fM = 6.0, double alpha = 0.25);
+/// Marschner–Lobb sampled at n^3 voxels: voxel i sits at x = -1 + 2 i / (n - 1).
+Volume makeMarschnerLobb(int n, double fM = 6.0, double alpha = 0.25);
+/// One isotropic Gaussian: amplitude * exp(-|x - center|^2 / (2 sigma^2)), in voxel units.
+struct GaussianBlob {
+  glm::dvec3 centerVoxels{0.0};
+  double sigmaVoxels = 1.0;
+  double amplitude = 1.0;
+};
+/// Sum of Gaussian blobs.
+Volume makeGaussianBlobs(glm::ivec3 dims, const std::vector<GaussianBlob>& blobs);
+
+}  // namespace nyqvol

@@ -1,0 +1,122 @@
+/// @file evaluation.h
+/// Error against time: a fine-step ground truth, a sweep of step policies measured by the paper's
+/// SNR (§4.1, Figs. 5–7), Pareto fronts, and the report `nyqvol compare` writes.
+#pragma once
+
+#include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/render/ray_caster.h>
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace nyqvol {
+
+/// What to render and compare.
+struct SweepConfig {
+  std::vector<double> uniformSteps{4.0, 2.0, 1.0, 0.5, 0.25, 0.125};  ///< voxels
+  std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};  ///< q for global, kraus and adaptive
+  std::vector<int> windows{2, 4, 8};                      ///< W for adaptive
+  std::vector<double> preintegratedSteps{4.0, 2.0, 1.0, 0.5};  ///< pre-integrated (§4.2) steps
+  bool global = true;                                     ///< eq. 13 over the volume, at each q
+  bool kraus = true;                                      ///< pi v_f v_g, at each q
+  double minStepVoxels = kDefaultMinStepVoxels;
+  std::optional<double> tfBandwidth;                      ///< v_g override
+  bool jitter = false;
+  /// Ground truth: uniform at this step; its convergence is measured against half of it.
+  double truthStepVoxels = 1.0 / 16.0;
+  /// When the truth's convergence SNR is not at least kTruthMarginDb above every sweep result,
+  /// halve the truth step (at most this many times, 0 .. kMaxTruthRefinements) and say so.
+  int maxTruthRefinements = 4;
+  int threads = 0;
+  /// Work limit of the whole comparison: runComparison() refuses, before rendering anything, a
+  /// sweep whose renders may take more samples in all than this — the truth, its convergence
+  /// render and every refinement's (each halving doubles the truth's work), and each sweep run,
+  /// each by RayCaster::sampleBound(). 0 = no limit.
+  double maxSamples = kDefaultMaxSamples;
+};
+
+/// Most truth refinements: each doubles the truth's work, so 10 already asks 2^12 - 1 times the
+/// work of the first truth render.
+inline constexpr int kMaxTruthRefinements = 10;
+
+/// CONVENTIONS: the truth must be at least 10 dB better than anything it ranks.
+inline constexpr double kTruthMarginDb = 10.0;
+
+/// One rendered sweep point.
+struct SweepRun {
+  std::string mode;       ///< uniform, global, kraus, adaptive, preintegrated
+  std::string label;      ///< e.g. "uniform-0.5", "adaptive-q2-W4" (file names in the report)
+  double stepVoxels = 0;  ///< uniform step (resolved for global and kraus; mean for adaptive)
+  double oversampling = 0;
+  int windowVoxels = 0;
+  RenderStats stats;
+  ImageErrors errors;
+  Image image;
+};
+
+/// A ground truth and the sweep measured against it.
+struct Comparison {
+  Image truth;
+  RenderStats truthStats;
+  double truthStepVoxels = 0.0;
+  double truthConvergenceSnr = 0.0;  ///< paper SNR of the truth against the render at half its step
+  int truthRefinements = 0;          ///< how often the truth step was halved automatically
+  bool truthGoodEnough = false;      ///< convergence >= best sweep SNR + kTruthMarginDb
+  double bestSweepSnr = 0.0;
+  std::vector<SweepRun> runs;
+};
+
+/// Called before each render with (index, count, what).
+using SweepProgress = std::function<void(std::size_t, std::size_t, const std::string&)>;
+
+/// Renders the truth, the sweep, and the truth's convergence; refines the truth if needed.
+/// Before any render it checks the work (SweepConfig::maxSamples) and the memory: every image the
+/// comparison keeps (the truth, its convergence render, one per run) and what writeReport() adds.
+/// @throw std::invalid_argument for an empty sweep, bad steps, too many refinements, or work or
+///        memory over the limits (naming the option).
+Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
+                         const SweepConfig& config, const SweepProgress& progress = {});
+
+/// Points (samples, snr) with no other point having fewer-or-equal samples and higher-or-equal
+/// SNR (one better): the Pareto front, sorted by samples.
+std::vector<std::pair<double, double>> paretoFront(std::vector<std::pair<double, double>> points);
+
+/// Does front `a` dominate front `b` over the samples range they share? For every point of b
+/// whose samples lie within a's range, a's front (interpolated linearly in log samples) has at
+/// least its SNR. Returns the number of b's points compared and how many of them a dominates.
+struct Dominance {
+  std::size_t compared = 0;
+  std::size_t dominated = 0;
+  bool holds() const { return compared > 0 && dominated == compared; }
+};
+Dominance frontDominates(const std::vector<std::pair<double, double>>& a,
+                         const std::vector<std::pair<double, double>>& b);
+
+/// Samples the front needs to reach `snr` (interpolated in log samples between front points);
+/// std::nullopt when the front never reaches it.
+std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front, double snr);
+
+/// The front of one mode's runs (x = samples_nonzero, y = SNR).
+std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, const std::string& mode);
+
+/// Describes the scene for the report.
+struct ReportInfo {
+  std::string volume, transferFunction, camera, commandLine;
+  int width = 0, height = 0;
+};
+
+/// Writes the report folder: results.csv, results.json, snr_vs_samples.svg, snr_vs_seconds.svg,
+/// images/*.png (truth and every run), errors/*.png (shared scale), index.html and the marker
+/// .nyqvol-report. Written into a temporary folder beside `dir` and moved into place at the end, so
+/// a failure leaves nothing; `dir` must be new or empty, or (overwrite) hold an earlier report and
+/// nothing else (report_folder.h). @throw InputError naming the folder.
+void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir,
+                 bool overwrite = false);
+
+/// The CSV columns of results.csv, in order (documented in the README).
+const std::vector<std::string>& resultColumns();
+
+}  // namespace nyqvol

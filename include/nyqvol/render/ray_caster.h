@@ -1,0 +1,300 @@
+/// @file ray_caster.h
+/// Emission–absorption ray casting of a Volume through a TransferFunction (docs/conventions.md).
+#pragma once
+
+#include <nyqvol/core/geometry.h>
+#include <nyqvol/render/camera.h>
+#include <nyqvol/core/memory.h>
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/core/image.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/data/volume.h>
+#include <nyqvol/data/vdb_grid.h>
+
+#include <glm/glm.hpp>
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <variant>
+
+namespace nyqvol {
+
+struct DenseGrid;
+class MacroCells;
+class PreintegrationTable;
+class TransferFunction2D;
+
+/// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
+/// end at the exit point.
+struct UniformStep {
+  double stepVoxels = 0.5;  ///< segment length d in index-space (voxel) units, > 0
+};
+
+/// Eq. 13 over the whole volume: one uniform step d = 1 / (2 q v_g max|f'|), max|f'| the largest
+/// voxel of the gradient-magnitude volume; clamped to [minStepVoxels, the domain's diagonal]
+/// (v_g max|f'| = 0 means a constant integrand: one segment per ray is exact).
+struct GlobalNyquistStep {
+  double oversampling = kDefaultOversampling;       ///< q > 0
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// The earlier bound (Kraus): one uniform step d = 1 / (2 q pi v_f v_g), v_f = dataBandwidth();
+/// clamped like GlobalNyquistStep. Kept for comparison.
+struct KrausStep {
+  double oversampling = kDefaultOversampling;
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// Paper §4.1: each segment's m bounds max|f'| over it, read from the gradient-magnitude volume
+/// max-filtered over a cube; the segment length is adaptiveStep(v_g, m, q, minStep, W).
+/// The bound: the filter window is adaptiveFilterWindow(W) = 2r+1 with r = ceil(W/2), centred.
+/// A CellMaxSampler lookup at a point c covers every voxel within [floor(c) - r, floor(c) + 1 + r]
+/// per axis, which holds every cell touched by a segment of length <= 2r >= W whose midpoint is
+/// c. The march takes a guess g = step(lookup at the segment start), looks up m at the midpoint
+/// of [a, a + g], and steps min(g, step(m)): a sub-segment of the covered one. So m bounds the
+/// gradient-magnitude voxels of every cell the segment crosses (tested against brute force).
+struct AdaptiveStep {
+  double oversampling = kDefaultOversampling;
+  int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
+  double minStepVoxels = kDefaultMinStepVoxels;
+};
+
+/// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
+/// f read at both ends of each segment, colour and opacity from an Engel–Kraus–Ertl table built
+/// for that length with the value-domain step 1 / (2 q v_g). The last, shorter segment of a ray
+/// uses the length-normalised approximation alpha' = 1 - (1 - alpha)^(l/d), colour scaled by
+/// alpha'/alpha (exact for a constant segment; its error is measured in the tests and README).
+/// Empty-space skipping does not apply to this mode.
+struct PreintegratedStep {
+  double stepVoxels = 1.0;
+  int tableResolution = 256;    ///< entries per axis over the transfer function's value range
+  double tableOversampling = 16.0; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
+};
+
+/// Largest adaptive window: keeps adaptiveFilterWindow() within int (larger windows cover any volume).
+inline constexpr int kMaxWindowVoxels = (1 << 30) - 1;
+
+/// The max-filter window the adaptive march reads for a largest step of W voxels: 2 ceil(W/2) + 1.
+/// Computed in 64 bits and clamped to int, so no window overflows.
+inline int adaptiveFilterWindow(int windowVoxels) {
+  const long long w = 2LL * ((static_cast<long long>(windowVoxels) + 1) / 2) + 1;
+  return w > 2147483647LL ? 2147483647 : static_cast<int>(w);
+}
+
+/// How the ray caster chooses segment lengths. A closed set; the marching kernel is
+/// instantiated per alternative, so the choice costs nothing per sample.
+using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, AdaptiveStep, PreintegratedStep>;
+
+/// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive", "preintegrated".
+std::string stepPolicyName(const StepPolicy& policy);
+
+/// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
+/// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
+enum class SamplerKind { Dense, OpenVdb };
+
+/// Largest domain (voxels) the dense structures are built for (1 GiB of floats). Beyond it a render
+/// uses the OpenVDB tree without skipping, and adaptive sampling is refused with a clear error.
+inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
+
+/// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
+/// colour per channel, below the ground truth's own convergence error (~1e-5 relative, README).
+inline constexpr double kDefaultEarlyExit = 1e-6;
+
+/// Default work limit of a render (RenderOptions::maxSamples, `--max-samples`): about two hours
+/// on two cores (~12 M samples/s), minutes on a workstation. The bundled volumes at 512x512 and
+/// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
+inline constexpr double kDefaultMaxSamples = 1e11;
+
+/// Render settings.
+struct RenderOptions {
+  StepPolicy step = UniformStep{};
+  /// Stop a ray once its transmittance T falls below this; 0 turns early termination off.
+  /// The colour left out is at most T times the largest emitted colour.
+  double earlyExitThreshold = kDefaultEarlyExit;
+  /// Reconstruction path (see SamplerKind).
+  SamplerKind sampler = SamplerKind::Dense;
+  /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
+  /// uniform policies (bit for bit); for adaptive, skipped intervals have tau = 0 exactly.
+  bool skipEmpty = true;
+  /// Worker threads; 0 = all hardware threads. More than TBB may run (its max_allowed_parallelism,
+  /// the hardware threads unless a tbb::global_control lowers it) are clamped to that;
+  /// RenderStats::threads reports the count used. The image does not depend on it.
+  int threads = 0;
+  /// Work limit: render() refuses, before building anything, a render whose sampleBound() exceeds
+  /// this many samples (std::invalid_argument naming the step and the bound); 0 = no limit.
+  double maxSamples = kDefaultMaxSamples;
+  /// v_g override in cycles per data unit (`--tf-bandwidth`); default: transferFunctionBandwidth().
+  std::optional<double> tfBandwidth;
+  /// Offset each ray's first segment boundary by a per-pixel pseudo-random fraction of the step
+  /// (seeded from the pixel, not the thread): aliasing becomes noise (paper, Fig. 7).
+  bool jitter = false;
+  /// Side of the square image tiles that form the parallel tasks, in pixels.
+  int tileSize = 16;
+  /// Called after each finished tile with (tiles done, tiles in all), from worker threads,
+  /// possibly concurrently. May be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// Statistics of one render (docs/conventions.md, "Statistics").
+struct RenderStats {
+  std::string mode;                 ///< step policy name
+  double stepVoxels = 0.0;          ///< uniform step (0 for other policies)
+  double oversampling = 0.0;        ///< Nyquist oversampling factor q (0 for uniform)
+  double windowVoxels = 0.0;        ///< max-filter window W (0 unless adaptive)
+  double minStepVoxels = 0.0;       ///< the minimum-step clamp (0 for uniform)
+  double tfBandwidth = 0.0;         ///< v_g used, cycles per data unit (0 for uniform)
+  double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
+  double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
+  std::string sampler;              ///< "dense" or "openvdb"
+  bool skipping = false;            ///< empty-space skipping on
+  double tableSeconds = 0.0;        ///< pre-integration table build (included in setupSeconds)
+  std::size_t tableBytes = 0;       ///< pre-integration table memory
+  double meanStepVoxels = 0.0;      ///< marched length / segments
+  double smallestStepVoxels = 0.0;  ///< smallest step chosen (before shortening at the exit)
+  bool jitter = false;
+  int width = 0, height = 0;
+  std::uint64_t rays = 0;           ///< one per pixel
+  std::uint64_t raysHit = 0;        ///< rays that intersect the domain
+  std::uint64_t raysTerminatedEarly = 0;
+  std::uint64_t samples = 0;        ///< every reconstruction of f
+  std::uint64_t samplesNonzero = 0; ///< samples where tau > 0 (the paper's count)
+  std::uint64_t samplesSkipped = 0; ///< uniform segments skipped in empty macro-cells
+  double marchedLength = 0.0;       ///< sum of clipped ray lengths marched, voxels
+  double skippedLength = 0.0;       ///< ray length skipped in empty macro-cells, voxels
+  double earlyExitThreshold = 0.0;
+  int threads = 0;                  ///< worker threads used (RenderOptions::threads, clamped)
+  double setupSeconds = 0.0;        ///< building derived data for this render
+  double renderSeconds = 0.0;       ///< marching rays only
+  double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
+  /// JSON object with every field (snake_case names).
+  std::string toJson() const;
+};
+
+/// Result of tracing one ray.
+struct RayResult {
+  glm::vec4 rgba{0.0f};             ///< premultiplied colour, alpha = 1 - T
+  std::uint64_t samples = 0;
+  std::uint64_t samplesNonzero = 0;
+  std::uint64_t samplesSkipped = 0; ///< segments skipped in empty macro-cells (uniform policies)
+  double marchedLength = 0.0;       ///< length covered by sampled segments, voxels
+  double skippedLength = 0.0;       ///< length skipped, voxels
+  double smallestStep = 0.0;        ///< smallest step chosen (infinity when no segment)
+  bool hit = false;
+  bool terminatedEarly = false;
+};
+
+/// Casts rays through one volume and transfer function.
+/// @note render() and traceRay() are const and thread safe.
+class RayCaster {
+ public:
+  RayCaster(Volume volume, TransferFunction transferFunction);
+  /// With a 2D (value, |grad f|) transfer function (paper §3.5): uniform, global (eq. 21 with the
+  /// global maxima) and adaptive (eq. 21 bound on filtered |grad f| and |grad |grad f||) steps,
+  /// on the dense path, without empty-space skipping; other policies throw std::invalid_argument.
+  RayCaster(Volume volume, TransferFunction2D transferFunction);
+
+  /// Renders a width x height image. The same image bit for bit whatever options.threads.
+  /// @throw std::invalid_argument for a zero-size image or invalid options.
+  struct Result {
+    Image image;
+    RenderStats stats;
+  };
+  Result render(const Camera& camera, int width, int height, const RenderOptions& options) const;
+
+  /// Bytes a render would still allocate: the image plus the derived data its options need that
+  /// this caster has not cached yet (dense copies, gradient and filtered grids, macro-cells, the
+  /// pre-integration table). render() checks it against availableMemoryBytes() before any work
+  /// and throws std::invalid_argument naming both sizes.
+  double memoryEstimate(int width, int height, const RenderOptions& options) const;
+
+  /// How tight sampleBound() is, against what it costs.
+  enum class Bound {
+    /// O(1), builds nothing: every pixel's ray as long as the domain box's diagonal, the Nyquist
+    /// policies at their minimum step.
+    Quick,
+    /// Each pixel's ray clipped to the domain box (a pass over the pixels), global and kraus at
+    /// their resolved step, adaptive at the step of the largest gradient (which builds the derived
+    /// data render() would build anyway: max|f'|, v_f).
+    Tight,
+  };
+  /// An upper bound on RenderStats::samples for this render: the sum over the rays of (length
+  /// through the domain box, voxels) / (the smallest step the policy can take) + 2 for the
+  /// shortened first and last segments (+1 for the pre-integrated march's front sample). Skipping
+  /// and early termination only lower the count. Quick >= Tight >= the samples taken (tested).
+  /// render() checks Quick, and Tight only when Quick exceeds options.maxSamples.
+  /// @throw std::invalid_argument for invalid options or a zero-size image.
+  double sampleBound(const Camera& camera, int width, int height, const RenderOptions& options,
+                     Bound precision = Bound::Tight) const;
+
+  /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
+  RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;
+
+  /// Derived data, built on first use and kept (thread safe): the gradient-magnitude grid, its
+  /// max-filtered versions per window, v_g, v_f and max|f'|.
+  openvdb::FloatGrid::ConstPtr gradientMagnitude() const;
+  openvdb::FloatGrid::ConstPtr filteredGradient(int windowVoxels) const;
+  double tfBandwidth() const;
+  double dataBandwidth() const;
+  double maxGradient() const;
+  /// The dense copy of the domain (DenseSampler), the macro-cells, and a dense copy of a filtered
+  /// gradient grid; built on first use and kept.
+  std::shared_ptr<const DenseGrid> denseVolume() const;
+  std::shared_ptr<const MacroCells> macroCells() const;
+  std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
+  /// The pre-integration table for a segment length (cached per length, resolution and q).
+  std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;
+  /// For 2D transfer functions: |grad f| as a dense grid (what the classifier interpolates),
+  /// |grad |grad f|| (central differences of the gradient-magnitude grid), its maximum, and its
+  /// max-filtered dense copy.
+  std::shared_ptr<const DenseGrid> denseGradient() const;
+  openvdb::FloatGrid::ConstPtr gradientOfGradient() const;
+  double maxGradientGradient() const;
+  std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
+
+  const Volume& volume() const { return mVolume; }
+  const TransferFunction& transferFunction() const { return mTransferFunction; }
+  /// The 2D transfer function, or nullptr for a 1D one.
+  const TransferFunction2D* transferFunction2D() const { return mTransferFunction2D.get(); }
+
+ private:
+  struct Cache;
+  Volume mVolume;
+  TransferFunction mTransferFunction;
+  std::shared_ptr<const TransferFunction2D> mTransferFunction2D;
+  std::shared_ptr<Cache> mCache;
+};
+
+/// What the Nyquist estimators predict for one volume and transfer function (`nyqvol info --tf`).
+struct SamplingSummary {
+  double tfBandwidth = 0.0;     ///< v_g, cycles per data unit
+  double maxGradient = 0.0;     ///< max|f'| over the volume, data units per voxel
+  double vh = 0.0;              ///< v_g max|f'|, cycles per voxel (eq. 13)
+  double globalStep = 0.0;      ///< 1 / (2 q v_h), clamped as GlobalNyquistStep does
+  double dataBandwidth = 0.0;   ///< v_f, cycles per voxel
+  double krausStep = 0.0;       ///< 1 / (2 q pi v_f v_g), clamped
+  /// Filtered-gradient percentiles over the domain's voxels: 0, 50, 90, 99, 100 %.
+  std::array<double, 5> filteredPercentiles{};
+  double adaptiveSamplesPerVoxel = 0.0;  ///< mean over voxels of 1 / adaptive step
+  double rayLengthVoxels = 0.0;          ///< the longest axis of the domain, minus one
+  double globalSamplesPerRay = 0.0, krausSamplesPerRay = 0.0, adaptiveSamplesPerRay = 0.0;
+};
+/// Fills a SamplingSummary for oversampling q, window W and the minimum step.
+SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
+                                  double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
+
+/// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
+/// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.
+void validate(const RenderOptions& options);
+
+/// Throws std::invalid_argument "<what>: about N samples, more than the limit L (RenderOptions::
+/// maxSamples; raise it with --max-samples, 0 = no limit)" when samples > limit > 0.
+void checkSamples(double samples, double limit, const std::string& what);
+
+/// The worker threads a render with RenderOptions::threads = `requested` uses (see there).
+int effectiveThreads(int requested);
+
+}  // namespace nyqvol

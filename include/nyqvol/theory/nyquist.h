@@ -1,0 +1,81 @@
+/// @file nyquist.h
+/// Essential bandwidths and the Nyquist step estimators (paper §3.2 eq. 13, §3.6, §4.1).
+///
+/// Units (docs/conventions.md): data values f in file units; v_g in cycles per data unit; f' in
+/// data units per voxel; v_h = v_g * max|f'| in cycles per voxel; the step at oversampling q is
+/// 1 / (2 q v_h) voxels.
+#pragma once
+
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/data/volume.h>
+
+#include <vector>
+
+namespace nyqvol {
+
+/// Default fraction of the non-DC spectral energy below the essential bandwidth. Why 0.99: see
+/// bandwidth_test.cpp and the README (piecewise-linear functions' spectra decay like 1/l^2).
+inline constexpr double kDefaultEnergyFraction = 0.99;
+
+/// Options for transferFunctionBandwidth().
+struct BandwidthOptions {
+  double energyFraction = kDefaultEnergyFraction;  ///< in (0, 1)
+  int samples = 8192;  ///< samples of the function over its value range (before mirroring)
+};
+
+/// Essential bandwidth of a sampled real signal: the smallest frequency (cycles per unit of
+/// sampleSpacing) below which energyFraction of the signal's non-DC spectral energy lies. The
+/// signal is mirrored (even extension) before the FFT so that its ends do not make a jump.
+/// The N samples are point values with both ends on the interval: the mirror reflects about the
+/// end samples (period 2(N-1) samples, bins k / (2(N-1) sampleSpacing)), and within the bin that
+/// crosses the fraction the result is interpolated linearly (bin k spread over (k-1, k]).
+/// Returns 0 for a constant signal (non-DC energy <= 1e-24 of the mean square).
+/// @throw std::invalid_argument for fewer than 2 samples, spacing <= 0 or not finite, fraction
+///        outside (0,1), or a sample that is not finite.
+double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing, double energyFraction);
+
+/// v_g: the essential bandwidth, in cycles per data unit, of what the integrand sees — the
+/// extinction tau(v) and the emission k(v) tau(v) per colour channel — the largest of the four,
+/// over the value range [lo, hi] = the transfer function's domain widened to hold all its points.
+/// 0 for a constant function. Evaluated in double from the points.
+/// @throw std::invalid_argument for options.samples < 2 or energyFraction outside (0,1).
+double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options = {});
+
+/// v_f: the data's essential bandwidth along the ray axes, in cycles per voxel: the power
+/// spectra of all lines of the domain box along x, along y and along z (mean removed per line,
+/// mirrored), summed per axis; the essential bandwidth at energyFraction of each axis; the
+/// largest of the three. An axis of one voxel contributes 0.
+/// @note Copies the domain box to a dense float array first (4 bytes per voxel). Threaded with
+///       TBB; the result does not depend on the thread count.
+/// @throw std::invalid_argument for energyFraction outside (0,1).
+double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction);
+
+}  // namespace nyqvol
+
+namespace nyqvol {
+
+/// The paper's advice (§5): sample at twice the critical rate, step = 1 / (4 v_h).
+inline constexpr double kDefaultOversampling = 2.0;
+/// The paper's clamp (§4.1): never sample more than a hundred times per voxel.
+inline constexpr double kDefaultMinStepVoxels = 0.01;
+/// Default rank-order filter window W (voxels), also the largest adaptive step.
+inline constexpr int kDefaultWindowVoxels = 4;
+
+/// Eq. 13: the step 1 / (2 q v_g m) in voxels for essential frequency v_h = v_g m, with v_g in
+/// cycles per data unit and m = max|f'| in data units per voxel. +infinity when v_g m = 0 (the
+/// integrand is constant: any step is exact). @throw std::invalid_argument for q <= 0, or a
+/// negative or NaN v_g or m.
+double nyquistStep(double tfBandwidth, double maxDerivative, double oversampling);
+
+/// The earlier bound (Kraus; paper §2.1, §3.6): essential frequency pi v_f v_g, derived for data
+/// scaled to [0, 1]; for data of range R (data units) g's frequency per unit of scaled data is
+/// v_g R, so the step is 1 / (2 q pi v_f v_g R). v_f in cycles per voxel, v_g in cycles per data
+/// unit. +infinity when the product is 0.
+double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, double oversampling);
+
+/// The §4.1 local step: nyquistStep(v_g, m, q) clamped to [minStepVoxels, windowVoxels];
+/// m = 0 gives windowVoxels. Never NaN: huge m gives minStepVoxels.
+double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling, double minStepVoxels,
+                    double windowVoxels);
+
+}  // namespace nyqvol

@@ -1,0 +1,126 @@
+/// @file transfer_function.h
+/// 1D transfer functions: data value -> colour k(v) (linear RGB) and extinction tau(v) per voxel length.
+#pragma once
+
+#include <nyqvol/core/fwd.h>
+
+#include <glm/glm.hpp>
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace nyqvol {
+
+/// One control point of a piecewise-linear transfer function.
+struct TfPoint {
+  double value = 0.0;              ///< data value (file units)
+  glm::vec3 color{0.0f};           ///< linear RGB in [0,1]
+  double extinction = 0.0;         ///< tau >= 0, per voxel length
+};
+
+/// Colour and extinction at one data value.
+struct TfSample {
+  glm::vec3 color{0.0f};
+  float extinction = 0.0f;
+};
+
+/// Piecewise linear colour + extinction between points sorted by value, constant beyond the ends
+/// (the JSON format of docs/conventions.md).
+/// @note Immutable; thread safe.
+class TransferFunction {
+ public:
+  /// @param points at least one, sorted by value (equal values allowed: a step), finite,
+  ///        colours in [0,1], extinction >= 0.
+  /// @param domain the data range the function is designed for (informational; lo < hi).
+  /// @param name used in messages and statistics.
+  /// @throw std::invalid_argument naming the function, the point and what is wrong.
+  TransferFunction(std::vector<TfPoint> points, std::array<double, 2> domain, std::string name);
+
+  /// Parses the JSON format. @param sourceName names the text in messages (usually the file).
+  /// @throw InputError for malformed JSON or missing/ill-typed fields; std::invalid_argument for
+  ///        invalid points (both messages start with "transfer function '<sourceName>': ").
+  static TransferFunction parse(std::string_view jsonText, const std::string& sourceName);
+  /// Reads and parses a file. @throw InputError if it cannot be read, plus what parse() throws.
+  static TransferFunction load(const std::filesystem::path& path);
+
+  /// Colour and extinction at data value v (NaN reads as the last point, as upper_bound gives).
+  TfSample operator()(float v) const {
+    const std::size_t i = upperIndex(v);
+    if (i == 0) return {mPoints.front().color, mExtinctions.front()};
+    if (i == mValues.size()) return {mPoints.back().color, mExtinctions.back()};
+    // mValues[i] > mValues[i-1] here (upper_bound), so the division is safe.
+    const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
+    const glm::vec3& ca = mPoints[i - 1].color;
+    return {ca + t * (mPoints[i].color - ca), mExtinctions[i - 1] + t * (mExtinctions[i] - mExtinctions[i - 1])};
+  }
+  /// Extinction alone at data value v.
+  float extinction(float v) const {
+    const std::size_t i = upperIndex(v);
+    if (i == 0) return mExtinctions.front();
+    if (i == mValues.size()) return mExtinctions.back();
+    const float t = (v - mValues[i - 1]) / (mValues[i] - mValues[i - 1]);
+    return mExtinctions[i - 1] + t * (mExtinctions[i] - mExtinctions[i - 1]);
+  }
+  /// True when tau(v) = 0 for every v in [lo, hi] (exact for the float evaluation above, given
+  /// lo <= hi): tau vanishes at both ends and no point inside has extinction > 0. O(1): two
+  /// bucketed index lookups and a prefix count. Used to classify macro-cells for skipping.
+  bool zeroExtinctionOver(float lo, float hi) const;
+  /// Index of the first point whose value is greater than v (std::upper_bound), in O(1) through
+  /// a bucket table over the points' range.
+  std::size_t upperIndex(float v) const {
+    const std::size_t n = mValues.size();
+    if (!(v >= mValues.front())) return v < mValues.front() ? 0 : n;  // below, or NaN
+    if (v >= mValues.back()) return n;
+    std::size_t i = mBucketStart[bucketOf(v)];
+    while (i < n && mValues[i] <= v) ++i;
+    return i;
+  }
+
+  const std::vector<TfPoint>& points() const { return mPoints; }
+  std::array<double, 2> domain() const { return mDomain; }
+  const std::string& name() const { return mName; }
+  /// Largest extinction over all values.
+  double maxExtinction() const;
+  /// Per-channel largest colour over all values.
+  glm::vec3 maxColor() const;
+  /// The JSON text of this function (parse(toJson()) gives an equal function).
+  std::string toJson() const;
+
+ private:
+  /// Monotone in v for front <= v <= back. In double: differences of floats and their scale stay
+  /// finite (in float, a span below ~1e-38 made the scale infinite and 0 * inf a NaN, and a span
+  /// near 2 * FLT_MAX overflowed).
+  std::size_t bucketOf(float v) const {
+    const double x = (double(v) - double(mValues.front())) * mBucketScale;
+    return x >= double(mBucketStart.size() - 1) ? mBucketStart.size() - 1 : std::size_t(x);
+  }
+  void buildLookup();
+
+  std::vector<TfPoint> mPoints;
+  std::vector<float> mValues;       // mPoints[i].value as float, for the lookup
+  std::vector<float> mExtinctions;  // mPoints[i].extinction as float
+  // mBucketStart[b] = number of points whose bucket is below b, so it never passes upper_bound(v)
+  // for a v in bucket b (bucketOf is monotone); a short scan finishes the search exactly.
+  std::vector<std::uint32_t> mBucketStart;
+  double mBucketScale = 0.0;
+  std::vector<std::uint32_t> mNonzeroBefore;  // points before index i with extinction > 0
+  std::array<double, 2> mDomain;
+  std::string mName;
+};
+
+/// Resolves a --tf argument: an existing file, or the name of a preset in the data folder
+/// (data/tf/NAME.json). The data folder is $NYQVOL_DATA_DIR, else share/nyqvol beside the installed
+/// library, else (in a build tree) the source tree's data/.
+/// @throw InputError naming the argument and listing the presets when neither exists.
+std::filesystem::path resolveTransferFunction(const std::string& fileOrPreset);
+/// Names of the presets in the data folder (sorted).
+std::vector<std::string> transferFunctionPresets();
+/// The preset whose name is a prefix of the volume's name (e.g. "tooth" for tooth_103x94x161_uint8),
+/// the longest such, or an empty string.
+std::string presetForVolumeName(const std::string& volumeName);
+
+}  // namespace nyqvol

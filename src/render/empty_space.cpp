@@ -1,0 +1,55 @@
+#include <nyqvol/render/empty_space.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <limits>
+
+namespace nyqvol {
+
+MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
+  constexpr int kB = kCellVoxels;
+  // Cells cover [0, dims - 1] in local coordinates; a point at dims - 1 belongs to the last cell.
+  for (int a = 0; a < 3; ++a) mCells[a] = std::max(1, (mDims[a] - 1 + kB - 1) / kB);
+  mRanges.resize(std::size_t(mCells.x) * std::size_t(mCells.y) * std::size_t(mCells.z));
+  tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
+    for (int cz = r.begin(); cz != r.end(); ++cz)
+      for (int cy = 0; cy < mCells.y; ++cy)
+        for (int cx = 0; cx < mCells.x; ++cx) {
+          const glm::ivec3 c(cx, cy, cz);
+          glm::ivec3 v0, v1;
+          for (int a = 0; a < 3; ++a) {
+            v0[a] = std::max(0, c[a] * kB - 1);
+            v1[a] = std::min(mDims[a] - 1, (c[a] + 1) * kB + 1);
+          }
+          // The last cell per axis also holds the points up to dims - 1.
+          for (int a = 0; a < 3; ++a)
+            if (c[a] == mCells[a] - 1) v1[a] = mDims[a] - 1;
+          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+          for (int k = v0.z; k <= v1.z; ++k)
+            for (int j = v0.y; j <= v1.y; ++j)
+              for (int i = v0.x; i <= v1.x; ++i) {
+                const float v = grid.at(i, j, k);
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+              }
+          mRanges[(std::size_t(cz) * std::size_t(mCells.y) + std::size_t(cy)) * std::size_t(mCells.x) +
+                  std::size_t(cx)] = glm::vec2(lo, hi);
+        }
+  });
+}
+
+std::vector<std::uint8_t> MacroCells::classify(const TransferFunction& tf) const {
+  std::vector<std::uint8_t> empty(mRanges.size());
+  tbb::parallel_for(std::size_t(0), mRanges.size(), [&](std::size_t i) {
+    // Trilinear interpolation of values in [lo, hi] stays within a few ulps of that range.
+    const float lo = mRanges[i].x, hi = mRanges[i].y;
+    const float pad = 4.0f * std::numeric_limits<float>::epsilon() * std::max(std::abs(lo), std::abs(hi)) +
+                      std::numeric_limits<float>::denorm_min();
+    empty[i] = tf.zeroExtinctionOver(lo - pad, hi + pad) ? 1 : 0;
+  });
+  return empty;
+}
+
+}  // namespace nyqvol

@@ -1,0 +1,284 @@
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/data/vdb_grid.h>
+
+#include "theory/fft.h"
+
+#include <openvdb/tools/Dense.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstddef>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+// FFTs: detail::Dft (fft.h), shared with spectrum.cpp and transfer_function_2d.cpp.
+
+namespace nyqvol {
+
+namespace {
+
+/// Non-DC power at or below this fraction of the signal's mean square (DC included) is rounding
+/// noise, not a frequency: double FFT round-off leaves ~1e-32 of it and float-stored data ~1e-14,
+/// so anything this small means "constant" and the bandwidth is 0 rather than a random bin.
+constexpr double kNegligiblePower = 1e-24;
+
+/// Lines of a volume axis are split into this many chunks whatever the thread count, each summed
+/// in order and the chunks combined in order, so dataBandwidth() is bit-for-bit deterministic.
+/// 128 chunks give TBB ~8 per thread on 16 cores.
+constexpr std::size_t kLineChunks = 128;
+
+void requireFraction(const char* function, double energyFraction) {
+  if (!(energyFraction > 0.0 && energyFraction < 1.0)) {
+    std::ostringstream msg;
+    msg << function << ": energyFraction must lie in (0, 1), exclusive (got " << energyFraction << ")";
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+/// One-sided power spectrum of the even extension of n >= 2 samples.
+///
+/// The extension is the whole-sample symmetric one, x0 x1 .. x(n-1) x(n-2) .. x1, of period
+/// L = 2(n-1) samples: the samples are point values on a closed interval whose ends are samples
+/// (voxel centres at 0 and n-1; a transfer function sampled at lo and hi), so reflecting about
+/// the end samples is the periodic continuation of the even extension of the underlying
+/// function. A cosine with extrema at both ends then lands in one bin exactly; the half-sample
+/// extension (period 2n) would repeat the end samples and smear it. Its DFT is the DCT-I.
+/// Bin k (k = 0 .. n-1) is the frequency k / L cycles per sample.
+/// @note Not thread safe (detail::Dft's scratch buffers): one object per task.
+class MirroredPowerSpectrum {
+ public:
+  using Complex = std::complex<double>;
+
+  /// The extension is real, so its transform is a real-input one (detail::Dft::forwardReal(): a
+  /// complex FFT of length n-1 where the length is smooth, else Bluestein).
+  explicit MirroredPowerSpectrum(std::size_t n)
+      : mN(n), mL(2 * (n - 1)), mExtended(mL), mDft(mL), mOut(n) {}
+
+  /// Bins of the one-sided spectrum (= the number of samples).
+  std::size_t bins() const { return mN; }
+  /// Period of the extension in samples.
+  std::size_t period() const { return mL; }
+
+  /// Removes the mean of x[0..n-1], mirrors, transforms and adds the one-sided power of bins
+  /// 0..n-1 to power[0..n-1], scaled so that they sum to the mean square of the mean-removed
+  /// extension (Parseval). Each positive frequency counts with its negative twin; bin 0 (what
+  /// is left of the DC) and the Nyquist bin n-1 have none.
+  /// @return the mean square of the extension before the mean was removed: the reference against
+  ///         which non-DC power is negligible.
+  double accumulate(const double* x, double* power) {
+    const std::size_t n = mN;
+    // Differences from x[0] first: a constant signal then becomes exact zeros, whatever rounding
+    // the mean of n equal values would have.
+    double meanSquare = 0.0;
+    double meanOffset = 0.0;
+    for (std::size_t j = 0; j < n; ++j) {
+      const double weight = (j == 0 || j == n - 1) ? 1.0 : 2.0;  // interior samples appear twice
+      meanSquare += weight * x[j] * x[j];
+      meanOffset += x[j] - x[0];
+    }
+    meanSquare /= double(mL);
+    meanOffset /= double(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      const double d = (x[j] - x[0]) - meanOffset;
+      mExtended[j] = d;
+      if (j > 0 && j < n - 1) mExtended[mL - j] = d;
+    }
+
+    const std::size_t half = n - 1;
+    const double scale = 1.0 / (double(mL) * double(mL));
+    mDft.forwardReal(mExtended.data(), mOut.data());  // bins 0 .. L/2 = n-1
+    for (std::size_t k = 0; k <= half; ++k) {
+      const double twins = (k == 0 || k == half) ? 1.0 : 2.0;
+      power[k] += twins * std::norm(mOut[k]) * scale;
+    }
+    return meanSquare;
+  }
+
+ private:
+  std::size_t mN;
+  std::size_t mL;
+  std::vector<double> mExtended;
+  detail::Dft mDft;
+  std::vector<Complex> mOut;
+};
+
+/// The essential bandwidth of a one-sided power spectrum, in bins: the smallest b such that the
+/// bins up to b hold energyFraction of the non-DC power (power[0], the DC, is left out).
+/// Bin k is taken to spread its power evenly over (k-1, k], so b is interpolated linearly in the
+/// bin that crosses the fraction: b is continuous and non-decreasing in energyFraction, never
+/// above the plain "first bin that reaches it", and at most one bin below it. A cosine on bin k
+/// gives b = k - 1 + energyFraction.
+/// @param referencePower the signal's mean square with DC, in the units of power.
+/// @return 0 when the non-DC power is negligible against referencePower (a constant signal).
+double essentialBin(const std::vector<double>& power, double energyFraction, double referencePower) {
+  double total = 0.0;
+  for (std::size_t k = 1; k < power.size(); ++k) total += power[k];
+  if (!(total > kNegligiblePower * referencePower)) return 0.0;
+  const double target = energyFraction * total;
+  double cumulative = 0.0;
+  for (std::size_t k = 1; k < power.size(); ++k) {
+    const double next = cumulative + power[k];
+    // power[k] > 0 here: cumulative < target (the previous bin did not return) <= next.
+    if (next >= target) return double(k - 1) + (target - cumulative) / power[k];
+    cumulative = next;
+  }
+  // The last partial sum is total itself (same order of additions), and target < total.
+  return double(power.size() - 1);
+}
+
+/// Essential bandwidth of one signal of spectrum.bins() samples, in cycles per unit of spacing.
+double bandwidthOf(MirroredPowerSpectrum& spectrum, const double* signal, double spacing,
+                   double energyFraction) {
+  std::vector<double> power(spectrum.bins(), 0.0);
+  const double reference = spectrum.accumulate(signal, power.data());
+  return essentialBin(power, energyFraction, reference) / (double(spectrum.period()) * spacing);
+}
+
+/// A transfer function evaluated in double: the piecewise-linear rule of TransferFunction
+/// (upper_bound: at a step the right-hand point wins; constant beyond the ends), without
+/// rounding the value to float first — a narrow function far from 0 would otherwise turn into
+/// a staircase whose steps are spurious high frequencies.
+struct TfSampleD {
+  double color[3];
+  double extinction;
+};
+
+TfSampleD evaluate(const std::vector<TfPoint>& points, double v) {
+  const auto it = std::upper_bound(points.begin(), points.end(), v,
+                                   [](double value, const TfPoint& p) { return value < p.value; });
+  const auto at = [](const TfPoint& p) {
+    return TfSampleD{{double(p.color.r), double(p.color.g), double(p.color.b)}, p.extinction};
+  };
+  if (it == points.begin()) return at(points.front());
+  if (it == points.end()) return at(points.back());
+  const TfPoint& a = *(it - 1);
+  const TfPoint& b = *it;
+  const double t = (v - a.value) / (b.value - a.value);  // b.value > a.value: upper_bound
+  TfSampleD s{};
+  for (int c = 0; c < 3; ++c) s.color[c] = double(a.color[c]) + t * (double(b.color[c]) - double(a.color[c]));
+  s.extinction = a.extinction + t * (b.extinction - a.extinction);
+  return s;
+}
+
+}  // namespace
+
+double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing, double energyFraction) {
+  if (signal.size() < 2)
+    throw std::invalid_argument("essentialBandwidth: signal needs at least 2 samples (got " +
+                                std::to_string(signal.size()) + ")");
+  if (!(sampleSpacing > 0.0) || !std::isfinite(sampleSpacing)) {
+    std::ostringstream msg;
+    msg << "essentialBandwidth: sampleSpacing must be finite and > 0 (got " << sampleSpacing << ")";
+    throw std::invalid_argument(msg.str());
+  }
+  requireFraction("essentialBandwidth", energyFraction);
+  const auto bad = std::find_if(signal.begin(), signal.end(), [](double x) { return !std::isfinite(x); });
+  if (bad != signal.end()) {
+    std::ostringstream msg;
+    msg << "essentialBandwidth: signal sample " << (bad - signal.begin()) << " is " << *bad
+        << " (samples must be finite)";
+    throw std::invalid_argument(msg.str());
+  }
+
+  MirroredPowerSpectrum spectrum(signal.size());
+  return bandwidthOf(spectrum, signal.data(), sampleSpacing, energyFraction);
+}
+
+double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options) {
+  requireFraction("transferFunctionBandwidth", options.energyFraction);
+  if (options.samples < 2)
+    throw std::invalid_argument("transferFunctionBandwidth: samples must be at least 2 (got " +
+                                std::to_string(options.samples) + ")");
+
+  const std::vector<TfPoint>& points = tf.points();
+  double lo = std::min(tf.domain()[0], points.front().value);
+  double hi = std::max(tf.domain()[1], points.back().value);
+  if (!(hi > lo)) {  // cannot happen for a validated function (lo < hi); kept for a unit range
+    lo -= 0.5;
+    hi += 0.5;
+  }
+
+  const std::size_t n = std::size_t(options.samples);
+  const double spacing = (hi - lo) / double(n - 1);
+  // tau and k_c * tau: what the emission-absorption integrand sees (conventions: emission
+  // density k(v) tau(v)).
+  std::vector<std::vector<double>> signals(4, std::vector<double>(n));
+  for (std::size_t i = 0; i < n; ++i) {
+    // The last sample is hi exactly, not lo + (n-1) * spacing with its rounding.
+    const double v = i + 1 == n ? hi : lo + double(i) * spacing;
+    const TfSampleD s = evaluate(points, v);
+    signals[0][i] = s.extinction;
+    for (int c = 0; c < 3; ++c) signals[1 + c][i] = s.color[c] * s.extinction;
+  }
+  // One plan for the four signals: for the default 8192 samples the half-period 8191 is prime,
+  // so the plan is a Bluestein one whose set-up costs as much as a transform.
+  MirroredPowerSpectrum spectrum(n);
+  double best = 0.0;
+  for (const std::vector<double>& signal : signals)
+    best = std::max(best, bandwidthOf(spectrum, signal.data(), spacing, options.energyFraction));
+  return best;
+}
+
+double dataBandwidth(const Volume& volume, double energyFraction) {
+  requireFraction("dataBandwidth", energyFraction);
+
+  const glm::ivec3 dims = volume.dims();
+  const glm::ivec3 lo = volume.indexMin();
+  const openvdb::CoordBBox box(openvdb::Coord(lo.x, lo.y, lo.z),
+                               openvdb::Coord(lo.x + dims.x - 1, lo.y + dims.y - 1, lo.z + dims.z - 1));
+  const std::size_t nx = std::size_t(dims.x);
+  const std::size_t ny = std::size_t(dims.y);
+  const std::size_t nz = std::size_t(dims.z);
+  std::vector<float> values(nx * ny * nz);
+  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+  openvdb::tools::copyToDense(*volume.data().grid, dense);
+
+  double best = 0.0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const std::size_t n = std::size_t(dims[axis]);
+    if (n < 2) continue;  // no variation along a single voxel
+    const std::size_t lines = values.size() / n;
+    const std::size_t stride = axis == 0 ? 1 : axis == 1 ? nx : nx * ny;
+    // Start of line l (the other two indices, the lower one fastest) in the x-fastest array.
+    const auto lineStart = [&](std::size_t l) -> std::size_t {
+      if (axis == 0) return l * nx;
+      if (axis == 1) return (l % nx) + (l / nx) * nx * ny;
+      return l;
+    };
+
+    const std::size_t chunks = std::min(lines, kLineChunks);
+    std::vector<std::vector<double>> chunkPower(chunks, std::vector<double>(n, 0.0));
+    std::vector<double> chunkReference(chunks, 0.0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        MirroredPowerSpectrum spectrum(n);
+                        std::vector<double> line(n);
+                        for (std::size_t c = range.begin(); c != range.end(); ++c) {
+                          const std::size_t first = c * lines / chunks;
+                          const std::size_t last = (c + 1) * lines / chunks;
+                          for (std::size_t l = first; l < last; ++l) {
+                            const float* src = values.data() + lineStart(l);
+                            for (std::size_t j = 0; j < n; ++j) line[j] = double(src[j * stride]);
+                            chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
+                          }
+                        }
+                      });
+
+    std::vector<double> power(n, 0.0);
+    double reference = 0.0;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      for (std::size_t k = 0; k < n; ++k) power[k] += chunkPower[c][k];
+      reference += chunkReference[c];
+    }
+    const double period = double(2 * (n - 1));
+    best = std::max(best, essentialBin(power, energyFraction, reference) / period);
+  }
+  return best;
+}
+
+}  // namespace nyqvol

@@ -1,0 +1,140 @@
+#include <nyqvol/render/empty_space.h>
+#include <nyqvol/render/ray_caster.h>
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <random>
+
+using namespace nyqvol;
+namespace fs = std::filesystem;
+
+namespace {
+
+RenderOptions opts(StepPolicy p, bool skip, SamplerKind sampler = SamplerKind::Dense) {
+  RenderOptions o;
+  o.step = p;
+  o.skipEmpty = skip;
+  o.sampler = sampler;
+  return o;
+}
+
+Camera frame(const Volume& v, double az, double el, glm::dvec3 up = {0, 1, 0}) {
+  const glm::dvec3 a = glm::dvec3(v.indexToWorld() * glm::dvec4(glm::dvec3(v.indexMin()), 1.0));
+  const glm::dvec3 b = glm::dvec3(v.indexToWorld() * glm::dvec4(glm::dvec3(v.indexMin() + v.dims() - 1), 1.0));
+  return Camera::orbit(glm::min(a, b), glm::max(a, b), az, el, 1.0, Projection::Perspective, 30.0, up);
+}
+
+}  // namespace
+
+TEST_CASE("every point of an empty macro-cell has zero extinction", "[empty_space]") {
+  std::mt19937 rng(9);
+  std::vector<float> values(30 * 21 * 17);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  // sparse spikes in the low-x half, emptiness elsewhere
+  for (std::size_t i = 0; i < values.size(); ++i) values[i] = (i % 30) < 14 && u(rng) > 0.97f ? u(rng) * 100.0f : 0.0f;
+  const Volume volume = makeDenseVolume({30, 21, 17}, values, "spikes");
+  const TransferFunction tf({{10.0, {1, 1, 1}, 0.0}, {11.0, {1, 1, 1}, 0.5}, {12.0, {1, 1, 1}, 0.0}}, {0, 100}, "spike");
+  const DenseGrid dense = denseCopy(volume);
+  const MacroCells cells(dense);
+  const auto empty = cells.classify(tf);
+  const EmptySpaceSkipper skip{empty.data(), cells.cells(), glm::dvec3(0.0)};
+  const DenseSampler sampler(dense);
+  std::size_t emptyCount = 0;
+  std::uniform_real_distribution<double> x(0, 29), y(0, 20), z(0, 16);
+  for (int i = 0; i < 200000; ++i) {
+    const glm::dvec3 p(x(rng), y(rng), z(rng));
+    glm::ivec3 cell;
+    if (skip.emptyAt(p, cell)) {
+      ++emptyCount;
+      REQUIRE(tf.extinction(sampler.value(p)) == 0.0f);
+    }
+  }
+  CHECK(emptyCount > 0);
+}
+
+TEST_CASE("skipping leaves uniform renders of every bundled data set identical bit for bit", "[empty_space]") {
+  for (const char* name : {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "neghip_64x64x64_uint8.raw",
+                           "nucleon_41x41x41_uint8.raw", "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
+    const Volume v = loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / name);
+    const RayCaster caster(v, TransferFunction::load(resolveTransferFunction(presetForVolumeName(v.name()))));
+    const Camera camera = frame(v, 30.0, 20.0);
+    for (const StepPolicy& p : std::vector<StepPolicy>{UniformStep{0.5}, UniformStep{1.7}, GlobalNyquistStep{1.0}}) {
+      const auto a = caster.render(camera, 40, 40, opts(p, false));
+      const auto b = caster.render(camera, 40, 40, opts(p, true));
+      INFO(name << " " << stepPolicyName(p));
+      CHECK(a.image == b.image);
+      CHECK(b.stats.samples + b.stats.samplesSkipped == a.stats.samples);
+      CHECK(b.stats.samplesNonzero == a.stats.samplesNonzero);
+    }
+  }
+}
+
+TEST_CASE("skipping is exact on adversarial scenes: one voxel, a narrow spike, rays along cell faces",
+          "[empty_space]") {
+  SECTION("a single non-empty voxel and rays along the faces and edges of its cells") {
+    std::vector<float> values(33 * 33 * 33, 0.0f);
+    values[(16 * 33 + 16) * 33 + 16] = 1.0f;  // voxel (16,16,16): on macro-cell corners
+    const Volume v = makeDenseVolume({33, 33, 33}, values, "one");
+    const RayCaster caster(v, TransferFunction({{0.0, {1, 1, 1}, 0.0}, {1.0, {1, 0.5, 0.2}, 5.0}}, {0, 1}, "lin"));
+    for (const glm::dvec3 eye : {glm::dvec3(16, 16, -10), glm::dvec3(16.0, 8.0, -10.0), glm::dvec3(8, 8, -10),
+                                 glm::dvec3(15.5, 16.0, -10.0), glm::dvec3(24.0, 16.0, -10.0)}) {
+      // orthographic rays along +z through cell faces/edges, a 1-pixel-per-voxel grid around them
+      const Camera cam = Camera::orthographic(eye, eye + glm::dvec3(0, 0, 1), {0, 1, 0}, 8.0);
+      for (double step : {0.5, 1.0, 0.3}) {
+        const auto a = caster.render(cam, 17, 17, opts(UniformStep{step}, false));
+        const auto b = caster.render(cam, 17, 17, opts(UniformStep{step}, true));
+        CHECK(a.image == b.image);
+      }
+    }
+    // grazing: rays almost parallel to the z = 16 plane
+    const Camera graze = Camera::orthographic({-10, 16, 16.0001}, {40, 16.3, 16.0}, {0, 0, 1}, 4.0);
+    CHECK(caster.render(graze, 9, 9, opts(UniformStep{0.5}, false)).image ==
+          caster.render(graze, 9, 9, opts(UniformStep{0.5}, true)).image);
+  }
+  SECTION("a transfer function with one narrow spike") {
+    const Volume v = makeMarschnerLobb(41);
+    const RayCaster caster(v, TransferFunction({{0.499, {1, 1, 1}, 0.0}, {0.5, {1, 0.3, 0.1}, 2.0}, {0.501, {1, 1, 1}, 0.0}},
+                                               {0, 1}, "spike"));
+    const Camera cam = frame(v, 20.0, 35.0);
+    const auto a = caster.render(cam, 32, 32, opts(UniformStep{0.25}, false));
+    const auto b = caster.render(cam, 32, 32, opts(UniformStep{0.25}, true));
+    CHECK(a.image == b.image);
+    CHECK(a.stats.samplesNonzero > 0);
+  }
+}
+
+TEST_CASE("adaptive sampling with skipping stays within the adaptive error and samples less", "[empty_space]") {
+  const Volume v = loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / "hipip_64x64x64_uint8.raw");
+  const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("hipip")));
+  const Camera camera = frame(v, 30.0, 20.0);
+  const auto truth = caster.render(camera, 40, 40, opts(UniformStep{1.0 / 16.0}, false));
+  const auto a = caster.render(camera, 40, 40, opts(AdaptiveStep{2.0, 4}, false));
+  const auto b = caster.render(camera, 40, 40, opts(AdaptiveStep{2.0, 4}, true));
+  CHECK(b.stats.samples < a.stats.samples);
+  CHECK(b.stats.skippedLength > 0.0);
+  // Both are adaptive discretisations; their difference is bounded by their errors against the truth.
+  double diff = 0.0, errA = 0.0, errB = 0.0;
+  for (std::size_t i = 0; i < truth.image.pixels().size(); ++i)
+    for (int c = 0; c < 4; ++c) {
+      diff = std::max(diff, double(std::abs(a.image.pixels()[i][c] - b.image.pixels()[i][c])));
+      errA = std::max(errA, double(std::abs(a.image.pixels()[i][c] - truth.image.pixels()[i][c])));
+      errB = std::max(errB, double(std::abs(b.image.pixels()[i][c] - truth.image.pixels()[i][c])));
+    }
+  INFO("max |skip - noskip| " << diff << ", errors " << errA << " and " << errB);
+  CHECK(diff <= errA + errB);
+}
+
+TEST_CASE("the OpenVDB and dense sampling paths render the same image to float rounding", "[empty_space]") {
+  const Volume v = makeMarschnerLobb(33);
+  const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("marschner_lobb")));
+  const Camera camera = frame(v, 30.0, 20.0);
+  for (const StepPolicy& p : std::vector<StepPolicy>{UniformStep{0.5}, AdaptiveStep{2.0, 4}}) {
+    const auto a = caster.render(camera, 24, 24, opts(p, false, SamplerKind::OpenVdb));
+    const auto b = caster.render(camera, 24, 24, opts(p, false, SamplerKind::Dense));
+    double diff = 0.0;
+    for (std::size_t i = 0; i < a.image.pixels().size(); ++i)
+      for (int c = 0; c < 4; ++c) diff = std::max(diff, double(std::abs(a.image.pixels()[i][c] - b.image.pixels()[i][c])));
+    CHECK(diff < 1e-4);  // per-sample differences of ~1e-7 through a few hundred segments
+  }
+}
