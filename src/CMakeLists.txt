@@ -5,24 +5,34 @@ add_library(nyqvol
   core/image.cpp
   core/io.cpp
   core/memory.cpp
+  core/numeric.cpp
   data/max_filter.cpp
   data/sampler.cpp
   data/volume.cpp
   data/volume_io.cpp
   evaluation/evaluation.cpp
   evaluation/metrics.cpp
+  output/colormap.cpp
   output/image_io.cpp
   output/plot.cpp
   output/report_folder.cpp
+  output/stats_file.cpp
   render/camera.cpp
   render/empty_space.cpp
+  render/derived_data.cpp
+  render/policy.cpp
   render/ray_caster.cpp
+  render/render_options.cpp
+  render/sampling_summary.cpp
+  render/work_bound.cpp
   theory/bandwidth.cpp
   theory/nyquist.cpp
   theory/preintegration.cpp
   theory/spectrum.cpp
   theory/transfer_function.cpp
+  theory/presets.cpp
   theory/transfer_function_2d.cpp
+  theory/transfer_function_2d_bandwidth.cpp
 )
 add_library(nyqvol::nyqvol ALIAS nyqvol)
 set_target_properties(nyqvol PROPERTIES

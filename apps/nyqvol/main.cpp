@@ -1,5 +1,6 @@
 // nyqvol: the command-line renderer. Parsing, printing and exit codes only; the work is the library's.
 // Exit status: 0 success, 2 usage or input error (one line on stderr), 1 internal failure.
+#include "number_list.h"
 #include "progress.h"
 #include "signals.h"
 #include "spectrum_command.h"
@@ -12,7 +13,10 @@
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/sampling_summary.h>
 #include <nyqvol/output/report_folder.h>
+#include <nyqvol/output/stats_file.h>
+#include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 #include <nyqvol/data/volume.h>
@@ -53,18 +57,7 @@ struct UsageError : std::invalid_argument {
 
 std::vector<double> parseNumberList(const std::string& option, const std::string& text, char sep,
                                     std::size_t count) {
-  std::vector<double> values;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, sep)) {
-    try {
-      std::size_t used = 0;
-      values.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw UsageError(option + " '" + text + "': '" + item + "' is not a number");
-    }
-  }
+  const std::vector<double> values = app::splitNumbers(option, text, sep);
   if (values.size() != count)
     throw UsageError(option + " '" + text + "': expected " + std::to_string(count) + " numbers separated by '" +
                      std::string(1, sep) + "'");
@@ -270,28 +263,17 @@ struct RenderArgs {
   bool quiet = false;
 };
 
-int runRender(const RenderArgs& a) {
-  const glm::ivec2 requested = parseSize(a.scene.size);
-  checkImageSize(requested.x, requested.y);
-  std::optional<glm::vec3> background;
-  if (!a.background.empty()) {
-    const auto bg = parseNumberList("--background", a.background, ',', 3);
-    for (const double c : bg)
-      if (!(c >= 0.0 && c <= 1.0))  // also refuses NaN
-        throw UsageError("--background '" + a.background + "': each component must be a number from 0 to 1");
-    background = glm::vec3(bg[0], bg[1], bg[2]);
-  }
-  const fs::path out =
-      a.out.empty() ? fs::path(fs::path(a.scene.volume.path).stem().string() + ".png") : fs::path(a.out);
-  checkImageOutputPath(out);  // fail before any work, not after it
-  if (!a.stats.empty()) checkOutputFolder(a.stats);
+/// --background 'r,g,b' (none when empty).
+std::optional<glm::vec3> parseBackground(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  const auto bg = parseNumberList("--background", text, ',', 3);
+  for (const double c : bg)
+    if (!(c >= 0.0 && c <= 1.0))  // also refuses NaN
+      throw UsageError("--background '" + text + "': each component must be a number from 0 to 1");
+  return glm::vec3(bg[0], bg[1], bg[2]);
+}
 
-  Scene scene = loadScene(a.scene);
-  checkOutputsAreNotInputs({{"--out", out}, {"--stats", a.stats}}, sceneInputs(a.scene, scene));
-  const Volume& volume = scene.volume;
-  const glm::ivec2 size = scene.size;
-  const std::optional<Camera> camera = scene.camera;
-
+RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   RenderOptions options;
   options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep, a.tableResolution,
                                     a.tableOversample);
@@ -305,6 +287,36 @@ int runRender(const RenderArgs& a) {
   options.threads = a.threads;
   options.maxSamples = a.maxSamples;
   validate(options);
+  return options;
+}
+
+/// The premultiplied image composited over an opaque colour (e.g. for pictures in documents).
+Image overBackground(const Image& image, const glm::vec3& background) {
+  Image opaque = image;
+  for (int y = 0; y < opaque.height(); ++y)
+    for (int x = 0; x < opaque.width(); ++x) {
+      glm::vec4& p = opaque.at(x, y);
+      p = glm::vec4(glm::vec3(p) + (1.0f - p.w) * background, 1.0f);
+    }
+  return opaque;
+}
+
+int runRender(const RenderArgs& a) {
+  const glm::ivec2 requested = parseSize(a.scene.size);
+  checkImageSize(requested.x, requested.y);
+  const std::optional<glm::vec3> background = parseBackground(a.background);
+  const fs::path out =
+      a.out.empty() ? fs::path(fs::path(a.scene.volume.path).stem().string() + ".png") : fs::path(a.out);
+  checkImageOutputPath(out);  // fail before any work, not after it
+  if (!a.stats.empty()) checkOutputFolder(a.stats);
+
+  Scene scene = loadScene(a.scene);
+  checkOutputsAreNotInputs({{"--out", out}, {"--stats", a.stats}}, sceneInputs(a.scene, scene));
+  const Volume& volume = scene.volume;
+  const glm::ivec2 size = scene.size;
+  const std::optional<Camera> camera = scene.camera;
+
+  RenderOptions options = renderOptionsFromArgs(a);
   app::ProgressBar bar("rendering " + volume.name());
   if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
 
@@ -317,29 +329,14 @@ int runRender(const RenderArgs& a) {
   const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
 
-  if (background) {
-    // Composite the premultiplied image over an opaque colour (e.g. for pictures in documents).
-    Image opaque = result.image;
-    for (int y = 0; y < opaque.height(); ++y)
-      for (int x = 0; x < opaque.width(); ++x) {
-        glm::vec4& p = opaque.at(x, y);
-        p = glm::vec4(glm::vec3(p) + (1.0f - p.w) * *background, 1.0f);
-      }
-    writeImage(opaque, out);
-  } else {
-    writeImage(result.image, out);
-  }
+  if (background) writeImage(overBackground(result.image, *background), out);
+  else writeImage(result.image, out);
   std::optional<app::TempFileGuard> imageGuard;  // an interrupt while the stats are written removes the image too
   if (!a.stats.empty()) imageGuard.emplace(out);
   if (!a.stats.empty()) {
-    nlohmann::ordered_json j;
-    j["volume"] = volume.sourcePath().string();
-    j["transfer_function"] = scene.tfName();
-    j["camera"] = nlohmann::json::parse(camera->toJson());
-    j["image"] = out.string();
-    j["stats"] = nlohmann::json::parse(result.stats.toJson());
     try {
-      writeTextFile(a.stats, j.dump(2) + "\n");
+      writeTextFile(a.stats, renderStatsJson({volume.sourcePath().string(), scene.tfName(), out.string()}, *camera,
+                                             result.stats));
     } catch (...) {
       std::error_code ignored;
       fs::remove(out, ignored);  // the command failed: leave neither file
@@ -359,10 +356,10 @@ int runRender(const RenderArgs& a) {
 struct CompareArgs {
   SceneArgs scene;
   std::string report;
-  std::string steps = "4,2,1,0.5,0.25,0.125";
-  std::string oversample = "0.5,1,2,4";
-  std::string windows = "2,4,8";
-  std::string preSteps = "4,2,1,0.5";
+  std::vector<std::string> steps = {"4", "2", "1", "0.5", "0.25", "0.125"};
+  std::vector<std::string> oversample = {"0.5", "1", "2", "4"};
+  std::vector<std::string> windows = {"2", "4", "8"};
+  std::vector<std::string> preSteps = {"4", "2", "1", "0.5"};
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
   bool noGlobal = false, noKraus = false, jitter = false, quiet = false, overwrite = false;
@@ -372,27 +369,21 @@ struct CompareArgs {
   double maxSamples = kDefaultMaxSamples;
 };
 
-std::vector<double> parseList(const std::string& option, const std::string& text) {
-  std::vector<double> values;
-  if (text.empty() || text == "none") return values;
-  const std::size_t n = std::size_t(std::count(text.begin(), text.end(), ',')) + 1;
-  return parseNumberList(option, text, ',', n);
-}
-
 int runCompare(const CompareArgs& a, const std::string& commandLine) {
   const glm::ivec2 requested = parseSize(a.scene.size);
   checkImageSize(requested.x, requested.y);
   if (a.report.empty()) throw UsageError("--report DIR is required");
   checkReportFolder(a.report, a.overwrite);  // before the sweep, not after it
   SweepConfig config;
-  config.uniformSteps = parseList("--steps", a.steps);
-  config.oversampling = parseList("--oversample", a.oversample);
+  config.uniformSteps = app::numberItems("--steps", a.steps);
+  config.oversampling = app::numberItems("--oversample", a.oversample);
   config.windows.clear();
-  for (double w : parseList("--windows", a.windows)) {
-    if (w != std::floor(w) || w < 1) throw UsageError("--windows '" + a.windows + "': windows are whole voxels >= 1");
+  for (double w : app::numberItems("--windows", a.windows)) {
+    if (w != std::floor(w) || w < 1)
+      throw UsageError("--windows '" + app::joinItems(a.windows) + "': windows are whole voxels >= 1");
     config.windows.push_back(int(w));
   }
-  config.preintegratedSteps = parseList("--preintegrated-steps", a.preSteps);
+  config.preintegratedSteps = app::numberItems("--preintegrated-steps", a.preSteps);
   config.global = !a.noGlobal;
   config.kraus = !a.noKraus;
   config.truthStepVoxels = a.truthStep;
@@ -417,7 +408,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::fprintf(stderr, "[%zu/%zu %6.1fs] %s\n", i + 1, n, t, what.c_str());
   });
-  ReportInfo info{scene.volume.sourcePath().string(), scene.tfName(), scene.camera.toJson(), commandLine,
+  ReportInfo info{scene.volume.sourcePath().string(), scene.tfName(), scene.camera, commandLine,
                   scene.size.x, scene.size.y};
   writeReport(c, info, a.report, a.overwrite);
 
@@ -447,10 +438,31 @@ struct InfoArgs {
   std::optional<double> tfBandwidth;
 };
 
-int runInfo(const InfoArgs& a) {
-  const VolumeArgs& args = a.volume;
-  const bool json = a.json;
-  const Volume v = loadFromArgs(args);
+/// `info --json`'s Nyquist object.
+nlohmann::ordered_json nyquistJson(const InfoArgs& a, const std::string& tfName, const SamplingSummary& nyq) {
+  nlohmann::ordered_json n;
+  n["transfer_function"] = tfName;
+  n["oversampling"] = a.oversample;
+  n["window_voxels"] = a.window;
+  n["min_step_voxels"] = a.minStep;
+  n["tf_bandwidth"] = nyq.tfBandwidth;
+  n["max_gradient"] = nyq.maxGradient;
+  n["v_h"] = nyq.vh;
+  n["global_step_voxels"] = nyq.globalStep;
+  n["data_bandwidth"] = nyq.dataBandwidth;
+  n["kraus_step_voxels"] = nyq.krausStep;
+  n["filtered_gradient_percentiles"] = {{"p0", nyq.filteredPercentiles[0]}, {"p50", nyq.filteredPercentiles[1]},
+                                        {"p90", nyq.filteredPercentiles[2]}, {"p99", nyq.filteredPercentiles[3]},
+                                        {"p100", nyq.filteredPercentiles[4]}};
+  n["adaptive_samples_per_voxel"] = nyq.adaptiveSamplesPerVoxel;
+  n["ray_length_voxels"] = nyq.rayLengthVoxels;
+  n["predicted_samples_per_ray"] = {{"global", nyq.globalSamplesPerRay},
+                                    {"kraus", nyq.krausSamplesPerRay},
+                                    {"adaptive", nyq.adaptiveSamplesPerRay}};
+  return n;
+}
+
+nlohmann::ordered_json volumeJson(const Volume& v) {
   nlohmann::ordered_json j;
   j["name"] = v.name();
   j["file"] = v.sourcePath().string();
@@ -466,35 +478,10 @@ int runInfo(const InfoArgs& a) {
   j["background"] = v.background();
   j["active_voxels"] = v.activeVoxelCount();
   j["memory_bytes"] = v.memoryBytes();
-  std::optional<SamplingSummary> nyq;
-  if (!a.tf.empty()) {
-    const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
-    nyq = summarizeSampling(RayCaster(v, tf), a.oversample, a.window, a.minStep, a.tfBandwidth);
-    nlohmann::ordered_json n;
-    n["transfer_function"] = tf.name();
-    n["oversampling"] = a.oversample;
-    n["window_voxels"] = a.window;
-    n["min_step_voxels"] = a.minStep;
-    n["tf_bandwidth"] = nyq->tfBandwidth;
-    n["max_gradient"] = nyq->maxGradient;
-    n["v_h"] = nyq->vh;
-    n["global_step_voxels"] = nyq->globalStep;
-    n["data_bandwidth"] = nyq->dataBandwidth;
-    n["kraus_step_voxels"] = nyq->krausStep;
-    n["filtered_gradient_percentiles"] = {{"p0", nyq->filteredPercentiles[0]}, {"p50", nyq->filteredPercentiles[1]},
-                                          {"p90", nyq->filteredPercentiles[2]}, {"p99", nyq->filteredPercentiles[3]},
-                                          {"p100", nyq->filteredPercentiles[4]}};
-    n["adaptive_samples_per_voxel"] = nyq->adaptiveSamplesPerVoxel;
-    n["ray_length_voxels"] = nyq->rayLengthVoxels;
-    n["predicted_samples_per_ray"] = {{"global", nyq->globalSamplesPerRay},
-                                      {"kraus", nyq->krausSamplesPerRay},
-                                      {"adaptive", nyq->adaptiveSamplesPerRay}};
-    j["nyquist"] = n;
-  }
-  if (json) {
-    std::cout << j.dump(2) << "\n";
-    return 0;
-  }
+  return j;
+}
+
+void printVolume(const Volume& v) {
   std::printf("name           %s\n", v.name().c_str());
   std::printf("file           %s\n", v.sourcePath().string().c_str());
   std::printf("grid           %s\n", v.gridName().c_str());
@@ -511,35 +498,42 @@ int runInfo(const InfoArgs& a) {
   std::printf("background     %g\n", v.background());
   std::printf("active voxels  %llu\n", (unsigned long long)v.activeVoxelCount());
   std::printf("memory         %.2f MB\n", double(v.memoryBytes()) / 1e6);
-  if (nyq) {
-    std::printf("\nNyquist (q = %g, W = %d, min step %g)\n", a.oversample, a.window, a.minStep);
-    std::printf("v_g            %.6g cycles per data unit (transfer function)\n", nyq->tfBandwidth);
-    std::printf("max|f'|        %.6g data units per voxel\n", nyq->maxGradient);
-    std::printf("v_h            %.6g cycles per voxel (eq. 13: v_g max|f'|)\n", nyq->vh);
-    std::printf("global step    %.6g voxels\n", nyq->globalStep);
-    std::printf("v_f            %.6g cycles per voxel (data)\n", nyq->dataBandwidth);
-    std::printf("kraus step     %.6g voxels (pi v_f v_g)\n", nyq->krausStep);
-    std::printf("filtered |f'|  p0 %.4g  p50 %.4g  p90 %.4g  p99 %.4g  max %.4g\n", nyq->filteredPercentiles[0],
-                nyq->filteredPercentiles[1], nyq->filteredPercentiles[2], nyq->filteredPercentiles[3],
-                nyq->filteredPercentiles[4]);
-    std::printf("samples / ray  global %.0f  kraus %.0f  adaptive %.1f  (a ray of %.0f voxels)\n",
-                nyq->globalSamplesPerRay, nyq->krausSamplesPerRay, nyq->adaptiveSamplesPerRay, nyq->rayLengthVoxels);
+}
+
+void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
+  std::printf("\nNyquist (q = %g, W = %d, min step %g)\n", a.oversample, a.window, a.minStep);
+  std::printf("v_g            %.6g cycles per data unit (transfer function)\n", nyq.tfBandwidth);
+  std::printf("max|f'|        %.6g data units per voxel\n", nyq.maxGradient);
+  std::printf("v_h            %.6g cycles per voxel (eq. 13: v_g max|f'|)\n", nyq.vh);
+  std::printf("global step    %.6g voxels\n", nyq.globalStep);
+  std::printf("v_f            %.6g cycles per voxel (data)\n", nyq.dataBandwidth);
+  std::printf("kraus step     %.6g voxels (pi v_f v_g)\n", nyq.krausStep);
+  std::printf("filtered |f'|  p0 %.4g  p50 %.4g  p90 %.4g  p99 %.4g  max %.4g\n", nyq.filteredPercentiles[0],
+              nyq.filteredPercentiles[1], nyq.filteredPercentiles[2], nyq.filteredPercentiles[3],
+              nyq.filteredPercentiles[4]);
+  std::printf("samples / ray  global %.0f  kraus %.0f  adaptive %.1f  (a ray of %.0f voxels)\n",
+              nyq.globalSamplesPerRay, nyq.krausSamplesPerRay, nyq.adaptiveSamplesPerRay, nyq.rayLengthVoxels);
+}
+
+int runInfo(const InfoArgs& a) {
+  const Volume v = loadFromArgs(a.volume);
+  nlohmann::ordered_json j = volumeJson(v);
+  std::optional<SamplingSummary> nyq;
+  if (!a.tf.empty()) {
+    const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
+    nyq = summarizeSampling(RayCaster(v, tf), a.oversample, a.window, a.minStep, a.tfBandwidth);
+    j["nyquist"] = nyquistJson(a, tf.name(), *nyq);
   }
+  if (a.json) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  printVolume(v);
+  if (nyq) printNyquist(a, *nyq);
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  // SIGINT/SIGTERM/SIGHUP remove unfinished temporary outputs and exit 130/143/129; SIGXFSZ is ignored.
-  nyqvol::app::installInterruptHandlers();
-  nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
-  CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
-               "the transfer function need (Bergner et al. 2006)", "nyqvol"};
-  app.set_version_flag("--version", "nyqvol " NYQVOL_VERSION);
-  app.require_subcommand(1);
-
-  RenderArgs render;
+void addRenderCommand(CLI::App& app, RenderArgs& render) {
   CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
   addSceneOptions(renderCmd, render.scene, "512x512");
   renderCmd->add_option("--sampling", render.sampling,
@@ -570,8 +564,9 @@ int main(int argc, char** argv) {
   renderCmd->add_option("--background", render.background,
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
+}
 
-  CompareArgs compare;
+void addCompareCommand(CLI::App& app, CompareArgs& compare) {
   CLI::App* compareCmd = app.add_subcommand(
       "compare", "Render a fine-step ground truth and a sweep of step policies; report SNR against samples");
   addSceneOptions(compareCmd, compare.scene, "128x128");
@@ -580,12 +575,13 @@ int main(int argc, char** argv) {
   compareCmd->add_flag("--overwrite", compare.overwrite,
                        "Replace DIR when it holds an earlier nyqvol report and nothing else (never anything else)");
   compareCmd->add_option("--steps", compare.steps, "Uniform steps in voxels, comma separated ('none' for none)")
-      ->capture_default_str();
+      ->delimiter(',')->allow_extra_args(false)->default_str(app::joinItems(compare.steps));
   compareCmd->add_option("--oversample", compare.oversample, "Oversampling factors q for global, kraus, adaptive")
-      ->capture_default_str();
-  compareCmd->add_option("--windows", compare.windows, "Adaptive windows W in voxels")->capture_default_str();
+      ->delimiter(',')->allow_extra_args(false)->default_str(app::joinItems(compare.oversample));
+  compareCmd->add_option("--windows", compare.windows, "Adaptive windows W in voxels")
+      ->delimiter(',')->allow_extra_args(false)->default_str(app::joinItems(compare.windows));
   compareCmd->add_option("--preintegrated-steps", compare.preSteps, "Pre-integrated steps in voxels ('none' for none)")
-      ->capture_default_str();
+      ->delimiter(',')->allow_extra_args(false)->default_str(app::joinItems(compare.preSteps));
   compareCmd->add_option("--truth-step", compare.truthStep, "Ground-truth uniform step in voxels")
       ->capture_default_str();
   compareCmd->add_option("--truth-refinements", compare.refinements,
@@ -603,8 +599,9 @@ int main(int argc, char** argv) {
                          "refinement, the sweep) may take more samples in all than this (0 = no limit)")
       ->capture_default_str();
   compareCmd->add_flag("--quiet,-q", compare.quiet, "No progress lines on stderr");
+}
 
-  InfoArgs info;
+void addInfoCommand(CLI::App& app, InfoArgs& info) {
   CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory; "
                                                  "with --tf, the Nyquist estimates");
   addVolumeOptions(infoCmd, info.volume);
@@ -614,30 +611,55 @@ int main(int argc, char** argv) {
   infoCmd->add_option("--window", info.window, "Max-filter window W in voxels")->capture_default_str();
   infoCmd->add_option("--min-step", info.minStep, "Smallest step in voxels")->capture_default_str();
   infoCmd->add_option("--tf-bandwidth", info.tfBandwidth, "Override v_g (cycles per data unit)");
+}
 
-  CLI::App* spectrumCmd = nyqvol::app::addSpectrumCommand(app);
+/// Runs the parsed subcommand; `command` names it for the error line.
+int runParsed(const CLI::App& app, const RenderArgs& render, const CompareArgs& compare, const InfoArgs& info,
+              int argc, char** argv, const char*& command) {
+  if (app.got_subcommand("render")) {
+    command = "nyqvol render";
+    return runRender(render);
+  }
+  if (app.got_subcommand("compare")) {
+    command = "nyqvol compare";
+    std::string commandLine = "nyqvol";
+    for (int i = 1; i < argc; ++i) commandLine += std::string(" ") + argv[i];
+    return runCompare(compare, commandLine);
+  }
+  if (app.got_subcommand("spectrum")) {
+    command = "nyqvol spectrum";
+    return nyqvol::app::runSpectrumCommand();
+  }
+  if (app.got_subcommand("info")) {
+    command = "nyqvol info";
+    return runInfo(info);
+  }
+  return kExitInternal;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // SIGINT/SIGTERM/SIGHUP remove unfinished temporary outputs and exit 130/143/129; SIGXFSZ is ignored.
+  nyqvol::app::installInterruptHandlers();
+  nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
+  CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
+               "the transfer function need (Bergner et al. 2006)", "nyqvol"};
+  app.set_version_flag("--version", "nyqvol " NYQVOL_VERSION);
+  app.require_subcommand(1);
+
+  RenderArgs render;
+  addRenderCommand(app, render);
+  CompareArgs compare;
+  addCompareCommand(app, compare);
+  InfoArgs info;
+  addInfoCommand(app, info);
+  nyqvol::app::addSpectrumCommand(app);
 
   const char* command = "nyqvol";
   try {
     app.parse(argc, argv);
-    if (renderCmd->parsed()) {
-      command = "nyqvol render";
-      return runRender(render);
-    }
-    if (compareCmd->parsed()) {
-      command = "nyqvol compare";
-      std::string commandLine = "nyqvol";
-      for (int i = 1; i < argc; ++i) commandLine += std::string(" ") + argv[i];
-      return runCompare(compare, commandLine);
-    }
-    if (spectrumCmd->parsed()) {
-      command = "nyqvol spectrum";
-      return nyqvol::app::runSpectrumCommand();
-    }
-    if (infoCmd->parsed()) {
-      command = "nyqvol info";
-      return runInfo(info);
-    }
+    return runParsed(app, render, compare, info, argc, argv, command);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {

@@ -1,12 +1,17 @@
 // `nyqvol spectrum`: options, printing and pictures only; the analysis is spectrum.h's.
 #include "spectrum_command.h"
 
+#include "number_list.h"
+
 #include <nyqvol/core/file_identity.h>
+#include <nyqvol/output/colormap.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/output/plot.h>
 #include <nyqvol/theory/spectrum.h>
+#include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
 
@@ -26,8 +31,6 @@
 namespace nyqvol::app {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// The map picture is pooled down to at most this many pixels a side (a profile of 8192 samples
 /// would otherwise be 8192 columns wide).
@@ -64,7 +67,7 @@ struct SpectrumArgs {
   std::string tf;
   std::string channel = "extinction";
   double fraction = kDefaultEnergyFraction;
-  std::string fractions = "0.99,0.999";
+  std::vector<std::string> fractions = {"0.99", "0.999"};
   double oversample = 1.0;
   std::string map;
   double lMax = 0.0;
@@ -78,26 +81,9 @@ struct SpectrumArgs {
 
 SpectrumArgs gArgs;
 
-std::string fmt(double x) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%.6g", x);
-  return buffer;
-}
-
-std::vector<double> parseNumbers(const std::string& option, const std::string& text, std::size_t minCount,
-                                 std::size_t maxCount) {
-  std::vector<double> values;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    try {
-      std::size_t used = 0;
-      values.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw std::invalid_argument(option + " '" + text + "': '" + item + "' is not a number");
-    }
-  }
+/// `values`, read from `text`, unless there are fewer than minCount or more than maxCount.
+std::vector<double> checkedCount(const std::string& option, const std::string& text, std::vector<double> values,
+                                 std::size_t minCount, std::size_t maxCount) {
   if (values.size() < minCount || values.size() > maxCount)
     throw std::invalid_argument(option + " '" + text + "': expected " +
                                 (minCount == maxCount
@@ -105,6 +91,11 @@ std::vector<double> parseNumbers(const std::string& option, const std::string& t
                                      : std::to_string(minCount) + " to " + std::to_string(maxCount)) +
                                 " comma-separated numbers");
   return values;
+}
+
+std::vector<double> parseNumbers(const std::string& option, const std::string& text, std::size_t minCount,
+                                 std::size_t maxCount) {
+  return checkedCount(option, text, splitNumbers(option, text, ','), minCount, maxCount);
 }
 
 /// A named f of the paper's figures, its interval and boundary.
@@ -261,18 +252,6 @@ TransferCurve buildCurve(const SpectrumArgs& a, std::string& description) {
   throw std::invalid_argument("--g '" + kind + "': must be cos, gauss or tf");
 }
 
-/// A perceptually ordered dark-to-bright map (a few stops of matplotlib's "inferno", sRGB).
-glm::vec3 colourMap(double t) {
-  static const std::array<glm::vec3, 6> kStops = {
-      glm::vec3(0.0f, 0.0f, 0.016f),     glm::vec3(0.258f, 0.039f, 0.408f), glm::vec3(0.576f, 0.149f, 0.404f),
-      glm::vec3(0.867f, 0.318f, 0.227f), glm::vec3(0.988f, 0.647f, 0.039f), glm::vec3(0.988f, 1.0f, 0.643f)};
-  t = std::clamp(t, 0.0, 1.0) * double(kStops.size() - 1);
-  const int i = std::min(int(t), int(kStops.size()) - 2);
-  const float u = float(t - i);
-  const glm::vec3 c = kStops[i] * (1.0f - u) + kStops[i + 1] * u;
-  return {srgbToLinear(c.r), srgbToLinear(c.g), srgbToLinear(c.b)};
-}
-
 /// log|P| with the predicted wedge lines k = l min f' and k = l max f' drawn over it; k to the
 /// right, l up, the origin in the middle.
 Image mapImage(const FrequencyMap& map) {
@@ -289,7 +268,7 @@ Image mapImage(const FrequencyMap& map) {
       for (int r = 0; r < rowPool; ++r)
         for (int c = 0; c < pool; ++c) m = std::max(m, map.at(x * pool + c, (height - 1 - y) * rowPool + r));
       const double t = (std::log10(std::max(m, 1e-300)) - (top - kMapDecades)) / kMapDecades;
-      image.at(x, y) = glm::vec4(colourMap(t), 1.0f);
+      image.at(x, y) = glm::vec4(infernoColour(t), 1.0f);
     }
   // Pixel column of wavenumber k, row of l.
   const auto column = [&](double k) { return (k / map.kSpacing + map.kBins / 2) / pool; };
@@ -344,12 +323,12 @@ Plot spectraPlot(const CompositionReport& r) {
   // The bounds as vertical series, so that their labels go to the legend and cannot overlap.
   const auto bound = [&](const std::string& label, double v, const std::string& colour) {
     std::ostringstream text;
-    text << label << " = " << fmt(v);
+    text << label << " = " << formatShort(v);
     return PlotSeries{text.str(), {v, v}, {floor, 2.0 * peak}, colour, true, false, true};
   };
   plot.series.push_back(bound("v_g max|f'| (eq. 13)", r.eq13Bandwidth, "#000000"));
   plot.series.push_back(bound("pi v_f v_g R (earlier bound)", r.krausBandwidth, "#9467bd"));
-  plot.series.push_back(bound("h measured, " + fmt(100.0 * r.measuredFractions.front()) + "%",
+  plot.series.push_back(bound("h measured, " + formatShort(100.0 * r.measuredFractions.front()) + "%",
                               r.measuredBandwidths.front(), "#ff7f0e"));
   return plot;
 }
@@ -496,7 +475,9 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--fraction", a.fraction, "Energy fraction for v_f and v_g")->capture_default_str();
   cmd->add_option("--fractions", a.fractions, "Energy fractions at which h's bandwidth is measured")
-      ->capture_default_str();
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->default_str(joinItems(a.fractions));
   cmd->add_option("--oversample", a.oversample,
                   "q for the sample counts: 2 q v samples per unit (1 = Nyquist)")
       ->capture_default_str();
@@ -512,8 +493,11 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
   return cmd;
 }
 
-int runSpectrumCommand() {
-  const SpectrumArgs& a = gArgs;
+namespace {
+
+/// Every output checked before any work (a failing command leaves no file behind), and the
+/// options that need no signal.
+void checkSpectrumArgs(const SpectrumArgs& a) {
   // Check every output before any work (a failing command leaves no file behind).
   if (!a.map.empty()) checkImageOutputPath(a.map);
   for (const std::string* path : {&a.spectra, &a.airy, &a.signal})
@@ -530,131 +514,175 @@ int runSpectrumCommand() {
   }
   if (a.lRows < 2 || a.lRows > 4096)
     throw std::invalid_argument("--l-rows " + std::to_string(a.lRows) + ": must be 2 .. 4096");
-  if (a.lMax < 0.0) throw std::invalid_argument("--l-max " + fmt(a.lMax) + ": must be > 0");
-  if (a.airyL < 0.0) throw std::invalid_argument("--airy-l " + fmt(a.airyL) + ": must be > 0");
+  if (a.lMax < 0.0) throw std::invalid_argument("--l-max " + formatShort(a.lMax) + ": must be > 0");
+  if (a.airyL < 0.0) throw std::invalid_argument("--airy-l " + formatShort(a.airyL) + ": must be > 0");
+}
 
+/// What the command found: the signal, the analysis and the optional pictures' data.
+struct SpectrumResult {
+  Input in;
+  std::string gDescription;
+  CompositionReport r;
+  double nyquist = 0.0;
+  double ratio = 0.0;  ///< pi v_f v_g R over v_g max|f'|
+  std::optional<FrequencyMap> map;
+  std::optional<AiryComparison> airy;
+};
+
+SpectrumResult analyze(const SpectrumArgs& a) {
   CompositionOptions options;
   options.energyFraction = a.fraction;
-  options.measuredFractions = parseNumbers("--fractions", a.fractions, 1, 16);
+  const std::string fractionText = joinItems(a.fractions);
+  std::vector<double> fractions;
+  for (const std::string& item : a.fractions) fractions.push_back(numberItem("--fractions", fractionText, item));
+  options.measuredFractions = checkedCount("--fractions", fractionText, fractions, 1, 16);
   options.oversampling = a.oversample;
-  const Input in = buildSignal(a);
+  SpectrumResult out;
+  out.in = buildSignal(a);
+  const Input& in = out.in;
   if (!a.map.empty() && double(in.f.values.size()) * double(a.lRows) > double(kMaxFrequencyMapCells))
     throw std::invalid_argument("--map: " + std::to_string(in.f.values.size()) + " samples of f x " +
                                 std::to_string(a.lRows) + " rows (--l-rows) is more than the limit of " +
                                 std::to_string(kMaxFrequencyMapCells) + " map cells; use fewer --samples or --l-rows");
-  std::string gDescription;
-  const TransferCurve g = buildCurve(a, gDescription);
-  const CompositionReport r = analyzeComposition(in.f, g, options);
+  const TransferCurve g = buildCurve(a, out.gDescription);
+  out.r = analyzeComposition(in.f, g, options);
+  const CompositionReport& r = out.r;
 
-  const double nyquist = 1.0 / (2.0 * in.f.spacing);
+  out.nyquist = 1.0 / (2.0 * in.f.spacing);
   const double maxAbsSlope = std::max(r.maxAbsSlope, 1e-300);
-  std::optional<FrequencyMap> map;
   if (!a.map.empty()) {
-    const double lMax = a.lMax > 0.0 ? a.lMax : kDefaultMapFill * nyquist / maxAbsSlope;
-    map = frequencyMap(in.f, lMax, a.lRows);
+    const double lMax = a.lMax > 0.0 ? a.lMax : kDefaultMapFill * out.nyquist / maxAbsSlope;
+    out.map = frequencyMap(in.f, lMax, a.lRows);
   }
-  std::optional<AiryComparison> airy;
   if (!a.airy.empty()) {
-    const double l = a.airyL > 0.0 ? a.airyL : kDefaultAiryFill * nyquist / maxAbsSlope;
-    airy = airyComparison(in.f, l);
+    const double l = a.airyL > 0.0 ? a.airyL : kDefaultAiryFill * out.nyquist / maxAbsSlope;
+    out.airy = airyComparison(in.f, l);
   }
+  out.ratio = r.eq13Bandwidth > 0.0 ? r.krausBandwidth / r.eq13Bandwidth : 0.0;
+  return out;
+}
 
-  if (map) writeImage(mapImage(*map), a.map);
-  if (!a.spectra.empty()) writePlot(spectraPlot(r), a.spectra);
-  if (airy) writePlot(airyPlot(*airy), a.airy);
-  if (!a.signal.empty()) writePlot(signalPlot(in.f, r, a.oversample), a.signal);
+void writePictures(const SpectrumArgs& a, const SpectrumResult& s) {
+  if (s.map) writeImage(mapImage(*s.map), a.map);
+  if (!a.spectra.empty()) writePlot(spectraPlot(s.r), a.spectra);
+  if (s.airy) writePlot(airyPlot(*s.airy), a.airy);
+  if (!a.signal.empty()) writePlot(signalPlot(s.in.f, s.r, a.oversample), a.signal);
+}
 
-  const double ratio = r.eq13Bandwidth > 0.0 ? r.krausBandwidth / r.eq13Bandwidth : 0.0;
-  if (a.json) {
-    nlohmann::ordered_json j;
-    j["f"] = in.description;
-    j["g"] = gDescription;
-    j["length"] = r.length;
-    j["spacing"] = r.spacing;
-    j["nyquist_frequency"] = nyquist;
-    j["value_range"] = {r.valueMin, r.valueMax};
-    j["slope_range"] = {r.minSlope, r.maxSlope};
-    j["max_abs_slope"] = r.maxAbsSlope;
-    if (in.ray) {
-      j["ray_entry"] = {in.ray->entry.x, in.ray->entry.y, in.ray->entry.z};
-      j["ray_direction"] = {in.ray->direction.x, in.ray->direction.y, in.ray->direction.z};
-      j["max_gradient_magnitude"] = in.ray->maxGradientMagnitude;
-    }
-    j["energy_fraction"] = a.fraction;
-    j["data_bandwidth"] = r.dataBandwidth;
-    j["tf_bandwidth"] = r.tfBandwidth;
-    j["oversampling"] = a.oversample;
-    j["eq13"] = {{"bandwidth", r.eq13Bandwidth}, {"samples", r.eq13Samples}};
-    j["kraus"] = {{"bandwidth", r.krausBandwidth}, {"samples", r.krausSamples}};
-    nlohmann::ordered_json measured = nlohmann::json::array();
-    for (std::size_t i = 0; i < r.measuredFractions.size(); ++i)
-      measured.push_back({{"fraction", r.measuredFractions[i]},
-                          {"bandwidth", r.measuredBandwidths[i]},
-                          {"samples", r.measuredSamples[i]}});
-    j["measured"] = measured;
-    j["kraus_over_eq13"] = ratio;
-    j["energy_above_eq13"] = energyAbove(r.hSpectrum, r.eq13Bandwidth);
-    j["energy_above_kraus"] = energyAbove(r.hSpectrum, r.krausBandwidth);
-    if (map)
-      j["map"] = {{"file", a.map},
-                  {"l_max", map->lMax},
-                  {"rows", map->lRows},
-                  {"k_bins", map->kBins},
-                  {"wedge_slopes", {map->minSlope, map->maxSlope}}};
-    if (airy)
-      j["airy"] = {{"file", a.airy},
-                   {"l", airy->l},
-                   {"x_e", airy->edge.x},
-                   {"slope", airy->edge.slope},
-                   {"third_derivative", airy->edge.thirdDerivative},
-                   {"worst_near_edge", airy->worstNearEdge}};
-    std::cout << j.dump(2) << "\n";
-    return 0;
+void printJson(const SpectrumArgs& a, const SpectrumResult& s) {
+  const Input& in = s.in;
+  const CompositionReport& r = s.r;
+  const std::string& gDescription = s.gDescription;
+  const double nyquist = s.nyquist, ratio = s.ratio;
+  const std::optional<FrequencyMap>& map = s.map;
+  const std::optional<AiryComparison>& airy = s.airy;
+  nlohmann::ordered_json j;
+  j["f"] = in.description;
+  j["g"] = gDescription;
+  j["length"] = r.length;
+  j["spacing"] = r.spacing;
+  j["nyquist_frequency"] = nyquist;
+  j["value_range"] = {r.valueMin, r.valueMax};
+  j["slope_range"] = {r.minSlope, r.maxSlope};
+  j["max_abs_slope"] = r.maxAbsSlope;
+  if (in.ray) {
+    j["ray_entry"] = {in.ray->entry.x, in.ray->entry.y, in.ray->entry.z};
+    j["ray_direction"] = {in.ray->direction.x, in.ray->direction.y, in.ray->direction.z};
+    j["max_gradient_magnitude"] = in.ray->maxGradientMagnitude;
   }
+  j["energy_fraction"] = a.fraction;
+  j["data_bandwidth"] = r.dataBandwidth;
+  j["tf_bandwidth"] = r.tfBandwidth;
+  j["oversampling"] = a.oversample;
+  j["eq13"] = {{"bandwidth", r.eq13Bandwidth}, {"samples", r.eq13Samples}};
+  j["kraus"] = {{"bandwidth", r.krausBandwidth}, {"samples", r.krausSamples}};
+  nlohmann::ordered_json measured = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.measuredFractions.size(); ++i)
+    measured.push_back({{"fraction", r.measuredFractions[i]},
+                        {"bandwidth", r.measuredBandwidths[i]},
+                        {"samples", r.measuredSamples[i]}});
+  j["measured"] = measured;
+  j["kraus_over_eq13"] = ratio;
+  j["energy_above_eq13"] = energyAbove(r.hSpectrum, r.eq13Bandwidth);
+  j["energy_above_kraus"] = energyAbove(r.hSpectrum, r.krausBandwidth);
+  if (map)
+    j["map"] = {{"file", a.map},
+                {"l_max", map->lMax},
+                {"rows", map->lRows},
+                {"k_bins", map->kBins},
+                {"wedge_slopes", {map->minSlope, map->maxSlope}}};
+  if (airy)
+    j["airy"] = {{"file", a.airy},
+                 {"l", airy->l},
+                 {"x_e", airy->edge.x},
+                 {"slope", airy->edge.slope},
+                 {"third_derivative", airy->edge.thirdDerivative},
+                 {"worst_near_edge", airy->worstNearEdge}};
+  std::cout << j.dump(2) << "\n";
+}
 
+void printText(const SpectrumArgs& a, const SpectrumResult& s) {
+  const Input& in = s.in;
+  const CompositionReport& r = s.r;
+  const double nyquist = s.nyquist;
+  const std::optional<FrequencyMap>& map = s.map;
+  const std::optional<AiryComparison>& airy = s.airy;
   std::printf("f              %s\n", in.description.c_str());
-  std::printf("g              %s\n", gDescription.c_str());
-  std::printf("range of f     %s .. %s (R = %s)\n", fmt(r.valueMin).c_str(), fmt(r.valueMax).c_str(),
-              fmt(r.valueMax - r.valueMin).c_str());
-  std::printf("f'             %s .. %s (max|f'| = %s per unit of x)\n", fmt(r.minSlope).c_str(),
-              fmt(r.maxSlope).c_str(), fmt(r.maxAbsSlope).c_str());
+  std::printf("g              %s\n", s.gDescription.c_str());
+  std::printf("range of f     %s .. %s (R = %s)\n", formatShort(r.valueMin).c_str(), formatShort(r.valueMax).c_str(),
+              formatShort(r.valueMax - r.valueMin).c_str());
+  std::printf("f'             %s .. %s (max|f'| = %s per unit of x)\n", formatShort(r.minSlope).c_str(),
+              formatShort(r.maxSlope).c_str(), formatShort(r.maxAbsSlope).c_str());
   if (in.ray)
     std::printf("max|grad f|    %s per voxel at the samples (the 3D bound the renderer uses)\n",
-                fmt(in.ray->maxGradientMagnitude).c_str());
-  std::printf("v_f            %s cycles per unit of x (%s%% of f's energy)\n", fmt(r.dataBandwidth).c_str(),
-              fmt(100.0 * a.fraction).c_str());
-  std::printf("v_g            %s cycles per data unit (%s%% of g's energy)\n", fmt(r.tfBandwidth).c_str(),
-              fmt(100.0 * a.fraction).c_str());
-  std::printf("\nover the interval of %s (q = %s: 2 q v samples per unit)\n", fmt(r.length).c_str(),
-              fmt(a.oversample).c_str());
-  std::printf("eq. 13         v_g max|f'|   %12s  -> %8.0f samples\n", fmt(r.eq13Bandwidth).c_str(),
+                formatShort(in.ray->maxGradientMagnitude).c_str());
+  std::printf("v_f            %s cycles per unit of x (%s%% of f's energy)\n", formatShort(r.dataBandwidth).c_str(),
+              formatShort(100.0 * a.fraction).c_str());
+  std::printf("v_g            %s cycles per data unit (%s%% of g's energy)\n", formatShort(r.tfBandwidth).c_str(),
+              formatShort(100.0 * a.fraction).c_str());
+  std::printf("\nover the interval of %s (q = %s: 2 q v samples per unit)\n", formatShort(r.length).c_str(),
+              formatShort(a.oversample).c_str());
+  std::printf("eq. 13         v_g max|f'|   %12s  -> %8.0f samples\n", formatShort(r.eq13Bandwidth).c_str(),
               r.eq13Samples);
-  std::printf("earlier bound  pi v_f v_g R  %12s  -> %8.0f samples\n", fmt(r.krausBandwidth).c_str(),
+  std::printf("earlier bound  pi v_f v_g R  %12s  -> %8.0f samples\n", formatShort(r.krausBandwidth).c_str(),
               r.krausSamples);
   for (std::size_t i = 0; i < r.measuredFractions.size(); ++i) {
-    const std::string label = "h at " + fmt(100.0 * r.measuredFractions[i]) + "%";
+    const std::string label = "h at " + formatShort(100.0 * r.measuredFractions[i]) + "%";
     std::printf("measured       %-13s %12s  -> %8.0f samples\n", label.c_str(),
-                fmt(r.measuredBandwidths[i]).c_str(), r.measuredSamples[i]);
+                formatShort(r.measuredBandwidths[i]).c_str(), r.measuredSamples[i]);
   }
-  std::printf("ratio          pi v_f v_g R / (v_g max|f'|) = %s\n", fmt(ratio).c_str());
+  std::printf("ratio          pi v_f v_g R / (v_g max|f'|) = %s\n", formatShort(s.ratio).c_str());
   std::printf("h's energy     above eq. 13: %s   above pi v_f v_g R: %s\n",
-              fmt(energyAbove(r.hSpectrum, r.eq13Bandwidth)).c_str(),
-              fmt(energyAbove(r.hSpectrum, r.krausBandwidth)).c_str());
+              formatShort(energyAbove(r.hSpectrum, r.eq13Bandwidth)).c_str(),
+              formatShort(energyAbove(r.hSpectrum, r.krausBandwidth)).c_str());
   if (r.measuredBandwidths.back() > 0.8 * nyquist)
     std::printf("note           h's bandwidth is near the sampling's Nyquist frequency %s: sample f finer\n",
-                fmt(nyquist).c_str());
+                formatShort(nyquist).c_str());
   if (map)
     std::printf("map            %s: l in [-%s, %s], %d rows x %d k bins, wedge k = l * [%s, %s]\n",
-                a.map.c_str(), fmt(map->lMax).c_str(), fmt(map->lMax).c_str(), map->lRows, map->kBins,
-                fmt(map->minSlope).c_str(), fmt(map->maxSlope).c_str());
+                a.map.c_str(), formatShort(map->lMax).c_str(), formatShort(map->lMax).c_str(), map->lRows, map->kBins,
+                formatShort(map->minSlope).c_str(), formatShort(map->maxSlope).c_str());
   if (airy)
     std::printf(
         "airy           %s: l = %s, x_e = %s, f'(x_e) = %s, f'''(x_e) = %s, max |P/scale - |Ai|| = %s on "
         "|t| <= 2\n",
-        a.airy.c_str(), fmt(airy->l).c_str(), fmt(airy->edge.x).c_str(), fmt(airy->edge.slope).c_str(),
-        fmt(airy->edge.thirdDerivative).c_str(), fmt(airy->worstNearEdge).c_str());
+        a.airy.c_str(), formatShort(airy->l).c_str(), formatShort(airy->edge.x).c_str(), formatShort(airy->edge.slope).c_str(),
+        formatShort(airy->edge.thirdDerivative).c_str(), formatShort(airy->worstNearEdge).c_str());
   if (!a.spectra.empty()) std::printf("spectra        %s\n", a.spectra.c_str());
   if (!a.signal.empty()) std::printf("signal         %s\n", a.signal.c_str());
+}
+
+}  // namespace
+
+int runSpectrumCommand() {
+  const SpectrumArgs& a = gArgs;
+  checkSpectrumArgs(a);
+  const SpectrumResult s = analyze(a);
+  writePictures(a, s);
+  if (a.json)
+    printJson(a, s);
+  else
+    printText(a, s);
   return 0;
 }
 

@@ -1,3 +1,4 @@
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/data/vdb_grid.h>
 
 #include <openvdb/tools/Dense.h>
@@ -17,8 +18,6 @@
 namespace nyqvol {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 std::string quoted(const std::string& s) { return "'" + s + "'"; }
 

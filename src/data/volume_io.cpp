@@ -338,15 +338,170 @@ std::vector<std::string> splitVectors(std::string_view s) {
   return parts;
 }
 
-NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
-  auto bad = [&](const std::string& field, const std::string& value, const std::string& expected) {
-    return InputError(quoted(path) + ": bad '" + field + "' field '" + value + "' (expected " + expected + ")");
-  };
+/// A header being read: the fields so far and the required ones seen.
+struct NrrdParse {
+  const fs::path& path;
   NrrdHeader h;
-  std::size_t pos = 0;
-  bool first = true;
   bool sawEncoding = false;
   bool sawDimension = false;
+
+  InputError bad(const std::string& field, const std::string& value, const std::string& expected) const {
+    return InputError(quoted(path) + ": bad '" + field + "' field '" + value + "' (expected " + expected + ")");
+  }
+};
+
+/// type, dimension, sizes, endian, encoding; false for other fields.
+bool readSampleField(NrrdParse& p, const std::string& field, const std::string& value) {
+  NrrdHeader& h = p.h;
+  if (field == "type") {
+    h.type = nrrdType(value);
+    if (!h.type)
+      throw p.bad(field, value,
+                  "one of uchar, signed char, short, ushort, int, uint, float, double or their "
+                  "uint8/int16/... spellings; 64-bit integers and 'block' are not supported");
+  } else if (field == "dimension") {
+    if (!parseNumber(value, h.dimension)) throw p.bad(field, value, "an integer");
+    if (h.dimension != 3) throw p.bad(field, value, "3: nyqvol loads scalar 3D volumes");
+    p.sawDimension = true;
+  } else if (field == "sizes") {
+    const auto words = splitWords(value);
+    glm::ivec3 s;
+    if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
+        !parseNumber(words[2], s.z) || s.x < 1 || s.y < 1 || s.z < 1)
+      throw p.bad(field, value, "3 positive integers");
+    h.sizes = s;
+  } else if (field == "endian") {
+    const std::string e = lower(value);
+    if (e == "little") h.bigEndian = false;
+    else if (e == "big") h.bigEndian = true;
+    else throw p.bad(field, value, "little or big");
+  } else if (field == "encoding") {
+    const std::string e = lower(value);
+    if (e == "raw") h.encoding = "raw";
+    else if (e == "gzip" || e == "gz") h.encoding = "gzip";
+    else
+      throw InputError(quoted(p.path) + ": unsupported encoding '" + value + "' (allowed: raw, gzip)");
+    p.sawEncoding = true;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+void readSpaceDirections(NrrdParse& p, const std::string& field, const std::string& value) {
+  const auto parts = splitVectors(value);
+  if (parts.size() != 3) throw p.bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
+  glm::dvec3 lengths;
+  for (int a = 0; a < 3; ++a) {
+    const auto v = parseVector(parts[a]);
+    if (!v) throw p.bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
+    const double len = glm::length(*v);
+    if (!std::isfinite(len) || !(len > 0.0)) throw p.bad(field, value, "non-zero finite vectors");
+    // A Volume built from a file has a diagonal transform: a rotation (or an axis swap)
+    // cannot be kept, so it is refused rather than dropped; a negative entry is kept as a
+    // mirrored axis.
+    constexpr double kAxisAlignedTolerance = 1e-9;  // relative; beyond rounding of printed values
+    for (int b = 0; b < 3; ++b)
+      if (b != a && std::abs((*v)[b]) > kAxisAlignedTolerance * len)
+        throw InputError(quoted(p.path) + ": 'space directions' " + value + " are not axis aligned (axis " +
+                         std::to_string(a) + " is " + parts[a] +
+                         "); only diagonal directions, positive or negative, are supported");
+    lengths[a] = len;
+    p.h.mirrored[a] = (*v)[a] < 0.0;
+  }
+  p.h.directionLengths = lengths;
+}
+
+/// spacings, space directions, space origin; false for other fields.
+bool readGeometryField(NrrdParse& p, const std::string& field, const std::string& value) {
+  if (field == "spacings") {
+    const auto words = splitWords(value);
+    glm::dvec3 s;
+    if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
+        !parseNumber(words[2], s.z) || !(s.x > 0 && s.y > 0 && s.z > 0) || !std::isfinite(s.x) ||
+        !std::isfinite(s.y) || !std::isfinite(s.z))
+      throw p.bad(field, value, "3 finite numbers > 0");
+    p.h.spacings = s;
+  } else if (field == "space directions") {
+    readSpaceDirections(p, field, value);
+  } else if (field == "space origin") {
+    const auto v = parseVector(value);
+    if (!v || !std::isfinite(v->x) || !std::isfinite(v->y) || !std::isfinite(v->z))
+      throw p.bad(field, value, "a vector such as (0,0,0)");
+    p.h.origin = *v;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+/// Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector, list,
+/// time, ...) says an axis holds components or samples that are not a spatial axis.
+void checkKinds(const NrrdParse& p, const std::string& field, const std::string& value) {
+  const auto words = splitWords(value);
+  if (words.size() != 3) throw p.bad(field, value, "3 kinds, one per axis, such as 'domain domain domain'");
+  for (int a = 0; a < 3; ++a) {
+    const std::string k = lower(words[std::size_t(a)]);
+    if (k != "domain" && k != "space" && k != "none" && k != "???")
+      throw InputError(quoted(p.path) + ": 'kinds' field '" + value + "': axis " + std::to_string(a) + " is '" +
+                       words[std::size_t(a)] +
+                       "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
+  }
+}
+
+/// kinds, byte skip, line skip, data file. Other fields (centers, labels, units, space,
+/// measurement frame...) do not affect the samples of a scalar volume.
+void readLayoutField(NrrdParse& p, const std::string& field, const std::string& value) {
+  NrrdHeader& h = p.h;
+  if (field == "kinds") {
+    checkKinds(p, field, value);
+  } else if (field == "byte skip") {
+    if (!parseNumber(value, h.byteSkip) || h.byteSkip < -1) throw p.bad(field, value, "an integer >= -1");
+  } else if (field == "line skip") {
+    if (!parseNumber(value, h.lineSkip) || h.lineSkip < 0) throw p.bad(field, value, "an integer >= 0");
+  } else if (field == "data file" || field == "datafile") {
+    if (value.empty()) throw p.bad(field, value, "a file name");
+    if (value.rfind("LIST", 0) == 0 || splitWords(value).size() != 1)
+      throw InputError(quoted(p.path) + ": 'data file: " + value +
+                       "' names several files (LIST or a pattern); only a single data file is supported");
+    h.dataFile = value;
+  }
+}
+
+/// One header line (not the magic): a comment, a key/value pair or a field.
+void readHeaderLine(NrrdParse& p, const std::string& line) {
+  if (line[0] == '#') return;
+  if (line.find(":=") != std::string::npos) return;  // key/value pairs carry no geometry
+  const auto colon = line.find(':');
+  if (colon == std::string::npos)
+    throw InputError(quoted(p.path) + ": bad header line '" + line + "' (expected 'field: value')");
+  const std::string field = lower(trim(std::string_view(line).substr(0, colon)));
+  const std::string value = trim(std::string_view(line).substr(colon + 1));
+  if (!readSampleField(p, field, value) && !readGeometryField(p, field, value)) readLayoutField(p, field, value);
+}
+
+/// The required fields, and the combinations a reader cannot use.
+void checkRequiredFields(NrrdParse& p) {
+  NrrdHeader& h = p.h;
+  const std::string name = quoted(p.path);
+  if (!h.type) throw InputError(name + ": missing required field 'type'");
+  if (!p.sawDimension) throw InputError(name + ": missing required field 'dimension'");
+  if (!h.sizes) throw InputError(name + ": missing required field 'sizes'");
+  if (!p.sawEncoding) throw InputError(name + ": missing required field 'encoding'");
+  if (!h.bigEndian) {
+    if (scalarTypeSize(*h.type) > 1)
+      throw InputError(name + ": missing required field 'endian' (needed for " + std::string(toString(*h.type)) +
+                       " data)");
+    h.bigEndian = false;
+  }
+  if (h.encoding == "gzip" && h.byteSkip == -1)
+    throw InputError(name + ": 'byte skip: -1' is only allowed with raw encoding");
+}
+
+NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
+  NrrdParse p{path, {}};
+  std::size_t pos = 0;
+  bool first = true;
   while (pos < text.size()) {
     auto end = text.find('\n', pos);
     const bool lastLine = end == std::string::npos;
@@ -362,119 +517,11 @@ NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
       continue;
     }
     if (line.empty()) break;  // the blank line that ends an attached header
-    if (line[0] == '#') continue;
-    if (line.find(":=") != std::string::npos) continue;  // key/value pairs carry no geometry
-    const auto colon = line.find(':');
-    if (colon == std::string::npos)
-      throw InputError(quoted(path) + ": bad header line '" + line + "' (expected 'field: value')");
-    const std::string field = lower(trim(std::string_view(line).substr(0, colon)));
-    const std::string value = trim(std::string_view(line).substr(colon + 1));
-
-    if (field == "type") {
-      h.type = nrrdType(value);
-      if (!h.type)
-        throw bad(field, value,
-                  "one of uchar, signed char, short, ushort, int, uint, float, double or their "
-                  "uint8/int16/... spellings; 64-bit integers and 'block' are not supported");
-    } else if (field == "dimension") {
-      if (!parseNumber(value, h.dimension)) throw bad(field, value, "an integer");
-      if (h.dimension != 3) throw bad(field, value, "3: nyqvol loads scalar 3D volumes");
-      sawDimension = true;
-    } else if (field == "sizes") {
-      const auto words = splitWords(value);
-      glm::ivec3 s;
-      if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
-          !parseNumber(words[2], s.z) || s.x < 1 || s.y < 1 || s.z < 1)
-        throw bad(field, value, "3 positive integers");
-      h.sizes = s;
-    } else if (field == "endian") {
-      const std::string e = lower(value);
-      if (e == "little") h.bigEndian = false;
-      else if (e == "big") h.bigEndian = true;
-      else throw bad(field, value, "little or big");
-    } else if (field == "encoding") {
-      const std::string e = lower(value);
-      if (e == "raw") h.encoding = "raw";
-      else if (e == "gzip" || e == "gz") h.encoding = "gzip";
-      else
-        throw InputError(quoted(path) + ": unsupported encoding '" + value + "' (allowed: raw, gzip)");
-      sawEncoding = true;
-    } else if (field == "spacings") {
-      const auto words = splitWords(value);
-      glm::dvec3 s;
-      if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
-          !parseNumber(words[2], s.z) || !(s.x > 0 && s.y > 0 && s.z > 0) || !std::isfinite(s.x) ||
-          !std::isfinite(s.y) || !std::isfinite(s.z))
-        throw bad(field, value, "3 finite numbers > 0");
-      h.spacings = s;
-    } else if (field == "space directions") {
-      const auto parts = splitVectors(value);
-      if (parts.size() != 3) throw bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
-      glm::dvec3 lengths;
-      for (int a = 0; a < 3; ++a) {
-        const auto v = parseVector(parts[a]);
-        if (!v) throw bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
-        const double len = glm::length(*v);
-        if (!std::isfinite(len) || !(len > 0.0)) throw bad(field, value, "non-zero finite vectors");
-        // A Volume built from a file has a diagonal transform: a rotation (or an axis swap)
-        // cannot be kept, so it is refused rather than dropped; a negative entry is kept as a
-        // mirrored axis.
-        constexpr double kAxisAlignedTolerance = 1e-9;  // relative; beyond rounding of printed values
-        for (int b = 0; b < 3; ++b)
-          if (b != a && std::abs((*v)[b]) > kAxisAlignedTolerance * len)
-            throw InputError(quoted(path) + ": 'space directions' " + value +
-                             " are not axis aligned (axis " + std::to_string(a) + " is " + parts[a] +
-                             "); only diagonal directions, positive or negative, are supported");
-        lengths[a] = len;
-        h.mirrored[a] = (*v)[a] < 0.0;
-      }
-      h.directionLengths = lengths;
-    } else if (field == "kinds") {
-      // Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector,
-      // list, time, ...) says an axis holds components or samples that are not a spatial axis.
-      const auto words = splitWords(value);
-      if (words.size() != 3) throw bad(field, value, "3 kinds, one per axis, such as 'domain domain domain'");
-      for (int a = 0; a < 3; ++a) {
-        const std::string k = lower(words[std::size_t(a)]);
-        if (k != "domain" && k != "space" && k != "none" && k != "???")
-          throw InputError(quoted(path) + ": 'kinds' field '" + value + "': axis " + std::to_string(a) + " is '" +
-                           words[std::size_t(a)] +
-                           "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
-      }
-    } else if (field == "space origin") {
-      const auto v = parseVector(value);
-      if (!v || !std::isfinite(v->x) || !std::isfinite(v->y) || !std::isfinite(v->z))
-        throw bad(field, value, "a vector such as (0,0,0)");
-      h.origin = *v;
-    } else if (field == "byte skip") {
-      if (!parseNumber(value, h.byteSkip) || h.byteSkip < -1) throw bad(field, value, "an integer >= -1");
-    } else if (field == "line skip") {
-      if (!parseNumber(value, h.lineSkip) || h.lineSkip < 0) throw bad(field, value, "an integer >= 0");
-    } else if (field == "data file" || field == "datafile") {
-      if (value.empty()) throw bad(field, value, "a file name");
-      if (value.rfind("LIST", 0) == 0 || splitWords(value).size() != 1)
-        throw InputError(quoted(path) + ": 'data file: " + value +
-                         "' names several files (LIST or a pattern); only a single data file is supported");
-      h.dataFile = value;
-    }
-    // Other fields (centers, labels, units, space, measurement frame...) do not affect the
-    // samples of a scalar volume.
+    readHeaderLine(p, line);
   }
-  h.dataOffset = pos;
-
-  if (!h.type) throw InputError(quoted(path) + ": missing required field 'type'");
-  if (!sawDimension) throw InputError(quoted(path) + ": missing required field 'dimension'");
-  if (!h.sizes) throw InputError(quoted(path) + ": missing required field 'sizes'");
-  if (!sawEncoding) throw InputError(quoted(path) + ": missing required field 'encoding'");
-  if (!h.bigEndian) {
-    if (scalarTypeSize(*h.type) > 1)
-      throw InputError(quoted(path) + ": missing required field 'endian' (needed for " +
-                       std::string(toString(*h.type)) + " data)");
-    h.bigEndian = false;
-  }
-  if (h.encoding == "gzip" && h.byteSkip == -1)
-    throw InputError(quoted(path) + ": 'byte skip: -1' is only allowed with raw encoding");
-  return h;
+  p.h.dataOffset = pos;
+  checkRequiredFields(p);
+  return p.h;
 }
 
 struct InflateStream {

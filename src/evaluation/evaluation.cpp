@@ -1,9 +1,12 @@
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/core/memory.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/output/plot.h>
 #include <nyqvol/output/report_folder.h>
+
+#include "render/camera_json.h"
 
 #include <nlohmann/json.hpp>
 
@@ -20,13 +23,6 @@ namespace nyqvol {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string formatNumber(double x) {
-  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.6g", x);
-  return buf;
-}
 
 RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy) {
   RenderOptions o;
@@ -96,45 +92,56 @@ void checkComparisonWork(const RayCaster& caster, const Camera& camera, int widt
   std::snprintf(largest, sizeof largest, "%.3g", t.largestRun);
   checkSamples(t.all, config.maxSamples,
                "comparison of " + std::to_string(renders) + " renders at " + std::to_string(width) + "x" +
-                   std::to_string(height) + " (truth step " + formatNumber(config.truthStepVoxels) +
+                   std::to_string(height) + " (truth step " + formatShort(config.truthStepVoxels) +
                    " voxels, --truth-step, with up to " + std::to_string(config.maxTruthRefinements) +
                    " refinements, --truth-refinements: about " + chain + " samples" +
                    (runs ? "; largest sweep run '" + t.largestLabel + "': about " + largest + " samples" : "") + ")");
+}
+
+void checkSweepConfig(const SweepConfig& config) {
+  if (!(config.truthStepVoxels > 0.0) || !std::isfinite(config.truthStepVoxels))
+    throw std::invalid_argument("truth step " + formatShort(config.truthStepVoxels) + ": must be positive");
+  for (double s : config.uniformSteps)
+    if (!(s > 0.0) || !std::isfinite(s))
+      throw std::invalid_argument("uniform step " + formatShort(s) + ": must be positive and finite");
+  if (config.maxTruthRefinements < 0 || config.maxTruthRefinements > kMaxTruthRefinements)
+    throw std::invalid_argument("truth refinements " + std::to_string(config.maxTruthRefinements) +
+                                " (SweepConfig::maxTruthRefinements, --truth-refinements): must be 0 to " +
+                                std::to_string(kMaxTruthRefinements) + " (each doubles the truth's work)");
+}
+
+/// One render of the sweep, before it runs.
+struct Planned {
+  std::string mode, label;
+  StepPolicy policy;
+  double q = 0;
+  int window = 0;
+};
+
+/// The sweep's renders in the order they run (and appear in the report).
+std::vector<Planned> planSweep(const SweepConfig& config) {
+  std::vector<Planned> plan;
+  for (double s : config.uniformSteps) plan.push_back({"uniform", "uniform-" + formatShort(s), UniformStep{s}});
+  for (double s : config.preintegratedSteps)
+    plan.push_back({"preintegrated", "preintegrated-" + formatShort(s), PreintegratedStep{s}});
+  for (double q : config.oversampling) {
+    if (config.global)
+      plan.push_back({"global", "global-q" + formatShort(q), GlobalNyquistStep{q, config.minStepVoxels}, q});
+    if (config.kraus) plan.push_back({"kraus", "kraus-q" + formatShort(q), KrausStep{q, config.minStepVoxels}, q});
+    for (int w : config.windows)
+      plan.push_back({"adaptive", "adaptive-q" + formatShort(q) + "-W" + std::to_string(w),
+                      AdaptiveStep{q, w, config.minStepVoxels}, q, w});
+  }
+  if (plan.empty()) throw std::invalid_argument("the sweep is empty: give uniform steps or oversampling factors");
+  return plan;
 }
 
 }  // namespace
 
 Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
                          const SweepConfig& config, const SweepProgress& progress) {
-  if (!(config.truthStepVoxels > 0.0) || !std::isfinite(config.truthStepVoxels))
-    throw std::invalid_argument("truth step " + formatNumber(config.truthStepVoxels) + ": must be positive");
-  for (double s : config.uniformSteps)
-    if (!(s > 0.0) || !std::isfinite(s))
-      throw std::invalid_argument("uniform step " + formatNumber(s) + ": must be positive and finite");
-  if (config.maxTruthRefinements < 0 || config.maxTruthRefinements > kMaxTruthRefinements)
-    throw std::invalid_argument("truth refinements " + std::to_string(config.maxTruthRefinements) +
-                                " (SweepConfig::maxTruthRefinements, --truth-refinements): must be 0 to " +
-                                std::to_string(kMaxTruthRefinements) + " (each doubles the truth's work)");
-
-  struct Planned {
-    std::string mode, label;
-    StepPolicy policy;
-    double q = 0;
-    int window = 0;
-  };
-  std::vector<Planned> plan;
-  for (double s : config.uniformSteps) plan.push_back({"uniform", "uniform-" + formatNumber(s), UniformStep{s}});
-  for (double s : config.preintegratedSteps)
-    plan.push_back({"preintegrated", "preintegrated-" + formatNumber(s), PreintegratedStep{s}});
-  for (double q : config.oversampling) {
-    if (config.global)
-      plan.push_back({"global", "global-q" + formatNumber(q), GlobalNyquistStep{q, config.minStepVoxels}, q});
-    if (config.kraus) plan.push_back({"kraus", "kraus-q" + formatNumber(q), KrausStep{q, config.minStepVoxels}, q});
-    for (int w : config.windows)
-      plan.push_back({"adaptive", "adaptive-q" + formatNumber(q) + "-W" + std::to_string(w),
-                      AdaptiveStep{q, w, config.minStepVoxels}, q, w});
-  }
-  if (plan.empty()) throw std::invalid_argument("the sweep is empty: give uniform steps or oversampling factors");
+  checkSweepConfig(config);
+  const std::vector<Planned> plan = planSweep(config);
   for (const Planned& p : plan) validate(optionsFor(config, p.policy));
   checkComparisonWork(caster, camera, width, height, config, plan.size(),
                       [&](std::size_t i) { return std::make_pair(plan[i].label, plan[i].policy); });
@@ -149,7 +156,7 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
 
   Comparison c;
   c.truthStepVoxels = config.truthStepVoxels;
-  auto truth = render("ground truth, uniform " + formatNumber(c.truthStepVoxels), UniformStep{c.truthStepVoxels});
+  auto truth = render("ground truth, uniform " + formatShort(c.truthStepVoxels), UniformStep{c.truthStepVoxels});
   c.truth = std::move(truth.image);
   c.truthStats = truth.stats;
   for (const Planned& p : plan) {
@@ -164,7 +171,7 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     run.image = std::move(r.image);
     c.runs.push_back(std::move(run));
   }
-  auto half = render("truth convergence, uniform " + formatNumber(c.truthStepVoxels / 2),
+  auto half = render("truth convergence, uniform " + formatShort(c.truthStepVoxels / 2),
                      UniformStep{c.truthStepVoxels / 2});
   auto score = [&] {
     c.bestSweepSnr = -std::numeric_limits<double>::infinity();
@@ -182,7 +189,7 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     c.truth = std::move(half.image);
     c.truthStats = half.stats;
     ++c.truthRefinements;
-    if (progress) progress(index, index + 1, "refining the truth: uniform " + formatNumber(c.truthStepVoxels / 2));
+    if (progress) progress(index, index + 1, "refining the truth: uniform " + formatShort(c.truthStepVoxels / 2));
     ++index;
     half = caster.render(camera, width, height, optionsFor(config, UniformStep{c.truthStepVoxels / 2}));
     score();
@@ -266,11 +273,11 @@ namespace {
 
 std::string csvRow(const SweepRun& r) {
   std::ostringstream o;
-  o << r.mode << ',' << r.label << ',' << formatNumber(r.stepVoxels) << ',' << formatNumber(r.oversampling) << ','
+  o << r.mode << ',' << r.label << ',' << formatShort(r.stepVoxels) << ',' << formatShort(r.oversampling) << ','
     << r.windowVoxels << ',' << r.stats.samples << ',' << r.stats.samplesNonzero << ','
-    << formatNumber(r.stats.renderSeconds) << ',' << formatNumber(r.errors.snr) << ','
-    << formatNumber(r.errors.psnr) << ',' << formatNumber(r.errors.rmse) << ',' << formatNumber(r.errors.maxAbsError)
-    << ',' << formatNumber(r.stats.meanStepVoxels);
+    << formatShort(r.stats.renderSeconds) << ',' << formatShort(r.errors.snr) << ','
+    << formatShort(r.errors.psnr) << ',' << formatShort(r.errors.rmse) << ',' << formatShort(r.errors.maxAbsError)
+    << ',' << formatShort(r.stats.meanStepVoxels);
   return o.str();
 }
 
@@ -321,8 +328,8 @@ Plot sweepPlot(const Comparison& c, const std::string& title, const std::string&
     }
     plot.series.push_back(sorted);
   }
-  plot.markers.push_back({false, c.truthConvergenceSnr, "truth convergence (" + formatNumber(c.truthStepVoxels) +
-                                                            " vs " + formatNumber(c.truthStepVoxels / 2) + ")", ""});
+  plot.markers.push_back({false, c.truthConvergenceSnr, "truth convergence (" + formatShort(c.truthStepVoxels) +
+                                                            " vs " + formatShort(c.truthStepVoxels / 2) + ")", ""});
   return plot;
 }
 
@@ -337,103 +344,126 @@ double sharedErrorScale(const Comparison& c) {
   return scale;
 }
 
+void writeImages(const Comparison& c, const fs::path& tmp, double scale) {
+  fs::create_directories(tmp / "images");
+  fs::create_directories(tmp / "errors");
+  writeImage(c.truth, tmp / "images" / "truth.png");
+  for (const SweepRun& r : c.runs) {
+    writeImage(r.image, tmp / "images" / (r.label + ".png"));
+    writeImage(errorImage(c.truth, r.image, scale), tmp / "errors" / (r.label + ".png"));
+  }
+}
+
+void writeCsv(const Comparison& c, const fs::path& path) {
+  std::string csv;
+  for (std::size_t i = 0; i < resultColumns().size(); ++i) csv += (i ? "," : "") + resultColumns()[i];
+  csv += "\n";
+  for (const SweepRun& r : c.runs) csv += csvRow(r) + "\n";
+  writeTextFile(path, csv);
+}
+
+nlohmann::json runJson(const SweepRun& r) {
+  return {{"mode", r.mode}, {"label", r.label}, {"step_voxels", r.stepVoxels},
+          {"oversampling", r.oversampling}, {"window_voxels", r.windowVoxels},
+          {"samples", r.stats.samples}, {"samples_nonzero", r.stats.samplesNonzero},
+          {"seconds", r.stats.renderSeconds}, {"snr_db", jsonNumber(r.errors.snr)},
+          {"psnr_db", jsonNumber(r.errors.psnr)}, {"rmse", r.errors.rmse},
+          {"max_abs_error", r.errors.maxAbsError}, {"mean_step_voxels", r.stats.meanStepVoxels},
+          {"stats", nlohmann::json::parse(r.stats.toJson())}};
+}
+
+void writeJson(const Comparison& c, const ReportInfo& info, const Dominance& dom, const fs::path& path) {
+  nlohmann::ordered_json j;
+  j["scene"] = {{"volume", info.volume}, {"transfer_function", info.transferFunction},
+                {"camera", info.camera ? detail::cameraJson(*info.camera) : nlohmann::json()},
+                {"width", info.width}, {"height", info.height}, {"command", info.commandLine}};
+  j["truth"] = {{"step_voxels", c.truthStepVoxels},
+                {"convergence_snr_db", jsonNumber(c.truthConvergenceSnr)},
+                {"refinements", c.truthRefinements},
+                {"good_enough", c.truthGoodEnough},
+                {"best_sweep_snr_db", jsonNumber(c.bestSweepSnr)},
+                {"margin_db", kTruthMarginDb},
+                {"samples", c.truthStats.samples},
+                {"seconds", c.truthStats.renderSeconds}};
+  nlohmann::json runs = nlohmann::json::array();
+  for (const SweepRun& r : c.runs) runs.push_back(runJson(r));
+  j["runs"] = runs;
+  j["adaptive_dominates_uniform"] = {{"uniform_points_compared", dom.compared},
+                                     {"dominated", dom.dominated}, {"holds", dom.holds()}};
+  writeTextFile(path, j.dump(2) + "\n");
+}
+
+void writePlots(const Comparison& c, const fs::path& tmp) {
+  writePlot(sweepPlot(c, "SNR against samples with tau > 0 (paper Fig. 6)", "samples_nonzero",
+                      [](const SweepRun& r) { return double(r.stats.samplesNonzero); }),
+            tmp / "snr_vs_samples.svg");
+  writePlot(sweepPlot(c, "SNR against render time", "seconds",
+                      [](const SweepRun& r) { return r.stats.renderSeconds; }),
+            tmp / "snr_vs_seconds.svg");
+}
+
+/// The page's head and its paragraphs on the scene, the truth and the fronts.
+void writeHtmlSummary(std::ostream& h, const Comparison& c, const ReportInfo& info, const Dominance& dom) {
+  h << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nyqvol compare: "
+    << htmlEscape(info.volume) << "</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1400px}"
+       "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}"
+       "th{background:#eee}td.l{text-align:left}.grid{display:flex;flex-wrap:wrap;gap:12px}"
+       ".cell{text-align:center;font-size:12px}.cell img{background:#000;display:block;width:"
+    << std::min(info.width, 256) << "px;image-rendering:pixelated}</style></head><body>\n";
+  h << "<h1>nyqvol compare</h1>\n<p>Volume <b>" << htmlEscape(info.volume) << "</b>, transfer function <b>"
+    << htmlEscape(info.transferFunction) << "</b>, " << info.width << "x" << info.height << " pixels.<br>"
+    << "Command: <code>" << htmlEscape(info.commandLine) << "</code></p>\n";
+  h << "<p>Ground truth: uniform step " << formatShort(c.truthStepVoxels) << " voxels"
+    << (c.truthRefinements ? " (refined " + std::to_string(c.truthRefinements) + "x automatically)" : "")
+    << "; its convergence against step " << formatShort(c.truthStepVoxels / 2) << ": <b>"
+    << formatShort(c.truthConvergenceSnr) << " dB</b>, best sweep result " << formatShort(c.bestSweepSnr)
+    << " dB — " << (c.truthGoodEnough ? "good enough" : "<b>NOT</b> good enough")
+    << " (CONVENTIONS: at least " << formatShort(kTruthMarginDb) << " dB better).</p>\n";
+  h << "<p>Adaptive front dominates uniform's on " << dom.dominated << " of " << dom.compared
+    << " comparable uniform points" << (dom.holds() ? " (dominates)." : ".") << "</p>\n";
+  h << "<div class=\"grid\"><img src=\"snr_vs_samples.svg\" width=\"640\"><img src=\"snr_vs_seconds.svg\" "
+       "width=\"640\"></div>\n";
+}
+
+/// The runs' table (the CSV's rows) and the grid of renders over their error images.
+void writeHtmlRuns(std::ostream& h, const Comparison& c, double scale) {
+  h << "<h2>Runs</h2>\n<table><tr>";
+  for (const std::string& col : resultColumns()) h << "<th>" << col << "</th>";
+  h << "</tr>\n";
+  for (const SweepRun& r : c.runs) {
+    std::stringstream row(csvRow(r));
+    std::string cell;
+    h << "<tr>";
+    for (int i = 0; std::getline(row, cell, ','); ++i) h << (i < 2 ? "<td class=\"l\">" : "<td>") << cell << "</td>";
+    h << "</tr>\n";
+  }
+  h << "</table>\n<h2>Images</h2>\n<p>Each render above its error image (max over channels of |truth - "
+       "render|, false colour; one scale for all: light yellow = "
+    << formatShort(scale) << " or more).</p>\n<div class=\"grid\">\n";
+  h << "<div class=\"cell\"><img src=\"images/truth.png\">truth (" << formatShort(c.truthStepVoxels) << ")</div>\n";
+  for (const SweepRun& r : c.runs)
+    h << "<div class=\"cell\"><img src=\"images/" << r.label << ".png\"><img src=\"errors/" << r.label << ".png\">"
+      << htmlEscape(r.label) << "<br>" << r.stats.samplesNonzero << " samples, " << formatShort(r.errors.snr)
+      << " dB</div>\n";
+  h << "</div>\n</body></html>\n";
+}
+
 }  // namespace
 
 void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& dirIn, bool overwrite) {
   ReportFolder folder(dirIn, overwrite);
   const fs::path& tmp = folder.staging();
   try {
-    fs::create_directories(tmp / "images");
-    fs::create_directories(tmp / "errors");
     const double scale = sharedErrorScale(c);
-    writeImage(c.truth, tmp / "images" / "truth.png");
-    for (const SweepRun& r : c.runs) {
-      writeImage(r.image, tmp / "images" / (r.label + ".png"));
-      writeImage(errorImage(c.truth, r.image, scale), tmp / "errors" / (r.label + ".png"));
-    }
-
-    std::string csv;
-    for (std::size_t i = 0; i < resultColumns().size(); ++i) csv += (i ? "," : "") + resultColumns()[i];
-    csv += "\n";
-    for (const SweepRun& r : c.runs) csv += csvRow(r) + "\n";
-    writeTextFile(tmp / "results.csv", csv);
-
-    const auto uniform = modeFront(c, "uniform"), adaptive = modeFront(c, "adaptive");
-    const Dominance dom = frontDominates(adaptive, uniform);
-    nlohmann::ordered_json j;
-    j["scene"] = {{"volume", info.volume}, {"transfer_function", info.transferFunction},
-                  {"camera", nlohmann::json::parse(info.camera.empty() ? "null" : info.camera)},
-                  {"width", info.width}, {"height", info.height}, {"command", info.commandLine}};
-    j["truth"] = {{"step_voxels", c.truthStepVoxels},
-                  {"convergence_snr_db", jsonNumber(c.truthConvergenceSnr)},
-                  {"refinements", c.truthRefinements},
-                  {"good_enough", c.truthGoodEnough},
-                  {"best_sweep_snr_db", jsonNumber(c.bestSweepSnr)},
-                  {"margin_db", kTruthMarginDb},
-                  {"samples", c.truthStats.samples},
-                  {"seconds", c.truthStats.renderSeconds}};
-    nlohmann::json runs = nlohmann::json::array();
-    for (const SweepRun& r : c.runs)
-      runs.push_back({{"mode", r.mode}, {"label", r.label}, {"step_voxels", r.stepVoxels},
-                      {"oversampling", r.oversampling}, {"window_voxels", r.windowVoxels},
-                      {"samples", r.stats.samples}, {"samples_nonzero", r.stats.samplesNonzero},
-                      {"seconds", r.stats.renderSeconds}, {"snr_db", jsonNumber(r.errors.snr)},
-                      {"psnr_db", jsonNumber(r.errors.psnr)}, {"rmse", r.errors.rmse},
-                      {"max_abs_error", r.errors.maxAbsError}, {"mean_step_voxels", r.stats.meanStepVoxels},
-                      {"stats", nlohmann::json::parse(r.stats.toJson())}});
-    j["runs"] = runs;
-    j["adaptive_dominates_uniform"] = {{"uniform_points_compared", dom.compared},
-                                       {"dominated", dom.dominated}, {"holds", dom.holds()}};
-    writeTextFile(tmp / "results.json", j.dump(2) + "\n");
-
-    writePlot(sweepPlot(c, "SNR against samples with tau > 0 (paper Fig. 6)", "samples_nonzero",
-                        [](const SweepRun& r) { return double(r.stats.samplesNonzero); }),
-              tmp / "snr_vs_samples.svg");
-    writePlot(sweepPlot(c, "SNR against render time", "seconds",
-                        [](const SweepRun& r) { return r.stats.renderSeconds; }),
-              tmp / "snr_vs_seconds.svg");
-
+    writeImages(c, tmp, scale);
+    writeCsv(c, tmp / "results.csv");
+    const Dominance dom = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
+    writeJson(c, info, dom, tmp / "results.json");
+    writePlots(c, tmp);
     std::ostringstream h;
-    h << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nyqvol compare: "
-      << htmlEscape(info.volume) << "</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1400px}"
-         "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}"
-         "th{background:#eee}td.l{text-align:left}.grid{display:flex;flex-wrap:wrap;gap:12px}"
-         ".cell{text-align:center;font-size:12px}.cell img{background:#000;display:block;width:"
-      << std::min(info.width, 256) << "px;image-rendering:pixelated}</style></head><body>\n";
-    h << "<h1>nyqvol compare</h1>\n<p>Volume <b>" << htmlEscape(info.volume) << "</b>, transfer function <b>"
-      << htmlEscape(info.transferFunction) << "</b>, " << info.width << "x" << info.height << " pixels.<br>"
-      << "Command: <code>" << htmlEscape(info.commandLine) << "</code></p>\n";
-    h << "<p>Ground truth: uniform step " << formatNumber(c.truthStepVoxels) << " voxels"
-      << (c.truthRefinements ? " (refined " + std::to_string(c.truthRefinements) + "x automatically)" : "")
-      << "; its convergence against step " << formatNumber(c.truthStepVoxels / 2) << ": <b>"
-      << formatNumber(c.truthConvergenceSnr) << " dB</b>, best sweep result " << formatNumber(c.bestSweepSnr)
-      << " dB — " << (c.truthGoodEnough ? "good enough" : "<b>NOT</b> good enough")
-      << " (CONVENTIONS: at least " << formatNumber(kTruthMarginDb) << " dB better).</p>\n";
-    h << "<p>Adaptive front dominates uniform's on " << dom.dominated << " of " << dom.compared
-      << " comparable uniform points" << (dom.holds() ? " (dominates)." : ".") << "</p>\n";
-    h << "<div class=\"grid\"><img src=\"snr_vs_samples.svg\" width=\"640\"><img src=\"snr_vs_seconds.svg\" "
-         "width=\"640\"></div>\n";
-    h << "<h2>Runs</h2>\n<table><tr>";
-    for (const std::string& col : resultColumns()) h << "<th>" << col << "</th>";
-    h << "</tr>\n";
-    for (const SweepRun& r : c.runs) {
-      std::stringstream row(csvRow(r));
-      std::string cell;
-      h << "<tr>";
-      for (int i = 0; std::getline(row, cell, ','); ++i) h << (i < 2 ? "<td class=\"l\">" : "<td>") << cell << "</td>";
-      h << "</tr>\n";
-    }
-    h << "</table>\n<h2>Images</h2>\n<p>Each render above its error image (max over channels of |truth - "
-         "render|, false colour; one scale for all: light yellow = "
-      << formatNumber(scale) << " or more).</p>\n<div class=\"grid\">\n";
-    h << "<div class=\"cell\"><img src=\"images/truth.png\">truth (" << formatNumber(c.truthStepVoxels) << ")</div>\n";
-    for (const SweepRun& r : c.runs)
-      h << "<div class=\"cell\"><img src=\"images/" << r.label << ".png\"><img src=\"errors/" << r.label << ".png\">"
-        << htmlEscape(r.label) << "<br>" << r.stats.samplesNonzero << " samples, " << formatNumber(r.errors.snr)
-        << " dB</div>\n";
-    h << "</div>\n</body></html>\n";
+    writeHtmlSummary(h, c, info, dom);
+    writeHtmlRuns(h, c, scale);
     writeTextFile(tmp / "index.html", h.str());
-
     folder.commit();
   } catch (const std::exception& e) {
     if (dynamic_cast<const InputError*>(&e)) throw;

@@ -1,4 +1,5 @@
 #include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/output/colormap.h>
 
 #include <algorithm>
 #include <array>
@@ -15,22 +16,6 @@ namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 constexpr const char* kChannelNames = "RGBA";
-
-/// The error ramp: matplotlib's "magma" (BIDS colormap, CC0) sampled at t = 0, 1/8, ..., 1
-/// (table rows 0, 32, 64, 96, 128, 159, 191, 223, 255), except that t = 0 is pure black so that
-/// "no error" is unmistakable. The values are sRGB-encoded, as in matplotlib: interpolating them
-/// and decoding afterwards makes an 8-bit PNG of the error image look like the familiar ramp.
-constexpr std::array<std::array<double, 3>, 9> kMagmaSrgb = {{
-    {0.000000, 0.000000, 0.000000},
-    {0.113094, 0.065492, 0.276784},
-    {0.316654, 0.071690, 0.485380},
-    {0.512831, 0.148179, 0.507648},
-    {0.716387, 0.214982, 0.475290},
-    {0.899552, 0.314616, 0.391037},
-    {0.985693, 0.528148, 0.379371},
-    {0.997019, 0.762398, 0.528821},
-    {0.987053, 0.991438, 0.749504},
-}};
 
 std::string sizeText(const Image& image) {
   return std::to_string(image.width()) + "x" + std::to_string(image.height());
@@ -92,19 +77,6 @@ double snrFrom(const Sums& sums) {
   return 5.0 * std::log10(sums.truthSquared / sums.errorSquared);
 }
 
-glm::vec4 magma(double t) {
-  t = std::clamp(t, 0.0, 1.0);
-  const double position = t * double(kMagmaSrgb.size() - 1);
-  const std::size_t i = std::min(static_cast<std::size_t>(position), kMagmaSrgb.size() - 2);
-  const double f = position - double(i);
-  glm::vec4 colour(0.0f, 0.0f, 0.0f, 1.0f);
-  for (int c = 0; c < 3; ++c) {
-    const double encoded = kMagmaSrgb[i][c] + f * (kMagmaSrgb[i + 1][c] - kMagmaSrgb[i][c]);
-    colour[c] = srgbToLinear(static_cast<float>(encoded));
-  }
-  return colour;
-}
-
 }  // namespace
 
 ImageErrors compareImages(const Image& truth, const Image& test) {
@@ -160,7 +132,7 @@ Image errorImage(const Image& truth, const Image& test, double scale) {
     // A shared scale of 1/0 (a set whose largest error is 0) is infinite: any error is then full
     // scale and no error stays black, instead of 0 * inf = NaN.
     const double t = perPixel[i] == 0.0 ? 0.0 : std::isinf(scale) ? 1.0 : perPixel[i] * scale;
-    const glm::vec4 colour = magma(t);
+    const glm::vec4 colour(magmaColour(t), 1.0f);
     for (int c = 0; c < 4; ++c) out[i * 4 + c] = colour[c];
   }
   return picture;

@@ -1,4 +1,5 @@
 #include <nyqvol/core/io.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/output/plot.h>
 
 #include <algorithm>
@@ -73,10 +74,10 @@ std::string escapeXml(std::string_view text) {
   return out;
 }
 
+/// formatShort without "-0".
 std::string format(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", v);
-  return std::strcmp(buffer, "-0") == 0 ? "0" : buffer;
+  const std::string s = formatShort(v);
+  return s == "-0" ? "0" : s;
 }
 
 /// Pixel coordinates: finite, bounded, and without "-0" or sub-pixel exponent noise.
@@ -279,243 +280,315 @@ std::string attr(const char* name, const std::string& value) {
 
 }  // namespace
 
-std::string Plot::toSvg() const {
-  if (width < kMinSizePx || height < kMinSizePx)
-    throw std::invalid_argument("plot size " + std::to_string(width) + "x" + std::to_string(height) +
+namespace {
+
+/// Where the plot area lies on the page and the two axes mapped onto it.
+struct Frame {
+  double w = 0, h = 0;
+  double left = 0, right = 0, top = 0, bottom = 0;
+  Axis x, y;
+};
+
+/// A reference line's label, written after the clipped group so that it is never cut off.
+struct Note {
+  double x, y;
+  const char* anchor;
+  std::string text, colour;
+};
+
+/// Points sampled along the drawn lines and markers: where ink is, for placing the legend.
+using Ink = std::vector<std::pair<double, double>>;
+
+void validate(const Plot& plot) {
+  if (plot.width < kMinSizePx || plot.height < kMinSizePx)
+    throw std::invalid_argument("plot size " + std::to_string(plot.width) + "x" + std::to_string(plot.height) +
                                 ": width and height must be at least " + std::to_string(kMinSizePx) + " px");
-  for (std::size_t i = 0; i < series.size(); ++i)
-    if (series[i].x.size() != series[i].y.size())
-      throw std::invalid_argument("plot series " + std::to_string(i) + " ('" + series[i].label +
-                                  "'): x has " + std::to_string(series[i].x.size()) + " values but y has " +
-                                  std::to_string(series[i].y.size()) + "; they must have the same length");
+  for (std::size_t i = 0; i < plot.series.size(); ++i) {
+    const PlotSeries& s = plot.series[i];
+    if (s.x.size() != s.y.size())
+      throw std::invalid_argument("plot series " + std::to_string(i) + " ('" + s.label + "'): x has " +
+                                  std::to_string(s.x.size()) + " values but y has " +
+                                  std::to_string(s.y.size()) + "; they must have the same length");
+  }
+}
 
-  const double w = width, h = height;
-  const double left = std::min(80.0, 0.25 * w);
-  const double right = w - std::min(24.0, 0.08 * w);
-  const double top = title.empty() ? std::min(20.0, 0.08 * h) : std::min(40.0, 0.15 * h);
-  const double bottom = h - std::min(60.0, 0.2 * h);
-
-  Axis xAxis, yAxis;
-  xAxis.log = logX;
-  yAxis.log = logY;
-  xAxis.pixelLo = left;
-  xAxis.pixelHi = right;
-  yAxis.pixelLo = bottom;
-  yAxis.pixelHi = top;
+/// The plot area's margins and both axes' ranges (from the data, the markers and the given ends).
+Frame layOut(const Plot& plot) {
+  Frame f;
+  f.w = plot.width;
+  f.h = plot.height;
+  f.left = std::min(80.0, 0.25 * f.w);
+  f.right = f.w - std::min(24.0, 0.08 * f.w);
+  f.top = plot.title.empty() ? std::min(20.0, 0.08 * f.h) : std::min(40.0, 0.15 * f.h);
+  f.bottom = f.h - std::min(60.0, 0.2 * f.h);
+  f.x.log = plot.logX;
+  f.y.log = plot.logY;
+  f.x.pixelLo = f.left;
+  f.x.pixelHi = f.right;
+  f.y.pixelLo = f.bottom;
+  f.y.pixelHi = f.top;
 
   std::vector<double> xData, yData;
-  for (const PlotSeries& s : series)
+  for (const PlotSeries& s : plot.series)
     for (std::size_t i = 0; i < s.x.size(); ++i)
-      if (xAxis.accepts(s.x[i]) && yAxis.accepts(s.y[i])) {
-        xData.push_back(xAxis.toAxis(s.x[i]));
-        yData.push_back(yAxis.toAxis(s.y[i]));
+      if (f.x.accepts(s.x[i]) && f.y.accepts(s.y[i])) {
+        xData.push_back(f.x.toAxis(s.x[i]));
+        yData.push_back(f.y.toAxis(s.y[i]));
       }
   // Reference lines are usually the point of the plot: keep them in view.
-  for (const PlotMarker& m : markers) {
-    const Axis& axis = m.vertical ? xAxis : yAxis;
+  for (const PlotMarker& m : plot.markers) {
+    const Axis& axis = m.vertical ? f.x : f.y;
     if (axis.accepts(m.position)) (m.vertical ? xData : yData).push_back(axis.toAxis(m.position));
   }
-  chooseRange(xAxis, "x", xMin, xMax, xData);
-  chooseRange(yAxis, "y", yMin, yMax, yData);
+  chooseRange(f.x, "x", plot.xMin, plot.xMax, xData);
+  chooseRange(f.y, "y", plot.yMin, plot.yMax, yData);
+  return f;
+}
 
-  // Every plot of one size has the same plot area, so a shared id is harmless when several SVGs
-  // are inlined into one page.
-  const std::string clipId = "nyqvol-plot-area-" + std::to_string(width) + "x" + std::to_string(height);
-  SvgWriter svg;
+void writeHeader(SvgWriter& svg, const Plot& plot, const Frame& f, const std::string& clipId) {
+  const std::string width = std::to_string(plot.width), height = std::to_string(plot.height);
   svg.line("<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
-  svg.line("<svg xmlns=\"http://www.w3.org/2000/svg\"" + attr("width", std::to_string(width)) +
-           attr("height", std::to_string(height)) +
-           attr("viewBox", "0 0 " + std::to_string(width) + " " + std::to_string(height)) +
-           attr("font-family", "sans-serif") + ">");
-  svg.line("<defs><clipPath" + attr("id", clipId) + "><rect" + attr("x", px(left)) + attr("y", px(top)) +
-           attr("width", px(right - left)) + attr("height", px(bottom - top)) + "/></clipPath></defs>");
-  svg.line("<rect x=\"0\" y=\"0\"" + attr("width", std::to_string(width)) +
-           attr("height", std::to_string(height)) + " fill=\"white\"/>");
+  svg.line("<svg xmlns=\"http://www.w3.org/2000/svg\"" + attr("width", width) + attr("height", height) +
+           attr("viewBox", "0 0 " + width + " " + height) + attr("font-family", "sans-serif") + ">");
+  svg.line("<defs><clipPath" + attr("id", clipId) + "><rect" + attr("x", px(f.left)) + attr("y", px(f.top)) +
+           attr("width", px(f.right - f.left)) + attr("height", px(f.bottom - f.top)) +
+           "/></clipPath></defs>");
+  svg.line("<rect x=\"0\" y=\"0\"" + attr("width", width) + attr("height", height) + " fill=\"white\"/>");
+}
 
-  const std::vector<Tick> xTicks = ticksFor(xAxis, right - left, 80.0);
-  const std::vector<Tick> yTicks = ticksFor(yAxis, bottom - top, 50.0);
-
+void writeGrid(SvgWriter& svg, const Frame& f, const std::vector<Tick>& xTicks, const std::vector<Tick>& yTicks) {
   svg.line("<g stroke-width=\"1\">");
   for (const Tick& t : xTicks) {
-    const std::string x = px(xAxis.pixelAtAxis(t.position));
-    svg.line("<line" + attr("x1", x) + attr("y1", px(top)) + attr("x2", x) + attr("y2", px(bottom)) +
+    const std::string x = px(f.x.pixelAtAxis(t.position));
+    svg.line("<line" + attr("x1", x) + attr("y1", px(f.top)) + attr("x2", x) + attr("y2", px(f.bottom)) +
              attr("stroke", t.label.empty() ? "#f2f2f2" : "#e0e0e0") + "/>");
   }
   for (const Tick& t : yTicks) {
-    const std::string y = px(yAxis.pixelAtAxis(t.position));
-    svg.line("<line" + attr("x1", px(left)) + attr("y1", y) + attr("x2", px(right)) + attr("y2", y) +
+    const std::string y = px(f.y.pixelAtAxis(t.position));
+    svg.line("<line" + attr("x1", px(f.left)) + attr("y1", y) + attr("x2", px(f.right)) + attr("y2", y) +
              attr("stroke", t.label.empty() ? "#f2f2f2" : "#e0e0e0") + "/>");
   }
   svg.line("</g>");
+}
 
-  svg.line("<g" + attr("clip-path", "url(#" + clipId + ")") + ">");
+/// The series' points in pixels, split into runs at the points an axis cannot show.
+std::vector<std::vector<std::pair<double, double>>> pixelRuns(const PlotSeries& s, const Frame& f, Ink& points) {
+  std::vector<std::vector<std::pair<double, double>>> runs(1);
+  for (std::size_t i = 0; i < s.x.size(); ++i) {
+    if (f.x.accepts(s.x[i]) && f.y.accepts(s.y[i])) {
+      const std::pair<double, double> p{f.x.toPixel(s.x[i]), f.y.toPixel(s.y[i])};
+      points.push_back(p);
+      runs.back().push_back(p);
+    } else if (!runs.back().empty()) {
+      runs.emplace_back();
+    }
+  }
+  return runs;
+}
+
+void writeSeriesLine(SvgWriter& svg, const PlotSeries& s, const std::string& colour,
+                     const std::vector<std::pair<double, double>>& run, Ink& drawn) {
+  if (run.size() < 2) return;  // a lone point is shown by its marker, if any
+  for (std::size_t i = 1; i < run.size(); ++i)
+    for (int k = 0; k <= kLegendProbesPerSegment; ++k) {
+      const double f = double(k) / kLegendProbesPerSegment;
+      drawn.push_back({run[i - 1].first + f * (run[i].first - run[i - 1].first),
+                       run[i - 1].second + f * (run[i].second - run[i - 1].second)});
+    }
+  std::string coordinates;
+  for (const auto& [x, y] : run) coordinates += (coordinates.empty() ? "" : " ") + px(x) + "," + px(y);
+  svg.line("<polyline class=\"series-line\" fill=\"none\"" + attr("stroke", colour) + " stroke-width=\"1.5\"" +
+           " stroke-linejoin=\"round\"" + (s.dashed ? attr("stroke-dasharray", kSeriesDash) : "") +
+           attr("points", coordinates) + "/>");
+}
+
+/// Draws every series; returns their colours, in order, and adds where they drew to `drawn`.
+std::vector<std::string> writeSeries(SvgWriter& svg, const Plot& plot, const Frame& f, Ink& drawn) {
   std::size_t nextPalette = 0;
   std::vector<std::string> colours;
-  std::vector<std::pair<double, double>> drawn;  // where ink is, for placing the legend
-  for (const PlotSeries& s : series) {
+  for (const PlotSeries& s : plot.series) {
     const std::string colour =
         escapeXml(s.color.empty() ? kPalette[nextPalette++ % kPalette.size()] : s.color);
     colours.push_back(colour);
-    std::vector<std::pair<double, double>> points;
-    std::vector<std::vector<std::pair<double, double>>> runs(1);
-    for (std::size_t i = 0; i < s.x.size(); ++i) {
-      if (xAxis.accepts(s.x[i]) && yAxis.accepts(s.y[i])) {
-        const std::pair<double, double> p{xAxis.toPixel(s.x[i]), yAxis.toPixel(s.y[i])};
-        points.push_back(p);
-        runs.back().push_back(p);
-      } else if (!runs.back().empty()) {
-        runs.emplace_back();
-      }
-    }
+    Ink points;
+    const auto runs = pixelRuns(s, f, points);
     if (s.markers) drawn.insert(drawn.end(), points.begin(), points.end());
     if (s.lines)
-      for (const auto& run : runs) {
-        if (run.size() < 2) continue;  // a lone point is shown by its marker, if any
-        for (std::size_t i = 1; i < run.size(); ++i)
-          for (int k = 0; k <= kLegendProbesPerSegment; ++k) {
-            const double f = double(k) / kLegendProbesPerSegment;
-            drawn.push_back({run[i - 1].first + f * (run[i].first - run[i - 1].first),
-                             run[i - 1].second + f * (run[i].second - run[i - 1].second)});
-          }
-        std::string coordinates;
-        for (const auto& [x, y] : run) coordinates += (coordinates.empty() ? "" : " ") + px(x) + "," + px(y);
-        svg.line("<polyline class=\"series-line\" fill=\"none\"" + attr("stroke", colour) +
-                 " stroke-width=\"1.5\"" + " stroke-linejoin=\"round\"" +
-                 (s.dashed ? attr("stroke-dasharray", kSeriesDash) : "") + attr("points", coordinates) +
-                 "/>");
-      }
+      for (const auto& run : runs) writeSeriesLine(svg, s, colour, run, drawn);
     if (s.markers)
       for (const auto& [x, y] : points)
         svg.line("<circle class=\"series-marker\"" + attr("cx", px(x)) + attr("cy", px(y)) +
                  attr("r", format(kMarkerRadiusPx)) + attr("fill", colour) + "/>");
   }
-  struct Note {
-    double x, y;
-    const char* anchor;
-    std::string text, colour;
-  };
+  return colours;
+}
+
+/// Draws the reference lines that fall inside the plot; returns their labels, to be drawn unclipped.
+std::vector<Note> writeMarkers(SvgWriter& svg, const Plot& plot, const Frame& f) {
   std::vector<Note> notes;
-  for (const PlotMarker& m : markers) {
-    const Axis& axis = m.vertical ? xAxis : yAxis;
+  for (const PlotMarker& m : plot.markers) {
+    const Axis& axis = m.vertical ? f.x : f.y;
     if (!axis.accepts(m.position) || !axis.inside(axis.toAxis(m.position))) continue;
     const std::string colour = escapeXml(m.color.empty() ? kMarkerColour : m.color);
     const double p = axis.toPixel(m.position);
     if (m.vertical) {
-      svg.line("<line class=\"reference\"" + attr("x1", px(p)) + attr("y1", px(top)) + attr("x2", px(p)) +
-               attr("y2", px(bottom)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
+      svg.line("<line class=\"reference\"" + attr("x1", px(p)) + attr("y1", px(f.top)) + attr("x2", px(p)) +
+               attr("y2", px(f.bottom)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
                attr("stroke-dasharray", kReferenceDash) + "/>");
       // Labels go on the side with room: left of lines in the right quarter of the plot.
-      const bool flip = p > left + 0.75 * (right - left);
-      notes.push_back({flip ? p - 4 : p + 4, top + 14, flip ? "end" : "start", m.label, colour});
+      const bool flip = p > f.left + 0.75 * (f.right - f.left);
+      notes.push_back({flip ? p - 4 : p + 4, f.top + 14, flip ? "end" : "start", m.label, colour});
     } else {
-      svg.line("<line class=\"reference\"" + attr("x1", px(left)) + attr("y1", px(p)) +
-               attr("x2", px(right)) + attr("y2", px(p)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
+      svg.line("<line class=\"reference\"" + attr("x1", px(f.left)) + attr("y1", px(p)) +
+               attr("x2", px(f.right)) + attr("y2", px(p)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
                attr("stroke-dasharray", kReferenceDash) + "/>");
-      notes.push_back({left + 6, p - top < 16 ? p + 14 : p - 4, "start", m.label, colour});
+      notes.push_back({f.left + 6, p - f.top < 16 ? p + 14 : p - 4, "start", m.label, colour});
     }
   }
-  svg.line("</g>");
+  return notes;
+}
+
+void writeNotes(SvgWriter& svg, const std::vector<Note>& notes) {
   for (const Note& n : notes)
     if (!n.text.empty())
       svg.line("<text class=\"reference-label\"" + attr("x", px(n.x)) + attr("y", px(n.y)) +
-               attr("text-anchor", n.anchor) + attr("font-size", format(kTickFontPx)) +
-               attr("fill", n.colour) + ">" + escapeXml(n.text) + "</text>");
+               attr("text-anchor", n.anchor) + attr("font-size", format(kTickFontPx)) + attr("fill", n.colour) +
+               ">" + escapeXml(n.text) + "</text>");
+}
 
-  svg.line("<rect" + attr("x", px(left)) + attr("y", px(top)) + attr("width", px(right - left)) +
-           attr("height", px(bottom - top)) + " fill=\"none\" stroke=\"#333333\" stroke-width=\"1\"/>");
+/// The plot area's border, the tick marks and the tick labels.
+void writeAxes(SvgWriter& svg, const Frame& f, const std::vector<Tick>& xTicks, const std::vector<Tick>& yTicks) {
+  svg.line("<rect" + attr("x", px(f.left)) + attr("y", px(f.top)) + attr("width", px(f.right - f.left)) +
+           attr("height", px(f.bottom - f.top)) + " fill=\"none\" stroke=\"#333333\" stroke-width=\"1\"/>");
 
   svg.line("<g stroke=\"#333333\" stroke-width=\"1\">");
   for (const Tick& t : xTicks) {
-    const std::string x = px(xAxis.pixelAtAxis(t.position));
-    svg.line("<line" + attr("x1", x) + attr("y1", px(bottom)) + attr("x2", x) +
-             attr("y2", px(bottom + (t.label.empty() ? kMinorTickPx : kMajorTickPx))) + "/>");
+    const std::string x = px(f.x.pixelAtAxis(t.position));
+    svg.line("<line" + attr("x1", x) + attr("y1", px(f.bottom)) + attr("x2", x) +
+             attr("y2", px(f.bottom + (t.label.empty() ? kMinorTickPx : kMajorTickPx))) + "/>");
   }
   for (const Tick& t : yTicks) {
-    const std::string y = px(yAxis.pixelAtAxis(t.position));
-    svg.line("<line" + attr("x1", px(left)) + attr("y1", y) +
-             attr("x2", px(left - (t.label.empty() ? kMinorTickPx : kMajorTickPx))) + attr("y2", y) + "/>");
+    const std::string y = px(f.y.pixelAtAxis(t.position));
+    svg.line("<line" + attr("x1", px(f.left)) + attr("y1", y) +
+             attr("x2", px(f.left - (t.label.empty() ? kMinorTickPx : kMajorTickPx))) + attr("y2", y) + "/>");
   }
   svg.line("</g>");
 
   svg.line("<g" + attr("font-size", format(kTickFontPx)) + " fill=\"#222222\">");
   for (const Tick& t : xTicks)
     if (!t.label.empty())
-      svg.line("<text class=\"tick-label-x\"" + attr("x", px(xAxis.pixelAtAxis(t.position))) +
-               attr("y", px(bottom + kMajorTickPx + 13)) + " text-anchor=\"middle\">" + escapeXml(t.label) +
+      svg.line("<text class=\"tick-label-x\"" + attr("x", px(f.x.pixelAtAxis(t.position))) +
+               attr("y", px(f.bottom + kMajorTickPx + 13)) + " text-anchor=\"middle\">" + escapeXml(t.label) +
                "</text>");
   for (const Tick& t : yTicks)
     if (!t.label.empty())
-      svg.line("<text class=\"tick-label-y\"" + attr("x", px(left - kMajorTickPx - 3)) +
-               attr("y", px(yAxis.pixelAtAxis(t.position) + 4)) + " text-anchor=\"end\">" +
-               escapeXml(t.label) + "</text>");
+      svg.line("<text class=\"tick-label-y\"" + attr("x", px(f.left - kMajorTickPx - 3)) +
+               attr("y", px(f.y.pixelAtAxis(t.position) + 4)) + " text-anchor=\"end\">" + escapeXml(t.label) +
+               "</text>");
   svg.line("</g>");
+}
 
-  if (!title.empty())
-    svg.line("<text class=\"title\"" + attr("x", px(w / 2)) + attr("y", px(top * 0.6)) +
+void writeLabels(SvgWriter& svg, const Plot& plot, const Frame& f) {
+  if (!plot.title.empty())
+    svg.line("<text class=\"title\"" + attr("x", px(f.w / 2)) + attr("y", px(f.top * 0.6)) +
              " text-anchor=\"middle\"" + attr("font-size", format(kTitleFontPx)) +
-             " font-weight=\"bold\" fill=\"#111111\">" + escapeXml(title) + "</text>");
-  if (!xLabel.empty())
-    svg.line("<text class=\"axis-label-x\"" + attr("x", px((left + right) / 2)) +
-             attr("y", px(bottom + 0.72 * (h - bottom))) + " text-anchor=\"middle\"" +
-             attr("font-size", format(kLabelFontPx)) + " fill=\"#111111\">" + escapeXml(xLabel) + "</text>");
-  if (!yLabel.empty()) {
-    const std::string x = px(0.22 * left), y = px((top + bottom) / 2);
+             " font-weight=\"bold\" fill=\"#111111\">" + escapeXml(plot.title) + "</text>");
+  if (!plot.xLabel.empty())
+    svg.line("<text class=\"axis-label-x\"" + attr("x", px((f.left + f.right) / 2)) +
+             attr("y", px(f.bottom + 0.72 * (f.h - f.bottom))) + " text-anchor=\"middle\"" +
+             attr("font-size", format(kLabelFontPx)) + " fill=\"#111111\">" + escapeXml(plot.xLabel) + "</text>");
+  if (!plot.yLabel.empty()) {
+    const std::string x = px(0.22 * f.left), y = px((f.top + f.bottom) / 2);
     svg.line("<text class=\"axis-label-y\"" + attr("x", x) + attr("y", y) +
              attr("transform", "rotate(-90 " + x + " " + y + ")") + " text-anchor=\"middle\"" +
-             attr("font-size", format(kLabelFontPx)) + " fill=\"#111111\">" + escapeXml(yLabel) + "</text>");
+             attr("font-size", format(kLabelFontPx)) + " fill=\"#111111\">" + escapeXml(plot.yLabel) + "</text>");
   }
+}
 
+constexpr double kLegendRowPx = 18, kLegendSamplePx = 28, kLegendPadPx = 8;
+
+/// The corner for a legend box of this size that hides the least of the data, preferring top right on a tie.
+std::pair<double, double> legendCorner(const Frame& f, double boxWidth, double boxHeight, const Ink& drawn) {
+  const std::array<std::pair<double, double>, 4> corners = {{{f.right - 10 - boxWidth, f.top + 10},
+                                                             {f.left + 10, f.top + 10},
+                                                             {f.right - 10 - boxWidth, f.bottom - 10 - boxHeight},
+                                                             {f.left + 10, f.bottom - 10 - boxHeight}}};
+  std::pair<double, double> best = corners[0];
+  std::size_t fewest = std::numeric_limits<std::size_t>::max();
+  for (const auto& corner : corners) {
+    const double cx = corner.first, cy = corner.second;  // not a structured binding: clang 14 cannot capture one
+    const std::size_t hidden = std::count_if(drawn.begin(), drawn.end(), [&](const auto& p) {
+      return p.first >= cx && p.first <= cx + boxWidth && p.second >= cy && p.second <= cy + boxHeight;
+    });
+    if (hidden < fewest) {
+      fewest = hidden;
+      best = corner;
+    }
+  }
+  return best;
+}
+
+void writeLegendRow(SvgWriter& svg, const PlotSeries& s, const std::string& colour, double sx, double rowY) {
+  if (s.lines)
+    svg.line("<line class=\"legend-line\"" + attr("x1", px(sx)) + attr("y1", px(rowY)) +
+             attr("x2", px(sx + kLegendSamplePx)) + attr("y2", px(rowY)) + attr("stroke", colour) +
+             " stroke-width=\"1.5\"" + (s.dashed ? attr("stroke-dasharray", kSeriesDash) : "") + "/>");
+  if (s.markers)
+    svg.line("<circle class=\"legend-marker\"" + attr("cx", px(sx + kLegendSamplePx / 2)) + attr("cy", px(rowY)) +
+             attr("r", format(kMarkerRadiusPx)) + attr("fill", colour) + "/>");
+  svg.line("<text class=\"legend-label\"" + attr("x", px(sx + kLegendSamplePx + kLegendPadPx)) +
+           attr("y", px(rowY + 4)) + " fill=\"#111111\">" + escapeXml(s.label) + "</text>");
+}
+
+void writeLegend(SvgWriter& svg, const Plot& plot, const Frame& f, const std::vector<std::string>& colours,
+                 const Ink& drawn) {
   double legendText = 0.0;
   std::size_t entries = 0;
-  for (const PlotSeries& s : series)
+  for (const PlotSeries& s : plot.series)
     if (!s.label.empty()) {
       legendText = std::max(legendText, textWidth(s.label, kLegendFontPx));
       ++entries;
     }
-  if (entries > 0) {
-    constexpr double kRowPx = 18, kSamplePx = 28, kPadPx = 8;
-    const double boxWidth = kPadPx + kSamplePx + kPadPx + legendText + kPadPx;
-    const double boxHeight = kPadPx + kRowPx * double(entries) + kPadPx / 2;
-    // The corner that hides the least of the data, preferring top right on a tie.
-    const std::array<std::pair<double, double>, 4> corners = {
-        {{right - 10 - boxWidth, top + 10},
-         {left + 10, top + 10},
-         {right - 10 - boxWidth, bottom - 10 - boxHeight},
-         {left + 10, bottom - 10 - boxHeight}}};
-    double bx = corners[0].first, by = corners[0].second;
-    std::size_t fewest = std::numeric_limits<std::size_t>::max();
-    for (const auto& corner : corners) {
-      const double cx = corner.first, cy = corner.second;  // not a structured binding: clang 14 cannot capture one
-      const std::size_t hidden = std::count_if(drawn.begin(), drawn.end(), [&](const auto& p) {
-        return p.first >= cx && p.first <= cx + boxWidth && p.second >= cy && p.second <= cy + boxHeight;
-      });
-      if (hidden < fewest) {
-        fewest = hidden;
-        bx = cx;
-        by = cy;
-      }
-    }
-    svg.line("<g class=\"legend\"" + attr("font-size", format(kLegendFontPx)) + ">");
-    svg.line("<rect" + attr("x", px(bx)) + attr("y", px(by)) + attr("width", px(boxWidth)) +
-             attr("height", px(boxHeight)) + " fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999999\"/>");
-    double rowY = by + kPadPx + kRowPx / 2;
-    for (std::size_t i = 0; i < series.size(); ++i) {
-      const PlotSeries& s = series[i];
-      if (s.label.empty()) continue;
-      const double sx = bx + kPadPx;
-      if (s.lines)
-        svg.line("<line class=\"legend-line\"" + attr("x1", px(sx)) + attr("y1", px(rowY)) +
-                 attr("x2", px(sx + kSamplePx)) + attr("y2", px(rowY)) + attr("stroke", colours[i]) +
-                 " stroke-width=\"1.5\"" + (s.dashed ? attr("stroke-dasharray", kSeriesDash) : "") + "/>");
-      if (s.markers)
-        svg.line("<circle class=\"legend-marker\"" + attr("cx", px(sx + kSamplePx / 2)) +
-                 attr("cy", px(rowY)) + attr("r", format(kMarkerRadiusPx)) + attr("fill", colours[i]) + "/>");
-      svg.line("<text class=\"legend-label\"" + attr("x", px(sx + kSamplePx + kPadPx)) +
-               attr("y", px(rowY + 4)) + " fill=\"#111111\">" + escapeXml(s.label) + "</text>");
-      rowY += kRowPx;
-    }
-    svg.line("</g>");
+  if (entries == 0) return;
+  const double boxWidth = kLegendPadPx + kLegendSamplePx + kLegendPadPx + legendText + kLegendPadPx;
+  const double boxHeight = kLegendPadPx + kLegendRowPx * double(entries) + kLegendPadPx / 2;
+  const auto [bx, by] = legendCorner(f, boxWidth, boxHeight, drawn);
+  svg.line("<g class=\"legend\"" + attr("font-size", format(kLegendFontPx)) + ">");
+  svg.line("<rect" + attr("x", px(bx)) + attr("y", px(by)) + attr("width", px(boxWidth)) +
+           attr("height", px(boxHeight)) + " fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999999\"/>");
+  double rowY = by + kLegendPadPx + kLegendRowPx / 2;
+  for (std::size_t i = 0; i < plot.series.size(); ++i) {
+    if (plot.series[i].label.empty()) continue;
+    writeLegendRow(svg, plot.series[i], colours[i], bx + kLegendPadPx, rowY);
+    rowY += kLegendRowPx;
   }
+  svg.line("</g>");
+}
+
+}  // namespace
+
+std::string Plot::toSvg() const {
+  validate(*this);
+  const Frame f = layOut(*this);
+  // Every plot of one size has the same plot area, so a shared id is harmless when several SVGs
+  // are inlined into one page.
+  const std::string clipId = "nyqvol-plot-area-" + std::to_string(width) + "x" + std::to_string(height);
+  SvgWriter svg;
+  writeHeader(svg, *this, f, clipId);
+  const std::vector<Tick> xTicks = ticksFor(f.x, f.right - f.left, 80.0);
+  const std::vector<Tick> yTicks = ticksFor(f.y, f.bottom - f.top, 50.0);
+  writeGrid(svg, f, xTicks, yTicks);
+
+  svg.line("<g" + attr("clip-path", "url(#" + clipId + ")") + ">");
+  Ink drawn;
+  const std::vector<std::string> colours = writeSeries(svg, *this, f, drawn);
+  const std::vector<Note> notes = writeMarkers(svg, *this, f);
+  svg.line("</g>");
+  writeNotes(svg, notes);
+
+  writeAxes(svg, f, xTicks, yTicks);
+  writeLabels(svg, *this, f);
+  writeLegend(svg, *this, f, colours, drawn);
   svg.line("</svg>");
   return svg.take();
 }

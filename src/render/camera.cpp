@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/json_fields.h"
+#include "render/camera_json.h"
 
 #include <glm/gtc/constants.hpp>
 
@@ -211,17 +212,36 @@ Ray Camera::ray(double x, double y, int width, int height) const {
   return {o, mForward};
 }
 
-std::string Camera::toJson() const {
-  std::string s = "{\n";
-  s += std::string("  \"projection\": \"") +
-       (mProjection == Projection::Perspective ? "perspective" : "orthographic") + "\",\n";
-  s += "  \"eye\": " + formatVec(mEye) + ",\n";
-  s += "  \"target\": " + formatVec(mTarget) + ",\n";
-  s += "  \"up\": " + formatVec(mUp) + ",\n";
-  if (mProjection == Projection::Perspective) s += "  \"fov_y_deg\": " + formatNumber(mFovYDeg) + "\n";
-  else s += "  \"height\": " + formatNumber(mHeight) + "\n";
-  s += "}\n";
-  return s;
+std::string Camera::toJson() const { return detail::cameraJson(*this).dump(2) + "\n"; }
+
+namespace detail {
+
+namespace {
+
+/// The number that formatNumber()'s text reads back as: an integer when it has no fraction or exponent.
+Json jsonNumber(double x) {
+  const std::string text = formatNumber(x);
+  if (text.find_first_of(".e") == std::string::npos) return std::stoll(text);
+  return x;
 }
+
+Json jsonVec(const glm::dvec3& v) { return Json::array({jsonNumber(v.x), jsonNumber(v.y), jsonNumber(v.z)}); }
+
+}  // namespace
+
+Json cameraJson(const Camera& camera) {
+  const bool perspective = camera.projection() == Projection::Perspective;
+  Json j = {{"projection", perspective ? "perspective" : "orthographic"},
+            {"eye", jsonVec(camera.eye())},
+            {"target", jsonVec(camera.target())},
+            {"up", jsonVec(camera.up())}};
+  if (perspective)
+    j["fov_y_deg"] = jsonNumber(camera.fovYDeg());
+  else
+    j["height"] = jsonNumber(camera.height());
+  return j;
+}
+
+}  // namespace detail
 
 }  // namespace nyqvol

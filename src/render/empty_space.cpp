@@ -1,4 +1,5 @@
 #include <nyqvol/render/empty_space.h>
+#include <nyqvol/data/sampler.h>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -1,3 +1,4 @@
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/data/vdb_grid.h>
 
@@ -11,34 +12,20 @@
 #include <cmath>
 #include <complex>
 #include <cstddef>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-// FFTs: detail::Dft (fft.h), shared with spectrum.cpp and transfer_function_2d.cpp.
+// FFTs: detail::Dft (fft.h), shared with spectrum.cpp and transfer_function_2d_bandwidth.cpp.
 
 namespace nyqvol {
 
 namespace {
 
-/// Non-DC power at or below this fraction of the signal's mean square (DC included) is rounding
-/// noise, not a frequency: double FFT round-off leaves ~1e-32 of it and float-stored data ~1e-14,
-/// so anything this small means "constant" and the bandwidth is 0 rather than a random bin.
-constexpr double kNegligiblePower = 1e-24;
-
 /// Lines of a volume axis are split into this many chunks whatever the thread count, each summed
 /// in order and the chunks combined in order, so dataBandwidth() is bit-for-bit deterministic.
 /// 128 chunks give TBB ~8 per thread on 16 cores.
 constexpr std::size_t kLineChunks = 128;
-
-void requireFraction(const char* function, double energyFraction) {
-  if (!(energyFraction > 0.0 && energyFraction < 1.0)) {
-    std::ostringstream msg;
-    msg << function << ": energyFraction must lie in (0, 1), exclusive (got " << energyFraction << ")";
-    throw std::invalid_argument(msg.str());
-  }
-}
 
 /// One-sided power spectrum of the even extension of n >= 2 samples.
 ///
@@ -139,58 +126,27 @@ double bandwidthOf(MirroredPowerSpectrum& spectrum, const double* signal, double
   return essentialBin(power, energyFraction, reference) / (double(spectrum.period()) * spacing);
 }
 
-/// A transfer function evaluated in double: the piecewise-linear rule of TransferFunction
-/// (upper_bound: at a step the right-hand point wins; constant beyond the ends), without
-/// rounding the value to float first — a narrow function far from 0 would otherwise turn into
-/// a staircase whose steps are spurious high frequencies.
-struct TfSampleD {
-  double color[3];
-  double extinction;
-};
-
-TfSampleD evaluate(const std::vector<TfPoint>& points, double v) {
-  const auto it = std::upper_bound(points.begin(), points.end(), v,
-                                   [](double value, const TfPoint& p) { return value < p.value; });
-  const auto at = [](const TfPoint& p) {
-    return TfSampleD{{double(p.color.r), double(p.color.g), double(p.color.b)}, p.extinction};
-  };
-  if (it == points.begin()) return at(points.front());
-  if (it == points.end()) return at(points.back());
-  const TfPoint& a = *(it - 1);
-  const TfPoint& b = *it;
-  const double t = (v - a.value) / (b.value - a.value);  // b.value > a.value: upper_bound
-  TfSampleD s{};
-  for (int c = 0; c < 3; ++c) s.color[c] = double(a.color[c]) + t * (double(b.color[c]) - double(a.color[c]));
-  s.extinction = a.extinction + t * (b.extinction - a.extinction);
-  return s;
-}
-
 }  // namespace
 
 double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing, double energyFraction) {
   if (signal.size() < 2)
     throw std::invalid_argument("essentialBandwidth: signal needs at least 2 samples (got " +
                                 std::to_string(signal.size()) + ")");
-  if (!(sampleSpacing > 0.0) || !std::isfinite(sampleSpacing)) {
-    std::ostringstream msg;
-    msg << "essentialBandwidth: sampleSpacing must be finite and > 0 (got " << sampleSpacing << ")";
-    throw std::invalid_argument(msg.str());
-  }
-  requireFraction("essentialBandwidth", energyFraction);
+  if (!(sampleSpacing > 0.0) || !std::isfinite(sampleSpacing))
+    throw std::invalid_argument("essentialBandwidth: sampleSpacing must be finite and > 0 (got " +
+                                formatShort(sampleSpacing) + ")");
+  requireFraction("essentialBandwidth: energyFraction", energyFraction);
   const auto bad = std::find_if(signal.begin(), signal.end(), [](double x) { return !std::isfinite(x); });
-  if (bad != signal.end()) {
-    std::ostringstream msg;
-    msg << "essentialBandwidth: signal sample " << (bad - signal.begin()) << " is " << *bad
-        << " (samples must be finite)";
-    throw std::invalid_argument(msg.str());
-  }
+  if (bad != signal.end())
+    throw std::invalid_argument("essentialBandwidth: signal sample " + std::to_string(bad - signal.begin()) + " is " +
+                                formatShort(*bad) + " (samples must be finite)");
 
   MirroredPowerSpectrum spectrum(signal.size());
   return bandwidthOf(spectrum, signal.data(), sampleSpacing, energyFraction);
 }
 
 double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options) {
-  requireFraction("transferFunctionBandwidth", options.energyFraction);
+  requireFraction("transferFunctionBandwidth: energyFraction", options.energyFraction);
   if (options.samples < 2)
     throw std::invalid_argument("transferFunctionBandwidth: samples must be at least 2 (got " +
                                 std::to_string(options.samples) + ")");
@@ -211,7 +167,7 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
   for (std::size_t i = 0; i < n; ++i) {
     // The last sample is hi exactly, not lo + (n-1) * spacing with its rounding.
     const double v = i + 1 == n ? hi : lo + double(i) * spacing;
-    const TfSampleD s = evaluate(points, v);
+    const TfSampleD s = tf.evaluateDouble(v);
     signals[0][i] = s.extinction;
     for (int c = 0; c < 3; ++c) signals[1 + c][i] = s.color[c] * s.extinction;
   }
@@ -225,7 +181,7 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
 }
 
 double dataBandwidth(const Volume& volume, double energyFraction) {
-  requireFraction("dataBandwidth", energyFraction);
+  requireFraction("dataBandwidth: energyFraction", energyFraction);
 
   const glm::ivec3 dims = volume.dims();
   const glm::ivec3 lo = volume.indexMin();

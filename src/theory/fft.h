@@ -1,10 +1,12 @@
 #pragma once
 
 // Private to the library (not installed): the one FFT used by bandwidth.cpp, spectrum.cpp and
-// transfer_function_2d.cpp, so that their spectra agree bin for bin.
+// transfer_function_2d_bandwidth.cpp, so that their spectra agree bin for bin.
 //
 // FFTs: KissFFT's header-only C++ template (BSD-3-Clause; FFTW would be GPL), which gives double
 // precision without linking a kissfft library.
+
+#include <nyqvol/core/numeric.h>
 
 #include <kissfft/kissfft.hh>
 
@@ -15,8 +17,6 @@
 #include <vector>
 
 namespace nyqvol::detail {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// Largest prime factor of a length for which kissfft's own mixed-radix transform is used.
 /// kissfft's generic butterfly costs p multiply-adds per output for a prime factor p; Bluestein's

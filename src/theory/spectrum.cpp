@@ -1,4 +1,5 @@
 #include <nyqvol/core/geometry.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/theory/spectrum.h>
 #include <nyqvol/data/volume.h>
@@ -8,7 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -23,12 +23,7 @@ namespace {
 using Complex = std::complex<double>;
 
 using detail::Dft;
-using detail::kPi;
 constexpr double kTwoPi = 2.0 * kPi;
-
-/// As in bandwidth.cpp: non-DC power at or below this fraction of the mean square is rounding
-/// noise (a constant signal), so the bandwidth is 0 rather than a random bin.
-constexpr double kNegligiblePower = 1e-24;
 
 /// Ai(0) and -Ai'(0) (DLMF 9.2.3, 9.2.4): the two constants of the Maclaurin series.
 constexpr double kAiryAt0 = 0.355028053887817239260;
@@ -43,22 +38,11 @@ constexpr double kGaussianCurveHalfWidthSigmas = 8.0;
 /// A cosine g's spectrum is measured over this many whole periods (its line then sits on a bin).
 constexpr int kCosineCurvePeriods = 16;
 
-std::string str(double x) {
-  std::ostringstream s;
-  s << x;
-  return s.str();
-}
-
-void requireFraction(const char* what, double fraction) {
-  if (!(fraction > 0.0 && fraction < 1.0))
-    throw std::invalid_argument(std::string(what) + " " + str(fraction) + ": must lie in (0, 1), exclusive");
-}
-
 void requireFiniteSamples(const char* function, const std::vector<double>& x) {
   const auto bad = std::find_if(x.begin(), x.end(), [](double v) { return !std::isfinite(v); });
   if (bad != x.end())
     throw std::invalid_argument(std::string(function) + ": sample " + std::to_string(bad - x.begin()) +
-                                " is " + str(*bad) + " (samples must be finite)");
+                                " is " + formatShort(*bad) + " (samples must be finite)");
 }
 
 /// Central differences of samples (one-sided at the ends) for f' and f''' of a profile.
@@ -80,45 +64,29 @@ void differentiate(SampledSignal& s) {
   s.thirdDerivatives[n - 1] = s.thirdDerivatives[n - 2] = s.thirdDerivatives[n - 3];
 }
 
-/// A transfer function in double: TransferFunction's piecewise-linear rule (upper_bound: at a
-/// step the right-hand point wins; constant beyond the ends) without rounding the value to float.
+/// One channel of a transfer function in double (TransferFunction::evaluateDouble): emission is
+/// the product k tau of the interpolated colour and extinction.
 double evaluateTf(const TfCurve& curve, double v) {
-  const std::vector<TfPoint>& points = curve.tf.points();
-  const auto it = std::upper_bound(points.begin(), points.end(), v,
-                                   [](double value, const TfPoint& p) { return value < p.value; });
-  const auto channel = [&](const TfPoint& p) {
-    switch (curve.channel) {
-      case TfChannel::Extinction:
-        return p.extinction;
-      case TfChannel::EmissionRed:
-        return double(p.color.r) * p.extinction;
-      case TfChannel::EmissionGreen:
-        return double(p.color.g) * p.extinction;
-      case TfChannel::EmissionBlue:
-        return double(p.color.b) * p.extinction;
-    }
-    return p.extinction;
-  };
-  if (it == points.begin()) return channel(points.front());
-  if (it == points.end()) return channel(points.back());
-  const TfPoint& a = *(it - 1);
-  const TfPoint& b = *it;
-  const double t = (v - a.value) / (b.value - a.value);  // b.value > a.value: upper_bound
-  // Emission is the product k tau, each linear between the points: interpolate both, then multiply.
-  if (curve.channel == TfChannel::Extinction) return a.extinction + t * (b.extinction - a.extinction);
-  const int c = curve.channel == TfChannel::EmissionRed     ? 0
-                : curve.channel == TfChannel::EmissionGreen ? 1
-                                                            : 2;
-  const double k = double(a.color[c]) + t * (double(b.color[c]) - double(a.color[c]));
-  return k * (a.extinction + t * (b.extinction - a.extinction));
+  const TfSampleD s = curve.tf.evaluateDouble(v);
+  switch (curve.channel) {
+    case TfChannel::Extinction:
+      return s.extinction;
+    case TfChannel::EmissionRed:
+      return s.color.r * s.extinction;
+    case TfChannel::EmissionGreen:
+      return s.color.g * s.extinction;
+    case TfChannel::EmissionBlue:
+      return s.color.b * s.extinction;
+  }
+  return s.extinction;
 }
 
 void requireCurve(const TransferCurve& g) {
   if (const auto* c = std::get_if<CosineCurve>(&g); c && !(c->frequency > 0.0 && std::isfinite(c->frequency)))
-    throw std::invalid_argument("cosine transfer curve: frequency " + str(c->frequency) +
+    throw std::invalid_argument("cosine transfer curve: frequency " + formatShort(c->frequency) +
                                 " must be finite and > 0");
   if (const auto* c = std::get_if<GaussianCurve>(&g); c && !(c->sigma > 0.0 && std::isfinite(c->sigma)))
-    throw std::invalid_argument("Gaussian transfer curve: sigma " + str(c->sigma) +
+    throw std::invalid_argument("Gaussian transfer curve: sigma " + formatShort(c->sigma) +
                                 " must be finite and > 0");
 }
 
@@ -192,11 +160,11 @@ SampledSignal sampleSignal(const AnalyticSignal& f, double start, double length,
   if (samples < 4)
     throw std::invalid_argument("sampleSignal: samples " + std::to_string(samples) + " must be >= 4");
   if (!(length > 0.0) || !std::isfinite(length) || !std::isfinite(start))
-    throw std::invalid_argument("sampleSignal: interval start " + str(start) + " length " + str(length) +
+    throw std::invalid_argument("sampleSignal: interval start " + formatShort(start) + " length " + formatShort(length) +
                                 " must be finite with length > 0");
   for (const Gaussian& g : f.gaussians)
     if (!(g.sigma > 0.0))
-      throw std::invalid_argument("sampleSignal: Gaussian sigma " + str(g.sigma) + " must be > 0");
+      throw std::invalid_argument("sampleSignal: Gaussian sigma " + formatShort(g.sigma) + " must be > 0");
   SampledSignal s;
   s.start = start;
   s.boundary = boundary;
@@ -218,7 +186,7 @@ SampledSignal normalizedToUnitRange(const SampledSignal& f) {
   const auto [lo, hi] = std::minmax_element(f.values.begin(), f.values.end());
   const double range = *hi - *lo;
   if (!(range > 0.0))
-    throw std::invalid_argument("normalizedToUnitRange: f is constant (" + str(*lo) +
+    throw std::invalid_argument("normalizedToUnitRange: f is constant (" + formatShort(*lo) +
                                 "); it has no range to scale");
   SampledSignal s = f;
   const double low = *lo;
@@ -232,33 +200,33 @@ RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
                             const glm::dvec3& directionIndex, double stepVoxels, std::size_t maxSamples) {
   const double norm = glm::length(directionIndex);
   if (!(norm > 0.0) || !std::isfinite(norm))
-    throw std::invalid_argument("sampleRayProfile: ray direction (" + str(directionIndex.x) + ", " +
-                                str(directionIndex.y) + ", " + str(directionIndex.z) +
+    throw std::invalid_argument("sampleRayProfile: ray direction (" + formatShort(directionIndex.x) + ", " +
+                                formatShort(directionIndex.y) + ", " + formatShort(directionIndex.z) +
                                 ") must be finite and non-zero");
   if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels))
-    throw std::invalid_argument("sampleRayProfile: step " + str(stepVoxels) +
+    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) +
                                 " voxels must be finite and > 0");
   const glm::dvec3 dir = directionIndex / norm;
   const glm::dvec3 lo(volume.indexMin());
   const glm::dvec3 hi(volume.indexMin() + volume.dims() - 1);
   const auto hit = clipRayToBox(originIndex, dir, lo, hi);
   if (!hit)
-    throw std::invalid_argument("sampleRayProfile: the ray from (" + str(originIndex.x) + ", " +
-                                str(originIndex.y) + ", " + str(originIndex.z) +
+    throw std::invalid_argument("sampleRayProfile: the ray from (" + formatShort(originIndex.x) + ", " +
+                                formatShort(originIndex.y) + ", " + formatShort(originIndex.z) +
                                 ") misses the domain box of '" + volume.name() + "'");
   const double chord = hit->second - hit->first;
   // A step that divides the chord up to rounding should reach the exit sample. Counted in double:
   // a tiny step must be refused, not overflow the conversion.
   const double count = std::floor(chord / stepVoxels * (1.0 + 1e-12)) + 1.0;
   if (!(count <= double(maxSamples)))
-    throw std::invalid_argument("sampleRayProfile: step " + str(stepVoxels) + " voxels (--step) over the ray's chord of " +
-                                str(chord) + " voxels through '" + volume.name() + "' needs " + str(count) +
+    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) + " voxels (--step) over the ray's chord of " +
+                                formatShort(chord) + " voxels through '" + volume.name() + "' needs " + formatShort(count) +
                                 " samples, more than the limit of " + std::to_string(maxSamples) +
                                 " (--samples' range)");
   const std::size_t n = std::size_t(count);
   if (n < 5)
     throw std::invalid_argument("sampleRayProfile: the ray's chord through '" + volume.name() + "' is " +
-                                str(chord) + " voxels, fewer than four steps of " + str(stepVoxels));
+                                formatShort(chord) + " voxels, fewer than four steps of " + formatShort(stepVoxels));
   RayProfile p;
   p.entry = originIndex + hit->first * dir;
   p.direction = dir;
@@ -325,7 +293,7 @@ PowerSpectrum powerSpectrum(const std::vector<double>& x, double spacing, Bounda
     throw std::invalid_argument("powerSpectrum: " + std::to_string(n) + " samples; at least " +
                                 std::to_string(minimum) + " needed");
   if (!(spacing > 0.0) || !std::isfinite(spacing))
-    throw std::invalid_argument("powerSpectrum: spacing " + str(spacing) + " must be finite and > 0");
+    throw std::invalid_argument("powerSpectrum: spacing " + formatShort(spacing) + " must be finite and > 0");
   requireFiniteSamples("powerSpectrum", x);
 
   // Differences from x[0], then the mean of the n samples removed (bandwidth.cpp's order): a
@@ -414,7 +382,7 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
   for (double fraction : options.measuredFractions)
     requireFraction("CompositionOptions::measuredFractions", fraction);
   if (!(options.oversampling > 0.0) || !std::isfinite(options.oversampling))
-    throw std::invalid_argument("CompositionOptions::oversampling " + str(options.oversampling) +
+    throw std::invalid_argument("CompositionOptions::oversampling " + formatShort(options.oversampling) +
                                 ": must be finite and > 0");
   if (options.curveSamples < 16)
     throw std::invalid_argument("CompositionOptions::curveSamples " + std::to_string(options.curveSamples) +
@@ -448,8 +416,8 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
   r.gSpectrum = powerSpectrum(gSamples, gSpacing, domain.boundary);
   r.tfBandwidth = signalBandwidth(gSamples, gSpacing, domain.boundary, options.energyFraction);
   if (!(r.tfBandwidth > 0.0))
-    throw std::invalid_argument("analyzeComposition: g is constant over its domain [" + str(domain.lo) +
-                                ", " + str(domain.hi) + "]; it has no bandwidth to compare");
+    throw std::invalid_argument("analyzeComposition: g is constant over its domain [" + formatShort(domain.lo) +
+                                ", " + formatShort(domain.hi) + "]; it has no bandwidth to compare");
 
   r.eq13Bandwidth = r.tfBandwidth * r.maxAbsSlope;
   r.krausBandwidth = kPi * r.dataBandwidth * r.tfBandwidth * (r.valueMax - r.valueMin);
@@ -473,7 +441,7 @@ std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double
   if (n < 4)
     throw std::invalid_argument("frequencyMapRow: f needs at least 4 samples (got " + std::to_string(n) +
                                 ")");
-  if (!std::isfinite(l)) throw std::invalid_argument("frequencyMapRow: l " + str(l) + " must be finite");
+  if (!std::isfinite(l)) throw std::invalid_argument("frequencyMapRow: l " + formatShort(l) + " must be finite");
   std::vector<Complex> z(n);
   for (std::size_t j = 0; j < n; ++j) z[j] = std::polar(1.0, kTwoPi * l * f.values[j]);
   Dft dft(n);
@@ -485,7 +453,7 @@ std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double
 
 FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows) {
   if (!(lMax > 0.0) || !std::isfinite(lMax))
-    throw std::invalid_argument("frequencyMap: lMax " + str(lMax) + " must be finite and > 0");
+    throw std::invalid_argument("frequencyMap: lMax " + formatShort(lMax) + " must be finite and > 0");
   if (lRows < 2)
     throw std::invalid_argument("frequencyMap: lRows " + std::to_string(lRows) + " must be >= 2");
   const std::size_t n = f.values.size();
@@ -580,7 +548,7 @@ BandEdge findBandEdge(const SampledSignal& f, bool upper) {
 double airyArgument(const BandEdge& edge, double k, double l) {
   const double b = kPi * l * edge.thirdDerivative;
   if (!(b != 0.0) || !std::isfinite(b))
-    throw std::invalid_argument("airyArgument: l f'''(x_e) = " + str(l * edge.thirdDerivative) +
+    throw std::invalid_argument("airyArgument: l f'''(x_e) = " + formatShort(l * edge.thirdDerivative) +
                                 " must be finite and non-zero for eq. 17");
   const double a = kTwoPi * (l * edge.slope - k);
   return (b > 0.0 ? a : -a) / std::cbrt(std::abs(b));

@@ -1,5 +1,5 @@
-#include <nyqvol/core/data_directory.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/theory/transfer_function.h>
 
 #include <nlohmann/json.hpp>
@@ -7,11 +7,9 @@
 #include "core/json_fields.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
-#include <system_error>
 
 namespace nyqvol {
 
@@ -19,21 +17,6 @@ namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
 namespace {
-
-/// Shortest text that reads back to the same double, so toJson() round-trips exactly.
-std::string formatNumber(double x) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);
-  return std::string(buf, r.ptr);
-}
-
-/// Shortest text that reads back to the same float: colours are stored as float, and printing
-/// them as double would show 0.800000011920929 for 0.8.
-std::string formatNumber(float x) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);
-  return std::string(buf, r.ptr);
-}
 
 /// double -> float without the undefined behaviour of converting an out-of-range value: those
 /// become infinities, which validation then rejects with a message.
@@ -76,15 +59,6 @@ void validate(const std::vector<TfPoint>& points, const std::array<double, 2>& d
          "] must be finite with lo < hi");
 }
 
-double requireNumber(const Json& obj, const char* key, const std::string& where, const std::string& name) {
-  const auto it = obj.find(key);
-  if (it == obj.end()) throw InputError(prefix(name) + where + "missing field '" + key + "'");
-  if (!it->is_number()) throw InputError(prefix(name) + where + "'" + key + "' must be a number");
-  return it->get<double>();
-}
-
-fs::path presetFolder() { return dataDirectory() / "tf"; }
-
 }  // namespace
 
 TransferFunction::TransferFunction(std::vector<TfPoint> points, std::array<double, 2> domain,
@@ -125,48 +99,34 @@ bool TransferFunction::zeroExtinctionOver(float lo, float hi) const {
 }
 
 TransferFunction TransferFunction::parse(std::string_view jsonText, const std::string& sourceName) {
-  Json j;
-  try {
-    j = Json::parse(jsonText.begin(), jsonText.end());
-  } catch (const Json::exception& e) {
-    throw InputError(prefix(sourceName) + "malformed JSON: " + e.what());
-  }
-  if (!j.is_object()) throw InputError(prefix(sourceName) + "must be a JSON object with a 'points' array");
+  const std::string at = prefix(sourceName);
+  const Json j = detail::parseJson(jsonText, at);
+  if (!j.is_object()) throw InputError(at + "must be a JSON object with a 'points' array");
   // A 1D function is named by its fields; "kind" is how other kinds announce themselves (2d).
-  if (const std::string problem = detail::unknownField(j, {"description", "domain", "points"}); !problem.empty())
-    throw InputError(prefix(sourceName) + problem);
+  detail::refuseUnknownFields(j, {"description", "domain", "points"}, at);
 
-  const auto pointsIt = j.find("points");
-  if (pointsIt == j.end()) throw InputError(prefix(sourceName) + "missing field 'points'");
-  if (!pointsIt->is_array()) throw InputError(prefix(sourceName) + "'points' must be an array");
+  const Json& jpoints = detail::requireField(j, "points", at);
+  if (!jpoints.is_array()) throw InputError(at + "'points' must be an array");
 
   std::vector<TfPoint> points;
-  points.reserve(pointsIt->size());
-  for (std::size_t i = 0; i < pointsIt->size(); ++i) {
-    const Json& jp = (*pointsIt)[i];
-    const std::string where = "point " + std::to_string(i) + ": ";
-    if (!jp.is_object()) throw InputError(prefix(sourceName) + where + "must be an object");
-    if (const std::string problem = detail::unknownField(jp, {"value", "color", "extinction"}); !problem.empty())
-      throw InputError(prefix(sourceName) + where + problem);
+  points.reserve(jpoints.size());
+  for (std::size_t i = 0; i < jpoints.size(); ++i) {
+    const Json& jp = jpoints[i];
+    const std::string where = at + "point " + std::to_string(i) + ": ";
+    if (!jp.is_object()) throw InputError(where + "must be an object");
+    detail::refuseUnknownFields(jp, {"value", "color", "extinction"}, where);
     TfPoint p;
-    p.value = requireNumber(jp, "value", where, sourceName);
-    const auto colorIt = jp.find("color");
-    if (colorIt == jp.end()) throw InputError(prefix(sourceName) + where + "missing field 'color'");
-    if (!colorIt->is_array() || colorIt->size() != 3 ||
-        !std::all_of(colorIt->begin(), colorIt->end(), [](const Json& c) { return c.is_number(); }))
-      throw InputError(prefix(sourceName) + where + "'color' must be an array of 3 numbers [r,g,b]");
-    for (int c = 0; c < 3; ++c) p.color[c] = toFloat((*colorIt)[c].get<double>());
-    p.extinction = requireNumber(jp, "extinction", where, sourceName);
+    p.value = detail::requireNumber(jp, "value", where);
+    const std::array<double, 3> color = detail::requireNumbers<3>(jp, "color", where, "[r,g,b]");
+    for (int c = 0; c < 3; ++c) p.color[c] = toFloat(color[std::size_t(c)]);
+    p.extinction = detail::requireNumber(jp, "extinction", where);
     points.push_back(p);
   }
 
   std::array<double, 2> domain{};
   const auto domainIt = j.find("domain");
   if (domainIt != j.end()) {
-    if (!domainIt->is_array() || domainIt->size() != 2 || !(*domainIt)[0].is_number() ||
-        !(*domainIt)[1].is_number())
-      throw InputError(prefix(sourceName) + "'domain' must be an array of 2 numbers [lo, hi]");
-    domain = {(*domainIt)[0].get<double>(), (*domainIt)[1].get<double>()};
+    domain = detail::numbersOf<2>(*domainIt, "'domain'", at, "[lo, hi]");
   } else if (!points.empty()) {
     const double lo = points.front().value;
     const double hi = points.back().value;
@@ -180,6 +140,21 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
 
 TransferFunction TransferFunction::load(const fs::path& path) {
   return parse(readFile(path), path.string());
+}
+
+TfSampleD TransferFunction::evaluateDouble(double v) const {
+  const auto it = std::upper_bound(mPoints.begin(), mPoints.end(), v,
+                                   [](double value, const TfPoint& p) { return value < p.value; });
+  const auto at = [](const TfPoint& p) { return TfSampleD{glm::dvec3(p.color), p.extinction}; };
+  if (it == mPoints.begin()) return at(mPoints.front());
+  if (it == mPoints.end()) return at(mPoints.back());
+  const TfPoint& a = *(it - 1);
+  const TfPoint& b = *it;
+  const double t = (v - a.value) / (b.value - a.value);  // b.value > a.value: upper_bound
+  TfSampleD s;
+  for (int c = 0; c < 3; ++c) s.color[c] = double(a.color[c]) + t * (double(b.color[c]) - double(a.color[c]));
+  s.extinction = a.extinction + t * (b.extinction - a.extinction);
+  return s;
 }
 
 double TransferFunction::maxExtinction() const {
@@ -207,45 +182,6 @@ std::string TransferFunction::toJson() const {
   }
   s += "  ]\n}\n";
   return s;
-}
-
-std::vector<std::string> transferFunctionPresets() {
-  std::vector<std::string> names;
-  std::error_code ec;
-  const fs::path folder = presetFolder();
-  if (!fs::is_directory(folder, ec)) return names;
-  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
-    const fs::path& p = it->path();
-    if (p.extension() == ".json" && it->is_regular_file(ec)) names.push_back(p.stem().string());
-  }
-  std::sort(names.begin(), names.end());
-  return names;
-}
-
-fs::path resolveTransferFunction(const std::string& fileOrPreset) {
-  std::error_code ec;
-  if (!fileOrPreset.empty() && fs::is_regular_file(fileOrPreset, ec)) return fs::path(fileOrPreset);
-  // A preset is a bare name; anything with a folder in it was meant as a file.
-  if (!fileOrPreset.empty() && fileOrPreset.find('/') == std::string::npos) {
-    const fs::path folder = presetFolder();
-    fs::path candidate = folder / (fileOrPreset + ".json");
-    if (fs::is_regular_file(candidate, ec)) return candidate;
-    candidate = folder / fileOrPreset;  // "bone.json" also names the preset "bone"
-    if (fs::path(fileOrPreset).extension() == ".json" && fs::is_regular_file(candidate, ec)) return candidate;
-  }
-  std::string list;
-  for (const std::string& name : transferFunctionPresets()) list += (list.empty() ? "" : ", ") + name;
-  if (list.empty()) list = "none in '" + presetFolder().string() + "'";
-  throw InputError(prefix(fileOrPreset) + "no such file or preset (presets: " + list + ")");
-}
-
-std::string presetForVolumeName(const std::string& volumeName) {
-  std::string best;
-  for (const std::string& name : transferFunctionPresets()) {
-    if (name.size() <= best.size() || volumeName.compare(0, name.size(), name) != 0) continue;
-    if (volumeName.size() == name.size() || volumeName[name.size()] == '_') best = name;
-  }
-  return best;
 }
 
 }  // namespace nyqvol

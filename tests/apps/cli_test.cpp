@@ -1,85 +1,44 @@
 // The command line's contract: results on success; on bad input one line on stderr naming the
 // file or option, exit status 2, and no output file left behind.
+#include "support/cli_run.h"
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
-#include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
-#include <sys/wait.h>
 
 namespace fs = std::filesystem;
+using nyqvol::test::CliRun;
+using nyqvol::test::dataFile;
+using nyqvol::test::runCli;
+using nyqvol::test::slurp;
+using nyqvol::test::writeText;
 
 namespace {
 
-struct Run {
-  int status = -1;
-  std::string out, err;
-};
+fs::path scratch(const std::string& name) { return nyqvol::test::freshFolder("cli", name); }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "cli" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-Run run(const std::string& args, const fs::path& dir) {
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd = std::string("'") + NYQVOL_CLI_PATH + "' " + args + " >'" + out.string() + "' 2>'" +
-                          err.string() + "'";
-  const int raw = std::system(cmd.c_str());
-  Run r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
-}
-
-std::string data(const std::string& name) { return std::string(NYQVOL_TEST_DATA_DIR) + "/" + name; }
-
-std::size_t lines(const std::string& s) {
-  std::size_t n = 0;
-  for (char c : s) n += c == '\n';
-  return n;
-}
-
-/// A failed command: status 2, one line naming `mention`, and the folder left empty.
-void requireInputError(const Run& r, const std::string& mention, const fs::path& dir) {
-  INFO("stderr: " << r.err);
-  CHECK(r.status == 2);
-  CHECK(lines(r.err) == 1);
-  CHECK(r.err.find(mention) != std::string::npos);
+/// A failed command: refused (status 2, one line naming `mention`), and the folder left empty.
+void requireInputError(const CliRun& r, const std::string& mention, const fs::path& dir) {
+  nyqvol::test::requireRefused(r, mention);
   CHECK(fs::is_empty(dir));
 }
-
-void writeText(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
 
 }  // namespace
 
 TEST_CASE("nyqvol --version and --help exit 0", "[cli]") {
   const fs::path dir = scratch("version");
-  const Run v = run("--version", dir);
+  const CliRun v = runCli("--version", dir);
   CHECK(v.status == 0);
   CHECK(v.out.find("nyqvol") != std::string::npos);
-  CHECK(run("render --help", dir).status == 0);
-  CHECK(run("info --help", dir).status == 0);
+  CHECK(runCli("render --help", dir).status == 0);
+  CHECK(runCli("info --help", dir).status == 0);
 }
 
 TEST_CASE("nyqvol render writes the image and statistics of the tooth", "[cli]") {
   const fs::path dir = scratch("render");
-  const Run r = run("render " + data("tooth_103x94x161_uint8.raw") + " --size 48x40 --step 1 --out '" +
+  const CliRun r = runCli("render " + dataFile("tooth_103x94x161_uint8.raw") + " --size 48x40 --step 1 --out '" +
                         (dir / "tooth.png").string() + "' --stats '" + (dir / "tooth.json").string() + "'",
                     dir);
   INFO(r.err);
@@ -94,14 +53,14 @@ TEST_CASE("nyqvol render writes the image and statistics of the tooth", "[cli]")
 
 TEST_CASE("nyqvol info reports dims, spacing and grids", "[cli]") {
   const fs::path dir = scratch("info");
-  const Run r = run("info --json " + data("headsq.nhdr"), dir);
+  const CliRun r = runCli("info --json " + dataFile("headsq.nhdr"), dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto j = nlohmann::json::parse(r.out);
   CHECK(j["dims"] == nlohmann::json({64, 64, 93}));
   CHECK(j["spacing"][0].get<double>() == Approx(3.2).epsilon(1e-12));
   CHECK(j["spacing"][2].get<double>() == Approx(1.5).epsilon(1e-12));
-  const Run cloud = run("info --json " + data("wdas_cloud_sixteenth.vdb"), dir);
+  const CliRun cloud = runCli("info --json " + dataFile("wdas_cloud_sixteenth.vdb"), dir);
   REQUIRE(cloud.status == 0);
   const auto c = nlohmann::json::parse(cloud.out);
   CHECK(c["grid"] == "density");
@@ -113,54 +72,54 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
   const fs::path dir = scratch("bad-output");
   const std::string out = " --size 16x16 --out '" + (dir / "x.png").string() + "' --stats '" +
                           (dir / "x.json").string() + "'";
-  const std::string tooth = data("tooth_103x94x161_uint8.raw");
+  const std::string tooth = dataFile("tooth_103x94x161_uint8.raw");
 
   SECTION("a missing volume") {
-    requireInputError(run("render /no/such_4x4x4_uint8.raw" + out, dir), "/no/such_4x4x4_uint8.raw", dir);
+    requireInputError(runCli("render /no/such_4x4x4_uint8.raw" + out, dir), "/no/such_4x4x4_uint8.raw", dir);
   }
   SECTION("a truncated raw file") {
     const fs::path cut = in / "cut_4x4x4_uint8.raw";
     writeText(cut, std::string(63, 'a'));
-    requireInputError(run("render '" + cut.string() + "' --tf tooth" + out, dir), "cut_4x4x4_uint8.raw", dir);
+    requireInputError(runCli("render '" + cut.string() + "' --tf tooth" + out, dir), "cut_4x4x4_uint8.raw", dir);
   }
   SECTION("malformed transfer-function JSON") {
     const fs::path tf = in / "broken.json";
     writeText(tf, "{ \"points\": [ {\"value\": 1, ");
-    requireInputError(run("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "broken.json", dir);
+    requireInputError(runCli("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "broken.json", dir);
   }
   SECTION("unsorted transfer-function points") {
     const fs::path tf = in / "unsorted.json";
     writeText(tf, R"({"points": [{"value": 80, "color": [1,1,1], "extinction": 0.1},
                                  {"value": 40, "color": [1,1,1], "extinction": 0.1}]})");
-    requireInputError(run("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "unsorted.json", dir);
+    requireInputError(runCli("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "unsorted.json", dir);
   }
   SECTION("an unknown preset") {
-    requireInputError(run("render " + tooth + " --tf no_such_preset" + out, dir), "no_such_preset", dir);
+    requireInputError(runCli("render " + tooth + " --tf no_such_preset" + out, dir), "no_such_preset", dir);
   }
   SECTION("a camera whose up vector is parallel to the view direction") {
     const fs::path cam = in / "cam.json";
     writeText(cam, R"({"projection": "perspective", "eye": [50,50,-200], "target": [50,50,80],
                        "up": [0,0,1], "fov_y_deg": 30})");
-    requireInputError(run("render " + tooth + " --camera '" + cam.string() + "'" + out, dir), "cam.json", dir);
+    requireInputError(runCli("render " + tooth + " --camera '" + cam.string() + "'" + out, dir), "cam.json", dir);
   }
   SECTION("a zero-size image") {
-    requireInputError(run("render " + tooth + " --size 0x16 --out '" + (dir / "x.png").string() + "'", dir),
+    requireInputError(runCli("render " + tooth + " --size 0x16 --out '" + (dir / "x.png").string() + "'", dir),
                       "--size", dir);
   }
   SECTION("an output path in a missing folder") {
-    requireInputError(run("render " + tooth + " --size 8x8 --out '" + (dir / "missing" / "x.png").string() + "'",
+    requireInputError(runCli("render " + tooth + " --size 8x8 --out '" + (dir / "missing" / "x.png").string() + "'",
                           dir),
                       "missing", dir);
   }
   SECTION("an unsupported image extension") {
-    requireInputError(run("render " + tooth + " --size 8x8 --out '" + (dir / "x.bmpx").string() + "'", dir),
+    requireInputError(runCli("render " + tooth + " --size 8x8 --out '" + (dir / "x.bmpx").string() + "'", dir),
                       "x.bmpx", dir);
   }
   SECTION("a bad step") {
-    requireInputError(run("render " + tooth + " --step -1" + out, dir), "step", dir);
+    requireInputError(runCli("render " + tooth + " --step -1" + out, dir), "step", dir);
   }
   SECTION("an unknown option") {
-    requireInputError(run("render " + tooth + " --frobnicate" + out, dir), "frobnicate", dir);
+    requireInputError(runCli("render " + tooth + " --frobnicate" + out, dir), "frobnicate", dir);
   }
 }
 
@@ -169,7 +128,7 @@ TEST_CASE("nyqvol render --sampling adaptive works on every bundled data set", "
   for (const std::string volume : {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "neghip_64x64x64_uint8.raw",
                                    "nucleon_41x41x41_uint8.raw", "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
     const fs::path stats = dir / (volume + ".json");
-    const Run r = run("render " + data(volume) + " --sampling adaptive --size 24x24 --out '" +
+    const CliRun r = runCli("render " + dataFile(volume) + " --sampling adaptive --size 24x24 --out '" +
                           (dir / (volume + ".png")).string() + "' --stats '" + stats.string() + "'",
                       dir);
     INFO(volume << ": " << r.err);
@@ -184,7 +143,7 @@ TEST_CASE("nyqvol render --sampling adaptive works on every bundled data set", "
 
 TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
   const fs::path dir = scratch("info-tf");
-  const Run r = run("info --json " + data("hipip_64x64x64_uint8.raw") + " --tf hipip --oversample 2 --window 4", dir);
+  const CliRun r = runCli("info --json " + dataFile("hipip_64x64x64_uint8.raw") + " --tf hipip --oversample 2 --window 4", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto n = nlohmann::json::parse(r.out)["nyquist"];
@@ -193,18 +152,18 @@ TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
   CHECK(n["global_step_voxels"].get<double>() == Approx(1.0 / (4.0 * vg * m)).epsilon(1e-12));
   CHECK(n["predicted_samples_per_ray"]["adaptive"].get<double>() <
         n["predicted_samples_per_ray"]["global"].get<double>());
-  const Run text = run("info " + data("hipip_64x64x64_uint8.raw") + " --tf hipip", dir);
+  const CliRun text = runCli("info " + dataFile("hipip_64x64x64_uint8.raw") + " --tf hipip", dir);
   CHECK(text.status == 0);
   CHECK(text.out.find("v_g") != std::string::npos);
   CHECK(text.out.find("kraus step") != std::string::npos);
-  requireInputError(run("render " + data("hipip_64x64x64_uint8.raw") + " --sampling magic --size 4x4", dir),
+  requireInputError(runCli("render " + dataFile("hipip_64x64x64_uint8.raw") + " --sampling magic --size 4x4", dir),
                     "--sampling", dir);
 }
 
 TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli]") {
   const fs::path dir = scratch("compare");
   const fs::path report = dir / "report";
-  const Run r = run("compare " + data("nucleon_41x41x41_uint8.raw") +
+  const CliRun r = runCli("compare " + dataFile("nucleon_41x41x41_uint8.raw") +
                         " --size 12x12 --steps 2,1 --oversample 1,2 --windows 4 --truth-step 0.125 --report '" +
                         report.string() + "'",
                     dir);
@@ -215,7 +174,7 @@ TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli
   CHECK(r.out.find("adaptive-q2-W4") != std::string::npos);
   CHECK(r.err.find("ground truth") != std::string::npos);  // progress lines
   const fs::path bad = scratch("compare-bad");
-  requireInputError(run("compare " + data("nucleon_41x41x41_uint8.raw") + " --size 8x8 --report '" +
+  requireInputError(runCli("compare " + dataFile("nucleon_41x41x41_uint8.raw") + " --size 8x8 --report '" +
                             (bad / "missing" / "report").string() + "'",
                         bad),
                     "missing", bad);
@@ -223,11 +182,11 @@ TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli
 
 TEST_CASE("nyqvol spectrum prints the estimates and writes its pictures", "[cli]") {
   const fs::path dir = scratch("spectrum");
-  const Run r = run("spectrum --preset mixture --json --spectra '" + (dir / "spectra.svg").string() + "'", dir);
+  const CliRun r = runCli("spectrum --preset mixture --json --spectra '" + (dir / "spectra.svg").string() + "'", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(fs::exists(dir / "spectra.svg"));
   CHECK_NOTHROW(nlohmann::json::parse(r.out));
   const fs::path bad = scratch("spectrum-bad");
-  requireInputError(run("spectrum --preset no_such_preset", bad), "no_such_preset", bad);
+  requireInputError(runCli("spectrum --preset no_such_preset", bad), "no_such_preset", bad);
 }

@@ -5,6 +5,9 @@
 // NYQVOL_BENCH=small (what CI runs) renders hipip only at 32x32; anything else runs every data
 // set at 96x96 and asserts the quality relations recorded in kExpected (measured; see README).
 #include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/theory/presets.h>
+
+#include "support/bench_scene.h"
 
 #include <catch2/catch.hpp>
 
@@ -15,22 +18,10 @@
 #include <string>
 
 using namespace nyqvol;
+using namespace nyqvol::test;
 namespace fs = std::filesystem;
 
 namespace {
-
-bool smallConfig() {
-  const char* v = std::getenv("NYQVOL_BENCH");
-  return v && std::string(v) == "small";
-}
-
-struct Scene {
-  std::string name;
-  std::function<Volume()> volume;
-  std::string preset;
-  double azimuth, elevation;
-  glm::dvec3 up;
-};
 
 struct Outcome {
   Dominance dominance;
@@ -44,17 +35,13 @@ Outcome runScene(const Scene& scene) {
   const int size = smallConfig() ? 32 : 96;
   const Volume volume = scene.volume();
   const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
-  const glm::dvec3 lo = glm::dvec3(volume.indexMin()), hi = glm::dvec3(volume.indexMin() + volume.dims() - 1);
-  const glm::dvec3 wlo = glm::dvec3(volume.indexToWorld() * glm::dvec4(lo, 1.0));
-  const glm::dvec3 whi = glm::dvec3(volume.indexToWorld() * glm::dvec4(hi, 1.0));
-  const Camera camera = Camera::orbit(glm::min(wlo, whi), glm::max(wlo, whi), scene.azimuth, scene.elevation, 1.0,
-                                      Projection::Perspective, 30.0, scene.up);
+  const Camera camera = cameraFor(volume, scene);
   SweepConfig config;
   if (smallConfig()) config.windows = {4};
   const Comparison c = runComparison(caster, camera, size, size, config);
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / scene.name;
   fs::create_directories(dir.parent_path());
-  writeReport(c, {volume.name(), scene.preset, camera.toJson(), "compare_bench " + scene.name, size, size}, dir,
+  writeReport(c, {volume.name(), scene.preset, camera, "compare_bench " + scene.name, size, size}, dir,
               /*overwrite=*/true);
 
   std::printf("\n== %s (%dx%d) truth: uniform %g, convergence %.2f dB, best sweep %.2f dB%s ==\n",
@@ -101,12 +88,10 @@ Outcome runScene(const Scene& scene) {
   return o;
 }
 
-Volume bundled(const char* name) { return loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / name); }
-
 }  // namespace
 
 TEST_CASE("compare sweep on hipip", "[bench]") {
-  const Outcome o = runScene({"hipip", [] { return bundled("hipip_64x64x64_uint8.raw"); }, "hipip", 30, 20, {0, 1, 0}});
+  const Outcome o = runScene(hipipScene());
   if (smallConfig()) return;
   // Measured at 96x96 (README): the adaptive front dominates and reaches uniform 0.5's SNR with
   // fewer samples; at q = 2 itself it is more accurate than uniform 0.5 but takes more samples.
@@ -118,8 +103,7 @@ TEST_CASE("compare sweep on hipip", "[bench]") {
 
 TEST_CASE("compare sweep on the tooth", "[bench]") {
   if (smallConfig()) return;
-  const Outcome o =
-      runScene({"tooth", [] { return bundled("tooth_103x94x161_uint8.raw"); }, "tooth", 90, 10, {0, 0, 1}});
+  const Outcome o = runScene(toothScene());
   // Measured (README): on this noisy CT the adaptive front does not dominate uniform's; q = 2 is
   // more accurate than uniform 0.5 but takes more samples. Only the latter is asserted.
   CHECK(o.adaptiveQ2Snr >= o.uniformHalfSnr);
@@ -127,17 +111,17 @@ TEST_CASE("compare sweep on the tooth", "[bench]") {
 
 TEST_CASE("compare sweep on neghip", "[bench]") {
   if (smallConfig()) return;
-  runScene({"neghip", [] { return bundled("neghip_64x64x64_uint8.raw"); }, "neghip", 30, 20, {0, 1, 0}});
+  runScene(neghipScene());
 }
 
 TEST_CASE("compare sweep on headsq", "[bench]") {
   if (smallConfig()) return;
-  runScene({"headsq", [] { return bundled("headsq.nhdr"); }, "headsq", 150, 15, {0, 0, -1}});
+  runScene(headsqScene());
 }
 
 TEST_CASE("compare sweep on the cloud", "[bench]") {
   if (smallConfig()) return;
-  const Outcome o = runScene({"wdas_cloud", [] { return bundled("wdas_cloud_sixteenth.vdb"); }, "wdas_cloud", 30, 10, {0, 1, 0}});
+  const Outcome o = runScene(cloudScene());
   // Measured (README): dominates; q = 2 is more accurate than uniform 0.5.
   CHECK(o.dominance.holds());
   CHECK(o.adaptiveQ2Snr >= o.uniformHalfSnr);
@@ -145,12 +129,12 @@ TEST_CASE("compare sweep on the cloud", "[bench]") {
 
 TEST_CASE("compare sweep on Marschner-Lobb 41^3", "[bench]") {
   if (smallConfig()) return;
-  runScene({"marschner_lobb_41", [] { return makeMarschnerLobb(41); }, "marschner_lobb", 30, 20, {0, 1, 0}});
+  runScene(marschnerLobbScene(41));
 }
 
 TEST_CASE("compare sweep on Marschner-Lobb 128^3", "[bench]") {
   if (smallConfig()) return;
   // Measured (README): the front dominates on 2 of 3 points (3 of 3 before adaptive skipping moved
   // its sample positions), and q = 2 is *less* accurate than uniform 0.5 here; nothing to assert.
-  runScene({"marschner_lobb_128", [] { return makeMarschnerLobb(128); }, "marschner_lobb", 30, 20, {0, 1, 0}});
+  runScene(marschnerLobbScene(128));
 }

@@ -16,9 +16,12 @@
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/presets.h>
 
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>
+
+#include "support/bench_scene.h"
 
 #include <catch2/catch.hpp>
 
@@ -36,6 +39,7 @@
 #include <vector>
 
 using namespace nyqvol;
+using namespace nyqvol::test;
 namespace fs = std::filesystem;
 
 namespace {
@@ -67,10 +71,6 @@ constexpr double kTargetSetupSeconds = 0.5;
 constexpr double kTargetTfChangeSeconds = 0.05;
 constexpr double kTargetMemoryFraction = 0.5;
 
-bool smallConfig() {
-  const char* v = std::getenv("NYQVOL_BENCH");
-  return v && std::string(v) == "small";
-}
 int timingRuns() { return smallConfig() ? 1 : kTimingRuns; }
 
 using Clock = std::chrono::steady_clock;
@@ -81,34 +81,6 @@ double bestSeconds(const std::function<double()>& f) {
   double best = std::numeric_limits<double>::infinity();
   for (int i = 0; i < timingRuns(); ++i) best = std::min(best, f());
   return best;
-}
-
-struct Scene {
-  std::string name;
-  std::function<Volume()> volume;
-  std::string preset;
-  double azimuth, elevation;
-  glm::dvec3 up;
-};
-
-Volume bundled(const char* file) { return loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / file); }
-
-// The views of the README's pictures, so the numbers describe the images shown there.
-Scene toothScene() { return {"tooth", [] { return bundled("tooth_103x94x161_uint8.raw"); }, "tooth", 90, 10, {0, 0, 1}}; }
-Scene hipipScene() { return {"hipip", [] { return bundled("hipip_64x64x64_uint8.raw"); }, "hipip", 30, 20, {0, 1, 0}}; }
-Scene cloudScene() {
-  return {"wdas_cloud", [] { return bundled("wdas_cloud_sixteenth.vdb"); }, "wdas_cloud", 30, 10, {0, 1, 0}};
-}
-Scene marschnerLobbScene(int n) {
-  return {"marschner_lobb_" + std::to_string(n), [n] { return makeMarschnerLobb(n); }, "marschner_lobb", 30, 20, {0, 1, 0}};
-}
-
-Camera cameraFor(const Volume& volume, const Scene& scene) {
-  const glm::dvec3 lo = glm::dvec3(volume.indexMin()), hi = glm::dvec3(volume.indexMin() + volume.dims() - 1);
-  const glm::dvec3 wlo = glm::dvec3(volume.indexToWorld() * glm::dvec4(lo, 1.0));
-  const glm::dvec3 whi = glm::dvec3(volume.indexToWorld() * glm::dvec4(hi, 1.0));
-  return Camera::orbit(glm::min(wlo, whi), glm::max(wlo, whi), scene.azimuth, scene.elevation, 1.0,
-                       Projection::Perspective, 30.0, scene.up);
 }
 
 /// A scene ready to render: its volume, caster and camera.

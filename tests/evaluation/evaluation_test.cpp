@@ -1,5 +1,8 @@
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/theory/presets.h>
+
+#include "support/files.h"
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
@@ -16,23 +19,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 TransferFunction mlTf() {
   return TransferFunction({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
                            {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
                           {0.0, 1.0}, "ml");
 }
 
-Volume bundled(const std::string& name) {
-  const fs::path p = fs::path(NYQVOL_TEST_DATA_DIR) / name;
-  return loadVolume(p);
-}
+Volume bundled(const std::string& name) { return loadVolume(test::dataFile(name)); }
 
 }  // namespace
 
@@ -87,7 +80,7 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
                           if (p.filename().string().rfind(".report.tmp-", 0) == 0)
                             folderFullWhenReleased = !fs::exists(p) && fs::exists(p.parent_path() / "report" / "index.html");
                         });
-  writeReport(c, {"ml16", "ml", camera.toJson(), "test", 12, 10}, dir);
+  writeReport(c, {"ml16", "ml", camera, "test", 12, 10}, dir);
   setTemporaryFileHooks(nullptr, nullptr);
   REQUIRE(hookCalls.size() >= 2);
   CHECK(hookCalls.front().first == '+');
@@ -103,7 +96,7 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
     CHECK(fs::exists(dir / "errors" / (r.label + ".png")));
   }
   // The CSV has the documented columns and one row per run, with numbers where numbers belong.
-  std::istringstream csv(slurp(dir / "results.csv"));
+  std::istringstream csv(test::slurp(dir / "results.csv"));
   std::string header;
   std::getline(csv, header);
   std::string expected;
@@ -119,7 +112,7 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
     CHECK(std::isfinite(std::stod(cells[8])));  // snr_db
   }
   CHECK(rows == c.runs.size());
-  const auto j = nlohmann::json::parse(slurp(dir / "results.json"));
+  const auto j = nlohmann::json::parse(test::slurp(dir / "results.json"));
   CHECK(j["runs"].size() == c.runs.size());
   CHECK(j["truth"]["step_voxels"].get<double>() == c.truthStepVoxels);
   // no temporary folder is left beside the report

@@ -2,6 +2,8 @@
 #include <nyqvol/output/plot.h>
 
 #include <algorithm>
+#include "support/files.h"
+
 #include <catch2/catch.hpp>
 #include <cctype>
 #include <cmath>
@@ -202,12 +204,7 @@ Plot samplePlot() {
   return plot;
 }
 
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("plot_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path freshFolder(const std::string& name) { return test::freshFolder("plot", name); }
 
 /// The plot area, from the clip path's rectangle.
 struct Area {

@@ -1,5 +1,7 @@
 #include <nyqvol/render/empty_space.h>
+#include <nyqvol/data/sampler.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 

@@ -1,5 +1,7 @@
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/theory/transfer_function_2d.h>
+#include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 

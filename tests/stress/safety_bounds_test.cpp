@@ -12,6 +12,7 @@
 #include <nyqvol/theory/spectrum.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>

@@ -36,6 +36,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "support/files.h"
 #include "support/sanitizers.h"
 
 using namespace nyqvol;
@@ -274,25 +275,11 @@ TEST_CASE("NaN and infinite voxels are refused by makeDenseVolume, naming the fi
 
 namespace {
 
-fs::path scratchFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "stress" / name;
-  std::error_code ec;
-  fs::permissions(dir, fs::perms::owner_all, fs::perm_options::add, ec);
-  fs::remove_all(dir, ec);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratchFolder(const std::string& name) { return test::freshFolder("stress", name); }
 
 void writeBytes(const fs::path& path, const void* data, std::size_t size) {
   std::ofstream out(path, std::ios::binary);
   out.write(static_cast<const char*>(data), std::streamsize(size));
-}
-
-std::string slurpFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 std::string loadError(const fs::path& path) {
@@ -454,7 +441,7 @@ TEST_CASE("inputs the fuzzers found are handled with documented errors", "[stres
           continue;
         }
         INFO(input.path().string());
-        CHECK_NOTHROW(replayFuzzInput(target.path().filename().string(), slurpFile(input.path()), dir));
+        CHECK_NOTHROW(replayFuzzInput(target.path().filename().string(), test::slurp(input.path()), dir));
         ++replayed;
       }
     }
@@ -463,7 +450,7 @@ TEST_CASE("inputs the fuzzers found are handled with documented errors", "[stres
   for (const auto& target : fs::directory_iterator(seeds))
     for (const auto& input : fs::directory_iterator(target.path())) {
       INFO(input.path().string());
-      CHECK_NOTHROW(replayFuzzInput(target.path().filename().string(), slurpFile(input.path()), dir));
+      CHECK_NOTHROW(replayFuzzInput(target.path().filename().string(), test::slurp(input.path()), dir));
       ++replayed;
     }
   CHECK(replayed > 0);

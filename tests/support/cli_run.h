@@ -4,16 +4,14 @@
 /// output left behind).
 #pragma once
 
+#include "support/files.h"
+
 #include <catch2/catch.hpp>
 
-#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
-#include <vector>
 
 #include <sys/wait.h>
 
@@ -27,28 +25,6 @@ struct CliRun {
   int signal = 0;
   std::string out, err;
 };
-
-inline std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-inline void writeText(const fs::path& p, const std::string& text) {
-  std::ofstream(p, std::ios::binary) << text;
-}
-
-/// A fresh, empty folder under the test build's tmp folder.
-inline fs::path freshFolder(const std::string& suite, const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / suite / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-/// A bundled data file's path.
-inline std::string dataFile(const std::string& name) { return std::string(NYQVOL_TEST_DATA_DIR) + "/" + name; }
 
 /// Runs `prefix 'nyqvol' args` through /bin/sh, capturing stdout and stderr in two hidden files in
 /// `captureDir` that listFolder() leaves out. `prefix` may set limits, e.g. "ulimit -f 10;".
@@ -74,19 +50,6 @@ inline std::size_t lineCount(const std::string& s) {
   std::size_t n = 0;
   for (char c : s) n += c == '\n';
   return n;
-}
-
-/// The files and folders in `dir` (names, sorted), leaving out the capture files of runCli.
-inline std::string listFolder(const fs::path& dir) {
-  std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const std::string n = e.path().filename().string();
-    if (n != ".stdout.txt" && n != ".stderr.txt") names.push_back(n);
-  }
-  std::sort(names.begin(), names.end());
-  std::string s;
-  for (const auto& n : names) s += (s.empty() ? "" : " ") + n;
-  return s;
 }
 
 /// A refused command: exit status 2 and one line on stderr that mentions `mention`.

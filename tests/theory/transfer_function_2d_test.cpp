@@ -1,5 +1,6 @@
 #include <nyqvol/core/io.h>
 #include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 

@@ -1,5 +1,6 @@
 #include <nyqvol/core/io.h>
 #include <nyqvol/core/data_directory.h>
+#include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 
 #include <catch2/catch.hpp>

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
 
 #include <filesystem>
@@ -104,7 +105,9 @@ std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, c
 
 /// Describes the scene for the report.
 struct ReportInfo {
-  std::string volume, transferFunction, camera, commandLine;
+  std::string volume, transferFunction;
+  std::optional<Camera> camera;  ///< none: results.json says null
+  std::string commandLine;
   int width = 0, height = 0;
 };
 

@@ -3,16 +3,18 @@
 /// trilinear footprint, classified per transfer function, and the per-ray query the march uses.
 #pragma once
 
-#include <nyqvol/data/sampler.h>
 #include <nyqvol/theory/transfer_function.h>
 
 #include <glm/glm.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <vector>
 
 namespace nyqvol {
+
+struct DenseGrid;  // data/sampler.h
 
 /// Macro-cells of kCellVoxels^3 voxels over a DenseGrid. Cell c covers the index box
 /// lo + [c, c + 1] * kCellVoxels (the last cell per axis is clamped to the domain). Its range is

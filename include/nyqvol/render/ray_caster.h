@@ -9,7 +9,6 @@
 #include <nyqvol/core/image.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
-#include <nyqvol/data/vdb_grid.h>
 
 #include <glm/glm.hpp>
 
@@ -187,6 +186,21 @@ struct RayResult {
   bool terminatedEarly = false;
 };
 
+/// A float grid the caster derived (the gradient magnitude, its max filter, ...). The OpenVDB grid
+/// stays out of this header; the library reaches it through its render internals.
+/// @note Immutable; safe to share between threads.
+class DerivedGrid {
+ public:
+  struct Impl;
+  explicit DerivedGrid(std::shared_ptr<const Impl> impl) : mImpl(std::move(impl)) {}
+  /// Bytes the grid occupies (openvdb::Grid::memUsage).
+  std::size_t memUsage() const;
+  const Impl& impl() const { return *mImpl; }
+
+ private:
+  std::shared_ptr<const Impl> mImpl;
+};
+
 /// Casts rays through one volume and transfer function.
 /// @note render() and traceRay() are const and thread safe.
 class RayCaster {
@@ -235,8 +249,8 @@ class RayCaster {
 
   /// Derived data, built on first use and kept (thread safe): the gradient-magnitude grid, its
   /// max-filtered versions per window, v_g, v_f and max|f'|.
-  openvdb::FloatGrid::ConstPtr gradientMagnitude() const;
-  openvdb::FloatGrid::ConstPtr filteredGradient(int windowVoxels) const;
+  std::shared_ptr<const DerivedGrid> gradientMagnitude() const;
+  std::shared_ptr<const DerivedGrid> filteredGradient(int windowVoxels) const;
   double tfBandwidth() const;
   double dataBandwidth() const;
   double maxGradient() const;
@@ -251,7 +265,7 @@ class RayCaster {
   /// |grad |grad f|| (central differences of the gradient-magnitude grid), its maximum, and its
   /// max-filtered dense copy.
   std::shared_ptr<const DenseGrid> denseGradient() const;
-  openvdb::FloatGrid::ConstPtr gradientOfGradient() const;
+  std::shared_ptr<const DerivedGrid> gradientOfGradient() const;
   double maxGradientGradient() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
 
@@ -267,24 +281,6 @@ class RayCaster {
   std::shared_ptr<const TransferFunction2D> mTransferFunction2D;
   std::shared_ptr<Cache> mCache;
 };
-
-/// What the Nyquist estimators predict for one volume and transfer function (`nyqvol info --tf`).
-struct SamplingSummary {
-  double tfBandwidth = 0.0;     ///< v_g, cycles per data unit
-  double maxGradient = 0.0;     ///< max|f'| over the volume, data units per voxel
-  double vh = 0.0;              ///< v_g max|f'|, cycles per voxel (eq. 13)
-  double globalStep = 0.0;      ///< 1 / (2 q v_h), clamped as GlobalNyquistStep does
-  double dataBandwidth = 0.0;   ///< v_f, cycles per voxel
-  double krausStep = 0.0;       ///< 1 / (2 q pi v_f v_g), clamped
-  /// Filtered-gradient percentiles over the domain's voxels: 0, 50, 90, 99, 100 %.
-  std::array<double, 5> filteredPercentiles{};
-  double adaptiveSamplesPerVoxel = 0.0;  ///< mean over voxels of 1 / adaptive step
-  double rayLengthVoxels = 0.0;          ///< the longest axis of the domain, minus one
-  double globalSamplesPerRay = 0.0, krausSamplesPerRay = 0.0, adaptiveSamplesPerRay = 0.0;
-};
-/// Fills a SamplingSummary for oversampling q, window W and the minimum step.
-SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
-                                  double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
 /// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.

@@ -28,6 +28,12 @@ struct TfSample {
   float extinction = 0.0f;
 };
 
+/// Colour and extinction at one data value in double precision (TransferFunction::evaluateDouble).
+struct TfSampleD {
+  glm::dvec3 color{0.0};
+  double extinction = 0.0;
+};
+
 /// Piecewise linear colour + extinction between points sorted by value, constant beyond the ends
 /// (the JSON format of docs/conventions.md).
 /// @note Immutable; thread safe.
@@ -57,6 +63,11 @@ class TransferFunction {
     const glm::vec3& ca = mPoints[i - 1].color;
     return {ca + t * (mPoints[i].color - ca), mExtinctions[i - 1] + t * (mExtinctions[i] - mExtinctions[i - 1])};
   }
+  /// The same rule in double, without rounding v to float first: what the bandwidth and
+  /// spectrum analyses sample, since a narrow function far from 0 would otherwise turn into a
+  /// staircase whose steps are spurious high frequencies. At a step the right-hand point wins
+  /// (upper_bound); constant beyond the ends. O(log n).
+  TfSampleD evaluateDouble(double v) const;
   /// Extinction alone at data value v.
   float extinction(float v) const {
     const std::size_t i = upperIndex(v);
@@ -111,16 +122,5 @@ class TransferFunction {
   std::array<double, 2> mDomain;
   std::string mName;
 };
-
-/// Resolves a --tf argument: an existing file, or the name of a preset in the data folder
-/// (data/tf/NAME.json). The data folder is $NYQVOL_DATA_DIR, else share/nyqvol beside the installed
-/// library, else (in a build tree) the source tree's data/.
-/// @throw InputError naming the argument and listing the presets when neither exists.
-std::filesystem::path resolveTransferFunction(const std::string& fileOrPreset);
-/// Names of the presets in the data folder (sorted).
-std::vector<std::string> transferFunctionPresets();
-/// The preset whose name is a prefix of the volume's name (e.g. "tooth" for tooth_103x94x161_uint8),
-/// the longest such, or an empty string.
-std::string presetForVolumeName(const std::string& volumeName);
 
 }  // namespace nyqvol

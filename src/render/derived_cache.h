@@ -1,0 +1,95 @@
+/// @file derived_cache.h
+/// RayCaster's cache of derived data (dense copies, gradient grids, filters, tables, scalars) and
+/// the one getter helper every cached value is built through; internal to the render part.
+#pragma once
+
+#include <nyqvol/data/sampler.h>
+#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/render/empty_space.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/preintegration.h>
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <tuple>
+#include <type_traits>
+
+namespace nyqvol {
+
+/// The OpenVDB grid behind a DerivedGrid.
+struct DerivedGrid::Impl {
+  openvdb::FloatGrid::ConstPtr grid;
+};
+
+/// The OpenVDB grid a DerivedGrid holds.
+inline const openvdb::FloatGrid& vdbGrid(const DerivedGrid& grid) { return *grid.impl().grid; }
+
+/// Wraps a derived OpenVDB grid for the public getters.
+inline std::shared_ptr<const DerivedGrid> wrapGrid(openvdb::FloatGrid::ConstPtr grid) {
+  return std::make_shared<const DerivedGrid>(std::make_shared<const DerivedGrid::Impl>(DerivedGrid::Impl{std::move(grid)}));
+}
+
+/// Key of a cached pre-integration table: segment length, resolution, table oversampling.
+using TableKey = std::tuple<double, int, double>;
+inline TableKey tableKey(const PreintegratedStep& step) {
+  return {step.stepVoxels, step.tableResolution, step.tableOversampling};
+}
+
+/// One piece of derived data RayCaster caches (its getters), with the key of its slot.
+struct Need {
+  enum Kind {
+    Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
+    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table
+  };
+  Kind kind;
+  int filterWindow = 0;                 ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
+  TableKey table{};                     ///< Table: tableKey() of its PreintegratedStep
+  double tableEntries = 0.0;            ///< Table: resolution^2
+};
+
+struct RayCaster::Cache {
+  /// Whether the slot of `need` holds its value (the caller holds the lock).
+  bool holds(const Need& need) const;
+
+  std::mutex mutex;
+  std::shared_ptr<const DenseGrid> dense;
+  std::shared_ptr<const MacroCells> macroCells;
+  std::shared_ptr<const DerivedGrid> gradient;
+  std::map<int, std::shared_ptr<const DerivedGrid>> filtered;
+  std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
+  std::map<TableKey, std::shared_ptr<const PreintegrationTable>> tables;
+  std::shared_ptr<const DenseGrid> denseGradient;
+  std::shared_ptr<const DerivedGrid> gradientGradient;
+  std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
+  std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
+};
+
+/// Fills `slot` with compute() unless it holds a value, and returns that value (a shared_ptr, or
+/// the double an optional holds). The caller holds the cache's lock.
+template <class Slot, class Compute>
+auto fillSlot(Slot& slot, Compute&& compute) {
+  if (!slot) slot = compute();
+  if constexpr (std::is_same_v<Slot, std::optional<double>>)
+    return *slot;
+  else
+    return slot;
+}
+
+/// The cached value in `slot`, computed once under `mutex`. compute() runs under the lock, so it
+/// must not call another cached getter: fetch what it reads before calling this.
+template <class Slot, class Compute>
+auto cached(std::mutex& mutex, Slot& slot, Compute&& compute) {
+  std::lock_guard<std::mutex> lock(mutex);
+  return fillSlot(slot, compute);
+}
+
+/// The same for the slot of `key` in a map of cached values (the slot is looked up under the lock).
+template <class Map, class Key, class Compute>
+auto cached(std::mutex& mutex, Map& slots, const Key& key, Compute&& compute) {
+  std::lock_guard<std::mutex> lock(mutex);
+  return fillSlot(slots[key], compute);
+}
+
+}  // namespace nyqvol

@@ -1,0 +1,250 @@
+// The per-render plan: what a step policy needs (read by the memory estimate and the resolution
+// alike) and its resolution into a march.
+#include "render/policy.h"
+
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/transfer_function_2d.h>
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace nyqvol {
+
+std::uint64_t domainVoxels(const Volume& v) {
+  return std::uint64_t(v.dims().x) * std::uint64_t(v.dims().y) * std::uint64_t(v.dims().z);
+}
+
+double dataRange(const Volume& volume) { return double(volume.maxValue()) - double(volume.minValue()); }
+
+double clampUniform(double step, double minStep, double diagonal) {
+  return std::clamp(step, minStep, std::max(diagonal, minStep));
+}
+
+double domainDiagonal(const Volume& volume) {
+  return glm::length(glm::dvec3(volume.dims() - 1));
+}
+
+double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth) {
+  const double diagonal = domainDiagonal(caster.volume());
+  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    const double v = tf2->boxFrequency(caster.maxGradient(), caster.maxGradientGradient());
+    return clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
+  }
+  return clampUniform(nyquistStep(tfBandwidth, caster.maxGradient(), p.oversampling), p.minStepVoxels, diagonal);
+}
+
+double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth) {
+  return clampUniform(krausStep(tfBandwidth, caster.dataBandwidth(), dataRange(caster.volume()), p.oversampling),
+                      p.minStepVoxels, domainDiagonal(caster.volume()));
+}
+
+double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options) {
+  return options.tfBandwidth ? *options.tfBandwidth : caster.tfBandwidth();
+}
+
+namespace {
+
+/// 2D transfer functions read |grad f| from a dense grid: the dense path, no skipping.
+void addNeeds2D(const RenderOptions& options, PolicyNeeds& needs) {
+  needs.dense = true;
+  needs.derived = {{Need::Dense}, {Need::DenseGradient}, {Need::Gradient}};
+  if (!std::holds_alternative<UniformStep>(options.step)) needs.derived.push_back({Need::GradientGradient});
+  if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
+    const int w = adaptiveFilterWindow(a->windowVoxels);
+    needs.derived.push_back({Need::Filtered, w});
+    needs.derived.push_back({Need::DenseFiltered, w});
+    needs.derived.push_back({Need::DenseFilteredGradientGradient, w});
+  }
+}
+
+/// A sparse .vdb may span a huge box with few active voxels: the dense paths (dense sampler,
+/// macro-cells, the adaptive max filter) would allocate the box, so above kMaxDenseVoxels the
+/// render falls back to the tree and leaves skipping out (the tree allocates nothing per voxel).
+void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
+  if (!needs.fitsDense) return;
+  const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
+  const auto* preintegrated = std::get_if<PreintegratedStep>(&options.step);
+  needs.dense = options.sampler == SamplerKind::Dense;
+  needs.skip = options.skipEmpty && !preintegrated;
+  if (needs.dense || needs.skip) needs.derived.push_back({Need::Dense});  // the macro-cells are built from it
+  if (needs.skip) needs.derived.push_back({Need::MacroCells});
+  if (adaptive || std::holds_alternative<GlobalNyquistStep>(options.step)) needs.derived.push_back({Need::Gradient});
+  if (std::holds_alternative<KrausStep>(options.step)) needs.derived.push_back({Need::DataBandwidth});
+  if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
+    const int w = adaptiveFilterWindow(a->windowVoxels);
+    needs.derived.push_back({Need::Filtered, w});
+    if (needs.dense) needs.derived.push_back({Need::DenseFiltered, w});
+  }
+  if (preintegrated)
+    needs.derived.push_back({Need::Table, 0, tableKey(*preintegrated),
+                             double(preintegrated->tableResolution) * double(preintegrated->tableResolution)});
+}
+
+}  // namespace
+
+PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
+  PolicyNeeds needs;
+  needs.fitsDense = domainVoxels(caster.volume()) <= kMaxDenseVoxels;
+  if (caster.transferFunction2D())
+    addNeeds2D(options, needs);
+  else
+    addNeeds1D(options, needs);
+  return needs;
+}
+
+double needBytes(const Need& need, const Volume& volume) {
+  constexpr double kFloat = sizeof(float);
+  const double voxels = double(domainVoxels(volume));
+  const double grid = double(volume.memoryBytes());
+  const double denseCopy = voxels * kFloat;
+  switch (need.kind) {
+    case Need::Gradient:
+    case Need::GradientGradient:
+    case Need::Filtered: return grid;
+    case Need::DenseFilteredGradientGradient: return grid + denseCopy;  // the filtered grid, then its copy
+    case Need::MacroCells: return voxels / 512.0 * (sizeof(glm::vec2) + 1.0);
+    case Need::Table: return need.tableEntries * sizeof(glm::vec4);
+    default: return denseCopy;  // dense copies; v_f's spectrum holds one too
+  }
+}
+
+namespace {
+
+/// Refuses a render whose dense analysis cannot hold the domain: any 2D transfer function (it
+/// reads |grad f| from a dense grid), adaptive and kraus sampling.
+void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
+  const Volume& volume = caster.volume();
+  if (needs.fitsDense) return;
+  if (caster.transferFunction2D())
+    throw std::invalid_argument("2D transfer function on '" + volume.name() + "': its domain of " +
+                                std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
+                                "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
+  if (std::holds_alternative<AdaptiveStep>(options.step) || std::holds_alternative<KrausStep>(options.step))
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': its domain of " +
+                                std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
+                                std::to_string(kMaxDenseVoxels) + " its dense analysis can hold; use uniform or global sampling");
+}
+
+/// A uniform march of `stepVoxels` (uniform, global and kraus policies).
+void resolveUniform(double stepVoxels, ResolvedPolicy& out, RenderStats& stats) {
+  stats.stepVoxels = stepVoxels;
+  out.march = UniformMarch{stepVoxels};
+}
+
+/// The march of a policy over a 2D transfer function (uniform, global or adaptive).
+void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, const RenderOptions& options,
+                    ResolvedPolicy& out, RenderStats& stats) {
+  if (const auto* uniform = std::get_if<UniformStep>(&options.step))
+    return resolveUniform(uniform->stepVoxels, out, stats);
+  std::visit([&](const auto& p) {
+    using P = std::decay_t<decltype(p)>;
+    if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+      stats.oversampling = p.oversampling;
+      stats.minStepVoxels = p.minStepVoxels;
+      stats.maxGradient = caster.maxGradient();
+      // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
+      // f' can take, equal to eq. 13 for a value-only function; computed once per render.
+      resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+    } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
+      stats.oversampling = p.oversampling;
+      stats.minStepVoxels = p.minStepVoxels;
+      stats.windowVoxels = p.windowVoxels;
+      stats.maxGradient = caster.maxGradient();
+      const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
+      out.denseFiltered = caster.denseFilteredGradient(filterWindow);
+      out.denseFilteredGradientGradient = caster.denseFilteredGradientGradient(filterWindow);
+      out.march = Adaptive2DMarch{out.denseFiltered.get(), out.denseFilteredGradientGradient.get(),
+                                  tf2.eq21FrequencyBound(1.0, 0.0), tf2.eq21FrequencyBound(0.0, 1.0),
+                                  p.oversampling, p.minStepVoxels, double(p.windowVoxels)};
+    } else {
+      throw std::invalid_argument("sampling '" + stepPolicyName(options.step) +
+                                  "' needs a 1D transfer function (2D ones support uniform, global and adaptive)");
+    }
+  }, options.step);
+}
+
+/// The adaptive march of a 1D transfer function, on the dense filtered grid or the tree's.
+void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, ResolvedPolicy& out,
+                     RenderStats& stats) {
+  const Volume& volume = caster.volume();
+  const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
+  stats.windowVoxels = p.windowVoxels;
+  stats.maxGradient = caster.maxGradient();
+  const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
+  if (dense) {
+    out.denseFiltered = caster.denseFilteredGradient(filterWindow);
+    out.march = DenseAdaptiveMarch{out.denseFiltered.get(), lo, hi, stats.tfBandwidth, p.oversampling,
+                                   p.minStepVoxels, double(p.windowVoxels)};
+  } else {
+    out.filtered = caster.filteredGradient(filterWindow);
+    out.march = AdaptiveMarch{&vdbGrid(*out.filtered), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
+                              double(p.windowVoxels)};
+  }
+}
+
+/// The march of a policy over a 1D transfer function.
+void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, bool dense, ResolvedPolicy& out,
+                    RenderStats& stats) {
+  std::visit([&](const auto& p) {
+    using P = std::decay_t<decltype(p)>;
+    if constexpr (std::is_same_v<P, UniformStep>) {
+      resolveUniform(p.stepVoxels, out, stats);
+    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+      stats.stepVoxels = p.stepVoxels;
+      stats.oversampling = p.tableOversampling;
+      out.table = caster.preintegrationTable(p);
+      stats.tableSeconds = out.table->buildSeconds();
+      stats.tableBytes = out.table->memoryBytes();
+      stats.tfBandwidth = out.table->tfBandwidth();
+      out.march = PreintegratedMarch{out.table.get(), p.stepVoxels};
+    } else {
+      stats.oversampling = p.oversampling;
+      stats.minStepVoxels = p.minStepVoxels;
+      stats.tfBandwidth = renderTfBandwidth(caster, options);
+      if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+        stats.maxGradient = caster.maxGradient();
+        resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+      } else if constexpr (std::is_same_v<P, KrausStep>) {
+        stats.dataBandwidth = caster.dataBandwidth();
+        resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+      } else {
+        resolveAdaptive(caster, p, dense, out, stats);
+      }
+    }
+  }, options.step);
+}
+
+/// The macro-cells and their classification for this transfer function (the cells are kept per
+/// volume; only the classification depends on the transfer function).
+void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
+  out.macroCells = caster.macroCells();
+  out.empty = out.macroCells->classify(caster.transferFunction());
+  out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
+  out.skip = true;
+}
+
+}  // namespace
+
+ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
+  const PolicyNeeds needs = policyNeeds(caster, options);
+  requireDenseAnalysis(caster, options, needs);
+  ResolvedPolicy out;
+  out.march = UniformMarch{0.0};
+  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    out.dense = caster.denseVolume();
+    out.denseGradient = caster.denseGradient();
+    stats.sampler = "dense";
+    stats.tfBandwidth = tf2->axisBandwidths()[0];
+    resolveMarch2D(caster, *tf2, options, out, stats);
+    return out;
+  }
+  resolveMarch1D(caster, options, needs.dense, out, stats);
+  if (needs.dense) out.dense = caster.denseVolume();
+  if (needs.skip) resolveSkipping(caster, out);
+  stats.sampler = needs.dense ? "dense" : "openvdb";
+  stats.skipping = out.skip;
+  return out;
+}
+
+}  // namespace nyqvol

@@ -1,0 +1,70 @@
+/// @file policy.h
+/// The per-render plan of a step policy: which derived data it needs (the one description the
+/// memory estimate and the resolution both read), the steps it resolves to, and the resolved
+/// march with what it reads; internal to the render part.
+#pragma once
+
+#include "render/derived_cache.h"
+#include "render/march.h"
+
+#include <nyqvol/render/ray_caster.h>
+
+#include <cstdint>
+#include <memory>
+#include <variant>
+#include <vector>
+
+namespace nyqvol {
+
+/// Voxels of the volume's domain box.
+std::uint64_t domainVoxels(const Volume& v);
+/// The range R the Kraus bound scales v_g by (the bound is derived for data in [0, 1]).
+double dataRange(const Volume& volume);
+/// A uniform step clamped to [minStep, the domain's diagonal].
+double clampUniform(double step, double minStep, double diagonal);
+/// Length of the domain box's diagonal, voxels.
+double domainDiagonal(const Volume& volume);
+/// The uniform step global (eq. 13) sampling resolves to; for a 2D transfer function the box
+/// reading of eq. 21 (TransferFunction2D::boxFrequency), equal to eq. 13 for a value-only one.
+double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth);
+/// The uniform step kraus sampling resolves to.
+double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth);
+/// v_g a 1D render uses: the override, else the transfer function's.
+double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options);
+
+/// What a render with some options needs: the sampler path, skipping, and the derived data.
+struct PolicyNeeds {
+  bool fitsDense = true;  ///< the domain is within kMaxDenseVoxels
+  bool dense = false;     ///< the dense sampler (else the OpenVDB tree)
+  bool skip = false;      ///< empty-space skipping over macro-cells
+  std::vector<Need> derived;  ///< in the order the estimate sums them
+};
+
+/// The needs of a render of `caster` with `options` (builds nothing, takes no lock).
+PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options);
+
+/// Bytes a piece of derived data of `volume` takes once built (OpenVDB grids derived from the
+/// volume have about its topology; a dense copy holds every voxel of the domain box).
+double needBytes(const Need& need, const Volume& volume);
+
+/// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
+using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch>;
+struct ResolvedPolicy {
+  Resolved march;
+  std::shared_ptr<const DerivedGrid> filtered;     ///< keeps AdaptiveMarch's grid alive
+  std::shared_ptr<const DenseGrid> denseFiltered;  ///< keeps DenseAdaptiveMarch's grid alive
+  std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
+  std::shared_ptr<const MacroCells> macroCells;
+  std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
+  std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions
+  std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
+  EmptySpaceSkipper skipper;
+  bool skip = false;
+};
+
+/// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
+/// of stats; done once per render, never per sample.
+/// @throw std::invalid_argument when the policy does not apply to this volume or transfer function.
+ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats);
+
+}  // namespace nyqvol
