@@ -4,6 +4,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/files.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -28,19 +30,10 @@ constexpr double kJpegTolerance = 0.02;
 constexpr double kSrgbInverseEpsilon = 1e-5;
 constexpr double kSrgbInverseMargin = 1e-7;
 
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("image_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+/// An empty folder of its own for each test case (ctest runs cases in parallel processes).
+fs::path freshFolder(const std::string& name) { return test::freshFolder("image_test", name); }
 
-std::vector<std::string> listFolder(const fs::path& dir) {
-  std::vector<std::string> names;
-  for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
-  std::sort(names.begin(), names.end());
-  return names;
-}
+std::vector<std::string> listFolder(const fs::path& dir) { return test::folderEntries(dir); }
 
 /// A premultiplied test pattern: alpha ramps across, colour <= alpha in every channel, with a
 /// transparent column at the left.

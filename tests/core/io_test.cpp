@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/files.h"
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -15,19 +17,9 @@ using namespace nyqvol;
 namespace {
 
 /// An empty folder of its own for each test case (ctest runs cases in parallel processes).
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("io_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path freshFolder(const std::string& name) { return test::freshFolder("io_test", name); }
 
-std::vector<std::string> listFolder(const fs::path& dir) {
-  std::vector<std::string> names;
-  for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
-  std::sort(names.begin(), names.end());
-  return names;
-}
+std::vector<std::string> listFolder(const fs::path& dir) { return test::folderEntries(dir); }
 
 void writeRaw(const fs::path& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary);

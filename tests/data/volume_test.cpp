@@ -4,6 +4,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/files.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -27,19 +29,9 @@ constexpr double kFloatStorage = 1e-6;
 constexpr double kGeometryRelative = 1e-12;
 
 /// An empty folder of its own for each test case (ctest runs cases in parallel processes).
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("volume_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path freshFolder(const std::string& name) { return test::freshFolder("volume_test", name); }
 
-std::vector<std::string> listFolder(const fs::path& dir) {
-  std::vector<std::string> names;
-  for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
-  std::sort(names.begin(), names.end());
-  return names;
-}
+std::vector<std::string> listFolder(const fs::path& dir) { return test::folderEntries(dir); }
 
 void writeBytes(const fs::path& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary);

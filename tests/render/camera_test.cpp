@@ -3,6 +3,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/files.h"
+
 #include <glm/gtc/constants.hpp>
 
 #include <algorithm>
@@ -28,12 +30,8 @@ constexpr double kAngleEpsilon = 1e-12;
 /// The length of a normalized double vector: within an ulp or two of 1.
 constexpr double kUnitLengthEpsilon = 1e-15;
 
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("camera_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+/// An empty folder of its own for each test case (ctest runs cases in parallel processes).
+fs::path freshFolder(const std::string& name) { return test::freshFolder("camera_test", name); }
 
 /// Componentwise |actual - expected| <= margin, with no relative slack (Catch's default epsilon
 /// would loosen it for large coordinates).

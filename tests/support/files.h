@@ -40,14 +40,20 @@ inline fs::path freshFolder(const std::string& suite, const std::string& name) {
 /// A bundled data file's path.
 inline std::string dataFile(const std::string& name) { return std::string(NYQVOL_TEST_DATA_DIR) + "/" + name; }
 
-/// The files and folders in `dir` (names, sorted), leaving out the capture files of runCli().
-inline std::string listFolder(const fs::path& dir) {
+/// The names of the files and folders in `dir`, sorted, leaving out the capture files of runCli().
+inline std::vector<std::string> folderEntries(const fs::path& dir) {
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(dir)) {
     const std::string n = e.path().filename().string();
     if (n != ".stdout.txt" && n != ".stderr.txt") names.push_back(n);
   }
   std::sort(names.begin(), names.end());
+  return names;
+}
+
+/// folderEntries() as one space-separated string.
+inline std::string listFolder(const fs::path& dir) {
+  const std::vector<std::string> names = folderEntries(dir);
   std::string s;
   for (const auto& n : names) s += (s.empty() ? "" : " ") + n;
   return s;

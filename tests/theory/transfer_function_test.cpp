@@ -5,6 +5,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/files.h"
+
 #include <algorithm>
 #include <random>
 
@@ -27,12 +29,8 @@ constexpr double kFloatLerpEpsilon = 1e-6;
 /// Near zero the same float rounding, in absolute terms.
 constexpr double kFloatLerpMargin = 1e-7;
 
-fs::path freshFolder(const std::string& name) {
-  const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / ("tf_test_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+/// An empty folder of its own for each test case (ctest runs cases in parallel processes).
+fs::path freshFolder(const std::string& name) { return test::freshFolder("tf_test", name); }
 
 /// Sets an environment variable for one test and restores it afterwards, so test cases run in
 /// one process do not leak their data folder into each other.
