@@ -47,6 +47,9 @@ nyqvol_add_test(plot_test SOURCE output/plot_test.cpp)
 nyqvol_add_test(empty_space_test SOURCE render/empty_space_test.cpp)
 nyqvol_add_test(evaluation_test SOURCE evaluation/evaluation_test.cpp)
 nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp)
+nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp)
+# It tests the render part's internal headers (cell walk, lattice, tables) against brute force.
+target_include_directories(fast_march_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(cli_test SOURCE apps/cli_test.cpp LABEL cli)
 nyqvol_add_test(stress_test SOURCE stress/stress_test.cpp LABEL stress)
 # The interrupt handler is the CLI's (apps/nyqvol/signals.cpp); its unit test lives in the stress suite.

@@ -254,6 +254,7 @@ struct RenderArgs {
   int tableResolution = 256;
   double tableOversample = 16.0;
   bool noSkip = false;
+  bool precise = false;
   std::string sampler = "dense";
   int threads = 0;
   double maxSamples = kDefaultMaxSamples;
@@ -281,6 +282,7 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.jitter = a.jitter;
   options.earlyExitThreshold = a.earlyExit;
   options.skipEmpty = !a.noSkip;
+  options.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   if (a.sampler == "dense") options.sampler = SamplerKind::Dense;
   else if (a.sampler == "openvdb") options.sampler = SamplerKind::OpenVdb;
   else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
@@ -362,7 +364,7 @@ struct CompareArgs {
   std::vector<std::string> preSteps = {"4", "2", "1", "0.5"};
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
-  bool noGlobal = false, noKraus = false, jitter = false, quiet = false, overwrite = false;
+  bool noGlobal = false, noKraus = false, jitter = false, quiet = false, overwrite = false, precise = false;
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   int threads = 0;
@@ -393,6 +395,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.jitter = a.jitter;
   config.threads = a.threads;
   config.maxSamples = a.maxSamples;
+  config.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
 
   const Scene scene = loadScene(a.scene);
   if (scene.tf2d) {
@@ -415,12 +418,12 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   std::printf("truth: uniform %g voxels, convergence %.2f dB vs best sweep %.2f dB (%s%s)\n", c.truthStepVoxels,
               c.truthConvergenceSnr, c.bestSweepSnr, c.truthGoodEnough ? "good enough" : "NOT good enough",
               c.truthRefinements ? ", refined automatically" : "");
-  std::printf("%-22s %10s %12s %12s %9s %9s %9s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
-              "PSNR dB");
+  std::printf("%-22s %10s %12s %12s %9s %9s %9s %12s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
+              "PSNR dB", "fast vs ref");
   for (const SweepRun& r : c.runs)
-    std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f\n", r.label.c_str(), r.stepVoxels,
+    std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f %12.2f\n", r.label.c_str(), r.stepVoxels,
                 (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero,
-                r.stats.renderSeconds, r.errors.snr, r.errors.psnr);
+                r.stats.renderSeconds, r.errors.snr, r.errors.psnr, r.integratorSnr);
   const Dominance d = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
   std::printf("adaptive front dominates uniform on %zu of %zu comparable points%s\n", d.dominated, d.compared,
               d.holds() ? " (dominates)" : "");
@@ -553,6 +556,8 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
                         "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
   renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");
   renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
+  renderCmd->add_flag("--precise", render.precise,
+                      "Double-precision reference integrator (exact exp per segment) instead of the float hot loop");
   renderCmd->add_option("--sampler", render.sampler, "Reconstruction path: dense (fast) or openvdb (tree accessors)")
       ->capture_default_str();
   renderCmd->add_option("--early-exit", render.earlyExit,
@@ -593,6 +598,9 @@ void addCompareCommand(CLI::App& app, CompareArgs& compare) {
       ->capture_default_str();
   compareCmd->add_option("--tf-bandwidth", compare.tfBandwidth, "Override v_g (cycles per data unit)");
   compareCmd->add_flag("--jitter", compare.jitter, "Jitter the first step of every ray");
+  compareCmd->add_flag("--precise", compare.precise,
+                       "Render the sweep with the reference integrator too (by default it takes the float hot loop, "
+                       "and each fast run is rendered again with the reference to report the fast path's own error)");
   compareCmd->add_option("--threads", compare.threads, kThreadsHelp)->capture_default_str();
   compareCmd->add_option("--max-samples", compare.maxSamples,
                          "Refuse, before rendering, a comparison whose renders (the truth with every "

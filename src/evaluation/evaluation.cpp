@@ -24,9 +24,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy) {
+/// Options of a sweep render (the sweep's integrator), or with `integrator` set, of a truth render
+/// (always the reference integrator).
+RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy,
+                         std::optional<Integrator> integrator = std::nullopt) {
   RenderOptions o;
   o.step = policy;
+  o.integrator = integrator ? *integrator : config.integrator;
   o.threads = config.threads;
   o.tfBandwidth = config.tfBandwidth;
   o.jitter = config.jitter;
@@ -71,12 +75,14 @@ void checkComparisonWork(const RayCaster& caster, const Camera& camera, int widt
     Total t;
     for (int k = 0; k < chainRenders; ++k)
       t.chain += caster.sampleBound(camera, width, height,
-                                    optionsFor(config, UniformStep{std::ldexp(config.truthStepVoxels, -k)}), precision);
+                                    optionsFor(config, UniformStep{std::ldexp(config.truthStepVoxels, -k)}, Integrator::Reference),
+                                    precision);
     t.all = t.chain;
     for (std::size_t i = 0; i < runs; ++i) {
       const auto [label, policy] = run(i);
       const double n = caster.sampleBound(camera, width, height, optionsFor(config, policy), precision);
-      t.all += n;
+      // A fast run measured against the reference renders twice.
+      t.all += config.integrator == Integrator::Fast && config.measureIntegrator ? 2.0 * n : n;
       if (n > t.largestRun) {
         t.largestRun = n;
         t.largestLabel = label;
@@ -148,15 +154,16 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
 
   const std::size_t total = plan.size() + 2;
   std::size_t index = 0;
-  auto render = [&](const std::string& what, StepPolicy policy) {
+  auto render = [&](const std::string& what, StepPolicy policy, std::optional<Integrator> integrator = std::nullopt) {
     if (progress) progress(index, total, what);
     ++index;
-    return caster.render(camera, width, height, optionsFor(config, policy));
+    return caster.render(camera, width, height, optionsFor(config, policy, integrator));
   };
 
   Comparison c;
   c.truthStepVoxels = config.truthStepVoxels;
-  auto truth = render("ground truth, uniform " + formatShort(c.truthStepVoxels), UniformStep{c.truthStepVoxels});
+  auto truth = render("ground truth, uniform " + formatShort(c.truthStepVoxels), UniformStep{c.truthStepVoxels},
+                      Integrator::Reference);
   c.truth = std::move(truth.image);
   c.truthStats = truth.stats;
   for (const Planned& p : plan) {
@@ -167,12 +174,17 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     run.oversampling = p.q;
     run.windowVoxels = p.window;
     run.stats = r.stats;
+    if (config.measureIntegrator && r.stats.integrator == "fast") {
+      if (progress) progress(index - 1, total, p.label + " (reference integrator, for the fast path's own error)");
+      const auto reference = caster.render(camera, width, height, optionsFor(config, p.policy, Integrator::Reference));
+      run.integratorSnr = paperSnr(reference.image, r.image);
+    }
     run.stepVoxels = p.mode == "adaptive" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
     run.image = std::move(r.image);
     c.runs.push_back(std::move(run));
   }
   auto half = render("truth convergence, uniform " + formatShort(c.truthStepVoxels / 2),
-                     UniformStep{c.truthStepVoxels / 2});
+                     UniformStep{c.truthStepVoxels / 2}, Integrator::Reference);
   auto score = [&] {
     c.bestSweepSnr = -std::numeric_limits<double>::infinity();
     for (SweepRun& run : c.runs) {
@@ -191,7 +203,8 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     ++c.truthRefinements;
     if (progress) progress(index, index + 1, "refining the truth: uniform " + formatShort(c.truthStepVoxels / 2));
     ++index;
-    half = caster.render(camera, width, height, optionsFor(config, UniformStep{c.truthStepVoxels / 2}));
+    half = caster.render(camera, width, height,
+                         optionsFor(config, UniformStep{c.truthStepVoxels / 2}, Integrator::Reference));
     score();
   }
   return c;
@@ -369,6 +382,7 @@ nlohmann::json runJson(const SweepRun& r) {
           {"seconds", r.stats.renderSeconds}, {"snr_db", jsonNumber(r.errors.snr)},
           {"psnr_db", jsonNumber(r.errors.psnr)}, {"rmse", r.errors.rmse},
           {"max_abs_error", r.errors.maxAbsError}, {"mean_step_voxels", r.stats.meanStepVoxels},
+          {"integrator", r.stats.integrator}, {"integrator_snr_db", jsonNumber(r.integratorSnr)},
           {"stats", nlohmann::json::parse(r.stats.toJson())}};
 }
 

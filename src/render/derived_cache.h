@@ -41,7 +41,7 @@ inline TableKey tableKey(const PreintegratedStep& step) {
 struct Need {
   enum Kind {
     Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
-    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table
+    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells
   };
   Kind kind;
   int filterWindow = 0;                 ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
@@ -56,6 +56,7 @@ struct RayCaster::Cache {
   std::mutex mutex;
   std::shared_ptr<const DenseGrid> dense;
   std::shared_ptr<const MacroCells> macroCells;
+  std::shared_ptr<const MacroCells> gradientCells;
   std::shared_ptr<const DerivedGrid> gradient;
   std::map<int, std::shared_ptr<const DerivedGrid>> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;

@@ -43,6 +43,7 @@ bool RayCaster::Cache::holds(const Need& need) const {
     case Need::DenseFiltered: return denseFiltered.count(need.filterWindow) > 0;
     case Need::DenseFilteredGradientGradient: return denseFilteredGradientGradient.count(need.filterWindow) > 0;
     case Need::Table: return tables.count(need.table) > 0;
+    case Need::GradientCells: return bool(gradientCells);
   }
   return false;
 }
@@ -92,6 +93,14 @@ std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
 std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
   const auto dense = denseVolume();
   return cached(mCache->mutex, mCache->macroCells, [&] { return std::make_shared<const MacroCells>(*dense); });
+}
+
+std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
+  // The dense copy of the gradient is transient: only the cells are kept.
+  const auto gradient = gradientMagnitude();
+  return cached(mCache->mutex, mCache->gradientCells, [&] {
+    return std::make_shared<const MacroCells>(denseCopy(vdbGrid(*gradient), mVolume.indexMin(), mVolume.dims()));
+  });
 }
 
 std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradient(int windowVoxels) const {

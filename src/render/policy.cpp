@@ -67,10 +67,15 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
   const auto* preintegrated = std::get_if<PreintegratedStep>(&options.step);
   needs.dense = options.sampler == SamplerKind::Dense;
   needs.skip = options.skipEmpty && !preintegrated;
+  needs.fast = options.integrator == Integrator::Fast && needs.dense && !preintegrated;
   if (needs.dense || needs.skip) needs.derived.push_back({Need::Dense});  // the macro-cells are built from it
   if (needs.skip) needs.derived.push_back({Need::MacroCells});
   if (adaptive || std::holds_alternative<GlobalNyquistStep>(options.step)) needs.derived.push_back({Need::Gradient});
   if (std::holds_alternative<KrausStep>(options.step)) needs.derived.push_back({Need::DataBandwidth});
+  if (adaptive && needs.fast) {
+    needs.derived.push_back({Need::GradientCells});  // per-cell bound instead of the max filter
+    return;
+  }
   if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
     const int w = adaptiveFilterWindow(a->windowVoxels);
     needs.derived.push_back({Need::Filtered, w});
@@ -164,13 +169,28 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
   }, options.step);
 }
 
-/// The adaptive march of a 1D transfer function, on the dense filtered grid or the tree's.
-void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, ResolvedPolicy& out,
+/// The fast adaptive march's per-cell steps: adaptiveStep() of each cell's largest |grad f|.
+void resolveFastAdaptive(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
+  out.gradientCells = caster.gradientCells();
+  const auto& ranges = out.gradientCells->ranges();
+  out.cellSteps.resize(ranges.size());
+  for (std::size_t i = 0; i < ranges.size(); ++i)
+    out.cellSteps[i] = adaptiveStep(stats.tfBandwidth, double(ranges[i].y), p.oversampling, p.minStepVoxels,
+                                    double(p.windowVoxels));
+  // The walk's cells; their empty flags are set by resolveFastPath.
+  out.march = FastAdaptiveMarch{nullptr, nullptr, out.cellSteps.data(),
+                                {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}};
+}
+
+/// The adaptive march of a 1D transfer function: per cell on the fast path, else on the dense
+/// filtered grid or the tree's.
+void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, bool fast, ResolvedPolicy& out,
                      RenderStats& stats) {
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   stats.windowVoxels = p.windowVoxels;
   stats.maxGradient = caster.maxGradient();
+  if (fast) return resolveFastAdaptive(caster, p, out, stats);
   const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
   if (dense) {
     out.denseFiltered = caster.denseFilteredGradient(filterWindow);
@@ -184,8 +204,8 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
 }
 
 /// The march of a policy over a 1D transfer function.
-void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, bool dense, ResolvedPolicy& out,
-                    RenderStats& stats) {
+void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs,
+                    ResolvedPolicy& out, RenderStats& stats) {
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
@@ -209,19 +229,45 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, bool 
         stats.dataBandwidth = caster.dataBandwidth();
         resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
       } else {
-        resolveAdaptive(caster, p, dense, out, stats);
+        resolveAdaptive(caster, p, needs.dense, needs.fast, out, stats);
       }
     }
   }, options.step);
 }
 
 /// The macro-cells and their classification for this transfer function (the cells are kept per
-/// volume; only the classification depends on the transfer function).
+/// volume; only the classification depends on the transfer function): by the function itself for
+/// the reference marches, by the fast path's tables for its own (what it samples).
 void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
   out.macroCells = caster.macroCells();
-  out.empty = out.macroCells->classify(caster.transferFunction());
+  out.empty = out.tables ? classifyCells(*out.macroCells, *out.tables) : out.macroCells->classify(caster.transferFunction());
   out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
   out.skip = true;
+}
+
+/// Turns a resolved uniform march into the fast one and completes the fast adaptive march: the
+/// tables (for the uniform step, alpha tabulated for it), the dense volume, and for adaptive the
+/// walk's empty flags (the skipper's, or none).
+/// False (and nothing changed) for a uniform step below kFastMinStepVoxels: that render takes the
+/// reference integrator.
+bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, ResolvedPolicy& out) {
+  const DenseGrid* grid = out.dense.get();
+  if (const auto* u = std::get_if<UniformMarch>(&out.march)) {
+    const double step = u->step;
+    if (step < kFastMinStepVoxels) return false;
+    out.tables = std::make_shared<const FastTables>(caster.transferFunction(), step);
+    out.march = FastUniformMarch{grid, out.tables.get(), step};
+  } else {
+    out.tables = std::make_shared<const FastTables>(caster.transferFunction(), 0.0);
+  }
+  if (needs.skip) resolveSkipping(caster, out);
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) {
+    a->grid = grid;
+    a->tables = out.tables.get();
+    if (!needs.skip) out.empty.assign(out.cellSteps.size(), 0);
+    a->cells.empty = out.empty.data();
+  }
+  return true;
 }
 
 }  // namespace
@@ -235,14 +281,17 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();
     stats.sampler = "dense";
+    stats.integrator = "reference";
     stats.tfBandwidth = tf2->axisBandwidths()[0];
     resolveMarch2D(caster, *tf2, options, out, stats);
     return out;
   }
-  resolveMarch1D(caster, options, needs.dense, out, stats);
+  resolveMarch1D(caster, options, needs, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
-  if (needs.skip) resolveSkipping(caster, out);
+  const bool fast = needs.fast && resolveFastPath(caster, needs, out);
+  if (!fast && needs.skip) resolveSkipping(caster, out);
   stats.sampler = needs.dense ? "dense" : "openvdb";
+  stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;
   return out;
 }

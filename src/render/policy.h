@@ -5,6 +5,7 @@
 #pragma once
 
 #include "render/derived_cache.h"
+#include "render/fast_march.h"
 #include "render/march.h"
 
 #include <nyqvol/render/ray_caster.h>
@@ -37,6 +38,7 @@ struct PolicyNeeds {
   bool fitsDense = true;  ///< the domain is within kMaxDenseVoxels
   bool dense = false;     ///< the dense sampler (else the OpenVDB tree)
   bool skip = false;      ///< empty-space skipping over macro-cells
+  bool fast = false;      ///< the float integrator (Integrator::Fast where it applies)
   std::vector<Need> derived;  ///< in the order the estimate sums them
 };
 
@@ -48,7 +50,8 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options);
 double needBytes(const Need& need, const Volume& volume);
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
-using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch>;
+using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch,
+                              FastUniformMarch, FastAdaptiveMarch>;
 struct ResolvedPolicy {
   Resolved march;
   std::shared_ptr<const DerivedGrid> filtered;     ///< keeps AdaptiveMarch's grid alive
@@ -57,6 +60,9 @@ struct ResolvedPolicy {
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
   std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions
+  std::shared_ptr<const FastTables> tables;         ///< the fast path's transfer-function tables
+  std::shared_ptr<const MacroCells> gradientCells;  ///< fast adaptive: |grad f| range per macro-cell
+  std::vector<double> cellSteps;                    ///< fast adaptive: the step of each macro-cell
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
   EmptySpaceSkipper skipper;
   bool skip = false;

@@ -86,7 +86,7 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
         image.at(x, y) = glm::vec4(0.0f);
         continue;
       }
-      const RayResult rr = traceWith(march, samplers, tf, *ray, options, skip, {x, y});
+      const RayResult rr = traceAny(march, samplers, tf, *ray, options, skip, {x, y});
       image.at(x, y) = rr.rgba;
       ++ts.raysHit;
       ts.raysTerminatedEarly += rr.terminatedEarly;
@@ -171,7 +171,7 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     const TaskSamplers<M, S> samplers(makeSampler(), march);
-    result = traceWith(march, samplers, tf, *ray, options, policy.skip ? &policy.skipper : nullptr, pixel);
+    result = traceAny(march, samplers, tf, *ray, options, policy.skip ? &policy.skipper : nullptr, pixel);
   });
   return result;
 }
@@ -261,6 +261,7 @@ std::string RenderStats::toJson() const {
   j["data_bandwidth"] = dataBandwidth;
   j["jitter"] = jitter;
   j["sampler"] = sampler;
+  j["integrator"] = integrator;
   j["table_seconds"] = tableSeconds;
   j["table_bytes"] = tableBytes;
   j["skipping"] = skipping;

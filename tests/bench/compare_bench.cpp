@@ -36,7 +36,11 @@ Outcome runScene(const Scene& scene) {
   const Volume volume = scene.volume();
   const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
   const Camera camera = cameraFor(volume, scene);
+  // The paper's claims are about its rules: the sweep on the reference integrator, where adaptive
+  // is the §4.1 two-lookup march (the fast path's per-cell bound is coarser; speed_bench
+  // measures it).
   SweepConfig config;
+  config.integrator = Integrator::Reference;
   if (smallConfig()) config.windows = {4};
   const Comparison c = runComparison(caster, camera, size, size, config);
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / scene.name;

@@ -62,8 +62,10 @@ constexpr int kAdaptiveWindow = 4;       // W of every adaptive run (the paper's
 constexpr double kMega = 1e6;
 constexpr double kMiB = 1024.0 * 1024.0;
 
-// Issue 6 targets, printed next to the measurements (never asserted: wall time).
-constexpr double kTargetSamplesPerCore = 50e6;
+// Issue 6 and 14 targets, printed next to the measurements (never asserted: wall time).
+constexpr double kTargetSamplesPerCore = 150e6;  // issue 14 (issue 6 asked 50)
+constexpr double kTargetSkipEffective = 1.6;      // issue 14: effective / taken with half skipped
+constexpr double kTargetAdaptiveCost = 1.15;      // issue 14: adaptive's per-sample cost / uniform's
 constexpr double kTargetAdaptiveTimeRatio = 1.0 / 3.0;
 constexpr double kTargetVsVolumeRender = 3.0;
 constexpr double kTargetEfficiency = 0.95;
@@ -192,7 +194,9 @@ void timeToSnr(const Scene& scene) {
   const auto all = {&uniformNoSkipRuns, &uniformSkipRuns, &adaptiveNoSkipRuns, &adaptiveSkipRuns};
   double truthStep = kSweepTruthStep;
   auto renderTruth = [&](double d) {
-    return s.caster.render(s.camera, size, size, options(UniformStep{d}, SamplerKind::Dense, true, 0)).image;
+    RenderOptions o = options(UniformStep{d}, SamplerKind::Dense, true, 0);
+    o.integrator = Integrator::Reference;  // truths: the double-precision integrator
+    return s.caster.render(s.camera, size, size, o).image;
   };
   Image coarser = renderTruth(2 * truthStep), truth = renderTruth(truthStep);
   auto bestSnr = [&] {
@@ -344,7 +348,9 @@ double coverage(const Image& image) {
 void versusVolumeRender(const Scene& scene) {
   const int size = smallConfig() ? kSmallImage : kFullImage;
   const Setup s(scene);
-  const RayCaster::Result truth = s.caster.render(s.camera, size, size, options(UniformStep{kFullTruthStep}, SamplerKind::Dense, true, 0));
+  RenderOptions truthOptions = options(UniformStep{kFullTruthStep}, SamplerKind::Dense, true, 0);
+  truthOptions.integrator = Integrator::Reference;
+  const RayCaster::Result truth = s.caster.render(s.camera, size, size, truthOptions);
   // VolumeRender takes a non-const grid; a deep copy of the same tree and transform.
   const openvdb::FloatGrid::Ptr grid = s.volume.data().grid->deepCopy();
   const VolumeRenderSettings minimal{s.caster.transferFunction().maxExtinction() / std::max(1e-30, double(s.volume.maxValue())),
@@ -390,53 +396,92 @@ void versusVolumeRender(const Scene& scene) {
 
 }  // namespace
 
-TEST_CASE("throughput is measured in samples per second per core for each sampler", "[bench]") {
+TEST_CASE("throughput is measured in samples per second per core for each policy, integrator and sampler",
+          "[bench]") {
   const bool small = smallConfig();
   const int size = small ? kSmallImage : kFullImage;
   std::vector<Scene> scenes{hipipScene()};
   if (!small) scenes = {toothScene(), hipipScene(), cloudScene(), marschnerLobbScene(kMarschnerLobbSize)};
-  std::printf("\n== throughput: uniform step %g, %dx%d, threads 1 ==\n", kBenchStep, size, size);
+  std::printf("\n== throughput: %dx%d, threads 1 (issue 14) ==\n", size, size);
   printTimingNote();
-  std::printf("M/s = samples taken per second; effective = (taken + skipped) per second\n");
-  std::printf("%-20s %-16s %12s %12s %9s %8s %10s\n", "data", "sampler", "samples", "skipped", "seconds", "M/s",
-              "effective");
+  std::printf("M/s = samples taken per second; effective = (taken + skipped) per second; fast vs ref = paper SNR of\n"
+              "the fast image against the reference integrator's image of the same policy\n");
+  std::printf("%-18s %-22s %-10s %-6s %11s %11s %8s %8s %9s %11s\n", "data", "policy", "integrator", "skip",
+              "samples", "skipped", "seconds", "M/s", "effective", "fast vs ref");
   for (const Scene& scene : scenes) {
     const Setup s(scene);
     s.caster.denseVolume();  // build derived data outside the timed runs
     s.caster.macroCells();
+    struct Row {
+      std::string policy;
+      StepPolicy step;
+    };
+    const std::vector<Row> policies{{"uniform 0.5", UniformStep{kBenchStep}},
+                                    {"global q2", GlobalNyquistStep{2.0}},
+                                    {"kraus q2", KrausStep{2.0}},
+                                    {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}}};
+    double uniformFastNsPerSample = 0.0, uniformFastRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0,
+           skippedFraction = 0.0;
+    for (const Row& p : policies) {
+      RayCaster::Result ref[2], fast[2];
+      for (int skip = 0; skip < 2; ++skip) {
+        RenderOptions o = options(p.step, SamplerKind::Dense, skip == 1, 1);
+        o.integrator = Integrator::Reference;
+        ref[skip] = bestRender(s, size, o);
+        o.integrator = Integrator::Fast;
+        fast[skip] = bestRender(s, size, o);
+        // Bit for bit with and without skipping on the uniform lattices, on both integrators.
+        if (skip == 1 && !std::holds_alternative<AdaptiveStep>(p.step)) {
+          CHECK(sameImage(ref[0].image, ref[1].image));
+          CHECK(sameImage(fast[0].image, fast[1].image));
+        }
+      }
+      for (int skip = 0; skip < 2; ++skip)
+        for (const RayCaster::Result* r : {&ref[skip], &fast[skip]}) {
+          const double t = r->stats.renderSeconds;
+          const bool isFast = r == &fast[skip];
+          char snr[32] = "";
+          if (isFast) std::snprintf(snr, sizeof snr, "%.2f dB", paperSnr(ref[skip].image, r->image));
+          std::printf("%-18s %-22s %-10s %-6s %11llu %11llu %8.4f %8.2f %9.2f %11s\n", scene.name.c_str(),
+                      p.policy.c_str(), r->stats.integrator.c_str(), skip ? "yes" : "no",
+                      (unsigned long long)r->stats.samples, (unsigned long long)r->stats.samplesSkipped, t,
+                      double(r->stats.samples) / t / kMega, double(r->stats.samples + r->stats.samplesSkipped) / t / kMega,
+                      snr);
+        }
+      if (std::holds_alternative<UniformStep>(p.step)) {
+        uniformFastNsPerSample = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
+        uniformFastRate = fast[0].stats.samplesPerSecond();
+        uniformRefRate = ref[0].stats.samplesPerSecond();
+        const auto& k = fast[1].stats;
+        skipRatio = double(k.samples + k.samplesSkipped) / double(k.samples);  // effective / taken
+        skippedFraction = double(k.samplesSkipped) / double(k.samples + k.samplesSkipped);
+        CHECK(fast[0].stats.integrator == "fast");
+        CHECK(fast[1].stats.samplesSkipped > 0);
+      }
+      if (std::holds_alternative<AdaptiveStep>(p.step)) {
+        const double ns = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
+        const double refNs = ref[0].stats.renderSeconds / double(ref[0].stats.samples);
+        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5 (no skipping): fast %.2fx (target <= "
+                    "%.2fx: %s), reference %.2fx\n",
+                    scene.name.c_str(), ns / uniformFastNsPerSample, kTargetAdaptiveCost,
+                    metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), refNs * uniformRefRate);
+      }
+    }
+    std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
+                scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
+    std::printf("%-18s skipping on the fast path: effective / taken %.2fx with %.0f%% of the lattice skipped\n",
+                scene.name.c_str(), skipRatio, 100.0 * skippedFraction);
+    if (scene.name == "tooth")
+      std::printf("target: >= %.0f M samples/s per core, tooth uniform 0.5 without skipping: %.1f M/s: %s\n"
+                  "target: effective >= %.1fx taken where about half is skipped: %.2fx: %s\n",
+                  kTargetSamplesPerCore / kMega, uniformFastRate / kMega, metOrNot(uniformFastRate >= kTargetSamplesPerCore),
+                  kTargetSkipEffective, skipRatio, metOrNot(skipRatio >= kTargetSkipEffective));
+    // The tree sampler (reference integrator only) as before.
     const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, 1));
-    const RayCaster::Result dense = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1));
-    const RayCaster::Result skip = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, 1));
-    const std::pair<const char*, const RayCaster::Result*> rows[] = {
-        {"openvdb", &vdb}, {"dense", &dense}, {"dense +skip", &skip}};
-    for (const auto& [name, r] : rows) {
-      const double t = r->stats.renderSeconds;
-      std::printf("%-20s %-16s %12llu %12llu %9.4f %8.2f %10.2f\n", scene.name.c_str(), name,
-                  (unsigned long long)r->stats.samples, (unsigned long long)r->stats.samplesSkipped, t,
-                  double(r->stats.samples) / t / kMega, double(r->stats.samples + r->stats.samplesSkipped) / t / kMega);
-    }
-    if (scene.name == "tooth") {
-      const double rate = double(skip.stats.samples + skip.stats.samplesSkipped) / skip.stats.renderSeconds;
-      std::printf("target: >= %.0f M samples/s per core on the tooth: dense %.1f M/s taken, %.1f M/s effective with "
-                  "skipping: %s (dense) / %s (effective)\n",
-                  kTargetSamplesPerCore / kMega, dense.stats.samplesPerSecond() / kMega, rate / kMega,
-                  metOrNot(dense.stats.samplesPerSecond() >= kTargetSamplesPerCore), metOrNot(rate >= kTargetSamplesPerCore));
-    }
-    // Skipping should account for exactly the samples it does not take. It over-counts where a
-    // skipped cell's box reaches past the ray's exit (the count is not clamped to the ray's last
-    // segment): reported here, and only the direction asserted, until the renderer clamps it.
-    const std::uint64_t accounted = skip.stats.samples + skip.stats.samplesSkipped;
-    if (accounted != dense.stats.samples)
-      std::printf("%-20s note: taken + skipped = %llu, %lld more than the %llu segments without skipping\n",
-                  scene.name.c_str(), (unsigned long long)accounted,
-                  (long long)accounted - (long long)dense.stats.samples, (unsigned long long)dense.stats.samples);
+    std::printf("%-18s %-22s %-10s %-6s %11llu %11s %8.4f %8.2f   (OpenVDB tree sampler)\n", scene.name.c_str(),
+                "uniform 0.5", vdb.stats.integrator.c_str(), "no", (unsigned long long)vdb.stats.samples, "",
+                vdb.stats.renderSeconds, vdb.stats.samplesPerSecond() / kMega);
     std::fflush(stdout);
-    // Both samplers take the same samples at the same positions; skipping drops only tau = 0
-    // segments, so it takes fewer samples and leaves the image unchanged, bit for bit.
-    CHECK(vdb.stats.samples == dense.stats.samples);
-    CHECK(skip.stats.samples <= dense.stats.samples);
-    CHECK(accounted >= dense.stats.samples);
-    CHECK(sameImage(dense.image, skip.image));
   }
 }
 
@@ -496,6 +541,7 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
       {"macroCells()", [](const RayCaster& c) { c.macroCells(); }},
       {"tfBandwidth()", [](const RayCaster& c) { c.tfBandwidth(); }},
       {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
+      {"gradientCells()", [](const RayCaster& c) { c.gradientCells(); }},
   };
   std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
   for (int run = 0; run < timingRuns(); ++run) {
@@ -506,16 +552,21 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
       best[i] = std::min(best[i], secondsSince(start));
     }
   }
-  double total = 0.0, uniformTotal = 0.0;
+  double total = 0.0, uniformTotal = 0.0, fastAdaptiveTotal = 0.0;
   std::printf("%-30s %10s\n", "structure", "seconds");
   for (std::size_t i = 0; i < steps.size(); ++i) {
     std::printf("%-30s %10.4f\n", steps[i].name, best[i]);
-    total += best[i];
-    if (std::string(steps[i].name) == "denseVolume()" || std::string(steps[i].name) == "macroCells()") uniformTotal += best[i];
+    const std::string name = steps[i].name;
+    if (name != "gradientCells()") total += best[i];
+    if (name == "denseVolume()" || name == "macroCells()") uniformTotal += best[i];
+    if (name != "filteredGradient(W=4 -> 5)" && name != "denseFilteredGradient()") fastAdaptiveTotal += best[i];
   }
-  std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n", "total (adaptive + skipping)",
-              total, uniformTotal);
-  std::printf("target: setup under %.1f s: %s\n", kTargetSetupSeconds, metOrNot(total < kTargetSetupSeconds));
+  std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n",
+              "total (reference adaptive + skipping)", total, uniformTotal);
+  std::printf("%-30s %10.4f   (no max filter: gradient, its per-cell ranges, dense copy, macro-cells, v_g, max|f'|)\n",
+              "total (fast adaptive + skipping)", fastAdaptiveTotal);
+  std::printf("target: setup under %.1f s: reference %s, fast %s\n", kTargetSetupSeconds, metOrNot(total < kTargetSetupSeconds),
+              metOrNot(fastAdaptiveTotal < kTargetSetupSeconds));
 
   // What the renderer does itself on a first render, as a cross-check of the sum above.
   {

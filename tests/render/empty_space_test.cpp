@@ -132,8 +132,11 @@ TEST_CASE("the OpenVDB and dense sampling paths render the same image to float r
   const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("marschner_lobb")));
   const Camera camera = frame(v, 30.0, 20.0);
   for (const StepPolicy& p : std::vector<StepPolicy>{UniformStep{0.5}, AdaptiveStep{2.0, 4}}) {
+    // The reference integrator on both paths (the tree has no fast path).
+    RenderOptions dense = opts(p, false, SamplerKind::Dense);
+    dense.integrator = Integrator::Reference;
     const auto a = caster.render(camera, 24, 24, opts(p, false, SamplerKind::OpenVdb));
-    const auto b = caster.render(camera, 24, 24, opts(p, false, SamplerKind::Dense));
+    const auto b = caster.render(camera, 24, 24, dense);
     double diff = 0.0;
     for (std::size_t i = 0; i < a.image.pixels().size(); ++i)
       for (int c = 0; c < 4; ++c) diff = std::max(diff, double(std::abs(a.image.pixels()[i][c] - b.image.pixels()[i][c])));

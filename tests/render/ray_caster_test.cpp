@@ -15,6 +15,8 @@ namespace {
 // The slab composites exactly for any step (constant segments), so only float storage of the
 // image is left: 1e-6 relative is the issue's bound and ~10 float ulps.
 constexpr double kClosedFormRelative = 1e-6;
+/// The float integrator's tolerance: float compositing over up to ~2,300 segments (n eps).
+constexpr double kFastClosedFormRelative = 2e-4;
 
 TransferFunction constantTf(glm::vec3 color, double tau) {
   return TransferFunction({{0.0, color, tau}}, {0.0, 1.0}, "constant");
@@ -41,17 +43,24 @@ TEST_CASE("an orthographic ray through a constant slab matches the closed form a
   const RayCaster caster(slab, constantTf(k, tau));
   const double L = kDepth - 1;
   const double alpha = 1.0 - std::exp(-tau * L);
-  for (const double step : {0.01, 0.37, 1.0, 7.0}) {
-    INFO("step " << step);
-    const auto result = caster.render(lookAlongZ(2.0, 2.0), 1, 1, uniform(step));
-    const glm::vec4 px = result.image.at(0, 0);
-    CHECK(px.w == Approx(alpha).epsilon(kClosedFormRelative));
-    CHECK(px.x == Approx(k.x * alpha).epsilon(kClosedFormRelative));
-    CHECK(px.y == Approx(k.y * alpha).epsilon(kClosedFormRelative));
-    CHECK(px.z == Approx(k.z * alpha).epsilon(kClosedFormRelative));
-    CHECK(result.stats.samples == std::uint64_t(std::ceil(L / step - 1e-9)));
-    CHECK(result.stats.samplesNonzero == result.stats.samples);
-  }
+  for (const Integrator integrator : {Integrator::Reference, Integrator::Fast})
+    for (const double step : {0.01, 0.02, 0.37, 1.0, 7.0}) {
+      // Below kFastMinStepVoxels the fast path hands the render to the reference.
+      const bool fast = integrator == Integrator::Fast && step >= kFastMinStepVoxels;
+      INFO((integrator == Integrator::Fast ? "fast" : "reference") << " integrator requested, step " << step);
+      RenderOptions o = uniform(step);
+      o.integrator = integrator;
+      const auto result = caster.render(lookAlongZ(2.0, 2.0), 1, 1, o);
+      CHECK(result.stats.integrator == (fast ? "fast" : "reference"));
+      const glm::vec4 px = result.image.at(0, 0);
+      const double tolerance = fast ? kFastClosedFormRelative : kClosedFormRelative;
+      CHECK(px.w == Approx(alpha).epsilon(tolerance));
+      CHECK(px.x == Approx(k.x * alpha).epsilon(tolerance));
+      CHECK(px.y == Approx(k.y * alpha).epsilon(tolerance));
+      CHECK(px.z == Approx(k.z * alpha).epsilon(tolerance));
+      CHECK(result.stats.samples == std::uint64_t(std::ceil(L / step - 1e-9)));
+      CHECK(result.stats.samplesNonzero == result.stats.samples);
+    }
 }
 
 namespace {
@@ -362,12 +371,24 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     const RayCaster caster(ml, tf);
     RenderOptions o;
     o.step = AdaptiveStep{};
+    o.integrator = Integrator::Reference;
     const double first = caster.memoryEstimate(24, 20, o);
     CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
     caster.render(camera, 24, 20, o);
     CHECK(caster.memoryEstimate(24, 20, o) == image);
     o.step = AdaptiveStep{2.0, 8};  // another window: one more filtered grid and dense copy
     CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + grid + dense));
+  }
+  {
+    // Adaptive on the fast path: the dense copy, the macro-cells, the gradient grid and the
+    // transient dense copy its per-cell ranges are built from (no max filter).
+    const RayCaster caster(ml, tf);
+    RenderOptions o;
+    o.step = AdaptiveStep{};
+    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + 2.0 * dense + grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
+    const auto r = caster.render(camera, 24, 20, o);
+    CHECK(r.stats.integrator == "fast");
+    CHECK(caster.memoryEstimate(24, 20, o) == image);
   }
   {
     RenderOptions o;

@@ -98,7 +98,7 @@ TEST_CASE("results.json writes an infinite SNR as null, not as a string", "[stre
   // A uniform run at the truth's own step is the truth bit for bit: SNR is infinite.
   const CliRun r = runCli("compare '" + kVolume + "' --size 8x8 --steps 0.25 --oversample none --windows 4 "
                           "--preintegrated-steps none --no-global --no-kraus --truth-step 0.25 --truth-refinements 0 "
-                          "--quiet --report '" + (dir / "r").string() + "'", dir);
+                          "--precise --quiet --report '" + (dir / "r").string() + "'", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto j = nlohmann::json::parse(slurp(dir / "r" / "results.json"));

@@ -167,12 +167,16 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   // midpoint rule's error grow with the step squared, not with the criterion: README.)
   const RayCaster caster(volume, gaussianTf(30.0, 8.0, 0.0, 70.0));
   const Camera camera = Camera::orthographic({11.5, 11.5, -40.0}, {13.0, 12.5, 32.0}, {0, 1, 0}, 20.0);
+  // The paper's rule on the reference integrator (the §4.1 max filter around each segment).
   RenderOptions truth;
   truth.step = UniformStep{1.0 / 16.0};
+  truth.integrator = Integrator::Reference;
   RenderOptions global;
   global.step = GlobalNyquistStep{2.0};
+  global.integrator = Integrator::Reference;
   RenderOptions adaptive;
   adaptive.step = AdaptiveStep{2.0, 4};
+  adaptive.integrator = Integrator::Reference;
   constexpr int kSize = 32;
   const auto t = caster.render(camera, kSize, kSize, truth);
   const auto g = caster.render(camera, kSize, kSize, global);
@@ -183,6 +187,16 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
                               << snrAdaptive);
   CHECK(double(g.stats.samples) >= 3.0 * double(a.stats.samples));
   CHECK(snrAdaptive >= snrGlobal - 1.0);
+  // The fast path bounds m per 8-voxel macro-cell (one voxel of margin) rather than around each
+  // segment: a coarser bound, so more samples where the steep region is narrow. Measured here:
+  // 2.86x fewer than global at the same SNR; the claim it keeps is 2.5x.
+  adaptive.integrator = Integrator::Fast;
+  const auto f = caster.render(camera, kSize, kSize, adaptive);
+  const double snrFast = paperSnr(t.image, f.image);
+  INFO("fast adaptive: mean step " << f.stats.meanStepVoxels << ", " << f.stats.samples << " samples, SNR " << snrFast);
+  CHECK(f.stats.integrator == "fast");
+  CHECK(double(g.stats.samples) >= 2.5 * double(f.stats.samples));
+  CHECK(snrFast >= snrGlobal - 1.0);
   CHECK(a.stats.smallestStepVoxels >= 0.01);
   CHECK(a.stats.meanStepVoxels <= 4.0);
 }

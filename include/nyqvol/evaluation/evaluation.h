@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -32,6 +33,11 @@ struct SweepConfig {
   /// halve the truth step (at most this many times, 0 .. kMaxTruthRefinements) and say so.
   int maxTruthRefinements = 4;
   int threads = 0;
+  /// Integrator of the sweep renders; the truth chain always uses Integrator::Reference.
+  Integrator integrator = Integrator::Fast;
+  /// For each sweep run the fast integrator rendered, render it again with the reference and
+  /// record the fast path's own error (SweepRun::integratorSnr) beside the step's error.
+  bool measureIntegrator = true;
   /// Work limit of the whole comparison: runComparison() refuses, before rendering anything, a
   /// sweep whose renders may take more samples in all than this — the truth, its convergence
   /// render and every refinement's (each halving doubles the truth's work), and each sweep run,
@@ -55,6 +61,9 @@ struct SweepRun {
   int windowVoxels = 0;
   RenderStats stats;
   ImageErrors errors;
+  /// Paper SNR of this image against the reference integrator's render of the same policy: the
+  /// fast path's own error (NaN when the reference rendered it, or it was not measured).
+  double integratorSnr = std::numeric_limits<double>::quiet_NaN();
   Image image;
 };
 

@@ -95,6 +95,27 @@ std::string stepPolicyName(const StepPolicy& policy);
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
 enum class SamplerKind { Dense, OpenVdb };
 
+/// Which integrator marches the rays.
+enum class Integrator {
+  /// The float hot loop (default): trilinear in float from the dense copy, the transfer function
+  /// from 16384-entry tables interpolated linearly (for the uniform policies holding alpha and
+  /// premultiplied colour for the step, so no exp per sample), compositing in float, and a 3D
+  /// DDA over the macro-cells that skips empty cells whole and gives adaptive sampling one step
+  /// per cell. Used for 1D transfer functions on the dense path with the uniform, global, kraus
+  /// and adaptive policies, at uniform steps of at least kFastMinStepVoxels; everything else takes
+  /// the reference (RenderStats::integrator says which ran). Measured >= 58 dB from the reference
+  /// on the bundled data at steps >= 1/8 voxel (tests, README).
+  Fast,
+  /// The double-precision marches (exact exp per segment, double compositing): what ground
+  /// truths are rendered with (`--precise`).
+  Reference,
+};
+
+/// Smallest uniform step the float integrator takes: float compositing loses about n float
+/// epsilons of transmittance over n segments, so finer steps (ground truths, convergence studies;
+/// tested down to 1e-7) take the reference integrator.
+inline constexpr double kFastMinStepVoxels = 1.0 / 64.0;
+
 /// Largest domain (voxels) the dense structures are built for (1 GiB of floats). Beyond it a render
 /// uses the OpenVDB tree without skipping, and adaptive sampling is refused with a clear error.
 inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
@@ -116,6 +137,8 @@ struct RenderOptions {
   double earlyExitThreshold = kDefaultEarlyExit;
   /// Reconstruction path (see SamplerKind).
   SamplerKind sampler = SamplerKind::Dense;
+  /// Float hot loop or double reference (see Integrator).
+  Integrator integrator = Integrator::Fast;
   /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
   /// uniform policies (bit for bit); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
@@ -149,6 +172,7 @@ struct RenderStats {
   double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
   double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
   std::string sampler;              ///< "dense" or "openvdb"
+  std::string integrator;           ///< "fast" or "reference": the one that ran
   bool skipping = false;            ///< empty-space skipping on
   double tableSeconds = 0.0;        ///< pre-integration table build (included in setupSeconds)
   std::size_t tableBytes = 0;       ///< pre-integration table memory
@@ -258,6 +282,9 @@ class RayCaster {
   /// gradient grid; built on first use and kept.
   std::shared_ptr<const DenseGrid> denseVolume() const;
   std::shared_ptr<const MacroCells> macroCells() const;
+  /// Macro-cells over the gradient-magnitude grid: per cell, the range of |grad f| over the voxels
+  /// a trilinear sample inside the cell reads (the fast adaptive march's per-cell bound).
+  std::shared_ptr<const MacroCells> gradientCells() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
   /// The pre-integration table for a segment length (cached per length, resolution and q).
   std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;

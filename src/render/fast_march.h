@@ -1,0 +1,270 @@
+/// @file fast_march.h
+/// The float integrator (Integrator::Fast): the uniform and adaptive marches over the interval
+/// iterator (cell_walk.h), trilinear in float from the dense copy, the transfer function from
+/// FastTables, compositing in float; internal to the render part. The double marches of march.h
+/// stay the reference (Integrator::Reference) that ground truths are rendered with.
+#pragma once
+
+#include "render/cell_walk.h"
+#include "render/fast_tables.h"
+#include "render/march.h"
+
+#include <glm/glm.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <type_traits>
+
+namespace nyqvol {
+
+/// Front-to-back compositing in float: colour premultiplied, transmittance T, and the output
+/// alpha accumulated as sum T alpha (= 1 - T exactly, but in float it keeps optical depths far
+/// below epsilon that 1 - T rounds to 0, so colour never exceeds maxColor times alpha).
+struct FastCompositor {
+  glm::vec3 color{0.0f};
+  float transmittance = 1.0f;
+  float alpha = 0.0f;
+  /// Adds a segment's (c alpha, alpha); false once T falls below the early-exit threshold.
+  bool add(const glm::vec4& e, float earlyExit) {
+    color += transmittance * glm::vec3(e);
+    alpha += transmittance * e.w;
+    transmittance *= 1.0f - e.w;
+    return !(transmittance < earlyExit);
+  }
+  glm::vec4 rgba() const { return glm::vec4(color, std::min(alpha, 1.0f)); }
+};
+
+/// 1 - exp(-x) for x >= 0 in float: a Taylor polynomial below 1/16 (its truncation error
+/// x^5/120 is under 1e-8 relative there, and it keeps tiny optical depths that 1 - exp(-x) would
+/// cancel away), std::exp above (no cancellation left to fear). Cheaper than std::expm1.
+inline float oneMinusExp(float x) {
+  if (x < 0.0625f) return x * (1.0f - x * (0.5f - x * (1.0f / 6.0f - x * (1.0f / 24.0f))));
+  return 1.0f - std::exp(-x);
+}
+
+/// (c alpha, alpha) of a segment of length len from a (c, tau) entry: alpha = 1 - exp(-tau len).
+inline glm::vec4 segmentEntry(const glm::vec4& colourTau, float len) {
+  const float alpha = oneMinusExp(colourTau.w * len);
+  return glm::vec4(glm::vec3(colourTau) * alpha, alpha);
+}
+
+/// The uniform policies' sample lattice of one ray (UniformMarch's): segment 0 is [t0, base]
+/// with base = t0 + jitter step, segment k >= 1 is [base + (k-1) step, base + k step], the last
+/// one shortened to end at t1; each is represented by its midpoint.
+struct UniformLattice {
+  double t0, t1, base, step, invStep;
+  std::uint64_t count = 0;  ///< segments of the ray
+
+  UniformLattice(const IndexRay& ray, double stepVoxels)
+      : t0(ray.t0), t1(ray.t1), base(ray.t0 + ray.jitter * stepVoxels), step(stepVoxels), invStep(1.0 / stepVoxels) {
+    if (!(t0 < t1)) return;
+    const double c = (t1 - base) * invStep;
+    std::uint64_t n = c > 0.0 ? std::uint64_t(std::ceil(c)) + 1 : 1;
+    while (n > 1 && !(start(n - 1) < t1)) --n;
+    while (start(n) < t1) ++n;
+    count = n;
+  }
+  double start(std::uint64_t k) const { return k == 0 ? t0 : base + double(k - 1) * step; }
+  double end(std::uint64_t k) const { return std::min(base + double(k) * step, t1); }
+  double mid(std::uint64_t k) const { return 0.5 * (start(k) + end(k)); }
+  /// Segments whose midpoint lies before t (midpoints increase with k): where an interval ending
+  /// at t splits the lattice.
+  std::uint64_t before(double t) const {
+    if (count == 0 || !(mid(0) < t)) return 0;
+    const double x = (t - base) * invStep + 0.5;  // mid(k) < t for k < x (k >= 1, before rounding)
+    std::uint64_t k = x <= 1.0 ? 1 : (x >= double(count) ? count : std::uint64_t(std::ceil(x)));
+    while (k < count && mid(k) < t) ++k;
+    while (k > 1 && !(mid(k - 1) < t)) --k;
+    return k;
+  }
+};
+
+/// The uniform march on the fast path. Samples sit on the lattice whether or not skipping is on;
+/// a sample in an empty cell has alpha = 0 and colour 0 in the tables, which composite to exactly
+/// nothing, so skipping leaves the image bit for bit unchanged.
+struct FastUniformMarch {
+  const DenseGrid* grid;
+  const FastTables* tables;
+  double step;
+
+  /// Samples segments [k0, k1) of the lattice; false once the ray is done.
+  bool sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
+                   std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const {
+    if (k0 >= k1) return true;
+    const auto partial = [&](std::uint64_t k) {
+      const float v = volume.value(ray.origin + ray.direction * lattice.mid(k));
+      const double len = lattice.end(k) - lattice.start(k);
+      const glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
+      ++r.samples;
+      r.marchedLength += len;
+      r.samplesNonzero += e.w > 0.0f;
+      return comp.add(e, earlyExit);
+    };
+    std::uint64_t k = k0;
+    if (k == 0 && !partial(k++)) return false;
+    const std::uint64_t interiorEnd = std::min(k1, lattice.count - 1);
+    const std::uint64_t first = k;
+    bool alive = true;
+    if (k < interiorEnd) {
+      // The hot loop, on locals only (stores through comp or r could alias the volume's floats
+      // and force reloads). Interior segments are full: midpoint base + (k - 1/2) step.
+      glm::vec3 color = comp.color;
+      float transmittance = comp.transmittance, alpha = comp.alpha;
+      std::uint64_t nonzero = 0;
+      const glm::dvec3 o = ray.origin, d = ray.direction;
+      const double base = lattice.base, step = lattice.step;
+      double kd = double(k);
+      for (; k < interiorEnd; ++k, kd += 1.0) {
+        const double t = base + (kd - 0.5) * step;
+        const float v = volume.value(o + d * t);
+        const glm::vec4 e = tables->stepEntry(v);
+        nonzero += e.w > 0.0f;
+        color += transmittance * glm::vec3(e);
+        alpha += transmittance * e.w;
+        transmittance *= 1.0f - e.w;
+        if (transmittance < earlyExit) {
+          ++k;
+          alive = false;
+          break;
+        }
+      }
+      comp.color = color;
+      comp.transmittance = transmittance;
+      comp.alpha = alpha;
+      r.samples += k - first;
+      r.samplesNonzero += nonzero;
+      r.marchedLength += double(k - first) * step;
+    }
+    if (!alive) return false;
+    if (k < k1 && !partial(k)) return false;  // the last segment, shortened at t1
+    return true;
+  }
+
+  void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip, FastCompositor& comp,
+           RayResult& r) const {
+    r.smallestStep = step;
+    const FastVolume volume(*grid);
+    const UniformLattice lattice(ray, step);
+    if (lattice.count == 0) return;
+    if (!skip) {
+      r.terminatedEarly = !sampleRange(volume, ray, lattice, 0, lattice.count, earlyExit, comp, r);
+      return;
+    }
+    CellWalk walk(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
+    std::uint64_t k = 0;
+    for (;;) {
+      const std::uint64_t end = walk.last() ? lattice.count : lattice.before(walk.exit());
+      if (walk.empty()) {
+        if (end > k) {
+          r.samplesSkipped += end - k;
+          r.skippedLength += lattice.end(end - 1) - lattice.start(k);
+        }
+      } else if (!sampleRange(volume, ray, lattice, k, end, earlyExit, comp, r)) {
+        r.terminatedEarly = true;
+        return;
+      }
+      k = end;
+      if (walk.last()) return;
+      walk.next();
+    }
+  }
+};
+
+/// The §4.1 adaptive march on the fast path: each macro-cell has its own step, from the largest
+/// gradient magnitude over the voxels a trilinear sample inside the cell reads (one voxel of
+/// margin, as for the value ranges), read once per cell. A segment that reaches into later cells
+/// takes the smallest step of every cell it overlaps (a look-ahead along the walk), so its m
+/// bounds |grad f| over every voxel cell it crosses; it ends where an empty cell begins, and
+/// empty cells are jumped whole.
+struct FastAdaptiveMarch {
+  const DenseGrid* grid;
+  const FastTables* tables;
+  const double* cellStep;     ///< per macro-cell
+  EmptySpaceSkipper cells;    ///< the walk's cells; empty flags all 0 without skipping
+
+  /// Calls segment(a, e, s) for the ray's segments [a, e] in order (s: the step chosen, before
+  /// clipping at an empty cell or t1) until it returns false; counts skipped length and the
+  /// smallest step into r. The integrators below share it, so they walk the same segments.
+  template <class Segment>
+  void segments(const IndexRay& ray, RayResult& r, Segment&& segment) const {
+    r.smallestStep = kInf;
+    if (!(ray.t0 < ray.t1)) return;
+    CellWalk walk(cells, ray.origin, ray.direction, ray.t0, ray.t1);
+    double a = ray.t0;
+    double fraction = ray.jitter;
+    for (;;) {
+      while (!walk.last() && !(a < walk.exit())) walk.next();
+      if (!(a < ray.t1)) return;
+      if (walk.empty()) {
+        r.skippedLength += walk.exit() - a;
+        a = walk.exit();
+        if (walk.last()) return;
+        walk.next();
+        continue;
+      }
+      double s = cellStep[walk.index()];
+      double e = a + fraction * s;
+      if (e > walk.exit() && !walk.last()) {
+        CellWalk ahead = walk;
+        do {
+          ahead.next();
+          if (ahead.empty()) {
+            e = std::min(e, ahead.enter());
+            break;
+          }
+          s = std::min(s, cellStep[ahead.index()]);
+          e = std::min(e, a + fraction * s);
+        } while (e > ahead.exit() && !ahead.last());
+      }
+      r.smallestStep = std::min(r.smallestStep, s);
+      fraction = 1.0;
+      e = std::min(e, ray.t1);
+      if (!(e > a)) return;
+      if (!segment(a, e, s)) return;
+      a = e;
+    }
+  }
+
+  /// The float integrator over the segments.
+  void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp,
+           RayResult& r) const {
+    const FastVolume volume(*grid);
+    segments(ray, r, [&](double a, double e, double) {
+      const float v = volume.value(ray.origin + ray.direction * (0.5 * (a + e)));
+      const glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
+      ++r.samples;
+      r.marchedLength += e - a;
+      r.samplesNonzero += entry.w > 0.0f;
+      if (comp.add(entry, earlyExit)) return true;
+      r.terminatedEarly = true;
+      return false;
+    });
+  }
+};
+
+}  // namespace nyqvol
+
+namespace nyqvol {
+
+template <class March>
+inline constexpr bool kIsFastMarch = std::is_same_v<March, FastUniformMarch> || std::is_same_v<March, FastAdaptiveMarch>;
+
+/// One ray through any resolved march: the fast ones here, the reference ones by traceWith.
+template <class March, class ValueSampler, class TF>
+RayResult traceAny(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,
+                   IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
+  if constexpr (kIsFastMarch<March>) {
+    RayResult r;
+    r.hit = true;
+    if (options.jitter) ray.jitter = jitterFraction(pixel);
+    FastCompositor comp;
+    march.run(ray, float(options.earlyExitThreshold), skip, comp, r);
+    r.rgba = comp.rgba();
+    return r;
+  } else {
+    return traceWith(march, samplers, tf, ray, options, skip, pixel);
+  }
+}
+
+}  // namespace nyqvol

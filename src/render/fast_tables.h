@@ -1,0 +1,108 @@
+/// @file fast_tables.h
+/// What the float integrator (Integrator::Fast) reads per render: the transfer function tabulated
+/// over its value range, once as (colour, tau) and once as (premultiplied colour, alpha) for the
+/// policy's fixed step, and the float view of the dense volume; internal to the render part.
+#pragma once
+
+#include <nyqvol/data/sampler.h>
+#include <nyqvol/theory/transfer_function.h>
+
+#include <glm/glm.hpp>
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace nyqvol {
+
+/// Entries of the fast path's transfer-function tables (over the points' value range; the
+/// function is constant beyond). Measured on the bundled data (tests/render/fast_march_test.cpp):
+/// 4096 entries left the uniform policies 51-53 dB from the reference at step 2 (alpha = 1 -
+/// exp(-tau d) bends more between entries at long steps), 16384 leave >= 58.8 dB at every step
+/// from 1/8 to 2 for 256 KB per table and a few percent of speed.
+inline constexpr int kFastTableEntries = 16384;
+
+/// A transfer function sampled at kFastTableEntries evenly spaced values (evaluateDouble),
+/// read back by linear interpolation between the two nearest entries; exact where the function
+/// is linear over an entry's interval, a smeared kink or step within one interval elsewhere.
+class FastTables {
+ public:
+  /// `stepVoxels` > 0: also tabulate (c alpha, alpha) with alpha = 1 - exp(-tau d) for segments
+  /// of that length (the uniform policies); 0: only (c, tau).
+  FastTables(const TransferFunction& tf, double stepVoxels);
+
+  /// Fractional entry of value v, clamped to [0, entries - 1] (NaN reads as entry 0).
+  float position(float v) const {
+    const float u = std::max(0.0f, (v - mLo) * mScale);
+    return std::min(u, mLast);
+  }
+  /// (r, g, b, tau) at v.
+  glm::vec4 colourTau(float v) const { return lerp(mColourTau, position(v)); }
+  /// (r alpha, g alpha, b alpha, alpha) at v for a segment of the table's step.
+  glm::vec4 stepEntry(float v) const { return lerp(mStep, position(v)); }
+  bool hasStep() const { return !mStep.empty(); }
+
+  /// True when the interpolated tau is exactly 0 for every value in [lo, hi]: every entry the
+  /// two interpolate between, over the range, holds tau = 0 (so alpha and colour are 0 too).
+  bool zeroOver(float lo, float hi) const;
+
+ private:
+  static glm::vec4 lerp(const std::vector<glm::vec4>& t, float u) {
+    const int i = std::min(int(u), int(t.size()) - 2);
+    const float f = u - float(i);
+    const glm::vec4& a = t[std::size_t(i)];
+    const glm::vec4& b = t[std::size_t(i) + 1];
+    return a + f * (b - a);
+  }
+
+  float mLo = 0.0f, mScale = 0.0f, mLast = 0.0f;
+  std::vector<glm::vec4> mColourTau, mStep;
+  std::vector<std::uint32_t> mNonzeroBefore;  ///< entries with tau > 0 before entry i
+};
+
+/// Per macro-cell, 1 where the fast tables give tau = 0 over the cell's value range.
+std::vector<std::uint8_t> classifyCells(const class MacroCells& cells, const FastTables& tables);
+
+/// Float trilinear reconstruction from a DenseGrid at an index-space point (clamped to the box):
+/// the reconstruction DenseSampler computes, with precomputed strides.
+class FastVolume {
+ public:
+  explicit FastVolume(const DenseGrid& grid) : mValues(grid.values.data()), mLo(grid.lo) {
+    const std::size_t stride[3] = {1, std::size_t(grid.dims.x), std::size_t(grid.dims.x) * std::size_t(grid.dims.y)};
+    for (int a = 0; a < 3; ++a) {
+      mHi[a] = double(grid.dims[a] - 1);
+      mMaxBase[a] = std::max(grid.dims[a] - 2, 0);
+      mStride[a] = stride[a];
+      mNext[a] = grid.dims[a] > 1 ? stride[a] : 0;
+    }
+  }
+
+  float value(const glm::dvec3& p) const {
+    std::size_t base = 0;
+    float w[3];
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a] - mLo[a], 0.0, mHi[a]);
+      const int i = std::min(int(x), mMaxBase[a]);
+      w[a] = float(x - double(i));
+      base += std::size_t(i) * mStride[a];
+    }
+    const float* v = mValues + base;
+    const std::size_t dx = mNext[0], dy = mNext[1], dz = mNext[2];
+    const float c00 = v[0] + w[0] * (v[dx] - v[0]);
+    const float c01 = v[dy] + w[0] * (v[dy + dx] - v[dy]);
+    const float c10 = v[dz] + w[0] * (v[dz + dx] - v[dz]);
+    const float c11 = v[dz + dy] + w[0] * (v[dz + dy + dx] - v[dz + dy]);
+    const float c0 = c00 + w[1] * (c01 - c00);
+    const float c1 = c10 + w[1] * (c11 - c10);
+    return c0 + w[2] * (c1 - c0);
+  }
+
+ private:
+  const float* mValues;
+  glm::dvec3 mLo, mHi;
+  int mMaxBase[3];
+  std::size_t mStride[3], mNext[3];
+};
+
+}  // namespace nyqvol
