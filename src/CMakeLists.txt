@@ -19,6 +19,7 @@ add_library(nyqvol
   output/stats_file.cpp
   render/camera.cpp
   render/empty_space.cpp
+  render/fast_march.cpp
   render/fast_tables.cpp
   render/derived_data.cpp
   render/policy.cpp

@@ -90,85 +90,10 @@ struct FastUniformMarch {
 
   /// Samples segments [k0, k1) of the lattice; false once the ray is done.
   bool sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
-                   std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const {
-    if (k0 >= k1) return true;
-    const auto partial = [&](std::uint64_t k) {
-      const float v = volume.value(ray.origin + ray.direction * lattice.mid(k));
-      const double len = lattice.end(k) - lattice.start(k);
-      const glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
-      ++r.samples;
-      r.marchedLength += len;
-      r.samplesNonzero += e.w > 0.0f;
-      return comp.add(e, earlyExit);
-    };
-    std::uint64_t k = k0;
-    if (k == 0 && !partial(k++)) return false;
-    const std::uint64_t interiorEnd = std::min(k1, lattice.count - 1);
-    const std::uint64_t first = k;
-    bool alive = true;
-    if (k < interiorEnd) {
-      // The hot loop, on locals only (stores through comp or r could alias the volume's floats
-      // and force reloads). Interior segments are full: midpoint base + (k - 1/2) step.
-      glm::vec3 color = comp.color;
-      float transmittance = comp.transmittance, alpha = comp.alpha;
-      std::uint64_t nonzero = 0;
-      const glm::dvec3 o = ray.origin, d = ray.direction;
-      const double base = lattice.base, step = lattice.step;
-      double kd = double(k);
-      for (; k < interiorEnd; ++k, kd += 1.0) {
-        const double t = base + (kd - 0.5) * step;
-        const float v = volume.value(o + d * t);
-        const glm::vec4 e = tables->stepEntry(v);
-        nonzero += e.w > 0.0f;
-        color += transmittance * glm::vec3(e);
-        alpha += transmittance * e.w;
-        transmittance *= 1.0f - e.w;
-        if (transmittance < earlyExit) {
-          ++k;
-          alive = false;
-          break;
-        }
-      }
-      comp.color = color;
-      comp.transmittance = transmittance;
-      comp.alpha = alpha;
-      r.samples += k - first;
-      r.samplesNonzero += nonzero;
-      r.marchedLength += double(k - first) * step;
-    }
-    if (!alive) return false;
-    if (k < k1 && !partial(k)) return false;  // the last segment, shortened at t1
-    return true;
-  }
-
+                   std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const;
+  /// One ray (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip, FastCompositor& comp,
-           RayResult& r) const {
-    r.smallestStep = step;
-    const FastVolume volume(*grid);
-    const UniformLattice lattice(ray, step);
-    if (lattice.count == 0) return;
-    if (!skip) {
-      r.terminatedEarly = !sampleRange(volume, ray, lattice, 0, lattice.count, earlyExit, comp, r);
-      return;
-    }
-    CellWalk walk(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
-    std::uint64_t k = 0;
-    for (;;) {
-      const std::uint64_t end = walk.last() ? lattice.count : lattice.before(walk.exit());
-      if (walk.empty()) {
-        if (end > k) {
-          r.samplesSkipped += end - k;
-          r.skippedLength += lattice.end(end - 1) - lattice.start(k);
-        }
-      } else if (!sampleRange(volume, ray, lattice, k, end, earlyExit, comp, r)) {
-        r.terminatedEarly = true;
-        return;
-      }
-      k = end;
-      if (walk.last()) return;
-      walk.next();
-    }
-  }
+           RayResult& r) const;
 };
 
 /// The §4.1 adaptive march on the fast path: each macro-cell has its own step, from the largest
@@ -226,21 +151,8 @@ struct FastAdaptiveMarch {
     }
   }
 
-  /// The float integrator over the segments.
-  void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp,
-           RayResult& r) const {
-    const FastVolume volume(*grid);
-    segments(ray, r, [&](double a, double e, double) {
-      const float v = volume.value(ray.origin + ray.direction * (0.5 * (a + e)));
-      const glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
-      ++r.samples;
-      r.marchedLength += e - a;
-      r.samplesNonzero += entry.w > 0.0f;
-      if (comp.add(entry, earlyExit)) return true;
-      r.terminatedEarly = true;
-      return false;
-    });
-  }
+  /// The float integrator over the segments (fast_march.cpp).
+  void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;
 };
 
 }  // namespace nyqvol

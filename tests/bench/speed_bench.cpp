@@ -7,6 +7,7 @@
 //
 // NYQVOL_BENCH=small (what CI runs) renders tiny versions (hipip at 64x64, one row per table) so
 // every path is exercised in seconds; anything else runs the full tables.
+#include <nyqvol/core/geometry.h>
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/data/max_filter.h>
@@ -396,6 +397,69 @@ void versusVolumeRender(const Scene& scene) {
 
 }  // namespace
 
+namespace {
+
+/// The speed of light the fast path is measured against (SETUP.md's "tight scalar loop"): the same
+/// rays, dense float copy and uniform step, a 4096-entry (c alpha, alpha) table read at the
+/// nearest entry, float compositing with early exit, and nothing else (no statistics, no
+/// skipping, no shortened end segments, no tiles or threads). Returns samples per second.
+double bareLoopRate(const Setup& s, int size, double step) {
+  const DenseGrid& g = *s.caster.denseVolume();
+  const TransferFunction& tf = s.caster.transferFunction();
+  constexpr int kEntries = 4096;
+  const double lo = tf.points().front().value, hi = tf.points().back().value;
+  const double h = hi > lo ? (hi - lo) / (kEntries - 1) : 1.0;
+  std::vector<glm::vec4> table(kEntries);
+  for (int i = 0; i < kEntries; ++i) {
+    const TfSampleD t = tf.evaluateDouble(lo + i * h);
+    const double a = -std::expm1(-t.extinction * step);
+    table[std::size_t(i)] = glm::vec4(glm::vec3(t.color * a), float(a));
+  }
+  const float scale = float(1.0 / h), offset = float(lo);
+  const std::size_t sy = std::size_t(g.dims.x), sz = sy * std::size_t(g.dims.y);
+  const glm::dvec3 boxLo(g.lo), boxHi = glm::dvec3(g.lo + g.dims - 1);
+  double bestRate = 0.0;
+  for (int run = 0; run < timingRuns(); ++run) {
+    std::uint64_t samples = 0;
+    float checksum = 0.0f;
+    const auto start = Clock::now();
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) {
+        const Ray wr = s.camera.ray(x + 0.5, y + 0.5, size, size);
+        const glm::dvec3 o = glm::dvec3(s.volume.worldToIndex() * glm::dvec4(wr.origin, 1.0)) - boxLo;
+        const glm::dvec3 d = glm::normalize(glm::dmat3(s.volume.worldToIndex()) * wr.direction);
+        const auto span = clipRayToBox(o + boxLo, d, boxLo, boxHi);
+        if (!span) continue;
+        const int n = int((span->second - span->first) / step);
+        glm::vec4 acc(0.0f);
+        float T = 1.0f;
+        for (int k = 0; k < n; ++k) {
+          const glm::dvec3 p = glm::clamp(o + d * (span->first + (k + 0.5) * step), glm::dvec3(0.0), boxHi - boxLo);
+          const int i = std::min(int(p.x), std::max(g.dims.x - 2, 0)), j = std::min(int(p.y), std::max(g.dims.y - 2, 0)),
+                    l = std::min(int(p.z), std::max(g.dims.z - 2, 0));
+          const float wx = float(p.x - i), wy = float(p.y - j), wz = float(p.z - l);
+          const float* v = g.values.data() + std::size_t(i) + std::size_t(j) * sy + std::size_t(l) * sz;
+          const float c00 = v[0] + wx * (v[1] - v[0]), c01 = v[sy] + wx * (v[sy + 1] - v[sy]);
+          const float c10 = v[sz] + wx * (v[sz + 1] - v[sz]), c11 = v[sz + sy] + wx * (v[sz + sy + 1] - v[sz + sy]);
+          const float c0 = c00 + wy * (c01 - c00), c1 = c10 + wy * (c11 - c10);
+          const float u = std::clamp(((c0 + wz * (c1 - c0)) - offset) * scale, 0.0f, float(kEntries - 1));
+          const glm::vec4& e = table[std::size_t(u + 0.5f)];
+          acc += T * e;
+          T *= 1.0f - e.w;
+          ++samples;
+          if (T < float(kDefaultEarlyExit)) break;
+        }
+        checksum += acc.w;
+      }
+    const double seconds = secondsSince(start);
+    if (!(checksum >= 0.0f)) std::printf("(bare loop checksum %g)\n", double(checksum));  // keeps the loop alive
+    bestRate = std::max(bestRate, double(samples) / seconds);
+  }
+  return bestRate;
+}
+
+}  // namespace
+
 TEST_CASE("throughput is measured in samples per second per core for each policy, integrator and sampler",
           "[bench]") {
   const bool small = smallConfig();
@@ -469,6 +533,10 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
     }
     std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
                 scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
+    const double bare = bareLoopRate(s, size, kBenchStep);
+    std::printf("%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
+                "fast path runs at %.0f%% of it\n",
+                scene.name.c_str(), bare / kMega, 100.0 * uniformFastRate / bare);
     std::printf("%-18s skipping on the fast path: effective / taken %.2fx with %.0f%% of the lattice skipped\n",
                 scene.name.c_str(), skipRatio, 100.0 * skippedFraction);
     if (scene.name == "tooth")
@@ -623,8 +691,9 @@ TEST_CASE("memory of the derived structures is reported relative to the volume",
   if (!small) scenes = {marschnerLobbScene(kMarschnerLobbSize), toothScene(), hipipScene(), cloudScene()};
   const int filterWindow = adaptiveFilterWindow(kAdaptiveWindow);
   std::printf("\n== memory of derived structures (MiB, and as a fraction of the volume's grid) ==\n");
-  std::printf("%-20s %9s | %15s %15s | %15s %15s %15s | %15s %15s\n", "data", "volume", "dense copy", "macro-cells",
-              "gradient", "filtered W=4", "dense filtered", "uniform+skip", "adaptive+skip");
+  std::printf("%-20s %9s | %15s %15s | %15s %15s %15s | %15s %15s %15s\n", "data", "volume", "dense copy",
+              "macro-cells", "gradient", "filtered W=4", "dense filtered", "uniform+skip", "adaptive+skip",
+              "fast adaptive");
   for (const Scene& scene : scenes) {
     const Setup s(scene);
     const double volumeBytes = double(s.volume.memoryBytes());
@@ -636,8 +705,10 @@ TEST_CASE("memory of the derived structures is reported relative to the volume",
     // What each default render keeps: the dense sampler and macro-cells; adaptive adds the
     // gradient, its filtered grid and the dense copy of the latter (all cached in the caster).
     const double uniformTotal = dense + cells, adaptiveTotal = uniformTotal + gradient + filtered + denseFiltered;
+    // The fast adaptive march keeps the gradient grid (max|f'|) and its per-cell ranges instead.
+    const double fastAdaptiveTotal = uniformTotal + gradient + double(s.caster.gradientCells()->memoryBytes());
     std::printf("%-20s %9.2f |", scene.name.c_str(), volumeBytes / kMiB);
-    for (double b : {dense, cells, gradient, filtered, denseFiltered, uniformTotal, adaptiveTotal})
+    for (double b : {dense, cells, gradient, filtered, denseFiltered, uniformTotal, adaptiveTotal, fastAdaptiveTotal})
       std::printf(" %8.2f (%4.2f)", b / kMiB, b / volumeBytes);
     std::printf("\n");
     CHECK(dense >= 4.0 * double(s.volume.dims().x) * s.volume.dims().y * s.volume.dims().z);
