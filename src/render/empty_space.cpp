@@ -5,14 +5,30 @@
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 #include <limits>
 
 namespace nyqvol {
 
+glm::ivec3 MacroCells::cellsFor(glm::ivec3 dims) {
+  glm::ivec3 cells;
+  for (int a = 0; a < 3; ++a) cells[a] = std::max(1, (dims[a] - 1 + kCellVoxels - 1) / kCellVoxels);
+  return cells;
+}
+
+MacroCells::MacroCells(glm::ivec3 lo, glm::ivec3 dims, std::vector<glm::vec2> ranges)
+    : mLo(lo), mDims(dims), mCells(cellsFor(dims)), mRanges(std::move(ranges)) {
+  if (mRanges.size() != std::size_t(mCells.x) * std::size_t(mCells.y) * std::size_t(mCells.z))
+    throw std::invalid_argument("MacroCells: " + std::to_string(mRanges.size()) + " ranges for " +
+                                std::to_string(mCells.x) + "x" + std::to_string(mCells.y) + "x" +
+                                std::to_string(mCells.z) + " cells");
+}
+
 MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
   constexpr int kB = kCellVoxels;
   // Cells cover [0, dims - 1] in local coordinates; a point at dims - 1 belongs to the last cell.
-  for (int a = 0; a < 3; ++a) mCells[a] = std::max(1, (mDims[a] - 1 + kB - 1) / kB);
+  mCells = cellsFor(mDims);
   mRanges.resize(std::size_t(mCells.x) * std::size_t(mCells.y) * std::size_t(mCells.z));
   tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
     for (int cz = r.begin(); cz != r.end(); ++cz)

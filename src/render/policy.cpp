@@ -109,6 +109,7 @@ double needBytes(const Need& need, const Volume& volume) {
     case Need::Filtered: return grid;
     case Need::DenseFilteredGradientGradient: return grid + denseCopy;  // the filtered grid, then its copy
     case Need::MacroCells: return voxels / 512.0 * (sizeof(glm::vec2) + 1.0);
+    case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // from the gradient's leaves
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
     default: return denseCopy;  // dense copies; v_f's spectrum holds one too
   }

@@ -112,6 +112,25 @@ TEST_CASE("the uniform lattice splits at the segment whose midpoint an interval 
   }
 }
 
+TEST_CASE("the gradient's per-cell maxima from its leaves equal a brute-force pass over its dense copy",
+          "[fast_march]") {
+  for (const Scene& scene : {nyqvol::test::toothScene(), nyqvol::test::cloudScene(), nyqvol::test::marschnerLobbScene(37)}) {
+    const Volume volume = scene.volume();
+    const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
+    const auto cells = caster.gradientCells();
+    const MacroCells dense(*caster.denseGradient());  // (min, max) over every footprint voxel
+    REQUIRE(cells->cells() == dense.cells());
+    REQUIRE(cells->lo() == dense.lo());
+    std::size_t mismatches = 0;
+    for (std::size_t i = 0; i < dense.ranges().size(); ++i) {
+      mismatches += cells->ranges()[i].y != dense.ranges()[i].y;
+      mismatches += cells->ranges()[i].x > dense.ranges()[i].x;  // 0: a valid lower bound of |grad f|
+    }
+    INFO(scene.name << ": " << dense.ranges().size() << " cells");
+    CHECK(mismatches == 0);
+  }
+}
+
 TEST_CASE("the fast tables reproduce the transfer function and classify only true zeros as empty", "[fast_march]") {
   const TransferFunction tf = TransferFunction::load(resolveTransferFunction("tooth"));
   const double step = 0.5;

@@ -380,12 +380,12 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + grid + dense));
   }
   {
-    // Adaptive on the fast path: the dense copy, the macro-cells, the gradient grid and the
-    // transient dense copy its per-cell ranges are built from (no max filter).
+    // Adaptive on the fast path: the dense copy, the macro-cells, the gradient grid and its
+    // per-cell ranges (no max filter, no dense gradient).
     const RayCaster caster(ml, tf);
     RenderOptions o;
     o.step = AdaptiveStep{};
-    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + 2.0 * dense + grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
+    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + dense + grid + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
     const auto r = caster.render(camera, 24, 20, o);
     CHECK(r.stats.integrator == "fast");
     CHECK(caster.memoryEstimate(24, 20, o) == image);

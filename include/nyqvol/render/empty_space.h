@@ -28,6 +28,11 @@ class MacroCells {
 
   /// TBB-parallel over cells; deterministic.
   explicit MacroCells(const DenseGrid& grid);
+  /// Cells over the box lo + [0, dims - 1] with ranges computed elsewhere (x fastest, one per
+  /// cell of cellsFor(dims)). @throw std::invalid_argument when the count does not match.
+  MacroCells(glm::ivec3 lo, glm::ivec3 dims, std::vector<glm::vec2> ranges);
+  /// Cells per axis over a box of `dims` voxels: ceil((dims - 1) / kCellVoxels), at least 1.
+  static glm::ivec3 cellsFor(glm::ivec3 dims);
 
   /// Per cell, 1 where tau = 0 over the whole range (TransferFunction::zeroExtinctionOver, with
   /// the range widened by a few float ulps for trilinear rounding), else 0. The only part that
