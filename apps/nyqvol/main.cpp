@@ -420,10 +420,13 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
               c.truthRefinements ? ", refined automatically" : "");
   std::printf("%-22s %10s %12s %12s %9s %9s %9s %12s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
               "PSNR dB", "fast vs ref");
-  for (const SweepRun& r : c.runs)
-    std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f %12.2f\n", r.label.c_str(), r.stepVoxels,
+  for (const SweepRun& r : c.runs) {
+    char own[32] = "-";  // not measured: the reference rendered it, or adaptive (another discretisation)
+    if (!std::isnan(r.integratorSnr)) std::snprintf(own, sizeof own, "%.2f", r.integratorSnr);
+    std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f %12s\n", r.label.c_str(), r.stepVoxels,
                 (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero,
-                r.stats.renderSeconds, r.errors.snr, r.errors.psnr, r.integratorSnr);
+                r.stats.renderSeconds, r.errors.snr, r.errors.psnr, own);
+  }
   const Dominance d = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
   std::printf("adaptive front dominates uniform on %zu of %zu comparable points%s\n", d.dominated, d.compared,
               d.holds() ? " (dominates)" : "");

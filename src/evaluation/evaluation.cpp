@@ -174,7 +174,10 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     run.oversampling = p.q;
     run.windowVoxels = p.window;
     run.stats = r.stats;
-    if (config.measureIntegrator && r.stats.integrator == "fast") {
+    // Adaptive is left out: its reference follows the paper's two-lookup rule, another
+    // discretisation than the fast path's per-cell one, so the difference would not be the float
+    // error (that is measured over the same segments in tests/render/fast_march_test.cpp).
+    if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "adaptive") {
       if (progress) progress(index - 1, total, p.label + " (reference integrator, for the fast path's own error)");
       const auto reference = caster.render(camera, width, height, optionsFor(config, p.policy, Integrator::Reference));
       run.integratorSnr = paperSnr(reference.image, r.image);

@@ -35,8 +35,10 @@ struct SweepConfig {
   int threads = 0;
   /// Integrator of the sweep renders; the truth chain always uses Integrator::Reference.
   Integrator integrator = Integrator::Fast;
-  /// For each sweep run the fast integrator rendered, render it again with the reference and
-  /// record the fast path's own error (SweepRun::integratorSnr) beside the step's error.
+  /// For each uniform, global and kraus sweep run the fast integrator rendered, render it again
+  /// with the reference and record the fast path's own error (SweepRun::integratorSnr) beside
+  /// the step's error. (Adaptive's reference is another discretisation, the paper's per-segment
+  /// rule, so the difference would not be the float error.)
   bool measureIntegrator = true;
   /// Work limit of the whole comparison: runComparison() refuses, before rendering anything, a
   /// sweep whose renders may take more samples in all than this — the truth, its convergence
