@@ -458,6 +458,91 @@ double bareLoopRate(const Setup& s, int size, double step) {
   return bestRate;
 }
 
+/// The same bare loop over packets of 8 neighbouring rays in lockstep (structure of arrays, lane
+/// loops the compiler may vectorise, a lane mask for rays that are done): what ray packets could
+/// give on this machine before any SIMD library, at the baseline instruction set. Samples per
+/// second counts lanes that did work.
+double barePacketLoopRate(const Setup& s, int size, double step) {
+  const DenseGrid& g = *s.caster.denseVolume();
+  const TransferFunction& tf = s.caster.transferFunction();
+  constexpr int kEntries = 4096, kLanes = 8;
+  const double lo = tf.points().front().value, hi = tf.points().back().value;
+  const double h = hi > lo ? (hi - lo) / (kEntries - 1) : 1.0;
+  std::vector<float> tr(kEntries), tg(kEntries), tb(kEntries), ta(kEntries);
+  for (int i = 0; i < kEntries; ++i) {
+    const TfSampleD t = tf.evaluateDouble(lo + i * h);
+    const double a = -std::expm1(-t.extinction * step);
+    tr[std::size_t(i)] = float(t.color.r * a);
+    tg[std::size_t(i)] = float(t.color.g * a);
+    tb[std::size_t(i)] = float(t.color.b * a);
+    ta[std::size_t(i)] = float(a);
+  }
+  const float scale = float(1.0 / h), offset = float(lo);
+  const int sy = g.dims.x, sz = g.dims.x * g.dims.y;
+  const glm::ivec3 maxBase = glm::max(g.dims - 2, glm::ivec3(0));
+  const glm::dvec3 boxLo(g.lo), boxHi = glm::dvec3(g.lo + g.dims - 1), extent = boxHi - boxLo;
+  double bestRate = 0.0;
+  for (int run = 0; run < timingRuns(); ++run) {
+    std::uint64_t samples = 0;
+    float checksum = 0.0f;
+    const auto start = Clock::now();
+    for (int y = 0; y < size; ++y)
+      for (int x0 = 0; x0 < size; x0 += kLanes) {
+        double ox[kLanes], oy[kLanes], oz[kLanes], dx[kLanes], dy[kLanes], dz[kLanes], t0[kLanes];
+        int n[kLanes], longest = 0;
+        float T[kLanes], acc[kLanes];
+        for (int l = 0; l < kLanes; ++l) {
+          n[l] = 0;
+          T[l] = 1.0f;
+          acc[l] = 0.0f;
+          ox[l] = oy[l] = oz[l] = dx[l] = dy[l] = dz[l] = t0[l] = 0.0;
+          if (x0 + l >= size) continue;
+          const Ray wr = s.camera.ray(x0 + l + 0.5, y + 0.5, size, size);
+          const glm::dvec3 o = glm::dvec3(s.volume.worldToIndex() * glm::dvec4(wr.origin, 1.0));
+          const glm::dvec3 d = glm::normalize(glm::dmat3(s.volume.worldToIndex()) * wr.direction);
+          const auto span = clipRayToBox(o, d, boxLo, boxHi);
+          if (!span) continue;
+          n[l] = int((span->second - span->first) / step);
+          longest = std::max(longest, n[l]);
+          ox[l] = o.x - boxLo.x, oy[l] = o.y - boxLo.y, oz[l] = o.z - boxLo.z;
+          dx[l] = d.x, dy[l] = d.y, dz[l] = d.z, t0[l] = span->first;
+        }
+        for (int k = 0; k < longest; ++k) {
+          float value[kLanes];
+          for (int l = 0; l < kLanes; ++l) {
+            const double t = t0[l] + (k + 0.5) * step;
+            const double px = std::clamp(ox[l] + dx[l] * t, 0.0, extent.x);
+            const double py = std::clamp(oy[l] + dy[l] * t, 0.0, extent.y);
+            const double pz = std::clamp(oz[l] + dz[l] * t, 0.0, extent.z);
+            const int i = std::min(int(px), maxBase.x), j = std::min(int(py), maxBase.y), m = std::min(int(pz), maxBase.z);
+            const float wx = float(px - i), wy = float(py - j), wz = float(pz - m);
+            const float* v = g.values.data() + (i + j * sy + m * sz);
+            const float c00 = v[0] + wx * (v[1] - v[0]), c01 = v[sy] + wx * (v[sy + 1] - v[sy]);
+            const float c10 = v[sz] + wx * (v[sz + 1] - v[sz]), c11 = v[sz + sy] + wx * (v[sz + sy + 1] - v[sz + sy]);
+            const float c0 = c00 + wy * (c01 - c00), c1 = c10 + wy * (c11 - c10);
+            value[l] = c0 + wz * (c1 - c0);
+          }
+          int live = 0;
+          for (int l = 0; l < kLanes; ++l) {
+            const bool on = k < n[l] && !(T[l] < float(kDefaultEarlyExit));
+            const int e = int(std::clamp((value[l] - offset) * scale, 0.0f, float(kEntries - 1)) + 0.5f);
+            const float a = on ? ta[std::size_t(e)] : 0.0f;
+            acc[l] += T[l] * (tr[std::size_t(e)] + tg[std::size_t(e)] + tb[std::size_t(e)]) * (on ? 1.0f : 0.0f) + T[l] * a;
+            T[l] *= 1.0f - a;
+            live += on;
+          }
+          samples += std::uint64_t(live);
+          if (live == 0) break;
+        }
+        for (int l = 0; l < kLanes; ++l) checksum += acc[l];
+      }
+    const double seconds = secondsSince(start);
+    if (!(checksum >= 0.0f)) std::printf("(packet loop checksum %g)\n", double(checksum));
+    bestRate = std::max(bestRate, double(samples) / seconds);
+  }
+  return bestRate;
+}
+
 }  // namespace
 
 TEST_CASE("throughput is measured in samples per second per core for each policy, integrator and sampler",
@@ -537,6 +622,10 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
     std::printf("%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
                 "fast path runs at %.0f%% of it\n",
                 scene.name.c_str(), bare / kMega, 100.0 * uniformFastRate / bare);
+    const double packets = barePacketLoopRate(s, size, kBenchStep);
+    std::printf("%-18s the bare loop over 8-ray packets in lockstep (baseline instruction set): %.1f M/s = %.2fx the "
+                "bare scalar loop\n",
+                scene.name.c_str(), packets / kMega, packets / bare);
     std::printf("%-18s skipping on the fast path: effective / taken %.2fx with %.0f%% of the lattice skipped\n",
                 scene.name.c_str(), skipRatio, 100.0 * skippedFraction);
     if (scene.name == "tooth")

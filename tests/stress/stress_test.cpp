@@ -884,9 +884,10 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   return;
 #endif
   // A sparse .vdb of two voxels whose box (640^3 = 2.6e8 voxels) still takes the dense path:
-  // adaptive sampling needs a dense copy and a dense filtered gradient, 1.05 GB each, more than
-  // the 1.5 GiB of address space allowed. The file itself is a few kB and loads in that space;
-  // uniform sampling through the tree renders it.
+  // adaptive sampling on the reference integrator needs a dense copy and a dense filtered
+  // gradient, 1.05 GB each, more than the 1.5 GiB of address space allowed. The file itself is a
+  // few kB and loads in that space; uniform sampling through the tree renders it, and so does the
+  // fast adaptive march, which needs the dense copy and only a few bytes per macro-cell more.
   const fs::path dir = scratchFolder("derived-memory"), logs = scratchFolder("derived-memory-logs");
   const fs::path vdb = dir / "two_voxels.vdb";
   {
@@ -902,9 +903,14 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   const fs::path out = scratchFolder("derived-memory-out");
   const std::string common = "render '" + vdb.string() + "' --tf nucleon --size 8x8 --quiet --out '" +
                              (out / "x.png").string() + "'";
-  const Run refused = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
+  const Run refused = runCli(common + " --sampling adaptive --precise", logs, "ulimit -v 1572864; ");
   requireInputError(refused, "needs", out);
   CHECK(refused.err.find("adaptive") != std::string::npos);
+  const Run fast = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
+  INFO("fast adaptive stderr: " << fast.err);
+  CHECK(fast.status == 0);
+  CHECK(fs::exists(out / "x.png"));
+  fs::remove(out / "x.png");
   const Run uniform = runCli(common + " --sampling uniform --step 64 --no-skip --sampler openvdb", logs,
                              "ulimit -v 1572864; ");
   INFO("stderr: " << uniform.err);
