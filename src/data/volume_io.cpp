@@ -18,6 +18,8 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
+#include <string_view>
 
 namespace nyqvol {
 
@@ -769,9 +771,20 @@ openvdb::FloatGrid::Ptr convertToFloat(const GridT& src) {
   return dst;
 }
 
+/// Text read from a file (an OpenVDB message, a grid name or type) cut to a length a one-line
+/// error can show: a damaged file can make OpenVDB read a 150 MB type name (found by fuzz_vdb),
+/// which would otherwise be printed, and copied until memory runs out.
+std::string clipped(std::string_view text, std::size_t limit = 200) {
+  if (text.size() <= limit) return std::string(text);
+  return std::string(text.substr(0, limit)) + "... (" + std::to_string(text.size()) + " characters)";
+}
+
 std::string gridList(const std::vector<GridInfo>& grids) {
   std::string s;
-  for (const GridInfo& g : grids) s += (s.empty() ? "" : ", ") + ("'" + g.name + "' (" + g.valueType + ")");
+  for (const GridInfo& g : grids) {
+    if (s.size() > 1000) return s + ", ...";
+    s += (s.empty() ? "" : ", ") + ("'" + clipped(g.name) + "' (" + clipped(g.valueType) + ")");
+  }
   return s;
 }
 
@@ -872,7 +885,8 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
   } catch (const InputError&) {
     throw;
   } catch (const std::exception& e) {
-    throw InputError(quoted(path) + ": cannot read the OpenVDB file (" + withShownName(e.what(), readable, path) + ")");
+    throw InputError(quoted(path) + ": cannot read the OpenVDB file (" +
+                     withShownName(clipped(e.what(), 400), readable, path) + ")");
   }
 
   openvdb::FloatGrid::Ptr grid;
@@ -882,8 +896,8 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
   else if (auto l = openvdb::gridPtrCast<openvdb::Int64Grid>(base)) grid = convertToFloat(*l);
   else if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(base)) grid = convertToFloat(*b);
   if (!grid)
-    throw InputError(quoted(path) + ": grid '" + (base ? base->getName() : std::string()) + "' of type '" +
-                     (base ? base->type() : std::string("?")) + "' cannot be converted to float (the file has: " +
+    throw InputError(quoted(path) + ": grid '" + (base ? clipped(base->getName()) : std::string()) + "' of type '" +
+                     (base ? clipped(base->type()) : std::string("?")) + "' cannot be converted to float (the file has: " +
                      gridList(infos) + ")");
   return volumeFromGrid(grid, path.stem().string(), std::nullopt, path, std::move(infos));
 }
