@@ -399,6 +399,17 @@ void versusVolumeRender(const Scene& scene) {
 
 namespace {
 
+/// The best samples per second of timingRuns() passes of `pass`, which returns the samples it took.
+double bestRateOf(const std::function<std::uint64_t()>& pass) {
+  double best = 0.0;
+  for (int run = 0; run < timingRuns(); ++run) {
+    const auto start = Clock::now();
+    const std::uint64_t samples = pass();
+    best = std::max(best, double(samples) / secondsSince(start));
+  }
+  return best;
+}
+
 /// The speed of light the fast path is measured against (SETUP.md's "tight scalar loop"): the same
 /// rays, dense float copy and uniform step, a 4096-entry (c alpha, alpha) table read at the
 /// nearest entry, float compositing with early exit, and nothing else (no statistics, no
@@ -418,11 +429,9 @@ double bareLoopRate(const Setup& s, int size, double step) {
   const float scale = float(1.0 / h), offset = float(lo);
   const std::size_t sy = std::size_t(g.dims.x), sz = sy * std::size_t(g.dims.y);
   const glm::dvec3 boxLo(g.lo), boxHi = glm::dvec3(g.lo + g.dims - 1);
-  double bestRate = 0.0;
-  for (int run = 0; run < timingRuns(); ++run) {
+  return bestRateOf([&] {
     std::uint64_t samples = 0;
     float checksum = 0.0f;
-    const auto start = Clock::now();
     for (int y = 0; y < size; ++y)
       for (int x = 0; x < size; ++x) {
         const Ray wr = s.camera.ray(x + 0.5, y + 0.5, size, size);
@@ -451,11 +460,9 @@ double bareLoopRate(const Setup& s, int size, double step) {
         }
         checksum += acc.w;
       }
-    const double seconds = secondsSince(start);
     if (!(checksum >= 0.0f)) std::printf("(bare loop checksum %g)\n", double(checksum));  // keeps the loop alive
-    bestRate = std::max(bestRate, double(samples) / seconds);
-  }
-  return bestRate;
+    return samples;
+  });
 }
 
 /// The same bare loop over packets of 8 neighbouring rays in lockstep (structure of arrays, lane
@@ -481,11 +488,9 @@ double barePacketLoopRate(const Setup& s, int size, double step) {
   const int sy = g.dims.x, sz = g.dims.x * g.dims.y;
   const glm::ivec3 maxBase = glm::max(g.dims - 2, glm::ivec3(0));
   const glm::dvec3 boxLo(g.lo), boxHi = glm::dvec3(g.lo + g.dims - 1), extent = boxHi - boxLo;
-  double bestRate = 0.0;
-  for (int run = 0; run < timingRuns(); ++run) {
+  return bestRateOf([&] {
     std::uint64_t samples = 0;
     float checksum = 0.0f;
-    const auto start = Clock::now();
     for (int y = 0; y < size; ++y)
       for (int x0 = 0; x0 < size; x0 += kLanes) {
         double ox[kLanes], oy[kLanes], oz[kLanes], dx[kLanes], dy[kLanes], dz[kLanes], t0[kLanes];
@@ -536,11 +541,9 @@ double barePacketLoopRate(const Setup& s, int size, double step) {
         }
         for (int l = 0; l < kLanes; ++l) checksum += acc[l];
       }
-    const double seconds = secondsSince(start);
     if (!(checksum >= 0.0f)) std::printf("(packet loop checksum %g)\n", double(checksum));
-    bestRate = std::max(bestRate, double(samples) / seconds);
-  }
-  return bestRate;
+    return samples;
+  });
 }
 
 }  // namespace
