@@ -28,6 +28,7 @@ add_library(nyqvol
   render/sampling_summary.cpp
   render/work_bound.cpp
   theory/bandwidth.cpp
+  theory/local_bandwidth.cpp
   theory/nyquist.cpp
   theory/preintegration.cpp
   theory/spectrum.cpp

@@ -146,13 +146,21 @@ WorldBox worldBox(const Volume& v) {
   return box;
 }
 
+/// --adaptive-bound NAME.
+AdaptiveBound adaptiveBoundFromArg(const std::string& name) {
+  if (name == "composite") return AdaptiveBound::Composite;
+  if (name == "paper") return AdaptiveBound::Paper;
+  throw UsageError("--adaptive-bound '" + name + "': must be composite or paper");
+}
+
 StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep,
-                              int tableResolution = 256, double tableOversampling = 16.0) {
+                              int tableResolution = 256, double tableOversampling = 16.0,
+                              AdaptiveBound bound = AdaptiveBound::Paper) {
   if (sampling == "uniform") return UniformStep{step};
   if (sampling == "preintegrated") return PreintegratedStep{step, tableResolution, tableOversampling};
   if (sampling == "global") return GlobalNyquistStep{q, minStep};
   if (sampling == "kraus") return KrausStep{q, minStep};
-  if (sampling == "adaptive") return AdaptiveStep{q, window, minStep};
+  if (sampling == "adaptive") return AdaptiveStep{q, window, minStep, bound};
   throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus, adaptive or preintegrated");
 }
 
@@ -247,6 +255,7 @@ struct RenderArgs {
   std::string sampling = "uniform";
   double oversample = kDefaultOversampling;
   int window = kDefaultWindowVoxels;
+  std::string adaptiveBound = "paper";
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   bool jitter = false;
@@ -277,7 +286,7 @@ std::optional<glm::vec3> parseBackground(const std::string& text) {
 RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   RenderOptions options;
   options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep, a.tableResolution,
-                                    a.tableOversample);
+                                    a.tableOversample, adaptiveBoundFromArg(a.adaptiveBound));
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
   options.earlyExitThreshold = a.earlyExit;
@@ -364,7 +373,8 @@ struct CompareArgs {
   std::vector<std::string> preSteps = {"4", "2", "1", "0.5"};
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
-  bool noGlobal = false, noKraus = false, jitter = false, quiet = false, overwrite = false, precise = false;
+  bool noGlobal = false, noKraus = false, noComposite = false, jitter = false, quiet = false, overwrite = false,
+       precise = false;
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   int threads = 0;
@@ -388,6 +398,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.preintegratedSteps = app::numberItems("--preintegrated-steps", a.preSteps);
   config.global = !a.noGlobal;
   config.kraus = !a.noKraus;
+  config.compositeAdaptive = !a.noComposite;
   config.truthStepVoxels = a.truthStep;
   config.maxTruthRefinements = a.refinements;
   config.minStepVoxels = a.minStep;
@@ -465,6 +476,14 @@ nlohmann::ordered_json nyquistJson(const InfoArgs& a, const std::string& tfName,
   n["predicted_samples_per_ray"] = {{"global", nyq.globalSamplesPerRay},
                                     {"kraus", nyq.krausSamplesPerRay},
                                     {"adaptive", nyq.adaptiveSamplesPerRay}};
+  n["composite"] = {{"cells", {{"empty", nyq.emptyCells}, {"constant", nyq.constantCells},
+                               {"stepped", nyq.steppedCells}}},
+                    {"max_local_tf_bandwidth", nyq.maxLocalTfBandwidth},
+                    {"median_frequency", nyq.compositeMedianFrequency},
+                    {"max_frequency", nyq.compositeMaxFrequency},
+                    {"samples_per_voxel", nyq.compositeSamplesPerVoxel},
+                    {"paper_cell_samples_per_voxel", nyq.paperCellSamplesPerVoxel},
+                    {"table_seconds", nyq.rangeTableSeconds}};
   return n;
 }
 
@@ -519,6 +538,14 @@ void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
               nyq.filteredPercentiles[4]);
   std::printf("samples / ray  global %.0f  kraus %.0f  adaptive %.1f  (a ray of %.0f voxels)\n",
               nyq.globalSamplesPerRay, nyq.krausSamplesPerRay, nyq.adaptiveSamplesPerRay, nyq.rayLengthVoxels);
+  std::printf("\nBounds per macro-cell (%llu empty, %llu constant, %llu stepped)\n",
+              (unsigned long long)nyq.emptyCells, (unsigned long long)nyq.constantCells,
+              (unsigned long long)nyq.steppedCells);
+  std::printf("paper          v_g m: %.4g samples per voxel over the non-empty cells\n", nyq.paperCellSamplesPerVoxel);
+  std::printf("composite      max(v_f, v_g(I) m): %.4g samples per voxel; v_h median %.4g, max %.4g cycles per voxel\n",
+              nyq.compositeSamplesPerVoxel, nyq.compositeMedianFrequency, nyq.compositeMaxFrequency);
+  std::printf("v_g(I)         largest %.6g cycles per data unit (table built in %.1f ms)\n", nyq.maxLocalTfBandwidth,
+              1e3 * nyq.rangeTableSeconds);
 }
 
 int runInfo(const InfoArgs& a) {
@@ -544,7 +571,11 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
   addSceneOptions(renderCmd, render.scene, "512x512");
   renderCmd->add_option("--sampling", render.sampling,
                         "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
-                        "adaptive (paper 4.1), preintegrated (paper 4.2, at --step)")->capture_default_str();
+                        "adaptive (per macro-cell, --adaptive-bound), preintegrated (paper 4.2, at --step)")
+      ->capture_default_str();
+  renderCmd->add_option("--adaptive-bound", render.adaptiveBound,
+                        "Adaptive: paper (eq. 13, v_g m, paper 4.1) or composite (max(v_f, v_g(I) m) per "
+                        "macro-cell, docs/theory.md)")->capture_default_str();
   renderCmd->add_option("--table-resolution", render.tableResolution,
                         "Pre-integration table entries per axis")->capture_default_str();
   renderCmd->add_option("--table-oversample", render.tableOversample,
@@ -597,6 +628,9 @@ void addCompareCommand(CLI::App& app, CompareArgs& compare) {
       ->capture_default_str();
   compareCmd->add_flag("--no-global", compare.noGlobal, "Leave out the global eq. 13 runs");
   compareCmd->add_flag("--no-kraus", compare.noKraus, "Leave out the Kraus runs");
+  compareCmd->add_flag("--no-composite", compare.noComposite,
+                       "Leave out the adaptive runs with the composite bound (composite-qQ-WW; adaptive-* take the "
+                       "paper's)");
   compareCmd->add_option("--min-step", compare.minStep, "Smallest step in voxels (Nyquist modes)")
       ->capture_default_str();
   compareCmd->add_option("--tf-bandwidth", compare.tfBandwidth, "Override v_g (cycles per data unit)");

@@ -136,7 +136,11 @@ std::vector<Planned> planSweep(const SweepConfig& config) {
     if (config.kraus) plan.push_back({"kraus", "kraus-q" + formatShort(q), KrausStep{q, config.minStepVoxels}, q});
     for (int w : config.windows)
       plan.push_back({"adaptive", "adaptive-q" + formatShort(q) + "-W" + std::to_string(w),
-                      AdaptiveStep{q, w, config.minStepVoxels}, q, w});
+                      AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Paper}, q, w});
+    if (config.compositeAdaptive)
+      for (int w : config.windows)
+        plan.push_back({"composite", "composite-q" + formatShort(q) + "-W" + std::to_string(w),
+                        AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Composite}, q, w});
   }
   if (plan.empty()) throw std::invalid_argument("the sweep is empty: give uniform steps or oversampling factors");
   return plan;
@@ -174,15 +178,16 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     run.oversampling = p.q;
     run.windowVoxels = p.window;
     run.stats = r.stats;
-    // Adaptive is left out: its reference follows the paper's two-lookup rule, another
+    // The paper's adaptive rule is left out: its reference follows the two-lookup rule, another
     // discretisation than the fast path's per-cell one, so the difference would not be the float
-    // error (that is measured over the same segments in tests/render/fast_march_test.cpp).
+    // error (that is measured over the same segments in tests/render/fast_march_test.cpp). The
+    // composite bound walks the same cells on both integrators.
     if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "adaptive") {
       if (progress) progress(index - 1, total, p.label + " (reference integrator, for the fast path's own error)");
       const auto reference = caster.render(camera, width, height, optionsFor(config, p.policy, Integrator::Reference));
       run.integratorSnr = paperSnr(reference.image, r.image);
     }
-    run.stepVoxels = p.mode == "adaptive" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
+    run.stepVoxels = p.mode == "adaptive" || p.mode == "composite" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
     run.image = std::move(r.image);
     c.runs.push_back(std::move(run));
   }
@@ -270,6 +275,46 @@ std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>
   return std::nullopt;
 }
 
+FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
+                              const std::vector<std::pair<double, double>>& b) {
+  FrontComparison c;
+  for (const auto& [n, snr] : b) {
+    const auto s = frontSnrAt(a, n);
+    if (!s) continue;
+    ++c.pointsCompared;
+    const double gap = *s - snr;
+    c.worstSnrGap = c.pointsCompared == 1 ? gap : std::min(c.worstSnrGap, gap);
+  }
+  // The SNR range each front covers (its points rise in SNR with samples), finite ends only.
+  const auto range = [](const std::vector<std::pair<double, double>>& f) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& p : f)
+      if (std::isfinite(p.second)) {
+        lo = std::min(lo, p.second);
+        hi = std::max(hi, p.second);
+      }
+    return std::make_pair(lo, hi);
+  };
+  const auto [alo, ahi] = range(a);
+  const auto [blo, bhi] = range(b);
+  const double lo = std::max(alo, blo), hi = std::min(ahi, bhi);
+  if (!(hi >= lo)) return c;
+  c.overlapDb = hi - lo;
+  constexpr double kGridDb = 0.25;
+  double logSum = 0.0;
+  int count = 0;
+  for (double snr = lo; snr <= hi + 1e-9; snr += kGridDb) {
+    const auto na = samplesForSnr(a, std::min(snr, hi)), nb = samplesForSnr(b, std::min(snr, hi));
+    if (!na || !nb || !(*nb > 0.0)) continue;
+    const double ratio = *na / *nb;
+    logSum += std::log(ratio);
+    ++count;
+    c.worstSamplesRatio = count == 1 ? ratio : std::max(c.worstSamplesRatio, ratio);
+  }
+  if (count > 0) c.samplesRatio = std::exp(logSum / count);
+  return c;
+}
+
 std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, const std::string& mode) {
   std::vector<std::pair<double, double>> points;
   for (const SweepRun& r : comparison.runs)
@@ -322,7 +367,8 @@ Plot sweepPlot(const Comparison& c, const std::string& title, const std::string&
   std::map<std::string, PlotSeries> series;
   std::vector<std::string> order;
   for (const SweepRun& r : c.runs) {
-    const std::string key = r.mode == "adaptive" ? "adaptive W=" + std::to_string(r.windowVoxels) : r.mode;
+    const std::string key =
+        r.mode == "adaptive" || r.mode == "composite" ? r.mode + " W=" + std::to_string(r.windowVoxels) : r.mode;
     if (!series.count(key)) {
       order.push_back(key);
       series[key].label = key;

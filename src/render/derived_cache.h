@@ -7,6 +7,7 @@
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/local_bandwidth.h>
 #include <nyqvol/theory/preintegration.h>
 
 #include <map>
@@ -57,6 +58,7 @@ struct RayCaster::Cache {
   std::shared_ptr<const DenseGrid> dense;
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const MacroCells> gradientCells;
+  std::shared_ptr<const RangeBandwidth> rangeBandwidth;
   std::shared_ptr<const DerivedGrid> gradient;
   std::map<int, std::shared_ptr<const DerivedGrid>> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;

@@ -220,6 +220,11 @@ double RayCaster::tfBandwidth() const {
   return cached(mCache->mutex, mCache->tfBandwidth, [&] { return transferFunctionBandwidth(mTransferFunction); });
 }
 
+std::shared_ptr<const RangeBandwidth> RayCaster::rangeBandwidth() const {
+  return cached(mCache->mutex, mCache->rangeBandwidth,
+                [&] { return std::make_shared<const RangeBandwidth>(mTransferFunction); });
+}
+
 double RayCaster::dataBandwidth() const {
   return cached(mCache->mutex, mCache->dataBandwidth, [&] { return nyqvol::dataBandwidth(mVolume); });
 }

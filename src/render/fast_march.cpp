@@ -95,7 +95,7 @@ void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpac
 void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*,
                                        FastCompositor& comp, RayResult& r) const {
   const FastVolume volume(*grid);
-  segments(ray, r, [&](double a, double e, double) {
+  steps.segments(ray, r, [&](double a, double e, double) {
     const float v = volume.value(ray.origin + ray.direction * (0.5 * (a + e)));
     const glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
     ++r.samples;

@@ -5,6 +5,7 @@
 /// stay the reference (Integrator::Reference) that ground truths are rendered with.
 #pragma once
 
+#include "render/cell_steps.h"
 #include "render/cell_walk.h"
 #include "render/fast_tables.h"
 #include "render/march.h"
@@ -96,60 +97,13 @@ struct FastUniformMarch {
            RayResult& r) const;
 };
 
-/// The §4.1 adaptive march on the fast path: each macro-cell has its own step, from the largest
-/// gradient magnitude over the voxels a trilinear sample inside the cell reads (one voxel of
-/// margin, as for the value ranges), read once per cell. A segment that reaches into later cells
-/// takes the smallest step of every cell it overlaps (a look-ahead along the walk), so its m
-/// bounds |grad f| over every voxel cell it crosses; it ends where an empty cell begins, and
-/// empty cells are jumped whole.
+/// The adaptive march on the fast path: CellSteps' segments (paper or composite steps per
+/// macro-cell; the paper's from the largest gradient magnitude over the voxels a trilinear sample
+/// inside the cell reads), each sampled at its midpoint through FastTables.
 struct FastAdaptiveMarch {
   const DenseGrid* grid;
   const FastTables* tables;
-  const double* cellStep;     ///< per macro-cell
-  EmptySpaceSkipper cells;    ///< the walk's cells; empty flags all 0 without skipping
-
-  /// Calls segment(a, e, s) for the ray's segments [a, e] in order (s: the step chosen, before
-  /// clipping at an empty cell or t1) until it returns false; counts skipped length and the
-  /// smallest step into r. The integrators below share it, so they walk the same segments.
-  template <class Segment>
-  void segments(const IndexRay& ray, RayResult& r, Segment&& segment) const {
-    r.smallestStep = kInf;
-    if (!(ray.t0 < ray.t1)) return;
-    CellWalk walk(cells, ray.origin, ray.direction, ray.t0, ray.t1);
-    double a = ray.t0;
-    double fraction = ray.jitter;
-    for (;;) {
-      while (!walk.last() && !(a < walk.exit())) walk.next();
-      if (!(a < ray.t1)) return;
-      if (walk.empty()) {
-        r.skippedLength += walk.exit() - a;
-        a = walk.exit();
-        if (walk.last()) return;
-        walk.next();
-        continue;
-      }
-      double s = cellStep[walk.index()];
-      double e = a + fraction * s;
-      if (e > walk.exit() && !walk.last()) {
-        CellWalk ahead = walk;
-        do {
-          ahead.next();
-          if (ahead.empty()) {
-            e = std::min(e, ahead.enter());
-            break;
-          }
-          s = std::min(s, cellStep[ahead.index()]);
-          e = std::min(e, a + fraction * s);
-        } while (e > ahead.exit() && !ahead.last());
-      }
-      r.smallestStep = std::min(r.smallestStep, s);
-      fraction = 1.0;
-      e = std::min(e, ray.t1);
-      if (!(e > a)) return;
-      if (!segment(a, e, s)) return;
-      a = e;
-    }
-  }
+  CellSteps steps;
 
   /// The float integrator over the segments (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;

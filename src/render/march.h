@@ -321,6 +321,8 @@ struct TaskSamplers {
   std::optional<typename LookupFor<March>::Type> lookup;
 };
 
+struct CellAdaptiveMarch;  // cell_steps.h
+
 template <class March, class ValueSampler, class TF>
 RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,
                     IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
@@ -328,7 +330,8 @@ RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>&
   r.hit = true;
   if (options.jitter) ray.jitter = jitterFraction(pixel);
   Compositor comp;
-  if constexpr (std::is_same_v<March, UniformMarch> || std::is_same_v<March, PreintegratedMarch>)
+  if constexpr (std::is_same_v<March, UniformMarch> || std::is_same_v<March, PreintegratedMarch> ||
+                std::is_same_v<March, CellAdaptiveMarch>)
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r);
   else
     march(samplers.value, tf, ray, options.earlyExitThreshold, skip, comp, r, *samplers.lookup);

@@ -6,6 +6,7 @@
 #include <nyqvol/theory/transfer_function_2d.h>
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -72,6 +73,15 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
   if (needs.skip) needs.derived.push_back({Need::MacroCells});
   if (adaptive || std::holds_alternative<GlobalNyquistStep>(options.step)) needs.derived.push_back({Need::Gradient});
   if (std::holds_alternative<KrausStep>(options.step)) needs.derived.push_back({Need::DataBandwidth});
+  const auto* adaptiveStep = std::get_if<AdaptiveStep>(&options.step);
+  if (adaptiveStep && adaptiveStep->bound == AdaptiveBound::Composite) {
+    // Per-cell bound: the value ranges (the macro-cells, with or without skipping), |grad f| per
+    // cell and v_f.
+    if (!needs.skip) needs.derived.push_back({Need::MacroCells});
+    needs.derived.push_back({Need::GradientCells});
+    needs.derived.push_back({Need::DataBandwidth});
+    return;
+  }
   if (adaptive && needs.fast) {
     needs.derived.push_back({Need::GradientCells});  // per-cell bound instead of the max filter
     return;
@@ -170,28 +180,57 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
   }, options.step);
 }
 
-/// The fast adaptive march's per-cell steps: adaptiveStep() of each cell's largest |grad f|.
-void resolveFastAdaptive(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
-  out.gradientCells = caster.gradientCells();
+/// The paper's bound per macro-cell: adaptiveStep() of each cell's largest |grad f|.
+void paperCellSteps(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
   const auto& ranges = out.gradientCells->ranges();
   out.cellSteps.resize(ranges.size());
   for (std::size_t i = 0; i < ranges.size(); ++i)
     out.cellSteps[i] = adaptiveStep(stats.tfBandwidth, double(ranges[i].y), p.oversampling, p.minStepVoxels,
                                     double(p.windowVoxels));
-  // The walk's cells; their empty flags are set by resolveFastPath.
-  out.march = FastAdaptiveMarch{nullptr, nullptr, out.cellSteps.data(),
-                                {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}};
 }
 
-/// The adaptive march of a 1D transfer function: per cell on the fast path, else on the dense
-/// filtered grid or the tree's.
+/// The composite bound per macro-cell (compositeStep()): v_g over the cell's value range, its
+/// largest |grad f| and v_f; +infinity (one exact segment) where g is constant over the range.
+void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
+  const auto table = caster.rangeBandwidth();
+  const auto cells = caster.macroCells();
+  stats.dataBandwidth = caster.dataBandwidth();
+  const auto& gradients = out.gradientCells->ranges();
+  const auto& values = cells->ranges();
+  out.cellSteps.resize(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    const double lo = values[i].x, hi = values[i].y;
+    const bool constant = table->constantOver(lo, hi);
+    out.cellSteps[i] = compositeStep(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi), double(gradients[i].y),
+                                     constant, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
+  }
+}
+
+/// The adaptive march of a 1D transfer function: per cell (the composite bound on either
+/// integrator, the paper's on the fast one), else the paper's per segment on the dense filtered
+/// grid or the tree's.
 void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, bool fast, ResolvedPolicy& out,
                      RenderStats& stats) {
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   stats.windowVoxels = p.windowVoxels;
   stats.maxGradient = caster.maxGradient();
-  if (fast) return resolveFastAdaptive(caster, p, out, stats);
+  stats.adaptiveBound = adaptiveBoundName(p.bound);
+  const bool composite = p.bound == AdaptiveBound::Composite;
+  if (composite || fast) {
+    out.gradientCells = caster.gradientCells();
+    if (composite)
+      compositeCellSteps(caster, p, out, stats);
+    else
+      paperCellSteps(caster, p, out, stats);
+    // The walk's cells; their empty flags are set by attachCellFlags.
+    const CellSteps steps{out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}};
+    if (fast)
+      out.march = FastAdaptiveMarch{nullptr, nullptr, steps};
+    else
+      out.march = CellAdaptiveMarch{steps};
+    return;
+  }
   const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
   if (dense) {
     out.denseFiltered = caster.denseFilteredGradient(filterWindow);
@@ -265,10 +304,30 @@ bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, Resolved
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) {
     a->grid = grid;
     a->tables = out.tables.get();
-    if (!needs.skip) out.empty.assign(out.cellSteps.size(), 0);
-    a->cells.empty = out.empty.data();
   }
   return true;
+}
+
+/// The per-cell adaptive marches' empty flags: the skipper's, or none without skipping.
+void attachCellFlags(ResolvedPolicy& out) {
+  CellSteps* steps = nullptr;
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) steps = &a->steps;
+  if (auto* c = std::get_if<CellAdaptiveMarch>(&out.march)) steps = &c->steps;
+  if (!steps) return;
+  if (!out.skip) out.empty.assign(out.cellSteps.size(), 0);
+  steps->cells.empty = out.empty.data();
+}
+
+/// Counts the composite bound's cell classes into stats.
+void countCells(const ResolvedPolicy& out, RenderStats& stats) {
+  if (stats.adaptiveBound != "composite") return;
+  for (std::size_t i = 0; i < out.cellSteps.size(); ++i) {
+    if (out.empty[i]) continue;
+    if (std::isinf(out.cellSteps[i]))
+      ++stats.constantCells;
+    else
+      ++stats.steppedCells;
+  }
 }
 
 }  // namespace
@@ -291,6 +350,8 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   if (needs.dense) out.dense = caster.denseVolume();
   const bool fast = needs.fast && resolveFastPath(caster, needs, out);
   if (!fast && needs.skip) resolveSkipping(caster, out);
+  attachCellFlags(out);
+  countCells(out, stats);
   stats.sampler = needs.dense ? "dense" : "openvdb";
   stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;

@@ -51,7 +51,7 @@ double needBytes(const Need& need, const Volume& volume);
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
 using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch,
-                              FastUniformMarch, FastAdaptiveMarch>;
+                              CellAdaptiveMarch, FastUniformMarch, FastAdaptiveMarch>;
 struct ResolvedPolicy {
   Resolved march;
   std::shared_ptr<const DerivedGrid> filtered;     ///< keeps AdaptiveMarch's grid alive
@@ -62,7 +62,7 @@ struct ResolvedPolicy {
   std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions
   std::shared_ptr<const FastTables> tables;         ///< the fast path's transfer-function tables
   std::shared_ptr<const MacroCells> gradientCells;  ///< fast adaptive: |grad f| range per macro-cell
-  std::vector<double> cellSteps;                    ///< fast adaptive: the step of each macro-cell
+  std::vector<double> cellSteps;                    ///< per-cell adaptive: the step of each macro-cell
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
   EmptySpaceSkipper skipper;
   bool skip = false;

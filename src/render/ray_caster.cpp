@@ -259,6 +259,9 @@ std::string RenderStats::toJson() const {
   j["tf_bandwidth"] = tfBandwidth;
   j["max_gradient"] = maxGradient;
   j["data_bandwidth"] = dataBandwidth;
+  j["adaptive_bound"] = adaptiveBound;
+  j["constant_cells"] = constantCells;
+  j["stepped_cells"] = steppedCells;
   j["jitter"] = jitter;
   j["sampler"] = sampler;
   j["integrator"] = integrator;

@@ -23,6 +23,10 @@ std::string stepPolicyName(const StepPolicy& policy) {
   }, policy);
 }
 
+std::string adaptiveBoundName(AdaptiveBound bound) {
+  return bound == AdaptiveBound::Paper ? "paper" : "composite";
+}
+
 namespace {
 
 void requirePositiveOption(double x, const std::string& what) {

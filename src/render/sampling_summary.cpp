@@ -4,6 +4,8 @@
 #include "render/derived_cache.h"
 #include "render/policy.h"
 
+#include <nyqvol/render/empty_space.h>
+#include <nyqvol/theory/local_bandwidth.h>
 #include <nyqvol/theory/nyquist.h>
 
 #include <algorithm>
@@ -11,6 +13,52 @@
 #include <vector>
 
 namespace nyqvol {
+
+namespace {
+
+/// The composite and the paper's bound per macro-cell (the fields after adaptiveSamplesPerRay).
+void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double minStepVoxels, SamplingSummary& s) {
+  const auto table = caster.rangeBandwidth();
+  const auto cells = caster.macroCells();
+  const auto gradients = caster.gradientCells();
+  const std::vector<std::uint8_t> empty = cells->classify(caster.transferFunction());
+  const auto& values = cells->ranges();
+  const auto& m = gradients->ranges();
+  std::vector<double> frequencies;
+  double composite = 0.0, paper = 0.0;
+  const double cellWidth = MacroCells::kCellVoxels;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (empty[i]) {
+      ++s.emptyCells;
+      continue;
+    }
+    const double lo = values[i].x, hi = values[i].y;
+    paper += 1.0 / adaptiveStep(s.tfBandwidth, double(m[i].y), q, minStepVoxels, windowVoxels);
+    if (table->constantOver(lo, hi)) {
+      ++s.constantCells;
+      composite += 1.0 / cellWidth;
+      continue;
+    }
+    ++s.steppedCells;
+    const double vg = table->over(lo, hi);
+    s.maxLocalTfBandwidth = std::max(s.maxLocalTfBandwidth, vg);
+    frequencies.push_back(compositeFrequency(s.dataBandwidth, vg, double(m[i].y), false));
+    composite += 1.0 / compositeStep(s.dataBandwidth, vg, double(m[i].y), false, q, minStepVoxels, windowVoxels);
+  }
+  const double nonEmpty = double(s.constantCells + s.steppedCells);
+  if (nonEmpty > 0) {
+    s.compositeSamplesPerVoxel = composite / nonEmpty;
+    s.paperCellSamplesPerVoxel = paper / nonEmpty;
+  }
+  if (!frequencies.empty()) {
+    std::sort(frequencies.begin(), frequencies.end());
+    s.compositeMedianFrequency = frequencies[frequencies.size() / 2];
+    s.compositeMaxFrequency = frequencies.back();
+  }
+  s.rangeTableSeconds = table->buildSeconds();
+}
+
+}  // namespace
 
 SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
                                   double minStepVoxels, std::optional<double> tfBandwidth) {
@@ -50,6 +98,7 @@ SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, 
   s.globalSamplesPerRay = std::ceil(s.rayLengthVoxels / s.globalStep);
   s.krausSamplesPerRay = std::ceil(s.rayLengthVoxels / s.krausStep);
   s.adaptiveSamplesPerRay = s.rayLengthVoxels * s.adaptiveSamplesPerVoxel;
+  summarizeCells(caster, oversampling, windowVoxels, minStepVoxels, s);
   return s;
 }
 

@@ -47,4 +47,21 @@ double adaptiveStep(double tfBandwidth, double maxDerivative, double oversamplin
   return std::clamp(step, minStepVoxels, windowVoxels);
 }
 
+double compositeFrequency(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant) {
+  requireNonNegative(dataBandwidth, "data bandwidth");
+  requireNonNegative(localTfBandwidth, "local transfer-function bandwidth");
+  requireNonNegative(maxDerivative, "max |f'|");
+  if (constant) return 0.0;
+  return std::max(dataBandwidth, localTfBandwidth * maxDerivative);
+}
+
+double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant,
+                     double oversampling, double minStepVoxels, double windowVoxels) {
+  requirePositive(oversampling, "oversampling");
+  if (constant) return std::numeric_limits<double>::infinity();
+  const double v = compositeFrequency(dataBandwidth, localTfBandwidth, maxDerivative, false);
+  if (v == 0.0) return windowVoxels;
+  return std::clamp(1.0 / (2.0 * oversampling * v), minStepVoxels, windowVoxels);
+}
+
 }  // namespace nyqvol

@@ -23,6 +23,7 @@
 #include <tbb/task_arena.h>
 
 #include "support/bench_scene.h"
+#include "support/images.h"
 
 #include <catch2/catch.hpp>
 
@@ -114,11 +115,6 @@ RayCaster::Result bestRender(const Setup& s, int size, const RenderOptions& o) {
     if (!best || r.stats.renderSeconds < best->stats.renderSeconds) best = std::move(r);
   }
   return std::move(*best);
-}
-
-bool sameImage(const Image& a, const Image& b) {
-  const ImageErrors e = compareImages(a, b);
-  return e.maxAbsError == 0.0;
 }
 
 const char* metOrNot(bool met) { return met ? "MET" : "NOT MET"; }

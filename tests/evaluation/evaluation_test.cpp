@@ -51,6 +51,27 @@ TEST_CASE("front dominance and samples at equal SNR interpolate in log samples",
   CHECK(*samplesForSnr(a, 10.0) == 100.0);
 }
 
+TEST_CASE("compareFronts measures the SNR gap at equal samples and the samples ratio at equal SNR",
+          "[evaluation]") {
+  // b: 10 dB per decade of samples; a: the same front 3 dB higher.
+  const std::vector<std::pair<double, double>> b{{100, 20}, {1000, 30}, {10000, 40}};
+  const std::vector<std::pair<double, double>> a{{100, 23}, {1000, 33}, {10000, 43}};
+  const FrontComparison up = compareFronts(a, b);
+  CHECK(up.pointsCompared == 3);
+  CHECK(up.worstSnrGap == Approx(3.0));
+  CHECK(up.overlapDb == Approx(17.0));  // 23 .. 40
+  // 3 dB at 10 dB per decade: a needs 10^-0.3 of b's samples everywhere.
+  CHECK(up.samplesRatio == Approx(std::pow(10.0, -0.3)).epsilon(1e-9));
+  CHECK(up.worstSamplesRatio == Approx(std::pow(10.0, -0.3)).epsilon(1e-9));
+  const FrontComparison down = compareFronts(b, a);
+  CHECK(down.worstSnrGap == Approx(-3.0));
+  CHECK(down.samplesRatio == Approx(std::pow(10.0, 0.3)).epsilon(1e-9));
+  // Disjoint SNR ranges: nothing to compare at equal SNR.
+  const FrontComparison apart = compareFronts({{10, 1}, {20, 2}}, b);
+  CHECK(apart.overlapDb == 0.0);
+  CHECK(std::isnan(apart.samplesRatio));
+}
+
 TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[evaluation]") {
   const RayCaster caster(makeMarschnerLobb(16), mlTf());
   const Camera camera = Camera::orbit({0, 0, 0}, {15, 15, 15}, 30.0, 20.0, 1.0);
@@ -64,7 +85,16 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   const Comparison c = runComparison(caster, camera, 12, 10, config, [&](std::size_t, std::size_t, const std::string&) {
     ++calls;
   });
-  CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2));
+  // Uniform, pre-integrated, and per q: global, kraus, adaptive and composite for each W.
+  CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2 + 2));
+  std::size_t composite = 0;
+  for (const SweepRun& r : c.runs) {
+    if (r.mode != "composite") continue;
+    ++composite;
+    CHECK(r.stats.adaptiveBound == "composite");
+    CHECK(r.label.rfind("composite-q", 0) == 0);
+  }
+  CHECK(composite == 4);
   CHECK(calls >= c.runs.size() + 2);
   const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "evaluation" / "report";
   fs::remove_all(dir);  // a report is written only into a new (or empty) folder

@@ -8,6 +8,7 @@
 #include "render/policy.h"
 
 #include "support/bench_scene.h"
+#include "support/images.h"
 
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/evaluation/metrics.h>
@@ -22,6 +23,7 @@
 #include <sstream>
 
 using namespace nyqvol;
+using nyqvol::test::sameImage;
 using nyqvol::test::Scene;
 
 namespace {
@@ -32,14 +34,6 @@ RenderOptions optionsFor(StepPolicy policy, Integrator integrator, bool skip = t
   o.integrator = integrator;
   o.skipEmpty = skip;
   return o;
-}
-
-bool sameImage(const Image& a, const Image& b) {
-  if (a.width() != b.width() || a.height() != b.height()) return false;
-  for (std::size_t i = 0; i < a.pixels().size(); ++i)
-    for (int c = 0; c < 4; ++c)
-      if (a.pixels()[i][c] != b.pixels()[i][c]) return false;
-  return true;
 }
 
 }  // namespace
@@ -188,13 +182,13 @@ double gradientOverSegment(const DenseGrid& g, const IndexRay& ray, double a, do
 
 }  // namespace
 
-TEST_CASE("fast adaptive: each step respects the bound of the voxels its segment crosses, and the float "
+TEST_CASE("fast adaptive (paper's bound): each step respects the bound of the voxels its segment crosses, and the float "
           "integrator is within 55 dB of double precision over the same segments", "[fast_march]") {
   for (const Scene& scene : bundledScenes()) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
     const Camera camera = nyqvol::test::cameraFor(volume, scene);
-    const AdaptiveStep policy{2.0, 4, 0.01};
+    const AdaptiveStep policy{2.0, 4, 0.01, AdaptiveBound::Paper};
     RenderStats stats;
     const ResolvedPolicy resolved = resolvePolicy(caster, optionsFor(policy, Integrator::Fast), stats);
     const auto* march = std::get_if<FastAdaptiveMarch>(&resolved.march);
@@ -215,7 +209,7 @@ TEST_CASE("fast adaptive: each step respects the bound of the voxels its segment
         RayResult re;
         Compositor dc;
         const bool check = (x + y) % 5 == 0;
-        march->segments(*ray, re, [&](double a, double e, double s) {
+        march->steps.segments(*ray, re, [&](double a, double e, double s) {
           ++segments;
           if (check) {
             ++checked;

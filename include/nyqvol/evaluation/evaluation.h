@@ -21,6 +21,9 @@ struct SweepConfig {
   std::vector<double> uniformSteps{4.0, 2.0, 1.0, 0.5, 0.25, 0.125};  ///< voxels
   std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};  ///< q for global, kraus and adaptive
   std::vector<int> windows{2, 4, 8};                      ///< W for adaptive
+  /// Besides the adaptive runs (the paper's bound, mode "adaptive"), the same q and W with the
+  /// composite bound (mode "composite", labels "composite-q2-W4"; docs/theory.md).
+  bool compositeAdaptive = true;
   std::vector<double> preintegratedSteps{4.0, 2.0, 1.0, 0.5};  ///< pre-integrated (§4.2) steps
   bool global = true;                                     ///< eq. 13 over the volume, at each q
   bool kraus = true;                                      ///< pi v_f v_g, at each q
@@ -56,7 +59,7 @@ inline constexpr double kTruthMarginDb = 10.0;
 
 /// One rendered sweep point.
 struct SweepRun {
-  std::string mode;       ///< uniform, global, kraus, adaptive, preintegrated
+  std::string mode;       ///< uniform, global, kraus, adaptive (paper's bound), composite (adaptive, composite bound), preintegrated
   std::string label;      ///< e.g. "uniform-0.5", "adaptive-q2-W4" (file names in the report)
   double stepVoxels = 0;  ///< uniform step (resolved for global and kraus; mean for adaptive)
   double oversampling = 0;
@@ -64,7 +67,8 @@ struct SweepRun {
   RenderStats stats;
   ImageErrors errors;
   /// Paper SNR of this image against the reference integrator's render of the same policy: the
-  /// fast path's own error (NaN when the reference rendered it, or it was not measured).
+  /// fast path's own error (NaN when the reference rendered it, or it was not measured; adaptive
+  /// with the paper's bound is not, its reference being another discretisation).
   double integratorSnr = std::numeric_limits<double>::quiet_NaN();
   Image image;
 };
@@ -110,6 +114,20 @@ Dominance frontDominates(const std::vector<std::pair<double, double>>& a,
 /// Samples the front needs to reach `snr` (interpolated in log samples between front points);
 /// std::nullopt when the front never reaches it.
 std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front, double snr);
+
+/// How front `a` compares with front `b` where both are defined (the adaptive-versus-uniform
+/// targets): the worst SNR gap a - b at b's points within a's samples range, and over the SNR
+/// range both fronts cover (a grid of 0.25 dB, samples interpolated in log samples) the ratio
+/// of a's samples to b's, as a geometric mean and at its largest.
+struct FrontComparison {
+  std::size_t pointsCompared = 0;
+  double worstSnrGap = std::numeric_limits<double>::quiet_NaN();  ///< dB; NaN when nothing compared
+  double overlapDb = 0.0;  ///< width of the shared SNR range (0 when they do not overlap)
+  double samplesRatio = std::numeric_limits<double>::quiet_NaN();       ///< geometric mean a / b
+  double worstSamplesRatio = std::numeric_limits<double>::quiet_NaN();  ///< largest a / b
+};
+FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
+                              const std::vector<std::pair<double, double>>& b);
 
 /// The front of one mode's runs (x = samples_nonzero, y = SNR).
 std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, const std::string& mode);

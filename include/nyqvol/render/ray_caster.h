@@ -25,6 +25,7 @@ namespace nyqvol {
 struct DenseGrid;
 class MacroCells;
 class PreintegrationTable;
+class RangeBandwidth;
 class TransferFunction2D;
 
 /// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
@@ -48,6 +49,22 @@ struct KrausStep {
   double minStepVoxels = kDefaultMinStepVoxels;
 };
 
+/// Which frequency bound sets the adaptive steps.
+enum class AdaptiveBound {
+  /// Eq. 13 per segment: v_h = v_g m, v_g the transfer function's global bandwidth and m the
+  /// max-filtered |grad f| (the paper's rule, §4.1), read per segment (reference integrator) or
+  /// per macro-cell (fast integrator).
+  Paper,
+  /// Per macro-cell: v_h = max(v_f, v_g(I) m) where g is not constant over the cell's value range
+  /// I, v_f the data's essential bandwidth (dataBandwidth()), v_g(I) the transfer function's
+  /// bandwidth over I (RangeBandwidth) and m the cell's largest |grad f|; a cell where g is
+  /// constant over I is one exact segment. docs/theory.md derives it.
+  Composite,
+};
+
+/// Name of an adaptive bound: "paper" or "composite".
+std::string adaptiveBoundName(AdaptiveBound bound);
+
 /// Paper §4.1: each segment's m bounds max|f'| over it, read from the gradient-magnitude volume
 /// max-filtered over a cube; the segment length is adaptiveStep(v_g, m, q, minStep, W).
 /// The bound: the filter window is adaptiveFilterWindow(W) = 2r+1 with r = ceil(W/2), centred.
@@ -56,10 +73,14 @@ struct KrausStep {
 /// c. The march takes a guess g = step(lookup at the segment start), looks up m at the midpoint
 /// of [a, a + g], and steps min(g, step(m)): a sub-segment of the covered one. So m bounds the
 /// gradient-magnitude voxels of every cell the segment crosses (tested against brute force).
+///
+/// Two bounds (AdaptiveBound): the paper's, above, and the composite one (docs/theory.md), which
+/// also counts f's own band where g varies and reads v_g over each macro-cell's value range.
 struct AdaptiveStep {
   double oversampling = kDefaultOversampling;
   int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
   double minStepVoxels = kDefaultMinStepVoxels;
+  AdaptiveBound bound = AdaptiveBound::Paper;  ///< the default measured as good or better (README)
 };
 
 /// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
@@ -170,7 +191,11 @@ struct RenderStats {
   double minStepVoxels = 0.0;       ///< the minimum-step clamp (0 for uniform)
   double tfBandwidth = 0.0;         ///< v_g used, cycles per data unit (0 for uniform)
   double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
-  double dataBandwidth = 0.0;       ///< v_f (kraus), cycles per voxel
+  double dataBandwidth = 0.0;       ///< v_f (kraus, composite adaptive), cycles per voxel
+  std::string adaptiveBound;        ///< "paper" or "composite" (adaptive only, else empty)
+  /// Composite adaptive: macro-cells where g is constant over the value range (one exact segment
+  /// each) and those stepped (the rest of the non-empty ones); 0 otherwise.
+  std::uint64_t constantCells = 0, steppedCells = 0;
   std::string sampler;              ///< "dense" or "openvdb"
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool skipping = false;            ///< empty-space skipping on
@@ -285,6 +310,8 @@ class RayCaster {
   /// Macro-cells over the gradient-magnitude grid: per cell, the range of |grad f| over the voxels
   /// a trilinear sample inside the cell reads (the fast adaptive march's per-cell bound).
   std::shared_ptr<const MacroCells> gradientCells() const;
+  /// v_g over value intervals of the transfer function (the composite adaptive bound's table).
+  std::shared_ptr<const RangeBandwidth> rangeBandwidth() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
   /// The pre-integration table for a segment length (cached per length, resolution and q).
   std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;

@@ -78,4 +78,18 @@ double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, dou
 double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling, double minStepVoxels,
                     double windowVoxels);
 
+/// The composite bound's essential frequency of h = g(f) over a region (docs/theory.md, "The
+/// composite bound"): max(v_f, v_g(I) m) where g is not constant over the region's value range I,
+/// 0 where it is. v_f is f's own band in cycles per voxel (what a linear piece of g passes on),
+/// v_g(I) the transfer function's bandwidth over I (RangeBandwidth::over) in cycles per data
+/// unit, m the region's largest |f'| in data units per voxel.
+/// @throw std::invalid_argument for a negative or NaN input.
+double compositeFrequency(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant);
+
+/// The composite bound's step over a region: +infinity where g is constant over it (one exact
+/// segment of any length), else 1 / (2 q compositeFrequency()) clamped to [minStepVoxels,
+/// windowVoxels] (windowVoxels where the frequency is 0).
+double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant,
+                     double oversampling, double minStepVoxels, double windowVoxels);
+
 }  // namespace nyqvol
