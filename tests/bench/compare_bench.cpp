@@ -13,6 +13,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -42,7 +43,9 @@ void printFront(const char* name, const FrontComparison& f) {
 }
 
 Outcome runScene(const Scene& scene, const std::string& family) {
-  const int size = smallConfig() ? 32 : 96;
+  // NYQVOL_BENCH_SIZE=N renders N x N instead (a quicker full sweep).
+  const char* sizeOverride = std::getenv("NYQVOL_BENCH_SIZE");
+  const int size = sizeOverride ? std::max(8, std::atoi(sizeOverride)) : smallConfig() ? 32 : 96;
   const Volume volume = scene.volume();
   const std::string preset = scene.preset + family;
   const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(preset)));
@@ -56,10 +59,8 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   config.windows = {4};
   config.preintegratedSteps.clear();
   config.global = config.kraus = family.empty();
-  if (smallConfig()) {
-    config.uniformSteps = {2.0, 1.0, 0.5, 0.25};
-    config.oversampling = {0.5, 1.0, 2.0};
-  }
+  // Sharp functions need finer truths (each refinement halves the step; 6 reach 1/1024).
+  config.maxTruthRefinements = 6;
   const Comparison c = runComparison(caster, camera, size, size, config);
   const std::string name = scene.name + family;
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / name;
