@@ -26,6 +26,7 @@ add_library(nyqvol
   render/ray_caster.cpp
   render/render_options.cpp
   render/sampling_summary.cpp
+  render/shading.cpp
   render/work_bound.cpp
   theory/bandwidth.cpp
   theory/local_bandwidth.cpp

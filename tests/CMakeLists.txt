@@ -55,6 +55,8 @@ nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp)
 # It tests the render part's internal headers (cell walk, lattice, tables) against brute force.
 target_include_directories(fast_march_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(cell_steps_test SOURCE render/cell_steps_test.cpp)
+nyqvol_add_test(shading_test SOURCE render/shading_test.cpp)
+nyqvol_add_test(clip_test SOURCE render/clip_test.cpp)
 target_include_directories(cell_steps_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(cli_test SOURCE apps/cli_test.cpp LABEL cli)
 nyqvol_add_test(stress_test SOURCE stress/stress_test.cpp LABEL stress)

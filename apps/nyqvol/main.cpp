@@ -155,7 +155,7 @@ AdaptiveBound adaptiveBoundFromArg(const std::string& name) {
 
 StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep,
                               int tableResolution = 256, double tableOversampling = 16.0,
-                              AdaptiveBound bound = AdaptiveBound::Paper) {
+                              AdaptiveBound bound = AdaptiveBound::Composite) {
   if (sampling == "uniform") return UniformStep{step};
   if (sampling == "preintegrated") return PreintegratedStep{step, tableResolution, tableOversampling};
   if (sampling == "global") return GlobalNyquistStep{q, minStep};
@@ -174,7 +174,69 @@ struct SceneArgs {
   double fov = 30.0;
   std::string upAxis = "+y";
   std::string size = "512x512";
+  std::string shading = "auto";
+  std::string light = "headlight";
+  std::string clipBox;
+  std::vector<std::string> clipPlanes;
 };
+
+/// --clip-box X0,Y0,Z0,X1,Y1,Z1 (index space; world:... for world) and --clip-plane A,B,C,D (repeated).
+ClipOptions clipFromArgs(const SceneArgs& a) {
+  ClipOptions c;
+  if (!a.clipBox.empty()) {
+    std::string text = a.clipBox;
+    ClipOptions::Box box;
+    if (text.rfind("world:", 0) == 0) {
+      box.world = true;
+      text = text.substr(6);
+    }
+    const auto v = parseNumberList("--clip-box", text, ',', 6);
+    box.lo = glm::dvec3(v[0], v[1], v[2]);
+    box.hi = glm::dvec3(v[3], v[4], v[5]);
+    c.box = box;
+  }
+  if (a.clipPlanes.size() > kMaxClipPlanes)
+    throw UsageError("--clip-plane given " + std::to_string(a.clipPlanes.size()) + " times: at most " +
+                     std::to_string(kMaxClipPlanes));
+  for (const std::string& p : a.clipPlanes) {
+    const auto v = parseNumberList("--clip-plane", p, ',', 4);
+    if (!(glm::length(glm::dvec3(v[0], v[1], v[2])) > 0.0))
+      throw UsageError("--clip-plane '" + p + "': the normal (a, b, c) must not be zero");
+    c.planes.emplace_back(v[0], v[1], v[2], v[3]);
+  }
+  return c;
+}
+
+/// --shading auto|on|off|A,D,S,N and --light headlight|X,Y,Z|world:X,Y,Z.
+ShadingOptions shadingFromArgs(const SceneArgs& a) {
+  ShadingOptions s;
+  if (a.shading == "on") {
+    s.enabled = true;
+  } else if (a.shading == "off") {
+    s.enabled = false;
+  } else if (a.shading != "auto") {
+    const auto m = parseNumberList("--shading", a.shading, ',', 4);
+    s.enabled = true;
+    s.material = Material{m[0], m[1], m[2], m[3]};
+    try {
+      checkMaterial(*s.material);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError("--shading '" + a.shading + "': " + e.what());
+    }
+  }
+  if (a.light != "headlight") {
+    std::string text = a.light;
+    if (text.rfind("world:", 0) == 0) {
+      s.light.space = Light::Space::World;
+      text = text.substr(6);
+    }
+    const auto d = parseNumberList("--light", text, ',', 3);
+    s.light.direction = glm::dvec3(d[0], d[1], d[2]);
+    if (!(glm::length(s.light.direction) > 0.0))
+      throw UsageError("--light '" + a.light + "': the direction must not be zero");
+  }
+  return s;
+}
 
 void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize) {
   a.size = defaultSize;
@@ -189,6 +251,17 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
   cmd->add_option("--projection", a.projection, "perspective or orthographic (for --view)")->capture_default_str();
   cmd->add_option("--fov", a.fov, "Vertical field of view in degrees (for --view)")->capture_default_str();
   cmd->add_option("--size", a.size, "Image size WxH in pixels")->capture_default_str();
+  cmd->add_option("--shading", a.shading,
+                  "Gradient shading: auto (on when the transfer function has a 'shading' material), on, off, "
+                  "or ambient,diffuse,specular,shininess")->capture_default_str();
+  cmd->add_option("--clip-box", a.clipBox,
+                  "Keep only this box: X0,Y0,Z0,X1,Y1,Z1 in voxels, or world:X0,..,Z1 in world units");
+  cmd->add_option("--clip-plane", a.clipPlanes,
+                  "Keep the side A x + B y + C z + D >= 0 of a world-space plane 'A,B,C,D' (up to 6 times)")
+      ->allow_extra_args(false);
+  cmd->add_option("--light", a.light,
+                  "Light direction towards the light: headlight, X,Y,Z in camera space (x right, y up, z towards "
+                  "the viewer) or world:X,Y,Z")->capture_default_str();
 }
 
 struct Scene {
@@ -255,7 +328,7 @@ struct RenderArgs {
   std::string sampling = "uniform";
   double oversample = kDefaultOversampling;
   int window = kDefaultWindowVoxels;
-  std::string adaptiveBound = "paper";
+  std::string adaptiveBound = "composite";
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
   bool jitter = false;
@@ -289,6 +362,8 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
                                     a.tableOversample, adaptiveBoundFromArg(a.adaptiveBound));
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
+  options.shading = shadingFromArgs(a.scene);
+  options.clip = clipFromArgs(a.scene);
   options.earlyExitThreshold = a.earlyExit;
   options.skipEmpty = !a.noSkip;
   options.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
@@ -373,7 +448,7 @@ struct CompareArgs {
   std::vector<std::string> preSteps = {"4", "2", "1", "0.5"};
   double truthStep = 1.0 / 16.0;
   int refinements = 4;
-  bool noGlobal = false, noKraus = false, noComposite = false, jitter = false, quiet = false, overwrite = false,
+  bool noGlobal = false, noKraus = false, noPaper = false, jitter = false, quiet = false, overwrite = false,
        precise = false;
   double minStep = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;
@@ -398,7 +473,9 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.preintegratedSteps = app::numberItems("--preintegrated-steps", a.preSteps);
   config.global = !a.noGlobal;
   config.kraus = !a.noKraus;
-  config.compositeAdaptive = !a.noComposite;
+  config.paperAdaptive = !a.noPaper;
+  config.shading = shadingFromArgs(a.scene);
+  config.clip = clipFromArgs(a.scene);
   config.truthStepVoxels = a.truthStep;
   config.maxTruthRefinements = a.refinements;
   config.minStepVoxels = a.minStep;
@@ -574,8 +651,8 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
                         "adaptive (per macro-cell, --adaptive-bound), preintegrated (paper 4.2, at --step)")
       ->capture_default_str();
   renderCmd->add_option("--adaptive-bound", render.adaptiveBound,
-                        "Adaptive: paper (eq. 13, v_g m, paper 4.1) or composite (max(v_f, v_g(I) m) per "
-                        "macro-cell, docs/theory.md)")->capture_default_str();
+                        "Adaptive: composite (max(v_f, v_g(I) m) per macro-cell, docs/theory.md) or paper "
+                        "(eq. 13, v_g m, paper 4.1)")->capture_default_str();
   renderCmd->add_option("--table-resolution", render.tableResolution,
                         "Pre-integration table entries per axis")->capture_default_str();
   renderCmd->add_option("--table-oversample", render.tableOversample,
@@ -628,9 +705,9 @@ void addCompareCommand(CLI::App& app, CompareArgs& compare) {
       ->capture_default_str();
   compareCmd->add_flag("--no-global", compare.noGlobal, "Leave out the global eq. 13 runs");
   compareCmd->add_flag("--no-kraus", compare.noKraus, "Leave out the Kraus runs");
-  compareCmd->add_flag("--no-composite", compare.noComposite,
-                       "Leave out the adaptive runs with the composite bound (composite-qQ-WW; adaptive-* take the "
-                       "paper's)");
+  compareCmd->add_flag("--no-paper", compare.noPaper,
+                       "Leave out the adaptive runs with the paper's bound (paper-qQ-WW; adaptive-* take the "
+                       "composite one)");
   compareCmd->add_option("--min-step", compare.minStep, "Smallest step in voxels (Nyquist modes)")
       ->capture_default_str();
   compareCmd->add_option("--tf-bandwidth", compare.tfBandwidth, "Override v_g (cycles per data unit)");

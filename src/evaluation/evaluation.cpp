@@ -34,6 +34,8 @@ RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy,
   o.threads = config.threads;
   o.tfBandwidth = config.tfBandwidth;
   o.jitter = config.jitter;
+  o.shading = config.shading;
+  o.clip = config.clip;
   o.maxSamples = config.maxSamples;
   return o;
 }
@@ -125,22 +127,23 @@ struct Planned {
 };
 
 /// The sweep's renders in the order they run (and appear in the report).
-std::vector<Planned> planSweep(const SweepConfig& config) {
+std::vector<Planned> planSweep(const SweepConfig& config, bool shaded) {
   std::vector<Planned> plan;
   for (double s : config.uniformSteps) plan.push_back({"uniform", "uniform-" + formatShort(s), UniformStep{s}});
-  for (double s : config.preintegratedSteps)
-    plan.push_back({"preintegrated", "preintegrated-" + formatShort(s), PreintegratedStep{s}});
+  if (!shaded)
+    for (double s : config.preintegratedSteps)
+      plan.push_back({"preintegrated", "preintegrated-" + formatShort(s), PreintegratedStep{s}});
   for (double q : config.oversampling) {
     if (config.global)
       plan.push_back({"global", "global-q" + formatShort(q), GlobalNyquistStep{q, config.minStepVoxels}, q});
     if (config.kraus) plan.push_back({"kraus", "kraus-q" + formatShort(q), KrausStep{q, config.minStepVoxels}, q});
     for (int w : config.windows)
       plan.push_back({"adaptive", "adaptive-q" + formatShort(q) + "-W" + std::to_string(w),
-                      AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Paper}, q, w});
-    if (config.compositeAdaptive)
+                      AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Composite}, q, w});
+    if (config.paperAdaptive)
       for (int w : config.windows)
-        plan.push_back({"composite", "composite-q" + formatShort(q) + "-W" + std::to_string(w),
-                        AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Composite}, q, w});
+        plan.push_back({"paper", "paper-q" + formatShort(q) + "-W" + std::to_string(w),
+                        AdaptiveStep{q, w, config.minStepVoxels, AdaptiveBound::Paper}, q, w});
   }
   if (plan.empty()) throw std::invalid_argument("the sweep is empty: give uniform steps or oversampling factors");
   return plan;
@@ -151,7 +154,9 @@ std::vector<Planned> planSweep(const SweepConfig& config) {
 Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
                          const SweepConfig& config, const SweepProgress& progress) {
   checkSweepConfig(config);
-  const std::vector<Planned> plan = planSweep(config);
+  const bool shaded =
+      config.shading.enabled.value_or(!caster.transferFunction2D() && caster.transferFunction().material());
+  const std::vector<Planned> plan = planSweep(config, shaded);
   for (const Planned& p : plan) validate(optionsFor(config, p.policy));
   checkComparisonWork(caster, camera, width, height, config, plan.size(),
                       [&](std::size_t i) { return std::make_pair(plan[i].label, plan[i].policy); });
@@ -182,12 +187,12 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
     // discretisation than the fast path's per-cell one, so the difference would not be the float
     // error (that is measured over the same segments in tests/render/fast_march_test.cpp). The
     // composite bound walks the same cells on both integrators.
-    if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "adaptive") {
+    if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "paper") {
       if (progress) progress(index - 1, total, p.label + " (reference integrator, for the fast path's own error)");
       const auto reference = caster.render(camera, width, height, optionsFor(config, p.policy, Integrator::Reference));
       run.integratorSnr = paperSnr(reference.image, r.image);
     }
-    run.stepVoxels = p.mode == "adaptive" || p.mode == "composite" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
+    run.stepVoxels = p.mode == "adaptive" || p.mode == "paper" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
     run.image = std::move(r.image);
     c.runs.push_back(std::move(run));
   }
@@ -368,7 +373,7 @@ Plot sweepPlot(const Comparison& c, const std::string& title, const std::string&
   std::vector<std::string> order;
   for (const SweepRun& r : c.runs) {
     const std::string key =
-        r.mode == "adaptive" || r.mode == "composite" ? r.mode + " W=" + std::to_string(r.windowVoxels) : r.mode;
+        r.mode == "adaptive" || r.mode == "paper" ? r.mode + " W=" + std::to_string(r.windowVoxels) : r.mode;
     if (!series.count(key)) {
       order.push_back(key);
       series[key].label = key;

@@ -10,14 +10,30 @@
 
 namespace nyqvol {
 
+namespace {
+
+/// Scales an entry's colour by the shading at p (where it has alpha).
+inline void shadeEntry(const ShadeSetup& shade, const FastVolume& volume, const glm::dvec3& p, glm::vec4& e) {
+  if (!(e.w > 0.0f)) return;
+  const float s = float(shade.scaleAt(volume, p));
+  e.x *= s;
+  e.y *= s;
+  e.z *= s;
+}
+
+}  // namespace
+
+template <bool Shade>
 bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice,
                                    std::uint64_t k0, std::uint64_t k1, float earlyExit, FastCompositor& comp,
                                    RayResult& r) const {
   if (k0 >= k1) return true;
   const auto partial = [&](std::uint64_t k) {
-    const float v = volume.value(ray.origin + ray.direction * lattice.mid(k));
+    const glm::dvec3 p = ray.origin + ray.direction * lattice.mid(k);
+    const float v = volume.value(p);
     const double len = lattice.end(k) - lattice.start(k);
-    const glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
+    glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
+    if constexpr (Shade) shadeEntry(*shade, volume, p, e);
     ++r.samples;
     r.marchedLength += len;
     r.samplesNonzero += e.w > 0.0f;
@@ -40,7 +56,8 @@ bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray
     for (; k < interiorEnd; ++k, kd += 1.0) {
       const double t = base + (kd - 0.5) * step;
       const float v = volume.value(o + d * t);
-      const glm::vec4 e = tables->stepEntry(v);
+      glm::vec4 e = tables->stepEntry(v);
+      if constexpr (Shade) shadeEntry(*shade, volume, o + d * t, e);
       nonzero += e.w > 0.0f;
       color += transmittance * glm::vec3(e);
       alpha += transmittance * e.w;
@@ -69,8 +86,12 @@ void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpac
   const FastVolume volume(*grid);
   const UniformLattice lattice(ray, step);
   if (lattice.count == 0) return;
+  const auto range = [&](std::uint64_t k0, std::uint64_t k1) {
+    return shade ? sampleRange<true>(volume, ray, lattice, k0, k1, earlyExit, comp, r)
+                 : sampleRange<false>(volume, ray, lattice, k0, k1, earlyExit, comp, r);
+  };
   if (!skip) {
-    r.terminatedEarly = !sampleRange(volume, ray, lattice, 0, lattice.count, earlyExit, comp, r);
+    r.terminatedEarly = !range(0, lattice.count);
     return;
   }
   CellWalk walk(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
@@ -82,7 +103,7 @@ void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpac
         r.samplesSkipped += end - k;
         r.skippedLength += lattice.end(end - 1) - lattice.start(k);
       }
-    } else if (!sampleRange(volume, ray, lattice, k, end, earlyExit, comp, r)) {
+    } else if (!range(k, end)) {
       r.terminatedEarly = true;
       return;
     }
@@ -96,8 +117,10 @@ void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpa
                                        FastCompositor& comp, RayResult& r) const {
   const FastVolume volume(*grid);
   steps.segments(ray, r, [&](double a, double e, double) {
-    const float v = volume.value(ray.origin + ray.direction * (0.5 * (a + e)));
-    const glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
+    const glm::dvec3 p = ray.origin + ray.direction * (0.5 * (a + e));
+    const float v = volume.value(p);
+    glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
+    if (shade) shadeEntry(*shade, volume, p, entry);
     ++r.samples;
     r.marchedLength += e - a;
     r.samplesNonzero += entry.w > 0.0f;

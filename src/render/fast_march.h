@@ -9,6 +9,7 @@
 #include "render/cell_walk.h"
 #include "render/fast_tables.h"
 #include "render/march.h"
+#include "render/shade.h"
 
 #include <glm/glm.hpp>
 
@@ -88,8 +89,11 @@ struct FastUniformMarch {
   const DenseGrid* grid;
   const FastTables* tables;
   double step;
+  const ShadeSetup* shade = nullptr;  ///< gradient shading, or none
 
-  /// Samples segments [k0, k1) of the lattice; false once the ray is done.
+  /// Samples segments [k0, k1) of the lattice; false once the ray is done. Shade: scale each
+  /// sample's colour by the shading at its point (fast_march.cpp).
+  template <bool Shade>
   bool sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
                    std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const;
   /// One ray (fast_march.cpp).
@@ -104,6 +108,7 @@ struct FastAdaptiveMarch {
   const DenseGrid* grid;
   const FastTables* tables;
   CellSteps steps;
+  const ShadeSetup* shade = nullptr;  ///< gradient shading, or none
 
   /// The float integrator over the segments (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;

@@ -13,6 +13,8 @@
 #include <nyqvol/theory/preintegration.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
+#include "render/shade.h"
+
 #include <glm/glm.hpp>
 
 #include <algorithm>
@@ -67,6 +69,14 @@ TfSample classifyAt(const TransferFunction& tf, const Sampler& sampler, const gl
 template <class Sampler>
 TfSample classifyAt(const Classify2D& c, const Sampler& sampler, const glm::dvec3& p) {
   return (*c.tf)(sampler.value(p), DenseSampler(*c.gradient).value(p));
+}
+
+/// A shaded classification: the inner one, its colour scaled by the shading at p where tau > 0.
+template <class Sampler, class Inner>
+TfSample classifyAt(const Shaded<Inner>& c, const Sampler& sampler, const glm::dvec3& p) {
+  TfSample s = classifyAt(c.inner, sampler, p);
+  if (s.extinction > 0.0f) s.color *= float(c.setup->scaleAt(sampler, p));
+  return s;
 }
 
 /// Samples one segment [a, b] at its midpoint and composites it; false once the ray is done.
@@ -271,7 +281,39 @@ struct Adaptive2DMarch {
 using AdaptiveMarch = AdaptiveMarchT<openvdb::FloatGrid>;
 using DenseAdaptiveMarch = AdaptiveMarchT<DenseGrid>;
 
-inline std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray) {
+/// Clipping in index space (ClipOptions resolved for one volume): a box and planes n.p + d >= 0.
+struct IndexClip {
+  std::optional<std::pair<glm::dvec3, glm::dvec3>> box;
+  std::vector<glm::dvec4> planes;
+  bool any() const { return box || !planes.empty(); }
+};
+
+/// Cuts [t0, t1] of origin + t dir to the clip region; false when nothing is left.
+inline bool clipSpan(const IndexClip& clip, const glm::dvec3& origin, const glm::dvec3& dir, double& t0, double& t1) {
+  if (clip.box) {
+    const auto span = clipRayToBox(origin, dir, clip.box->first, clip.box->second);
+    if (!span) return false;
+    t0 = std::max(t0, span->first);
+    t1 = std::min(t1, span->second);
+  }
+  for (const glm::dvec4& p : clip.planes) {
+    const glm::dvec3 n(p);
+    const double at0 = glm::dot(n, origin) + p.w;  // n.(origin + t dir) + d = at0 + t slope
+    const double slope = glm::dot(n, dir);
+    if (slope == 0.0) {
+      if (at0 < 0.0) return false;
+      continue;
+    }
+    const double t = -at0 / slope;
+    if (slope > 0.0)
+      t0 = std::max(t0, t);
+    else
+      t1 = std::min(t1, t);
+  }
+  return t0 < t1;
+}
+
+inline std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray, const IndexClip* clip = nullptr) {
   const glm::dmat4& m = volume.worldToIndex();
   IndexRay r;
   r.origin = glm::dvec3(m * glm::dvec4(ray.origin, 1.0));
@@ -282,6 +324,7 @@ inline std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray) 
   if (!span) return std::nullopt;
   r.t0 = span->first;
   r.t1 = span->second;
+  if (clip && clip->any() && !clipSpan(*clip, r.origin, r.direction, r.t0, r.t1)) return std::nullopt;
   return r;
 }
 

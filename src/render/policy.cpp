@@ -332,11 +332,63 @@ void countCells(const ResolvedPolicy& out, RenderStats& stats) {
 
 }  // namespace
 
+void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
+                    ResolvedPolicy& out, RenderStats& stats) {
+  const TransferFunction2D* tf2 = caster.transferFunction2D();
+  const std::optional<Material>& own = tf2 ? std::optional<Material>() : caster.transferFunction().material();
+  if (!options.shading.enabled.value_or(own.has_value())) return;
+  if (std::holds_alternative<PreintegratedStep>(options.step))
+    throw std::invalid_argument("shading does not apply to pre-integrated sampling (its table holds unshaded "
+                                "colour); use another sampling or turn shading off");
+  auto setup = std::make_shared<ShadeSetup>();
+  setup->material = options.shading.material ? *options.shading.material : own.value_or(Material{});
+  setup->normalMatrix = glm::inverse(glm::transpose(glm::dmat3(caster.volume().indexToWorld())));
+  setup->l = light.l;
+  setup->h = light.h;
+  setup->threshold = options.shading.gradientThreshold * dataRange(caster.volume());
+  out.shade = setup;
+  if (auto* u = std::get_if<FastUniformMarch>(&out.march)) u->shade = setup.get();
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) a->shade = setup.get();
+  stats.shaded = true;
+}
+
+IndexClip indexClip(const Volume& volume, const ClipOptions& clip) {
+  IndexClip out;
+  std::vector<glm::dvec4> world = clip.planes;
+  if (clip.box) {
+    const glm::dvec3 lo = glm::min(clip.box->lo, clip.box->hi), hi = glm::max(clip.box->lo, clip.box->hi);
+    if (clip.box->world) {
+      for (int a = 0; a < 3; ++a) {
+        glm::dvec4 low(0.0), high(0.0);
+        low[a] = 1.0;    // x_a - lo_a >= 0
+        low.w = -lo[a];
+        high[a] = -1.0;  // hi_a - x_a >= 0
+        high.w = hi[a];
+        world.push_back(low);
+        world.push_back(high);
+      }
+    } else {
+      out.box = std::make_pair(lo, hi);
+    }
+  }
+  // World point x = A p + b: n.x + d = (A^T n).p + (n.b + d).
+  const glm::dmat4& m = volume.indexToWorld();
+  const glm::dmat3 a(m);
+  const glm::dvec3 b(m[3]);
+  for (const glm::dvec4& p : world) {
+    const glm::dvec3 n(p);
+    out.planes.emplace_back(glm::transpose(a) * n, glm::dot(n, b) + p.w);
+  }
+  return out;
+}
+
 ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
   const PolicyNeeds needs = policyNeeds(caster, options);
   requireDenseAnalysis(caster, options, needs);
   ResolvedPolicy out;
   out.march = UniformMarch{0.0};
+  out.clip = indexClip(caster.volume(), options.clip);
+  stats.clipped = out.clip.any();
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();

@@ -7,6 +7,7 @@
 #include "render/derived_cache.h"
 #include "render/fast_march.h"
 #include "render/march.h"
+#include "render/shade.h"
 
 #include <nyqvol/render/ray_caster.h>
 
@@ -64,6 +65,8 @@ struct ResolvedPolicy {
   std::shared_ptr<const MacroCells> gradientCells;  ///< fast adaptive: |grad f| range per macro-cell
   std::vector<double> cellSteps;                    ///< per-cell adaptive: the step of each macro-cell
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
+  std::shared_ptr<const ShadeSetup> shade;          ///< gradient shading, when on
+  IndexClip clip;                                   ///< clip box and planes in index space
   EmptySpaceSkipper skipper;
   bool skip = false;
 };
@@ -72,5 +75,14 @@ struct ResolvedPolicy {
 /// of stats; done once per render, never per sample.
 /// @throw std::invalid_argument when the policy does not apply to this volume or transfer function.
 ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats);
+
+/// Turns gradient shading on in a resolved policy when options (or the transfer function's
+/// material) ask for it: the setup for `light`, handed to the fast marches too.
+/// @throw std::invalid_argument for shading with pre-integrated sampling.
+void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
+                    ResolvedPolicy& out, RenderStats& stats);
+
+/// The clip box and planes in the volume's index space (world boxes become six planes).
+IndexClip indexClip(const Volume& volume, const ClipOptions& clip);
 
 }  // namespace nyqvol

@@ -53,10 +53,18 @@ template <class F>
 void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
   std::visit([&](const auto& march) {
     auto withTf = [&](auto makeSampler) {
-      if (const TransferFunction2D* tf2 = caster.transferFunction2D())
-        f(march, makeSampler, Classify2D{tf2, policy.denseGradient.get()});
-      else
+      const ShadeSetup* shade = policy.shade.get();
+      if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+        const Classify2D c{tf2, policy.denseGradient.get()};
+        if (shade)
+          f(march, makeSampler, Shaded<Classify2D>{c, shade});
+        else
+          f(march, makeSampler, c);
+      } else if (shade) {
+        f(march, makeSampler, Shaded<TransferFunction>{caster.transferFunction(), shade});
+      } else {
         f(march, makeSampler, caster.transferFunction());
+      }
     };
     if (policy.dense) {
       const DenseGrid* grid = policy.dense.get();
@@ -72,7 +80,7 @@ void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
 template <class March, class Samplers, class TF>
 void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& samplers, const TF& tf,
                 const RayCaster& caster, const Camera& camera, const RenderOptions& options,
-                const EmptySpaceSkipper* skip, Image& image, TileStats& ts) {
+                const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts) {
   const int tile = options.tileSize;
   const int width = image.width(), height = image.height();
   const int x0 = int(t % std::size_t(tilesX)) * tile;
@@ -81,7 +89,7 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
   const int y1 = std::min(y0 + tile, height);
   for (int y = y0; y < y1; ++y) {
     for (int x = x0; x < x1; ++x) {
-      const auto ray = toIndexRay(caster.volume(), camera.ray(x + 0.5, y + 0.5, width, height));
+      const auto ray = toIndexRay(caster.volume(), camera.ray(x + 0.5, y + 0.5, width, height), clip);
       if (!ray) {
         image.at(x, y) = glm::vec4(0.0f);
         continue;
@@ -115,7 +123,7 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
                         [&](const tbb::blocked_range<std::size_t>& range) {
         const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
         for (std::size_t t = range.begin(); t != range.end(); ++t) {
-          renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, image, tileStats[t]);
+          renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image, tileStats[t]);
           const std::size_t done = ++tilesDone;
           if (options.progress) options.progress(done, tileCount);
         }
@@ -154,7 +162,7 @@ RayCaster::RayCaster(Volume volume, TransferFunction2D transferFunction)
 
 RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel) const {
   validate(options);
-  const auto ray = toIndexRay(mVolume, worldRay);
+  auto ray = toIndexRay(mVolume, worldRay);
   if (ray && options.maxSamples > 0.0) {
     // The work bound of render() for this one ray.
     const RayLengths one{1.0, ray->t1 - ray->t0};
@@ -164,8 +172,11 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
     }
   }
   RenderStats stats;
-  const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
-  if (!ray) return {};
+  ResolvedPolicy policy = resolvePolicy(*this, options, stats);
+  resolveShading(*this, options, worldLight(options.shading.light, worldRay.direction), policy, stats);
+  const auto clipped = toIndexRay(mVolume, worldRay, &policy.clip);
+  if (!clipped) return {};
+  ray = clipped;
   RayResult result;
   dispatch(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
@@ -237,7 +248,8 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.earlyExitThreshold = options.earlyExitThreshold;
   stats.jitter = options.jitter;
 
-  const ResolvedPolicy policy = resolvePolicy(*this, options, stats);
+  ResolvedPolicy policy = resolvePolicy(*this, options, stats);
+  resolveShading(*this, options, worldLight(options.shading.light, camera), policy, stats);
   tbb::task_arena arena(effectiveThreads(options.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
@@ -268,6 +280,8 @@ std::string RenderStats::toJson() const {
   j["table_seconds"] = tableSeconds;
   j["table_bytes"] = tableBytes;
   j["skipping"] = skipping;
+  j["shaded"] = shaded;
+  j["clipped"] = clipped;
   j["width"] = width;
   j["height"] = height;
   j["rays"] = rays;

@@ -103,7 +103,7 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
   const Json j = detail::parseJson(jsonText, at);
   if (!j.is_object()) throw InputError(at + "must be a JSON object with a 'points' array");
   // A 1D function is named by its fields; "kind" is how other kinds announce themselves (2d).
-  detail::refuseUnknownFields(j, {"description", "domain", "points"}, at);
+  detail::refuseUnknownFields(j, {"description", "domain", "points", "shading"}, at);
 
   const Json& jpoints = detail::requireField(j, "points", at);
   if (!jpoints.is_array()) throw InputError(at + "'points' must be an array");
@@ -135,7 +135,44 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
   }
   // With no points the constructor reports the real problem, not the default domain.
   if (points.empty() && domainIt == j.end()) domain = {0.0, 1.0};
-  return TransferFunction(std::move(points), domain, sourceName);
+  TransferFunction tf(std::move(points), domain, sourceName);
+  const auto shadingIt = j.find("shading");
+  if (shadingIt == j.end()) return tf;
+  const std::string where = at + "'shading': ";
+  if (!shadingIt->is_object()) throw InputError(where + "must be an object");
+  detail::refuseUnknownFields(*shadingIt, {"ambient", "diffuse", "specular", "shininess"}, where);
+  Material m;
+  const auto number = [&](const char* key, double& out) {
+    if (shadingIt->contains(key)) out = detail::requireNumber(*shadingIt, key, where);
+  };
+  number("ambient", m.ambient);
+  number("diffuse", m.diffuse);
+  number("specular", m.specular);
+  number("shininess", m.shininess);
+  try {
+    return tf.withMaterial(m);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(at + e.what());
+  }
+}
+
+void checkMaterial(const Material& m) {
+  const auto check = [](double x, double lo, const char* what) {
+    if (!(x >= lo) || !std::isfinite(x))
+      throw std::invalid_argument(std::string("shading ") + what + " " + formatNumber(x) +
+                                  ": must be a finite number >= " + formatNumber(lo));
+  };
+  check(m.ambient, 0.0, "ambient");
+  check(m.diffuse, 0.0, "diffuse");
+  check(m.specular, 0.0, "specular");
+  check(m.shininess, 1.0, "shininess");
+}
+
+TransferFunction TransferFunction::withMaterial(std::optional<Material> material) const {
+  if (material) checkMaterial(*material);
+  TransferFunction copy = *this;
+  copy.mMaterial = material;
+  return copy;
 }
 
 TransferFunction TransferFunction::load(const fs::path& path) {
@@ -180,7 +217,12 @@ std::string TransferFunction::toJson() const {
          formatNumber(p.extinction) + "}";
     s += i + 1 < mPoints.size() ? ",\n" : "\n";
   }
-  s += "  ]\n}\n";
+  s += "  ]";
+  if (mMaterial)
+    s += ",\n  \"shading\": {\"ambient\": " + formatNumber(mMaterial->ambient) + ", \"diffuse\": " +
+         formatNumber(mMaterial->diffuse) + ", \"specular\": " + formatNumber(mMaterial->specular) +
+         ", \"shininess\": " + formatNumber(mMaterial->shininess) + "}";
+  s += "\n}\n";
   return s;
 }
 

@@ -50,8 +50,8 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   const std::string preset = scene.preset + family;
   const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(preset)));
   const Camera camera = cameraFor(volume, scene);
-  // The fast integrator, as users render; adaptive-* take the paper's bound and composite-* the
-  // composite one, both one step per macro-cell. The uniform steps and q reach far enough for the
+  // The fast integrator, as users render; adaptive-* take the composite bound and paper-* the
+  // paper's, both one step per macro-cell. The uniform steps and q reach far enough for the
   // fronts to overlap; global and kraus only for the gentle presets (their step is uniform).
   SweepConfig config;
   config.uniformSteps = {4.0, 2.0, 1.0, 0.5, 0.25, 0.125, 0.0625};
@@ -81,15 +81,15 @@ Outcome runScene(const Scene& scene, const std::string& family) {
       o.uniformHalfSnr = r.errors.snr;
       o.uniformHalfNonzero = double(r.stats.samplesNonzero);
     }
-    if (r.label == "composite-q2-W4") {
+    if (r.label == "adaptive-q2-W4") {
       o.adaptiveQ2Snr = r.errors.snr;
       o.adaptiveQ2Nonzero = double(r.stats.samplesNonzero);
     }
   }
   const auto uniform = modeFront(c, "uniform");
   o.dominance = frontDominates(modeFront(c, "adaptive"), uniform);
-  o.composite = compareFronts(modeFront(c, "composite"), uniform);
-  o.paper = compareFronts(modeFront(c, "adaptive"), uniform);
+  o.composite = compareFronts(modeFront(c, "adaptive"), uniform);
+  o.paper = compareFronts(modeFront(c, "paper"), uniform);
   printFront("composite", o.composite);
   printFront("paper", o.paper);
   // Wall time at equal SNR (fronts of seconds against SNR, skipping on for both).
@@ -99,8 +99,8 @@ Outcome runScene(const Scene& scene, const std::string& family) {
       if (r.mode == mode) points.emplace_back(r.stats.renderSeconds, r.errors.snr);
     return paretoFront(points);
   };
-  const FrontComparison time = compareFronts(timeFront("composite"), timeFront("uniform"));
-  const FrontComparison paperTime = compareFronts(timeFront("adaptive"), timeFront("uniform"));
+  const FrontComparison time = compareFronts(timeFront("adaptive"), timeFront("uniform"));
+  const FrontComparison paperTime = compareFronts(timeFront("paper"), timeFront("uniform"));
   std::printf("wall time at equal SNR against uniform: composite %.3f, paper %.3f (geometric means)\n",
               time.samplesRatio, paperTime.samplesRatio);
   std::fflush(stdout);

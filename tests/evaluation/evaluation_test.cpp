@@ -85,15 +85,20 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   const Comparison c = runComparison(caster, camera, 12, 10, config, [&](std::size_t, std::size_t, const std::string&) {
     ++calls;
   });
-  // Uniform, pre-integrated, and per q: global, kraus, adaptive and composite for each W.
+  // Uniform, pre-integrated, and per q: global, kraus, adaptive (composite bound) and paper for each W.
   CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2 + 2));
-  std::size_t composite = 0;
+  std::size_t paper = 0, composite = 0;
   for (const SweepRun& r : c.runs) {
-    if (r.mode != "composite") continue;
-    ++composite;
-    CHECK(r.stats.adaptiveBound == "composite");
-    CHECK(r.label.rfind("composite-q", 0) == 0);
+    if (r.mode == "adaptive") {
+      ++composite;
+      CHECK(r.stats.adaptiveBound == "composite");
+    }
+    if (r.mode != "paper") continue;
+    ++paper;
+    CHECK(r.stats.adaptiveBound == "paper");
+    CHECK(r.label.rfind("paper-q", 0) == 0);
   }
+  CHECK(paper == 4);
   CHECK(composite == 4);
   CHECK(calls >= c.runs.size() + 2);
   const fs::path dir = fs::path(NYQVOL_TEST_TMP_DIR) / "evaluation" / "report";

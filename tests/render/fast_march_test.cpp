@@ -327,7 +327,7 @@ TEST_CASE("fast adaptive steps never exceed the bound of the cells a segment cro
   const Volume volume = makeDenseVolume(dims, values, "slab");
   const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.05}, {1.0, {1.0f, 0.5f, 0.2f}, 0.2}}, {0.0, 1.0}, "ramp");
   const RayCaster caster(volume, tf);
-  const AdaptiveStep policy{2.0, 8, 0.01};
+  const AdaptiveStep policy{2.0, 8, 0.01, AdaptiveBound::Paper};
   const auto cells = caster.gradientCells();
   double steepest = 0.0, smooth = kInf;
   for (const glm::vec2& r : cells->ranges()) {

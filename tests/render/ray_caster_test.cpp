@@ -370,13 +370,14 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     // filtered dense copy; after one render they are cached and only the image is left.
     const RayCaster caster(ml, tf);
     RenderOptions o;
-    o.step = AdaptiveStep{};
+    o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
     o.integrator = Integrator::Reference;
     const double first = caster.memoryEstimate(24, 20, o);
     CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
     caster.render(camera, 24, 20, o);
     CHECK(caster.memoryEstimate(24, 20, o) == image);
-    o.step = AdaptiveStep{2.0, 8};  // another window: one more filtered grid and dense copy
+    o.step = AdaptiveStep{2.0, 8, kDefaultMinStepVoxels, AdaptiveBound::Paper};  // another window: one more
+                                                                                 // filtered grid and dense copy
     CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + grid + dense));
   }
   {
@@ -384,11 +385,14 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     // per-cell ranges (no max filter, no dense gradient).
     const RayCaster caster(ml, tf);
     RenderOptions o;
-    o.step = AdaptiveStep{};
+    o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
     CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + dense + grid + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
     const auto r = caster.render(camera, 24, 20, o);
     CHECK(r.stats.integrator == "fast");
     CHECK(caster.memoryEstimate(24, 20, o) == image);
+    // The composite bound adds v_f (its spectral pass holds a dense copy).
+    o.step = AdaptiveStep{};
+    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + dense));
   }
   {
     RenderOptions o;

@@ -906,7 +906,10 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   const Run refused = runCli(common + " --sampling adaptive --precise", logs, "ulimit -v 1572864; ");
   requireInputError(refused, "needs", out);
   CHECK(refused.err.find("adaptive") != std::string::npos);
-  const Run fast = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
+  // The composite bound (the default) needs v_f, whose spectral pass copies the box densely too.
+  const Run composite = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
+  requireInputError(composite, "needs", out);
+  const Run fast = runCli(common + " --sampling adaptive --adaptive-bound paper", logs, "ulimit -v 1572864; ");
   INFO("fast adaptive stderr: " << fast.err);
   CHECK(fast.status == 0);
   CHECK(fs::exists(out / "x.png"));

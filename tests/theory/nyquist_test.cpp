@@ -175,7 +175,7 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   global.step = GlobalNyquistStep{2.0};
   global.integrator = Integrator::Reference;
   RenderOptions adaptive;
-  adaptive.step = AdaptiveStep{2.0, 4};
+  adaptive.step = AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper};
   adaptive.integrator = Integrator::Reference;
   constexpr int kSize = 32;
   const auto t = caster.render(camera, kSize, kSize, truth);
@@ -199,6 +199,16 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   CHECK(snrFast >= snrGlobal - 1.0);
   CHECK(a.stats.smallestStepVoxels >= 0.01);
   CHECK(a.stats.meanStepVoxels <= 4.0);
+  // The composite bound (the default) also samples f's own band where g varies: measured 2.34x
+  // fewer samples than global, 0.9 dB below it.
+  adaptive.step = AdaptiveStep{2.0, 4};
+  const auto c = caster.render(camera, kSize, kSize, adaptive);
+  const double snrComposite = paperSnr(t.image, c.image);
+  INFO("composite: mean step " << c.stats.meanStepVoxels << ", " << c.stats.samples << " samples, SNR "
+                               << snrComposite);
+  CHECK(c.stats.adaptiveBound == "composite");
+  CHECK(double(g.stats.samples) >= 2.0 * double(c.stats.samples));
+  CHECK(snrComposite >= snrGlobal - 1.0);
 }
 
 TEST_CASE("degenerate inputs give finite images in every mode", "[nyquist]") {

@@ -21,15 +21,19 @@ struct SweepConfig {
   std::vector<double> uniformSteps{4.0, 2.0, 1.0, 0.5, 0.25, 0.125};  ///< voxels
   std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};  ///< q for global, kraus and adaptive
   std::vector<int> windows{2, 4, 8};                      ///< W for adaptive
-  /// Besides the adaptive runs (the paper's bound, mode "adaptive"), the same q and W with the
-  /// composite bound (mode "composite", labels "composite-q2-W4"; docs/theory.md).
-  bool compositeAdaptive = true;
+  /// Besides the adaptive runs (the composite bound, mode "adaptive"; docs/theory.md), the same q
+  /// and W with the paper's bound (mode "paper", labels "paper-q2-W4").
+  bool paperAdaptive = true;
   std::vector<double> preintegratedSteps{4.0, 2.0, 1.0, 0.5};  ///< pre-integrated (§4.2) steps
   bool global = true;                                     ///< eq. 13 over the volume, at each q
   bool kraus = true;                                      ///< pi v_f v_g, at each q
   double minStepVoxels = kDefaultMinStepVoxels;
   std::optional<double> tfBandwidth;                      ///< v_g override
   bool jitter = false;
+  /// Gradient shading of every render, truths included (by default as the transfer function
+  /// says); a shaded sweep leaves pre-integration out (its table holds unshaded colour).
+  ShadingOptions shading;
+  ClipOptions clip;  ///< of every render, truths included
   /// Ground truth: uniform at this step; its convergence is measured against half of it.
   double truthStepVoxels = 1.0 / 16.0;
   /// When the truth's convergence SNR is not at least kTruthMarginDb above every sweep result,
@@ -59,7 +63,7 @@ inline constexpr double kTruthMarginDb = 10.0;
 
 /// One rendered sweep point.
 struct SweepRun {
-  std::string mode;       ///< uniform, global, kraus, adaptive (paper's bound), composite (adaptive, composite bound), preintegrated
+  std::string mode;       ///< uniform, global, kraus, adaptive (composite bound), paper (adaptive, the paper's bound), preintegrated
   std::string label;      ///< e.g. "uniform-0.5", "adaptive-q2-W4" (file names in the report)
   double stepVoxels = 0;  ///< uniform step (resolved for global and kraus; mean for adaptive)
   double oversampling = 0;

@@ -4,6 +4,7 @@
 
 #include <nyqvol/core/geometry.h>
 #include <nyqvol/render/camera.h>
+#include <nyqvol/render/shading.h>
 #include <nyqvol/core/memory.h>
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/core/image.h>
@@ -19,6 +20,7 @@
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 namespace nyqvol {
 
@@ -80,7 +82,7 @@ struct AdaptiveStep {
   double oversampling = kDefaultOversampling;
   int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
   double minStepVoxels = kDefaultMinStepVoxels;
-  AdaptiveBound bound = AdaptiveBound::Paper;  ///< the default measured as good or better (README)
+  AdaptiveBound bound = AdaptiveBound::Composite;  ///< the default: it measured best (README)
 };
 
 /// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
@@ -150,6 +152,22 @@ inline constexpr double kDefaultEarlyExit = 1e-6;
 /// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
 inline constexpr double kDefaultMaxSamples = 1e11;
 
+/// Clipping (docs/conventions.md, "Clipping"): rays are cut to the part of the volume inside an
+/// axis-aligned box and on the kept side of every plane, before skipping and stepping, so clipped
+/// regions cost nothing.
+struct ClipOptions {
+  /// An axis-aligned box [lo, hi] in index space (voxels) or, with world set, in world space.
+  struct Box {
+    glm::dvec3 lo{0.0}, hi{0.0};
+    bool world = false;
+  };
+  std::optional<Box> box;
+  /// Up to kMaxClipPlanes world-space planes (a, b, c, d): the points with a x + b y + c z + d >= 0
+  /// are kept.
+  std::vector<glm::dvec4> planes;
+};
+inline constexpr std::size_t kMaxClipPlanes = 6;
+
 /// Render settings.
 struct RenderOptions {
   StepPolicy step = UniformStep{};
@@ -175,6 +193,11 @@ struct RenderOptions {
   /// Offset each ray's first segment boundary by a per-pixel pseudo-random fraction of the step
   /// (seeded from the pixel, not the thread): aliasing becomes noise (paper, Fig. 7).
   bool jitter = false;
+  /// Gradient shading (render/shading.h): by default on when the transfer function has a
+  /// material. Not with pre-integration.
+  ShadingOptions shading;
+  /// Clip box and planes (none by default).
+  ClipOptions clip;
   /// Side of the square image tiles that form the parallel tasks, in pixels.
   int tileSize = 16;
   /// Called after each finished tile with (tiles done, tiles in all), from worker threads,
@@ -199,6 +222,8 @@ struct RenderStats {
   std::string sampler;              ///< "dense" or "openvdb"
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool skipping = false;            ///< empty-space skipping on
+  bool shaded = false;              ///< gradient shading on
+  bool clipped = false;             ///< a clip box or plane cut the rays
   double tableSeconds = 0.0;        ///< pre-integration table build (included in setupSeconds)
   std::size_t tableBytes = 0;       ///< pre-integration table memory
   double meanStepVoxels = 0.0;      ///< marched length / segments

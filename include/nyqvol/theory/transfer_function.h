@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -21,6 +22,22 @@ struct TfPoint {
   glm::vec3 color{0.0f};           ///< linear RGB in [0,1]
   double extinction = 0.0;         ///< tau >= 0, per voxel length
 };
+
+/// Blinn–Phong material of a transfer function: the "shading" object of its JSON (docs/conventions.md,
+/// "Shading"). The shaded emission is k(v) (ambient + diffuse |n.l| + specular |n.h|^shininess).
+struct Material {
+  double ambient = 0.3;    ///< >= 0
+  double diffuse = 0.7;    ///< >= 0
+  double specular = 0.2;   ///< >= 0
+  double shininess = 24.0; ///< >= 1
+  bool operator==(const Material& o) const {
+    return ambient == o.ambient && diffuse == o.diffuse && specular == o.specular && shininess == o.shininess;
+  }
+};
+
+/// @throw std::invalid_argument for a negative or non-finite coefficient or a shininess below 1,
+/// naming the field ("shading diffuse -1: must be a finite number >= 0").
+void checkMaterial(const Material& material);
 
 /// Colour and extinction at one data value.
 struct TfSample {
@@ -94,6 +111,12 @@ class TransferFunction {
   const std::vector<TfPoint>& points() const { return mPoints; }
   std::array<double, 2> domain() const { return mDomain; }
   const std::string& name() const { return mName; }
+  /// The material for gradient shading, when the function's JSON has a "shading" object (or one
+  /// was set); none means unshaded unless a render asks for shading.
+  const std::optional<Material>& material() const { return mMaterial; }
+  /// The same function with this material (or none).
+  /// @throw std::invalid_argument for a negative coefficient or shininess below 1 (or not finite).
+  TransferFunction withMaterial(std::optional<Material> material) const;
   /// Largest extinction over all values.
   double maxExtinction() const;
   /// Per-channel largest colour over all values.
@@ -121,6 +144,7 @@ class TransferFunction {
   std::vector<std::uint32_t> mNonzeroBefore;  // points before index i with extinction > 0
   std::array<double, 2> mDomain;
   std::string mName;
+  std::optional<Material> mMaterial;
 };
 
 }  // namespace nyqvol

@@ -1,0 +1,51 @@
+/// @file shade.h
+/// Gradient shading inside the marches (render/shading.h has the public rule): the per-render
+/// setup, the gradient of the trilinear field by central differences, and the classifier that
+/// shades the reference integrator's samples; internal to the render part.
+#pragma once
+
+#include <nyqvol/render/shading.h>
+
+#include <glm/glm.hpp>
+
+namespace nyqvol {
+
+/// What a shaded render fixes once: the material, the map from index-space gradients to world
+/// normals (the inverse transpose of index-to-world's linear part), the light and halfway vectors
+/// (world, unit) and the gradient threshold in data units per voxel.
+struct ShadeSetup {
+  Material material;
+  glm::dmat3 normalMatrix{1.0};
+  glm::dvec3 l{0.0, 0.0, 1.0}, h{0.0, 0.0, 1.0};
+  double threshold = 0.0;
+
+  /// The colour scale at index-space point p of a field sampled by `sampler` (value(p) -> float).
+  template <class Sampler>
+  double scaleAt(const Sampler& sampler, const glm::dvec3& p) const {
+    return shadingScale(material, gradientAt(sampler, p), normalMatrix, threshold, l, h);
+  }
+
+  /// Central differences of the trilinear field at p, half a voxel either side (the sampler
+  /// clamps to the domain, so at the border the difference is one-sided over half the distance).
+  template <class Sampler>
+  static glm::dvec3 gradientAt(const Sampler& sampler, const glm::dvec3& p) {
+    constexpr double kHalf = 0.5;
+    glm::dvec3 g;
+    for (int a = 0; a < 3; ++a) {
+      glm::dvec3 lo = p, hi = p;
+      lo[a] -= kHalf;
+      hi[a] += kHalf;
+      g[a] = (double(sampler.value(hi)) - double(sampler.value(lo))) / (2.0 * kHalf);
+    }
+    return g;
+  }
+};
+
+/// A classifier (march.h's classifyAt) that shades what `inner` classifies.
+template <class Inner>
+struct Shaded {
+  Inner inner;
+  const ShadeSetup* setup;
+};
+
+}  // namespace nyqvol
