@@ -93,6 +93,21 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
                                  {"value": 40, "color": [1,1,1], "extinction": 0.1}]})");
     requireInputError(runCli("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "unsorted.json", dir);
   }
+  SECTION("bad shading, light and clip options") {
+    requireInputError(runCli("render " + tooth + " --tf tooth --shading 0.3,0.7" + out, dir), "--shading", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --shading 0.3,-1,0,8" + out, dir), "--shading", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --light 0,0,0" + out, dir), "--light", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --clip-plane 0,0,0,1" + out, dir), "--clip-plane", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --clip-box 1,2,3" + out, dir), "--clip-box", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --adaptive-bound best" + out, dir), "--adaptive-bound",
+                      dir);
+  }
+  SECTION("a shading material with an unknown field") {
+    const fs::path tf = in / "gloss.json";
+    writeText(tf, R"({"points": [{"value": 0, "color": [1,1,1], "extinction": 0.1}],
+                      "shading": {"ambient": 0.2, "gloss": 3}})");
+    requireInputError(runCli("render " + tooth + " --tf '" + tf.string() + "'" + out, dir), "gloss", dir);
+  }
   SECTION("an unknown preset") {
     requireInputError(runCli("render " + tooth + " --tf no_such_preset" + out, dir), "no_such_preset", dir);
   }

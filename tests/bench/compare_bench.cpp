@@ -59,6 +59,12 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   config.windows = {4};
   config.preintegratedSteps.clear();
   config.global = config.kraus = family.empty();
+  if (!family.empty()) {
+    // Narrow peaks: uniform reaches few dB at coarse steps and adaptive many at low q, so both
+    // sweeps reach further for the fronts to overlap.
+    config.uniformSteps.push_back(1.0 / 32.0);
+    config.oversampling.insert(config.oversampling.begin(), {0.0625, 0.125});
+  }
   // Sharp functions need finer truths (each refinement halves the step; 6 reach 1/1024).
   config.maxTruthRefinements = 6;
   const Comparison c = runComparison(caster, camera, size, size, config);

@@ -567,7 +567,9 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
     const std::vector<Row> policies{{"uniform 0.5", UniformStep{kBenchStep}},
                                     {"global q2", GlobalNyquistStep{2.0}},
                                     {"kraus q2", KrausStep{2.0}},
-                                    {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}}};
+                                    {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}},
+                                    {"paper's rule q2 W4", AdaptiveStep{2.0, kAdaptiveWindow, kDefaultMinStepVoxels,
+                                                                        AdaptiveBound::Paper}}};
     double uniformFastNsPerSample = 0.0, uniformFastRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0,
            skippedFraction = 0.0;
     for (const Row& p : policies) {
@@ -614,6 +616,20 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                     scene.name.c_str(), ns / uniformFastNsPerSample, kTargetAdaptiveCost,
                     metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), refNs * uniformRefRate);
       }
+    }
+    {
+      // Gradient shading (issue 16): six more trilinear samples where tau > 0.
+      RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
+      o.shading.enabled = true;
+      const RayCaster::Result shadedFast = bestRender(s, size, o);
+      o.integrator = Integrator::Reference;
+      const RayCaster::Result shadedRef = bestRender(s, size, o);
+      CHECK(shadedFast.stats.shaded);
+      std::printf("%-18s shading, uniform 0.5 without skipping: fast %.2f M/s (%.2fx the unshaded per-sample cost), "
+                  "reference %.2f M/s (%.2fx); shaded fast vs reference %.2f dB\n",
+                  scene.name.c_str(), shadedFast.stats.samplesPerSecond() / kMega,
+                  uniformFastRate / shadedFast.stats.samplesPerSecond(), shadedRef.stats.samplesPerSecond() / kMega,
+                  uniformRefRate / shadedRef.stats.samplesPerSecond(), paperSnr(shadedRef.image, shadedFast.image));
     }
     std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
                 scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
