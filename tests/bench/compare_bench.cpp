@@ -150,6 +150,17 @@ TEST_CASE("compare sweep on nucleon", "[bench]") {
     runScene(bundledScene("nucleon", "nucleon_41x41x41_uint8.raw", "nucleon", 30, 20, {0, 1, 0}), family);
 }
 
+TEST_CASE("compare sweep on shaded scenes", "[bench]") {
+  // Gradient shading (issue 16): the shaded presets' material turns it on for every render of the
+  // sweep, truths included; the fronts show what the unshaded step bounds leave out (README).
+  if (smallConfig()) return;
+  Scene tooth = toothScene(), head = headsqScene();
+  tooth.name = tooth.preset = "tooth_shaded";
+  head.name = head.preset = "headsq_shaded";
+  runScene(tooth, "");
+  runScene(head, "");
+}
+
 TEST_CASE("compare sweep on Marschner-Lobb 41^3", "[bench]") {
   if (smallConfig()) return;
   for (const std::string& family : kFamilies) runScene(marschnerLobbScene(41), family);
