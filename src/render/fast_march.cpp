@@ -12,10 +12,10 @@ namespace nyqvol {
 
 namespace {
 
-/// Scales an entry's colour by the shading at p (where it has alpha).
-inline void shadeEntry(const ShadeSetup& shade, const FastVolume& volume, const glm::dvec3& p, glm::vec4& e) {
+/// Scales an entry's colour by the shading at ray parameter t (where it has alpha).
+inline void shadeEntry(const ShadeSetup& shade, const FastVolume& volume, const IndexRay& ray, double t, glm::vec4& e) {
   if (!(e.w > 0.0f)) return;
-  const float s = float(shade.scaleAt(volume, p));
+  const float s = float(shade.scaleAt(volume, ray.origin + ray.direction * t, t - ray.t0, ray.cutPlane));
   e.x *= s;
   e.y *= s;
   e.z *= s;
@@ -33,7 +33,7 @@ bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray
     const float v = volume.value(p);
     const double len = lattice.end(k) - lattice.start(k);
     glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
-    if constexpr (Shade) shadeEntry(*shade, volume, p, e);
+    if constexpr (Shade) shadeEntry(*shade, volume, ray, lattice.mid(k), e);
     ++r.samples;
     r.marchedLength += len;
     r.samplesNonzero += e.w > 0.0f;
@@ -57,7 +57,7 @@ bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray
       const double t = base + (kd - 0.5) * step;
       const float v = volume.value(o + d * t);
       glm::vec4 e = tables->stepEntry(v);
-      if constexpr (Shade) shadeEntry(*shade, volume, o + d * t, e);
+      if constexpr (Shade) shadeEntry(*shade, volume, ray, t, e);
       nonzero += e.w > 0.0f;
       color += transmittance * glm::vec3(e);
       alpha += transmittance * e.w;
@@ -120,7 +120,7 @@ void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpa
     const glm::dvec3 p = ray.origin + ray.direction * (0.5 * (a + e));
     const float v = volume.value(p);
     glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
-    if (shade) shadeEntry(*shade, volume, p, entry);
+    if (shade) shadeEntry(*shade, volume, ray, 0.5 * (a + e), entry);
     ++r.samples;
     r.marchedLength += e - a;
     r.samplesNonzero += entry.w > 0.0f;

@@ -53,6 +53,7 @@ struct IndexRay {
   glm::dvec3 direction;
   double t0 = 0.0, t1 = 0.0;
   double jitter = 1.0;  ///< fraction (0,1] of the first step; 1 = no jitter
+  int cutPlane = -1;    ///< the clip plane (IndexClip::planes) that set t0, or -1
 };
 
 /// Classification of a 2D transfer function: f from the value sampler, |grad f| by trilinear
@@ -71,11 +72,17 @@ TfSample classifyAt(const Classify2D& c, const Sampler& sampler, const glm::dvec
   return (*c.tf)(sampler.value(p), DenseSampler(*c.gradient).value(p));
 }
 
-/// A shaded classification: the inner one, its colour scaled by the shading at p where tau > 0.
-template <class Sampler, class Inner>
-TfSample classifyAt(const Shaded<Inner>& c, const Sampler& sampler, const glm::dvec3& p) {
+/// Classification at ray parameter t: the classifier's own at the point; for a shaded one its
+/// colour scaled by the shading there where tau > 0 (by a cut plane's normal just behind a cut).
+template <class TF, class Sampler, class Ray>
+TfSample classifyAlong(const TF& tf, const Sampler& sampler, const Ray& ray, double t) {
+  return classifyAt(tf, sampler, ray.origin + ray.direction * t);
+}
+template <class Inner, class Sampler, class Ray>
+TfSample classifyAlong(const Shaded<Inner>& c, const Sampler& sampler, const Ray& ray, double t) {
+  const glm::dvec3 p = ray.origin + ray.direction * t;
   TfSample s = classifyAt(c.inner, sampler, p);
-  if (s.extinction > 0.0f) s.color *= float(c.setup->scaleAt(sampler, p));
+  if (s.extinction > 0.0f) s.color *= float(c.setup->scaleAt(sampler, p, t - ray.t0, ray.cutPlane));
   return s;
 }
 
@@ -83,7 +90,7 @@ TfSample classifyAt(const Shaded<Inner>& c, const Sampler& sampler, const glm::d
 template <class Sampler, class TF>
 bool segment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double a, double b,
              double earlyExit, Compositor& comp, RayResult& r) {
-  const TfSample s = classifyAt(tf, sampler, ray.origin + ray.direction * (0.5 * (a + b)));
+  const TfSample s = classifyAlong(tf, sampler, ray, 0.5 * (a + b));
   ++r.samples;
   r.marchedLength += b - a;
   if (s.extinction > 0.0f) {
@@ -281,22 +288,21 @@ struct Adaptive2DMarch {
 using AdaptiveMarch = AdaptiveMarchT<openvdb::FloatGrid>;
 using DenseAdaptiveMarch = AdaptiveMarchT<DenseGrid>;
 
-/// Clipping in index space (ClipOptions resolved for one volume): a box and planes n.p + d >= 0.
+/// Clipping in index space (ClipOptions resolved for one volume): planes n.p + d >= 0 (a clip box
+/// as six of them), with each plane's world unit normal for shading the cut face.
 struct IndexClip {
-  std::optional<std::pair<glm::dvec3, glm::dvec3>> box;
   std::vector<glm::dvec4> planes;
-  bool any() const { return box || !planes.empty(); }
+  std::vector<glm::dvec3> worldNormals;
+  bool any() const { return !planes.empty(); }
 };
 
-/// Cuts [t0, t1] of origin + t dir to the clip region; false when nothing is left.
-inline bool clipSpan(const IndexClip& clip, const glm::dvec3& origin, const glm::dvec3& dir, double& t0, double& t1) {
-  if (clip.box) {
-    const auto span = clipRayToBox(origin, dir, clip.box->first, clip.box->second);
-    if (!span) return false;
-    t0 = std::max(t0, span->first);
-    t1 = std::min(t1, span->second);
-  }
-  for (const glm::dvec4& p : clip.planes) {
+/// Cuts [t0, t1] of origin + t dir to the clip region; false when nothing is left. cutPlane is set
+/// to the plane that moved t0 last (-1 if none did).
+inline bool clipSpan(const IndexClip& clip, const glm::dvec3& origin, const glm::dvec3& dir, double& t0, double& t1,
+                     int& cutPlane) {
+  cutPlane = -1;
+  for (std::size_t i = 0; i < clip.planes.size(); ++i) {
+    const glm::dvec4& p = clip.planes[i];
     const glm::dvec3 n(p);
     const double at0 = glm::dot(n, origin) + p.w;  // n.(origin + t dir) + d = at0 + t slope
     const double slope = glm::dot(n, dir);
@@ -305,10 +311,14 @@ inline bool clipSpan(const IndexClip& clip, const glm::dvec3& origin, const glm:
       continue;
     }
     const double t = -at0 / slope;
-    if (slope > 0.0)
-      t0 = std::max(t0, t);
-    else
+    if (slope > 0.0) {
+      if (t > t0) {
+        t0 = t;
+        cutPlane = int(i);
+      }
+    } else {
       t1 = std::min(t1, t);
+    }
   }
   return t0 < t1;
 }
@@ -324,7 +334,7 @@ inline std::optional<IndexRay> toIndexRay(const Volume& volume, const Ray& ray, 
   if (!span) return std::nullopt;
   r.t0 = span->first;
   r.t1 = span->second;
-  if (clip && clip->any() && !clipSpan(*clip, r.origin, r.direction, r.t0, r.t1)) return std::nullopt;
+  if (clip && clip->any() && !clipSpan(*clip, r.origin, r.direction, r.t0, r.t1, r.cutPlane)) return std::nullopt;
   return r;
 }
 

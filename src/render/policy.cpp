@@ -346,6 +346,7 @@ void resolveShading(const RayCaster& caster, const RenderOptions& options, const
   setup->l = light.l;
   setup->h = light.h;
   setup->threshold = options.shading.gradientThreshold * dataRange(caster.volume());
+  setup->cutNormals = out.clip.worldNormals;
   out.shade = setup;
   if (auto* u = std::get_if<FastUniformMarch>(&out.march)) u->shade = setup.get();
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) a->shade = setup.get();
@@ -354,30 +355,34 @@ void resolveShading(const RayCaster& caster, const RenderOptions& options, const
 
 IndexClip indexClip(const Volume& volume, const ClipOptions& clip) {
   IndexClip out;
-  std::vector<glm::dvec4> world = clip.planes;
+  std::vector<glm::dvec4> world = clip.planes, indexFaces;
   if (clip.box) {
     const glm::dvec3 lo = glm::min(clip.box->lo, clip.box->hi), hi = glm::max(clip.box->lo, clip.box->hi);
-    if (clip.box->world) {
-      for (int a = 0; a < 3; ++a) {
-        glm::dvec4 low(0.0), high(0.0);
-        low[a] = 1.0;    // x_a - lo_a >= 0
-        low.w = -lo[a];
-        high[a] = -1.0;  // hi_a - x_a >= 0
-        high.w = hi[a];
-        world.push_back(low);
-        world.push_back(high);
-      }
-    } else {
-      out.box = std::make_pair(lo, hi);
+    std::vector<glm::dvec4>& faces = clip.box->world ? world : indexFaces;
+    for (int a = 0; a < 3; ++a) {
+      glm::dvec4 low(0.0), high(0.0);
+      low[a] = 1.0;    // x_a - lo_a >= 0
+      low.w = -lo[a];
+      high[a] = -1.0;  // hi_a - x_a >= 0
+      high.w = hi[a];
+      faces.push_back(low);
+      faces.push_back(high);
     }
   }
-  // World point x = A p + b: n.x + d = (A^T n).p + (n.b + d).
+  // World point x = A p + b: n.x + d = (A^T n).p + (n.b + d); an index-space normal n_i is the
+  // world normal A^-T n_i.
   const glm::dmat4& m = volume.indexToWorld();
   const glm::dmat3 a(m);
   const glm::dvec3 b(m[3]);
   for (const glm::dvec4& p : world) {
     const glm::dvec3 n(p);
     out.planes.emplace_back(glm::transpose(a) * n, glm::dot(n, b) + p.w);
+    out.worldNormals.push_back(glm::normalize(n));
+  }
+  const glm::dmat3 normalMatrix = glm::inverse(glm::transpose(a));
+  for (const glm::dvec4& p : indexFaces) {
+    out.planes.push_back(p);
+    out.worldNormals.push_back(glm::normalize(normalMatrix * glm::dvec3(p)));
   }
   return out;
 }

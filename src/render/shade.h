@@ -8,6 +8,9 @@
 
 #include <glm/glm.hpp>
 
+#include <algorithm>
+#include <vector>
+
 namespace nyqvol {
 
 /// What a shaded render fixes once: the material, the map from index-space gradients to world
@@ -18,11 +21,26 @@ struct ShadeSetup {
   glm::dmat3 normalMatrix{1.0};
   glm::dvec3 l{0.0, 0.0, 1.0}, h{0.0, 0.0, 1.0};
   double threshold = 0.0;
+  /// World unit normals of the clip planes (IndexClip's order): a cut face is shaded by its
+  /// plane's normal over the first kCutDepth voxels behind it, fading to the gradient's.
+  std::vector<glm::dvec3> cutNormals;
+  static constexpr double kCutDepth = 1.0;
 
   /// The colour scale at index-space point p of a field sampled by `sampler` (value(p) -> float).
   template <class Sampler>
   double scaleAt(const Sampler& sampler, const glm::dvec3& p) const {
     return shadingScale(material, gradientAt(sampler, p), normalMatrix, threshold, l, h);
+  }
+  /// The same for a sample `depth` voxels behind the ray's entry, which clip plane `cutPlane` cut
+  /// (-1: none): within kCutDepth of a cut the plane's normal shades it, blended linearly into the
+  /// gradient's (docs/conventions.md, "Clipping").
+  template <class Sampler>
+  double scaleAt(const Sampler& sampler, const glm::dvec3& p, double depth, int cutPlane) const {
+    if (cutPlane < 0 || !(depth < kCutDepth)) return scaleAt(sampler, p);
+    const double u = std::max(depth, 0.0) / kCutDepth;
+    const glm::dvec3& n = cutNormals[std::size_t(cutPlane)];
+    const double face = shadingFactor(material, n, l, h);
+    return u == 0.0 ? face : (1.0 - u) * face + u * scaleAt(sampler, p);
   }
 
   /// Central differences of the trilinear field at p, half a voxel either side (the sampler

@@ -105,3 +105,34 @@ TEST_CASE("bad clip options are refused", "[clip]") {
   nan.box = ClipOptions::Box{glm::dvec3(std::nan("")), glm::dvec3(1.0), false};
   CHECK_THROWS_AS(caster.traceRay(alongX(), options(nan)), std::invalid_argument);
 }
+
+TEST_CASE("a cut face is shaded by its plane's normal, fading into the data's shading behind it", "[clip]") {
+  // An opaque constant slab (no gradient: unshaded inside) cut by a tilted plane through its
+  // centre, seen along -z with a headlight: the face has n.l = 0.8.
+  std::vector<float> v(33u * 33u * 33u, 100.0f);
+  const double tau = 5.0;
+  const RayCaster caster(makeDenseVolume({33, 33, 33}, v, "slab"),
+                         TransferFunction({{0.0, {1, 1, 1}, tau}, {255.0, {1, 1, 1}, tau}}, {0, 255}, "opaque"));
+  const Material m{0.2, 0.6, 0.3, 10.0};
+  const double face = m.ambient + m.diffuse * 0.8 + m.specular * std::pow(0.8, 10.0);
+  // Behind the face the colour fades from the face's shading to unshaded (1) over one voxel:
+  // C = S + (1 - S) E[min(X, 1)] with X ~ Exp(tau), E[min(X, 1)] = (1 - e^-tau) / tau.
+  const double expected = face + (1.0 - face) * (1.0 - std::exp(-tau)) / tau;
+  ClipOptions clip;
+  clip.planes = {glm::dvec4(0.0, -0.6, -0.8, 0.6 * 16.0 + 0.8 * 16.0)};  // keeps 0.6 y + 0.8 z <= 22.4
+  for (Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
+    RenderOptions o = options(clip, integrator);
+    o.step = UniformStep{0.01};
+    o.shading.enabled = true;
+    o.shading.material = m;
+    const RayResult r = caster.traceRay({glm::dvec3(16.0, 16.0, 80.0), glm::dvec3(0.0, 0.0, -1.0)}, o);
+    REQUIRE(r.rgba.a > 0.99f);
+    INFO("integrator " << int(integrator) << ": " << r.rgba.r / r.rgba.a << " expected " << expected);
+    CHECK(r.rgba.r / r.rgba.a == Approx(expected).epsilon(0.01));
+    // Unclipped, the ray enters through the domain's face: no cut, unshaded (no gradient).
+    RenderOptions plain = o;
+    plain.clip = {};
+    const RayResult u = caster.traceRay({glm::dvec3(16.0, 16.0, 80.0), glm::dvec3(0.0, 0.0, -1.0)}, plain);
+    CHECK(u.rgba.r / u.rgba.a == Approx(1.0).epsilon(1e-4));
+  }
+}
