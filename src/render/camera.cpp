@@ -85,7 +85,61 @@ double requireNumber(const Json& j, const char* key, const std::string& name) {
   return it->get<double>();
 }
 
+/// "clip_box": {"lo": [x,y,z], "hi": [x,y,z], "space": "index"|"world"} and "clip_planes":
+/// [[a,b,c,d], ...] of a camera file.
+ClipOptions parseClip(const Json& j, const std::string& name) {
+  ClipOptions clip;
+  if (const auto it = j.find("clip_box"); it != j.end()) {
+    if (!it->is_object()) throw InputError(prefix(name) + "'clip_box' must be an object {\"lo\", \"hi\", \"space\"}");
+    if (const std::string p = detail::unknownField(*it, {"lo", "hi", "space"}); !p.empty())
+      throw InputError(prefix(name) + "clip_box: " + p);
+    ClipOptions::Box box;
+    box.lo = requireVec3(*it, "lo", name);
+    box.hi = requireVec3(*it, "hi", name);
+    if (const auto s = it->find("space"); s != it->end()) {
+      if (!s->is_string() || (*s != "index" && *s != "world"))
+        throw InputError(prefix(name) + "clip_box 'space' must be \"index\" or \"world\"");
+      box.world = *s == "world";
+    }
+    clip.box = box;
+  }
+  if (const auto it = j.find("clip_planes"); it != j.end()) {
+    if (!it->is_array()) throw InputError(prefix(name) + "'clip_planes' must be an array of [a,b,c,d]");
+    if (it->size() > kMaxClipPlanes)
+      throw InputError(prefix(name) + "'clip_planes' holds " + std::to_string(it->size()) + " planes; at most " +
+                       std::to_string(kMaxClipPlanes));
+    for (const Json& p : *it) {
+      if (!p.is_array() || p.size() != 4 ||
+          !std::all_of(p.begin(), p.end(), [](const Json& c) { return c.is_number(); }))
+        throw InputError(prefix(name) + "each of 'clip_planes' must be an array of 4 numbers [a,b,c,d]");
+      clip.planes.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>(), p[3].get<double>());
+    }
+  }
+  return clip;
+}
+
 }  // namespace
+
+void checkClip(const ClipOptions& clip) {
+  if (clip.planes.size() > kMaxClipPlanes)
+    throw std::invalid_argument(std::to_string(clip.planes.size()) + " clip planes: at most " +
+                                std::to_string(kMaxClipPlanes));
+  for (const glm::dvec4& p : clip.planes)
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || !std::isfinite(p.w) ||
+        !(glm::length(glm::dvec3(p)) > 0.0))
+      throw std::invalid_argument("clip plane: a, b, c, d must be finite and (a, b, c) not zero");
+  if (const auto& b = clip.box)
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(b->lo[a]) || !std::isfinite(b->hi[a]))
+        throw std::invalid_argument("clip box: its corners must be finite");
+}
+
+Camera Camera::withClip(ClipOptions clip) const {
+  checkClip(clip);
+  Camera copy = *this;
+  copy.mClip = std::move(clip);
+  return copy;
+}
 
 Camera::Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg,
                double height)
@@ -114,7 +168,8 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
   }
   if (!j.is_object()) throw InputError(prefix(sourceName) + "must be a JSON object");
   if (const std::string problem =
-          detail::unknownField(j, {"description", "projection", "eye", "target", "up", "fov_y_deg", "height"});
+          detail::unknownField(j, {"description", "projection", "eye", "target", "up", "fov_y_deg", "height",
+                                   "clip_box", "clip_planes"});
       !problem.empty())
     throw InputError(prefix(sourceName) + problem);
 
@@ -145,7 +200,12 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
 
   if (const std::string p = problem(projection, eye, target, up, fov, height); !p.empty())
     throw std::invalid_argument(prefix(sourceName) + p);
-  return Camera(projection, eye, target, up, fov, height);
+  const ClipOptions clip = parseClip(j, sourceName);
+  try {
+    return Camera(projection, eye, target, up, fov, height).withClip(clip);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(prefix(sourceName) + e.what());
+  }
 }
 
 Camera Camera::load(const fs::path& path) { return parse(readFile(path), path.string()); }
@@ -221,7 +281,8 @@ namespace {
 /// The number that formatNumber()'s text reads back as: an integer when it has no fraction or exponent.
 Json jsonNumber(double x) {
   const std::string text = formatNumber(x);
-  if (text.find_first_of(".e") == std::string::npos) return std::stoll(text);
+  // Whole numbers as integers, where a long long holds them (2^63 prints without an exponent).
+  if (text.find_first_of(".e") == std::string::npos && std::abs(x) < 1e15) return std::stoll(text);
   return x;
 }
 
@@ -239,6 +300,16 @@ Json cameraJson(const Camera& camera) {
     j["fov_y_deg"] = jsonNumber(camera.fovYDeg());
   else
     j["height"] = jsonNumber(camera.height());
+  const ClipOptions& clip = camera.clip();
+  if (clip.box)
+    j["clip_box"] = {{"lo", jsonVec(clip.box->lo)}, {"hi", jsonVec(clip.box->hi)},
+                     {"space", clip.box->world ? "world" : "index"}};
+  if (!clip.planes.empty()) {
+    Json planes = Json::array();
+    for (const glm::dvec4& p : clip.planes)
+      planes.push_back({jsonNumber(p.x), jsonNumber(p.y), jsonNumber(p.z), jsonNumber(p.w)});
+    j["clip_planes"] = planes;
+  }
   return j;
 }
 

@@ -332,6 +332,14 @@ void countCells(const ResolvedPolicy& out, RenderStats& stats) {
 
 }  // namespace
 
+void resolveCameraClip(const RayCaster& caster, const RenderOptions& options, const Camera& camera,
+                       ResolvedPolicy& out, RenderStats& stats) {
+  const ClipOptions& own = camera.clip();
+  if (!own.box && own.planes.empty()) return;
+  out.clip = indexClip(caster.volume(), {&options.clip, &own});
+  stats.clipped = true;
+}
+
 void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
                     ResolvedPolicy& out, RenderStats& stats) {
   const TransferFunction2D* tf2 = caster.transferFunction2D();
@@ -353,12 +361,15 @@ void resolveShading(const RayCaster& caster, const RenderOptions& options, const
   stats.shaded = true;
 }
 
-IndexClip indexClip(const Volume& volume, const ClipOptions& clip) {
+IndexClip indexClip(const Volume& volume, std::initializer_list<const ClipOptions*> clips) {
   IndexClip out;
-  std::vector<glm::dvec4> world = clip.planes, indexFaces;
-  if (clip.box) {
-    const glm::dvec3 lo = glm::min(clip.box->lo, clip.box->hi), hi = glm::max(clip.box->lo, clip.box->hi);
-    std::vector<glm::dvec4>& faces = clip.box->world ? world : indexFaces;
+  std::vector<glm::dvec4> world, indexFaces;
+  for (const ClipOptions* clip : clips) {
+    if (!clip) continue;
+    world.insert(world.end(), clip->planes.begin(), clip->planes.end());
+    if (!clip->box) continue;
+    const glm::dvec3 lo = glm::min(clip->box->lo, clip->box->hi), hi = glm::max(clip->box->lo, clip->box->hi);
+    std::vector<glm::dvec4>& faces = clip->box->world ? world : indexFaces;
     for (int a = 0; a < 3; ++a) {
       glm::dvec4 low(0.0), high(0.0);
       low[a] = 1.0;    // x_a - lo_a >= 0
@@ -392,7 +403,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   requireDenseAnalysis(caster, options, needs);
   ResolvedPolicy out;
   out.march = UniformMarch{0.0};
-  out.clip = indexClip(caster.volume(), options.clip);
+  out.clip = indexClip(caster.volume(), {&options.clip});
   stats.clipped = out.clip.any();
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     out.dense = caster.denseVolume();

@@ -12,6 +12,7 @@
 #include <nyqvol/render/ray_caster.h>
 
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <variant>
 #include <vector>
@@ -76,13 +77,19 @@ struct ResolvedPolicy {
 /// @throw std::invalid_argument when the policy does not apply to this volume or transfer function.
 ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats);
 
+/// Adds the camera's own clip region (Camera::clip) to the options' in a resolved policy; call
+/// before resolveShading (which takes the cut planes' normals).
+void resolveCameraClip(const RayCaster& caster, const RenderOptions& options, const Camera& camera,
+                       ResolvedPolicy& out, RenderStats& stats);
+
 /// Turns gradient shading on in a resolved policy when options (or the transfer function's
 /// material) ask for it: the setup for `light`, handed to the fast marches too.
 /// @throw std::invalid_argument for shading with pre-integrated sampling.
 void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
                     ResolvedPolicy& out, RenderStats& stats);
 
-/// The clip box and planes in the volume's index space (world boxes become six planes).
-IndexClip indexClip(const Volume& volume, const ClipOptions& clip);
+/// The clip boxes and planes of `clips` together, as planes in the volume's index space (each box
+/// becomes six).
+IndexClip indexClip(const Volume& volume, std::initializer_list<const ClipOptions*> clips);
 
 }  // namespace nyqvol

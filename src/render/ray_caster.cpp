@@ -249,6 +249,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.jitter = options.jitter;
 
   ResolvedPolicy policy = resolvePolicy(*this, options, stats);
+  resolveCameraClip(*this, options, camera, policy, stats);
   resolveShading(*this, options, worldLight(options.shading.light, camera), policy, stats);
   tbb::task_arena arena(effectiveThreads(options.threads));
   stats.threads = arena.max_concurrency();

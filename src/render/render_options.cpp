@@ -63,14 +63,7 @@ void validate(const RenderOptions& options) {
   if (options.tfBandwidth && !(*options.tfBandwidth >= 0.0 && std::isfinite(*options.tfBandwidth)))
     throw std::invalid_argument("transfer-function bandwidth " + std::to_string(*options.tfBandwidth) +
                                 ": must be finite and >= 0 (cycles per data unit)");
-  if (options.clip.planes.size() > kMaxClipPlanes)
-    throw std::invalid_argument(std::to_string(options.clip.planes.size()) + " clip planes: at most " +
-                                std::to_string(kMaxClipPlanes));
-  for (const glm::dvec4& p : options.clip.planes)
-    if (!std::isfinite(p.x + p.y + p.z + p.w) || !(glm::length(glm::dvec3(p)) > 0.0))
-      throw std::invalid_argument("clip plane: a, b, c, d must be finite and (a, b, c) not zero");
-  if (const auto& b = options.clip.box; b && !std::isfinite(b->lo.x + b->lo.y + b->lo.z + b->hi.x + b->hi.y + b->hi.z))
-    throw std::invalid_argument("clip box: its corners must be finite");
+  checkClip(options.clip);
   if (options.shading.material) checkMaterial(*options.shading.material);
   if (!(options.shading.gradientThreshold >= 0.0 && std::isfinite(options.shading.gradientThreshold)))
     throw std::invalid_argument("shading gradient threshold " + std::to_string(options.shading.gradientThreshold) +

@@ -332,3 +332,34 @@ TEST_CASE("an orbit about +z keeps +z up and looks from +x at azimuth 0", "[came
                                         30.0, {0, 1, 1}),
                   std::invalid_argument);
 }
+
+TEST_CASE("a camera file may carry a clip box and planes, which round-trip and are validated", "[camera]") {
+  const std::string text = R"({"projection": "perspective", "eye": [0, 0, 100], "target": [0, 0, 0], "up": [0, 1, 0],
+    "fov_y_deg": 30, "clip_box": {"lo": [1, 2, 3], "hi": [10, 20, 30], "space": "world"},
+    "clip_planes": [[0, -1, 0, 47], [1, 0, 0, -2.5]]})";
+  const Camera c = Camera::parse(text, "clip.json");
+  REQUIRE(c.clip().box);
+  CHECK(c.clip().box->world);
+  CHECK(c.clip().box->lo == glm::dvec3(1, 2, 3));
+  CHECK(c.clip().box->hi == glm::dvec3(10, 20, 30));
+  REQUIRE(c.clip().planes.size() == 2);
+  CHECK(c.clip().planes[1] == glm::dvec4(1, 0, 0, -2.5));
+  const Camera again = Camera::parse(c.toJson(), "round trip");
+  REQUIRE(again.clip().box);
+  CHECK(again.clip().box->hi == c.clip().box->hi);
+  CHECK(again.clip().planes == c.clip().planes);
+  // Without clipping the JSON has no clip fields.
+  CHECK(Camera::perspective({0, 0, 5}, {0, 0, 0}, {0, 1, 0}, 30.0).toJson().find("clip") == std::string::npos);
+  const auto bad = [](const std::string& fields) {
+    return R"({"eye": [0, 0, 100], "target": [0, 0, 0], )" + fields + "}";
+  };
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0, 0, 0, 1]])"), "zero.json"), std::invalid_argument);
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0, 1, 0]])"), "three.json"), InputError);
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0]])"),
+                                "seven.json"),
+                  InputError);
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": {"lo": [0,0,0], "hi": [1,1,1], "space": "voxel"})"), "space.json"),
+                  InputError);
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": {"lo": [0,0,0], "high": [1,1,1]})"), "field.json"), InputError);
+  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": [0,0,0,1,1,1])"), "array.json"), InputError);
+}

@@ -136,3 +136,21 @@ TEST_CASE("a cut face is shaded by its plane's normal, fading into the data's sh
     CHECK(u.rgba.r / u.rgba.a == Approx(1.0).epsilon(1e-4));
   }
 }
+
+TEST_CASE("a camera's own clip region renders like the same region in the options", "[clip]") {
+  const RayCaster caster = slab();
+  const Camera camera = Camera::perspective({60, 50, 70}, {16, 16, 16}, {0, 1, 0}, 40.0);
+  ClipOptions clip;
+  clip.planes = {glm::dvec4(1.0, 1.0, 0.0, -30.0)};
+  clip.box = ClipOptions::Box{glm::dvec3(2.0), glm::dvec3(28.0), false};
+  const auto viaOptions = caster.render(camera, 24, 24, options(clip));
+  const auto viaCamera = caster.render(camera.withClip(clip), 24, 24, options({}));
+  CHECK(viaCamera.stats.clipped);
+  CHECK(sameImage(viaOptions.image, viaCamera.image));
+  CHECK(viaOptions.stats.samples == viaCamera.stats.samples);
+  // Both together: the intersection (here the camera's plane cuts further).
+  ClipOptions more;
+  more.planes = {glm::dvec4(-1.0, 0.0, 0.0, 12.0)};  // x <= 12
+  const auto both = caster.render(camera.withClip(more), 24, 24, options(clip));
+  CHECK(both.stats.samples < viaOptions.stats.samples);
+}

@@ -6,9 +6,12 @@
 
 #include <glm/glm.hpp>
 
+#include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace nyqvol {
 
@@ -17,6 +20,27 @@ struct Ray {
   glm::dvec3 origin{0.0};
   glm::dvec3 direction{0.0, 0.0, 1.0};
 };
+
+/// Clipping (docs/conventions.md, "Clipping"): rays are cut to the part of the volume inside an
+/// axis-aligned box and on the kept side of every plane, before skipping and stepping, so clipped
+/// regions cost nothing. A camera may carry one (its JSON's "clip_box" and "clip_planes"); a render
+/// applies the camera's and the options' together.
+struct ClipOptions {
+  /// An axis-aligned box [lo, hi] in index space (voxels) or, with world set, in world space.
+  struct Box {
+    glm::dvec3 lo{0.0}, hi{0.0};
+    bool world = false;
+  };
+  std::optional<Box> box;
+  /// Up to kMaxClipPlanes world-space planes (a, b, c, d): the points with a x + b y + c z + d >= 0
+  /// are kept.
+  std::vector<glm::dvec4> planes;
+};
+inline constexpr std::size_t kMaxClipPlanes = 6;
+
+/// @throw std::invalid_argument for more than kMaxClipPlanes planes, a plane whose (a, b, c) is
+/// zero or any number that is not finite.
+void checkClip(const ClipOptions& clip);
 
 enum class Projection { Perspective, Orthographic };
 
@@ -60,6 +84,10 @@ class Camera {
   glm::dvec3 trueUp() const { return mTrueUp; }
   double fovYDeg() const { return mFovYDeg; }
   double height() const { return mHeight; }
+  /// The clip box and planes that come with this camera (none unless set or read from JSON).
+  const ClipOptions& clip() const { return mClip; }
+  /// The same camera with this clip region. @throw std::invalid_argument as checkClip().
+  Camera withClip(ClipOptions clip) const;
   /// The JSON text of this camera.
   std::string toJson() const;
 
@@ -70,6 +98,7 @@ class Camera {
   glm::dvec3 mEye, mTarget, mUp, mForward, mRight, mTrueUp;
   double mFovYDeg;
   double mHeight;
+  ClipOptions mClip;
 };
 
 }  // namespace nyqvol

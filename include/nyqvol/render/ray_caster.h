@@ -152,21 +152,6 @@ inline constexpr double kDefaultEarlyExit = 1e-6;
 /// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
 inline constexpr double kDefaultMaxSamples = 1e11;
 
-/// Clipping (docs/conventions.md, "Clipping"): rays are cut to the part of the volume inside an
-/// axis-aligned box and on the kept side of every plane, before skipping and stepping, so clipped
-/// regions cost nothing.
-struct ClipOptions {
-  /// An axis-aligned box [lo, hi] in index space (voxels) or, with world set, in world space.
-  struct Box {
-    glm::dvec3 lo{0.0}, hi{0.0};
-    bool world = false;
-  };
-  std::optional<Box> box;
-  /// Up to kMaxClipPlanes world-space planes (a, b, c, d): the points with a x + b y + c z + d >= 0
-  /// are kept.
-  std::vector<glm::dvec4> planes;
-};
-inline constexpr std::size_t kMaxClipPlanes = 6;
 
 /// Render settings.
 struct RenderOptions {
