@@ -27,9 +27,11 @@ add_library(nyqvol
   render/render_options.cpp
   render/sampling_summary.cpp
   render/shading.cpp
+  render/shading_cells.cpp
   render/work_bound.cpp
   theory/bandwidth.cpp
   theory/local_bandwidth.cpp
+  theory/shading_bandwidth.cpp
   theory/nyquist.cpp
   theory/preintegration.cpp
   theory/spectrum.cpp

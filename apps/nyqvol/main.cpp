@@ -176,6 +176,7 @@ struct SceneArgs {
   std::string size = "512x512";
   std::string shading = "auto";
   std::string light = "headlight";
+  std::string shadingStep = "on";
   std::string clipBox;
   std::vector<std::string> clipPlanes;
 };
@@ -224,6 +225,10 @@ ShadingOptions shadingFromArgs(const SceneArgs& a) {
       throw UsageError("--shading '" + a.shading + "': " + e.what());
     }
   }
+  if (a.shadingStep == "off")
+    s.stepTerm = false;
+  else if (a.shadingStep != "on")
+    throw UsageError("--shading-step '" + a.shadingStep + "': must be on or off");
   if (a.light != "headlight") {
     std::string text = a.light;
     if (text.rfind("world:", 0) == 0) {
@@ -254,6 +259,9 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
   cmd->add_option("--shading", a.shading,
                   "Gradient shading: auto (on when the transfer function has a 'shading' material), on, off, "
                   "or ambient,diffuse,specular,shininess")->capture_default_str();
+  cmd->add_option("--shading-step", a.shadingStep,
+                  "on: global and adaptive steps shrink where shaded normals turn fast (the shading term); "
+                  "off: the unshaded bound's steps")->capture_default_str();
   cmd->add_option("--clip-box", a.clipBox,
                   "Keep only this box: X0,Y0,Z0,X1,Y1,Z1 in voxels, or world:X0,..,Z1 in world units");
   cmd->add_option("--clip-plane", a.clipPlanes,

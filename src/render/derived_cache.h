@@ -42,12 +42,13 @@ inline TableKey tableKey(const PreintegratedStep& step) {
 struct Need {
   enum Kind {
     Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
-    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells
+    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells, ShadingRates
   };
   Kind kind;
   int filterWindow = 0;                 ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
   TableKey table{};                     ///< Table: tableKey() of its PreintegratedStep
   double tableEntries = 0.0;            ///< Table: resolution^2
+  double threshold = 0.0;               ///< ShadingRates: the gradient threshold
 };
 
 struct RayCaster::Cache {
@@ -63,6 +64,7 @@ struct RayCaster::Cache {
   std::map<int, std::shared_ptr<const DerivedGrid>> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
   std::map<TableKey, std::shared_ptr<const PreintegrationTable>> tables;
+  std::map<double, std::shared_ptr<const std::vector<glm::vec2>>> shadingRates;
   std::shared_ptr<const DenseGrid> denseGradient;
   std::shared_ptr<const DerivedGrid> gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;

@@ -1,6 +1,7 @@
 // RayCaster's derived data: each getter fetches what its value is computed from, then builds the
 // value once through cached() and keeps it.
 #include "render/derived_cache.h"
+#include "render/shading_cells.h"
 
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/theory/nyquist.h>
@@ -141,6 +142,7 @@ bool RayCaster::Cache::holds(const Need& need) const {
     case Need::DenseFilteredGradientGradient: return denseFilteredGradientGradient.count(need.filterWindow) > 0;
     case Need::Table: return tables.count(need.table) > 0;
     case Need::GradientCells: return bool(gradientCells);
+    case Need::ShadingRates: return shadingRates.count(need.threshold) > 0;
   }
   return false;
 }
@@ -213,6 +215,15 @@ std::shared_ptr<const PreintegrationTable> RayCaster::preintegrationTable(const 
     o.oversampling = step.tableOversampling;
     o.tfBandwidth = vg;
     return std::make_shared<const PreintegrationTable>(mTransferFunction, step.stepVoxels, o);
+  });
+}
+
+std::shared_ptr<const std::vector<glm::vec2>> RayCaster::shadingCellRates(double threshold) const {
+  const auto dense = denseVolume();
+  return cached(mCache->mutex, mCache->shadingRates, threshold, [&] {
+    const glm::dmat3 normalMatrix = glm::inverse(glm::transpose(glm::dmat3(mVolume.indexToWorld())));
+    return std::make_shared<const std::vector<glm::vec2>>(nyqvol::shadingCellRates(
+        *dense, normalMatrix, threshold, mTransferFunction2D ? nullptr : &mTransferFunction));
   });
 }
 

@@ -176,8 +176,12 @@ struct AdaptiveMarchT {
   const Lookup* lookupSource;
   glm::ivec3 lo, hi;
   double tfBandwidth, oversampling, minStep, window;
+  double shading = 0.0;  ///< the shading term added to v_g m (its largest over the volume), cycles per voxel
 
-  double stepFor(double m) const { return adaptiveStep(tfBandwidth, m, oversampling, minStep, window); }
+  double stepFor(double m) const {
+    if (shading > 0.0) return stepForFrequency(tfBandwidth * m + shading, oversampling, minStep, window);
+    return adaptiveStep(tfBandwidth, m, oversampling, minStep, window);
+  }
 
   template <class Sampler, class TF, class CellMax>
   void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
@@ -262,9 +266,10 @@ struct Adaptive2DMarch {
   const DenseGrid* filteredGradientGradient;
   double b10, b01;  ///< eq21FrequencyBound(1, 0) and (0, 1), cycles per voxel per unit of m
   double oversampling, minStep, window;
+  double shading = 0.0;  ///< the shading term added (its largest over the volume), cycles per voxel
 
   double stepFor(double m1, double m2) const {
-    const double v = m1 * b10 + m2 * b01;
+    const double v = m1 * b10 + m2 * b01 + shading;
     if (!(v > 0.0)) return window;
     return std::clamp(1.0 / (2.0 * oversampling * v), minStep, window);
   }

@@ -3,6 +3,7 @@
 #include "render/policy.h"
 
 #include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/shading_bandwidth.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
 #include <algorithm>
@@ -26,13 +27,69 @@ double domainDiagonal(const Volume& volume) {
   return glm::length(glm::dvec3(volume.dims() - 1));
 }
 
-double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth) {
+double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth, double shading) {
   const double diagonal = domainDiagonal(caster.volume());
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-    const double v = tf2->boxFrequency(caster.maxGradient(), caster.maxGradientGradient());
+    const double v = tf2->boxFrequency(caster.maxGradient(), caster.maxGradientGradient()) + shading;
     return clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
   }
+  if (shading > 0.0) {
+    const double v = tfBandwidth * caster.maxGradient() + shading;
+    return clampUniform(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, diagonal);
+  }
   return clampUniform(nyquistStep(tfBandwidth, caster.maxGradient(), p.oversampling), p.minStepVoxels, diagonal);
+}
+
+std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOptions& options) {
+  const TransferFunction2D* tf2 = caster.transferFunction2D();
+  const std::optional<Material>& own = tf2 ? std::optional<Material>() : caster.transferFunction().material();
+  if (!options.shading.enabled.value_or(own.has_value())) return std::nullopt;
+  return options.shading.material ? *options.shading.material : own.value_or(Material{});
+}
+
+double ShadingTerm::at(std::size_t i) const {
+  if (!rates || empty[i]) return 0.0;
+  const glm::vec2 r = (*rates)[i];
+  return shadingFrequency(angular, weight, {double(r.x), double(r.y)});
+}
+
+namespace {
+
+/// Whether a render folds the shading term into its steps (see shadingTerm()).
+bool foldsShading(const RayCaster& caster, const RenderOptions& options) {
+  const bool bounded = std::holds_alternative<GlobalNyquistStep>(options.step) ||
+                       std::holds_alternative<AdaptiveStep>(options.step);
+  return bounded && options.shading.stepTerm && domainVoxels(caster.volume()) <= kMaxDenseVoxels &&
+         options.shading.gradientThreshold > 0.0 && renderMaterial(caster, options).has_value();
+}
+
+double gradientThreshold(const RayCaster& caster, const RenderOptions& options) {
+  return options.shading.gradientThreshold * dataRange(caster.volume());
+}
+
+}  // namespace
+
+void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, PolicyNeeds& needs) {
+  if (!foldsShading(caster, options)) return;
+  needs.derived.push_back({Need::Dense});
+  needs.derived.push_back({Need::MacroCells});
+  Need rates{Need::ShadingRates};
+  rates.threshold = gradientThreshold(caster, options);
+  needs.derived.push_back(rates);
+}
+
+ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options) {
+  ShadingTerm term;
+  if (!foldsShading(caster, options)) return term;
+  const double threshold = gradientThreshold(caster, options);
+  if (!(threshold > 0.0)) return term;  // a constant volume: no gradient, nothing shaded
+  term.angular = shadingAngularBandwidth(*renderMaterial(caster, options));
+  term.weight = normalWeightBandwidth(threshold);
+  term.rates = caster.shadingCellRates(threshold);
+  term.empty = caster.transferFunction2D() ? std::vector<std::uint8_t>(term.rates->size(), 0)
+                                           : caster.macroCells()->classify(caster.transferFunction());
+  for (std::size_t i = 0; i < term.rates->size(); ++i) term.largest = std::max(term.largest, term.at(i));
+  return term;
 }
 
 double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth) {
@@ -105,6 +162,7 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
     addNeeds2D(options, needs);
   else
     addNeeds1D(options, needs);
+  addShadingNeeds(caster, options, needs);
   return needs;
 }
 
@@ -120,6 +178,7 @@ double needBytes(const Need& need, const Volume& volume) {
     case Need::DenseFilteredGradientGradient: return grid + denseCopy;  // the filtered grid, then its copy
     case Need::MacroCells: return voxels / 512.0 * (sizeof(glm::vec2) + 1.0);
     case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // from the gradient's leaves
+    case Need::ShadingRates: return voxels / 512.0 * sizeof(glm::vec2);
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
     default: return denseCopy;  // dense copies; v_f's spectrum holds one too
   }
@@ -150,7 +209,7 @@ void resolveUniform(double stepVoxels, ResolvedPolicy& out, RenderStats& stats) 
 
 /// The march of a policy over a 2D transfer function (uniform, global or adaptive).
 void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, const RenderOptions& options,
-                    ResolvedPolicy& out, RenderStats& stats) {
+                    const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
   if (const auto* uniform = std::get_if<UniformStep>(&options.step))
     return resolveUniform(uniform->stepVoxels, out, stats);
   std::visit([&](const auto& p) {
@@ -161,7 +220,7 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
       stats.maxGradient = caster.maxGradient();
       // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
       // f' can take, equal to eq. 13 for a value-only function; computed once per render.
-      resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+      resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
     } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
@@ -172,7 +231,7 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
       out.denseFilteredGradientGradient = caster.denseFilteredGradientGradient(filterWindow);
       out.march = Adaptive2DMarch{out.denseFiltered.get(), out.denseFilteredGradientGradient.get(),
                                   tf2.eq21FrequencyBound(1.0, 0.0), tf2.eq21FrequencyBound(0.0, 1.0),
-                                  p.oversampling, p.minStepVoxels, double(p.windowVoxels)};
+                                  p.oversampling, p.minStepVoxels, double(p.windowVoxels), term.largest};
     } else {
       throw std::invalid_argument("sampling '" + stepPolicyName(options.step) +
                                   "' needs a 1D transfer function (2D ones support uniform, global and adaptive)");
@@ -181,17 +240,25 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
 }
 
 /// The paper's bound per macro-cell: adaptiveStep() of each cell's largest |grad f|.
-void paperCellSteps(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
+/// With shading, the cell's shading term adds to v_g m.
+void paperCellSteps(const AdaptiveStep& p, const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
   const auto& ranges = out.gradientCells->ranges();
   out.cellSteps.resize(ranges.size());
-  for (std::size_t i = 0; i < ranges.size(); ++i)
-    out.cellSteps[i] = adaptiveStep(stats.tfBandwidth, double(ranges[i].y), p.oversampling, p.minStepVoxels,
-                                    double(p.windowVoxels));
+  for (std::size_t i = 0; i < ranges.size(); ++i) {
+    const double m = double(ranges[i].y), shading = term.at(i);
+    out.cellSteps[i] = shading > 0.0 ? stepForFrequency(stats.tfBandwidth * m + shading, p.oversampling,
+                                                        p.minStepVoxels, double(p.windowVoxels))
+                                     : adaptiveStep(stats.tfBandwidth, m, p.oversampling, p.minStepVoxels,
+                                                    double(p.windowVoxels));
+  }
 }
 
 /// The composite bound per macro-cell (compositeStep()): v_g over the cell's value range, its
-/// largest |grad f| and v_f; +infinity (one exact segment) where g is constant over the range.
-void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, ResolvedPolicy& out, RenderStats& stats) {
+/// largest |grad f| and v_f; +infinity (one exact segment) where g is constant over the range and
+/// the cell's shading term is 0. The shading term adds to the frequency (a shaded constant cell
+/// is stepped by it alone).
+void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, const ShadingTerm& term, ResolvedPolicy& out,
+                        RenderStats& stats) {
   const auto table = caster.rangeBandwidth();
   const auto cells = caster.macroCells();
   stats.dataBandwidth = caster.dataBandwidth();
@@ -201,6 +268,13 @@ void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, Resolved
   for (std::size_t i = 0; i < values.size(); ++i) {
     const double lo = values[i].x, hi = values[i].y;
     const bool constant = table->constantOver(lo, hi);
+    const double shading = term.at(i);
+    if (shading > 0.0) {
+      const double v = compositeFrequency(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi),
+                                          double(gradients[i].y), constant);
+      out.cellSteps[i] = stepForFrequency(v + shading, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
+      continue;
+    }
     out.cellSteps[i] = compositeStep(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi), double(gradients[i].y),
                                      constant, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
   }
@@ -209,8 +283,8 @@ void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, Resolved
 /// The adaptive march of a 1D transfer function: per cell (the composite bound on either
 /// integrator, the paper's on the fast one), else the paper's per segment on the dense filtered
 /// grid or the tree's.
-void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, bool fast, ResolvedPolicy& out,
-                     RenderStats& stats) {
+void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense, bool fast, const ShadingTerm& term,
+                     ResolvedPolicy& out, RenderStats& stats) {
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   stats.windowVoxels = p.windowVoxels;
@@ -220,9 +294,9 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
   if (composite || fast) {
     out.gradientCells = caster.gradientCells();
     if (composite)
-      compositeCellSteps(caster, p, out, stats);
+      compositeCellSteps(caster, p, term, out, stats);
     else
-      paperCellSteps(caster, p, out, stats);
+      paperCellSteps(p, term, out, stats);
     // The walk's cells; their empty flags are set by attachCellFlags.
     const CellSteps steps{out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}};
     if (fast)
@@ -235,17 +309,17 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
   if (dense) {
     out.denseFiltered = caster.denseFilteredGradient(filterWindow);
     out.march = DenseAdaptiveMarch{out.denseFiltered.get(), lo, hi, stats.tfBandwidth, p.oversampling,
-                                   p.minStepVoxels, double(p.windowVoxels)};
+                                   p.minStepVoxels, double(p.windowVoxels), term.largest};
   } else {
     out.filtered = caster.filteredGradient(filterWindow);
     out.march = AdaptiveMarch{&vdbGrid(*out.filtered), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
-                              double(p.windowVoxels)};
+                              double(p.windowVoxels), term.largest};
   }
 }
 
 /// The march of a policy over a 1D transfer function.
 void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs,
-                    ResolvedPolicy& out, RenderStats& stats) {
+                    const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
     if constexpr (std::is_same_v<P, UniformStep>) {
@@ -264,12 +338,12 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
       stats.tfBandwidth = renderTfBandwidth(caster, options);
       if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
         stats.maxGradient = caster.maxGradient();
-        resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+        resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
       } else if constexpr (std::is_same_v<P, KrausStep>) {
         stats.dataBandwidth = caster.dataBandwidth();
         resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
       } else {
-        resolveAdaptive(caster, p, needs.dense, needs.fast, out, stats);
+        resolveAdaptive(caster, p, needs.dense, needs.fast, term, out, stats);
       }
     }
   }, options.step);
@@ -342,18 +416,19 @@ void resolveCameraClip(const RayCaster& caster, const RenderOptions& options, co
 
 void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
                     ResolvedPolicy& out, RenderStats& stats) {
-  const TransferFunction2D* tf2 = caster.transferFunction2D();
-  const std::optional<Material>& own = tf2 ? std::optional<Material>() : caster.transferFunction().material();
-  if (!options.shading.enabled.value_or(own.has_value())) return;
+  const std::optional<Material> material = renderMaterial(caster, options);
+  if (!material) return;
   if (std::holds_alternative<PreintegratedStep>(options.step))
     throw std::invalid_argument("shading does not apply to pre-integrated sampling (its table holds unshaded "
                                 "colour); use another sampling or turn shading off");
   auto setup = std::make_shared<ShadeSetup>();
-  setup->material = options.shading.material ? *options.shading.material : own.value_or(Material{});
+  setup->material = *material;
   setup->normalMatrix = glm::inverse(glm::transpose(glm::dmat3(caster.volume().indexToWorld())));
   setup->l = light.l;
   setup->h = light.h;
   setup->threshold = options.shading.gradientThreshold * dataRange(caster.volume());
+  setup->domainLo = glm::dvec3(caster.volume().indexMin());
+  setup->domainHi = glm::dvec3(caster.volume().indexMin() + caster.volume().dims() - 1);
   setup->cutNormals = out.clip.worldNormals;
   out.shade = setup;
   if (auto* u = std::get_if<FastUniformMarch>(&out.march)) u->shade = setup.get();
@@ -405,16 +480,18 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   out.march = UniformMarch{0.0};
   out.clip = indexClip(caster.volume(), {&options.clip});
   stats.clipped = out.clip.any();
+  const ShadingTerm term = shadingTerm(caster, options);
+  stats.shadingFrequency = term.largest;
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();
     stats.sampler = "dense";
     stats.integrator = "reference";
     stats.tfBandwidth = tf2->axisBandwidths()[0];
-    resolveMarch2D(caster, *tf2, options, out, stats);
+    resolveMarch2D(caster, *tf2, options, term, out, stats);
     return out;
   }
-  resolveMarch1D(caster, options, needs, out, stats);
+  resolveMarch1D(caster, options, needs, term, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
   const bool fast = needs.fast && resolveFastPath(caster, needs, out);
   if (!fast && needs.skip) resolveSkipping(caster, out);

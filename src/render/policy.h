@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <memory>
+#include <optional>
 #include <variant>
 #include <vector>
 
@@ -28,8 +29,9 @@ double clampUniform(double step, double minStep, double diagonal);
 /// Length of the domain box's diagonal, voxels.
 double domainDiagonal(const Volume& volume);
 /// The uniform step global (eq. 13) sampling resolves to; for a 2D transfer function the box
-/// reading of eq. 21 (TransferFunction2D::boxFrequency), equal to eq. 13 for a value-only one.
-double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth);
+/// reading of eq. 21 (TransferFunction2D::boxFrequency), equal to eq. 13 for a value-only one;
+/// `shading` (cycles per voxel) is the shading term added to the frequency (ShadingTerm::largest).
+double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth, double shading = 0.0);
 /// The uniform step kraus sampling resolves to.
 double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth);
 /// v_g a 1D render uses: the override, else the transfer function's.
@@ -50,6 +52,25 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options);
 /// Bytes a piece of derived data of `volume` takes once built (OpenVDB grids derived from the
 /// volume have about its topology; a dense copy holds every voxel of the domain box).
 double needBytes(const Need& need, const Volume& volume);
+
+/// The material a render shades with, when shading is on (options, else the transfer function's).
+std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOptions& options);
+
+/// The shading term of a render's step bound (theory/shading_bandwidth.h), per macro-cell.
+struct ShadingTerm {
+  double angular = 0.0;  ///< v_Phi, cycles per radian
+  double weight = 0.0;   ///< v_w, cycles per data unit of |grad f|
+  std::shared_ptr<const std::vector<glm::vec2>> rates;  ///< per macro-cell (RayCaster::shadingCellRates)
+  std::vector<std::uint8_t> empty;  ///< per macro-cell: tau = 0 over it (it emits nothing to shade)
+  double largest = 0.0;             ///< the largest term over the cells
+  /// The term of cell i, cycles per voxel (0 without rates, and in an empty cell).
+  double at(std::size_t i) const;
+};
+/// The term for a render: none (all 0) unless shading is on, ShadingOptions::stepTerm is set, the
+/// policy is global or adaptive and the domain fits the dense analysis.
+ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options);
+/// The needs of shadingTerm() (appended to a policy's).
+void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, PolicyNeeds& needs);
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
 using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch,

@@ -282,6 +282,7 @@ std::string RenderStats::toJson() const {
   j["table_bytes"] = tableBytes;
   j["skipping"] = skipping;
   j["shaded"] = shaded;
+  j["shading_frequency"] = shadingFrequency;
   j["clipped"] = clipped;
   j["width"] = width;
   j["height"] = height;

@@ -21,6 +21,8 @@ struct ShadeSetup {
   glm::dmat3 normalMatrix{1.0};
   glm::dvec3 l{0.0, 0.0, 1.0}, h{0.0, 0.0, 1.0};
   double threshold = 0.0;
+  /// The domain box in index space (what the samplers clamp to).
+  glm::dvec3 domainLo{-1e300}, domainHi{1e300};
   /// World unit normals of the clip planes (IndexClip's order): a cut face is shaded by its
   /// plane's normal over the first kCutDepth voxels behind it, fading to the gradient's.
   std::vector<glm::dvec3> cutNormals;
@@ -43,17 +45,20 @@ struct ShadeSetup {
     return u == 0.0 ? face : (1.0 - u) * face + u * scaleAt(sampler, p);
   }
 
-  /// Central differences of the trilinear field at p, half a voxel either side (the sampler
-  /// clamps to the domain, so at the border the difference is one-sided over half the distance).
+  /// Central differences of the trilinear field at p, half a voxel either side; within half a
+  /// voxel of the domain's border [domainLo, domainHi] (index space) the far point is moved onto
+  /// the border and the difference divided by the distance left, so a linear field's gradient is
+  /// exact up to the border (a fixed divisor would shrink the normal's component across it).
   template <class Sampler>
-  static glm::dvec3 gradientAt(const Sampler& sampler, const glm::dvec3& p) {
+  glm::dvec3 gradientAt(const Sampler& sampler, const glm::dvec3& p) const {
     constexpr double kHalf = 0.5;
     glm::dvec3 g;
     for (int a = 0; a < 3; ++a) {
       glm::dvec3 lo = p, hi = p;
-      lo[a] -= kHalf;
-      hi[a] += kHalf;
-      g[a] = (double(sampler.value(hi)) - double(sampler.value(lo))) / (2.0 * kHalf);
+      lo[a] = std::max(p[a] - kHalf, domainLo[a]);
+      hi[a] = std::min(p[a] + kHalf, domainHi[a]);
+      const double d = hi[a] - lo[a];
+      g[a] = d > 0.0 ? (double(sampler.value(hi)) - double(sampler.value(lo))) / d : 0.0;
     }
     return g;
   }

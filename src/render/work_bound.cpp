@@ -36,8 +36,9 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
       out.stepVoxels = p.minStepVoxels;
       out.what = stepPolicyName(options.step) + " steps down to the " + minStep;
       if (!tight) return;
+      const double shading = shadingTerm(caster, options).largest;
       if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
-        out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options));
+        out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options), shading);
         out.what = "global step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
       } else if constexpr (std::is_same_v<P, KrausStep>) {
         out.stepVoxels = krausStepVoxels(caster, p, renderTfBandwidth(caster, options));
@@ -48,11 +49,13 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
         const double window = double(p.windowVoxels);
         if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
           const double v = caster.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
-                           caster.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0);
+                           caster.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
           out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
         } else {
-          out.stepVoxels = adaptiveStep(renderTfBandwidth(caster, options), caster.maxGradient(), p.oversampling,
-                                        p.minStepVoxels, window);
+          const double vg = renderTfBandwidth(caster, options);
+          out.stepVoxels = shading > 0.0 ? stepForFrequency(vg * caster.maxGradient() + shading, p.oversampling,
+                                                            p.minStepVoxels, window)
+                                         : adaptiveStep(vg, caster.maxGradient(), p.oversampling, p.minStepVoxels, window);
         }
         out.what = "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " +
                    minStep;

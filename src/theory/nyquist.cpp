@@ -59,9 +59,15 @@ double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDe
                      double oversampling, double minStepVoxels, double windowVoxels) {
   requirePositive(oversampling, "oversampling");
   if (constant) return std::numeric_limits<double>::infinity();
-  const double v = compositeFrequency(dataBandwidth, localTfBandwidth, maxDerivative, false);
-  if (v == 0.0) return windowVoxels;
-  return std::clamp(1.0 / (2.0 * oversampling * v), minStepVoxels, windowVoxels);
+  return stepForFrequency(compositeFrequency(dataBandwidth, localTfBandwidth, maxDerivative, false), oversampling,
+                          minStepVoxels, windowVoxels);
+}
+
+double stepForFrequency(double frequency, double oversampling, double minStepVoxels, double windowVoxels) {
+  requirePositive(oversampling, "oversampling");
+  requireNonNegative(frequency, "frequency");
+  if (frequency == 0.0) return windowVoxels;
+  return std::clamp(1.0 / (2.0 * oversampling * frequency), minStepVoxels, windowVoxels);
 }
 
 }  // namespace nyqvol

@@ -208,6 +208,9 @@ struct RenderStats {
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool skipping = false;            ///< empty-space skipping on
   bool shaded = false;              ///< gradient shading on
+  /// The shading term folded into the global or adaptive step (ShadingOptions::stepTerm): its
+  /// largest value over the non-empty macro-cells, cycles per voxel; 0 when none is folded in.
+  double shadingFrequency = 0.0;
   bool clipped = false;             ///< a clip box or plane cut the rays
   double tableSeconds = 0.0;        ///< pre-integration table build (included in setupSeconds)
   std::size_t tableBytes = 0;       ///< pre-integration table memory
@@ -322,6 +325,10 @@ class RayCaster {
   std::shared_ptr<const MacroCells> gradientCells() const;
   /// v_g over value intervals of the transfer function (the composite adaptive bound's table).
   std::shared_ptr<const RangeBandwidth> rangeBandwidth() const;
+  /// Per macro-cell (macroCells()' order), the rates of the shading term for a gradient
+  /// threshold in data units per voxel: (|dn/ds|, |d|grad f|/ds|) as ShadingRates holds them,
+  /// over the voxels where the transfer function's tau > 0 (all voxels for a 2D one).
+  std::shared_ptr<const std::vector<glm::vec2>> shadingCellRates(double threshold) const;
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
   /// The pre-integration table for a segment length (cached per length, resolution and q).
   std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;

@@ -34,6 +34,9 @@ struct ShadingOptions {
   /// Below this |grad f| (a fraction of the data range per voxel) the normal is undefined: the
   /// sample is unshaded; shading fades in up to twice this (normalWeight()).
   double gradientThreshold = 0.01;
+  /// Fold the shading term (theory/shading_bandwidth.h) into the global and adaptive step bounds:
+  /// the steps shrink where normals turn fast. Off: the unshaded bound's steps.
+  bool stepTerm = true;
 };
 
 /// Blinn–Phong for one unit normal n, unit light direction l and unit halfway vector h (all

@@ -92,4 +92,9 @@ double compositeFrequency(double dataBandwidth, double localTfBandwidth, double 
 double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant,
                      double oversampling, double minStepVoxels, double windowVoxels);
 
+/// The step for an essential frequency v (cycles per voxel) of a region's integrand: 1 / (2 q v)
+/// clamped to [minStepVoxels, windowVoxels], windowVoxels where v = 0 (and minStepVoxels where v
+/// is +infinity). @throw std::invalid_argument for q <= 0 or a negative or NaN v.
+double stepForFrequency(double frequency, double oversampling, double minStepVoxels, double windowVoxels);
+
 }  // namespace nyqvol
