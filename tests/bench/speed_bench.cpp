@@ -657,6 +657,119 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
   }
 }
 
+namespace {
+
+/// A precomputed gradient volume: central differences at the voxels, interleaved (x, y, z) per
+/// voxel, sampled trilinearly (issue 16's alternative to differencing the trilinear field).
+struct GradientVolume {
+  glm::ivec3 dims{1};
+  std::vector<glm::vec3> g;
+
+  explicit GradientVolume(const DenseGrid& d) : dims(d.dims), g(std::size_t(d.dims.x) * d.dims.y * d.dims.z) {
+    const auto at = [&](int i, int j, int k) {
+      return d.at(std::clamp(i, 0, dims.x - 1), std::clamp(j, 0, dims.y - 1), std::clamp(k, 0, dims.z - 1));
+    };
+    for (int k = 0; k < dims.z; ++k)
+      for (int j = 0; j < dims.y; ++j)
+        for (int i = 0; i < dims.x; ++i)
+          g[(std::size_t(k) * dims.y + j) * dims.x + i] =
+              0.5f * glm::vec3(at(i + 1, j, k) - at(i - 1, j, k), at(i, j + 1, k) - at(i, j - 1, k),
+                               at(i, j, k + 1) - at(i, j, k - 1));
+  }
+  glm::vec3 value(const glm::dvec3& p) const {
+    int i0[3];
+    float w[3];
+    for (int a = 0; a < 3; ++a) {
+      const double x = std::clamp(p[a], 0.0, double(dims[a] - 1));
+      int i = std::min(int(x), std::max(dims[a] - 2, 0));
+      i0[a] = i;
+      w[a] = float(x - i);
+    }
+    const auto c = [&](int dx, int dy, int dz) {
+      return g[(std::size_t(i0[2] + dz) * dims.y + std::size_t(i0[1] + dy)) * dims.x + std::size_t(i0[0] + dx)];
+    };
+    const glm::vec3 x00 = glm::mix(c(0, 0, 0), c(1, 0, 0), w[0]), x10 = glm::mix(c(0, 1, 0), c(1, 1, 0), w[0]);
+    const glm::vec3 x01 = glm::mix(c(0, 0, 1), c(1, 0, 1), w[0]), x11 = glm::mix(c(0, 1, 1), c(1, 1, 1), w[0]);
+    return glm::mix(glm::mix(x00, x10, w[1]), glm::mix(x01, x11, w[1]), w[2]);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("the shading gradient: central differences of the trilinear field against a precomputed volume",
+          "[bench]") {
+  // What a shaded sample pays for its normal: six trilinear samples (the renderer's choice) or one
+  // trilinear sample of a precomputed three-channel gradient volume (12 bytes per voxel more).
+  const Scene scene = smallConfig() ? hipipScene() : toothScene();
+  const Volume volume = scene.volume();
+  const DenseGrid dense = denseCopy(volume);
+  const DenseSampler sampler(dense);
+  const auto buildStart = Clock::now();
+  const GradientVolume precomputed(dense);
+  const double buildSeconds = secondsSince(buildStart);
+  // Points along parallel rays through the box, every half voxel (coherent, as a march reads).
+  std::vector<glm::dvec3> points;
+  const glm::dvec3 hi = glm::dvec3(dense.dims - 1), dir = glm::normalize(glm::dvec3(0.8, 0.5, 0.33));
+  for (int v = 0; v < dense.dims.z; v += 2)
+    for (int u = 0; u < dense.dims.y; u += 2)
+      for (double t = 0.0;; t += 0.5) {
+        const glm::dvec3 p = glm::dvec3(0.3, u + 0.4, v + 0.7) + t * dir;
+        if (p.x > hi.x || p.y > hi.y || p.z > hi.z) break;
+        points.push_back(p);
+      }
+  REQUIRE(points.size() > 10000);
+  // The renderer's rule (src/render/shade.h): half a voxel either side, one-sided at the border.
+  const auto centralAt = [&](const glm::dvec3& p) {
+    glm::dvec3 g;
+    for (int a = 0; a < 3; ++a) {
+      glm::dvec3 lo = p, up = p;
+      lo[a] = std::max(p[a] - 0.5, 0.0);
+      up[a] = std::min(p[a] + 0.5, hi[a]);
+      g[a] = (double(sampler.value(up)) - double(sampler.value(lo))) / (up[a] - lo[a]);
+    }
+    return g;
+  };
+  glm::dvec3 sink(0.0);
+  const auto timed = [](const std::function<void()>& f) {
+    return bestSeconds([&] {
+      const auto start = Clock::now();
+      f();
+      return secondsSince(start);
+    });
+  };
+  const double central = timed([&] {
+    for (const glm::dvec3& p : points) sink += centralAt(p);
+  });
+  const double table = timed([&] {
+    for (const glm::dvec3& p : points) sink += glm::dvec3(precomputed.value(p));
+  });
+  // How far apart the two normals are where the gradient gives one (|g| above 1% of the range).
+  double sumAngle = 0.0, maxAngle = 0.0;
+  std::size_t compared = 0;
+  const double threshold = 0.01 * (double(volume.maxValue()) - double(volume.minValue()));
+  for (const glm::dvec3& p : points) {
+    const glm::dvec3 g = centralAt(p), q(precomputed.value(p));
+    if (glm::length(g) < 2.0 * threshold || glm::length(q) < 2.0 * threshold) continue;
+    const double angle = std::acos(std::clamp(glm::dot(glm::normalize(g), glm::normalize(q)), -1.0, 1.0));
+    sumAngle += angle;
+    maxAngle = std::max(maxAngle, angle);
+    ++compared;
+  }
+  const double n = double(points.size());
+  std::printf("\n== shading gradient (issue 16): %s, %zu points along rays, 1 thread ==\n", scene.name.c_str(),
+              points.size());
+  std::printf("central differences of the trilinear field (6 samples): %.1f M gradients/s\n"
+              "precomputed gradient volume, one trilinear vec3 sample:  %.1f M gradients/s (%.2fx), built in %.3f s, "
+              "%.1f MB (%.1fx the dense copy)\n"
+              "normals where |g| >= 2 t: mean %.2f deg apart, largest %.1f deg (%zu points)%s\n",
+              n / central / kMega, n / table / kMega, central / table, buildSeconds,
+              double(precomputed.g.size() * sizeof(glm::vec3)) / 1e6,
+              double(precomputed.g.size() * sizeof(glm::vec3)) / double(dense.memoryBytes()),
+              compared ? sumAngle / compared * 180.0 / M_PI : 0.0, maxAngle * 180.0 / M_PI, compared,
+              sink.x == 12345.678 ? " " : "");
+  CHECK(compared > 0);
+}
+
 TEST_CASE("time to reach a target SNR is compared for uniform and adaptive steps with and without skipping", "[bench]") {
   timeToSnr(hipipScene());
   if (!smallConfig()) timeToSnr(toothScene());
