@@ -215,20 +215,47 @@ struct AdaptiveMarchT {
 struct PreintegratedMarch {
   const PreintegrationTable* table;
   double step;
+  /// With skipping, the segments that lie inside one empty macro-cell (classified by the table:
+  /// MacroCells::classify(PreintegrationTable)) are passed over without sampling: the table reads
+  /// opacity 0 for them, so the image is the unskipped one bit for bit; the next segment samples
+  /// its front afresh.
   template <class Sampler, class TF>
   void operator()(const Sampler& sampler, const TF&, const IndexRay& ray, double earlyExit,
-                  const EmptySpaceSkipper*, Compositor& comp, RayResult& r) const {
+                  const EmptySpaceSkipper* skip, Compositor& comp, RayResult& r) const {
     r.smallestStep = step;
     const double first = ray.jitter * step;
     const double base = ray.t0 + first;
-    float front = sampler.value(ray.origin + ray.direction * ray.t0);
-    ++r.samples;
+    const auto at = [&](double t) { return ray.origin + ray.direction * t; };
+    float front = 0.0f;
+    bool haveFront = false;
     for (std::uint64_t i = 0;; ++i) {
       const double a = i == 0 ? ray.t0 : base + double(i - 1) * step;
       if (!(a < ray.t1)) break;
       const double b = std::min(base + double(i) * step, ray.t1);
       if (!(b > a)) break;
-      const float back = sampler.value(ray.origin + ray.direction * b);
+      if (skip) {
+        glm::ivec3 cell;
+        const double exit = skip->emptyAt(at(a), cell) ? skip->exitT(ray.origin, ray.direction, cell) : -kInf;
+        if (b <= exit) {
+          // Segments i .. j end inside the cell: b(j) = base + j step <= exit.
+          std::uint64_t j = i;
+          const double x = (exit - base) / step;
+          if (x > double(i)) j = std::uint64_t(std::floor(x));
+          while (j > i && !(std::min(base + double(j) * step, ray.t1) <= exit)) --j;
+          while (j > i && !(base + double(j - 1) * step < ray.t1)) --j;  // segment j must exist
+          r.samplesSkipped += j - i + 1;
+          r.skippedLength += std::min(base + double(j) * step, ray.t1) - a;
+          haveFront = false;
+          i = j;
+          continue;
+        }
+      }
+      if (!haveFront) {
+        front = sampler.value(at(a));
+        ++r.samples;
+        haveFront = true;
+      }
+      const float back = sampler.value(at(b));
       ++r.samples;
       r.marchedLength += b - a;
       glm::vec4 seg = (*table)(front, back);

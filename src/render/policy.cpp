@@ -124,7 +124,7 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
   const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
   const auto* preintegrated = std::get_if<PreintegratedStep>(&options.step);
   needs.dense = options.sampler == SamplerKind::Dense;
-  needs.skip = options.skipEmpty && !preintegrated;
+  needs.skip = options.skipEmpty;
   needs.fast = options.integrator == Integrator::Fast && needs.dense && !preintegrated;
   if (needs.dense || needs.skip) needs.derived.push_back({Need::Dense});  // the macro-cells are built from it
   if (needs.skip) needs.derived.push_back({Need::MacroCells});
@@ -354,7 +354,12 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
 /// the reference marches, by the fast path's tables for its own (what it samples).
 void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
   out.macroCells = caster.macroCells();
-  out.empty = out.tables ? classifyCells(*out.macroCells, *out.tables) : out.macroCells->classify(caster.transferFunction());
+  if (out.table)
+    out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
+  else if (out.tables)
+    out.empty = classifyCells(*out.macroCells, *out.tables);
+  else
+    out.empty = out.macroCells->classify(caster.transferFunction());
   out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
   out.skip = true;
 }

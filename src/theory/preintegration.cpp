@@ -120,14 +120,28 @@ glm::vec4 PreintegrationTable::entry(int front, int back) const {
   return mTable[std::size_t(front) * std::size_t(mResolution) + std::size_t(back)];
 }
 
-glm::vec4 PreintegrationTable::operator()(float front, float back) const {
+double PreintegrationTable::toIndex(float v) const {
   const double last = double(mResolution - 1);
-  const double scale = last / (mHi - mLo);
   // Written so that NaN falls to the low end instead of reaching the index cast.
-  const auto toIndex = [&](float v) {
-    const double x = (double(v) - mLo) * scale;
-    return x > 0.0 ? std::min(x, last) : 0.0;
-  };
+  const double x = (double(v) - mLo) * (last / (mHi - mLo));
+  return x > 0.0 ? std::min(x, last) : 0.0;
+}
+
+bool PreintegrationTable::zeroOver(float lo, float hi) const {
+  // operator() weights node floor(x) by 1 - frac(x) and node floor(x) + 1 by frac(x): the nodes
+  // with weight above 0 for values in [lo, hi] are floor(x(lo)) .. ceil(x(hi)).
+  const int first = int(toIndex(lo));
+  const int last = int(std::ceil(toIndex(hi)));
+  const auto zero = [&](int i, int j) { return !(mTable[std::size_t(i) * std::size_t(mResolution) + std::size_t(j)].w > 0.0f); };
+  for (int k = first; k <= last; ++k)  // the diagonal first: where tau > 0 at a node it is not 0
+    if (!zero(k, k)) return false;
+  for (int i = first; i <= last; ++i)
+    for (int j = first; j <= last; ++j)
+      if (!zero(i, j)) return false;
+  return true;
+}
+
+glm::vec4 PreintegrationTable::operator()(float front, float back) const {
   const double x = toIndex(front), y = toIndex(back);
   const int i0 = std::min(int(x), mResolution - 2), j0 = std::min(int(y), mResolution - 2);
   const float fx = float(x - i0), fy = float(y - j0);

@@ -72,6 +72,45 @@ TEST_CASE("skipping leaves uniform renders of every bundled data set identical b
   }
 }
 
+TEST_CASE("skipping leaves pre-integrated renders identical bit for bit and samples less", "[empty_space]") {
+  for (const char* name : {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "nucleon_41x41x41_uint8.raw",
+                           "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
+    const Volume v = loadVolume(fs::path(NYQVOL_TEST_DATA_DIR) / name);
+    const RayCaster caster(v, TransferFunction::load(resolveTransferFunction(presetForVolumeName(v.name()))));
+    const Camera camera = frame(v, 30.0, 20.0);
+    for (double step : {1.0, 0.37}) {
+      PreintegratedStep p;
+      p.stepVoxels = step;
+      const auto a = caster.render(camera, 40, 40, opts(p, false));
+      const auto b = caster.render(camera, 40, 40, opts(p, true));
+      INFO(name << " step " << step);
+      CHECK(!a.stats.skipping);
+      CHECK(b.stats.skipping);
+      CHECK(a.image == b.image);
+      CHECK(b.stats.samplesNonzero == a.stats.samplesNonzero);
+      CHECK(b.stats.samplesSkipped > 0);
+      CHECK(b.stats.samples < a.stats.samples);
+    }
+  }
+  // One opaque voxel on macro-cell corners, rays along cell faces: the segments that reach it
+  // from an empty cell are sampled.
+  std::vector<float> values(33 * 33 * 33, 0.0f);
+  values[(16 * 33 + 16) * 33 + 16] = 1.0f;
+  const Volume v = makeDenseVolume({33, 33, 33}, values, "one");
+  const RayCaster caster(v, TransferFunction({{0.0, {1, 1, 1}, 0.0}, {1.0, {1, 0.5, 0.2}, 5.0}}, {0, 1}, "lin"));
+  for (const glm::dvec3 eye : {glm::dvec3(16, 16, -10), glm::dvec3(15.5, 16.0, -10.0), glm::dvec3(8, 8, -10)}) {
+    const Camera cam = Camera::orthographic(eye, eye + glm::dvec3(0, 0, 1), {0, 1, 0}, 8.0);
+    for (double step : {0.5, 1.0, 0.3}) {
+      PreintegratedStep p;
+      p.stepVoxels = step;
+      const auto a = caster.render(cam, 17, 17, opts(p, false));
+      const auto b = caster.render(cam, 17, 17, opts(p, true));
+      CHECK(a.image == b.image);
+      if (eye.x > 12.0) CHECK(a.stats.samplesNonzero > 0);  // these views hold the voxel
+    }
+  }
+}
+
 TEST_CASE("skipping is exact on adversarial scenes: one voxel, a narrow spike, rays along cell faces",
           "[empty_space]") {
   SECTION("a single non-empty voxel and rays along the faces and edges of its cells") {

@@ -14,7 +14,8 @@
 
 namespace nyqvol {
 
-struct DenseGrid;  // data/sampler.h
+struct DenseGrid;            // data/sampler.h
+class PreintegrationTable;  // theory/preintegration.h
 
 /// Macro-cells of kCellVoxels^3 voxels over a DenseGrid. Cell c covers the index box
 /// lo + [c, c + 1] * kCellVoxels (the last cell per axis is clamped to the domain). Its range is
@@ -38,6 +39,9 @@ class MacroCells {
   /// the range widened by a few float ulps for trilinear rounding), else 0. The only part that
   /// depends on the transfer function: rebuild this when it changes.
   std::vector<std::uint8_t> classify(const TransferFunction& tf) const;
+  /// The same for pre-integrated segments: 1 where every segment with both ends in the cell reads
+  /// opacity 0 from `table` (PreintegrationTable::zeroOver).
+  std::vector<std::uint8_t> classify(const PreintegrationTable& table) const;
 
   glm::ivec3 cells() const { return mCells; }
   glm::ivec3 lo() const { return mLo; }

@@ -164,7 +164,8 @@ struct RenderOptions {
   /// Float hot loop or double reference (see Integrator).
   Integrator integrator = Integrator::Fast;
   /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
-  /// uniform policies (bit for bit); for adaptive, skipped intervals have tau = 0 exactly.
+  /// uniform policies and pre-integration (bit for bit; pre-integrated segments inside a cell the
+  /// table reads as empty are passed over); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
   /// Worker threads; 0 = all hardware threads. More than TBB may run (its max_allowed_parallelism,
   /// the hardware threads unless a tbb::global_control lowers it) are clamped to that;

@@ -55,6 +55,10 @@ class PreintegrationTable {
   /// bilinear between table entries; values outside the range are clamped (the transfer
   /// function is constant beyond its ends); NaN reads as the low end.
   glm::vec4 operator()(float front, float back) const;
+  /// Whether every segment whose front and back values both lie in [lo, hi] reads opacity 0:
+  /// the entries operator() interpolates for such values are all 0 (empty-space skipping takes a
+  /// segment inside such a macro-cell as the table would, so skipping changes no bit).
+  bool zeroOver(float lo, float hi) const;
   /// The stored entry for nodes (front, back), no interpolation.
   /// @throw std::invalid_argument for an index outside [0, resolution - 1].
   glm::vec4 entry(int front, int back) const;
@@ -77,6 +81,9 @@ class PreintegrationTable {
   std::size_t integrationSteps() const { return mSteps; }
 
  private:
+  /// The fractional node index operator() reads a value at (clamped to the table; NaN at 0).
+  double toIndex(float v) const;
+
   double mSegment, mLo = 0.0, mHi = 1.0, mTfBandwidth = 0.0, mValueStep = 0.0, mBuildSeconds = 0.0;
   int mResolution;
   std::size_t mSteps = 0;
