@@ -48,6 +48,21 @@ find_path(NYQVOL_KISSFFT_INCLUDE_DIR kissfft/kissfft.hh DOC "Folder holding kiss
 if(NOT NYQVOL_KISSFFT_INCLUDE_DIR)
   message(FATAL_ERROR "KissFFT not found (kissfft/kissfft.hh): install libkissfft-dev or set NYQVOL_KISSFFT_INCLUDE_DIR")
 endif()
+# NIfTI-1/2 through libnifti2 (reads both versions). Found by hand: Debian's NIFTIConfig.cmake
+# names files under /usr/lib that the package installs under /usr/lib/<arch>.
+find_library(NYQVOL_NIFTI2_LIBRARY nifti2 DOC "libnifti2 (Debian libnifti2-dev)")
+find_library(NYQVOL_ZNZ_LIBRARY znz DOC "libznz, libnifti's zlib wrapper")
+find_path(NYQVOL_NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti DOC "Folder holding nifti2_io.h")
+if(NOT (NYQVOL_NIFTI2_LIBRARY AND NYQVOL_ZNZ_LIBRARY AND NYQVOL_NIFTI_INCLUDE_DIR))
+  message(FATAL_ERROR "NIfTI library not found (nifti2_io.h, libnifti2, libznz): install libnifti2-dev")
+endif()
+set(NYQVOL_NIFTI_LIBRARIES ${NYQVOL_NIFTI2_LIBRARY} ${NYQVOL_ZNZ_LIBRARY})
+# Teem's nrrd library (Debian libteem-dev: libteem in /usr/lib, headers in /usr/include/teem).
+find_library(NYQVOL_TEEM_LIBRARY teem PATH_SUFFIXES Teem-1.12.0 DOC "libteem (Debian libteem-dev)")
+find_path(NYQVOL_TEEM_INCLUDE_DIR teem/nrrd.h DOC "Folder holding teem/nrrd.h")
+if(NOT (NYQVOL_TEEM_LIBRARY AND NYQVOL_TEEM_INCLUDE_DIR))
+  message(FATAL_ERROR "Teem not found (teem/nrrd.h, libteem): install libteem-dev")
+endif()
 find_package(OpenImageIO REQUIRED CONFIG)
 include(nyqvolFixOIIO)
 nyqvol_fix_oiio_target()

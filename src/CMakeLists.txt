@@ -7,6 +7,8 @@ add_library(nyqvol
   core/memory.cpp
   core/numeric.cpp
   data/max_filter.cpp
+  data/nifti_io.cpp
+  data/nrrd_io.cpp
   data/sampler.cpp
   data/volume.cpp
   data/volume_io.cpp
@@ -46,13 +48,15 @@ target_compile_features(nyqvol PUBLIC cxx_std_17)
 target_include_directories(nyqvol PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_KISSFFT_INCLUDE_DIR})
+target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_KISSFFT_INCLUDE_DIR} ${NYQVOL_NIFTI_INCLUDE_DIR}
+                           ${NYQVOL_TEEM_INCLUDE_DIR})
 # Internal headers of the library (core/json_fields.h, theory/fft.h), included by part.
 target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
   PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB
+          ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY}
           $<BUILD_INTERFACE:nyqvol_warnings>)
 # Where the bundled data (presets) lies relative to the folder of the library, or of a program the
 # library is linked into statically: installed, then in this build tree. Relative paths only, so

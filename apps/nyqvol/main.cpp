@@ -90,14 +90,16 @@ struct VolumeArgs {
   std::string type;
   std::string spacing;
   bool allowOutsideData = false;
+  std::optional<int> frame;
 };
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
-  cmd->add_option("VOLUME", args.path, "Volume file: .vdb, .nrrd/.nhdr, or NAME_XxYxZ_TYPE.raw")->required();
+  cmd->add_option("VOLUME", args.path, "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz, or NAME_XxYxZ_TYPE.raw")->required();
   cmd->add_option("--grid", args.grid, ".vdb: name of the grid to load (default: the first float grid)");
   cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them (must agree with a name's)");
   cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
   cmd->add_option("--spacing", args.spacing, "raw: voxel spacing x,y,z in world units (default 1,1,1)");
+  cmd->add_option("--frame", args.frame, "NIfTI: frame of a 4D file to load (0 = the first)");
   cmd->add_flag("--allow-outside-data", args.allowOutsideData,
                 ".nhdr: read a 'data file' outside the header's folder (absolute, ../ or a symlink out)");
 }
@@ -106,6 +108,7 @@ Volume loadFromArgs(const VolumeArgs& args) {
   LoadOptions options;
   options.gridName = args.grid;
   options.allowDataOutsideHeaderFolder = args.allowOutsideData;
+  options.frame = args.frame;
   if (!args.dims.empty()) {
     const auto d = parseNumberList("--dims", args.dims, 'x', 3);
     constexpr double kMaxDim = 2147483647.0;  // dims are ints
@@ -572,6 +575,7 @@ nlohmann::ordered_json volumeJson(const Volume& v) {
   nlohmann::json grids = nlohmann::json::array();
   for (const auto& g : v.gridsInFile()) grids.push_back({{"name", g.name}, {"type", g.valueType}});
   j["grids_in_file"] = grids;
+  j["load_note"] = v.loadNote();
   j["dims"] = {v.dims().x, v.dims().y, v.dims().z};
   j["index_min"] = {v.indexMin().x, v.indexMin().y, v.indexMin().z};
   j["spacing"] = {v.spacing().x, v.spacing().y, v.spacing().z};
@@ -592,6 +596,7 @@ void printVolume(const Volume& v) {
     for (const auto& g : v.gridsInFile()) names += (names.empty() ? "" : ", ") + g.name + " (" + g.valueType + ")";
     std::printf("grids in file  %s\n", names.c_str());
   }
+  if (!v.loadNote().empty()) std::printf("loaded as      %s\n", v.loadNote().c_str());
   std::printf("dims           %d x %d x %d\n", v.dims().x, v.dims().y, v.dims().z);
   std::printf("index min      %d, %d, %d\n", v.indexMin().x, v.indexMin().y, v.indexMin().z);
   std::printf("spacing        %g, %g, %g\n", v.spacing().x, v.spacing().y, v.spacing().z);

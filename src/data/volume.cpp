@@ -163,6 +163,7 @@ const std::string& Volume::gridName() const { return mData->gridName; }
 const std::filesystem::path& Volume::sourcePath() const { return mData->sourcePath; }
 const std::filesystem::path& Volume::dataFilePath() const { return mData->dataFilePath; }
 const std::vector<GridInfo>& Volume::gridsInFile() const { return mData->gridsInFile; }
+const std::string& Volume::loadNote() const { return mData->loadNote; }
 glm::ivec3 Volume::indexMin() const { return mData->indexMin; }
 glm::ivec3 Volume::dims() const { return mData->dims; }
 

@@ -1,3 +1,5 @@
+#include "data/readers.h"
+
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
 
@@ -5,6 +7,7 @@
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
 #include <openvdb/tools/Dense.h>
+#include <openvdb/tools/LevelSetUtil.h>
 
 #include <zlib.h>
 
@@ -25,7 +28,8 @@ namespace nyqvol {
 
 namespace fs = std::filesystem;
 
-namespace {
+// The helpers readers.h declares, shared with the readers in their own files.
+namespace readers {
 
 std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
 
@@ -168,6 +172,55 @@ Volume denseFromFile(const fs::path& path, glm::ivec3 dims, std::vector<float> v
   }
 }
 
+void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis) {
+  const std::size_t nx = std::size_t(dims.x), ny = std::size_t(dims.y);
+  auto at = [&](int i, int j, int k) { return (std::size_t(k) * ny + std::size_t(j)) * nx + std::size_t(i); };
+  for (int k = 0; k < dims.z; ++k)
+    for (int j = 0; j < dims.y; ++j)
+      for (int i = 0; i < dims.x; ++i) {
+        glm::ivec3 m(i, j, k);
+        m[axis] = dims[axis] - 1 - m[axis];
+        const std::size_t a = at(i, j, k), b = at(m.x, m.y, m.z);
+        if (a < b) std::swap(values[a], values[b]);
+      }
+}
+
+Volume withLoadNote(const Volume& volume, std::string note) {
+  auto data = std::make_shared<VolumeData>(volume.data());
+  data->loadNote = std::move(note);
+  return Volume(std::move(data));
+}
+
+Volume withDataFile(const Volume& volume, fs::path dataFile) {
+  auto data = std::make_shared<VolumeData>(volume.data());
+  data->dataFilePath = std::move(dataFile);
+  return Volume(std::move(data));
+}
+
+AxisPlacement axisPlacement(const fs::path& path, const glm::dmat4& m, glm::ivec3 dims, const std::string& what) {
+  AxisPlacement p;
+  // A Volume built from a file has a diagonal transform: a rotation (or an axis swap) cannot be
+  // kept, so it is refused rather than dropped; a negative entry is kept as a mirrored axis.
+  constexpr double kAxisAlignedTolerance = 1e-9;  // relative; beyond rounding of printed values
+  for (int a = 0; a < 3; ++a) {
+    const glm::dvec3 v(m[a]);
+    const double len = glm::length(v);
+    if (!std::isfinite(len) || !(len > 0.0))
+      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " + std::to_string(a));
+    for (int b = 0; b < 3; ++b)
+      if (b != a && std::abs(v[b]) > kAxisAlignedTolerance * len)
+        throw InputError(quoted(path) + ": " + what + " is not axis aligned (axis " + std::to_string(a) + " points along (" +
+                         numberText(v.x) + "," + numberText(v.y) + "," + numberText(v.z) +
+                         ")); only diagonal directions, positive or negative, are supported");
+    p.spacing[a] = len;
+    p.mirrored[a] = v[a] < 0.0;
+    p.origin[a] = m[3][a];
+    if (p.mirrored[a]) p.origin[a] -= double(dims[a] - 1) * len;
+    if (!std::isfinite(p.origin[a])) throw InputError(quoted(path) + ": " + what + " has a non-finite origin");
+  }
+  return p;
+}
+
 std::string sizeProblem(const fs::path& path, std::uint64_t actual, std::uint64_t expected, glm::ivec3 dims,
                         ScalarType type, const char* what) {
   const std::string tail = std::to_string(actual) + " bytes, expected " + std::to_string(expected) + " for " +
@@ -176,6 +229,12 @@ std::string sizeProblem(const fs::path& path, std::uint64_t actual, std::uint64_
   return quoted(path) + ": size does not match the dims and type: " + std::string(what) + tail +
          " (too large: check the dims and voxel type)";
 }
+
+}  // namespace readers
+
+namespace {
+
+using namespace readers;
 
 struct RawName {
   glm::ivec3 dims{0};
@@ -265,488 +324,6 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   std::vector<float> values = decodeVoxels(path, bytes.data(), *dims, *type, false);
   return denseFromFile(path, *dims, std::move(values), options.spacing.value_or(glm::dvec3(1.0)),
                        options.origin.value_or(glm::dvec3(0.0)));
-}
-
-std::optional<ScalarType> nrrdType(const std::string& spelling) {
-  static const std::pair<const char*, ScalarType> kNames[] = {
-      {"uchar", ScalarType::UInt8},          {"unsigned char", ScalarType::UInt8},
-      {"uint8", ScalarType::UInt8},          {"uint8_t", ScalarType::UInt8},
-      {"signed char", ScalarType::Int8},     {"int8", ScalarType::Int8},
-      {"int8_t", ScalarType::Int8},          {"short", ScalarType::Int16},
-      {"short int", ScalarType::Int16},      {"signed short", ScalarType::Int16},
-      {"signed short int", ScalarType::Int16}, {"int16", ScalarType::Int16},
-      {"int16_t", ScalarType::Int16},        {"ushort", ScalarType::UInt16},
-      {"unsigned short", ScalarType::UInt16}, {"unsigned short int", ScalarType::UInt16},
-      {"uint16", ScalarType::UInt16},        {"uint16_t", ScalarType::UInt16},
-      {"int", ScalarType::Int32},            {"signed int", ScalarType::Int32},
-      {"int32", ScalarType::Int32},          {"int32_t", ScalarType::Int32},
-      {"uint", ScalarType::UInt32},          {"unsigned int", ScalarType::UInt32},
-      {"uint32", ScalarType::UInt32},        {"uint32_t", ScalarType::UInt32},
-      {"float", ScalarType::Float32},        {"double", ScalarType::Float64},
-  };
-  const std::string key = lower(trim(spelling));
-  for (const auto& [name, type] : kNames)
-    if (key == name) return type;
-  return std::nullopt;
-}
-
-struct NrrdHeader {
-  std::optional<ScalarType> type;
-  int dimension = 0;
-  std::optional<glm::ivec3> sizes;
-  std::optional<bool> bigEndian;
-  std::string encoding;
-  std::optional<glm::dvec3> spacings;
-  std::optional<glm::dvec3> directionLengths;
-  glm::bvec3 mirrored{false};  ///< axes whose space direction points down its world axis
-  std::optional<glm::dvec3> origin;
-  long long byteSkip = 0;
-  long long lineSkip = 0;
-  std::string dataFile;
-  std::size_t dataOffset = 0;  ///< where attached data starts
-};
-
-/// Parses "(a,b,c)".
-std::optional<glm::dvec3> parseVector(std::string_view s) {
-  const std::string t = trim(s);
-  if (t.size() < 2 || t.front() != '(' || t.back() != ')') return std::nullopt;
-  glm::dvec3 v;
-  std::size_t start = 1;
-  for (int a = 0; a < 3; ++a) {
-    const auto end = a < 2 ? t.find(',', start) : t.size() - 1;
-    if (end == std::string::npos) return std::nullopt;
-    if (!parseNumber(std::string_view(t).substr(start, end - start), v[a])) return std::nullopt;
-    start = end + 1;
-  }
-  return v;
-}
-
-/// Splits "(a,b,c) (d,e,f) ..." into its vectors' texts (spaces may appear inside the brackets).
-std::vector<std::string> splitVectors(std::string_view s) {
-  std::vector<std::string> parts;
-  std::string current;
-  int depth = 0;
-  for (char c : s) {
-    if (c == '(') ++depth;
-    if (depth == 0 && (c == ' ' || c == '\t')) {
-      if (!current.empty()) parts.push_back(current);
-      current.clear();
-      continue;
-    }
-    if (c != ' ' && c != '\t') current += c;
-    if (c == ')') --depth;
-  }
-  if (!current.empty()) parts.push_back(current);
-  return parts;
-}
-
-/// A header being read: the fields so far and the required ones seen.
-struct NrrdParse {
-  const fs::path& path;
-  NrrdHeader h;
-  bool sawEncoding = false;
-  bool sawDimension = false;
-
-  InputError bad(const std::string& field, const std::string& value, const std::string& expected) const {
-    return InputError(quoted(path) + ": bad '" + field + "' field '" + value + "' (expected " + expected + ")");
-  }
-};
-
-/// type, dimension, sizes, endian, encoding; false for other fields.
-bool readSampleField(NrrdParse& p, const std::string& field, const std::string& value) {
-  NrrdHeader& h = p.h;
-  if (field == "type") {
-    h.type = nrrdType(value);
-    if (!h.type)
-      throw p.bad(field, value,
-                  "one of uchar, signed char, short, ushort, int, uint, float, double or their "
-                  "uint8/int16/... spellings; 64-bit integers and 'block' are not supported");
-  } else if (field == "dimension") {
-    if (!parseNumber(value, h.dimension)) throw p.bad(field, value, "an integer");
-    if (h.dimension != 3) throw p.bad(field, value, "3: nyqvol loads scalar 3D volumes");
-    p.sawDimension = true;
-  } else if (field == "sizes") {
-    const auto words = splitWords(value);
-    glm::ivec3 s;
-    if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
-        !parseNumber(words[2], s.z) || s.x < 1 || s.y < 1 || s.z < 1)
-      throw p.bad(field, value, "3 positive integers");
-    h.sizes = s;
-  } else if (field == "endian") {
-    const std::string e = lower(value);
-    if (e == "little") h.bigEndian = false;
-    else if (e == "big") h.bigEndian = true;
-    else throw p.bad(field, value, "little or big");
-  } else if (field == "encoding") {
-    const std::string e = lower(value);
-    if (e == "raw") h.encoding = "raw";
-    else if (e == "gzip" || e == "gz") h.encoding = "gzip";
-    else
-      throw InputError(quoted(p.path) + ": unsupported encoding '" + value + "' (allowed: raw, gzip)");
-    p.sawEncoding = true;
-  } else {
-    return false;
-  }
-  return true;
-}
-
-void readSpaceDirections(NrrdParse& p, const std::string& field, const std::string& value) {
-  const auto parts = splitVectors(value);
-  if (parts.size() != 3) throw p.bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
-  glm::dvec3 lengths;
-  for (int a = 0; a < 3; ++a) {
-    const auto v = parseVector(parts[a]);
-    if (!v) throw p.bad(field, value, "3 vectors such as (1,0,0) (0,1,0) (0,0,1)");
-    const double len = glm::length(*v);
-    if (!std::isfinite(len) || !(len > 0.0)) throw p.bad(field, value, "non-zero finite vectors");
-    // A Volume built from a file has a diagonal transform: a rotation (or an axis swap)
-    // cannot be kept, so it is refused rather than dropped; a negative entry is kept as a
-    // mirrored axis.
-    constexpr double kAxisAlignedTolerance = 1e-9;  // relative; beyond rounding of printed values
-    for (int b = 0; b < 3; ++b)
-      if (b != a && std::abs((*v)[b]) > kAxisAlignedTolerance * len)
-        throw InputError(quoted(p.path) + ": 'space directions' " + value + " are not axis aligned (axis " +
-                         std::to_string(a) + " is " + parts[a] +
-                         "); only diagonal directions, positive or negative, are supported");
-    lengths[a] = len;
-    p.h.mirrored[a] = (*v)[a] < 0.0;
-  }
-  p.h.directionLengths = lengths;
-}
-
-/// spacings, space directions, space origin; false for other fields.
-bool readGeometryField(NrrdParse& p, const std::string& field, const std::string& value) {
-  if (field == "spacings") {
-    const auto words = splitWords(value);
-    glm::dvec3 s;
-    if (words.size() != 3 || !parseNumber(words[0], s.x) || !parseNumber(words[1], s.y) ||
-        !parseNumber(words[2], s.z) || !(s.x > 0 && s.y > 0 && s.z > 0) || !std::isfinite(s.x) ||
-        !std::isfinite(s.y) || !std::isfinite(s.z))
-      throw p.bad(field, value, "3 finite numbers > 0");
-    p.h.spacings = s;
-  } else if (field == "space directions") {
-    readSpaceDirections(p, field, value);
-  } else if (field == "space origin") {
-    const auto v = parseVector(value);
-    if (!v || !std::isfinite(v->x) || !std::isfinite(v->y) || !std::isfinite(v->z))
-      throw p.bad(field, value, "a vector such as (0,0,0)");
-    p.h.origin = *v;
-  } else {
-    return false;
-  }
-  return true;
-}
-
-/// Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector, list,
-/// time, ...) says an axis holds components or samples that are not a spatial axis.
-void checkKinds(const NrrdParse& p, const std::string& field, const std::string& value) {
-  const auto words = splitWords(value);
-  if (words.size() != 3) throw p.bad(field, value, "3 kinds, one per axis, such as 'domain domain domain'");
-  for (int a = 0; a < 3; ++a) {
-    const std::string k = lower(words[std::size_t(a)]);
-    if (k != "domain" && k != "space" && k != "none" && k != "???")
-      throw InputError(quoted(p.path) + ": 'kinds' field '" + value + "': axis " + std::to_string(a) + " is '" +
-                       words[std::size_t(a)] +
-                       "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
-  }
-}
-
-/// kinds, byte skip, line skip, data file. Other fields (centers, labels, units, space,
-/// measurement frame...) do not affect the samples of a scalar volume.
-void readLayoutField(NrrdParse& p, const std::string& field, const std::string& value) {
-  NrrdHeader& h = p.h;
-  if (field == "kinds") {
-    checkKinds(p, field, value);
-  } else if (field == "byte skip") {
-    if (!parseNumber(value, h.byteSkip) || h.byteSkip < -1) throw p.bad(field, value, "an integer >= -1");
-  } else if (field == "line skip") {
-    if (!parseNumber(value, h.lineSkip) || h.lineSkip < 0) throw p.bad(field, value, "an integer >= 0");
-  } else if (field == "data file" || field == "datafile") {
-    if (value.empty()) throw p.bad(field, value, "a file name");
-    if (value.rfind("LIST", 0) == 0 || splitWords(value).size() != 1)
-      throw InputError(quoted(p.path) + ": 'data file: " + value +
-                       "' names several files (LIST or a pattern); only a single data file is supported");
-    h.dataFile = value;
-  }
-}
-
-/// One header line (not the magic): a comment, a key/value pair or a field.
-void readHeaderLine(NrrdParse& p, const std::string& line) {
-  if (line[0] == '#') return;
-  if (line.find(":=") != std::string::npos) return;  // key/value pairs carry no geometry
-  const auto colon = line.find(':');
-  if (colon == std::string::npos)
-    throw InputError(quoted(p.path) + ": bad header line '" + line + "' (expected 'field: value')");
-  const std::string field = lower(trim(std::string_view(line).substr(0, colon)));
-  const std::string value = trim(std::string_view(line).substr(colon + 1));
-  if (!readSampleField(p, field, value) && !readGeometryField(p, field, value)) readLayoutField(p, field, value);
-}
-
-/// The required fields, and the combinations a reader cannot use.
-void checkRequiredFields(NrrdParse& p) {
-  NrrdHeader& h = p.h;
-  const std::string name = quoted(p.path);
-  if (!h.type) throw InputError(name + ": missing required field 'type'");
-  if (!p.sawDimension) throw InputError(name + ": missing required field 'dimension'");
-  if (!h.sizes) throw InputError(name + ": missing required field 'sizes'");
-  if (!p.sawEncoding) throw InputError(name + ": missing required field 'encoding'");
-  if (!h.bigEndian) {
-    if (scalarTypeSize(*h.type) > 1)
-      throw InputError(name + ": missing required field 'endian' (needed for " + std::string(toString(*h.type)) +
-                       " data)");
-    h.bigEndian = false;
-  }
-  if (h.encoding == "gzip" && h.byteSkip == -1)
-    throw InputError(name + ": 'byte skip: -1' is only allowed with raw encoding");
-}
-
-NrrdHeader parseNrrdHeader(const fs::path& path, const std::string& text) {
-  NrrdParse p{path, {}};
-  std::size_t pos = 0;
-  bool first = true;
-  while (pos < text.size()) {
-    auto end = text.find('\n', pos);
-    const bool lastLine = end == std::string::npos;
-    if (lastLine) end = text.size();
-    std::string line = text.substr(pos, end - pos);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    pos = lastLine ? text.size() : end + 1;
-
-    if (first) {
-      first = false;
-      if (line.size() != 8 || line.compare(0, 7, "NRRD000") != 0 || !std::isdigit((unsigned char)line[7]))
-        throw InputError(quoted(path) + ": not a NRRD file (the first line must be the magic NRRD000x)");
-      continue;
-    }
-    if (line.empty()) break;  // the blank line that ends an attached header
-    readHeaderLine(p, line);
-  }
-  p.h.dataOffset = pos;
-  checkRequiredFields(p);
-  return p.h;
-}
-
-struct InflateStream {
-  z_stream zs{};
-  bool ready = false;
-  ~InflateStream() {
-    if (ready) inflateEnd(&zs);
-  }
-};
-
-/// Deflate expands at most 1032:1 (a 258-byte match coded in 2 bits at best), so a header that
-/// asks more of the compressed bytes at hand is wrong; checking first keeps a tiny file from
-/// making us allocate whatever its header claims.
-constexpr std::uint64_t kMaxDeflateRatio = 1032;
-
-/// Inflates a gzip stream into exactly expected bytes.
-std::string gunzip(const fs::path& path, std::string_view in, std::uint64_t expected) {
-  if (expected > kMaxDeflateRatio * std::uint64_t(in.size()) + 64)
-    throw InputError(quoted(path) + ": gzip data of " + std::to_string(in.size()) + " bytes cannot hold the " +
-                     std::to_string(expected) + " bytes the header's sizes and type need (truncated, or wrong sizes)");
-  InflateStream s;
-  if (inflateInit2(&s.zs, 16 + MAX_WBITS) != Z_OK) throw InputError(quoted(path) + ": cannot start zlib");
-  s.ready = true;
-  std::string out(expected, '\0');
-  std::size_t produced = 0;
-  std::size_t consumed = 0;
-  char scratch[4096];
-  while (true) {
-    if (s.zs.avail_in == 0 && consumed < in.size()) {
-      const std::size_t chunk = std::min<std::size_t>(in.size() - consumed, UINT_MAX);
-      s.zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + consumed));
-      s.zs.avail_in = uInt(chunk);
-      consumed += chunk;
-    }
-    const bool full = produced == expected;
-    s.zs.next_out = reinterpret_cast<Bytef*>(full ? scratch : out.data() + produced);
-    s.zs.avail_out = full ? uInt(sizeof scratch) : uInt(std::min<std::size_t>(expected - produced, UINT_MAX));
-    const uInt before = s.zs.avail_out;
-    const int ret = inflate(&s.zs, Z_NO_FLUSH);
-    const std::size_t got = before - s.zs.avail_out;
-    if (full && got > 0)
-      throw InputError(quoted(path) + ": gzip data holds more than the expected " + std::to_string(expected) +
-                       " bytes (check sizes and type)");
-    produced += full ? 0 : got;
-    if (ret == Z_STREAM_END) break;
-    if (ret == Z_OK) continue;
-    if (ret == Z_BUF_ERROR && s.zs.avail_in == 0 && consumed == in.size())
-      throw InputError(quoted(path) + ": gzip stream cut short (" + std::to_string(produced) + " of " +
-                       std::to_string(expected) + " bytes decompressed)");
-    if (ret == Z_BUF_ERROR) continue;
-    throw InputError(quoted(path) + ": gzip data is corrupt (" + (s.zs.msg ? s.zs.msg : "zlib error " + std::to_string(ret)) + ")");
-  }
-  if (produced != expected)
-    throw InputError(quoted(path) + ": gzip data holds " + std::to_string(produced) + " bytes, expected " +
-                     std::to_string(expected));
-  return out;
-}
-
-/// Bytes read at a time while looking for the end of a NRRD header or the lines a 'line skip' skips.
-constexpr std::uint64_t kScanChunkBytes = 64 * 1024;
-
-/// The start of a NRRD file up to and including the blank line that ends an attached header, or
-/// the whole file where there is none (a detached header). The magic is checked on the first 8
-/// bytes before anything else is read, and the header is read in chunks so that finding it does
-/// not read a large attached payload; a header longer than kMaxTextFileBytes is refused.
-std::string readNrrdHeaderText(const InputFile& file) {
-  const fs::path& path = file.path();
-  std::string text = file.read(0, std::min<std::uint64_t>(file.size(), 8));
-  if (text.size() < 8 || text.compare(0, 7, "NRRD000") != 0 || !std::isdigit((unsigned char)text[7]))
-    throw InputError(quoted(path) + ": not a NRRD file (the first line must be the magic NRRD000x)");
-  while (text.size() < file.size()) {
-    const std::size_t searchFrom = text.size() < 2 ? 0 : text.size() - 2;
-    if (text.size() > kMaxTextFileBytes)
-      throw InputError(quoted(path) + ": header longer than " + std::to_string(kMaxTextFileBytes) +
-                       " bytes (no blank line ends it)");
-    text += file.read(text.size(), std::min<std::uint64_t>(kScanChunkBytes, file.size() - text.size()));
-    if (text.find("\n\n", searchFrom) != std::string::npos || text.find("\n\r\n", searchFrom) != std::string::npos)
-      break;
-  }
-  return text;
-}
-
-/// A detached header's data file. Relative names resolve against the header's folder and, once
-/// symlinks and ../ are resolved, must stay inside it; absolute names are refused too, unless the
-/// caller allows data outside the folder (a header is often downloaded with its data, and should
-/// not make us read whatever file it names).
-fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside) {
-  const fs::path named(name);
-  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
-  const fs::path resolved = named.is_absolute() ? named : folder / named;
-  if (allowOutside) return resolved;
-  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
-  if (named.is_absolute())
-    throw InputError(quoted(header) + ": 'data file: " + name + "' is an absolute path, outside the header's folder" +
-                     advice);
-  std::error_code ec;
-  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
-  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": 'data file: " + name + "': cannot resolve (" + ec.message() + ")");
-  const fs::path inside = target.lexically_relative(base);
-  if (inside.empty() || inside == "." || *inside.begin() == "..")
-    throw InputError(quoted(header) + ": 'data file: " + name + "' resolves to " + quoted(target) +
-                     ", outside the header's folder " + quoted(base) + advice);
-  return resolved;
-}
-
-/// Where the payload starts once 'line skip' lines are skipped (at most kMaxTextFileBytes of them).
-std::uint64_t skipLines(const InputFile& file, std::uint64_t start, long long lines) {
-  const fs::path& path = file.path();
-  std::uint64_t pos = start;
-  for (long long seen = 0; seen < lines;) {
-    if (pos >= file.size())
-      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips past the end");
-    if (pos - start > kMaxTextFileBytes)
-      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips more than " +
-                       std::to_string(kMaxTextFileBytes) + " bytes");
-    const std::string chunk = file.read(pos, std::min<std::uint64_t>(kScanChunkBytes, file.size() - pos));
-    std::size_t used = chunk.size();
-    for (std::size_t i = 0; i < chunk.size(); ++i)
-      if (chunk[i] == '\n' && ++seen == lines) {
-        used = i + 1;
-        break;
-      }
-    pos += used;
-  }
-  return pos;
-}
-
-/// The voxel bytes of a NRRD payload starting at offset in file: skips applied, gzip inflated,
-/// exactly the bytes the sizes and type need. Sizes are checked before reading and only the
-/// bytes needed are read (a raw payload with 'byte skip: -1' reads just its tail).
-std::string readNrrdPayload(const InputFile& file, std::uint64_t offset, const NrrdHeader& h) {
-  const fs::path& path = file.path();
-  const glm::ivec3 dims = *h.sizes;
-  const ScalarType type = *h.type;
-  const std::uint64_t expected = checkedByteCount(path, dims, type);
-  const std::uint64_t start = skipLines(file, std::min(offset, file.size()), h.lineSkip);
-  const std::uint64_t remaining = file.size() - start;
-  if (h.encoding == "gzip") {
-    const std::uint64_t skip = std::uint64_t(h.byteSkip);
-    if (skip > std::numeric_limits<std::uint64_t>::max() - expected)
-      throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' is too large");
-    const std::uint64_t wanted = expected + skip;
-    // Deflate grows incompressible data by a few bytes per 16 KiB block; 1/64 plus 64 KiB is far
-    // beyond any encoder's overhead, so a payload larger than that is not this header's data.
-    const std::uint64_t cap = wanted + std::min(wanted / 64 + 65536, std::numeric_limits<std::uint64_t>::max() - wanted);
-    if (remaining > cap)
-      throw InputError(quoted(path) + ": gzip data of " + std::to_string(remaining) + " bytes is far more than a " +
-                       "stream of the " + std::to_string(wanted) + " bytes the header's sizes and type need (check sizes and type)");
-    std::string inflated = gunzip(path, file.read(start, remaining), wanted);
-    inflated.erase(0, std::size_t(skip));
-    return inflated;
-  }
-  if (h.byteSkip == -1) {
-    // -1: the data are the last bytes of the file, whatever precedes them.
-    if (remaining < expected) throw InputError(sizeProblem(path, remaining, expected, dims, type, "data holds "));
-    return file.read(file.size() - expected, expected);
-  }
-  const std::uint64_t skip = std::uint64_t(h.byteSkip);
-  if (remaining < skip)
-    throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(h.byteSkip) + "' skips past the end");
-  if (remaining - skip != expected)
-    throw InputError(sizeProblem(path, remaining - skip, expected, dims, type, "data holds "));
-  return file.read(start + skip, expected);
-}
-
-/// Reverses the x-fastest array along axis: the file's last voxel along it becomes voxel 0.
-void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis) {
-  const std::size_t nx = std::size_t(dims.x), ny = std::size_t(dims.y);
-  auto at = [&](int i, int j, int k) { return (std::size_t(k) * ny + std::size_t(j)) * nx + std::size_t(i); };
-  for (int k = 0; k < dims.z; ++k)
-    for (int j = 0; j < dims.y; ++j)
-      for (int i = 0; i < dims.x; ++i) {
-        glm::ivec3 m(i, j, k);
-        m[axis] = dims[axis] - 1 - m[axis];
-        const std::size_t a = at(i, j, k), b = at(m.x, m.y, m.z);
-        if (a < b) std::swap(values[a], values[b]);
-      }
-}
-
-Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
-  const InputFile file(path);
-  const std::string text = readNrrdHeaderText(file);
-  const NrrdHeader h = parseNrrdHeader(path, text);
-  const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
-
-  std::string data;
-  fs::path dataPath;
-  if (!h.dataFile.empty()) {
-    dataPath = resolveDataFile(path, h.dataFile, options.allowDataOutsideHeaderFolder);
-    std::optional<InputFile> dataFile;
-    try {
-      dataFile.emplace(dataPath);
-    } catch (const InputError& e) {
-      throw InputError(quoted(path) + ": data file: " + e.what());
-    }
-    data = readNrrdPayload(*dataFile, 0, h);
-  } else if (detachedHeader) {
-    throw InputError(quoted(path) + ": detached header without a 'data file' field");
-  } else {
-    data = readNrrdPayload(file, h.dataOffset, h);
-  }
-
-  const glm::ivec3 dims = *h.sizes;
-  std::vector<float> values = decodeVoxels(path, data.data(), dims, *h.type, *h.bigEndian);
-  data = std::string();
-  requireFinite(values, dims, path);  // before mirroring, so the voxel named is the file's
-  glm::dvec3 spacing(1.0);
-  if (h.spacings) spacing = *h.spacings;
-  if (h.directionLengths) spacing = *h.directionLengths;
-  if (options.spacing) spacing = *options.spacing;
-  glm::dvec3 origin = options.origin ? *options.origin : h.origin.value_or(glm::dvec3(0.0));
-  for (int a = 0; a < 3; ++a)
-    if (h.mirrored[a]) {
-      mirrorAxis(values, dims, a);
-      origin[a] -= double(dims[a] - 1) * spacing[a];
-    }
-  const Volume volume = denseFromFile(path, dims, std::move(values), spacing, origin);
-  if (dataPath.empty()) return volume;
-  auto withData = std::make_shared<VolumeData>(volume.data());
-  withData->dataFilePath = dataPath;
-  return Volume(std::move(withData));
 }
 
 template <typename GridT>
@@ -899,7 +476,20 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
     throw InputError(quoted(path) + ": grid '" + (base ? clipped(base->getName()) : std::string()) + "' of type '" +
                      (base ? clipped(base->type()) : std::string("?")) + "' cannot be converted to float (the file has: " +
                      gridList(infos) + ")");
-  return volumeFromGrid(grid, path.stem().string(), std::nullopt, path, std::move(infos));
+  // A level set holds signed distances of a narrow band, not densities: rendered as they are, the
+  // outside (positive distances) would be the dense part. It becomes the fog volume of its inside.
+  std::string note;
+  if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
+    const float band = grid->background();
+    if (!std::isfinite(band) || !(band > 0.0f))
+      throw InputError(quoted(path) + ": grid '" + clipped(grid->getName()) + "' is a level set with background " +
+                       numberText(band) + " (its narrow band's half width must be finite and > 0)");
+    openvdb::tools::sdfToFogVolume(*grid);
+    note = "level set (signed distances) converted to a fog volume: 0 outside, rising to 1 at " + numberText(band) +
+           " world units inside the surface";
+  }
+  const Volume volume = volumeFromGrid(grid, path.stem().string(), std::nullopt, path, std::move(infos));
+  return note.empty() ? volume : withLoadNote(volume, note);
 }
 
 /// The domain box as a dense x-fastest float array.
@@ -1001,9 +591,12 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   const std::string ext = lower(path.extension().string());
   const bool vdb = ext == ".vdb";
   const bool nrrd = ext == ".nrrd" || ext == ".nhdr";
+  const bool nifti = isNiftiName(path);
   checkRawOptions(options);
   checkPlacementOptions(options);
-  if ((vdb || nrrd) && (options.rawDims || options.rawType))
+  if (options.frame && !nifti)
+    throw std::invalid_argument(quoted(path) + ": a frame applies to 4D NIfTI files (.nii, .nii.gz) only");
+  if ((vdb || nrrd || nifti) && (options.rawDims || options.rawType))
     throw std::invalid_argument(quoted(path) + ": raw dims and type apply to raw files only (this is a " + ext +
                                 " file, which carries its own)");
   if (!vdb && !options.gridName.empty())
@@ -1016,6 +609,7 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   // regular file before reading it.
   if (vdb) return loadVdb(path, options);
   if (nrrd) return loadNrrd(path, options);
+  if (nifti) return loadNifti(path, options);
   return loadRaw(path, options);
 }
 

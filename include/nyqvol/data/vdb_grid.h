@@ -21,6 +21,7 @@ struct VolumeData {
   std::filesystem::path sourcePath;
   std::filesystem::path dataFilePath;  ///< a detached header's data file (.nhdr), else empty
   std::vector<GridInfo> gridsInFile;
+  std::string loadNote;  ///< see Volume::loadNote()
   glm::ivec3 indexMin{0};
   glm::ivec3 dims{1};
   glm::dmat4 indexToWorld{1.0};

@@ -59,6 +59,9 @@ struct LoadOptions {
   /// NRRD: read a detached header's 'data file' even when it lies outside the header's folder (an
   /// absolute path, a ../ escape, a symlink out); by default such a header is refused.
   bool allowDataOutsideHeaderFolder = false;
+  /// NIfTI: the frame (volume along the 4th axis, from 0) to load from a 4D file; a 4D file with
+  /// more than one frame is refused without it.
+  std::optional<int> frame;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -80,6 +83,10 @@ class Volume {
   const std::filesystem::path& dataFilePath() const;
   /// Grids the source .vdb file holds (empty for other sources).
   const std::vector<GridInfo>& gridsInFile() const;
+  /// What loading did to the file's values or chose among them, for `nyqvol info` ("level set
+  /// converted to a fog volume", "NIfTI frame 2 of 5", "NIfTI scl_slope 2 and scl_inter 1
+  /// applied"); empty when the stored values are used as they are.
+  const std::string& loadNote() const;
 
   /// Index of the first voxel of the domain box.
   glm::ivec3 indexMin() const;
@@ -108,12 +115,15 @@ class Volume {
   std::shared_ptr<const VolumeData> mData;
 };
 
-/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, otherwise raw.
+/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, otherwise raw.
 ///
 /// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
 /// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its
 /// voxels are stored in reverse order with the origin moved to the file's last voxel, so every
-/// sample keeps the world position the header gives it and the spacing stays positive.
+/// sample keeps the world position the header gives it and the spacing stays positive; a NIfTI
+/// axis with a negative sform/qform direction is mirrored the same way. A level-set .vdb grid
+/// (signed distances) is converted to a fog volume (openvdb::tools::sdfToFogVolume: 0 outside,
+/// rising to 1 inside the surface) and loadNote() says so.
 /// @throw InputError naming the file and the problem (missing, not a regular file, truncated, bad
 ///        header, rotated directions, non-spatial kinds, NaN or out-of-float-range voxel, ...)
 /// @throw std::invalid_argument for contradictory options (also raw dims or type that contradict the name).

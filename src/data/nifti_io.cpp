@@ -1,0 +1,194 @@
+// NIfTI-1 and NIfTI-2 volumes through libnifti (Debian libnifti2-dev): .nii and .nii.gz.
+#include "data/readers.h"
+
+#include <nyqvol/core/io.h>
+
+extern "C" {
+#include <nifti2_io.h>
+}
+
+#include <glm/glm.hpp>
+
+#include <climits>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <string>
+
+namespace nyqvol::readers {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct NiftiImageFree {
+  void operator()(nifti_image* nim) const { nifti_image_free(nim); }
+};
+using NiftiImage = std::unique_ptr<nifti_image, NiftiImageFree>;
+
+/// libnifti reports its problems on stderr at debug level 1; the messages it would print are
+/// replaced by our one-line errors, so it is quiet.
+void quietNifti() {
+  static std::once_flag once;
+  std::call_once(once, [] { nifti_set_debug_level(0); });
+}
+
+std::optional<ScalarType> niftiType(int datatype) {
+  switch (datatype) {
+    case DT_UINT8: return ScalarType::UInt8;
+    case DT_INT8: return ScalarType::Int8;
+    case DT_UINT16: return ScalarType::UInt16;
+    case DT_INT16: return ScalarType::Int16;
+    case DT_UINT32: return ScalarType::UInt32;
+    case DT_INT32: return ScalarType::Int32;
+    case DT_FLOAT32: return ScalarType::Float32;
+    case DT_FLOAT64: return ScalarType::Float64;
+    default: return std::nullopt;
+  }
+}
+
+/// libnifti's row-major matrix as glm's column vectors.
+glm::dmat4 toGlm(const nifti_dmat44& m) {
+  glm::dmat4 g(1.0);
+  for (int row = 0; row < 4; ++row)
+    for (int col = 0; col < 4; ++col) g[col][row] = m.m[row][col];
+  return g;
+}
+
+/// Deflate expands at most 1032:1, so a .nii.gz whose header asks more of its bytes is refused
+/// before anything is allocated.
+constexpr std::uint64_t kMaxDeflateRatio = 1032;
+
+/// nifti_image::byteorder of big-endian files (libnifti's MSB_FIRST, which its header keeps to itself).
+constexpr int kMsbFirst = 2;
+
+}  // namespace
+
+bool isNiftiName(const fs::path& path) {
+  const std::string name = lower(path.filename().string());
+  auto endsWith = [&](const std::string& tail) {
+    return name.size() > tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0;
+  };
+  return endsWith(".nii") || endsWith(".nii.gz");
+}
+
+Volume loadNifti(const fs::path& path, const LoadOptions& options) {
+  quietNifti();
+  // Refuses what is missing, a folder or a special file (a FIFO would block libnifti) by name;
+  // libnifti then opens the file by its name, since it chooses the format by the extension.
+  const InputFile file(path);
+  const bool gz = lower(path.extension().string()) == ".gz";
+  NiftiImage header(nifti_image_read(path.c_str(), 0));
+  if (!header)
+    throw InputError(quoted(path) + ": not a NIfTI-1 or NIfTI-2 file, or its header is damaged (bad magic, sizes or "
+                     "datatype)");
+  const nifti_image& h = *header;
+  for (int a = 5; a <= 7; ++a)
+    if (h.ndim >= a && h.dim[a] > 1)
+      throw InputError(quoted(path) + ": " + std::to_string(h.ndim) + "-dimensional data (dim[" + std::to_string(a) +
+                       "] is " + std::to_string(h.dim[a]) + "); nyqvol loads 3D volumes and frames of 4D files");
+  const std::int64_t n[4] = {h.nx, h.ny, h.nz, h.ndim >= 4 ? h.nt : 1};
+  for (std::int64_t v : n)
+    if (v < 1 || v > INT_MAX)
+      throw InputError(quoted(path) + ": sizes " + std::to_string(n[0]) + " " + std::to_string(n[1]) + " " +
+                       std::to_string(n[2]) + " " + std::to_string(n[3]) + " out of range (1 to " +
+                       std::to_string(INT_MAX) + " per axis)");
+  const glm::ivec3 dims{int(n[0]), int(n[1]), int(n[2])};
+  const std::int64_t frames = n[3];
+  const std::optional<ScalarType> type = niftiType(h.datatype);
+  if (!type)
+    throw InputError(quoted(path) + ": datatype " + nifti_datatype_string(h.datatype) +
+                     " is not supported (allowed: scalar uint8, int8, uint16, int16, uint32, int32, float32, float64)");
+
+  int frame = 0;
+  if (options.frame) {
+    if (*options.frame < 0 || *options.frame >= frames)
+      throw InputError(quoted(path) + ": frame " + std::to_string(*options.frame) + " does not exist (the file holds " +
+                       std::to_string(frames) + (frames == 1 ? " frame: 0)" : " frames: 0 to " + std::to_string(frames - 1) + ")"));
+    frame = *options.frame;
+  } else if (frames > 1) {
+    throw InputError(quoted(path) + ": a 4D file of " + std::to_string(frames) +
+                     " frames: choose one with --frame N (0 to " + std::to_string(frames - 1) + ")");
+  }
+
+  // Sizes against the file before libnifti allocates what the header claims.
+  const std::uint64_t frameBytes = checkedByteCount(path, dims, *type);
+  std::uint64_t allBytes = 0;
+  if (__builtin_mul_overflow(frameBytes, std::uint64_t(frames), &allBytes))
+    throw InputError(quoted(path) + ": " + std::to_string(frames) + " frames of " + dimsText(dims) +
+                     " need more than 2^64 bytes");
+  if (gz) {
+    if (frameBytes > kMaxDeflateRatio * file.size() + 64)
+      throw InputError(quoted(path) + ": gzip data of " + std::to_string(file.size()) + " bytes cannot hold the " +
+                       std::to_string(frameBytes) + " bytes a frame of the header's sizes and datatype needs (truncated, "
+                       "or wrong sizes)");
+  } else {
+    const std::uint64_t offset = h.iname_offset > 0 ? std::uint64_t(h.iname_offset) : 0;
+    if (offset > file.size() || file.size() - offset < allBytes)
+      throw InputError(quoted(path) + ": truncated: " +
+                       std::to_string(file.size() > offset ? file.size() - offset : 0) + " bytes of voxel data after offset " +
+                       std::to_string(offset) + ", expected " + std::to_string(allBytes) + " for " +
+                       std::to_string(frames) + " x " + dimsText(dims) + " " + std::string(toString(*type)));
+  }
+
+  // The voxels are read here rather than by nifti_image_load(), which silently replaces NaN and
+  // infinite floats by 0: such files are refused by name, as every reader does.
+  std::string bytes(frameBytes, '\0');
+  {
+    znzFile in = znzopen(path.c_str(), "rb", gz ? 1 : 0);
+    if (znz_isnull(in)) throw InputError(quoted(path) + ": cannot open the voxel data");
+    const std::uint64_t at = std::uint64_t(h.iname_offset) + std::uint64_t(frame) * frameBytes;
+    // fseek answers 0, gzseek the new offset; both -1 on failure.
+    const bool placed = znzseek(in, znz_off_t(at), SEEK_SET) != -1;
+    const std::size_t got = placed ? znzread(bytes.data(), 1, bytes.size(), in) : 0;
+    znzclose(in);
+    if (!placed || got != bytes.size())
+      throw InputError(quoted(path) + ": truncated: the voxels of frame " + std::to_string(frame) + " end early" +
+                       (gz ? " (gzip stream cut short or corrupt)" : ""));
+  }
+  std::vector<float> values = decodeVoxels(path, bytes.data(), dims, *type, h.byteorder == kMsbFirst);
+  bytes = std::string();
+
+  std::string note;
+  if (frames > 1) note = "NIfTI frame " + std::to_string(frame) + " of " + std::to_string(frames) + " (0 to " +
+                         std::to_string(frames - 1) + ")";
+  // scl_slope 0 means "no scaling" (NIfTI-1 standard); otherwise value = slope * stored + inter.
+  const double slope = h.scl_slope, inter = h.scl_inter;
+  if (slope != 0.0 && !(slope == 1.0 && inter == 0.0)) {
+    if (!std::isfinite(slope) || !std::isfinite(inter))
+      throw InputError(quoted(path) + ": scl_slope " + numberText(slope) + " and scl_inter " + numberText(inter) +
+                       " must be finite");
+    requireFinite(values, dims, path);  // the stored voxel, before scaling hides it
+    constexpr double kFloatMax = double(std::numeric_limits<float>::max());
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      const double v = slope * double(values[i]) + inter;
+      if (!(std::abs(v) <= kFloatMax))
+        throw InputError(quoted(path) + ": voxel " + std::to_string(i) + " scaled by scl_slope " + numberText(slope) +
+                         " and scl_inter " + numberText(inter) + " is " + numberText(v) + ", beyond the float range");
+      values[i] = float(v);
+    }
+    note += std::string(note.empty() ? "" : "; ") + "NIfTI scl_slope " + numberText(slope) + " and scl_inter " +
+            numberText(inter) + " applied";
+  }
+  requireFinite(values, dims, path);
+
+  // NIfTI's own order of preference: the sform where its code is set, else the qform (which
+  // libnifti builds from pixdim alone when qform_code is 0).
+  const bool sform = h.sform_code > 0;
+  const glm::dmat4 m = toGlm(sform ? h.sto_xyz : h.qto_xyz);
+  AxisPlacement placement =
+      axisPlacement(path, m, dims, sform ? "the sform (srow_x/y/z)" : h.qform_code > 0 ? "the qform" : "pixdim");
+  for (int a = 0; a < 3; ++a)
+    if (placement.mirrored[a]) mirrorAxis(values, dims, a);
+  if (options.spacing) {
+    placement.spacing = *options.spacing;
+    for (int a = 0; a < 3; ++a)
+      if (placement.mirrored[a]) placement.origin[a] = m[3][a] - double(dims[a] - 1) * placement.spacing[a];
+  }
+  if (options.origin) placement.origin = *options.origin;
+  Volume volume = denseFromFile(path, dims, std::move(values), placement.spacing, placement.origin);
+  return note.empty() ? volume : withLoadNote(volume, note);
+}
+
+}  // namespace nyqvol::readers

@@ -1,0 +1,467 @@
+// NRRD volumes (.nrrd, .nhdr) through Teem's nrrd library (Debian libteem-dev).
+//
+// Teem parses the header and decodes every encoding it has (raw, ascii, hex, gzip, bzip2). The
+// guarantees Teem does not give are kept here, before it reads any data: the header is found
+// in bounded chunks after a magic check; a detached header's 'data file' is resolved and checked
+// (inside the header's folder unless allowed, a regular file: Teem would open a FIFO and block)
+// before Teem sees it, and Teem then reads that very file through its /proc/self/fd name; the
+// sizes are checked against the bytes the file has (a tiny file must not make us allocate what a
+// header claims); Teem's biff messages become one-line InputErrors naming the file and field.
+#include "data/readers.h"
+
+#include <nyqvol/core/io.h>
+
+#include <teem/biff.h>
+#include <teem/nrrd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <string_view>
+
+namespace nyqvol::readers {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Bytes read at a time while looking for the end of a NRRD header or the lines a 'line skip' skips.
+constexpr std::uint64_t kScanChunkBytes = 64 * 1024;
+
+/// The start of a NRRD file up to and including the blank line that ends an attached header, or
+/// the whole file where there is none (a detached header). The magic is checked on the first 8
+/// bytes before anything else is read, and the header is read in chunks so that finding it does
+/// not read a large attached payload; a header longer than kMaxTextFileBytes is refused.
+std::string readNrrdHeaderText(const InputFile& file) {
+  const fs::path& path = file.path();
+  std::string text = file.read(0, std::min<std::uint64_t>(file.size(), 8));
+  if (text.size() < 8 || text.compare(0, 7, "NRRD000") != 0 || !std::isdigit((unsigned char)text[7]))
+    throw InputError(quoted(path) + ": not a NRRD file (the first line must be the magic NRRD000x)");
+  while (text.size() < file.size()) {
+    const std::size_t searchFrom = text.size() < 2 ? 0 : text.size() - 2;
+    if (text.size() > kMaxTextFileBytes)
+      throw InputError(quoted(path) + ": header longer than " + std::to_string(kMaxTextFileBytes) +
+                       " bytes (no blank line ends it)");
+    text += file.read(text.size(), std::min<std::uint64_t>(kScanChunkBytes, file.size() - text.size()));
+    if (text.find("\n\n", searchFrom) != std::string::npos || text.find("\n\r\n", searchFrom) != std::string::npos)
+      break;
+  }
+  return text;
+}
+
+/// A detached header's data file. Relative names resolve against the header's folder and, once
+/// symlinks and ../ are resolved, must stay inside it; absolute names are refused too, unless the
+/// caller allows data outside the folder (a header is often downloaded with its data, and should
+/// not make us read whatever file it names).
+fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside) {
+  const fs::path named(name);
+  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
+  const fs::path resolved = named.is_absolute() ? named : folder / named;
+  if (allowOutside) return resolved;
+  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
+  if (named.is_absolute())
+    throw InputError(quoted(header) + ": 'data file: " + name + "' is an absolute path, outside the header's folder" +
+                     advice);
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
+  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": 'data file: " + name + "': cannot resolve (" + ec.message() + ")");
+  const fs::path inside = target.lexically_relative(base);
+  if (inside.empty() || inside == "." || *inside.begin() == "..")
+    throw InputError(quoted(header) + ": 'data file: " + name + "' resolves to " + quoted(target) +
+                     ", outside the header's folder " + quoted(base) + advice);
+  return resolved;
+}
+
+/// Where the payload starts once 'line skip' lines are skipped (at most kMaxTextFileBytes of them).
+std::uint64_t skipLines(const InputFile& file, std::uint64_t start, long long lines) {
+  const fs::path& path = file.path();
+  std::uint64_t pos = start;
+  for (long long seen = 0; seen < lines;) {
+    if (pos >= file.size())
+      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips past the end");
+    if (pos - start > kMaxTextFileBytes)
+      throw InputError(quoted(path) + ": 'line skip: " + std::to_string(lines) + "' skips more than " +
+                       std::to_string(kMaxTextFileBytes) + " bytes");
+    const std::string chunk = file.read(pos, std::min<std::uint64_t>(kScanChunkBytes, file.size() - pos));
+    std::size_t used = chunk.size();
+    for (std::size_t i = 0; i < chunk.size(); ++i)
+      if (chunk[i] == '\n' && ++seen == lines) {
+        used = i + 1;
+        break;
+      }
+    pos += used;
+  }
+  return pos;
+}
+
+
+/// What the reader needs to know of a header's text before Teem parses it.
+struct HeaderScan {
+  std::size_t end = 0;    ///< bytes up to and including the blank line (all of the text when none)
+  std::size_t lines = 0;  ///< lines in those bytes (what a 'line skip' skips to reach attached data)
+  std::optional<std::string> dataFile;  ///< the 'data file' value
+  /// The header for Teem: without 'data file' (opened only once checked) and, with
+  /// withoutLineSkip, without 'line skip' (set anew for the data pass).
+  std::string teemHeader;
+  std::string teemHeaderWithoutLineSkip;
+};
+
+std::string trimmed(std::string_view s) {
+  const auto first = s.find_first_not_of(" \t\r");
+  if (first == std::string_view::npos) return {};
+  const auto last = s.find_last_not_of(" \t\r");
+  return std::string(s.substr(first, last - first + 1));
+}
+
+/// Splits the header into lines and finds the fields the reader must handle itself. Fields are
+/// "name: value"; comments (#) and key/value pairs (:=) are passed on untouched.
+HeaderScan scanHeader(const fs::path& path, const std::string& text) {
+  HeaderScan scan;
+  std::size_t pos = 0;
+  bool first = true;
+  bool sawSpace = false, sawSpaceField = false;
+  std::string rest, restWithoutLineSkip, magic;
+  while (pos < text.size()) {
+    auto end = text.find('\n', pos);
+    const bool lastLine = end == std::string::npos;
+    if (lastLine) end = text.size();
+    const std::string line = text.substr(pos, end - pos);
+    pos = lastLine ? text.size() : end + 1;
+    ++scan.lines;
+    const std::string content = trimmed(line);
+    if (first) {
+      first = false;
+      magic = line + "\n";
+      continue;
+    }
+    if (line.empty() || line == "\r") break;  // the blank line that ends an attached header
+    std::string field;
+    if (content[0] != '#' && content.find(":=") == std::string::npos) {
+      const auto colon = content.find(':');
+      if (colon != std::string::npos) field = lower(trimmed(std::string_view(content).substr(0, colon)));
+    }
+    if (field == "data file" || field == "datafile") {
+      const std::string value = trimmed(std::string_view(content).substr(content.find(':') + 1));
+      if (value.empty()) throw InputError(quoted(path) + ": bad 'data file' field '' (expected a file name)");
+      std::istringstream words(value);
+      std::string word, second;
+      words >> word >> second;
+      if (value.rfind("LIST", 0) == 0 || !second.empty())
+        throw InputError(quoted(path) + ": 'data file: " + value +
+                         "' names several files (LIST or a pattern); only a single data file is supported");
+      scan.dataFile = value;
+      continue;
+    }
+    if (field == "space" || field == "space dimension") sawSpaceField = true;
+    if (field == "space directions" || field == "space origin") sawSpace = true;
+    rest += line + "\n";
+    if (field != "line skip" && field != "lineskip") restWithoutLineSkip += line + "\n";
+  }
+  scan.end = std::min(pos, text.size());
+  // Teem wants 'space' or 'space dimension' before 'space directions' and 'space origin'; nyqvol
+  // has always taken them without (a 3D world space is the only one it loads), so it says so.
+  const std::string space = sawSpace && !sawSpaceField ? "space dimension: 3\n" : "";
+  scan.teemHeader = magic + space + rest;
+  scan.teemHeaderWithoutLineSkip = magic + space + restWithoutLineSkip;
+  return scan;
+}
+
+struct TeemNrrd {
+  Nrrd* nrrd = nrrdNew();
+  ~TeemNrrd() { nrrdNuke(nrrd); }
+};
+struct TeemIo {
+  NrrdIoState* nio = nrrdIoStateNew();
+  ~TeemIo() { nrrdIoStateNix(nio); }
+};
+
+/// Teem's accumulated biff message ("[nrrd] fn: text" lines), taken and cleared.
+std::string takeBiff() {
+  char* e = biffGetDone(NRRD);
+  std::string s = e ? e : "";
+  std::free(e);
+  return s;
+}
+
+/// One line from a biff message: the innermost explanation, and the header field it concerns
+/// where Teem says so ("trouble parsing sizes info", "_nrrdFieldCheck_kinds", ...).
+struct TeemProblem {
+  std::string field;
+  std::string detail;
+  bool parsing = false;  ///< a field's text could not be parsed (else a check after parsing failed)
+};
+
+TeemProblem teemProblem(const std::string& biff) {
+  TeemProblem p;
+  std::istringstream in(biff);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("[nrrd] ", 0) == 0) line.erase(0, 7);
+    const auto colon = line.find(": ");
+    const std::string fn = colon == std::string::npos ? std::string() : line.substr(0, colon);
+    const std::string text = colon == std::string::npos ? line : line.substr(colon + 2);
+    if (p.field.empty()) {
+      for (const char* prefix : {"_nrrdReadNrrdParse_", "_nrrdFieldCheck_"})
+        if (fn.rfind(prefix, 0) == 0) p.field = fn.substr(std::string(prefix).size());
+      const auto parsing = text.find("trouble parsing ");
+      const auto info = text.find(" info");
+      if (parsing != std::string::npos && info != std::string::npos && info > parsing + 16) {
+        p.field = text.substr(parsing + 16, info - parsing - 16);
+        p.parsing = true;
+      }
+      std::replace(p.field.begin(), p.field.end(), '_', ' ');
+    }
+    if (!trimmed(text).empty()) p.detail = trimmed(text);
+  }
+  if (p.detail.find("require endian info") != std::string::npos) p.field = "endian";
+  return p;
+}
+
+std::optional<ScalarType> scalarTypeOf(int teemType) {
+  switch (teemType) {
+    case nrrdTypeChar: return ScalarType::Int8;
+    case nrrdTypeUChar: return ScalarType::UInt8;
+    case nrrdTypeShort: return ScalarType::Int16;
+    case nrrdTypeUShort: return ScalarType::UInt16;
+    case nrrdTypeInt: return ScalarType::Int32;
+    case nrrdTypeUInt: return ScalarType::UInt32;
+    case nrrdTypeFloat: return ScalarType::Float32;
+    case nrrdTypeDouble: return ScalarType::Float64;
+    default: return std::nullopt;
+  }
+}
+
+/// The checks whose answer does not depend on how Teem phrases a problem: required fields, the
+/// type, the dimension. Applied after a failed parse too (Teem's state then holds what it read).
+void checkFields(const fs::path& path, const Nrrd& n, const NrrdIoState& nio) {
+  for (const auto& [field, name] : {std::pair{nrrdField_type, "type"}, {nrrdField_dimension, "dimension"},
+                                    {nrrdField_sizes, "sizes"}, {nrrdField_encoding, "encoding"}})
+    if (!nio.seen[field]) throw InputError(quoted(path) + ": missing required field '" + name + "'");
+  if (n.type != nrrdTypeUnknown && !scalarTypeOf(n.type))
+    throw InputError(quoted(path) + ": bad 'type' field '" + airEnumStr(nrrdType, n.type) +
+                     "' (expected one of uchar, signed char, short, ushort, int, uint, float, double or their "
+                     "uint8/int16/... spellings; 64-bit integers and 'block' are not supported)");
+  if (n.dim != 0 && n.dim != 3)
+    throw InputError(quoted(path) + ": bad 'dimension' field '" + std::to_string(n.dim) +
+                     "' (expected 3: nyqvol loads scalar 3D volumes)");
+}
+
+InputError teemError(const fs::path& path, const Nrrd& n, const NrrdIoState& nio, const std::string& stage,
+                     const std::string& biff) {
+  const TeemProblem p = teemProblem(biff);
+  // A field Teem could not parse is not "seen": name the field rather than call it missing.
+  if (!p.parsing) checkFields(path, n, nio);
+  if (p.field == "sizes" && p.detail.find("too large") != std::string::npos)
+    return InputError(quoted(path) + ": bad 'sizes' field: the voxels need more than 2^64 bytes (" + p.detail + ")");
+  if (p.field == "endian")
+    return InputError(quoted(path) + ": missing required field 'endian' (" + p.detail + ")");
+  if (!p.field.empty()) return InputError(quoted(path) + ": bad '" + p.field + "' field (" + p.detail + ")");
+  return InputError(quoted(path) + ": " + stage + " (" + (p.detail.empty() ? "Teem gave no reason" : p.detail) + ")");
+}
+
+/// Encodings nyqvol reads through Teem (a "zrl" or other run-length scheme would let a tiny
+/// file claim any size).
+bool allowedEncoding(const NrrdEncoding* e) {
+  return e == nrrdEncodingRaw || e == nrrdEncodingAscii || e == nrrdEncodingHex || e == nrrdEncodingGzip ||
+         e == nrrdEncodingBzip2;
+}
+
+/// Deflate expands at most 1032:1 (a 258-byte match coded in 2 bits at best).
+constexpr std::uint64_t kMaxDeflateRatio = 1032;
+/// bzip2's run-length stages let a block of a few dozen bytes stand for up to 46 MB (900 kB of
+/// runs of 255, each coded in 5 bytes): far below this ratio, which only stops absurd claims.
+constexpr std::uint64_t kMaxBzip2Ratio = std::uint64_t(1) << 21;
+
+/// The payload of `bytes` at hand must be able to hold `expected` bytes in this encoding; checked
+/// before Teem allocates what the header claims.
+void checkPayloadSize(const fs::path& path, const NrrdEncoding* e, std::uint64_t remaining, std::uint64_t expected,
+                      long long byteSkip, glm::ivec3 dims, ScalarType type) {
+  const std::uint64_t count = std::uint64_t(dims.x) * std::uint64_t(dims.y) * std::uint64_t(dims.z);
+  if (e == nrrdEncodingRaw) {
+    if (byteSkip == -1) {
+      // -1: the data are the last bytes of the file, whatever precedes them.
+      if (remaining < expected) throw InputError(sizeProblem(path, remaining, expected, dims, type, "data holds "));
+      return;
+    }
+    const std::uint64_t skip = std::uint64_t(byteSkip);
+    if (remaining < skip)
+      throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(byteSkip) + "' skips past the end");
+    if (remaining - skip != expected) throw InputError(sizeProblem(path, remaining - skip, expected, dims, type, "data holds "));
+    return;
+  }
+  if (byteSkip == -1)
+    throw InputError(quoted(path) + ": 'byte skip: -1' is only allowed with raw encoding");
+  const std::uint64_t skip = std::uint64_t(byteSkip);
+  if (skip > std::numeric_limits<std::uint64_t>::max() - expected)
+    throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(byteSkip) + "' is too large");
+  const std::uint64_t wanted = expected + skip;
+  if (e == nrrdEncodingGzip || e == nrrdEncodingBzip2) {
+    const std::uint64_t ratio = e == nrrdEncodingGzip ? kMaxDeflateRatio : kMaxBzip2Ratio;
+    const bool beyondAnyClaim = remaining > (std::numeric_limits<std::uint64_t>::max() - 64) / ratio;
+    if (!beyondAnyClaim && wanted > ratio * remaining + 64)
+      throw InputError(quoted(path) + ": " + e->name + " data of " + std::to_string(remaining) +
+                       " bytes cannot hold the " + std::to_string(wanted) +
+                       " bytes the header's sizes and type need (truncated, or wrong sizes)");
+    if (e == nrrdEncodingGzip) {
+      // Deflate grows incompressible data by a few bytes per 16 KiB block; 1/64 plus 64 KiB is far
+      // beyond any encoder's overhead, so a payload larger than that is not this header's data.
+      const std::uint64_t cap =
+          wanted + std::min(wanted / 64 + 65536, std::numeric_limits<std::uint64_t>::max() - wanted);
+      if (remaining > cap)
+        throw InputError(quoted(path) + ": gzip data of " + std::to_string(remaining) + " bytes is far more than a " +
+                         "stream of the " + std::to_string(wanted) +
+                         " bytes the header's sizes and type need (check sizes and type)");
+    }
+    return;
+  }
+  // Text encodings: hex spends 2 characters a byte; ascii at least one digit and a separator a value.
+  const std::uint64_t least = e == nrrdEncodingHex ? 2 * expected : 2 * count - 1;
+  if (remaining < least)
+    throw InputError(quoted(path) + ": truncated: " + e->name + " data of " + std::to_string(remaining) +
+                     " bytes cannot hold the " + std::to_string(count) + " values of " + dimsText(dims) + " " +
+                     std::string(toString(type)));
+}
+
+}  // namespace
+
+Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
+  const InputFile file(path);
+  const std::string text = readNrrdHeaderText(file);
+  const HeaderScan scan = scanHeader(path, text);
+  const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
+  if (detachedHeader && !scan.dataFile)
+    throw InputError(quoted(path) + ": detached header without a 'data file' field");
+
+  // Pass 1: the header alone (no data file, skipData), so that nothing is opened or allocated yet.
+  TeemNrrd header;
+  TeemIo headerIo;
+  headerIo.nio->skipData = AIR_TRUE;
+  if (nrrdStringRead(header.nrrd, scan.teemHeader.c_str(), headerIo.nio))
+    throw teemError(path, *header.nrrd, *headerIo.nio, "bad header", takeBiff());
+  const Nrrd& h = *header.nrrd;
+  const NrrdIoState& hio = *headerIo.nio;
+  checkFields(path, h, hio);
+  const NrrdEncoding* encoding = hio.encoding;
+  if (!allowedEncoding(encoding) || !encoding->available())
+    throw InputError(quoted(path) + ": unsupported encoding '" + encoding->name +
+                     "' (allowed: raw, ascii, hex, gzip, bzip2)");
+  glm::ivec3 dims;
+  for (int a = 0; a < 3; ++a) {
+    if (h.axis[a].size < 1 || h.axis[a].size > std::size_t(std::numeric_limits<int>::max()))
+      throw InputError(quoted(path) + ": bad 'sizes' field (axis " + std::to_string(a) + " has " +
+                       std::to_string(h.axis[a].size) + " voxels; allowed 1 to 2147483647)");
+    dims[a] = int(h.axis[a].size);
+  }
+  const ScalarType type = *scalarTypeOf(h.type);
+  const std::uint64_t expected = checkedByteCount(path, dims, type);
+
+  // Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector, list,
+  // time, ...) says an axis holds components or samples that are not a spatial axis.
+  for (int a = 0; a < 3; ++a) {
+    const int k = h.axis[a].kind;
+    if (k != nrrdKindUnknown && k != nrrdKindDomain && k != nrrdKindSpace)
+      throw InputError(quoted(path) + ": 'kinds' field: axis " + std::to_string(a) + " is '" +
+                       airEnumStr(nrrdKind, k) +
+                       "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
+  }
+  if (hio.seen[nrrdField_spacings])
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(h.axis[a].spacing) || !(h.axis[a].spacing > 0.0))
+        throw InputError(quoted(path) + ": bad 'spacings' field (axis " + std::to_string(a) + " has " +
+                         numberText(h.axis[a].spacing) + "; expected 3 finite numbers > 0)");
+
+  // Placement: space directions (mirrored where negative) or spacings; the origin is the file's
+  // first voxel.
+  glm::dvec3 spacing(1.0);
+  glm::bvec3 mirrored(false);
+  glm::dvec3 firstVoxel(0.0);
+  if (h.spaceDim > 0) {
+    if (h.spaceDim != 3)
+      throw InputError(quoted(path) + ": a " + std::to_string(h.spaceDim) +
+                       "-dimensional world space ('space' / 'space dimension'); nyqvol places volumes in 3D");
+    if (hio.seen[nrrdField_space_directions]) {
+      glm::dmat4 m(1.0);
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) m[a][c] = h.axis[a].spaceDirection[c];
+      const AxisPlacement p = axisPlacement(path, m, dims, "'space directions'");
+      spacing = p.spacing;
+      mirrored = p.mirrored;
+    }
+    for (int c = 0; c < 3; ++c)
+      if (std::isfinite(h.spaceOrigin[c])) firstVoxel[c] = h.spaceOrigin[c];
+  }
+  if (!hio.seen[nrrdField_space_directions] && hio.seen[nrrdField_spacings])
+    for (int a = 0; a < 3; ++a) spacing[a] = h.axis[a].spacing;
+  if (options.spacing) spacing = *options.spacing;
+  glm::dvec3 origin = options.origin ? *options.origin : firstVoxel;
+  for (int a = 0; a < 3; ++a)
+    if (mirrored[a]) origin[a] -= double(dims[a] - 1) * spacing[a];
+
+  // The data: a detached header's file, checked before anyone opens it; else this file after its
+  // header. Sizes are checked before Teem allocates.
+  fs::path dataPath;
+  std::optional<InputFile> dataFile;
+  std::uint64_t lineSkip = hio.lineSkip;
+  std::uint64_t offset = 0;
+  if (scan.dataFile) {
+    dataPath = resolveDataFile(path, *scan.dataFile, options.allowDataOutsideHeaderFolder);
+    try {
+      dataFile.emplace(dataPath);
+    } catch (const InputError& e) {
+      throw InputError(quoted(path) + ": data file: " + e.what());
+    }
+  } else {
+    offset = scan.end;
+    lineSkip += scan.lines;
+  }
+  const InputFile& data = dataFile ? *dataFile : file;
+  const std::uint64_t start = skipLines(data, std::min(offset, data.size()), (long long)hio.lineSkip);
+  checkPayloadSize(path, encoding, data.size() - start, expected, hio.byteSkip, dims, type);
+  // zlib reads data that is not gzip as they are, so Teem would take garbage for a short stream.
+  if (encoding == nrrdEncodingGzip || encoding == nrrdEncodingBzip2) {
+    const bool gzip = encoding == nrrdEncodingGzip;
+    const std::string magic = data.read(start, std::min<std::uint64_t>(data.size() - start, gzip ? 2 : 3));
+    if (magic != (gzip ? std::string("\x1f\x8b") : std::string("BZh")))
+      throw InputError(quoted(path) + ": " + encoding->name + " data is corrupt (it does not start with the " +
+                       encoding->name + " magic bytes)");
+  }
+
+  // Pass 2: Teem reads the data from the checked file (its /proc/self/fd name), skipping the
+  // header's lines when the data are attached.
+  const std::string dataHeader = scan.teemHeaderWithoutLineSkip + "line skip: " + std::to_string(lineSkip) +
+                                 "\ndata file: " + data.pinnedPath().string() + "\n";
+  TeemNrrd loaded;
+  TeemIo loadIo;
+  if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio)) {
+    const std::string biff = takeBiff();
+    const auto cut = biff.find("expected ");
+    const auto received = biff.find(" bytes but received ");
+    if (encoding->isCompression && cut != std::string::npos && received != std::string::npos && received > cut) {
+      const std::string wantedBytes = biff.substr(cut + 9, received - cut - 9);
+      const std::string gotBytes = biff.substr(received + 20, biff.find_first_not_of("0123456789", received + 20) - received - 20);
+      throw InputError(quoted(path) + ": " + encoding->name + " stream cut short: it holds " + gotBytes +
+                       " bytes, expected " + wantedBytes + " (truncated, or wrong sizes)");
+    }
+    throw teemError(path, *loaded.nrrd, *loadIo.nio, std::string("cannot read the ") + encoding->name + " data", biff);
+  }
+  if (!loaded.nrrd->data || nrrdElementNumber(loaded.nrrd) != std::size_t(expected / scalarTypeSize(type)) ||
+      loaded.nrrd->type != h.type)
+    throw InputError(quoted(path) + ": Teem read something else than the header describes");
+
+  // Teem has put the bytes in this machine's order.
+  std::vector<float> values =
+      decodeVoxels(path, static_cast<const char*>(loaded.nrrd->data), dims, type, !hostIsLittleEndian());
+  requireFinite(values, dims, path);  // before mirroring, so the voxel named is the file's
+  for (int a = 0; a < 3; ++a)
+    if (mirrored[a]) mirrorAxis(values, dims, a);
+  const Volume volume = denseFromFile(path, dims, std::move(values), spacing, origin);
+  return dataPath.empty() ? volume : withDataFile(volume, dataPath);
+}
+
+}  // namespace nyqvol::readers

@@ -1,0 +1,69 @@
+/// @file readers.h
+/// The library's private side of loadVolume(): the readers that live in their own files and the
+/// helpers they share with volume_io.cpp (not installed).
+#pragma once
+
+#include <nyqvol/data/volume.h>
+
+#include <glm/glm.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace nyqvol::readers {
+
+/// "'<path>'", for messages.
+std::string quoted(const std::filesystem::path& p);
+std::string lower(std::string s);
+/// "XxYxZ".
+std::string dimsText(glm::ivec3 d);
+/// Shortest text that reads back as v.
+std::string numberText(double v);
+/// Bytes that dims voxels of type need. @throw InputError when that is 2^64 bytes or more.
+std::uint64_t checkedByteCount(const std::filesystem::path& path, glm::ivec3 d, ScalarType type);
+bool hostIsLittleEndian();
+/// Converts voxels of a file type to float (x fastest); bigEndian as the bytes are stored.
+/// @throw InputError naming the voxel for a float64 value beyond the float range.
+std::vector<float> decodeVoxels(const std::filesystem::path& path, const char* bytes, glm::ivec3 dims,
+                                ScalarType type, bool bigEndian);
+/// @throw InputError naming the file and the first voxel that is NaN or infinite.
+void requireFinite(const std::vector<float>& values, glm::ivec3 dims, const std::filesystem::path& path);
+/// A dense volume (x fastest) that remembers its file; values are checked to be finite.
+/// @throw InputError naming the file for bad values or a placement OpenVDB cannot hold.
+Volume denseFromFile(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values,
+                     glm::dvec3 spacing, glm::dvec3 origin);
+/// Reverses the x-fastest array along axis: the last voxel along it becomes voxel 0.
+void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis);
+/// "'<path>': truncated: <what><actual> bytes, expected ..." or "size does not match ...".
+std::string sizeProblem(const std::filesystem::path& path, std::uint64_t actual, std::uint64_t expected,
+                        glm::ivec3 dims, ScalarType type, const char* what);
+/// A copy of volume with its load note set (see Volume::loadNote()).
+Volume withLoadNote(const Volume& volume, std::string note);
+/// A copy of volume that names the data file its detached header pointed to.
+Volume withDataFile(const Volume& volume, std::filesystem::path dataFile);
+
+/// Diagonal index-to-world placement: world[a] = origin[a] + index[a] * spacing[a], where the
+/// file's axes with a negative direction have been mirrored (their voxels reversed).
+struct AxisPlacement {
+  glm::dvec3 spacing{1.0};
+  glm::dvec3 origin{0.0};
+  glm::bvec3 mirrored{false};
+};
+/// The placement of an affine index-to-world map with columns m[0..2] (directions) and m[3]
+/// (the position of the file's voxel 0), for a volume of dims voxels; rotations and axis swaps
+/// are refused naming what: "<what> is not axis aligned (...)".
+/// @throw InputError naming the file.
+AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4& m, glm::ivec3 dims,
+                            const std::string& what);
+
+/// NRRD (.nrrd, .nhdr) through Teem's nrrd library (nrrd_io.cpp).
+Volume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
+
+/// NIfTI-1 and NIfTI-2 (.nii, .nii.gz) through libnifti (nifti_io.cpp).
+Volume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
+/// True for the names loadNifti() reads (.nii, .nii.gz, any case).
+bool isNiftiName(const std::filesystem::path& path);
+
+}  // namespace nyqvol::readers
