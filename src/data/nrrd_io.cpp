@@ -195,7 +195,7 @@ std::string takeBiff() {
 struct TeemProblem {
   std::string field;
   std::string detail;
-  bool parsing = false;  ///< a field's text could not be parsed (else a check after parsing failed)
+  bool parsing = false;  ///< Teem stopped inside the header (else a check after reading it failed)
 };
 
 TeemProblem teemProblem(const std::string& biff) {
@@ -215,8 +215,13 @@ TeemProblem teemProblem(const std::string& biff) {
         p.field = text.substr(parsing + 16, info - parsing - 16);
         p.parsing = true;
       }
+      if (text.rfind("already set field ", 0) == 0) p.field = text.substr(18);
       std::replace(p.field.begin(), p.field.end(), '_', ' ');
     }
+    // Teem stopped inside the header: the fields after this line were never read.
+    if (text.find("trouble parsing") != std::string::npos || text.rfind("already set field ", 0) == 0 ||
+        text.find("trouble getting line") != std::string::npos)
+      p.parsing = true;
     if (!trimmed(text).empty()) p.detail = trimmed(text);
   }
   if (p.detail.find("require endian info") != std::string::npos) p.field = "endian";
