@@ -10,6 +10,7 @@ add_library(nyqvol
   data/nifti_io.cpp
   data/nrrd_io.cpp
   data/sampler.cpp
+  data/tiff_stack_io.cpp
   data/volume.cpp
   data/volume_io.cpp
   evaluation/evaluation.cpp

@@ -43,6 +43,8 @@ nyqvol_add_test(nifti_io_test SOURCE data/nifti_io_test.cpp)
 target_link_libraries(nifti_io_test PRIVATE ${NYQVOL_NIFTI_LIBRARIES})
 target_include_directories(nifti_io_test SYSTEM PRIVATE ${NYQVOL_NIFTI_INCLUDE_DIR})
 nyqvol_add_test(vdb_grid_class_test SOURCE data/vdb_grid_class_test.cpp)
+nyqvol_add_test(tiff_stack_test SOURCE data/tiff_stack_test.cpp)
+target_link_libraries(tiff_stack_test PRIVATE OpenImageIO::OpenImageIO)  # writes its fixtures
 nyqvol_add_test(nrrd_io_test SOURCE data/nrrd_io_test.cpp)
 # Writes its fixtures with Teem's own nrrdSave.
 target_link_libraries(nrrd_io_test PRIVATE ${NYQVOL_TEEM_LIBRARY})

@@ -66,4 +66,10 @@ Volume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
 /// True for the names loadNifti() reads (.nii, .nii.gz, any case).
 bool isNiftiName(const std::filesystem::path& path);
 
+/// TIFF stacks through OpenImageIO (tiff_stack_io.cpp): a multi-page .tif/.tiff, or a folder of
+/// slice_<N>.tif files numbered without gaps.
+Volume loadTiffStack(const std::filesystem::path& path, const LoadOptions& options);
+/// True for .tif/.tiff names and for folders that hold slice_<N>.tif files.
+bool isTiffStackName(const std::filesystem::path& path);
+
 }  // namespace nyqvol::readers

@@ -592,11 +592,12 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   const bool vdb = ext == ".vdb";
   const bool nrrd = ext == ".nrrd" || ext == ".nhdr";
   const bool nifti = isNiftiName(path);
+  const bool tiff = !vdb && !nrrd && !nifti && isTiffStackName(path);
   checkRawOptions(options);
   checkPlacementOptions(options);
   if (options.frame && !nifti)
     throw std::invalid_argument(quoted(path) + ": a frame applies to 4D NIfTI files (.nii, .nii.gz) only");
-  if ((vdb || nrrd || nifti) && (options.rawDims || options.rawType))
+  if ((vdb || nrrd || nifti || tiff) && (options.rawDims || options.rawType))
     throw std::invalid_argument(quoted(path) + ": raw dims and type apply to raw files only (this is a " + ext +
                                 " file, which carries its own)");
   if (!vdb && !options.gridName.empty())
@@ -610,6 +611,7 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   if (vdb) return loadVdb(path, options);
   if (nrrd) return loadNrrd(path, options);
   if (nifti) return loadNifti(path, options);
+  if (tiff) return loadTiffStack(path, options);
   return loadRaw(path, options);
 }
 

@@ -388,6 +388,12 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       const auto marker = bytes.find("\xFF\xFE");
       if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));
       loadVolume(write(marker != std::string::npos ? "fuzz.nhdr" : "fuzz.nrrd", std::string_view(bytes).substr(0, marker)));
+    } else if (target == "fuzz_nifti") {
+      // As fuzz/fuzz_nifti.cpp: .nii.gz when the bytes start with the gzip magic, frame 0.
+      const bool gz = bytes.size() >= 2 && bytes[0] == '\x1f' && bytes[1] == '\x8b';
+      LoadOptions options;
+      options.frame = 0;
+      loadVolume(write(gz ? "fuzz.nii.gz" : "fuzz.nii", bytes), options);
     } else if (target == "fuzz_vdb") {
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {

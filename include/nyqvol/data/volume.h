@@ -1,5 +1,5 @@
 /// @file volume.h
-/// Scalar volumes: loading (.vdb, raw, NRRD), writing, synthetic fields, and their metadata.
+/// Scalar volumes: loading (.vdb, raw, NRRD, NIfTI, TIFF stacks), writing, synthetic fields, and their metadata.
 ///
 /// Every volume is an OpenVDB float grid with an index-to-world transform; this header keeps
 /// OpenVDB out of view (include nyqvol/vdb_grid.h for the grid itself). The domain is the box of
@@ -52,9 +52,10 @@ struct LoadOptions {
   std::string gridName;                ///< .vdb: grid to load; empty = the first float grid
   std::optional<glm::ivec3> rawDims;   ///< raw: dims when the name does not carry them (must agree when it does)
   std::optional<ScalarType> rawType;   ///< raw: voxel type when the name does not carry a known one (must agree when it does)
-  std::optional<glm::dvec3> spacing;   ///< raw: world units per voxel (default 1,1,1); overrides NRRD
-  /// raw: world position of voxel (0,0,0) (default 0); overrides a NRRD 'space origin' (the
-  /// position of the file's first voxel, also on a mirrored axis)
+  /// raw, TIFF stacks: world units per voxel (default 1,1,1); overrides NRRD and NIfTI spacings
+  std::optional<glm::dvec3> spacing;
+  /// raw, TIFF stacks: world position of voxel (0,0,0) (default 0); overrides a NRRD 'space
+  /// origin' (the position of the file's first voxel, also on a mirrored axis) and a NIfTI origin
   std::optional<glm::dvec3> origin;
   /// NRRD: read a detached header's 'data file' even when it lies outside the header's folder (an
   /// absolute path, a ../ escape, a symlink out); by default such a header is refused.
@@ -115,7 +116,8 @@ class Volume {
   std::shared_ptr<const VolumeData> mData;
 };
 
-/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, otherwise raw.
+/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff
+/// (a multi-page TIFF: one z slice per page), a folder of slice_<N>.tif files, otherwise raw.
 ///
 /// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
 /// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its
