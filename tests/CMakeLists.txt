@@ -42,6 +42,7 @@ nyqvol_add_test(nifti_io_test SOURCE data/nifti_io_test.cpp)
 # Writes its fixtures with libnifti's own writer.
 target_link_libraries(nifti_io_test PRIVATE ${NYQVOL_NIFTI_LIBRARIES})
 target_include_directories(nifti_io_test SYSTEM PRIVATE ${NYQVOL_NIFTI_INCLUDE_DIR})
+add_dependencies(nifti_io_test nyqvol_cli)  # one case runs nyqvol info --frame
 nyqvol_add_test(vdb_grid_class_test SOURCE data/vdb_grid_class_test.cpp)
 nyqvol_add_test(tiff_stack_test SOURCE data/tiff_stack_test.cpp)
 target_link_libraries(tiff_stack_test PRIVATE OpenImageIO::OpenImageIO)  # writes its fixtures

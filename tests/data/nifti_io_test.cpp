@@ -1,4 +1,5 @@
 // NIfTI-1/2 through libnifti: files written here with libnifti's own nifti_image_write.
+#include "support/cli_run.h"
 #include "support/files.h"
 
 #include <nyqvol/data/volume.h>
@@ -267,4 +268,26 @@ TEST_CASE("bad NIfTI files are refused naming the file and the problem", "[nifti
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "complex.nii"), Contains("complex.nii") && Contains("datatype"));
 
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "missing.nii"), InputError);
+}
+
+TEST_CASE("nyqvol info takes --frame for a 4D NIfTI and says which frame it loaded", "[nifti][cli]") {
+  const fs::path dir = freshFolder("nifti_io", "cli");
+  const glm::ivec3 d(4, 3, 2);
+  std::vector<float> all;
+  for (int t = 0; t < 2; ++t) {
+    const auto f = asymmetricField(d, t);
+    all.insert(all.end(), f.begin(), f.end());
+  }
+  writeNifti(dir / "series.nii", d, 2, DT_FLOAT32, floatBytes(all), {1, 1, 1});
+  const std::string file = "'" + (dir / "series.nii").string() + "'";
+  requireRefused(runCli("info " + file, dir), "--frame");
+  const CliRun second = runCli("info " + file + " --frame 1", dir);
+  INFO(second.err);
+  CHECK(second.status == 0);
+  CHECK_THAT(second.out, Contains("loaded as") && Contains("NIfTI frame 1 of 2"));
+  // The value range is frame 1's (frame 0 starts at 1, frame 1 at 101).
+  CHECK_THAT(second.out, Contains("value range    101 .."));
+  const CliRun json = runCli("info " + file + " --frame 1 --json", dir);
+  CHECK_THAT(json.out, Contains("\"load_note\": \"NIfTI frame 1 of 2"));
+  requireRefused(runCli("info " + file + " --frame 2", dir), "frame 2");
 }
