@@ -38,20 +38,6 @@ std::string lower(std::string s) {
   return s;
 }
 
-std::string trim(std::string_view s) {
-  const auto first = s.find_first_not_of(" \t\r\n");
-  if (first == std::string_view::npos) return {};
-  const auto last = s.find_last_not_of(" \t\r\n");
-  return std::string(s.substr(first, last - first + 1));
-}
-
-std::vector<std::string> splitWords(std::string_view s) {
-  std::vector<std::string> words;
-  std::istringstream in{std::string(s)};
-  for (std::string w; in >> w;) words.push_back(w);
-  return words;
-}
-
 std::string dimsText(glm::ivec3 d) {
   return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
 }
