@@ -43,6 +43,8 @@ find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# DICOM (Debian libgdcm-dev): GDCM's own package config; its gdcmMSFF target reads images.
+find_package(GDCM REQUIRED CONFIG)
 # KissFFT's header-only C++ template (Debian libkissfft-dev); no library is linked.
 find_path(NYQVOL_KISSFFT_INCLUDE_DIR kissfft/kissfft.hh DOC "Folder holding kissfft/kissfft.hh")
 if(NOT NYQVOL_KISSFFT_INCLUDE_DIR)

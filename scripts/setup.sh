@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 packages=(cmake ninja-build g++ pkg-config
   libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libopenimageio-dev openimageio-tools libglm-dev catch2
-  libcli11-dev nlohmann-json3-dev zlib1g-dev libkissfft-dev)
+  libcli11-dev nlohmann-json3-dev zlib1g-dev libkissfft-dev
+  libgdcm-dev python3-pydicom)
 
 missing=()
 for p in "${packages[@]}"; do

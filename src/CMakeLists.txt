@@ -6,6 +6,7 @@ add_library(nyqvol
   core/io.cpp
   core/memory.cpp
   core/numeric.cpp
+  data/dicom_io.cpp
   data/max_filter.cpp
   data/sampler.cpp
   data/volume.cpp
@@ -52,7 +53,7 @@ target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
-  PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB
+  PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF
           $<BUILD_INTERFACE:nyqvol_warnings>)
 # Where the bundled data (presets) lies relative to the folder of the library, or of a program the
 # library is linked into statically: installed, then in this build tree. Relative paths only, so

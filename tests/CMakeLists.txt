@@ -39,6 +39,9 @@ nyqvol_add_test(transfer_function_test SOURCE theory/transfer_function_test.cpp)
 nyqvol_add_test(transfer_function_2d_test SOURCE theory/transfer_function_2d_test.cpp)
 nyqvol_add_test(volume_test SOURCE data/volume_test.cpp)
 nyqvol_add_test(vdb_grid_test SOURCE data/vdb_grid_test.cpp)
+nyqvol_add_test(dicom_io_test SOURCE data/dicom_io_test.cpp)
+# Writes its own series with GDCM (the library links GDCM privately).
+target_link_libraries(dicom_io_test PRIVATE gdcmMSFF)
 nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
 nyqvol_add_test(bandwidth_test SOURCE theory/bandwidth_test.cpp)
 nyqvol_add_test(max_filter_test SOURCE data/max_filter_test.cpp)
@@ -66,6 +69,8 @@ add_dependencies(stress_test nyqvol_cli)
 nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
 nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
 add_dependencies(cli_test nyqvol_cli)
+nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
+add_dependencies(cli_dicom_test nyqvol_cli)
 # Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
 # bounds (no unbounded work). They run the program, so they need it built.
 foreach(t safety_output_test safety_input_test safety_bounds_test)

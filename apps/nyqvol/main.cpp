@@ -19,6 +19,7 @@
 #include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
+#include <nyqvol/data/dicom.h>
 #include <nyqvol/data/volume.h>
 
 #include <CLI/CLI.hpp>
@@ -89,11 +90,16 @@ struct VolumeArgs {
   std::string dims;
   std::string type;
   std::string spacing;
+  std::string series;
   bool allowOutsideData = false;
 };
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
-  cmd->add_option("VOLUME", args.path, "Volume file: .vdb, .nrrd/.nhdr, or NAME_XxYxZ_TYPE.raw")->required();
+  cmd->add_option("VOLUME", args.path,
+                  "Volume file: .vdb, .nrrd/.nhdr, NAME_XxYxZ_TYPE.raw, or DICOM (a series folder, a DICOMDIR, "
+                  "a .dcm file)")->required();
+  cmd->add_option("--series", args.series,
+                  "DICOM: SeriesInstanceUID of the series to load when the folder holds several (nyqvol info lists them)");
   cmd->add_option("--grid", args.grid, ".vdb: name of the grid to load (default: the first float grid)");
   cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them (must agree with a name's)");
   cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
@@ -105,6 +111,7 @@ void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
 Volume loadFromArgs(const VolumeArgs& args) {
   LoadOptions options;
   options.gridName = args.grid;
+  options.seriesUid = args.series;
   options.allowDataOutsideHeaderFolder = args.allowOutsideData;
   if (!args.dims.empty()) {
     const auto d = parseNumberList("--dims", args.dims, 'x', 3);
@@ -281,12 +288,20 @@ std::string presetList() {
   return s;
 }
 
+/// The default preset of a DICOM series: ct_soft for CT (Hounsfield units), else none.
+std::string dicomPreset(const VolumeArgs& args) {
+  for (const DicomSeriesInfo& s : listDicomSeries(args.path))
+    if ((args.series.empty() || s.uid == args.series) && s.modality == "CT") return "ct_soft";
+  return "";
+}
+
 Scene loadScene(const SceneArgs& a) {
   const glm::ivec2 size = parseSize(a.size);
   Volume volume = loadFromArgs(a.volume);
   std::string tfArg = a.tf;
   if (tfArg.empty()) {
     tfArg = presetForVolumeName(volume.name());
+    if (tfArg.empty() && isDicomInput(a.volume.path)) tfArg = dicomPreset(a.volume);
     if (tfArg.empty())
       throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " +
                        presetList() + ")");
@@ -625,9 +640,45 @@ void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
               1e3 * nyq.rangeTableSeconds);
 }
 
+nlohmann::ordered_json seriesJson(const std::vector<DicomSeriesInfo>& list) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::array();
+  for (const DicomSeriesInfo& s : list)
+    out.push_back({{"uid", s.uid}, {"description", s.description}, {"modality", s.modality}, {"files", s.files},
+                   {"dims", {s.dims.x, s.dims.y, s.dims.z}},
+                   {"spacing_mm", {s.spacingMm.x, s.spacingMm.y, s.spacingMm.z}},
+                   {"transfer_syntax", s.transferSyntax}, {"problem", s.problem}});
+  return out;
+}
+
+void printSeries(const std::vector<DicomSeriesInfo>& list) {
+  std::printf("DICOM series   %zu\n", list.size());
+  for (const DicomSeriesInfo& s : list) {
+    std::printf("  %s  %s  '%s'  %d files  %d x %d x %d  spacing %g, %g, %g mm  %s\n", s.uid.c_str(),
+                s.modality.c_str(), s.description.c_str(), s.files, s.dims.x, s.dims.y, s.dims.z, s.spacingMm.x,
+                s.spacingMm.y, s.spacingMm.z, s.transferSyntax.c_str());
+    if (!s.problem.empty()) std::printf("    not loadable: %s\n", s.problem.c_str());
+  }
+}
+
 int runInfo(const InfoArgs& a) {
+  // A DICOM folder is listed first; with several series and no --series, the list is the answer.
+  std::optional<std::vector<DicomSeriesInfo>> series;
+  if (isDicomInput(a.volume.path)) series = listDicomSeries(a.volume.path);
+  if (series && series->size() > 1 && a.volume.series.empty()) {
+    if (a.json) {
+      nlohmann::ordered_json j;
+      j["file"] = a.volume.path;
+      j["dicom_series"] = seriesJson(*series);
+      std::cout << j.dump(2) << "\n";
+    } else {
+      printSeries(*series);
+      std::printf("(several series: pass --series UID to load one)\n");
+    }
+    return 0;
+  }
   const Volume v = loadFromArgs(a.volume);
   nlohmann::ordered_json j = volumeJson(v);
+  if (series) j["dicom_series"] = seriesJson(*series);
   std::optional<SamplingSummary> nyq;
   if (!a.tf.empty()) {
     const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
@@ -639,6 +690,7 @@ int runInfo(const InfoArgs& a) {
     return 0;
   }
   printVolume(v);
+  if (series) printSeries(*series);
   if (nyq) printNyquist(a, *nyq);
   return 0;
 }

@@ -1,3 +1,5 @@
+#include "data/dicom_io.h"
+
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
 
@@ -1003,6 +1005,14 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   const bool nrrd = ext == ".nrrd" || ext == ".nhdr";
   checkRawOptions(options);
   checkPlacementOptions(options);
+  if (isDicomInput(path)) {
+    if (options.rawDims || options.rawType || options.spacing || options.origin || !options.gridName.empty())
+      throw std::invalid_argument(quoted(path) + ": raw dims, type, spacing, origin and grid names do not apply to "
+                                  "DICOM (its files carry their own geometry)");
+    return loadDicom(path, options);
+  }
+  if (!options.seriesUid.empty())
+    throw std::invalid_argument(quoted(path) + ": a series UID applies to DICOM inputs only");
   if ((vdb || nrrd) && (options.rawDims || options.rawType))
     throw std::invalid_argument(quoted(path) + ": raw dims and type apply to raw files only (this is a " + ext +
                                 " file, which carries its own)");

@@ -59,6 +59,9 @@ struct LoadOptions {
   /// NRRD: read a detached header's 'data file' even when it lies outside the header's folder (an
   /// absolute path, a ../ escape, a symlink out); by default such a header is refused.
   bool allowDataOutsideHeaderFolder = false;
+  /// DICOM: SeriesInstanceUID of the series to load from a folder or DICOMDIR holding several
+  /// (listDicomSeries() in nyqvol/data/dicom.h lists them); empty = the only series.
+  std::string seriesUid;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -109,6 +112,9 @@ class Volume {
 };
 
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, otherwise raw.
+/// DICOM (isDicomInput() in nyqvol/data/dicom.h: a folder, a DICOMDIR, a .dcm file or a file with the
+/// DICM preamble) loads one series in patient coordinates (millimetres, DICOM's LPS axes), its
+/// slices ordered along their normal, rescaled to modality units (Hounsfield units for CT).
 ///
 /// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
 /// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its

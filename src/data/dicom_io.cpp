@@ -1,0 +1,973 @@
+// DICOM series through GDCM: finding the image files, grouping them by series, ordering slices
+// along their normal, and decoding pixel data into a Volume.
+//
+// GDCM runs in a forked child process. Debian builds GDCM with its assertions on, and malformed
+// input (a file cut short, a broken sequence) trips them: an abort() that would take the whole
+// program down. The child does every GDCM call (scanning tags, reading DICOMDIRs, decoding pixel
+// data) and streams its results back through a pipe; a child that dies is reported as an
+// InputError naming the file it was reading. The parent never calls GDCM.
+#include "data/dicom_io.h"
+
+#include <nyqvol/core/io.h>
+#include <nyqvol/data/vdb_grid.h>
+
+#include <gdcmDataSet.h>
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <gdcmReader.h>
+#include <gdcmScanner.h>
+#include <gdcmSequenceOfItems.h>
+#include <gdcmTrace.h>
+#include <gdcmUIDs.h>
+
+#include <openvdb/tools/Dense.h>
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <tuple>
+#include <vector>
+
+namespace nyqvol {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return s;
+}
+
+std::string trim(std::string_view s) {
+  const auto notSpace = [](char c) { return c != ' ' && c != '\0' && c != '\t' && c != '\r' && c != '\n'; };
+  const auto b = std::find_if(s.begin(), s.end(), notSpace);
+  const auto e = std::find_if(s.rbegin(), s.rend(), notSpace).base();
+  return b < e ? std::string(b, e) : std::string();
+}
+
+std::string numberText(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+/// Files a folder may hold before we refuse to scan it (a mistyped path to a whole disk).
+constexpr std::size_t kMaxFiles = 200000;
+/// Cosines closer than this to 0 or 1 count as axis aligned: the slice stack is then reordered
+/// onto the world axes exactly (an off-axis cosine of 1e-4 moves a point 500 mm away by 0.05 mm,
+/// far below a voxel); anything more oblique goes through the affine index-to-world map.
+constexpr double kAxisAlignedTolerance = 1e-4;
+/// Largest distance of a slice from where uniform spacing puts it, as a fraction of the spacing:
+/// positions are printed with 4 to 6 decimals, so real stacks agree far better than this.
+constexpr double kSliceSpacingTolerance = 0.01;
+/// Orientation cosines of the slices of one stack must agree to this.
+constexpr double kSameOrientationTolerance = 1e-4;
+
+// ---- The child process and its records --------------------------------------------------------
+
+enum class Record : char { File = 'F', Error = 'E', Result = 'R', Geometry = 'G', Values = 'V' };
+
+void writeAll(int fd, const char* p, std::size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) ::_exit(3);  // the parent went away; nothing to report to
+    p += w;
+    n -= std::size_t(w);
+  }
+}
+
+/// The child's side of the pipe: records of a type byte, a 64-bit length and the payload.
+class Channel {
+ public:
+  explicit Channel(int fd) : mFd(fd) {}
+  void send(Record type, std::string_view payload) const {
+    char head[9];
+    head[0] = char(type);
+    const std::uint64_t n = payload.size();
+    std::memcpy(head + 1, &n, 8);
+    writeAll(mFd, head, 9);
+    writeAll(mFd, payload.data(), payload.size());
+  }
+
+ private:
+  int mFd;
+};
+
+/// Appends and reads back the fields of a payload (same process layout on both sides of fork).
+struct Packer {
+  std::string out;
+  void u64(std::uint64_t v) { out.append(reinterpret_cast<const char*>(&v), 8); }
+  void f64(double v) { out.append(reinterpret_cast<const char*>(&v), 8); }
+  void str(std::string_view s) {
+    u64(s.size());
+    out.append(s.data(), s.size());
+  }
+  void optStr(const char* s) {
+    if (!s) {
+      u64(std::numeric_limits<std::uint64_t>::max());
+      return;
+    }
+    str(s);
+  }
+};
+
+struct Unpacker {
+  std::string_view in;
+  std::size_t at = 0;
+  std::string_view take(std::size_t n) {
+    if (n > in.size() - at) throw std::logic_error("DICOM reader: short record from the GDCM process");
+    const std::string_view v = in.substr(at, n);
+    at += n;
+    return v;
+  }
+  std::uint64_t u64() {
+    std::uint64_t v;
+    std::memcpy(&v, take(8).data(), 8);
+    return v;
+  }
+  double f64() {
+    double v;
+    std::memcpy(&v, take(8).data(), 8);
+    return v;
+  }
+  std::string str() { return std::string(take(std::size_t(u64()))); }
+  std::optional<std::string> optStr() {
+    const std::uint64_t n = u64();
+    if (n == std::numeric_limits<std::uint64_t>::max()) return std::nullopt;
+    return std::string(take(std::size_t(n)));
+  }
+};
+
+bool readExact(int fd, char* p, std::size_t n) {
+  while (n > 0) {
+    const ssize_t r = ::read(fd, p, n);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    n -= std::size_t(r);
+  }
+  return true;
+}
+
+/// Runs work (which calls GDCM) in a forked child and hands each Result/Geometry/Values record it
+/// sends to onRecord. An Error record becomes an InputError with its text; a child that dies
+/// becomes an InputError naming the last file it announced (or shown).
+void runIsolated(const fs::path& shown, const std::function<void(const Channel&)>& work,
+                 const std::function<void(Record, std::string_view)>& onRecord) {
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0)
+    throw InputError(quoted(shown) + ": cannot start the DICOM reader (pipe: " + std::strerror(errno) + ")");
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    const int e = errno;
+    ::close(fds[0]);
+    ::close(fds[1]);
+    throw InputError(quoted(shown) + ": cannot start the DICOM reader (fork: " + std::strerror(e) + ")");
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    // GDCM and its codecs print warnings (and assertion messages) on their own; the parent
+    // reports what matters in one line.
+    const int devNull = ::open("/dev/null", O_WRONLY);
+    if (devNull >= 0) {
+      ::dup2(devNull, 1);
+      ::dup2(devNull, 2);
+    }
+    gdcm::Trace::SetDebug(false);
+    gdcm::Trace::SetWarning(false);
+    gdcm::Trace::SetError(false);
+    const Channel channel(fds[1]);
+    try {
+      work(channel);
+    } catch (const std::exception& e) {
+      channel.send(Record::Error, e.what());
+    } catch (...) {
+      channel.send(Record::Error, quoted(shown) + ": GDCM failed with an unknown error");
+    }
+    ::_exit(0);  // no atexit handlers or leak checks of the parent's state
+  }
+  ::close(fds[1]);
+  std::string lastFile;
+  std::optional<std::string> error;
+  std::exception_ptr failure;
+  std::string payload;
+  for (;;) {
+    char head[9];
+    if (!readExact(fds[0], head, 9)) break;
+    std::uint64_t n;
+    std::memcpy(&n, head + 1, 8);
+    payload.resize(std::size_t(n));
+    if (!readExact(fds[0], payload.data(), payload.size())) break;
+    const Record type = Record(head[0]);
+    if (type == Record::File) {
+      lastFile = payload;
+    } else if (type == Record::Error) {
+      error = payload;
+    } else if (!failure) {
+      try {
+        onRecord(type, payload);
+      } catch (...) {
+        failure = std::current_exception();  // keep draining so the child can finish
+      }
+    }
+  }
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (failure) std::rethrow_exception(failure);
+  if (error) throw InputError(*error);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    const std::string how = WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
+                                                : "exit status " + std::to_string(WEXITSTATUS(status));
+    throw InputError(quoted(lastFile.empty() ? shown : fs::path(lastFile)) +
+                     ": GDCM stopped while reading it (" + how +
+                     "): the file is malformed (cut short, or a broken data element)");
+  }
+}
+
+// ---- Scanning ---------------------------------------------------------------------------------
+
+enum Field : std::size_t {
+  kSeriesUid, kDescription, kModality, kRows, kColumns, kFrames, kPosition, kOrientation, kPixelSpacing,
+  kImagerPixelSpacing, kSliceThickness, kSpacingBetweenSlices, kTransferSyntax, kSamplesPerPixel, kSopClass,
+  kFieldCount
+};
+
+const std::array<gdcm::Tag, kFieldCount>& fieldTags() {
+  static const std::array<gdcm::Tag, kFieldCount> tags = {
+      gdcm::Tag(0x0020, 0x000E), gdcm::Tag(0x0008, 0x103E), gdcm::Tag(0x0008, 0x0060), gdcm::Tag(0x0028, 0x0010),
+      gdcm::Tag(0x0028, 0x0011), gdcm::Tag(0x0028, 0x0008), gdcm::Tag(0x0020, 0x0032), gdcm::Tag(0x0020, 0x0037),
+      gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0018, 0x1164), gdcm::Tag(0x0018, 0x0050), gdcm::Tag(0x0018, 0x0088),
+      gdcm::Tag(0x0002, 0x0010), gdcm::Tag(0x0028, 0x0002), gdcm::Tag(0x0002, 0x0002)};
+  return tags;
+}
+
+/// Media Storage Directory Storage: the SOP class of a DICOMDIR.
+constexpr const char* kDicomdirClass = "1.2.840.10008.1.3.10";
+
+/// What the scan found in one file.
+struct Instance {
+  fs::path file;
+  bool dicom = false;  ///< GDCM could read its header
+  std::array<std::optional<std::string>, kFieldCount> values;
+
+  std::string text(Field f) const { return values[f] ? trim(*values[f]) : std::string(); }
+  bool isImage() const { return dicom && !text(kSeriesUid).empty() && !text(kRows).empty() && !text(kColumns).empty(); }
+  bool isDicomdir() const { return dicom && text(kSopClass) == kDicomdirClass; }
+};
+
+/// Numbers of a multi-valued DS/IS string ("a\b\c"); std::nullopt unless exactly count finite ones.
+std::optional<std::vector<double>> numbers(const std::string& s, std::size_t count) {
+  std::vector<double> out;
+  std::size_t start = 0;
+  while (start <= s.size()) {
+    const auto end = std::min(s.find('\\', start), s.size());
+    const std::string part = trim(std::string_view(s).substr(start, end - start));
+    if (part.empty()) return std::nullopt;
+    char* stop = nullptr;
+    errno = 0;
+    const double v = std::strtod(part.c_str(), &stop);
+    if (stop != part.c_str() + part.size() || errno == ERANGE || !std::isfinite(v)) return std::nullopt;
+    out.push_back(v);
+    start = end + 1;
+  }
+  if (out.size() != count) return std::nullopt;
+  return out;
+}
+
+std::optional<double> number(const Instance& in, Field f) {
+  const auto v = numbers(in.text(f), 1);
+  if (!v) return std::nullopt;
+  return (*v)[0];
+}
+
+/// A positive whole number field (rows, columns, frames), or std::nullopt.
+std::optional<int> count(const Instance& in, Field f) {
+  const auto v = number(in, f);
+  if (!v || !(*v >= 1.0 && *v <= 1e9) || *v != std::floor(*v)) return std::nullopt;
+  return int(*v);
+}
+
+std::string transferSyntaxName(const std::string& uid) {
+  if (uid.empty()) return "unknown transfer syntax";
+  gdcm::UIDs known;
+  if (known.SetFromUID(uid.c_str()) && known.GetName() && *known.GetName())
+    return std::string(known.GetName()) + " (" + uid + ")";
+  return "transfer syntax " + uid;
+}
+
+std::vector<Instance> scanFiles(const fs::path& shown, const std::vector<fs::path>& files) {
+  std::vector<Instance> out(files.size());
+  for (std::size_t i = 0; i < files.size(); ++i) out[i].file = files[i];
+  if (files.empty()) return out;
+  runIsolated(
+      shown,
+      [&](const Channel& channel) {
+        for (std::size_t i = 0; i < files.size(); ++i) {
+          channel.send(Record::File, files[i].string());
+          gdcm::Scanner scanner;
+          for (const gdcm::Tag& t : fieldTags()) scanner.AddTag(t);
+          const std::string name = files[i].string();
+          if (!scanner.Scan({name}) || !scanner.IsKey(name.c_str())) continue;
+          Packer p;
+          p.u64(i);
+          for (const gdcm::Tag& t : fieldTags()) p.optStr(scanner.GetValue(name.c_str(), t));
+          channel.send(Record::Result, p.out);
+        }
+      },
+      [&](Record, std::string_view payload) {
+        Unpacker u{payload};
+        const std::uint64_t i = u.u64();
+        if (i >= out.size()) throw std::logic_error("DICOM reader: bad file index from the GDCM process");
+        out[i].dicom = true;
+        for (auto& v : out[i].values) v = u.optStr();
+      });
+  return out;
+}
+
+/// The files a DICOMDIR references (ReferencedFileID of its directory records), resolved against
+/// its folder; an ID that is absolute or climbs out with ".." is refused.
+std::vector<fs::path> dicomdirFiles(const fs::path& dicomdir) {
+  std::vector<std::string> ids;
+  runIsolated(
+      dicomdir,
+      [&](const Channel& channel) {
+        channel.send(Record::File, dicomdir.string());
+        const InputFile input(dicomdir);
+        std::istringstream stream(input.readAll());
+        gdcm::Reader reader;
+        reader.SetStream(stream);
+        if (!reader.Read()) throw InputError(quoted(dicomdir) + ": GDCM cannot read it as a DICOMDIR");
+        const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+        const gdcm::Tag records(0x0004, 0x1220), fileId(0x0004, 0x1500);
+        if (!ds.FindDataElement(records))
+          throw InputError(quoted(dicomdir) + ": a DICOMDIR without a Directory Record Sequence (0004,1220)");
+        const gdcm::SmartPointer<gdcm::SequenceOfItems> items = ds.GetDataElement(records).GetValueAsSQ();
+        if (!items) return;
+        for (gdcm::SequenceOfItems::SizeType n = 1; n <= items->GetNumberOfItems(); ++n) {
+          const gdcm::DataSet& item = items->GetItem(n).GetNestedDataSet();
+          if (!item.FindDataElement(fileId)) continue;
+          const gdcm::ByteValue* bv = item.GetDataElement(fileId).GetByteValue();
+          if (!bv || bv->GetLength() == 0) continue;
+          channel.send(Record::Result, std::string_view(bv->GetPointer(), bv->GetLength()));
+        }
+      },
+      [&](Record, std::string_view payload) { ids.push_back(trim(payload)); });
+  const fs::path base = dicomdir.parent_path();
+  std::vector<fs::path> files;
+  for (const std::string& id : ids) {
+    fs::path rel;
+    std::size_t start = 0;
+    while (start <= id.size()) {
+      const auto end = std::min(id.find('\\', start), id.size());
+      const std::string part = trim(std::string_view(id).substr(start, end - start));
+      if (part.empty() || part == "." || part == ".." || part.find('/') != std::string::npos)
+        throw InputError(quoted(dicomdir) + ": Referenced File ID '" + id +
+                         "' is not a relative path inside the DICOMDIR's folder");
+      rel /= part;
+      start = end + 1;
+    }
+    fs::path file = base / rel;
+    // Media written on other systems may have changed the case of names (IDs are upper case).
+    if (!fs::exists(file) && fs::exists(base / lower(rel.string()))) file = base / lower(rel.string());
+    files.push_back(file);
+  }
+  return files;
+}
+
+bool hasDicmPreamble(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) return false;
+  char bytes[132];
+  ssize_t n = 0;
+  while ((n = ::pread(fd, bytes, sizeof bytes, 0)) < 0 && errno == EINTR) {
+  }
+  ::close(fd);
+  return n == ssize_t(sizeof bytes) && std::memcmp(bytes + 128, "DICM", 4) == 0;
+}
+
+bool hasDicomExtension(const fs::path& path) {
+  const std::string ext = lower(path.extension().string());
+  return ext == ".dcm" || ext == ".dicom" || ext == ".ima";
+}
+
+bool isDicomdirName(const fs::path& path) { return lower(path.filename().string()) == "dicomdir"; }
+
+/// Everything a path holds that may be a DICOM image: a folder's files (recursively) with the
+/// preamble or a DICOM extension, a DICOMDIR's referenced files, or the file itself.
+std::vector<Instance> gatherInstances(const fs::path& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) throw InputError(quoted(path) + ": cannot open (no such file or folder)");
+  if (fs::is_directory(st)) {
+    std::vector<fs::path> files;
+    std::size_t seen = 0;
+    fs::recursive_directory_iterator it(path, fs::directory_options::skip_permission_denied, ec), end;
+    if (ec) throw InputError(quoted(path) + ": cannot list the folder (" + ec.message() + ")");
+    for (; it != end; it.increment(ec)) {
+      if (ec) throw InputError(quoted(path) + ": cannot list the folder (" + ec.message() + ")");
+      std::error_code fec;
+      if (!it->is_regular_file(fec) || isDicomdirName(it->path())) continue;
+      if (++seen > kMaxFiles)
+        throw InputError(quoted(path) + ": holds more than " + std::to_string(kMaxFiles) +
+                         " files; point at the folder of one series");
+      if (hasDicmPreamble(it->path()) || hasDicomExtension(it->path())) files.push_back(it->path());
+    }
+    std::sort(files.begin(), files.end());
+    std::vector<Instance> found = scanFiles(path, files);
+    if (std::none_of(found.begin(), found.end(), [](const Instance& i) { return i.isImage(); }))
+      throw InputError(quoted(path) + ": no DICOM image files in the folder (" + std::to_string(seen) +
+                       " files looked at, " + std::to_string(files.size()) + " with a DICOM preamble or extension)");
+    return found;
+  }
+  if (!fs::is_regular_file(st)) (void)InputFile(path);  // throws, naming what the path is
+  std::vector<Instance> one = scanFiles(path, {path});
+  if (!one[0].dicom) throw InputError(quoted(path) + ": not a DICOM file (GDCM cannot read its header)");
+  if (one[0].isDicomdir() || (isDicomdirName(path) && !one[0].isImage())) {
+    std::vector<Instance> found = scanFiles(path, dicomdirFiles(path));
+    if (std::none_of(found.begin(), found.end(), [](const Instance& i) { return i.isImage(); }))
+      throw InputError(quoted(path) + ": the DICOMDIR references no readable DICOM image (" +
+                       std::to_string(found.size()) + " files)");
+    return found;
+  }
+  if (!one[0].isImage())
+    throw InputError(quoted(path) + ": a DICOM file without an image (SOP class " + one[0].text(kSopClass) +
+                     ", modality " + one[0].text(kModality) + ")");
+  return one;
+}
+
+// ---- Series geometry --------------------------------------------------------------------------
+
+/// The slices of a series in the order of their position along the normal, and the map from
+/// (column, row, slice) indices to patient coordinates (millimetres, DICOM's LPS axes).
+struct Geometry {
+  glm::ivec3 dims{0};
+  std::vector<const Instance*> slices;  ///< sorted along the normal (one entry for a multi-frame file)
+  glm::dmat4 indexToWorld{1.0};
+  bool multiFrame = false;  ///< geometry comes from GDCM when decoding (per-frame groups, RT dose)
+};
+
+std::optional<glm::dvec3> position(const Instance& in) {
+  const auto v = numbers(in.text(kPosition), 3);
+  if (!v) return std::nullopt;
+  return glm::dvec3((*v)[0], (*v)[1], (*v)[2]);
+}
+
+/// Row and column direction cosines (normalised; refused when degenerate).
+std::optional<std::pair<glm::dvec3, glm::dvec3>> orientation(const Instance& in) {
+  const auto v = numbers(in.text(kOrientation), 6);
+  if (!v) return std::nullopt;
+  glm::dvec3 r((*v)[0], (*v)[1], (*v)[2]), c((*v)[3], (*v)[4], (*v)[5]);
+  const double lr = glm::length(r), lc = glm::length(c);
+  if (!(lr > 0.5 && lr < 1.5 && lc > 0.5 && lc < 1.5)) return std::nullopt;
+  r /= lr;
+  c /= lc;
+  if (std::abs(glm::dot(r, c)) > 0.01) return std::nullopt;  // not perpendicular
+  return std::make_pair(r, c);
+}
+
+/// Column and row spacing (x, y), from PixelSpacing "row spacing\column spacing".
+std::optional<glm::dvec2> pixelSpacing(const Instance& in) {
+  for (Field f : {kPixelSpacing, kImagerPixelSpacing}) {
+    const auto v = numbers(in.text(f), 2);
+    if (v && (*v)[0] > 0.0 && (*v)[1] > 0.0) return glm::dvec2((*v)[1], (*v)[0]);
+  }
+  return std::nullopt;
+}
+
+/// A one-line reason the slices of a series do not make one volume, thrown as InputError.
+Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vector<const Instance*> files) {
+  const std::string where = quoted(shown) + ": series " + uid;
+  const Instance& first = *files.front();
+  Geometry g;
+  const auto cols = count(first, kColumns), rows = count(first, kRows);
+  if (!cols || !rows) throw InputError(quoted(first.file) + ": Rows and Columns must be positive whole numbers");
+  const int frames = count(first, kFrames).value_or(1);
+  if (files.size() > 1)
+    for (const Instance* in : files) {
+      if (count(*in, kFrames).value_or(1) != 1)
+        throw InputError(where + ": mixes multi-frame file " + quoted(in->file) +
+                         " with other files; load the multi-frame file on its own");
+      if (count(*in, kColumns) != cols || count(*in, kRows) != rows)
+        throw InputError(where + ": slices differ in size (" + quoted(first.file) + " is " + first.text(kColumns) +
+                         "x" + first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
+                         in->text(kRows) + ")");
+    }
+  if (frames > 1 || (files.size() == 1 && count(first, kFrames).value_or(1) > 1)) {
+    g.dims = glm::ivec3(*cols, *rows, frames);
+    g.slices = files;
+    g.multiFrame = true;
+    return g;
+  }
+
+  const glm::dvec2 spacing = pixelSpacing(first).value_or(glm::dvec2(1.0));
+  const auto orient = orientation(first);
+  if (files.size() == 1) {
+    // A lone image: placed by its position and orientation when it has them, else at the origin.
+    const auto [r, c] = orient.value_or(std::make_pair(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0)));
+    const double thickness =
+        number(first, kSpacingBetweenSlices).value_or(number(first, kSliceThickness).value_or(1.0));
+    g.dims = glm::ivec3(*cols, *rows, 1);
+    g.slices = files;
+    g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
+    g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
+    g.indexToWorld[2] = glm::dvec4(glm::cross(r, c) * (thickness > 0.0 ? thickness : 1.0), 0.0);
+    g.indexToWorld[3] = glm::dvec4(position(first).value_or(glm::dvec3(0.0)), 1.0);
+    return g;
+  }
+
+  if (!orient)
+    throw InputError(quoted(first.file) + ": no usable ImageOrientationPatient (0020,0037) ('" +
+                     first.text(kOrientation) + "'): the slices of a series cannot be ordered without it");
+  const auto [r, c] = *orient;
+  const glm::dvec3 normal = glm::cross(r, c);
+  std::vector<std::pair<double, const Instance*>> along;
+  for (const Instance* in : files) {
+    const auto o = orientation(*in);
+    if (!o || glm::length(o->first - r) > kSameOrientationTolerance ||
+        glm::length(o->second - c) > kSameOrientationTolerance)
+      throw InputError(where + ": slices have different orientations (" + quoted(first.file) + " has '" +
+                       first.text(kOrientation) + "', " + quoted(in->file) + " has '" + in->text(kOrientation) +
+                       "'): not one stack (a localizer in the series?)");
+    const auto sp = pixelSpacing(*in).value_or(glm::dvec2(1.0));
+    if (glm::length(sp - spacing) > 1e-6 * glm::length(spacing))
+      throw InputError(where + ": slices have different pixel spacings (" + quoted(first.file) + " and " +
+                       quoted(in->file) + ")");
+    const auto p = position(*in);
+    if (!p)
+      throw InputError(quoted(in->file) + ": no usable ImagePositionPatient (0020,0032) ('" + in->text(kPosition) +
+                       "'): the slices of a series cannot be ordered without it");
+    along.emplace_back(glm::dot(*p, normal), in);
+  }
+  std::stable_sort(along.begin(), along.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  const std::size_t n = along.size();
+  const glm::dvec3 p0 = *position(*along.front().second);
+  const glm::dvec3 step = (*position(*along.back().second) - p0) / double(n - 1);
+  const double spacingZ = glm::dot(step, normal);
+  for (std::size_t k = 0; k + 1 < n; ++k)
+    if (!(along[k + 1].first - along[k].first > 1e-3 * std::max(spacingZ, 1e-6)))
+      throw InputError(where + ": " + quoted(along[k].second->file) + " and " + quoted(along[k + 1].second->file) +
+                       " lie at the same position (" + numberText(along[k].first) +
+                       " mm along the normal): several stacks in one series (echoes, phases)? nyqvol reads one");
+  double worst = 0.0;
+  std::size_t worstAt = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double off = glm::length(*position(*along[k].second) - (p0 + double(k) * step));
+    if (off > worst) {
+      worst = off;
+      worstAt = k;
+    }
+  }
+  if (worst > kSliceSpacingTolerance * glm::length(step))
+    throw InputError(where + ": slice spacing is not uniform (" + quoted(along[worstAt].second->file) + " lies " +
+                     numberText(worst) + " mm from where a uniform spacing of " + numberText(glm::length(step)) +
+                     " mm puts slice " + std::to_string(worstAt) + " of " + std::to_string(n) +
+                     "; gaps from " + numberText(along[1].first - along[0].first) + " mm); nyqvol does not "
+                     "resample a series, so it refuses uneven (or missing) slices");
+  g.dims = glm::ivec3(*cols, *rows, int(n));
+  for (const auto& a : along) g.slices.push_back(a.second);
+  g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
+  g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
+  g.indexToWorld[2] = glm::dvec4(step, 0.0);  // a tilted gantry shears the stack: kept in the map
+  g.indexToWorld[3] = glm::dvec4(p0, 1.0);
+  return g;
+}
+
+/// The image instances grouped by SeriesInstanceUID.
+std::map<std::string, std::vector<const Instance*>> groupSeries(const std::vector<Instance>& instances) {
+  std::map<std::string, std::vector<const Instance*>> series;
+  for (const Instance& in : instances)
+    if (in.isImage()) series[in.text(kSeriesUid)].push_back(&in);
+  return series;
+}
+
+DicomSeriesInfo describe(const fs::path& shown, const std::string& uid, const std::vector<const Instance*>& files) {
+  DicomSeriesInfo info;
+  const Instance& first = *files.front();
+  info.uid = uid;
+  info.description = first.text(kDescription);
+  info.modality = first.text(kModality);
+  info.files = int(files.size());
+  info.transferSyntax = transferSyntaxName(first.text(kTransferSyntax));
+  info.dims = glm::ivec3(count(first, kColumns).value_or(0), count(first, kRows).value_or(0),
+                         files.size() > 1 ? int(files.size()) : count(first, kFrames).value_or(1));
+  const glm::dvec2 sp = pixelSpacing(first).value_or(glm::dvec2(0.0));
+  info.spacingMm = glm::dvec3(sp, 0.0);
+  try {
+    const Geometry g = seriesGeometry(shown, uid, files);
+    if (!g.multiFrame) info.spacingMm.z = glm::length(glm::dvec3(g.indexToWorld[2]));
+    else info.spacingMm.z = number(first, kSpacingBetweenSlices).value_or(0.0);
+  } catch (const InputError& e) {
+    info.problem = e.what();
+  }
+  return info;
+}
+
+// ---- Decoding ---------------------------------------------------------------------------------
+
+template <typename T>
+void widen(const char* bytes, std::size_t n, const gdcm::PixelFormat& pf, double slope, double intercept,
+           std::vector<float>& out) {
+  const unsigned stored = pf.GetBitsStored(), allocated = pf.GetBitsAllocated();
+  // Integer pixels may carry other bits (overlays, sign copies) above BitsStored: keep only the
+  // stored bits, sign-extended when PixelRepresentation says signed.
+  const bool mask = std::is_integral_v<T> && stored > 0 && stored < allocated && stored < 32;
+  const unsigned high = pf.GetHighBit();
+  const unsigned shift = mask && high + 1u >= stored ? high + 1u - stored : 0u;
+  for (std::size_t i = 0; i < n; ++i) {
+    T v;
+    std::memcpy(&v, bytes + i * sizeof(T), sizeof(T));
+    double d;
+    if constexpr (std::is_integral_v<T>) {
+      if (mask) {
+        std::uint64_t bits = (std::uint64_t(std::make_unsigned_t<T>(v)) >> shift) & ((std::uint64_t(1) << stored) - 1);
+        std::int64_t s = std::int64_t(bits);
+        if (pf.GetPixelRepresentation() == 1 && (bits >> (stored - 1)) & 1) s -= std::int64_t(1) << stored;
+        d = double(s);
+      } else {
+        d = double(v);
+      }
+    } else {
+      d = double(v);
+    }
+    out.push_back(float(d * slope + intercept));
+  }
+}
+
+std::uint32_t u32At(const std::string& b, std::size_t at, bool bigEndian) {
+  const auto* p = reinterpret_cast<const unsigned char*>(b.data() + at);
+  return bigEndian ? (std::uint32_t(p[0]) << 24 | std::uint32_t(p[1]) << 16 | std::uint32_t(p[2]) << 8 | p[3])
+                   : (std::uint32_t(p[3]) << 24 | std::uint32_t(p[2]) << 16 | std::uint32_t(p[1]) << 8 | p[0]);
+}
+
+/// True when the file ends inside its pixel data: GDCM reads a short last element without
+/// complaint (zeros where the bytes are missing). The element is found by its tag followed by
+/// the length GDCM read (a chance match of 8 bytes inside other data is not a concern); an
+/// encapsulated one must end with its sequence delimiter.
+bool pixelDataCutShort(const std::string& bytes, std::optional<std::uint32_t> length) {
+  static const std::string le("\xE0\x7F\x10\x00", 4), be("\x7F\xE0\x00\x10", 4);
+  static const std::string delimiter("\xFE\xFF\xDD\xE0\x00\x00\x00\x00", 8);
+  for (const std::string* tag : {&le, &be}) {
+    const bool big = tag == &be;
+    for (std::size_t at = bytes.find(*tag); at != std::string::npos; at = bytes.find(*tag, at + 1)) {
+      if (!length) {
+        if (at + 12 <= bytes.size() && u32At(bytes, at + 8, big) == 0xFFFFFFFFu)
+          return bytes.find(delimiter, at + 12) == std::string::npos;
+        continue;
+      }
+      const std::string vr = at + 6 <= bytes.size() ? bytes.substr(at + 4, 2) : std::string();
+      const bool explicitVr = vr == "OB" || vr == "OW" || vr == "OF" || vr == "OD" || vr == "OL" || vr == "UN";
+      if (explicitVr && at + 12 <= bytes.size() && u32At(bytes, at + 8, big) == *length)
+        return at + 12 + std::uint64_t(*length) > bytes.size();
+      if (!big && at + 8 <= bytes.size() && u32At(bytes, at + 4, false) == *length)
+        return at + 8 + std::uint64_t(*length) > bytes.size();
+    }
+  }
+  return false;
+}
+
+/// In the child: decodes one file and sends its Geometry and Values records.
+void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected) {
+  const fs::path& file = in.file;
+  channel.send(Record::File, file.string());
+  const InputFile input(file);
+  const std::string bytes = input.readAll();
+  std::istringstream stream(bytes);
+  gdcm::ImageReader reader;
+  reader.SetStream(stream);
+  if (!reader.Read()) throw InputError(quoted(file) + ": GDCM cannot read it as a DICOM image");
+  const gdcm::Image& image = reader.GetImage();
+  const gdcm::PixelFormat& pf = image.GetPixelFormat();
+  const std::string ts = transferSyntaxName(image.GetTransferSyntax().GetString()
+                                                ? image.GetTransferSyntax().GetString() : "");
+  if (pf.GetSamplesPerPixel() != 1)
+    throw InputError(quoted(file) + ": " + std::to_string(pf.GetSamplesPerPixel()) +
+                     " samples per pixel (a colour image); only greyscale images (1 sample) make a volume");
+  const glm::ivec3 dims(int(image.GetDimension(0)), int(image.GetDimension(1)),
+                        image.GetNumberOfDimensions() > 2 ? int(image.GetDimension(2)) : 1);
+  if (dims != expected)
+    throw InputError(quoted(file) + ": the pixel data is " + std::to_string(dims.x) + "x" + std::to_string(dims.y) +
+                     "x" + std::to_string(dims.z) + ", the header says " + std::to_string(expected.x) + "x" +
+                     std::to_string(expected.y) + "x" + std::to_string(expected.z));
+  const std::size_t voxels = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
+  std::size_t bytesPer = 0;
+  switch (pf.GetScalarType()) {
+    case gdcm::PixelFormat::UINT8:
+    case gdcm::PixelFormat::INT8: bytesPer = 1; break;
+    case gdcm::PixelFormat::UINT16:
+    case gdcm::PixelFormat::INT16: bytesPer = 2; break;
+    case gdcm::PixelFormat::UINT32:
+    case gdcm::PixelFormat::INT32:
+    case gdcm::PixelFormat::FLOAT32: bytesPer = 4; break;
+    case gdcm::PixelFormat::FLOAT64: bytesPer = 8; break;
+    default:
+      throw InputError(quoted(file) + ": pixel format " + std::string(pf.GetScalarTypeAsString()) +
+                       " is not supported (allowed: 8, 16 or 32-bit integers, 32 or 64-bit floats)");
+  }
+  if (image.GetBufferLength() != voxels * bytesPer)
+    throw InputError(quoted(file) + ": pixel data of " + std::to_string(image.GetBufferLength()) +
+                     " bytes does not match " + std::to_string(voxels) + " pixels of " + std::to_string(bytesPer) +
+                     " bytes");
+  // A pixel data element shorter than the image, or one the file ends inside, is a file cut
+  // short: GDCM would hand back zeros or whatever follows.
+  const gdcm::DataElement& pixels = image.GetDataElement();
+  const gdcm::ByteValue* bv = pixels.GetByteValue();
+  if (bv && !image.GetTransferSyntax().IsEncapsulated() && bv->GetLength() < voxels * bytesPer)
+    throw InputError(quoted(file) + ": truncated: pixel data holds " + std::to_string(bv->GetLength()) +
+                     " bytes, expected " + std::to_string(voxels * bytesPer));
+  const bool deflated = image.GetTransferSyntax() == gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian;
+  if (!deflated && pixelDataCutShort(bytes, bv ? std::optional<std::uint32_t>(bv->GetLength()) : std::nullopt))
+    throw InputError(quoted(file) + ": truncated: the file ends inside its pixel data");
+  std::string buffer(voxels * bytesPer, '\0');
+  if (!image.GetBuffer(buffer.data()))
+    throw InputError(quoted(file) + ": cannot decode its pixel data in " + ts +
+                     " (not a syntax this GDCM build decodes, or corrupt compressed data)");
+  const double slope = image.GetSlope(), intercept = image.GetIntercept();
+  if (!std::isfinite(slope) || !std::isfinite(intercept) || slope == 0.0)
+    throw InputError(quoted(file) + ": RescaleSlope " + numberText(slope) + " and RescaleIntercept " +
+                     numberText(intercept) + " must be finite, the slope non-zero");
+  std::vector<float> values;
+  values.reserve(voxels);
+  switch (pf.GetScalarType()) {
+    case gdcm::PixelFormat::UINT8: widen<std::uint8_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::INT8: widen<std::int8_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::UINT16: widen<std::uint16_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::INT16: widen<std::int16_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::UINT32: widen<std::uint32_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::INT32: widen<std::int32_t>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    case gdcm::PixelFormat::FLOAT32: widen<float>(buffer.data(), voxels, pf, slope, intercept, values); break;
+    default: widen<double>(buffer.data(), voxels, pf, slope, intercept, values); break;
+  }
+  Packer geo;
+  for (int a = 0; a < 3; ++a) geo.f64(image.GetOrigin(a));
+  for (int a = 0; a < 6; ++a) geo.f64(image.GetDirectionCosines(a));
+  for (int a = 0; a < 3; ++a) geo.f64(image.GetSpacing(a));
+  channel.send(Record::Geometry, geo.out);
+  channel.send(Record::Values,
+               std::string_view(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
+}
+
+/// Index-to-world from what GDCM worked out for a multi-frame file (per-frame functional groups,
+/// RT dose grid offsets): origin, row and column cosines and the three spacings.
+glm::dmat4 gdcmGeometry(const std::vector<double>& g) {
+  glm::dvec3 r(g[3], g[4], g[5]), c(g[6], g[7], g[8]);
+  if (!(glm::length(r) > 0.5) || !(glm::length(c) > 0.5)) {
+    r = glm::dvec3(1, 0, 0);
+    c = glm::dvec3(0, 1, 0);
+  }
+  r = glm::normalize(r);
+  c = glm::normalize(c);
+  const glm::dvec3 s(g[9] > 0 ? g[9] : 1.0, g[10] > 0 ? g[10] : 1.0, g[11] > 0 ? g[11] : 1.0);
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(r * s.x, 0.0);
+  m[1] = glm::dvec4(c * s.y, 0.0);
+  m[2] = glm::dvec4(glm::cross(r, c) * s.z, 0.0);
+  m[3] = glm::dvec4(g[0], g[1], g[2], 1.0);
+  return m;
+}
+
+std::string dimsText(glm::ivec3 d) {
+  return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
+}
+
+/// The volume from values in file order (column fastest, then row, then sorted slice).
+/// Axis-aligned maps (any permutation and signs of the axes) are applied by reordering the voxels,
+/// which leaves a diagonal transform with positive spacing; other maps become the grid's affine map.
+Volume buildVolume(const fs::path& shown, std::string name, glm::ivec3 dims, std::vector<float> values,
+                   const glm::dmat4& m) {
+  glm::ivec3 axis(0);
+  glm::bvec3 negative(false);
+  bool aligned = true;
+  for (int a = 0; a < 3; ++a) {
+    const glm::dvec3 u = glm::normalize(glm::dvec3(m[a]));
+    int b = 0;
+    for (int k = 1; k < 3; ++k)
+      if (std::abs(u[k]) > std::abs(u[b])) b = k;
+    for (int k = 0; k < 3; ++k)
+      if (k != b && std::abs(u[k]) > kAxisAlignedTolerance) aligned = false;
+    axis[a] = b;
+    negative[a] = u[b] < 0.0;
+  }
+  aligned = aligned && axis.x != axis.y && axis.y != axis.z && axis.x != axis.z;
+  const glm::dvec3 origin0(m[3]);
+  auto where = [&] { return quoted(shown); };
+  if (aligned) {
+    glm::ivec3 out(0);
+    glm::dvec3 spacing(0.0), origin = origin0;
+    for (int a = 0; a < 3; ++a) {
+      out[axis[a]] = dims[a];
+      spacing[axis[a]] = glm::length(glm::dvec3(m[a]));
+      if (negative[a]) origin[axis[a]] += double(dims[a] - 1) * m[a][axis[a]];
+    }
+    const bool identity = axis == glm::ivec3(0, 1, 2) && !glm::any(negative);
+    std::vector<float> reordered;
+    if (!identity) {
+      reordered.resize(values.size());
+      const std::size_t sx = 1, sy = std::size_t(out.x), sz = std::size_t(out.x) * std::size_t(out.y);
+      const std::size_t stride[3] = {sx, sy, sz};
+      std::size_t n = 0;
+      for (int k = 0; k < dims.z; ++k)
+        for (int j = 0; j < dims.y; ++j)
+          for (int i = 0; i < dims.x; ++i, ++n) {
+            const int idx[3] = {i, j, k};
+            std::size_t at = 0;
+            for (int a = 0; a < 3; ++a)
+              at += stride[axis[a]] * std::size_t(negative[a] ? dims[a] - 1 - idx[a] : idx[a]);
+            reordered[at] = values[n];
+          }
+      values.swap(reordered);
+    }
+    try {
+      Volume v = makeDenseVolume(out, values, std::move(name), spacing, origin);
+      auto data = std::make_shared<VolumeData>(v.data());
+      data->sourcePath = shown;
+      return Volume(std::move(data));
+    } catch (const std::invalid_argument& e) {
+      throw InputError(where() + ": " + e.what());
+    }
+  }
+  // Oblique: the grid keeps the file's index order and carries the affine map.
+  const double det = std::abs(glm::determinant(glm::dmat3(m)));
+  if (!(det >= kMinVdbVoxelVolume) || !std::isfinite(det))
+    throw InputError(where() + ": voxel volume " + numberText(det) + " mm^3 is too small or not finite");
+  initializeOpenVdb();
+  const openvdb::CoordBBox box(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  openvdb::Mat4d vm = openvdb::Mat4d::identity();
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 3; ++r) vm(c, r) = m[c][r];  // OpenVDB: row vectors, translation in row 3
+  try {
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(vm));
+  } catch (const openvdb::Exception& e) {
+    throw InputError(where() + ": its orientation cannot be held by an OpenVDB transform (" + e.what() + ")");
+  }
+  grid->setName("density");
+  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+  return volumeFromGrid(grid, std::move(name), box, shown);
+}
+
+std::string seriesList(const std::map<std::string, std::vector<const Instance*>>& series) {
+  std::string out;
+  for (const auto& [uid, files] : series) {
+    out += (out.empty() ? "" : "; ") + uid + " (" + files.front()->text(kModality) + ", " +
+           std::to_string(files.size()) + " files";
+    const std::string d = files.front()->text(kDescription);
+    if (!d.empty()) out += ", '" + d + "'";
+    out += ")";
+    if (out.size() > 600) return out + "; ...";
+  }
+  return out;
+}
+
+}  // namespace
+
+bool isDicomInput(const fs::path& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return true;
+  if (isDicomdirName(path) || hasDicomExtension(path)) return true;
+  const std::string ext = lower(path.extension().string());
+  if (ext == ".vdb" || ext == ".nrrd" || ext == ".nhdr" || ext == ".raw") return false;
+  return fs::is_regular_file(path, ec) && hasDicmPreamble(path);
+}
+
+std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path) {
+  const std::vector<Instance> instances = gatherInstances(path);
+  std::vector<DicomSeriesInfo> out;
+  for (const auto& [uid, files] : groupSeries(instances)) out.push_back(describe(path, uid, files));
+  std::sort(out.begin(), out.end(), [](const DicomSeriesInfo& a, const DicomSeriesInfo& b) {
+    return std::tie(a.modality, a.description, a.uid) < std::tie(b.modality, b.description, b.uid);
+  });
+  return out;
+}
+
+Volume loadDicom(const fs::path& path, const LoadOptions& options) {
+  const std::vector<Instance> instances = gatherInstances(path);
+  const auto series = groupSeries(instances);
+  const std::vector<const Instance*>* chosen = nullptr;
+  std::string uid;
+  if (!options.seriesUid.empty()) {
+    const auto it = series.find(options.seriesUid);
+    if (it == series.end())
+      throw InputError(quoted(path) + ": no series " + options.seriesUid + " (it has: " + seriesList(series) + ")");
+    uid = it->first;
+    chosen = &it->second;
+  } else if (series.size() == 1) {
+    uid = series.begin()->first;
+    chosen = &series.begin()->second;
+  } else {
+    throw InputError(quoted(path) + ": holds " + std::to_string(series.size()) +
+                     " series; choose one with --series UID (nyqvol info lists them): " + seriesList(series));
+  }
+  const Geometry g = seriesGeometry(path, uid, *chosen);
+  const std::size_t sliceVoxels = std::size_t(g.dims.x) * std::size_t(g.dims.y);
+  const std::size_t total = sliceVoxels * std::size_t(g.dims.z);
+  const glm::ivec3 perFile = g.multiFrame ? g.dims : glm::ivec3(g.dims.x, g.dims.y, 1);
+  std::vector<float> values;
+  try {
+    values.reserve(total);
+  } catch (const std::exception&) {
+    throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) + " voxels does not fit in memory");
+  }
+  std::vector<double> geometry;
+  const Instance* current = nullptr;
+  std::size_t next = 0;
+  runIsolated(
+      path,
+      [&](const Channel& channel) {
+        for (const Instance* in : g.slices) decodeFile(channel, *in, perFile);
+      },
+      [&](Record type, std::string_view payload) {
+        if (type == Record::Geometry) {
+          Unpacker u{payload};
+          geometry.clear();
+          for (int i = 0; i < 12; ++i) geometry.push_back(u.f64());
+          current = next < g.slices.size() ? g.slices[next] : nullptr;
+          ++next;
+          return;
+        }
+        if (payload.size() % sizeof(float) != 0 || values.size() + payload.size() / sizeof(float) > total)
+          throw std::logic_error("DICOM reader: more pixel data than the series holds");
+        const std::size_t start = values.size();
+        values.resize(start + payload.size() / sizeof(float));
+        std::memcpy(values.data() + start, payload.data(), payload.size());
+        for (std::size_t i = start; i < values.size(); ++i)
+          if (!std::isfinite(values[i])) {
+            const std::size_t inSlice = (i - start) % sliceVoxels;
+            throw InputError(quoted(current ? current->file : path) + ": pixel (" +
+                             std::to_string(inSlice % std::size_t(g.dims.x)) + "," +
+                             std::to_string(inSlice / std::size_t(g.dims.x)) + ") is " +
+                             (std::isnan(values[i]) ? "nan" : "infinite") +
+                             " after rescaling (volumes must hold finite values)");
+          }
+      });
+  if (values.size() != total)
+    throw InputError(quoted(path) + ": series " + uid + ": decoded " + std::to_string(values.size()) + " of " +
+                     std::to_string(total) + " voxels");
+  const glm::dmat4 m = g.multiFrame ? gdcmGeometry(geometry) : g.indexToWorld;
+  fs::path named = path;
+  if (named.filename().empty()) named = named.parent_path();
+  return buildVolume(path, named.stem().string(), g.dims, std::move(values), m);
+}
+
+}  // namespace nyqvol
