@@ -388,6 +388,8 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       const auto marker = bytes.find("\xFF\xFE");
       if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));
       loadVolume(write(marker != std::string::npos ? "fuzz.nhdr" : "fuzz.nrrd", std::string_view(bytes).substr(0, marker)));
+    } else if (target == "fuzz_dicom") {
+      loadVolume(write("fuzz.dcm", bytes));
     } else if (target == "fuzz_vdb") {
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {
