@@ -246,7 +246,8 @@ TEST_CASE("a series with uneven slice spacing is refused by name", "[dicom]") {
 TEST_CASE("pydicom's broken and non-image files are input errors, not crashes", "[dicom]") {
   if (!havePydicom()) return;
   REQUIRE_THROWS_WITH(loadVolume(kPydicom / "MR_truncated.dcm"), Contains("MR_truncated.dcm"));
-  REQUIRE_THROWS_WITH(loadVolume(kPydicom / "SC_rgb_jpeg.dcm"), Contains("colour"));
+  // (SC_rgb_jpeg.dcm, also colour, takes GDCM itself ~10 s to parse: not used here)
+  REQUIRE_THROWS_WITH(loadVolume(kPydicom / "SC_rgb_rle.dcm"), Contains("colour"));
   REQUIRE_THROWS_WITH(loadVolume(kPydicom / "rtplan.dcm"), Contains("without an image"));
   REQUIRE_THROWS_WITH(loadVolume(kPydicom / "liver_1frame.dcm"), Contains("SINGLEBIT"));
 }
