@@ -437,3 +437,17 @@ TEST_CASE("DICOM inputs are recognised by folder, name, extension or preamble", 
   REQUIRE_THROWS_AS(loadVolume(dataFile("tooth_103x94x161_uint8.raw"), series), std::invalid_argument);
   REQUIRE_THROWS_AS(loadVolume(dir / "missing.dcm"), InputError);
 }
+
+TEST_CASE("a multi-frame RT dose file loads its frames with GDCM's grid offsets and dose scaling", "[dicom]") {
+  if (!havePydicom()) return;
+  const Volume v = loadVolume(kPydicom / "rtdose.dcm");
+  CHECK(v.dims() == glm::ivec3(10, 10, 15));
+  CHECK(v.spacing() == glm::dvec3(10.0, 10.0, 5.0));  // GridFrameOffsetVector 0, 5, ... 70
+  CHECK(v.origin().z == Approx(-761.87).epsilon(1e-12));
+  // pydicom: pixel_array * DoseGridScaling (1e-6), frames along z
+  constexpr double kFloat = 1e-6;  // float32 voxels
+  CHECK(valueAt(v, {0, 0, 0}) == Approx(1.249).epsilon(kFloat));
+  CHECK(valueAt(v, {5, 3, 7}) == Approx(1.073).epsilon(kFloat));
+  CHECK(v.minValue() == Approx(0.795).epsilon(kFloat));
+  CHECK(v.maxValue() == Approx(1.254).epsilon(kFloat));
+}
