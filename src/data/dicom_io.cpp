@@ -23,6 +23,7 @@
 #include <openvdb/tools/Dense.h>
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -184,6 +185,11 @@ void runIsolated(const fs::path& shown, const std::function<void(const Channel&)
   }
   if (pid == 0) {
     ::close(fds[0]);
+    // The parent's handlers are not the child's business: the program's interrupt handler removes
+    // the parent's temporaries, and a fuzzer's or sanitizer's crash handler would report GDCM's
+    // abort as a crash of its own. The child just dies; the parent reports it.
+    for (int sig : {SIGABRT, SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGINT, SIGTERM, SIGHUP, SIGPIPE})
+      ::signal(sig, SIG_DFL);
     // GDCM and its codecs print warnings (and assertion messages) on their own; the parent
     // reports what matters in one line.
     const int devNull = ::open("/dev/null", O_WRONLY);
