@@ -394,6 +394,8 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       LoadOptions options;
       options.frame = 0;
       loadVolume(write(gz ? "fuzz.nii.gz" : "fuzz.nii", bytes), options);
+    } else if (target == "fuzz_dicom") {
+      loadVolume(write("fuzz.dcm", bytes));
     } else if (target == "fuzz_vdb") {
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {

@@ -63,6 +63,9 @@ struct LoadOptions {
   /// NIfTI: the frame (volume along the 4th axis, from 0) to load from a 4D file; a 4D file with
   /// more than one frame is refused without it.
   std::optional<int> frame;
+  /// DICOM: SeriesInstanceUID of the series to load from a folder or DICOMDIR holding several
+  /// (listDicomSeries() in nyqvol/data/dicom.h lists them); empty = the only series.
+  std::string seriesUid;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -118,6 +121,9 @@ class Volume {
 
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff
 /// (a multi-page TIFF: one z slice per page), a folder of slice_<N>.tif files, otherwise raw.
+/// DICOM (isDicomInput() in nyqvol/data/dicom.h: a folder, a DICOMDIR, a .dcm file or a file with the
+/// DICM preamble) loads one series in patient coordinates (millimetres, DICOM's LPS axes), its
+/// slices ordered along their normal, rescaled to modality units (Hounsfield units for CT).
 ///
 /// Inputs are read through InputFile (nyqvol/io.h): special files are refused by name, sizes are
 /// checked before reading. A NRRD axis whose 'space directions' entry is negative is mirrored: its
