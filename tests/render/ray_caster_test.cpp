@@ -396,7 +396,11 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
   }
   {
     RenderOptions o;
+    // Pre-integration skips empty cells too: the dense copy, the macro-cells and the table.
     o.step = PreintegratedStep{1.0, 512};
+    CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) ==
+          Approx(image + dense + 33.0 * 33.0 * 33.0 / 512.0 * 9.0 + 512.0 * 512.0 * sizeof(glm::vec4)));
+    o.skipEmpty = false;
     CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == Approx(image + dense + 512.0 * 512.0 * sizeof(glm::vec4)));
   }
   RenderOptions bad = uniform(-1.0);
