@@ -178,10 +178,9 @@ struct AdaptiveMarchT {
   double tfBandwidth, oversampling, minStep, window;
   double shading = 0.0;  ///< the shading term added to v_g m (its largest over the volume), cycles per voxel
 
-  double stepFor(double m) const {
-    if (shading > 0.0) return stepForFrequency(tfBandwidth * m + shading, oversampling, minStep, window);
-    return adaptiveStep(tfBandwidth, m, oversampling, minStep, window);
-  }
+  /// adaptiveStep(v_g, m) with the shading term added (stepForFrequency of v_g m alone is the same
+  /// step, bit for bit).
+  double stepFor(double m) const { return stepForFrequency(tfBandwidth * m + shading, oversampling, minStep, window); }
 
   template <class Sampler, class TF, class CellMax>
   void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,

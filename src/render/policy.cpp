@@ -245,11 +245,9 @@ void paperCellSteps(const AdaptiveStep& p, const ShadingTerm& term, ResolvedPoli
   const auto& ranges = out.gradientCells->ranges();
   out.cellSteps.resize(ranges.size());
   for (std::size_t i = 0; i < ranges.size(); ++i) {
-    const double m = double(ranges[i].y), shading = term.at(i);
-    out.cellSteps[i] = shading > 0.0 ? stepForFrequency(stats.tfBandwidth * m + shading, p.oversampling,
-                                                        p.minStepVoxels, double(p.windowVoxels))
-                                     : adaptiveStep(stats.tfBandwidth, m, p.oversampling, p.minStepVoxels,
-                                                    double(p.windowVoxels));
+    // adaptiveStep(v_g, m) is stepForFrequency(v_g m), bit for bit.
+    out.cellSteps[i] = stepForFrequency(stats.tfBandwidth * double(ranges[i].y) + term.at(i), p.oversampling,
+                                        p.minStepVoxels, double(p.windowVoxels));
   }
 }
 
@@ -269,14 +267,13 @@ void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, const Sh
     const double lo = values[i].x, hi = values[i].y;
     const bool constant = table->constantOver(lo, hi);
     const double shading = term.at(i);
-    if (shading > 0.0) {
-      const double v = compositeFrequency(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi),
-                                          double(gradients[i].y), constant);
-      out.cellSteps[i] = stepForFrequency(v + shading, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
-      continue;
-    }
-    out.cellSteps[i] = compositeStep(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi), double(gradients[i].y),
-                                     constant, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
+    // compositeStep() is this with shading 0: +infinity for a constant cell, else the step for
+    // compositeFrequency().
+    const double v = compositeFrequency(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi),
+                                        double(gradients[i].y), constant);
+    out.cellSteps[i] = constant && shading == 0.0
+                           ? kInf
+                           : stepForFrequency(v + shading, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
   }
 }
 

@@ -52,10 +52,8 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
                            caster.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
           out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
         } else {
-          const double vg = renderTfBandwidth(caster, options);
-          out.stepVoxels = shading > 0.0 ? stepForFrequency(vg * caster.maxGradient() + shading, p.oversampling,
-                                                            p.minStepVoxels, window)
-                                         : adaptiveStep(vg, caster.maxGradient(), p.oversampling, p.minStepVoxels, window);
+          out.stepVoxels = stepForFrequency(renderTfBandwidth(caster, options) * caster.maxGradient() + shading,
+                                            p.oversampling, p.minStepVoxels, window);
         }
         out.what = "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " +
                    minStep;
