@@ -30,7 +30,7 @@ cc=$(command -v clang-14 || command -v clang) || { echo "fuzz.sh: clang not foun
 cxx=$(command -v clang++-14 || command -v clang++)
 cmake -S . -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNYQVOL_FUZZ=ON -DNYQVOL_SANITIZE=ON \
-  -DNYQVOL_BUILD_TESTS=OFF -DNYQVOL_BUILD_APPS=OFF -DNYQVOL_INSTALL=OFF >/dev/null
+  -DNYQVOL_BUILD_TESTS=OFF -DNYQVOL_BUILD_APPS=OFF -DNYQVOL_INSTALL=OFF -DNYQVOL_PYTHON=OFF >/dev/null
 cmake --build "$build" --target "${targets[@]}" -j"$jobs"
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}

@@ -18,6 +18,7 @@ add_library(nyqvol
   evaluation/metrics.cpp
   output/colormap.cpp
   output/image_io.cpp
+  output/info_json.cpp
   output/plot.cpp
   output/report_folder.cpp
   output/stats_file.cpp

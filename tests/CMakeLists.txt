@@ -70,6 +70,7 @@ nyqvol_add_test(presets_test SOURCE theory/presets_test.cpp)
 nyqvol_add_test(metrics_test SOURCE evaluation/metrics_test.cpp)
 nyqvol_add_test(plot_test SOURCE output/plot_test.cpp)
 nyqvol_add_test(stats_file_test SOURCE output/stats_file_test.cpp)
+nyqvol_add_test(info_json_test SOURCE output/info_json_test.cpp)
 nyqvol_add_test(report_folder_test SOURCE output/report_folder_test.cpp)
 nyqvol_add_test(empty_space_test SOURCE render/empty_space_test.cpp)
 nyqvol_add_test(evaluation_test SOURCE evaluation/evaluation_test.cpp)
@@ -103,9 +104,13 @@ endforeach()
 
 # The installed package works for an outside program: install into the build tree, then
 # configure, build and run tests/consumer against it with find_package(nyqvol).
+if(NYQVOL_WITH_PYTHON AND NYQVOL_INSTALL)
+  set(nyqvol_consumer_python -DPYTHON_EXECUTABLE=${Python3_EXECUTABLE} -DPYTHON_INSTALL_DIR=${NYQVOL_PYTHON_INSTALL_DIR})
+endif()
 add_test(NAME consumer_find_package
          COMMAND ${CMAKE_COMMAND}
            -DNYQVOL_BUILD_DIR=${PROJECT_BINARY_DIR}
+           ${nyqvol_consumer_python}
            -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
            -DGENERATOR=${CMAKE_GENERATOR}
@@ -117,3 +122,36 @@ set_tests_properties(consumer_find_package PROPERTIES LABELS "package" TIMEOUT 6
 add_test(NAME include_directions
          COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_include_directions.cmake)
 set_tests_properties(include_directions PROPERTIES LABELS "unit")
+
+# The Python module's pytest suite (tests/python), one ctest entry per file, label "python" (in the
+# default run). Needs Debian's python3-pytest beside the module's python3-numpy.
+if(NYQVOL_WITH_PYTHON)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest" RESULT_VARIABLE nyqvol_no_pytest
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(nyqvol_no_pytest)
+    message(WARNING "nyqvol: pytest not found for ${Python3_EXECUTABLE}: the Python tests are not registered "
+                    "(install python3-pytest)")
+  else()
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp/python)
+    file(GLOB nyqvol_python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+    foreach(file ${nyqvol_python_tests})
+      get_filename_component(stem ${file} NAME_WE)
+      add_test(NAME python_${stem}
+               COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                       --basetemp=${CMAKE_CURRENT_BINARY_DIR}/tmp/python/${stem} ${file})
+      set_tests_properties(python_${stem} PROPERTIES LABELS "python" TIMEOUT 900
+          ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;NYQVOL_CLI_PATH=$<TARGET_FILE:nyqvol_cli>;NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+    endforeach()
+  endif()
+  # The README's example runs (small), when matplotlib is there.
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import matplotlib" RESULT_VARIABLE nyqvol_no_matplotlib
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(NOT nyqvol_no_matplotlib)
+    add_test(NAME python_example_render_numpy
+             COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/render_numpy.py --size 48 --n 25
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/tmp/python/render_numpy.png)
+    set_tests_properties(python_example_render_numpy PROPERTIES LABELS "python" TIMEOUT 600
+        PASS_REGULAR_EXPRESSION "wrote .*render_numpy.png"
+        ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+  endif()
+endif()

@@ -13,6 +13,7 @@
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/output/info_json.h>
 #include <nyqvol/render/sampling_summary.h>
 #include <nyqvol/output/report_folder.h>
 #include <nyqvol/output/stats_file.h>
@@ -74,14 +75,11 @@ glm::ivec2 parseSize(const std::string& text) {
 }
 
 glm::dvec3 parseAxis(const std::string& text) {
-  static const char* const kNames[] = {"+x", "+y", "+z", "-x", "-y", "-z"};
-  for (int i = 0; i < 6; ++i)
-    if (text == kNames[i] || (i < 3 && text == kNames[i] + 1)) {
-      glm::dvec3 axis(0.0);
-      axis[i % 3] = i < 3 ? 1.0 : -1.0;
-      return axis;
-    }
-  throw UsageError("--up '" + text + "': must be one of +x +y +z -x -y -z");
+  try {
+    return parseSignedAxis(text);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--up ") + e.what());
+  }
 }
 
 struct VolumeArgs {
@@ -136,24 +134,6 @@ Volume loadFromArgs(const VolumeArgs& args) {
     options.spacing = glm::dvec3(s[0], s[1], s[2]);
   }
   return loadVolume(args.path, options);
-}
-
-struct WorldBox {
-  glm::dvec3 lo, hi;
-};
-
-WorldBox worldBox(const Volume& v) {
-  const glm::dvec3 a = glm::dvec3(v.indexMin());
-  const glm::dvec3 b = glm::dvec3(v.indexMin() + v.dims() - 1);
-  WorldBox box{glm::dvec3(std::numeric_limits<double>::infinity()),
-               glm::dvec3(-std::numeric_limits<double>::infinity())};
-  for (int c = 0; c < 8; ++c) {
-    const glm::dvec3 p((c & 1) ? b.x : a.x, (c & 2) ? b.y : a.y, (c & 4) ? b.z : a.z);
-    const glm::dvec3 w = glm::dvec3(v.indexToWorld() * glm::dvec4(p, 1.0));
-    box.lo = glm::min(box.lo, w);
-    box.hi = glm::max(box.hi, w);
-  }
-  return box;
 }
 
 /// --adaptive-bound NAME.
@@ -334,8 +314,7 @@ Scene loadScene(const SceneArgs& a) {
   if (a.projection == "perspective") projection = Projection::Perspective;
   else if (a.projection == "orthographic") projection = Projection::Orthographic;
   else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
-  const WorldBox box = worldBox(volume);
-  Camera camera = Camera::orbit(box.lo, box.hi, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
+  Camera camera = Camera::orbit(volume, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
                                 parseAxis(a.upAxis));
   return {volume, tf, tf2d, camera, size, tfPath};
 }
@@ -558,58 +537,6 @@ struct InfoArgs {
   std::optional<double> tfBandwidth;
 };
 
-/// `info --json`'s Nyquist object.
-nlohmann::ordered_json nyquistJson(const InfoArgs& a, const std::string& tfName, const SamplingSummary& nyq) {
-  nlohmann::ordered_json n;
-  n["transfer_function"] = tfName;
-  n["oversampling"] = a.oversample;
-  n["window_voxels"] = a.window;
-  n["min_step_voxels"] = a.minStep;
-  n["tf_bandwidth"] = nyq.tfBandwidth;
-  n["max_gradient"] = nyq.maxGradient;
-  n["v_h"] = nyq.vh;
-  n["global_step_voxels"] = nyq.globalStep;
-  n["data_bandwidth"] = nyq.dataBandwidth;
-  n["kraus_step_voxels"] = nyq.krausStep;
-  n["filtered_gradient_percentiles"] = {{"p0", nyq.filteredPercentiles[0]}, {"p50", nyq.filteredPercentiles[1]},
-                                        {"p90", nyq.filteredPercentiles[2]}, {"p99", nyq.filteredPercentiles[3]},
-                                        {"p100", nyq.filteredPercentiles[4]}};
-  n["adaptive_samples_per_voxel"] = nyq.adaptiveSamplesPerVoxel;
-  n["ray_length_voxels"] = nyq.rayLengthVoxels;
-  n["predicted_samples_per_ray"] = {{"global", nyq.globalSamplesPerRay},
-                                    {"kraus", nyq.krausSamplesPerRay},
-                                    {"adaptive", nyq.adaptiveSamplesPerRay}};
-  n["composite"] = {{"cells", {{"empty", nyq.emptyCells}, {"constant", nyq.constantCells},
-                               {"stepped", nyq.steppedCells}}},
-                    {"max_local_tf_bandwidth", nyq.maxLocalTfBandwidth},
-                    {"median_frequency", nyq.compositeMedianFrequency},
-                    {"max_frequency", nyq.compositeMaxFrequency},
-                    {"samples_per_voxel", nyq.compositeSamplesPerVoxel},
-                    {"paper_cell_samples_per_voxel", nyq.paperCellSamplesPerVoxel},
-                    {"table_seconds", nyq.rangeTableSeconds}};
-  return n;
-}
-
-nlohmann::ordered_json volumeJson(const Volume& v) {
-  nlohmann::ordered_json j;
-  j["name"] = v.name();
-  j["file"] = v.sourcePath().string();
-  j["grid"] = v.gridName();
-  nlohmann::json grids = nlohmann::json::array();
-  for (const auto& g : v.gridsInFile()) grids.push_back({{"name", g.name}, {"type", g.valueType}});
-  j["grids_in_file"] = grids;
-  j["load_note"] = v.loadNote();
-  j["dims"] = {v.dims().x, v.dims().y, v.dims().z};
-  j["index_min"] = {v.indexMin().x, v.indexMin().y, v.indexMin().z};
-  j["spacing"] = {v.spacing().x, v.spacing().y, v.spacing().z};
-  j["origin"] = {v.origin().x, v.origin().y, v.origin().z};
-  j["value_range"] = {v.minValue(), v.maxValue()};
-  j["background"] = v.background();
-  j["active_voxels"] = v.activeVoxelCount();
-  j["memory_bytes"] = v.memoryBytes();
-  return j;
-}
-
 void printVolume(const Volume& v) {
   std::printf("name           %s\n", v.name().c_str());
   std::printf("file           %s\n", v.sourcePath().string().c_str());
@@ -690,13 +617,14 @@ int runInfo(const InfoArgs& a) {
     return 0;
   }
   const Volume v = loadFromArgs(a.volume);
-  nlohmann::ordered_json j = volumeJson(v);
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(volumeInfoJson(v));
   if (series) j["dicom_series"] = seriesJson(*series);
   std::optional<SamplingSummary> nyq;
   if (!a.tf.empty()) {
     const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
     nyq = summarizeSampling(RayCaster(v, tf), a.oversample, a.window, a.minStep, a.tfBandwidth);
-    j["nyquist"] = nyquistJson(a, tf.name(), *nyq);
+    j["nyquist"] = nlohmann::ordered_json::parse(
+        samplingSummaryJson({tf.name(), a.oversample, a.window, a.minStep}, *nyq));
   }
   if (a.json) {
     std::cout << j.dump(2) << "\n";

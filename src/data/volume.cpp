@@ -282,6 +282,19 @@ Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
   return Volume(std::move(data));
 }
 
+WorldBox worldBox(const Volume& v) {
+  const glm::dvec3 a = glm::dvec3(v.indexMin());
+  const glm::dvec3 b = glm::dvec3(v.indexMin() + v.dims() - 1);
+  WorldBox box{glm::dvec3(std::numeric_limits<double>::infinity()), glm::dvec3(-std::numeric_limits<double>::infinity())};
+  for (int c = 0; c < 8; ++c) {
+    const glm::dvec3 p((c & 1) ? b.x : a.x, (c & 2) ? b.y : a.y, (c & 4) ? b.z : a.z);
+    const glm::dvec3 w = glm::dvec3(v.indexToWorld() * glm::dvec4(p, 1.0));
+    box.lo = glm::min(box.lo, w);
+    box.hi = glm::max(box.hi, w);
+  }
+  return box;
+}
+
 Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
                        glm::dvec3 spacing, glm::dvec3 origin) {
   requireDims(dims, "makeDenseVolume");

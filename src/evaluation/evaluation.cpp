@@ -73,21 +73,22 @@ void checkComparisonWork(const RayCaster& caster, const Camera& camera, int widt
     double all = 0.0, chain = 0.0, largestRun = 0.0;
     std::string largestLabel;
   };
+  std::vector<RenderOptions> options;  // the chain's renders, then the sweep's
+  for (int k = 0; k < chainRenders; ++k)
+    options.push_back(optionsFor(config, UniformStep{std::ldexp(config.truthStepVoxels, -k)}, Integrator::Reference));
+  for (std::size_t i = 0; i < runs; ++i) options.push_back(optionsFor(config, run(i).second));
   const auto total = [&](RayCaster::Bound precision) {
+    const std::vector<double> n = caster.sampleBounds(camera, width, height, options, precision);
     Total t;
-    for (int k = 0; k < chainRenders; ++k)
-      t.chain += caster.sampleBound(camera, width, height,
-                                    optionsFor(config, UniformStep{std::ldexp(config.truthStepVoxels, -k)}, Integrator::Reference),
-                                    precision);
+    for (int k = 0; k < chainRenders; ++k) t.chain += n[std::size_t(k)];
     t.all = t.chain;
     for (std::size_t i = 0; i < runs; ++i) {
-      const auto [label, policy] = run(i);
-      const double n = caster.sampleBound(camera, width, height, optionsFor(config, policy), precision);
+      const double r = n[std::size_t(chainRenders) + i];
       // A fast run measured against the reference renders twice.
-      t.all += config.integrator == Integrator::Fast && config.measureIntegrator ? 2.0 * n : n;
-      if (n > t.largestRun) {
-        t.largestRun = n;
-        t.largestLabel = label;
+      t.all += config.integrator == Integrator::Fast && config.measureIntegrator ? 2.0 * r : r;
+      if (r > t.largestRun) {
+        t.largestRun = r;
+        t.largestLabel = run(i).first;
       }
     }
     return t;
@@ -440,7 +441,10 @@ nlohmann::json runJson(const SweepRun& r) {
           {"stats", nlohmann::json::parse(r.stats.toJson())}};
 }
 
-void writeJson(const Comparison& c, const ReportInfo& info, const Dominance& dom, const fs::path& path) {
+}  // namespace
+
+std::string resultsJson(const Comparison& c, const ReportInfo& info) {
+  const Dominance dom = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
   nlohmann::ordered_json j;
   j["scene"] = {{"volume", info.volume}, {"transfer_function", info.transferFunction},
                 {"camera", info.camera ? detail::cameraJson(*info.camera) : nlohmann::json()},
@@ -458,8 +462,10 @@ void writeJson(const Comparison& c, const ReportInfo& info, const Dominance& dom
   j["runs"] = runs;
   j["adaptive_dominates_uniform"] = {{"uniform_points_compared", dom.compared},
                                      {"dominated", dom.dominated}, {"holds", dom.holds()}};
-  writeTextFile(path, j.dump(2) + "\n");
+  return j.dump(2) + "\n";
 }
+
+namespace {
 
 void writePlots(const Comparison& c, const fs::path& tmp) {
   writePlot(sweepPlot(c, "SNR against samples with tau > 0 (paper Fig. 6)", "samples_nonzero",
@@ -526,7 +532,7 @@ void writeReport(const Comparison& c, const ReportInfo& info, const fs::path& di
     writeImages(c, tmp, scale);
     writeCsv(c, tmp / "results.csv");
     const Dominance dom = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
-    writeJson(c, info, dom, tmp / "results.json");
+    writeTextFile(tmp / "results.json", resultsJson(c, info));
     writePlots(c, tmp);
     std::ostringstream h;
     writeHtmlSummary(h, c, info, dom);

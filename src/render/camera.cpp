@@ -1,5 +1,6 @@
 #include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/data/volume.h>
 
 #include <nlohmann/json.hpp>
 
@@ -209,6 +210,23 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
 }
 
 Camera Camera::load(const fs::path& path) { return parse(readFile(path), path.string()); }
+
+Camera Camera::orbit(const Volume& volume, double azimuthDeg, double elevationDeg, double aspect,
+                     Projection projection, double fovYDeg, glm::dvec3 upAxis) {
+  const WorldBox box = worldBox(volume);
+  return orbit(box.lo, box.hi, azimuthDeg, elevationDeg, aspect, projection, fovYDeg, upAxis);
+}
+
+glm::dvec3 parseSignedAxis(std::string_view name) {
+  static const char* const kNames[] = {"+x", "+y", "+z", "-x", "-y", "-z"};
+  for (int i = 0; i < 6; ++i)
+    if (name == kNames[i] || (i < 3 && name == kNames[i] + 1)) {
+      glm::dvec3 axis(0.0);
+      axis[i % 3] = i < 3 ? 1.0 : -1.0;
+      return axis;
+    }
+  throw std::invalid_argument("'" + std::string(name) + "': must be one of +x +y +z -x -y -z");
+}
 
 Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg,
                      double aspect, Projection projection, double fovYDeg, glm::dvec3 upAxis) {

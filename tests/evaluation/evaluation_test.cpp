@@ -150,6 +150,9 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   const auto j = nlohmann::json::parse(test::slurp(dir / "results.json"));
   CHECK(j["runs"].size() == c.runs.size());
   CHECK(j["truth"]["step_voxels"].get<double>() == c.truthStepVoxels);
+  CHECK(j == nlohmann::json::parse(resultsJson(c, {"ml16", "ml", camera, "test", 12, 10})));  // the file is resultsJson
+  CHECK(j["runs"][0]["label"] == c.runs[0].label);
+  CHECK(j["runs"][0]["samples"] == c.runs[0].stats.samples);
   // no temporary folder is left beside the report
   for (const auto& e : fs::directory_iterator(dir.parent_path()))
     CHECK(e.path().filename().string().find(".tmp-") == std::string::npos);

@@ -1,5 +1,6 @@
 #include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/data/volume.h>
 
 #include <catch2/catch.hpp>
 
@@ -362,4 +363,31 @@ TEST_CASE("a camera file may carry a clip box and planes, which round-trip and a
                   InputError);
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": {"lo": [0,0,0], "high": [1,1,1]})"), "field.json"), InputError);
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": [0,0,0,1,1,1])"), "array.json"), InputError);
+}
+
+TEST_CASE("parseSignedAxis reads the six signed axes and refuses anything else by name", "[camera]") {
+  CHECK(parseSignedAxis("+x") == glm::dvec3(1, 0, 0));
+  CHECK(parseSignedAxis("y") == glm::dvec3(0, 1, 0));
+  CHECK(parseSignedAxis("-z") == glm::dvec3(0, 0, -1));
+  for (const char* bad : {"", "z+", "+w", "--x", "-"}) {
+    INFO(bad);
+    try {
+      parseSignedAxis(bad);
+      FAIL("accepted");
+    } catch (const std::invalid_argument& e) {
+      CHECK(std::string(e.what()).find("'" + std::string(bad) + "'") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("orbit around a volume is orbit around its world box", "[camera]") {
+  const Volume v = makeDenseVolume({4, 3, 2}, std::vector<float>(24, 1.0f), "box", {0.5, 2.0, 1.0}, {10, 20, 30});
+  const WorldBox box = worldBox(v);
+  CHECK(box.lo == glm::dvec3(10, 20, 30));
+  CHECK(box.hi == glm::dvec3(11.5, 24, 31));
+  const Camera a = Camera::orbit(v, 40.0, 15.0, 1.5, Projection::Perspective, 25.0, {0, 0, 1});
+  const Camera b = Camera::orbit(box.lo, box.hi, 40.0, 15.0, 1.5, Projection::Perspective, 25.0, {0, 0, 1});
+  const Ray ra = a.ray(3.5, 7.25, 30, 20), rb = b.ray(3.5, 7.25, 30, 20);
+  CHECK(ra.origin == rb.origin);
+  CHECK(ra.direction == rb.direction);
 }

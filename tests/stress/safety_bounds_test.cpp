@@ -1,7 +1,9 @@
 // Issue 12, the bounds side: no request runs without end or fails late for memory. Every work
 // and memory bound is checked before anything is built, by the library (REQUIRE_THROWS_AS) and
-// the program (exit 2, one line naming the option, nothing written, and quickly: each run has a
-// `timeout`, so a regression fails instead of hanging the suite).
+// the program (exit 2, one line naming the option, nothing written). Each run has a `timeout`: a
+// regression that starts the work (hours, for these requests) exits 124, not 2, and fails the test
+// instead of hanging the suite. No wall-clock assertion: on a loaded 2-core machine even a refusal
+// that loads the volume took 8 s.
 #include "support/cli_run.h"
 
 #include <nyqvol/evaluation/evaluation.h>
@@ -33,9 +35,6 @@ namespace {
 const std::string kTooth = dataFile("tooth_103x94x161_uint8.raw");
 const std::string kNucleon = dataFile("nucleon_41x41x41_uint8.raw");
 
-/// A refusal must come before any work: loading the volume is all there is to wait for. Generous
-/// for a loaded machine; the hangs these tests catch ran for hours (the 14500^2 PNG: 23 s).
-constexpr double kRefusedWithinSeconds = 8.0;
 /// Every CLI run is wrapped in this, so that a regression fails the test instead of hanging it.
 const std::string kTimeout = "timeout 60 ";
 
@@ -52,11 +51,11 @@ TimedRun timedCli(const std::string& args, const fs::path& dir, const std::strin
   return t;
 }
 
-/// Refused quickly, with exit 2 and one line naming each of `mentions`, and nothing left in `dir`.
+/// Refused within the timeout, with exit 2 and one line naming each of `mentions`, and nothing left
+/// in `dir`. The seconds are printed on failure.
 void requireRefusedQuickly(const TimedRun& t, const std::vector<std::string>& mentions, const fs::path& dir) {
   INFO("stderr: " << t.run.err << " (" << t.seconds << " s)");
   for (const std::string& m : mentions) requireRefused(t.run, m);
-  CHECK(t.seconds < kRefusedWithinSeconds);
   CHECK(listFolder(dir).empty());
 }
 
@@ -115,6 +114,28 @@ TEST_CASE("sampleBound never falls below the samples a render takes, and the qui
     CHECK(double(caster2d.render(outside, 20, 16, o).stats.samples) <= tight);
     CHECK(tight <= caster2d.sampleBound(outside, 20, 16, o, RayCaster::Bound::Quick));
   }
+}
+
+TEST_CASE("sampleBounds gives sampleBound's figures for each of several renders, from one pass over the pixels",
+          "[safety][bounds]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const RayCaster caster(ml, mlTf());
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  std::vector<RenderOptions> options;
+  for (const StepPolicy& policy : {StepPolicy(UniformStep{0.37}), StepPolicy(GlobalNyquistStep{2.0, 0.01}),
+                                   StepPolicy(AdaptiveStep{2.0, 4, 0.01}), StepPolicy(PreintegratedStep{0.5})}) {
+    RenderOptions o;
+    o.step = policy;
+    options.push_back(o);
+  }
+  for (const RayCaster::Bound precision : {RayCaster::Bound::Quick, RayCaster::Bound::Tight}) {
+    const std::vector<double> bounds = caster.sampleBounds(camera, 20, 16, options, precision);
+    REQUIRE(bounds.size() == options.size());
+    for (std::size_t i = 0; i < options.size(); ++i)
+      CHECK(bounds[i] == caster.sampleBound(camera, 20, 16, options[i], precision));
+  }
+  CHECK(caster.sampleBounds(camera, 20, 16, {}).empty());
+  REQUIRE_THROWS_AS(caster.sampleBounds(camera, 0, 16, options), std::invalid_argument);
 }
 
 TEST_CASE("render refuses work over maxSamples before building anything, naming the step and the limit",

@@ -862,12 +862,10 @@ const std::string kSmallVolume = "nucleon_41x41x41_uint8.raw";
 
 TEST_CASE("an image larger than the pixel limit fails up front with exit status 2", "[stress][cli]") {
   const fs::path logs = scratchFolder("huge-logs"), out = scratchFolder("huge-out");
-  const auto start = std::chrono::steady_clock::now();
+  // Refused, not attempted: a render would run past the timeout (exit 124, not 2).
   const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 65536x65536 --out '" + (out / "x.exr").string() + "'",
-                       logs);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                       logs, "timeout 120 ");
   requireInputError(r, "65536x65536", out);
-  CHECK(seconds < 30.0);  // refused, not attempted
 }
 
 TEST_CASE("an image that needs more memory than the process may have fails with exit status 2", "[stress][cli]") {

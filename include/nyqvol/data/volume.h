@@ -119,6 +119,13 @@ class Volume {
   std::shared_ptr<const VolumeData> mData;
 };
 
+/// An axis-aligned box in world space.
+struct WorldBox {
+  glm::dvec3 lo{0.0}, hi{0.0};
+};
+/// The world-space bounds of the domain box's eight corners (voxel centres), under indexToWorld().
+WorldBox worldBox(const Volume& volume);
+
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff
 /// (a multi-page TIFF: one z slice per page), a folder of slice_<N>.tif files, otherwise raw.
 /// DICOM (isDicomInput() in nyqvol/data/dicom.h: a folder, a DICOMDIR, a .dcm file or a file with the

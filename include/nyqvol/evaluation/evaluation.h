@@ -144,6 +144,11 @@ struct ReportInfo {
   int width = 0, height = 0;
 };
 
+/// The text of the report's results.json: {"scene", "truth", "runs" (one object per sweep run:
+/// mode, label, step, samples, SNR, ..., and its RenderStats as "stats"),
+/// "adaptive_dominates_uniform"} (docs/conventions.md, "Statistics").
+std::string resultsJson(const Comparison& comparison, const ReportInfo& info);
+
 /// Writes the report folder: results.csv, results.json, snr_vs_samples.svg, snr_vs_seconds.svg,
 /// images/*.png (truth and every run), errors/*.png (shared scale), index.html and the marker
 /// .nyqvol-report. Written into a temporary folder beside `dir` and moved into place at the end, so

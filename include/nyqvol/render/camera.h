@@ -72,6 +72,11 @@ class Camera {
                       double aspect, Projection projection = Projection::Perspective,
                       double fovYDeg = 30.0, glm::dvec3 upAxis = glm::dvec3(0.0, 1.0, 0.0));
 
+  /// orbit() around a volume's domain box in world space (worldBox()).
+  static Camera orbit(const Volume& volume, double azimuthDeg, double elevationDeg, double aspect,
+                      Projection projection = Projection::Perspective, double fovYDeg = 30.0,
+                      glm::dvec3 upAxis = glm::dvec3(0.0, 1.0, 0.0));
+
   /// The ray through image position (x, y) in pixels: (col + 0.5, row + 0.5) is a pixel centre.
   Ray ray(double x, double y, int width, int height) const;
 
@@ -100,5 +105,9 @@ class Camera {
   double mHeight;
   ClipOptions mClip;
 };
+
+/// A signed world axis by name: "+x", "+y", "+z" (or "x", "y", "z"), "-x", "-y", "-z".
+/// @throw std::invalid_argument naming the text and the allowed names.
+glm::dvec3 parseSignedAxis(std::string_view name);
 
 }  // namespace nyqvol

@@ -306,6 +306,11 @@ class RayCaster {
   /// @throw std::invalid_argument for invalid options or a zero-size image.
   double sampleBound(const Camera& camera, int width, int height, const RenderOptions& options,
                      Bound precision = Bound::Tight) const;
+  /// sampleBound() for several renders of one camera and image size, element by element the same
+  /// figures; the tight bound's pass over the pixels is taken once, not once per render (a
+  /// comparison's 54 renders at 512x512 are refused at once).
+  std::vector<double> sampleBounds(const Camera& camera, int width, int height,
+                                   const std::vector<RenderOptions>& options, Bound precision = Bound::Tight) const;
 
   /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
   RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;

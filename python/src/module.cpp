@@ -1,0 +1,601 @@
+// The nyqvol Python module's extension, _nyqvol (issue 18): volumes, transfer functions, cameras,
+// the renderer, the estimates and the comparison, over the C++ library. The package's
+// __init__.py re-exports it and adds the module-level render().
+#include "arrays.h"
+
+#include <nyqvol/core/io.h>
+#include <nyqvol/data/volume.h>
+#include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/output/image_io.h>
+#include <nyqvol/output/info_json.h>
+#include <nyqvol/render/camera.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/sampling_summary.h>
+#include <nyqvol/render/shading.h>
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/presets.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/theory/transfer_function_2d.h>
+
+#include <pybind11/functional.h>
+#include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
+
+#include <atomic>
+#include <chrono>
+#include <future>
+#include <optional>
+#include <thread>
+#include <variant>
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using namespace nyqvol;
+using nyqvol::python::imageFromArray;
+using nyqvol::python::imageToArray;
+using nyqvol::python::volumeFromArray;
+using nyqvol::python::volumeToArray;
+
+namespace {
+
+// ---- Interruption -----------------------------------------------------------------------------
+
+/// Thrown from a render's progress callback once Python has seen Ctrl-C.
+struct Interrupted : std::exception {
+  const char* what() const noexcept override { return "interrupted"; }
+};
+
+/// Runs `work` on a thread of its own with the GIL released, while this thread checks Python's
+/// signals every 50 ms; on Ctrl-C it sets `cancel` (the work's progress callback throws at the
+/// next tile or render), waits for the work to stop, and raises KeyboardInterrupt. Other threads'
+/// calls do not see signals (Python delivers them to the main thread), and just wait.
+template <class F>
+auto interruptible(F work, std::atomic<bool>& cancel) -> decltype(work()) {
+  using R = decltype(work());
+  std::packaged_task<R()> task(std::move(work));
+  std::future<R> result = task.get_future();
+  bool interrupted = false;
+  {
+    py::gil_scoped_release release;
+    std::thread worker(std::move(task));
+    while (result.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+      py::gil_scoped_acquire acquire;
+      if (PyErr_CheckSignals() != 0) {  // the handler raised (KeyboardInterrupt): stop the work
+        cancel = true;
+        interrupted = true;
+        break;
+      }
+    }
+    worker.join();
+  }
+  if (interrupted) {
+    try {
+      (void)result.get();
+    } catch (...) {  // Interrupted, or whatever it stopped with: the Python error wins
+    }
+    throw py::error_already_set();
+  }
+  return result.get();
+}
+
+// ---- Arguments --------------------------------------------------------------------------------
+
+glm::dvec3 vec3(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+py::tuple tuple3(const glm::dvec3& v) { return py::make_tuple(v.x, v.y, v.z); }
+py::tuple tuple3(const glm::ivec3& v) { return py::make_tuple(v.x, v.y, v.z); }
+
+/// A material from True (the defaults), a dict of its fields, or a 4-sequence.
+Material materialFrom(const py::handle& spec, const std::string& what) {
+  Material m;
+  if (py::isinstance<py::bool_>(spec)) return m;
+  if (py::isinstance<py::dict>(spec)) {
+    for (const auto& [key, value] : py::reinterpret_borrow<py::dict>(spec)) {
+      const std::string k = py::str(key);
+      const double v = value.cast<double>();
+      if (k == "ambient") m.ambient = v;
+      else if (k == "diffuse") m.diffuse = v;
+      else if (k == "specular") m.specular = v;
+      else if (k == "shininess") m.shininess = v;
+      else throw std::invalid_argument(what + ": unknown key '" + k + "' (ambient, diffuse, specular, shininess)");
+    }
+  } else {
+    const auto v = spec.cast<std::vector<double>>();
+    if (v.size() != 4) throw std::invalid_argument(what + ": (ambient, diffuse, specular, shininess) has 4 numbers");
+    m = Material{v[0], v[1], v[2], v[3]};
+  }
+  checkMaterial(m);
+  return m;
+}
+
+std::pair<int, int> imageSize(const std::array<int, 2>& size) {
+  if (size[0] < 1 || size[1] < 1)
+    throw std::invalid_argument("size (" + std::to_string(size[0]) + ", " + std::to_string(size[1]) +
+                                "): width and height must be at least 1");
+  return {size[0], size[1]};
+}
+
+/// What render() takes besides the camera and size, by keyword.
+struct RenderArgs {
+  std::string sampling = "adaptive";
+  double step = 0.5;
+  double oversample = kDefaultOversampling;
+  int window = kDefaultWindowVoxels;
+  double minStep = kDefaultMinStepVoxels;
+  std::string bound = "composite";
+  bool jitter = false;
+  bool skipEmpty = true;
+  double earlyExit = kDefaultEarlyExit;
+  bool precise = false;
+  std::string sampler = "dense";
+  int threads = 0;
+  double maxSamples = kDefaultMaxSamples;
+  std::optional<double> tfBandwidth;
+  py::object shading = py::none();
+  std::optional<std::array<double, 3>> light;
+  std::string lightSpace = "camera";
+  bool shadingStep = true;
+  int tableResolution = 256;
+  double tableOversample = 16.0;
+  std::optional<std::array<double, 6>> clipBox;
+  bool clipBoxWorld = false;
+  std::vector<std::array<double, 4>> clipPlanes;
+};
+
+ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
+                           const std::string& lightSpace, bool stepTerm) {
+  ShadingOptions s;
+  if (py::isinstance<py::bool_>(shading)) s.enabled = shading.cast<bool>();
+  else if (!shading.is_none()) {
+    s.enabled = true;
+    s.material = materialFrom(shading, "shading");
+  }
+  if (lightSpace == "world") s.light.space = Light::Space::World;
+  else if (lightSpace != "camera") throw std::invalid_argument("light_space '" + lightSpace + "': must be camera or world");
+  if (light) {
+    s.light.direction = vec3(*light);
+    if (!(glm::length(s.light.direction) > 0.0)) throw std::invalid_argument("light: the direction must not be zero");
+  }
+  s.stepTerm = stepTerm;
+  return s;
+}
+
+ClipOptions clipFrom(const std::optional<std::array<double, 6>>& box, bool world,
+                     const std::vector<std::array<double, 4>>& planes) {
+  ClipOptions c;
+  if (box) c.box = ClipOptions::Box{{(*box)[0], (*box)[1], (*box)[2]}, {(*box)[3], (*box)[4], (*box)[5]}, world};
+  for (const auto& p : planes) c.planes.emplace_back(p[0], p[1], p[2], p[3]);
+  checkClip(c);
+  return c;
+}
+
+StepPolicy policyFrom(const RenderArgs& a) {
+  AdaptiveBound bound;
+  if (a.bound == "composite") bound = AdaptiveBound::Composite;
+  else if (a.bound == "paper") bound = AdaptiveBound::Paper;
+  else throw std::invalid_argument("bound '" + a.bound + "': must be composite or paper");
+  if (a.sampling == "uniform") return UniformStep{a.step};
+  if (a.sampling == "preintegrated") return PreintegratedStep{a.step, a.tableResolution, a.tableOversample};
+  if (a.sampling == "global") return GlobalNyquistStep{a.oversample, a.minStep};
+  if (a.sampling == "kraus") return KrausStep{a.oversample, a.minStep};
+  if (a.sampling == "adaptive") return AdaptiveStep{a.oversample, a.window, a.minStep, bound};
+  throw std::invalid_argument("sampling '" + a.sampling + "': must be uniform, global, kraus, adaptive or preintegrated");
+}
+
+RenderOptions optionsFrom(const RenderArgs& a) {
+  RenderOptions o;
+  o.step = policyFrom(a);
+  o.jitter = a.jitter;
+  o.skipEmpty = a.skipEmpty;
+  o.earlyExitThreshold = a.earlyExit;
+  o.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
+  if (a.sampler == "dense") o.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb") o.sampler = SamplerKind::OpenVdb;
+  else throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
+  o.threads = a.threads;
+  o.maxSamples = a.maxSamples;
+  o.tfBandwidth = a.tfBandwidth;
+  o.shading = shadingFrom(a.shading, a.light, a.lightSpace, a.shadingStep);
+  o.clip = clipFrom(a.clipBox, a.clipBoxWorld, a.clipPlanes);
+  validate(o);
+  return o;
+}
+
+py::object parseJson(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
+
+/// A renderer: the ray caster with its cache of derived data, and the transfer function's name.
+struct Renderer {
+  Volume volume;
+  std::string tfName;
+  std::shared_ptr<const RayCaster> caster;
+  std::optional<TransferFunction> tf1d;
+};
+
+Renderer makeRenderer(const Volume& volume, const py::object& tf) {
+  if (py::isinstance<TransferFunction>(tf)) {
+    const auto& t = tf.cast<const TransferFunction&>();
+    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), t};
+  }
+  if (py::isinstance<TransferFunction2D>(tf)) {
+    const auto& t = tf.cast<const TransferFunction2D&>();
+    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), std::nullopt};
+  }
+  throw std::invalid_argument("tf: expected a nyqvol.TransferFunction or TransferFunction2D, got " +
+                              std::string(py::str(py::type::of(tf).attr("__name__"))));
+}
+
+py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<int, 2>& size, const RenderArgs& a) {
+  const auto [w, h] = imageSize(size);
+  RenderOptions o = optionsFrom(a);
+  std::atomic<bool> cancel{false};
+  o.progress = [&cancel](std::size_t, std::size_t) {
+    if (cancel) throw Interrupted();
+  };
+  const auto caster = r.caster;
+  RayCaster::Result result = interruptible([&] { return caster->render(camera, w, h, o); }, cancel);
+  py::object stats = parseJson(result.stats.toJson());
+  return py::make_tuple(imageToArray(std::move(result.image)), stats);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_nyqvol, m) {
+  m.doc() = "nyqvol: Nyquist-aware volume ray casting (Bergner et al. 2006) from numpy";
+
+  static py::exception<InputError> inputError(m, "InputError", PyExc_RuntimeError);
+  inputError.doc() = "A file or its contents is wrong: missing, truncated, a bad header, malformed JSON, NaN voxels.";
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(inputError.ptr(), e.what());
+    } catch (const Interrupted&) {
+      PyErr_SetNone(PyExc_KeyboardInterrupt);
+    }
+  });
+
+  // ---- Volume ----
+  py::class_<Volume>(m, "Volume", R"doc(
+An immutable scalar volume.
+
+Volume(array, spacing=(1, 1, 1), origin=(0, 0, 0), name="array") builds one from a C-contiguous
+3D numpy array indexed [z, y, x]: x varies fastest in memory, as in the library's (and the raw
+files') order, so a[k, j, i] is voxel (i, j, k). spacing and origin are given in (x, y, z) order,
+the array's axes reversed. uint8, int8, uint16, int16, uint32, int32, float32 and float64 are
+accepted as they are (no astype needed); the values are copied once into the volume's OpenVDB
+float grid, the only storage the library renders from, so the array is never borrowed and later
+changes to it do not reach the volume. Non-contiguous, non-3D, empty arrays, other dtypes and
+NaN, infinite or out-of-float32-range values raise ValueError.
+)doc")
+      .def(py::init([](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
+                       std::string name) { return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name)); }),
+           "array"_a, "spacing"_a = std::array<double, 3>{1.0, 1.0, 1.0}, "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0},
+           "name"_a = "array")
+      .def("to_numpy", &volumeToArray,
+           "The domain box's values as a new float32 array [z, y, x] (a dense copy, owned by the array).")
+      .def_property_readonly("name", &Volume::name)
+      .def_property_readonly("dims", [](const Volume& v) { return tuple3(v.dims()); }, "Voxels along (x, y, z).")
+      .def_property_readonly("shape", [](const Volume& v) { return py::make_tuple(v.dims().z, v.dims().y, v.dims().x); },
+                             "Voxels along (z, y, x): the shape of to_numpy().")
+      .def_property_readonly("spacing", [](const Volume& v) { return tuple3(v.spacing()); }, "World units per voxel, (x, y, z).")
+      .def_property_readonly("origin", [](const Volume& v) { return tuple3(v.origin()); }, "World position of voxel (0, 0, 0).")
+      .def_property_readonly("index_min", [](const Volume& v) { return tuple3(v.indexMin()); })
+      .def_property_readonly("value_range", [](const Volume& v) { return py::make_tuple(v.minValue(), v.maxValue()); })
+      .def_property_readonly("memory_bytes", &Volume::memoryBytes)
+      .def_property_readonly("source_path", [](const Volume& v) { return v.sourcePath().string(); })
+      .def_property_readonly("load_note", &Volume::loadNote)
+      .def_property_readonly("world_box", [](const Volume& v) {
+        const WorldBox b = worldBox(v);
+        return py::make_tuple(tuple3(b.lo), tuple3(b.hi));
+      }, "((x0, y0, z0), (x1, y1, z1)): the world bounds of the voxel centres.")
+      .def("__repr__", [](const Volume& v) {
+        return "nyqvol.Volume('" + v.name() + "', dims=(" + std::to_string(v.dims().x) + ", " + std::to_string(v.dims().y) +
+               ", " + std::to_string(v.dims().z) + "))";
+      });
+
+  m.def("load", [](const std::filesystem::path& path, const std::string& grid, std::optional<std::array<int, 3>> dims,
+                   std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
+                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, const std::string& series) {
+    LoadOptions o;
+    o.gridName = grid;
+    if (dims) o.rawDims = glm::ivec3((*dims)[0], (*dims)[1], (*dims)[2]);
+    if (dtype) o.rawType = scalarTypeFromString(*dtype);
+    if (spacing) o.spacing = vec3(*spacing);
+    if (origin) o.origin = vec3(*origin);
+    o.frame = frame;
+    o.seriesUid = series;
+    py::gil_scoped_release release;
+    return loadVolume(path, o);
+  }, "path"_a, "grid"_a = "", "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
+        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = "",
+        R"doc(
+Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
+dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz (frame: of a 4D file), TIFF stacks, DICOM series
+(series: the SeriesInstanceUID). spacing and origin (x, y, z) override the file's for raw and TIFF.
+Raises nyqvol.InputError naming the file and the problem.
+)doc");
+
+  // ---- Transfer functions ----
+  py::class_<TransferFunction>(m, "TransferFunction", R"doc(
+A 1D transfer function: data value -> colour (linear RGB) and extinction tau per voxel length,
+piecewise linear between points sorted by value.
+
+TransferFunction(points=[(value, (r, g, b), tau), ...], domain=None, name="python", shading=None):
+domain (lo, hi) defaults to the points' range; shading is a material for gradient shading (True
+for the defaults, or a dict of ambient, diffuse, specular, shininess).
+)doc")
+      .def(py::init([](const std::vector<std::tuple<double, std::array<float, 3>, double>>& points,
+                       std::optional<std::array<double, 2>> domain, std::string name, const py::object& shading) {
+             std::vector<TfPoint> p;
+             for (const auto& [v, c, tau] : points) p.push_back({v, {c[0], c[1], c[2]}, tau});
+             if (p.empty()) throw std::invalid_argument("transfer function '" + name + "': needs at least one point");
+             std::array<double, 2> d = domain ? *domain : std::array<double, 2>{p.front().value, p.back().value};
+             if (!domain && !(d[1] > d[0])) d[1] = d[0] + 1.0;
+             TransferFunction tf(std::move(p), d, name);
+             return shading.is_none() ? tf : tf.withMaterial(materialFrom(shading, "shading"));
+           }),
+           "points"_a, "domain"_a = py::none(), "name"_a = "python", "shading"_a = py::none())
+      .def_static("load", [](const std::string& fileOrPreset) {
+        const std::filesystem::path path = resolveTransferFunction(fileOrPreset);
+        const std::string text = readFile(path);
+        if (TransferFunction2D::isTwoDimensional(text))
+          throw std::invalid_argument("transfer function '" + path.string() +
+                                      "' is two-dimensional: load it with nyqvol.TransferFunction2D.load");
+        return TransferFunction::parse(text, path.string());
+      }, "file_or_preset"_a, "A transfer-function JSON file, or a preset's name (TransferFunction.presets()).")
+      .def_static("from_json", [](const std::string& text, const std::string& name) { return TransferFunction::parse(text, name); },
+                  "text"_a, "name"_a = "python")
+      .def_static("presets", &transferFunctionPresets)
+      .def("to_json", &TransferFunction::toJson)
+      .def("bandwidth", [](const TransferFunction& tf) { return transferFunctionBandwidth(tf); },
+           "v_g: the essential bandwidth, cycles per data unit (paper eq. 13's v_g).")
+      .def("__call__", [](const TransferFunction& tf, double v) {
+        const TfSampleD s = tf.evaluateDouble(v);
+        return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
+      }, "value"_a, "((r, g, b), tau) at a data value.")
+      .def_property_readonly("points", [](const TransferFunction& tf) {
+        py::list l;
+        for (const TfPoint& p : tf.points())
+          l.append(py::make_tuple(p.value, py::make_tuple(p.color.x, p.color.y, p.color.z), p.extinction));
+        return l;
+      })
+      .def_property_readonly("domain", [](const TransferFunction& tf) { return py::make_tuple(tf.domain()[0], tf.domain()[1]); })
+      .def_property_readonly("name", &TransferFunction::name)
+      .def_property_readonly("shading", [](const TransferFunction& tf) -> py::object {
+        if (!tf.material()) return py::none();
+        const Material& mt = *tf.material();
+        return py::dict("ambient"_a = mt.ambient, "diffuse"_a = mt.diffuse, "specular"_a = mt.specular,
+                        "shininess"_a = mt.shininess);
+      })
+      .def("__repr__", [](const TransferFunction& tf) {
+        return "nyqvol.TransferFunction('" + tf.name() + "', " + std::to_string(tf.points().size()) + " points)";
+      });
+
+  py::class_<TransferFunction2D>(m, "TransferFunction2D", R"doc(
+A 2D transfer function over (value, |grad f|) (paper §3.5), from its JSON (docs/conventions.md):
+TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFunction2D(dict).
+)doc")
+      .def(py::init([](const py::dict& spec, const std::string& name) {
+             return TransferFunction2D::parse(py::str(py::module_::import("json").attr("dumps")(spec)).cast<std::string>(), name);
+           }),
+           "spec"_a, "name"_a = "python")
+      .def_static("load", &TransferFunction2D::load, "path"_a)
+      .def_static("from_json", &TransferFunction2D::parse, "text"_a, "name"_a = "python")
+      .def("bandwidth", [](const TransferFunction2D& tf) {
+        const auto b = tf.axisBandwidths();
+        return py::make_tuple(b[0], b[1]);
+      }, "(v along the value axis, v along the gradient axis), cycles per data unit.")
+      .def("__call__", [](const TransferFunction2D& tf, double v, double g) {
+        const TfSample s = tf.evaluateExact(v, g);
+        return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
+      }, "value"_a, "gradient"_a)
+      .def_property_readonly("name", &TransferFunction2D::name);
+
+  // ---- Camera ----
+  py::class_<Camera>(m, "Camera", "A pinhole (perspective) or orthographic camera in world space.")
+      .def_static("orbit", [](const Volume& volume, double azimuth, double elevation, const std::string& up, double fov,
+                              const std::string& projection, std::array<int, 2> size) {
+        const auto [w, h] = imageSize(size);
+        Projection p;
+        if (projection == "perspective") p = Projection::Perspective;
+        else if (projection == "orthographic") p = Projection::Orthographic;
+        else throw std::invalid_argument("projection '" + projection + "': must be perspective or orthographic");
+        glm::dvec3 axis;
+        try {
+          axis = parseSignedAxis(up);
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument(std::string("up ") + e.what());
+        }
+        return Camera::orbit(volume, azimuth, elevation, double(w) / double(h), p, fov, axis);
+      }, "volume"_a, "azimuth"_a = 30.0, "elevation"_a = 20.0, "up"_a = "+y", "fov"_a = 30.0,
+         "projection"_a = "perspective", "size"_a = std::array<int, 2>{512, 512},
+         "The CLI's --view orbit: a camera on a sphere around the volume framing it for an image of `size` (width, height).")
+      .def_static("look_at", [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up, double fov) {
+        return Camera::perspective(vec3(eye), vec3(target), vec3(up), fov);
+      }, "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "fov"_a = 30.0, "A perspective camera.")
+      .def_static("orthographic", [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up,
+                                     double height) { return Camera::orthographic(vec3(eye), vec3(target), vec3(up), height); },
+                  "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "height"_a = 1.0)
+      .def_static("load", &Camera::load, "path"_a, "A camera JSON file (docs/conventions.md).")
+      .def_static("from_json", &Camera::parse, "text"_a, "name"_a = "python")
+      .def("to_json", &Camera::toJson)
+      .def_property_readonly("eye", [](const Camera& c) { return tuple3(c.eye()); })
+      .def_property_readonly("target", [](const Camera& c) { return tuple3(c.target()); })
+      .def("ray", [](const Camera& c, double x, double y, std::array<int, 2> size) {
+        const auto [w, h] = imageSize(size);
+        const Ray r = c.ray(x, y, w, h);
+        return py::make_tuple(tuple3(r.origin), tuple3(r.direction));
+      }, "x"_a, "y"_a, "size"_a, "(origin, direction) of the ray through image position (x, y) in pixels.");
+
+  // ---- Rendering ----
+  const RenderArgs d;
+  py::class_<Renderer>(m, "Renderer", R"doc(
+Renderer(volume, tf): renders one volume with one transfer function, keeping what it derives
+(dense copy, gradient and max-filtered grids, macro-cells, tables) for later renders.
+)doc")
+      .def(py::init(&makeRenderer), "volume"_a, "tf"_a)
+      .def("render",
+           [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,
+              double oversample, int window, double minStep, const std::string& bound, bool jitter, bool skipEmpty,
+              double earlyExit, bool precise, const std::string& sampler, int threads, double maxSamples,
+              std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
+              const std::string& lightSpace, bool shadingStep, int tableResolution, double tableOversample,
+              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
+              const std::vector<std::array<double, 4>>& clipPlanes) {
+             const RenderArgs a{sampling,  step,        oversample, window,      minStep,         bound,
+                                jitter,    skipEmpty,   earlyExit,  precise,     sampler,         threads,
+                                maxSamples, tfBandwidth, shading,   light,       lightSpace,      shadingStep,
+                                tableResolution, tableOversample, clipBox, clipBoxWorld, clipPlanes};
+             return renderWith(r, camera, size, a);
+           },
+           "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
+           "step"_a = d.step, "oversample"_a = d.oversample, "window"_a = d.window, "min_step"_a = d.minStep,
+           "bound"_a = d.bound, "jitter"_a = d.jitter, "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit,
+           "precise"_a = d.precise, "sampler"_a = d.sampler, "threads"_a = d.threads, "max_samples"_a = d.maxSamples,
+           "tf_bandwidth"_a = py::none(), "shading"_a = py::none(), "light"_a = py::none(),
+           "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.tableResolution,
+           "table_oversample"_a = d.tableOversample, "clip_box"_a = py::none(), "clip_box_world"_a = false,
+           "clip_planes"_a = std::vector<std::array<double, 4>>{},
+           R"doc(
+Renders an image; returns (image, stats).
+
+image: float32 array (height, width, 4), premultiplied linear RGBA, row 0 at the top; not a copy
+(its base is a capsule that owns the renderer's buffer). stats: a dict with the keys of
+`nyqvol render --stats`'s "stats" object. The GIL is released while rendering; Ctrl-C stops the
+render at its next image tile and raises KeyboardInterrupt.
+
+sampling: "uniform" or "preintegrated" (at `step` voxels), "global", "kraus" or "adaptive" (at
+oversampling q = `oversample`; adaptive with max-filter window `window` voxels and `bound`
+"composite" or "paper"); min_step clamps the Nyquist policies' steps. precise: the double
+reference integrator. shading: None (as the transfer function says), True, False, or a material
+dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
+z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
+voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
+Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
+)doc")
+      .def("sample_bound", [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling,
+                              double step, double oversample, int window) {
+        const auto [w, h] = imageSize(size);
+        RenderArgs a;
+        a.sampling = sampling;
+        a.step = step;
+        a.oversample = oversample;
+        a.window = window;
+        const RenderOptions o = optionsFrom(a);
+        py::gil_scoped_release release;
+        return r.caster->sampleBound(camera, w, h, o);
+      }, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
+         "step"_a = d.step, "oversample"_a = d.oversample, "window"_a = d.window,
+         "An upper bound on the samples render() would take with these settings.")
+      .def_property_readonly("volume", [](const Renderer& r) { return r.volume; });
+
+  m.def("info", [](const Volume& volume, const py::object& tf, double oversample, int window, double minStep,
+                   std::optional<double> tfBandwidth) {
+    py::dict out = parseJson(volumeInfoJson(volume));
+    if (!tf.is_none()) {
+      if (!py::isinstance<TransferFunction>(tf))
+        throw std::invalid_argument("info: tf must be a nyqvol.TransferFunction (the estimates are for 1D functions)");
+      const auto& t = tf.cast<const TransferFunction&>();
+      std::string nyquist;
+      {
+        py::gil_scoped_release release;
+        const SamplingSummary s = summarizeSampling(RayCaster(volume, t), oversample, window, minStep, tfBandwidth);
+        nyquist = samplingSummaryJson({t.name(), oversample, window, minStep}, s);
+      }
+      out["nyquist"] = parseJson(nyquist);
+    }
+    return out;
+  }, "volume"_a, "tf"_a = py::none(), py::kw_only(), "oversample"_a = kDefaultOversampling,
+        "window"_a = kDefaultWindowVoxels, "min_step"_a = kDefaultMinStepVoxels, "tf_bandwidth"_a = py::none(),
+        R"doc(
+`nyqvol info --json` as a dict: the volume's metadata and, with a transfer function, the Nyquist
+estimates under "nyquist" (v_g, max|f'|, v_h = v_g max|f'| (eq. 13), the global, kraus and
+adaptive steps and samples per ray, the composite bound's cells).
+)doc");
+
+  m.def("compare",
+        [](const Volume& volume, const py::object& tf, const Camera& camera, std::array<int, 2> size,
+           std::vector<double> steps, std::vector<double> oversample, std::vector<int> windows,
+           std::vector<double> preintegratedSteps, double truthStep, int refinements, bool globalNyquist, bool kraus,
+           bool paper, bool jitter, bool precise, const py::object& shading, int threads, double maxSamples,
+           std::optional<std::filesystem::path> report, bool overwrite) {
+          const auto [w, h] = imageSize(size);
+          const Renderer r = makeRenderer(volume, tf);
+          SweepConfig config;
+          config.uniformSteps = std::move(steps);
+          config.oversampling = std::move(oversample);
+          config.windows = std::move(windows);
+          config.preintegratedSteps = std::move(preintegratedSteps);
+          config.truthStepVoxels = truthStep;
+          config.maxTruthRefinements = refinements;
+          config.global = globalNyquist;
+          config.kraus = kraus && r.tf1d;  // kraus and pre-integration are 1D constructions
+          if (!r.tf1d) config.preintegratedSteps.clear();
+          config.paperAdaptive = paper;
+          config.jitter = jitter;
+          config.integrator = precise ? Integrator::Reference : Integrator::Fast;
+          config.shading = shadingFrom(shading, std::nullopt, "camera", true);
+          config.threads = threads;
+          config.maxSamples = maxSamples;
+          std::atomic<bool> cancel{false};
+          const auto caster = r.caster;
+          const Comparison c = interruptible([&] {
+            return runComparison(*caster, camera, w, h, config, [&cancel](std::size_t, std::size_t, const std::string&) {
+              if (cancel) throw Interrupted();
+            });
+          }, cancel);
+          const ReportInfo info{volume.sourcePath().string(), r.tfName, camera, "python: nyqvol.compare", w, h};
+          if (report) {
+            py::gil_scoped_release release;
+            writeReport(c, info, *report, overwrite);
+          }
+          py::dict results = parseJson(resultsJson(c, info));
+          if (!results["truth"]["good_enough"].cast<bool>())
+            PyErr_WarnEx(PyExc_RuntimeWarning,
+                         "nyqvol.compare: the ground truth is not 10 dB better than the best sweep run; its SNRs "
+                         "rank poorly (lower truth_step or raise refinements)", 1);
+          return py::list(results["runs"]);
+        },
+        "volume"_a, "tf"_a, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{128, 128},
+        "steps"_a = SweepConfig{}.uniformSteps, "oversample"_a = SweepConfig{}.oversampling,
+        "windows"_a = SweepConfig{}.windows, "preintegrated_steps"_a = SweepConfig{}.preintegratedSteps,
+        "truth_step"_a = SweepConfig{}.truthStepVoxels, "refinements"_a = SweepConfig{}.maxTruthRefinements,
+        "global_nyquist"_a = true, "kraus"_a = true, "paper"_a = true, "jitter"_a = false, "precise"_a = false,
+        "shading"_a = py::none(), "threads"_a = 0, "max_samples"_a = kDefaultMaxSamples, "report"_a = py::none(),
+        "overwrite"_a = false,
+        R"doc(
+`nyqvol compare`: renders a fine-step ground truth (refined until it is 10 dB better than the
+best run) and a sweep of uniform, global, kraus, adaptive (composite and paper bounds) and
+pre-integrated renders, and returns the sweep as a list of dicts (the "runs" of the report's
+results.json: mode, label, step_voxels, samples, samples_nonzero, seconds, snr_db, psnr_db, ...,
+stats). report: a folder to write the HTML report into (new or empty; overwrite=True replaces an
+earlier report). Warns (RuntimeWarning) when the truth is not good enough.
+)doc");
+
+  m.def("snr", [](const py::handle& truth, const py::handle& test) {
+    const Image a = imageFromArray(truth, "truth"), b = imageFromArray(test, "test");
+    return paperSnr(a, b);
+  }, "truth"_a, "test"_a, R"doc(
+The paper's SNR in dB of `test` against `truth` (docs/conventions.md, "SNR"): both float arrays
+(height, width, 4) (or 3 channels, alpha 1) of the same size; infinite when they are equal.
+)doc");
+
+  m.def("read_image", [](const std::filesystem::path& path) {
+    Image image;
+    {
+      py::gil_scoped_release release;
+      image = readImage(path);
+    }
+    return imageToArray(std::move(image));
+  }, "path"_a, "An image file (.exr, .tif, .png, ...) as float32 (height, width, 4), as the CLI writes and reads them.");
+  m.def("write_image", [](const std::filesystem::path& path, const py::handle& array) {
+    const Image image = imageFromArray(array, "image");
+    py::gil_scoped_release release;
+    writeImage(image, path);
+  }, "path"_a, "image"_a, R"doc(
+Writes a premultiplied linear RGBA float array (height, width, 4) as the CLI does: .exr and .tif
+keep the floats exactly; .png and .jpg are 8-bit sRGB (PNG with unassociated alpha).
+)doc");
+
+  m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
+}
