@@ -18,6 +18,7 @@ Bad parameters raise ValueError; problems with files and their contents raise ny
 from ._nyqvol import (  # noqa: F401  (the public surface)
     DEFAULT_MAX_SAMPLES,
     Camera,
+    __version__,
     InputError,
     Renderer,
     TransferFunction,

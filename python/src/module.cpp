@@ -293,21 +293,21 @@ NaN, infinite or out-of-float32-range values raise ValueError.
                ", " + std::to_string(v.dims().z) + "))";
       });
 
-  m.def("load", [](const std::filesystem::path& path, const std::string& grid, std::optional<std::array<int, 3>> dims,
+  m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
                    std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
-                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, const std::string& series) {
+                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series) {
     LoadOptions o;
-    o.gridName = grid;
+    o.gridName = grid.value_or("");
     if (dims) o.rawDims = glm::ivec3((*dims)[0], (*dims)[1], (*dims)[2]);
     if (dtype) o.rawType = scalarTypeFromString(*dtype);
     if (spacing) o.spacing = vec3(*spacing);
     if (origin) o.origin = vec3(*origin);
     o.frame = frame;
-    o.seriesUid = series;
+    o.seriesUid = series.value_or("");
     py::gil_scoped_release release;
     return loadVolume(path, o);
-  }, "path"_a, "grid"_a = "", "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
-        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = "",
+  }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
+        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(),
         R"doc(
 Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
 dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz (frame: of a 4D file), TIFF stacks, DICOM series
@@ -598,4 +598,5 @@ keep the floats exactly; .png and .jpg are 8-bit sRGB (PNG with unassociated alp
 )doc");
 
   m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
+  m.attr("__version__") = NYQVOL_VERSION;
 }

@@ -30,6 +30,7 @@ endif()
 # The Python package, installed into the prefix, imports and renders from the moved prefix too
 # (the extension finds libnyqvol by its relative run path).
 if(PYTHON_EXECUTABLE)
-  run(${clean_env} --unset=PYTHONPATH "PYTHONPATH=${WORK_DIR}/moved/${PYTHON_INSTALL_DIR}" "${PYTHON_EXECUTABLE}" -c
-      "import numpy, nyqvol; assert nyqvol.__file__.startswith('${WORK_DIR}/moved/'), nyqvol.__file__; v = nyqvol.Volume(numpy.ones((4, 4, 4), 'float32')); tf = nyqvol.TransferFunction.load('hipip'); image, stats = nyqvol.render(v, tf, nyqvol.Camera.orbit(v), size=(8, 8)); assert image.shape == (8, 8, 4) and stats['rays'] == 64; print('python from the moved prefix:', nyqvol.__file__)")
+  get_filename_component(here "${CMAKE_CURRENT_LIST_FILE}" DIRECTORY)
+  run(${clean_env} --unset=PYTHONPATH "PYTHONPATH=${WORK_DIR}/moved/${PYTHON_INSTALL_DIR}" "${PYTHON_EXECUTABLE}"
+      "${here}/python_consumer.py" "${WORK_DIR}/moved/")
 endif()
