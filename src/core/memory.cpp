@@ -1,10 +1,12 @@
 #include <nyqvol/core/memory.h>
 
+#include <sys/mman.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <stdexcept>
 
@@ -44,5 +46,19 @@ void checkMemory(double bytes, const std::string& what) {
     throw std::invalid_argument(what + buf);
   }
 }
+
+void* allocateLarge(std::size_t bytes, std::size_t alignment) {
+  constexpr std::size_t kHugePage = std::size_t(2) << 20;
+  const bool huge = bytes >= kHugePage;
+  const std::size_t align = std::max(huge ? kHugePage : alignment, sizeof(void*));
+  void* p = nullptr;
+  if (posix_memalign(&p, align, std::max<std::size_t>(bytes, 1)) != 0) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  if (huge) madvise(p, bytes - bytes % kHugePage, MADV_HUGEPAGE);  // advice only: ignored where unsupported
+#endif
+  return p;
+}
+
+void freeLarge(void* p) noexcept { std::free(p); }
 
 }  // namespace nyqvol

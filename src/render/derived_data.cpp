@@ -237,7 +237,13 @@ std::shared_ptr<const RangeBandwidth> RayCaster::rangeBandwidth() const {
 }
 
 double RayCaster::dataBandwidth() const {
-  return cached(mCache->mutex, mCache->dataBandwidth, [&] { return nyqvol::dataBandwidth(mVolume); });
+  // From the dense copy the fast path reads anyway (no second copy), where it may exist; fetched
+  // before cached() takes the cache's lock, which denseVolume() takes too.
+  const glm::dvec3 d(mVolume.dims());
+  const auto dense = d.x * d.y * d.z <= double(kMaxDenseVoxels) ? denseVolume() : nullptr;
+  return cached(mCache->mutex, mCache->dataBandwidth, [&] {
+    return dense ? nyqvol::dataBandwidth(dense->values.data(), dense->dims) : nyqvol::dataBandwidth(mVolume);
+  });
 }
 
 double RayCaster::maxGradient() const {

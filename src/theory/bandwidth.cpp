@@ -1,10 +1,9 @@
 #include <nyqvol/core/numeric.h>
 #include <nyqvol/theory/nyquist.h>
-#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/data/sampler.h>
 
 #include "theory/fft.h"
 
-#include <openvdb/tools/Dense.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -180,31 +179,31 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
   return best;
 }
 
-double dataBandwidth(const Volume& volume, double energyFraction) {
+double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
-
-  const glm::ivec3 dims = volume.dims();
-  const glm::ivec3 lo = volume.indexMin();
-  const openvdb::CoordBBox box(openvdb::Coord(lo.x, lo.y, lo.z),
-                               openvdb::Coord(lo.x + dims.x - 1, lo.y + dims.y - 1, lo.z + dims.z - 1));
+  if (dims.x < 1 || dims.y < 1 || dims.z < 1)
+    throw std::invalid_argument("dataBandwidth: dims must be at least 1");
+  if (maxLinesPerAxis == 0) throw std::invalid_argument("dataBandwidth: maxLinesPerAxis must be at least 1");
   const std::size_t nx = std::size_t(dims.x);
   const std::size_t ny = std::size_t(dims.y);
-  const std::size_t nz = std::size_t(dims.z);
-  std::vector<float> values(nx * ny * nz);
-  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
-  openvdb::tools::copyToDense(*volume.data().grid, dense);
 
   double best = 0.0;
   for (int axis = 0; axis < 3; ++axis) {
     const std::size_t n = std::size_t(dims[axis]);
     if (n < 2) continue;  // no variation along a single voxel
-    const std::size_t lines = values.size() / n;
+    // The other two axes, the lower one first (fastest in the line numbering), and the stride
+    // of the sub-lattice of lines taken.
+    const int a0 = axis == 0 ? 1 : 0, a1 = axis == 2 ? 1 : 2;
+    const std::size_t n0 = std::size_t(dims[a0]), n1 = std::size_t(dims[a1]);
+    std::size_t s = 1;
+    while (((n0 + s - 1) / s) * ((n1 + s - 1) / s) > maxLinesPerAxis) ++s;
+    const std::size_t m0 = (n0 + s - 1) / s, m1 = (n1 + s - 1) / s;
+    const std::size_t lines = m0 * m1;
     const std::size_t stride = axis == 0 ? 1 : axis == 1 ? nx : nx * ny;
-    // Start of line l (the other two indices, the lower one fastest) in the x-fastest array.
+    const std::size_t strides[3] = {1, nx, nx * ny};
+    // Start of line l of the sub-lattice in the x-fastest array.
     const auto lineStart = [&](std::size_t l) -> std::size_t {
-      if (axis == 0) return l * nx;
-      if (axis == 1) return (l % nx) + (l / nx) * nx * ny;
-      return l;
+      return (l % m0) * s * strides[a0] + (l / m0) * s * strides[a1];
     };
 
     const std::size_t chunks = std::min(lines, kLineChunks);
@@ -218,7 +217,7 @@ double dataBandwidth(const Volume& volume, double energyFraction) {
                           const std::size_t first = c * lines / chunks;
                           const std::size_t last = (c + 1) * lines / chunks;
                           for (std::size_t l = first; l < last; ++l) {
-                            const float* src = values.data() + lineStart(l);
+                            const float* src = values + lineStart(l);
                             for (std::size_t j = 0; j < n; ++j) line[j] = double(src[j * stride]);
                             chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
                           }
@@ -235,6 +234,12 @@ double dataBandwidth(const Volume& volume, double energyFraction) {
     best = std::max(best, essentialBin(power, energyFraction, reference) / period);
   }
   return best;
+}
+
+double dataBandwidth(const Volume& volume, double energyFraction, std::size_t maxLinesPerAxis) {
+  requireFraction("dataBandwidth: energyFraction", energyFraction);
+  const DenseGrid dense = denseCopy(volume);
+  return dataBandwidth(dense.values.data(), dense.dims, energyFraction, maxLinesPerAxis);
 }
 
 }  // namespace nyqvol

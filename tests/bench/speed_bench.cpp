@@ -827,6 +827,7 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
       {"tfBandwidth()", [](const RayCaster& c) { c.tfBandwidth(); }},
       {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
       {"gradientCells()", [](const RayCaster& c) { c.gradientCells(); }},
+      {"dataBandwidth() (v_f)", [](const RayCaster& c) { c.dataBandwidth(); }},
   };
   std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
   for (int run = 0; run < timingRuns(); ++run) {
@@ -842,16 +843,18 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   for (std::size_t i = 0; i < steps.size(); ++i) {
     std::printf("%-30s %10.4f\n", steps[i].name, best[i]);
     const std::string name = steps[i].name;
-    if (name != "gradientCells()") total += best[i];
+    // The paper's bound on the reference march reads the max filter; the composite bound (the
+    // default, both integrators) reads the per-cell gradient ranges and v_f instead.
+    if (name != "gradientCells()" && name != "dataBandwidth() (v_f)") total += best[i];
     if (name == "denseVolume()" || name == "macroCells()") uniformTotal += best[i];
     if (name != "filteredGradient(W=4 -> 5)" && name != "denseFilteredGradient()") fastAdaptiveTotal += best[i];
   }
   std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n",
-              "total (reference adaptive + skipping)", total, uniformTotal);
-  std::printf("%-30s %10.4f   (no max filter: gradient, its per-cell ranges, dense copy, macro-cells, v_g, max|f'|)\n",
-              "total (fast adaptive + skipping)", fastAdaptiveTotal);
-  std::printf("target: setup under %.1f s: reference %s, fast %s\n", kTargetSetupSeconds, metOrNot(total < kTargetSetupSeconds),
-              metOrNot(fastAdaptiveTotal < kTargetSetupSeconds));
+              "total (paper's bound, reference + skipping)", total, uniformTotal);
+  std::printf("%-30s %10.4f   (the default: no max filter; gradient, its per-cell ranges, v_f, dense copy, macro-cells, v_g, max|f'|)\n",
+              "total (composite bound + skipping)", fastAdaptiveTotal);
+  std::printf("target: setup under %.1f s: paper's bound %s, composite bound %s\n", kTargetSetupSeconds,
+              metOrNot(total < kTargetSetupSeconds), metOrNot(fastAdaptiveTotal < kTargetSetupSeconds));
 
   // What the renderer does itself on a first render, as a cross-check of the sum above.
   {

@@ -1,8 +1,13 @@
 #include <nyqvol/data/sampler.h>
 
+#include <openvdb/tools/Dense.h>
+
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <random>
+#include <utility>
+#include <vector>
 
 using namespace nyqvol;
 
@@ -80,5 +85,34 @@ TEST_CASE("the dense sampler equals the OpenVDB sampler at random positions", "[
     // the corners of the domain
     CHECK(fast.value(hi) == Approx(reference.value(hi)).margin(kRounding));
     CHECK(fast.value(glm::dvec3(0.0)) == Approx(reference.value(glm::dvec3(0.0))).margin(kRounding));
+  }
+}
+
+TEST_CASE("denseCopy equals OpenVDB's copyToDense: leaves, tiles, inactive voxels, background, any box", "[sampler]") {
+  openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(-0.5f);
+  auto& tree = grid->tree();
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> coord(-40, 40);
+  std::uniform_real_distribution<float> value(-3.0f, 3.0f);
+  for (int n = 0; n < 3000; ++n) tree.setValue(openvdb::Coord(coord(rng), coord(rng), coord(rng)), value(rng));
+  for (int n = 0; n < 300; ++n) tree.setValueOff(openvdb::Coord(coord(rng), coord(rng), coord(rng)), value(rng));
+  tree.addTile(1, openvdb::Coord(16, -24, 8), 2.5f, true);     // a leaf-sized active tile
+  tree.addTile(1, openvdb::Coord(-32, 0, -16), 1.25f, false);  // and an inactive one
+  for (const auto& [lo, dims] : {std::pair{glm::ivec3(-41, -37, -45), glm::ivec3(83, 90, 87)},
+                                 std::pair{glm::ivec3(3, -5, 7), glm::ivec3(1, 13, 2)},
+                                 std::pair{glm::ivec3(-7, 9, -9), glm::ivec3(17, 1, 31)},
+                                 std::pair{glm::ivec3(100, 100, 100), glm::ivec3(5, 6, 7)}}) {
+    INFO("box from " << lo.x << "," << lo.y << "," << lo.z << ", dims " << dims.x << "x" << dims.y << "x" << dims.z);
+    const DenseGrid fast = denseCopy(*grid, lo, dims);
+    std::vector<float> expected(std::size_t(dims.x) * dims.y * dims.z);
+    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
+        openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z),
+                           openvdb::Coord(lo.x + dims.x - 1, lo.y + dims.y - 1, lo.z + dims.z - 1)),
+        expected.data());
+    openvdb::tools::copyToDense(*grid, dense);
+    REQUIRE(fast.values.size() == expected.size());
+    CHECK(std::equal(fast.values.begin(), fast.values.end(), expected.begin()));
+    CHECK(fast.lo == lo);
+    CHECK(fast.dims == dims);
   }
 }

@@ -36,7 +36,7 @@ DenseGrid distanceGrid() {
 
 Volume distanceVolume() {
   const DenseGrid g = distanceGrid();
-  return makeDenseVolume(g.dims, g.values, "distance");
+  return makeDenseVolume(g.dims, std::vector<float>(g.values.begin(), g.values.end()), "distance");
 }
 
 /// One colour and one extinction over every value: the unshaded integrand is constant, so the

@@ -578,3 +578,22 @@ TEST_CASE("data bandwidth rejects an energy fraction outside (0, 1)", "[nyquist]
     REQUIRE_THROWS_WITH(dataBandwidth(v, fraction), Contains("energyFraction"));
   }
 }
+
+TEST_CASE("v_f from a sub-lattice of the lines stays close to v_f from all of them", "[nyquist]") {
+  // The bundled tooth (15-17 k lines per axis) and Marschner-Lobb 64^3 (4096), all lines against
+  // every 2nd, 3rd and 4th line in each direction (a quarter down to a sixteenth of them).
+  const std::string tooth = std::string(NYQVOL_TEST_DATA_DIR) + "/tooth_103x94x161_uint8.raw";
+  for (const Volume& v : {loadVolume(tooth), makeMarschnerLobb(64)}) {
+    const double all = dataBandwidth(v);
+    const glm::ivec3 d = v.dims();
+    const std::size_t largest = std::size_t(std::max({d.x * d.y, d.y * d.z, d.x * d.z}));
+    CHECK(dataBandwidth(v, kDefaultEnergyFraction, largest) == all);  // all lines fit: the same sum
+    for (const std::size_t stride : {2, 3, 4}) {
+      const double sub = dataBandwidth(v, kDefaultEnergyFraction, largest / (stride * stride));
+      std::cout << v.name() << ": v_f all lines " << all << ", about 1/" << stride * stride << " of them " << sub
+                << " (" << 100.0 * (sub / all - 1.0) << "%)\n";
+      CHECK(sub == Approx(all).epsilon(0.05));
+    }
+  }
+  REQUIRE_THROWS_AS(dataBandwidth(makeMarschnerLobb(8), kDefaultEnergyFraction, 0), std::invalid_argument);
+}

@@ -2,7 +2,10 @@
 /// Memory checks made before work starts: fail up front with both sizes instead of being killed.
 #pragma once
 
+#include <cstddef>
+#include <new>
 #include <string>
+#include <vector>
 
 namespace nyqvol {
 
@@ -14,5 +17,36 @@ double availableMemoryBytes();
 /// Throws std::invalid_argument "<what>: needs X GiB, more than the Y GiB of memory available"
 /// when bytes exceed availableMemoryBytes(): fail up front instead of being killed.
 void checkMemory(double bytes, const std::string& what);
+
+/// Allocates `bytes` aligned for T; blocks of 2 MiB and more are 2 MiB aligned and advised to
+/// the kernel as transparent huge pages (madvise MADV_HUGEPAGE), so touching them first takes
+/// one page fault per 2 MiB instead of one per 4 KiB: on this project's virtual machines a 64 MiB
+/// buffer's first touch took 0.18-0.24 s with 4 KiB pages and 6 ms with huge pages.
+/// @throw std::bad_alloc.
+void* allocateLarge(std::size_t bytes, std::size_t alignment);
+/// Frees what allocateLarge() returned.
+void freeLarge(void* p) noexcept;
+
+/// A std::allocator for the big dense buffers (dense copies of volumes and derived grids):
+/// allocateLarge() underneath. Stateless; all instances compare equal.
+template <class T>
+struct LargeAllocator {
+  using value_type = T;
+  LargeAllocator() = default;
+  template <class U>
+  LargeAllocator(const LargeAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n > std::size_t(-1) / sizeof(T)) throw std::bad_alloc();
+    return static_cast<T*>(allocateLarge(n * sizeof(T), alignof(T)));
+  }
+  void deallocate(T* p, std::size_t) noexcept { freeLarge(p); }
+  template <class U>
+  bool operator==(const LargeAllocator<U>&) const noexcept { return true; }
+  template <class U>
+  bool operator!=(const LargeAllocator<U>&) const noexcept { return false; }
+};
+
+/// The float buffer of a dense grid.
+using FloatBuffer = std::vector<float, LargeAllocator<float>>;
 
 }  // namespace nyqvol

@@ -6,6 +6,7 @@
 /// so a faster sampler (NanoVDB, dense bricks) only has to offer the same two member functions.
 #pragma once
 
+#include <nyqvol/core/memory.h>
 #include <nyqvol/data/vdb_grid.h>
 
 #include <openvdb/tools/Interpolation.h>
@@ -88,7 +89,7 @@ class CellMaxSampler {
 /// A dense copy of a box of a grid (x fastest), inactive voxels holding the background: what the
 /// fast samplers read. 4 bytes per voxel of the box.
 struct DenseGrid {
-  std::vector<float> values;
+  FloatBuffer values;  ///< huge-page backed (core/memory.h)
   glm::ivec3 lo{0};    ///< index of the first voxel
   glm::ivec3 dims{1};  ///< voxels per axis
   float at(int i, int j, int k) const {  ///< local indices (0 .. dims-1)

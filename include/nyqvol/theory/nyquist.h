@@ -41,14 +41,25 @@ double essentialBandwidth(const std::vector<double>& signal, double sampleSpacin
 /// @throw std::invalid_argument for options.samples < 2 or energyFraction outside (0,1).
 double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options = {});
 
+/// Most lines per axis dataBandwidth() transforms: beyond it (a cross-section above 181^2 voxels)
+/// it takes the lines on a regular sub-lattice of the other two axes, every s-th in each, s the
+/// smallest stride that fits. Every bundled volume stays below it; 256^3 takes every second line
+/// in each direction (a quarter of them: 0.35 s instead of 1.4 s on 2 cores).
+inline constexpr std::size_t kDataBandwidthMaxLines = std::size_t(1) << 15;
+
 /// v_f: the data's essential bandwidth along the ray axes, in cycles per voxel: the power
-/// spectra of all lines of the domain box along x, along y and along z (mean removed per line,
+/// spectra of the lines of the domain box along x, along y and along z (mean removed per line,
 /// mirrored), summed per axis; the essential bandwidth at energyFraction of each axis; the
-/// largest of the three. An axis of one voxel contributes 0.
-/// @note Copies the domain box to a dense float array first (4 bytes per voxel). Threaded with
-///       TBB; the result does not depend on the thread count.
-/// @throw std::invalid_argument for energyFraction outside (0,1).
-double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction);
+/// largest of the three. An axis of one voxel contributes 0. All lines up to maxLinesPerAxis
+/// lines per axis, a regular sub-lattice of them beyond (kDataBandwidthMaxLines).
+/// @param values the domain box, x fastest (dims.x * dims.y * dims.z floats).
+/// @note Threaded with TBB; the result does not depend on the thread count.
+/// @throw std::invalid_argument for energyFraction outside (0,1), dims < 1 or maxLinesPerAxis 0.
+double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+/// The same over a volume's domain box (a dense float copy of it first, 4 bytes per voxel).
+double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 
 }  // namespace nyqvol
 
