@@ -25,6 +25,7 @@
 #include <atomic>
 #include <chrono>
 #include <future>
+#include <mutex>
 #include <optional>
 #include <thread>
 #include <variant>
@@ -47,37 +48,87 @@ struct Interrupted : std::exception {
 };
 
 /// Runs `work` on a thread of its own with the GIL released, while this thread checks Python's
-/// signals every 50 ms; on Ctrl-C it sets `cancel` (the work's progress callback throws at the
-/// next tile or render), waits for the work to stop, and raises KeyboardInterrupt. Other threads'
-/// calls do not see signals (Python delivers them to the main thread), and just wait.
-template <class F>
-auto interruptible(F work, std::atomic<bool>& cancel) -> decltype(work()) {
+/// signals every 50 ms and calls `poll` (with the GIL; it reports progress and returns false,
+/// with a Python error set, when its callback raised). On Ctrl-C or a raising callback it sets
+/// `cancel` (the work's progress hook throws at the next tile or render), waits for the work to
+/// stop, and raises that error (KeyboardInterrupt for Ctrl-C). Calls from threads other than the
+/// main one do not see signals (Python delivers them to the main thread), and just wait.
+template <class F, class Poll>
+auto interruptible(F work, std::atomic<bool>& cancel, Poll poll) -> decltype(work()) {
   using R = decltype(work());
   std::packaged_task<R()> task(std::move(work));
   std::future<R> result = task.get_future();
-  bool interrupted = false;
+  bool stopped = false;
   {
     py::gil_scoped_release release;
     std::thread worker(std::move(task));
     while (result.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
       py::gil_scoped_acquire acquire;
-      if (PyErr_CheckSignals() != 0) {  // the handler raised (KeyboardInterrupt): stop the work
+      // A raised KeyboardInterrupt (the handler ran) or a raising callback: stop the work.
+      if (PyErr_CheckSignals() != 0 || !poll(false)) {
         cancel = true;
-        interrupted = true;
+        stopped = true;
         break;
       }
     }
     worker.join();
   }
-  if (interrupted) {
+  if (stopped) {
     try {
       (void)result.get();
     } catch (...) {  // Interrupted, or whatever it stopped with: the Python error wins
     }
     throw py::error_already_set();
   }
-  return result.get();
+  R value = result.get();
+  if (!poll(true)) throw py::error_already_set();  // the last report
+  return value;
 }
+
+/// Reports progress to an optional Python callable from the calling thread: what the work's
+/// threads store (atomically, the furthest first) is passed on when it changed.
+class ProgressRelay {
+ public:
+  explicit ProgressRelay(py::object callback) : mCallback(std::move(callback)) {}
+  /// From the work's threads: (done, total) and, for comparisons, what is being rendered.
+  void store(std::size_t done, std::size_t total, const std::string& what = "") {
+    std::lock_guard<std::mutex> lock(mMutex);
+    if (done < mDone && total == mTotal) return;  // tiles finish out of order: keep the furthest
+    mDone = done;
+    mTotal = total;
+    mWhat = what;
+  }
+  /// With the GIL: calls back when something changed (or, at the end, when the last report was
+  /// not the final one). False, with the Python error set, when the callback raised.
+  bool poll(bool final, bool withWhat) {
+    if (mCallback.is_none()) return true;
+    std::size_t done, total;
+    std::string what;
+    {
+      std::lock_guard<std::mutex> lock(mMutex);
+      done = final && !withWhat ? mTotal : mDone;
+      total = mTotal;
+      what = mWhat;
+    }
+    if (total == 0 || (done == mReportedDone && total == mReportedTotal)) return true;
+    mReportedDone = done;
+    mReportedTotal = total;
+    try {
+      if (withWhat) mCallback(done, total, what);
+      else mCallback(done, total);
+    } catch (py::error_already_set& e) {
+      e.restore();
+      return false;
+    }
+    return true;
+  }
+
+ private:
+  py::object mCallback;
+  std::mutex mMutex;
+  std::size_t mDone = 0, mTotal = 0, mReportedDone = std::size_t(-1), mReportedTotal = 0;
+  std::string mWhat;
+};
 
 // ---- Arguments --------------------------------------------------------------------------------
 
@@ -224,15 +275,19 @@ Renderer makeRenderer(const Volume& volume, const py::object& tf) {
                               std::string(py::str(py::type::of(tf).attr("__name__"))));
 }
 
-py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<int, 2>& size, const RenderArgs& a) {
+py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<int, 2>& size, const RenderArgs& a,
+                     const py::object& progress) {
   const auto [w, h] = imageSize(size);
   RenderOptions o = optionsFrom(a);
   std::atomic<bool> cancel{false};
-  o.progress = [&cancel](std::size_t, std::size_t) {
+  ProgressRelay relay(progress);
+  o.progress = [&cancel, &relay](std::size_t done, std::size_t total) {
     if (cancel) throw Interrupted();
+    relay.store(done, total);
   };
   const auto caster = r.caster;
-  RayCaster::Result result = interruptible([&] { return caster->render(camera, w, h, o); }, cancel);
+  RayCaster::Result result = interruptible([&] { return caster->render(camera, w, h, o); }, cancel,
+                                           [&relay](bool final) { return relay.poll(final, false); });
   py::object stats = parseJson(result.stats.toJson());
   return py::make_tuple(imageToArray(std::move(result.image)), stats);
 }
@@ -441,12 +496,12 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
               std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
               const std::string& lightSpace, bool shadingStep, int tableResolution, double tableOversample,
               std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
-              const std::vector<std::array<double, 4>>& clipPlanes) {
+              const std::vector<std::array<double, 4>>& clipPlanes, const py::object& progress) {
              const RenderArgs a{sampling,  step,        oversample, window,      minStep,         bound,
                                 jitter,    skipEmpty,   earlyExit,  precise,     sampler,         threads,
                                 maxSamples, tfBandwidth, shading,   light,       lightSpace,      shadingStep,
                                 tableResolution, tableOversample, clipBox, clipBoxWorld, clipPlanes};
-             return renderWith(r, camera, size, a);
+             return renderWith(r, camera, size, a, progress);
            },
            "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
            "step"_a = d.step, "oversample"_a = d.oversample, "window"_a = d.window, "min_step"_a = d.minStep,
@@ -455,7 +510,7 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
            "tf_bandwidth"_a = py::none(), "shading"_a = py::none(), "light"_a = py::none(),
            "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.tableResolution,
            "table_oversample"_a = d.tableOversample, "clip_box"_a = py::none(), "clip_box_world"_a = false,
-           "clip_planes"_a = std::vector<std::array<double, 4>>{},
+           "clip_planes"_a = std::vector<std::array<double, 4>>{}, "progress"_a = py::none(),
            R"doc(
 Renders an image; returns (image, stats).
 
@@ -472,6 +527,8 @@ dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (
 z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
 voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
 Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
+progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
+50 ms and once at the end; if it raises, the render stops and the exception propagates.
 )doc")
       .def("sample_bound", [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling,
                               double step, double oversample, int window) {
@@ -518,7 +575,7 @@ adaptive steps and samples per ray, the composite bound's cells).
            std::vector<double> steps, std::vector<double> oversample, std::vector<int> windows,
            std::vector<double> preintegratedSteps, double truthStep, int refinements, bool globalNyquist, bool kraus,
            bool paper, bool jitter, bool precise, const py::object& shading, int threads, double maxSamples,
-           std::optional<std::filesystem::path> report, bool overwrite) {
+           std::optional<std::filesystem::path> report, bool overwrite, const py::object& progress) {
           const auto [w, h] = imageSize(size);
           const Renderer r = makeRenderer(volume, tf);
           SweepConfig config;
@@ -538,12 +595,15 @@ adaptive steps and samples per ray, the composite bound's cells).
           config.threads = threads;
           config.maxSamples = maxSamples;
           std::atomic<bool> cancel{false};
+          ProgressRelay relay(progress);
           const auto caster = r.caster;
           const Comparison c = interruptible([&] {
-            return runComparison(*caster, camera, w, h, config, [&cancel](std::size_t, std::size_t, const std::string&) {
+            return runComparison(*caster, camera, w, h, config,
+                                 [&cancel, &relay](std::size_t i, std::size_t n, const std::string& what) {
               if (cancel) throw Interrupted();
+              relay.store(i, n, what);
             });
-          }, cancel);
+          }, cancel, [&relay](bool final) { return final || relay.poll(false, true); });
           const ReportInfo info{volume.sourcePath().string(), r.tfName, camera, "python: nyqvol.compare", w, h};
           if (report) {
             py::gil_scoped_release release;
@@ -562,14 +622,16 @@ adaptive steps and samples per ray, the composite bound's cells).
         "truth_step"_a = SweepConfig{}.truthStepVoxels, "refinements"_a = SweepConfig{}.maxTruthRefinements,
         "global_nyquist"_a = true, "kraus"_a = true, "paper"_a = true, "jitter"_a = false, "precise"_a = false,
         "shading"_a = py::none(), "threads"_a = 0, "max_samples"_a = kDefaultMaxSamples, "report"_a = py::none(),
-        "overwrite"_a = false,
+        "overwrite"_a = false, "progress"_a = py::none(),
         R"doc(
 `nyqvol compare`: renders a fine-step ground truth (refined until it is 10 dB better than the
 best run) and a sweep of uniform, global, kraus, adaptive (composite and paper bounds) and
 pre-integrated renders, and returns the sweep as a list of dicts (the "runs" of the report's
 results.json: mode, label, step_voxels, samples, samples_nonzero, seconds, snr_db, psnr_db, ...,
 stats). report: a folder to write the HTML report into (new or empty; overwrite=True replaces an
-earlier report). Warns (RuntimeWarning) when the truth is not good enough.
+earlier report). Warns (RuntimeWarning) when the truth is not good enough. progress: a callable
+given (render index, renders in all, what), from the calling thread, as each render starts
+(polled every 50 ms, so a quick render may be skipped); if it raises, the comparison stops there.
 )doc");
 
   m.def("snr", [](const py::handle& truth, const py::handle& test) {

@@ -172,3 +172,45 @@ def test_a_thousand_renders_leak_no_references():
     gc.collect()
     assert [sys.getrefcount(o) for o in (volume, tf, camera, renderer)] == refs
     assert len(gc.get_objects()) - objects < 50
+
+
+def test_progress_reports_tiles_from_the_calling_thread_and_ends_at_the_total():
+    volume, tf, camera = slab_scene()
+    calls = []
+    caller = threading.get_ident()
+
+    def progress(done, total):
+        calls.append((done, total, threading.get_ident()))
+
+    nyqvol.render(volume, tf, camera, size=(40, 20), sampling="uniform", step=0.01, progress=progress)
+    assert calls, "no progress reported"
+    total = 3 * 2  # 16x16 tiles over 40x20 pixels
+    assert all(t == total and tid == caller for _, t, tid in calls)
+    done = [d for d, _, _ in calls]
+    assert done == sorted(done) and len(set(done)) == len(done)  # increasing, each reported once
+    assert done[-1] == total
+
+
+def test_a_raising_progress_callback_stops_the_render_and_its_exception_propagates(data):
+    volume = nyqvol.load(data / "tooth_103x94x161_uint8.raw")
+    renderer = nyqvol.Renderer(volume, nyqvol.TransferFunction.load("tooth"))
+
+    def stop(done, total):
+        raise RuntimeError(f"stop at {done} of {total}")
+
+    with pytest.raises(RuntimeError, match="stop at"):
+        renderer.render(nyqvol.Camera.orbit(volume, size=(64, 64)), size=(64, 64), sampling="uniform", step=0.01,
+                        threads=1, progress=stop)
+    image, _ = renderer.render(nyqvol.Camera.orbit(volume, size=(8, 8)), size=(8, 8))  # the renderer still works
+    assert image.shape == (8, 8, 4)
+
+
+def test_compare_reports_each_render_as_it_starts(data):
+    volume = nyqvol.load(data / "nucleon_41x41x41_uint8.raw")
+    seen = []
+    runs = nyqvol.compare(volume, nyqvol.TransferFunction.load("nucleon"), nyqvol.Camera.orbit(volume, size=(8, 8)),
+                          size=(8, 8), steps=[1], oversample=[1], windows=[4], preintegrated_steps=[],
+                          kraus=False, progress=lambda i, n, what: seen.append((i, n, what)))
+    assert runs
+    assert all(n >= len(runs) and isinstance(what, str) for _, n, what in seen)
+    assert [i for i, _, _ in seen] == sorted(i for i, _, _ in seen)
