@@ -95,7 +95,7 @@ struct VolumeArgs {
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("VOLUME", args.path,
-                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff (or a folder of slice_<N>.tif), "
+                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz (or .hdr/.img pairs), .tif/.tiff (or a folder of slice_<N>.tif), "
                   "NAME_XxYxZ_TYPE.raw, or DICOM (a series folder, a DICOMDIR, a .dcm file)")->required();
   cmd->add_option("--series", args.series,
                   "DICOM: SeriesInstanceUID of the series to load when the folder holds several (nyqvol info lists them)");

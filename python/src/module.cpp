@@ -365,7 +365,7 @@ NaN, infinite or out-of-float32-range values raise ValueError.
         "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(),
         R"doc(
 Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
-dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz (frame: of a 4D file), TIFF stacks, DICOM series
+dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz or .hdr/.img pairs (frame: of a 4D file), TIFF stacks, DICOM series
 (series: the SeriesInstanceUID). spacing and origin (x, y, z) override the file's for raw and TIFF.
 Raises nyqvol.InputError naming the file and the problem.
 )doc");

@@ -1,4 +1,5 @@
-// NIfTI-1 and NIfTI-2 volumes through libnifti (Debian libnifti2-dev): .nii and .nii.gz.
+// NIfTI-1 and NIfTI-2 volumes through libnifti (Debian libnifti2-dev): .nii and .nii.gz, and
+// header/image pairs (.hdr + .img, either gzipped; NIfTI-1 pairs and Analyze 7.5).
 #include "data/readers.h"
 
 #include <nyqvol/core/io.h>
@@ -14,6 +15,7 @@ extern "C" {
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 namespace nyqvol::readers {
@@ -65,25 +67,60 @@ constexpr int kMsbFirst = 2;
 
 }  // namespace
 
+namespace {
+
+bool endsWith(const std::string& name, const std::string& tail) {
+  return name.size() > tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+/// The .hdr beside an .img (or .img.gz) of the same stem, in the case the .img has; empty if none.
+fs::path pairedHeader(const fs::path& image) {
+  std::string name = image.filename().string();
+  const bool gz = endsWith(lower(name), ".gz");
+  if (gz) name.resize(name.size() - 3);
+  name.resize(name.size() - 4);  // ".img"
+  const bool upper = image.filename().string().find(".IMG") != std::string::npos;
+  for (const char* ext : {".hdr", ".hdr.gz", ".HDR", ".HDR.gz"}) {
+    const fs::path header = image.parent_path() / (name + ext);
+    std::error_code ignored;
+    if ((std::string(ext).find("HDR") != std::string::npos) == upper && fs::exists(header, ignored)) return header;
+  }
+  return {};
+}
+
+}  // namespace
+
 bool isNiftiName(const fs::path& path) {
   const std::string name = lower(path.filename().string());
-  auto endsWith = [&](const std::string& tail) {
-    return name.size() > tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0;
-  };
-  return endsWith(".nii") || endsWith(".nii.gz");
+  if (endsWith(name, ".nii") || endsWith(name, ".nii.gz") || endsWith(name, ".hdr") || endsWith(name, ".hdr.gz"))
+    return true;
+  // An .img is the image half of a pair only when its header lies beside it (a raw file may be
+  // called .img too).
+  return (endsWith(name, ".img") || endsWith(name, ".img.gz")) && !pairedHeader(path).empty();
 }
 
 Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   quietNifti();
   // Refuses what is missing, a folder or a special file (a FIFO would block libnifti) by name;
   // libnifti then opens the file by its name, since it chooses the format by the extension.
-  const InputFile file(path);
-  const bool gz = lower(path.extension().string()) == ".gz";
+  const InputFile headerFile(path);
   NiftiImage header(nifti_image_read(path.c_str(), 0));
   if (!header)
-    throw InputError(quoted(path) + ": not a NIfTI-1 or NIfTI-2 file, or its header is damaged (bad magic, sizes or "
-                     "datatype)");
+    throw InputError(quoted(path) + ": not a NIfTI-1 or NIfTI-2 file (or Analyze 7.5 header), or its header is "
+                     "damaged (bad magic, sizes or datatype)" +
+                     (endsWith(lower(path.filename().string()), ".hdr") || endsWith(lower(path.filename().string()), ".hdr.gz")
+                          ? std::string(" or the .img beside it is missing")
+                          : std::string()));
   const nifti_image& h = *header;
+  // A pair keeps its voxels in the image file libnifti names (the .img beside the .hdr); a .nii
+  // in itself. The data file gets the same checks (a regular file, its size) before it is read.
+  const bool pair = h.nifti_type == NIFTI_FTYPE_ANALYZE || h.nifti_type == NIFTI_FTYPE_NIFTI1_2 ||
+                    h.nifti_type == NIFTI_FTYPE_NIFTI2_2;
+  const fs::path dataPath = pair && h.iname ? fs::path(h.iname) : path;
+  std::optional<InputFile> dataInput;
+  if (dataPath != path) dataInput.emplace(dataPath);
+  const InputFile& file = dataInput ? *dataInput : headerFile;
+  const bool gz = lower(dataPath.extension().string()) == ".gz";
   for (int a = 5; a <= 7; ++a)
     if (h.ndim >= a && h.dim[a] > 1)
       throw InputError(quoted(path) + ": " + std::to_string(h.ndim) + "-dimensional data (dim[" + std::to_string(a) +
@@ -126,7 +163,7 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   } else {
     const std::uint64_t offset = h.iname_offset > 0 ? std::uint64_t(h.iname_offset) : 0;
     if (offset > file.size() || file.size() - offset < allBytes)
-      throw InputError(quoted(path) + ": truncated: " +
+      throw InputError(quoted(dataPath) + ": truncated: " +
                        std::to_string(file.size() > offset ? file.size() - offset : 0) + " bytes of voxel data after offset " +
                        std::to_string(offset) + ", expected " + std::to_string(allBytes) + " for " +
                        std::to_string(frames) + " x " + dimsText(dims) + " " + std::string(toString(*type)));
@@ -136,22 +173,23 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   // infinite floats by 0: such files are refused by name, as every reader does.
   std::string bytes(frameBytes, '\0');
   {
-    znzFile in = znzopen(path.c_str(), "rb", gz ? 1 : 0);
-    if (znz_isnull(in)) throw InputError(quoted(path) + ": cannot open the voxel data");
+    znzFile in = znzopen(dataPath.c_str(), "rb", gz ? 1 : 0);
+    if (znz_isnull(in)) throw InputError(quoted(dataPath) + ": cannot open the voxel data");
     const std::uint64_t at = std::uint64_t(h.iname_offset) + std::uint64_t(frame) * frameBytes;
     // fseek answers 0, gzseek the new offset; both -1 on failure.
     const bool placed = znzseek(in, znz_off_t(at), SEEK_SET) != -1;
     const std::size_t got = placed ? znzread(bytes.data(), 1, bytes.size(), in) : 0;
     znzclose(in);
     if (!placed || got != bytes.size())
-      throw InputError(quoted(path) + ": truncated: the voxels of frame " + std::to_string(frame) + " end early" +
+      throw InputError(quoted(dataPath) + ": truncated: the voxels of frame " + std::to_string(frame) + " end early" +
                        (gz ? " (gzip stream cut short or corrupt)" : ""));
   }
   std::vector<float> values = decodeVoxels(path, bytes.data(), dims, *type, h.byteorder == kMsbFirst);
   bytes = std::string();
 
   std::string note;
-  if (frames > 1) note = "NIfTI frame " + std::to_string(frame) + " of " + std::to_string(frames) + " (0 to " +
+  if (h.nifti_type == NIFTI_FTYPE_ANALYZE) note = "Analyze 7.5 header: placed by pixdim only (no orientation)";
+  if (frames > 1) note += std::string(note.empty() ? "" : "; ") + "NIfTI frame " + std::to_string(frame) + " of " + std::to_string(frames) + " (0 to " +
                          std::to_string(frames - 1) + ")";
   // scl_slope 0 means "no scaling" (NIfTI-1 standard); otherwise value = slope * stored + inter.
   const double slope = h.scl_slope, inter = h.scl_inter;
@@ -188,6 +226,7 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   }
   if (options.origin) placement.origin = *options.origin;
   Volume volume = denseFromFile(path, dims, std::move(values), placement.spacing, placement.origin);
+  if (pair) volume = withDataFile(volume, fs::absolute(dataPath));  // no output may replace it
   return note.empty() ? volume : withLoadNote(volume, note);
 }
 

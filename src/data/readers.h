@@ -61,9 +61,12 @@ AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4&
 /// NRRD (.nrrd, .nhdr) through Teem's nrrd library (nrrd_io.cpp).
 Volume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
 
-/// NIfTI-1 and NIfTI-2 (.nii, .nii.gz) through libnifti (nifti_io.cpp).
+/// NIfTI-1 and NIfTI-2 (.nii, .nii.gz) and header/image pairs (.hdr + .img, NIfTI-1 or Analyze
+/// 7.5; either gzipped) through libnifti (nifti_io.cpp). A pair's volume names its .img as its
+/// data file (Volume::dataFilePath()).
 Volume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
-/// True for the names loadNifti() reads (.nii, .nii.gz, any case).
+/// True for the names loadNifti() reads (any case): .nii, .nii.gz, .hdr, .hdr.gz, and .img or
+/// .img.gz when the .hdr of the same stem lies beside it (a raw file may be called .img too).
 bool isNiftiName(const std::filesystem::path& path);
 
 /// TIFF stacks through OpenImageIO (tiff_stack_io.cpp): a multi-page .tif/.tiff, or a folder of

@@ -242,6 +242,50 @@ TEST_CASE("a frame of a 4D NIfTI is chosen explicitly and checked", "[nifti]") {
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "v_2x2x2_uint8.raw", second), std::invalid_argument);
 }
 
+TEST_CASE("NIfTI-1 and Analyze 7.5 header/image pairs load from the .hdr or the .img, and name their data file",
+          "[nifti]") {
+  const fs::path dir = freshFolder("nifti_io", "pairs");
+  const glm::ivec3 d(5, 4, 3);
+  const std::vector<float> field = asymmetricField(d);
+  writeNifti(dir / "single.nii", d, 1, DT_FLOAT32, floatBytes(field), {0.5, 1.0, 2.0}, qform({1.0, 2.0, 3.0}, -1.0));
+  const Volume single = nyqvol::loadVolume(dir / "single.nii");
+  for (const char* name : {"pair.hdr", "packed.hdr.gz"}) {
+    INFO(name);
+    writeNifti(dir / name, d, 1, DT_FLOAT32, floatBytes(field), {0.5, 1.0, 2.0}, qform({1.0, 2.0, 3.0}, -1.0));
+    const std::string stem = std::string(name).substr(0, std::string(name).find('.'));
+    const fs::path image = dir / (stem + (std::string(name).size() > 9 ? ".img.gz" : ".img"));
+    REQUIRE(fs::exists(image));  // libnifti wrote the voxels beside the header
+    for (const fs::path& input : {dir / name, image}) {
+      INFO("loaded from " << input.filename());
+      const Volume v = nyqvol::loadVolume(input);
+      CHECK(domainValues(v) == domainValues(single));  // the same voxels, placed (and mirrored) alike
+      CHECK(v.origin() == single.origin());
+      CHECK(v.spacing() == single.spacing());
+      CHECK(fs::equivalent(v.dataFilePath(), image));
+    }
+  }
+  // A pair's image cut short, or missing, is refused naming the file.
+  fs::resize_file(dir / "pair.img", fs::file_size(dir / "pair.img") - 5);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "pair.hdr"), Contains("pair.img") && Contains("truncated"));
+  fs::remove(dir / "pair.img");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "pair.hdr"), Contains("pair.img") && Contains("no such file"));
+  // An Analyze 7.5 header (no NIfTI magic) loads, placed by pixdim, and says so.
+  writeNifti(dir / "old.hdr", d, 1, DT_INT16, std::string(d.x * d.y * d.z * 2, '\x01'), {2.0, 2.0, 3.0},
+             [](nifti_image& nim) { nim.nifti_type = NIFTI_FTYPE_ANALYZE; });
+  const Volume old = nyqvol::loadVolume(dir / "old.hdr");
+  CHECK(old.spacing() == glm::dvec3(2.0, 2.0, 3.0));
+  CHECK(old.maxValue() == 257.0f);
+  CHECK_THAT(old.loadNote(), Contains("Analyze 7.5"));
+  // An .img without a header beside it is not taken for NIfTI: it is a raw file like any other.
+  writeText(dir / "lone_2x2x2_uint8.img", std::string(8, '\x05'));
+  CHECK(nyqvol::loadVolume(dir / "lone_2x2x2_uint8.img", [] {
+          LoadOptions o;
+          o.rawDims = glm::ivec3(2, 2, 2);
+          o.rawType = nyqvol::ScalarType::UInt8;
+          return o;
+        }()).maxValue() == 5.0f);
+}
+
 TEST_CASE("bad NIfTI files are refused naming the file and the problem", "[nifti]") {
   const fs::path dir = freshFolder("nifti_io", "bad");
   const glm::ivec3 d(5, 4, 3);

@@ -83,7 +83,8 @@ class Volume {
   const std::string& gridName() const;
   /// File the volume came from (empty for synthetic volumes).
   const std::filesystem::path& sourcePath() const;
-  /// The data file a detached header (.nhdr) names, resolved; empty for other sources.
+  /// The data file a detached header (.nhdr) names, or a NIfTI/Analyze pair's .img, resolved;
+  /// empty for other sources.
   const std::filesystem::path& dataFilePath() const;
   /// Grids the source .vdb file holds (empty for other sources).
   const std::vector<GridInfo>& gridsInFile() const;
@@ -126,7 +127,8 @@ struct WorldBox {
 /// The world-space bounds of the domain box's eight corners (voxel centres), under indexToWorld().
 WorldBox worldBox(const Volume& volume);
 
-/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff
+/// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, NIfTI-1 or
+/// Analyze .hdr/.img pairs (from either file; dataFilePath() names the .img), .tif/.tiff
 /// (a multi-page TIFF: one z slice per page), a folder of slice_<N>.tif files, otherwise raw.
 /// DICOM (isDicomInput() in nyqvol/data/dicom.h: a folder, a DICOMDIR, a .dcm file or a file with the
 /// DICM preamble) loads one series in patient coordinates (millimetres, DICOM's LPS axes), its
