@@ -259,17 +259,17 @@ struct Renderer {
   Volume volume;
   std::string tfName;
   std::shared_ptr<const RayCaster> caster;
-  std::optional<TransferFunction> tf1d;
+  bool oneDimensional = true;  ///< kraus and pre-integration are 1D constructions
 };
 
 Renderer makeRenderer(const Volume& volume, const py::object& tf) {
   if (py::isinstance<TransferFunction>(tf)) {
     const auto& t = tf.cast<const TransferFunction&>();
-    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), t};
+    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), true};
   }
   if (py::isinstance<TransferFunction2D>(tf)) {
     const auto& t = tf.cast<const TransferFunction2D&>();
-    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), std::nullopt};
+    return {volume, t.name(), std::make_shared<const RayCaster>(volume, t), false};
   }
   throw std::invalid_argument("tf: expected a nyqvol.TransferFunction or TransferFunction2D, got " +
                               std::string(py::str(py::type::of(tf).attr("__name__"))));
@@ -586,8 +586,8 @@ adaptive steps and samples per ray, the composite bound's cells).
           config.truthStepVoxels = truthStep;
           config.maxTruthRefinements = refinements;
           config.global = globalNyquist;
-          config.kraus = kraus && r.tf1d;  // kraus and pre-integration are 1D constructions
-          if (!r.tf1d) config.preintegratedSteps.clear();
+          config.kraus = kraus && r.oneDimensional;
+          if (!r.oneDimensional) config.preintegratedSteps.clear();
           config.paperAdaptive = paper;
           config.jitter = jitter;
           config.integrator = precise ? Integrator::Reference : Integrator::Fast;

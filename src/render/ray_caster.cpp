@@ -205,15 +205,15 @@ double RayCaster::sampleBound(const Camera& camera, int width, int height, const
 
 std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int height,
                                             const std::vector<RenderOptions>& options, Bound precision) const {
+  if (width < 1 || height < 1)
+    throw std::invalid_argument("image size " + std::to_string(width) + "x" + std::to_string(height) +
+                                ": width and height must be at least 1");
+  const bool tight = precision == Bound::Tight;
   std::vector<double> bounds;
   bounds.reserve(options.size());
   std::optional<RayLengths> rays;
   for (const RenderOptions& o : options) {
     validate(o);
-    if (width < 1 || height < 1)
-      throw std::invalid_argument("image size " + std::to_string(width) + "x" + std::to_string(height) +
-                                  ": width and height must be at least 1");
-    const bool tight = precision == Bound::Tight;
     const SmallestStep step = smallestStep(*this, o, tight);
     if (!rays)  // the rays do not depend on the options (threads only split the pass)
       rays = tight ? tightRayLengths(mVolume, camera, width, height, o.threads) : quickRayLengths(mVolume, width, height);

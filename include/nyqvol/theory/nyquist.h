@@ -44,7 +44,7 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
 /// Most lines per axis dataBandwidth() transforms: beyond it (a cross-section above 181^2 voxels)
 /// it takes the lines on a regular sub-lattice of the other two axes, every s-th in each, s the
 /// smallest stride that fits. Every bundled volume stays below it; 256^3 takes every second line
-/// in each direction (a quarter of them: 0.35 s instead of 1.4 s on 2 cores).
+/// in each direction (a quarter of them: 0.30 s instead of 1.39 s on 2 cores, `speed_bench "setup*"`).
 inline constexpr std::size_t kDataBandwidthMaxLines = std::size_t(1) << 15;
 
 /// v_f: the data's essential bandwidth along the ray axes, in cycles per voxel: the power
