@@ -69,6 +69,7 @@ struct RayCaster::Cache {
   std::shared_ptr<const DerivedGrid> gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
+  std::optional<VoxelStorage> storage;
 };
 
 /// Fills `slot` with compute() unless it holds a value, and returns that value (a shared_ptr, or

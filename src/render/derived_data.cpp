@@ -185,8 +185,23 @@ std::shared_ptr<const DerivedGrid> RayCaster::filteredGradient(int windowVoxels)
                 [&] { return wrapGrid(maxFilter(vdbGrid(*gradient), domainBox(mVolume), windowVoxels)); });
 }
 
+VoxelStorage RayCaster::denseStorage() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  if (!mCache->storage) mCache->storage = nativeStorage(*mVolume.data().grid);
+  return *mCache->storage;
+}
+
+std::uint64_t RayCaster::denseBytes() const {
+  const glm::ivec3 d = mVolume.dims();
+  return std::uint64_t(d.x) * std::uint64_t(d.y) * std::uint64_t(d.z) * voxelBytes(denseStorage());
+}
+
 std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
-  return cached(mCache->mutex, mCache->dense, [&] { return std::make_shared<const DenseGrid>(denseCopy(mVolume)); });
+  const VoxelStorage storage = denseStorage();
+  return cached(mCache->mutex, mCache->dense, [&] {
+    return std::make_shared<const DenseGrid>(
+        denseCopy(*mVolume.data().grid, mVolume.indexMin(), mVolume.dims(), storage));
+  });
 }
 
 std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
@@ -195,6 +210,13 @@ std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
 }
 
 std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
+  if (denseBytes() <= kMaxDenseBytes) {
+    // From the dense copy, without the gradient grid (the same maxima, bit for bit).
+    const auto dense = denseVolume();
+    return cached(mCache->mutex, mCache->gradientCells, [&] {
+      return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), gradientCellRanges(*dense));
+    });
+  }
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->gradientCells, [&] {
     return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(),
@@ -239,14 +261,23 @@ std::shared_ptr<const RangeBandwidth> RayCaster::rangeBandwidth() const {
 double RayCaster::dataBandwidth() const {
   // From the dense copy the fast path reads anyway (no second copy), where it may exist; fetched
   // before cached() takes the cache's lock, which denseVolume() takes too.
-  const glm::dvec3 d(mVolume.dims());
-  const auto dense = d.x * d.y * d.z <= double(kMaxDenseVoxels) ? denseVolume() : nullptr;
+  const auto dense = denseBytes() <= kMaxDenseBytes ? denseVolume() : nullptr;
   return cached(mCache->mutex, mCache->dataBandwidth, [&] {
-    return dense ? nyqvol::dataBandwidth(dense->values.data(), dense->dims) : nyqvol::dataBandwidth(mVolume);
+    if (!dense) return nyqvol::dataBandwidth(mVolume);
+    return dense->visit([&](const auto* values) { return nyqvol::dataBandwidth(values, dense->dims); });
   });
 }
 
 double RayCaster::maxGradient() const {
+  if (denseBytes() <= kMaxDenseBytes) {
+    // Every voxel lies in some cell's footprint: the largest cell maximum is the grid's maximum.
+    const auto cells = gradientCells();
+    return cached(mCache->mutex, mCache->maxGradient, [&] {
+      double m = 0.0;
+      for (const glm::vec2& r : cells->ranges()) m = std::max(m, double(r.y));
+      return m;
+    });
+  }
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->maxGradient, [&] { return maxOf(*gradient); });
 }

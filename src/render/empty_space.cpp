@@ -31,6 +31,7 @@ MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
   // Cells cover [0, dims - 1] in local coordinates; a point at dims - 1 belongs to the last cell.
   mCells = cellsFor(mDims);
   mRanges.resize(std::size_t(mCells.x) * std::size_t(mCells.y) * std::size_t(mCells.z));
+  grid.visit([&](const auto* values) {
   tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
     for (int cz = r.begin(); cz != r.end(); ++cz)
       for (int cy = 0; cy < mCells.y; ++cy)
@@ -48,7 +49,7 @@ MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
           for (int k = v0.z; k <= v1.z; ++k)
             for (int j = v0.y; j <= v1.y; ++j)
               for (int i = v0.x; i <= v1.x; ++i) {
-                const float v = grid.at(i, j, k);
+                const float v = float(values[grid.index(i, j, k)]);
                 lo = std::min(lo, v);
                 hi = std::max(hi, v);
               }
@@ -56,6 +57,66 @@ MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
                   std::size_t(cx)] = glm::vec2(lo, hi);
         }
   });
+  });
+}
+
+std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
+  constexpr int kB = MacroCells::kCellVoxels;
+  const glm::ivec3 n = grid.dims, cells = MacroCells::cellsFor(n);
+  // Per axis and voxel, the cells whose footprint [c kB - 1, (c + 1) kB + 1] (the last cell to
+  // the border) holds it: at most two.
+  std::vector<int> first[3], last[3];
+  for (int a = 0; a < 3; ++a) {
+    first[a].resize(std::size_t(n[a]));
+    last[a].resize(std::size_t(n[a]));
+    for (int x = 0; x < n[a]; ++x) {
+      first[a][std::size_t(x)] = std::clamp((x - 9 + kB - 1 + kB) / kB - 1, 0, cells[a] - 1);  // ceil((x - 9) / kB)
+      last[a][std::size_t(x)] = std::min((x + 1) / kB, cells[a] - 1);
+    }
+  }
+  const std::size_t sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
+  std::vector<glm::vec2> ranges(std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z));
+  grid.visit([&](const auto* v) {
+    // One task per slab of cells along z owns those cells: no atomics, the same result whatever
+    // the schedule. A voxel row shared by two slabs is differenced by both.
+    tbb::parallel_for(tbb::blocked_range<int>(0, cells.z), [&](const tbb::blocked_range<int>& r) {
+      std::vector<double> best(std::size_t(cells.x) * std::size_t(cells.y));
+      for (int cz = r.begin(); cz != r.end(); ++cz) {
+        std::fill(best.begin(), best.end(), 0.0);
+        const int z0 = std::max(0, cz * kB - 1), z1 = cz == cells.z - 1 ? n.z - 1 : std::min(n.z - 1, (cz + 1) * kB + 1);
+        for (int k = z0; k <= z1; ++k) {
+          const int kd = k > 0 ? 1 : 0, ku = k < n.z - 1 ? 1 : 0;
+          for (int j = 0; j < n.y; ++j) {
+            const int jd = j > 0 ? 1 : 0, ju = j < n.y - 1 ? 1 : 0;
+            const std::size_t row = std::size_t(k) * sz + std::size_t(j) * sy;
+            const int cy0 = first[1][std::size_t(j)], cy1 = last[1][std::size_t(j)];
+            for (int i = 0; i < n.x; ++i) {
+              const int id = i > 0 ? 1 : 0, iu = i < n.x - 1 ? 1 : 0;
+              const std::size_t at = row + std::size_t(i);
+              const auto diff = [&](std::size_t up, std::size_t down, int span) {
+                return span == 0 ? 0.0 : (double(float(v[up])) - double(float(v[down]))) / double(span);
+              };
+              const double gx = diff(at + std::size_t(iu), at - std::size_t(id), id + iu);
+              const double gy = diff(at + std::size_t(ju) * sy, at - std::size_t(jd) * sy, jd + ju);
+              const double gz = diff(at + std::size_t(ku) * sz, at - std::size_t(kd) * sz, kd + ku);
+              const double s = gx * gx + gy * gy + gz * gz;
+              if (!(s > 0.0)) continue;
+              const int cx0 = first[0][std::size_t(i)], cx1 = last[0][std::size_t(i)];
+              for (int cy = cy0; cy <= cy1; ++cy)
+                for (int cx = cx0; cx <= cx1; ++cx) {
+                  double& b = best[std::size_t(cy) * std::size_t(cells.x) + std::size_t(cx)];
+                  b = std::max(b, s);
+                }
+            }
+          }
+        }
+        // float(sqrt(.)) is monotone: the largest rounded magnitude is the rounded largest.
+        glm::vec2* out = ranges.data() + std::size_t(cz) * best.size();
+        for (std::size_t c = 0; c < best.size(); ++c) out[c] = glm::vec2(0.0f, float(std::sqrt(best[c])));
+      }
+    });
+  });
+  return ranges;
 }
 
 namespace {

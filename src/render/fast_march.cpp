@@ -13,7 +13,8 @@ namespace nyqvol {
 namespace {
 
 /// Scales an entry's colour by the shading at ray parameter t (where it has alpha).
-inline void shadeEntry(const ShadeSetup& shade, const FastVolume& volume, const IndexRay& ray, double t, glm::vec4& e) {
+template <class Volume>
+inline void shadeEntry(const ShadeSetup& shade, const Volume& volume, const IndexRay& ray, double t, glm::vec4& e) {
   if (!(e.w > 0.0f)) return;
   const float s = float(shade.scaleAt(volume, ray.origin + ray.direction * t, t - ray.t0, ray.cutPlane));
   e.x *= s;
@@ -23,8 +24,8 @@ inline void shadeEntry(const ShadeSetup& shade, const FastVolume& volume, const 
 
 }  // namespace
 
-template <bool Shade>
-bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice,
+template <bool Shade, class Volume>
+bool FastUniformMarch::sampleRange(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice,
                                    std::uint64_t k0, std::uint64_t k1, float earlyExit, FastCompositor& comp,
                                    RayResult& r) const {
   if (k0 >= k1) return true;
@@ -81,9 +82,14 @@ bool FastUniformMarch::sampleRange(const FastVolume& volume, const IndexRay& ray
 }
 
 void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,
-                                      FastCompositor& comp, RayResult& r) const {
+                           FastCompositor& comp, RayResult& r) const {
+  withFastVolume(*grid, [&](const auto& volume) { runWith(volume, ray, earlyExit, skip, comp, r); });
+}
+
+template <class Volume>
+void FastUniformMarch::runWith(const Volume& volume, const IndexRay& ray, float earlyExit,
+                               const EmptySpaceSkipper* skip, FastCompositor& comp, RayResult& r) const {
   r.smallestStep = step;
-  const FastVolume volume(*grid);
   const UniformLattice lattice(ray, step);
   if (lattice.count == 0) return;
   const auto range = [&](std::uint64_t k0, std::uint64_t k1) {
@@ -113,9 +119,14 @@ void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpac
   }
 }
 
-void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*,
-                                       FastCompositor& comp, RayResult& r) const {
-  const FastVolume volume(*grid);
+void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp,
+                            RayResult& r) const {
+  withFastVolume(*grid, [&](const auto& volume) { runWith(volume, ray, earlyExit, comp, r); });
+}
+
+template <class Volume>
+void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float earlyExit, FastCompositor& comp,
+                                RayResult& r) const {
   steps.segments(ray, r, [&](double a, double e, double) {
     const glm::dvec3 p = ray.origin + ray.direction * (0.5 * (a + e));
     const float v = volume.value(p);

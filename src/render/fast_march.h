@@ -93,12 +93,16 @@ struct FastUniformMarch {
 
   /// Samples segments [k0, k1) of the lattice; false once the ray is done. Shade: scale each
   /// sample's colour by the shading at its point (fast_march.cpp).
-  template <bool Shade>
-  bool sampleRange(const FastVolume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
+  template <bool Shade, class Volume>
+  bool sampleRange(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
                    std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const;
   /// One ray (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip, FastCompositor& comp,
            RayResult& r) const;
+  /// One ray through the volume of the grid's storage type.
+  template <class Volume>
+  void runWith(const Volume& volume, const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,
+               FastCompositor& comp, RayResult& r) const;
 };
 
 /// The adaptive march on the fast path: CellSteps' segments (paper or composite steps per
@@ -112,6 +116,8 @@ struct FastAdaptiveMarch {
 
   /// The float integrator over the segments (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;
+  template <class Volume>
+  void runWith(const Volume& volume, const IndexRay& ray, float earlyExit, FastCompositor& comp, RayResult& r) const;
 };
 
 }  // namespace nyqvol

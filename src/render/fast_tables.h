@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 namespace nyqvol {
@@ -64,11 +65,13 @@ class FastTables {
 /// Per macro-cell, 1 where the fast tables give tau = 0 over the cell's value range.
 std::vector<std::uint8_t> classifyCells(const class MacroCells& cells, const FastTables& tables);
 
-/// Float trilinear reconstruction from a DenseGrid at an index-space point (clamped to the box):
-/// the reconstruction DenseSampler computes, with precomputed strides.
+/// Float trilinear reconstruction from a DenseGrid of voxel type T (its storage: DenseGrid::
+/// visit) at an index-space point (clamped to the box): the reconstruction DenseSampler
+/// computes, with precomputed strides.
+template <class T>
 class FastVolume {
  public:
-  explicit FastVolume(const DenseGrid& grid) : mValues(grid.values.data()), mLo(grid.lo) {
+  FastVolume(const DenseGrid& grid, const T* values) : mValues(values), mLo(grid.lo) {
     const std::size_t stride[3] = {1, std::size_t(grid.dims.x), std::size_t(grid.dims.x) * std::size_t(grid.dims.y)};
     for (int a = 0; a < 3; ++a) {
       mHi[a] = double(grid.dims[a] - 1);
@@ -87,22 +90,23 @@ class FastVolume {
       w[a] = float(x - double(i));
       base += std::size_t(i) * mStride[a];
     }
-    const float* v = mValues + base;
-    const std::size_t dx = mNext[0], dy = mNext[1], dz = mNext[2];
-    const float c00 = v[0] + w[0] * (v[dx] - v[0]);
-    const float c01 = v[dy] + w[0] * (v[dy + dx] - v[dy]);
-    const float c10 = v[dz] + w[0] * (v[dz + dx] - v[dz]);
-    const float c11 = v[dz + dy] + w[0] * (v[dz + dy + dx] - v[dz + dy]);
-    const float c0 = c00 + w[1] * (c01 - c00);
-    const float c1 = c10 + w[1] * (c11 - c10);
-    return c0 + w[2] * (c1 - c0);
+    return trilinear(mValues + base, mNext[0], mNext[1], mNext[2], w);
   }
 
  private:
-  const float* mValues;
+  const T* mValues;
   glm::dvec3 mLo, mHi;
   int mMaxBase[3];
   std::size_t mStride[3], mNext[3];
 };
+
+/// Calls f with the FastVolume of the grid's storage type.
+template <class F>
+decltype(auto) withFastVolume(const DenseGrid& grid, F&& f) {
+  return grid.visit([&](const auto* values) {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(values)>>;
+    return f(FastVolume<T>(grid, values));
+  });
+}
 
 }  // namespace nyqvol

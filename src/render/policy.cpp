@@ -116,6 +116,15 @@ void addNeeds2D(const RenderOptions& options, PolicyNeeds& needs) {
   }
 }
 
+/// Whether an adaptive render takes the paper's two-lookup rule over the max-filtered gradient
+/// grid (a float per voxel): the paper's bound on the reference integrator or the tree sampler.
+/// The fast path and the composite bound read per-cell maxima from the dense copy instead.
+bool needsMaxFilter(const RenderOptions& options) {
+  const auto* a = std::get_if<AdaptiveStep>(&options.step);
+  return a && a->bound == AdaptiveBound::Paper &&
+         !(options.integrator == Integrator::Fast && options.sampler == SamplerKind::Dense);
+}
+
 /// A sparse .vdb may span a huge box with few active voxels: the dense paths (dense sampler,
 /// macro-cells, the adaptive max filter) would allocate the box, so above kMaxDenseVoxels the
 /// render falls back to the tree and leaves skipping out (the tree allocates nothing per voxel).
@@ -123,28 +132,28 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
   if (!needs.fitsDense) return;
   const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
   const auto* preintegrated = std::get_if<PreintegratedStep>(&options.step);
+  if (needsMaxFilter(options) && !needs.fitsAnalysis) return;  // refused by requireDenseAnalysis()
   needs.dense = options.sampler == SamplerKind::Dense;
   needs.skip = options.skipEmpty;
   needs.fast = options.integrator == Integrator::Fast && needs.dense && !preintegrated;
-  if (needs.dense || needs.skip) needs.derived.push_back({Need::Dense});  // the macro-cells are built from it
+  const bool bounded = adaptive || std::holds_alternative<GlobalNyquistStep>(options.step);
+  // The macro-cells and the per-cell gradient maxima (max|f'|) are built from the dense copy.
+  if (needs.dense || needs.skip || bounded) needs.derived.push_back({Need::Dense});
   if (needs.skip) needs.derived.push_back({Need::MacroCells});
-  if (adaptive || std::holds_alternative<GlobalNyquistStep>(options.step)) needs.derived.push_back({Need::Gradient});
+  if (bounded) needs.derived.push_back({Need::GradientCells});
   if (std::holds_alternative<KrausStep>(options.step)) needs.derived.push_back({Need::DataBandwidth});
   const auto* adaptiveStep = std::get_if<AdaptiveStep>(&options.step);
   if (adaptiveStep && adaptiveStep->bound == AdaptiveBound::Composite) {
     // Per-cell bound: the value ranges (the macro-cells, with or without skipping), |grad f| per
     // cell and v_f.
     if (!needs.skip) needs.derived.push_back({Need::MacroCells});
-    needs.derived.push_back({Need::GradientCells});
     needs.derived.push_back({Need::DataBandwidth});
     return;
   }
-  if (adaptive && needs.fast) {
-    needs.derived.push_back({Need::GradientCells});  // per-cell bound instead of the max filter
-    return;
-  }
+  if (adaptive && needs.fast) return;  // the per-cell bound instead of the max filter
   if (const auto* a = std::get_if<AdaptiveStep>(&options.step)) {
     const int w = adaptiveFilterWindow(a->windowVoxels);
+    needs.derived.push_back({Need::Gradient});  // the paper's max filter runs over the gradient grid
     needs.derived.push_back({Need::Filtered, w});
     if (needs.dense) needs.derived.push_back({Need::DenseFiltered, w});
   }
@@ -157,7 +166,8 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
 
 PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
   PolicyNeeds needs;
-  needs.fitsDense = domainVoxels(caster.volume()) <= kMaxDenseVoxels;
+  needs.fitsDense = caster.denseBytes() <= kMaxDenseBytes;
+  needs.fitsAnalysis = needs.fitsDense && domainVoxels(caster.volume()) <= kMaxDenseVoxels;
   if (caster.transferFunction2D())
     addNeeds2D(options, needs);
   else
@@ -166,7 +176,7 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
   return needs;
 }
 
-double needBytes(const Need& need, const Volume& volume) {
+double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStorage) {
   constexpr double kFloat = sizeof(float);
   const double voxels = double(domainVoxels(volume));
   const double grid = double(volume.memoryBytes());
@@ -180,7 +190,9 @@ double needBytes(const Need& need, const Volume& volume) {
     case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // from the gradient's leaves
     case Need::ShadingRates: return voxels / 512.0 * sizeof(glm::vec2);
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
-    default: return denseCopy;  // dense copies; v_f's spectrum holds one too
+    case Need::Dense: return voxels * double(voxelBytes(denseStorage));
+    case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
+    default: return denseCopy;  // dense float copies of derived grids
   }
 }
 
@@ -190,15 +202,26 @@ namespace {
 /// reads |grad f| from a dense grid), adaptive and kraus sampling.
 void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
   const Volume& volume = caster.volume();
-  if (needs.fitsDense) return;
+  if (needs.fitsAnalysis) return;
   if (caster.transferFunction2D())
     throw std::invalid_argument("2D transfer function on '" + volume.name() + "': its domain of " +
                                 std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
                                 "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
-  if (std::holds_alternative<AdaptiveStep>(options.step) || std::holds_alternative<KrausStep>(options.step))
-    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': its domain of " +
-                                std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
-                                std::to_string(kMaxDenseVoxels) + " its dense analysis can hold; use uniform or global sampling");
+  if (std::holds_alternative<KrausStep>(options.step) && !needs.fitsDense)
+    throw std::invalid_argument("kraus sampling of '" + volume.name() + "': its domain's dense copy of " +
+                                std::to_string(caster.denseBytes()) + " bytes (" + std::string(toString(caster.denseStorage())) +
+                                ") exceeds the " + std::to_string(kMaxDenseBytes) +
+                                " v_f is measured on; use uniform or global sampling");
+  if (std::holds_alternative<AdaptiveStep>(options.step) && !needs.fitsDense)
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': its domain's dense copy of " +
+                                std::to_string(caster.denseBytes()) + " bytes (" + std::string(toString(caster.denseStorage())) +
+                                ") exceeds the " + std::to_string(kMaxDenseBytes) +
+                                " its per-cell bounds are built from; use uniform or global sampling");
+  if (needsMaxFilter(options))
+    throw std::invalid_argument("adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
+                                "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
+                                std::to_string(kMaxDenseVoxels) +
+                                " its max-filtered gradient grid can hold; use the composite bound or the fast integrator");
 }
 
 /// A uniform march of `stepVoxels` (uniform, global and kraus policies).

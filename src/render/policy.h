@@ -39,7 +39,8 @@ double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options);
 
 /// What a render with some options needs: the sampler path, skipping, and the derived data.
 struct PolicyNeeds {
-  bool fitsDense = true;  ///< the domain is within kMaxDenseVoxels
+  bool fitsDense = true;     ///< the domain's dense copy is within kMaxDenseBytes
+  bool fitsAnalysis = true;  ///< and the domain within kMaxDenseVoxels (float-per-voxel analyses)
   bool dense = false;     ///< the dense sampler (else the OpenVDB tree)
   bool skip = false;      ///< empty-space skipping over macro-cells
   bool fast = false;      ///< the float integrator (Integrator::Fast where it applies)
@@ -51,7 +52,7 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options);
 
 /// Bytes a piece of derived data of `volume` takes once built (OpenVDB grids derived from the
 /// volume have about its topology; a dense copy holds every voxel of the domain box).
-double needBytes(const Need& need, const Volume& volume);
+double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStorage = VoxelStorage::Float32);
 
 /// The material a render shades with, when shading is on (options, else the transfer function's).
 std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOptions& options);

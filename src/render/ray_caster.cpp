@@ -192,9 +192,10 @@ double RayCaster::memoryEstimate(int width, int height, const RenderOptions& opt
   checkImageSize(width, height);
   const PolicyNeeds needs = policyNeeds(*this, options);
   double bytes = double(width) * double(height) * sizeof(glm::vec4);
+  const VoxelStorage storage = denseStorage();
   std::lock_guard<std::mutex> lock(mCache->mutex);
   for (const Need& need : needs.derived)
-    if (!mCache->holds(need)) bytes += needBytes(need, mVolume);
+    if (!mCache->holds(need)) bytes += needBytes(need, mVolume, storage);
   return bytes;
 }
 

@@ -179,7 +179,10 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
   return best;
 }
 
-double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+namespace {
+
+template <class T>
+double dataBandwidthOf(const T* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
   if (dims.x < 1 || dims.y < 1 || dims.z < 1)
     throw std::invalid_argument("dataBandwidth: dims must be at least 1");
@@ -217,8 +220,8 @@ double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction
                           const std::size_t first = c * lines / chunks;
                           const std::size_t last = (c + 1) * lines / chunks;
                           for (std::size_t l = first; l < last; ++l) {
-                            const float* src = values + lineStart(l);
-                            for (std::size_t j = 0; j < n; ++j) line[j] = double(src[j * stride]);
+                            const T* src = values + lineStart(l);
+                            for (std::size_t j = 0; j < n; ++j) line[j] = double(float(src[j * stride]));
                             chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
                           }
                         }
@@ -236,10 +239,28 @@ double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction
   return best;
 }
 
+}  // namespace
+
+double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+  return dataBandwidthOf(values, dims, energyFraction, maxLinesPerAxis);
+}
+double dataBandwidth(const std::uint8_t* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+  return dataBandwidthOf(values, dims, energyFraction, maxLinesPerAxis);
+}
+double dataBandwidth(const std::int8_t* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+  return dataBandwidthOf(values, dims, energyFraction, maxLinesPerAxis);
+}
+double dataBandwidth(const std::uint16_t* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+  return dataBandwidthOf(values, dims, energyFraction, maxLinesPerAxis);
+}
+double dataBandwidth(const std::int16_t* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
+  return dataBandwidthOf(values, dims, energyFraction, maxLinesPerAxis);
+}
+
 double dataBandwidth(const Volume& volume, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
   const DenseGrid dense = denseCopy(volume);
-  return dataBandwidth(dense.values.data(), dense.dims, energyFraction, maxLinesPerAxis);
+  return dense.visit([&](const auto* values) { return dataBandwidth(values, dense.dims, energyFraction, maxLinesPerAxis); });
 }
 
 }  // namespace nyqvol

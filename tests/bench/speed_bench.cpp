@@ -395,6 +395,11 @@ void versusVolumeRender(const Scene& scene) {
 
 namespace {
 
+/// The domain box as dense floats (SETUP.md's loops read floats, whatever the renderer stores).
+DenseGrid floatCopy(const Volume& volume) {
+  return denseCopy(*volume.data().grid, volume.indexMin(), volume.dims(), VoxelStorage::Float32);
+}
+
 /// The best samples per second of timingRuns() passes of `pass`, which returns the samples it took.
 double bestRateOf(const std::function<std::uint64_t()>& pass) {
   double best = 0.0;
@@ -411,7 +416,7 @@ double bestRateOf(const std::function<std::uint64_t()>& pass) {
 /// nearest entry, float compositing with early exit, and nothing else (no statistics, no
 /// skipping, no shortened end segments, no tiles or threads). Returns samples per second.
 double bareLoopRate(const Setup& s, int size, double step) {
-  const DenseGrid& g = *s.caster.denseVolume();
+  const DenseGrid g = floatCopy(s.volume);
   const TransferFunction& tf = s.caster.transferFunction();
   constexpr int kEntries = 4096;
   const double lo = tf.points().front().value, hi = tf.points().back().value;
@@ -466,7 +471,7 @@ double bareLoopRate(const Setup& s, int size, double step) {
 /// give on this machine before any SIMD library, at the baseline instruction set. Samples per
 /// second counts lanes that did work.
 double barePacketLoopRate(const Setup& s, int size, double step) {
-  const DenseGrid& g = *s.caster.denseVolume();
+  const DenseGrid g = floatCopy(s.volume);
   const TransferFunction& tf = s.caster.transferFunction();
   constexpr int kEntries = 4096, kLanes = 8;
   const double lo = tf.points().front().value, hi = tf.points().back().value;
@@ -819,15 +824,15 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   };
   // In dependency order, so each time is that structure alone (its inputs are already built).
   const std::vector<Step> steps{
-      {"gradientMagnitude()", [](const RayCaster& c) { c.gradientMagnitude(); }},
-      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.filteredGradient(filterWindow); }},
-      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.denseFilteredGradient(filterWindow); }},
       {"denseVolume()", [](const RayCaster& c) { c.denseVolume(); }},
       {"macroCells()", [](const RayCaster& c) { c.macroCells(); }},
       {"tfBandwidth()", [](const RayCaster& c) { c.tfBandwidth(); }},
-      {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
       {"gradientCells()", [](const RayCaster& c) { c.gradientCells(); }},
+      {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
       {"dataBandwidth() (v_f)", [](const RayCaster& c) { c.dataBandwidth(); }},
+      {"gradientMagnitude()", [](const RayCaster& c) { c.gradientMagnitude(); }},
+      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.filteredGradient(filterWindow); }},
+      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.denseFilteredGradient(filterWindow); }},
   };
   std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
   for (int run = 0; run < timingRuns(); ++run) {
@@ -843,15 +848,18 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   for (std::size_t i = 0; i < steps.size(); ++i) {
     std::printf("%-30s %10.4f\n", steps[i].name, best[i]);
     const std::string name = steps[i].name;
-    // The paper's bound on the reference march reads the max filter; the composite bound (the
-    // default, both integrators) reads the per-cell gradient ranges and v_f instead.
-    if (name != "gradientCells()" && name != "dataBandwidth() (v_f)") total += best[i];
+    // The paper's bound on the reference march reads the max filter over the gradient grid (and
+    // max|f'| from the per-cell maxima); the composite bound (the default, both integrators) reads
+    // the per-cell maxima, built from the dense copy, and v_f instead.
+    const bool gradientGrid = name == "gradientMagnitude()" || name == "filteredGradient(W=4 -> 5)" ||
+                              name == "denseFilteredGradient()";
+    if (name != "dataBandwidth() (v_f)") total += best[i];
     if (name == "denseVolume()" || name == "macroCells()") uniformTotal += best[i];
-    if (name != "filteredGradient(W=4 -> 5)" && name != "denseFilteredGradient()") fastAdaptiveTotal += best[i];
+    if (!gradientGrid) fastAdaptiveTotal += best[i];
   }
   std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n",
               "total (paper's bound, reference + skipping)", total, uniformTotal);
-  std::printf("%-30s %10.4f   (the default: no max filter; gradient, its per-cell ranges, v_f, dense copy, macro-cells, v_g, max|f'|)\n",
+  std::printf("%-30s %10.4f   (the default: no gradient grid; dense copy, macro-cells, v_g, per-cell gradient maxima, max|f'|, v_f)\n",
               "total (composite bound + skipping)", fastAdaptiveTotal);
   std::printf("target: setup under %.1f s: paper's bound %s, composite bound %s\n", kTargetSetupSeconds,
               metOrNot(total < kTargetSetupSeconds), metOrNot(fastAdaptiveTotal < kTargetSetupSeconds));
@@ -945,4 +953,99 @@ TEST_CASE("our renderer runs side by side with OpenVDB VolumeRender at equal ste
   }
   versusVolumeRender(toothScene());
   versusVolumeRender(cloudScene());
+}
+
+namespace {
+
+/// A CT-like 8-bit volume of n^3 voxels: a smooth ellipsoidal body (about 90) with noise (+-6
+/// inside it), and two thin high-contrast shells (about 240 at radii 0.5 and 0.3 of the box),
+/// rounded to integers in [0, 255], so the renderer holds it as uint8.
+Volume syntheticCt(int n) {
+  std::vector<float> values(std::size_t(n) * std::size_t(n) * std::size_t(n));
+  const double h = 2.0 / double(n - 1), shellWidth = 0.75 * h;  // shells about 1.5 voxels thick
+  tbb::parallel_for(0, n, [&](int k) {
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const glm::dvec3 p(-1.0 + i * h, -1.0 + j * h, -1.0 + k * h);
+        const double e = glm::length(p / glm::dvec3(0.8, 0.7, 0.9));
+        const double r = glm::length(p);
+        const double inside = 1.0 - glm::smoothstep(0.9, 1.0, e);
+        std::uint32_t x = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
+        x ^= x >> 13;
+        x *= 0x5bd1e995u;
+        x ^= x >> 15;
+        const double noise = (double(x & 0xffffu) / 65535.0 - 0.5) * 12.0;
+        double v = inside * (90.0 + noise);
+        for (const double r0 : {0.5, 0.3}) v += 150.0 * std::exp(-std::pow((r - r0) / shellWidth, 2.0));
+        values[(std::size_t(k) * std::size_t(n) + std::size_t(j)) * std::size_t(n) + std::size_t(i)] =
+            float(std::clamp(std::round(v), 0.0, 255.0));
+      }
+  });
+  return makeDenseVolume({n, n, n}, values, "synthetic_ct_" + std::to_string(n));
+}
+
+}  // namespace
+
+TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its native-precision copy", "[bench]") {
+  // Issue 14: "A synthetic 1024^3 uint8 volume must render with every policy on this 24 GB
+  // machine"; derived structures <= 0.5x a float copy, setup <= 3 s on 2 threads.
+  const char* env = std::getenv("NYQVOL_BENCH_LARGE");
+  const int n = env ? std::atoi(env) : smallConfig() ? 160 : 1024;
+  const int size = smallConfig() ? 128 : 512;
+  constexpr int kThreads = 2;
+  const auto buildStart = Clock::now();
+  const Volume volume = syntheticCt(n);
+  const double buildSeconds = secondsSince(buildStart);
+  const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0},
+                             {60.0, {0.9f, 0.6f, 0.5f}, 0.0},
+                             {95.0, {0.9f, 0.6f, 0.5f}, 0.004},
+                             {160.0, {1.0f, 1.0f, 0.9f}, 0.0},
+                             {200.0, {1.0f, 1.0f, 0.9f}, 0.3},
+                             {255.0, {1.0f, 1.0f, 1.0f}, 0.6}},
+                            {0.0, 255.0}, "synthetic ct");
+  const RayCaster caster(volume, tf);
+  const double voxels = double(n) * n * n, floatCopy = voxels * sizeof(float);
+  std::printf("\n== large volume: synthetic CT %d^3 uint8 (%.0f M voxels; built in %.1f s; OpenVDB grid %.2f GiB) ==\n",
+              n, voxels / kMega, buildSeconds, double(volume.memoryBytes()) / (kMiB * 1024.0));
+  std::printf("setup on %d threads, each structure once on this caster:\n", kThreads);
+  tbb::task_arena arena(kThreads);
+  double setup = 0.0;
+  const auto timed = [&](const char* name, const std::function<void()>& f) {
+    const auto start = Clock::now();
+    arena.execute(f);
+    const double t = secondsSince(start);
+    setup += t;
+    std::printf("  %-34s %8.3f s\n", name, t);
+  };
+  timed("denseStorage() (the scan)", [&] { caster.denseStorage(); });
+  timed("denseVolume()", [&] { caster.denseVolume(); });
+  timed("macroCells()", [&] { caster.macroCells(); });
+  timed("gradientCells() (from the dense copy)", [&] { caster.gradientCells(); });
+  timed("dataBandwidth() (v_f)", [&] { caster.dataBandwidth(); });
+  timed("tfBandwidth() (v_g)", [&] { caster.tfBandwidth(); });
+  const double derived = double(caster.denseVolume()->memoryBytes() + caster.macroCells()->memoryBytes() +
+                                caster.gradientCells()->memoryBytes());
+  std::printf("storage %s; derived structures %.2f GiB = %.3fx a float copy (%.2f GiB): target <= %.1fx %s\n",
+              std::string(toString(caster.denseStorage())).c_str(), derived / (kMiB * 1024.0), derived / floatCopy,
+              floatCopy / (kMiB * 1024.0), kTargetMemoryFraction, metOrNot(derived / floatCopy <= kTargetMemoryFraction));
+  std::printf("setup total %.2f s: target <= 3 s on %d threads %s\n", setup, kThreads, metOrNot(setup <= 3.0));
+
+  const Camera camera = Camera::orbit(volume, 30.0, 20.0, 1.0);
+  std::printf("%-30s %12s %12s %9s %9s %-10s\n", "policy (+skip, fast)", "samples", "skipped", "seconds", "M/s", "sampler");
+  for (const StepPolicy& policy : std::vector<StepPolicy>{UniformStep{1.0}, GlobalNyquistStep{1.0}, KrausStep{1.0},
+                                                          AdaptiveStep{},
+                                                          AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+    RenderOptions o;
+    o.step = policy;
+    o.threads = kThreads;
+    const auto r = caster.render(camera, size, size, o);
+    std::printf("%-30s %12llu %12llu %9.3f %9.1f %-10s\n", stepPolicyName(policy).c_str(),
+                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesSkipped, r.stats.renderSeconds,
+                double(r.stats.samples) / r.stats.renderSeconds / kMega, r.stats.sampler.c_str());
+    CHECK(r.stats.sampler == "dense");
+    CHECK(r.stats.integrator == "fast");
+    CHECK(r.stats.samples > 0);
+  }
+  std::fflush(stdout);
+  CHECK(caster.denseStorage() == VoxelStorage::UInt8);
 }

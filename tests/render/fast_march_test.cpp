@@ -10,11 +10,14 @@
 #include "support/bench_scene.h"
 #include "support/images.h"
 
+#include <nyqvol/data/max_filter.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/presets.h>
+
+#include <openvdb/tools/Count.h>
 
 #include <catch2/catch.hpp>
 
@@ -106,13 +109,14 @@ TEST_CASE("the uniform lattice splits at the segment whose midpoint an interval 
   }
 }
 
-TEST_CASE("the gradient's per-cell maxima from its leaves equal a brute-force pass over its dense copy",
+TEST_CASE("the per-cell gradient maxima from the dense copy equal a brute-force pass over the gradient grid",
           "[fast_march]") {
-  for (const Scene& scene : {nyqvol::test::toothScene(), nyqvol::test::cloudScene(), nyqvol::test::marschnerLobbScene(37)}) {
+  for (const Scene& scene : {nyqvol::test::toothScene(), nyqvol::test::cloudScene(), nyqvol::test::marschnerLobbScene(37),
+                             nyqvol::test::headsqScene()}) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
-    const auto cells = caster.gradientCells();
-    const MacroCells dense(*caster.denseGradient());  // (min, max) over every footprint voxel
+    const auto cells = caster.gradientCells();  // gradientCellRanges(): no gradient grid
+    const MacroCells dense(*caster.denseGradient());  // (min, max) of gradientMagnitudeGrid() over every footprint voxel
     REQUIRE(cells->cells() == dense.cells());
     REQUIRE(cells->lo() == dense.lo());
     std::size_t mismatches = 0;
@@ -120,8 +124,11 @@ TEST_CASE("the gradient's per-cell maxima from its leaves equal a brute-force pa
       mismatches += cells->ranges()[i].y != dense.ranges()[i].y;
       mismatches += cells->ranges()[i].x > dense.ranges()[i].x;  // 0: a valid lower bound of |grad f|
     }
-    INFO(scene.name << ": " << dense.ranges().size() << " cells");
+    INFO(scene.name << ": " << dense.ranges().size() << " cells, " << toString(caster.denseStorage()));
     CHECK(mismatches == 0);
+    // max|f'| from the cells is the gradient grid's maximum.
+    CHECK(caster.maxGradient() ==
+          double(openvdb::tools::minMax(gradientMagnitudeGrid(volume)->tree()).max()));
   }
 }
 

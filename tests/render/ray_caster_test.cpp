@@ -366,14 +366,15 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == image);
   }
   {
-    // Adaptive, dense: the dense copy, the macro-cells, the gradient and filtered grids and the
-    // filtered dense copy; after one render they are cached and only the image is left.
+    // Adaptive, dense: the dense copy, the macro-cells and the per-cell gradient maxima (9 + 8
+    // bytes per cell), the gradient and filtered grids and the filtered dense copy; after one
+    // render they are cached and only the image is left.
     const RayCaster caster(ml, tf);
     RenderOptions o;
     o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
     o.integrator = Integrator::Reference;
     const double first = caster.memoryEstimate(24, 20, o);
-    CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 9.0));
+    CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
     caster.render(camera, 24, 20, o);
     CHECK(caster.memoryEstimate(24, 20, o) == image);
     o.step = AdaptiveStep{2.0, 8, kDefaultMinStepVoxels, AdaptiveBound::Paper};  // another window: one more
@@ -381,12 +382,12 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + grid + dense));
   }
   {
-    // Adaptive on the fast path: the dense copy, the macro-cells, the gradient grid and its
-    // per-cell ranges (no max filter, no dense gradient).
+    // Adaptive on the fast path: the dense copy, the macro-cells and the per-cell gradient
+    // maxima built from it (no gradient grid, no max filter, no dense gradient).
     const RayCaster caster(ml, tf);
     RenderOptions o;
     o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
-    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + dense + grid + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
+    CHECK(caster.memoryEstimate(24, 20, o) == Approx(image + dense + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
     const auto r = caster.render(camera, 24, 20, o);
     CHECK(r.stats.integrator == "fast");
     CHECK(caster.memoryEstimate(24, 20, o) == image);

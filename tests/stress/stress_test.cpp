@@ -890,19 +890,20 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   return;
 #endif
   // A sparse .vdb of two voxels whose box (640^3 = 2.6e8 voxels) still takes the dense path:
-  // adaptive sampling on the reference integrator needs a dense copy and a dense filtered
-  // gradient, 1.05 GB each, more than the 1.5 GiB of address space allowed. The file itself is a
-  // few kB and loads in that space; uniform sampling through the tree renders it, and so does the
-  // fast adaptive march, which needs the dense copy and only a few bytes per macro-cell more.
+  // adaptive sampling on the reference integrator needs a dense float copy (the values are not
+  // integers) and a dense filtered gradient, 1.05 GB each, more than the 1.5 GiB of address
+  // space allowed. The file itself is a few kB and loads in that space; uniform sampling through
+  // the tree renders it, and so does the fast adaptive march, which needs the dense copy and only
+  // a few bytes per macro-cell more.
   const fs::path dir = scratchFolder("derived-memory"), logs = scratchFolder("derived-memory-logs");
-  const fs::path vdb = dir / "two_voxels.vdb";
-  {
+  const fs::path vdb = dir / "two_voxels.vdb", vdb8 = dir / "two_voxels_8bit.vdb";
+  for (const auto& [path, value] : {std::pair{vdb, 0.5f}, std::pair{vdb8, 1.0f}}) {
     initializeOpenVdb();
     auto grid = openvdb::FloatGrid::create(0.0f);
     grid->setName("density");
-    grid->tree().setValue(openvdb::Coord(0, 0, 0), 1.0f);
-    grid->tree().setValue(openvdb::Coord(639, 639, 639), 1.0f);
-    openvdb::io::File file(vdb.string());
+    grid->tree().setValue(openvdb::Coord(0, 0, 0), value);
+    grid->tree().setValue(openvdb::Coord(639, 639, 639), value);
+    openvdb::io::File file(path.string());
     file.write({grid});
     file.close();
   }
@@ -915,6 +916,14 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   // The composite bound (the default) needs v_f, whose spectral pass copies the box densely too.
   const Run composite = runCli(common + " --sampling adaptive", logs, "ulimit -v 1572864; ");
   requireInputError(composite, "needs", out);
+  // The same box of integer values is held as uint8 (0.26 GB): the composite bound fits.
+  const Run native = runCli("render '" + vdb8.string() + "' --tf nucleon --size 8x8 --quiet --out '" +
+                                (out / "x.png").string() + "' --sampling adaptive",
+                            logs, "ulimit -v 1572864; ");
+  INFO("uint8 composite stderr: " << native.err);
+  CHECK(native.status == 0);
+  CHECK(fs::exists(out / "x.png"));
+  fs::remove(out / "x.png");
   const Run fast = runCli(common + " --sampling adaptive --adaptive-bound paper", logs, "ulimit -v 1572864; ");
   INFO("fast adaptive stderr: " << fast.err);
   CHECK(fast.status == 0);

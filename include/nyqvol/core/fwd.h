@@ -2,6 +2,7 @@
 /// Forward declarations and the error type shared by the whole library.
 #pragma once
 
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -15,6 +16,7 @@ class Image;
 class RayCaster;
 struct RenderOptions;
 struct RenderStats;
+enum class VoxelStorage : std::uint8_t;  // data/sampler.h
 
 /// A file or its contents cannot be used: missing, truncated, malformed, wrong header.
 /// The message names the file and the problem. (Bad parameters throw std::invalid_argument.)

@@ -15,6 +15,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <string_view>
 #include <vector>
 
 namespace nyqvol {
@@ -86,22 +88,84 @@ class CellMaxSampler {
   glm::ivec3 mLo, mHi;
 };
 
+/// How a DenseGrid holds its voxels. The integer kinds hold volumes whose every value is an
+/// integer in the type's range (8- and 16-bit CT and MRI as they came): float(voxel) is then the
+/// float the grid holds exactly, so every reconstruction from them is bit for bit the float
+/// copy's, at a quarter or half of its memory.
+enum class VoxelStorage : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
+
+/// "float32", "uint8", "int8", "uint16", "int16".
+std::string_view toString(VoxelStorage storage);
+/// Bytes per voxel: 4, 1, 1, 2, 2.
+std::size_t voxelBytes(VoxelStorage storage);
+
+/// A buffer of a dense grid's voxels (huge-page backed, core/memory.h).
+template <class T>
+using LargeBuffer = std::vector<T, LargeAllocator<T>>;
+
 /// A dense copy of a box of a grid (x fastest), inactive voxels holding the background: what the
-/// fast samplers read. 4 bytes per voxel of the box.
+/// fast samplers read. Float32 storage keeps the voxels in `values`; the integer storages in the
+/// buffer of their type, the others staying empty.
 struct DenseGrid {
-  FloatBuffer values;  ///< huge-page backed (core/memory.h)
+  FloatBuffer values;  ///< VoxelStorage::Float32
+  LargeBuffer<std::uint8_t> u8;
+  LargeBuffer<std::int8_t> i8;
+  LargeBuffer<std::uint16_t> u16;
+  LargeBuffer<std::int16_t> i16;
+  VoxelStorage storage = VoxelStorage::Float32;
   glm::ivec3 lo{0};    ///< index of the first voxel
   glm::ivec3 dims{1};  ///< voxels per axis
-  float at(int i, int j, int k) const {  ///< local indices (0 .. dims-1)
-    return values[(std::size_t(k) * std::size_t(dims.y) + std::size_t(j)) * std::size_t(dims.x) + std::size_t(i)];
+
+  std::size_t index(int i, int j, int k) const {  ///< local indices (0 .. dims-1)
+    return (std::size_t(k) * std::size_t(dims.y) + std::size_t(j)) * std::size_t(dims.x) + std::size_t(i);
   }
-  std::size_t memoryBytes() const { return values.size() * sizeof(float); }
+  /// Calls f with the voxels as `const T*` of the storage's type; returns what f returns.
+  template <class F>
+  decltype(auto) visit(F&& f) const {
+    switch (storage) {
+      case VoxelStorage::UInt8: return f(u8.data());
+      case VoxelStorage::Int8: return f(i8.data());
+      case VoxelStorage::UInt16: return f(u16.data());
+      case VoxelStorage::Int16: return f(i16.data());
+      case VoxelStorage::Float32: break;
+    }
+    return f(values.data());
+  }
+  float at(int i, int j, int k) const {
+    const std::size_t n = index(i, j, k);
+    return visit([n](const auto* v) { return float(v[n]); });
+  }
+  std::size_t memoryBytes() const {
+    return values.size() * sizeof(float) + u8.size() + i8.size() + u16.size() * 2 + i16.size() * 2;
+  }
 };
 
-/// The volume's domain box as a DenseGrid (TBB-parallel copy).
+/// The narrowest storage that holds every value the grid can return exactly: its background,
+/// tiles and every value of its leaves (active or not), when all are integers (not -0) in an
+/// integer type's range; Float32 otherwise. TBB-parallel over the leaves; one pass over them.
+VoxelStorage nativeStorage(const openvdb::FloatGrid& grid);
+
+/// The volume's domain box as a DenseGrid in its nativeStorage() (TBB-parallel copy).
 DenseGrid denseCopy(const Volume& volume);
-/// A box [lo, lo + dims - 1] of any float grid as a DenseGrid.
-DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims);
+/// A box [lo, lo + dims - 1] of any float grid as a DenseGrid of the given storage (the caller
+/// vouches that it holds the values exactly: nativeStorage()).
+DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
+                    VoxelStorage storage = VoxelStorage::Float32);
+
+/// Trilinear interpolation in float over a dense x-fastest array of any voxel type at base
+/// pointer v (the cell's lowest corner) with neighbour offsets d and weights w: the one formula
+/// DenseSampler and the fast path's FastVolume share.
+template <class T>
+inline float trilinear(const T* v, std::size_t dx, std::size_t dy, std::size_t dz, const float w[3]) {
+  const auto f = [v](std::size_t o) { return float(v[o]); };
+  const float c00 = f(0) + w[0] * (f(dx) - f(0));
+  const float c01 = f(dy) + w[0] * (f(dy + dx) - f(dy));
+  const float c10 = f(dz) + w[0] * (f(dz + dx) - f(dz));
+  const float c11 = f(dz + dy) + w[0] * (f(dz + dy + dx) - f(dz + dy));
+  const float c0 = c00 + w[1] * (c01 - c00);
+  const float c1 = c10 + w[1] * (c11 - c10);
+  return c0 + w[2] * (c1 - c0);
+}
 
 /// Trilinear sampling of a DenseGrid: the same values as VdbSampler inside the domain box (to
 /// float rounding), without tree traversal. Positions are clamped to the box.
@@ -122,18 +186,11 @@ class DenseSampler {
       i1[a] = std::min(i + 1, n[a] - 1);
       w[a] = float(x - double(i));
     }
-    const float* v = mGrid->values.data();
-    const std::size_t sx = 1, sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
-    const std::size_t b00 = std::size_t(i0[2]) * sz + std::size_t(i0[1]) * sy, b01 = std::size_t(i0[2]) * sz + std::size_t(i1[1]) * sy;
-    const std::size_t b10 = std::size_t(i1[2]) * sz + std::size_t(i0[1]) * sy, b11 = std::size_t(i1[2]) * sz + std::size_t(i1[1]) * sy;
-    const std::size_t x0 = std::size_t(i0[0]) * sx, x1 = std::size_t(i1[0]) * sx;
-    const float c00 = v[b00 + x0] + w[0] * (v[b00 + x1] - v[b00 + x0]);
-    const float c01 = v[b01 + x0] + w[0] * (v[b01 + x1] - v[b01 + x0]);
-    const float c10 = v[b10 + x0] + w[0] * (v[b10 + x1] - v[b10 + x0]);
-    const float c11 = v[b11 + x0] + w[0] * (v[b11 + x1] - v[b11 + x0]);
-    const float c0 = c00 + w[1] * (c01 - c00);
-    const float c1 = c10 + w[1] * (c11 - c10);
-    return c0 + w[2] * (c1 - c0);
+    const std::size_t sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
+    const std::size_t base = std::size_t(i0[2]) * sz + std::size_t(i0[1]) * sy + std::size_t(i0[0]);
+    const std::size_t dx = std::size_t(i1[0] - i0[0]), dy = std::size_t(i1[1] - i0[1]) * sy,
+                      dz = std::size_t(i1[2] - i0[2]) * sz;
+    return mGrid->visit([&](const auto* v) { return trilinear(v + base, dx, dy, dz, w); });
   }
 
   /// As VdbSampler::gradient().

@@ -53,6 +53,14 @@ class MacroCells {
   std::vector<glm::vec2> mRanges;  // (min, max) per cell, x fastest
 };
 
+/// Per macro-cell of MacroCells(grid), (0, m) with m the largest |grad f| over the voxels of the
+/// cell's footprint: central differences of the voxel values (f(i+1) - f(i-1)) / 2 per axis,
+/// one-sided at the box's border, zero along an axis of one voxel, in double, the magnitude
+/// rounded to float: gradientMagnitudeGrid()'s rule, so each m is the largest value of that grid
+/// over the footprint, bit for bit, without building it (nor its 4 bytes per voxel). The largest
+/// m of all cells is max|f'|. TBB-parallel over slabs of cells; deterministic.
+std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid);
+
 /// The per-render view the march queries: which cell a point is in, whether it is empty, and
 /// where a ray leaves it.
 struct EmptySpaceSkipper {

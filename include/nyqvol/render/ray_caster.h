@@ -139,8 +139,16 @@ enum class Integrator {
 /// tested down to 1e-7) take the reference integrator.
 inline constexpr double kFastMinStepVoxels = 1.0 / 64.0;
 
-/// Largest domain (voxels) the dense structures are built for (1 GiB of floats). Beyond it a render
-/// uses the OpenVDB tree without skipping, and adaptive sampling is refused with a clear error.
+/// Largest dense copy of a domain the renderer makes (1 GiB): 2^28 voxels of a float volume, 2^29
+/// of a 16-bit one, 2^30 (1024^3) of an 8-bit one, each held in its native storage
+/// (VoxelStorage). Beyond it a render uses the OpenVDB tree without skipping, and adaptive and
+/// kraus sampling are refused with a clear error.
+inline constexpr std::uint64_t kMaxDenseBytes = std::uint64_t(1) << 30;
+
+/// Largest domain (voxels) the analyses that hold a float per voxel are built for (1 GiB of
+/// floats): 2D transfer functions (a dense gradient grid), adaptive sampling (the max-filtered or
+/// per-cell gradient), the shading term of the bounded policies. Uniform, global and kraus
+/// sampling go on up to kMaxDenseBytes.
 inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
 
 /// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
@@ -325,6 +333,10 @@ class RayCaster {
   /// The dense copy of the domain (DenseSampler), the macro-cells, and a dense copy of a filtered
   /// gradient grid; built on first use and kept.
   std::shared_ptr<const DenseGrid> denseVolume() const;
+  /// How denseVolume() holds (or would hold) the voxels: nativeStorage() of the volume's grid,
+  /// scanned once; and the bytes that copy takes.
+  VoxelStorage denseStorage() const;
+  std::uint64_t denseBytes() const;
   std::shared_ptr<const MacroCells> macroCells() const;
   /// Macro-cells over the gradient-magnitude grid: per cell, the range of |grad f| over the voxels
   /// a trilinear sample inside the cell reads (the fast adaptive march's per-cell bound).

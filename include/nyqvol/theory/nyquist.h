@@ -9,6 +9,8 @@
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
 
+#include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace nyqvol {
@@ -57,7 +59,16 @@ inline constexpr std::size_t kDataBandwidthMaxLines = std::size_t(1) << 15;
 /// @throw std::invalid_argument for energyFraction outside (0,1), dims < 1 or maxLinesPerAxis 0.
 double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
                      std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
-/// The same over a volume's domain box (a dense float copy of it first, 4 bytes per voxel).
+/// The same over integer voxels (a native-precision dense copy): each value as its float.
+double dataBandwidth(const std::uint8_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+double dataBandwidth(const std::int8_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+double dataBandwidth(const std::uint16_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+double dataBandwidth(const std::int16_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
+                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+/// The same over a volume's domain box (a dense copy of it first, in its native storage).
 double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction,
                      std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 
