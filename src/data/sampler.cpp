@@ -14,39 +14,45 @@ namespace nyqvol {
 
 namespace {
 
-/// Copies the box into `out` (x fastest), converting each value to T.
+/// Copies the box into `out` (x fastest), converting each value to T. Leaf block by leaf block:
+/// each task owns the rows of one 8 x 8 (y, z) column of blocks and walks it along x, copying a
+/// leaf's values straight from its buffer (offset x << 6 | y << 3 | z) into 64 row runs, or
+/// filling the runs with the tile or background value where no leaf exists. Every element is
+/// written once, by one task. The same values as tools::copyToDense (inactive voxels read as the
+/// value they hold), several times faster: it visits voxel by voxel through an accessor.
 template <class T>
 void copyBox(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, T* out) {
-  const std::size_t nx = std::size_t(dims.x), ny = std::size_t(dims.y);
-  // Rows of x in parallel slices of z, each task with its own accessor. A row is read leaf by
-  // leaf: within a leaf the 8 x positions of a row sit 64 values apart (LeafNode's offset is
-  // x << 6 | y << 3 | z), read straight from its buffer; where no leaf exists the tile or
-  // background value fills the run. 3-4x faster than tools::copyToDense into an x-fastest Dense,
-  // which visits voxel by voxel, and the same values (inactive voxels read as the value they hold).
   using Leaf = openvdb::FloatGrid::TreeType::LeafNodeType;
-  constexpr int kLeafDim = int(Leaf::DIM);
-  tbb::parallel_for(tbb::blocked_range<int>(0, dims.z, 1), [&](const tbb::blocked_range<int>& range) {
+  static_assert(Leaf::LOG2DIM == 3, "8^3 leaves");
+  const std::size_t nx = std::size_t(dims.x), ny = std::size_t(dims.y);
+  const glm::ivec3 hi = lo + dims - 1;
+  const auto floor8 = [](int v) { return v & ~7; };  // two's complement: -3 -> -8
+  const glm::ivec3 b0(floor8(lo.x), floor8(lo.y), floor8(lo.z));
+  const int blocksY = (floor8(hi.y) - b0.y) / 8 + 1, blocksZ = (floor8(hi.z) - b0.z) / 8 + 1;
+  tbb::parallel_for(tbb::blocked_range<int>(0, blocksY * blocksZ, 4), [&](const tbb::blocked_range<int>& range) {
     auto accessor = grid.getConstAccessor();
-    for (int k = range.begin(); k != range.end(); ++k)
-      for (int j = 0; j < dims.y; ++j) {
-        T* row = out + (std::size_t(k) * ny + std::size_t(j)) * nx;
-        const int y = lo.y + j, z = lo.z + k;
-        int i = 0;
-        while (i < dims.x) {
-          const int x = lo.x + i;
-          const int runEnd = std::min(dims.x, i + (kLeafDim - (x & (kLeafDim - 1))));  // to the leaf's end
-          const openvdb::Coord c(x, y, z);
-          if (const Leaf* leaf = accessor.probeConstLeaf(c)) {
-            const float* data = leaf->buffer().data();
-            const openvdb::Index yz = openvdb::Index((y & (kLeafDim - 1)) << Leaf::LOG2DIM | (z & (kLeafDim - 1)));
-            for (; i < runEnd; ++i)
-              row[i] = T(data[openvdb::Index((lo.x + i) & (kLeafDim - 1)) << (2 * Leaf::LOG2DIM) | yz]);
-          } else {
-            const T v = T(accessor.getValue(c));
-            for (; i < runEnd; ++i) row[i] = v;
+    for (int b = range.begin(); b != range.end(); ++b) {
+      const int by = b0.y + 8 * (b % blocksY), bz = b0.z + 8 * (b / blocksY);
+      const int y0 = std::max(by, lo.y), y1 = std::min(by + 7, hi.y);
+      const int z0 = std::max(bz, lo.z), z1 = std::min(bz + 7, hi.z);
+      for (int bx = b0.x; bx <= hi.x; bx += 8) {
+        const int x0 = std::max(bx, lo.x), x1 = std::min(bx + 7, hi.x);
+        const openvdb::Coord c(bx, by, bz);
+        const Leaf* leaf = accessor.probeConstLeaf(c);
+        const float* data = leaf ? leaf->buffer().data() : nullptr;
+        const T fill = leaf ? T() : T(accessor.getValue(c));
+        for (int z = z0; z <= z1; ++z)
+          for (int y = y0; y <= y1; ++y) {
+            T* row = out + (std::size_t(z - lo.z) * ny + std::size_t(y - lo.y)) * nx + std::size_t(x0 - lo.x);
+            if (data) {
+              const float* src = data + (((y & 7) << 3) | (z & 7));
+              for (int x = x0; x <= x1; ++x) *row++ = T(src[(x & 7) << 6]);
+            } else {
+              std::fill(row, row + (x1 - x0 + 1), fill);
+            }
           }
-        }
       }
+    }
   });
 }
 
@@ -131,7 +137,7 @@ DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 di
   d.lo = lo;
   d.dims = dims;
   d.storage = storage;
-  // Zeroed first (cheap on huge pages), then every element written by the task owning its slice.
+  // Left uninitialised (LargeAllocator), then every element written once by the task owning it.
   const std::size_t n = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
   switch (storage) {
     case VoxelStorage::UInt8: d.u8 = LargeBuffer<std::uint8_t>(n); copyBox(grid, lo, dims, d.u8.data()); break;

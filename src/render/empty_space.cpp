@@ -26,87 +26,122 @@ MacroCells::MacroCells(glm::ivec3 lo, glm::ivec3 dims, std::vector<glm::vec2> ra
                                 std::to_string(mCells.z) + " cells");
 }
 
+namespace {
+
+/// Per axis, the voxel footprint of each cell, [c kB - 1, (c + 1) kB + 1] clamped to the box (the
+/// last cell to its end), and for each voxel the cells whose footprint holds it (at most two).
+struct Footprints {
+  std::vector<int> v0[3], v1[3], first[3], last[3];
+  Footprints(glm::ivec3 n, glm::ivec3 cells) {
+    constexpr int kB = MacroCells::kCellVoxels;
+    for (int a = 0; a < 3; ++a) {
+      v0[a].resize(std::size_t(cells[a]));
+      v1[a].resize(std::size_t(cells[a]));
+      for (int c = 0; c < cells[a]; ++c) {
+        v0[a][std::size_t(c)] = std::max(0, c * kB - 1);
+        v1[a][std::size_t(c)] = c == cells[a] - 1 ? n[a] - 1 : std::min(n[a] - 1, (c + 1) * kB + 1);
+      }
+      first[a].assign(std::size_t(n[a]), cells[a]);
+      last[a].assign(std::size_t(n[a]), -1);
+      for (int c = 0; c < cells[a]; ++c)
+        for (int x = v0[a][std::size_t(c)]; x <= v1[a][std::size_t(c)]; ++x) {
+          first[a][std::size_t(x)] = std::min(first[a][std::size_t(x)], c);
+          last[a][std::size_t(x)] = std::max(last[a][std::size_t(x)], c);
+        }
+    }
+  }
+};
+
+}  // namespace
+
 MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
-  constexpr int kB = kCellVoxels;
-  // Cells cover [0, dims - 1] in local coordinates; a point at dims - 1 belongs to the last cell.
+  // Separable: per voxel row, the min and max over each cell's x footprint; folded into the cells
+  // whose y footprint holds the row; one task per slab of cells along z (rows shared by two slabs
+  // are read by both). Min and max are exact, so this is the brute-force pass's result.
   mCells = cellsFor(mDims);
-  mRanges.resize(std::size_t(mCells.x) * std::size_t(mCells.y) * std::size_t(mCells.z));
+  const Footprints f(mDims, mCells);
+  const std::size_t cx = std::size_t(mCells.x), cy = std::size_t(mCells.y);
+  mRanges.resize(cx * cy * std::size_t(mCells.z));
   grid.visit([&](const auto* values) {
-  tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
-    for (int cz = r.begin(); cz != r.end(); ++cz)
-      for (int cy = 0; cy < mCells.y; ++cy)
-        for (int cx = 0; cx < mCells.x; ++cx) {
-          const glm::ivec3 c(cx, cy, cz);
-          glm::ivec3 v0, v1;
-          for (int a = 0; a < 3; ++a) {
-            v0[a] = std::max(0, c[a] * kB - 1);
-            v1[a] = std::min(mDims[a] - 1, (c[a] + 1) * kB + 1);
-          }
-          // The last cell per axis also holds the points up to dims - 1.
-          for (int a = 0; a < 3; ++a)
-            if (c[a] == mCells[a] - 1) v1[a] = mDims[a] - 1;
-          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-          for (int k = v0.z; k <= v1.z; ++k)
-            for (int j = v0.y; j <= v1.y; ++j)
-              for (int i = v0.x; i <= v1.x; ++i) {
-                const float v = float(values[grid.index(i, j, k)]);
+    tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
+      std::vector<float> rowLo(cx), rowHi(cx);
+      for (int cz = r.begin(); cz != r.end(); ++cz) {
+        glm::vec2* out = mRanges.data() + std::size_t(cz) * cx * cy;
+        std::fill(out, out + cx * cy,
+                  glm::vec2(std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()));
+        for (int k = f.v0[2][std::size_t(cz)]; k <= f.v1[2][std::size_t(cz)]; ++k)
+          for (int j = 0; j < mDims.y; ++j) {
+            const auto* row = values + grid.index(0, j, k);
+            for (std::size_t c = 0; c < cx; ++c) {
+              float lo = float(row[f.v0[0][c]]), hi = lo;
+              for (int i = f.v0[0][c] + 1; i <= f.v1[0][c]; ++i) {
+                const float v = float(row[i]);
                 lo = std::min(lo, v);
                 hi = std::max(hi, v);
               }
-          mRanges[(std::size_t(cz) * std::size_t(mCells.y) + std::size_t(cy)) * std::size_t(mCells.x) +
-                  std::size_t(cx)] = glm::vec2(lo, hi);
-        }
-  });
+              rowLo[c] = lo;
+              rowHi[c] = hi;
+            }
+            for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y) {
+              glm::vec2* cell = out + std::size_t(y) * cx;
+              for (std::size_t c = 0; c < cx; ++c) {
+                cell[c].x = std::min(cell[c].x, rowLo[c]);
+                cell[c].y = std::max(cell[c].y, rowHi[c]);
+              }
+            }
+          }
+      }
+    });
   });
 }
 
 std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
-  constexpr int kB = MacroCells::kCellVoxels;
   const glm::ivec3 n = grid.dims, cells = MacroCells::cellsFor(n);
-  // Per axis and voxel, the cells whose footprint [c kB - 1, (c + 1) kB + 1] (the last cell to
-  // the border) holds it: at most two.
-  std::vector<int> first[3], last[3];
-  for (int a = 0; a < 3; ++a) {
-    first[a].resize(std::size_t(n[a]));
-    last[a].resize(std::size_t(n[a]));
-    for (int x = 0; x < n[a]; ++x) {
-      first[a][std::size_t(x)] = std::clamp((x - 9 + kB - 1 + kB) / kB - 1, 0, cells[a] - 1);  // ceil((x - 9) / kB)
-      last[a][std::size_t(x)] = std::min((x + 1) / kB, cells[a] - 1);
-    }
-  }
+  const Footprints f(n, cells);
+  const std::size_t cx = std::size_t(cells.x), cy = std::size_t(cells.y);
   const std::size_t sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
-  std::vector<glm::vec2> ranges(std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z));
+  std::vector<glm::vec2> ranges(cx * cy * std::size_t(cells.z));
+  // 1 / span of a difference: 0 along an axis of one voxel (the two ends coincide: a difference
+  // of 0), 1 one-sided, 1/2 central; multiplying by these is exact, as dividing by the span is.
+  const auto inverseSpan = [](int span) { return span == 2 ? 0.5 : span == 1 ? 1.0 : 0.0; };
   grid.visit([&](const auto* v) {
     // One task per slab of cells along z owns those cells: no atomics, the same result whatever
-    // the schedule. A voxel row shared by two slabs is differenced by both.
+    // the schedule. Per voxel row, the squared magnitudes first (the x loop has no branches
+    // inside the border), then their maxima per cell footprint, folded into the row's cells.
     tbb::parallel_for(tbb::blocked_range<int>(0, cells.z), [&](const tbb::blocked_range<int>& r) {
-      std::vector<double> best(std::size_t(cells.x) * std::size_t(cells.y));
+      std::vector<double> best(cx * cy), squared(std::size_t(n.x)), rowBest(cx);
       for (int cz = r.begin(); cz != r.end(); ++cz) {
         std::fill(best.begin(), best.end(), 0.0);
-        const int z0 = std::max(0, cz * kB - 1), z1 = cz == cells.z - 1 ? n.z - 1 : std::min(n.z - 1, (cz + 1) * kB + 1);
-        for (int k = z0; k <= z1; ++k) {
+        for (int k = f.v0[2][std::size_t(cz)]; k <= f.v1[2][std::size_t(cz)]; ++k) {
           const int kd = k > 0 ? 1 : 0, ku = k < n.z - 1 ? 1 : 0;
           for (int j = 0; j < n.y; ++j) {
             const int jd = j > 0 ? 1 : 0, ju = j < n.y - 1 ? 1 : 0;
-            const std::size_t row = std::size_t(k) * sz + std::size_t(j) * sy;
-            const int cy0 = first[1][std::size_t(j)], cy1 = last[1][std::size_t(j)];
-            for (int i = 0; i < n.x; ++i) {
-              const int id = i > 0 ? 1 : 0, iu = i < n.x - 1 ? 1 : 0;
-              const std::size_t at = row + std::size_t(i);
-              const auto diff = [&](std::size_t up, std::size_t down, int span) {
-                return span == 0 ? 0.0 : (double(float(v[up])) - double(float(v[down]))) / double(span);
-              };
-              const double gx = diff(at + std::size_t(iu), at - std::size_t(id), id + iu);
-              const double gy = diff(at + std::size_t(ju) * sy, at - std::size_t(jd) * sy, jd + ju);
-              const double gz = diff(at + std::size_t(ku) * sz, at - std::size_t(kd) * sz, kd + ku);
-              const double s = gx * gx + gy * gy + gz * gz;
-              if (!(s > 0.0)) continue;
-              const int cx0 = first[0][std::size_t(i)], cx1 = last[0][std::size_t(i)];
-              for (int cy = cy0; cy <= cy1; ++cy)
-                for (int cx = cx0; cx <= cx1; ++cx) {
-                  double& b = best[std::size_t(cy) * std::size_t(cells.x) + std::size_t(cx)];
-                  b = std::max(b, s);
-                }
+            const auto* row = v + std::size_t(k) * sz + std::size_t(j) * sy;
+            const auto* yUp = row + std::size_t(ju) * sy;
+            const auto* yDown = row - std::size_t(jd) * sy;
+            const auto* zUp = row + std::size_t(ku) * sz;
+            const auto* zDown = row - std::size_t(kd) * sz;
+            const double iy = inverseSpan(jd + ju), iz = inverseSpan(kd + ku);
+            const auto yz = [&](int i, double gx) {
+              const double gy = (double(float(yUp[i])) - double(float(yDown[i]))) * iy;
+              const double gz = (double(float(zUp[i])) - double(float(zDown[i]))) * iz;
+              return gx * gx + gy * gy + gz * gz;
+            };
+            if (n.x == 1) {
+              squared[0] = yz(0, 0.0);
+            } else {
+              squared[0] = yz(0, double(float(row[1])) - double(float(row[0])));
+              for (int i = 1; i < n.x - 1; ++i) squared[std::size_t(i)] = yz(i, (double(float(row[i + 1])) - double(float(row[i - 1]))) * 0.5);
+              squared[std::size_t(n.x - 1)] = yz(n.x - 1, double(float(row[n.x - 1])) - double(float(row[n.x - 2])));
+            }
+            for (std::size_t c = 0; c < cx; ++c) {
+              double m = 0.0;
+              for (int i = f.v0[0][c]; i <= f.v1[0][c]; ++i) m = std::max(m, squared[std::size_t(i)]);
+              rowBest[c] = m;
+            }
+            for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y) {
+              double* cell = best.data() + std::size_t(y) * cx;
+              for (std::size_t c = 0; c < cx; ++c) cell[c] = std::max(cell[c], rowBest[c]);
             }
           }
         }

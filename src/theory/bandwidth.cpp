@@ -198,8 +198,9 @@ double dataBandwidthOf(const T* values, glm::ivec3 dims, double energyFraction, 
     // of the sub-lattice of lines taken.
     const int a0 = axis == 0 ? 1 : 0, a1 = axis == 2 ? 1 : 2;
     const std::size_t n0 = std::size_t(dims[a0]), n1 = std::size_t(dims[a1]);
+    const std::size_t maxLines = std::min(maxLinesPerAxis, std::max<std::size_t>(1, kDataBandwidthMaxSamples / n));
     std::size_t s = 1;
-    while (((n0 + s - 1) / s) * ((n1 + s - 1) / s) > maxLinesPerAxis) ++s;
+    while (((n0 + s - 1) / s) * ((n1 + s - 1) / s) > maxLines) ++s;
     const std::size_t m0 = (n0 + s - 1) / s, m1 = (n1 + s - 1) / s;
     const std::size_t lines = m0 * m1;
     const std::size_t stride = axis == 0 ? 1 : axis == 1 ? nx : nx * ny;

@@ -182,3 +182,66 @@ TEST_CASE("the OpenVDB and dense sampling paths render the same image to float r
     CHECK(diff < 1e-4);  // per-sample differences of ~1e-7 through a few hundred segments
   }
 }
+
+TEST_CASE("macro-cell value ranges and gradient maxima equal brute-force passes over every footprint, any dims",
+          "[empty_space]") {
+  // The separable passes against the definition: per cell, every voxel of the box
+  // [c 8 - 1, (c + 1) 8 + 1] (the last cell per axis to the end of the box), clamped.
+  std::mt19937 rng(21);
+  std::uniform_int_distribution<int> value(0, 255);
+  for (const glm::ivec3 dims : {glm::ivec3(1, 1, 1), glm::ivec3(1, 9, 17), glm::ivec3(2, 3, 2), glm::ivec3(8, 8, 8),
+                                glm::ivec3(9, 10, 11), glm::ivec3(33, 17, 25), glm::ivec3(40, 1, 26)}) {
+    std::vector<float> values(std::size_t(dims.x) * dims.y * dims.z);
+    for (float& v : values) v = float(value(rng));
+    for (const bool integral : {true, false}) {
+      if (!integral) values[values.size() / 2] += 0.5f;  // float storage
+      INFO(dims.x << "x" << dims.y << "x" << dims.z << (integral ? " uint8" : " float"));
+      const Volume volume = makeDenseVolume(dims, values, "random");
+      const DenseGrid grid = denseCopy(volume);
+      REQUIRE((grid.storage == VoxelStorage::UInt8) == integral);
+      const MacroCells cells(grid);
+      const std::vector<glm::vec2> gradients = gradientCellRanges(grid);
+      const glm::ivec3 c = cells.cells();
+      REQUIRE(gradients.size() == cells.ranges().size());
+      const auto at = [&](int i, int j, int k) {
+        return double(values[(std::size_t(k) * dims.y + std::size_t(j)) * dims.x + std::size_t(i)]);
+      };
+      const auto magnitude = [&](int i, int j, int k) {
+        double s = 0.0;
+        const int p[3] = {i, j, k};
+        for (int a = 0; a < 3; ++a) {
+          int lo[3] = {i, j, k}, hi[3] = {i, j, k};
+          lo[a] = std::max(p[a] - 1, 0);
+          hi[a] = std::min(p[a] + 1, dims[a] - 1);
+          const int span = hi[a] - lo[a];
+          const double g = span == 0 ? 0.0 : (at(hi[0], hi[1], hi[2]) - at(lo[0], lo[1], lo[2])) / double(span);
+          s += g * g;
+        }
+        return float(std::sqrt(s));
+      };
+      std::size_t mismatches = 0;
+      for (int cz = 0; cz < c.z; ++cz)
+        for (int cy = 0; cy < c.y; ++cy)
+          for (int cx = 0; cx < c.x; ++cx) {
+            const glm::ivec3 cell(cx, cy, cz);
+            glm::ivec3 v0, v1;
+            for (int a = 0; a < 3; ++a) {
+              v0[a] = std::max(0, cell[a] * 8 - 1);
+              v1[a] = cell[a] == c[a] - 1 ? dims[a] - 1 : std::min(dims[a] - 1, (cell[a] + 1) * 8 + 1);
+            }
+            float lo = std::numeric_limits<float>::infinity(), hi = -lo, g = 0.0f;
+            for (int k = v0.z; k <= v1.z; ++k)
+              for (int j = v0.y; j <= v1.y; ++j)
+                for (int i = v0.x; i <= v1.x; ++i) {
+                  lo = std::min(lo, float(at(i, j, k)));
+                  hi = std::max(hi, float(at(i, j, k)));
+                  g = std::max(g, magnitude(i, j, k));
+                }
+            const std::size_t index = (std::size_t(cz) * c.y + std::size_t(cy)) * c.x + std::size_t(cx);
+            mismatches += cells.ranges()[index] != glm::vec2(lo, hi);
+            mismatches += gradients[index] != glm::vec2(0.0f, g);
+          }
+      CHECK(mismatches == 0);
+    }
+  }
+}

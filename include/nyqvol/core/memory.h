@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <new>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace nyqvol {
@@ -40,6 +41,17 @@ struct LargeAllocator {
     return static_cast<T*>(allocateLarge(n * sizeof(T), alignof(T)));
   }
   void deallocate(T* p, std::size_t) noexcept { freeLarge(p); }
+  /// Default-initialises: a vector(n) or resize(n) of a trivial type leaves its elements
+  /// uninitialised (the dense copies write every one, in parallel, so the pages are first touched
+  /// by the threads that fill them); construct with a value to fill.
+  template <class U>
+  void construct(U* p) noexcept(noexcept(::new (static_cast<void*>(p)) U)) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
   template <class U>
   bool operator==(const LargeAllocator<U>&) const noexcept { return true; }
   template <class U>
