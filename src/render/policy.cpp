@@ -511,6 +511,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();
     stats.sampler = "dense";
+    stats.denseStorage = toString(out.dense->storage);
     stats.integrator = "reference";
     stats.tfBandwidth = tf2->axisBandwidths()[0];
     resolveMarch2D(caster, *tf2, options, term, out, stats);
@@ -523,6 +524,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   attachCellFlags(out);
   countCells(out, stats);
   stats.sampler = needs.dense ? "dense" : "openvdb";
+  if (out.dense) stats.denseStorage = toString(out.dense->storage);
   stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;
   return out;

@@ -289,6 +289,7 @@ std::string RenderStats::toJson() const {
   j["stepped_cells"] = steppedCells;
   j["jitter"] = jitter;
   j["sampler"] = sampler;
+  j["dense_storage"] = denseStorage;
   j["integrator"] = integrator;
   j["table_seconds"] = tableSeconds;
   j["table_bytes"] = tableBytes;

@@ -162,6 +162,8 @@ TEST_CASE("renders of a volume held in native storage are bit for bit those of i
           o.shading.enabled = shade;
           const auto a = native.render(camera, 40, 40, o), b = floats.render(camera, 40, 40, o);
           CHECK(a.stats.sampler == "dense");
+          CHECK(a.stats.denseStorage == std::string(toString(native.denseStorage())));
+          CHECK(b.stats.denseStorage == "float32");
           CHECK(a.stats.samples == b.stats.samples);
           CHECK(a.stats.samplesSkipped == b.stats.samplesSkipped);
           CHECK(sameImage(a.image, b.image));

@@ -214,6 +214,7 @@ struct RenderStats {
   /// each) and those stepped (the rest of the non-empty ones); 0 otherwise.
   std::uint64_t constantCells = 0, steppedCells = 0;
   std::string sampler;              ///< "dense" or "openvdb"
+  std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool skipping = false;            ///< empty-space skipping on
   bool shaded = false;              ///< gradient shading on
