@@ -126,8 +126,9 @@ bool needsMaxFilter(const RenderOptions& options) {
 }
 
 /// A sparse .vdb may span a huge box with few active voxels: the dense paths (dense sampler,
-/// macro-cells, the adaptive max filter) would allocate the box, so above kMaxDenseVoxels the
-/// render falls back to the tree and leaves skipping out (the tree allocates nothing per voxel).
+/// macro-cells, per-cell gradient maxima) would allocate the box, so when its dense copy exceeds
+/// kMaxDenseBytes the render falls back to the tree and leaves skipping out (the tree allocates
+/// nothing per voxel); the paper's max filter stops at kMaxDenseVoxels.
 void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
   if (!needs.fitsDense) return;
   const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
@@ -187,7 +188,7 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
     case Need::Filtered: return grid;
     case Need::DenseFilteredGradientGradient: return grid + denseCopy;  // the filtered grid, then its copy
     case Need::MacroCells: return voxels / 512.0 * (sizeof(glm::vec2) + 1.0);
-    case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // from the gradient's leaves
+    case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // built from the dense copy
     case Need::ShadingRates: return voxels / 512.0 * sizeof(glm::vec2);
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
     case Need::Dense: return voxels * double(voxelBytes(denseStorage));
