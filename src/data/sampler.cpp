@@ -139,12 +139,16 @@ DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 di
   d.storage = storage;
   // Left uninitialised (LargeAllocator), then every element written once by the task owning it.
   const std::size_t n = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
+  const auto fill = [&](auto& buffer) {
+    buffer.resize(n);
+    copyBox(grid, lo, dims, buffer.data());
+  };
   switch (storage) {
-    case VoxelStorage::UInt8: d.u8 = LargeBuffer<std::uint8_t>(n); copyBox(grid, lo, dims, d.u8.data()); break;
-    case VoxelStorage::Int8: d.i8 = LargeBuffer<std::int8_t>(n); copyBox(grid, lo, dims, d.i8.data()); break;
-    case VoxelStorage::UInt16: d.u16 = LargeBuffer<std::uint16_t>(n); copyBox(grid, lo, dims, d.u16.data()); break;
-    case VoxelStorage::Int16: d.i16 = LargeBuffer<std::int16_t>(n); copyBox(grid, lo, dims, d.i16.data()); break;
-    case VoxelStorage::Float32: d.values = FloatBuffer(n); copyBox(grid, lo, dims, d.values.data()); break;
+    case VoxelStorage::UInt8: fill(d.u8); break;
+    case VoxelStorage::Int8: fill(d.i8); break;
+    case VoxelStorage::UInt16: fill(d.u16); break;
+    case VoxelStorage::Int16: fill(d.i16); break;
+    case VoxelStorage::Float32: fill(d.values); break;
   }
   return d;
 }

@@ -208,16 +208,13 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
     throw std::invalid_argument("2D transfer function on '" + volume.name() + "': its domain of " +
                                 std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
                                 "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
-  if (std::holds_alternative<KrausStep>(options.step) && !needs.fitsDense)
-    throw std::invalid_argument("kraus sampling of '" + volume.name() + "': its domain's dense copy of " +
-                                std::to_string(caster.denseBytes()) + " bytes (" + std::string(toString(caster.denseStorage())) +
-                                ") exceeds the " + std::to_string(kMaxDenseBytes) +
-                                " v_f is measured on; use uniform or global sampling");
-  if (std::holds_alternative<AdaptiveStep>(options.step) && !needs.fitsDense)
-    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': its domain's dense copy of " +
-                                std::to_string(caster.denseBytes()) + " bytes (" + std::string(toString(caster.denseStorage())) +
-                                ") exceeds the " + std::to_string(kMaxDenseBytes) +
-                                " its per-cell bounds are built from; use uniform or global sampling");
+  const bool kraus = std::holds_alternative<KrausStep>(options.step);
+  if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense)
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() +
+                                "': its domain's dense copy of " + std::to_string(caster.denseBytes()) + " bytes (" +
+                                std::string(toString(caster.denseStorage())) + ") exceeds the " +
+                                std::to_string(kMaxDenseBytes) + (kraus ? " v_f is measured on" : " its per-cell bounds are built from") +
+                                "; use uniform or global sampling");
   if (needsMaxFilter(options))
     throw std::invalid_argument("adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
                                 "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +

@@ -136,7 +136,8 @@ struct DenseGrid {
     return visit([n](const auto* v) { return float(v[n]); });
   }
   std::size_t memoryBytes() const {
-    return values.size() * sizeof(float) + u8.size() + i8.size() + u16.size() * 2 + i16.size() * 2;
+    return values.size() * sizeof(float) + u8.size() + i8.size() + u16.size() * sizeof(std::uint16_t) +
+           i16.size() * sizeof(std::int16_t);
   }
 };
 

@@ -146,9 +146,9 @@ inline constexpr double kFastMinStepVoxels = 1.0 / 64.0;
 inline constexpr std::uint64_t kMaxDenseBytes = std::uint64_t(1) << 30;
 
 /// Largest domain (voxels) the analyses that hold a float per voxel are built for (1 GiB of
-/// floats): 2D transfer functions (a dense gradient grid), adaptive sampling (the max-filtered or
-/// per-cell gradient), the shading term of the bounded policies. Uniform, global and kraus
-/// sampling go on up to kMaxDenseBytes.
+/// floats): 2D transfer functions (a dense gradient grid), the paper's adaptive rule on the
+/// reference integrator (the max-filtered gradient grid), the shading term of the bounded
+/// policies. Every other 1D policy goes on up to kMaxDenseBytes.
 inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
 
 /// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
@@ -339,8 +339,9 @@ class RayCaster {
   VoxelStorage denseStorage() const;
   std::uint64_t denseBytes() const;
   std::shared_ptr<const MacroCells> macroCells() const;
-  /// Macro-cells over the gradient-magnitude grid: per cell, the range of |grad f| over the voxels
-  /// a trilinear sample inside the cell reads (the fast adaptive march's per-cell bound).
+  /// Per macro-cell, the range of |grad f| over the voxels a trilinear sample inside the cell reads
+  /// (the fast adaptive march's per-cell bound): gradientCellRanges() of the dense copy, or the
+  /// gradient-magnitude grid's maxima where the dense copy would exceed kMaxDenseBytes.
   std::shared_ptr<const MacroCells> gradientCells() const;
   /// v_g over value intervals of the transfer function (the composite adaptive bound's table).
   std::shared_ptr<const RangeBandwidth> rangeBandwidth() const;

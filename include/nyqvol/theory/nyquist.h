@@ -50,7 +50,7 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
 inline constexpr std::size_t kDataBandwidthMaxLines = std::size_t(1) << 15;
 /// Most values per axis dataBandwidth() transforms (lines times their length): 2^23, what 2^15
 /// lines of 256 hold, so longer lines take proportionally fewer of them (1024^3: 8192 lines of
-/// 1024, every 12th in each direction: 0.4 s instead of 3.9 s on 2 cores). Every bundled volume
+/// 1024, every 12th in each direction: 1.3 s instead of 3.9 s on 2 cores, `speed_bench "a 1024 cubed*"`). Every bundled volume
 /// and 256^3 stay at or below it.
 inline constexpr std::size_t kDataBandwidthMaxSamples = std::size_t(1) << 23;
 
