@@ -46,6 +46,12 @@ find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# Header-only SIMD for the ray packets (render/packet_kernel.h); Debian: libxsimd-dev. Its
+# headers only: Debian's xsimd CMake target asks to link xtl, which xsimd does not need.
+find_path(NYQVOL_XSIMD_INCLUDE_DIR xsimd/xsimd.hpp DOC "Folder holding xsimd/xsimd.hpp (libxsimd-dev)")
+if(NOT NYQVOL_XSIMD_INCLUDE_DIR)
+  message(FATAL_ERROR "xsimd not found: install libxsimd-dev (scripts/setup.sh does)")
+endif()
 # DICOM (Debian libgdcm-dev): GDCM's own package config; its gdcmMSFF target reads images.
 find_package(GDCM REQUIRED CONFIG)
 # KissFFT's header-only C++ template (Debian libkissfft-dev); no library is linked.

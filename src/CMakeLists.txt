@@ -25,6 +25,10 @@ add_library(nyqvol
   render/camera.cpp
   render/empty_space.cpp
   render/fast_march.cpp
+  render/fast_packets.cpp
+  render/packet_kernel_sse2.cpp
+  render/packet_kernel_avx2.cpp
+  render/packet_kernel_avx512.cpp
   render/fast_tables.cpp
   render/derived_data.cpp
   render/policy.cpp
@@ -46,6 +50,17 @@ add_library(nyqvol
   theory/transfer_function_2d_bandwidth.cpp
 )
 add_library(nyqvol::nyqvol ALIAS nyqvol)
+# The ray-packet kernels (render/packet_kernel.h): one file per instruction set, each built for it
+# and run only where the CPU has it (fast_packets.cpp), so one binary serves every x86-64 CPU.
+# No fused multiply-add in them or in the scalar loop they mirror: the image is the same bit for
+# bit whichever runs.
+set_source_files_properties(render/fast_march.cpp render/fast_packets.cpp render/packet_kernel_sse2.cpp
+                            PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  set_source_files_properties(render/packet_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
+  # (-Wno-uninitialized: GCC 12's own avx512fintrin.h trips it in _mm512_undefined_*.)
+  set_source_files_properties(render/packet_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off;-Wno-uninitialized")
+endif()
 set_target_properties(nyqvol PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
   EXPORT_NAME nyqvol)
@@ -53,7 +68,7 @@ target_compile_features(nyqvol PUBLIC cxx_std_17)
 target_include_directories(nyqvol PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_KISSFFT_INCLUDE_DIR} ${NYQVOL_NIFTI_INCLUDE_DIR}
+target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR} ${NYQVOL_NIFTI_INCLUDE_DIR}
                            ${NYQVOL_TEEM_INCLUDE_DIR})
 # Internal headers of the library (core/json_fields.h, theory/fft.h), included by part.
 target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

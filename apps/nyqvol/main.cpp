@@ -342,6 +342,7 @@ struct RenderArgs {
   double tableOversample = 16.0;
   bool noSkip = false;
   bool precise = false;
+  std::string simd = "auto";
   std::string sampler = "dense";
   int threads = 0;
   double maxSamples = kDefaultMaxSamples;
@@ -372,6 +373,7 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.earlyExitThreshold = a.earlyExit;
   options.skipEmpty = !a.noSkip;
   options.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
+  options.simd = a.simd;
   if (a.sampler == "dense") options.sampler = SamplerKind::Dense;
   else if (a.sampler == "openvdb") options.sampler = SamplerKind::OpenVdb;
   else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
@@ -662,6 +664,10 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
   renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
   renderCmd->add_flag("--precise", render.precise,
                       "Double-precision reference integrator (exact exp per segment) instead of the float hot loop");
+  renderCmd->add_option("--simd", render.simd,
+                        "Ray packets on the fast uniform march: auto (widest this CPU runs), off, sse2, avx2 or "
+                        "avx512; the image is the same bit for bit")
+      ->capture_default_str();
   renderCmd->add_option("--sampler", render.sampler, "Reconstruction path: dense (fast) or openvdb (tree accessors)")
       ->capture_default_str();
   renderCmd->add_option("--early-exit", render.earlyExit,

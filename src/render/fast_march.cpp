@@ -24,61 +24,60 @@ inline void shadeEntry(const ShadeSetup& shade, const Volume& volume, const Inde
 
 }  // namespace
 
+template <class Volume>
+bool FastUniformMarch::samplePartial(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice,
+                                     std::uint64_t k, float earlyExit, FastCompositor& comp, RayResult& r) const {
+  const glm::dvec3 p = ray.origin + ray.direction * lattice.mid(k);
+  const float v = volume.value(p);
+  const double len = lattice.end(k) - lattice.start(k);
+  glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
+  if (shade) shadeEntry(*shade, volume, ray, lattice.mid(k), e);
+  ++r.samples;
+  r.marchedLength += len;
+  r.samplesNonzero += e.w > 0.0f;
+  return comp.add(e, earlyExit);
+}
+
 template <bool Shade, class Volume>
-bool FastUniformMarch::sampleRange(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice,
-                                   std::uint64_t k0, std::uint64_t k1, float earlyExit, FastCompositor& comp,
-                                   RayResult& r) const {
-  if (k0 >= k1) return true;
-  const auto partial = [&](std::uint64_t k) {
-    const glm::dvec3 p = ray.origin + ray.direction * lattice.mid(k);
-    const float v = volume.value(p);
-    const double len = lattice.end(k) - lattice.start(k);
-    glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
-    if constexpr (Shade) shadeEntry(*shade, volume, ray, lattice.mid(k), e);
-    ++r.samples;
-    r.marchedLength += len;
-    r.samplesNonzero += e.w > 0.0f;
-    return comp.add(e, earlyExit);
-  };
-  std::uint64_t k = k0;
-  if (k == 0 && !partial(k++)) return false;
-  const std::uint64_t interiorEnd = std::min(k1, lattice.count - 1);
-  const std::uint64_t first = k;
+bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice,
+                                      std::uint64_t a, std::uint64_t b, float earlyExit, FastCompositor& comp,
+                                      RayResult& r) const {
+  // The hot loop, on locals only (stores through comp or r could alias the volume's floats and
+  // force reloads). Interior segments are full: midpoint base + (k - 1/2) step, in float from the
+  // ray's entry (FloatRay); the packet kernels (packet_kernel_impl.h) repeat these operations.
+  glm::vec3 color = comp.color;
+  float transmittance = comp.transmittance, alpha = comp.alpha;
+  std::uint64_t nonzero = 0;
+  const FloatRay fr(ray, grid->lo);
+  const float stepF = float(step);
+  const bool inFloat = lattice.count <= kFloatLatticeSegments;
+  const glm::dvec3 o = ray.origin, d = ray.direction;
+  const glm::dvec3 lo(grid->lo);
+  std::uint64_t k = a;
+  float kf = float(a);
   bool alive = true;
-  if (k < interiorEnd) {
-    // The hot loop, on locals only (stores through comp or r could alias the volume's floats
-    // and force reloads). Interior segments are full: midpoint base + (k - 1/2) step.
-    glm::vec3 color = comp.color;
-    float transmittance = comp.transmittance, alpha = comp.alpha;
-    std::uint64_t nonzero = 0;
-    const glm::dvec3 o = ray.origin, d = ray.direction;
-    const double base = lattice.base, step = lattice.step;
-    double kd = double(k);
-    for (; k < interiorEnd; ++k, kd += 1.0) {
-      const double t = base + (kd - 0.5) * step;
-      const float v = volume.value(o + d * t);
-      glm::vec4 e = tables->stepEntry(v);
-      if constexpr (Shade) shadeEntry(*shade, volume, ray, t, e);
-      nonzero += e.w > 0.0f;
-      color += transmittance * glm::vec3(e);
-      alpha += transmittance * e.w;
-      transmittance *= 1.0f - e.w;
-      if (transmittance < earlyExit) {
-        ++k;
-        alive = false;
-        break;
-      }
+  for (; k < b; ++k, kf += 1.0f) {
+    const float v = inFloat ? volume.valueAt(fr.at(kf, stepF))
+                            : volume.valueAt(glm::vec3(o + d * (lattice.base + (double(k) - 0.5) * step) - lo));
+    glm::vec4 e = tables->stepEntry(v);
+    if constexpr (Shade) shadeEntry(*shade, volume, ray, lattice.base + (double(k) - 0.5) * step, e);
+    nonzero += e.w > 0.0f;
+    color += transmittance * glm::vec3(e);
+    alpha += transmittance * e.w;
+    transmittance *= 1.0f - e.w;
+    if (transmittance < earlyExit) {
+      ++k;
+      alive = false;
+      break;
     }
-    comp.color = color;
-    comp.transmittance = transmittance;
-    comp.alpha = alpha;
-    r.samples += k - first;
-    r.samplesNonzero += nonzero;
-    r.marchedLength += double(k - first) * step;
   }
-  if (!alive) return false;
-  if (k < k1 && !partial(k)) return false;  // the last segment, shortened at t1
-  return true;
+  comp.color = color;
+  comp.transmittance = transmittance;
+  comp.alpha = alpha;
+  r.samples += k - a;
+  r.samplesNonzero += nonzero;
+  r.marchedLength += double(k - a) * step;
+  return alive;
 }
 
 void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,
@@ -90,32 +89,17 @@ template <class Volume>
 void FastUniformMarch::runWith(const Volume& volume, const IndexRay& ray, float earlyExit,
                                const EmptySpaceSkipper* skip, FastCompositor& comp, RayResult& r) const {
   r.smallestStep = step;
-  const UniformLattice lattice(ray, step);
-  if (lattice.count == 0) return;
-  const auto range = [&](std::uint64_t k0, std::uint64_t k1) {
-    return shade ? sampleRange<true>(volume, ray, lattice, k0, k1, earlyExit, comp, r)
-                 : sampleRange<false>(volume, ray, lattice, k0, k1, earlyExit, comp, r);
-  };
-  if (!skip) {
-    r.terminatedEarly = !range(0, lattice.count);
-    return;
-  }
-  CellWalk walk(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
-  std::uint64_t k = 0;
-  for (;;) {
-    const std::uint64_t end = walk.last() ? lattice.count : lattice.before(walk.exit());
-    if (walk.empty()) {
-      if (end > k) {
-        r.samplesSkipped += end - k;
-        r.skippedLength += lattice.end(end - 1) - lattice.start(k);
-      }
-    } else if (!range(k, end)) {
+  UniformCursor cursor(ray, step, skip);
+  const UniformLattice& lattice = cursor.lattice();
+  const auto partial = [&](std::uint64_t k) { return samplePartial(volume, ray, lattice, k, earlyExit, comp, r); };
+  std::uint64_t a = 0, b = 0;
+  while (cursor.next(partial, r, a, b)) {
+    const bool alive = shade ? sampleInterior<true>(volume, ray, lattice, a, b, earlyExit, comp, r)
+                             : sampleInterior<false>(volume, ray, lattice, a, b, earlyExit, comp, r);
+    if (!alive) {
       r.terminatedEarly = true;
       return;
     }
-    k = end;
-    if (walk.last()) return;
-    walk.next();
   }
 }
 
@@ -140,5 +124,22 @@ void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float
     return false;
   });
 }
+
+}  // namespace nyqvol
+
+namespace nyqvol {
+
+// The packet march (fast_packets.cpp) does its lanes' scalar work through these.
+#define NYQVOL_FAST_MARCH_INSTANTIATE(T)                                                                       \
+  template bool FastUniformMarch::samplePartial(const FastVolume<T>&, const IndexRay&, const UniformLattice&,  \
+                                                std::uint64_t, float, FastCompositor&, RayResult&) const;      \
+  template void FastUniformMarch::runWith(const FastVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
+                                          FastCompositor&, RayResult&) const;
+NYQVOL_FAST_MARCH_INSTANTIATE(float)
+NYQVOL_FAST_MARCH_INSTANTIATE(std::uint8_t)
+NYQVOL_FAST_MARCH_INSTANTIATE(std::int8_t)
+NYQVOL_FAST_MARCH_INSTANTIATE(std::uint16_t)
+NYQVOL_FAST_MARCH_INSTANTIATE(std::int16_t)
+#undef NYQVOL_FAST_MARCH_INSTANTIATE
 
 }  // namespace nyqvol

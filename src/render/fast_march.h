@@ -9,6 +9,7 @@
 #include "render/cell_walk.h"
 #include "render/fast_tables.h"
 #include "render/march.h"
+#include "render/packet_kernel.h"
 #include "render/shade.h"
 
 #include <glm/glm.hpp>
@@ -16,6 +17,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
+#include <string>
 #include <type_traits>
 
 namespace nyqvol {
@@ -82,6 +85,98 @@ struct UniformLattice {
   }
 };
 
+/// The float form of a ray's interior samples (the scalar loop's and the packet kernels'): the
+/// entry point t0 relative to the dense box's corner, the direction, and c = jitter - 1/2, so
+/// that interior segment k (>= 1) has its midpoint at origin + dir (k + c) step. Measured from
+/// the entry, the positions stay small and float keeps them to a few 1e-5 voxel.
+struct FloatRay {
+  glm::vec3 origin{0.0f}, dir{0.0f};
+  float c = 0.0f;
+  FloatRay(const IndexRay& ray, const glm::ivec3& boxLo)
+      : origin(ray.origin + ray.direction * ray.t0 - glm::dvec3(boxLo)), dir(ray.direction), c(float(ray.jitter - 0.5)) {}
+  glm::vec3 at(float k, float step) const { return origin + dir * ((k + c) * step); }
+};
+
+/// Rays longer than this many segments take the scalar interior loop in double instead: a float
+/// segment index is exact below 2^24.
+inline constexpr std::uint64_t kFloatLatticeSegments = std::uint64_t(1) << 24;
+
+/// One ray of the uniform march as a sequence of interior ranges: the interval iterator's walk
+/// (cell_walk.h) merged into runs of non-empty macro-cells, the lattice's first and last
+/// (shortened) segments done through `partial`, skipped segments counted. The scalar march and the
+/// packet march (fast_packets.cpp) both consume it, so they sample the same segments in the same
+/// order.
+class UniformCursor {
+ public:
+  UniformCursor(const IndexRay& ray, double step, const EmptySpaceSkipper* skip) : mLattice(ray, step) {
+    if (skip && mLattice.count > 0) mWalk.emplace(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
+  }
+  const UniformLattice& lattice() const { return mLattice; }
+
+  /// The next range [a, b) of interior segments (full length, 1 <= a < b <= count - 1) to
+  /// sample, after any first or last segment before it (partial(k) samples segment k and returns
+  /// false once the ray is opaque) and the skipped segments before it. False when the ray is done;
+  /// r.terminatedEarly is set where a partial segment ended it.
+  template <class Partial>
+  bool next(Partial&& partial, RayResult& r, std::uint64_t& a, std::uint64_t& b) {
+    const std::uint64_t count = mLattice.count;
+    for (;;) {
+      if (mK < mEnd) {
+        if (mK == 0 || mK == count - 1) {
+          if (!partial(mK)) {
+            r.terminatedEarly = true;
+            return false;
+          }
+          ++mK;
+          continue;
+        }
+        a = mK;
+        b = std::min(mEnd, count - 1);
+        mK = b;
+        return true;
+      }
+      if (mDone || count == 0) return false;
+      if (!mWalk) {
+        mEnd = count;
+        mDone = true;
+        continue;
+      }
+      CellWalk& w = *mWalk;
+      if (w.empty()) {
+        const std::uint64_t end = w.last() ? count : mLattice.before(w.exit());
+        if (end > mK) {
+          r.samplesSkipped += end - mK;
+          r.skippedLength += mLattice.end(end - 1) - mLattice.start(mK);
+          mK = end;
+        }
+        if (w.last()) mDone = true;
+        else w.next();
+        continue;
+      }
+      // A run of non-empty cells: it ends before the next empty cell or at the ray's end.
+      for (;;) {
+        if (w.last()) {
+          mEnd = count;
+          mDone = true;
+          break;
+        }
+        const double exit = w.exit();
+        w.next();
+        if (w.empty()) {
+          mEnd = std::max(mK, mLattice.before(exit));
+          break;
+        }
+      }
+    }
+  }
+
+ private:
+  UniformLattice mLattice;
+  std::optional<CellWalk> mWalk;
+  std::uint64_t mK = 0, mEnd = 0;  ///< next segment; end of the current non-empty run
+  bool mDone = false;              ///< no cells left to walk
+};
+
 /// The uniform march on the fast path. Samples sit on the lattice whether or not skipping is on;
 /// a sample in an empty cell has alpha = 0 and colour 0 in the tables, which composite to exactly
 /// nothing, so skipping leaves the image bit for bit unchanged.
@@ -91,14 +186,26 @@ struct FastUniformMarch {
   double step;
   const ShadeSetup* shade = nullptr;  ///< gradient shading, or none
 
-  /// Samples segments [k0, k1) of the lattice; false once the ray is done. Shade: scale each
-  /// sample's colour by the shading at its point (fast_march.cpp).
+  /// Samples interior segments [a, b) of the lattice into comp and r; false once the ray is
+  /// opaque. Shade: scale each sample's colour by the shading at its point (fast_march.cpp).
   template <bool Shade, class Volume>
-  bool sampleRange(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k0,
-                   std::uint64_t k1, float earlyExit, FastCompositor& comp, RayResult& r) const;
+  bool sampleInterior(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t a,
+                      std::uint64_t b, float earlyExit, FastCompositor& comp, RayResult& r) const;
+  /// Samples one first or last segment k through colourTau; false once the ray is opaque.
+  template <class Volume>
+  bool samplePartial(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k,
+                     float earlyExit, FastCompositor& comp, RayResult& r) const;
   /// One ray (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip, FastCompositor& comp,
            RayResult& r) const;
+  /// The rays[0..n) through packets of `kernel`'s width (fast_packets.cpp): out[i] is what run()
+  /// and traceAny() give rays[i] (jitter already set), bit for bit, rgba and hit included.
+  /// Unshaded marches only. Returns the kernel's lane-steps (lanes x lockstep iterations).
+  std::uint64_t runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
+                           const EmptySpaceSkipper* skip, RayResult* out) const;
+  template <class Volume>
+  std::uint64_t packetsWith(const Volume& volume, const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,
+                            float earlyExit, const EmptySpaceSkipper* skip, RayResult* out) const;
   /// One ray through the volume of the grid's storage type.
   template <class Volume>
   void runWith(const Volume& volume, const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,

@@ -43,6 +43,12 @@ class FastTables {
   /// (r alpha, g alpha, b alpha, alpha) at v for a segment of the table's step.
   glm::vec4 stepEntry(float v) const { return lerp(mStep, position(v)); }
   bool hasStep() const { return !mStep.empty(); }
+  /// The step table as 4 floats per entry, and the constants of position() and lerp() (packets).
+  const float* stepData() const { return &mStep.front().x; }
+  float lo() const { return mLo; }
+  float scale() const { return mScale; }
+  float last() const { return mLast; }
+  int entries() const { return int(mStep.size()); }
 
   /// True when the interpolated tau is exactly 0 for every value in [lo, hi]: every entry the
   /// two interpolate between, over the range, holds tau = 0 (so alpha and colour are 0 too).
@@ -78,6 +84,8 @@ class FastVolume {
       mMaxBase[a] = std::max(grid.dims[a] - 2, 0);
       mStride[a] = stride[a];
       mNext[a] = grid.dims[a] > 1 ? stride[a] : 0;
+      mHiF[a] = float(grid.dims[a] - 1);
+      mMaxBaseF[a] = float(mMaxBase[a]);
     }
   }
 
@@ -93,10 +101,31 @@ class FastVolume {
     return trilinear(mValues + base, mNext[0], mNext[1], mNext[2], w);
   }
 
+  /// The same reconstruction at a box-relative position held in float (the uniform march's
+  /// interior samples and the packet kernels, packet_kernel_impl.h, which mirror it lane by lane).
+  float valueAt(const glm::vec3& q) const {
+    std::size_t base = 0;
+    float w[3];
+    for (int a = 0; a < 3; ++a) {
+      const float x = std::clamp(q[a], 0.0f, mHiF[a]);
+      const float i = std::min(float(int(x)), mMaxBaseF[a]);
+      w[a] = x - i;
+      base += std::size_t(i) * mStride[a];
+    }
+    return trilinear(mValues + base, mNext[0], mNext[1], mNext[2], w);
+  }
+
+  const T* values() const { return mValues; }
+  const std::size_t* strides() const { return mStride; }
+  const std::size_t* next() const { return mNext; }
+  float hiF(int a) const { return mHiF[a]; }
+  float maxBaseF(int a) const { return mMaxBaseF[a]; }
+
  private:
   const T* mValues;
   glm::dvec3 mLo, mHi;
   int mMaxBase[3];
+  float mHiF[3], mMaxBaseF[3];
   std::size_t mStride[3], mNext[3];
 };
 

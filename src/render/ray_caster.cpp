@@ -16,6 +16,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -35,6 +36,7 @@ struct TileStats {
   std::uint64_t raysHit = 0, raysTerminatedEarly = 0, samples = 0, samplesNonzero = 0, samplesSkipped = 0;
   double marchedLength = 0.0, skippedLength = 0.0;
   double smallestStep = kInf;
+  std::uint64_t packetLaneSteps = 0;  ///< lanes x lockstep iterations of the packet kernels
 };
 
 /// Adds the sample counts and lengths a ray's, a tile's and a render's statistics all carry.
@@ -76,17 +78,28 @@ void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
   }, policy.march);
 }
 
+/// Pixels [x0, x1) x [y0, y1) of tile t (tiles of `tile` pixels, row-major).
+std::array<int, 4> tileBox(std::size_t t, int tilesX, int tile, int width, int height) {
+  const int x0 = int(t % std::size_t(tilesX)) * tile;
+  const int y0 = int(t / std::size_t(tilesX)) * tile;
+  return {x0, y0, std::min(x0 + tile, width), std::min(y0 + tile, height)};
+}
+
+/// Counts a ray that hit the volume into its tile's statistics.
+void addRay(TileStats& ts, const RayResult& rr) {
+  ++ts.raysHit;
+  ts.raysTerminatedEarly += rr.terminatedEarly;
+  addCounts(ts, rr);
+  if (rr.samples > 0) ts.smallestStep = std::min(ts.smallestStep, rr.smallestStep);
+}
+
 /// Traces the pixels of tile t (tiles of options.tileSize, row-major) into the image.
 template <class March, class Samplers, class TF>
 void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& samplers, const TF& tf,
                 const RayCaster& caster, const Camera& camera, const RenderOptions& options,
                 const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts) {
-  const int tile = options.tileSize;
   const int width = image.width(), height = image.height();
-  const int x0 = int(t % std::size_t(tilesX)) * tile;
-  const int y0 = int(t / std::size_t(tilesX)) * tile;
-  const int x1 = std::min(x0 + tile, width);
-  const int y1 = std::min(y0 + tile, height);
+  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.tileSize, width, height);
   for (int y = y0; y < y1; ++y) {
     for (int x = x0; x < x1; ++x) {
       const auto ray = toIndexRay(caster.volume(), camera.ray(x + 0.5, y + 0.5, width, height), clip);
@@ -96,18 +109,49 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
       }
       const RayResult rr = traceAny(march, samplers, tf, *ray, options, skip, {x, y});
       image.at(x, y) = rr.rgba;
-      ++ts.raysHit;
-      ts.raysTerminatedEarly += rr.terminatedEarly;
-      addCounts(ts, rr);
-      if (rr.samples > 0) ts.smallestStep = std::min(ts.smallestStep, rr.smallestStep);
+      addRay(ts, rr);
     }
+  }
+}
+
+/// Tile t of a fast uniform march through ray packets: the tile's rays in pixel order, marched
+/// by runPackets, then written and counted in pixel order as renderTile does, so the image and
+/// the statistics are renderTile's bit for bit.
+void renderPacketTile(std::size_t t, int tilesX, const FastUniformMarch& march, const packet::Kernel& kernel,
+                      const RayCaster& caster, const Camera& camera, const RenderOptions& options,
+                      const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts,
+                      std::vector<IndexRay>& rays, std::vector<glm::ivec2>& pixels, std::vector<RayResult>& results) {
+  const int width = image.width(), height = image.height();
+  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.tileSize, width, height);
+  rays.clear();
+  pixels.clear();
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) {
+      auto ray = toIndexRay(caster.volume(), camera.ray(x + 0.5, y + 0.5, width, height), clip);
+      if (!ray) {
+        image.at(x, y) = glm::vec4(0.0f);
+        continue;
+      }
+      if (options.jitter) ray->jitter = jitterFraction({x, y});
+      rays.push_back(*ray);
+      pixels.push_back({x, y});
+    }
+  }
+  results.resize(rays.size());
+  ts.packetLaneSteps +=
+      march.runPackets(kernel, rays.data(), rays.size(), float(options.earlyExitThreshold), skip, results.data());
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const RayResult& rr = results[i];
+    image.at(pixels[i].x, pixels[i].y) = rr.rgba;
+    addRay(ts, rr);
   }
 }
 
 /// The tile loop: TBB over image tiles in `arena`, one instantiation per march and sampler kind
 /// (no dispatch inside the loop); per-tile statistics in tile order.
 std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy& policy, const Camera& camera,
-                                   const RenderOptions& options, tbb::task_arena& arena, Image& image) {
+                                   const RenderOptions& options, tbb::task_arena& arena, Image& image,
+                                   const packet::Kernel* kernel) {
   const int tile = options.tileSize;
   const int tilesX = (image.width() + tile - 1) / tile;
   const int tilesY = (image.height() + tile - 1) / tile;
@@ -122,8 +166,21 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tileCount, 1),
                         [&](const tbb::blocked_range<std::size_t>& range) {
         const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
+        std::vector<IndexRay> rays;
+        std::vector<glm::ivec2> pixels;
+        std::vector<RayResult> results;
         for (std::size_t t = range.begin(); t != range.end(); ++t) {
-          renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image, tileStats[t]);
+          if constexpr (std::is_same_v<M, FastUniformMarch>) {
+            if (kernel)
+              renderPacketTile(t, tilesX, march, *kernel, caster, camera, options, skip, &policy.clip, image,
+                               tileStats[t], rays, pixels, results);
+            else
+              renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image,
+                         tileStats[t]);
+          } else {
+            renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image,
+                       tileStats[t]);
+          }
           const std::size_t done = ++tilesDone;
           if (options.progress) options.progress(done, tileCount);
         }
@@ -142,6 +199,7 @@ void addTileStats(const std::vector<TileStats>& tileStats, RenderStats& stats) {
     stats.raysTerminatedEarly += ts.raysTerminatedEarly;
     addCounts(stats, ts);
     smallest = std::min(smallest, ts.smallestStep);
+    stats.packetLaneSteps += ts.packetLaneSteps;
   }
   stats.meanStepVoxels = stats.samples > 0 ? stats.marchedLength / double(stats.samples) : 0.0;
   stats.smallestStepVoxels = std::isfinite(smallest) ? smallest : 0.0;
@@ -268,7 +326,12 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.setupSeconds = secondsSince(setupStart);
 
   const auto renderStart = Clock::now();
-  const std::vector<TileStats> tileStats = renderTiles(*this, policy, camera, options, arena, result.image);
+  // Ray packets serve the fast uniform march without shading; everything else is scalar.
+  const packet::Kernel* kernel = packetKernel(options.simd);
+  if (!std::holds_alternative<FastUniformMarch>(policy.march) || policy.shade) kernel = nullptr;
+  stats.simd = kernel ? kernel->name : "off";
+  const std::vector<TileStats> tileStats =
+      renderTiles(*this, policy, camera, options, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
   return result;
@@ -291,6 +354,8 @@ std::string RenderStats::toJson() const {
   j["sampler"] = sampler;
   j["dense_storage"] = denseStorage;
   j["integrator"] = integrator;
+  j["simd"] = simd;
+  j["packet_lane_steps"] = packetLaneSteps;
   j["table_seconds"] = tableSeconds;
   j["table_bytes"] = tableBytes;
   j["skipping"] = skipping;

@@ -2,6 +2,8 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/preintegration.h>
 
+#include "render/packet_kernel.h"
+
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
@@ -77,6 +79,7 @@ void validate(const RenderOptions& options) {
   if (options.threads < 0)
     throw std::invalid_argument("threads " + std::to_string(options.threads) +
                                 ": must be >= 0 (0 = all hardware threads)");
+  packetKernel(options.simd);  // throws for a name this CPU or build cannot run
   if (options.tileSize < 1)
     throw std::invalid_argument("tile size " + std::to_string(options.tileSize) + ": must be >= 1");
   if (!(options.maxSamples >= 0.0))

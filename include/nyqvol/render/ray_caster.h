@@ -171,6 +171,11 @@ struct RenderOptions {
   SamplerKind sampler = SamplerKind::Dense;
   /// Float hot loop or double reference (see Integrator).
   Integrator integrator = Integrator::Fast;
+  /// Ray packets on the fast path's uniform march (unshaded): "auto" takes the widest kernel this
+  /// CPU runs (avx512: 16 rays, avx2: 8, sse2: 4), "off" the scalar loop, or one by name (an
+  /// error where the CPU or the build lacks it). The image is the scalar loop's bit for bit
+  /// whichever runs; RenderStats::simd says which did.
+  std::string simd = "auto";
   /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
   /// uniform policies and pre-integration (bit for bit; pre-integrated segments inside a cell the
   /// table reads as empty are passed over); for adaptive, skipped intervals have tau = 0 exactly.
@@ -216,6 +221,10 @@ struct RenderStats {
   std::string sampler;              ///< "dense" or "openvdb"
   std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
+  std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
+  /// Lanes x lockstep iterations of the packet kernels (0 without packets): samples / this is the
+  /// share of lanes that did work.
+  std::uint64_t packetLaneSteps = 0;
   bool skipping = false;            ///< empty-space skipping on
   bool shaded = false;              ///< gradient shading on
   /// The shading term folded into the global or adaptive step (ShadingOptions::stepTerm): its

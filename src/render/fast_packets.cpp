@@ -1,0 +1,220 @@
+// The packet march: FastUniformMarch over packets of rays (declared in fast_march.h). Each lane
+// of a packet carries one ray; the kernel (packet_kernel.h) advances the lanes' interior segments
+// in lockstep, and this baseline-instruction-set code does each lane's scalar work between
+// kernel calls: the first and last (shortened) segments, the cell walk's runs of non-empty cells
+// (UniformCursor), and loading the next ray into a lane whose ray is done, so lanes stay busy to
+// the end of the batch instead of idling while one long ray finishes.
+#include "render/fast_march.h"
+
+#include <limits>
+#include <stdexcept>
+
+namespace nyqvol {
+
+namespace {
+
+template <class T>
+constexpr packet::Voxel voxelOf() {
+  if constexpr (std::is_same_v<T, std::uint8_t>) return packet::Voxel::UInt8;
+  if constexpr (std::is_same_v<T, std::int8_t>) return packet::Voxel::Int8;
+  if constexpr (std::is_same_v<T, std::uint16_t>) return packet::Voxel::UInt16;
+  if constexpr (std::is_same_v<T, std::int16_t>) return packet::Voxel::Int16;
+  return packet::Voxel::Float32;
+}
+
+/// What this CPU runs, checked once (GCC's and Clang's CPU model, which also asks the OS whether
+/// it saves the wider registers).
+bool cpuHas(const char* name) {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  static const bool avx512 = __builtin_cpu_supports("avx512f");
+  const std::string n(name);
+  if (n == "sse2") return true;
+  if (n == "avx2") return avx2;
+  if (n == "avx512") return avx512;
+#else
+  (void)name;
+#endif
+  return false;
+}
+
+struct Kernels {
+  packet::Kernel sse2 = packet::kernelSse2(), avx2 = packet::kernelAvx2(), avx512 = packet::kernelAvx512();
+};
+
+const Kernels& kernels() {
+  static const Kernels k;
+  return k;
+}
+
+}  // namespace
+
+const packet::Kernel* packetKernel(const std::string& simd) {
+  const Kernels& k = kernels();
+  const packet::Kernel* widestFirst[] = {&k.avx512, &k.avx2, &k.sse2};
+  if (simd == "off") return nullptr;
+  if (simd == "auto") {
+    for (const packet::Kernel* kernel : widestFirst)
+      if (kernel->run && cpuHas(kernel->name)) return kernel;
+    return nullptr;
+  }
+  for (const packet::Kernel* kernel : widestFirst) {
+    if (simd != kernel->name) continue;
+    if (!kernel->run) throw std::invalid_argument("simd '" + simd + "': this build of nyqvol has no such kernel");
+    if (!cpuHas(kernel->name)) throw std::invalid_argument("simd '" + simd + "': this CPU does not run it");
+    return kernel;
+  }
+  throw std::invalid_argument("simd '" + simd + "': must be auto, off, sse2, avx2 or avx512");
+}
+
+std::uint64_t FastUniformMarch::runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,
+                                           float earlyExit, const EmptySpaceSkipper* skip, RayResult* out) const {
+  return withFastVolume(*grid, [&](const auto& volume) {
+    return packetsWith(volume, kernel, rays, n, earlyExit, skip, out);
+  });
+}
+
+template <class Volume>
+std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::Kernel& kernel, const IndexRay* rays,
+                                            std::size_t n, float earlyExit, const EmptySpaceSkipper* skip,
+                                            RayResult* out) const {
+  using T = std::remove_const_t<std::remove_pointer_t<decltype(volume.values())>>;
+  packet::Scene scene;
+  scene.voxels = volume.values();
+  scene.voxel = voxelOf<T>();
+  scene.strideY = std::int32_t(volume.strides()[1]);
+  scene.strideZ = std::int32_t(volume.strides()[2]);
+  scene.nextX = std::int32_t(volume.next()[0]);
+  scene.nextY = std::int32_t(volume.next()[1]);
+  scene.nextZ = std::int32_t(volume.next()[2]);
+  for (int a = 0; a < 3; ++a) {
+    scene.hi[a] = volume.hiF(a);
+    scene.maxBase[a] = volume.maxBaseF(a);
+  }
+  scene.table = tables->stepData();
+  scene.tableLo = tables->lo();
+  scene.tableScale = tables->scale();
+  scene.tableLast = tables->last();
+  scene.tableMaxIndex = float(tables->entries() - 2);
+  const float stepF = float(step);
+  scene.step = stepF;
+
+  struct Slot {
+    std::size_t ray = 0;
+    std::optional<UniformCursor> cursor;
+    FastCompositor comp;
+    std::uint64_t rangeStart = 0;
+    bool live = false;
+  };
+  const int width = kernel.lanes;
+  Slot slots[packet::kMaxLanes];
+  packet::Lanes lanes{};
+  constexpr float kNever = std::numeric_limits<float>::infinity();
+  const auto idle = [&](int l) {
+    lanes.ox[l] = lanes.oy[l] = lanes.oz[l] = lanes.dx[l] = lanes.dy[l] = lanes.dz[l] = lanes.c[l] = 0.0f;
+    lanes.k[l] = 0.0f;
+    lanes.kEnd[l] = kNever;
+    lanes.exitBelow[l] = -1.0f;
+    lanes.t[l] = 1.0f;
+    slots[l].live = false;
+  };
+  for (int l = 0; l < width; ++l) idle(l);
+
+  // Hands lane l its ray's next interior range, or finishes the ray (out[] written) and loads the
+  // next ray, until the lane has a range or no rays are left. The lane's compositing state lives
+  // in `lanes` while the kernel runs and in the slot's compositor in between.
+  std::size_t nextRay = 0;
+  const auto feed = [&](int l) {
+    Slot& slot = slots[l];
+    for (;;) {
+      if (slot.live) {
+        const IndexRay& ray = rays[slot.ray];
+        RayResult& r = out[slot.ray];
+        const UniformLattice& lattice = slot.cursor->lattice();
+        const auto partial = [&](std::uint64_t k) {
+          return samplePartial(volume, ray, lattice, k, earlyExit, slot.comp, r);
+        };
+        std::uint64_t a = 0, b = 0;
+        if (slot.cursor->next(partial, r, a, b)) {
+          slot.rangeStart = a;
+          lanes.k[l] = float(a);
+          lanes.kEnd[l] = float(b);
+          lanes.nonzero[l] = 0.0f;
+          lanes.r[l] = slot.comp.color.r;
+          lanes.g[l] = slot.comp.color.g;
+          lanes.b[l] = slot.comp.color.b;
+          lanes.a[l] = slot.comp.alpha;
+          lanes.t[l] = slot.comp.transmittance;
+          return;
+        }
+        r.rgba = slot.comp.rgba();
+        slot.cursor.reset();
+        idle(l);
+      }
+      // Load the next ray; one the float lattice cannot index goes through the scalar loop.
+      for (;;) {
+        if (nextRay == n) return;
+        const std::size_t i = nextRay++;
+        RayResult& r = out[i];
+        r = RayResult{};
+        r.hit = true;
+        slot.cursor.emplace(rays[i], step, skip);
+        if (slot.cursor->lattice().count > kFloatLatticeSegments) {
+          slot.cursor.reset();
+          FastCompositor comp;
+          runWith(volume, rays[i], earlyExit, skip, comp, r);
+          r.rgba = comp.rgba();
+          continue;
+        }
+        r.smallestStep = step;
+        slot.ray = i;
+        slot.comp = FastCompositor{};
+        slot.live = true;
+        const FloatRay fr(rays[i], grid->lo);
+        lanes.ox[l] = fr.origin.x;
+        lanes.oy[l] = fr.origin.y;
+        lanes.oz[l] = fr.origin.z;
+        lanes.dx[l] = fr.dir.x;
+        lanes.dy[l] = fr.dir.y;
+        lanes.dz[l] = fr.dir.z;
+        lanes.c[l] = fr.c;
+        lanes.exitBelow[l] = earlyExit;
+        break;
+      }
+    }
+  };
+
+  for (int l = 0; l < width; ++l) feed(l);
+  std::uint64_t laneSteps = 0;
+  for (;;) {
+    bool any = false;
+    for (int l = 0; l < width && !any; ++l) any = slots[l].live;
+    if (!any) break;
+    laneSteps += std::uint64_t(width) * kernel.run(scene, lanes);
+    for (int l = 0; l < width; ++l) {
+      Slot& slot = slots[l];
+      if (!slot.live) continue;
+      const bool opaque = lanes.t[l] < lanes.exitBelow[l];
+      if (!opaque && lanes.k[l] < lanes.kEnd[l]) continue;
+      // The range ended or the ray became opaque: the scalar loop's bookkeeping for the range.
+      RayResult& r = out[slot.ray];
+      const std::uint64_t taken = std::uint64_t(lanes.k[l]) - slot.rangeStart;
+      r.samples += taken;
+      r.samplesNonzero += std::uint64_t(lanes.nonzero[l]);
+      r.marchedLength += double(taken) * step;
+      slot.comp.color = glm::vec3(lanes.r[l], lanes.g[l], lanes.b[l]);
+      slot.comp.alpha = lanes.a[l];
+      slot.comp.transmittance = lanes.t[l];
+      if (opaque) {
+        r.terminatedEarly = true;
+        r.rgba = slot.comp.rgba();
+        slot.cursor.reset();
+        idle(l);
+      }
+      feed(l);
+    }
+  }
+  return laneSteps;
+}
+
+}  // namespace nyqvol

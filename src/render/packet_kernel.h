@@ -1,0 +1,78 @@
+/// @file packet_kernel.h
+/// The boundary between the packet march (fast_packets.cpp, baseline instruction set) and its
+/// SIMD kernels (packet_kernel_*.cpp, one per instruction set, through xsimd); internal to the
+/// render part. Plain data only, so that a kernel's translation unit, compiled for AVX2 or
+/// AVX-512, includes nothing but xsimd and this header: no inline function of the rest of the
+/// library is ever emitted there with instructions a baseline CPU lacks.
+///
+/// A kernel advances up to `lanes` rays of the uniform fast march in lockstep over their interior
+/// lattice segments, with exactly the float operations of FastUniformMarch's scalar interior loop
+/// (fast_march.h) per lane, so that a packet render is the scalar render bit for bit. It returns
+/// as soon as any lane reaches the end of its range or falls below its early-exit threshold; the
+/// caller then does that lane's scalar work (end segments, the cell walk, the next ray).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace nyqvol::packet {
+
+/// The widest packet: 16 float lanes of AVX-512.
+inline constexpr int kMaxLanes = 16;
+
+/// The dense copy's voxel type (VoxelStorage's order).
+enum class Voxel : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
+
+/// What every lane reads: the dense copy and the step table. Positions are box-relative voxel
+/// coordinates; the table holds (r alpha, g alpha, b alpha, alpha) per entry.
+struct Scene {
+  const void* voxels = nullptr;
+  Voxel voxel = Voxel::Float32;
+  std::int32_t strideY = 0, strideZ = 0;           ///< elements between rows and slices
+  std::int32_t nextX = 0, nextY = 0, nextZ = 0;    ///< offset of the +1 neighbour (0 on a one-voxel axis)
+  float hi[3] = {0.0f, 0.0f, 0.0f};                ///< positions clamp to [0, hi]
+  float maxBase[3] = {0.0f, 0.0f, 0.0f};           ///< largest cell origin per axis
+  const float* table = nullptr;                    ///< 4 floats per entry
+  float tableLo = 0.0f, tableScale = 0.0f;         ///< entry position (v - lo) scale ...
+  float tableLast = 0.0f, tableMaxIndex = 0.0f;    ///< ... clamped to [0, last]; lower entry <= maxIndex
+  float step = 0.0f;                               ///< segment length (voxels)
+};
+
+/// The lanes' state, structure of arrays. Lane l samples segment k at origin + dir (k + c) step;
+/// it is due (the kernel stops) once k >= kEnd or t < exitBelow. Idle lanes hold kEnd = +inf and
+/// exitBelow = -1, so they never stop a kernel; whatever they compute is ignored.
+struct Lanes {
+  alignas(64) float ox[kMaxLanes], oy[kMaxLanes], oz[kMaxLanes];
+  alignas(64) float dx[kMaxLanes], dy[kMaxLanes], dz[kMaxLanes];
+  alignas(64) float c[kMaxLanes];
+  alignas(64) float k[kMaxLanes], kEnd[kMaxLanes];
+  alignas(64) float r[kMaxLanes], g[kMaxLanes], b[kMaxLanes], a[kMaxLanes], t[kMaxLanes];
+  alignas(64) float exitBelow[kMaxLanes];
+  alignas(64) float nonzero[kMaxLanes];  ///< segments with alpha > 0 since the caller last reset it
+};
+
+/// Runs lanes until one is due; returns the number of lockstep iterations.
+using KernelFn = std::uint64_t (*)(const Scene&, Lanes&);
+
+struct Kernel {
+  KernelFn run = nullptr;
+  int lanes = 0;
+  const char* name = "";  ///< "sse2", "avx2", "avx512"
+};
+
+/// The kernels built into this library (an instruction set's is null where the compiler or the
+/// target cannot build it).
+Kernel kernelSse2();
+Kernel kernelAvx2();
+Kernel kernelAvx512();
+
+}  // namespace nyqvol::packet
+
+namespace nyqvol {
+
+/// The packet kernel `simd` (RenderOptions::simd) names on this CPU and build: the widest one for
+/// "auto", nullptr for "off" (and for "auto" where none is built). Throws std::invalid_argument
+/// naming the choice where it is unknown or this CPU or build cannot run it (fast_packets.cpp).
+const packet::Kernel* packetKernel(const std::string& simd);
+
+}  // namespace nyqvol
