@@ -6,6 +6,8 @@
 // the end of the batch instead of idling while one long ray finishes.
 #include "render/fast_march.h"
 
+#include <nyqvol/render/ray_caster.h>
+
 #include <limits>
 #include <stdexcept>
 
@@ -65,6 +67,14 @@ const packet::Kernel* packetKernel(const std::string& simd) {
     return kernel;
   }
   throw std::invalid_argument("simd '" + simd + "': must be auto, off, sse2, avx2 or avx512");
+}
+
+std::vector<std::string> simdKernels() {
+  const Kernels& k = kernels();
+  std::vector<std::string> names;
+  for (const packet::Kernel* kernel : {&k.avx512, &k.avx2, &k.sse2})
+    if (kernel->run && cpuHas(kernel->name)) names.emplace_back(kernel->name);
+  return names;
 }
 
 std::uint64_t FastUniformMarch::runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,

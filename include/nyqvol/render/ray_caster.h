@@ -393,4 +393,8 @@ void checkSamples(double samples, double limit, const std::string& what);
 /// The worker threads a render with RenderOptions::threads = `requested` uses (see there).
 int effectiveThreads(int requested);
 
+/// The ray-packet kernels (RenderOptions::simd) this build runs on this CPU, widest first, e.g.
+/// {"avx512", "avx2", "sse2"}; "auto" takes the first. Empty where none is built (not x86).
+std::vector<std::string> simdKernels();
+
 }  // namespace nyqvol
