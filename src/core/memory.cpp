@@ -52,7 +52,8 @@ void* allocateLarge(std::size_t bytes, std::size_t alignment) {
   const bool huge = bytes >= kHugePage;
   const std::size_t align = std::max(huge ? kHugePage : alignment, sizeof(void*));
   void* p = nullptr;
-  if (posix_memalign(&p, align, std::max<std::size_t>(bytes, 1)) != 0) throw std::bad_alloc();
+  if (bytes > std::size_t(-1) - kLargeSlackBytes) throw std::bad_alloc();
+  if (posix_memalign(&p, align, bytes + kLargeSlackBytes) != 0) throw std::bad_alloc();
 #ifdef MADV_HUGEPAGE
   if (huge) madvise(p, bytes - bytes % kHugePage, MADV_HUGEPAGE);  // advice only: ignored where unsupported
 #endif

@@ -12,7 +12,9 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 namespace nyqvol::packet {
@@ -23,19 +25,72 @@ using Floats = xsimd::batch<float, Arch>;
 template <class Arch>
 using Ints = xsimd::batch<std::int32_t, Arch>;
 
-/// float(v[index]) per lane: a hardware gather for float voxels, lane by lane for the narrower
-/// types (no byte or halfword gathers on x86).
-template <class Arch, class T>
-inline Floats<Arch> fetch(const T* v, const Ints<Arch>& index) {
+/// The 4-byte words at byte offsets index x Scale from base, per lane: one hardware gather on
+/// AVX2 and AVX-512, word by word on SSE2.
+template <int Scale, class Arch>
+inline Ints<Arch> gatherWords(const void* base, const Ints<Arch>& index) {
+#if XSIMD_WITH_AVX512F
+  if constexpr (std::is_same_v<Arch, xsimd::avx512f>) return Ints<Arch>(_mm512_i32gather_epi32(index, base, Scale));
+#endif
+#if XSIMD_WITH_AVX2
+  if constexpr (std::is_same_v<Arch, xsimd::avx2>)
+    return Ints<Arch>(_mm256_i32gather_epi32(static_cast<const int*>(base), index, Scale));
+#endif
+  constexpr std::size_t n = Ints<Arch>::size;
+  alignas(64) std::int32_t i[n], out[n];
+  index.store_aligned(i);
+  for (std::size_t l = 0; l < n; ++l)
+    std::memcpy(&out[l], static_cast<const unsigned char*>(base) + std::ptrdiff_t(i[l]) * Scale, sizeof(std::int32_t));
+  return Ints<Arch>::load_aligned(out);
+}
+
+/// The floats at base[index] per lane: one hardware gather on AVX2 and AVX-512 (xsimd 8.1's
+/// batch::gather falls back to a lane-by-lane call there, measured at a fifth of the kernel's
+/// time), lane by lane on SSE2.
+template <class Arch>
+inline Floats<Arch> gatherFloats(const float* base, const Ints<Arch>& index) {
+#if XSIMD_WITH_AVX512F
+  if constexpr (std::is_same_v<Arch, xsimd::avx512f>) return Floats<Arch>(_mm512_i32gather_ps(index, base, 4));
+#endif
+#if XSIMD_WITH_AVX2
+  if constexpr (std::is_same_v<Arch, xsimd::avx2>) return Floats<Arch>(_mm256_i32gather_ps(base, index, 4));
+#endif
+  constexpr std::size_t n = Ints<Arch>::size;
+  alignas(64) std::int32_t i[n];
+  alignas(64) float out[n];
+  index.store_aligned(i);
+  for (std::size_t l = 0; l < n; ++l) out[l] = base[i[l]];
+  return Floats<Arch>::load_aligned(out);
+}
+
+/// The voxel of type T at byte `offset` of each lane's 4-byte word, as float (zero- or
+/// sign-extended as T is; exact, since every 8- and 16-bit integer is a float).
+template <class T, int offset, class Arch>
+inline Floats<Arch> voxelInWord(const Ints<Arch>& w) {
+  using I = Ints<Arch>;
+  constexpr int bits = 8 * int(sizeof(T));
+  if constexpr (std::is_signed_v<T>)
+    return xsimd::to_float((w << (32 - 8 * offset - bits)) >> (32 - bits));  // arithmetic shift
+  else
+    return xsimd::to_float((w >> (8 * offset)) & I(std::int32_t((std::uint32_t(1) << bits) - 1)));
+}
+
+/// float(v[index]) and float(v[index + next]) per lane, next being 0 or 1 (Pair). Float voxels:
+/// two gathers. 8- and 16-bit voxels (x86 has no byte or halfword gathers): one gather of the
+/// 4-byte word at each voxel, which holds its +x neighbour too; the word of the last voxel reaches
+/// up to 3 bytes past the buffer, into the slack allocateLarge() leaves there (core/memory.h).
+template <class Arch, class T, bool Pair>
+inline void fetchPair(const T* v, const Ints<Arch>& index, Floats<Arch>& first, Floats<Arch>& second) {
   if constexpr (std::is_same_v<T, float>) {
-    return Floats<Arch>::gather(v, index);
+    first = gatherFloats<Arch>(v, index);
+    second = Pair ? gatherFloats<Arch>(v + 1, index) : first;
   } else {
-    constexpr std::size_t n = Floats<Arch>::size;
-    alignas(64) std::int32_t i[n];
-    alignas(64) float out[n];
-    index.store_aligned(i);
-    for (std::size_t l = 0; l < n; ++l) out[l] = float(v[i[l]]);
-    return Floats<Arch>::load_aligned(out);
+    const Ints<Arch> w = gatherWords<int(sizeof(T))>(v, index);
+    first = voxelInWord<T, 0>(w);
+    if constexpr (Pair)
+      second = voxelInWord<T, int(sizeof(T))>(w);
+    else
+      second = first;
   }
 }
 
@@ -53,7 +108,8 @@ inline void cellOf(Floats<Arch> x, float hi, float maxBase, Floats<Arch>& origin
   weight = x - i;
 }
 
-template <class Arch, class T>
+/// PairX: the +x neighbour is the next voxel (nextX = 1); else the box is one voxel wide in x.
+template <class Arch, class T, bool PairX>
 std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   using F = Floats<Arch>;
   using I = Ints<Arch>;
@@ -66,7 +122,7 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   F r = F::load_aligned(lanes.r), g = F::load_aligned(lanes.g), b = F::load_aligned(lanes.b);
   F a = F::load_aligned(lanes.a), t = F::load_aligned(lanes.t), nonzero = F::load_aligned(lanes.nonzero);
   const F step(s.step), one(1.0f), zero(0.0f);
-  const I sy(s.strideY), sz(s.strideZ), nx(s.nextX), ny(s.nextY), nz(s.nextZ);
+  const I sy(s.strideY), sz(s.strideZ), ny(s.nextY), nz(s.nextZ);
   const F tLo(s.tableLo), tScale(s.tableScale), tLast(s.tableLast), tMax(s.tableMaxIndex);
   const float* table = s.table;
   std::uint64_t iterations = 0;
@@ -79,10 +135,11 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     cellOf<Arch>(oz + dz * sp, s.hi[2], s.maxBase[2], iz, wz);
     const I base = xsimd::to_int(ix) + xsimd::to_int(iy) * sy + xsimd::to_int(iz) * sz;
     // trilinear(): x first, then y, then z.
-    const F f000 = fetch<Arch>(vox, base), f100 = fetch<Arch>(vox, base + nx);
-    const F f010 = fetch<Arch>(vox, base + ny), f110 = fetch<Arch>(vox, base + ny + nx);
-    const F f001 = fetch<Arch>(vox, base + nz), f101 = fetch<Arch>(vox, base + nz + nx);
-    const F f011 = fetch<Arch>(vox, base + nz + ny), f111 = fetch<Arch>(vox, base + nz + ny + nx);
+    F f000, f100, f010, f110, f001, f101, f011, f111;
+    fetchPair<Arch, T, PairX>(vox, base, f000, f100);
+    fetchPair<Arch, T, PairX>(vox, base + ny, f010, f110);
+    fetchPair<Arch, T, PairX>(vox, base + nz, f001, f101);
+    fetchPair<Arch, T, PairX>(vox, base + nz + ny, f011, f111);
     const F c00 = f000 + wx * (f100 - f000);
     const F c01 = f010 + wx * (f110 - f010);
     const F c10 = f001 + wx * (f101 - f001);
@@ -98,10 +155,10 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     iu = xsimd::select(tMax < iu, tMax, iu);  // std::min(int(u), entries - 2)
     const F f = u - iu;
     const I e0 = xsimd::to_int(iu) * I(4);
-    const F ar = F::gather(table, e0), ag = F::gather(table + 1, e0);
-    const F ab = F::gather(table + 2, e0), aa = F::gather(table + 3, e0);
-    const F br = F::gather(table + 4, e0), bg = F::gather(table + 5, e0);
-    const F bb = F::gather(table + 6, e0), ba = F::gather(table + 7, e0);
+    const F ar = gatherFloats<Arch>(table, e0), ag = gatherFloats<Arch>(table + 1, e0);
+    const F ab = gatherFloats<Arch>(table + 2, e0), aa = gatherFloats<Arch>(table + 3, e0);
+    const F br = gatherFloats<Arch>(table + 4, e0), bg = gatherFloats<Arch>(table + 5, e0);
+    const F bb = gatherFloats<Arch>(table + 6, e0), ba = gatherFloats<Arch>(table + 7, e0);
     const F er = ar + f * (br - ar), eg = ag + f * (bg - ag), eb = ab + f * (bb - ab), ea = aa + f * (ba - aa);
     nonzero = nonzero + xsimd::select(ea > zero, one, zero);
     r = r + t * er;
@@ -122,16 +179,21 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   return iterations;
 }
 
+template <class Arch, class T>
+std::uint64_t runPaired(const Scene& s, Lanes& lanes) {
+  return s.nextX == 1 ? runLanes<Arch, T, true>(s, lanes) : runLanes<Arch, T, false>(s, lanes);
+}
+
 template <class Arch>
 std::uint64_t run(const Scene& s, Lanes& lanes) {
   switch (s.voxel) {
-    case Voxel::UInt8: return runLanes<Arch, std::uint8_t>(s, lanes);
-    case Voxel::Int8: return runLanes<Arch, std::int8_t>(s, lanes);
-    case Voxel::UInt16: return runLanes<Arch, std::uint16_t>(s, lanes);
-    case Voxel::Int16: return runLanes<Arch, std::int16_t>(s, lanes);
+    case Voxel::UInt8: return runPaired<Arch, std::uint8_t>(s, lanes);
+    case Voxel::Int8: return runPaired<Arch, std::int8_t>(s, lanes);
+    case Voxel::UInt16: return runPaired<Arch, std::uint16_t>(s, lanes);
+    case Voxel::Int16: return runPaired<Arch, std::int16_t>(s, lanes);
     case Voxel::Float32: break;
   }
-  return runLanes<Arch, float>(s, lanes);
+  return runPaired<Arch, float>(s, lanes);
 }
 
 template <class Arch>

@@ -559,7 +559,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
   printTimingNote();
   std::printf("M/s = samples taken per second; effective = (taken + skipped) per second; fast vs ref = paper SNR of\n"
               "the fast image against the reference integrator's image of the same policy\n");
-  std::printf("%-18s %-22s %-10s %-6s %11s %11s %8s %8s %9s %11s\n", "data", "policy", "integrator", "skip",
+  std::printf("%-18s %-22s %-12s %-6s %11s %11s %8s %8s %9s %11s\n", "data", "policy", "integrator", "skip",
               "samples", "skipped", "seconds", "M/s", "effective", "fast vs ref");
   for (const Scene& scene : scenes) {
     const Setup s(scene);
@@ -575,16 +575,25 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                                     {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}},
                                     {"paper's rule q2 W4", AdaptiveStep{2.0, kAdaptiveWindow, kDefaultMinStepVoxels,
                                                                         AdaptiveBound::Paper}}};
-    double uniformFastNsPerSample = 0.0, uniformFastRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0,
-           skippedFraction = 0.0;
+    double uniformFastNsPerSample = 0.0, uniformScalarNsPerSample = 0.0, uniformFastRate = 0.0,
+           uniformScalarRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0, skippedFraction = 0.0,
+           packetOccupancy = 0.0;
+    std::string simd = "off";
     for (const Row& p : policies) {
-      RayCaster::Result ref[2], fast[2];
+      // The reference, the fast path's scalar loop (--simd off) and the fast path as it runs by
+      // default (ray packets of the widest kernel this CPU runs, for the uniform lattices).
+      RayCaster::Result ref[2], scalar[2], fast[2];
       for (int skip = 0; skip < 2; ++skip) {
         RenderOptions o = options(p.step, SamplerKind::Dense, skip == 1, 1);
         o.integrator = Integrator::Reference;
         ref[skip] = bestRender(s, size, o);
         o.integrator = Integrator::Fast;
+        o.simd = "off";
+        scalar[skip] = bestRender(s, size, o);
+        o.simd = "auto";
         fast[skip] = bestRender(s, size, o);
+        CHECK(sameImage(scalar[skip].image, fast[skip].image));  // packets change nothing but the time
+        CHECK(scalar[skip].stats.samples == fast[skip].stats.samples);
         // Bit for bit with and without skipping on the uniform lattices, on both integrators.
         if (skip == 1 && !std::holds_alternative<AdaptiveStep>(p.step)) {
           CHECK(sameImage(ref[0].image, ref[1].image));
@@ -592,20 +601,27 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
         }
       }
       for (int skip = 0; skip < 2; ++skip)
-        for (const RayCaster::Result* r : {&ref[skip], &fast[skip]}) {
+        for (const RayCaster::Result* r : {&ref[skip], &scalar[skip], &fast[skip]}) {
+          if (r == &fast[skip] && r->stats.simd == "off") continue;  // no packets: the scalar row says it
           const double t = r->stats.renderSeconds;
-          const bool isFast = r == &fast[skip];
+          const bool isFast = r != &ref[skip];
           char snr[32] = "";
           if (isFast) std::snprintf(snr, sizeof snr, "%.2f dB", paperSnr(ref[skip].image, r->image));
-          std::printf("%-18s %-22s %-10s %-6s %11llu %11llu %8.4f %8.2f %9.2f %11s\n", scene.name.c_str(),
-                      p.policy.c_str(), r->stats.integrator.c_str(), skip ? "yes" : "no",
+          const std::string integrator = isFast ? "fast/" + r->stats.simd : r->stats.integrator;
+          std::printf("%-18s %-22s %-12s %-6s %11llu %11llu %8.4f %8.2f %9.2f %11s\n", scene.name.c_str(),
+                      p.policy.c_str(), integrator.c_str(), skip ? "yes" : "no",
                       (unsigned long long)r->stats.samples, (unsigned long long)r->stats.samplesSkipped, t,
                       double(r->stats.samples) / t / kMega, double(r->stats.samples + r->stats.samplesSkipped) / t / kMega,
                       snr);
         }
       if (std::holds_alternative<UniformStep>(p.step)) {
         uniformFastNsPerSample = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
+        uniformScalarNsPerSample = scalar[0].stats.renderSeconds / double(scalar[0].stats.samples);
         uniformFastRate = fast[0].stats.samplesPerSecond();
+        uniformScalarRate = scalar[0].stats.samplesPerSecond();
+        simd = fast[0].stats.simd;
+        if (fast[0].stats.packetLaneSteps > 0)
+          packetOccupancy = double(fast[0].stats.samples) / double(fast[0].stats.packetLaneSteps);
         uniformRefRate = ref[0].stats.samplesPerSecond();
         const auto& k = fast[1].stats;
         skipRatio = double(k.samples + k.samplesSkipped) / double(k.samples);  // effective / taken
@@ -616,10 +632,11 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       if (std::holds_alternative<AdaptiveStep>(p.step)) {
         const double ns = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
         const double refNs = ref[0].stats.renderSeconds / double(ref[0].stats.samples);
-        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5 (no skipping): fast %.2fx (target <= "
-                    "%.2fx: %s), reference %.2fx\n",
-                    scene.name.c_str(), ns / uniformFastNsPerSample, kTargetAdaptiveCost,
-                    metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), refNs * uniformRefRate);
+        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5 (no skipping): fast %.2fx uniform's "
+                    "default (%s; target <= %.2fx: %s), %.2fx uniform's scalar loop; reference %.2fx\n",
+                    scene.name.c_str(), ns / uniformFastNsPerSample, simd.c_str(), kTargetAdaptiveCost,
+                    metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), ns / uniformScalarNsPerSample,
+                    refNs * uniformRefRate);
       }
     }
     {
@@ -638,6 +655,10 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
     }
     std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
                 scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
+    std::printf("%-18s ray packets (%s) / scalar loop, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s); "
+                "%.0f%% of the kernel's lanes did work\n",
+                scene.name.c_str(), simd.c_str(), uniformFastRate / uniformScalarRate, uniformFastRate / kMega,
+                uniformScalarRate / kMega, 100.0 * packetOccupancy);
     const double bare = bareLoopRate(s, size, kBenchStep);
     std::printf("%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
                 "fast path runs at %.0f%% of it\n",
@@ -655,7 +676,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                   kTargetSkipEffective, skipRatio, metOrNot(skipRatio >= kTargetSkipEffective));
     // The tree sampler (reference integrator only) as before.
     const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, 1));
-    std::printf("%-18s %-22s %-10s %-6s %11llu %11s %8.4f %8.2f   (OpenVDB tree sampler)\n", scene.name.c_str(),
+    std::printf("%-18s %-22s %-12s %-6s %11llu %11s %8.4f %8.2f   (OpenVDB tree sampler)\n", scene.name.c_str(),
                 "uniform 0.5", vdb.stats.integrator.c_str(), "no", (unsigned long long)vdb.stats.samples, "",
                 vdb.stats.renderSeconds, vdb.stats.samplesPerSecond() / kMega);
     std::fflush(stdout);

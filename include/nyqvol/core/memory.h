@@ -23,8 +23,12 @@ void checkMemory(double bytes, const std::string& what);
 /// the kernel as transparent huge pages (madvise MADV_HUGEPAGE), so touching them first takes
 /// one page fault per 2 MiB instead of one per 4 KiB: on this project's virtual machines a 64 MiB
 /// buffer's first touch took 0.18-0.24 s with 4 KiB pages and 6 ms with huge pages.
+/// kLargeSlackBytes more are allocated past the end, never written: the ray-packet kernels gather
+/// a 4-byte word at each voxel of an 8- or 16-bit buffer, so the last voxel's word may reach up to
+/// 3 bytes past it (render/packet_kernel_impl.h).
 /// @throw std::bad_alloc.
 void* allocateLarge(std::size_t bytes, std::size_t alignment);
+inline constexpr std::size_t kLargeSlackBytes = 64;
 /// Frees what allocateLarge() returned.
 void freeLarge(void* p) noexcept;
 
