@@ -150,6 +150,7 @@ Camera::Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dv
   mForward = glm::normalize(target - eye);
   mRight = glm::normalize(glm::cross(mForward, up));
   mTrueUp = glm::cross(mRight, mForward);
+  mTanHalfFov = std::tan(0.5 * glm::radians(mFovYDeg));
 }
 
 Camera Camera::perspective(glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg) {
@@ -282,7 +283,7 @@ Ray Camera::ray(double x, double y, int width, int height) const {
   const double u = 2.0 * x / width - 1.0;
   const double v = 1.0 - 2.0 * y / height;
   if (mProjection == Projection::Perspective) {
-    const double tanHalf = std::tan(0.5 * glm::radians(mFovYDeg));
+    const double tanHalf = mTanHalfFov;
     const glm::dvec3 d = mForward + (u * tanHalf * aspect) * mRight + (v * tanHalf) * mTrueUp;
     return {mEye, glm::normalize(d)};
   }

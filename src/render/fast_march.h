@@ -143,14 +143,25 @@ class UniformCursor {
       }
       CellWalk& w = *mWalk;
       if (w.empty()) {
-        const std::uint64_t end = w.last() ? count : mLattice.before(w.exit());
+        // A run of empty cells: skipped up to the next non-empty cell or the ray's end.
+        std::uint64_t end = count;
+        for (;;) {
+          if (w.last()) {
+            mDone = true;
+            break;
+          }
+          const double exit = w.exit();
+          w.next();
+          if (!w.empty()) {
+            end = mLattice.before(exit);
+            break;
+          }
+        }
         if (end > mK) {
           r.samplesSkipped += end - mK;
           r.skippedLength += mLattice.end(end - 1) - mLattice.start(mK);
           mK = end;
         }
-        if (w.last()) mDone = true;
-        else w.next();
         continue;
       }
       // A run of non-empty cells: it ends before the next empty cell or at the ray's end.

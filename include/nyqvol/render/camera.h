@@ -103,6 +103,7 @@ class Camera {
   glm::dvec3 mEye, mTarget, mUp, mForward, mRight, mTrueUp;
   double mFovYDeg;
   double mHeight;
+  double mTanHalfFov = 0.0;  ///< tan(fovYDeg / 2), once instead of per ray
   ClipOptions mClip;
 };
 
