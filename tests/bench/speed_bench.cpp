@@ -656,9 +656,19 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
     std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
                 scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
     std::printf("%-18s ray packets (%s) / scalar loop, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s); "
-                "%.0f%% of the kernel's lanes did work\n",
+                "%.3f samples per lane-step (a lane-step is one lane of one lockstep iteration; each ray's first and "
+                "last segments are scalar, so ~1 means no lane idled)\n",
                 scene.name.c_str(), simd.c_str(), uniformFastRate / uniformScalarRate, uniformFastRate / kMega,
-                uniformScalarRate / kMega, 100.0 * packetOccupancy);
+                uniformScalarRate / kMega, packetOccupancy);
+    for (const std::string& kernel : simdKernels()) {
+      RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
+      o.simd = kernel;
+      const RayCaster::Result r = bestRender(s, size, o);
+      std::printf("%-18s   kernel %-6s (%2d rays a packet), uniform 0.5 without skipping: %.1f M/s = %.2fx the scalar "
+                  "loop\n",
+                  scene.name.c_str(), kernel.c_str(), kernel == "avx512" ? 16 : kernel == "avx2" ? 8 : 4,
+                  r.stats.samplesPerSecond() / kMega, r.stats.samplesPerSecond() / uniformScalarRate);
+    }
     const double bare = bareLoopRate(s, size, kBenchStep);
     std::printf("%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
                 "fast path runs at %.0f%% of it\n",

@@ -103,7 +103,7 @@ def test_the_gil_is_released_while_rendering(data):
     result = {}
 
     def work():
-        result["stats"] = renderer.render(camera, size=(96, 96), sampling="uniform", step=0.05, threads=1)[1]
+        result["stats"] = renderer.render(camera, size=(128, 128), sampling="uniform", step=0.02, threads=1)[1]
 
     worker = threading.Thread(target=work)
     count = 0
