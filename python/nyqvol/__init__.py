@@ -28,13 +28,14 @@ from ._nyqvol import (  # noqa: F401  (the public surface)
     info,
     load,
     read_image,
+    simd_kernels,
     snr,
     write_image,
 )
 
 __all__ = [
     "Camera", "InputError", "Renderer", "TransferFunction", "TransferFunction2D", "Volume",
-    "compare", "info", "load", "read_image", "render", "snr", "write_image",
+    "compare", "info", "load", "read_image", "render", "simd_kernels", "snr", "write_image",
     "DEFAULT_MAX_SAMPLES",
 ]
 

@@ -191,6 +191,7 @@ struct RenderArgs {
   std::optional<std::array<double, 6>> clipBox;
   bool clipBoxWorld = false;
   std::vector<std::array<double, 4>> clipPlanes;
+  std::string simd = "auto";
 };
 
 ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
@@ -240,6 +241,7 @@ RenderOptions optionsFrom(const RenderArgs& a) {
   o.skipEmpty = a.skipEmpty;
   o.earlyExitThreshold = a.earlyExit;
   o.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
+  o.simd = a.simd;
   if (a.sampler == "dense") o.sampler = SamplerKind::Dense;
   else if (a.sampler == "openvdb") o.sampler = SamplerKind::OpenVdb;
   else throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
@@ -496,11 +498,12 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
               std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
               const std::string& lightSpace, bool shadingStep, int tableResolution, double tableOversample,
               std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
-              const std::vector<std::array<double, 4>>& clipPlanes, const py::object& progress) {
+              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
+              const py::object& progress) {
              const RenderArgs a{sampling,  step,        oversample, window,      minStep,         bound,
                                 jitter,    skipEmpty,   earlyExit,  precise,     sampler,         threads,
                                 maxSamples, tfBandwidth, shading,   light,       lightSpace,      shadingStep,
-                                tableResolution, tableOversample, clipBox, clipBoxWorld, clipPlanes};
+                                tableResolution, tableOversample, clipBox, clipBoxWorld, clipPlanes, simd};
              return renderWith(r, camera, size, a, progress);
            },
            "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
@@ -510,7 +513,7 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
            "tf_bandwidth"_a = py::none(), "shading"_a = py::none(), "light"_a = py::none(),
            "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.tableResolution,
            "table_oversample"_a = d.tableOversample, "clip_box"_a = py::none(), "clip_box_world"_a = false,
-           "clip_planes"_a = std::vector<std::array<double, 4>>{}, "progress"_a = py::none(),
+           "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
            R"doc(
 Renders an image; returns (image, stats).
 
@@ -526,6 +529,8 @@ reference integrator. shading: None (as the transfer function says), True, False
 dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
 z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
 voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
+simd: ray packets on the fast uniform march, "auto" (the widest kernel this CPU runs), "off", or
+one of nyqvol.simd_kernels(); the image is the same bit for bit.
 Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
 progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
 50 ms and once at the end; if it raises, the render stops and the exception propagates.
@@ -634,6 +639,8 @@ given (render index, renders in all, what), from the calling thread, as each ren
 (polled every 50 ms, so a quick render may be skipped); if it raises, the comparison stops there.
 )doc");
 
+  m.def("simd_kernels", &simdKernels,
+        "The ray-packet kernels this build runs on this CPU, widest first (render's simd=\"auto\" takes the first).");
   m.def("snr", [](const py::handle& truth, const py::handle& test) {
     const Image a = imageFromArray(truth, "truth"), b = imageFromArray(test, "test");
     return paperSnr(a, b);

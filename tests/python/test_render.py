@@ -95,6 +95,20 @@ def test_bad_parameters_raise_value_error_naming_them(blob):
         nyqvol.render(volume, tf, camera, (8, 8))  # options are keywords only
 
 
+def test_ray_packets_give_the_scalar_image_bit_for_bit(data):
+    volume = nyqvol.load(data / "tooth_103x94x161_uint8.raw")
+    renderer = nyqvol.Renderer(volume, nyqvol.TransferFunction.load("tooth"))
+    camera = nyqvol.Camera.orbit(volume, size=(48, 48))
+    scalar, stats = renderer.render(camera, size=(48, 48), sampling="uniform", simd="off")
+    assert stats["simd"] == "off"
+    for kernel in nyqvol.simd_kernels():
+        image, stats = renderer.render(camera, size=(48, 48), sampling="uniform", simd=kernel)
+        assert stats["simd"] == kernel
+        assert np.array_equal(image, scalar)
+    with pytest.raises(ValueError, match="simd 'avx9'"):
+        renderer.render(camera, size=(8, 8), sampling="uniform", simd="avx9")
+
+
 def test_the_gil_is_released_while_rendering(data):
     volume = nyqvol.load(data / "tooth_103x94x161_uint8.raw")
     renderer = nyqvol.Renderer(volume, nyqvol.TransferFunction.load("tooth"))
