@@ -63,6 +63,34 @@ inline Floats<Arch> gatherFloats(const float* base, const Ints<Arch>& index) {
   return Floats<Arch>::load_aligned(out);
 }
 
+/// The table's entries at float offset e (a multiple of 4) and e + 4 per lane, as (r, g, b, a)
+/// each. AVX-512: pairs of floats through 64-bit gathers (half the elements of 32-bit gathers of
+/// each channel), split into channels by two-register permutes; elsewhere one gather a channel.
+template <class Arch>
+inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> (&first)[4], Floats<Arch> (&second)[4]) {
+#if XSIMD_WITH_AVX512F
+  if constexpr (std::is_same_v<Arch, xsimd::avx512f>) {
+    const __m512i index = e;
+    const __m256i lo = _mm512_castsi512_si256(index), hi = _mm512_extracti64x4_epi64(index, 1);
+    const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+    const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+    Floats<Arch>* out[4] = {&first[0], &first[2], &second[0], &second[2]};  // (r, g) and (b, a) of each
+    for (int pair = 0; pair < 4; ++pair) {
+      const float* base = table + 2 * pair;
+      const __m512 a = _mm512_castpd_ps(_mm512_i32gather_pd(lo, base, 4));  // lanes 0-7: x0 y0 x1 y1 ...
+      const __m512 b = _mm512_castpd_ps(_mm512_i32gather_pd(hi, base, 4));  // lanes 8-15
+      out[pair][0] = Floats<Arch>(_mm512_permutex2var_ps(a, even, b));
+      out[pair][1] = Floats<Arch>(_mm512_permutex2var_ps(a, odd, b));
+    }
+    return;
+  }
+#endif
+  for (int c = 0; c < 4; ++c) {
+    first[c] = gatherFloats<Arch>(table + c, e);
+    second[c] = gatherFloats<Arch>(table + 4 + c, e);
+  }
+}
+
 /// The voxel of type T at byte `offset` of each lane's 4-byte word, as float (zero- or
 /// sign-extended as T is; exact, since every 8- and 16-bit integer is a float).
 template <class T, int offset, class Arch>
@@ -155,11 +183,10 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     iu = xsimd::select(tMax < iu, tMax, iu);  // std::min(int(u), entries - 2)
     const F f = u - iu;
     const I e0 = xsimd::to_int(iu) * I(4);
-    const F ar = gatherFloats<Arch>(table, e0), ag = gatherFloats<Arch>(table + 1, e0);
-    const F ab = gatherFloats<Arch>(table + 2, e0), aa = gatherFloats<Arch>(table + 3, e0);
-    const F br = gatherFloats<Arch>(table + 4, e0), bg = gatherFloats<Arch>(table + 5, e0);
-    const F bb = gatherFloats<Arch>(table + 6, e0), ba = gatherFloats<Arch>(table + 7, e0);
-    const F er = ar + f * (br - ar), eg = ag + f * (bg - ag), eb = ab + f * (bb - ab), ea = aa + f * (ba - aa);
+    F ea0[4], ea1[4];
+    gatherEntries<Arch>(table, e0, ea0, ea1);
+    const F er = ea0[0] + f * (ea1[0] - ea0[0]), eg = ea0[1] + f * (ea1[1] - ea0[1]);
+    const F eb = ea0[2] + f * (ea1[2] - ea0[2]), ea = ea0[3] + f * (ea1[3] - ea0[3]);
     nonzero = nonzero + xsimd::select(ea > zero, one, zero);
     r = r + t * er;
     g = g + t * eg;
