@@ -20,7 +20,7 @@ namespace nyqvol {
 /// Entries of the fast path's transfer-function tables (over the points' value range; the
 /// function is constant beyond). Measured on the bundled data (tests/render/fast_march_test.cpp):
 /// 4096 entries left the uniform policies 51-53 dB from the reference at step 2 (alpha = 1 -
-/// exp(-tau d) bends more between entries at long steps), 16384 leave >= 58.8 dB at every step
+/// exp(-tau d) bends more between entries at long steps), 16384 leave >= 58.5 dB at every step
 /// from 1/8 to 2 for 256 KB per table and a few percent of speed.
 inline constexpr int kFastTableEntries = 16384;
 
