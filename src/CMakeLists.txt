@@ -57,8 +57,10 @@ add_library(nyqvol::nyqvol ALIAS nyqvol)
 set_source_files_properties(render/fast_march.cpp render/fast_packets.cpp render/packet_kernel_sse2.cpp
                             PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-  set_source_files_properties(render/packet_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
-  # (-Wno-uninitialized: GCC 12's own avx512fintrin.h trips it in _mm512_undefined_*.)
+  # (-Wno-uninitialized: GCC 12's own avx2intrin.h and avx512fintrin.h trip it in their
+  # gathers and conversions, through _mm256_undefined_* and _mm512_undefined_*.)
+  set_source_files_properties(render/packet_kernel_avx2.cpp
+                              PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off;-Wno-uninitialized")
   set_source_files_properties(render/packet_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off;-Wno-uninitialized")
 endif()
 set_target_properties(nyqvol PROPERTIES

@@ -64,8 +64,8 @@ inline Floats<Arch> gatherFloats(const float* base, const Ints<Arch>& index) {
 }
 
 /// The table's entries at float offset e (a multiple of 4) and e + 4 per lane, as (r, g, b, a)
-/// each. AVX-512: pairs of floats through 64-bit gathers (half the elements of 32-bit gathers of
-/// each channel), split into channels by two-register permutes; elsewhere one gather a channel.
+/// each. AVX-512 and AVX2: pairs of floats through 64-bit gathers (half the elements of 32-bit
+/// gathers of each channel), split into channels by shuffles and permutes; SSE2: lane by lane.
 template <class Arch>
 inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> (&first)[4], Floats<Arch> (&second)[4]) {
 #if XSIMD_WITH_AVX512F
@@ -81,6 +81,24 @@ inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> 
       const __m512 b = _mm512_castpd_ps(_mm512_i32gather_pd(hi, base, 4));  // lanes 8-15
       out[pair][0] = Floats<Arch>(_mm512_permutex2var_ps(a, even, b));
       out[pair][1] = Floats<Arch>(_mm512_permutex2var_ps(a, odd, b));
+    }
+    return;
+  }
+#endif
+#if XSIMD_WITH_AVX2
+  if constexpr (std::is_same_v<Arch, xsimd::avx2>) {
+    const __m256i index = e;
+    const __m128i lo = _mm256_castsi256_si128(index), hi = _mm256_extracti128_si256(index, 1);
+    Floats<Arch>* out[4] = {&first[0], &first[2], &second[0], &second[2]};
+    for (int pair = 0; pair < 4; ++pair) {
+      const double* base = reinterpret_cast<const double*>(table + 2 * pair);
+      const __m256 a = _mm256_castpd_ps(_mm256_i32gather_pd(base, lo, 4));  // lanes 0-3: x0 y0 ... x3 y3
+      const __m256 b = _mm256_castpd_ps(_mm256_i32gather_pd(base, hi, 4));  // lanes 4-7
+      // shuffle: x0 x1 x4 x5 | x2 x3 x6 x7; the 64-bit permute puts the halves in lane order.
+      const __m256 x = _mm256_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m256 y = _mm256_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1));
+      out[pair][0] = Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(x), _MM_SHUFFLE(3, 1, 2, 0))));
+      out[pair][1] = Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(y), _MM_SHUFFLE(3, 1, 2, 0))));
     }
     return;
   }
