@@ -766,7 +766,11 @@ int main(int argc, char** argv) {
   nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
   CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
                "the transfer function need (Bergner et al. 2006)", "nyqvol"};
-  app.set_version_flag("--version", "nyqvol " NYQVOL_VERSION);
+  // The version, and the ray-packet kernels this CPU runs (--simd auto takes the first).
+  std::string kernels;
+  for (const std::string& k : simdKernels()) kernels += (kernels.empty() ? "" : " ") + k;
+  app.set_version_flag("--version", std::string("nyqvol " NYQVOL_VERSION "\nray packets (--simd): ") +
+                                        (kernels.empty() ? "none (scalar loop only)" : kernels));
   app.require_subcommand(1);
 
   RenderArgs render;

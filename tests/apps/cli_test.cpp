@@ -32,6 +32,7 @@ TEST_CASE("nyqvol --version and --help exit 0", "[cli]") {
   const CliRun v = runCli("--version", dir);
   CHECK(v.status == 0);
   CHECK(v.out.find("nyqvol") != std::string::npos);
+  CHECK(v.out.find("ray packets (--simd): ") != std::string::npos);
   CHECK(runCli("render --help", dir).status == 0);
   CHECK(runCli("info --help", dir).status == 0);
 }
