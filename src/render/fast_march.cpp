@@ -74,9 +74,7 @@ bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray,
   comp.color = color;
   comp.transmittance = transmittance;
   comp.alpha = alpha;
-  r.samples += k - a;
-  r.samplesNonzero += nonzero;
-  r.marchedLength += double(k - a) * step;
+  countInterior(k - a, nonzero, r);
   return alive;
 }
 

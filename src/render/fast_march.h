@@ -202,6 +202,13 @@ struct FastUniformMarch {
   template <bool Shade, class Volume>
   bool sampleInterior(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t a,
                       std::uint64_t b, float earlyExit, FastCompositor& comp, RayResult& r) const;
+  /// Counts `taken` interior segments of a range, `nonzero` of them with alpha > 0, into r: the
+  /// one bookkeeping of the scalar loop and the packet march.
+  void countInterior(std::uint64_t taken, std::uint64_t nonzero, RayResult& r) const {
+    r.samples += taken;
+    r.samplesNonzero += nonzero;
+    r.marchedLength += double(taken) * step;
+  }
   /// Samples one first or last segment k through colourTau; false once the ray is opaque.
   template <class Volume>
   bool samplePartial(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice, std::uint64_t k,

@@ -8,6 +8,7 @@
 
 #include <nyqvol/render/ray_caster.h>
 
+#include <array>
 #include <limits>
 #include <stdexcept>
 
@@ -40,40 +41,33 @@ bool cpuHas(const char* name) {
   return false;
 }
 
-struct Kernels {
-  packet::Kernel sse2 = packet::kernelSse2(), avx2 = packet::kernelAvx2(), avx512 = packet::kernelAvx512();
-};
-
-const Kernels& kernels() {
-  static const Kernels k;
-  return k;
+/// The kernels of this build, widest first (a null `run` where the build has none).
+const std::array<packet::Kernel, 3>& builtKernels() {
+  static const std::array<packet::Kernel, 3> built{packet::kernelAvx512(), packet::kernelAvx2(), packet::kernelSse2()};
+  return built;
 }
+
+bool usable(const packet::Kernel& kernel) { return kernel.run && cpuHas(kernel.name); }
 
 }  // namespace
 
 const packet::Kernel* packetKernel(const std::string& simd) {
-  const Kernels& k = kernels();
-  const packet::Kernel* widestFirst[] = {&k.avx512, &k.avx2, &k.sse2};
   if (simd == "off") return nullptr;
-  if (simd == "auto") {
-    for (const packet::Kernel* kernel : widestFirst)
-      if (kernel->run && cpuHas(kernel->name)) return kernel;
-    return nullptr;
+  for (const packet::Kernel& kernel : builtKernels()) {
+    if (simd == "auto" && usable(kernel)) return &kernel;
+    if (simd != kernel.name) continue;
+    if (!kernel.run) throw std::invalid_argument("simd '" + simd + "': this build of nyqvol has no such kernel");
+    if (!cpuHas(kernel.name)) throw std::invalid_argument("simd '" + simd + "': this CPU does not run it");
+    return &kernel;
   }
-  for (const packet::Kernel* kernel : widestFirst) {
-    if (simd != kernel->name) continue;
-    if (!kernel->run) throw std::invalid_argument("simd '" + simd + "': this build of nyqvol has no such kernel");
-    if (!cpuHas(kernel->name)) throw std::invalid_argument("simd '" + simd + "': this CPU does not run it");
-    return kernel;
-  }
+  if (simd == "auto") return nullptr;
   throw std::invalid_argument("simd '" + simd + "': must be auto, off, sse2, avx2 or avx512");
 }
 
 std::vector<std::string> simdKernels() {
-  const Kernels& k = kernels();
   std::vector<std::string> names;
-  for (const packet::Kernel* kernel : {&k.avx512, &k.avx2, &k.sse2})
-    if (kernel->run && cpuHas(kernel->name)) names.emplace_back(kernel->name);
+  for (const packet::Kernel& kernel : builtKernels())
+    if (usable(kernel)) names.emplace_back(kernel.name);
   return names;
 }
 
@@ -208,10 +202,7 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
       if (!opaque && lanes.k[l] < lanes.kEnd[l]) continue;
       // The range ended or the ray became opaque: the scalar loop's bookkeeping for the range.
       RayResult& r = out[slot.ray];
-      const std::uint64_t taken = std::uint64_t(lanes.k[l]) - slot.rangeStart;
-      r.samples += taken;
-      r.samplesNonzero += std::uint64_t(lanes.nonzero[l]);
-      r.marchedLength += double(taken) * step;
+      countInterior(std::uint64_t(lanes.k[l]) - slot.rangeStart, std::uint64_t(lanes.nonzero[l]), r);
       slot.comp.color = glm::vec3(lanes.r[l], lanes.g[l], lanes.b[l]);
       slot.comp.alpha = lanes.a[l];
       slot.comp.transmittance = lanes.t[l];
