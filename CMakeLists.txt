@@ -46,6 +46,14 @@ find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# Blosc (Debian libblosc-dev, which libopenvdb-dev pulls in): OpenVDB 10 reads damaged blosc and
+# zip chunks past the end of its buffers; src/data/openvdb_chunks.cpp replaces those two readers
+# with checked ones and decodes blosc itself.
+find_path(NYQVOL_BLOSC_INCLUDE_DIR blosc.h DOC "Folder holding blosc.h (libblosc-dev)")
+find_library(NYQVOL_BLOSC_LIBRARY blosc DOC "libblosc (libblosc-dev)")
+if(NOT (NYQVOL_BLOSC_INCLUDE_DIR AND NYQVOL_BLOSC_LIBRARY))
+  message(FATAL_ERROR "Blosc not found (blosc.h, libblosc): install libblosc-dev (scripts/setup.sh does)")
+endif()
 # Header-only SIMD for the ray packets (render/packet_kernel.h); Debian: libxsimd-dev. Its
 # headers only: Debian's xsimd CMake target asks to link xtl, which xsimd does not need.
 find_path(NYQVOL_XSIMD_INCLUDE_DIR xsimd/xsimd.hpp DOC "Folder holding xsimd/xsimd.hpp (libxsimd-dev)")

@@ -10,6 +10,7 @@ add_library(nyqvol
   data/max_filter.cpp
   data/nifti_io.cpp
   data/nrrd_io.cpp
+  data/openvdb_chunks.cpp
   data/sampler.cpp
   data/tiff_stack_io.cpp
   data/volume.cpp
@@ -71,14 +72,14 @@ target_include_directories(nyqvol PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR} ${NYQVOL_NIFTI_INCLUDE_DIR}
-                           ${NYQVOL_TEEM_INCLUDE_DIR})
+                           ${NYQVOL_TEEM_INCLUDE_DIR} ${NYQVOL_BLOSC_INCLUDE_DIR})
 # Internal headers of the library (core/json_fields.h, theory/fft.h), included by part.
 target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
   PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF
-          ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY}
+          ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY} ${NYQVOL_BLOSC_LIBRARY}
           $<BUILD_INTERFACE:nyqvol_warnings>)
 # Where the bundled data (presets) lies relative to the folder of the library, or of a program the
 # library is linked into statically: installed, then in this build tree. Relative paths only, so

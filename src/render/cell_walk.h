@@ -19,7 +19,7 @@ namespace nyqvol {
 class CellWalk {
  public:
   CellWalk(const EmptySpaceSkipper& cells, const glm::dvec3& origin, const glm::dvec3& dir, double t0, double t1)
-      : mCells(&cells), mOrigin(origin), mDir(dir), mT1(t1), mEnter(t0) {
+      : mCells(&cells), mOrigin(origin), mT1(t1), mEnter(t0) {
     const glm::dvec3 p = origin + dir * t0;
     for (int a = 0; a < 3; ++a) {
       const double x = (p[a] - cells.lo[a]) * (1.0 / MacroCells::kCellVoxels);
@@ -69,7 +69,7 @@ class CellWalk {
   }
 
   const EmptySpaceSkipper* mCells;
-  glm::dvec3 mOrigin, mDir, mInvDir{0.0};
+  glm::dvec3 mOrigin, mInvDir{0.0};
   double mT1, mEnter, mExit = 0.0;
   glm::ivec3 mCell{0}, mStep{0};
   int mAxis = 0;

@@ -83,6 +83,18 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
     writeText(cut, std::string(63, 'a'));
     requireInputError(runCli("render '" + cut.string() + "' --tf tooth" + out, dir), "cut_4x4x4_uint8.raw", dir);
   }
+  SECTION("a .vdb whose leaf chunk claims more bytes than its buffer holds") {
+    // OpenVDB 10 itself would write past the buffer (src/data/openvdb_chunks.cpp): nyqvol's
+    // checked chunk reader runs in the CLI too, and its message says so.
+    const fs::path damaged = in / "damaged.vdb";
+    fs::copy_file(fs::path(NYQVOL_TEST_DATA_DIR).parent_path() / "tests" / "fuzz_regressions" / "fuzz_vdb" /
+                      "crash-blosc-stored-chunk-overflow",
+                  damaged, fs::copy_options::overwrite_existing);
+    const CliRun r = runCli("render '" + damaged.string() + "'" + out, dir);
+    requireInputError(r, "damaged.vdb", dir);
+    CHECK(r.err.find("damaged blosc chunk: stored uncompressed with 6144 bytes where 2048 bytes were expected") !=
+          std::string::npos);
+  }
   SECTION("malformed transfer-function JSON") {
     const fs::path tf = in / "broken.json";
     writeText(tf, "{ \"points\": [ {\"value\": 1, ");

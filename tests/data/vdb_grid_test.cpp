@@ -1,15 +1,21 @@
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
 
+#include "support/files.h"
+
 #include <catch2/catch.hpp>
 
+#include <openvdb/io/Compression.h>
 #include <openvdb/io/File.h>
 #include <openvdb/tools/ChangeBackground.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -375,4 +381,126 @@ TEST_CASE("the Disney cloud .vdb loads its density grid over the active box", "[
   CHECK(mismatches == 0);
   CHECK(dense.minValue() == cloud.minValue());
   CHECK(dense.maxValue() == cloud.maxValue());
+}
+
+namespace {
+
+/// The offset of the one chunk size `size` in `bytes` (a chunk's 8-byte little-endian signed
+/// size), or npos.
+std::size_t findChunkSize(const std::string& bytes, std::int64_t size) {
+  const std::string pattern(reinterpret_cast<const char*>(&size), sizeof(size));
+  const std::size_t at = bytes.find(pattern);
+  if (at == std::string::npos || bytes.find(pattern, at + 1) != std::string::npos) return std::string::npos;
+  return at;
+}
+
+void putChunkSize(std::string& bytes, std::size_t at, std::int64_t size) {
+  bytes.replace(at, sizeof(size), std::string(reinterpret_cast<const char*>(&size), sizeof(size)));
+}
+
+std::string chunkOf(std::uint32_t codec, const std::vector<float>& values) {
+  std::ostringstream out;
+  if (codec == openvdb::io::COMPRESS_ZIP)
+    openvdb::io::zipToStream(out, reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float));
+  else
+    openvdb::io::bloscToStream(out, reinterpret_cast<const char*>(values.data()), sizeof(float), values.size());
+  return out.str();
+}
+
+void readChunk(std::uint32_t codec, const std::string& chunk, std::vector<float>& into) {
+  std::istringstream in(chunk);
+  char* data = into.empty() ? nullptr : reinterpret_cast<char*>(into.data());
+  const std::size_t n = (into.empty() ? 512 : into.size()) * sizeof(float);
+  if (codec == openvdb::io::COMPRESS_ZIP) openvdb::io::unzipFromStream(in, data, n);
+  else openvdb::io::bloscFromStream(in, data, n);
+}
+
+}  // namespace
+
+// OpenVDB 10 reads a chunk stored uncompressed into its buffer before it compares the sizes: a
+// damaged file wrote past a 512-value leaf buffer (fuzz_vdb, under AddressSanitizer).
+// src/data/openvdb_chunks.cpp replaces its two chunk readers; their messages say "damaged".
+TEST_CASE("a .vdb leaf chunk claiming more bytes than its buffer is refused before it is read", "[vdb_grid]") {
+  const fs::path dir = freshFolder("damaged_chunk");
+  initializeOpenVdb();
+  for (const std::uint32_t codec : {openvdb::io::COMPRESS_ZIP, openvdb::io::COMPRESS_BLOSC}) {
+    const std::string name = codec == openvdb::io::COMPRESS_ZIP ? "zip" : "blosc";
+    INFO(name);
+    // One leaf of 512 active values that neither codec can shrink, so they are stored as they are.
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    auto acc = grid->getAccessor();
+    std::uint32_t state = 12345u;
+    for (auto it = openvdb::CoordBBox({0, 0, 0}, {7, 7, 7}).begin(); it; ++it) {
+      // Random bits, the exponent's lowest cleared so that every value is finite.
+      state = state * 1664525u + 1013904223u;
+      const std::uint32_t bits = (state ^ (state >> 13) * 2654435761u) & 0xff7fffffu;
+      float value;
+      std::memcpy(&value, &bits, sizeof(value));
+      acc.setValue(*it, value);
+    }
+    const fs::path whole = dir / (name + ".vdb");
+    {
+      openvdb::io::File file(whole.string());
+      file.setCompression(codec | openvdb::io::COMPRESS_ACTIVE_MASK);
+      file.write({grid});
+    }
+    const Volume loaded = loadVolume(whole);
+    CHECK(loaded.activeVoxelCount() == 512);
+
+    const std::string bytes = test::slurp(whole);
+    // zip stores the leaf's 2048 bytes uncompressed (size -2048); blosc keeps them behind its
+    // 16-byte header (size 2064). Either size is then damaged into an uncompressed one.
+    const std::size_t at = findChunkSize(bytes, codec == openvdb::io::COMPRESS_ZIP ? -2048 : 2048 + 16);
+    REQUIRE(at != std::string::npos);
+    for (const std::int64_t claimed : {std::int64_t(-2048 - 4096), std::int64_t(-2047), std::numeric_limits<std::int64_t>::min()}) {
+      INFO("claimed " << claimed);
+      std::string damaged = bytes;
+      putChunkSize(damaged, at, claimed);
+      const fs::path path = dir / (name + "_damaged.vdb");
+      std::ofstream(path, std::ios::binary) << damaged;
+      REQUIRE_THROWS_AS(loadVolume(path), InputError);
+      REQUIRE_THROWS_WITH(loadVolume(path), Contains(path.string()) && Contains("damaged " + name + " chunk") &&
+                                                Contains("stored uncompressed with") &&
+                                                Contains("where 2048 bytes were expected"));
+    }
+  }
+}
+
+TEST_CASE("OpenVDB chunk readers check every size a chunk claims", "[vdb_grid]") {
+  std::vector<float> values(512);
+  for (std::size_t i = 0; i < values.size(); ++i) values[i] = float(i % 7);  // compressible
+  for (const std::uint32_t codec : {openvdb::io::COMPRESS_ZIP, openvdb::io::COMPRESS_BLOSC}) {
+    const std::string name = codec == openvdb::io::COMPRESS_ZIP ? "zip" : "blosc";
+    INFO(name);
+    const std::string chunk = chunkOf(codec, values);
+    std::int64_t packed = 0;
+    std::memcpy(&packed, chunk.data(), sizeof(packed));
+    REQUIRE(packed > 0);
+    REQUIRE(chunk.size() == sizeof(packed) + std::size_t(packed));
+
+    // A whole chunk decodes to its values; skipping it (no buffer) reads nothing.
+    std::vector<float> back(values.size(), -1.0f);
+    readChunk(codec, chunk, back);
+    CHECK(back == values);
+    std::vector<float> none;
+    CHECK_NOTHROW(readChunk(codec, chunk, none));
+
+    // A compressed size no codec could need for 2048 bytes: refused, not allocated.
+    std::string huge = chunk;
+    putChunkSize(huge, 0, std::int64_t(1) << 40);
+    CHECK_THROWS_WITH(readChunk(codec, huge, back), Contains("damaged " + name + " chunk") && Contains("at most"));
+    // Cut short: the stream ends inside the compressed data, or inside the size.
+    CHECK_THROWS_WITH(readChunk(codec, chunk.substr(0, chunk.size() - 3), back),
+                      Contains("damaged " + name + " chunk") && Contains("short of"));
+    CHECK_THROWS_WITH(readChunk(codec, chunk.substr(0, 5), back), Contains("damaged " + name + " chunk"));
+    // Corrupt compressed bytes: an error, whatever the codec makes of them.
+    std::string corrupt = chunk;
+    for (std::size_t i = 8; i < corrupt.size(); i += 3) corrupt[i] = char(corrupt[i] ^ 0x5a);
+    CHECK_THROWS_WITH(readChunk(codec, corrupt, back), Contains("damaged " + name + " chunk"));
+  }
+  // blosc's own header must agree with the chunk's size and the buffer's.
+  const std::string chunk = chunkOf(openvdb::io::COMPRESS_BLOSC, values);
+  std::vector<float> shorter(256);
+  CHECK_THROWS_WITH(readChunk(openvdb::io::COMPRESS_BLOSC, chunk, shorter), Contains("header promises"));
 }

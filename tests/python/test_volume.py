@@ -1,5 +1,6 @@
 """numpy -> Volume -> numpy, the axis order, and clear errors for arrays and files that do not fit."""
 import os
+import pathlib
 
 import numpy as np
 import pytest
@@ -99,3 +100,13 @@ def test_missing_and_truncated_files_raise_input_error_naming_the_file(tmp_path,
     with pytest.raises(ValueError, match="float16"):
         nyqvol.load(data / "tooth_103x94x161_uint8.raw", dtype="float16")
     assert issubclass(nyqvol.InputError, RuntimeError)
+
+
+def test_a_damaged_vdb_chunk_is_refused_by_the_checked_reader(tmp_path):
+    # OpenVDB 10 itself would read 6144 bytes into a 2048-byte buffer: the module loads
+    # libnyqvol's checked chunk readers (src/data/openvdb_chunks.cpp) ahead of libopenvdb's.
+    root = pathlib.Path(__file__).resolve().parents[2]
+    damaged = tmp_path / "damaged.vdb"
+    damaged.write_bytes((root / "tests/fuzz_regressions/fuzz_vdb/crash-blosc-stored-chunk-overflow").read_bytes())
+    with pytest.raises(nyqvol.InputError, match="damaged.vdb.*damaged blosc chunk: stored uncompressed with 6144 bytes"):
+        nyqvol.load(damaged)
