@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 namespace nyqvol {
@@ -67,6 +69,27 @@ struct ValueScan {
     // NaN fails the comparison; -0 would come back as +0 from an integer.
     integral = integral && v == std::nearbyint(v) && !(v == 0.0f && std::signbit(v));
   }
+  /// add() over a leaf's 512 values, in a loop without calls or branches that the compiler
+  /// vectorises: a value is integral in an integer type's range iff it equals its truncation
+  /// after clamping to +-65536 (beyond that it is no 16-bit integer whether integral or not,
+  /// and the storage is float either way), and is not -0 (its bits). NaN equals nothing.
+  void addLeaf(const float* values) {
+    constexpr int kSize = int(openvdb::FloatTree::LeafNodeType::SIZE);
+    float a = lo, b = hi;
+    int whole = 1;
+    for (int i = 0; i < kSize; ++i) {
+      const float v = values[i];
+      a = v < a ? v : a;
+      b = b < v ? v : b;
+      const float c = std::min(std::max(v, -65536.0f), 65536.0f);
+      std::uint32_t bits;
+      std::memcpy(&bits, &v, sizeof bits);
+      whole &= int(float(int(c)) == v) & int(bits != 0x80000000u);
+    }
+    lo = a;
+    hi = b;
+    integral = integral && whole != 0;
+  }
   void join(const ValueScan& o) {
     lo = std::min(lo, o.lo);
     hi = std::max(hi, o.hi);
@@ -113,10 +136,7 @@ VoxelStorage nativeStorage(const openvdb::FloatGrid& grid) {
   const ValueScan leafScan = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, leaves.leafCount(), 64), ValueScan{},
       [&](const tbb::blocked_range<std::size_t>& r, ValueScan s) {
-        for (std::size_t n = r.begin(); n != r.end() && s.integral; ++n) {
-          const float* data = leaves.leaf(n).buffer().data();
-          for (openvdb::Index i = 0; i < Tree::LeafNodeType::SIZE; ++i) s.add(data[i]);
-        }
+        for (std::size_t n = r.begin(); n != r.end() && s.integral; ++n) s.addLeaf(leaves.leaf(n).buffer().data());
         return s;
       },
       [](ValueScan a, const ValueScan& b) {

@@ -6,6 +6,8 @@
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <cstdint>
+#include <type_traits>
 #include <stdexcept>
 #include <string>
 #include <limits>
@@ -55,45 +57,117 @@ struct Footprints {
 }  // namespace
 
 MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
-  // Separable: per voxel row, the min and max over each cell's x footprint; folded into the cells
-  // whose y footprint holds the row; one task per slab of cells along z (rows shared by two slabs
-  // are read by both). Min and max are exact, so this is the brute-force pass's result.
+  // Separable, in the voxels' own type (float(T) is exact and monotone, so min and max commute
+  // with it): per slab of cells along z, each voxel row is folded by elementwise min and max into
+  // one accumulator row per cell row (y) whose footprint holds it, a loop the compiler vectorises;
+  // then each cell reduces its x footprint of its accumulator row. One task per slab owns its
+  // cells (rows in two slabs' footprints are read by both). Min and max are exact: this is the
+  // brute-force pass's result.
   mCells = cellsFor(mDims);
   const Footprints f(mDims, mCells);
-  const std::size_t cx = std::size_t(mCells.x), cy = std::size_t(mCells.y);
+  const std::size_t nx = std::size_t(mDims.x), cx = std::size_t(mCells.x), cy = std::size_t(mCells.y);
   mRanges.resize(cx * cy * std::size_t(mCells.z));
   grid.visit([&](const auto* values) {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(values)>>;
     tbb::parallel_for(tbb::blocked_range<int>(0, mCells.z), [&](const tbb::blocked_range<int>& r) {
-      std::vector<float> rowLo(cx), rowHi(cx);
+      std::vector<T> lows(cy * nx), highs(cy * nx);
       for (int cz = r.begin(); cz != r.end(); ++cz) {
-        glm::vec2* out = mRanges.data() + std::size_t(cz) * cx * cy;
-        std::fill(out, out + cx * cy,
-                  glm::vec2(std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()));
+        std::fill(lows.begin(), lows.end(), std::numeric_limits<T>::max());
+        std::fill(highs.begin(), highs.end(), std::numeric_limits<T>::lowest());
         for (int k = f.v0[2][std::size_t(cz)]; k <= f.v1[2][std::size_t(cz)]; ++k)
           for (int j = 0; j < mDims.y; ++j) {
-            const auto* row = values + grid.index(0, j, k);
-            for (std::size_t c = 0; c < cx; ++c) {
-              float lo = float(row[f.v0[0][c]]), hi = lo;
-              for (int i = f.v0[0][c] + 1; i <= f.v1[0][c]; ++i) {
-                const float v = float(row[i]);
-                lo = std::min(lo, v);
-                hi = std::max(hi, v);
-              }
-              rowLo[c] = lo;
-              rowHi[c] = hi;
-            }
+            const T* row = values + grid.index(0, j, k);
             for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y) {
-              glm::vec2* cell = out + std::size_t(y) * cx;
-              for (std::size_t c = 0; c < cx; ++c) {
-                cell[c].x = std::min(cell[c].x, rowLo[c]);
-                cell[c].y = std::max(cell[c].y, rowHi[c]);
+              T* lo = lows.data() + std::size_t(y) * nx;
+              T* hi = highs.data() + std::size_t(y) * nx;
+              for (std::size_t i = 0; i < nx; ++i) {
+                lo[i] = row[i] < lo[i] ? row[i] : lo[i];
+                hi[i] = hi[i] < row[i] ? row[i] : hi[i];
               }
             }
           }
+        glm::vec2* out = mRanges.data() + std::size_t(cz) * cx * cy;
+        for (std::size_t y = 0; y < cy; ++y) {
+          const T* lo = lows.data() + y * nx;
+          const T* hi = highs.data() + y * nx;
+          for (std::size_t c = 0; c < cx; ++c) {
+            T a = lo[f.v0[0][c]], b = hi[f.v0[0][c]];
+            for (int i = f.v0[0][c] + 1; i <= f.v1[0][c]; ++i) {
+              a = std::min(a, lo[i]);
+              b = std::max(b, hi[i]);
+            }
+            out[y * cx + c] = glm::vec2(float(a), float(b));
+          }
+        }
       }
     });
   });
 }
+
+namespace {
+
+/// Squared gradient magnitudes of one voxel row, x from 0 to n.x - 1, given the rows above and
+/// below it in y and z (the row itself where the box ends: one-sided differences).
+///
+/// Integer voxels: 4 |grad f|^2 as an integer, central differences weighted 1, one-sided ones 4
+/// (their span is 1, not 2), none 0. Every term of the double rule below is an exact multiple of
+/// 1/4 far below 2^53, so this is that rule's value times 4 exactly, in integer arithmetic that
+/// vectorises (Acc: int32 for 8-bit voxels, int64 for 16-bit).
+template <class Acc, class T>
+void squaredRow(const T* row, const T* yUp, const T* yDown, const T* zUp, const T* zDown, int spanY, int spanZ, int nx,
+                Acc* out) {
+  const auto weight = [](int span) { return span == 2 ? Acc(1) : span == 1 ? Acc(4) : Acc(0); };
+  const Acc wy = weight(spanY), wz = weight(spanZ);
+  const auto yz = [&](int i) {
+    const Acc dy = Acc(yUp[i]) - Acc(yDown[i]), dz = Acc(zUp[i]) - Acc(zDown[i]);
+    return wy * dy * dy + wz * dz * dz;
+  };
+  if (nx == 1) {
+    out[0] = yz(0);
+    return;
+  }
+  const Acc first = Acc(row[1]) - Acc(row[0]), last = Acc(row[nx - 1]) - Acc(row[nx - 2]);
+  out[0] = Acc(4) * first * first + yz(0);
+  for (int i = 1; i < nx - 1; ++i) {
+    const Acc d = Acc(row[i + 1]) - Acc(row[i - 1]);
+    out[i] = d * d + yz(i);
+  }
+  out[nx - 1] = Acc(4) * last * last + yz(nx - 1);
+}
+
+/// Float voxels: |grad f|^2 in double, gradientMagnitudeGrid()'s rule (1 / span per axis: 1/2
+/// central, 1 one-sided, 0 along an axis of one voxel; multiplying by these is exact, as
+/// dividing by the span is).
+template <>
+void squaredRow<double, float>(const float* row, const float* yUp, const float* yDown, const float* zUp,
+                               const float* zDown, int spanY, int spanZ, int nx, double* out) {
+  const auto inverse = [](int span) { return span == 2 ? 0.5 : span == 1 ? 1.0 : 0.0; };
+  const double iy = inverse(spanY), iz = inverse(spanZ);
+  const auto yz = [&](int i, double gx) {
+    const double gy = (double(yUp[i]) - double(yDown[i])) * iy;
+    const double gz = (double(zUp[i]) - double(zDown[i])) * iz;
+    return gx * gx + gy * gy + gz * gz;
+  };
+  if (nx == 1) {
+    out[0] = yz(0, 0.0);
+    return;
+  }
+  out[0] = yz(0, double(row[1]) - double(row[0]));
+  for (int i = 1; i < nx - 1; ++i) out[i] = yz(i, (double(row[i + 1]) - double(row[i - 1])) * 0.5);
+  out[nx - 1] = yz(nx - 1, double(row[nx - 1]) - double(row[nx - 2]));
+}
+
+/// The accumulator of squaredRow for voxels of type T, and |grad f| from it.
+template <class T>
+using SquaredOf = std::conditional_t<std::is_same_v<T, float>, double,
+                                     std::conditional_t<(sizeof(T) == 1), std::int32_t, std::int64_t>>;
+template <class T>
+double squaredMagnitude(SquaredOf<T> s) {
+  if constexpr (std::is_same_v<T, float>) return s;
+  else return double(s) * 0.25;
+}
+
+}  // namespace
 
 std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
   const glm::ivec3 n = grid.dims, cells = MacroCells::cellsFor(n);
@@ -101,53 +175,37 @@ std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
   const std::size_t cx = std::size_t(cells.x), cy = std::size_t(cells.y);
   const std::size_t sy = std::size_t(n.x), sz = std::size_t(n.x) * std::size_t(n.y);
   std::vector<glm::vec2> ranges(cx * cy * std::size_t(cells.z));
-  // 1 / span of a difference: 0 along an axis of one voxel (the two ends coincide: a difference
-  // of 0), 1 one-sided, 1/2 central; multiplying by these is exact, as dividing by the span is.
-  const auto inverseSpan = [](int span) { return span == 2 ? 0.5 : span == 1 ? 1.0 : 0.0; };
   grid.visit([&](const auto* v) {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(v)>>;
+    using Acc = SquaredOf<T>;
     // One task per slab of cells along z owns those cells: no atomics, the same result whatever
     // the schedule. Per voxel row, the squared magnitudes first (the x loop has no branches
     // inside the border), then their maxima per cell footprint, folded into the row's cells.
     tbb::parallel_for(tbb::blocked_range<int>(0, cells.z), [&](const tbb::blocked_range<int>& r) {
-      std::vector<double> best(cx * cy), squared(std::size_t(n.x)), rowBest(cx);
+      std::vector<Acc> best(cx * cy), squared(std::size_t(n.x)), rowBest(cx);
       for (int cz = r.begin(); cz != r.end(); ++cz) {
-        std::fill(best.begin(), best.end(), 0.0);
+        std::fill(best.begin(), best.end(), Acc(0));
         for (int k = f.v0[2][std::size_t(cz)]; k <= f.v1[2][std::size_t(cz)]; ++k) {
           const int kd = k > 0 ? 1 : 0, ku = k < n.z - 1 ? 1 : 0;
           for (int j = 0; j < n.y; ++j) {
             const int jd = j > 0 ? 1 : 0, ju = j < n.y - 1 ? 1 : 0;
-            const auto* row = v + std::size_t(k) * sz + std::size_t(j) * sy;
-            const auto* yUp = row + std::size_t(ju) * sy;
-            const auto* yDown = row - std::size_t(jd) * sy;
-            const auto* zUp = row + std::size_t(ku) * sz;
-            const auto* zDown = row - std::size_t(kd) * sz;
-            const double iy = inverseSpan(jd + ju), iz = inverseSpan(kd + ku);
-            const auto yz = [&](int i, double gx) {
-              const double gy = (double(float(yUp[i])) - double(float(yDown[i]))) * iy;
-              const double gz = (double(float(zUp[i])) - double(float(zDown[i]))) * iz;
-              return gx * gx + gy * gy + gz * gz;
-            };
-            if (n.x == 1) {
-              squared[0] = yz(0, 0.0);
-            } else {
-              squared[0] = yz(0, double(float(row[1])) - double(float(row[0])));
-              for (int i = 1; i < n.x - 1; ++i) squared[std::size_t(i)] = yz(i, (double(float(row[i + 1])) - double(float(row[i - 1]))) * 0.5);
-              squared[std::size_t(n.x - 1)] = yz(n.x - 1, double(float(row[n.x - 1])) - double(float(row[n.x - 2])));
-            }
+            const T* row = v + std::size_t(k) * sz + std::size_t(j) * sy;
+            squaredRow<Acc>(row, row + std::size_t(ju) * sy, row - std::size_t(jd) * sy, row + std::size_t(ku) * sz,
+                            row - std::size_t(kd) * sz, jd + ju, kd + ku, n.x, squared.data());
             for (std::size_t c = 0; c < cx; ++c) {
-              double m = 0.0;
+              Acc m = 0;
               for (int i = f.v0[0][c]; i <= f.v1[0][c]; ++i) m = std::max(m, squared[std::size_t(i)]);
               rowBest[c] = m;
             }
             for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y) {
-              double* cell = best.data() + std::size_t(y) * cx;
+              Acc* cell = best.data() + std::size_t(y) * cx;
               for (std::size_t c = 0; c < cx; ++c) cell[c] = std::max(cell[c], rowBest[c]);
             }
           }
         }
         // float(sqrt(.)) is monotone: the largest rounded magnitude is the rounded largest.
         glm::vec2* out = ranges.data() + std::size_t(cz) * best.size();
-        for (std::size_t c = 0; c < best.size(); ++c) out[c] = glm::vec2(0.0f, float(std::sqrt(best[c])));
+        for (std::size_t c = 0; c < best.size(); ++c) out[c] = glm::vec2(0.0f, float(std::sqrt(squaredMagnitude<T>(best[c]))));
       }
     });
   });

@@ -187,18 +187,34 @@ TEST_CASE("macro-cell value ranges and gradient maxima equal brute-force passes 
           "[empty_space]") {
   // The separable passes against the definition: per cell, every voxel of the box
   // [c 8 - 1, (c + 1) 8 + 1] (the last cell per axis to the end of the box), clamped.
+  // Every storage type: each has its own arithmetic (integers for the gradients of integer
+  // voxels, double for float ones), full-range values included.
+  struct Kind {
+    VoxelStorage storage;
+    int lo, hi;
+  };
+  const Kind kinds[] = {{VoxelStorage::UInt8, 0, 255},
+                        {VoxelStorage::Int8, -128, 127},
+                        {VoxelStorage::UInt16, 0, 65535},
+                        {VoxelStorage::Int16, -32768, 32767},
+                        {VoxelStorage::Float32, 0, 255}};
   std::mt19937 rng(21);
-  std::uniform_int_distribution<int> value(0, 255);
   for (const glm::ivec3 dims : {glm::ivec3(1, 1, 1), glm::ivec3(1, 9, 17), glm::ivec3(2, 3, 2), glm::ivec3(8, 8, 8),
                                 glm::ivec3(9, 10, 11), glm::ivec3(33, 17, 25), glm::ivec3(40, 1, 26)}) {
     std::vector<float> values(std::size_t(dims.x) * dims.y * dims.z);
-    for (float& v : values) v = float(value(rng));
-    for (const bool integral : {true, false}) {
-      if (!integral) values[values.size() / 2] += 0.5f;  // float storage
-      INFO(dims.x << "x" << dims.y << "x" << dims.z << (integral ? " uint8" : " float"));
+    for (const Kind& kind : kinds) {
+      std::uniform_int_distribution<int> value(kind.lo, kind.hi);
+      for (float& v : values) v = float(value(rng));
+      // Both ends of the type's range, so that the largest differences occur.
+      values.front() = float(kind.lo);
+      values.back() = float(kind.hi);
+      if (values.size() > 2) values[1] = float(kind.hi);
+      // Float storage: one value that no integer type holds (the rest stay integers).
+      if (kind.storage == VoxelStorage::Float32) values[values.size() / 2] += 0.5f;
+      INFO(dims.x << "x" << dims.y << "x" << dims.z << " storage " << int(kind.storage));
       const Volume volume = makeDenseVolume(dims, values, "random");
       const DenseGrid grid = denseCopy(volume);
-      REQUIRE((grid.storage == VoxelStorage::UInt8) == integral);
+      if (values.size() > 2) REQUIRE(grid.storage == kind.storage);
       const MacroCells cells(grid);
       const std::vector<glm::vec2> gradients = gradientCellRanges(grid);
       const glm::ivec3 c = cells.cells();

@@ -56,12 +56,25 @@ TEST_CASE("nativeStorage picks the narrowest integer type that holds every value
   CHECK(storageOf({0, 70000}) == VoxelStorage::Float32);
   CHECK(storageOf({0, 1.5f}) == VoxelStorage::Float32);
   CHECK(storageOf({0, 1e-30f}) == VoxelStorage::Float32);
+  // Leaf values the vectorised scan clamps before truncating, or tells apart by their bits.
+  CHECK(storageOf({0, 65536}) == VoxelStorage::Float32);
+  CHECK(storageOf({-65537, 0}) == VoxelStorage::Float32);
+  CHECK(storageOf({0, 3e9f}) == VoxelStorage::Float32);
+  CHECK(storageOf({-3e9f, 0}) == VoxelStorage::Float32);
+  CHECK(storageOf({0, 1e38f}) == VoxelStorage::Float32);
+  CHECK(storageOf({0, 255, 1e-45f}) == VoxelStorage::Float32);
+  CHECK(storageOf({0, 255, 254.99998f}) == VoxelStorage::Float32);
+  CHECK(storageOf({32767, -32768, -0.5f}) == VoxelStorage::Float32);
   // The background, tiles and inactive voxels count too: they are what the copy reads.
   auto grid = openvdb::FloatGrid::create(-0.0f);
   grid->tree().setValue(openvdb::Coord(1, 2, 3), 7.0f);
   CHECK(nativeStorage(*grid) == VoxelStorage::Float32);  // -0 would come back as +0
   grid = openvdb::FloatGrid::create(3.0f);
   grid->tree().setValue(openvdb::Coord(1, 2, 3), 7.0f);
+  CHECK(nativeStorage(*grid) == VoxelStorage::UInt8);
+  grid->tree().setValue(openvdb::Coord(1, 2, 5), -0.0f);  // a leaf value this time
+  CHECK(nativeStorage(*grid) == VoxelStorage::Float32);
+  grid->tree().setValue(openvdb::Coord(1, 2, 5), 0.0f);
   CHECK(nativeStorage(*grid) == VoxelStorage::UInt8);
   grid->tree().addTile(1, openvdb::Coord(64, 0, 0), 0.25f, false);
   CHECK(nativeStorage(*grid) == VoxelStorage::Float32);
