@@ -54,6 +54,16 @@ struct Footprints {
   }
 };
 
+/// lo[i] = min(lo[i], row[i]) and hi[i] = max(hi[i], row[i]) for i < n. The arrays do not
+/// overlap (restrict): without that promise GCC keeps 8-bit voxels scalar, one byte per cmov.
+template <class T>
+void foldRow(const T* __restrict row, T* __restrict lo, T* __restrict hi, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    lo[i] = std::min(lo[i], row[i]);
+    hi[i] = std::max(hi[i], row[i]);
+  }
+}
+
 }  // namespace
 
 MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
@@ -77,14 +87,8 @@ MacroCells::MacroCells(const DenseGrid& grid) : mLo(grid.lo), mDims(grid.dims) {
         for (int k = f.v0[2][std::size_t(cz)]; k <= f.v1[2][std::size_t(cz)]; ++k)
           for (int j = 0; j < mDims.y; ++j) {
             const T* row = values + grid.index(0, j, k);
-            for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y) {
-              T* lo = lows.data() + std::size_t(y) * nx;
-              T* hi = highs.data() + std::size_t(y) * nx;
-              for (std::size_t i = 0; i < nx; ++i) {
-                lo[i] = row[i] < lo[i] ? row[i] : lo[i];
-                hi[i] = hi[i] < row[i] ? row[i] : hi[i];
-              }
-            }
+            for (int y = f.first[1][std::size_t(j)]; y <= f.last[1][std::size_t(j)]; ++y)
+              foldRow(row, lows.data() + std::size_t(y) * nx, highs.data() + std::size_t(y) * nx, nx);
           }
         glm::vec2* out = mRanges.data() + std::size_t(cz) * cx * cy;
         for (std::size_t y = 0; y < cy; ++y) {
@@ -112,10 +116,11 @@ namespace {
 /// Integer voxels: 4 |grad f|^2 as an integer, central differences weighted 1, one-sided ones 4
 /// (their span is 1, not 2), none 0. Every term of the double rule below is an exact multiple of
 /// 1/4 far below 2^53, so this is that rule's value times 4 exactly, in integer arithmetic that
-/// vectorises (Acc: int32 for 8-bit voxels, int64 for 16-bit).
+/// vectorises (Acc: int32 for 8-bit voxels, int64 for 16-bit; `out` restrict, since 8-bit
+/// voxels are a character type that may alias anything).
 template <class Acc, class T>
 void squaredRow(const T* row, const T* yUp, const T* yDown, const T* zUp, const T* zDown, int spanY, int spanZ, int nx,
-                Acc* out) {
+                Acc* __restrict out) {
   const auto weight = [](int span) { return span == 2 ? Acc(1) : span == 1 ? Acc(4) : Acc(0); };
   const Acc wy = weight(spanY), wz = weight(spanZ);
   const auto yz = [&](int i) {
@@ -140,7 +145,7 @@ void squaredRow(const T* row, const T* yUp, const T* yDown, const T* zUp, const 
 /// dividing by the span is).
 template <>
 void squaredRow<double, float>(const float* row, const float* yUp, const float* yDown, const float* zUp,
-                               const float* zDown, int spanY, int spanZ, int nx, double* out) {
+                               const float* zDown, int spanY, int spanZ, int nx, double* __restrict out) {
   const auto inverse = [](int span) { return span == 2 ? 0.5 : span == 1 ? 1.0 : 0.0; };
   const double iy = inverse(spanY), iz = inverse(spanZ);
   const auto yz = [&](int i, double gx) {
