@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 // FFTs: detail::Dft (fft.h), shared with spectrum.cpp and transfer_function_2d_bandwidth.cpp.
@@ -57,6 +58,52 @@ class MirroredPowerSpectrum {
   /// @return the mean square of the extension before the mean was removed: the reference against
   ///         which non-DC power is negligible.
   double accumulate(const double* x, double* power) {
+    const double meanSquare = extend(x, mExtended.data());
+    const std::size_t half = mN - 1;
+    const double scale = 1.0 / (double(mL) * double(mL));
+    mDft.forwardReal(mExtended.data(), mOut.data());  // bins 0 .. L/2 = n-1
+    for (std::size_t k = 0; k <= half; ++k) {
+      const double twins = (k == 0 || k == half) ? 1.0 : 2.0;
+      power[k] += twins * std::norm(mOut[k]) * scale;
+    }
+    return meanSquare;
+  }
+
+  /// Whether accumulatePair() is cheaper than two accumulate() calls: where the period needs
+  /// Bluestein, which does not halve for a real input, one complex transform of x + i y does the
+  /// work of two. (Where kissfft takes the period directly, accumulate() already transforms a
+  /// real line as a complex one of half the length.)
+  bool pairs() const { return !mDft.direct(); }
+
+  /// accumulate(x, power) then accumulate(y, power), through one complex transform Z of the two
+  /// extensions as x + i y: X_k = (Z_k + conj Z_{L-k}) / 2, Y_k = (Z_k - conj Z_{L-k}) / 2i. The
+  /// power is added bin by bin in the order the two calls would add it; it equals theirs to
+  /// rounding (not bit for bit: the transform differs). @return both mean squares.
+  std::pair<double, double> accumulatePair(const double* x, const double* y, double* power) {
+    if (mPairIn.empty()) {
+      mPairIn.resize(mL);
+      mPairOut.resize(mL);
+      mSecond.resize(mL);
+    }
+    const double meanX = extend(x, mExtended.data());
+    const double meanY = extend(y, mSecond.data());
+    for (std::size_t j = 0; j < mL; ++j) mPairIn[j] = Complex(mExtended[j], mSecond[j]);
+    mDft.forward(mPairIn.data(), mPairOut.data());
+    const std::size_t half = mN - 1;
+    const double scale = 1.0 / (double(mL) * double(mL));
+    for (std::size_t k = 0; k <= half; ++k) {
+      const double twins = (k == 0 || k == half) ? 1.0 : 2.0;
+      const Complex a = mPairOut[k], b = std::conj(mPairOut[k == 0 ? 0 : mL - k]);
+      power[k] += twins * (std::norm(a + b) * 0.25) * scale;
+      power[k] += twins * (std::norm(a - b) * 0.25) * scale;
+    }
+    return {meanX, meanY};
+  }
+
+ private:
+  /// The mean-removed even extension of x[0..n-1] into out[0..L-1]; returns the mean square of
+  /// the extension before the mean was removed.
+  double extend(const double* x, double* out) const {
     const std::size_t n = mN;
     // Differences from x[0] first: a constant signal then becomes exact zeros, whatever rounding
     // the mean of n equal values would have.
@@ -71,26 +118,20 @@ class MirroredPowerSpectrum {
     meanOffset /= double(n);
     for (std::size_t j = 0; j < n; ++j) {
       const double d = (x[j] - x[0]) - meanOffset;
-      mExtended[j] = d;
-      if (j > 0 && j < n - 1) mExtended[mL - j] = d;
-    }
-
-    const std::size_t half = n - 1;
-    const double scale = 1.0 / (double(mL) * double(mL));
-    mDft.forwardReal(mExtended.data(), mOut.data());  // bins 0 .. L/2 = n-1
-    for (std::size_t k = 0; k <= half; ++k) {
-      const double twins = (k == 0 || k == half) ? 1.0 : 2.0;
-      power[k] += twins * std::norm(mOut[k]) * scale;
+      out[j] = d;
+      if (j > 0 && j < n - 1) out[mL - j] = d;
     }
     return meanSquare;
   }
 
- private:
   std::size_t mN;
   std::size_t mL;
   std::vector<double> mExtended;
   detail::Dft mDft;
   std::vector<Complex> mOut;
+  // accumulatePair()'s buffers, made on its first call.
+  std::vector<double> mSecond;
+  std::vector<Complex> mPairIn, mPairOut;
 };
 
 /// The essential bandwidth of a one-sided power spectrum, in bins: the smallest b such that the
@@ -216,14 +257,28 @@ double dataBandwidthOf(const T* values, glm::ivec3 dims, double energyFraction, 
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         MirroredPowerSpectrum spectrum(n);
-                        std::vector<double> line(n);
+                        std::vector<double> line(n), second(n);
+                        const auto gather = [&](std::size_t l, std::vector<double>& into) {
+                          const T* src = values + lineStart(l);
+                          for (std::size_t j = 0; j < n; ++j) into[j] = double(float(src[j * stride]));
+                        };
                         for (std::size_t c = range.begin(); c != range.end(); ++c) {
                           const std::size_t first = c * lines / chunks;
                           const std::size_t last = (c + 1) * lines / chunks;
-                          for (std::size_t l = first; l < last; ++l) {
-                            const T* src = values + lineStart(l);
-                            for (std::size_t j = 0; j < n; ++j) line[j] = double(float(src[j * stride]));
-                            chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
+                          // Lines pair up within a chunk (fixed, whatever the schedule): the
+                          // sums stay deterministic.
+                          for (std::size_t l = first; l < last;) {
+                            gather(l, line);
+                            if (spectrum.pairs() && l + 1 < last) {
+                              gather(l + 1, second);
+                              const auto [a, b] = spectrum.accumulatePair(line.data(), second.data(), chunkPower[c].data());
+                              chunkReference[c] += a;
+                              chunkReference[c] += b;
+                              l += 2;
+                            } else {
+                              chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
+                              ++l;
+                            }
                           }
                         }
                       });

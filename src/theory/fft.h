@@ -75,6 +75,9 @@ class Dft {
 
   /// The transform length n.
   std::size_t size() const { return mN; }
+  /// Whether kissfft transforms this length itself (else Bluestein does, at several times the
+  /// cost, and a real input no longer halves it).
+  bool direct() const { return mDirect.has_value(); }
 
   /// out[0..n-1] = DFT of in[0..n-1]. in and out must not overlap.
   void forward(const Complex* in, Complex* out) {

@@ -506,8 +506,9 @@ TEST_CASE("v_f is deterministic and the same serial and threaded", "[nyquist]") 
 
 TEST_CASE("v_f matches a brute-force sum of line spectra on a random volume", "[nyquist]") {
   // 68 voxels along x: half-period 67 is prime, so x goes through Bluestein, y and z through
-  // kissfft's radix.
-  const glm::ivec3 dims(68, 6, 5);
+  // kissfft's radix. 20 x 13 = 260 lines along x in 128 chunks of 2 or 3: Bluestein's lines go
+  // through accumulatePair() two at a time, with single ones left over.
+  const glm::ivec3 dims(68, 20, 13);
   std::vector<float> values(std::size_t(dims.x) * dims.y * dims.z);
   std::mt19937 rng(11u);
   std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
