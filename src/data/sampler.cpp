@@ -7,7 +7,6 @@
 #include <openvdb/tree/LeafManager.h>
 
 #include <algorithm>
-#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -58,6 +57,18 @@ void copyBox(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, T* 
   });
 }
 
+/// Whether v is an integer that a 16-bit (or narrower) integer type holds and gives back as the
+/// same float: it equals its truncation after clamping to +-65536 (beyond that it is no 16-bit
+/// integer, integral or not, and the storage is float either way), and it is not -0 (told by its
+/// bits: an integer would come back as +0). NaN equals nothing. No calls or branches, so the
+/// leaf loop below vectorises.
+inline bool holdsAsInteger(float v) {
+  const float c = std::min(std::max(v, -65536.0f), 65536.0f);
+  std::uint32_t bits;
+  std::memcpy(&bits, &v, sizeof bits);
+  return (float(int(c)) == v) & (bits != 0x80000000u);
+}
+
 /// Range and integrality of a run of values.
 struct ValueScan {
   float lo = std::numeric_limits<float>::infinity();
@@ -66,25 +77,18 @@ struct ValueScan {
   void add(float v) {
     lo = std::min(lo, v);
     hi = std::max(hi, v);
-    // NaN fails the comparison; -0 would come back as +0 from an integer.
-    integral = integral && v == std::nearbyint(v) && !(v == 0.0f && std::signbit(v));
+    integral = integral && holdsAsInteger(v);
   }
-  /// add() over a leaf's 512 values, in a loop without calls or branches that the compiler
-  /// vectorises: a value is integral in an integer type's range iff it equals its truncation
-  /// after clamping to +-65536 (beyond that it is no 16-bit integer whether integral or not,
-  /// and the storage is float either way), and is not -0 (its bits). NaN equals nothing.
+  /// add() over a leaf's 512 values, in one loop without branches (vectorised).
   void addLeaf(const float* values) {
     constexpr int kSize = int(openvdb::FloatTree::LeafNodeType::SIZE);
     float a = lo, b = hi;
     int whole = 1;
     for (int i = 0; i < kSize; ++i) {
       const float v = values[i];
-      a = v < a ? v : a;
-      b = b < v ? v : b;
-      const float c = std::min(std::max(v, -65536.0f), 65536.0f);
-      std::uint32_t bits;
-      std::memcpy(&bits, &v, sizeof bits);
-      whole &= int(float(int(c)) == v) & int(bits != 0x80000000u);
+      a = std::min(a, v);
+      b = std::max(b, v);
+      whole &= int(holdsAsInteger(v));
     }
     lo = a;
     hi = b;
