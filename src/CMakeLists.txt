@@ -24,6 +24,7 @@ add_library(nyqvol
   output/report_folder.cpp
   output/stats_file.cpp
   render/camera.cpp
+  render/chunked_grid.cpp
   render/empty_space.cpp
   render/fast_march.cpp
   render/fast_packets.cpp

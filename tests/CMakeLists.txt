@@ -80,6 +80,8 @@ nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp)
 nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp)
 # It tests the render part's internal headers (cell walk, lattice, tables) against brute force.
 target_include_directories(fast_march_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
+nyqvol_add_test(chunked_grid_test SOURCE render/chunked_grid_test.cpp)
+target_include_directories(chunked_grid_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(cell_steps_test SOURCE render/cell_steps_test.cpp)
 nyqvol_add_test(shading_test SOURCE render/shading_test.cpp)
 nyqvol_add_test(sampling_summary_test SOURCE render/sampling_summary_test.cpp)

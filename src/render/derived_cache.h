@@ -3,6 +3,8 @@
 /// the one getter helper every cached value is built through; internal to the render part.
 #pragma once
 
+#include <nyqvol/render/chunked_grid.h>
+
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/render/empty_space.h>
@@ -42,7 +44,7 @@ inline TableKey tableKey(const PreintegratedStep& step) {
 struct Need {
   enum Kind {
     Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
-    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells, ShadingRates
+    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells, ShadingRates, Chunked
   };
   Kind kind;
   int filterWindow = 0;                 ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
@@ -57,6 +59,7 @@ struct RayCaster::Cache {
 
   std::mutex mutex;
   std::shared_ptr<const DenseGrid> dense;
+  std::shared_ptr<const ChunkedGrid> chunked;
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const MacroCells> gradientCells;
   std::shared_ptr<const RangeBandwidth> rangeBandwidth;

@@ -143,6 +143,7 @@ bool RayCaster::Cache::holds(const Need& need) const {
     case Need::Table: return tables.count(need.table) > 0;
     case Need::GradientCells: return bool(gradientCells);
     case Need::ShadingRates: return shadingRates.count(need.threshold) > 0;
+    case Need::Chunked: return bool(chunked);
   }
   return false;
 }
@@ -204,7 +205,20 @@ std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
   });
 }
 
+std::shared_ptr<const ChunkedGrid> RayCaster::chunkedVolume() const {
+  const VoxelStorage storage = denseStorage();
+  return cached(mCache->mutex, mCache->chunked, [&] {
+    return std::make_shared<const ChunkedGrid>(
+        chunkedCopy(*mVolume.data().grid, mVolume.indexMin(), mVolume.dims(), storage, kMaxDenseBytes));
+  });
+}
+
 std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
+  if (denseBytes() > kMaxDenseBytes) {
+    const auto chunked = chunkedVolume();
+    return cached(mCache->mutex, mCache->macroCells,
+                  [&] { return std::make_shared<const MacroCells>(chunkedMacroCells(*chunked)); });
+  }
   const auto dense = denseVolume();
   return cached(mCache->mutex, mCache->macroCells, [&] { return std::make_shared<const MacroCells>(*dense); });
 }
@@ -215,6 +229,13 @@ std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
     const auto dense = denseVolume();
     return cached(mCache->mutex, mCache->gradientCells, [&] {
       return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), gradientCellRanges(*dense));
+    });
+  }
+  if (chunkable(mVolume)) {
+    // From the chunked copy: the same maxima again, without allocating the box.
+    const auto chunked = chunkedVolume();
+    return cached(mCache->mutex, mCache->gradientCells, [&] {
+      return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), chunkedGradientRanges(*chunked));
     });
   }
   const auto gradient = gradientMagnitude();
@@ -269,7 +290,7 @@ double RayCaster::dataBandwidth() const {
 }
 
 double RayCaster::maxGradient() const {
-  if (denseBytes() <= kMaxDenseBytes) {
+  if (denseBytes() <= kMaxDenseBytes || chunkable(mVolume)) {
     // Every voxel lies in some cell's footprint: the largest cell maximum is the grid's maximum.
     const auto cells = gradientCells();
     return cached(mCache->mutex, mCache->maxGradient, [&] {

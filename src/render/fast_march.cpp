@@ -48,11 +48,11 @@ bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray,
   glm::vec3 color = comp.color;
   float transmittance = comp.transmittance, alpha = comp.alpha;
   std::uint64_t nonzero = 0;
-  const FloatRay fr(ray, grid->lo);
+  const FloatRay fr(ray, volume.lo());
   const float stepF = float(step);
   const bool inFloat = lattice.count <= kFloatLatticeSegments;
   const glm::dvec3 o = ray.origin, d = ray.direction;
-  const glm::dvec3 lo(grid->lo);
+  const glm::dvec3 lo(volume.lo());
   std::uint64_t k = a;
   float kf = float(a);
   bool alive = true;
@@ -80,7 +80,11 @@ bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray,
 
 void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,
                            FastCompositor& comp, RayResult& r) const {
-  withFastVolume(*grid, [&](const auto& volume) { runWith(volume, ray, earlyExit, skip, comp, r); });
+  const auto march = [&](const auto& volume) { runWith(volume, ray, earlyExit, skip, comp, r); };
+  if (grid)
+    withFastVolume(*grid, march);
+  else
+    withChunkedVolume(*chunks, march);
 }
 
 template <class Volume>
@@ -103,7 +107,11 @@ void FastUniformMarch::runWith(const Volume& volume, const IndexRay& ray, float 
 
 void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp,
                             RayResult& r) const {
-  withFastVolume(*grid, [&](const auto& volume) { runWith(volume, ray, earlyExit, comp, r); });
+  const auto march = [&](const auto& volume) { runWith(volume, ray, earlyExit, comp, r); };
+  if (grid)
+    withFastVolume(*grid, march);
+  else
+    withChunkedVolume(*chunks, march);
 }
 
 template <class Volume>

@@ -6,6 +6,7 @@
 #pragma once
 
 #include "render/cell_steps.h"
+#include <nyqvol/render/chunked_grid.h>
 #include "render/cell_walk.h"
 #include "render/fast_tables.h"
 #include "render/march.h"
@@ -192,10 +193,11 @@ class UniformCursor {
 /// a sample in an empty cell has alpha = 0 and colour 0 in the tables, which composite to exactly
 /// nothing, so skipping leaves the image bit for bit unchanged.
 struct FastUniformMarch {
-  const DenseGrid* grid;
+  const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
   double step;
-  const ShadeSetup* shade = nullptr;  ///< gradient shading, or none
+  const ShadeSetup* shade = nullptr;     ///< gradient shading, or none
+  const ChunkedGrid* chunks = nullptr;  ///< where grid is null (scalar only: no packets)
 
   /// Samples interior segments [a, b) of the lattice into comp and r; false once the ray is
   /// opaque. Shade: scale each sample's colour by the shading at its point (fast_march.cpp).
@@ -234,10 +236,11 @@ struct FastUniformMarch {
 /// macro-cell; the paper's from the largest gradient magnitude over the voxels a trilinear sample
 /// inside the cell reads), each sampled at its midpoint through FastTables.
 struct FastAdaptiveMarch {
-  const DenseGrid* grid;
+  const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
   CellSteps steps;
-  const ShadeSetup* shade = nullptr;  ///< gradient shading, or none
+  const ShadeSetup* shade = nullptr;     ///< gradient shading, or none
+  const ChunkedGrid* chunks = nullptr;  ///< where grid is null
 
   /// The float integrator over the segments (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;

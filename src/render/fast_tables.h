@@ -115,6 +115,7 @@ class FastVolume {
     return trilinear(mValues + base, mNext[0], mNext[1], mNext[2], w);
   }
 
+  glm::ivec3 lo() const { return glm::ivec3(mLo); }
   const T* values() const { return mValues; }
   const std::size_t* strides() const { return mStride; }
   const std::size_t* next() const { return mNext; }

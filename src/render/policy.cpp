@@ -130,9 +130,25 @@ bool needsMaxFilter(const RenderOptions& options) {
 /// kMaxDenseBytes the render falls back to the tree and leaves skipping out (the tree allocates
 /// nothing per voxel); the paper's max filter stops at kMaxDenseVoxels.
 void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
-  if (!needs.fitsDense) return;
   const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
   const auto* preintegrated = std::get_if<PreintegratedStep>(&options.step);
+  if (!needs.fitsDense) {
+    // The fast path over the chunked copy: uniform, global and the paper's adaptive bound (v_f,
+    // which kraus and the composite bound need, is measured on the dense copy).
+    const auto* a = std::get_if<AdaptiveStep>(&options.step);
+    const bool bounded = adaptive || std::holds_alternative<GlobalNyquistStep>(options.step);
+    needs.chunked = needs.fitsChunked && options.sampler == SamplerKind::Dense &&
+                    options.integrator == Integrator::Fast &&
+                    (std::holds_alternative<UniformStep>(options.step) ||
+                     std::holds_alternative<GlobalNyquistStep>(options.step) ||
+                     (a && a->bound == AdaptiveBound::Paper));
+    needs.fast = needs.chunked;
+    needs.skip = needs.chunked && options.skipEmpty;
+    if (needs.chunked || (bounded && needs.fitsChunked)) needs.derived.push_back({Need::Chunked});
+    if (needs.skip) needs.derived.push_back({Need::MacroCells});
+    if (bounded && needs.fitsChunked) needs.derived.push_back({Need::GradientCells});
+    return;
+  }
   if (needsMaxFilter(options) && !needs.fitsAnalysis) return;  // refused by requireDenseAnalysis()
   needs.dense = options.sampler == SamplerKind::Dense;
   needs.skip = options.skipEmpty;
@@ -169,6 +185,7 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
   PolicyNeeds needs;
   needs.fitsDense = caster.denseBytes() <= kMaxDenseBytes;
   needs.fitsAnalysis = needs.fitsDense && domainVoxels(caster.volume()) <= kMaxDenseVoxels;
+  needs.fitsChunked = chunkable(caster.volume());
   if (caster.transferFunction2D())
     addNeeds2D(options, needs);
   else
@@ -192,6 +209,8 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
     case Need::ShadingRates: return voxels / 512.0 * sizeof(glm::vec2);
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
     case Need::Dense: return voxels * double(voxelBytes(denseStorage));
+    case Need::Chunked:
+      return chunkedBytesEstimate(*volume.data().grid, volume.indexMin(), volume.dims(), denseStorage);
     case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
     default: return denseCopy;  // dense float copies of derived grids
   }
@@ -209,12 +228,15 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
                                 std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
                                 "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
   const bool kraus = std::holds_alternative<KrausStep>(options.step);
-  if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense)
+  if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense && !needs.chunked)
     throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() +
                                 "': its domain's dense copy of " + std::to_string(caster.denseBytes()) + " bytes (" +
                                 std::string(toString(caster.denseStorage())) + ") exceeds the " +
-                                std::to_string(kMaxDenseBytes) + (kraus ? " v_f is measured on" : " its per-cell bounds are built from") +
-                                "; use uniform or global sampling");
+                                std::to_string(kMaxDenseBytes) +
+                                (kraus ? " v_f is measured on; use uniform, global or adaptive sampling (paper bound, "
+                                         "fast integrator)"
+                                       : " its per-cell bounds are built from on this path; use the paper's bound on "
+                                         "the fast integrator (the chunked copy), or uniform or global sampling"));
   if (needsMaxFilter(options))
     throw std::invalid_argument("adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
                                 "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
@@ -393,13 +415,14 @@ bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, Resolved
     const double step = u->step;
     if (step < kFastMinStepVoxels) return false;
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), step);
-    out.march = FastUniformMarch{grid, out.tables.get(), step};
+    out.march = FastUniformMarch{grid, out.tables.get(), step, nullptr, out.chunked.get()};
   } else {
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), 0.0);
   }
   if (needs.skip) resolveSkipping(caster, out);
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) {
     a->grid = grid;
+    a->chunks = out.chunked.get();
     a->tables = out.tables.get();
   }
   return true;
@@ -517,12 +540,14 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   }
   resolveMarch1D(caster, options, needs, term, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
+  if (needs.chunked) out.chunked = caster.chunkedVolume();
   const bool fast = needs.fast && resolveFastPath(caster, needs, out);
   if (!fast && needs.skip) resolveSkipping(caster, out);
   attachCellFlags(out);
   countCells(out, stats);
-  stats.sampler = needs.dense ? "dense" : "openvdb";
+  stats.sampler = needs.dense ? "dense" : needs.chunked && fast ? "chunked" : "openvdb";
   if (out.dense) stats.denseStorage = toString(out.dense->storage);
+  if (out.chunked && fast) stats.denseStorage = toString(out.chunked->storage);
   stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;
   return out;

@@ -41,7 +41,9 @@ double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options);
 struct PolicyNeeds {
   bool fitsDense = true;     ///< the domain's dense copy is within kMaxDenseBytes
   bool fitsAnalysis = true;  ///< and the domain within kMaxDenseVoxels (float-per-voxel analyses)
+  bool fitsChunked = true;   ///< the domain is within kMaxChunkedCells (chunkable())
   bool dense = false;     ///< the dense sampler (else the OpenVDB tree)
+  bool chunked = false;   ///< the fast path over the chunked copy (the dense copy would not fit)
   bool skip = false;      ///< empty-space skipping over macro-cells
   bool fast = false;      ///< the float integrator (Integrator::Fast where it applies)
   std::vector<Need> derived;  ///< in the order the estimate sums them
@@ -81,6 +83,7 @@ struct ResolvedPolicy {
   std::shared_ptr<const DerivedGrid> filtered;     ///< keeps AdaptiveMarch's grid alive
   std::shared_ptr<const DenseGrid> denseFiltered;  ///< keeps DenseAdaptiveMarch's grid alive
   std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
+  std::shared_ptr<const ChunkedGrid> chunked;      ///< the chunked volume (fast path beyond the dense limit)
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
   std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions

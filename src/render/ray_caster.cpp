@@ -326,9 +326,11 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.setupSeconds = secondsSince(setupStart);
 
   const auto renderStart = Clock::now();
-  // Ray packets serve the fast uniform march without shading; everything else is scalar.
+  // Ray packets serve the fast uniform march over the dense copy without shading; everything
+  // else is scalar (the chunked copy's lookup per sample is not in the packet kernels).
   const packet::Kernel* kernel = packetKernel(options.simd);
-  if (!std::holds_alternative<FastUniformMarch>(policy.march) || policy.shade) kernel = nullptr;
+  const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
+  if (!uniform || !uniform->grid || policy.shade) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats =
       renderTiles(*this, policy, camera, options, arena, result.image, kernel);

@@ -1,3 +1,4 @@
+#include <nyqvol/render/chunked_grid.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/theory/transfer_function_2d.h>
@@ -344,9 +345,29 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
   const RayCaster caster(v, constantTf({1, 1, 1}, 0.1));
   const Camera camera = Camera::orthographic({0.0, 0.0, -10.0}, {0.0, 0.0, 0.0}, {0, 1, 0}, 2.0);
   RenderOptions o = uniform(0.5);
-  const auto r = caster.render(camera, 2, 2, o);  // rays of ~3000 voxels through the tree
-  CHECK(r.stats.sampler == "openvdb");
-  CHECK_FALSE(r.stats.skipping);
+  // The fast path reads the chunked copy: two chunks around the two voxels, the background
+  // between them (tau 0.1 here: sampled, not skipped) read without touching a voxel, until the
+  // rays turn opaque.
+  const auto r = caster.render(camera, 2, 2, o);
+  CHECK(r.stats.sampler == "chunked");
+  CHECK(r.stats.samples > 0);
+  const auto chunked = caster.chunkedVolume();
+  CHECK(chunked->chunks.size() == 2);
+  std::size_t voxelBytes = 0;
+  for (const DenseGrid& c : chunked->chunks) voxelBytes += c.memoryBytes();
+  CHECK(voxelBytes < 100000);
+  // The reference integrator walks the tree, every sample of ~3000 voxels per ray.
+  o.integrator = Integrator::Reference;
+  const auto tree = caster.render(camera, 2, 2, o);
+  CHECK(tree.stats.sampler == "openvdb");
+  CHECK_FALSE(tree.stats.skipping);
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 2; ++x)
+      for (int c = 0; c < 4; ++c) CHECK(r.image.at(x, y)[c] == Approx(tree.image.at(x, y)[c]).epsilon(1e-4));
+  // The paper's adaptive bound runs on the chunked copy; the composite bound needs v_f: refused.
+  o.integrator = Integrator::Fast;
+  o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
+  CHECK(caster.render(camera, 2, 2, o).stats.sampler == "chunked");
   o.step = AdaptiveStep{};
   CHECK_THROWS_AS(caster.render(camera, 2, 2, o), std::invalid_argument);
 }

@@ -24,6 +24,7 @@
 
 namespace nyqvol {
 
+struct ChunkedGrid;
 struct DenseGrid;
 class MacroCells;
 class PreintegrationTable;
@@ -141,8 +142,11 @@ inline constexpr double kFastMinStepVoxels = 1.0 / 64.0;
 
 /// Largest dense copy of a domain the renderer makes (1 GiB): 2^28 voxels of a float volume, 2^29
 /// of a 16-bit one, 2^30 (1024^3) of an 8-bit one, each held in its native storage
-/// (VoxelStorage). Beyond it a render uses the OpenVDB tree without skipping, and adaptive and
-/// kraus sampling are refused with a clear error.
+/// (VoxelStorage). Beyond it the fast integrator reads a chunked copy instead (dense chunks over
+/// the macro-cells that hold anything but the background, none larger than this): uniform,
+/// global and adaptive sampling (the paper's bound) with skipping; the reference integrator uses
+/// the OpenVDB tree without skipping, and kraus sampling and the composite bound (v_f is
+/// measured on the dense copy) are refused with a clear error.
 inline constexpr std::uint64_t kMaxDenseBytes = std::uint64_t(1) << 30;
 
 /// Largest domain (voxels) the analyses that hold a float per voxel are built for (1 GiB of
@@ -347,6 +351,9 @@ class RayCaster {
   /// scanned once; and the bytes that copy takes.
   VoxelStorage denseStorage() const;
   std::uint64_t denseBytes() const;
+  /// The chunked copy of the domain the fast integrator reads where the dense copy would exceed
+  /// kMaxDenseBytes (built on first use and kept).
+  std::shared_ptr<const ChunkedGrid> chunkedVolume() const;
   std::shared_ptr<const MacroCells> macroCells() const;
   /// Per macro-cell, the range of |grad f| over the voxels a trilinear sample inside the cell reads
   /// (the fast adaptive march's per-cell bound): gradientCellRanges() of the dense copy, or the

@@ -1,0 +1,242 @@
+#include <nyqvol/render/chunked_grid.h>
+
+#include <openvdb/tree/LeafManager.h>
+
+#include <tbb/parallel_for.h>
+
+#include <stdexcept>
+#include <string>
+
+namespace nyqvol {
+
+namespace {
+
+constexpr int kB = MacroCells::kCellVoxels;
+/// A chunk stops splitting at this many cells along its longest axis.
+constexpr int kMinSplitCells = 8;
+
+/// Inclusive voxel ranges [a, b] (domain-relative) -> the cells whose gradient footprint
+/// [c kB - 2, (c + 1) kB + 2] meets it, clamped to [0, cells).
+void footprintCells(int a, int b, int cells, int& c0, int& c1) {
+  const auto floorDiv = [](int x, int d) { return x >= 0 ? x / d : -((-x + d - 1) / d); };
+  c0 = std::max(0, -floorDiv(-(a - kB - 2), kB));  // ceil((a - 10) / 8)
+  c1 = std::min(cells - 1, floorDiv(b + 2, kB));
+}
+
+/// Touched cells (chunked_grid.h) of the domain box, one byte per cell.
+std::vector<std::uint8_t> touchedCells(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
+                                       glm::ivec3 cells) {
+  using Tree = openvdb::FloatGrid::TreeType;
+  const float bg = grid.background();
+  std::vector<std::uint8_t> touched(std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z), 0);
+  const auto mark = [&](const openvdb::CoordBBox& box) {
+    int c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) {
+      const int va = std::max(box.min()[a] - lo[a], 0), vb = std::min(box.max()[a] - lo[a], dims[a] - 1);
+      if (va > vb) return;
+      footprintCells(va, vb, cells[a], c0[a], c1[a]);
+    }
+    for (int z = c0[2]; z <= c1[2]; ++z)
+      for (int y = c0[1]; y <= c1[1]; ++y) {
+        std::uint8_t* row = touched.data() + (std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x);
+        std::fill(row + c0[0], row + c1[0] + 1, std::uint8_t(1));
+      }
+  };
+  // Tiles above the leaves that differ from the background.
+  auto it = grid.tree().cbeginValueAll();
+  it.setMaxDepth(Tree::ValueAllCIter::LEAF_DEPTH - 1);
+  for (; it; ++it) {
+    if (*it == bg) continue;
+    openvdb::CoordBBox box;
+    it.getBoundingBox(box);
+    mark(box);
+  }
+  // Leaves holding any voxel (active or not) other than the background.
+  openvdb::tree::LeafManager<const Tree> leaves(grid.tree());
+  std::vector<std::uint8_t> differs(leaves.leafCount(), 0);
+  tbb::parallel_for(std::size_t(0), leaves.leafCount(), [&](std::size_t n) {
+    const float* v = leaves.leaf(n).buffer().data();
+    bool any = false;
+    for (int i = 0; i < int(Tree::LeafNodeType::SIZE); ++i) any |= v[i] != bg;
+    differs[n] = any;
+  });
+  for (std::size_t n = 0; n < leaves.leafCount(); ++n)
+    if (differs[n]) mark(leaves.leaf(n).getNodeBoundingBox());
+  return touched;
+}
+
+/// Counts of touched cells over boxes in O(1): a summed-volume table.
+class CellCounts {
+ public:
+  CellCounts(const std::vector<std::uint8_t>& touched, glm::ivec3 cells)
+      : mX(std::size_t(cells.x) + 1), mY(std::size_t(cells.y) + 1), mSum(mX * mY * (std::size_t(cells.z) + 1), 0) {
+    for (int z = 0; z < cells.z; ++z)
+      for (int y = 0; y < cells.y; ++y) {
+        std::uint32_t row = 0;
+        for (int x = 0; x < cells.x; ++x) {
+          row += touched[(std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x) + std::size_t(x)];
+          at(x + 1, y + 1, z + 1) = row + at(x + 1, y, z + 1) + at(x + 1, y + 1, z) - at(x + 1, y, z);
+        }
+      }
+  }
+  /// Touched cells in [lo, hi).
+  std::uint64_t count(glm::ivec3 lo, glm::ivec3 hi) const {
+    if (lo.x >= hi.x || lo.y >= hi.y || lo.z >= hi.z) return 0;
+    const auto s = [&](int x, int y, int z) { return std::int64_t(get(x, y, z)); };
+    return std::uint64_t(s(hi.x, hi.y, hi.z) - s(lo.x, hi.y, hi.z) - s(hi.x, lo.y, hi.z) - s(hi.x, hi.y, lo.z) +
+                         s(lo.x, lo.y, hi.z) + s(lo.x, hi.y, lo.z) + s(hi.x, lo.y, lo.z) - s(lo.x, lo.y, lo.z));
+  }
+
+ private:
+  std::uint32_t& at(int x, int y, int z) { return mSum[(std::size_t(z) * mY + std::size_t(y)) * mX + std::size_t(x)]; }
+  std::uint32_t get(int x, int y, int z) const { return mSum[(std::size_t(z) * mY + std::size_t(y)) * mX + std::size_t(x)]; }
+  std::size_t mX, mY;
+  std::vector<std::uint32_t> mSum;
+};
+
+/// The voxel box (domain-relative, inclusive) of a chunk whose core is cells [lo, hi): one cell
+/// more on every side, inside the domain.
+void chunkVoxels(glm::ivec3 lo, glm::ivec3 hi, glm::ivec3 dims, glm::ivec3& v0, glm::ivec3& v1) {
+  for (int a = 0; a < 3; ++a) {
+    v0[a] = std::max(0, kB * (lo[a] - 1));
+    v1[a] = int(std::min<std::int64_t>(dims[a] - 1, std::int64_t(kB) * (hi[a] + 1)));
+  }
+}
+
+/// The chunk's first cell in the domain's cells: its own cell 0.
+glm::ivec3 chunkCellOffset(glm::ivec3 coreLo) { return glm::max(coreLo - 1, glm::ivec3(0)); }
+
+/// Copies the core cells' entries of a chunk's own per-cell vector into the domain's.
+void copyCore(const ChunkedGrid& g, std::size_t c, const std::vector<glm::vec2>& local, glm::vec2* global) {
+  const glm::ivec3 off = chunkCellOffset(g.coreLo[c]);
+  const glm::ivec3 n = MacroCells::cellsFor(g.chunks[c].dims);
+  for (int z = g.coreLo[c].z; z < g.coreHi[c].z; ++z)
+    for (int y = g.coreLo[c].y; y < g.coreHi[c].y; ++y)
+      for (int x = g.coreLo[c].x; x < g.coreHi[c].x; ++x)
+        global[g.cellIndex(x, y, z)] =
+            local[(std::size_t(z - off.z) * std::size_t(n.y) + std::size_t(y - off.y)) * std::size_t(n.x) +
+                  std::size_t(x - off.x)];
+}
+
+}  // namespace
+
+std::size_t ChunkedGrid::memoryBytes() const {
+  std::size_t bytes = owner.size() * sizeof(std::uint32_t);
+  for (const DenseGrid& c : chunks) bytes += c.memoryBytes();
+  return bytes;
+}
+
+bool chunkable(const Volume& volume) {
+  const glm::ivec3 c = MacroCells::cellsFor(volume.dims());
+  return std::uint64_t(c.x) * std::uint64_t(c.y) * std::uint64_t(c.z) <= kMaxChunkedCells;
+}
+
+double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage) {
+  (void)lo;
+  const glm::ivec3 cells = MacroCells::cellsFor(dims);
+  const double cellCount = double(cells.x) * double(cells.y) * double(cells.z);
+  const double leafBytes = double(grid.tree().leafCount()) * 512.0 * double(voxelBytes(storage));
+  // The touched flags, the summed-volume table and the owner table while building.
+  return 2.0 * leafBytes + cellCount * 9.0;
+}
+
+ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage,
+                        std::uint64_t maxChunkBytes) {
+  ChunkedGrid out;
+  out.lo = lo;
+  out.dims = dims;
+  out.cells = MacroCells::cellsFor(dims);
+  out.storage = storage;
+  out.background = grid.background();
+  const glm::ivec3 cells = out.cells;
+  const std::uint64_t cellCount = std::uint64_t(cells.x) * std::uint64_t(cells.y) * std::uint64_t(cells.z);
+  if (cellCount > kMaxChunkedCells)
+    throw std::invalid_argument("a domain of " + std::to_string(cellCount) + " macro-cells is too large for the "
+                                "chunked copy (limit " + std::to_string(kMaxChunkedCells) + ")");
+  const std::vector<std::uint8_t> touched = touchedCells(grid, lo, dims, cells);
+  const CellCounts counts(touched, cells);
+  out.owner.assign(std::size_t(cellCount), 0);
+
+  // The k-d split, depth first, left before right: a deterministic list of cores.
+  struct Box {
+    glm::ivec3 lo, hi;
+  };
+  std::vector<Box> stack{{glm::ivec3(0), cells}};
+  const std::uint64_t bytesPerVoxel = voxelBytes(storage);
+  while (!stack.empty()) {
+    Box b = stack.back();
+    stack.pop_back();
+    if (counts.count(b.lo, b.hi) == 0) continue;
+    for (int a = 0; a < 3; ++a) {  // shrink to the touched cells' bounding box
+      const auto slab = [&](int i) {
+        glm::ivec3 l = b.lo, h = b.hi;
+        l[a] = i;
+        h[a] = i + 1;
+        return counts.count(l, h);
+      };
+      while (slab(b.lo[a]) == 0) ++b.lo[a];
+      while (slab(b.hi[a] - 1) == 0) --b.hi[a];
+    }
+    const glm::ivec3 ext = b.hi - b.lo;
+    const std::uint64_t volume = std::uint64_t(ext.x) * std::uint64_t(ext.y) * std::uint64_t(ext.z);
+    glm::ivec3 v0, v1;
+    chunkVoxels(b.lo, b.hi, dims, v0, v1);
+    const glm::ivec3 vd = v1 - v0 + 1;
+    const std::uint64_t bytes = std::uint64_t(vd.x) * std::uint64_t(vd.y) * std::uint64_t(vd.z) * bytesPerVoxel;
+    const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+    const bool dense = 2 * counts.count(b.lo, b.hi) >= volume || ext[axis] <= kMinSplitCells;
+    if ((dense && bytes <= maxChunkBytes) || ext[axis] == 1) {
+      out.coreLo.push_back(b.lo);
+      out.coreHi.push_back(b.hi);
+      continue;
+    }
+    Box left = b, right = b;
+    left.hi[axis] = right.lo[axis] = b.lo[axis] + ext[axis] / 2;
+    stack.push_back(right);
+    stack.push_back(left);  // popped first
+  }
+
+  out.chunks.resize(out.coreLo.size());
+  tbb::parallel_for(std::size_t(0), out.chunks.size(), [&](std::size_t c) {
+    glm::ivec3 v0, v1;
+    chunkVoxels(out.coreLo[c], out.coreHi[c], dims, v0, v1);
+    out.chunks[c] = denseCopy(grid, lo + v0, v1 - v0 + 1, storage);
+    for (int z = out.coreLo[c].z; z < out.coreHi[c].z; ++z)
+      for (int y = out.coreLo[c].y; y < out.coreHi[c].y; ++y)
+        for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x) out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
+  });
+  out.parts.resize(out.chunks.size() + 1);
+  for (std::size_t c = 0; c < out.chunks.size(); ++c) {
+    const DenseGrid& g = out.chunks[c];
+    ChunkedGrid::Part& p = out.parts[c + 1];
+    p.values = g.visit([](const auto* v) { return static_cast<const void*>(v); });
+    const std::size_t stride[3] = {1, std::size_t(g.dims.x), std::size_t(g.dims.x) * std::size_t(g.dims.y)};
+    for (int a = 0; a < 3; ++a) {
+      p.lo[a] = g.lo[a] - lo[a];
+      p.stride[a] = stride[a];
+      p.next[a] = g.dims[a] > 1 ? stride[a] : 0;
+    }
+  }
+  for (std::size_t i = 0; i < touched.size(); ++i) out.touchedCells += touched[i];
+  return out;
+}
+
+MacroCells chunkedMacroCells(const ChunkedGrid& g) {
+  // The background as the storage holds it (exactly: nativeStorage() vouched for it).
+  const float b = g.background;
+  std::vector<glm::vec2> ranges(g.owner.size(), glm::vec2(b, b));
+  tbb::parallel_for(std::size_t(0), g.chunks.size(), [&](std::size_t c) {
+    const MacroCells own(g.chunks[c]);
+    copyCore(g, c, own.ranges(), ranges.data());
+  });
+  return MacroCells(g.lo, g.dims, std::move(ranges));
+}
+
+std::vector<glm::vec2> chunkedGradientRanges(const ChunkedGrid& g) {
+  std::vector<glm::vec2> ranges(g.owner.size(), glm::vec2(0.0f));
+  tbb::parallel_for(std::size_t(0), g.chunks.size(),
+                    [&](std::size_t c) { copyCore(g, c, gradientCellRanges(g.chunks[c]), ranges.data()); });
+  return ranges;
+}
+
+}  // namespace nyqvol
