@@ -77,6 +77,7 @@ nyqvol_add_test(native_storage_test SOURCE render/native_storage_test.cpp)
 nyqvol_add_test(packet_test SOURCE render/packet_test.cpp)
 nyqvol_add_test(evaluation_test SOURCE evaluation/evaluation_test.cpp)
 nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp)
+target_include_directories(ray_caster_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked copy's internals
 nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp)
 # It tests the render part's internal headers (cell walk, lattice, tables) against brute force.
 target_include_directories(fast_march_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
@@ -96,6 +97,8 @@ target_sources(stress_test PRIVATE ${PROJECT_SOURCE_DIR}/apps/nyqvol/signals.cpp
 add_dependencies(stress_test nyqvol_cli)
 nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
 nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
+# It times the render part's internal marches (the chunked copy against the dense one).
+target_include_directories(speed_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
 add_dependencies(cli_test nyqvol_cli)
 nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
 add_dependencies(cli_dicom_test nyqvol_cli)

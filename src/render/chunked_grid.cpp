@@ -1,4 +1,4 @@
-#include <nyqvol/render/chunked_grid.h>
+#include "render/chunked_grid.h"
 
 #include <openvdb/tree/LeafManager.h>
 

@@ -3,7 +3,7 @@
 /// the one getter helper every cached value is built through; internal to the render part.
 #pragma once
 
-#include <nyqvol/render/chunked_grid.h>
+#include "render/chunked_grid.h"
 
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>

@@ -6,7 +6,7 @@
 #pragma once
 
 #include "render/cell_steps.h"
-#include <nyqvol/render/chunked_grid.h>
+#include "render/chunked_grid.h"
 #include "render/cell_walk.h"
 #include "render/fast_tables.h"
 #include "render/march.h"

@@ -13,6 +13,7 @@
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/theory/nyquist.h>
+#include "render/chunked_grid.h"
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -21,6 +22,9 @@
 
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>
+
+#include "render/fast_march.h"
+#include "render/policy.h"
 
 #include "support/bench_scene.h"
 #include "support/images.h"
@@ -32,6 +36,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <limits>
@@ -1079,4 +1084,157 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
   }
   std::fflush(stdout);
   CHECK(caster.denseStorage() == VoxelStorage::UInt8);
+}
+
+namespace {
+
+/// `copies` copies of a synthetic CT of n^3 as floats (each value + 1/4, so the storage is float),
+/// `gap` voxels apart along the diagonal, in one sparse grid.
+Volume sparseCopies(int n, int copies, int gap) {
+  const Volume ct = syntheticCt(n);
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  auto out = grid->getAccessor();
+  auto in = ct.data().grid->getConstAccessor();
+  for (int c = 0; c < copies; ++c)
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          const float v = in.getValue(openvdb::Coord(i, j, k));
+          if (v != 0.0f) out.setValue(openvdb::Coord(i + c * gap, j + c * gap, k + c * gap), v + 0.25f);
+        }
+  return volumeFromGrid(grid, "sparse_ct_" + std::to_string(copies) + "x" + std::to_string(n));
+}
+
+}  // namespace
+
+TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample cost against the dense copy and the tree",
+          "[bench]") {
+  // Issue 14, item 4: no box limit on the fast path, skipping and adaptive sampling. Part 1: the
+  // same rays through the scalar uniform loop over the dense copy and over chunked copies of one
+  // volume that fits both (images bit for bit equal); part 2: a sparse volume whose dense float
+  // copy would exceed kMaxDenseBytes, on the fast path over its chunked copy against the reference
+  // integrator on the OpenVDB tree (what such a volume rendered with before).
+  const Scene scene = smallConfig() ? hipipScene() : toothScene();
+  const int size = smallConfig() ? kSmallImage : kFullImage;
+  const Volume volume = scene.volume();
+  const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
+  const Camera camera = cameraFor(volume, scene);
+  RenderOptions o;
+  o.step = UniformStep{kBenchStep};
+  o.skipEmpty = false;
+  o.threads = 1;
+  RenderStats stats;
+  const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+  const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
+  REQUIRE(dense);
+  REQUIRE(dense->grid);
+  std::vector<IndexRay> rays;
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x)
+      if (auto ray = toIndexRay(volume, camera.ray(x + 0.5, y + 0.5, size, size))) rays.push_back(*ray);
+  const auto march = [&](const FastUniformMarch& m, std::vector<glm::vec4>& out) {
+    std::uint64_t samples = 0;
+    double best = std::numeric_limits<double>::infinity();
+    for (int run = 0; run < timingRuns(); ++run) {
+      out.clear();
+      samples = 0;
+      const auto start = Clock::now();
+      for (const IndexRay& ray : rays) {
+        RayResult r;
+        FastCompositor comp;
+        m.run(ray, float(kDefaultEarlyExit), nullptr, comp, r);
+        out.push_back(comp.rgba());
+        samples += r.samples;
+      }
+      best = std::min(best, secondsSince(start));
+    }
+    return std::make_pair(samples, best);
+  };
+  std::printf("\n== the chunked copy: %s %dx%d, uniform step %.2g, no skipping, scalar loop, 1 thread ==\n",
+              scene.name.c_str(), size, size, kBenchStep);
+  std::printf("%-34s %8s %12s %9s %9s %8s\n", "copy", "chunks", "samples", "seconds", "M/s", "vs dense");
+  std::vector<glm::vec4> want, got;
+  const auto [denseSamples, denseSeconds] = march(*dense, want);
+  std::printf("%-34s %8d %12llu %9.3f %9.1f %8s\n", "dense (the box)", 1, (unsigned long long)denseSamples,
+              denseSeconds, double(denseSamples) / denseSeconds / kMega, "1.00x");
+  for (const std::uint64_t limit : {kMaxDenseBytes, std::uint64_t(64) << 10}) {
+    const ChunkedGrid chunked =
+        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.denseStorage(), limit);
+    FastUniformMarch m = *dense;
+    m.grid = nullptr;
+    m.chunks = &chunked;
+    const auto [samples, seconds] = march(m, got);
+    const std::string name = limit == kMaxDenseBytes ? "chunked, 1 GiB chunks" : "chunked, 64 KiB chunks";
+    std::printf("%-34s %8zu %12llu %9.3f %9.1f %7.2fx\n", name.c_str(), chunked.chunks.size(),
+                (unsigned long long)samples, seconds, double(samples) / seconds / kMega, seconds / denseSeconds);
+    CHECK(samples == denseSamples);
+    CHECK(std::memcmp(got.data(), want.data(), want.size() * sizeof(glm::vec4)) == 0);
+  }
+
+  // Part 2.
+  const int n = smallConfig() ? 48 : 160, gap = smallConfig() ? 660 : 700;
+  const Volume sparse = sparseCopies(n, 2, gap);
+  const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0},
+                             {60.0, {0.9f, 0.6f, 0.5f}, 0.0},
+                             {95.0, {0.9f, 0.6f, 0.5f}, 0.004},
+                             {160.0, {1.0f, 1.0f, 0.9f}, 0.0},
+                             {200.0, {1.0f, 1.0f, 0.9f}, 0.3},
+                             {255.0, {1.0f, 1.0f, 1.0f}, 0.6}},
+                            {0.0, 255.0}, "synthetic ct");
+  const RayCaster far(sparse, tf);
+  REQUIRE(far.denseBytes() > kMaxDenseBytes);
+  const int farSize = smallConfig() ? 48 : 256;
+  const Camera farCamera = Camera::orbit(sparse, 30.0, 20.0, 1.0);
+  std::printf("\n== past the dense limit: two %d^3 CT copies %d voxels apart as floats (box %dx%dx%d, dense copy "
+              "%.2f GiB), %dx%d, 2 threads ==\n",
+              n, gap, sparse.dims().x, sparse.dims().y, sparse.dims().z, double(far.denseBytes()) / (kMiB * 1024.0),
+              farSize, farSize);
+  const auto setupStart = Clock::now();
+  const auto chunks = far.chunkedVolume();
+  const double chunkSeconds = secondsSince(setupStart);
+  std::printf("chunked copy: %zu chunks, %.1f MiB (%.4fx the dense copy), built in %.2f s\n", chunks->chunks.size(),
+              double(chunks->memoryBytes()) / kMiB, double(chunks->memoryBytes()) / double(far.denseBytes()),
+              chunkSeconds);
+  std::printf("%-36s %-9s %12s %12s %9s %9s %9s\n", "policy", "sampler", "samples", "skipped", "seconds", "M/s", "dB vs ref");
+  RenderOptions fo;
+  fo.threads = 2;
+  fo.step = UniformStep{1.0};
+  fo.integrator = Integrator::Reference;
+  const auto reference = far.render(farCamera, farSize, farSize, fo);
+  const auto row = [&](const std::string& name, const RayCaster::Result& r) {
+    std::printf("%-36s %-9s %12llu %12llu %9.3f %9.1f %9.1f\n", name.c_str(), r.stats.sampler.c_str(),
+                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesSkipped, r.stats.renderSeconds,
+                double(r.stats.samples) / r.stats.renderSeconds / kMega, paperSnr(reference.image, r.image));
+  };
+  row("uniform 1, reference (tree)", reference);
+  fo.integrator = Integrator::Fast;
+  const auto fast = far.render(farCamera, farSize, farSize, fo);
+  row("uniform 1, fast (chunked, skipping)", fast);
+  CHECK(fast.stats.sampler == "chunked");
+  std::printf("fast over the chunked copy: %.1fx the tree's speed in wall time\n",
+              reference.stats.renderSeconds / fast.stats.renderSeconds);
+  {
+    // The fast path's own error on this data and transfer function, where the dense copy fits:
+    // one copy alone, fast against reference, both dense.
+    const Volume one = sparseCopies(n, 1, 0);
+    const RayCaster single(one, tf);
+    const Camera oneCamera = Camera::orbit(one, 30.0, 20.0, 1.0);
+    RenderOptions so = fo;
+    const auto f = single.render(oneCamera, farSize, farSize, so);
+    so.integrator = Integrator::Reference;
+    const auto ref = single.render(oneCamera, farSize, farSize, so);
+    const double oneSnr = paperSnr(ref.image, f.image), farSnr = paperSnr(reference.image, fast.image);
+    std::printf("fast vs reference: %.1f dB over the chunked copy; one copy alone (%s copy): %.1f dB\n", farSnr,
+                f.stats.sampler.c_str(), oneSnr);
+    CHECK(f.stats.sampler == "dense");
+    CHECK(farSnr >= 45.0);  // the float path's error on this function, not the copy's (bit for bit: chunked_grid_test)
+  }
+  for (const StepPolicy& policy : std::vector<StepPolicy>{GlobalNyquistStep{1.0},
+                                                          AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+    fo.step = policy;
+    const auto r = far.render(farCamera, farSize, farSize, fo);
+    row(stepPolicyName(policy) + ", fast (chunked, skipping)", r);
+    CHECK(r.stats.sampler == "chunked");
+  }
+  std::fflush(stdout);
 }

@@ -4,7 +4,7 @@
 /// macro-cells that hold anything but the background, found by a k-d split of those cells, plus
 /// a per-cell table naming each cell's chunk. Every derived per-cell structure (value ranges,
 /// gradient maxima) and every sample is the dense copy's, bit for bit, without allocating the
-/// box. RayCaster builds it (chunkedVolume()) where the dense copy would not fit.
+/// box; internal to the render part (RayCaster::chunkedVolume() builds it).
 #pragma once
 
 #include <nyqvol/data/sampler.h>
