@@ -1020,6 +1020,17 @@ Volume syntheticCt(int n) {
   return makeDenseVolume({n, n, n}, values, "synthetic_ct_" + std::to_string(n));
 }
 
+/// The synthetic CT's transfer function: soft tissue faint, the shells opaque.
+TransferFunction syntheticCtTransferFunction() {
+  return TransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0},
+                           {60.0, {0.9f, 0.6f, 0.5f}, 0.0},
+                           {95.0, {0.9f, 0.6f, 0.5f}, 0.004},
+                           {160.0, {1.0f, 1.0f, 0.9f}, 0.0},
+                           {200.0, {1.0f, 1.0f, 0.9f}, 0.3},
+                           {255.0, {1.0f, 1.0f, 1.0f}, 0.6}},
+                          {0.0, 255.0}, "synthetic ct");
+}
+
 }  // namespace
 
 TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its native-precision copy", "[bench]") {
@@ -1032,13 +1043,7 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
   const auto buildStart = Clock::now();
   const Volume volume = syntheticCt(n);
   const double buildSeconds = secondsSince(buildStart);
-  const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0},
-                             {60.0, {0.9f, 0.6f, 0.5f}, 0.0},
-                             {95.0, {0.9f, 0.6f, 0.5f}, 0.004},
-                             {160.0, {1.0f, 1.0f, 0.9f}, 0.0},
-                             {200.0, {1.0f, 1.0f, 0.9f}, 0.3},
-                             {255.0, {1.0f, 1.0f, 1.0f}, 0.6}},
-                            {0.0, 255.0}, "synthetic ct");
+  const TransferFunction tf = syntheticCtTransferFunction();
   const RayCaster caster(volume, tf);
   const double voxels = double(n) * n * n, floatCopy = voxels * sizeof(float);
   std::printf("\n== large volume: synthetic CT %d^3 uint8 (%.0f M voxels; built in %.1f s; OpenVDB grid %.2f GiB) ==\n",
@@ -1174,13 +1179,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   // Part 2.
   const int n = smallConfig() ? 48 : 160, gap = smallConfig() ? 660 : 700;
   const Volume sparse = sparseCopies(n, 2, gap);
-  const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0},
-                             {60.0, {0.9f, 0.6f, 0.5f}, 0.0},
-                             {95.0, {0.9f, 0.6f, 0.5f}, 0.004},
-                             {160.0, {1.0f, 1.0f, 0.9f}, 0.0},
-                             {200.0, {1.0f, 1.0f, 0.9f}, 0.3},
-                             {255.0, {1.0f, 1.0f, 1.0f}, 0.6}},
-                            {0.0, 255.0}, "synthetic ct");
+  const TransferFunction tf = syntheticCtTransferFunction();
   const RayCaster far(sparse, tf);
   REQUIRE(far.denseBytes() > kMaxDenseBytes);
   const int farSize = smallConfig() ? 48 : 256;
