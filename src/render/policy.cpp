@@ -228,15 +228,20 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
                                 std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
                                 "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
   const bool kraus = std::holds_alternative<KrausStep>(options.step);
-  if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense && !needs.chunked)
-    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() +
-                                "': its domain's dense copy of " + std::to_string(caster.denseBytes()) + " bytes (" +
-                                std::string(toString(caster.denseStorage())) + ") exceeds the " +
+  if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense && !needs.chunked) {
+    const auto* a = std::get_if<AdaptiveStep>(&options.step);
+    const std::string why = kraus ? "v_f is measured on the domain's dense copy"
+                            : a->bound == AdaptiveBound::Composite
+                                ? "the composite bound needs v_f, measured on the domain's dense copy"
+                                : "the paper's bound on the reference integrator reads the domain's dense copy";
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': " + why +
+                                ", whose " + std::to_string(caster.denseBytes()) + " bytes (" +
+                                std::string(toString(caster.denseStorage())) + ") exceed the " +
                                 std::to_string(kMaxDenseBytes) +
-                                (kraus ? " v_f is measured on; use uniform, global or adaptive sampling (paper bound, "
-                                         "fast integrator)"
-                                       : " its per-cell bounds are built from on this path; use the paper's bound on "
-                                         "the fast integrator (the chunked copy), or uniform or global sampling"));
+                                (needs.fitsChunked ? "-byte limit; use the paper's adaptive bound on the fast integrator "
+                                                     "(the chunked copy), or uniform or global sampling"
+                                                   : "-byte limit; use uniform or global sampling"));
+  }
   if (needsMaxFilter(options))
     throw std::invalid_argument("adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
                                 "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +

@@ -2,6 +2,9 @@
 // file or option, exit status 2, and no output file left behind.
 #include "support/cli_run.h"
 
+#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/data/volume.h>
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
@@ -169,6 +172,44 @@ TEST_CASE("nyqvol render --sampling adaptive works on every bundled data set", "
     CHECK(j["stats"]["smallest_step_voxels"].get<double>() >= 0.01);
     CHECK(j["stats"]["mean_step_voxels"].get<double>() <= 4.0);
   }
+}
+
+TEST_CASE("nyqvol render of a sparse .vdb whose dense copy would exceed 1 GiB reads its chunked copy", "[cli]") {
+  // Two small float balls 820 voxels apart: an 841^3 box, 2.2 GiB as a dense float copy.
+  const fs::path dir = scratch("chunked");
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  auto acc = grid->getAccessor();
+  for (int c = 0; c < 2; ++c)
+    for (int k = -10; k <= 10; ++k)
+      for (int j = -10; j <= 10; ++j)
+        for (int i = -10; i <= 10; ++i)
+          if (i * i + j * j + k * k <= 100) acc.setValue(openvdb::Coord(i + 820 * c, j + 820 * c, k + 820 * c), 0.75f);
+  grid->setName("density");
+  const fs::path vdb = dir / "far.vdb";
+  nyqvol::writeVdb(nyqvol::volumeFromGrid(grid, "far"), vdb);
+  const auto render = [&](const std::string& args) {
+    return runCli("render '" + vdb.string() + "' --tf wdas_cloud --size 24x24 --out '" + (dir / "far.png").string() +
+                      "' --stats '" + (dir / "far.json").string() + "' " + args,
+                  dir);
+  };
+  for (const std::string sampling : {"uniform", "global", "adaptive --adaptive-bound paper"}) {
+    fs::remove(dir / "far.json");
+    const CliRun r = render("--sampling " + sampling);
+    INFO(sampling << ": " << r.err);
+    REQUIRE(r.status == 0);
+    const auto j = nlohmann::json::parse(slurp(dir / "far.json"));
+    CHECK(j["stats"]["sampler"] == "chunked");
+    CHECK(j["stats"]["integrator"] == "fast");
+    CHECK(j["stats"]["skipping"] == true);
+  }
+  // v_f is measured on the dense copy: kraus is refused with one line naming the file, no output.
+  fs::remove(dir / "far.png");
+  fs::remove(dir / "far.json");
+  const CliRun kraus = render("--sampling kraus");
+  nyqvol::test::requireRefused(kraus, "far");
+  CHECK(kraus.err.find("dense copy") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "far.png"));
+  CHECK_FALSE(fs::exists(dir / "far.json"));
 }
 
 TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
