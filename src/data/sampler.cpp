@@ -177,6 +177,17 @@ DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 di
   return d;
 }
 
+void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage, void* out) {
+  switch (storage) {
+    case VoxelStorage::UInt8: return copyBox(grid, lo, dims, static_cast<std::uint8_t*>(out));
+    case VoxelStorage::Int8: return copyBox(grid, lo, dims, static_cast<std::int8_t*>(out));
+    case VoxelStorage::UInt16: return copyBox(grid, lo, dims, static_cast<std::uint16_t*>(out));
+    case VoxelStorage::Int16: return copyBox(grid, lo, dims, static_cast<std::int16_t*>(out));
+    case VoxelStorage::Float32: break;
+  }
+  copyBox(grid, lo, dims, static_cast<float*>(out));
+}
+
 DenseGrid denseCopy(const Volume& volume) {
   const openvdb::FloatGrid& grid = *volume.data().grid;
   return denseCopy(grid, volume.indexMin(), volume.dims(), nativeStorage(grid));

@@ -4,6 +4,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -120,11 +121,7 @@ void copyCore(const ChunkedGrid& g, std::size_t c, const std::vector<glm::vec2>&
 
 }  // namespace
 
-std::size_t ChunkedGrid::memoryBytes() const {
-  std::size_t bytes = owner.size() * sizeof(std::uint32_t);
-  for (const DenseGrid& c : chunks) bytes += c.memoryBytes();
-  return bytes;
-}
+std::size_t ChunkedGrid::memoryBytes() const { return owner.size() * sizeof(std::uint32_t) + pool.memoryBytes(); }
 
 bool chunkable(const Volume& volume) {
   const glm::ivec3 c = MacroCells::cellsFor(volume.dims());
@@ -196,20 +193,62 @@ ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec
     stack.push_back(left);  // popped first
   }
 
-  out.chunks.resize(out.coreLo.size());
-  tbb::parallel_for(std::size_t(0), out.chunks.size(), [&](std::size_t c) {
+  // The pool: the background block, then each chunk at a multiple of 16 voxels.
+  const std::size_t count = out.coreLo.size();
+  std::vector<std::size_t> offset(count);
+  std::vector<glm::ivec3> boxLo(count), boxDims(count);
+  std::size_t total = ChunkedGrid::kBackgroundVoxels;
+  for (std::size_t c = 0; c < count; ++c) {
     glm::ivec3 v0, v1;
     chunkVoxels(out.coreLo[c], out.coreHi[c], dims, v0, v1);
-    out.chunks[c] = denseCopy(grid, lo + v0, v1 - v0 + 1, storage);
+    boxLo[c] = lo + v0;
+    boxDims[c] = v1 - v0 + 1;
+    offset[c] = total;
+    total += (std::size_t(boxDims[c].x) * std::size_t(boxDims[c].y) * std::size_t(boxDims[c].z) + 15) / 16 * 16;
+  }
+  DenseGrid& pool = out.pool;
+  pool.storage = storage;
+  pool.dims = glm::ivec3(1);
+  unsigned char* base = nullptr;
+  const auto allocate = [&](auto& buffer) {
+    buffer.resize(total);
+    base = reinterpret_cast<unsigned char*>(buffer.data());
+  };
+  switch (storage) {
+    case VoxelStorage::UInt8: allocate(pool.u8); break;
+    case VoxelStorage::Int8: allocate(pool.i8); break;
+    case VoxelStorage::UInt16: allocate(pool.u16); break;
+    case VoxelStorage::Int16: allocate(pool.i16); break;
+    case VoxelStorage::Float32: allocate(pool.values); break;
+  }
+  const std::size_t bytes = voxelBytes(storage);
+  // The background block, and the padding after each chunk (zeros: read only as the unused half
+  // of a packet's voxel word).
+  const openvdb::FloatGrid::Ptr background = openvdb::FloatGrid::create(grid.background());
+  copyBoxAs(*background, glm::ivec3(0), glm::ivec3(int(ChunkedGrid::kBackgroundVoxels), 1, 1), storage, base);
+  out.chunks.resize(count);
+  tbb::parallel_for(std::size_t(0), count, [&](std::size_t c) {
+    const std::size_t voxels = std::size_t(boxDims[c].x) * std::size_t(boxDims[c].y) * std::size_t(boxDims[c].z);
+    const std::size_t end = c + 1 < count ? offset[c + 1] : total;
+    unsigned char* at = base + offset[c] * bytes;
+    copyBoxAs(grid, boxLo[c], boxDims[c], storage, at);
+    std::memset(at + voxels * bytes, 0, (end - offset[c] - voxels) * bytes);
+    DenseGrid& g = out.chunks[c];
+    g.storage = storage;
+    g.lo = boxLo[c];
+    g.dims = boxDims[c];
+    g.borrowed = at;
     for (int z = out.coreLo[c].z; z < out.coreHi[c].z; ++z)
       for (int y = out.coreLo[c].y; y < out.coreHi[c].y; ++y)
         for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x) out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
   });
-  out.parts.resize(out.chunks.size() + 1);
-  for (std::size_t c = 0; c < out.chunks.size(); ++c) {
+  out.parts.resize(count + 1);
+  out.parts[0].values = base;  // strides 0: every read gives the background
+  for (std::size_t c = 0; c < count; ++c) {
     const DenseGrid& g = out.chunks[c];
     ChunkedGrid::Part& p = out.parts[c + 1];
-    p.values = g.visit([](const auto* v) { return static_cast<const void*>(v); });
+    p.values = g.borrowed;
+    p.poolOffset = offset[c];
     const std::size_t stride[3] = {1, std::size_t(g.dims.x), std::size_t(g.dims.x) * std::size_t(g.dims.y)};
     for (int a = 0; a < 3; ++a) {
       p.lo[a] = g.lo[a] - lo[a];

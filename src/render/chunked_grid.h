@@ -35,6 +35,7 @@ struct ChunkedGrid {
     const void* values = nullptr;
     int lo[3] = {0, 0, 0};
     std::size_t stride[3] = {0, 0, 0}, next[3] = {0, 0, 0};
+    std::size_t poolOffset = 0;  ///< the chunk's first voxel in the pool (elements)
   };
 
   ChunkedGrid() = default;
@@ -47,10 +48,15 @@ struct ChunkedGrid {
   glm::ivec3 cells{1};        ///< MacroCells::cellsFor(dims)
   VoxelStorage storage = VoxelStorage::Float32;
   float background = 0.0f;
-  std::vector<DenseGrid> chunks;
+  /// Every chunk's voxels in one buffer (dims (n, 1, 1)), so the ray packets can address all of
+  /// them from one base with 32-bit indices: first kBackgroundVoxels of the background (part 0,
+  /// what a cell without a chunk reads), then each chunk's box, x fastest, at `poolOffset`.
+  DenseGrid pool;
+  static constexpr std::size_t kBackgroundVoxels = 16;
+  std::vector<DenseGrid> chunks;  ///< views (DenseGrid::borrowed) into the pool
   std::vector<glm::ivec3> coreLo, coreHi;  ///< per chunk, its core cells [coreLo, coreHi)
   std::vector<std::uint32_t> owner;        ///< per cell (x fastest): 1 + its chunk, 0 = none
-  std::vector<Part> parts;                 ///< [0] empty, [1 + c] chunk c's
+  std::vector<Part> parts;                 ///< [0] the background's (strides 0), [1 + c] chunk c's
   std::uint64_t touchedCells = 0;
 
   std::size_t cellIndex(int x, int y, int z) const {

@@ -75,11 +75,16 @@ TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bi
                          << chunked.chunks.size() << " chunks, " << chunked.touchedCells << " touched cells");
         REQUIRE(chunked.cells == MacroCells::cellsFor(dims));
         CHECK(chunked.chunks.size() >= (limit < 1000000 ? 4u : 1u));
-        for (const DenseGrid& c : chunked.chunks) CHECK(c.memoryBytes() <= limit);
-        // Sparse: the chunks hold well under the box.
         std::size_t chunkBytes = 0;
-        for (const DenseGrid& c : chunked.chunks) chunkBytes += c.memoryBytes();
+        for (const DenseGrid& c : chunked.chunks) {
+          const std::size_t bytes = std::size_t(c.dims.x) * std::size_t(c.dims.y) * std::size_t(c.dims.z) * voxelBytes(storage);
+          CHECK(bytes <= limit);
+          chunkBytes += bytes;
+        }
+        // Sparse: the chunks hold well under the box, and the pool holds the chunks.
         CHECK(chunkBytes < dense.memoryBytes());
+        CHECK(chunked.pool.memoryBytes() >= chunkBytes);
+        CHECK(chunked.pool.memoryBytes() <= chunkBytes + (chunked.chunks.size() + 1) * 16 * voxelBytes(storage));
 
         const MacroCells want(dense);
         const MacroCells got = chunkedMacroCells(chunked);

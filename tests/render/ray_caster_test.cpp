@@ -353,9 +353,7 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
   CHECK(r.stats.samples > 0);
   const auto chunked = caster.chunkedVolume();
   CHECK(chunked->chunks.size() == 2);
-  std::size_t voxelBytes = 0;
-  for (const DenseGrid& c : chunked->chunks) voxelBytes += c.memoryBytes();
-  CHECK(voxelBytes < 100000);
+  CHECK(chunked->pool.memoryBytes() < 100000);
   // The reference integrator walks the tree, every sample of ~3000 voxels per ray.
   o.integrator = Integrator::Reference;
   const auto tree = caster.render(camera, 2, 2, o);

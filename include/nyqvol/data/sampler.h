@@ -115,6 +115,9 @@ struct DenseGrid {
   VoxelStorage storage = VoxelStorage::Float32;
   glm::ivec3 lo{0};    ///< index of the first voxel
   glm::ivec3 dims{1};  ///< voxels per axis
+  /// Where set, the voxels (of the storage's type) live in someone else's buffer, which must
+  /// outlive this grid, and the buffers above stay empty (a chunk of a pooled copy).
+  const void* borrowed = nullptr;
 
   std::size_t index(int i, int j, int k) const {  ///< local indices (0 .. dims-1)
     return (std::size_t(k) * std::size_t(dims.y) + std::size_t(j)) * std::size_t(dims.x) + std::size_t(i);
@@ -122,6 +125,16 @@ struct DenseGrid {
   /// Calls f with the voxels as `const T*` of the storage's type; returns what f returns.
   template <class F>
   decltype(auto) visit(F&& f) const {
+    if (borrowed) {
+      switch (storage) {
+        case VoxelStorage::UInt8: return f(static_cast<const std::uint8_t*>(borrowed));
+        case VoxelStorage::Int8: return f(static_cast<const std::int8_t*>(borrowed));
+        case VoxelStorage::UInt16: return f(static_cast<const std::uint16_t*>(borrowed));
+        case VoxelStorage::Int16: return f(static_cast<const std::int16_t*>(borrowed));
+        case VoxelStorage::Float32: break;
+      }
+      return f(static_cast<const float*>(borrowed));
+    }
     switch (storage) {
       case VoxelStorage::UInt8: return f(u8.data());
       case VoxelStorage::Int8: return f(i8.data());
@@ -145,6 +158,10 @@ struct DenseGrid {
 /// tiles and every value of its leaves (active or not), when all are integers (not -0) in an
 /// integer type's range; Float32 otherwise. TBB-parallel over the leaves; one pass over them.
 VoxelStorage nativeStorage(const openvdb::FloatGrid& grid);
+
+/// Copies the box [lo, lo + dims - 1] of a grid, x fastest, into `out`, an array of dims' product
+/// voxels of the storage's type (what denseCopy() fills; TBB-parallel).
+void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage, void* out);
 
 /// The volume's domain box as a DenseGrid in its nativeStorage() (TBB-parallel copy).
 DenseGrid denseCopy(const Volume& volume);
