@@ -63,6 +63,8 @@ struct ChunkedGrid {
     return (std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x) + std::size_t(x);
   }
   std::size_t memoryBytes() const;
+  /// Whether 32-bit element indices reach the whole pool (what the ray packets need).
+  bool packetAddressable() const { return pool.memoryBytes() / voxelBytes(storage) < (std::size_t(1) << 31); }
 };
 
 /// The chunked copy of the domain box of `grid` in `storage` (nativeStorage(): the caller vouches
@@ -99,6 +101,8 @@ std::vector<glm::vec2> chunkedGradientRanges(const ChunkedGrid& grid);
 template <class T>
 class ChunkedVolume {
  public:
+  using Voxel = T;
+
   explicit ChunkedVolume(const ChunkedGrid& grid) : mOwner(grid.owner.data()), mParts(grid.parts.data()), mLo(grid.lo) {
     mBackground = grid.background + 0.0f;  // what trilinear() gives from eight background voxels
     for (int a = 0; a < 3; ++a) {
@@ -135,6 +139,8 @@ class ChunkedVolume {
   }
 
   glm::ivec3 lo() const { return glm::ivec3(mLo); }
+  float hiF(int a) const { return mHiF[a]; }
+  float maxBaseF(int a) const { return mMaxBaseF[a]; }
 
  private:
   float at(const int i[3], const float w[3]) const {

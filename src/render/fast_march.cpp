@@ -141,6 +141,20 @@ namespace nyqvol {
                                                 std::uint64_t, float, FastCompositor&, RayResult&) const;      \
   template void FastUniformMarch::runWith(const FastVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
                                           FastCompositor&, RayResult&) const;
+#define NYQVOL_CHUNKED_MARCH_INSTANTIATE(T)                                                                  \
+  template bool FastUniformMarch::samplePartial(const ChunkedVolume<T>&, const IndexRay&, const UniformLattice&, \
+                                                std::uint64_t, float, FastCompositor&, RayResult&) const;       \
+  template void FastUniformMarch::runWith(const ChunkedVolume<T>&, const IndexRay&, float,                      \
+                                          const EmptySpaceSkipper*, FastCompositor&, RayResult&) const;         \
+  template bool FastUniformMarch::sampleInterior<false>(const ChunkedVolume<T>&, const IndexRay&,               \
+                                                        const UniformLattice&, std::uint64_t, std::uint64_t,    \
+                                                        float, FastCompositor&, RayResult&) const;
+NYQVOL_CHUNKED_MARCH_INSTANTIATE(float)
+NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::uint8_t)
+NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::int8_t)
+NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::uint16_t)
+NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::int16_t)
+#undef NYQVOL_CHUNKED_MARCH_INSTANTIATE
 NYQVOL_FAST_MARCH_INSTANTIATE(float)
 NYQVOL_FAST_MARCH_INSTANTIATE(std::uint8_t)
 NYQVOL_FAST_MARCH_INSTANTIATE(std::int8_t)

@@ -109,10 +109,17 @@ inline constexpr std::uint64_t kFloatLatticeSegments = std::uint64_t(1) << 24;
 /// order.
 class UniformCursor {
  public:
-  UniformCursor(const IndexRay& ray, double step, const EmptySpaceSkipper* skip) : mLattice(ray, step) {
+  /// owner: where set (the chunked copy's table, ChunkedGrid::owner, over the walk's cells), a
+  /// range also ends where the walk enters a cell of another chunk, so each range reads one
+  /// chunk (rangeOwner()); skip must then be set (all cells non-empty without skipping).
+  UniformCursor(const IndexRay& ray, double step, const EmptySpaceSkipper* skip,
+                const std::uint32_t* owner = nullptr)
+      : mLattice(ray, step), mOwner(owner) {
     if (skip && mLattice.count > 0) mWalk.emplace(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
   }
   const UniformLattice& lattice() const { return mLattice; }
+  /// The owner of the cells of the range next() last returned (with an owner table).
+  std::uint32_t rangeOwner() const { return mRunOwner; }
 
   /// The next range [a, b) of interior segments (full length, 1 <= a < b <= count - 1) to
   /// sample, after any first or last segment before it (partial(k) samples segment k and returns
@@ -165,7 +172,9 @@ class UniformCursor {
         }
         continue;
       }
-      // A run of non-empty cells: it ends before the next empty cell or at the ray's end.
+      // A run of non-empty cells: it ends before the next empty cell (or the next cell of
+      // another chunk) or at the ray's end.
+      if (mOwner) mRunOwner = mOwner[w.index()];
       for (;;) {
         if (w.last()) {
           mEnd = count;
@@ -174,7 +183,7 @@ class UniformCursor {
         }
         const double exit = w.exit();
         w.next();
-        if (w.empty()) {
+        if (w.empty() || (mOwner && mOwner[w.index()] != mRunOwner)) {
           mEnd = std::max(mK, mLattice.before(exit));
           break;
         }
@@ -187,6 +196,8 @@ class UniformCursor {
   std::optional<CellWalk> mWalk;
   std::uint64_t mK = 0, mEnd = 0;  ///< next segment; end of the current non-empty run
   bool mDone = false;              ///< no cells left to walk
+  const std::uint32_t* mOwner = nullptr;
+  std::uint32_t mRunOwner = 0;
 };
 
 /// The uniform march on the fast path. Samples sit on the lattice whether or not skipping is on;
@@ -197,7 +208,10 @@ struct FastUniformMarch {
   const FastTables* tables;
   double step;
   const ShadeSetup* shade = nullptr;     ///< gradient shading, or none
-  const ChunkedGrid* chunks = nullptr;  ///< where grid is null (scalar only: no packets)
+  const ChunkedGrid* chunks = nullptr;  ///< where grid is null
+  /// The chunked copy's cells, all non-empty: what the packet march walks to split ranges by
+  /// chunk when skipping is off.
+  EmptySpaceSkipper chunkCells{};
 
   /// Samples interior segments [a, b) of the lattice into comp and r; false once the ray is
   /// opaque. Shade: scale each sample's colour by the shading at its point (fast_march.cpp).

@@ -9,6 +9,7 @@
 #include <nyqvol/render/ray_caster.h>
 
 #include <array>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 
@@ -73,24 +74,41 @@ std::vector<std::string> simdKernels() {
 
 std::uint64_t FastUniformMarch::runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,
                                            float earlyExit, const EmptySpaceSkipper* skip, RayResult* out) const {
-  return withFastVolume(*grid, [&](const auto& volume) {
-    return packetsWith(volume, kernel, rays, n, earlyExit, skip, out);
-  });
+  const auto march = [&](const auto& volume) { return packetsWith(volume, kernel, rays, n, earlyExit, skip, out); };
+  return grid ? withFastVolume(*grid, march) : withChunkedVolume(*chunks, march);
 }
+
+namespace {
+
+template <class Volume>
+struct IsChunked : std::false_type {};
+template <class T>
+struct IsChunked<ChunkedVolume<T>> : std::true_type {};
+
+}  // namespace
 
 template <class Volume>
 std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::Kernel& kernel, const IndexRay* rays,
                                             std::size_t n, float earlyExit, const EmptySpaceSkipper* skip,
                                             RayResult* out) const {
-  using T = std::remove_const_t<std::remove_pointer_t<decltype(volume.values())>>;
+  constexpr bool kChunked = IsChunked<Volume>::value;
   packet::Scene scene;
-  scene.voxels = volume.values();
-  scene.voxel = voxelOf<T>();
-  scene.strideY = std::int32_t(volume.strides()[1]);
-  scene.strideZ = std::int32_t(volume.strides()[2]);
-  scene.nextX = std::int32_t(volume.next()[0]);
-  scene.nextY = std::int32_t(volume.next()[1]);
-  scene.nextZ = std::int32_t(volume.next()[2]);
+  if constexpr (kChunked) {
+    using T = typename Volume::Voxel;
+    scene.voxels = chunks->parts[0].values;  // the pool's start
+    scene.voxel = voxelOf<T>();
+    scene.chunked = true;
+    scene.nextX = chunks->dims.x > 1 ? 1 : 0;
+  } else {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(volume.values())>>;
+    scene.voxels = volume.values();
+    scene.voxel = voxelOf<T>();
+    scene.strideY = std::int32_t(volume.strides()[1]);
+    scene.strideZ = std::int32_t(volume.strides()[2]);
+    scene.nextX = std::int32_t(volume.next()[0]);
+    scene.nextY = std::int32_t(volume.next()[1]);
+    scene.nextZ = std::int32_t(volume.next()[2]);
+  }
   for (int a = 0; a < 3; ++a) {
     scene.hi[a] = volume.hiF(a);
     scene.maxBase[a] = volume.maxBaseF(a);
@@ -120,7 +138,20 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
     lanes.kEnd[l] = kNever;
     lanes.exitBelow[l] = -1.0f;
     lanes.t[l] = 1.0f;
+    lanes.sy[l] = lanes.sz[l] = lanes.ny[l] = lanes.nz[l] = lanes.off[l] = 0;  // reads the pool's first voxel
     slots[l].live = false;
+  };
+  // Lane l reads chunk `owner` - 1: voxel (i, j, k) of the domain at off + i + j sy + k sz.
+  const auto enterChunk = [&](int l, std::uint32_t owner) {
+    const ChunkedGrid::Part& p = chunks->parts[owner];
+    const std::uint32_t sy = std::uint32_t(p.stride[1]), sz = std::uint32_t(p.stride[2]);
+    lanes.sy[l] = std::int32_t(sy);
+    lanes.sz[l] = std::int32_t(sz);
+    lanes.ny[l] = std::int32_t(p.next[1]);
+    lanes.nz[l] = std::int32_t(p.next[2]);
+    const std::uint32_t off = std::uint32_t(p.poolOffset) - std::uint32_t(p.lo[0]) - std::uint32_t(p.lo[1]) * sy -
+                              std::uint32_t(p.lo[2]) * sz;
+    std::memcpy(&lanes.off[l], &off, sizeof off);
   };
   for (int l = 0; l < width; ++l) idle(l);
 
@@ -139,7 +170,18 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
           return samplePartial(volume, ray, lattice, k, earlyExit, slot.comp, r);
         };
         std::uint64_t a = 0, b = 0;
-        if (slot.cursor->next(partial, r, a, b)) {
+        bool more = slot.cursor->next(partial, r, a, b);
+        if constexpr (kChunked) {
+          if (more && slot.cursor->rangeOwner() == 0) {
+            // Cells without a chunk read the background, no voxel: the scalar loop does them.
+            if (sampleInterior<false>(volume, ray, lattice, a, b, earlyExit, slot.comp, r)) continue;
+            r.terminatedEarly = true;
+            more = false;
+          } else if (more) {
+            enterChunk(l, slot.cursor->rangeOwner());
+          }
+        }
+        if (more) {
           slot.rangeStart = a;
           lanes.k[l] = float(a);
           lanes.kEnd[l] = float(b);
@@ -162,7 +204,10 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
         RayResult& r = out[i];
         r = RayResult{};
         r.hit = true;
-        slot.cursor.emplace(rays[i], step, skip);
+        if constexpr (kChunked)
+          slot.cursor.emplace(rays[i], step, skip ? skip : &chunkCells, chunks->owner.data());
+        else
+          slot.cursor.emplace(rays[i], step, skip);
         if (slot.cursor->lattice().count > kFloatLatticeSegments) {
           slot.cursor.reset();
           FastCompositor comp;
@@ -174,7 +219,7 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
         slot.ray = i;
         slot.comp = FastCompositor{};
         slot.live = true;
-        const FloatRay fr(rays[i], grid->lo);
+        const FloatRay fr(rays[i], volume.lo());
         lanes.ox[l] = fr.origin.x;
         lanes.oy[l] = fr.origin.y;
         lanes.oz[l] = fr.origin.z;

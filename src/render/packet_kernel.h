@@ -36,6 +36,10 @@ struct Scene {
   float tableLo = 0.0f, tableScale = 0.0f;         ///< entry position (v - lo) scale ...
   float tableLast = 0.0f, tableMaxIndex = 0.0f;    ///< ... clamped to [0, last]; lower entry <= maxIndex
   float step = 0.0f;                               ///< segment length (voxels)
+  /// The chunked copy: each lane reads the chunk of its current range through its own strides,
+  /// neighbour offsets and offset (Lanes::sy ... off) from `voxels`, the pool; strideY ... nextZ
+  /// above are then unused.
+  bool chunked = false;
 };
 
 /// The lanes' state, structure of arrays. Lane l samples segment k at origin + dir (k + c) step;
@@ -49,6 +53,9 @@ struct Lanes {
   alignas(64) float r[kMaxLanes], g[kMaxLanes], b[kMaxLanes], a[kMaxLanes], t[kMaxLanes];
   alignas(64) float exitBelow[kMaxLanes];
   alignas(64) float nonzero[kMaxLanes];  ///< segments with alpha > 0 since the caller last reset it
+  /// Scene::chunked: per lane, the strides and neighbour offsets of its chunk, and the element
+  /// offset o such that voxel (i, j, k) of the domain is at o + i + j sy + k sz (mod 2^32).
+  alignas(64) std::int32_t sy[kMaxLanes], sz[kMaxLanes], ny[kMaxLanes], nz[kMaxLanes], off[kMaxLanes];
 };
 
 /// Runs lanes until one is due; returns the number of lockstep iterations.

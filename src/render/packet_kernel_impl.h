@@ -155,7 +155,9 @@ inline void cellOf(Floats<Arch> x, float hi, float maxBase, Floats<Arch>& origin
 }
 
 /// PairX: the +x neighbour is the next voxel (nextX = 1); else the box is one voxel wide in x.
-template <class Arch, class T, bool PairX>
+/// Chunked: strides, neighbour offsets and an offset per lane (Scene::chunked); the cell origin
+/// and weights are the same domain-frame floats either way, only the index differs.
+template <class Arch, class T, bool PairX, bool Chunked>
 std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   using F = Floats<Arch>;
   using I = Ints<Arch>;
@@ -168,7 +170,9 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   F r = F::load_aligned(lanes.r), g = F::load_aligned(lanes.g), b = F::load_aligned(lanes.b);
   F a = F::load_aligned(lanes.a), t = F::load_aligned(lanes.t), nonzero = F::load_aligned(lanes.nonzero);
   const F step(s.step), one(1.0f), zero(0.0f);
-  const I sy(s.strideY), sz(s.strideZ), ny(s.nextY), nz(s.nextZ);
+  const I sy = Chunked ? I::load_aligned(lanes.sy) : I(s.strideY), sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
+  const I ny = Chunked ? I::load_aligned(lanes.ny) : I(s.nextY), nz = Chunked ? I::load_aligned(lanes.nz) : I(s.nextZ);
+  const I off = Chunked ? I::load_aligned(lanes.off) : I(0);
   const F tLo(s.tableLo), tScale(s.tableScale), tLast(s.tableLast), tMax(s.tableMaxIndex);
   const float* table = s.table;
   std::uint64_t iterations = 0;
@@ -179,7 +183,8 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     cellOf<Arch>(ox + dx * sp, s.hi[0], s.maxBase[0], ix, wx);
     cellOf<Arch>(oy + dy * sp, s.hi[1], s.maxBase[1], iy, wy);
     cellOf<Arch>(oz + dz * sp, s.hi[2], s.maxBase[2], iz, wz);
-    const I base = xsimd::to_int(ix) + xsimd::to_int(iy) * sy + xsimd::to_int(iz) * sz;
+    I base = xsimd::to_int(ix) + xsimd::to_int(iy) * sy + xsimd::to_int(iz) * sz;  // wraps mod 2^32
+    if constexpr (Chunked) base = base + off;
     // trilinear(): x first, then y, then z.
     F f000, f100, f010, f110, f001, f101, f011, f111;
     fetchPair<Arch, T, PairX>(vox, base, f000, f100);
@@ -226,7 +231,8 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
 
 template <class Arch, class T>
 std::uint64_t runPaired(const Scene& s, Lanes& lanes) {
-  return s.nextX == 1 ? runLanes<Arch, T, true>(s, lanes) : runLanes<Arch, T, false>(s, lanes);
+  if (s.chunked) return s.nextX == 1 ? runLanes<Arch, T, true, true>(s, lanes) : runLanes<Arch, T, false, true>(s, lanes);
+  return s.nextX == 1 ? runLanes<Arch, T, true, false>(s, lanes) : runLanes<Arch, T, false, false>(s, lanes);
 }
 
 template <class Arch>

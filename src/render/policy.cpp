@@ -420,7 +420,12 @@ bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, Resolved
     const double step = u->step;
     if (step < kFastMinStepVoxels) return false;
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), step);
-    out.march = FastUniformMarch{grid, out.tables.get(), step, nullptr, out.chunked.get()};
+    FastUniformMarch m{grid, out.tables.get(), step, nullptr, out.chunked.get()};
+    if (const ChunkedGrid* c = out.chunked.get()) {
+      out.noneEmpty.assign(c->owner.size(), 0);
+      m.chunkCells = {out.noneEmpty.data(), c->cells, glm::dvec3(c->lo)};
+    }
+    out.march = m;
   } else {
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), 0.0);
   }

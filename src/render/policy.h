@@ -84,6 +84,7 @@ struct ResolvedPolicy {
   std::shared_ptr<const DenseGrid> denseFiltered;  ///< keeps DenseAdaptiveMarch's grid alive
   std::shared_ptr<const DenseGrid> dense;          ///< the dense volume (dense sampler)
   std::shared_ptr<const ChunkedGrid> chunked;      ///< the chunked volume (fast path beyond the dense limit)
+  std::vector<std::uint8_t> noneEmpty;             ///< the chunked copy's cells, all non-empty (its packet walk)
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const PreintegrationTable> table;  ///< keeps PreintegratedMarch's table alive
   std::shared_ptr<const DenseGrid> denseGradient, denseFilteredGradientGradient;  ///< 2D transfer functions

@@ -326,11 +326,11 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.setupSeconds = secondsSince(setupStart);
 
   const auto renderStart = Clock::now();
-  // Ray packets serve the fast uniform march over the dense copy without shading; everything
-  // else is scalar (the chunked copy's lookup per sample is not in the packet kernels).
+  // Ray packets serve the fast uniform march without shading (over the chunked copy where 32-bit
+  // indices reach its pool); everything else is scalar.
   const packet::Kernel* kernel = packetKernel(options.simd);
   const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
-  if (!uniform || !uniform->grid || policy.shade) kernel = nullptr;
+  if (!uniform || policy.shade || (!uniform->grid && !uniform->chunks->packetAddressable())) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats =
       renderTiles(*this, policy, camera, options, arena, result.image, kernel);

@@ -189,6 +189,72 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
     }
 }
 
+TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over the dense copy bit for bit", "[chunked]") {
+  const std::vector<Blob> blobs{{{12, 14, 10}, 10}, {{60, 50, 30}, 13}, {{25, 70, 55}, 7}};
+  for (const bool integral : {true, false}) {
+    const auto grid = blobGrid(blobs, integral, 0.0f, 4);
+    const openvdb::CoordBBox box(openvdb::Coord(-5, -1, 2), openvdb::Coord(90, 95, 74));
+    const Volume volume = volumeFromGrid(grid, "blobs", box);
+    const double top = integral ? 255.0 : 1.0;
+    const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0}, {0.25 * top, {0.9f, 0.7f, 0.4f}, 0.0},
+                               {0.5 * top, {1.0f, 0.5f, 0.2f}, 0.08}, {top, {0.3f, 0.6f, 1.0f}, 0.4}},
+                              {0.0, top}, "blobs");
+    const RayCaster caster(volume, tf);
+    const ChunkedGrid chunked =
+        chunkedCopy(*grid, volume.indexMin(), volume.dims(), caster.denseStorage(), std::uint64_t(60000));
+    REQUIRE(chunked.chunks.size() >= 3);
+    REQUIRE(chunked.packetAddressable());
+    const std::vector<std::uint8_t> noneEmpty(chunked.owner.size(), 0);
+    const Camera camera = Camera::perspective({-60.0, 150.0, 160.0}, {40.0, 45.0, 38.0}, {0, 0, 1}, 40.0);
+    constexpr int kSize = 40;
+    std::vector<IndexRay> rays;
+    for (int y = 0; y < kSize; ++y)
+      for (int x = 0; x < kSize; ++x)
+        if (auto ray = toIndexRay(volume, camera.ray(x + 0.5, y + 0.5, kSize, kSize))) {
+          ray->jitter = jitterFraction({x, y});
+          rays.push_back(*ray);
+        }
+    for (const bool skip : {true, false}) {
+      RenderOptions o;
+      o.step = UniformStep{0.6};
+      o.skipEmpty = skip;
+      RenderStats stats;
+      const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+      const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
+      REQUIRE(dense);
+      REQUIRE(dense->grid);
+      FastUniformMarch m = *dense;
+      m.grid = nullptr;
+      m.chunks = &chunked;
+      m.chunkCells = {noneEmpty.data(), chunked.cells, glm::dvec3(chunked.lo)};
+      const EmptySpaceSkipper* skipper = resolved.skip ? &resolved.skipper : nullptr;
+      std::vector<RayResult> want(rays.size());
+      for (std::size_t i = 0; i < rays.size(); ++i) {
+        FastCompositor comp;
+        dense->run(rays[i], float(kDefaultEarlyExit), skipper, comp, want[i]);
+        want[i].rgba = comp.rgba();
+      }
+      for (const std::string& name : simdKernels()) {
+        std::vector<RayResult> got(rays.size());
+        m.runPackets(*packetKernel(name), rays.data(), rays.size(), float(kDefaultEarlyExit), skipper, got.data());
+        std::size_t differ = 0;
+        std::uint64_t samples = 0;
+        for (std::size_t i = 0; i < rays.size(); ++i) {
+          for (int c = 0; c < 4; ++c) differ += !sameBits(got[i].rgba[c], want[i].rgba[c]);
+          differ += got[i].samples != want[i].samples;
+          differ += got[i].samplesSkipped != want[i].samplesSkipped;
+          differ += got[i].samplesNonzero != want[i].samplesNonzero;
+          samples += got[i].samples;
+        }
+        INFO(name << (integral ? " uint8" : " float") << (skip ? ", skipping" : "") << ": " << rays.size() << " rays, "
+                  << samples << " samples");
+        CHECK(samples > 5000);
+        CHECK(differ == 0);
+      }
+    }
+  }
+}
+
 TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast path over the chunked copy",
           "[chunked]") {
   // Two noisy balls 680 voxels apart as floats: a 707^3 box, 1.41 GB as a dense float copy.
@@ -209,6 +275,10 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
   o.threads = 2;
   const auto fast = caster.render(camera, kSize, kSize, o);
   CHECK(fast.stats.sampler == "chunked");
+  CHECK(fast.stats.simd == (simdKernels().empty() ? "off" : simdKernels().front()));
+  o.simd = "off";
+  CHECK(nyqvol::test::sameImage(caster.render(camera, kSize, kSize, o).image, fast.image));
+  o.simd = "auto";
   CHECK(fast.stats.integrator == "fast");
   CHECK(fast.stats.skipping);
   CHECK(fast.stats.samplesSkipped > 10 * fast.stats.samples);  // the empty box between the balls
