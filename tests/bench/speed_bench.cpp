@@ -1155,7 +1155,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
     }
     return std::make_pair(samples, best);
   };
-  std::printf("\n== the chunked copy: %s %dx%d, uniform step %.2g, no skipping, scalar loop, 1 thread ==\n",
+  std::printf("\n== the chunked copy: %s %dx%d, uniform step %.2g, no skipping, 1 thread, same rays ==\n",
               scene.name.c_str(), size, size, kBenchStep);
   std::printf("%-34s %8s %12s %9s %9s %8s\n", "copy", "chunks", "samples", "seconds", "M/s", "vs dense");
   std::vector<glm::vec4> want, got;
@@ -1174,6 +1174,44 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
                 (unsigned long long)samples, seconds, double(samples) / seconds / kMega, seconds / denseSeconds);
     CHECK(samples == denseSamples);
     CHECK(std::memcmp(got.data(), want.data(), want.size() * sizeof(glm::vec4)) == 0);
+  }
+  // The same rays through the ray packets (the widest kernel this CPU runs).
+  const packet::Kernel* kernel = packetKernel("auto");
+  for (const std::uint64_t limit : {kMaxDenseBytes, std::uint64_t(64) << 10}) {
+    if (!kernel) break;
+    const ChunkedGrid chunked =
+        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.denseStorage(), limit);
+    const std::vector<std::uint8_t> noneEmpty(chunked.owner.size(), 0);
+    FastUniformMarch m = *dense;
+    m.grid = nullptr;
+    m.chunks = &chunked;
+    m.chunkCells = {noneEmpty.data(), chunked.cells, glm::dvec3(chunked.lo)};
+    const auto packets = [&](const FastUniformMarch& march, std::vector<RayResult>& out) {
+      double best = std::numeric_limits<double>::infinity();
+      for (int run = 0; run < timingRuns(); ++run) {
+        out.assign(rays.size(), RayResult{});
+        const auto start = Clock::now();
+        march.runPackets(*kernel, rays.data(), rays.size(), float(kDefaultEarlyExit), nullptr, out.data());
+        best = std::min(best, secondsSince(start));
+      }
+      std::uint64_t samples = 0;
+      for (const RayResult& r : out) samples += r.samples;
+      return std::make_pair(samples, best);
+    };
+    std::vector<RayResult> a, b;
+    const auto [ds, dt] = packets(*dense, a);
+    const auto [cs, ct] = packets(m, b);
+    if (limit == kMaxDenseBytes)
+      std::printf("%-34s %8d %12llu %9.3f %9.1f %7.2fx\n", ("dense, " + std::string(kernel->name) + " packets").c_str(),
+                  1, (unsigned long long)ds, dt, double(ds) / dt / kMega, dt / denseSeconds);
+    const std::string name = std::string(limit == kMaxDenseBytes ? "chunked 1 GiB, " : "chunked 64 KiB, ") + kernel->name;
+    std::printf("%-34s %8zu %12llu %9.3f %9.1f %7.2fx (%.2fx the dense packets)\n", (name + " packets").c_str(),
+                chunked.chunks.size(),
+                (unsigned long long)cs, ct, double(cs) / ct / kMega, ct / denseSeconds, ct / dt);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) differ += std::memcmp(&a[i].rgba, &b[i].rgba, sizeof(glm::vec4)) != 0;
+    CHECK(ds == cs);
+    CHECK(differ == 0);
   }
 
   // Part 2.
