@@ -14,7 +14,7 @@ namespace {
 
 constexpr int kB = MacroCells::kCellVoxels;
 /// A chunk stops splitting at this many cells along its longest axis.
-constexpr int kMinSplitCells = 8;
+constexpr int kMinSplitCells = 2;
 
 /// Inclusive voxel ranges [a, b] (domain-relative) -> the cells whose gradient footprint
 /// [c kB - 2, (c + 1) kB + 2] meets it, clamped to [0, cells).

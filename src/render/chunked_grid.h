@@ -69,7 +69,7 @@ struct ChunkedGrid {
 
 /// The chunked copy of the domain box of `grid` in `storage` (nativeStorage(): the caller vouches
 /// that it holds every value exactly). A chunk stops splitting once at least half its box is
-/// touched, or it is 8 cells or fewer along its longest axis, and it never exceeds
+/// touched, or it is 2 cells or fewer along its longest axis, and it never exceeds
 /// maxChunkBytes. TBB-parallel; deterministic (the split is a function of the touched cells).
 /// @throw std::invalid_argument when the domain has more than kMaxChunkedCells cells.
 ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage,

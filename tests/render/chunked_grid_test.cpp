@@ -127,6 +127,26 @@ TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bi
     }
 }
 
+TEST_CASE("scattered voxels cost the chunked copy a bounded multiple of their cells", "[chunked]") {
+  // 300 single voxels at random in a 400^3 box: the split goes on until each chunk is half
+  // occupied or two cells long, so no chunk spans much empty space between far-apart voxels.
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  std::mt19937 rng(21);
+  std::uniform_int_distribution<int> at(0, 399);
+  for (int n = 0; n < 300; ++n) grid->tree().setValue(openvdb::Coord(at(rng), at(rng), at(rng)), 7.0f);
+  const glm::ivec3 dims(400);
+  const ChunkedGrid chunked = chunkedCopy(*grid, glm::ivec3(0), dims, VoxelStorage::UInt8, std::uint64_t(1) << 30);
+  const std::size_t cellVoxels = 9 * 9 * 9;  // a cell's voxels with its far faces
+  INFO(chunked.chunks.size() << " chunks, " << chunked.touchedCells << " touched cells, pool "
+                             << chunked.pool.memoryBytes() << " bytes");
+  CHECK(chunked.touchedCells >= 300);
+  // A chunk of 1 or 2 cells per axis with its apron: at most 4^3 cells per touched cell.
+  CHECK(chunked.pool.memoryBytes() <= 64 * cellVoxels * chunked.touchedCells);
+  // Isolated voxels are its worst case (a voxel touches the 2^3 cells whose gradient footprint
+  // reaches it, each chunk a cell of apron): 26 MB here, still under the 64 MB box.
+  CHECK(chunked.pool.memoryBytes() < std::size_t(dims.x) * dims.y * dims.z);
+}
+
 TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit for bit", "[chunked]") {
   const std::vector<Blob> blobs{{{12, 14, 10}, 10}, {{60, 50, 30}, 13}, {{25, 70, 55}, 7}};
   const auto grid = blobGrid(blobs, true, 0.0f, 9);
