@@ -222,7 +222,7 @@ struct RenderStats {
   /// Composite adaptive: macro-cells where g is constant over the value range (one exact segment
   /// each) and those stepped (the rest of the non-empty ones); 0 otherwise.
   std::uint64_t constantCells = 0, steppedCells = 0;
-  std::string sampler;              ///< "dense" or "openvdb"
+  std::string sampler;              ///< "dense", "chunked" (past kMaxDenseBytes) or "openvdb"
   std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
   std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
