@@ -44,13 +44,13 @@ struct FastCompositor {
 /// 1 - exp(-x) for x >= 0 in float: a Taylor polynomial below 1/16 (its truncation error
 /// x^5/120 is under 1e-8 relative there, and it keeps tiny optical depths that 1 - exp(-x) would
 /// cancel away), std::exp above (no cancellation left to fear). Cheaper than std::expm1.
-inline float oneMinusExp(float x) {
+NYQVOL_HOT float oneMinusExp(float x) {
   if (x < 0.0625f) return x * (1.0f - x * (0.5f - x * (1.0f / 6.0f - x * (1.0f / 24.0f))));
   return 1.0f - std::exp(-x);
 }
 
 /// (c alpha, alpha) of a segment of length len from a (c, tau) entry: alpha = 1 - exp(-tau len).
-inline glm::vec4 segmentEntry(const glm::vec4& colourTau, float len) {
+NYQVOL_HOT glm::vec4 segmentEntry(const glm::vec4& colourTau, float len) {
   const float alpha = oneMinusExp(colourTau.w * len);
   return glm::vec4(glm::vec3(colourTau) * alpha, alpha);
 }

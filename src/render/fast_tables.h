@@ -15,6 +15,15 @@
 #include <type_traits>
 #include <vector>
 
+/// The per-sample functions of the float integrator, inlined into the marches: GCC's heuristics
+/// kept colourTau, stepEntry and segmentEntry out of line (each call returning its vec4 through
+/// the stack; README, Performance).
+#if defined(__GNUC__)
+#define NYQVOL_HOT __attribute__((always_inline)) inline
+#else
+#define NYQVOL_HOT inline
+#endif
+
 namespace nyqvol {
 
 /// Entries of the fast path's transfer-function tables (over the points' value range; the
@@ -34,14 +43,14 @@ class FastTables {
   FastTables(const TransferFunction& tf, double stepVoxels);
 
   /// Fractional entry of value v, clamped to [0, entries - 1] (NaN reads as entry 0).
-  float position(float v) const {
+  NYQVOL_HOT float position(float v) const {
     const float u = std::max(0.0f, (v - mLo) * mScale);
     return std::min(u, mLast);
   }
   /// (r, g, b, tau) at v.
-  glm::vec4 colourTau(float v) const { return lerp(mColourTau, position(v)); }
+  NYQVOL_HOT glm::vec4 colourTau(float v) const { return lerp(mColourTau, position(v)); }
   /// (r alpha, g alpha, b alpha, alpha) at v for a segment of the table's step.
-  glm::vec4 stepEntry(float v) const { return lerp(mStep, position(v)); }
+  NYQVOL_HOT glm::vec4 stepEntry(float v) const { return lerp(mStep, position(v)); }
   bool hasStep() const { return !mStep.empty(); }
   /// The step table as 4 floats per entry, and the constants of position() and lerp() (packets).
   const float* stepData() const { return &mStep.front().x; }
@@ -55,7 +64,7 @@ class FastTables {
   bool zeroOver(float lo, float hi) const;
 
  private:
-  static glm::vec4 lerp(const std::vector<glm::vec4>& t, float u) {
+  NYQVOL_HOT static glm::vec4 lerp(const std::vector<glm::vec4>& t, float u) {
     const int i = std::min(int(u), int(t.size()) - 2);
     const float f = u - float(i);
     const glm::vec4& a = t[std::size_t(i)];
@@ -89,7 +98,7 @@ class FastVolume {
     }
   }
 
-  float value(const glm::dvec3& p) const {
+  NYQVOL_HOT float value(const glm::dvec3& p) const {
     std::size_t base = 0;
     float w[3];
     for (int a = 0; a < 3; ++a) {
@@ -103,7 +112,7 @@ class FastVolume {
 
   /// The same reconstruction at a box-relative position held in float (the uniform march's
   /// interior samples and the packet kernels, packet_kernel_impl.h, which mirror it lane by lane).
-  float valueAt(const glm::vec3& q) const {
+  NYQVOL_HOT float valueAt(const glm::vec3& q) const {
     std::size_t base = 0;
     float w[3];
     for (int a = 0; a < 3; ++a) {

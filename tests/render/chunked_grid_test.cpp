@@ -55,8 +55,6 @@ openvdb::FloatGrid::Ptr blobGrid(const std::vector<Blob>& blobs, bool integral, 
   return grid;
 }
 
-FastTables tablesFor(const TransferFunction& tf, double step) { return FastTables(tf, step); }
-
 }  // namespace
 
 TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bit", "[chunked]") {
