@@ -128,8 +128,7 @@ bool chunkable(const Volume& volume) {
   return std::uint64_t(c.x) * std::uint64_t(c.y) * std::uint64_t(c.z) <= kMaxChunkedCells;
 }
 
-double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage) {
-  (void)lo;
+double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 dims, VoxelStorage storage) {
   const glm::ivec3 cells = MacroCells::cellsFor(dims);
   const double cellCount = double(cells.x) * double(cells.y) * double(cells.z);
   const double leafBytes = double(grid.tree().leafCount()) * 512.0 * double(voxelBytes(storage));

@@ -85,7 +85,7 @@ bool chunkable(const Volume& volume);
 /// Bytes the chunked copy would take, before building it: the grid's leaves and tiles that differ
 /// from the background, each as its 8^3 (tile: its box) in `storage`, doubled for the chunks'
 /// aprons and unfilled corners, plus the per-cell tables. An estimate for the memory check.
-double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage);
+double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 dims, VoxelStorage storage);
 
 /// MacroCells of the whole domain from the chunks: each core cell's range from its chunk, the
 /// background's [b, b] elsewhere; equal to MacroCells(denseCopy of the domain), bit for bit.

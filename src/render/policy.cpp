@@ -210,7 +210,7 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
     case Need::Dense: return voxels * double(voxelBytes(denseStorage));
     case Need::Chunked:
-      return chunkedBytesEstimate(*volume.data().grid, volume.indexMin(), volume.dims(), denseStorage);
+      return chunkedBytesEstimate(*volume.data().grid, volume.dims(), denseStorage);
     case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
     default: return denseCopy;  // dense float copies of derived grids
   }
