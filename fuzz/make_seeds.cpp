@@ -20,7 +20,7 @@ namespace {
 
 /// The dims-sized box of `volume` starting at `start` (index space), as a dense volume.
 Volume crop(const Volume& volume, glm::ivec3 start, glm::ivec3 dims) {
-  const openvdb::FloatGrid& grid = *volume.data().grid;
+  const openvdb::FloatGrid& grid = volume.data().tree();
   auto acc = grid.getConstAccessor();
   std::vector<float> values;
   for (int k = 0; k < dims.z; ++k)

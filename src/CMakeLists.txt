@@ -4,9 +4,11 @@ add_library(nyqvol
   core/geometry.cpp
   core/image.cpp
   core/io.cpp
+  core/mapped_file.cpp
   core/memory.cpp
   core/numeric.cpp
   data/dicom_io.cpp
+  data/mapped_volume.cpp
   data/max_filter.cpp
   data/nifti_io.cpp
   data/nrrd_io.cpp
@@ -24,6 +26,7 @@ add_library(nyqvol
   output/report_folder.cpp
   output/stats_file.cpp
   render/camera.cpp
+  render/cell_cache.cpp
   render/chunked_grid.cpp
   render/empty_space.cpp
   render/fast_march.cpp

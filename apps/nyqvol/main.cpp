@@ -91,7 +91,30 @@ struct VolumeArgs {
   std::string series;
   bool allowOutsideData = false;
   std::optional<int> frame;
+  std::string map = "auto";
+  std::string memoryBudget;
 };
+
+/// --memory-budget: bytes, with an optional K, M, G or T (powers of 1024, an optional 'iB' or
+/// 'B' after it), e.g. 512M, 1.5G, 8GiB.
+double memoryBudgetFromArg(const std::string& text) {
+  std::size_t used = 0;
+  double value = 0.0;
+  try {
+    value = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  std::string unit = text.substr(used);
+  for (char& c : unit) c = char(std::toupper(static_cast<unsigned char>(c)));
+  double scale = 0.0;
+  if (unit.empty() || unit == "B") scale = 1.0;
+  for (const auto& [name, s] : {std::pair<const char*, double>{"K", 0x1p10}, {"M", 0x1p20}, {"G", 0x1p30}, {"T", 0x1p40}})
+    if (unit == name || unit == std::string(name) + "B" || unit == std::string(name) + "IB") scale = s;
+  if (used == 0 || scale == 0.0 || !std::isfinite(value) || !(value > 0.0))
+    throw UsageError("--memory-budget '" + text + "': expected a size such as 512M, 1.5G or 8GiB");
+  return value * scale;
+}
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("VOLUME", args.path,
@@ -106,6 +129,13 @@ void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("--frame", args.frame, "NIfTI: frame of a 4D file to load (0 = the first)");
   cmd->add_flag("--allow-outside-data", args.allowOutsideData,
                 ".nhdr: read a 'data file' outside the header's folder (absolute, ../ or a symlink out)");
+  cmd->add_option("--map", args.map,
+                  "raw, NRRD: read the voxels through a memory map instead of copying them: auto (when the "
+                  "in-memory copy would exceed --memory-budget), always (where the file allows), never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))
+      ->capture_default_str();
+  cmd->add_option("--memory-budget", args.memoryBudget,
+                  "Memory the volume's in-memory forms may take, e.g. 512M or 8G (default: half the memory available)");
 }
 
 Volume loadFromArgs(const VolumeArgs& args) {
@@ -114,6 +144,8 @@ Volume loadFromArgs(const VolumeArgs& args) {
   options.seriesUid = args.series;
   options.allowDataOutsideHeaderFolder = args.allowOutsideData;
   options.frame = args.frame;
+  options.map = args.map == "always" ? MapMode::Always : args.map == "never" ? MapMode::Never : MapMode::Auto;
+  if (!args.memoryBudget.empty()) options.memoryBudgetBytes = memoryBudgetFromArg(args.memoryBudget);
   if (!args.dims.empty()) {
     const auto d = parseNumberList("--dims", args.dims, 'x', 3);
     constexpr double kMaxDim = 2147483647.0;  // dims are ints
@@ -348,6 +380,8 @@ struct RenderArgs {
   double maxSamples = kDefaultMaxSamples;
   std::string out;
   std::string stats;
+  std::string cacheDir;
+  bool noCache = false;
   std::string background;
   bool quiet = false;
 };
@@ -413,7 +447,16 @@ int runRender(const RenderArgs& a) {
   app::ProgressBar bar("rendering " + volume.name());
   if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
 
-  const RayCaster caster = scene.caster();
+  RayCaster caster = scene.caster();
+  // A mapped volume's per-cell tables are kept beside the output (or in --cache-dir) for the next run.
+  if (volume.mapped() && !a.noCache) {
+    const std::filesystem::path folder =
+        !a.cacheDir.empty() ? std::filesystem::path(a.cacheDir)
+                            : (out.parent_path().empty() ? std::filesystem::path(".") : out.parent_path());
+    if (!a.cacheDir.empty() && !std::filesystem::is_directory(folder))
+      throw InputError("--cache-dir '" + a.cacheDir + "' is not a folder");
+    caster.setCacheFolder(folder);
+  }
   // The writer's 8-bit copy and the --background composite live beside the image: count them too.
   checkMemory(caster.memoryEstimate(size.x, size.y, options) + imageWriteBytes(size.x, size.y, out) +
                   (background ? double(size.x) * double(size.y) * sizeof(glm::vec4) : 0.0),
@@ -443,6 +486,9 @@ int runRender(const RenderArgs& a) {
                 s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels,
                 (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
                 s.samplesPerSecond() * 1e-6, s.threads);
+  if (!a.quiet && s.mapped)
+    std::printf("  voxels read through a memory map of the file; setup %.3f s%s%s\n", s.setupSeconds,
+                s.cellCache.empty() ? "" : ", per-cell tables ", s.cellCache.c_str());
   return 0;
 }
 
@@ -557,6 +603,7 @@ void printVolume(const Volume& v) {
   std::printf("background     %g\n", v.background());
   std::printf("active voxels  %llu\n", (unsigned long long)v.activeVoxelCount());
   std::printf("memory         %.2f MB\n", double(v.memoryBytes()) / 1e6);
+  if (v.mapped()) std::printf("mapped         %.2f MB of the file (read through a memory map)\n", double(v.mappedBytes()) / 1e6);
 }
 
 void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
@@ -676,6 +723,9 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
   renderCmd->add_option("--max-samples", render.maxSamples, kMaxSamplesHelp)->capture_default_str();
   renderCmd->add_option("--out", render.out, "Output image (.png .jpg .exr .tif); default VOLUME_STEM.png");
   renderCmd->add_option("--stats", render.stats, "Write statistics as JSON to this file");
+  renderCmd->add_option("--cache-dir", render.cacheDir,
+                        "Mapped volumes: folder for the per-cell tables kept between runs (default: the output's folder)");
+  renderCmd->add_flag("--no-cache", render.noCache, "Mapped volumes: neither read nor write the per-cell table cache");
   renderCmd->add_option("--background", render.background,
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");

@@ -94,7 +94,7 @@ py::array_t<float> volumeToArray(const Volume& volume) {
   auto dense = std::make_unique<DenseGrid>();
   {
     py::gil_scoped_release release;
-    *dense = denseCopy(*volume.data().grid, volume.indexMin(), volume.dims(), VoxelStorage::Float32);
+    *dense = denseCopy(volume.data().tree(), volume.indexMin(), volume.dims(), VoxelStorage::Float32);
   }
   const glm::ivec3 d = dense->dims;
   float* data = dense->values.data();

@@ -291,7 +291,7 @@ void runningMax(const float* in, float* out, int n, WindowExtent extent, std::ve
 }
 
 openvdb::FloatGrid::Ptr gradientMagnitudeGrid(const Volume& volume) {
-  const openvdb::FloatGrid& grid = *volume.data().grid;
+  const openvdb::FloatGrid& grid = volume.data().tree();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   const CoordBBox domain(Coord(lo.x, lo.y, lo.z), Coord(hi.x, hi.y, hi.z));
 

@@ -437,6 +437,13 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
                        encoding->name + " magic bytes)");
   }
 
+  // Uncompressed voxels in this machine's order on unmirrored axes can be read where they lie.
+  const bool hostOrder = scalarTypeSize(type) == 1 || hio.endian == airMyEndian();
+  if (encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored) && shouldMap(options, dims, type))
+    return mappedVolume(path, dataFile ? dataPath : path,
+                        hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - expected, dims, type,
+                        spacing, origin, options);
+
   // Pass 2: Teem reads the data from the checked file (its /proc/self/fd name), skipping the
   // header's lines when the data are attached.
   const std::string dataHeader = scan.teemHeaderWithoutLineSkip + "line skip: " + std::to_string(lineSkip) +

@@ -58,6 +58,25 @@ struct AxisPlacement {
 AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4& m, glm::ivec3 dims,
                             const std::string& what);
 
+/// "(i,j,k)" of the n-th voxel (x fastest), for messages.
+std::string voxelText(std::size_t n, glm::ivec3 dims);
+
+/// Whether voxels of a file type can be mapped as they are (mapped_volume.cpp): uint8, int8,
+/// uint16, int16, float32 in this machine's byte order.
+bool mappableType(ScalarType type);
+/// Bytes loading a file into memory takes: its bytes, the decoded floats, the tree (estimate).
+double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type);
+/// Whether to map a file's voxels (LoadOptions::map and memoryBudgetBytes) rather than read them;
+/// the caller has checked the layout (uncompressed, host order, no mirrored axis).
+bool shouldMap(const LoadOptions& options, glm::ivec3 dims, ScalarType type);
+/// A volume over the voxels of dataPath from offset, mapped (MappedFile) and scanned once in
+/// parallel for the value range, the non-zero count and the first non-finite voxel (refused by
+/// name, as a loaded file's); path names the file the user gave (messages, sourcePath()).
+/// @throw InputError naming the file.
+Volume mappedVolume(const std::filesystem::path& path, const std::filesystem::path& dataPath, std::uint64_t offset,
+                    glm::ivec3 dims, ScalarType type, glm::dvec3 spacing, glm::dvec3 origin,
+                    const LoadOptions& options);
+
 /// NRRD (.nrrd, .nhdr) through Teem's nrrd library (nrrd_io.cpp).
 Volume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
 

@@ -189,7 +189,7 @@ void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, V
 }
 
 DenseGrid denseCopy(const Volume& volume) {
-  const openvdb::FloatGrid& grid = *volume.data().grid;
+  const openvdb::FloatGrid& grid = volume.data().tree();
   return denseCopy(grid, volume.indexMin(), volume.dims(), nativeStorage(grid));
 }
 

@@ -155,7 +155,8 @@ std::vector<float> fillDense(glm::ivec3 dims, F f) {
 }  // namespace
 
 Volume::Volume(std::shared_ptr<const VolumeData> data) : mData(std::move(data)) {
-  if (!mData || !mData->grid) throw std::invalid_argument("Volume: data and its grid must not be null");
+  if (!mData || (!mData->grid && !mData->mapped))
+    throw std::invalid_argument("Volume: data and its grid (or mapped voxels) must not be null");
 }
 
 const std::string& Volume::name() const { return mData->name; }
@@ -177,9 +178,19 @@ const glm::dmat4& Volume::indexToWorld() const { return mData->indexToWorld; }
 const glm::dmat4& Volume::worldToIndex() const { return mData->worldToIndex; }
 float Volume::minValue() const { return mData->minValue; }
 float Volume::maxValue() const { return mData->maxValue; }
-float Volume::background() const { return mData->grid->background(); }
-std::uint64_t Volume::activeVoxelCount() const { return mData->grid->activeVoxelCount(); }
-std::size_t Volume::memoryBytes() const { return std::size_t(mData->grid->memUsage()); }
+// A mapped volume's tree is the one makeDenseVolume() builds: background 0, the voxels other than
+// 0 active.
+float Volume::background() const { return mData->grid ? mData->grid->background() : 0.0f; }
+std::uint64_t Volume::activeVoxelCount() const {
+  return mData->grid ? mData->grid->activeVoxelCount() : mData->mapped->nonzero;
+}
+std::size_t Volume::memoryBytes() const {
+  if (mData->grid) return std::size_t(mData->grid->memUsage());
+  std::lock_guard<std::mutex> lock(mData->mapped->mutex);
+  return mData->mapped->tree ? std::size_t(mData->mapped->tree->memUsage()) : 0;
+}
+bool Volume::mapped() const { return bool(mData->mapped); }
+std::uint64_t Volume::mappedBytes() const { return mData->mapped ? voxelCount(mData->dims) * scalarTypeSize(mData->mapped->type) : 0; }
 
 std::string_view toString(ScalarType type) {
   switch (type) {

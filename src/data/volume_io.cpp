@@ -307,6 +307,9 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   const InputFile file(path);
   const std::uint64_t expected = checkedByteCount(path, *dims, *type);
   if (file.size() != expected) throw InputError(sizeProblem(path, file.size(), expected, *dims, *type, ""));
+  if (shouldMap(options, *dims, *type))
+    return mappedVolume(path, path, 0, *dims, *type, options.spacing.value_or(glm::dvec3(1.0)),
+                        options.origin.value_or(glm::dvec3(0.0)), options);
   const std::string bytes = file.readAll();
   std::vector<float> values = decodeVoxels(path, bytes.data(), *dims, *type, false);
   return denseFromFile(path, *dims, std::move(values), options.spacing.value_or(glm::dvec3(1.0)),
@@ -486,7 +489,7 @@ std::vector<float> denseDomain(const Volume& volume) {
   const openvdb::CoordBBox box(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z));
   std::vector<float> values(std::size_t(voxelCount(volume.dims())));
   openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
-  openvdb::tools::copyToDense(*volume.data().grid, dense);
+  openvdb::tools::copyToDense(volume.data().tree(), dense);
   return values;
 }
 
@@ -651,7 +654,7 @@ void writeVdb(const Volume& volume, const fs::path& path) {
   }
   initializeOpenVdb();
   // A shallow copy shares the (read-only) tree, so renaming it does not touch the volume's grid.
-  openvdb::FloatGrid::Ptr grid = openvdb::ConstPtrCast<openvdb::FloatGrid>(volume.data().grid)->copy();
+  openvdb::FloatGrid::Ptr grid = openvdb::ConstPtrCast<openvdb::FloatGrid>(volume.data().treePtr())->copy();
   grid->setName(volume.gridName());
   writeAtomically(path, [&](const fs::path& tmp) {
     try {

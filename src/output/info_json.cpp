@@ -23,6 +23,7 @@ std::string volumeInfoJson(const Volume& v) {
   j["background"] = v.background();
   j["active_voxels"] = v.activeVoxelCount();
   j["memory_bytes"] = v.memoryBytes();
+  j["mapped_bytes"] = v.mappedBytes();
   return j.dump();
 }
 

@@ -119,6 +119,23 @@ void copyCore(const ChunkedGrid& g, std::size_t c, const std::vector<glm::vec2>&
                   std::size_t(x - off.x)];
 }
 
+/// A ChunkedGrid of the domain with its owner table (all 0) and no chunks yet.
+/// @throw std::invalid_argument when the domain has more than kMaxChunkedCells cells.
+ChunkedGrid emptyChunked(glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage, float background, const char* what) {
+  ChunkedGrid out;
+  out.lo = lo;
+  out.dims = dims;
+  out.cells = MacroCells::cellsFor(dims);
+  out.storage = storage;
+  out.background = background;
+  const std::uint64_t cellCount = std::uint64_t(out.cells.x) * std::uint64_t(out.cells.y) * std::uint64_t(out.cells.z);
+  if (cellCount > kMaxChunkedCells)
+    throw std::invalid_argument("a domain of " + std::to_string(cellCount) + " macro-cells is too large for the " +
+                                what + " (limit " + std::to_string(kMaxChunkedCells) + ")");
+  out.owner.assign(std::size_t(cellCount), 0);
+  return out;
+}
+
 }  // namespace
 
 std::size_t ChunkedGrid::memoryBytes() const { return owner.size() * sizeof(std::uint32_t) + pool.memoryBytes(); }
@@ -138,20 +155,10 @@ double chunkedBytesEstimate(const openvdb::FloatGrid& grid, glm::ivec3 dims, Vox
 
 ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage,
                         std::uint64_t maxChunkBytes) {
-  ChunkedGrid out;
-  out.lo = lo;
-  out.dims = dims;
-  out.cells = MacroCells::cellsFor(dims);
-  out.storage = storage;
-  out.background = grid.background();
+  ChunkedGrid out = emptyChunked(lo, dims, storage, grid.background(), "chunked copy");
   const glm::ivec3 cells = out.cells;
-  const std::uint64_t cellCount = std::uint64_t(cells.x) * std::uint64_t(cells.y) * std::uint64_t(cells.z);
-  if (cellCount > kMaxChunkedCells)
-    throw std::invalid_argument("a domain of " + std::to_string(cellCount) + " macro-cells is too large for the "
-                                "chunked copy (limit " + std::to_string(kMaxChunkedCells) + ")");
   const std::vector<std::uint8_t> touched = touchedCells(grid, lo, dims, cells);
   const CellCounts counts(touched, cells);
-  out.owner.assign(std::size_t(cellCount), 0);
 
   // The k-d split, depth first, left before right: a deterministic list of cores.
   struct Box {
@@ -205,6 +212,7 @@ ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec
     offset[c] = total;
     total += (std::size_t(boxDims[c].x) * std::size_t(boxDims[c].y) * std::size_t(boxDims[c].z) + 15) / 16 * 16;
   }
+  out.poolVoxels = total;
   DenseGrid& pool = out.pool;
   pool.storage = storage;
   pool.dims = glm::ivec3(1);
@@ -256,6 +264,56 @@ ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec
     }
   }
   for (std::size_t i = 0; i < touched.size(); ++i) out.touchedCells += touched[i];
+  return out;
+}
+
+ChunkedGrid chunkedView(const void* voxels, VoxelStorage storage, glm::ivec3 lo, glm::ivec3 dims,
+                        std::uint64_t maxChunkBytes) {
+  ChunkedGrid out = emptyChunked(lo, dims, storage, 0.0f, "chunked view");
+  out.view = true;
+  const glm::ivec3 cells = out.cells;
+  const std::uint64_t cellCount = std::uint64_t(out.owner.size());
+  const std::size_t bytes = voxelBytes(storage);
+  const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
+  // Core cells per slab: what fits the limit beside the apron's two cells, at least one.
+  const std::uint64_t layerBytes = std::uint64_t(plane) * bytes * std::uint64_t(kB);
+  const int per = int(std::clamp<std::uint64_t>(maxChunkBytes / std::max<std::uint64_t>(layerBytes, 1), 3,
+                                                std::uint64_t(cells.z) + 2) - 2);
+  for (int z = 0; z < cells.z; z += per) {
+    out.coreLo.push_back(glm::ivec3(0, 0, z));
+    out.coreHi.push_back(glm::ivec3(cells.x, cells.y, std::min(z + per, cells.z)));
+  }
+  const std::size_t count = out.coreLo.size();
+  const auto* base = static_cast<const unsigned char*>(voxels);
+  out.pool.storage = storage;
+  out.pool.lo = lo;
+  out.pool.dims = dims;
+  out.pool.borrowed = voxels;
+  out.poolVoxels = plane * std::size_t(dims.z);
+  out.chunks.resize(count);
+  out.parts.resize(count + 1);
+  out.parts[0].values = voxels;  // the packets' base; no cell reads part 0 (every cell is owned)
+  for (std::size_t c = 0; c < count; ++c) {
+    glm::ivec3 v0, v1;
+    chunkVoxels(out.coreLo[c], out.coreHi[c], dims, v0, v1);
+    DenseGrid& g = out.chunks[c];
+    g.storage = storage;
+    g.lo = lo + v0;
+    g.dims = v1 - v0 + 1;
+    g.borrowed = base + std::size_t(v0.z) * plane * bytes;
+    std::fill(out.owner.begin() + std::ptrdiff_t(out.cellIndex(0, 0, out.coreLo[c].z)),
+              out.owner.begin() + std::ptrdiff_t(out.cellIndex(0, 0, out.coreHi[c].z)), std::uint32_t(c + 1));
+    ChunkedGrid::Part& p = out.parts[c + 1];
+    p.values = g.borrowed;
+    p.poolOffset = std::size_t(v0.z) * plane;
+    const std::size_t stride[3] = {1, std::size_t(dims.x), plane};
+    for (int a = 0; a < 3; ++a) {
+      p.lo[a] = v0[a];
+      p.stride[a] = stride[a];
+      p.next[a] = g.dims[a] > 1 ? stride[a] : 0;
+    }
+  }
+  out.touchedCells = cellCount;
   return out;
 }
 

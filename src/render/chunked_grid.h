@@ -52,6 +52,9 @@ struct ChunkedGrid {
   /// them from one base with 32-bit indices: first kBackgroundVoxels of the background (part 0,
   /// what a cell without a chunk reads), then each chunk's box, x fastest, at `poolOffset`.
   DenseGrid pool;
+  std::size_t poolVoxels = 0;  ///< elements the pool spans (a view's: the mapped file's voxels)
+  /// True for chunkedView(): the chunks are slabs of someone else's voxels, nothing is copied.
+  bool view = false;
   static constexpr std::size_t kBackgroundVoxels = 16;
   std::vector<DenseGrid> chunks;  ///< views (DenseGrid::borrowed) into the pool
   std::vector<glm::ivec3> coreLo, coreHi;  ///< per chunk, its core cells [coreLo, coreHi)
@@ -64,7 +67,7 @@ struct ChunkedGrid {
   }
   std::size_t memoryBytes() const;
   /// Whether 32-bit element indices reach the whole pool (what the ray packets need).
-  bool packetAddressable() const { return pool.memoryBytes() / voxelBytes(storage) < (std::size_t(1) << 31); }
+  bool packetAddressable() const { return poolVoxels < (std::size_t(1) << 31); }
 };
 
 /// The chunked copy of the domain box of `grid` in `storage` (nativeStorage(): the caller vouches
@@ -74,6 +77,19 @@ struct ChunkedGrid {
 /// @throw std::invalid_argument when the domain has more than kMaxChunkedCells cells.
 ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage,
                         std::uint64_t maxChunkBytes);
+
+/// The domain box [lo, lo + dims - 1] of dense voxels someone else holds (x fastest, `voxels` its
+/// first, in `storage`; a mapped file's, MappedVoxels), as a ChunkedGrid of views without a copy:
+/// slabs along z of whole x-y planes, each at most maxChunkBytes with its one-cell apron (at
+/// least one core cell), every cell owned, so the per-cell tables come from one streaming pass
+/// over the slabs. `voxels` must outlive the result; the background is 0 (a mapped volume's).
+/// @throw std::invalid_argument when the domain has more than kMaxChunkedCells cells.
+ChunkedGrid chunkedView(const void* voxels, VoxelStorage storage, glm::ivec3 lo, glm::ivec3 dims,
+                        std::uint64_t maxChunkBytes);
+
+/// The slab size of a mapped volume's chunkedView(): small enough that the per-cell tables'
+/// pass keeps both cores busy and reads each slab's pages while they are cached.
+inline constexpr std::uint64_t kMappedSlabBytes = std::uint64_t(64) << 20;
 
 /// Cells a chunked domain may have (a box of 6.9e10 voxels, e.g. 4096^3): its per-cell tables
 /// take up to 30 bytes a cell (owner, value and gradient ranges, flags; more while building).

@@ -3,6 +3,7 @@
 /// the one getter helper every cached value is built through; internal to the render part.
 #pragma once
 
+#include "render/cell_cache.h"
 #include "render/chunked_grid.h"
 
 #include <nyqvol/data/sampler.h>
@@ -73,6 +74,9 @@ struct RayCaster::Cache {
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
   std::optional<VoxelStorage> storage;
+  std::filesystem::path cacheFolder;           ///< setCacheFolder()
+  std::string cellCacheState;                  ///< cellCacheState()
+  std::shared_ptr<const CellTables> mappedCells;  ///< a mapped chunked volume's, both at once
 };
 
 /// Fills `slot` with compute() unless it holds a value, and returns that value (a shared_ptr, or

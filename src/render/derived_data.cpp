@@ -122,6 +122,18 @@ std::vector<glm::vec2> cellMaxima(const openvdb::FloatGrid& grid, glm::ivec3 lo,
   return ranges;
 }
 
+/// How the fast path holds a mapped file's voxels: as they are.
+VoxelStorage mappedStorage(ScalarType type) {
+  switch (type) {
+    case ScalarType::UInt8: return VoxelStorage::UInt8;
+    case ScalarType::Int8: return VoxelStorage::Int8;
+    case ScalarType::UInt16: return VoxelStorage::UInt16;
+    case ScalarType::Int16: return VoxelStorage::Int16;
+    default: break;
+  }
+  return VoxelStorage::Float32;  // loaders map only these five (readers::mappableType)
+}
+
 /// The largest value of a derived grid, at least 0.
 double maxOf(const DerivedGrid& grid) {
   return std::max(0.0, double(openvdb::tools::minMax(vdbGrid(grid).tree()).max()));
@@ -188,7 +200,10 @@ std::shared_ptr<const DerivedGrid> RayCaster::filteredGradient(int windowVoxels)
 
 VoxelStorage RayCaster::denseStorage() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
-  if (!mCache->storage) mCache->storage = nativeStorage(*mVolume.data().grid);
+  if (!mCache->storage) {
+    const auto& mapped = mVolume.data().mapped;
+    mCache->storage = mapped ? mappedStorage(mapped->type) : nativeStorage(mVolume.data().tree());
+  }
   return *mCache->storage;
 }
 
@@ -200,20 +215,79 @@ std::uint64_t RayCaster::denseBytes() const {
 std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
   const VoxelStorage storage = denseStorage();
   return cached(mCache->mutex, mCache->dense, [&] {
+    if (const auto& mapped = mVolume.data().mapped) {  // the file's voxels where they lie
+      auto view = std::make_shared<DenseGrid>();
+      view->storage = storage;
+      view->lo = mVolume.indexMin();
+      view->dims = mVolume.dims();
+      view->borrowed = mapped->voxels;
+      return std::shared_ptr<const DenseGrid>(std::move(view));
+    }
     return std::make_shared<const DenseGrid>(
-        denseCopy(*mVolume.data().grid, mVolume.indexMin(), mVolume.dims(), storage));
+        denseCopy(mVolume.data().tree(), mVolume.indexMin(), mVolume.dims(), storage));
   });
 }
 
 std::shared_ptr<const ChunkedGrid> RayCaster::chunkedVolume() const {
   const VoxelStorage storage = denseStorage();
   return cached(mCache->mutex, mCache->chunked, [&] {
+    if (const auto& mapped = mVolume.data().mapped)
+      return std::make_shared<const ChunkedGrid>(
+          chunkedView(mapped->voxels, storage, mVolume.indexMin(), mVolume.dims(), kMappedSlabBytes));
     return std::make_shared<const ChunkedGrid>(
-        chunkedCopy(*mVolume.data().grid, mVolume.indexMin(), mVolume.dims(), storage, kMaxDenseBytes));
+        chunkedCopy(mVolume.data().tree(), mVolume.indexMin(), mVolume.dims(), storage, kMaxDenseBytes));
   });
 }
 
+void RayCaster::setCacheFolder(std::filesystem::path folder) {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  mCache->cacheFolder = std::move(folder);
+}
+
+std::string RayCaster::cellCacheState() const {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  return mCache->cellCacheState;
+}
+
+namespace {
+
+/// Both per-cell tables of a mapped volume's chunked view, from the cache file in `folder` when
+/// it matches, else from one pass over the slabs (then written there); `state` says which.
+std::shared_ptr<const CellTables> mappedCellTables(const Volume& volume, const ChunkedGrid& chunked,
+                                                   const std::filesystem::path& folder, std::string& state) {
+  const CellCacheKey key = cellCacheKey(volume);
+  const std::filesystem::path file = folder.empty() ? std::filesystem::path() : cellCachePath(folder, key);
+  if (!file.empty())
+    if (auto read = readCellCache(file, key, chunked.owner.size())) {
+      state = "read";
+      return std::make_shared<const CellTables>(std::move(*read));
+    }
+  auto tables = std::make_shared<CellTables>();
+  tables->values = chunkedMacroCells(chunked).ranges();
+  tables->gradients = chunkedGradientRanges(chunked);
+  if (!file.empty()) {
+    try {
+      writeCellCache(file, key, *tables);
+      state = "written";
+    } catch (const std::exception& e) {
+      state = std::string("write failed: ") + e.what();  // the render goes on without it
+    }
+  }
+  return tables;
+}
+
+}  // namespace
+
 std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
+  if (denseBytes() > kMaxDenseBytes && mVolume.mapped()) {
+    const auto chunked = chunkedVolume();
+    std::lock_guard<std::mutex> lock(mCache->mutex);
+    const auto tables = fillSlot(mCache->mappedCells, [&] {
+      return mappedCellTables(mVolume, *chunked, mCache->cacheFolder, mCache->cellCacheState);
+    });
+    return fillSlot(mCache->macroCells,
+                    [&] { return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), tables->values); });
+  }
   if (denseBytes() > kMaxDenseBytes) {
     const auto chunked = chunkedVolume();
     return cached(mCache->mutex, mCache->macroCells,
@@ -229,6 +303,13 @@ std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
     const auto dense = denseVolume();
     return cached(mCache->mutex, mCache->gradientCells, [&] {
       return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), gradientCellRanges(*dense));
+    });
+  }
+  if (chunkable(mVolume) && mVolume.mapped()) {
+    macroCells();  // fills mappedCells too
+    std::lock_guard<std::mutex> lock(mCache->mutex);
+    return fillSlot(mCache->gradientCells, [&] {
+      return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), mCache->mappedCells->gradients);
     });
   }
   if (chunkable(mVolume)) {

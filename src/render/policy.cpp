@@ -197,7 +197,8 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
 double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStorage) {
   constexpr double kFloat = sizeof(float);
   const double voxels = double(domainVoxels(volume));
-  const double grid = double(volume.memoryBytes());
+  // A mapped volume's grid-based needs build its tree first (about 4.5 bytes a voxel).
+  const double grid = volume.mapped() && volume.memoryBytes() == 0 ? voxels * 4.5 : double(volume.memoryBytes());
   const double denseCopy = voxels * kFloat;
   switch (need.kind) {
     case Need::Gradient:
@@ -208,9 +209,13 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
     case Need::GradientCells: return voxels / 512.0 * sizeof(glm::vec2);  // built from the dense copy
     case Need::ShadingRates: return voxels / 512.0 * sizeof(glm::vec2);
     case Need::Table: return need.tableEntries * sizeof(glm::vec4);
-    case Need::Dense: return voxels * double(voxelBytes(denseStorage));
+    case Need::Dense: return volume.mapped() ? 0.0 : voxels * double(voxelBytes(denseStorage));  // mapped: a view
     case Need::Chunked:
-      return chunkedBytesEstimate(*volume.data().grid, volume.dims(), denseStorage);
+      if (volume.mapped()) {  // views of the mapped file: only the owner table is allocated
+        const glm::ivec3 c = MacroCells::cellsFor(volume.dims());
+        return double(c.x) * double(c.y) * double(c.z) * sizeof(std::uint32_t);
+      }
+      return chunkedBytesEstimate(volume.data().tree(), volume.dims(), denseStorage);
     case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
     default: return denseCopy;  // dense float copies of derived grids
   }
@@ -560,6 +565,8 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   if (out.chunked && fast) stats.denseStorage = toString(out.chunked->storage);
   stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;
+  stats.mapped = caster.volume().mapped();
+  stats.cellCache = caster.cellCacheState();
   return out;
 }
 

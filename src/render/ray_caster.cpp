@@ -356,6 +356,8 @@ std::string RenderStats::toJson() const {
   j["sampler"] = sampler;
   j["dense_storage"] = denseStorage;
   j["integrator"] = integrator;
+  j["mapped"] = mapped;
+  j["cell_cache"] = cellCache;
   j["simd"] = simd;
   j["packet_lane_steps"] = packetLaneSteps;
   j["table_seconds"] = tableSeconds;

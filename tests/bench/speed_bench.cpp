@@ -27,6 +27,7 @@
 #include "render/policy.h"
 
 #include "support/bench_scene.h"
+#include "support/synthetic_ct.h"
 #include "support/images.h"
 
 #include <catch2/catch.hpp>
@@ -998,24 +999,12 @@ namespace {
 /// rounded to integers in [0, 255], so the renderer holds it as uint8.
 Volume syntheticCt(int n) {
   std::vector<float> values(std::size_t(n) * std::size_t(n) * std::size_t(n));
-  const double h = 2.0 / double(n - 1), shellWidth = 0.75 * h;  // shells about 1.5 voxels thick
+  const glm::ivec3 dims(n);
   tbb::parallel_for(0, n, [&](int k) {
     for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const glm::dvec3 p(-1.0 + i * h, -1.0 + j * h, -1.0 + k * h);
-        const double e = glm::length(p / glm::dvec3(0.8, 0.7, 0.9));
-        const double r = glm::length(p);
-        const double inside = 1.0 - glm::smoothstep(0.9, 1.0, e);
-        std::uint32_t x = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
-        x ^= x >> 13;
-        x *= 0x5bd1e995u;
-        x ^= x >> 15;
-        const double noise = (double(x & 0xffffu) / 65535.0 - 0.5) * 12.0;
-        double v = inside * (90.0 + noise);
-        for (const double r0 : {0.5, 0.3}) v += 150.0 * std::exp(-std::pow((r - r0) / shellWidth, 2.0));
+      for (int i = 0; i < n; ++i)
         values[(std::size_t(k) * std::size_t(n) + std::size_t(j)) * std::size_t(n) + std::size_t(i)] =
-            float(std::clamp(std::round(v), 0.0, 255.0));
-      }
+            float(test::syntheticCtValue(i, j, k, dims));
   });
   return makeDenseVolume({n, n, n}, values, "synthetic_ct_" + std::to_string(n));
 }

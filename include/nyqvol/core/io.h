@@ -40,6 +40,8 @@ class InputFile {
   /// A name that opens this same file whatever happens to path() meanwhile (/proc/self/fd/N), for
   /// libraries that open files by name; path() where the system has no such names.
   std::filesystem::path pinnedPath() const;
+  /// The open descriptor (for mmap, MappedFile); owned by this InputFile.
+  int fd() const { return mFd; }
 
  private:
   std::filesystem::path mPath;

@@ -16,24 +16,26 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <string_view>
 #include <vector>
 
 namespace nyqvol {
 
 /// Trilinear sampling through an OpenVDB ConstAccessor.
-/// @note Not thread safe; cheap to construct.
+/// @note Not thread safe; cheap to construct. The accessor is made on the first sample, so a
+/// sampler that is made and never asked (a render on the fast path) does not build a mapped
+/// volume's tree (VolumeData::tree()).
 class VdbSampler {
  public:
   explicit VdbSampler(const Volume& volume)
-      : mAccessor(volume.data().grid->getConstAccessor()),
-        mLo(volume.indexMin()),
-        mHi(volume.indexMin() + volume.dims() - 1) {}
+      : mData(&volume.data()), mLo(volume.indexMin()), mHi(volume.indexMin() + volume.dims() - 1) {}
 
   /// f at index-space position p (voxel centres at integer coordinates); inactive voxels read
   /// as the background.
   float value(const glm::dvec3& p) const {
-    return openvdb::tools::BoxSampler::sample(mAccessor, openvdb::Vec3R(p.x, p.y, p.z));
+    if (!mAccessor) mAccessor.emplace(mData->tree().getConstAccessor());
+    return openvdb::tools::BoxSampler::sample(*mAccessor, openvdb::Vec3R(p.x, p.y, p.z));
   }
 
   /// Central-difference gradient of the trilinear f at p, in data units per voxel, one voxel
@@ -51,7 +53,8 @@ class VdbSampler {
   }
 
  private:
-  mutable openvdb::FloatGrid::ConstAccessor mAccessor;
+  const VolumeData* mData;
+  mutable std::optional<openvdb::FloatGrid::ConstAccessor> mAccessor;
   glm::ivec3 mLo, mHi;
 };
 

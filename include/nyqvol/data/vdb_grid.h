@@ -7,15 +7,39 @@
 
 #include <openvdb/openvdb.h>
 
+#include <cstdint>
+#include <memory>
+#include <mutex>
+
 namespace nyqvol {
+
+class MappedFile;
 
 /// Smallest voxel volume (|det| of the index-to-world map) an OpenVDB transform holds: its maps
 /// refuse |det| < 3e-15 as "nearly singular"; a little margin above that.
 inline constexpr double kMinVdbVoxelVolume = 4e-15;
 
+/// The voxels of a volume read through a memory map of its file (LoadOptions::map): x fastest,
+/// this machine's byte order, of a type the fast path reads as it is (VoxelStorage). The
+/// OpenVDB tree is built from them only when something asks for it (VolumeData::tree()).
+struct MappedVoxels {
+  std::shared_ptr<const MappedFile> file;
+  const void* voxels = nullptr;
+  ScalarType type = ScalarType::UInt8;
+  glm::dvec3 spacing{1.0}, origin{0.0};  ///< the placement the tree gets
+  std::uint64_t nonzero = 0;             ///< voxels other than 0 (the tree's active voxels)
+  double budgetBytes = 0.0;              ///< the memory budget the tree must fit (LoadOptions)
+  /// The tree, once built (under the mutex).
+  mutable std::mutex mutex;
+  mutable openvdb::FloatGrid::ConstPtr tree;
+};
+
 /// What a Volume shares between its copies.
 struct VolumeData {
+  /// The OpenVDB grid; null for a mapped volume (read it through tree()).
   openvdb::FloatGrid::ConstPtr grid;
+  /// Where set, the voxels are read from a memory map of the file (grid stays null).
+  std::shared_ptr<const MappedVoxels> mapped;
   std::string name;
   std::string gridName;
   std::filesystem::path sourcePath;
@@ -32,6 +56,12 @@ struct VolumeData {
   bool gridHoldsTransform = true;
   float minValue = 0.0f;
   float maxValue = 0.0f;
+
+  /// The grid; for a mapped volume built from the mapped voxels on first use (the same grid
+  /// loading the file into memory gives), once the memory budget allows it.
+  /// @throw std::invalid_argument naming the file when the tree would exceed the budget.
+  const openvdb::FloatGrid& tree() const { return *treePtr(); }
+  openvdb::FloatGrid::ConstPtr treePtr() const;
 };
 
 /// Wraps an OpenVDB float grid.

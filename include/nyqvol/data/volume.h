@@ -47,6 +47,20 @@ struct GridInfo {
   std::string valueType;  ///< OpenVDB value type name: "float", "double", "vec3s", ...
 };
 
+/// Whether loadVolume() reads a raw or NRRD file's voxels through a memory map (MappedFile)
+/// instead of copying them into an OpenVDB tree.
+enum class MapMode {
+  /// Map when the file allows it and its in-memory form (the file's bytes read, 4 bytes a voxel
+  /// decoded, about 4 more for the tree) would exceed the memory budget.
+  Auto,
+  Always,  ///< map whenever the file allows it (otherwise load it into memory)
+  Never,   ///< always load into memory
+};
+
+/// The memory budget a load or render works under when none is given: half of what
+/// availableMemoryBytes() (core/memory.h) reports.
+double defaultMemoryBudgetBytes();
+
 /// Options for loadVolume().
 struct LoadOptions {
   std::string gridName;                ///< .vdb: grid to load; empty = the first float grid
@@ -66,6 +80,16 @@ struct LoadOptions {
   /// DICOM: SeriesInstanceUID of the series to load from a folder or DICOMDIR holding several
   /// (listDicomSeries() in nyqvol/data/dicom.h lists them); empty = the only series.
   std::string seriesUid;
+  /// Raw and NRRD: map the voxels instead of reading them (see MapMode). A file can be mapped
+  /// when its voxels are uncompressed (raw files; NRRD's raw encoding), uint8, int8, uint16,
+  /// int16 or float32, in this machine's byte order, on axes that are not mirrored. A mapped
+  /// volume is what the fast path renders without copying; its OpenVDB tree (the reference
+  /// integrator, --precise, the composite bound's gradient grid, writing it) is built on first
+  /// use, when it fits the budget.
+  MapMode map = MapMode::Auto;
+  /// Bytes the volume's in-memory forms may take (MapMode::Auto's test, the mapped volume's
+  /// tree); 0: defaultMemoryBudgetBytes().
+  double memoryBudgetBytes = 0.0;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -113,8 +137,12 @@ class Volume {
   float background() const;
   /// Active voxels of the grid (tiles counted by the voxels they cover).
   std::uint64_t activeVoxelCount() const;
-  /// Bytes the grid occupies in memory.
+  /// Bytes the grid occupies in memory (a mapped volume: 0 until its tree is built).
   std::size_t memoryBytes() const;
+  /// Whether the voxels are read through a memory map of the file (LoadOptions::map).
+  bool mapped() const;
+  /// Bytes of the file mapped (0 unless mapped()).
+  std::uint64_t mappedBytes() const;
 
  private:
   std::shared_ptr<const VolumeData> mData;

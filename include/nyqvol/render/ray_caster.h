@@ -225,6 +225,10 @@ struct RenderStats {
   std::string sampler;              ///< "dense", "chunked" (past kMaxDenseBytes) or "openvdb"
   std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
+  bool mapped = false;              ///< the volume's voxels are read from a memory map of its file
+  /// The per-cell tables of a mapped volume past kMaxDenseBytes: "read" from the cache file,
+  /// "written" to it, "" when no cache folder is set or none was needed (setCacheFolder()).
+  std::string cellCache;
   std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
   /// Lanes x lockstep iterations of the packet kernels (0 without packets): samples / this is the
   /// share of lanes that did work.
@@ -375,6 +379,16 @@ class RayCaster {
   std::shared_ptr<const DerivedGrid> gradientOfGradient() const;
   double maxGradientGradient() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
+
+  /// Where the per-cell tables (value ranges and gradient maxima) of a mapped volume past
+  /// kMaxDenseBytes are kept between runs: one file per volume, `<stem>-<hash>.nyqcells`, reused
+  /// when the volume file's path, size, modification time, dims and type match, rebuilt and
+  /// rewritten (atomically) otherwise; they are the one streaming pass over the whole file a
+  /// render needs. Empty (the default): built in memory each time. Set before rendering.
+  void setCacheFolder(std::filesystem::path folder);
+  /// What the last build of the per-cell tables did: "read", "written", "write failed: <why>",
+  /// or "" (no cache folder, or not built yet).
+  std::string cellCacheState() const;
 
   const Volume& volume() const { return mVolume; }
   const TransferFunction& transferFunction() const { return mTransferFunction; }

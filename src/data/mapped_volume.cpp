@@ -1,0 +1,192 @@
+// Volumes read through a memory map of their file (LoadOptions::map): the load-time scan, the
+// Auto test, and the OpenVDB tree built on first use.
+#include "data/readers.h"
+
+#include <nyqvol/core/mapped_file.h>
+#include <nyqvol/core/memory.h>
+#include <nyqvol/data/vdb_grid.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace nyqvol {
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace readers;
+
+std::uint64_t voxelsOf(glm::ivec3 d) { return std::uint64_t(d.x) * std::uint64_t(d.y) * std::uint64_t(d.z); }
+
+std::string gibText(double bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f GiB", bytes / double(1ull << 30));
+  return buf;
+}
+
+/// What one pass over the mapped voxels finds.
+struct Scan {
+  float minValue = std::numeric_limits<float>::infinity();
+  float maxValue = -std::numeric_limits<float>::infinity();
+  std::uint64_t nonzero = 0;
+  std::uint64_t firstBad = std::numeric_limits<std::uint64_t>::max();  ///< lowest index of a non-finite voxel
+
+  void join(const Scan& o) {
+    minValue = std::min(minValue, o.minValue);
+    maxValue = std::max(maxValue, o.maxValue);
+    nonzero += o.nonzero;
+    firstBad = std::min(firstBad, o.firstBad);
+  }
+};
+
+template <class T>
+Scan scanVoxels(const T* v, std::uint64_t count) {
+  constexpr std::uint64_t kGrain = std::uint64_t(1) << 20;
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::uint64_t>(0, count, kGrain), Scan{},
+      [v](const tbb::blocked_range<std::uint64_t>& r, Scan s) {
+        T lo = std::numeric_limits<T>::max(), hi = std::numeric_limits<T>::lowest();
+        std::uint64_t nonzero = 0;
+        if constexpr (std::is_floating_point_v<T>) {
+          for (std::uint64_t n = r.begin(); n != r.end(); ++n)
+            if (!std::isfinite(v[n])) {
+              s.firstBad = std::min(s.firstBad, n);
+              return s;  // the load fails: the rest of this range does not matter
+            }
+        }
+        for (std::uint64_t n = r.begin(); n != r.end(); ++n) {
+          const T x = v[n];
+          lo = std::min(lo, x);
+          hi = std::max(hi, x);
+          nonzero += x != T(0);
+        }
+        s.minValue = std::min(s.minValue, float(lo));
+        s.maxValue = std::max(s.maxValue, float(hi));
+        s.nonzero += nonzero;
+        return s;
+      },
+      [](Scan a, const Scan& b) {
+        a.join(b);
+        return a;
+      });
+}
+
+Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t count) {
+  switch (type) {
+    case ScalarType::UInt8: return scanVoxels(static_cast<const std::uint8_t*>(voxels), count);
+    case ScalarType::Int8: return scanVoxels(static_cast<const std::int8_t*>(voxels), count);
+    case ScalarType::UInt16: return scanVoxels(static_cast<const std::uint16_t*>(voxels), count);
+    case ScalarType::Int16: return scanVoxels(static_cast<const std::int16_t*>(voxels), count);
+    case ScalarType::Float32: return scanVoxels(static_cast<const float*>(voxels), count);
+    default: break;
+  }
+  throw std::invalid_argument("scanMapped: a type the fast path cannot read as it is");
+}
+
+}  // namespace
+
+double defaultMemoryBudgetBytes() {
+  const double available = availableMemoryBytes();
+  return available > 0.0 ? 0.5 * available : 8.0 * double(1ull << 30);
+}
+
+namespace readers {
+
+bool mappableType(ScalarType type) {
+  switch (type) {
+    case ScalarType::UInt8:
+    case ScalarType::Int8:
+    case ScalarType::UInt16:
+    case ScalarType::Int16:
+    case ScalarType::Float32: return hostIsLittleEndian() || scalarTypeSize(type) == 1;
+    default: return false;
+  }
+}
+
+double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type) {
+  const double voxels = double(voxelsOf(dims));
+  return voxels * (double(scalarTypeSize(type)) + 4.0 + 4.0);
+}
+
+bool shouldMap(const LoadOptions& options, glm::ivec3 dims, ScalarType type) {
+  if (options.map == MapMode::Never || !mappableType(type)) return false;
+  if (options.map == MapMode::Always) return true;
+  const double budget = options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
+  return inMemoryLoadBytes(dims, type) > budget;
+}
+
+Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_t offset, glm::ivec3 dims,
+                    ScalarType type, glm::dvec3 spacing, glm::dvec3 origin, const LoadOptions& options) {
+  // The placement first, by the rules a loaded volume's transform follows (one voxel is enough).
+  Volume probe = [&] {
+    try {
+      return makeDenseVolume(glm::ivec3(1), {0.0f}, path.stem().string(), spacing, origin);
+    } catch (const std::invalid_argument& e) {
+      throw InputError(quoted(path) + ": " + e.what());
+    }
+  }();
+  const std::uint64_t count = voxelsOf(dims);
+  std::shared_ptr<const MappedFile> file;
+  try {
+    file = std::make_shared<const MappedFile>(dataPath, offset, count * scalarTypeSize(type));
+  } catch (const InputError& e) {
+    if (dataPath == path) throw;
+    throw InputError(quoted(path) + ": data file: " + e.what());
+  }
+  file->adviseSequential();
+  const Scan scan = scanMapped(file->data(), type, count);
+  if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) {
+    float bad;
+    std::memcpy(&bad, file->data() + scan.firstBad * sizeof(float), sizeof bad);
+    const std::string what = std::isnan(bad) ? "nan" : (bad > 0 ? "inf" : "-inf");
+    throw InputError(quoted(path) + ": voxel " + voxelText(std::size_t(scan.firstBad), dims) + " is " + what +
+                     " (volumes must hold finite values)");
+  }
+  auto mapped = std::make_shared<MappedVoxels>();
+  mapped->file = file;
+  mapped->voxels = file->data();
+  mapped->type = type;
+  mapped->spacing = spacing;
+  mapped->origin = origin;
+  mapped->nonzero = scan.nonzero;
+  mapped->budgetBytes = options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
+
+  auto data = std::make_shared<VolumeData>(probe.data());
+  data->grid = nullptr;
+  data->mapped = std::move(mapped);
+  data->sourcePath = path;
+  data->dims = dims;
+  data->indexMin = glm::ivec3(0);
+  data->minValue = scan.minValue;
+  data->maxValue = scan.maxValue;
+  if (dataPath != path) data->dataFilePath = dataPath;
+  return Volume(std::move(data));
+}
+
+}  // namespace readers
+
+openvdb::FloatGrid::ConstPtr VolumeData::treePtr() const {
+  if (grid) return grid;
+  const MappedVoxels& m = *mapped;
+  std::lock_guard<std::mutex> lock(m.mutex);
+  if (m.tree) return m.tree;
+  const double need = double(voxelsOf(dims)) * 8.5;  // the decoded floats, then the tree (~4.5 a voxel)
+  if (need > m.budgetBytes)
+    throw std::invalid_argument(readers::quoted(sourcePath) + ": this needs the volume as an OpenVDB tree in memory (about " +
+                                gibText(need) + " to build), more than the memory budget of " + gibText(m.budgetBytes) +
+                                "; the fast integrator renders it from the mapped file (uniform, global and the "
+                                "paper's adaptive sampling), or raise --memory-budget");
+  const std::vector<float> values =
+      readers::decodeVoxels(sourcePath, static_cast<const char*>(m.voxels), dims, m.type, false);
+  m.tree = makeDenseVolume(dims, values, name, m.spacing, m.origin).data().grid;
+  return m.tree;
+}
+
+}  // namespace nyqvol
