@@ -115,11 +115,16 @@ double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type) {
   return voxels * (double(scalarTypeSize(type)) + 4.0 + 4.0);
 }
 
-bool shouldMap(const LoadOptions& options, glm::ivec3 dims, ScalarType type) {
-  if (options.map == MapMode::Never || !mappableType(type)) return false;
-  if (options.map == MapMode::Always) return true;
+bool shouldMap(const fs::path& path, const LoadOptions& options, glm::ivec3 dims, ScalarType type, bool layoutMappable) {
+  const bool mappable = layoutMappable && mappableType(type);
+  if (mappable && options.map == MapMode::Always) return true;
   const double budget = options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
-  return inMemoryLoadBytes(dims, type) > budget;
+  if (mappable && options.map == MapMode::Auto && inMemoryLoadBytes(dims, type) > budget) return true;
+  // Loaded into memory: fail up front, naming the file, rather than in the middle of the read.
+  checkMemory(inMemoryLoadBytes(dims, type),
+              "loading " + quoted(path) + " into memory" +
+                  (mappable ? " (--map always reads its voxels through a memory map instead)" : ""));
+  return false;
 }
 
 Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_t offset, glm::ivec3 dims,

@@ -439,7 +439,7 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
 
   // Uncompressed voxels in this machine's order on unmirrored axes can be read where they lie.
   const bool hostOrder = scalarTypeSize(type) == 1 || hio.endian == airMyEndian();
-  if (encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored) && shouldMap(options, dims, type))
+  if (shouldMap(path, options, dims, type, encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored)))
     return mappedVolume(path, dataFile ? dataPath : path,
                         hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - expected, dims, type,
                         spacing, origin, options);

@@ -67,8 +67,12 @@ bool mappableType(ScalarType type);
 /// Bytes loading a file into memory takes: its bytes, the decoded floats, the tree (estimate).
 double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type);
 /// Whether to map a file's voxels (LoadOptions::map and memoryBudgetBytes) rather than read them;
-/// the caller has checked the layout (uncompressed, host order, no mirrored axis).
-bool shouldMap(const LoadOptions& options, glm::ivec3 dims, ScalarType type);
+/// the caller has checked the layout (uncompressed, host order, no mirrored axis), or passes
+/// mappable = false where it does not hold.
+/// @throw std::invalid_argument (checkMemory()) naming the file when it is to be loaded and the
+/// load needs more memory than the process may have.
+bool shouldMap(const std::filesystem::path& path, const LoadOptions& options, glm::ivec3 dims, ScalarType type,
+               bool mappable = true);
 /// A volume over the voxels of dataPath from offset, mapped (MappedFile) and scanned once in
 /// parallel for the value range, the non-zero count and the first non-finite voxel (refused by
 /// name, as a loaded file's); path names the file the user gave (messages, sourcePath()).

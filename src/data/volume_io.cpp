@@ -307,7 +307,7 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   const InputFile file(path);
   const std::uint64_t expected = checkedByteCount(path, *dims, *type);
   if (file.size() != expected) throw InputError(sizeProblem(path, file.size(), expected, *dims, *type, ""));
-  if (shouldMap(options, *dims, *type))
+  if (shouldMap(path, options, *dims, *type))
     return mappedVolume(path, path, 0, *dims, *type, options.spacing.value_or(glm::dvec3(1.0)),
                         options.origin.value_or(glm::dvec3(0.0)), options);
   const std::string bytes = file.readAll();

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -260,4 +261,45 @@ TEST_CASE("nyqvol spectrum prints the estimates and writes its pictures", "[cli]
   CHECK_NOTHROW(nlohmann::json::parse(r.out));
   const fs::path bad = scratch("spectrum-bad");
   requireInputError(runCli("spectrum --preset no_such_preset", bad), "no_such_preset", bad);
+}
+
+TEST_CASE("nyqvol render reads a raw file too large to load under the address-space limit through a memory map, "
+          "keeps its per-cell tables beside the output, and refuses --map never up front",
+          "[cli]") {
+  // A sparse 1.08 GB file (holes take no disk) holding a bright slab: loading it into memory
+  // takes ~9 GiB (bytes, floats, tree), far past the 3 GB limit the runs get; mapped, the file's
+  // pages are read in place and only the per-cell tables (~20 MB) are allocated.
+  const fs::path dir = scratch("mapped_large");
+  const fs::path raw = dir / "slab_1040x1040x1000_uint8.raw";
+  {
+    std::ofstream f(raw, std::ios::binary);
+    f.seekp(std::streamoff(500) * 1040 * 1040);
+    const std::string slab(std::size_t(1040) * 1040 * 6, char(200));
+    f.write(slab.data(), std::streamsize(slab.size()));
+    f.seekp(std::streamoff(1040) * 1040 * 1000 - 1);
+    f.put('\0');
+  }
+  REQUIRE(fs::file_size(raw) == std::uintmax_t(1040) * 1040 * 1000);
+  const std::string limit = "ulimit -v 3000000;";
+  const std::string args = "render '" + raw.string() + "' --tf tooth --size 32x32 --view 0,60 --memory-budget 1G ";
+  const CliRun first = runCli(args + "--out '" + (dir / "a.png").string() + "' --stats '" + (dir / "a.json").string() + "'",
+                              dir, limit);
+  INFO(first.err);
+  REQUIRE(first.status == 0);
+  const auto stats = nlohmann::json::parse(slurp(dir / "a.json")).at("stats");
+  CHECK(stats.at("mapped").get<bool>());
+  CHECK(stats.at("sampler") == "chunked");
+  CHECK(stats.at("cell_cache") == "written");
+  CHECK(stats.at("samples_nonzero").get<double>() > 0.0);
+  CHECK(first.out.find("memory map") != std::string::npos);
+  const CliRun second = runCli(args + "--out '" + (dir / "b.png").string() + "' --stats '" + (dir / "b.json").string() + "'",
+                               dir, limit);
+  REQUIRE(second.status == 0);
+  CHECK(nlohmann::json::parse(slurp(dir / "b.json")).at("stats").at("cell_cache") == "read");
+  CHECK(slurp(dir / "a.png") == slurp(dir / "b.png"));
+
+  const CliRun never = runCli(args + "--map never --out '" + (dir / "c.png").string() + "'", dir, limit);
+  nyqvol::test::requireRefused(never, "--map always");
+  CHECK_FALSE(fs::exists(dir / "c.png"));
+  fs::remove(raw);
 }

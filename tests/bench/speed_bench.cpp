@@ -46,6 +46,8 @@
 #include <thread>
 #include <vector>
 
+#include <sys/resource.h>
+
 using namespace nyqvol;
 using namespace nyqvol::test;
 namespace fs = std::filesystem;
@@ -1261,6 +1263,111 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
     const auto r = far.render(farCamera, farSize, farSize, fo);
     row(stepPolicyName(policy) + ", fast (chunked, skipping)", r);
     CHECK(r.stats.sampler == "chunked");
+  }
+  std::fflush(stdout);
+}
+
+namespace {
+
+/// A field of /proc/self/status in bytes ("VmHWM", "RssAnon", ...), 0 where absent.
+double procStatusBytes(const std::string& field) {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return 0.0;
+  char line[256];
+  double kib = 0.0;
+  while (std::fgets(line, sizeof line, f))
+    if (std::strncmp(line, (field + ":").c_str(), field.size() + 1) == 0) kib = std::atof(line + field.size() + 1);
+  std::fclose(f);
+  return kib * 1024.0;
+}
+
+}  // namespace
+
+TEST_CASE("out of core: a raw file several times the memory budget renders through a memory map under an address-space "
+          "limit",
+          "[bench]") {
+  // Issue 19, part 1: a CT-like uint8 raw (1536^3, 3.4 GiB; CI's small configuration 512^3) is
+  // written to disk, then loaded under a 1 GiB budget (small: 64 MiB) with the address space
+  // limited to the file plus 1.5 GiB, so neither a copy of the file nor its 4-byte-a-voxel forms
+  // can exist. Setup is timed twice: building the per-cell tables (the one streaming pass over
+  // the file) and reading them back from the cache file.
+  const bool small = smallConfig();
+  const int n = small ? 512 : 1536;
+  const glm::ivec3 dims(n);
+  const double budget = small ? 64.0 * kMiB : 1024.0 * kMiB;
+  const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / "out_of_core";
+  fs::create_directories(dir);
+  const fs::path raw = dir / ("synthetic_ct_" + std::to_string(n) + "x" + std::to_string(n) + "x" + std::to_string(n) +
+                              "_uint8.raw");
+  const double fileBytes = double(n) * n * n;
+  auto start = Clock::now();
+  if (!fs::exists(raw) || double(fs::file_size(raw)) != fileBytes) test::writeSyntheticCtRaw(raw, dims);
+  const double writeSeconds = secondsSince(start);
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".nyqcells") fs::remove(e.path());
+
+  rlimit old{};
+  REQUIRE(::getrlimit(RLIMIT_AS, &old) == 0);
+  const double limitBytes = fileBytes + procStatusBytes("VmSize") + 1.5 * 1024.0 * kMiB;
+  rlimit tight = old;
+  tight.rlim_cur = rlim_t(limitBytes);
+  REQUIRE(::setrlimit(RLIMIT_AS, &tight) == 0);
+  std::printf("\n== out of core: synthetic CT %d^3 uint8, %.2f GiB raw file (written in %.1f s), budget %.2f GiB, "
+              "address space limited to %.2f GiB ==\n",
+              n, fileBytes / (1024.0 * kMiB), writeSeconds, budget / (1024.0 * kMiB), limitBytes / (1024.0 * kMiB));
+  LoadOptions o;
+  o.memoryBudgetBytes = budget;
+  start = Clock::now();
+  const Volume volume = loadVolume(raw, o);
+  const double loadSeconds = secondsSince(start);
+  CHECK(volume.mapped());
+  std::printf("load (map + one parallel scan: range, non-zero count): %.2f s; mapped %s\n", loadSeconds,
+              volume.mapped() ? "yes" : "NO");
+  const TransferFunction tf = syntheticCtTransferFunction();
+  const Camera camera = Camera::orbit(volume, 30.0, 20.0, 1.0);
+  const int size = small ? kSmallImage : 512;
+  std::printf("%-34s %9s %9s %12s %9s %10s %9s\n", "run (2 threads, skipping)", "setup s", "render s", "samples",
+              "M/s", "tables", "anon GiB");
+  std::optional<Image> first;
+  for (int run = 0; run < 2; ++run) {
+    RayCaster caster(volume, tf);
+    caster.setCacheFolder(dir);
+    for (const StepPolicy& policy : std::vector<StepPolicy>{
+             UniformStep{1.0}, GlobalNyquistStep{1.0}, AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+      if (run == 1 && !std::holds_alternative<UniformStep>(policy)) continue;
+      RenderOptions ro;
+      ro.step = policy;
+      ro.threads = 2;
+      const auto r = caster.render(camera, size, size, ro);
+      std::printf("%-34s %9.3f %9.3f %12llu %9.1f %10s %9.3f\n",
+                  ((run ? "again, " : "") + stepPolicyName(policy)).c_str(), r.stats.setupSeconds,
+                  r.stats.renderSeconds, (unsigned long long)r.stats.samples,
+                  double(r.stats.samples) / r.stats.renderSeconds / kMega,
+                  r.stats.cellCache.empty() ? "-" : r.stats.cellCache.c_str(), procStatusBytes("RssAnon") / (1024.0 * kMiB));
+      CHECK(r.stats.mapped);
+      CHECK(r.stats.integrator == "fast");
+      CHECK(r.stats.samples > 0);
+      if (std::holds_alternative<UniformStep>(policy)) {
+        if (!first) first = r.image;
+        CHECK(test::sameImage(*first, r.image));
+        CHECK(r.stats.cellCache == (small ? "" : run ? "read" : "written"));
+      }
+    }
+  }
+  // Kraus and the composite bound need v_f from a dense copy of the whole domain: refused past it.
+  std::printf("peak resident %.2f GiB (file pages included: the page cache's, dropped under pressure), "
+              "anonymous now %.3f GiB\n",
+              procStatusBytes("VmHWM") / (1024.0 * kMiB), procStatusBytes("RssAnon") / (1024.0 * kMiB));
+  REQUIRE(::setrlimit(RLIMIT_AS, &old) == 0);
+  if (small) {
+    // Where both fit: the in-memory render is the same image.
+    LoadOptions never;
+    never.map = MapMode::Never;
+    RenderOptions ro;
+    ro.step = UniformStep{1.0};
+    const auto r = RayCaster(loadVolume(raw, never), tf).render(camera, size, size, ro);
+    CHECK(test::sameImage(*first, r.image));
+    std::printf("in-memory render of the same file: %s\n", test::sameImage(*first, r.image) ? "the same image, bit for bit" : "DIFFERS");
   }
   std::fflush(stdout);
 }

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <glm/glm.hpp>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -37,18 +38,27 @@ inline std::uint8_t syntheticCtValue(int i, int j, int k, glm::ivec3 dims) {
   x ^= x >> 15;
   const double noise = (double(x & 0xffffu) / 65535.0 - 0.5) * 12.0;
   double v = inside * (90.0 + noise);
-  for (const double r0 : {0.5, 0.3}) v += 150.0 * std::exp(-std::pow((r - r0) / shellWidth, 2.0));
+  for (const double r0 : {0.5, 0.3}) {
+    const double d = (r - r0) / shellWidth;
+    v += 150.0 * std::exp(-(d * d));
+  }
   return std::uint8_t(std::clamp(std::round(v), 0.0, 255.0));
 }
 
-/// Writes the field as raw uint8 (x fastest), one z slice at a time.
+/// Writes the field as raw uint8 (x fastest), 16 z slices at a time (rows in parallel).
 inline void writeSyntheticCtRaw(const std::filesystem::path& path, glm::ivec3 dims) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  std::vector<std::uint8_t> slice(std::size_t(dims.x) * std::size_t(dims.y));
-  for (int k = 0; k < dims.z; ++k) {
-    for (int j = 0; j < dims.y; ++j)
-      for (int i = 0; i < dims.x; ++i) slice[std::size_t(j) * std::size_t(dims.x) + std::size_t(i)] = syntheticCtValue(i, j, k, dims);
-    out.write(reinterpret_cast<const char*>(slice.data()), std::streamsize(slice.size()));
+  constexpr int kSlices = 16;
+  const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
+  std::vector<std::uint8_t> block(plane * kSlices);
+  for (int k0 = 0; k0 < dims.z; k0 += kSlices) {
+    const int k1 = std::min(k0 + kSlices, dims.z);
+    tbb::parallel_for(0, (k1 - k0) * dims.y, [&](int row) {
+      const int k = k0 + row / dims.y, j = row % dims.y;
+      std::uint8_t* at = block.data() + std::size_t(row) * std::size_t(dims.x);
+      for (int i = 0; i < dims.x; ++i) at[i] = syntheticCtValue(i, j, k, dims);
+    });
+    out.write(reinterpret_cast<const char*>(block.data()), std::streamsize(plane * std::size_t(k1 - k0)));
   }
   if (!out) throw std::runtime_error("cannot write " + path.string());
 }
