@@ -445,7 +445,13 @@ int runRender(const RenderArgs& a) {
 
   RenderOptions options = renderOptionsFromArgs(a);
   app::ProgressBar bar("rendering " + volume.name());
-  if (!a.quiet) options.progress = [&bar](std::size_t done, std::size_t total) { bar.update(done, total); };
+  // A mapped volume past the dense limit first streams through its file (setup), with its own bar.
+  app::ProgressBar tablesBar("reading " + volume.name() + " for its per-cell tables");
+  if (!a.quiet)
+    options.progress = [&bar, &tablesBar](std::size_t done, std::size_t total) {
+      if (done == 1) tablesBar.finish();
+      bar.update(done, total);
+    };
 
   RayCaster caster = scene.caster();
   // A mapped volume's per-cell tables are kept beside the output (or in --cache-dir) for the next run.
@@ -457,6 +463,8 @@ int runRender(const RenderArgs& a) {
       throw InputError("--cache-dir '" + a.cacheDir + "' is not a folder");
     caster.setCacheFolder(folder);
   }
+  if (volume.mapped() && !a.quiet)
+    caster.setSetupProgress([&tablesBar](std::size_t done, std::size_t total) { tablesBar.update(done, total); });
   // The writer's 8-bit copy and the --background composite live beside the image: count them too.
   checkMemory(caster.memoryEstimate(size.x, size.y, options) + imageWriteBytes(size.x, size.y, out) +
                   (background ? double(size.x) * double(size.y) * sizeof(glm::vec4) : 0.0),

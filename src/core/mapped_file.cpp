@@ -58,8 +58,4 @@ MappedFile::~MappedFile() {
   if (mBase) ::munmap(mBase, mBaseBytes);
 }
 
-void MappedFile::adviseSequential() const {
-  if (mBase) ::madvise(mBase, mBaseBytes, MADV_SEQUENTIAL);
-}
-
 }  // namespace nyqvol

@@ -145,7 +145,6 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
     if (dataPath == path) throw;
     throw InputError(quoted(path) + ": data file: " + e.what());
   }
-  file->adviseSequential();
   const Scan scan = scanMapped(file->data(), type, count);
   if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) {
     float bad;

@@ -4,6 +4,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <atomic>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -315,6 +316,19 @@ ChunkedGrid chunkedView(const void* voxels, VoxelStorage storage, glm::ivec3 lo,
   }
   out.touchedCells = cellCount;
   return out;
+}
+
+void chunkedCellTables(const ChunkedGrid& g, std::vector<glm::vec2>& values, std::vector<glm::vec2>& gradients,
+                       const std::function<void(std::size_t, std::size_t)>& progress) {
+  values.assign(g.owner.size(), glm::vec2(g.background, g.background));
+  gradients.assign(g.owner.size(), glm::vec2(0.0f));
+  std::atomic<std::size_t> done{0};
+  tbb::parallel_for(std::size_t(0), g.chunks.size(), [&](std::size_t c) {
+    copyCore(g, c, MacroCells(g.chunks[c]).ranges(), values.data());
+    copyCore(g, c, gradientCellRanges(g.chunks[c]), gradients.data());  // the same voxels, still cached
+    const std::size_t n = done.fetch_add(1) + 1;
+    if (progress) progress(n, g.chunks.size());
+  });
 }
 
 MacroCells chunkedMacroCells(const ChunkedGrid& g) {

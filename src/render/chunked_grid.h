@@ -11,10 +11,13 @@
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/empty_space.h>
 
+#include "render/fast_tables.h"
+
 #include <glm/glm.hpp>
 
 #include <algorithm>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace nyqvol {
@@ -89,7 +92,7 @@ ChunkedGrid chunkedView(const void* voxels, VoxelStorage storage, glm::ivec3 lo,
 
 /// The slab size of a mapped volume's chunkedView(): small enough that the per-cell tables'
 /// pass keeps both cores busy and reads each slab's pages while they are cached.
-inline constexpr std::uint64_t kMappedSlabBytes = std::uint64_t(64) << 20;
+inline constexpr std::uint64_t kMappedSlabBytes = std::uint64_t(512) << 20;
 
 /// Cells a chunked domain may have (a box of 6.9e10 voxels, e.g. 4096^3): its per-cell tables
 /// take up to 30 bytes a cell (owner, value and gradient ranges, flags; more while building).
@@ -109,6 +112,13 @@ MacroCells chunkedMacroCells(const ChunkedGrid& grid);
 /// gradientCellRanges() of the whole domain from the chunks ((0, 0) in untouched cells), bit for
 /// bit the dense copy's.
 std::vector<glm::vec2> chunkedGradientRanges(const ChunkedGrid& grid);
+
+/// Both tables at once (chunkedMacroCells()'s ranges and chunkedGradientRanges()), chunk by
+/// chunk, so each chunk's voxels are read once while they are cached: for a mapped file larger
+/// than memory, one streaming pass. progress(done, total) is called from the worker threads
+/// after each chunk.
+void chunkedCellTables(const ChunkedGrid& grid, std::vector<glm::vec2>& values, std::vector<glm::vec2>& gradients,
+                       const std::function<void(std::size_t, std::size_t)>& progress = {});
 
 /// FastVolume's reconstruction (fast_tables.h) over a ChunkedGrid: the cell of the sample's
 /// origin voxel names the chunk, whose voxels give the same trilinear value as the dense copy's
@@ -131,7 +141,7 @@ class ChunkedVolume {
     mCells[1] = std::size_t(grid.cells.x) * std::size_t(grid.cells.y);
   }
 
-  float value(const glm::dvec3& p) const {
+  NYQVOL_HOT float value(const glm::dvec3& p) const {
     int i[3];
     float w[3];
     for (int a = 0; a < 3; ++a) {
@@ -142,7 +152,7 @@ class ChunkedVolume {
     return at(i, w);
   }
 
-  float valueAt(const glm::vec3& q) const {
+  NYQVOL_HOT float valueAt(const glm::vec3& q) const {
     int i[3];
     float w[3];
     for (int a = 0; a < 3; ++a) {
@@ -159,7 +169,7 @@ class ChunkedVolume {
   float maxBaseF(int a) const { return mMaxBaseF[a]; }
 
  private:
-  float at(const int i[3], const float w[3]) const {
+  NYQVOL_HOT float at(const int i[3], const float w[3]) const {
     constexpr int kShift = 3;  // log2(MacroCells::kCellVoxels)
     static_assert((1 << kShift) == MacroCells::kCellVoxels);
     const std::uint32_t o = mOwner[std::size_t(i[2] >> kShift) * mCells[1] + std::size_t(i[1] >> kShift) * mCells[0] +

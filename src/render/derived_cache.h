@@ -77,6 +77,7 @@ struct RayCaster::Cache {
   std::filesystem::path cacheFolder;           ///< setCacheFolder()
   std::string cellCacheState;                  ///< cellCacheState()
   std::shared_ptr<const CellTables> mappedCells;  ///< a mapped chunked volume's, both at once
+  std::function<void(std::size_t, std::size_t)> setupProgress;  ///< setSetupProgress()
 };
 
 /// Fills `slot` with compute() unless it holds a value, and returns that value (a shared_ptr, or

@@ -244,6 +244,11 @@ void RayCaster::setCacheFolder(std::filesystem::path folder) {
   mCache->cacheFolder = std::move(folder);
 }
 
+void RayCaster::setSetupProgress(std::function<void(std::size_t, std::size_t)> progress) {
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  mCache->setupProgress = std::move(progress);
+}
+
 std::string RayCaster::cellCacheState() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   return mCache->cellCacheState;
@@ -254,7 +259,8 @@ namespace {
 /// Both per-cell tables of a mapped volume's chunked view, from the cache file in `folder` when
 /// it matches, else from one pass over the slabs (then written there); `state` says which.
 std::shared_ptr<const CellTables> mappedCellTables(const Volume& volume, const ChunkedGrid& chunked,
-                                                   const std::filesystem::path& folder, std::string& state) {
+                                                   const std::filesystem::path& folder, std::string& state,
+                                                   const std::function<void(std::size_t, std::size_t)>& progress) {
   const CellCacheKey key = cellCacheKey(volume);
   const std::filesystem::path file = folder.empty() ? std::filesystem::path() : cellCachePath(folder, key);
   if (!file.empty())
@@ -263,8 +269,7 @@ std::shared_ptr<const CellTables> mappedCellTables(const Volume& volume, const C
       return std::make_shared<const CellTables>(std::move(*read));
     }
   auto tables = std::make_shared<CellTables>();
-  tables->values = chunkedMacroCells(chunked).ranges();
-  tables->gradients = chunkedGradientRanges(chunked);
+  chunkedCellTables(chunked, tables->values, tables->gradients, progress);
   if (!file.empty()) {
     try {
       writeCellCache(file, key, *tables);
@@ -283,7 +288,7 @@ std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
     const auto chunked = chunkedVolume();
     std::lock_guard<std::mutex> lock(mCache->mutex);
     const auto tables = fillSlot(mCache->mappedCells, [&] {
-      return mappedCellTables(mVolume, *chunked, mCache->cacheFolder, mCache->cellCacheState);
+      return mappedCellTables(mVolume, *chunked, mCache->cacheFolder, mCache->cellCacheState, mCache->setupProgress);
     });
     return fillSlot(mCache->macroCells,
                     [&] { return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), tables->values); });

@@ -1,6 +1,7 @@
 // The command line's contract: results on success; on bad input one line on stderr naming the
 // file or option, exit status 2, and no output file left behind.
 #include "support/cli_run.h"
+#include "support/sanitizers.h"
 
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
@@ -266,6 +267,11 @@ TEST_CASE("nyqvol spectrum prints the estimates and writes its pictures", "[cli]
 TEST_CASE("nyqvol render reads a raw file too large to load under the address-space limit through a memory map, "
           "keeps its per-cell tables beside the output, and refuses --map never up front",
           "[cli]") {
+#if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
+  WARN("skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
+       "sanitized program starts under ulimit -v; the normal build runs this case");
+  return;
+#endif
   // A sparse 1.08 GB file (holes take no disk) holding a bright slab: loading it into memory
   // takes ~9 GiB (bytes, floats, tree), far past the 3 GB limit the runs get; mapped, the file's
   // pages are read in place and only the per-cell tables (~20 MB) are allocated.

@@ -9,6 +9,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 extern "C" {
 #include <nifti2_io.h>
 }
@@ -90,8 +92,9 @@ std::function<void(nifti_image&)> qform(glm::dvec3 offset, double qfac, double q
 }
 
 std::vector<float> domainValues(const Volume& v) {
-  // Index space and the world map are checked by the callers; the values through a raw copy.
-  const fs::path tmp = freshFolder("nifti_io", "values") / "copy_1x1x1_float32.raw";
+  // Index space and the world map are checked by the callers; the values through a raw copy, in
+  // a folder of this process's own (ctest runs the cases of this file in parallel).
+  const fs::path tmp = freshFolder("nifti_io", "values-" + std::to_string(::getpid())) / "copy_1x1x1_float32.raw";
   nyqvol::writeRaw(v, tmp, nyqvol::ScalarType::Float32);
   const std::string bytes = slurp(tmp);
   std::vector<float> out(bytes.size() / sizeof(float));

@@ -39,10 +39,6 @@ class MappedFile {
   std::uint64_t fileSize() const { return mFileSize; }
   std::int64_t modifiedNs() const { return mModifiedNs; }
 
-  /// Tells the kernel the range will be read soon (MADV_WILLNEED) or once in order
-  /// (MADV_SEQUENTIAL); hints only.
-  void adviseSequential() const;
-
  private:
   std::filesystem::path mPath;
   void* mBase = nullptr;       ///< the whole reservation (file pages, then slack)

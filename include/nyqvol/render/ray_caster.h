@@ -386,6 +386,10 @@ class RayCaster {
   /// rewritten (atomically) otherwise; they are the one streaming pass over the whole file a
   /// render needs. Empty (the default): built in memory each time. Set before rendering.
   void setCacheFolder(std::filesystem::path folder);
+  /// Called with (slabs done, slabs in all) from the worker threads while the per-cell tables of
+  /// a mapped volume past kMaxDenseBytes are built (the streaming pass over its file). Set
+  /// before rendering.
+  void setSetupProgress(std::function<void(std::size_t, std::size_t)> progress);
   /// What the last build of the per-cell tables did: "read", "written", "write failed: <why>",
   /// or "" (no cache folder, or not built yet).
   std::string cellCacheState() const;
