@@ -339,6 +339,7 @@ NaN, infinite or out-of-float32-range values raise ValueError.
       .def_property_readonly("index_min", [](const Volume& v) { return tuple3(v.indexMin()); })
       .def_property_readonly("value_range", [](const Volume& v) { return py::make_tuple(v.minValue(), v.maxValue()); })
       .def_property_readonly("memory_bytes", &Volume::memoryBytes)
+      .def_property_readonly("mapped", &Volume::mapped, "Whether the voxels are read through a memory map of the file.")
       .def_property_readonly("source_path", [](const Volume& v) { return v.sourcePath().string(); })
       .def_property_readonly("load_note", &Volume::loadNote)
       .def_property_readonly("world_box", [](const Volume& v) {
@@ -352,8 +353,19 @@ NaN, infinite or out-of-float32-range values raise ValueError.
 
   m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
                    std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
-                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series) {
+                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
+                   const std::string& map, std::optional<double> memoryBudget) {
     LoadOptions o;
+    if (map == "always")
+      o.map = MapMode::Always;
+    else if (map == "never")
+      o.map = MapMode::Never;
+    else if (map != "auto")
+      throw std::invalid_argument("map must be 'auto', 'always' or 'never' (got '" + map + "')");
+    if (memoryBudget) {
+      if (!(*memoryBudget > 0.0)) throw std::invalid_argument("memory_budget must be a number of bytes > 0");
+      o.memoryBudgetBytes = *memoryBudget;
+    }
     o.gridName = grid.value_or("");
     if (dims) o.rawDims = glm::ivec3((*dims)[0], (*dims)[1], (*dims)[2]);
     if (dtype) o.rawType = scalarTypeFromString(*dtype);
@@ -364,11 +376,14 @@ NaN, infinite or out-of-float32-range values raise ValueError.
     py::gil_scoped_release release;
     return loadVolume(path, o);
   }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
-        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(),
+        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
+        "memory_budget"_a = py::none(),
         R"doc(
 Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
 dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz or .hdr/.img pairs (frame: of a 4D file), TIFF stacks, DICOM series
 (series: the SeriesInstanceUID). spacing and origin (x, y, z) override the file's for raw and TIFF.
+map="auto" | "always" | "never": read raw and NRRD voxels through a memory map instead of copying them
+("auto": when the in-memory load would exceed memory_budget bytes, default half the memory available).
 Raises nyqvol.InputError naming the file and the problem.
 )doc");
 

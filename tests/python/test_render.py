@@ -228,3 +228,20 @@ def test_compare_reports_each_render_as_it_starts(data):
     assert runs
     assert all(n >= len(runs) and isinstance(what, str) for _, n, what in seen)
     assert [i for i, _, _ in seen] == sorted(i for i, _, _ in seen)
+
+
+def test_a_memory_mapped_volume_renders_the_loaded_volume_s_image_bit_for_bit(data):
+    path = data / "tooth_103x94x161_uint8.raw"
+    loaded = nyqvol.load(path, map="never")
+    mapped = nyqvol.load(path, map="always")
+    assert not loaded.mapped and mapped.mapped
+    assert nyqvol.load(path, memory_budget=1e6).mapped  # auto: past the budget
+    tf = nyqvol.TransferFunction.load("tooth")
+    camera = nyqvol.Camera.orbit(loaded, size=(40, 40))
+    a, sa = nyqvol.Renderer(loaded, tf).render(camera, size=(40, 40))
+    b, sb = nyqvol.Renderer(mapped, tf).render(camera, size=(40, 40))
+    assert np.array_equal(a, b)
+    assert sb["mapped"] and not sa["mapped"]
+    assert np.array_equal(mapped.to_numpy(), loaded.to_numpy())
+    with pytest.raises(ValueError, match="map must be"):
+        nyqvol.load(path, map="sometimes")
