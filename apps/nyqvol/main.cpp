@@ -165,7 +165,11 @@ Volume loadFromArgs(const VolumeArgs& args) {
     const auto s = parseNumberList("--spacing", args.spacing, ',', 3);
     options.spacing = glm::dvec3(s[0], s[1], s[2]);
   }
-  return loadVolume(args.path, options);
+  // A mapped file that shrinks under us raises SIGBUS: named by the handler (signals.h).
+  app::setMappedInput(args.path);
+  Volume volume = loadVolume(args.path, options);
+  app::setMappedInput(volume.mapped() ? fs::path(args.path) : fs::path());
+  return volume;
 }
 
 /// --adaptive-bound NAME.

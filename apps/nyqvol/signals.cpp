@@ -74,13 +74,45 @@ bool removeTree(int parent, const char* name, int depth) {
   return ::unlinkat(parent, name, AT_REMOVEDIR) == 0;
 }
 
-extern "C" void onInterrupt(int signal) {
-  // Only async-signal-safe calls here: atomic loads, unlink, the system calls of removeTree, _exit.
+/// Removes every registered temporary (async-signal-safe).
+void removeTemporaries() {
   for (Slot& slot : gSlots) {
     if (slot.state.load(std::memory_order_acquire) != kReady) continue;
     if (::unlink(slot.path) != 0 && errno == EISDIR) removeTree(AT_FDCWD, slot.path, 0);
   }
+}
+
+extern "C" void onInterrupt(int signal) {
+  // Only async-signal-safe calls here: atomic loads, unlink, the system calls of removeTree, _exit.
+  removeTemporaries();
   ::_exit(128 + signal);
+}
+
+/// The mapped input's path (setMappedInput()); empty until set.
+Slot gMappedInput;
+
+void writeAll(const char* text) {
+  std::size_t left = std::strlen(text);
+  while (left > 0) {
+    const ssize_t n = ::write(2, text, left);
+    if (n <= 0) return;
+    text += n;
+    left -= std::size_t(n);
+  }
+}
+
+extern "C" void onBusError(int signal) {
+  if (gMappedInput.state.load(std::memory_order_acquire) != kReady) {
+    // Not ours to explain: the default action (a core dump) with the same signal.
+    ::signal(signal, SIG_DFL);
+    ::raise(signal);
+    return;
+  }
+  writeAll("nyqvol: '");
+  writeAll(gMappedInput.path);
+  writeAll("': the file shrank while it was read through a memory map (SIGBUS); no output was written\n");
+  removeTemporaries();
+  ::_exit(2);
 }
 
 }  // namespace
@@ -100,9 +132,26 @@ void installInterruptHandlers() {
     if (previous.sa_handler == SIG_IGN) continue;
     sigaction(signal, &action, nullptr);
   }
+  struct sigaction bus {};
+  bus.sa_handler = onBusError;
+  sigemptyset(&bus.sa_mask);
+  for (const int signal : kCleanupSignals) sigaddset(&bus.sa_mask, signal);
+  sigaction(SIGBUS, &bus, nullptr);
   // A file-size limit (ulimit -f) would otherwise kill the program mid-write, leaving the temporary;
   // ignored, the write fails with EFBIG and the writer removes what it began.
   std::signal(SIGXFSZ, SIG_IGN);
+}
+
+void setMappedInput(const std::filesystem::path& path) {
+  if (path.empty()) {
+    gMappedInput.state.store(kFree, std::memory_order_release);
+    return;
+  }
+  std::string text = path.native();
+  if (text.size() > kMaxTemporaryPath) text.resize(kMaxTemporaryPath);
+  gMappedInput.state.store(kBusy, std::memory_order_release);
+  std::memcpy(gMappedInput.path, text.c_str(), text.size() + 1);
+  gMappedInput.state.store(kReady, std::memory_order_release);
 }
 
 void registerTemporary(const std::filesystem::path& path) {

@@ -27,6 +27,14 @@ void registerTemporary(const std::filesystem::path& path);
 /// Forgets a path (it was renamed into place or removed). Unknown paths are ignored. Thread safe.
 void unregisterTemporary(const std::filesystem::path& path);
 
+/// Names the input file the command reads through a memory map (a mapped raw or NRRD volume).
+/// Reading a page of it after it shrank raises SIGBUS; the handler installInterruptHandlers()
+/// sets then prints "nyqvol: '<path>': the file shrank while it was read through a memory map
+/// (SIGBUS); no output was written", removes the registered temporaries and exits 2. Without a
+/// mapped input, SIGBUS keeps its default action. Call before the work starts (an empty path
+/// forgets the input); the path is truncated to kMaxTemporaryPath bytes.
+void setMappedInput(const std::filesystem::path& path);
+
 /// Registers a path for its lifetime: construct before creating the temporary, destroy after the
 /// rename (or the removal on error).
 class TempFileGuard {

@@ -1054,37 +1054,34 @@ double cpuSeconds(pid_t pid) {
   return double(utime + stime) / double(::sysconf(_SC_CLK_TCK));
 }
 
-}  // namespace
-
-TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress][cli]") {
-  // main.cpp installs app::installInterruptHandlers() and writeAtomically registers its
-  // temporary (apps/nyqvol/signals.h): SIGINT mid-render removes it and exits 130.
-  const fs::path out = scratchFolder("sigint-out");
-  const fs::path logs = scratchFolder("sigint-logs");
-  const std::string log = (logs / "stderr.txt").string();
+/// Starts `nyqvol ARGS...` with stderr to `log` and stdout to /dev/null.
+pid_t spawnCli(const std::string& log, const std::vector<std::string>& args) {
   const pid_t child = ::fork();
-  REQUIRE(child >= 0);
-  if (child == 0) {
-    const int errFd = ::open(log.c_str(), O_CREAT | O_WRONLY | O_TRUNC, 0644);
-    ::dup2(errFd, 2);
-    const int nullFd = ::open("/dev/null", O_WRONLY);
-    ::dup2(nullFd, 1);
-    const std::string png = (out / "x.png").string(), stats = (out / "x.json").string();
-    const std::string volume = dataFile("tooth_103x94x161_uint8.raw");
-    ::execl(NYQVOL_CLI_PATH, NYQVOL_CLI_PATH, "render", volume.c_str(), "--size", "1024x1024", "--step", "0.001",
-            "--threads", "2", "--quiet", "--out", png.c_str(), "--stats", stats.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
+  if (child != 0) return child;
+  const int errFd = ::open(log.c_str(), O_CREAT | O_WRONLY | O_TRUNC, 0644);
+  ::dup2(errFd, 2);
+  const int nullFd = ::open("/dev/null", O_WRONLY);
+  ::dup2(nullFd, 1);
+  std::vector<char*> argv{const_cast<char*>(NYQVOL_CLI_PATH)};
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  ::execv(NYQVOL_CLI_PATH, argv.data());
+  ::_exit(127);
+}
+
+/// Synchronises on the child's state, not on time: true once it has installed its handler for
+/// `sig` (SigCgt in /proc) and used 0.5 CPU seconds (loading the tooth takes milliseconds; the
+/// renders these tests start take minutes).
+bool waitUntilRendering(pid_t child, int sig) {
+  for (int i = 0; i < 3000; ++i) {
+    if ((caughtSignals(child) & (1ull << (sig - 1))) != 0 && cpuSeconds(child) >= 0.5) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  // Synchronise on the child's state, not on time: SIGINT is sent once the child has installed
-  // its handler (SigCgt in /proc) and is rendering: 0.5 CPU seconds in (loading the tooth takes
-  // milliseconds; this render takes minutes).
-  bool rendering = false;
-  for (int i = 0; i < 3000 && !rendering; ++i) {
-    rendering = (caughtSignals(child) & (1ull << (SIGINT - 1))) != 0 && cpuSeconds(child) >= 0.5;
-    if (!rendering) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  INFO("the child reached its render: " << rendering);
-  ::kill(child, SIGINT);
+  return false;
+}
+
+/// The child's wait status once it exits, within 10 s; otherwise it is killed and the test fails.
+int waitForExit(pid_t child, const std::string& after) {
   int status = 0;
   pid_t waited = 0;
   for (int i = 0; i < 200 && waited == 0; ++i) {
@@ -1094,10 +1091,54 @@ TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress]
   if (waited == 0) {
     ::kill(child, SIGKILL);
     ::waitpid(child, &status, 0);
-    FAIL("the render did not stop within 10 s of SIGINT");
+    FAIL("the render did not stop within 10 s of " + after);
   }
+  return status;
+}
+
+}  // namespace
+
+TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress][cli]") {
+  // main.cpp installs app::installInterruptHandlers() and writeAtomically registers its
+  // temporary (apps/nyqvol/signals.h): SIGINT mid-render removes it and exits 130.
+  const fs::path out = scratchFolder("sigint-out");
+  const fs::path logs = scratchFolder("sigint-logs");
+  const std::string log = (logs / "stderr.txt").string();
+  const pid_t child = spawnCli(log, {"render", dataFile("tooth_103x94x161_uint8.raw"), "--size", "1024x1024", "--step",
+                                     "0.001", "--threads", "2", "--quiet", "--out", (out / "x.png").string(), "--stats",
+                                     (out / "x.json").string()});
+  REQUIRE(child >= 0);
+  const bool rendering = waitUntilRendering(child, SIGINT);
+  INFO("the child reached its render: " << rendering);
+  ::kill(child, SIGINT);
+  const int status = waitForExit(child, "SIGINT");
   INFO("stderr: " << slurp(log));
   CHECK(fs::is_empty(out));
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 130);
+}
+
+TEST_CASE("a mapped volume file that shrinks mid-render ends the render with its name, exit 2, and no output", "[stress][cli]") {
+  // Reading a page of a memory-mapped file past its new end raises SIGBUS; the CLI's handler
+  // (apps/nyqvol/signals.h, setMappedInput) names the file, removes the temporaries, exits 2.
+  const fs::path out = scratchFolder("sigbus-out");
+  const fs::path logs = scratchFolder("sigbus-logs");
+  const fs::path volume = logs / "tooth_103x94x161_uint8.raw";
+  fs::copy_file(dataFile("tooth_103x94x161_uint8.raw"), volume);
+  const std::string log = (logs / "stderr.txt").string();
+  const pid_t child = spawnCli(log, {"render", volume.string(), "--map", "always", "--size", "1024x1024", "--step",
+                                     "0.001", "--threads", "2", "--quiet", "--out", (out / "x.png").string(), "--stats",
+                                     (out / "x.json").string()});
+  REQUIRE(child >= 0);
+  const bool rendering = waitUntilRendering(child, SIGBUS);
+  INFO("the child reached its render: " << rendering);
+  fs::resize_file(volume, 0);
+  const int status = waitForExit(child, "the truncation");
+  const std::string err = slurp(log);
+  INFO("stderr: " << err);
+  CHECK(fs::is_empty(out));
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 2);
+  CHECK(err.find(volume.string()) != std::string::npos);
+  CHECK(err.find("shrank while it was read through a memory map") != std::string::npos);
 }
