@@ -41,6 +41,7 @@ add_library(nyqvol
   render/render_options.cpp
   render/sampling_summary.cpp
   render/shading.cpp
+  render/sort_last.cpp
   render/shading_cells.cpp
   render/work_bound.cpp
   theory/bandwidth.cpp

@@ -60,6 +60,7 @@ nyqvol_add_test(dicom_io_test SOURCE data/dicom_io_test.cpp)
 target_link_libraries(dicom_io_test PRIVATE gdcmMSFF)
 nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
 nyqvol_add_test(mapped_volume_test SOURCE data/mapped_volume_test.cpp)
+nyqvol_add_test(sort_last_test SOURCE render/sort_last_test.cpp)
 target_include_directories(mapped_volume_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked view's internals
 nyqvol_add_test(bandwidth_test SOURCE theory/bandwidth_test.cpp)
 nyqvol_add_test(max_filter_test SOURCE data/max_filter_test.cpp)

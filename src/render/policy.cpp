@@ -402,7 +402,7 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
 /// The macro-cells and their classification for this transfer function (the cells are kept per
 /// volume; only the classification depends on the transfer function): by the function itself for
 /// the reference marches, by the fast path's tables for its own (what it samples).
-void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
+void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::optional<CellRegion>& region) {
   out.macroCells = caster.macroCells();
   if (out.table)
     out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
@@ -410,6 +410,16 @@ void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
     out.empty = classifyCells(*out.macroCells, *out.tables);
   else
     out.empty = out.macroCells->classify(caster.transferFunction());
+  if (region) {  // sort-last: the cells outside the region are another renderer's
+    const glm::ivec3 n = out.macroCells->cells();
+    for (int z = 0; z < n.z; ++z)
+      for (int y = 0; y < n.y; ++y)
+        for (int x = 0; x < n.x; ++x) {
+          const glm::ivec3 c(x, y, z);
+          if (glm::any(glm::lessThan(c, region->lo)) || glm::any(glm::greaterThanEqual(c, region->hi)))
+            out.empty[(std::size_t(z) * std::size_t(n.y) + std::size_t(y)) * std::size_t(n.x) + std::size_t(x)] = 1;
+        }
+  }
   out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
   out.skip = true;
 }
@@ -419,7 +429,8 @@ void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out) {
 /// walk's empty flags (the skipper's, or none).
 /// False (and nothing changed) for a uniform step below kFastMinStepVoxels: that render takes the
 /// reference integrator.
-bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, ResolvedPolicy& out) {
+bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, ResolvedPolicy& out,
+                     const std::optional<CellRegion>& region) {
   const DenseGrid* grid = out.dense.get();
   if (const auto* u = std::get_if<UniformMarch>(&out.march)) {
     const double step = u->step;
@@ -434,7 +445,7 @@ bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, Resolved
   } else {
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), 0.0);
   }
-  if (needs.skip) resolveSkipping(caster, out);
+  if (needs.skip) resolveSkipping(caster, out, region);
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) {
     a->grid = grid;
     a->chunks = out.chunked.get();
@@ -543,7 +554,15 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   stats.clipped = out.clip.any();
   const ShadingTerm term = shadingTerm(caster, options);
   stats.shadingFrequency = term.largest;
+  if (options.sampleCells &&
+      (std::holds_alternative<AdaptiveStep>(options.step) || std::holds_alternative<PreintegratedStep>(options.step)))
+    throw std::invalid_argument(stepPolicyName(options.step) + " sampling with a sample region (sort-last rendering): "
+                                "only the uniform, global and kraus policies keep the whole ray's lattice in a region "
+                                "(the adaptive and pre-integrated marches start their segments afresh at its entry)");
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    if (options.sampleCells)
+      throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
+                                  "transfer functions do not have");
     out.dense = caster.denseVolume();
     out.denseGradient = caster.denseGradient();
     stats.sampler = "dense";
@@ -556,8 +575,12 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   resolveMarch1D(caster, options, needs, term, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
   if (needs.chunked) out.chunked = caster.chunkedVolume();
-  const bool fast = needs.fast && resolveFastPath(caster, needs, out);
-  if (!fast && needs.skip) resolveSkipping(caster, out);
+  const bool fast = needs.fast && resolveFastPath(caster, needs, out, options.sampleCells);
+  if (!fast && needs.skip) resolveSkipping(caster, out, options.sampleCells);
+  if (options.sampleCells && !out.skip)
+    throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
+                                "' needs empty-space skipping: this render does not skip" +
+                                (options.skipEmpty ? "" : " (skipping is turned off)"));
   attachCellFlags(out);
   countCells(out, stats);
   stats.sampler = needs.dense ? "dense" : needs.chunked && fast ? "chunked" : "openvdb";

@@ -166,6 +166,12 @@ inline constexpr double kDefaultMaxSamples = 1e11;
 
 
 /// Render settings.
+/// A box of macro-cells [lo, hi) (cells of MacroCells::kCellVoxels^3 voxels of the domain box,
+/// cell (0,0,0) at indexMin()).
+struct CellRegion {
+  glm::ivec3 lo{0}, hi{0};
+};
+
 struct RenderOptions {
   StepPolicy step = UniformStep{};
   /// Stop a ray once its transmittance T falls below this; 0 turns early termination off.
@@ -201,6 +207,14 @@ struct RenderOptions {
   ShadingOptions shading;
   /// Clip box and planes (none by default).
   ClipOptions clip;
+  /// Sort-last rendering (render/sort_last.h): where set, only the macro-cells of this region
+  /// are sampled and every other cell is treated as empty, on the lattices and steps the whole
+  /// domain's render takes, so the renders of a partition of the cells composite, in visibility
+  /// order, into the whole render (to float rounding: the composite regroups the sums). The
+  /// uniform, global and kraus policies, with empty-space skipping (skipEmpty) and a 1D transfer
+  /// function; refused otherwise (the adaptive and pre-integrated marches start their segments
+  /// afresh where a region begins, so their regions would not partition the whole render's).
+  std::optional<CellRegion> sampleCells;
   /// Side of the square image tiles that form the parallel tasks, in pixels.
   int tileSize = 16;
   /// Called after each finished tile with (tiles done, tiles in all), from worker threads,

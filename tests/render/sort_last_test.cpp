@@ -1,0 +1,133 @@
+// Sort-last rendering in one process (issue 19, part 2's foundation): the k-d split of the
+// macro-cells, renders restricted to a box of cells (RenderOptions::sampleCells) on the whole
+// domain's lattices, and their composite in visibility order against the whole render.
+#include "support/images.h"
+
+#include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/sort_last.h>
+#include <nyqvol/theory/presets.h>
+#include <nyqvol/theory/transfer_function.h>
+#include <nyqvol/theory/transfer_function_2d.h>
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+using namespace nyqvol;
+
+namespace {
+
+std::string dataFile(const std::string& name) { return std::string(NYQVOL_TEST_DATA_DIR) + "/" + name; }
+
+RenderOptions withStep(StepPolicy step) {
+  RenderOptions o;
+  o.step = step;
+  return o;
+}
+
+/// The composite of the renders of `n` boxes of the caster's cells.
+Image sortLast(const RayCaster& caster, const Camera& camera, int size, RenderOptions options, int n) {
+  const std::vector<CellRegion> boxes = splitCells(domainCells(caster.volume()), n);
+  std::vector<Image> parts;
+  for (const CellRegion& b : boxes) {
+    options.sampleCells = b;
+    parts.push_back(caster.render(camera, size, size, options).image);
+  }
+  return compositeSortLast(parts, boxes, caster.volume(), camera);
+}
+
+}  // namespace
+
+TEST_CASE("the k-d split partitions the cells into n boxes of about equal size", "[sort_last]") {
+  for (const glm::ivec3 cells : {glm::ivec3(13, 12, 21), glm::ivec3(1, 1, 9), glm::ivec3(64, 3, 5)})
+    for (int n : {1, 2, 3, 4, 5, 7, 8, 9}) {
+      INFO(cells.x << "x" << cells.y << "x" << cells.z << " into " << n);
+      const std::vector<CellRegion> boxes = splitCells(cells, n);
+      REQUIRE(boxes.size() == std::size_t(n));
+      std::vector<int> owner(std::size_t(cells.x) * cells.y * cells.z, -1);
+      long long smallest = 1LL << 62, largest = 0;
+      for (std::size_t i = 0; i < boxes.size(); ++i) {
+        const CellRegion& b = boxes[i];
+        REQUIRE(glm::all(glm::lessThan(b.lo, b.hi)));
+        REQUIRE(glm::all(glm::greaterThanEqual(b.lo, glm::ivec3(0))));
+        REQUIRE(glm::all(glm::lessThanEqual(b.hi, cells)));
+        const glm::ivec3 e = b.hi - b.lo;
+        smallest = std::min(smallest, (long long)e.x * e.y * e.z);
+        largest = std::max(largest, (long long)e.x * e.y * e.z);
+        for (int z = b.lo.z; z < b.hi.z; ++z)
+          for (int y = b.lo.y; y < b.hi.y; ++y)
+            for (int x = b.lo.x; x < b.hi.x; ++x) {
+              int& o = owner[(std::size_t(z) * cells.y + std::size_t(y)) * cells.x + std::size_t(x)];
+              CHECK(o == -1);  // disjoint
+              o = int(i);
+            }
+      }
+      for (int o : owner) CHECK(o >= 0);  // covering
+      if (n <= 4 && cells == glm::ivec3(13, 12, 21)) CHECK(double(largest) <= 1.5 * double(smallest));
+      // Deterministic.
+      const std::vector<CellRegion> again = splitCells(cells, n);
+      for (std::size_t i = 0; i < boxes.size(); ++i) CHECK((again[i].lo == boxes[i].lo && again[i].hi == boxes[i].hi));
+    }
+  CHECK_THROWS_AS(splitCells({2, 2, 2}, 9), std::invalid_argument);
+  CHECK_THROWS_AS(splitCells({2, 2, 2}, 0), std::invalid_argument);
+}
+
+TEST_CASE("the renders of a partition of the cells composite into the whole render", "[sort_last]") {
+  const Volume tooth = loadVolume(dataFile("tooth_103x94x161_uint8.raw"));
+  const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
+  const int size = 64;
+  RenderOptions reference = withStep(UniformStep{0.5});
+  reference.integrator = Integrator::Reference;
+  RenderOptions shaded = withStep(UniformStep{0.5});
+  shaded.shading.enabled = true;
+  const std::vector<std::pair<std::string, RenderOptions>> policies = {
+      {"uniform 0.5 (packets)", withStep(UniformStep{0.5})},
+      {"uniform 0.5, reference integrator", reference},
+      {"uniform 0.5, shaded", shaded},
+      {"global", withStep(GlobalNyquistStep{})},
+      {"kraus", withStep(KrausStep{})},
+  };
+  for (const auto& camera : {Camera::orbit(tooth, 60.0, 20.0, 1.0), Camera::orbit(tooth, 200.0, -35.0, 1.0),
+                             Camera::orbit(tooth, 90.0, 0.0, 1.0, Projection::Orthographic)})
+    for (const auto& [name, options] : policies) {
+      INFO(name);
+      const Image whole = caster.render(camera, size, size, options).image;
+      // One box is the whole render, bit for bit.
+      CHECK(test::sameImage(sortLast(caster, camera, size, options, 1), whole));
+      // More boxes: the same samples, each box's sums regrouped, so equal to float rounding. (The
+      // paper's SNR, 10 log10 of a ratio of norms, reads a relative error of 1e-7, float's own,
+      // as 70 dB: 90 dB is out of reach of any float image that is not bit for bit the same.)
+      for (int n : {2, 3, 4, 7}) {
+        INFO(n << " boxes");
+        const Image composite = sortLast(caster, camera, size, options, n);
+        float worst = 0.0f;
+        for (int y = 0; y < size; ++y)
+          for (int x = 0; x < size; ++x)
+            for (int c = 0; c < 4; ++c) worst = std::max(worst, std::abs(composite.at(x, y)[c] - whole.at(x, y)[c]));
+        INFO("largest difference " << worst << ", paper SNR " << paperSnr(whole, composite) << " dB");
+        CHECK(worst <= 4e-6f);  // ~32 float ulps at 1
+        CHECK(paperSnr(whole, composite) >= 60.0);
+      }
+    }
+}
+
+TEST_CASE("a sample region needs skipping and is refused where a render does not skip", "[sort_last]") {
+  const Volume tooth = loadVolume(dataFile("tooth_103x94x161_uint8.raw"));
+  const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
+  const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
+  RenderOptions o = withStep(UniformStep{0.5});
+  o.sampleCells = splitCells(domainCells(tooth), 2)[0];
+  o.skipEmpty = false;
+  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("needs empty-space skipping"));
+  o.skipEmpty = true;
+  o.step = AdaptiveStep{};
+  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("keep the whole ray's lattice"));
+  o.step = PreintegratedStep{};
+  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("keep the whole ray's lattice"));
+  // Without a region: all three render.
+  o.sampleCells.reset();
+  CHECK(caster.render(camera, 8, 8, o).stats.samples > 0);
+  CHECK_THROWS_AS(compositeSortLast({}, {}, tooth, camera), std::invalid_argument);
+}
