@@ -13,6 +13,7 @@ option(NYQVOL_BUILD_TESTS "Build the Catch2 tests and benchmarks" ${NYQVOL_TOP_L
 option(NYQVOL_INSTALL "Generate install rules and the CMake package" ${NYQVOL_TOP_LEVEL})
 option(NYQVOL_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(NYQVOL_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+option(NYQVOL_MPI "Build nyqvol render with sort-last rendering under mpirun (needs MPI, e.g. Debian's libopenmpi-dev)" OFF)
 
 set(NYQVOL_PYTHON AUTO CACHE STRING
     "Build the nyqvol Python module: ON, OFF, or AUTO (when Python 3 with NumPy and pybind11 are found)")
@@ -107,6 +108,9 @@ if(NYQVOL_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
+if(NYQVOL_MPI)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+endif()
 add_subdirectory(src)
 if(NYQVOL_BUILD_APPS)
   find_package(CLI11 REQUIRED)

@@ -9,7 +9,8 @@ packages=(cmake ninja-build g++ pkg-config
   libopenimageio-dev openimageio-tools libglm-dev catch2
   libcli11-dev nlohmann-json3-dev zlib1g-dev libkissfft-dev
   libnifti2-dev libteem-dev libgdcm-dev libxsimd-dev libblosc-dev python3-pydicom
-  python3-dev pybind11-dev python3-numpy python3-pytest python3-matplotlib)
+  python3-dev pybind11-dev python3-numpy python3-pytest python3-matplotlib
+  libopenmpi-dev openmpi-bin)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -24,5 +25,9 @@ if ((${#missing[@]})); then
 fi
 
 build="${NYQVOL_BUILD_DIR:-build}"
-cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release ${NYQVOL_CMAKE_ARGS:-} >/dev/null
+# Sort-last rendering under mpirun where MPI is installed (it is, above; a machine without it
+# builds everything else).
+mpi=OFF
+command -v mpicxx >/dev/null && mpi=ON
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DNYQVOL_MPI=$mpi ${NYQVOL_CMAKE_ARGS:-} >/dev/null
 cmake --build "$build" -j "$(nproc)"

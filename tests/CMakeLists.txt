@@ -103,6 +103,11 @@ nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
 # It times the render part's internal marches (the chunked copy against the dense one).
 target_include_directories(speed_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
 add_dependencies(cli_test nyqvol_cli)
+if(NYQVOL_MPI)
+  nyqvol_add_test(cli_mpi_test SOURCE apps/cli_mpi_test.cpp LABEL cli)
+  target_compile_definitions(cli_mpi_test PRIVATE NYQVOL_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(cli_mpi_test nyqvol_cli)
+endif()
 nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
 add_dependencies(cli_dicom_test nyqvol_cli)
 # Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),

@@ -1,5 +1,6 @@
 // nyqvol: the command-line renderer. Parsing, printing and exit codes only; the work is the library's.
 // Exit status: 0 success, 2 usage or input error (one line on stderr), 1 internal failure.
+#include "distributed.h"
 #include "number_list.h"
 #include "progress.h"
 #include "signals.h"
@@ -15,6 +16,7 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/output/info_json.h>
 #include <nyqvol/render/sampling_summary.h>
+#include <nyqvol/render/sort_last.h>
 #include <nyqvol/output/report_folder.h>
 #include <nyqvol/output/stats_file.h>
 #include <nyqvol/theory/presets.h>
@@ -448,10 +450,18 @@ int runRender(const RenderArgs& a) {
   const std::optional<Camera> camera = scene.camera;
 
   RenderOptions options = renderOptionsFromArgs(a);
+  // Under mpirun (NYQVOL_MPI): this rank's box of the domain's cells; rank 0 writes the outputs.
+  const app::Ranks ranks = app::ranks();
+  std::vector<CellRegion> boxes;
+  if (ranks.size > 1) {
+    boxes = splitCells(domainCells(volume), ranks.size);
+    options.sampleCells = boxes[std::size_t(ranks.rank)];
+  }
+  const bool quiet = a.quiet || ranks.rank != 0;
   app::ProgressBar bar("rendering " + volume.name());
   // A mapped volume past the dense limit first streams through its file (setup), with its own bar.
   app::ProgressBar tablesBar("reading " + volume.name() + " for its per-cell tables");
-  if (!a.quiet)
+  if (!quiet)
     options.progress = [&bar, &tablesBar](std::size_t done, std::size_t total) {
       if (done == 1) tablesBar.finish();
       bar.update(done, total);
@@ -467,15 +477,32 @@ int runRender(const RenderArgs& a) {
       throw InputError("--cache-dir '" + a.cacheDir + "' is not a folder");
     caster.setCacheFolder(folder);
   }
-  if (volume.mapped() && !a.quiet)
+  if (volume.mapped() && !quiet)
     caster.setSetupProgress([&tablesBar](std::size_t done, std::size_t total) { tablesBar.update(done, total); });
   // The writer's 8-bit copy and the --background composite live beside the image: count them too.
   checkMemory(caster.memoryEstimate(size.x, size.y, options) + imageWriteBytes(size.x, size.y, out) +
                   (background ? double(size.x) * double(size.y) * sizeof(glm::vec4) : 0.0),
               stepPolicyName(options.step) + " rendering of '" + volume.name() + "' at " + a.scene.size + " to '" +
                   out.string() + "'");
-  const RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
+  RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
+  if (ranks.size > 1) {
+    // Sort-last: every rank's part to rank 0, composited there in visibility order (sort_last.h).
+    std::vector<Image> parts = app::gatherImages(result.image);
+    RenderStats& st = result.stats;
+    st.samples = app::sumOverRanks(st.samples);
+    st.samplesNonzero = app::sumOverRanks(st.samplesNonzero);
+    st.samplesSkipped = app::sumOverRanks(st.samplesSkipped);
+    st.renderSeconds = app::maxOverRanks(st.renderSeconds);
+    st.setupSeconds = app::maxOverRanks(st.setupSeconds);
+    if (ranks.rank != 0) return 0;  // rank 0 writes
+    const auto start = std::chrono::steady_clock::now();
+    result.image = compositeSortLast(parts, boxes, volume, *camera);
+    if (!quiet)
+      std::printf("sort-last over %d ranks: %.2f MB sent to rank 0 by each rank, composited there in %.3f s\n",
+                  ranks.size, double(size.x) * double(size.y) * sizeof(glm::vec4) / 1e6,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  }
 
   if (background) writeImage(overBackground(result.image, *background), out);
   else writeImage(result.image, out);
@@ -492,13 +519,13 @@ int runRender(const RenderArgs& a) {
     }
   }
   const RenderStats& s = result.stats;
-  if (!a.quiet)
+  if (!quiet)
     std::printf("%s: %dx%d, %s step %g, %llu samples (%llu nonzero), %.3f s, %.1f M samples/s on %d threads\n",
                 out.string().c_str(), s.width, s.height, s.mode.c_str(),
                 s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels,
                 (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
                 s.samplesPerSecond() * 1e-6, s.threads);
-  if (!a.quiet && s.mapped)
+  if (!quiet && s.mapped)
     std::printf("  voxels read through a memory map of the file; setup %.3f s%s%s\n", s.setupSeconds,
                 s.cellCache.empty() ? "" : ", per-cell tables ", s.cellCache.c_str());
   return 0;
@@ -822,7 +849,27 @@ int runParsed(const CLI::App& app, const RenderArgs& render, const CompareArgs& 
 
 }  // namespace
 
+namespace {
+
+/// Prints a command's error and returns its exit status; under mpirun, ends every rank with it
+/// (a rank that fails must not leave the others waiting in the exchange).
+int fail(const char* command, const std::string& what, int status) {
+  const app::Ranks r = app::ranks();
+  if (r.size > 1) {
+    std::fprintf(stderr, "%s (rank %d of %d): %s\n", command, r.rank, r.size, what.c_str());
+    app::abortRanks(status);
+  }
+  std::fprintf(stderr, "%s: %s\n", command, what.c_str());
+  return status;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  nyqvol::app::initRanks(argc, argv);  // MPI, when started by mpirun (distributed.h)
+  struct Finalize {
+    ~Finalize() { nyqvol::app::finalizeRanks(); }
+  } finalize;
   // SIGINT/SIGTERM/SIGHUP remove unfinished temporary outputs and exit 130/143/129; SIGXFSZ is ignored.
   nyqvol::app::installInterruptHandlers();
   nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
@@ -854,17 +901,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "%s: %s (see --help)\n", command, e.what());
-    return kExitInput;
+    return fail(command, std::string(e.what()) + " (see --help)", kExitInput);
   } catch (const InputError& e) {
-    std::fprintf(stderr, "%s: %s\n", command, e.what());
-    return kExitInput;
+    return fail(command, e.what(), kExitInput);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "%s: %s\n", command, e.what());
-    return kExitInput;
+    return fail(command, e.what(), kExitInput);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: internal error: %s\n", command, e.what());
-    return kExitInternal;
+    return fail(command, std::string("internal error: ") + e.what(), kExitInternal);
   }
   return kExitInternal;
 }
