@@ -20,6 +20,10 @@ namespace nyqvol {
 struct CellSteps {
   const double* cellStep = nullptr;  ///< per macro-cell
   EmptySpaceSkipper cells;           ///< the walk's cells; empty flags all 0 without skipping
+  /// Sort-last (RenderOptions::sampleCells): where its flags are set, a segment whose midpoint
+  /// lies in a flagged cell is another renderer's: walked (so the segments stay the whole
+  /// render's), not handed on. Null flags: every segment is handed on.
+  EmptySpaceSkipper foreign;
 
   /// Calls segment(a, e, s) for the ray's segments [a, e] in order (s: the step chosen, before
   /// clipping at an empty cell or t1) until it returns false; counts skipped length and the
@@ -65,7 +69,9 @@ struct CellSteps {
       fraction = 1.0;
       e = std::min(e, ray.t1);
       if (!(e > a)) return;
-      if (!segment(a, e, s)) return;
+      glm::ivec3 cell;
+      const bool theirs = foreign.empty && foreign.emptyAt(ray.origin + (0.5 * (a + e)) * ray.direction, cell);
+      if (!theirs && !segment(a, e, s)) return;
       a = e;
     }
   }

@@ -399,6 +399,20 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
   }, options.step);
 }
 
+/// Per macro-cell of the domain: 1 outside the region.
+std::vector<std::uint8_t> outsideRegion(const Volume& volume, const CellRegion& region) {
+  const glm::ivec3 n = MacroCells::cellsFor(volume.dims());
+  std::vector<std::uint8_t> flags(std::size_t(n.x) * std::size_t(n.y) * std::size_t(n.z), 0);
+  for (int z = 0; z < n.z; ++z)
+    for (int y = 0; y < n.y; ++y)
+      for (int x = 0; x < n.x; ++x) {
+        const glm::ivec3 c(x, y, z);
+        flags[(std::size_t(z) * std::size_t(n.y) + std::size_t(y)) * std::size_t(n.x) + std::size_t(x)] =
+            glm::any(glm::lessThan(c, region.lo)) || glm::any(glm::greaterThanEqual(c, region.hi));
+      }
+  return flags;
+}
+
 /// The macro-cells and their classification for this transfer function (the cells are kept per
 /// volume; only the classification depends on the transfer function): by the function itself for
 /// the reference marches, by the fast path's tables for its own (what it samples).
@@ -410,15 +424,9 @@ void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::op
     out.empty = classifyCells(*out.macroCells, *out.tables);
   else
     out.empty = out.macroCells->classify(caster.transferFunction());
-  if (region) {  // sort-last: the cells outside the region are another renderer's
-    const glm::ivec3 n = out.macroCells->cells();
-    for (int z = 0; z < n.z; ++z)
-      for (int y = 0; y < n.y; ++y)
-        for (int x = 0; x < n.x; ++x) {
-          const glm::ivec3 c(x, y, z);
-          if (glm::any(glm::lessThan(c, region->lo)) || glm::any(glm::greaterThanEqual(c, region->hi)))
-            out.empty[(std::size_t(z) * std::size_t(n.y) + std::size_t(y)) * std::size_t(n.x) + std::size_t(x)] = 1;
-        }
+  if (region) {  // sort-last, uniform lattices: the cells outside the region are another renderer's
+    const std::vector<std::uint8_t> outside = outsideRegion(caster.volume(), *region);
+    for (std::size_t i = 0; i < out.empty.size(); ++i) out.empty[i] |= outside[i];
   }
   out.skipper = {out.empty.data(), out.macroCells->cells(), glm::dvec3(out.macroCells->lo())};
   out.skip = true;
@@ -462,7 +470,9 @@ void attachCellFlags(ResolvedPolicy& out) {
   if (!steps) return;
   if (!out.skip) out.empty.assign(out.cellSteps.size(), 0);
   steps->cells.empty = out.empty.data();
+  if (!out.foreign.empty()) steps->foreign = {out.foreign.data(), steps->cells.cells, steps->cells.lo};
 }
+
 
 /// Counts the composite bound's cell classes into stats.
 void countCells(const ResolvedPolicy& out, RenderStats& stats) {
@@ -554,11 +564,14 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   stats.clipped = out.clip.any();
   const ShadingTerm term = shadingTerm(caster, options);
   stats.shadingFrequency = term.largest;
-  if (options.sampleCells &&
-      (std::holds_alternative<AdaptiveStep>(options.step) || std::holds_alternative<PreintegratedStep>(options.step)))
+  if (options.sampleCells && std::holds_alternative<PreintegratedStep>(options.step))
     throw std::invalid_argument(stepPolicyName(options.step) + " sampling with a sample region (sort-last rendering): "
-                                "only the uniform, global and kraus policies keep the whole ray's lattice in a region "
-                                "(the adaptive and pre-integrated marches start their segments afresh at its entry)");
+                                "the pre-integrated march does not keep the whole ray's lattice in a region "
+                                "(its segments start afresh at the region's entry)");
+  const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
+  // Uniform lattices: the region through the skipping tables; adaptive: through the walk's
+  // foreign flags, which keep the whole render's segments.
+  const std::optional<CellRegion> skipRegion = adaptive ? std::nullopt : options.sampleCells;
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     if (options.sampleCells)
       throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
@@ -575,12 +588,19 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   resolveMarch1D(caster, options, needs, term, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
   if (needs.chunked) out.chunked = caster.chunkedVolume();
-  const bool fast = needs.fast && resolveFastPath(caster, needs, out, options.sampleCells);
-  if (!fast && needs.skip) resolveSkipping(caster, out, options.sampleCells);
-  if (options.sampleCells && !out.skip)
+  const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion);
+  if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion);
+  if (options.sampleCells && !adaptive && !out.skip)
     throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
                                 "' needs empty-space skipping: this render does not skip" +
                                 (options.skipEmpty ? "" : " (skipping is turned off)"));
+  if (options.sampleCells && adaptive) {
+    if (!std::holds_alternative<FastAdaptiveMarch>(out.march) && !std::holds_alternative<CellAdaptiveMarch>(out.march))
+      throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
+                                  caster.volume().name() + "': the paper's bound on the reference integrator walks "
+                                  "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
+    out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+  }
   attachCellFlags(out);
   countCells(out, stats);
   stats.sampler = needs.dense ? "dense" : needs.chunked && fast ? "chunked" : "openvdb";

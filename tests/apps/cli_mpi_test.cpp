@@ -1,5 +1,6 @@
 // nyqvol render under mpirun (issue 19, part 2; built with NYQVOL_MPI): 2 and 4 ranks give the
-// single-process image to float rounding and its sample counts exactly, unsupported policies are
+// single-process image to float rounding and its sample counts exactly (uniform, global, kraus,
+// shaded, adaptive with both bounds), pre-integration is
 // refused on every rank at once, and a rank that dies ends the run instead of hanging it.
 #include "support/cli_run.h"
 #include "support/images.h"
@@ -73,7 +74,8 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
   const fs::path dir = scratch("images");
   const std::string volume = dataFile("tooth_103x94x161_uint8.raw");
   for (const std::string policy : {"--sampling uniform --step 0.5", "--sampling global", "--sampling kraus",
-                                   "--sampling uniform --shading on"}) {
+                                   "--sampling uniform --shading on", "--sampling adaptive",
+                                   "--sampling adaptive --adaptive-bound paper"}) {
     INFO(policy);
     const std::string common = "render '" + volume + "' --tf tooth --size 96x96 --view 60,20 --threads 1 " + policy;
     const CliRun one = runCli(common + " --out '" + (dir / "one.exr").string() + "' --stats '" + (dir / "one.json").string() + "'", dir);
@@ -98,11 +100,12 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
 TEST_CASE("mpirun nyqvol render refuses what sort-last cannot do on every rank at once, with exit 2", "[cli][mpi]") {
   const fs::path dir = scratch("refused");
   const CliRun r = runCli("render '" + dataFile("tooth_103x94x161_uint8.raw") +
-                              "' --tf tooth --size 32x32 --sampling adaptive --out '" + (dir / "x.png").string() + "'",
+                              "' --tf tooth --size 32x32 --sampling preintegrated --out '" + (dir / "x.png").string() + "'",
                           dir, mpirun(2));
   INFO(r.err);
   CHECK(r.status == 2);
-  CHECK(r.err.find("keep the whole ray's lattice") != std::string::npos);
+  CHECK(r.err.find("does not keep the whole ray's lattice") != std::string::npos);
+  CHECK(r.err.find("(rank ") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "x.png"));
 }
 

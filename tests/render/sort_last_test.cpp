@@ -88,6 +88,14 @@ TEST_CASE("the renders of a partition of the cells composite into the whole rend
       {"uniform 0.5, shaded", shaded},
       {"global", withStep(GlobalNyquistStep{})},
       {"kraus", withStep(KrausStep{})},
+      {"adaptive, paper's bound",
+       withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper})},
+      {"adaptive, composite bound", withStep(AdaptiveStep{})},
+      {"adaptive, composite bound, reference integrator", [] {
+         RenderOptions o = withStep(AdaptiveStep{});
+         o.integrator = Integrator::Reference;
+         return o;
+       }()},
   };
   for (const auto& camera : {Camera::orbit(tooth, 60.0, 20.0, 1.0), Camera::orbit(tooth, 200.0, -35.0, 1.0),
                              Camera::orbit(tooth, 90.0, 0.0, 1.0, Projection::Orthographic)})
@@ -122,8 +130,10 @@ TEST_CASE("a sample region needs skipping and is refused where a render does not
   o.skipEmpty = false;
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("needs empty-space skipping"));
   o.skipEmpty = true;
-  o.step = AdaptiveStep{};
-  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("keep the whole ray's lattice"));
+  o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
+  o.integrator = Integrator::Reference;
+  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("walks the max-filtered grid"));
+  o.integrator = Integrator::Fast;
   o.step = PreintegratedStep{};
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("keep the whole ray's lattice"));
   // Without a region: all three render.

@@ -211,9 +211,11 @@ struct RenderOptions {
   /// are sampled and every other cell is treated as empty, on the lattices and steps the whole
   /// domain's render takes, so the renders of a partition of the cells composite, in visibility
   /// order, into the whole render (to float rounding: the composite regroups the sums). The
-  /// uniform, global and kraus policies, with empty-space skipping (skipEmpty) and a 1D transfer
-  /// function; refused otherwise (the adaptive and pre-integrated marches start their segments
-  /// afresh where a region begins, so their regions would not partition the whole render's).
+  /// uniform policies (uniform, global, kraus) need empty-space skipping (skipEmpty): the other
+  /// cells are skipped; the per-cell adaptive marches (the fast integrator, or the composite
+  /// bound) walk the whole ray's segments and sample those whose midpoint is in the region. 1D
+  /// transfer functions only; pre-integration and the paper's bound on the reference integrator
+  /// are refused.
   std::optional<CellRegion> sampleCells;
   /// Side of the square image tiles that form the parallel tasks, in pixels.
   int tileSize = 16;
