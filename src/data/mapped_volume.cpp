@@ -137,6 +137,9 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
       throw InputError(quoted(path) + ": " + e.what());
     }
   }();
+  if (offset % scalarTypeSize(type) != 0)  // the loaders map only aligned voxels
+    throw std::invalid_argument("mappedVolume: voxels at offset " + std::to_string(offset) + " are not aligned for " +
+                                std::string(toString(type)));
   const std::uint64_t count = voxelsOf(dims);
   std::shared_ptr<const MappedFile> file;
   try {

@@ -439,10 +439,11 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
 
   // Uncompressed voxels in this machine's order on unmirrored axes can be read where they lie.
   const bool hostOrder = scalarTypeSize(type) == 1 || hio.endian == airMyEndian();
-  if (shouldMap(path, options, dims, type, encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored)))
-    return mappedVolume(path, dataFile ? dataPath : path,
-                        hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - expected, dims, type,
-                        spacing, origin, options);
+  // ... and where they lie aligned for their type (an attached header's length is arbitrary).
+  const std::uint64_t dataOffset = hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - expected;
+  const bool aligned = dataOffset % scalarTypeSize(type) == 0;
+  if (shouldMap(path, options, dims, type, encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored) && aligned))
+    return mappedVolume(path, dataFile ? dataPath : path, dataOffset, dims, type, spacing, origin, options);
 
   // Pass 2: Teem reads the data from the checked file (its /proc/self/fd name), skipping the
   // header's lines when the data are attached.

@@ -67,7 +67,8 @@ bool mappableType(ScalarType type);
 /// Bytes loading a file into memory takes: its bytes, the decoded floats, the tree (estimate).
 double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type);
 /// Whether to map a file's voxels (LoadOptions::map and memoryBudgetBytes) rather than read them;
-/// the caller has checked the layout (uncompressed, host order, no mirrored axis), or passes
+/// the caller has checked the layout (uncompressed, host order, no mirrored axis, the data's
+/// offset a multiple of the voxel size), or passes
 /// mappable = false where it does not hold.
 /// @throw std::invalid_argument (checkMemory()) naming the file when it is to be loaded and the
 /// load needs more memory than the process may have.

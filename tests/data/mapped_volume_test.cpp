@@ -129,14 +129,30 @@ TEST_CASE("NRRD voxels are mapped where they lie as they are, and loaded into me
   const std::string raw = slurp(rawPath);
   const TransferFunction tf = TransferFunction::load(resolveTransferFunction("tooth"));
 
-  SECTION("attached float32 (nyqvol's own writer), raw encoding") {
+  SECTION("attached float32, raw encoding: mapped where the header leaves the floats aligned") {
     const Volume src = loadVolume(rawPath);
     writeNrrd(src, dir / "tooth.nrrd", false);
-    const Volume loaded = loadVolume(dir / "tooth.nrrd", mapMode(MapMode::Never));
-    const Volume mapped = loadVolume(dir / "tooth.nrrd", mapMode(MapMode::Always));
+    const std::string written = slurp(dir / "tooth.nrrd");
+    const std::size_t header = written.size() - 4u * 103u * 94u * 161u;
+    // The same file with its header padded by a comment line to a multiple of 4 bytes, and one
+    // byte off it: aligned floats are mapped, misaligned ones loaded (reading them where they lie
+    // would be a misaligned load).
+    const std::size_t blank = written.find("\n\n");
+    REQUIRE(blank != std::string::npos);
+    const auto padded = [&](std::size_t extra) {
+      return written.substr(0, blank + 1) + "#" + std::string(extra - 2, 'p') + "\n" + written.substr(blank + 1);
+    };
+    const std::size_t toAligned = 8 + (4 - (header + 8) % 4) % 4;  // a comment of >= 2 bytes
+    writeBytes(dir / "aligned.nrrd", padded(toAligned));
+    writeBytes(dir / "misaligned.nrrd", padded(toAligned + 1));
+    const Volume loaded = loadVolume(dir / "aligned.nrrd", mapMode(MapMode::Never));
+    const Volume mapped = loadVolume(dir / "aligned.nrrd", mapMode(MapMode::Always));
     REQUIRE(mapped.mapped());
     CHECK(mapped.mappedBytes() == 4u * 103u * 94u * 161u);
     requireSameRenders(loaded, mapped, tf);
+    const Volume misaligned = loadVolume(dir / "misaligned.nrrd", mapMode(MapMode::Always));
+    CHECK_FALSE(misaligned.mapped());
+    CHECK(misaligned.maxValue() == loaded.maxValue());
     // gzip: nothing to map.
     writeNrrd(src, dir / "tooth_gz.nrrd", true);
     CHECK_FALSE(loadVolume(dir / "tooth_gz.nrrd", mapMode(MapMode::Always)).mapped());
