@@ -1130,7 +1130,21 @@ TEST_CASE("a mapped volume file that shrinks mid-render ends the render with its
                                      "0.001", "--threads", "2", "--quiet", "--out", (out / "x.png").string(), "--stats",
                                      (out / "x.json").string()});
   REQUIRE(child >= 0);
-  const bool rendering = waitUntilRendering(child, SIGBUS);
+  // The file is in the child's memory maps once it is loaded (mapped and scanned); the render
+  // then runs for minutes. (Its SIGBUS handler cannot tell: AddressSanitizer catches SIGBUS from
+  // the start.)
+  const auto mapsFile = [&] {
+    std::ifstream maps("/proc/" + std::to_string(child) + "/maps");
+    std::string line;
+    while (std::getline(maps, line))
+      if (line.find(volume.filename().string()) != std::string::npos) return true;
+    return false;
+  };
+  bool rendering = false;
+  for (int i = 0; i < 3000 && !rendering; ++i) {
+    rendering = mapsFile() && cpuSeconds(child) >= 0.5;
+    if (!rendering) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   INFO("the child reached its render: " << rendering);
   fs::resize_file(volume, 0);
   const int status = waitForExit(child, "the truncation");
