@@ -30,6 +30,7 @@ endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
 nyqvol_add_test(io_test SOURCE core/io_test.cpp)
+nyqvol_add_test(mapped_file_test SOURCE core/mapped_file_test.cpp)
 nyqvol_add_test(image_test SOURCE core/image_test.cpp)
 nyqvol_add_test(numeric_test SOURCE core/numeric_test.cpp)
 nyqvol_add_test(geometry_test SOURCE core/geometry_test.cpp)

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 
 #ifdef NYQVOL_WITH_MPI
@@ -48,17 +49,12 @@ std::vector<Image> gatherImages(const Image& mine) {
   const std::size_t floats = std::size_t(w) * std::size_t(h) * 4;
   if (floats > std::size_t(1) << 30) throw std::invalid_argument("an image too large to gather over MPI");
   std::vector<float> all(gRanks.rank == 0 ? floats * std::size_t(gRanks.size) : 0);
-  MPI_Gather(mine.pixels().data(), int(floats), MPI_FLOAT, all.data(), int(floats), MPI_FLOAT, 0, MPI_COMM_WORLD);
+  MPI_Gather(mine.data(), int(floats), MPI_FLOAT, all.data(), int(floats), MPI_FLOAT, 0, MPI_COMM_WORLD);
   std::vector<Image> out;
   if (gRanks.rank != 0) return out;
   for (int r = 0; r < gRanks.size; ++r) {
     Image image(w, h);
-    const float* at = all.data() + floats * std::size_t(r);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const float* p = at + (std::size_t(y) * std::size_t(w) + std::size_t(x)) * 4;
-        image.at(x, y) = glm::vec4(p[0], p[1], p[2], p[3]);
-      }
+    std::memcpy(image.data(), all.data() + floats * std::size_t(r), floats * sizeof(float));
     out.push_back(std::move(image));
   }
   return out;

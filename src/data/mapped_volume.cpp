@@ -90,6 +90,11 @@ Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t count) {
   throw std::invalid_argument("scanMapped: a type the fast path cannot read as it is");
 }
 
+/// The budget a load works under: the options', else the default.
+double budgetOf(const LoadOptions& options) {
+  return options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
+}
+
 }  // namespace
 
 double defaultMemoryBudgetBytes() {
@@ -118,8 +123,7 @@ double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type) {
 bool shouldMap(const fs::path& path, const LoadOptions& options, glm::ivec3 dims, ScalarType type, bool layoutMappable) {
   const bool mappable = layoutMappable && mappableType(type);
   if (mappable && options.map == MapMode::Always) return true;
-  const double budget = options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
-  if (mappable && options.map == MapMode::Auto && inMemoryLoadBytes(dims, type) > budget) return true;
+  if (mappable && options.map == MapMode::Auto && inMemoryLoadBytes(dims, type) > budgetOf(options)) return true;
   // Loaded into memory: fail up front, naming the file, rather than in the middle of the read.
   checkMemory(inMemoryLoadBytes(dims, type),
               "loading " + quoted(path) + " into memory" +
@@ -163,7 +167,7 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
   mapped->spacing = spacing;
   mapped->origin = origin;
   mapped->nonzero = scan.nonzero;
-  mapped->budgetBytes = options.memoryBudgetBytes > 0.0 ? options.memoryBudgetBytes : defaultMemoryBudgetBytes();
+  mapped->budgetBytes = budgetOf(options);
 
   auto data = std::make_shared<VolumeData>(probe.data());
   data->grid = nullptr;

@@ -8,6 +8,7 @@
 
 #include "support/files.h"
 #include "support/images.h"
+#include "support/sample_compare.h"
 #include "support/synthetic_ct.h"
 
 #include <nyqvol/core/fwd.h>
@@ -42,8 +43,6 @@ LoadOptions mapMode(MapMode m) {
   o.map = m;
   return o;
 }
-
-bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 std::string errorOf(const std::function<void()>& f) {
   try {
@@ -270,19 +269,7 @@ TEST_CASE("the chunked view of dense voxels gives the dense copy's cells and sam
                     !sameBits(gotGradient[i].x, wantGradient[i].x) || !sameBits(gotGradient[i].y, wantGradient[i].y);
     CHECK(mismatches == 0);
     withFastVolume(dense, [&](const auto& fast) {
-      const ChunkedVolume<std::uint8_t> cv(view);
-      std::mt19937 rng(5);
-      std::uniform_real_distribution<double> unit(-0.05, 1.05);
-      std::size_t differ = 0;
-      for (int n = 0; n < 100000; ++n) {
-        glm::dvec3 p;
-        for (int a = 0; a < 3; ++a) p[a] = double(lo[a]) + unit(rng) * double(dims[a] - 1);
-        if (n % 7 == 0) p = glm::floor(p);
-        differ += !sameBits(cv.value(p), fast.value(p));
-        const glm::vec3 q(p - glm::dvec3(lo));
-        differ += !sameBits(cv.valueAt(q), fast.valueAt(q));
-      }
-      CHECK(differ == 0);
+      CHECK(differingSamples(ChunkedVolume<std::uint8_t>(view), fast, lo, dims, 100000, 5) == 0);
     });
   }
 }

@@ -7,6 +7,7 @@
 #include "render/policy.h"
 
 #include "support/images.h"
+#include "support/sample_compare.h"
 
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -25,7 +26,7 @@ using namespace nyqvol;
 
 namespace {
 
-bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+using test::sameBits;
 
 struct Blob {
   glm::ivec3 c;
@@ -107,19 +108,7 @@ TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bi
         // Samples: everywhere in and around the box, in double and in float.
         withFastVolume(dense, [&](const auto& fast) {
           using T = std::remove_const_t<std::remove_pointer_t<decltype(fast.values())>>;
-          const ChunkedVolume<T> cv(chunked);
-          std::mt19937 rng(11);
-          std::uniform_real_distribution<double> unit(-0.05, 1.05);
-          std::size_t differ = 0;
-          for (int n = 0; n < 200000; ++n) {
-            glm::dvec3 p;
-            for (int a = 0; a < 3; ++a) p[a] = double(lo[a]) + unit(rng) * double(dims[a] - 1);
-            if (n % 7 == 0) p = glm::floor(p);  // on voxel centres and cell faces
-            differ += !sameBits(cv.value(p), fast.value(p));
-            const glm::vec3 q(p - glm::dvec3(lo));
-            differ += !sameBits(cv.valueAt(q), fast.valueAt(q));
-          }
-          CHECK(differ == 0);
+          CHECK(test::differingSamples(ChunkedVolume<T>(chunked), fast, lo, dims, 200000, 11) == 0);
         });
       }
     }
