@@ -1,5 +1,6 @@
 #include "distributed.h"
 
+#include <climits>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -60,6 +61,37 @@ std::vector<Image> gatherImages(const Image& mine) {
   return out;
 }
 
+Image swapComposite(const Image& mine, const SwapSchedule& schedule, const std::uint8_t* front) {
+  if (schedule.ranks() != gRanks.size) throw std::invalid_argument("a swap schedule for another number of ranks");
+  if (schedule.pixels() * 4 > std::size_t(INT_MAX)) throw std::invalid_argument("an image too large to composite over MPI");
+  SwapRank me(schedule, gRanks.rank, mine.pixels(), front);
+  std::vector<MPI_Request> requests;
+  for (const int step : me.steps()) {
+    requests.clear();
+    for (const SwapRank::Message& m : me.receives(step)) {
+      requests.emplace_back();
+      MPI_Irecv(m.pixels, int(m.count * 4), MPI_FLOAT, m.peer, m.tag, MPI_COMM_WORLD, &requests.back());
+    }
+    for (const SwapRank::Message& m : me.sends(step)) {
+      requests.emplace_back();
+      MPI_Isend(m.pixels, int(m.count * 4), MPI_FLOAT, m.peer, m.tag, MPI_COMM_WORLD, &requests.back());
+    }
+    MPI_Waitall(int(requests.size()), requests.data(), MPI_STATUSES_IGNORE);
+    me.finish(step);
+  }
+  // Rank 0 gathers the final spans into place.
+  std::vector<int> counts(std::size_t(gRanks.size)), offsets(std::size_t(gRanks.size));
+  for (int r = 0; r < gRanks.size; ++r) {
+    counts[std::size_t(r)] = int(schedule.finalSpan(r).size() * 4);
+    offsets[std::size_t(r)] = int(schedule.finalSpan(r).begin * 4);
+  }
+  Image out;
+  if (gRanks.rank == 0) out = Image(mine.width(), mine.height());
+  MPI_Gatherv(me.pixels().data(), counts[std::size_t(gRanks.rank)], MPI_FLOAT, gRanks.rank == 0 ? out.data() : nullptr,
+              counts.data(), offsets.data(), MPI_FLOAT, 0, MPI_COMM_WORLD);
+  return out;
+}
+
 std::uint64_t sumOverRanks(std::uint64_t value) {
   if (gRanks.size == 1) return value;
   unsigned long long in = value, out = 0;
@@ -80,6 +112,7 @@ void initRanks(int&, char**&) {}
 void finalizeRanks() {}
 void abortRanks(int code) { std::exit(code); }
 std::vector<Image> gatherImages(const Image& mine) { return {mine}; }
+Image swapComposite(const Image& mine, const SwapSchedule&, const std::uint8_t*) { return mine; }
 std::uint64_t sumOverRanks(std::uint64_t value) { return value; }
 double maxOverRanks(double value) { return value; }
 

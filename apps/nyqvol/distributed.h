@@ -6,6 +6,7 @@
 #pragma once
 
 #include <nyqvol/core/image.h>
+#include <nyqvol/render/sort_last.h>
 
 #include <cstdint>
 #include <vector>
@@ -30,6 +31,12 @@ void finalizeRanks();
 
 /// Rank 0 receives every rank's image (all of one size), in rank order; the others get none.
 std::vector<Image> gatherImages(const Image& mine);
+/// Binary swap over every rank (SwapSchedule, sort_last.h): each rank's whole partial image in,
+/// the composite on rank 0 (the other ranks get an empty image). `front`: frontBits() of the
+/// image. Non-blocking point-to-point messages, one exchange per step of the schedule, then a
+/// gather of the final spans. @throw std::invalid_argument for an image too large for MPI's counts.
+Image swapComposite(const Image& mine, const SwapSchedule& schedule, const std::uint8_t* front);
+
 /// Sums over the ranks, the result on every rank.
 std::uint64_t sumOverRanks(std::uint64_t value);
 /// The largest value over the ranks, on every rank.

@@ -388,6 +388,7 @@ struct RenderArgs {
   std::string stats;
   std::string cacheDir;
   bool noCache = false;
+  std::string composite = "swap";
   std::string background;
   bool quiet = false;
 };
@@ -487,21 +488,37 @@ int runRender(const RenderArgs& a) {
   RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
   if (ranks.size > 1) {
-    // Sort-last: every rank's part to rank 0, composited there in visibility order (sort_last.h).
-    std::vector<Image> parts = app::gatherImages(result.image);
+    // Sort-last: the parts composited in visibility order (sort_last.h), by binary swap over the
+    // ranks or all at rank 0 (direct send); rank 0 writes.
     RenderStats& st = result.stats;
     st.samples = app::sumOverRanks(st.samples);
     st.samplesNonzero = app::sumOverRanks(st.samplesNonzero);
     st.samplesSkipped = app::sumOverRanks(st.samplesSkipped);
+    st.packetLaneSteps = app::sumOverRanks(st.packetLaneSteps);
     st.renderSeconds = app::maxOverRanks(st.renderSeconds);
     st.setupSeconds = app::maxOverRanks(st.setupSeconds);
-    if (ranks.rank != 0) return 0;  // rank 0 writes
     const auto start = std::chrono::steady_clock::now();
-    result.image = compositeSortLast(parts, boxes, volume, *camera);
+    const std::size_t pixels = std::size_t(size.x) * std::size_t(size.y);
+    std::size_t sent = 0;
+    if (a.composite == "swap") {
+      const SwapSchedule schedule(domainCells(volume), ranks.size, pixels);
+      const std::vector<std::uint8_t> front = frontBits(volume, *camera, size.x, size.y);
+      result.image = app::swapComposite(result.image, schedule, front.data());
+      for (int r = 0; r < ranks.size; ++r) sent = std::max(sent, schedule.pixelsSent(r));
+    } else {
+      std::vector<Image> parts = app::gatherImages(result.image);
+      if (ranks.rank == 0) result.image = compositeSortLast(parts, boxes, volume, *camera);
+      sent = pixels;
+    }
+    st.ranks = ranks.size;
+    st.composite = a.composite;
+    st.compositeSeconds = app::maxOverRanks(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    st.compositeBytesPerRank = sent * sizeof(glm::vec4);
+    if (ranks.rank != 0) return 0;
     if (!quiet)
-      std::printf("sort-last over %d ranks: %.2f MB sent to rank 0 by each rank, composited there in %.3f s\n",
-                  ranks.size, double(size.x) * double(size.y) * sizeof(glm::vec4) / 1e6,
-                  std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      std::printf("sort-last over %d ranks, %s: at most %.2f MB sent by a rank, %.4f s to composite\n", ranks.size,
+                  a.composite == "swap" ? "binary swap" : "direct send to rank 0", double(st.compositeBytesPerRank) / 1e6,
+                  st.compositeSeconds);
   }
 
   if (background) writeImage(overBackground(result.image, *background), out);
@@ -765,6 +782,10 @@ void addRenderCommand(CLI::App& app, RenderArgs& render) {
   renderCmd->add_option("--cache-dir", render.cacheDir,
                         "Mapped volumes: folder for the per-cell tables kept between runs (default: the output's folder)");
   renderCmd->add_flag("--no-cache", render.noCache, "Mapped volumes: neither read nor write the per-cell table cache");
+  renderCmd->add_option("--composite", render.composite,
+                        "Under mpirun: binary swap (each rank composites a share) or direct (rank 0 composites all)")
+      ->check(CLI::IsMember({"swap", "direct"}))
+      ->capture_default_str();
   renderCmd->add_option("--background", render.background,
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");

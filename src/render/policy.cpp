@@ -348,7 +348,7 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
     else
       paperCellSteps(p, term, out, stats);
     // The walk's cells; their empty flags are set by attachCellFlags.
-    const CellSteps steps{out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}};
+    const CellSteps steps{out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}, {}};
     if (fast)
       out.march = FastAdaptiveMarch{nullptr, nullptr, steps};
     else

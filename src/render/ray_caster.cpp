@@ -358,6 +358,10 @@ std::string RenderStats::toJson() const {
   j["integrator"] = integrator;
   j["mapped"] = mapped;
   j["cell_cache"] = cellCache;
+  j["ranks"] = ranks;
+  j["composite"] = composite;
+  j["composite_seconds"] = compositeSeconds;
+  j["composite_bytes_per_rank"] = compositeBytesPerRank;
   j["simd"] = simd;
   j["packet_lane_steps"] = packetLaneSteps;
   j["table_seconds"] = tableSeconds;

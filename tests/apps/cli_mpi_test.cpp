@@ -20,6 +20,8 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 using nyqvol::test::CliRun;
 using nyqvol::test::dataFile;
@@ -82,19 +84,34 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
     REQUIRE(one.status == 0);
     const nyqvol::Image single = nyqvol::readImage(dir / "one.exr");
     const auto singleStats = nlohmann::json::parse(slurp(dir / "one.json")).at("stats");
-    for (int ranks : {2, 4}) {
-      INFO(ranks << " ranks");
+    // Binary swap (the default) for 2 and 4 ranks; for the first policy also 3 ranks (swap
+    // generalised past powers of two) and the direct send to rank 0.
+    const bool first = policy == "--sampling uniform --step 0.5";
+    std::vector<std::pair<int, std::string>> runs = {{2, "swap"}, {4, "swap"}};
+    if (first) runs.insert(runs.end(), {{3, "swap"}, {2, "direct"}, {3, "direct"}});
+    for (const auto& [ranks, composite] : runs) {
+      INFO(ranks << " ranks, " << composite);
       const fs::path exr = dir / ("mpi" + std::to_string(ranks) + ".exr"), json = dir / ("mpi" + std::to_string(ranks) + ".json");
-      const CliRun r = runCli(common + " --out '" + exr.string() + "' --stats '" + json.string() + "'", dir, mpirun(ranks));
+      const CliRun r = runCli(common + " --composite " + composite + " --out '" + exr.string() + "' --stats '" +
+                                  json.string() + "'",
+                              dir, mpirun(ranks));
       INFO(r.err);
       REQUIRE(r.status == 0);
       CHECK(r.out.find("sort-last over " + std::to_string(ranks) + " ranks") != std::string::npos);
       const auto stats = nlohmann::json::parse(slurp(json)).at("stats");
       CHECK(stats.at("samples") == singleStats.at("samples"));
       CHECK(stats.at("samples_nonzero") == singleStats.at("samples_nonzero"));
+      CHECK(stats.at("ranks") == ranks);
+      CHECK(stats.at("composite") == composite);
+      // Binary swap: a rank sends its image's size at most (a power of two: exactly, but for
+      // rank 0); direct: every rank its whole image.
+      const double image = 96.0 * 96.0 * 16.0;
+      if (composite == "direct") CHECK(stats.at("composite_bytes_per_rank").get<double>() == image);
+      else CHECK(stats.at("composite_bytes_per_rank").get<double>() <= 1.5 * image);
       CHECK(largestDifference(nyqvol::readImage(exr), single) <= 4e-6f);
     }
   }
+  CHECK(nlohmann::json::parse(slurp(dir / "one.json")).at("stats").at("ranks") == 1);
 }
 
 TEST_CASE("mpirun nyqvol render refuses what sort-last cannot do on every rank at once, with exit 2", "[cli][mpi]") {

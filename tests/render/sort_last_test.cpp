@@ -141,3 +141,101 @@ TEST_CASE("a sample region needs skipping and is refused where a render does not
   CHECK(caster.render(camera, 8, 8, o).stats.samples > 0);
   CHECK_THROWS_AS(compositeSortLast({}, {}, tooth, camera), std::invalid_argument);
 }
+
+TEST_CASE("the swap schedule deals every split's image to its ranks and moves each pixel once a side", "[sort_last]") {
+  const glm::ivec3 cells(13, 12, 21);
+  for (int n : {1, 2, 3, 4, 5, 6, 7, 8, 16, 33})
+    for (std::size_t pixels : {std::size_t(64 * 64), std::size_t(1000), std::size_t(5)}) {
+      INFO(n << " ranks, " << pixels << " pixels");
+      const SwapSchedule schedule(cells, n, pixels);
+      REQUIRE(schedule.steps().size() == std::size_t(n - 1));
+      const std::vector<SplitNode> tree = splitTree(cells, n);
+      std::vector<PixelSpan> held(std::size_t(n), PixelSpan{0, pixels});
+      for (std::size_t i = 0; i < schedule.steps().size(); ++i) {
+        const SwapSchedule::Step& st = schedule.steps()[i];
+        CHECK((st.split.lo == tree[i].lo && st.split.mid == tree[i].mid && st.split.hi == tree[i].hi));
+        // The new spans tile the image, in some order of the ranks.
+        std::vector<PixelSpan> spans = st.spans;
+        std::sort(spans.begin(), spans.end(), [](PixelSpan a, PixelSpan b) { return std::pair(a.begin, a.end) < std::pair(b.begin, b.end); });
+        CHECK(spans.front().begin == 0);
+        CHECK(spans.back().end == pixels);
+        for (std::size_t k = 1; k < spans.size(); ++k) CHECK(spans[k].begin == spans[k - 1].end);
+        // Each rank's new span arrives whole from each side, from pixels its senders held.
+        for (int to = st.split.lo; to < st.split.hi; ++to) {
+          std::size_t fromLower = 0, fromUpper = 0;
+          for (const SwapSchedule::Transfer& t : st.transfers) {
+            if (t.to != to) continue;
+            CHECK(held[std::size_t(t.from)].begin <= t.pixels.begin);
+            CHECK(t.pixels.end <= held[std::size_t(t.from)].end);
+            (t.from < st.split.mid ? fromLower : fromUpper) += t.pixels.size();
+          }
+          CHECK(fromLower == st.spans[std::size_t(to - st.split.lo)].size());
+          CHECK(fromUpper == st.spans[std::size_t(to - st.split.lo)].size());
+        }
+        for (int r = st.split.lo; r < st.split.hi; ++r) held[std::size_t(r)] = st.spans[std::size_t(r - st.split.lo)];
+      }
+      for (int r = 0; r < n; ++r) CHECK((schedule.finalSpan(r).begin == held[std::size_t(r)].begin));
+      // A power of two is binary swap: one partner a step, half of what a rank holds sent, so each
+      // rank sends pixels (1 - 1/n) over the steps and 1/n to rank 0: the image's size in all.
+      if ((n & (n - 1)) == 0 && pixels % std::size_t(n) == 0)
+        for (int r = 0; r < n; ++r) {
+          CHECK(schedule.pixelsSent(r) == (r == 0 ? pixels - pixels / std::size_t(n) : pixels));
+          for (const SwapSchedule::Step& st : schedule.steps()) {
+            int peers = 0;
+            for (const SwapSchedule::Transfer& t : st.transfers) peers += t.from == r && t.to != r;
+            CHECK(peers == (st.split.lo <= r && r < st.split.hi ? 1 : 0));
+          }
+        }
+      // Otherwise no rank sends much more than the image.
+      for (int r = 0; r < n; ++r) CHECK(schedule.pixelsSent(r) <= pixels + pixels / 2 + std::size_t(n));
+    }
+  CHECK_THROWS_AS(SwapSchedule(cells, 2, 0), std::invalid_argument);
+  CHECK_THROWS_AS(SwapSchedule({1, 1, 1}, 2, 16), std::invalid_argument);
+}
+
+TEST_CASE("the swap composite equals the per-pixel composite of the same parts", "[sort_last]") {
+  const Volume tooth = loadVolume(dataFile("tooth_103x94x161_uint8.raw"));
+  const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
+  const int size = 48;
+  for (const auto& camera : {Camera::orbit(tooth, 60.0, 20.0, 1.0), Camera::orbit(tooth, 200.0, -35.0, 1.0),
+                             Camera::orbit(tooth, 90.0, 0.0, 1.0, Projection::Orthographic),
+                             Camera::orbit(tooth, 30.0, 10.0, 0.3)}) {  // close: the eye inside the volume's box
+    const std::vector<std::uint8_t> front = frontBits(tooth, camera, size, size);
+    const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
+    for (int n : {1, 2, 3, 4, 5, 8}) {
+      INFO(n << " ranks");
+      const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), n);
+      std::vector<Image> parts;
+      for (const CellRegion& b : boxes) {
+        RenderOptions o = withStep(UniformStep{0.5});
+        o.sampleCells = b;
+        parts.push_back(caster.render(camera, size, size, o).image);
+      }
+      const Image direct = compositeSortLast(parts, boxes, tooth, camera);
+      const Image swapped = compositeSwapped(parts, SwapSchedule(domainCells(tooth), n, std::size_t(size) * size), front.data());
+      float worst = 0.0f, worstWhole = 0.0f;
+      for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x)
+          for (int c = 0; c < 4; ++c) {
+            worst = std::max(worst, std::abs(swapped.at(x, y)[c] - direct.at(x, y)[c]));
+            worstWhole = std::max(worstWhole, std::abs(swapped.at(x, y)[c] - whole.at(x, y)[c]));
+          }
+      INFO("largest difference from the per-pixel composite " << worst << ", from the whole render " << worstWhole);
+      if (n <= 2) CHECK(test::sameImage(swapped, direct));  // one over, the same operands
+      CHECK(worst <= 2e-6f);
+      CHECK(worstWhole <= 4e-6f);
+    }
+  }
+  // A wrong order shows: swapping the front bits' meaning breaks the composite.
+  const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
+  std::vector<std::uint8_t> wrong = frontBits(tooth, camera, size, size);
+  for (std::uint8_t& b : wrong) b = std::uint8_t(b ^ 7u);
+  std::vector<Image> parts;
+  for (const CellRegion& b : splitCells(domainCells(tooth), 4)) {
+    RenderOptions o = withStep(UniformStep{0.5});
+    o.sampleCells = b;
+    parts.push_back(caster.render(camera, size, size, o).image);
+  }
+  const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
+  CHECK(paperSnr(whole, compositeSwapped(parts, SwapSchedule(domainCells(tooth), 4, std::size_t(size) * size), wrong.data())) < 40.0);
+}

@@ -245,6 +245,12 @@ struct RenderStats {
   /// The per-cell tables of a mapped volume past kMaxDenseBytes: "read" from the cache file,
   /// "written" to it, "" when no cache folder is set or none was needed (setCacheFolder()).
   std::string cellCache;
+  /// Sort-last under mpirun: the ranks, the exchange ("swap" or "direct"), its time on the slowest
+  /// rank and the most bytes one rank sent; 1, "", 0, 0 for a render in one process.
+  int ranks = 1;
+  std::string composite;
+  double compositeSeconds = 0.0;
+  std::uint64_t compositeBytesPerRank = 0;
   std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
   /// Lanes x lockstep iterations of the packet kernels (0 without packets): samples / this is the
   /// share of lanes that did work.

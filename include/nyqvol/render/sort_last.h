@@ -13,6 +13,8 @@
 
 #include <glm/glm.hpp>
 
+#include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace nyqvol {
@@ -22,6 +24,18 @@ namespace nyqvol {
 /// a = n / 2 taking the lower part), so the boxes hold about equal cell counts. Deterministic.
 /// @throw std::invalid_argument for n < 1 or more boxes than cells.
 std::vector<CellRegion> splitCells(glm::ivec3 cells, int n);
+
+/// One split of the k-d tree behind splitCells(): boxes [lo, mid) lie below the cut along `axis`,
+/// boxes [mid, hi) above it; `cells` is the union of both sides.
+struct SplitNode {
+  int lo = 0, mid = 0, hi = 0;
+  int axis = 0;
+  CellRegion cells;
+};
+
+/// The n - 1 splits of splitCells(cells, n), each after the splits of its two sides (post-order),
+/// the root last. @throw std::invalid_argument as splitCells().
+std::vector<SplitNode> splitTree(glm::ivec3 cells, int n);
 
 /// The macro-cell grid of a volume's domain (MacroCells::cellsFor(dims)).
 glm::ivec3 domainCells(const Volume& volume);
@@ -34,5 +48,99 @@ glm::ivec3 domainCells(const Volume& volume);
 /// @throw std::invalid_argument for no parts, sizes that differ, or as many boxes as parts not given.
 Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellRegion>& boxes, const Volume& volume,
                         const Camera& camera);
+
+/// A run of pixels [begin, end) of a row-major image (index row * width + col).
+struct PixelSpan {
+  std::size_t begin = 0, end = 0;
+  std::size_t size() const { return end - begin; }
+};
+
+/// Per pixel, bit a (0 = x, 1 = y, 2 = z) set when the pixel's ray runs towards +a in the volume's
+/// index space: the boxes below a cut along a are then in front of those above it (a ray that
+/// crosses the plane meets the lower side first). A ray parallel to the plane, or one that misses
+/// the volume, meets at most one side, so its bit does not matter.
+std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height);
+
+/// Binary swap generalised to any number of ranks, over the k-d tree of splitCells(cells, n).
+/// Every rank starts with its whole partial image. At each split (post-order), the split's ranks
+/// hold pieces of their side's composite that cover the image; the split's image is cut into as
+/// many equal spans as it has ranks, dealt to the ranks alternately from the two sides (lower 0,
+/// upper 0, lower 1, ...), and each rank receives its span from the holders on each side and
+/// composites the two, front over back by frontBits(). With n a power of two this is binary swap
+/// (each rank keeps half of what it holds and swaps the other half with its partner); otherwise
+/// the spans overlap two holders at most at their ends. After the root each rank holds 1/n of the
+/// image, which rank 0 gathers.
+class SwapSchedule {
+ public:
+  /// One rank's pixels sent to another (from == to: kept).
+  struct Transfer {
+    int from = 0, to = 0;
+    PixelSpan pixels;
+  };
+  struct Step {
+    SplitNode split;
+    std::vector<PixelSpan> spans;  // the span of rank split.lo + i after this step
+    std::vector<Transfer> transfers;
+  };
+
+  /// @throw std::invalid_argument as splitCells(), or for no pixels.
+  SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels);
+
+  int ranks() const { return mRanks; }
+  std::size_t pixels() const { return mPixels; }
+  const std::vector<Step>& steps() const { return mSteps; }
+  /// The span `rank` holds after the last step (the part rank 0 gathers from it).
+  PixelSpan finalSpan(int rank) const { return mFinal[std::size_t(rank)]; }
+  /// The pixels `rank` sends to other ranks over the steps and the gather (times 16 bytes).
+  std::size_t pixelsSent(int rank) const;
+
+ private:
+  int mRanks = 1;
+  std::size_t mPixels = 0;
+  std::vector<Step> mSteps;
+  std::vector<PixelSpan> mFinal;
+};
+
+/// One rank's side of a SwapSchedule, whatever moves the pixels between ranks: for each step in
+/// order that includes this rank, post receives() and sends(), move them, then finish(). The
+/// pointers stay valid until finish().
+class SwapRank {
+ public:
+  struct Message {
+    int peer = 0;  // the other rank
+    int tag = 0;   // the step's index in the schedule
+    glm::vec4* pixels = nullptr;
+    std::size_t count = 0;
+  };
+
+  /// `mine`: this rank's whole partial image (schedule.pixels() pixels); `front`: frontBits().
+  SwapRank(const SwapSchedule& schedule, int rank, std::vector<glm::vec4> mine, const std::uint8_t* front);
+
+  /// The steps this rank takes part in, in order (indices into schedule.steps()).
+  const std::vector<int>& steps() const { return mSteps; }
+  /// Buffers for the pixels other ranks send this rank at `step` (its own kept pixels are copied).
+  std::vector<Message> receives(int step);
+  /// This rank's pixels the other ranks of `step` need (read-only).
+  std::vector<Message> sends(int step);
+  /// Composites the two sides of `step` over this rank's new span, once its receives have arrived.
+  void finish(int step);
+
+  PixelSpan held() const { return mHeld; }
+  const std::vector<glm::vec4>& pixels() const { return mPixels; }
+
+ private:
+  const SwapSchedule& mSchedule;
+  int mRank = 0;
+  const std::uint8_t* mFront = nullptr;
+  std::vector<int> mSteps;
+  PixelSpan mHeld;
+  std::vector<glm::vec4> mPixels;        // over mHeld
+  std::vector<glm::vec4> mLower, mUpper;  // the step's two sides over the new span
+};
+
+/// Runs a SwapSchedule in one process (every rank in turn, pixels copied between them) and
+/// assembles the image: the same arithmetic as the ranks' exchange, for tests and single-process
+/// use. parts[r]: box r's render. @throw std::invalid_argument for parts that do not match.
+Image compositeSwapped(const std::vector<Image>& parts, const SwapSchedule& schedule, const std::uint8_t* front);
 
 }  // namespace nyqvol
