@@ -108,6 +108,13 @@ if(NYQVOL_MPI)
   nyqvol_add_test(cli_mpi_test SOURCE apps/cli_mpi_test.cpp LABEL cli)
   target_compile_definitions(cli_mpi_test PRIVATE NYQVOL_MPIEXEC="${MPIEXEC_EXECUTABLE}")
   add_dependencies(cli_mpi_test nyqvol_cli)
+  # The exchange's benchmark is an MPI program (every rank runs main()), so ctest starts mpirun.
+  add_executable(mpi_bench bench/mpi_bench.cpp)
+  target_link_libraries(mpi_bench PRIVATE nyqvol_distributed nyqvol_warnings)
+  target_compile_definitions(mpi_bench PRIVATE NYQVOL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+  add_test(NAME mpi_bench COMMAND ${MPIEXEC_EXECUTABLE} --oversubscribe -np 2 $<TARGET_FILE:mpi_bench>)
+  set_tests_properties(mpi_bench PROPERTIES LABELS bench
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
 endif()
 nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
 add_dependencies(cli_dicom_test nyqvol_cli)

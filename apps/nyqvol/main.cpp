@@ -502,7 +502,7 @@ int runRender(const RenderArgs& a) {
     std::size_t sent = 0;
     if (a.composite == "swap") {
       const SwapSchedule schedule(domainCells(volume), ranks.size, pixels);
-      const std::vector<std::uint8_t> front = frontBits(volume, *camera, size.x, size.y);
+      const std::vector<std::uint8_t> front = frontBits(volume, *camera, size.x, size.y, schedule.compositedBy(ranks.rank));
       result.image = app::swapComposite(result.image, schedule, front.data());
       for (int r = 0; r < ranks.size; ++r) sent = std::max(sent, schedule.pixelsSent(r));
     } else {

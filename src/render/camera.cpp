@@ -275,18 +275,26 @@ Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, do
   return perspective(centre + dir * distance, centre, up, fovYDeg);
 }
 
+glm::dvec3 Camera::direction(double x, double y, int width, int height) const {
+  if (width < 1 || height < 1)
+    throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" +
+                                std::to_string(height) + " must be at least 1x1");
+  if (mProjection != Projection::Perspective) return mForward;
+  const double aspect = double(width) / double(height);
+  const double u = 2.0 * x / width - 1.0;
+  const double v = 1.0 - 2.0 * y / height;
+  const double tanHalf = mTanHalfFov;
+  return mForward + (u * tanHalf * aspect) * mRight + (v * tanHalf) * mTrueUp;
+}
+
 Ray Camera::ray(double x, double y, int width, int height) const {
+  if (mProjection == Projection::Perspective) return {mEye, glm::normalize(direction(x, y, width, height))};
   if (width < 1 || height < 1)
     throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" +
                                 std::to_string(height) + " must be at least 1x1");
   const double aspect = double(width) / double(height);
   const double u = 2.0 * x / width - 1.0;
   const double v = 1.0 - 2.0 * y / height;
-  if (mProjection == Projection::Perspective) {
-    const double tanHalf = mTanHalfFov;
-    const glm::dvec3 d = mForward + (u * tanHalf * aspect) * mRight + (v * tanHalf) * mTrueUp;
-    return {mEye, glm::normalize(d)};
-  }
   const glm::dvec3 o = mEye + (u * mHeight * aspect * 0.5) * mRight + (v * mHeight * 0.5) * mTrueUp;
   return {o, mForward};
 }

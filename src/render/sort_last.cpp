@@ -118,15 +118,21 @@ Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellR
   return out;
 }
 
-std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height) {
-  std::vector<std::uint8_t> bits(std::size_t(width) * std::size_t(height), 0);
-  tbb::parallel_for(0, height, [&](int y) {
-    for (int x = 0; x < width; ++x) {
-      const auto ray = toIndexRay(volume, camera.ray(x + 0.5, y + 0.5, width, height));
-      if (!ray) continue;
+std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height,
+                                    PixelSpan only) {
+  const std::size_t w = std::size_t(width), all = w * std::size_t(height);
+  if (only.size() == 0) only = {0, all};
+  std::vector<std::uint8_t> bits(all, 0);
+  const glm::dmat3 m(volume.worldToIndex());
+  tbb::parallel_for(int(only.begin / w), int((std::min(only.end, all) + w - 1) / w), [&](int y) {
+    const std::size_t row = std::size_t(y) * w;
+    const int x0 = int(std::max(only.begin, row) - row), x1 = int(std::min(only.end, row + w) - row);
+    for (int x = x0; x < x1; ++x) {
+      // toIndexRay's direction before it is normalised: the same signs, no clipping needed.
+      const glm::dvec3 d = m * camera.direction(x + 0.5, y + 0.5, width, height);
       std::uint8_t b = 0;
       for (int a = 0; a < 3; ++a)
-        if (ray->direction[a] > 0.0) b = std::uint8_t(b | (1u << a));
+        if (d[a] > 0.0) b = std::uint8_t(b | (1u << a));
       bits[std::size_t(y) * std::size_t(width) + std::size_t(x)] = b;
     }
   });
@@ -162,6 +168,16 @@ SwapSchedule::SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels) : mRanks
     mSteps.push_back(std::move(step));
   }
   mFinal = held;
+}
+
+PixelSpan SwapSchedule::compositedBy(int rank) const {
+  PixelSpan hull{mPixels, 0};
+  for (const Step& step : mSteps)
+    if (step.split.lo <= rank && rank < step.split.hi) {
+      const PixelSpan s = step.spans[std::size_t(rank - step.split.lo)];
+      hull = {std::min(hull.begin, s.begin), std::max(hull.end, s.end)};
+    }
+  return hull.begin < hull.end ? hull : PixelSpan{};
 }
 
 std::size_t SwapSchedule::pixelsSent(int rank) const {

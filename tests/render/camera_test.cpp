@@ -73,11 +73,18 @@ TEST_CASE("a default look along +z with up +y puts world +x on the left of the i
   CHECK(right.direction.x < 0.0);
   CHECK(top.direction.y > 0.0);  // row 0 is the top of the image
   CHECK(bottom.direction.y < 0.0);
+  // direction() is the ray's direction before normalising; an orthographic camera's is forward.
+  for (const double x : {0.5, 17.25, kW - 0.5}) {
+    const glm::dvec3 d = c.direction(x, 11.5, kW, kH);
+    CHECK(glm::normalize(d) == c.ray(x, 11.5, kW, kH).direction);
+  }
+  CHECK_THROWS_AS(c.direction(0.5, 0.5, 0, kH), std::invalid_argument);
 
   const Camera o = Camera::orthographic({0, 0, 0}, {0, 0, 1}, {0, 1, 0}, 10.0);
   CHECK(o.ray(0.5, kH / 2.0, kW, kH).origin.x > 0.0);
   CHECK(o.ray(kW - 0.5, kH / 2.0, kW, kH).origin.x < 0.0);
   CHECK(o.ray(kW / 2.0, 0.5, kW, kH).origin.y > 0.0);
+  CHECK(o.direction(3.5, 2.5, kW, kH) == o.forward());
 }
 
 TEST_CASE("the ray through the image centre is the forward direction", "[camera]") {

@@ -201,6 +201,16 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
                              Camera::orbit(tooth, 90.0, 0.0, 1.0, Projection::Orthographic),
                              Camera::orbit(tooth, 30.0, 10.0, 0.3)}) {  // close: the eye inside the volume's box
     const std::vector<std::uint8_t> front = frontBits(tooth, camera, size, size);
+    // The bits are the signs of each ray's index-space direction.
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) {
+        const glm::dvec3 d = glm::dmat3(tooth.worldToIndex()) * camera.ray(x + 0.5, y + 0.5, size, size).direction;
+        for (int a = 0; a < 3; ++a)
+          if (std::abs(d[a]) > 1e-12) CHECK(((front[std::size_t(y * size + x)] >> a) & 1) == (d[a] > 0.0 ? 1 : 0));
+      }
+    // Computed over a span only: the same bits there, none elsewhere.
+    const std::vector<std::uint8_t> part = frontBits(tooth, camera, size, size, {100, 1000});
+    for (std::size_t i = 0; i < part.size(); ++i) CHECK(int(part[i]) == (i >= 100 && i < 1000 ? int(front[i]) : 0));
     const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
     for (int n : {1, 2, 3, 4, 5, 8}) {
       INFO(n << " ranks");

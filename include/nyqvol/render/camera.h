@@ -79,6 +79,10 @@ class Camera {
 
   /// The ray through image position (x, y) in pixels: (col + 0.5, row + 0.5) is a pixel centre.
   Ray ray(double x, double y, int width, int height) const;
+  /// That ray's direction before it is normalised (the forward vector plus the image-plane
+  /// offsets; the forward vector itself for orthographic cameras): cheaper where only its signs
+  /// or ratios matter.
+  glm::dvec3 direction(double x, double y, int width, int height) const;
 
   Projection projection() const { return mProjection; }
   glm::dvec3 eye() const { return mEye; }

@@ -57,9 +57,11 @@ struct PixelSpan {
 
 /// Per pixel, bit a (0 = x, 1 = y, 2 = z) set when the pixel's ray runs towards +a in the volume's
 /// index space: the boxes below a cut along a are then in front of those above it (a ray that
-/// crosses the plane meets the lower side first). A ray parallel to the plane, or one that misses
-/// the volume, meets at most one side, so its bit does not matter.
-std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height);
+/// crosses the plane meets the lower side first). A ray parallel to the plane meets at most one
+/// side, and one that misses the volume meets none, so their bits do not matter.
+/// `only`: compute just those pixels (the others 0), e.g. SwapSchedule::compositedBy(rank); empty: all.
+std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height,
+                                    PixelSpan only = {});
 
 /// Binary swap generalised to any number of ranks, over the k-d tree of splitCells(cells, n).
 /// Every rank starts with its whole partial image. At each split (post-order), the split's ranks
@@ -91,6 +93,9 @@ class SwapSchedule {
   const std::vector<Step>& steps() const { return mSteps; }
   /// The span `rank` holds after the last step (the part rank 0 gathers from it).
   PixelSpan finalSpan(int rank) const { return mFinal[std::size_t(rank)]; }
+  /// The pixels `rank` composites at some step (their hull; for n a power of two, the first
+  /// step's span: half the image), where it needs frontBits(). Empty for one rank.
+  PixelSpan compositedBy(int rank) const;
   /// The pixels `rank` sends to other ranks over the steps and the gather (times 16 bytes).
   std::size_t pixelsSent(int rank) const;
 
