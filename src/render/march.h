@@ -214,6 +214,11 @@ struct AdaptiveMarchT {
 struct PreintegratedMarch {
   const PreintegrationTable* table;
   double step;
+  /// Sort-last (RenderOptions::sampleCells): where its flags are set, a segment whose midpoint
+  /// lies in the cell belongs to another box and is passed over (the next one of ours samples its
+  /// front afresh), so the boxes' renders partition the whole render's segments exactly. No
+  /// flags (empty == nullptr): every segment is ours.
+  EmptySpaceSkipper foreign{};
   /// With skipping, the segments that lie inside one empty macro-cell (classified by the table:
   /// MacroCells::classify(PreintegrationTable)) are passed over without sampling: the table reads
   /// opacity 0 for them, so the image is the unskipped one bit for bit; the next segment samples
@@ -232,6 +237,13 @@ struct PreintegratedMarch {
       if (!(a < ray.t1)) break;
       const double b = std::min(base + double(i) * step, ray.t1);
       if (!(b > a)) break;
+      if (foreign.empty) {
+        glm::ivec3 cell;
+        if (foreign.emptyAt(at(0.5 * (a + b)), cell)) {
+          haveFront = false;
+          continue;
+        }
+      }
       if (skip) {
         glm::ivec3 cell;
         const double exit = skip->emptyAt(at(a), cell) ? skip->exitT(ray.origin, ray.direction, cell) : -kInf;

@@ -381,7 +381,7 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
       stats.tableSeconds = out.table->buildSeconds();
       stats.tableBytes = out.table->memoryBytes();
       stats.tfBandwidth = out.table->tfBandwidth();
-      out.march = PreintegratedMarch{out.table.get(), p.stepVoxels};
+      out.march = PreintegratedMarch{out.table.get(), p.stepVoxels, {}};
     } else {
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
@@ -564,14 +564,13 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   stats.clipped = out.clip.any();
   const ShadingTerm term = shadingTerm(caster, options);
   stats.shadingFrequency = term.largest;
-  if (options.sampleCells && std::holds_alternative<PreintegratedStep>(options.step))
-    throw std::invalid_argument(stepPolicyName(options.step) + " sampling with a sample region (sort-last rendering): "
-                                "the pre-integrated march does not keep the whole ray's lattice in a region "
-                                "(its segments start afresh at the region's entry)");
   const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
-  // Uniform lattices: the region through the skipping tables; adaptive: through the walk's
-  // foreign flags, which keep the whole render's segments.
-  const std::optional<CellRegion> skipRegion = adaptive ? std::nullopt : options.sampleCells;
+  const bool preintegrated = std::holds_alternative<PreintegratedStep>(options.step);
+  // Uniform lattices: the region through the skipping tables; adaptive and pre-integrated
+  // segments (which run across cell borders): through foreign flags on the midpoints of the
+  // whole render's segments.
+  const bool byMidpoint = adaptive || preintegrated;
+  const std::optional<CellRegion> skipRegion = byMidpoint ? std::nullopt : options.sampleCells;
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
     if (options.sampleCells)
       throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
@@ -590,7 +589,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   if (needs.chunked) out.chunked = caster.chunkedVolume();
   const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion);
   if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion);
-  if (options.sampleCells && !adaptive && !out.skip)
+  if (options.sampleCells && !byMidpoint && !out.skip)
     throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
                                 "' needs empty-space skipping: this render does not skip" +
                                 (options.skipEmpty ? "" : " (skipping is turned off)"));
@@ -600,6 +599,12 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
                                   caster.volume().name() + "': the paper's bound on the reference integrator walks "
                                   "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
     out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+  }
+  if (options.sampleCells && preintegrated) {
+    auto* p = std::get_if<PreintegratedMarch>(&out.march);
+    if (!p) throw std::logic_error("pre-integrated sampling resolved to another march");
+    out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+    p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()), glm::dvec3(caster.volume().indexMin())};
   }
   attachCellFlags(out);
   countCells(out, stats);

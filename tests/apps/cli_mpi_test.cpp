@@ -1,7 +1,7 @@
 // nyqvol render under mpirun (issue 19, part 2; built with NYQVOL_MPI): 2 and 4 ranks give the
 // single-process image to float rounding and its sample counts exactly (uniform, global, kraus,
-// shaded, adaptive with both bounds), pre-integration is
-// refused on every rank at once, and a rank that dies ends the run instead of hanging it.
+// shaded, adaptive with both bounds, pre-integration), the paper's bound on the reference
+// integrator is refused on every rank at once, and a rank that dies ends the run instead of hanging it.
 #include "support/cli_run.h"
 #include "support/images.h"
 
@@ -77,7 +77,7 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
   const std::string volume = dataFile("tooth_103x94x161_uint8.raw");
   for (const std::string policy : {"--sampling uniform --step 0.5", "--sampling global", "--sampling kraus",
                                    "--sampling uniform --shading on", "--sampling adaptive",
-                                   "--sampling adaptive --adaptive-bound paper"}) {
+                                   "--sampling adaptive --adaptive-bound paper", "--sampling preintegrated"}) {
     INFO(policy);
     const std::string common = "render '" + volume + "' --tf tooth --size 96x96 --view 60,20 --threads 1 " + policy;
     const CliRun one = runCli(common + " --out '" + (dir / "one.exr").string() + "' --stats '" + (dir / "one.json").string() + "'", dir);
@@ -99,7 +99,12 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
       REQUIRE(r.status == 0);
       CHECK(r.out.find("sort-last over " + std::to_string(ranks) + " ranks") != std::string::npos);
       const auto stats = nlohmann::json::parse(slurp(json)).at("stats");
-      CHECK(stats.at("samples") == singleStats.at("samples"));
+      // Every segment composited once: the counts add up exactly, except that pre-integration
+      // samples a segment's front afresh after the segments another rank owns.
+      if (policy == "--sampling preintegrated")
+        CHECK(stats.at("samples").get<std::uint64_t>() >= singleStats.at("samples").get<std::uint64_t>());
+      else
+        CHECK(stats.at("samples") == singleStats.at("samples"));
       CHECK(stats.at("samples_nonzero") == singleStats.at("samples_nonzero"));
       CHECK(stats.at("ranks") == ranks);
       CHECK(stats.at("composite") == composite);
@@ -117,11 +122,12 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
 TEST_CASE("mpirun nyqvol render refuses what sort-last cannot do on every rank at once, with exit 2", "[cli][mpi]") {
   const fs::path dir = scratch("refused");
   const CliRun r = runCli("render '" + dataFile("tooth_103x94x161_uint8.raw") +
-                              "' --tf tooth --size 32x32 --sampling preintegrated --out '" + (dir / "x.png").string() + "'",
+                              "' --tf tooth --size 32x32 --sampling adaptive --adaptive-bound paper --precise --out '" +
+                              (dir / "x.png").string() + "'",
                           dir, mpirun(2));
   INFO(r.err);
   CHECK(r.status == 2);
-  CHECK(r.err.find("does not keep the whole ray's lattice") != std::string::npos);
+  CHECK(r.err.find("walks the max-filtered grid") != std::string::npos);
   CHECK(r.err.find("(rank ") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "x.png"));
 }

@@ -91,6 +91,12 @@ TEST_CASE("the renders of a partition of the cells composite into the whole rend
       {"adaptive, paper's bound",
        withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper})},
       {"adaptive, composite bound", withStep(AdaptiveStep{})},
+      {"pre-integrated 0.5", withStep(PreintegratedStep{})},
+      {"pre-integrated 0.5, no skipping", [] {
+         RenderOptions o = withStep(PreintegratedStep{});
+         o.skipEmpty = false;
+         return o;
+       }()},
       {"adaptive, composite bound, reference integrator", [] {
          RenderOptions o = withStep(AdaptiveStep{});
          o.integrator = Integrator::Reference;
@@ -133,10 +139,7 @@ TEST_CASE("a sample region needs skipping and is refused where a render does not
   o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
   o.integrator = Integrator::Reference;
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("walks the max-filtered grid"));
-  o.integrator = Integrator::Fast;
-  o.step = PreintegratedStep{};
-  CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("keep the whole ray's lattice"));
-  // Without a region: all three render.
+  // Without a region: both render.
   o.sampleCells.reset();
   CHECK(caster.render(camera, 8, 8, o).stats.samples > 0);
   CHECK_THROWS_AS(compositeSortLast({}, {}, tooth, camera), std::invalid_argument);

@@ -213,9 +213,10 @@ struct RenderOptions {
   /// order, into the whole render (to float rounding: the composite regroups the sums). The
   /// uniform policies (uniform, global, kraus) need empty-space skipping (skipEmpty): the other
   /// cells are skipped; the per-cell adaptive marches (the fast integrator, or the composite
-  /// bound) walk the whole ray's segments and sample those whose midpoint is in the region. 1D
-  /// transfer functions only; pre-integration and the paper's bound on the reference integrator
-  /// are refused.
+  /// bound) and the pre-integrated march walk the whole ray's segments and composite those whose
+  /// midpoint is in the region (pre-integration samples a segment's front afresh after another
+  /// region's segments, so its sample counts exceed the whole render's; its segments do not). 1D
+  /// transfer functions only; the paper's bound on the reference integrator is refused.
   std::optional<CellRegion> sampleCells;
   /// Side of the square image tiles that form the parallel tasks, in pixels.
   int tileSize = 16;
