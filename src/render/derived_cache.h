@@ -63,6 +63,7 @@ struct RayCaster::Cache {
   std::shared_ptr<const ChunkedGrid> chunked;
   std::shared_ptr<const MacroCells> macroCells;
   std::shared_ptr<const MacroCells> gradientCells;
+  std::map<std::pair<int, int>, std::shared_ptr<const MacroCells>> slabCells;  ///< macroCellsOfSlab()
   std::shared_ptr<const RangeBandwidth> rangeBandwidth;
   std::shared_ptr<const DerivedGrid> gradient;
   std::map<int, std::shared_ptr<const DerivedGrid>> filtered;

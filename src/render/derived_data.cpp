@@ -302,6 +302,41 @@ std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
   return cached(mCache->mutex, mCache->macroCells, [&] { return std::make_shared<const MacroCells>(*dense); });
 }
 
+std::shared_ptr<const MacroCells> RayCaster::macroCellsOfSlab(int zLo, int zHi) const {
+  const glm::ivec3 cells = MacroCells::cellsFor(mVolume.dims());
+  if (!mVolume.mapped() || denseBytes() > kMaxDenseBytes || (zLo <= 0 && zHi >= cells.z)) return macroCells();
+  if (!(0 <= zLo && zLo < zHi && zHi <= cells.z))
+    throw std::invalid_argument("macroCellsOfSlab: cells " + std::to_string(zLo) + " to " + std::to_string(zHi) +
+                                " of " + std::to_string(cells.z));
+  {
+    std::lock_guard<std::mutex> lock(mCache->mutex);
+    const auto it = mCache->slabCells.find({zLo, zHi});
+    if (it != mCache->slabCells.end()) return it->second;
+  }
+  const auto dense = denseVolume();
+  // The slab's cells and one either side, as voxels: a cell's range reads one voxel past its
+  // box (empty_space.h), so the cells inside keep their footprints whole; the outer ones are
+  // cut and dropped.
+  const glm::ivec3 dims = mVolume.dims();
+  const int base = std::max(zLo - 1, 0);
+  const int z0 = base * MacroCells::kCellVoxels;
+  const int z1 = std::min((zHi + 1) * MacroCells::kCellVoxels + 1, dims.z);
+  DenseGrid slab;
+  slab.storage = dense->storage;
+  slab.lo = dense->lo + glm::ivec3(0, 0, z0);
+  slab.dims = glm::ivec3(dims.x, dims.y, z1 - z0);
+  slab.borrowed = static_cast<const unsigned char*>(dense->borrowed) +
+                  dense->index(0, 0, z0) * std::size_t(voxelBytes(dense->storage));
+  const MacroCells part(slab);
+  std::vector<glm::vec2> ranges(std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z), glm::vec2(0.0f));
+  const std::size_t sheet = std::size_t(cells.x) * std::size_t(cells.y);
+  for (int z = zLo; z < zHi; ++z)
+    std::copy_n(part.ranges().data() + std::size_t(z - base) * sheet, sheet, ranges.data() + std::size_t(z) * sheet);
+  auto out = std::make_shared<const MacroCells>(mVolume.indexMin(), dims, std::move(ranges));
+  std::lock_guard<std::mutex> lock(mCache->mutex);
+  return mCache->slabCells.emplace(std::make_pair(zLo, zHi), std::move(out)).first->second;
+}
+
 std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
   if (denseBytes() <= kMaxDenseBytes) {
     // From the dense copy, without the gradient grid (the same maxima, bit for bit).

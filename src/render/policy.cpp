@@ -416,8 +416,10 @@ std::vector<std::uint8_t> outsideRegion(const Volume& volume, const CellRegion& 
 /// The macro-cells and their classification for this transfer function (the cells are kept per
 /// volume; only the classification depends on the transfer function): by the function itself for
 /// the reference marches, by the fast path's tables for its own (what it samples).
-void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::optional<CellRegion>& region) {
-  out.macroCells = caster.macroCells();
+void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::optional<CellRegion>& region,
+                     const std::optional<CellRegion>& readCells) {
+  // A sort-last box whose other cells are never sampled: only its slab's ranges are needed.
+  out.macroCells = readCells ? caster.macroCellsOfSlab(readCells->lo.z, readCells->hi.z) : caster.macroCells();
   if (out.table)
     out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
   else if (out.tables)
@@ -438,7 +440,7 @@ void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::op
 /// False (and nothing changed) for a uniform step below kFastMinStepVoxels: that render takes the
 /// reference integrator.
 bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, ResolvedPolicy& out,
-                     const std::optional<CellRegion>& region) {
+                     const std::optional<CellRegion>& region, const std::optional<CellRegion>& readCells) {
   const DenseGrid* grid = out.dense.get();
   if (const auto* u = std::get_if<UniformMarch>(&out.march)) {
     const double step = u->step;
@@ -453,7 +455,7 @@ bool resolveFastPath(const RayCaster& caster, const PolicyNeeds& needs, Resolved
   } else {
     out.tables = std::make_shared<const FastTables>(caster.transferFunction(), 0.0);
   }
-  if (needs.skip) resolveSkipping(caster, out, region);
+  if (needs.skip) resolveSkipping(caster, out, region, readCells);
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) {
     a->grid = grid;
     a->chunks = out.chunked.get();
@@ -587,8 +589,12 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   resolveMarch1D(caster, options, needs, term, out, stats);
   if (needs.dense) out.dense = caster.denseVolume();
   if (needs.chunked) out.chunked = caster.chunkedVolume();
-  const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion);
-  if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion);
+  // Uniform steps and pre-integration sample only their region's cells (and one voxel round
+  // them), so only those cells' ranges are read; the other policies' plans span the whole volume.
+  const bool localPlan = std::holds_alternative<UniformStep>(options.step) || preintegrated;
+  const std::optional<CellRegion> readCells = localPlan ? options.sampleCells : std::nullopt;
+  const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion, readCells);
+  if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion, readCells);
   if (options.sampleCells && !byMidpoint && !out.skip)
     throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
                                 "' needs empty-space skipping: this render does not skip" +

@@ -19,30 +19,33 @@ namespace nyqvol {
 namespace {
 
 // Appends the leaves of `box` split into n (in order) and its splits (post-order), boxes from `lo`.
-void split(CellRegion box, int n, int lo, std::vector<CellRegion>& leaves, std::vector<SplitNode>& nodes) {
+void split(CellRegion box, int n, int lo, int prefer, std::vector<CellRegion>& leaves, std::vector<SplitNode>& nodes) {
   if (n == 1) {
     leaves.push_back(box);
     return;
   }
   const glm::ivec3 ext = box.hi - box.lo;
-  const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+  // The preferred axis while it has at least two cells for every box on it, else the longest.
+  const int axis = prefer >= 0 && ext[prefer] >= 2 * n ? prefer
+                                                       : (ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2));
   const int a = n / 2;
   CellRegion lower = box, upper = box;
   // The lower part's share of the axis, at least one cell for each side.
   const long long cut = (static_cast<long long>(ext[axis]) * a + n / 2) / n;
   lower.hi[axis] = upper.lo[axis] = box.lo[axis] + int(std::clamp<long long>(cut, 1, ext[axis] - 1));
-  split(lower, a, lo, leaves, nodes);
-  split(upper, n - a, lo + a, leaves, nodes);
+  split(lower, a, lo, prefer, leaves, nodes);
+  split(upper, n - a, lo + a, prefer, leaves, nodes);
   nodes.push_back({lo, lo + a, lo + n, axis, box});
 }
 
-void checkedSplit(glm::ivec3 cells, int n, std::vector<CellRegion>& leaves, std::vector<SplitNode>& nodes) {
+void checkedSplit(glm::ivec3 cells, int n, int prefer, std::vector<CellRegion>& leaves, std::vector<SplitNode>& nodes) {
+  if (prefer < -1 || prefer > 2) throw std::invalid_argument("splitCells: axis " + std::to_string(prefer) + " (need -1, 0, 1 or 2)");
   const long long count = static_cast<long long>(cells.x) * cells.y * cells.z;
   if (n < 1 || n > count)
     throw std::invalid_argument("splitCells: " + std::to_string(n) + " boxes of " + std::to_string(count) +
                                 " cells (need 1 to the cell count)");
   leaves.reserve(std::size_t(n));
-  split({glm::ivec3(0), cells}, n, 0, leaves, nodes);
+  split({glm::ivec3(0), cells}, n, 0, prefer, leaves, nodes);
   // A split axis as short as the boxes on its sides leaves none empty; a longer axis may be
   // split where an earlier split left too few cells: refuse rather than return an empty box.
   for (const CellRegion& b : leaves)
@@ -70,17 +73,17 @@ std::vector<int> dealOrder(int lo, int hi) {
 
 glm::ivec3 domainCells(const Volume& volume) { return MacroCells::cellsFor(volume.dims()); }
 
-std::vector<CellRegion> splitCells(glm::ivec3 cells, int n) {
+std::vector<CellRegion> splitCells(glm::ivec3 cells, int n, int preferAxis) {
   std::vector<CellRegion> leaves;
   std::vector<SplitNode> nodes;
-  checkedSplit(cells, n, leaves, nodes);
+  checkedSplit(cells, n, preferAxis, leaves, nodes);
   return leaves;
 }
 
-std::vector<SplitNode> splitTree(glm::ivec3 cells, int n) {
+std::vector<SplitNode> splitTree(glm::ivec3 cells, int n, int preferAxis) {
   std::vector<CellRegion> leaves;
   std::vector<SplitNode> nodes;
-  checkedSplit(cells, n, leaves, nodes);
+  checkedSplit(cells, n, preferAxis, leaves, nodes);
   return nodes;
 }
 
@@ -139,9 +142,9 @@ std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, 
   return bits;
 }
 
-SwapSchedule::SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels) : mRanks(n), mPixels(pixels) {
+SwapSchedule::SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels, int preferAxis) : mRanks(n), mPixels(pixels) {
   if (pixels == 0) throw std::invalid_argument("SwapSchedule: an image of no pixels");
-  const std::vector<SplitNode> nodes = splitTree(cells, n);
+  const std::vector<SplitNode> nodes = splitTree(cells, n, preferAxis);
   // What each rank holds before the next step it takes part in: its whole image at first.
   std::vector<PixelSpan> held(std::size_t(n), PixelSpan{0, pixels});
   mSteps.reserve(nodes.size());

@@ -1,9 +1,12 @@
 // Sort-last rendering in one process (issue 19, part 2's foundation): the k-d split of the
 // macro-cells, renders restricted to a box of cells (RenderOptions::sampleCells) on the whole
 // domain's lattices, and their composite in visibility order against the whole render.
+#include "support/files.h"
 #include "support/images.h"
+#include "support/synthetic_ct.h"
 
 #include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/sort_last.h>
 #include <nyqvol/theory/presets.h>
@@ -251,4 +254,55 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
   }
   const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
   CHECK(paperSnr(whole, compositeSwapped(parts, SwapSchedule(domainCells(tooth), 4, std::size_t(size) * size), wrong.data())) < 40.0);
+}
+
+TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same composite", "[sort_last]") {
+  // A CT-like raw file read through a memory map; z slabs (splitCells with z preferred) as an
+  // MPI run over a raw file cuts it.
+  const std::filesystem::path dir = test::freshFolder("sort_last", "mapped");
+  const glm::ivec3 dims(40, 36, 90);
+  const std::filesystem::path raw = dir / "ct_40x36x90_uint8.raw";
+  test::writeSyntheticCtRaw(raw, dims);
+  LoadOptions lo;
+  lo.map = MapMode::Always;
+  const Volume volume = loadVolume(raw, lo);
+  REQUIRE(volume.mapped());
+  const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction("tooth")));
+  const glm::ivec3 cells = domainCells(volume);
+  // The slab's ranges are the whole volume's, cell for cell, and (0, 0) outside it.
+  const auto whole = caster.macroCells();
+  for (const auto& [zLo, zHi] : {std::pair(0, 4), std::pair(3, 7), std::pair(5, cells.z), std::pair(0, cells.z)}) {
+    const auto slab = caster.macroCellsOfSlab(zLo, zHi);
+    REQUIRE(slab->ranges().size() == whole->ranges().size());
+    const std::size_t sheet = std::size_t(cells.x) * std::size_t(cells.y);
+    for (std::size_t i = 0; i < slab->ranges().size(); ++i) {
+      const int z = int(i / sheet);
+      if (z >= zLo && z < zHi) CHECK(slab->ranges()[i] == whole->ranges()[i]);
+      else CHECK(slab->ranges()[i] == glm::vec2(0.0f));
+    }
+  }
+  CHECK_THROWS_AS(caster.macroCellsOfSlab(3, 2), std::invalid_argument);
+  const Camera camera = Camera::orbit(volume, 60.0, 25.0, 1.0);
+  const int size = 48;
+  for (const StepPolicy step : {StepPolicy{UniformStep{0.5}}, StepPolicy{PreintegratedStep{}}}) {
+    const Image single = caster.render(camera, size, size, withStep(step)).image;
+    for (int n : {2, 3, 5}) {
+      INFO(stepPolicyName(step) << ", " << n << " slabs");
+      const std::vector<CellRegion> boxes = splitCells(cells, n, 2);
+      std::vector<Image> parts;
+      for (const CellRegion& b : boxes) {
+        CHECK((b.lo.x == 0 && b.lo.y == 0 && b.hi.x == cells.x && b.hi.y == cells.y));  // slabs
+        RenderOptions o = withStep(step);
+        o.sampleCells = b;
+        parts.push_back(caster.render(camera, size, size, o).image);
+      }
+      const Image composite = compositeSwapped(parts, SwapSchedule(cells, n, std::size_t(size) * size, 2),
+                                               frontBits(volume, camera, size, size).data());
+      float worst = 0.0f;
+      for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x)
+          for (int c = 0; c < 4; ++c) worst = std::max(worst, std::abs(composite.at(x, y)[c] - single.at(x, y)[c]));
+      CHECK(worst <= 4e-6f);
+    }
+  }
 }

@@ -382,6 +382,11 @@ class RayCaster {
   /// kMaxDenseBytes (built on first use and kept).
   std::shared_ptr<const ChunkedGrid> chunkedVolume() const;
   std::shared_ptr<const MacroCells> macroCells() const;
+  /// For a mapped volume the dense path renders in place (denseBytes() <= kMaxDenseBytes):
+  /// macro-cells whose ranges are exact over the z slab of cells [zLo, zHi) and are (0, 0)
+  /// elsewhere, read from that slab of the file and one cell either side only (a sort-last rank's
+  /// box, whose other cells are another rank's). Every other volume: macroCells(). Kept per slab.
+  std::shared_ptr<const MacroCells> macroCellsOfSlab(int zLo, int zHi) const;
   /// Per macro-cell, the range of |grad f| over the voxels a trilinear sample inside the cell reads
   /// (the fast adaptive march's per-cell bound): gradientCellRanges() of the dense copy, or the
   /// gradient-magnitude grid's maxima where the dense copy would exceed kMaxDenseBytes.

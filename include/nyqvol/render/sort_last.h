@@ -22,8 +22,11 @@ namespace nyqvol {
 /// Splits the cells [0, cells) into n boxes (n >= 1, at most the cell count) by a k-d split:
 /// each box's longest axis, in proportion to the share of boxes on each side (n = a + b with
 /// a = n / 2 taking the lower part), so the boxes hold about equal cell counts. Deterministic.
-/// @throw std::invalid_argument for n < 1 or more boxes than cells.
-std::vector<CellRegion> splitCells(glm::ivec3 cells, int n);
+/// `preferAxis` (0, 1, 2; -1 none): cut that axis instead while it has two cells or more for each
+/// box on it, so the boxes are slabs of it: z for a raw file, whose z slabs are contiguous runs of
+/// the file (mappedSlab() in nyqvol/data/volume.h).
+/// @throw std::invalid_argument for n < 1, more boxes than cells or another axis.
+std::vector<CellRegion> splitCells(glm::ivec3 cells, int n, int preferAxis = -1);
 
 /// One split of the k-d tree behind splitCells(): boxes [lo, mid) lie below the cut along `axis`,
 /// boxes [mid, hi) above it; `cells` is the union of both sides.
@@ -33,9 +36,9 @@ struct SplitNode {
   CellRegion cells;
 };
 
-/// The n - 1 splits of splitCells(cells, n), each after the splits of its two sides (post-order),
+/// The n - 1 splits of splitCells(cells, n, preferAxis), each after the splits of its two sides (post-order),
 /// the root last. @throw std::invalid_argument as splitCells().
-std::vector<SplitNode> splitTree(glm::ivec3 cells, int n);
+std::vector<SplitNode> splitTree(glm::ivec3 cells, int n, int preferAxis = -1);
 
 /// The macro-cell grid of a volume's domain (MacroCells::cellsFor(dims)).
 glm::ivec3 domainCells(const Volume& volume);
@@ -85,8 +88,9 @@ class SwapSchedule {
     std::vector<Transfer> transfers;
   };
 
-  /// @throw std::invalid_argument as splitCells(), or for no pixels.
-  SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels);
+  /// The tree of splitCells(cells, n, preferAxis). @throw std::invalid_argument as splitCells(),
+  /// or for no pixels.
+  SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels, int preferAxis = -1);
 
   int ranks() const { return mRanks; }
   std::size_t pixels() const { return mPixels; }
