@@ -16,6 +16,7 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/output/info_json.h>
 #include <nyqvol/render/sampling_summary.h>
+#include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/sort_last.h>
 #include <nyqvol/output/report_folder.h>
 #include <nyqvol/output/stats_file.h>
@@ -95,6 +96,8 @@ struct VolumeArgs {
   std::optional<int> frame;
   std::string map = "auto";
   std::string memoryBudget;
+  /// Set by render: under mpirun, each rank maps the file and scans only its slab (below).
+  bool rankSlab = false;
 };
 
 /// --memory-budget: bytes, with an optional K, M, G or T (powers of 1024, an optional 'iB' or
@@ -166,6 +169,31 @@ Volume loadFromArgs(const VolumeArgs& args) {
   if (!args.spacing.empty()) {
     const auto s = parseNumberList("--spacing", args.spacing, ',', 3);
     options.spacing = glm::dvec3(s[0], s[1], s[2]);
+  }
+  const app::Ranks ranks = app::ranks();
+  if (args.rankSlab && ranks.size > 1) {
+    // Sort-last over a raw or NRRD file: every rank maps it (Auto becomes Always, so that all
+    // ranks decide alike) and scans only the z slab of its box for the value range and NaNs,
+    // the ranks' figures then combined; the render reads the slab and one cell either side.
+    if (options.map == MapMode::Auto) options.map = MapMode::Always;
+    auto slabs = std::make_shared<bool>(false);
+    options.scanSlices = [slabs, ranks](glm::ivec3 dims) {
+      const glm::ivec3 cells = MacroCells::cellsFor(dims);
+      const std::vector<CellRegion> boxes = splitCells(cells, ranks.size, 2);
+      *slabs = std::all_of(boxes.begin(), boxes.end(), [&](const CellRegion& b) {
+        return b.lo.x == 0 && b.lo.y == 0 && b.hi.x == cells.x && b.hi.y == cells.y;
+      });
+      if (!*slabs) return std::pair(0, dims.z);  // more ranks than slabs: every rank scans all
+      const CellRegion& mine = boxes[std::size_t(ranks.rank)];
+      return std::pair(mine.lo.z * MacroCells::kCellVoxels,
+                       mine.hi.z == cells.z ? dims.z : mine.hi.z * MacroCells::kCellVoxels);
+    };
+    options.combineScan = [slabs](float& minValue, float& maxValue, std::uint64_t& nonzero) {
+      if (!*slabs) return;
+      minValue = float(-app::maxOverRanks(-double(minValue)));
+      maxValue = float(app::maxOverRanks(double(maxValue)));
+      nonzero = app::sumOverRanks(nonzero);
+    };
   }
   // A mapped file that shrinks under us raises SIGBUS: named by the handler (signals.h).
   app::setMappedInput(args.path);
@@ -444,7 +472,9 @@ int runRender(const RenderArgs& a) {
   checkImageOutputPath(out);  // fail before any work, not after it
   if (!a.stats.empty()) checkOutputFolder(a.stats);
 
-  Scene scene = loadScene(a.scene);
+  SceneArgs sceneArgs = a.scene;
+  sceneArgs.volume.rankSlab = true;  // under mpirun: each rank reads its slab of a raw or NRRD file
+  Scene scene = loadScene(sceneArgs);
   checkOutputsAreNotInputs({{"--out", out}, {"--stats", a.stats}}, sceneInputs(a.scene, scene));
   const Volume& volume = scene.volume;
   const glm::ivec2 size = scene.size;
@@ -455,7 +485,7 @@ int runRender(const RenderArgs& a) {
   const app::Ranks ranks = app::ranks();
   std::vector<CellRegion> boxes;
   if (ranks.size > 1) {
-    boxes = splitCells(domainCells(volume), ranks.size);
+    boxes = splitCells(domainCells(volume), ranks.size, 2);  // z slabs first: runs of a raw file
     options.sampleCells = boxes[std::size_t(ranks.rank)];
   }
   const bool quiet = a.quiet || ranks.rank != 0;
@@ -501,7 +531,7 @@ int runRender(const RenderArgs& a) {
     const std::size_t pixels = std::size_t(size.x) * std::size_t(size.y);
     std::size_t sent = 0;
     if (a.composite == "swap") {
-      const SwapSchedule schedule(domainCells(volume), ranks.size, pixels);
+      const SwapSchedule schedule(domainCells(volume), ranks.size, pixels, 2);
       const std::vector<std::uint8_t> front = frontBits(volume, *camera, size.x, size.y, schedule.compositedBy(ranks.rank));
       result.image = app::swapComposite(result.image, schedule, front.data());
       for (int r = 0; r < ranks.size; ++r) sent = std::max(sent, schedule.pixelsSent(r));
@@ -514,6 +544,7 @@ int runRender(const RenderArgs& a) {
     st.composite = a.composite;
     st.compositeSeconds = app::maxOverRanks(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     st.compositeBytesPerRank = sent * sizeof(glm::vec4);
+    st.mappedResidentBytes = std::uint64_t(app::maxOverRanks(double(st.mappedResidentBytes)));
     if (ranks.rank != 0) return 0;
     if (!quiet)
       std::printf("sort-last over %d ranks, %s: at most %.2f MB sent by a rank, %.4f s to composite\n", ranks.size,

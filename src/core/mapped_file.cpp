@@ -7,6 +7,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <cstring>
 #include <string>
 
@@ -56,6 +59,22 @@ MappedFile::MappedFile(const std::filesystem::path& path, std::uint64_t offset, 
 
 MappedFile::~MappedFile() {
   if (mBase) ::munmap(mBase, mBaseBytes);
+}
+
+std::uint64_t MappedFile::residentBytes() const {
+  std::ifstream smaps("/proc/self/smaps");
+  char start[32];
+  std::snprintf(start, sizeof start, "%lx-", static_cast<unsigned long>(reinterpret_cast<std::uintptr_t>(mBase)));
+  std::string line;
+  bool ours = false;
+  while (std::getline(smaps, line)) {
+    if (line.rfind(start, 0) == 0) {
+      ours = true;
+      continue;
+    }
+    if (ours && line.rfind("Rss:", 0) == 0) return std::uint64_t(std::strtoull(line.c_str() + 4, nullptr, 10)) * 1024;
+  }
+  return 0;
 }
 
 }  // namespace nyqvol

@@ -152,7 +152,20 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
     if (dataPath == path) throw;
     throw InputError(quoted(path) + ": data file: " + e.what());
   }
-  const Scan scan = scanMapped(file->data(), type, count);
+  std::uint64_t first = 0, scanned = count;
+  if (options.scanSlices) {
+    const auto [z0, z1] = options.scanSlices(dims);
+    if (!(0 <= z0 && z0 < z1 && z1 <= dims.z))
+      throw std::invalid_argument("LoadOptions::scanSlices: slices " + std::to_string(z0) + " to " +
+                                  std::to_string(z1) + " of " + std::to_string(dims.z));
+    const std::uint64_t slice = std::uint64_t(dims.x) * std::uint64_t(dims.y);
+    first = std::uint64_t(z0) * slice;
+    scanned = std::uint64_t(z1 - z0) * slice;
+  }
+  Scan scan = scanMapped(file->data() + first * scalarTypeSize(type), type, scanned);
+  if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) scan.firstBad += first;
+  if (scan.firstBad == std::numeric_limits<std::uint64_t>::max() && options.combineScan)
+    options.combineScan(scan.minValue, scan.maxValue, scan.nonzero);
   if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) {
     float bad;
     std::memcpy(&bad, file->data() + scan.firstBad * sizeof(float), sizeof bad);

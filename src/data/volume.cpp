@@ -1,3 +1,4 @@
+#include <nyqvol/core/mapped_file.h>
 #include <nyqvol/core/numeric.h>
 #include <nyqvol/data/vdb_grid.h>
 
@@ -191,6 +192,7 @@ std::size_t Volume::memoryBytes() const {
 }
 bool Volume::mapped() const { return bool(mData->mapped); }
 std::uint64_t Volume::mappedBytes() const { return mData->mapped ? voxelCount(mData->dims) * scalarTypeSize(mData->mapped->type) : 0; }
+std::uint64_t Volume::mappedResidentBytes() const { return mData->mapped ? mData->mapped->file->residentBytes() : 0; }
 
 std::string_view toString(ScalarType type) {
   switch (type) {

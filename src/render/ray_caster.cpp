@@ -336,6 +336,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
       renderTiles(*this, policy, camera, options, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
+  if (mVolume.mapped()) stats.mappedResidentBytes = mVolume.mappedResidentBytes();
   return result;
 }
 
@@ -358,6 +359,7 @@ std::string RenderStats::toJson() const {
   j["integrator"] = integrator;
   j["mapped"] = mapped;
   j["cell_cache"] = cellCache;
+  j["mapped_resident_bytes"] = mappedResidentBytes;
   j["ranks"] = ranks;
   j["composite"] = composite;
   j["composite_seconds"] = compositeSeconds;

@@ -4,6 +4,7 @@
 // integrator is refused on every rank at once, and a rank that dies ends the run instead of hanging it.
 #include "support/cli_run.h"
 #include "support/images.h"
+#include "support/synthetic_ct.h"
 
 #include <nyqvol/output/image_io.h>
 
@@ -117,6 +118,55 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
     }
   }
   CHECK(nlohmann::json::parse(slurp(dir / "one.json")).at("stats").at("ranks") == 1);
+}
+
+TEST_CASE("under mpirun each rank reads only its slab of a mapped raw file, and the image is the same", "[cli][mpi]") {
+  const fs::path dir = scratch("slabs");
+  const fs::path raw = dir / "ct_96x96x512_uint8.raw";
+  nyqvol::test::writeSyntheticCtRaw(raw, glm::ivec3(96, 96, 512));
+  const double fileBytes = 96.0 * 96.0 * 512.0;
+  for (const std::string policy : {"--sampling uniform --step 0.5", "--sampling preintegrated", "--sampling adaptive"}) {
+    INFO(policy);
+    const std::string common = "render '" + raw.string() + "' --tf tooth --size 64x64 --view 30,20 --threads 1 " + policy;
+    const CliRun one = runCli(common + " --map always --out '" + (dir / "one.exr").string() + "' --stats '" +
+                                  (dir / "one.json").string() + "'",
+                              dir);
+    REQUIRE(one.status == 0);
+    const auto singleStats = nlohmann::json::parse(slurp(dir / "one.json")).at("stats");
+    CHECK(singleStats.at("mapped_resident_bytes").get<double>() >= 0.9 * fileBytes);  // the load scans it all
+    for (int ranks : {2, 4}) {
+      INFO(ranks << " ranks");
+      const fs::path exr = dir / "mpi.exr", json = dir / "mpi.json";
+      // No --map: under mpirun the ranks map the file whatever its size.
+      const CliRun r = runCli(common + " --out '" + exr.string() + "' --stats '" + json.string() + "'", dir, mpirun(ranks));
+      INFO(r.err);
+      REQUIRE(r.status == 0);
+      const auto stats = nlohmann::json::parse(slurp(json)).at("stats");
+      CHECK(stats.at("mapped").get<bool>());
+      CHECK(stats.at("samples_nonzero") == singleStats.at("samples_nonzero"));
+      CHECK(largestDifference(nyqvol::readImage(exr), nyqvol::readImage(dir / "one.exr")) <= 4e-6f);
+      // The most any rank read: its slab (1/ranks), a cell either side and the kernel's read-
+      // around; the adaptive plan spans the whole volume, so there every rank reads it all.
+      const double read = stats.at("mapped_resident_bytes").get<double>() / fileBytes;
+      if (policy == "--sampling adaptive") CHECK(read >= 0.9);
+      else CHECK(read <= 1.0 / ranks + 0.15);
+    }
+  }
+}
+
+TEST_CASE("under mpirun a NaN in one rank's slab ends the run naming the file and the voxel", "[cli][mpi]") {
+  const fs::path dir = scratch("nan");
+  const fs::path raw = dir / "f_16x16x64_float32.raw";
+  std::vector<float> v(16 * 16 * 64, 0.25f);
+  v[(60 * 16 + 3) * 16 + 5] = std::nanf("");  // voxel (5, 3, 60): the upper rank's slab
+  std::ofstream(raw, std::ios::binary).write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * 4));
+  const CliRun r = runCli("render '" + raw.string() + "' --tf tooth --size 16x16 --out '" + (dir / "x.png").string() + "'",
+                          dir, mpirun(2));
+  INFO(r.err);
+  CHECK(r.status == 2);  // the input error's status, as in one process
+  CHECK(r.err.find("f_16x16x64_float32.raw': voxel (5,3,60) is nan") != std::string::npos);
+  CHECK(r.err.find("(rank 1 of 2)") != std::string::npos);  // found by the rank whose slab holds it
+  CHECK_FALSE(fs::exists(dir / "x.png"));
 }
 
 TEST_CASE("mpirun nyqvol render refuses what sort-last cannot do on every rank at once, with exit 2", "[cli][mpi]") {

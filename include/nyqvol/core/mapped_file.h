@@ -38,6 +38,10 @@ class MappedFile {
   /// The file's size and modification time (ns since the epoch) when it was mapped.
   std::uint64_t fileSize() const { return mFileSize; }
   std::int64_t modifiedNs() const { return mModifiedNs; }
+  /// Bytes of the file's pages this process has touched and still holds mapped (the mapping's
+  /// Rss in /proc/self/smaps; pages other processes read are not counted): what a reader of part
+  /// of the file actually read. 0 where /proc is not readable.
+  std::uint64_t residentBytes() const;
 
  private:
   std::filesystem::path mPath;

@@ -13,6 +13,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -90,6 +91,14 @@ struct LoadOptions {
   /// Bytes the volume's in-memory forms may take (MapMode::Auto's test, the mapped volume's
   /// tree); 0: defaultMemoryBudgetBytes().
   double memoryBudgetBytes = 0.0;
+  /// A mapped volume: the voxel slices [first, last) along z that the load scans for the value
+  /// range, the non-zero count and non-finite voxels, from the file's dims (a sort-last rank's
+  /// slab, so that it reads only its part; the ranks' slabs must tile the file, and each then
+  /// checks its own slices for NaN). Unset, or a volume that is read into memory: every slice.
+  std::function<std::pair<int, int>(glm::ivec3 dims)> scanSlices;
+  /// Called with what the scan of those slices found (minimum, maximum, non-zero voxels) to turn
+  /// it into the whole file's (a reduction over the ranks); unset: the slices' figures stand.
+  std::function<void(float& minValue, float& maxValue, std::uint64_t& nonzero)> combineScan;
 };
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
@@ -143,6 +152,8 @@ class Volume {
   bool mapped() const;
   /// Bytes of the file mapped (0 unless mapped()).
   std::uint64_t mappedBytes() const;
+  /// Of those, the bytes this process has read and holds (MappedFile::residentBytes()).
+  std::uint64_t mappedResidentBytes() const;
 
  private:
   std::shared_ptr<const VolumeData> mData;
