@@ -126,7 +126,7 @@ int run() {
   const Volume tooth = loadVolume(std::string(NYQVOL_TEST_DATA_DIR) + "/tooth_103x94x161_uint8.raw");
   const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
   const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
-  const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size);
+  const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size, 2);  // as nyqvol render splits
   RenderOptions options;
   options.step = UniformStep{0.5};
   options.threads = 1;
@@ -136,7 +136,7 @@ int run() {
   const double renderMax = app::maxOverRanks(mine.stats.renderSeconds);
   const double samples = double(app::sumOverRanks(mine.stats.samples));
 
-  const SwapSchedule schedule(domainCells(tooth), rk.size, pixels);
+  const SwapSchedule schedule(domainCells(tooth), rk.size, pixels, 2);
   Image swapped, direct;
   // Each exchange traces the rays it orders the parts by: the swap the pixels a rank composites.
   const double swapSeconds = timedOverRanks(5, [&] {
@@ -208,7 +208,7 @@ int run() {
 
     float worst = 0.0f;
     for (std::size_t i = 0; i < pixels * 4; ++i) worst = std::max(worst, std::abs(swapped.data()[i] - direct.data()[i]));
-    std::printf("mpi_bench: tooth %dx%d, uniform step 0.5, %d ranks (k-d boxes), one thread each\n", size, size, rk.size);
+    std::printf("mpi_bench: tooth %dx%d, uniform step 0.5, %d ranks (z slabs first, as nyqvol render), one thread each\n", size, size, rk.size);
     std::printf("  render: %.0f k samples over the ranks, the slowest rank %.4f s\n", samples / 1e3, renderMax);
     std::printf("  %-34s %10s %16s\n", "exchange", "seconds", "MB sent, most");
     std::printf("  %-34s %10.5f %16.3f\n", "binary swap (generalised)", swapSeconds, double(swapBytes) / 1e6);
