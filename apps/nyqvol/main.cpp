@@ -143,6 +143,11 @@ void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
                   "Memory the volume's in-memory forms may take, e.g. 512M or 8G (default: half the memory available)");
 }
 
+/// Under mpirun the ranks' boxes are z slabs first (splitCells' preferred axis): contiguous runs of
+/// a raw file, which each rank then reads alone. The load's scan, the render's boxes and the swap
+/// schedule must all split alike.
+constexpr int kRankSplitAxis = 2;
+
 Volume loadFromArgs(const VolumeArgs& args) {
   LoadOptions options;
   options.gridName = args.grid;
@@ -179,7 +184,7 @@ Volume loadFromArgs(const VolumeArgs& args) {
     auto slabs = std::make_shared<bool>(false);
     options.scanSlices = [slabs, ranks](glm::ivec3 dims) {
       const glm::ivec3 cells = MacroCells::cellsFor(dims);
-      const std::vector<CellRegion> boxes = splitCells(cells, ranks.size, 2);
+      const std::vector<CellRegion> boxes = splitCells(cells, ranks.size, kRankSplitAxis);
       *slabs = std::all_of(boxes.begin(), boxes.end(), [&](const CellRegion& b) {
         return b.lo.x == 0 && b.lo.y == 0 && b.hi.x == cells.x && b.hi.y == cells.y;
       });
@@ -485,7 +490,7 @@ int runRender(const RenderArgs& a) {
   const app::Ranks ranks = app::ranks();
   std::vector<CellRegion> boxes;
   if (ranks.size > 1) {
-    boxes = splitCells(domainCells(volume), ranks.size, 2);  // z slabs first: runs of a raw file
+    boxes = splitCells(domainCells(volume), ranks.size, kRankSplitAxis);
     options.sampleCells = boxes[std::size_t(ranks.rank)];
   }
   const bool quiet = a.quiet || ranks.rank != 0;
@@ -517,6 +522,7 @@ int runRender(const RenderArgs& a) {
                   out.string() + "'");
   RayCaster::Result result = caster.render(*camera, size.x, size.y, options);
   bar.finish();
+  if (volume.mapped()) result.stats.mappedResidentBytes = volume.mappedResidentBytes();
   if (ranks.size > 1) {
     // Sort-last: the parts composited in visibility order (sort_last.h), by binary swap over the
     // ranks or all at rank 0 (direct send); rank 0 writes.
@@ -531,7 +537,7 @@ int runRender(const RenderArgs& a) {
     const std::size_t pixels = std::size_t(size.x) * std::size_t(size.y);
     std::size_t sent = 0;
     if (a.composite == "swap") {
-      const SwapSchedule schedule(domainCells(volume), ranks.size, pixels, 2);
+      const SwapSchedule schedule(domainCells(volume), ranks.size, pixels, kRankSplitAxis);
       const std::vector<std::uint8_t> front = frontBits(volume, *camera, size.x, size.y, schedule.compositedBy(ranks.rank));
       result.image = app::swapComposite(result.image, schedule, front.data());
       for (int r = 0; r < ranks.size; ++r) sent = std::max(sent, schedule.pixelsSent(r));

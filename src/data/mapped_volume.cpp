@@ -163,10 +163,10 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
     scanned = std::uint64_t(z1 - z0) * slice;
   }
   Scan scan = scanMapped(file->data() + first * scalarTypeSize(type), type, scanned);
-  if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) scan.firstBad += first;
-  if (scan.firstBad == std::numeric_limits<std::uint64_t>::max() && options.combineScan)
-    options.combineScan(scan.minValue, scan.maxValue, scan.nonzero);
-  if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) {
+  const bool nonFinite = scan.firstBad != std::numeric_limits<std::uint64_t>::max();
+  if (nonFinite) scan.firstBad += first;
+  else if (options.combineScan) options.combineScan(scan.minValue, scan.maxValue, scan.nonzero);
+  if (nonFinite) {
     float bad;
     std::memcpy(&bad, file->data() + scan.firstBad * sizeof(float), sizeof bad);
     const std::string what = std::isnan(bad) ? "nan" : (bad > 0 ? "inf" : "-inf");

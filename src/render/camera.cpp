@@ -275,27 +275,33 @@ Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, do
   return perspective(centre + dir * distance, centre, up, fovYDeg);
 }
 
-glm::dvec3 Camera::direction(double x, double y, int width, int height) const {
+namespace {
+
+/// Image position (x, y) in pixels on the image plane: u and v in [-1, 1] (v up) and the aspect.
+struct PlanePoint {
+  double u, v, aspect;
+};
+
+PlanePoint planePoint(double x, double y, int width, int height) {
   if (width < 1 || height < 1)
     throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" +
                                 std::to_string(height) + " must be at least 1x1");
+  return {2.0 * x / width - 1.0, 1.0 - 2.0 * y / height, double(width) / double(height)};
+}
+
+}  // namespace
+
+glm::dvec3 Camera::direction(double x, double y, int width, int height) const {
+  const PlanePoint p = planePoint(x, y, width, height);
   if (mProjection != Projection::Perspective) return mForward;
-  const double aspect = double(width) / double(height);
-  const double u = 2.0 * x / width - 1.0;
-  const double v = 1.0 - 2.0 * y / height;
   const double tanHalf = mTanHalfFov;
-  return mForward + (u * tanHalf * aspect) * mRight + (v * tanHalf) * mTrueUp;
+  return mForward + (p.u * tanHalf * p.aspect) * mRight + (p.v * tanHalf) * mTrueUp;
 }
 
 Ray Camera::ray(double x, double y, int width, int height) const {
   if (mProjection == Projection::Perspective) return {mEye, glm::normalize(direction(x, y, width, height))};
-  if (width < 1 || height < 1)
-    throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" +
-                                std::to_string(height) + " must be at least 1x1");
-  const double aspect = double(width) / double(height);
-  const double u = 2.0 * x / width - 1.0;
-  const double v = 1.0 - 2.0 * y / height;
-  const glm::dvec3 o = mEye + (u * mHeight * aspect * 0.5) * mRight + (v * mHeight * 0.5) * mTrueUp;
+  const PlanePoint p = planePoint(x, y, width, height);
+  const glm::dvec3 o = mEye + (p.u * mHeight * p.aspect * 0.5) * mRight + (p.v * mHeight * 0.5) * mTrueUp;
   return {o, mForward};
 }
 

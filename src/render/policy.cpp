@@ -475,7 +475,6 @@ void attachCellFlags(ResolvedPolicy& out) {
   if (!out.foreign.empty()) steps->foreign = {out.foreign.data(), steps->cells.cells, steps->cells.lo};
 }
 
-
 /// Counts the composite bound's cell classes into stats.
 void countCells(const ResolvedPolicy& out, RenderStats& stats) {
   if (stats.adaptiveBound != "composite") return;
@@ -599,19 +598,14 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
                                 "' needs empty-space skipping: this render does not skip" +
                                 (options.skipEmpty ? "" : " (skipping is turned off)"));
-  if (options.sampleCells && adaptive) {
-    if (!std::holds_alternative<FastAdaptiveMarch>(out.march) && !std::holds_alternative<CellAdaptiveMarch>(out.march))
-      throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
-                                  caster.volume().name() + "': the paper's bound on the reference integrator walks "
-                                  "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
-    out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
-  }
-  if (options.sampleCells && preintegrated) {
-    auto* p = std::get_if<PreintegratedMarch>(&out.march);
-    if (!p) throw std::logic_error("pre-integrated sampling resolved to another march");
-    out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+  if (options.sampleCells && adaptive && !std::holds_alternative<FastAdaptiveMarch>(out.march) &&
+      !std::holds_alternative<CellAdaptiveMarch>(out.march))
+    throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
+                                caster.volume().name() + "': the paper's bound on the reference integrator walks "
+                                "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
+  if (options.sampleCells && byMidpoint) out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+  if (auto* p = std::get_if<PreintegratedMarch>(&out.march); p && !out.foreign.empty())
     p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()), glm::dvec3(caster.volume().indexMin())};
-  }
   attachCellFlags(out);
   countCells(out, stats);
   stats.sampler = needs.dense ? "dense" : needs.chunked && fast ? "chunked" : "openvdb";

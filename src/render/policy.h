@@ -92,7 +92,7 @@ struct ResolvedPolicy {
   std::shared_ptr<const MacroCells> gradientCells;  ///< fast adaptive: |grad f| range per macro-cell
   std::vector<double> cellSteps;                    ///< per-cell adaptive: the step of each macro-cell
   std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
-  std::vector<std::uint8_t> foreign;               ///< per macro-cell: outside sampleCells (adaptive sort-last)
+  std::vector<std::uint8_t> foreign;               ///< per macro-cell: outside sampleCells (adaptive, pre-integrated sort-last)
   std::shared_ptr<const ShadeSetup> shade;          ///< gradient shading, when on
   IndexClip clip;                                   ///< clip box and planes in index space
   EmptySpaceSkipper skipper;

@@ -336,7 +336,6 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
       renderTiles(*this, policy, camera, options, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
-  if (mVolume.mapped()) stats.mappedResidentBytes = mVolume.mappedResidentBytes();
   return result;
 }
 

@@ -126,7 +126,7 @@ int run() {
   const Volume tooth = loadVolume(std::string(NYQVOL_TEST_DATA_DIR) + "/tooth_103x94x161_uint8.raw");
   const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
   const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
-  const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size, 2);  // as nyqvol render splits
+  const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size, 2);  // z first, as nyqvol render (kRankSplitAxis)
   RenderOptions options;
   options.step = UniformStep{0.5};
   options.threads = 1;

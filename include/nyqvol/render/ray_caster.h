@@ -243,8 +243,9 @@ struct RenderStats {
   std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool mapped = false;              ///< the volume's voxels are read from a memory map of its file
-  /// Mapped: the bytes of the file this process had read by the render's end (Volume::
-  /// mappedResidentBytes(); under mpirun the most any rank read); 0 otherwise.
+  /// Mapped: the bytes of the file this process had read by the render's end, as `nyqvol render`
+  /// reports them (Volume::mappedResidentBytes(), which reads /proc, so render() leaves it 0;
+  /// under mpirun the most any rank read).
   std::uint64_t mappedResidentBytes = 0;
   /// The per-cell tables of a mapped volume past kMaxDenseBytes: "read" from the cache file,
   /// "written" to it, "" when no cache folder is set or none was needed (setCacheFolder()).
