@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <optional>
 #include <string>
 #include <type_traits>
@@ -41,12 +42,28 @@ struct FastCompositor {
   glm::vec4 rgba() const { return glm::vec4(color, std::min(alpha, 1.0f)); }
 };
 
+/// exp(-x) for x >= 0 in float, by the operations packet_kernel.h's exp_constants describe (the
+/// packet kernels repeat them lane by lane, so the adaptive march's packets are its scalar loop
+/// bit for bit): within 2 ulp of exp(-x) over [1/16, 87] (tested), 1.6e-38 beyond.
+NYQVOL_HOT float expNegative(float x) {
+  using namespace packet::exp_constants;
+  x = x < kExpMaxArg ? x : kExpMaxArg;  // a NaN reads as the largest argument
+  const int n = int(x * kLog2e + 0.5f);
+  const float nf = float(n);
+  const float u = -((x - nf * kLn2Hi) - nf * kLn2Lo);
+  const float p = 1.0f + u * (1.0f + u * (kC2 + u * (kC3 + u * (kC4 + u * (kC5 + u * (kC6 + u * kC7))))));
+  const std::uint32_t bits = std::uint32_t(127 - n) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
 /// 1 - exp(-x) for x >= 0 in float: a Taylor polynomial below 1/16 (its truncation error
 /// x^5/120 is under 1e-8 relative there, and it keeps tiny optical depths that 1 - exp(-x) would
-/// cancel away), std::exp above (no cancellation left to fear). Cheaper than std::expm1.
+/// cancel away), expNegative above (no cancellation left to fear).
 NYQVOL_HOT float oneMinusExp(float x) {
-  if (x < 0.0625f) return x * (1.0f - x * (0.5f - x * (1.0f / 6.0f - x * (1.0f / 24.0f))));
-  return 1.0f - std::exp(-x);
+  if (x < packet::exp_constants::kTaylorBelow) return x * (1.0f - x * (0.5f - x * (1.0f / 6.0f - x * (1.0f / 24.0f))));
+  return 1.0f - expNegative(x);
 }
 
 /// (c alpha, alpha) of a segment of length len from a (c, tau) entry: alpha = 1 - exp(-tau len).
@@ -248,7 +265,10 @@ struct FastUniformMarch {
 
 /// The adaptive march on the fast path: CellSteps' segments (paper or composite steps per
 /// macro-cell; the paper's from the largest gradient magnitude over the voxels a trilinear sample
-/// inside the cell reads), each sampled at its midpoint through FastTables.
+/// inside the cell reads), each sampled at its midpoint through FastTables. A run of equal
+/// segments inside a cell (AdaptiveRun) is sampled in float from its start, as the uniform
+/// interior is from the ray's entry: midpoint j at start + dir (j + 1/2) s; the single segments
+/// between runs in double.
 struct FastAdaptiveMarch {
   const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
@@ -260,6 +280,27 @@ struct FastAdaptiveMarch {
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;
   template <class Volume>
   void runWith(const Volume& volume, const IndexRay& ray, float earlyExit, FastCompositor& comp, RayResult& r) const;
+  /// One single segment [a, e]; false once the ray is opaque.
+  template <class Volume>
+  bool sampleSingle(const Volume& volume, const IndexRay& ray, double a, double e, float earlyExit,
+                    FastCompositor& comp, RayResult& r) const;
+  /// The run's segments (the packet kernels repeat these operations); false once the ray is
+  /// opaque.
+  template <bool Shade, class Volume>
+  bool sampleRun(const Volume& volume, const IndexRay& ray, const AdaptiveRun& run, float earlyExit,
+                 FastCompositor& comp, RayResult& r) const;
+  /// Counts `taken` segments of a run of step s, `nonzero` of them with alpha > 0, into r: the
+  /// one bookkeeping of the scalar loop and the packet march.
+  static void countRun(std::uint64_t taken, std::uint64_t nonzero, double s, RayResult& r) {
+    r.samples += taken;
+    r.samplesNonzero += nonzero;
+    r.marchedLength += double(taken) * s;
+  }
+  /// The rays[0..n) through packets of `kernel`'s width (fast_packets.cpp): out[i] is what run()
+  /// and traceAny() give rays[i] (jitter already set), bit for bit. Unshaded marches over the
+  /// dense copy only. Returns the kernel's lane-steps.
+  std::uint64_t runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
+                           const EmptySpaceSkipper* skip, RayResult* out) const;
 };
 
 }  // namespace nyqvol

@@ -85,6 +85,78 @@ struct IsChunked : std::false_type {};
 template <class T>
 struct IsChunked<ChunkedVolume<T>> : std::true_type {};
 
+/// The dense copy's voxels, strides and neighbour offsets into a scene.
+template <class T>
+void setDense(packet::Scene& scene, const FastVolume<T>& volume) {
+  scene.voxels = volume.values();
+  scene.voxel = voxelOf<T>();
+  scene.strideY = std::int32_t(volume.strides()[1]);
+  scene.strideZ = std::int32_t(volume.strides()[2]);
+  scene.nextX = std::int32_t(volume.next()[0]);
+  scene.nextY = std::int32_t(volume.next()[1]);
+  scene.nextZ = std::int32_t(volume.next()[2]);
+}
+
+/// The volume's clamp bounds and a table's lookup constants into a scene.
+template <class Volume>
+void setBoundsAndTable(packet::Scene& scene, const Volume& volume, const FastTables& tables, const float* table) {
+  for (int a = 0; a < 3; ++a) {
+    scene.hi[a] = volume.hiF(a);
+    scene.maxBase[a] = volume.maxBaseF(a);
+  }
+  scene.table = table;
+  scene.tableLo = tables.lo();
+  scene.tableScale = tables.scale();
+  scene.tableLast = tables.last();
+  scene.tableMaxIndex = float(tables.entries() - 2);
+}
+
+/// Lane l's compositing state into the kernel's lanes.
+void loadLane(packet::Lanes& lanes, int l, const FastCompositor& comp) {
+  lanes.r[l] = comp.color.r;
+  lanes.g[l] = comp.color.g;
+  lanes.b[l] = comp.color.b;
+  lanes.a[l] = comp.alpha;
+  lanes.t[l] = comp.transmittance;
+}
+
+/// The lockstep loop of both packet marches: feeds every lane, then runs the kernel until no
+/// lane is live. After each call, a lane whose range ended or whose ray became opaque gets the
+/// scalar loop's bookkeeping for the range (count(l, result)) and its compositing state back,
+/// its ray finished where opaque (idle(l)), then feed(l) for its next range or ray.
+template <class Slot, class Count, class Idle, class Feed>
+std::uint64_t lockstep(const packet::Kernel& kernel, const packet::Scene& scene, packet::Lanes& lanes, Slot* slots,
+                       RayResult* out, Count&& count, Idle&& idle, Feed&& feed) {
+  const int width = kernel.lanes;
+  for (int l = 0; l < width; ++l) feed(l);
+  std::uint64_t laneSteps = 0;
+  for (;;) {
+    bool any = false;
+    for (int l = 0; l < width && !any; ++l) any = slots[l].live;
+    if (!any) break;
+    laneSteps += std::uint64_t(width) * kernel.run(scene, lanes);
+    for (int l = 0; l < width; ++l) {
+      Slot& slot = slots[l];
+      if (!slot.live) continue;
+      const bool opaque = lanes.t[l] < lanes.exitBelow[l];
+      if (!opaque && lanes.k[l] < lanes.kEnd[l]) continue;
+      RayResult& r = out[slot.ray];
+      count(l, r);
+      slot.comp.color = glm::vec3(lanes.r[l], lanes.g[l], lanes.b[l]);
+      slot.comp.alpha = lanes.a[l];
+      slot.comp.transmittance = lanes.t[l];
+      if (opaque) {
+        r.terminatedEarly = true;
+        r.rgba = slot.comp.rgba();
+        slot.cursor.reset();
+        idle(l);
+      }
+      feed(l);
+    }
+  }
+  return laneSteps;
+}
+
 }  // namespace
 
 template <class Volume>
@@ -100,24 +172,9 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
     scene.chunked = true;
     scene.nextX = chunks->dims.x > 1 ? 1 : 0;
   } else {
-    using T = std::remove_const_t<std::remove_pointer_t<decltype(volume.values())>>;
-    scene.voxels = volume.values();
-    scene.voxel = voxelOf<T>();
-    scene.strideY = std::int32_t(volume.strides()[1]);
-    scene.strideZ = std::int32_t(volume.strides()[2]);
-    scene.nextX = std::int32_t(volume.next()[0]);
-    scene.nextY = std::int32_t(volume.next()[1]);
-    scene.nextZ = std::int32_t(volume.next()[2]);
+    setDense(scene, volume);
   }
-  for (int a = 0; a < 3; ++a) {
-    scene.hi[a] = volume.hiF(a);
-    scene.maxBase[a] = volume.maxBaseF(a);
-  }
-  scene.table = tables->stepData();
-  scene.tableLo = tables->lo();
-  scene.tableScale = tables->scale();
-  scene.tableLast = tables->last();
-  scene.tableMaxIndex = float(tables->entries() - 2);
+  setBoundsAndTable(scene, volume, *tables, tables->stepData());
   const float stepF = float(step);
   scene.step = stepF;
 
@@ -186,11 +243,7 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
           lanes.k[l] = float(a);
           lanes.kEnd[l] = float(b);
           lanes.nonzero[l] = 0.0f;
-          lanes.r[l] = slot.comp.color.r;
-          lanes.g[l] = slot.comp.color.g;
-          lanes.b[l] = slot.comp.color.b;
-          lanes.a[l] = slot.comp.alpha;
-          lanes.t[l] = slot.comp.transmittance;
+          loadLane(lanes, l, slot.comp);
           return;
         }
         r.rgba = slot.comp.rgba();
@@ -233,34 +286,113 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
     }
   };
 
-  for (int l = 0; l < width; ++l) feed(l);
-  std::uint64_t laneSteps = 0;
-  for (;;) {
-    bool any = false;
-    for (int l = 0; l < width && !any; ++l) any = slots[l].live;
-    if (!any) break;
-    laneSteps += std::uint64_t(width) * kernel.run(scene, lanes);
-    for (int l = 0; l < width; ++l) {
-      Slot& slot = slots[l];
-      if (!slot.live) continue;
-      const bool opaque = lanes.t[l] < lanes.exitBelow[l];
-      if (!opaque && lanes.k[l] < lanes.kEnd[l]) continue;
-      // The range ended or the ray became opaque: the scalar loop's bookkeeping for the range.
-      RayResult& r = out[slot.ray];
-      countInterior(std::uint64_t(lanes.k[l]) - slot.rangeStart, std::uint64_t(lanes.nonzero[l]), r);
-      slot.comp.color = glm::vec3(lanes.r[l], lanes.g[l], lanes.b[l]);
-      slot.comp.alpha = lanes.a[l];
-      slot.comp.transmittance = lanes.t[l];
-      if (opaque) {
-        r.terminatedEarly = true;
+  const auto count = [&](int l, RayResult& r) {
+    countInterior(std::uint64_t(lanes.k[l]) - slots[l].rangeStart, std::uint64_t(lanes.nonzero[l]), r);
+  };
+  return lockstep(kernel, scene, lanes, slots, out, count, idle, feed);
+}
+
+namespace {
+
+/// The adaptive packet march over one storage type of the dense copy: each lane walks its ray's
+/// AdaptiveCursor; the kernel samples the lanes' runs (each lane its own start, direction and
+/// step), and the single segments between runs are done here, through the scalar march's own
+/// sampleSingle, as the lane's cursor hands them out.
+template <class T>
+std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T>& volume,
+                              const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
+                              RayResult* out) {
+  packet::Scene scene;
+  setDense(scene, volume);
+  setBoundsAndTable(scene, volume, *march.tables, march.tables->colourTauData());
+  scene.adaptive = true;
+
+  struct Slot {
+    std::size_t ray = 0;
+    std::optional<AdaptiveCursor> cursor;
+    AdaptiveRun run;
+    FastCompositor comp;
+    bool live = false;
+  };
+  const int width = kernel.lanes;
+  Slot slots[packet::kMaxLanes];
+  packet::Lanes lanes{};
+  constexpr float kNever = std::numeric_limits<float>::infinity();
+  const auto idle = [&](int l) {
+    lanes.ox[l] = lanes.oy[l] = lanes.oz[l] = lanes.dx[l] = lanes.dy[l] = lanes.dz[l] = 0.0f;
+    lanes.c[l] = 0.5f;
+    lanes.step[l] = 0.0f;
+    lanes.k[l] = 0.0f;
+    lanes.kEnd[l] = kNever;
+    lanes.exitBelow[l] = -1.0f;
+    lanes.t[l] = 1.0f;
+    slots[l].live = false;
+  };
+  for (int l = 0; l < width; ++l) idle(l);
+
+  // Hands lane l its ray's next run (the single segments before it sampled here), or finishes
+  // the ray and loads the next, until the lane has a run or no rays are left.
+  std::size_t nextRay = 0;
+  const auto feed = [&](int l) {
+    Slot& slot = slots[l];
+    for (;;) {
+      if (slot.live) {
+        const IndexRay& ray = rays[slot.ray];
+        RayResult& r = out[slot.ray];
+        const auto single = [&](double a, double e, double) {
+          return march.sampleSingle(volume, ray, a, e, earlyExit, slot.comp, r);
+        };
+        AdaptiveRun& run = slot.run;
+        while (slot.cursor->next(single, r, run)) {
+          if (run.n > kFloatLatticeSegments) {
+            if (!march.sampleRun<false>(volume, ray, run, earlyExit, slot.comp, r)) break;
+            continue;
+          }
+          const glm::vec3 origin(ray.origin + ray.direction * run.a - glm::dvec3(volume.lo()));
+          lanes.ox[l] = origin.x;
+          lanes.oy[l] = origin.y;
+          lanes.oz[l] = origin.z;
+          lanes.step[l] = float(run.s);
+          lanes.k[l] = 0.0f;
+          lanes.kEnd[l] = float(run.n);
+          lanes.nonzero[l] = 0.0f;
+          loadLane(lanes, l, slot.comp);
+          return;
+        }
         r.rgba = slot.comp.rgba();
         slot.cursor.reset();
         idle(l);
       }
-      feed(l);
+      if (nextRay == n) return;
+      const std::size_t i = nextRay++;
+      RayResult& r = out[i];
+      r = RayResult{};
+      r.hit = true;
+      slot.ray = i;
+      slot.comp = FastCompositor{};
+      slot.cursor.emplace(march.steps, rays[i], r);
+      slot.live = true;
+      const glm::vec3 dir(rays[i].direction);
+      lanes.dx[l] = dir.x;
+      lanes.dy[l] = dir.y;
+      lanes.dz[l] = dir.z;
+      lanes.exitBelow[l] = earlyExit;
     }
-  }
-  return laneSteps;
+  };
+
+  const auto count = [&](int l, RayResult& r) {
+    FastAdaptiveMarch::countRun(std::uint64_t(lanes.k[l]), std::uint64_t(lanes.nonzero[l]), slots[l].run.s, r);
+  };
+  return lockstep(kernel, scene, lanes, slots, out, count, idle, feed);
+}
+
+}  // namespace
+
+std::uint64_t FastAdaptiveMarch::runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,
+                                            float earlyExit, const EmptySpaceSkipper*, RayResult* out) const {
+  return withFastVolume(*grid, [&](const auto& volume) {
+    return adaptivePackets(*this, volume, kernel, rays, n, earlyExit, out);
+  });
 }
 
 }  // namespace nyqvol

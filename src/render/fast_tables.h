@@ -54,10 +54,12 @@ class FastTables {
   bool hasStep() const { return !mStep.empty(); }
   /// The step table as 4 floats per entry, and the constants of position() and lerp() (packets).
   const float* stepData() const { return &mStep.front().x; }
+  /// The (colour, tau) table as 4 floats per entry (the adaptive packets).
+  const float* colourTauData() const { return &mColourTau.front().x; }
   float lo() const { return mLo; }
   float scale() const { return mScale; }
   float last() const { return mLast; }
-  int entries() const { return int(mStep.size()); }
+  int entries() const { return int(mColourTau.size()); }
 
   /// True when the interpolated tau is exactly 0 for every value in [lo, hi]: every entry the
   /// two interpolate between, over the range, holds tau = 0 (so alpha and colour are 0 too).

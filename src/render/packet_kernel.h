@@ -35,7 +35,10 @@ struct Scene {
   const float* table = nullptr;                    ///< 4 floats per entry
   float tableLo = 0.0f, tableScale = 0.0f;         ///< entry position (v - lo) scale ...
   float tableLast = 0.0f, tableMaxIndex = 0.0f;    ///< ... clamped to [0, last]; lower entry <= maxIndex
-  float step = 0.0f;                               ///< segment length (voxels)
+  float step = 0.0f;                               ///< segment length (voxels; uniform)
+  /// The adaptive march's runs (FastAdaptiveMarch): `table` holds (r, g, b, tau) per entry, each
+  /// lane has its own step (Lanes::step) and alpha = 1 - exp(-tau step) per sample (oneMinusExp).
+  bool adaptive = false;
   /// The chunked copy: each lane reads the chunk of its current range through its own strides,
   /// neighbour offsets and offset (Lanes::sy ... off) from `voxels`, the pool; strideY ... nextZ
   /// above are then unused.
@@ -49,6 +52,7 @@ struct Lanes {
   alignas(64) float ox[kMaxLanes], oy[kMaxLanes], oz[kMaxLanes];
   alignas(64) float dx[kMaxLanes], dy[kMaxLanes], dz[kMaxLanes];
   alignas(64) float c[kMaxLanes];
+  alignas(64) float step[kMaxLanes];  ///< Scene::adaptive: the lane's segment length
   alignas(64) float k[kMaxLanes], kEnd[kMaxLanes];
   alignas(64) float r[kMaxLanes], g[kMaxLanes], b[kMaxLanes], a[kMaxLanes], t[kMaxLanes];
   alignas(64) float exitBelow[kMaxLanes];
@@ -57,6 +61,23 @@ struct Lanes {
   /// offset o such that voxel (i, j, k) of the domain is at o + i + j sy + k sz (mod 2^32).
   alignas(64) std::int32_t sy[kMaxLanes], sz[kMaxLanes], ny[kMaxLanes], nz[kMaxLanes], off[kMaxLanes];
 };
+
+/// The float exp(-x) of the adaptive march (FastAdaptiveMarch's oneMinusExp, scalar, and the
+/// kernels, lane by lane, with the same operations in the same order): x clamped to kExpMaxArg
+/// (exp(-87) is 1.6e-38, still a normal float), n = int(x log2 e + 1/2), r = (x - n ln2hi) -
+/// n ln2lo (Cody and Waite's two-part ln 2; n ln2hi is exact), exp(-x) = 2^-n exp(-r) with
+/// exp(-r) by its Taylor polynomial to degree 7 in Horner form (|r| <= 0.35: truncation under
+/// 6e-9 relative) and 2^-n built from its exponent bits.
+namespace exp_constants {
+inline constexpr float kExpMaxArg = 87.0f;
+inline constexpr float kLog2e = 1.44269504088896341f;
+inline constexpr float kLn2Hi = 0.693359375f;
+inline constexpr float kLn2Lo = -2.12194440e-4f;
+inline constexpr float kC2 = 1.0f / 2.0f, kC3 = 1.0f / 6.0f, kC4 = 1.0f / 24.0f, kC5 = 1.0f / 120.0f,
+                       kC6 = 1.0f / 720.0f, kC7 = 1.0f / 5040.0f;
+/// Below this, 1 - exp(-x) is its Taylor polynomial x (1 - x (1/2 - x (1/6 - x/24))) instead.
+inline constexpr float kTaylorBelow = 0.0625f;
+}  // namespace exp_constants
 
 /// Runs lanes until one is due; returns the number of lockstep iterations.
 using KernelFn = std::uint64_t (*)(const Scene&, Lanes&);

@@ -154,10 +154,30 @@ inline void cellOf(Floats<Arch> x, float hi, float maxBase, Floats<Arch>& origin
   weight = x - i;
 }
 
+/// oneMinusExp() of fast_march.h per lane: the Taylor polynomial below kTaylorBelow, else
+/// 1 - 2^-n exp(-r) (exp_constants), both computed and the lane's chosen.
+template <class Arch>
+inline Floats<Arch> oneMinusExp(const Floats<Arch>& x) {
+  using namespace exp_constants;
+  using F = Floats<Arch>;
+  using I = Ints<Arch>;
+  const F one(1.0f);
+  const F taylor = x * (one - x * (F(0.5f) - x * (F(1.0f / 6.0f) - x * F(1.0f / 24.0f))));
+  const F xc = xsimd::select(x < F(kExpMaxArg), x, F(kExpMaxArg));
+  const I n = xsimd::to_int(xc * F(kLog2e) + F(0.5f));
+  const F nf = xsimd::to_float(n);
+  const F u = -((xc - nf * F(kLn2Hi)) - nf * F(kLn2Lo));
+  const F p = one + u * (one + u * (F(kC2) + u * (F(kC3) + u * (F(kC4) + u * (F(kC5) + u * (F(kC6) + u * F(kC7)))))));
+  const F scale = xsimd::bitwise_cast<F>((I(127) - n) << 23);
+  return xsimd::select(x < F(kTaylorBelow), taylor, one - p * scale);
+}
+
 /// PairX: the +x neighbour is the next voxel (nextX = 1); else the box is one voxel wide in x.
 /// Chunked: strides, neighbour offsets and an offset per lane (Scene::chunked); the cell origin
 /// and weights are the same domain-frame floats either way, only the index differs.
-template <class Arch, class T, bool PairX, bool Chunked>
+/// Adaptive (Scene::adaptive): a step per lane, the table's entry is (c, tau) and the sample's
+/// alpha 1 - exp(-tau step): FastAdaptiveMarch::sampleRun per lane.
+template <class Arch, class T, bool PairX, bool Chunked, bool Adaptive>
 std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   using F = Floats<Arch>;
   using I = Ints<Arch>;
@@ -169,7 +189,8 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   F k = F::load_aligned(lanes.k);
   F r = F::load_aligned(lanes.r), g = F::load_aligned(lanes.g), b = F::load_aligned(lanes.b);
   F a = F::load_aligned(lanes.a), t = F::load_aligned(lanes.t), nonzero = F::load_aligned(lanes.nonzero);
-  const F step(s.step), one(1.0f), zero(0.0f);
+  const F step = Adaptive ? F::load_aligned(lanes.step) : F(s.step);
+  const F one(1.0f), zero(0.0f);
   const I sy = Chunked ? I::load_aligned(lanes.sy) : I(s.strideY), sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
   const I ny = Chunked ? I::load_aligned(lanes.ny) : I(s.nextY), nz = Chunked ? I::load_aligned(lanes.nz) : I(s.nextZ);
   const I off = Chunked ? I::load_aligned(lanes.off) : I(0);
@@ -208,8 +229,15 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     const I e0 = xsimd::to_int(iu) * I(4);
     F ea0[4], ea1[4];
     gatherEntries<Arch>(table, e0, ea0, ea1);
-    const F er = ea0[0] + f * (ea1[0] - ea0[0]), eg = ea0[1] + f * (ea1[1] - ea0[1]);
-    const F eb = ea0[2] + f * (ea1[2] - ea0[2]), ea = ea0[3] + f * (ea1[3] - ea0[3]);
+    F er = ea0[0] + f * (ea1[0] - ea0[0]), eg = ea0[1] + f * (ea1[1] - ea0[1]);
+    F eb = ea0[2] + f * (ea1[2] - ea0[2]), ea = ea0[3] + f * (ea1[3] - ea0[3]);
+    if constexpr (Adaptive) {
+      // segmentEntry(): alpha from tau, the colour times alpha.
+      ea = oneMinusExp<Arch>(ea * step);
+      er = er * ea;
+      eg = eg * ea;
+      eb = eb * ea;
+    }
     nonzero = nonzero + xsimd::select(ea > zero, one, zero);
     r = r + t * er;
     g = g + t * eg;
@@ -231,8 +259,11 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
 
 template <class Arch, class T>
 std::uint64_t runPaired(const Scene& s, Lanes& lanes) {
-  if (s.chunked) return s.nextX == 1 ? runLanes<Arch, T, true, true>(s, lanes) : runLanes<Arch, T, false, true>(s, lanes);
-  return s.nextX == 1 ? runLanes<Arch, T, true, false>(s, lanes) : runLanes<Arch, T, false, false>(s, lanes);
+  if (s.adaptive)  // over the dense copy only
+    return s.nextX == 1 ? runLanes<Arch, T, true, false, true>(s, lanes) : runLanes<Arch, T, false, false, true>(s, lanes);
+  if (s.chunked)
+    return s.nextX == 1 ? runLanes<Arch, T, true, true, false>(s, lanes) : runLanes<Arch, T, false, true, false>(s, lanes);
+  return s.nextX == 1 ? runLanes<Arch, T, true, false, false>(s, lanes) : runLanes<Arch, T, false, false, false>(s, lanes);
 }
 
 template <class Arch>

@@ -114,10 +114,11 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
   }
 }
 
-/// Tile t of a fast uniform march through ray packets: the tile's rays in pixel order, marched
-/// by runPackets, then written and counted in pixel order as renderTile does, so the image and
-/// the statistics are renderTile's bit for bit.
-void renderPacketTile(std::size_t t, int tilesX, const FastUniformMarch& march, const packet::Kernel& kernel,
+/// Tile t of a fast uniform or adaptive march through ray packets: the tile's rays in pixel
+/// order, marched by runPackets, then written and counted in pixel order as renderTile does, so
+/// the image and the statistics are renderTile's bit for bit.
+template <class March>
+void renderPacketTile(std::size_t t, int tilesX, const March& march, const packet::Kernel& kernel,
                       const RayCaster& caster, const Camera& camera, const RenderOptions& options,
                       const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts,
                       std::vector<IndexRay>& rays, std::vector<glm::ivec2>& pixels, std::vector<RayResult>& results) {
@@ -170,7 +171,7 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
         std::vector<glm::ivec2> pixels;
         std::vector<RayResult> results;
         for (std::size_t t = range.begin(); t != range.end(); ++t) {
-          if constexpr (std::is_same_v<M, FastUniformMarch>) {
+          if constexpr (kIsFastMarch<M>) {
             if (kernel)
               renderPacketTile(t, tilesX, march, *kernel, caster, camera, options, skip, &policy.clip, image,
                                tileStats[t], rays, pixels, results);
@@ -327,10 +328,13 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
 
   const auto renderStart = Clock::now();
   // Ray packets serve the fast uniform march without shading (over the chunked copy where 32-bit
-  // indices reach its pool); everything else is scalar.
+  // indices reach its pool) and the fast adaptive march without shading over the dense copy;
+  // everything else is scalar.
   const packet::Kernel* kernel = packetKernel(options.simd);
   const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
-  if (!uniform || policy.shade || (!uniform->grid && !uniform->chunks->packetAddressable())) kernel = nullptr;
+  const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
+  const bool packets = (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);
+  if (!packets || policy.shade) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats =
       renderTiles(*this, policy, camera, options, arena, result.image, kernel);
