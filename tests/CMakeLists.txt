@@ -24,7 +24,9 @@ function(nyqvol_add_test name)
     NYQVOL_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
     NYQVOL_BENCH_OUT_DIR="${PROJECT_BINARY_DIR}/bench"
     NYQVOL_CLI_PATH="$<TARGET_FILE:nyqvol_cli>")
-  catch_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
+  # --warn NoTests: a ctest entry whose filter matches no test case fails instead of passing
+  # with nothing run (catch_discover_tests splits a test name at ';', so such names are banned).
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES LABELS ${ARG_LABEL}
                        ENVIRONMENT "NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
 endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)

@@ -179,7 +179,7 @@ TEST_CASE("the error ramp grows brighter with the error, from black at zero", "[
   for (int col = 1; col < n; ++col) CHECK(luminance(picture.at(col, 0)) > luminance(picture.at(col - 1, 0)));
 }
 
-TEST_CASE("error images given one scale share it; scale 0 uses each image's own largest error", "[metrics]") {
+TEST_CASE("error images given one scale share it, and scale 0 uses each image's own largest error", "[metrics]") {
   const Image truth(4, 1);
   Image small(4, 1), large(4, 1);
   small.at(0, 0).r = 0.1f;

@@ -21,7 +21,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -352,4 +354,42 @@ TEST_CASE("fast adaptive steps never exceed the bound of the cells a segment cro
   // where segments reach into it; the rest (at most 40 voxels) at the smooth step.
   CHECK(double(r.samples) >= 8.0 / slabStep);
   CHECK(double(r.samples) <= 16.0 / slabStep + 40.0 / smoothStep + 4.0);
+}
+
+TEST_CASE("expNegative is within 2 ulp of exp(-x), and oneMinusExp as close to 1 - exp(-x) as with std::exp",
+          "[fast]") {
+  // Every float in [1/16, 87] at a stride of 97 ulp (about 10^7 arguments), against the double
+  // exp rounded to float.
+  std::uint64_t checked = 0;
+  double worstUlp = 0.0, worstOneMinus = 0.0, worstStd = 0.0;
+  for (float x = 0.0625f; x <= 87.0f; x = std::nextafter(x, 100.0f)) {
+    const double exact = std::exp(-double(x));
+    const float got = expNegative(x);
+    const double ulp = double(std::nextafter(float(exact), 1.0f) - float(exact));
+    worstUlp = std::max(worstUlp, std::abs(double(got) - exact) / ulp);
+    const double oneMinus = -std::expm1(-double(x));
+    worstOneMinus = std::max(worstOneMinus, std::abs(double(oneMinusExp(x)) - oneMinus) / oneMinus);
+    // The same float formula with the C library's exp: 1 - exp(-x) cancels a few bits near 1/16.
+    worstStd = std::max(worstStd, std::abs(double(1.0f - std::exp(-x)) - oneMinus) / oneMinus);
+    ++checked;
+    for (int skip = 0; skip < 96 && x < 87.0f; ++skip) x = std::nextafter(x, 100.0f);
+  }
+  // Below 1/16 the Taylor branch, down to optical depths far below epsilon.
+  for (float x = 1e-30f; x < 0.0625f; x *= 1.01f) {
+    const double oneMinus = -std::expm1(-double(x));
+    worstOneMinus = std::max(worstOneMinus, std::abs(double(oneMinusExp(x)) - oneMinus) / oneMinus);
+    ++checked;
+  }
+  INFO(checked << " arguments; worst " << worstUlp << " ulp, worst 1 - exp relative error " << worstOneMinus
+                << " (with std::exp: " << worstStd << ")");
+  CHECK(checked > 100000);
+  CHECK(worstUlp <= 2.0);
+  CHECK(worstOneMinus <= 1e-6);
+  CHECK(worstOneMinus <= 1.5 * worstStd);
+  // Past 87 (and for NaN) the argument is clamped: exp(-87), a normal float, and alpha 1.
+  CHECK(expNegative(1e30f) == expNegative(87.0f));
+  CHECK(expNegative(std::numeric_limits<float>::infinity()) > 0.0f);
+  CHECK(oneMinusExp(1e30f) == 1.0f);
+  CHECK(oneMinusExp(std::numeric_limits<float>::quiet_NaN()) == 1.0f);
+  CHECK(oneMinusExp(0.0f) == 0.0f);
 }

@@ -1,5 +1,5 @@
 // Ray packets (issue 14, item 3): every packet kernel this CPU runs gives the scalar fast loop's
-// image and statistics bit for bit, over every voxel storage, with and without skipping, jitter
+// image and statistics bit for bit, for uniform and adaptive steps, over every voxel storage, with and without skipping, jitter
 // and early exit, at several steps and tile sizes, on degenerate boxes and axis-aligned rays; and
 // the choice of kernel is validated and reported.
 #include <nyqvol/data/sampler.h>
@@ -18,6 +18,7 @@
 #include <random>
 #include <string>
 #include <tuple>
+#include <variant>
 #include <vector>
 
 using namespace nyqvol;
@@ -68,14 +69,25 @@ void checkSame(const RayCaster& caster, const Camera& camera, int size, RenderOp
   CHECK(packets.stats.raysTerminatedEarly == scalar.stats.raysTerminatedEarly);
   CHECK(packets.stats.marchedLength == scalar.stats.marchedLength);
   CHECK(packets.stats.skippedLength == scalar.stats.skippedLength);
-  // Each interior sample is one lane of one lockstep iteration; only a ray's first and last
-  // segments are sampled outside the kernel.
-  CHECK(packets.stats.packetLaneSteps + 2 * packets.stats.raysHit >= packets.stats.samples);
+  if (std::holds_alternative<AdaptiveStep>(o.step)) {
+    // Runs go through the kernel; the single segments between them do not.
+    CHECK((packets.stats.packetLaneSteps > 0 || packets.stats.samples == 0));
+  } else {
+    // Each interior sample is one lane of one lockstep iteration; only a ray's first and last
+    // segments are sampled outside the kernel.
+    CHECK(packets.stats.packetLaneSteps + 2 * packets.stats.raysHit >= packets.stats.samples);
+  }
+}
+
+/// The adaptive policies the packets serve: both bounds on the fast integrator.
+std::vector<AdaptiveStep> adaptivePolicies() {
+  return {AdaptiveStep{2.0, 4}, AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper},
+          AdaptiveStep{8.0, 2}};
 }
 
 }  // namespace
 
-TEST_CASE("simdKernels lists what this CPU runs; the options name one, off or auto", "[packets]") {
+TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off or auto", "[packets]") {
   const std::vector<std::string> kernels = simdKernels();
 #if defined(__x86_64__)
   REQUIRE(!kernels.empty());
@@ -91,7 +103,8 @@ TEST_CASE("simdKernels lists what this CPU runs; the options name one, off or au
   o.simd = "";
   CHECK_THROWS_AS(validate(o), std::invalid_argument);
 
-  // auto takes the widest; shaded, adaptive and reference renders report the scalar path.
+  // auto takes the widest, for uniform and adaptive steps; shaded and reference renders report
+  // the scalar path.
   const Volume v = makeMarschnerLobb(21);
   const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("marschner_lobb")));
   const Camera camera = Camera::orbit(v, 30, 20, 1.0);
@@ -105,6 +118,8 @@ TEST_CASE("simdKernels lists what this CPU runs; the options name one, off or au
   CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
   u.integrator = Integrator::Fast;
   u.step = AdaptiveStep{};
+  CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
+  u.shading.enabled = true;
   CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
 }
 
@@ -154,6 +169,26 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
           o.tileSize = 1;              // a packet never has more than one ray to take
           checkSame(caster, c.camera, 16, o, simd);
         }
+    // The adaptive march: runs of a cell's step through the kernel, a step per lane.
+    for (const std::string& simd : simdKernels())
+      for (const AdaptiveStep& step : adaptivePolicies())
+        for (const bool skip : {true, false}) {
+          INFO(c.name << " " << simd << " adaptive q " << step.oversampling << " " << adaptiveBoundName(step.bound)
+                      << (skip ? " skip" : " no skip"));
+          RenderOptions o;
+          o.step = step;
+          o.skipEmpty = skip;
+          o.threads = 2;
+          checkSame(caster, c.camera, 32, o, simd);
+          o.jitter = true;
+          o.earlyExitThreshold = 0.0;
+          o.tileSize = 7;
+          checkSame(caster, c.camera, 24, o, simd);
+          o.jitter = false;
+          o.earlyExitThreshold = 0.3;
+          o.tileSize = 1;
+          checkSame(caster, c.camera, 16, o, simd);
+        }
   }
   // The cases cover every voxel type the dense copy holds.
   for (const char* s : {"uint8", "uint16", "float32", "int8", "int16"})
@@ -187,6 +222,10 @@ TEST_CASE("packets agree with the scalar loop on one-voxel axes, a single voxel 
           o.step = UniformStep{0.5};
           o.skipEmpty = skip;
           checkSame(caster, camera, 16, o, simd);
+          for (const AdaptiveStep& step : adaptivePolicies()) {
+            o.step = step;
+            checkSame(caster, camera, 16, o, simd);
+          }
         }
   }
 }

@@ -33,7 +33,7 @@ TEST_CASE("a volume's preset is the longest preset name that starts its name", "
   CHECK(presetForVolumeName("nothing_like_it").empty());
 }
 
-TEST_CASE("an existing file resolves to itself; an unknown name lists the presets", "[presets]") {
+TEST_CASE("an existing file resolves to itself, and an unknown name lists the presets", "[presets]") {
   const fs::path file = dataDirectory() / "tf" / "tooth.json";
   CHECK(resolveTransferFunction(file.string()) == file);
   try {
