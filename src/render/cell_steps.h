@@ -15,39 +15,43 @@
 
 namespace nyqvol {
 
-/// A run of equal adaptive segments inside one macro-cell: segment j (0 <= j < n) is
-/// [a + j s, a + (j + 1) s], every one of them within the cell (`cell`, the walk's flat index).
+/// A run of adaptive segments: either n >= 1 equal segments inside one macro-cell, segment j
+/// being [a + j s, a + (j + 1) s] (`end` = a + n s), or one single segment [a, end] (n = 1,
+/// s = end - a): the jittered first one, one that reaches into later cells, a constant cell's,
+/// the ray's shortened last one. `chosen` is the step the rule chose (before clipping at an empty
+/// cell or t1). Either way segment j's midpoint is a + (j + 1/2) s, which is how the float
+/// integrator samples it (from the start, in float).
 struct AdaptiveRun {
-  double a = 0.0, s = 0.0;
+  double a = 0.0, s = 0.0, end = 0.0, chosen = 0.0;
   std::uint64_t n = 0;
-  std::size_t cell = 0;
-  double start(std::uint64_t j) const { return a + double(j) * s; }
+  double start(std::uint64_t j) const { return j == n ? end : a + double(j) * s; }
 };
+
+/// The longest run handed out: a float segment index is exact to 2^24 (a longer run of equal
+/// segments, from steps below 1e-5 voxel, continues as the next run).
+inline constexpr std::uint64_t kMaxRunSegments = std::uint64_t(1) << 20;
 
 struct CellSteps;
 
-/// One ray's adaptive segments as a resumable sequence (CellSteps' rule, below): runs of equal
-/// segments inside a cell are handed out whole (AdaptiveRun), the others (the jittered first
-/// segment, those that reach into later cells, a constant cell's, the ray's shortened last one)
-/// one at a time through a callback. The scalar marches and the packet march (fast_packets.cpp)
-/// all consume it, so they walk the same segments.
+/// One ray's adaptive segments as a resumable sequence of runs (CellSteps' rule, below). Every
+/// march consumes it, so the reference and float integrators, scalar and in packets, walk the same
+/// segments.
 class AdaptiveCursor {
  public:
   inline AdaptiveCursor(const CellSteps& steps, const IndexRay& ray, RayResult& r);
-  /// The next run, after the single segments before it (single(a, e, s) samples one and returns
-  /// false once the ray is opaque; s: the step chosen, before clipping at an empty cell or t1).
-  /// False when the ray is done or a single segment ended it. Segments and runs whose midpoint
-  /// lies in a foreign cell (CellSteps::foreign) are walked and not handed on.
-  template <class Single>
-  bool next(Single&& single, RayResult& r, AdaptiveRun& run);
+  /// The next run; false when the ray is done. Counts skipped length and the smallest step into
+  /// r, and nothing else. Runs whose midpoint lies in a foreign cell (CellSteps::foreign) are
+  /// walked and not handed on.
+  inline bool next(RayResult& r, AdaptiveRun& run);
 
  private:
-  /// Full segments of step s from a that end by `end`: the largest n with a + n s <= end.
+  /// Full segments of step s from a that end by `end`: the largest n with a + n s <= end, at
+  /// most kMaxRunSegments.
   static std::uint64_t fullSegments(double a, double s, double end) {
     const double estimate = std::floor((end - a) / s);
-    std::uint64_t n = estimate > 0.0 ? std::uint64_t(estimate) : 0;
+    std::uint64_t n = estimate > 0.0 ? std::uint64_t(std::min(estimate, double(kMaxRunSegments))) : 0;
     while (n > 0 && a + double(n) * s > end) --n;
-    while (a + double(n + 1) * s <= end) ++n;
+    while (n < kMaxRunSegments && a + double(n + 1) * s <= end) ++n;
     return n;
   }
   inline bool foreignAt(double t) const;
@@ -81,9 +85,9 @@ struct CellSteps {
   void segments(const IndexRay& ray, RayResult& r, Segment&& segment) const {
     AdaptiveCursor cursor(*this, ray, r);
     AdaptiveRun run;
-    while (cursor.next(segment, r, run))
+    while (cursor.next(r, run))
       for (std::uint64_t j = 0; j < run.n; ++j)
-        if (!segment(run.start(j), run.start(j + 1), run.s)) return;
+        if (!segment(run.start(j), run.start(j + 1), run.chosen)) return;
   }
 };
 
@@ -98,8 +102,7 @@ bool AdaptiveCursor::foreignAt(double t) const {
   return mSteps->foreign.empty && mSteps->foreign.emptyAt(mRay->origin + t * mRay->direction, cell);
 }
 
-template <class Single>
-bool AdaptiveCursor::next(Single&& single, RayResult& r, AdaptiveRun& run) {
+bool AdaptiveCursor::next(RayResult& r, AdaptiveRun& run) {
   if (!mWalk) return false;
   const IndexRay& ray = *mRay;
   CellWalk& walk = *mWalk;
@@ -119,15 +122,16 @@ bool AdaptiveCursor::next(Single&& single, RayResult& r, AdaptiveRun& run) {
       e = walk.exit();  // constant cell: exact to its exit, whatever the jitter
     } else {
       r.smallestStep = std::min(r.smallestStep, s);
-      if (mFraction == 1.0) {
+      if (mFraction == 1.0 && s > 0.0) {
         const std::uint64_t n = fullSegments(mA, s, walk.last() ? ray.t1 : walk.exit());
         if (n > 0) {
           run.a = mA;
           run.s = s;
           run.n = n;
-          run.cell = walk.index();
-          mA = run.start(n);
-          if (foreignAt(0.5 * (run.a + mA))) continue;
+          run.end = mA + double(n) * s;
+          run.chosen = s;
+          mA = run.end;
+          if (foreignAt(0.5 * (run.a + run.end))) continue;
           return true;
         }
       }
@@ -149,8 +153,14 @@ bool AdaptiveCursor::next(Single&& single, RayResult& r, AdaptiveRun& run) {
     mFraction = 1.0;
     e = std::min(e, ray.t1);
     if (!(e > mA)) break;
-    if (!foreignAt(0.5 * (mA + e)) && !single(mA, e, s)) break;
+    run.a = mA;
+    run.s = e - mA;
+    run.n = 1;
+    run.end = e;
+    run.chosen = s;
     mA = e;
+    if (foreignAt(0.5 * (run.a + run.end))) continue;
+    return true;
   }
   mWalk.reset();
   return false;

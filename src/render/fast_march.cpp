@@ -114,30 +114,9 @@ void FastAdaptiveMarch::run(const IndexRay& ray, float earlyExit, const EmptySpa
     withChunkedVolume(*chunks, march);
 }
 
-template <class Volume>
-bool FastAdaptiveMarch::sampleSingle(const Volume& volume, const IndexRay& ray, double a, double e, float earlyExit,
-                                     FastCompositor& comp, RayResult& r) const {
-  const glm::dvec3 p = ray.origin + ray.direction * (0.5 * (a + e));
-  const float v = volume.value(p);
-  glm::vec4 entry = segmentEntry(tables->colourTau(v), float(e - a));
-  if (shade) shadeEntry(*shade, volume, ray, 0.5 * (a + e), entry);
-  ++r.samples;
-  r.marchedLength += e - a;
-  r.samplesNonzero += entry.w > 0.0f;
-  if (comp.add(entry, earlyExit)) return true;
-  r.terminatedEarly = true;
-  return false;
-}
-
 template <bool Shade, class Volume>
 bool FastAdaptiveMarch::sampleRun(const Volume& volume, const IndexRay& ray, const AdaptiveRun& run, float earlyExit,
                                   FastCompositor& comp, RayResult& r) const {
-  if (run.n > kFloatLatticeSegments) {
-    // A float segment index is exact below 2^24: beyond, segment by segment in double.
-    for (std::uint64_t j = 0; j < run.n; ++j)
-      if (!sampleSingle(volume, ray, run.start(j), run.start(j + 1), earlyExit, comp, r)) return false;
-    return true;
-  }
   // On locals only, as the uniform interior loop; the packet kernels (packet_kernel_impl.h)
   // repeat these operations.
   glm::vec3 color = comp.color;
@@ -175,9 +154,8 @@ template <class Volume>
 void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float earlyExit, FastCompositor& comp,
                                 RayResult& r) const {
   AdaptiveCursor cursor(steps, ray, r);
-  const auto single = [&](double a, double e, double) { return sampleSingle(volume, ray, a, e, earlyExit, comp, r); };
   AdaptiveRun run;
-  while (cursor.next(single, r, run)) {
+  while (cursor.next(r, run)) {
     const bool alive = shade ? sampleRun<true>(volume, ray, run, earlyExit, comp, r)
                              : sampleRun<false>(volume, ray, run, earlyExit, comp, r);
     if (!alive) return;
@@ -194,8 +172,6 @@ namespace nyqvol {
                                                 std::uint64_t, float, FastCompositor&, RayResult&) const;      \
   template void FastUniformMarch::runWith(const FastVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
                                           FastCompositor&, RayResult&) const;                             \
-  template bool FastAdaptiveMarch::sampleSingle(const FastVolume<T>&, const IndexRay&, double, double, float,   \
-                                                FastCompositor&, RayResult&) const;                             \
   template bool FastAdaptiveMarch::sampleRun<false>(const FastVolume<T>&, const IndexRay&, const AdaptiveRun&,   \
                                                     float, FastCompositor&, RayResult&) const;
 #define NYQVOL_CHUNKED_MARCH_INSTANTIATE(T)                                                                  \

@@ -265,10 +265,10 @@ struct FastUniformMarch {
 
 /// The adaptive march on the fast path: CellSteps' segments (paper or composite steps per
 /// macro-cell; the paper's from the largest gradient magnitude over the voxels a trilinear sample
-/// inside the cell reads), each sampled at its midpoint through FastTables. A run of equal
-/// segments inside a cell (AdaptiveRun) is sampled in float from its start, as the uniform
-/// interior is from the ray's entry: midpoint j at start + dir (j + 1/2) s; the single segments
-/// between runs in double.
+/// inside the cell reads), each sampled at its midpoint through FastTables. Each run of the
+/// cursor (AdaptiveRun: equal segments inside a cell, or a single segment) is sampled in float
+/// from its start, as the uniform interior is from the ray's entry: midpoint j at
+/// start + dir (j + 1/2) s.
 struct FastAdaptiveMarch {
   const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
@@ -280,10 +280,6 @@ struct FastAdaptiveMarch {
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;
   template <class Volume>
   void runWith(const Volume& volume, const IndexRay& ray, float earlyExit, FastCompositor& comp, RayResult& r) const;
-  /// One single segment [a, e]; false once the ray is opaque.
-  template <class Volume>
-  bool sampleSingle(const Volume& volume, const IndexRay& ray, double a, double e, float earlyExit,
-                    FastCompositor& comp, RayResult& r) const;
   /// The run's segments (the packet kernels repeat these operations); false once the ray is
   /// opaque.
   template <bool Shade, class Volume>

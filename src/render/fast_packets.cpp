@@ -294,10 +294,12 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
 
 namespace {
 
-/// The adaptive packet march over one storage type of the dense copy: each lane walks its ray's
-/// AdaptiveCursor; the kernel samples the lanes' runs (each lane its own start, direction and
-/// step), and the single segments between runs are done here, through the scalar march's own
-/// sampleSingle, as the lane's cursor hands them out.
+/// The adaptive packet march over one storage type of the dense copy. Each lane walks its ray's
+/// AdaptiveCursor ahead of the kernel, queueing up to kQueue runs (Lanes::q...); the kernel
+/// samples the queued runs in turn, each with its own start and step, and returns when a lane has
+/// used up its queue or its ray became opaque. The cursor walks ahead into a RayResult of its own
+/// (`walked`), whose skipped length and smallest step after each run are kept with the run: where
+/// the ray becomes opaque they are the scalar march's, which walked no further.
 template <class T>
 std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T>& volume,
                               const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
@@ -306,11 +308,15 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
   setDense(scene, volume);
   setBoundsAndTable(scene, volume, *march.tables, march.tables->colourTauData());
   scene.adaptive = true;
+  constexpr int Q = packet::kQueue, W = packet::kMaxLanes;
 
   struct Slot {
     std::size_t ray = 0;
     std::optional<AdaptiveCursor> cursor;
-    AdaptiveRun run;
+    RayResult walked;  ///< what the cursor counted (skipped length, smallest step)
+    AdaptiveRun runs[Q];
+    double skipped[Q], smallest[Q];  ///< walked's, after runs[q]
+    int queued = 0;
     FastCompositor comp;
     bool live = false;
   };
@@ -319,48 +325,64 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
   packet::Lanes lanes{};
   constexpr float kNever = std::numeric_limits<float>::infinity();
   const auto idle = [&](int l) {
-    lanes.ox[l] = lanes.oy[l] = lanes.oz[l] = lanes.dx[l] = lanes.dy[l] = lanes.dz[l] = 0.0f;
-    lanes.c[l] = 0.5f;
-    lanes.step[l] = 0.0f;
+    lanes.dx[l] = lanes.dy[l] = lanes.dz[l] = 0.0f;
+    lanes.qox[l] = lanes.qoy[l] = lanes.qoz[l] = lanes.qstep[l] = 0.0f;  // entry 0
+    lanes.qn[l] = kNever;
+    lanes.qHead[l] = 0.0f;
+    lanes.qCount[l] = 1.0f;
     lanes.k[l] = 0.0f;
-    lanes.kEnd[l] = kNever;
     lanes.exitBelow[l] = -1.0f;
     lanes.t[l] = 1.0f;
     slots[l].live = false;
   };
-  for (int l = 0; l < width; ++l) idle(l);
+  for (int l = 0; l < width; ++l) {
+    idle(l);
+    lanes.c[l] = 0.5f;
+  }
+  const glm::dvec3 lo(volume.lo());
 
-  // Hands lane l its ray's next run (the single segments before it sampled here), or finishes
-  // the ray and loads the next, until the lane has a run or no rays are left.
+  // Queues lane l's next runs; false when its ray has none left.
+  const auto refill = [&](int l) {
+    Slot& slot = slots[l];
+    const IndexRay& ray = rays[slot.ray];
+    int q = 0;
+    for (; q < Q && slot.cursor; ++q) {
+      AdaptiveRun& run = slot.runs[q];
+      if (!slot.cursor->next(slot.walked, run)) {
+        slot.cursor.reset();
+        break;
+      }
+      slot.skipped[q] = slot.walked.skippedLength;
+      slot.smallest[q] = slot.walked.smallestStep;
+      const glm::vec3 origin(ray.origin + ray.direction * run.a - lo);
+      lanes.qox[q * W + l] = origin.x;
+      lanes.qoy[q * W + l] = origin.y;
+      lanes.qoz[q * W + l] = origin.z;
+      lanes.qstep[q * W + l] = float(run.s);
+      lanes.qn[q * W + l] = float(run.n);
+    }
+    slot.queued = q;
+    if (q == 0) return false;
+    lanes.qHead[l] = 0.0f;
+    lanes.qCount[l] = float(q);
+    lanes.k[l] = 0.0f;
+    lanes.nonzero[l] = 0.0f;
+    loadLane(lanes, l, slot.comp);
+    return true;
+  };
+
+  // Gives lane l its ray's next runs, or finishes the ray and loads the next, until the lane has
+  // runs or no rays are left.
   std::size_t nextRay = 0;
   const auto feed = [&](int l) {
     Slot& slot = slots[l];
     for (;;) {
       if (slot.live) {
-        const IndexRay& ray = rays[slot.ray];
+        if (refill(l)) return;
         RayResult& r = out[slot.ray];
-        const auto single = [&](double a, double e, double) {
-          return march.sampleSingle(volume, ray, a, e, earlyExit, slot.comp, r);
-        };
-        AdaptiveRun& run = slot.run;
-        while (slot.cursor->next(single, r, run)) {
-          if (run.n > kFloatLatticeSegments) {
-            if (!march.sampleRun<false>(volume, ray, run, earlyExit, slot.comp, r)) break;
-            continue;
-          }
-          const glm::vec3 origin(ray.origin + ray.direction * run.a - glm::dvec3(volume.lo()));
-          lanes.ox[l] = origin.x;
-          lanes.oy[l] = origin.y;
-          lanes.oz[l] = origin.z;
-          lanes.step[l] = float(run.s);
-          lanes.k[l] = 0.0f;
-          lanes.kEnd[l] = float(run.n);
-          lanes.nonzero[l] = 0.0f;
-          loadLane(lanes, l, slot.comp);
-          return;
-        }
+        r.skippedLength = slot.walked.skippedLength;
+        r.smallestStep = slot.walked.smallestStep;
         r.rgba = slot.comp.rgba();
-        slot.cursor.reset();
         idle(l);
       }
       if (nextRay == n) return;
@@ -370,7 +392,8 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
       r.hit = true;
       slot.ray = i;
       slot.comp = FastCompositor{};
-      slot.cursor.emplace(march.steps, rays[i], r);
+      slot.walked = RayResult{};
+      slot.cursor.emplace(march.steps, rays[i], slot.walked);
       slot.live = true;
       const glm::vec3 dir(rays[i].direction);
       lanes.dx[l] = dir.x;
@@ -380,8 +403,17 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
     }
   };
 
+  // sampleRun's bookkeeping for the runs the lane sampled, in order: the queued ones before its
+  // head in full, the head's k segments; where opaque, the walk's figures as of the head.
   const auto count = [&](int l, RayResult& r) {
-    FastAdaptiveMarch::countRun(std::uint64_t(lanes.k[l]), std::uint64_t(lanes.nonzero[l]), slots[l].run.s, r);
+    Slot& slot = slots[l];
+    const int head = int(lanes.qHead[l]);
+    for (int q = 0; q < head; ++q) FastAdaptiveMarch::countRun(slot.runs[q].n, 0, slot.runs[q].s, r);
+    FastAdaptiveMarch::countRun(std::uint64_t(lanes.k[l]), std::uint64_t(lanes.nonzero[l]), slot.runs[head].s, r);
+    if (lanes.t[l] < lanes.exitBelow[l]) {
+      r.skippedLength = slot.skipped[head];
+      r.smallestStep = slot.smallest[head];
+    }
   };
   return lockstep(kernel, scene, lanes, slots, out, count, idle, feed);
 }

@@ -19,6 +19,8 @@ namespace nyqvol::packet {
 
 /// The widest packet: 16 float lanes of AVX-512.
 inline constexpr int kMaxLanes = 16;
+/// Runs each lane of the adaptive kernel holds queued (Lanes::q...).
+inline constexpr int kQueue = 8;
 
 /// The dense copy's voxel type (VoxelStorage's order).
 enum class Voxel : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
@@ -37,7 +39,8 @@ struct Scene {
   float tableLast = 0.0f, tableMaxIndex = 0.0f;    ///< ... clamped to [0, last]; lower entry <= maxIndex
   float step = 0.0f;                               ///< segment length (voxels; uniform)
   /// The adaptive march's runs (FastAdaptiveMarch): `table` holds (r, g, b, tau) per entry, each
-  /// lane has its own step (Lanes::step) and alpha = 1 - exp(-tau step) per sample (oneMinusExp).
+  /// lane runs through its queue of runs (Lanes::q...), each with its own start and step, and
+  /// alpha = 1 - exp(-tau step) per sample (oneMinusExp).
   bool adaptive = false;
   /// The chunked copy: each lane reads the chunk of its current range through its own strides,
   /// neighbour offsets and offset (Lanes::sy ... off) from `voxels`, the pool; strideY ... nextZ
@@ -52,7 +55,6 @@ struct Lanes {
   alignas(64) float ox[kMaxLanes], oy[kMaxLanes], oz[kMaxLanes];
   alignas(64) float dx[kMaxLanes], dy[kMaxLanes], dz[kMaxLanes];
   alignas(64) float c[kMaxLanes];
-  alignas(64) float step[kMaxLanes];  ///< Scene::adaptive: the lane's segment length
   alignas(64) float k[kMaxLanes], kEnd[kMaxLanes];
   alignas(64) float r[kMaxLanes], g[kMaxLanes], b[kMaxLanes], a[kMaxLanes], t[kMaxLanes];
   alignas(64) float exitBelow[kMaxLanes];
@@ -60,6 +62,13 @@ struct Lanes {
   /// Scene::chunked: per lane, the strides and neighbour offsets of its chunk, and the element
   /// offset o such that voxel (i, j, k) of the domain is at o + i + j sy + k sz (mod 2^32).
   alignas(64) std::int32_t sy[kMaxLanes], sz[kMaxLanes], ny[kMaxLanes], nz[kMaxLanes], off[kMaxLanes];
+  /// Scene::adaptive: each lane's queue of runs, entry q of lane l at [q kMaxLanes + l]: its
+  /// start (box-relative, so ox ... oz above are unused), step and segment count (the kernel
+  /// leaves the current entry's count in kEnd above). The lane samples entries qHead .. qCount - 1 in turn, k counting from 0 in each; it
+  /// is due once its last entry ends or t < exitBelow.
+  alignas(64) float qox[kQueue * kMaxLanes], qoy[kQueue * kMaxLanes], qoz[kQueue * kMaxLanes];
+  alignas(64) float qstep[kQueue * kMaxLanes], qn[kQueue * kMaxLanes];
+  alignas(64) float qHead[kMaxLanes], qCount[kMaxLanes];
 };
 
 /// The float exp(-x) of the adaptive march (FastAdaptiveMarch's oneMinusExp, scalar, and the

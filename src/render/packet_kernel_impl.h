@@ -154,6 +154,27 @@ inline void cellOf(Floats<Arch> x, float hi, float maxBase, Floats<Arch>& origin
   weight = x - i;
 }
 
+/// Bit l set where lane l of m is.
+template <class Arch>
+inline unsigned laneBits(const xsimd::batch_bool<float, Arch>& m) {
+#if XSIMD_WITH_AVX512F
+  if constexpr (std::is_same_v<Arch, xsimd::avx512f>) return unsigned(__mmask16(m));
+#endif
+#if XSIMD_WITH_AVX2
+  if constexpr (std::is_same_v<Arch, xsimd::avx2>) return unsigned(_mm256_movemask_ps(__m256(m)));
+#endif
+  if constexpr (std::is_same_v<Arch, xsimd::sse2>) {
+    return unsigned(_mm_movemask_ps(__m128(m)));
+  } else {
+    constexpr std::size_t n = Floats<Arch>::size;
+    alignas(64) float set[n];
+    xsimd::select(m, Floats<Arch>(1.0f), Floats<Arch>(0.0f)).store_aligned(set);
+    unsigned bits = 0;
+    for (std::size_t l = 0; l < n; ++l) bits |= unsigned(set[l] != 0.0f) << l;
+    return bits;
+  }
+}
+
 /// oneMinusExp() of fast_march.h per lane: the Taylor polynomial below kTaylorBelow, else
 /// 1 - 2^-n exp(-r) (exp_constants), both computed and the lane's chosen.
 template <class Arch>
@@ -182,14 +203,35 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   using F = Floats<Arch>;
   using I = Ints<Arch>;
   const T* vox = static_cast<const T*>(s.voxels);
-  const F ox = F::load_aligned(lanes.ox), oy = F::load_aligned(lanes.oy), oz = F::load_aligned(lanes.oz);
+  // Adaptive: the queue heads in qHead and, lane by lane, in lanes.qHead; the current entries in
+  // registers.
+  F ox, oy, oz, kEnd, step, qHead, qCount, laneF(0.0f);
+  if constexpr (Adaptive) {
+    alignas(64) std::int32_t iota[kMaxLanes];
+    for (int l = 0; l < kMaxLanes; ++l) iota[l] = l;
+    const I laneIndex = I::load_aligned(iota);
+    laneF = xsimd::to_float(laneIndex);
+    qHead = F::load_aligned(lanes.qHead);
+    qCount = F::load_aligned(lanes.qCount);
+    const I q = xsimd::to_int(qHead) * I(kMaxLanes) + laneIndex;
+    ox = gatherFloats<Arch>(lanes.qox, q);
+    oy = gatherFloats<Arch>(lanes.qoy, q);
+    oz = gatherFloats<Arch>(lanes.qoz, q);
+    step = gatherFloats<Arch>(lanes.qstep, q);
+    kEnd = gatherFloats<Arch>(lanes.qn, q);
+  } else {
+    ox = F::load_aligned(lanes.ox);
+    oy = F::load_aligned(lanes.oy);
+    oz = F::load_aligned(lanes.oz);
+    kEnd = F::load_aligned(lanes.kEnd);
+    step = F(s.step);
+  }
   const F dx = F::load_aligned(lanes.dx), dy = F::load_aligned(lanes.dy), dz = F::load_aligned(lanes.dz);
-  const F c = F::load_aligned(lanes.c), kEnd = F::load_aligned(lanes.kEnd);
+  const F c = F::load_aligned(lanes.c);
   const F exitBelow = F::load_aligned(lanes.exitBelow);
   F k = F::load_aligned(lanes.k);
   F r = F::load_aligned(lanes.r), g = F::load_aligned(lanes.g), b = F::load_aligned(lanes.b);
   F a = F::load_aligned(lanes.a), t = F::load_aligned(lanes.t), nonzero = F::load_aligned(lanes.nonzero);
-  const F step = Adaptive ? F::load_aligned(lanes.step) : F(s.step);
   const F one(1.0f), zero(0.0f);
   const I sy = Chunked ? I::load_aligned(lanes.sy) : I(s.strideY), sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
   const I ny = Chunked ? I::load_aligned(lanes.ny) : I(s.nextY), nz = Chunked ? I::load_aligned(lanes.nz) : I(s.nextZ);
@@ -245,8 +287,33 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     a = a + t * ea;
     t = t * (one - ea);
     k = k + one;
-    if (xsimd::any((k >= kEnd) | (t < exitBelow))) break;
+    if constexpr (Adaptive) {
+      const auto opaque = t < exitBelow;
+      if (xsimd::any((k >= kEnd) | opaque)) {
+        // Lanes whose run ended take their next queued run; a lane is due once it has none.
+        // Usually one lane at a time: its entry goes in by broadcasts, not gathers.
+        const auto advance = (k >= kEnd) & !opaque & ((qHead + one) < qCount);
+        for (unsigned bits = laneBits<Arch>(advance); bits != 0; bits &= bits - 1) {
+          const int l = __builtin_ctz(bits);
+          const auto here = laneF == F(float(l));
+          const int q = int(lanes.qHead[l]) + 1;
+          lanes.qHead[l] = float(q);
+          const int e = q * kMaxLanes + l;
+          ox = xsimd::select(here, F(lanes.qox[e]), ox);
+          oy = xsimd::select(here, F(lanes.qoy[e]), oy);
+          oz = xsimd::select(here, F(lanes.qoz[e]), oz);
+          step = xsimd::select(here, F(lanes.qstep[e]), step);
+          kEnd = xsimd::select(here, F(lanes.qn[e]), kEnd);
+          k = xsimd::select(here, zero, k);
+          qHead = xsimd::select(here, qHead + one, qHead);
+        }
+        if (xsimd::any((k >= kEnd) | opaque)) break;
+      }
+    } else if (xsimd::any((k >= kEnd) | (t < exitBelow))) {
+      break;
+    }
   }
+  if constexpr (Adaptive) kEnd.store_aligned(lanes.kEnd);  // k >= kEnd: no run queued after it
   k.store_aligned(lanes.k);
   r.store_aligned(lanes.r);
   g.store_aligned(lanes.g);
