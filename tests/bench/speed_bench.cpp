@@ -583,7 +583,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                                     {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}},
                                     {"paper's rule q2 W4", AdaptiveStep{2.0, kAdaptiveWindow, kDefaultMinStepVoxels,
                                                                         AdaptiveBound::Paper}}};
-    double uniformFastNsPerSample = 0.0, uniformScalarNsPerSample = 0.0, uniformFastRate = 0.0,
+    double uniformFastNsPerSample = 0.0, uniformScalarNsPerSample = 0.0, uniformSkipNsPerSample = 0.0, uniformFastRate = 0.0,
            uniformScalarRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0, skippedFraction = 0.0,
            packetOccupancy = 0.0;
     std::string simd = "off";
@@ -625,6 +625,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       if (std::holds_alternative<UniformStep>(p.step)) {
         uniformFastNsPerSample = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
         uniformScalarNsPerSample = scalar[0].stats.renderSeconds / double(scalar[0].stats.samples);
+        uniformSkipNsPerSample = fast[1].stats.renderSeconds / double(fast[1].stats.samples);
         uniformFastRate = fast[0].stats.samplesPerSecond();
         uniformScalarRate = scalar[0].stats.samplesPerSecond();
         simd = fast[0].stats.simd;
@@ -645,6 +646,12 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                     scene.name.c_str(), ns / uniformFastNsPerSample, simd.c_str(), kTargetAdaptiveCost,
                     metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), ns / uniformScalarNsPerSample,
                     refNs * uniformRefRate);
+        // Adaptive steps skip nothing but spend their samples where the data changes; uniform's
+        // samples without skipping are half in empty space, which costs less per sample (cached
+        // voxels, entry 0). Its taken samples with skipping are the like-for-like comparison.
+        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5's taken samples with skipping: "
+                    "%.2fx (%s)\n",
+                    scene.name.c_str(), ns / uniformSkipNsPerSample, simd.c_str());
       }
     }
     {
