@@ -544,7 +544,7 @@ reference integrator. shading: None (as the transfer function says), True, False
 dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
 z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
 voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
-simd: ray packets on the fast uniform march, "auto" (the widest kernel this CPU runs), "off", or
+simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
 one of nyqvol.simd_kernels(); the image is the same bit for bit.
 Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
 progress: a callable given (tiles done, tiles in all), from the calling thread, at most every

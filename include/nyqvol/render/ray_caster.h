@@ -181,7 +181,8 @@ struct RenderOptions {
   SamplerKind sampler = SamplerKind::Dense;
   /// Float hot loop or double reference (see Integrator).
   Integrator integrator = Integrator::Fast;
-  /// Ray packets on the fast path's uniform march (unshaded): "auto" takes the widest kernel this
+  /// Ray packets on the fast path's uniform march and, over the dense copy, its adaptive march
+  /// (unshaded): "auto" takes the widest kernel this
   /// CPU runs (avx512: 16 rays, avx2: 8, sse2: 4), "off" the scalar loop, or one by name (an
   /// error where the CPU or the build lacks it). The image is the scalar loop's bit for bit
   /// whichever runs; RenderStats::simd says which did.
