@@ -171,9 +171,7 @@ namespace nyqvol {
   template bool FastUniformMarch::samplePartial(const FastVolume<T>&, const IndexRay&, const UniformLattice&,  \
                                                 std::uint64_t, float, FastCompositor&, RayResult&) const;      \
   template void FastUniformMarch::runWith(const FastVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
-                                          FastCompositor&, RayResult&) const;                             \
-  template bool FastAdaptiveMarch::sampleRun<false>(const FastVolume<T>&, const IndexRay&, const AdaptiveRun&,   \
-                                                    float, FastCompositor&, RayResult&) const;
+                                          FastCompositor&, RayResult&) const;
 #define NYQVOL_CHUNKED_MARCH_INSTANTIATE(T)                                                                  \
   template bool FastUniformMarch::samplePartial(const ChunkedVolume<T>&, const IndexRay&, const UniformLattice&, \
                                                 std::uint64_t, float, FastCompositor&, RayResult&) const;       \

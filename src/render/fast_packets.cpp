@@ -1,9 +1,10 @@
-// The packet march: FastUniformMarch over packets of rays (declared in fast_march.h). Each lane
-// of a packet carries one ray; the kernel (packet_kernel.h) advances the lanes' interior segments
-// in lockstep, and this baseline-instruction-set code does each lane's scalar work between
-// kernel calls: the first and last (shortened) segments, the cell walk's runs of non-empty cells
-// (UniformCursor), and loading the next ray into a lane whose ray is done, so lanes stay busy to
-// the end of the batch instead of idling while one long ray finishes.
+// The packet marches: FastUniformMarch and FastAdaptiveMarch over packets of rays (declared in
+// fast_march.h). Each lane of a packet carries one ray; the kernel (packet_kernel.h) advances the
+// lanes' interior segments (uniform) or queued runs (adaptive) in lockstep, and this
+// baseline-instruction-set code does each lane's scalar work between kernel calls: the first and
+// last (shortened) uniform segments, the cell walk (UniformCursor, AdaptiveCursor), and loading
+// the next ray into a lane whose ray is done, so lanes stay busy to the end of the batch instead
+// of idling while one long ray finishes.
 #include "render/fast_march.h"
 
 #include <nyqvol/render/ray_caster.h>
@@ -316,7 +317,6 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
     RayResult walked;  ///< what the cursor counted (skipped length, smallest step)
     AdaptiveRun runs[Q];
     double skipped[Q], smallest[Q];  ///< walked's, after runs[q]
-    int queued = 0;
     FastCompositor comp;
     bool live = false;
   };
@@ -361,7 +361,6 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
       lanes.qstep[q * W + l] = float(run.s);
       lanes.qn[q * W + l] = float(run.n);
     }
-    slot.queued = q;
     if (q == 0) return false;
     lanes.qHead[l] = 0.0f;
     lanes.qCount[l] = float(q);

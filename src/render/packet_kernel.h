@@ -9,7 +9,9 @@
 /// lattice segments, with exactly the float operations of FastUniformMarch's scalar interior loop
 /// (fast_march.h) per lane, so that a packet render is the scalar render bit for bit. It returns
 /// as soon as any lane reaches the end of its range or falls below its early-exit threshold; the
-/// caller then does that lane's scalar work (end segments, the cell walk, the next ray).
+/// caller then does that lane's scalar work (end segments, the cell walk, the next ray). For the
+/// adaptive march (Scene::adaptive) it does FastAdaptiveMarch::sampleRun's operations over each
+/// lane's queue of runs, and returns once a lane's queue is used up or its ray is opaque.
 #pragma once
 
 #include <cstdint>

@@ -2,8 +2,9 @@
 /// The packet kernel (packet_kernel.h) as a template over the xsimd architecture; included only
 /// by the packet_kernel_*.cpp files, each compiled for its instruction set (src/CMakeLists.txt).
 /// Everything here has internal linkage, so the copies of different instruction sets never meet
-/// at link time. Each line mirrors FastUniformMarch's scalar interior loop (fast_march.h) and
-/// FastVolume::valueAt / FastTables::stepEntry: the same float operations in the same order, with
+/// at link time. Each line mirrors FastUniformMarch's scalar interior loop (fast_march.h),
+/// FastAdaptiveMarch::sampleRun and oneMinusExp, and FastVolume::valueAt / FastTables::stepEntry
+/// and colourTau: the same float operations in the same order, with
 /// std::clamp, std::min and std::max written as the selects they are, and no fused multiply-add
 /// (these files build with -ffp-contract=off).
 #pragma once
@@ -163,16 +164,10 @@ inline unsigned laneBits(const xsimd::batch_bool<float, Arch>& m) {
 #if XSIMD_WITH_AVX2
   if constexpr (std::is_same_v<Arch, xsimd::avx2>) return unsigned(_mm256_movemask_ps(__m256(m)));
 #endif
-  if constexpr (std::is_same_v<Arch, xsimd::sse2>) {
-    return unsigned(_mm_movemask_ps(__m128(m)));
-  } else {
-    constexpr std::size_t n = Floats<Arch>::size;
-    alignas(64) float set[n];
-    xsimd::select(m, Floats<Arch>(1.0f), Floats<Arch>(0.0f)).store_aligned(set);
-    unsigned bits = 0;
-    for (std::size_t l = 0; l < n; ++l) bits |= unsigned(set[l] != 0.0f) << l;
-    return bits;
-  }
+  static_assert(std::is_same_v<Arch, xsimd::sse2> || std::is_same_v<Arch, xsimd::avx2> ||
+                std::is_same_v<Arch, xsimd::avx512f>);
+  if constexpr (std::is_same_v<Arch, xsimd::sse2>) return unsigned(_mm_movemask_ps(__m128(m)));
+  return 0;  // not reached: the branches above return
 }
 
 /// oneMinusExp() of fast_march.h per lane: the Taylor polynomial below kTaylorBelow, else
