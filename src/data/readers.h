@@ -43,6 +43,9 @@ std::string sizeProblem(const std::filesystem::path& path, std::uint64_t actual,
 Volume withLoadNote(const Volume& volume, std::string note);
 /// A copy of volume that names the data file its detached header pointed to.
 Volume withDataFile(const Volume& volume, std::filesystem::path dataFile);
+/// A copy of volume that also names files (beyond its source and data file) the load read, so that
+/// no output replaces them (Volume::inputFiles()).
+Volume withOtherInputFiles(const Volume& volume, std::vector<std::filesystem::path> files);
 
 /// Diagonal index-to-world placement: world[a] = origin[a] + index[a] * spacing[a], where the
 /// file's axes with a negative direction have been mirrored (their voxels reversed).

@@ -164,6 +164,15 @@ const std::string& Volume::name() const { return mData->name; }
 const std::string& Volume::gridName() const { return mData->gridName; }
 const std::filesystem::path& Volume::sourcePath() const { return mData->sourcePath; }
 const std::filesystem::path& Volume::dataFilePath() const { return mData->dataFilePath; }
+std::vector<std::filesystem::path> Volume::inputFiles() const {
+  std::vector<std::filesystem::path> files;
+  std::error_code ec;
+  if (!mData->sourcePath.empty() && !std::filesystem::is_directory(mData->sourcePath, ec))
+    files.push_back(mData->sourcePath);
+  if (!mData->dataFilePath.empty()) files.push_back(mData->dataFilePath);
+  files.insert(files.end(), mData->otherInputFiles.begin(), mData->otherInputFiles.end());
+  return files;
+}
 const std::vector<GridInfo>& Volume::gridsInFile() const { return mData->gridsInFile; }
 const std::string& Volume::loadNote() const { return mData->loadNote; }
 glm::ivec3 Volume::indexMin() const { return mData->indexMin; }

@@ -184,6 +184,12 @@ Volume withDataFile(const Volume& volume, fs::path dataFile) {
   return Volume(std::move(data));
 }
 
+Volume withOtherInputFiles(const Volume& volume, std::vector<fs::path> files) {
+  auto data = std::make_shared<VolumeData>(volume.data());
+  data->otherInputFiles = std::move(files);
+  return Volume(std::move(data));
+}
+
 AxisPlacement axisPlacement(const fs::path& path, const glm::dmat4& m, glm::ivec3 dims, const std::string& what) {
   AxisPlacement p;
   // A Volume built from a file has a diagonal transform: a rotation (or an axis swap) cannot be

@@ -44,6 +44,9 @@ struct VolumeData {
   std::string gridName;
   std::filesystem::path sourcePath;
   std::filesystem::path dataFilePath;  ///< a detached header's data file (.nhdr), else empty
+  /// Every other file the load read (a stack's slices, a series' files, a DICOMDIR's references,
+  /// a header pair's other half); see Volume::inputFiles().
+  std::vector<std::filesystem::path> otherInputFiles;
   std::vector<GridInfo> gridsInFile;
   std::string loadNote;  ///< see Volume::loadNote()
   glm::ivec3 indexMin{0};

@@ -119,6 +119,10 @@ class Volume {
   /// The data file a detached header (.nhdr) names, or a NIfTI/Analyze pair's .img, resolved;
   /// empty for other sources.
   const std::filesystem::path& dataFilePath() const;
+  /// Every file the load read: the source (when it is a file), its data file and every other one
+  /// (each slice of a stack or series, a DICOMDIR's references, both halves of a header pair), so
+  /// that no output replaces any of them (file_identity.h). Empty for synthetic volumes.
+  std::vector<std::filesystem::path> inputFiles() const;
   /// Grids the source .vdb file holds (empty for other sources).
   const std::vector<GridInfo>& gridsInFile() const;
   /// What loading did to the file's values or chose among them, for `nyqvol info` ("level set
