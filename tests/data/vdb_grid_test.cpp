@@ -66,10 +66,12 @@ openvdb::FloatGrid::Ptr boxGrid(const openvdb::CoordBBox& box, float value) {
   return grid;
 }
 
+/// A file of the repository's data/ folder (NYQVOL_TEST_DATA_DIR), or an empty path when it is
+/// absent: optional files (the cloud's dense float raw is not bundled, data/PROVENANCE.md) are
+/// then skipped with a warning by the test that wants them.
 fs::path dataFile(const std::string& name) {
-  for (const fs::path& dir : {fs::path(NYQVOL_TEST_DATA_DIR), fs::path("/work/shared/data")})
-    if (fs::exists(dir / name)) return dir / name;
-  return {};
+  const fs::path file = fs::path(NYQVOL_TEST_DATA_DIR) / name;
+  return fs::exists(file) ? file : fs::path();
 }
 
 }  // namespace
@@ -369,7 +371,11 @@ TEST_CASE("the Disney cloud .vdb loads its density grid over the active box", "[
 
   // The dense float raw of the same grid holds exactly the same values (index offset by indexMin).
   const fs::path raw = dataFile("wdas_cloud_sixteenth_126x86x154_float32.raw");
-  if (raw.empty()) return;
+  if (raw.empty()) {
+    WARN("the comparison with the dense float raw skipped: wdas_cloud_sixteenth_126x86x154_float32.raw is "
+         "absent (not bundled, data/PROVENANCE.md)");
+    return;
+  }
   const Volume dense = loadVolume(raw);
   auto a = cloud.data().grid->getConstAccessor();
   auto b = dense.data().grid->getConstAccessor();

@@ -75,11 +75,12 @@ void requireSameGeometry(const Volume& a, const Volume& b) {
   }
 }
 
-/// Where the bundled data live: the repo's data/ folder, else the shared copy.
+/// A file of the repository's data/ folder (NYQVOL_TEST_DATA_DIR), or an empty path when it is
+/// absent: optional files (the cloud's dense float raw is not bundled, data/PROVENANCE.md) are
+/// then skipped with a warning by the test that wants them.
 fs::path dataFile(const std::string& name) {
-  for (const fs::path& dir : {fs::path(NYQVOL_TEST_DATA_DIR), fs::path("/work/shared/data")})
-    if (fs::exists(dir / name)) return dir / name;
-  return {};
+  const fs::path file = fs::path(NYQVOL_TEST_DATA_DIR) / name;
+  return fs::exists(file) ? file : fs::path();
 }
 
 }  // namespace
