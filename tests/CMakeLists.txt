@@ -65,6 +65,8 @@ nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
 nyqvol_add_test(mapped_volume_test SOURCE data/mapped_volume_test.cpp)
 nyqvol_add_test(sort_last_test SOURCE render/sort_last_test.cpp)
 target_include_directories(mapped_volume_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked view's internals
+nyqvol_add_test(cell_cache_test SOURCE render/cell_cache_test.cpp)
+target_include_directories(cell_cache_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the cache file's internals
 nyqvol_add_test(bandwidth_test SOURCE theory/bandwidth_test.cpp)
 nyqvol_add_test(max_filter_test SOURCE data/max_filter_test.cpp)
 nyqvol_add_test(nyquist_test SOURCE theory/nyquist_test.cpp)
@@ -122,10 +124,13 @@ nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
 add_dependencies(cli_dicom_test nyqvol_cli)
 # Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
 # bounds (no unbounded work). They run the program, so they need it built.
-foreach(t safety_output_test safety_input_test safety_bounds_test)
+foreach(t safety_output_test safety_input_test safety_bounds_test safety_files_test)
   nyqvol_add_test(${t} LABEL stress SOURCE stress/${t}.cpp)
   add_dependencies(${t} nyqvol_cli)
 endforeach()
+# Writes its own TIFF stack (OpenImageIO) and NIfTI pair (nifti1.h's header struct).
+target_link_libraries(safety_files_test PRIVATE OpenImageIO::OpenImageIO)
+target_include_directories(safety_files_test SYSTEM PRIVATE ${NYQVOL_NIFTI_INCLUDE_DIR})
 
 # The installed package works for an outside program: install into the build tree, then
 # configure, build and run tests/consumer against it with find_package(nyqvol).
@@ -143,10 +148,14 @@ add_test(NAME consumer_find_package
 set_tests_properties(consumer_find_package PROPERTIES LABELS "package" TIMEOUT 600)
 
 # The parts depend on each other one way only, and public headers include OpenVDB only where that
-# is their job (cmake/check_include_directions.cmake; docs/ARCHITECTURE).
+# is their job (cmake/check_include_directions.cmake; docs/architecture.md).
 add_test(NAME include_directions
          COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_include_directions.cmake)
 set_tests_properties(include_directions PROPERTIES LABELS "unit")
+
+# Every relative link in the Markdown pages resolves inside the repository.
+add_test(NAME docs_links COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/docs_links_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(docs_links PROPERTIES LABELS "unit")
 
 # The Python module's pytest suite (tests/python), one ctest entry per file, label "python" (in the
 # default run). Needs Debian's python3-pytest beside the module's python3-numpy.
