@@ -593,6 +593,8 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   checkPlacementOptions(options);
   if (options.frame && !nifti)
     throw std::invalid_argument(quoted(path) + ": a frame applies to 4D NIfTI files (.nii, .nii.gz) only");
+  if (options.channel && !tiff)
+    throw std::invalid_argument(quoted(path) + ": a channel applies to TIFF files (ImageJ hyperstacks) only");
   if (!vdb && !nrrd && !nifti && !tiff && isDicomInput(path)) {
     if (options.rawDims || options.rawType || options.spacing || options.origin || !options.gridName.empty())
       throw std::invalid_argument(quoted(path) + ": raw dims, type, spacing, origin and grid names do not apply to "

@@ -7,9 +7,12 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -36,6 +39,104 @@ void writeTiff(const fs::path& path, int w, int h, const std::vector<std::vector
   }
   REQUIRE(out->close());
 }
+
+/// One page of a TIFF written byte by byte (little endian, uncompressed, one strip), so that the
+/// stored samples and tags are exactly the test's: OpenImageIO's writer rescales samples of
+/// depths other than 8, 16 and 32 bits.
+struct Page {
+  int w = 1, h = 1, bits = 8;
+  int photometric = 1;       ///< 0 min-is-white, 1 min-is-black
+  int orientation = 0;       ///< 0: no Orientation tag
+  std::string description;   ///< empty: no ImageDescription tag
+  std::vector<std::uint32_t> samples;  ///< row after row, as stored
+};
+
+void put16(std::string& s, std::uint32_t v) {
+  s += char(v & 255);
+  s += char(v >> 8 & 255);
+}
+void put32(std::string& s, std::uint32_t v) {
+  put16(s, v & 0xffff);
+  put16(s, v >> 16);
+}
+
+/// Samples of whole bytes in the file's (little endian) order; others packed from the most
+/// significant bit, each row starting on a byte (TIFF 6.0, BitsPerSample).
+std::string packedRows(const Page& p) {
+  std::string out;
+  for (int j = 0; j < p.h; ++j) {
+    std::uint64_t bitsHeld = 0;
+    int held = 0;
+    for (int i = 0; i < p.w; ++i) {
+      const std::uint32_t v = p.samples[std::size_t(j * p.w + i)];
+      if (p.bits % 8 == 0) {
+        for (int b = 0; b < p.bits / 8; ++b) out += char(v >> (8 * b) & 255);
+        continue;
+      }
+      bitsHeld = bitsHeld << p.bits | v;
+      held += p.bits;
+      for (; held >= 8; held -= 8) out += char(bitsHeld >> (held - 8) & 255);
+    }
+    if (held > 0) out += char(bitsHeld << (8 - held) & 255);
+  }
+  return out;
+}
+
+void writeTiffBytes(const fs::path& path, const std::vector<Page>& pages) {
+  std::string s = std::string("II*\0", 4);
+  put32(s, 0);
+  std::size_t link = 4;  // where the next IFD's offset goes
+  for (const Page& p : pages) {
+    REQUIRE(p.samples.size() == std::size_t(p.w * p.h));
+    const std::string data = packedRows(p);
+    const auto dataAt = std::uint32_t(s.size());
+    s += data;
+    if (s.size() % 2) s += '\0';
+    const auto descriptionAt = std::uint32_t(s.size());
+    if (!p.description.empty()) s += p.description + '\0';
+    if (s.size() % 2) s += '\0';
+    struct Tag {
+      std::uint32_t id, type, count, value;  // type 3 SHORT, 4 LONG, 2 ASCII
+    };
+    std::vector<Tag> tags = {{256, 4, 1, std::uint32_t(p.w)}, {257, 4, 1, std::uint32_t(p.h)},
+                             {258, 3, 1, std::uint32_t(p.bits)}, {259, 3, 1, 1},
+                             {262, 3, 1, std::uint32_t(p.photometric)}};
+    if (!p.description.empty()) tags.push_back({270, 2, std::uint32_t(p.description.size() + 1), descriptionAt});
+    tags.push_back({273, 4, 1, dataAt});
+    if (p.orientation) tags.push_back({274, 3, 1, std::uint32_t(p.orientation)});
+    tags.push_back({277, 3, 1, 1});
+    tags.push_back({278, 4, 1, std::uint32_t(p.h)});
+    tags.push_back({279, 4, 1, std::uint32_t(data.size())});
+    const auto ifdAt = std::uint32_t(s.size());
+    for (int b = 0; b < 4; ++b) s[link + std::size_t(b)] = char(ifdAt >> (8 * b) & 255);
+    put16(s, std::uint32_t(tags.size()));
+    for (const Tag& t : tags) {
+      put16(s, t.id);
+      put16(s, t.type);
+      put32(s, t.count);
+      if (t.type == 3) {
+        put16(s, t.value);
+        put16(s, 0);
+      } else {
+        put32(s, t.value);
+      }
+    }
+    link = s.size();
+    put32(s, 0);
+  }
+  writeText(path, s);
+}
+
+Page grey(int w, int h, int bits, std::vector<std::uint32_t> samples) {
+  Page p;
+  p.w = w;
+  p.h = h;
+  p.bits = bits;
+  p.samples = std::move(samples);
+  return p;
+}
+
+std::vector<float> asFloats(const std::vector<std::uint32_t>& v) { return std::vector<float>(v.begin(), v.end()); }
 
 std::vector<float> domainValues(const Volume& v) {
   const fs::path tmp = freshFolder("tiff_stack", "values") / "copy_1x1x1_float32.raw";
@@ -116,4 +217,187 @@ TEST_CASE("TIFF stacks with colour, mixed sizes or damage are refused naming the
   LoadOptions raw;
   raw.rawType = nyqvol::ScalarType::UInt8;
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "whole.tif", raw), std::invalid_argument);
+}
+
+TEST_CASE("samples of 1, 2, 4, 6, 10 and 12 bits load as the stored numbers, not widened", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "bits");
+  const std::vector<std::pair<int, std::vector<std::uint32_t>>> cases = {
+      {1, {0, 1, 1, 0, 1, 0, 0, 1, 1}},
+      {2, {0, 1, 2, 3, 3, 2, 1, 0, 2}},
+      {6, {0, 1, 2, 31, 32, 33, 62, 63, 40}},
+      {4, {0, 1, 2, 7, 8, 9, 14, 15, 5}},
+      {10, {0, 1, 2, 511, 512, 1000, 1022, 1023, 77}},
+      {12, {0, 1, 1000, 2047, 2048, 4000, 4094, 4095, 7}}};
+  for (const auto& [bits, samples] : cases) {
+    CAPTURE(bits);
+    const fs::path file = dir / ("b" + std::to_string(bits) + ".tif");
+    writeTiffBytes(file, {grey(3, 3, bits, samples), grey(3, 3, bits, std::vector<std::uint32_t>(samples.rbegin(), samples.rend()))});
+    const Volume v = nyqvol::loadVolume(file);
+    CHECK(v.dims() == glm::ivec3(3, 3, 2));
+    std::vector<float> expected = asFloats(samples);
+    expected.insert(expected.end(), samples.rbegin(), samples.rend());
+    CHECK(domainValues(v) == expected);  // a 12-bit 1000 stays 1000 (OpenImageIO hands over 16003)
+    CHECK_THAT(v.loadNote(), Contains(std::to_string(bits) + "-bit samples as stored"));
+  }
+}
+
+TEST_CASE("a min-is-white page holds the maximum minus the stored value at every bit depth", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "white");
+  for (int bits : {1, 2, 6, 8, 12, 16}) {
+    CAPTURE(bits);
+    const std::uint32_t max = (std::uint32_t(1) << bits) - 1;
+    const std::vector<std::uint32_t> samples = {0, 1, max / 2, max - 1, max, 0};
+    Page page = grey(3, 2, bits, samples);
+    page.photometric = 0;
+    writeTiffBytes(dir / "mask.tif", {page});
+    std::vector<float> expected;
+    for (std::uint32_t s : samples) expected.push_back(float(max - s));
+    const Volume v = nyqvol::loadVolume(dir / "mask.tif");
+    CHECK(domainValues(v) == expected);
+    CHECK_THAT(v.loadNote(), Contains("min-is-white"));
+  }
+  // Min-is-black, the same samples: as stored.
+  writeTiffBytes(dir / "black.tif", {grey(3, 1, 1, {1, 0, 1})});
+  CHECK(domainValues(nyqvol::loadVolume(dir / "black.tif")) == std::vector<float>{1, 0, 1});
+}
+
+TEST_CASE("the Orientation tag flips, rotates or transposes each slice to the page as it is meant to be seen", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "orientation");
+  // Stored rows: 1 2 3 / 4 5 6. What each orientation shows, top row first (TIFF 6.0: where the
+  // stored row 0 and column 0 lie in the shown page).
+  const std::map<int, std::pair<glm::ivec2, std::vector<float>>> shown = {
+      {1, {{3, 2}, {1, 2, 3, 4, 5, 6}}},   // row 0 top, column 0 left
+      {2, {{3, 2}, {3, 2, 1, 6, 5, 4}}},   // row 0 top, column 0 right
+      {3, {{3, 2}, {6, 5, 4, 3, 2, 1}}},   // row 0 bottom, column 0 right
+      {4, {{3, 2}, {4, 5, 6, 1, 2, 3}}},   // row 0 bottom, column 0 left
+      {5, {{2, 3}, {1, 4, 2, 5, 3, 6}}},   // row 0 left, column 0 top
+      {6, {{2, 3}, {4, 1, 5, 2, 6, 3}}},   // row 0 right, column 0 top (turn 90 degrees clockwise)
+      {7, {{2, 3}, {6, 3, 5, 2, 4, 1}}},   // row 0 right, column 0 bottom
+      {8, {{2, 3}, {3, 6, 2, 5, 1, 4}}}};  // row 0 left, column 0 bottom (turn 90 degrees anticlockwise)
+  for (const auto& [orientation, expected] : shown) {
+    CAPTURE(orientation);
+    Page page = grey(3, 2, 8, {1, 2, 3, 4, 5, 6});
+    page.orientation = orientation;
+    writeTiffBytes(dir / "page.tif", {page, page});
+    const Volume v = nyqvol::loadVolume(dir / "page.tif");
+    CHECK(v.dims() == glm::ivec3(expected.first, 2));
+    std::vector<float> both = expected.second;
+    both.insert(both.end(), expected.second.begin(), expected.second.end());
+    CHECK(domainValues(v) == both);
+    if (orientation != 1) CHECK_THAT(v.loadNote(), Contains("Orientation " + std::to_string(orientation)));
+  }
+  // Pages of one file that turn out of step no longer agree in size.
+  Page upright = grey(3, 2, 8, {1, 2, 3, 4, 5, 6});
+  Page turned = upright;
+  turned.orientation = 6;
+  writeTiffBytes(dir / "mixed.tif", {upright, turned});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "mixed.tif"), Contains("page 1 is 2x3") && Contains("must agree"));
+}
+
+TEST_CASE("an ImageJ hyperstack loads the chosen channel and is refused without one", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "imagej");
+  // 2 channels x 3 slices: page = channel + 2 * slice; each page's samples name it.
+  auto hyperstack = [](const std::string& description, int pages) {
+    std::vector<Page> out;
+    for (int p = 0; p < pages; ++p) out.push_back(grey(2, 1, 16, {std::uint32_t(100 * p), std::uint32_t(100 * p + 1)}));
+    out[0].description = description;
+    return out;
+  };
+  writeTiffBytes(dir / "hyper.tif", hyperstack("ImageJ=1.54f\nimages=6\nchannels=2\nslices=3\nhyperstack=true\n", 6));
+  REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "hyper.tif"), InputError);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "hyper.tif"),
+                      Contains("hyper.tif") && Contains("2 channels x 3 slices") && Contains("channel option"));
+  LoadOptions second;
+  second.channel = 1;
+  const Volume v = nyqvol::loadVolume(dir / "hyper.tif", second);
+  CHECK(v.dims() == glm::ivec3(2, 1, 3));
+  CHECK(domainValues(v) == std::vector<float>{100, 101, 300, 301, 500, 501});
+  CHECK_THAT(v.loadNote(), Contains("channel 1 of 2"));
+  LoadOptions first;
+  first.channel = 0;
+  CHECK(domainValues(nyqvol::loadVolume(dir / "hyper.tif", first)) == std::vector<float>{0, 1, 200, 201, 400, 401});
+  LoadOptions third;
+  third.channel = 2;
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "hyper.tif", third),
+                      Contains("channel 2 does not exist") && Contains("2 channels: 0 to 1"));
+
+  // A plain stack has one channel.
+  writeTiffBytes(dir / "plain.tif", hyperstack("ImageJ=1.54f\nimages=2\nslices=2\n", 2));
+  CHECK(nyqvol::loadVolume(dir / "plain.tif").dims() == glm::ivec3(2, 1, 2));
+  CHECK(nyqvol::loadVolume(dir / "plain.tif", first).dims() == glm::ivec3(2, 1, 2));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "plain.tif", second), Contains("1 channel: 0"));
+
+  writeTiffBytes(dir / "movie.tif", hyperstack("ImageJ=1.54f\nimages=4\nslices=2\nframes=2\n", 4));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "movie.tif"), Contains("movie.tif") && Contains("2 frames"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "movie.tif", first), Contains("2 frames"));
+
+  // ImageJ's files beyond 4 GiB: one page, then the other images as raw bytes.
+  writeTiffBytes(dir / "big.tif", hyperstack("ImageJ=1.54f\nimages=5\nslices=5\n", 1));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "big.tif"), Contains("images=5") && Contains("holds 1 pages"));
+  writeTiffBytes(dir / "odd.tif", hyperstack("ImageJ=1.54f\nchannels=2\nslices=2\n", 3));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "odd.tif"), Contains("channels=2 x slices=2") && Contains("3 pages"));
+  writeTiffBytes(dir / "bad.tif", hyperstack("ImageJ=1.54f\nchannels=two\n", 2));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "bad.tif"), Contains("channels=two"));
+
+  // A channel is for TIFF files only.
+  writeText(dir / "v_2x1x1_uint8.raw", std::string(2, '\1'));
+  REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "v_2x1x1_uint8.raw", first), std::invalid_argument);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "v_2x1x1_uint8.raw", first), Contains("a channel applies to TIFF"));
+}
+
+TEST_CASE("folders of numbered TIFF files of any one prefix load as stacks naming every slice file", "[tiff]") {
+  const fs::path root = freshFolder("tiff_stack", "names");
+  auto slices = [](const fs::path& dir, const std::vector<std::string>& names) {
+    fs::create_directories(dir);
+    for (std::size_t k = 0; k < names.size(); ++k)
+      writeTiffBytes(dir / names[k], {grey(2, 1, 8, {std::uint32_t(10 * k), std::uint32_t(10 * k + 1)})});
+  };
+  slices(root / "plain", {"001.tif", "002.tif", "003.tif"});
+  slices(root / "img", {"img0001.tiff", "img0002.tiff"});
+  slices(root / "numeric", {"cut_9.TIF", "cut_10.TIF"});  // 9 before 10, any case of the extension
+  const Volume plain = nyqvol::loadVolume(root / "plain");
+  CHECK(plain.dims() == glm::ivec3(2, 1, 3));
+  CHECK(domainValues(plain) == std::vector<float>{0, 1, 10, 11, 20, 21});
+  const std::vector<fs::path> expectedFiles = {root / "plain" / "001.tif", root / "plain" / "002.tif",
+                                               root / "plain" / "003.tif"};
+  CHECK(plain.inputFiles() == expectedFiles);
+  CHECK(nyqvol::loadVolume(root / "img").dims() == glm::ivec3(2, 1, 2));
+  CHECK(domainValues(nyqvol::loadVolume(root / "numeric")) == std::vector<float>{0, 1, 10, 11});
+  writeText(root / "img" / "._img0003.tiff", "macOS metadata, not a slice");  // hidden: left out
+  CHECK(nyqvol::loadVolume(root / "img").dims() == glm::ivec3(2, 1, 2));
+
+  slices(root / "gap", {"a01.tif", "a02.tif", "a04.tif"});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(root / "gap"), Contains("gap") && Contains("slice number 3 is missing"));
+  slices(root / "prefixes", {"a01.tif", "b02.tif"});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(root / "prefixes"),
+                      Contains("prefixes") && Contains("different prefixes") && Contains("'b02.tif'"));
+  slices(root / "unnumbered", {"x1.tif", "overview.tif"});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(root / "unnumbered"),
+                      Contains("unnumbered") && Contains("'overview.tif' has no number"));
+  slices(root / "twice", {"s1.tif", "s01.tif"});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(root / "twice"), Contains("have the same number"));
+
+  // A folder that also holds DICOM files stays DICOM's (its TIFF files are not slices).
+  slices(root / "dicom", {"preview.tif"});
+  writeText(root / "dicom" / "image.dcm", "not really DICOM");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(root / "dicom"), Contains("DICOM") && !Contains("has no number"));
+}
+
+TEST_CASE("a slice file of a folder with several pages is refused naming its page count", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "multipage_slice");
+  writeTiffBytes(dir / "slice_0.tif", {grey(2, 1, 8, {1, 2})});
+  writeTiffBytes(dir / "slice_1.tif", {grey(2, 1, 8, {3, 4}), grey(2, 1, 8, {5, 6}), grey(2, 1, 8, {7, 8})});
+  REQUIRE_THROWS_AS(nyqvol::loadVolume(dir), InputError);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir),
+                      Contains("slice_1.tif' has 3 pages; a slice file of a folder must hold one page"));
+}
+
+TEST_CASE("TIFF samples of unsupported depths and grey models are refused naming the file", "[tiff]") {
+  const fs::path dir = freshFolder("tiff_stack", "unsupported");
+  writeTiffBytes(dir / "b24.tif", {grey(2, 1, 24, {1, 2})});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "b24.tif"), Contains("b24.tif") && Contains("24-bit"));
+  Page mask = grey(2, 1, 8, {1, 2});
+  mask.photometric = 4;  // transparency mask
+  writeTiffBytes(dir / "mask.tif", {mask});
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "mask.tif"), Contains("mask.tif") && Contains("PhotometricInterpretation 4"));
 }

@@ -78,6 +78,9 @@ struct LoadOptions {
   /// NIfTI: the frame (volume along the 4th axis, from 0) to load from a 4D file; a 4D file with
   /// more than one frame is refused without it.
   std::optional<int> frame;
+  /// TIFF: the channel (from 0) to load from an ImageJ hyperstack, whose pages interleave channels
+  /// and slices (channel fastest); a hyperstack of several channels is refused without it.
+  std::optional<int> channel;
   /// DICOM: SeriesInstanceUID of the series to load from a folder or DICOMDIR holding several
   /// (listDicomSeries() in nyqvol/data/dicom.h lists them); empty = the only series.
   std::string seriesUid;
@@ -172,7 +175,8 @@ WorldBox worldBox(const Volume& volume);
 
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, NIfTI-1 or
 /// Analyze .hdr/.img pairs (from either file; dataFilePath() names the .img), .tif/.tiff
-/// (a multi-page TIFF: one z slice per page), a folder of slice_<N>.tif files, otherwise raw.
+/// (a multi-page TIFF: one z slice per page), a folder of numbered .tif/.tiff files (one prefix,
+/// no gaps, ordered by the number; a folder holding DICOM files is DICOM), otherwise raw.
 /// DICOM (isDicomInput() in nyqvol/data/dicom.h: a folder, a DICOMDIR, a .dcm file or a file with the
 /// DICM preamble) loads one series in patient coordinates (millimetres, DICOM's LPS axes), its
 /// slices ordered along their normal, rescaled to modality units (Hounsfield units for CT).
