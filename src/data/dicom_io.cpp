@@ -7,6 +7,7 @@
 // data) and streams its results back through a pipe; a child that dies is reported as an
 // InputError naming the file it was reading. The parent never calls GDCM.
 #include "data/dicom_io.h"
+#include "data/readers.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -17,6 +18,7 @@
 #include <gdcmReader.h>
 #include <gdcmScanner.h>
 #include <gdcmSequenceOfItems.h>
+#include <gdcmStringFilter.h>
 #include <gdcmTrace.h>
 #include <gdcmUIDs.h>
 
@@ -83,7 +85,11 @@ constexpr double kSameOrientationTolerance = 1e-4;
 
 // ---- The child process and its records --------------------------------------------------------
 
-enum class Record : char { File = 'F', Error = 'E', Result = 'R', Geometry = 'G', Values = 'V' };
+// File: the file the child works on now; Started: the index of that file (scanning); Bad: a file
+// the scan cannot read, with why; Frames: an enhanced multi-frame file's functional groups.
+enum class Record : char {
+  File = 'F', Error = 'E', Result = 'R', Geometry = 'G', Values = 'V', Started = 'S', Bad = 'B', Frames = 'M'
+};
 
 void writeAll(int fd, const char* p, std::size_t n) {
   while (n > 0) {
@@ -127,6 +133,10 @@ struct Packer {
       return;
     }
     str(s);
+  }
+  void optStr(const std::optional<std::string>& s) {
+    if (s) str(*s);
+    else u64(std::numeric_limits<std::uint64_t>::max());
   }
 };
 
@@ -255,7 +265,7 @@ void runIsolated(const fs::path& shown, const std::function<void(const Channel&)
 enum Field : std::size_t {
   kSeriesUid, kDescription, kModality, kRows, kColumns, kFrames, kPosition, kOrientation, kPixelSpacing,
   kImagerPixelSpacing, kSliceThickness, kSpacingBetweenSlices, kTransferSyntax, kSamplesPerPixel, kSopClass,
-  kFieldCount
+  kSopClassUid, kFieldCount
 };
 
 const std::array<gdcm::Tag, kFieldCount>& fieldTags() {
@@ -263,22 +273,36 @@ const std::array<gdcm::Tag, kFieldCount>& fieldTags() {
       gdcm::Tag(0x0020, 0x000E), gdcm::Tag(0x0008, 0x103E), gdcm::Tag(0x0008, 0x0060), gdcm::Tag(0x0028, 0x0010),
       gdcm::Tag(0x0028, 0x0011), gdcm::Tag(0x0028, 0x0008), gdcm::Tag(0x0020, 0x0032), gdcm::Tag(0x0020, 0x0037),
       gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0018, 0x1164), gdcm::Tag(0x0018, 0x0050), gdcm::Tag(0x0018, 0x0088),
-      gdcm::Tag(0x0002, 0x0010), gdcm::Tag(0x0028, 0x0002), gdcm::Tag(0x0002, 0x0002)};
+      gdcm::Tag(0x0002, 0x0010), gdcm::Tag(0x0028, 0x0002), gdcm::Tag(0x0002, 0x0002), gdcm::Tag(0x0008, 0x0016)};
   return tags;
 }
 
 /// Media Storage Directory Storage: the SOP class of a DICOMDIR.
 constexpr const char* kDicomdirClass = "1.2.840.10008.1.3.10";
 
+/// SOP classes whose frames are placed by functional groups (PerFrameFunctionalGroupsSequence):
+/// the enhanced and legacy converted enhanced CT, MR and PET images.
+bool isEnhancedClass(const std::string& uid) {
+  static const char* const kEnhanced[] = {
+      "1.2.840.10008.5.1.4.1.1.2.1",  "1.2.840.10008.5.1.4.1.1.2.2",   "1.2.840.10008.5.1.4.1.1.4.1",
+      "1.2.840.10008.5.1.4.1.1.4.3",  "1.2.840.10008.5.1.4.1.1.4.4",   "1.2.840.10008.5.1.4.1.1.128.1",
+      "1.2.840.10008.5.1.4.1.1.130"};
+  return std::find(std::begin(kEnhanced), std::end(kEnhanced), uid) != std::end(kEnhanced);
+}
+
 /// What the scan found in one file.
 struct Instance {
   fs::path file;
   bool dicom = false;  ///< GDCM could read its header
+  std::string problem;  ///< why it is not a readable DICOM file (empty when it is)
   std::array<std::optional<std::string>, kFieldCount> values;
 
   std::string text(Field f) const { return values[f] ? trim(*values[f]) : std::string(); }
-  bool isImage() const { return dicom && !text(kSeriesUid).empty() && !text(kRows).empty() && !text(kColumns).empty(); }
+  /// Rows and columns make an image; old (ACR-NEMA style) files may lack a SeriesInstanceUID and
+  /// then form the series "" of their folder.
+  bool isImage() const { return dicom && !text(kRows).empty() && !text(kColumns).empty(); }
   bool isDicomdir() const { return dicom && text(kSopClass) == kDicomdirClass; }
+  bool isEnhanced() const { return isEnhancedClass(text(kSopClassUid)) || isEnhancedClass(text(kSopClass)); }
 };
 
 /// Numbers of a multi-valued DS/IS string ("a\b\c"); std::nullopt unless exactly count finite ones.
@@ -321,32 +345,101 @@ std::string transferSyntaxName(const std::string& uid) {
   return "transfer syntax " + uid;
 }
 
-std::vector<Instance> scanFiles(const fs::path& shown, const std::vector<fs::path>& files) {
+/// In the child: the header fields of file i, sent as a Result record, or a Bad record saying why
+/// it cannot be read. GDCM's Scanner reads up to the last tag asked for; when it fails (or leaves
+/// a deflated file's data set unread) the whole file is read instead, so that no file that GDCM
+/// can read is left out of its series.
+void scanFile(const Channel& channel, std::size_t i, const fs::path& file) {
+  const std::string name = file.string();
+  auto bad = [&](const std::string& why) {
+    Packer p;
+    p.u64(i);
+    p.str(why);
+    channel.send(Record::Bad, p.out);
+  };
+  std::error_code ec;
+  const fs::file_status st = fs::status(file, ec);
+  if (ec || !fs::exists(st)) return bad("no such file");
+  if (!fs::is_regular_file(st)) return bad("not a regular file");
+  const std::uintmax_t size = fs::file_size(file, ec);
+  if (!ec && size == 0) return bad("an empty file, 0 bytes");
+  {
+    gdcm::Scanner scanner;
+    for (const gdcm::Tag& t : fieldTags()) scanner.AddTag(t);
+    if (scanner.Scan({name}) && scanner.IsKey(name.c_str())) {
+      const char* ts = scanner.GetValue(name.c_str(), fieldTags()[kTransferSyntax]);
+      const bool deflated = ts && trim(ts) == "1.2.840.10008.1.2.1.99";
+      const bool partial = !scanner.GetValue(name.c_str(), fieldTags()[kSeriesUid]) ||
+                           !scanner.GetValue(name.c_str(), fieldTags()[kRows]);
+      if (!deflated || !partial) {
+        Packer p;
+        p.u64(i);
+        for (const gdcm::Tag& t : fieldTags()) p.optStr(scanner.GetValue(name.c_str(), t));
+        channel.send(Record::Result, p.out);
+        return;
+      }
+    }
+  }
+  gdcm::Reader reader;
+  reader.SetFileName(name.c_str());
+  if (!reader.Read()) return bad("GDCM cannot read its header");
+  const gdcm::File& f = reader.GetFile();
+  gdcm::StringFilter strings;
+  strings.SetFile(f);
+  Packer p;
+  p.u64(i);
+  for (const gdcm::Tag& t : fieldTags()) {
+    const bool present = t.GetGroup() == 0x0002 ? f.GetHeader().FindDataElement(t) : f.GetDataSet().FindDataElement(t);
+    p.optStr(present ? std::optional<std::string>(strings.ToString(t)) : std::nullopt);
+  }
+  channel.send(Record::Result, p.out);
+}
+
+/// The header fields of files (Instance::dicom), or why a file cannot be read
+/// (Instance::problem). With skipCrashes, a file that makes GDCM stop (an abort on malformed data)
+/// is marked unreadable and the scan goes on with the next one; otherwise that is an InputError.
+std::vector<Instance> scanFiles(const fs::path& shown, const std::vector<fs::path>& files, bool skipCrashes = false) {
   std::vector<Instance> out(files.size());
   for (std::size_t i = 0; i < files.size(); ++i) out[i].file = files[i];
-  if (files.empty()) return out;
-  runIsolated(
-      shown,
-      [&](const Channel& channel) {
-        for (std::size_t i = 0; i < files.size(); ++i) {
-          channel.send(Record::File, files[i].string());
-          gdcm::Scanner scanner;
-          for (const gdcm::Tag& t : fieldTags()) scanner.AddTag(t);
-          const std::string name = files[i].string();
-          if (!scanner.Scan({name}) || !scanner.IsKey(name.c_str())) continue;
-          Packer p;
-          p.u64(i);
-          for (const gdcm::Tag& t : fieldTags()) p.optStr(scanner.GetValue(name.c_str(), t));
-          channel.send(Record::Result, p.out);
-        }
-      },
-      [&](Record, std::string_view payload) {
-        Unpacker u{payload};
-        const std::uint64_t i = u.u64();
-        if (i >= out.size()) throw std::logic_error("DICOM reader: bad file index from the GDCM process");
-        out[i].dicom = true;
-        for (auto& v : out[i].values) v = u.optStr();
-      });
+  std::size_t from = 0;
+  while (from < files.size()) {
+    std::optional<std::size_t> started;
+    try {
+      runIsolated(
+          shown,
+          [&](const Channel& channel) {
+            for (std::size_t i = from; i < files.size(); ++i) {
+              channel.send(Record::File, files[i].string());
+              Packer s;
+              s.u64(i);
+              channel.send(Record::Started, s.out);
+              scanFile(channel, i, files[i]);
+            }
+          },
+          [&](Record type, std::string_view payload) {
+            Unpacker u{payload};
+            const std::uint64_t i = u.u64();
+            if (i >= out.size()) throw std::logic_error("DICOM reader: bad file index from the GDCM process");
+            if (type == Record::Started) {
+              started = std::size_t(i);
+            } else if (type == Record::Bad) {
+              out[i].problem = u.str();
+            } else {
+              out[i].dicom = true;
+              for (auto& v : out[i].values) v = u.optStr();
+            }
+          });
+      from = files.size();
+    } catch (const InputError& e) {
+      if (!skipCrashes || !started) throw;
+      // "'<file>': GDCM stopped while reading it (...)": kept without the file's name
+      std::string why = e.what();
+      const std::string prefix = quoted(files[*started]) + ": ";
+      if (why.compare(0, prefix.size(), prefix) == 0) why = why.substr(prefix.size());
+      out[*started].problem = why;
+      from = *started + 1;
+    }
+  }
   return out;
 }
 
@@ -400,15 +493,86 @@ std::vector<fs::path> dicomdirFiles(const fs::path& dicomdir) {
   return files;
 }
 
-bool hasDicmPreamble(const fs::path& path) {
+/// Up to n bytes from the start of a file (fewer when it is shorter; none when it cannot be opened).
+std::string fileStart(const fs::path& path, std::size_t n) {
+  std::string bytes(n, '\0');
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
-  if (fd < 0) return false;
-  char bytes[132];
-  ssize_t n = 0;
-  while ((n = ::pread(fd, bytes, sizeof bytes, 0)) < 0 && errno == EINTR) {
+  if (fd < 0) return std::string();
+  ssize_t got = 0;
+  while ((got = ::pread(fd, bytes.data(), n, 0)) < 0 && errno == EINTR) {
   }
   ::close(fd);
-  return n == ssize_t(sizeof bytes) && std::memcmp(bytes + 128, "DICM", 4) == 0;
+  bytes.resize(got > 0 ? std::size_t(got) : 0);
+  return bytes;
+}
+
+bool hasDicmPreamble(const fs::path& path) {
+  const std::string bytes = fileStart(path, 132);
+  return bytes.size() == 132 && bytes.compare(128, 4, "DICM") == 0;
+}
+
+/// Whether two bytes are one of DICOM's value representations (explicit VR).
+bool isVr(const char* p) {
+  static const char* const kVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL", "IS", "LO", "LT",
+                                     "OB", "OD", "OF", "OL", "OV", "OW", "PN", "SH", "SL", "SQ", "SS", "ST",
+                                     "SV", "TM", "UC", "UI", "UL", "UN", "UR", "US", "UT", "UV"};
+  for (const char* vr : kVrs)
+    if (p[0] == vr[0] && p[1] == vr[1]) return true;
+  return false;
+}
+
+/// True when a file without the preamble starts like a DICOM data set, as files of old archives
+/// do (ACR-NEMA style, or a meta group without the 128 bytes before it): its first two elements,
+/// little endian with explicit or implicit VR, are a group 0002 or 0008 element of a sane length
+/// followed by one of the same or a later group (up to 0028) and, within the same group, a later
+/// element. Two elements that agree make a chance match by other binary data unlikely.
+bool looksLikeDicomWithoutPreamble(const fs::path& path) {
+  const std::string b = fileStart(path, 4096);
+  auto u16 = [&](std::size_t at) { return unsigned(std::uint8_t(b[at])) | unsigned(std::uint8_t(b[at + 1])) << 8; };
+  auto u32 = [&](std::size_t at) { return std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16; };
+  for (const bool explicitVr : {true, false}) {
+    std::size_t at = 0;
+    unsigned group = 0, element = 0;
+    bool plausible = true;
+    for (int n = 0; n < 2 && plausible; ++n) {
+      if (at + 8 > b.size()) {
+        plausible = false;
+        break;
+      }
+      const unsigned g = u16(at), e = u16(at + 2);
+      std::uint64_t length = 0, head = 8;
+      if (explicitVr) {
+        if (!isVr(b.data() + at + 4)) {
+          plausible = false;
+          break;
+        }
+        const std::string vr = b.substr(at + 4, 2);
+        const bool longForm = vr == "OB" || vr == "OD" || vr == "OF" || vr == "OL" || vr == "OV" || vr == "OW" ||
+                              vr == "SQ" || vr == "SV" || vr == "UC" || vr == "UN" || vr == "UR" || vr == "UT" ||
+                              vr == "UV";
+        if (longForm) {
+          if (at + 12 > b.size()) {
+            plausible = false;
+            break;
+          }
+          length = u32(at + 8);
+          head = 12;
+        } else {
+          length = u16(at + 6);
+        }
+      } else {
+        length = u32(at + 4);
+      }
+      if (n == 0) plausible = (g == 0x0002 || g == 0x0008) && length <= 1024;
+      else plausible = g % 2 == 0 && g <= 0x0028 && (g > group || (g == group && e > element)) &&
+                       (length <= 1024 || (length == 0xFFFFFFFFu && explicitVr));
+      group = g;
+      element = e;
+      at += std::size_t(head + length);
+    }
+    if (plausible) return true;
+  }
+  return false;
 }
 
 bool hasDicomExtension(const fs::path& path) {
@@ -418,9 +582,44 @@ bool hasDicomExtension(const fs::path& path) {
 
 bool isDicomdirName(const fs::path& path) { return lower(path.filename().string()) == "dicomdir"; }
 
+/// What gatherInstances() found.
+struct Gathered {
+  std::vector<Instance> instances;
+  /// Every file read to find them besides the path itself: a folder's candidate files, a
+  /// DICOMDIR's referenced files (Volume::inputFiles()).
+  std::vector<fs::path> read;
+  /// With skipBad: which unreadable files were left out (for the load note); empty when none.
+  std::string skipped;
+};
+
+/// Refuses the unreadable files among found (or, with skipBad, leaves them out and says so in
+/// Gathered::skipped): a file with the preamble, a DICOM extension or a DICOMDIR entry that GDCM
+/// cannot read, or reads as neither an image nor any DICOM object (no SOP class), is not
+/// silently dropped from its series.
+Gathered checkReadable(std::vector<Instance> found, bool skipBad) {
+  Gathered g;
+  std::size_t skipped = 0;
+  for (Instance& in : found) {
+    g.read.push_back(in.file);
+    if (in.problem.empty() && in.dicom && !in.isImage() && in.text(kSopClass).empty() && in.text(kSopClassUid).empty())
+      in.problem = "neither an image nor a DICOM object with a SOP Class UID";
+    if (in.problem.empty()) continue;
+    if (!skipBad) throw InputError(quoted(in.file) + ": not a readable DICOM file (" + in.problem + ")");
+    in.dicom = false;
+    if (++skipped <= 3) g.skipped += (g.skipped.empty() ? "" : ", ") + quoted(in.file) + " (" + in.problem + ")";
+  }
+  if (skipped > 3) g.skipped += " and " + std::to_string(skipped - 3) + " more";
+  if (skipped > 0)
+    g.skipped = "skipped " + std::to_string(skipped) + " unreadable DICOM file" + (skipped > 1 ? "s" : "") + ": " +
+                g.skipped;
+  g.instances = std::move(found);
+  return g;
+}
+
 /// Everything a path holds that may be a DICOM image: a folder's files (recursively) with the
-/// preamble or a DICOM extension, a DICOMDIR's referenced files, or the file itself.
-std::vector<Instance> gatherInstances(const fs::path& path) {
+/// preamble, a DICOM extension or a DICOM start without the preamble, a DICOMDIR's referenced
+/// files, or the file itself. Unreadable ones are refused by name unless skipBad.
+Gathered gatherInstances(const fs::path& path, bool skipBad) {
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
   if (ec || !fs::exists(st)) throw InputError(quoted(path) + ": cannot open (no such file or folder)");
@@ -436,29 +635,34 @@ std::vector<Instance> gatherInstances(const fs::path& path) {
       if (++seen > kMaxFiles)
         throw InputError(quoted(path) + ": holds more than " + std::to_string(kMaxFiles) +
                          " files; point at the folder of one series");
-      if (hasDicmPreamble(it->path()) || hasDicomExtension(it->path())) files.push_back(it->path());
+      if (hasDicmPreamble(it->path()) || hasDicomExtension(it->path()) || looksLikeDicomWithoutPreamble(it->path()))
+        files.push_back(it->path());
     }
     std::sort(files.begin(), files.end());
-    std::vector<Instance> found = scanFiles(path, files);
-    if (std::none_of(found.begin(), found.end(), [](const Instance& i) { return i.isImage(); }))
+    Gathered found = checkReadable(scanFiles(path, files, skipBad), skipBad);
+    if (std::none_of(found.instances.begin(), found.instances.end(), [](const Instance& i) { return i.isImage(); }))
       throw InputError(quoted(path) + ": no DICOM image files in the folder (" + std::to_string(seen) +
                        " files looked at, " + std::to_string(files.size()) + " with a DICOM preamble or extension)");
     return found;
   }
   if (!fs::is_regular_file(st)) (void)InputFile(path);  // throws, naming what the path is
   std::vector<Instance> one = scanFiles(path, {path});
-  if (!one[0].dicom) throw InputError(quoted(path) + ": not a DICOM file (GDCM cannot read its header)");
+  if (!one[0].dicom)
+    throw InputError(quoted(path) + ": not a readable DICOM file (" +
+                     (one[0].problem.empty() ? std::string("GDCM cannot read its header") : one[0].problem) + ")");
   if (one[0].isDicomdir() || (isDicomdirName(path) && !one[0].isImage())) {
-    std::vector<Instance> found = scanFiles(path, dicomdirFiles(path));
-    if (std::none_of(found.begin(), found.end(), [](const Instance& i) { return i.isImage(); }))
+    Gathered found = checkReadable(scanFiles(path, dicomdirFiles(path), skipBad), skipBad);
+    if (std::none_of(found.instances.begin(), found.instances.end(), [](const Instance& i) { return i.isImage(); }))
       throw InputError(quoted(path) + ": the DICOMDIR references no readable DICOM image (" +
-                       std::to_string(found.size()) + " files)");
+                       std::to_string(found.instances.size()) + " files)");
     return found;
   }
   if (!one[0].isImage())
     throw InputError(quoted(path) + ": a DICOM file without an image (SOP class " + one[0].text(kSopClass) +
                      ", modality " + one[0].text(kModality) + ")");
-  return one;
+  Gathered g;
+  g.instances = std::move(one);
+  return g;
 }
 
 // ---- Series geometry --------------------------------------------------------------------------
@@ -469,18 +673,70 @@ struct Geometry {
   glm::ivec3 dims{0};
   std::vector<const Instance*> slices;  ///< sorted along the normal (one entry for a multi-frame file)
   glm::dmat4 indexToWorld{1.0};
-  bool multiFrame = false;  ///< geometry comes from GDCM when decoding (per-frame groups, RT dose)
+  /// Geometry comes from the file when decoding: its per-frame functional groups (an enhanced
+  /// image, required for those SOP classes), else GDCM's (RT dose grid offsets).
+  bool multiFrame = false;
+  bool enhanced = false;  ///< an enhanced SOP class: functional groups required
+  std::string note;       ///< what the load assumed ("PixelSpacing missing: 1 mm assumed")
 };
 
-std::optional<glm::dvec3> position(const Instance& in) {
-  const auto v = numbers(in.text(kPosition), 3);
+constexpr const char* kNoPixelSpacing = "PixelSpacing missing: 1 mm assumed";
+
+/// Slices (or frames) ordered along the normal: their indices, the first one's position and the
+/// step between neighbours.
+struct Stack {
+  std::vector<std::size_t> order;
+  glm::dvec3 first{0.0}, step{0.0};
+};
+
+/// Orders n >= 2 positions along normal; refuses two at one position and a spacing that is not
+/// uniform (nyqvol does not resample). name(i) names position i in messages.
+Stack orderStack(const std::string& where, const std::vector<glm::dvec3>& positions, glm::dvec3 normal,
+                 const std::function<std::string(std::size_t)>& name) {
+  const std::size_t n = positions.size();
+  std::vector<std::pair<double, std::size_t>> along;
+  for (std::size_t i = 0; i < n; ++i) along.emplace_back(glm::dot(positions[i], normal), i);
+  std::stable_sort(along.begin(), along.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  Stack st;
+  st.first = positions[along.front().second];
+  st.step = (positions[along.back().second] - st.first) / double(n - 1);
+  const double spacingZ = glm::dot(st.step, normal);
+  for (std::size_t k = 0; k + 1 < n; ++k)
+    if (!(along[k + 1].first - along[k].first > 1e-3 * std::max(spacingZ, 1e-6)))
+      throw InputError(where + ": " + name(along[k].second) + " and " + name(along[k + 1].second) +
+                       " lie at the same position (" + numberText(along[k].first) +
+                       " mm along the normal): several stacks in one series (echoes, phases)? nyqvol reads one");
+  double worst = 0.0;
+  std::size_t worstAt = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double off = glm::length(positions[along[k].second] - (st.first + double(k) * st.step));
+    if (off > worst) {
+      worst = off;
+      worstAt = k;
+    }
+  }
+  if (worst > kSliceSpacingTolerance * glm::length(st.step))
+    throw InputError(where + ": slice spacing is not uniform (" + name(along[worstAt].second) + " lies " +
+                     numberText(worst) + " mm from where a uniform spacing of " + numberText(glm::length(st.step)) +
+                     " mm puts slice " + std::to_string(worstAt) + " of " + std::to_string(n) +
+                     "; gaps from " + numberText(along[1].first - along[0].first) + " mm); nyqvol does not "
+                     "resample a series, so it refuses uneven (or missing) slices");
+  for (const auto& a : along) st.order.push_back(a.second);
+  return st;
+}
+
+/// ImagePositionPatient "x\y\z".
+std::optional<glm::dvec3> positionOf(const std::string& text) {
+  const auto v = numbers(text, 3);
   if (!v) return std::nullopt;
   return glm::dvec3((*v)[0], (*v)[1], (*v)[2]);
 }
 
-/// Row and column direction cosines (normalised; refused when degenerate).
-std::optional<std::pair<glm::dvec3, glm::dvec3>> orientation(const Instance& in) {
-  const auto v = numbers(in.text(kOrientation), 6);
+std::optional<glm::dvec3> position(const Instance& in) { return positionOf(in.text(kPosition)); }
+
+/// Row and column direction cosines of ImageOrientationPatient (normalised; refused when degenerate).
+std::optional<std::pair<glm::dvec3, glm::dvec3>> orientationOf(const std::string& text) {
+  const auto v = numbers(text, 6);
   if (!v) return std::nullopt;
   glm::dvec3 r((*v)[0], (*v)[1], (*v)[2]), c((*v)[3], (*v)[4], (*v)[5]);
   const double lr = glm::length(r), lc = glm::length(c);
@@ -491,12 +747,21 @@ std::optional<std::pair<glm::dvec3, glm::dvec3>> orientation(const Instance& in)
   return std::make_pair(r, c);
 }
 
+std::optional<std::pair<glm::dvec3, glm::dvec3>> orientation(const Instance& in) {
+  return orientationOf(in.text(kOrientation));
+}
+
 /// Column and row spacing (x, y), from PixelSpacing "row spacing\column spacing".
+std::optional<glm::dvec2> pixelSpacingOf(const std::string& text) {
+  const auto v = numbers(text, 2);
+  if (v && (*v)[0] > 0.0 && (*v)[1] > 0.0) return glm::dvec2((*v)[1], (*v)[0]);
+  return std::nullopt;
+}
+
+/// PixelSpacing, else ImagerPixelSpacing (projection images).
 std::optional<glm::dvec2> pixelSpacing(const Instance& in) {
-  for (Field f : {kPixelSpacing, kImagerPixelSpacing}) {
-    const auto v = numbers(in.text(f), 2);
-    if (v && (*v)[0] > 0.0 && (*v)[1] > 0.0) return glm::dvec2((*v)[1], (*v)[0]);
-  }
+  for (Field f : {kPixelSpacing, kImagerPixelSpacing})
+    if (const auto v = pixelSpacingOf(in.text(f))) return v;
   return std::nullopt;
 }
 
@@ -510,7 +775,7 @@ Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vect
   const int frames = count(first, kFrames).value_or(1);
   if (files.size() > 1)
     for (const Instance* in : files) {
-      if (count(*in, kFrames).value_or(1) != 1)
+      if (count(*in, kFrames).value_or(1) != 1 || in->isEnhanced())
         throw InputError(where + ": mixes multi-frame file " + quoted(in->file) +
                          " with other files; load the multi-frame file on its own");
       if (count(*in, kColumns) != cols || count(*in, kRows) != rows)
@@ -518,14 +783,16 @@ Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vect
                          "x" + first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
                          in->text(kRows) + ")");
     }
-  if (frames > 1 || (files.size() == 1 && count(first, kFrames).value_or(1) > 1)) {
+  if (frames > 1 || first.isEnhanced()) {
     g.dims = glm::ivec3(*cols, *rows, frames);
     g.slices = files;
     g.multiFrame = true;
+    g.enhanced = first.isEnhanced();
     return g;
   }
 
   const glm::dvec2 spacing = pixelSpacing(first).value_or(glm::dvec2(1.0));
+  if (!pixelSpacing(first)) g.note = kNoPixelSpacing;
   const auto orient = orientation(first);
   if (files.size() == 1) {
     // A lone image: placed by its position and orientation when it has them, else at the origin.
@@ -546,7 +813,7 @@ Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vect
                      first.text(kOrientation) + "'): the slices of a series cannot be ordered without it");
   const auto [r, c] = *orient;
   const glm::dvec3 normal = glm::cross(r, c);
-  std::vector<std::pair<double, const Instance*>> along;
+  std::vector<glm::dvec3> positions;
   for (const Instance* in : files) {
     const auto o = orientation(*in);
     if (!o || glm::length(o->first - r) > kSameOrientationTolerance ||
@@ -562,35 +829,12 @@ Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vect
     if (!p)
       throw InputError(quoted(in->file) + ": no usable ImagePositionPatient (0020,0032) ('" + in->text(kPosition) +
                        "'): the slices of a series cannot be ordered without it");
-    along.emplace_back(glm::dot(*p, normal), in);
+    positions.push_back(*p);
   }
-  std::stable_sort(along.begin(), along.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  const std::size_t n = along.size();
-  const glm::dvec3 p0 = *position(*along.front().second);
-  const glm::dvec3 step = (*position(*along.back().second) - p0) / double(n - 1);
-  const double spacingZ = glm::dot(step, normal);
-  for (std::size_t k = 0; k + 1 < n; ++k)
-    if (!(along[k + 1].first - along[k].first > 1e-3 * std::max(spacingZ, 1e-6)))
-      throw InputError(where + ": " + quoted(along[k].second->file) + " and " + quoted(along[k + 1].second->file) +
-                       " lie at the same position (" + numberText(along[k].first) +
-                       " mm along the normal): several stacks in one series (echoes, phases)? nyqvol reads one");
-  double worst = 0.0;
-  std::size_t worstAt = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double off = glm::length(*position(*along[k].second) - (p0 + double(k) * step));
-    if (off > worst) {
-      worst = off;
-      worstAt = k;
-    }
-  }
-  if (worst > kSliceSpacingTolerance * glm::length(step))
-    throw InputError(where + ": slice spacing is not uniform (" + quoted(along[worstAt].second->file) + " lies " +
-                     numberText(worst) + " mm from where a uniform spacing of " + numberText(glm::length(step)) +
-                     " mm puts slice " + std::to_string(worstAt) + " of " + std::to_string(n) +
-                     "; gaps from " + numberText(along[1].first - along[0].first) + " mm); nyqvol does not "
-                     "resample a series, so it refuses uneven (or missing) slices");
-  g.dims = glm::ivec3(*cols, *rows, int(n));
-  for (const auto& a : along) g.slices.push_back(a.second);
+  const Stack st = orderStack(where, positions, normal, [&](std::size_t i) { return quoted(files[i]->file); });
+  const glm::dvec3 step = st.step, p0 = st.first;
+  g.dims = glm::ivec3(*cols, *rows, int(files.size()));
+  for (std::size_t i : st.order) g.slices.push_back(files[i]);
   g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
   g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
   g.indexToWorld[2] = glm::dvec4(step, 0.0);  // a tilted gantry shears the stack: kept in the map
@@ -691,7 +935,61 @@ bool pixelDataCutShort(const std::string& bytes, std::optional<std::uint32_t> le
   return false;
 }
 
-/// In the child: decodes one file and sends its Geometry and Values records.
+std::string dimsText(glm::ivec3 d) {
+  return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
+}
+
+/// The text of a data element (DS, IS, ...), or std::nullopt.
+std::optional<std::string> elementText(const gdcm::DataSet& ds, const gdcm::Tag& t) {
+  if (!ds.FindDataElement(t)) return std::nullopt;
+  const gdcm::ByteValue* bv = ds.GetDataElement(t).GetByteValue();
+  if (!bv) return std::nullopt;
+  return std::string(bv->GetPointer(), bv->GetLength());
+}
+
+/// A copy of the first item of sequence t in ds, or std::nullopt.
+std::optional<gdcm::DataSet> firstItem(const gdcm::DataSet& ds, const gdcm::Tag& t) {
+  if (!ds.FindDataElement(t)) return std::nullopt;
+  const gdcm::SmartPointer<gdcm::SequenceOfItems> sq = ds.GetDataElement(t).GetValueAsSQ();
+  if (!sq || sq->GetNumberOfItems() == 0) return std::nullopt;
+  return sq->GetItem(1).GetNestedDataSet();
+}
+
+/// In the child: a multi-frame file's per-frame functional groups (PerFrameFunctionalGroupsSequence
+/// 5200,9230), when it has them, as a Frames record: the number of items, then for each frame its
+/// ImagePositionPatient (PlanePositionSequence 0020,9113), ImageOrientationPatient
+/// (PlaneOrientationSequence 0020,9116), PixelSpacing, SliceThickness and SpacingBetweenSlices
+/// (PixelMeasuresSequence 0028,9110), each from the frame's item or else the shared one
+/// (SharedFunctionalGroupsSequence 5200,9229).
+void sendFrameGroups(const Channel& channel, const gdcm::DataSet& ds) {
+  const gdcm::Tag perFrame(0x5200, 0x9230), shared(0x5200, 0x9229);
+  const gdcm::Tag planePosition(0x0020, 0x9113), planeOrientation(0x0020, 0x9116), pixelMeasures(0x0028, 0x9110);
+  if (!ds.FindDataElement(perFrame)) return;
+  const gdcm::SmartPointer<gdcm::SequenceOfItems> frames = ds.GetDataElement(perFrame).GetValueAsSQ();
+  const std::optional<gdcm::DataSet> sharedItem = firstItem(ds, shared);
+  auto fromGroups = [&](const gdcm::DataSet& frame, const gdcm::Tag& macro, const gdcm::Tag& t) {
+    std::optional<std::string> v;
+    if (const auto item = firstItem(frame, macro)) v = elementText(*item, t);
+    if (!v && sharedItem)
+      if (const auto item = firstItem(*sharedItem, macro)) v = elementText(*item, t);
+    return v;
+  };
+  const std::size_t n = frames ? frames->GetNumberOfItems() : 0;
+  Packer p;
+  p.u64(n);
+  for (std::size_t k = 1; k <= n; ++k) {
+    const gdcm::DataSet& f = frames->GetItem(k).GetNestedDataSet();
+    p.optStr(fromGroups(f, planePosition, gdcm::Tag(0x0020, 0x0032)));
+    p.optStr(fromGroups(f, planeOrientation, gdcm::Tag(0x0020, 0x0037)));
+    p.optStr(fromGroups(f, pixelMeasures, gdcm::Tag(0x0028, 0x0030)));
+    p.optStr(fromGroups(f, pixelMeasures, gdcm::Tag(0x0018, 0x0050)));
+    p.optStr(fromGroups(f, pixelMeasures, gdcm::Tag(0x0018, 0x0088)));
+  }
+  channel.send(Record::Frames, p.out);
+}
+
+/// In the child: decodes one file and sends its Frames (when it has per-frame functional groups),
+/// Geometry and Values records.
 void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected) {
   const fs::path& file = in.file;
   channel.send(Record::File, file.string());
@@ -737,9 +1035,12 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
   // short: GDCM would hand back zeros or whatever follows.
   const gdcm::DataElement& pixels = image.GetDataElement();
   const gdcm::ByteValue* bv = pixels.GetByteValue();
+  // Checked before anything of the image's size is allocated (a header of 65535x65535 pixels
+  // over a few bytes of pixel data is a broken file, not one too large for memory).
   if (bv && !image.GetTransferSyntax().IsEncapsulated() && bv->GetLength() < voxels * bytesPer)
-    throw InputError(quoted(file) + ": truncated: pixel data holds " + std::to_string(bv->GetLength()) +
-                     " bytes, expected " + std::to_string(voxels * bytesPer));
+    throw InputError(quoted(file) + ": pixel data holds " + std::to_string(bv->GetLength()) + " bytes, but " +
+                     dimsText(dims) + " of " + std::to_string(pf.GetBitsAllocated()) + "-bit needs " +
+                     std::to_string(voxels * bytesPer));
   const bool deflated = image.GetTransferSyntax() == gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian;
   if (!deflated && pixelDataCutShort(bytes, bv ? std::optional<std::uint32_t>(bv->GetLength()) : std::nullopt))
     throw InputError(quoted(file) + ": truncated: the file ends inside its pixel data");
@@ -763,6 +1064,7 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
     case gdcm::PixelFormat::FLOAT32: widen<float>(buffer.data(), voxels, pf, slope, intercept, values); break;
     default: widen<double>(buffer.data(), voxels, pf, slope, intercept, values); break;
   }
+  sendFrameGroups(channel, reader.GetFile().GetDataSet());
   Packer geo;
   for (int a = 0; a < 3; ++a) geo.f64(image.GetOrigin(a));
   for (int a = 0; a < 6; ++a) geo.f64(image.GetDirectionCosines(a));
@@ -789,10 +1091,6 @@ glm::dmat4 gdcmGeometry(const std::vector<double>& g) {
   m[2] = glm::dvec4(glm::cross(r, c) * s.z, 0.0);
   m[3] = glm::dvec4(g[0], g[1], g[2], 1.0);
   return m;
-}
-
-std::string dimsText(glm::ivec3 d) {
-  return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
 }
 
 /// The volume from values in file order (column fastest, then row, then sorted slice).
@@ -886,6 +1184,98 @@ std::string seriesList(const std::map<std::string, std::vector<const Instance*>>
   return out;
 }
 
+/// What a Frames record says about each frame of a multi-frame file (see sendFrameGroups()).
+struct FrameGroups {
+  bool present = false;
+  struct Frame {
+    std::optional<std::string> position, orientation, pixelSpacing, thickness, between;
+  };
+  std::vector<Frame> frames;
+};
+
+FrameGroups unpackFrameGroups(std::string_view payload) {
+  Unpacker u{payload};
+  FrameGroups fg;
+  fg.present = true;
+  const std::uint64_t n = u.u64();
+  if (n > payload.size()) throw std::logic_error("DICOM reader: bad frame count from the GDCM process");
+  for (std::uint64_t k = 0; k < n; ++k) {
+    FrameGroups::Frame f;
+    f.position = u.optStr();
+    f.orientation = u.optStr();
+    f.pixelSpacing = u.optStr();
+    f.thickness = u.optStr();
+    f.between = u.optStr();
+    fg.frames.push_back(std::move(f));
+  }
+  return fg;
+}
+
+/// Index-to-world of a multi-frame file from its per-frame functional groups, and the order of
+/// its frames along the normal (order[k] is the file's frame that becomes slice k): frames are
+/// placed as the slices of a series are (one orientation, uniform spacing, positive step along
+/// the normal, whichever way the file lists them). A frame without a usable position or
+/// orientation is refused: such a file cannot be placed.
+glm::dmat4 frameGroupsGeometry(const fs::path& file, const FrameGroups& fg, glm::ivec3 dims,
+                               std::vector<std::size_t>& order, std::string& note) {
+  const std::string where = quoted(file);
+  const std::size_t n = fg.frames.size();
+  if (n != std::size_t(dims.z))
+    throw InputError(where + ": its PerFrameFunctionalGroupsSequence (5200,9230) has " + std::to_string(n) +
+                     " items for " + std::to_string(dims.z) + " frames: its frames cannot be placed");
+  auto frameName = [](std::size_t k) { return "frame " + std::to_string(k + 1); };
+  std::vector<glm::dvec3> positions;
+  std::optional<std::pair<glm::dvec3, glm::dvec3>> orient;
+  for (std::size_t k = 0; k < n; ++k) {
+    const FrameGroups::Frame& f = fg.frames[k];
+    const auto p = positionOf(f.position ? trim(*f.position) : std::string());
+    if (!p)
+      throw InputError(where + ": " + frameName(k) + " has no usable ImagePositionPatient (0020,0032) in a "
+                       "PlanePositionSequence (0020,9113) ('" + trim(f.position.value_or("")) +
+                       "'): its frames cannot be placed");
+    const auto o = orientationOf(f.orientation ? trim(*f.orientation) : std::string());
+    if (!o)
+      throw InputError(where + ": " + frameName(k) + " has no usable ImageOrientationPatient (0020,0037) in a "
+                       "PlaneOrientationSequence (0020,9116) ('" + trim(f.orientation.value_or("")) +
+                       "'): its frames cannot be placed");
+    if (!orient) orient = o;
+    else if (glm::length(o->first - orient->first) > kSameOrientationTolerance ||
+             glm::length(o->second - orient->second) > kSameOrientationTolerance)
+      throw InputError(where + ": frames have different orientations (frame 1 and " + frameName(k) +
+                       "): not one stack");
+    positions.push_back(*p);
+  }
+  const FrameGroups::Frame& first = fg.frames.front();
+  const auto spacing = pixelSpacingOf(first.pixelSpacing ? trim(*first.pixelSpacing) : std::string());
+  if (!spacing) note = kNoPixelSpacing;
+  const glm::dvec2 sp = spacing.value_or(glm::dvec2(1.0));
+  const auto [r, c] = *orient;
+  const glm::dvec3 normal = glm::cross(r, c);
+  glm::dvec3 origin = positions.front(), step;
+  order.clear();
+  if (n >= 2) {
+    const Stack st = orderStack(where, positions, normal, frameName);
+    origin = st.first;
+    step = st.step;
+    order = st.order;
+  } else {
+    double thickness = 1.0;
+    for (const auto& v : {first.between, first.thickness})
+      if (const auto t = numbers(trim(v.value_or("")), 1); t && (*t)[0] > 0.0) {
+        thickness = (*t)[0];
+        break;
+      }
+    step = normal * thickness;
+    order = {0};
+  }
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(r * sp.x, 0.0);
+  m[1] = glm::dvec4(c * sp.y, 0.0);
+  m[2] = glm::dvec4(step, 0.0);
+  m[3] = glm::dvec4(origin, 1.0);
+  return m;
+}
+
 }  // namespace
 
 bool isDicomInput(const fs::path& path) {
@@ -894,22 +1284,24 @@ bool isDicomInput(const fs::path& path) {
   if (isDicomdirName(path) || hasDicomExtension(path)) return true;
   const std::string ext = lower(path.extension().string());
   if (ext == ".vdb" || ext == ".nrrd" || ext == ".nhdr" || ext == ".raw") return false;
-  return fs::is_regular_file(path, ec) && hasDicmPreamble(path);
+  return fs::is_regular_file(path, ec) && (hasDicmPreamble(path) || looksLikeDicomWithoutPreamble(path));
 }
 
-std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path) {
-  const std::vector<Instance> instances = gatherInstances(path);
+std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path, bool skipBadFiles) {
+  const Gathered gathered = gatherInstances(path, skipBadFiles);
   std::vector<DicomSeriesInfo> out;
-  for (const auto& [uid, files] : groupSeries(instances)) out.push_back(describe(path, uid, files));
+  for (const auto& [uid, files] : groupSeries(gathered.instances)) out.push_back(describe(path, uid, files));
   std::sort(out.begin(), out.end(), [](const DicomSeriesInfo& a, const DicomSeriesInfo& b) {
     return std::tie(a.modality, a.description, a.uid) < std::tie(b.modality, b.description, b.uid);
   });
   return out;
 }
 
+std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path) { return listDicomSeries(path, false); }
+
 Volume loadDicom(const fs::path& path, const LoadOptions& options) {
-  const std::vector<Instance> instances = gatherInstances(path);
-  const auto series = groupSeries(instances);
+  const Gathered gathered = gatherInstances(path, options.skipBadDicomFiles);
+  const auto series = groupSeries(gathered.instances);
   const std::vector<const Instance*>* chosen = nullptr;
   std::string uid;
   if (!options.seriesUid.empty()) {
@@ -929,13 +1321,20 @@ Volume loadDicom(const fs::path& path, const LoadOptions& options) {
   const std::size_t sliceVoxels = std::size_t(g.dims.x) * std::size_t(g.dims.y);
   const std::size_t total = sliceVoxels * std::size_t(g.dims.z);
   const glm::ivec3 perFile = g.multiFrame ? g.dims : glm::ivec3(g.dims.x, g.dims.y, 1);
+  // Reserved when the first file's header and pixel data length have been checked (in the child):
+  // a header that claims far more pixels than its file holds is named as such.
   std::vector<float> values;
-  try {
-    values.reserve(total);
-  } catch (const std::exception&) {
-    throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) + " voxels does not fit in memory");
-  }
+  auto reserve = [&] {
+    if (values.capacity() >= total) return;
+    try {
+      values.reserve(total);
+    } catch (const std::exception&) {
+      throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) +
+                       " voxels does not fit in memory");
+    }
+  };
   std::vector<double> geometry;
+  FrameGroups frameGroups;
   const Instance* current = nullptr;
   std::size_t next = 0;
   runIsolated(
@@ -944,7 +1343,12 @@ Volume loadDicom(const fs::path& path, const LoadOptions& options) {
         for (const Instance* in : g.slices) decodeFile(channel, *in, perFile);
       },
       [&](Record type, std::string_view payload) {
+        if (type == Record::Frames) {
+          frameGroups = unpackFrameGroups(payload);
+          return;
+        }
         if (type == Record::Geometry) {
+          reserve();
           Unpacker u{payload};
           geometry.clear();
           for (int i = 0; i < 12; ++i) geometry.push_back(u.f64());
@@ -970,10 +1374,42 @@ Volume loadDicom(const fs::path& path, const LoadOptions& options) {
   if (values.size() != total)
     throw InputError(quoted(path) + ": series " + uid + ": decoded " + std::to_string(values.size()) + " of " +
                      std::to_string(total) + " voxels");
-  const glm::dmat4 m = g.multiFrame ? gdcmGeometry(geometry) : g.indexToWorld;
+  glm::dmat4 m = g.indexToWorld;
+  std::string note = g.note;
+  if (g.multiFrame) {
+    const Instance& file = *g.slices.front();
+    if (frameGroups.present) {
+      std::vector<std::size_t> order;
+      m = frameGroupsGeometry(file.file, frameGroups, g.dims, order, note);
+      bool inOrder = true;
+      for (std::size_t k = 0; k < order.size(); ++k) inOrder = inOrder && order[k] == k;
+      if (!inOrder) {
+        std::vector<float> sorted(values.size());
+        for (std::size_t k = 0; k < order.size(); ++k)
+          std::copy_n(values.begin() + std::ptrdiff_t(order[k] * sliceVoxels), sliceVoxels,
+                      sorted.begin() + std::ptrdiff_t(k * sliceVoxels));
+        values.swap(sorted);
+      }
+    } else if (g.enhanced) {
+      throw InputError(quoted(file.file) + ": an enhanced multi-frame image (SOP class " +
+                       (file.text(kSopClassUid).empty() ? file.text(kSopClass) : file.text(kSopClassUid)) +
+                       ") without a PerFrameFunctionalGroupsSequence (5200,9230): its frames cannot be placed");
+    } else {
+      m = gdcmGeometry(geometry);
+    }
+  }
   fs::path named = path;
   if (named.filename().empty()) named = named.parent_path();
-  return buildVolume(path, named.stem().string(), g.dims, std::move(values), m);
+  Volume volume = buildVolume(path, named.stem().string(), g.dims, std::move(values), m);
+  // Every file the load read, so that no output replaces one: the folder's or DICOMDIR's files
+  // (the slices among them); a single file is the volume's source.
+  std::vector<fs::path> read;
+  for (const fs::path& f : gathered.read)
+    if (f != path) read.push_back(f);
+  if (!read.empty()) volume = readers::withOtherInputFiles(volume, std::move(read));
+  if (!gathered.skipped.empty()) note += (note.empty() ? "" : "; ") + gathered.skipped;
+  if (!note.empty()) volume = readers::withLoadNote(volume, note);
+  return volume;
 }
 
 }  // namespace nyqvol

@@ -30,12 +30,19 @@ struct DicomSeriesInfo {
 };
 
 /// True for what loadVolume() reads as DICOM: a folder, a file named DICOMDIR, a .dcm/.dicom/.ima
-/// file, or a file of another (unknown) extension whose bytes 128..131 are the "DICM" preamble.
+/// file, or a file of another (unknown) extension whose bytes 128..131 are the "DICM" preamble or
+/// that starts like a DICOM data set without the preamble (old archives: its first two elements
+/// are little-endian group 0002 or 0008 elements of sane lengths, explicit or implicit VR).
 bool isDicomInput(const std::filesystem::path& path);
 
 /// The image series under a folder (searched recursively), listed by a DICOMDIR, or in one file;
-/// sorted by modality, description and UID. Files that are not DICOM images are skipped.
-/// @throw InputError naming the path when it cannot be read or holds no DICOM image.
+/// sorted by modality, description and UID. Readable DICOM files that are not images (reports,
+/// presentation states) are left out. A candidate file (preamble, DICOM extension, DICOM start,
+/// DICOMDIR entry) that GDCM cannot read, or an empty one, is refused by name unless
+/// skipBadFiles (LoadOptions::skipBadDicomFiles), which leaves it out.
+/// @throw InputError naming the path when it cannot be read or holds no DICOM image, or naming
+///        the unreadable file ("'<f>': not a readable DICOM file (...)").
+std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path, bool skipBadFiles);
 std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path);
 
 }  // namespace nyqvol

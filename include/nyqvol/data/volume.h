@@ -84,6 +84,10 @@ struct LoadOptions {
   /// DICOM: SeriesInstanceUID of the series to load from a folder or DICOMDIR holding several
   /// (listDicomSeries() in nyqvol/data/dicom.h lists them); empty = the only series.
   std::string seriesUid;
+  /// DICOM: leave out the files of a folder or DICOMDIR that look like DICOM (preamble, extension,
+  /// a DICOMDIR entry) but cannot be read (empty, corrupt, GDCM stops on them), and name them in
+  /// loadNote(); by default the first such file is an InputError naming it.
+  bool skipBadDicomFiles = false;
   /// Raw and NRRD: map the voxels instead of reading them (see MapMode). A file can be mapped
   /// when its voxels are uncompressed (raw files; NRRD's raw encoding), uint8, int8, uint16,
   /// int16 or float32, in this machine's byte order, on axes that are not mirrored. A mapped
