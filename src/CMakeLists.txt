@@ -7,7 +7,9 @@ add_library(nyqvol
   core/mapped_file.cpp
   core/memory.cpp
   core/numeric.cpp
+  data/affine_volume.cpp
   data/dicom_io.cpp
+  data/inflate_stream.cpp
   data/mapped_volume.cpp
   data/max_filter.cpp
   data/nifti_io.cpp

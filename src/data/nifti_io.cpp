@@ -16,6 +16,7 @@ extern "C" {
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <utility>
 #include <string>
 
 namespace nyqvol::readers {
@@ -169,20 +170,26 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
                        std::to_string(frames) + " x " + dimsText(dims) + " " + std::string(toString(*type)));
   }
 
+  // The memory the load takes (the stored bytes, the floats, the tree) is checked before anything
+  // is allocated: a gzip bomb's header may claim what this process cannot have.
+  shouldMap(path, options, dims, *type, false);
+
   // The voxels are read here rather than by nifti_image_load(), which silently replaces NaN and
-  // infinite floats by 0: such files are refused by name, as every reader does.
-  std::string bytes(frameBytes, '\0');
-  {
-    znzFile in = znzopen(dataPath.c_str(), "rb", gz ? 1 : 0);
-    if (znz_isnull(in)) throw InputError(quoted(dataPath) + ": cannot open the voxel data");
-    const std::uint64_t at = std::uint64_t(h.iname_offset) + std::uint64_t(frame) * frameBytes;
-    // fseek answers 0, gzseek the new offset; both -1 on failure.
-    const bool placed = znzseek(in, znz_off_t(at), SEEK_SET) != -1;
-    const std::size_t got = placed ? znzread(bytes.data(), 1, bytes.size(), in) : 0;
-    znzclose(in);
-    if (!placed || got != bytes.size())
-      throw InputError(quoted(dataPath) + ": truncated: the voxels of frame " + std::to_string(frame) + " end early" +
-                       (gz ? " (gzip stream cut short or corrupt)" : ""));
+  // infinite floats by 0: such files are refused by name, as every reader does. A .gz is inflated
+  // with zlib's inflate() to its very end (inflateStream()), so that a stream cut short or without
+  // its trailer is refused rather than read as far as it goes (gzread tolerates both).
+  const std::uint64_t at = std::uint64_t(h.iname_offset > 0 ? h.iname_offset : 0) + std::uint64_t(frame) * frameBytes;
+  std::string bytes;
+  if (gz) {
+    bytes.assign(frameBytes, '\0');
+    const std::uint64_t total = inflateStream(dataPath, file, 0, file.size(), StreamFormat::Gzip, at, bytes.data(),
+                                              bytes.size());
+    if (total < at + frameBytes)
+      throw InputError(quoted(dataPath) + ": truncated: the gzip stream inflates to " + std::to_string(total) +
+                       " bytes, but the voxels of frame " + std::to_string(frame) + " end at byte " +
+                       std::to_string(at + frameBytes));
+  } else {
+    bytes = file.read(at, frameBytes);
   }
   std::vector<float> values = decodeVoxels(path, bytes.data(), dims, *type, h.byteorder == kMsbFirst);
   bytes = std::string();
@@ -212,20 +219,19 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   requireFinite(values, dims, path);
 
   // NIfTI's own order of preference: the sform where its code is set, else the qform (which
-  // libnifti builds from pixdim alone when qform_code is 0).
+  // libnifti builds from pixdim alone when qform_code is 0). The whole map is kept: axis swaps
+  // (sagittal files) and mirrors reorder the voxels, an oblique map becomes the volume's affine
+  // map (placedVolume()), so each voxel sits where the file's affine puts it.
   const bool sform = h.sform_code > 0;
-  const glm::dmat4 m = toGlm(sform ? h.sto_xyz : h.qto_xyz);
-  AxisPlacement placement =
-      axisPlacement(path, m, dims, sform ? "the sform (srow_x/y/z)" : h.qform_code > 0 ? "the qform" : "pixdim");
-  for (int a = 0; a < 3; ++a)
-    if (placement.mirrored[a]) mirrorAxis(values, dims, a);
-  if (options.spacing) {
-    placement.spacing = *options.spacing;
-    for (int a = 0; a < 3; ++a)
-      if (placement.mirrored[a]) placement.origin[a] = m[3][a] - double(dims[a] - 1) * placement.spacing[a];
-  }
-  if (options.origin) placement.origin = *options.origin;
-  Volume volume = denseFromFile(path, dims, std::move(values), placement.spacing, placement.origin);
+  glm::dmat4 m = toGlm(sform ? h.sto_xyz : h.qto_xyz);
+  if (options.spacing)  // the file's axes keep their directions, with the lengths given
+    for (int a = 0; a < 3; ++a) {
+      const double len = glm::length(glm::dvec3(m[a]));
+      if (len > 0.0 && std::isfinite(len)) m[a] = glm::dvec4(glm::dvec3(m[a]) * ((*options.spacing)[a] / len), 0.0);
+    }
+  Volume volume = placedVolume(path, dims, std::move(values), m,
+                               sform ? "the sform (srow_x/y/z)" : h.qform_code > 0 ? "the qform" : "pixdim",
+                               options.origin);
   if (pair) volume = withDataFile(volume, fs::absolute(dataPath));  // no output may replace it
   return note.empty() ? volume : withLoadNote(volume, note);
 }

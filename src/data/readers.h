@@ -9,8 +9,13 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
+
+namespace nyqvol {
+class InputFile;  // nyqvol/core/io.h
+}
 
 namespace nyqvol::readers {
 
@@ -61,6 +66,31 @@ struct AxisPlacement {
 AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4& m, glm::ivec3 dims,
                             const std::string& what);
 
+/// A volume of the file's voxels (x fastest) placed by a whole affine index-to-world map m
+/// (columns m[0..2]: the file's axes; m[3]: the position of its voxel 0): axis swaps and mirrors
+/// (directions along the world axes to within 1e-9 of their length) reorder the voxels onto the
+/// world axes with positive spacing; any other map (oblique, sheared) is kept as the volume's
+/// affine map (Volume::indexToWorld()). originOverride (LoadOptions::origin) replaces the world
+/// position of the volume's voxel (0,0,0). Values are checked to be finite (the file's voxel named).
+/// @throw InputError naming the file and what (the map's name) for a degenerate map.
+Volume placedVolume(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values,
+                    const glm::dmat4& m, const std::string& what,
+                    const std::optional<glm::dvec3>& originOverride = std::nullopt);
+
+/// How inflateStream() reads its bytes: a gzip stream (one or more members), or a zlib or gzip
+/// one (the header tells).
+enum class StreamFormat { Gzip, ZlibOrGzip };
+/// Inflates the stream of file's bytes [begin, end) with zlib's inflate() (not gzread(), which
+/// takes a stream cut short for a whole one), writing the inflated bytes [skip, skip + outSize)
+/// to out and discarding the rest. The stream must end properly: every member reaches its end,
+/// where zlib checks its trailer (gzip: CRC-32 and ISIZE; zlib: Adler-32); nothing but further
+/// gzip members may follow it. Errors name shown. @return the bytes the stream inflates to.
+/// @throw InputError "'<shown>': truncated gzip stream (no trailer)...", "corrupt gzip stream
+/// (...)", "... bytes after the end of the gzip stream (trailing junk)".
+std::uint64_t inflateStream(const std::filesystem::path& shown, const InputFile& file, std::uint64_t begin,
+                            std::uint64_t end, StreamFormat format, std::uint64_t skip, char* out,
+                            std::size_t outSize);
+
 /// "(i,j,k)" of the n-th voxel (x fastest), for messages.
 std::string voxelText(std::size_t n, glm::ivec3 dims);
 
@@ -95,6 +125,12 @@ Volume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
 /// True for the names loadNifti() reads (any case): .nii, .nii.gz, .hdr, .hdr.gz, and .img or
 /// .img.gz when the .hdr of the same stem lies beside it (a raw file may be called .img too).
 bool isNiftiName(const std::filesystem::path& path);
+
+/// MetaImage (.mhd header with its data file, .mha with the data after the header) by nyqvol's
+/// own reader (metaimage_io.cpp): 3D scalar MET_* types, raw or zlib-compressed data.
+Volume loadMetaImage(const std::filesystem::path& path, const LoadOptions& options);
+/// True for .mhd and .mha names (any case).
+bool isMetaImageName(const std::filesystem::path& path);
 
 /// TIFF stacks through OpenImageIO (tiff_stack_io.cpp): a multi-page .tif/.tiff, or a folder of
 /// slice_<N>.tif files numbered without gaps.

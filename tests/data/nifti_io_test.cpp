@@ -7,6 +7,8 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/transfer_function.h>
 
+#include "support/sanitizers.h"
+
 #include <catch2/catch.hpp>
 
 #include <unistd.h>
@@ -298,9 +300,16 @@ TEST_CASE("bad NIfTI files are refused naming the file and the problem", "[nifti
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "garbage.nii"), InputError);
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "garbage.nii"), Contains("garbage.nii") && Contains("NIfTI"));
 
-  // 45 degrees about z: cannot be held by a diagonal transform, refused rather than dropped.
-  writeNifti(dir / "rotated.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, qform({0, 0, 0}, 1.0, 0.38268343));
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "rotated.nii"), Contains("rotated.nii") && Contains("not axis aligned"));
+  // A degenerate sform (an axis of length 0) cannot place the voxels.
+  writeNifti(dir / "flat.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, [](nifti_image& nim) {
+    nim.sform_code = NIFTI_XFORM_SCANNER_ANAT;
+    nifti_dmat44 m{};
+    m.m[0][0] = 1.0;
+    m.m[1][1] = 1.0;
+    m.m[3][3] = 1.0;
+    nim.sto_xyz = m;
+  });
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "flat.nii"), Contains("flat.nii") && Contains("zero or non-finite direction"));
 
   writeNifti(dir / "cut.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1});
   fs::resize_file(dir / "cut.nii", fs::file_size(dir / "cut.nii") - 7);
@@ -337,4 +346,158 @@ TEST_CASE("nyqvol info takes --frame for a 4D NIfTI and says which frame it load
   const CliRun json = runCli("info " + file + " --frame 1 --json", dir);
   CHECK_THAT(json.out, Contains("\"load_note\": \"NIfTI frame 1 of 2"));
   requireRefused(runCli("info " + file + " --frame 2", dir), "frame 2");
+}
+
+namespace {
+
+/// Checks that every file voxel (i,j,k) lies where the affine m puts it and holds field(i,j,k):
+/// the volume's worldToIndex() of m * (i,j,k) is a voxel of its domain whose value is the file's.
+void requireVoxelsWhereTheAffinePutsThem(const Volume& v, const glm::dmat4& m, const std::vector<float>& field,
+                                         glm::ivec3 d) {
+  const std::vector<float> values = domainValues(v);
+  const glm::ivec3 vd = v.dims();
+  REQUIRE(values.size() == field.size());
+  for (int k = 0; k < d.z; ++k)
+    for (int j = 0; j < d.y; ++j)
+      for (int i = 0; i < d.x; ++i) {
+        const glm::dvec4 world = m * glm::dvec4(i, j, k, 1.0);
+        const glm::dvec3 index = glm::dvec3(v.worldToIndex() * world) - glm::dvec3(v.indexMin());
+        const glm::ivec3 at(glm::round(index));
+        INFO("file voxel (" << i << "," << j << "," << k << ") at index " << index.x << "," << index.y << "," << index.z);
+        REQUIRE(glm::length(index - glm::dvec3(at)) < 1e-9);
+        REQUIRE((at.x >= 0 && at.y >= 0 && at.z >= 0 && at.x < vd.x && at.y < vd.y && at.z < vd.z));
+        CHECK(values[std::size_t((at.z * vd.y + at.y) * vd.x + at.x)] == field[std::size_t((k * d.y + j) * d.x + i)]);
+      }
+}
+
+glm::dmat4 qformOf(const fs::path& path) {
+  nifti_image* nim = nifti_image_read(path.c_str(), 0);
+  REQUIRE(nim);
+  const glm::dmat4 m = [&] {
+    glm::dmat4 g(1.0);
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) g[c][r] = (nim->sform_code > 0 ? nim->sto_xyz : nim->qto_xyz).m[r][c];
+    return g;
+  }();
+  nifti_image_free(nim);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("slightly oblique, rotated and sagittal (axes swapped) NIfTI files load with each voxel where the affine puts it",
+          "[nifti]") {
+  const fs::path dir = freshFolder("nifti_io", "oblique");
+  const glm::ivec3 d(5, 4, 3);
+  const std::vector<float> field = asymmetricField(d);
+
+  // 0.01 degrees about z (quatern_d = sin(angle / 2)): kept as the volume's affine map.
+  const double tilt = std::sin(0.01 * M_PI / 180.0 / 2.0);
+  writeNifti(dir / "tilted.nii", d, 1, DT_FLOAT32, floatBytes(field), {0.5, 1.0, 2.0}, qform({3.0, -2.0, 1.0}, 1.0, tilt));
+  const Volume tilted = nyqvol::loadVolume(dir / "tilted.nii");
+  const glm::dmat4 tiltedMap = qformOf(dir / "tilted.nii");
+  CHECK(tiltedMap[0][1] != 0.0);  // really oblique
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) CHECK(tilted.indexToWorld()[c][r] == Approx(tiltedMap[c][r]).margin(1e-12));
+  requireVoxelsWhereTheAffinePutsThem(tilted, tiltedMap, field, d);
+
+  // 45 degrees about z, with the slice axis mirrored (qfac -1).
+  writeNifti(dir / "rotated.nii.gz", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, qform({0, 0, 0}, -1.0, 0.38268343));
+  requireVoxelsWhereTheAffinePutsThem(nyqvol::loadVolume(dir / "rotated.nii.gz"), qformOf(dir / "rotated.nii.gz"), field,
+                                      d);
+
+  // Sagittal: file axis 0 runs along world y, axis 1 along -z, axis 2 along x (an sform).
+  writeNifti(dir / "sagittal.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, [](nifti_image& nim) {
+    nim.sform_code = NIFTI_XFORM_SCANNER_ANAT;
+    nifti_dmat44 m{};
+    m.m[1][0] = 0.5;
+    m.m[2][1] = -2.0;
+    m.m[0][2] = 1.5;
+    m.m[0][3] = 10.0;
+    m.m[1][3] = -4.0;
+    m.m[2][3] = 7.0;
+    m.m[3][3] = 1.0;
+    nim.sto_xyz = m;
+  });
+  const Volume sagittal = nyqvol::loadVolume(dir / "sagittal.nii");
+  // Reordered onto the world axes: a diagonal transform with positive spacing.
+  CHECK(sagittal.dims() == glm::ivec3(d.z, d.x, d.y));
+  CHECK(sagittal.spacing() == glm::dvec3(1.5, 0.5, 2.0));
+  CHECK(sagittal.indexToWorld()[0][1] == 0.0);
+  requireVoxelsWhereTheAffinePutsThem(sagittal, qformOf(dir / "sagittal.nii"), field, d);
+}
+
+TEST_CASE("a .nii.gz cut short, without its gzip trailer or with a wrong checksum is refused", "[nifti]") {
+  const fs::path dir = freshFolder("nifti_io", "gzip");
+  // Large enough that libnifti's header read stops long before the trailer.
+  const glm::ivec3 d(40, 30, 20);
+  const std::vector<float> field = asymmetricField(d);
+  writeNifti(dir / "whole.nii.gz", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1});
+  const std::string whole = slurp(dir / "whole.nii.gz");
+  CHECK(domainValues(nyqvol::loadVolume(dir / "whole.nii.gz")) == field);
+
+  // The 8-byte trailer (CRC-32, ISIZE) gone: every voxel is still there, which gzread accepts.
+  writeText(dir / "untrailed.nii.gz", whole.substr(0, whole.size() - 8));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "untrailed.nii.gz"),
+                      Contains("untrailed.nii.gz") && Contains("truncated gzip stream (no trailer)"));
+  // Half the trailer.
+  writeText(dir / "half.nii.gz", whole.substr(0, whole.size() - 4));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nii.gz"), Contains("half.nii.gz") && Contains("truncated gzip stream"));
+  // A CRC-32 that does not match the inflated bytes.
+  std::string badCrc = whole;
+  badCrc[badCrc.size() - 8] = char(badCrc[badCrc.size() - 8] ^ 0x55);
+  writeText(dir / "crc.nii.gz", badCrc);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "crc.nii.gz"), Contains("crc.nii.gz") && Contains("corrupt gzip stream"));
+  // Junk after the stream.
+  writeText(dir / "junk.nii.gz", whole + "junk");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "junk.nii.gz"), Contains("junk.nii.gz") && Contains("trailing junk"));
+  // Two gzip members (what gzip writes for concatenated files) are one stream, as gzread reads them.
+  {
+    const std::string plain = [&] {
+      writeNifti(dir / "plain.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1});
+      return slurp(dir / "plain.nii");
+    }();
+    for (int part = 0; part < 2; ++part) {
+      const fs::path piece = dir / ("piece" + std::to_string(part) + ".gz");
+      znzFile out = znzopen(piece.c_str(), "wb", 1);
+      REQUIRE(!znz_isnull(out));
+      const std::string bytes = part == 0 ? plain.substr(0, 400) : plain.substr(400);
+      REQUIRE(znzwrite(bytes.data(), 1, bytes.size(), out) == bytes.size());
+      znzclose(out);
+    }
+    writeText(dir / "members.nii.gz", slurp(dir / "piece0.gz") + slurp(dir / "piece1.gz"));
+    CHECK(domainValues(nyqvol::loadVolume(dir / "members.nii.gz")) == field);
+  }
+}
+
+TEST_CASE("a gzip bomb .nii.gz whose header claims more memory than the process may have is refused before inflating, exit 2",
+          "[nifti][cli]") {
+#if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
+  WARN("skipped under AddressSanitizer: no sanitized program starts under ulimit -v");
+  return;
+#endif
+  const fs::path dir = freshFolder("nifti_io", "bomb");
+  // A header of 2048x2048x1024 uint8 (4 GiB, more than the 2.9 GiB of address space the shell
+  // allows), gzipped with 4.2 MB of incompressible bytes behind it so that the compression-ratio
+  // check passes: it used to fail allocating with std::bad_alloc (internal error, exit 1).
+  writeNifti(dir / "small.nii", {2, 2, 2}, 1, DT_UINT8, std::string(8, '\1'), {1, 1, 1});
+  std::string header = slurp(dir / "small.nii").substr(0, 352);
+  nifti_1_header h;
+  std::memcpy(&h, header.data(), sizeof h);
+  h.dim[1] = 2048;
+  h.dim[2] = 2048;
+  h.dim[3] = 1024;
+  std::memcpy(header.data(), &h, sizeof h);
+  std::string payload(4200000, '\0');
+  std::uint32_t x = 12345;
+  for (char& c : payload) c = char((x = x * 1664525u + 1013904223u) >> 24);
+  const fs::path bomb = dir / "bomb.nii.gz";
+  znzFile out = znzopen(bomb.c_str(), "wb", 1);
+  REQUIRE(!znz_isnull(out));
+  REQUIRE(znzwrite(header.data(), 1, header.size(), out) == header.size());
+  REQUIRE(znzwrite(payload.data(), 1, payload.size(), out) == payload.size());
+  znzclose(out);
+  const CliRun r = runCli("info '" + bomb.string() + "'", dir, "ulimit -v 3000000; ");
+  requireRefused(r, "bomb.nii.gz");
+  CHECK_THAT(r.err, Contains("more than the") && Contains("of memory available"));
 }

@@ -1,0 +1,115 @@
+// Volumes placed by a file's whole affine index-to-world map (NIfTI's sform or qform, MetaImage's
+// TransformMatrix): axis swaps and mirrors are applied by reordering the voxels, anything oblique
+// is kept as the grid's affine map, as DICOM's oblique series are.
+#include "data/readers.h"
+
+#include <nyqvol/core/io.h>
+#include <nyqvol/data/vdb_grid.h>
+
+#include <openvdb/tools/Dense.h>
+
+#include <cmath>
+#include <string>
+
+namespace nyqvol::readers {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Off-axis direction components at most this fraction of the direction's length count as zero
+/// (rounding of printed or float32-stored values); anything more is kept in the affine map, so no
+/// voxel moves from where the file puts it by more than this fraction of the volume's extent.
+constexpr double kAlignedTolerance = 1e-9;
+
+std::string vectorText(const glm::dvec3& v) {
+  return "(" + numberText(v.x) + "," + numberText(v.y) + "," + numberText(v.z) + ")";
+}
+
+}  // namespace
+
+Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> values, const glm::dmat4& m,
+                    const std::string& what, const std::optional<glm::dvec3>& originOverride) {
+  requireFinite(values, dims, path);  // names the file's voxel, before any reordering
+  glm::ivec3 axis(0);
+  glm::bvec3 negative(false);
+  bool aligned = true;
+  for (int a = 0; a < 3; ++a) {
+    const glm::dvec3 v(m[a]);
+    const double len = glm::length(v);
+    if (!std::isfinite(len) || !(len > 0.0))
+      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " + std::to_string(a) +
+                       " " + vectorText(v));
+    int b = 0;
+    for (int c = 1; c < 3; ++c)
+      if (std::abs(v[c]) > std::abs(v[b])) b = c;
+    for (int c = 0; c < 3; ++c)
+      if (c != b && std::abs(v[c]) > kAlignedTolerance * len) aligned = false;
+    axis[a] = b;
+    negative[a] = v[b] < 0.0;
+  }
+  const glm::dvec3 first(m[3]);
+  if (!std::isfinite(first.x) || !std::isfinite(first.y) || !std::isfinite(first.z))
+    throw InputError(quoted(path) + ": " + what + " has a non-finite origin");
+  aligned = aligned && axis.x != axis.y && axis.y != axis.z && axis.x != axis.z;
+
+  if (aligned) {
+    // File axis a runs along world axis axis[a]: the voxels are reordered so that the volume's
+    // axes are the world's, with positive spacing; every voxel keeps its world position.
+    glm::ivec3 out(0);
+    glm::dvec3 spacing(0.0), origin = first;
+    for (int a = 0; a < 3; ++a) {
+      out[axis[a]] = dims[a];
+      spacing[axis[a]] = glm::length(glm::dvec3(m[a]));
+      if (negative[a]) origin[axis[a]] += double(dims[a] - 1) * m[a][axis[a]];
+    }
+    if (axis != glm::ivec3(0, 1, 2) || glm::any(negative)) {
+      std::vector<float> reordered(values.size());
+      const std::size_t stride[3] = {1, std::size_t(out.x), std::size_t(out.x) * std::size_t(out.y)};
+      std::size_t n = 0;
+      for (int k = 0; k < dims.z; ++k)
+        for (int j = 0; j < dims.y; ++j)
+          for (int i = 0; i < dims.x; ++i, ++n) {
+            const int idx[3] = {i, j, k};
+            std::size_t at = 0;
+            for (int a = 0; a < 3; ++a) at += stride[axis[a]] * std::size_t(negative[a] ? dims[a] - 1 - idx[a] : idx[a]);
+            reordered[at] = values[n];
+          }
+      values.swap(reordered);
+    }
+    return denseFromFile(path, out, std::move(values), spacing, originOverride.value_or(origin));
+  }
+
+  // Oblique: the grid keeps the file's index order and carries the affine map.
+  glm::dmat4 map = m;
+  if (originOverride) map[3] = glm::dvec4(*originOverride, 1.0);
+  const double det = std::abs(glm::determinant(glm::dmat3(map)));
+  if (!std::isfinite(det) || !(det >= kMinVdbVoxelVolume))
+    throw InputError(quoted(path) + ": " + what + ": voxel volume " + numberText(det) +
+                     " is too small or not finite (the directions are degenerate)");
+  initializeOpenVdb();
+  const openvdb::CoordBBox box(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
+  auto grid = openvdb::FloatGrid::create(0.0f);
+  {
+    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  }
+  values = std::vector<float>();
+  openvdb::Mat4d vm = openvdb::Mat4d::identity();
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 3; ++r) vm(c, r) = map[c][r];  // OpenVDB: row vectors, translation in row 3
+  try {
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(vm));
+  } catch (const openvdb::Exception& e) {
+    throw InputError(quoted(path) + ": " + what + " cannot be held by an OpenVDB transform (" + e.what() + ")");
+  }
+  grid->setName("density");
+  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+  try {
+    return volumeFromGrid(grid, path.stem().string(), box, path);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(quoted(path) + ": " + e.what());
+  }
+}
+
+}  // namespace nyqvol::readers
