@@ -2,6 +2,8 @@
 // Auto test, and the OpenVDB tree built on first use.
 #include "data/readers.h"
 
+#include "core/hash64.h"
+
 #include <nyqvol/core/mapped_file.h>
 #include <nyqvol/core/memory.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -15,6 +17,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 namespace nyqvol {
 
@@ -37,39 +40,55 @@ struct Scan {
   float maxValue = -std::numeric_limits<float>::infinity();
   std::uint64_t nonzero = 0;
   std::uint64_t firstBad = std::numeric_limits<std::uint64_t>::max();  ///< lowest index of a non-finite voxel
+  std::uint64_t hash = 0;  ///< MappedVoxels::contentHash of the slices scanned
 
   void join(const Scan& o) {
     minValue = std::min(minValue, o.minValue);
     maxValue = std::max(maxValue, o.maxValue);
     nonzero += o.nonzero;
     firstBad = std::min(firstBad, o.firstBad);
+    hash += o.hash;
   }
 };
 
+/// Scans the z slices [z0, z1) of voxels `v` (slices of `slice` voxels) block by block: each
+/// slice cut in pieces of kContentHashBlockBytes, the block's XXH64 seeded with its index in the
+/// file and the hashes summed, so that the sum does not depend on how the blocks are shared out
+/// (the thread count) and a slab's sum is its part of the file's. The block is hashed while it
+/// is still in the cache from the value pass.
 template <class T>
-Scan scanVoxels(const T* v, std::uint64_t count) {
-  constexpr std::uint64_t kGrain = std::uint64_t(1) << 20;
+Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1) {
+  const std::uint64_t chunk = kContentHashBlockBytes / sizeof(T);
+  const std::uint64_t perSlice = (slice + chunk - 1) / chunk;
+  // About a block's worth of voxels a task at least (many blocks where slices are small).
+  const std::uint64_t grain = std::max<std::uint64_t>(1, chunk / std::min(slice, chunk));
   return tbb::parallel_reduce(
-      tbb::blocked_range<std::uint64_t>(0, count, kGrain), Scan{},
-      [v](const tbb::blocked_range<std::uint64_t>& r, Scan s) {
+      tbb::blocked_range<std::uint64_t>(std::uint64_t(z0) * perSlice, std::uint64_t(z1) * perSlice, grain), Scan{},
+      [=](const tbb::blocked_range<std::uint64_t>& r, Scan s) {
         T lo = std::numeric_limits<T>::max(), hi = std::numeric_limits<T>::lowest();
-        std::uint64_t nonzero = 0;
-        if constexpr (std::is_floating_point_v<T>) {
-          for (std::uint64_t n = r.begin(); n != r.end(); ++n)
-            if (!std::isfinite(v[n])) {
-              s.firstBad = std::min(s.firstBad, n);
-              return s;  // the load fails: the rest of this range does not matter
-            }
-        }
-        for (std::uint64_t n = r.begin(); n != r.end(); ++n) {
-          const T x = v[n];
-          lo = std::min(lo, x);
-          hi = std::max(hi, x);
-          nonzero += x != T(0);
+        std::uint64_t nonzero = 0, hash = 0;
+        for (std::uint64_t b = r.begin(); b != r.end(); ++b) {
+          const std::uint64_t z = b / perSlice, c = b % perSlice;
+          const std::uint64_t begin = z * slice + c * chunk, end = z * slice + std::min(slice, (c + 1) * chunk);
+          if constexpr (std::is_floating_point_v<T>) {
+            for (std::uint64_t n = begin; n != end; ++n)
+              if (!std::isfinite(v[n])) {
+                s.firstBad = std::min(s.firstBad, n);
+                return s;  // the load fails: the rest of this range does not matter
+              }
+          }
+          for (std::uint64_t n = begin; n != end; ++n) {
+            const T x = v[n];
+            lo = std::min(lo, x);
+            hi = std::max(hi, x);
+            nonzero += x != T(0);
+          }
+          hash += hash64(v + begin, std::size_t(end - begin) * sizeof(T), b);
         }
         s.minValue = std::min(s.minValue, float(lo));
         s.maxValue = std::max(s.maxValue, float(hi));
         s.nonzero += nonzero;
+        s.hash += hash;
         return s;
       },
       [](Scan a, const Scan& b) {
@@ -78,13 +97,13 @@ Scan scanVoxels(const T* v, std::uint64_t count) {
       });
 }
 
-Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t count) {
+Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t slice, int z0, int z1) {
   switch (type) {
-    case ScalarType::UInt8: return scanVoxels(static_cast<const std::uint8_t*>(voxels), count);
-    case ScalarType::Int8: return scanVoxels(static_cast<const std::int8_t*>(voxels), count);
-    case ScalarType::UInt16: return scanVoxels(static_cast<const std::uint16_t*>(voxels), count);
-    case ScalarType::Int16: return scanVoxels(static_cast<const std::int16_t*>(voxels), count);
-    case ScalarType::Float32: return scanVoxels(static_cast<const float*>(voxels), count);
+    case ScalarType::UInt8: return scanVoxels(static_cast<const std::uint8_t*>(voxels), slice, z0, z1);
+    case ScalarType::Int8: return scanVoxels(static_cast<const std::int8_t*>(voxels), slice, z0, z1);
+    case ScalarType::UInt16: return scanVoxels(static_cast<const std::uint16_t*>(voxels), slice, z0, z1);
+    case ScalarType::Int16: return scanVoxels(static_cast<const std::int16_t*>(voxels), slice, z0, z1);
+    case ScalarType::Float32: return scanVoxels(static_cast<const float*>(voxels), slice, z0, z1);
     default: break;
   }
   throw std::invalid_argument("scanMapped: a type the fast path cannot read as it is");
@@ -152,20 +171,16 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
     if (dataPath == path) throw;
     throw InputError(quoted(path) + ": data file: " + e.what());
   }
-  std::uint64_t first = 0, scanned = count;
+  int z0 = 0, z1 = dims.z;
   if (options.scanSlices) {
-    const auto [z0, z1] = options.scanSlices(dims);
+    std::tie(z0, z1) = options.scanSlices(dims);
     if (!(0 <= z0 && z0 < z1 && z1 <= dims.z))
       throw std::invalid_argument("LoadOptions::scanSlices: slices " + std::to_string(z0) + " to " +
                                   std::to_string(z1) + " of " + std::to_string(dims.z));
-    const std::uint64_t slice = std::uint64_t(dims.x) * std::uint64_t(dims.y);
-    first = std::uint64_t(z0) * slice;
-    scanned = std::uint64_t(z1 - z0) * slice;
   }
-  Scan scan = scanMapped(file->data() + first * scalarTypeSize(type), type, scanned);
+  Scan scan = scanMapped(file->data(), type, std::uint64_t(dims.x) * std::uint64_t(dims.y), z0, z1);
   const bool nonFinite = scan.firstBad != std::numeric_limits<std::uint64_t>::max();
-  if (nonFinite) scan.firstBad += first;
-  else if (options.combineScan) options.combineScan(scan.minValue, scan.maxValue, scan.nonzero);
+  if (!nonFinite && options.combineScan) options.combineScan(scan.minValue, scan.maxValue, scan.nonzero);
   if (nonFinite) {
     float bad;
     std::memcpy(&bad, file->data() + scan.firstBad * sizeof(float), sizeof bad);
@@ -180,6 +195,8 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
   mapped->spacing = spacing;
   mapped->origin = origin;
   mapped->nonzero = scan.nonzero;
+  mapped->contentHash = scan.hash;  // of the slices scanned only: the cell cache checks hashedSlices
+  mapped->hashedSlices = glm::ivec2(z0, z1);
   mapped->budgetBytes = budgetOf(options);
 
   auto data = std::make_shared<VolumeData>(probe.data());

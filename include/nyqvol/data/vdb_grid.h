@@ -19,6 +19,9 @@ class MappedFile;
 /// refuse |det| < 3e-15 as "nearly singular"; a little margin above that.
 inline constexpr double kMinVdbVoxelVolume = 4e-15;
 
+/// The most bytes of one block of MappedVoxels::contentHash.
+inline constexpr std::uint64_t kContentHashBlockBytes = std::uint64_t(1) << 20;
+
 /// The voxels of a volume read through a memory map of its file (LoadOptions::map): x fastest,
 /// this machine's byte order, of a type the fast path reads as it is (VoxelStorage). The
 /// OpenVDB tree is built from them only when something asks for it (VolumeData::tree()).
@@ -28,6 +31,13 @@ struct MappedVoxels {
   ScalarType type = ScalarType::UInt8;
   glm::dvec3 spacing{1.0}, origin{0.0};  ///< the placement the tree gets
   std::uint64_t nonzero = 0;             ///< voxels other than 0 (the tree's active voxels)
+  /// A hash of the voxel bytes of the z slices [hashedSlices.x, hashedSlices.y), the ones the load
+  /// scanned (LoadOptions::scanSlices; all of them otherwise), computed in that scan: the sum mod
+  /// 2^64 of the XXH64 of each block (a slice cut in pieces of kContentHashBlockBytes) seeded with
+  /// the block's index in the file, so it is the same whatever the thread count, and the hashes of
+  /// slabs that tile the file add up to the whole file's. The cell cache's key (cell_cache.h).
+  std::uint64_t contentHash = 0;
+  glm::ivec2 hashedSlices{0};
   double budgetBytes = 0.0;              ///< the memory budget the tree must fit (LoadOptions)
   /// The tree, once built (under the mutex).
   mutable std::mutex mutex;
