@@ -71,9 +71,10 @@ std::vector<double> parseNumberList(const std::string& option, const std::string
 
 glm::ivec2 parseSize(const std::string& text) {
   const auto v = parseNumberList("--size", text, 'x', 2);
-  if (v[0] != std::floor(v[0]) || v[1] != std::floor(v[1]) || v[0] < 1 || v[1] < 1 || v[0] > 65536 ||
-      v[1] > 65536)
-    throw UsageError("--size '" + text + "': width and height must be whole numbers from 1 to 65536");
+  if (v[0] != std::floor(v[0]) || v[1] != std::floor(v[1]) || v[0] < 1 || v[1] < 1 || v[0] > kMaxImageSide ||
+      v[1] > kMaxImageSide)
+    throw UsageError("--size '" + text + "': width and height must be whole numbers from 1 to " +
+                     std::to_string(kMaxImageSide));
   return {int(v[0]), int(v[1])};
 }
 
@@ -357,13 +358,31 @@ std::string dicomPreset(const VolumeArgs& args) {
   return "";
 }
 
+/// A volume with one voxel along an axis has a domain without thickness: every ray misses it, and
+/// an empty image would look like a transfer-function mistake.
+void checkRenderable(const Volume& volume, const std::string& path) {
+  const glm::ivec3 d = volume.dims();
+  for (int a = 0; a < 3; ++a)
+    if (d[a] < 2)
+      throw InputError("'" + path + "': " + std::to_string(d.x) + "x" + std::to_string(d.y) + "x" +
+                       std::to_string(d.z) + " voxels, one along " + std::string(1, "xyz"[a]) +
+                       ": a volume needs at least 2 voxels along each axis to have an inside to render");
+}
+
 Scene loadScene(const SceneArgs& a) {
   const glm::ivec2 size = parseSize(a.size);
   Volume volume = loadFromArgs(a.volume);
+  checkRenderable(volume, a.volume.path);
   std::string tfArg = a.tf;
   if (tfArg.empty()) {
     tfArg = presetForVolumeName(volume.name());
-    if (tfArg.empty() && isDicomInput(a.volume.path)) tfArg = dicomPreset(a.volume);
+    if (tfArg.empty() && isDicomInput(a.volume.path)) {
+      try {
+        tfArg = dicomPreset(a.volume);
+      } catch (const InputError&) {
+        // Not a DICOM series after all (a folder of TIFF slices loaded above): no CT preset.
+      }
+    }
     if (tfArg.empty())
       throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " +
                        presetList() + ")");
@@ -392,10 +411,13 @@ Scene loadScene(const SceneArgs& a) {
 
 /// The files a scene read, for the rule that no output replaces an input (file_identity.h).
 std::vector<RolePath> sceneInputs(const SceneArgs& a, const Scene& scene) {
-  return {{"the volume", a.volume.path},
-          {"the volume's data file", scene.volume.dataFilePath()},
-          {"the camera", a.camera},
-          {"the transfer function", scene.tfPath}};
+  // Every file the load read: a header pair's both halves, each slice of a stack or series, a
+  // DICOMDIR and its references (Volume::inputFiles()).
+  std::vector<RolePath> inputs{{"the volume", a.volume.path}};
+  for (const RolePath& r : inputRoles("the volume", scene.volume.inputFiles())) inputs.push_back(r);
+  inputs.push_back({"the camera", a.camera});
+  inputs.push_back({"the transfer function", scene.tfPath});
+  return inputs;
 }
 
 struct RenderArgs {
@@ -606,6 +628,10 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   const glm::ivec2 requested = parseSize(a.scene.size);
   checkImageSize(requested.x, requested.y);
   if (a.report.empty()) throw UsageError("--report DIR is required");
+  // Every rank would run the whole sweep and race for the one report folder.
+  if (app::ranks().size > 1)
+    throw UsageError("compare does not run under mpirun (" + std::to_string(app::ranks().size) +
+                     " ranks): run it as one process; `nyqvol render` is the command that splits a volume over ranks");
   checkReportFolder(a.report, a.overwrite);  // before the sweep, not after it
   SweepConfig config;
   config.uniformSteps = app::numberItems("--steps", a.steps);
@@ -632,6 +658,7 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   config.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
 
   const Scene scene = loadScene(a.scene);
+  checkFolderHoldsNoInputs({"--report", a.report}, sceneInputs(a.scene, scene));
   if (scene.tf2d) {
     // Kraus and pre-integration are 1D constructions.
     config.kraus = false;

@@ -161,6 +161,9 @@ Input buildSignal(const SpectrumArgs& a) {
                                   "profile spans the ray's chord every --step)");
     const auto r = parseNumbers("--ray", a.ray, 6, 6);
     const Volume volume = loadVolume(a.volume);
+    // Every file of the volume (each slice of a stack or series, both halves of a pair).
+    checkOutputsAreNotInputs({{"--map", a.map}, {"--spectra", a.spectra}, {"--airy", a.airy}, {"--signal", a.signal}},
+                             inputRoles("--volume", volume.inputFiles()));
     in.ray = sampleRayProfile(volume, {r[0], r[1], r[2]}, {r[3], r[4], r[5]}, a.step);
     in.f = in.ray->signal;
     std::ostringstream d;

@@ -3,6 +3,7 @@
 // __init__.py re-exports it and adds the module-level render().
 #include "arrays.h"
 
+#include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/volume.h>
 #include <nyqvol/evaluation/evaluation.h>
@@ -163,6 +164,9 @@ std::pair<int, int> imageSize(const std::array<int, 2>& size) {
   if (size[0] < 1 || size[1] < 1)
     throw std::invalid_argument("size (" + std::to_string(size[0]) + ", " + std::to_string(size[1]) +
                                 "): width and height must be at least 1");
+  if (size[0] > kMaxImageSide || size[1] > kMaxImageSide)  // as the CLI's --size
+    throw std::invalid_argument("size (" + std::to_string(size[0]) + ", " + std::to_string(size[1]) +
+                                "): width and height must be at most " + std::to_string(kMaxImageSide));
   return {size[0], size[1]};
 }
 

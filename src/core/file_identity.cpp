@@ -60,4 +60,28 @@ void checkOutputsAreNotInputs(const std::vector<RolePath>& outputs, const std::v
   }
 }
 
+void checkFolderHoldsNoInputs(const RolePath& folder, const std::vector<RolePath>& inputs) {
+  if (folder.path.empty()) return;
+  const std::optional<Identity> dir = existingIdentity(folder.path);
+  if (!dir) return;
+  for (const RolePath& in : inputs) {
+    if (in.path.empty() || !existingIdentity(in.path)) continue;
+    std::error_code ec;
+    fs::path p = fs::weakly_canonical(fs::absolute(in.path, ec), ec);
+    if (ec) continue;
+    for (;;) {
+      if (auto id = existingIdentity(p); id && *id == *dir)
+        throw InputError(describe(folder) + " holds " + describe(in) + ": refusing to replace an input");
+      if (!p.has_relative_path()) break;
+      p = p.parent_path();
+    }
+  }
+}
+
+std::vector<RolePath> inputRoles(const std::string& role, const std::vector<fs::path>& files) {
+  std::vector<RolePath> roles;
+  for (std::size_t i = 0; i < files.size(); ++i) roles.push_back({i == 0 ? role : role + "'s file", files[i]});
+  return roles;
+}
+
 }  // namespace nyqvol

@@ -13,6 +13,9 @@ void checkImageSize(int width, int height) {
   const std::string size = std::to_string(width) + "x" + std::to_string(height);
   if (width < 1 || height < 1)
     throw std::invalid_argument("image size " + size + ": width and height must be at least 1");
+  if (width > kMaxImageSide || height > kMaxImageSide)
+    throw std::invalid_argument("image size " + size + ": width and height must be at most " +
+                                std::to_string(kMaxImageSide));
   if (std::uint64_t(width) * std::uint64_t(height) > kMaxImagePixels)
     throw std::invalid_argument("image size " + size + ": more than " + std::to_string(kMaxImagePixels) +
                                 " pixels");

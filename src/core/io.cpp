@@ -135,12 +135,25 @@ void checkOutputFolder(const fs::path& path) {
   if (fs::is_directory(path, ec)) throw InputError("'" + path.string() + "': is a folder");
 }
 
+std::string hiddenNameWithin(const std::string& stem, const std::string& suffix, const std::string& extension) {
+  const std::size_t fixed = 1 + suffix.size() + extension.size();
+  std::string kept = stem;
+  if (fixed + kept.size() > kMaxNameBytes) {
+    kept.resize(fixed < kMaxNameBytes ? kMaxNameBytes - fixed : 0);
+    // Never split a UTF-8 character: drop continuation bytes (10xxxxxx) and the lead byte they follow.
+    while (!kept.empty() && (static_cast<unsigned char>(kept.back()) & 0xC0) == 0x80) kept.pop_back();
+    if (!kept.empty() && (static_cast<unsigned char>(kept.back()) & 0x80)) kept.pop_back();
+  }
+  return "." + kept + suffix + extension;
+}
+
 fs::path temporaryPathFor(const fs::path& path) {
   static std::atomic<unsigned> counter{0};
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
-  std::string name = "." + path.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                     std::to_string(counter++) + path.extension().string();
-  return dir / name;
+  std::string ext = path.extension().string();
+  if (ext.size() > 16) ext.clear();  // a "name.with-a-long-dot-part": not a format's extension
+  const std::string suffix = ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  return dir / hiddenNameWithin(ext.empty() ? path.filename().string() : path.stem().string(), suffix, ext);
 }
 
 namespace {

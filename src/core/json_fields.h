@@ -16,18 +16,38 @@
 #include <array>
 #include <cstddef>
 #include <initializer_list>
+#include <set>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace nyqvol::detail {
 
-/// Parses JSON text. @throw InputError "<prefix>malformed JSON: <parser's message>".
+/// Parses JSON text. A key given twice in one object is refused (the parser would keep the last
+/// one silently: two "extinction" values, two "points" lists).
+/// @throw InputError "<prefix>malformed JSON: <parser's message>" or
+///        "<prefix>key 'KEY' appears twice in one object".
 inline nlohmann::json parseJson(std::string_view text, const std::string& prefix) {
+  std::vector<std::set<std::string>> objects;  // the keys of each object being parsed, innermost last
+  std::string duplicate;
+  const nlohmann::json::parser_callback_t noteKeys = [&](int, nlohmann::json::parse_event_t event,
+                                                         nlohmann::json& parsed) {
+    using Event = nlohmann::json::parse_event_t;
+    if (event == Event::object_start) objects.emplace_back();
+    else if (event == Event::object_end && !objects.empty()) objects.pop_back();
+    else if (event == Event::key && !objects.empty() && duplicate.empty() &&
+             !objects.back().insert(parsed.get<std::string>()).second)
+      duplicate = parsed.get<std::string>();
+    return true;
+  };
+  nlohmann::json j;
   try {
-    return nlohmann::json::parse(text.begin(), text.end());
+    j = nlohmann::json::parse(text.begin(), text.end(), noteKeys);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(prefix + "malformed JSON: " + e.what());
   }
+  if (!duplicate.empty()) throw InputError(prefix + "key '" + duplicate + "' appears twice in one object");
+  return j;
 }
 
 /// The field `key` of `object`. @throw InputError "<prefix>missing field 'KEY'".

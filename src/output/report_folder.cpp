@@ -100,14 +100,20 @@ void removeListed(const fs::path& dir, std::vector<std::string> listed) {
 fs::path freshSibling(const fs::path& target, const std::string& what) {
   static std::atomic<unsigned> counter{0};
   for (;;) {
-    const fs::path p = target.parent_path() / ("." + target.filename().string() + "." + what + "-" +
-                                               std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    const fs::path p = target.parent_path() / hiddenNameWithin(target.filename().string(),
+                                                               "." + what + "-" + std::to_string(::getpid()) + "-" +
+                                                                   std::to_string(counter++),
+                                                               "");
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(p, ec))) return p;
   }
 }
 
+ReportMoveHook gMoveHook = nullptr;
+
 }  // namespace
+
+void setReportMoveHook(ReportMoveHook hook) { gMoveHook = hook; }
 
 void checkReportFolder(const fs::path& dirIn, bool overwrite) {
   const fs::path dir = normalizedFolder(dirIn);
@@ -162,9 +168,16 @@ void ReportFolder::commit() {
 
   checkReportFolder(mShown, mOverwrite);  // the folder may have changed while the report was made
   std::error_code ec;
-  const bool replacing = fs::is_directory(mTarget, ec) && !fs::is_empty(mTarget, ec);
+  // Without --overwrite nothing but an empty folder is ever replaced, even when another command
+  // created the report between the check above and here: rename(2) moves a folder onto nothing or
+  // onto an empty folder only, and fails (ENOTEMPTY, EEXIST) on anything else.
+  if (gMoveHook) gMoveHook(mTarget);
+  const bool replacing = mOverwrite && fs::is_directory(mTarget, ec) && !fs::is_empty(mTarget, ec);
   if (!replacing) {
     fs::rename(mStaging, mTarget, ec);  // onto nothing, or onto an empty folder
+    if (ec == std::errc::directory_not_empty || ec == std::errc::file_exists || ec == std::errc::not_a_directory)
+      throw InputError(named(mShown) + ": was created by another command while this report was made; "
+                       "refusing to replace it (only --overwrite replaces an earlier nyqvol report)");
     if (ec) throw InputError(named(mShown) + ": cannot move the report into place (" +
                              ec.message() + ")");
   } else {

@@ -133,6 +133,10 @@ void checkClip(const ClipOptions& clip) {
     for (int a = 0; a < 3; ++a)
       if (!std::isfinite(b->lo[a]) || !std::isfinite(b->hi[a]))
         throw std::invalid_argument("clip box: its corners must be finite");
+      else if (b->lo[a] > b->hi[a])  // a swapped pair is a mistake to report, not to guess at
+        throw std::invalid_argument("clip box: its low corner must not exceed its high corner (axis " +
+                                    std::string(1, "xyz"[a]) + ": " + formatNumber(b->lo[a]) + " > " +
+                                    formatNumber(b->hi[a]) + "); give lo,lo,lo,hi,hi,hi");
 }
 
 Camera Camera::withClip(ClipOptions clip) const {

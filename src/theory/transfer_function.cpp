@@ -157,15 +157,15 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
 }
 
 void checkMaterial(const Material& m) {
-  const auto check = [](double x, double lo, const char* what) {
-    if (!(x >= lo) || !std::isfinite(x))
-      throw std::invalid_argument(std::string("shading ") + what + " " + formatNumber(x) +
-                                  ": must be a finite number >= " + formatNumber(lo));
+  const auto check = [](double x, double lo, double hi, const char* what) {
+    if (!(x >= lo && x <= hi))  // also refuses NaN and infinities
+      throw std::invalid_argument(std::string("shading ") + what + " " + formatNumber(x) + ": must be a number from " +
+                                  formatNumber(lo) + " to " + formatNumber(hi));
   };
-  check(m.ambient, 0.0, "ambient");
-  check(m.diffuse, 0.0, "diffuse");
-  check(m.specular, 0.0, "specular");
-  check(m.shininess, 1.0, "shininess");
+  check(m.ambient, 0.0, kMaxMaterialCoefficient, "ambient");
+  check(m.diffuse, 0.0, kMaxMaterialCoefficient, "diffuse");
+  check(m.specular, 0.0, kMaxMaterialCoefficient, "specular");
+  check(m.shininess, 1.0, kMaxShininess, "shininess");
 }
 
 TransferFunction TransferFunction::withMaterial(std::optional<Material> material) const {

@@ -182,6 +182,17 @@ TEST_CASE("mpirun nyqvol render refuses what sort-last cannot do on every rank a
   CHECK_FALSE(fs::exists(dir / "x.png"));
 }
 
+TEST_CASE("mpirun nyqvol compare is refused on every rank instead of running the sweep once per rank", "[cli][mpi]") {
+  const fs::path dir = scratch("compare");
+  const CliRun r = runCli("compare '" + dataFile("hipip_64x64x64_uint8.raw") +
+                              "' --size 8x8 --steps 1 --quiet --report '" + (dir / "report").string() + "'",
+                          dir, mpirun(2));
+  INFO(r.err);
+  CHECK(r.status == 2);
+  CHECK(r.err.find("compare does not run under mpirun") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "report"));
+}
+
 TEST_CASE("a rank that dies ends mpirun nyqvol render with a failure, not a hang", "[cli][mpi]") {
   const fs::path dir = scratch("killed");
   const std::string log = (dir / "stderr.txt").string();

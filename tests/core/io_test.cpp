@@ -122,3 +122,24 @@ TEST_CASE("checkOutputFolder rejects missing folders, files as folders and folde
   REQUIRE_THROWS_AS(checkOutputFolder(dir), InputError);
   REQUIRE_THROWS_AS(checkOutputFolder(fs::path()), InputError);
 }
+
+TEST_CASE("temporary names fit the 255-byte name limit and keep whole UTF-8 characters", "[io]") {
+  const std::string stem249(245, 'n');  // with ".png": a legal 249-byte name
+  const fs::path t = temporaryPathFor(fs::path("out") / (stem249 + ".png"));
+  CHECK(t.filename().string().size() <= kMaxNameBytes);
+  CHECK(t.extension() == ".png");
+  std::string accented;
+  for (int i = 0; i < 120; ++i) accented += "\xC3\xA9";  // 'é', two bytes each
+  const std::string name = hiddenNameWithin(accented, ".tmp-123-4", ".tif");
+  CHECK(name.size() <= kMaxNameBytes);
+  const std::string kept = name.substr(1, name.size() - 1 - std::string(".tmp-123-4.tif").size());
+  CHECK(kept.size() % 2 == 0);  // no half character
+  CHECK(kept == accented.substr(0, kept.size()));
+}
+
+TEST_CASE("writeTextFile writes a file whose name is 249 bytes long", "[io]") {
+  const fs::path dir = freshFolder("long_name");
+  const fs::path file = dir / (std::string(245, 'x') + ".txt");
+  writeTextFile(file, "long");
+  CHECK(readFile(file) == "long");
+}

@@ -62,3 +62,44 @@ TEST_CASE("a report folder destroyed without commit leaves nothing behind", "[re
   CHECK(!fs::exists(staging));
   CHECK(!fs::exists(root / "report"));
 }
+
+namespace {
+/// The concurrent creator of the race test: lands its own report in the window between the
+/// committing folder's last check and its move.
+void landCompetingReport(const fs::path& target) {
+  setReportMoveHook(nullptr);  // the competitor's own commit must not recurse
+  writeReport(target, "the other command's report", false);
+}
+}  // namespace
+
+TEST_CASE("a report made without overwrite never replaces one another command landed meanwhile",
+          "[report_folder]") {
+  const fs::path root = freshDir("report_folder_race");
+  const fs::path dir = root / "report";
+  {
+    ReportFolder mine(dir, false);
+    std::ofstream(mine.staging() / "index.html") << "mine";
+    setReportMoveHook(landCompetingReport);
+    REQUIRE_THROWS_WITH(mine.commit(), Catch::Contains("was created by another command") &&
+                                           Catch::Contains("refusing to replace it"));
+    setReportMoveHook(nullptr);
+  }
+  CHECK(read(dir / "index.html") == "the other command's report");
+  // Nothing of the refused report is left beside it.
+  std::size_t entries = 0;
+  for (const auto& e : fs::directory_iterator(root)) {
+    ++entries;
+    CHECK(e.path().filename() == "report");
+  }
+  CHECK(entries == 1);
+}
+
+TEST_CASE("a report folder whose name is 250 bytes long is written (its temporaries fit the name limit)",
+          "[report_folder]") {
+  const fs::path root = freshDir("report_folder_long");
+  const fs::path dir = root / std::string(250, 'r');
+  writeReport(dir, "long", false);
+  CHECK(read(dir / "index.html") == "long");
+  writeReport(dir, "again", true);
+  CHECK(read(dir / "index.html") == "again");
+}

@@ -83,6 +83,8 @@ def test_bad_parameters_raise_value_error_naming_them(blob):
         nyqvol.render(volume, tf, camera, size=(8, 8), sampling="fastest")
     with pytest.raises(ValueError, match="size"):
         nyqvol.render(volume, tf, camera, size=(0, 8))
+    with pytest.raises(ValueError, match="at most 65536"):  # the CLI's --size limit, before any allocation
+        nyqvol.render(volume, tf, camera, size=(70000, 1))
     with pytest.raises(ValueError, match="max"):
         nyqvol.render(volume, tf, camera, size=(8, 8), sampling="uniform", step=1e-9)
     with pytest.raises(ValueError, match="up '\\+w'"):

@@ -8,10 +8,12 @@
 
 #include <nifti1.h>
 
-#include <OpenImageIO/imageoutput.h>
+#include <OpenImageIO/imageio.h>
 
 #include <cstdint>
+#include <algorithm>
 #include <cstring>
+#include <memory>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -143,9 +145,9 @@ TEST_CASE("no output replaces a file of a DICOM series, named directly or throug
   const fs::path dicomdir = tree / "DICOMDIR";
   const std::string index = slurp(dicomdir);
   const std::string viaIndex = "render " + q(dicomdir) + " --size 8x8 --series " +
-                               "1.3.6.1.4.1.5962.1.3.0.0.1150219201.1076.0 --out " + q(dir / "y.png");
+                               "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6 --out " + q(dir / "y.png");
   const CliRun listed = runCli("info --json " + q(dicomdir), dir);
-  if (listed.status != 0 || listed.out.find("1.3.6.1.4.1.5962.1.3.0.0.1150219201.1076.0") == std::string::npos) {
+  if (listed.status != 0 || listed.out.find("1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6") == std::string::npos) {
     WARN("skipped the DICOMDIR half: its series list is not what this test expects: " << listed.out << listed.err);
     return;
   }

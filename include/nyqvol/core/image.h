@@ -17,6 +17,9 @@ namespace nyqvol {
 
 /// Upper bound on pixels: beyond this an RGBA float image (32 GiB) is surely a mistaken size.
 inline constexpr std::uint64_t kMaxImagePixels = std::uint64_t(1) << 31;
+/// Upper bound on either side (the CLI's --size and Python's size alike): image formats and
+/// viewers stop at 65535 or 65536.
+inline constexpr int kMaxImageSide = 65536;
 
 /// A width x height float RGBA image; pixel (col,row) with row 0 at the top.
 class Image {
@@ -45,7 +48,8 @@ class Image {
   std::vector<glm::vec4> mPixels;
 };
 
-/// Throws std::invalid_argument when a width x height float RGBA image would need more memory than
+/// Throws std::invalid_argument when a side is below 1 or above kMaxImageSide, when there are
+/// more than kMaxImagePixels, or when a width x height float RGBA image would need more memory than
 /// the machine has (physical memory, or the address-space limit if lower), naming both sizes;
 /// the Image constructor calls it, and the CLI calls it before loading anything.
 void checkImageSize(int width, int height);

@@ -58,8 +58,16 @@ std::string readFile(const std::filesystem::path& path, std::uint64_t maxBytes =
 void checkOutputFolder(const std::filesystem::path& path);
 
 /// A temporary name beside path that keeps its extension (so format-by-extension writers work):
-/// FOLDER/.STEM.tmp-PID-N.EXT
+/// FOLDER/.STEM.tmp-PID-N.EXT, with STEM shortened (at a UTF-8 character boundary) where the
+/// name would exceed the file system's 255-byte limit on a name (a legal 249-byte output name
+/// must not fail for its temporary's sake).
 std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
+
+/// "." + stem + suffix + extension, where stem is cut at a UTF-8 character boundary so that the
+/// whole name is at most kMaxNameBytes bytes (the temporaries of writeAtomically and of report
+/// folders).
+inline constexpr std::size_t kMaxNameBytes = 255;
+std::string hiddenNameWithin(const std::string& stem, const std::string& suffix, const std::string& extension);
 
 /// Calls write(temporary) then renames the temporary onto path; on any exception the temporary
 /// is removed and the exception rethrown, so no partial file is left behind.

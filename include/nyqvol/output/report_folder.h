@@ -17,6 +17,11 @@ inline constexpr const char* kReportMarkerName = ".nyqvol-report";
 /// @throw InputError naming the folder and the problem (e.g. the first entry nyqvol did not write).
 void checkReportFolder(const std::filesystem::path& dir, bool overwrite);
 
+/// Called by ReportFolder::commit() after its last check and before it moves the report into place
+/// (null: nothing). Tests use it to create a concurrent report inside that window.
+using ReportMoveHook = void (*)(const std::filesystem::path& target);
+void setReportMoveHook(ReportMoveHook hook);
+
 /// A report folder being written. Files go into staging(), a hidden folder beside the target that
 /// the temporary-file hooks know of (io.h), so an interrupted program removes it; commit() writes the
 /// marker and puts the folder in place. Destroyed without commit(), the staging folder is removed.

@@ -35,8 +35,15 @@ struct Material {
   }
 };
 
-/// @throw std::invalid_argument for a negative or non-finite coefficient or a shininess below 1,
-/// naming the field ("shading diffuse -1: must be a finite number >= 0").
+/// Largest ambient, diffuse or specular coefficient: a lit sample is at most 3 x 16 times its
+/// colour, far beyond any material (1 is a white surface's), yet no typo of 1e30 reaches the image.
+inline constexpr double kMaxMaterialCoefficient = 16.0;
+/// Largest Blinn-Phong exponent (VTK caps it at 128; beyond 4096 the highlight is below a pixel).
+inline constexpr double kMaxShininess = 4096.0;
+
+/// @throw std::invalid_argument for a coefficient outside [0, kMaxMaterialCoefficient], a
+/// shininess outside [1, kMaxShininess] or any non-finite value, naming the field
+/// ("shading diffuse -1: must be a number from 0 to 16").
 void checkMaterial(const Material& material);
 
 /// Colour and extinction at one data value.
