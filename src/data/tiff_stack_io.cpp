@@ -254,7 +254,7 @@ void readPage(OIIO::ImageInput& in, const InputFile& file, const std::string& wh
 
 /// Appends the slices of one TIFF file to the stack: a folder's slice file must hold one page; a
 /// multi-page file gives all its pages, or one channel's when it is an ImageJ hyperstack.
-void readTiff(const fs::path& shown, bool sliceOfFolder, std::optional<int> channel, Stack& stack) {
+void readTiffPages(const fs::path& shown, bool sliceOfFolder, std::optional<int> channel, Stack& stack) {
   const InputFile file(shown);  // special files refused by name; OIIO reads this very file
   std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::create("tiff");
   if (!in) throw InputError(quoted(shown) + ": OpenImageIO has no TIFF reader");
@@ -303,6 +303,18 @@ void readTiff(const fs::path& shown, bool sliceOfFolder, std::optional<int> chan
   for (int page : chosen)
     readPage(*in, file, quoted(shown) + (sliceOfFolder ? std::string() : ": page " + std::to_string(page)), page, stack);
   in->close();
+}
+
+/// readTiffPages(), where what OpenImageIO throws (std::bad_alloc for the buffers of a page
+/// whose claimed size passes the checks above but not the allocator) is an InputError too.
+void readTiff(const fs::path& shown, bool sliceOfFolder, std::optional<int> channel, Stack& stack) {
+  try {
+    readTiffPages(shown, sliceOfFolder, channel, stack);
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InputError(quoted(shown) + ": cannot read the TIFF file (" + oneLine(e.what()) + ")");
+  }
 }
 
 bool hasTiffExtension(const fs::path& name) {
