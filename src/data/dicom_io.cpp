@@ -1027,10 +1027,6 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
       throw InputError(quoted(file) + ": pixel format " + std::string(pf.GetScalarTypeAsString()) +
                        " is not supported (allowed: 8, 16 or 32-bit integers, 32 or 64-bit floats)");
   }
-  if (image.GetBufferLength() != voxels * bytesPer)
-    throw InputError(quoted(file) + ": pixel data of " + std::to_string(image.GetBufferLength()) +
-                     " bytes does not match " + std::to_string(voxels) + " pixels of " + std::to_string(bytesPer) +
-                     " bytes");
   // A pixel data element shorter than the image, or one the file ends inside, is a file cut
   // short: GDCM would hand back zeros or whatever follows.
   const gdcm::DataElement& pixels = image.GetDataElement();
@@ -1041,6 +1037,10 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
     throw InputError(quoted(file) + ": pixel data holds " + std::to_string(bv->GetLength()) + " bytes, but " +
                      dimsText(dims) + " of " + std::to_string(pf.GetBitsAllocated()) + "-bit needs " +
                      std::to_string(voxels * bytesPer));
+  if (image.GetBufferLength() != voxels * bytesPer)
+    throw InputError(quoted(file) + ": pixel data of " + std::to_string(image.GetBufferLength()) +
+                     " bytes does not match " + std::to_string(voxels) + " pixels of " + std::to_string(bytesPer) +
+                     " bytes");
   const bool deflated = image.GetTransferSyntax() == gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian;
   if (!deflated && pixelDataCutShort(bytes, bv ? std::optional<std::uint32_t>(bv->GetLength()) : std::nullopt))
     throw InputError(quoted(file) + ": truncated: the file ends inside its pixel data");

@@ -13,14 +13,22 @@
 
 #include <gdcmAttribute.h>
 #include <gdcmImageWriter.h>
+#include <gdcmItem.h>
+#include <gdcmReader.h>
 #include <gdcmSequenceOfFragments.h>
+#include <gdcmSequenceOfItems.h>
 #include <gdcmTrace.h>
+#include <gdcmWriter.h>
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
 #include <cstdint>
+#include <array>
+#include <functional>
+#include <optional>
 #include <random>
+#include <set>
 
 using namespace nyqvol;
 using namespace nyqvol::test;
@@ -43,6 +51,8 @@ constexpr double kExact = 0.0;
 /// Origins reached by adding (n-1) * spacing back (a mirrored axis): rounding of a few ulps.
 constexpr double kOriginMm = 1e-9;
 
+std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
 float valueAt(const Volume& v, glm::ivec3 p) {
   return v.data().grid->getConstAccessor().getValue(openvdb::Coord(p.x, p.y, p.z));
 }
@@ -58,6 +68,7 @@ struct Slice {
   int instance = 1;
   std::string seriesUid = "1.2.826.0.1.3680043.9.7777.1";
   std::string description = "nyqvol test";
+  gdcm::TransferSyntax::TSType syntax = gdcm::TransferSyntax::ExplicitVRLittleEndian;
 };
 
 void writeSlice(const fs::path& file, const Slice& s) {
@@ -78,6 +89,7 @@ void writeSlice(const fs::path& file, const Slice& s) {
   im.SetDirectionCosines(cosines);
   im.SetSlope(s.slope);
   im.SetIntercept(s.intercept);
+  im.SetTransferSyntax(s.syntax);
   gdcm::DataElement px(gdcm::Tag(0x7fe0, 0x0010));
   px.SetByteValue(reinterpret_cast<const char*>(s.pixels.data()), std::uint32_t(s.pixels.size() * 2));
   im.SetDataElement(px);
@@ -134,6 +146,151 @@ void writeAxialSeries(const Volume& src, const fs::path& dir, std::uint32_t seed
     s.instance = 100 - names[std::size_t(k)];
     writeSlice(dir / ("IM" + std::to_string(names[std::size_t(k)])), s);
   }
+}
+
+/// An axial series of n 4x3 slices 2 mm apart (slice k: pixels 100 k + n), files D0 .. D<n-1>.
+void writeSmallSeries(const fs::path& dir, int n, gdcm::TransferSyntax::TSType syntax) {
+  for (int k = 0; k < n; ++k) {
+    Slice s;
+    s.cols = 4;
+    s.rows = 3;
+    for (int p = 0; p < 12; ++p) s.pixels.push_back(std::int16_t(100 * k + p));
+    s.position = glm::dvec3(0.0, 0.0, 2.0 * k);
+    s.spacing = glm::dvec2(0.5, 0.75);
+    s.syntax = syntax;
+    writeSlice(dir / ("D" + std::to_string(k)), s);
+  }
+}
+
+/// Reads a file with GDCM, lets change edit its data set and writes it back as it was encoded.
+void rewrite(const fs::path& file, const std::function<void(gdcm::DataSet&)>& change) {
+  gdcm::Reader r;
+  r.SetFileName(file.c_str());
+  REQUIRE(r.Read());
+  gdcm::Writer w;
+  w.SetFile(r.GetFile());
+  change(w.GetFile().GetDataSet());
+  w.SetFileName(file.c_str());
+  REQUIRE(w.Write());
+}
+
+/// The data set of a file GDCM wrote, without the 128-byte preamble, "DICM" and the meta group:
+/// what old archives hold (here implicit VR little endian, starting with group 0008).
+std::string withoutPreamble(const std::string& bytes) {
+  REQUIRE(bytes.size() > 144);
+  REQUIRE(bytes.compare(128, 4, "DICM") == 0);
+  REQUIRE(bytes.compare(132, 6, std::string("\x02\x00\x00\x00UL", 6)) == 0);  // (0002,0000) group length
+  std::uint32_t length = 0;
+  for (int b = 3; b >= 0; --b) length = length << 8 | std::uint8_t(bytes[140 + std::size_t(b)]);
+  return bytes.substr(144 + length);
+}
+
+gdcm::DataElement sequenceOf(gdcm::Tag tag, const std::vector<gdcm::DataSet>& items) {
+  gdcm::SmartPointer<gdcm::SequenceOfItems> sq = new gdcm::SequenceOfItems;
+  sq->SetLengthToUndefined();
+  for (const gdcm::DataSet& ds : items) {
+    gdcm::Item item;
+    item.SetVLToUndefined();
+    item.SetNestedDataSet(ds);
+    sq->AddItem(item);
+  }
+  gdcm::DataElement de(tag);
+  de.SetVR(gdcm::VR::SQ);
+  de.SetValue(*sq);
+  de.SetVLToUndefined();
+  return de;
+}
+
+template <std::uint16_t G, std::uint16_t E, typename V>
+void put(gdcm::DataSet& ds, const V& value) {
+  gdcm::Attribute<G, E> a;
+  a.SetValue(value);
+  ds.Replace(a.GetAsDataElement());
+}
+
+template <std::uint16_t G, std::uint16_t E, std::size_t N>
+void putNumbers(gdcm::DataSet& ds, const std::array<double, N>& values) {
+  gdcm::Attribute<G, E> a;
+  a.SetValues(values.data(), unsigned(N));
+  ds.Replace(a.GetAsDataElement());
+}
+
+/// A greyscale int16 file written element by element (gdcm::Writer: nothing filled in or
+/// checked), with frames of cols x rows pixels; pixelBytes may hold less than the header says.
+struct RawImage {
+  std::string sopClass = "1.2.840.10008.5.1.4.1.1.2";  // CT Image Storage
+  int cols = 0, rows = 0, frames = 1;
+  std::string pixelBytes;
+  std::function<void(gdcm::DataSet&)> more;  ///< further elements (functional groups)
+};
+
+void writeRawImage(const fs::path& file, const RawImage& im) {
+  gdcm::Writer w;
+  gdcm::DataSet& ds = w.GetFile().GetDataSet();
+  put<0x0008, 0x0016>(ds, im.sopClass.c_str());
+  put<0x0008, 0x0018>(ds, "1.2.826.0.1.3680043.9.7777.2.1");
+  put<0x0008, 0x0060>(ds, "CT");
+  put<0x0020, 0x000D>(ds, "1.2.826.0.1.3680043.9.7777.3");
+  put<0x0020, 0x000E>(ds, "1.2.826.0.1.3680043.9.7777.4");
+  put<0x0028, 0x0002>(ds, std::uint16_t(1));
+  put<0x0028, 0x0004>(ds, "MONOCHROME2");
+  if (im.frames != 1 || im.more) put<0x0028, 0x0008>(ds, im.frames);
+  put<0x0028, 0x0010>(ds, std::uint16_t(im.rows));
+  put<0x0028, 0x0011>(ds, std::uint16_t(im.cols));
+  put<0x0028, 0x0100>(ds, std::uint16_t(16));
+  put<0x0028, 0x0101>(ds, std::uint16_t(16));
+  put<0x0028, 0x0102>(ds, std::uint16_t(15));
+  put<0x0028, 0x0103>(ds, std::uint16_t(1));
+  if (im.more) im.more(ds);
+  gdcm::DataElement px(gdcm::Tag(0x7fe0, 0x0010));
+  px.SetVR(gdcm::VR::OW);
+  px.SetByteValue(im.pixelBytes.data(), std::uint32_t(im.pixelBytes.size()));
+  ds.Replace(px);
+  w.GetFile().GetHeader().SetDataSetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  w.SetFileName(file.c_str());
+  REQUIRE(w.Write());
+}
+
+/// The source's slices as the frames of one Enhanced CT file, listed from the top slice down,
+/// placed by per-frame PlanePositionSequence items and the shared PixelMeasures and
+/// PlaneOrientation items; editFrame may change a frame's position (or drop it: std::nullopt).
+void writeEnhancedCt(const fs::path& file, const Volume& src,
+                     const std::function<std::optional<glm::dvec3>(int, glm::dvec3)>& editFrame = {}) {
+  const glm::ivec3 d = src.dims();
+  RawImage im;
+  im.sopClass = "1.2.840.10008.5.1.4.1.1.2.1";  // Enhanced CT Image Storage
+  im.cols = d.x;
+  im.rows = d.y;
+  im.frames = d.z;
+  for (int f = 0; f < d.z; ++f)
+    for (int j = 0; j < d.y; ++j)
+      for (int i = 0; i < d.x; ++i) {
+        const auto v = std::int16_t(valueAt(src, {i, j, d.z - 1 - f}));
+        im.pixelBytes.append(reinterpret_cast<const char*>(&v), 2);
+      }
+  im.more = [&](gdcm::DataSet& ds) {
+    gdcm::DataSet measures, orientation, shared;
+    putNumbers<0x0028, 0x0030>(measures, std::array<double, 2>{src.spacing().y, src.spacing().x});
+    put<0x0018, 0x0050>(measures, src.spacing().z);
+    putNumbers<0x0020, 0x0037>(orientation, std::array<double, 6>{1, 0, 0, 0, 1, 0});
+    shared.Replace(sequenceOf(gdcm::Tag(0x0028, 0x9110), {measures}));
+    shared.Replace(sequenceOf(gdcm::Tag(0x0020, 0x9116), {orientation}));
+    ds.Replace(sequenceOf(gdcm::Tag(0x5200, 0x9229), {shared}));
+    std::vector<gdcm::DataSet> frames;
+    for (int f = 0; f < d.z; ++f) {
+      std::optional<glm::dvec3> p = src.origin() + glm::dvec3(0, 0, (d.z - 1 - f) * src.spacing().z);
+      if (editFrame) p = editFrame(f, *p);
+      gdcm::DataSet frame;
+      if (p) {
+        gdcm::DataSet plane;
+        putNumbers<0x0020, 0x0032>(plane, std::array<double, 3>{p->x, p->y, p->z});
+        frame.Replace(sequenceOf(gdcm::Tag(0x0020, 0x9113), {plane}));
+      }
+      frames.push_back(frame);
+    }
+    ds.Replace(sequenceOf(gdcm::Tag(0x5200, 0x9230), frames));
+  };
+  writeRawImage(file, im);
 }
 
 void requireSameVoxels(const Volume& a, const Volume& b) {
@@ -450,4 +607,174 @@ TEST_CASE("a multi-frame RT dose file loads its frames with GDCM's grid offsets 
   CHECK(valueAt(v, {5, 3, 7}) == Approx(1.073).epsilon(kFloat));
   CHECK(v.minValue() == Approx(0.795).epsilon(kFloat));
   CHECK(v.maxValue() == Approx(1.254).epsilon(kFloat));
+}
+
+TEST_CASE("a deflated series places every file, and a deflated file that cannot be inflated is refused by name",
+          "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "deflated");
+  writeSmallSeries(dir, 12, gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian);
+  const Volume v = loadVolume(dir);
+  CHECK(v.dims() == glm::ivec3(4, 3, 12));
+  CHECK(v.spacing() == glm::dvec3(0.5, 0.75, 2.0));
+  CHECK(valueAt(v, {1, 2, 11}) == 1109.0f);
+  // The top slice's data set (after the meta group) replaced by bytes that do not inflate:
+  // leaving it out would load 11 slices without a word.
+  const std::string bytes = slurp(dir / "D11");
+  const std::string inflatable = withoutPreamble(bytes);
+  writeText(dir / "D11", bytes.substr(0, bytes.size() - inflatable.size()) + std::string(inflatable.size(), '\xFF'));
+  REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "D11") + ": not a readable DICOM file"));
+}
+
+TEST_CASE("a corrupt or empty slice file in a series folder is refused by name unless skipped on request",
+          "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "bad_files");
+  const Volume src = toothCorner();
+  writeAxialSeries(src, dir);
+  writeText(dir / "IM_empty.dcm", "");
+  REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "IM_empty.dcm") + ": not a readable DICOM file (an empty file"));
+  REQUIRE_THROWS_WITH(listDicomSeries(dir), Contains(q(dir / "IM_empty.dcm") + ": not a readable DICOM file"));
+  fs::remove(dir / "IM_empty.dcm");
+  // The preamble and "DICM", then bytes that are no data set.
+  writeText(dir / "IM_corrupt", std::string(128, '\0') + "DICM" + std::string(200, '\xEE'));
+  REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "IM_corrupt") + ": not a readable DICOM file ("));
+  writeText(dir / "IM_empty.dcm", "");
+
+  LoadOptions skip;
+  skip.skipBadDicomFiles = true;
+  const Volume v = loadVolume(dir, skip);
+  CHECK(v.dims() == src.dims());
+  requireSameVoxels(v, src);
+  CHECK_THAT(v.loadNote(), Contains("skipped 2 unreadable DICOM files") && Contains("IM_empty.dcm") &&
+                               Contains("IM_corrupt"));
+  CHECK(listDicomSeries(dir, true).size() == 1);
+}
+
+TEST_CASE("an enhanced CT file's frames are placed by their functional groups whichever way they are listed",
+          "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "enhanced");
+  const Volume src = toothCorner();
+  writeEnhancedCt(dir / "enhanced.dcm", src);  // frames from the top slice down
+  const Volume v = loadVolume(dir / "enhanced.dcm");
+  CHECK(v.dims() == src.dims());
+  CHECK(v.indexToWorld() == src.indexToWorld());  // positive spacing, origin at the lowest frame
+  CHECK(v.loadNote().empty());
+  requireSameVoxels(v, src);
+  CHECK(loadVolume(dir).dims() == src.dims());  // its folder too
+}
+
+TEST_CASE("enhanced files with uneven, unplaced or missing frame positions are refused by name", "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "enhanced_bad");
+  const Volume src = toothCorner();
+  const fs::path file = dir / "enhanced.dcm";
+  SECTION("uneven frames") {
+    writeEnhancedCt(file, src, [](int f, glm::dvec3 p) -> std::optional<glm::dvec3> {
+      return f == 4 ? p + glm::dvec3(0, 0, 0.5) : p;
+    });
+    REQUIRE_THROWS_WITH(loadVolume(file), Contains(q(file)) && Contains("not uniform") && Contains("frame 5"));
+  }
+  SECTION("two frames at one position") {
+    writeEnhancedCt(file, src, [&](int f, glm::dvec3 p) -> std::optional<glm::dvec3> {
+      return f == 4 ? p + glm::dvec3(0, 0, src.spacing().z) : p;
+    });
+    REQUIRE_THROWS_WITH(loadVolume(file), Contains("same position"));
+  }
+  SECTION("a frame without a position") {
+    writeEnhancedCt(file, src, [](int f, glm::dvec3 p) -> std::optional<glm::dvec3> {
+      if (f == 2) return std::nullopt;
+      return p;
+    });
+    REQUIRE_THROWS_WITH(loadVolume(file), Contains(q(file) + ": frame 3 has no usable ImagePositionPatient") &&
+                                              Contains("cannot be placed"));
+  }
+  SECTION("no per-frame functional groups") {
+    RawImage im;
+    im.sopClass = "1.2.840.10008.5.1.4.1.1.4.1";  // Enhanced MR Image Storage
+    im.cols = 2;
+    im.rows = 2;
+    im.frames = 3;
+    im.pixelBytes.assign(24, '\0');
+    writeRawImage(file, im);
+    REQUIRE_THROWS_WITH(loadVolume(file), Contains(q(file)) &&
+                                              Contains("without a PerFrameFunctionalGroupsSequence (5200,9230)"));
+  }
+}
+
+TEST_CASE("files without the preamble are recognised and a folder of them loads as a series", "[dicom]") {
+  const fs::path written = freshFolder("dicom_io", "with_preamble"), dir = freshFolder("dicom_io", "no_preamble");
+  const Volume src = toothCorner();
+  const glm::ivec3 d = src.dims();
+  for (int k = 0; k < d.z; ++k) {
+    Slice s;
+    s.cols = d.x;
+    s.rows = d.y;
+    for (int j = 0; j < d.y; ++j)
+      for (int i = 0; i < d.x; ++i) s.pixels.push_back(std::int16_t(valueAt(src, {i, j, k})));
+    s.position = src.origin() + glm::dvec3(0, 0, k * src.spacing().z);
+    s.spacing = glm::dvec2(src.spacing().x, src.spacing().y);
+    s.syntax = gdcm::TransferSyntax::ImplicitVRLittleEndian;
+    writeSlice(written / ("s" + std::to_string(k)), s);
+    const std::string bare = withoutPreamble(slurp(written / ("s" + std::to_string(k))));
+    REQUIRE(bare.compare(0, 2, std::string("\x08\x00", 2)) == 0);  // starts with group 0008
+    writeText(dir / ("mr." + std::to_string(100 + k).substr(1)), bare);
+  }
+  CHECK(isDicomInput(dir / "mr.00"));
+  const Volume one = loadVolume(dir / "mr.03");
+  CHECK(one.dims() == glm::ivec3(d.x, d.y, 1));
+  CHECK(valueAt(one, {5, 7, 0}) == valueAt(src, {5, 7, 3}));
+  const Volume v = loadVolume(dir);
+  CHECK(v.indexToWorld() == src.indexToWorld());
+  requireSameVoxels(v, src);
+
+  // Other files are not taken for DICOM.
+  writeText(dir / "notes", "slice thickness 1.25 mm\n");
+  CHECK(!isDicomInput(dir / "notes"));
+  std::string binary;
+  for (int n = 0; n < 600; ++n) binary += char(std::uint8_t(n * 37 + 8));
+  writeText(dir / "binary", std::string("\x08\x00", 2) + binary);
+  CHECK(!isDicomInput(dir / "binary"));
+  CHECK(loadVolume(dir).dims() == d);  // neither is a candidate of the folder
+}
+
+TEST_CASE("a header of far more pixels than its pixel data holds names the mismatch", "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "huge_header");
+  RawImage im;
+  im.cols = 65535;
+  im.rows = 65535;
+  im.pixelBytes.assign(8, '\x01');
+  writeRawImage(dir / "huge.dcm", im);
+  REQUIRE_THROWS_WITH(loadVolume(dir / "huge.dcm"),
+                      Contains(q(dir / "huge.dcm") + ": pixel data holds 8 bytes, but 65535x65535x1 of 16-bit needs " +
+                               std::to_string(65535ull * 65535ull * 2ull)));
+}
+
+TEST_CASE("a series without PixelSpacing loads at 1 mm and says so in its load note", "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "no_spacing");
+  writeSmallSeries(dir, 3, gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  CHECK(loadVolume(dir).loadNote().empty());
+  for (int k = 0; k < 3; ++k)
+    rewrite(dir / ("D" + std::to_string(k)), [](gdcm::DataSet& ds) { ds.Remove(gdcm::Tag(0x0028, 0x0030)); });
+  const Volume v = loadVolume(dir);
+  CHECK(v.spacing() == glm::dvec3(1.0, 1.0, 2.0));
+  CHECK_THAT(v.loadNote(), Contains("PixelSpacing missing: 1 mm assumed"));
+  CHECK_THAT(loadVolume(dir / "D1").loadNote(), Contains("PixelSpacing missing: 1 mm assumed"));
+}
+
+TEST_CASE("every file a DICOM load reads is one of the volume's input files", "[dicom]") {
+  const fs::path dir = freshFolder("dicom_io", "inputs");
+  writeSmallSeries(dir, 4, gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  std::set<fs::path> expected;
+  for (int k = 0; k < 4; ++k) expected.insert(dir / ("D" + std::to_string(k)));
+  const std::vector<fs::path> files = loadVolume(dir).inputFiles();
+  CHECK(std::set<fs::path>(files.begin(), files.end()) == expected);
+  CHECK(loadVolume(dir / "D2").inputFiles() == std::vector<fs::path>{dir / "D2"});
+
+  if (!havePydicom()) return;
+  const fs::path dicomdir = kPydicom / "dicomdirtests/DICOMDIR";
+  LoadOptions options;
+  for (const DicomSeriesInfo& s : listDicomSeries(dicomdir))
+    if (s.files == 5) options.seriesUid = s.uid;
+  const std::vector<fs::path> read = loadVolume(dicomdir, options).inputFiles();
+  CHECK(std::count(read.begin(), read.end(), dicomdir) == 1);
+  CHECK(read.size() == 32);  // the DICOMDIR and its 31 referenced files
+  for (const fs::path& f : read) CHECK(fs::is_regular_file(f));
 }
