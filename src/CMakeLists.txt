@@ -12,6 +12,7 @@ add_library(nyqvol
   data/inflate_stream.cpp
   data/mapped_volume.cpp
   data/max_filter.cpp
+  data/metaimage_io.cpp
   data/nifti_io.cpp
   data/nrrd_io.cpp
   data/openvdb_chunks.cpp

@@ -54,31 +54,6 @@ std::string readNrrdHeaderText(const InputFile& file) {
   return text;
 }
 
-/// A detached header's data file. Relative names resolve against the header's folder and, once
-/// symlinks and ../ are resolved, must stay inside it; absolute names are refused too, unless the
-/// caller allows data outside the folder (a header is often downloaded with its data, and should
-/// not make us read whatever file it names).
-fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside) {
-  const fs::path named(name);
-  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
-  const fs::path resolved = named.is_absolute() ? named : folder / named;
-  if (allowOutside) return resolved;
-  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
-  if (named.is_absolute())
-    throw InputError(quoted(header) + ": 'data file: " + name + "' is an absolute path, outside the header's folder" +
-                     advice);
-  std::error_code ec;
-  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
-  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": 'data file: " + name + "': cannot resolve (" + ec.message() + ")");
-  const fs::path inside = target.lexically_relative(base);
-  if (inside.empty() || inside == "." || *inside.begin() == "..")
-    throw InputError(quoted(header) + ": 'data file: " + name + "' resolves to " + quoted(target) +
-                     ", outside the header's folder " + quoted(base) + advice);
-  return resolved;
-}
-
 /// Where the payload starts once 'line skip' lines are skipped (at most kMaxTextFileBytes of them).
 std::uint64_t skipLines(const InputFile& file, std::uint64_t start, long long lines) {
   const fs::path& path = file.path();
@@ -335,6 +310,27 @@ void checkPayloadSize(const fs::path& path, const NrrdEncoding* e, std::uint64_t
 
 }  // namespace
 
+fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside, const std::string& field) {
+  const fs::path named(name);
+  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
+  const fs::path resolved = named.is_absolute() ? named : folder / named;
+  if (allowOutside) return resolved;
+  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
+  if (named.is_absolute())
+    throw InputError(quoted(header) + ": '" + field + name + "' is an absolute path, outside the header's folder" +
+                     advice);
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
+  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
+  if (ec) throw InputError(quoted(header) + ": '" + field + name + "': cannot resolve (" + ec.message() + ")");
+  const fs::path inside = target.lexically_relative(base);
+  if (inside.empty() || inside == "." || *inside.begin() == "..")
+    throw InputError(quoted(header) + ": '" + field + name + "' resolves to " + quoted(target) +
+                     ", outside the header's folder " + quoted(base) + advice);
+  return resolved;
+}
+
 Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   const InputFile file(path);
   const std::string text = readNrrdHeaderText(file);
@@ -415,7 +411,7 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   std::uint64_t lineSkip = hio.lineSkip;
   std::uint64_t offset = 0;
   if (scan.dataFile) {
-    dataPath = resolveDataFile(path, *scan.dataFile, options.allowDataOutsideHeaderFolder);
+    dataPath = resolveDataFile(path, *scan.dataFile, options.allowDataOutsideHeaderFolder, "data file: ");
     try {
       dataFile.emplace(dataPath);
     } catch (const InputError& e) {

@@ -115,6 +115,15 @@ Volume mappedVolume(const std::filesystem::path& path, const std::filesystem::pa
                     glm::ivec3 dims, ScalarType type, glm::dvec3 spacing, glm::dvec3 origin,
                     const LoadOptions& options);
 
+/// A detached header's data file. Relative names resolve against the header's folder and, once
+/// symlinks and ../ are resolved, must stay inside it; absolute names are refused too, unless
+/// allowOutside (LoadOptions::allowDataOutsideHeaderFolder): a header is often downloaded with
+/// its data, and should not make us read whatever file it names. field prefixes the name in
+/// messages ("data file: ", "ElementDataFile = ").
+/// @throw InputError naming the header.
+std::filesystem::path resolveDataFile(const std::filesystem::path& header, const std::string& name, bool allowOutside,
+                                      const std::string& field);
+
 /// NRRD (.nrrd, .nhdr) through Teem's nrrd library (nrrd_io.cpp).
 Volume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
 

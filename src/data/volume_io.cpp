@@ -588,22 +588,30 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   const bool vdb = ext == ".vdb";
   const bool nrrd = ext == ".nrrd" || ext == ".nhdr";
   const bool nifti = isNiftiName(path);
-  const bool tiff = !vdb && !nrrd && !nifti && isTiffStackName(path);
+  const bool meta = isMetaImageName(path);
+  const bool tiff = !vdb && !nrrd && !nifti && !meta && isTiffStackName(path);
   checkRawOptions(options);
   checkPlacementOptions(options);
   if (options.frame && !nifti)
     throw std::invalid_argument(quoted(path) + ": a frame applies to 4D NIfTI files (.nii, .nii.gz) only");
   if (options.channel && !tiff)
     throw std::invalid_argument(quoted(path) + ": a channel applies to TIFF files (ImageJ hyperstacks) only");
-  if (!vdb && !nrrd && !nifti && !tiff && isDicomInput(path)) {
+  // A missing path gets its own message rather than the raw naming rules' (after the options'
+  // contradictions, which do not depend on the file).
+  const auto requireExists = [&] {
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(path, ec))) throw InputError(quoted(path) + ": no such file or folder");
+  };
+  if (!vdb && !nrrd && !nifti && !meta && !tiff && isDicomInput(path)) {
     if (options.rawDims || options.rawType || options.spacing || options.origin || !options.gridName.empty())
       throw std::invalid_argument(quoted(path) + ": raw dims, type, spacing, origin and grid names do not apply to "
                                   "DICOM (its files carry their own geometry)");
+    requireExists();
     return loadDicom(path, options);
   }
   if (!options.seriesUid.empty())
     throw std::invalid_argument(quoted(path) + ": a series UID applies to DICOM inputs only");
-  if ((vdb || nrrd || nifti || tiff) && (options.rawDims || options.rawType))
+  if ((vdb || nrrd || nifti || meta || tiff) && (options.rawDims || options.rawType))
     throw std::invalid_argument(quoted(path) + ": raw dims and type apply to raw files only (this is a " + ext +
                                 " file, which carries its own)");
   if (!vdb && !options.gridName.empty())
@@ -614,10 +622,20 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
 
   // Each reader opens its file as an InputFile, which refuses what is missing, a folder or not a
   // regular file before reading it.
+  requireExists();
   if (vdb) return loadVdb(path, options);
   if (nrrd) return loadNrrd(path, options);
   if (nifti) return loadNifti(path, options);
+  if (meta) return loadMetaImage(path, options);
   if (tiff) return loadTiffStack(path, options);
+  // Raw: the raw-like extensions (and an .img without a header beside it), a name without an
+  // extension, or any name whose dims and type are given; any other extension is a format nyqvol
+  // does not read, and says so rather than asking for a raw file's name.
+  const bool rawName = ext == ".raw" || ext == ".bin" || ext == ".dat" || ext == ".img" || ext.empty();
+  if (!rawName && !(options.rawDims && options.rawType))
+    throw InputError(quoted(path) + ": format not supported (" + ext +
+                     "); nyqvol reads .raw (NAME_XxYxZ_TYPE.raw, or .raw/.bin/.dat with --dims and --type), "
+                     ".nrrd/.nhdr, .nii/.nii.gz/.hdr/.img, .mhd/.mha, .tif/.tiff, DICOM (.dcm, DICOMDIR, folders), .vdb");
   return loadRaw(path, options);
 }
 
