@@ -1,5 +1,5 @@
 # libFuzzer targets (NYQVOL_FUZZ=ON, clang). Run them with scripts/fuzz.sh.
-set(NYQVOL_FUZZ_TARGETS fuzz_raw fuzz_nrrd fuzz_nifti fuzz_vdb fuzz_tf_json fuzz_tf2d_json fuzz_camera_json fuzz_dicom fuzz_tiff)
+set(NYQVOL_FUZZ_TARGETS fuzz_raw fuzz_nrrd fuzz_nifti fuzz_vdb fuzz_tf_json fuzz_tf2d_json fuzz_camera_json fuzz_dicom fuzz_tiff fuzz_metaimage)
 foreach(target ${NYQVOL_FUZZ_TARGETS})
   add_executable(${target} ${target}.cpp bounded_new.cpp)
   target_link_libraries(${target} PRIVATE nyqvol::nyqvol nyqvol_warnings)

@@ -10,7 +10,7 @@ root=$PWD
 seconds=${1:-20}
 shift || true
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_raw fuzz_nrrd fuzz_nifti fuzz_tf_json fuzz_tf2d_json fuzz_camera_json fuzz_vdb fuzz_dicom fuzz_tiff)
+[[ ${#targets[@]} -gt 0 ]] || targets=(fuzz_raw fuzz_nrrd fuzz_nifti fuzz_tf_json fuzz_tf2d_json fuzz_camera_json fuzz_vdb fuzz_dicom fuzz_tiff fuzz_metaimage)
 jobs=${NYQVOL_JOBS:-2}
 build=${NYQVOL_FUZZ_BUILD:-build-fuzz}
 
