@@ -638,14 +638,17 @@ TEST_CASE("a corrupt or empty slice file in a series folder is refused by name u
   writeText(dir / "IM_corrupt", std::string(128, '\0') + "DICM" + std::string(200, '\xEE'));
   REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "IM_corrupt") + ": not a readable DICOM file ("));
   writeText(dir / "IM_empty.dcm", "");
+  // A slice cut short inside its header: GDCM aborts on it (the scan goes on after it when skipping).
+  writeText(dir / "IM_cut.dcm", slurp(dir / "IM3").substr(0, 300));
+  REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "IM_cut.dcm") + ": GDCM stopped while reading it"));
 
   LoadOptions skip;
   skip.skipBadDicomFiles = true;
   const Volume v = loadVolume(dir, skip);
   CHECK(v.dims() == src.dims());
   requireSameVoxels(v, src);
-  CHECK_THAT(v.loadNote(), Contains("skipped 2 unreadable DICOM files") && Contains("IM_empty.dcm") &&
-                               Contains("IM_corrupt"));
+  CHECK_THAT(v.loadNote(), Contains("skipped 3 unreadable DICOM files") && Contains("IM_empty.dcm") &&
+                               Contains("IM_corrupt") && Contains("IM_cut.dcm' (GDCM stopped"));
   CHECK(listDicomSeries(dir, true).size() == 1);
 }
 
