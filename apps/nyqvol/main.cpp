@@ -209,21 +209,16 @@ Volume loadFromArgs(const VolumeArgs& args) {
 }
 
 /// --adaptive-bound NAME.
-AdaptiveBound adaptiveBoundFromArg(const std::string& name) {
-  if (name == "composite") return AdaptiveBound::Composite;
-  if (name == "paper") return AdaptiveBound::Paper;
-  throw UsageError("--adaptive-bound '" + name + "': must be composite or paper");
-}
-
-StepPolicy stepPolicyFromArgs(const std::string& sampling, double step, double q, int window, double minStep,
-                              int tableResolution = 256, double tableOversampling = 16.0,
-                              AdaptiveBound bound = AdaptiveBound::Composite) {
-  if (sampling == "uniform") return UniformStep{step};
-  if (sampling == "preintegrated") return PreintegratedStep{step, tableResolution, tableOversampling};
-  if (sampling == "global") return GlobalNyquistStep{q, minStep};
-  if (sampling == "kraus") return KrausStep{q, minStep};
-  if (sampling == "adaptive") return AdaptiveStep{q, window, minStep, bound};
-  throw UsageError("--sampling '" + sampling + "': must be uniform, global, kraus, adaptive or preintegrated");
+/// The library's policy for the command's options (parseStepPolicy: one vocabulary with Python),
+/// its messages naming the options as spelled here.
+StepPolicy stepPolicyFromArgs(const StepPolicyRequest& request) {
+  try {
+    return parseStepPolicy(request);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    if (what.rfind("adaptive bound ", 0) == 0) throw UsageError("--adaptive-bound " + what.substr(15));
+    throw UsageError("--" + what);
+  }
 }
 
 /// What render and compare share: the volume, transfer function, camera and image size.
@@ -413,7 +408,7 @@ Scene loadScene(const SceneArgs& a) {
 std::vector<RolePath> sceneInputs(const SceneArgs& a, const Scene& scene) {
   // Every file the load read: a header pair's both halves, each slice of a stack or series, a
   // DICOMDIR and its references (Volume::inputFiles()).
-  std::vector<RolePath> inputs{{"the volume", a.volume.path}};
+  std::vector<RolePath> inputs{{"the volume", a.volume.path}, {"the volume's data file", scene.volume.dataFilePath()}};
   for (const RolePath& r : inputRoles("the volume", scene.volume.inputFiles())) inputs.push_back(r);
   inputs.push_back({"the camera", a.camera});
   inputs.push_back({"the transfer function", scene.tfPath});
@@ -422,17 +417,10 @@ std::vector<RolePath> sceneInputs(const SceneArgs& a, const Scene& scene) {
 
 struct RenderArgs {
   SceneArgs scene;
-  double step = 0.5;
-  std::string sampling = "uniform";
-  double oversample = kDefaultOversampling;
-  int window = kDefaultWindowVoxels;
-  std::string adaptiveBound = "composite";
-  double minStep = kDefaultMinStepVoxels;
+  StepPolicyRequest policy;  ///< --sampling and its parameters, the library's names and defaults
   std::optional<double> tfBandwidth;
   bool jitter = false;
   double earlyExit = kDefaultEarlyExit;
-  int tableResolution = 256;
-  double tableOversample = 16.0;
   bool noSkip = false;
   bool precise = false;
   std::string simd = "auto";
@@ -460,8 +448,7 @@ std::optional<glm::vec3> parseBackground(const std::string& text) {
 
 RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   RenderOptions options;
-  options.step = stepPolicyFromArgs(a.sampling, a.step, a.oversample, a.window, a.minStep, a.tableResolution,
-                                    a.tableOversample, adaptiveBoundFromArg(a.adaptiveBound));
+  options.step = stepPolicyFromArgs(a.policy);
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
   options.shading = shadingFromArgs(a.scene);
@@ -808,23 +795,23 @@ int runInfo(const InfoArgs& a) {
 void addRenderCommand(CLI::App& app, RenderArgs& render) {
   CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
   addSceneOptions(renderCmd, render.scene, "512x512");
-  renderCmd->add_option("--sampling", render.sampling,
+  renderCmd->add_option("--sampling", render.policy.sampling,
                         "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
                         "adaptive (per macro-cell, --adaptive-bound), preintegrated (paper 4.2, at --step)")
       ->capture_default_str();
-  renderCmd->add_option("--adaptive-bound", render.adaptiveBound,
+  renderCmd->add_option("--adaptive-bound", render.policy.adaptiveBound,
                         "Adaptive: composite (max(v_f, v_g(I) m) per macro-cell, docs/theory.md) or paper "
                         "(eq. 13, v_g m, paper 4.1)")->capture_default_str();
-  renderCmd->add_option("--table-resolution", render.tableResolution,
+  renderCmd->add_option("--table-resolution", render.policy.tableResolution,
                         "Pre-integration table entries per axis")->capture_default_str();
-  renderCmd->add_option("--table-oversample", render.tableOversample,
+  renderCmd->add_option("--table-oversample", render.policy.tableOversampling,
                         "Pre-integration: q of the value-domain step 1/(2 q v_g)")->capture_default_str();
-  renderCmd->add_option("--step", render.step, "Uniform step in voxels (--sampling uniform)")->capture_default_str();
-  renderCmd->add_option("--oversample", render.oversample,
+  renderCmd->add_option("--step", render.policy.stepVoxels, "Uniform step in voxels (--sampling uniform)")->capture_default_str();
+  renderCmd->add_option("--oversample", render.policy.oversampling,
                         "Oversampling factor q: step = 1/(2 q v_h)")->capture_default_str();
-  renderCmd->add_option("--window", render.window,
+  renderCmd->add_option("--window", render.policy.windowVoxels,
                         "Adaptive: max-filter window W in voxels (also the largest step)")->capture_default_str();
-  renderCmd->add_option("--min-step", render.minStep, "Smallest step in voxels (Nyquist modes)")->capture_default_str();
+  renderCmd->add_option("--min-step", render.policy.minStepVoxels, "Smallest step in voxels (Nyquist modes)")->capture_default_str();
   renderCmd->add_option("--tf-bandwidth", render.tfBandwidth,
                         "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
   renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");

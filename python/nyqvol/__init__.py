@@ -43,8 +43,9 @@ __all__ = [
 def render(volume, tf, camera, **options):
     """Renders `volume` with transfer function `tf` seen by `camera`; returns (image, stats).
 
-    The keyword options are Renderer.render's (size=(512, 512), sampling="adaptive", step=0.5,
-    oversample=2, window=4, shading=None, threads=0, ...). Each call derives the volume's
+    The keyword options are Renderer.render's (size: the one Camera.orbit framed for, else
+    (512, 512); sampling="uniform", step=0.5 as the CLI; oversample=2, window=4, shading=None,
+    threads=0, ...). Each call derives the volume's
     gradient, filters and tables anew: render several views or settings of one scene through a
     Renderer(volume, tf), which keeps them.
     """

@@ -172,12 +172,7 @@ std::pair<int, int> imageSize(const std::array<int, 2>& size) {
 
 /// What render() takes besides the camera and size, by keyword.
 struct RenderArgs {
-  std::string sampling = "adaptive";
-  double step = 0.5;
-  double oversample = kDefaultOversampling;
-  int window = kDefaultWindowVoxels;
-  double minStep = kDefaultMinStepVoxels;
-  std::string bound = "composite";
+  StepPolicyRequest policy;  ///< sampling= and its parameters: the library's names and defaults, as the CLI's
   bool jitter = false;
   bool skipEmpty = true;
   double earlyExit = kDefaultEarlyExit;
@@ -190,8 +185,6 @@ struct RenderArgs {
   std::optional<std::array<double, 3>> light;
   std::string lightSpace = "camera";
   bool shadingStep = true;
-  int tableResolution = 256;
-  double tableOversample = 16.0;
   std::optional<std::array<double, 6>> clipBox;
   bool clipBoxWorld = false;
   std::vector<std::array<double, 4>> clipPlanes;
@@ -225,22 +218,9 @@ ClipOptions clipFrom(const std::optional<std::array<double, 6>>& box, bool world
   return c;
 }
 
-StepPolicy policyFrom(const RenderArgs& a) {
-  AdaptiveBound bound;
-  if (a.bound == "composite") bound = AdaptiveBound::Composite;
-  else if (a.bound == "paper") bound = AdaptiveBound::Paper;
-  else throw std::invalid_argument("bound '" + a.bound + "': must be composite or paper");
-  if (a.sampling == "uniform") return UniformStep{a.step};
-  if (a.sampling == "preintegrated") return PreintegratedStep{a.step, a.tableResolution, a.tableOversample};
-  if (a.sampling == "global") return GlobalNyquistStep{a.oversample, a.minStep};
-  if (a.sampling == "kraus") return KrausStep{a.oversample, a.minStep};
-  if (a.sampling == "adaptive") return AdaptiveStep{a.oversample, a.window, a.minStep, bound};
-  throw std::invalid_argument("sampling '" + a.sampling + "': must be uniform, global, kraus, adaptive or preintegrated");
-}
-
 RenderOptions optionsFrom(const RenderArgs& a) {
   RenderOptions o;
-  o.step = policyFrom(a);
+  o.step = parseStepPolicy(a.policy);
   o.jitter = a.jitter;
   o.skipEmpty = a.skipEmpty;
   o.earlyExitThreshold = a.earlyExit;
@@ -279,6 +259,16 @@ Renderer makeRenderer(const Volume& volume, const py::object& tf) {
   }
   throw std::invalid_argument("tf: expected a nyqvol.TransferFunction or TransferFunction2D, got " +
                               std::string(py::str(py::type::of(tf).attr("__name__"))));
+}
+
+/// The size a render takes when none is given: the one Camera.orbit framed the camera for (its
+/// framed_size attribute), else the CLI's default 512x512.
+std::array<int, 2> defaultSize(const py::object& camera) {
+  if (py::hasattr(camera, "framed_size")) {
+    const auto t = camera.attr("framed_size").cast<std::pair<int, int>>();
+    return {t.first, t.second};
+  }
+  return {512, 512};
 }
 
 py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<int, 2>& size, const RenderArgs& a,
@@ -468,7 +458,7 @@ TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFun
       .def_property_readonly("name", &TransferFunction2D::name);
 
   // ---- Camera ----
-  py::class_<Camera>(m, "Camera", "A pinhole (perspective) or orthographic camera in world space.")
+  py::class_<Camera>(m, "Camera", "A pinhole (perspective) or orthographic camera in world space.", py::dynamic_attr())
       .def_static("orbit", [](const Volume& volume, double azimuth, double elevation, const std::string& up, double fov,
                               const std::string& projection, std::array<int, 2> size) {
         const auto [w, h] = imageSize(size);
@@ -482,7 +472,10 @@ TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFun
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument(std::string("up ") + e.what());
         }
-        return Camera::orbit(volume, azimuth, elevation, double(w) / double(h), p, fov, axis);
+        // The size it frames for is the size a render of it takes by default (Renderer.render).
+        py::object camera = py::cast(Camera::orbit(volume, azimuth, elevation, double(w) / double(h), p, fov, axis));
+        camera.attr("framed_size") = py::make_tuple(w, h);
+        return camera;
       }, "volume"_a, "azimuth"_a = 30.0, "elevation"_a = 20.0, "up"_a = "+y", "fov"_a = 30.0,
          "projection"_a = "perspective", "size"_a = std::array<int, 2>{512, 512},
          "The CLI's --view orbit: a camera on a sphere around the volume framing it for an image of `size` (width, height).")
@@ -511,7 +504,8 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
 )doc")
       .def(py::init(&makeRenderer), "volume"_a, "tf"_a)
       .def("render",
-           [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,
+           [](const Renderer& r, const py::object& cameraObject, std::optional<std::array<int, 2>> size,
+              const std::string& sampling, double step,
               double oversample, int window, double minStep, const std::string& bound, bool jitter, bool skipEmpty,
               double earlyExit, bool precise, const std::string& sampler, int threads, double maxSamples,
               std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
@@ -519,22 +513,26 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
               std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
               const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
               const py::object& progress) {
-             const RenderArgs a{sampling,  step,        oversample, window,      minStep,         bound,
-                                jitter,    skipEmpty,   earlyExit,  precise,     sampler,         threads,
-                                maxSamples, tfBandwidth, shading,   light,       lightSpace,      shadingStep,
-                                tableResolution, tableOversample, clipBox, clipBoxWorld, clipPlanes, simd};
-             return renderWith(r, camera, size, a, progress);
+             const StepPolicyRequest policy{sampling, step,  oversample,      window,
+                                            minStep,  bound, tableResolution, tableOversample};
+             const RenderArgs a{policy,     jitter,      skipEmpty, earlyExit, precise,    sampler,
+                                threads,    maxSamples,  tfBandwidth, shading, light,      lightSpace,
+                                shadingStep, clipBox,    clipBoxWorld, clipPlanes, simd};
+             return renderWith(r, cameraObject.cast<const Camera&>(), size ? *size : defaultSize(cameraObject), a,
+                               progress);
            },
-           "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
-           "step"_a = d.step, "oversample"_a = d.oversample, "window"_a = d.window, "min_step"_a = d.minStep,
-           "bound"_a = d.bound, "jitter"_a = d.jitter, "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit,
+           "camera"_a, py::kw_only(), "size"_a = py::none(), "sampling"_a = d.policy.sampling,
+           "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels, "min_step"_a = d.policy.minStepVoxels,
+           "bound"_a = d.policy.adaptiveBound, "jitter"_a = d.jitter, "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit,
            "precise"_a = d.precise, "sampler"_a = d.sampler, "threads"_a = d.threads, "max_samples"_a = d.maxSamples,
            "tf_bandwidth"_a = py::none(), "shading"_a = py::none(), "light"_a = py::none(),
-           "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.tableResolution,
-           "table_oversample"_a = d.tableOversample, "clip_box"_a = py::none(), "clip_box_world"_a = false,
+           "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
+           "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
            "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
            R"doc(
 Renders an image; returns (image, stats).
+
+size: (width, height); None is the size Camera.orbit framed the camera for, else (512, 512).
 
 image: float32 array (height, width, 4), premultiplied linear RGBA, row 0 at the top; not a copy
 (its base is a capsule that owns the renderer's buffer). stats: a dict with the keys of
@@ -558,15 +556,15 @@ progress: a callable given (tiles done, tiles in all), from the calling thread, 
                               double step, double oversample, int window) {
         const auto [w, h] = imageSize(size);
         RenderArgs a;
-        a.sampling = sampling;
-        a.step = step;
-        a.oversample = oversample;
-        a.window = window;
+        a.policy.sampling = sampling;
+        a.policy.stepVoxels = step;
+        a.policy.oversampling = oversample;
+        a.policy.windowVoxels = window;
         const RenderOptions o = optionsFrom(a);
         py::gil_scoped_release release;
         return r.caster->sampleBound(camera, w, h, o);
-      }, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.sampling,
-         "step"_a = d.step, "oversample"_a = d.oversample, "window"_a = d.window,
+      }, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.policy.sampling,
+         "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
          "An upper bound on the samples render() would take with these settings.")
       .def_property_readonly("volume", [](const Renderer& r) { return r.volume; });
 

@@ -233,6 +233,8 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
                                sform ? "the sform (srow_x/y/z)" : h.qform_code > 0 ? "the qform" : "pixdim",
                                options.origin);
   if (pair) volume = withDataFile(volume, fs::absolute(dataPath));  // no output may replace it
+  // Nor the header, when the pair was named by its .img (libnifti's fname is the .hdr it read).
+  if (pair && h.fname) volume = withOtherInputFiles(volume, {fs::absolute(h.fname)});
   return note.empty() ? volume : withLoadNote(volume, note);
 }
 

@@ -29,6 +29,23 @@ std::string adaptiveBoundName(AdaptiveBound bound) {
   return bound == AdaptiveBound::Paper ? "paper" : "composite";
 }
 
+AdaptiveBound parseAdaptiveBound(const std::string& name) {
+  if (name == adaptiveBoundName(AdaptiveBound::Composite)) return AdaptiveBound::Composite;
+  if (name == adaptiveBoundName(AdaptiveBound::Paper)) return AdaptiveBound::Paper;
+  throw std::invalid_argument("adaptive bound '" + name + "': must be composite or paper");
+}
+
+StepPolicy parseStepPolicy(const StepPolicyRequest& r) {
+  const AdaptiveBound bound = parseAdaptiveBound(r.adaptiveBound);  // a misspelt bound is an error for any policy
+  if (r.sampling == "uniform") return UniformStep{r.stepVoxels};
+  if (r.sampling == "preintegrated") return PreintegratedStep{r.stepVoxels, r.tableResolution, r.tableOversampling};
+  if (r.sampling == "global") return GlobalNyquistStep{r.oversampling, r.minStepVoxels};
+  if (r.sampling == "kraus") return KrausStep{r.oversampling, r.minStepVoxels};
+  if (r.sampling == "adaptive")
+    return AdaptiveStep{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
+  throw std::invalid_argument("sampling '" + r.sampling + "': must be " + kStepPolicyNames);
+}
+
 namespace {
 
 void requirePositiveOption(double x, const std::string& what) {

@@ -71,9 +71,13 @@ def test_a_two_dimensional_transfer_function_renders():
     assert v_value > 0 and v_gradient > 0
     z, y, x = np.mgrid[0:24, 0:24, 0:24]
     volume = nyqvol.Volume(np.exp(-((x - 12) ** 2 + (y - 12) ** 2 + (z - 12) ** 2) / 50.0))
-    image, stats = nyqvol.render(volume, tf2, nyqvol.Camera.orbit(volume, size=(12, 12)), size=(12, 12))
+    image, stats = nyqvol.render(volume, tf2, nyqvol.Camera.orbit(volume, size=(12, 12)), size=(12, 12),
+                                 sampling="adaptive")
     assert image[..., 3].max() > 0.05
     assert stats["mode"] == "adaptive"
+    # The default sampling is the CLI's: uniform steps of half a voxel.
+    _, default = nyqvol.render(volume, tf2, nyqvol.Camera.orbit(volume, size=(12, 12)), size=(12, 12))
+    assert default["mode"] == "uniform"
 
 
 def test_compare_returns_the_sweep_and_writes_the_report(data, tmp_path):

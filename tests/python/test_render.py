@@ -247,3 +247,17 @@ def test_a_memory_mapped_volume_renders_the_loaded_volume_s_image_bit_for_bit(da
     assert np.array_equal(mapped.to_numpy(), loaded.to_numpy())
     with pytest.raises(ValueError, match="map must be"):
         nyqvol.load(path, map="sometimes")
+
+
+def test_a_render_takes_the_size_its_orbit_camera_was_framed_for(blob):
+    volume = nyqvol.Volume(blob)
+    tf = nyqvol.TransferFunction([(0.2, (1, 1, 1), 0.0), (0.8, (1, 1, 1), 1.0)])
+    image, stats = nyqvol.render(volume, tf, nyqvol.Camera.orbit(volume, size=(24, 16)))
+    assert image.shape == (16, 24, 4)
+    assert (stats["width"], stats["height"]) == (24, 16)
+    # An explicit size wins; a camera made otherwise renders at the CLI's default.
+    image, _ = nyqvol.render(volume, tf, nyqvol.Camera.orbit(volume, size=(24, 16)), size=(12, 8))
+    assert image.shape == (8, 12, 4)
+    eye = nyqvol.Camera.look_at((0, 0, 60), (12, 12, 12))
+    image, _ = nyqvol.render(volume, tf, eye, sampling="uniform", step=2.0)
+    assert image.shape == (512, 512, 4)

@@ -92,10 +92,14 @@ struct AdaptiveStep {
 /// uses the length-normalised approximation alpha' = 1 - (1 - alpha)^(l/d), colour scaled by
 /// alpha'/alpha (exact for a constant segment; its error is measured in the tests and README).
 /// Empty-space skipping does not apply to this mode.
+/// Defaults of the pre-integration table (PreintegratedStep), shared by every front end.
+inline constexpr int kDefaultTableResolution = 256;
+inline constexpr double kDefaultTableOversampling = 16.0;
+
 struct PreintegratedStep {
   double stepVoxels = 1.0;
-  int tableResolution = 256;    ///< entries per axis over the transfer function's value range
-  double tableOversampling = 16.0; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
+  int tableResolution = kDefaultTableResolution;  ///< entries per axis over the transfer function's value range
+  double tableOversampling = kDefaultTableOversampling; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
 };
 
 /// Largest adaptive window: keeps adaptiveFilterWindow() within int (larger windows cover any volume).
@@ -114,6 +118,34 @@ using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, Adapt
 
 /// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive", "preintegrated".
 std::string stepPolicyName(const StepPolicy& policy);
+
+/// The sampling every front end takes when none is named (the CLI's --sampling, Python's
+/// sampling=): uniform steps of kDefaultStepVoxels, with empty-space skipping the fastest way to
+/// every SNR measured on the bundled data (docs/performance.md).
+inline constexpr const char* kDefaultSamplingName = "uniform";
+inline constexpr double kDefaultStepVoxels = 0.5;
+/// The names parseStepPolicy() takes, for messages and help texts.
+inline constexpr const char* kStepPolicyNames = "uniform, global, kraus, adaptive or preintegrated";
+
+/// A step policy by name with every parameter a front end may set, each defaulted as the
+/// policies default them; parseStepPolicy() keeps those its policy reads.
+struct StepPolicyRequest {
+  std::string sampling = kDefaultSamplingName;
+  double stepVoxels = kDefaultStepVoxels;  ///< uniform and preintegrated
+  double oversampling = kDefaultOversampling;  ///< q: global, kraus, adaptive
+  int windowVoxels = kDefaultWindowVoxels;  ///< adaptive
+  double minStepVoxels = kDefaultMinStepVoxels;  ///< global, kraus, adaptive
+  std::string adaptiveBound = "composite";  ///< adaptive: "composite" or "paper"
+  int tableResolution = kDefaultTableResolution;  ///< preintegrated
+  double tableOversampling = kDefaultTableOversampling;  ///< preintegrated
+};
+
+/// The policy a request names (the CLI and Python both call it, so a name means one thing).
+/// @throw std::invalid_argument "sampling 'NAME': must be uniform, global, ..." or
+///        "adaptive bound 'NAME': must be composite or paper" (the values are checked by validate()).
+StepPolicy parseStepPolicy(const StepPolicyRequest& request);
+/// "composite" or "paper". @throw std::invalid_argument naming the bound.
+AdaptiveBound parseAdaptiveBound(const std::string& name);
 
 /// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
