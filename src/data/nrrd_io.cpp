@@ -382,6 +382,14 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   glm::dvec3 spacing(1.0);
   glm::bvec3 mirrored(false);
   glm::dvec3 firstVoxel(0.0);
+  // nyqvol's world is right-handed. A left-handed space's coordinates are made right-handed by
+  // negating one of them: 3D-left-handed negates the third (z), left-anterior-superior (LAS) the
+  // first (L becomes R: the numbers become RAS). The directions and the origin are negated alike,
+  // so the volume is the mirror image of the same numbers read in a right-handed space: an axis
+  // whose direction turns negative is mirrored, as any negative direction is.
+  int flipped = -1;
+  if (h.space == nrrdSpace3DLeftHanded) flipped = 2;
+  if (h.space == nrrdSpaceLeftAnteriorSuperior) flipped = 0;
   if (h.spaceDim > 0) {
     if (h.spaceDim != 3)
       throw InputError(quoted(path) + ": a " + std::to_string(h.spaceDim) +
@@ -389,13 +397,13 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
     if (hio.seen[nrrdField_space_directions]) {
       glm::dmat4 m(1.0);
       for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c) m[a][c] = h.axis[a].spaceDirection[c];
+        for (int c = 0; c < 3; ++c) m[a][c] = h.axis[a].spaceDirection[c] * (c == flipped ? -1.0 : 1.0);
       const AxisPlacement p = axisPlacement(path, m, dims, "'space directions'");
       spacing = p.spacing;
       mirrored = p.mirrored;
     }
     for (int c = 0; c < 3; ++c)
-      if (std::isfinite(h.spaceOrigin[c])) firstVoxel[c] = h.spaceOrigin[c];
+      if (std::isfinite(h.spaceOrigin[c])) firstVoxel[c] = h.spaceOrigin[c] * (c == flipped ? -1.0 : 1.0);
   }
   if (!hio.seen[nrrdField_space_directions] && hio.seen[nrrdField_spacings])
     for (int a = 0; a < 3; ++a) spacing[a] = h.axis[a].spacing;
@@ -431,6 +439,15 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
     if (magic != (gzip ? std::string("\x1f\x8b") : std::string("BZh")))
       throw InputError(quoted(path) + ": " + encoding->name + " data is corrupt (it does not start with the " +
                        encoding->name + " magic bytes)");
+  }
+  // Teem's gzip reader takes a stream without its ISIZE (or with it, but cut before) for a whole
+  // one: the stream is inflated once here to its end, trailer and checksum checked, and must hold
+  // exactly the bytes the header's sizes, type and byte skip need.
+  if (encoding == nrrdEncodingGzip) {
+    const std::uint64_t total = inflateStream(path, data, start, data.size(), StreamFormat::Gzip, 0, nullptr, 0);
+    const std::uint64_t wanted = expected + std::uint64_t(hio.byteSkip);
+    if (total != wanted)
+      throw InputError(sizeProblem(path, total, wanted, dims, type, "the gzip stream inflates to "));
   }
 
   // Uncompressed voxels in this machine's order on unmirrored axes can be read where they lie.

@@ -189,3 +189,83 @@ TEST_CASE("damaged or overclaiming NRRD payloads are refused before Teem reads o
     CHECK(m.find('\n') == std::string::npos);
   }
 }
+
+namespace {
+
+std::string shortBytes(const std::vector<std::int16_t>& v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(std::int16_t));
+}
+
+/// v reversed along axis (x fastest).
+std::vector<std::int16_t> flippedAlong(const std::vector<std::int16_t>& v, glm::ivec3 d, int axis) {
+  std::vector<std::int16_t> out(v.size());
+  for (int k = 0; k < d.z; ++k)
+    for (int j = 0; j < d.y; ++j)
+      for (int i = 0; i < d.x; ++i) {
+        glm::ivec3 m(i, j, k);
+        m[axis] = d[axis] - 1 - m[axis];
+        out[std::size_t((k * d.y + j) * d.x + i)] = v[std::size_t((m.z * d.y + m.y) * d.x + m.x)];
+      }
+  return out;
+}
+
+std::string attachedHeader(const std::string& space, const std::string& origin, const std::string& encoding = "raw") {
+  return "NRRD0004\ntype: short\ndimension: 3\nspace: " + space +
+         "\nsizes: 5 4 3\nspace directions: (1,0,0) (0,1,0) (0,0,2)\nspace origin: " + origin +
+         "\nkinds: domain domain domain\nendian: little\nencoding: " + encoding + "\n\n";
+}
+
+}  // namespace
+
+TEST_CASE("a NRRD in a left-handed space is the mirror image of the same numbers in a right-handed one", "[nrrd]") {
+  const fs::path dir = freshFolder("nrrd_io", "left-handed");
+  const glm::ivec3 d(5, 4, 3);
+  const auto values = asymmetricShorts(d);
+  // 3D-left-handed: the third coordinate is negated, so file voxel (i,j,k) sits at (1 + i, 2 + j, -(3 + 2k)).
+  writeText(dir / "left.nrrd", attachedHeader("3D-left-handed", "(1,2,3)") + shortBytes(values));
+  // The right-handed file of the same picture: the voxels flipped along z, placed at the lowest corner.
+  writeText(dir / "right.nrrd",
+            attachedHeader("3D-right-handed", "(1,2," + std::to_string(-3 - 2 * (d.z - 1)) + ")") +
+                shortBytes(flippedAlong(values, d, 2)));
+  writeText(dir / "same.nrrd", attachedHeader("3D-right-handed", "(1,2,3)") + shortBytes(values));
+  const Volume left = nyqvol::loadVolume(dir / "left.nrrd");
+  const Volume right = nyqvol::loadVolume(dir / "right.nrrd");
+  const Volume same = nyqvol::loadVolume(dir / "same.nrrd");
+  CHECK(domainValues(left) == domainValues(right));
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) CHECK(left.indexToWorld()[c][r] == Approx(right.indexToWorld()[c][r]).margin(kExact));
+  const nyqvol::Camera camera = nyqvol::Camera::orthographic({-6.0, 4.0, 9.0}, {3.0, 3.5, -5.0}, {0.0, 1.0, 0.0}, 9.0);
+  const nyqvol::Image image = renderOf(left, camera);
+  CHECK(image == renderOf(right, camera));
+  // The same numbers read right-handed are another picture: the voxels in their file order.
+  CHECK(domainValues(same) == asFloats(values));
+  CHECK_FALSE(domainValues(left) == domainValues(same));
+
+  // left-anterior-superior: the first coordinate is negated (L becomes R: the numbers are RAS).
+  writeText(dir / "las.nrrd", attachedHeader("left-anterior-superior", "(1,2,3)") + shortBytes(values));
+  writeText(dir / "ras.nrrd", attachedHeader("right-anterior-superior", "(" + std::to_string(-1 - (d.x - 1)) + ",2,3)") +
+                                  shortBytes(flippedAlong(values, d, 0)));
+  const Volume las = nyqvol::loadVolume(dir / "las.nrrd");
+  const Volume ras = nyqvol::loadVolume(dir / "ras.nrrd");
+  CHECK(domainValues(las) == domainValues(ras));
+  CHECK(las.origin() == ras.origin());
+  CHECK(las.spacing() == ras.spacing());
+}
+
+TEST_CASE("a gzip NRRD cut short, without its trailer or with a wrong checksum is refused", "[nrrd]") {
+  const fs::path dir = freshFolder("nrrd_io", "gzip-trailer");
+  const glm::ivec3 d(5, 4, 3);
+  saveWithTeem(dir / "whole.nrrd", asymmetricShorts(d), d, nrrdEncodingGzip);
+  const std::string whole = slurp(dir / "whole.nrrd");
+  CHECK(domainValues(nyqvol::loadVolume(dir / "whole.nrrd")) == asFloats(asymmetricShorts(d)));
+  // ISIZE gone (Teem's reader took that for a whole stream), the whole trailer gone.
+  writeText(dir / "half.nrrd", whole.substr(0, whole.size() - 4));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nrrd"), Contains("half.nrrd") && Contains("truncated gzip stream (no trailer)"));
+  writeText(dir / "untrailed.nrrd", whole.substr(0, whole.size() - 8));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "untrailed.nrrd"),
+                      Contains("untrailed.nrrd") && Contains("truncated gzip stream (no trailer)"));
+  std::string badCrc = whole;
+  badCrc[badCrc.size() - 8] = char(badCrc[badCrc.size() - 8] ^ 0x55);
+  writeText(dir / "crc.nrrd", badCrc);
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "crc.nrrd"), Contains("crc.nrrd") && Contains("corrupt gzip stream"));
+}
