@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -23,6 +24,7 @@
 #include <sstream>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace nyqvol::readers {
 
@@ -82,6 +84,10 @@ struct HeaderScan {
   std::size_t end = 0;    ///< bytes up to and including the blank line (all of the text when none)
   std::size_t lines = 0;  ///< lines in those bytes (what a 'line skip' skips to reach attached data)
   std::optional<std::string> dataFile;  ///< the 'data file' value
+  /// The data files of the multi-file forms (a %d pattern or LIST), in order, and their subdim.
+  std::vector<std::string> dataFiles;
+  std::string subdim;
+  bool list = false;
   /// The header for Teem: without 'data file' (opened only once checked) and, with
   /// withoutLineSkip, without 'line skip' (set anew for the data pass).
   std::string teemHeader;
@@ -93,6 +99,63 @@ std::string trimmed(std::string_view s) {
   if (first == std::string_view::npos) return {};
   const auto last = s.find_last_not_of(" \t\r");
   return std::string(s.substr(first, last - first + 1));
+}
+
+/// Multi-file data at most; each file is opened to be checked.
+constexpr std::size_t kMaxDataFiles = 100000;
+
+/// The names of 'data file: <format> <min> <max> <step>': the format holds one %d (with an
+/// optional 0 flag and width) and no other conversion (a %s or %n would make printf read
+/// or write what is not there), so it is expanded here, not by printf.
+std::vector<std::string> expandPattern(const fs::path& path, const std::string& value, const std::vector<std::string>& w) {
+  const std::string& format = w[0];
+  auto bad = [&](const std::string& why) {
+    return InputError(quoted(path) + ": bad 'data file: " + value + "' (" + why + ")");
+  };
+  std::string prefix, suffix;
+  bool zero = false, found = false;
+  int width = 0;
+  for (std::size_t i = 0; i < format.size(); ++i) {
+    if (format[i] != '%') {
+      (found ? suffix : prefix) += format[i];
+      continue;
+    }
+    if (i + 1 < format.size() && format[i + 1] == '%') {
+      (found ? suffix : prefix) += '%';
+      ++i;
+      continue;
+    }
+    if (found) throw bad("more than one % conversion");
+    std::size_t j = i + 1;
+    if (j < format.size() && format[j] == '0') zero = true, ++j;
+    while (j < format.size() && std::isdigit((unsigned char)format[j]) && width < 100) width = width * 10 + (format[j++] - '0');
+    if (j >= format.size() || format[j] != 'd') throw bad("the format's only conversion must be %d, %0Nd or %Nd");
+    found = true;
+    i = j;
+  }
+  if (!found) throw bad("expected a file name, <format> <min> <max> <step> [<subdim>], or LIST [<subdim>]");
+  long long n[3];
+  for (int k = 0; k < 3; ++k) {
+    char* end = nullptr;
+    errno = 0;
+    n[k] = std::strtoll(w[std::size_t(k) + 1].c_str(), &end, 10);
+    if (*end || errno) throw bad("<min> <max> <step> must be whole numbers");
+  }
+  if (n[2] == 0 || (n[2] > 0) != (n[1] >= n[0])) throw bad("the step must lead from <min> to <max>");
+  std::vector<std::string> names;
+  for (long long i = n[0]; n[2] > 0 ? i <= n[1] : i >= n[1]; i += n[2]) {
+    if (names.size() >= kMaxDataFiles) throw bad("more than " + std::to_string(kMaxDataFiles) + " data files");
+    std::string digits = std::to_string(i < 0 ? -i : i);
+    const std::size_t sign = i < 0 ? 1 : 0;
+    if (digits.size() + sign < std::size_t(width)) {
+      const std::string pad(std::size_t(width) - digits.size() - sign, zero ? '0' : ' ');
+      digits = zero ? (sign ? "-" : "") + pad + digits : pad + (sign ? "-" : "") + digits;
+    } else if (sign) {
+      digits = "-" + digits;
+    }
+    names.push_back(prefix + digits + suffix);
+  }
+  return names;
 }
 
 /// Splits the header into lines and finds the fields the reader must handle itself. Fields are
@@ -126,12 +189,28 @@ HeaderScan scanHeader(const fs::path& path, const std::string& text) {
       const std::string value = trimmed(std::string_view(content).substr(content.find(':') + 1));
       if (value.empty()) throw InputError(quoted(path) + ": bad 'data file' field '' (expected a file name)");
       std::istringstream words(value);
-      std::string word, second;
-      words >> word >> second;
-      if (value.rfind("LIST", 0) == 0 || !second.empty())
-        throw InputError(quoted(path) + ": 'data file: " + value +
-                         "' names several files (LIST or a pattern); only a single data file is supported");
+      std::vector<std::string> w;
+      for (std::string word; words >> word;) w.push_back(word);
+      if (w[0] == "LIST") {
+        // LIST [subdim]: every following line of the header names one data file.
+        if (w.size() > 2) throw InputError(quoted(path) + ": bad 'data file: " + value + "' (expected LIST [<subdim>])");
+        scan.subdim = w.size() == 2 ? w[1] : "";
+        scan.list = true;
+        continue;
+      }
+      if (w.size() >= 4 && w.size() <= 5) {
+        scan.dataFiles = expandPattern(path, value, w);
+        scan.subdim = w.size() == 5 ? w[4] : "";
+        continue;
+      }
+      if (w.size() != 1)
+        throw InputError(quoted(path) + ": bad 'data file: " + value +
+                         "' (expected a file name, <format> <min> <max> <step> [<subdim>], or LIST [<subdim>])");
       scan.dataFile = value;
+      continue;
+    }
+    if (scan.list) {  // a data file of the LIST
+      scan.dataFiles.push_back(content);
       continue;
     }
     if (field == "space" || field == "space dimension") sawSpaceField = true;
@@ -336,7 +415,9 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   const std::string text = readNrrdHeaderText(file);
   const HeaderScan scan = scanHeader(path, text);
   const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
-  if (detachedHeader && !scan.dataFile)
+  if (scan.list && scan.dataFiles.empty())
+    throw InputError(quoted(path) + ": 'data file: LIST' names no files (they follow it, one a line)");
+  if (detachedHeader && !scan.dataFile && scan.dataFiles.empty())
     throw InputError(quoted(path) + ": detached header without a 'data file' field");
 
   // Pass 1: the header alone (no data file, skipData), so that nothing is opened or allocated yet.
@@ -411,6 +492,57 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   glm::dvec3 origin = options.origin ? *options.origin : firstVoxel;
   for (int a = 0; a < 3; ++a)
     if (mirrored[a]) origin[a] -= double(dims[a] - 1) * spacing[a];
+
+  // Multi-file data (a %d pattern or LIST): each file is resolved and checked as a single data
+  // file is (inside the header's folder, a regular file, raw data of its share of the bytes),
+  // then Teem reads them by their resolved names; they are never mapped (a mapped volume reads
+  // one file) and every one is reported as an input of the load.
+  if (!scan.dataFiles.empty()) {
+    const std::size_t n = scan.dataFiles.size();
+    if (encoding == nrrdEncodingRaw && expected % n != 0)
+      throw InputError(quoted(path) + ": " + std::to_string(n) + " data files cannot share the " +
+                       std::to_string(expected) + " bytes of " + dimsText(dims) + " " + std::string(toString(type)) +
+                       " evenly");
+    std::vector<fs::path> parts;
+    std::string list = "data file: LIST" + (scan.subdim.empty() ? std::string() : " " + scan.subdim) + "\n";
+    for (const std::string& name : scan.dataFiles) {  // every file there, before any size is judged
+      const fs::path part = resolveDataFile(path, name, options.allowDataOutsideHeaderFolder, "data file: ");
+      try {
+        const InputFile in(part);
+      } catch (const InputError& e) {
+        throw InputError(quoted(path) + ": data file: " + e.what());
+      }
+      parts.push_back(fs::absolute(part));
+      list += parts.back().string() + "\n";
+    }
+    for (const fs::path& part : parts) {
+      try {
+        const InputFile in(part);
+        if (encoding == nrrdEncodingRaw) {
+          const std::uint64_t at = skipLines(in, 0, (long long)hio.lineSkip);
+          checkPayloadSize(part, encoding, in.size() - at, expected / n, hio.byteSkip, dims, type);
+        }
+      } catch (const InputError& e) {
+        throw InputError(quoted(path) + ": data file: " + e.what());
+      }
+    }
+    shouldMap(path, options, dims, type, false);  // the memory check
+    const std::string dataHeader =
+        scan.teemHeaderWithoutLineSkip + "line skip: " + std::to_string(hio.lineSkip) + "\n" + list;
+    TeemNrrd loaded;
+    TeemIo loadIo;
+    if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio))
+      throw teemError(path, *loaded.nrrd, *loadIo.nio, "cannot read the data files", takeBiff());
+    if (!loaded.nrrd->data || nrrdElementNumber(loaded.nrrd) != std::size_t(expected / scalarTypeSize(type)) ||
+        loaded.nrrd->type != h.type)
+      throw InputError(quoted(path) + ": Teem read something else than the header describes");
+    std::vector<float> values =
+        decodeVoxels(path, static_cast<const char*>(loaded.nrrd->data), dims, type, !hostIsLittleEndian());
+    requireFinite(values, dims, path);
+    for (int a = 0; a < 3; ++a)
+      if (mirrored[a]) mirrorAxis(values, dims, a);
+    return withOtherInputFiles(denseFromFile(path, dims, std::move(values), spacing, origin), parts);
+  }
 
   // The data: a detached header's file, checked before anyone opens it; else this file after its
   // header. Sizes are checked before Teem allocates.

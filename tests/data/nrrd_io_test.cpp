@@ -11,6 +11,7 @@
 #include <teem/biff.h>
 #include <teem/nrrd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -268,4 +269,54 @@ TEST_CASE("a gzip NRRD cut short, without its trailer or with a wrong checksum i
   badCrc[badCrc.size() - 8] = char(badCrc[badCrc.size() - 8] ^ 0x55);
   writeText(dir / "crc.nrrd", badCrc);
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "crc.nrrd"), Contains("crc.nrrd") && Contains("corrupt gzip stream"));
+}
+
+TEST_CASE("a multi-file NRRD (a %d pattern or LIST) reads every data file, checked, and reports each as an input",
+          "[nrrd]") {
+  const fs::path dir = freshFolder("nrrd_io", "multi-file");
+  const glm::ivec3 d(5, 4, 3);
+  const auto values = asymmetricShorts(d);
+  const std::string all = shortBytes(values);
+  const std::size_t slice = all.size() / 3;
+  fs::create_directories(dir / "parts");
+  for (int k = 0; k < 3; ++k) writeText(dir / "parts" / ("q." + std::to_string(k + 1)), all.substr(k * slice, slice));
+  const std::string head = "NRRD0004\ntype: short\ndimension: 3\nsizes: 5 4 3\nendian: little\nencoding: raw\n";
+  writeText(dir / "pattern.nhdr", head + "data file: parts/q.%d 1 3 1\n");
+  writeText(dir / "list.nhdr", head + "data file: LIST 2\nparts/q.1\nparts/q.2\nparts/q.3\n");
+  for (const char* name : {"pattern.nhdr", "list.nhdr"}) {
+    INFO(name);
+    const Volume v = nyqvol::loadVolume(dir / name);
+    CHECK(domainValues(v) == asFloats(values));
+    const std::vector<fs::path> inputs = v.inputFiles();
+    for (int k = 1; k <= 3; ++k)
+      CHECK(std::any_of(inputs.begin(), inputs.end(), [&](const fs::path& f) {
+        return fs::equivalent(f, dir / "parts" / ("q." + std::to_string(k)));
+      }));
+    // Never mapped: a mapped volume reads one file.
+    LoadOptions map;
+    map.map = nyqvol::MapMode::Always;
+    CHECK_FALSE(nyqvol::loadVolume(dir / name, map).mapped());
+  }
+  // Each file is checked as a single data file is.
+  writeText(dir / "missing.nhdr", head + "data file: parts/q.%d 1 4 1\n");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "missing.nhdr"), Contains("missing.nhdr") && Contains("no such file"));
+  writeText(dir / "parts" / "short.nhdr", head + "data file: LIST\nq.1\nq.2\n../outside.raw\n");
+  writeText(dir / "outside.raw", all.substr(0, slice));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "parts" / "short.nhdr"), Contains("outside the header's folder"));
+  writeText(dir / "parts" / "q.9", all.substr(0, slice - 2));
+  writeText(dir / "cut.nhdr", head + "data file: LIST\nparts/q.1\nparts/q.2\nparts/q.9\n");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "cut.nhdr"), Contains("q.9") && Contains("truncated"));
+  writeText(dir / "uneven.nhdr", head + "data file: LIST\n" + [] {
+              std::string seven;
+              for (int n = 0; n < 7; ++n) seven += "parts/q.1\n";
+              return seven;
+            }());  // 120 bytes cannot be 7 equal shares
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "uneven.nhdr"), Contains("uneven.nhdr") && Contains("evenly"));
+  // The format is expanded by nyqvol, never handed to printf.
+  writeText(dir / "format.nhdr", head + "data file: parts/q.%s 1 3 1\n");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "format.nhdr"), Contains("format.nhdr") && Contains("%d"));
+  writeText(dir / "step.nhdr", head + "data file: parts/q.%d 1 3 -1\n");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "step.nhdr"), Contains("step.nhdr") && Contains("step"));
+  writeText(dir / "empty.nhdr", head + "data file: LIST\n");
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "empty.nhdr"), Contains("empty.nhdr") && Contains("names no files"));
 }
