@@ -95,6 +95,8 @@ struct VolumeArgs {
   std::string series;
   bool allowOutsideData = false;
   std::optional<int> frame;
+  std::optional<int> channel;
+  bool skipBadDicom = false;
   std::string map = "auto";
   std::string memoryBudget;
   /// Set by render: under mpirun, each rank maps the file and scans only its slab (below).
@@ -124,7 +126,7 @@ double memoryBudgetFromArg(const std::string& text) {
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("VOLUME", args.path,
-                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz (or .hdr/.img pairs), .tif/.tiff (or a folder of slice_<N>.tif), "
+                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz (or .hdr/.img pairs), .mhd/.mha, .tif/.tiff (or a folder of numbered .tif files), "
                   "NAME_XxYxZ_TYPE.raw, or DICOM (a series folder, a DICOMDIR, a .dcm file)")->required();
   cmd->add_option("--series", args.series,
                   "DICOM: SeriesInstanceUID of the series to load when the folder holds several (nyqvol info lists them)");
@@ -133,6 +135,11 @@ void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
   cmd->add_option("--spacing", args.spacing, "raw: voxel spacing x,y,z in world units (default 1,1,1)");
   cmd->add_option("--frame", args.frame, "NIfTI: frame of a 4D file to load (0 = the first)");
+  cmd->add_option("--channel", args.channel,
+                  "TIFF: channel of an ImageJ hyperstack to load (0 = the first); a hyperstack is refused without it");
+  cmd->add_flag("--skip-bad-dicom", args.skipBadDicom,
+                "DICOM: leave out files that look like DICOM but cannot be read (named in info's load note) "
+                "instead of refusing the series");
   cmd->add_flag("--allow-outside-data", args.allowOutsideData,
                 ".nhdr: read a 'data file' outside the header's folder (absolute, ../ or a symlink out)");
   cmd->add_option("--map", args.map,
@@ -155,6 +162,8 @@ Volume loadFromArgs(const VolumeArgs& args) {
   options.seriesUid = args.series;
   options.allowDataOutsideHeaderFolder = args.allowOutsideData;
   options.frame = args.frame;
+  options.channel = args.channel;
+  options.skipBadDicomFiles = args.skipBadDicom;
   options.map = args.map == "always" ? MapMode::Always : args.map == "never" ? MapMode::Never : MapMode::Auto;
   if (!args.memoryBudget.empty()) options.memoryBudgetBytes = memoryBudgetFromArg(args.memoryBudget);
   if (!args.dims.empty()) {
@@ -348,7 +357,7 @@ std::string presetList() {
 
 /// The default preset of a DICOM series: ct_soft for CT (Hounsfield units), else none.
 std::string dicomPreset(const VolumeArgs& args) {
-  for (const DicomSeriesInfo& s : listDicomSeries(args.path))
+  for (const DicomSeriesInfo& s : listDicomSeries(args.path, args.skipBadDicom))
     if ((args.series.empty() || s.uid == args.series) && s.modality == "CT") return "ct_soft";
   return "";
 }
@@ -759,7 +768,7 @@ void printSeries(const std::vector<DicomSeriesInfo>& list) {
 int runInfo(const InfoArgs& a) {
   // A DICOM folder is listed first; with several series and no --series, the list is the answer.
   std::optional<std::vector<DicomSeriesInfo>> series;
-  if (isDicomInput(a.volume.path)) series = listDicomSeries(a.volume.path);
+  if (isDicomInput(a.volume.path)) series = listDicomSeries(a.volume.path, a.volume.skipBadDicom);
   if (series && series->size() > 1 && a.volume.series.empty()) {
     if (a.json) {
       nlohmann::ordered_json j;

@@ -1280,7 +1280,8 @@ glm::dmat4 frameGroupsGeometry(const fs::path& file, const FrameGroups& fg, glm:
 
 bool isDicomInput(const fs::path& path) {
   std::error_code ec;
-  if (fs::is_directory(path, ec)) return true;
+  // A folder is DICOM unless it is a TIFF stack's (TIFF files and no DICOM file: isTiffStackName).
+  if (fs::is_directory(path, ec)) return !readers::isTiffStackName(path);
   if (isDicomdirName(path) || hasDicomExtension(path)) return true;
   const std::string ext = lower(path.extension().string());
   if (ext == ".vdb" || ext == ".nrrd" || ext == ".nhdr" || ext == ".raw") return false;

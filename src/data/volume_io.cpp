@@ -611,6 +611,8 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   }
   if (!options.seriesUid.empty())
     throw std::invalid_argument(quoted(path) + ": a series UID applies to DICOM inputs only");
+  if (options.skipBadDicomFiles)
+    throw std::invalid_argument(quoted(path) + ": skipping unreadable DICOM files applies to DICOM inputs only");
   if ((vdb || nrrd || nifti || meta || tiff) && (options.rawDims || options.rawType))
     throw std::invalid_argument(quoted(path) + ": raw dims and type apply to raw files only (this is a " + ext +
                                 " file, which carries its own)");

@@ -202,3 +202,44 @@ TEST_CASE("an output whose name is 249 bytes long is written, with its statistic
   CHECK(fs::exists(dir / (stem + ".png")));
   CHECK(fs::exists(dir / (stem + ".jsn")));
 }
+
+TEST_CASE("a folder of TIFF slices is a TIFF stack to info and to a render without --tf", "[stress][cli][files]") {
+  const fs::path dir = scratch("tiff-folder");
+  writeTiffStack(dir / "stack", 3);
+  const CliRun info = runCli("info " + q(dir / "stack"), dir);
+  INFO(info.err);
+  CHECK(info.status == 0);
+  CHECK(info.out.find("8 x 8 x 3") != std::string::npos);
+  CHECK((info.out + info.err).find("DICOM") == std::string::npos);
+  // Without --tf: the preset message, not a DICOM one.
+  const CliRun r = runCli("render " + q(dir / "stack") + " --size 8x8 --out " + q(dir / "x.png"), dir);
+  requireRefused(r, "no --tf given");
+  CHECK(r.err.find("DICOM") == std::string::npos);
+  // --channel is for ImageJ hyperstacks only.
+  requireRefused(runCli("render " + q(dataFile("hipip_64x64x64_uint8.raw")) + " --channel 1 --size 8x8 --out " +
+                            q(dir / "x.png"),
+                        dir),
+                 "a channel applies to TIFF files");
+  CHECK_FALSE(fs::exists(dir / "x.png"));
+}
+
+TEST_CASE("an empty file in a DICOM series folder is refused by name, and left out with --skip-bad-dicom",
+          "[stress][cli][files][dicom]") {
+  const fs::path dir = scratch("dicom-bad");
+  const fs::path tree = copyOfDicomTree(dir);
+  if (tree.empty()) return;
+  const fs::path series = tree / "98892001" / "CT5N";
+  writeText(series / "IM9999.dcm", "");
+  const std::string render = "render " + q(series) + " --size 8x8 --out " + q(dir / "x.png");
+  requireRefused(runCli(render, dir), "IM9999.dcm");
+  CHECK_FALSE(fs::exists(dir / "x.png"));
+  const CliRun skipped = runCli(render + " --skip-bad-dicom", dir);
+  INFO(skipped.err);
+  CHECK(skipped.status == 0);
+  CHECK(fs::exists(dir / "x.png"));
+  const CliRun info = runCli("info --skip-bad-dicom " + q(series), dir);
+  CHECK(info.status == 0);
+  CHECK(info.out.find("IM9999.dcm") != std::string::npos);
+  requireRefused(runCli("info --skip-bad-dicom " + q(dataFile("hipip_64x64x64_uint8.raw")), dir),
+                 "applies to DICOM inputs only");
+}
