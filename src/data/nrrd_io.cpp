@@ -576,7 +576,15 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   // one: the stream is inflated once here to its end, trailer and checksum checked, and must hold
   // exactly the bytes the header's sizes, type and byte skip need.
   if (encoding == nrrdEncodingGzip) {
-    const std::uint64_t total = inflateStream(path, data, start, data.size(), StreamFormat::Gzip, 0, nullptr, 0);
+    std::uint64_t total = 0;
+    try {
+      total = inflateStream(path, data, start, data.size(), StreamFormat::Gzip, 0, nullptr, 0);
+    } catch (const InputError& e) {
+      // Said as the reader always has ("gzip stream cut short"), with inflateStream()'s reason.
+      const std::string what = e.what(), prefix = quoted(path) + ": ";
+      if (what.rfind(prefix + "truncated", 0) != 0) throw;
+      throw InputError(prefix + "gzip stream cut short: " + what.substr(prefix.size()));
+    }
     const std::uint64_t wanted = expected + std::uint64_t(hio.byteSkip);
     if (total != wanted)
       throw InputError(sizeProblem(path, total, wanted, dims, type, "the gzip stream inflates to "));
