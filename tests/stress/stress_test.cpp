@@ -396,6 +396,16 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       loadVolume(write(gz ? "fuzz.nii.gz" : "fuzz.nii", bytes), options);
     } else if (target == "fuzz_dicom") {
       loadVolume(write("fuzz.dcm", bytes));
+    } else if (target == "fuzz_tiff") {
+      // As fuzz/fuzz_tiff.cpp: channel 1 when the last byte is odd.
+      LoadOptions options;
+      if (!bytes.empty() && (static_cast<unsigned char>(bytes.back()) & 1) != 0) options.channel = 1;
+      loadVolume(write("fuzz.tif", bytes), options);
+    } else if (target == "fuzz_metaimage") {
+      // As fuzz/fuzz_metaimage.cpp: a .mhd and its data.raw after a 0xFF 0xFE marker, else a .mha.
+      const auto marker = bytes.find("\xFF\xFE");
+      if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));
+      loadVolume(write(marker != std::string::npos ? "fuzz.mhd" : "fuzz.mha", std::string_view(bytes).substr(0, marker)));
     } else if (target == "fuzz_vdb") {
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {
