@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates docs/compare/: the nyqvol compare reports (table, Fig.-6-style plots, images and
-# error images) for the tooth and hipip shown in the README. Run after scripts/setup.sh; the
+# error images) for the tooth and hipip shown in the README and docs/sampling.md. Run after scripts/setup.sh; the
 # benchmark suite (ctest -L bench -V) prints the same sweeps for every bundled data set.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -124,8 +124,8 @@ if(NYQVOL_MPI)
 endif()
 nyqvol_add_test(cli_dicom_test SOURCE apps/cli_dicom_test.cpp LABEL cli)
 add_dependencies(cli_dicom_test nyqvol_cli)
-# Issue 12's hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
-# bounds (no unbounded work). They run the program, so they need it built.
+# The hostile-user cases, one file per side: outputs (nothing lost), inputs (nothing misread),
+# bounds (no unbounded work), files (every file of a multi-file input). They run the program.
 foreach(t safety_output_test safety_input_test safety_bounds_test safety_files_test)
   nyqvol_add_test(${t} LABEL stress SOURCE stress/${t}.cpp)
   add_dependencies(${t} nyqvol_cli)

@@ -348,7 +348,8 @@ NaN, infinite or out-of-float32-range values raise ValueError.
   m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
                    std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
                    std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
-                   const std::string& map, std::optional<double> memoryBudget) {
+                   const std::string& map, std::optional<double> memoryBudget, std::optional<int> channel,
+                   bool skipBadDicom) {
     LoadOptions o;
     if (map == "always")
       o.map = MapMode::Always;
@@ -367,15 +368,18 @@ NaN, infinite or out-of-float32-range values raise ValueError.
     if (origin) o.origin = vec3(*origin);
     o.frame = frame;
     o.seriesUid = series.value_or("");
+    o.channel = channel;
+    o.skipBadDicomFiles = skipBadDicom;
     py::gil_scoped_release release;
     return loadVolume(path, o);
   }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
         "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
-        "memory_budget"_a = py::none(),
+        "memory_budget"_a = py::none(), "channel"_a = py::none(), "skip_bad_dicom"_a = false,
         R"doc(
 Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
-dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz or .hdr/.img pairs (frame: of a 4D file), TIFF stacks, DICOM series
-(series: the SeriesInstanceUID). spacing and origin (x, y, z) override the file's for raw and TIFF.
+dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz or .hdr/.img pairs (frame: of a 4D file), .mhd/.mha,
+TIFF stacks (channel: of an ImageJ hyperstack), DICOM series (series: the SeriesInstanceUID;
+skip_bad_dicom: leave out unreadable files, named in the load note, instead of refusing). spacing and origin (x, y, z) override the file's for raw and TIFF.
 map="auto" | "always" | "never": read raw and NRRD voxels through a memory map instead of copying them
 ("auto": when the in-memory load would exceed memory_budget bytes, default half the memory available).
 Raises nyqvol.InputError naming the file and the problem.

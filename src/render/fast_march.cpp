@@ -4,7 +4,7 @@
 // target_clones for x86-64-v4 (AVX-512) and v3 (AVX2 + FMA) beside the baseline gave no
 // measurable gain (47.9 against 46-48 M samples/s): the scalar loop is bound by its dependent
 // chain of lookups, not by instruction width, and FMA contraction would make images differ in
-// the last bits between CPUs. Wider units need ray packets (README, Performance).
+// the last bits between CPUs. Wider units need ray packets (docs/performance.md).
 #include "render/fast_march.h"
 
 

@@ -17,7 +17,7 @@
 
 /// The per-sample functions of the float integrator, inlined into the marches: GCC's heuristics
 /// kept colourTau, stepEntry and segmentEntry out of line (each call returning its vec4 through
-/// the stack; README, Performance).
+/// the stack; docs/performance.md).
 #if defined(__GNUC__)
 #define NYQVOL_HOT __attribute__((always_inline)) inline
 #else

@@ -5,7 +5,7 @@
 // <build>/bench/<name>/. Run times are printed, never asserted.
 //
 // NYQVOL_BENCH=small (what CI runs) renders hipip (gentle and sharp) at 32x32; anything else runs
-// every data set and family at 96x96 (README, "Adaptive sampling").
+// every data set and family at 96x96 (docs/sampling.md).
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/theory/presets.h>
 
@@ -152,7 +152,7 @@ TEST_CASE("compare sweep on nucleon", "[bench]") {
 
 TEST_CASE("compare sweep on shaded scenes", "[bench]") {
   // Gradient shading (issue 16): the shaded presets' material turns it on for every render of the
-  // sweep, truths included; the fronts show what the unshaded step bounds leave out (README).
+  // sweep, truths included; the fronts show what the unshaded step bounds leave out (docs/sampling.md).
   if (smallConfig()) return;
   Scene tooth = toothScene(), head = headsqScene();
   tooth.name = tooth.preset = "tooth_shaded";

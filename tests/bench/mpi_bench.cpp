@@ -5,7 +5,7 @@
 // side in one run: binary swap against the direct send to rank 0 (median of 5 of each: time on the
 // slowest rank, bytes the busiest rank sends), the two images checked against each other; a
 // ping-pong between ranks 0 and 1 for the per-message latency and the bandwidth; the per-pixel cost
-// of one composite; and from those a weak-scaling model to 1,024 ranks (README, "Distributed").
+// of one composite; and from those a weak-scaling model to 1,024 ranks (docs/distributed.md).
 // Not a Catch2 program: every rank runs main(), and rank 0 prints.
 #include "../../apps/nyqvol/distributed.h"
 

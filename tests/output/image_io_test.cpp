@@ -138,8 +138,8 @@ TEST_CASE("a failed image write leaves no file in the folder", "[image]") {
   SECTION("an image too wide for JPEG") {
     // libjpeg stops at 65500 columns, and its error handler would end the process: the library
     // must refuse first.
-    REQUIRE_THROWS_AS(writeImage(Image(70000, 1), dir / "wide.jpg"), InputError);
-    REQUIRE_THROWS_WITH(writeImage(Image(70000, 1), dir / "wide.jpg"),
+    REQUIRE_THROWS_AS(writeImage(Image(65520, 1), dir / "wide.jpg"), InputError);
+    REQUIRE_THROWS_WITH(writeImage(Image(65520, 1), dir / "wide.jpg"),
                         Catch::StartsWith("'" + (dir / "wide.jpg").string() + "': "));
   }
   CHECK(listFolder(dir).empty());

@@ -110,3 +110,12 @@ def test_a_damaged_vdb_chunk_is_refused_by_the_checked_reader(tmp_path):
     damaged.write_bytes((root / "tests/fuzz_regressions/fuzz_vdb/crash-blosc-stored-chunk-overflow").read_bytes())
     with pytest.raises(nyqvol.InputError, match="damaged.vdb.*damaged blosc chunk: stored uncompressed with 6144 bytes"):
         nyqvol.load(damaged)
+
+
+def test_load_takes_the_channel_and_skip_bad_dicom_options_and_refuses_them_elsewhere(data):
+    tooth = data / "tooth_103x94x161_uint8.raw"
+    with pytest.raises(ValueError, match="a channel applies to TIFF files"):
+        nyqvol.load(tooth, channel=1)
+    with pytest.raises(ValueError, match="applies to DICOM inputs only"):
+        nyqvol.load(tooth, skip_bad_dicom=True)
+    assert nyqvol.load(tooth, channel=None, skip_bad_dicom=False).dims == (103, 94, 161)

@@ -1,6 +1,6 @@
 /// @file bench_scene.h
 /// The benchmarks' scenes: a bundled or synthetic volume, its transfer-function preset and the
-/// orbit view of the README's pictures, so the numbers describe the images shown there; and the
+/// orbit view of the README's and docs' pictures, so the numbers describe the images shown there; and the
 /// NYQVOL_BENCH=small switch (what CI runs).
 #pragma once
 

@@ -164,7 +164,7 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
                             20.0 * (1.0 + std::tanh((z - 40.0) / 1.0)));
   const Volume volume = makeDenseVolume(dims, values, "front");
   // A band-limited g, as the theory assumes. (With a piecewise-linear g the kinks make the
-  // midpoint rule's error grow with the step squared, not with the criterion: README.)
+  // midpoint rule's error grow with the step squared, not with the criterion: docs/sampling.md.)
   const RayCaster caster(volume, gaussianTf(30.0, 8.0, 0.0, 70.0));
   const Camera camera = Camera::orthographic({11.5, 11.5, -40.0}, {13.0, 12.5, 32.0}, {0, 1, 0}, 20.0);
   // The paper's rule on the reference integrator (the §4.1 max filter around each segment).

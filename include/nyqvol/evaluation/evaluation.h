@@ -157,7 +157,7 @@ std::string resultsJson(const Comparison& comparison, const ReportInfo& info);
 void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir,
                  bool overwrite = false);
 
-/// The CSV columns of results.csv, in order (documented in the README).
+/// The CSV columns of results.csv, in order (documented in docs/command-line.md).
 const std::vector<std::string>& resultColumns();
 
 }  // namespace nyqvol

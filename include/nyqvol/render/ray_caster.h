@@ -83,14 +83,14 @@ struct AdaptiveStep {
   double oversampling = kDefaultOversampling;
   int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
   double minStepVoxels = kDefaultMinStepVoxels;
-  AdaptiveBound bound = AdaptiveBound::Composite;  ///< the default: it measured best (README)
+  AdaptiveBound bound = AdaptiveBound::Composite;  ///< the default: it measured best (docs/sampling.md)
 };
 
 /// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
 /// f read at both ends of each segment, colour and opacity from an Engel–Kraus–Ertl table built
 /// for that length with the value-domain step 1 / (2 q v_g). The last, shorter segment of a ray
 /// uses the length-normalised approximation alpha' = 1 - (1 - alpha)^(l/d), colour scaled by
-/// alpha'/alpha (exact for a constant segment; its error is measured in the tests and README).
+/// alpha'/alpha (exact for a constant segment; its error is measured in the tests and docs/performance.md).
 /// Empty-space skipping does not apply to this mode.
 /// Defaults of the pre-integration table (PreintegratedStep), shared by every front end.
 inline constexpr int kDefaultTableResolution = 256;
@@ -160,7 +160,7 @@ enum class Integrator {
   /// per cell. Used for 1D transfer functions on the dense path with the uniform, global, kraus
   /// and adaptive policies, at uniform steps of at least kFastMinStepVoxels; everything else takes
   /// the reference (RenderStats::integrator says which ran). Measured >= 58 dB from the reference
-  /// on the bundled data at steps >= 1/8 voxel (tests, README).
+  /// on the bundled data at steps >= 1/8 voxel (tests, docs/performance.md).
   Fast,
   /// The double-precision marches (exact exp per segment, double compositing): what ground
   /// truths are rendered with (`--precise`).
@@ -188,7 +188,7 @@ inline constexpr std::uint64_t kMaxDenseBytes = std::uint64_t(1) << 30;
 inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
 
 /// Default early-termination threshold: the colour it leaves out is at most 1e-6 of the largest
-/// colour per channel, below the ground truth's own convergence error (~1e-5 relative, README).
+/// colour per channel, below the ground truth's own convergence error (~1e-5 relative, docs/performance.md).
 inline constexpr double kDefaultEarlyExit = 1e-6;
 
 /// Default work limit of a render (RenderOptions::maxSamples, `--max-samples`): about two hours
@@ -447,7 +447,7 @@ class RayCaster {
 
   /// Where the per-cell tables (value ranges and gradient maxima) of a mapped volume past
   /// kMaxDenseBytes are kept between runs: one file per volume, `<stem>-<hash>.nyqcells`, reused
-  /// when the volume file's path, size, modification time, dims and type match, rebuilt and
+  /// when the volume file's path, size, modification time, dims, type and voxel content hash match and the file's own checksum holds, rebuilt and
   /// rewritten (atomically) otherwise; they are the one streaming pass over the whole file a
   /// render needs. Empty (the default): built in memory each time. Set before rendering.
   void setCacheFolder(std::filesystem::path folder);

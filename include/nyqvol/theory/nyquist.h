@@ -16,7 +16,7 @@
 namespace nyqvol {
 
 /// Default fraction of the non-DC spectral energy below the essential bandwidth. Why 0.99: see
-/// bandwidth_test.cpp and the README (piecewise-linear functions' spectra decay like 1/l^2).
+/// bandwidth_test.cpp and docs/theory.md (piecewise-linear functions' spectra decay like 1/l^2).
 inline constexpr double kDefaultEnergyFraction = 0.99;
 
 /// Options for transferFunctionBandwidth().
