@@ -642,7 +642,9 @@ Gathered gatherInstances(const fs::path& path, bool skipBad) {
     Gathered found = checkReadable(scanFiles(path, files, skipBad), skipBad);
     if (std::none_of(found.instances.begin(), found.instances.end(), [](const Instance& i) { return i.isImage(); }))
       throw InputError(quoted(path) + ": no DICOM image files in the folder (" + std::to_string(seen) +
-                       " files looked at, " + std::to_string(files.size()) + " with a DICOM preamble or extension)");
+                       " files looked at, " + std::to_string(files.size()) + " with a DICOM preamble or extension)" +
+                       (files.empty() ? "; nyqvol reads a folder as a DICOM series or as a stack of numbered .tif files"
+                                      : ""));
     return found;
   }
   if (!fs::is_regular_file(st)) (void)InputFile(path);  // throws, naming what the path is

@@ -243,3 +243,9 @@ TEST_CASE("an empty file in a DICOM series folder is refused by name, and left o
   requireRefused(runCli("info --skip-bad-dicom " + q(dataFile("hipip_64x64x64_uint8.raw")), dir),
                  "applies to DICOM inputs only");
 }
+
+TEST_CASE("a folder of neither DICOM nor TIFF files says what folders nyqvol reads", "[stress][cli][files]") {
+  const fs::path dir = scratch("junk-folder");
+  writeText(dir / "notes" / "notes.txt", "not a volume");
+  requireRefused(runCli("info " + q(dir / "notes"), dir), "a DICOM series or as a stack of numbered .tif files");
+}
