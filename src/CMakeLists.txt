@@ -28,25 +28,25 @@ add_library(nyqvol
   output/plot.cpp
   output/report_folder.cpp
   output/stats_file.cpp
-  render/camera.cpp
-  render/cell_cache.cpp
-  render/chunked_grid.cpp
-  render/empty_space.cpp
-  render/fast_march.cpp
-  render/fast_packets.cpp
-  render/packet_kernel_sse2.cpp
-  render/packet_kernel_avx2.cpp
-  render/packet_kernel_avx512.cpp
-  render/fast_tables.cpp
-  render/derived_data.cpp
-  render/policy.cpp
-  render/ray_caster.cpp
-  render/render_options.cpp
-  render/sampling_summary.cpp
-  render/shading.cpp
-  render/sort_last.cpp
-  render/shading_cells.cpp
-  render/work_bound.cpp
+  render/camera/camera.cpp
+  render/derived/cell_cache.cpp
+  render/derived/chunked_grid.cpp
+  render/derived/derived_data.cpp
+  render/derived/empty_space.cpp
+  render/derived/fast_tables.cpp
+  render/distributed/sort_last.cpp
+  render/integrate/fast/fast_march.cpp
+  render/integrate/packets/fast_packets.cpp
+  render/integrate/packets/packet_kernel_sse2.cpp
+  render/integrate/packets/packet_kernel_avx2.cpp
+  render/integrate/packets/packet_kernel_avx512.cpp
+  render/plan/plan.cpp
+  render/plan/render_options.cpp
+  render/plan/sampling_summary.cpp
+  render/plan/work_bound.cpp
+  render/shading/shading.cpp
+  render/shading/shading_cells.cpp
+  render/tiles/ray_caster.cpp
   theory/bandwidth.cpp
   theory/local_bandwidth.cpp
   theory/shading_bandwidth.cpp
@@ -59,18 +59,21 @@ add_library(nyqvol
   theory/transfer_function_2d_bandwidth.cpp
 )
 add_library(nyqvol::nyqvol ALIAS nyqvol)
-# The ray-packet kernels (render/packet_kernel.h): one file per instruction set, each built for it
-# and run only where the CPU has it (fast_packets.cpp), so one binary serves every x86-64 CPU.
+# The ray-packet kernels (render/integrate/packets/packet_kernel.h): one file per instruction set,
+# each built for it and run only where the CPU has it (fast_packets.cpp), so one binary serves
+# every x86-64 CPU.
 # No fused multiply-add in them or in the scalar loop they mirror: the image is the same bit for
 # bit whichever runs.
-set_source_files_properties(render/fast_march.cpp render/fast_packets.cpp render/packet_kernel_sse2.cpp
+set_source_files_properties(render/integrate/fast/fast_march.cpp render/integrate/packets/fast_packets.cpp
+                            render/integrate/packets/packet_kernel_sse2.cpp
                             PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   # (-Wno-uninitialized: GCC 12's own avx2intrin.h and avx512fintrin.h trip it in their
   # gathers and conversions, through _mm256_undefined_* and _mm512_undefined_*.)
-  set_source_files_properties(render/packet_kernel_avx2.cpp
+  set_source_files_properties(render/integrate/packets/packet_kernel_avx2.cpp
                               PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off;-Wno-uninitialized")
-  set_source_files_properties(render/packet_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off;-Wno-uninitialized")
+  set_source_files_properties(render/integrate/packets/packet_kernel_avx512.cpp
+                              PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off;-Wno-uninitialized")
 endif()
 set_target_properties(nyqvol PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

@@ -6,7 +6,7 @@
 #include <nyqvol/output/plot.h>
 #include <nyqvol/output/report_folder.h>
 
-#include "render/camera_json.h"
+#include "render/camera/camera_json.h"
 
 #include <nlohmann/json.hpp>
 

@@ -2,7 +2,7 @@
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
 
-#include "render/camera_json.h"
+#include "render/camera/camera_json.h"
 
 #include <nlohmann/json.hpp>
 

@@ -13,7 +13,7 @@
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/theory/nyquist.h>
-#include "render/chunked_grid.h"
+#include "render/derived/chunked_grid.h"
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -23,8 +23,8 @@
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>
 
-#include "render/fast_march.h"
-#include "render/policy.h"
+#include "render/integrate/fast/fast_march.h"
+#include "render/plan/plan.h"
 
 #include "support/bench_scene.h"
 #include "support/synthetic_ct.h"
@@ -769,7 +769,7 @@ TEST_CASE("the shading gradient: central differences of the trilinear field agai
         points.push_back(p);
       }
   REQUIRE(points.size() > 10000);
-  // The renderer's rule (src/render/shade.h): half a voxel either side, one-sided at the border.
+  // The renderer's rule (src/render/shading/shade.h): half a voxel either side, one-sided at the border.
   const auto centralAt = [&](const glm::dvec3& p) {
     glm::dvec3 g;
     for (int a = 0; a < 3; ++a) {

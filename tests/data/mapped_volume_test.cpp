@@ -2,9 +2,9 @@
 // the same files loaded into memory (the same volume, the same images bit for bit), the files
 // that cannot be mapped, the memory budget, the chunked view of a mapped file past the dense limit
 // (against the chunked copy of the same grid), and the per-cell table cache.
-#include "render/cell_cache.h"
-#include "render/chunked_grid.h"
-#include "render/fast_tables.h"
+#include "render/derived/cell_cache.h"
+#include "render/derived/chunked_grid.h"
+#include "render/derived/fast_tables.h"
 
 #include "support/files.h"
 #include "support/images.h"

@@ -3,7 +3,7 @@
 // size and modification time kept rebuilds the tables, and checked by its own checksum, so that a
 // damaged file is rebuilt instead of rendering wrong cells.
 #include "core/hash64.h"
-#include "render/cell_cache.h"
+#include "render/derived/cell_cache.h"
 
 #include "support/files.h"
 #include "support/images.h"

@@ -1,8 +1,8 @@
-// The composite adaptive bound in the renderer (render/cell_steps.h, policy.cpp): exact constant
-// cells, the float integrator against the reference over the same segments, determinism, and each
-// step against the bound of the cells it crosses.
-#include "render/cell_steps.h"
-#include "render/policy.h"
+// The composite adaptive bound in the renderer (render/iterate/adaptive_cursor.h,
+// render/plan/plan.cpp): exact constant cells, the float integrator against the reference over
+// the same segments, determinism, and each step against the bound of the cells it crosses.
+#include "render/iterate/adaptive_cursor.h"
+#include "render/plan/plan.h"
 
 #include "support/bench_scene.h"
 #include "support/images.h"

@@ -2,9 +2,9 @@
 // per-cell structures and samples against the whole-domain dense copy's, bit for bit, the fast
 // marches over both ray by ray, and a sparse .vdb whose box exceeds the dense limit rendered on
 // the fast path against the reference integrator on the OpenVDB tree.
-#include "render/chunked_grid.h"
-#include "render/fast_march.h"
-#include "render/policy.h"
+#include "render/derived/chunked_grid.h"
+#include "render/integrate/fast/fast_march.h"
+#include "render/plan/plan.h"
 
 #include "support/images.h"
 #include "support/sample_compare.h"

@@ -2,10 +2,10 @@
 // against the double reference integrator: the interval iterator against brute-force cell
 // lookups, the lattice split against counting, the tables against the transfer function, and
 // whole renders of every bundled data set against the reference.
-#include "render/cell_walk.h"
-#include "render/fast_march.h"
-#include "render/fast_tables.h"
-#include "render/policy.h"
+#include "render/iterate/cell_walk.h"
+#include "render/integrate/fast/fast_march.h"
+#include "render/derived/fast_tables.h"
+#include "render/plan/plan.h"
 
 #include "support/bench_scene.h"
 #include "support/images.h"

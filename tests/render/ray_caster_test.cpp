@@ -1,5 +1,5 @@
 #include <nyqvol/render/ray_caster.h>
-#include "render/chunked_grid.h"
+#include "render/derived/chunked_grid.h"
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 #include <nyqvol/theory/presets.h>

@@ -1,11 +1,11 @@
-// The shading term's per-cell rates (src/render/shading_cells.h) against closed forms, and the
+// The shading term's per-cell rates (src/render/shading/shading_cells.h) against closed forms, and the
 // step bound it gives shaded renders.
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/shading.h>
 
-#include "render/shading_cells.h"
+#include "render/shading/shading_cells.h"
 #include "support/images.h"
 
 #include <catch2/catch.hpp>

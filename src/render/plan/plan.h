@@ -1,13 +1,13 @@
-/// @file policy.h
+/// @file plan.h
 /// The per-render plan of a step policy: which derived data it needs (the one description the
 /// memory estimate and the resolution both read), the steps it resolves to, and the resolved
 /// march with what it reads; internal to the render part.
 #pragma once
 
-#include "render/derived_cache.h"
-#include "render/fast_march.h"
-#include "render/march.h"
-#include "render/shade.h"
+#include "render/derived/derived_cache.h"
+#include "render/integrate/fast/fast_march.h"
+#include "render/integrate/reference/reference_march.h"
+#include "render/shading/shade.h"
 
 #include <nyqvol/render/ray_caster.h>
 

@@ -64,7 +64,7 @@ struct ShadeSetup {
   }
 };
 
-/// A classifier (march.h's classifyAt) that shades what `inner` classifies.
+/// A classifier (reference_march.h's classifyAt) that shades what `inner` classifies.
 template <class Inner>
 struct Shaded {
   Inner inner;

@@ -1,4 +1,4 @@
-#include "render/cell_cache.h"
+#include "render/derived/cell_cache.h"
 
 #include "core/hash64.h"
 

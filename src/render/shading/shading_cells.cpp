@@ -1,5 +1,5 @@
 // Per macro-cell rates of the shading term from the dense volume's Hessian.
-#include "render/shading_cells.h"
+#include "render/shading/shading_cells.h"
 
 #include <nyqvol/render/empty_space.h>
 

@@ -1,6 +1,6 @@
 // The packet kernel for AVX-512 (F), built with -mavx512f (src/CMakeLists.txt), run only where the
 // CPU has it (fast_packets.cpp).
-#include "render/packet_kernel_impl.h"
+#include "render/integrate/packets/packet_kernel_impl.h"
 
 namespace nyqvol::packet {
 #if XSIMD_WITH_AVX512F

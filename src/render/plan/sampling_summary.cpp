@@ -1,8 +1,8 @@
 // summarizeSampling: what each step rule predicts for a volume, without rendering.
 #include <nyqvol/render/sampling_summary.h>
 
-#include "render/derived_cache.h"
-#include "render/policy.h"
+#include "render/derived/derived_cache.h"
+#include "render/plan/plan.h"
 
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/theory/local_bandwidth.h>

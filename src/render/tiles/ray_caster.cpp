@@ -1,12 +1,12 @@
 // RayCaster: construction, the render() and traceRay() entry points with their up-front checks,
-// the one dispatch per render and the tile loop. The marches live in march.h, the plan in
-// policy.h, the derived data in derived_data.cpp.
+// the one dispatch per render and the tile loop. The marches live in integrate/, the plan in
+// plan/plan.h, the derived data in derived/derived_data.cpp.
 #include <nyqvol/render/ray_caster.h>
 
-#include "render/derived_cache.h"
-#include "render/march.h"
-#include "render/policy.h"
-#include "render/work_bound.h"
+#include "render/derived/derived_cache.h"
+#include "render/integrate/reference/reference_march.h"
+#include "render/plan/plan.h"
+#include "render/plan/work_bound.h"
 
 #include <nyqvol/core/memory.h>
 

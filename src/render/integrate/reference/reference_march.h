@@ -1,4 +1,4 @@
-/// @file march.h
+/// @file reference_march.h
 /// The per-ray integrators (uniform, adaptive, pre-integrated, 2D adaptive), their per-task
 /// samplers and the one-ray driver; internal to the render part. Templated on the sampler and
 /// classifier so that dispatch happens once per render.
@@ -13,7 +13,7 @@
 #include <nyqvol/theory/preintegration.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
-#include "render/shade.h"
+#include "render/shading/shade.h"
 
 #include <glm/glm.hpp>
 
@@ -417,7 +417,7 @@ struct TaskSamplers {
   std::optional<typename LookupFor<March>::Type> lookup;
 };
 
-struct CellAdaptiveMarch;  // cell_steps.h
+struct CellAdaptiveMarch;  // iterate/adaptive_cursor.h
 
 template <class March, class ValueSampler, class TF>
 RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,

@@ -1,6 +1,6 @@
 // Work bounds of a render (work_bound.h): what RenderOptions::maxSamples is checked against.
-#include "render/work_bound.h"
-#include "render/policy.h"
+#include "render/plan/work_bound.h"
+#include "render/plan/plan.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -2,7 +2,7 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/preintegration.h>
 
-#include "render/packet_kernel.h"
+#include "render/integrate/packets/packet_kernel.h"
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>

@@ -1,17 +1,18 @@
 /// @file fast_march.h
 /// The float integrator (Integrator::Fast): the uniform and adaptive marches over the interval
 /// iterator (cell_walk.h), trilinear in float from the dense copy, the transfer function from
-/// FastTables, compositing in float; internal to the render part. The double marches of march.h
-/// stay the reference (Integrator::Reference) that ground truths are rendered with.
+/// FastTables, compositing in float; internal to the render part. The double marches of
+/// reference_march.h stay the reference (Integrator::Reference) that ground truths are rendered
+/// with.
 #pragma once
 
-#include "render/cell_steps.h"
-#include "render/chunked_grid.h"
-#include "render/cell_walk.h"
-#include "render/fast_tables.h"
-#include "render/march.h"
-#include "render/packet_kernel.h"
-#include "render/shade.h"
+#include "render/iterate/adaptive_cursor.h"
+#include "render/derived/chunked_grid.h"
+#include "render/iterate/cell_walk.h"
+#include "render/derived/fast_tables.h"
+#include "render/integrate/reference/reference_march.h"
+#include "render/integrate/packets/packet_kernel.h"
+#include "render/shading/shade.h"
 
 #include <glm/glm.hpp>
 

@@ -3,7 +3,7 @@
 #include <nyqvol/core/geometry.h>
 #include <nyqvol/render/empty_space.h>
 
-#include "render/march.h"
+#include "render/integrate/reference/reference_march.h"
 
 #include <tbb/parallel_for.h>
 

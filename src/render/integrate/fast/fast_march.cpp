@@ -5,7 +5,7 @@
 // measurable gain (47.9 against 46-48 M samples/s): the scalar loop is bound by its dependent
 // chain of lookups, not by instruction width, and FMA contraction would make images differ in
 // the last bits between CPUs. Wider units need ray packets (docs/performance.md).
-#include "render/fast_march.h"
+#include "render/integrate/fast/fast_march.h"
 
 
 namespace nyqvol {

@@ -1,4 +1,4 @@
-#include "render/chunked_grid.h"
+#include "render/derived/chunked_grid.h"
 
 #include <openvdb/tree/LeafManager.h>
 

@@ -1,5 +1,5 @@
 // The fast path's transfer-function tables and their macro-cell classification.
-#include "render/fast_tables.h"
+#include "render/derived/fast_tables.h"
 
 #include <nyqvol/render/empty_space.h>
 

@@ -5,7 +5,7 @@
 // last (shortened) uniform segments, the cell walk (UniformCursor, AdaptiveCursor), and loading
 // the next ray into a lane whose ray is done, so lanes stay busy to the end of the batch instead
 // of idling while one long ray finishes.
-#include "render/fast_march.h"
+#include "render/integrate/fast/fast_march.h"
 
 #include <nyqvol/render/ray_caster.h>
 

@@ -1,7 +1,7 @@
 // RayCaster's derived data: each getter fetches what its value is computed from, then builds the
 // value once through cached() and keeps it.
-#include "render/derived_cache.h"
-#include "render/shading_cells.h"
+#include "render/derived/derived_cache.h"
+#include "render/shading/shading_cells.h"
 
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/theory/nyquist.h>

@@ -11,7 +11,7 @@
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/empty_space.h>
 
-#include "render/fast_tables.h"
+#include "render/derived/fast_tables.h"
 
 #include <glm/glm.hpp>
 

@@ -5,7 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/json_fields.h"
-#include "render/camera_json.h"
+#include "render/camera/camera_json.h"
 
 #include <glm/gtc/constants.hpp>
 

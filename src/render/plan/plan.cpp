@@ -1,6 +1,6 @@
 // The per-render plan: what a step policy needs (read by the memory estimate and the resolution
 // alike) and its resolution into a march.
-#include "render/policy.h"
+#include "render/plan/plan.h"
 
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/shading_bandwidth.h>

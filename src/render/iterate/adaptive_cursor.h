@@ -1,11 +1,11 @@
-/// @file cell_steps.h
+/// @file adaptive_cursor.h
 /// Adaptive sampling with one step per macro-cell over the interval iterator: the segment walk
 /// both integrators share, and the reference integrator's march over it; internal to the render
 /// part.
 #pragma once
 
-#include "render/cell_walk.h"
-#include "render/march.h"
+#include "render/iterate/cell_walk.h"
+#include "render/integrate/reference/reference_march.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
 // The packet kernel for SSE2, the x86-64 baseline (packet_kernel_impl.h).
-#include "render/packet_kernel_impl.h"
+#include "render/integrate/packets/packet_kernel_impl.h"
 
 namespace nyqvol::packet {
 #if XSIMD_WITH_SSE2

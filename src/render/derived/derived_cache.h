@@ -3,8 +3,8 @@
 /// the one getter helper every cached value is built through; internal to the render part.
 #pragma once
 
-#include "render/cell_cache.h"
-#include "render/chunked_grid.h"
+#include "render/derived/cell_cache.h"
+#include "render/derived/chunked_grid.h"
 
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>

@@ -9,7 +9,7 @@
 /// (these files build with -ffp-contract=off).
 #pragma once
 
-#include "render/packet_kernel.h"
+#include "render/integrate/packets/packet_kernel.h"
 
 #include <xsimd/xsimd.hpp>
 
