@@ -1,4 +1,6 @@
-add_executable(nyqvol_cli nyqvol/main.cpp nyqvol/progress.cpp nyqvol/spectrum_command.cpp nyqvol/signals.cpp)
+add_executable(nyqvol_cli nyqvol/main.cpp nyqvol/volume_args.cpp nyqvol/scene_args.cpp nyqvol/render_command.cpp
+               nyqvol/sort_last_command.cpp nyqvol/compare_command.cpp nyqvol/info_command.cpp
+               nyqvol/spectrum_command.cpp nyqvol/progress.cpp nyqvol/signals.cpp)
 set_target_properties(nyqvol_cli PROPERTIES OUTPUT_NAME nyqvol)
 # The ranks and their exchange (apps/nyqvol/distributed.h): the CLI's, and the MPI benchmark's.
 add_library(nyqvol_distributed STATIC nyqvol/distributed.cpp)

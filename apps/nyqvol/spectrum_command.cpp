@@ -150,81 +150,95 @@ struct Input {
   std::optional<AnalyticSignal> analytic;
 };
 
-Input buildSignal(const SpectrumArgs& a) {
+/// f along --ray through --volume: trilinear samples every --step voxels.
+Input volumeProfile(const SpectrumArgs& a) {
   Input in;
-  if (!a.volume.empty()) {
-    if (a.ray.empty()) throw std::invalid_argument("--volume needs --ray X,Y,Z,DX,DY,DZ (index space)");
-    if (!a.preset.empty() || !a.sines.empty() || !a.gausses.empty())
-      throw std::invalid_argument("--volume cannot be combined with --preset, --sine or --gauss");
-    if (a.samples || !a.interval.empty() || !a.boundary.empty())
-      throw std::invalid_argument("--volume cannot be combined with --samples, --interval or --boundary (a "
-                                  "profile spans the ray's chord every --step)");
-    const auto r = parseNumbers("--ray", a.ray, 6, 6);
-    const Volume volume = loadVolume(a.volume);
-    // Every file of the volume (each slice of a stack or series, both halves of a pair).
-    checkOutputsAreNotInputs({{"--map", a.map}, {"--spectra", a.spectra}, {"--airy", a.airy}, {"--signal", a.signal}},
-                             inputRoles("--volume", volume.inputFiles()));
-    in.ray = sampleRayProfile(volume, {r[0], r[1], r[2]}, {r[3], r[4], r[5]}, a.step);
-    in.f = in.ray->signal;
-    std::ostringstream d;
-    d << volume.name() << " along (" << r[0] << "," << r[1] << "," << r[2] << ") + t (" << r[3] << "," << r[4]
-      << "," << r[5] << "), " << in.f.values.size() << " trilinear samples every " << a.step << " voxel";
-    in.description = d.str();
-  } else {
-    if (!a.ray.empty()) throw std::invalid_argument("--ray needs --volume");
-    const bool custom = !a.sines.empty() || !a.gausses.empty();
-    if (custom && !a.preset.empty())
-      throw std::invalid_argument("--preset cannot be combined with --sine or --gauss");
-    Preset p;
-    std::string name;
-    if (custom) {
-      p = {AnalyticSignal{}, 0.0, 4.0, Boundary::Periodic, 4096, false};
-      p.f.offset = a.offset;
-      for (const std::string& s : a.sines) {
-        const auto v = parseNumbers("--sine", s, 2, 3);
-        p.f.sinusoids.push_back({v[0], v[1], v.size() > 2 ? v[2] : 0.0});
-      }
-      for (const std::string& s : a.gausses) {
-        const auto v = parseNumbers("--gauss", s, 3, 3);
-        if (!(v[2] > 0.0)) throw std::invalid_argument("--gauss '" + s + "': sigma must be > 0");
-        p.f.gaussians.push_back({v[0], v[1], v[2]});
-      }
-      name = "custom f";
-    } else {
-      name = a.preset.empty() ? "mixture" : a.preset;
-      p = presetNamed(name);
-      name += " preset";
-    }
-    if (!a.interval.empty()) {
-      const auto v = parseNumbers("--interval", a.interval, 2, 2);
-      if (!(v[1] > v[0])) throw std::invalid_argument("--interval '" + a.interval + "': needs X0 < X1");
-      p.x0 = v[0];
-      p.x1 = v[1];
-    }
-    if (a.samples) {
-      if (*a.samples < 16 || std::size_t(*a.samples) > kMaxSignalSamples)
-        throw std::invalid_argument("--samples " + std::to_string(*a.samples) + ": must be 16 .. " +
-                                    std::to_string(kMaxSignalSamples));
-      p.samples = *a.samples;
-    }
-    if (!a.boundary.empty()) p.boundary = boundaryNamed(a.boundary);
-    in.f = sampleSignal(p.f, p.x0, p.x1 - p.x0, p.samples, p.boundary);
-    in.analytic = p.f;
-    std::ostringstream d;
-    d << name << ": " << p.samples << " samples on [" << p.x0 << ", " << p.x1
-      << (p.boundary == Boundary::Periodic ? ") periodic" : "] windowed");
-    if (p.normalize || a.normalize) {
-      in.f = normalizedToUnitRange(in.f);
-      d << ", scaled to [0, 1]";
-    }
-    in.description = d.str();
-    return in;
-  }
+  if (a.ray.empty()) throw std::invalid_argument("--volume needs --ray X,Y,Z,DX,DY,DZ (index space)");
+  if (!a.preset.empty() || !a.sines.empty() || !a.gausses.empty())
+    throw std::invalid_argument("--volume cannot be combined with --preset, --sine or --gauss");
+  if (a.samples || !a.interval.empty() || !a.boundary.empty())
+    throw std::invalid_argument("--volume cannot be combined with --samples, --interval or --boundary (a "
+                                "profile spans the ray's chord every --step)");
+  const auto r = parseNumbers("--ray", a.ray, 6, 6);
+  const Volume volume = loadVolume(a.volume);
+  // Every file of the volume (each slice of a stack or series, both halves of a pair).
+  checkOutputsAreNotInputs({{"--map", a.map}, {"--spectra", a.spectra}, {"--airy", a.airy}, {"--signal", a.signal}},
+                           inputRoles("--volume", volume.inputFiles()));
+  in.ray = sampleRayProfile(volume, {r[0], r[1], r[2]}, {r[3], r[4], r[5]}, a.step);
+  in.f = in.ray->signal;
+  std::ostringstream d;
+  d << volume.name() << " along (" << r[0] << "," << r[1] << "," << r[2] << ") + t (" << r[3] << "," << r[4]
+    << "," << r[5] << "), " << in.f.values.size() << " trilinear samples every " << a.step << " voxel";
+  in.description = d.str();
   if (a.normalize) {
     in.f = normalizedToUnitRange(in.f);
     in.description += ", scaled to [0, 1]";
   }
   return in;
+}
+
+/// The analytic f: the --sine and --gauss terms (`name` "custom f"), or --preset (default mixture).
+Preset presetFromArgs(const SpectrumArgs& a, std::string& name) {
+  const bool custom = !a.sines.empty() || !a.gausses.empty();
+  if (custom && !a.preset.empty())
+    throw std::invalid_argument("--preset cannot be combined with --sine or --gauss");
+  Preset p;
+  if (custom) {
+    p = {AnalyticSignal{}, 0.0, 4.0, Boundary::Periodic, 4096, false};
+    p.f.offset = a.offset;
+    for (const std::string& s : a.sines) {
+      const auto v = parseNumbers("--sine", s, 2, 3);
+      p.f.sinusoids.push_back({v[0], v[1], v.size() > 2 ? v[2] : 0.0});
+    }
+    for (const std::string& s : a.gausses) {
+      const auto v = parseNumbers("--gauss", s, 3, 3);
+      if (!(v[2] > 0.0)) throw std::invalid_argument("--gauss '" + s + "': sigma must be > 0");
+      p.f.gaussians.push_back({v[0], v[1], v[2]});
+    }
+    name = "custom f";
+  } else {
+    name = a.preset.empty() ? "mixture" : a.preset;
+    p = presetNamed(name);
+    name += " preset";
+  }
+  return p;
+}
+
+/// The analytic f sampled over --interval at --samples with --boundary (the preset's by default).
+Input analyticInput(const SpectrumArgs& a) {
+  Input in;
+  std::string name;
+  Preset p = presetFromArgs(a, name);
+  if (!a.interval.empty()) {
+    const auto v = parseNumbers("--interval", a.interval, 2, 2);
+    if (!(v[1] > v[0])) throw std::invalid_argument("--interval '" + a.interval + "': needs X0 < X1");
+    p.x0 = v[0];
+    p.x1 = v[1];
+  }
+  if (a.samples) {
+    if (*a.samples < 16 || std::size_t(*a.samples) > kMaxSignalSamples)
+      throw std::invalid_argument("--samples " + std::to_string(*a.samples) + ": must be 16 .. " +
+                                  std::to_string(kMaxSignalSamples));
+    p.samples = *a.samples;
+  }
+  if (!a.boundary.empty()) p.boundary = boundaryNamed(a.boundary);
+  in.f = sampleSignal(p.f, p.x0, p.x1 - p.x0, p.samples, p.boundary);
+  in.analytic = p.f;
+  std::ostringstream d;
+  d << name << ": " << p.samples << " samples on [" << p.x0 << ", " << p.x1
+    << (p.boundary == Boundary::Periodic ? ") periodic" : "] windowed");
+  if (p.normalize || a.normalize) {
+    in.f = normalizedToUnitRange(in.f);
+    d << ", scaled to [0, 1]";
+  }
+  in.description = d.str();
+  return in;
+}
+
+Input buildSignal(const SpectrumArgs& a) {
+  if (!a.volume.empty()) return volumeProfile(a);
+  if (!a.ray.empty()) throw std::invalid_argument("--ray needs --volume");
+  return analyticInput(a);
 }
 
 TransferCurve buildCurve(const SpectrumArgs& a, std::string& description) {
