@@ -2,6 +2,8 @@
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/theory/preintegration.h>
 
+#include "render/derived/empty_cells.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -217,34 +219,14 @@ std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
   return ranges;
 }
 
-namespace {
-
-/// Per cell, whether `zeroOver(lo, hi)` holds over its range widened by a few float ulps
-/// (trilinear interpolation of values in [lo, hi] stays within that), plus the smallest float
-/// when `denormPad` (without it a cell of zeros is [0, 0]: trilinear weights of zeros give 0).
-template <class ZeroOver>
-std::vector<std::uint8_t> classifyRanges(const std::vector<glm::vec2>& ranges, const ZeroOver& zeroOver,
-                                         bool denormPad) {
-  std::vector<std::uint8_t> empty(ranges.size());
-  tbb::parallel_for(std::size_t(0), ranges.size(), [&](std::size_t i) {
-    const float lo = ranges[i].x, hi = ranges[i].y;
-    const float pad = 4.0f * std::numeric_limits<float>::epsilon() * std::max(std::abs(lo), std::abs(hi)) +
-                      (denormPad ? std::numeric_limits<float>::denorm_min() : 0.0f);
-    empty[i] = zeroOver(lo - pad, hi + pad) ? 1 : 0;
-  });
-  return empty;
-}
-
-}  // namespace
-
 std::vector<std::uint8_t> MacroCells::classify(const TransferFunction& tf) const {
-  return classifyRanges(mRanges, [&](float lo, float hi) { return tf.zeroExtinctionOver(lo, hi); }, true);
+  return classifyEmptyCells(mRanges, [&](float lo, float hi) { return tf.zeroExtinctionOver(lo, hi); }, true);
 }
 
 std::vector<std::uint8_t> MacroCells::classify(const PreintegrationTable& table) const {
   // The table reads a value exactly on a node from that node alone: a cell of zeros, [0, 0],
   // must not reach the next node (the cloud's tau rises right above 0).
-  return classifyRanges(mRanges, [&](float lo, float hi) { return table.zeroOver(lo, hi); }, false);
+  return classifyEmptyCells(mRanges, [&](float lo, float hi) { return table.zeroOver(lo, hi); }, false);
 }
 
 }  // namespace nyqvol

@@ -1,9 +1,5 @@
-// The fast path's transfer-function tables and their macro-cell classification.
+// The fast path's transfer-function tables.
 #include "render/derived/fast_tables.h"
-
-#include <nyqvol/render/empty_space.h>
-
-#include <tbb/parallel_for.h>
 
 #include <cmath>
 #include <limits>
@@ -41,19 +37,6 @@ bool FastTables::zeroOver(float lo, float hi) const {
   // that matter for u in [a, b] are floor(a) .. ceil(b).
   const std::size_t last = std::min(std::size_t(std::ceil(std::max(a, b))), mColourTau.size() - 1);
   return mNonzeroBefore[last + 1] == mNonzeroBefore[first];
-}
-
-std::vector<std::uint8_t> classifyCells(const MacroCells& cells, const FastTables& tables) {
-  const auto& ranges = cells.ranges();
-  std::vector<std::uint8_t> empty(ranges.size());
-  tbb::parallel_for(std::size_t(0), ranges.size(), [&](std::size_t i) {
-    // Trilinear interpolation of values in [lo, hi] stays within a few ulps of that range (and
-    // of equal values gives them exactly: a cell of zeros reads 0, table entry 0 alone).
-    const float lo = ranges[i].x, hi = ranges[i].y;
-    const float pad = 4.0f * std::numeric_limits<float>::epsilon() * std::max(std::abs(lo), std::abs(hi));
-    empty[i] = tables.zeroOver(lo - pad, hi + pad) ? 1 : 0;
-  });
-  return empty;
 }
 
 }  // namespace nyqvol

@@ -79,9 +79,6 @@ class FastTables {
   std::vector<std::uint32_t> mNonzeroBefore;  ///< entries with tau > 0 before entry i
 };
 
-/// Per macro-cell, 1 where the fast tables give tau = 0 over the cell's value range.
-std::vector<std::uint8_t> classifyCells(const class MacroCells& cells, const FastTables& tables);
-
 /// Float trilinear reconstruction from a DenseGrid of voxel type T (its storage: DenseGrid::
 /// visit) at an index-space point (clamped to the box): the reconstruction DenseSampler
 /// computes, with precomputed strides.

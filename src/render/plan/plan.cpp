@@ -2,6 +2,8 @@
 // alike) and its resolution into a march.
 #include "render/plan/plan.h"
 
+#include "render/derived/empty_cells.h"
+
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/shading_bandwidth.h>
 #include <nyqvol/theory/transfer_function_2d.h>
@@ -423,7 +425,8 @@ void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::op
   if (out.table)
     out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
   else if (out.tables)
-    out.empty = classifyCells(*out.macroCells, *out.tables);
+    out.empty = classifyEmptyCells(
+        out.macroCells->ranges(), [&](float lo, float hi) { return out.tables->zeroOver(lo, hi); }, false);
   else
     out.empty = out.macroCells->classify(caster.transferFunction());
   if (region) {  // sort-last, uniform lattices: the cells outside the region are another renderer's
