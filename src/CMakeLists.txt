@@ -40,6 +40,7 @@ add_library(nyqvol
   render/integrate/packets/packet_kernel_sse2.cpp
   render/integrate/packets/packet_kernel_avx2.cpp
   render/integrate/packets/packet_kernel_avx512.cpp
+  render/plan/cell_bounds.cpp
   render/plan/plan.cpp
   render/plan/render_options.cpp
   render/plan/sampling_summary.cpp

@@ -3,6 +3,7 @@
 #include "render/plan/plan.h"
 
 #include "render/derived/empty_cells.h"
+#include "render/plan/cell_bounds.h"
 
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/shading_bandwidth.h>
@@ -294,19 +295,18 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
   }, options.step);
 }
 
-/// The paper's bound per macro-cell: adaptiveStep() of each cell's largest |grad f|.
+/// The paper's bound per macro-cell (cellBound()): eq. 13 over each cell's largest |grad f|.
 /// With shading, the cell's shading term adds to v_g m.
 void paperCellSteps(const AdaptiveStep& p, const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
   const auto& ranges = out.gradientCells->ranges();
+  CellBoundRule rule = cellBoundRule(p);
+  rule.tfBandwidth = stats.tfBandwidth;
   out.cellSteps.resize(ranges.size());
-  for (std::size_t i = 0; i < ranges.size(); ++i) {
-    // adaptiveStep(v_g, m) is stepForFrequency(v_g m), bit for bit.
-    out.cellSteps[i] = stepForFrequency(stats.tfBandwidth * double(ranges[i].y) + term.at(i), p.oversampling,
-                                        p.minStepVoxels, double(p.windowVoxels));
-  }
+  for (std::size_t i = 0; i < ranges.size(); ++i)
+    out.cellSteps[i] = cellBound(rule, glm::vec2(0.0f), double(ranges[i].y), term.at(i)).step;
 }
 
-/// The composite bound per macro-cell (compositeStep()): v_g over the cell's value range, its
+/// The composite bound per macro-cell (cellBound()): v_g over the cell's value range, its
 /// largest |grad f| and v_f; +infinity (one exact segment) where g is constant over the range and
 /// the cell's shading term is 0. The shading term adds to the frequency (a shaded constant cell
 /// is stepped by it alone).
@@ -315,21 +315,14 @@ void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, const Sh
   const auto table = caster.rangeBandwidth();
   const auto cells = caster.macroCells();
   stats.dataBandwidth = caster.dataBandwidth();
+  CellBoundRule rule = cellBoundRule(p);
+  rule.dataBandwidth = stats.dataBandwidth;
+  rule.rangeBandwidth = table.get();
   const auto& gradients = out.gradientCells->ranges();
   const auto& values = cells->ranges();
   out.cellSteps.resize(values.size());
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    const double lo = values[i].x, hi = values[i].y;
-    const bool constant = table->constantOver(lo, hi);
-    const double shading = term.at(i);
-    // compositeStep() is this with shading 0: +infinity for a constant cell, else the step for
-    // compositeFrequency().
-    const double v = compositeFrequency(stats.dataBandwidth, constant ? 0.0 : table->over(lo, hi),
-                                        double(gradients[i].y), constant);
-    out.cellSteps[i] = constant && shading == 0.0
-                           ? kInf
-                           : stepForFrequency(v + shading, p.oversampling, p.minStepVoxels, double(p.windowVoxels));
-  }
+  for (std::size_t i = 0; i < values.size(); ++i)
+    out.cellSteps[i] = cellBound(rule, values[i], double(gradients[i].y), term.at(i)).step;
 }
 
 /// The adaptive march of a 1D transfer function: per cell (the composite bound on either

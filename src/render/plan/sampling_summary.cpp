@@ -2,6 +2,7 @@
 #include <nyqvol/render/sampling_summary.h>
 
 #include "render/derived/derived_cache.h"
+#include "render/plan/cell_bounds.h"
 #include "render/plan/plan.h"
 
 #include <nyqvol/render/empty_space.h>
@@ -16,7 +17,8 @@ namespace nyqvol {
 
 namespace {
 
-/// The composite and the paper's bound per macro-cell (the fields after adaptiveSamplesPerRay).
+/// The composite and the paper's bound per macro-cell (the fields after adaptiveSamplesPerRay),
+/// as the plan steps the cells (cellBound()); a constant cell counts one sample per cell width.
 void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double minStepVoxels, SamplingSummary& s) {
   const auto table = caster.rangeBandwidth();
   const auto cells = caster.macroCells();
@@ -24,6 +26,11 @@ void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double 
   const std::vector<std::uint8_t> empty = cells->classify(caster.transferFunction());
   const auto& values = cells->ranges();
   const auto& m = gradients->ranges();
+  CellBoundRule paperRule = cellBoundRule(AdaptiveStep{q, windowVoxels, minStepVoxels, AdaptiveBound::Paper});
+  paperRule.tfBandwidth = s.tfBandwidth;
+  CellBoundRule compositeRule = cellBoundRule(AdaptiveStep{q, windowVoxels, minStepVoxels, AdaptiveBound::Composite});
+  compositeRule.dataBandwidth = s.dataBandwidth;
+  compositeRule.rangeBandwidth = table.get();
   std::vector<double> frequencies;
   double composite = 0.0, paper = 0.0;
   const double cellWidth = MacroCells::kCellVoxels;
@@ -32,18 +39,17 @@ void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double 
       ++s.emptyCells;
       continue;
     }
-    const double lo = values[i].x, hi = values[i].y;
-    paper += 1.0 / adaptiveStep(s.tfBandwidth, double(m[i].y), q, minStepVoxels, windowVoxels);
-    if (table->constantOver(lo, hi)) {
+    paper += 1.0 / cellBound(paperRule, values[i], double(m[i].y)).step;
+    const CellBound c = cellBound(compositeRule, values[i], double(m[i].y));
+    if (c.constant) {
       ++s.constantCells;
       composite += 1.0 / cellWidth;
       continue;
     }
     ++s.steppedCells;
-    const double vg = table->over(lo, hi);
-    s.maxLocalTfBandwidth = std::max(s.maxLocalTfBandwidth, vg);
-    frequencies.push_back(compositeFrequency(s.dataBandwidth, vg, double(m[i].y), false));
-    composite += 1.0 / compositeStep(s.dataBandwidth, vg, double(m[i].y), false, q, minStepVoxels, windowVoxels);
+    s.maxLocalTfBandwidth = std::max(s.maxLocalTfBandwidth, c.localTfBandwidth);
+    frequencies.push_back(c.frequency);
+    composite += 1.0 / c.step;
   }
   const double nonEmpty = double(s.constantCells + s.steppedCells);
   if (nonEmpty > 0) {
