@@ -26,9 +26,9 @@ void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double 
   const std::vector<std::uint8_t> empty = cells->classify(caster.transferFunction());
   const auto& values = cells->ranges();
   const auto& m = gradients->ranges();
-  CellBoundRule paperRule = cellBoundRule(AdaptiveStep{q, windowVoxels, minStepVoxels, AdaptiveBound::Paper});
+  CellBoundRule paperRule = cellBoundRule({q, windowVoxels, minStepVoxels, AdaptiveBound::Paper});
   paperRule.tfBandwidth = s.tfBandwidth;
-  CellBoundRule compositeRule = cellBoundRule(AdaptiveStep{q, windowVoxels, minStepVoxels, AdaptiveBound::Composite});
+  CellBoundRule compositeRule = cellBoundRule({q, windowVoxels, minStepVoxels, AdaptiveBound::Composite});
   compositeRule.dataBandwidth = s.dataBandwidth;
   compositeRule.rangeBandwidth = table.get();
   std::vector<double> frequencies;
