@@ -4,6 +4,7 @@ add_library(nyqvol
   core/geometry.cpp
   core/image.cpp
   core/io.cpp
+  core/isolated_process.cpp
   core/mapped_file.cpp
   core/memory.cpp
   core/numeric.cpp
@@ -21,6 +22,7 @@ add_library(nyqvol
   data/volume.cpp
   data/volume_io.cpp
   evaluation/evaluation.cpp
+  evaluation/report.cpp
   evaluation/metrics.cpp
   output/colormap.cpp
   output/image_io.cpp

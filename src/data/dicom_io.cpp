@@ -1,13 +1,14 @@
 // DICOM series through GDCM: finding the image files, grouping them by series, ordering slices
 // along their normal, and decoding pixel data into a Volume.
 //
-// GDCM runs in a forked child process. Debian builds GDCM with its assertions on, and malformed
-// input (a file cut short, a broken sequence) trips them: an abort() that would take the whole
-// program down. The child does every GDCM call (scanning tags, reading DICOMDIRs, decoding pixel
-// data) and streams its results back through a pipe; a child that dies is reported as an
-// InputError naming the file it was reading. The parent never calls GDCM.
+// GDCM runs in a forked child process (core/isolated_process.h). Debian builds GDCM with its
+// assertions on, and malformed input (a file cut short, a broken sequence) trips them: an abort()
+// that would take the whole program down. The child does every GDCM call (scanning tags, reading
+// DICOMDIRs, decoding pixel data) and streams its results back through a pipe; a child that dies
+// is reported as an InputError naming the file it was reading. The parent never calls GDCM.
 #include "data/dicom_io.h"
 #include "data/readers.h"
+#include "core/isolated_process.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -91,173 +92,23 @@ enum class Record : char {
   File = 'F', Error = 'E', Result = 'R', Geometry = 'G', Values = 'V', Started = 'S', Bad = 'B', Frames = 'M'
 };
 
-void writeAll(int fd, const char* p, std::size_t n) {
-  while (n > 0) {
-    const ssize_t w = ::write(fd, p, n);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) ::_exit(3);  // the parent went away; nothing to report to
-    p += w;
-    n -= std::size_t(w);
-  }
-}
+using isolation::Channel;
+using isolation::Packer;
+using isolation::Unpacker;
+static_assert(char(Record::File) == isolation::kFileRecord && char(Record::Error) == isolation::kErrorRecord,
+              "the isolation layer reads these two records itself");
 
-/// The child's side of the pipe: records of a type byte, a 64-bit length and the payload.
-class Channel {
- public:
-  explicit Channel(int fd) : mFd(fd) {}
-  void send(Record type, std::string_view payload) const {
-    char head[9];
-    head[0] = char(type);
-    const std::uint64_t n = payload.size();
-    std::memcpy(head + 1, &n, 8);
-    writeAll(mFd, head, 9);
-    writeAll(mFd, payload.data(), payload.size());
-  }
-
- private:
-  int mFd;
-};
-
-/// Appends and reads back the fields of a payload (same process layout on both sides of fork).
-struct Packer {
-  std::string out;
-  void u64(std::uint64_t v) { out.append(reinterpret_cast<const char*>(&v), 8); }
-  void f64(double v) { out.append(reinterpret_cast<const char*>(&v), 8); }
-  void str(std::string_view s) {
-    u64(s.size());
-    out.append(s.data(), s.size());
-  }
-  void optStr(const char* s) {
-    if (!s) {
-      u64(std::numeric_limits<std::uint64_t>::max());
-      return;
-    }
-    str(s);
-  }
-  void optStr(const std::optional<std::string>& s) {
-    if (s) str(*s);
-    else u64(std::numeric_limits<std::uint64_t>::max());
-  }
-};
-
-struct Unpacker {
-  std::string_view in;
-  std::size_t at = 0;
-  std::string_view take(std::size_t n) {
-    if (n > in.size() - at) throw std::logic_error("DICOM reader: short record from the GDCM process");
-    const std::string_view v = in.substr(at, n);
-    at += n;
-    return v;
-  }
-  std::uint64_t u64() {
-    std::uint64_t v;
-    std::memcpy(&v, take(8).data(), 8);
-    return v;
-  }
-  double f64() {
-    double v;
-    std::memcpy(&v, take(8).data(), 8);
-    return v;
-  }
-  std::string str() { return std::string(take(std::size_t(u64()))); }
-  std::optional<std::string> optStr() {
-    const std::uint64_t n = u64();
-    if (n == std::numeric_limits<std::uint64_t>::max()) return std::nullopt;
-    return std::string(take(std::size_t(n)));
-  }
-};
-
-bool readExact(int fd, char* p, std::size_t n) {
-  while (n > 0) {
-    const ssize_t r = ::read(fd, p, n);
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    p += r;
-    n -= std::size_t(r);
-  }
-  return true;
-}
-
-/// Runs work (which calls GDCM) in a forked child and hands each Result/Geometry/Values record it
-/// sends to onRecord. An Error record becomes an InputError with its text; a child that dies
-/// becomes an InputError naming the last file it announced (or shown).
+/// Runs work (which calls GDCM) in a forked child (core/isolated_process.h) and hands each
+/// Result/Geometry/Values record it sends to onRecord.
 void runIsolated(const fs::path& shown, const std::function<void(const Channel&)>& work,
                  const std::function<void(Record, std::string_view)>& onRecord) {
-  int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0)
-    throw InputError(quoted(shown) + ": cannot start the DICOM reader (pipe: " + std::strerror(errno) + ")");
-  const pid_t pid = ::fork();
-  if (pid < 0) {
-    const int e = errno;
-    ::close(fds[0]);
-    ::close(fds[1]);
-    throw InputError(quoted(shown) + ": cannot start the DICOM reader (fork: " + std::strerror(e) + ")");
-  }
-  if (pid == 0) {
-    ::close(fds[0]);
-    // The parent's handlers are not the child's business: the program's interrupt handler removes
-    // the parent's temporaries, and a fuzzer's or sanitizer's crash handler would report GDCM's
-    // abort as a crash of its own. The child just dies; the parent reports it.
-    for (int sig : {SIGABRT, SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGINT, SIGTERM, SIGHUP, SIGPIPE})
-      ::signal(sig, SIG_DFL);
-    // GDCM and its codecs print warnings (and assertion messages) on their own; the parent
-    // reports what matters in one line.
-    const int devNull = ::open("/dev/null", O_WRONLY);
-    if (devNull >= 0) {
-      ::dup2(devNull, 1);
-      ::dup2(devNull, 2);
-    }
-    gdcm::Trace::SetDebug(false);
-    gdcm::Trace::SetWarning(false);
-    gdcm::Trace::SetError(false);
-    const Channel channel(fds[1]);
-    try {
-      work(channel);
-    } catch (const std::exception& e) {
-      channel.send(Record::Error, e.what());
-    } catch (...) {
-      channel.send(Record::Error, quoted(shown) + ": GDCM failed with an unknown error");
-    }
-    ::_exit(0);  // no atexit handlers or leak checks of the parent's state
-  }
-  ::close(fds[1]);
-  std::string lastFile;
-  std::optional<std::string> error;
-  std::exception_ptr failure;
-  std::string payload;
-  for (;;) {
-    char head[9];
-    if (!readExact(fds[0], head, 9)) break;
-    std::uint64_t n;
-    std::memcpy(&n, head + 1, 8);
-    payload.resize(std::size_t(n));
-    if (!readExact(fds[0], payload.data(), payload.size())) break;
-    const Record type = Record(head[0]);
-    if (type == Record::File) {
-      lastFile = payload;
-    } else if (type == Record::Error) {
-      error = payload;
-    } else if (!failure) {
-      try {
-        onRecord(type, payload);
-      } catch (...) {
-        failure = std::current_exception();  // keep draining so the child can finish
-      }
-    }
-  }
-  ::close(fds[0]);
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  if (failure) std::rethrow_exception(failure);
-  if (error) throw InputError(*error);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    const std::string how = WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
-                                                : "exit status " + std::to_string(WEXITSTATUS(status));
-    throw InputError(quoted(lastFile.empty() ? shown : fs::path(lastFile)) +
-                     ": GDCM stopped while reading it (" + how +
-                     "): the file is malformed (cut short, or a broken data element)");
-  }
+  static const isolation::Isolated gdcmReader{"the DICOM reader", "GDCM", [] {
+                                                gdcm::Trace::SetDebug(false);
+                                                gdcm::Trace::SetWarning(false);
+                                                gdcm::Trace::SetError(false);
+                                              }};
+  isolation::runIsolated(shown, gdcmReader, work,
+                         [&](char type, std::string_view payload) { onRecord(Record(type), payload); });
 }
 
 // ---- Scanning ---------------------------------------------------------------------------------
