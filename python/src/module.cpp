@@ -18,6 +18,7 @@
 #include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
+#include <nyqvol/version.h>
 
 #include <pybind11/functional.h>
 #include <pybind11/stl.h>
@@ -288,10 +289,8 @@ py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<i
   return py::make_tuple(imageToArray(std::move(result.image)), stats);
 }
 
-}  // namespace
-
-PYBIND11_MODULE(_nyqvol, m) {
-  m.doc() = "nyqvol: Nyquist-aware volume ray casting (Bergner et al. 2006) from numpy";
+/// nyqvol.InputError and the translation of the library's exceptions.
+void bindErrors(py::module_& m) {
 
   static py::exception<InputError> inputError(m, "InputError", PyExc_RuntimeError);
   inputError.doc() = "A file or its contents is wrong: missing, truncated, a bad header, malformed JSON, NaN voxels.";
@@ -304,8 +303,10 @@ PYBIND11_MODULE(_nyqvol, m) {
       PyErr_SetNone(PyExc_KeyboardInterrupt);
     }
   });
+}
 
-  // ---- Volume ----
+/// The module's the Volume class and load().
+void bindVolume(py::module_& m) {
   py::class_<Volume>(m, "Volume", R"doc(
 An immutable scalar volume.
 
@@ -384,8 +385,10 @@ map="auto" | "always" | "never": read raw and NRRD voxels through a memory map i
 ("auto": when the in-memory load would exceed memory_budget bytes, default half the memory available).
 Raises nyqvol.InputError naming the file and the problem.
 )doc");
+}
 
-  // ---- Transfer functions ----
+/// The module's TransferFunction and TransferFunction2D.
+void bindTransferFunctions(py::module_& m) {
   py::class_<TransferFunction>(m, "TransferFunction", R"doc(
 A 1D transfer function: data value -> colour (linear RGB) and extinction tau per voxel length,
 piecewise linear between points sorted by value.
@@ -460,8 +463,10 @@ TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFun
         return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
       }, "value"_a, "gradient"_a)
       .def_property_readonly("name", &TransferFunction2D::name);
+}
 
-  // ---- Camera ----
+/// The module's Camera.
+void bindCamera(py::module_& m) {
   py::class_<Camera>(m, "Camera", "A pinhole (perspective) or orthographic camera in world space.", py::dynamic_attr())
       .def_static("orbit", [](const Volume& volume, double azimuth, double elevation, const std::string& up, double fov,
                               const std::string& projection, std::array<int, 2> size) {
@@ -499,8 +504,35 @@ TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFun
         const Ray r = c.ray(x, y, w, h);
         return py::make_tuple(tuple3(r.origin), tuple3(r.direction));
       }, "x"_a, "y"_a, "size"_a, "(origin, direction) of the ray through image position (x, y) in pixels.");
+}
 
-  // ---- Rendering ----
+/// Renderer.render's docstring.
+constexpr const char* kRenderDoc = R"doc(
+Renders an image; returns (image, stats).
+
+size: (width, height); None is the size Camera.orbit framed the camera for, else (512, 512).
+
+image: float32 array (height, width, 4), premultiplied linear RGBA, row 0 at the top; not a copy
+(its base is a capsule that owns the renderer's buffer). stats: a dict with the keys of
+`nyqvol render --stats`'s "stats" object. The GIL is released while rendering; Ctrl-C stops the
+render at its next image tile and raises KeyboardInterrupt.
+
+sampling: "uniform" or "preintegrated" (at `step` voxels), "global", "kraus" or "adaptive" (at
+oversampling q = `oversample`; adaptive with max-filter window `window` voxels and `bound`
+"composite" or "paper"); min_step clamps the Nyquist policies' steps. precise: the double
+reference integrator. shading: None (as the transfer function says), True, False, or a material
+dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
+z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
+voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
+simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
+one of nyqvol.simd_kernels(); the image is the same bit for bit.
+Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
+progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
+50 ms and once at the end; if it raises, the render stops and the exception propagates.
+)doc";
+
+/// The module's Renderer.
+void bindRenderer(py::module_& m) {
   const RenderArgs d;
   py::class_<Renderer>(m, "Renderer", R"doc(
 Renderer(volume, tf): renders one volume with one transfer function, keeping what it derives
@@ -533,29 +565,7 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
            "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
            "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
            "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
-           R"doc(
-Renders an image; returns (image, stats).
-
-size: (width, height); None is the size Camera.orbit framed the camera for, else (512, 512).
-
-image: float32 array (height, width, 4), premultiplied linear RGBA, row 0 at the top; not a copy
-(its base is a capsule that owns the renderer's buffer). stats: a dict with the keys of
-`nyqvol render --stats`'s "stats" object. The GIL is released while rendering; Ctrl-C stops the
-render at its next image tile and raises KeyboardInterrupt.
-
-sampling: "uniform" or "preintegrated" (at `step` voxels), "global", "kraus" or "adaptive" (at
-oversampling q = `oversample`; adaptive with max-filter window `window` voxels and `bound`
-"composite" or "paper"); min_step clamps the Nyquist policies' steps. precise: the double
-reference integrator. shading: None (as the transfer function says), True, False, or a material
-dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
-z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
-voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
-simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
-one of nyqvol.simd_kernels(); the image is the same bit for bit.
-Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
-progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
-50 ms and once at the end; if it raises, the render stops and the exception propagates.
-)doc")
+           kRenderDoc)
       .def("sample_bound", [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling,
                               double step, double oversample, int window) {
         const auto [w, h] = imageSize(size);
@@ -571,7 +581,10 @@ progress: a callable given (tiles done, tiles in all), from the calling thread, 
          "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
          "An upper bound on the samples render() would take with these settings.")
       .def_property_readonly("volume", [](const Renderer& r) { return r.volume; });
+}
 
+/// The module's info().
+void bindInfo(py::module_& m) {
   m.def("info", [](const Volume& volume, const py::object& tf, double oversample, int window, double minStep,
                    std::optional<double> tfBandwidth) {
     py::dict out = parseJson(volumeInfoJson(volume));
@@ -595,7 +608,10 @@ progress: a callable given (tiles done, tiles in all), from the calling thread, 
 estimates under "nyquist" (v_g, max|f'|, v_h = v_g max|f'| (eq. 13), the global, kraus and
 adaptive steps and samples per ray, the composite bound's cells).
 )doc");
+}
 
+/// The module's compare().
+void bindCompare(py::module_& m) {
   m.def("compare",
         [](const Volume& volume, const py::object& tf, const Camera& camera, std::array<int, 2> size,
            std::vector<double> steps, std::vector<double> oversample, std::vector<int> windows,
@@ -659,7 +675,10 @@ earlier report). Warns (RuntimeWarning) when the truth is not good enough. progr
 given (render index, renders in all, what), from the calling thread, as each render starts
 (polled every 50 ms, so a quick render may be skipped); if it raises, the comparison stops there.
 )doc");
+}
 
+/// The module's simd_kernels(), snr() and the image files.
+void bindImages(py::module_& m) {
   m.def("simd_kernels", &simdKernels,
         "The ray-packet kernels this build runs on this CPU, widest first (render's simd=\"auto\" takes the first).");
   m.def("snr", [](const py::handle& truth, const py::handle& test) {
@@ -689,4 +708,18 @@ keep the floats exactly; .png and .jpg are 8-bit sRGB (PNG with unassociated alp
 
   m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
   m.attr("__version__") = NYQVOL_VERSION;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_nyqvol, m) {
+  m.doc() = "nyqvol: Nyquist-aware volume ray casting (Bergner et al. 2006) from numpy";
+  bindErrors(m);
+  bindVolume(m);
+  bindTransferFunctions(m);
+  bindCamera(m);
+  bindRenderer(m);
+  bindInfo(m);
+  bindCompare(m);
+  bindImages(m);
 }
