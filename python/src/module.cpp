@@ -305,7 +305,7 @@ void bindErrors(py::module_& m) {
   });
 }
 
-/// The module's the Volume class and load().
+/// The module's Volume class and load().
 void bindVolume(py::module_& m) {
   py::class_<Volume>(m, "Volume", R"doc(
 An immutable scalar volume.

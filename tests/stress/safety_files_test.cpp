@@ -246,6 +246,7 @@ TEST_CASE("an empty file in a DICOM series folder is refused by name, and left o
 
 TEST_CASE("a folder of neither DICOM nor TIFF files says what folders nyqvol reads", "[stress][cli][files]") {
   const fs::path dir = scratch("junk-folder");
+  fs::create_directories(dir / "notes");
   writeText(dir / "notes" / "notes.txt", "not a volume");
   requireRefused(runCli("info " + q(dir / "notes"), dir), "a DICOM series or as a stack of numbered .tif files");
 }
