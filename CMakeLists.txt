@@ -55,7 +55,7 @@ find_library(NYQVOL_BLOSC_LIBRARY blosc DOC "libblosc (libblosc-dev)")
 if(NOT (NYQVOL_BLOSC_INCLUDE_DIR AND NYQVOL_BLOSC_LIBRARY))
   message(FATAL_ERROR "Blosc not found (blosc.h, libblosc): install libblosc-dev (scripts/setup.sh does)")
 endif()
-# Header-only SIMD for the ray packets (render/packet_kernel.h); Debian: libxsimd-dev. Its
+# Header-only SIMD for the ray packets (src/render/integrate/packets/packet_kernel.h); Debian: libxsimd-dev. Its
 # headers only: Debian's xsimd CMake target asks to link xtl, which xsimd does not need.
 find_path(NYQVOL_XSIMD_INCLUDE_DIR xsimd/xsimd.hpp DOC "Folder holding xsimd/xsimd.hpp (libxsimd-dev)")
 if(NOT NYQVOL_XSIMD_INCLUDE_DIR)
@@ -111,7 +111,20 @@ endif()
 if(NYQVOL_MPI)
   find_package(MPI REQUIRED COMPONENTS CXX)
 endif()
+# nyqvol/version.h (NYQVOL_VERSION_MAJOR, _MINOR, _PATCH, _STRING) from project(VERSION), into the
+# build tree's include folder beside nyqvol/core/export.h (src/CMakeLists.txt); both installed.
+configure_file(cmake/version.h.in ${PROJECT_BINARY_DIR}/include/nyqvol/version.h @ONLY)
 add_subdirectory(src)
+# find_package(nyqvol) works against this build folder too (-Dnyqvol_DIR=<build folder>): the
+# library as built here, under the installed package's config and version files.
+include(CMakePackageConfigHelpers)
+export(TARGETS nyqvol NAMESPACE nyqvol:: FILE ${PROJECT_BINARY_DIR}/nyqvolTargets.cmake)
+configure_package_config_file(cmake/nyqvolConfig.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfig.cmake
+    INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+configure_file(cmake/nyqvolFixOIIO.cmake ${PROJECT_BINARY_DIR}/nyqvolFixOIIO.cmake COPYONLY)
 if(NYQVOL_BUILD_APPS)
   find_package(CLI11 REQUIRED)
   add_subdirectory(apps)
@@ -146,20 +159,15 @@ if(NYQVOL_FUZZ)
 endif()
 
 if(NYQVOL_INSTALL)
-  include(CMakePackageConfigHelpers)
   install(TARGETS nyqvol EXPORT nyqvolTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
           RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
           INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
   install(DIRECTORY include/nyqvol DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY ${PROJECT_BINARY_DIR}/include/nyqvol DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})  # generated
   install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/nyqvol)
   install(EXPORT nyqvolTargets NAMESPACE nyqvol:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
-  configure_package_config_file(cmake/nyqvolConfig.cmake.in
-      ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfig.cmake
-      INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nyqvol)
-  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfigVersion.cmake
-      COMPATIBILITY SameMinorVersion)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfig.cmake
                 ${CMAKE_CURRENT_BINARY_DIR}/nyqvolConfigVersion.cmake
                 cmake/nyqvolFixOIIO.cmake

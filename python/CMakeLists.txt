@@ -5,7 +5,6 @@
 
 pybind11_add_module(_nyqvol MODULE src/module.cpp src/arrays.cpp)
 target_link_libraries(_nyqvol PRIVATE nyqvol nyqvol_warnings)
-target_compile_definitions(_nyqvol PRIVATE NYQVOL_VERSION="${PROJECT_VERSION}")
 set(nyqvol_python_dir ${CMAKE_BINARY_DIR}/python/nyqvol)
 set_target_properties(_nyqvol PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${nyqvol_python_dir})
 

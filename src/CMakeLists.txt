@@ -1,4 +1,6 @@
-add_library(nyqvol
+# The library is compiled once, into nyqvol_objects; the shared nyqvol and the static
+# nyqvol_internal are made of those objects (below).
+add_library(nyqvol_objects OBJECT
   core/data_directory.cpp
   core/file_identity.cpp
   core/geometry.cpp
@@ -61,7 +63,6 @@ add_library(nyqvol
   theory/transfer_function_2d.cpp
   theory/transfer_function_2d_bandwidth.cpp
 )
-add_library(nyqvol::nyqvol ALIAS nyqvol)
 # The ray-packet kernels (render/integrate/packets/packet_kernel.h): one file per instruction set,
 # each built for it and run only where the CPU has it (fast_packets.cpp), so one binary serves
 # every x86-64 CPU.
@@ -78,23 +79,68 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   set_source_files_properties(render/integrate/packets/packet_kernel_avx512.cpp
                               PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off;-Wno-uninitialized")
 endif()
+# Every symbol of the objects is hidden unless a public header marks it NYQVOL_API
+# (nyqvol/core/export.h, generated below into the build tree's include folder): libnyqvol
+# exports the public API only. The OpenVDB chunk readers that data/openvdb_chunks.cpp puts in
+# place of libopenvdb's keep default visibility (OpenVDB's declarations say so, and so do they).
+set_target_properties(nyqvol_objects PROPERTIES
+  POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+# OpenVDB's headers first, under default visibility (core/openvdb_visibility.h says why).
+target_compile_options(nyqvol_objects PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/openvdb_visibility.h)
+add_library(nyqvol $<TARGET_OBJECTS:nyqvol_objects>)
+add_library(nyqvol::nyqvol ALIAS nyqvol)
 set_target_properties(nyqvol PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
-  EXPORT_NAME nyqvol)
-target_compile_features(nyqvol PUBLIC cxx_std_17)
-target_include_directories(nyqvol PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_include_directories(nyqvol SYSTEM PRIVATE ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR} ${NYQVOL_NIFTI_INCLUDE_DIR}
-                           ${NYQVOL_TEEM_INCLUDE_DIR} ${NYQVOL_BLOSC_INCLUDE_DIR})
-# Internal headers of the library (core/json_fields.h, theory/fft.h), included by part.
-target_include_directories(nyqvol PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  EXPORT_NAME nyqvol
+  LINKER_LANGUAGE CXX
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+include(GenerateExportHeader)
+generate_export_header(nyqvol BASE_NAME NYQVOL EXPORT_MACRO_NAME NYQVOL_API
+                       EXPORT_FILE_NAME ${PROJECT_BINARY_DIR}/include/nyqvol/core/export.h)
+if(BUILD_SHARED_LIBS)
+  target_compile_definitions(nyqvol_objects PRIVATE nyqvol_EXPORTS)
+else()
+  # A static libnyqvol: NYQVOL_API is empty, for the library and its users alike.
+  target_compile_definitions(nyqvol_objects PUBLIC NYQVOL_STATIC_DEFINE)
+  target_compile_definitions(nyqvol PUBLIC NYQVOL_STATIC_DEFINE)
+endif()
+
+foreach(target nyqvol_objects nyqvol)
+  target_compile_features(${target} PUBLIC cxx_std_17)
+  # The public headers, and the generated ones (nyqvol/version.h, nyqvol/core/export.h).
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+endforeach()
+# Internal headers of the library (core/json_fields.h, theory/fft.h), included by part; public
+# for the users of nyqvol_internal, as are the header-only dependencies they include.
+target_include_directories(nyqvol_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(nyqvol_objects SYSTEM PUBLIC ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR}
+                           ${NYQVOL_NIFTI_INCLUDE_DIR} ${NYQVOL_TEEM_INCLUDE_DIR} ${NYQVOL_BLOSC_INCLUDE_DIR})
 # OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
+set(nyqvol_private_libraries TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF
+    ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY} ${NYQVOL_BLOSC_LIBRARY})
+target_link_libraries(nyqvol_objects
+  PUBLIC OpenVDB::openvdb glm::glm ${nyqvol_private_libraries}
+  PRIVATE nyqvol_warnings)
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm
-  PRIVATE TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF
-          ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY} ${NYQVOL_BLOSC_LIBRARY}
-          $<BUILD_INTERFACE:nyqvol_warnings>)
+  PRIVATE ${nyqvol_private_libraries})
+
+# The same objects as a static library, for the tests and benchmarks of internals (they include
+# src/ headers and call functions libnyqvol does not export): linked instead of nyqvol::nyqvol,
+# never beside it. Its users get every dependency and include folder of the objects. The chunk
+# readers' object is linked into each of them whole: nothing calls it by name, so the archive
+# alone would leave libopenvdb's own readers in place.
+add_library(nyqvol_internal STATIC $<TARGET_OBJECTS:nyqvol_objects>)
+target_link_libraries(nyqvol_internal INTERFACE nyqvol_objects)
+target_sources(nyqvol_internal INTERFACE
+  "$<FILTER:$<TARGET_OBJECTS:nyqvol_objects>,INCLUDE,/openvdb_chunks[.]cpp[.]o$>")
+
 # Where the bundled data (presets) lies relative to the folder of the library, or of a program the
 # library is linked into statically: installed, then in this build tree. Relative paths only, so
 # a moved install prefix still finds its data (core/data_directory.cpp).
@@ -108,9 +154,7 @@ foreach(from src apps tests tests/bench fuzz)
   list(APPEND data_candidates "${rel}")
 endforeach()
 list(JOIN data_candidates ":" data_candidates)
-target_compile_definitions(nyqvol PRIVATE
-  NYQVOL_VERSION="${PROJECT_VERSION}"
-  NYQVOL_DATA_CANDIDATES="${data_candidates}")
+target_compile_definitions(nyqvol_objects PRIVATE NYQVOL_DATA_CANDIDATES="${data_candidates}")
 # A sanitized library needs its runtime linked first into every program that loads it: the
 # installed target carries the link flags, so find_package(nyqvol) consumers get them too.
 if(NYQVOL_SANITIZE)

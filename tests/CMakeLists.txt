@@ -8,7 +8,7 @@ target_link_libraries(nyqvol_test_main PUBLIC Catch2::Catch2)
 # Labels: "unit" for the default run, "cli" for tests that run the nyqvol program,
 # "bench" for benchmarks (excluded by the README's test command: ctest -LE bench).
 function(nyqvol_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL;SOURCE" "" ${ARGN})
+  cmake_parse_arguments(ARG "INTERNAL" "LABEL;SOURCE" "" ${ARGN})
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
@@ -16,7 +16,14 @@ function(nyqvol_add_test name)
     set(ARG_SOURCE ${name}.cpp)
   endif()
   add_executable(${name} ${ARG_SOURCE})
-  target_link_libraries(${name} PRIVATE nyqvol::nyqvol nyqvol_test_main Catch2::Catch2
+  # INTERNAL: the test reaches the library's internals (src/ headers, functions libnyqvol does not
+  # export), so it links the static nyqvol_internal of the same objects instead (src/CMakeLists.txt).
+  if(ARG_INTERNAL)
+    set(library nyqvol_internal)
+  else()
+    set(library nyqvol::nyqvol)
+  endif()
+  target_link_libraries(${name} PRIVATE ${library} nyqvol_test_main Catch2::Catch2
                         nlohmann_json::nlohmann_json nyqvol_warnings)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # "support/..." helpers
   target_compile_definitions(${name} PRIVATE
@@ -64,10 +71,10 @@ nyqvol_add_test(dicom_io_test SOURCE data/dicom_io_test.cpp)
 # Writes its own series with GDCM (the library links GDCM privately).
 target_link_libraries(dicom_io_test PRIVATE gdcmMSFF)
 nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
-nyqvol_add_test(mapped_volume_test SOURCE data/mapped_volume_test.cpp)
+nyqvol_add_test(mapped_volume_test SOURCE data/mapped_volume_test.cpp INTERNAL)
 nyqvol_add_test(sort_last_test SOURCE render/sort_last_test.cpp)
 target_include_directories(mapped_volume_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked view's internals
-nyqvol_add_test(cell_cache_test SOURCE render/cell_cache_test.cpp)
+nyqvol_add_test(cell_cache_test SOURCE render/cell_cache_test.cpp INTERNAL)
 target_include_directories(cell_cache_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the cache file's internals
 nyqvol_add_test(bandwidth_test SOURCE theory/bandwidth_test.cpp)
 nyqvol_add_test(max_filter_test SOURCE data/max_filter_test.cpp)
@@ -86,18 +93,18 @@ nyqvol_add_test(empty_space_test SOURCE render/empty_space_test.cpp)
 nyqvol_add_test(native_storage_test SOURCE render/native_storage_test.cpp)
 nyqvol_add_test(packet_test SOURCE render/packet_test.cpp)
 nyqvol_add_test(evaluation_test SOURCE evaluation/evaluation_test.cpp)
-nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp)
+nyqvol_add_test(ray_caster_test SOURCE render/ray_caster_test.cpp INTERNAL)
 target_include_directories(ray_caster_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked copy's internals
-nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp)
+nyqvol_add_test(fast_march_test SOURCE render/fast_march_test.cpp INTERNAL)
 # It tests the render part's internal headers (cell walk, lattice, tables) against brute force.
 target_include_directories(fast_march_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
-nyqvol_add_test(chunked_grid_test SOURCE render/chunked_grid_test.cpp)
+nyqvol_add_test(chunked_grid_test SOURCE render/chunked_grid_test.cpp INTERNAL)
 target_include_directories(chunked_grid_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
-nyqvol_add_test(cell_steps_test SOURCE render/cell_steps_test.cpp)
+nyqvol_add_test(cell_steps_test SOURCE render/cell_steps_test.cpp INTERNAL)
 nyqvol_add_test(shading_test SOURCE render/shading_test.cpp)
 nyqvol_add_test(sampling_summary_test SOURCE render/sampling_summary_test.cpp)
 nyqvol_add_test(clip_test SOURCE render/clip_test.cpp)
-nyqvol_add_test(shading_cells_test SOURCE render/shading_cells_test.cpp)
+nyqvol_add_test(shading_cells_test SOURCE render/shading_cells_test.cpp INTERNAL)
 target_include_directories(shading_cells_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_include_directories(cell_steps_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(cli_test SOURCE apps/cli_test.cpp LABEL cli)
@@ -106,7 +113,7 @@ nyqvol_add_test(stress_test SOURCE stress/stress_test.cpp LABEL stress)
 target_sources(stress_test PRIVATE ${PROJECT_SOURCE_DIR}/apps/nyqvol/signals.cpp)
 add_dependencies(stress_test nyqvol_cli)
 nyqvol_add_test(compare_bench LABEL bench SOURCE bench/compare_bench.cpp)
-nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp)
+nyqvol_add_test(speed_bench LABEL bench SOURCE bench/speed_bench.cpp INTERNAL)
 # It times the render part's internal marches (the chunked copy against the dense one).
 target_include_directories(speed_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
 add_dependencies(cli_test nyqvol_cli)
@@ -148,6 +155,30 @@ add_test(NAME consumer_find_package
            -DGENERATOR=${CMAKE_GENERATOR}
            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES LABELS "package" TIMEOUT 600)
+# The same consumer against this build folder, without installing (export(TARGETS) and the
+# build tree's nyqvolConfig.cmake): find_package(nyqvol) with nyqvol_DIR set to it.
+add_test(NAME consumer_find_package_build_tree
+         COMMAND ${CMAKE_COMMAND}
+           -DNYQVOL_BUILD_DIR=${PROJECT_BINARY_DIR}
+           -DBUILD_TREE=ON
+           -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_build_tree
+           -DGENERATOR=${CMAKE_GENERATOR}
+           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+set_tests_properties(consumer_find_package_build_tree PROPERTIES LABELS "package" TIMEOUT 600)
+
+# The shared library exports its public API (NYQVOL_API) and none of its internals.
+if(BUILD_SHARED_LIBS AND CMAKE_NM)
+  if(OpenVDB_MAJOR_VERSION LESS 11)
+    set(nyqvol_chunk_readers ON)
+  else()
+    set(nyqvol_chunk_readers OFF)
+  endif()
+  add_test(NAME library_exports
+           COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIBRARY=$<TARGET_FILE:nyqvol>
+                   -DCHUNK_READERS=${nyqvol_chunk_readers} -P ${PROJECT_SOURCE_DIR}/cmake/check_library_exports.cmake)
+  set_tests_properties(library_exports PROPERTIES LABELS "unit")
+endif()
 
 # The parts depend on each other one way only, and public headers include OpenVDB only where that
 # is their job (cmake/check_include_directions.cmake; docs/architecture.md).

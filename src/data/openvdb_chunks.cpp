@@ -13,6 +13,8 @@
 //   - compressed: the size must be within the codec's bound for the buffer (zlib's compressBound,
 //     blosc's BLOSC_MAX_OVERHEAD), so a damaged size cannot ask for gigabytes;
 //   - the chunk must lie within the stream, and (blosc) its own header must agree with both.
+// They keep default visibility in a library built with hidden visibility (src/CMakeLists.txt):
+// only an exported definition takes the place of libopenvdb's.
 // The messages say "damaged chunk", so a test can tell that these ran (data/vdb_grid_test.cpp).
 #include <openvdb/version.h>
 
@@ -88,7 +90,7 @@ std::vector<char> readCompressed(std::istream& is, bool skip, std::size_t numByt
 
 }  // namespace
 
-void unzipFromStream(std::istream& is, char* data, size_t numBytes) {
+__attribute__((visibility("default"))) void unzipFromStream(std::istream& is, char* data, size_t numBytes) {
   const std::int64_t size = readChunkSize(is, "zip");
   if (size <= 0) return readStored(is, data, numBytes, size, "zip");
   if (numBytes > std::numeric_limits<uLong>::max())
@@ -108,7 +110,7 @@ void unzipFromStream(std::istream& is, char* data, size_t numBytes) {
                                     " were expected");
 }
 
-void bloscFromStream(std::istream& is, char* data, size_t numBytes) {
+__attribute__((visibility("default"))) void bloscFromStream(std::istream& is, char* data, size_t numBytes) {
   const std::int64_t size = readChunkSize(is, "blosc");
   if (size <= 0) return readStored(is, data, numBytes, size, "blosc");
   const std::vector<char> packed =

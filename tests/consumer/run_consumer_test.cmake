@@ -1,5 +1,6 @@
 # Installs the build tree into WORK_DIR/prefix, then configures, builds and runs the consumer;
-# then moves the prefix and runs the installed program from there.
+# then moves the prefix and runs the installed program from there. With BUILD_TREE, only
+# configures, builds and runs the consumer against the build tree.
 file(REMOVE_RECURSE "${WORK_DIR}")
 file(MAKE_DIRECTORY "${WORK_DIR}")
 function(run)
@@ -9,6 +10,14 @@ function(run)
     message(FATAL_ERROR "command failed (${rc}): ${ARGN}\n${err}")
   endif()
 endfunction()
+# BUILD_TREE: against the build folder itself (its nyqvolConfig.cmake), nothing installed.
+if(BUILD_TREE)
+  run(${CMAKE_COMMAND} -S "${CONSUMER_SOURCE_DIR}" -B "${WORK_DIR}/build" -G "${GENERATOR}"
+      -DCMAKE_BUILD_TYPE=Release "-Dnyqvol_DIR=${NYQVOL_BUILD_DIR}" -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF)
+  run(${CMAKE_COMMAND} --build "${WORK_DIR}/build")
+  run("${WORK_DIR}/build/consumer")
+  return()
+endif()
 run(${CMAKE_COMMAND} --install "${NYQVOL_BUILD_DIR}" --prefix "${WORK_DIR}/prefix")
 run(${CMAKE_COMMAND} -S "${CONSUMER_SOURCE_DIR}" -B "${WORK_DIR}/build" -G "${GENERATOR}"
     -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix")

@@ -2,6 +2,8 @@
 /// Forward declarations and the error type shared by the whole library.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -20,7 +22,7 @@ enum class VoxelStorage : std::uint8_t;  // data/sampler.h
 
 /// A file or its contents cannot be used: missing, truncated, malformed, wrong header.
 /// The message names the file and the problem. (Bad parameters throw std::invalid_argument.)
-class InputError : public std::runtime_error {
+class NYQVOL_API InputError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };

@@ -3,6 +3,8 @@
 /// (theory's spectra).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <glm/glm.hpp>
 
 #include <optional>
@@ -12,7 +14,8 @@ namespace nyqvol {
 
 /// Parametric interval [tEnter, tExit] (tEnter >= 0) where origin + t dir lies in [lo, hi];
 /// std::nullopt when the ray misses. Robust for axis-parallel rays and degenerate boxes.
-std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, const glm::dvec3& dir,
-                                                      const glm::dvec3& lo, const glm::dvec3& hi);
+NYQVOL_API std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin,
+                                                                 const glm::dvec3& dir, const glm::dvec3& lo,
+                                                                 const glm::dvec3& hi);
 
 }  // namespace nyqvol

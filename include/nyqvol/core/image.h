@@ -3,6 +3,8 @@
 /// Their files are output/image_io.h.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <string>
 
 #include <nyqvol/core/fwd.h>
@@ -22,7 +24,7 @@ inline constexpr std::uint64_t kMaxImagePixels = std::uint64_t(1) << 31;
 inline constexpr int kMaxImageSide = 65536;
 
 /// A width x height float RGBA image; pixel (col,row) with row 0 at the top.
-class Image {
+class NYQVOL_API Image {
  public:
   Image() = default;
   /// @throw std::invalid_argument for width or height < 1 or a size that overflows.
@@ -52,11 +54,11 @@ class Image {
 /// more than kMaxImagePixels, or when a width x height float RGBA image would need more memory than
 /// the machine has (physical memory, or the address-space limit if lower), naming both sizes;
 /// the Image constructor calls it, and the CLI calls it before loading anything.
-void checkImageSize(int width, int height);
+NYQVOL_API void checkImageSize(int width, int height);
 
 /// sRGB encoding of a linear value (clamped to [0,1]).
-float linearToSrgb(float linear);
+NYQVOL_API float linearToSrgb(float linear);
 /// sRGB decoding to linear.
-float srgbToLinear(float encoded);
+NYQVOL_API float srgbToLinear(float encoded);
 
 }  // namespace nyqvol

@@ -2,6 +2,8 @@
 /// File helpers: whole-file reads with clear errors and the temporary-file-then-rename rule.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <cstdint>
@@ -22,7 +24,7 @@ constexpr std::uint64_t kMaxTextFileBytes = std::uint64_t(64) << 20;
 /// @throw InputError "'<path>': no such file", "is a folder, not a file",
 ///        "is a FIFO (named pipe), not a regular file", "cannot open (...)".
 /// @note read() is positional (pread), so one InputFile may be read from several threads.
-class InputFile {
+class NYQVOL_API InputFile {
  public:
   explicit InputFile(const std::filesystem::path& path);
   ~InputFile();
@@ -52,40 +54,42 @@ class InputFile {
 /// Reads a whole regular file (see InputFile) of at most maxBytes, refusing a larger one by its
 /// size before reading. @throw InputError "'<path>': cannot open (...)", "too large (...)",
 /// "is a character device, not a regular file" and similar.
-std::string readFile(const std::filesystem::path& path, std::uint64_t maxBytes = kMaxTextFileBytes);
+NYQVOL_API std::string readFile(const std::filesystem::path& path,
+                                std::uint64_t maxBytes = kMaxTextFileBytes);
 
 /// Throws InputError unless path's folder exists and is a folder ("output folder '<dir>' does not exist").
-void checkOutputFolder(const std::filesystem::path& path);
+NYQVOL_API void checkOutputFolder(const std::filesystem::path& path);
 
 /// A temporary name beside path that keeps its extension (so format-by-extension writers work):
 /// FOLDER/.STEM.tmp-PID-N.EXT, with STEM shortened (at a UTF-8 character boundary) where the
 /// name would exceed the file system's 255-byte limit on a name (a legal 249-byte output name
 /// must not fail for its temporary's sake).
-std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
+NYQVOL_API std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
 
 /// "." + stem + suffix + extension, where stem is cut at a UTF-8 character boundary so that the
 /// whole name is at most kMaxNameBytes bytes (the temporaries of writeAtomically and of report
 /// folders).
 inline constexpr std::size_t kMaxNameBytes = 255;
-std::string hiddenNameWithin(const std::string& stem, const std::string& suffix, const std::string& extension);
+NYQVOL_API std::string hiddenNameWithin(const std::string& stem, const std::string& suffix,
+                                        const std::string& extension);
 
 /// Calls write(temporary) then renames the temporary onto path; on any exception the temporary
 /// is removed and the exception rethrown, so no partial file is left behind.
-void writeAtomically(const std::filesystem::path& path,
-                     const std::function<void(const std::filesystem::path&)>& write);
+NYQVOL_API void writeAtomically(const std::filesystem::path& path,
+                                const std::function<void(const std::filesystem::path&)>& write);
 
 /// Called with each temporary file writeAtomically() creates, and again when it is renamed or
 /// removed: lets an application delete unfinished temporaries when it is interrupted (the CLI's
 /// SIGINT handler). Hooks must be set before any writing starts; null turns them off.
 using TemporaryFileHook = void (*)(const std::filesystem::path&);
-void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished);
+NYQVOL_API void setTemporaryFileHooks(TemporaryFileHook created, TemporaryFileHook finished);
 
 /// Calls the hooks for a temporary a writer made itself, e.g. the folder writeReport() fills
 /// before renaming it into place (a hook receiving a folder removes it with its contents).
-void temporaryCreated(const std::filesystem::path& path);
-void temporaryFinished(const std::filesystem::path& path);
+NYQVOL_API void temporaryCreated(const std::filesystem::path& path);
+NYQVOL_API void temporaryFinished(const std::filesystem::path& path);
 
 /// Writes text to path atomically. @throw InputError naming the path.
-void writeTextFile(const std::filesystem::path& path, std::string_view text);
+NYQVOL_API void writeTextFile(const std::filesystem::path& path, std::string_view text);
 
 }  // namespace nyqvol

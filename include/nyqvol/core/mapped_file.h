@@ -4,6 +4,8 @@
 /// pressure instead of being swapped).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/io.h>
 
 #include <cstddef>
@@ -20,7 +22,7 @@ namespace nyqvol {
 /// @note The file must not shrink while it is mapped: reading a page past a shortened end raises
 /// SIGBUS (the CLI's readers check the size when they map; a file replaced by rename is safe,
 /// the mapping keeps the old one).
-class MappedFile {
+class NYQVOL_API MappedFile {
  public:
   /// @throw InputError naming the file: what InputFile refuses, a range past its end, a failed map.
   MappedFile(const std::filesystem::path& path, std::uint64_t offset, std::uint64_t length,

@@ -2,6 +2,8 @@
 /// Memory checks made before work starts: fail up front with both sizes instead of being killed.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <cstddef>
 #include <new>
 #include <string>
@@ -13,11 +15,11 @@ namespace nyqvol {
 /// The memory a process may still use here: physical memory, or what the address-space limit
 /// (RLIMIT_AS) leaves beside the address space the process has already mapped, when that is
 /// lower. 0 if neither is known.
-double availableMemoryBytes();
+NYQVOL_API double availableMemoryBytes();
 
 /// Throws std::invalid_argument "<what>: needs X GiB, more than the Y GiB of memory available"
 /// when bytes exceed availableMemoryBytes(): fail up front instead of being killed.
-void checkMemory(double bytes, const std::string& what);
+NYQVOL_API void checkMemory(double bytes, const std::string& what);
 
 /// Allocates `bytes` aligned for T; blocks of 2 MiB and more are 2 MiB aligned and advised to
 /// the kernel as transparent huge pages (madvise MADV_HUGEPAGE), so touching them first takes
@@ -27,10 +29,10 @@ void checkMemory(double bytes, const std::string& what);
 /// a 4-byte word at each voxel of an 8- or 16-bit buffer, so the last voxel's word may reach up to
 /// 3 bytes past it (render/packet_kernel_impl.h).
 /// @throw std::bad_alloc.
-void* allocateLarge(std::size_t bytes, std::size_t alignment);
+NYQVOL_API void* allocateLarge(std::size_t bytes, std::size_t alignment);
 inline constexpr std::size_t kLargeSlackBytes = 64;
 /// Frees what allocateLarge() returned.
-void freeLarge(void* p) noexcept;
+NYQVOL_API void freeLarge(void* p) noexcept;
 
 /// A std::allocator for the big dense buffers (dense copies of volumes and derived grids):
 /// allocateLarge() underneath. Stateless; all instances compare equal.

@@ -3,6 +3,8 @@
 /// searches, number formatting for messages and files, and the energy-fraction check.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <string>
 
 namespace nyqvol {
@@ -17,17 +19,17 @@ inline constexpr double kNegligiblePower = 1e-24;
 
 /// Shortest text that reads back to the same double (std::to_chars), so written numbers
 /// round-trip exactly: "0.1", "1e-30", "inf", "nan".
-std::string formatNumber(double x);
+NYQVOL_API std::string formatNumber(double x);
 /// Shortest text that reads back to the same float: a colour stored as 0.8f prints as "0.8",
 /// not as the double 0.800000011920929.
-std::string formatNumber(float x);
+NYQVOL_API std::string formatNumber(float x);
 /// Six significant digits ("%.6g"), infinities as "inf" / "-inf": numbers in reports and labels.
-std::string formatShort(double x);
+NYQVOL_API std::string formatShort(double x);
 
 /// Checks an energy fraction.
 /// @param what names the parameter in the message, e.g. "essentialBandwidth: energyFraction".
 /// @throw std::invalid_argument "<what> must lie in (0, 1), exclusive (got <fraction>)" unless
 ///        0 < fraction < 1.
-void requireFraction(const char* what, double fraction);
+NYQVOL_API void requireFraction(const char* what, double fraction);
 
 }  // namespace nyqvol

@@ -3,6 +3,8 @@
 /// series a folder or DICOMDIR holds, for `nyqvol info`.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <glm/glm.hpp>
 
 #include <filesystem>
@@ -33,7 +35,7 @@ struct DicomSeriesInfo {
 /// file, or a file of another (unknown) extension whose bytes 128..131 are the "DICM" preamble or
 /// that starts like a DICOM data set without the preamble (old archives: its first two elements
 /// are little-endian group 0002 or 0008 elements of sane lengths, explicit or implicit VR).
-bool isDicomInput(const std::filesystem::path& path);
+NYQVOL_API bool isDicomInput(const std::filesystem::path& path);
 
 /// The image series under a folder (searched recursively), listed by a DICOMDIR, or in one file;
 /// sorted by modality, description and UID. Readable DICOM files that are not images (reports,
@@ -42,7 +44,7 @@ bool isDicomInput(const std::filesystem::path& path);
 /// skipBadFiles (LoadOptions::skipBadDicomFiles), which leaves it out.
 /// @throw InputError naming the path when it cannot be read or holds no DICOM image, or naming
 ///        the unreadable file ("'<f>': not a readable DICOM file (...)").
-std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path, bool skipBadFiles);
-std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path);
+NYQVOL_API std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path, bool skipBadFiles);
+NYQVOL_API std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path);
 
 }  // namespace nyqvol

@@ -6,6 +6,8 @@
 /// so a faster sampler (NanoVDB, dense bricks) only has to offer the same two member functions.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/memory.h>
 #include <nyqvol/data/vdb_grid.h>
 
@@ -98,9 +100,9 @@ class CellMaxSampler {
 enum class VoxelStorage : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
 
 /// "float32", "uint8", "int8", "uint16", "int16".
-std::string_view toString(VoxelStorage storage);
+NYQVOL_API std::string_view toString(VoxelStorage storage);
 /// Bytes per voxel: 4, 1, 1, 2, 2.
-std::size_t voxelBytes(VoxelStorage storage);
+NYQVOL_API std::size_t voxelBytes(VoxelStorage storage);
 
 /// A buffer of a dense grid's voxels (huge-page backed, core/memory.h).
 template <class T>
@@ -160,18 +162,19 @@ struct DenseGrid {
 /// The narrowest storage that holds every value the grid can return exactly: its background,
 /// tiles and every value of its leaves (active or not), when all are integers (not -0) in an
 /// integer type's range; Float32 otherwise. TBB-parallel over the leaves; one pass over them.
-VoxelStorage nativeStorage(const openvdb::FloatGrid& grid);
+NYQVOL_API VoxelStorage nativeStorage(const openvdb::FloatGrid& grid);
 
 /// Copies the box [lo, lo + dims - 1] of a grid, x fastest, into `out`, an array of dims' product
 /// voxels of the storage's type (what denseCopy() fills; TBB-parallel).
-void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage, void* out);
+NYQVOL_API void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
+                          VoxelStorage storage, void* out);
 
 /// The volume's domain box as a DenseGrid in its nativeStorage() (TBB-parallel copy).
-DenseGrid denseCopy(const Volume& volume);
+NYQVOL_API DenseGrid denseCopy(const Volume& volume);
 /// A box [lo, lo + dims - 1] of any float grid as a DenseGrid of the given storage (the caller
 /// vouches that it holds the values exactly: nativeStorage()).
-DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
-                    VoxelStorage storage = VoxelStorage::Float32);
+NYQVOL_API DenseGrid denseCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
+                               VoxelStorage storage = VoxelStorage::Float32);
 
 /// Trilinear interpolation in float over a dense x-fastest array of any voxel type at base
 /// pointer v (the cell's lowest corner) with neighbour offsets d and weights w: the one formula

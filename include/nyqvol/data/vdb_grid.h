@@ -3,6 +3,8 @@
 /// (a translation unit that includes OpenVDB costs ~15 s to compile).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/data/volume.h>
 
 #include <openvdb/openvdb.h>
@@ -45,7 +47,7 @@ struct MappedVoxels {
 };
 
 /// What a Volume shares between its copies.
-struct VolumeData {
+struct NYQVOL_API VolumeData {
   /// The OpenVDB grid; null for a mapped volume (read it through tree()).
   openvdb::FloatGrid::ConstPtr grid;
   /// Where set, the voxels are read from a memory map of the file (grid stays null).
@@ -84,12 +86,13 @@ struct VolumeData {
 /// OpenVDB cannot represent); default: the grid's transform.
 /// @throw InputError if the domain is empty, the transform is not affine, or a value is not finite
 /// (the message names the first bad voxel).
-Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
-                      std::optional<openvdb::CoordBBox> domain = std::nullopt,
-                      std::filesystem::path sourcePath = {}, std::vector<GridInfo> gridsInFile = {},
-                      std::optional<glm::dmat4> indexToWorld = std::nullopt);
+NYQVOL_API Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
+                                 std::optional<openvdb::CoordBBox> domain = std::nullopt,
+                                 std::filesystem::path sourcePath = {},
+                                 std::vector<GridInfo> gridsInFile = {},
+                                 std::optional<glm::dmat4> indexToWorld = std::nullopt);
 
 /// Initialises the OpenVDB library once (thread safe; called by every loader).
-void initializeOpenVdb();
+NYQVOL_API void initializeOpenVdb();
 
 }  // namespace nyqvol

@@ -6,6 +6,8 @@
 /// voxel centres [indexMin, indexMin + dims - 1]; rays are clipped to it (docs/conventions.md).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <glm/glm.hpp>
@@ -26,11 +28,11 @@ namespace nyqvol {
 enum class ScalarType { UInt8, Int8, UInt16, Int16, UInt32, Int32, Float32, Float64 };
 
 /// Canonical name ("uint8", "int16", "float32", ...).
-std::string_view toString(ScalarType type);
+NYQVOL_API std::string_view toString(ScalarType type);
 /// Parses a canonical name. @throw std::invalid_argument naming the allowed names.
-ScalarType scalarTypeFromString(std::string_view name);
+NYQVOL_API ScalarType scalarTypeFromString(std::string_view name);
 /// Bytes per voxel.
-std::size_t scalarTypeSize(ScalarType type);
+NYQVOL_API std::size_t scalarTypeSize(ScalarType type);
 
 /// Dims and type of a raw file, from its name NAME_XxYxZ_TYPE.raw.
 struct RawLayout {
@@ -40,7 +42,7 @@ struct RawLayout {
 
 /// Parses NAME_XxYxZ_TYPE.raw (directory part ignored); std::nullopt when the name does not
 /// follow the pattern. @throw std::invalid_argument when it follows it with an unknown TYPE.
-std::optional<RawLayout> parseRawName(const std::filesystem::path& path);
+NYQVOL_API std::optional<RawLayout> parseRawName(const std::filesystem::path& path);
 
 /// A grid found in a .vdb file.
 struct GridInfo {
@@ -60,7 +62,7 @@ enum class MapMode {
 
 /// The memory budget a load or render works under when none is given: half of what
 /// availableMemoryBytes() (core/memory.h) reports.
-double defaultMemoryBudgetBytes();
+NYQVOL_API double defaultMemoryBudgetBytes();
 
 /// Options for loadVolume().
 struct LoadOptions {
@@ -110,7 +112,7 @@ struct LoadOptions {
 
 /// An immutable scalar volume (cheap to copy: shares its grid).
 /// @note Thread safe for concurrent reads.
-class Volume {
+class NYQVOL_API Volume {
  public:
   explicit Volume(std::shared_ptr<const VolumeData> data);
 
@@ -175,7 +177,7 @@ struct WorldBox {
   glm::dvec3 lo{0.0}, hi{0.0};
 };
 /// The world-space bounds of the domain box's eight corners (voxel centres), under indexToWorld().
-WorldBox worldBox(const Volume& volume);
+NYQVOL_API WorldBox worldBox(const Volume& volume);
 
 /// Loads a volume, choosing the reader by extension: .vdb, .nrrd/.nhdr, .nii/.nii.gz, NIfTI-1 or
 /// Analyze .hdr/.img pairs (from either file; dataFilePath() names the .img), .tif/.tiff
@@ -195,31 +197,31 @@ WorldBox worldBox(const Volume& volume);
 /// @throw InputError naming the file and the problem (missing, not a regular file, truncated, bad
 ///        header, rotated directions, non-spatial kinds, NaN or out-of-float-range voxel, ...)
 /// @throw std::invalid_argument for contradictory options (also raw dims or type that contradict the name).
-Volume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
+NYQVOL_API Volume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
 
 /// Builds a volume from a dense array (x fastest, then y, then z).
 /// @param spacing world units per voxel; @param origin world position of voxel (0,0,0).
 /// @throw std::invalid_argument if values.size() != dims product, dims < 1, or a value is not finite.
-Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
-                       glm::dvec3 spacing = glm::dvec3(1.0), glm::dvec3 origin = glm::dvec3(0.0));
+NYQVOL_API Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
+                                  glm::dvec3 spacing = glm::dvec3(1.0), glm::dvec3 origin = glm::dvec3(0.0));
 
 /// Writes the domain box as NAME_XxYxZ_TYPE-style raw data (values converted to type, clamped).
 /// The file name is the caller's choice. Written to a temporary file and renamed.
-void writeRaw(const Volume& volume, const std::filesystem::path& path, ScalarType type);
+NYQVOL_API void writeRaw(const Volume& volume, const std::filesystem::path& path, ScalarType type);
 /// Writes an attached-header .nrrd (float32, spacings and origin), raw or gzip encoded.
-void writeNrrd(const Volume& volume, const std::filesystem::path& path, bool gzip);
+NYQVOL_API void writeNrrd(const Volume& volume, const std::filesystem::path& path, bool gzip);
 /// Writes the grid to a .vdb file under its gridName().
-void writeVdb(const Volume& volume, const std::filesystem::path& path);
+NYQVOL_API void writeVdb(const Volume& volume, const std::filesystem::path& path);
 
 /// Synthetic fields (unit spacing, origin 0) for tests and demos.
 /// A constant field of the given value.
-Volume makeConstant(glm::ivec3 dims, float value);
+NYQVOL_API Volume makeConstant(glm::ivec3 dims, float value);
 /// f(i,j,k) = offset + dot(gradientPerVoxel, (i,j,k)).
-Volume makeRamp(glm::ivec3 dims, glm::vec3 gradientPerVoxel, float offset);
+NYQVOL_API Volume makeRamp(glm::ivec3 dims, glm::vec3 gradientPerVoxel, float offset);
 /// The Marschner–Lobb function (1994), range [0,1], on [-1,1]^3.
-double marschnerLobb(glm::dvec3 p, double fM = 6.0, double alpha = 0.25);
+NYQVOL_API double marschnerLobb(glm::dvec3 p, double fM = 6.0, double alpha = 0.25);
 /// Marschner–Lobb sampled at n^3 voxels: voxel i sits at x = -1 + 2 i / (n - 1).
-Volume makeMarschnerLobb(int n, double fM = 6.0, double alpha = 0.25);
+NYQVOL_API Volume makeMarschnerLobb(int n, double fM = 6.0, double alpha = 0.25);
 /// One isotropic Gaussian: amplitude * exp(-|x - center|^2 / (2 sigma^2)), in voxel units.
 struct GaussianBlob {
   glm::dvec3 centerVoxels{0.0};
@@ -227,6 +229,6 @@ struct GaussianBlob {
   double amplitude = 1.0;
 };
 /// Sum of Gaussian blobs.
-Volume makeGaussianBlobs(glm::ivec3 dims, const std::vector<GaussianBlob>& blobs);
+NYQVOL_API Volume makeGaussianBlobs(glm::ivec3 dims, const std::vector<GaussianBlob>& blobs);
 
 }  // namespace nyqvol

@@ -3,6 +3,8 @@
 /// SNR (§4.1, Figs. 5–7), Pareto fronts, and the report `nyqvol compare` writes.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
@@ -97,12 +99,12 @@ using SweepProgress = std::function<void(std::size_t, std::size_t, const std::st
 /// comparison keeps (the truth, its convergence render, one per run) and what writeReport() adds.
 /// @throw std::invalid_argument for an empty sweep, bad steps, too many refinements, or work or
 ///        memory over the limits (naming the option).
-Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
-                         const SweepConfig& config, const SweepProgress& progress = {});
+NYQVOL_API Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
+                                    const SweepConfig& config, const SweepProgress& progress = {});
 
 /// Points (samples, snr) with no other point having fewer-or-equal samples and higher-or-equal
 /// SNR (one better): the Pareto front, sorted by samples.
-std::vector<std::pair<double, double>> paretoFront(std::vector<std::pair<double, double>> points);
+NYQVOL_API std::vector<std::pair<double, double>> paretoFront(std::vector<std::pair<double, double>> points);
 
 /// Does front `a` dominate front `b` over the samples range they share? For every point of b
 /// whose samples lie within a's range, a's front (interpolated linearly in log samples) has at
@@ -112,12 +114,13 @@ struct Dominance {
   std::size_t dominated = 0;
   bool holds() const { return compared > 0 && dominated == compared; }
 };
-Dominance frontDominates(const std::vector<std::pair<double, double>>& a,
-                         const std::vector<std::pair<double, double>>& b);
+NYQVOL_API Dominance frontDominates(const std::vector<std::pair<double, double>>& a,
+                                    const std::vector<std::pair<double, double>>& b);
 
 /// Samples the front needs to reach `snr` (interpolated in log samples between front points);
 /// std::nullopt when the front never reaches it.
-std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front, double snr);
+NYQVOL_API std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front,
+                                               double snr);
 
 /// How front `a` compares with front `b` where both are defined (the adaptive-versus-uniform
 /// targets): the worst SNR gap a - b at b's points within a's samples range, and over the SNR
@@ -130,11 +133,12 @@ struct FrontComparison {
   double samplesRatio = std::numeric_limits<double>::quiet_NaN();       ///< geometric mean a / b
   double worstSamplesRatio = std::numeric_limits<double>::quiet_NaN();  ///< largest a / b
 };
-FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
-                              const std::vector<std::pair<double, double>>& b);
+NYQVOL_API FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
+                                         const std::vector<std::pair<double, double>>& b);
 
 /// The front of one mode's runs (x = samples_nonzero, y = SNR).
-std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, const std::string& mode);
+NYQVOL_API std::vector<std::pair<double, double>> modeFront(const Comparison& comparison,
+                                                            const std::string& mode);
 
 /// Describes the scene for the report.
 struct ReportInfo {
@@ -147,17 +151,17 @@ struct ReportInfo {
 /// The text of the report's results.json: {"scene", "truth", "runs" (one object per sweep run:
 /// mode, label, step, samples, SNR, ..., and its RenderStats as "stats"),
 /// "adaptive_dominates_uniform"} (docs/conventions.md, "Statistics").
-std::string resultsJson(const Comparison& comparison, const ReportInfo& info);
+NYQVOL_API std::string resultsJson(const Comparison& comparison, const ReportInfo& info);
 
 /// Writes the report folder: results.csv, results.json, snr_vs_samples.svg, snr_vs_seconds.svg,
 /// images/*.png (truth and every run), errors/*.png (shared scale), index.html and the marker
 /// .nyqvol-report. Written into a temporary folder beside `dir` and moved into place at the end, so
 /// a failure leaves nothing; `dir` must be new or empty, or (overwrite) hold an earlier report and
 /// nothing else (report_folder.h). @throw InputError naming the folder.
-void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir,
-                 bool overwrite = false);
+NYQVOL_API void writeReport(const Comparison& comparison, const ReportInfo& info,
+                            const std::filesystem::path& dir, bool overwrite = false);
 
 /// The CSV columns of results.csv, in order (documented in docs/command-line.md).
-const std::vector<std::string>& resultColumns();
+NYQVOL_API const std::vector<std::string>& resultColumns();
 
 }  // namespace nyqvol

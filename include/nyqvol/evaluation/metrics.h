@@ -3,6 +3,8 @@
 /// largest absolute error, and an error image for people to look at.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/image.h>
 
 namespace nyqvol {
@@ -22,16 +24,16 @@ struct ImageErrors {
 };
 
 /// Compares two images. @throw std::invalid_argument when their sizes differ.
-ImageErrors compareImages(const Image& truth, const Image& test);
+NYQVOL_API ImageErrors compareImages(const Image& truth, const Image& test);
 
 /// The paper's SNR alone (see ImageErrors::snr).
-double paperSnr(const Image& truth, const Image& test);
+NYQVOL_API double paperSnr(const Image& truth, const Image& test);
 
 /// An opaque false-colour picture of the per-pixel error: e = max over channels |x - y|, scaled
 /// by `scale` (e.g. 1 / the largest error of a set of images, so several share one scale; 0 =
 /// this image's own largest error) and mapped through a perceptual colour ramp (black = 0,
 /// through purple and orange, to light yellow = the scale or more).
 /// @throw std::invalid_argument when the sizes differ or scale < 0.
-Image errorImage(const Image& truth, const Image& test, double scale = 0.0);
+NYQVOL_API Image errorImage(const Image& truth, const Image& test, double scale = 0.0);
 
 }  // namespace nyqvol

@@ -3,6 +3,8 @@
 /// transfer function (docs/conventions.md, "Statistics"). The Python module's info() returns them too.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <string>
@@ -13,7 +15,7 @@ struct SamplingSummary;
 
 /// {"name", "file", "grid", "grids_in_file", "load_note", "dims", "index_min", "spacing", "origin",
 /// "value_range", "background", "active_voxels", "memory_bytes"} as compact JSON text.
-std::string volumeInfoJson(const Volume& volume);
+NYQVOL_API std::string volumeInfoJson(const Volume& volume);
 
 /// The parameters a SamplingSummary was made with.
 struct SamplingParameters {
@@ -27,6 +29,7 @@ struct SamplingParameters {
 /// "max_gradient", "v_h", "global_step_voxels", "data_bandwidth", "kraus_step_voxels",
 /// "filtered_gradient_percentiles", "adaptive_samples_per_voxel", "ray_length_voxels",
 /// "predicted_samples_per_ray", "composite"} as compact JSON text.
-std::string samplingSummaryJson(const SamplingParameters& parameters, const SamplingSummary& summary);
+NYQVOL_API std::string samplingSummaryJson(const SamplingParameters& parameters,
+                                           const SamplingSummary& summary);
 
 }  // namespace nyqvol

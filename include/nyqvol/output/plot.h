@@ -2,6 +2,8 @@
 /// Small, dependency-free SVG line plots (for reports: SNR vs samples, spectra, profiles).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <filesystem>
@@ -30,7 +32,7 @@ struct PlotMarker {
 };
 
 /// A 2D plot: axes with ticks and labels, optional log scales, legend, title.
-struct Plot {
+struct NYQVOL_API Plot {
   std::string title;
   std::string xLabel, yLabel;
   bool logX = false, logY = false;  ///< log10 axes (non-positive values are skipped)
@@ -44,6 +46,6 @@ struct Plot {
 };
 
 /// Writes plot.toSvg() to path atomically (io.h). @throw InputError naming the path.
-void writePlot(const Plot& plot, const std::filesystem::path& path);
+NYQVOL_API void writePlot(const Plot& plot, const std::filesystem::path& path);
 
 }  // namespace nyqvol

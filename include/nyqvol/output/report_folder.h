@@ -4,6 +4,8 @@
 /// (overwrite), a folder that holds an earlier nyqvol report and nothing else.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <filesystem>
 #include <string>
 
@@ -15,18 +17,18 @@ inline constexpr const char* kReportMarkerName = ".nyqvol-report";
 /// Checks that `dir` may receive a report: its parent exists; `dir` does not exist, or is an empty
 /// folder, or (with overwrite) a folder whose every entry is listed in its marker file.
 /// @throw InputError naming the folder and the problem (e.g. the first entry nyqvol did not write).
-void checkReportFolder(const std::filesystem::path& dir, bool overwrite);
+NYQVOL_API void checkReportFolder(const std::filesystem::path& dir, bool overwrite);
 
 /// Called by ReportFolder::commit() after its last check and before it moves the report into place
 /// (null: nothing). Tests use it to create a concurrent report inside that window.
 using ReportMoveHook = void (*)(const std::filesystem::path& target);
-void setReportMoveHook(ReportMoveHook hook);
+NYQVOL_API void setReportMoveHook(ReportMoveHook hook);
 
 /// A report folder being written. Files go into staging(), a hidden folder beside the target that
 /// the temporary-file hooks know of (io.h), so an interrupted program removes it; commit() writes the
 /// marker and puts the folder in place. Destroyed without commit(), the staging folder is removed.
 /// @note Not thread safe; one writer per folder.
-class ReportFolder {
+class NYQVOL_API ReportFolder {
  public:
   /// @throw InputError as checkReportFolder(), or when the staging folder cannot be made.
   ReportFolder(const std::filesystem::path& dir, bool overwrite);

@@ -2,6 +2,8 @@
 /// The statistics document of one render (`nyqvol render --stats`): the scene and RenderStats.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <string>
@@ -17,6 +19,7 @@ struct RenderRecord {
 
 /// The JSON text (2-space indented, ending in a newline) of {"volume", "transfer_function",
 /// "camera", "image", "stats"} (docs/conventions.md, "Statistics"). @note Thread-safe.
-std::string renderStatsJson(const RenderRecord& record, const Camera& camera, const RenderStats& stats);
+NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera& camera,
+                                       const RenderStats& stats);
 
 }  // namespace nyqvol

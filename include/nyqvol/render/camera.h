@@ -2,6 +2,8 @@
 /// Perspective and orthographic pinhole cameras in world space (docs/conventions.md).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <glm/glm.hpp>
@@ -40,14 +42,14 @@ inline constexpr std::size_t kMaxClipPlanes = 6;
 
 /// @throw std::invalid_argument for more than kMaxClipPlanes planes, a plane whose (a, b, c) is
 /// zero or any number that is not finite.
-void checkClip(const ClipOptions& clip);
+NYQVOL_API void checkClip(const ClipOptions& clip);
 
 enum class Projection { Perspective, Orthographic };
 
 /// Look-at camera: forward = normalize(target - eye), right = normalize(forward x up),
 /// true up = right x forward. Pixel (col,row), row 0 at the top, col increasing along right.
 /// @note Immutable; thread safe.
-class Camera {
+class NYQVOL_API Camera {
  public:
   /// @param fovYDeg full vertical field of view, in (0, 180).
   /// @throw std::invalid_argument for eye == target, up parallel to the view direction,
@@ -113,6 +115,6 @@ class Camera {
 
 /// A signed world axis by name: "+x", "+y", "+z" (or "x", "y", "z"), "-x", "-y", "-z".
 /// @throw std::invalid_argument naming the text and the allowed names.
-glm::dvec3 parseSignedAxis(std::string_view name);
+NYQVOL_API glm::dvec3 parseSignedAxis(std::string_view name);
 
 }  // namespace nyqvol

@@ -3,6 +3,8 @@
 /// trilinear footprint, classified per transfer function, and the per-ray query the march uses.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/transfer_function.h>
 
 #include <glm/glm.hpp>
@@ -23,7 +25,7 @@ class PreintegrationTable;  // theory/preintegration.h
 /// dilated by one voxel for rounding: lo + [c kCellVoxels - 1, (c + 1) kCellVoxels + 1],
 /// clamped to the domain. Inactive voxels take part with the background value they hold.
 /// Independent of the transfer function: built once per volume.
-class MacroCells {
+class NYQVOL_API MacroCells {
  public:
   static constexpr int kCellVoxels = 8;
 
@@ -59,7 +61,7 @@ class MacroCells {
 /// rounded to float: gradientMagnitudeGrid()'s rule, so each m is the largest value of that grid
 /// over the footprint, bit for bit, without building it (nor its 4 bytes per voxel). The largest
 /// m of all cells is max|f'|. TBB-parallel over slabs of cells; deterministic.
-std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid);
+NYQVOL_API std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid);
 
 /// The per-render view the march queries: which cell a point is in, whether it is empty, and
 /// where a ray leaves it.

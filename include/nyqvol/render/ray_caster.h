@@ -2,6 +2,8 @@
 /// Emission–absorption ray casting of a Volume through a TransferFunction (docs/conventions.md).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/geometry.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/shading.h>
@@ -66,7 +68,7 @@ enum class AdaptiveBound {
 };
 
 /// Name of an adaptive bound: "paper" or "composite".
-std::string adaptiveBoundName(AdaptiveBound bound);
+NYQVOL_API std::string adaptiveBoundName(AdaptiveBound bound);
 
 /// Paper §4.1: each segment's m bounds max|f'| over it, read from the gradient-magnitude volume
 /// max-filtered over a cube; the segment length is adaptiveStep(v_g, m, q, minStep, W).
@@ -117,7 +119,7 @@ inline int adaptiveFilterWindow(int windowVoxels) {
 using StepPolicy = std::variant<UniformStep, GlobalNyquistStep, KrausStep, AdaptiveStep, PreintegratedStep>;
 
 /// Name of a step policy for statistics: "uniform", "global", "kraus", "adaptive", "preintegrated".
-std::string stepPolicyName(const StepPolicy& policy);
+NYQVOL_API std::string stepPolicyName(const StepPolicy& policy);
 
 /// The sampling every front end takes when none is named (the CLI's --sampling, Python's
 /// sampling=): uniform steps of kDefaultStepVoxels, with empty-space skipping the fastest way to
@@ -143,9 +145,9 @@ struct StepPolicyRequest {
 /// The policy a request names (the CLI and Python both call it, so a name means one thing).
 /// @throw std::invalid_argument "sampling 'NAME': must be uniform, global, ..." or
 ///        "adaptive bound 'NAME': must be composite or paper" (the values are checked by validate()).
-StepPolicy parseStepPolicy(const StepPolicyRequest& request);
+NYQVOL_API StepPolicy parseStepPolicy(const StepPolicyRequest& request);
 /// "composite" or "paper". @throw std::invalid_argument naming the bound.
-AdaptiveBound parseAdaptiveBound(const std::string& name);
+NYQVOL_API AdaptiveBound parseAdaptiveBound(const std::string& name);
 
 /// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
@@ -259,7 +261,7 @@ struct RenderOptions {
 };
 
 /// Statistics of one render (docs/conventions.md, "Statistics").
-struct RenderStats {
+struct NYQVOL_API RenderStats {
   std::string mode;                 ///< step policy name
   double stepVoxels = 0.0;          ///< uniform step (0 for other policies)
   double oversampling = 0.0;        ///< Nyquist oversampling factor q (0 for uniform)
@@ -338,7 +340,7 @@ struct RayResult {
 /// A float grid the caster derived (the gradient magnitude, its max filter, ...). The OpenVDB grid
 /// stays out of this header; the library reaches it through its render internals.
 /// @note Immutable; safe to share between threads.
-class DerivedGrid {
+class NYQVOL_API DerivedGrid {
  public:
   struct Impl;
   explicit DerivedGrid(std::shared_ptr<const Impl> impl) : mImpl(std::move(impl)) {}
@@ -352,7 +354,7 @@ class DerivedGrid {
 
 /// Casts rays through one volume and transfer function.
 /// @note render() and traceRay() are const and thread safe.
-class RayCaster {
+class NYQVOL_API RayCaster {
  public:
   RayCaster(Volume volume, TransferFunction transferFunction);
   /// With a 2D (value, |grad f|) transfer function (paper §3.5): uniform, global (eq. 21 with the
@@ -474,17 +476,17 @@ class RayCaster {
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
 /// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.
-void validate(const RenderOptions& options);
+NYQVOL_API void validate(const RenderOptions& options);
 
 /// Throws std::invalid_argument "<what>: about N samples, more than the limit L (RenderOptions::
 /// maxSamples; raise it with --max-samples, 0 = no limit)" when samples > limit > 0.
-void checkSamples(double samples, double limit, const std::string& what);
+NYQVOL_API void checkSamples(double samples, double limit, const std::string& what);
 
 /// The worker threads a render with RenderOptions::threads = `requested` uses (see there).
-int effectiveThreads(int requested);
+NYQVOL_API int effectiveThreads(int requested);
 
 /// The ray-packet kernels (RenderOptions::simd) this build runs on this CPU, widest first, e.g.
 /// {"avx512", "avx2", "sse2"}; "auto" takes the first. Empty where none is built (not x86).
-std::vector<std::string> simdKernels();
+NYQVOL_API std::vector<std::string> simdKernels();
 
 }  // namespace nyqvol

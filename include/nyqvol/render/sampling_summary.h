@@ -2,6 +2,8 @@
 /// What the Nyquist estimators predict for one volume and transfer function (`nyqvol info --tf`).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/render/ray_caster.h>
 
 #include <array>
@@ -35,7 +37,8 @@ struct SamplingSummary {
   double rangeTableSeconds = 0.0;  ///< building the v_g(I) table
 };
 /// Fills a SamplingSummary for oversampling q, window W and the minimum step.
-SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
-                                  double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
+NYQVOL_API SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
+                                             double minStepVoxels,
+                                             std::optional<double> tfBandwidth = std::nullopt);
 
 }  // namespace nyqvol

@@ -4,6 +4,8 @@
 /// is too small to give a normal.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/transfer_function.h>
 
 #include <glm/glm.hpp>
@@ -75,9 +77,9 @@ struct WorldLight {
 /// The light for a camera: camera space maps x to right(), y to trueUp(), z to -forward(); the
 /// viewer is at infinity along -forward(). @throw std::invalid_argument for a zero or non-finite
 /// light direction.
-WorldLight worldLight(const Light& light, const Camera& camera);
+NYQVOL_API WorldLight worldLight(const Light& light, const Camera& camera);
 /// The same for one ray of direction dir (RayCaster::traceRay, no camera): camera space is the
 /// frame looking along dir with world +y up (+z when dir is along y).
-WorldLight worldLight(const Light& light, const glm::dvec3& dir);
+NYQVOL_API WorldLight worldLight(const Light& light, const glm::dvec3& dir);
 
 }  // namespace nyqvol

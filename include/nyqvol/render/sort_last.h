@@ -6,6 +6,8 @@
 /// images between ranks.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/image.h>
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/camera.h>
@@ -26,7 +28,7 @@ namespace nyqvol {
 /// box on it, so the boxes are slabs of it: z for a raw file, whose z slabs are contiguous runs of
 /// the file, which a rank then reads alone (LoadOptions::scanSlices, RayCaster::macroCellsOfSlab).
 /// @throw std::invalid_argument for n < 1, more boxes than cells or another axis.
-std::vector<CellRegion> splitCells(glm::ivec3 cells, int n, int preferAxis = -1);
+NYQVOL_API std::vector<CellRegion> splitCells(glm::ivec3 cells, int n, int preferAxis = -1);
 
 /// One split of the k-d tree behind splitCells(): boxes [lo, mid) lie below the cut along `axis`,
 /// boxes [mid, hi) above it; `cells` is the union of both sides.
@@ -38,10 +40,10 @@ struct SplitNode {
 
 /// The n - 1 splits of splitCells(cells, n, preferAxis), each after the splits of its two sides (post-order),
 /// the root last. @throw std::invalid_argument as splitCells().
-std::vector<SplitNode> splitTree(glm::ivec3 cells, int n, int preferAxis = -1);
+NYQVOL_API std::vector<SplitNode> splitTree(glm::ivec3 cells, int n, int preferAxis = -1);
 
 /// The macro-cell grid of a volume's domain (MacroCells::cellsFor(dims)).
-glm::ivec3 domainCells(const Volume& volume);
+NYQVOL_API glm::ivec3 domainCells(const Volume& volume);
 
 /// Composites the renders of the boxes of a partition of the cells (parts[i] rendered with
 /// sampleCells = boxes[i], premultiplied RGBA, one size) into the whole image: per pixel, the
@@ -49,8 +51,8 @@ glm::ivec3 domainCells(const Volume& volume);
 /// ones before: C = C_front + (1 - A_front) C_back. Clip regions do not change the order (the
 /// boxes are convex and disjoint along every ray).
 /// @throw std::invalid_argument for no parts, sizes that differ, or as many boxes as parts not given.
-Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellRegion>& boxes, const Volume& volume,
-                        const Camera& camera);
+NYQVOL_API Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellRegion>& boxes,
+                                   const Volume& volume, const Camera& camera);
 
 /// A run of pixels [begin, end) of a row-major image (index row * width + col).
 struct PixelSpan {
@@ -63,8 +65,8 @@ struct PixelSpan {
 /// crosses the plane meets the lower side first). A ray parallel to the plane meets at most one
 /// side, and one that misses the volume meets none, so their bits do not matter.
 /// `only`: compute just those pixels (the others 0), e.g. SwapSchedule::compositedBy(rank); empty: all.
-std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height,
-                                    PixelSpan only = {});
+NYQVOL_API std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width,
+                                               int height, PixelSpan only = {});
 
 /// Binary swap generalised to any number of ranks, over the k-d tree of splitCells(cells, n).
 /// Every rank starts with its whole partial image. At each split (post-order), the split's ranks
@@ -75,7 +77,7 @@ std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, 
 /// (each rank keeps half of what it holds and swaps the other half with its partner); otherwise
 /// the spans overlap two holders at most at their ends. After the root each rank holds 1/n of the
 /// image, which rank 0 gathers.
-class SwapSchedule {
+class NYQVOL_API SwapSchedule {
  public:
   /// One rank's pixels sent to another (from == to: kept).
   struct Transfer {
@@ -113,7 +115,7 @@ class SwapSchedule {
 /// One rank's side of a SwapSchedule, whatever moves the pixels between ranks: for each step in
 /// order that includes this rank, post receives() and sends(), move them, then finish(). The
 /// pointers stay valid until finish().
-class SwapRank {
+class NYQVOL_API SwapRank {
  public:
   struct Message {
     int peer = 0;  // the other rank
@@ -150,6 +152,7 @@ class SwapRank {
 /// Runs a SwapSchedule in one process (every rank in turn, pixels copied between them) and
 /// assembles the image: the same arithmetic as the ranks' exchange, for tests and single-process
 /// use. parts[r]: box r's render. @throw std::invalid_argument for parts that do not match.
-Image compositeSwapped(const std::vector<Image>& parts, const SwapSchedule& schedule, const std::uint8_t* front);
+NYQVOL_API Image compositeSwapped(const std::vector<Image>& parts, const SwapSchedule& schedule,
+                                  const std::uint8_t* front);
 
 }  // namespace nyqvol

@@ -5,6 +5,8 @@
 /// constant over I (an exact segment of any length).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/transfer_function.h>
 
@@ -36,7 +38,7 @@ struct RangeBandwidthOptions {
 /// 8/3 times the interval's width (rounded up to whole bins) plus a bin, so features of g that
 /// close to I may raise the answer (never lower it below a window's own content).
 /// @note Immutable; thread safe.
-class RangeBandwidth {
+class NYQVOL_API RangeBandwidth {
  public:
   /// Builds the table: per width, 4 bins/w windows of 32 w samples per channel in FFTs.
   /// @throw std::invalid_argument for options out of range.

@@ -6,6 +6,8 @@
 /// 1 / (2 q v_h) voxels.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
 
@@ -34,14 +36,15 @@ struct BandwidthOptions {
 /// Returns 0 for a constant signal (non-DC energy <= 1e-24 of the mean square).
 /// @throw std::invalid_argument for fewer than 2 samples, spacing <= 0 or not finite, fraction
 ///        outside (0,1), or a sample that is not finite.
-double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing, double energyFraction);
+NYQVOL_API double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing,
+                                     double energyFraction);
 
 /// v_g: the essential bandwidth, in cycles per data unit, of what the integrand sees — the
 /// extinction tau(v) and the emission k(v) tau(v) per colour channel — the largest of the four,
 /// over the value range [lo, hi] = the transfer function's domain widened to hold all its points.
 /// 0 for a constant function. Evaluated in double from the points.
 /// @throw std::invalid_argument for options.samples < 2 or energyFraction outside (0,1).
-double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options = {});
+NYQVOL_API double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOptions& options = {});
 
 /// Most lines per axis dataBandwidth() transforms: beyond it (a cross-section above 181^2 voxels)
 /// it takes the lines on a regular sub-lattice of the other two axes, every s-th in each, s the
@@ -63,20 +66,25 @@ inline constexpr std::size_t kDataBandwidthMaxSamples = std::size_t(1) << 23;
 /// @param values the domain box, x fastest (dims.x * dims.y * dims.z floats).
 /// @note Threaded with TBB; the result does not depend on the thread count.
 /// @throw std::invalid_argument for energyFraction outside (0,1), dims < 1 or maxLinesPerAxis 0.
-double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const float* values, glm::ivec3 dims,
+                                double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 /// The same over integer voxels (a native-precision dense copy): each value as its float.
-double dataBandwidth(const std::uint8_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
-double dataBandwidth(const std::int8_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
-double dataBandwidth(const std::uint16_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
-double dataBandwidth(const std::int16_t* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const std::uint8_t* values, glm::ivec3 dims,
+                                double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const std::int8_t* values, glm::ivec3 dims,
+                                double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const std::uint16_t* values, glm::ivec3 dims,
+                                double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const std::int16_t* values, glm::ivec3 dims,
+                                double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 /// The same over a volume's domain box (a dense copy of it first, in its native storage).
-double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction,
-                     std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
+NYQVOL_API double dataBandwidth(const Volume& volume, double energyFraction = kDefaultEnergyFraction,
+                                std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 
 }  // namespace nyqvol
 
@@ -93,18 +101,18 @@ inline constexpr int kDefaultWindowVoxels = 4;
 /// cycles per data unit and m = max|f'| in data units per voxel. +infinity when v_g m = 0 (the
 /// integrand is constant: any step is exact). @throw std::invalid_argument for q <= 0, or a
 /// negative or NaN v_g or m.
-double nyquistStep(double tfBandwidth, double maxDerivative, double oversampling);
+NYQVOL_API double nyquistStep(double tfBandwidth, double maxDerivative, double oversampling);
 
 /// The earlier bound (Kraus; paper §2.1, §3.6): essential frequency pi v_f v_g, derived for data
 /// scaled to [0, 1]; for data of range R (data units) g's frequency per unit of scaled data is
 /// v_g R, so the step is 1 / (2 q pi v_f v_g R). v_f in cycles per voxel, v_g in cycles per data
 /// unit. +infinity when the product is 0.
-double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, double oversampling);
+NYQVOL_API double krausStep(double tfBandwidth, double dataBandwidth, double dataRange, double oversampling);
 
 /// The §4.1 local step: nyquistStep(v_g, m, q) clamped to [minStepVoxels, windowVoxels];
 /// m = 0 gives windowVoxels. Never NaN: huge m gives minStepVoxels.
-double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling, double minStepVoxels,
-                    double windowVoxels);
+NYQVOL_API double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling,
+                               double minStepVoxels, double windowVoxels);
 
 /// The composite bound's essential frequency of h = g(f) over a region (docs/theory.md, "The
 /// composite bound"): max(v_f, v_g(I) m) where g is not constant over the region's value range I,
@@ -112,17 +120,20 @@ double adaptiveStep(double tfBandwidth, double maxDerivative, double oversamplin
 /// v_g(I) the transfer function's bandwidth over I (RangeBandwidth::over) in cycles per data
 /// unit, m the region's largest |f'| in data units per voxel.
 /// @throw std::invalid_argument for a negative or NaN input.
-double compositeFrequency(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant);
+NYQVOL_API double compositeFrequency(double dataBandwidth, double localTfBandwidth, double maxDerivative,
+                                     bool constant);
 
 /// The composite bound's step over a region: +infinity where g is constant over it (one exact
 /// segment of any length), else 1 / (2 q compositeFrequency()) clamped to [minStepVoxels,
 /// windowVoxels] (windowVoxels where the frequency is 0).
-double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant,
-                     double oversampling, double minStepVoxels, double windowVoxels);
+NYQVOL_API double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative,
+                                bool constant, double oversampling, double minStepVoxels,
+                                double windowVoxels);
 
 /// The step for an essential frequency v (cycles per voxel) of a region's integrand: 1 / (2 q v)
 /// clamped to [minStepVoxels, windowVoxels], windowVoxels where v = 0 (and minStepVoxels where v
 /// is +infinity). @throw std::invalid_argument for q <= 0 or a negative or NaN v.
-double stepForFrequency(double frequency, double oversampling, double minStepVoxels, double windowVoxels);
+NYQVOL_API double stepForFrequency(double frequency, double oversampling, double minStepVoxels,
+                                   double windowVoxels);
 
 }  // namespace nyqvol

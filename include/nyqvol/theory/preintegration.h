@@ -4,6 +4,8 @@
 /// with f linear along the segment, computed from the full integral with self-attenuation.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/transfer_function.h>
 
 #include <glm/glm.hpp>
@@ -37,7 +39,7 @@ struct PreintegrationOptions {
 
 /// The table for one transfer function and one segment length.
 /// @note Immutable after construction; thread safe.
-class PreintegrationTable {
+class NYQVOL_API PreintegrationTable {
  public:
   /// Builds the table: entry (i, j) integrates eq. 27 for front value v_i and back value v_j
   /// (v_k = lo + k (hi - lo) / (resolution - 1) over the function's value range, [lo, hi] = the
@@ -94,6 +96,7 @@ class PreintegrationTable {
 /// with `subSteps` steps): front -> back over lengthVoxels. Premultiplied rgb, opacity a.
 /// @throw std::invalid_argument for a front or back value that is not finite, lengthVoxels <= 0
 ///        or not finite, subSteps < 1.
-glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back, double lengthVoxels, int subSteps);
+NYQVOL_API glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back,
+                                      double lengthVoxels, int subSteps);
 
 }  // namespace nyqvol

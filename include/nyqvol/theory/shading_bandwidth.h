@@ -7,6 +7,8 @@
 /// at which the normal turns, v_w the fade's bandwidth and |d|grad f|/ds| <= |Hessian f|.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/transfer_function.h>
 
@@ -18,14 +20,15 @@ namespace nyqvol {
 /// largest over theta0 in [0, pi/2], the angle between the light and the halfway vector; so it
 /// holds whatever the light and the view. 0 when diffuse and specular are both 0.
 /// @throw std::invalid_argument for an invalid material (checkMaterial) or fraction outside (0,1).
-double shadingAngularBandwidth(const Material& material, double energyFraction = kDefaultEnergyFraction);
+NYQVOL_API double shadingAngularBandwidth(const Material& material,
+                                          double energyFraction = kDefaultEnergyFraction);
 
 /// v_w: the essential bandwidth (cycles per data unit of |grad f|) of the fade from unshaded to
 /// shaded between |grad f| = threshold and 2 threshold (normalWeight()'s smoothstep), over
 /// |grad f| in [0, 4 threshold] mirrored at its ends, as v_g is taken over the transfer
 /// function's domain: c / threshold with c fixed (about 0.6).
 /// @throw std::invalid_argument for a threshold that is not finite and > 0.
-double normalWeightBandwidth(double threshold, double energyFraction = kDefaultEnergyFraction);
+NYQVOL_API double normalWeightBandwidth(double threshold, double energyFraction = kDefaultEnergyFraction);
 
 /// The rates a region's normals and gradient magnitudes change at along any ray through it.
 struct ShadingRates {
@@ -35,6 +38,7 @@ struct ShadingRates {
 
 /// The shading term of a region: v_Phi turn + v_w gradient, cycles per voxel.
 /// @throw std::invalid_argument for a negative or NaN input.
-double shadingFrequency(double angularBandwidth, double weightBandwidth, const ShadingRates& rates);
+NYQVOL_API double shadingFrequency(double angularBandwidth, double weightBandwidth,
+                                   const ShadingRates& rates);
 
 }  // namespace nyqvol

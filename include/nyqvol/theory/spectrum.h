@@ -12,6 +12,8 @@
 /// paper's slopes 1/max f' and 1/min f', tan θ = l/k, with l drawn vertically).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/transfer_function.h>
@@ -45,7 +47,7 @@ struct Gaussian {
 };
 
 /// f(x) = offset + Σ sinusoids + Σ Gaussians: the mixtures of the paper's Figs. 1, 2 and 4.
-struct AnalyticSignal {
+struct NYQVOL_API AnalyticSignal {
   double offset = 0.0;
   std::vector<Sinusoid> sinusoids;
   std::vector<Gaussian> gaussians;
@@ -56,7 +58,7 @@ struct AnalyticSignal {
 };
 
 /// f sampled on a grid x_j = start + j spacing, with f' and f''' at the same points.
-struct SampledSignal {
+struct NYQVOL_API SampledSignal {
   double start = 0.0;    ///< x of sample 0
   double spacing = 1.0;  ///< dx > 0, units of x
   Boundary boundary = Boundary::Windowed;
@@ -72,12 +74,12 @@ struct SampledSignal {
 /// excluded (periodic) or included (windowed).
 /// @throw std::invalid_argument for samples < 4, a length that is not finite and > 0, or a
 ///        Gaussian with sigma <= 0.
-SampledSignal sampleSignal(const AnalyticSignal& f, double start, double length, int samples,
-                           Boundary boundary);
+NYQVOL_API SampledSignal sampleSignal(const AnalyticSignal& f, double start, double length, int samples,
+                                      Boundary boundary);
 
 /// f rescaled to the range [0, 1] (derivatives scaled alike): the normalisation the pi v_f v_g
 /// bound assumes (§3.6). @throw std::invalid_argument for a constant f.
-SampledSignal normalizedToUnitRange(const SampledSignal& f);
+NYQVOL_API SampledSignal normalizedToUnitRange(const SampledSignal& f);
 
 /// A profile of a volume along one ray, and where the ray met the volume's domain box.
 struct RayProfile {
@@ -99,9 +101,9 @@ inline constexpr std::size_t kMaxFrequencyMapCells = std::size_t(1) << 28;
 /// @throw std::invalid_argument for a zero or non-finite direction, a step that is not > 0, a ray
 ///        that misses the box, one whose chord is shorter than four steps, or one that needs more
 ///        than maxSamples samples (checked before anything is allocated).
-RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
-                            const glm::dvec3& directionIndex, double stepVoxels,
-                            std::size_t maxSamples = kMaxSignalSamples);
+NYQVOL_API RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
+                                       const glm::dvec3& directionIndex, double stepVoxels,
+                                       std::size_t maxSamples = kMaxSignalSamples);
 
 /// g(y) = (1 + cos(2π v y)) / 2: one frequency v, the analytic stand-in for a transfer function.
 struct CosineCurve {
@@ -128,7 +130,7 @@ using TransferCurve = std::variant<CosineCurve, GaussianCurve, TfCurve>;
 
 /// g(y), evaluated in double (a transfer function by its piecewise-linear rule, without rounding y
 /// to float). @throw std::invalid_argument for a curve whose frequency or sigma is not > 0.
-double evaluateCurve(const TransferCurve& g, double y);
+NYQVOL_API double evaluateCurve(const TransferCurve& g, double y);
 
 /// Where g's spectrum is measured: a cosine over whole periods (periodic), a Gaussian over
 /// μ ± 8 s and a transfer function over its domain widened to hold its points (windowed).
@@ -137,7 +139,7 @@ struct CurveDomain {
   Boundary boundary = Boundary::Windowed;
 };
 /// The domain of g's spectrum. @throw std::invalid_argument as evaluateCurve().
-CurveDomain curveDomain(const TransferCurve& g);
+NYQVOL_API CurveDomain curveDomain(const TransferCurve& g);
 
 /// One-sided power spectrum: bin k at k binWidth, each positive frequency counted with its negative
 /// twin, summing to the mean square of the mean-removed signal (Parseval; DC removed, bin 0 ~ 0).
@@ -153,20 +155,20 @@ struct PowerSpectrum {
 /// of the mirrored extension, period 2(N − 1) samples, as essentialBandwidth() uses (windowed).
 /// Any length: KissFFT, with Bluestein's chirp-z for lengths with a prime factor above 64.
 /// @throw std::invalid_argument for fewer than 2 samples (4 periodic), spacing <= 0, a non-finite sample.
-PowerSpectrum powerSpectrum(const std::vector<double>& samples, double spacing, Boundary boundary);
+NYQVOL_API PowerSpectrum powerSpectrum(const std::vector<double>& samples, double spacing, Boundary boundary);
 
 /// The smallest frequency below which energyFraction of the non-DC energy lies, by the rule of
 /// essentialBandwidth() (bin k spread over ((k−1), k] bin widths); 0 for a constant signal.
 /// @throw std::invalid_argument for energyFraction outside (0,1).
-double spectrumBandwidth(const PowerSpectrum& spectrum, double energyFraction);
+NYQVOL_API double spectrumBandwidth(const PowerSpectrum& spectrum, double energyFraction);
 
 /// The fraction of the non-DC energy above `frequency` (cycles per unit), by the same rule.
-double energyAbove(const PowerSpectrum& spectrum, double frequency);
+NYQVOL_API double energyAbove(const PowerSpectrum& spectrum, double frequency);
 
 /// Essential bandwidth of samples: essentialBandwidth() when windowed, spectrumBandwidth() of the
 /// periodic spectrum otherwise. Cycles per unit of spacing.
-double signalBandwidth(const std::vector<double>& samples, double spacing, Boundary boundary,
-                       double energyFraction);
+NYQVOL_API double signalBandwidth(const std::vector<double>& samples, double spacing, Boundary boundary,
+                                  double energyFraction);
 
 /// Options for analyzeComposition().
 struct CompositionOptions {
@@ -201,16 +203,16 @@ struct CompositionReport {
 
 /// Measures v_f, v_g and h's spectrum and sets the two estimates beside it.
 /// @throw std::invalid_argument for bad options (naming the field) or a constant g.
-CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve& g,
-                                     const CompositionOptions& options = {});
+NYQVOL_API CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve& g,
+                                                const CompositionOptions& options = {});
 
 /// ceil(2 q v length): samples over an interval at q times the Nyquist rate of bandwidth v.
-double samplesForBandwidth(double bandwidth, double length, double oversampling);
+NYQVOL_API double samplesForBandwidth(double bandwidth, double length, double oversampling);
 
 /// P(k, l) for one l (cycles per data unit) at the DFT bins k_m = m / (N dx), m = 0..N−1 (m >= N/2
 /// are the negative k_m − 1/dx): dx Σ_j exp(i 2π (l f(x_j) − k_m (x_j − x_0))), the discretised
 /// eq. 5 of §3.1 (the phase of x_0 dropped; the magnitude does not depend on it).
-std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double l);
+NYQVOL_API std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double l);
 
 /// |P(k,l)| on a grid: columns k = (c − kBins/2) kSpacing, rows l = −lMax + r 2 lMax / (lRows − 1).
 struct FrequencyMap {
@@ -230,18 +232,18 @@ struct FrequencyMap {
 /// The map for l in [−lMax, lMax] over lRows rows. Columns cover the DFT's period in k, centred on 0.
 /// @throw std::invalid_argument for lMax not > 0, lRows < 2, or more than kMaxFrequencyMapCells
 ///        cells (f's samples times lRows), before anything is allocated.
-FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows);
+NYQVOL_API FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows);
 
 /// Fraction of |P|² over the rows and columns with k² + l² >= minRadius² that lies outside the
 /// predicted region between k = l min f' and k = l max f', widened on each side by airyMargin
 /// units of eq. 17's Airy argument t (one unit is |b|^{1/3} / 2π in k, b = π |l| max|f'''_e| over
 /// both edges) plus one bin. The map must not wrap: lMax max|f'| below 1 / (2 dx).
-double energyOutsideWedge(const FrequencyMap& map, const SampledSignal& f, double minRadius,
-                          double airyMargin);
+NYQVOL_API double energyOutsideWedge(const FrequencyMap& map, const SampledSignal& f, double minRadius,
+                                     double airyMargin);
 
 /// Ai(x), the Airy function: its Maclaurin series for |x| <= 1, Bessel functions beyond
 /// (K_{1/3} for x > 0; J_{1/3} and Y_{1/3} for x < 0). Relative error ~1e-13 where Ai is not small.
-double airyAi(double x);
+NYQVOL_API double airyAi(double x);
 
 /// A band edge of the wedge: the sample where f' is largest (upper) or smallest (lower).
 struct BandEdge {
@@ -250,12 +252,12 @@ struct BandEdge {
   double thirdDerivative = 0.0;  ///< f'''(x_e), != 0 for eq. 17 to apply
 };
 /// The upper (max f') or lower (min f') band edge of f.
-BandEdge findBandEdge(const SampledSignal& f, bool upper);
+NYQVOL_API BandEdge findBandEdge(const SampledSignal& f, bool upper);
 
 /// The Airy argument of eq. 17 at (k, l): t = sgn(b) 2π (l f'_e − k) / |b|^{1/3}, b = π l f'''_e;
 /// t = 0 on the edge k = l f'_e, t > 0 outside the wedge. @throw std::invalid_argument for b = 0.
-double airyArgument(const BandEdge& edge, double k, double l);
+NYQVOL_API double airyArgument(const BandEdge& edge, double k, double l);
 /// |P(k,l)| predicted by eq. 17: 2π |b|^{−1/3} |Ai(t)|. @throw std::invalid_argument for b = 0.
-double airyMagnitude(const BandEdge& edge, double k, double l);
+NYQVOL_API double airyMagnitude(const BandEdge& edge, double k, double l);
 
 }  // namespace nyqvol

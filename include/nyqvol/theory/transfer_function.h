@@ -2,6 +2,8 @@
 /// 1D transfer functions: data value -> colour k(v) (linear RGB) and extinction tau(v) per voxel length.
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/core/fwd.h>
 
 #include <glm/glm.hpp>
@@ -44,7 +46,7 @@ inline constexpr double kMaxShininess = 4096.0;
 /// @throw std::invalid_argument for a coefficient outside [0, kMaxMaterialCoefficient], a
 /// shininess outside [1, kMaxShininess] or any non-finite value, naming the field
 /// ("shading diffuse -1: must be a number from 0 to 16").
-void checkMaterial(const Material& material);
+NYQVOL_API void checkMaterial(const Material& material);
 
 /// Colour and extinction at one data value.
 struct TfSample {
@@ -61,7 +63,7 @@ struct TfSampleD {
 /// Piecewise linear colour + extinction between points sorted by value, constant beyond the ends
 /// (the JSON format of docs/conventions.md).
 /// @note Immutable; thread safe.
-class TransferFunction {
+class NYQVOL_API TransferFunction {
  public:
   /// @param points at least one, sorted by value (equal values allowed: a step), finite,
   ///        colours in [0,1], extinction >= 0.

@@ -41,6 +41,8 @@
 /// points layer's colour, else the table's, else black (invisible either way).
 #pragma once
 
+#include <nyqvol/core/export.h>
+
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/transfer_function.h>
 
@@ -109,7 +111,7 @@ struct TfLayers2D {
 /// nyquist.h, per axis) and transformed once, on the first bandwidth query; the power spectra
 /// are kept (about 8 MB) and shared by copies.
 /// @note Immutable; thread safe (the lazily built spectrum is guarded).
-class TransferFunction2D {
+class NYQVOL_API TransferFunction2D {
  public:
   /// Raster samples per axis for the bandwidth spectra (period 2 (N-1) = 1024, a power of two).
   static constexpr int kBandwidthSamples = 513;
