@@ -7,7 +7,6 @@ add_library(nyqvol_distributed STATIC nyqvol/distributed.cpp)
 target_link_libraries(nyqvol_distributed PUBLIC nyqvol::nyqvol PRIVATE nyqvol_warnings)
 target_link_libraries(nyqvol_cli PRIVATE nyqvol::nyqvol nyqvol_distributed CLI11::CLI11 nlohmann_json::nlohmann_json
                       nyqvol_warnings)
-target_compile_definitions(nyqvol_cli PRIVATE NYQVOL_VERSION="${PROJECT_VERSION}")
 # Sort-last rendering under mpirun: optional, so a machine without MPI builds and tests everything
 # else (without it, distributed.cpp is one rank and does nothing).
 if(NYQVOL_MPI)  # found in the top-level CMakeLists.txt, so the tests see mpiexec too

@@ -12,6 +12,7 @@
 #include <nyqvol/core/file_identity.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/version.h>
 
 #include <CLI/CLI.hpp>
 

@@ -17,19 +17,19 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Off-axis direction components at most this fraction of the direction's length count as zero
-/// (rounding of printed or float32-stored values); anything more is kept in the affine map, so no
-/// voxel moves from where the file puts it by more than this fraction of the volume's extent.
-constexpr double kAlignedTolerance = 1e-9;
-
 std::string vectorText(const glm::dvec3& v) {
   return "(" + numberText(v.x) + "," + numberText(v.y) + "," + numberText(v.z) + ")";
 }
 
 }  // namespace
 
+// Off-axis direction components at most alignedTolerance of the direction's length count as zero
+// (rounding of printed or float32-stored values); anything more is kept in the affine map, so no
+// voxel moves from where the file puts it by more than that fraction of the volume's extent.
 Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> values, const glm::dmat4& m,
-                    const std::string& what, const std::optional<glm::dvec3>& originOverride) {
+                    const std::string& what, const std::optional<glm::dvec3>& originOverride,
+                    double alignedTolerance, const std::string& nameIn) {
+  const std::string name = nameIn.empty() ? path.stem().string() : nameIn;
   requireFinite(values, dims, path);  // names the file's voxel, before any reordering
   glm::ivec3 axis(0);
   glm::bvec3 negative(false);
@@ -44,7 +44,7 @@ Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> va
     for (int c = 1; c < 3; ++c)
       if (std::abs(v[c]) > std::abs(v[b])) b = c;
     for (int c = 0; c < 3; ++c)
-      if (c != b && std::abs(v[c]) > kAlignedTolerance * len) aligned = false;
+      if (c != b && std::abs(v[c]) > alignedTolerance * len) aligned = false;
     axis[a] = b;
     negative[a] = v[b] < 0.0;
   }
@@ -77,7 +77,12 @@ Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> va
           }
       values.swap(reordered);
     }
-    return denseFromFile(path, out, std::move(values), spacing, originOverride.value_or(origin));
+    if (nameIn.empty()) return denseFromFile(path, out, std::move(values), spacing, originOverride.value_or(origin));
+    try {
+      return withSource(makeDenseVolume(out, values, name, spacing, originOverride.value_or(origin)), path);
+    } catch (const std::invalid_argument& e) {
+      throw InputError(quoted(path) + ": " + e.what());
+    }
   }
 
   // Oblique: the grid keeps the file's index order and carries the affine map.
@@ -106,7 +111,7 @@ Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> va
   grid->setName("density");
   grid->setGridClass(openvdb::GRID_FOG_VOLUME);
   try {
-    return volumeFromGrid(grid, path.stem().string(), box, path);
+    return volumeFromGrid(grid, name, box, path);
   } catch (const std::invalid_argument& e) {
     throw InputError(quoted(path) + ": " + e.what());
   }

@@ -946,82 +946,14 @@ glm::dmat4 gdcmGeometry(const std::vector<double>& g) {
   return m;
 }
 
-/// The volume from values in file order (column fastest, then row, then sorted slice).
-/// Axis-aligned maps (any permutation and signs of the axes) are applied by reordering the voxels,
-/// which leaves a diagonal transform with positive spacing; other maps become the grid's affine map.
+/// The volume from values in file order (column fastest, then row, then sorted slice), placed as
+/// every affine reader places its voxels (readers::placedVolume): axis-aligned maps (any
+/// permutation and signs of the axes, cosines within kAxisAlignedTolerance) reorder the voxels
+/// onto a diagonal transform with positive spacing; other maps become the grid's affine map.
 Volume buildVolume(const fs::path& shown, std::string name, glm::ivec3 dims, std::vector<float> values,
                    const glm::dmat4& m) {
-  glm::ivec3 axis(0);
-  glm::bvec3 negative(false);
-  bool aligned = true;
-  for (int a = 0; a < 3; ++a) {
-    const glm::dvec3 u = glm::normalize(glm::dvec3(m[a]));
-    int b = 0;
-    for (int k = 1; k < 3; ++k)
-      if (std::abs(u[k]) > std::abs(u[b])) b = k;
-    for (int k = 0; k < 3; ++k)
-      if (k != b && std::abs(u[k]) > kAxisAlignedTolerance) aligned = false;
-    axis[a] = b;
-    negative[a] = u[b] < 0.0;
-  }
-  aligned = aligned && axis.x != axis.y && axis.y != axis.z && axis.x != axis.z;
-  const glm::dvec3 origin0(m[3]);
-  auto where = [&] { return quoted(shown); };
-  if (aligned) {
-    glm::ivec3 out(0);
-    glm::dvec3 spacing(0.0), origin = origin0;
-    for (int a = 0; a < 3; ++a) {
-      out[axis[a]] = dims[a];
-      spacing[axis[a]] = glm::length(glm::dvec3(m[a]));
-      if (negative[a]) origin[axis[a]] += double(dims[a] - 1) * m[a][axis[a]];
-    }
-    const bool identity = axis == glm::ivec3(0, 1, 2) && !glm::any(negative);
-    std::vector<float> reordered;
-    if (!identity) {
-      reordered.resize(values.size());
-      const std::size_t sx = 1, sy = std::size_t(out.x), sz = std::size_t(out.x) * std::size_t(out.y);
-      const std::size_t stride[3] = {sx, sy, sz};
-      std::size_t n = 0;
-      for (int k = 0; k < dims.z; ++k)
-        for (int j = 0; j < dims.y; ++j)
-          for (int i = 0; i < dims.x; ++i, ++n) {
-            const int idx[3] = {i, j, k};
-            std::size_t at = 0;
-            for (int a = 0; a < 3; ++a)
-              at += stride[axis[a]] * std::size_t(negative[a] ? dims[a] - 1 - idx[a] : idx[a]);
-            reordered[at] = values[n];
-          }
-      values.swap(reordered);
-    }
-    try {
-      Volume v = makeDenseVolume(out, values, std::move(name), spacing, origin);
-      auto data = std::make_shared<VolumeData>(v.data());
-      data->sourcePath = shown;
-      return Volume(std::move(data));
-    } catch (const std::invalid_argument& e) {
-      throw InputError(where() + ": " + e.what());
-    }
-  }
-  // Oblique: the grid keeps the file's index order and carries the affine map.
-  const double det = std::abs(glm::determinant(glm::dmat3(m)));
-  if (!(det >= kMinVdbVoxelVolume) || !std::isfinite(det))
-    throw InputError(where() + ": voxel volume " + numberText(det) + " mm^3 is too small or not finite");
-  initializeOpenVdb();
-  const openvdb::CoordBBox box(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
-  auto grid = openvdb::FloatGrid::create(0.0f);
-  openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, values.data());
-  openvdb::tools::copyFromDense(dense, *grid, 0.0f);
-  openvdb::Mat4d vm = openvdb::Mat4d::identity();
-  for (int c = 0; c < 4; ++c)
-    for (int r = 0; r < 3; ++r) vm(c, r) = m[c][r];  // OpenVDB: row vectors, translation in row 3
-  try {
-    grid->setTransform(openvdb::math::Transform::createLinearTransform(vm));
-  } catch (const openvdb::Exception& e) {
-    throw InputError(where() + ": its orientation cannot be held by an OpenVDB transform (" + e.what() + ")");
-  }
-  grid->setName("density");
-  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  return volumeFromGrid(grid, std::move(name), box, shown);
+  return readers::placedVolume(shown, dims, std::move(values), m, "the image orientation", std::nullopt,
+                               kAxisAlignedTolerance, name);
 }
 
 std::string seriesList(const std::map<std::string, std::vector<const Instance*>>& series) {

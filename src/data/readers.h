@@ -44,6 +44,8 @@ void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis);
 /// "'<path>': truncated: <what><actual> bytes, expected ..." or "size does not match ...".
 std::string sizeProblem(const std::filesystem::path& path, std::uint64_t actual, std::uint64_t expected,
                         glm::ivec3 dims, ScalarType type, const char* what);
+/// A copy of volume that remembers the file (or folder) it was loaded from (sourcePath()).
+Volume withSource(const Volume& volume, const std::filesystem::path& path);
 /// A copy of volume with its load note set (see Volume::loadNote()).
 Volume withLoadNote(const Volume& volume, std::string note);
 /// A copy of volume that names the data file its detached header pointed to.
@@ -72,10 +74,15 @@ AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4&
 /// world axes with positive spacing; any other map (oblique, sheared) is kept as the volume's
 /// affine map (Volume::indexToWorld()). originOverride (LoadOptions::origin) replaces the world
 /// position of the volume's voxel (0,0,0). Values are checked to be finite (the file's voxel named).
+/// alignedTolerance: off-axis components up to this fraction of a direction's length count as
+/// zero (1e-9: rounding of printed values; DICOM's cosines take 1e-4). name: the volume's name
+/// (empty: the file's stem).
 /// @throw InputError naming the file and what (the map's name) for a degenerate map.
+inline constexpr double kDefaultAlignedTolerance = 1e-9;
 Volume placedVolume(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values,
                     const glm::dmat4& m, const std::string& what,
-                    const std::optional<glm::dvec3>& originOverride = std::nullopt);
+                    const std::optional<glm::dvec3>& originOverride = std::nullopt,
+                    double alignedTolerance = kDefaultAlignedTolerance, const std::string& name = "");
 
 /// How inflateStream() reads its bytes: a gzip stream (one or more members), or a zlib or gzip
 /// one (the header tells).
