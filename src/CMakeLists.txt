@@ -32,6 +32,7 @@ add_library(nyqvol_objects OBJECT
   output/plot.cpp
   output/report_folder.cpp
   output/stats_file.cpp
+  output/stats_json.cpp
   render/camera/camera.cpp
   render/derived/cell_cache.cpp
   render/derived/chunked_grid.cpp
@@ -121,14 +122,15 @@ endforeach()
 target_include_directories(nyqvol_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(nyqvol_objects SYSTEM PUBLIC ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR}
                            ${NYQVOL_NIFTI_INCLUDE_DIR} ${NYQVOL_TEEM_INCLUDE_DIR} ${NYQVOL_BLOSC_INCLUDE_DIR})
-# OpenVDB and GLM appear in public headers (vdb_grid.h, sampler.h; glm vectors everywhere).
-set(nyqvol_private_libraries TBB::tbb OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF
+# OpenVDB, GLM and nlohmann_json appear in public headers (vdb_grid.h, sampler.h; glm vectors
+# everywhere; stats_json.h's JSON object).
+set(nyqvol_private_libraries TBB::tbb OpenImageIO::OpenImageIO ZLIB::ZLIB gdcmMSFF
     ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY} ${NYQVOL_BLOSC_LIBRARY})
 target_link_libraries(nyqvol_objects
-  PUBLIC OpenVDB::openvdb glm::glm ${nyqvol_private_libraries}
+  PUBLIC OpenVDB::openvdb glm::glm nlohmann_json::nlohmann_json ${nyqvol_private_libraries}
   PRIVATE nyqvol_warnings)
 target_link_libraries(nyqvol
-  PUBLIC OpenVDB::openvdb glm::glm
+  PUBLIC OpenVDB::openvdb glm::glm nlohmann_json::nlohmann_json
   PRIVATE ${nyqvol_private_libraries})
 
 # The same objects as a static library, for the tests and benchmarks of internals (they include

@@ -3,6 +3,7 @@
 #include "cli_common.h"
 #include "distributed.h"
 #include "progress.h"
+#include "run_figures.h"
 #include "signals.h"
 #include "sort_last_command.h"
 
@@ -11,6 +12,7 @@
 #include <nyqvol/core/memory.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/stats_file.h>
+#include <nyqvol/output/stats_json.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -175,10 +177,12 @@ void checkRenderMemory(const RayCaster& caster, const Scene& scene, const Render
                   " to '" + outputs.out.string() + "'");
 }
 
-/// The image, then --stats; a failure writing the statistics leaves neither file. `imageGuard`
-/// (the caller's, held until it returns) removes the image on an interrupt after it is written.
+/// The image, then --stats (the render's statistics and the command's own `figures`); a failure
+/// writing the statistics leaves neither file. `imageGuard` (the caller's, held until it returns)
+/// removes the image on an interrupt after it is written.
 void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene& scene,
-                  const RayCaster::Result& result, std::optional<TempFileGuard>& imageGuard) {
+                  const RayCaster::Result& result, const RunFigures& figures,
+                  std::optional<TempFileGuard>& imageGuard) {
   const fs::path& out = outputs.out;
   if (outputs.background) writeImage(overBackground(result.image, *outputs.background), out);
   else writeImage(result.image, out);
@@ -186,7 +190,7 @@ void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene
   imageGuard.emplace(out);  // an interrupt while the stats are written removes the image too
   try {
     writeTextFile(a.stats, renderStatsJson({scene.volume.sourcePath().string(), scene.tfName(), out.string()},
-                                           scene.camera, result.stats));
+                                           scene.camera, withRunFigures(statsJson(result.stats), figures)));
   } catch (...) {
     std::error_code ignored;
     fs::remove(out, ignored);  // the command failed: leave neither file
@@ -236,15 +240,16 @@ int runRender(const RenderArgs& a) {
   checkRenderMemory(caster, scene, options, outputs, a);
   RayCaster::Result result = caster.render(scene.camera, size.x, size.y, options);
   bar.finish();
-  if (volume.mapped()) result.stats.mappedResidentBytes = volume.mappedResidentBytes();
+  RunFigures figures;
+  if (volume.mapped()) figures.mappedResidentBytes = volume.mappedResidentBytes();
   if (r.size > 1) {
-    compositeAcrossRanks(result, boxes, volume, scene.camera, size, a.composite);
+    compositeAcrossRanks(result, figures, boxes, volume, scene.camera, size, a.composite);
     if (r.rank != 0) return 0;
-    if (!quiet) printSortLast(result.stats);
+    if (!quiet) printSortLast(figures);
   }
 
   std::optional<TempFileGuard> imageGuard;
-  writeOutputs(a, outputs, scene, result, imageGuard);
+  writeOutputs(a, outputs, scene, result, figures, imageGuard);
   if (!quiet) printRenderSummary(outputs.out, result.stats);
   return 0;
 }

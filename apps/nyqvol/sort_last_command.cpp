@@ -60,13 +60,12 @@ void combineRenderStats(RenderStats& st) {
 
 }  // namespace
 
-void compositeAcrossRanks(RayCaster::Result& result, const std::vector<CellRegion>& boxes, const Volume& volume,
-                          const Camera& camera, glm::ivec2 size, const std::string& composite) {
+void compositeAcrossRanks(RayCaster::Result& result, RunFigures& figures, const std::vector<CellRegion>& boxes,
+                          const Volume& volume, const Camera& camera, glm::ivec2 size, const std::string& composite) {
   // Sort-last: the parts composited in visibility order (sort_last.h), by binary swap over the
   // ranks or all at rank 0 (direct send); rank 0 writes.
   const Ranks r = ranks();
-  RenderStats& st = result.stats;
-  combineRenderStats(st);
+  combineRenderStats(result.stats);
   const auto start = std::chrono::steady_clock::now();
   const std::size_t pixels = std::size_t(size.x) * std::size_t(size.y);
   std::size_t sent = 0;
@@ -80,17 +79,18 @@ void compositeAcrossRanks(RayCaster::Result& result, const std::vector<CellRegio
     if (r.rank == 0) result.image = compositeSortLast(parts, boxes, volume, camera);
     sent = pixels;
   }
-  st.ranks = r.size;
-  st.composite = composite;
-  st.compositeSeconds = maxOverRanks(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-  st.compositeBytesPerRank = sent * sizeof(glm::vec4);
-  st.mappedResidentBytes = std::uint64_t(maxOverRanks(double(st.mappedResidentBytes)));
+  figures.ranks = r.size;
+  figures.composite = composite;
+  figures.compositeSeconds =
+      maxOverRanks(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  figures.compositeBytesPerRank = sent * sizeof(glm::vec4);
+  figures.mappedResidentBytes = std::uint64_t(maxOverRanks(double(figures.mappedResidentBytes)));
 }
 
-void printSortLast(const RenderStats& st) {
-  std::printf("sort-last over %d ranks, %s: at most %.2f MB sent by a rank, %.4f s to composite\n", st.ranks,
-              st.composite == "swap" ? "binary swap" : "direct send to rank 0", double(st.compositeBytesPerRank) / 1e6,
-              st.compositeSeconds);
+void printSortLast(const RunFigures& f) {
+  std::printf("sort-last over %d ranks, %s: at most %.2f MB sent by a rank, %.4f s to composite\n", f.ranks,
+              f.composite == "swap" ? "binary swap" : "direct send to rank 0", double(f.compositeBytesPerRank) / 1e6,
+              f.compositeSeconds);
 }
 
 }  // namespace nyqvol::app

@@ -3,6 +3,8 @@
 // Everything the CLI does across ranks is here; distributed.h is the exchange itself.
 #pragma once
 
+#include "run_figures.h"
+
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
@@ -25,13 +27,14 @@ void scanRankSlabs(LoadOptions& options);
 /// Every rank's box of the volume's cells, in rank order (none when alone).
 std::vector<CellRegion> rankBoxes(const Volume& volume);
 
-/// Sort-last: sums and maxima of every rank's figures in `result.stats`, and the parts
-/// composited by binary swap ("swap") or all at rank 0 ("direct"); the composite lands in
-/// `result.image` on rank 0 (`size`: the image's). Call on every rank, with more than one rank.
-void compositeAcrossRanks(RayCaster::Result& result, const std::vector<CellRegion>& boxes, const Volume& volume,
-                          const Camera& camera, glm::ivec2 size, const std::string& composite);
+/// Sort-last: sums and maxima of every rank's figures in `result.stats` and `figures` (its
+/// mappedResidentBytes), and the parts composited by binary swap ("swap") or all at rank 0
+/// ("direct"), the exchange's figures then in `figures`; the composite lands in `result.image` on
+/// rank 0 (`size`: the image's). Call on every rank, with more than one rank.
+void compositeAcrossRanks(RayCaster::Result& result, RunFigures& figures, const std::vector<CellRegion>& boxes,
+                          const Volume& volume, const Camera& camera, glm::ivec2 size, const std::string& composite);
 
 /// The one line about the exchange that rank 0 prints after compositeAcrossRanks().
-void printSortLast(const RenderStats& stats);
+void printSortLast(const RunFigures& figures);
 
 }  // namespace nyqvol::app

@@ -10,6 +10,7 @@
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/info_json.h>
+#include <nyqvol/output/stats_json.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/sampling_summary.h>
@@ -26,6 +27,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <future>
 #include <mutex>
 #include <optional>
@@ -241,6 +244,32 @@ RenderOptions optionsFrom(const RenderArgs& a) {
 
 py::object parseJson(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
 
+/// A JSON value as the Python object json.loads makes of its text (objects keep their key order;
+/// a non-finite number, which the text writes as null, becomes None), without the text.
+py::object pyFromJson(const nlohmann::ordered_json& j) {
+  switch (j.type()) {
+    case nlohmann::ordered_json::value_t::boolean: return py::bool_(j.get<bool>());
+    case nlohmann::ordered_json::value_t::number_integer: return py::int_(j.get<std::int64_t>());
+    case nlohmann::ordered_json::value_t::number_unsigned: return py::int_(j.get<std::uint64_t>());
+    case nlohmann::ordered_json::value_t::number_float: {
+      const double x = j.get<double>();
+      return std::isfinite(x) ? py::object(py::float_(x)) : py::object(py::none());
+    }
+    case nlohmann::ordered_json::value_t::string: return py::str(j.get_ref<const std::string&>());
+    case nlohmann::ordered_json::value_t::array: {
+      py::list out;
+      for (const auto& v : j) out.append(pyFromJson(v));
+      return py::object(std::move(out));
+    }
+    case nlohmann::ordered_json::value_t::object: {
+      py::dict out;
+      for (const auto& [key, v] : j.items()) out[py::str(key)] = pyFromJson(v);
+      return py::object(std::move(out));
+    }
+    default: return py::none();  // null (binary and discarded values are never made here)
+  }
+}
+
 /// A renderer: the ray caster with its cache of derived data, and the transfer function's name.
 struct Renderer {
   Volume volume;
@@ -285,7 +314,7 @@ py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<i
   const auto caster = r.caster;
   RayCaster::Result result = interruptible([&] { return caster->render(camera, w, h, o); }, cancel,
                                            [&relay](bool final) { return relay.poll(final, false); });
-  py::object stats = parseJson(result.stats.toJson());
+  py::object stats = pyFromJson(statsJson(result.stats));
   return py::make_tuple(imageToArray(std::move(result.image)), stats);
 }
 

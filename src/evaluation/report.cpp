@@ -7,6 +7,7 @@
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/plot.h>
 #include <nyqvol/output/report_folder.h>
+#include <nyqvol/output/stats_json.h>
 
 #include "render/camera/camera_json.h"
 
@@ -146,7 +147,7 @@ nlohmann::json runJson(const SweepRun& r) {
           {"psnr_db", jsonNumber(r.errors.psnr)}, {"rmse", r.errors.rmse},
           {"max_abs_error", r.errors.maxAbsError}, {"mean_step_voxels", r.stats.meanStepVoxels},
           {"integrator", r.stats.integrator}, {"integrator_snr_db", jsonNumber(r.integratorSnr)},
-          {"stats", nlohmann::json::parse(r.stats.toJson())}};
+          {"stats", nlohmann::json(statsJson(r.stats))}};
 }
 
 }  // namespace

@@ -64,7 +64,11 @@ def test_python_and_the_cli_render_the_same_image_bit_for_bit(data, cli, tmp_pat
     assert np.array_equal(image, cli_image)
     cli_stats = json.loads(stats_file.read_text())["stats"]
     assert stats["samples"] == cli_stats["samples"]
-    assert stats.keys() == cli_stats.keys()
+    # The CLI adds its own figures (the mapped file's resident bytes, the sort-last exchange).
+    cli_only = {"mapped_resident_bytes", "ranks", "composite", "composite_seconds", "composite_bytes_per_rank"}
+    assert cli_only <= cli_stats.keys()
+    assert stats.keys() == cli_stats.keys() - cli_only
+    assert all(stats[k] == cli_stats[k] for k in stats if not k.endswith("seconds") and k != "samples_per_second")
 
 
 def test_the_same_image_on_one_thread_and_on_all():

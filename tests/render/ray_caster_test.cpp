@@ -1,4 +1,5 @@
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/output/stats_json.h>
 #include "render/derived/chunked_grid.h"
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/theory/transfer_function_2d.h>
@@ -218,11 +219,11 @@ TEST_CASE("invalid render requests are refused", "[ray_caster]") {
 TEST_CASE("render statistics are serialised with the conventions' fields", "[ray_caster]") {
   const RayCaster caster(makeConstant({4, 4, 4}, 1.0f), constantTf({1, 1, 1}, 0.1));
   const auto r = caster.render(lookAlongZ(1.5, 1.5), 3, 2, uniform(0.5));
-  const std::string json = r.stats.toJson();
-  for (const char* key : {"\"mode\"", "\"step_voxels\"", "\"rays\"", "\"samples\"", "\"samples_nonzero\"",
-                          "\"samples_skipped\"", "\"render_seconds\"", "\"setup_seconds\"", "\"threads\"",
-                          "\"early_exit_threshold\"", "\"samples_per_second\""})
-    CHECK(json.find(key) != std::string::npos);
+  const nlohmann::ordered_json json = statsJson(r.stats);
+  for (const char* key : {"mode", "step_voxels", "rays", "samples", "samples_nonzero", "samples_skipped",
+                          "render_seconds", "setup_seconds", "threads", "early_exit_threshold", "samples_per_second"})
+    CHECK(json.contains(key));
+  CHECK(json.at("rays") == 6);
   CHECK(r.stats.rays == 6);
   CHECK(r.stats.mode == "uniform");
 }

@@ -6,6 +6,8 @@
 
 #include <nyqvol/core/fwd.h>
 
+#include <nlohmann/json.hpp>
+
 #include <string>
 
 namespace nyqvol {
@@ -18,7 +20,13 @@ struct RenderRecord {
 };
 
 /// The JSON text (2-space indented, ending in a newline) of {"volume", "transfer_function",
-/// "camera", "image", "stats"} (docs/conventions.md, "Statistics"). @note Thread-safe.
+/// "camera", "image", "stats"} (docs/conventions.md, "Statistics"), "stats" being `stats` (a
+/// statsJson() object, with whatever figures the caller added) with its keys in name order.
+/// @note Thread-safe.
+NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera& camera,
+                                       const nlohmann::ordered_json& stats);
+
+/// The same with "stats" statsJson(stats) (nyqvol/output/stats_json.h).
 NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera& camera,
                                        const RenderStats& stats);
 

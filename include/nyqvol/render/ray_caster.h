@@ -278,19 +278,9 @@ struct NYQVOL_API RenderStats {
   std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
   std::string integrator;           ///< "fast" or "reference": the one that ran
   bool mapped = false;              ///< the volume's voxels are read from a memory map of its file
-  /// Mapped: the bytes of the file this process had read by the render's end, as `nyqvol render`
-  /// reports them (Volume::mappedResidentBytes(), which reads /proc, so render() leaves it 0;
-  /// under mpirun the most any rank read).
-  std::uint64_t mappedResidentBytes = 0;
   /// The per-cell tables of a mapped volume past kMaxDenseBytes: "read" from the cache file,
   /// "written" to it, "" when no cache folder is set or none was needed (setCacheFolder()).
   std::string cellCache;
-  /// Sort-last under mpirun: the ranks, the exchange ("swap" or "direct"), its time on the slowest
-  /// rank and the most bytes one rank sent; 1, "", 0, 0 for a render in one process.
-  int ranks = 1;
-  std::string composite;
-  double compositeSeconds = 0.0;
-  std::uint64_t compositeBytesPerRank = 0;
   std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
   /// Lanes x lockstep iterations of the packet kernels (0 without packets): samples / this is the
   /// share of lanes that did work.
@@ -320,8 +310,7 @@ struct NYQVOL_API RenderStats {
   double setupSeconds = 0.0;        ///< building derived data for this render
   double renderSeconds = 0.0;       ///< marching rays only
   double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
-  /// JSON object with every field (snake_case names).
-  std::string toJson() const;
+  // As JSON: statsJson() (nyqvol/output/stats_json.h).
 };
 
 /// Result of tracing one ray.

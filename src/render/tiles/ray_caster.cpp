@@ -10,7 +10,6 @@
 
 #include <nyqvol/core/memory.h>
 
-#include <nlohmann/json.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -341,58 +340,6 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
   return result;
-}
-
-std::string RenderStats::toJson() const {
-  nlohmann::ordered_json j;
-  j["mode"] = mode;
-  j["step_voxels"] = stepVoxels;
-  j["oversampling"] = oversampling;
-  j["window_voxels"] = windowVoxels;
-  j["min_step_voxels"] = minStepVoxels;
-  j["tf_bandwidth"] = tfBandwidth;
-  j["max_gradient"] = maxGradient;
-  j["data_bandwidth"] = dataBandwidth;
-  j["adaptive_bound"] = adaptiveBound;
-  j["constant_cells"] = constantCells;
-  j["stepped_cells"] = steppedCells;
-  j["jitter"] = jitter;
-  j["sampler"] = sampler;
-  j["dense_storage"] = denseStorage;
-  j["integrator"] = integrator;
-  j["mapped"] = mapped;
-  j["cell_cache"] = cellCache;
-  j["mapped_resident_bytes"] = mappedResidentBytes;
-  j["ranks"] = ranks;
-  j["composite"] = composite;
-  j["composite_seconds"] = compositeSeconds;
-  j["composite_bytes_per_rank"] = compositeBytesPerRank;
-  j["simd"] = simd;
-  j["packet_lane_steps"] = packetLaneSteps;
-  j["table_seconds"] = tableSeconds;
-  j["table_bytes"] = tableBytes;
-  j["skipping"] = skipping;
-  j["shaded"] = shaded;
-  j["shading_frequency"] = shadingFrequency;
-  j["clipped"] = clipped;
-  j["width"] = width;
-  j["height"] = height;
-  j["rays"] = rays;
-  j["rays_hit"] = raysHit;
-  j["rays_terminated_early"] = raysTerminatedEarly;
-  j["samples"] = samples;
-  j["samples_nonzero"] = samplesNonzero;
-  j["samples_skipped"] = samplesSkipped;
-  j["marched_length_voxels"] = marchedLength;
-  j["skipped_length_voxels"] = skippedLength;
-  j["mean_step_voxels"] = meanStepVoxels;
-  j["smallest_step_voxels"] = smallestStepVoxels;
-  j["early_exit_threshold"] = earlyExitThreshold;
-  j["threads"] = threads;
-  j["setup_seconds"] = setupSeconds;
-  j["render_seconds"] = renderSeconds;
-  j["samples_per_second"] = samplesPerSecond();
-  return j.dump(2);
 }
 
 }  // namespace nyqvol
