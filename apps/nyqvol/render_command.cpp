@@ -157,13 +157,13 @@ Scene loadRenderScene(const RenderArgs& a, const fs::path& out) {
 }
 
 /// A mapped volume's per-cell tables are kept beside the output (or in --cache-dir) for the next run.
-void configureCache(RayCaster& caster, const Volume& volume, const RenderArgs& a, const fs::path& out) {
+void configureCache(VolumeAnalysis& analysis, const Volume& volume, const RenderArgs& a, const fs::path& out) {
   if (!volume.mapped() || a.noCache) return;
   const fs::path folder = !a.cacheDir.empty() ? fs::path(a.cacheDir)
                                               : (out.parent_path().empty() ? fs::path(".") : out.parent_path());
   if (!a.cacheDir.empty() && !fs::is_directory(folder))
     throw InputError("--cache-dir '" + a.cacheDir + "' is not a folder");
-  caster.setCacheFolder(folder);
+  analysis.setCacheFolder(folder);
 }
 
 /// Refuses a render whose memory would not fit, before it starts.
@@ -233,10 +233,11 @@ int runRender(const RenderArgs& a) {
       bar.update(done, total);
     };
 
-  RayCaster caster = scene.caster();
-  configureCache(caster, volume, a, outputs.out);
+  const std::shared_ptr<VolumeAnalysis> analysis = scene.analysis();
+  configureCache(*analysis, volume, a, outputs.out);
   if (volume.mapped() && !quiet)
-    caster.setSetupProgress([&tablesBar](std::size_t done, std::size_t total) { tablesBar.update(done, total); });
+    analysis->setSetupProgress([&tablesBar](std::size_t done, std::size_t total) { tablesBar.update(done, total); });
+  const RayCaster caster(analysis);
   checkRenderMemory(caster, scene, options, outputs, a);
   RayCaster::Result result = caster.render(scene.camera, size.x, size.y, options);
   bar.finish();

@@ -8,12 +8,14 @@
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/volume_analysis.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
 #include <CLI/CLI.hpp>
 
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -55,6 +57,10 @@ struct Scene {
   glm::ivec2 size;
   std::filesystem::path tfPath;  ///< the transfer function's file (a preset's too)
   RayCaster caster() const { return tf2d ? RayCaster(volume, *tf2d) : RayCaster(volume, tf); }
+  /// The volume's and transfer function's derived data, configured before a RayCaster renders from it.
+  std::shared_ptr<VolumeAnalysis> analysis() const {
+    return tf2d ? std::make_shared<VolumeAnalysis>(volume, *tf2d) : std::make_shared<VolumeAnalysis>(volume, tf);
+  }
   std::string tfName() const { return tf2d ? tf2d->name() : tf.name(); }
 };
 

@@ -13,6 +13,7 @@
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/theory/nyquist.h>
+#include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/sampler.h>
@@ -571,8 +572,8 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
               "samples", "skipped", "seconds", "M/s", "effective", "fast vs ref");
   for (const Scene& scene : scenes) {
     const Setup s(scene);
-    s.caster.denseVolume();  // build derived data outside the timed runs
-    s.caster.macroCells();
+    s.caster.analysis().denseVolume();  // build derived data outside the timed runs
+    s.caster.analysis().macroCells();
     struct Row {
       std::string policy;
       StepPolicy step;
@@ -870,15 +871,15 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   };
   // In dependency order, so each time is that structure alone (its inputs are already built).
   const std::vector<Step> steps{
-      {"denseVolume()", [](const RayCaster& c) { c.denseVolume(); }},
-      {"macroCells()", [](const RayCaster& c) { c.macroCells(); }},
-      {"tfBandwidth()", [](const RayCaster& c) { c.tfBandwidth(); }},
-      {"gradientCells()", [](const RayCaster& c) { c.gradientCells(); }},
-      {"maxGradient()", [](const RayCaster& c) { c.maxGradient(); }},
-      {"dataBandwidth() (v_f)", [](const RayCaster& c) { c.dataBandwidth(); }},
-      {"gradientMagnitude()", [](const RayCaster& c) { c.gradientMagnitude(); }},
-      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.filteredGradient(filterWindow); }},
-      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.denseFilteredGradient(filterWindow); }},
+      {"denseVolume()", [](const RayCaster& c) { c.analysis().denseVolume(); }},
+      {"macroCells()", [](const RayCaster& c) { c.analysis().macroCells(); }},
+      {"tfBandwidth()", [](const RayCaster& c) { c.analysis().tfBandwidth(); }},
+      {"gradientCells()", [](const RayCaster& c) { c.analysis().gradientCells(); }},
+      {"maxGradient()", [](const RayCaster& c) { c.analysis().maxGradient(); }},
+      {"dataBandwidth() (v_f)", [](const RayCaster& c) { c.analysis().dataBandwidth(); }},
+      {"gradientMagnitude()", [](const RayCaster& c) { c.analysis().gradientMagnitude(); }},
+      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.analysis().filteredGradient(filterWindow); }},
+      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.analysis().denseFilteredGradient(filterWindow); }},
   };
   std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
   for (int run = 0; run < timingRuns(); ++run) {
@@ -922,7 +923,7 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   const TransferFunction spike({{0.45, {0, 0, 0}, 0.0}, {0.5, {1, 0.8, 0.6}, 2.0}, {0.55, {0, 0, 0}, 0.0}}, {0.0, 1.0},
                                "narrow spike");
   const RayCaster caster(volume, tf);
-  const auto cells = caster.macroCells();
+  const auto cells = caster.analysis().macroCells();
   std::size_t emptyCells = 0;
   const double classify = bestSeconds([&] {
     const auto start = Clock::now();
@@ -971,16 +972,16 @@ TEST_CASE("memory of the derived structures is reported relative to the volume",
   for (const Scene& scene : scenes) {
     const Setup s(scene);
     const double volumeBytes = double(s.volume.memoryBytes());
-    const double dense = double(s.caster.denseVolume()->memoryBytes());
-    const double cells = double(s.caster.macroCells()->memoryBytes());
-    const double gradient = double(s.caster.gradientMagnitude()->memUsage());
-    const double filtered = double(s.caster.filteredGradient(filterWindow)->memUsage());
-    const double denseFiltered = double(s.caster.denseFilteredGradient(filterWindow)->memoryBytes());
+    const double dense = double(s.caster.analysis().denseVolume()->memoryBytes());
+    const double cells = double(s.caster.analysis().macroCells()->memoryBytes());
+    const double gradient = double(s.caster.analysis().gradientMagnitude()->memUsage());
+    const double filtered = double(s.caster.analysis().filteredGradient(filterWindow)->memUsage());
+    const double denseFiltered = double(s.caster.analysis().denseFilteredGradient(filterWindow)->memoryBytes());
     // What each default render keeps: the dense sampler and macro-cells; adaptive adds the
     // gradient, its filtered grid and the dense copy of the latter (all cached in the caster).
     const double uniformTotal = dense + cells, adaptiveTotal = uniformTotal + gradient + filtered + denseFiltered;
     // The fast adaptive march keeps the gradient grid (max|f'|) and its per-cell ranges instead.
-    const double fastAdaptiveTotal = uniformTotal + gradient + double(s.caster.gradientCells()->memoryBytes());
+    const double fastAdaptiveTotal = uniformTotal + gradient + double(s.caster.analysis().gradientCells()->memoryBytes());
     std::printf("%-20s %9.2f |", scene.name.c_str(), volumeBytes / kMiB);
     for (double b : {dense, cells, gradient, filtered, denseFiltered, uniformTotal, adaptiveTotal, fastAdaptiveTotal})
       std::printf(" %8.2f (%4.2f)", b / kMiB, b / volumeBytes);
@@ -1056,16 +1057,16 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
     setup += t;
     std::printf("  %-34s %8.3f s\n", name, t);
   };
-  timed("denseStorage() (the scan)", [&] { caster.denseStorage(); });
-  timed("denseVolume()", [&] { caster.denseVolume(); });
-  timed("macroCells()", [&] { caster.macroCells(); });
-  timed("gradientCells() (from the dense copy)", [&] { caster.gradientCells(); });
-  timed("dataBandwidth() (v_f)", [&] { caster.dataBandwidth(); });
-  timed("tfBandwidth() (v_g)", [&] { caster.tfBandwidth(); });
-  const double derived = double(caster.denseVolume()->memoryBytes() + caster.macroCells()->memoryBytes() +
-                                caster.gradientCells()->memoryBytes());
+  timed("denseStorage() (the scan)", [&] { caster.analysis().denseStorage(); });
+  timed("denseVolume()", [&] { caster.analysis().denseVolume(); });
+  timed("macroCells()", [&] { caster.analysis().macroCells(); });
+  timed("gradientCells() (from the dense copy)", [&] { caster.analysis().gradientCells(); });
+  timed("dataBandwidth() (v_f)", [&] { caster.analysis().dataBandwidth(); });
+  timed("tfBandwidth() (v_g)", [&] { caster.analysis().tfBandwidth(); });
+  const double derived = double(caster.analysis().denseVolume()->memoryBytes() + caster.analysis().macroCells()->memoryBytes() +
+                                caster.analysis().gradientCells()->memoryBytes());
   std::printf("storage %s; derived structures %.2f GiB = %.3fx a float copy (%.2f GiB): target <= %.1fx %s\n",
-              std::string(toString(caster.denseStorage())).c_str(), derived / (kMiB * 1024.0), derived / floatCopy,
+              std::string(toString(caster.analysis().denseStorage())).c_str(), derived / (kMiB * 1024.0), derived / floatCopy,
               floatCopy / (kMiB * 1024.0), kTargetMemoryFraction, metOrNot(derived / floatCopy <= kTargetMemoryFraction));
   std::printf("setup total %.2f s: target <= 3 s on %d threads %s\n", setup, kThreads, metOrNot(setup <= 3.0));
 
@@ -1086,7 +1087,7 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
     CHECK(r.stats.samples > 0);
   }
   std::fflush(stdout);
-  CHECK(caster.denseStorage() == VoxelStorage::UInt8);
+  CHECK(caster.analysis().denseStorage() == VoxelStorage::UInt8);
 }
 
 namespace {
@@ -1162,7 +1163,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
               denseSeconds, double(denseSamples) / denseSeconds / kMega, "1.00x");
   for (const std::uint64_t limit : {kMaxDenseBytes, std::uint64_t(64) << 10}) {
     const ChunkedGrid chunked =
-        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.denseStorage(), limit);
+        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.analysis().denseStorage(), limit);
     FastUniformMarch m = *dense;
     m.grid = nullptr;
     m.chunks = &chunked;
@@ -1178,7 +1179,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   for (const std::uint64_t limit : {kMaxDenseBytes, std::uint64_t(64) << 10}) {
     if (!kernel) break;
     const ChunkedGrid chunked =
-        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.denseStorage(), limit);
+        chunkedCopy(*volume.data().grid, volume.indexMin(), volume.dims(), caster.analysis().denseStorage(), limit);
     const std::vector<std::uint8_t> noneEmpty(chunked.owner.size(), 0);
     FastUniformMarch m = *dense;
     m.grid = nullptr;
@@ -1217,18 +1218,18 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   const Volume sparse = sparseCopies(n, 2, gap);
   const TransferFunction tf = syntheticCtTransferFunction();
   const RayCaster far(sparse, tf);
-  REQUIRE(far.denseBytes() > kMaxDenseBytes);
+  REQUIRE(far.analysis().denseBytes() > kMaxDenseBytes);
   const int farSize = smallConfig() ? 48 : 256;
   const Camera farCamera = Camera::orbit(sparse, 30.0, 20.0, 1.0);
   std::printf("\n== past the dense limit: two %d^3 CT copies %d voxels apart as floats (box %dx%dx%d, dense copy "
               "%.2f GiB), %dx%d, 2 threads ==\n",
-              n, gap, sparse.dims().x, sparse.dims().y, sparse.dims().z, double(far.denseBytes()) / (kMiB * 1024.0),
+              n, gap, sparse.dims().x, sparse.dims().y, sparse.dims().z, double(far.analysis().denseBytes()) / (kMiB * 1024.0),
               farSize, farSize);
   const auto setupStart = Clock::now();
-  const auto chunks = far.chunkedVolume();
+  const auto chunks = chunkedVolume(far.analysis());
   const double chunkSeconds = secondsSince(setupStart);
   std::printf("chunked copy: %zu chunks, %.1f MiB (%.4fx the dense copy), built in %.2f s\n", chunks->chunks.size(),
-              double(chunks->memoryBytes()) / kMiB, double(chunks->memoryBytes()) / double(far.denseBytes()),
+              double(chunks->memoryBytes()) / kMiB, double(chunks->memoryBytes()) / double(far.analysis().denseBytes()),
               chunkSeconds);
   std::printf("%-36s %-9s %12s %12s %9s %9s %9s\n", "policy", "sampler", "samples", "skipped", "seconds", "M/s", "dB vs ref");
   RenderOptions fo;
@@ -1337,8 +1338,9 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
               "M/s", "tables", "anon GiB");
   std::optional<Image> first;
   for (int run = 0; run < 2; ++run) {
-    RayCaster caster(volume, tf);
-    caster.setCacheFolder(dir);
+    const auto analysis = std::make_shared<VolumeAnalysis>(volume, tf);
+    analysis->setCacheFolder(dir);
+    const RayCaster caster(analysis);
     for (const StepPolicy& policy : std::vector<StepPolicy>{
              UniformStep{1.0}, GlobalNyquistStep{1.0}, AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
       if (run == 1 && !std::holds_alternative<UniformStep>(policy)) continue;

@@ -2,6 +2,7 @@
 // the same files loaded into memory (the same volume, the same images bit for bit), the files
 // that cannot be mapped, the memory budget, the chunked view of a mapped file past the dense limit
 // (against the chunked copy of the same grid), and the per-cell table cache.
+#include "render/derived/analysis_internals.h"
 #include "render/derived/cell_cache.h"
 #include "render/derived/chunked_grid.h"
 #include "render/derived/fast_tables.h"
@@ -51,6 +52,13 @@ std::string errorOf(const std::function<void()>& f) {
     return e.what();
   }
   return "";
+}
+
+/// The derived data of `volume` with its per-cell tables kept in `folder`.
+std::shared_ptr<const VolumeAnalysis> cachedAnalysis(Volume volume, const TransferFunction& tf, const fs::path& folder) {
+  auto analysis = std::make_shared<VolumeAnalysis>(std::move(volume), tf);
+  analysis->setCacheFolder(folder);
+  return analysis;
 }
 
 RenderOptions withStep(StepPolicy step) {
@@ -325,8 +333,9 @@ TEST_CASE("a mapped file past the dense limit renders from slabs of the file, as
   const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}, {100.0, {0.9f, 0.6f, 0.4f}, 0.02}, {255.0, {1.0f, 1.0f, 0.9f}, 0.5}},
                             {0.0, 255.0}, "ball");
   const Camera camera = Camera::perspective({300.0, 620.0, 300.0}, glm::dvec3(c), {0, 1, 0}, 25.0);
-  RayCaster a(inMemory, tf), b(mapped, tf);
-  b.setCacheFolder(dir);
+  const auto mappedAnalysis = std::make_shared<VolumeAnalysis>(mapped, tf);
+  mappedAnalysis->setCacheFolder(dir);
+  const RayCaster a(inMemory, tf), b(mappedAnalysis);
   const RenderOptions uniform = withStep(UniformStep{0.5});
   const RenderOptions paper =
       withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper});
@@ -340,16 +349,15 @@ TEST_CASE("a mapped file past the dense limit renders from slabs of the file, as
     CHECK(ra.stats.samplesNonzero > 0);
     CHECK(sameImage(ra.image, rb.image));
   }
-  CHECK(b.chunkedVolume()->view);
-  CHECK(b.chunkedVolume()->memoryBytes() < 64u << 20);  // the owner table only
+  CHECK(chunkedVolume(b.analysis())->view);
+  CHECK(chunkedVolume(b.analysis())->memoryBytes() < 64u << 20);  // the owner table only
   const Image want = b.render(camera, 40, 40, uniform).image;
 
   // A second run reads the tables back; a file changed since rebuilds them.
   const fs::path cacheFile = cellCachePath(dir, cellCacheKey(mapped));
   REQUIRE(fs::exists(cacheFile));
   {
-    RayCaster again(loadVolume(path, mapMode(MapMode::Always)), tf);
-    again.setCacheFolder(dir);
+    const RayCaster again(cachedAnalysis(loadVolume(path, mapMode(MapMode::Always)), tf, dir));
     const auto r2 = again.render(camera, 40, 40, uniform);
     CHECK(r2.stats.cellCache == "read");
     CHECK(sameImage(r2.image, want));
@@ -358,16 +366,14 @@ TEST_CASE("a mapped file past the dense limit renders from slabs of the file, as
     // Same size, a new modification time (1 s on, whatever the file system's resolution).
     const auto t = fs::last_write_time(path);
     fs::last_write_time(path, t + std::chrono::seconds(1));
-    RayCaster changed(loadVolume(path, mapMode(MapMode::Always)), tf);
-    changed.setCacheFolder(dir);
+    const RayCaster changed(cachedAnalysis(loadVolume(path, mapMode(MapMode::Always)), tf, dir));
     CHECK(changed.render(camera, 40, 40, uniform).stats.cellCache == "written");
   }
   {
     // A damaged cache file is rebuilt, not trusted.
     const std::string bytes = slurp(cacheFile);
     writeBytes(cacheFile, bytes.substr(0, bytes.size() / 2));
-    RayCaster damaged(loadVolume(path, mapMode(MapMode::Always)), tf);
-    damaged.setCacheFolder(dir);
+    const RayCaster damaged(cachedAnalysis(loadVolume(path, mapMode(MapMode::Always)), tf, dir));
     const auto r3 = damaged.render(camera, 40, 40, uniform);
     CHECK(r3.stats.cellCache == "written");
     CHECK(sameImage(r3.image, want));

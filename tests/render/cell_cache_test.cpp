@@ -98,8 +98,9 @@ struct Rendered {
 /// A render of `volume` at 40 x 40 (uniform steps), with the cache in `folder` (empty: none, as
 /// `nyqvol render --no-cache` does).
 Rendered render(const Volume& volume, const fs::path& folder) {
-  RayCaster caster(volume, LargeFile::tf());
-  if (!folder.empty()) caster.setCacheFolder(folder);
+  const auto analysis = std::make_shared<VolumeAnalysis>(volume, LargeFile::tf());
+  if (!folder.empty()) analysis->setCacheFolder(folder);
+  const RayCaster caster(analysis);
   RenderOptions o;
   o.step = UniformStep{0.5};
   const auto r = caster.render(LargeFile::camera(), 40, 40, o);

@@ -97,14 +97,14 @@ TEST_CASE("each composite step is at most the composite bound of every cell its 
       const auto* march = std::get_if<CellAdaptiveMarch>(&resolved.march);
       REQUIRE(march);
       // Brute force per cell: the bound from the cell's value range and gradient maximum.
-      const auto table = caster.rangeBandwidth();
-      const auto& values = caster.macroCells()->ranges();
-      const auto& gradients = caster.gradientCells()->ranges();
+      const auto table = caster.analysis().rangeBandwidth();
+      const auto& values = caster.analysis().macroCells()->ranges();
+      const auto& gradients = caster.analysis().gradientCells()->ranges();
       const AdaptiveStep& p = std::get<AdaptiveStep>(o.step);
       std::vector<double> bound(values.size());
       for (std::size_t i = 0; i < values.size(); ++i) {
         const bool constant = table->constantOver(values[i].x, values[i].y);
-        bound[i] = compositeStep(caster.dataBandwidth(), constant ? 0.0 : table->over(values[i].x, values[i].y),
+        bound[i] = compositeStep(caster.analysis().dataBandwidth(), constant ? 0.0 : table->over(values[i].x, values[i].y),
                                  gradients[i].y, constant, p.oversampling, p.minStepVoxels, p.windowVoxels);
       }
       const Camera camera = nyqvol::test::cameraFor(volume, scene);

@@ -2,6 +2,7 @@
 // per-cell structures and samples against the whole-domain dense copy's, bit for bit, the fast
 // marches over both ray by ray, and a sparse .vdb whose box exceeds the dense limit rendered on
 // the fast path against the reference integrator on the OpenVDB tree.
+#include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
 #include "render/integrate/fast/fast_march.h"
 #include "render/plan/plan.h"
@@ -144,7 +145,7 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
                             {0.0, 255.0}, "blobs");
   const RayCaster caster(volume, tf);
   const ChunkedGrid chunked =
-      chunkedCopy(*grid, volume.indexMin(), volume.dims(), caster.denseStorage(), std::uint64_t(60000));
+      chunkedCopy(*grid, volume.indexMin(), volume.dims(), caster.analysis().denseStorage(), std::uint64_t(60000));
   REQUIRE(chunked.chunks.size() >= 3);
   const Camera camera = Camera::perspective({-60.0, 150.0, 160.0}, {40.0, 45.0, 38.0}, {0, 0, 1}, 40.0);
   for (const bool shaded : {false, true})
@@ -208,7 +209,7 @@ TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over th
                               {0.0, top}, "blobs");
     const RayCaster caster(volume, tf);
     const ChunkedGrid chunked =
-        chunkedCopy(*grid, volume.indexMin(), volume.dims(), caster.denseStorage(), std::uint64_t(60000));
+        chunkedCopy(*grid, volume.indexMin(), volume.dims(), caster.analysis().denseStorage(), std::uint64_t(60000));
     REQUIRE(chunked.chunks.size() >= 3);
     REQUIRE(chunked.packetAddressable());
     const std::vector<std::uint8_t> noneEmpty(chunked.owner.size(), 0);
@@ -272,8 +273,8 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
                              {0.7, {1.0f, 0.5f, 0.2f}, 0.3}, {1.0, {0.3f, 0.6f, 1.0f}, 0.6}},
                             {0.0, 1.0}, "far");
   const RayCaster caster(volume, tf);
-  REQUIRE(caster.denseStorage() == VoxelStorage::Float32);
-  REQUIRE(caster.denseBytes() > kMaxDenseBytes);
+  REQUIRE(caster.analysis().denseStorage() == VoxelStorage::Float32);
+  REQUIRE(caster.analysis().denseBytes() > kMaxDenseBytes);
   // Looking along z at the first ball: every ray crosses the whole box.
   const Camera camera = Camera::orthographic({2.0, -1.0, -50.0}, {2.0, -1.0, 0.0}, {0, 1, 0}, 36.0);
   constexpr int kSize = 32;
@@ -297,7 +298,7 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
   CHECK(nyqvol::test::sameImage(unskipped.image, fast.image));
   CHECK(unskipped.stats.samples == fast.stats.samples + fast.stats.samplesSkipped);
   // The chunked copy is a small part of the box.
-  CHECK(caster.chunkedVolume()->memoryBytes() * 20 < caster.denseBytes());
+  CHECK(chunkedVolume(caster.analysis())->memoryBytes() * 20 < caster.analysis().denseBytes());
   // Against the reference integrator on the OpenVDB tree.
   o.skipEmpty = true;
   o.threads = 2;

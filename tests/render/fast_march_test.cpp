@@ -117,8 +117,8 @@ TEST_CASE("the per-cell gradient maxima from the dense copy equal a brute-force 
                              nyqvol::test::headsqScene()}) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
-    const auto cells = caster.gradientCells();  // gradientCellRanges(): no gradient grid
-    const MacroCells dense(*caster.denseGradient());  // (min, max) of gradientMagnitudeGrid() over every footprint voxel
+    const auto cells = caster.analysis().gradientCells();  // gradientCellRanges(): no gradient grid
+    const MacroCells dense(*caster.analysis().denseGradient());  // (min, max) of gradientMagnitudeGrid() over every footprint voxel
     REQUIRE(cells->cells() == dense.cells());
     REQUIRE(cells->lo() == dense.lo());
     std::size_t mismatches = 0;
@@ -126,10 +126,10 @@ TEST_CASE("the per-cell gradient maxima from the dense copy equal a brute-force 
       mismatches += cells->ranges()[i].y != dense.ranges()[i].y;
       mismatches += cells->ranges()[i].x > dense.ranges()[i].x;  // 0: a valid lower bound of |grad f|
     }
-    INFO(scene.name << ": " << dense.ranges().size() << " cells, " << toString(caster.denseStorage()));
+    INFO(scene.name << ": " << dense.ranges().size() << " cells, " << toString(caster.analysis().denseStorage()));
     CHECK(mismatches == 0);
     // max|f'| from the cells is the gradient grid's maximum.
-    CHECK(caster.maxGradient() ==
+    CHECK(caster.analysis().maxGradient() ==
           double(openvdb::tools::minMax(gradientMagnitudeGrid(volume)->tree()).max()));
   }
 }
@@ -202,7 +202,7 @@ TEST_CASE("fast adaptive (paper's bound): each step respects the bound of the vo
     const ResolvedPolicy resolved = resolvePolicy(caster, optionsFor(policy, Integrator::Fast), stats);
     const auto* march = std::get_if<FastAdaptiveMarch>(&resolved.march);
     REQUIRE(march);
-    const auto gradient = caster.denseGradient();
+    const auto gradient = caster.analysis().denseGradient();
     const DenseSampler exactVolume(*march->grid);
     constexpr int kSize = 40;
     Image fast(kSize, kSize), exact(kSize, kSize);
@@ -337,14 +337,14 @@ TEST_CASE("fast adaptive steps never exceed the bound of the cells a segment cro
   const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.05}, {1.0, {1.0f, 0.5f, 0.2f}, 0.2}}, {0.0, 1.0}, "ramp");
   const RayCaster caster(volume, tf);
   const AdaptiveStep policy{2.0, 8, 0.01, AdaptiveBound::Paper};
-  const auto cells = caster.gradientCells();
+  const auto cells = caster.analysis().gradientCells();
   double steepest = 0.0, smooth = kInf;
   for (const glm::vec2& r : cells->ranges()) {
     steepest = std::max(steepest, double(r.y));
     smooth = std::min(smooth, double(r.y));
   }
-  const double slabStep = adaptiveStep(caster.tfBandwidth(), steepest, 2.0, 0.01, 8.0);
-  const double smoothStep = adaptiveStep(caster.tfBandwidth(), smooth, 2.0, 0.01, 8.0);
+  const double slabStep = adaptiveStep(caster.analysis().tfBandwidth(), steepest, 2.0, 0.01, 8.0);
+  const double smoothStep = adaptiveStep(caster.analysis().tfBandwidth(), smooth, 2.0, 0.01, 8.0);
   REQUIRE(slabStep < smoothStep / 4.0);
   const Ray along{{11.5, 11.5, -5.0}, {0.0, 0.0, 1.0}};
   const RayResult r = caster.traceRay(along, optionsFor(policy, Integrator::Fast));

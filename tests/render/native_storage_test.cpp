@@ -159,8 +159,8 @@ TEST_CASE("renders of a volume held in native storage are bit for bit those of i
     const Volume volume = scene.volume(), twin = floatTwin(volume);
     const TransferFunction tf = TransferFunction::load(resolveTransferFunction(scene.preset));
     const RayCaster native(volume, tf), floats(twin, tf);
-    REQUIRE(native.denseStorage() != VoxelStorage::Float32);
-    REQUIRE(floats.denseStorage() == VoxelStorage::Float32);
+    REQUIRE(native.analysis().denseStorage() != VoxelStorage::Float32);
+    REQUIRE(floats.analysis().denseStorage() == VoxelStorage::Float32);
     const Camera camera = nyqvol::test::cameraFor(volume, scene);
     for (const StepPolicy& policy :
          std::vector<StepPolicy>{UniformStep{0.5}, GlobalNyquistStep{1.0}, KrausStep{1.0}, AdaptiveStep{},
@@ -175,13 +175,13 @@ TEST_CASE("renders of a volume held in native storage are bit for bit those of i
           o.shading.enabled = shade;
           const auto a = native.render(camera, 40, 40, o), b = floats.render(camera, 40, 40, o);
           CHECK(a.stats.sampler == "dense");
-          CHECK(a.stats.denseStorage == std::string(toString(native.denseStorage())));
+          CHECK(a.stats.denseStorage == std::string(toString(native.analysis().denseStorage())));
           CHECK(b.stats.denseStorage == "float32");
           CHECK(a.stats.samples == b.stats.samples);
           CHECK(a.stats.samplesSkipped == b.stats.samplesSkipped);
           CHECK(sameImage(a.image, b.image));
         }
-    CHECK(native.denseVolume()->memoryBytes() * 2 <= floats.denseVolume()->memoryBytes());
+    CHECK(native.analysis().denseVolume()->memoryBytes() * 2 <= floats.analysis().denseVolume()->memoryBytes());
   }
 }
 
@@ -197,8 +197,8 @@ TEST_CASE("the dense limit counts the native copy's bytes: an 8-bit box of 2^28.
   REQUIRE(voxels <= kMaxDenseBytes);
   const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0}, {255.0, {1.0f, 0.5f, 0.2f}, 0.05}}, {0.0, 255.0}, "ramp");
   const RayCaster caster(v, tf);
-  CHECK(caster.denseStorage() == VoxelStorage::UInt8);
-  CHECK(caster.denseBytes() == voxels);
+  CHECK(caster.analysis().denseStorage() == VoxelStorage::UInt8);
+  CHECK(caster.analysis().denseBytes() == voxels);
   const Camera camera = Camera::orthographic({0.0, 0.0, -10.0}, {0.0, 0.0, 0.0}, {0, 1, 0}, 4.0);
   RenderOptions o;
   o.step = UniformStep{0.5};

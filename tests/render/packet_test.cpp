@@ -150,7 +150,7 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
   std::vector<std::string> storages;
   for (const Case& c : cases) {
     const RayCaster caster(c.volume, c.tf);
-    storages.emplace_back(toString(caster.denseStorage()));
+    storages.emplace_back(toString(caster.analysis().denseStorage()));
     for (const std::string& simd : simdKernels())
       for (const double step : {0.5, 0.125, 2.0})
         for (const bool skip : {true, false}) {

@@ -1,5 +1,6 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/output/stats_json.h>
+#include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/theory/transfer_function_2d.h>
@@ -352,7 +353,7 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
   const auto r = caster.render(camera, 2, 2, o);
   CHECK(r.stats.sampler == "chunked");
   CHECK(r.stats.samples > 0);
-  const auto chunked = caster.chunkedVolume();
+  const auto chunked = chunkedVolume(caster.analysis());
   CHECK(chunked->chunks.size() == 2);
   CHECK(chunked->pool.memoryBytes() < 100000);
   // The reference integrator walks the tree, every sample of ~3000 voxels per ray.
@@ -427,4 +428,33 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
   RenderOptions bad = uniform(-1.0);
   CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(24, 20, bad), std::invalid_argument);
   CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(0, 20, uniform(0.5)), std::invalid_argument);
+}
+
+TEST_CASE("casters made from one volume analysis share its derived data and render as a caster of their own does",
+          "[ray_caster]") {
+  const Volume ml = makeMarschnerLobb(33);
+  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}}, {0.0, 1.0}, "ml");
+  const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
+  RenderOptions o;
+  o.step = AdaptiveStep{};
+  const auto analysis = std::make_shared<const VolumeAnalysis>(ml, tf);
+  const RayCaster first(analysis), second(analysis), alone(ml, tf);
+  CHECK(&first.analysis() == analysis.get());
+  CHECK(second.analysisPtr() == analysis);
+  CHECK(&first.volume() == &analysis->volume());
+  const auto a = first.render(camera, 24, 20, o);
+  // What the first render built is the second's: it has only its image left to allocate.
+  CHECK(second.memoryEstimate(24, 20, o) == 24.0 * 20.0 * sizeof(glm::vec4));
+  CHECK(second.analysis().denseVolume() == first.analysis().denseVolume());
+  CHECK(alone.memoryEstimate(24, 20, o) > second.memoryEstimate(24, 20, o));
+  const auto b = second.render(camera, 24, 20, o);
+  const auto c = alone.render(camera, 24, 20, o);
+  for (const RayCaster::Result* r : {&b, &c}) {
+    CHECK(r->image.pixels() == a.image.pixels());
+    CHECK(r->stats.samples == a.stats.samples);
+    CHECK(r->stats.maxGradient == a.stats.maxGradient);
+  }
+  CHECK(alone.analysis().maxGradient() == analysis->maxGradient());
+  REQUIRE_THROWS_WITH(RayCaster(std::shared_ptr<const VolumeAnalysis>()),
+                      Catch::Contains("the volume analysis is null"));
 }

@@ -16,11 +16,11 @@ TEST_CASE("the sampling summary's estimates are eq. 13 and the Kraus bound of th
   const RayCaster caster(v, tf);
   const double q = 2.0, minStep = 0.01;
   const SamplingSummary s = summarizeSampling(caster, q, 4, minStep);
-  CHECK(s.tfBandwidth == Approx(caster.tfBandwidth()));
-  CHECK(s.maxGradient == Approx(caster.maxGradient()));
+  CHECK(s.tfBandwidth == Approx(caster.analysis().tfBandwidth()));
+  CHECK(s.maxGradient == Approx(caster.analysis().maxGradient()));
   CHECK(s.vh == Approx(s.tfBandwidth * s.maxGradient));
   CHECK(s.globalStep == Approx(std::max(minStep, 1.0 / (2.0 * q * s.vh))));
-  CHECK(s.dataBandwidth == Approx(caster.dataBandwidth()));
+  CHECK(s.dataBandwidth == Approx(caster.analysis().dataBandwidth()));
   CHECK(s.krausStep > 0.0);
   // Adaptive never samples more densely than the global step everywhere.
   CHECK(s.adaptiveSamplesPerRay <= s.globalSamplesPerRay * (1.0 + 1e-9));

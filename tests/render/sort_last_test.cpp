@@ -270,9 +270,9 @@ TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same 
   const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction("tooth")));
   const glm::ivec3 cells = domainCells(volume);
   // The slab's ranges are the whole volume's, cell for cell, and (0, 0) outside it.
-  const auto whole = caster.macroCells();
+  const auto whole = caster.analysis().macroCells();
   for (const auto& [zLo, zHi] : {std::pair(0, 4), std::pair(3, 7), std::pair(5, cells.z), std::pair(0, cells.z)}) {
-    const auto slab = caster.macroCellsOfSlab(zLo, zHi);
+    const auto slab = caster.analysis().macroCellsOfSlab(zLo, zHi);
     REQUIRE(slab->ranges().size() == whole->ranges().size());
     const std::size_t sheet = std::size_t(cells.x) * std::size_t(cells.y);
     for (std::size_t i = 0; i < slab->ranges().size(); ++i) {
@@ -281,7 +281,7 @@ TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same 
       else CHECK(slab->ranges()[i] == glm::vec2(0.0f));
     }
   }
-  CHECK_THROWS_AS(caster.macroCellsOfSlab(3, 2), std::invalid_argument);
+  CHECK_THROWS_AS(caster.analysis().macroCellsOfSlab(3, 2), std::invalid_argument);
   const Camera camera = Camera::orbit(volume, 60.0, 25.0, 1.0);
   const int size = 48;
   for (const StepPolicy step : {StepPolicy{UniformStep{0.5}}, StepPolicy{PreintegratedStep{}}}) {

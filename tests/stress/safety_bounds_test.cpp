@@ -191,7 +191,7 @@ TEST_CASE("a pre-integration table's build counts against maxSamples until it is
   const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
   RenderOptions o;
   o.step = PreintegratedStep{1.0, 64, 64.0};
-  const double steps = double(RayCaster(ml, mlTf()).preintegrationTable(std::get<PreintegratedStep>(o.step))->integrationSteps());
+  const double steps = double(RayCaster(ml, mlTf()).analysis().preintegrationTable(std::get<PreintegratedStep>(o.step))->integrationSteps());
   REQUIRE(steps > 1e5);  // far above the march's samples for a 2x2 image
   {
     // Just under the table's own count: refused before the table is built, naming its options.

@@ -60,8 +60,8 @@ TEST_CASE("the global step of a linear ramp is 1/(2 q v_g a) exactly", "[nyquist
   constexpr float kSlope = 0.75f;  // exact in float, so central differences are exact too
   const Volume ramp = makeRamp({33, 5, 5}, {kSlope, 0.0f, 0.0f}, 2.0f);
   const RayCaster caster(ramp, smoothTf(0.0, 26.0));
-  CHECK(caster.maxGradient() == double(kSlope));
-  const double vg = caster.tfBandwidth();
+  CHECK(caster.analysis().maxGradient() == double(kSlope));
+  const double vg = caster.analysis().tfBandwidth();
   REQUIRE(vg > 0.0);
   for (const double q : {0.5, 1.0, 2.0, 4.0}) {
     RenderOptions options;
@@ -217,7 +217,7 @@ TEST_CASE("degenerate inputs give finite images in every mode", "[nyquist]") {
                                             AdaptiveStep{2.0, 1}, AdaptiveStep{2.0, 4}};
   SECTION("a constant volume (max|f'| = 0)") {
     const RayCaster caster(makeConstant({10, 10, 10}, 50.0f), smoothTf(0.0, 100.0));
-    CHECK(caster.maxGradient() == 0.0);
+    CHECK(caster.analysis().maxGradient() == 0.0);
     for (const auto& p : policies) {
       RenderOptions o;
       o.step = p;
@@ -228,7 +228,7 @@ TEST_CASE("degenerate inputs give finite images in every mode", "[nyquist]") {
   }
   SECTION("a constant transfer function (v_g = 0)") {
     const RayCaster caster(makeMarschnerLobb(10), TransferFunction({{0.0, {1, 1, 1}, 0.1}}, {0.0, 1.0}, "c"));
-    CHECK(caster.tfBandwidth() == 0.0);
+    CHECK(caster.analysis().tfBandwidth() == 0.0);
     for (const auto& p : policies) {
       RenderOptions o;
       o.step = p;

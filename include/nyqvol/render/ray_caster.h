@@ -12,6 +12,7 @@
 #include <nyqvol/core/image.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/render/volume_analysis.h>
 
 #include <glm/glm.hpp>
 
@@ -26,11 +27,6 @@
 
 namespace nyqvol {
 
-struct ChunkedGrid;
-struct DenseGrid;
-class MacroCells;
-class PreintegrationTable;
-class RangeBandwidth;
 class TransferFunction2D;
 
 /// Uniform steps of a fixed length: samples at t0 + (i + 1/2) d, the last segment shortened to
@@ -326,22 +322,8 @@ struct RayResult {
   bool terminatedEarly = false;
 };
 
-/// A float grid the caster derived (the gradient magnitude, its max filter, ...). The OpenVDB grid
-/// stays out of this header; the library reaches it through its render internals.
-/// @note Immutable; safe to share between threads.
-class NYQVOL_API DerivedGrid {
- public:
-  struct Impl;
-  explicit DerivedGrid(std::shared_ptr<const Impl> impl) : mImpl(std::move(impl)) {}
-  /// Bytes the grid occupies (openvdb::Grid::memUsage).
-  std::size_t memUsage() const;
-  const Impl& impl() const { return *mImpl; }
-
- private:
-  std::shared_ptr<const Impl> mImpl;
-};
-
-/// Casts rays through one volume and transfer function.
+/// Casts rays through one volume and transfer function; what it derives from them (dense copies,
+/// gradient grids, macro-cells, bandwidths, tables) is its VolumeAnalysis's (analysis()).
 /// @note render() and traceRay() are const and thread safe.
 class NYQVOL_API RayCaster {
  public:
@@ -350,6 +332,10 @@ class NYQVOL_API RayCaster {
   /// global maxima) and adaptive (eq. 21 bound on filtered |grad f| and |grad |grad f||) steps,
   /// on the dense path, without empty-space skipping; other policies throw std::invalid_argument.
   RayCaster(Volume volume, TransferFunction2D transferFunction);
+  /// Renders from an analysis another caster may share: its derived data is built once for all
+  /// of them (a cache folder or setup progress is set on the analysis before rendering).
+  /// @throw std::invalid_argument for a null analysis.
+  explicit RayCaster(std::shared_ptr<const VolumeAnalysis> analysis);
 
   /// Renders a width x height image. The same image bit for bit whatever options.threads.
   /// @throw std::invalid_argument for a zero-size image or invalid options.
@@ -360,7 +346,7 @@ class NYQVOL_API RayCaster {
   Result render(const Camera& camera, int width, int height, const RenderOptions& options) const;
 
   /// Bytes a render would still allocate: the image plus the derived data its options need that
-  /// this caster has not cached yet (dense copies, gradient and filtered grids, macro-cells, the
+  /// its analysis() has not built yet (dense copies, gradient and filtered grids, macro-cells, the
   /// pre-integration table). render() checks it against availableMemoryBytes() before any work
   /// and throws std::invalid_argument naming both sizes.
   double memoryEstimate(int width, int height, const RenderOptions& options) const;
@@ -392,76 +378,19 @@ class NYQVOL_API RayCaster {
   /// Traces one world-space ray (what render() does per pixel; `pixel` seeds the jitter).
   RayResult traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel = {0, 0}) const;
 
-  /// Derived data, built on first use and kept (thread safe): the gradient-magnitude grid, its
-  /// max-filtered versions per window, v_g, v_f and max|f'|.
-  std::shared_ptr<const DerivedGrid> gradientMagnitude() const;
-  std::shared_ptr<const DerivedGrid> filteredGradient(int windowVoxels) const;
-  double tfBandwidth() const;
-  double dataBandwidth() const;
-  double maxGradient() const;
-  /// The dense copy of the domain (DenseSampler), the macro-cells, and a dense copy of a filtered
-  /// gradient grid; built on first use and kept.
-  std::shared_ptr<const DenseGrid> denseVolume() const;
-  /// How denseVolume() holds (or would hold) the voxels: nativeStorage() of the volume's grid,
-  /// scanned once; and the bytes that copy takes.
-  VoxelStorage denseStorage() const;
-  std::uint64_t denseBytes() const;
-  /// The chunked copy of the domain the fast integrator reads where the dense copy would exceed
-  /// kMaxDenseBytes (built on first use and kept).
-  std::shared_ptr<const ChunkedGrid> chunkedVolume() const;
-  std::shared_ptr<const MacroCells> macroCells() const;
-  /// For a mapped volume the dense path renders in place (denseBytes() <= kMaxDenseBytes):
-  /// macro-cells whose ranges are exact over the z slab of cells [zLo, zHi) and are (0, 0)
-  /// elsewhere, read from that slab of the file and one cell either side only (a sort-last rank's
-  /// box, whose other cells are another rank's). Every other volume: macroCells(). Kept per slab.
-  std::shared_ptr<const MacroCells> macroCellsOfSlab(int zLo, int zHi) const;
-  /// Per macro-cell, the range of |grad f| over the voxels a trilinear sample inside the cell reads
-  /// (the fast adaptive march's per-cell bound): gradientCellRanges() of the dense copy, or the
-  /// gradient-magnitude grid's maxima where the dense copy would exceed kMaxDenseBytes.
-  std::shared_ptr<const MacroCells> gradientCells() const;
-  /// v_g over value intervals of the transfer function (the composite adaptive bound's table).
-  std::shared_ptr<const RangeBandwidth> rangeBandwidth() const;
-  /// Per macro-cell (macroCells()' order), the rates of the shading term for a gradient
-  /// threshold in data units per voxel: (|dn/ds|, |d|grad f|/ds|) as ShadingRates holds them,
-  /// over the voxels where the transfer function's tau > 0 (all voxels for a 2D one).
-  std::shared_ptr<const std::vector<glm::vec2>> shadingCellRates(double threshold) const;
-  std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
-  /// The pre-integration table for a segment length (cached per length, resolution and q).
-  std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;
-  /// For 2D transfer functions: |grad f| as a dense grid (what the classifier interpolates),
-  /// |grad |grad f|| (central differences of the gradient-magnitude grid), its maximum, and its
-  /// max-filtered dense copy.
-  std::shared_ptr<const DenseGrid> denseGradient() const;
-  std::shared_ptr<const DerivedGrid> gradientOfGradient() const;
-  double maxGradientGradient() const;
-  std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
+  /// The derived data this caster renders from (shared by the casters made from one analysis).
+  const VolumeAnalysis& analysis() const { return *mAnalysis; }
+  const std::shared_ptr<const VolumeAnalysis>& analysisPtr() const { return mAnalysis; }
 
-  /// Where the per-cell tables (value ranges and gradient maxima) of a mapped volume past
-  /// kMaxDenseBytes are kept between runs: one file per volume, `<stem>-<hash>.nyqcells`, reused
-  /// when the volume file's path, size, modification time, dims, type and voxel content hash match and the file's own checksum holds, rebuilt and
-  /// rewritten (atomically) otherwise; they are the one streaming pass over the whole file a
-  /// render needs. Empty (the default): built in memory each time. Set before rendering.
-  void setCacheFolder(std::filesystem::path folder);
-  /// Called with (slabs done, slabs in all) from the worker threads while the per-cell tables of
-  /// a mapped volume past kMaxDenseBytes are built (the streaming pass over its file). Set
-  /// before rendering.
-  void setSetupProgress(std::function<void(std::size_t, std::size_t)> progress);
-  /// What the last build of the per-cell tables did: "read", "written", "write failed: <why>",
-  /// or "" (no cache folder, or not built yet).
-  std::string cellCacheState() const;
-
-  const Volume& volume() const { return mVolume; }
-  const TransferFunction& transferFunction() const { return mTransferFunction; }
+  const Volume& volume() const { return mAnalysis->volume(); }
+  const TransferFunction& transferFunction() const { return mAnalysis->transferFunction(); }
   /// The 2D transfer function, or nullptr for a 1D one.
-  const TransferFunction2D* transferFunction2D() const { return mTransferFunction2D.get(); }
+  const TransferFunction2D* transferFunction2D() const { return mAnalysis->transferFunction2D(); }
 
  private:
-  struct Cache;
-  Volume mVolume;
-  TransferFunction mTransferFunction;
-  std::shared_ptr<const TransferFunction2D> mTransferFunction2D;
-  std::shared_ptr<Cache> mCache;
+  std::shared_ptr<const VolumeAnalysis> mAnalysis;
 };
+
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
 /// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.

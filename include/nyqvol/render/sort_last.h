@@ -26,7 +26,7 @@ namespace nyqvol {
 /// a = n / 2 taking the lower part), so the boxes hold about equal cell counts. Deterministic.
 /// `preferAxis` (0, 1, 2; -1 none): cut that axis instead while it has two cells or more for each
 /// box on it, so the boxes are slabs of it: z for a raw file, whose z slabs are contiguous runs of
-/// the file, which a rank then reads alone (LoadOptions::scanSlices, RayCaster::macroCellsOfSlab).
+/// the file, which a rank then reads alone (LoadOptions::scanSlices, VolumeAnalysis::macroCellsOfSlab).
 /// @throw std::invalid_argument for n < 1, more boxes than cells or another axis.
 NYQVOL_API std::vector<CellRegion> splitCells(glm::ivec3 cells, int n, int preferAxis = -1);
 

@@ -1,6 +1,6 @@
 /// @file cell_cache.h
 /// The per-cell tables of a mapped volume (value ranges and gradient maxima per macro-cell) kept
-/// in a file between runs (RayCaster::setCacheFolder()); internal to the render part.
+/// in a file between runs (VolumeAnalysis::setCacheFolder()); internal to the render part.
 #pragma once
 
 #include <nyqvol/data/volume.h>

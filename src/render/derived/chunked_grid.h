@@ -4,7 +4,7 @@
 /// macro-cells that hold anything but the background, found by a k-d split of those cells, plus
 /// a per-cell table naming each cell's chunk. Every derived per-cell structure (value ranges,
 /// gradient maxima) and every sample is the dense copy's, bit for bit, without allocating the
-/// box; internal to the render part (RayCaster::chunkedVolume() builds it).
+/// box; internal to the render part (chunkedVolume() of a VolumeAnalysis, analysis_internals.h, builds it).
 #pragma once
 
 #include <nyqvol/data/sampler.h>

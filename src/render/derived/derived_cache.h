@@ -1,6 +1,6 @@
 /// @file derived_cache.h
-/// RayCaster's cache of derived data (dense copies, gradient grids, filters, tables, scalars) and
-/// the one getter helper every cached value is built through; internal to the render part.
+/// VolumeAnalysis's cache of derived data (dense copies, gradient grids, filters, tables, scalars)
+/// and the one getter helper every cached value is built through; internal to the render part.
 #pragma once
 
 #include "render/derived/cell_cache.h"
@@ -10,6 +10,7 @@
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/volume_analysis.h>
 #include <nyqvol/theory/local_bandwidth.h>
 #include <nyqvol/theory/preintegration.h>
 
@@ -28,7 +29,7 @@ struct DerivedGrid::Impl {
 };
 
 /// The OpenVDB grid a DerivedGrid holds.
-inline const openvdb::FloatGrid& vdbGrid(const DerivedGrid& grid) { return *grid.impl().grid; }
+inline const openvdb::FloatGrid& vdbGrid(const DerivedGrid& grid);
 
 /// Wraps a derived OpenVDB grid for the public getters.
 inline std::shared_ptr<const DerivedGrid> wrapGrid(openvdb::FloatGrid::ConstPtr grid) {
@@ -41,7 +42,7 @@ inline TableKey tableKey(const PreintegratedStep& step) {
   return {step.stepVoxels, step.tableResolution, step.tableOversampling};
 }
 
-/// One piece of derived data RayCaster caches (its getters), with the key of its slot.
+/// One piece of derived data VolumeAnalysis caches (its getters), with the key of its slot.
 struct Need {
   enum Kind {
     Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
@@ -54,7 +55,7 @@ struct Need {
   double threshold = 0.0;               ///< ShadingRates: the gradient threshold
 };
 
-struct RayCaster::Cache {
+struct VolumeAnalysis::Cache {
   /// Whether the slot of `need` holds its value (the caller holds the lock).
   bool holds(const Need& need) const;
 
@@ -80,6 +81,15 @@ struct RayCaster::Cache {
   std::shared_ptr<const CellTables> mappedCells;  ///< a mapped chunked volume's, both at once
   std::function<void(std::size_t, std::size_t)> setupProgress;  ///< setSetupProgress()
 };
+
+/// What the render part reaches inside the public DerivedGrid and VolumeAnalysis (both befriend
+/// it): the grid's OpenVDB grid and the analysis's cache.
+struct AnalysisAccess {
+  static const DerivedGrid::Impl& impl(const DerivedGrid& grid) { return *grid.mImpl; }
+  static VolumeAnalysis::Cache& cache(const VolumeAnalysis& analysis) { return *analysis.mCache; }
+};
+
+inline const openvdb::FloatGrid& vdbGrid(const DerivedGrid& grid) { return *AnalysisAccess::impl(grid).grid; }
 
 /// Fills `slot` with compute() unless it holds a value, and returns that value (a shared_ptr, or
 /// the double an optional holds). The caller holds the cache's lock.

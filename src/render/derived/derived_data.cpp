@@ -1,10 +1,14 @@
-// RayCaster's derived data: each getter fetches what its value is computed from, then builds the
-// value once through cached() and keeps it.
+// VolumeAnalysis: the derived data of a volume and transfer function; each getter fetches what its
+// value is computed from, then builds the value once through cached() and keeps it.
+#include <nyqvol/render/volume_analysis.h>
+
+#include "render/derived/analysis_internals.h"
 #include "render/derived/derived_cache.h"
 #include "render/shading/shading_cells.h"
 
 #include <nyqvol/data/max_filter.h>
 #include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/transfer_function_2d.h>
 
 #include <openvdb/tools/Count.h>
 #include <tbb/blocked_range.h>
@@ -141,7 +145,7 @@ double maxOf(const DerivedGrid& grid) {
 
 }  // namespace
 
-bool RayCaster::Cache::holds(const Need& need) const {
+bool VolumeAnalysis::Cache::holds(const Need& need) const {
   switch (need.kind) {
     case Need::Dense: return bool(dense);
     case Need::DenseGradient: return bool(denseGradient);
@@ -162,12 +166,23 @@ bool RayCaster::Cache::holds(const Need& need) const {
 
 std::size_t DerivedGrid::memUsage() const { return std::size_t(mImpl->grid->memUsage()); }
 
-std::shared_ptr<const DenseGrid> RayCaster::denseGradient() const {
+VolumeAnalysis::VolumeAnalysis(Volume volume, TransferFunction transferFunction)
+    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)),
+      mCache(std::make_shared<Cache>()) {}
+
+VolumeAnalysis::VolumeAnalysis(Volume volume, TransferFunction2D transferFunction)
+    : mVolume(std::move(volume)),
+      // The 1D slot holds a transparent stand-in; every path checks transferFunction2D() first.
+      mTransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}}, {0.0, 1.0}, transferFunction.name()),
+      mTransferFunction2D(std::make_shared<const TransferFunction2D>(std::move(transferFunction))),
+      mCache(std::make_shared<Cache>()) {}
+
+std::shared_ptr<const DenseGrid> VolumeAnalysis::denseGradient() const {
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->denseGradient, [&] { return denseOver(mVolume, *gradient); });
 }
 
-std::shared_ptr<const DerivedGrid> RayCaster::gradientOfGradient() const {
+std::shared_ptr<const DerivedGrid> VolumeAnalysis::gradientOfGradient() const {
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->gradientGradient, [&] {
     const Volume g = volumeFromGrid(vdbGrid(*gradient).deepCopy(), mVolume.name() + "_gradient", domainBox(mVolume));
@@ -175,12 +190,12 @@ std::shared_ptr<const DerivedGrid> RayCaster::gradientOfGradient() const {
   });
 }
 
-double RayCaster::maxGradientGradient() const {
+double VolumeAnalysis::maxGradientGradient() const {
   const auto gg = gradientOfGradient();
   return cached(mCache->mutex, mCache->maxGradientGradient, [&] { return maxOf(*gg); });
 }
 
-std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradientGradient(int filterWindowVoxels) const {
+std::shared_ptr<const DenseGrid> VolumeAnalysis::denseFilteredGradientGradient(int filterWindowVoxels) const {
   const auto gg = gradientOfGradient();
   return cached(mCache->mutex, mCache->denseFilteredGradientGradient, filterWindowVoxels, [&] {
     const auto filtered = maxFilter(vdbGrid(*gg), domainBox(mVolume), filterWindowVoxels);
@@ -188,17 +203,17 @@ std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradientGradient(int fi
   });
 }
 
-std::shared_ptr<const DerivedGrid> RayCaster::gradientMagnitude() const {
+std::shared_ptr<const DerivedGrid> VolumeAnalysis::gradientMagnitude() const {
   return cached(mCache->mutex, mCache->gradient, [&] { return wrapGrid(gradientMagnitudeGrid(mVolume)); });
 }
 
-std::shared_ptr<const DerivedGrid> RayCaster::filteredGradient(int windowVoxels) const {
+std::shared_ptr<const DerivedGrid> VolumeAnalysis::filteredGradient(int windowVoxels) const {
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->filtered, windowVoxels,
                 [&] { return wrapGrid(maxFilter(vdbGrid(*gradient), domainBox(mVolume), windowVoxels)); });
 }
 
-VoxelStorage RayCaster::denseStorage() const {
+VoxelStorage VolumeAnalysis::denseStorage() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   if (!mCache->storage) {
     const auto& mapped = mVolume.data().mapped;
@@ -207,12 +222,12 @@ VoxelStorage RayCaster::denseStorage() const {
   return *mCache->storage;
 }
 
-std::uint64_t RayCaster::denseBytes() const {
+std::uint64_t VolumeAnalysis::denseBytes() const {
   const glm::ivec3 d = mVolume.dims();
   return std::uint64_t(d.x) * std::uint64_t(d.y) * std::uint64_t(d.z) * voxelBytes(denseStorage());
 }
 
-std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
+std::shared_ptr<const DenseGrid> VolumeAnalysis::denseVolume() const {
   const VoxelStorage storage = denseStorage();
   return cached(mCache->mutex, mCache->dense, [&] {
     if (const auto& mapped = mVolume.data().mapped) {  // the file's voxels where they lie
@@ -228,28 +243,36 @@ std::shared_ptr<const DenseGrid> RayCaster::denseVolume() const {
   });
 }
 
-std::shared_ptr<const ChunkedGrid> RayCaster::chunkedVolume() const {
-  const VoxelStorage storage = denseStorage();
-  return cached(mCache->mutex, mCache->chunked, [&] {
-    if (const auto& mapped = mVolume.data().mapped)
+std::shared_ptr<const ChunkedGrid> chunkedVolume(const VolumeAnalysis& analysis) {
+  const VoxelStorage storage = analysis.denseStorage();
+  const Volume& volume = analysis.volume();
+  auto& cache = AnalysisAccess::cache(analysis);
+  return cached(cache.mutex, cache.chunked, [&] {
+    if (const auto& mapped = volume.data().mapped)
       return std::make_shared<const ChunkedGrid>(
-          chunkedView(mapped->voxels, storage, mVolume.indexMin(), mVolume.dims(), kMappedSlabBytes));
+          chunkedView(mapped->voxels, storage, volume.indexMin(), volume.dims(), kMappedSlabBytes));
     return std::make_shared<const ChunkedGrid>(
-        chunkedCopy(mVolume.data().tree(), mVolume.indexMin(), mVolume.dims(), storage, kMaxDenseBytes));
+        chunkedCopy(volume.data().tree(), volume.indexMin(), volume.dims(), storage, kMaxDenseBytes));
   });
 }
 
-void RayCaster::setCacheFolder(std::filesystem::path folder) {
+bool holds(const VolumeAnalysis& analysis, const Need& need) {
+  auto& cache = AnalysisAccess::cache(analysis);
+  std::lock_guard<std::mutex> lock(cache.mutex);
+  return cache.holds(need);
+}
+
+void VolumeAnalysis::setCacheFolder(std::filesystem::path folder) {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   mCache->cacheFolder = std::move(folder);
 }
 
-void RayCaster::setSetupProgress(std::function<void(std::size_t, std::size_t)> progress) {
+void VolumeAnalysis::setSetupProgress(std::function<void(std::size_t, std::size_t)> progress) {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   mCache->setupProgress = std::move(progress);
 }
 
-std::string RayCaster::cellCacheState() const {
+std::string VolumeAnalysis::cellCacheState() const {
   std::lock_guard<std::mutex> lock(mCache->mutex);
   return mCache->cellCacheState;
 }
@@ -283,9 +306,9 @@ std::shared_ptr<const CellTables> mappedCellTables(const Volume& volume, const C
 
 }  // namespace
 
-std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
+std::shared_ptr<const MacroCells> VolumeAnalysis::macroCells() const {
   if (denseBytes() > kMaxDenseBytes && mVolume.mapped()) {
-    const auto chunked = chunkedVolume();
+    const auto chunked = chunkedVolume(*this);
     std::lock_guard<std::mutex> lock(mCache->mutex);
     const auto tables = fillSlot(mCache->mappedCells, [&] {
       return mappedCellTables(mVolume, *chunked, mCache->cacheFolder, mCache->cellCacheState, mCache->setupProgress);
@@ -294,7 +317,7 @@ std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
                     [&] { return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), tables->values); });
   }
   if (denseBytes() > kMaxDenseBytes) {
-    const auto chunked = chunkedVolume();
+    const auto chunked = chunkedVolume(*this);
     return cached(mCache->mutex, mCache->macroCells,
                   [&] { return std::make_shared<const MacroCells>(chunkedMacroCells(*chunked)); });
   }
@@ -302,7 +325,7 @@ std::shared_ptr<const MacroCells> RayCaster::macroCells() const {
   return cached(mCache->mutex, mCache->macroCells, [&] { return std::make_shared<const MacroCells>(*dense); });
 }
 
-std::shared_ptr<const MacroCells> RayCaster::macroCellsOfSlab(int zLo, int zHi) const {
+std::shared_ptr<const MacroCells> VolumeAnalysis::macroCellsOfSlab(int zLo, int zHi) const {
   const glm::ivec3 cells = MacroCells::cellsFor(mVolume.dims());
   if (!mVolume.mapped() || denseBytes() > kMaxDenseBytes || (zLo <= 0 && zHi >= cells.z)) return macroCells();
   if (!(0 <= zLo && zLo < zHi && zHi <= cells.z))
@@ -337,7 +360,7 @@ std::shared_ptr<const MacroCells> RayCaster::macroCellsOfSlab(int zLo, int zHi) 
   return mCache->slabCells.emplace(std::make_pair(zLo, zHi), std::move(out)).first->second;
 }
 
-std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
+std::shared_ptr<const MacroCells> VolumeAnalysis::gradientCells() const {
   if (denseBytes() <= kMaxDenseBytes) {
     // From the dense copy, without the gradient grid (the same maxima, bit for bit).
     const auto dense = denseVolume();
@@ -354,7 +377,7 @@ std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
   }
   if (chunkable(mVolume)) {
     // From the chunked copy: the same maxima again, without allocating the box.
-    const auto chunked = chunkedVolume();
+    const auto chunked = chunkedVolume(*this);
     return cached(mCache->mutex, mCache->gradientCells, [&] {
       return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), chunkedGradientRanges(*chunked));
     });
@@ -366,12 +389,12 @@ std::shared_ptr<const MacroCells> RayCaster::gradientCells() const {
   });
 }
 
-std::shared_ptr<const DenseGrid> RayCaster::denseFilteredGradient(int windowVoxels) const {
+std::shared_ptr<const DenseGrid> VolumeAnalysis::denseFilteredGradient(int windowVoxels) const {
   const auto filtered = filteredGradient(windowVoxels);
   return cached(mCache->mutex, mCache->denseFiltered, windowVoxels, [&] { return denseOver(mVolume, *filtered); });
 }
 
-std::shared_ptr<const PreintegrationTable> RayCaster::preintegrationTable(const PreintegratedStep& step) const {
+std::shared_ptr<const PreintegrationTable> VolumeAnalysis::preintegrationTable(const PreintegratedStep& step) const {
   const double vg = tfBandwidth();
   return cached(mCache->mutex, mCache->tables, tableKey(step), [&] {
     PreintegrationOptions o;
@@ -382,7 +405,7 @@ std::shared_ptr<const PreintegrationTable> RayCaster::preintegrationTable(const 
   });
 }
 
-std::shared_ptr<const std::vector<glm::vec2>> RayCaster::shadingCellRates(double threshold) const {
+std::shared_ptr<const std::vector<glm::vec2>> VolumeAnalysis::shadingCellRates(double threshold) const {
   const auto dense = denseVolume();
   return cached(mCache->mutex, mCache->shadingRates, threshold, [&] {
     const glm::dmat3 normalMatrix = glm::inverse(glm::transpose(glm::dmat3(mVolume.indexToWorld())));
@@ -391,16 +414,16 @@ std::shared_ptr<const std::vector<glm::vec2>> RayCaster::shadingCellRates(double
   });
 }
 
-double RayCaster::tfBandwidth() const {
+double VolumeAnalysis::tfBandwidth() const {
   return cached(mCache->mutex, mCache->tfBandwidth, [&] { return transferFunctionBandwidth(mTransferFunction); });
 }
 
-std::shared_ptr<const RangeBandwidth> RayCaster::rangeBandwidth() const {
+std::shared_ptr<const RangeBandwidth> VolumeAnalysis::rangeBandwidth() const {
   return cached(mCache->mutex, mCache->rangeBandwidth,
                 [&] { return std::make_shared<const RangeBandwidth>(mTransferFunction); });
 }
 
-double RayCaster::dataBandwidth() const {
+double VolumeAnalysis::dataBandwidth() const {
   // From the dense copy the fast path reads anyway (no second copy), where it may exist; fetched
   // before cached() takes the cache's lock, which denseVolume() takes too.
   const auto dense = denseBytes() <= kMaxDenseBytes ? denseVolume() : nullptr;
@@ -410,7 +433,7 @@ double RayCaster::dataBandwidth() const {
   });
 }
 
-double RayCaster::maxGradient() const {
+double VolumeAnalysis::maxGradient() const {
   if (denseBytes() <= kMaxDenseBytes || chunkable(mVolume)) {
     // Every voxel lies in some cell's footprint: the largest cell maximum is the grid's maximum.
     const auto cells = gradientCells();

@@ -33,14 +33,16 @@ double domainDiagonal(const Volume& volume) {
 double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth, double shading) {
   const double diagonal = domainDiagonal(caster.volume());
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-    const double v = tf2->boxFrequency(caster.maxGradient(), caster.maxGradientGradient()) + shading;
+    const VolumeAnalysis& analysis = caster.analysis();
+    const double v = tf2->boxFrequency(analysis.maxGradient(), analysis.maxGradientGradient()) + shading;
     return clampUniform(v > 0.0 ? 1.0 / (2.0 * p.oversampling * v) : kInf, p.minStepVoxels, diagonal);
   }
   if (shading > 0.0) {
-    const double v = tfBandwidth * caster.maxGradient() + shading;
+    const double v = tfBandwidth * caster.analysis().maxGradient() + shading;
     return clampUniform(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, diagonal);
   }
-  return clampUniform(nyquistStep(tfBandwidth, caster.maxGradient(), p.oversampling), p.minStepVoxels, diagonal);
+  return clampUniform(nyquistStep(tfBandwidth, caster.analysis().maxGradient(), p.oversampling), p.minStepVoxels,
+                      diagonal);
 }
 
 std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOptions& options) {
@@ -88,20 +90,21 @@ ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options) {
   if (!(threshold > 0.0)) return term;  // a constant volume: no gradient, nothing shaded
   term.angular = shadingAngularBandwidth(*renderMaterial(caster, options));
   term.weight = normalWeightBandwidth(threshold);
-  term.rates = caster.shadingCellRates(threshold);
+  term.rates = caster.analysis().shadingCellRates(threshold);
   term.empty = caster.transferFunction2D() ? std::vector<std::uint8_t>(term.rates->size(), 0)
-                                           : caster.macroCells()->classify(caster.transferFunction());
+                                           : caster.analysis().macroCells()->classify(caster.transferFunction());
   for (std::size_t i = 0; i < term.rates->size(); ++i) term.largest = std::max(term.largest, term.at(i));
   return term;
 }
 
 double krausStepVoxels(const RayCaster& caster, const KrausStep& p, double tfBandwidth) {
-  return clampUniform(krausStep(tfBandwidth, caster.dataBandwidth(), dataRange(caster.volume()), p.oversampling),
-                      p.minStepVoxels, domainDiagonal(caster.volume()));
+  const double vf = caster.analysis().dataBandwidth();
+  return clampUniform(krausStep(tfBandwidth, vf, dataRange(caster.volume()), p.oversampling), p.minStepVoxels,
+                      domainDiagonal(caster.volume()));
 }
 
 double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options) {
-  return options.tfBandwidth ? *options.tfBandwidth : caster.tfBandwidth();
+  return options.tfBandwidth ? *options.tfBandwidth : caster.analysis().tfBandwidth();
 }
 
 namespace {
@@ -186,7 +189,7 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
 
 PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
   PolicyNeeds needs;
-  needs.fitsDense = caster.denseBytes() <= kMaxDenseBytes;
+  needs.fitsDense = caster.analysis().denseBytes() <= kMaxDenseBytes;
   needs.fitsAnalysis = needs.fitsDense && domainVoxels(caster.volume()) <= kMaxDenseVoxels;
   needs.fitsChunked = chunkable(caster.volume());
   if (caster.transferFunction2D())
@@ -243,8 +246,8 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
                                 ? "the composite bound needs v_f, measured on the domain's dense copy"
                                 : "the paper's bound on the reference integrator reads the domain's dense copy";
     throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': " + why +
-                                ", whose " + std::to_string(caster.denseBytes()) + " bytes (" +
-                                std::string(toString(caster.denseStorage())) + ") exceed the " +
+                                ", whose " + std::to_string(caster.analysis().denseBytes()) + " bytes (" +
+                                std::string(toString(caster.analysis().denseStorage())) + ") exceed the " +
                                 std::to_string(kMaxDenseBytes) +
                                 (needs.fitsChunked ? "-byte limit; use the paper's adaptive bound on the fast integrator "
                                                      "(the chunked copy), or uniform or global sampling"
@@ -273,7 +276,7 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
     if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
-      stats.maxGradient = caster.maxGradient();
+      stats.maxGradient = caster.analysis().maxGradient();
       // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
       // f' can take, equal to eq. 13 for a value-only function; computed once per render.
       resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
@@ -281,10 +284,10 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
       stats.oversampling = p.oversampling;
       stats.minStepVoxels = p.minStepVoxels;
       stats.windowVoxels = p.windowVoxels;
-      stats.maxGradient = caster.maxGradient();
+      stats.maxGradient = caster.analysis().maxGradient();
       const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
-      out.denseFiltered = caster.denseFilteredGradient(filterWindow);
-      out.denseFilteredGradientGradient = caster.denseFilteredGradientGradient(filterWindow);
+      out.denseFiltered = caster.analysis().denseFilteredGradient(filterWindow);
+      out.denseFilteredGradientGradient = caster.analysis().denseFilteredGradientGradient(filterWindow);
       out.march = Adaptive2DMarch{out.denseFiltered.get(), out.denseFilteredGradientGradient.get(),
                                   tf2.eq21FrequencyBound(1.0, 0.0), tf2.eq21FrequencyBound(0.0, 1.0),
                                   p.oversampling, p.minStepVoxels, double(p.windowVoxels), term.largest};
@@ -312,9 +315,9 @@ void paperCellSteps(const AdaptiveStep& p, const ShadingTerm& term, ResolvedPoli
 /// is stepped by it alone).
 void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, const ShadingTerm& term, ResolvedPolicy& out,
                         RenderStats& stats) {
-  const auto table = caster.rangeBandwidth();
-  const auto cells = caster.macroCells();
-  stats.dataBandwidth = caster.dataBandwidth();
+  const auto table = caster.analysis().rangeBandwidth();
+  const auto cells = caster.analysis().macroCells();
+  stats.dataBandwidth = caster.analysis().dataBandwidth();
   CellBoundRule rule = cellBoundRule(p);
   rule.dataBandwidth = stats.dataBandwidth;
   rule.rangeBandwidth = table.get();
@@ -333,11 +336,11 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
   const Volume& volume = caster.volume();
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   stats.windowVoxels = p.windowVoxels;
-  stats.maxGradient = caster.maxGradient();
+  stats.maxGradient = caster.analysis().maxGradient();
   stats.adaptiveBound = adaptiveBoundName(p.bound);
   const bool composite = p.bound == AdaptiveBound::Composite;
   if (composite || fast) {
-    out.gradientCells = caster.gradientCells();
+    out.gradientCells = caster.analysis().gradientCells();
     if (composite)
       compositeCellSteps(caster, p, term, out, stats);
     else
@@ -352,11 +355,11 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
   }
   const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
   if (dense) {
-    out.denseFiltered = caster.denseFilteredGradient(filterWindow);
+    out.denseFiltered = caster.analysis().denseFilteredGradient(filterWindow);
     out.march = DenseAdaptiveMarch{out.denseFiltered.get(), lo, hi, stats.tfBandwidth, p.oversampling,
                                    p.minStepVoxels, double(p.windowVoxels), term.largest};
   } else {
-    out.filtered = caster.filteredGradient(filterWindow);
+    out.filtered = caster.analysis().filteredGradient(filterWindow);
     out.march = AdaptiveMarch{&vdbGrid(*out.filtered), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
                               double(p.windowVoxels), term.largest};
   }
@@ -372,7 +375,7 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
     } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
       stats.stepVoxels = p.stepVoxels;
       stats.oversampling = p.tableOversampling;
-      out.table = caster.preintegrationTable(p);
+      out.table = caster.analysis().preintegrationTable(p);
       stats.tableSeconds = out.table->buildSeconds();
       stats.tableBytes = out.table->memoryBytes();
       stats.tfBandwidth = out.table->tfBandwidth();
@@ -382,10 +385,10 @@ void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const
       stats.minStepVoxels = p.minStepVoxels;
       stats.tfBandwidth = renderTfBandwidth(caster, options);
       if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
-        stats.maxGradient = caster.maxGradient();
+        stats.maxGradient = caster.analysis().maxGradient();
         resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
       } else if constexpr (std::is_same_v<P, KrausStep>) {
-        stats.dataBandwidth = caster.dataBandwidth();
+        stats.dataBandwidth = caster.analysis().dataBandwidth();
         resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
       } else {
         resolveAdaptive(caster, p, needs.dense, needs.fast, term, out, stats);
@@ -414,7 +417,8 @@ std::vector<std::uint8_t> outsideRegion(const Volume& volume, const CellRegion& 
 void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::optional<CellRegion>& region,
                      const std::optional<CellRegion>& readCells) {
   // A sort-last box whose other cells are never sampled: only its slab's ranges are needed.
-  out.macroCells = readCells ? caster.macroCellsOfSlab(readCells->lo.z, readCells->hi.z) : caster.macroCells();
+  out.macroCells = readCells ? caster.analysis().macroCellsOfSlab(readCells->lo.z, readCells->hi.z)
+                             : caster.analysis().macroCells();
   if (out.table)
     out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
   else if (out.tables)
@@ -572,8 +576,8 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     if (options.sampleCells)
       throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
                                   "transfer functions do not have");
-    out.dense = caster.denseVolume();
-    out.denseGradient = caster.denseGradient();
+    out.dense = caster.analysis().denseVolume();
+    out.denseGradient = caster.analysis().denseGradient();
     stats.sampler = "dense";
     stats.denseStorage = toString(out.dense->storage);
     stats.integrator = "reference";
@@ -582,8 +586,8 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
     return out;
   }
   resolveMarch1D(caster, options, needs, term, out, stats);
-  if (needs.dense) out.dense = caster.denseVolume();
-  if (needs.chunked) out.chunked = caster.chunkedVolume();
+  if (needs.dense) out.dense = caster.analysis().denseVolume();
+  if (needs.chunked) out.chunked = chunkedVolume(caster.analysis());
   // Uniform steps and pre-integration sample only their region's cells (and one voxel round
   // them), so only those cells' ranges are read; the other policies' plans span the whole volume.
   const bool localPlan = std::holds_alternative<UniformStep>(options.step) || preintegrated;
@@ -610,7 +614,7 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   stats.integrator = fast ? "fast" : "reference";
   stats.skipping = out.skip;
   stats.mapped = caster.volume().mapped();
-  stats.cellCache = caster.cellCacheState();
+  stats.cellCache = caster.analysis().cellCacheState();
   return out;
 }
 

@@ -4,7 +4,7 @@
 /// march with what it reads; internal to the render part.
 #pragma once
 
-#include "render/derived/derived_cache.h"
+#include "render/derived/analysis_internals.h"
 #include "render/integrate/fast/fast_march.h"
 #include "render/integrate/reference/reference_march.h"
 #include "render/shading/shade.h"
@@ -63,7 +63,7 @@ std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOpti
 struct ShadingTerm {
   double angular = 0.0;  ///< v_Phi, cycles per radian
   double weight = 0.0;   ///< v_w, cycles per data unit of |grad f|
-  std::shared_ptr<const std::vector<glm::vec2>> rates;  ///< per macro-cell (RayCaster::shadingCellRates)
+  std::shared_ptr<const std::vector<glm::vec2>> rates;  ///< per macro-cell (VolumeAnalysis::shadingCellRates)
   std::vector<std::uint8_t> empty;  ///< per macro-cell: tau = 0 over it (it emits nothing to shade)
   double largest = 0.0;             ///< the largest term over the cells
   /// The term of cell i, cycles per voxel (0 without rates, and in an empty cell).

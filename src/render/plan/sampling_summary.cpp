@@ -20,9 +20,9 @@ namespace {
 /// The composite and the paper's bound per macro-cell (the fields after adaptiveSamplesPerRay),
 /// as the plan steps the cells (cellBound()); a constant cell counts one sample per cell width.
 void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double minStepVoxels, SamplingSummary& s) {
-  const auto table = caster.rangeBandwidth();
-  const auto cells = caster.macroCells();
-  const auto gradients = caster.gradientCells();
+  const auto table = caster.analysis().rangeBandwidth();
+  const auto cells = caster.analysis().macroCells();
+  const auto gradients = caster.analysis().gradientCells();
   const std::vector<std::uint8_t> empty = cells->classify(caster.transferFunction());
   const auto& values = cells->ranges();
   const auto& m = gradients->ranges();
@@ -76,14 +76,14 @@ SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, 
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
   const double diagonal = glm::length(glm::dvec3(hi - lo));
   SamplingSummary s;
-  s.tfBandwidth = tfBandwidth ? *tfBandwidth : caster.tfBandwidth();
-  s.maxGradient = caster.maxGradient();
+  s.tfBandwidth = tfBandwidth ? *tfBandwidth : caster.analysis().tfBandwidth();
+  s.maxGradient = caster.analysis().maxGradient();
   s.vh = s.tfBandwidth * s.maxGradient;
   s.globalStep = clampUniform(nyquistStep(s.tfBandwidth, s.maxGradient, oversampling), minStepVoxels, diagonal);
-  s.dataBandwidth = caster.dataBandwidth();
+  s.dataBandwidth = caster.analysis().dataBandwidth();
   s.krausStep = clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, dataRange(volume), oversampling), minStepVoxels, diagonal);
 
-  const auto filtered = caster.filteredGradient(adaptiveFilterWindow(windowVoxels));
+  const auto filtered = caster.analysis().filteredGradient(adaptiveFilterWindow(windowVoxels));
   const auto acc = vdbGrid(*filtered).getConstAccessor();
   std::vector<float> values;
   values.reserve(std::size_t(volume.dims().x) * volume.dims().y * volume.dims().z);

@@ -48,12 +48,13 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
         // max-filtered grid's values are the gradient grid's), so no step is below the step for it.
         const double window = double(p.windowVoxels);
         if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-          const double v = caster.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
-                           caster.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
+          const VolumeAnalysis& analysis = caster.analysis();
+          const double v = analysis.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
+                           analysis.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
           out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
         } else {
-          out.stepVoxels = stepForFrequency(renderTfBandwidth(caster, options) * caster.maxGradient() + shading,
-                                            p.oversampling, p.minStepVoxels, window);
+          const double vh = renderTfBandwidth(caster, options) * caster.analysis().maxGradient();
+          out.stepVoxels = stepForFrequency(vh + shading, p.oversampling, p.minStepVoxels, window);
         }
         out.what = "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " +
                    minStep;

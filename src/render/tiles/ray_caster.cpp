@@ -1,9 +1,9 @@
 // RayCaster: construction, the render() and traceRay() entry points with their up-front checks,
 // the one dispatch per render and the tile loop. The marches live in integrate/, the plan in
-// plan/plan.h, the derived data in derived/derived_data.cpp.
+// plan/plan.h, the derived data (VolumeAnalysis) in derived/derived_data.cpp.
 #include <nyqvol/render/ray_caster.h>
 
-#include "render/derived/derived_cache.h"
+#include "render/derived/analysis_internals.h"
 #include "render/integrate/reference/reference_march.h"
 #include "render/plan/plan.h"
 #include "render/plan/work_bound.h"
@@ -208,31 +208,31 @@ void addTileStats(const std::vector<TileStats>& tileStats, RenderStats& stats) {
 }  // namespace
 
 RayCaster::RayCaster(Volume volume, TransferFunction transferFunction)
-    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)),
-      mCache(std::make_shared<Cache>()) {}
+    : mAnalysis(std::make_shared<const VolumeAnalysis>(std::move(volume), std::move(transferFunction))) {}
 
 RayCaster::RayCaster(Volume volume, TransferFunction2D transferFunction)
-    : mVolume(std::move(volume)),
-      // The 1D slot holds a transparent stand-in; every path checks transferFunction2D() first.
-      mTransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}}, {0.0, 1.0}, transferFunction.name()),
-      mTransferFunction2D(std::make_shared<const TransferFunction2D>(std::move(transferFunction))),
-      mCache(std::make_shared<Cache>()) {}
+    : mAnalysis(std::make_shared<const VolumeAnalysis>(std::move(volume), std::move(transferFunction))) {}
+
+RayCaster::RayCaster(std::shared_ptr<const VolumeAnalysis> analysis) : mAnalysis(std::move(analysis)) {
+  if (!mAnalysis) throw std::invalid_argument("RayCaster: the volume analysis is null");
+}
 
 RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel) const {
   validate(options);
-  auto ray = toIndexRay(mVolume, worldRay);
+  const Volume& volume = this->volume();
+  auto ray = toIndexRay(volume, worldRay);
   if (ray && options.maxSamples > 0.0) {
     // The work bound of render() for this one ray.
     const RayLengths one{1.0, ray->t1 - ray->t0};
     if (samplesFor(one, smallestStep(*this, options, false)) > options.maxSamples) {
       const SmallestStep step = smallestStep(*this, options, true);
-      checkSamples(samplesFor(one, step), options.maxSamples, step.what + " for a ray through '" + mVolume.name() + "'");
+      checkSamples(samplesFor(one, step), options.maxSamples, step.what + " for a ray through '" + volume.name() + "'");
     }
   }
   RenderStats stats;
   ResolvedPolicy policy = resolvePolicy(*this, options, stats);
   resolveShading(*this, options, worldLight(options.shading.light, worldRay.direction), policy, stats);
-  const auto clipped = toIndexRay(mVolume, worldRay, &policy.clip);
+  const auto clipped = toIndexRay(volume, worldRay, &policy.clip);
   if (!clipped) return {};
   ray = clipped;
   RayResult result;
@@ -250,10 +250,9 @@ double RayCaster::memoryEstimate(int width, int height, const RenderOptions& opt
   checkImageSize(width, height);
   const PolicyNeeds needs = policyNeeds(*this, options);
   double bytes = double(width) * double(height) * sizeof(glm::vec4);
-  const VoxelStorage storage = denseStorage();
-  std::lock_guard<std::mutex> lock(mCache->mutex);
+  const VoxelStorage storage = analysis().denseStorage();
   for (const Need& need : needs.derived)
-    if (!mCache->holds(need)) bytes += needBytes(need, mVolume, storage);
+    if (!holds(analysis(), need)) bytes += needBytes(need, volume(), storage);
   return bytes;
 }
 
@@ -275,7 +274,7 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
     validate(o);
     const SmallestStep step = smallestStep(*this, o, tight);
     if (!rays)  // the rays do not depend on the options (threads only split the pass)
-      rays = tight ? tightRayLengths(mVolume, camera, width, height, o.threads) : quickRayLengths(mVolume, width, height);
+      rays = tight ? tightRayLengths(volume(), camera, width, height, o.threads) : quickRayLengths(volume(), width, height);
     bounds.push_back(samplesFor(*rays, step));
   }
   return bounds;
@@ -284,7 +283,8 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                                     const RenderOptions& options) const {
   validate(options);
-  const std::string what = stepPolicyName(options.step) + " rendering of '" + mVolume.name() + "' at " +
+  const Volume& volume = this->volume();
+  const std::string what = stepPolicyName(options.step) + " rendering of '" + volume.name() + "' at " +
                            std::to_string(width) + "x" + std::to_string(height);
   // Fail up front, before building anything, when the image and derived data cannot fit.
   checkMemory(memoryEstimate(width, height, options), what);
@@ -292,18 +292,14 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   // over the pixels, and max|f'| or v_f, which the render would build anyway) only when needed.
   if (options.maxSamples > 0.0 && sampleBound(camera, width, height, options, Bound::Quick) > options.maxSamples) {
     const SmallestStep step = smallestStep(*this, options, true);
-    checkSamples(samplesFor(tightRayLengths(mVolume, camera, width, height, options.threads), step),
+    checkSamples(samplesFor(tightRayLengths(volume, camera, width, height, options.threads), step),
                  options.maxSamples, step.what + " for " + what);
   }
   // A pre-integration table not built yet is work of its own: its transfer-function samples.
-  if (const auto* p = std::get_if<PreintegratedStep>(&options.step); p && options.maxSamples > 0.0 && !mTransferFunction2D) {
-    bool cached = false;
-    {
-      std::lock_guard<std::mutex> lock(mCache->mutex);
-      cached = mCache->holds(Need{Need::Table, 0, tableKey(*p)});
-    }
-    if (!cached)
-      checkSamples(tableSubSteps(mTransferFunction, *p, tfBandwidth()), options.maxSamples,
+  const auto* p = std::get_if<PreintegratedStep>(&options.step);
+  if (p && options.maxSamples > 0.0 && !transferFunction2D()) {
+    if (!holds(analysis(), Need{Need::Table, 0, tableKey(*p)}))
+      checkSamples(tableSubSteps(transferFunction(), *p, analysis().tfBandwidth()), options.maxSamples,
                    "pre-integration table of " + std::to_string(p->tableResolution) + "x" +
                        std::to_string(p->tableResolution) + " entries (--table-resolution) at table oversampling " +
                        number(p->tableOversampling) + " (--table-oversample) for " + what);
