@@ -158,7 +158,8 @@ endforeach()
 list(JOIN data_candidates ":" data_candidates)
 target_compile_definitions(nyqvol_objects PRIVATE NYQVOL_DATA_CANDIDATES="${data_candidates}")
 # A sanitized library needs its runtime linked first into every program that loads it: the
-# installed target carries the link flags, so find_package(nyqvol) consumers get them too.
+# installed and the build-tree (export(TARGETS)) targets carry the link flags, so find_package(nyqvol)
+# consumers get them too, from an install prefix or from the build folder.
 if(NYQVOL_SANITIZE)
-  target_link_options(nyqvol INTERFACE $<INSTALL_INTERFACE:${NYQVOL_SANITIZE_FLAGS}>)
+  target_link_options(nyqvol INTERFACE ${NYQVOL_SANITIZE_FLAGS})
 endif()
