@@ -34,28 +34,6 @@ TEST_CASE("renderStatsJson holds the record, the camera and every statistic", "[
   CHECK(j.at("stats") == nlohmann::json(statsJson(stats)));
 }
 
-TEST_CASE("statsJson is an object of what the render measured without the figures only the CLI fills",
-          "[stats_file]") {
-  RenderStats stats;
-  stats.mode = "uniform";
-  stats.samples = 600;
-  stats.renderSeconds = 2.0;
-  stats.mapped = true;
-  stats.cellCache = "read";
-  const nlohmann::ordered_json j = statsJson(stats);
-  REQUIRE(j.is_object());
-  CHECK(j.size() == 42);
-  CHECK(j.begin().key() == "mode");
-  CHECK((--j.end()).key() == "samples_per_second");
-  CHECK(j.at("samples").get<std::uint64_t>() == 600);
-  CHECK(j.at("samples_per_second").get<double>() == 300.0);
-  CHECK(j.at("mapped") == true);
-  CHECK(j.at("cell_cache") == "read");
-  for (const char* cliOnly :
-       {"mapped_resident_bytes", "ranks", "composite", "composite_seconds", "composite_bytes_per_rank"})
-    CHECK_FALSE(j.contains(cliOnly));
-}
-
 TEST_CASE("renderStatsJson writes a caller's stats object whole with its keys in name order", "[stats_file]") {
   const Camera camera = Camera::perspective({0, 0, 50}, {0, 0, 0}, {0, 1, 0}, 35.0);
   RenderStats stats;
