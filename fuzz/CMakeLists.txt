@@ -11,3 +11,4 @@ add_custom_target(fuzz_all DEPENDS ${NYQVOL_FUZZ_TARGETS})
 # Regenerates fuzz/corpus/ from data/ (not a fuzz target): make_seeds DATA_DIR CORPUS_DIR.
 add_executable(make_seeds make_seeds.cpp)
 target_link_libraries(make_seeds PRIVATE nyqvol::nyqvol nyqvol_warnings)
+target_include_directories(make_seeds PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # support/tiff_bytes.h

@@ -6,6 +6,8 @@
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
 
+#include "support/tiff_bytes.h"
+
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
@@ -40,70 +42,8 @@ void writeBytes(const fs::path& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
 }
 
-/// One page of a little-endian, uncompressed TIFF: w x h samples of `bits` (those of whole bytes
-/// in little-endian order, others packed from the most significant bit, rows starting on a byte).
-struct TiffPage {
-  int w = 1, h = 1, bits = 8;
-  int photometric = 1;  ///< 0 min-is-white, 1 min-is-black
-  int orientation = 1;
-  std::string description;  ///< ImageDescription; empty: none
-  std::vector<std::uint32_t> samples;
-};
-
-void put16(std::string& s, std::uint32_t v) {
-  s += char(v & 255);
-  s += char(v >> 8 & 255);
-}
-
-std::string tiffBytes(const std::vector<TiffPage>& pages) {
-  std::string s("II*\0\0\0\0\0", 8);
-  std::size_t link = 4;
-  for (const TiffPage& p : pages) {
-    std::string data;
-    for (int j = 0; j < p.h; ++j) {
-      std::uint64_t acc = 0;
-      int held = 0;
-      for (int i = 0; i < p.w; ++i) {
-        const std::uint32_t v = p.samples[std::size_t(j * p.w + i)];
-        if (p.bits % 8 == 0) {
-          for (int b = 0; b < p.bits / 8; ++b) data += char(v >> (8 * b) & 255);
-          continue;
-        }
-        acc = acc << p.bits | v;
-        for (held += p.bits; held >= 8; held -= 8) data += char(acc >> (held - 8) & 255);
-      }
-      if (held > 0) data += char(acc << (8 - held) & 255);
-    }
-    const auto dataAt = std::uint32_t(s.size());
-    s += data + std::string(data.size() % 2, '\0');
-    const auto descriptionAt = std::uint32_t(s.size());
-    if (!p.description.empty()) s += p.description + std::string(2 - p.description.size() % 2, '\0');
-    // (tag, type: 2 ASCII, 3 SHORT, 4 LONG, count, value or offset), ascending.
-    std::vector<std::array<std::uint32_t, 4>> tags = {
-        {256, 4, 1, std::uint32_t(p.w)}, {257, 4, 1, std::uint32_t(p.h)}, {258, 3, 1, std::uint32_t(p.bits)},
-        {259, 3, 1, 1}, {262, 3, 1, std::uint32_t(p.photometric)}};
-    if (!p.description.empty()) tags.push_back({270, 2, std::uint32_t(p.description.size() + 1), descriptionAt});
-    tags.push_back({273, 4, 1, dataAt});
-    tags.push_back({274, 3, 1, std::uint32_t(p.orientation)});
-    tags.push_back({277, 3, 1, 1});
-    tags.push_back({278, 4, 1, std::uint32_t(p.h)});
-    tags.push_back({279, 4, 1, std::uint32_t(data.size())});
-    const auto ifdAt = std::uint32_t(s.size());
-    for (int b = 0; b < 4; ++b) s[link + std::size_t(b)] = char(ifdAt >> (8 * b) & 255);
-    put16(s, std::uint32_t(tags.size()));
-    for (const auto& t : tags) {
-      put16(s, t[0]);
-      put16(s, t[1]);
-      put16(s, t[2]);
-      put16(s, t[2] >> 16);
-      put16(s, t[3]);
-      put16(s, t[1] == 3 ? 0 : t[3] >> 16);
-    }
-    link = s.size();
-    s += std::string(4, '\0');
-  }
-  return s;
-}
+using test::TiffPage;
+using test::tiffBytes;
 
 /// The z-th slice of a small volume as a TIFF page of `bits` (values clamped to the depth).
 TiffPage tiffSlice(const Volume& volume, int z, int bits) {
@@ -114,6 +54,7 @@ TiffPage tiffSlice(const Volume& volume, int z, int bits) {
   p.w = d.x;
   p.h = d.y;
   p.bits = bits;
+  p.orientation = 1;  // the tag written, top-left
   const double max = double((std::uint64_t(1) << bits) - 1);
   for (int j = 0; j < d.y; ++j)
     for (int i = 0; i < d.x; ++i) {
