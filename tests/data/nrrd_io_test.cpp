@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <sys/stat.h>
 
 namespace fs = std::filesystem;
@@ -67,7 +69,8 @@ void saveWithTeem(const fs::path& path, std::vector<std::int16_t> values, glm::i
 }
 
 std::vector<float> domainValues(const Volume& v) {
-  const fs::path tmp = freshFolder("nrrd_io", "values") / "copy_1x1x1_float32.raw";
+  // One folder per process: ctest runs each test case as its own process, several at once.
+  const fs::path tmp = freshFolder("nrrd_io", "values-" + std::to_string(::getpid())) / "copy_1x1x1_float32.raw";
   nyqvol::writeRaw(v, tmp, nyqvol::ScalarType::Float32);
   const std::string bytes = slurp(tmp);
   std::vector<float> out(bytes.size() / sizeof(float));
