@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""Lists the functions longer than a limit (default 60 lines) in the project's sources.
+
+House rule (docs/architecture.md, "Code"): no function over 60 lines outside the SIMD packet
+kernels (src/render/integrate/packets/), whose lockstep loops are kept whole for the compiler.
+A function is counted from the line its body opens to the brace that closes it at the same
+indentation (the house style puts both at column 0, or 2 inside a class). Exits 1 when any
+function outside the exempt folders is longer than the limit, listing each as
+"<lines> <file>:<line> <name>"; 0 otherwise.
+
+Usage: scripts/function_lengths.py [--limit N] [--all] [ROOT ...]
+"""
+import argparse
+import os
+import re
+import sys
+
+EXEMPT = ("src/render/integrate/packets/",)
+CONTROL = re.compile(r"^\s*(if|for|while|switch|namespace|struct|class|union|enum|else|do|catch|try|extern)\b")
+OPENS = re.compile(r"^( {0,2})\S.*\)\s*(const\s*)?(noexcept\s*)?(override\s*)?(->[^{]*)?\{\s*$")
+
+
+def functions(path):
+    lines = open(path, encoding="utf-8", errors="replace").read().split("\n")
+    i = 0
+    while i < len(lines):
+        m = OPENS.match(lines[i])
+        if m and not CONTROL.match(lines[i]):
+            close = re.compile("^" + m.group(1) + r"\}")
+            j = i + 1
+            while j < len(lines) and not close.match(lines[j]):
+                j += 1
+            k = i
+            while k > 0 and "(" not in lines[k]:
+                k -= 1
+            name = re.search(r"([\w:~<>]+)\s*\(", lines[k])
+            yield j - i + 1, i + 1, name.group(1) if name else "?"
+            i = j
+        i += 1
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--limit", type=int, default=60)
+    parser.add_argument("--all", action="store_true", help="also list the exempt folders' functions")
+    parser.add_argument("roots", nargs="*", default=["src", "apps", "python/src", "include"])
+    args = parser.parse_args()
+    top = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    found = []
+    for root in args.roots:
+        for folder, _, names in os.walk(os.path.join(top, root)):
+            for name in sorted(names):
+                if not name.endswith((".cpp", ".h")):
+                    continue
+                path = os.path.join(folder, name)
+                rel = os.path.relpath(path, top)
+                exempt = rel.startswith(EXEMPT)
+                if exempt and not args.all:
+                    continue
+                for length, line, function in functions(path):
+                    if length > args.limit:
+                        found.append((length, rel, line, function, exempt))
+    for length, rel, line, function, exempt in sorted(found, reverse=True):
+        print(f"{length} {rel}:{line} {function}{' (exempt)' if exempt else ''}")
+    failing = [f for f in found if not f[4]]
+    if failing:
+        print(f"{len(failing)} function(s) over {args.limit} lines", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
