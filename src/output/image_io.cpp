@@ -86,17 +86,103 @@ void checkImageOutputPath(const fs::path& path) {
   checkOutputFolder(path);
 }
 
-void writeImage(const Image& image, const fs::path& path) {
+namespace {
+
+/// The spec and pixels OIIO is handed for one format: the float image as it is (EXR, TIFF) or
+/// its 8-bit sRGB encoding (PNG, JPEG) held in bytes.
+struct EncodedImage {
+  OIIO::ImageSpec spec;
+  std::vector<std::uint8_t> bytes;
+  const void* pixels = nullptr;
+  OIIO::TypeDesc pixelType = OIIO::TypeDesc::FLOAT;
+};
+
+/// The refusals before anything is written: the path, an empty image, JPEG's size limit.
+void checkWritable(const Image& image, const fs::path& path, Format format) {
   checkImageOutputPath(path);
   if (image.width() < 1 || image.height() < 1)
     throw std::invalid_argument(quoted(path) + ": cannot write an empty image");
-  const Format format = formatOf(path);
   const int w = image.width();
   const int h = image.height();
-  const std::size_t n = std::size_t(w) * std::size_t(h);
   if (format == Format::Jpeg && (w > kJpegMaxDimension || h > kJpegMaxDimension))
     throw InputError(quoted(path) + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
                      " exceeds JPEG's limit of " + std::to_string(kJpegMaxDimension) + " pixels per side");
+}
+
+/// EXR and TIFF: the float pixels as they are.
+void encodeFloat(const Image& image, EncodedImage& encoded) {
+  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 4, OIIO::TypeDesc::FLOAT);
+  encoded.spec.attribute("oiio:ColorSpace", "Linear");
+  encoded.spec.attribute("compression", "zip");  // lossless, so a float round trip is exact
+  encoded.pixels = image.data();
+  encoded.pixelType = OIIO::TypeDesc::FLOAT;
+}
+
+void encodePng(const Image& image, EncodedImage& encoded) {
+  const std::size_t n = std::size_t(image.width()) * std::size_t(image.height());
+  // PNG stores unassociated alpha. Divide here, in linear light, and tell OIIO the data is
+  // already unassociated, so that it does not divide a second time (in sRGB).
+  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 4, OIIO::TypeDesc::UINT8);
+  encoded.spec.attribute("oiio:ColorSpace", "sRGB");
+  encoded.spec.attribute("oiio:UnassociatedAlpha", 1);
+  encoded.bytes.resize(n * 4);
+  for (std::size_t i = 0; i < n; ++i) {
+    const glm::vec4& p = image.pixels()[i];
+    const bool covered = p.a > 0.0f;
+    for (int c = 0; c < 3; ++c) encoded.bytes[4 * i + c] = covered ? toByte(linearToSrgb(p[c] / p.a)) : 0;
+    encoded.bytes[4 * i + 3] = toByte(p.a);
+  }
+  encoded.pixels = encoded.bytes.data();
+  encoded.pixelType = OIIO::TypeDesc::UINT8;
+}
+
+void encodeJpeg(const Image& image, EncodedImage& encoded) {
+  const std::size_t n = std::size_t(image.width()) * std::size_t(image.height());
+  // No alpha in JPEG: premultiplied colour is the image composited over the black background.
+  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 3, OIIO::TypeDesc::UINT8);
+  encoded.spec.attribute("oiio:ColorSpace", "sRGB");
+  encoded.spec.attribute("Compression", "jpeg:" + std::to_string(kJpegQuality));
+  encoded.bytes.resize(n * 3);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) encoded.bytes[3 * i + c] = toByte(linearToSrgb(image.pixels()[i][c]));
+  encoded.pixels = encoded.bytes.data();
+  encoded.pixelType = OIIO::TypeDesc::UINT8;
+}
+
+void encode(const Image& image, Format format, EncodedImage& encoded) {
+  if (format == Format::Exr || format == Format::Tiff)
+    encodeFloat(image, encoded);
+  else if (format == Format::Png)
+    encodePng(image, encoded);
+  else
+    encodeJpeg(image, encoded);
+}
+
+/// Opens, writes and closes out on tmp; each OIIO failure is an InputError naming path.
+void writeThrough(OIIO::ImageOutput& out, const fs::path& tmp, const fs::path& path, const EncodedImage& encoded) {
+  if (!out.open(tmp.string(), encoded.spec)) throw InputError(quoted(path) + ": " + oiioError(out.geterror()));
+  if (!out.write_image(encoded.pixelType, encoded.pixels)) {
+    const std::string e = oiioError(out.geterror());
+    out.close();
+    throw InputError(quoted(path) + ": " + e);
+  }
+  if (!out.close()) throw InputError(quoted(path) + ": " + oiioError(out.geterror()));
+}
+
+/// Writes the in-memory encoding to tmp, reporting a failed write (disk full, a file-size limit).
+void writeMemory(const OIIO::Filesystem::IOVecOutput& memory, const fs::path& tmp, const fs::path& path) {
+  std::ofstream file(tmp, std::ios::binary);
+  file.write(reinterpret_cast<const char*>(memory.buffer().data()),
+             static_cast<std::streamsize>(memory.buffer().size()));
+  file.close();
+  if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
+}
+
+}  // namespace
+
+void writeImage(const Image& image, const fs::path& path) {
+  const Format format = formatOf(path);
+  checkWritable(image, path, format);
 
   writeAtomically(path, [&](const fs::path& tmp) {
     // JPEG and PNG are encoded into memory: a libjpeg write error (disk full) would also call exit(),
@@ -109,55 +195,10 @@ void writeImage(const Image& image, const fs::path& path) {
     if (inMemory && !out->set_ioproxy(&memory))
       throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
 
-    OIIO::ImageSpec spec;
-    std::vector<std::uint8_t> bytes;
-    const void* pixels = image.data();
-    OIIO::TypeDesc pixelType = OIIO::TypeDesc::FLOAT;
-    if (format == Format::Exr || format == Format::Tiff) {
-      spec = OIIO::ImageSpec(w, h, 4, OIIO::TypeDesc::FLOAT);
-      spec.attribute("oiio:ColorSpace", "Linear");
-      spec.attribute("compression", "zip");  // lossless, so a float round trip is exact
-    } else if (format == Format::Png) {
-      // PNG stores unassociated alpha. Divide here, in linear light, and tell OIIO the data is
-      // already unassociated, so that it does not divide a second time (in sRGB).
-      spec = OIIO::ImageSpec(w, h, 4, OIIO::TypeDesc::UINT8);
-      spec.attribute("oiio:ColorSpace", "sRGB");
-      spec.attribute("oiio:UnassociatedAlpha", 1);
-      bytes.resize(n * 4);
-      for (std::size_t i = 0; i < n; ++i) {
-        const glm::vec4& p = image.pixels()[i];
-        const bool covered = p.a > 0.0f;
-        for (int c = 0; c < 3; ++c) bytes[4 * i + c] = covered ? toByte(linearToSrgb(p[c] / p.a)) : 0;
-        bytes[4 * i + 3] = toByte(p.a);
-      }
-      pixels = bytes.data();
-      pixelType = OIIO::TypeDesc::UINT8;
-    } else {
-      // No alpha in JPEG: premultiplied colour is the image composited over the black background.
-      spec = OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::UINT8);
-      spec.attribute("oiio:ColorSpace", "sRGB");
-      spec.attribute("Compression", "jpeg:" + std::to_string(kJpegQuality));
-      bytes.resize(n * 3);
-      for (std::size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) bytes[3 * i + c] = toByte(linearToSrgb(image.pixels()[i][c]));
-      pixels = bytes.data();
-      pixelType = OIIO::TypeDesc::UINT8;
-    }
-
-    if (!out->open(tmp.string(), spec)) throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
-    if (!out->write_image(pixelType, pixels)) {
-      const std::string e = oiioError(out->geterror());
-      out->close();
-      throw InputError(quoted(path) + ": " + e);
-    }
-    if (!out->close()) throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
-    if (inMemory) {
-      std::ofstream file(tmp, std::ios::binary);
-      file.write(reinterpret_cast<const char*>(memory.buffer().data()),
-                 static_cast<std::streamsize>(memory.buffer().size()));
-      file.close();
-      if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
-    }
+    EncodedImage encoded;
+    encode(image, format, encoded);
+    writeThrough(*out, tmp, path, encoded);
+    if (inMemory) writeMemory(memory, tmp, path);
   });
 }
 
