@@ -222,75 +222,108 @@ double transferFunctionBandwidth(const TransferFunction& tf, const BandwidthOpti
 
 namespace {
 
+/// The sub-lattice of lines dataBandwidth() takes along one axis of an x-fastest array: every
+/// s-th line along each of the other two axes, at most maxLines of them.
+struct AxisLines {
+  std::size_t n = 0;       ///< samples per line
+  std::size_t stride = 0;  ///< between a line's samples
+  std::size_t s = 1;       ///< sub-lattice step along the other two axes
+  std::size_t m0 = 0;      ///< lines along the lower other axis
+  std::size_t lines = 0;   ///< lines taken
+  std::size_t stride0 = 0, stride1 = 0;  ///< strides of the other two axes, the lower one first
+
+  AxisLines(glm::ivec3 dims, int axis, std::size_t maxLinesPerAxis) : n(std::size_t(dims[axis])) {
+    const std::size_t nx = std::size_t(dims.x);
+    const std::size_t ny = std::size_t(dims.y);
+    // The other two axes, the lower one first (fastest in the line numbering), and the stride
+    // of the sub-lattice of lines taken.
+    const int a0 = axis == 0 ? 1 : 0, a1 = axis == 2 ? 1 : 2;
+    const std::size_t n0 = std::size_t(dims[a0]), n1 = std::size_t(dims[a1]);
+    const std::size_t maxLines = std::min(maxLinesPerAxis, std::max<std::size_t>(1, kDataBandwidthMaxSamples / n));
+    while (((n0 + s - 1) / s) * ((n1 + s - 1) / s) > maxLines) ++s;
+    m0 = (n0 + s - 1) / s;
+    const std::size_t m1 = (n1 + s - 1) / s;
+    lines = m0 * m1;
+    stride = axis == 0 ? 1 : axis == 1 ? nx : nx * ny;
+    const std::size_t strides[3] = {1, nx, nx * ny};
+    stride0 = strides[a0];
+    stride1 = strides[a1];
+  }
+  /// Start of line l of the sub-lattice in the x-fastest array.
+  std::size_t lineStart(std::size_t l) const { return (l % m0) * s * stride0 + (l / m0) * s * stride1; }
+};
+
+/// One task's spectrum and line buffers over an axis's lines.
+struct LineAccumulator {
+  MirroredPowerSpectrum spectrum;
+  std::vector<double> line, second;
+
+  explicit LineAccumulator(std::size_t n) : spectrum(n), line(n), second(n) {}
+
+  /// Adds the power spectra of lines [first, last) to power and their reference mean squares to
+  /// reference, in order.
+  template <class T>
+  void add(const T* values, const AxisLines& axis, std::size_t first, std::size_t last, double* power,
+           double& reference) {
+    const std::size_t n = axis.n;
+    const auto gather = [&](std::size_t l, std::vector<double>& into) {
+      const T* src = values + axis.lineStart(l);
+      for (std::size_t j = 0; j < n; ++j) into[j] = double(float(src[j * axis.stride]));
+    };
+    // Lines pair up within a chunk (fixed, whatever the schedule): the sums stay deterministic.
+    for (std::size_t l = first; l < last;) {
+      gather(l, line);
+      if (spectrum.pairs() && l + 1 < last) {
+        gather(l + 1, second);
+        const auto [a, b] = spectrum.accumulatePair(line.data(), second.data(), power);
+        reference += a;
+        reference += b;
+        l += 2;
+      } else {
+        reference += spectrum.accumulate(line.data(), power);
+        ++l;
+      }
+    }
+  }
+};
+
+/// Essential bandwidth along one axis (n >= 2 samples), in cycles per voxel: the lines' power
+/// summed per chunk in parallel, the chunks combined in order.
+template <class T>
+double axisBandwidth(const T* values, const AxisLines& axis, double energyFraction) {
+  const std::size_t n = axis.n;
+  const std::size_t lines = axis.lines;
+  const std::size_t chunks = std::min(lines, kLineChunks);
+  std::vector<std::vector<double>> chunkPower(chunks, std::vector<double>(n, 0.0));
+  std::vector<double> chunkReference(chunks, 0.0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
+    LineAccumulator accumulator(n);
+    for (std::size_t c = range.begin(); c != range.end(); ++c)
+      accumulator.add(values, axis, c * lines / chunks, (c + 1) * lines / chunks, chunkPower[c].data(),
+                      chunkReference[c]);
+  });
+
+  std::vector<double> power(n, 0.0);
+  double reference = 0.0;
+  for (std::size_t c = 0; c < chunks; ++c) {
+    for (std::size_t k = 0; k < n; ++k) power[k] += chunkPower[c][k];
+    reference += chunkReference[c];
+  }
+  const double period = double(2 * (n - 1));
+  return essentialBin(power, energyFraction, reference) / period;
+}
+
 template <class T>
 double dataBandwidthOf(const T* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
   if (dims.x < 1 || dims.y < 1 || dims.z < 1)
     throw std::invalid_argument("dataBandwidth: dims must be at least 1");
   if (maxLinesPerAxis == 0) throw std::invalid_argument("dataBandwidth: maxLinesPerAxis must be at least 1");
-  const std::size_t nx = std::size_t(dims.x);
-  const std::size_t ny = std::size_t(dims.y);
 
   double best = 0.0;
   for (int axis = 0; axis < 3; ++axis) {
-    const std::size_t n = std::size_t(dims[axis]);
-    if (n < 2) continue;  // no variation along a single voxel
-    // The other two axes, the lower one first (fastest in the line numbering), and the stride
-    // of the sub-lattice of lines taken.
-    const int a0 = axis == 0 ? 1 : 0, a1 = axis == 2 ? 1 : 2;
-    const std::size_t n0 = std::size_t(dims[a0]), n1 = std::size_t(dims[a1]);
-    const std::size_t maxLines = std::min(maxLinesPerAxis, std::max<std::size_t>(1, kDataBandwidthMaxSamples / n));
-    std::size_t s = 1;
-    while (((n0 + s - 1) / s) * ((n1 + s - 1) / s) > maxLines) ++s;
-    const std::size_t m0 = (n0 + s - 1) / s, m1 = (n1 + s - 1) / s;
-    const std::size_t lines = m0 * m1;
-    const std::size_t stride = axis == 0 ? 1 : axis == 1 ? nx : nx * ny;
-    const std::size_t strides[3] = {1, nx, nx * ny};
-    // Start of line l of the sub-lattice in the x-fastest array.
-    const auto lineStart = [&](std::size_t l) -> std::size_t {
-      return (l % m0) * s * strides[a0] + (l / m0) * s * strides[a1];
-    };
-
-    const std::size_t chunks = std::min(lines, kLineChunks);
-    std::vector<std::vector<double>> chunkPower(chunks, std::vector<double>(n, 0.0));
-    std::vector<double> chunkReference(chunks, 0.0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                        MirroredPowerSpectrum spectrum(n);
-                        std::vector<double> line(n), second(n);
-                        const auto gather = [&](std::size_t l, std::vector<double>& into) {
-                          const T* src = values + lineStart(l);
-                          for (std::size_t j = 0; j < n; ++j) into[j] = double(float(src[j * stride]));
-                        };
-                        for (std::size_t c = range.begin(); c != range.end(); ++c) {
-                          const std::size_t first = c * lines / chunks;
-                          const std::size_t last = (c + 1) * lines / chunks;
-                          // Lines pair up within a chunk (fixed, whatever the schedule): the
-                          // sums stay deterministic.
-                          for (std::size_t l = first; l < last;) {
-                            gather(l, line);
-                            if (spectrum.pairs() && l + 1 < last) {
-                              gather(l + 1, second);
-                              const auto [a, b] = spectrum.accumulatePair(line.data(), second.data(), chunkPower[c].data());
-                              chunkReference[c] += a;
-                              chunkReference[c] += b;
-                              l += 2;
-                            } else {
-                              chunkReference[c] += spectrum.accumulate(line.data(), chunkPower[c].data());
-                              ++l;
-                            }
-                          }
-                        }
-                      });
-
-    std::vector<double> power(n, 0.0);
-    double reference = 0.0;
-    for (std::size_t c = 0; c < chunks; ++c) {
-      for (std::size_t k = 0; k < n; ++k) power[k] += chunkPower[c][k];
-      reference += chunkReference[c];
-    }
-    const double period = double(2 * (n - 1));
-    best = std::max(best, essentialBin(power, energyFraction, reference) / period);
+    if (dims[axis] < 2) continue;  // no variation along a single voxel
+    best = std::max(best, axisBandwidth(values, AxisLines(dims, axis, maxLinesPerAxis), energyFraction));
   }
   return best;
 }
