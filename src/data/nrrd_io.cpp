@@ -158,6 +158,41 @@ std::vector<std::string> expandPattern(const fs::path& path, const std::string& 
   return names;
 }
 
+/// The header field a line sets ("data file", "sizes", ...), lower case; empty for comments (#),
+/// key/value pairs (:=) and lines without a colon.
+std::string fieldOf(const std::string& content) {
+  if (content[0] == '#' || content.find(":=") != std::string::npos) return {};
+  const auto colon = content.find(':');
+  if (colon == std::string::npos) return {};
+  return lower(trimmed(std::string_view(content).substr(0, colon)));
+}
+
+/// Records a 'data file' field in scan: one file name, a %d pattern's files, or the start of a
+/// LIST (its files are the header's following lines).
+void scanDataFileField(const fs::path& path, const std::string& content, HeaderScan& scan) {
+  const std::string value = trimmed(std::string_view(content).substr(content.find(':') + 1));
+  if (value.empty()) throw InputError(quoted(path) + ": bad 'data file' field '' (expected a file name)");
+  std::istringstream words(value);
+  std::vector<std::string> w;
+  for (std::string word; words >> word;) w.push_back(word);
+  if (w[0] == "LIST") {
+    // LIST [subdim]: every following line of the header names one data file.
+    if (w.size() > 2) throw InputError(quoted(path) + ": bad 'data file: " + value + "' (expected LIST [<subdim>])");
+    scan.subdim = w.size() == 2 ? w[1] : "";
+    scan.list = true;
+    return;
+  }
+  if (w.size() >= 4 && w.size() <= 5) {
+    scan.dataFiles = expandPattern(path, value, w);
+    scan.subdim = w.size() == 5 ? w[4] : "";
+    return;
+  }
+  if (w.size() != 1)
+    throw InputError(quoted(path) + ": bad 'data file: " + value +
+                     "' (expected a file name, <format> <min> <max> <step> [<subdim>], or LIST [<subdim>])");
+  scan.dataFile = value;
+}
+
 /// Splits the header into lines and finds the fields the reader must handle itself. Fields are
 /// "name: value"; comments (#) and key/value pairs (:=) are passed on untouched.
 HeaderScan scanHeader(const fs::path& path, const std::string& text) {
@@ -180,33 +215,9 @@ HeaderScan scanHeader(const fs::path& path, const std::string& text) {
       continue;
     }
     if (line.empty() || line == "\r") break;  // the blank line that ends an attached header
-    std::string field;
-    if (content[0] != '#' && content.find(":=") == std::string::npos) {
-      const auto colon = content.find(':');
-      if (colon != std::string::npos) field = lower(trimmed(std::string_view(content).substr(0, colon)));
-    }
+    const std::string field = fieldOf(content);
     if (field == "data file" || field == "datafile") {
-      const std::string value = trimmed(std::string_view(content).substr(content.find(':') + 1));
-      if (value.empty()) throw InputError(quoted(path) + ": bad 'data file' field '' (expected a file name)");
-      std::istringstream words(value);
-      std::vector<std::string> w;
-      for (std::string word; words >> word;) w.push_back(word);
-      if (w[0] == "LIST") {
-        // LIST [subdim]: every following line of the header names one data file.
-        if (w.size() > 2) throw InputError(quoted(path) + ": bad 'data file: " + value + "' (expected LIST [<subdim>])");
-        scan.subdim = w.size() == 2 ? w[1] : "";
-        scan.list = true;
-        continue;
-      }
-      if (w.size() >= 4 && w.size() <= 5) {
-        scan.dataFiles = expandPattern(path, value, w);
-        scan.subdim = w.size() == 5 ? w[4] : "";
-        continue;
-      }
-      if (w.size() != 1)
-        throw InputError(quoted(path) + ": bad 'data file: " + value +
-                         "' (expected a file name, <format> <min> <max> <step> [<subdim>], or LIST [<subdim>])");
-      scan.dataFile = value;
+      scanDataFileField(path, content, scan);
       continue;
     }
     if (scan.list) {  // a data file of the LIST
@@ -410,29 +421,32 @@ fs::path resolveDataFile(const fs::path& header, const std::string& name, bool a
   return resolved;
 }
 
-Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
-  const InputFile file(path);
-  const std::string text = readNrrdHeaderText(file);
-  const HeaderScan scan = scanHeader(path, text);
+namespace {
+
+/// The 'data file' fields as the header gives them: a LIST names at least one file, and a
+/// detached header names its data.
+void checkDataFileFields(const fs::path& path, const HeaderScan& scan) {
   const bool detachedHeader = lower(path.extension().string()) == ".nhdr";
   if (scan.list && scan.dataFiles.empty())
     throw InputError(quoted(path) + ": 'data file: LIST' names no files (they follow it, one a line)");
   if (detachedHeader && !scan.dataFile && scan.dataFiles.empty())
     throw InputError(quoted(path) + ": detached header without a 'data file' field");
+}
 
-  // Pass 1: the header alone (no data file, skipData), so that nothing is opened or allocated yet.
-  TeemNrrd header;
-  TeemIo headerIo;
-  headerIo.nio->skipData = AIR_TRUE;
-  if (nrrdStringRead(header.nrrd, scan.teemHeader.c_str(), headerIo.nio))
-    throw teemError(path, *header.nrrd, *headerIo.nio, "bad header", takeBiff());
-  const Nrrd& h = *header.nrrd;
-  const NrrdIoState& hio = *headerIo.nio;
-  checkFields(path, h, hio);
-  const NrrdEncoding* encoding = hio.encoding;
-  if (!allowedEncoding(encoding) || !encoding->available())
-    throw InputError(quoted(path) + ": unsupported encoding '" + encoding->name +
-                     "' (allowed: raw, ascii, hex, gzip, bzip2)");
+/// What pass 1 read and checked, for the data passes: the header as Teem read it, the encoding,
+/// sizes, type and byte count of the voxels, and their placement.
+struct CheckedHeader {
+  CheckedHeader(const Nrrd& n, const NrrdIoState& nio) : nrrd(n), io(nio) {}
+  const Nrrd& nrrd;
+  const NrrdIoState& io;
+  const NrrdEncoding* encoding = nullptr;
+  glm::ivec3 dims{0};
+  ScalarType type = ScalarType::UInt8;
+  std::uint64_t expected = 0;  ///< the voxels' bytes
+  AxisPlacement placement;
+};
+
+glm::ivec3 checkedDims(const fs::path& path, const Nrrd& h) {
   glm::ivec3 dims;
   for (int a = 0; a < 3; ++a) {
     if (h.axis[a].size < 1 || h.axis[a].size > std::size_t(std::numeric_limits<int>::max()))
@@ -440,11 +454,13 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
                        std::to_string(h.axis[a].size) + " voxels; allowed 1 to 2147483647)");
     dims[a] = int(h.axis[a].size);
   }
-  const ScalarType type = *scalarTypeOf(h.type);
-  const std::uint64_t expected = checkedByteCount(path, dims, type);
+  return dims;
+}
 
-  // Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector, list,
-  // time, ...) says an axis holds components or samples that are not a spatial axis.
+/// Teem's spatial kinds, and none/??? (no kind given); any other kind (RGB-color, vector, list,
+/// time, ...) says an axis holds components or samples that are not a spatial axis. Spacings, where
+/// given, are finite and positive.
+void checkAxes(const fs::path& path, const Nrrd& h, const NrrdIoState& hio) {
   for (int a = 0; a < 3; ++a) {
     const int k = h.axis[a].kind;
     if (k != nrrdKindUnknown && k != nrrdKindDomain && k != nrrdKindSpace)
@@ -457,9 +473,12 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
       if (!std::isfinite(h.axis[a].spacing) || !(h.axis[a].spacing > 0.0))
         throw InputError(quoted(path) + ": bad 'spacings' field (axis " + std::to_string(a) + " has " +
                          numberText(h.axis[a].spacing) + "; expected 3 finite numbers > 0)");
+}
 
-  // Placement: space directions (mirrored where negative) or spacings; the origin is the file's
-  // first voxel.
+/// Placement: space directions (mirrored where negative) or spacings; the origin is the file's
+/// first voxel.
+AxisPlacement placement(const fs::path& path, const Nrrd& h, const NrrdIoState& hio, glm::ivec3 dims,
+                        const LoadOptions& options) {
   glm::dvec3 spacing(1.0);
   glm::bvec3 mirrored(false);
   glm::dvec3 firstVoxel(0.0);
@@ -492,78 +511,108 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   glm::dvec3 origin = options.origin ? *options.origin : firstVoxel;
   for (int a = 0; a < 3; ++a)
     if (mirrored[a]) origin[a] -= double(dims[a] - 1) * spacing[a];
+  AxisPlacement placed;
+  placed.spacing = spacing;
+  placed.origin = origin;
+  placed.mirrored = mirrored;
+  return placed;
+}
 
-  // Multi-file data (a %d pattern or LIST): each file is resolved and checked as a single data
-  // file is (inside the header's folder, a regular file, raw data of its share of the bytes),
-  // then Teem reads them by their resolved names; they are never mapped (a mapped volume reads
-  // one file) and every one is reported as an input of the load.
-  if (!scan.dataFiles.empty()) {
-    const std::size_t n = scan.dataFiles.size();
-    if (encoding == nrrdEncodingRaw && expected % n != 0)
-      throw InputError(quoted(path) + ": " + std::to_string(n) + " data files cannot share the " +
-                       std::to_string(expected) + " bytes of " + dimsText(dims) + " " + std::string(toString(type)) +
-                       " evenly");
-    std::vector<fs::path> parts;
-    std::string list = "data file: LIST" + (scan.subdim.empty() ? std::string() : " " + scan.subdim) + "\n";
-    for (const std::string& name : scan.dataFiles) {  // every file there, before any size is judged
-      const fs::path part = resolveDataFile(path, name, options.allowDataOutsideHeaderFolder, "data file: ");
-      try {
-        const InputFile in(part);
-      } catch (const InputError& e) {
-        throw InputError(quoted(path) + ": data file: " + e.what());
-      }
-      parts.push_back(fs::absolute(part));
-      list += parts.back().string() + "\n";
-    }
-    for (const fs::path& part : parts) {
-      try {
-        const InputFile in(part);
-        if (encoding == nrrdEncodingRaw) {
-          const std::uint64_t at = skipLines(in, 0, (long long)hio.lineSkip);
-          checkPayloadSize(part, encoding, in.size() - at, expected / n, hio.byteSkip, dims, type);
-        }
-      } catch (const InputError& e) {
-        throw InputError(quoted(path) + ": data file: " + e.what());
-      }
-    }
-    shouldMap(path, options, dims, type, false);  // the memory check
-    const std::string dataHeader =
-        scan.teemHeaderWithoutLineSkip + "line skip: " + std::to_string(hio.lineSkip) + "\n" + list;
-    TeemNrrd loaded;
-    TeemIo loadIo;
-    if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio))
-      throw teemError(path, *loaded.nrrd, *loadIo.nio, "cannot read the data files", takeBiff());
-    if (!loaded.nrrd->data || nrrdElementNumber(loaded.nrrd) != std::size_t(expected / scalarTypeSize(type)) ||
-        loaded.nrrd->type != h.type)
-      throw InputError(quoted(path) + ": Teem read something else than the header describes");
-    std::vector<float> values =
-        decodeVoxels(path, static_cast<const char*>(loaded.nrrd->data), dims, type, !hostIsLittleEndian());
-    requireFinite(values, dims, path);
-    for (int a = 0; a < 3; ++a)
-      if (mirrored[a]) mirrorAxis(values, dims, a);
-    return withOtherInputFiles(denseFromFile(path, dims, std::move(values), spacing, origin), parts);
-  }
+/// Checks what pass 1 read, in this order: the encoding, the sizes, the byte count, the kinds and
+/// spacings, the placement.
+CheckedHeader checkedHeader(const fs::path& path, const Nrrd& h, const NrrdIoState& hio, const LoadOptions& options) {
+  CheckedHeader checked(h, hio);
+  checked.encoding = hio.encoding;
+  if (!allowedEncoding(checked.encoding) || !checked.encoding->available())
+    throw InputError(quoted(path) + ": unsupported encoding '" + checked.encoding->name +
+                     "' (allowed: raw, ascii, hex, gzip, bzip2)");
+  checked.dims = checkedDims(path, h);
+  checked.type = *scalarTypeOf(h.type);
+  checked.expected = checkedByteCount(path, checked.dims, checked.type);
+  checkAxes(path, h, hio);
+  checked.placement = placement(path, h, hio, checked.dims, options);
+  return checked;
+}
 
-  // The data: a detached header's file, checked before anyone opens it; else this file after its
-  // header. Sizes are checked before Teem allocates.
-  fs::path dataPath;
-  std::optional<InputFile> dataFile;
-  std::uint64_t lineSkip = hio.lineSkip;
-  std::uint64_t offset = 0;
-  if (scan.dataFile) {
-    dataPath = resolveDataFile(path, *scan.dataFile, options.allowDataOutsideHeaderFolder, "data file: ");
+/// The voxels Teem read, checked to be what the header describes and finite, the mirrored axes
+/// reversed.
+std::vector<float> teemVoxels(const fs::path& path, const Nrrd& loaded, const CheckedHeader& header) {
+  const glm::ivec3 dims = header.dims;
+  if (!loaded.data || nrrdElementNumber(&loaded) != std::size_t(header.expected / scalarTypeSize(header.type)) ||
+      loaded.type != header.nrrd.type)
+    throw InputError(quoted(path) + ": Teem read something else than the header describes");
+  // Teem has put the bytes in this machine's order.
+  std::vector<float> values =
+      decodeVoxels(path, static_cast<const char*>(loaded.data), dims, header.type, !hostIsLittleEndian());
+  requireFinite(values, dims, path);  // before mirroring, so the voxel named is the file's
+  for (int a = 0; a < 3; ++a)
+    if (header.placement.mirrored[a]) mirrorAxis(values, dims, a);
+  return values;
+}
+
+/// The data files of a multi-file header, resolved and checked as a single data file is (inside
+/// the header's folder, a regular file, raw data of its share of the bytes): every file there,
+/// before any size is judged. Absolute paths.
+std::vector<fs::path> checkedDataFiles(const fs::path& path, const HeaderScan& scan, const CheckedHeader& header,
+                                       const LoadOptions& options) {
+  const NrrdEncoding* encoding = header.encoding;
+  const std::size_t n = scan.dataFiles.size();
+  if (encoding == nrrdEncodingRaw && header.expected % n != 0)
+    throw InputError(quoted(path) + ": " + std::to_string(n) + " data files cannot share the " +
+                     std::to_string(header.expected) + " bytes of " + dimsText(header.dims) + " " +
+                     std::string(toString(header.type)) + " evenly");
+  std::vector<fs::path> parts;
+  for (const std::string& name : scan.dataFiles) {  // every file there, before any size is judged
+    const fs::path part = resolveDataFile(path, name, options.allowDataOutsideHeaderFolder, "data file: ");
     try {
-      dataFile.emplace(dataPath);
+      const InputFile in(part);
     } catch (const InputError& e) {
       throw InputError(quoted(path) + ": data file: " + e.what());
     }
-  } else {
-    offset = scan.end;
-    lineSkip += scan.lines;
+    parts.push_back(fs::absolute(part));
   }
-  const InputFile& data = dataFile ? *dataFile : file;
-  const std::uint64_t start = skipLines(data, std::min(offset, data.size()), (long long)hio.lineSkip);
-  checkPayloadSize(path, encoding, data.size() - start, expected, hio.byteSkip, dims, type);
+  for (const fs::path& part : parts) {
+    try {
+      const InputFile in(part);
+      if (encoding == nrrdEncodingRaw) {
+        const std::uint64_t at = skipLines(in, 0, (long long)header.io.lineSkip);
+        checkPayloadSize(part, encoding, in.size() - at, header.expected / n, header.io.byteSkip, header.dims,
+                         header.type);
+      }
+    } catch (const InputError& e) {
+      throw InputError(quoted(path) + ": data file: " + e.what());
+    }
+  }
+  return parts;
+}
+
+/// Multi-file data (a %d pattern or LIST): each file is resolved and checked as a single data
+/// file is (inside the header's folder, a regular file, raw data of its share of the bytes),
+/// then Teem reads them by their resolved names; they are never mapped (a mapped volume reads
+/// one file) and every one is reported as an input of the load.
+Volume loadDataFiles(const fs::path& path, const HeaderScan& scan, const CheckedHeader& header,
+                     const LoadOptions& options) {
+  const std::vector<fs::path> parts = checkedDataFiles(path, scan, header, options);
+  std::string list = "data file: LIST" + (scan.subdim.empty() ? std::string() : " " + scan.subdim) + "\n";
+  for (const fs::path& part : parts) list += part.string() + "\n";
+  shouldMap(path, options, header.dims, header.type, false);  // the memory check
+  const std::string dataHeader =
+      scan.teemHeaderWithoutLineSkip + "line skip: " + std::to_string(header.io.lineSkip) + "\n" + list;
+  TeemNrrd loaded;
+  TeemIo loadIo;
+  if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio))
+    throw teemError(path, *loaded.nrrd, *loadIo.nio, "cannot read the data files", takeBiff());
+  std::vector<float> values = teemVoxels(path, *loaded.nrrd, header);
+  const AxisPlacement& placed = header.placement;
+  return withOtherInputFiles(denseFromFile(path, header.dims, std::move(values), placed.spacing, placed.origin),
+                             parts);
+}
+
+/// A compressed payload from start on must be a whole stream of exactly the bytes the header
+/// needs; checked before Teem reads it.
+void checkCompressedStream(const fs::path& path, const InputFile& data, std::uint64_t start,
+                           const CheckedHeader& header) {
+  const NrrdEncoding* encoding = header.encoding;
   // zlib reads data that is not gzip as they are, so Teem would take garbage for a short stream.
   if (encoding == nrrdEncodingGzip || encoding == nrrdEncodingBzip2) {
     const bool gzip = encoding == nrrdEncodingGzip;
@@ -585,18 +634,68 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
       if (what.rfind(prefix + "truncated", 0) != 0) throw;
       throw InputError(prefix + "gzip stream cut short: " + what.substr(prefix.size()));
     }
-    const std::uint64_t wanted = expected + std::uint64_t(hio.byteSkip);
+    const std::uint64_t wanted = header.expected + std::uint64_t(header.io.byteSkip);
     if (total != wanted)
-      throw InputError(sizeProblem(path, total, wanted, dims, type, "the gzip stream inflates to "));
+      throw InputError(sizeProblem(path, total, wanted, header.dims, header.type, "the gzip stream inflates to "));
   }
+}
+
+/// Why Teem's data pass failed (called right after it did): a compressed stream cut short is said
+/// so with its byte counts, else Teem's own reason.
+InputError dataReadError(const fs::path& path, const TeemNrrd& loaded, const TeemIo& loadIo,
+                         const NrrdEncoding* encoding) {
+  const std::string biff = takeBiff();
+  const auto cut = biff.find("expected ");
+  const auto received = biff.find(" bytes but received ");
+  if (encoding->isCompression && cut != std::string::npos && received != std::string::npos && received > cut) {
+    const std::string wantedBytes = biff.substr(cut + 9, received - cut - 9);
+    const std::string gotBytes =
+        biff.substr(received + 20, biff.find_first_not_of("0123456789", received + 20) - received - 20);
+    return InputError(quoted(path) + ": " + encoding->name + " stream cut short: it holds " + gotBytes +
+                      " bytes, expected " + wantedBytes + " (truncated, or wrong sizes)");
+  }
+  return teemError(path, *loaded.nrrd, *loadIo.nio, std::string("cannot read the ") + encoding->name + " data", biff);
+}
+
+/// The data: a detached header's file, checked before anyone opens it; else this file after its
+/// header. Sizes are checked before Teem allocates.
+Volume loadDataFile(const fs::path& path, const InputFile& file, const HeaderScan& scan, const CheckedHeader& header,
+                    const LoadOptions& options) {
+  const NrrdIoState& hio = header.io;
+  const NrrdEncoding* encoding = header.encoding;
+  const glm::ivec3 dims = header.dims;
+  const ScalarType type = header.type;
+  const AxisPlacement& placed = header.placement;
+  fs::path dataPath;
+  std::optional<InputFile> dataFile;
+  std::uint64_t lineSkip = hio.lineSkip;
+  std::uint64_t offset = 0;
+  if (scan.dataFile) {
+    dataPath = resolveDataFile(path, *scan.dataFile, options.allowDataOutsideHeaderFolder, "data file: ");
+    try {
+      dataFile.emplace(dataPath);
+    } catch (const InputError& e) {
+      throw InputError(quoted(path) + ": data file: " + e.what());
+    }
+  } else {
+    offset = scan.end;
+    lineSkip += scan.lines;
+  }
+  const InputFile& data = dataFile ? *dataFile : file;
+  const std::uint64_t start = skipLines(data, std::min(offset, data.size()), (long long)hio.lineSkip);
+  checkPayloadSize(path, encoding, data.size() - start, header.expected, hio.byteSkip, dims, type);
+  checkCompressedStream(path, data, start, header);
 
   // Uncompressed voxels in this machine's order on unmirrored axes can be read where they lie.
   const bool hostOrder = scalarTypeSize(type) == 1 || hio.endian == airMyEndian();
   // ... and where they lie aligned for their type (an attached header's length is arbitrary).
-  const std::uint64_t dataOffset = hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - expected;
+  const std::uint64_t dataOffset =
+      hio.byteSkip >= 0 ? start + std::uint64_t(hio.byteSkip) : data.size() - header.expected;
   const bool aligned = dataOffset % scalarTypeSize(type) == 0;
-  if (shouldMap(path, options, dims, type, encoding == nrrdEncodingRaw && hostOrder && !glm::any(mirrored) && aligned))
-    return mappedVolume(path, dataFile ? dataPath : path, dataOffset, dims, type, spacing, origin, options);
+  const bool mappable = encoding == nrrdEncodingRaw && hostOrder && !glm::any(placed.mirrored) && aligned;
+  if (shouldMap(path, options, dims, type, mappable))
+    return mappedVolume(path, dataFile ? dataPath : path, dataOffset, dims, type, placed.spacing, placed.origin,
+                        options);
 
   // Pass 2: Teem reads the data from the checked file (its /proc/self/fd name), skipping the
   // header's lines when the data are attached.
@@ -604,30 +703,30 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
                                  "\ndata file: " + data.pinnedPath().string() + "\n";
   TeemNrrd loaded;
   TeemIo loadIo;
-  if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio)) {
-    const std::string biff = takeBiff();
-    const auto cut = biff.find("expected ");
-    const auto received = biff.find(" bytes but received ");
-    if (encoding->isCompression && cut != std::string::npos && received != std::string::npos && received > cut) {
-      const std::string wantedBytes = biff.substr(cut + 9, received - cut - 9);
-      const std::string gotBytes = biff.substr(received + 20, biff.find_first_not_of("0123456789", received + 20) - received - 20);
-      throw InputError(quoted(path) + ": " + encoding->name + " stream cut short: it holds " + gotBytes +
-                       " bytes, expected " + wantedBytes + " (truncated, or wrong sizes)");
-    }
-    throw teemError(path, *loaded.nrrd, *loadIo.nio, std::string("cannot read the ") + encoding->name + " data", biff);
-  }
-  if (!loaded.nrrd->data || nrrdElementNumber(loaded.nrrd) != std::size_t(expected / scalarTypeSize(type)) ||
-      loaded.nrrd->type != h.type)
-    throw InputError(quoted(path) + ": Teem read something else than the header describes");
-
-  // Teem has put the bytes in this machine's order.
-  std::vector<float> values =
-      decodeVoxels(path, static_cast<const char*>(loaded.nrrd->data), dims, type, !hostIsLittleEndian());
-  requireFinite(values, dims, path);  // before mirroring, so the voxel named is the file's
-  for (int a = 0; a < 3; ++a)
-    if (mirrored[a]) mirrorAxis(values, dims, a);
-  const Volume volume = denseFromFile(path, dims, std::move(values), spacing, origin);
+  if (nrrdStringRead(loaded.nrrd, dataHeader.c_str(), loadIo.nio)) throw dataReadError(path, loaded, loadIo, encoding);
+  std::vector<float> values = teemVoxels(path, *loaded.nrrd, header);
+  const Volume volume = denseFromFile(path, dims, std::move(values), placed.spacing, placed.origin);
   return dataPath.empty() ? volume : withDataFile(volume, dataPath);
+}
+
+}  // namespace
+
+Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
+  const InputFile file(path);
+  const std::string text = readNrrdHeaderText(file);
+  const HeaderScan scan = scanHeader(path, text);
+  checkDataFileFields(path, scan);
+
+  // Pass 1: the header alone (no data file, skipData), so that nothing is opened or allocated yet.
+  TeemNrrd header;
+  TeemIo headerIo;
+  headerIo.nio->skipData = AIR_TRUE;
+  if (nrrdStringRead(header.nrrd, scan.teemHeader.c_str(), headerIo.nio))
+    throw teemError(path, *header.nrrd, *headerIo.nio, "bad header", takeBiff());
+  checkFields(path, *header.nrrd, *headerIo.nio);
+  const CheckedHeader checked = checkedHeader(path, *header.nrrd, *headerIo.nio, options);
+  if (!scan.dataFiles.empty()) return loadDataFiles(path, scan, checked, options);
+  return loadDataFile(path, file, scan, checked, options);
 }
 
 }  // namespace nyqvol::readers
