@@ -246,18 +246,8 @@ bool validOrientation(const std::string& v) {
   return true;
 }
 
-}  // namespace
-
-bool isMetaImageName(const fs::path& path) {
-  const std::string ext = lower(path.extension().string());
-  return ext == ".mhd" || ext == ".mha";
-}
-
-Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
-  const InputFile file(path);
-  const Header header = readHeader(file);
-  const Fields f(path, header);
-
+/// ObjectType, NDims, ElementNumberOfChannels and BinaryData: a binary scalar 3D image.
+void checkImageKind(const Fields& f) {
   if (const Entry* e = f.find("objecttype"); e && lower(e->value) != "image")
     f.bad(*e, "only ObjectType Image is supported");
   const Entry& ndims = f.required("ndims", "NDims");
@@ -267,7 +257,9 @@ Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
     f.bad(*e, "only scalar images (1 channel) are supported");
   if (const std::optional<bool> binary = f.flag("binarydata"); binary && !*binary)
     f.bad(*f.find("binarydata"), "ASCII MetaImage data are not supported (BinaryData must be True)");
+}
 
+glm::ivec3 checkedDims(const Fields& f) {
   const Entry& dimEntry = f.required("dimsize", "DimSize");
   const std::vector<double> dimValues = f.numbers("dimsize", 3);
   glm::ivec3 dims;
@@ -276,24 +268,38 @@ Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
       f.bad(dimEntry, "sizes must be whole numbers from 1 to " + std::to_string(INT_MAX));
     dims[a] = int(dimValues[a]);
   }
+  return dims;
+}
+
+ScalarType checkedType(const Fields& f) {
   const Entry& typeEntry = f.required("elementtype", "ElementType");
   const std::optional<ScalarType> maybeType = metaType(typeEntry.value);
   if (!maybeType)
     f.bad(typeEntry,
           "unsupported element type (allowed: MET_UCHAR, MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, "
           "MET_DOUBLE; scalar only)");
-  const ScalarType type = *maybeType;
-  const std::uint64_t expected = checkedByteCount(path, dims, type);
+  return *maybeType;
+}
 
-  // Intensity functions other than the identity would change the values: refused, not dropped.
+/// Intensity functions other than the identity would change the values: refused, not dropped.
+void checkIntensityFunctions(const Fields& f) {
   for (const char* key : {"elementtointensityfunctionslope", "elementtointensityfunctionoffset"})
     if (const Entry* e = f.find(key)) {
       const std::vector<double> v = f.numbers(*e);
       const double identity = std::string(key).find("slope") != std::string::npos ? 1.0 : 0.0;
       if (v.size() != 1 || v[0] != identity) f.bad(*e, "intensity functions are not supported");
     }
+}
 
-  // Placement.
+/// Where the voxels go: the index-to-world map (columns: the file's axes scaled by their spacing,
+/// then Offset), and whether it needs no reordering.
+struct Placement {
+  glm::dmat4 m{1.0};
+  glm::dvec3 offset{0.0};
+  bool diagonal = true;  ///< no reordering needed: the voxels may be mapped as they lie
+};
+
+Placement placement(const Fields& f, const LoadOptions& options) {
   glm::dvec3 spacing(1.0);
   std::vector<double> s = f.numbers("elementspacing", 3);
   if (s.empty()) s = f.numbers("elementsize", 3);  // the voxels' extent, where no spacing is given
@@ -306,130 +312,195 @@ Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
   }
   if (f.find("elementsize")) f.numbers("elementsize", 3);  // checked for form even when spacing is given
   if (options.spacing) spacing = *options.spacing;
-  glm::dvec3 offset(0.0);
-  if (const std::vector<double> o = f.numbers("offset", 3); !o.empty()) offset = glm::dvec3(o[0], o[1], o[2]);
+  Placement p;
+  if (const std::vector<double> o = f.numbers("offset", 3); !o.empty()) p.offset = glm::dvec3(o[0], o[1], o[2]);
   glm::dmat3 directions(1.0);
   if (const std::vector<double> t = f.numbers("transformmatrix", 9); !t.empty())
     for (int a = 0; a < 3; ++a) directions[a] = glm::dvec3(t[3 * a], t[3 * a + 1], t[3 * a + 2]);
   if (const Entry* e = f.find("anatomicalorientation"); e && !validOrientation(e->value))
     f.bad(*e, "expected three letters, one of each pair R/L, A/P, S/I (e.g. RAI), or ???");
-  glm::dmat4 m(1.0);
   for (int a = 0; a < 3; ++a) {
     const double len = glm::length(directions[a]);
     if (!(len > 0.0)) f.bad(*f.find("transformmatrix"), "axis " + std::to_string(a) + " has a zero direction");
     // options.spacing gives the world length of a step; a header's spacing scales its direction.
-    m[a] = glm::dvec4(directions[a] * (options.spacing ? spacing[a] / len : spacing[a]), 0.0);
+    p.m[a] = glm::dvec4(directions[a] * (options.spacing ? spacing[a] / len : spacing[a]), 0.0);
   }
-  m[3] = glm::dvec4(offset, 1.0);
-  bool diagonal = true;  // no reordering needed: the voxels may be mapped as they lie
+  p.m[3] = glm::dvec4(p.offset, 1.0);
   for (int a = 0; a < 3; ++a)
-    for (int c = 0; c < 3; ++c) diagonal = diagonal && (a == c ? m[a][c] > 0.0 : m[a][c] == 0.0);
+    for (int c = 0; c < 3; ++c) p.diagonal = p.diagonal && (a == c ? p.m[a][c] > 0.0 : p.m[a][c] == 0.0);
+  return p;
+}
 
-  // Byte order and compression.
-  const std::optional<bool> msb = f.flag("binarydatabyteordermsb");
-  const bool bigEndian = msb.value_or(false);
-  const bool compressed = f.flag("compresseddata").value_or(false);
+/// Byte order and compression: how the data's bytes are stored.
+struct Storage {
+  bool bigEndian = false;
+  bool compressed = false;
   std::optional<std::uint64_t> compressedSize;
+  long long headerSize = 0;
+  const Entry* headerSizeEntry = nullptr;
+};
+
+Storage storageOf(const Fields& f) {
+  Storage st;
+  const std::optional<bool> msb = f.flag("binarydatabyteordermsb");
+  st.bigEndian = msb.value_or(false);
+  st.compressed = f.flag("compresseddata").value_or(false);
   if (const Entry* e = f.find("compresseddatasize")) {
     const long long v = f.integer(*e);
     if (v < 1) f.bad(*e, "expected a byte count of at least 1");
-    compressedSize = std::uint64_t(v);
+    st.compressedSize = std::uint64_t(v);
   }
-  long long headerSize = 0;
-  const Entry* headerSizeEntry = f.find("headersize");
-  if (headerSizeEntry) {
-    headerSize = f.integer(*headerSizeEntry);
-    if (headerSize < -1) f.bad(*headerSizeEntry, "expected a byte count, or -1 (the data are the file's last bytes)");
-    if (headerSize == -1 && compressed)
-      f.bad(*headerSizeEntry, "-1 (the data are the file's last bytes) applies to uncompressed data only");
+  st.headerSizeEntry = f.find("headersize");
+  if (st.headerSizeEntry) {
+    st.headerSize = f.integer(*st.headerSizeEntry);
+    if (st.headerSize < -1)
+      f.bad(*st.headerSizeEntry, "expected a byte count, or -1 (the data are the file's last bytes)");
+    if (st.headerSize == -1 && st.compressed)
+      f.bad(*st.headerSizeEntry, "-1 (the data are the file's last bytes) applies to uncompressed data only");
   }
+  return st;
+}
 
-  // The data: after the header (LOCAL) or in the named file beside it.
+/// Where the data are: a data file of their own (opened, checked), or none (the header's file),
+/// and the byte they start at.
+struct DataSource {
+  fs::path path;
+  std::optional<InputFile> file;
+  std::uint64_t start = 0;
+};
+
+/// The data: after the header (LOCAL) or in the named file beside it.
+void openData(const InputFile& file, const Header& header, const Fields& f, const Storage& st,
+              const LoadOptions& options, DataSource& source) {
+  const fs::path& path = file.path();
   const Entry& dataEntry = *f.find("elementdatafile");
   const std::string& dataName = dataEntry.value;
   const bool local = lower(dataName) == "local";
-  fs::path dataPath;
-  std::optional<InputFile> dataFile;
-  std::uint64_t start = 0;
   if (local) {
-    if (headerSize > 0) f.bad(*headerSizeEntry, "a HeaderSize applies to a separate data file (ElementDataFile is LOCAL)");
-    start = header.dataStart;
-  } else {
-    if (dataName.empty()) f.bad(dataEntry, "expected LOCAL or a file name");
-    if (lower(dataName).rfind("list", 0) == 0 || dataName.find('%') != std::string::npos)
-      f.bad(dataEntry, "data in several files (LIST or a %d pattern) are not supported; one data file or LOCAL only");
-    // Nothing but blank lines may follow ElementDataFile in a header of its own.
-    const std::uint64_t after = file.size() - header.dataStart;
-    if (after > 4096 || file.read(header.dataStart, after).find_first_not_of(" \t\r\n") != std::string::npos)
-      throw InputError(quoted(path) + ": text after the ElementDataFile line (it must be the header's last line)");
-    dataPath = resolveDataFile(path, dataName, options.allowDataOutsideHeaderFolder, "ElementDataFile = ");
-    try {
-      dataFile.emplace(dataPath);
-    } catch (const InputError& e) {
-      throw InputError(quoted(path) + ": data file: " + e.what());
-    }
-    if (headerSize > 0) {
-      if (std::uint64_t(headerSize) > dataFile->size())
-        f.bad(*headerSizeEntry, "skips past the end of the data file (" + std::to_string(dataFile->size()) + " bytes)");
-      start = std::uint64_t(headerSize);
-    }
+    if (st.headerSize > 0)
+      f.bad(*st.headerSizeEntry, "a HeaderSize applies to a separate data file (ElementDataFile is LOCAL)");
+    source.start = header.dataStart;
+    return;
   }
-  const InputFile& data = dataFile ? *dataFile : file;
-  const fs::path& shown = dataFile ? dataPath : path;
-  start = std::min(start, data.size());
+  if (dataName.empty()) f.bad(dataEntry, "expected LOCAL or a file name");
+  if (lower(dataName).rfind("list", 0) == 0 || dataName.find('%') != std::string::npos)
+    f.bad(dataEntry, "data in several files (LIST or a %d pattern) are not supported; one data file or LOCAL only");
+  // Nothing but blank lines may follow ElementDataFile in a header of its own.
+  const std::uint64_t after = file.size() - header.dataStart;
+  if (after > 4096 || file.read(header.dataStart, after).find_first_not_of(" \t\r\n") != std::string::npos)
+    throw InputError(quoted(path) + ": text after the ElementDataFile line (it must be the header's last line)");
+  source.path = resolveDataFile(path, dataName, options.allowDataOutsideHeaderFolder, "ElementDataFile = ");
+  try {
+    source.file.emplace(source.path);
+  } catch (const InputError& e) {
+    throw InputError(quoted(path) + ": data file: " + e.what());
+  }
+  if (st.headerSize > 0) {
+    if (std::uint64_t(st.headerSize) > source.file->size())
+      f.bad(*st.headerSizeEntry,
+            "skips past the end of the data file (" + std::to_string(source.file->size()) + " bytes)");
+    source.start = std::uint64_t(st.headerSize);
+  }
+}
+
+/// The voxels' bytes of compressed data from start on (shown names their file), checked against
+/// CompressedDataSize and deflate's largest ratio, and the memory budget, before inflating.
+std::string inflatedBytes(const fs::path& path, const fs::path& shown, const InputFile& data, std::uint64_t start,
+                          const Storage& st, std::uint64_t expected, glm::ivec3 dims, ScalarType type,
+                          const LoadOptions& options) {
   std::uint64_t available = data.size() - start;
-
-  std::string bytes;
-  std::uint64_t dataOffset = start;
-  if (compressed) {
-    if (compressedSize) {
-      if (*compressedSize > available)
-        throw InputError(quoted(shown) + ": truncated: CompressedDataSize is " + std::to_string(*compressedSize) +
-                         " bytes, the file holds " + std::to_string(available) + " after the header");
-      if (*compressedSize < available)
-        throw InputError(quoted(shown) + ": size does not match: " + std::to_string(available - *compressedSize) +
-                         " bytes after the CompressedDataSize " + std::to_string(*compressedSize) + " (trailing junk)");
-      available = *compressedSize;
-    }
-    if (available == 0) throw InputError(sizeProblem(shown, 0, expected, dims, type, "compressed data hold "));
-    if (available < (std::uint64_t(-1) - 64) / kMaxDeflateRatio && expected > kMaxDeflateRatio * available + 64)
-      throw InputError(quoted(shown) + ": zlib data of " + std::to_string(available) + " bytes cannot hold the " +
-                       std::to_string(expected) + " bytes DimSize and ElementType need (truncated, or wrong sizes)");
-    shouldMap(path, options, dims, type, false);  // the memory check, before inflating
-    bytes.assign(std::size_t(expected), '\0');
-    const std::uint64_t total =
-        inflateStream(shown, data, start, start + available, StreamFormat::ZlibOrGzip, 0, bytes.data(), bytes.size());
-    if (total != expected)
-      throw InputError(sizeProblem(shown, total, expected, dims, type, "compressed data inflate to "));
-  } else {
-    if (headerSize == -1) {
-      if (available < expected) throw InputError(sizeProblem(shown, available, expected, dims, type, "data hold "));
-      dataOffset = data.size() - expected;
-    } else if (available != expected) {
-      throw InputError(sizeProblem(shown, available, expected, dims, type, "data hold "));
-    }
-    const bool hostOrder = scalarTypeSize(type) == 1 || bigEndian != hostIsLittleEndian();
-    const bool aligned = dataOffset % scalarTypeSize(type) == 0;
-    const glm::dvec3 origin = options.origin.value_or(offset);
-    if (shouldMap(path, options, dims, type, hostOrder && diagonal && aligned)) {
-      const Volume mapped = mappedVolume(path, dataFile ? dataPath : path, dataOffset, dims, type,
-                                         glm::dvec3(m[0][0], m[1][1], m[2][2]), origin, options);
-      return dataFile ? withDataFile(mapped, dataPath) : mapped;
-    }
-    bytes = data.read(dataOffset, expected);
+  if (st.compressedSize) {
+    if (*st.compressedSize > available)
+      throw InputError(quoted(shown) + ": truncated: CompressedDataSize is " + std::to_string(*st.compressedSize) +
+                       " bytes, the file holds " + std::to_string(available) + " after the header");
+    if (*st.compressedSize < available)
+      throw InputError(quoted(shown) + ": size does not match: " + std::to_string(available - *st.compressedSize) +
+                       " bytes after the CompressedDataSize " + std::to_string(*st.compressedSize) + " (trailing junk)");
+    available = *st.compressedSize;
   }
+  if (available == 0) throw InputError(sizeProblem(shown, 0, expected, dims, type, "compressed data hold "));
+  if (available < (std::uint64_t(-1) - 64) / kMaxDeflateRatio && expected > kMaxDeflateRatio * available + 64)
+    throw InputError(quoted(shown) + ": zlib data of " + std::to_string(available) + " bytes cannot hold the " +
+                     std::to_string(expected) + " bytes DimSize and ElementType need (truncated, or wrong sizes)");
+  shouldMap(path, options, dims, type, false);  // the memory check, before inflating
+  std::string bytes(std::size_t(expected), '\0');
+  const std::uint64_t total =
+      inflateStream(shown, data, start, start + available, StreamFormat::ZlibOrGzip, 0, bytes.data(), bytes.size());
+  if (total != expected)
+    throw InputError(sizeProblem(shown, total, expected, dims, type, "compressed data inflate to "));
+  return bytes;
+}
 
-  std::vector<float> values = decodeVoxels(path, bytes.data(), dims, type, bigEndian);
-  bytes = std::string();
-  Volume volume = placedVolume(path, dims, std::move(values), m, "TransformMatrix, ElementSpacing and Offset",
-                               options.origin);
-  if (dataFile) volume = withDataFile(volume, dataPath);
+/// Where uncompressed data of expected bytes start: at start, holding exactly those bytes, or
+/// (HeaderSize -1) the file's last bytes.
+std::uint64_t rawDataOffset(const fs::path& shown, const InputFile& data, std::uint64_t start, const Storage& st,
+                            std::uint64_t expected, glm::ivec3 dims, ScalarType type) {
+  const std::uint64_t available = data.size() - start;
+  if (st.headerSize == -1) {
+    if (available < expected) throw InputError(sizeProblem(shown, available, expected, dims, type, "data hold "));
+    return data.size() - expected;
+  }
+  if (available != expected) throw InputError(sizeProblem(shown, available, expected, dims, type, "data hold "));
+  return start;
+}
+
+/// volume with a load note naming the unknown keys the header had, where it had any.
+Volume withIgnoredKeysNote(Volume volume, const Header& header) {
   if (!header.ignoredUnknown.empty()) {
     std::string note = "MetaImage keys ignored:";
     for (const std::string& k : header.ignoredUnknown) note += " " + k;
     volume = withLoadNote(volume, note);
   }
   return volume;
+}
+
+}  // namespace
+
+bool isMetaImageName(const fs::path& path) {
+  const std::string ext = lower(path.extension().string());
+  return ext == ".mhd" || ext == ".mha";
+}
+
+Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
+  const InputFile file(path);
+  const Header header = readHeader(file);
+  const Fields f(path, header);
+  checkImageKind(f);
+  const glm::ivec3 dims = checkedDims(f);
+  const ScalarType type = checkedType(f);
+  const std::uint64_t expected = checkedByteCount(path, dims, type);
+  checkIntensityFunctions(f);
+  const Placement placed = placement(f, options);
+  const Storage storage = storageOf(f);
+  DataSource source;
+  openData(file, header, f, storage, options, source);
+  const InputFile& data = source.file ? *source.file : file;
+  const fs::path& shown = source.file ? source.path : path;
+  const std::uint64_t start = std::min(source.start, data.size());
+
+  std::string bytes;
+  if (storage.compressed) {
+    bytes = inflatedBytes(path, shown, data, start, storage, expected, dims, type, options);
+  } else {
+    const std::uint64_t dataOffset = rawDataOffset(shown, data, start, storage, expected, dims, type);
+    const bool hostOrder = scalarTypeSize(type) == 1 || storage.bigEndian != hostIsLittleEndian();
+    const bool aligned = dataOffset % scalarTypeSize(type) == 0;
+    const glm::dvec3 origin = options.origin.value_or(placed.offset);
+    if (shouldMap(path, options, dims, type, hostOrder && placed.diagonal && aligned)) {
+      const glm::dmat4& m = placed.m;
+      const Volume mapped = mappedVolume(path, source.file ? source.path : path, dataOffset, dims, type,
+                                         glm::dvec3(m[0][0], m[1][1], m[2][2]), origin, options);
+      return source.file ? withDataFile(mapped, source.path) : mapped;
+    }
+    bytes = data.read(dataOffset, expected);
+  }
+
+  std::vector<float> values = decodeVoxels(path, bytes.data(), dims, type, storage.bigEndian);
+  bytes = std::string();
+  Volume volume = placedVolume(path, dims, std::move(values), placed.m,
+                               "TransformMatrix, ElementSpacing and Offset", options.origin);
+  if (source.file) volume = withDataFile(volume, source.path);
+  return withIgnoredKeysNote(volume, header);
 }
 
 }  // namespace nyqvol::readers
