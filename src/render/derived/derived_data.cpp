@@ -35,6 +35,92 @@ std::shared_ptr<const DenseGrid> denseOver(const Volume& volume, const DerivedGr
   return std::make_shared<const DenseGrid>(denseCopy(vdbGrid(grid), volume.indexMin(), volume.dims()));
 }
 
+/// Which macro-cells' footprints (MacroCells': the cell's voxels and one more either side, the
+/// last cell per axis to the box's end) hold a local coordinate, per axis.
+struct CellFootprints {
+  static constexpr int kB = MacroCells::kCellVoxels;
+  glm::ivec3 cells;
+
+  /// Floor division, for negative coordinates too.
+  static int floorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+  /// The cells [c0, c1] along axis whose footprint holds local coordinate x.
+  void range(int x, int axis, int& c0, int& c1) const {
+    c1 = std::min(floorDiv(x + 1, kB), cells[axis] - 1);
+    c0 = std::min(std::max(floorDiv(x - 9 + kB - 1, kB), 0), cells[axis] - 1);
+  }
+};
+
+/// The cells one leaf's voxels reach: base, the first cell of the leaf's clamped origin, and per
+/// axis the cells (relative to base) each of the leaf's 8 coordinates reaches; -1: the
+/// coordinate lies outside the box.
+struct LeafReach {
+  glm::ivec3 base;
+  int lo3[3][8], hi3[3][8];
+
+  LeafReach(const CellFootprints& footprints, glm::ivec3 local0, glm::ivec3 dims) {
+    for (int a = 0; a < 3; ++a) {
+      int c0, c1;
+      footprints.range(std::clamp(local0[a], 0, dims[a] - 1), a, c0, c1);
+      base[a] = c0;
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int i = 0; i < 8; ++i) {
+        const int x = local0[a] + i;
+        if (x < 0 || x >= dims[a]) {
+          lo3[a][i] = hi3[a][i] = -1;
+          continue;
+        }
+        footprints.range(x, a, lo3[a][i], hi3[a][i]);
+        lo3[a][i] -= base[a];
+        hi3[a][i] -= base[a];
+      }
+  }
+};
+
+/// Reduces a leaf's values to the largest per cell it reaches (local[dz][dy][dx], cell base +
+/// (dx, dy, dz)); false where no value is > 0.
+bool reduceLeaf(const openvdb::FloatTree::LeafNodeType& leaf, const LeafReach& reach, float (&local)[3][3][3]) {
+  const auto& lo3 = reach.lo3;
+  const auto& hi3 = reach.hi3;
+  bool any = false;
+  const float* values = leaf.buffer().data();  // offset (x & 7) << 6 | (y & 7) << 3 | (z & 7)
+  for (int i = 0; i < 8; ++i) {
+    if (lo3[0][i] < 0) continue;
+    for (int j = 0; j < 8; ++j) {
+      if (lo3[1][j] < 0) continue;
+      for (int k = 0; k < 8; ++k) {
+        if (lo3[2][k] < 0) continue;
+        const float v = values[(i << 6) | (j << 3) | k];
+        if (!(v > 0.0f)) continue;
+        any = true;
+        for (int cz = lo3[2][k]; cz <= hi3[2][k]; ++cz)
+          for (int cy = lo3[1][j]; cy <= hi3[1][j]; ++cy)
+            for (int cx = lo3[0][i]; cx <= hi3[0][i]; ++cx) local[cz][cy][cx] = std::max(local[cz][cy][cx], v);
+      }
+    }
+  }
+  return any;
+}
+
+/// Merges a leaf's per-cell maxima into bits by an atomic max on the float's bits.
+void mergeLeaf(const float (&local)[3][3][3], glm::ivec3 base, glm::ivec3 cells,
+               std::vector<std::atomic<std::uint32_t>>& bits) {
+  for (int dz = 0; dz < 3; ++dz)
+    for (int dy = 0; dy < 3; ++dy)
+      for (int dx = 0; dx < 3; ++dx) {
+        const float m = local[dz][dy][dx];
+        if (!(m > 0.0f)) continue;
+        const glm::ivec3 c = base + glm::ivec3(dx, dy, dz);
+        std::atomic<std::uint32_t>& slot =
+            bits[(std::size_t(c.z) * std::size_t(cells.y) + std::size_t(c.y)) * std::size_t(cells.x) + std::size_t(c.x)];
+        std::uint32_t want;
+        std::memcpy(&want, &m, sizeof want);
+        std::uint32_t have = slot.load(std::memory_order_relaxed);
+        while (have < want && !slot.compare_exchange_weak(have, want, std::memory_order_relaxed)) {
+        }
+      }
+}
+
 /// Per macro-cell over the box lo + [0, dims - 1] (MacroCells' footprints: the cell's voxels and
 /// one more either side, the last cell per axis to the box's end), (0, the largest value) of a
 /// grid whose values are >= 0 and whose background is 0, read from its leaves only (voxels outside
@@ -42,78 +128,21 @@ std::shared_ptr<const DenseGrid> denseOver(const Volume& volume, const DerivedGr
 /// footprints reach, then merged by an atomic max on the float's bits (order-preserving for
 /// values >= 0), so the result does not depend on scheduling.
 std::vector<glm::vec2> cellMaxima(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims) {
-  constexpr int kB = MacroCells::kCellVoxels;
-  const glm::ivec3 cells = MacroCells::cellsFor(dims);
+  const CellFootprints footprints{MacroCells::cellsFor(dims)};
+  const glm::ivec3 cells = footprints.cells;
   const std::size_t count = std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z);
   std::vector<std::atomic<std::uint32_t>> bits(count);
   for (auto& b : bits) b.store(0, std::memory_order_relaxed);
   std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
   leaves.reserve(grid.tree().leafCount());
   for (auto it = grid.tree().cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
-  // Cells whose footprint holds local coordinate x (floor division for negatives).
-  const auto floorDiv = [](int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); };
-  const auto cellRange = [&](int x, int axis, int& c0, int& c1) {
-    c1 = std::min(floorDiv(x + 1, kB), cells[axis] - 1);
-    c0 = std::min(std::max(floorDiv(x - 9 + kB - 1, kB), 0), cells[axis] - 1);
-  };
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t l = r.begin(); l != r.end(); ++l) {
       const auto& leaf = *leaves[l];
       const openvdb::Coord origin = leaf.origin();
-      const glm::ivec3 local0 = glm::ivec3(origin.x(), origin.y(), origin.z()) - lo;
-      glm::ivec3 base;
-      for (int a = 0; a < 3; ++a) {
-        int c0, c1;
-        cellRange(std::clamp(local0[a], 0, dims[a] - 1), a, c0, c1);
-        base[a] = c0;
-      }
-      // Per axis, the cells (relative to base) each of the leaf's 8 coordinates reaches; -1: the
-      // coordinate lies outside the box.
-      int lo3[3][8], hi3[3][8];
-      for (int a = 0; a < 3; ++a)
-        for (int i = 0; i < 8; ++i) {
-          const int x = local0[a] + i;
-          if (x < 0 || x >= dims[a]) {
-            lo3[a][i] = hi3[a][i] = -1;
-            continue;
-          }
-          cellRange(x, a, lo3[a][i], hi3[a][i]);
-          lo3[a][i] -= base[a];
-          hi3[a][i] -= base[a];
-        }
+      const LeafReach reach(footprints, glm::ivec3(origin.x(), origin.y(), origin.z()) - lo, dims);
       float local[3][3][3] = {};
-      bool any = false;
-      const float* values = leaf.buffer().data();  // offset (x & 7) << 6 | (y & 7) << 3 | (z & 7)
-      for (int i = 0; i < 8; ++i) {
-        if (lo3[0][i] < 0) continue;
-        for (int j = 0; j < 8; ++j) {
-          if (lo3[1][j] < 0) continue;
-          for (int k = 0; k < 8; ++k) {
-            if (lo3[2][k] < 0) continue;
-            const float v = values[(i << 6) | (j << 3) | k];
-            if (!(v > 0.0f)) continue;
-            any = true;
-            for (int cz = lo3[2][k]; cz <= hi3[2][k]; ++cz)
-              for (int cy = lo3[1][j]; cy <= hi3[1][j]; ++cy)
-                for (int cx = lo3[0][i]; cx <= hi3[0][i]; ++cx) local[cz][cy][cx] = std::max(local[cz][cy][cx], v);
-          }
-        }
-      }
-      if (!any) continue;
-      for (int dz = 0; dz < 3; ++dz)
-        for (int dy = 0; dy < 3; ++dy)
-          for (int dx = 0; dx < 3; ++dx) {
-            const float m = local[dz][dy][dx];
-            if (!(m > 0.0f)) continue;
-            const glm::ivec3 c = base + glm::ivec3(dx, dy, dz);
-            std::atomic<std::uint32_t>& slot =
-                bits[(std::size_t(c.z) * std::size_t(cells.y) + std::size_t(c.y)) * std::size_t(cells.x) + std::size_t(c.x)];
-            std::uint32_t want;
-            std::memcpy(&want, &m, sizeof want);
-            std::uint32_t have = slot.load(std::memory_order_relaxed);
-            while (have < want && !slot.compare_exchange_weak(have, want, std::memory_order_relaxed)) {
-            }
-          }
+      if (reduceLeaf(leaf, reach, local)) mergeLeaf(local, reach.base, cells, bits);
     }
   });
   std::vector<glm::vec2> ranges(count);
