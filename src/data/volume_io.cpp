@@ -416,14 +416,34 @@ std::string withShownName(std::string message, const fs::path& opened, const fs:
   return message;
 }
 
-Volume loadVdb(const fs::path& path, const LoadOptions& options) {
-  initializeOpenVdb();
-  // Opened (and checked to be a regular file) here; OpenVDB then opens the same file through
-  // its /proc/self/fd name, so nothing swapped in at path meanwhile is read.
-  const InputFile input(path);
+/// The name of the grid to load: the one options.gridName names (which must hold scalars), or else
+/// the first float grid, or else the first scalar grid of any type.
+std::string chosenGridName(const fs::path& path, const std::vector<GridInfo>& infos, const LoadOptions& options) {
+  if (!options.gridName.empty()) {
+    const auto it = std::find_if(infos.begin(), infos.end(), [&](const GridInfo& g) { return g.name == options.gridName; });
+    if (it == infos.end())
+      throw InputError(quoted(path) + ": no grid named '" + options.gridName + "' (the file has: " +
+                       gridList(infos) + ")");
+    if (!isScalarGridType(it->valueType))
+      throw InputError(quoted(path) + ": grid '" + it->name + "' holds " + it->valueType +
+                       " values, not scalars (the file has: " + gridList(infos) +
+                       "; allowed value types: float, double, int32, int64, bool)");
+    return it->name;
+  }
+  auto it = std::find_if(infos.begin(), infos.end(), [](const GridInfo& g) { return g.valueType == "float"; });
+  if (it == infos.end())
+    it = std::find_if(infos.begin(), infos.end(), [](const GridInfo& g) { return isScalarGridType(g.valueType); });
+  if (it == infos.end())
+    throw InputError(quoted(path) + ": no scalar grid to load (the file has: " + gridList(infos) +
+                     "; allowed value types: float, double, int32, int64, bool)");
+  return it->name;
+}
+
+/// Reads the chosen grid of the file opened as input, after checking the file is whole; infos
+/// receives every grid's name and value type. OpenVDB's own errors become InputError.
+openvdb::GridBase::Ptr readChosenGrid(const fs::path& path, const InputFile& input, const LoadOptions& options,
+                                      std::vector<GridInfo>& infos) {
   const fs::path readable = input.pinnedPath();
-  std::vector<GridInfo> infos;
-  openvdb::GridBase::Ptr base;
   try {
     VdbLayout().checkComplete(path, readable, input.size());
     openvdb::io::File file(readable.string());
@@ -432,36 +452,21 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
     const openvdb::GridPtrVecPtr metas = file.readAllGridMetadata();
     for (const auto& g : *metas) infos.push_back({g->getName(), g->valueType()});
     if (infos.empty()) throw InputError(quoted(path) + ": holds no grids");
-
-    std::string chosen;
-    if (!options.gridName.empty()) {
-      const auto it = std::find_if(infos.begin(), infos.end(), [&](const GridInfo& g) { return g.name == options.gridName; });
-      if (it == infos.end())
-        throw InputError(quoted(path) + ": no grid named '" + options.gridName + "' (the file has: " +
-                         gridList(infos) + ")");
-      if (!isScalarGridType(it->valueType))
-        throw InputError(quoted(path) + ": grid '" + it->name + "' holds " + it->valueType +
-                         " values, not scalars (the file has: " + gridList(infos) +
-                         "; allowed value types: float, double, int32, int64, bool)");
-      chosen = it->name;
-    } else {
-      auto it = std::find_if(infos.begin(), infos.end(), [](const GridInfo& g) { return g.valueType == "float"; });
-      if (it == infos.end())
-        it = std::find_if(infos.begin(), infos.end(), [](const GridInfo& g) { return isScalarGridType(g.valueType); });
-      if (it == infos.end())
-        throw InputError(quoted(path) + ": no scalar grid to load (the file has: " + gridList(infos) +
-                         "; allowed value types: float, double, int32, int64, bool)");
-      chosen = it->name;
-    }
-    base = file.readGrid(chosen);
+    const std::string chosen = chosenGridName(path, infos, options);
+    openvdb::GridBase::Ptr base = file.readGrid(chosen);
     file.close();
+    return base;
   } catch (const InputError&) {
     throw;
   } catch (const std::exception& e) {
     throw InputError(quoted(path) + ": cannot read the OpenVDB file (" +
                      withShownName(clipped(e.what(), 400), readable, path) + ")");
   }
+}
 
+/// The grid as float values: float grids as they are, double, int32, int64 and bool grids converted.
+openvdb::FloatGrid::Ptr asFloatGrid(const fs::path& path, const openvdb::GridBase::Ptr& base,
+                                    const std::vector<GridInfo>& infos) {
   openvdb::FloatGrid::Ptr grid;
   if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) grid = g;
   else if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) grid = convertToFloat(*d);
@@ -472,18 +477,32 @@ Volume loadVdb(const fs::path& path, const LoadOptions& options) {
     throw InputError(quoted(path) + ": grid '" + (base ? clipped(base->getName()) : std::string()) + "' of type '" +
                      (base ? clipped(base->type()) : std::string("?")) + "' cannot be converted to float (the file has: " +
                      gridList(infos) + ")");
-  // A level set holds signed distances of a narrow band, not densities: rendered as they are, the
-  // outside (positive distances) would be the dense part. It becomes the fog volume of its inside.
-  std::string note;
-  if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
-    const float band = grid->background();
-    if (!std::isfinite(band) || !(band > 0.0f))
-      throw InputError(quoted(path) + ": grid '" + clipped(grid->getName()) + "' is a level set with background " +
-                       numberText(band) + " (its narrow band's half width must be finite and > 0)");
-    openvdb::tools::sdfToFogVolume(*grid);
-    note = "level set (signed distances) converted to a fog volume: 0 outside, rising to 1 at " + numberText(band) +
-           " world units inside the surface";
-  }
+  return grid;
+}
+
+/// A level set holds signed distances of a narrow band, not densities: rendered as they are, the
+/// outside (positive distances) would be the dense part. It becomes the fog volume of its inside.
+/// Returns the load note that says so, or "" for a grid that is not a level set.
+std::string levelSetToFog(const fs::path& path, openvdb::FloatGrid& grid) {
+  if (grid.getGridClass() != openvdb::GRID_LEVEL_SET) return {};
+  const float band = grid.background();
+  if (!std::isfinite(band) || !(band > 0.0f))
+    throw InputError(quoted(path) + ": grid '" + clipped(grid.getName()) + "' is a level set with background " +
+                     numberText(band) + " (its narrow band's half width must be finite and > 0)");
+  openvdb::tools::sdfToFogVolume(grid);
+  return "level set (signed distances) converted to a fog volume: 0 outside, rising to 1 at " + numberText(band) +
+         " world units inside the surface";
+}
+
+Volume loadVdb(const fs::path& path, const LoadOptions& options) {
+  initializeOpenVdb();
+  // Opened (and checked to be a regular file) here; OpenVDB then opens the same file through
+  // its /proc/self/fd name, so nothing swapped in at path meanwhile is read.
+  const InputFile input(path);
+  std::vector<GridInfo> infos;
+  const openvdb::GridBase::Ptr base = readChosenGrid(path, input, options, infos);
+  const openvdb::FloatGrid::Ptr grid = asFloatGrid(path, base, infos);
+  const std::string note = levelSetToFog(path, *grid);
   const Volume volume = volumeFromGrid(grid, path.stem().string(), std::nullopt, path, std::move(infos));
   return note.empty() ? volume : withLoadNote(volume, note);
 }
