@@ -173,10 +173,21 @@ int countPages(OIIO::ImageInput& in) {
   return pages;
 }
 
-/// Appends page `page` of the open TIFF to the stack.
-void readPage(OIIO::ImageInput& in, const InputFile& file, const std::string& where, int page, Stack& stack) {
-  if (!in.seek_subimage(page, 0)) throw InputError(where + ": cannot read the page (" + oneLine(in.geterror()) + ")");
-  const OIIO::ImageSpec& spec = in.spec();
+/// What a page's spec says of its samples, checked to be a grey page nyqvol can read.
+struct PageFormat {
+  glm::ivec2 size{0};
+  std::optional<ScalarType> type;
+  OIIO::TypeDesc readAs;  ///< the format read into memory (half as float)
+  int wide = 0;           ///< bits of the format OpenImageIO hands over
+  int bits = 0;           ///< bits per sample as stored
+  bool unsignedInt = false;
+  bool minIsWhite = false;
+  int orientation = 1;
+};
+
+/// The current page's format; throws InputError for pages that are not one grey channel of a
+/// supported sample type and orientation.
+PageFormat pageFormat(const OIIO::ImageSpec& spec, const std::string& where) {
   if (spec.nchannels != 1)
     throw InputError(where + " has " + std::to_string(spec.nchannels) +
                      " channels; a slice must be one grey channel (nyqvol loads scalar volumes)");
@@ -187,69 +198,94 @@ void readPage(OIIO::ImageInput& in, const InputFile& file, const std::string& wh
   if (photometric != kMinIsBlack && photometric != kMinIsWhite)
     throw InputError(where + ": PhotometricInterpretation " + std::to_string(photometric) +
                      " is not grey (allowed: 0 min-is-white, 1 min-is-black)");
-  const bool minIsWhite = photometric == kMinIsWhite;
-  const std::optional<ScalarType> type = scalarTypeOf(spec.format);
-  const int wide = int(spec.format.size()) * 8;
-  const int bits = spec.get_int_attribute("oiio:BitsPerSample", wide);
-  const bool unsignedInt = isUnsigned(spec.format);
+  PageFormat f;
+  f.minIsWhite = photometric == kMinIsWhite;
+  f.type = scalarTypeOf(spec.format);
+  f.wide = int(spec.format.size()) * 8;
+  f.bits = spec.get_int_attribute("oiio:BitsPerSample", f.wide);
+  f.unsignedInt = isUnsigned(spec.format);
   // OpenImageIO widens unsigned samples of 1 to 15 bits exactly (taken back below); others (24-bit
   // integers, 12-bit signed ones) it would hand over altered, so they are refused.
-  if (!type || !(bits == wide || (unsignedInt && bits >= 1 && bits < 16 && wide <= 16)))
-    throw InputError(where + ": " + std::to_string(bits) + "-bit " + spec.format.c_str() +
+  if (!f.type || !(f.bits == f.wide || (f.unsignedInt && f.bits >= 1 && f.bits < 16 && f.wide <= 16)))
+    throw InputError(where + ": " + std::to_string(f.bits) + "-bit " + spec.format.c_str() +
                      " samples are not supported (allowed: 1 to 16 and 32-bit unsigned, 8, 16 and 32-bit signed "
                      "integers, 16, 32 and 64-bit floats)");
-  if (minIsWhite && !unsignedInt)
+  if (f.minIsWhite && !f.unsignedInt)
     throw InputError(where + ": min-is-white (PhotometricInterpretation 0) " + spec.format.c_str() +
                      " samples are not supported (only unsigned integers have a white to count from)");
-  const int orientation = spec.get_int_attribute("Orientation", 1);
-  if (orientation < 1 || orientation > 8)
-    throw InputError(where + ": Orientation " + std::to_string(orientation) + " is not a TIFF orientation (1 to 8)");
+  f.orientation = spec.get_int_attribute("Orientation", 1);
+  if (f.orientation < 1 || f.orientation > 8)
+    throw InputError(where + ": Orientation " + std::to_string(f.orientation) + " is not a TIFF orientation (1 to 8)");
+  f.size = glm::ivec2(spec.width, spec.height);
+  f.readAs = spec.format.basetype == OIIO::TypeDesc::HALF ? OIIO::TypeDesc::FLOAT : spec.format;
+  return f;
+}
 
-  const glm::ivec2 size(spec.width, spec.height);
-  const std::uint64_t pixels = std::uint64_t(size.x) * std::uint64_t(size.y);
-  const OIIO::TypeDesc readAs = spec.format.basetype == OIIO::TypeDesc::HALF ? OIIO::TypeDesc::FLOAT : spec.format;
-  const std::uint64_t bytes = pixels * readAs.size();
-  const std::uint64_t storedBytes = (std::uint64_t(size.x) * std::uint64_t(bits) + 7) / 8 * std::uint64_t(size.y);
+/// The page's samples in the format f.readAs, after checking the file can hold as many pixels.
+std::string readPixels(OIIO::ImageInput& in, const InputFile& file, const std::string& where, int page,
+                       const PageFormat& f) {
+  const std::uint64_t pixels = std::uint64_t(f.size.x) * std::uint64_t(f.size.y);
+  const std::uint64_t bytes = pixels * f.readAs.size();
+  const std::uint64_t storedBytes = (std::uint64_t(f.size.x) * std::uint64_t(f.bits) + 7) / 8 * std::uint64_t(f.size.y);
   if (pixels > kMaxImagePixels || storedBytes > kMaxPageExpansion * file.size() + kPageSlackBytes)
-    throw InputError(where + " claims " + std::to_string(size.x) + "x" + std::to_string(size.y) + " pixels, more than " +
-                     std::to_string(file.size()) + " bytes of file can hold");
+    throw InputError(where + " claims " + std::to_string(f.size.x) + "x" + std::to_string(f.size.y) +
+                     " pixels, more than " + std::to_string(file.size()) + " bytes of file can hold");
   std::string buffer(bytes, '\0');
-  if (!in.read_image(page, 0, 0, 1, readAs, buffer.data())) throw InputError(where + ": " + oneLine(in.geterror()));
+  if (!in.read_image(page, 0, 0, 1, f.readAs, buffer.data())) throw InputError(where + ": " + oneLine(in.geterror()));
+  return buffer;
+}
 
-  std::vector<float> slice;
-  if (unsignedInt && (bits < wide || minIsWhite)) {
-    const std::uint64_t max = (std::uint64_t(1) << bits) - 1;
-    slice.resize(std::size_t(pixels));
-    for (std::size_t n = 0; n < slice.size(); ++n) {
-      std::uint32_t v = 0;
-      if (wide == 8) v = std::uint8_t(buffer[n]);
-      else if (wide == 16) { std::uint16_t s16; std::memcpy(&s16, buffer.data() + 2 * n, 2); v = s16; }
-      else std::memcpy(&v, buffer.data() + 4 * n, 4);
-      // OpenImageIO 2.4 inverts min-is-white samples itself, after widening, in 8-bit formats only
-      // (TIFFInput::invert_photometric): undone here, so that every depth is inverted alike below.
-      if (minIsWhite && wide == 8) v = 255 - v;
-      std::optional<std::uint32_t> stored = v;
-      if (bits < wide) stored = storedFromWidened(v, bits, wide);
-      if (!stored)
-        throw InputError(where + ": OpenImageIO gave " + std::to_string(v) + " for a " + std::to_string(bits) +
-                         "-bit sample at " + voxelText(n, glm::ivec3(size, 1)) +
-                         ", which is no widened stored value (an OpenImageIO whose scaling this reader does not know)");
-      slice[n] = float(minIsWhite ? max - *stored : *stored);
-    }
-  } else {
-    slice = decodeVoxels(file.path(), buffer.data(), glm::ivec3(size.x, size.y, 1), *type, !hostIsLittleEndian());
+/// Unsigned samples OpenImageIO widened or inverted, as the stored numbers (min-is-white ones as
+/// max - stored).
+std::vector<float> storedSamples(const std::string& buffer, const std::string& where, const PageFormat& f) {
+  const std::uint64_t max = (std::uint64_t(1) << f.bits) - 1;
+  std::vector<float> slice(std::size_t(std::uint64_t(f.size.x) * std::uint64_t(f.size.y)));
+  for (std::size_t n = 0; n < slice.size(); ++n) {
+    std::uint32_t v = 0;
+    if (f.wide == 8) v = std::uint8_t(buffer[n]);
+    else if (f.wide == 16) { std::uint16_t s16; std::memcpy(&s16, buffer.data() + 2 * n, 2); v = s16; }
+    else std::memcpy(&v, buffer.data() + 4 * n, 4);
+    // OpenImageIO 2.4 inverts min-is-white samples itself, after widening, in 8-bit formats only
+    // (TIFFInput::invert_photometric): undone here, so that every depth is inverted alike below.
+    if (f.minIsWhite && f.wide == 8) v = 255 - v;
+    std::optional<std::uint32_t> stored = v;
+    if (f.bits < f.wide) stored = storedFromWidened(v, f.bits, f.wide);
+    if (!stored)
+      throw InputError(where + ": OpenImageIO gave " + std::to_string(v) + " for a " + std::to_string(f.bits) +
+                       "-bit sample at " + voxelText(n, glm::ivec3(f.size, 1)) +
+                       ", which is no widened stored value (an OpenImageIO whose scaling this reader does not know)");
+    slice[n] = float(f.minIsWhite ? max - *stored : *stored);
   }
-  glm::ivec2 shown;
-  slice = oriented(slice, size, orientation, shown);
+  return slice;
+}
+
+/// Appends a displayed slice to the stack, which it must match in size, and records its format
+/// for the load note.
+void appendSlice(Stack& stack, const std::vector<float>& slice, glm::ivec2 shown, const std::string& where,
+                 const PageFormat& f) {
   if (stack.slices == 0) stack.size = shown;
   if (shown != stack.size)
     throw InputError(where + " is " + std::to_string(shown.x) + "x" + std::to_string(shown.y) + ", the first slice " +
                      std::to_string(stack.size.x) + "x" + std::to_string(stack.size.y) + " (all slices must agree)");
   stack.values.insert(stack.values.end(), slice.begin(), slice.end());
   ++stack.slices;
-  if (bits < wide) stack.packedBits.insert(bits);
-  stack.minIsWhite = stack.minIsWhite || minIsWhite;
-  if (orientation != 1) stack.orientations.insert(orientation);
+  if (f.bits < f.wide) stack.packedBits.insert(f.bits);
+  stack.minIsWhite = stack.minIsWhite || f.minIsWhite;
+  if (f.orientation != 1) stack.orientations.insert(f.orientation);
+}
+
+/// Appends page `page` of the open TIFF to the stack.
+void readPage(OIIO::ImageInput& in, const InputFile& file, const std::string& where, int page, Stack& stack) {
+  if (!in.seek_subimage(page, 0)) throw InputError(where + ": cannot read the page (" + oneLine(in.geterror()) + ")");
+  const PageFormat f = pageFormat(in.spec(), where);
+  const std::string buffer = readPixels(in, file, where, page, f);
+  const std::vector<float> slice =
+      f.unsignedInt && (f.bits < f.wide || f.minIsWhite)
+          ? storedSamples(buffer, where, f)
+          : decodeVoxels(file.path(), buffer.data(), glm::ivec3(f.size.x, f.size.y, 1), *f.type, !hostIsLittleEndian());
+  glm::ivec2 shown;
+  const std::vector<float> displayed = oriented(slice, f.size, f.orientation, shown);
+  appendSlice(stack, displayed, shown, where, f);
 }
 
 /// Appends the slices of one TIFF file to the stack: a folder's slice file must hold one page; a
