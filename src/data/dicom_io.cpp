@@ -618,54 +618,38 @@ std::optional<glm::dvec2> pixelSpacing(const Instance& in) {
   return std::nullopt;
 }
 
-/// A one-line reason the slices of a series do not make one volume, thrown as InputError.
-Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vector<const Instance*> files) {
-  const std::string where = quoted(shown) + ": series " + uid;
+/// Refuses a series of several files that holds a multi-frame file or slices of different sizes.
+void checkSingleFrameSlices(const std::string& where, const std::vector<const Instance*>& files,
+                            std::optional<int> cols, std::optional<int> rows) {
   const Instance& first = *files.front();
-  Geometry g;
-  const auto cols = count(first, kColumns), rows = count(first, kRows);
-  if (!cols || !rows) throw InputError(quoted(first.file) + ": Rows and Columns must be positive whole numbers");
-  const int frames = count(first, kFrames).value_or(1);
-  if (files.size() > 1)
-    for (const Instance* in : files) {
-      if (count(*in, kFrames).value_or(1) != 1 || in->isEnhanced())
-        throw InputError(where + ": mixes multi-frame file " + quoted(in->file) +
-                         " with other files; load the multi-frame file on its own");
-      if (count(*in, kColumns) != cols || count(*in, kRows) != rows)
-        throw InputError(where + ": slices differ in size (" + quoted(first.file) + " is " + first.text(kColumns) +
-                         "x" + first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
-                         in->text(kRows) + ")");
-    }
-  if (frames > 1 || first.isEnhanced()) {
-    g.dims = glm::ivec3(*cols, *rows, frames);
-    g.slices = files;
-    g.multiFrame = true;
-    g.enhanced = first.isEnhanced();
-    return g;
+  for (const Instance* in : files) {
+    if (count(*in, kFrames).value_or(1) != 1 || in->isEnhanced())
+      throw InputError(where + ": mixes multi-frame file " + quoted(in->file) +
+                       " with other files; load the multi-frame file on its own");
+    if (count(*in, kColumns) != cols || count(*in, kRows) != rows)
+      throw InputError(where + ": slices differ in size (" + quoted(first.file) + " is " + first.text(kColumns) +
+                       "x" + first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
+                       in->text(kRows) + ")");
   }
+}
 
-  const glm::dvec2 spacing = pixelSpacing(first).value_or(glm::dvec2(1.0));
-  if (!pixelSpacing(first)) g.note = kNoPixelSpacing;
-  const auto orient = orientation(first);
-  if (files.size() == 1) {
-    // A lone image: placed by its position and orientation when it has them, else at the origin.
-    const auto [r, c] = orient.value_or(std::make_pair(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0)));
-    const double thickness =
-        number(first, kSpacingBetweenSlices).value_or(number(first, kSliceThickness).value_or(1.0));
-    g.dims = glm::ivec3(*cols, *rows, 1);
-    g.slices = files;
-    g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
-    g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
-    g.indexToWorld[2] = glm::dvec4(glm::cross(r, c) * (thickness > 0.0 ? thickness : 1.0), 0.0);
-    g.indexToWorld[3] = glm::dvec4(position(first).value_or(glm::dvec3(0.0)), 1.0);
-    return g;
-  }
+/// A lone image: placed by its position and orientation when it has them, else at the origin.
+void placeLoneImage(const Instance& first, const std::optional<std::pair<glm::dvec3, glm::dvec3>>& orient,
+                    glm::dvec2 spacing, Geometry& g) {
+  const auto [r, c] = orient.value_or(std::make_pair(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0)));
+  const double thickness =
+      number(first, kSpacingBetweenSlices).value_or(number(first, kSliceThickness).value_or(1.0));
+  g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
+  g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
+  g.indexToWorld[2] = glm::dvec4(glm::cross(r, c) * (thickness > 0.0 ? thickness : 1.0), 0.0);
+  g.indexToWorld[3] = glm::dvec4(position(first).value_or(glm::dvec3(0.0)), 1.0);
+}
 
-  if (!orient)
-    throw InputError(quoted(first.file) + ": no usable ImageOrientationPatient (0020,0037) ('" +
-                     first.text(kOrientation) + "'): the slices of a series cannot be ordered without it");
-  const auto [r, c] = *orient;
-  const glm::dvec3 normal = glm::cross(r, c);
+/// The positions of the slices of a stack, each checked to share the first slice's row and column
+/// cosines (r, c) and pixel spacing.
+std::vector<glm::dvec3> slicePositions(const std::string& where, const std::vector<const Instance*>& files,
+                                       glm::dvec3 r, glm::dvec3 c, glm::dvec2 spacing) {
+  const Instance& first = *files.front();
   std::vector<glm::dvec3> positions;
   for (const Instance* in : files) {
     const auto o = orientation(*in);
@@ -684,6 +668,42 @@ Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vect
                        "'): the slices of a series cannot be ordered without it");
     positions.push_back(*p);
   }
+  return positions;
+}
+
+/// A one-line reason the slices of a series do not make one volume, thrown as InputError.
+Geometry seriesGeometry(const fs::path& shown, const std::string& uid, std::vector<const Instance*> files) {
+  const std::string where = quoted(shown) + ": series " + uid;
+  const Instance& first = *files.front();
+  Geometry g;
+  const auto cols = count(first, kColumns), rows = count(first, kRows);
+  if (!cols || !rows) throw InputError(quoted(first.file) + ": Rows and Columns must be positive whole numbers");
+  const int frames = count(first, kFrames).value_or(1);
+  if (files.size() > 1) checkSingleFrameSlices(where, files, cols, rows);
+  if (frames > 1 || first.isEnhanced()) {
+    g.dims = glm::ivec3(*cols, *rows, frames);
+    g.slices = files;
+    g.multiFrame = true;
+    g.enhanced = first.isEnhanced();
+    return g;
+  }
+
+  const glm::dvec2 spacing = pixelSpacing(first).value_or(glm::dvec2(1.0));
+  if (!pixelSpacing(first)) g.note = kNoPixelSpacing;
+  const auto orient = orientation(first);
+  if (files.size() == 1) {
+    g.dims = glm::ivec3(*cols, *rows, 1);
+    g.slices = files;
+    placeLoneImage(first, orient, spacing, g);
+    return g;
+  }
+
+  if (!orient)
+    throw InputError(quoted(first.file) + ": no usable ImageOrientationPatient (0020,0037) ('" +
+                     first.text(kOrientation) + "'): the slices of a series cannot be ordered without it");
+  const auto [r, c] = *orient;
+  const glm::dvec3 normal = glm::cross(r, c);
+  const std::vector<glm::dvec3> positions = slicePositions(where, files, r, c, spacing);
   const Stack st = orderStack(where, positions, normal, [&](std::size_t i) { return quoted(files[i]->file); });
   const glm::dvec3 step = st.step, p0 = st.first;
   g.dims = glm::ivec3(*cols, *rows, int(files.size()));
@@ -841,21 +861,9 @@ void sendFrameGroups(const Channel& channel, const gdcm::DataSet& ds) {
   channel.send(Record::Frames, p.out);
 }
 
-/// In the child: decodes one file and sends its Frames (when it has per-frame functional groups),
-/// Geometry and Values records.
-void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected) {
-  const fs::path& file = in.file;
-  channel.send(Record::File, file.string());
-  const InputFile input(file);
-  const std::string bytes = input.readAll();
-  std::istringstream stream(bytes);
-  gdcm::ImageReader reader;
-  reader.SetStream(stream);
-  if (!reader.Read()) throw InputError(quoted(file) + ": GDCM cannot read it as a DICOM image");
-  const gdcm::Image& image = reader.GetImage();
+/// The image's pixel dimensions, checked to be one grey sample per pixel and the expected size.
+glm::ivec3 checkedImageDims(const fs::path& file, const gdcm::Image& image, glm::ivec3 expected) {
   const gdcm::PixelFormat& pf = image.GetPixelFormat();
-  const std::string ts = transferSyntaxName(image.GetTransferSyntax().GetString()
-                                                ? image.GetTransferSyntax().GetString() : "");
   if (pf.GetSamplesPerPixel() != 1)
     throw InputError(quoted(file) + ": " + std::to_string(pf.GetSamplesPerPixel()) +
                      " samples per pixel (a colour image); only greyscale images (1 sample) make a volume");
@@ -865,31 +873,39 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
     throw InputError(quoted(file) + ": the pixel data is " + std::to_string(dims.x) + "x" + std::to_string(dims.y) +
                      "x" + std::to_string(dims.z) + ", the header says " + std::to_string(expected.x) + "x" +
                      std::to_string(expected.y) + "x" + std::to_string(expected.z));
-  const std::size_t voxels = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
-  std::size_t bytesPer = 0;
+  return dims;
+}
+
+/// Bytes of one sample of pixel format pf; refuses the formats nyqvol does not read.
+std::size_t bytesPerSample(const fs::path& file, const gdcm::PixelFormat& pf) {
   switch (pf.GetScalarType()) {
     case gdcm::PixelFormat::UINT8:
-    case gdcm::PixelFormat::INT8: bytesPer = 1; break;
+    case gdcm::PixelFormat::INT8: return 1;
     case gdcm::PixelFormat::UINT16:
-    case gdcm::PixelFormat::INT16: bytesPer = 2; break;
+    case gdcm::PixelFormat::INT16: return 2;
     case gdcm::PixelFormat::UINT32:
     case gdcm::PixelFormat::INT32:
-    case gdcm::PixelFormat::FLOAT32: bytesPer = 4; break;
-    case gdcm::PixelFormat::FLOAT64: bytesPer = 8; break;
+    case gdcm::PixelFormat::FLOAT32: return 4;
+    case gdcm::PixelFormat::FLOAT64: return 8;
     default:
       throw InputError(quoted(file) + ": pixel format " + std::string(pf.GetScalarTypeAsString()) +
                        " is not supported (allowed: 8, 16 or 32-bit integers, 32 or 64-bit floats)");
   }
-  // A pixel data element shorter than the image, or one the file ends inside, is a file cut
-  // short: GDCM would hand back zeros or whatever follows.
+}
+
+/// A pixel data element shorter than the image, or one the file ends inside, is a file cut
+/// short: GDCM would hand back zeros or whatever follows. bytes is the whole file.
+void checkPixelDataComplete(const fs::path& file, const std::string& bytes, const gdcm::Image& image, glm::ivec3 dims,
+                            std::size_t bytesPer) {
+  const std::size_t voxels = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
   const gdcm::DataElement& pixels = image.GetDataElement();
   const gdcm::ByteValue* bv = pixels.GetByteValue();
   // Checked before anything of the image's size is allocated (a header of 65535x65535 pixels
   // over a few bytes of pixel data is a broken file, not one too large for memory).
   if (bv && !image.GetTransferSyntax().IsEncapsulated() && bv->GetLength() < voxels * bytesPer)
     throw InputError(quoted(file) + ": pixel data holds " + std::to_string(bv->GetLength()) + " bytes, but " +
-                     dimsText(dims) + " of " + std::to_string(pf.GetBitsAllocated()) + "-bit needs " +
-                     std::to_string(voxels * bytesPer));
+                     dimsText(dims) + " of " + std::to_string(image.GetPixelFormat().GetBitsAllocated()) +
+                     "-bit needs " + std::to_string(voxels * bytesPer));
   if (image.GetBufferLength() != voxels * bytesPer)
     throw InputError(quoted(file) + ": pixel data of " + std::to_string(image.GetBufferLength()) +
                      " bytes does not match " + std::to_string(voxels) + " pixels of " + std::to_string(bytesPer) +
@@ -897,6 +913,14 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
   const bool deflated = image.GetTransferSyntax() == gdcm::TransferSyntax::DeflatedExplicitVRLittleEndian;
   if (!deflated && pixelDataCutShort(bytes, bv ? std::optional<std::uint32_t>(bv->GetLength()) : std::nullopt))
     throw InputError(quoted(file) + ": truncated: the file ends inside its pixel data");
+}
+
+/// The image's voxels decoded and rescaled (RescaleSlope and RescaleIntercept) to floats.
+std::vector<float> rescaledValues(const fs::path& file, const gdcm::Image& image, std::size_t voxels,
+                                  std::size_t bytesPer) {
+  const gdcm::PixelFormat& pf = image.GetPixelFormat();
+  const std::string ts = transferSyntaxName(image.GetTransferSyntax().GetString()
+                                                ? image.GetTransferSyntax().GetString() : "");
   std::string buffer(voxels * bytesPer, '\0');
   if (!image.GetBuffer(buffer.data()))
     throw InputError(quoted(file) + ": cannot decode its pixel data in " + ts +
@@ -917,12 +941,37 @@ void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected)
     case gdcm::PixelFormat::FLOAT32: widen<float>(buffer.data(), voxels, pf, slope, intercept, values); break;
     default: widen<double>(buffer.data(), voxels, pf, slope, intercept, values); break;
   }
-  sendFrameGroups(channel, reader.GetFile().GetDataSet());
+  return values;
+}
+
+/// In the child: sends GDCM's origin, direction cosines and spacings of the image as a Geometry record.
+void sendGeometry(const Channel& channel, const gdcm::Image& image) {
   Packer geo;
   for (int a = 0; a < 3; ++a) geo.f64(image.GetOrigin(a));
   for (int a = 0; a < 6; ++a) geo.f64(image.GetDirectionCosines(a));
   for (int a = 0; a < 3; ++a) geo.f64(image.GetSpacing(a));
   channel.send(Record::Geometry, geo.out);
+}
+
+/// In the child: decodes one file and sends its Frames (when it has per-frame functional groups),
+/// Geometry and Values records.
+void decodeFile(const Channel& channel, const Instance& in, glm::ivec3 expected) {
+  const fs::path& file = in.file;
+  channel.send(Record::File, file.string());
+  const InputFile input(file);
+  const std::string bytes = input.readAll();
+  std::istringstream stream(bytes);
+  gdcm::ImageReader reader;
+  reader.SetStream(stream);
+  if (!reader.Read()) throw InputError(quoted(file) + ": GDCM cannot read it as a DICOM image");
+  const gdcm::Image& image = reader.GetImage();
+  const glm::ivec3 dims = checkedImageDims(file, image, expected);
+  const std::size_t voxels = std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
+  const std::size_t bytesPer = bytesPerSample(file, image.GetPixelFormat());
+  checkPixelDataComplete(file, bytes, image, dims, bytesPer);
+  const std::vector<float> values = rescaledValues(file, image, voxels, bytesPer);
+  sendFrameGroups(channel, reader.GetFile().GetDataSet());
+  sendGeometry(channel, image);
   channel.send(Record::Values,
                std::string_view(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
 }
@@ -1061,6 +1110,123 @@ glm::dmat4 frameGroupsGeometry(const fs::path& file, const FrameGroups& fg, glm:
   return m;
 }
 
+using SeriesMap = std::map<std::string, std::vector<const Instance*>>;
+
+/// The series to load: the one options.seriesUid names, else the only one.
+const SeriesMap::value_type& chosenSeries(const fs::path& path, const SeriesMap& series, const LoadOptions& options) {
+  if (!options.seriesUid.empty()) {
+    const auto it = series.find(options.seriesUid);
+    if (it == series.end())
+      throw InputError(quoted(path) + ": no series " + options.seriesUid + " (it has: " + seriesList(series) + ")");
+    return *it;
+  }
+  if (series.size() == 1) return *series.begin();
+  throw InputError(quoted(path) + ": holds " + std::to_string(series.size()) +
+                   " series; choose one with --series UID (nyqvol info lists them): " + seriesList(series));
+}
+
+/// What the child sent for a series: the values in file order (column fastest, then row, then
+/// sorted slice), the Geometry record of the last file and a multi-frame file's functional groups.
+struct DecodedSeries {
+  std::vector<float> values;
+  std::vector<double> geometry;
+  FrameGroups frameGroups;
+};
+
+/// Appends a Values record's floats to values, refusing more than total and any value that is not
+/// finite (named by its pixel in the slice of file shown).
+void appendValues(std::vector<float>& values, std::string_view payload, std::size_t total, glm::ivec3 dims,
+                  const fs::path& shown) {
+  const std::size_t sliceVoxels = std::size_t(dims.x) * std::size_t(dims.y);
+  if (payload.size() % sizeof(float) != 0 || values.size() + payload.size() / sizeof(float) > total)
+    throw std::logic_error("DICOM reader: more pixel data than the series holds");
+  const std::size_t start = values.size();
+  values.resize(start + payload.size() / sizeof(float));
+  std::memcpy(values.data() + start, payload.data(), payload.size());
+  for (std::size_t i = start; i < values.size(); ++i)
+    if (!std::isfinite(values[i])) {
+      const std::size_t inSlice = (i - start) % sliceVoxels;
+      throw InputError(quoted(shown) + ": pixel (" + std::to_string(inSlice % std::size_t(dims.x)) + "," +
+                       std::to_string(inSlice / std::size_t(dims.x)) + ") is " +
+                       (std::isnan(values[i]) ? "nan" : "infinite") +
+                       " after rescaling (volumes must hold finite values)");
+    }
+}
+
+/// Decodes the slices of series uid (geometry g) in the child process, collecting what it sends.
+DecodedSeries decodeSeries(const fs::path& path, const std::string& uid, const Geometry& g) {
+  const std::size_t total = std::size_t(g.dims.x) * std::size_t(g.dims.y) * std::size_t(g.dims.z);
+  const glm::ivec3 perFile = g.multiFrame ? g.dims : glm::ivec3(g.dims.x, g.dims.y, 1);
+  DecodedSeries out;
+  // Reserved when the first file's header and pixel data length have been checked (in the child):
+  // a header that claims far more pixels than its file holds is named as such.
+  auto reserve = [&] {
+    if (out.values.capacity() >= total) return;
+    try {
+      out.values.reserve(total);
+    } catch (const std::exception&) {
+      throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) +
+                       " voxels does not fit in memory");
+    }
+  };
+  const Instance* current = nullptr;
+  std::size_t next = 0;
+  runIsolated(
+      path,
+      [&](const Channel& channel) {
+        for (const Instance* in : g.slices) decodeFile(channel, *in, perFile);
+      },
+      [&](Record type, std::string_view payload) {
+        if (type == Record::Frames) {
+          out.frameGroups = unpackFrameGroups(payload);
+          return;
+        }
+        if (type == Record::Geometry) {
+          reserve();
+          Unpacker u{payload};
+          out.geometry.clear();
+          for (int i = 0; i < 12; ++i) out.geometry.push_back(u.f64());
+          current = next < g.slices.size() ? g.slices[next] : nullptr;
+          ++next;
+          return;
+        }
+        appendValues(out.values, payload, total, g.dims, current ? current->file : path);
+      });
+  if (out.values.size() != total)
+    throw InputError(quoted(path) + ": series " + uid + ": decoded " + std::to_string(out.values.size()) + " of " +
+                     std::to_string(total) + " voxels");
+  return out;
+}
+
+/// Reorders whole slices of values so that slice k becomes the file's slice order[k].
+void reorderSlices(std::vector<float>& values, const std::vector<std::size_t>& order, std::size_t sliceVoxels) {
+  bool inOrder = true;
+  for (std::size_t k = 0; k < order.size(); ++k) inOrder = inOrder && order[k] == k;
+  if (inOrder) return;
+  std::vector<float> sorted(values.size());
+  for (std::size_t k = 0; k < order.size(); ++k)
+    std::copy_n(values.begin() + std::ptrdiff_t(order[k] * sliceVoxels), sliceVoxels,
+                sorted.begin() + std::ptrdiff_t(k * sliceVoxels));
+  values.swap(sorted);
+}
+
+/// Index-to-world of a multi-frame file, from its per-frame functional groups (its frames sorted
+/// along the normal), else from GDCM's geometry; an enhanced image must have the groups.
+glm::dmat4 multiFrameGeometry(const Geometry& g, DecodedSeries& decoded, std::string& note) {
+  const Instance& file = *g.slices.front();
+  if (decoded.frameGroups.present) {
+    std::vector<std::size_t> order;
+    const glm::dmat4 m = frameGroupsGeometry(file.file, decoded.frameGroups, g.dims, order, note);
+    reorderSlices(decoded.values, order, std::size_t(g.dims.x) * std::size_t(g.dims.y));
+    return m;
+  }
+  if (g.enhanced)
+    throw InputError(quoted(file.file) + ": an enhanced multi-frame image (SOP class " +
+                     (file.text(kSopClassUid).empty() ? file.text(kSopClass) : file.text(kSopClassUid)) +
+                     ") without a PerFrameFunctionalGroupsSequence (5200,9230): its frames cannot be placed");
+  return gdcmGeometry(decoded.geometry);
+}
+
 }  // namespace
 
 bool isDicomInput(const fs::path& path) {
@@ -1087,106 +1253,16 @@ std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path) { return list
 
 Volume loadDicom(const fs::path& path, const LoadOptions& options) {
   const Gathered gathered = gatherInstances(path, options.skipBadDicomFiles);
-  const auto series = groupSeries(gathered.instances);
-  const std::vector<const Instance*>* chosen = nullptr;
-  std::string uid;
-  if (!options.seriesUid.empty()) {
-    const auto it = series.find(options.seriesUid);
-    if (it == series.end())
-      throw InputError(quoted(path) + ": no series " + options.seriesUid + " (it has: " + seriesList(series) + ")");
-    uid = it->first;
-    chosen = &it->second;
-  } else if (series.size() == 1) {
-    uid = series.begin()->first;
-    chosen = &series.begin()->second;
-  } else {
-    throw InputError(quoted(path) + ": holds " + std::to_string(series.size()) +
-                     " series; choose one with --series UID (nyqvol info lists them): " + seriesList(series));
-  }
-  const Geometry g = seriesGeometry(path, uid, *chosen);
-  const std::size_t sliceVoxels = std::size_t(g.dims.x) * std::size_t(g.dims.y);
-  const std::size_t total = sliceVoxels * std::size_t(g.dims.z);
-  const glm::ivec3 perFile = g.multiFrame ? g.dims : glm::ivec3(g.dims.x, g.dims.y, 1);
-  // Reserved when the first file's header and pixel data length have been checked (in the child):
-  // a header that claims far more pixels than its file holds is named as such.
-  std::vector<float> values;
-  auto reserve = [&] {
-    if (values.capacity() >= total) return;
-    try {
-      values.reserve(total);
-    } catch (const std::exception&) {
-      throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) +
-                       " voxels does not fit in memory");
-    }
-  };
-  std::vector<double> geometry;
-  FrameGroups frameGroups;
-  const Instance* current = nullptr;
-  std::size_t next = 0;
-  runIsolated(
-      path,
-      [&](const Channel& channel) {
-        for (const Instance* in : g.slices) decodeFile(channel, *in, perFile);
-      },
-      [&](Record type, std::string_view payload) {
-        if (type == Record::Frames) {
-          frameGroups = unpackFrameGroups(payload);
-          return;
-        }
-        if (type == Record::Geometry) {
-          reserve();
-          Unpacker u{payload};
-          geometry.clear();
-          for (int i = 0; i < 12; ++i) geometry.push_back(u.f64());
-          current = next < g.slices.size() ? g.slices[next] : nullptr;
-          ++next;
-          return;
-        }
-        if (payload.size() % sizeof(float) != 0 || values.size() + payload.size() / sizeof(float) > total)
-          throw std::logic_error("DICOM reader: more pixel data than the series holds");
-        const std::size_t start = values.size();
-        values.resize(start + payload.size() / sizeof(float));
-        std::memcpy(values.data() + start, payload.data(), payload.size());
-        for (std::size_t i = start; i < values.size(); ++i)
-          if (!std::isfinite(values[i])) {
-            const std::size_t inSlice = (i - start) % sliceVoxels;
-            throw InputError(quoted(current ? current->file : path) + ": pixel (" +
-                             std::to_string(inSlice % std::size_t(g.dims.x)) + "," +
-                             std::to_string(inSlice / std::size_t(g.dims.x)) + ") is " +
-                             (std::isnan(values[i]) ? "nan" : "infinite") +
-                             " after rescaling (volumes must hold finite values)");
-          }
-      });
-  if (values.size() != total)
-    throw InputError(quoted(path) + ": series " + uid + ": decoded " + std::to_string(values.size()) + " of " +
-                     std::to_string(total) + " voxels");
+  const SeriesMap series = groupSeries(gathered.instances);
+  const auto& [uid, chosen] = chosenSeries(path, series, options);
+  const Geometry g = seriesGeometry(path, uid, chosen);
+  DecodedSeries decoded = decodeSeries(path, uid, g);
   glm::dmat4 m = g.indexToWorld;
   std::string note = g.note;
-  if (g.multiFrame) {
-    const Instance& file = *g.slices.front();
-    if (frameGroups.present) {
-      std::vector<std::size_t> order;
-      m = frameGroupsGeometry(file.file, frameGroups, g.dims, order, note);
-      bool inOrder = true;
-      for (std::size_t k = 0; k < order.size(); ++k) inOrder = inOrder && order[k] == k;
-      if (!inOrder) {
-        std::vector<float> sorted(values.size());
-        for (std::size_t k = 0; k < order.size(); ++k)
-          std::copy_n(values.begin() + std::ptrdiff_t(order[k] * sliceVoxels), sliceVoxels,
-                      sorted.begin() + std::ptrdiff_t(k * sliceVoxels));
-        values.swap(sorted);
-      }
-    } else if (g.enhanced) {
-      throw InputError(quoted(file.file) + ": an enhanced multi-frame image (SOP class " +
-                       (file.text(kSopClassUid).empty() ? file.text(kSopClass) : file.text(kSopClassUid)) +
-                       ") without a PerFrameFunctionalGroupsSequence (5200,9230): its frames cannot be placed");
-    } else {
-      m = gdcmGeometry(geometry);
-    }
-  }
+  if (g.multiFrame) m = multiFrameGeometry(g, decoded, note);
   fs::path named = path;
   if (named.filename().empty()) named = named.parent_path();
-  Volume volume = buildVolume(path, named.stem().string(), g.dims, std::move(values), m);
+  Volume volume = buildVolume(path, named.stem().string(), g.dims, std::move(decoded.values), m);
   // Every file the load read, so that no output replaces one: the folder's or DICOMDIR's files
   // (the slices among them); a single file is the volume's source.
   std::vector<fs::path> read;
