@@ -106,14 +106,14 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.shading = shadingFromArgs(a.scene);
   options.clip = clipFromArgs(a.scene);
   options.earlyExitThreshold = a.earlyExit;
-  options.skipEmpty = !a.noSkip;
-  options.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
-  options.simd = a.simd;
-  if (a.sampler == "dense") options.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb") options.sampler = SamplerKind::OpenVdb;
+  options.engine.skipEmpty = !a.noSkip;
+  options.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
+  options.engine.simd = a.simd;
+  if (a.sampler == "dense") options.engine.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb") options.engine.sampler = SamplerKind::OpenVdb;
   else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
-  options.threads = a.threads;
-  options.maxSamples = a.maxSamples;
+  options.execution.threads = a.threads;
+  options.execution.maxSamples = a.maxSamples;
   validate(options);
   return options;
 }
@@ -222,13 +222,13 @@ int runRender(const RenderArgs& a) {
   // Under mpirun (NYQVOL_MPI): this rank's box of the domain's cells; rank 0 writes the outputs.
   const Ranks r = ranks();
   const std::vector<CellRegion> boxes = rankBoxes(volume);
-  if (r.size > 1) options.sampleCells = boxes[std::size_t(r.rank)];
+  if (r.size > 1) options.sortLast.cells = boxes[std::size_t(r.rank)];
   const bool quiet = a.quiet || r.rank != 0;
   ProgressBar bar("rendering " + volume.name());
   // A mapped volume past the dense limit first streams through its file (setup), with its own bar.
   ProgressBar tablesBar("reading " + volume.name() + " for its per-cell tables");
   if (!quiet)
-    options.progress = [&bar, &tablesBar](std::size_t done, std::size_t total) {
+    options.execution.progress = [&bar, &tablesBar](std::size_t done, std::size_t total) {
       if (done == 1) tablesBar.finish();
       bar.update(done, total);
     };

@@ -226,15 +226,15 @@ RenderOptions optionsFrom(const RenderArgs& a) {
   RenderOptions o;
   o.step = parseStepPolicy(a.policy);
   o.jitter = a.jitter;
-  o.skipEmpty = a.skipEmpty;
+  o.engine.skipEmpty = a.skipEmpty;
   o.earlyExitThreshold = a.earlyExit;
-  o.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
-  o.simd = a.simd;
-  if (a.sampler == "dense") o.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb") o.sampler = SamplerKind::OpenVdb;
+  o.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
+  o.engine.simd = a.simd;
+  if (a.sampler == "dense") o.engine.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb") o.engine.sampler = SamplerKind::OpenVdb;
   else throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
-  o.threads = a.threads;
-  o.maxSamples = a.maxSamples;
+  o.execution.threads = a.threads;
+  o.execution.maxSamples = a.maxSamples;
   o.tfBandwidth = a.tfBandwidth;
   o.shading = shadingFrom(a.shading, a.light, a.lightSpace, a.shadingStep);
   o.clip = clipFrom(a.clipBox, a.clipBoxWorld, a.clipPlanes);
@@ -307,7 +307,7 @@ py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<i
   RenderOptions o = optionsFrom(a);
   std::atomic<bool> cancel{false};
   ProgressRelay relay(progress);
-  o.progress = [&cancel, &relay](std::size_t done, std::size_t total) {
+  o.execution.progress = [&cancel, &relay](std::size_t done, std::size_t total) {
     if (cancel) throw Interrupted();
     relay.store(done, total);
   };

@@ -24,13 +24,13 @@ RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy,
                          std::optional<Integrator> integrator = std::nullopt) {
   RenderOptions o;
   o.step = policy;
-  o.integrator = integrator ? *integrator : config.integrator;
-  o.threads = config.threads;
+  o.engine.integrator = integrator ? *integrator : config.integrator;
+  o.execution.threads = config.threads;
   o.tfBandwidth = config.tfBandwidth;
   o.jitter = config.jitter;
   o.shading = config.shading;
   o.clip = config.clip;
-  o.maxSamples = config.maxSamples;
+  o.execution.maxSamples = config.maxSamples;
   return o;
 }
 

@@ -129,8 +129,8 @@ int run() {
   const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size, 2);  // z first, as nyqvol render (kRankSplitAxis)
   RenderOptions options;
   options.step = UniformStep{0.5};
-  options.threads = 1;
-  options.sampleCells = boxes[std::size_t(rk.rank)];
+  options.execution.threads = 1;
+  options.sortLast.cells = boxes[std::size_t(rk.rank)];
   caster.render(camera, size, size, options);  // warm: the dense copy and the tables
   const RayCaster::Result mine = caster.render(camera, size, size, options);
   const double renderMax = app::maxOverRanks(mine.stats.renderSeconds);

@@ -110,9 +110,9 @@ struct Setup {
 RenderOptions options(StepPolicy step, SamplerKind sampler, bool skip, int threads) {
   RenderOptions o;
   o.step = step;
-  o.sampler = sampler;
-  o.skipEmpty = skip;
-  o.threads = threads;
+  o.engine.sampler = sampler;
+  o.engine.skipEmpty = skip;
+  o.execution.threads = threads;
   return o;
 }
 
@@ -201,7 +201,7 @@ void timeToSnr(const Scene& scene) {
   double truthStep = kSweepTruthStep;
   auto renderTruth = [&](double d) {
     RenderOptions o = options(UniformStep{d}, SamplerKind::Dense, true, 0);
-    o.integrator = Integrator::Reference;  // truths: the double-precision integrator
+    o.engine.integrator = Integrator::Reference;  // truths: the double-precision integrator
     return s.caster.render(s.camera, size, size, o).image;
   };
   Image coarser = renderTruth(2 * truthStep), truth = renderTruth(truthStep);
@@ -355,7 +355,7 @@ void versusVolumeRender(const Scene& scene) {
   const int size = smallConfig() ? kSmallImage : kFullImage;
   const Setup s(scene);
   RenderOptions truthOptions = options(UniformStep{kFullTruthStep}, SamplerKind::Dense, true, 0);
-  truthOptions.integrator = Integrator::Reference;
+  truthOptions.engine.integrator = Integrator::Reference;
   const RayCaster::Result truth = s.caster.render(s.camera, size, size, truthOptions);
   // VolumeRender takes a non-const grid; a deep copy of the same tree and transform.
   const openvdb::FloatGrid::Ptr grid = s.volume.data().grid->deepCopy();
@@ -594,12 +594,12 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       RayCaster::Result ref[2], scalar[2], fast[2];
       for (int skip = 0; skip < 2; ++skip) {
         RenderOptions o = options(p.step, SamplerKind::Dense, skip == 1, 1);
-        o.integrator = Integrator::Reference;
+        o.engine.integrator = Integrator::Reference;
         ref[skip] = bestRender(s, size, o);
-        o.integrator = Integrator::Fast;
-        o.simd = "off";
+        o.engine.integrator = Integrator::Fast;
+        o.engine.simd = "off";
         scalar[skip] = bestRender(s, size, o);
-        o.simd = "auto";
+        o.engine.simd = "auto";
         fast[skip] = bestRender(s, size, o);
         CHECK(sameImage(scalar[skip].image, fast[skip].image));  // packets change nothing but the time
         CHECK(scalar[skip].stats.samples == fast[skip].stats.samples);
@@ -660,7 +660,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
       o.shading.enabled = true;
       const RayCaster::Result shadedFast = bestRender(s, size, o);
-      o.integrator = Integrator::Reference;
+      o.engine.integrator = Integrator::Reference;
       const RayCaster::Result shadedRef = bestRender(s, size, o);
       CHECK(shadedFast.stats.shaded);
       std::printf("%-18s shading, uniform 0.5 without skipping: fast %.2f M/s (%.2fx the unshaded per-sample cost), "
@@ -678,7 +678,7 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
                 uniformScalarRate / kMega, packetOccupancy);
     for (const std::string& kernel : simdKernels()) {
       RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
-      o.simd = kernel;
+      o.engine.simd = kernel;
       const RayCaster::Result r = bestRender(s, size, o);
       std::printf("%-18s   kernel %-6s (%2d rays a packet), uniform 0.5 without skipping: %.1f M/s = %.2fx the scalar "
                   "loop\n",
@@ -1077,7 +1077,7 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
                                                           AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
     RenderOptions o;
     o.step = policy;
-    o.threads = kThreads;
+    o.execution.threads = kThreads;
     const auto r = caster.render(camera, size, size, o);
     std::printf("%-30s %12llu %12llu %9.3f %9.1f %-10s\n", stepPolicyName(policy).c_str(),
                 (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesSkipped, r.stats.renderSeconds,
@@ -1125,8 +1125,8 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   const Camera camera = cameraFor(volume, scene);
   RenderOptions o;
   o.step = UniformStep{kBenchStep};
-  o.skipEmpty = false;
-  o.threads = 1;
+  o.engine.skipEmpty = false;
+  o.execution.threads = 1;
   RenderStats stats;
   const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
   const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
@@ -1233,9 +1233,9 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
               chunkSeconds);
   std::printf("%-36s %-9s %12s %12s %9s %9s %9s\n", "policy", "sampler", "samples", "skipped", "seconds", "M/s", "dB vs ref");
   RenderOptions fo;
-  fo.threads = 2;
+  fo.execution.threads = 2;
   fo.step = UniformStep{1.0};
-  fo.integrator = Integrator::Reference;
+  fo.engine.integrator = Integrator::Reference;
   const auto reference = far.render(farCamera, farSize, farSize, fo);
   const auto row = [&](const std::string& name, const RayCaster::Result& r) {
     std::printf("%-36s %-9s %12llu %12llu %9.3f %9.1f %9.1f\n", name.c_str(), r.stats.sampler.c_str(),
@@ -1243,7 +1243,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
                 double(r.stats.samples) / r.stats.renderSeconds / kMega, paperSnr(reference.image, r.image));
   };
   row("uniform 1, reference (tree)", reference);
-  fo.integrator = Integrator::Fast;
+  fo.engine.integrator = Integrator::Fast;
   const auto fast = far.render(farCamera, farSize, farSize, fo);
   row("uniform 1, fast (chunked, skipping)", fast);
   CHECK(fast.stats.sampler == "chunked");
@@ -1257,7 +1257,7 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
     const Camera oneCamera = Camera::orbit(one, 30.0, 20.0, 1.0);
     RenderOptions so = fo;
     const auto f = single.render(oneCamera, farSize, farSize, so);
-    so.integrator = Integrator::Reference;
+    so.engine.integrator = Integrator::Reference;
     const auto ref = single.render(oneCamera, farSize, farSize, so);
     const double oneSnr = paperSnr(ref.image, f.image), farSnr = paperSnr(reference.image, fast.image);
     std::printf("fast vs reference: %.1f dB over the chunked copy; one copy alone (%s copy): %.1f dB\n", farSnr,
@@ -1346,7 +1346,7 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
       if (run == 1 && !std::holds_alternative<UniformStep>(policy)) continue;
       RenderOptions ro;
       ro.step = policy;
-      ro.threads = 2;
+      ro.execution.threads = 2;
       const auto r = caster.render(camera, size, size, ro);
       std::printf("%-34s %9.3f %9.3f %12llu %9.1f %10s %9.3f\n",
                   ((run ? "again, " : "") + stepPolicyName(policy)).c_str(), r.stats.setupSeconds,

@@ -72,7 +72,7 @@ std::vector<std::pair<std::string, RenderOptions>> policies() {
   std::vector<std::pair<std::string, RenderOptions>> list;
   list.emplace_back("uniform 0.5", withStep(UniformStep{0.5}));
   RenderOptions scalar = withStep(UniformStep{0.7});
-  scalar.simd = "off";
+  scalar.engine.simd = "off";
   list.emplace_back("uniform 0.7, scalar loop", scalar);
   list.emplace_back("global", withStep(GlobalNyquistStep{}));
   list.emplace_back("kraus", withStep(KrausStep{}));
@@ -80,10 +80,10 @@ std::vector<std::pair<std::string, RenderOptions>> policies() {
                     withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper}));
   list.emplace_back("adaptive, composite bound", withStep(AdaptiveStep{}));
   RenderOptions precise = withStep(UniformStep{0.5});
-  precise.integrator = Integrator::Reference;
+  precise.engine.integrator = Integrator::Reference;
   list.emplace_back("reference integrator", precise);
   RenderOptions tree = withStep(UniformStep{1.0});
-  tree.sampler = SamplerKind::OpenVdb;
+  tree.engine.sampler = SamplerKind::OpenVdb;
   list.emplace_back("openvdb sampler", tree);
   return list;
 }
@@ -240,7 +240,7 @@ TEST_CASE("a mapped volume's tree past the memory budget is refused naming the f
   // The fast path reads the mapped voxels: no tree.
   CHECK(caster.render(camera, 16, 16, withStep(UniformStep{0.5})).stats.mapped);
   RenderOptions tree = withStep(UniformStep{1.0});
-  tree.sampler = SamplerKind::OpenVdb;
+  tree.engine.sampler = SamplerKind::OpenVdb;
   const std::string e = errorOf([&] { caster.render(camera, 16, 16, tree); });
   CHECK_THAT(e, Catch::Contains(path.string()) && Catch::Contains("memory budget of 0.00 GiB") &&
                     Catch::Contains("OpenVDB tree"));

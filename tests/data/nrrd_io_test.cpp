@@ -83,7 +83,7 @@ nyqvol::Image renderOf(const Volume& v, const nyqvol::Camera& camera) {
                                     {-40.0, 110.0}, "ramp");
   nyqvol::RenderOptions options;
   options.step = nyqvol::UniformStep{0.25};
-  options.threads = 1;
+  options.execution.threads = 1;
   return nyqvol::RayCaster(v, tf).render(camera, 24, 20, options).image;
 }
 

@@ -27,9 +27,9 @@ namespace {
 RenderOptions compositeOptions(Integrator integrator, bool skip = true, int threads = 0) {
   RenderOptions o;
   o.step = AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Composite};
-  o.integrator = integrator;
-  o.skipEmpty = skip;
-  o.threads = threads;
+  o.engine.integrator = integrator;
+  o.engine.skipEmpty = skip;
+  o.execution.threads = threads;
   return o;
 }
 

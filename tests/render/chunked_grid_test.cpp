@@ -152,7 +152,7 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
     for (const StepPolicy policy : {StepPolicy(UniformStep{0.7}), StepPolicy(AdaptiveStep{1.0, 4, 0.05, AdaptiveBound::Paper})}) {
       RenderOptions o;
       o.step = policy;
-      o.integrator = Integrator::Fast;
+      o.engine.integrator = Integrator::Fast;
       o.shading.enabled = shaded;
       RenderStats stats;
       ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
@@ -225,7 +225,7 @@ TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over th
     for (const bool skip : {true, false}) {
       RenderOptions o;
       o.step = UniformStep{0.6};
-      o.skipEmpty = skip;
+      o.engine.skipEmpty = skip;
       RenderStats stats;
       const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
       const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
@@ -280,29 +280,29 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
   constexpr int kSize = 32;
   RenderOptions o;
   o.step = UniformStep{0.5};
-  o.threads = 2;
+  o.execution.threads = 2;
   const auto fast = caster.render(camera, kSize, kSize, o);
   CHECK(fast.stats.sampler == "chunked");
   CHECK(fast.stats.simd == (simdKernels().empty() ? "off" : simdKernels().front()));
-  o.simd = "off";
+  o.engine.simd = "off";
   CHECK(nyqvol::test::sameImage(caster.render(camera, kSize, kSize, o).image, fast.image));
-  o.simd = "auto";
+  o.engine.simd = "auto";
   CHECK(fast.stats.integrator == "fast");
   CHECK(fast.stats.skipping);
   CHECK(fast.stats.samplesSkipped > 10 * fast.stats.samples);  // the empty box between the balls
   // Bit for bit whatever the thread count, and with skipping off.
-  o.threads = 1;
+  o.execution.threads = 1;
   CHECK(nyqvol::test::sameImage(caster.render(camera, kSize, kSize, o).image, fast.image));
-  o.skipEmpty = false;
+  o.engine.skipEmpty = false;
   const auto unskipped = caster.render(camera, kSize, kSize, o);
   CHECK(nyqvol::test::sameImage(unskipped.image, fast.image));
   CHECK(unskipped.stats.samples == fast.stats.samples + fast.stats.samplesSkipped);
   // The chunked copy is a small part of the box.
   CHECK(chunkedVolume(caster.analysis())->memoryBytes() * 20 < caster.analysis().denseBytes());
   // Against the reference integrator on the OpenVDB tree.
-  o.skipEmpty = true;
-  o.threads = 2;
-  o.integrator = Integrator::Reference;
+  o.engine.skipEmpty = true;
+  o.execution.threads = 2;
+  o.engine.integrator = Integrator::Reference;
   const auto reference = caster.render(camera, kSize, kSize, o);
   CHECK(reference.stats.sampler == "openvdb");
   const double snr = paperSnr(reference.image, fast.image);
@@ -310,7 +310,7 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
   CHECK(snr >= 55.0);
 
   // Global and the paper's adaptive bound run there too; max|f'| from the chunks is the dense rule's.
-  o.integrator = Integrator::Fast;
+  o.engine.integrator = Integrator::Fast;
   o.step = GlobalNyquistStep{};
   const auto global = caster.render(camera, kSize, kSize, o);
   CHECK(global.stats.sampler == "chunked");

@@ -24,7 +24,7 @@ RenderOptions options(ClipOptions clip, Integrator integrator = Integrator::Fast
   RenderOptions o;
   o.step = UniformStep{0.5};
   o.clip = std::move(clip);
-  o.integrator = integrator;
+  o.engine.integrator = integrator;
   o.earlyExitThreshold = 0.0;
   return o;
 }
@@ -83,9 +83,9 @@ TEST_CASE("clipped images are bit for bit the same at any thread count and with 
   RenderOptions o = options(clip);
   const auto all = caster.render(camera, 32, 32, o);
   CHECK(all.stats.clipped);
-  o.threads = 1;
+  o.execution.threads = 1;
   const auto one = caster.render(camera, 32, 32, o);
-  o.skipEmpty = false;
+  o.engine.skipEmpty = false;
   const auto unskipped = caster.render(camera, 32, 32, o);
   CHECK(sameImage(all.image, one.image));
   CHECK(sameImage(all.image, unskipped.image));

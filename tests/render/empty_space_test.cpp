@@ -16,8 +16,8 @@ namespace {
 RenderOptions opts(StepPolicy p, bool skip, SamplerKind sampler = SamplerKind::Dense) {
   RenderOptions o;
   o.step = p;
-  o.skipEmpty = skip;
-  o.sampler = sampler;
+  o.engine.skipEmpty = skip;
+  o.engine.sampler = sampler;
   return o;
 }
 
@@ -173,7 +173,7 @@ TEST_CASE("the OpenVDB and dense sampling paths render the same image to float r
   for (const StepPolicy& p : std::vector<StepPolicy>{UniformStep{0.5}, AdaptiveStep{2.0, 4}}) {
     // The reference integrator on both paths (the tree has no fast path).
     RenderOptions dense = opts(p, false, SamplerKind::Dense);
-    dense.integrator = Integrator::Reference;
+    dense.engine.integrator = Integrator::Reference;
     const auto a = caster.render(camera, 24, 24, opts(p, false, SamplerKind::OpenVdb));
     const auto b = caster.render(camera, 24, 24, dense);
     double diff = 0.0;

@@ -36,8 +36,8 @@ namespace {
 RenderOptions optionsFor(StepPolicy policy, Integrator integrator, bool skip = true) {
   RenderOptions o;
   o.step = policy;
-  o.integrator = integrator;
-  o.skipEmpty = skip;
+  o.engine.integrator = integrator;
+  o.engine.skipEmpty = skip;
   return o;
 }
 
@@ -299,9 +299,9 @@ TEST_CASE("fast uniform images are bit for bit the same with and without skippin
       INFO(stepPolicyName(policy) << (jitter ? " jittered" : ""));
       RenderOptions o = optionsFor(policy, Integrator::Fast, false);
       o.jitter = jitter;
-      o.threads = 1;
+      o.execution.threads = 1;
       const auto plain = caster.render(camera, 64, 64, o);
-      o.skipEmpty = true;
+      o.engine.skipEmpty = true;
       const auto skipped = caster.render(camera, 64, 64, o);
       CHECK(skipped.stats.samplesSkipped > 0);
       CHECK(sameImage(plain.image, skipped.image));
@@ -309,7 +309,7 @@ TEST_CASE("fast uniform images are bit for bit the same with and without skippin
       CHECK(skipped.stats.samples + skipped.stats.samplesSkipped <= plain.stats.samples);
       CHECK(skipped.stats.samplesNonzero == plain.stats.samplesNonzero);
       for (const int threads : {2, 8}) {
-        o.threads = threads;
+        o.execution.threads = threads;
         const auto parallel = caster.render(camera, 64, 64, o);
         CHECK(sameImage(parallel.image, skipped.image));
         CHECK(parallel.stats.samples == skipped.stats.samples);
@@ -317,9 +317,9 @@ TEST_CASE("fast uniform images are bit for bit the same with and without skippin
     }
   // Adaptive: the same image at any thread count.
   RenderOptions a = optionsFor(AdaptiveStep{2.0, 4}, Integrator::Fast);
-  a.threads = 1;
+  a.execution.threads = 1;
   const auto one = caster.render(camera, 64, 64, a);
-  a.threads = 2;
+  a.execution.threads = 2;
   CHECK(sameImage(one.image, caster.render(camera, 64, 64, a).image));
 }
 

@@ -171,7 +171,7 @@ TEST_CASE("renders of a volume held in native storage are bit for bit those of i
                                       << (shade ? " shaded" : ""));
           RenderOptions o;
           o.step = policy;
-          o.integrator = integrator;
+          o.engine.integrator = integrator;
           o.shading.enabled = shade;
           const auto a = native.render(camera, 40, 40, o), b = floats.render(camera, 40, 40, o);
           CHECK(a.stats.sampler == "dense");
@@ -202,7 +202,7 @@ TEST_CASE("the dense limit counts the native copy's bytes: an 8-bit box of 2^28.
   const Camera camera = Camera::orthographic({0.0, 0.0, -10.0}, {0.0, 0.0, 0.0}, {0, 1, 0}, 4.0);
   RenderOptions o;
   o.step = UniformStep{0.5};
-  o.threads = 2;
+  o.execution.threads = 2;
   const auto r = caster.render(camera, 4, 4, o);
   CHECK(r.stats.sampler == "dense");
   CHECK(r.stats.skipping);
@@ -220,7 +220,7 @@ TEST_CASE("the dense limit counts the native copy's bytes: an 8-bit box of 2^28.
   CHECK(a.stats.maxGradient == Approx(200.0 * std::sqrt(3.0)));
   // The paper's rule on the reference integrator needs the max-filtered gradient grid: refused.
   o.step = AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper};
-  o.integrator = Integrator::Reference;
+  o.engine.integrator = Integrator::Reference;
   try {
     caster.render(camera, 4, 4, o);
     FAIL("the paper's adaptive rule beyond kMaxDenseVoxels was not refused");

@@ -55,9 +55,9 @@ TransferFunction rampOver(double lo, double hi) {
 
 /// Checks that a packet render equals the scalar render of the same options, image and counts.
 void checkSame(const RayCaster& caster, const Camera& camera, int size, RenderOptions o, const std::string& simd) {
-  o.simd = "off";
+  o.engine.simd = "off";
   const auto scalar = caster.render(camera, size, size, o);
-  o.simd = simd;
+  o.engine.simd = simd;
   const auto packets = caster.render(camera, size, size, o);
   CHECK(scalar.stats.simd == "off");
   CHECK(packets.stats.simd == simd);
@@ -95,12 +95,12 @@ TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off o
 #endif
   RenderOptions o;
   for (const std::string& name : kernels) {
-    o.simd = name;
+    o.engine.simd = name;
     CHECK_NOTHROW(validate(o));
   }
-  o.simd = "avx1024";
+  o.engine.simd = "avx1024";
   CHECK_THROWS_WITH(validate(o), Catch::Contains("simd 'avx1024'") && Catch::Contains("auto, off, sse2"));
-  o.simd = "";
+  o.engine.simd = "";
   CHECK_THROWS_AS(validate(o), std::invalid_argument);
 
   // auto takes the widest, for uniform and adaptive steps; shaded and reference renders report
@@ -114,9 +114,9 @@ TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off o
   u.shading.enabled = true;
   CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
   u.shading.enabled = false;
-  u.integrator = Integrator::Reference;
+  u.engine.integrator = Integrator::Reference;
   CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
-  u.integrator = Integrator::Fast;
+  u.engine.integrator = Integrator::Fast;
   u.step = AdaptiveStep{};
   CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
   u.shading.enabled = true;
@@ -157,16 +157,16 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
           INFO(c.name << " " << simd << " step " << step << (skip ? " skip" : " no skip"));
           RenderOptions o;
           o.step = UniformStep{step};
-          o.skipEmpty = skip;
-          o.threads = 2;
+          o.engine.skipEmpty = skip;
+          o.execution.threads = 2;
           checkSame(caster, c.camera, step < 0.25 ? 24 : 40, o, simd);
           o.jitter = true;
           o.earlyExitThreshold = 0.0;
-          o.tileSize = 7;
+          o.execution.tileSize = 7;
           checkSame(caster, c.camera, step < 0.25 ? 24 : 40, o, simd);
           o.jitter = false;
           o.earlyExitThreshold = 0.3;  // most rays end early, mid-range
-          o.tileSize = 1;              // a packet never has more than one ray to take
+          o.execution.tileSize = 1;              // a packet never has more than one ray to take
           checkSame(caster, c.camera, 16, o, simd);
         }
     // The adaptive march: runs of a cell's step through the kernel, a step per lane.
@@ -177,16 +177,16 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
                       << (skip ? " skip" : " no skip"));
           RenderOptions o;
           o.step = step;
-          o.skipEmpty = skip;
-          o.threads = 2;
+          o.engine.skipEmpty = skip;
+          o.execution.threads = 2;
           checkSame(caster, c.camera, 32, o, simd);
           o.jitter = true;
           o.earlyExitThreshold = 0.0;
-          o.tileSize = 7;
+          o.execution.tileSize = 7;
           checkSame(caster, c.camera, 24, o, simd);
           o.jitter = false;
           o.earlyExitThreshold = 0.3;
-          o.tileSize = 1;
+          o.execution.tileSize = 1;
           checkSame(caster, c.camera, 16, o, simd);
         }
   }
@@ -220,7 +220,7 @@ TEST_CASE("packets agree with the scalar loop on one-voxel axes, a single voxel 
           INFO(v.dims().x << "x" << v.dims().y << "x" << v.dims().z << " " << simd << (skip ? " skip" : ""));
           RenderOptions o;
           o.step = UniformStep{0.5};
-          o.skipEmpty = skip;
+          o.engine.skipEmpty = skip;
           checkSame(caster, camera, 16, o, simd);
           for (const AdaptiveStep& step : adaptivePolicies()) {
             o.step = step;
@@ -239,13 +239,13 @@ TEST_CASE("a ray of more than 2^24 segments takes the double-position loop, with
   RenderOptions o;
   o.step = UniformStep{std::ldexp(1.0, -19)};
   o.earlyExitThreshold = 0.0;
-  o.skipEmpty = false;
+  o.engine.skipEmpty = false;
   const std::vector<std::string> kernels = simdKernels();
   if (kernels.empty()) return;
-  o.simd = "off";
+  o.engine.simd = "off";
   const auto scalar = caster.render(camera, 1, 1, o);
   REQUIRE(scalar.stats.samples > (std::uint64_t(1) << 24));
-  o.simd = kernels.front();
+  o.engine.simd = kernels.front();
   const auto packets = caster.render(camera, 1, 1, o);
   CHECK(sameImage(scalar.image, packets.image));
   CHECK(packets.stats.samples == scalar.stats.samples);

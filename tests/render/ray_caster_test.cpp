@@ -52,7 +52,7 @@ TEST_CASE("an orthographic ray through a constant slab matches the closed form a
       const bool fast = integrator == Integrator::Fast && step >= kFastMinStepVoxels;
       INFO((integrator == Integrator::Fast ? "fast" : "reference") << " integrator requested, step " << step);
       RenderOptions o = uniform(step);
-      o.integrator = integrator;
+      o.engine.integrator = integrator;
       const auto result = caster.render(lookAlongZ(2.0, 2.0), 1, 1, o);
       CHECK(result.stats.integrator == (fast ? "fast" : "reference"));
       const glm::vec4 px = result.image.at(0, 0);
@@ -133,12 +133,12 @@ TEST_CASE("renders on 1, 2 and many threads are identical bit for bit", "[ray_ca
   const RayCaster caster(ml, tf);
   const Camera camera = Camera::orbit({0, 0, 0}, {40, 40, 40}, 30.0, 25.0, 1.0);
   RenderOptions options = uniform(0.37);
-  options.tileSize = 8;
-  options.threads = 1;
+  options.execution.tileSize = 8;
+  options.execution.threads = 1;
   const auto serial = caster.render(camera, 64, 48, options);
   REQUIRE(serial.stats.samplesNonzero > 0);
   for (const int threads : {2, 8}) {
-    options.threads = threads;
+    options.execution.threads = threads;
     const auto parallel = caster.render(camera, 64, 48, options);
     CHECK(parallel.image == serial.image);
     CHECK(parallel.stats.samples == serial.stats.samples);
@@ -146,7 +146,7 @@ TEST_CASE("renders on 1, 2 and many threads are identical bit for bit", "[ray_ca
     CHECK(parallel.stats.marchedLength == serial.stats.marchedLength);
   }
   // and again: repeated runs do not change
-  options.threads = 0;
+  options.execution.threads = 0;
   CHECK(caster.render(camera, 64, 48, options).image == serial.image);
 }
 
@@ -213,7 +213,7 @@ TEST_CASE("invalid render requests are refused", "[ray_caster]") {
   bad.earlyExitThreshold = 1.5;
   CHECK_THROWS_AS(caster.render(camera, 10, 10, bad), std::invalid_argument);
   bad = uniform(0.5);
-  bad.threads = -2;
+  bad.execution.threads = -2;
   CHECK_THROWS_AS(caster.render(camera, 10, 10, bad), std::invalid_argument);
 }
 
@@ -357,7 +357,7 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
   CHECK(chunked->chunks.size() == 2);
   CHECK(chunked->pool.memoryBytes() < 100000);
   // The reference integrator walks the tree, every sample of ~3000 voxels per ray.
-  o.integrator = Integrator::Reference;
+  o.engine.integrator = Integrator::Reference;
   const auto tree = caster.render(camera, 2, 2, o);
   CHECK(tree.stats.sampler == "openvdb");
   CHECK_FALSE(tree.stats.skipping);
@@ -365,7 +365,7 @@ TEST_CASE("a sparse grid with a huge bounding box renders without allocating the
     for (int x = 0; x < 2; ++x)
       for (int c = 0; c < 4; ++c) CHECK(r.image.at(x, y)[c] == Approx(tree.image.at(x, y)[c]).epsilon(1e-4));
   // The paper's adaptive bound runs on the chunked copy; the composite bound needs v_f: refused.
-  o.integrator = Integrator::Fast;
+  o.engine.integrator = Integrator::Fast;
   o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
   CHECK(caster.render(camera, 2, 2, o).stats.sampler == "chunked");
   o.step = AdaptiveStep{};
@@ -382,8 +382,8 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
   {
     // Uniform through the tree, no skipping: the image only.
     RenderOptions o = uniform(0.5);
-    o.sampler = SamplerKind::OpenVdb;
-    o.skipEmpty = false;
+    o.engine.sampler = SamplerKind::OpenVdb;
+    o.engine.skipEmpty = false;
     CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == image);
   }
   {
@@ -393,7 +393,7 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     const RayCaster caster(ml, tf);
     RenderOptions o;
     o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
-    o.integrator = Integrator::Reference;
+    o.engine.integrator = Integrator::Reference;
     const double first = caster.memoryEstimate(24, 20, o);
     CHECK(first == Approx(image + 2.0 * dense + 2.0 * grid + 33.0 * 33.0 * 33.0 / 512.0 * 17.0));
     caster.render(camera, 24, 20, o);
@@ -422,7 +422,7 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
     o.step = PreintegratedStep{1.0, 512};
     CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) ==
           Approx(image + dense + 33.0 * 33.0 * 33.0 / 512.0 * 9.0 + 512.0 * 512.0 * sizeof(glm::vec4)));
-    o.skipEmpty = false;
+    o.engine.skipEmpty = false;
     CHECK(RayCaster(ml, tf).memoryEstimate(24, 20, o) == Approx(image + dense + 512.0 * 512.0 * sizeof(glm::vec4)));
   }
   RenderOptions bad = uniform(-1.0);

@@ -151,10 +151,10 @@ TEST_CASE("shaded steps with the term: bounds hold, images do not depend on thre
     RenderOptions o = shadedAdaptive(true);
     if (global) o.step = GlobalNyquistStep{2.0};
     for (Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
-      o.integrator = integrator;
-      o.threads = 0;
+      o.engine.integrator = integrator;
+      o.execution.threads = 0;
       const auto all = caster.render(cam, 24, 24, o);
-      o.threads = 1;
+      o.execution.threads = 1;
       const auto one = caster.render(cam, 24, 24, o);
       CHECK(sameImage(all.image, one.image));
       const double tight = caster.sampleBound(cam, 24, 24, o, RayCaster::Bound::Tight);

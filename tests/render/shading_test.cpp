@@ -85,7 +85,7 @@ TEST_CASE("a lit sphere matches the Lambert closed form from its centre to near 
   const RayCaster caster(sphere(), shell());
   for (Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
     RenderOptions o = shadedOptions();
-    o.integrator = integrator;
+    o.engine.integrator = integrator;
     for (double rho : {0.0, 0.5 * kRadius, 0.8 * kRadius, 0.9 * kRadius}) {
       // Headlight: l = h = v, and the surface met has n.v = sqrt(1 - (rho/r)^2), r = kSurface.
       const RayResult r = caster.traceRay(rayAt(rho), o);
@@ -126,11 +126,11 @@ TEST_CASE("shaded images are bit for bit the same at any thread count and with o
   for (Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
     RenderOptions o = shadedOptions();
     o.step = UniformStep{0.5};
-    o.integrator = integrator;
+    o.engine.integrator = integrator;
     const auto all = caster.render(camera, 40, 40, o);
-    o.threads = 1;
+    o.execution.threads = 1;
     const auto one = caster.render(camera, 40, 40, o);
-    o.skipEmpty = false;
+    o.engine.skipEmpty = false;
     const auto unskipped = caster.render(camera, 40, 40, o);
     CHECK(all.stats.skipping);
     CHECK(sameImage(all.image, one.image));

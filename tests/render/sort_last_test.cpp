@@ -1,5 +1,5 @@
 // Sort-last rendering in one process (issue 19, part 2's foundation): the k-d split of the
-// macro-cells, renders restricted to a box of cells (RenderOptions::sampleCells) on the whole
+// macro-cells, renders restricted to a box of cells (SortLastOptions::cells) on the whole
 // domain's lattices, and their composite in visibility order against the whole render.
 #include "support/files.h"
 #include "support/images.h"
@@ -35,7 +35,7 @@ Image sortLast(const RayCaster& caster, const Camera& camera, int size, RenderOp
   const std::vector<CellRegion> boxes = splitCells(domainCells(caster.volume()), n);
   std::vector<Image> parts;
   for (const CellRegion& b : boxes) {
-    options.sampleCells = b;
+    options.sortLast.cells = b;
     parts.push_back(caster.render(camera, size, size, options).image);
   }
   return compositeSortLast(parts, boxes, caster.volume(), camera);
@@ -82,7 +82,7 @@ TEST_CASE("the renders of a partition of the cells composite into the whole rend
   const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
   const int size = 64;
   RenderOptions reference = withStep(UniformStep{0.5});
-  reference.integrator = Integrator::Reference;
+  reference.engine.integrator = Integrator::Reference;
   RenderOptions shaded = withStep(UniformStep{0.5});
   shaded.shading.enabled = true;
   const std::vector<std::pair<std::string, RenderOptions>> policies = {
@@ -97,12 +97,12 @@ TEST_CASE("the renders of a partition of the cells composite into the whole rend
       {"pre-integrated 0.5", withStep(PreintegratedStep{})},
       {"pre-integrated 0.5, no skipping", [] {
          RenderOptions o = withStep(PreintegratedStep{});
-         o.skipEmpty = false;
+         o.engine.skipEmpty = false;
          return o;
        }()},
       {"adaptive, composite bound, reference integrator", [] {
          RenderOptions o = withStep(AdaptiveStep{});
-         o.integrator = Integrator::Reference;
+         o.engine.integrator = Integrator::Reference;
          return o;
        }()},
   };
@@ -135,15 +135,15 @@ TEST_CASE("a sample region needs skipping and is refused where a render does not
   const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
   const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
   RenderOptions o = withStep(UniformStep{0.5});
-  o.sampleCells = splitCells(domainCells(tooth), 2)[0];
-  o.skipEmpty = false;
+  o.sortLast.cells = splitCells(domainCells(tooth), 2)[0];
+  o.engine.skipEmpty = false;
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("needs empty-space skipping"));
-  o.skipEmpty = true;
+  o.engine.skipEmpty = true;
   o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
-  o.integrator = Integrator::Reference;
+  o.engine.integrator = Integrator::Reference;
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("walks the max-filtered grid"));
   // Without a region: both render.
-  o.sampleCells.reset();
+  o.sortLast.cells.reset();
   CHECK(caster.render(camera, 8, 8, o).stats.samples > 0);
   CHECK_THROWS_AS(compositeSortLast({}, {}, tooth, camera), std::invalid_argument);
 }
@@ -224,7 +224,7 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
       std::vector<Image> parts;
       for (const CellRegion& b : boxes) {
         RenderOptions o = withStep(UniformStep{0.5});
-        o.sampleCells = b;
+        o.sortLast.cells = b;
         parts.push_back(caster.render(camera, size, size, o).image);
       }
       const Image direct = compositeSortLast(parts, boxes, tooth, camera);
@@ -249,7 +249,7 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
   std::vector<Image> parts;
   for (const CellRegion& b : splitCells(domainCells(tooth), 4)) {
     RenderOptions o = withStep(UniformStep{0.5});
-    o.sampleCells = b;
+    o.sortLast.cells = b;
     parts.push_back(caster.render(camera, size, size, o).image);
   }
   const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
@@ -293,7 +293,7 @@ TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same 
       for (const CellRegion& b : boxes) {
         CHECK((b.lo.x == 0 && b.lo.y == 0 && b.hi.x == cells.x && b.hi.y == cells.y));  // slabs
         RenderOptions o = withStep(step);
-        o.sampleCells = b;
+        o.sortLast.cells = b;
         parts.push_back(caster.render(camera, size, size, o).image);
       }
       const Image composite = compositeSwapped(parts, SwapSchedule(cells, n, std::size_t(size) * size, 2),

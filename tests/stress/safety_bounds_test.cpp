@@ -93,7 +93,7 @@ TEST_CASE("sampleBound never falls below the samples a render takes, and the qui
           RenderOptions o;
           o.step = policy;
           o.jitter = jitter;
-          o.skipEmpty = skip;
+          o.engine.skipEmpty = skip;
           o.earlyExitThreshold = 0.0;  // every ray marches to its end: the bound's worst case
           INFO(name << (camera == &inside ? ", inside" : ", outside") << ", jitter " << jitter << ", skip " << skip);
           const double tight = caster.sampleBound(*camera, 20, 16, o);
@@ -170,13 +170,13 @@ TEST_CASE("render refuses work over maxSamples before building anything, naming 
   CHECK_NOTHROW(caster.render(camera, 16, 16, o));
   // The limit is the caller's: tight limits refuse ordinary renders, 0 turns the check off.
   o.step = UniformStep{0.5};
-  o.maxSamples = 100.0;
+  o.execution.maxSamples = 100.0;
   REQUIRE_THROWS_AS(caster.render(camera, 16, 16, o), std::invalid_argument);
-  o.maxSamples = 0.0;
+  o.execution.maxSamples = 0.0;
   CHECK_NOTHROW(caster.render(camera, 16, 16, o));
-  o.maxSamples = -1.0;
+  o.execution.maxSamples = -1.0;
   REQUIRE_THROWS_AS(validate(o), std::invalid_argument);
-  o.maxSamples = std::nan("");
+  o.execution.maxSamples = std::nan("");
   REQUIRE_THROWS_AS(caster.render(camera, 16, 16, o), std::invalid_argument);
   // One ray: traceRay keeps the same bound.
   RenderOptions one;
@@ -196,7 +196,7 @@ TEST_CASE("a pre-integration table's build counts against maxSamples until it is
   {
     // Just under the table's own count: refused before the table is built, naming its options.
     const RayCaster caster(ml, mlTf());
-    o.maxSamples = steps - 1.0;
+    o.execution.maxSamples = steps - 1.0;
     REQUIRE_THROWS_AS(caster.render(camera, 2, 2, o), std::invalid_argument);
     try {
       caster.render(camera, 2, 2, o);
@@ -204,10 +204,10 @@ TEST_CASE("a pre-integration table's build counts against maxSamples until it is
       CHECK(what(e).find("--table-resolution") != std::string::npos);
     }
     // The bound is the count, up to the rounding of the value spacing.
-    o.maxSamples = steps * 1.001;
+    o.execution.maxSamples = steps * 1.001;
     CHECK_NOTHROW(caster.render(camera, 2, 2, o));
     // Cached now: the next render does not pay for it again.
-    o.maxSamples = 1000.0;
+    o.execution.maxSamples = 1000.0;
     CHECK_NOTHROW(caster.render(camera, 2, 2, o));
   }
   o.step = PreintegratedStep{1.0, kMaxPreintegrationResolution + 1, 16.0};

@@ -75,7 +75,7 @@ nyqvol::Image renderOf(const nyqvol::Volume& v, const nyqvol::Camera& camera) {
                                     "ramp");
   nyqvol::RenderOptions options;
   options.step = nyqvol::UniformStep{0.25};
-  options.threads = 1;
+  options.execution.threads = 1;
   return nyqvol::RayCaster(v, tf).render(camera, 24, 20, options).image;
 }
 

@@ -67,7 +67,7 @@ RenderOptions optionsFor(const StepPolicy& policy, bool jitter = false, int thre
   RenderOptions o;
   o.step = policy;
   o.jitter = jitter;
-  o.threads = threads;
+  o.execution.threads = threads;
   return o;
 }
 
@@ -379,7 +379,7 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       const glm::dvec3 boxMax = glm::dvec3(volume.dims() - 1) + 1.0;
       RenderOptions options;
       options.step = UniformStep{0.5};
-      options.threads = 1;
+      options.execution.threads = 1;
       const Image image =
           RayCaster(volume, tf).render(Camera::orbit({-0.5, -0.5, -0.5}, boxMax - 0.5, 30.0, 20.0, 1.0), 2, 2, options).image;
       const std::string problem = imageProblem(image, tf);
@@ -750,12 +750,12 @@ namespace {
 template <class MakeCaster>
 void requireDeterministic(const MakeCaster& makeCaster, RenderOptions options, const Camera& camera) {
   const RayCaster caster = makeCaster();
-  options.threads = 1;
-  options.tileSize = 4;  // many tiles, so threads really interleave
+  options.execution.threads = 1;
+  options.execution.tileSize = 4;  // many tiles, so threads really interleave
   const auto serial = caster.render(camera, 20, 16, options);
   REQUIRE(serial.stats.samplesNonzero > 0);
   for (const int threads : {2, 8, 0}) {
-    options.threads = threads;
+    options.execution.threads = threads;
     const auto parallel = caster.render(camera, 20, 16, options);
     INFO(threads << " threads");
     CHECK(parallel.image == serial.image);
@@ -764,7 +764,7 @@ void requireDeterministic(const MakeCaster& makeCaster, RenderOptions options, c
     CHECK(parallel.stats.samplesSkipped == serial.stats.samplesSkipped);
   }
   // A fresh caster (nothing cached) and a repeated run give the same image.
-  options.threads = 2;
+  options.execution.threads = 2;
   CHECK(makeCaster().render(camera, 20, 16, options).image == serial.image);
   CHECK(caster.render(camera, 20, 16, options).image == serial.image);
 }
@@ -788,8 +788,8 @@ TEST_CASE("every sampling mode gives the same image bit for bit on 1, 2, 8 and a
           INFO(policyName(policy) << (jitter ? ", jitter" : "") << (skip ? ", skipping" : "")
                                   << (sampler == SamplerKind::Dense ? ", dense" : ", openvdb"));
           RenderOptions options = optionsFor(policy, jitter);
-          options.skipEmpty = skip;
-          options.sampler = sampler;
+          options.engine.skipEmpty = skip;
+          options.engine.sampler = sampler;
           REQUIRE_SANE(RayCaster(ml, tf).render(camera, 20, 16, options).image, tf);
           requireDeterministic([&] { return RayCaster(ml, tf); }, options, camera);
           ++combinations;

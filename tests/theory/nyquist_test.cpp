@@ -170,13 +170,13 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   // The paper's rule on the reference integrator (the §4.1 max filter around each segment).
   RenderOptions truth;
   truth.step = UniformStep{1.0 / 16.0};
-  truth.integrator = Integrator::Reference;
+  truth.engine.integrator = Integrator::Reference;
   RenderOptions global;
   global.step = GlobalNyquistStep{2.0};
-  global.integrator = Integrator::Reference;
+  global.engine.integrator = Integrator::Reference;
   RenderOptions adaptive;
   adaptive.step = AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper};
-  adaptive.integrator = Integrator::Reference;
+  adaptive.engine.integrator = Integrator::Reference;
   constexpr int kSize = 32;
   const auto t = caster.render(camera, kSize, kSize, truth);
   const auto g = caster.render(camera, kSize, kSize, global);
@@ -190,7 +190,7 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   // The fast path bounds m per 8-voxel macro-cell (one voxel of margin) rather than around each
   // segment: a coarser bound, so more samples where the steep region is narrow. Measured here:
   // 2.86x fewer than global at the same SNR; the claim it keeps is 2.5x.
-  adaptive.integrator = Integrator::Fast;
+  adaptive.engine.integrator = Integrator::Fast;
   const auto f = caster.render(camera, kSize, kSize, adaptive);
   const double snrFast = paperSnr(t.image, f.image);
   INFO("fast adaptive: mean step " << f.stats.meanStepVoxels << ", " << f.stats.samples << " samples, SNR " << snrFast);
@@ -257,9 +257,9 @@ TEST_CASE("jitter is seeded from the pixel: identical across thread counts, diff
     RenderOptions o;
     o.step = p;
     o.jitter = true;
-    o.threads = 1;
+    o.execution.threads = 1;
     const auto serial = caster.render(camera, 24, 24, o);
-    o.threads = 4;
+    o.execution.threads = 4;
     CHECK(caster.render(camera, 24, 24, o).image == serial.image);
     o.jitter = false;
     CHECK(caster.render(camera, 24, 24, o).image != serial.image);

@@ -189,24 +189,21 @@ inline constexpr std::uint64_t kMaxDenseVoxels = std::uint64_t(1) << 28;
 /// colour per channel, below the ground truth's own convergence error (~1e-5 relative, docs/performance.md).
 inline constexpr double kDefaultEarlyExit = 1e-6;
 
-/// Default work limit of a render (RenderOptions::maxSamples, `--max-samples`): about two hours
+/// Default work limit of a render (ExecutionOptions::maxSamples, `--max-samples`): about two hours
 /// on two cores (~12 M samples/s), minutes on a workstation. The bundled volumes at 512x512 and
 /// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
 inline constexpr double kDefaultMaxSamples = 1e11;
 
 
-/// Render settings.
 /// A box of macro-cells [lo, hi) (cells of MacroCells::kCellVoxels^3 voxels of the domain box,
 /// cell (0,0,0) at indexMin()).
 struct CellRegion {
   glm::ivec3 lo{0}, hi{0};
 };
 
-struct RenderOptions {
-  StepPolicy step = UniformStep{};
-  /// Stop a ray once its transmittance T falls below this; 0 turns early termination off.
-  /// The colour left out is at most T times the largest emitted colour.
-  double earlyExitThreshold = kDefaultEarlyExit;
+/// How the image is computed: the engine that runs the plan. None of it changes what the picture
+/// converges to; the integrator and the sampler path change its rounding (documented on each).
+struct EngineOptions {
   /// Reconstruction path (see SamplerKind).
   SamplerKind sampler = SamplerKind::Dense;
   /// Float hot loop or double reference (see Integrator).
@@ -221,13 +218,48 @@ struct RenderOptions {
   /// uniform policies and pre-integration (bit for bit; pre-integrated segments inside a cell the
   /// table reads as empty are passed over); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
+};
+
+/// Where and how long the render runs: threads, tiles, the work limit and progress. The image does
+/// not depend on any of it.
+struct ExecutionOptions {
   /// Worker threads; 0 = all hardware threads. More than TBB may run (its max_allowed_parallelism,
   /// the hardware threads unless a tbb::global_control lowers it) are clamped to that;
   /// RenderStats::threads reports the count used. The image does not depend on it.
   int threads = 0;
+  /// Side of the square image tiles that form the parallel tasks, in pixels.
+  int tileSize = 16;
   /// Work limit: render() refuses, before building anything, a render whose sampleBound() exceeds
   /// this many samples (std::invalid_argument naming the step and the bound); 0 = no limit.
   double maxSamples = kDefaultMaxSamples;
+  /// Called after each finished tile with (tiles done, tiles in all), from worker threads,
+  /// possibly concurrently. May be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// Sort-last rendering (render/sort_last.h): one part of a partition of the domain.
+struct SortLastOptions {
+  /// Where set, only the macro-cells of this region
+  /// are sampled and every other cell is treated as empty, on the lattices and steps the whole
+  /// domain's render takes, so the renders of a partition of the cells composite, in visibility
+  /// order, into the whole render (to float rounding: the composite regroups the sums). The
+  /// uniform policies (uniform, global, kraus) need empty-space skipping (EngineOptions::skipEmpty):
+  /// the other cells are skipped; the per-cell adaptive marches (the fast integrator, or the
+  /// composite bound) and the pre-integrated march walk the whole ray's segments and composite
+  /// those whose midpoint is in the region (pre-integration samples a segment's front afresh after
+  /// another region's segments, so its sample counts exceed the whole render's; its segments do
+  /// not). 1D transfer functions only; the paper's bound on the reference integrator is refused.
+  std::optional<CellRegion> cells;
+};
+
+/// Render settings, by concern: the picture (the step policy and the optical model's settings, at
+/// the top), the engine that computes it, the execution, and the sort-last part.
+struct RenderOptions {
+  // The picture: what the rays integrate and how finely.
+  StepPolicy step = UniformStep{};
+  /// Stop a ray once its transmittance T falls below this; 0 turns early termination off.
+  /// The colour left out is at most T times the largest emitted colour.
+  double earlyExitThreshold = kDefaultEarlyExit;
   /// v_g override in cycles per data unit (`--tf-bandwidth`); default: transferFunctionBandwidth().
   std::optional<double> tfBandwidth;
   /// Offset each ray's first segment boundary by a per-pixel pseudo-random fraction of the step
@@ -238,22 +270,10 @@ struct RenderOptions {
   ShadingOptions shading;
   /// Clip box and planes (none by default).
   ClipOptions clip;
-  /// Sort-last rendering (render/sort_last.h): where set, only the macro-cells of this region
-  /// are sampled and every other cell is treated as empty, on the lattices and steps the whole
-  /// domain's render takes, so the renders of a partition of the cells composite, in visibility
-  /// order, into the whole render (to float rounding: the composite regroups the sums). The
-  /// uniform policies (uniform, global, kraus) need empty-space skipping (skipEmpty): the other
-  /// cells are skipped; the per-cell adaptive marches (the fast integrator, or the composite
-  /// bound) and the pre-integrated march walk the whole ray's segments and composite those whose
-  /// midpoint is in the region (pre-integration samples a segment's front afresh after another
-  /// region's segments, so its sample counts exceed the whole render's; its segments do not). 1D
-  /// transfer functions only; the paper's bound on the reference integrator is refused.
-  std::optional<CellRegion> sampleCells;
-  /// Side of the square image tiles that form the parallel tasks, in pixels.
-  int tileSize = 16;
-  /// Called after each finished tile with (tiles done, tiles in all), from worker threads,
-  /// possibly concurrently. May be empty.
-  std::function<void(std::size_t, std::size_t)> progress;
+
+  EngineOptions engine;        ///< how it is computed
+  ExecutionOptions execution;  ///< threads, tiles, work limit, progress
+  SortLastOptions sortLast;    ///< one part of a sort-last render
 };
 
 /// Statistics of one render (docs/conventions.md, "Statistics").
@@ -302,7 +322,7 @@ struct NYQVOL_API RenderStats {
   double marchedLength = 0.0;       ///< sum of clipped ray lengths marched, voxels
   double skippedLength = 0.0;       ///< ray length skipped in empty macro-cells, voxels
   double earlyExitThreshold = 0.0;
-  int threads = 0;                  ///< worker threads used (RenderOptions::threads, clamped)
+  int threads = 0;                  ///< worker threads used (ExecutionOptions::threads, clamped)
   double setupSeconds = 0.0;        ///< building derived data for this render
   double renderSeconds = 0.0;       ///< marching rays only
   double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
@@ -396,14 +416,14 @@ class NYQVOL_API RayCaster {
 /// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.
 NYQVOL_API void validate(const RenderOptions& options);
 
-/// Throws std::invalid_argument "<what>: about N samples, more than the limit L (RenderOptions::
+/// Throws std::invalid_argument "<what>: about N samples, more than the limit L (ExecutionOptions::
 /// maxSamples; raise it with --max-samples, 0 = no limit)" when samples > limit > 0.
 NYQVOL_API void checkSamples(double samples, double limit, const std::string& what);
 
-/// The worker threads a render with RenderOptions::threads = `requested` uses (see there).
+/// The worker threads a render with ExecutionOptions::threads = `requested` uses (see there).
 NYQVOL_API int effectiveThreads(int requested);
 
-/// The ray-packet kernels (RenderOptions::simd) this build runs on this CPU, widest first, e.g.
+/// The ray-packet kernels (EngineOptions::simd) this build runs on this CPU, widest first, e.g.
 /// {"avx512", "avx2", "sse2"}; "auto" takes the first. Empty where none is built (not x86).
 NYQVOL_API std::vector<std::string> simdKernels();
 

@@ -1,6 +1,6 @@
 /// @file sort_last.h
 /// Sort-last rendering (issue 19, part 2's foundation): the domain's macro-cells split into boxes
-/// by a k-d split, each box rendered on its own (RenderOptions::sampleCells: the whole domain's
+/// by a k-d split, each box rendered on its own (SortLastOptions::cells: the whole domain's
 /// lattices and steps, the other cells empty), and the partial images composited per pixel in
 /// visibility order. Everything here runs in one process; an MPI transport hands the partial
 /// images between ranks.

@@ -128,7 +128,7 @@ void addNeeds2D(const RenderOptions& options, PolicyNeeds& needs) {
 bool needsMaxFilter(const RenderOptions& options) {
   const auto* a = std::get_if<AdaptiveStep>(&options.step);
   return a && a->bound == AdaptiveBound::Paper &&
-         !(options.integrator == Integrator::Fast && options.sampler == SamplerKind::Dense);
+         !(options.engine.integrator == Integrator::Fast && options.engine.sampler == SamplerKind::Dense);
 }
 
 /// A sparse .vdb may span a huge box with few active voxels: the dense paths (dense sampler,
@@ -143,22 +143,22 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
     // which kraus and the composite bound need, is measured on the dense copy).
     const auto* a = std::get_if<AdaptiveStep>(&options.step);
     const bool bounded = adaptive || std::holds_alternative<GlobalNyquistStep>(options.step);
-    needs.chunked = needs.fitsChunked && options.sampler == SamplerKind::Dense &&
-                    options.integrator == Integrator::Fast &&
+    needs.chunked = needs.fitsChunked && options.engine.sampler == SamplerKind::Dense &&
+                    options.engine.integrator == Integrator::Fast &&
                     (std::holds_alternative<UniformStep>(options.step) ||
                      std::holds_alternative<GlobalNyquistStep>(options.step) ||
                      (a && a->bound == AdaptiveBound::Paper));
     needs.fast = needs.chunked;
-    needs.skip = needs.chunked && options.skipEmpty;
+    needs.skip = needs.chunked && options.engine.skipEmpty;
     if (needs.chunked || (bounded && needs.fitsChunked)) needs.derived.push_back({Need::Chunked});
     if (needs.skip) needs.derived.push_back({Need::MacroCells});
     if (bounded && needs.fitsChunked) needs.derived.push_back({Need::GradientCells});
     return;
   }
   if (needsMaxFilter(options) && !needs.fitsAnalysis) return;  // refused by requireDenseAnalysis()
-  needs.dense = options.sampler == SamplerKind::Dense;
-  needs.skip = options.skipEmpty;
-  needs.fast = options.integrator == Integrator::Fast && needs.dense && !preintegrated;
+  needs.dense = options.engine.sampler == SamplerKind::Dense;
+  needs.skip = options.engine.skipEmpty;
+  needs.fast = options.engine.integrator == Integrator::Fast && needs.dense && !preintegrated;
   const bool bounded = adaptive || std::holds_alternative<GlobalNyquistStep>(options.step);
   // The macro-cells and the per-cell gradient maxima (max|f'|) are built from the dense copy.
   if (needs.dense || needs.skip || bounded) needs.derived.push_back({Need::Dense});
@@ -571,9 +571,9 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   // segments (which run across cell borders): through foreign flags on the midpoints of the
   // whole render's segments.
   const bool byMidpoint = adaptive || preintegrated;
-  const std::optional<CellRegion> skipRegion = byMidpoint ? std::nullopt : options.sampleCells;
+  const std::optional<CellRegion> skipRegion = byMidpoint ? std::nullopt : options.sortLast.cells;
   if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-    if (options.sampleCells)
+    if (options.sortLast.cells)
       throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
                                   "transfer functions do not have");
     out.dense = caster.analysis().denseVolume();
@@ -591,19 +591,19 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   // Uniform steps and pre-integration sample only their region's cells (and one voxel round
   // them), so only those cells' ranges are read; the other policies' plans span the whole volume.
   const bool localPlan = std::holds_alternative<UniformStep>(options.step) || preintegrated;
-  const std::optional<CellRegion> readCells = localPlan ? options.sampleCells : std::nullopt;
+  const std::optional<CellRegion> readCells = localPlan ? options.sortLast.cells : std::nullopt;
   const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion, readCells);
   if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion, readCells);
-  if (options.sampleCells && !byMidpoint && !out.skip)
+  if (options.sortLast.cells && !byMidpoint && !out.skip)
     throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
                                 "' needs empty-space skipping: this render does not skip" +
-                                (options.skipEmpty ? "" : " (skipping is turned off)"));
-  if (options.sampleCells && adaptive && !std::holds_alternative<FastAdaptiveMarch>(out.march) &&
+                                (options.engine.skipEmpty ? "" : " (skipping is turned off)"));
+  if (options.sortLast.cells && adaptive && !std::holds_alternative<FastAdaptiveMarch>(out.march) &&
       !std::holds_alternative<CellAdaptiveMarch>(out.march))
     throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
                                 caster.volume().name() + "': the paper's bound on the reference integrator walks "
                                 "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
-  if (options.sampleCells && byMidpoint) out.foreign = outsideRegion(caster.volume(), *options.sampleCells);
+  if (options.sortLast.cells && byMidpoint) out.foreign = outsideRegion(caster.volume(), *options.sortLast.cells);
   if (auto* p = std::get_if<PreintegratedMarch>(&out.march); p && !out.foreign.empty())
     p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()), glm::dvec3(caster.volume().indexMin())};
   attachCellFlags(out);

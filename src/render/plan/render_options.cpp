@@ -93,14 +93,14 @@ void validate(const RenderOptions& options) {
   if (!(options.earlyExitThreshold >= 0.0 && options.earlyExitThreshold < 1.0))
     throw std::invalid_argument("early-exit threshold " + std::to_string(options.earlyExitThreshold) +
                                 ": must be in [0, 1) (0 turns early termination off)");
-  if (options.threads < 0)
-    throw std::invalid_argument("threads " + std::to_string(options.threads) +
+  if (options.execution.threads < 0)
+    throw std::invalid_argument("threads " + std::to_string(options.execution.threads) +
                                 ": must be >= 0 (0 = all hardware threads)");
-  packetKernel(options.simd);  // throws for a name this CPU or build cannot run
-  if (options.tileSize < 1)
-    throw std::invalid_argument("tile size " + std::to_string(options.tileSize) + ": must be >= 1");
-  if (!(options.maxSamples >= 0.0))
-    throw std::invalid_argument("max samples " + std::to_string(options.maxSamples) +
+  packetKernel(options.engine.simd);  // throws for a name this CPU or build cannot run
+  if (options.execution.tileSize < 1)
+    throw std::invalid_argument("tile size " + std::to_string(options.execution.tileSize) + ": must be >= 1");
+  if (!(options.execution.maxSamples >= 0.0))
+    throw std::invalid_argument("max samples " + std::to_string(options.execution.maxSamples) +
                                 ": must be >= 0 (0 = no limit)");
 }
 
@@ -108,7 +108,7 @@ void checkSamples(double samples, double limit, const std::string& what) {
   if (!(limit > 0.0) || std::isinf(limit) || samples <= limit) return;
   char buf[200];
   std::snprintf(buf, sizeof buf,
-                ": about %.3g samples, more than the limit %.3g (RenderOptions::maxSamples; raise it with "
+                ": about %.3g samples, more than the limit %.3g (ExecutionOptions::maxSamples; raise it with "
                 "--max-samples, 0 = no limit)",
                 samples, limit);
   throw std::invalid_argument(what + buf);

@@ -1,4 +1,4 @@
-// Work bounds of a render (work_bound.h): what RenderOptions::maxSamples is checked against.
+// Work bounds of a render (work_bound.h): what ExecutionOptions::maxSamples is checked against.
 #include "render/plan/work_bound.h"
 #include "render/plan/plan.h"
 

@@ -98,7 +98,7 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
                 const RayCaster& caster, const Camera& camera, const RenderOptions& options,
                 const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts) {
   const int width = image.width(), height = image.height();
-  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.tileSize, width, height);
+  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.execution.tileSize, width, height);
   for (int y = y0; y < y1; ++y) {
     for (int x = x0; x < x1; ++x) {
       const auto ray = toIndexRay(caster.volume(), camera.ray(x + 0.5, y + 0.5, width, height), clip);
@@ -122,7 +122,7 @@ void renderPacketTile(std::size_t t, int tilesX, const March& march, const packe
                       const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts,
                       std::vector<IndexRay>& rays, std::vector<glm::ivec2>& pixels, std::vector<RayResult>& results) {
   const int width = image.width(), height = image.height();
-  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.tileSize, width, height);
+  const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.execution.tileSize, width, height);
   rays.clear();
   pixels.clear();
   for (int y = y0; y < y1; ++y) {
@@ -152,7 +152,7 @@ void renderPacketTile(std::size_t t, int tilesX, const March& march, const packe
 std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy& policy, const Camera& camera,
                                    const RenderOptions& options, tbb::task_arena& arena, Image& image,
                                    const packet::Kernel* kernel) {
-  const int tile = options.tileSize;
+  const int tile = options.execution.tileSize;
   const int tilesX = (image.width() + tile - 1) / tile;
   const int tilesY = (image.height() + tile - 1) / tile;
   const std::size_t tileCount = std::size_t(tilesX) * std::size_t(tilesY);
@@ -182,7 +182,7 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
                        tileStats[t]);
           }
           const std::size_t done = ++tilesDone;
-          if (options.progress) options.progress(done, tileCount);
+          if (options.execution.progress) options.execution.progress(done, tileCount);
         }
       }, tbb::simple_partitioner());
     });
@@ -221,12 +221,12 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   validate(options);
   const Volume& volume = this->volume();
   auto ray = toIndexRay(volume, worldRay);
-  if (ray && options.maxSamples > 0.0) {
+  if (ray && options.execution.maxSamples > 0.0) {
     // The work bound of render() for this one ray.
     const RayLengths one{1.0, ray->t1 - ray->t0};
-    if (samplesFor(one, smallestStep(*this, options, false)) > options.maxSamples) {
+    if (samplesFor(one, smallestStep(*this, options, false)) > options.execution.maxSamples) {
       const SmallestStep step = smallestStep(*this, options, true);
-      checkSamples(samplesFor(one, step), options.maxSamples, step.what + " for a ray through '" + volume.name() + "'");
+      checkSamples(samplesFor(one, step), options.execution.maxSamples, step.what + " for a ray through '" + volume.name() + "'");
     }
   }
   RenderStats stats;
@@ -274,7 +274,7 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
     validate(o);
     const SmallestStep step = smallestStep(*this, o, tight);
     if (!rays)  // the rays do not depend on the options (threads only split the pass)
-      rays = tight ? tightRayLengths(volume(), camera, width, height, o.threads) : quickRayLengths(volume(), width, height);
+      rays = tight ? tightRayLengths(volume(), camera, width, height, o.execution.threads) : quickRayLengths(volume(), width, height);
     bounds.push_back(samplesFor(*rays, step));
   }
   return bounds;
@@ -290,16 +290,16 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   checkMemory(memoryEstimate(width, height, options), what);
   // ... or when the work has no end in sight. The quick bound costs nothing; the tight one (a pass
   // over the pixels, and max|f'| or v_f, which the render would build anyway) only when needed.
-  if (options.maxSamples > 0.0 && sampleBound(camera, width, height, options, Bound::Quick) > options.maxSamples) {
+  if (options.execution.maxSamples > 0.0 && sampleBound(camera, width, height, options, Bound::Quick) > options.execution.maxSamples) {
     const SmallestStep step = smallestStep(*this, options, true);
-    checkSamples(samplesFor(tightRayLengths(volume, camera, width, height, options.threads), step),
-                 options.maxSamples, step.what + " for " + what);
+    checkSamples(samplesFor(tightRayLengths(volume, camera, width, height, options.execution.threads), step),
+                 options.execution.maxSamples, step.what + " for " + what);
   }
   // A pre-integration table not built yet is work of its own: its transfer-function samples.
   const auto* p = std::get_if<PreintegratedStep>(&options.step);
-  if (p && options.maxSamples > 0.0 && !transferFunction2D()) {
+  if (p && options.execution.maxSamples > 0.0 && !transferFunction2D()) {
     if (!holds(analysis(), Need{Need::Table, 0, tableKey(*p)}))
-      checkSamples(tableSubSteps(transferFunction(), *p, analysis().tfBandwidth()), options.maxSamples,
+      checkSamples(tableSubSteps(transferFunction(), *p, analysis().tfBandwidth()), options.execution.maxSamples,
                    "pre-integration table of " + std::to_string(p->tableResolution) + "x" +
                        std::to_string(p->tableResolution) + " entries (--table-resolution) at table oversampling " +
                        number(p->tableOversampling) + " (--table-oversample) for " + what);
@@ -317,7 +317,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   ResolvedPolicy policy = resolvePolicy(*this, options, stats);
   resolveCameraClip(*this, options, camera, policy, stats);
   resolveShading(*this, options, worldLight(options.shading.light, camera), policy, stats);
-  tbb::task_arena arena(effectiveThreads(options.threads));
+  tbb::task_arena arena(effectiveThreads(options.execution.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
 
@@ -325,7 +325,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   // Ray packets serve the fast uniform march without shading (over the chunked copy where 32-bit
   // indices reach its pool) and the fast adaptive march without shading over the dense copy;
   // everything else is scalar.
-  const packet::Kernel* kernel = packetKernel(options.simd);
+  const packet::Kernel* kernel = packetKernel(options.engine.simd);
   const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
   const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
   const bool packets = (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);

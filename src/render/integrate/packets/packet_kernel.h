@@ -109,7 +109,7 @@ Kernel kernelAvx512();
 
 namespace nyqvol {
 
-/// The packet kernel `simd` (RenderOptions::simd) names on this CPU and build: the widest one for
+/// The packet kernel `simd` (EngineOptions::simd) names on this CPU and build: the widest one for
 /// "auto", nullptr for "off" (and for "auto" where none is built). Throws std::invalid_argument
 /// naming the choice where it is unknown or this CPU or build cannot run it (fast_packets.cpp).
 const packet::Kernel* packetKernel(const std::string& simd);

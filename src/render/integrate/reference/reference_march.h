@@ -214,7 +214,7 @@ struct AdaptiveMarchT {
 struct PreintegratedMarch {
   const PreintegrationTable* table;
   double step;
-  /// Sort-last (RenderOptions::sampleCells): where its flags are set, a segment whose midpoint
+  /// Sort-last (SortLastOptions::cells): where its flags are set, a segment whose midpoint
   /// lies in the cell belongs to another box and is passed over (the next one of ours samples its
   /// front afresh), so the boxes' renders partition the whole render's segments exactly. No
   /// flags (empty == nullptr): every segment is ours.
