@@ -3,8 +3,8 @@
 
 House rule (docs/architecture.md, "Code"): no function over 60 lines outside the SIMD packet
 kernels (src/render/integrate/packets/), whose lockstep loops are kept whole for the compiler.
-A function is counted from the line its body opens to the brace that closes it at the same
-indentation (the house style puts both at column 0, or 2 inside a class). Exits 1 when any
+A function is counted from the line its signature starts on (at column 0, or 2 inside a class,
+as the house style puts it, wrapped or not) to the brace that closes it at that indentation. Exits 1 when any
 function outside the exempt folders is longer than the limit, listing each as
 "<lines> <file>:<line> <name>"; 0 otherwise.
 
@@ -17,26 +17,42 @@ import sys
 
 EXEMPT = ("src/render/integrate/packets/",)
 CONTROL = re.compile(r"^\s*(if|for|while|switch|namespace|struct|class|union|enum|else|do|catch|try|extern)\b")
-OPENS = re.compile(r"^( {0,2})\S.*\)\s*(const\s*)?(noexcept\s*)?(override\s*)?(->[^{]*)?\{\s*$")
 
 
 def functions(path):
+    """Yields (lines, first line, name) for each function body in the file."""
     lines = open(path, encoding="utf-8", errors="replace").read().split("\n")
     i = 0
     while i < len(lines):
-        m = OPENS.match(lines[i])
-        if m and not CONTROL.match(lines[i]):
-            close = re.compile("^" + m.group(1) + r"\}")
+        start = signature_start(lines, i)
+        if start is not None:
+            indent = re.match(r"^( *)", lines[start]).group(1)
+            close = re.compile("^" + indent + r"\}")
             j = i + 1
             while j < len(lines) and not close.match(lines[j]):
                 j += 1
-            k = i
-            while k > 0 and "(" not in lines[k]:
-                k -= 1
-            name = re.search(r"([\w:~<>]+)\s*\(", lines[k])
-            yield j - i + 1, i + 1, name.group(1) if name else "?"
+            name = re.search(r"([\w:~<>]+)\s*\(", " ".join(lines[start:i + 1]))
+            yield j - start + 1, start + 1, name.group(1) if name else "?"
             i = j
         i += 1
+
+
+def signature_start(lines, i):
+    """The line a function's signature starts on when line i opens its body, else None."""
+    if not re.search(r"\{\s*$", lines[i]) or re.search(r"[=;]\s*\{\s*$|^\s*\{", lines[i]):
+        return None
+    k = i
+    while k >= 0 and len(lines[k]) - len(lines[k].lstrip(" ")) > 2:
+        k -= 1
+        if k < 0 or re.search(r"[;{}]\s*$|^\s*(//|#)", lines[k]) or not lines[k].strip():
+            return None
+    head = lines[k]
+    if k < 0 or not head.strip() or head.lstrip().startswith(("//", "#", "}")) or CONTROL.match(head):
+        return None
+    text = " ".join(lines[k:i + 1])
+    if "(" not in text or not re.search(r"\)\s*(const\s*)?(noexcept\s*)?(override\s*)?(->[^{]*)?(:[^{]*)?\{\s*$", text):
+        return None
+    return k
 
 
 def main():
