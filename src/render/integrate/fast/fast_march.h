@@ -167,49 +167,57 @@ class UniformCursor {
         mDone = true;
         continue;
       }
-      CellWalk& w = *mWalk;
-      if (w.empty()) {
-        // A run of empty cells: skipped up to the next non-empty cell or the ray's end.
-        std::uint64_t end = count;
-        for (;;) {
-          if (w.last()) {
-            mDone = true;
-            break;
-          }
-          const double exit = w.exit();
-          w.next();
-          if (!w.empty()) {
-            end = mLattice.before(exit);
-            break;
-          }
-        }
-        if (end > mK) {
-          r.samplesSkipped += end - mK;
-          r.skippedLength += mLattice.end(end - 1) - mLattice.start(mK);
-          mK = end;
-        }
-        continue;
-      }
-      // A run of non-empty cells: it ends before the next empty cell (or the next cell of
-      // another chunk) or at the ray's end.
-      if (mOwner) mRunOwner = mOwner[w.index()];
-      for (;;) {
-        if (w.last()) {
-          mEnd = count;
-          mDone = true;
-          break;
-        }
-        const double exit = w.exit();
-        w.next();
-        if (w.empty() || (mOwner && mOwner[w.index()] != mRunOwner)) {
-          mEnd = std::max(mK, mLattice.before(exit));
-          break;
-        }
-      }
+      if (mWalk->empty())
+        skipEmptyRun(r);
+      else
+        findNonEmptyRunEnd();
     }
   }
 
  private:
+  /// A run of empty cells: skipped up to the next non-empty cell or the ray's end.
+  NYQVOL_HOT void skipEmptyRun(RayResult& r) {
+    CellWalk& w = *mWalk;
+    const std::uint64_t count = mLattice.count;
+    std::uint64_t end = count;
+    for (;;) {
+      if (w.last()) {
+        mDone = true;
+        break;
+      }
+      const double exit = w.exit();
+      w.next();
+      if (!w.empty()) {
+        end = mLattice.before(exit);
+        break;
+      }
+    }
+    if (end > mK) {
+      r.samplesSkipped += end - mK;
+      r.skippedLength += mLattice.end(end - 1) - mLattice.start(mK);
+      mK = end;
+    }
+  }
+  /// A run of non-empty cells: it ends before the next empty cell (or the next cell of another
+  /// chunk) or at the ray's end.
+  NYQVOL_HOT void findNonEmptyRunEnd() {
+    CellWalk& w = *mWalk;
+    if (mOwner) mRunOwner = mOwner[w.index()];
+    for (;;) {
+      if (w.last()) {
+        mEnd = mLattice.count;
+        mDone = true;
+        break;
+      }
+      const double exit = w.exit();
+      w.next();
+      if (w.empty() || (mOwner && mOwner[w.index()] != mRunOwner)) {
+        mEnd = std::max(mK, mLattice.before(exit));
+        break;
+      }
+    }
+  }
+
   UniformLattice mLattice;
   std::optional<CellWalk> mWalk;
   std::uint64_t mK = 0, mEnd = 0;  ///< next segment; end of the current non-empty run
