@@ -55,6 +55,13 @@ class AdaptiveCursor {
     return n;
   }
   inline bool foreignAt(double t) const;
+  /// Where full segments of the cell's step s fit from mA to `end` (no jitter left): run is
+  /// the run of them (at most kMaxRunSegments) and mA moves to its end; false where none fits.
+  inline bool fullRun(double s, double end, AdaptiveRun& run);
+  /// A single segment from mA ending at e that reaches past the walk's cell: the look-ahead along
+  /// the later cells, each lowering s to its step and e to mA + mFraction s, up to an empty
+  /// cell's entry; returns e and counts the smallest s into r.
+  inline double reachAhead(const CellWalk& walk, double e, double& s, RayResult& r) const;
 
   const CellSteps* mSteps;
   const IndexRay* mRay;
@@ -72,7 +79,7 @@ class AdaptiveCursor {
 struct CellSteps {
   const double* cellStep = nullptr;  ///< per macro-cell
   EmptySpaceSkipper cells;           ///< the walk's cells; empty flags all 0 without skipping
-  /// Sort-last (RenderOptions::sampleCells): where its flags are set, a segment (or a run, by
+  /// Sort-last (SortLastOptions::cells): where its flags are set, a segment (or a run, by
   /// its middle) whose midpoint lies in a flagged cell is another renderer's: walked (so the
   /// segments stay the whole render's), not handed on. Null flags: every segment is handed on.
   EmptySpaceSkipper foreign;
@@ -102,6 +109,33 @@ bool AdaptiveCursor::foreignAt(double t) const {
   return mSteps->foreign.empty && mSteps->foreign.emptyAt(mRay->origin + t * mRay->direction, cell);
 }
 
+bool AdaptiveCursor::fullRun(double s, double end, AdaptiveRun& run) {
+  const std::uint64_t n = fullSegments(mA, s, end);
+  if (n == 0) return false;
+  run.a = mA;
+  run.s = s;
+  run.n = n;
+  run.end = mA + double(n) * s;
+  run.chosen = s;
+  mA = run.end;
+  return true;
+}
+
+double AdaptiveCursor::reachAhead(const CellWalk& walk, double e, double& s, RayResult& r) const {
+  CellWalk ahead = walk;
+  do {
+    ahead.next();
+    if (ahead.empty()) {
+      e = std::min(e, ahead.enter());
+      break;
+    }
+    s = std::min(s, mSteps->cellStep[ahead.index()]);
+    e = std::min(e, mA + mFraction * s);
+  } while (e > ahead.exit() && !ahead.last());
+  r.smallestStep = std::min(r.smallestStep, s);
+  return e;
+}
+
 bool AdaptiveCursor::next(RayResult& r, AdaptiveRun& run) {
   if (!mWalk) return false;
   const IndexRay& ray = *mRay;
@@ -122,33 +156,12 @@ bool AdaptiveCursor::next(RayResult& r, AdaptiveRun& run) {
       e = walk.exit();  // constant cell: exact to its exit, whatever the jitter
     } else {
       r.smallestStep = std::min(r.smallestStep, s);
-      if (mFraction == 1.0 && s > 0.0) {
-        const std::uint64_t n = fullSegments(mA, s, walk.last() ? ray.t1 : walk.exit());
-        if (n > 0) {
-          run.a = mA;
-          run.s = s;
-          run.n = n;
-          run.end = mA + double(n) * s;
-          run.chosen = s;
-          mA = run.end;
-          if (foreignAt(0.5 * (run.a + run.end))) continue;
-          return true;
-        }
+      if (mFraction == 1.0 && s > 0.0 && fullRun(s, walk.last() ? ray.t1 : walk.exit(), run)) {
+        if (foreignAt(0.5 * (run.a + run.end))) continue;
+        return true;
       }
       e = mA + mFraction * s;
-      if (e > walk.exit() && !walk.last()) {
-        CellWalk ahead = walk;
-        do {
-          ahead.next();
-          if (ahead.empty()) {
-            e = std::min(e, ahead.enter());
-            break;
-          }
-          s = std::min(s, mSteps->cellStep[ahead.index()]);
-          e = std::min(e, mA + mFraction * s);
-        } while (e > ahead.exit() && !ahead.last());
-        r.smallestStep = std::min(r.smallestStep, s);
-      }
+      if (e > walk.exit() && !walk.last()) e = reachAhead(walk, e, s, r);
     }
     mFraction = 1.0;
     e = std::min(e, ray.t1);
