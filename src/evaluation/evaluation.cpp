@@ -136,6 +136,83 @@ std::vector<Planned> planSweep(const SweepConfig& config, bool shaded) {
   return plan;
 }
 
+/// The comparison's renders, counted for the progress callback.
+struct ComparisonRenderer {
+  const RayCaster& caster;
+  const Camera& camera;
+  int width, height;
+  const SweepConfig& config;
+  const SweepProgress& progress;
+  std::size_t total;  ///< the renders announced: the sweep's, the truth and its convergence
+  std::size_t index = 0;
+
+  /// The next render, announced as `what`.
+  RayCaster::Result render(const std::string& what, StepPolicy policy,
+                           std::optional<Integrator> integrator = std::nullopt) {
+    if (progress) progress(index, total, what);
+    ++index;
+    return renderUncounted(policy, integrator);
+  }
+  RayCaster::Result renderUncounted(StepPolicy policy, std::optional<Integrator> integrator = std::nullopt) const {
+    return caster.render(camera, width, height, optionsFor(config, policy, integrator));
+  }
+};
+
+/// Renders one planned run of the sweep (and, when measured, its reference for the fast path's
+/// own error).
+SweepRun sweepRun(ComparisonRenderer& renderer, const Planned& p) {
+  const SweepConfig& config = renderer.config;
+  auto r = renderer.render(p.label, p.policy);
+  SweepRun run;
+  run.mode = p.mode;
+  run.label = p.label;
+  run.oversampling = p.q;
+  run.windowVoxels = p.window;
+  run.stats = r.stats;
+  // The paper's adaptive rule is left out: its reference follows the two-lookup rule, another
+  // discretisation than the fast path's per-cell one, so the difference would not be the float
+  // error (that is measured over the same segments in tests/render/fast_march_test.cpp). The
+  // composite bound walks the same cells on both integrators.
+  if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "paper") {
+    if (renderer.progress)
+      renderer.progress(renderer.index - 1, renderer.total,
+                        p.label + " (reference integrator, for the fast path's own error)");
+    const auto reference = renderer.renderUncounted(p.policy, Integrator::Reference);
+    run.integratorSnr = paperSnr(reference.image, r.image);
+  }
+  run.stepVoxels = p.mode == "adaptive" || p.mode == "paper" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
+  run.image = std::move(r.image);
+  return run;
+}
+
+/// Scores the runs against the truth and the truth against its convergence render `half`.
+void scoreComparison(Comparison& c, const Image& half) {
+  c.bestSweepSnr = -std::numeric_limits<double>::infinity();
+  for (SweepRun& run : c.runs) {
+    run.errors = compareImages(c.truth, run.image);
+    c.bestSweepSnr = std::max(c.bestSweepSnr, run.errors.snr);
+  }
+  c.truthConvergenceSnr = paperSnr(half, c.truth);
+  c.truthGoodEnough = c.truthConvergenceSnr >= c.bestSweepSnr + kTruthMarginDb;
+}
+
+/// Halves the truth step while the truth is not good enough and refinements are left.
+void refineTruth(ComparisonRenderer& renderer, Comparison& c, RayCaster::Result& half) {
+  while (!c.truthGoodEnough && c.truthRefinements < renderer.config.maxTruthRefinements) {
+    // The half-step render becomes the truth; its own convergence needs a render at half again.
+    c.truthStepVoxels /= 2;
+    c.truth = std::move(half.image);
+    c.truthStats = half.stats;
+    ++c.truthRefinements;
+    if (renderer.progress)
+      renderer.progress(renderer.index, renderer.index + 1,
+                        "refining the truth: uniform " + formatShort(c.truthStepVoxels / 2));
+    ++renderer.index;
+    half = renderer.renderUncounted(UniformStep{c.truthStepVoxels / 2}, Integrator::Reference);
+    scoreComparison(c, half.image);
+  }
+}
+
 }  // namespace
 
 Comparison runComparison(const RayCaster& caster, const Camera& camera, int width, int height,
@@ -148,65 +225,18 @@ Comparison runComparison(const RayCaster& caster, const Camera& camera, int widt
   checkComparisonWork(caster, camera, width, height, config, plan.size(),
                       [&](std::size_t i) { return std::make_pair(plan[i].label, plan[i].policy); });
 
-  const std::size_t total = plan.size() + 2;
-  std::size_t index = 0;
-  auto render = [&](const std::string& what, StepPolicy policy, std::optional<Integrator> integrator = std::nullopt) {
-    if (progress) progress(index, total, what);
-    ++index;
-    return caster.render(camera, width, height, optionsFor(config, policy, integrator));
-  };
-
+  ComparisonRenderer renderer{caster, camera, width, height, config, progress, plan.size() + 2};
   Comparison c;
   c.truthStepVoxels = config.truthStepVoxels;
-  auto truth = render("ground truth, uniform " + formatShort(c.truthStepVoxels), UniformStep{c.truthStepVoxels},
-                      Integrator::Reference);
+  auto truth = renderer.render("ground truth, uniform " + formatShort(c.truthStepVoxels),
+                               UniformStep{c.truthStepVoxels}, Integrator::Reference);
   c.truth = std::move(truth.image);
   c.truthStats = truth.stats;
-  for (const Planned& p : plan) {
-    auto r = render(p.label, p.policy);
-    SweepRun run;
-    run.mode = p.mode;
-    run.label = p.label;
-    run.oversampling = p.q;
-    run.windowVoxels = p.window;
-    run.stats = r.stats;
-    // The paper's adaptive rule is left out: its reference follows the two-lookup rule, another
-    // discretisation than the fast path's per-cell one, so the difference would not be the float
-    // error (that is measured over the same segments in tests/render/fast_march_test.cpp). The
-    // composite bound walks the same cells on both integrators.
-    if (config.measureIntegrator && r.stats.integrator == "fast" && p.mode != "paper") {
-      if (progress) progress(index - 1, total, p.label + " (reference integrator, for the fast path's own error)");
-      const auto reference = caster.render(camera, width, height, optionsFor(config, p.policy, Integrator::Reference));
-      run.integratorSnr = paperSnr(reference.image, r.image);
-    }
-    run.stepVoxels = p.mode == "adaptive" || p.mode == "paper" ? r.stats.meanStepVoxels : r.stats.stepVoxels;
-    run.image = std::move(r.image);
-    c.runs.push_back(std::move(run));
-  }
-  auto half = render("truth convergence, uniform " + formatShort(c.truthStepVoxels / 2),
-                     UniformStep{c.truthStepVoxels / 2}, Integrator::Reference);
-  auto score = [&] {
-    c.bestSweepSnr = -std::numeric_limits<double>::infinity();
-    for (SweepRun& run : c.runs) {
-      run.errors = compareImages(c.truth, run.image);
-      c.bestSweepSnr = std::max(c.bestSweepSnr, run.errors.snr);
-    }
-    c.truthConvergenceSnr = paperSnr(half.image, c.truth);
-    c.truthGoodEnough = c.truthConvergenceSnr >= c.bestSweepSnr + kTruthMarginDb;
-  };
-  score();
-  while (!c.truthGoodEnough && c.truthRefinements < config.maxTruthRefinements) {
-    // The half-step render becomes the truth; its own convergence needs a render at half again.
-    c.truthStepVoxels /= 2;
-    c.truth = std::move(half.image);
-    c.truthStats = half.stats;
-    ++c.truthRefinements;
-    if (progress) progress(index, index + 1, "refining the truth: uniform " + formatShort(c.truthStepVoxels / 2));
-    ++index;
-    half = caster.render(camera, width, height,
-                         optionsFor(config, UniformStep{c.truthStepVoxels / 2}, Integrator::Reference));
-    score();
-  }
+  for (const Planned& p : plan) c.runs.push_back(sweepRun(renderer, p));
+  auto half = renderer.render("truth convergence, uniform " + formatShort(c.truthStepVoxels / 2),
+                              UniformStep{c.truthStepVoxels / 2}, Integrator::Reference);
+  scoreComparison(c, half.image);
+  refineTruth(renderer, c, half);
   return c;
 }
 
