@@ -374,8 +374,10 @@ double samplesForBandwidth(double bandwidth, double length, double oversampling)
   return std::ceil(2.0 * oversampling * bandwidth * length);
 }
 
-CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve& g,
-                                     const CompositionOptions& options) {
+namespace {
+
+/// @throw std::invalid_argument for options out of range or f too short or lacking slopes.
+void checkComposition(const SampledSignal& f, const CompositionOptions& options) {
   requireFraction("CompositionOptions::energyFraction", options.energyFraction);
   if (options.measuredFractions.empty())
     throw std::invalid_argument("CompositionOptions::measuredFractions: give at least one fraction");
@@ -391,8 +393,10 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
     throw std::invalid_argument("analyzeComposition: f needs at least 4 samples with a slope each (got " +
                                 std::to_string(f.values.size()) + " values, " +
                                 std::to_string(f.slopes.size()) + " slopes)");
+}
 
-  CompositionReport r;
+/// The data's extent, value and slope ranges, spectrum and bandwidth.
+void describeData(const SampledSignal& f, const CompositionOptions& options, CompositionReport& r) {
   r.length = f.length();
   r.spacing = f.spacing;
   const auto [lo, hi] = std::minmax_element(f.values.begin(), f.values.end());
@@ -405,7 +409,11 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
 
   r.fSpectrum = powerSpectrum(f.values, f.spacing, f.boundary);
   r.dataBandwidth = signalBandwidth(f.values, f.spacing, f.boundary, options.energyFraction);
+}
 
+/// The transfer curve's spectrum and bandwidth, from options.curveSamples samples over its domain.
+/// @throw std::invalid_argument when g is constant over its domain.
+void describeCurve(const TransferCurve& g, const CompositionOptions& options, CompositionReport& r) {
   const CurveDomain domain = curveDomain(g);
   const int m = options.curveSamples;
   const double gSpacing = (domain.hi - domain.lo) / (domain.boundary == Boundary::Periodic ? m : m - 1);
@@ -418,10 +426,12 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
   if (!(r.tfBandwidth > 0.0))
     throw std::invalid_argument("analyzeComposition: g is constant over its domain [" + formatShort(domain.lo) +
                                 ", " + formatShort(domain.hi) + "]; it has no bandwidth to compare");
+}
 
-  r.eq13Bandwidth = r.tfBandwidth * r.maxAbsSlope;
-  r.krausBandwidth = kPi * r.dataBandwidth * r.tfBandwidth * (r.valueMax - r.valueMin);
-
+/// The composition h = g(f): its spectrum and its bandwidth at each measured fraction, with the
+/// samples each asks for.
+void measureComposition(const SampledSignal& f, const TransferCurve& g, const CompositionOptions& options,
+                        CompositionReport& r) {
   r.h.resize(f.values.size());
   for (std::size_t j = 0; j < f.values.size(); ++j) r.h[j] = evaluateCurve(g, f.values[j]);
   r.hSpectrum = powerSpectrum(r.h, f.spacing, f.boundary);
@@ -431,6 +441,21 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
     r.measuredBandwidths.push_back(v);
     r.measuredSamples.push_back(samplesForBandwidth(v, r.length, options.oversampling));
   }
+}
+
+}  // namespace
+
+CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve& g,
+                                     const CompositionOptions& options) {
+  checkComposition(f, options);
+  CompositionReport r;
+  describeData(f, options, r);
+  describeCurve(g, options, r);
+
+  r.eq13Bandwidth = r.tfBandwidth * r.maxAbsSlope;
+  r.krausBandwidth = kPi * r.dataBandwidth * r.tfBandwidth * (r.valueMax - r.valueMin);
+
+  measureComposition(f, g, options, r);
   r.eq13Samples = samplesForBandwidth(r.eq13Bandwidth, r.length, options.oversampling);
   r.krausSamples = samplesForBandwidth(r.krausBandwidth, r.length, options.oversampling);
   return r;
