@@ -334,9 +334,9 @@ void bindErrors(py::module_& m) {
   });
 }
 
-/// The module's Volume class and load().
-void bindVolume(py::module_& m) {
-  py::class_<Volume>(m, "Volume", R"doc(
+/// The Volume class, built from a numpy array and copied back into one.
+py::class_<Volume> bindVolumeConstruction(py::module_& m) {
+  py::class_<Volume> volume(m, "Volume", R"doc(
 An immutable scalar volume.
 
 Volume(array, spacing=(1, 1, 1), origin=(0, 0, 0), name="array") builds one from a C-contiguous
@@ -347,13 +347,20 @@ accepted as they are (no astype needed); the values are copied once into the vol
 float grid, the only storage the library renders from, so the array is never borrowed and later
 changes to it do not reach the volume. Non-contiguous, non-3D, empty arrays, other dtypes and
 NaN, infinite or out-of-float32-range values raise ValueError.
-)doc")
+)doc");
+  volume
       .def(py::init([](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
                        std::string name) { return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name)); }),
            "array"_a, "spacing"_a = std::array<double, 3>{1.0, 1.0, 1.0}, "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0},
            "name"_a = "array")
       .def("to_numpy", &volumeToArray,
-           "The domain box's values as a new float32 array [z, y, x] (a dense copy, owned by the array).")
+           "The domain box's values as a new float32 array [z, y, x] (a dense copy, owned by the array).");
+  return volume;
+}
+
+/// The Volume class's read-only properties (metadata, geometry, storage) and its repr.
+void bindVolumeAccessors(py::class_<Volume>& volume) {
+  volume
       .def_property_readonly("name", &Volume::name)
       .def_property_readonly("dims", [](const Volume& v) { return tuple3(v.dims()); }, "Voxels along (x, y, z).")
       .def_property_readonly("shape", [](const Volume& v) { return py::make_tuple(v.dims().z, v.dims().y, v.dims().x); },
@@ -374,38 +381,39 @@ NaN, infinite or out-of-float32-range values raise ValueError.
         return "nyqvol.Volume('" + v.name() + "', dims=(" + std::to_string(v.dims().x) + ", " + std::to_string(v.dims().y) +
                ", " + std::to_string(v.dims().z) + "))";
       });
+}
 
-  m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
-                   std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
-                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
-                   const std::string& map, std::optional<double> memoryBudget, std::optional<int> channel,
-                   bool skipBadDicom) {
-    LoadOptions o;
-    if (map == "always")
-      o.map = MapMode::Always;
-    else if (map == "never")
-      o.map = MapMode::Never;
-    else if (map != "auto")
-      throw std::invalid_argument("map must be 'auto', 'always' or 'never' (got '" + map + "')");
-    if (memoryBudget) {
-      if (!(*memoryBudget > 0.0)) throw std::invalid_argument("memory_budget must be a number of bytes > 0");
-      o.memoryBudgetBytes = *memoryBudget;
-    }
-    o.gridName = grid.value_or("");
-    if (dims) o.rawDims = glm::ivec3((*dims)[0], (*dims)[1], (*dims)[2]);
-    if (dtype) o.rawType = scalarTypeFromString(*dtype);
-    if (spacing) o.spacing = vec3(*spacing);
-    if (origin) o.origin = vec3(*origin);
-    o.frame = frame;
-    o.seriesUid = series.value_or("");
-    o.channel = channel;
-    o.skipBadDicomFiles = skipBadDicom;
-    py::gil_scoped_release release;
-    return loadVolume(path, o);
-  }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
-        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
-        "memory_budget"_a = py::none(), "channel"_a = py::none(), "skip_bad_dicom"_a = false,
-        R"doc(
+/// load()'s keywords as the library's LoadOptions, checked in the order the keywords come.
+LoadOptions loadOptionsFrom(std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
+                            std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
+                            std::optional<std::array<double, 3>> origin, std::optional<int> frame,
+                            std::optional<std::string> series, const std::string& map,
+                            std::optional<double> memoryBudget, std::optional<int> channel, bool skipBadDicom) {
+  LoadOptions o;
+  if (map == "always")
+    o.map = MapMode::Always;
+  else if (map == "never")
+    o.map = MapMode::Never;
+  else if (map != "auto")
+    throw std::invalid_argument("map must be 'auto', 'always' or 'never' (got '" + map + "')");
+  if (memoryBudget) {
+    if (!(*memoryBudget > 0.0)) throw std::invalid_argument("memory_budget must be a number of bytes > 0");
+    o.memoryBudgetBytes = *memoryBudget;
+  }
+  o.gridName = grid.value_or("");
+  if (dims) o.rawDims = glm::ivec3((*dims)[0], (*dims)[1], (*dims)[2]);
+  if (dtype) o.rawType = scalarTypeFromString(*dtype);
+  if (spacing) o.spacing = vec3(*spacing);
+  if (origin) o.origin = vec3(*origin);
+  o.frame = frame;
+  o.seriesUid = series.value_or("");
+  o.channel = channel;
+  o.skipBadDicomFiles = skipBadDicom;
+  return o;
+}
+
+/// load()'s docstring.
+constexpr const char* kLoadDoc = R"doc(
 Loads a volume file: .vdb (grid: its name), raw (NAME_XxYxZ_TYPE.raw, or dims=(x, y, z) and
 dtype="uint8"...), .nrrd/.nhdr, .nii/.nii.gz or .hdr/.img pairs (frame: of a 4D file), .mhd/.mha,
 TIFF stacks (channel: of an ImageJ hyperstack), DICOM series (series: the SeriesInstanceUID;
@@ -413,42 +421,83 @@ skip_bad_dicom: leave out unreadable files, named in the load note, instead of r
 map="auto" | "always" | "never": read raw and NRRD voxels through a memory map instead of copying them
 ("auto": when the in-memory load would exceed memory_budget bytes, default half the memory available).
 Raises nyqvol.InputError naming the file and the problem.
-)doc");
+)doc";
+
+/// The module's load(): the file read with the GIL released.
+void bindVolumeLoading(py::module_& m) {
+  m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
+                   std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
+                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
+                   const std::string& map, std::optional<double> memoryBudget, std::optional<int> channel,
+                   bool skipBadDicom) {
+    const LoadOptions o = loadOptionsFrom(std::move(grid), dims, std::move(dtype), spacing, origin, frame,
+                                          std::move(series), map, memoryBudget, channel, skipBadDicom);
+    py::gil_scoped_release release;
+    return loadVolume(path, o);
+  }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
+        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
+        "memory_budget"_a = py::none(), "channel"_a = py::none(), "skip_bad_dicom"_a = false, kLoadDoc);
 }
 
-/// The module's TransferFunction and TransferFunction2D.
-void bindTransferFunctions(py::module_& m) {
-  py::class_<TransferFunction>(m, "TransferFunction", R"doc(
+/// The module's Volume class and load().
+void bindVolume(py::module_& m) {
+  py::class_<Volume> volume = bindVolumeConstruction(m);
+  bindVolumeAccessors(volume);
+  bindVolumeLoading(m);
+}
+
+/// TransferFunction(points, domain, name, shading): domain defaults to the points' range (one
+/// unit wide when they all sit at one value).
+TransferFunction transferFunctionFromPoints(const std::vector<std::tuple<double, std::array<float, 3>, double>>& points,
+                                            std::optional<std::array<double, 2>> domain, const std::string& name,
+                                            const py::object& shading) {
+  std::vector<TfPoint> p;
+  for (const auto& [v, c, tau] : points) p.push_back({v, {c[0], c[1], c[2]}, tau});
+  if (p.empty()) throw std::invalid_argument("transfer function '" + name + "': needs at least one point");
+  std::array<double, 2> d = domain ? *domain : std::array<double, 2>{p.front().value, p.back().value};
+  if (!domain && !(d[1] > d[0])) d[1] = d[0] + 1.0;
+  TransferFunction tf(std::move(p), d, name);
+  return shading.is_none() ? tf : tf.withMaterial(materialFrom(shading, "shading"));
+}
+
+/// TransferFunction.load: a file or a preset, refusing a 2D function's JSON.
+TransferFunction loadTransferFunction(const std::string& fileOrPreset) {
+  const std::filesystem::path path = resolveTransferFunction(fileOrPreset);
+  const std::string text = readFile(path);
+  if (TransferFunction2D::isTwoDimensional(text))
+    throw std::invalid_argument("transfer function '" + path.string() +
+                                "' is two-dimensional: load it with nyqvol.TransferFunction2D.load");
+  return TransferFunction::parse(text, path.string());
+}
+
+/// The TransferFunction class: its constructor, files, presets and JSON.
+py::class_<TransferFunction> bindTransferFunctionConstruction(py::module_& m) {
+  py::class_<TransferFunction> tfClass(m, "TransferFunction", R"doc(
 A 1D transfer function: data value -> colour (linear RGB) and extinction tau per voxel length,
 piecewise linear between points sorted by value.
 
 TransferFunction(points=[(value, (r, g, b), tau), ...], domain=None, name="python", shading=None):
 domain (lo, hi) defaults to the points' range; shading is a material for gradient shading (True
 for the defaults, or a dict of ambient, diffuse, specular, shininess).
-)doc")
+)doc");
+  tfClass
       .def(py::init([](const std::vector<std::tuple<double, std::array<float, 3>, double>>& points,
                        std::optional<std::array<double, 2>> domain, std::string name, const py::object& shading) {
-             std::vector<TfPoint> p;
-             for (const auto& [v, c, tau] : points) p.push_back({v, {c[0], c[1], c[2]}, tau});
-             if (p.empty()) throw std::invalid_argument("transfer function '" + name + "': needs at least one point");
-             std::array<double, 2> d = domain ? *domain : std::array<double, 2>{p.front().value, p.back().value};
-             if (!domain && !(d[1] > d[0])) d[1] = d[0] + 1.0;
-             TransferFunction tf(std::move(p), d, name);
-             return shading.is_none() ? tf : tf.withMaterial(materialFrom(shading, "shading"));
+             return transferFunctionFromPoints(points, domain, name, shading);
            }),
            "points"_a, "domain"_a = py::none(), "name"_a = "python", "shading"_a = py::none())
-      .def_static("load", [](const std::string& fileOrPreset) {
-        const std::filesystem::path path = resolveTransferFunction(fileOrPreset);
-        const std::string text = readFile(path);
-        if (TransferFunction2D::isTwoDimensional(text))
-          throw std::invalid_argument("transfer function '" + path.string() +
-                                      "' is two-dimensional: load it with nyqvol.TransferFunction2D.load");
-        return TransferFunction::parse(text, path.string());
-      }, "file_or_preset"_a, "A transfer-function JSON file, or a preset's name (TransferFunction.presets()).")
+      .def_static("load", [](const std::string& fileOrPreset) { return loadTransferFunction(fileOrPreset); },
+                  "file_or_preset"_a, "A transfer-function JSON file, or a preset's name (TransferFunction.presets()).")
       .def_static("from_json", [](const std::string& text, const std::string& name) { return TransferFunction::parse(text, name); },
                   "text"_a, "name"_a = "python")
       .def_static("presets", &transferFunctionPresets)
-      .def("to_json", &TransferFunction::toJson)
+      .def("to_json", &TransferFunction::toJson);
+  return tfClass;
+}
+
+/// The TransferFunction class's evaluation (bandwidth, a call at a value), properties and repr.
+void bindTransferFunctionAccessors(py::class_<TransferFunction>& tfClass) {
+  tfClass
       .def("bandwidth", [](const TransferFunction& tf) { return transferFunctionBandwidth(tf); },
            "v_g: the essential bandwidth, cycles per data unit (paper eq. 13's v_g).")
       .def("__call__", [](const TransferFunction& tf, double v) {
@@ -472,7 +521,10 @@ for the defaults, or a dict of ambient, diffuse, specular, shininess).
       .def("__repr__", [](const TransferFunction& tf) {
         return "nyqvol.TransferFunction('" + tf.name() + "', " + std::to_string(tf.points().size()) + " points)";
       });
+}
 
+/// The TransferFunction2D class.
+void bindTransferFunction2D(py::module_& m) {
   py::class_<TransferFunction2D>(m, "TransferFunction2D", R"doc(
 A 2D transfer function over (value, |grad f|) (paper §3.5), from its JSON (docs/conventions.md):
 TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFunction2D(dict).
@@ -492,6 +544,13 @@ TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFun
         return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
       }, "value"_a, "gradient"_a)
       .def_property_readonly("name", &TransferFunction2D::name);
+}
+
+/// The module's TransferFunction and TransferFunction2D.
+void bindTransferFunctions(py::module_& m) {
+  py::class_<TransferFunction> tfClass = bindTransferFunctionConstruction(m);
+  bindTransferFunctionAccessors(tfClass);
+  bindTransferFunction2D(m);
 }
 
 /// The module's Camera.
@@ -639,6 +698,38 @@ adaptive steps and samples per ray, the composite bound's cells).
 )doc");
 }
 
+/// Runs the comparison's renders with the GIL released, relaying (render index, renders in all,
+/// what) to `progress`; Ctrl-C or a raising callback stops it as the next render starts.
+Comparison runSweep(const Renderer& r, const Camera& camera, int w, int h, const SweepConfig& config,
+                    const py::object& progress) {
+  std::atomic<bool> cancel{false};
+  ProgressRelay relay(progress);
+  const auto caster = r.caster;
+  return interruptible([&] {
+    return runComparison(*caster, camera, w, h, config,
+                         [&cancel, &relay](std::size_t i, std::size_t n, const std::string& what) {
+      if (cancel) throw Interrupted();
+      relay.store(i, n, what);
+    });
+  }, cancel, [&relay](bool final) { return final || relay.poll(false, true); });
+}
+
+/// The sweep's runs as dicts, after writing the HTML report when asked; warns when the ground
+/// truth is not good enough.
+py::list comparisonRuns(const Comparison& c, const ReportInfo& info, const std::optional<std::filesystem::path>& report,
+                        bool overwrite) {
+  if (report) {
+    py::gil_scoped_release release;
+    writeReport(c, info, *report, overwrite);
+  }
+  py::dict results = parseJson(resultsJson(c, info));
+  if (!results["truth"]["good_enough"].cast<bool>())
+    PyErr_WarnEx(PyExc_RuntimeWarning,
+                 "nyqvol.compare: the ground truth is not 10 dB better than the best sweep run; its SNRs "
+                 "rank poorly (lower truth_step or raise refinements)", 1);
+  return py::list(results["runs"]);
+}
+
 /// The module's compare().
 void bindCompare(py::module_& m) {
   m.def("compare",
@@ -665,27 +756,9 @@ void bindCompare(py::module_& m) {
           config.shading = shadingFrom(shading, std::nullopt, "camera", true);
           config.threads = threads;
           config.maxSamples = maxSamples;
-          std::atomic<bool> cancel{false};
-          ProgressRelay relay(progress);
-          const auto caster = r.caster;
-          const Comparison c = interruptible([&] {
-            return runComparison(*caster, camera, w, h, config,
-                                 [&cancel, &relay](std::size_t i, std::size_t n, const std::string& what) {
-              if (cancel) throw Interrupted();
-              relay.store(i, n, what);
-            });
-          }, cancel, [&relay](bool final) { return final || relay.poll(false, true); });
+          const Comparison c = runSweep(r, camera, w, h, config, progress);
           const ReportInfo info{volume.sourcePath().string(), r.tfName, camera, "python: nyqvol.compare", w, h};
-          if (report) {
-            py::gil_scoped_release release;
-            writeReport(c, info, *report, overwrite);
-          }
-          py::dict results = parseJson(resultsJson(c, info));
-          if (!results["truth"]["good_enough"].cast<bool>())
-            PyErr_WarnEx(PyExc_RuntimeWarning,
-                         "nyqvol.compare: the ground truth is not 10 dB better than the best sweep run; its SNRs "
-                         "rank poorly (lower truth_step or raise refinements)", 1);
-          return py::list(results["runs"]);
+          return comparisonRuns(c, info, report, overwrite);
         },
         "volume"_a, "tf"_a, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{128, 128},
         "steps"_a = SweepConfig{}.uniformSteps, "oversample"_a = SweepConfig{}.oversampling,
