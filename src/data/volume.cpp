@@ -317,8 +317,12 @@ WorldBox worldBox(const Volume& v) {
   return box;
 }
 
-Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
-                       glm::dvec3 spacing, glm::dvec3 origin) {
+namespace {
+
+// makeDenseVolume's parameter checks, in order: the size, the value count, the placement, then
+// the values themselves (the first non-finite one named by its voxel).
+void requireDenseInputs(glm::ivec3 dims, const std::vector<float>& values, const std::string& name,
+                        glm::dvec3 spacing, glm::dvec3 origin) {
   requireDims(dims, "makeDenseVolume");
   if (values.size() != voxelCount(dims))
     throw std::invalid_argument("makeDenseVolume: " + std::to_string(values.size()) + " values for " +
@@ -339,35 +343,71 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
     throw std::invalid_argument("makeDenseVolume '" + name + "': voxel " + coordText(c) + " is " +
                                 valueText(*bad) + "; volumes must hold finite values");
   }
+}
 
-  initializeOpenVdb();
-  const openvdb::CoordBBox box(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
+// The values (x fastest) copied into a sparse grid over box.
+openvdb::FloatGrid::Ptr gridFromDense(const openvdb::CoordBBox& box, const std::vector<float>& values) {
   auto grid = openvdb::FloatGrid::create(0.0f);
   // Dense only reads through this pointer (copyFromDense takes it as const).
   openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, const_cast<float*>(values.data()));
   // Tolerance 0: exactly the voxels equal to the background become inactive, values unchanged.
   openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+  return grid;
+}
 
-  glm::dmat4 exact(1.0);
-  for (int a = 0; a < 3; ++a) {
-    exact[a][a] = spacing[a];
-    exact[3][a] = origin[a];
-  }
+// The voxel volume, which must be a normal, finite double.
+double requireVoxelVolume(glm::dvec3 spacing) {
   const double voxelVolume = spacing.x * spacing.y * spacing.z;
   if (!(voxelVolume >= std::numeric_limits<double>::min()) || !std::isfinite(voxelVolume))
     throw std::invalid_argument("makeDenseVolume: spacing " + std::to_string(spacing.x) + "," +
                                 std::to_string(spacing.y) + "," + std::to_string(spacing.z) +
                                 ": the voxel volume (their product) must be a normal, finite double");
-  // OpenVDB's maps refuse |det| < 3e-15 ("nearly singular"). Finer voxels (micrometres in metres)
-  // keep a unit transform on the grid and their exact map in the volume: rendering works in index
-  // space and needs only the volume's map.
-  const bool vdbCanHold = voxelVolume >= kMinVdbVoxelVolume;
+  return voxelVolume;
+}
+
+// The axis-aligned index-to-world map as an OpenVDB matrix; identity when OpenVDB cannot hold it.
+openvdb::Mat4d vdbAlignedMap(glm::dvec3 spacing, glm::dvec3 origin, bool vdbCanHold) {
   openvdb::Mat4d m = openvdb::Mat4d::identity();
   if (vdbCanHold)
     for (int a = 0; a < 3; ++a) {
       m(a, a) = spacing[a];
       m(3, a) = origin[a];  // row-vector convention: translation in row 3
     }
+  return m;
+}
+
+// "(x,y,z)" with each component in its shortest round-trip form.
+std::string shortestText(glm::dvec3 v) {
+  std::string t = "(";
+  for (int a = 0; a < 3; ++a) {
+    char buf[32];
+    t.append(buf, std::to_chars(buf, buf + sizeof buf, v[a]).ptr);
+    t += a < 2 ? "," : ")";
+  }
+  return t;
+}
+
+}  // namespace
+
+Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
+                       glm::dvec3 spacing, glm::dvec3 origin) {
+  requireDenseInputs(dims, values, name, spacing, origin);
+
+  initializeOpenVdb();
+  const openvdb::CoordBBox box(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1));
+  auto grid = gridFromDense(box, values);
+
+  glm::dmat4 exact(1.0);
+  for (int a = 0; a < 3; ++a) {
+    exact[a][a] = spacing[a];
+    exact[3][a] = origin[a];
+  }
+  const double voxelVolume = requireVoxelVolume(spacing);
+  // OpenVDB's maps refuse |det| < 3e-15 ("nearly singular"). Finer voxels (micrometres in metres)
+  // keep a unit transform on the grid and their exact map in the volume: rendering works in index
+  // space and needs only the volume's map.
+  const bool vdbCanHold = voxelVolume >= kMinVdbVoxelVolume;
+  const openvdb::Mat4d m = vdbAlignedMap(spacing, origin, vdbCanHold);
   // Some placements pass the checks above yet defeat OpenVDB's map arithmetic (an origin of 1e16
   // with unit spacing throws ArithmeticError "Non-zero scale values required"): refused here as a
   // bad parameter, so a loader can name its file.
@@ -377,17 +417,8 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     return volumeFromGrid(grid, std::move(name), box, {}, {}, vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
   } catch (const openvdb::Exception& e) {
-    auto text = [](glm::dvec3 v) {
-      std::string t = "(";
-      for (int a = 0; a < 3; ++a) {
-        char buf[32];
-        t.append(buf, std::to_chars(buf, buf + sizeof buf, v[a]).ptr);
-        t += a < 2 ? "," : ")";
-      }
-      return t;
-    };
-    throw std::invalid_argument("makeDenseVolume: spacing " + text(spacing) + " with origin " + text(origin) +
-                                " cannot be held by an OpenVDB transform (" + e.what() + ")");
+    throw std::invalid_argument("makeDenseVolume: spacing " + shortestText(spacing) + " with origin " +
+                                shortestText(origin) + " cannot be held by an OpenVDB transform (" + e.what() + ")");
   }
 }
 
