@@ -206,64 +206,94 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatTree& tree, const CoordBB
   return blocks;
 }
 
-// |grad f| over the domain voxels of one block; nullptr when the block and its face neighbours
-// are one constant (no leaf anywhere, equal tile values) or every magnitude is zero.
-std::unique_ptr<FloatLeaf> gradientBlock(const openvdb::FloatGrid::ConstAccessor& acc, const Coord& origin,
-                                         const CoordBBox& domain) {
-  constexpr int n = kLeafDim;
-  const BlockSource centre = blockSource(acc, origin);
+// Where a block's values and those of its six face neighbours come from.
+struct BlockNeighbourhood {
+  BlockSource centre;
   BlockSource lower[3], upper[3];
-  bool constant = centre.leaf == nullptr;
-  for (int a = 0; a < 3; ++a) {
-    lower[a] = blockSource(acc, origin - axisOffset(a, n));
-    upper[a] = blockSource(acc, origin + axisOffset(a, n));
-    constant = constant && !lower[a].leaf && !upper[a].leaf && lower[a].value == centre.value &&
-               upper[a].value == centre.value;
-  }
-  if (constant) return nullptr;
+};
 
-  // The block's values with a one-voxel face halo at local index (x+1, y+1, z+1), z fastest like
-  // a leaf's own buffer; edges and corners of the halo are never read.
-  constexpr int kHalo = n + 2;
-  float f[kHalo][kHalo][kHalo];
+// The block at origin with its face neighbours.
+BlockNeighbourhood blockNeighbourhood(const openvdb::FloatGrid::ConstAccessor& acc, const Coord& origin) {
+  constexpr int n = kLeafDim;
+  BlockNeighbourhood b;
+  b.centre = blockSource(acc, origin);
+  for (int a = 0; a < 3; ++a) {
+    b.lower[a] = blockSource(acc, origin - axisOffset(a, n));
+    b.upper[a] = blockSource(acc, origin + axisOffset(a, n));
+  }
+  return b;
+}
+
+// Whether the block and its face neighbours are one constant: none has a leaf and all their tile
+// values are equal.
+bool isConstant(const BlockNeighbourhood& b) {
+  bool constant = b.centre.leaf == nullptr;
+  for (int a = 0; a < 3; ++a)
+    constant = constant && !b.lower[a].leaf && !b.upper[a].leaf && b.lower[a].value == b.centre.value &&
+               b.upper[a].value == b.centre.value;
+  return constant;
+}
+
+// The block's values with a one-voxel face halo at local index (x+1, y+1, z+1), z fastest like
+// a leaf's own buffer; edges and corners of the halo are never read.
+constexpr int kHalo = kLeafDim + 2;
+using HaloValues = float[kHalo][kHalo][kHalo];
+
+void fillHalo(const BlockNeighbourhood& b, HaloValues& f) {
+  constexpr int n = kLeafDim;
   auto voxel = [](const BlockSource& s, int x, int y, int z) {
     return s.leaf ? s.leaf->getValue(openvdb::Index((x << 6) | (y << 3) | z)) : s.value;
   };
   static_assert(FloatLeaf::LOG2DIM == 3, "the offsets above assume 8^3 leaves");
   for (int x = 0; x < n; ++x)
     for (int y = 0; y < n; ++y)
-      for (int z = 0; z < n; ++z) f[x + 1][y + 1][z + 1] = voxel(centre, x, y, z);
+      for (int z = 0; z < n; ++z) f[x + 1][y + 1][z + 1] = voxel(b.centre, x, y, z);
   for (int u = 0; u < n; ++u)
     for (int v = 0; v < n; ++v) {
-      f[0][u + 1][v + 1] = voxel(lower[0], n - 1, u, v);
-      f[n + 1][u + 1][v + 1] = voxel(upper[0], 0, u, v);
-      f[u + 1][0][v + 1] = voxel(lower[1], u, n - 1, v);
-      f[u + 1][n + 1][v + 1] = voxel(upper[1], u, 0, v);
-      f[u + 1][v + 1][0] = voxel(lower[2], u, v, n - 1);
-      f[u + 1][v + 1][n + 1] = voxel(upper[2], u, v, 0);
+      f[0][u + 1][v + 1] = voxel(b.lower[0], n - 1, u, v);
+      f[n + 1][u + 1][v + 1] = voxel(b.upper[0], 0, u, v);
+      f[u + 1][0][v + 1] = voxel(b.lower[1], u, n - 1, v);
+      f[u + 1][n + 1][v + 1] = voxel(b.upper[1], u, 0, v);
+      f[u + 1][v + 1][0] = voxel(b.lower[2], u, v, n - 1);
+      f[u + 1][v + 1][n + 1] = voxel(b.upper[2], u, v, 0);
     }
+}
 
-  // Per axis and local coordinate: how far the difference reaches down and up (0 at the domain
-  // border, where it turns one-sided; both 0 on an axis of one voxel).
-  int down[3][n], up[3][n];
+// Per axis and local coordinate: how far the difference reaches down and up (0 at the domain
+// border, where it turns one-sided; both 0 on an axis of one voxel); lo and hi bound the block's
+// local coordinates inside the domain.
+struct DifferenceReach {
+  int down[3][kLeafDim], up[3][kLeafDim];
   int lo[3], hi[3];
+};
+
+DifferenceReach differenceReach(const Coord& origin, const CoordBBox& domain) {
+  constexpr int n = kLeafDim;
+  DifferenceReach r;
   for (int a = 0; a < 3; ++a) {
-    lo[a] = std::max(0, domain.min()[a] - origin[a]);
-    hi[a] = std::min(n - 1, domain.max()[a] - origin[a]);
+    r.lo[a] = std::max(0, domain.min()[a] - origin[a]);
+    r.hi[a] = std::min(n - 1, domain.max()[a] - origin[a]);
     for (int l = 0; l < n; ++l) {
-      down[a][l] = origin[a] + l > domain.min()[a] ? 1 : 0;
-      up[a][l] = origin[a] + l < domain.max()[a] ? 1 : 0;
+      r.down[a][l] = origin[a] + l > domain.min()[a] ? 1 : 0;
+      r.up[a][l] = origin[a] + l < domain.max()[a] ? 1 : 0;
     }
   }
+  return r;
+}
+
+// The central-difference magnitudes of the halo block as a leaf at origin; nullptr when every
+// magnitude is zero.
+std::unique_ptr<FloatLeaf> magnitudeLeaf(const HaloValues& f, const DifferenceReach& r, const Coord& origin) {
   auto difference = [](float fHi, float fLo, int span) {
     return span == 0 ? 0.0 : (double(fHi) - double(fLo)) / double(span);
   };
-
+  const auto& down = r.down;
+  const auto& up = r.up;
   auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f, false);
   bool any = false;
-  for (int x = lo[0]; x <= hi[0]; ++x)
-    for (int y = lo[1]; y <= hi[1]; ++y)
-      for (int z = lo[2]; z <= hi[2]; ++z) {
+  for (int x = r.lo[0]; x <= r.hi[0]; ++x)
+    for (int y = r.lo[1]; y <= r.hi[1]; ++y)
+      for (int z = r.lo[2]; z <= r.hi[2]; ++z) {
         const int X = x + 1, Y = y + 1, Z = z + 1;
         const double gx = difference(f[X + up[0][x]][Y][Z], f[X - down[0][x]][Y][Z], down[0][x] + up[0][x]);
         const double gy = difference(f[X][Y + up[1][y]][Z], f[X][Y - down[1][y]][Z], down[1][y] + up[1][y]);
@@ -276,6 +306,17 @@ std::unique_ptr<FloatLeaf> gradientBlock(const openvdb::FloatGrid::ConstAccessor
       }
   if (!any) return nullptr;
   return leaf;
+}
+
+// |grad f| over the domain voxels of one block; nullptr when the block and its face neighbours
+// are one constant (no leaf anywhere, equal tile values) or every magnitude is zero.
+std::unique_ptr<FloatLeaf> gradientBlock(const openvdb::FloatGrid::ConstAccessor& acc, const Coord& origin,
+                                         const CoordBBox& domain) {
+  const BlockNeighbourhood neighbourhood = blockNeighbourhood(acc, origin);
+  if (isConstant(neighbourhood)) return nullptr;
+  HaloValues f;
+  fillHalo(neighbourhood, f);
+  return magnitudeLeaf(f, differenceReach(origin, domain), origin);
 }
 
 }  // namespace
