@@ -137,6 +137,150 @@ ChunkedGrid emptyChunked(glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage, f
   return out;
 }
 
+/// A box of cells [lo, hi) of the k-d split.
+struct CellBox {
+  glm::ivec3 lo, hi;
+};
+
+/// Shrinks a box with touched cells to the touched cells' bounding box.
+void shrinkToTouched(const CellCounts& counts, CellBox& b) {
+  for (int a = 0; a < 3; ++a) {
+    const auto slab = [&](int i) {
+      glm::ivec3 l = b.lo, h = b.hi;
+      l[a] = i;
+      h[a] = i + 1;
+      return counts.count(l, h);
+    };
+    while (slab(b.lo[a]) == 0) ++b.lo[a];
+    while (slab(b.hi[a] - 1) == 0) --b.hi[a];
+  }
+}
+
+/// The k-d split, depth first, left before right: a deterministic list of cores, appended to
+/// out.coreLo and out.coreHi.
+void splitCores(const CellCounts& counts, glm::ivec3 cells, glm::ivec3 dims, std::uint64_t bytesPerVoxel,
+                std::uint64_t maxChunkBytes, ChunkedGrid& out) {
+  std::vector<CellBox> stack{{glm::ivec3(0), cells}};
+  while (!stack.empty()) {
+    CellBox b = stack.back();
+    stack.pop_back();
+    if (counts.count(b.lo, b.hi) == 0) continue;
+    shrinkToTouched(counts, b);
+    const glm::ivec3 ext = b.hi - b.lo;
+    const std::uint64_t volume = std::uint64_t(ext.x) * std::uint64_t(ext.y) * std::uint64_t(ext.z);
+    glm::ivec3 v0, v1;
+    chunkVoxels(b.lo, b.hi, dims, v0, v1);
+    const glm::ivec3 vd = v1 - v0 + 1;
+    const std::uint64_t bytes = std::uint64_t(vd.x) * std::uint64_t(vd.y) * std::uint64_t(vd.z) * bytesPerVoxel;
+    const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+    const bool dense = 2 * counts.count(b.lo, b.hi) >= volume || ext[axis] <= kMinSplitCells;
+    if ((dense && bytes <= maxChunkBytes) || ext[axis] == 1) {
+      out.coreLo.push_back(b.lo);
+      out.coreHi.push_back(b.hi);
+      continue;
+    }
+    CellBox left = b, right = b;
+    left.hi[axis] = right.lo[axis] = b.lo[axis] + ext[axis] / 2;
+    stack.push_back(right);
+    stack.push_back(left);  // popped first
+  }
+}
+
+/// Where each chunk lies in the pool and in the grid's index space.
+struct PoolLayout {
+  std::vector<std::size_t> offset;  ///< per chunk, its first element in the pool
+  std::vector<glm::ivec3> boxLo, boxDims;
+  std::size_t total = 0;  ///< elements of the pool
+};
+
+/// The pool: the background block, then each chunk at a multiple of 16 voxels.
+PoolLayout poolLayout(const ChunkedGrid& out, glm::ivec3 lo, glm::ivec3 dims) {
+  const std::size_t count = out.coreLo.size();
+  PoolLayout layout;
+  layout.offset.resize(count);
+  layout.boxLo.resize(count);
+  layout.boxDims.resize(count);
+  layout.total = ChunkedGrid::kBackgroundVoxels;
+  for (std::size_t c = 0; c < count; ++c) {
+    glm::ivec3 v0, v1;
+    chunkVoxels(out.coreLo[c], out.coreHi[c], dims, v0, v1);
+    layout.boxLo[c] = lo + v0;
+    const glm::ivec3 d = layout.boxDims[c] = v1 - v0 + 1;
+    layout.offset[c] = layout.total;
+    layout.total += (std::size_t(d.x) * std::size_t(d.y) * std::size_t(d.z) + 15) / 16 * 16;
+  }
+  return layout;
+}
+
+/// Sizes the pool's buffer of out.storage to total elements; its first byte.
+unsigned char* allocatePool(ChunkedGrid& out, std::size_t total) {
+  out.poolVoxels = total;
+  DenseGrid& pool = out.pool;
+  pool.storage = out.storage;
+  pool.dims = glm::ivec3(1);
+  unsigned char* base = nullptr;
+  const auto allocate = [&](auto& buffer) {
+    buffer.resize(total);
+    base = reinterpret_cast<unsigned char*>(buffer.data());
+  };
+  switch (out.storage) {
+    case VoxelStorage::UInt8: allocate(pool.u8); break;
+    case VoxelStorage::Int8: allocate(pool.i8); break;
+    case VoxelStorage::UInt16: allocate(pool.u16); break;
+    case VoxelStorage::Int16: allocate(pool.i16); break;
+    case VoxelStorage::Float32: allocate(pool.values); break;
+  }
+  return base;
+}
+
+/// Fills the pool from the grid and makes each chunk a DenseGrid borrowing its part of it,
+/// owner of its core cells.
+void copyChunks(const openvdb::FloatGrid& grid, const PoolLayout& layout, unsigned char* base, ChunkedGrid& out) {
+  const VoxelStorage storage = out.storage;
+  const std::size_t count = out.coreLo.size();
+  const std::size_t bytes = voxelBytes(storage);
+  // The background block, and the padding after each chunk (zeros: read only as the unused half
+  // of a packet's voxel word).
+  const openvdb::FloatGrid::Ptr background = openvdb::FloatGrid::create(grid.background());
+  copyBoxAs(*background, glm::ivec3(0), glm::ivec3(int(ChunkedGrid::kBackgroundVoxels), 1, 1), storage, base);
+  out.chunks.resize(count);
+  tbb::parallel_for(std::size_t(0), count, [&](std::size_t c) {
+    const glm::ivec3 d = layout.boxDims[c];
+    const std::size_t voxels = std::size_t(d.x) * std::size_t(d.y) * std::size_t(d.z);
+    const std::size_t end = c + 1 < count ? layout.offset[c + 1] : layout.total;
+    unsigned char* at = base + layout.offset[c] * bytes;
+    copyBoxAs(grid, layout.boxLo[c], d, storage, at);
+    std::memset(at + voxels * bytes, 0, (end - layout.offset[c] - voxels) * bytes);
+    DenseGrid& g = out.chunks[c];
+    g.storage = storage;
+    g.lo = layout.boxLo[c];
+    g.dims = d;
+    g.borrowed = at;
+    for (int z = out.coreLo[c].z; z < out.coreHi[c].z; ++z)
+      for (int y = out.coreLo[c].y; y < out.coreHi[c].y; ++y)
+        for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x) out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
+  });
+}
+
+/// The parts the packets read: the background's, then each chunk's.
+void chunkParts(const PoolLayout& layout, unsigned char* base, glm::ivec3 lo, ChunkedGrid& out) {
+  const std::size_t count = out.chunks.size();
+  out.parts.resize(count + 1);
+  out.parts[0].values = base;  // strides 0: every read gives the background
+  for (std::size_t c = 0; c < count; ++c) {
+    const DenseGrid& g = out.chunks[c];
+    ChunkedGrid::Part& p = out.parts[c + 1];
+    p.values = g.borrowed;
+    p.poolOffset = layout.offset[c];
+    const std::size_t stride[3] = {1, std::size_t(g.dims.x), std::size_t(g.dims.x) * std::size_t(g.dims.y)};
+    for (int a = 0; a < 3; ++a) {
+      p.lo[a] = g.lo[a] - lo[a];
+      p.stride[a] = stride[a];
+      p.next[a] = g.dims[a] > 1 ? stride[a] : 0;
+    }
+  }
+}
+
 }  // namespace
 
 std::size_t ChunkedGrid::memoryBytes() const { return owner.size() * sizeof(std::uint32_t) + pool.memoryBytes(); }
@@ -160,110 +304,11 @@ ChunkedGrid chunkedCopy(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec
   const glm::ivec3 cells = out.cells;
   const std::vector<std::uint8_t> touched = touchedCells(grid, lo, dims, cells);
   const CellCounts counts(touched, cells);
-
-  // The k-d split, depth first, left before right: a deterministic list of cores.
-  struct Box {
-    glm::ivec3 lo, hi;
-  };
-  std::vector<Box> stack{{glm::ivec3(0), cells}};
-  const std::uint64_t bytesPerVoxel = voxelBytes(storage);
-  while (!stack.empty()) {
-    Box b = stack.back();
-    stack.pop_back();
-    if (counts.count(b.lo, b.hi) == 0) continue;
-    for (int a = 0; a < 3; ++a) {  // shrink to the touched cells' bounding box
-      const auto slab = [&](int i) {
-        glm::ivec3 l = b.lo, h = b.hi;
-        l[a] = i;
-        h[a] = i + 1;
-        return counts.count(l, h);
-      };
-      while (slab(b.lo[a]) == 0) ++b.lo[a];
-      while (slab(b.hi[a] - 1) == 0) --b.hi[a];
-    }
-    const glm::ivec3 ext = b.hi - b.lo;
-    const std::uint64_t volume = std::uint64_t(ext.x) * std::uint64_t(ext.y) * std::uint64_t(ext.z);
-    glm::ivec3 v0, v1;
-    chunkVoxels(b.lo, b.hi, dims, v0, v1);
-    const glm::ivec3 vd = v1 - v0 + 1;
-    const std::uint64_t bytes = std::uint64_t(vd.x) * std::uint64_t(vd.y) * std::uint64_t(vd.z) * bytesPerVoxel;
-    const int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
-    const bool dense = 2 * counts.count(b.lo, b.hi) >= volume || ext[axis] <= kMinSplitCells;
-    if ((dense && bytes <= maxChunkBytes) || ext[axis] == 1) {
-      out.coreLo.push_back(b.lo);
-      out.coreHi.push_back(b.hi);
-      continue;
-    }
-    Box left = b, right = b;
-    left.hi[axis] = right.lo[axis] = b.lo[axis] + ext[axis] / 2;
-    stack.push_back(right);
-    stack.push_back(left);  // popped first
-  }
-
-  // The pool: the background block, then each chunk at a multiple of 16 voxels.
-  const std::size_t count = out.coreLo.size();
-  std::vector<std::size_t> offset(count);
-  std::vector<glm::ivec3> boxLo(count), boxDims(count);
-  std::size_t total = ChunkedGrid::kBackgroundVoxels;
-  for (std::size_t c = 0; c < count; ++c) {
-    glm::ivec3 v0, v1;
-    chunkVoxels(out.coreLo[c], out.coreHi[c], dims, v0, v1);
-    boxLo[c] = lo + v0;
-    boxDims[c] = v1 - v0 + 1;
-    offset[c] = total;
-    total += (std::size_t(boxDims[c].x) * std::size_t(boxDims[c].y) * std::size_t(boxDims[c].z) + 15) / 16 * 16;
-  }
-  out.poolVoxels = total;
-  DenseGrid& pool = out.pool;
-  pool.storage = storage;
-  pool.dims = glm::ivec3(1);
-  unsigned char* base = nullptr;
-  const auto allocate = [&](auto& buffer) {
-    buffer.resize(total);
-    base = reinterpret_cast<unsigned char*>(buffer.data());
-  };
-  switch (storage) {
-    case VoxelStorage::UInt8: allocate(pool.u8); break;
-    case VoxelStorage::Int8: allocate(pool.i8); break;
-    case VoxelStorage::UInt16: allocate(pool.u16); break;
-    case VoxelStorage::Int16: allocate(pool.i16); break;
-    case VoxelStorage::Float32: allocate(pool.values); break;
-  }
-  const std::size_t bytes = voxelBytes(storage);
-  // The background block, and the padding after each chunk (zeros: read only as the unused half
-  // of a packet's voxel word).
-  const openvdb::FloatGrid::Ptr background = openvdb::FloatGrid::create(grid.background());
-  copyBoxAs(*background, glm::ivec3(0), glm::ivec3(int(ChunkedGrid::kBackgroundVoxels), 1, 1), storage, base);
-  out.chunks.resize(count);
-  tbb::parallel_for(std::size_t(0), count, [&](std::size_t c) {
-    const std::size_t voxels = std::size_t(boxDims[c].x) * std::size_t(boxDims[c].y) * std::size_t(boxDims[c].z);
-    const std::size_t end = c + 1 < count ? offset[c + 1] : total;
-    unsigned char* at = base + offset[c] * bytes;
-    copyBoxAs(grid, boxLo[c], boxDims[c], storage, at);
-    std::memset(at + voxels * bytes, 0, (end - offset[c] - voxels) * bytes);
-    DenseGrid& g = out.chunks[c];
-    g.storage = storage;
-    g.lo = boxLo[c];
-    g.dims = boxDims[c];
-    g.borrowed = at;
-    for (int z = out.coreLo[c].z; z < out.coreHi[c].z; ++z)
-      for (int y = out.coreLo[c].y; y < out.coreHi[c].y; ++y)
-        for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x) out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
-  });
-  out.parts.resize(count + 1);
-  out.parts[0].values = base;  // strides 0: every read gives the background
-  for (std::size_t c = 0; c < count; ++c) {
-    const DenseGrid& g = out.chunks[c];
-    ChunkedGrid::Part& p = out.parts[c + 1];
-    p.values = g.borrowed;
-    p.poolOffset = offset[c];
-    const std::size_t stride[3] = {1, std::size_t(g.dims.x), std::size_t(g.dims.x) * std::size_t(g.dims.y)};
-    for (int a = 0; a < 3; ++a) {
-      p.lo[a] = g.lo[a] - lo[a];
-      p.stride[a] = stride[a];
-      p.next[a] = g.dims[a] > 1 ? stride[a] : 0;
-    }
-  }
+  splitCores(counts, cells, dims, voxelBytes(storage), maxChunkBytes, out);
+  const PoolLayout layout = poolLayout(out, lo, dims);
+  unsigned char* base = allocatePool(out, layout.total);
+  copyChunks(grid, layout, base, out);
+  chunkParts(layout, base, lo, out);
   for (std::size_t i = 0; i < touched.size(); ++i) out.touchedCells += touched[i];
   return out;
 }
