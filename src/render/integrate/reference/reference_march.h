@@ -244,22 +244,9 @@ struct PreintegratedMarch {
           continue;
         }
       }
-      if (skip) {
-        glm::ivec3 cell;
-        const double exit = skip->emptyAt(at(a), cell) ? skip->exitT(ray.origin, ray.direction, cell) : -kInf;
-        if (b <= exit) {
-          // Segments i .. j end inside the cell: b(j) = base + j step <= exit.
-          std::uint64_t j = i;
-          const double x = (exit - base) / step;
-          if (x > double(i)) j = std::uint64_t(std::floor(x));
-          while (j > i && !(std::min(base + double(j) * step, ray.t1) <= exit)) --j;
-          while (j > i && !(base + double(j - 1) * step < ray.t1)) --j;  // segment j must exist
-          r.samplesSkipped += j - i + 1;
-          r.skippedLength += std::min(base + double(j) * step, ray.t1) - a;
-          haveFront = false;
-          i = j;
-          continue;
-        }
+      if (skip && skipEmptyCell(*skip, ray, base, a, b, i, r)) {
+        haveFront = false;
+        continue;
       }
       if (!haveFront) {
         front = sampler.value(at(a));
@@ -272,25 +259,51 @@ struct PreintegratedMarch {
       glm::vec4 seg = (*table)(front, back);
       front = back;
       if (seg.w <= 0.0f) continue;
-      ++r.samplesNonzero;
-      double alpha = seg.w;
-      glm::dvec3 color(seg);
-      const double len = b - a;
-      if (len != step) {
-        // Length-normalised approximation for a segment of another length: exact for constant
-        // (k, tau), approximate otherwise.
-        const double scaled = -std::expm1(std::log1p(-std::min(alpha, 1.0 - 1e-16)) * (len / step));
-        color *= scaled / alpha;
-        alpha = scaled;
-      }
-      comp.color += comp.transmittance * color;
-      comp.transmittance *= 1.0 - alpha;
-      comp.depth -= std::log1p(-std::min(alpha, 1.0 - 1e-16));
-      if (comp.transmittance < earlyExit) {
-        r.terminatedEarly = true;
-        break;
-      }
+      if (!composite(seg, b - a, earlyExit, comp, r)) break;
     }
+  }
+
+  /// When segment i ([a, b], b(i) = base + i step) ends inside an empty macro-cell, counts it and
+  /// the later ones that end there as skipped and moves i to the last of them; true then.
+  inline bool skipEmptyCell(const EmptySpaceSkipper& skip, const IndexRay& ray, double base, double a, double b,
+                            std::uint64_t& i, RayResult& r) const {
+    glm::ivec3 cell;
+    const double exit = skip.emptyAt(ray.origin + ray.direction * a, cell) ? skip.exitT(ray.origin, ray.direction, cell)
+                                                                           : -kInf;
+    if (!(b <= exit)) return false;
+    // Segments i .. j end inside the cell: b(j) = base + j step <= exit.
+    std::uint64_t j = i;
+    const double x = (exit - base) / step;
+    if (x > double(i)) j = std::uint64_t(std::floor(x));
+    while (j > i && !(std::min(base + double(j) * step, ray.t1) <= exit)) --j;
+    while (j > i && !(base + double(j - 1) * step < ray.t1)) --j;  // segment j must exist
+    r.samplesSkipped += j - i + 1;
+    r.skippedLength += std::min(base + double(j) * step, ray.t1) - a;
+    i = j;
+    return true;
+  }
+
+  /// Composites a segment of length len with the table's entry seg (opacity > 0); false once the
+  /// ray is done.
+  inline bool composite(const glm::vec4& seg, double len, double earlyExit, Compositor& comp, RayResult& r) const {
+    ++r.samplesNonzero;
+    double alpha = seg.w;
+    glm::dvec3 color(seg);
+    if (len != step) {
+      // Length-normalised approximation for a segment of another length: exact for constant
+      // (k, tau), approximate otherwise.
+      const double scaled = -std::expm1(std::log1p(-std::min(alpha, 1.0 - 1e-16)) * (len / step));
+      color *= scaled / alpha;
+      alpha = scaled;
+    }
+    comp.color += comp.transmittance * color;
+    comp.transmittance *= 1.0 - alpha;
+    comp.depth -= std::log1p(-std::min(alpha, 1.0 - 1e-16));
+    if (comp.transmittance < earlyExit) {
+      r.terminatedEarly = true;
+      return false;
+    }
+    return true;
   }
 };
 
