@@ -47,6 +47,7 @@ add_library(nyqvol_objects OBJECT
   render/integrate/packets/packet_kernel_avx512.cpp
   render/plan/cell_bounds.cpp
   render/plan/plan.cpp
+  render/plan/render_plan.cpp
   render/plan/render_options.cpp
   render/plan/sampling_summary.cpp
   render/plan/work_bound.cpp

@@ -1128,7 +1128,8 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   o.engine.skipEmpty = false;
   o.execution.threads = 1;
   RenderStats stats;
-  const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+  RenderPlan plan = planRay(caster, o);
+  const ResolvedPolicy resolved = resolvePolicy(plan, stats);
   const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
   REQUIRE(dense);
   REQUIRE(dense->grid);

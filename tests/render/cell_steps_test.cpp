@@ -49,7 +49,8 @@ TEST_CASE("a constant volume under the composite bound is one exact segment per 
     RenderOptions o = compositeOptions(integrator);
     o.earlyExitThreshold = 0.0;
     RenderStats stats;
-    const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+    RenderPlan plan = planRay(caster, o);
+    const ResolvedPolicy resolved = resolvePolicy(plan, stats);
     CHECK(stats.adaptiveBound == "composite");
     CHECK(stats.constantCells == 64);  // 4^3 cells, all constant
     CHECK(stats.steppedCells == 0);
@@ -93,7 +94,8 @@ TEST_CASE("each composite step is at most the composite bound of every cell its 
       const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset + family)));
       const RenderOptions o = compositeOptions(Integrator::Reference, /*skip=*/false);
       RenderStats stats;
-      const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+      RenderPlan plan = planRay(caster, o);
+      const ResolvedPolicy resolved = resolvePolicy(plan, stats);
       const auto* march = std::get_if<CellAdaptiveMarch>(&resolved.march);
       REQUIRE(march);
       // Brute force per cell: the bound from the cell's value range and gradient maximum.

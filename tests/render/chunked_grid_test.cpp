@@ -155,8 +155,9 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
       o.engine.integrator = Integrator::Fast;
       o.shading.enabled = shaded;
       RenderStats stats;
-      ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
-      resolveShading(caster, o, worldLight(o.shading.light, camera), resolved, stats);
+      RenderPlan plan = planRay(caster, o);
+      ResolvedPolicy resolved = resolvePolicy(plan, stats);
+      resolveShading(plan, worldLight(o.shading.light, camera), resolved, stats);
       REQUIRE(stats.integrator == "fast");
       REQUIRE(resolved.skip);
       std::uint64_t rays = 0, samples = 0, skipped = 0, differ = 0;
@@ -227,7 +228,8 @@ TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over th
       o.step = UniformStep{0.6};
       o.engine.skipEmpty = skip;
       RenderStats stats;
-      const ResolvedPolicy resolved = resolvePolicy(caster, o, stats);
+      RenderPlan plan = planRay(caster, o);
+      const ResolvedPolicy resolved = resolvePolicy(plan, stats);
       const auto* dense = std::get_if<FastUniformMarch>(&resolved.march);
       REQUIRE(dense);
       REQUIRE(dense->grid);

@@ -199,7 +199,9 @@ TEST_CASE("fast adaptive (paper's bound): each step respects the bound of the vo
     const Camera camera = nyqvol::test::cameraFor(volume, scene);
     const AdaptiveStep policy{2.0, 4, 0.01, AdaptiveBound::Paper};
     RenderStats stats;
-    const ResolvedPolicy resolved = resolvePolicy(caster, optionsFor(policy, Integrator::Fast), stats);
+    const RenderOptions options = optionsFor(policy, Integrator::Fast);
+    RenderPlan plan = planRay(caster, options);
+    const ResolvedPolicy resolved = resolvePolicy(plan, stats);
     const auto* march = std::get_if<FastAdaptiveMarch>(&resolved.march);
     REQUIRE(march);
     const auto gradient = caster.analysis().denseGradient();

@@ -141,7 +141,10 @@ TEST_CASE("a sample region needs skipping and is refused where a render does not
   o.engine.skipEmpty = true;
   o.step = AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper};
   o.engine.integrator = Integrator::Reference;
+  const double unbuilt = caster.memoryEstimate(8, 8, o);  // counts only what is not built yet
   CHECK_THROWS_WITH(caster.render(camera, 8, 8, o), Catch::Contains("walks the max-filtered grid"));
+  // The plan refuses it before anything is built: the max-filtered grids are still to build.
+  CHECK(caster.memoryEstimate(8, 8, o) == unbuilt);
   // Without a region: both render.
   o.sortLast.cells.reset();
   CHECK(caster.render(camera, 8, 8, o).stats.samples > 0);

@@ -260,6 +260,39 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
                                 " its max-filtered gradient grid can hold; use the composite bound or the fast integrator");
 }
 
+/// Refuses the sort-last region where the plan cannot honour it.
+void requireRegionSupport(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
+  if (!options.sortLast.cells) return;
+  if (caster.transferFunction2D())
+    throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
+                                "transfer functions do not have");
+  const auto* adaptive = std::get_if<AdaptiveStep>(&options.step);
+  // Uniform lattices take the region through the skipping tables; adaptive and pre-integrated
+  // segments through foreign flags on the midpoints of the whole render's segments.
+  const bool byMidpoint = adaptive || std::holds_alternative<PreintegratedStep>(options.step);
+  if (!byMidpoint && !needs.skip)
+    throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
+                                "' needs empty-space skipping: this render does not skip" +
+                                (options.engine.skipEmpty ? "" : " (skipping is turned off)"));
+  // The per-cell marches (resolveAdaptive): the composite bound, or the fast integrator.
+  if (adaptive && !(adaptive->bound == AdaptiveBound::Composite || needs.fast))
+    throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
+                                caster.volume().name() + "': the paper's bound on the reference integrator walks "
+                                "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
+}
+
+}  // namespace
+
+void acceptPlan(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
+  requireDenseAnalysis(caster, options, needs);
+  requireRegionSupport(caster, options, needs);
+  if (renderMaterial(caster, options) && std::holds_alternative<PreintegratedStep>(options.step))
+    throw std::invalid_argument("shading does not apply to pre-integrated sampling (its table holds unshaded "
+                                "colour); use another sampling or turn shading off");
+}
+
+namespace {
+
 /// A uniform march of `stepVoxels` (uniform, global and kraus policies).
 void resolveUniform(double stepVoxels, ResolvedPolicy& out, RenderStats& stats) {
   stats.stepVoxels = stepVoxels;
@@ -489,21 +522,20 @@ void countCells(const ResolvedPolicy& out, RenderStats& stats) {
 
 }  // namespace
 
-void resolveCameraClip(const RayCaster& caster, const RenderOptions& options, const Camera& camera,
-                       ResolvedPolicy& out, RenderStats& stats) {
-  const ClipOptions& own = camera.clip();
+void resolveCameraClip(const RenderPlan& plan, ResolvedPolicy& out, RenderStats& stats) {
+  const RayCaster& caster = *plan.caster;
+  const RenderOptions& options = *plan.options;
+  const ClipOptions& own = plan.camera->clip();
   if (!own.box && own.planes.empty()) return;
   out.clip = indexClip(caster.volume(), {&options.clip, &own});
   stats.clipped = true;
 }
 
-void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
-                    ResolvedPolicy& out, RenderStats& stats) {
+void resolveShading(const RenderPlan& plan, const WorldLight& light, ResolvedPolicy& out, RenderStats& stats) {
+  const RayCaster& caster = *plan.caster;
+  const RenderOptions& options = *plan.options;
   const std::optional<Material> material = renderMaterial(caster, options);
-  if (!material) return;
-  if (std::holds_alternative<PreintegratedStep>(options.step))
-    throw std::invalid_argument("shading does not apply to pre-integrated sampling (its table holds unshaded "
-                                "colour); use another sampling or turn shading off");
+  if (!material) return;  // (with pre-integration refused by acceptPlan)
   auto setup = std::make_shared<ShadeSetup>();
   setup->material = *material;
   setup->normalMatrix = glm::inverse(glm::transpose(glm::dmat3(caster.volume().indexToWorld())));
@@ -556,58 +588,31 @@ IndexClip indexClip(const Volume& volume, std::initializer_list<const ClipOption
   return out;
 }
 
-ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats) {
-  const PolicyNeeds needs = policyNeeds(caster, options);
-  requireDenseAnalysis(caster, options, needs);
-  ResolvedPolicy out;
-  out.march = UniformMarch{0.0};
-  out.clip = indexClip(caster.volume(), {&options.clip});
-  stats.clipped = out.clip.any();
-  const ShadingTerm term = shadingTerm(caster, options);
-  stats.shadingFrequency = term.largest;
-  const bool adaptive = std::holds_alternative<AdaptiveStep>(options.step);
-  const bool preintegrated = std::holds_alternative<PreintegratedStep>(options.step);
-  // Uniform lattices: the region through the skipping tables; adaptive and pre-integrated
-  // segments (which run across cell borders): through foreign flags on the midpoints of the
-  // whole render's segments.
-  const bool byMidpoint = adaptive || preintegrated;
-  const std::optional<CellRegion> skipRegion = byMidpoint ? std::nullopt : options.sortLast.cells;
-  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-    if (options.sortLast.cells)
-      throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
-                                  "transfer functions do not have");
-    out.dense = caster.analysis().denseVolume();
-    out.denseGradient = caster.analysis().denseGradient();
-    stats.sampler = "dense";
-    stats.denseStorage = toString(out.dense->storage);
-    stats.integrator = "reference";
-    stats.tfBandwidth = tf2->axisBandwidths()[0];
-    resolveMarch2D(caster, *tf2, options, term, out, stats);
-    return out;
-  }
-  resolveMarch1D(caster, options, needs, term, out, stats);
-  if (needs.dense) out.dense = caster.analysis().denseVolume();
-  if (needs.chunked) out.chunked = chunkedVolume(caster.analysis());
-  // Uniform steps and pre-integration sample only their region's cells (and one voxel round
-  // them), so only those cells' ranges are read; the other policies' plans span the whole volume.
-  const bool localPlan = std::holds_alternative<UniformStep>(options.step) || preintegrated;
-  const std::optional<CellRegion> readCells = localPlan ? options.sortLast.cells : std::nullopt;
-  const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion, readCells);
-  if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion, readCells);
-  if (options.sortLast.cells && !byMidpoint && !out.skip)
-    throw std::invalid_argument("a sample region (sort-last rendering) of '" + caster.volume().name() +
-                                "' needs empty-space skipping: this render does not skip" +
-                                (options.engine.skipEmpty ? "" : " (skipping is turned off)"));
-  if (options.sortLast.cells && adaptive && !std::holds_alternative<FastAdaptiveMarch>(out.march) &&
-      !std::holds_alternative<CellAdaptiveMarch>(out.march))
-    throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
-                                caster.volume().name() + "': the paper's bound on the reference integrator walks "
-                                "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
-  if (options.sortLast.cells && byMidpoint) out.foreign = outsideRegion(caster.volume(), *options.sortLast.cells);
-  if (auto* p = std::get_if<PreintegratedMarch>(&out.march); p && !out.foreign.empty())
+namespace {
+
+/// The march and the data it reads of a 2D transfer function's render.
+void resolve2D(const RayCaster& caster, const TransferFunction2D& tf2, const RenderOptions& options,
+               const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
+  out.dense = caster.analysis().denseVolume();
+  out.denseGradient = caster.analysis().denseGradient();
+  stats.sampler = "dense";
+  stats.denseStorage = toString(out.dense->storage);
+  stats.integrator = "reference";
+  stats.tfBandwidth = tf2.axisBandwidths()[0];
+  resolveMarch2D(caster, tf2, options, term, out, stats);
+}
+
+/// Sort-last by segment midpoints (adaptive and pre-integrated segments run across cell
+/// borders): the flags of the cells outside the region, attached to the march.
+void resolveForeign(const RayCaster& caster, const CellRegion& region, ResolvedPolicy& out) {
+  out.foreign = outsideRegion(caster.volume(), region);
+  if (auto* p = std::get_if<PreintegratedMarch>(&out.march))
     p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()), glm::dvec3(caster.volume().indexMin())};
-  attachCellFlags(out);
-  countCells(out, stats);
+}
+
+/// The render-wide fields of stats a 1D render reports: which sampler, storage and integrator ran.
+void reportEngine(const RayCaster& caster, const PolicyNeeds& needs, bool fast, const ResolvedPolicy& out,
+                  RenderStats& stats) {
   stats.sampler = needs.dense ? "dense" : needs.chunked && fast ? "chunked" : "openvdb";
   if (out.dense) stats.denseStorage = toString(out.dense->storage);
   if (out.chunked && fast) stats.denseStorage = toString(out.chunked->storage);
@@ -615,6 +620,42 @@ ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& optio
   stats.skipping = out.skip;
   stats.mapped = caster.volume().mapped();
   stats.cellCache = caster.analysis().cellCacheState();
+}
+
+}  // namespace
+
+ResolvedPolicy resolvePolicy(RenderPlan& plan, RenderStats& stats) {
+  const RayCaster& caster = *plan.caster;
+  const RenderOptions& options = *plan.options;
+  const PolicyNeeds& needs = plan.needs;
+  ResolvedPolicy out;
+  out.march = UniformMarch{0.0};
+  out.clip = indexClip(caster.volume(), {&options.clip});
+  stats.clipped = out.clip.any();
+  const ShadingTerm& term = planShading(plan);
+  stats.shadingFrequency = term.largest;
+  if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+    resolve2D(caster, *tf2, options, term, out, stats);
+    return out;
+  }
+  const bool preintegrated = std::holds_alternative<PreintegratedStep>(options.step);
+  const bool byMidpoint = std::holds_alternative<AdaptiveStep>(options.step) || preintegrated;
+  const std::optional<CellRegion>& region = options.sortLast.cells;
+  // Uniform lattices: the region through the skipping tables (acceptPlan requires skipping).
+  const std::optional<CellRegion> skipRegion = byMidpoint ? std::nullopt : region;
+  resolveMarch1D(caster, options, needs, term, out, stats);
+  if (needs.dense) out.dense = caster.analysis().denseVolume();
+  if (needs.chunked) out.chunked = chunkedVolume(caster.analysis());
+  // Uniform steps and pre-integration sample only their region's cells (and one voxel round
+  // them), so only those cells' ranges are read; the other policies' plans span the whole volume.
+  const bool localPlan = std::holds_alternative<UniformStep>(options.step) || preintegrated;
+  const std::optional<CellRegion> readCells = localPlan ? region : std::nullopt;
+  const bool fast = needs.fast && resolveFastPath(caster, needs, out, skipRegion, readCells);
+  if (!fast && needs.skip) resolveSkipping(caster, out, skipRegion, readCells);
+  if (region && byMidpoint) resolveForeign(caster, *region, out);
+  attachCellFlags(out);
+  countCells(out, stats);
+  reportEngine(caster, needs, fast, out, stats);
   return out;
 }
 

@@ -15,6 +15,7 @@
 #include <initializer_list>
 #include <memory>
 #include <optional>
+#include <string>
 #include <variant>
 #include <vector>
 
@@ -99,21 +100,53 @@ struct ResolvedPolicy {
   bool skip = false;
 };
 
-/// Builds the derived data a policy needs (v_g, gradients, filters) and fills the policy's fields
+/// Refuses a combination of options, volume and transfer function the plan cannot render (a
+/// dense analysis the domain exceeds, a sort-last region the march cannot honour, shading with
+/// pre-integration), naming why; the one place the accepted combinations are decided.
+/// @throw std::invalid_argument
+void acceptPlan(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs);
+
+/// One render's plan, made once per render before anything is built: the options, validated here
+/// once; the combination of options, volume and transfer function accepted (or refused, naming
+/// why) in one place; what it needs and what it would cost. Resolution and the tile loop read it;
+/// nothing downstream validates or re-derives it. It refers to the caster, options and camera it
+/// was made from, which outlive it.
+struct RenderPlan {
+  const RayCaster* caster = nullptr;
+  const RenderOptions* options = nullptr;
+  const Camera* camera = nullptr;  ///< null for a single ray (traceRay)
+  int width = 0, height = 0;       ///< 0 for a single ray
+  std::string what;                ///< "<policy> rendering of '<volume>' at WxH", for messages
+  PolicyNeeds needs;
+  /// The shading term of the steps, once computed (by the work bound's tight check, or by the
+  /// resolution); computed at most once per render.
+  std::optional<ShadingTerm> shading;
+};
+
+/// The plan of a single ray (traceRay): options validated, the combination accepted, the needs.
+/// @throw std::invalid_argument for invalid options or a combination that does not apply.
+RenderPlan planRay(const RayCaster& caster, const RenderOptions& options);
+/// The plan of a render of width x height through `camera`: planRay()'s, then the image size, and
+/// the memory and work the render would take checked against what is available and
+/// ExecutionOptions::maxSamples (each refused with its figures before anything is built).
+RenderPlan planRender(const RayCaster& caster, const Camera& camera, int width, int height,
+                      const RenderOptions& options);
+/// Bytes a render of `needs` at width x height takes beyond what the analysis holds already.
+double planBytes(const RayCaster& caster, int width, int height, const PolicyNeeds& needs);
+/// The plan's shading term, computed on first use.
+const ShadingTerm& planShading(RenderPlan& plan);
+
+/// Builds the derived data the plan needs (v_g, gradients, filters) and fills the policy's fields
 /// of stats; done once per render, never per sample.
-/// @throw std::invalid_argument when the policy does not apply to this volume or transfer function.
-ResolvedPolicy resolvePolicy(const RayCaster& caster, const RenderOptions& options, RenderStats& stats);
+ResolvedPolicy resolvePolicy(RenderPlan& plan, RenderStats& stats);
 
 /// Adds the camera's own clip region (Camera::clip) to the options' in a resolved policy; call
 /// before resolveShading (which takes the cut planes' normals).
-void resolveCameraClip(const RayCaster& caster, const RenderOptions& options, const Camera& camera,
-                       ResolvedPolicy& out, RenderStats& stats);
+void resolveCameraClip(const RenderPlan& plan, ResolvedPolicy& out, RenderStats& stats);
 
 /// Turns gradient shading on in a resolved policy when options (or the transfer function's
 /// material) ask for it: the setup for `light`, handed to the fast marches too.
-/// @throw std::invalid_argument for shading with pre-integrated sampling.
-void resolveShading(const RayCaster& caster, const RenderOptions& options, const WorldLight& light,
-                    ResolvedPolicy& out, RenderStats& stats);
+void resolveShading(const RenderPlan& plan, const WorldLight& light, ResolvedPolicy& out, RenderStats& stats);
 
 /// The clip boxes and planes of `clips` together, as planes in the volume's index space (each box
 /// becomes six).

@@ -19,7 +19,8 @@ std::string number(double x) {
   return buf;
 }
 
-SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight) {
+SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight,
+                          const ShadingTerm* term) {
   SmallestStep out;
   std::visit([&](const auto& p) {
     using P = std::decay_t<decltype(p)>;
@@ -36,7 +37,7 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
       out.stepVoxels = p.minStepVoxels;
       out.what = stepPolicyName(options.step) + " steps down to the " + minStep;
       if (!tight) return;
-      const double shading = shadingTerm(caster, options).largest;
+      const double shading = term ? term->largest : shadingTerm(caster, options).largest;
       if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
         out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options), shading);
         out.what = "global step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;

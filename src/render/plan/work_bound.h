@@ -21,9 +21,13 @@ struct SmallestStep {
   std::string what;
 };
 
+struct ShadingTerm;
+
 /// The smallest segment of options.step; `tight` resolves global, kraus and adaptive steps (which
-/// builds max|f'| or v_f), else their minimum step.
-SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight);
+/// builds max|f'| or v_f), else their minimum step. A tight bound adds the shading term `shading`
+/// (computed here when null).
+SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight,
+                          const ShadingTerm* shading = nullptr);
 
 /// Rays that may meet the domain box and their summed length inside it, voxels.
 struct RayLengths {

@@ -95,8 +95,11 @@ void addRay(TileStats& ts, const RayResult& rr) {
 /// Traces the pixels of tile t (tiles of options.tileSize, row-major) into the image.
 template <class March, class Samplers, class TF>
 void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& samplers, const TF& tf,
-                const RayCaster& caster, const Camera& camera, const RenderOptions& options,
-                const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts) {
+                const RenderPlan& plan, const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image,
+                TileStats& ts) {
+  const RayCaster& caster = *plan.caster;
+  const Camera& camera = *plan.camera;
+  const RenderOptions& options = *plan.options;
   const int width = image.width(), height = image.height();
   const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.execution.tileSize, width, height);
   for (int y = y0; y < y1; ++y) {
@@ -118,9 +121,12 @@ void renderTile(std::size_t t, int tilesX, const March& march, const Samplers& s
 /// the image and the statistics are renderTile's bit for bit.
 template <class March>
 void renderPacketTile(std::size_t t, int tilesX, const March& march, const packet::Kernel& kernel,
-                      const RayCaster& caster, const Camera& camera, const RenderOptions& options,
-                      const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image, TileStats& ts,
-                      std::vector<IndexRay>& rays, std::vector<glm::ivec2>& pixels, std::vector<RayResult>& results) {
+                      const RenderPlan& plan, const EmptySpaceSkipper* skip, const IndexClip* clip, Image& image,
+                      TileStats& ts, std::vector<IndexRay>& rays, std::vector<glm::ivec2>& pixels,
+                      std::vector<RayResult>& results) {
+  const RayCaster& caster = *plan.caster;
+  const Camera& camera = *plan.camera;
+  const RenderOptions& options = *plan.options;
   const int width = image.width(), height = image.height();
   const auto [x0, y0, x1, y1] = tileBox(t, tilesX, options.execution.tileSize, width, height);
   rays.clear();
@@ -149,9 +155,9 @@ void renderPacketTile(std::size_t t, int tilesX, const March& march, const packe
 
 /// The tile loop: TBB over image tiles in `arena`, one instantiation per march and sampler kind
 /// (no dispatch inside the loop); per-tile statistics in tile order.
-std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy& policy, const Camera& camera,
-                                   const RenderOptions& options, tbb::task_arena& arena, Image& image,
-                                   const packet::Kernel* kernel) {
+std::vector<TileStats> renderTiles(const RenderPlan& plan, const ResolvedPolicy& policy, tbb::task_arena& arena,
+                                   Image& image, const packet::Kernel* kernel) {
+  const RenderOptions& options = *plan.options;
   const int tile = options.execution.tileSize;
   const int tilesX = (image.width() + tile - 1) / tile;
   const int tilesY = (image.height() + tile - 1) / tile;
@@ -159,7 +165,7 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
   std::vector<TileStats> tileStats(tileCount);
   std::atomic<std::size_t> tilesDone{0};
   const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
-  dispatch(policy, caster, [&](const auto& march, auto makeSampler, const auto& tf) {
+  dispatch(policy, *plan.caster, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     arena.execute([&] {
@@ -172,14 +178,12 @@ std::vector<TileStats> renderTiles(const RayCaster& caster, const ResolvedPolicy
         for (std::size_t t = range.begin(); t != range.end(); ++t) {
           if constexpr (kIsFastMarch<M>) {
             if (kernel)
-              renderPacketTile(t, tilesX, march, *kernel, caster, camera, options, skip, &policy.clip, image,
-                               tileStats[t], rays, pixels, results);
+              renderPacketTile(t, tilesX, march, *kernel, plan, skip, &policy.clip, image, tileStats[t], rays,
+                               pixels, results);
             else
-              renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image,
-                         tileStats[t]);
+              renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
           } else {
-            renderTile(t, tilesX, march, samplers, tf, caster, camera, options, skip, &policy.clip, image,
-                       tileStats[t]);
+            renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
           }
           const std::size_t done = ++tilesDone;
           if (options.execution.progress) options.execution.progress(done, tileCount);
@@ -218,20 +222,21 @@ RayCaster::RayCaster(std::shared_ptr<const VolumeAnalysis> analysis) : mAnalysis
 }
 
 RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options, glm::ivec2 pixel) const {
-  validate(options);
+  RenderPlan plan = planRay(*this, options);
   const Volume& volume = this->volume();
   auto ray = toIndexRay(volume, worldRay);
   if (ray && options.execution.maxSamples > 0.0) {
     // The work bound of render() for this one ray.
     const RayLengths one{1.0, ray->t1 - ray->t0};
     if (samplesFor(one, smallestStep(*this, options, false)) > options.execution.maxSamples) {
-      const SmallestStep step = smallestStep(*this, options, true);
-      checkSamples(samplesFor(one, step), options.execution.maxSamples, step.what + " for a ray through '" + volume.name() + "'");
+      const SmallestStep step = smallestStep(*this, options, true, &planShading(plan));
+      checkSamples(samplesFor(one, step), options.execution.maxSamples,
+                   step.what + " for a ray through '" + volume.name() + "'");
     }
   }
   RenderStats stats;
-  ResolvedPolicy policy = resolvePolicy(*this, options, stats);
-  resolveShading(*this, options, worldLight(options.shading.light, worldRay.direction), policy, stats);
+  ResolvedPolicy policy = resolvePolicy(plan, stats);
+  resolveShading(plan, worldLight(options.shading.light, worldRay.direction), policy, stats);
   const auto clipped = toIndexRay(volume, worldRay, &policy.clip);
   if (!clipped) return {};
   ray = clipped;
@@ -248,12 +253,7 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
 double RayCaster::memoryEstimate(int width, int height, const RenderOptions& options) const {
   validate(options);
   checkImageSize(width, height);
-  const PolicyNeeds needs = policyNeeds(*this, options);
-  double bytes = double(width) * double(height) * sizeof(glm::vec4);
-  const VoxelStorage storage = analysis().denseStorage();
-  for (const Need& need : needs.derived)
-    if (!holds(analysis(), need)) bytes += needBytes(need, volume(), storage);
-  return bytes;
+  return planBytes(*this, width, height, policyNeeds(*this, options));
 }
 
 double RayCaster::sampleBound(const Camera& camera, int width, int height, const RenderOptions& options,
@@ -282,28 +282,8 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
 
 RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
                                     const RenderOptions& options) const {
-  validate(options);
-  const Volume& volume = this->volume();
-  const std::string what = stepPolicyName(options.step) + " rendering of '" + volume.name() + "' at " +
-                           std::to_string(width) + "x" + std::to_string(height);
-  // Fail up front, before building anything, when the image and derived data cannot fit.
-  checkMemory(memoryEstimate(width, height, options), what);
-  // ... or when the work has no end in sight. The quick bound costs nothing; the tight one (a pass
-  // over the pixels, and max|f'| or v_f, which the render would build anyway) only when needed.
-  if (options.execution.maxSamples > 0.0 && sampleBound(camera, width, height, options, Bound::Quick) > options.execution.maxSamples) {
-    const SmallestStep step = smallestStep(*this, options, true);
-    checkSamples(samplesFor(tightRayLengths(volume, camera, width, height, options.execution.threads), step),
-                 options.execution.maxSamples, step.what + " for " + what);
-  }
-  // A pre-integration table not built yet is work of its own: its transfer-function samples.
-  const auto* p = std::get_if<PreintegratedStep>(&options.step);
-  if (p && options.execution.maxSamples > 0.0 && !transferFunction2D()) {
-    if (!holds(analysis(), Need{Need::Table, 0, tableKey(*p)}))
-      checkSamples(tableSubSteps(transferFunction(), *p, analysis().tfBandwidth()), options.execution.maxSamples,
-                   "pre-integration table of " + std::to_string(p->tableResolution) + "x" +
-                       std::to_string(p->tableResolution) + " entries (--table-resolution) at table oversampling " +
-                       number(p->tableOversampling) + " (--table-oversample) for " + what);
-  }
+  // The plan, once: options validated, the combination accepted, memory and work checked.
+  RenderPlan plan = planRender(*this, camera, width, height, options);
   const auto setupStart = Clock::now();
   Result result{Image(width, height), RenderStats{}};
   RenderStats& stats = result.stats;
@@ -314,9 +294,9 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.earlyExitThreshold = options.earlyExitThreshold;
   stats.jitter = options.jitter;
 
-  ResolvedPolicy policy = resolvePolicy(*this, options, stats);
-  resolveCameraClip(*this, options, camera, policy, stats);
-  resolveShading(*this, options, worldLight(options.shading.light, camera), policy, stats);
+  ResolvedPolicy policy = resolvePolicy(plan, stats);
+  resolveCameraClip(plan, policy, stats);
+  resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
@@ -331,8 +311,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   const bool packets = (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);
   if (!packets || policy.shade) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
-  const std::vector<TileStats> tileStats =
-      renderTiles(*this, policy, camera, options, arena, result.image, kernel);
+  const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
   return result;
