@@ -3,8 +3,8 @@
 // on a 2x2 image to exercise the sampler on whatever values came in.
 #include "fuzz_common.h"
 
-#include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/render/ray_caster.h>
 
 #include <cmath>
 #include <cstdlib>

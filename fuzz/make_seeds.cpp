@@ -1,10 +1,10 @@
 // Writes the seed corpus (fuzz/corpus/<target>/) from small crops of the bundled data sets, so
 // every seed is a valid input a few hundred bytes long. Run: make_seeds DATA_DIR CORPUS_DIR.
-#include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
-#include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/render/camera.h>
+#include <nyqvol/theory/transfer_function.h>
 
 #include "support/tiff_bytes.h"
 
@@ -38,12 +38,10 @@ Volume crop(const Volume& volume, glm::ivec3 start, glm::ivec3 dims) {
   return makeDenseVolume(dims, values, volume.name(), volume.spacing());
 }
 
-void writeBytes(const fs::path& path, const std::string& bytes) {
-  std::ofstream(path, std::ios::binary) << bytes;
-}
+void writeBytes(const fs::path& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
 
-using test::TiffPage;
 using test::tiffBytes;
+using test::TiffPage;
 
 /// The z-th slice of a small volume as a TIFF page of `bits` (values clamped to the depth).
 TiffPage tiffSlice(const Volume& volume, int z, int bits) {
@@ -92,8 +90,9 @@ int main(int argc, char** argv) {
   // NRRD: attached headers, raw and gzip; a detached header with its data file after 0xFF 0xFE.
   writeNrrd(crop(headsq, {30, 30, 40}, {4, 4, 3}), corpus / "fuzz_nrrd" / "headsq_raw.nrrd", false);
   writeNrrd(crop(headsq, {30, 30, 40}, {4, 4, 3}), corpus / "fuzz_nrrd" / "headsq_gzip.nrrd", true);
-  std::string detached = "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: raw\n"
-                         "spacings: 3.2 3.2 1.5\ndata file: data.raw\n";
+  std::string detached =
+      "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: raw\n"
+      "spacings: 3.2 3.2 1.5\ndata file: data.raw\n";
   detached += std::string("\xFF\xFE", 2);
   detached += std::string(16, '\x01');
   writeBytes(corpus / "fuzz_nrrd" / "detached", detached);
@@ -126,10 +125,11 @@ int main(int argc, char** argv) {
   // JSON: the presets as they are, and cameras in both projections.
   for (const auto& e : fs::directory_iterator(data / "tf"))
     if (e.path().extension() == ".json")
-      fs::copy_file(e.path(),
-                    corpus / (e.path().stem().string().find("_2d") == std::string::npos ? "fuzz_tf_json" : "fuzz_tf2d_json") /
-                        e.path().filename(),
-                    fs::copy_options::overwrite_existing);
+      fs::copy_file(
+          e.path(),
+          corpus / (e.path().stem().string().find("_2d") == std::string::npos ? "fuzz_tf_json" : "fuzz_tf2d_json") /
+              e.path().filename(),
+          fs::copy_options::overwrite_existing);
   writeBytes(corpus / "fuzz_camera_json" / "orbit_perspective.json",
              Camera::orbit({0, 0, 0}, {102, 93, 160}, 90, 10, 1.0, Projection::Perspective, 30, {0, 0, 1}).toJson());
   writeBytes(corpus / "fuzz_camera_json" / "orbit_orthographic.json",

@@ -192,6 +192,16 @@ set_tests_properties(include_directions PROPERTIES LABELS "unit")
 add_test(NAME docs_links COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/docs_links_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(docs_links PROPERTIES LABELS "unit")
 
+# House rules of the sources: formatted as .clang-format says (skipped, visibly, without
+# clang-format), and no function over 60 lines outside the SIMD packet kernels.
+add_test(NAME source_format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/format.sh --check)
+set_tests_properties(source_format PROPERTIES LABELS "unit" SKIP_RETURN_CODE 77)
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME function_lengths COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/function_lengths.py)
+  set_tests_properties(function_lengths PROPERTIES LABELS "unit")
+endif()
+
 # The Python module's pytest suite (tests/python), one ctest entry per file, label "python" (in the
 # default run). Needs Debian's python3-pytest beside the module's python3-numpy.
 if(NYQVOL_WITH_PYTHON)

@@ -24,17 +24,26 @@ void addCompareCommand(CLI::App& app, CompareArgs& compare) {
   compareCmd->add_flag("--overwrite", compare.overwrite,
                        "Replace DIR when it holds an earlier nyqvol report and nothing else (never anything else)");
   compareCmd->add_option("--steps", compare.steps, "Uniform steps in voxels, comma separated ('none' for none)")
-      ->delimiter(',')->allow_extra_args(false)->default_str(joinItems(compare.steps));
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->default_str(joinItems(compare.steps));
   compareCmd->add_option("--oversample", compare.oversample, "Oversampling factors q for global, kraus, adaptive")
-      ->delimiter(',')->allow_extra_args(false)->default_str(joinItems(compare.oversample));
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->default_str(joinItems(compare.oversample));
   compareCmd->add_option("--windows", compare.windows, "Adaptive windows W in voxels")
-      ->delimiter(',')->allow_extra_args(false)->default_str(joinItems(compare.windows));
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->default_str(joinItems(compare.windows));
   compareCmd->add_option("--preintegrated-steps", compare.preSteps, "Pre-integrated steps in voxels ('none' for none)")
-      ->delimiter(',')->allow_extra_args(false)->default_str(joinItems(compare.preSteps));
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->default_str(joinItems(compare.preSteps));
   compareCmd->add_option("--truth-step", compare.truthStep, "Ground-truth uniform step in voxels")
       ->capture_default_str();
-  compareCmd->add_option("--truth-refinements", compare.refinements,
-                         "Halve the truth step up to this many times until it is 10 dB better than the sweep")
+  compareCmd
+      ->add_option("--truth-refinements", compare.refinements,
+                   "Halve the truth step up to this many times until it is 10 dB better than the sweep")
       ->capture_default_str();
   compareCmd->add_flag("--no-global", compare.noGlobal, "Leave out the global eq. 13 runs");
   compareCmd->add_flag("--no-kraus", compare.noKraus, "Leave out the Kraus runs");
@@ -49,9 +58,10 @@ void addCompareCommand(CLI::App& app, CompareArgs& compare) {
                        "Render the sweep with the reference integrator too (by default it takes the float hot loop, "
                        "and each fast run is rendered again with the reference to report the fast path's own error)");
   compareCmd->add_option("--threads", compare.threads, kThreadsHelp)->capture_default_str();
-  compareCmd->add_option("--max-samples", compare.maxSamples,
-                         "Refuse, before rendering, a comparison whose renders (the truth with every "
-                         "refinement, the sweep) may take more samples in all than this (0 = no limit)")
+  compareCmd
+      ->add_option("--max-samples", compare.maxSamples,
+                   "Refuse, before rendering, a comparison whose renders (the truth with every "
+                   "refinement, the sweep) may take more samples in all than this (0 = no limit)")
       ->capture_default_str();
   compareCmd->add_flag("--quiet,-q", compare.quiet, "No progress lines on stderr");
 }
@@ -109,8 +119,8 @@ void printComparison(const Comparison& c, const std::string& report) {
     char own[32] = "-";  // not measured: the reference rendered it, or adaptive (another discretisation)
     if (!std::isnan(r.integratorSnr)) std::snprintf(own, sizeof own, "%.2f", r.integratorSnr);
     std::printf("%-22s %10.4g %12llu %12llu %9.3f %9.2f %9.2f %12s\n", r.label.c_str(), r.stepVoxels,
-                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero,
-                r.stats.renderSeconds, r.errors.snr, r.errors.psnr, own);
+                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero, r.stats.renderSeconds,
+                r.errors.snr, r.errors.psnr, own);
   }
   const Dominance d = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
   std::printf("adaptive front dominates uniform on %zu of %zu comparable points%s\n", d.dominated, d.compared,
@@ -132,14 +142,15 @@ int runCompare(const CompareArgs& a, const std::string& commandLine) {
   }
   const RayCaster caster = scene.caster();
   const auto start = std::chrono::steady_clock::now();
-  const Comparison c = runComparison(caster, scene.camera, scene.size.x, scene.size.y, config,
-                                     [&](std::size_t i, std::size_t n, const std::string& what) {
-    if (a.quiet) return;
-    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::fprintf(stderr, "[%zu/%zu %6.1fs] %s\n", i + 1, n, t, what.c_str());
-  });
-  ReportInfo info{scene.volume.sourcePath().string(), scene.tfName(), scene.camera, commandLine,
-                  scene.size.x, scene.size.y};
+  const Comparison c =
+      runComparison(caster, scene.camera, scene.size.x, scene.size.y, config,
+                    [&](std::size_t i, std::size_t n, const std::string& what) {
+                      if (a.quiet) return;
+                      const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                      std::fprintf(stderr, "[%zu/%zu %6.1fs] %s\n", i + 1, n, t, what.c_str());
+                    });
+  ReportInfo info{
+      scene.volume.sourcePath().string(), scene.tfName(), scene.camera, commandLine, scene.size.x, scene.size.y};
   writeReport(c, info, a.report, a.overwrite);
 
   printComparison(c, a.report);

@@ -63,7 +63,8 @@ std::vector<Image> gatherImages(const Image& mine) {
 
 Image swapComposite(const Image& mine, const SwapSchedule& schedule, const std::uint8_t* front) {
   if (schedule.ranks() != gRanks.size) throw std::invalid_argument("a swap schedule for another number of ranks");
-  if (schedule.pixels() * 4 > std::size_t(INT_MAX)) throw std::invalid_argument("an image too large to composite over MPI");
+  if (schedule.pixels() * 4 > std::size_t(INT_MAX))
+    throw std::invalid_argument("an image too large to composite over MPI");
   SwapRank me(schedule, gRanks.rank, mine.pixels(), front);
   std::vector<MPI_Request> requests;
   for (const int step : me.steps()) {

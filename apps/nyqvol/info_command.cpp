@@ -15,8 +15,9 @@
 namespace nyqvol::app {
 
 void addInfoCommand(CLI::App& app, InfoArgs& info) {
-  CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dims, spacing, value range, grids and memory; "
-                                                 "with --tf, the Nyquist estimates");
+  CLI::App* infoCmd = app.add_subcommand("info",
+                                         "Print a volume's dims, spacing, value range, grids and memory; "
+                                         "with --tf, the Nyquist estimates");
   addVolumeOptions(infoCmd, info.volume);
   infoCmd->add_flag("--json", info.json, "Print JSON");
   infoCmd->add_option("--tf", info.tf, "Transfer function (file or preset): also print v_g, max|f'|, v_h, steps");
@@ -46,7 +47,8 @@ void printVolume(const Volume& v) {
   std::printf("background     %g\n", v.background());
   std::printf("active voxels  %llu\n", (unsigned long long)v.activeVoxelCount());
   std::printf("memory         %.2f MB\n", double(v.memoryBytes()) / 1e6);
-  if (v.mapped()) std::printf("mapped         %.2f MB of the file (read through a memory map)\n", double(v.mappedBytes()) / 1e6);
+  if (v.mapped())
+    std::printf("mapped         %.2f MB of the file (read through a memory map)\n", double(v.mappedBytes()) / 1e6);
 }
 
 void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
@@ -62,9 +64,8 @@ void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
               nyq.filteredPercentiles[4]);
   std::printf("samples / ray  global %.0f  kraus %.0f  adaptive %.1f  (a ray of %.0f voxels)\n",
               nyq.globalSamplesPerRay, nyq.krausSamplesPerRay, nyq.adaptiveSamplesPerRay, nyq.rayLengthVoxels);
-  std::printf("\nBounds per macro-cell (%llu empty, %llu constant, %llu stepped)\n",
-              (unsigned long long)nyq.emptyCells, (unsigned long long)nyq.constantCells,
-              (unsigned long long)nyq.steppedCells);
+  std::printf("\nBounds per macro-cell (%llu empty, %llu constant, %llu stepped)\n", (unsigned long long)nyq.emptyCells,
+              (unsigned long long)nyq.constantCells, (unsigned long long)nyq.steppedCells);
   std::printf("paper          v_g m: %.4g samples per voxel over the non-empty cells\n", nyq.paperCellSamplesPerVoxel);
   std::printf("composite      max(v_f, v_g(I) m): %.4g samples per voxel; v_h median %.4g, max %.4g cycles per voxel\n",
               nyq.compositeSamplesPerVoxel, nyq.compositeMedianFrequency, nyq.compositeMaxFrequency);
@@ -75,10 +76,14 @@ void printNyquist(const InfoArgs& a, const SamplingSummary& nyq) {
 nlohmann::ordered_json seriesJson(const std::vector<DicomSeriesInfo>& list) {
   nlohmann::ordered_json out = nlohmann::ordered_json::array();
   for (const DicomSeriesInfo& s : list)
-    out.push_back({{"uid", s.uid}, {"description", s.description}, {"modality", s.modality}, {"files", s.files},
+    out.push_back({{"uid", s.uid},
+                   {"description", s.description},
+                   {"modality", s.modality},
+                   {"files", s.files},
                    {"dims", {s.dims.x, s.dims.y, s.dims.z}},
                    {"spacing_mm", {s.spacingMm.x, s.spacingMm.y, s.spacingMm.z}},
-                   {"transfer_syntax", s.transferSyntax}, {"problem", s.problem}});
+                   {"transfer_syntax", s.transferSyntax},
+                   {"problem", s.problem}});
   return out;
 }
 
@@ -117,8 +122,8 @@ int runInfo(const InfoArgs& a) {
   if (!a.tf.empty()) {
     const TransferFunction tf = TransferFunction::load(resolveTransferFunction(a.tf));
     nyq = summarizeSampling(RayCaster(v, tf), a.oversample, a.window, a.minStep, a.tfBandwidth);
-    j["nyquist"] = nlohmann::ordered_json::parse(
-        samplingSummaryJson({tf.name(), a.oversample, a.window, a.minStep}, *nyq));
+    j["nyquist"] =
+        nlohmann::ordered_json::parse(samplingSummaryJson({tf.name(), a.oversample, a.window, a.minStep}, *nyq));
   }
   if (a.json) {
     std::cout << j.dump(2) << "\n";

@@ -25,8 +25,8 @@ using namespace nyqvol::app;
 namespace {
 
 /// Runs the parsed subcommand; `command` names it for the error line.
-int runParsed(const CLI::App& app, const RenderArgs& render, const CompareArgs& compare, const InfoArgs& info,
-              int argc, char** argv, const char*& command) {
+int runParsed(const CLI::App& app, const RenderArgs& render, const CompareArgs& compare, const InfoArgs& info, int argc,
+              char** argv, const char*& command) {
   if (app.got_subcommand("render")) {
     command = "nyqvol render";
     return runRender(render);
@@ -70,8 +70,10 @@ int main(int argc, char** argv) {
   // SIGINT/SIGTERM/SIGHUP remove unfinished temporary outputs and exit 130/143/129; SIGXFSZ is ignored.
   nyqvol::app::installInterruptHandlers();
   nyqvol::setTemporaryFileHooks(&nyqvol::app::registerTemporary, &nyqvol::app::unregisterTemporary);
-  CLI::App app{"nyqvol " NYQVOL_VERSION ": a volume ray caster that samples as densely as the data and "
-               "the transfer function need (Bergner et al. 2006)", "nyqvol"};
+  CLI::App app{"nyqvol " NYQVOL_VERSION
+               ": a volume ray caster that samples as densely as the data and "
+               "the transfer function need (Bergner et al. 2006)",
+               "nyqvol"};
   // The version, and the ray-packet kernels this CPU runs (--simd auto takes the first).
   std::string kernels;
   for (const std::string& k : simdKernels()) kernels += (kernels.empty() ? "" : " ") + k;

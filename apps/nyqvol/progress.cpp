@@ -9,8 +9,7 @@ namespace nyqvol::app {
 using Clock = std::chrono::steady_clock;
 
 ProgressBar::ProgressBar(std::string label)
-    : mLabel(std::move(label)), mEnabled(::isatty(STDERR_FILENO) == 1), mStart(Clock::now()),
-      mLastDraw(mStart) {}
+    : mLabel(std::move(label)), mEnabled(::isatty(STDERR_FILENO) == 1), mStart(Clock::now()), mLastDraw(mStart) {}
 
 ProgressBar::~ProgressBar() { finish(); }
 

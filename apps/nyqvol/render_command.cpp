@@ -23,54 +23,85 @@ namespace nyqvol::app {
 
 namespace fs = std::filesystem;
 
-void addRenderCommand(CLI::App& app, RenderArgs& render) {
-  CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
-  addSceneOptions(renderCmd, render.scene, "512x512");
-  renderCmd->add_option("--sampling", render.policy.sampling,
-                        "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
-                        "adaptive (per macro-cell, --adaptive-bound), preintegrated (paper 4.2, at --step)")
+namespace {
+
+/// The step policy's options and the optics' knobs of `render`.
+void addSamplingOptions(CLI::App* renderCmd, RenderArgs& render) {
+  renderCmd
+      ->add_option("--sampling", render.policy.sampling,
+                   "Step policy: uniform (--step), global (eq. 13 over the volume), kraus (pi v_f v_g), "
+                   "adaptive (per macro-cell, --adaptive-bound), preintegrated (paper 4.2, at --step)")
       ->capture_default_str();
-  renderCmd->add_option("--adaptive-bound", render.policy.adaptiveBound,
-                        "Adaptive: composite (max(v_f, v_g(I) m) per macro-cell, docs/theory.md) or paper "
-                        "(eq. 13, v_g m, paper 4.1)")->capture_default_str();
-  renderCmd->add_option("--table-resolution", render.policy.tableResolution,
-                        "Pre-integration table entries per axis")->capture_default_str();
-  renderCmd->add_option("--table-oversample", render.policy.tableOversampling,
-                        "Pre-integration: q of the value-domain step 1/(2 q v_g)")->capture_default_str();
-  renderCmd->add_option("--step", render.policy.stepVoxels, "Uniform step in voxels (--sampling uniform)")->capture_default_str();
-  renderCmd->add_option("--oversample", render.policy.oversampling,
-                        "Oversampling factor q: step = 1/(2 q v_h)")->capture_default_str();
-  renderCmd->add_option("--window", render.policy.windowVoxels,
-                        "Adaptive: max-filter window W in voxels (also the largest step)")->capture_default_str();
-  renderCmd->add_option("--min-step", render.policy.minStepVoxels, "Smallest step in voxels (Nyquist modes)")->capture_default_str();
+  renderCmd
+      ->add_option("--adaptive-bound", render.policy.adaptiveBound,
+                   "Adaptive: composite (max(v_f, v_g(I) m) per macro-cell, docs/theory.md) or paper "
+                   "(eq. 13, v_g m, paper 4.1)")
+      ->capture_default_str();
+  renderCmd->add_option("--table-resolution", render.policy.tableResolution, "Pre-integration table entries per axis")
+      ->capture_default_str();
+  renderCmd
+      ->add_option("--table-oversample", render.policy.tableOversampling,
+                   "Pre-integration: q of the value-domain step 1/(2 q v_g)")
+      ->capture_default_str();
+  renderCmd->add_option("--step", render.policy.stepVoxels, "Uniform step in voxels (--sampling uniform)")
+      ->capture_default_str();
+  renderCmd->add_option("--oversample", render.policy.oversampling, "Oversampling factor q: step = 1/(2 q v_h)")
+      ->capture_default_str();
+  renderCmd
+      ->add_option("--window", render.policy.windowVoxels,
+                   "Adaptive: max-filter window W in voxels (also the largest step)")
+      ->capture_default_str();
+  renderCmd->add_option("--min-step", render.policy.minStepVoxels, "Smallest step in voxels (Nyquist modes)")
+      ->capture_default_str();
   renderCmd->add_option("--tf-bandwidth", render.tfBandwidth,
                         "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
   renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");
+}
+
+/// The engine's and the execution's options of `render`.
+void addEngineOptions(CLI::App* renderCmd, RenderArgs& render) {
   renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
   renderCmd->add_flag("--precise", render.precise,
                       "Double-precision reference integrator (exact exp per segment) instead of the float hot loop");
-  renderCmd->add_option("--simd", render.simd,
-                        "Ray packets on the fast uniform march: auto (widest this CPU runs), off, sse2, avx2 or "
-                        "avx512; the image is the same bit for bit")
+  renderCmd
+      ->add_option("--simd", render.simd,
+                   "Ray packets on the fast uniform march: auto (widest this CPU runs), off, sse2, avx2 or "
+                   "avx512; the image is the same bit for bit")
       ->capture_default_str();
   renderCmd->add_option("--sampler", render.sampler, "Reconstruction path: dense (fast) or openvdb (tree accessors)")
       ->capture_default_str();
-  renderCmd->add_option("--early-exit", render.earlyExit,
-                        "Stop a ray when its transmittance falls below T (0 = off)")->capture_default_str();
+  renderCmd->add_option("--early-exit", render.earlyExit, "Stop a ray when its transmittance falls below T (0 = off)")
+      ->capture_default_str();
   renderCmd->add_option("--threads", render.threads, kThreadsHelp)->capture_default_str();
   renderCmd->add_option("--max-samples", render.maxSamples, kMaxSamplesHelp)->capture_default_str();
+}
+
+/// The outputs, the cache and the sort-last compositing of `render`.
+void addOutputOptions(CLI::App* renderCmd, RenderArgs& render) {
   renderCmd->add_option("--out", render.out, "Output image (.png .jpg .exr .tif); default VOLUME_STEM.png");
   renderCmd->add_option("--stats", render.stats, "Write statistics as JSON to this file");
-  renderCmd->add_option("--cache-dir", render.cacheDir,
-                        "Mapped volumes: folder for the per-cell tables kept between runs (default: the output's folder)");
+  renderCmd->add_option(
+      "--cache-dir", render.cacheDir,
+      "Mapped volumes: folder for the per-cell tables kept between runs (default: the output's folder)");
   renderCmd->add_flag("--no-cache", render.noCache, "Mapped volumes: neither read nor write the per-cell table cache");
-  renderCmd->add_option("--composite", render.composite,
-                        "Under mpirun: binary swap (each rank composites a share) or direct (rank 0 composites all)")
+  renderCmd
+      ->add_option("--composite", render.composite,
+                   "Under mpirun: binary swap (each rank composites a share) or direct (rank 0 composites all)")
       ->check(CLI::IsMember({"swap", "direct"}))
       ->capture_default_str();
   renderCmd->add_option("--background", render.background,
                         "Composite over this linear RGB colour 'r,g,b' (default: keep alpha)");
   renderCmd->add_flag("--quiet,-q", render.quiet, "Print nothing on success");
+}
+
+}  // namespace
+
+void addRenderCommand(CLI::App& app, RenderArgs& render) {
+  CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image (and statistics)");
+  addSceneOptions(renderCmd, render.scene, "512x512");
+  addSamplingOptions(renderCmd, render);
+  addEngineOptions(renderCmd, render);
+  addOutputOptions(renderCmd, render);
 }
 
 namespace {
@@ -109,9 +140,12 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.engine.skipEmpty = !a.noSkip;
   options.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   options.engine.simd = a.simd;
-  if (a.sampler == "dense") options.engine.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb") options.engine.sampler = SamplerKind::OpenVdb;
-  else throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
+  if (a.sampler == "dense")
+    options.engine.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb")
+    options.engine.sampler = SamplerKind::OpenVdb;
+  else
+    throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
   options.execution.threads = a.threads;
   options.execution.maxSamples = a.maxSamples;
   validate(options);
@@ -140,8 +174,7 @@ RenderOutputs prepareOutputs(const RenderArgs& a) {
   checkImageSize(requested.x, requested.y);
   RenderOutputs outputs;
   outputs.background = parseBackground(a.background);
-  outputs.out =
-      a.out.empty() ? fs::path(fs::path(a.scene.volume.path).stem().string() + ".png") : fs::path(a.out);
+  outputs.out = a.out.empty() ? fs::path(fs::path(a.scene.volume.path).stem().string() + ".png") : fs::path(a.out);
   checkImageOutputPath(outputs.out);  // fail before any work, not after it
   if (!a.stats.empty()) checkOutputFolder(a.stats);
   return outputs;
@@ -159,8 +192,8 @@ Scene loadRenderScene(const RenderArgs& a, const fs::path& out) {
 /// A mapped volume's per-cell tables are kept beside the output (or in --cache-dir) for the next run.
 void configureCache(VolumeAnalysis& analysis, const Volume& volume, const RenderArgs& a, const fs::path& out) {
   if (!volume.mapped() || a.noCache) return;
-  const fs::path folder = !a.cacheDir.empty() ? fs::path(a.cacheDir)
-                                              : (out.parent_path().empty() ? fs::path(".") : out.parent_path());
+  const fs::path folder =
+      !a.cacheDir.empty() ? fs::path(a.cacheDir) : (out.parent_path().empty() ? fs::path(".") : out.parent_path());
   if (!a.cacheDir.empty() && !fs::is_directory(folder))
     throw InputError("--cache-dir '" + a.cacheDir + "' is not a folder");
   analysis.setCacheFolder(folder);
@@ -184,8 +217,10 @@ void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene
                   const RayCaster::Result& result, const RunFigures& figures,
                   std::optional<TempFileGuard>& imageGuard) {
   const fs::path& out = outputs.out;
-  if (outputs.background) writeImage(overBackground(result.image, *outputs.background), out);
-  else writeImage(result.image, out);
+  if (outputs.background)
+    writeImage(overBackground(result.image, *outputs.background), out);
+  else
+    writeImage(result.image, out);
   if (a.stats.empty()) return;
   imageGuard.emplace(out);  // an interrupt while the stats are written removes the image too
   try {
@@ -202,9 +237,8 @@ void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene
 void printRenderSummary(const fs::path& out, const RenderStats& s) {
   std::printf("%s: %dx%d, %s step %g, %llu samples (%llu nonzero), %.3f s, %.1f M samples/s on %d threads\n",
               out.string().c_str(), s.width, s.height, s.mode.c_str(),
-              s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels,
-              (unsigned long long)s.samples, (unsigned long long)s.samplesNonzero, s.renderSeconds,
-              s.samplesPerSecond() * 1e-6, s.threads);
+              s.mode == "adaptive" ? s.meanStepVoxels : s.stepVoxels, (unsigned long long)s.samples,
+              (unsigned long long)s.samplesNonzero, s.renderSeconds, s.samplesPerSecond() * 1e-6, s.threads);
   if (s.mapped)
     std::printf("  voxels read through a memory map of the file; setup %.3f s%s%s\n", s.setupSeconds,
                 s.cellCache.empty() ? "" : ", per-cell tables ", s.cellCache.c_str());

@@ -76,8 +76,9 @@ ShadingOptions shadingFromArgs(const SceneArgs& a) {
 void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize) {
   a.size = defaultSize;
   addVolumeOptions(cmd, a.volume);
-  cmd->add_option("--tf", a.tf, "Transfer function: a JSON file or a preset name (default: the "
-                                "preset matching the volume's name)");
+  cmd->add_option("--tf", a.tf,
+                  "Transfer function: a JSON file or a preset name (default: the "
+                  "preset matching the volume's name)");
   cmd->add_option("--camera", a.camera, "Camera JSON file (overrides --view)");
   cmd->add_option("--view", a.view, "Orbit view 'azimuth,elevation' in degrees around the volume")
       ->capture_default_str();
@@ -88,10 +89,12 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
   cmd->add_option("--size", a.size, "Image size WxH in pixels")->capture_default_str();
   cmd->add_option("--shading", a.shading,
                   "Gradient shading: auto (on when the transfer function has a 'shading' material), on, off, "
-                  "or ambient,diffuse,specular,shininess")->capture_default_str();
+                  "or ambient,diffuse,specular,shininess")
+      ->capture_default_str();
   cmd->add_option("--shading-step", a.shadingStep,
                   "on: global and adaptive steps shrink where shaded normals turn fast (the shading term); "
-                  "off: the unshaded bound's steps")->capture_default_str();
+                  "off: the unshaded bound's steps")
+      ->capture_default_str();
   cmd->add_option("--clip-box", a.clipBox,
                   "Keep only this box: X0,Y0,Z0,X1,Y1,Z1 in voxels, or world:X0,..,Z1 in world units");
   cmd->add_option("--clip-plane", a.clipPlanes,
@@ -99,7 +102,8 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
       ->allow_extra_args(false);
   cmd->add_option("--light", a.light,
                   "Light direction towards the light: headlight, X,Y,Z in camera space (x right, y up, z towards "
-                  "the viewer) or world:X,Y,Z")->capture_default_str();
+                  "the viewer) or world:X,Y,Z")
+      ->capture_default_str();
 }
 
 namespace {
@@ -143,8 +147,8 @@ Scene loadScene(const SceneArgs& a) {
       }
     }
     if (tfArg.empty())
-      throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " +
-                       presetList() + ")");
+      throw UsageError("no --tf given and no preset matches volume '" + volume.name() + "' (presets: " + presetList() +
+                       ")");
   }
   const fs::path tfPath = resolveTransferFunction(tfArg);
   const std::string tfText = readFile(tfPath);
@@ -160,11 +164,14 @@ Scene loadScene(const SceneArgs& a) {
   if (!a.camera.empty()) return {volume, tf, tf2d, Camera::load(a.camera), size, tfPath};
   const auto v = parseNumberList("--view", a.view, ',', 2);
   Projection projection;
-  if (a.projection == "perspective") projection = Projection::Perspective;
-  else if (a.projection == "orthographic") projection = Projection::Orthographic;
-  else throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
-  Camera camera = Camera::orbit(volume, v[0], v[1], double(size.x) / double(size.y), projection, a.fov,
-                                parseAxis(a.upAxis));
+  if (a.projection == "perspective")
+    projection = Projection::Perspective;
+  else if (a.projection == "orthographic")
+    projection = Projection::Orthographic;
+  else
+    throw UsageError("--projection '" + a.projection + "': must be perspective or orthographic");
+  Camera camera =
+      Camera::orbit(volume, v[0], v[1], double(size.x) / double(size.y), projection, a.fov, parseAxis(a.upAxis));
   return {volume, tf, tf2d, camera, size, tfPath};
 }
 

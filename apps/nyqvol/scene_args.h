@@ -51,7 +51,7 @@ ShadingOptions shadingFromArgs(const SceneArgs& a);
 
 struct Scene {
   Volume volume;
-  TransferFunction tf;                    ///< 1D (a transparent stand-in when tf2d is set)
+  TransferFunction tf;  ///< 1D (a transparent stand-in when tf2d is set)
   std::optional<TransferFunction2D> tf2d;
   Camera camera;
   glm::ivec2 size;

@@ -157,8 +157,8 @@ void setMappedInput(const std::filesystem::path& path) {
 void registerTemporary(const std::filesystem::path& path) {
   const std::string& text = path.native();
   if (text.size() > kMaxTemporaryPath)
-    throw std::length_error("temporary file '" + text + "': path longer than " +
-                            std::to_string(kMaxTemporaryPath) + " bytes");
+    throw std::length_error("temporary file '" + text + "': path longer than " + std::to_string(kMaxTemporaryPath) +
+                            " bytes");
   for (Slot& slot : gSlots)
     if (slot.state.load(std::memory_order_acquire) == kReady && text == slot.path) return;
   for (Slot& slot : gSlots) {

@@ -15,9 +15,9 @@ inline constexpr std::size_t kMaxTemporaries = 64;
 /// Longest registered path in bytes (a longer one throws std::length_error).
 inline constexpr std::size_t kMaxTemporaryPath = 4095;
 
-/// Installs the SIGINT, SIGTERM and SIGHUP handlers and ignores SIGXFSZ (idempotent). The handler unlinks every registered
-/// temporary file, removes every registered folder with what it holds (up to 6 levels deep;
-/// symbolic links inside are removed, not followed), then calls _exit(128 + signal).
+/// Installs the SIGINT, SIGTERM and SIGHUP handlers and ignores SIGXFSZ (idempotent). The handler unlinks every
+/// registered temporary file, removes every registered folder with what it holds (up to 6 levels deep; symbolic links
+/// inside are removed, not followed), then calls _exit(128 + signal).
 void installInterruptHandlers();
 
 /// Registers a temporary file to remove on interruption. Thread safe; lock-free, so the handler

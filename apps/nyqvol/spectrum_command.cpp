@@ -4,16 +4,16 @@
 #include "number_list.h"
 
 #include <nyqvol/core/file_identity.h>
-#include <nyqvol/output/colormap.h>
-#include <nyqvol/output/image_io.h>
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/core/numeric.h>
-#include <nyqvol/output/plot.h>
-#include <nyqvol/theory/spectrum.h>
-#include <nyqvol/theory/presets.h>
-#include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/output/colormap.h>
+#include <nyqvol/output/image_io.h>
+#include <nyqvol/output/plot.h>
+#include <nyqvol/theory/presets.h>
+#include <nyqvol/theory/spectrum.h>
+#include <nyqvol/theory/transfer_function.h>
 
 #include <algorithm>
 #include <array>
@@ -86,9 +86,8 @@ std::vector<double> checkedCount(const std::string& option, const std::string& t
                                  std::size_t minCount, std::size_t maxCount) {
   if (values.size() < minCount || values.size() > maxCount)
     throw std::invalid_argument(option + " '" + text + "': expected " +
-                                (minCount == maxCount
-                                     ? std::to_string(minCount)
-                                     : std::to_string(minCount) + " to " + std::to_string(maxCount)) +
+                                (minCount == maxCount ? std::to_string(minCount)
+                                                      : std::to_string(minCount) + " to " + std::to_string(maxCount)) +
                                 " comma-separated numbers");
   return values;
 }
@@ -157,8 +156,9 @@ Input volumeProfile(const SpectrumArgs& a) {
   if (!a.preset.empty() || !a.sines.empty() || !a.gausses.empty())
     throw std::invalid_argument("--volume cannot be combined with --preset, --sine or --gauss");
   if (a.samples || !a.interval.empty() || !a.boundary.empty())
-    throw std::invalid_argument("--volume cannot be combined with --samples, --interval or --boundary (a "
-                                "profile spans the ray's chord every --step)");
+    throw std::invalid_argument(
+        "--volume cannot be combined with --samples, --interval or --boundary (a "
+        "profile spans the ray's chord every --step)");
   const auto r = parseNumbers("--ray", a.ray, 6, 6);
   const Volume volume = loadVolume(a.volume);
   // Every file of the volume (each slice of a stack or series, both halves of a pair).
@@ -167,8 +167,8 @@ Input volumeProfile(const SpectrumArgs& a) {
   in.ray = sampleRayProfile(volume, {r[0], r[1], r[2]}, {r[3], r[4], r[5]}, a.step);
   in.f = in.ray->signal;
   std::ostringstream d;
-  d << volume.name() << " along (" << r[0] << "," << r[1] << "," << r[2] << ") + t (" << r[3] << "," << r[4]
-    << "," << r[5] << "), " << in.f.values.size() << " trilinear samples every " << a.step << " voxel";
+  d << volume.name() << " along (" << r[0] << "," << r[1] << "," << r[2] << ") + t (" << r[3] << "," << r[4] << ","
+    << r[5] << "), " << in.f.values.size() << " trilinear samples every " << a.step << " voxel";
   in.description = d.str();
   if (a.normalize) {
     in.f = normalizedToUnitRange(in.f);
@@ -180,8 +180,7 @@ Input volumeProfile(const SpectrumArgs& a) {
 /// The analytic f: the --sine and --gauss terms (`name` "custom f"), or --preset (default mixture).
 Preset presetFromArgs(const SpectrumArgs& a, std::string& name) {
   const bool custom = !a.sines.empty() || !a.gausses.empty();
-  if (custom && !a.preset.empty())
-    throw std::invalid_argument("--preset cannot be combined with --sine or --gauss");
+  if (custom && !a.preset.empty()) throw std::invalid_argument("--preset cannot be combined with --sine or --gauss");
   Preset p;
   if (custom) {
     p = {AnalyticSignal{}, 0.0, 4.0, Boundary::Periodic, 4096, false};
@@ -260,8 +259,7 @@ TransferCurve buildCurve(const SpectrumArgs& a, std::string& description) {
     return CosineCurve{a.gFrequency};
   }
   if (kind == "gauss") {
-    if (!(a.gSigma > 0.0))
-      throw std::invalid_argument("--g-sigma " + std::to_string(a.gSigma) + ": must be > 0");
+    if (!(a.gSigma > 0.0)) throw std::invalid_argument("--g-sigma " + std::to_string(a.gSigma) + ": must be > 0");
     d << "exp(-(y - " << a.gCenter << ")^2 / (2 " << a.gSigma << "^2))";
     description = d.str();
     return GaussianCurve{a.gCenter, a.gSigma};
@@ -372,8 +370,7 @@ Plot signalPlot(const SampledSignal& f, const CompositionReport& r, double overs
   }
   plot.series.push_back(fs);
   plot.series.push_back(hs);
-  const auto samples = [&](const std::string& label, double bandwidth, const std::string& colour,
-                           double lift) {
+  const auto samples = [&](const std::string& label, double bandwidth, const std::string& colour, double lift) {
     PlotSeries s{label, {}, {}, colour, false, true, false};
     if (!(bandwidth > 0.0)) return s;
     const double step = 1.0 / (2.0 * oversampling * bandwidth);
@@ -416,8 +413,7 @@ AiryComparison airyComparison(const SampledSignal& f, double l) {
     a.t.push_back(t);
     a.computed.push_back(std::abs(row[m]) / a.scale);
     a.airy.push_back(std::abs(airyAi(t)));
-    if (std::abs(t) <= 2.0)
-      a.worstNearEdge = std::max(a.worstNearEdge, std::abs(a.computed.back() - a.airy.back()));
+    if (std::abs(t) <= 2.0) a.worstNearEdge = std::max(a.worstNearEdge, std::abs(a.computed.back() - a.airy.back()));
   }
   // Bins in order of t for the polyline.
   std::vector<std::size_t> order(a.t.size());
@@ -466,25 +462,18 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
   cmd->add_option("--sine", a.sines, "f: add a sin(2 pi nu x + phase), as 'a,nu[,phase]' (repeatable)");
   cmd->add_option("--gauss", a.gausses, "f: add a exp(-(x-mu)^2/(2 sigma^2)), as 'a,mu,sigma' (repeatable)");
   cmd->add_option("--offset", a.offset, "f: constant added to --sine/--gauss terms")->capture_default_str();
-  cmd->add_option("--interval", a.interval,
-                  "f: the interval 'x0,x1' (default: the preset's; [0,4] for --sine)");
-  cmd->add_option("--samples", a.samples,
-                  "f: samples over the interval, 16 .. 4194304 (default: the preset's)");
-  cmd->add_option("--boundary", a.boundary,
-                  "f: periodic (the samples are one period) or windowed (mirrored)");
-  cmd->add_flag("--normalize", a.normalize,
-                "Scale f to [0,1] (presets sine and gaussian(s) keep their range)");
-  cmd->add_option("--volume", a.volume,
-                  "f: a profile through this volume (.vdb, .nrrd, NAME_XxYxZ_TYPE.raw)");
+  cmd->add_option("--interval", a.interval, "f: the interval 'x0,x1' (default: the preset's; [0,4] for --sine)");
+  cmd->add_option("--samples", a.samples, "f: samples over the interval, 16 .. 4194304 (default: the preset's)");
+  cmd->add_option("--boundary", a.boundary, "f: periodic (the samples are one period) or windowed (mirrored)");
+  cmd->add_flag("--normalize", a.normalize, "Scale f to [0,1] (presets sine and gaussian(s) keep their range)");
+  cmd->add_option("--volume", a.volume, "f: a profile through this volume (.vdb, .nrrd, NAME_XxYxZ_TYPE.raw)");
   cmd->add_option("--ray", a.ray, "With --volume: the ray 'x,y,z,dx,dy,dz' in index space (voxels)");
   cmd->add_option("--step", a.step,
                   "With --volume: trilinear sample spacing along the ray, voxels (at most 4194304 samples "
                   "along the ray's chord, as --samples)")
       ->capture_default_str();
-  cmd->add_option("--g", a.g,
-                  "g: cos ((1+cos(2 pi v y))/2), gauss (a bump) or tf (default: tf with --tf, else cos)");
-  cmd->add_option("--g-freq", a.gFrequency, "g cos: frequency v, cycles per data unit")
-      ->capture_default_str();
+  cmd->add_option("--g", a.g, "g: cos ((1+cos(2 pi v y))/2), gauss (a bump) or tf (default: tf with --tf, else cos)");
+  cmd->add_option("--g-freq", a.gFrequency, "g cos: frequency v, cycles per data unit")->capture_default_str();
   cmd->add_option("--g-center", a.gCenter, "g gauss: centre, data units")->capture_default_str();
   cmd->add_option("--g-sigma", a.gSigma, "g gauss: width, data units")->capture_default_str();
   cmd->add_option("--tf", a.tf, "g: a transfer function (JSON file or preset name)");
@@ -495,12 +484,10 @@ CLI::App* addSpectrumCommand(CLI::App& app) {
       ->delimiter(',')
       ->allow_extra_args(false)
       ->default_str(joinItems(a.fractions));
-  cmd->add_option("--oversample", a.oversample,
-                  "q for the sample counts: 2 q v samples per unit (1 = Nyquist)")
+  cmd->add_option("--oversample", a.oversample, "q for the sample counts: 2 q v samples per unit (1 = Nyquist)")
       ->capture_default_str();
   cmd->add_option("--map", a.map, "Write the frequency map |P(k,l)| with the predicted wedge lines (PNG)");
-  cmd->add_option("--l-max", a.lMax,
-                  "Map: largest |l|, cycles per data unit (default: the wedge fills 3/4 of k)");
+  cmd->add_option("--l-max", a.lMax, "Map: largest |l|, cycles per data unit (default: the wedge fills 3/4 of k)");
   cmd->add_option("--l-rows", a.lRows, "Map: rows of l")->capture_default_str();
   cmd->add_option("--spectra", a.spectra, "Write the spectra of f, g and h with the bounds marked (SVG)");
   cmd->add_option("--airy", a.airy, "Write the band-edge profile of P against eq. 17's Airy function (SVG)");
@@ -676,15 +663,16 @@ void printText(const SpectrumArgs& a, const SpectrumResult& s) {
     std::printf("note           h's bandwidth is near the sampling's Nyquist frequency %s: sample f finer\n",
                 formatShort(nyquist).c_str());
   if (map)
-    std::printf("map            %s: l in [-%s, %s], %d rows x %d k bins, wedge k = l * [%s, %s]\n",
-                a.map.c_str(), formatShort(map->lMax).c_str(), formatShort(map->lMax).c_str(), map->lRows, map->kBins,
+    std::printf("map            %s: l in [-%s, %s], %d rows x %d k bins, wedge k = l * [%s, %s]\n", a.map.c_str(),
+                formatShort(map->lMax).c_str(), formatShort(map->lMax).c_str(), map->lRows, map->kBins,
                 formatShort(map->minSlope).c_str(), formatShort(map->maxSlope).c_str());
   if (airy)
     std::printf(
         "airy           %s: l = %s, x_e = %s, f'(x_e) = %s, f'''(x_e) = %s, max |P/scale - |Ai|| = %s on "
         "|t| <= 2\n",
-        a.airy.c_str(), formatShort(airy->l).c_str(), formatShort(airy->edge.x).c_str(), formatShort(airy->edge.slope).c_str(),
-        formatShort(airy->edge.thirdDerivative).c_str(), formatShort(airy->worstNearEdge).c_str());
+        a.airy.c_str(), formatShort(airy->l).c_str(), formatShort(airy->edge.x).c_str(),
+        formatShort(airy->edge.slope).c_str(), formatShort(airy->edge.thirdDerivative).c_str(),
+        formatShort(airy->worstNearEdge).c_str());
   if (!a.spectra.empty()) std::printf("spectra        %s\n", a.spectra.c_str());
   if (!a.signal.empty()) std::printf("signal         %s\n", a.signal.c_str());
 }

@@ -26,7 +26,8 @@ double memoryBudgetFromArg(const std::string& text) {
   for (char& c : unit) c = char(std::toupper(static_cast<unsigned char>(c)));
   double scale = 0.0;
   if (unit.empty() || unit == "B") scale = 1.0;
-  for (const auto& [name, s] : {std::pair<const char*, double>{"K", 0x1p10}, {"M", 0x1p20}, {"G", 0x1p30}, {"T", 0x1p40}})
+  for (const auto& [name, s] :
+       {std::pair<const char*, double>{"K", 0x1p10}, {"M", 0x1p20}, {"G", 0x1p30}, {"T", 0x1p40}})
     if (unit == name || unit == std::string(name) + "B" || unit == std::string(name) + "IB") scale = s;
   if (used == 0 || scale == 0.0 || !std::isfinite(value) || !(value > 0.0))
     throw UsageError("--memory-budget '" + text + "': expected a size such as 512M, 1.5G or 8GiB");
@@ -35,13 +36,18 @@ double memoryBudgetFromArg(const std::string& text) {
 
 void addVolumeOptions(CLI::App* cmd, VolumeArgs& args) {
   cmd->add_option("VOLUME", args.path,
-                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz (or .hdr/.img pairs), .mhd/.mha, .tif/.tiff (or a folder of numbered .tif files), "
-                  "NAME_XxYxZ_TYPE.raw, or DICOM (a series folder, a DICOMDIR, a .dcm file)")->required();
-  cmd->add_option("--series", args.series,
-                  "DICOM: SeriesInstanceUID of the series to load when the folder holds several (nyqvol info lists them)");
+                  "Volume file: .vdb, .nrrd/.nhdr, .nii/.nii.gz (or .hdr/.img pairs), .mhd/.mha, .tif/.tiff (or a "
+                  "folder of numbered .tif files), "
+                  "NAME_XxYxZ_TYPE.raw, or DICOM (a series folder, a DICOMDIR, a .dcm file)")
+      ->required();
+  cmd->add_option(
+      "--series", args.series,
+      "DICOM: SeriesInstanceUID of the series to load when the folder holds several (nyqvol info lists them)");
   cmd->add_option("--grid", args.grid, ".vdb: name of the grid to load (default: the first float grid)");
-  cmd->add_option("--dims", args.dims, "raw: dimensions XxYxZ when the file name lacks them (must agree with a name's)");
-  cmd->add_option("--type", args.type, "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
+  cmd->add_option("--dims", args.dims,
+                  "raw: dimensions XxYxZ when the file name lacks them (must agree with a name's)");
+  cmd->add_option("--type", args.type,
+                  "raw: voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64; must agree with a name's)");
   cmd->add_option("--spacing", args.spacing, "raw: voxel spacing x,y,z in world units (default 1,1,1)");
   cmd->add_option("--frame", args.frame, "NIfTI: frame of a 4D file to load (0 = the first)");
   cmd->add_option("--channel", args.channel,

@@ -64,7 +64,8 @@ Volume volumeFromArray(const py::handle& object, const glm::dvec3& spacing, cons
     throw std::invalid_argument("volume array of dtype " + std::string(py::str(py::object(dt))) +
                                 ": not in the machine's byte order; pass a.astype(a.dtype.newbyteorder('='))");
   if (a.shape(0) > INT32_MAX || a.shape(1) > INT32_MAX || a.shape(2) > INT32_MAX)
-    throw std::invalid_argument("volume array of shape " + shapeText(a) + ": each axis must hold at most 2^31 - 1 voxels");
+    throw std::invalid_argument("volume array of shape " + shapeText(a) +
+                                ": each axis must hold at most 2^31 - 1 voxels");
   const glm::ivec3 dims(int(a.shape(2)), int(a.shape(1)), int(a.shape(0)));
   const char kind = dt.kind();
   const py::ssize_t size = dt.itemsize();
@@ -72,14 +73,22 @@ Volume volumeFromArray(const py::handle& object, const glm::dvec3& spacing, cons
   const void* data = a.data();
   {
     py::gil_scoped_release release;  // the array stays referenced by `a`
-    if (kind == 'u' && size == 1) convert<std::uint8_t>(data, values, dims);
-    else if (kind == 'i' && size == 1) convert<std::int8_t>(data, values, dims);
-    else if (kind == 'u' && size == 2) convert<std::uint16_t>(data, values, dims);
-    else if (kind == 'i' && size == 2) convert<std::int16_t>(data, values, dims);
-    else if (kind == 'u' && size == 4) convert<std::uint32_t>(data, values, dims);
-    else if (kind == 'i' && size == 4) convert<std::int32_t>(data, values, dims);
-    else if (kind == 'f' && size == 4) convert<float>(data, values, dims);
-    else if (kind == 'f' && size == 8) convert<double>(data, values, dims);
+    if (kind == 'u' && size == 1)
+      convert<std::uint8_t>(data, values, dims);
+    else if (kind == 'i' && size == 1)
+      convert<std::int8_t>(data, values, dims);
+    else if (kind == 'u' && size == 2)
+      convert<std::uint16_t>(data, values, dims);
+    else if (kind == 'i' && size == 2)
+      convert<std::int16_t>(data, values, dims);
+    else if (kind == 'u' && size == 4)
+      convert<std::uint32_t>(data, values, dims);
+    else if (kind == 'i' && size == 4)
+      convert<std::int32_t>(data, values, dims);
+    else if (kind == 'f' && size == 4)
+      convert<float>(data, values, dims);
+    else if (kind == 'f' && size == 8)
+      convert<double>(data, values, dims);
     else {
       py::gil_scoped_acquire acquire;
       throw std::invalid_argument("volume array of dtype " + std::string(py::str(py::object(dt))) +
@@ -101,8 +110,8 @@ py::array_t<float> volumeToArray(const Volume& volume) {
   py::capsule owner(dense.get(), [](void* p) { delete static_cast<DenseGrid*>(p); });
   dense.release();
   const py::ssize_t f = sizeof(float);
-  return py::array_t<float>({py::ssize_t(d.z), py::ssize_t(d.y), py::ssize_t(d.x)},
-                            {f * d.x * d.y, f * d.x, f}, data, owner);
+  return py::array_t<float>({py::ssize_t(d.z), py::ssize_t(d.y), py::ssize_t(d.x)}, {f * d.x * d.y, f * d.x, f}, data,
+                            owner);
 }
 
 py::array_t<float> imageToArray(Image&& image) {
@@ -120,9 +129,11 @@ Image imageFromArray(const py::handle& object, const std::string& what) {
                                 std::string(py::str(py::type::of(object).attr("__name__"))));
   const py::array raw = py::reinterpret_borrow<py::array>(object);
   if (raw.ndim() != 3 || (raw.shape(2) != 4 && raw.shape(2) != 3) || raw.shape(0) < 1 || raw.shape(1) < 1)
-    throw std::invalid_argument(what + " of shape " + shapeText(raw) + ": must be (height, width, 4) or (height, width, 3)");
+    throw std::invalid_argument(what + " of shape " + shapeText(raw) +
+                                ": must be (height, width, 4) or (height, width, 3)");
   if (raw.dtype().kind() != 'f')
-    throw std::invalid_argument(what + " of dtype " + std::string(py::str(py::object(raw.dtype()))) + ": must be a float array");
+    throw std::invalid_argument(what + " of dtype " + std::string(py::str(py::object(raw.dtype()))) +
+                                ": must be a float array");
   if (raw.shape(0) > INT32_MAX || raw.shape(1) > INT32_MAX)
     throw std::invalid_argument(what + " of shape " + shapeText(raw) + ": too large");
   const auto a = py::array_t<double, py::array::forcecast>::ensure(raw);  // any strides, any float type
@@ -131,8 +142,8 @@ Image imageFromArray(const py::handle& object, const std::string& what) {
   const bool rgb = a.shape(2) == 3;
   for (py::ssize_t y = 0; y < a.shape(0); ++y)
     for (py::ssize_t x = 0; x < a.shape(1); ++x)
-      image.at(int(x), int(y)) = glm::vec4(float(v(y, x, 0)), float(v(y, x, 1)), float(v(y, x, 2)),
-                                           rgb ? 1.0f : float(v(y, x, 3)));
+      image.at(int(x), int(y)) =
+          glm::vec4(float(v(y, x, 0)), float(v(y, x, 1)), float(v(y, x, 2)), rgb ? 1.0f : float(v(y, x, 3)));
   return image;
 }
 

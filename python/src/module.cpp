@@ -119,8 +119,10 @@ class ProgressRelay {
     mReportedDone = done;
     mReportedTotal = total;
     try {
-      if (withWhat) mCallback(done, total, what);
-      else mCallback(done, total);
+      if (withWhat)
+        mCallback(done, total, what);
+      else
+        mCallback(done, total);
     } catch (py::error_already_set& e) {
       e.restore();
       return false;
@@ -149,11 +151,16 @@ Material materialFrom(const py::handle& spec, const std::string& what) {
     for (const auto& [key, value] : py::reinterpret_borrow<py::dict>(spec)) {
       const std::string k = py::str(key);
       const double v = value.cast<double>();
-      if (k == "ambient") m.ambient = v;
-      else if (k == "diffuse") m.diffuse = v;
-      else if (k == "specular") m.specular = v;
-      else if (k == "shininess") m.shininess = v;
-      else throw std::invalid_argument(what + ": unknown key '" + k + "' (ambient, diffuse, specular, shininess)");
+      if (k == "ambient")
+        m.ambient = v;
+      else if (k == "diffuse")
+        m.diffuse = v;
+      else if (k == "specular")
+        m.specular = v;
+      else if (k == "shininess")
+        m.shininess = v;
+      else
+        throw std::invalid_argument(what + ": unknown key '" + k + "' (ambient, diffuse, specular, shininess)");
     }
   } else {
     const auto v = spec.cast<std::vector<double>>();
@@ -198,13 +205,16 @@ struct RenderArgs {
 ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
                            const std::string& lightSpace, bool stepTerm) {
   ShadingOptions s;
-  if (py::isinstance<py::bool_>(shading)) s.enabled = shading.cast<bool>();
+  if (py::isinstance<py::bool_>(shading))
+    s.enabled = shading.cast<bool>();
   else if (!shading.is_none()) {
     s.enabled = true;
     s.material = materialFrom(shading, "shading");
   }
-  if (lightSpace == "world") s.light.space = Light::Space::World;
-  else if (lightSpace != "camera") throw std::invalid_argument("light_space '" + lightSpace + "': must be camera or world");
+  if (lightSpace == "world")
+    s.light.space = Light::Space::World;
+  else if (lightSpace != "camera")
+    throw std::invalid_argument("light_space '" + lightSpace + "': must be camera or world");
   if (light) {
     s.light.direction = vec3(*light);
     if (!(glm::length(s.light.direction) > 0.0)) throw std::invalid_argument("light: the direction must not be zero");
@@ -230,9 +240,12 @@ RenderOptions optionsFrom(const RenderArgs& a) {
   o.earlyExitThreshold = a.earlyExit;
   o.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   o.engine.simd = a.simd;
-  if (a.sampler == "dense") o.engine.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb") o.engine.sampler = SamplerKind::OpenVdb;
-  else throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
+  if (a.sampler == "dense")
+    o.engine.sampler = SamplerKind::Dense;
+  else if (a.sampler == "openvdb")
+    o.engine.sampler = SamplerKind::OpenVdb;
+  else
+    throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
   o.execution.threads = a.threads;
   o.execution.maxSamples = a.maxSamples;
   o.tfBandwidth = a.tfBandwidth;
@@ -320,7 +333,6 @@ py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<i
 
 /// nyqvol.InputError and the translation of the library's exceptions.
 void bindErrors(py::module_& m) {
-
   static py::exception<InputError> inputError(m, "InputError", PyExc_RuntimeError);
   inputError.doc() = "A file or its contents is wrong: missing, truncated, a bad header, malformed JSON, NaN voxels.";
   py::register_exception_translator([](std::exception_ptr p) {
@@ -349,10 +361,11 @@ changes to it do not reach the volume. Non-contiguous, non-3D, empty arrays, oth
 NaN, infinite or out-of-float32-range values raise ValueError.
 )doc");
   volume
-      .def(py::init([](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
-                       std::string name) { return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name)); }),
-           "array"_a, "spacing"_a = std::array<double, 3>{1.0, 1.0, 1.0}, "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0},
-           "name"_a = "array")
+      .def(py::init(
+               [](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
+                  std::string name) { return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name)); }),
+           "array"_a, "spacing"_a = std::array<double, 3>{1.0, 1.0, 1.0},
+           "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0}, "name"_a = "array")
       .def("to_numpy", &volumeToArray,
            "The domain box's values as a new float32 array [z, y, x] (a dense copy, owned by the array).");
   return volume;
@@ -360,26 +373,32 @@ NaN, infinite or out-of-float32-range values raise ValueError.
 
 /// The Volume class's read-only properties (metadata, geometry, storage) and its repr.
 void bindVolumeAccessors(py::class_<Volume>& volume) {
-  volume
-      .def_property_readonly("name", &Volume::name)
-      .def_property_readonly("dims", [](const Volume& v) { return tuple3(v.dims()); }, "Voxels along (x, y, z).")
-      .def_property_readonly("shape", [](const Volume& v) { return py::make_tuple(v.dims().z, v.dims().y, v.dims().x); },
-                             "Voxels along (z, y, x): the shape of to_numpy().")
-      .def_property_readonly("spacing", [](const Volume& v) { return tuple3(v.spacing()); }, "World units per voxel, (x, y, z).")
-      .def_property_readonly("origin", [](const Volume& v) { return tuple3(v.origin()); }, "World position of voxel (0, 0, 0).")
+  volume.def_property_readonly("name", &Volume::name)
+      .def_property_readonly(
+          "dims", [](const Volume& v) { return tuple3(v.dims()); }, "Voxels along (x, y, z).")
+      .def_property_readonly(
+          "shape", [](const Volume& v) { return py::make_tuple(v.dims().z, v.dims().y, v.dims().x); },
+          "Voxels along (z, y, x): the shape of to_numpy().")
+      .def_property_readonly(
+          "spacing", [](const Volume& v) { return tuple3(v.spacing()); }, "World units per voxel, (x, y, z).")
+      .def_property_readonly(
+          "origin", [](const Volume& v) { return tuple3(v.origin()); }, "World position of voxel (0, 0, 0).")
       .def_property_readonly("index_min", [](const Volume& v) { return tuple3(v.indexMin()); })
       .def_property_readonly("value_range", [](const Volume& v) { return py::make_tuple(v.minValue(), v.maxValue()); })
       .def_property_readonly("memory_bytes", &Volume::memoryBytes)
       .def_property_readonly("mapped", &Volume::mapped, "Whether the voxels are read through a memory map of the file.")
       .def_property_readonly("source_path", [](const Volume& v) { return v.sourcePath().string(); })
       .def_property_readonly("load_note", &Volume::loadNote)
-      .def_property_readonly("world_box", [](const Volume& v) {
-        const WorldBox b = worldBox(v);
-        return py::make_tuple(tuple3(b.lo), tuple3(b.hi));
-      }, "((x0, y0, z0), (x1, y1, z1)): the world bounds of the voxel centres.")
+      .def_property_readonly(
+          "world_box",
+          [](const Volume& v) {
+            const WorldBox b = worldBox(v);
+            return py::make_tuple(tuple3(b.lo), tuple3(b.hi));
+          },
+          "((x0, y0, z0), (x1, y1, z1)): the world bounds of the voxel centres.")
       .def("__repr__", [](const Volume& v) {
-        return "nyqvol.Volume('" + v.name() + "', dims=(" + std::to_string(v.dims().x) + ", " + std::to_string(v.dims().y) +
-               ", " + std::to_string(v.dims().z) + "))";
+        return "nyqvol.Volume('" + v.name() + "', dims=(" + std::to_string(v.dims().x) + ", " +
+               std::to_string(v.dims().y) + ", " + std::to_string(v.dims().z) + "))";
       });
 }
 
@@ -425,18 +444,20 @@ Raises nyqvol.InputError naming the file and the problem.
 
 /// The module's load(): the file read with the GIL released.
 void bindVolumeLoading(py::module_& m) {
-  m.def("load", [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
-                   std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
-                   std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
-                   const std::string& map, std::optional<double> memoryBudget, std::optional<int> channel,
-                   bool skipBadDicom) {
-    const LoadOptions o = loadOptionsFrom(std::move(grid), dims, std::move(dtype), spacing, origin, frame,
-                                          std::move(series), map, memoryBudget, channel, skipBadDicom);
-    py::gil_scoped_release release;
-    return loadVolume(path, o);
-  }, "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
-        "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
-        "memory_budget"_a = py::none(), "channel"_a = py::none(), "skip_bad_dicom"_a = false, kLoadDoc);
+  m.def(
+      "load",
+      [](const std::filesystem::path& path, std::optional<std::string> grid, std::optional<std::array<int, 3>> dims,
+         std::optional<std::string> dtype, std::optional<std::array<double, 3>> spacing,
+         std::optional<std::array<double, 3>> origin, std::optional<int> frame, std::optional<std::string> series,
+         const std::string& map, std::optional<double> memoryBudget, std::optional<int> channel, bool skipBadDicom) {
+        const LoadOptions o = loadOptionsFrom(std::move(grid), dims, std::move(dtype), spacing, origin, frame,
+                                              std::move(series), map, memoryBudget, channel, skipBadDicom);
+        py::gil_scoped_release release;
+        return loadVolume(path, o);
+      },
+      "path"_a, "grid"_a = py::none(), "dims"_a = py::none(), "dtype"_a = py::none(), "spacing"_a = py::none(),
+      "origin"_a = py::none(), "frame"_a = py::none(), "series"_a = py::none(), "map"_a = "auto",
+      "memory_budget"_a = py::none(), "channel"_a = py::none(), "skip_bad_dicom"_a = false, kLoadDoc);
 }
 
 /// The module's Volume class and load().
@@ -486,10 +507,13 @@ for the defaults, or a dict of ambient, diffuse, specular, shininess).
              return transferFunctionFromPoints(points, domain, name, shading);
            }),
            "points"_a, "domain"_a = py::none(), "name"_a = "python", "shading"_a = py::none())
-      .def_static("load", [](const std::string& fileOrPreset) { return loadTransferFunction(fileOrPreset); },
-                  "file_or_preset"_a, "A transfer-function JSON file, or a preset's name (TransferFunction.presets()).")
-      .def_static("from_json", [](const std::string& text, const std::string& name) { return TransferFunction::parse(text, name); },
-                  "text"_a, "name"_a = "python")
+      .def_static(
+          "load", [](const std::string& fileOrPreset) { return loadTransferFunction(fileOrPreset); },
+          "file_or_preset"_a, "A transfer-function JSON file, or a preset's name (TransferFunction.presets()).")
+      .def_static(
+          "from_json",
+          [](const std::string& text, const std::string& name) { return TransferFunction::parse(text, name); },
+          "text"_a, "name"_a = "python")
       .def_static("presets", &transferFunctionPresets)
       .def("to_json", &TransferFunction::toJson);
   return tfClass;
@@ -498,26 +522,34 @@ for the defaults, or a dict of ambient, diffuse, specular, shininess).
 /// The TransferFunction class's evaluation (bandwidth, a call at a value), properties and repr.
 void bindTransferFunctionAccessors(py::class_<TransferFunction>& tfClass) {
   tfClass
-      .def("bandwidth", [](const TransferFunction& tf) { return transferFunctionBandwidth(tf); },
-           "v_g: the essential bandwidth, cycles per data unit (paper eq. 13's v_g).")
-      .def("__call__", [](const TransferFunction& tf, double v) {
-        const TfSampleD s = tf.evaluateDouble(v);
-        return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
-      }, "value"_a, "((r, g, b), tau) at a data value.")
-      .def_property_readonly("points", [](const TransferFunction& tf) {
-        py::list l;
-        for (const TfPoint& p : tf.points())
-          l.append(py::make_tuple(p.value, py::make_tuple(p.color.x, p.color.y, p.color.z), p.extinction));
-        return l;
-      })
-      .def_property_readonly("domain", [](const TransferFunction& tf) { return py::make_tuple(tf.domain()[0], tf.domain()[1]); })
+      .def(
+          "bandwidth", [](const TransferFunction& tf) { return transferFunctionBandwidth(tf); },
+          "v_g: the essential bandwidth, cycles per data unit (paper eq. 13's v_g).")
+      .def(
+          "__call__",
+          [](const TransferFunction& tf, double v) {
+            const TfSampleD s = tf.evaluateDouble(v);
+            return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
+          },
+          "value"_a, "((r, g, b), tau) at a data value.")
+      .def_property_readonly(
+          "points",
+          [](const TransferFunction& tf) {
+            py::list l;
+            for (const TfPoint& p : tf.points())
+              l.append(py::make_tuple(p.value, py::make_tuple(p.color.x, p.color.y, p.color.z), p.extinction));
+            return l;
+          })
+      .def_property_readonly("domain",
+                             [](const TransferFunction& tf) { return py::make_tuple(tf.domain()[0], tf.domain()[1]); })
       .def_property_readonly("name", &TransferFunction::name)
-      .def_property_readonly("shading", [](const TransferFunction& tf) -> py::object {
-        if (!tf.material()) return py::none();
-        const Material& mt = *tf.material();
-        return py::dict("ambient"_a = mt.ambient, "diffuse"_a = mt.diffuse, "specular"_a = mt.specular,
-                        "shininess"_a = mt.shininess);
-      })
+      .def_property_readonly("shading",
+                             [](const TransferFunction& tf) -> py::object {
+                               if (!tf.material()) return py::none();
+                               const Material& mt = *tf.material();
+                               return py::dict("ambient"_a = mt.ambient, "diffuse"_a = mt.diffuse,
+                                               "specular"_a = mt.specular, "shininess"_a = mt.shininess);
+                             })
       .def("__repr__", [](const TransferFunction& tf) {
         return "nyqvol.TransferFunction('" + tf.name() + "', " + std::to_string(tf.points().size()) + " points)";
       });
@@ -530,19 +562,26 @@ A 2D transfer function over (value, |grad f|) (paper §3.5), from its JSON (docs
 TransferFunction2D.load(path), TransferFunction2D.from_json(text) or TransferFunction2D(dict).
 )doc")
       .def(py::init([](const py::dict& spec, const std::string& name) {
-             return TransferFunction2D::parse(py::str(py::module_::import("json").attr("dumps")(spec)).cast<std::string>(), name);
+             return TransferFunction2D::parse(
+                 py::str(py::module_::import("json").attr("dumps")(spec)).cast<std::string>(), name);
            }),
            "spec"_a, "name"_a = "python")
       .def_static("load", &TransferFunction2D::load, "path"_a)
       .def_static("from_json", &TransferFunction2D::parse, "text"_a, "name"_a = "python")
-      .def("bandwidth", [](const TransferFunction2D& tf) {
-        const auto b = tf.axisBandwidths();
-        return py::make_tuple(b[0], b[1]);
-      }, "(v along the value axis, v along the gradient axis), cycles per data unit.")
-      .def("__call__", [](const TransferFunction2D& tf, double v, double g) {
-        const TfSample s = tf.evaluateExact(v, g);
-        return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
-      }, "value"_a, "gradient"_a)
+      .def(
+          "bandwidth",
+          [](const TransferFunction2D& tf) {
+            const auto b = tf.axisBandwidths();
+            return py::make_tuple(b[0], b[1]);
+          },
+          "(v along the value axis, v along the gradient axis), cycles per data unit.")
+      .def(
+          "__call__",
+          [](const TransferFunction2D& tf, double v, double g) {
+            const TfSample s = tf.evaluateExact(v, g);
+            return py::make_tuple(py::make_tuple(s.color.x, s.color.y, s.color.z), s.extinction);
+          },
+          "value"_a, "gradient"_a)
       .def_property_readonly("name", &TransferFunction2D::name);
 }
 
@@ -556,42 +595,59 @@ void bindTransferFunctions(py::module_& m) {
 /// The module's Camera.
 void bindCamera(py::module_& m) {
   py::class_<Camera>(m, "Camera", "A pinhole (perspective) or orthographic camera in world space.", py::dynamic_attr())
-      .def_static("orbit", [](const Volume& volume, double azimuth, double elevation, const std::string& up, double fov,
-                              const std::string& projection, std::array<int, 2> size) {
-        const auto [w, h] = imageSize(size);
-        Projection p;
-        if (projection == "perspective") p = Projection::Perspective;
-        else if (projection == "orthographic") p = Projection::Orthographic;
-        else throw std::invalid_argument("projection '" + projection + "': must be perspective or orthographic");
-        glm::dvec3 axis;
-        try {
-          axis = parseSignedAxis(up);
-        } catch (const std::invalid_argument& e) {
-          throw std::invalid_argument(std::string("up ") + e.what());
-        }
-        // The size it frames for is the size a render of it takes by default (Renderer.render).
-        py::object camera = py::cast(Camera::orbit(volume, azimuth, elevation, double(w) / double(h), p, fov, axis));
-        camera.attr("framed_size") = py::make_tuple(w, h);
-        return camera;
-      }, "volume"_a, "azimuth"_a = 30.0, "elevation"_a = 20.0, "up"_a = "+y", "fov"_a = 30.0,
-         "projection"_a = "perspective", "size"_a = std::array<int, 2>{512, 512},
-         "The CLI's --view orbit: a camera on a sphere around the volume framing it for an image of `size` (width, height).")
-      .def_static("look_at", [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up, double fov) {
-        return Camera::perspective(vec3(eye), vec3(target), vec3(up), fov);
-      }, "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "fov"_a = 30.0, "A perspective camera.")
-      .def_static("orthographic", [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up,
-                                     double height) { return Camera::orthographic(vec3(eye), vec3(target), vec3(up), height); },
-                  "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "height"_a = 1.0)
+      .def_static(
+          "orbit",
+          [](const Volume& volume, double azimuth, double elevation, const std::string& up, double fov,
+             const std::string& projection, std::array<int, 2> size) {
+            const auto [w, h] = imageSize(size);
+            Projection p;
+            if (projection == "perspective")
+              p = Projection::Perspective;
+            else if (projection == "orthographic")
+              p = Projection::Orthographic;
+            else
+              throw std::invalid_argument("projection '" + projection + "': must be perspective or orthographic");
+            glm::dvec3 axis;
+            try {
+              axis = parseSignedAxis(up);
+            } catch (const std::invalid_argument& e) {
+              throw std::invalid_argument(std::string("up ") + e.what());
+            }
+            // The size it frames for is the size a render of it takes by default (Renderer.render).
+            py::object camera =
+                py::cast(Camera::orbit(volume, azimuth, elevation, double(w) / double(h), p, fov, axis));
+            camera.attr("framed_size") = py::make_tuple(w, h);
+            return camera;
+          },
+          "volume"_a, "azimuth"_a = 30.0, "elevation"_a = 20.0, "up"_a = "+y", "fov"_a = 30.0,
+          "projection"_a = "perspective", "size"_a = std::array<int, 2>{512, 512},
+          "The CLI's --view orbit: a camera on a sphere around the volume framing it for an image of `size` (width, "
+          "height).")
+      .def_static(
+          "look_at",
+          [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up, double fov) {
+            return Camera::perspective(vec3(eye), vec3(target), vec3(up), fov);
+          },
+          "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "fov"_a = 30.0, "A perspective camera.")
+      .def_static(
+          "orthographic",
+          [](std::array<double, 3> eye, std::array<double, 3> target, std::array<double, 3> up, double height) {
+            return Camera::orthographic(vec3(eye), vec3(target), vec3(up), height);
+          },
+          "eye"_a, "target"_a, "up"_a = std::array<double, 3>{0.0, 1.0, 0.0}, "height"_a = 1.0)
       .def_static("load", &Camera::load, "path"_a, "A camera JSON file (docs/conventions.md).")
       .def_static("from_json", &Camera::parse, "text"_a, "name"_a = "python")
       .def("to_json", &Camera::toJson)
       .def_property_readonly("eye", [](const Camera& c) { return tuple3(c.eye()); })
       .def_property_readonly("target", [](const Camera& c) { return tuple3(c.target()); })
-      .def("ray", [](const Camera& c, double x, double y, std::array<int, 2> size) {
-        const auto [w, h] = imageSize(size);
-        const Ray r = c.ray(x, y, w, h);
-        return py::make_tuple(tuple3(r.origin), tuple3(r.direction));
-      }, "x"_a, "y"_a, "size"_a, "(origin, direction) of the ray through image position (x, y) in pixels.");
+      .def(
+          "ray",
+          [](const Camera& c, double x, double y, std::array<int, 2> size) {
+            const auto [w, h] = imageSize(size);
+            const Ray r = c.ray(x, y, w, h);
+            return py::make_tuple(tuple3(r.origin), tuple3(r.direction));
+          },
+          "x"_a, "y"_a, "size"_a, "(origin, direction) of the ray through image position (x, y) in pixels.");
 }
 
 /// Renderer.render's docstring.
@@ -627,71 +683,80 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
 (dense copy, gradient and max-filtered grids, macro-cells, tables) for later renders.
 )doc")
       .def(py::init(&makeRenderer), "volume"_a, "tf"_a)
-      .def("render",
-           [](const Renderer& r, const py::object& cameraObject, std::optional<std::array<int, 2>> size,
-              const std::string& sampling, double step,
-              double oversample, int window, double minStep, const std::string& bound, bool jitter, bool skipEmpty,
-              double earlyExit, bool precise, const std::string& sampler, int threads, double maxSamples,
-              std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
-              const std::string& lightSpace, bool shadingStep, int tableResolution, double tableOversample,
-              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
-              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
-              const py::object& progress) {
-             const StepPolicyRequest policy{sampling, step,  oversample,      window,
-                                            minStep,  bound, tableResolution, tableOversample};
-             const RenderArgs a{policy,     jitter,      skipEmpty, earlyExit, precise,    sampler,
-                                threads,    maxSamples,  tfBandwidth, shading, light,      lightSpace,
-                                shadingStep, clipBox,    clipBoxWorld, clipPlanes, simd};
-             return renderWith(r, cameraObject.cast<const Camera&>(), size ? *size : defaultSize(cameraObject), a,
-                               progress);
-           },
-           "camera"_a, py::kw_only(), "size"_a = py::none(), "sampling"_a = d.policy.sampling,
-           "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels, "min_step"_a = d.policy.minStepVoxels,
-           "bound"_a = d.policy.adaptiveBound, "jitter"_a = d.jitter, "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit,
-           "precise"_a = d.precise, "sampler"_a = d.sampler, "threads"_a = d.threads, "max_samples"_a = d.maxSamples,
-           "tf_bandwidth"_a = py::none(), "shading"_a = py::none(), "light"_a = py::none(),
-           "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
-           "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
-           "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
-           kRenderDoc)
-      .def("sample_bound", [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling,
-                              double step, double oversample, int window) {
-        const auto [w, h] = imageSize(size);
-        RenderArgs a;
-        a.policy.sampling = sampling;
-        a.policy.stepVoxels = step;
-        a.policy.oversampling = oversample;
-        a.policy.windowVoxels = window;
-        const RenderOptions o = optionsFrom(a);
-        py::gil_scoped_release release;
-        return r.caster->sampleBound(camera, w, h, o);
-      }, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.policy.sampling,
-         "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
-         "An upper bound on the samples render() would take with these settings.")
+      .def(
+          "render",
+          [](const Renderer& r, const py::object& cameraObject, std::optional<std::array<int, 2>> size,
+             const std::string& sampling, double step, double oversample, int window, double minStep,
+             const std::string& bound, bool jitter, bool skipEmpty, double earlyExit, bool precise,
+             const std::string& sampler, int threads, double maxSamples, std::optional<double> tfBandwidth,
+             const py::object& shading, std::optional<std::array<double, 3>> light, const std::string& lightSpace,
+             bool shadingStep, int tableResolution, double tableOversample,
+             std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
+             const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
+             const py::object& progress) {
+            const StepPolicyRequest policy{sampling, step,  oversample,      window,
+                                           minStep,  bound, tableResolution, tableOversample};
+            const RenderArgs a{policy,      jitter,     skipEmpty,    earlyExit,  precise, sampler,
+                               threads,     maxSamples, tfBandwidth,  shading,    light,   lightSpace,
+                               shadingStep, clipBox,    clipBoxWorld, clipPlanes, simd};
+            return renderWith(r, cameraObject.cast<const Camera&>(), size ? *size : defaultSize(cameraObject), a,
+                              progress);
+          },
+          "camera"_a, py::kw_only(), "size"_a = py::none(), "sampling"_a = d.policy.sampling,
+          "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
+          "min_step"_a = d.policy.minStepVoxels, "bound"_a = d.policy.adaptiveBound, "jitter"_a = d.jitter,
+          "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit, "precise"_a = d.precise, "sampler"_a = d.sampler,
+          "threads"_a = d.threads, "max_samples"_a = d.maxSamples, "tf_bandwidth"_a = py::none(),
+          "shading"_a = py::none(), "light"_a = py::none(), "light_space"_a = d.lightSpace,
+          "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
+          "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
+          "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
+          kRenderDoc)
+      .def(
+          "sample_bound",
+          [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,
+             double oversample, int window) {
+            const auto [w, h] = imageSize(size);
+            RenderArgs a;
+            a.policy.sampling = sampling;
+            a.policy.stepVoxels = step;
+            a.policy.oversampling = oversample;
+            a.policy.windowVoxels = window;
+            const RenderOptions o = optionsFrom(a);
+            py::gil_scoped_release release;
+            return r.caster->sampleBound(camera, w, h, o);
+          },
+          "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{512, 512}, "sampling"_a = d.policy.sampling,
+          "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
+          "An upper bound on the samples render() would take with these settings.")
       .def_property_readonly("volume", [](const Renderer& r) { return r.volume; });
 }
 
 /// The module's info().
 void bindInfo(py::module_& m) {
-  m.def("info", [](const Volume& volume, const py::object& tf, double oversample, int window, double minStep,
-                   std::optional<double> tfBandwidth) {
-    py::dict out = parseJson(volumeInfoJson(volume));
-    if (!tf.is_none()) {
-      if (!py::isinstance<TransferFunction>(tf))
-        throw std::invalid_argument("info: tf must be a nyqvol.TransferFunction (the estimates are for 1D functions)");
-      const auto& t = tf.cast<const TransferFunction&>();
-      std::string nyquist;
-      {
-        py::gil_scoped_release release;
-        const SamplingSummary s = summarizeSampling(RayCaster(volume, t), oversample, window, minStep, tfBandwidth);
-        nyquist = samplingSummaryJson({t.name(), oversample, window, minStep}, s);
-      }
-      out["nyquist"] = parseJson(nyquist);
-    }
-    return out;
-  }, "volume"_a, "tf"_a = py::none(), py::kw_only(), "oversample"_a = kDefaultOversampling,
-        "window"_a = kDefaultWindowVoxels, "min_step"_a = kDefaultMinStepVoxels, "tf_bandwidth"_a = py::none(),
-        R"doc(
+  m.def(
+      "info",
+      [](const Volume& volume, const py::object& tf, double oversample, int window, double minStep,
+         std::optional<double> tfBandwidth) {
+        py::dict out = parseJson(volumeInfoJson(volume));
+        if (!tf.is_none()) {
+          if (!py::isinstance<TransferFunction>(tf))
+            throw std::invalid_argument(
+                "info: tf must be a nyqvol.TransferFunction (the estimates are for 1D functions)");
+          const auto& t = tf.cast<const TransferFunction&>();
+          std::string nyquist;
+          {
+            py::gil_scoped_release release;
+            const SamplingSummary s = summarizeSampling(RayCaster(volume, t), oversample, window, minStep, tfBandwidth);
+            nyquist = samplingSummaryJson({t.name(), oversample, window, minStep}, s);
+          }
+          out["nyquist"] = parseJson(nyquist);
+        }
+        return out;
+      },
+      "volume"_a, "tf"_a = py::none(), py::kw_only(), "oversample"_a = kDefaultOversampling,
+      "window"_a = kDefaultWindowVoxels, "min_step"_a = kDefaultMinStepVoxels, "tf_bandwidth"_a = py::none(),
+      R"doc(
 `nyqvol info --json` as a dict: the volume's metadata and, with a transfer function, the Nyquist
 estimates under "nyquist" (v_g, max|f'|, v_h = v_g max|f'| (eq. 13), the global, kraus and
 adaptive steps and samples per ray, the composite bound's cells).
@@ -705,13 +770,15 @@ Comparison runSweep(const Renderer& r, const Camera& camera, int w, int h, const
   std::atomic<bool> cancel{false};
   ProgressRelay relay(progress);
   const auto caster = r.caster;
-  return interruptible([&] {
-    return runComparison(*caster, camera, w, h, config,
-                         [&cancel, &relay](std::size_t i, std::size_t n, const std::string& what) {
-      if (cancel) throw Interrupted();
-      relay.store(i, n, what);
-    });
-  }, cancel, [&relay](bool final) { return final || relay.poll(false, true); });
+  return interruptible(
+      [&] {
+        return runComparison(*caster, camera, w, h, config,
+                             [&cancel, &relay](std::size_t i, std::size_t n, const std::string& what) {
+                               if (cancel) throw Interrupted();
+                               relay.store(i, n, what);
+                             });
+      },
+      cancel, [&relay](bool final) { return final || relay.poll(false, true); });
 }
 
 /// The sweep's runs as dicts, after writing the HTML report when asked; warns when the ground
@@ -726,48 +793,50 @@ py::list comparisonRuns(const Comparison& c, const ReportInfo& info, const std::
   if (!results["truth"]["good_enough"].cast<bool>())
     PyErr_WarnEx(PyExc_RuntimeWarning,
                  "nyqvol.compare: the ground truth is not 10 dB better than the best sweep run; its SNRs "
-                 "rank poorly (lower truth_step or raise refinements)", 1);
+                 "rank poorly (lower truth_step or raise refinements)",
+                 1);
   return py::list(results["runs"]);
 }
 
 /// The module's compare().
 void bindCompare(py::module_& m) {
-  m.def("compare",
-        [](const Volume& volume, const py::object& tf, const Camera& camera, std::array<int, 2> size,
-           std::vector<double> steps, std::vector<double> oversample, std::vector<int> windows,
-           std::vector<double> preintegratedSteps, double truthStep, int refinements, bool globalNyquist, bool kraus,
-           bool paper, bool jitter, bool precise, const py::object& shading, int threads, double maxSamples,
-           std::optional<std::filesystem::path> report, bool overwrite, const py::object& progress) {
-          const auto [w, h] = imageSize(size);
-          const Renderer r = makeRenderer(volume, tf);
-          SweepConfig config;
-          config.uniformSteps = std::move(steps);
-          config.oversampling = std::move(oversample);
-          config.windows = std::move(windows);
-          config.preintegratedSteps = std::move(preintegratedSteps);
-          config.truthStepVoxels = truthStep;
-          config.maxTruthRefinements = refinements;
-          config.global = globalNyquist;
-          config.kraus = kraus && r.oneDimensional;
-          if (!r.oneDimensional) config.preintegratedSteps.clear();
-          config.paperAdaptive = paper;
-          config.jitter = jitter;
-          config.integrator = precise ? Integrator::Reference : Integrator::Fast;
-          config.shading = shadingFrom(shading, std::nullopt, "camera", true);
-          config.threads = threads;
-          config.maxSamples = maxSamples;
-          const Comparison c = runSweep(r, camera, w, h, config, progress);
-          const ReportInfo info{volume.sourcePath().string(), r.tfName, camera, "python: nyqvol.compare", w, h};
-          return comparisonRuns(c, info, report, overwrite);
-        },
-        "volume"_a, "tf"_a, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{128, 128},
-        "steps"_a = SweepConfig{}.uniformSteps, "oversample"_a = SweepConfig{}.oversampling,
-        "windows"_a = SweepConfig{}.windows, "preintegrated_steps"_a = SweepConfig{}.preintegratedSteps,
-        "truth_step"_a = SweepConfig{}.truthStepVoxels, "refinements"_a = SweepConfig{}.maxTruthRefinements,
-        "global_nyquist"_a = true, "kraus"_a = true, "paper"_a = true, "jitter"_a = false, "precise"_a = false,
-        "shading"_a = py::none(), "threads"_a = 0, "max_samples"_a = kDefaultMaxSamples, "report"_a = py::none(),
-        "overwrite"_a = false, "progress"_a = py::none(),
-        R"doc(
+  m.def(
+      "compare",
+      [](const Volume& volume, const py::object& tf, const Camera& camera, std::array<int, 2> size,
+         std::vector<double> steps, std::vector<double> oversample, std::vector<int> windows,
+         std::vector<double> preintegratedSteps, double truthStep, int refinements, bool globalNyquist, bool kraus,
+         bool paper, bool jitter, bool precise, const py::object& shading, int threads, double maxSamples,
+         std::optional<std::filesystem::path> report, bool overwrite, const py::object& progress) {
+        const auto [w, h] = imageSize(size);
+        const Renderer r = makeRenderer(volume, tf);
+        SweepConfig config;
+        config.uniformSteps = std::move(steps);
+        config.oversampling = std::move(oversample);
+        config.windows = std::move(windows);
+        config.preintegratedSteps = std::move(preintegratedSteps);
+        config.truthStepVoxels = truthStep;
+        config.maxTruthRefinements = refinements;
+        config.global = globalNyquist;
+        config.kraus = kraus && r.oneDimensional;
+        if (!r.oneDimensional) config.preintegratedSteps.clear();
+        config.paperAdaptive = paper;
+        config.jitter = jitter;
+        config.integrator = precise ? Integrator::Reference : Integrator::Fast;
+        config.shading = shadingFrom(shading, std::nullopt, "camera", true);
+        config.threads = threads;
+        config.maxSamples = maxSamples;
+        const Comparison c = runSweep(r, camera, w, h, config, progress);
+        const ReportInfo info{volume.sourcePath().string(), r.tfName, camera, "python: nyqvol.compare", w, h};
+        return comparisonRuns(c, info, report, overwrite);
+      },
+      "volume"_a, "tf"_a, "camera"_a, py::kw_only(), "size"_a = std::array<int, 2>{128, 128},
+      "steps"_a = SweepConfig{}.uniformSteps, "oversample"_a = SweepConfig{}.oversampling,
+      "windows"_a = SweepConfig{}.windows, "preintegrated_steps"_a = SweepConfig{}.preintegratedSteps,
+      "truth_step"_a = SweepConfig{}.truthStepVoxels, "refinements"_a = SweepConfig{}.maxTruthRefinements,
+      "global_nyquist"_a = true, "kraus"_a = true, "paper"_a = true, "jitter"_a = false, "precise"_a = false,
+      "shading"_a = py::none(), "threads"_a = 0, "max_samples"_a = kDefaultMaxSamples, "report"_a = py::none(),
+      "overwrite"_a = false, "progress"_a = py::none(),
+      R"doc(
 `nyqvol compare`: renders a fine-step ground truth (refined until it is 10 dB better than the
 best run) and a sweep of uniform, global, kraus, adaptive (composite and paper bounds) and
 pre-integrated renders, and returns the sweep as a list of dicts (the "runs" of the report's
@@ -783,27 +852,37 @@ given (render index, renders in all, what), from the calling thread, as each ren
 void bindImages(py::module_& m) {
   m.def("simd_kernels", &simdKernels,
         "The ray-packet kernels this build runs on this CPU, widest first (render's simd=\"auto\" takes the first).");
-  m.def("snr", [](const py::handle& truth, const py::handle& test) {
-    const Image a = imageFromArray(truth, "truth"), b = imageFromArray(test, "test");
-    return paperSnr(a, b);
-  }, "truth"_a, "test"_a, R"doc(
+  m.def(
+      "snr",
+      [](const py::handle& truth, const py::handle& test) {
+        const Image a = imageFromArray(truth, "truth"), b = imageFromArray(test, "test");
+        return paperSnr(a, b);
+      },
+      "truth"_a, "test"_a, R"doc(
 The paper's SNR in dB of `test` against `truth` (docs/conventions.md, "SNR"): both float arrays
 (height, width, 4) (or 3 channels, alpha 1) of the same size; infinite when they are equal.
 )doc");
 
-  m.def("read_image", [](const std::filesystem::path& path) {
-    Image image;
-    {
-      py::gil_scoped_release release;
-      image = readImage(path);
-    }
-    return imageToArray(std::move(image));
-  }, "path"_a, "An image file (.exr, .tif, .png, ...) as float32 (height, width, 4), as the CLI writes and reads them.");
-  m.def("write_image", [](const std::filesystem::path& path, const py::handle& array) {
-    const Image image = imageFromArray(array, "image");
-    py::gil_scoped_release release;
-    writeImage(image, path);
-  }, "path"_a, "image"_a, R"doc(
+  m.def(
+      "read_image",
+      [](const std::filesystem::path& path) {
+        Image image;
+        {
+          py::gil_scoped_release release;
+          image = readImage(path);
+        }
+        return imageToArray(std::move(image));
+      },
+      "path"_a,
+      "An image file (.exr, .tif, .png, ...) as float32 (height, width, 4), as the CLI writes and reads them.");
+  m.def(
+      "write_image",
+      [](const std::filesystem::path& path, const py::handle& array) {
+        const Image image = imageFromArray(array, "image");
+        py::gil_scoped_release release;
+        writeImage(image, path);
+      },
+      "path"_a, "image"_a, R"doc(
 Writes a premultiplied linear RGBA float array (height, width, 4) as the CLI does: .exr and .tif
 keep the floats exactly; .png and .jpg are 8-bit sRGB (PNG with unassociated alpha).
 )doc");

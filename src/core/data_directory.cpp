@@ -26,8 +26,7 @@ fs::path moduleFolder() {
 
 fs::path dataDirectory() {
   std::error_code ec;
-  if (const char* env = std::getenv("NYQVOL_DATA_DIR"); env && *env && fs::is_directory(env, ec))
-    return fs::path(env);
+  if (const char* env = std::getenv("NYQVOL_DATA_DIR"); env && *env && fs::is_directory(env, ec)) return fs::path(env);
   // Relative to this library (or, linked statically, the program): the installed layout
   // (lib/../share/nyqvol, bin/../share/nyqvol), then the build tree's (src/../../data, ...), so an
   // install prefix works wherever it is moved and no absolute path is built in.

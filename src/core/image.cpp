@@ -17,8 +17,7 @@ void checkImageSize(int width, int height) {
     throw std::invalid_argument("image size " + size + ": width and height must be at most " +
                                 std::to_string(kMaxImageSide));
   if (std::uint64_t(width) * std::uint64_t(height) > kMaxImagePixels)
-    throw std::invalid_argument("image size " + size + ": more than " + std::to_string(kMaxImagePixels) +
-                                " pixels");
+    throw std::invalid_argument("image size " + size + ": more than " + std::to_string(kMaxImagePixels) + " pixels");
   // Fail up front instead of being killed: the image alone must fit in memory.
   checkMemory(double(width) * double(height) * sizeof(glm::vec4), "image size " + size);
 }
@@ -30,10 +29,8 @@ Image::Image(int width, int height) : mWidth(width), mHeight(height) {
 
 bool Image::operator==(const Image& other) const {
   // Bitwise, so that "equal" means "the same file": identical NaNs match, +0 and -0 do not.
-  if (mWidth != other.mWidth || mHeight != other.mHeight || mPixels.size() != other.mPixels.size())
-    return false;
-  return mPixels.empty() ||
-         std::memcmp(mPixels.data(), other.mPixels.data(), mPixels.size() * sizeof(glm::vec4)) == 0;
+  if (mWidth != other.mWidth || mHeight != other.mHeight || mPixels.size() != other.mPixels.size()) return false;
+  return mPixels.empty() || std::memcmp(mPixels.data(), other.mPixels.data(), mPixels.size() * sizeof(glm::vec4)) == 0;
 }
 
 float linearToSrgb(float linear) {

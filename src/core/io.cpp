@@ -128,8 +128,7 @@ void checkOutputFolder(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(dir, ec))
     throw InputError("'" + path.string() + "': output folder '" + dir.string() + "' does not exist");
-  if (!fs::is_directory(dir, ec))
-    throw InputError("'" + path.string() + "': '" + dir.string() + "' is not a folder");
+  if (!fs::is_directory(dir, ec)) throw InputError("'" + path.string() + "': '" + dir.string() + "' is not a folder");
   if (::access(dir.c_str(), W_OK) != 0)
     throw InputError("'" + path.string() + "': output folder '" + dir.string() + "' is not writable");
   if (fs::is_directory(path, ec)) throw InputError("'" + path.string() + "': is a folder");

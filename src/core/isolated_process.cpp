@@ -125,7 +125,8 @@ void runIsolated(const fs::path& shown, const Isolated& who, const std::function
     const std::string how = WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
                                                 : "exit status " + std::to_string(WEXITSTATUS(status));
     throw InputError(quoted(lastFile.empty() ? shown : fs::path(lastFile)) + ": " + who.library +
-                     " stopped while reading it (" + how + "): the file is malformed (cut short, or a broken data element)");
+                     " stopped while reading it (" + how +
+                     "): the file is malformed (cut short, or a broken data element)");
   }
 }
 

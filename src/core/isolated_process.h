@@ -56,8 +56,10 @@ struct Packer {
     str(s);
   }
   void optStr(const std::optional<std::string>& s) {
-    if (s) str(*s);
-    else u64(std::numeric_limits<std::uint64_t>::max());
+    if (s)
+      str(*s);
+    else
+      u64(std::numeric_limits<std::uint64_t>::max());
   }
 };
 

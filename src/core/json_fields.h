@@ -33,8 +33,10 @@ inline nlohmann::json parseJson(std::string_view text, const std::string& prefix
   const nlohmann::json::parser_callback_t noteKeys = [&](int, nlohmann::json::parse_event_t event,
                                                          nlohmann::json& parsed) {
     using Event = nlohmann::json::parse_event_t;
-    if (event == Event::object_start) objects.emplace_back();
-    else if (event == Event::object_end && !objects.empty()) objects.pop_back();
+    if (event == Event::object_start)
+      objects.emplace_back();
+    else if (event == Event::object_end && !objects.empty())
+      objects.pop_back();
     else if (event == Event::key && !objects.empty() && duplicate.empty() &&
              !objects.back().insert(parsed.get<std::string>()).second)
       duplicate = parsed.get<std::string>();

@@ -39,8 +39,8 @@ AxisMap axisMap(const fs::path& path, const glm::dmat4& m, const std::string& wh
     const glm::dvec3 v(m[a]);
     const double len = glm::length(v);
     if (!std::isfinite(len) || !(len > 0.0))
-      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " + std::to_string(a) +
-                       " " + vectorText(v));
+      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " +
+                       std::to_string(a) + " " + vectorText(v));
     int b = 0;
     for (int c = 1; c < 3; ++c)
       if (std::abs(v[c]) > std::abs(v[b])) b = c;
@@ -136,8 +136,8 @@ Volume obliqueVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> v
 
 // Aligned maps become a dense volume in world axis order, oblique ones a grid carrying the map.
 Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> values, const glm::dmat4& m,
-                    const std::string& what, const std::optional<glm::dvec3>& originOverride,
-                    double alignedTolerance, const std::string& nameIn) {
+                    const std::string& what, const std::optional<glm::dvec3>& originOverride, double alignedTolerance,
+                    const std::string& nameIn) {
   const std::string name = nameIn.empty() ? path.stem().string() : nameIn;
   requireFinite(values, dims, path);  // names the file's voxel, before any reordering
   AxisMap map = axisMap(path, m, what, alignedTolerance);
@@ -145,8 +145,7 @@ Volume placedVolume(const fs::path& path, glm::ivec3 dims, std::vector<float> va
   if (!std::isfinite(first.x) || !std::isfinite(first.y) || !std::isfinite(first.z))
     throw InputError(quoted(path) + ": " + what + " has a non-finite origin");
   map.aligned = map.aligned && map.axis.x != map.axis.y && map.axis.y != map.axis.z && map.axis.x != map.axis.z;
-  if (map.aligned)
-    return alignedVolume(path, dims, std::move(values), m, map, first, originOverride, nameIn);
+  if (map.aligned) return alignedVolume(path, dims, std::move(values), m, map, first, originOverride, nameIn);
   return obliqueVolume(path, dims, std::move(values), m, what, originOverride, name);
 }
 

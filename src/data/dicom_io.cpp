@@ -7,8 +7,8 @@
 // DICOMDIRs, decoding pixel data) and streams its results back through a pipe; a child that dies
 // is reported as an InputError naming the file it was reading. The parent never calls GDCM.
 #include "data/dicom_io.h"
-#include "data/readers.h"
 #include "core/isolated_process.h"
+#include "data/readers.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -89,7 +89,14 @@ constexpr double kSameOrientationTolerance = 1e-4;
 // File: the file the child works on now; Started: the index of that file (scanning); Bad: a file
 // the scan cannot read, with why; Frames: an enhanced multi-frame file's functional groups.
 enum class Record : char {
-  File = 'F', Error = 'E', Result = 'R', Geometry = 'G', Values = 'V', Started = 'S', Bad = 'B', Frames = 'M'
+  File = 'F',
+  Error = 'E',
+  Result = 'R',
+  Geometry = 'G',
+  Values = 'V',
+  Started = 'S',
+  Bad = 'B',
+  Frames = 'M'
 };
 
 using isolation::Channel;
@@ -114,9 +121,23 @@ void runIsolated(const fs::path& shown, const std::function<void(const Channel&)
 // ---- Scanning ---------------------------------------------------------------------------------
 
 enum Field : std::size_t {
-  kSeriesUid, kDescription, kModality, kRows, kColumns, kFrames, kPosition, kOrientation, kPixelSpacing,
-  kImagerPixelSpacing, kSliceThickness, kSpacingBetweenSlices, kTransferSyntax, kSamplesPerPixel, kSopClass,
-  kSopClassUid, kFieldCount
+  kSeriesUid,
+  kDescription,
+  kModality,
+  kRows,
+  kColumns,
+  kFrames,
+  kPosition,
+  kOrientation,
+  kPixelSpacing,
+  kImagerPixelSpacing,
+  kSliceThickness,
+  kSpacingBetweenSlices,
+  kTransferSyntax,
+  kSamplesPerPixel,
+  kSopClass,
+  kSopClassUid,
+  kFieldCount
 };
 
 const std::array<gdcm::Tag, kFieldCount>& fieldTags() {
@@ -134,17 +155,17 @@ constexpr const char* kDicomdirClass = "1.2.840.10008.1.3.10";
 /// SOP classes whose frames are placed by functional groups (PerFrameFunctionalGroupsSequence):
 /// the enhanced and legacy converted enhanced CT, MR and PET images.
 bool isEnhancedClass(const std::string& uid) {
-  static const char* const kEnhanced[] = {
-      "1.2.840.10008.5.1.4.1.1.2.1",  "1.2.840.10008.5.1.4.1.1.2.2",   "1.2.840.10008.5.1.4.1.1.4.1",
-      "1.2.840.10008.5.1.4.1.1.4.3",  "1.2.840.10008.5.1.4.1.1.4.4",   "1.2.840.10008.5.1.4.1.1.128.1",
-      "1.2.840.10008.5.1.4.1.1.130"};
+  static const char* const kEnhanced[] = {"1.2.840.10008.5.1.4.1.1.2.1", "1.2.840.10008.5.1.4.1.1.2.2",
+                                          "1.2.840.10008.5.1.4.1.1.4.1", "1.2.840.10008.5.1.4.1.1.4.3",
+                                          "1.2.840.10008.5.1.4.1.1.4.4", "1.2.840.10008.5.1.4.1.1.128.1",
+                                          "1.2.840.10008.5.1.4.1.1.130"};
   return std::find(std::begin(kEnhanced), std::end(kEnhanced), uid) != std::end(kEnhanced);
 }
 
 /// What the scan found in one file.
 struct Instance {
   fs::path file;
-  bool dicom = false;  ///< GDCM could read its header
+  bool dicom = false;   ///< GDCM could read its header
   std::string problem;  ///< why it is not a readable DICOM file (empty when it is)
   std::array<std::optional<std::string>, kFieldCount> values;
 
@@ -414,9 +435,11 @@ bool looksLikeDicomWithoutPreamble(const fs::path& path) {
       } else {
         length = u32(at + 4);
       }
-      if (n == 0) plausible = (g == 0x0002 || g == 0x0008) && length <= 1024;
-      else plausible = g % 2 == 0 && g <= 0x0028 && (g > group || (g == group && e > element)) &&
-                       (length <= 1024 || (length == 0xFFFFFFFFu && explicitVr));
+      if (n == 0)
+        plausible = (g == 0x0002 || g == 0x0008) && length <= 1024;
+      else
+        plausible = g % 2 == 0 && g <= 0x0028 && (g > group || (g == group && e > element)) &&
+                    (length <= 1024 || (length == 0xFFFFFFFFu && explicitVr));
       group = g;
       element = e;
       at += std::size_t(head + length);
@@ -461,8 +484,8 @@ Gathered checkReadable(std::vector<Instance> found, bool skipBad) {
   }
   if (skipped > 3) g.skipped += " and " + std::to_string(skipped - 3) + " more";
   if (skipped > 0)
-    g.skipped = "skipped " + std::to_string(skipped) + " unreadable DICOM file" + (skipped > 1 ? "s" : "") + ": " +
-                g.skipped;
+    g.skipped =
+        "skipped " + std::to_string(skipped) + " unreadable DICOM file" + (skipped > 1 ? "s" : "") + ": " + g.skipped;
   g.instances = std::move(found);
   return g;
 }
@@ -492,10 +515,10 @@ Gathered gatherInstances(const fs::path& path, bool skipBad) {
     std::sort(files.begin(), files.end());
     Gathered found = checkReadable(scanFiles(path, files, skipBad), skipBad);
     if (std::none_of(found.instances.begin(), found.instances.end(), [](const Instance& i) { return i.isImage(); }))
-      throw InputError(quoted(path) + ": no DICOM image files in the folder (" + std::to_string(seen) +
-                       " files looked at, " + std::to_string(files.size()) + " with a DICOM preamble or extension)" +
-                       (files.empty() ? "; nyqvol reads a folder as a DICOM series or as a stack of numbered .tif files"
-                                      : ""));
+      throw InputError(
+          quoted(path) + ": no DICOM image files in the folder (" + std::to_string(seen) + " files looked at, " +
+          std::to_string(files.size()) + " with a DICOM preamble or extension)" +
+          (files.empty() ? "; nyqvol reads a folder as a DICOM series or as a stack of numbered .tif files" : ""));
     return found;
   }
   if (!fs::is_regular_file(st)) (void)InputFile(path);  // throws, naming what the path is
@@ -571,8 +594,9 @@ Stack orderStack(const std::string& where, const std::vector<glm::dvec3>& positi
   if (worst > kSliceSpacingTolerance * glm::length(st.step))
     throw InputError(where + ": slice spacing is not uniform (" + name(along[worstAt].second) + " lies " +
                      numberText(worst) + " mm from where a uniform spacing of " + numberText(glm::length(st.step)) +
-                     " mm puts slice " + std::to_string(worstAt) + " of " + std::to_string(n) +
-                     "; gaps from " + numberText(along[1].first - along[0].first) + " mm); nyqvol does not "
+                     " mm puts slice " + std::to_string(worstAt) + " of " + std::to_string(n) + "; gaps from " +
+                     numberText(along[1].first - along[0].first) +
+                     " mm); nyqvol does not "
                      "resample a series, so it refuses uneven (or missing) slices");
   for (const auto& a : along) st.order.push_back(a.second);
   return st;
@@ -627,8 +651,8 @@ void checkSingleFrameSlices(const std::string& where, const std::vector<const In
       throw InputError(where + ": mixes multi-frame file " + quoted(in->file) +
                        " with other files; load the multi-frame file on its own");
     if (count(*in, kColumns) != cols || count(*in, kRows) != rows)
-      throw InputError(where + ": slices differ in size (" + quoted(first.file) + " is " + first.text(kColumns) +
-                       "x" + first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
+      throw InputError(where + ": slices differ in size (" + quoted(first.file) + " is " + first.text(kColumns) + "x" +
+                       first.text(kRows) + ", " + quoted(in->file) + " is " + in->text(kColumns) + "x" +
                        in->text(kRows) + ")");
   }
 }
@@ -637,8 +661,7 @@ void checkSingleFrameSlices(const std::string& where, const std::vector<const In
 void placeLoneImage(const Instance& first, const std::optional<std::pair<glm::dvec3, glm::dvec3>>& orient,
                     glm::dvec2 spacing, Geometry& g) {
   const auto [r, c] = orient.value_or(std::make_pair(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0)));
-  const double thickness =
-      number(first, kSpacingBetweenSlices).value_or(number(first, kSliceThickness).value_or(1.0));
+  const double thickness = number(first, kSpacingBetweenSlices).value_or(number(first, kSliceThickness).value_or(1.0));
   g.indexToWorld[0] = glm::dvec4(r * spacing.x, 0.0);
   g.indexToWorld[1] = glm::dvec4(c * spacing.y, 0.0);
   g.indexToWorld[2] = glm::dvec4(glm::cross(r, c) * (thickness > 0.0 ? thickness : 1.0), 0.0);
@@ -737,8 +760,10 @@ DicomSeriesInfo describe(const fs::path& shown, const std::string& uid, const st
   info.spacingMm = glm::dvec3(sp, 0.0);
   try {
     const Geometry g = seriesGeometry(shown, uid, files);
-    if (!g.multiFrame) info.spacingMm.z = glm::length(glm::dvec3(g.indexToWorld[2]));
-    else info.spacingMm.z = number(first, kSpacingBetweenSlices).value_or(0.0);
+    if (!g.multiFrame)
+      info.spacingMm.z = glm::length(glm::dvec3(g.indexToWorld[2]));
+    else
+      info.spacingMm.z = number(first, kSpacingBetweenSlices).value_or(0.0);
   } catch (const InputError& e) {
     info.problem = e.what();
   }
@@ -919,8 +944,8 @@ void checkPixelDataComplete(const fs::path& file, const std::string& bytes, cons
 std::vector<float> rescaledValues(const fs::path& file, const gdcm::Image& image, std::size_t voxels,
                                   std::size_t bytesPer) {
   const gdcm::PixelFormat& pf = image.GetPixelFormat();
-  const std::string ts = transferSyntaxName(image.GetTransferSyntax().GetString()
-                                                ? image.GetTransferSyntax().GetString() : "");
+  const std::string ts =
+      transferSyntaxName(image.GetTransferSyntax().GetString() ? image.GetTransferSyntax().GetString() : "");
   std::string buffer(voxels * bytesPer, '\0');
   if (!image.GetBuffer(buffer.data()))
     throw InputError(quoted(file) + ": cannot decode its pixel data in " + ts +
@@ -1050,6 +1075,42 @@ FrameGroups unpackFrameGroups(std::string_view payload) {
 /// placed as the slices of a series are (one orientation, uniform spacing, positive step along
 /// the normal, whichever way the file lists them). A frame without a usable position or
 /// orientation is refused: such a file cannot be placed.
+/// "frame k+1", for messages.
+std::string frameName(std::size_t k) { return "frame " + std::to_string(k + 1); }
+
+/// The position of each frame of enhanced multi-frame functional groups, and their one orientation
+/// (row, column directions); refuses a frame without either, or frames of different orientations.
+std::vector<glm::dvec3> framePositions(const std::string& where, const FrameGroups& fg,
+                                       std::pair<glm::dvec3, glm::dvec3>& orientation) {
+  const std::size_t n = fg.frames.size();
+  std::vector<glm::dvec3> positions;
+  std::optional<std::pair<glm::dvec3, glm::dvec3>> orient;
+  for (std::size_t k = 0; k < n; ++k) {
+    const FrameGroups::Frame& f = fg.frames[k];
+    const auto p = positionOf(f.position ? trim(*f.position) : std::string());
+    if (!p)
+      throw InputError(where + ": " + frameName(k) +
+                       " has no usable ImagePositionPatient (0020,0032) in a "
+                       "PlanePositionSequence (0020,9113) ('" +
+                       trim(f.position.value_or("")) + "'): its frames cannot be placed");
+    const auto o = orientationOf(f.orientation ? trim(*f.orientation) : std::string());
+    if (!o)
+      throw InputError(where + ": " + frameName(k) +
+                       " has no usable ImageOrientationPatient (0020,0037) in a "
+                       "PlaneOrientationSequence (0020,9116) ('" +
+                       trim(f.orientation.value_or("")) + "'): its frames cannot be placed");
+    if (!orient)
+      orient = o;
+    else if (glm::length(o->first - orient->first) > kSameOrientationTolerance ||
+             glm::length(o->second - orient->second) > kSameOrientationTolerance)
+      throw InputError(where + ": frames have different orientations (frame 1 and " + frameName(k) +
+                       "): not one stack");
+    positions.push_back(*p);
+  }
+  orientation = *orient;
+  return positions;
+}
+
 glm::dmat4 frameGroupsGeometry(const fs::path& file, const FrameGroups& fg, glm::ivec3 dims,
                                std::vector<std::size_t>& order, std::string& note) {
   const std::string where = quoted(file);
@@ -1057,33 +1118,13 @@ glm::dmat4 frameGroupsGeometry(const fs::path& file, const FrameGroups& fg, glm:
   if (n != std::size_t(dims.z))
     throw InputError(where + ": its PerFrameFunctionalGroupsSequence (5200,9230) has " + std::to_string(n) +
                      " items for " + std::to_string(dims.z) + " frames: its frames cannot be placed");
-  auto frameName = [](std::size_t k) { return "frame " + std::to_string(k + 1); };
-  std::vector<glm::dvec3> positions;
-  std::optional<std::pair<glm::dvec3, glm::dvec3>> orient;
-  for (std::size_t k = 0; k < n; ++k) {
-    const FrameGroups::Frame& f = fg.frames[k];
-    const auto p = positionOf(f.position ? trim(*f.position) : std::string());
-    if (!p)
-      throw InputError(where + ": " + frameName(k) + " has no usable ImagePositionPatient (0020,0032) in a "
-                       "PlanePositionSequence (0020,9113) ('" + trim(f.position.value_or("")) +
-                       "'): its frames cannot be placed");
-    const auto o = orientationOf(f.orientation ? trim(*f.orientation) : std::string());
-    if (!o)
-      throw InputError(where + ": " + frameName(k) + " has no usable ImageOrientationPatient (0020,0037) in a "
-                       "PlaneOrientationSequence (0020,9116) ('" + trim(f.orientation.value_or("")) +
-                       "'): its frames cannot be placed");
-    if (!orient) orient = o;
-    else if (glm::length(o->first - orient->first) > kSameOrientationTolerance ||
-             glm::length(o->second - orient->second) > kSameOrientationTolerance)
-      throw InputError(where + ": frames have different orientations (frame 1 and " + frameName(k) +
-                       "): not one stack");
-    positions.push_back(*p);
-  }
+  std::pair<glm::dvec3, glm::dvec3> orient;
+  const std::vector<glm::dvec3> positions = framePositions(where, fg, orient);
   const FrameGroups::Frame& first = fg.frames.front();
   const auto spacing = pixelSpacingOf(first.pixelSpacing ? trim(*first.pixelSpacing) : std::string());
   if (!spacing) note = kNoPixelSpacing;
   const glm::dvec2 sp = spacing.value_or(glm::dvec2(1.0));
-  const auto [r, c] = *orient;
+  const auto [r, c] = orient;
   const glm::dvec3 normal = glm::cross(r, c);
   glm::dvec3 origin = positions.front(), step;
   order.clear();
@@ -1165,8 +1206,7 @@ DecodedSeries decodeSeries(const fs::path& path, const std::string& uid, const G
     try {
       out.values.reserve(total);
     } catch (const std::exception&) {
-      throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) +
-                       " voxels does not fit in memory");
+      throw InputError(quoted(path) + ": series " + uid + " of " + dimsText(g.dims) + " voxels does not fit in memory");
     }
   };
   const Instance* current = nullptr;

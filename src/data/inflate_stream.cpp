@@ -34,11 +34,18 @@ struct Inflater {
 // One inflation of the stream of file's bytes [pos, end): the input read in chunks, the output
 // placed past the first skip inflated bytes into out, the rest into a scratch buffer.
 class StreamRun {
-public:
+ public:
   StreamRun(const fs::path& shown, const InputFile& file, std::uint64_t begin, std::uint64_t end, StreamFormat format,
             std::uint64_t skip, char* out, std::size_t outSize)
-      : mShown(shown), mFile(file), mEnd(end), mFormat(format), mKind(format == StreamFormat::Gzip ? "gzip" : "zlib"),
-        mSkip(skip), mOut(out), mOutSize(outSize), mPos(begin) {}
+      : mShown(shown),
+        mFile(file),
+        mEnd(end),
+        mFormat(format),
+        mKind(format == StreamFormat::Gzip ? "gzip" : "zlib"),
+        mSkip(skip),
+        mOut(out),
+        mOutSize(outSize),
+        mPos(begin) {}
 
   std::uint64_t produced() const { return mProduced; }
   bool inputUsed() const { return mInf.zs.avail_in == 0; }
@@ -90,7 +97,7 @@ public:
     throw InputError(quoted(mShown) + ": corrupt " + std::string(mKind) + " stream (" + what + ")");
   }
 
-private:
+ private:
   // Points next_out at the part of out that the next bytes fill, or at the scratch buffer.
   void placeOutput() {
     if (mProduced >= mSkip && mProduced - mSkip < mOutSize) {

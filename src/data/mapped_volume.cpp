@@ -139,7 +139,8 @@ double inMemoryLoadBytes(glm::ivec3 dims, ScalarType type) {
   return voxels * (double(scalarTypeSize(type)) + 4.0 + 4.0);
 }
 
-bool shouldMap(const fs::path& path, const LoadOptions& options, glm::ivec3 dims, ScalarType type, bool layoutMappable) {
+bool shouldMap(const fs::path& path, const LoadOptions& options, glm::ivec3 dims, ScalarType type,
+               bool layoutMappable) {
   const bool mappable = layoutMappable && mappableType(type);
   if (mappable && options.map == MapMode::Always) return true;
   if (mappable && options.map == MapMode::Auto && inMemoryLoadBytes(dims, type) > budgetOf(options)) return true;
@@ -220,8 +221,9 @@ openvdb::FloatGrid::ConstPtr VolumeData::treePtr() const {
   if (m.tree) return m.tree;
   const double need = double(voxelsOf(dims)) * 8.5;  // the decoded floats, then the tree (~4.5 a voxel)
   if (need > m.budgetBytes)
-    throw std::invalid_argument(readers::quoted(sourcePath) + ": this needs the volume as an OpenVDB tree in memory (about " +
-                                gibText(need) + " to build), more than the memory budget of " + gibText(m.budgetBytes) +
+    throw std::invalid_argument(readers::quoted(sourcePath) +
+                                ": this needs the volume as an OpenVDB tree in memory (about " + gibText(need) +
+                                " to build), more than the memory budget of " + gibText(m.budgetBytes) +
                                 "; the fast integrator renders it from the mapped file (uniform, global and the "
                                 "paper's adaptive sampling), or raise --memory-budget");
   const std::vector<float> values =

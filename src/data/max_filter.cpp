@@ -38,8 +38,8 @@ std::string boxText(const CoordBBox& box) {
 
 WindowExtent checkedExtent(int windowVoxels, const char* who) {
   if (windowVoxels < 1)
-    throw std::invalid_argument(std::string(who) + ": windowVoxels must be >= 1 (got " +
-                                std::to_string(windowVoxels) + ")");
+    throw std::invalid_argument(std::string(who) + ": windowVoxels must be >= 1 (got " + std::to_string(windowVoxels) +
+                                ")");
   const int before = windowVoxels / 2;
   return {before, windowVoxels - 1 - before};
 }
@@ -163,8 +163,7 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatTree& tree, const CoordBB
   const Coord bmax = domain.max() & ~(kLeafDim - 1);
   std::vector<Coord> blocks;
   auto add = [&](const Coord& b) {
-    if (b[0] >= bmin[0] && b[1] >= bmin[1] && b[2] >= bmin[2] && b[0] <= bmax[0] && b[1] <= bmax[1] &&
-        b[2] <= bmax[2])
+    if (b[0] >= bmin[0] && b[1] >= bmin[1] && b[2] >= bmin[2] && b[0] <= bmax[0] && b[1] <= bmax[1] && b[2] <= bmax[2])
       blocks.push_back(b);
   };
 
@@ -367,8 +366,7 @@ openvdb::FloatGrid::Ptr maxFilter(const openvdb::FloatGrid& grid, const CoordBBo
   return out;
 }
 
-openvdb::FloatGrid::Ptr maxFilterBruteForce(const openvdb::FloatGrid& grid, const CoordBBox& domain,
-                                            int windowVoxels) {
+openvdb::FloatGrid::Ptr maxFilterBruteForce(const openvdb::FloatGrid& grid, const CoordBBox& domain, int windowVoxels) {
   const WindowExtent extent = checkedExtent(windowVoxels, "maxFilterBruteForce");
   checkDomain(domain, "maxFilterBruteForce");
   const Coord dmin = domain.min(), dmax = domain.max(), dim = domain.dim();

@@ -87,19 +87,44 @@ std::string canonicalKey(const std::string& lowerKey) {
 }
 
 bool isKnownKey(const std::string& k) {
-  static const char* const kKnown[] = {"objecttype", "ndims", "dimsize", "elementtype", "elementspacing", "elementsize",
-                                       "offset", "transformmatrix", "anatomicalorientation", "binarydata",
-                                       "binarydatabyteordermsb", "compresseddata", "compresseddatasize",
-                                       "elementnumberofchannels", "headersize", "elementdatafile",
-                                       "elementtointensityfunctionslope", "elementtointensityfunctionoffset"};
+  static const char* const kKnown[] = {"objecttype",
+                                       "ndims",
+                                       "dimsize",
+                                       "elementtype",
+                                       "elementspacing",
+                                       "elementsize",
+                                       "offset",
+                                       "transformmatrix",
+                                       "anatomicalorientation",
+                                       "binarydata",
+                                       "binarydatabyteordermsb",
+                                       "compresseddata",
+                                       "compresseddatasize",
+                                       "elementnumberofchannels",
+                                       "headersize",
+                                       "elementdatafile",
+                                       "elementtointensityfunctionslope",
+                                       "elementtointensityfunctionoffset"};
   return std::find(std::begin(kKnown), std::end(kKnown), k) != std::end(kKnown);
 }
 
 /// Keys that say nothing about the voxels or their placement: ignored without a note.
 bool isDescriptiveKey(const std::string& k) {
-  static const char* const kDescriptive[] = {"comment", "objectsubtype", "transformtype", "name", "id", "parentid",
-                                             "color", "acquisitiondate", "modality", "elementmin", "elementmax",
-                                             "elementnbits", "centerofrotation", "sequenceid", "distancemetric",
+  static const char* const kDescriptive[] = {"comment",
+                                             "objectsubtype",
+                                             "transformtype",
+                                             "name",
+                                             "id",
+                                             "parentid",
+                                             "color",
+                                             "acquisitiondate",
+                                             "modality",
+                                             "elementmin",
+                                             "elementmax",
+                                             "elementnbits",
+                                             "centerofrotation",
+                                             "sequenceid",
+                                             "distancemetric",
                                              "elementdatafilepath"};
   return std::find(std::begin(kDescriptive), std::end(kDescriptive), k) != std::end(kDescriptive);
 }
@@ -131,14 +156,14 @@ Header readHeader(const InputFile& file) {
     pos = last ? text.size() : end + 1;
     ++lineNo;
     if (raw.find('\0') != std::string_view::npos)
-      throw InputError(quoted(path) + ": line " + std::to_string(lineNo) + " holds a NUL byte (not a MetaImage header)");
+      throw InputError(quoted(path) + ": line " + std::to_string(lineNo) +
+                       " holds a NUL byte (not a MetaImage header)");
     const std::string line = trimmed(raw);
     if (line.empty()) continue;
     const auto eq = line.find('=');
     const std::string key = eq == std::string::npos ? std::string() : trimmed(std::string_view(line).substr(0, eq));
-    const bool wordKey = !key.empty() && std::all_of(key.begin(), key.end(), [](unsigned char c) {
-      return std::isalnum(c) || c == '_';
-    });
+    const bool wordKey = !key.empty() && std::all_of(key.begin(), key.end(),
+                                                     [](unsigned char c) { return std::isalnum(c) || c == '_'; });
     if (!wordKey)
       throw InputError(quoted(path) + ": line " + std::to_string(lineNo) +
                        " is not 'Key = Value' (not a MetaImage header, or a damaged one)");
@@ -150,8 +175,8 @@ Header readHeader(const InputFile& file) {
     }
     const auto [at, fresh] = h.entries.emplace(lowerKey, entry);
     if (!fresh)
-      throw InputError(quoted(path) + ": '" + key + "' appears twice (lines " + std::to_string(at->second.line) + " and " +
-                       std::to_string(lineNo) + ")");
+      throw InputError(quoted(path) + ": '" + key + "' appears twice (lines " + std::to_string(at->second.line) +
+                       " and " + std::to_string(lineNo) + ")");
     sawDataFile = lowerKey == "elementdatafile";
   }
   if (!sawDataFile) {
@@ -275,9 +300,10 @@ ScalarType checkedType(const Fields& f) {
   const Entry& typeEntry = f.required("elementtype", "ElementType");
   const std::optional<ScalarType> maybeType = metaType(typeEntry.value);
   if (!maybeType)
-    f.bad(typeEntry,
-          "unsupported element type (allowed: MET_UCHAR, MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, "
-          "MET_DOUBLE; scalar only)");
+    f.bad(
+        typeEntry,
+        "unsupported element type (allowed: MET_UCHAR, MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, "
+        "MET_DOUBLE; scalar only)");
   return *maybeType;
 }
 
@@ -305,8 +331,8 @@ Placement placement(const Fields& f, const LoadOptions& options) {
   if (s.empty()) s = f.numbers("elementsize", 3);  // the voxels' extent, where no spacing is given
   if (!s.empty()) {
     for (int a = 0; a < 3; ++a) {
-      if (!(s[a] > 0.0)) f.bad(f.find("elementspacing") ? *f.find("elementspacing") : *f.find("elementsize"),
-                               "spacings must be > 0");
+      if (!(s[a] > 0.0))
+        f.bad(f.find("elementspacing") ? *f.find("elementspacing") : *f.find("elementsize"), "spacings must be > 0");
       spacing[a] = s[a];
     }
   }
@@ -415,7 +441,8 @@ std::string inflatedBytes(const fs::path& path, const fs::path& shown, const Inp
                        " bytes, the file holds " + std::to_string(available) + " after the header");
     if (*st.compressedSize < available)
       throw InputError(quoted(shown) + ": size does not match: " + std::to_string(available - *st.compressedSize) +
-                       " bytes after the CompressedDataSize " + std::to_string(*st.compressedSize) + " (trailing junk)");
+                       " bytes after the CompressedDataSize " + std::to_string(*st.compressedSize) +
+                       " (trailing junk)");
     available = *st.compressedSize;
   }
   if (available == 0) throw InputError(sizeProblem(shown, 0, expected, dims, type, "compressed data hold "));
@@ -497,8 +524,8 @@ Volume loadMetaImage(const fs::path& path, const LoadOptions& options) {
 
   std::vector<float> values = decodeVoxels(path, bytes.data(), dims, type, storage.bigEndian);
   bytes = std::string();
-  Volume volume = placedVolume(path, dims, std::move(values), placed.m,
-                               "TransformMatrix, ElementSpacing and Offset", options.origin);
+  Volume volume = placedVolume(path, dims, std::move(values), placed.m, "TransformMatrix, ElementSpacing and Offset",
+                               options.origin);
   if (source.file) volume = withDataFile(volume, source.path);
   return withIgnoredKeysNote(volume, header);
 }

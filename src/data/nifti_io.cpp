@@ -16,8 +16,8 @@ extern "C" {
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <utility>
 #include <string>
+#include <utility>
 
 namespace nyqvol::readers {
 
@@ -94,11 +94,13 @@ fs::path pairedHeader(const fs::path& image) {
 NiftiImage readNiftiHeader(const fs::path& path) {
   NiftiImage header(nifti_image_read(path.c_str(), 0));
   if (!header)
-    throw InputError(quoted(path) + ": not a NIfTI-1 or NIfTI-2 file (or Analyze 7.5 header), or its header is "
-                     "damaged (bad magic, sizes or datatype)" +
-                     (endsWith(lower(path.filename().string()), ".hdr") || endsWith(lower(path.filename().string()), ".hdr.gz")
-                          ? std::string(" or the .img beside it is missing")
-                          : std::string()));
+    throw InputError(
+        quoted(path) +
+        ": not a NIfTI-1 or NIfTI-2 file (or Analyze 7.5 header), or its header is "
+        "damaged (bad magic, sizes or datatype)" +
+        (endsWith(lower(path.filename().string()), ".hdr") || endsWith(lower(path.filename().string()), ".hdr.gz")
+             ? std::string(" or the .img beside it is missing")
+             : std::string()));
   return header;
 }
 
@@ -136,7 +138,8 @@ int chosenFrame(const fs::path& path, std::int64_t frames, const LoadOptions& op
   if (options.frame) {
     if (*options.frame < 0 || *options.frame >= frames)
       throw InputError(quoted(path) + ": frame " + std::to_string(*options.frame) + " does not exist (the file holds " +
-                       std::to_string(frames) + (frames == 1 ? " frame: 0)" : " frames: 0 to " + std::to_string(frames - 1) + ")"));
+                       std::to_string(frames) +
+                       (frames == 1 ? " frame: 0)" : " frames: 0 to " + std::to_string(frames - 1) + ")"));
     return *options.frame;
   }
   if (frames > 1)
@@ -159,15 +162,16 @@ std::uint64_t checkedFrameBytes(const fs::path& path, const fs::path& dataPath, 
   if (gz) {
     if (frameBytes > kMaxDeflateRatio * file.size() + 64)
       throw InputError(quoted(path) + ": gzip data of " + std::to_string(file.size()) + " bytes cannot hold the " +
-                       std::to_string(frameBytes) + " bytes a frame of the header's sizes and datatype needs (truncated, "
+                       std::to_string(frameBytes) +
+                       " bytes a frame of the header's sizes and datatype needs (truncated, "
                        "or wrong sizes)");
   } else {
     const std::uint64_t offset = h.iname_offset > 0 ? std::uint64_t(h.iname_offset) : 0;
     if (offset > file.size() || file.size() - offset < allBytes)
-      throw InputError(quoted(dataPath) + ": truncated: " +
-                       std::to_string(file.size() > offset ? file.size() - offset : 0) + " bytes of voxel data after offset " +
-                       std::to_string(offset) + ", expected " + std::to_string(allBytes) + " for " +
-                       std::to_string(frames) + " x " + dimsText(dims) + " " + std::string(toString(shape.type)));
+      throw InputError(
+          quoted(dataPath) + ": truncated: " + std::to_string(file.size() > offset ? file.size() - offset : 0) +
+          " bytes of voxel data after offset " + std::to_string(offset) + ", expected " + std::to_string(allBytes) +
+          " for " + std::to_string(frames) + " x " + dimsText(dims) + " " + std::string(toString(shape.type)));
   }
   return frameBytes;
 }
@@ -182,8 +186,8 @@ std::string frameData(const fs::path& dataPath, const InputFile& file, const nif
   const std::uint64_t at = std::uint64_t(h.iname_offset > 0 ? h.iname_offset : 0) + std::uint64_t(frame) * frameBytes;
   if (!gz) return file.read(at, frameBytes);
   std::string bytes(frameBytes, '\0');
-  const std::uint64_t total = inflateStream(dataPath, file, 0, file.size(), StreamFormat::Gzip, at, bytes.data(),
-                                            bytes.size());
+  const std::uint64_t total =
+      inflateStream(dataPath, file, 0, file.size(), StreamFormat::Gzip, at, bytes.data(), bytes.size());
   if (total < at + frameBytes)
     throw InputError(quoted(dataPath) + ": truncated: the gzip stream inflates to " + std::to_string(total) +
                      " bytes, but the voxels of frame " + std::to_string(frame) + " end at byte " +
@@ -195,8 +199,9 @@ std::string frameData(const fs::path& dataPath, const InputFile& file, const nif
 std::string headerNote(const nifti_image& h, int frame, std::int64_t frames) {
   std::string note;
   if (h.nifti_type == NIFTI_FTYPE_ANALYZE) note = "Analyze 7.5 header: placed by pixdim only (no orientation)";
-  if (frames > 1) note += std::string(note.empty() ? "" : "; ") + "NIfTI frame " + std::to_string(frame) + " of " + std::to_string(frames) + " (0 to " +
-                         std::to_string(frames - 1) + ")";
+  if (frames > 1)
+    note += std::string(note.empty() ? "" : "; ") + "NIfTI frame " + std::to_string(frame) + " of " +
+            std::to_string(frames) + " (0 to " + std::to_string(frames - 1) + ")";
   return note;
 }
 
@@ -281,7 +286,9 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   // affine puts it.
   const bool sform = h.sform_code > 0;
   Volume volume = placedVolume(path, dims, std::move(values), fileMap(h, options),
-                               sform ? "the sform (srow_x/y/z)" : h.qform_code > 0 ? "the qform" : "pixdim",
+                               sform              ? "the sform (srow_x/y/z)"
+                               : h.qform_code > 0 ? "the qform"
+                                                  : "pixdim",
                                options.origin);
   if (pair) volume = withDataFile(volume, fs::absolute(dataPath));  // no output may replace it
   // Nor the header, when the pair was named by its .img (libnifti's fname is the .hdr it read).

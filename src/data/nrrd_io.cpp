@@ -78,11 +78,10 @@ std::uint64_t skipLines(const InputFile& file, std::uint64_t start, long long li
   return pos;
 }
 
-
 /// What the reader needs to know of a header's text before Teem parses it.
 struct HeaderScan {
-  std::size_t end = 0;    ///< bytes up to and including the blank line (all of the text when none)
-  std::size_t lines = 0;  ///< lines in those bytes (what a 'line skip' skips to reach attached data)
+  std::size_t end = 0;                  ///< bytes up to and including the blank line (all of the text when none)
+  std::size_t lines = 0;                ///< lines in those bytes (what a 'line skip' skips to reach attached data)
   std::optional<std::string> dataFile;  ///< the 'data file' value
   /// The data files of the multi-file forms (a %d pattern or LIST), in order, and their subdim.
   std::vector<std::string> dataFiles;
@@ -107,7 +106,8 @@ constexpr std::size_t kMaxDataFiles = 100000;
 /// The names of 'data file: <format> <min> <max> <step>': the format holds one %d (with an
 /// optional 0 flag and width) and no other conversion (a %s or %n would make printf read
 /// or write what is not there), so it is expanded here, not by printf.
-std::vector<std::string> expandPattern(const fs::path& path, const std::string& value, const std::vector<std::string>& w) {
+std::vector<std::string> expandPattern(const fs::path& path, const std::string& value,
+                                       const std::vector<std::string>& w) {
   const std::string& format = w[0];
   auto bad = [&](const std::string& why) {
     return InputError(quoted(path) + ": bad 'data file: " + value + "' (" + why + ")");
@@ -128,7 +128,8 @@ std::vector<std::string> expandPattern(const fs::path& path, const std::string& 
     if (found) throw bad("more than one % conversion");
     std::size_t j = i + 1;
     if (j < format.size() && format[j] == '0') zero = true, ++j;
-    while (j < format.size() && std::isdigit((unsigned char)format[j]) && width < 100) width = width * 10 + (format[j++] - '0');
+    while (j < format.size() && std::isdigit((unsigned char)format[j]) && width < 100)
+      width = width * 10 + (format[j++] - '0');
     if (j >= format.size() || format[j] != 'd') throw bad("the format's only conversion must be %d, %0Nd or %Nd");
     found = true;
     i = j;
@@ -310,8 +311,10 @@ std::optional<ScalarType> scalarTypeOf(int teemType) {
 /// The checks whose answer does not depend on how Teem phrases a problem: required fields, the
 /// type, the dimension. Applied after a failed parse too (Teem's state then holds what it read).
 void checkFields(const fs::path& path, const Nrrd& n, const NrrdIoState& nio) {
-  for (const auto& [field, name] : {std::pair{nrrdField_type, "type"}, {nrrdField_dimension, "dimension"},
-                                    {nrrdField_sizes, "sizes"}, {nrrdField_encoding, "encoding"}})
+  for (const auto& [field, name] : {std::pair{nrrdField_type, "type"},
+                                    {nrrdField_dimension, "dimension"},
+                                    {nrrdField_sizes, "sizes"},
+                                    {nrrdField_encoding, "encoding"}})
     if (!nio.seen[field]) throw InputError(quoted(path) + ": missing required field '" + name + "'");
   if (n.type != nrrdTypeUnknown && !scalarTypeOf(n.type))
     throw InputError(quoted(path) + ": bad 'type' field '" + airEnumStr(nrrdType, n.type) +
@@ -329,8 +332,7 @@ InputError teemError(const fs::path& path, const Nrrd& n, const NrrdIoState& nio
   if (!p.parsing) checkFields(path, n, nio);
   if (p.field == "sizes" && p.detail.find("too large") != std::string::npos)
     return InputError(quoted(path) + ": bad 'sizes' field: the voxels need more than 2^64 bytes (" + p.detail + ")");
-  if (p.field == "endian")
-    return InputError(quoted(path) + ": missing required field 'endian' (" + p.detail + ")");
+  if (p.field == "endian") return InputError(quoted(path) + ": missing required field 'endian' (" + p.detail + ")");
   if (!p.field.empty()) return InputError(quoted(path) + ": bad '" + p.field + "' field (" + p.detail + ")");
   return InputError(quoted(path) + ": " + stage + " (" + (p.detail.empty() ? "Teem gave no reason" : p.detail) + ")");
 }
@@ -362,11 +364,11 @@ void checkPayloadSize(const fs::path& path, const NrrdEncoding* e, std::uint64_t
     const std::uint64_t skip = std::uint64_t(byteSkip);
     if (remaining < skip)
       throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(byteSkip) + "' skips past the end");
-    if (remaining - skip != expected) throw InputError(sizeProblem(path, remaining - skip, expected, dims, type, "data holds "));
+    if (remaining - skip != expected)
+      throw InputError(sizeProblem(path, remaining - skip, expected, dims, type, "data holds "));
     return;
   }
-  if (byteSkip == -1)
-    throw InputError(quoted(path) + ": 'byte skip: -1' is only allowed with raw encoding");
+  if (byteSkip == -1) throw InputError(quoted(path) + ": 'byte skip: -1' is only allowed with raw encoding");
   const std::uint64_t skip = std::uint64_t(byteSkip);
   if (skip > std::numeric_limits<std::uint64_t>::max() - expected)
     throw InputError(quoted(path) + ": 'byte skip: " + std::to_string(byteSkip) + "' is too large");
@@ -464,8 +466,7 @@ void checkAxes(const fs::path& path, const Nrrd& h, const NrrdIoState& hio) {
   for (int a = 0; a < 3; ++a) {
     const int k = h.axis[a].kind;
     if (k != nrrdKindUnknown && k != nrrdKindDomain && k != nrrdKindSpace)
-      throw InputError(quoted(path) + ": 'kinds' field: axis " + std::to_string(a) + " is '" +
-                       airEnumStr(nrrdKind, k) +
+      throw InputError(quoted(path) + ": 'kinds' field: axis " + std::to_string(a) + " is '" + airEnumStr(nrrdKind, k) +
                        "', not a spatial axis (allowed: domain, space, none; nyqvol loads scalar 3D volumes)");
   }
   if (hio.seen[nrrdField_spacings])
@@ -604,8 +605,7 @@ Volume loadDataFiles(const fs::path& path, const HeaderScan& scan, const Checked
     throw teemError(path, *loaded.nrrd, *loadIo.nio, "cannot read the data files", takeBiff());
   std::vector<float> values = teemVoxels(path, *loaded.nrrd, header);
   const AxisPlacement& placed = header.placement;
-  return withOtherInputFiles(denseFromFile(path, header.dims, std::move(values), placed.spacing, placed.origin),
-                             parts);
+  return withOtherInputFiles(denseFromFile(path, header.dims, std::move(values), placed.spacing, placed.origin), parts);
 }
 
 /// A compressed payload from start on must be a whole stream of exactly the bytes the header

@@ -103,11 +103,13 @@ __attribute__((visibility("default"))) void unzipFromStream(std::istream& is, ch
                                 reinterpret_cast<const Bytef*>(packed.data()), uLong(packed.size()));
   if (status != Z_OK)
     OPENVDB_THROW(RuntimeError, std::string("damaged zip chunk: zlib cannot inflate it (") +
-                                    (status == Z_DATA_ERROR ? "corrupt data" : status == Z_BUF_ERROR ? "too much data" : "error " + std::to_string(status)) +
+                                    (status == Z_DATA_ERROR  ? "corrupt data"
+                                     : status == Z_BUF_ERROR ? "too much data"
+                                                             : "error " + std::to_string(status)) +
                                     ")");
   if (inflated != numBytes)
-    OPENVDB_THROW(RuntimeError, "damaged zip chunk: inflates to " + bytes(inflated) + " where " + bytes(numBytes) +
-                                    " were expected");
+    OPENVDB_THROW(RuntimeError,
+                  "damaged zip chunk: inflates to " + bytes(inflated) + " where " + bytes(numBytes) + " were expected");
 }
 
 __attribute__((visibility("default"))) void bloscFromStream(std::istream& is, char* data, size_t numBytes) {
@@ -127,9 +129,10 @@ __attribute__((visibility("default"))) void bloscFromStream(std::istream& is, ch
                                     bytes(packed.size()));
   const int unpacked = blosc_decompress_ctx(packed.data(), data, numBytes, /*numinternalthreads=*/1);
   if (unpacked < 0 || std::size_t(unpacked) != numBytes)
-    OPENVDB_THROW(RuntimeError, "damaged blosc chunk: blosc decompresses it to " +
-                                    (unpacked < 0 ? "an error (" + std::to_string(unpacked) + ")" : bytes(std::uint64_t(unpacked))) +
-                                    " where " + bytes(numBytes) + " were expected");
+    OPENVDB_THROW(RuntimeError,
+                  "damaged blosc chunk: blosc decompresses it to " +
+                      (unpacked < 0 ? "an error (" + std::to_string(unpacked) + ")" : bytes(std::uint64_t(unpacked))) +
+                      " where " + bytes(numBytes) + " were expected");
 }
 
 }  // namespace io

@@ -31,14 +31,14 @@ std::uint64_t checkedByteCount(const std::filesystem::path& path, glm::ivec3 d, 
 bool hostIsLittleEndian();
 /// Converts voxels of a file type to float (x fastest); bigEndian as the bytes are stored.
 /// @throw InputError naming the voxel for a float64 value beyond the float range.
-std::vector<float> decodeVoxels(const std::filesystem::path& path, const char* bytes, glm::ivec3 dims,
-                                ScalarType type, bool bigEndian);
+std::vector<float> decodeVoxels(const std::filesystem::path& path, const char* bytes, glm::ivec3 dims, ScalarType type,
+                                bool bigEndian);
 /// @throw InputError naming the file and the first voxel that is NaN or infinite.
 void requireFinite(const std::vector<float>& values, glm::ivec3 dims, const std::filesystem::path& path);
 /// A dense volume (x fastest) that remembers its file; values are checked to be finite.
 /// @throw InputError naming the file for bad values or a placement OpenVDB cannot hold.
-Volume denseFromFile(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values,
-                     glm::dvec3 spacing, glm::dvec3 origin);
+Volume denseFromFile(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values, glm::dvec3 spacing,
+                     glm::dvec3 origin);
 /// Reverses the x-fastest array along axis: the last voxel along it becomes voxel 0.
 void mirrorAxis(std::vector<float>& values, glm::ivec3 dims, int axis);
 /// "'<path>': truncated: <what><actual> bytes, expected ..." or "size does not match ...".
@@ -79,9 +79,8 @@ AxisPlacement axisPlacement(const std::filesystem::path& path, const glm::dmat4&
 /// (empty: the file's stem).
 /// @throw InputError naming the file and what (the map's name) for a degenerate map.
 inline constexpr double kDefaultAlignedTolerance = 1e-9;
-Volume placedVolume(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values,
-                    const glm::dmat4& m, const std::string& what,
-                    const std::optional<glm::dvec3>& originOverride = std::nullopt,
+Volume placedVolume(const std::filesystem::path& path, glm::ivec3 dims, std::vector<float> values, const glm::dmat4& m,
+                    const std::string& what, const std::optional<glm::dvec3>& originOverride = std::nullopt,
                     double alignedTolerance = kDefaultAlignedTolerance, const std::string& name = "");
 
 /// How inflateStream() reads its bytes: a gzip stream (one or more members), or a zlib or gzip
@@ -95,8 +94,7 @@ enum class StreamFormat { Gzip, ZlibOrGzip };
 /// @throw InputError "'<shown>': truncated gzip stream (no trailer)...", "corrupt gzip stream
 /// (...)", "... bytes after the end of the gzip stream (trailing junk)".
 std::uint64_t inflateStream(const std::filesystem::path& shown, const InputFile& file, std::uint64_t begin,
-                            std::uint64_t end, StreamFormat format, std::uint64_t skip, char* out,
-                            std::size_t outSize);
+                            std::uint64_t end, StreamFormat format, std::uint64_t skip, char* out, std::size_t outSize);
 
 /// "(i,j,k)" of the n-th voxel (x fastest), for messages.
 std::string voxelText(std::size_t n, glm::ivec3 dims);

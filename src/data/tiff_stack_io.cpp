@@ -98,16 +98,38 @@ std::vector<float> oriented(const std::vector<float>& stored, glm::ivec2 size, i
       // The stored column c and row r that the displayed (x, y) shows (TIFF 6.0, Orientation).
       int c = x, r = y;
       switch (o) {
-        case 2: c = w - 1 - x; r = y; break;          // row 0 top, column 0 right
-        case 3: c = w - 1 - x; r = h - 1 - y; break;  // row 0 bottom, column 0 right
-        case 4: c = x; r = h - 1 - y; break;          // row 0 bottom, column 0 left
-        case 5: c = y; r = x; break;                  // row 0 left, column 0 top
-        case 6: c = y; r = h - 1 - x; break;          // row 0 right, column 0 top
-        case 7: c = w - 1 - y; r = h - 1 - x; break;  // row 0 right, column 0 bottom
-        case 8: c = w - 1 - y; r = x; break;          // row 0 left, column 0 bottom
+        case 2:
+          c = w - 1 - x;
+          r = y;
+          break;  // row 0 top, column 0 right
+        case 3:
+          c = w - 1 - x;
+          r = h - 1 - y;
+          break;  // row 0 bottom, column 0 right
+        case 4:
+          c = x;
+          r = h - 1 - y;
+          break;  // row 0 bottom, column 0 left
+        case 5:
+          c = y;
+          r = x;
+          break;  // row 0 left, column 0 top
+        case 6:
+          c = y;
+          r = h - 1 - x;
+          break;  // row 0 right, column 0 top
+        case 7:
+          c = w - 1 - y;
+          r = h - 1 - x;
+          break;  // row 0 right, column 0 bottom
+        case 8:
+          c = w - 1 - y;
+          r = x;
+          break;  // row 0 left, column 0 bottom
         default: break;
       }
-      out[std::size_t(y) * std::size_t(shown.x) + std::size_t(x)] = stored[std::size_t(r) * std::size_t(w) + std::size_t(c)];
+      out[std::size_t(y) * std::size_t(shown.x) + std::size_t(x)] =
+          stored[std::size_t(r) * std::size_t(w) + std::size_t(c)];
     }
   return out;
 }
@@ -132,11 +154,11 @@ ImageJLayout imageJLayout(const fs::path& shown, const std::string& description)
     const std::size_t eq = line.find('=');
     if (eq == std::string::npos) continue;
     const std::string key = line.substr(0, eq);
-    long long* count = key == "images" ? &layout.images
+    long long* count = key == "images"     ? &layout.images
                        : key == "channels" ? &layout.channels
-                       : key == "slices" ? &layout.slices
-                       : key == "frames" ? &layout.frames
-                       : nullptr;
+                       : key == "slices"   ? &layout.slices
+                       : key == "frames"   ? &layout.frames
+                                           : nullptr;
     if (!count) continue;
     const std::string value = line.substr(eq + 1);
     long long n = 0;
@@ -242,9 +264,14 @@ std::vector<float> storedSamples(const std::string& buffer, const std::string& w
   std::vector<float> slice(std::size_t(std::uint64_t(f.size.x) * std::uint64_t(f.size.y)));
   for (std::size_t n = 0; n < slice.size(); ++n) {
     std::uint32_t v = 0;
-    if (f.wide == 8) v = std::uint8_t(buffer[n]);
-    else if (f.wide == 16) { std::uint16_t s16; std::memcpy(&s16, buffer.data() + 2 * n, 2); v = s16; }
-    else std::memcpy(&v, buffer.data() + 4 * n, 4);
+    if (f.wide == 8)
+      v = std::uint8_t(buffer[n]);
+    else if (f.wide == 16) {
+      std::uint16_t s16;
+      std::memcpy(&s16, buffer.data() + 2 * n, 2);
+      v = s16;
+    } else
+      std::memcpy(&v, buffer.data() + 4 * n, 4);
     // OpenImageIO 2.4 inverts min-is-white samples itself, after widening, in 8-bit formats only
     // (TIFFInput::invert_photometric): undone here, so that every depth is inverted alike below.
     if (f.minIsWhite && f.wide == 8) v = 255 - v;
@@ -321,7 +348,8 @@ void readTiffPages(const fs::path& shown, bool sliceOfFolder, std::optional<int>
     const long long slices = imagej.slices > 0 ? imagej.slices : pages / channels;
     if (channels * slices != pages)
       throw InputError(quoted(shown) + ": its ImageJ description says channels=" + std::to_string(channels) +
-                       " x slices=" + std::to_string(slices) + " but the file holds " + std::to_string(pages) + " pages");
+                       " x slices=" + std::to_string(slices) + " but the file holds " + std::to_string(pages) +
+                       " pages");
     if (channels > 1 && !channel)
       throw InputError(quoted(shown) + ": an ImageJ hyperstack of " + std::to_string(channels) + " channels x " +
                        std::to_string(slices) + " slices (its pages interleave the channels); choose one channel " +
@@ -337,7 +365,8 @@ void readTiffPages(const fs::path& shown, bool sliceOfFolder, std::optional<int>
     throw InputError(quoted(shown) + ": channel " + std::to_string(*channel) + " does not exist (the file holds " +
                      channelsText(channels) + ")");
   for (int page : chosen)
-    readPage(*in, file, quoted(shown) + (sliceOfFolder ? std::string() : ": page " + std::to_string(page)), page, stack);
+    readPage(*in, file, quoted(shown) + (sliceOfFolder ? std::string() : ": page " + std::to_string(page)), page,
+             stack);
   in->close();
 }
 
@@ -425,7 +454,8 @@ Volume loadTiffStack(const fs::path& path, const LoadOptions& options) {
   if (folder) {
     const std::vector<fs::path> files = tiffFilesOf(path);
     if (files.empty())
-      throw InputError(quoted(path) + ": a folder without TIFF files (a folder loads as a stack of numbered TIFF "
+      throw InputError(quoted(path) +
+                       ": a folder without TIFF files (a folder loads as a stack of numbered TIFF "
                        "slices: img_000.tif, img_001.tif, ...)");
     std::map<unsigned long long, fs::path> slices;
     std::optional<SliceName> firstName;
@@ -433,7 +463,8 @@ Volume loadTiffStack(const fs::path& path, const LoadOptions& options) {
     for (const fs::path& file : files) {
       const std::optional<SliceName> name = sliceName(file.filename());
       if (!name)
-        throw InputError(quoted(path) + ": " + quoted(file.filename()) + " has no number; a folder loads as a stack of "
+        throw InputError(quoted(path) + ": " + quoted(file.filename()) +
+                         " has no number; a folder loads as a stack of "
                          "numbered TIFF slices (one prefix, numbers without gaps: img_000.tif, img_001.tif, ...)");
       if (!firstName) {
         firstName = name;
@@ -467,8 +498,8 @@ Volume loadTiffStack(const fs::path& path, const LoadOptions& options) {
   Volume volume = denseFromFile(path, dims, std::move(stack.values), options.spacing.value_or(glm::dvec3(1.0)),
                                 options.origin.value_or(glm::dvec3(0.0)));
   if (!sliceFiles.empty()) volume = withOtherInputFiles(volume, std::move(sliceFiles));
-  std::string note = "TIFF stack of " + std::to_string(dims.z) + " slices (" +
-                     (folder ? "numbered files" : "pages") + ")";
+  std::string note =
+      "TIFF stack of " + std::to_string(dims.z) + " slices (" + (folder ? "numbered files" : "pages") + ")";
   if (!stack.channelNote.empty()) note += ", " + stack.channelNote + " of an ImageJ hyperstack";
   for (int bits : stack.packedBits) note += ", " + std::to_string(bits) + "-bit samples as stored";
   if (stack.minIsWhite) note += ", min-is-white samples as max - stored";

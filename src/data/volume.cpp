@@ -130,13 +130,11 @@ glm::dmat4 toGlm(const openvdb::Mat4d& m) {
 void requireDims(glm::ivec3 dims, const char* what) {
   if (dims.x < 1 || dims.y < 1 || dims.z < 1)
     throw std::invalid_argument(std::string(what) + ": dims must be at least 1 along each axis (got " +
-                                std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" +
-                                std::to_string(dims.z) + ")");
+                                std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" + std::to_string(dims.z) +
+                                ")");
 }
 
-std::size_t voxelCount(glm::ivec3 dims) {
-  return std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z);
-}
+std::size_t voxelCount(glm::ivec3 dims) { return std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z); }
 
 /// Fills a dense x-fastest array slice by slice in parallel; f(i, j, k) must be pure so the
 /// result does not depend on the thread schedule.
@@ -200,7 +198,9 @@ std::size_t Volume::memoryBytes() const {
   return mData->mapped->tree ? std::size_t(mData->mapped->tree->memUsage()) : 0;
 }
 bool Volume::mapped() const { return bool(mData->mapped); }
-std::uint64_t Volume::mappedBytes() const { return mData->mapped ? voxelCount(mData->dims) * scalarTypeSize(mData->mapped->type) : 0; }
+std::uint64_t Volume::mappedBytes() const {
+  return mData->mapped ? voxelCount(mData->dims) * scalarTypeSize(mData->mapped->type) : 0;
+}
 std::uint64_t Volume::mappedResidentBytes() const { return mData->mapped ? mData->mapped->file->residentBytes() : 0; }
 
 std::string_view toString(ScalarType type) {
@@ -218,9 +218,8 @@ std::string_view toString(ScalarType type) {
 }
 
 ScalarType scalarTypeFromString(std::string_view name) {
-  constexpr ScalarType kAll[] = {ScalarType::UInt8,  ScalarType::Int8,   ScalarType::UInt16,
-                                 ScalarType::Int16,  ScalarType::UInt32, ScalarType::Int32,
-                                 ScalarType::Float32, ScalarType::Float64};
+  constexpr ScalarType kAll[] = {ScalarType::UInt8,  ScalarType::Int8,  ScalarType::UInt16,  ScalarType::Int16,
+                                 ScalarType::UInt32, ScalarType::Int32, ScalarType::Float32, ScalarType::Float64};
   std::string allowed;
   for (ScalarType t : kAll) {
     if (toString(t) == name) return t;
@@ -248,9 +247,9 @@ void initializeOpenVdb() {
   std::call_once(once, [] { openvdb::initialize(); });
 }
 
-Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
-                      std::optional<openvdb::CoordBBox> domain, std::filesystem::path sourcePath,
-                      std::vector<GridInfo> gridsInFile, std::optional<glm::dmat4> indexToWorldOverride) {
+Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name, std::optional<openvdb::CoordBBox> domain,
+                      std::filesystem::path sourcePath, std::vector<GridInfo> gridsInFile,
+                      std::optional<glm::dmat4> indexToWorldOverride) {
   if (!grid) throw std::invalid_argument("volumeFromGrid: grid must not be null");
   initializeOpenVdb();
 
@@ -307,7 +306,8 @@ Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
 WorldBox worldBox(const Volume& v) {
   const glm::dvec3 a = glm::dvec3(v.indexMin());
   const glm::dvec3 b = glm::dvec3(v.indexMin() + v.dims() - 1);
-  WorldBox box{glm::dvec3(std::numeric_limits<double>::infinity()), glm::dvec3(-std::numeric_limits<double>::infinity())};
+  WorldBox box{glm::dvec3(std::numeric_limits<double>::infinity()),
+               glm::dvec3(-std::numeric_limits<double>::infinity())};
   for (int c = 0; c < 8; ++c) {
     const glm::dvec3 p((c & 1) ? b.x : a.x, (c & 2) ? b.y : a.y, (c & 4) ? b.z : a.z);
     const glm::dvec3 w = glm::dvec3(v.indexToWorld() * glm::dvec4(p, 1.0));
@@ -321,27 +321,25 @@ namespace {
 
 // makeDenseVolume's parameter checks, in order: the size, the value count, the placement, then
 // the values themselves (the first non-finite one named by its voxel).
-void requireDenseInputs(glm::ivec3 dims, const std::vector<float>& values, const std::string& name,
-                        glm::dvec3 spacing, glm::dvec3 origin) {
+void requireDenseInputs(glm::ivec3 dims, const std::vector<float>& values, const std::string& name, glm::dvec3 spacing,
+                        glm::dvec3 origin) {
   requireDims(dims, "makeDenseVolume");
   if (values.size() != voxelCount(dims))
     throw std::invalid_argument("makeDenseVolume: " + std::to_string(values.size()) + " values for " +
-                                std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" +
-                                std::to_string(dims.z) + " = " + std::to_string(voxelCount(dims)) +
-                                " voxels");
+                                std::to_string(dims.x) + "x" + std::to_string(dims.y) + "x" + std::to_string(dims.z) +
+                                " = " + std::to_string(voxelCount(dims)) + " voxels");
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0))
-      throw std::invalid_argument("makeDenseVolume: spacing must be finite and > 0 (axis " +
-                                  std::to_string(a) + " has " + std::to_string(spacing[a]) + ")");
-    if (!std::isfinite(origin[a]))
-      throw std::invalid_argument("makeDenseVolume: origin must be finite");
+      throw std::invalid_argument("makeDenseVolume: spacing must be finite and > 0 (axis " + std::to_string(a) +
+                                  " has " + std::to_string(spacing[a]) + ")");
+    if (!std::isfinite(origin[a])) throw std::invalid_argument("makeDenseVolume: origin must be finite");
   }
   const auto bad = std::find_if(values.begin(), values.end(), [](float v) { return !std::isfinite(v); });
   if (bad != values.end()) {
     const std::size_t n = std::size_t(bad - values.begin());
     const openvdb::Coord c(int(n % dims.x), int(n / dims.x % dims.y), int(n / (std::size_t(dims.x) * dims.y)));
-    throw std::invalid_argument("makeDenseVolume '" + name + "': voxel " + coordText(c) + " is " +
-                                valueText(*bad) + "; volumes must hold finite values");
+    throw std::invalid_argument("makeDenseVolume '" + name + "': voxel " + coordText(c) + " is " + valueText(*bad) +
+                                "; volumes must hold finite values");
   }
 }
 
@@ -389,8 +387,8 @@ std::string shortestText(glm::dvec3 v) {
 
 }  // namespace
 
-Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name,
-                       glm::dvec3 spacing, glm::dvec3 origin) {
+Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::string name, glm::dvec3 spacing,
+                       glm::dvec3 origin) {
   requireDenseInputs(dims, values, name, spacing, origin);
 
   initializeOpenVdb();
@@ -415,7 +413,8 @@ Volume makeDenseVolume(glm::ivec3 dims, const std::vector<float>& values, std::s
     grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
     grid->setName("density");
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-    return volumeFromGrid(grid, std::move(name), box, {}, {}, vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
+    return volumeFromGrid(grid, std::move(name), box, {}, {},
+                          vdbCanHold ? std::nullopt : std::optional<glm::dmat4>(exact));
   } catch (const openvdb::Exception& e) {
     throw std::invalid_argument("makeDenseVolume: spacing " + shortestText(spacing) + " with origin " +
                                 shortestText(origin) + " cannot be held by an OpenVDB transform (" + e.what() + ")");
@@ -444,9 +443,8 @@ Volume makeRamp(glm::ivec3 dims, glm::vec3 gradientPerVoxel, float offset) {
       !std::isfinite(gradientPerVoxel.z))
     throw std::invalid_argument("makeRamp: gradient and offset must be finite");
   const glm::dvec3 g(gradientPerVoxel);
-  std::vector<float> values = fillDense(dims, [&](int i, int j, int k) {
-    return float(double(offset) + g.x * i + g.y * j + g.z * k);
-  });
+  std::vector<float> values =
+      fillDense(dims, [&](int i, int j, int k) { return float(double(offset) + g.x * i + g.y * j + g.z * k); });
   return makeDenseVolume(dims, values, "ramp");
 }
 

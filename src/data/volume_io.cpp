@@ -1,5 +1,5 @@
-#include "data/readers.h"
 #include "data/dicom_io.h"
+#include "data/readers.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -199,11 +199,12 @@ AxisPlacement axisPlacement(const fs::path& path, const glm::dmat4& m, glm::ivec
     const glm::dvec3 v(m[a]);
     const double len = glm::length(v);
     if (!std::isfinite(len) || !(len > 0.0))
-      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " + std::to_string(a));
+      throw InputError(quoted(path) + ": " + what + " has a zero or non-finite direction for axis " +
+                       std::to_string(a));
     for (int b = 0; b < 3; ++b)
       if (b != a && std::abs(v[b]) > kAxisAlignedTolerance * len)
-        throw InputError(quoted(path) + ": " + what + " is not axis aligned (axis " + std::to_string(a) + " points along (" +
-                         numberText(v.x) + "," + numberText(v.y) + "," + numberText(v.z) +
+        throw InputError(quoted(path) + ": " + what + " is not axis aligned (axis " + std::to_string(a) +
+                         " points along (" + numberText(v.x) + "," + numberText(v.y) + "," + numberText(v.z) +
                          ")); only diagonal directions, positive or negative, are supported");
     p.spacing[a] = len;
     p.mirrored[a] = v[a] < 0.0;
@@ -282,9 +283,8 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
   std::optional<RawName> parsed = splitRawName(path);
   std::optional<glm::ivec3> dims = options.rawDims;
   if (parsed && options.rawDims && *options.rawDims != parsed->dims)
-    throw std::invalid_argument(quoted(path) + ": raw dims " + dimsText(*options.rawDims) +
-                                " contradict the dims " + dimsText(parsed->dims) +
-                                " in the file's name (give the name's dims, or none)");
+    throw std::invalid_argument(quoted(path) + ": raw dims " + dimsText(*options.rawDims) + " contradict the dims " +
+                                dimsText(parsed->dims) + " in the file's name (give the name's dims, or none)");
   if (!dims && parsed) dims = parsed->dims;
   std::optional<ScalarType> type = options.rawType;
   std::optional<ScalarType> namedType;
@@ -299,8 +299,8 @@ Volume loadRaw(const fs::path& path, const LoadOptions& options) {
     }
   }
   if (type && namedType && *type != *namedType)
-    throw std::invalid_argument(quoted(path) + ": raw type " + std::string(toString(*type)) +
-                                " contradicts the type " + std::string(toString(*namedType)) +
+    throw std::invalid_argument(quoted(path) + ": raw type " + std::string(toString(*type)) + " contradicts the type " +
+                                std::string(toString(*namedType)) +
                                 " in the file's name (give the name's type, or none)");
   if (!type) type = namedType;
   if (!dims || !type)
@@ -391,8 +391,8 @@ class VdbLayout : public openvdb::io::Archive {
     for (std::int32_t g = 0; g < count; ++g) {
       const std::streamoff at = in.tellg();
       if (!in || at < 0 || std::uint64_t(at) >= fileSize)
-        throw InputError(quoted(shown) + ": truncated: the file is " + std::to_string(fileSize) + " bytes and ends before grid " +
-                         std::to_string(g + 1) + " of " + std::to_string(count));
+        throw InputError(quoted(shown) + ": truncated: the file is " + std::to_string(fileSize) +
+                         " bytes and ends before grid " + std::to_string(g + 1) + " of " + std::to_string(count));
       openvdb::io::GridDescriptor gd;
       gd.read(in);
       if (!in)
@@ -400,8 +400,8 @@ class VdbLayout : public openvdb::io::Archive {
                          std::to_string(g + 1) + " of " + std::to_string(count));
       const std::int64_t end = gd.getEndPos();
       if (end < 0 || std::uint64_t(end) > fileSize)
-        throw InputError(quoted(shown) + ": truncated: grid '" + gd.gridName() + "' ends at byte " + std::to_string(end) +
-                         " but the file has " + std::to_string(fileSize) + " bytes");
+        throw InputError(quoted(shown) + ": truncated: grid '" + gd.gridName() + "' ends at byte " +
+                         std::to_string(end) + " but the file has " + std::to_string(fileSize) + " bytes");
       gd.seekToEnd(in);
     }
   }
@@ -420,10 +420,11 @@ std::string withShownName(std::string message, const fs::path& opened, const fs:
 /// the first float grid, or else the first scalar grid of any type.
 std::string chosenGridName(const fs::path& path, const std::vector<GridInfo>& infos, const LoadOptions& options) {
   if (!options.gridName.empty()) {
-    const auto it = std::find_if(infos.begin(), infos.end(), [&](const GridInfo& g) { return g.name == options.gridName; });
+    const auto it =
+        std::find_if(infos.begin(), infos.end(), [&](const GridInfo& g) { return g.name == options.gridName; });
     if (it == infos.end())
-      throw InputError(quoted(path) + ": no grid named '" + options.gridName + "' (the file has: " +
-                       gridList(infos) + ")");
+      throw InputError(quoted(path) + ": no grid named '" + options.gridName + "' (the file has: " + gridList(infos) +
+                       ")");
     if (!isScalarGridType(it->valueType))
       throw InputError(quoted(path) + ": grid '" + it->name + "' holds " + it->valueType +
                        " values, not scalars (the file has: " + gridList(infos) +
@@ -468,15 +469,20 @@ openvdb::GridBase::Ptr readChosenGrid(const fs::path& path, const InputFile& inp
 openvdb::FloatGrid::Ptr asFloatGrid(const fs::path& path, const openvdb::GridBase::Ptr& base,
                                     const std::vector<GridInfo>& infos) {
   openvdb::FloatGrid::Ptr grid;
-  if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) grid = g;
-  else if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) grid = convertToFloat(*d);
-  else if (auto i = openvdb::gridPtrCast<openvdb::Int32Grid>(base)) grid = convertToFloat(*i);
-  else if (auto l = openvdb::gridPtrCast<openvdb::Int64Grid>(base)) grid = convertToFloat(*l);
-  else if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(base)) grid = convertToFloat(*b);
+  if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base))
+    grid = g;
+  else if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(base))
+    grid = convertToFloat(*d);
+  else if (auto i = openvdb::gridPtrCast<openvdb::Int32Grid>(base))
+    grid = convertToFloat(*i);
+  else if (auto l = openvdb::gridPtrCast<openvdb::Int64Grid>(base))
+    grid = convertToFloat(*l);
+  else if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(base))
+    grid = convertToFloat(*b);
   if (!grid)
     throw InputError(quoted(path) + ": grid '" + (base ? clipped(base->getName()) : std::string()) + "' of type '" +
-                     (base ? clipped(base->type()) : std::string("?")) + "' cannot be converted to float (the file has: " +
-                     gridList(infos) + ")");
+                     (base ? clipped(base->type()) : std::string("?")) +
+                     "' cannot be converted to float (the file has: " + gridList(infos) + ")");
   return grid;
 }
 
@@ -575,7 +581,8 @@ std::string gzip(const fs::path& path, const std::string& in) {
   const int ret = deflate(&zs, Z_FINISH);
   const std::size_t written = zs.total_out;
   deflateEnd(&zs);
-  if (ret != Z_STREAM_END) throw InputError(quoted(path) + ": gzip compression failed (zlib " + std::to_string(ret) + ")");
+  if (ret != Z_STREAM_END)
+    throw InputError(quoted(path) + ": gzip compression failed (zlib " + std::to_string(ret) + ")");
   out.resize(written);
   return out;
 }
@@ -623,7 +630,8 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   };
   if (!vdb && !nrrd && !nifti && !meta && !tiff && isDicomInput(path)) {
     if (options.rawDims || options.rawType || options.spacing || options.origin || !options.gridName.empty())
-      throw std::invalid_argument(quoted(path) + ": raw dims, type, spacing, origin and grid names do not apply to "
+      throw std::invalid_argument(quoted(path) +
+                                  ": raw dims, type, spacing, origin and grid names do not apply to "
                                   "DICOM (its files carry their own geometry)");
     requireExists();
     return loadDicom(path, options);
@@ -638,7 +646,8 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   if (!vdb && !options.gridName.empty())
     throw std::invalid_argument(quoted(path) + ": a grid name applies to .vdb files only");
   if (vdb && (options.spacing || options.origin))
-    throw std::invalid_argument(quoted(path) + ": spacing and origin cannot be set for a .vdb file "
+    throw std::invalid_argument(quoted(path) +
+                                ": spacing and origin cannot be set for a .vdb file "
                                 "(its grid carries its own transform)");
 
   // Each reader opens its file as an InputFile, which refuses what is missing, a folder or not a
@@ -654,9 +663,10 @@ Volume loadVolume(const fs::path& path, const LoadOptions& options) {
   // does not read, and says so rather than asking for a raw file's name.
   const bool rawName = ext == ".raw" || ext == ".bin" || ext == ".dat" || ext == ".img" || ext.empty();
   if (!rawName && !(options.rawDims && options.rawType))
-    throw InputError(quoted(path) + ": format not supported (" + ext +
-                     "); nyqvol reads .raw (NAME_XxYxZ_TYPE.raw, or .raw/.bin/.dat with --dims and --type), "
-                     ".nrrd/.nhdr, .nii/.nii.gz/.hdr/.img, .mhd/.mha, .tif/.tiff, DICOM (.dcm, DICOMDIR, folders), .vdb");
+    throw InputError(
+        quoted(path) + ": format not supported (" + ext +
+        "); nyqvol reads .raw (NAME_XxYxZ_TYPE.raw, or .raw/.bin/.dat with --dims and --type), "
+        ".nrrd/.nhdr, .nii/.nii.gz/.hdr/.img, .mhd/.mha, .tif/.tiff, DICOM (.dcm, DICOMDIR, folders), .vdb");
   return loadRaw(path, options);
 }
 
@@ -696,8 +706,10 @@ void writeVdb(const Volume& volume, const fs::path& path) {
     const glm::dvec3 s = volume.spacing();
     std::ostringstream limit;
     limit << kMinVdbVoxelVolume;
-    throw InputError(quoted(path) + ": spacing " + vectorText(s) + " is finer than an OpenVDB transform can hold "
-                     "(voxel volume below " + limit.str() + "); write .nrrd instead");
+    throw InputError(quoted(path) + ": spacing " + vectorText(s) +
+                     " is finer than an OpenVDB transform can hold "
+                     "(voxel volume below " +
+                     limit.str() + "); write .nrrd instead");
   }
   initializeOpenVdb();
   // A shallow copy shares the (read-only) tree, so renaming it does not touch the volume's grid.

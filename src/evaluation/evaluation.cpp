@@ -1,8 +1,8 @@
-#include <nyqvol/evaluation/evaluation.h>
-#include <nyqvol/output/image_io.h>
+#include <nyqvol/core/io.h>
 #include <nyqvol/core/memory.h>
 #include <nyqvol/core/numeric.h>
-#include <nyqvol/core/io.h>
+#include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/output/image_io.h>
 
 #include <algorithm>
 #include <cmath>
@@ -33,7 +33,6 @@ RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy,
   o.execution.maxSamples = config.maxSamples;
   return o;
 }
-
 
 /// The renders of a comparison: the truth chain (the truth at step s, its convergence render at
 /// s/2, one more at half the last step per refinement) and the sweep; `run(i)` gives the sweep's

@@ -23,8 +23,8 @@ std::string sizeText(const Image& image) {
 
 void checkSameSize(const char* what, const Image& truth, const Image& test) {
   if (truth.width() != test.width() || truth.height() != test.height())
-    throw std::invalid_argument(std::string(what) + ": truth is " + sizeText(truth) + " but test is " +
-                                sizeText(test) + "; the images must have the same size");
+    throw std::invalid_argument(std::string(what) + ": truth is " + sizeText(truth) + " but test is " + sizeText(test) +
+                                "; the images must have the same size");
 }
 
 /// A NaN or infinity would silently turn every metric into NaN and hide the broken render.
@@ -97,9 +97,7 @@ ImageErrors compareImages(const Image& truth, const Image& test) {
   return errors;
 }
 
-double paperSnr(const Image& truth, const Image& test) {
-  return snrFrom(accumulate("paperSnr", truth, test));
-}
+double paperSnr(const Image& truth, const Image& test) { return snrFrom(accumulate("paperSnr", truth, test)); }
 
 Image errorImage(const Image& truth, const Image& test, double scale) {
   checkSameSize("errorImage", truth, test);

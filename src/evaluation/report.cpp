@@ -1,9 +1,9 @@
 // The compare report (evaluation.h: resultColumns, resultsJson, writeReport): results.csv,
 // results.json, the images, the plots and index.html of a Comparison, written into a report
 // folder (report_folder.h). The sweep itself is in evaluation.cpp.
-#include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/core/numeric.h>
+#include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/plot.h>
 #include <nyqvol/output/report_folder.h>
@@ -39,9 +39,8 @@ nlohmann::json jsonNumber(double x) {
 
 const std::vector<std::string>& resultColumns() {
   static const std::vector<std::string> kColumns = {
-      "mode",    "label",           "step_voxels", "oversampling", "window_voxels", "samples",
-      "samples_nonzero", "seconds", "snr_db",      "psnr_db",      "rmse",          "max_abs_error",
-      "mean_step_voxels"};
+      "mode",    "label",  "step_voxels", "oversampling", "window_voxels", "samples",         "samples_nonzero",
+      "seconds", "snr_db", "psnr_db",     "rmse",         "max_abs_error", "mean_step_voxels"};
   return kColumns;
 }
 
@@ -51,9 +50,9 @@ std::string csvRow(const SweepRun& r) {
   std::ostringstream o;
   o << r.mode << ',' << r.label << ',' << formatShort(r.stepVoxels) << ',' << formatShort(r.oversampling) << ','
     << r.windowVoxels << ',' << r.stats.samples << ',' << r.stats.samplesNonzero << ','
-    << formatShort(r.stats.renderSeconds) << ',' << formatShort(r.errors.snr) << ','
-    << formatShort(r.errors.psnr) << ',' << formatShort(r.errors.rmse) << ',' << formatShort(r.errors.maxAbsError)
-    << ',' << formatShort(r.stats.meanStepVoxels);
+    << formatShort(r.stats.renderSeconds) << ',' << formatShort(r.errors.snr) << ',' << formatShort(r.errors.psnr)
+    << ',' << formatShort(r.errors.rmse) << ',' << formatShort(r.errors.maxAbsError) << ','
+    << formatShort(r.stats.meanStepVoxels);
   return o.str();
 }
 
@@ -72,8 +71,7 @@ std::string htmlEscape(const std::string& s) {
 }
 
 /// One series per mode (adaptive: per window, joining the q values), x from `x`.
-Plot sweepPlot(const Comparison& c, const std::string& title, const std::string& xLabel,
-               double (*x)(const SweepRun&)) {
+Plot sweepPlot(const Comparison& c, const std::string& title, const std::string& xLabel, double (*x)(const SweepRun&)) {
   Plot plot;
   plot.title = title;
   plot.xLabel = xLabel;
@@ -105,8 +103,9 @@ Plot sweepPlot(const Comparison& c, const std::string& title, const std::string&
     }
     plot.series.push_back(sorted);
   }
-  plot.markers.push_back({false, c.truthConvergenceSnr, "truth convergence (" + formatShort(c.truthStepVoxels) +
-                                                            " vs " + formatShort(c.truthStepVoxels / 2) + ")", ""});
+  plot.markers.push_back(
+      {false, c.truthConvergenceSnr,
+       "truth convergence (" + formatShort(c.truthStepVoxels) + " vs " + formatShort(c.truthStepVoxels / 2) + ")", ""});
   return plot;
 }
 
@@ -140,13 +139,21 @@ void writeCsv(const Comparison& c, const fs::path& path) {
 }
 
 nlohmann::json runJson(const SweepRun& r) {
-  return {{"mode", r.mode}, {"label", r.label}, {"step_voxels", r.stepVoxels},
-          {"oversampling", r.oversampling}, {"window_voxels", r.windowVoxels},
-          {"samples", r.stats.samples}, {"samples_nonzero", r.stats.samplesNonzero},
-          {"seconds", r.stats.renderSeconds}, {"snr_db", jsonNumber(r.errors.snr)},
-          {"psnr_db", jsonNumber(r.errors.psnr)}, {"rmse", r.errors.rmse},
-          {"max_abs_error", r.errors.maxAbsError}, {"mean_step_voxels", r.stats.meanStepVoxels},
-          {"integrator", r.stats.integrator}, {"integrator_snr_db", jsonNumber(r.integratorSnr)},
+  return {{"mode", r.mode},
+          {"label", r.label},
+          {"step_voxels", r.stepVoxels},
+          {"oversampling", r.oversampling},
+          {"window_voxels", r.windowVoxels},
+          {"samples", r.stats.samples},
+          {"samples_nonzero", r.stats.samplesNonzero},
+          {"seconds", r.stats.renderSeconds},
+          {"snr_db", jsonNumber(r.errors.snr)},
+          {"psnr_db", jsonNumber(r.errors.psnr)},
+          {"rmse", r.errors.rmse},
+          {"max_abs_error", r.errors.maxAbsError},
+          {"mean_step_voxels", r.stats.meanStepVoxels},
+          {"integrator", r.stats.integrator},
+          {"integrator_snr_db", jsonNumber(r.integratorSnr)},
           {"stats", nlohmann::json(statsJson(r.stats))}};
 }
 
@@ -155,9 +162,12 @@ nlohmann::json runJson(const SweepRun& r) {
 std::string resultsJson(const Comparison& c, const ReportInfo& info) {
   const Dominance dom = frontDominates(modeFront(c, "adaptive"), modeFront(c, "uniform"));
   nlohmann::ordered_json j;
-  j["scene"] = {{"volume", info.volume}, {"transfer_function", info.transferFunction},
+  j["scene"] = {{"volume", info.volume},
+                {"transfer_function", info.transferFunction},
                 {"camera", info.camera ? detail::cameraJson(*info.camera) : nlohmann::json()},
-                {"width", info.width}, {"height", info.height}, {"command", info.commandLine}};
+                {"width", info.width},
+                {"height", info.height},
+                {"command", info.commandLine}};
   j["truth"] = {{"step_voxels", c.truthStepVoxels},
                 {"convergence_snr_db", jsonNumber(c.truthConvergenceSnr)},
                 {"refinements", c.truthRefinements},
@@ -169,8 +179,8 @@ std::string resultsJson(const Comparison& c, const ReportInfo& info) {
   nlohmann::json runs = nlohmann::json::array();
   for (const SweepRun& r : c.runs) runs.push_back(runJson(r));
   j["runs"] = runs;
-  j["adaptive_dominates_uniform"] = {{"uniform_points_compared", dom.compared},
-                                     {"dominated", dom.dominated}, {"holds", dom.holds()}};
+  j["adaptive_dominates_uniform"] = {
+      {"uniform_points_compared", dom.compared}, {"dominated", dom.dominated}, {"holds", dom.holds()}};
   return j.dump(2) + "\n";
 }
 
@@ -180,15 +190,14 @@ void writePlots(const Comparison& c, const fs::path& tmp) {
   writePlot(sweepPlot(c, "SNR against samples with tau > 0 (paper Fig. 6)", "samples_nonzero",
                       [](const SweepRun& r) { return double(r.stats.samplesNonzero); }),
             tmp / "snr_vs_samples.svg");
-  writePlot(sweepPlot(c, "SNR against render time", "seconds",
-                      [](const SweepRun& r) { return r.stats.renderSeconds; }),
+  writePlot(sweepPlot(c, "SNR against render time", "seconds", [](const SweepRun& r) { return r.stats.renderSeconds; }),
             tmp / "snr_vs_seconds.svg");
 }
 
 /// The page's head and its paragraphs on the scene, the truth and the fronts.
 void writeHtmlSummary(std::ostream& h, const Comparison& c, const ReportInfo& info, const Dominance& dom) {
-  h << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nyqvol compare: "
-    << htmlEscape(info.volume) << "</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1400px}"
+  h << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nyqvol compare: " << htmlEscape(info.volume)
+    << "</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1400px}"
        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}"
        "th{background:#eee}td.l{text-align:left}.grid{display:flex;flex-wrap:wrap;gap:12px}"
        ".cell{text-align:center;font-size:12px}.cell img{background:#000;display:block;width:"
@@ -199,9 +208,9 @@ void writeHtmlSummary(std::ostream& h, const Comparison& c, const ReportInfo& in
   h << "<p>Ground truth: uniform step " << formatShort(c.truthStepVoxels) << " voxels"
     << (c.truthRefinements ? " (refined " + std::to_string(c.truthRefinements) + "x automatically)" : "")
     << "; its convergence against step " << formatShort(c.truthStepVoxels / 2) << ": <b>"
-    << formatShort(c.truthConvergenceSnr) << " dB</b>, best sweep result " << formatShort(c.bestSweepSnr)
-    << " dB — " << (c.truthGoodEnough ? "good enough" : "<b>NOT</b> good enough")
-    << " (CONVENTIONS: at least " << formatShort(kTruthMarginDb) << " dB better).</p>\n";
+    << formatShort(c.truthConvergenceSnr) << " dB</b>, best sweep result " << formatShort(c.bestSweepSnr) << " dB — "
+    << (c.truthGoodEnough ? "good enough" : "<b>NOT</b> good enough") << " (CONVENTIONS: at least "
+    << formatShort(kTruthMarginDb) << " dB better).</p>\n";
   h << "<p>Adaptive front dominates uniform's on " << dom.dominated << " of " << dom.compared
     << " comparable uniform points" << (dom.holds() ? " (dominates)." : ".") << "</p>\n";
   h << "<div class=\"grid\"><img src=\"snr_vs_samples.svg\" width=\"640\"><img src=\"snr_vs_seconds.svg\" "

@@ -26,9 +26,9 @@ constexpr std::array<std::array<double, 3>, 9> kMagmaSrgb = {{
 }};
 
 /// A perceptually ordered dark-to-bright map: a few stops of matplotlib's "inferno", sRGB.
-const std::array<glm::vec3, 6> kInfernoSrgb = {
-    glm::vec3(0.0f, 0.0f, 0.016f),     glm::vec3(0.258f, 0.039f, 0.408f), glm::vec3(0.576f, 0.149f, 0.404f),
-    glm::vec3(0.867f, 0.318f, 0.227f), glm::vec3(0.988f, 0.647f, 0.039f), glm::vec3(0.988f, 1.0f, 0.643f)};
+const std::array<glm::vec3, 6> kInfernoSrgb = {glm::vec3(0.0f, 0.0f, 0.016f),     glm::vec3(0.258f, 0.039f, 0.408f),
+                                               glm::vec3(0.576f, 0.149f, 0.404f), glm::vec3(0.867f, 0.318f, 0.227f),
+                                               glm::vec3(0.988f, 0.647f, 0.039f), glm::vec3(0.988f, 1.0f, 0.643f)};
 
 }  // namespace
 

@@ -80,8 +80,7 @@ void checkImageOutputPath(const fs::path& path) {
   if (formatOf(path) == Format::Unknown) {
     const std::string ext = path.extension().string();
     throw InputError(quoted(path) + ": unsupported image extension " +
-                     (ext.empty() ? std::string("(none)") : "'" + ext + "'") + " (supported: " + kSupported +
-                     ")");
+                     (ext.empty() ? std::string("(none)") : "'" + ext + "'") + " (supported: " + kSupported + ")");
   }
   checkOutputFolder(path);
 }
@@ -192,8 +191,7 @@ void writeImage(const Image& image, const fs::path& path) {
     OIIO::Filesystem::IOVecOutput memory;
     auto out = OIIO::ImageOutput::create(tmp.string());
     if (!out) throw InputError(quoted(path) + ": " + oiioError(""));
-    if (inMemory && !out->set_ioproxy(&memory))
-      throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
+    if (inMemory && !out->set_ioproxy(&memory)) throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
 
     EncodedImage encoded;
     encode(image, format, encoded);
@@ -218,8 +216,8 @@ Image readImage(const fs::path& path) {
   const int h = spec.height;
   const int nch = spec.nchannels;
   if (w < 1 || h < 1 || nch < 1 || spec.depth > 1)
-    throw InputError(quoted(path) + ": unsupported image layout " + std::to_string(w) + "x" + std::to_string(h) +
-                     "x" + std::to_string(spec.depth) + " with " + std::to_string(nch) + " channels");
+    throw InputError(quoted(path) + ": unsupported image layout " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                     std::to_string(spec.depth) + " with " + std::to_string(nch) + " channels");
   if (std::uint64_t(w) * std::uint64_t(h) > kMaxImagePixels)
     throw InputError(quoted(path) + ": image " + std::to_string(w) + "x" + std::to_string(h) + " is too large");
 
@@ -238,8 +236,8 @@ Image readImage(const fs::path& path) {
 
   const bool encoded = !spec.format.is_floating_point() &&
                        !isLinearColorSpace(std::string(spec.get_string_attribute("oiio:ColorSpace", "sRGB")));
-  const bool unassociated =
-      alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 || std::string(in->format_name()) == "png");
+  const bool unassociated = alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 ||
+                                           std::string(in->format_name()) == "png");
   in->close();
 
   Image image(w, h);

@@ -1,5 +1,5 @@
-#include <nyqvol/output/info_json.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/output/info_json.h>
 #include <nyqvol/render/sampling_summary.h>
 
 #include <nlohmann/json.hpp>
@@ -39,22 +39,23 @@ std::string samplingSummaryJson(const SamplingParameters& p, const SamplingSumma
   n["global_step_voxels"] = nyq.globalStep;
   n["data_bandwidth"] = nyq.dataBandwidth;
   n["kraus_step_voxels"] = nyq.krausStep;
-  n["filtered_gradient_percentiles"] = {{"p0", nyq.filteredPercentiles[0]}, {"p50", nyq.filteredPercentiles[1]},
-                                        {"p90", nyq.filteredPercentiles[2]}, {"p99", nyq.filteredPercentiles[3]},
+  n["filtered_gradient_percentiles"] = {{"p0", nyq.filteredPercentiles[0]},
+                                        {"p50", nyq.filteredPercentiles[1]},
+                                        {"p90", nyq.filteredPercentiles[2]},
+                                        {"p99", nyq.filteredPercentiles[3]},
                                         {"p100", nyq.filteredPercentiles[4]}};
   n["adaptive_samples_per_voxel"] = nyq.adaptiveSamplesPerVoxel;
   n["ray_length_voxels"] = nyq.rayLengthVoxels;
-  n["predicted_samples_per_ray"] = {{"global", nyq.globalSamplesPerRay},
-                                    {"kraus", nyq.krausSamplesPerRay},
-                                    {"adaptive", nyq.adaptiveSamplesPerRay}};
-  n["composite"] = {{"cells", {{"empty", nyq.emptyCells}, {"constant", nyq.constantCells},
-                               {"stepped", nyq.steppedCells}}},
-                    {"max_local_tf_bandwidth", nyq.maxLocalTfBandwidth},
-                    {"median_frequency", nyq.compositeMedianFrequency},
-                    {"max_frequency", nyq.compositeMaxFrequency},
-                    {"samples_per_voxel", nyq.compositeSamplesPerVoxel},
-                    {"paper_cell_samples_per_voxel", nyq.paperCellSamplesPerVoxel},
-                    {"table_seconds", nyq.rangeTableSeconds}};
+  n["predicted_samples_per_ray"] = {
+      {"global", nyq.globalSamplesPerRay}, {"kraus", nyq.krausSamplesPerRay}, {"adaptive", nyq.adaptiveSamplesPerRay}};
+  n["composite"] = {
+      {"cells", {{"empty", nyq.emptyCells}, {"constant", nyq.constantCells}, {"stepped", nyq.steppedCells}}},
+      {"max_local_tf_bandwidth", nyq.maxLocalTfBandwidth},
+      {"median_frequency", nyq.compositeMedianFrequency},
+      {"max_frequency", nyq.compositeMaxFrequency},
+      {"samples_per_voxel", nyq.compositeSamplesPerVoxel},
+      {"paper_cell_samples_per_voxel", nyq.paperCellSamplesPerVoxel},
+      {"table_seconds", nyq.rangeTableSeconds}};
   return n.dump();
 }
 

@@ -48,21 +48,11 @@ std::string escapeXml(std::string_view text) {
   out.reserve(text.size());
   for (const char c : text) {
     switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&apos;";
-        break;
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      case '\'': out += "&apos;"; break;
       default:
         // XML 1.0 forbids other control characters even as references.
         if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n' && c != '\r')
@@ -141,15 +131,14 @@ void chooseRange(Axis& axis, const char* name, std::optional<double> min, std::o
   for (const auto& [end, which] : {std::pair{min, "Min"}, std::pair{max, "Max"}}) {
     if (!end) continue;
     if (!std::isfinite(*end))
-      throw std::invalid_argument(std::string("plot ") + name + which + " " + format(*end) +
-                                  ": must be finite");
+      throw std::invalid_argument(std::string("plot ") + name + which + " " + format(*end) + ": must be finite");
     if (axis.log && !(*end > 0.0))
       throw std::invalid_argument(std::string("plot ") + name + which + " " + format(*end) +
                                   ": a log axis needs a positive value");
   }
   if (min && max && !(*min < *max))
-    throw std::invalid_argument(std::string("plot ") + name + " range " + rangeText(*min, *max) + ": " +
-                                name + "Min must be less than " + name + "Max");
+    throw std::invalid_argument(std::string("plot ") + name + " range " + rangeText(*min, *max) + ": " + name +
+                                "Min must be less than " + name + "Max");
 
   double dataLo = 0.0, dataHi = 1.0;  // no data: [0, 1], or [1, 10] on a log axis
   if (!data.empty()) {
@@ -254,11 +243,9 @@ std::vector<Tick> logTicks(double lo, double hi, double target) {
 
 std::vector<Tick> ticksFor(const Axis& axis, double lengthPx, double spacingPx) {
   const double target = std::clamp(lengthPx / spacingPx, 2.0, 10.0);
-  std::vector<Tick> ticks =
-      axis.log ? logTicks(axis.lo, axis.hi, target) : linearTicks(axis.lo, axis.hi, target);
-  ticks.erase(
-      std::remove_if(ticks.begin(), ticks.end(), [&](const Tick& t) { return !axis.inside(t.position); }),
-      ticks.end());
+  std::vector<Tick> ticks = axis.log ? logTicks(axis.lo, axis.hi, target) : linearTicks(axis.lo, axis.hi, target);
+  ticks.erase(std::remove_if(ticks.begin(), ticks.end(), [&](const Tick& t) { return !axis.inside(t.position); }),
+              ticks.end());
   return ticks;
 }
 
@@ -274,9 +261,7 @@ class SvgWriter {
   std::string mText;
 };
 
-std::string attr(const char* name, const std::string& value) {
-  return std::string(" ") + name + "=\"" + value + "\"";
-}
+std::string attr(const char* name, const std::string& value) { return std::string(" ") + name + "=\"" + value + "\""; }
 
 }  // namespace
 
@@ -307,8 +292,8 @@ void validate(const Plot& plot) {
     const PlotSeries& s = plot.series[i];
     if (s.x.size() != s.y.size())
       throw std::invalid_argument("plot series " + std::to_string(i) + " ('" + s.label + "'): x has " +
-                                  std::to_string(s.x.size()) + " values but y has " +
-                                  std::to_string(s.y.size()) + "; they must have the same length");
+                                  std::to_string(s.x.size()) + " values but y has " + std::to_string(s.y.size()) +
+                                  "; they must have the same length");
   }
 }
 
@@ -351,8 +336,7 @@ void writeHeader(SvgWriter& svg, const Plot& plot, const Frame& f, const std::st
   svg.line("<svg xmlns=\"http://www.w3.org/2000/svg\"" + attr("width", width) + attr("height", height) +
            attr("viewBox", "0 0 " + width + " " + height) + attr("font-family", "sans-serif") + ">");
   svg.line("<defs><clipPath" + attr("id", clipId) + "><rect" + attr("x", px(f.left)) + attr("y", px(f.top)) +
-           attr("width", px(f.right - f.left)) + attr("height", px(f.bottom - f.top)) +
-           "/></clipPath></defs>");
+           attr("width", px(f.right - f.left)) + attr("height", px(f.bottom - f.top)) + "/></clipPath></defs>");
   svg.line("<rect x=\"0\" y=\"0\"" + attr("width", width) + attr("height", height) + " fill=\"white\"/>");
 }
 
@@ -407,8 +391,7 @@ std::vector<std::string> writeSeries(SvgWriter& svg, const Plot& plot, const Fra
   std::size_t nextPalette = 0;
   std::vector<std::string> colours;
   for (const PlotSeries& s : plot.series) {
-    const std::string colour =
-        escapeXml(s.color.empty() ? kPalette[nextPalette++ % kPalette.size()] : s.color);
+    const std::string colour = escapeXml(s.color.empty() ? kPalette[nextPalette++ % kPalette.size()] : s.color);
     colours.push_back(colour);
     Ink points;
     const auto runs = pixelRuns(s, f, points);
@@ -439,8 +422,8 @@ std::vector<Note> writeMarkers(SvgWriter& svg, const Plot& plot, const Frame& f)
       const bool flip = p > f.left + 0.75 * (f.right - f.left);
       notes.push_back({flip ? p - 4 : p + 4, f.top + 14, flip ? "end" : "start", m.label, colour});
     } else {
-      svg.line("<line class=\"reference\"" + attr("x1", px(f.left)) + attr("y1", px(p)) +
-               attr("x2", px(f.right)) + attr("y2", px(p)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
+      svg.line("<line class=\"reference\"" + attr("x1", px(f.left)) + attr("y1", px(p)) + attr("x2", px(f.right)) +
+               attr("y2", px(p)) + attr("stroke", colour) + " stroke-width=\"1.2\"" +
                attr("stroke-dasharray", kReferenceDash) + "/>");
       notes.push_back({f.left + 6, p - f.top < 16 ? p + 14 : p - 4, "start", m.label, colour});
     }
@@ -452,8 +435,8 @@ void writeNotes(SvgWriter& svg, const std::vector<Note>& notes) {
   for (const Note& n : notes)
     if (!n.text.empty())
       svg.line("<text class=\"reference-label\"" + attr("x", px(n.x)) + attr("y", px(n.y)) +
-               attr("text-anchor", n.anchor) + attr("font-size", format(kTickFontPx)) + attr("fill", n.colour) +
-               ">" + escapeXml(n.text) + "</text>");
+               attr("text-anchor", n.anchor) + attr("font-size", format(kTickFontPx)) + attr("fill", n.colour) + ">" +
+               escapeXml(n.text) + "</text>");
 }
 
 /// The plot area's border, the tick marks and the tick labels.
@@ -490,9 +473,9 @@ void writeAxes(SvgWriter& svg, const Frame& f, const std::vector<Tick>& xTicks, 
 
 void writeLabels(SvgWriter& svg, const Plot& plot, const Frame& f) {
   if (!plot.title.empty())
-    svg.line("<text class=\"title\"" + attr("x", px(f.w / 2)) + attr("y", px(f.top * 0.6)) +
-             " text-anchor=\"middle\"" + attr("font-size", format(kTitleFontPx)) +
-             " font-weight=\"bold\" fill=\"#111111\">" + escapeXml(plot.title) + "</text>");
+    svg.line("<text class=\"title\"" + attr("x", px(f.w / 2)) + attr("y", px(f.top * 0.6)) + " text-anchor=\"middle\"" +
+             attr("font-size", format(kTitleFontPx)) + " font-weight=\"bold\" fill=\"#111111\">" +
+             escapeXml(plot.title) + "</text>");
   if (!plot.xLabel.empty())
     svg.line("<text class=\"axis-label-x\"" + attr("x", px((f.left + f.right) / 2)) +
              attr("y", px(f.bottom + 0.72 * (f.h - f.bottom))) + " text-anchor=\"middle\"" +

@@ -41,7 +41,8 @@ fs::path normalizedFolder(const fs::path& dir) {
   if (dir.empty()) throw InputError("report folder: the path is empty");
   fs::path p = fs::absolute(dir).lexically_normal();
   while (p.has_relative_path() && p.filename().empty()) p = p.parent_path();
-  if (!p.has_relative_path()) throw InputError("report folder " + quoted(dir) + ": the file system's root cannot be one");
+  if (!p.has_relative_path())
+    throw InputError("report folder " + quoted(dir) + ": the file system's root cannot be one");
   return p;
 }
 
@@ -53,9 +54,12 @@ std::vector<std::string> entriesUnder(const fs::path& root) {
     std::string rel = it->path().lexically_relative(root).generic_string();
     if (rel == kReportMarkerName) continue;
     const fs::file_status s = it->symlink_status();
-    if (fs::is_symlink(s)) rel += '@';
-    else if (fs::is_directory(s)) rel += '/';
-    else if (!fs::is_regular_file(s)) rel += '@';
+    if (fs::is_symlink(s))
+      rel += '@';
+    else if (fs::is_directory(s))
+      rel += '/';
+    else if (!fs::is_regular_file(s))
+      rel += '@';
     entries.push_back(std::move(rel));
   }
   std::sort(entries.begin(), entries.end());
@@ -67,15 +71,15 @@ std::vector<std::string> markerEntries(const fs::path& shown, const fs::path& di
   const fs::path marker = dir / kReportMarkerName;
   std::error_code ec;
   if (!fs::is_regular_file(fs::symlink_status(marker, ec)))
-    throw InputError(named(shown) + ": exists and holds no nyqvol report (no " +
-                     std::string(kReportMarkerName) + " marker), so nothing in it is replaced");
+    throw InputError(named(shown) + ": exists and holds no nyqvol report (no " + std::string(kReportMarkerName) +
+                     " marker), so nothing in it is replaced");
   try {
     const nlohmann::json j = nlohmann::json::parse(readFile(marker));
     if (j.at("nyqvol_report").get<int>() != kMarkerVersion) throw std::runtime_error("unknown version");
     return j.at("entries").get<std::vector<std::string>>();
   } catch (const std::exception& e) {
-    throw InputError(named(shown) + ": its " + std::string(kReportMarkerName) +
-                     " marker is not one nyqvol wrote (" + e.what() + "), so nothing in it is replaced");
+    throw InputError(named(shown) + ": its " + std::string(kReportMarkerName) + " marker is not one nyqvol wrote (" +
+                     e.what() + "), so nothing in it is replaced");
   }
 }
 
@@ -100,10 +104,10 @@ void removeListed(const fs::path& dir, std::vector<std::string> listed) {
 fs::path freshSibling(const fs::path& target, const std::string& what) {
   static std::atomic<unsigned> counter{0};
   for (;;) {
-    const fs::path p = target.parent_path() / hiddenNameWithin(target.filename().string(),
-                                                               "." + what + "-" + std::to_string(::getpid()) + "-" +
-                                                                   std::to_string(counter++),
-                                                               "");
+    const fs::path p =
+        target.parent_path() /
+        hiddenNameWithin(target.filename().string(),
+                         "." + what + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++), "");
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(p, ec))) return p;
   }
@@ -119,23 +123,21 @@ void checkReportFolder(const fs::path& dirIn, bool overwrite) {
   const fs::path dir = normalizedFolder(dirIn);
   std::error_code ec;
   if (!fs::is_directory(dir.parent_path(), ec))
-    throw InputError(named(dirIn) + ": its parent " + quoted(dir.parent_path()) +
-                     " does not exist");
+    throw InputError(named(dirIn) + ": its parent " + quoted(dir.parent_path()) + " does not exist");
   const fs::file_status s = fs::symlink_status(dir, ec);
   if (!fs::exists(s)) return;
-  if (fs::is_symlink(s))
-    throw InputError(named(dirIn) + ": is a symbolic link (name the folder itself)");
+  if (fs::is_symlink(s)) throw InputError(named(dirIn) + ": is a symbolic link (name the folder itself)");
   if (!fs::is_directory(s)) throw InputError(named(dirIn) + ": exists and is not a folder");
   if (fs::is_empty(dir, ec)) return;
   if (!overwrite)
-    throw InputError(named(dirIn) +
-                     ": exists and is not empty (only an earlier nyqvol report is replaced, and only with --overwrite)");
+    throw InputError(
+        named(dirIn) +
+        ": exists and is not empty (only an earlier nyqvol report is replaced, and only with --overwrite)");
   const std::vector<std::string> listed = markerEntries(dirIn, dir);
   const std::set<std::string> known(listed.begin(), listed.end());
   for (const std::string& e : entriesUnder(dir))
     if (!known.count(e))
-      throw InputError(named(dirIn) + ": holds '" +
-                       (e.back() == '@' ? e.substr(0, e.size() - 1) : e) +
+      throw InputError(named(dirIn) + ": holds '" + (e.back() == '@' ? e.substr(0, e.size() - 1) : e) +
                        "', which no nyqvol report wrote, so nothing in it is replaced");
 }
 
@@ -148,8 +150,7 @@ ReportFolder::ReportFolder(const fs::path& dir, bool overwrite)
   std::error_code ec;
   if (!fs::create_directory(mStaging, ec) || ec) {
     temporaryFinished(mStaging);
-    throw InputError(named(mShown) + ": cannot create " + quoted(mStaging) + " (" +
-                     ec.message() + ")");
+    throw InputError(named(mShown) + ": cannot create " + quoted(mStaging) + " (" + ec.message() + ")");
   }
 }
 
@@ -176,22 +177,20 @@ void ReportFolder::commit() {
   if (!replacing) {
     fs::rename(mStaging, mTarget, ec);  // onto nothing, or onto an empty folder
     if (ec == std::errc::directory_not_empty || ec == std::errc::file_exists || ec == std::errc::not_a_directory)
-      throw InputError(named(mShown) + ": was created by another command while this report was made; "
+      throw InputError(named(mShown) +
+                       ": was created by another command while this report was made; "
                        "refusing to replace it (only --overwrite replaces an earlier nyqvol report)");
-    if (ec) throw InputError(named(mShown) + ": cannot move the report into place (" +
-                             ec.message() + ")");
+    if (ec) throw InputError(named(mShown) + ": cannot move the report into place (" + ec.message() + ")");
   } else {
     const std::vector<std::string> listed = markerEntries(mShown, mTarget);
     const fs::path aside = freshSibling(mTarget, "old");
     fs::rename(mTarget, aside, ec);
-    if (ec) throw InputError(named(mShown) + ": cannot move the earlier report aside (" +
-                             ec.message() + ")");
+    if (ec) throw InputError(named(mShown) + ": cannot move the earlier report aside (" + ec.message() + ")");
     fs::rename(mStaging, mTarget, ec);
     if (ec) {
       std::error_code ignored;
       fs::rename(aside, mTarget, ignored);
-      throw InputError(named(mShown) + ": cannot move the report into place (" +
-                       ec.message() + ")");
+      throw InputError(named(mShown) + ": cannot move the report into place (" + ec.message() + ")");
     }
     removeListed(aside, listed);
   }

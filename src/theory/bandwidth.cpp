@@ -1,6 +1,6 @@
 #include <nyqvol/core/numeric.h>
-#include <nyqvol/theory/nyquist.h>
 #include <nyqvol/data/sampler.h>
+#include <nyqvol/theory/nyquist.h>
 
 #include "theory/fft.h"
 
@@ -43,8 +43,7 @@ class MirroredPowerSpectrum {
 
   /// The extension is real, so its transform is a real-input one (detail::Dft::forwardReal(): a
   /// complex FFT of length n-1 where the length is smooth, else Bluestein).
-  explicit MirroredPowerSpectrum(std::size_t n)
-      : mN(n), mL(2 * (n - 1)), mExtended(mL), mDft(mL), mOut(n) {}
+  explicit MirroredPowerSpectrum(std::size_t n) : mN(n), mL(2 * (n - 1)), mExtended(mL), mDft(mL), mOut(n) {}
 
   /// Bins of the one-sided spectrum (= the number of samples).
   std::size_t bins() const { return mN; }
@@ -159,8 +158,7 @@ double essentialBin(const std::vector<double>& power, double energyFraction, dou
 }
 
 /// Essential bandwidth of one signal of spectrum.bins() samples, in cycles per unit of spacing.
-double bandwidthOf(MirroredPowerSpectrum& spectrum, const double* signal, double spacing,
-                   double energyFraction) {
+double bandwidthOf(MirroredPowerSpectrum& spectrum, const double* signal, double spacing, double energyFraction) {
   std::vector<double> power(spectrum.bins(), 0.0);
   const double reference = spectrum.accumulate(signal, power.data());
   return essentialBin(power, energyFraction, reference) / (double(spectrum.period()) * spacing);
@@ -225,11 +223,11 @@ namespace {
 /// The sub-lattice of lines dataBandwidth() takes along one axis of an x-fastest array: every
 /// s-th line along each of the other two axes, at most maxLines of them.
 struct AxisLines {
-  std::size_t n = 0;       ///< samples per line
-  std::size_t stride = 0;  ///< between a line's samples
-  std::size_t s = 1;       ///< sub-lattice step along the other two axes
-  std::size_t m0 = 0;      ///< lines along the lower other axis
-  std::size_t lines = 0;   ///< lines taken
+  std::size_t n = 0;                     ///< samples per line
+  std::size_t stride = 0;                ///< between a line's samples
+  std::size_t s = 1;                     ///< sub-lattice step along the other two axes
+  std::size_t m0 = 0;                    ///< lines along the lower other axis
+  std::size_t lines = 0;                 ///< lines taken
   std::size_t stride0 = 0, stride1 = 0;  ///< strides of the other two axes, the lower one first
 
   AxisLines(glm::ivec3 dims, int axis, std::size_t maxLinesPerAxis) : n(std::size_t(dims[axis])) {
@@ -316,8 +314,7 @@ double axisBandwidth(const T* values, const AxisLines& axis, double energyFracti
 template <class T>
 double dataBandwidthOf(const T* values, glm::ivec3 dims, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
-  if (dims.x < 1 || dims.y < 1 || dims.z < 1)
-    throw std::invalid_argument("dataBandwidth: dims must be at least 1");
+  if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw std::invalid_argument("dataBandwidth: dims must be at least 1");
   if (maxLinesPerAxis == 0) throw std::invalid_argument("dataBandwidth: maxLinesPerAxis must be at least 1");
 
   double best = 0.0;
@@ -349,7 +346,8 @@ double dataBandwidth(const std::int16_t* values, glm::ivec3 dims, double energyF
 double dataBandwidth(const Volume& volume, double energyFraction, std::size_t maxLinesPerAxis) {
   requireFraction("dataBandwidth: energyFraction", energyFraction);
   const DenseGrid dense = denseCopy(volume);
-  return dense.visit([&](const auto* values) { return dataBandwidth(values, dense.dims, energyFraction, maxLinesPerAxis); });
+  return dense.visit(
+      [&](const auto* values) { return dataBandwidth(values, dense.dims, energyFraction, maxLinesPerAxis); });
 }
 
 }  // namespace nyqvol

@@ -143,8 +143,8 @@ bool RangeBandwidth::constantOver(double a, double b) const {
   // points' own values, so the left side of a step at a value inside counts too). Where tau is 0
   // throughout, the integrand is 0 whatever the colour: constant too.
   const std::vector<TfPoint>& points = mTf.points();
-  const auto it = std::upper_bound(points.begin(), points.end(), a,
-                                   [](double v, const TfPoint& p) { return v < p.value; });
+  const auto it =
+      std::upper_bound(points.begin(), points.end(), a, [](double v, const TfPoint& p) { return v < p.value; });
   bool zero = first.extinction == 0.0 && last.extinction == 0.0;
   bool constant = same(last.extinction, last.color);
   for (auto p = it; p != points.end() && p->value <= b && (zero || constant); ++p) {

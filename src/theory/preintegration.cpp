@@ -71,8 +71,8 @@ PreintegrationTable::PreintegrationTable(const TransferFunction& tf, double segm
   }
   mTfBandwidth = options.tfBandwidth ? *options.tfBandwidth : transferFunctionBandwidth(tf);
   // §4.2: in the value domain the f' terms of eq. 13 cancel, so the step depends on v_g alone.
-  mValueStep = mTfBandwidth > 0.0 ? 1.0 / (2.0 * options.oversampling * mTfBandwidth)
-                                  : std::numeric_limits<double>::infinity();
+  mValueStep =
+      mTfBandwidth > 0.0 ? 1.0 / (2.0 * options.oversampling * mTfBandwidth) : std::numeric_limits<double>::infinity();
 
   const int res = mResolution;
   mTable.resize(std::size_t(res) * std::size_t(res));
@@ -132,7 +132,9 @@ bool PreintegrationTable::zeroOver(float lo, float hi) const {
   // with weight above 0 for values in [lo, hi] are floor(x(lo)) .. ceil(x(hi)).
   const int first = int(toIndex(lo));
   const int last = int(std::ceil(toIndex(hi)));
-  const auto zero = [&](int i, int j) { return !(mTable[std::size_t(i) * std::size_t(mResolution) + std::size_t(j)].w > 0.0f); };
+  const auto zero = [&](int i, int j) {
+    return !(mTable[std::size_t(i) * std::size_t(mResolution) + std::size_t(j)].w > 0.0f);
+  };
   for (int k = first; k <= last; ++k)  // the diagonal first: where tau > 0 at a node it is not 0
     if (!zero(k, k)) return false;
   for (int i = first; i <= last; ++i)
@@ -153,8 +155,7 @@ glm::vec4 PreintegrationTable::operator()(float front, float back) const {
   return (1.0f - fx) * ((1.0f - fy) * a + fy * b) + fx * ((1.0f - fy) * c + fy * d);
 }
 
-glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back, double lengthVoxels,
-                           int subSteps) {
+glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back, double lengthVoxels, int subSteps) {
   requireFinite(front, "integrateSegment front value");
   requireFinite(back, "integrateSegment back value");
   requirePositiveFinite(lengthVoxels, "integrateSegment lengthVoxels");

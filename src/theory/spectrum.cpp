@@ -1,8 +1,8 @@
 #include <nyqvol/core/geometry.h>
 #include <nyqvol/core/numeric.h>
 #include <nyqvol/data/sampler.h>
-#include <nyqvol/theory/spectrum.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/spectrum.h>
 
 #include "theory/fft.h"
 
@@ -41,8 +41,8 @@ constexpr int kCosineCurvePeriods = 16;
 void requireFiniteSamples(const char* function, const std::vector<double>& x) {
   const auto bad = std::find_if(x.begin(), x.end(), [](double v) { return !std::isfinite(v); });
   if (bad != x.end())
-    throw std::invalid_argument(std::string(function) + ": sample " + std::to_string(bad - x.begin()) +
-                                " is " + formatShort(*bad) + " (samples must be finite)");
+    throw std::invalid_argument(std::string(function) + ": sample " + std::to_string(bad - x.begin()) + " is " +
+                                formatShort(*bad) + " (samples must be finite)");
 }
 
 /// Central differences of samples (one-sided at the ends) for f' and f''' of a profile.
@@ -69,14 +69,10 @@ void differentiate(SampledSignal& s) {
 double evaluateTf(const TfCurve& curve, double v) {
   const TfSampleD s = curve.tf.evaluateDouble(v);
   switch (curve.channel) {
-    case TfChannel::Extinction:
-      return s.extinction;
-    case TfChannel::EmissionRed:
-      return s.color.r * s.extinction;
-    case TfChannel::EmissionGreen:
-      return s.color.g * s.extinction;
-    case TfChannel::EmissionBlue:
-      return s.color.b * s.extinction;
+    case TfChannel::Extinction: return s.extinction;
+    case TfChannel::EmissionRed: return s.color.r * s.extinction;
+    case TfChannel::EmissionGreen: return s.color.g * s.extinction;
+    case TfChannel::EmissionBlue: return s.color.b * s.extinction;
   }
   return s.extinction;
 }
@@ -86,8 +82,7 @@ void requireCurve(const TransferCurve& g) {
     throw std::invalid_argument("cosine transfer curve: frequency " + formatShort(c->frequency) +
                                 " must be finite and > 0");
   if (const auto* c = std::get_if<GaussianCurve>(&g); c && !(c->sigma > 0.0 && std::isfinite(c->sigma)))
-    throw std::invalid_argument("Gaussian transfer curve: sigma " + formatShort(c->sigma) +
-                                " must be finite and > 0");
+    throw std::invalid_argument("Gaussian transfer curve: sigma " + formatShort(c->sigma) + " must be finite and > 0");
 }
 
 /// Bin-spread cumulative rule of essentialBandwidth(): bin k >= 1 holds power[k] spread evenly
@@ -115,8 +110,7 @@ double nonDcTotal(const PowerSpectrum& s) {
 
 double AnalyticSignal::derivative(double x, int order) const {
   if (order < 0 || order > 4)
-    throw std::invalid_argument("AnalyticSignal::derivative: order " + std::to_string(order) +
-                                " must be 0..4");
+    throw std::invalid_argument("AnalyticSignal::derivative: order " + std::to_string(order) + " must be 0..4");
   double sum = order == 0 ? offset : 0.0;
   for (const Sinusoid& s : sinusoids) {
     const double w = kTwoPi * s.frequency;
@@ -129,20 +123,11 @@ double AnalyticSignal::derivative(double x, int order) const {
     // Probabilists' Hermite polynomials: d^n/du^n exp(-u^2/2) = (-1)^n He_n(u) exp(-u^2/2).
     double he = 1.0;
     switch (order) {
-      case 1:
-        he = -u;
-        break;
-      case 2:
-        he = u * u - 1.0;
-        break;
-      case 3:
-        he = -(u * u * u - 3.0 * u);
-        break;
-      case 4:
-        he = u * u * u * u - 6.0 * u * u + 3.0;
-        break;
-      default:
-        break;
+      case 1: he = -u; break;
+      case 2: he = u * u - 1.0; break;
+      case 3: he = -(u * u * u - 3.0 * u); break;
+      case 4: he = u * u * u * u - 6.0 * u * u + 3.0; break;
+      default: break;
     }
     sum += e * he / std::pow(g.sigma, order);
   }
@@ -155,13 +140,11 @@ double SampledSignal::length() const {
   return boundary == Boundary::Periodic ? double(n) * spacing : double(n - 1) * spacing;
 }
 
-SampledSignal sampleSignal(const AnalyticSignal& f, double start, double length, int samples,
-                           Boundary boundary) {
-  if (samples < 4)
-    throw std::invalid_argument("sampleSignal: samples " + std::to_string(samples) + " must be >= 4");
+SampledSignal sampleSignal(const AnalyticSignal& f, double start, double length, int samples, Boundary boundary) {
+  if (samples < 4) throw std::invalid_argument("sampleSignal: samples " + std::to_string(samples) + " must be >= 4");
   if (!(length > 0.0) || !std::isfinite(length) || !std::isfinite(start))
-    throw std::invalid_argument("sampleSignal: interval start " + formatShort(start) + " length " + formatShort(length) +
-                                " must be finite with length > 0");
+    throw std::invalid_argument("sampleSignal: interval start " + formatShort(start) + " length " +
+                                formatShort(length) + " must be finite with length > 0");
   for (const Gaussian& g : f.gaussians)
     if (!(g.sigma > 0.0))
       throw std::invalid_argument("sampleSignal: Gaussian sigma " + formatShort(g.sigma) + " must be > 0");
@@ -196,16 +179,15 @@ SampledSignal normalizedToUnitRange(const SampledSignal& f) {
   return s;
 }
 
-RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
-                            const glm::dvec3& directionIndex, double stepVoxels, std::size_t maxSamples) {
+RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex, const glm::dvec3& directionIndex,
+                            double stepVoxels, std::size_t maxSamples) {
   const double norm = glm::length(directionIndex);
   if (!(norm > 0.0) || !std::isfinite(norm))
     throw std::invalid_argument("sampleRayProfile: ray direction (" + formatShort(directionIndex.x) + ", " +
                                 formatShort(directionIndex.y) + ", " + formatShort(directionIndex.z) +
                                 ") must be finite and non-zero");
   if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels))
-    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) +
-                                " voxels must be finite and > 0");
+    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) + " voxels must be finite and > 0");
   const glm::dvec3 dir = directionIndex / norm;
   const glm::dvec3 lo(volume.indexMin());
   const glm::dvec3 hi(volume.indexMin() + volume.dims() - 1);
@@ -219,10 +201,10 @@ RayProfile sampleRayProfile(const Volume& volume, const glm::dvec3& originIndex,
   // a tiny step must be refused, not overflow the conversion.
   const double count = std::floor(chord / stepVoxels * (1.0 + 1e-12)) + 1.0;
   if (!(count <= double(maxSamples)))
-    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) + " voxels (--step) over the ray's chord of " +
-                                formatShort(chord) + " voxels through '" + volume.name() + "' needs " + formatShort(count) +
-                                " samples, more than the limit of " + std::to_string(maxSamples) +
-                                " (--samples' range)");
+    throw std::invalid_argument("sampleRayProfile: step " + formatShort(stepVoxels) +
+                                " voxels (--step) over the ray's chord of " + formatShort(chord) + " voxels through '" +
+                                volume.name() + "' needs " + formatShort(count) + " samples, more than the limit of " +
+                                std::to_string(maxSamples) + " (--samples' range)");
   const std::size_t n = std::size_t(count);
   if (n < 5)
     throw std::invalid_argument("sampleRayProfile: the ray's chord through '" + volume.name() + "' is " +
@@ -363,8 +345,7 @@ double energyAbove(const PowerSpectrum& spectrum, double frequency) {
   return std::max(0.0, 1.0 - below / total);
 }
 
-double signalBandwidth(const std::vector<double>& samples, double spacing, Boundary boundary,
-                       double energyFraction) {
+double signalBandwidth(const std::vector<double>& samples, double spacing, Boundary boundary, double energyFraction) {
   if (boundary == Boundary::Windowed) return essentialBandwidth(samples, spacing, energyFraction);
   requireFraction("signalBandwidth: energyFraction", energyFraction);
   return spectrumBandwidth(powerSpectrum(samples, spacing, boundary), energyFraction);
@@ -381,8 +362,7 @@ void checkComposition(const SampledSignal& f, const CompositionOptions& options)
   requireFraction("CompositionOptions::energyFraction", options.energyFraction);
   if (options.measuredFractions.empty())
     throw std::invalid_argument("CompositionOptions::measuredFractions: give at least one fraction");
-  for (double fraction : options.measuredFractions)
-    requireFraction("CompositionOptions::measuredFractions", fraction);
+  for (double fraction : options.measuredFractions) requireFraction("CompositionOptions::measuredFractions", fraction);
   if (!(options.oversampling > 0.0) || !std::isfinite(options.oversampling))
     throw std::invalid_argument("CompositionOptions::oversampling " + formatShort(options.oversampling) +
                                 ": must be finite and > 0");
@@ -391,8 +371,8 @@ void checkComposition(const SampledSignal& f, const CompositionOptions& options)
                                 ": must be >= 16");
   if (f.values.size() < 4 || f.slopes.size() != f.values.size())
     throw std::invalid_argument("analyzeComposition: f needs at least 4 samples with a slope each (got " +
-                                std::to_string(f.values.size()) + " values, " +
-                                std::to_string(f.slopes.size()) + " slopes)");
+                                std::to_string(f.values.size()) + " values, " + std::to_string(f.slopes.size()) +
+                                " slopes)");
 }
 
 /// The data's extent, value and slope ranges, spectrum and bandwidth.
@@ -419,13 +399,13 @@ void describeCurve(const TransferCurve& g, const CompositionOptions& options, Co
   const double gSpacing = (domain.hi - domain.lo) / (domain.boundary == Boundary::Periodic ? m : m - 1);
   std::vector<double> gSamples(m);
   for (int i = 0; i < m; ++i)
-    gSamples[i] = evaluateCurve(
-        g, (domain.boundary == Boundary::Windowed && i + 1 == m) ? domain.hi : domain.lo + i * gSpacing);
+    gSamples[i] =
+        evaluateCurve(g, (domain.boundary == Boundary::Windowed && i + 1 == m) ? domain.hi : domain.lo + i * gSpacing);
   r.gSpectrum = powerSpectrum(gSamples, gSpacing, domain.boundary);
   r.tfBandwidth = signalBandwidth(gSamples, gSpacing, domain.boundary, options.energyFraction);
   if (!(r.tfBandwidth > 0.0))
-    throw std::invalid_argument("analyzeComposition: g is constant over its domain [" + formatShort(domain.lo) +
-                                ", " + formatShort(domain.hi) + "]; it has no bandwidth to compare");
+    throw std::invalid_argument("analyzeComposition: g is constant over its domain [" + formatShort(domain.lo) + ", " +
+                                formatShort(domain.hi) + "]; it has no bandwidth to compare");
 }
 
 /// The composition h = g(f): its spectrum and its bandwidth at each measured fraction, with the
@@ -463,9 +443,7 @@ CompositionReport analyzeComposition(const SampledSignal& f, const TransferCurve
 
 std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double l) {
   const std::size_t n = f.values.size();
-  if (n < 4)
-    throw std::invalid_argument("frequencyMapRow: f needs at least 4 samples (got " + std::to_string(n) +
-                                ")");
+  if (n < 4) throw std::invalid_argument("frequencyMapRow: f needs at least 4 samples (got " + std::to_string(n) + ")");
   if (!std::isfinite(l)) throw std::invalid_argument("frequencyMapRow: l " + formatShort(l) + " must be finite");
   std::vector<Complex> z(n);
   for (std::size_t j = 0; j < n; ++j) z[j] = std::polar(1.0, kTwoPi * l * f.values[j]);
@@ -479,11 +457,9 @@ std::vector<std::complex<double>> frequencyMapRow(const SampledSignal& f, double
 FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows) {
   if (!(lMax > 0.0) || !std::isfinite(lMax))
     throw std::invalid_argument("frequencyMap: lMax " + formatShort(lMax) + " must be finite and > 0");
-  if (lRows < 2)
-    throw std::invalid_argument("frequencyMap: lRows " + std::to_string(lRows) + " must be >= 2");
+  if (lRows < 2) throw std::invalid_argument("frequencyMap: lRows " + std::to_string(lRows) + " must be >= 2");
   const std::size_t n = f.values.size();
-  if (n < 4)
-    throw std::invalid_argument("frequencyMap: f needs at least 4 samples (got " + std::to_string(n) + ")");
+  if (n < 4) throw std::invalid_argument("frequencyMap: f needs at least 4 samples (got " + std::to_string(n) + ")");
   if (double(n) * double(lRows) > double(kMaxFrequencyMapCells))
     throw std::invalid_argument("frequencyMap: " + std::to_string(n) + " k bins (f's samples) x " +
                                 std::to_string(lRows) + " l rows (--l-rows) is more than the limit of " +
@@ -511,10 +487,9 @@ FrequencyMap frequencyMap(const SampledSignal& f, double lMax, int lRows) {
   return map;
 }
 
-double energyOutsideWedge(const FrequencyMap& map, const SampledSignal& f, double minRadius,
-                          double airyMargin) {
-  const double f3 = std::max(std::abs(findBandEdge(f, true).thirdDerivative),
-                             std::abs(findBandEdge(f, false).thirdDerivative));
+double energyOutsideWedge(const FrequencyMap& map, const SampledSignal& f, double minRadius, double airyMargin) {
+  const double f3 =
+      std::max(std::abs(findBandEdge(f, true).thirdDerivative), std::abs(findBandEdge(f, false).thirdDerivative));
   double total = 0.0, outside = 0.0;
   for (int r = 0; r < map.lRows; ++r) {
     const double l = map.l(r);
@@ -551,21 +526,20 @@ double airyAi(double x) {
   }
   const double zeta = (2.0 / 3.0) * std::pow(std::abs(x), 1.5);
   if (x > 0.0) {
-    if (zeta > 700.0) return 0.0;  // K underflows; Ai(x) < 1e-300 there
+    if (zeta > 700.0) return 0.0;                                          // K underflows; Ai(x) < 1e-300 there
     return std::sqrt(x / 3.0) * std::cyl_bessel_k(1.0 / 3.0, zeta) / kPi;  // DLMF 9.6.1
   }
   // Ai(-y) = (sqrt(y)/2) [J_{1/3}(zeta) - Y_{1/3}(zeta) / sqrt(3)] (DLMF 9.6.6 with
   // J_{-1/3} = J_{1/3}/2 - (sqrt 3 / 2) Y_{1/3}), since std::cyl_bessel_j needs nu >= 0.
   const double y = -x;
-  return 0.5 * std::sqrt(y) *
-         (std::cyl_bessel_j(1.0 / 3.0, zeta) - std::cyl_neumann(1.0 / 3.0, zeta) / std::sqrt(3.0));
+  return 0.5 * std::sqrt(y) * (std::cyl_bessel_j(1.0 / 3.0, zeta) - std::cyl_neumann(1.0 / 3.0, zeta) / std::sqrt(3.0));
 }
 
 BandEdge findBandEdge(const SampledSignal& f, bool upper) {
   if (f.slopes.empty() || f.thirdDerivatives.size() != f.slopes.size())
     throw std::invalid_argument("findBandEdge: f needs slopes and third derivatives at every sample");
-  const auto it = upper ? std::max_element(f.slopes.begin(), f.slopes.end())
-                        : std::min_element(f.slopes.begin(), f.slopes.end());
+  const auto it =
+      upper ? std::max_element(f.slopes.begin(), f.slopes.end()) : std::min_element(f.slopes.begin(), f.slopes.end());
   const std::size_t j = std::size_t(it - f.slopes.begin());
   return {f.start + double(j) * f.spacing, *it, f.thirdDerivatives[j]};
 }

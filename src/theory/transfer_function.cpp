@@ -29,8 +29,7 @@ float toFloat(double x) {
 
 std::string prefix(const std::string& name) { return "transfer function '" + name + "': "; }
 
-void validate(const std::vector<TfPoint>& points, const std::array<double, 2>& domain,
-              const std::string& name) {
+void validate(const std::vector<TfPoint>& points, const std::array<double, 2>& domain, const std::string& name) {
   const auto fail = [&](const std::string& what) { throw std::invalid_argument(prefix(name) + what); };
   if (points.empty()) fail("needs at least one point");
   constexpr double kFloatMax = std::numeric_limits<float>::max();
@@ -55,14 +54,12 @@ void validate(const std::vector<TfPoint>& points, const std::array<double, 2>& d
       fail(at + " has extinction " + formatNumber(p.extinction) + " (must be finite and >= 0)");
   }
   if (!std::isfinite(domain[0]) || !std::isfinite(domain[1]) || !(domain[0] < domain[1]))
-    fail("domain [" + formatNumber(domain[0]) + ", " + formatNumber(domain[1]) +
-         "] must be finite with lo < hi");
+    fail("domain [" + formatNumber(domain[0]) + ", " + formatNumber(domain[1]) + "] must be finite with lo < hi");
 }
 
 }  // namespace
 
-TransferFunction::TransferFunction(std::vector<TfPoint> points, std::array<double, 2> domain,
-                                   std::string name)
+TransferFunction::TransferFunction(std::vector<TfPoint> points, std::array<double, 2> domain, std::string name)
     : mPoints(std::move(points)), mDomain(domain), mName(std::move(name)) {
   validate(mPoints, mDomain, mName);
   buildLookup();
@@ -175,9 +172,7 @@ TransferFunction TransferFunction::withMaterial(std::optional<Material> material
   return copy;
 }
 
-TransferFunction TransferFunction::load(const fs::path& path) {
-  return parse(readFile(path), path.string());
-}
+TransferFunction TransferFunction::load(const fs::path& path) { return parse(readFile(path), path.string()); }
 
 TfSampleD TransferFunction::evaluateDouble(double v) const {
   const auto it = std::upper_bound(mPoints.begin(), mPoints.end(), v,
@@ -208,19 +203,19 @@ glm::vec3 TransferFunction::maxColor() const {
 }
 
 std::string TransferFunction::toJson() const {
-  std::string s = "{\n  \"domain\": [" + formatNumber(mDomain[0]) + ", " + formatNumber(mDomain[1]) +
-                  "],\n  \"points\": [\n";
+  std::string s =
+      "{\n  \"domain\": [" + formatNumber(mDomain[0]) + ", " + formatNumber(mDomain[1]) + "],\n  \"points\": [\n";
   for (std::size_t i = 0; i < mPoints.size(); ++i) {
     const TfPoint& p = mPoints[i];
     s += "    {\"value\": " + formatNumber(p.value) + ", \"color\": [" + formatNumber(p.color.r) + ", " +
-         formatNumber(p.color.g) + ", " + formatNumber(p.color.b) + "], \"extinction\": " +
-         formatNumber(p.extinction) + "}";
+         formatNumber(p.color.g) + ", " + formatNumber(p.color.b) + "], \"extinction\": " + formatNumber(p.extinction) +
+         "}";
     s += i + 1 < mPoints.size() ? ",\n" : "\n";
   }
   s += "  ]";
   if (mMaterial)
-    s += ",\n  \"shading\": {\"ambient\": " + formatNumber(mMaterial->ambient) + ", \"diffuse\": " +
-         formatNumber(mMaterial->diffuse) + ", \"specular\": " + formatNumber(mMaterial->specular) +
+    s += ",\n  \"shading\": {\"ambient\": " + formatNumber(mMaterial->ambient) +
+         ", \"diffuse\": " + formatNumber(mMaterial->diffuse) + ", \"specular\": " + formatNumber(mMaterial->specular) +
          ", \"shininess\": " + formatNumber(mMaterial->shininess) + "}";
   s += "\n}\n";
   return s;

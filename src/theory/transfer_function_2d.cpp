@@ -64,8 +64,7 @@ class Validator {
   void color(const glm::vec3& c, const std::string& where) const {
     for (int k = 0; k < 3; ++k)
       if (!(c[k] >= 0.0f && c[k] <= 1.0f))
-        fail(where + " has " + kChannel[k] + " " + formatNumber(double(c[k])) +
-             " (colours must be in [0,1])");
+        fail(where + " has " + kChannel[k] + " " + formatNumber(double(c[k])) + " (colours must be in [0,1])");
   }
   void extinction(double e, const std::string& where) const {
     if (!(e >= 0.0) || !std::isfinite(e) || e > kFloatMax)
@@ -103,22 +102,20 @@ void validateDomains(const std::array<double, 2>& value, const std::array<double
                formatNumber(kMinDomainWidth2D) + " to " + formatNumber(kFloatMax) + " wide (as floats)");
 }
 
-void validateLayers(const TfLayers2D& layers, const std::array<double, 2>& valueDomain,
-                    const Validator& check) {
+void validateLayers(const TfLayers2D& layers, const std::array<double, 2>& valueDomain, const Validator& check) {
   if (layers.points) {
     const std::vector<TfPoint>& points = layers.points->points();
     for (std::size_t i = 0; i < points.size(); ++i)
       if (points[i].value < valueDomain[0] || points[i].value > valueDomain[1])
         check.fail("point " + std::to_string(i) + " has value " + formatNumber(points[i].value) +
-                   " outside value_domain [" + formatNumber(valueDomain[0]) + ", " +
-                   formatNumber(valueDomain[1]) + "]");
+                   " outside value_domain [" + formatNumber(valueDomain[0]) + ", " + formatNumber(valueDomain[1]) +
+                   "]");
   }
   if (layers.table) {
     const TfTable2D& t = *layers.table;
     if (t.values < 1 || t.values > kMaxTableNodes || t.gradients < 1 || t.gradients > kMaxTableNodes)
-      check.fail("table: values " + std::to_string(t.values) + " and gradients " +
-                 std::to_string(t.gradients) + " must each be in [1, " + std::to_string(kMaxTableNodes) +
-                 "]");
+      check.fail("table: values " + std::to_string(t.values) + " and gradients " + std::to_string(t.gradients) +
+                 " must each be in [1, " + std::to_string(kMaxTableNodes) + "]");
     const std::size_t nodes = std::size_t(t.values) * std::size_t(t.gradients);
     if (t.color.size() != nodes)
       check.fail("table: 'color' has " + std::to_string(t.color.size()) +
@@ -164,7 +161,6 @@ void validateLayers(const TfLayers2D& layers, const std::array<double, 2>& value
   }
 }
 
-
 /// Node index and weight of x (already inside [lo, hi]) on n nodes spanning [lo, hi].
 struct AxisPosD {
   std::size_t i0, i1;
@@ -197,8 +193,7 @@ double primitiveTau(const TfPrimitive2D& p, double v, double g) {
   }
   const TfBox2D& b = std::get<TfBox2D>(p);
   if (b.extinction == 0.0) return 0.0;
-  return b.extinction * boxWeight(v, b.min.x, b.max.x, b.soften.x) *
-         boxWeight(g, b.min.y, b.max.y, b.soften.y);
+  return b.extinction * boxWeight(v, b.min.x, b.max.x, b.soften.x) * boxWeight(g, b.min.y, b.max.y, b.soften.y);
 }
 
 glm::dvec3 primitiveColor(const TfPrimitive2D& p) {
@@ -208,7 +203,7 @@ glm::dvec3 primitiveColor(const TfPrimitive2D& p) {
 }  // namespace
 
 SampleD detail::evaluateLayers(const TfLayers2D& layers, const std::array<double, 2>& vd,
-                       const std::array<double, 2>& gd, double v, double g) {
+                               const std::array<double, 2>& gd, double v, double g) {
   SampleD s;
   if (layers.points) {
     // In double (not the float lookup): rounding values to float first would put spurious steps
@@ -290,7 +285,8 @@ TfTable2D parseTable(const Json& j, const std::string& name) {
   const Json& colors = requireField(j, "color", at);
   if (!colors.is_array()) throw InputError(at + "'color' must be an array of [r,g,b] entries");
   t.color.reserve(colors.size());
-  for (std::size_t n = 0; n < colors.size(); ++n) t.color.push_back(colorOf(colors[n], "color " + std::to_string(n), at));
+  for (std::size_t n = 0; n < colors.size(); ++n)
+    t.color.push_back(colorOf(colors[n], "color " + std::to_string(n), at));
   const Json& ext = requireField(j, "extinction", at);
   if (!ext.is_array()) throw InputError(at + "'extinction' must be an array of numbers");
   t.extinction.reserve(ext.size());
@@ -403,9 +399,8 @@ int rasterNodes(const std::vector<TfPrimitive2D>& primitives, int axis, const st
 
 }  // namespace
 
-TransferFunction2D::TransferFunction2D(std::array<double, 2> valueDomain,
-                                       std::array<double, 2> gradientDomain, TfLayers2D layers,
-                                       std::string name)
+TransferFunction2D::TransferFunction2D(std::array<double, 2> valueDomain, std::array<double, 2> gradientDomain,
+                                       TfLayers2D layers, std::string name)
     : mValueDomain(valueDomain),
       mGradientDomain(gradientDomain),
       mLayers(std::move(layers)),
@@ -446,8 +441,7 @@ TransferFunction2D::TransferFunction2D(std::array<double, 2> valueDomain,
             tau = 0.0;
             emission = glm::dvec3(0.0);
           }
-          grid->nodes[std::size_t(i) + std::size_t(nv) * std::size_t(j)] =
-              glm::vec4(glm::vec3(emission), float(tau));
+          grid->nodes[std::size_t(i) + std::size_t(nv) * std::size_t(j)] = glm::vec4(glm::vec3(emission), float(tau));
         }
       }
     });
@@ -456,8 +450,7 @@ TransferFunction2D::TransferFunction2D(std::array<double, 2> valueDomain,
   }
 }
 
-TransferFunction2D::TransferFunction2D(const TransferFunction& valueOnly,
-                                       std::array<double, 2> gradientDomain)
+TransferFunction2D::TransferFunction2D(const TransferFunction& valueOnly, std::array<double, 2> gradientDomain)
     : TransferFunction2D({std::min(valueOnly.domain()[0], valueOnly.points().front().value),
                           std::max(valueOnly.domain()[1], valueOnly.points().back().value)},
                          gradientDomain, TfLayers2D{valueOnly, std::nullopt, {}}, valueOnly.name()) {}
@@ -493,15 +486,12 @@ TransferFunction2D TransferFunction2D::parse(std::string_view jsonText, const st
   if (hasPrimitives) {
     const Json& prims = j["primitives"];
     if (!prims.is_array()) throw InputError(at + "'primitives' must be an array");
-    for (std::size_t i = 0; i < prims.size(); ++i)
-      layers.primitives.push_back(parsePrimitive(prims[i], i, name));
+    for (std::size_t i = 0; i < prims.size(); ++i) layers.primitives.push_back(parsePrimitive(prims[i], i, name));
   }
   return TransferFunction2D(valueDomain, gradientDomain, std::move(layers), name);
 }
 
-TransferFunction2D TransferFunction2D::load(const fs::path& path) {
-  return parse(readFile(path), path.string());
-}
+TransferFunction2D TransferFunction2D::load(const fs::path& path) { return parse(readFile(path), path.string()); }
 
 bool TransferFunction2D::isTwoDimensional(std::string_view jsonText) {
   const Json j = Json::parse(jsonText.begin(), jsonText.end(), nullptr, /*allow_exceptions=*/false);

@@ -412,5 +412,4 @@ double TransferFunction2D::eq21FrequencyBound(double maxDvDs, double maxDgDs) co
   return bound * (1.0 + kBoundRoundingSlack);
 }
 
-
 }  // namespace nyqvol

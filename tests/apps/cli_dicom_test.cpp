@@ -60,8 +60,7 @@ TEST_CASE("nyqvol info lists the series of a DICOM folder and loads one with --s
 
   nyqvol::test::requireRefused(runCli("render " + q(folder) + " --out " + q(dir / "x.png"), dir), "--series");
   CHECK(!fs::exists(dir / "x.png"));
-  nyqvol::test::requireRefused(runCli("info --series 1.2 " + dataFile("nucleon_41x41x41_uint8.raw"), dir),
-                               "DICOM");
+  nyqvol::test::requireRefused(runCli("info --series 1.2 " + dataFile("nucleon_41x41x41_uint8.raw"), dir), "DICOM");
 }
 
 TEST_CASE("a CT series renders with the ct_soft preset by default and its physical aspect", "[cli][dicom]") {
@@ -78,9 +77,9 @@ TEST_CASE("a CT series renders with the ct_soft preset by default and its physic
   CHECK(stats["transfer_function"].get<std::string>().find("ct_soft") != std::string::npos);
   CHECK(stats["stats"]["samples_nonzero"].get<long>() > 0);
   for (const char* preset : {"ct_bone", "ct_lung"}) {
-    const CliRun p = runCli("render " + q(series) + " --tf " + preset + " --size 24x24 --out " +
-                                q(dir / (std::string(preset) + ".png")),
-                            dir);
+    const CliRun p = runCli(
+        "render " + q(series) + " --tf " + preset + " --size 24x24 --out " + q(dir / (std::string(preset) + ".png")),
+        dir);
     INFO(preset << ": " << p.err);
     CHECK(p.status == 0);
   }

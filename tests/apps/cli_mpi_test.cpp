@@ -76,12 +76,13 @@ float largestDifference(const nyqvol::Image& a, const nyqvol::Image& b) {
 TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to float rounding", "[cli][mpi]") {
   const fs::path dir = scratch("images");
   const std::string volume = dataFile("tooth_103x94x161_uint8.raw");
-  for (const std::string policy : {"--sampling uniform --step 0.5", "--sampling global", "--sampling kraus",
-                                   "--sampling uniform --shading on", "--sampling adaptive",
-                                   "--sampling adaptive --adaptive-bound paper", "--sampling preintegrated"}) {
+  for (const std::string policy :
+       {"--sampling uniform --step 0.5", "--sampling global", "--sampling kraus", "--sampling uniform --shading on",
+        "--sampling adaptive", "--sampling adaptive --adaptive-bound paper", "--sampling preintegrated"}) {
     INFO(policy);
     const std::string common = "render '" + volume + "' --tf tooth --size 96x96 --view 60,20 --threads 1 " + policy;
-    const CliRun one = runCli(common + " --out '" + (dir / "one.exr").string() + "' --stats '" + (dir / "one.json").string() + "'", dir);
+    const CliRun one = runCli(
+        common + " --out '" + (dir / "one.exr").string() + "' --stats '" + (dir / "one.json").string() + "'", dir);
     REQUIRE(one.status == 0);
     const nyqvol::Image single = nyqvol::readImage(dir / "one.exr");
     const auto singleStats = nlohmann::json::parse(slurp(dir / "one.json")).at("stats");
@@ -92,10 +93,11 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
     if (first) runs.insert(runs.end(), {{3, "swap"}, {2, "direct"}, {3, "direct"}});
     for (const auto& [ranks, composite] : runs) {
       INFO(ranks << " ranks, " << composite);
-      const fs::path exr = dir / ("mpi" + std::to_string(ranks) + ".exr"), json = dir / ("mpi" + std::to_string(ranks) + ".json");
-      const CliRun r = runCli(common + " --composite " + composite + " --out '" + exr.string() + "' --stats '" +
-                                  json.string() + "'",
-                              dir, mpirun(ranks));
+      const fs::path exr = dir / ("mpi" + std::to_string(ranks) + ".exr"),
+                     json = dir / ("mpi" + std::to_string(ranks) + ".json");
+      const CliRun r =
+          runCli(common + " --composite " + composite + " --out '" + exr.string() + "' --stats '" + json.string() + "'",
+                 dir, mpirun(ranks));
       INFO(r.err);
       REQUIRE(r.status == 0);
       CHECK(r.out.find("sort-last over " + std::to_string(ranks) + " ranks") != std::string::npos);
@@ -112,8 +114,10 @@ TEST_CASE("mpirun -np 2 and 4 nyqvol render give the single-process image to flo
       // Binary swap: a rank sends its image's size at most (a power of two: exactly, but for
       // rank 0); direct: every rank its whole image.
       const double image = 96.0 * 96.0 * 16.0;
-      if (composite == "direct") CHECK(stats.at("composite_bytes_per_rank").get<double>() == image);
-      else CHECK(stats.at("composite_bytes_per_rank").get<double>() <= 1.5 * image);
+      if (composite == "direct")
+        CHECK(stats.at("composite_bytes_per_rank").get<double>() == image);
+      else
+        CHECK(stats.at("composite_bytes_per_rank").get<double>() <= 1.5 * image);
       CHECK(largestDifference(nyqvol::readImage(exr), single) <= 4e-6f);
     }
   }
@@ -125,9 +129,11 @@ TEST_CASE("under mpirun each rank reads only its slab of a mapped raw file, and 
   const fs::path raw = dir / "ct_96x96x512_uint8.raw";
   nyqvol::test::writeSyntheticCtRaw(raw, glm::ivec3(96, 96, 512));
   const double fileBytes = 96.0 * 96.0 * 512.0;
-  for (const std::string policy : {"--sampling uniform --step 0.5", "--sampling preintegrated", "--sampling adaptive"}) {
+  for (const std::string policy :
+       {"--sampling uniform --step 0.5", "--sampling preintegrated", "--sampling adaptive"}) {
     INFO(policy);
-    const std::string common = "render '" + raw.string() + "' --tf tooth --size 64x64 --view 30,20 --threads 1 " + policy;
+    const std::string common =
+        "render '" + raw.string() + "' --tf tooth --size 64x64 --view 30,20 --threads 1 " + policy;
     const CliRun one = runCli(common + " --map always --out '" + (dir / "one.exr").string() + "' --stats '" +
                                   (dir / "one.json").string() + "'",
                               dir);
@@ -138,7 +144,8 @@ TEST_CASE("under mpirun each rank reads only its slab of a mapped raw file, and 
       INFO(ranks << " ranks");
       const fs::path exr = dir / "mpi.exr", json = dir / "mpi.json";
       // No --map: under mpirun the ranks map the file whatever its size.
-      const CliRun r = runCli(common + " --out '" + exr.string() + "' --stats '" + json.string() + "'", dir, mpirun(ranks));
+      const CliRun r =
+          runCli(common + " --out '" + exr.string() + "' --stats '" + json.string() + "'", dir, mpirun(ranks));
       INFO(r.err);
       REQUIRE(r.status == 0);
       const auto stats = nlohmann::json::parse(slurp(json)).at("stats");
@@ -148,8 +155,10 @@ TEST_CASE("under mpirun each rank reads only its slab of a mapped raw file, and 
       // The most any rank read: its slab (1/ranks), a cell either side and the kernel's read-
       // around; the adaptive plan spans the whole volume, so there every rank reads it all.
       const double read = stats.at("mapped_resident_bytes").get<double>() / fileBytes;
-      if (policy == "--sampling adaptive") CHECK(read >= 0.9);
-      else CHECK(read <= 1.0 / ranks + 0.15);
+      if (policy == "--sampling adaptive")
+        CHECK(read >= 0.9);
+      else
+        CHECK(read <= 1.0 / ranks + 0.15);
     }
   }
 }
@@ -160,8 +169,8 @@ TEST_CASE("under mpirun a NaN in one rank's slab ends the run naming the file an
   std::vector<float> v(16 * 16 * 64, 0.25f);
   v[(60 * 16 + 3) * 16 + 5] = std::nanf("");  // voxel (5, 3, 60): the upper rank's slab
   std::ofstream(raw, std::ios::binary).write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * 4));
-  const CliRun r = runCli("render '" + raw.string() + "' --tf tooth --size 16x16 --out '" + (dir / "x.png").string() + "'",
-                          dir, mpirun(2));
+  const CliRun r = runCli(
+      "render '" + raw.string() + "' --tf tooth --size 16x16 --out '" + (dir / "x.png").string() + "'", dir, mpirun(2));
   INFO(r.err);
   CHECK(r.status == 2);  // the input error's status, as in one process
   CHECK(r.err.find("f_16x16x64_float32.raw': voxel (5,3,60) is nan") != std::string::npos);
@@ -197,8 +206,9 @@ TEST_CASE("a rank that dies ends mpirun nyqvol render with a failure, not a hang
   const fs::path dir = scratch("killed");
   const std::string log = (dir / "stderr.txt").string();
   const std::string cmd = mpirun(2) + " '" + std::string(NYQVOL_CLI_PATH) + "' render '" +
-                          dataFile("tooth_103x94x161_uint8.raw") + "' --tf tooth --size 512x512 --step 0.002 --threads 1 " +
-                          "--quiet --out '" + (dir / "x.png").string() + "' 2>'" + log + "'";
+                          dataFile("tooth_103x94x161_uint8.raw") +
+                          "' --tf tooth --size 512x512 --step 0.002 --threads 1 " + "--quiet --out '" +
+                          (dir / "x.png").string() + "' 2>'" + log + "'";
   const pid_t child = ::fork();
   REQUIRE(child >= 0);
   if (child == 0) {

@@ -45,8 +45,8 @@ TEST_CASE("nyqvol --version and --help exit 0", "[cli]") {
 TEST_CASE("nyqvol render writes the image and statistics of the tooth", "[cli]") {
   const fs::path dir = scratch("render");
   const CliRun r = runCli("render " + dataFile("tooth_103x94x161_uint8.raw") + " --size 48x40 --step 1 --out '" +
-                        (dir / "tooth.png").string() + "' --stats '" + (dir / "tooth.json").string() + "'",
-                    dir);
+                              (dir / "tooth.png").string() + "' --stats '" + (dir / "tooth.json").string() + "'",
+                          dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   REQUIRE(fs::exists(dir / "tooth.png"));
@@ -76,8 +76,8 @@ TEST_CASE("nyqvol info reports dims, spacing and grids", "[cli]") {
 TEST_CASE("bad input gives one line naming the problem, status 2 and no output", "[cli]") {
   const fs::path in = scratch("bad-input");
   const fs::path dir = scratch("bad-output");
-  const std::string out = " --size 16x16 --out '" + (dir / "x.png").string() + "' --stats '" +
-                          (dir / "x.json").string() + "'";
+  const std::string out =
+      " --size 16x16 --out '" + (dir / "x.png").string() + "' --stats '" + (dir / "x.json").string() + "'";
   const std::string tooth = dataFile("tooth_103x94x161_uint8.raw");
 
   SECTION("a missing volume") {
@@ -142,17 +142,15 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
                       "--size", dir);
   }
   SECTION("an output path in a missing folder") {
-    requireInputError(runCli("render " + tooth + " --size 8x8 --out '" + (dir / "missing" / "x.png").string() + "'",
-                          dir),
-                      "missing", dir);
+    requireInputError(
+        runCli("render " + tooth + " --size 8x8 --out '" + (dir / "missing" / "x.png").string() + "'", dir), "missing",
+        dir);
   }
   SECTION("an unsupported image extension") {
     requireInputError(runCli("render " + tooth + " --size 8x8 --out '" + (dir / "x.bmpx").string() + "'", dir),
                       "x.bmpx", dir);
   }
-  SECTION("a bad step") {
-    requireInputError(runCli("render " + tooth + " --step -1" + out, dir), "step", dir);
-  }
+  SECTION("a bad step") { requireInputError(runCli("render " + tooth + " --step -1" + out, dir), "step", dir); }
   SECTION("an unknown option") {
     requireInputError(runCli("render " + tooth + " --frobnicate" + out, dir), "frobnicate", dir);
   }
@@ -160,12 +158,13 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
 
 TEST_CASE("nyqvol render --sampling adaptive works on every bundled data set", "[cli]") {
   const fs::path dir = scratch("adaptive");
-  for (const std::string volume : {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "neghip_64x64x64_uint8.raw",
-                                   "nucleon_41x41x41_uint8.raw", "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
+  for (const std::string volume :
+       {"tooth_103x94x161_uint8.raw", "hipip_64x64x64_uint8.raw", "neghip_64x64x64_uint8.raw",
+        "nucleon_41x41x41_uint8.raw", "headsq.nhdr", "wdas_cloud_sixteenth.vdb"}) {
     const fs::path stats = dir / (volume + ".json");
     const CliRun r = runCli("render " + dataFile(volume) + " --sampling adaptive --size 24x24 --out '" +
-                          (dir / (volume + ".png")).string() + "' --stats '" + stats.string() + "'",
-                      dir);
+                                (dir / (volume + ".png")).string() + "' --stats '" + stats.string() + "'",
+                            dir);
     INFO(volume << ": " << r.err);
     REQUIRE(r.status == 0);
     const auto j = nlohmann::json::parse(slurp(stats));
@@ -216,7 +215,8 @@ TEST_CASE("nyqvol render of a sparse .vdb whose dense copy would exceed 1 GiB re
 
 TEST_CASE("nyqvol info --tf prints the Nyquist estimates", "[cli]") {
   const fs::path dir = scratch("info-tf");
-  const CliRun r = runCli("info --json " + dataFile("hipip_64x64x64_uint8.raw") + " --tf hipip --oversample 2 --window 4", dir);
+  const CliRun r =
+      runCli("info --json " + dataFile("hipip_64x64x64_uint8.raw") + " --tf hipip --oversample 2 --window 4", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto n = nlohmann::json::parse(r.out)["nyquist"];
@@ -237,9 +237,9 @@ TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli
   const fs::path dir = scratch("compare");
   const fs::path report = dir / "report";
   const CliRun r = runCli("compare " + dataFile("nucleon_41x41x41_uint8.raw") +
-                        " --size 12x12 --steps 2,1 --oversample 1,2 --windows 4 --truth-step 0.125 --report '" +
-                        report.string() + "'",
-                    dir);
+                              " --size 12x12 --steps 2,1 --oversample 1,2 --windows 4 --truth-step 0.125 --report '" +
+                              report.string() + "'",
+                          dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   for (const char* f : {"index.html", "results.csv", "results.json", "snr_vs_samples.svg", "snr_vs_seconds.svg"})
@@ -248,8 +248,8 @@ TEST_CASE("nyqvol compare writes the report and prints the summary table", "[cli
   CHECK(r.err.find("ground truth") != std::string::npos);  // progress lines
   const fs::path bad = scratch("compare-bad");
   requireInputError(runCli("compare " + dataFile("nucleon_41x41x41_uint8.raw") + " --size 8x8 --report '" +
-                            (bad / "missing" / "report").string() + "'",
-                        bad),
+                               (bad / "missing" / "report").string() + "'",
+                           bad),
                     "missing", bad);
 }
 
@@ -264,12 +264,14 @@ TEST_CASE("nyqvol spectrum prints the estimates and writes its pictures", "[cli]
   requireInputError(runCli("spectrum --preset no_such_preset", bad), "no_such_preset", bad);
 }
 
-TEST_CASE("nyqvol render reads a raw file too large to load under the address-space limit through a memory map, "
-          "keeps its per-cell tables beside the output, and refuses --map never up front",
-          "[cli]") {
+TEST_CASE(
+    "nyqvol render reads a raw file too large to load under the address-space limit through a memory map, "
+    "keeps its per-cell tables beside the output, and refuses --map never up front",
+    "[cli]") {
 #if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
-  WARN("skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
-       "sanitized program starts under ulimit -v; the normal build runs this case");
+  WARN(
+      "skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
+      "sanitized program starts under ulimit -v; the normal build runs this case");
   return;
 #endif
   // A sparse 1.08 GB file (holes take no disk) holding a bright slab: loading it into memory
@@ -288,8 +290,8 @@ TEST_CASE("nyqvol render reads a raw file too large to load under the address-sp
   REQUIRE(fs::file_size(raw) == std::uintmax_t(1040) * 1040 * 1000);
   const std::string limit = "ulimit -v 3000000;";
   const std::string args = "render '" + raw.string() + "' --tf tooth --size 32x32 --view 0,60 --memory-budget 1G ";
-  const CliRun first = runCli(args + "--out '" + (dir / "a.png").string() + "' --stats '" + (dir / "a.json").string() + "'",
-                              dir, limit);
+  const CliRun first =
+      runCli(args + "--out '" + (dir / "a.png").string() + "' --stats '" + (dir / "a.json").string() + "'", dir, limit);
   INFO(first.err);
   REQUIRE(first.status == 0);
   const auto stats = nlohmann::json::parse(slurp(dir / "a.json")).at("stats");
@@ -298,8 +300,8 @@ TEST_CASE("nyqvol render reads a raw file too large to load under the address-sp
   CHECK(stats.at("cell_cache") == "written");
   CHECK(stats.at("samples_nonzero").get<double>() > 0.0);
   CHECK(first.out.find("memory map") != std::string::npos);
-  const CliRun second = runCli(args + "--out '" + (dir / "b.png").string() + "' --stats '" + (dir / "b.json").string() + "'",
-                               dir, limit);
+  const CliRun second =
+      runCli(args + "--out '" + (dir / "b.png").string() + "' --stats '" + (dir / "b.json").string() + "'", dir, limit);
   REQUIRE(second.status == 0);
   CHECK(nlohmann::json::parse(slurp(dir / "b.json")).at("stats").at("cell_cache") == "read");
   CHECK(slurp(dir / "a.png") == slurp(dir / "b.png"));

@@ -37,9 +37,10 @@ struct Outcome {
 };
 
 void printFront(const char* name, const FrontComparison& f) {
-  std::printf("%-9s vs uniform: worst gap %+.2f dB over %zu points; samples ratio at equal SNR %.3f (worst %.3f) "
-              "over %.1f dB\n", name, f.worstSnrGap, f.pointsCompared, f.samplesRatio, f.worstSamplesRatio,
-              f.overlapDb);
+  std::printf(
+      "%-9s vs uniform: worst gap %+.2f dB over %zu points; samples ratio at equal SNR %.3f (worst %.3f) "
+      "over %.1f dB\n",
+      name, f.worstSnrGap, f.pointsCompared, f.samplesRatio, f.worstSamplesRatio, f.overlapDb);
 }
 
 Outcome runScene(const Scene& scene, const std::string& family) {
@@ -74,15 +75,15 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   writeReport(c, {volume.name(), preset, camera, "compare_bench " + name, size, size}, dir, /*overwrite=*/true);
 
   std::printf("\n== %s, %s (%dx%d) truth: uniform %g, convergence %.2f dB, best sweep %.2f dB%s ==\n",
-              scene.name.c_str(), preset.c_str(), size, size, c.truthStepVoxels, c.truthConvergenceSnr,
-              c.bestSweepSnr, c.truthRefinements ? " (refined)" : "");
+              scene.name.c_str(), preset.c_str(), size, size, c.truthStepVoxels, c.truthConvergenceSnr, c.bestSweepSnr,
+              c.truthRefinements ? " (refined)" : "");
   std::printf("%-20s %9s %11s %11s %9s %8s %8s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
               "fast/ref");
   Outcome o;
   for (const SweepRun& r : c.runs) {
     std::printf("%-20s %9.4g %11llu %11llu %9.4f %8.2f %8.2f\n", r.label.c_str(), r.stepVoxels,
-                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero,
-                r.stats.renderSeconds, r.errors.snr, r.integratorSnr);
+                (unsigned long long)r.stats.samples, (unsigned long long)r.stats.samplesNonzero, r.stats.renderSeconds,
+                r.errors.snr, r.integratorSnr);
     if (r.label == "uniform-0.5") {
       o.uniformHalfSnr = r.errors.snr;
       o.uniformHalfNonzero = double(r.stats.samplesNonzero);

@@ -74,11 +74,11 @@ double pingPong(std::size_t bytes, int reps) {
 }
 
 struct Costs {
-  double latency = 0.0;       // seconds a message
+  double latency = 0.0;  // seconds a message
   double secondsPerByte = 0.0;
-  double overPerPixel = 0.0;  // one "front over back" of a pixel, seconds
-  double copyPerPixel = 0.0;  // a rank's image copied into the exchange
-  double rayPerPixel = 0.0;   // frontBits()
+  double overPerPixel = 0.0;    // one "front over back" of a pixel, seconds
+  double copyPerPixel = 0.0;    // a rank's image copied into the exchange
+  double rayPerPixel = 0.0;     // frontBits()
   double directPerPixel = 0.0;  // compositeSortLast: a + b parts per pixel
   double directPerPart = 0.0;
 };
@@ -103,7 +103,8 @@ std::pair<double, double> modelExchange(int n, std::size_t pixels, const Costs& 
         if (tr.from == r && tr.to != r) t += c.latency + double(tr.pixels.size()) * bytes * c.secondsPerByte;
       rankTime[std::size_t(r)] += t;
     }
-  const double gather = double(n - 1) * c.latency + (px - double(schedule.finalSpan(0).size())) * bytes * c.secondsPerByte;
+  const double gather =
+      double(n - 1) * c.latency + (px - double(schedule.finalSpan(0).size())) * bytes * c.secondsPerByte;
   return {*std::max_element(rankTime.begin(), rankTime.end()) + gather, direct};
 }
 
@@ -126,7 +127,8 @@ int run() {
   const Volume tooth = loadVolume(std::string(NYQVOL_TEST_DATA_DIR) + "/tooth_103x94x161_uint8.raw");
   const RayCaster caster(tooth, TransferFunction::load(resolveTransferFunction("tooth")));
   const Camera camera = Camera::orbit(tooth, 60.0, 20.0, 1.0);
-  const std::vector<CellRegion> boxes = splitCells(domainCells(tooth), rk.size, 2);  // z first, as nyqvol render (kRankSplitAxis)
+  const std::vector<CellRegion> boxes =
+      splitCells(domainCells(tooth), rk.size, 2);  // z first, as nyqvol render (kRankSplitAxis)
   RenderOptions options;
   options.step = UniformStep{0.5};
   options.execution.threads = 1;
@@ -207,8 +209,11 @@ int run() {
     const auto [modelSwap, modelDirect] = modelExchange(rk.size, pixels, costs);
 
     float worst = 0.0f;
-    for (std::size_t i = 0; i < pixels * 4; ++i) worst = std::max(worst, std::abs(swapped.data()[i] - direct.data()[i]));
-    std::printf("mpi_bench: tooth %dx%d, uniform step 0.5, %d ranks (z slabs first, as nyqvol render), one thread each\n", size, size, rk.size);
+    for (std::size_t i = 0; i < pixels * 4; ++i)
+      worst = std::max(worst, std::abs(swapped.data()[i] - direct.data()[i]));
+    std::printf(
+        "mpi_bench: tooth %dx%d, uniform step 0.5, %d ranks (z slabs first, as nyqvol render), one thread each\n", size,
+        size, rk.size);
     std::printf("  render: %.0f k samples over the ranks, the slowest rank %.4f s\n", samples / 1e3, renderMax);
     std::printf("  %-34s %10s %16s\n", "exchange", "seconds", "MB sent, most");
     std::printf("  %-34s %10.5f %16.3f\n", "binary swap (generalised)", swapSeconds, double(swapBytes) / 1e6);
@@ -217,10 +222,11 @@ int run() {
     std::printf("  (of which the gather %.5f s)\n", gatherSeconds);
     std::printf("  swap vs direct image: largest difference %.2g\n", double(worst));
     if (!(worst <= 4e-6f)) bad = 1;
-    std::printf("  measured costs: message latency %.2f us, %.2f GB/s; a pixel's over %.2f ns, copy %.2f ns, ray order "
-                "%.2f ns;\n  direct composite %.1f ns a pixel + %.1f ns a part\n",
-                costs.latency * 1e6, 1e-9 / std::max(costs.secondsPerByte, 1e-15), costs.overPerPixel * 1e9,
-                costs.copyPerPixel * 1e9, costs.rayPerPixel * 1e9, costs.directPerPixel * 1e9, costs.directPerPart * 1e9);
+    std::printf(
+        "  measured costs: message latency %.2f us, %.2f GB/s; a pixel's over %.2f ns, copy %.2f ns, ray order "
+        "%.2f ns;\n  direct composite %.1f ns a pixel + %.1f ns a part\n",
+        costs.latency * 1e6, 1e-9 / std::max(costs.secondsPerByte, 1e-15), costs.overPerPixel * 1e9,
+        costs.copyPerPixel * 1e9, costs.rayPerPixel * 1e9, costs.directPerPixel * 1e9, costs.directPerPart * 1e9);
     std::printf("  the model below at %d ranks: swap %.5f s, direct %.5f s (measured above)\n", rk.size, modelSwap,
                 modelDirect);
     std::printf("  (ranks share this machine's memory: a network's latency is higher and its bandwidth lower)\n");

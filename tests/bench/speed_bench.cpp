@@ -8,18 +8,18 @@
 // NYQVOL_BENCH=small (what CI runs) renders tiny versions (hipip at 64x64, one row per table) so
 // every path is exercised in seconds; anything else runs the full tables.
 #include <nyqvol/core/geometry.h>
-#include <nyqvol/render/empty_space.h>
-#include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/data/max_filter.h>
-#include <nyqvol/evaluation/metrics.h>
-#include <nyqvol/theory/nyquist.h>
-#include "render/derived/analysis_internals.h"
-#include "render/derived/chunked_grid.h"
-#include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/evaluation/evaluation.h>
+#include <nyqvol/evaluation/metrics.h>
+#include <nyqvol/render/empty_space.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/presets.h>
+#include "render/derived/analysis_internals.h"
+#include "render/derived/chunked_grid.h"
 
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>
@@ -28,8 +28,8 @@
 #include "render/plan/plan.h"
 
 #include "support/bench_scene.h"
-#include "support/synthetic_ct.h"
 #include "support/images.h"
+#include "support/synthetic_ct.h"
 
 #include <catch2/catch.hpp>
 
@@ -58,25 +58,25 @@ namespace {
 // Timings are the best of this many runs: the fastest run is the one least disturbed by the other
 // engineers' jobs on the shared cores (the median would still carry their noise).
 constexpr int kTimingRuns = 3;
-constexpr int kFullImage = 512;         // issue 6: throughput, efficiency and VolumeRender at 512x512
-constexpr int kSmallImage = 64;         // NYQVOL_BENCH=small
-constexpr int kSweepImage = 128;        // time-to-SNR sweep: 128x128 keeps the 1/64 truth affordable
+constexpr int kFullImage = 512;   // issue 6: throughput, efficiency and VolumeRender at 512x512
+constexpr int kSmallImage = 64;   // NYQVOL_BENCH=small
+constexpr int kSweepImage = 128;  // time-to-SNR sweep: 128x128 keeps the 1/64 truth affordable
 constexpr int kSmallSweepImage = 32;
-constexpr double kBenchStep = 0.5;      // the uniform step every speed figure is quoted at (voxels)
+constexpr double kBenchStep = 0.5;  // the uniform step every speed figure is quoted at (voxels)
 constexpr double kSweepTruthStep = 1.0 / 64.0;
 constexpr int kMaxTruthRefinements = 2;
 // 512x512 at 1/64 would take minutes; 1/16 is the evaluation's default truth (SweepConfig).
 constexpr double kFullTruthStep = 1.0 / 16.0;
 constexpr int kMarschnerLobbSize = 256;  // issue 6: "a 256^3 volume"
 constexpr int kSmallMarschnerLobbSize = 64;
-constexpr int kAdaptiveWindow = 4;       // W of every adaptive run (the paper's and our default)
+constexpr int kAdaptiveWindow = 4;  // W of every adaptive run (the paper's and our default)
 constexpr double kMega = 1e6;
 constexpr double kMiB = 1024.0 * 1024.0;
 
 // Issue 6 and 14 targets, printed next to the measurements (never asserted: wall time).
 constexpr double kTargetSamplesPerCore = 150e6;  // issue 14 (issue 6 asked 50)
-constexpr double kTargetSkipEffective = 1.6;      // issue 14: effective / taken with half skipped
-constexpr double kTargetAdaptiveCost = 1.15;      // issue 14: adaptive's per-sample cost / uniform's
+constexpr double kTargetSkipEffective = 1.6;     // issue 14: effective / taken with half skipped
+constexpr double kTargetAdaptiveCost = 1.15;     // issue 14: adaptive's per-sample cost / uniform's
 constexpr double kTargetAdaptiveTimeRatio = 1.0 / 3.0;
 constexpr double kTargetVsVolumeRender = 3.0;
 constexpr double kTargetEfficiency = 0.95;
@@ -103,7 +103,9 @@ struct Setup {
   RayCaster caster;
   Camera camera;
   explicit Setup(const Scene& s)
-      : scene(s), volume(s.volume()), caster(volume, TransferFunction::load(resolveTransferFunction(s.preset))),
+      : scene(s),
+        volume(s.volume()),
+        caster(volume, TransferFunction::load(resolveTransferFunction(s.preset))),
         camera(cameraFor(volume, s)) {}
 };
 
@@ -169,13 +171,16 @@ struct TimedRun {
 void timeToSnr(const Scene& scene) {
   const bool small = smallConfig();
   const int size = small ? kSmallSweepImage : kSweepImage;
-  const std::vector<double> steps = small ? std::vector<double>{1.0, 0.5} : std::vector<double>{2, 1, 0.5, 0.25, 0.125, 0.0625};
+  const std::vector<double> steps =
+      small ? std::vector<double>{1.0, 0.5} : std::vector<double>{2, 1, 0.5, 0.25, 0.125, 0.0625};
   const std::vector<double> qs = small ? std::vector<double>{2.0} : std::vector<double>{0.5, 1, 2, 4, 8};
   const Setup s(scene);
   // Per mode, the runs in sweep order; all on one thread (per-core time, least disturbed by the
   // other jobs on these cores).
   std::vector<TimedRun> uniformNoSkipRuns, uniformSkipRuns, adaptiveNoSkipRuns, adaptiveSkipRuns;
-  auto render = [&](StepPolicy step, bool skip) { return bestRender(s, size, options(step, SamplerKind::Dense, skip, 1)); };
+  auto render = [&](StepPolicy step, bool skip) {
+    return bestRender(s, size, options(step, SamplerKind::Dense, skip, 1));
+  };
   for (double d : steps) {
     char label[64];
     std::snprintf(label, sizeof label, "uniform-%g", d);
@@ -229,7 +234,8 @@ void timeToSnr(const Scene& scene) {
   std::printf("%-26s %12s %12s %10s %8s\n", "run", "samples", "skipped", "seconds", "SNR dB");
   std::vector<SweepPoint> uniformNoSkip, uniformSkip, adaptiveNoSkip, adaptiveSkip;
   auto toPoints = [&](const std::vector<TimedRun>& runs, std::vector<SweepPoint>& out) {
-    for (const TimedRun& r : runs) out.push_back({r.result.stats.renderSeconds, paperSnr(truth, r.result.image), r.result.stats.samples});
+    for (const TimedRun& r : runs)
+      out.push_back({r.result.stats.renderSeconds, paperSnr(truth, r.result.image), r.result.stats.samples});
   };
   toPoints(uniformNoSkipRuns, uniformNoSkip);
   toPoints(uniformSkipRuns, uniformSkip);
@@ -261,12 +267,13 @@ void timeToSnr(const Scene& scene) {
     std::string name;
     double snr;
   };
-  const std::vector<Target> targets{{"30 dB", 30.0}, {"40 dB", 40.0}, {"uniform 0.5's SNR", uniformHalfSnr},
-                                    {"uniform's best SNR", uniformMax}};
-  std::printf("\nseconds to reach a target (interpolated in log time along each mode's Pareto front;\n"
-              "ratio = to uniform without skipping)\n");
-  std::printf("%-26s %9s | %18s | %18s | %18s | %18s\n", "target", "SNR dB", "uniform", "uniform +skip",
-              "adaptive", "adaptive +skip");
+  const std::vector<Target> targets{
+      {"30 dB", 30.0}, {"40 dB", 40.0}, {"uniform 0.5's SNR", uniformHalfSnr}, {"uniform's best SNR", uniformMax}};
+  std::printf(
+      "\nseconds to reach a target (interpolated in log time along each mode's Pareto front;\n"
+      "ratio = to uniform without skipping)\n");
+  std::printf("%-26s %9s | %18s | %18s | %18s | %18s\n", "target", "SNR dB", "uniform", "uniform +skip", "adaptive",
+              "adaptive +skip");
   for (const Target& t : targets) {
     const auto reference = secondsFor(uniformNoSkip, t.snr);
     std::printf("%-26s %9.2f |", t.name.c_str(), t.snr);
@@ -279,10 +286,11 @@ void timeToSnr(const Scene& scene) {
   // Issue 6's target, measured against the uniform 0.5 render itself (not an interpolation).
   const auto adaptiveAtHalf = secondsFor(adaptiveSkip, uniformHalfSnr);
   if (adaptiveAtHalf)
-    std::printf("target: adaptive +skip reaches uniform 0.5's %.2f dB in %.4f s = %.2f of uniform 0.5 without "
-                "skipping (%.4f s); target <= %.2f: %s\n",
-                uniformHalfSnr, *adaptiveAtHalf, *adaptiveAtHalf / uniformHalfSeconds, uniformHalfSeconds,
-                kTargetAdaptiveTimeRatio, metOrNot(*adaptiveAtHalf <= kTargetAdaptiveTimeRatio * uniformHalfSeconds));
+    std::printf(
+        "target: adaptive +skip reaches uniform 0.5's %.2f dB in %.4f s = %.2f of uniform 0.5 without "
+        "skipping (%.4f s); target <= %.2f: %s\n",
+        uniformHalfSnr, *adaptiveAtHalf, *adaptiveAtHalf / uniformHalfSeconds, uniformHalfSeconds,
+        kTargetAdaptiveTimeRatio, metOrNot(*adaptiveAtHalf <= kTargetAdaptiveTimeRatio * uniformHalfSeconds));
   else
     std::printf("target: adaptive +skip never reaches uniform 0.5's %.2f dB in this sweep: NOT MET\n", uniformHalfSnr);
   std::fflush(stdout);
@@ -317,7 +325,8 @@ VolumeRenderRun volumeRender(const Volume& volume, openvdb::FloatGrid& grid, con
   using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::FloatGrid>;
   // Our domain box of voxel centres, so both renderers march rays of the same length.
   const glm::ivec3 lo = volume.indexMin(), hi = volume.indexMin() + volume.dims() - 1;
-  const Intersector intersector(grid, openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)));
+  const Intersector intersector(grid,
+                                openvdb::CoordBBox(openvdb::Coord(lo.x, lo.y, lo.z), openvdb::Coord(hi.x, hi.y, hi.z)));
   openvdb::tools::Film film(size, size);
   // Same eye, target and field of view as ours: aperture / focal length = 2 tan(fov / 2).
   constexpr double kFocalLength = 50.0;
@@ -359,39 +368,44 @@ void versusVolumeRender(const Scene& scene) {
   const RayCaster::Result truth = s.caster.render(s.camera, size, size, truthOptions);
   // VolumeRender takes a non-const grid; a deep copy of the same tree and transform.
   const openvdb::FloatGrid::Ptr grid = s.volume.data().grid->deepCopy();
-  const VolumeRenderSettings minimal{s.caster.transferFunction().maxExtinction() / std::max(1e-30, double(s.volume.maxValue())),
-                                     kVdbMinimalShadowStep};
+  const VolumeRenderSettings minimal{
+      s.caster.transferFunction().maxExtinction() / std::max(1e-30, double(s.volume.maxValue())),
+      kVdbMinimalShadowStep};
   VolumeRenderSettings defaults = minimal;
   defaults.shadowStep = kVdbDefaultShadowStep;
 
   std::printf("\n== versus openvdb::tools::VolumeRender: %s %dx%d, step %g voxels ==\n", scene.name.c_str(), size, size,
               kBenchStep);
   printTimingNote();
-  std::printf("VolumeRender: same grid (deep copy), same camera and domain box, primary step %g voxels, extinction\n"
-              "%.3g per data unit (max value as opaque as our TF's max tau), its default cut-off 0.005 (stops at\n"
-              "T < 0.04; ours at T < %g). Its optical model (single scattering + shadow rays toward a light) differs\n"
-              "from our emission-absorption one, so its image is not compared pixel-wise with ours.\n",
-              kBenchStep, minimal.extinctionPerUnit, kDefaultEarlyExit);
+  std::printf(
+      "VolumeRender: same grid (deep copy), same camera and domain box, primary step %g voxels, extinction\n"
+      "%.3g per data unit (max value as opaque as our TF's max tau), its default cut-off 0.005 (stops at\n"
+      "T < 0.04; ours at T < %g). Its optical model (single scattering + shadow rays toward a light) differs\n"
+      "from our emission-absorption one, so its image is not compared pixel-wise with ours.\n",
+      kBenchStep, minimal.extinctionPerUnit, kDefaultEarlyExit);
   std::printf("%-8s %12s %12s %12s %12s %13s %13s\n", "threads", "ours dense", "ours openvdb", "VR shadow 1e6",
               "VR shadow 3", "VR1e6 / ours", "VR3 / ours");
   for (int threads : {1, 2}) {
-    const RayCaster::Result dense = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, threads));
-    const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, threads));
+    const RayCaster::Result dense =
+        bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::Dense, true, threads));
+    const RayCaster::Result vdb =
+        bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, threads));
     const VolumeRenderRun vrMinimalRun = volumeRender(s.volume, *grid, s.camera, size, minimal, threads);
     const double vrMinimal = vrMinimalRun.seconds;
     const double vrDefault = volumeRender(s.volume, *grid, s.camera, size, defaults, threads).seconds;
     const double ours = dense.stats.renderSeconds;
     std::printf("%-8d %12.4f %12.4f %12.4f %12.4f %12.2fx %12.2fx   target >= %gx (vs shadow 1e6): %s\n", threads, ours,
-                vdb.stats.renderSeconds, vrMinimal, vrDefault, vrMinimal / ours, vrDefault / ours, kTargetVsVolumeRender,
-                metOrNot(vrMinimal >= kTargetVsVolumeRender * ours));
+                vdb.stats.renderSeconds, vrMinimal, vrDefault, vrMinimal / ours, vrDefault / ours,
+                kTargetVsVolumeRender, metOrNot(vrMinimal >= kTargetVsVolumeRender * ours));
     if (threads == 1) {
-      std::printf("our error at step %g against our truth (uniform %g): dense +skip %.2f dB, openvdb %.2f dB\n", kBenchStep,
-                  kFullTruthStep, paperSnr(truth.image, dense.image), paperSnr(truth.image, vdb.image));
+      std::printf("our error at step %g against our truth (uniform %g): dense +skip %.2f dB, openvdb %.2f dB\n",
+                  kBenchStep, kFullTruthStep, paperSnr(truth.image, dense.image), paperSnr(truth.image, vdb.image));
       // A framing check: VolumeRender's lit pixels can only be pixels whose ray meets the box.
-      std::printf("framing: our rays meeting the box %.1f%%; VolumeRender pixels with alpha > 0 %.1f%% (ours %.1f%%: "
-                  "its density cut-off differs from our transfer function's zero)\n",
-                  100.0 * double(dense.stats.raysHit) / double(dense.stats.rays), 100.0 * vrMinimalRun.coverage,
-                  100.0 * coverage(dense.image));
+      std::printf(
+          "framing: our rays meeting the box %.1f%%; VolumeRender pixels with alpha > 0 %.1f%% (ours %.1f%%: "
+          "its density cut-off differs from our transfer function's zero)\n",
+          100.0 * double(dense.stats.raysHit) / double(dense.stats.rays), 100.0 * vrMinimalRun.coverage,
+          100.0 * coverage(dense.image));
       CHECK(vrMinimalRun.coverage > 0.0);
       // The two samplers agree to float rounding, so the errors must too.
       CHECK(std::abs(paperSnr(truth.image, dense.image) - paperSnr(truth.image, vdb.image)) < 0.5);
@@ -454,7 +468,8 @@ double bareLoopRate(const Setup& s, int size, double step) {
         float T = 1.0f;
         for (int k = 0; k < n; ++k) {
           const glm::dvec3 p = glm::clamp(o + d * (span->first + (k + 0.5) * step), glm::dvec3(0.0), boxHi - boxLo);
-          const int i = std::min(int(p.x), std::max(g.dims.x - 2, 0)), j = std::min(int(p.y), std::max(g.dims.y - 2, 0)),
+          const int i = std::min(int(p.x), std::max(g.dims.x - 2, 0)),
+                    j = std::min(int(p.y), std::max(g.dims.y - 2, 0)),
                     l = std::min(int(p.z), std::max(g.dims.z - 2, 0));
           const float wx = float(p.x - i), wy = float(p.y - j), wz = float(p.z - l);
           const float* v = g.values.data() + std::size_t(i) + std::size_t(j) * sy + std::size_t(l) * sz;
@@ -529,7 +544,8 @@ double barePacketLoopRate(const Setup& s, int size, double step) {
             const double px = std::clamp(ox[l] + dx[l] * t, 0.0, extent.x);
             const double py = std::clamp(oy[l] + dy[l] * t, 0.0, extent.y);
             const double pz = std::clamp(oz[l] + dz[l] * t, 0.0, extent.z);
-            const int i = std::min(int(px), maxBase.x), j = std::min(int(py), maxBase.y), m = std::min(int(pz), maxBase.z);
+            const int i = std::min(int(px), maxBase.x), j = std::min(int(py), maxBase.y),
+                      m = std::min(int(pz), maxBase.z);
             const float wx = float(px - i), wy = float(py - j), wz = float(pz - m);
             const float* v = g.values.data() + (i + j * sy + m * sz);
             const float c00 = v[0] + wx * (v[1] - v[0]), c01 = v[sy] + wx * (v[sy + 1] - v[sy]);
@@ -542,7 +558,8 @@ double barePacketLoopRate(const Setup& s, int size, double step) {
             const bool on = k < n[l] && !(T[l] < float(kDefaultEarlyExit));
             const int e = int(std::clamp((value[l] - offset) * scale, 0.0f, float(kEntries - 1)) + 0.5f);
             const float a = on ? ta[std::size_t(e)] : 0.0f;
-            acc[l] += T[l] * (tr[std::size_t(e)] + tg[std::size_t(e)] + tb[std::size_t(e)]) * (on ? 1.0f : 0.0f) + T[l] * a;
+            acc[l] +=
+                T[l] * (tr[std::size_t(e)] + tg[std::size_t(e)] + tb[std::size_t(e)]) * (on ? 1.0f : 0.0f) + T[l] * a;
             T[l] *= 1.0f - a;
             live += on;
           }
@@ -558,18 +575,18 @@ double barePacketLoopRate(const Setup& s, int size, double step) {
 
 }  // namespace
 
-TEST_CASE("throughput is measured in samples per second per core for each policy, integrator and sampler",
-          "[bench]") {
+TEST_CASE("throughput is measured in samples per second per core for each policy, integrator and sampler", "[bench]") {
   const bool small = smallConfig();
   const int size = small ? kSmallImage : kFullImage;
   std::vector<Scene> scenes{hipipScene()};
   if (!small) scenes = {toothScene(), hipipScene(), cloudScene(), marschnerLobbScene(kMarschnerLobbSize)};
   std::printf("\n== throughput: %dx%d, threads 1 (issue 14) ==\n", size, size);
   printTimingNote();
-  std::printf("M/s = samples taken per second; effective = (taken + skipped) per second; fast vs ref = paper SNR of\n"
-              "the fast image against the reference integrator's image of the same policy\n");
-  std::printf("%-18s %-22s %-12s %-6s %11s %11s %8s %8s %9s %11s\n", "data", "policy", "integrator", "skip",
-              "samples", "skipped", "seconds", "M/s", "effective", "fast vs ref");
+  std::printf(
+      "M/s = samples taken per second; effective = (taken + skipped) per second; fast vs ref = paper SNR of\n"
+      "the fast image against the reference integrator's image of the same policy\n");
+  std::printf("%-18s %-22s %-12s %-6s %11s %11s %8s %8s %9s %11s\n", "data", "policy", "integrator", "skip", "samples",
+              "skipped", "seconds", "M/s", "effective", "fast vs ref");
   for (const Scene& scene : scenes) {
     const Setup s(scene);
     s.caster.analysis().denseVolume();  // build derived data outside the timed runs
@@ -578,14 +595,14 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       std::string policy;
       StepPolicy step;
     };
-    const std::vector<Row> policies{{"uniform 0.5", UniformStep{kBenchStep}},
-                                    {"global q2", GlobalNyquistStep{2.0}},
-                                    {"kraus q2", KrausStep{2.0}},
-                                    {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}},
-                                    {"paper's rule q2 W4", AdaptiveStep{2.0, kAdaptiveWindow, kDefaultMinStepVoxels,
-                                                                        AdaptiveBound::Paper}}};
-    double uniformFastNsPerSample = 0.0, uniformScalarNsPerSample = 0.0, uniformSkipNsPerSample = 0.0, uniformFastRate = 0.0,
-           uniformScalarRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0, skippedFraction = 0.0,
+    const std::vector<Row> policies{
+        {"uniform 0.5", UniformStep{kBenchStep}},
+        {"global q2", GlobalNyquistStep{2.0}},
+        {"kraus q2", KrausStep{2.0}},
+        {"adaptive q2 W4", AdaptiveStep{2.0, kAdaptiveWindow}},
+        {"paper's rule q2 W4", AdaptiveStep{2.0, kAdaptiveWindow, kDefaultMinStepVoxels, AdaptiveBound::Paper}}};
+    double uniformFastNsPerSample = 0.0, uniformScalarNsPerSample = 0.0, uniformSkipNsPerSample = 0.0,
+           uniformFastRate = 0.0, uniformScalarRate = 0.0, uniformRefRate = 0.0, skipRatio = 0.0, skippedFraction = 0.0,
            packetOccupancy = 0.0;
     std::string simd = "off";
     for (const Row& p : policies) {
@@ -618,10 +635,9 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
           if (isFast) std::snprintf(snr, sizeof snr, "%.2f dB", paperSnr(ref[skip].image, r->image));
           const std::string integrator = isFast ? "fast/" + r->stats.simd : r->stats.integrator;
           std::printf("%-18s %-22s %-12s %-6s %11llu %11llu %8.4f %8.2f %9.2f %11s\n", scene.name.c_str(),
-                      p.policy.c_str(), integrator.c_str(), skip ? "yes" : "no",
-                      (unsigned long long)r->stats.samples, (unsigned long long)r->stats.samplesSkipped, t,
-                      double(r->stats.samples) / t / kMega, double(r->stats.samples + r->stats.samplesSkipped) / t / kMega,
-                      snr);
+                      p.policy.c_str(), integrator.c_str(), skip ? "yes" : "no", (unsigned long long)r->stats.samples,
+                      (unsigned long long)r->stats.samplesSkipped, t, double(r->stats.samples) / t / kMega,
+                      double(r->stats.samples + r->stats.samplesSkipped) / t / kMega, snr);
         }
       if (std::holds_alternative<UniformStep>(p.step)) {
         uniformFastNsPerSample = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
@@ -642,17 +658,19 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       if (std::holds_alternative<AdaptiveStep>(p.step)) {
         const double ns = fast[0].stats.renderSeconds / double(fast[0].stats.samples);
         const double refNs = ref[0].stats.renderSeconds / double(ref[0].stats.samples);
-        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5 (no skipping): fast %.2fx uniform's "
-                    "default (%s; target <= %.2fx: %s), %.2fx uniform's scalar loop; reference %.2fx\n",
-                    scene.name.c_str(), ns / uniformFastNsPerSample, simd.c_str(), kTargetAdaptiveCost,
-                    metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), ns / uniformScalarNsPerSample,
-                    refNs * uniformRefRate);
+        std::printf(
+            "%-18s per-sample cost of adaptive relative to uniform 0.5 (no skipping): fast %.2fx uniform's "
+            "default (%s; target <= %.2fx: %s), %.2fx uniform's scalar loop; reference %.2fx\n",
+            scene.name.c_str(), ns / uniformFastNsPerSample, simd.c_str(), kTargetAdaptiveCost,
+            metOrNot(ns <= kTargetAdaptiveCost * uniformFastNsPerSample), ns / uniformScalarNsPerSample,
+            refNs * uniformRefRate);
         // Adaptive steps skip nothing but spend their samples where the data changes; uniform's
         // samples without skipping are half in empty space, which costs less per sample (cached
         // voxels, entry 0). Its taken samples with skipping are the like-for-like comparison.
-        std::printf("%-18s per-sample cost of adaptive relative to uniform 0.5's taken samples with skipping: "
-                    "%.2fx (%s)\n",
-                    scene.name.c_str(), ns / uniformSkipNsPerSample, simd.c_str());
+        std::printf(
+            "%-18s per-sample cost of adaptive relative to uniform 0.5's taken samples with skipping: "
+            "%.2fx (%s)\n",
+            scene.name.c_str(), ns / uniformSkipNsPerSample, simd.c_str());
       }
     }
     {
@@ -663,43 +681,52 @@ TEST_CASE("throughput is measured in samples per second per core for each policy
       o.engine.integrator = Integrator::Reference;
       const RayCaster::Result shadedRef = bestRender(s, size, o);
       CHECK(shadedFast.stats.shaded);
-      std::printf("%-18s shading, uniform 0.5 without skipping: fast %.2f M/s (%.2fx the unshaded per-sample cost), "
-                  "reference %.2f M/s (%.2fx); shaded fast vs reference %.2f dB\n",
-                  scene.name.c_str(), shadedFast.stats.samplesPerSecond() / kMega,
-                  uniformFastRate / shadedFast.stats.samplesPerSecond(), shadedRef.stats.samplesPerSecond() / kMega,
-                  uniformRefRate / shadedRef.stats.samplesPerSecond(), paperSnr(shadedRef.image, shadedFast.image));
+      std::printf(
+          "%-18s shading, uniform 0.5 without skipping: fast %.2f M/s (%.2fx the unshaded per-sample cost), "
+          "reference %.2f M/s (%.2fx); shaded fast vs reference %.2f dB\n",
+          scene.name.c_str(), shadedFast.stats.samplesPerSecond() / kMega,
+          uniformFastRate / shadedFast.stats.samplesPerSecond(), shadedRef.stats.samplesPerSecond() / kMega,
+          uniformRefRate / shadedRef.stats.samplesPerSecond(), paperSnr(shadedRef.image, shadedFast.image));
     }
     std::printf("%-18s fast / reference, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s)\n",
                 scene.name.c_str(), uniformFastRate / uniformRefRate, uniformFastRate / kMega, uniformRefRate / kMega);
-    std::printf("%-18s ray packets (%s) / scalar loop, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s); "
-                "%.3f samples per lane-step (a lane-step is one lane of one lockstep iteration; each ray's first and "
-                "last segments are scalar, so ~1 means no lane idled)\n",
-                scene.name.c_str(), simd.c_str(), uniformFastRate / uniformScalarRate, uniformFastRate / kMega,
-                uniformScalarRate / kMega, packetOccupancy);
+    std::printf(
+        "%-18s ray packets (%s) / scalar loop, uniform 0.5 without skipping: %.2fx (%.1f against %.1f M/s); "
+        "%.3f samples per lane-step (a lane-step is one lane of one lockstep iteration; each ray's first and "
+        "last segments are scalar, so ~1 means no lane idled)\n",
+        scene.name.c_str(), simd.c_str(), uniformFastRate / uniformScalarRate, uniformFastRate / kMega,
+        uniformScalarRate / kMega, packetOccupancy);
     for (const std::string& kernel : simdKernels()) {
       RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
       o.engine.simd = kernel;
       const RayCaster::Result r = bestRender(s, size, o);
-      std::printf("%-18s   kernel %-6s (%2d rays a packet), uniform 0.5 without skipping: %.1f M/s = %.2fx the scalar "
-                  "loop\n",
-                  scene.name.c_str(), kernel.c_str(), kernel == "avx512" ? 16 : kernel == "avx2" ? 8 : 4,
-                  r.stats.samplesPerSecond() / kMega, r.stats.samplesPerSecond() / uniformScalarRate);
+      std::printf(
+          "%-18s   kernel %-6s (%2d rays a packet), uniform 0.5 without skipping: %.1f M/s = %.2fx the scalar "
+          "loop\n",
+          scene.name.c_str(), kernel.c_str(),
+          kernel == "avx512" ? 16
+          : kernel == "avx2" ? 8
+                             : 4,
+          r.stats.samplesPerSecond() / kMega, r.stats.samplesPerSecond() / uniformScalarRate);
     }
     const double bare = bareLoopRate(s, size, kBenchStep);
-    std::printf("%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
-                "fast path runs at %.0f%% of it\n",
-                scene.name.c_str(), bare / kMega, 100.0 * uniformFastRate / bare);
+    std::printf(
+        "%-18s bare scalar loop (same rays and step, nearest entry, no statistics or skipping): %.1f M/s; the "
+        "fast path runs at %.0f%% of it\n",
+        scene.name.c_str(), bare / kMega, 100.0 * uniformFastRate / bare);
     const double packets = barePacketLoopRate(s, size, kBenchStep);
-    std::printf("%-18s the bare loop over 8-ray packets in lockstep (baseline instruction set): %.1f M/s = %.2fx the "
-                "bare scalar loop\n",
-                scene.name.c_str(), packets / kMega, packets / bare);
+    std::printf(
+        "%-18s the bare loop over 8-ray packets in lockstep (baseline instruction set): %.1f M/s = %.2fx the "
+        "bare scalar loop\n",
+        scene.name.c_str(), packets / kMega, packets / bare);
     std::printf("%-18s skipping on the fast path: effective / taken %.2fx with %.0f%% of the lattice skipped\n",
                 scene.name.c_str(), skipRatio, 100.0 * skippedFraction);
     if (scene.name == "tooth")
-      std::printf("target: >= %.0f M samples/s per core, tooth uniform 0.5 without skipping: %.1f M/s: %s\n"
-                  "target: effective >= %.1fx taken where about half is skipped: %.2fx: %s\n",
-                  kTargetSamplesPerCore / kMega, uniformFastRate / kMega, metOrNot(uniformFastRate >= kTargetSamplesPerCore),
-                  kTargetSkipEffective, skipRatio, metOrNot(skipRatio >= kTargetSkipEffective));
+      std::printf(
+          "target: >= %.0f M samples/s per core, tooth uniform 0.5 without skipping: %.1f M/s: %s\n"
+          "target: effective >= %.1fx taken where about half is skipped: %.2fx: %s\n",
+          kTargetSamplesPerCore / kMega, uniformFastRate / kMega, metOrNot(uniformFastRate >= kTargetSamplesPerCore),
+          kTargetSkipEffective, skipRatio, metOrNot(skipRatio >= kTargetSkipEffective));
     // The tree sampler (reference integrator only) as before.
     const RayCaster::Result vdb = bestRender(s, size, options(UniformStep{kBenchStep}, SamplerKind::OpenVdb, false, 1));
     std::printf("%-18s %-22s %-12s %-6s %11llu %11s %8.4f %8.2f   (OpenVDB tree sampler)\n", scene.name.c_str(),
@@ -748,8 +775,7 @@ struct GradientVolume {
 
 }  // namespace
 
-TEST_CASE("the shading gradient: central differences of the trilinear field against a precomputed volume",
-          "[bench]") {
+TEST_CASE("the shading gradient: central differences of the trilinear field against a precomputed volume", "[bench]") {
   // What a shaded sample pays for its normal: six trilinear samples (the renderer's choice) or one
   // trilinear sample of a precomputed three-channel gradient volume (12 bytes per voxel more).
   const Scene scene = smallConfig() ? hipipScene() : toothScene();
@@ -810,19 +836,21 @@ TEST_CASE("the shading gradient: central differences of the trilinear field agai
   const double n = double(points.size());
   std::printf("\n== shading gradient (issue 16): %s, %zu points along rays, 1 thread ==\n", scene.name.c_str(),
               points.size());
-  std::printf("central differences of the trilinear field (6 samples): %.1f M gradients/s\n"
-              "precomputed gradient volume, one trilinear vec3 sample:  %.1f M gradients/s (%.2fx), built in %.3f s, "
-              "%.1f MB (%.1fx the dense copy)\n"
-              "normals where |g| >= 2 t: mean %.2f deg apart, largest %.1f deg (%zu points)%s\n",
-              n / central / kMega, n / table / kMega, central / table, buildSeconds,
-              double(precomputed.g.size() * sizeof(glm::vec3)) / 1e6,
-              double(precomputed.g.size() * sizeof(glm::vec3)) / double(dense.memoryBytes()),
-              compared ? sumAngle / compared * 180.0 / M_PI : 0.0, maxAngle * 180.0 / M_PI, compared,
-              sink.x == 12345.678 ? " " : "");
+  std::printf(
+      "central differences of the trilinear field (6 samples): %.1f M gradients/s\n"
+      "precomputed gradient volume, one trilinear vec3 sample:  %.1f M gradients/s (%.2fx), built in %.3f s, "
+      "%.1f MB (%.1fx the dense copy)\n"
+      "normals where |g| >= 2 t: mean %.2f deg apart, largest %.1f deg (%zu points)%s\n",
+      n / central / kMega, n / table / kMega, central / table, buildSeconds,
+      double(precomputed.g.size() * sizeof(glm::vec3)) / 1e6,
+      double(precomputed.g.size() * sizeof(glm::vec3)) / double(dense.memoryBytes()),
+      compared ? sumAngle / compared * 180.0 / M_PI : 0.0, maxAngle * 180.0 / M_PI, compared,
+      sink.x == 12345.678 ? " " : "");
   CHECK(compared > 0);
 }
 
-TEST_CASE("time to reach a target SNR is compared for uniform and adaptive steps with and without skipping", "[bench]") {
+TEST_CASE("time to reach a target SNR is compared for uniform and adaptive steps with and without skipping",
+          "[bench]") {
   timeToSnr(hipipScene());
   if (!smallConfig()) timeToSnr(toothScene());
 }
@@ -845,15 +873,17 @@ TEST_CASE("parallel efficiency is measured at 1 and 2 threads and all cores with
     const double speedup = one->stats.renderSeconds / r.stats.renderSeconds;
     std::printf("%-8d %10.4f %8.2fx %10.1f%%", threads, r.stats.renderSeconds, speedup, 100.0 * speedup / threads);
     if (threads == 2)
-      std::printf("   target >= %.0f%%: %s", 100.0 * kTargetEfficiency, metOrNot(speedup / threads >= kTargetEfficiency));
+      std::printf("   target >= %.0f%%: %s", 100.0 * kTargetEfficiency,
+                  metOrNot(speedup / threads >= kTargetEfficiency));
     std::printf("\n");
     // Tiles are independent and jitter is seeded per pixel: the thread count cannot change a pixel.
     CHECK(sameImage(one->image, r.image));
     CHECK(r.stats.samples == one->stats.samples);
   }
   if (hardware <= 2)
-    std::printf("(this machine has %d hardware threads, and other jobs share them: 2-thread numbers are a lower bound)\n",
-                hardware);
+    std::printf(
+        "(this machine has %d hardware threads, and other jobs share them: 2-thread numbers are a lower bound)\n",
+        hardware);
   std::fflush(stdout);
 }
 
@@ -863,7 +893,8 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   const Volume volume = scene.volume();
   const TransferFunction tf = TransferFunction::load(resolveTransferFunction(scene.preset));
   const int filterWindow = adaptiveFilterWindow(kAdaptiveWindow);
-  std::printf("\n== setup cost: Marschner-Lobb %d^3 (all threads; each structure built once, on a fresh caster) ==\n", n);
+  std::printf("\n== setup cost: Marschner-Lobb %d^3 (all threads; each structure built once, on a fresh caster) ==\n",
+              n);
   printTimingNote();
   struct Step {
     const char* name;
@@ -878,8 +909,10 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
       {"maxGradient()", [](const RayCaster& c) { c.analysis().maxGradient(); }},
       {"dataBandwidth() (v_f)", [](const RayCaster& c) { c.analysis().dataBandwidth(); }},
       {"gradientMagnitude()", [](const RayCaster& c) { c.analysis().gradientMagnitude(); }},
-      {"filteredGradient(W=4 -> 5)", [filterWindow](const RayCaster& c) { c.analysis().filteredGradient(filterWindow); }},
-      {"denseFilteredGradient()", [filterWindow](const RayCaster& c) { c.analysis().denseFilteredGradient(filterWindow); }},
+      {"filteredGradient(W=4 -> 5)",
+       [filterWindow](const RayCaster& c) { c.analysis().filteredGradient(filterWindow); }},
+      {"denseFilteredGradient()",
+       [filterWindow](const RayCaster& c) { c.analysis().denseFilteredGradient(filterWindow); }},
   };
   std::vector<double> best(steps.size(), std::numeric_limits<double>::infinity());
   for (int run = 0; run < timingRuns(); ++run) {
@@ -898,16 +931,18 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
     // The paper's bound on the reference march reads the max filter over the gradient grid (and
     // max|f'| from the per-cell maxima); the composite bound (the default, both integrators) reads
     // the per-cell maxima, built from the dense copy, and v_f instead.
-    const bool gradientGrid = name == "gradientMagnitude()" || name == "filteredGradient(W=4 -> 5)" ||
-                              name == "denseFilteredGradient()";
+    const bool gradientGrid =
+        name == "gradientMagnitude()" || name == "filteredGradient(W=4 -> 5)" || name == "denseFilteredGradient()";
     if (name != "dataBandwidth() (v_f)") total += best[i];
     if (name == "denseVolume()" || name == "macroCells()") uniformTotal += best[i];
     if (!gradientGrid) fastAdaptiveTotal += best[i];
   }
   std::printf("%-30s %10.4f   (uniform + skipping needs only denseVolume + macroCells: %.4f s)\n",
               "total (paper's bound, reference + skipping)", total, uniformTotal);
-  std::printf("%-30s %10.4f   (the default: no gradient grid; dense copy, macro-cells, v_g, per-cell gradient maxima, max|f'|, v_f)\n",
-              "total (composite bound + skipping)", fastAdaptiveTotal);
+  std::printf(
+      "%-30s %10.4f   (the default: no gradient grid; dense copy, macro-cells, v_g, per-cell gradient maxima, max|f'|, "
+      "v_f)\n",
+      "total (composite bound + skipping)", fastAdaptiveTotal);
   std::printf("target: setup under %.1f s: paper's bound %s, composite bound %s\n", kTargetSetupSeconds,
               metOrNot(total < kTargetSetupSeconds), metOrNot(fastAdaptiveTotal < kTargetSetupSeconds));
 
@@ -940,9 +975,10 @@ TEST_CASE("setup cost and transfer function change cost are measured for a 256 c
   });
   const glm::ivec3 c = cells->cells();
   std::printf("\ntransfer-function change (to a narrow spike at 0.5):\n");
-  std::printf("%-42s %10.4f   (%d x %d x %d cells, %zu empty)\n", "MacroCells::classify(newTf)", classify, c.x, c.y, c.z,
-              emptyCells);
-  std::printf("%-42s %10.4f   (v_g = %.4g, needed by Nyquist policies)\n", "transferFunctionBandwidth(newTf)", bandwidth, vg);
+  std::printf("%-42s %10.4f   (%d x %d x %d cells, %zu empty)\n", "MacroCells::classify(newTf)", classify, c.x, c.y,
+              c.z, emptyCells);
+  std::printf("%-42s %10.4f   (v_g = %.4g, needed by Nyquist policies)\n", "transferFunctionBandwidth(newTf)",
+              bandwidth, vg);
   std::printf("%-42s %10.4f   target under %.0f ms: %s\n", "total", classify + bandwidth, 1e3 * kTargetTfChangeSeconds,
               metOrNot(classify + bandwidth < kTargetTfChangeSeconds));
   // Through the public API a new transfer function means a new RayCaster, whose cache starts empty:
@@ -981,7 +1017,8 @@ TEST_CASE("memory of the derived structures is reported relative to the volume",
     // gradient, its filtered grid and the dense copy of the latter (all cached in the caster).
     const double uniformTotal = dense + cells, adaptiveTotal = uniformTotal + gradient + filtered + denseFiltered;
     // The fast adaptive march keeps the gradient grid (max|f'|) and its per-cell ranges instead.
-    const double fastAdaptiveTotal = uniformTotal + gradient + double(s.caster.analysis().gradientCells()->memoryBytes());
+    const double fastAdaptiveTotal =
+        uniformTotal + gradient + double(s.caster.analysis().gradientCells()->memoryBytes());
     std::printf("%-20s %9.2f |", scene.name.c_str(), volumeBytes / kMiB);
     for (double b : {dense, cells, gradient, filtered, denseFiltered, uniformTotal, adaptiveTotal, fastAdaptiveTotal})
       std::printf(" %8.2f (%4.2f)", b / kMiB, b / volumeBytes);
@@ -1063,18 +1100,21 @@ TEST_CASE("a 1024 cubed 8-bit CT-like volume renders with every policy from its 
   timed("gradientCells() (from the dense copy)", [&] { caster.analysis().gradientCells(); });
   timed("dataBandwidth() (v_f)", [&] { caster.analysis().dataBandwidth(); });
   timed("tfBandwidth() (v_g)", [&] { caster.analysis().tfBandwidth(); });
-  const double derived = double(caster.analysis().denseVolume()->memoryBytes() + caster.analysis().macroCells()->memoryBytes() +
-                                caster.analysis().gradientCells()->memoryBytes());
+  const double derived =
+      double(caster.analysis().denseVolume()->memoryBytes() + caster.analysis().macroCells()->memoryBytes() +
+             caster.analysis().gradientCells()->memoryBytes());
   std::printf("storage %s; derived structures %.2f GiB = %.3fx a float copy (%.2f GiB): target <= %.1fx %s\n",
-              std::string(toString(caster.analysis().denseStorage())).c_str(), derived / (kMiB * 1024.0), derived / floatCopy,
-              floatCopy / (kMiB * 1024.0), kTargetMemoryFraction, metOrNot(derived / floatCopy <= kTargetMemoryFraction));
+              std::string(toString(caster.analysis().denseStorage())).c_str(), derived / (kMiB * 1024.0),
+              derived / floatCopy, floatCopy / (kMiB * 1024.0), kTargetMemoryFraction,
+              metOrNot(derived / floatCopy <= kTargetMemoryFraction));
   std::printf("setup total %.2f s: target <= 3 s on %d threads %s\n", setup, kThreads, metOrNot(setup <= 3.0));
 
   const Camera camera = Camera::orbit(volume, 30.0, 20.0, 1.0);
-  std::printf("%-30s %12s %12s %9s %9s %-10s\n", "policy (+skip, fast)", "samples", "skipped", "seconds", "M/s", "sampler");
-  for (const StepPolicy& policy : std::vector<StepPolicy>{UniformStep{1.0}, GlobalNyquistStep{1.0}, KrausStep{1.0},
-                                                          AdaptiveStep{},
-                                                          AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+  std::printf("%-30s %12s %12s %9s %9s %-10s\n", "policy (+skip, fast)", "samples", "skipped", "seconds", "M/s",
+              "sampler");
+  for (const StepPolicy& policy :
+       std::vector<StepPolicy>{UniformStep{1.0}, GlobalNyquistStep{1.0}, KrausStep{1.0}, AdaptiveStep{},
+                               AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
     RenderOptions o;
     o.step = policy;
     o.execution.threads = kThreads;
@@ -1111,8 +1151,9 @@ Volume sparseCopies(int n, int copies, int gap) {
 
 }  // namespace
 
-TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample cost against the dense copy and the tree",
-          "[bench]") {
+TEST_CASE(
+    "volumes past the dense limit render from the chunked copy: per-sample cost against the dense copy and the tree",
+    "[bench]") {
   // Issue 14, item 4: no box limit on the fast path, skipping and adaptive sampling. Part 1: the
   // same rays through the scalar uniform loop over the dense copy and over chunked copies of one
   // volume that fits both (images bit for bit equal); part 2: a sparse volume whose dense float
@@ -1204,10 +1245,10 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
     if (limit == kMaxDenseBytes)
       std::printf("%-34s %8d %12llu %9.3f %9.1f %7.2fx\n", ("dense, " + std::string(kernel->name) + " packets").c_str(),
                   1, (unsigned long long)ds, dt, double(ds) / dt / kMega, dt / denseSeconds);
-    const std::string name = std::string(limit == kMaxDenseBytes ? "chunked 1 GiB, " : "chunked 64 KiB, ") + kernel->name;
+    const std::string name =
+        std::string(limit == kMaxDenseBytes ? "chunked 1 GiB, " : "chunked 64 KiB, ") + kernel->name;
     std::printf("%-34s %8zu %12llu %9.3f %9.1f %7.2fx (%.2fx the dense packets)\n", (name + " packets").c_str(),
-                chunked.chunks.size(),
-                (unsigned long long)cs, ct, double(cs) / ct / kMega, ct / denseSeconds, ct / dt);
+                chunked.chunks.size(), (unsigned long long)cs, ct, double(cs) / ct / kMega, ct / denseSeconds, ct / dt);
     std::size_t differ = 0;
     for (std::size_t i = 0; i < a.size(); ++i) differ += std::memcmp(&a[i].rgba, &b[i].rgba, sizeof(glm::vec4)) != 0;
     CHECK(ds == cs);
@@ -1222,17 +1263,19 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
   REQUIRE(far.analysis().denseBytes() > kMaxDenseBytes);
   const int farSize = smallConfig() ? 48 : 256;
   const Camera farCamera = Camera::orbit(sparse, 30.0, 20.0, 1.0);
-  std::printf("\n== past the dense limit: two %d^3 CT copies %d voxels apart as floats (box %dx%dx%d, dense copy "
-              "%.2f GiB), %dx%d, 2 threads ==\n",
-              n, gap, sparse.dims().x, sparse.dims().y, sparse.dims().z, double(far.analysis().denseBytes()) / (kMiB * 1024.0),
-              farSize, farSize);
+  std::printf(
+      "\n== past the dense limit: two %d^3 CT copies %d voxels apart as floats (box %dx%dx%d, dense copy "
+      "%.2f GiB), %dx%d, 2 threads ==\n",
+      n, gap, sparse.dims().x, sparse.dims().y, sparse.dims().z, double(far.analysis().denseBytes()) / (kMiB * 1024.0),
+      farSize, farSize);
   const auto setupStart = Clock::now();
   const auto chunks = chunkedVolume(far.analysis());
   const double chunkSeconds = secondsSince(setupStart);
   std::printf("chunked copy: %zu chunks, %.1f MiB (%.4fx the dense copy), built in %.2f s\n", chunks->chunks.size(),
               double(chunks->memoryBytes()) / kMiB, double(chunks->memoryBytes()) / double(far.analysis().denseBytes()),
               chunkSeconds);
-  std::printf("%-36s %-9s %12s %12s %9s %9s %9s\n", "policy", "sampler", "samples", "skipped", "seconds", "M/s", "dB vs ref");
+  std::printf("%-36s %-9s %12s %12s %9s %9s %9s\n", "policy", "sampler", "samples", "skipped", "seconds", "M/s",
+              "dB vs ref");
   RenderOptions fo;
   fo.execution.threads = 2;
   fo.step = UniformStep{1.0};
@@ -1266,8 +1309,8 @@ TEST_CASE("volumes past the dense limit render from the chunked copy: per-sample
     CHECK(f.stats.sampler == "dense");
     CHECK(farSnr >= 45.0);  // the float path's error on this function, not the copy's (bit for bit: chunked_grid_test)
   }
-  for (const StepPolicy& policy : std::vector<StepPolicy>{GlobalNyquistStep{1.0},
-                                                          AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+  for (const StepPolicy& policy : std::vector<StepPolicy>{
+           GlobalNyquistStep{1.0}, AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
     fo.step = policy;
     const auto r = far.render(farCamera, farSize, farSize, fo);
     row(stepPolicyName(policy) + ", fast (chunked, skipping)", r);
@@ -1292,9 +1335,10 @@ double procStatusBytes(const std::string& field) {
 
 }  // namespace
 
-TEST_CASE("out of core: a raw file several times the memory budget renders through a memory map under an address-space "
-          "limit",
-          "[bench]") {
+TEST_CASE(
+    "out of core: a raw file several times the memory budget renders through a memory map under an address-space "
+    "limit",
+    "[bench]") {
   // Issue 19, part 1: a CT-like uint8 raw (1536^3, 3.4 GiB; CI's small configuration 512^3) is
   // written to disk, then loaded under a 1 GiB budget (small: 64 MiB) with the address space
   // limited to the file plus 1.5 GiB, so neither a copy of the file nor its 4-byte-a-voxel forms
@@ -1306,8 +1350,8 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
   const double budget = small ? 64.0 * kMiB : 1024.0 * kMiB;
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / "out_of_core";
   fs::create_directories(dir);
-  const fs::path raw = dir / ("synthetic_ct_" + std::to_string(n) + "x" + std::to_string(n) + "x" + std::to_string(n) +
-                              "_uint8.raw");
+  const fs::path raw =
+      dir / ("synthetic_ct_" + std::to_string(n) + "x" + std::to_string(n) + "x" + std::to_string(n) + "_uint8.raw");
   const double fileBytes = double(n) * n * n;
   auto start = Clock::now();
   if (!fs::exists(raw) || double(fs::file_size(raw)) != fileBytes) test::writeSyntheticCtRaw(raw, dims);
@@ -1321,9 +1365,10 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
   rlimit tight = old;
   tight.rlim_cur = rlim_t(limitBytes);
   REQUIRE(::setrlimit(RLIMIT_AS, &tight) == 0);
-  std::printf("\n== out of core: synthetic CT %d^3 uint8, %.2f GiB raw file (written in %.1f s), budget %.2f GiB, "
-              "address space limited to %.2f GiB ==\n",
-              n, fileBytes / (1024.0 * kMiB), writeSeconds, budget / (1024.0 * kMiB), limitBytes / (1024.0 * kMiB));
+  std::printf(
+      "\n== out of core: synthetic CT %d^3 uint8, %.2f GiB raw file (written in %.1f s), budget %.2f GiB, "
+      "address space limited to %.2f GiB ==\n",
+      n, fileBytes / (1024.0 * kMiB), writeSeconds, budget / (1024.0 * kMiB), limitBytes / (1024.0 * kMiB));
   LoadOptions o;
   o.memoryBudgetBytes = budget;
   start = Clock::now();
@@ -1335,25 +1380,26 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
   const TransferFunction tf = syntheticCtTransferFunction();
   const Camera camera = Camera::orbit(volume, 30.0, 20.0, 1.0);
   const int size = small ? kSmallImage : 512;
-  std::printf("%-34s %9s %9s %12s %9s %10s %9s\n", "run (2 threads, skipping)", "setup s", "render s", "samples",
-              "M/s", "tables", "anon GiB");
+  std::printf("%-34s %9s %9s %12s %9s %10s %9s\n", "run (2 threads, skipping)", "setup s", "render s", "samples", "M/s",
+              "tables", "anon GiB");
   std::optional<Image> first;
   for (int run = 0; run < 2; ++run) {
     const auto analysis = std::make_shared<VolumeAnalysis>(volume, tf);
     analysis->setCacheFolder(dir);
     const RayCaster caster(analysis);
-    for (const StepPolicy& policy : std::vector<StepPolicy>{
-             UniformStep{1.0}, GlobalNyquistStep{1.0}, AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
+    for (const StepPolicy& policy :
+         std::vector<StepPolicy>{UniformStep{1.0}, GlobalNyquistStep{1.0},
+                                 AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Paper}}) {
       if (run == 1 && !std::holds_alternative<UniformStep>(policy)) continue;
       RenderOptions ro;
       ro.step = policy;
       ro.execution.threads = 2;
       const auto r = caster.render(camera, size, size, ro);
-      std::printf("%-34s %9.3f %9.3f %12llu %9.1f %10s %9.3f\n",
-                  ((run ? "again, " : "") + stepPolicyName(policy)).c_str(), r.stats.setupSeconds,
-                  r.stats.renderSeconds, (unsigned long long)r.stats.samples,
-                  double(r.stats.samples) / r.stats.renderSeconds / kMega,
-                  r.stats.cellCache.empty() ? "-" : r.stats.cellCache.c_str(), procStatusBytes("RssAnon") / (1024.0 * kMiB));
+      std::printf(
+          "%-34s %9.3f %9.3f %12llu %9.1f %10s %9.3f\n", ((run ? "again, " : "") + stepPolicyName(policy)).c_str(),
+          r.stats.setupSeconds, r.stats.renderSeconds, (unsigned long long)r.stats.samples,
+          double(r.stats.samples) / r.stats.renderSeconds / kMega,
+          r.stats.cellCache.empty() ? "-" : r.stats.cellCache.c_str(), procStatusBytes("RssAnon") / (1024.0 * kMiB));
       CHECK(r.stats.mapped);
       CHECK(r.stats.integrator == "fast");
       CHECK(r.stats.samples > 0);
@@ -1365,9 +1411,10 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
     }
   }
   // Kraus and the composite bound need v_f from a dense copy of the whole domain: refused past it.
-  std::printf("peak resident %.2f GiB (file pages included: the page cache's, dropped under pressure), "
-              "anonymous now %.3f GiB\n",
-              procStatusBytes("VmHWM") / (1024.0 * kMiB), procStatusBytes("RssAnon") / (1024.0 * kMiB));
+  std::printf(
+      "peak resident %.2f GiB (file pages included: the page cache's, dropped under pressure), "
+      "anonymous now %.3f GiB\n",
+      procStatusBytes("VmHWM") / (1024.0 * kMiB), procStatusBytes("RssAnon") / (1024.0 * kMiB));
   REQUIRE(::setrlimit(RLIMIT_AS, &old) == 0);
   if (small) {
     // Where both fit: the in-memory render is the same image.
@@ -1377,7 +1424,8 @@ TEST_CASE("out of core: a raw file several times the memory budget renders throu
     ro.step = UniformStep{1.0};
     const auto r = RayCaster(loadVolume(raw, never), tf).render(camera, size, size, ro);
     CHECK(test::sameImage(*first, r.image));
-    std::printf("in-memory render of the same file: %s\n", test::sameImage(*first, r.image) ? "the same image, bit for bit" : "DIFFERS");
+    std::printf("in-memory render of the same file: %s\n",
+                test::sameImage(*first, r.image) ? "the same image, bit for bit" : "DIFFERS");
   }
   std::fflush(stdout);
 }

@@ -20,8 +20,8 @@ int main() {
   const double expected = 1.0 - std::exp(-0.2 * 7.0);
   const double alpha = result.image.at(2, 2).w;
   std::printf("consumer: alpha %.9f expected %.9f\n", alpha, expected);
-  const std::string version = std::to_string(NYQVOL_VERSION_MAJOR) + "." + std::to_string(NYQVOL_VERSION_MINOR) +
-                              "." + std::to_string(NYQVOL_VERSION_PATCH);
+  const std::string version = std::to_string(NYQVOL_VERSION_MAJOR) + "." + std::to_string(NYQVOL_VERSION_MINOR) + "." +
+                              std::to_string(NYQVOL_VERSION_PATCH);
   std::printf("consumer: nyqvol %s (package %s)\n", NYQVOL_VERSION_STRING, NYQVOL_EXPECTED_VERSION);
   if (version != NYQVOL_VERSION_STRING || version != NYQVOL_EXPECTED_VERSION) return 1;
   try {

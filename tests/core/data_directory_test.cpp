@@ -8,7 +8,8 @@
 using namespace nyqvol;
 namespace fs = std::filesystem;
 
-TEST_CASE("the data folder is $NYQVOL_DATA_DIR when it names a folder, else the build tree's data", "[data_directory]") {
+TEST_CASE("the data folder is $NYQVOL_DATA_DIR when it names a folder, else the build tree's data",
+          "[data_directory]") {
   const fs::path source = NYQVOL_TEST_DATA_DIR;
   ::setenv("NYQVOL_DATA_DIR", source.c_str(), 1);
   CHECK(fs::equivalent(dataDirectory(), source));

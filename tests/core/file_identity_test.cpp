@@ -46,7 +46,8 @@ TEST_CASE("an output that is an input by another spelling, a hard link or a syml
   }
 }
 
-TEST_CASE("two outputs that do not exist yet but name one file are refused, and distinct files pass", "[file_identity]") {
+TEST_CASE("two outputs that do not exist yet but name one file are refused, and distinct files pass",
+          "[file_identity]") {
   const fs::path dir = freshDir("file_identity_new");
   fs::create_directories(dir / "sub");
   CHECK(refusal({{"--out", dir / "a.png"}, {"--stats", dir / "sub" / ".." / "a.png"}}, {}).find("(--out)") !=

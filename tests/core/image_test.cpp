@@ -16,7 +16,6 @@ namespace {
 constexpr double kSrgbInverseEpsilon = 1e-5;
 constexpr double kSrgbInverseMargin = 1e-7;
 
-
 }  // namespace
 
 TEST_CASE("a new image is black, transparent and stored row-major", "[image]") {
@@ -71,4 +70,3 @@ TEST_CASE("the sRGB curves invert each other", "[image]") {
   CHECK(linearToSrgb(3.0f) == 1.0f);
   CHECK(linearToSrgb(std::numeric_limits<float>::quiet_NaN()) == 0.0f);
 }
-

@@ -35,8 +35,8 @@ TEST_CASE("a mapped range holds the file's bytes from any offset, then zeros pas
   std::string bytes(std::size_t(2 * page), '\0');
   for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = char(i * 7 + 3);
   writeText(dir / "f.bin", bytes);
-  for (const std::uint64_t offset : {std::uint64_t(0), std::uint64_t(1), std::uint64_t(page - 1), std::uint64_t(page),
-                                     std::uint64_t(page + 37)}) {
+  for (const std::uint64_t offset :
+       {std::uint64_t(0), std::uint64_t(1), std::uint64_t(page - 1), std::uint64_t(page), std::uint64_t(page + 37)}) {
     INFO("offset " << offset);
     const std::uint64_t length = bytes.size() - offset;
     const MappedFile m(dir / "f.bin", offset, length);

@@ -23,8 +23,8 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
-#include <cstdint>
 #include <array>
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <random>
@@ -344,8 +344,8 @@ TEST_CASE("every lossless transfer syntax of MR_small decodes to the same voxels
   CHECK(valueAt(ref, {20, 32, 0}) == 213.0f);
   CHECK(ref.minValue() == 127.0f);
   CHECK(ref.maxValue() == 2145.0f);
-  for (const char* name : {"MR_small_bigendian.dcm", "MR_small_implicit.dcm", "MR_small_expb.dcm",
-                           "MR_small_RLE.dcm", "MR_small_jpeg_ls_lossless.dcm", "MR_small_jp2klossless.dcm"}) {
+  for (const char* name : {"MR_small_bigendian.dcm", "MR_small_implicit.dcm", "MR_small_expb.dcm", "MR_small_RLE.dcm",
+                           "MR_small_jpeg_ls_lossless.dcm", "MR_small_jp2klossless.dcm"}) {
     INFO(name);
     requireSameVoxels(loadVolume(kPydicom / name), ref);
   }
@@ -625,13 +625,13 @@ TEST_CASE("a deflated series places every file, and a deflated file that cannot 
   REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "D11") + ": not a readable DICOM file"));
 }
 
-TEST_CASE("a corrupt or empty slice file in a series folder is refused by name unless skipped on request",
-          "[dicom]") {
+TEST_CASE("a corrupt or empty slice file in a series folder is refused by name unless skipped on request", "[dicom]") {
   const fs::path dir = freshFolder("dicom_io", "bad_files");
   const Volume src = toothCorner();
   writeAxialSeries(src, dir);
   writeText(dir / "IM_empty.dcm", "");
-  REQUIRE_THROWS_WITH(loadVolume(dir), Contains(q(dir / "IM_empty.dcm") + ": not a readable DICOM file (an empty file"));
+  REQUIRE_THROWS_WITH(loadVolume(dir),
+                      Contains(q(dir / "IM_empty.dcm") + ": not a readable DICOM file (an empty file"));
   REQUIRE_THROWS_WITH(listDicomSeries(dir), Contains(q(dir / "IM_empty.dcm") + ": not a readable DICOM file"));
   fs::remove(dir / "IM_empty.dcm");
   // The preamble and "DICM", then bytes that are no data set.
@@ -697,8 +697,8 @@ TEST_CASE("enhanced files with uneven, unplaced or missing frame positions are r
     im.frames = 3;
     im.pixelBytes.assign(24, '\0');
     writeRawImage(file, im);
-    REQUIRE_THROWS_WITH(loadVolume(file), Contains(q(file)) &&
-                                              Contains("without a PerFrameFunctionalGroupsSequence (5200,9230)"));
+    REQUIRE_THROWS_WITH(loadVolume(file),
+                        Contains(q(file)) && Contains("without a PerFrameFunctionalGroupsSequence (5200,9230)"));
   }
 }
 

@@ -55,7 +55,8 @@ std::string errorOf(const std::function<void()>& f) {
 }
 
 /// The derived data of `volume` with its per-cell tables kept in `folder`.
-std::shared_ptr<const VolumeAnalysis> cachedAnalysis(Volume volume, const TransferFunction& tf, const fs::path& folder) {
+std::shared_ptr<const VolumeAnalysis> cachedAnalysis(Volume volume, const TransferFunction& tf,
+                                                     const fs::path& folder) {
   auto analysis = std::make_shared<VolumeAnalysis>(std::move(volume), tf);
   analysis->setCacheFolder(folder);
   return analysis;
@@ -76,8 +77,8 @@ std::vector<std::pair<std::string, RenderOptions>> policies() {
   list.emplace_back("uniform 0.7, scalar loop", scalar);
   list.emplace_back("global", withStep(GlobalNyquistStep{}));
   list.emplace_back("kraus", withStep(KrausStep{}));
-  list.emplace_back("adaptive, paper's bound",
-                    withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper}));
+  list.emplace_back("adaptive, paper's bound", withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels,
+                                                                     kDefaultMinStepVoxels, AdaptiveBound::Paper}));
   list.emplace_back("adaptive, composite bound", withStep(AdaptiveStep{}));
   RenderOptions precise = withStep(UniformStep{0.5});
   precise.engine.integrator = Integrator::Reference;
@@ -107,7 +108,8 @@ void writeBytes(const fs::path& path, const std::string& bytes) { std::ofstream(
 
 }  // namespace
 
-TEST_CASE("a raw file read through a memory map is the loaded volume, and renders the same images bit for bit", "[mapped]") {
+TEST_CASE("a raw file read through a memory map is the loaded volume, and renders the same images bit for bit",
+          "[mapped]") {
   const fs::path path = dataFile("tooth_103x94x161_uint8.raw");
   const Volume loaded = loadVolume(path, mapMode(MapMode::Never));
   const Volume mapped = loadVolume(path, mapMode(MapMode::Always));
@@ -166,8 +168,9 @@ TEST_CASE("NRRD voxels are mapped where they lie as they are, and loaded into me
   }
   SECTION("a detached header naming a raw data file, with a byte skip and spacings") {
     writeBytes(dir / "data.bin", std::string(37, 'x') + raw);
-    writeText(dir / "tooth.nhdr", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 103 94 161\nspacings: 0.5 0.5 1\n"
-                                  "encoding: raw\nbyte skip: 37\ndata file: data.bin\n");
+    writeText(dir / "tooth.nhdr",
+              "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 103 94 161\nspacings: 0.5 0.5 1\n"
+              "encoding: raw\nbyte skip: 37\ndata file: data.bin\n");
     const Volume loaded = loadVolume(dir / "tooth.nhdr", mapMode(MapMode::Never));
     const Volume mapped = loadVolume(dir / "tooth.nhdr", mapMode(MapMode::Always));
     REQUIRE(mapped.mapped());
@@ -178,13 +181,15 @@ TEST_CASE("NRRD voxels are mapped where they lie as they are, and loaded into me
   SECTION("what cannot be mapped as it is loads into memory, also with --map always") {
     // A mirrored axis (its voxels are reversed on loading).
     writeBytes(dir / "data.bin", raw);
-    writeText(dir / "mirrored.nhdr", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 103 94 161\nspace: RAS\n"
-                                     "space directions: (-1,0,0) (0,1,0) (0,0,1)\nencoding: raw\ndata file: data.bin\n");
+    writeText(dir / "mirrored.nhdr",
+              "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 103 94 161\nspace: RAS\n"
+              "space directions: (-1,0,0) (0,1,0) (0,0,1)\nencoding: raw\ndata file: data.bin\n");
     CHECK_FALSE(loadVolume(dir / "mirrored.nhdr", mapMode(MapMode::Always)).mapped());
     // Big-endian 16-bit voxels.
     writeBytes(dir / "data16.bin", std::string(2 * 8 * 8 * 8, '\1'));
-    writeText(dir / "big.nhdr", "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 8 8\nendian: big\nencoding: raw\n"
-                                "data file: data16.bin\n");
+    writeText(dir / "big.nhdr",
+              "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 8 8\nendian: big\nencoding: raw\n"
+              "data file: data16.bin\n");
     const Volume big = loadVolume(dir / "big.nhdr", mapMode(MapMode::Always));
     CHECK_FALSE(big.mapped());
     CHECK(big.maxValue() == 257.0f);
@@ -199,7 +204,7 @@ TEST_CASE("NRRD voxels are mapped where they lie as they are, and loaded into me
 TEST_CASE("auto maps exactly when the in-memory load would exceed the memory budget", "[mapped]") {
   const fs::path path = dataFile("tooth_103x94x161_uint8.raw");
   const double voxels = 103.0 * 94.0 * 161.0;
-  LoadOptions o;  // MapMode::Auto
+  LoadOptions o;                              // MapMode::Auto
   o.memoryBudgetBytes = voxels * 9.0 * 1.01;  // the file's byte, 4 decoded, ~4 of tree per voxel
   CHECK_FALSE(loadVolume(path, o).mapped());
   o.memoryBudgetBytes = voxels * 9.0 * 0.99;
@@ -273,7 +278,8 @@ TEST_CASE("the chunked view of dense voxels gives the dense copy's cells and sam
     REQUIRE(got.ranges().size() == want.ranges().size());
     std::size_t mismatches = 0;
     for (std::size_t i = 0; i < want.ranges().size(); ++i)
-      mismatches += !sameBits(got.ranges()[i].x, want.ranges()[i].x) || !sameBits(got.ranges()[i].y, want.ranges()[i].y) ||
+      mismatches += !sameBits(got.ranges()[i].x, want.ranges()[i].x) ||
+                    !sameBits(got.ranges()[i].y, want.ranges()[i].y) ||
                     !sameBits(gotGradient[i].x, wantGradient[i].x) || !sameBits(gotGradient[i].y, wantGradient[i].y);
     CHECK(mismatches == 0);
     withFastVolume(dense, [&](const auto& fast) {
@@ -293,9 +299,10 @@ float ballValue(glm::ivec3 p, glm::ivec3 c, int r) {
 
 }  // namespace
 
-TEST_CASE("a mapped file past the dense limit renders from slabs of the file, as the chunked copy of its grid does, "
-          "and keeps its per-cell tables in a cache file",
-          "[mapped]") {
+TEST_CASE(
+    "a mapped file past the dense limit renders from slabs of the file, as the chunked copy of its grid does, "
+    "and keeps its per-cell tables in a cache file",
+    "[mapped]") {
   // A sparse file (holes read as zeros and take no disk): 1040 x 1040 x 1000 bytes, past
   // kMaxDenseBytes, holding one ball.
   const fs::path dir = freshFolder("mapped", "large");
@@ -323,15 +330,16 @@ TEST_CASE("a mapped file past the dense limit renders from slabs of the file, as
       }
     ::close(fd);
   }
-  const Volume inMemory =
-      volumeFromGrid(grid, "ball", openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1)));
+  const Volume inMemory = volumeFromGrid(
+      grid, "ball", openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(dims.x - 1, dims.y - 1, dims.z - 1)));
   const Volume mapped = loadVolume(path, mapMode(MapMode::Always));
   REQUIRE(mapped.mapped());
   CHECK(mapped.activeVoxelCount() == inMemory.activeVoxelCount());
   CHECK(mapped.maxValue() == inMemory.maxValue());
 
-  const TransferFunction tf({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}, {100.0, {0.9f, 0.6f, 0.4f}, 0.02}, {255.0, {1.0f, 1.0f, 0.9f}, 0.5}},
-                            {0.0, 255.0}, "ball");
+  const TransferFunction tf(
+      {{0.0, {0.0f, 0.0f, 0.0f}, 0.0}, {100.0, {0.9f, 0.6f, 0.4f}, 0.02}, {255.0, {1.0f, 1.0f, 0.9f}, 0.5}},
+      {0.0, 255.0}, "ball");
   const Camera camera = Camera::perspective({300.0, 620.0, 300.0}, glm::dvec3(c), {0, 1, 0}, 25.0);
   const auto mappedAnalysis = std::make_shared<VolumeAnalysis>(mapped, tf);
   mappedAnalysis->setCacheFolder(dir);

@@ -138,8 +138,8 @@ TEST_CASE("window extent centres odd windows and reaches further down for even o
   struct Case {
     int w, before, after;
   };
-  for (const Case c : {Case{1, 0, 0}, Case{2, 1, 0}, Case{3, 1, 1}, Case{4, 2, 1}, Case{5, 2, 2}, Case{8, 4, 3},
-                       Case{17, 8, 8}}) {
+  for (const Case c :
+       {Case{1, 0, 0}, Case{2, 1, 0}, Case{3, 1, 1}, Case{4, 2, 1}, Case{5, 2, 2}, Case{8, 4, 3}, Case{17, 8, 8}}) {
     INFO("W = " << c.w);
     const WindowExtent e = windowExtent(c.w);
     CHECK(e.before == c.before);
@@ -180,7 +180,8 @@ TEST_CASE("running max matches a naive loop for every window up to the line leng
       for (int after = 0; after <= n + 2; ++after) {
         for (int i = 0; i < n; ++i) {
           float m = in[std::size_t(std::max(0, i - before))];
-          for (int j = std::max(0, i - before); j <= std::min(n - 1, i + after); ++j) m = std::max(m, in[std::size_t(j)]);
+          for (int j = std::max(0, i - before); j <= std::min(n - 1, i + after); ++j)
+            m = std::max(m, in[std::size_t(j)]);
           expected[std::size_t(i)] = m;
         }
         runningMax(in.data(), out.data(), n, WindowExtent{before, after}, scratch);
@@ -212,13 +213,13 @@ TEST_CASE("max filter matches brute force exactly on random grids, serial and pa
     float background;
   };
   const Case cases[] = {
-      {CoordBBox(Coord(0), Coord(0)), 0.0f},                        // 1x1x1
-      {CoordBBox(Coord(0, 0, 0), Coord(0, 8, 8)), 0.0f},            // 1x9x9
-      {CoordBBox(Coord(0, 0, 0), Coord(11, 0, 6)), 0.0f},           // 12x1x7
-      {CoordBBox(Coord(0, 0, 0), Coord(6, 4, 2)), 0.0f},            // 7x5x3
-      {CoordBBox(Coord(0), Coord(15)), 0.0f},                       // 16^3, leaf aligned
-      {CoordBBox(Coord(-5, 3, 100), Coord(13, 13, 122)), 0.25f},    // 19x11x23, offset, background inside the range
-      {CoordBBox(Coord(-70, 0, 0), Coord(69, 2, 2)), 0.0f},         // 140 x lines: several lanes, several blocks
+      {CoordBBox(Coord(0), Coord(0)), 0.0f},                      // 1x1x1
+      {CoordBBox(Coord(0, 0, 0), Coord(0, 8, 8)), 0.0f},          // 1x9x9
+      {CoordBBox(Coord(0, 0, 0), Coord(11, 0, 6)), 0.0f},         // 12x1x7
+      {CoordBBox(Coord(0, 0, 0), Coord(6, 4, 2)), 0.0f},          // 7x5x3
+      {CoordBBox(Coord(0), Coord(15)), 0.0f},                     // 16^3, leaf aligned
+      {CoordBBox(Coord(-5, 3, 100), Coord(13, 13, 122)), 0.25f},  // 19x11x23, offset, background inside the range
+      {CoordBBox(Coord(-70, 0, 0), Coord(69, 2, 2)), 0.0f},       // 140 x lines: several lanes, several blocks
   };
   std::uint32_t seed = 100;
   for (const Case& c : cases) {
@@ -296,7 +297,8 @@ TEST_CASE("gradient magnitude along an axis of one voxel is zero", "[max_filter]
 TEST_CASE("gradient magnitude matches central differences on random dense volumes", "[max_filter]") {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> value(0.0f, 100.0f);
-  for (const glm::ivec3 dims : {glm::ivec3(17, 9, 12), glm::ivec3(2, 3, 1), glm::ivec3(1, 1, 20), glm::ivec3(8, 8, 8)}) {
+  for (const glm::ivec3 dims :
+       {glm::ivec3(17, 9, 12), glm::ivec3(2, 3, 1), glm::ivec3(1, 1, 20), glm::ivec3(8, 8, 8)}) {
     INFO("dims " << dims.x << "x" << dims.y << "x" << dims.z);
     std::vector<float> values(std::size_t(dims.x) * dims.y * dims.z);
     for (float& v : values) v = value(rng);
@@ -305,8 +307,8 @@ TEST_CASE("gradient magnitude matches central differences on random dense volume
 }
 
 TEST_CASE("gradient magnitude matches central differences on Gaussian blobs", "[max_filter]") {
-  const Volume blobs = makeGaussianBlobs({40, 33, 28}, {GaussianBlob{{10.0, 12.0, 9.0}, 2.0, 1.0},
-                                                        GaussianBlob{{30.0, 20.0, 20.0}, 1.5, 0.7}});
+  const Volume blobs = makeGaussianBlobs(
+      {40, 33, 28}, {GaussianBlob{{10.0, 12.0, 9.0}, 2.0, 1.0}, GaussianBlob{{30.0, 20.0, 20.0}, 1.5, 0.7}});
   requireGradientMatchesReference(blobs);
 }
 
@@ -386,12 +388,12 @@ TEST_CASE("timing: max filter per voxel against brute force", "[max_filter][timi
 
   std::cout << "max_filter timing, best of " << kRepeats << " ("
             << tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) << " threads):\n"
-            << "  gradientMagnitudeGrid, ML 128^3:             " << gradMs << " ms, "
-            << gradMs / voxels * 1e6 << " ns/voxel\n"
-            << "  maxFilter W=8 of |grad f|, ML 128^3:         " << fastMs << " ms, "
-            << fastMs / voxels * 1e6 << " ns/voxel\n"
-            << "  maxFilterBruteForce W=8 of |grad f|, 32^3:   " << bruteMs << " ms, "
-            << bruteMs / smallVoxels * 1e6 << " ns/voxel\n";
+            << "  gradientMagnitudeGrid, ML 128^3:             " << gradMs << " ms, " << gradMs / voxels * 1e6
+            << " ns/voxel\n"
+            << "  maxFilter W=8 of |grad f|, ML 128^3:         " << fastMs << " ms, " << fastMs / voxels * 1e6
+            << " ns/voxel\n"
+            << "  maxFilterBruteForce W=8 of |grad f|, 32^3:   " << bruteMs << " ms, " << bruteMs / smallVoxels * 1e6
+            << " ns/voxel\n";
   // The small box is a corner of the large one, but its windows are clipped at 31, so only voxels
   // whose window stays inside it agree.
   CHECK(fast->tree().getValue(Coord(5, 6, 7)) == brute->tree().getValue(Coord(5, 6, 7)));

@@ -78,14 +78,16 @@ std::vector<float> domainValues(const Volume& v) {
 }
 
 /// Every file voxel (i,j,k) lies where m puts it and holds field(i,j,k).
-void requireVoxelsWhereTheMapPutsThem(const Volume& v, const glm::dmat4& m, const std::vector<float>& field, glm::ivec3 d) {
+void requireVoxelsWhereTheMapPutsThem(const Volume& v, const glm::dmat4& m, const std::vector<float>& field,
+                                      glm::ivec3 d) {
   const std::vector<float> values = domainValues(v);
   const glm::ivec3 vd = v.dims();
   REQUIRE(values.size() == field.size());
   for (int k = 0; k < d.z; ++k)
     for (int j = 0; j < d.y; ++j)
       for (int i = 0; i < d.x; ++i) {
-        const glm::dvec3 index = glm::dvec3(v.worldToIndex() * (m * glm::dvec4(i, j, k, 1.0))) - glm::dvec3(v.indexMin());
+        const glm::dvec3 index =
+            glm::dvec3(v.worldToIndex() * (m * glm::dvec4(i, j, k, 1.0))) - glm::dvec3(v.indexMin());
         const glm::ivec3 at(glm::round(index));
         INFO("file voxel (" << i << "," << j << "," << k << ")");
         REQUIRE(glm::length(index - glm::dvec3(at)) < 1e-9);
@@ -122,10 +124,10 @@ TEST_CASE("MetaImage .mhd and .mha files load with their values, spacing, origin
   for (bool msb : {false, true}) {
     const std::string order = msb ? "True" : "False";
     const std::pair<const char*, std::string> types[] = {
-        {"MET_UCHAR", bytesOf<std::uint8_t>(field, msb)},  {"MET_CHAR", bytesOf<std::int8_t>(field, msb)},
+        {"MET_UCHAR", bytesOf<std::uint8_t>(field, msb)},   {"MET_CHAR", bytesOf<std::int8_t>(field, msb)},
         {"MET_USHORT", bytesOf<std::uint16_t>(field, msb)}, {"MET_SHORT", bytesOf<std::int16_t>(field, msb)},
-        {"MET_UINT", bytesOf<std::uint32_t>(field, msb)},  {"MET_INT", bytesOf<std::int32_t>(field, msb)},
-        {"MET_FLOAT", bytesOf<float>(field, msb)},         {"MET_DOUBLE", bytesOf<double>(field, msb)}};
+        {"MET_UINT", bytesOf<std::uint32_t>(field, msb)},   {"MET_INT", bytesOf<std::int32_t>(field, msb)},
+        {"MET_FLOAT", bytesOf<float>(field, msb)},          {"MET_DOUBLE", bytesOf<double>(field, msb)}};
     for (const auto& [type, bytes] : types) {
       INFO(type << " MSB " << order);
       std::string text = header(type, "LOCAL", placement);
@@ -140,10 +142,11 @@ TEST_CASE("MetaImage .mhd and .mha files load with their values, spacing, origin
 
   // ElementByteOrderMSB is BinaryDataByteOrderMSB's synonym, Position and Origin Offset's, and
   // ElementSize stands in for a missing ElementSpacing; unknown keys are named in the load note.
-  writeText(dir / "synonyms.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_USHORT\nElementByteOrderMSB = True\n"
-                                  "ElementSize = 2 2 4\nPosition = 7 8 9\nFancyKey = 12\nComment = kept quiet\n"
-                                  "ElementDataFile = LOCAL\n" +
-                                      bytesOf<std::uint16_t>(field, true));
+  writeText(dir / "synonyms.mha",
+            "NDims = 3\nDimSize = 5 4 3\nElementType = MET_USHORT\nElementByteOrderMSB = True\n"
+            "ElementSize = 2 2 4\nPosition = 7 8 9\nFancyKey = 12\nComment = kept quiet\n"
+            "ElementDataFile = LOCAL\n" +
+                bytesOf<std::uint16_t>(field, true));
   const Volume s = nyqvol::loadVolume(dir / "synonyms.mha");
   CHECK(domainValues(s) == field);
   CHECK(s.spacing() == glm::dvec3(2.0, 2.0, 4.0));
@@ -169,7 +172,8 @@ TEST_CASE("MetaImage .mhd and .mha files load with their values, spacing, origin
   CHECK_FALSE(nyqvol::loadVolume(dir / "flipped.mhd", map).mapped());
 }
 
-TEST_CASE("zlib-compressed MetaImage data are inflated to exactly the voxels' bytes, their stream checked", "[metaimage]") {
+TEST_CASE("zlib-compressed MetaImage data are inflated to exactly the voxels' bytes, their stream checked",
+          "[metaimage]") {
   const fs::path dir = freshFolder("metaimage_io", "zlib");
   const std::vector<float> field = asymmetricField(kDims);
   const std::string raw = bytesOf<float>(field);
@@ -183,12 +187,15 @@ TEST_CASE("zlib-compressed MetaImage data are inflated to exactly the voxels' by
   CHECK(domainValues(nyqvol::loadVolume(dir / "unsized.mhd")) == field);
 
   // Cut short (its Adler-32 trailer gone), or a corrupt checksum.
-  writeText(dir / "cut.mha", header("MET_FLOAT", "LOCAL", "CompressedData = True\n") + packed.substr(0, packed.size() - 4));
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "cut.mha"), Contains("cut.mha") && Contains("truncated zlib stream (no trailer)"));
+  writeText(dir / "cut.mha",
+            header("MET_FLOAT", "LOCAL", "CompressedData = True\n") + packed.substr(0, packed.size() - 4));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "cut.mha"),
+                      Contains("cut.mha") && Contains("truncated zlib stream (no trailer)"));
   std::string corrupt = packed;
   corrupt.back() = char(corrupt.back() ^ 0x21);
   writeText(dir / "corrupt.mha", header("MET_FLOAT", "LOCAL", "CompressedData = True\n") + corrupt);
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "corrupt.mha"), Contains("corrupt.mha") && Contains("corrupt zlib stream"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "corrupt.mha"),
+                      Contains("corrupt.mha") && Contains("corrupt zlib stream"));
   // A stream of fewer or more bytes than DimSize and ElementType need.
   writeText(dir / "short.mha", header("MET_FLOAT", "LOCAL", "CompressedData = True\n") + zlibCompressed(raw.substr(4)));
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "short.mha"), Contains("short.mha") && Contains("truncated"));
@@ -214,15 +221,17 @@ TEST_CASE("a mirrored, axis-swapped or oblique MetaImage places each voxel where
   struct Case {
     const char* name;
     const char* matrix;  // columns: the directions of the file's axes
-  } cases[] = {{"mirrored", "1 0 0 0 -1 0 0 0 1"},
-               {"swapped", "0 1 0 0 0 -1 1 0 0"},
-               {"oblique", "0.99999998476912904 0.00017453292431333681 0 -0.00017453292431333681 0.99999998476912904 0 0 0 1"}};
+  } cases[] = {
+      {"mirrored", "1 0 0 0 -1 0 0 0 1"},
+      {"swapped", "0 1 0 0 0 -1 1 0 0"},
+      {"oblique", "0.99999998476912904 0.00017453292431333681 0 -0.00017453292431333681 0.99999998476912904 0 0 0 1"}};
   for (const Case& c : cases) {
     INFO(c.name);
     const fs::path file = dir / (std::string(c.name) + ".mhd");
-    writeText(file, header("MET_FLOAT", "v.raw",
-                           "ElementSpacing = 0.5 2 1.5\nOffset = 10 -4 7\nAnatomicalOrientation = RAI\nTransformMatrix = " +
-                               std::string(c.matrix) + "\n"));
+    writeText(file,
+              header("MET_FLOAT", "v.raw",
+                     "ElementSpacing = 0.5 2 1.5\nOffset = 10 -4 7\nAnatomicalOrientation = RAI\nTransformMatrix = " +
+                         std::string(c.matrix) + "\n"));
     std::vector<double> t;
     std::istringstream in(c.matrix);
     for (double x; in >> x;) t.push_back(x);
@@ -244,7 +253,8 @@ TEST_CASE("a mirrored, axis-swapped or oblique MetaImage places each voxel where
   for (int k = 0; k < kDims.z; ++k)
     for (int j = 0; j < kDims.y; ++j)
       for (int i = 0; i < kDims.x; ++i)
-        flipped[std::size_t((k * kDims.y + j) * kDims.x + i)] = field[std::size_t((k * kDims.y + (kDims.y - 1 - j)) * kDims.x + i)];
+        flipped[std::size_t((k * kDims.y + j) * kDims.x + i)] =
+            field[std::size_t((k * kDims.y + (kDims.y - 1 - j)) * kDims.x + i)];
   const Volume mirrored = nyqvol::loadVolume(dir / "mirrored.mhd");
   CHECK(domainValues(mirrored) == flipped);
   CHECK(mirrored.origin() == glm::dvec3(10.0, -4.0 - 2.0 * (kDims.y - 1), 7.0));
@@ -281,7 +291,8 @@ TEST_CASE("bad MetaImage headers and data are refused naming the file and the pr
   refused("channels.mhd", header("MET_SHORT", "v.raw", "ElementNumberOfChannels = 3\n"), "1 channel");
   refused("ascii.mhd", header("MET_SHORT", "v.raw").replace(header("MET_SHORT", "v.raw").find("= True"), 6, "= False"),
           "BinaryData must be True");
-  refused("msb.mhd", header("MET_SHORT", "v.raw").replace(header("MET_SHORT", "v.raw").find("MSB = False") + 6, 5, "Maybe"),
+  refused("msb.mhd",
+          header("MET_SHORT", "v.raw").replace(header("MET_SHORT", "v.raw").find("MSB = False") + 6, 5, "Maybe"),
           "expected True or False");
   refused("spacing.mhd", header("MET_SHORT", "v.raw", "ElementSpacing = 1 0 1\n"), "spacings must be > 0");
   refused("spacingnan.mhd", header("MET_SHORT", "v.raw", "ElementSpacing = 1 nan 1\n"), "must be finite");
@@ -334,8 +345,10 @@ TEST_CASE("unknown extensions and missing paths are named as such, raw-like name
                       Contains("scan.xyz") && Contains("format not supported (.xyz)") && Contains(".mhd/.mha") &&
                           Contains(".nrrd/.nhdr") && Contains("DICOM"));
   writeText(dir / "image.vti", "<VTKFile type=\"ImageData\">");
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "image.vti"), Contains("image.vti") && Contains("format not supported (.vti)"));
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "nothing_here"), Contains("nothing_here") && Contains("no such file or folder"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "image.vti"),
+                      Contains("image.vti") && Contains("format not supported (.vti)"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "nothing_here"),
+                      Contains("nothing_here") && Contains("no such file or folder"));
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "absent_2x2x2_uint8.raw"), Contains("no such file or folder"));
 
   // Raw-like names: NAME_XxYxZ_TYPE.raw; .bin, .dat and names without an extension with dims and

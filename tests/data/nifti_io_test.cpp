@@ -160,14 +160,16 @@ TEST_CASE("a NIfTI with a negative qform axis renders as the explicitly flipped 
 
   CHECK(domainValues(mirrored) == domainValues(explicitFlip));
   for (int c = 0; c < 4; ++c)
-    for (int r = 0; r < 4; ++r) CHECK(mirrored.indexToWorld()[c][r] == Approx(explicitFlip.indexToWorld()[c][r]).margin(kExact));
+    for (int r = 0; r < 4; ++r)
+      CHECK(mirrored.indexToWorld()[c][r] == Approx(explicitFlip.indexToWorld()[c][r]).margin(kExact));
   // Every file voxel is where the header puts it: world (10 + i, -3 + j, 2 - 2k) holds field(i,j,k).
   for (int k = 0; k < d.z; ++k) {
     const glm::dvec3 index = glm::dvec3(mirrored.worldToIndex() * glm::dvec4(11.0, -1.0, 2.0 - 2.0 * k, 1.0));
     CHECK(index.z == Approx(double(d.z - 1 - k)).margin(kExact));
   }
 
-  const nyqvol::Camera camera = nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {12.0, -1.5, 0.0}, {0.0, 1.0, 0.0}, 9.0);
+  const nyqvol::Camera camera =
+      nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {12.0, -1.5, 0.0}, {0.0, 1.0, 0.0}, 9.0);
   const nyqvol::Image a = renderOf(mirrored, camera);
   CHECK(a == renderOf(explicitFlip, camera));
   CHECK_FALSE(a == renderOf(unflipped, camera));
@@ -283,12 +285,14 @@ TEST_CASE("NIfTI-1 and Analyze 7.5 header/image pairs load from the .hdr or the 
   CHECK_THAT(old.loadNote(), Contains("Analyze 7.5"));
   // An .img without a header beside it is not taken for NIfTI: it is a raw file like any other.
   writeText(dir / "lone_2x2x2_uint8.img", std::string(8, '\x05'));
-  CHECK(nyqvol::loadVolume(dir / "lone_2x2x2_uint8.img", [] {
-          LoadOptions o;
-          o.rawDims = glm::ivec3(2, 2, 2);
-          o.rawType = nyqvol::ScalarType::UInt8;
-          return o;
-        }()).maxValue() == 5.0f);
+  CHECK(nyqvol::loadVolume(dir / "lone_2x2x2_uint8.img",
+                           [] {
+                             LoadOptions o;
+                             o.rawDims = glm::ivec3(2, 2, 2);
+                             o.rawType = nyqvol::ScalarType::UInt8;
+                             return o;
+                           }())
+            .maxValue() == 5.0f);
 }
 
 TEST_CASE("bad NIfTI files are refused naming the file and the problem", "[nifti]") {
@@ -309,7 +313,8 @@ TEST_CASE("bad NIfTI files are refused naming the file and the problem", "[nifti
     m.m[3][3] = 1.0;
     nim.sto_xyz = m;
   });
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "flat.nii"), Contains("flat.nii") && Contains("zero or non-finite direction"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "flat.nii"),
+                      Contains("flat.nii") && Contains("zero or non-finite direction"));
 
   writeNifti(dir / "cut.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1});
   fs::resize_file(dir / "cut.nii", fs::file_size(dir / "cut.nii") - 7);
@@ -363,7 +368,8 @@ void requireVoxelsWhereTheAffinePutsThem(const Volume& v, const glm::dmat4& m, c
         const glm::dvec4 world = m * glm::dvec4(i, j, k, 1.0);
         const glm::dvec3 index = glm::dvec3(v.worldToIndex() * world) - glm::dvec3(v.indexMin());
         const glm::ivec3 at(glm::round(index));
-        INFO("file voxel (" << i << "," << j << "," << k << ") at index " << index.x << "," << index.y << "," << index.z);
+        INFO("file voxel (" << i << "," << j << "," << k << ") at index " << index.x << "," << index.y << ","
+                            << index.z);
         REQUIRE(glm::length(index - glm::dvec3(at)) < 1e-9);
         REQUIRE((at.x >= 0 && at.y >= 0 && at.z >= 0 && at.x < vd.x && at.y < vd.y && at.z < vd.z));
         CHECK(values[std::size_t((at.z * vd.y + at.y) * vd.x + at.x)] == field[std::size_t((k * d.y + j) * d.x + i)]);
@@ -385,15 +391,17 @@ glm::dmat4 qformOf(const fs::path& path) {
 
 }  // namespace
 
-TEST_CASE("slightly oblique, rotated and sagittal (axes swapped) NIfTI files load with each voxel where the affine puts it",
-          "[nifti]") {
+TEST_CASE(
+    "slightly oblique, rotated and sagittal (axes swapped) NIfTI files load with each voxel where the affine puts it",
+    "[nifti]") {
   const fs::path dir = freshFolder("nifti_io", "oblique");
   const glm::ivec3 d(5, 4, 3);
   const std::vector<float> field = asymmetricField(d);
 
   // 0.01 degrees about z (quatern_d = sin(angle / 2)): kept as the volume's affine map.
   const double tilt = std::sin(0.01 * M_PI / 180.0 / 2.0);
-  writeNifti(dir / "tilted.nii", d, 1, DT_FLOAT32, floatBytes(field), {0.5, 1.0, 2.0}, qform({3.0, -2.0, 1.0}, 1.0, tilt));
+  writeNifti(dir / "tilted.nii", d, 1, DT_FLOAT32, floatBytes(field), {0.5, 1.0, 2.0},
+             qform({3.0, -2.0, 1.0}, 1.0, tilt));
   const Volume tilted = nyqvol::loadVolume(dir / "tilted.nii");
   const glm::dmat4 tiltedMap = qformOf(dir / "tilted.nii");
   CHECK(tiltedMap[0][1] != 0.0);  // really oblique
@@ -402,9 +410,10 @@ TEST_CASE("slightly oblique, rotated and sagittal (axes swapped) NIfTI files loa
   requireVoxelsWhereTheAffinePutsThem(tilted, tiltedMap, field, d);
 
   // 45 degrees about z, with the slice axis mirrored (qfac -1).
-  writeNifti(dir / "rotated.nii.gz", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, qform({0, 0, 0}, -1.0, 0.38268343));
-  requireVoxelsWhereTheAffinePutsThem(nyqvol::loadVolume(dir / "rotated.nii.gz"), qformOf(dir / "rotated.nii.gz"), field,
-                                      d);
+  writeNifti(dir / "rotated.nii.gz", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1},
+             qform({0, 0, 0}, -1.0, 0.38268343));
+  requireVoxelsWhereTheAffinePutsThem(nyqvol::loadVolume(dir / "rotated.nii.gz"), qformOf(dir / "rotated.nii.gz"),
+                                      field, d);
 
   // Sagittal: file axis 0 runs along world y, axis 1 along -z, axis 2 along x (an sform).
   writeNifti(dir / "sagittal.nii", d, 1, DT_FLOAT32, floatBytes(field), {1, 1, 1}, [](nifti_image& nim) {
@@ -442,12 +451,14 @@ TEST_CASE("a .nii.gz cut short, without its gzip trailer or with a wrong checksu
                       Contains("untrailed.nii.gz") && Contains("truncated gzip stream (no trailer)"));
   // Half the trailer.
   writeText(dir / "half.nii.gz", whole.substr(0, whole.size() - 4));
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nii.gz"), Contains("half.nii.gz") && Contains("truncated gzip stream"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nii.gz"),
+                      Contains("half.nii.gz") && Contains("truncated gzip stream"));
   // A CRC-32 that does not match the inflated bytes.
   std::string badCrc = whole;
   badCrc[badCrc.size() - 8] = char(badCrc[badCrc.size() - 8] ^ 0x55);
   writeText(dir / "crc.nii.gz", badCrc);
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "crc.nii.gz"), Contains("crc.nii.gz") && Contains("corrupt gzip stream"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "crc.nii.gz"),
+                      Contains("crc.nii.gz") && Contains("corrupt gzip stream"));
   // Junk after the stream.
   writeText(dir / "junk.nii.gz", whole + "junk");
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "junk.nii.gz"), Contains("junk.nii.gz") && Contains("trailing junk"));
@@ -470,8 +481,9 @@ TEST_CASE("a .nii.gz cut short, without its gzip trailer or with a wrong checksu
   }
 }
 
-TEST_CASE("a gzip bomb .nii.gz whose header claims more memory than the process may have is refused before inflating, exit 2",
-          "[nifti][cli]") {
+TEST_CASE(
+    "a gzip bomb .nii.gz whose header claims more memory than the process may have is refused before inflating, exit 2",
+    "[nifti][cli]") {
 #if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
   WARN("skipped under AddressSanitizer: no sanitized program starts under ulimit -v");
   return;

@@ -47,7 +47,8 @@ void saveWithTeem(const fs::path& path, std::vector<std::int16_t> values, glm::i
                   const glm::dmat3& directions = glm::dmat3(1.0), const glm::dvec3& origin = glm::dvec3(0.0)) {
   Nrrd* nrrd = nrrdNew();
   NrrdIoState* nio = nrrdIoStateNew();
-  REQUIRE(nrrdWrap_va(nrrd, values.data(), nrrdTypeShort, 3, std::size_t(d.x), std::size_t(d.y), std::size_t(d.z)) == 0);
+  REQUIRE(nrrdWrap_va(nrrd, values.data(), nrrdTypeShort, 3, std::size_t(d.x), std::size_t(d.y), std::size_t(d.z)) ==
+          0);
   REQUIRE(nrrdSpaceDimensionSet(nrrd, 3) == 0);
   const double o[3] = {origin.x, origin.y, origin.z};
   REQUIRE(nrrdSpaceOriginSet(nrrd, o) == 0);
@@ -96,7 +97,8 @@ TEST_CASE("NRRD files Teem writes in every encoding load with their values, atta
   const glm::ivec3 d(5, 4, 3);
   const auto values = asymmetricShorts(d);
   const glm::dmat3 directions(glm::dvec3(0.5, 0, 0), glm::dvec3(0, 2, 0), glm::dvec3(0, 0, 1.5));
-  for (const NrrdEncoding* e : {nrrdEncodingRaw, nrrdEncodingAscii, nrrdEncodingHex, nrrdEncodingGzip, nrrdEncodingBzip2}) {
+  for (const NrrdEncoding* e :
+       {nrrdEncodingRaw, nrrdEncodingAscii, nrrdEncodingHex, nrrdEncodingGzip, nrrdEncodingBzip2}) {
     for (const char* ext : {".nrrd", ".nhdr"}) {
       const fs::path file = dir / (std::string(e->name) + ext);
       INFO(file.filename().string());
@@ -142,7 +144,8 @@ TEST_CASE("a mirrored NRRD (negative space direction) renders as the explicitly 
   for (int c = 0; c < 4; ++c)
     for (int r = 0; r < 4; ++r)
       CHECK(mirrored.indexToWorld()[c][r] == Approx(explicitFlip.indexToWorld()[c][r]).margin(kExact));
-  const nyqvol::Camera camera = nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {12.0, -1.5, 0.0}, {0.0, 1.0, 0.0}, 9.0);
+  const nyqvol::Camera camera =
+      nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {12.0, -1.5, 0.0}, {0.0, 1.0, 0.0}, 9.0);
   const nyqvol::Image a = renderOf(mirrored, camera);
   CHECK(a == renderOf(explicitFlip, camera));
   CHECK_FALSE(a == renderOf(unflipped, camera));
@@ -163,8 +166,10 @@ TEST_CASE("damaged or overclaiming NRRD payloads are refused before Teem reads o
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "cut.nrrd"), Contains("cut.nrrd") && Contains("bzip2"));
 
   // 1000^3 floats from 40 bytes of bzip2: refused by size before anything is allocated.
-  writeText(dir / "claim.nrrd", "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1000\nendian: little\n"
-                                "encoding: bzip2\n\n" + whole.substr(dataStart, 40));
+  writeText(dir / "claim.nrrd",
+            "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1000\nendian: little\n"
+            "encoding: bzip2\n\n" +
+                whole.substr(dataStart, 40));
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "claim.nrrd"), Contains("claim.nrrd") && Contains("cannot hold"));
 
   // Too few ascii values, and hex digits for half the bytes.
@@ -172,18 +177,20 @@ TEST_CASE("damaged or overclaiming NRRD payloads are refused before Teem reads o
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "few.nrrd"), Contains("few.nrrd") && Contains("truncated"));
   writeText(dir / "hex.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: hex\n\n01020304\n");
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "hex.nrrd"), Contains("hex.nrrd") && Contains("truncated"));
-  writeText(dir / "words.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: ascii\n\n1 2 3 4 five 6 7 8\n");
+  writeText(dir / "words.nrrd",
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: ascii\n\n1 2 3 4 five 6 7 8\n");
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "words.nrrd"), InputError);
 
   // A detached header's data file that is a FIFO is refused by name, without blocking.
   const fs::path fifo = dir / "pipe.raw";
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
-  writeText(dir / "pipe.nhdr", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: pipe.raw\n");
+  writeText(dir / "pipe.nhdr",
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: pipe.raw\n");
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "pipe.nhdr"), Contains("pipe.nhdr") && Contains("FIFO"));
 
   // Teem's own header checks come back as one line naming the file and the field.
-  writeText(dir / "dup.nrrd", "NRRD0004\ntype: uchar\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n" +
-                                  std::string(8, '\1'));
+  writeText(dir / "dup.nrrd",
+            "NRRD0004\ntype: uchar\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n" + std::string(8, '\1'));
   try {
     nyqvol::loadVolume(dir / "dup.nrrd");
     FAIL("a header with a repeated field loaded");
@@ -228,9 +235,8 @@ TEST_CASE("a NRRD in a left-handed space is the mirror image of the same numbers
   // 3D-left-handed: the third coordinate is negated, so file voxel (i,j,k) sits at (1 + i, 2 + j, -(3 + 2k)).
   writeText(dir / "left.nrrd", attachedHeader("3D-left-handed", "(1,2,3)") + shortBytes(values));
   // The right-handed file of the same picture: the voxels flipped along z, placed at the lowest corner.
-  writeText(dir / "right.nrrd",
-            attachedHeader("3D-right-handed", "(1,2," + std::to_string(-3 - 2 * (d.z - 1)) + ")") +
-                shortBytes(flippedAlong(values, d, 2)));
+  writeText(dir / "right.nrrd", attachedHeader("3D-right-handed", "(1,2," + std::to_string(-3 - 2 * (d.z - 1)) + ")") +
+                                    shortBytes(flippedAlong(values, d, 2)));
   writeText(dir / "same.nrrd", attachedHeader("3D-right-handed", "(1,2,3)") + shortBytes(values));
   const Volume left = nyqvol::loadVolume(dir / "left.nrrd");
   const Volume right = nyqvol::loadVolume(dir / "right.nrrd");
@@ -247,8 +253,9 @@ TEST_CASE("a NRRD in a left-handed space is the mirror image of the same numbers
 
   // left-anterior-superior: the first coordinate is negated (L becomes R: the numbers are RAS).
   writeText(dir / "las.nrrd", attachedHeader("left-anterior-superior", "(1,2,3)") + shortBytes(values));
-  writeText(dir / "ras.nrrd", attachedHeader("right-anterior-superior", "(" + std::to_string(-1 - (d.x - 1)) + ",2,3)") +
-                                  shortBytes(flippedAlong(values, d, 0)));
+  writeText(dir / "ras.nrrd",
+            attachedHeader("right-anterior-superior", "(" + std::to_string(-1 - (d.x - 1)) + ",2,3)") +
+                shortBytes(flippedAlong(values, d, 0)));
   const Volume las = nyqvol::loadVolume(dir / "las.nrrd");
   const Volume ras = nyqvol::loadVolume(dir / "ras.nrrd");
   CHECK(domainValues(las) == domainValues(ras));
@@ -264,7 +271,8 @@ TEST_CASE("a gzip NRRD cut short, without its trailer or with a wrong checksum i
   CHECK(domainValues(nyqvol::loadVolume(dir / "whole.nrrd")) == asFloats(asymmetricShorts(d)));
   // ISIZE gone (Teem's reader took that for a whole stream), the whole trailer gone.
   writeText(dir / "half.nrrd", whole.substr(0, whole.size() - 4));
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nrrd"), Contains("half.nrrd") && Contains("truncated gzip stream (no trailer)"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "half.nrrd"),
+                      Contains("half.nrrd") && Contains("truncated gzip stream (no trailer)"));
   writeText(dir / "untrailed.nrrd", whole.substr(0, whole.size() - 8));
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "untrailed.nrrd"),
                       Contains("untrailed.nrrd") && Contains("truncated gzip stream (no trailer)"));
@@ -309,11 +317,12 @@ TEST_CASE("a multi-file NRRD (a %d pattern or LIST) reads every data file, check
   writeText(dir / "parts" / "q.9", all.substr(0, slice - 2));
   writeText(dir / "cut.nhdr", head + "data file: LIST\nparts/q.1\nparts/q.2\nparts/q.9\n");
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "cut.nhdr"), Contains("q.9") && Contains("truncated"));
-  writeText(dir / "uneven.nhdr", head + "data file: LIST\n" + [] {
-              std::string seven;
-              for (int n = 0; n < 7; ++n) seven += "parts/q.1\n";
-              return seven;
-            }());  // 120 bytes cannot be 7 equal shares
+  writeText(
+      dir / "uneven.nhdr", head + "data file: LIST\n" + [] {
+        std::string seven;
+        for (int n = 0; n < 7; ++n) seven += "parts/q.1\n";
+        return seven;
+      }());  // 120 bytes cannot be 7 equal shares
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "uneven.nhdr"), Contains("uneven.nhdr") && Contains("evenly"));
   // The format is expanded by nyqvol, never handed to printf.
   writeText(dir / "format.nhdr", head + "data file: parts/q.%s 1 3 1\n");

@@ -34,8 +34,8 @@ TEST_CASE("central-difference gradient of a linear field is its slope, also at t
   const glm::vec3 g(0.5f, -1.25f, 2.0f);
   const Volume ramp = makeRamp({9, 7, 11}, g, 3.0f);
   const VdbSampler sampler(ramp);
-  for (const glm::dvec3 p : {glm::dvec3(4.0, 3.0, 5.0), glm::dvec3(0.0, 0.0, 0.0), glm::dvec3(8.0, 6.0, 10.0),
-                             glm::dvec3(0.3, 5.9, 9.5)}) {
+  for (const glm::dvec3 p :
+       {glm::dvec3(4.0, 3.0, 5.0), glm::dvec3(0.0, 0.0, 0.0), glm::dvec3(8.0, 6.0, 10.0), glm::dvec3(0.3, 5.9, 9.5)}) {
     const glm::dvec3 grad = sampler.gradient(p);
     CHECK(grad.x == Approx(g.x).margin(kLinearFieldMargin));
     CHECK(grad.y == Approx(g.y).margin(kLinearFieldMargin));
@@ -98,10 +98,10 @@ TEST_CASE("denseCopy equals OpenVDB's copyToDense: leaves, tiles, inactive voxel
   for (int n = 0; n < 300; ++n) tree.setValueOff(openvdb::Coord(coord(rng), coord(rng), coord(rng)), value(rng));
   tree.addTile(1, openvdb::Coord(16, -24, 8), 2.5f, true);     // a leaf-sized active tile
   tree.addTile(1, openvdb::Coord(-32, 0, -16), 1.25f, false);  // and an inactive one
-  for (const auto& [lo, dims] : {std::pair{glm::ivec3(-41, -37, -45), glm::ivec3(83, 90, 87)},
-                                 std::pair{glm::ivec3(3, -5, 7), glm::ivec3(1, 13, 2)},
-                                 std::pair{glm::ivec3(-7, 9, -9), glm::ivec3(17, 1, 31)},
-                                 std::pair{glm::ivec3(100, 100, 100), glm::ivec3(5, 6, 7)}}) {
+  for (const auto& [lo, dims] :
+       {std::pair{glm::ivec3(-41, -37, -45), glm::ivec3(83, 90, 87)},
+        std::pair{glm::ivec3(3, -5, 7), glm::ivec3(1, 13, 2)}, std::pair{glm::ivec3(-7, 9, -9), glm::ivec3(17, 1, 31)},
+        std::pair{glm::ivec3(100, 100, 100), glm::ivec3(5, 6, 7)}}) {
     INFO("box from " << lo.x << "," << lo.y << "," << lo.z << ", dims " << dims.x << "x" << dims.y << "x" << dims.z);
     const DenseGrid fast = denseCopy(*grid, lo, dims);
     std::vector<float> expected(std::size_t(dims.x) * dims.y * dims.z);

@@ -119,10 +119,10 @@ TEST_CASE("TIFF stacks with colour, mixed sizes or damage are refused naming the
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "rgb.tif"), Contains("rgb.tif") && Contains("3 channels"));
 
   fs::create_directories(dir / "mixed");
-  writeTiff(dir / "mixed" / "slice_0.tif", 2, 2, std::vector<std::vector<std::uint8_t>>{std::vector<std::uint8_t>(4, 1)},
-            OIIO::TypeDesc::UINT8);
-  writeTiff(dir / "mixed" / "slice_1.tif", 3, 2, std::vector<std::vector<std::uint8_t>>{std::vector<std::uint8_t>(6, 1)},
-            OIIO::TypeDesc::UINT8);
+  writeTiff(dir / "mixed" / "slice_0.tif", 2, 2,
+            std::vector<std::vector<std::uint8_t>>{std::vector<std::uint8_t>(4, 1)}, OIIO::TypeDesc::UINT8);
+  writeTiff(dir / "mixed" / "slice_1.tif", 3, 2,
+            std::vector<std::vector<std::uint8_t>>{std::vector<std::uint8_t>(6, 1)}, OIIO::TypeDesc::UINT8);
   REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "mixed"), Contains("slice_1.tif") && Contains("must agree"));
 
   writeText(dir / "junk.tif", std::string(100, 'j'));
@@ -151,7 +151,8 @@ TEST_CASE("samples of 1, 2, 4, 6, 10 and 12 bits load as the stored numbers, not
   for (const auto& [bits, samples] : cases) {
     CAPTURE(bits);
     const fs::path file = dir / ("b" + std::to_string(bits) + ".tif");
-    writeTiffBytes(file, {grey(3, 3, bits, samples), grey(3, 3, bits, std::vector<std::uint32_t>(samples.rbegin(), samples.rend()))});
+    writeTiffBytes(file, {grey(3, 3, bits, samples),
+                          grey(3, 3, bits, std::vector<std::uint32_t>(samples.rbegin(), samples.rend()))});
     const Volume v = nyqvol::loadVolume(file);
     CHECK(v.dims() == glm::ivec3(3, 3, 2));
     std::vector<float> expected = asFloats(samples);
@@ -181,7 +182,8 @@ TEST_CASE("a min-is-white page holds the maximum minus the stored value at every
   CHECK(domainValues(nyqvol::loadVolume(dir / "black.tif")) == std::vector<float>{1, 0, 1});
 }
 
-TEST_CASE("the Orientation tag flips, rotates or transposes each slice to the page as it is meant to be seen", "[tiff]") {
+TEST_CASE("the Orientation tag flips, rotates or transposes each slice to the page as it is meant to be seen",
+          "[tiff]") {
   const fs::path dir = freshFolder("tiff_stack", "orientation");
   // Stored rows: 1 2 3 / 4 5 6. What each orientation shows, top row first (TIFF 6.0: where the
   // stored row 0 and column 0 lie in the shown page).
@@ -319,5 +321,6 @@ TEST_CASE("TIFF samples of unsupported depths and grey models are refused naming
   Page mask = grey(2, 1, 8, {1, 2});
   mask.photometric = 4;  // transparency mask
   writeTiffBytes(dir / "mask.tif", {mask});
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "mask.tif"), Contains("mask.tif") && Contains("PhotometricInterpretation 4"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "mask.tif"),
+                      Contains("mask.tif") && Contains("PhotometricInterpretation 4"));
 }

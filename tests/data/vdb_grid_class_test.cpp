@@ -29,8 +29,8 @@ TEST_CASE("a level-set .vdb loads as the fog volume of its inside and says so", 
   nyqvol::initializeOpenVdb();
   const fs::path dir = freshFolder("vdb_grid_class", "level-set");
   constexpr float kRadius = 6.0f, kVoxel = 0.5f, kHalfWidth = 3.0f;  // narrow band of 3 voxels
-  openvdb::FloatGrid::Ptr sphere =
-      openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(kRadius, openvdb::Vec3f(1.0f, 2.0f, 3.0f), kVoxel, kHalfWidth);
+  openvdb::FloatGrid::Ptr sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+      kRadius, openvdb::Vec3f(1.0f, 2.0f, 3.0f), kVoxel, kHalfWidth);
   sphere->setName("surface");
   REQUIRE(sphere->getGridClass() == openvdb::GRID_LEVEL_SET);
   writeGrid(dir / "sphere.vdb", sphere);
@@ -43,7 +43,8 @@ TEST_CASE("a level-set .vdb loads as the fog volume of its inside and says so", 
   const auto acc = v.data().grid->getConstAccessor();
   const openvdb::Coord centre = v.data().grid->transform().worldToIndexNodeCentered(openvdb::Vec3d(1.0, 2.0, 3.0));
   CHECK(acc.getValue(centre) == Approx(1.0f).margin(1e-6));
-  const openvdb::Coord outside = v.data().grid->transform().worldToIndexNodeCentered(openvdb::Vec3d(1.0 + kRadius + 1.0, 2.0, 3.0));
+  const openvdb::Coord outside =
+      v.data().grid->transform().worldToIndexNodeCentered(openvdb::Vec3d(1.0 + kRadius + 1.0, 2.0, 3.0));
   CHECK(acc.getValue(outside) == Approx(0.0f).margin(1e-6));
   // The domain is the inside: about the sphere's diameter in voxels.
   CHECK(v.dims().x == Approx(2.0 * kRadius / kVoxel).margin(2.0));
@@ -66,5 +67,6 @@ TEST_CASE("a level set with a non-positive background is refused naming the grid
   grid->tree().setValue(openvdb::Coord(0, 0, 0), -0.5f);
   writeGrid(dir / "bogus.vdb", grid);
   REQUIRE_THROWS_AS(nyqvol::loadVolume(dir / "bogus.vdb"), nyqvol::InputError);
-  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "bogus.vdb"), Contains("bogus.vdb") && Contains("'bogus'") && Contains("level set"));
+  REQUIRE_THROWS_WITH(nyqvol::loadVolume(dir / "bogus.vdb"),
+                      Contains("bogus.vdb") && Contains("'bogus'") && Contains("level set"));
 }

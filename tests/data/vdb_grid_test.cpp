@@ -39,8 +39,10 @@ fs::path freshFolder(const std::string& name) {
 
 void requireSameWorld(const glm::dvec3& ours, const openvdb::Vec3d& theirs) {
   for (int c = 0; c < 3; ++c) {
-    if (std::abs(theirs[c]) < 1e-6) CHECK(ours[c] == Approx(theirs[c]).margin(kTransformMargin));
-    else CHECK(ours[c] == Approx(theirs[c]).epsilon(kTransformRelative));
+    if (std::abs(theirs[c]) < 1e-6)
+      CHECK(ours[c] == Approx(theirs[c]).margin(kTransformMargin));
+    else
+      CHECK(ours[c] == Approx(theirs[c]).epsilon(kTransformRelative));
   }
 }
 
@@ -145,7 +147,8 @@ TEST_CASE("an inactive voxel inside the domain counts as the background", "[vdb_
 
   auto negative = boxGrid({{0, 0, 0}, {2, 2, 2}}, 1.0f);
   negative->tree().setValueOff(openvdb::Coord(0, 0, 0), 0.0f);
-  openvdb::tools::changeBackground(negative->tree(), -0.5f);  // also rewrites inactive values equal to the old background
+  openvdb::tools::changeBackground(negative->tree(),
+                                   -0.5f);  // also rewrites inactive values equal to the old background
   const Volume n = volumeFromGrid(negative, "negative background", openvdb::CoordBBox({0, 0, 0}, {2, 2, 2}));
   CHECK(n.background() == -0.5f);
   CHECK(n.minValue() == -0.5f);
@@ -173,9 +176,9 @@ TEST_CASE("volumeFromGrid refuses an empty domain", "[vdb_grid]") {
   auto empty = openvdb::FloatGrid::create(0.0f);
   REQUIRE_THROWS_AS(volumeFromGrid(empty, "empty"), InputError);
   REQUIRE_THROWS_WITH(volumeFromGrid(empty, "empty"), Contains("no active voxels"));
-  REQUIRE_THROWS_AS(volumeFromGrid(boxGrid({{0, 0, 0}, {1, 1, 1}}, 1.0f), "inverted",
-                                   openvdb::CoordBBox({3, 0, 0}, {1, 1, 1})),
-                    InputError);
+  REQUIRE_THROWS_AS(
+      volumeFromGrid(boxGrid({{0, 0, 0}, {1, 1, 1}}, 1.0f), "inverted", openvdb::CoordBBox({3, 0, 0}, {1, 1, 1})),
+      InputError);
 }
 
 TEST_CASE("volumeFromGrid refuses a non-finite voxel or tile and names it", "[vdb_grid]") {
@@ -247,7 +250,7 @@ TEST_CASE("a .vdb without a scalar grid is refused, naming its grids", "[vdb_gri
   auto vel = openvdb::Vec3SGrid::create();
   vel->setName("velocity");
   vel->tree().setValue(openvdb::Coord(1, 2, 3), openvdb::Vec3s(1, 0, 0));
-  openvdb::io::File(( dir / "vel.vdb").string()).write({vel});
+  openvdb::io::File((dir / "vel.vdb").string()).write({vel});
   REQUIRE_THROWS_AS(loadVolume(dir / "vel.vdb"), InputError);
   REQUIRE_THROWS_WITH(loadVolume(dir / "vel.vdb"), Contains("'velocity' (vec3s)") && Contains("no scalar grid"));
   LoadOptions named;
@@ -372,8 +375,9 @@ TEST_CASE("the Disney cloud .vdb loads its density grid over the active box", "[
   // The dense float raw of the same grid holds exactly the same values (index offset by indexMin).
   const fs::path raw = dataFile("wdas_cloud_sixteenth_126x86x154_float32.raw");
   if (raw.empty()) {
-    WARN("the comparison with the dense float raw skipped: wdas_cloud_sixteenth_126x86x154_float32.raw is "
-         "absent (not bundled, data/PROVENANCE.md)");
+    WARN(
+        "the comparison with the dense float raw skipped: wdas_cloud_sixteenth_126x86x154_float32.raw is "
+        "absent (not bundled, data/PROVENANCE.md)");
     return;
   }
   const Volume dense = loadVolume(raw);
@@ -382,8 +386,7 @@ TEST_CASE("the Disney cloud .vdb loads its density grid over the active box", "[
   std::size_t mismatches = 0;
   for (int k = 0; k < 154; ++k)
     for (int j = 0; j < 86; ++j)
-      for (int i = 0; i < 126; ++i)
-        mismatches += a.getValue({i - 66, j - 21, k - 90}) != b.getValue({i, j, k});
+      for (int i = 0; i < 126; ++i) mismatches += a.getValue({i - 66, j - 21, k - 90}) != b.getValue({i, j, k});
   CHECK(mismatches == 0);
   CHECK(dense.minValue() == cloud.minValue());
   CHECK(dense.maxValue() == cloud.maxValue());
@@ -417,8 +420,10 @@ void readChunk(std::uint32_t codec, const std::string& chunk, std::vector<float>
   std::istringstream in(chunk);
   char* data = into.empty() ? nullptr : reinterpret_cast<char*>(into.data());
   const std::size_t n = (into.empty() ? 512 : into.size()) * sizeof(float);
-  if (codec == openvdb::io::COMPRESS_ZIP) openvdb::io::unzipFromStream(in, data, n);
-  else openvdb::io::bloscFromStream(in, data, n);
+  if (codec == openvdb::io::COMPRESS_ZIP)
+    openvdb::io::unzipFromStream(in, data, n);
+  else
+    openvdb::io::bloscFromStream(in, data, n);
 }
 
 }  // namespace
@@ -459,7 +464,8 @@ TEST_CASE("a .vdb leaf chunk claiming more bytes than its buffer is refused befo
     // 16-byte header (size 2064). Either size is then damaged into an uncompressed one.
     const std::size_t at = findChunkSize(bytes, codec == openvdb::io::COMPRESS_ZIP ? -2048 : 2048 + 16);
     REQUIRE(at != std::string::npos);
-    for (const std::int64_t claimed : {std::int64_t(-2048 - 4096), std::int64_t(-2047), std::numeric_limits<std::int64_t>::min()}) {
+    for (const std::int64_t claimed :
+         {std::int64_t(-2048 - 4096), std::int64_t(-2047), std::numeric_limits<std::int64_t>::min()}) {
       INFO("claimed " << claimed);
       std::string damaged = bytes;
       putChunkSize(damaged, at, claimed);

@@ -234,8 +234,8 @@ TEST_CASE("makeGaussianBlobs sums blobs that peak at their centres", "[volume]")
   constexpr double kFloatRelative = 1e-6;  // float storage of values near 1
   const Volume g = makeGaussianBlobs({32, 32, 32}, {{{8.0, 8.0, 8.0}, 2.0, 1.0}, {{24.0, 20.0, 16.0}, 3.0, 0.5}});
   CHECK(voxel(g, 8, 8, 8) == Approx(1.0 + 0.5 * std::exp(-(256.0 + 144.0 + 64.0) / 18.0)).epsilon(kFloatRelative));
-  CHECK(voxel(g, 10, 8, 8) == Approx(std::exp(-4.0 / 8.0) + 0.5 * std::exp(-(196.0 + 144.0 + 64.0) / 18.0))
-                                  .epsilon(kFloatRelative));
+  CHECK(voxel(g, 10, 8, 8) ==
+        Approx(std::exp(-4.0 / 8.0) + 0.5 * std::exp(-(196.0 + 144.0 + 64.0) / 18.0)).epsilon(kFloatRelative));
   CHECK(g.maxValue() == Approx(voxel(g, 8, 8, 8)).epsilon(kFloatRelative));
   REQUIRE_THROWS_AS(makeGaussianBlobs({4, 4, 4}, {{{1.0, 1.0, 1.0}, 0.0, 1.0}}), std::invalid_argument);
 }
@@ -326,7 +326,8 @@ TEST_CASE("a truncated raw file is refused with both sizes", "[volume]") {
   const fs::path file = dir / "tooth_103x94x161_uint8.raw";
   writeBytes(file, std::string(1558801, '\0'));
   REQUIRE_THROWS_AS(loadVolume(file), InputError);
-  REQUIRE_THROWS_WITH(loadVolume(file), Contains("'" + file.string() + "': truncated: 1558801 bytes, expected "
+  REQUIRE_THROWS_WITH(loadVolume(file), Contains("'" + file.string() +
+                                                 "': truncated: 1558801 bytes, expected "
                                                  "1558802 for 103x94x161 uint8"));
 }
 
@@ -335,8 +336,8 @@ TEST_CASE("a raw file larger than its name says is refused as a mismatch", "[vol
   const fs::path file = dir / "vol_4x4x4_uint16.raw";
   writeBytes(file, std::string(4 * 4 * 4 * 2 + 10, '\0'));
   REQUIRE_THROWS_AS(loadVolume(file), InputError);
-  REQUIRE_THROWS_WITH(loadVolume(file), Contains("does not match") && Contains("138 bytes, expected 128") &&
-                                            !Contains("truncated"));
+  REQUIRE_THROWS_WITH(loadVolume(file),
+                      Contains("does not match") && Contains("138 bytes, expected 128") && !Contains("truncated"));
 }
 
 TEST_CASE("an unknown type in a raw name is refused with the allowed types", "[volume]") {
@@ -344,8 +345,8 @@ TEST_CASE("an unknown type in a raw name is refused with the allowed types", "[v
   const fs::path file = dir / "vol_2x2x2_half.raw";
   writeBytes(file, std::string(16, '\0'));
   REQUIRE_THROWS_AS(loadVolume(file), InputError);
-  REQUIRE_THROWS_WITH(loadVolume(file), Contains("'half'") && Contains("uint8") && Contains("float64") &&
-                                            Contains(file.string()));
+  REQUIRE_THROWS_WITH(loadVolume(file),
+                      Contains("'half'") && Contains("uint8") && Contains("float64") && Contains(file.string()));
 }
 
 TEST_CASE("a missing volume file is refused as no such file", "[volume]") {
@@ -440,14 +441,16 @@ TEST_CASE("a detached NRRD header with big-endian shorts, comments and skips loa
 
 TEST_CASE("NRRD space directions give the spacing", "[volume]") {
   const fs::path dir = freshFolder("nrrd_directions");
-  writeBytes(dir / "d.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 1\nspace: right-anterior-superior\n"
-                             "space directions: (0.5,0,0) (0, -2, 0) (0,0,3)\nencoding: raw\n\n\x07\x09");
+  writeBytes(dir / "d.nrrd",
+             "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 1\nspace: right-anterior-superior\n"
+             "space directions: (0.5,0,0) (0, -2, 0) (0,0,3)\nencoding: raw\n\n\x07\x09");
   const Volume v = loadVolume(dir / "d.nrrd");
   CHECK(v.spacing() == glm::dvec3(0.5, 2.0, 3.0));
   CHECK(domainValues(v) == std::vector<float>{7.0f, 9.0f});
 
-  writeBytes(dir / "skew.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 1\n"
-                                "space directions: (1,1,0) (0,1,0) (0,0,1)\nencoding: raw\n\n\x07\x09");
+  writeBytes(dir / "skew.nrrd",
+             "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 1 1\n"
+             "space directions: (1,1,0) (0,1,0) (0,0,1)\nencoding: raw\n\n\x07\x09");
   REQUIRE_THROWS_AS(loadVolume(dir / "skew.nrrd"), InputError);
   REQUIRE_THROWS_WITH(loadVolume(dir / "skew.nrrd"), Contains("axis aligned"));
 }
@@ -472,8 +475,7 @@ TEST_CASE("bad NRRD headers are refused naming the file and the field", "[volume
       {"dimension", "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 2 4\nencoding: raw", "'dimension'"},
       {"type", "NRRD0004\ntype: int64\ndimension: 3\nsizes: 2 2 2\nencoding: raw", "'type'"},
       {"endian", "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 1\nencoding: raw", "'endian'"},
-      {"spacings", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1 nan 1\nencoding: raw",
-       "'spacings'"},
+      {"spacings", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1 nan 1\nencoding: raw", "'spacings'"},
       {"list", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: LIST", "LIST"},
       {"truncated", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 3\nencoding: raw", "truncated"},
   };
@@ -486,8 +488,9 @@ TEST_CASE("bad NRRD headers are refused naming the file and the field", "[volume
   }
   writeBytes(dir / "nodata.nhdr", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n");
   REQUIRE_THROWS_AS(loadVolume(dir / "nodata.nhdr"), InputError);
-  writeBytes(dir / "lost.nhdr", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
-                                "data file: lost.raw\n");
+  writeBytes(dir / "lost.nhdr",
+             "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
+             "data file: lost.raw\n");
   REQUIRE_THROWS_WITH(loadVolume(dir / "lost.nhdr"), Contains("lost.raw") && Contains("no such file"));
 }
 

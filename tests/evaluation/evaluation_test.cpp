@@ -1,5 +1,5 @@
-#include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/theory/presets.h>
 
 #include "support/files.h"
@@ -20,9 +20,9 @@ namespace fs = std::filesystem;
 namespace {
 
 TransferFunction mlTf() {
-  return TransferFunction({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
-                           {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
-                          {0.0, 1.0}, "ml");
+  return TransferFunction(
+      {{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}}, {0.0, 1.0},
+      "ml");
 }
 
 Volume bundled(const std::string& name) { return loadVolume(test::dataFile(name)); }
@@ -40,7 +40,7 @@ TEST_CASE("front dominance and samples at equal SNR interpolate in log samples",
   const std::vector<std::pair<double, double>> a = {{100, 20}, {1000, 40}};
   const std::vector<std::pair<double, double>> b = {{50, 25}, {100, 15}, {316.227766, 29}, {2000, 50}};
   const Dominance d = frontDominates(a, b);
-  CHECK(d.compared == 2);  // 50 and 2000 lie outside a's range
+  CHECK(d.compared == 2);   // 50 and 2000 lie outside a's range
   CHECK(d.dominated == 2);  // a at sqrt(100*1000) is 30 >= 29
   CHECK(d.holds());
   CHECK(frontDominates(b, a).compared == 2);
@@ -51,8 +51,7 @@ TEST_CASE("front dominance and samples at equal SNR interpolate in log samples",
   CHECK(*samplesForSnr(a, 10.0) == 100.0);
 }
 
-TEST_CASE("compareFronts measures the SNR gap at equal samples and the samples ratio at equal SNR",
-          "[evaluation]") {
+TEST_CASE("compareFronts measures the SNR gap at equal samples and the samples ratio at equal SNR", "[evaluation]") {
   // b: 10 dB per decade of samples; a: the same front 3 dB higher.
   const std::vector<std::pair<double, double>> b{{100, 20}, {1000, 30}, {10000, 40}};
   const std::vector<std::pair<double, double>> a{{100, 23}, {1000, 33}, {10000, 43}};
@@ -82,9 +81,8 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   config.preintegratedSteps = {1.0};
   config.truthStepVoxels = 1.0 / 8.0;
   std::size_t calls = 0;
-  const Comparison c = runComparison(caster, camera, 12, 10, config, [&](std::size_t, std::size_t, const std::string&) {
-    ++calls;
-  });
+  const Comparison c =
+      runComparison(caster, camera, 12, 10, config, [&](std::size_t, std::size_t, const std::string&) { ++calls; });
   // Uniform, pre-integrated, and per q: global, kraus, adaptive (composite bound) and paper for each W.
   CHECK(c.runs.size() == 3 + 1 + 2 * (1 + 1 + 2 + 2));
   std::size_t paper = 0, composite = 0;
@@ -113,7 +111,8 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
                         [](const fs::path& p) {
                           hookCalls.emplace_back('-', p);
                           if (p.filename().string().rfind(".report.tmp-", 0) == 0)
-                            folderFullWhenReleased = !fs::exists(p) && fs::exists(p.parent_path() / "report" / "index.html");
+                            folderFullWhenReleased =
+                                !fs::exists(p) && fs::exists(p.parent_path() / "report" / "index.html");
                         });
   writeReport(c, {"ml16", "ml", camera, "test", 12, 10}, dir);
   setTemporaryFileHooks(nullptr, nullptr);
@@ -123,8 +122,8 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
   CHECK(hookCalls.back().first == '-');
   CHECK(hookCalls.back().second == hookCalls.front().second);
   CHECK(folderFullWhenReleased);  // released only once renamed into place
-  for (const char* f : {"index.html", "results.csv", "results.json", "snr_vs_samples.svg", "snr_vs_seconds.svg",
-                        "images/truth.png"})
+  for (const char* f :
+       {"index.html", "results.csv", "results.json", "snr_vs_samples.svg", "snr_vs_seconds.svg", "images/truth.png"})
     CHECK(fs::exists(dir / f));
   for (const SweepRun& r : c.runs) {
     CHECK(fs::exists(dir / "images" / (r.label + ".png")));
@@ -143,7 +142,7 @@ TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[
     std::stringstream row(line);
     for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
     REQUIRE(cells.size() == resultColumns().size());
-    CHECK(std::stod(cells[5]) > 0);  // samples
+    CHECK(std::stod(cells[5]) > 0);             // samples
     CHECK(std::isfinite(std::stod(cells[8])));  // snr_db
   }
   CHECK(rows == c.runs.size());

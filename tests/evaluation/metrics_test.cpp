@@ -56,8 +56,7 @@ TEST_CASE("an image compared with itself has infinite SNR and PSNR and no error"
   CHECK(paperSnr(img, img) == kInf);
 }
 
-TEST_CASE("SNR, PSNR, RMSE and largest error match a hand computation for a known perturbation",
-          "[metrics]") {
+TEST_CASE("SNR, PSNR, RMSE and largest error match a hand computation for a known perturbation", "[metrics]") {
   // 4x4 pixels, every channel 0.5: ||x||^2 = 64 * 0.25 = 16, so ||x|| = 4.
   const Image truth = filled(4, 4, glm::vec4(0.5f));
   Image test = truth;
@@ -96,8 +95,7 @@ TEST_CASE("the truth is the reference: swapping the images changes the SNR", "[m
   CHECK(paperSnr(dim, bright) == Approx(0.0).margin(kSumMargin));
 }
 
-TEST_CASE("an all-zero truth gives minus infinity against a nonzero test and plus infinity against zero",
-          "[metrics]") {
+TEST_CASE("an all-zero truth gives minus infinity against a nonzero test and plus infinity against zero", "[metrics]") {
   const Image zero(3, 3);
   const Image grey = filled(3, 3, glm::vec4(0.1f));
   const ImageErrors e = compareImages(zero, grey);
@@ -133,8 +131,7 @@ TEST_CASE("comparing an image holding NaN or infinity throws instead of reportin
   REQUIRE_THROWS_AS(errorImage(good, bad), std::invalid_argument);
 }
 
-TEST_CASE("the error image is opaque, black where the images agree and brightest at the largest error",
-          "[metrics]") {
+TEST_CASE("the error image is opaque, black where the images agree and brightest at the largest error", "[metrics]") {
   const Image truth = pattern(5, 4);
   Image test = truth;
   test.at(1, 1).r += 0.05f;

@@ -1,6 +1,6 @@
 #include <nyqvol/core/image.h>
-#include <nyqvol/output/image_io.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/output/image_io.h>
 
 #include <catch2/catch.hpp>
 
@@ -34,7 +34,6 @@ constexpr double kJpegTolerance = 0.02;
 fs::path freshFolder(const std::string& name) { return test::freshFolder("image_io_test", name); }
 
 std::vector<std::string> listFolder(const fs::path& dir) { return test::folderEntries(dir); }
-
 
 }  // namespace
 
@@ -126,15 +125,9 @@ TEST_CASE("checkImageOutputPath rejects unsupported extensions and missing folde
 TEST_CASE("a failed image write leaves no file in the folder", "[image]") {
   const fs::path dir = freshFolder("failed_write");
   const Image img = pattern(4, 4);
-  SECTION("unsupported extension") {
-    REQUIRE_THROWS_AS(writeImage(img, dir / "a.bmp"), InputError);
-  }
-  SECTION("missing folder") {
-    REQUIRE_THROWS_AS(writeImage(img, dir / "missing" / "a.png"), InputError);
-  }
-  SECTION("empty image") {
-    REQUIRE_THROWS_AS(writeImage(Image(), dir / "a.png"), std::invalid_argument);
-  }
+  SECTION("unsupported extension") { REQUIRE_THROWS_AS(writeImage(img, dir / "a.bmp"), InputError); }
+  SECTION("missing folder") { REQUIRE_THROWS_AS(writeImage(img, dir / "missing" / "a.png"), InputError); }
+  SECTION("empty image") { REQUIRE_THROWS_AS(writeImage(Image(), dir / "a.png"), std::invalid_argument); }
   SECTION("an image too wide for JPEG") {
     // libjpeg stops at 65500 columns, and its error handler would end the process: the library
     // must refuse first.

@@ -1,5 +1,5 @@
-#include <nyqvol/output/info_json.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/output/info_json.h>
 #include <nyqvol/render/sampling_summary.h>
 
 #include <catch2/catch.hpp>
@@ -8,8 +8,8 @@
 using namespace nyqvol;
 
 TEST_CASE("volumeInfoJson describes the volume: dims, spacing, origin and value range", "[info_json]") {
-  const Volume ramp = makeDenseVolume({3, 2, 2}, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}, "ramp", {0.5, 1.0, 2.0},
-                                      {1.0, -2.0, 3.0});
+  const Volume ramp =
+      makeDenseVolume({3, 2, 2}, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}, "ramp", {0.5, 1.0, 2.0}, {1.0, -2.0, 3.0});
   const auto j = nlohmann::json::parse(volumeInfoJson(ramp));
   CHECK(j.at("name") == "ramp");
   CHECK(j.at("file") == "");

@@ -214,8 +214,7 @@ Area plotArea(const std::vector<Element>& elements) {
   for (std::size_t i = 0; i + 1 < elements.size(); ++i)
     if (elements[i].name == "clipPath" && elements[i + 1].name == "rect") {
       const Element& r = elements[i + 1];
-      return {r.number("x"), r.number("y"), r.number("x") + r.number("width"),
-              r.number("y") + r.number("height")};
+      return {r.number("x"), r.number("y"), r.number("x") + r.number("width"), r.number("y") + r.number("height")};
     }
   throw std::runtime_error("no clip path");
 }
@@ -297,8 +296,7 @@ TEST_CASE("a log axis puts its labelled ticks at powers of ten", "[plot]") {
   Plot plot;
   plot.logX = true;
   plot.logY = true;
-  plot.series.push_back(
-      {"power law", {1, 10, 100, 1000, 10000}, {1e-3, 1e-2, 0.1, 1, 10}, "", true, true, false});
+  plot.series.push_back({"power law", {1, 10, 100, 1000, 10000}, {1e-3, 1e-2, 0.1, 1, 10}, "", true, true, false});
   const std::vector<Element> elements = parseSvg(plot.toSvg());
 
   const std::vector<Element> xTicks = withClass(elements, "tick-label-x");
@@ -351,8 +349,7 @@ TEST_CASE("linear axes step by 1, 2 or 5 times a power of ten", "[plot]") {
           std::abs(mantissa - 1) < 1e-6 || std::abs(mantissa - 2) < 1e-6 || std::abs(mantissa - 5) < 1e-6;
       CHECK(niceStep);
       for (std::size_t i = 1; i < ticks.size(); ++i)
-        CHECK(std::stod(ticks[i].text) - std::stod(ticks[i - 1].text) ==
-              Approx(step).epsilon(kTickValueEpsilon));
+        CHECK(std::stod(ticks[i].text) - std::stod(ticks[i - 1].text) == Approx(step).epsilon(kTickValueEpsilon));
     }
   }
 }
@@ -381,8 +378,7 @@ TEST_CASE("default ranges cover the data with a margin, and given ranges are kep
 
 TEST_CASE("non-finite points leave gaps and never write nan or inf into the SVG", "[plot]") {
   Plot plot;
-  plot.series.push_back(
-      {"gappy", {0, 1, 2, kNaN, 4, 5, 6, 7}, {1, 2, kInf, 3, 4, 5, -kInf, 6}, "", true, true, false});
+  plot.series.push_back({"gappy", {0, 1, 2, kNaN, 4, 5, 6, 7}, {1, 2, kInf, 3, 4, 5, -kInf, 6}, "", true, true, false});
   plot.series.push_back({"nothing valid", {kNaN, kInf}, {1, 2}, "", true, true, false});
   plot.markers.push_back({true, kNaN, "lost", ""});
   const std::string svg = plot.toSvg();
@@ -439,16 +435,15 @@ TEST_CASE("reference markers are dashed lines with their label", "[plot]") {
   CHECK(lines[0].number("x1") == Approx(lines[0].number("x2")).margin(kCoordinateMargin));
   CHECK(lines[1].number("y1") == Approx(lines[1].number("y2")).margin(kCoordinateMargin));
   CHECK(lines[1].attribute("stroke") == "#aa0000");
-  CHECK(texts(withClass(elements, "reference-label")) ==
-        std::vector<std::string>{"predicted v_h", "truth - 10 dB"});
+  CHECK(texts(withClass(elements, "reference-label")) == std::vector<std::string>{"predicted v_h", "truth - 10 dB"});
 }
 
 TEST_CASE("bad plot parameters throw invalid_argument naming them", "[plot]") {
   Plot plot = samplePlot();
   plot.series[1].y.pop_back();
   REQUIRE_THROWS_AS(plot.toSvg(), std::invalid_argument);
-  REQUIRE_THROWS_WITH(
-      plot.toSvg(), Catch::Contains("adaptive") && Catch::Contains("x has 4") && Catch::Contains("y has 3"));
+  REQUIRE_THROWS_WITH(plot.toSvg(),
+                      Catch::Contains("adaptive") && Catch::Contains("x has 4") && Catch::Contains("y has 3"));
 
   plot = samplePlot();
   plot.width = 63;
@@ -494,8 +489,7 @@ TEST_CASE("the same plot gives the same bytes every time", "[plot]") {
   CHECK(plot.toSvg() == first);
 }
 
-TEST_CASE("writePlot writes the SVG atomically, and a missing folder throws InputError leaving nothing",
-          "[plot]") {
+TEST_CASE("writePlot writes the SVG atomically, and a missing folder throws InputError leaving nothing", "[plot]") {
   const fs::path dir = freshFolder("write");
   const Plot plot = samplePlot();
   writePlot(plot, dir / "snr.svg");

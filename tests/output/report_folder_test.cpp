@@ -72,16 +72,15 @@ void landCompetingReport(const fs::path& target) {
 }
 }  // namespace
 
-TEST_CASE("a report made without overwrite never replaces one another command landed meanwhile",
-          "[report_folder]") {
+TEST_CASE("a report made without overwrite never replaces one another command landed meanwhile", "[report_folder]") {
   const fs::path root = freshDir("report_folder_race");
   const fs::path dir = root / "report";
   {
     ReportFolder mine(dir, false);
     std::ofstream(mine.staging() / "index.html") << "mine";
     setReportMoveHook(landCompetingReport);
-    REQUIRE_THROWS_WITH(mine.commit(), Catch::Contains("was created by another command") &&
-                                           Catch::Contains("refusing to replace it"));
+    REQUIRE_THROWS_WITH(mine.commit(),
+                        Catch::Contains("was created by another command") && Catch::Contains("refusing to replace it"));
     setReportMoveHook(nullptr);
   }
   CHECK(read(dir / "index.html") == "the other command's report");

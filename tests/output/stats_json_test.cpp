@@ -10,8 +10,7 @@
 
 using namespace nyqvol;
 
-TEST_CASE("statsJson is an object of what the render measured without the figures only the CLI fills",
-          "[stats_json]") {
+TEST_CASE("statsJson is an object of what the render measured without the figures only the CLI fills", "[stats_json]") {
   RenderStats stats;
   stats.mode = "uniform";
   stats.samples = 600;

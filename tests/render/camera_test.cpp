@@ -1,6 +1,6 @@
-#include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/render/camera.h>
 
 #include <catch2/catch.hpp>
 
@@ -206,8 +206,8 @@ TEST_CASE("camera JSON parses both projections and fills in the defaults", "[cam
   CHECK(o.projection() == Projection::Orthographic);
   CHECK(o.height() == 200.0);
   checkVec(o.up(), {1, 0, 0}, 0.0);
-  const Camera f = Camera::parse(
-      R"({"projection": "perspective", "eye": [1,2,3], "target": [0,0,0], "fov_y_deg": 45.5})", "f.json");
+  const Camera f =
+      Camera::parse(R"({"projection": "perspective", "eye": [1,2,3], "target": [0,0,0], "fov_y_deg": 45.5})", "f.json");
   CHECK(f.fovYDeg() == 45.5);
 }
 
@@ -328,17 +328,17 @@ TEST_CASE("ray rejects an empty image size", "[camera]") {
 }
 
 TEST_CASE("an orbit about +z keeps +z up and looks from +x at azimuth 0", "[camera]") {
-  const nyqvol::Camera cam = nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 0.0, 0.0, 1.0,
-                                                   nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
+  const nyqvol::Camera cam =
+      nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 0.0, 0.0, 1.0, nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
   CHECK(cam.eye().x > 10.0);
   CHECK(cam.eye().y == Approx(5.0).margin(1e-9));
   CHECK(cam.trueUp().z == Approx(1.0).margin(1e-12));
-  const nyqvol::Camera side = nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 90.0, 0.0, 1.0,
-                                                    nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
+  const nyqvol::Camera side =
+      nyqvol::Camera::orbit({0, 0, 0}, {10, 10, 20}, 90.0, 0.0, 1.0, nyqvol::Projection::Perspective, 30.0, {0, 0, 1});
   CHECK(side.eye().y > 10.0);  // up x front = z x x = +y
-  CHECK_THROWS_AS(nyqvol::Camera::orbit({0, 0, 0}, {1, 1, 1}, 0.0, 0.0, 1.0, nyqvol::Projection::Perspective,
-                                        30.0, {0, 1, 1}),
-                  std::invalid_argument);
+  CHECK_THROWS_AS(
+      nyqvol::Camera::orbit({0, 0, 0}, {1, 1, 1}, 0.0, 0.0, 1.0, nyqvol::Projection::Perspective, 30.0, {0, 1, 1}),
+      std::invalid_argument);
 }
 
 TEST_CASE("a camera file may carry a clip box and planes, which round-trip and are validated", "[camera]") {
@@ -363,9 +363,10 @@ TEST_CASE("a camera file may carry a clip box and planes, which round-trip and a
   };
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0, 0, 0, 1]])"), "zero.json"), std::invalid_argument);
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0, 1, 0]])"), "three.json"), InputError);
-  CHECK_THROWS_AS(Camera::parse(bad(R"("clip_planes": [[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0]])"),
-                                "seven.json"),
-                  InputError);
+  CHECK_THROWS_AS(
+      Camera::parse(bad(R"("clip_planes": [[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0],[0,1,0,0]])"),
+                    "seven.json"),
+      InputError);
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": {"lo": [0,0,0], "hi": [1,1,1], "space": "voxel"})"), "space.json"),
                   InputError);
   CHECK_THROWS_AS(Camera::parse(bad(R"("clip_box": {"lo": [0,0,0], "high": [1,1,1]})"), "field.json"), InputError);

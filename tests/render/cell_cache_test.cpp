@@ -2,8 +2,8 @@
 // taken in the load's scan (MappedVoxels::contentHash), so that a file edited in place with its
 // size and modification time kept rebuilds the tables, and checked by its own checksum, so that a
 // damaged file is rebuilt instead of rendering wrong cells.
-#include "core/hash64.h"
 #include "render/derived/cell_cache.h"
+#include "core/hash64.h"
 
 #include "support/files.h"
 #include "support/images.h"
@@ -14,8 +14,8 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/transfer_function.h>
 
-#include <catch2/catch.hpp>
 #include <tbb/global_control.h>
+#include <catch2/catch.hpp>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -42,7 +42,8 @@ std::uint64_t contentHashOf(const Volume& v) { return v.data().mapped->contentHa
 
 template <class T>
 void writeVoxels(const fs::path& path, const std::vector<T>& v) {
-  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(T)));
+  std::ofstream(path, std::ios::binary)
+      .write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(T)));
 }
 
 void writeBytes(const fs::path& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
@@ -84,8 +85,9 @@ struct LargeFile {
   }
 
   static TransferFunction tf() {
-    return TransferFunction({{0.0, {0.0f, 0.0f, 0.0f}, 0.0}, {100.0, {0.9f, 0.6f, 0.4f}, 0.02}, {255.0, {1.0f, 1.0f, 0.9f}, 0.5}},
-                            {0.0, 255.0}, "box");
+    return TransferFunction(
+        {{0.0, {0.0f, 0.0f, 0.0f}, 0.0}, {100.0, {0.9f, 0.6f, 0.4f}, 0.02}, {255.0, {1.0f, 1.0f, 0.9f}, 0.5}},
+        {0.0, 255.0}, "box");
   }
   static Camera camera() { return Camera::perspective({520.0, 520.0, 200.0}, {520.0, 520.0, 540.0}, {0, 1, 0}, 40.0); }
 };
@@ -190,8 +192,10 @@ TEST_CASE("the content hash is the same for one and two threads and changes when
   CHECK(contentHashOf(loadVolume(path, mapMode(MapMode::Always))) != one);
 }
 
-TEST_CASE("a slab load's hash covers its slab only, the slabs' hashes add up to the file's, and no cache file is named for it",
-          "[cell_cache]") {
+TEST_CASE(
+    "a slab load's hash covers its slab only, the slabs' hashes add up to the file's, and no cache file is named for "
+    "it",
+    "[cell_cache]") {
   const fs::path dir = freshFolder("cell_cache", "slab");
   const glm::ivec3 dims(64, 48, 40);
   std::vector<std::uint8_t> voxels(std::size_t(dims.x) * dims.y * dims.z);
@@ -285,8 +289,10 @@ TEST_CASE("tables with a not finite or inverted range are refused though their c
   CHECK(readCellCache(file, key, 512));
 }
 
-TEST_CASE("a volume edited in place with its size and modification time kept rebuilds its tables and renders as without a cache",
-          "[cell_cache][mapped]") {
+TEST_CASE(
+    "a volume edited in place with its size and modification time kept rebuilds its tables and renders as without a "
+    "cache",
+    "[cell_cache][mapped]") {
   const LargeFile large("edited");
   const Volume before = loadVolume(large.path, mapMode(MapMode::Always));
   REQUIRE(before.mapped());
@@ -330,7 +336,8 @@ TEST_CASE("a volume edited in place with its size and modification time kept reb
   CHECK_FALSE(sameImage(stale.image, uncached.image));
 }
 
-TEST_CASE("a damaged cache file is rebuilt and rewritten valid, and the render is the uncached one", "[cell_cache][mapped]") {
+TEST_CASE("a damaged cache file is rebuilt and rewritten valid, and the render is the uncached one",
+          "[cell_cache][mapped]") {
   const LargeFile large("damaged");
   const Volume volume = loadVolume(large.path, mapMode(MapMode::Always));
   REQUIRE(volume.mapped());

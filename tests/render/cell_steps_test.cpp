@@ -65,8 +65,10 @@ TEST_CASE("a constant volume under the composite bound is one exact segment per 
   }
 }
 
-TEST_CASE("the composite bound: the float integrator is within 55 dB of the reference over the same segments, "
-          "and images do not depend on the thread count", "[cell_steps]") {
+TEST_CASE(
+    "the composite bound: the float integrator is within 55 dB of the reference over the same segments, "
+    "and images do not depend on the thread count",
+    "[cell_steps]") {
   for (const Scene& scene : scenes()) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
@@ -106,8 +108,9 @@ TEST_CASE("each composite step is at most the composite bound of every cell its 
       std::vector<double> bound(values.size());
       for (std::size_t i = 0; i < values.size(); ++i) {
         const bool constant = table->constantOver(values[i].x, values[i].y);
-        bound[i] = compositeStep(caster.analysis().dataBandwidth(), constant ? 0.0 : table->over(values[i].x, values[i].y),
-                                 gradients[i].y, constant, p.oversampling, p.minStepVoxels, p.windowVoxels);
+        bound[i] =
+            compositeStep(caster.analysis().dataBandwidth(), constant ? 0.0 : table->over(values[i].x, values[i].y),
+                          gradients[i].y, constant, p.oversampling, p.minStepVoxels, p.windowVoxels);
       }
       const Camera camera = nyqvol::test::cameraFor(volume, scene);
       const EmptySpaceSkipper& cells = march->steps.cells;

@@ -2,8 +2,8 @@
 // per-cell structures and samples against the whole-domain dense copy's, bit for bit, the fast
 // marches over both ray by ray, and a sparse .vdb whose box exceeds the dense limit rendered on
 // the fast path against the reference integrator on the OpenVDB tree.
-#include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
+#include "render/derived/analysis_internals.h"
 #include "render/integrate/fast/fast_march.h"
 #include "render/plan/plan.h"
 
@@ -50,8 +50,10 @@ openvdb::FloatGrid::Ptr blobGrid(const std::vector<Blob>& blobs, bool integral, 
           float v = 200.0f * (1.0f - d * d) + noise(rng) + 20.0f;
           if (std::abs(d - 0.6f) < 0.05f) v = 250.0f;  // a thin high-contrast shell
           v = std::clamp(v, 1.0f, 250.0f);
-          if (integral) v = std::round(v);
-          else v = v / 256.0f;
+          if (integral)
+            v = std::round(v);
+          else
+            v = v / 256.0f;
           acc.setValue(openvdb::Coord(b.c.x + x, b.c.y + y, b.c.z + z), v);
         }
   return grid;
@@ -77,7 +79,8 @@ TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bi
         CHECK(chunked.chunks.size() >= (limit < 1000000 ? 4u : 1u));
         std::size_t chunkBytes = 0;
         for (const DenseGrid& c : chunked.chunks) {
-          const std::size_t bytes = std::size_t(c.dims.x) * std::size_t(c.dims.y) * std::size_t(c.dims.z) * voxelBytes(storage);
+          const std::size_t bytes =
+              std::size_t(c.dims.x) * std::size_t(c.dims.y) * std::size_t(c.dims.z) * voxelBytes(storage);
           CHECK(bytes <= limit);
           chunkBytes += bytes;
         }
@@ -93,8 +96,10 @@ TEST_CASE("the chunked copy's cells and samples are the dense copy's, bit for bi
         const std::vector<glm::vec2> gotGradient = chunkedGradientRanges(chunked);
         std::size_t mismatches = 0, owned = 0;
         for (std::size_t i = 0; i < want.ranges().size(); ++i) {
-          mismatches += !sameBits(got.ranges()[i].x, want.ranges()[i].x) || !sameBits(got.ranges()[i].y, want.ranges()[i].y);
-          mismatches += !sameBits(gotGradient[i].y, wantGradient[i].y) || !sameBits(gotGradient[i].x, wantGradient[i].x);
+          mismatches +=
+              !sameBits(got.ranges()[i].x, want.ranges()[i].x) || !sameBits(got.ranges()[i].y, want.ranges()[i].y);
+          mismatches +=
+              !sameBits(gotGradient[i].y, wantGradient[i].y) || !sameBits(gotGradient[i].x, wantGradient[i].x);
           owned += chunked.owner[i] != 0;
           // A cell without a chunk holds nothing but the background.
           if (chunked.owner[i] == 0) {
@@ -140,8 +145,10 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
   const auto grid = blobGrid(blobs, true, 0.0f, 9);
   const openvdb::CoordBBox box(openvdb::Coord(-5, -1, 2), openvdb::Coord(90, 95, 74));
   const Volume volume = volumeFromGrid(grid, "blobs", box);
-  const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0}, {60.0, {0.9f, 0.7f, 0.4f}, 0.0},
-                             {120.0, {1.0f, 0.5f, 0.2f}, 0.08}, {250.0, {0.3f, 0.6f, 1.0f}, 0.4}},
+  const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0},
+                             {60.0, {0.9f, 0.7f, 0.4f}, 0.0},
+                             {120.0, {1.0f, 0.5f, 0.2f}, 0.08},
+                             {250.0, {0.3f, 0.6f, 1.0f}, 0.4}},
                             {0.0, 255.0}, "blobs");
   const RayCaster caster(volume, tf);
   const ChunkedGrid chunked =
@@ -149,7 +156,8 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
   REQUIRE(chunked.chunks.size() >= 3);
   const Camera camera = Camera::perspective({-60.0, 150.0, 160.0}, {40.0, 45.0, 38.0}, {0, 0, 1}, 40.0);
   for (const bool shaded : {false, true})
-    for (const StepPolicy policy : {StepPolicy(UniformStep{0.7}), StepPolicy(AdaptiveStep{1.0, 4, 0.05, AdaptiveBound::Paper})}) {
+    for (const StepPolicy policy :
+         {StepPolicy(UniformStep{0.7}), StepPolicy(AdaptiveStep{1.0, 4, 0.05, AdaptiveBound::Paper})}) {
       RenderOptions o;
       o.step = policy;
       o.engine.integrator = Integrator::Fast;
@@ -198,15 +206,18 @@ TEST_CASE("the fast marches over the chunked copy give the dense copy's rays bit
     }
 }
 
-TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over the dense copy bit for bit", "[chunked]") {
+TEST_CASE("ray packets over the chunked copy give the scalar loop's rays over the dense copy bit for bit",
+          "[chunked]") {
   const std::vector<Blob> blobs{{{12, 14, 10}, 10}, {{60, 50, 30}, 13}, {{25, 70, 55}, 7}};
   for (const bool integral : {true, false}) {
     const auto grid = blobGrid(blobs, integral, 0.0f, 4);
     const openvdb::CoordBBox box(openvdb::Coord(-5, -1, 2), openvdb::Coord(90, 95, 74));
     const Volume volume = volumeFromGrid(grid, "blobs", box);
     const double top = integral ? 255.0 : 1.0;
-    const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0}, {0.25 * top, {0.9f, 0.7f, 0.4f}, 0.0},
-                               {0.5 * top, {1.0f, 0.5f, 0.2f}, 0.08}, {top, {0.3f, 0.6f, 1.0f}, 0.4}},
+    const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0},
+                               {0.25 * top, {0.9f, 0.7f, 0.4f}, 0.0},
+                               {0.5 * top, {1.0f, 0.5f, 0.2f}, 0.08},
+                               {top, {0.3f, 0.6f, 1.0f}, 0.4}},
                               {0.0, top}, "blobs");
     const RayCaster caster(volume, tf);
     const ChunkedGrid chunked =
@@ -271,8 +282,10 @@ TEST_CASE("a sparse .vdb whose box exceeds the dense limit renders on the fast p
   const std::vector<Blob> blobs{{{0, 0, 0}, 14}, {{680, 680, 680}, 12}};
   const auto grid = blobGrid(blobs, false, 0.0f, 3);
   const Volume volume = volumeFromGrid(grid, "far");
-  const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0}, {0.3, {0.9f, 0.7f, 0.4f}, 0.05},
-                             {0.7, {1.0f, 0.5f, 0.2f}, 0.3}, {1.0, {0.3f, 0.6f, 1.0f}, 0.6}},
+  const TransferFunction tf({{0.0, {1.0f, 1.0f, 1.0f}, 0.0},
+                             {0.3, {0.9f, 0.7f, 0.4f}, 0.05},
+                             {0.7, {1.0f, 0.5f, 0.2f}, 0.3},
+                             {1.0, {0.3f, 0.6f, 1.0f}, 0.6}},
                             {0.0, 1.0}, "far");
   const RayCaster caster(volume, tf);
   REQUIRE(caster.analysis().denseStorage() == VoxelStorage::Float32);

@@ -1,5 +1,5 @@
-#include <nyqvol/render/empty_space.h>
 #include <nyqvol/data/sampler.h>
+#include <nyqvol/render/empty_space.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/presets.h>
 
@@ -36,7 +36,8 @@ TEST_CASE("every point of an empty macro-cell has zero extinction", "[empty_spac
   // sparse spikes in the low-x half, emptiness elsewhere
   for (std::size_t i = 0; i < values.size(); ++i) values[i] = (i % 30) < 14 && u(rng) > 0.97f ? u(rng) * 100.0f : 0.0f;
   const Volume volume = makeDenseVolume({30, 21, 17}, values, "spikes");
-  const TransferFunction tf({{10.0, {1, 1, 1}, 0.0}, {11.0, {1, 1, 1}, 0.5}, {12.0, {1, 1, 1}, 0.0}}, {0, 100}, "spike");
+  const TransferFunction tf({{10.0, {1, 1, 1}, 0.0}, {11.0, {1, 1, 1}, 0.5}, {12.0, {1, 1, 1}, 0.0}}, {0, 100},
+                            "spike");
   const DenseGrid dense = denseCopy(volume);
   const MacroCells cells(dense);
   const auto empty = cells.classify(tf);
@@ -135,8 +136,9 @@ TEST_CASE("skipping is exact on adversarial scenes: one voxel, a narrow spike, r
   }
   SECTION("a transfer function with one narrow spike") {
     const Volume v = makeMarschnerLobb(41);
-    const RayCaster caster(v, TransferFunction({{0.499, {1, 1, 1}, 0.0}, {0.5, {1, 0.3, 0.1}, 2.0}, {0.501, {1, 1, 1}, 0.0}},
-                                               {0, 1}, "spike"));
+    const RayCaster caster(
+        v, TransferFunction({{0.499, {1, 1, 1}, 0.0}, {0.5, {1, 0.3, 0.1}, 2.0}, {0.501, {1, 1, 1}, 0.0}}, {0, 1},
+                            "spike"));
     const Camera cam = frame(v, 20.0, 35.0);
     const auto a = caster.render(cam, 32, 32, opts(UniformStep{0.25}, false));
     const auto b = caster.render(cam, 32, 32, opts(UniformStep{0.25}, true));
@@ -178,7 +180,8 @@ TEST_CASE("the OpenVDB and dense sampling paths render the same image to float r
     const auto b = caster.render(camera, 24, 24, dense);
     double diff = 0.0;
     for (std::size_t i = 0; i < a.image.pixels().size(); ++i)
-      for (int c = 0; c < 4; ++c) diff = std::max(diff, double(std::abs(a.image.pixels()[i][c] - b.image.pixels()[i][c])));
+      for (int c = 0; c < 4; ++c)
+        diff = std::max(diff, double(std::abs(a.image.pixels()[i][c] - b.image.pixels()[i][c])));
     CHECK(diff < 1e-4);  // per-sample differences of ~1e-7 through a few hundred segments
   }
 }

@@ -2,9 +2,9 @@
 // against the double reference integrator: the interval iterator against brute-force cell
 // lookups, the lattice split against counting, the tables against the transfer function, and
 // whole renders of every bundled data set against the reference.
-#include "render/iterate/cell_walk.h"
 #include "render/integrate/fast/fast_march.h"
 #include "render/derived/fast_tables.h"
+#include "render/iterate/cell_walk.h"
 #include "render/plan/plan.h"
 
 #include "support/bench_scene.h"
@@ -73,8 +73,9 @@ TEST_CASE("the cell walk partitions a ray into the macro-cells it crosses", "[fa
         // The interval's midpoint lies in the cell (brute force: the cell of the point).
         glm::ivec3 cell;
         skipper.emptyAt(o + d * (0.5 * (walk.enter() + walk.exit())), cell);
-        const std::size_t flat = (std::size_t(cell.z) * std::size_t(cells.y) + std::size_t(cell.y)) * std::size_t(cells.x) +
-                                 std::size_t(cell.x);
+        const std::size_t flat =
+            (std::size_t(cell.z) * std::size_t(cells.y) + std::size_t(cell.y)) * std::size_t(cells.x) +
+            std::size_t(cell.x);
         CHECK(flat == walk.index());
       }
       t = walk.exit();
@@ -113,12 +114,13 @@ TEST_CASE("the uniform lattice splits at the segment whose midpoint an interval 
 
 TEST_CASE("the per-cell gradient maxima from the dense copy equal a brute-force pass over the gradient grid",
           "[fast_march]") {
-  for (const Scene& scene : {nyqvol::test::toothScene(), nyqvol::test::cloudScene(), nyqvol::test::marschnerLobbScene(37),
-                             nyqvol::test::headsqScene()}) {
+  for (const Scene& scene : {nyqvol::test::toothScene(), nyqvol::test::cloudScene(),
+                             nyqvol::test::marschnerLobbScene(37), nyqvol::test::headsqScene()}) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
     const auto cells = caster.analysis().gradientCells();  // gradientCellRanges(): no gradient grid
-    const MacroCells dense(*caster.analysis().denseGradient());  // (min, max) of gradientMagnitudeGrid() over every footprint voxel
+    const MacroCells dense(
+        *caster.analysis().denseGradient());  // (min, max) of gradientMagnitudeGrid() over every footprint voxel
     REQUIRE(cells->cells() == dense.cells());
     REQUIRE(cells->lo() == dense.lo());
     std::size_t mismatches = 0;
@@ -168,7 +170,7 @@ TEST_CASE("the fast tables reproduce the transfer function and classify only tru
 namespace {
 
 std::vector<Scene> bundledScenes() {
-  return {nyqvol::test::toothScene(), nyqvol::test::hipipScene(), nyqvol::test::neghipScene(),
+  return {nyqvol::test::toothScene(),  nyqvol::test::hipipScene(), nyqvol::test::neghipScene(),
           nyqvol::test::headsqScene(), nyqvol::test::cloudScene(), nyqvol::test::marschnerLobbScene(41)};
 }
 
@@ -183,16 +185,19 @@ double gradientOverSegment(const DenseGrid& g, const IndexRay& ray, double a, do
     for (int k = 0; k < 3; ++k)
       c[k] = std::clamp(int(std::floor(std::clamp(p[k], 0.0, double(g.dims[k] - 1)))), 0, std::max(g.dims[k] - 2, 0));
     for (int corner = 0; corner < 8; ++corner)
-      m = std::max(m, double(g.at(std::min(c.x + (corner & 1), g.dims.x - 1), std::min(c.y + ((corner >> 1) & 1), g.dims.y - 1),
-                                  std::min(c.z + ((corner >> 2) & 1), g.dims.z - 1))));
+      m = std::max(
+          m, double(g.at(std::min(c.x + (corner & 1), g.dims.x - 1), std::min(c.y + ((corner >> 1) & 1), g.dims.y - 1),
+                         std::min(c.z + ((corner >> 2) & 1), g.dims.z - 1))));
   }
   return m;
 }
 
 }  // namespace
 
-TEST_CASE("fast adaptive (paper's bound): each step respects the bound of the voxels its segment crosses, and the float "
-          "integrator is within 55 dB of double precision over the same segments", "[fast_march]") {
+TEST_CASE(
+    "fast adaptive (paper's bound): each step respects the bound of the voxels its segment crosses, and the float "
+    "integrator is within 55 dB of double precision over the same segments",
+    "[fast_march]") {
   for (const Scene& scene : bundledScenes()) {
     const Volume volume = scene.volume();
     const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(scene.preset)));
@@ -224,8 +229,8 @@ TEST_CASE("fast adaptive (paper's bound): each step respects the bound of the vo
           ++segments;
           if (check) {
             ++checked;
-            const double bound = adaptiveStep(stats.tfBandwidth, gradientOverSegment(*gradient, *ray, a, e), policy.oversampling,
-                                              policy.minStepVoxels, double(policy.windowVoxels));
+            const double bound = adaptiveStep(stats.tfBandwidth, gradientOverSegment(*gradient, *ray, a, e),
+                                              policy.oversampling, policy.minStepVoxels, double(policy.windowVoxels));
             violations += s > bound * (1.0 + 1e-12);
           }
           dc.add(caster.transferFunction()(exactVolume.value(ray->origin + ray->direction * (0.5 * (a + e)))), e - a);
@@ -265,7 +270,8 @@ TEST_CASE("the fast path renders within 55 dB of the reference on every bundled 
       CHECK(snr >= 55.0);
       // The same lattice; the float path may classify a few more cells non-empty (a table
       // entry beside a zero range) and end a ray a sample apart at early exit.
-      CHECK(std::abs(double(fast.stats.samples) - double(reference.stats.samples)) <= 0.02 * double(reference.stats.samples));
+      CHECK(std::abs(double(fast.stats.samples) - double(reference.stats.samples)) <=
+            0.02 * double(reference.stats.samples));
     }
   }
 }
@@ -284,7 +290,8 @@ TEST_CASE("the fast path's own error stays 10 dB below the step's discretisation
       const auto fast = caster.render(camera, kSize, kSize, optionsFor(UniformStep{step}, Integrator::Fast));
       const double discretisation = paperSnr(truth.image, reference.image);
       const double own = paperSnr(reference.image, fast.image);
-      INFO(scene.name << " step " << step << ": discretisation " << discretisation << " dB, fast path " << own << " dB");
+      INFO(scene.name << " step " << step << ": discretisation " << discretisation << " dB, fast path " << own
+                      << " dB");
       CHECK(own >= discretisation + 10.0);
     }
   }
@@ -383,7 +390,7 @@ TEST_CASE("expNegative is within 2 ulp of exp(-x), and oneMinusExp as close to 1
     ++checked;
   }
   INFO(checked << " arguments; worst " << worstUlp << " ulp, worst 1 - exp relative error " << worstOneMinus
-                << " (with std::exp: " << worstStd << ")");
+               << " (with std::exp: " << worstStd << ")");
   CHECK(checked > 100000);
   CHECK(worstUlp <= 2.0);
   CHECK(worstOneMinus <= 1e-6);

@@ -96,15 +96,15 @@ TEST_CASE("nativeStorage picks the narrowest integer type that holds every value
 
 TEST_CASE("a native copy holds exactly the float copy's values: leaves, tiles, inactive voxels, background",
           "[storage]") {
-  for (const auto& [storage, lo, hi] : {std::tuple{VoxelStorage::Int8, -100, 100},
-                                        std::tuple{VoxelStorage::UInt16, 0, 60000},
-                                        std::tuple{VoxelStorage::Int16, -3000, 3000},
-                                        std::tuple{VoxelStorage::UInt8, 0, 255}}) {
+  for (const auto& [storage, lo, hi] :
+       {std::tuple{VoxelStorage::Int8, -100, 100}, std::tuple{VoxelStorage::UInt16, 0, 60000},
+        std::tuple{VoxelStorage::Int16, -3000, 3000}, std::tuple{VoxelStorage::UInt8, 0, 255}}) {
     INFO(toString(storage));
     auto grid = openvdb::FloatGrid::create(float(hi));
     std::mt19937 rng(5);
     std::uniform_int_distribution<int> coord(-30, 30), value(lo, hi);
-    for (int n = 0; n < 2000; ++n) grid->tree().setValue(openvdb::Coord(coord(rng), coord(rng), coord(rng)), float(value(rng)));
+    for (int n = 0; n < 2000; ++n)
+      grid->tree().setValue(openvdb::Coord(coord(rng), coord(rng), coord(rng)), float(value(rng)));
     for (int n = 0; n < 200; ++n)
       grid->tree().setValueOff(openvdb::Coord(coord(rng), coord(rng), coord(rng)), float(value(rng)));
     grid->tree().addTile(1, openvdb::Coord(8, -16, 0), float(lo), true);

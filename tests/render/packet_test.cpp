@@ -1,7 +1,7 @@
 // Ray packets (issue 14, item 3): every packet kernel this CPU runs gives the scalar fast loop's
-// image and statistics bit for bit, for uniform and adaptive steps, over every voxel storage, with and without skipping, jitter
-// and early exit, at several steps and tile sizes, on degenerate boxes and axis-aligned rays; and
-// the choice of kernel is validated and reported.
+// image and statistics bit for bit, for uniform and adaptive steps, over every voxel storage, with and without
+// skipping, jitter and early exit, at several steps and tile sizes, on degenerate boxes and axis-aligned rays; and the
+// choice of kernel is validated and reported.
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/volume.h>
 #include <nyqvol/render/ray_caster.h>
@@ -139,8 +139,8 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
   {
     Volume v = makeMarschnerLobb(33);
     const Camera camera = Camera::orbit(v, 30, 20, 1.0);
-    cases.push_back({"marschner_lobb_33", std::move(v), TransferFunction::load(resolveTransferFunction("marschner_lobb")),
-                     camera});
+    cases.push_back(
+        {"marschner_lobb_33", std::move(v), TransferFunction::load(resolveTransferFunction("marschner_lobb")), camera});
   }
   for (const auto& [lo, hi, name] : {std::tuple{-120.0f, 120.0f, "int8"}, std::tuple{-3000.0f, 3000.0f, "int16"}}) {
     Volume v = integerVolume({29, 23, 31}, lo, hi, 7);
@@ -166,7 +166,7 @@ TEST_CASE("every packet kernel renders the scalar loop's image and statistics bi
           checkSame(caster, c.camera, step < 0.25 ? 24 : 40, o, simd);
           o.jitter = false;
           o.earlyExitThreshold = 0.3;  // most rays end early, mid-range
-          o.execution.tileSize = 1;              // a packet never has more than one ray to take
+          o.execution.tileSize = 1;    // a packet never has more than one ray to take
           checkSame(caster, c.camera, 16, o, simd);
         }
     // The adaptive march: runs of a cell's step through the kernel, a step per lane.
@@ -230,8 +230,7 @@ TEST_CASE("packets agree with the scalar loop on one-voxel axes, a single voxel 
   }
 }
 
-TEST_CASE("a ray of more than 2^24 segments takes the double-position loop, with packets or without",
-          "[packets]") {
+TEST_CASE("a ray of more than 2^24 segments takes the double-position loop, with packets or without", "[packets]") {
   const Volume v = makeRamp({4, 4, 40}, {0.0f, 0.0f, 0.02f}, 0.1f);
   const RayCaster caster(v, rampOver(0.0, 1.0));
   // Down the long axis: 39 voxels at 2^-19 per segment is about 2.04e7 segments for the centre ray.

@@ -1,10 +1,10 @@
-#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/output/stats_json.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/presets.h>
+#include <nyqvol/theory/transfer_function_2d.h>
 #include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
-#include <nyqvol/data/vdb_grid.h>
-#include <nyqvol/theory/transfer_function_2d.h>
-#include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 
@@ -26,9 +26,7 @@ TransferFunction constantTf(glm::vec3 color, double tau) {
 }
 
 /// An orthographic camera looking along +z at (x, y), one pixel.
-Camera lookAlongZ(double x, double y) {
-  return Camera::orthographic({x, y, -5.0}, {x, y, 0.0}, {0.0, 1.0, 0.0}, 1.0);
-}
+Camera lookAlongZ(double x, double y) { return Camera::orthographic({x, y, -5.0}, {x, y, 0.0}, {0.0, 1.0, 0.0}, 1.0); }
 
 RenderOptions uniform(double step) {
   RenderOptions o;
@@ -127,9 +125,9 @@ TEST_CASE("a ray through a linear ramp matches a numerically integrated referenc
 
 TEST_CASE("renders on 1, 2 and many threads are identical bit for bit", "[ray_caster]") {
   const Volume ml = makeMarschnerLobb(41);
-  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
-                             {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
-                            {0.0, 1.0}, "ml");
+  const TransferFunction tf(
+      {{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}}, {0.0, 1.0},
+      "ml");
   const RayCaster caster(ml, tf);
   const Camera camera = Camera::orbit({0, 0, 0}, {40, 40, 40}, 30.0, 25.0, 1.0);
   RenderOptions options = uniform(0.37);
@@ -150,8 +148,7 @@ TEST_CASE("renders on 1, 2 and many threads are identical bit for bit", "[ray_ca
   CHECK(caster.render(camera, 64, 48, options).image == serial.image);
 }
 
-TEST_CASE("early termination stops rays below the threshold and errs by at most T times the colour",
-          "[ray_caster]") {
+TEST_CASE("early termination stops rays below the threshold and errs by at most T times the colour", "[ray_caster]") {
   const Volume slab = makeConstant({5, 5, 64}, 1.0f);
   const RayCaster caster(slab, constantTf({1.0f, 1.0f, 1.0f}, 0.5));
   RenderOptions exact = uniform(0.25);
@@ -195,9 +192,9 @@ TEST_CASE("steps count index-space voxels, whatever the voxel spacing", "[ray_ca
   const Volume stretched = makeDenseVolume({6, 6, 12}, values, "stretched", {3.0, 3.0, 0.5}, {100.0, -7.0, 2.0});
   const TransferFunction tf = constantTf({1.0f, 0.5f, 0.5f}, 0.05);
   const auto a = RayCaster(unit, tf).render(lookAlongZ(2.5, 2.5), 1, 1, uniform(0.5));
-  const auto b = RayCaster(stretched, tf)
-                     .render(Camera::orthographic({107.5, 0.5, -10.0}, {107.5, 0.5, 0.0}, {0, 1, 0}, 1.0), 1, 1,
-                             uniform(0.5));
+  const auto b =
+      RayCaster(stretched, tf)
+          .render(Camera::orthographic({107.5, 0.5, -10.0}, {107.5, 0.5, 0.0}, {0, 1, 0}, 1.0), 1, 1, uniform(0.5));
   CHECK(b.stats.samples == a.stats.samples);
   CHECK(b.image.at(0, 0).w == Approx(a.image.at(0, 0).w).epsilon(kClosedFormRelative));
 }
@@ -250,8 +247,10 @@ TEST_CASE("pre-integrated rendering matches the closed form for a constant slab 
 
 TEST_CASE("pre-integration beats post-classified sampling at a coarse step on a ramp", "[ray_caster]") {
   const Volume ramp = makeRamp({3, 3, 41}, {0.0f, 0.0f, 2.3f}, 0.0f);
-  const TransferFunction tf({{10.0, {0.2f, 0.4f, 1.0f}, 0.0}, {40.0, {1.0f, 0.6f, 0.2f}, 0.15},
-                             {70.0, {1.0f, 1.0f, 1.0f}, 0.02}, {90.0, {0.5f, 0.5f, 0.5f}, 0.3}},
+  const TransferFunction tf({{10.0, {0.2f, 0.4f, 1.0f}, 0.0},
+                             {40.0, {1.0f, 0.6f, 0.2f}, 0.15},
+                             {70.0, {1.0f, 1.0f, 1.0f}, 0.02},
+                             {90.0, {0.5f, 0.5f, 0.5f}, 0.3}},
                             {0.0, 100.0}, "ramp");
   const RayCaster caster(ramp, tf);
   RenderOptions fine = uniform(0.005);
@@ -289,12 +288,11 @@ double snrOf(const Image& truth, const Image& test) {
 
 }  // namespace
 
-TEST_CASE("a 2D transfer function that varies only with the value renders and steps like the 1D one",
-          "[ray_caster]") {
+TEST_CASE("a 2D transfer function that varies only with the value renders and steps like the 1D one", "[ray_caster]") {
   const Volume ml = makeMarschnerLobb(33);
-  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4},
-                             {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
-                            {0.0, 1.0}, "ml");
+  const TransferFunction tf(
+      {{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}}, {0.0, 1.0},
+      "ml");
   const RayCaster one(ml, tf);
   const RayCaster two(ml, TransferFunction2D(tf, {0.0, 8.0}));
   const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);

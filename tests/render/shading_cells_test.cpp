@@ -90,8 +90,11 @@ TEST_CASE("the turn rate of a distance field's normals is sqrt(2) / rho, its fad
 TEST_CASE("only voxels that emit count, and anisotropic spacing turns world normals faster", "[shading_cells]") {
   const DenseGrid grid = distanceGrid();
   // tau > 0 only for values in [10, 12]: a shell; cells away from it have no rate.
-  const TransferFunction shell({{0.0, {1, 1, 1}, 0.0}, {10.0, {1, 1, 1}, 0.0}, {11.0, {1, 1, 1}, 1.0},
-                                {12.0, {1, 1, 1}, 0.0}, {50.0, {1, 1, 1}, 0.0}},
+  const TransferFunction shell({{0.0, {1, 1, 1}, 0.0},
+                                {10.0, {1, 1, 1}, 0.0},
+                                {11.0, {1, 1, 1}, 1.0},
+                                {12.0, {1, 1, 1}, 0.0},
+                                {50.0, {1, 1, 1}, 0.0}},
                                {0.0, 50.0}, "shell");
   const auto all = shadingCellRates(grid, glm::dmat3(1.0), 0.01);
   const auto emitting = shadingCellRates(grid, glm::dmat3(1.0), 0.01, &shell);

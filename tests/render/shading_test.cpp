@@ -30,8 +30,11 @@ Volume sphere() {
 /// A thin white shell around f = 0 (radius R to R + 0.5 on its outer side), opaque within it: the
 /// outer half of the tent alone has optical depth 5 along the normal.
 TransferFunction shell() {
-  return TransferFunction({{-40.0, {1, 1, 1}, 0.0}, {-0.5, {1, 1, 1}, 0.0}, {0.0, {1, 1, 1}, 20.0},
-                           {0.5, {1, 1, 1}, 0.0}, {40.0, {1, 1, 1}, 0.0}},
+  return TransferFunction({{-40.0, {1, 1, 1}, 0.0},
+                           {-0.5, {1, 1, 1}, 0.0},
+                           {0.0, {1, 1, 1}, 20.0},
+                           {0.5, {1, 1, 1}, 0.0},
+                           {40.0, {1, 1, 1}, 0.0}},
                           {-40, 40}, "shell");
 }
 /// Where the shell's opacity gathers: the middle of its outer half.
@@ -119,8 +122,7 @@ TEST_CASE("two-sided lighting: a light behind the viewer and one behind the volu
   CHECK(sameImage(caster.render(camera, 32, 32, a).image, caster.render(camera, 32, 32, b).image));
 }
 
-TEST_CASE("shaded images are bit for bit the same at any thread count and with or without skipping",
-          "[shading]") {
+TEST_CASE("shaded images are bit for bit the same at any thread count and with or without skipping", "[shading]") {
   const RayCaster caster(sphere(), shell());
   const Camera camera = Camera::perspective(kCentre + glm::dvec3(50, 40, 70), kCentre, {0, 1, 0}, 40.0);
   for (Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
@@ -147,7 +149,8 @@ TEST_CASE("shading follows the transfer function's material unless the options s
   CHECK(TransferFunction::parse(lit.toJson(), "round trip").material() == lit.material());
   CHECK_THROWS_AS(plain.withMaterial(Material{0.1, -1.0, 0.0, 10.0}), std::invalid_argument);
   CHECK_THROWS_AS(TransferFunction::parse(R"({"points": [{"value": 0, "color": [1,1,1], "extinction": 1}],
-                                              "shading": {"ambient": 0.1, "gloss": 3}})", "bad.json"),
+                                              "shading": {"ambient": 0.1, "gloss": 3}})",
+                                          "bad.json"),
                   InputError);
   const Camera camera = frontCamera();
   RenderOptions o;

@@ -95,12 +95,14 @@ TEST_CASE("the renders of a partition of the cells composite into the whole rend
        withStep(AdaptiveStep{kDefaultOversampling, kDefaultWindowVoxels, kDefaultMinStepVoxels, AdaptiveBound::Paper})},
       {"adaptive, composite bound", withStep(AdaptiveStep{})},
       {"pre-integrated 0.5", withStep(PreintegratedStep{})},
-      {"pre-integrated 0.5, no skipping", [] {
+      {"pre-integrated 0.5, no skipping",
+       [] {
          RenderOptions o = withStep(PreintegratedStep{});
          o.engine.skipEmpty = false;
          return o;
        }()},
-      {"adaptive, composite bound, reference integrator", [] {
+      {"adaptive, composite bound, reference integrator",
+       [] {
          RenderOptions o = withStep(AdaptiveStep{});
          o.engine.integrator = Integrator::Reference;
          return o;
@@ -165,7 +167,8 @@ TEST_CASE("the swap schedule deals every split's image to its ranks and moves ea
         CHECK((st.split.lo == tree[i].lo && st.split.mid == tree[i].mid && st.split.hi == tree[i].hi));
         // The new spans tile the image, in some order of the ranks.
         std::vector<PixelSpan> spans = st.spans;
-        std::sort(spans.begin(), spans.end(), [](PixelSpan a, PixelSpan b) { return std::pair(a.begin, a.end) < std::pair(b.begin, b.end); });
+        std::sort(spans.begin(), spans.end(),
+                  [](PixelSpan a, PixelSpan b) { return std::pair(a.begin, a.end) < std::pair(b.begin, b.end); });
         CHECK(spans.front().begin == 0);
         CHECK(spans.back().end == pixels);
         for (std::size_t k = 1; k < spans.size(); ++k) CHECK(spans[k].begin == spans[k - 1].end);
@@ -231,7 +234,8 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
         parts.push_back(caster.render(camera, size, size, o).image);
       }
       const Image direct = compositeSortLast(parts, boxes, tooth, camera);
-      const Image swapped = compositeSwapped(parts, SwapSchedule(domainCells(tooth), n, std::size_t(size) * size), front.data());
+      const Image swapped =
+          compositeSwapped(parts, SwapSchedule(domainCells(tooth), n, std::size_t(size) * size), front.data());
       float worst = 0.0f, worstWhole = 0.0f;
       for (int y = 0; y < size; ++y)
         for (int x = 0; x < size; ++x)
@@ -256,7 +260,8 @@ TEST_CASE("the swap composite equals the per-pixel composite of the same parts",
     parts.push_back(caster.render(camera, size, size, o).image);
   }
   const Image whole = caster.render(camera, size, size, withStep(UniformStep{0.5})).image;
-  CHECK(paperSnr(whole, compositeSwapped(parts, SwapSchedule(domainCells(tooth), 4, std::size_t(size) * size), wrong.data())) < 40.0);
+  CHECK(paperSnr(whole, compositeSwapped(parts, SwapSchedule(domainCells(tooth), 4, std::size_t(size) * size),
+                                         wrong.data())) < 40.0);
 }
 
 TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same composite", "[sort_last]") {
@@ -280,8 +285,10 @@ TEST_CASE("a mapped volume's sort-last boxes read their slab of cells: the same 
     const std::size_t sheet = std::size_t(cells.x) * std::size_t(cells.y);
     for (std::size_t i = 0; i < slab->ranges().size(); ++i) {
       const int z = int(i / sheet);
-      if (z >= zLo && z < zHi) CHECK(slab->ranges()[i] == whole->ranges()[i]);
-      else CHECK(slab->ranges()[i] == glm::vec2(0.0f));
+      if (z >= zLo && z < zHi)
+        CHECK(slab->ranges()[i] == whole->ranges()[i]);
+      else
+        CHECK(slab->ranges()[i] == glm::vec2(0.0f));
     }
   }
   CHECK_THROWS_AS(caster.analysis().macroCellsOfSlab(3, 2), std::invalid_argument);

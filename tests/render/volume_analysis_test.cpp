@@ -1,8 +1,8 @@
 // VolumeAnalysis (nyqvol/render/volume_analysis.h): the derived data of a volume and transfer
 // function, built once and shared by its copies and by the casters made from it.
-#include <nyqvol/render/volume_analysis.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/volume_analysis.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
 #include <catch2/catch.hpp>
@@ -20,7 +20,7 @@ TEST_CASE("a volume analysis builds each derived piece once and its copies share
   const auto dense = analysis.denseVolume();
   CHECK(analysis.denseVolume() == dense);  // kept, not rebuilt
   const VolumeAnalysis copy = analysis;
-  CHECK(copy.denseVolume() == dense);      // copies share what was built
+  CHECK(copy.denseVolume() == dense);  // copies share what was built
   CHECK(copy.macroCells() == analysis.macroCells());
   CHECK(analysis.maxGradient() > 0.0);
   CHECK(copy.maxGradient() == analysis.maxGradient());

@@ -6,15 +6,15 @@
 // that loads the volume took 8 s.
 #include "support/cli_run.h"
 
+#include <nyqvol/core/image.h>
+#include <nyqvol/data/volume.h>
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/output/image_io.h>
-#include <nyqvol/core/image.h>
-#include <nyqvol/theory/preintegration.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/preintegration.h>
+#include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/spectrum.h>
 #include <nyqvol/theory/transfer_function_2d.h>
-#include <nyqvol/data/volume.h>
-#include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
@@ -60,8 +60,9 @@ void requireRefusedQuickly(const TimedRun& t, const std::vector<std::string>& me
 }
 
 TransferFunction mlTf() {
-  return TransferFunction({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
-                          {0.0, 1.0}, "ml");
+  return TransferFunction(
+      {{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.4}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}}, {0.0, 1.0},
+      "ml");
 }
 
 std::string what(const std::exception& e) { return e.what(); }
@@ -81,11 +82,13 @@ TEST_CASE("sampleBound never falls below the samples a render takes, and the qui
   // Outside the box, and inside it (rays start within the volume, some along an axis).
   const Camera outside = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
   const Camera inside = Camera::perspective({16.0, 16.0, 16.0}, {16.0, 16.0, 40.0}, {0, 1, 0}, 90.0);
-  const std::vector<std::pair<std::string, StepPolicy>> policies = {
-      {"uniform", UniformStep{0.37}},         {"uniform coarse", UniformStep{7.0}},
-      {"preintegrated", PreintegratedStep{0.5}}, {"global", GlobalNyquistStep{2.0, 0.01}},
-      {"kraus", KrausStep{1.0, 0.01}},         {"adaptive", AdaptiveStep{2.0, 4, 0.01}},
-      {"adaptive q8 W1", AdaptiveStep{8.0, 1, 0.05}}};
+  const std::vector<std::pair<std::string, StepPolicy>> policies = {{"uniform", UniformStep{0.37}},
+                                                                    {"uniform coarse", UniformStep{7.0}},
+                                                                    {"preintegrated", PreintegratedStep{0.5}},
+                                                                    {"global", GlobalNyquistStep{2.0, 0.01}},
+                                                                    {"kraus", KrausStep{1.0, 0.01}},
+                                                                    {"adaptive", AdaptiveStep{2.0, 4, 0.01}},
+                                                                    {"adaptive q8 W1", AdaptiveStep{8.0, 1, 0.05}}};
   for (const auto& [name, policy] : policies)
     for (const Camera* camera : {&outside, &inside})
       for (const bool jitter : {false, true})
@@ -191,7 +194,8 @@ TEST_CASE("a pre-integration table's build counts against maxSamples until it is
   const Camera camera = Camera::orbit({0, 0, 0}, {32, 32, 32}, 30.0, 20.0, 1.0);
   RenderOptions o;
   o.step = PreintegratedStep{1.0, 64, 64.0};
-  const double steps = double(RayCaster(ml, mlTf()).analysis().preintegrationTable(std::get<PreintegratedStep>(o.step))->integrationSteps());
+  const double steps = double(
+      RayCaster(ml, mlTf()).analysis().preintegrationTable(std::get<PreintegratedStep>(o.step))->integrationSteps());
   REQUIRE(steps > 1e5);  // far above the march's samples for a 2x2 image
   {
     // Just under the table's own count: refused before the table is built, naming its options.
@@ -245,14 +249,13 @@ TEST_CASE("render refuses steps whose work has no end: exit 2 naming the option,
   struct Case {
     std::string args, mention;
   };
-  for (const Case& c : {Case{"--step 1e-7", "--step"}, Case{"--step 1e-12", "--step"},
-                        Case{"--step 1e-300", "--step"},
-                        Case{"--sampling preintegrated --step 1e-9", "--step"},
-                        Case{"--sampling global --min-step 1e-300 --oversample 1e300", "--min-step"},
-                        Case{"--sampling kraus --min-step 1e-300 --oversample 1e300", "--oversample"},
-                        Case{"--sampling adaptive --min-step 1e-300 --oversample 1e300", "--min-step"},
-                        Case{"--sampling preintegrated --table-resolution 8192 --table-oversample 1e9",
-                             "--table-oversample"}}) {
+  for (const Case& c :
+       {Case{"--step 1e-7", "--step"}, Case{"--step 1e-12", "--step"}, Case{"--step 1e-300", "--step"},
+        Case{"--sampling preintegrated --step 1e-9", "--step"},
+        Case{"--sampling global --min-step 1e-300 --oversample 1e300", "--min-step"},
+        Case{"--sampling kraus --min-step 1e-300 --oversample 1e300", "--oversample"},
+        Case{"--sampling adaptive --min-step 1e-300 --oversample 1e300", "--min-step"},
+        Case{"--sampling preintegrated --table-resolution 8192 --table-oversample 1e9", "--table-oversample"}}) {
     INFO(c.args);
     const TimedRun t = timedCli("render '" + kTooth + "' " + c.args + out, dir);
     requireRefusedQuickly(t, {c.mention, "--max-samples", "samples"}, dir);
@@ -289,8 +292,8 @@ TEST_CASE("render --threads above the hardware's is clamped, and the statistics 
   CHECK(effectiveThreads(100000) <= hardware);
   CHECK(effectiveThreads(1) == 1);
   CHECK(effectiveThreads(0) >= 1);
-  const CliRun negative = runCli("render '" + kNucleon + "' --threads -1 --out '" + (dir / "y.png").string() + "'", dir,
-                                 kTimeout);
+  const CliRun negative =
+      runCli("render '" + kNucleon + "' --threads -1 --out '" + (dir / "y.png").string() + "'", dir, kTimeout);
   requireRefused(negative, "threads");
 }
 
@@ -380,7 +383,8 @@ TEST_CASE("spectrum refuses a --step over --samples' limit, --samples 0, and a m
 
 // ---- memory ----------------------------------------------------------------------------------
 
-TEST_CASE("imageWriteBytes counts the writer's 8-bit copy and the encoded file it holds in memory", "[safety][bounds]") {
+TEST_CASE("imageWriteBytes counts the writer's 8-bit copy and the encoded file it holds in memory",
+          "[safety][bounds]") {
   CHECK(imageWriteBytes(100, 10, "x.png") == 8000.0);
   CHECK(imageWriteBytes(100, 10, "x.JPG") == 6000.0);
   CHECK(imageWriteBytes(100, 10, "x.exr") == 0.0);
@@ -390,8 +394,9 @@ TEST_CASE("imageWriteBytes counts the writer's 8-bit copy and the encoded file i
 TEST_CASE("an image whose PNG copy or background composite does not fit fails before rendering, exit 2",
           "[safety][bounds][cli]") {
 #if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
-  WARN("skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
-       "sanitized program starts under ulimit -v; the normal build runs this case");
+  WARN(
+      "skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
+      "sanitized program starts under ulimit -v; the normal build runs this case");
   return;
 #endif
   // 14500^2 float RGBA is 3.13 GiB, under the 3.8 GiB of address space allowed; its 8-bit PNG copy
@@ -399,17 +404,17 @@ TEST_CASE("an image whose PNG copy or background composite does not fit fails be
   // used to render for 23 s, then fail with std::bad_alloc (exit 1).
   const fs::path dir = freshFolder("safety_bounds", "memory");
   const std::string limit = "ulimit -v 4000000; ";
-  requireRefusedQuickly(timedCli("render '" + kNucleon + "' --size 14500x14500 --out '" + (dir / "x.png").string() + "'",
-                                 dir, limit),
-                        {"GiB", "memory"}, dir);
+  requireRefusedQuickly(
+      timedCli("render '" + kNucleon + "' --size 14500x14500 --out '" + (dir / "x.png").string() + "'", dir, limit),
+      {"GiB", "memory"}, dir);
   // 11000^2 is 1.8 GiB: the image fits, the --background copy beside it does not.
   requireRefusedQuickly(timedCli("render '" + kNucleon + "' --size 11000x11000 --background 1,1,1 --out '" +
                                      (dir / "x.exr").string() + "'",
                                  dir, limit),
                         {"GiB", "memory"}, dir);
   // compare keeps every run's image for the report: the default 30 runs of 4000^2 (256 MB each) do not fit.
-  requireRefusedQuickly(timedCli("compare '" + kNucleon + "' --size 4000x4000 --quiet --report '" +
-                                     (dir / "report").string() + "'",
-                                 dir, limit),
-                        {"GiB", "images kept"}, dir);
+  requireRefusedQuickly(
+      timedCli("compare '" + kNucleon + "' --size 4000x4000 --quiet --report '" + (dir / "report").string() + "'", dir,
+               limit),
+      {"GiB", "images kept"}, dir);
 }

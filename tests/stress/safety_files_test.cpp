@@ -10,12 +10,12 @@
 
 #include <OpenImageIO/imageio.h>
 
-#include <cstdint>
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
-#include <memory>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -69,7 +69,8 @@ const fs::path kPydicom = "/usr/lib/python3/dist-packages/pydicom/data/test_file
 /// when python3-pydicom is absent (the caller skips, visibly).
 fs::path copyOfDicomTree(const fs::path& dir) {
   if (!fs::is_directory(kPydicom / "dicomdirtests")) {
-    WARN("skipped: " << kPydicom / "dicomdirtests" << " is absent (install python3-pydicom)");
+    WARN("skipped: " << kPydicom / "dicomdirtests"
+                     << " is absent (install python3-pydicom)");
     return {};
   }
   fs::copy(kPydicom / "dicomdirtests", dir / "dicomdirtests", fs::copy_options::recursive);
@@ -117,8 +118,8 @@ TEST_CASE("no output replaces a slice of a TIFF stack folder", "[stress][cli][fi
   CHECK(slurp(dir / "stack" / "slice_2.tif") == slice2);
   CHECK_FALSE(fs::exists(dir / "x.png"));
   // A report folder that holds the stack is refused too, even with --overwrite.
-  requireRefused(runCli("compare " + q(dir / "stack") + " --tf hipip --size 8x8 --steps 1 --quiet --overwrite --report " +
-                            q(dir / "stack"),
+  requireRefused(runCli("compare " + q(dir / "stack") +
+                            " --tf hipip --size 8x8 --steps 1 --quiet --overwrite --report " + q(dir / "stack"),
                         dir),
                  "stack");
   CHECK(slurp(dir / "stack" / "slice_2.tif") == slice2);
@@ -137,8 +138,9 @@ TEST_CASE("no output replaces a file of a DICOM series, named directly or throug
   CHECK(slurp(slice) == before);
   CHECK_FALSE(fs::exists(dir / "x.png"));
   // spectrum's SVG pictures likewise.
-  requireRefused(runCli("spectrum --volume " + q(series) + " --ray 0,0,0,1,1,1 --tf ct_soft --spectra " + q(slice), dir),
-                 "refusing to replace an input");
+  requireRefused(
+      runCli("spectrum --volume " + q(series) + " --ray 0,0,0,1,1,1 --tf ct_soft --spectra " + q(slice), dir),
+      "refusing to replace an input");
   CHECK(slurp(slice) == before);
 
   // Through the DICOMDIR: the referenced slices and the DICOMDIR itself are inputs.
@@ -163,10 +165,9 @@ TEST_CASE("a volume one voxel thick is refused by render and compare, not render
   std::string slice(64 * 64, '\0');
   for (std::size_t i = 0; i < slice.size(); ++i) slice[i] = char(i % 251);
   writeText(dir / "one_64x64x1_uint8.raw", slice);
-  requireRefused(runCli("render " + q(dir / "one_64x64x1_uint8.raw") + " --tf hipip --size 8x8 --out " +
-                            q(dir / "one.png"),
-                        dir),
-                 "at least 2 voxels along each axis");
+  requireRefused(
+      runCli("render " + q(dir / "one_64x64x1_uint8.raw") + " --tf hipip --size 8x8 --out " + q(dir / "one.png"), dir),
+      "at least 2 voxels along each axis");
   CHECK_FALSE(fs::exists(dir / "one.png"));
   requireRefused(runCli("compare " + q(dir / "one_64x64x1_uint8.raw") + " --tf hipip --size 8x8 --quiet --report " +
                             q(dir / "report"),
@@ -184,9 +185,8 @@ TEST_CASE("an inverted --clip-box, a 1e30 material and a key given twice are ref
             R"({"points": [{"value": 0, "color": [1,1,1], "extinction": 0}, {"value": 255, "color": [1,1,1], )"
             R"("extinction": 1}], "shading": {"ambient": 1e30, "diffuse": 0.7, "specular": 0.2, "shininess": 24}})");
   requireRefused(runCli(render + "--tf " + q(dir / "bright.json"), dir), "ambient");
-  writeText(dir / "twice.json",
-            R"({"points": [{"value": 0, "color": [1,1,1], "extinction": 0, "extinction": 5}, )"
-            R"({"value": 255, "color": [1,1,1], "extinction": 1}]})");
+  writeText(dir / "twice.json", R"({"points": [{"value": 0, "color": [1,1,1], "extinction": 0, "extinction": 5}, )"
+                                R"({"value": 255, "color": [1,1,1], "extinction": 1}]})");
   requireRefused(runCli(render + "--tf " + q(dir / "twice.json"), dir), "key 'extinction' appears twice");
   CHECK_FALSE(fs::exists(dir / "x.png"));
 }
@@ -216,10 +216,10 @@ TEST_CASE("a folder of TIFF slices is a TIFF stack to info and to a render witho
   requireRefused(r, "no --tf given");
   CHECK(r.err.find("DICOM") == std::string::npos);
   // --channel is for ImageJ hyperstacks only.
-  requireRefused(runCli("render " + q(dataFile("hipip_64x64x64_uint8.raw")) + " --channel 1 --size 8x8 --out " +
-                            q(dir / "x.png"),
-                        dir),
-                 "a channel applies to TIFF files");
+  requireRefused(
+      runCli("render " + q(dataFile("hipip_64x64x64_uint8.raw")) + " --channel 1 --size 8x8 --out " + q(dir / "x.png"),
+             dir),
+      "a channel applies to TIFF files");
   CHECK_FALSE(fs::exists(dir / "x.png"));
 }
 

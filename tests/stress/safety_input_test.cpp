@@ -5,11 +5,11 @@
 
 using namespace nyqvol::test;
 
-#include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/data/volume.h>
+#include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/transfer_function.h>
-#include <nyqvol/data/volume.h>
 
 #include <cstdint>
 #include <cstring>
@@ -112,10 +112,10 @@ TEST_CASE("special files are refused by name, also behind symlinks, and a FIFO n
   // camera is read by readFile.
   for (const char* json : {"pipe.json", "zero.json"}) {
     INFO(json);
-    requireRefused(runCli("render " + q(kCloud) + " --tf " + q(dir / json) + " --size 8x8 --quiet --out " +
-                              q(dir / "out.png"),
-                          dir, "timeout 60"),
-                   json);
+    requireRefused(
+        runCli("render " + q(kCloud) + " --tf " + q(dir / json) + " --size 8x8 --quiet --out " + q(dir / "out.png"),
+               dir, "timeout 60"),
+        json);
     requireRefused(runCli("render " + q(kCloud) + " --tf " + q(kCloudTf) + " --camera " + q(dir / json) +
                               " --size 8x8 --quiet --out " + q(dir / "out.png"),
                           dir, "timeout 60"),
@@ -147,9 +147,9 @@ TEST_CASE("readFile refuses a file over its byte cap by its size, and text input
   writeText(big, "{");
   fs::resize_file(big, nyqvol::kMaxTextFileBytes + 1);
   REQUIRE_THROWS_WITH(nyqvol::readFile(big), Contains("big.json") && Contains("too large"));
-  requireRefused(runCli("render " + q(kCloud) + " --tf " + q(big) + " --size 8x8 --quiet --out " + q(dir / "out.png"),
-                        dir),
-                 "too large");
+  requireRefused(
+      runCli("render " + q(kCloud) + " --tf " + q(big) + " --size 8x8 --quiet --out " + q(dir / "out.png"), dir),
+      "too large");
   CHECK(!fs::exists(dir / "out.png"));
 
   // A NRRD is checked by its magic before anything more is read: a large file without it is
@@ -185,8 +185,7 @@ TEST_CASE("a truncated .vdb is refused as truncated, never rendered as a partial
   }
 }
 
-TEST_CASE("a negative NRRD space direction mirrors its axis and renders as the explicitly flipped data",
-          "[stress]") {
+TEST_CASE("a negative NRRD space direction mirrors its axis and renders as the explicitly flipped data", "[stress]") {
   const fs::path dir = freshFolder("safety-input", "nrrd-mirror");
   const glm::ivec3 d(5, 4, 3);
   const std::vector<float> field = asymmetricField(d);
@@ -220,8 +219,7 @@ TEST_CASE("a negative NRRD space direction mirrors its axis and renders as the e
 
   // Rendered from an oblique orthographic camera, the mirrored file and the flipped data agree
   // bit for bit; the unflipped samples differ (the field is asymmetric, so the test can tell).
-  const nyqvol::Camera camera =
-      nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {8.0, -1.5, 4.0}, {0.0, 1.0, 0.0}, 9.0);
+  const nyqvol::Camera camera = nyqvol::Camera::orthographic({-4.0, 3.0, -9.0}, {8.0, -1.5, 4.0}, {0.0, 1.0, 0.0}, 9.0);
   const nyqvol::Image a = renderOf(mirrored, camera);
   CHECK(a == renderOf(explicitFlip, camera));
   CHECK_FALSE(a == renderOf(unflipped, camera));
@@ -339,8 +337,8 @@ TEST_CASE("a float64 voxel beyond the float range is refused naming the file, vo
   const fs::path raw = dir / "big_3x2x2_float64.raw";
   writeText(raw, bytesOf(values));
   const fs::path nrrd = dir / "big.nrrd";
-  writeText(nrrd, "NRRD0004\ntype: double\ndimension: 3\nsizes: 3 2 2\nendian: little\nencoding: raw\n\n" +
-                      bytesOf(values));
+  writeText(nrrd,
+            "NRRD0004\ntype: double\ndimension: 3\nsizes: 3 2 2\nendian: little\nencoding: raw\n\n" + bytesOf(values));
   for (const fs::path& p : {raw, nrrd}) {
     INFO(p);
     REQUIRE_THROWS_AS(nyqvol::loadVolume(p), InputError);

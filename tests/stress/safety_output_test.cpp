@@ -23,10 +23,13 @@ namespace {
 
 const std::string kVolume = dataFile("hipip_64x64x64_uint8.raw");
 /// A compare that takes a second: a tiny image, one run of each kind, a coarse truth.
-const std::string kQuickCompare = " --size 8x8 --steps 1 --oversample 1 --windows 4 --preintegrated-steps none "
-                                  "--no-global --no-kraus --truth-step 0.25 --truth-refinements 0 --quiet";
+const std::string kQuickCompare =
+    " --size 8x8 --steps 1 --oversample 1 --windows 4 --preintegrated-steps none "
+    "--no-global --no-kraus --truth-step 0.25 --truth-refinements 0 --quiet";
 
-std::string compareInto(const fs::path& report) { return "compare '" + kVolume + "'" + kQuickCompare + " --report '" + report.string() + "'"; }
+std::string compareInto(const fs::path& report) {
+  return "compare '" + kVolume + "'" + kQuickCompare + " --report '" + report.string() + "'";
+}
 
 /// Hidden temporaries (.NAME.tmp-*, .NAME.old-*) left in `dir`, as a space-separated list.
 std::string temporariesIn(const fs::path& dir) {
@@ -96,9 +99,13 @@ TEST_CASE("compare --report writes a new folder, refuses to replace it, and repl
 TEST_CASE("results.json writes an infinite SNR as null, not as a string", "[stress][cli]") {
   const fs::path dir = freshFolder("safety-output", "report-inf");
   // A uniform run at the truth's own step is the truth bit for bit: SNR is infinite.
-  const CliRun r = runCli("compare '" + kVolume + "' --size 8x8 --steps 0.25 --oversample none --windows 4 "
-                          "--preintegrated-steps none --no-global --no-kraus --truth-step 0.25 --truth-refinements 0 "
-                          "--precise --quiet --report '" + (dir / "r").string() + "'", dir);
+  const CliRun r =
+      runCli("compare '" + kVolume +
+                 "' --size 8x8 --steps 0.25 --oversample none --windows 4 "
+                 "--preintegrated-steps none --no-global --no-kraus --truth-step 0.25 --truth-refinements 0 "
+                 "--precise --quiet --report '" +
+                 (dir / "r").string() + "'",
+             dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto j = nlohmann::json::parse(slurp(dir / "r" / "results.json"));
@@ -114,15 +121,14 @@ TEST_CASE("an output that is an input or another output is refused, by identity 
   for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = char(i * 7);
   writeText(volume, bytes);
   const fs::path tf = dir / "tf.json", camera = dir / "camera.json";
-  const std::string tfText =
-      R"({"domain": [0, 255], "points": [{"value": 0, "color": [1, 1, 1], "extinction": 0.1}]})";
+  const std::string tfText = R"({"domain": [0, 255], "points": [{"value": 0, "color": [1, 1, 1], "extinction": 0.1}]})";
   const std::string cameraText = R"({"eye": [3.5, 3.5, -30], "target": [3.5, 3.5, 3.5], "up": [0, 1, 0]})";
   writeText(tf, tfText);
   writeText(camera, cameraText);
   fs::create_hard_link(tf, dir / "tf-hardlink.json");
   fs::create_symlink(volume, dir / "vol-link.raw");
-  const std::string scene = "render '" + volume.string() + "' --tf '" + tf.string() + "' --camera '" +
-                            camera.string() + "' --size 4x4 --quiet";
+  const std::string scene = "render '" + volume.string() + "' --tf '" + tf.string() + "' --camera '" + camera.string() +
+                            "' --size 4x4 --quiet";
   struct Case {
     std::string flags, mention;
   };
@@ -172,7 +178,8 @@ TEST_CASE("unknown keys in transfer-function and camera JSON are refused, naming
       {R"({"points": [{"value": 0, "color": [1, 1, 1], "extinction": 0.1, "opacity": 1}]})", goodCamera, "opacity"},
       {R"({"kind": "1d", "points": [)" + point + "]}", goodCamera, "kind"},
       {goodTf, R"({"eye": [30, 30, -100], "target": [32, 32, 32], "fov": 10})", "fov"},
-      {goodTf, R"({"projection": "orthographic", "eye": [30, 30, -100], "target": [32, 32, 32], "height": 80, "fov_y_deg": 10})",
+      {goodTf,
+       R"({"projection": "orthographic", "eye": [30, 30, -100], "target": [32, 32, 32], "height": 80, "fov_y_deg": 10})",
        "fov_y_deg"},
   };
   for (const Case& c : cases) {
@@ -190,13 +197,16 @@ TEST_CASE("a background colour must be three numbers from 0 to 1 (--background)"
   const fs::path dir = freshFolder("safety-output", "background");
   for (const std::string bg : {"nan,0,0", "inf,0,0", "0,-0.1,0", "0,0,1.5", "1e400,0,0"}) {
     INFO(bg);
-    const CliRun r = runCli("render '" + kVolume + "' --size 4x4 --quiet --background " + bg + " --out '" +
-                                (dir / "o.png").string() + "'", dir);
+    const CliRun r = runCli(
+        "render '" + kVolume + "' --size 4x4 --quiet --background " + bg + " --out '" + (dir / "o.png").string() + "'",
+        dir);
     requireRefused(r, "--background");
     CHECK(listFolder(dir).empty());
   }
-  CHECK(runCli("render '" + kVolume + "' --size 4x4 --quiet --background 0,0.5,1 --out '" +
-                   (dir / "o.png").string() + "'", dir).status == 0);
+  CHECK(runCli(
+            "render '" + kVolume + "' --size 4x4 --quiet --background 0,0.5,1 --out '" + (dir / "o.png").string() + "'",
+            dir)
+            .status == 0);
 }
 
 TEST_CASE("a file-size limit fails the write cleanly: exit 2 and no temporary left", "[stress][cli]") {

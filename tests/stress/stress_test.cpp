@@ -3,13 +3,13 @@
 // drift, determinism, and the command line under failing disks, folders, memory and SIGINT.
 // Every image must be finite, have alpha in [0,1] and colour at most the transfer function's
 // largest colour times alpha; where a closed form exists the image must match it.
-#include <nyqvol/render/camera.h>
 #include <nyqvol/core/image.h>
+#include <nyqvol/data/vdb_grid.h>
+#include <nyqvol/data/volume.h>
+#include <nyqvol/render/camera.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/theory/transfer_function_2d.h>
-#include <nyqvol/data/vdb_grid.h>
-#include <nyqvol/data/volume.h>
 
 #include "../../apps/nyqvol/signals.h"
 
@@ -84,8 +84,7 @@ std::string imageProblem(const Image& image, const TransferFunction& tf) {
     for (int col = 0; col < image.width(); ++col) {
       const glm::vec4 px = image.at(col, row);
       std::ostringstream where;
-      where << "pixel (" << col << "," << row << ") = (" << px.x << "," << px.y << "," << px.z << "," << px.w
-            << "): ";
+      where << "pixel (" << col << "," << row << ") = (" << px.x << "," << px.y << "," << px.z << "," << px.w << "): ";
       for (int c = 0; c < 4; ++c)
         if (!std::isfinite(px[c])) return where.str() + "not finite";
       if (!(px.w >= 0.0f && px.w <= 1.0f)) return where.str() + "alpha outside [0,1]";
@@ -108,8 +107,8 @@ std::string imageProblem(const Image& image, const TransferFunction& tf) {
 /// Checks one pixel against the closed form of a constant slab of optical depth tau * length.
 void checkSlab(const glm::vec4& px, glm::vec3 k, double tau, double length) {
   const double alpha = -std::expm1(-tau * length);
-  INFO("tau " << tau << ", length " << length << ": pixel (" << px.x << "," << px.y << "," << px.z << ","
-              << px.w << "), expected alpha " << alpha);
+  INFO("tau " << tau << ", length " << length << ": pixel (" << px.x << "," << px.y << "," << px.z << "," << px.w
+              << "), expected alpha " << alpha);
   if (alpha == 0.0) {
     CHECK(px.w == 0.0f);
     CHECK(px.x == 0.0f);
@@ -180,22 +179,27 @@ TEST_CASE("tiny optical depths keep alpha, so colour never exceeds maxColor time
     }
   }
   const Volume ramp = makeRamp({6, 6, 12}, {0.0f, 0.1f, 0.1f}, 0.0f);
-  const TransferFunction tf({{0.0, {0.0f, 0.0f, 1.0f}, 0.0}, {0.8, {1.0f, 0.5f, 0.0f}, 1e30}, {1.0, {1.0f, 1.0f, 1.0f}, 1e-30}},
-                            {0.0, 2.0}, "steep");
-  REQUIRE_SANE(RayCaster(ramp, tf).render(Camera::orbit({0, 0, 0}, {5, 5, 11}, 40, 30, 1.0), 12, 12, optionsFor(UniformStep{})).image,
+  const TransferFunction tf(
+      {{0.0, {0.0f, 0.0f, 1.0f}, 0.0}, {0.8, {1.0f, 0.5f, 0.0f}, 1e30}, {1.0, {1.0f, 1.0f, 1.0f}, 1e-30}}, {0.0, 2.0},
+      "steep");
+  REQUIRE_SANE(RayCaster(ramp, tf)
+                   .render(Camera::orbit({0, 0, 0}, {5, 5, 11}, 40, 30, 1.0), 12, 12, optionsFor(UniformStep{}))
+                   .image,
                tf);
 }
 
 TEST_CASE("a transfer function that ramps to an extinction of 1e30 gives sane images", "[stress]") {
   const Volume ramp = makeRamp({6, 6, 12}, {0.0f, 0.1f, 0.1f}, 0.0f);
-  const TransferFunction tf({{0.0, {0.0f, 0.0f, 1.0f}, 0.0}, {0.8, {1.0f, 0.5f, 0.0f}, 1e30}, {1.0, {1.0f, 1.0f, 1.0f}, 1e-3}},
-                            {0.0, 2.0}, "steep");
+  const TransferFunction tf(
+      {{0.0, {0.0f, 0.0f, 1.0f}, 0.0}, {0.8, {1.0f, 0.5f, 0.0f}, 1e30}, {1.0, {1.0f, 1.0f, 1.0f}, 1e-3}}, {0.0, 2.0},
+      "steep");
   const RayCaster caster(ramp, tf);
   for (const StepPolicy& policy : everyPolicy())
     for (const bool jitter : {false, true}) {
       INFO(policyName(policy) << (jitter ? " jitter" : ""));
-      REQUIRE_SANE(caster.render(Camera::orbit({0, 0, 0}, {5, 5, 11}, 40, 30, 1.0), 12, 12, optionsFor(policy, jitter)).image,
-                   tf);
+      REQUIRE_SANE(
+          caster.render(Camera::orbit({0, 0, 0}, {5, 5, 11}, 40, 30, 1.0), 12, 12, optionsFor(policy, jitter)).image,
+          tf);
     }
 }
 
@@ -206,9 +210,9 @@ TEST_CASE("data values from -1e30 to 1e30 render sane images under every policy"
   const Volume ramp = makeRamp({5, 5, 8}, {0.0f, 0.0f, float(2.0 * kHuge / 7.0)}, float(-kHuge));
   CHECK(ramp.minValue() == Approx(-kHuge).epsilon(1e-6));
   CHECK(ramp.maxValue() == Approx(kHuge).epsilon(1e-6));
-  const TransferFunction banded({{-kHuge, {1.0f, 0.0f, 0.0f}, 0.0}, {0.0, {0.0f, 1.0f, 0.0f}, 0.5},
-                                 {kHuge, {0.0f, 0.0f, 1.0f}, 0.0}},
-                                {-kHuge, kHuge}, "huge");
+  const TransferFunction banded(
+      {{-kHuge, {1.0f, 0.0f, 0.0f}, 0.0}, {0.0, {0.0f, 1.0f, 0.0f}, 0.5}, {kHuge, {0.0f, 0.0f, 1.0f}, 0.0}},
+      {-kHuge, kHuge}, "huge");
   // A constant g: v_g = 0 against max|f'| ~ 3e29 (or an overflowed gradient magnitude): 0 * inf
   // must not become a NaN step.
   const TransferFunction flat({{-kHuge, {0.5f, 0.5f, 0.5f}, 0.2}}, {-kHuge, kHuge}, "flat");
@@ -221,8 +225,9 @@ TEST_CASE("data values from -1e30 to 1e30 render sane images under every policy"
         REQUIRE_SANE(centre.image, *tf);
         CHECK(centre.image.at(0, 0).w > 0.0f);
         if (tf == &flat) checkSlab(centre.image.at(0, 0), glm::vec3(0.5f), 0.2, 7.0);
-        REQUIRE_SANE(caster.render(Camera::orbit({0, 0, 0}, {4, 4, 7}, 30, 20, 1.0), 10, 10, optionsFor(policy, jitter)).image,
-                     *tf);
+        REQUIRE_SANE(
+            caster.render(Camera::orbit({0, 0, 0}, {4, 4, 7}, 30, 20, 1.0), 10, 10, optionsFor(policy, jitter)).image,
+            *tf);
       }
   }
 }
@@ -238,14 +243,15 @@ TEST_CASE("the largest float data values render sane images under every policy",
   CHECK_THROWS_AS(TransferFunction({{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
                                    {-double(big), double(big)}, "too wide"),
                   std::invalid_argument);
-  const TransferFunction tf({{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {0.0, {0.0f, 1.0f, 0.0f}, 0.2},
-                             {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
-                            {-double(big), double(big)}, "widest");
+  const TransferFunction tf(
+      {{-double(big), {1.0f, 0.0f, 0.0f}, 0.1}, {0.0, {0.0f, 1.0f, 0.0f}, 0.2}, {double(big), {0.0f, 0.0f, 1.0f}, 0.3}},
+      {-double(big), double(big)}, "widest");
   const RayCaster caster(wild, tf);
   for (const StepPolicy& policy : everyPolicy())
     for (const bool jitter : {false, true}) {
       INFO(policyName(policy) << (jitter ? " jitter" : ""));
-      REQUIRE_SANE(caster.render(Camera::orbit({0, 0, 0}, {3, 3, 3}, 30, 20, 1.0), 8, 8, optionsFor(policy, jitter)).image, tf);
+      REQUIRE_SANE(
+          caster.render(Camera::orbit({0, 0, 0}, {3, 3, 3}, 30, 20, 1.0), 8, 8, optionsFor(policy, jitter)).image, tf);
     }
 }
 
@@ -347,8 +353,10 @@ TEST_CASE("a gzip NRRD whose sizes need more than its data can inflate to is ref
   // 4 GB first (std::bad_alloc on small machines, an OOM kill on others).
   const fs::path dir = scratchFolder("gzip-claim");
   const fs::path nrrd = dir / "claim.nrrd";
-  std::ofstream(nrrd, std::ios::binary) << "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1000\nendian: little\n"
-                                           "encoding: gzip\n\n" << std::string("\x1f\x8b\x08\0\0\0\0\0\0\x03\x03\0\0\0\0\0\0\0\0\0", 20);
+  std::ofstream(nrrd, std::ios::binary)
+      << "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1000\nendian: little\n"
+         "encoding: gzip\n\n"
+      << std::string("\x1f\x8b\x08\0\0\0\0\0\0\x03\x03\0\0\0\0\0\0\0\0\0", 20);
   const std::string m = loadError(nrrd);
   INFO(m);
   CHECK(m.find("claim.nrrd") != std::string::npos);
@@ -361,7 +369,8 @@ namespace {
 /// documented exceptions may come out.
 void replayFuzzInput(const std::string& target, const std::string& bytes, const fs::path& dir) {
   const auto write = [&](const std::string& name, std::string_view content) {
-    std::ofstream(dir / name, std::ios::binary | std::ios::trunc).write(content.data(), std::streamsize(content.size()));
+    std::ofstream(dir / name, std::ios::binary | std::ios::trunc)
+        .write(content.data(), std::streamsize(content.size()));
     return dir / name;
   };
   try {
@@ -380,14 +389,16 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       RenderOptions options;
       options.step = UniformStep{0.5};
       options.execution.threads = 1;
-      const Image image =
-          RayCaster(volume, tf).render(Camera::orbit({-0.5, -0.5, -0.5}, boxMax - 0.5, 30.0, 20.0, 1.0), 2, 2, options).image;
+      const Image image = RayCaster(volume, tf)
+                              .render(Camera::orbit({-0.5, -0.5, -0.5}, boxMax - 0.5, 30.0, 20.0, 1.0), 2, 2, options)
+                              .image;
       const std::string problem = imageProblem(image, tf);
       if (!problem.empty()) throw std::runtime_error("fuzz_raw replay: " + problem);
     } else if (target == "fuzz_nrrd") {
       const auto marker = bytes.find("\xFF\xFE");
       if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));
-      loadVolume(write(marker != std::string::npos ? "fuzz.nhdr" : "fuzz.nrrd", std::string_view(bytes).substr(0, marker)));
+      loadVolume(
+          write(marker != std::string::npos ? "fuzz.nhdr" : "fuzz.nrrd", std::string_view(bytes).substr(0, marker)));
     } else if (target == "fuzz_nifti") {
       // As fuzz/fuzz_nifti.cpp: .nii.gz when the bytes start with the gzip magic, frame 0.
       const bool gz = bytes.size() >= 2 && bytes[0] == '\x1f' && bytes[1] == '\x8b';
@@ -405,7 +416,8 @@ void replayFuzzInput(const std::string& target, const std::string& bytes, const 
       // As fuzz/fuzz_metaimage.cpp: a .mhd and its data.raw after a 0xFF 0xFE marker, else a .mha.
       const auto marker = bytes.find("\xFF\xFE");
       if (marker != std::string::npos) write("data.raw", std::string_view(bytes).substr(marker + 2));
-      loadVolume(write(marker != std::string::npos ? "fuzz.mhd" : "fuzz.mha", std::string_view(bytes).substr(0, marker)));
+      loadVolume(
+          write(marker != std::string::npos ? "fuzz.mhd" : "fuzz.mha", std::string_view(bytes).substr(0, marker)));
     } else if (target == "fuzz_vdb") {
       loadVolume(write("fuzz.vdb", bytes));
     } else if (target == "fuzz_tf_json") {
@@ -485,8 +497,9 @@ TEST_CASE("constant volumes match the closed form under every policy", "[stress]
         INFO("value " << value << ", " << policyName(policy) << (jitter ? " jitter" : ""));
         const auto r = caster.render(rayCamera({1.5, 2.0, -1.0}, {0, 0, 1}), 1, 1, optionsFor(policy, jitter));
         checkSlab(r.image.at(0, 0), s.color, s.extinction, 6.0);
-        REQUIRE_SANE(caster.render(Camera::orbit({0, 0, 0}, {3, 4, 6}, 30, 20, 1.0), 10, 10, optionsFor(policy, jitter)).image,
-                     tf);
+        REQUIRE_SANE(
+            caster.render(Camera::orbit({0, 0, 0}, {3, 4, 6}, 30, 20, 1.0), 10, 10, optionsFor(policy, jitter)).image,
+            tf);
       }
   }
 }
@@ -534,12 +547,14 @@ TEST_CASE("1x1x1, 1xNxN, Nx1x1 and 2x2x2 volumes render sane images under every 
 
 TEST_CASE("a window of 2^20 voxels and oversampling from 1e-3 to 1e3 give sane images", "[stress]") {
   const Volume blobs = makeGaussianBlobs({12, 12, 12}, {{{4, 5, 6}, 1.5, 1.0}, {{8, 8, 4}, 3.0, 0.6}});
-  const TransferFunction tf({{0.1, {0.2f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.8}, {0.9, {1.0f, 1.0f, 1.0f}, 0.1}},
-                            {0.0, 1.0}, "blobs");
+  const TransferFunction tf(
+      {{0.1, {0.2f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.8}, {0.9, {1.0f, 1.0f, 1.0f}, 0.1}}, {0.0, 1.0},
+      "blobs");
   const RayCaster caster(blobs, tf);
   const Camera view = Camera::orbit({0, 0, 0}, {11, 11, 11}, 30, 20, 1.0);
   for (const double q : {1e-3, 1e-2, 0.5, 2.0, 10.0, 1e3}) {
-    for (const StepPolicy& policy : {StepPolicy(GlobalNyquistStep{q}), StepPolicy(KrausStep{q}), StepPolicy(AdaptiveStep{q})}) {
+    for (const StepPolicy& policy :
+         {StepPolicy(GlobalNyquistStep{q}), StepPolicy(KrausStep{q}), StepPolicy(AdaptiveStep{q})}) {
       INFO(policyName(policy) << ", q " << q);
       const auto r = caster.render(view, 8, 8, optionsFor(policy));
       REQUIRE_SANE(r.image, tf);
@@ -605,8 +620,7 @@ TEST_CASE("cameras inside, on a face, on an edge, along each axis and grazing se
       {"grazing the face y = 4 exactly", {-1, 4, 4}, {1, 0, 0}, 4.0},
       {"grazing the face y = 4 just outside", {-1, 4 + graze, 4}, {1, 0, 0}, 0.0},
       {"a diagonal from corner to corner", {0, 0, 0}, glm::normalize(glm::dvec3(4, 4, 8)), std::sqrt(96.0)},
-      {"a diagonal from outside to the far corner", {-4, -4, -8}, glm::normalize(glm::dvec3(4, 4, 8)),
-       std::sqrt(96.0)},
+      {"a diagonal from outside to the far corner", {-4, -4, -8}, glm::normalize(glm::dvec3(4, 4, 8)), std::sqrt(96.0)},
   };
   for (const Case& c : cases)
     for (const StepPolicy& policy : everyPolicy())
@@ -640,8 +654,10 @@ TEST_CASE("a spacing of 1e-6 loads from raw and NRRD and renders, and .vdb outpu
   const Volume fromRaw = loadVolume(raw, options);
   CHECK(fromRaw.spacing().y == Approx(1e-6).epsilon(1e-12));
   const fs::path nrrd = dir / "tiny.nrrd";
-  std::ofstream(nrrd, std::ios::binary) << "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1e-6 1e-6 1e-6\n"
-                                           "encoding: raw\n\n" << std::string(8, '\x01');
+  std::ofstream(nrrd, std::ios::binary)
+      << "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1e-6 1e-6 1e-6\n"
+         "encoding: raw\n\n"
+      << std::string(8, '\x01');
   const Volume fromNrrd = loadVolume(nrrd);
   CHECK(fromNrrd.spacing().z == Approx(1e-6).epsilon(1e-12));
   // The closed form through the whole 9-voxel column (8 voxel lengths), camera in metres.
@@ -649,7 +665,8 @@ TEST_CASE("a spacing of 1e-6 loads from raw and NRRD and renders, and .vdb outpu
   const glm::dvec3 from = glm::dvec3(1e6) + tiny * glm::dvec3(2.0, 2.0, -3.0);
   const Camera along = Camera::orthographic(from, from + glm::dvec3(0, 0, 1), {0, 1, 0}, 1e-6);
   for (const StepPolicy& policy : everyPolicy())
-    checkSlab(RayCaster(made, tf).render(along, 1, 1, optionsFor(policy)).image.at(0, 0), {1.0f, 0.5f, 0.25f}, 0.2, 8.0);
+    checkSlab(RayCaster(made, tf).render(along, 1, 1, optionsFor(policy)).image.at(0, 0), {1.0f, 0.5f, 0.25f}, 0.2,
+              8.0);
   // NRRD keeps the spacing through a round trip; .vdb cannot, and says so naming the file.
   writeNrrd(made, dir / "round.nrrd", false);
   CHECK(loadVolume(dir / "round.nrrd").spacing().x == Approx(1e-6).epsilon(1e-12));
@@ -681,34 +698,34 @@ TEST_CASE("volumes far from the origin and with spacing 1e-12 to 1e6 render like
   for (const double spacing : {1e-6, 2e-5, 1.0, 1e6})
     for (const double offset : {0.0, 1e6, -1e6}) placements.push_back({spacing, offset});
   for (const auto [spacing, offset] : placements) {
-      const glm::dvec3 s(spacing), o(offset, -offset, offset);
-      const Volume c = makeDenseVolume(dims, constant, "constant", s, o);
-      const Volume r = makeDenseVolume(dims, ramp, "ramp", s, o);
-      const glm::dvec3 from = o + s * glm::dvec3(2.0, 2.0, -3.0);
-      const Camera along = Camera::orthographic(from, from + glm::dvec3(0, 0, 1), {0, 1, 0}, spacing);
-      const Camera view = Camera::orbit(o, o + s * glm::dvec3(dims - 1), 30, 20, 1.0);
-      const Camera unitView = Camera::orbit({0, 0, 0}, glm::dvec3(dims - 1), 30, 20, 1.0);
-      for (const StepPolicy& policy : everyPolicy())
-        for (const bool jitter : {false, true}) {
-          INFO("spacing " << spacing << ", offset " << offset << ", " << policyName(policy) << (jitter ? " jitter" : ""));
-          const TfSample one = tf(1.0f);
-          checkSlab(RayCaster(c, tf).render(along, 1, 1, optionsFor(policy, jitter)).image.at(0, 0), one.color,
-                    one.extinction, 8.0);
-          const RayCaster rampCaster(r, tf);
-          const glm::vec4 px = rampCaster.render(along, 1, 1, optionsFor(policy, jitter)).image.at(0, 0);
-          const glm::vec4 unit = RayCaster(unitRamp, tf)
-                                     .render(rayCamera({2.0, 2.0, -3.0}, {0, 0, 1}), 1, 1, optionsFor(policy, jitter))
-                                     .image.at(0, 0);
-          for (int ch = 0; ch < 4; ++ch) CHECK(px[ch] == Approx(unit[ch]).epsilon(kPlacementRelative).margin(1e-7));
-          const Image image = rampCaster.render(view, 10, 10, optionsFor(policy, jitter)).image;
-          REQUIRE_SANE(image, tf);
-          const Image unitImage = RayCaster(unitRamp, tf).render(unitView, 10, 10, optionsFor(policy, jitter)).image;
-          double alpha = 0.0, unitAlpha = 0.0;
-          for (int y = 0; y < 10; ++y)
-            for (int x = 0; x < 10; ++x) alpha += image.at(x, y).w, unitAlpha += unitImage.at(x, y).w;
-          CHECK(alpha == Approx(unitAlpha).epsilon(kPlacementRelative));
-        }
-    }
+    const glm::dvec3 s(spacing), o(offset, -offset, offset);
+    const Volume c = makeDenseVolume(dims, constant, "constant", s, o);
+    const Volume r = makeDenseVolume(dims, ramp, "ramp", s, o);
+    const glm::dvec3 from = o + s * glm::dvec3(2.0, 2.0, -3.0);
+    const Camera along = Camera::orthographic(from, from + glm::dvec3(0, 0, 1), {0, 1, 0}, spacing);
+    const Camera view = Camera::orbit(o, o + s * glm::dvec3(dims - 1), 30, 20, 1.0);
+    const Camera unitView = Camera::orbit({0, 0, 0}, glm::dvec3(dims - 1), 30, 20, 1.0);
+    for (const StepPolicy& policy : everyPolicy())
+      for (const bool jitter : {false, true}) {
+        INFO("spacing " << spacing << ", offset " << offset << ", " << policyName(policy) << (jitter ? " jitter" : ""));
+        const TfSample one = tf(1.0f);
+        checkSlab(RayCaster(c, tf).render(along, 1, 1, optionsFor(policy, jitter)).image.at(0, 0), one.color,
+                  one.extinction, 8.0);
+        const RayCaster rampCaster(r, tf);
+        const glm::vec4 px = rampCaster.render(along, 1, 1, optionsFor(policy, jitter)).image.at(0, 0);
+        const glm::vec4 unit = RayCaster(unitRamp, tf)
+                                   .render(rayCamera({2.0, 2.0, -3.0}, {0, 0, 1}), 1, 1, optionsFor(policy, jitter))
+                                   .image.at(0, 0);
+        for (int ch = 0; ch < 4; ++ch) CHECK(px[ch] == Approx(unit[ch]).epsilon(kPlacementRelative).margin(1e-7));
+        const Image image = rampCaster.render(view, 10, 10, optionsFor(policy, jitter)).image;
+        REQUIRE_SANE(image, tf);
+        const Image unitImage = RayCaster(unitRamp, tf).render(unitView, 10, 10, optionsFor(policy, jitter)).image;
+        double alpha = 0.0, unitAlpha = 0.0;
+        for (int y = 0; y < 10; ++y)
+          for (int x = 0; x < 10; ++x) alpha += image.at(x, y).w, unitAlpha += unitImage.at(x, y).w;
+        CHECK(alpha == Approx(unitAlpha).epsilon(kPlacementRelative));
+      }
+  }
 }
 
 TEST_CASE("transmittance does not drift over 1e7 steps of a constant segment", "[stress]") {
@@ -726,15 +743,17 @@ TEST_CASE("transmittance does not drift over 1e7 steps of a constant segment", "
   for (const Case c : {Case{1e-3, 1e-9}, Case{5.0, 1e-5}}) {
     const RayCaster caster(slab, constantTf(k, c.tau));
     const auto start = std::chrono::steady_clock::now();
-    const auto r = caster.render(rayCamera({0.5, 0.5, -1.0}, {0, 0, 1}), 1, 1, optionsFor(UniformStep{1.0 / kSteps7}, false, 1));
+    const auto r =
+        caster.render(rayCamera({0.5, 0.5, -1.0}, {0, 0, 1}), 1, 1, optionsFor(UniformStep{1.0 / kSteps7}, false, 1));
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double exactT = std::exp(-c.tau);
     const double T = 1.0 - double(r.image.at(0, 0).w);
     const double drift = std::abs(T - exactT) / exactT;
     const double alphaError = std::abs(double(r.image.at(0, 0).w) + std::expm1(-c.tau)) / -std::expm1(-c.tau);
-    std::printf("transmittance drift over %llu steps, tau L = %g: |T - exp(-tau L)| / exp(-tau L) = %.3g, "
-                "alpha relative error %.3g (%.2f s)\n",
-                (unsigned long long)r.stats.samples, c.tau, drift, alphaError, seconds);
+    std::printf(
+        "transmittance drift over %llu steps, tau L = %g: |T - exp(-tau L)| / exp(-tau L) = %.3g, "
+        "alpha relative error %.3g (%.2f s)\n",
+        (unsigned long long)r.stats.samples, c.tau, drift, alphaError, seconds);
     INFO("tau " << c.tau << ": T " << T << " against " << exactT);
     CHECK(double(r.stats.samples) >= kSteps7 - 1.0);
     CHECK(double(r.stats.samples) <= kSteps7 + 1.0);
@@ -771,12 +790,14 @@ void requireDeterministic(const MakeCaster& makeCaster, RenderOptions options, c
 
 }  // namespace
 
-TEST_CASE("every sampling mode gives the same image bit for bit on 1, 2, 8 and all threads, with and without "
-          "jitter, skipping and the dense sampler",
-          "[stress]") {
+TEST_CASE(
+    "every sampling mode gives the same image bit for bit on 1, 2, 8 and all threads, with and without "
+    "jitter, skipping and the dense sampler",
+    "[stress]") {
   const Volume ml = makeMarschnerLobb(17);
-  const TransferFunction tf({{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.6}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}},
-                            {0.0, 1.0}, "ml");
+  const TransferFunction tf(
+      {{0.2, {0.1f, 0.3f, 1.0f}, 0.0}, {0.5, {1.0f, 0.8f, 0.3f}, 0.6}, {0.8, {1.0f, 1.0f, 1.0f}, 0.05}}, {0.0, 1.0},
+      "ml");
   const Camera camera = Camera::orbit({0, 0, 0}, {16, 16, 16}, 30, 25, 1.25);
   std::vector<StepPolicy> policies = everyPolicy(0.37);
   policies.push_back(PreintegratedStep{0.8});
@@ -800,7 +821,8 @@ TEST_CASE("every sampling mode gives the same image bit for bit on 1, 2, 8 and a
       "primitives": [{"type": "gaussian", "center": [0.5, 0.15], "sigma": [0.1, 0.08],
                       "color": [1.0, 0.6, 0.2], "extinction": 0.6}]})";
   const TransferFunction2D tf2 = TransferFunction2D::parse(json, "ml boundary");
-  for (const StepPolicy& policy : {StepPolicy{UniformStep{0.37}}, StepPolicy{GlobalNyquistStep{}}, StepPolicy{AdaptiveStep{}}})
+  for (const StepPolicy& policy :
+       {StepPolicy{UniformStep{0.37}}, StepPolicy{GlobalNyquistStep{}}, StepPolicy{AdaptiveStep{}}})
     for (const bool jitter : {false, true}) {
       INFO("2D " << policyName(policy) << (jitter ? ", jitter" : ""));
       requireDeterministic([&] { return RayCaster(ml, tf2); }, optionsFor(policy, jitter), camera);
@@ -828,8 +850,8 @@ std::string slurp(const fs::path& p) {
 /// Runs the CLI through the shell; `prefix` runs before it in the same shell (ulimit, trap).
 Run runCli(const std::string& args, const fs::path& logDir, const std::string& prefix = "") {
   const fs::path out = logDir / "stdout.txt", err = logDir / "stderr.txt";
-  const std::string cmd = prefix + "'" + std::string(NYQVOL_CLI_PATH) + "' " + args + " >'" + out.string() +
-                          "' 2>'" + err.string() + "'";
+  const std::string cmd =
+      prefix + "'" + std::string(NYQVOL_CLI_PATH) + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
   const int raw = std::system(cmd.c_str());
   Run r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -873,8 +895,9 @@ const std::string kSmallVolume = "nucleon_41x41x41_uint8.raw";
 TEST_CASE("an image larger than the pixel limit fails up front with exit status 2", "[stress][cli]") {
   const fs::path logs = scratchFolder("huge-logs"), out = scratchFolder("huge-out");
   // Refused, not attempted: a render would run past the timeout (exit 124, not 2).
-  const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 65536x65536 --out '" + (out / "x.exr").string() + "'",
-                       logs, "timeout 120 ");
+  const Run r =
+      runCli("render " + dataFile(kSmallVolume) + " --size 65536x65536 --out '" + (out / "x.exr").string() + "'", logs,
+             "timeout 120 ");
   requireInputError(r, "65536x65536", out);
 }
 
@@ -884,13 +907,15 @@ TEST_CASE("an image that needs more memory than the process may have fails with 
   // checks physical memory and RLIMIT_AS before any work and exits 2, instead of meeting
   // std::bad_alloc (exit 1) or the OOM killer halfway.
 #if defined(__SANITIZE_ADDRESS__) || NYQVOL_HAS_FEATURE(address_sanitizer)
-  WARN("skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
-       "sanitized program starts under ulimit -v; the normal build runs this case");
+  WARN(
+      "skipped under AddressSanitizer: its shadow memory reserves ~15 TB of address space, so no "
+      "sanitized program starts under ulimit -v; the normal build runs this case");
   return;
 #endif
   const fs::path logs = scratchFolder("memory-logs"), out = scratchFolder("memory-out");
-  const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 40000x40000 --out '" + (out / "x.exr").string() + "'",
-                       logs, "ulimit -v 8388608; ");
+  const Run r =
+      runCli("render " + dataFile(kSmallVolume) + " --size 40000x40000 --out '" + (out / "x.exr").string() + "'", logs,
+             "ulimit -v 8388608; ");
   requireInputError(r, "40000x40000", out);
 }
 
@@ -918,8 +943,8 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
     file.close();
   }
   const fs::path out = scratchFolder("derived-memory-out");
-  const std::string common = "render '" + vdb.string() + "' --tf nucleon --size 8x8 --quiet --out '" +
-                             (out / "x.png").string() + "'";
+  const std::string common =
+      "render '" + vdb.string() + "' --tf nucleon --size 8x8 --quiet --out '" + (out / "x.png").string() + "'";
   const Run refused = runCli(common + " --sampling adaptive --precise", logs, "ulimit -v 1572864; ");
   requireInputError(refused, "needs", out);
   CHECK(refused.err.find("adaptive") != std::string::npos);
@@ -939,8 +964,8 @@ TEST_CASE("a sampling request whose derived data cannot fit fails up front with 
   CHECK(fast.status == 0);
   CHECK(fs::exists(out / "x.png"));
   fs::remove(out / "x.png");
-  const Run uniform = runCli(common + " --sampling uniform --step 64 --no-skip --sampler openvdb", logs,
-                             "ulimit -v 1572864; ");
+  const Run uniform =
+      runCli(common + " --sampling uniform --step 64 --no-skip --sampler openvdb", logs, "ulimit -v 1572864; ");
   INFO("stderr: " << uniform.err);
   CHECK(uniform.status == 0);
   CHECK(fs::exists(out / "x.png"));
@@ -970,8 +995,8 @@ TEST_CASE("a write that runs out of space fails with exit status 2 and leaves no
 TEST_CASE("a read-only output folder fails with exit status 2 and leaves no file", "[stress][cli]") {
   const fs::path logs = scratchFolder("readonly-logs");
   const fs::path out = scratchFolder("readonly-out");
-  fs::permissions(out, fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read |
-                           fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+  fs::permissions(out, fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read | fs::perms::group_exec |
+                           fs::perms::others_read | fs::perms::others_exec);
   // Root (as in CI containers) may write into a 0555 folder anyway: then the folder is not
   // read-only for this process and the case cannot be tested here.
   const fs::path probe = out / "probe";
@@ -981,8 +1006,8 @@ TEST_CASE("a read-only output folder fails with exit status 2 and leaves no file
     fs::remove(probe);
     WARN("skipped the 0555 folder: this process (uid " << ::getuid() << ") can write into it anyway");
   } else {
-    const Run r = runCli("render " + dataFile(kSmallVolume) + " --size 8x8 --out '" + (out / "x.png").string() + "'",
-                         logs);
+    const Run r =
+        runCli("render " + dataFile(kSmallVolume) + " --size 8x8 --out '" + (out / "x.png").string() + "'", logs);
     requireInputError(r, "x.png", out);
   }
   // A folder no one can create files in, root included: /proc.
@@ -1114,9 +1139,9 @@ TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress]
   const fs::path out = scratchFolder("sigint-out");
   const fs::path logs = scratchFolder("sigint-logs");
   const std::string log = (logs / "stderr.txt").string();
-  const pid_t child = spawnCli(log, {"render", dataFile("tooth_103x94x161_uint8.raw"), "--size", "1024x1024", "--step",
-                                     "0.001", "--threads", "2", "--quiet", "--out", (out / "x.png").string(), "--stats",
-                                     (out / "x.json").string()});
+  const pid_t child = spawnCli(
+      log, {"render", dataFile("tooth_103x94x161_uint8.raw"), "--size", "1024x1024", "--step", "0.001", "--threads",
+            "2", "--quiet", "--out", (out / "x.png").string(), "--stats", (out / "x.json").string()});
   REQUIRE(child >= 0);
   const bool rendering = waitUntilRendering(child, SIGINT);
   INFO("the child reached its render: " << rendering);
@@ -1128,7 +1153,8 @@ TEST_CASE("an interrupted render exits 130 and leaves no output file", "[stress]
   CHECK(WEXITSTATUS(status) == 130);
 }
 
-TEST_CASE("a mapped volume file that shrinks mid-render ends the render with its name, exit 2, and no output", "[stress][cli]") {
+TEST_CASE("a mapped volume file that shrinks mid-render ends the render with its name, exit 2, and no output",
+          "[stress][cli]") {
   // Reading a page of a memory-mapped file past its new end raises SIGBUS; the CLI's handler
   // (apps/nyqvol/signals.h, setMappedInput) names the file, removes the temporaries, exits 2.
   const fs::path out = scratchFolder("sigbus-out");
@@ -1136,9 +1162,9 @@ TEST_CASE("a mapped volume file that shrinks mid-render ends the render with its
   const fs::path volume = logs / "tooth_103x94x161_uint8.raw";
   fs::copy_file(dataFile("tooth_103x94x161_uint8.raw"), volume);
   const std::string log = (logs / "stderr.txt").string();
-  const pid_t child = spawnCli(log, {"render", volume.string(), "--map", "always", "--size", "1024x1024", "--step",
-                                     "0.001", "--threads", "2", "--quiet", "--out", (out / "x.png").string(), "--stats",
-                                     (out / "x.json").string()});
+  const pid_t child = spawnCli(
+      log, {"render", volume.string(), "--map", "always", "--size", "1024x1024", "--step", "0.001", "--threads", "2",
+            "--quiet", "--out", (out / "x.png").string(), "--stats", (out / "x.json").string()});
   REQUIRE(child >= 0);
   // The file is in the child's memory maps once it is loaded (mapped and scanned); the render
   // then runs for minutes. (Its SIGBUS handler cannot tell: AddressSanitizer catches SIGBUS from

@@ -31,8 +31,8 @@ struct Scene {
 
 inline Volume bundled(const std::string& file) { return loadVolume(dataFile(file)); }
 
-inline Scene bundledScene(const std::string& name, const std::string& file, const std::string& preset,
-                          double azimuth, double elevation, glm::dvec3 up) {
+inline Scene bundledScene(const std::string& name, const std::string& file, const std::string& preset, double azimuth,
+                          double elevation, glm::dvec3 up) {
   return {name, [file] { return bundled(file); }, preset, azimuth, elevation, up};
 }
 
@@ -44,8 +44,8 @@ inline Scene cloudScene() {
   return bundledScene("wdas_cloud", "wdas_cloud_sixteenth.vdb", "wdas_cloud", 30, 10, {0, 1, 0});
 }
 inline Scene marschnerLobbScene(int n) {
-  return {"marschner_lobb_" + std::to_string(n), [n] { return makeMarschnerLobb(n); }, "marschner_lobb", 30, 20,
-          {0, 1, 0}};
+  return {
+      "marschner_lobb_" + std::to_string(n), [n] { return makeMarschnerLobb(n); }, "marschner_lobb", 30, 20, {0, 1, 0}};
 }
 
 /// The scene's orbit camera around the volume's world box (square image, 30 degree field of view).

@@ -30,8 +30,8 @@ struct CliRun {
 /// `captureDir` that listFolder() leaves out. `prefix` may set limits, e.g. "ulimit -f 10;".
 inline CliRun runCli(const std::string& args, const fs::path& captureDir, const std::string& prefix = "") {
   const fs::path out = captureDir / ".stdout.txt", err = captureDir / ".stderr.txt";
-  const std::string cmd = prefix + " '" + std::string(NYQVOL_CLI_PATH) + "' " + args + " >'" + out.string() +
-                          "' 2>'" + err.string() + "'";
+  const std::string cmd =
+      prefix + " '" + std::string(NYQVOL_CLI_PATH) + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
   const int raw = std::system(cmd.c_str());
   CliRun r;
   if (WIFEXITED(raw)) {

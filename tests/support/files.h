@@ -22,9 +22,7 @@ inline std::string slurp(const fs::path& p) {
   return s.str();
 }
 
-inline void writeText(const fs::path& p, const std::string& text) {
-  std::ofstream(p, std::ios::binary) << text;
-}
+inline void writeText(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
 
 /// A fresh, empty folder under the test build's tmp folder (also after a test that took its
 /// permissions away).

@@ -5,8 +5,8 @@
 /// than memory can be made.
 #pragma once
 
-#include <glm/glm.hpp>
 #include <tbb/parallel_for.h>
+#include <glm/glm.hpp>
 
 #include <algorithm>
 #include <cmath>

@@ -16,9 +16,9 @@ namespace nyqvol::test {
 /// depths other than 8, 16 and 32 bits.
 struct TiffPage {
   int w = 1, h = 1, bits = 8;
-  int photometric = 1;       ///< 0 min-is-white, 1 min-is-black
-  int orientation = 0;       ///< 0: no Orientation tag
-  std::string description;   ///< empty: no ImageDescription tag
+  int photometric = 1;                 ///< 0 min-is-white, 1 min-is-black
+  int orientation = 0;                 ///< 0: no Orientation tag
+  std::string description;             ///< empty: no ImageDescription tag
   std::vector<std::uint32_t> samples;  ///< row after row, as stored
 };
 
@@ -71,8 +71,10 @@ inline std::string tiffBytes(const std::vector<TiffPage>& pages) {
     struct Tag {
       std::uint32_t id, type, count, value;  // type 3 SHORT, 4 LONG, 2 ASCII
     };
-    std::vector<Tag> tags = {{256, 4, 1, std::uint32_t(p.w)}, {257, 4, 1, std::uint32_t(p.h)},
-                             {258, 3, 1, std::uint32_t(p.bits)}, {259, 3, 1, 1},
+    std::vector<Tag> tags = {{256, 4, 1, std::uint32_t(p.w)},
+                             {257, 4, 1, std::uint32_t(p.h)},
+                             {258, 3, 1, std::uint32_t(p.bits)},
+                             {259, 3, 1, 1},
                              {262, 3, 1, std::uint32_t(p.photometric)}};
     if (!p.description.empty()) tags.push_back({270, 2, std::uint32_t(p.description.size() + 1), descriptionAt});
     tags.push_back({273, 4, 1, dataAt});

@@ -1,10 +1,10 @@
-#include <nyqvol/theory/nyquist.h>
-#include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/vdb_grid.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/transfer_function.h>
 
-#include <catch2/catch.hpp>
 #include <tbb/task_arena.h>
+#include <catch2/catch.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -78,8 +78,7 @@ double referenceBin(const std::vector<double>& power, double fraction) {
   for (std::size_t k = 1; k < power.size(); ++k) total += power[k];
   double cumulative = 0.0;
   for (std::size_t k = 1; k < power.size(); ++k) {
-    if (cumulative + power[k] >= fraction * total)
-      return double(k - 1) + (fraction * total - cumulative) / power[k];
+    if (cumulative + power[k] >= fraction * total) return double(k - 1) + (fraction * total - cumulative) / power[k];
     cumulative += power[k];
   }
   return double(power.size() - 1);
@@ -168,12 +167,11 @@ TEST_CASE("an off-grid cosine overshoots by no more than the leakage of its end 
   constexpr double kLength = 1.0;
   constexpr double kV = 100.25;  // a = 200.5: the worst phase, sin^2(pi a) = 1
   const int n = 4097;
-  const double b =
-      essentialBandwidth(sampledCosine(kV, kLength, n), kLength / (n - 1), kDefaultEnergyFraction);
+  const double b = essentialBandwidth(sampledCosine(kV, kLength, n), kLength / (n - 1), kDefaultEnergyFraction);
   const double bin = 1.0 / (2.0 * kLength);
   const double leakageBins = 1.0 / (kPi * kPi * (1.0 - kDefaultEnergyFraction)) + 1.0;
-  std::cout << "off-grid cosine v = " << kV << ": essential bandwidth " << b << " (bound "
-            << kV + leakageBins * bin << ")\n";
+  std::cout << "off-grid cosine v = " << kV << ": essential bandwidth " << b << " (bound " << kV + leakageBins * bin
+            << ")\n";
   CHECK(b > kV);
   CHECK(b < kV + leakageBins * bin);
 }
@@ -199,8 +197,7 @@ TEST_CASE("essential bandwidth matches the direct cosine-sum definition for leng
   }
 }
 
-TEST_CASE("essential bandwidth matches the definition at the default transfer-function sampling",
-          "[nyquist]") {
+TEST_CASE("essential bandwidth matches the definition at the default transfer-function sampling", "[nyquist]") {
   // 8192 samples: half-period 8191 is prime, the Bluestein path at its largest common size.
   const std::vector<double> signal = randomSignal(8192, 7u);
   const std::vector<double> power = referencePower(signal);
@@ -250,12 +247,10 @@ TEST_CASE("v_g of a cosine transfer function is its frequency", "[nyquist]") {
 TEST_CASE("v_g of a constant transfer function is exactly zero", "[nyquist]") {
   const TransferFunction single({{40.0, glm::vec3(0.2f, 0.5f, 1.0f), 0.3}}, {0.0, 255.0}, "single");
   CHECK(transferFunctionBandwidth(single) == 0.0);
-  const TransferFunction flat({{0.0, glm::vec3(1.0f), 0.05}, {255.0, glm::vec3(1.0f), 0.05}}, {0.0, 255.0},
-                              "flat");
+  const TransferFunction flat({{0.0, glm::vec3(1.0f), 0.05}, {255.0, glm::vec3(1.0f), 0.05}}, {0.0, 255.0}, "flat");
   CHECK(transferFunctionBandwidth(flat) == 0.0);
   // Colour that varies where nothing is emitted or absorbed: k tau = tau = 0 everywhere.
-  const TransferFunction dark({{0.0, glm::vec3(0.0f), 0.0}, {255.0, glm::vec3(1.0f), 0.0}}, {0.0, 255.0},
-                              "dark");
+  const TransferFunction dark({{0.0, glm::vec3(0.0f), 0.0}, {255.0, glm::vec3(1.0f), 0.0}}, {0.0, 255.0}, "dark");
   CHECK(transferFunctionBandwidth(dark) == 0.0);
 }
 
@@ -285,8 +280,8 @@ TEST_CASE("v_g grows with the energy fraction as the 1/l^4 kink tail predicts", 
   std::cout << "tent of half-width " << kW << ": v_g (cycles per data unit) by energy fraction\n"
             << "  fraction   v_g        ratio   asymptote\n";
   for (std::size_t i = 0; i < fractions.size(); ++i) {
-    std::cout << "  " << std::setw(8) << fractions[i] << "  " << std::setw(9) << std::setprecision(5) << vg[i]
-              << "  " << std::setw(6) << std::setprecision(3);
+    std::cout << "  " << std::setw(8) << fractions[i] << "  " << std::setw(9) << std::setprecision(5) << vg[i] << "  "
+              << std::setw(6) << std::setprecision(3);
     if (i == 0)
       std::cout << "-";
     else
@@ -325,8 +320,8 @@ TEST_CASE("at the default fraction v_g is within a factor 3 of one over the narr
     CAPTURE(plateau);
     const double vg = plateau == 0.0 ? tfBandwidth(tentTf(kW), kDefaultEnergyFraction)
                                      : tfBandwidth(trapezoidTf(kW, plateau), kDefaultEnergyFraction);
-    std::cout << "ramps of width " << kW << ", plateau " << plateau << ": v_g(0.99) = " << vg
-              << ", 1/w = " << 1.0 / kW << ", v_g w = " << vg * kW << "\n";
+    std::cout << "ramps of width " << kW << ", plateau " << plateau << ": v_g(0.99) = " << vg << ", 1/w = " << 1.0 / kW
+              << ", v_g w = " << vg * kW << "\n";
     CHECK(vg <= 1.0 / kW);
     CHECK(vg >= 1.0 / (kWithinFactor * kW));
   }
@@ -346,8 +341,8 @@ TEST_CASE("at the default fraction v_g is within a factor 3 of one over the narr
     const double plateau = 100.0;
     const double d = plateau + w;  // between the ramps' midpoints
     const double vg = tfBandwidth(trapezoidTf(w, plateau), kDefaultEnergyFraction, 16384);
-    std::cout << "ramps of width " << w << ", plateau " << plateau << ": v_g(0.99) = " << vg
-              << ", v_g w = " << vg * w << ", box limit " << boxLimit(d) << "\n";
+    std::cout << "ramps of width " << w << ", plateau " << plateau << ": v_g(0.99) = " << vg << ", v_g w = " << vg * w
+              << ", box limit " << boxLimit(d) << "\n";
     if (w < 0.1)
       CHECK(vg == Approx(boxLimit(d)).epsilon(kBoxRelative));
     else
@@ -362,8 +357,7 @@ TEST_CASE("v_g hardly depends on the number of transfer-function samples", "[nyq
   for (const double fraction : {0.99, 0.9999}) {
     CAPTURE(fraction);
     const TransferFunction tf = trapezoidTf(10.0, 40.0);
-    CHECK(tfBandwidth(tf, fraction, 4096) ==
-          Approx(tfBandwidth(tf, fraction, 16384)).epsilon(kSamplesRelative));
+    CHECK(tfBandwidth(tf, fraction, 4096) == Approx(tfBandwidth(tf, fraction, 16384)).epsilon(kSamplesRelative));
   }
 }
 
@@ -375,8 +369,7 @@ TEST_CASE("v_g covers points outside the transfer function's domain", "[nyquist]
   CHECK(transferFunctionBandwidth(outside) == transferFunctionBandwidth(inside));
 }
 
-TEST_CASE("v_g is the largest bandwidth of tau and k tau as the transfer function evaluates them",
-          "[nyquist]") {
+TEST_CASE("v_g is the largest bandwidth of tau and k tau as the transfer function evaluates them", "[nyquist]") {
   // transferFunctionBandwidth evaluates the points in double; sampling operator() in float must
   // give the same answer, or the two have drifted apart.
   const TransferFunction tf({{0.0, glm::vec3(0.0f, 0.0f, 1.0f), 0.0},
@@ -391,12 +384,10 @@ TEST_CASE("v_g is the largest bandwidth of tau and k tau as the transfer functio
   for (int i = 0; i < kSamples; ++i) {
     const TfSample s = tf(float(i * spacing));
     signals[0][std::size_t(i)] = s.extinction;
-    for (int c = 0; c < 3; ++c)
-      signals[std::size_t(1 + c)][std::size_t(i)] = double(s.color[c]) * s.extinction;
+    for (int c = 0; c < 3; ++c) signals[std::size_t(1 + c)][std::size_t(i)] = double(s.color[c]) * s.extinction;
   }
   double expected = 0.0;
-  for (const auto& s : signals)
-    expected = std::max(expected, essentialBandwidth(s, spacing, kDefaultEnergyFraction));
+  for (const auto& s : signals) expected = std::max(expected, essentialBandwidth(s, spacing, kDefaultEnergyFraction));
   CHECK(transferFunctionBandwidth(tf) == Approx(expected).epsilon(kFloatEvaluation));
 }
 
@@ -440,13 +431,11 @@ TEST_CASE("v_f of a linear ramp is that of its mirror, a triangle wave", "[nyqui
   const double fundamental = 96.0 / std::pow(kPi, 4);
   const double expected = (2.0 + (0.99 - fundamental) / (fundamental / 81.0)) / (2.0 * (kN - 1));
   const double vx = dataBandwidth(alongAxis({kN, 5, 3}, 0, voxelRamp), 0.99);
-  std::cout << "ramp of " << kN << " voxels: v_f = " << vx << " cycles per voxel (triangle wave " << expected
-            << ")\n";
+  std::cout << "ramp of " << kN << " voxels: v_f = " << vx << " cycles per voxel (triangle wave " << expected << ")\n";
   CHECK(vx == Approx(expected).epsilon(kSampledTriangleRelative));
   CHECK(dataBandwidth(alongAxis({3, 5, kN}, 2, voxelRamp), 0.99) == Approx(vx).epsilon(kSummationOrder));
   // makeRamp stores the same values: offset + gradient * index.
-  CHECK(dataBandwidth(makeRamp({kN, 5, 3}, {0.5f, 0.0f, 0.0f}, 0.0f), 0.99) ==
-        Approx(vx).epsilon(kSummationOrder));
+  CHECK(dataBandwidth(makeRamp({kN, 5, 3}, {0.5f, 0.0f, 0.0f}, 0.0f), 0.99) == Approx(vx).epsilon(kSummationOrder));
 }
 
 TEST_CASE("v_f of a Gaussian blob is where its Gaussian energy spectrum reaches the fraction", "[nyquist]") {
@@ -463,16 +452,15 @@ TEST_CASE("v_f of a Gaussian blob is where its Gaussian energy spectrum reaches 
     double hi = 10.0;
     for (int i = 0; i < 200; ++i) (std::erf(0.5 * (lo + hi)) < fraction ? lo : hi) = 0.5 * (lo + hi);
     const double expected = 0.5 * (lo + hi) / (2.0 * kPi * kSigma);
-    const double vf = dataBandwidth(
-        makeGaussianBlobs({129, 129, 129}, {{glm::dvec3(50.0, 60.0, 70.0), kSigma, 1.0}}), fraction);
-    std::cout << "Gaussian blob sigma " << kSigma << ": v_f(" << fraction << ") = " << vf
-              << " (erfinv: " << expected << ")\n";
+    const double vf =
+        dataBandwidth(makeGaussianBlobs({129, 129, 129}, {{glm::dvec3(50.0, 60.0, 70.0), kSigma, 1.0}}), fraction);
+    std::cout << "Gaussian blob sigma " << kSigma << ": v_f(" << fraction << ") = " << vf << " (erfinv: " << expected
+              << ")\n";
     CHECK(vf == Approx(expected).epsilon(kHalfBinRelative));
   }
 }
 
-TEST_CASE("v_f of Marschner-Lobb 41^3 lies between f_M and its peak local frequency and Nyquist",
-          "[nyquist]") {
+TEST_CASE("v_f of Marschner-Lobb 41^3 lies between f_M and its peak local frequency and Nyquist", "[nyquist]") {
   // ML = (1 - sin(pi z/2) + alpha (1 + cos(2 pi f_M cos(pi r/2)))) / (2 (1 + alpha)) on [-1,1]^3,
   // r = |(x, y)|, voxel spacing 2/(n-1) = 0.05. Along z only the slow sin(pi z / 2) varies; along
   // x and y the radial term has local frequency f_M (pi/2) sin(pi r/2), largest at r = 1:
@@ -513,9 +501,7 @@ TEST_CASE("v_f matches a brute-force sum of line spectra on a random volume", "[
   std::mt19937 rng(11u);
   std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
   for (float& v : values) v = uniform(rng);
-  const auto at = [&](int x, int y, int z) {
-    return double(values[std::size_t(x + dims.x * (y + dims.y * z))]);
-  };
+  const auto at = [&](int x, int y, int z) { return double(values[std::size_t(x + dims.x * (y + dims.y * z))]); };
 
   double expected = 0.0;
   for (int axis = 0; axis < 3; ++axis) {
@@ -538,8 +524,7 @@ TEST_CASE("v_f matches a brute-force sum of line spectra on a random volume", "[
       }
     expected = std::max(expected, referenceBin(power, 0.99) / double(2 * (n - 1)));
   }
-  CHECK(dataBandwidth(makeDenseVolume(dims, values, "random"), 0.99) ==
-        Approx(expected).epsilon(kAgainstReference));
+  CHECK(dataBandwidth(makeDenseVolume(dims, values, "random"), 0.99) == Approx(expected).epsilon(kAgainstReference));
 }
 
 TEST_CASE("v_f reads the domain box wherever it sits in index space", "[nyquist]") {

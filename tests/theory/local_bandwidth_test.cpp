@@ -7,17 +7,15 @@
 
 #include <cmath>
 #include <limits>
-#include <string>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 using namespace nyqvol;
 
 namespace {
 
-TfPoint point(double value, double extinction, glm::vec3 color = glm::vec3(1.0f)) {
-  return {value, color, extinction};
-}
+TfPoint point(double value, double extinction, glm::vec3 color = glm::vec3(1.0f)) { return {value, color, extinction}; }
 
 /// Zero below 100, a ramp up to 200, constant above.
 TransferFunction ramp() {
@@ -83,8 +81,8 @@ TEST_CASE("constantOver is exact for piecewise-linear functions", "[local_bandwi
   CHECK_FALSE(r.constantOver(std::numeric_limits<double>::quiet_NaN(), 1.0));
 
   // tau 0 with a colour that changes: the integrand is 0, constant.
-  const TransferFunction colours({point(0, 0, {1, 0, 0}), point(100, 0, {0, 0, 1}), point(200, 1, {0, 0, 1})},
-                                 {0, 255}, "colours");
+  const TransferFunction colours({point(0, 0, {1, 0, 0}), point(100, 0, {0, 0, 1}), point(200, 1, {0, 0, 1})}, {0, 255},
+                                 "colours");
   const RangeBandwidth c(colours);
   CHECK(c.constantOver(0.0, 100.0));
   CHECK_FALSE(c.constantOver(0.0, 100.5));
@@ -168,8 +166,8 @@ std::vector<double> energiesAbove(const SampledSignal& f, const TransferFunction
   const RangeBandwidth table(tf);
   bound = compositeAlong(f, table, vf);
   std::vector<double> above;
-  for (TfChannel channel : {TfChannel::Extinction, TfChannel::EmissionRed, TfChannel::EmissionGreen,
-                            TfChannel::EmissionBlue}) {
+  for (TfChannel channel :
+       {TfChannel::Extinction, TfChannel::EmissionRed, TfChannel::EmissionGreen, TfChannel::EmissionBlue}) {
     std::vector<double> h(f.values.size());
     for (std::size_t i = 0; i < h.size(); ++i) h[i] = evaluateCurve(TfCurve{tf, channel}, f.values[i]);
     const PowerSpectrum p = powerSpectrum(h, f.spacing, f.boundary);
@@ -184,9 +182,7 @@ std::vector<double> energiesAbove(const SampledSignal& f, const TransferFunction
 /// 99%: the fraction v_f and v_g are measured at; the bound is stated for the same fraction.
 constexpr double kAllowedAbove = 1.0 - kDefaultEnergyFraction;
 
-std::vector<std::string> families(const std::string& preset) {
-  return {preset, preset + "_sharp", preset + "_banded"};
-}
+std::vector<std::string> families(const std::string& preset) { return {preset, preset + "_sharp", preset + "_banded"}; }
 
 TransferFunction preset(const std::string& name) {
   return TransferFunction::load(std::string(NYQVOL_TEST_DATA_DIR) + "/tf/" + name + ".json");

@@ -1,7 +1,7 @@
 #include <nyqvol/data/max_filter.h>
-#include <nyqvol/theory/nyquist.h>
-#include <nyqvol/render/ray_caster.h>
 #include <nyqvol/data/sampler.h>
+#include <nyqvol/render/ray_caster.h>
+#include <nyqvol/theory/nyquist.h>
 
 #include <catch2/catch.hpp>
 
@@ -94,9 +94,9 @@ TEST_CASE("the adaptive step stays within [min step, W] for any gradient", "[nyq
       CHECK(s >= 0.01);
       CHECK(s <= window);
     }
-  CHECK(adaptiveStep(0.01, 0.0, 2.0, 0.01, 4.0) == 4.0);     // m = 0 gives W
-  CHECK(adaptiveStep(0.0, 7.0, 2.0, 0.01, 4.0) == 4.0);      // v_g = 0 gives W
-  CHECK(adaptiveStep(0.01, 1e20, 2.0, 0.01, 4.0) == 0.01);   // huge gradient gives the minimum
+  CHECK(adaptiveStep(0.01, 0.0, 2.0, 0.01, 4.0) == 4.0);    // m = 0 gives W
+  CHECK(adaptiveStep(0.0, 7.0, 2.0, 0.01, 4.0) == 4.0);     // v_g = 0 gives W
+  CHECK(adaptiveStep(0.01, 1e20, 2.0, 0.01, 4.0) == 0.01);  // huge gradient gives the minimum
 }
 
 TEST_CASE("two cell-max lookups bound max|f'| over every adaptive step on random fields", "[nyquist]") {
@@ -183,8 +183,7 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
   const auto a = caster.render(camera, kSize, kSize, adaptive);
   const double snrGlobal = paperSnr(t.image, g.image), snrAdaptive = paperSnr(t.image, a.image);
   INFO("global: step " << g.stats.stepVoxels << ", " << g.stats.samples << " samples, SNR " << snrGlobal);
-  INFO("adaptive: mean step " << a.stats.meanStepVoxels << ", " << a.stats.samples << " samples, SNR "
-                              << snrAdaptive);
+  INFO("adaptive: mean step " << a.stats.meanStepVoxels << ", " << a.stats.samples << " samples, SNR " << snrAdaptive);
   CHECK(double(g.stats.samples) >= 3.0 * double(a.stats.samples));
   CHECK(snrAdaptive >= snrGlobal - 1.0);
   // The fast path bounds m per 8-voxel macro-cell (one voxel of margin) rather than around each
@@ -213,8 +212,8 @@ TEST_CASE("adaptive sampling needs 3x fewer samples than global Nyquist where on
 
 TEST_CASE("degenerate inputs give finite images in every mode", "[nyquist]") {
   const Camera camera = Camera::orbit({0, 0, 0}, {9, 9, 9}, 30.0, 20.0, 1.0);
-  const std::vector<StepPolicy> policies = {UniformStep{0.5}, GlobalNyquistStep{}, KrausStep{},
-                                            AdaptiveStep{2.0, 1}, AdaptiveStep{2.0, 4}};
+  const std::vector<StepPolicy> policies = {UniformStep{0.5}, GlobalNyquistStep{}, KrausStep{}, AdaptiveStep{2.0, 1},
+                                            AdaptiveStep{2.0, 4}};
   SECTION("a constant volume (max|f'| = 0)") {
     const RayCaster caster(makeConstant({10, 10, 10}, 50.0f), smoothTf(0.0, 100.0));
     CHECK(caster.analysis().maxGradient() == 0.0);
@@ -249,8 +248,7 @@ TEST_CASE("degenerate inputs give finite images in every mode", "[nyquist]") {
   }
 }
 
-TEST_CASE("jitter is seeded from the pixel: identical across thread counts, different from no jitter",
-          "[nyquist]") {
+TEST_CASE("jitter is seeded from the pixel: identical across thread counts, different from no jitter", "[nyquist]") {
   const RayCaster caster(makeMarschnerLobb(24), smoothTf(0.0, 1.0));
   const Camera camera = Camera::orbit({0, 0, 0}, {23, 23, 23}, 30.0, 20.0, 1.0);
   for (const StepPolicy& p : std::vector<StepPolicy>{UniformStep{0.7}, AdaptiveStep{2.0, 4}}) {

@@ -133,7 +133,8 @@ TEST_CASE("every entry is the reference integral with the table's own sub-step c
   options.resolution = 48;
   const PreintegrationTable table(tf, 1.0, options);
   const PreintegrationTable again(tf, 1.0, options);
-  REQUIRE(table.valueStep() == Approx(1.0 / (2.0 * options.oversampling * transferFunctionBandwidth(tf))).epsilon(1e-15));
+  REQUIRE(table.valueStep() ==
+          Approx(1.0 / (2.0 * options.oversampling * transferFunctionBandwidth(tf))).epsilon(1e-15));
   std::size_t steps = 0;
   bool allEqual = true;
   for (int i = 0; i < table.resolution(); ++i)
@@ -316,9 +317,10 @@ TEST_CASE("build cost grows with the square of the resolution and with the value
   // Not a pass/fail benchmark: it prints what the lead reports (paper §4.2: cost and memory grow
   // quadratically with the number of distinct values). The error column is the worst entry of a
   // 32 x 32 subgrid of nodes against the 10000-step march.
-  std::string out = "pre-integration tables, L = 1 voxel, q = 4 (TBB default threads)\n"
-                    "tf            range  v_g       dv      res   memory       steps      steps/entry  seconds  "
-                    "worst error\n";
+  std::string out =
+      "pre-integration tables, L = 1 voxel, q = 4 (TBB default threads)\n"
+      "tf            range  v_g       dv      res   memory       steps      steps/entry  seconds  "
+      "worst error\n";
   for (const TransferFunction& tf : {toothTf(), headsqTf()}) {
     for (const int resolution : {64, 256, 1024}) {
       PreintegrationOptions options;
@@ -327,15 +329,14 @@ TEST_CASE("build cost grows with the square of the resolution and with the value
       double worst = 0.0;
       for (int i = 0; i < resolution; i += resolution / 32)
         for (int j = 0; j < resolution; j += resolution / 32)
-          worst = std::max(worst, maxAbsDifference(table.entry(i, j), integrateSegment(tf, table.nodeValue(i),
-                                                                                       table.nodeValue(j), 1.0,
-                                                                                       kFineSteps)));
+          worst = std::max(
+              worst, maxAbsDifference(table.entry(i, j),
+                                      integrateSegment(tf, table.nodeValue(i), table.nodeValue(j), 1.0, kFineSteps)));
       char line[200];
       std::snprintf(line, sizeof line, "%-12s  %5.0f  %.2e  %6.2f  %4d  %7.2f MiB  %9zu  %11.2f  %7.3f  %.1e\n",
-                    tf.name().c_str(), table.valueMax() - table.valueMin(), table.tfBandwidth(),
-                    table.valueStep(), resolution, double(table.memoryBytes()) / (1024.0 * 1024.0),
-                    table.integrationSteps(), double(table.integrationSteps()) / (double(resolution) * resolution),
-                    table.buildSeconds(), worst);
+                    tf.name().c_str(), table.valueMax() - table.valueMin(), table.tfBandwidth(), table.valueStep(),
+                    resolution, double(table.memoryBytes()) / (1024.0 * 1024.0), table.integrationSteps(),
+                    double(table.integrationSteps()) / (double(resolution) * resolution), table.buildSeconds(), worst);
       out += line;
       CHECK(table.memoryBytes() == std::size_t(resolution) * std::size_t(resolution) * sizeof(glm::vec4));
     }

@@ -32,7 +32,9 @@ int cosineHarmonics() {
 struct Blob {
   glm::dvec3 centre{0.0};
   double sigma = 6.0;
-  double value(const glm::dvec3& x) const { return std::exp(-glm::dot(x - centre, x - centre) / (2.0 * sigma * sigma)); }
+  double value(const glm::dvec3& x) const {
+    return std::exp(-glm::dot(x - centre, x - centre) / (2.0 * sigma * sigma));
+  }
   glm::dvec3 gradient(const glm::dvec3& x) const { return -value(x) * (x - centre) / (sigma * sigma); }
 };
 

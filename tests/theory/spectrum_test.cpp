@@ -1,5 +1,5 @@
-#include <nyqvol/theory/spectrum.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/spectrum.h>
 
 #include <algorithm>
 #include <catch2/catch.hpp>
@@ -113,13 +113,12 @@ TEST_CASE("a periodic sinusoid's power lies in one bin and sums to its mean squa
   CHECK(s.power[4] / total == Approx(1.0).epsilon(kParseval));
 }
 
-TEST_CASE("for a single sinusoid both bounds agree and the measured bandwidth is within 10% of them",
-          "[spectrum]") {
+TEST_CASE("for a single sinusoid both bounds agree and the measured bandwidth is within 10% of them", "[spectrum]") {
   const SampledSignal f = sampleSignal(singleSinusoid(), 0.0, 4.0, 4096, Boundary::Periodic);
   const TransferCurve g = CosineCurve{8.0};
   const CompositionReport r = analyzeComposition(f, g);
-  INFO("eq13 " << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0]
-               << " " << r.measuredBandwidths[1] << " vf " << r.dataBandwidth << " vg " << r.tfBandwidth);
+  INFO("eq13 " << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0] << " "
+               << r.measuredBandwidths[1] << " vf " << r.dataBandwidth << " vg " << r.tfBandwidth);
   // v_f and v_g are each measured at 99% with bin interpolation: a line on bin k reads as
   // k - 0.01 bins, 0.25% low for v_f (bin 4), 0.06% for v_g (bin 16).
   constexpr double kBoundsAgree = 0.005;
@@ -138,10 +137,9 @@ TEST_CASE("for a mixture with a weak high frequency pi v_f v_g is several times 
   const SampledSignal f = normalizedToUnitRange(sampleSignal(mixture(), 0.0, 4.0, 8192, Boundary::Periodic));
   const TransferCurve g = CosineCurve{8.0};
   const CompositionReport r = analyzeComposition(f, g);
-  INFO("eq13 " << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0]
-               << " " << r.measuredBandwidths[1] << " vf " << r.dataBandwidth << " vg " << r.tfBandwidth
-               << " maxf' " << r.maxAbsSlope << " above "
-               << energyAbove(r.hSpectrum, 1.25 * r.eq13Bandwidth));
+  INFO("eq13 " << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0] << " "
+               << r.measuredBandwidths[1] << " vf " << r.dataBandwidth << " vg " << r.tfBandwidth << " maxf' "
+               << r.maxAbsSlope << " above " << energyAbove(r.hSpectrum, 1.25 * r.eq13Bandwidth));
   // The paper's Fig. 1 saves 5x; this mixture's ratio is pi 10 R / (2 pi 2.2) ~ 4.6 with R ~ 2.
   constexpr double kSeveralTimes = 3.0;
   CHECK(r.krausBandwidth > kSeveralTimes * r.eq13Bandwidth);
@@ -294,8 +292,8 @@ TEST_CASE("on a tooth profile the measured 99% bandwidth lies below eq. 13, and 
   const RayProfile p = sampleRayProfile(tooth, {-1.0, 47.0, 110.0}, {1.0, 0.0, 0.0}, 1.0 / 16.0);
   const CompositionReport r = analyzeComposition(p.signal, TfCurve{tf, TfChannel::Extinction});
   INFO("v_f " << r.dataBandwidth << " v_g " << r.tfBandwidth << " max|f'| " << r.maxAbsSlope << " eq13 "
-              << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0]
-              << ", " << r.measuredBandwidths[1]);
+              << r.eq13Bandwidth << " kraus " << r.krausBandwidth << " measured " << r.measuredBandwidths[0] << ", "
+              << r.measuredBandwidths[1]);
   REQUIRE(p.signal.values.size() == 1633);  // 102 voxels at 1/16
   // An axis-aligned ray is linear between voxel centres: max|f'| is the largest neighbour step.
   constexpr double kExactStep = 1e-9;  // (f1 - f0) / 1 voxel from differences at 1/16: exact but for rounding
@@ -319,10 +317,8 @@ TEST_CASE("spectrum functions reject bad parameters", "[spectrum]") {
                     std::invalid_argument);
   REQUIRE_THROWS_AS(powerSpectrum({1.0}, 1.0, Boundary::Windowed), std::invalid_argument);
   REQUIRE_THROWS_AS(powerSpectrum({1.0, 2.0, 3.0, 4.0}, 0.0, Boundary::Periodic), std::invalid_argument);
-  REQUIRE_THROWS_AS(powerSpectrum({1.0, 2.0, std::nan(""), 4.0}, 1.0, Boundary::Periodic),
-                    std::invalid_argument);
-  REQUIRE_THROWS_AS(spectrumBandwidth(powerSpectrum(f.values, f.spacing, f.boundary), 1.0),
-                    std::invalid_argument);
+  REQUIRE_THROWS_AS(powerSpectrum({1.0, 2.0, std::nan(""), 4.0}, 1.0, Boundary::Periodic), std::invalid_argument);
+  REQUIRE_THROWS_AS(spectrumBandwidth(powerSpectrum(f.values, f.spacing, f.boundary), 1.0), std::invalid_argument);
   REQUIRE_THROWS_AS(evaluateCurve(CosineCurve{0.0}, 0.5), std::invalid_argument);
   REQUIRE_THROWS_AS(curveDomain(GaussianCurve{0.5, -1.0}), std::invalid_argument);
   CompositionOptions bad;

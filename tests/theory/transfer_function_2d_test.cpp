@@ -74,8 +74,8 @@ std::string withLayers(const std::string& layers) {
 
 std::string gaussianJson(const std::string& sigma, const std::string& color = "[1,1,1]",
                          const std::string& extinction = "1") {
-  return withLayers(R"("primitives": [{"type": "gaussian", "center": [100, 20], "sigma": )" + sigma +
-                    R"(, "color": )" + color + R"(, "extinction": )" + extinction + "}]");
+  return withLayers(R"("primitives": [{"type": "gaussian", "center": [100, 20], "sigma": )" + sigma + R"(, "color": )" +
+                    color + R"(, "extinction": )" + extinction + "}]");
 }
 
 TransferFunction2D singleGaussian(glm::dvec2 center, glm::dvec2 sigma, std::array<double, 2> vd,
@@ -133,8 +133,7 @@ TransferFunction2D randomFunction(std::mt19937& rng, int index) {
   }
   if (u(rng) < 0.3)
     layers.points = TransferFunction(
-        {point(vlo, color(), 0.0), point(0.5 * (vlo + vhi), color(), u(rng)), point(vhi, color(), 0.0)}, vd,
-        "points");
+        {point(vlo, color(), 0.0), point(0.5 * (vlo + vhi), color(), u(rng)), point(vhi, color(), 0.0)}, vd, "points");
   return TransferFunction2D(vd, gd, std::move(layers), "random " + std::to_string(index));
 }
 
@@ -158,8 +157,7 @@ TEST_CASE("a 2D transfer function file with every layer kind parses", "[transfer
   CHECK(std::get<TfBox2D>(tf.layers().primitives[2]).color == glm::vec3(0.0f, 1.0f, 0.0f));
 }
 
-TEST_CASE("malformed 2D transfer function files are input errors that name the field",
-          "[transfer_function_2d]") {
+TEST_CASE("malformed 2D transfer function files are input errors that name the field", "[transfer_function_2d]") {
   const auto rejects = [](const std::string& text, const std::string& needle) {
     INFO(text);
     REQUIRE_THROWS_AS(TransferFunction2D::parse(text, "bad.json"), InputError);
@@ -176,10 +174,8 @@ TEST_CASE("malformed 2D transfer function files are input errors that name the f
   rejects(R"({"value_domain": [0,1], "gradient_domain": [0,1], "primitives": []})", "kind");
   rejects(R"({"kind": "1d", "value_domain": [0,1], "gradient_domain": [0,1], "primitives": []})", "kind");
   rejects(R"({"kind": "2d", "gradient_domain": [0,1], "primitives": []})", "value_domain");
-  rejects(R"({"kind": "2d", "value_domain": [0], "gradient_domain": [0,1], "primitives": []})",
-          "value_domain");
-  rejects(R"({"kind": "2d", "value_domain": [0,1], "gradient_domain": "x", "primitives": []})",
-          "gradient_domain");
+  rejects(R"({"kind": "2d", "value_domain": [0], "gradient_domain": [0,1], "primitives": []})", "value_domain");
+  rejects(R"({"kind": "2d", "value_domain": [0,1], "gradient_domain": "x", "primitives": []})", "gradient_domain");
   rejects(R"({"kind": "2d", "value_domain": [0,1], "gradient_domain": [0,1]})", "at least one of");
   rejects(withLayers(R"("primitives": [], "primitive": [])"), "unknown field 'primitive'");
   rejects(withLayers(R"("primitives": {})"), "'primitives' must be an array");
@@ -189,10 +185,9 @@ TEST_CASE("malformed 2D transfer function files are input errors that name the f
   rejects(gaussianJson("[1]"), "'sigma'");
   rejects(gaussianJson("[1, 2]", "[1, 1]"), "'color'");
   rejects(gaussianJson("[1, 2]", "[1, 1, 1]", "\"lots\""), "'extinction' must be a number");
-  rejects(
-      withLayers(R"("primitives": [{"type": "gaussian", "center": [1,2], "sigma": [1,1], "colour": [1,1,1],
+  rejects(withLayers(R"("primitives": [{"type": "gaussian", "center": [1,2], "sigma": [1,1], "colour": [1,1,1],
                                         "extinction": 1}])"),
-      "primitive 0 (gaussian): unknown field 'colour'");
+          "primitive 0 (gaussian): unknown field 'colour'");
   rejects(withLayers(R"("primitives": [{"type": "box", "min": [1,2], "max": [3,4], "color": [1,1,1],
                                         "extinction": 1, "soften": "soft"}])"),
           "'soften'");
@@ -201,12 +196,10 @@ TEST_CASE("malformed 2D transfer function files are input errors that name the f
   rejects(withLayers(R"("table": [])"), "'table' must be an object");
   rejects(withLayers(R"("table": {"values": 1.5, "gradients": 1, "color": [[0,0,0]], "extinction": [0]})"),
           "'values' must be an integer");
-  rejects(withLayers(R"("table": {"values": 1, "gradients": 1, "color": [0,0,0], "extinction": [0]})"),
-          "color 0");
+  rejects(withLayers(R"("table": {"values": 1, "gradients": 1, "color": [0,0,0], "extinction": [0]})"), "color 0");
   rejects(withLayers(R"("table": {"values": 1, "gradients": 1, "color": [[0,0,0]], "extinction": [null]})"),
           "extinction 0");
-  rejects(withLayers(R"("table": {"values": 1, "gradients": 1, "color": [[0,0,0]]})"),
-          "missing field 'extinction'");
+  rejects(withLayers(R"("table": {"values": 1, "gradients": 1, "color": [[0,0,0]]})"), "missing field 'extinction'");
   rejects(withLayers(R"("points": [{"value": 3, "color": [0,0,0]}])"), "missing field 'extinction'");
 }
 
@@ -224,12 +217,9 @@ TEST_CASE("invalid values in a 2D transfer function are rejected with std::inval
     }
   };
   // Domains.
-  rejects(R"({"kind": "2d", "value_domain": [5, 5], "gradient_domain": [0, 1], "primitives": []})",
-          "value_domain");
-  rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [-1, 1], "primitives": []})",
-          "gradient_domain");
-  rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [2, 1], "primitives": []})",
-          "gradient_domain");
+  rejects(R"({"kind": "2d", "value_domain": [5, 5], "gradient_domain": [0, 1], "primitives": []})", "value_domain");
+  rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [-1, 1], "primitives": []})", "gradient_domain");
+  rejects(R"({"kind": "2d", "value_domain": [0, 1], "gradient_domain": [2, 1], "primitives": []})", "gradient_domain");
   // Widths the float raster cannot scale by (an infinite scale made NaN indices: a crash).
   rejects(R"({"kind": "2d", "value_domain": [0, 1e-40], "gradient_domain": [0, 1], "primitives": []})",
           "value_domain [0, 1e-40] must be from 1e-30");
@@ -238,21 +228,15 @@ TEST_CASE("invalid values in a 2D transfer function are rejected with std::inval
   rejects(R"({"kind": "2d", "value_domain": [-3e38, 3e38], "gradient_domain": [0, 1], "primitives": []})",
           "wide (as floats)");
   // Table sizes and entries.
-  rejects(withLayers(R"("table": {"values": 0, "gradients": 1, "color": [], "extinction": []})"),
-          "'values' is 0");
-  rejects(withLayers(R"("table": {"values": 5000, "gradients": 1, "color": [], "extinction": []})"),
-          "[1, 4096]");
-  rejects(
-      withLayers(R"("table": {"values": 2, "gradients": 2, "color": [[0,0,0]], "extinction": [0,0,0,0]})"),
-      "'color' has 1 entries (needs values * gradients = 4)");
-  rejects(
-      withLayers(R"("table": {"values": 2, "gradients": 1, "color": [[0,0,0],[0,0,0]], "extinction": [0]})"),
-      "'extinction' has 1 entries");
-  rejects(withLayers(
-              R"("table": {"values": 2, "gradients": 1, "color": [[0,0,0],[0,1.5,0]], "extinction": [0,0]})"),
+  rejects(withLayers(R"("table": {"values": 0, "gradients": 1, "color": [], "extinction": []})"), "'values' is 0");
+  rejects(withLayers(R"("table": {"values": 5000, "gradients": 1, "color": [], "extinction": []})"), "[1, 4096]");
+  rejects(withLayers(R"("table": {"values": 2, "gradients": 2, "color": [[0,0,0]], "extinction": [0,0,0,0]})"),
+          "'color' has 1 entries (needs values * gradients = 4)");
+  rejects(withLayers(R"("table": {"values": 2, "gradients": 1, "color": [[0,0,0],[0,0,0]], "extinction": [0]})"),
+          "'extinction' has 1 entries");
+  rejects(withLayers(R"("table": {"values": 2, "gradients": 1, "color": [[0,0,0],[0,1.5,0]], "extinction": [0,0]})"),
           "entry 1 (value node 1, gradient node 0) has green 1.5");
-  rejects(withLayers(
-              R"("table": {"values": 1, "gradients": 2, "color": [[0,0,0],[0,0,0]], "extinction": [0,-1]})"),
+  rejects(withLayers(R"("table": {"values": 1, "gradients": 2, "color": [[0,0,0],[0,0,0]], "extinction": [0,-1]})"),
           "entry 1 (value node 0, gradient node 1) has extinction -1");
   // Primitives.
   rejects(gaussianJson("[1, 0]"), "primitive 0 (gaussian) has sigma[1] 0");
@@ -273,20 +257,17 @@ TEST_CASE("invalid values in a 2D transfer function are rejected with std::inval
   TfLayers2D bad;
   bad.table = TfTable2D{2, 2, {glm::vec3(0.0f)}, {0.0, 0.0, 0.0, 0.0}};
   CHECK_THROWS_AS(TransferFunction2D({0.0, 1.0}, {0.0, 1.0}, bad, "t"), std::invalid_argument);
-  CHECK_THROWS_AS(TransferFunction2D({0.0, 1.0}, {0.0, std::nan("")}, TfLayers2D{}, "t"),
-                  std::invalid_argument);
+  CHECK_THROWS_AS(TransferFunction2D({0.0, 1.0}, {0.0, std::nan("")}, TfLayers2D{}, "t"), std::invalid_argument);
 }
 
 TEST_CASE("loading a missing 2D transfer function file is an input error", "[transfer_function_2d]") {
-  REQUIRE_THROWS_AS(TransferFunction2D::load(fs::path(NYQVOL_TEST_TMP_DIR) / "no_such_tf_2d.json"),
-                    InputError);
+  REQUIRE_THROWS_AS(TransferFunction2D::load(fs::path(NYQVOL_TEST_TMP_DIR) / "no_such_tf_2d.json"), InputError);
 }
 
 TEST_CASE("isTwoDimensional tells 2D files from 1D files by their kind", "[transfer_function_2d]") {
   CHECK(TransferFunction2D::isTwoDimensional(kFullExample));
   CHECK(TransferFunction2D::isTwoDimensional(R"({"kind": "2d"})"));
-  CHECK_FALSE(TransferFunction2D::isTwoDimensional(
-      R"({"points": [{"value": 0, "color": [0,0,0], "extinction": 0}]})"));
+  CHECK_FALSE(TransferFunction2D::isTwoDimensional(R"({"points": [{"value": 0, "color": [0,0,0], "extinction": 0}]})"));
   CHECK_FALSE(TransferFunction2D::isTwoDimensional(R"({"kind": "1d"})"));
   CHECK_FALSE(TransferFunction2D::isTwoDimensional(R"({"kind": 2})"));
   CHECK_FALSE(TransferFunction2D::isTwoDimensional("[\"2d\"]"));
@@ -388,8 +369,7 @@ TEST_CASE("layers add extinction and blend colour weighted by extinction", "[tra
   CHECK(tf.maxColor() == glm::vec3(1.0f, 0.0f, 1.0f));
 }
 
-TEST_CASE("a hard box is exactly its rectangle and a soft box has smoothstep edges",
-          "[transfer_function_2d]") {
+TEST_CASE("a hard box is exactly its rectangle and a soft box has smoothstep edges", "[transfer_function_2d]") {
   TfBox2D hard;
   hard.min = {10.0, 2.0};
   hard.max = {20.0, 4.0};
@@ -412,8 +392,7 @@ TEST_CASE("a hard box is exactly its rectangle and a soft box has smoothstep edg
   CHECK(s.evaluateExact(8.0, 3.0).extinction == 0.0f);
 }
 
-TEST_CASE("the primitive raster matches exact evaluation within its stated accuracy",
-          "[transfer_function_2d]") {
+TEST_CASE("the primitive raster matches exact evaluation within its stated accuracy", "[transfer_function_2d]") {
   TfGaussian2D g;
   g.center = {128.0, 40.0};
   g.sigma = {6.0, 2.0};
@@ -437,15 +416,13 @@ TEST_CASE("the primitive raster matches exact evaluation within its stated accur
   double worstBox = 0.0;
   for (int i = 0; i < 20000; ++i) {
     // Half the samples near the features, where the error lives.
-    const double x =
-        i % 2 ? v(rng) : (i % 4 ? 128.0 + (v(rng) - 127.5) / 8.0 : 45.0 + (v(rng) - 127.5) / 6.0);
-    const double y =
-        i % 2 ? gr(rng) : (i % 4 ? 40.0 + (gr(rng) - 40.0) / 6.0 : 20.0 + (gr(rng) - 40.0) / 3.0);
-    worstGaussian = std::max(worstGaussian, double(std::abs(gaussian(float(x), float(y)).extinction -
-                                                            gaussian.evaluateExact(x, y).extinction)));
+    const double x = i % 2 ? v(rng) : (i % 4 ? 128.0 + (v(rng) - 127.5) / 8.0 : 45.0 + (v(rng) - 127.5) / 6.0);
+    const double y = i % 2 ? gr(rng) : (i % 4 ? 40.0 + (gr(rng) - 40.0) / 6.0 : 20.0 + (gr(rng) - 40.0) / 3.0);
+    worstGaussian =
+        std::max(worstGaussian,
+                 double(std::abs(gaussian(float(x), float(y)).extinction - gaussian.evaluateExact(x, y).extinction)));
     worstBox =
-        std::max(worstBox,
-                 double(std::abs(soft(float(x), float(y)).extinction - soft.evaluateExact(x, y).extinction)));
+        std::max(worstBox, double(std::abs(soft(float(x), float(y)).extinction - soft.evaluateExact(x, y).extinction)));
   }
   CHECK(worstGaussian <= kRasterGaussianError * g.extinction);
   CHECK(worstBox <= kRasterSoftBoxError * box.extinction);
@@ -514,8 +491,8 @@ TEST_CASE("a Gaussian primitive's directional bandwidth matches its closed form"
   for (int d = 0; d <= 12; ++d) {
     const double theta = kPi * d / 12.0;
     const glm::dvec2 l{std::cos(theta), std::sin(theta)};
-    const double sigmaL = std::sqrt(l.x * l.x / (sigma.x * sigma.x) + l.y * l.y / (sigma.y * sigma.y)) /
-                          (2.0 * std::sqrt(2.0) * kPi);
+    const double sigmaL =
+        std::sqrt(l.x * l.x / (sigma.x * sigma.x) + l.y * l.y / (sigma.y * sigma.y)) / (2.0 * std::sqrt(2.0) * kPi);
     INFO("theta " << theta);
     CHECK(tf.directionalBandwidth(l) == Approx(kNormal99 * sigmaL).epsilon(kGaussianClosedFormEpsilon));
   }
@@ -569,12 +546,10 @@ TEST_CASE("bandwidth queries validate their arguments", "[transfer_function_2d]"
   CHECK_THROWS_AS(tf.boxFrequency(1.0, 1.0, 0), std::invalid_argument);
 }
 
-TEST_CASE("bandwidths queried from several threads at once agree with a serial query",
-          "[transfer_function_2d]") {
+TEST_CASE("bandwidths queried from several threads at once agree with a serial query", "[transfer_function_2d]") {
   const TransferFunction2D reference = TransferFunction2D::parse(kFullExample, "serial");
   const double expected = reference.eq21Frequency(3.0, 2.0, 30);
-  const TransferFunction2D shared =
-      TransferFunction2D::parse(kFullExample, "shared");  // spectrum not built yet
+  const TransferFunction2D shared = TransferFunction2D::parse(kFullExample, "shared");  // spectrum not built yet
   std::vector<double> got(4, -1.0);
   std::vector<std::thread> threads;
   for (std::size_t t = 0; t < got.size(); ++t)
@@ -593,8 +568,7 @@ TEST_CASE("maxExtinction and maxColor bound every lookup", "[transfer_function_2
     const double tauMax = tf.maxExtinction();
     const glm::vec3 colorMax = tf.maxColor();
     for (int i = 0; i < 2000; ++i) {
-      const double v =
-          tf.valueDomain()[0] + (tf.valueDomain()[1] - tf.valueDomain()[0]) * (1.2 * u(rng) - 0.1);
+      const double v = tf.valueDomain()[0] + (tf.valueDomain()[1] - tf.valueDomain()[0]) * (1.2 * u(rng) - 0.1);
       const double g = tf.gradientDomain()[1] * (1.2 * u(rng));
       const TfSample s = tf(float(v), float(g));
       REQUIRE(s.extinction <= tauMax * (1.0 + kFloatEpsilon));

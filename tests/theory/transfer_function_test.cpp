@@ -1,5 +1,5 @@
-#include <nyqvol/core/io.h>
 #include <nyqvol/core/data_directory.h>
+#include <nyqvol/core/io.h>
 #include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
 
@@ -41,8 +41,10 @@ class ScopedEnv {
     ::setenv(name, value.c_str(), 1);
   }
   ~ScopedEnv() {
-    if (mOld) ::setenv(mName.c_str(), mOld->c_str(), 1);
-    else ::unsetenv(mName.c_str());
+    if (mOld)
+      ::setenv(mName.c_str(), mOld->c_str(), 1);
+    else
+      ::unsetenv(mName.c_str());
   }
   ScopedEnv(const ScopedEnv&) = delete;
   ScopedEnv& operator=(const ScopedEnv&) = delete;
@@ -61,8 +63,8 @@ TfPoint point(double value, glm::vec3 color, double extinction) {
 }
 
 TransferFunction ramp() {
-  return TransferFunction({point(0, {0, 0, 0}, 0), point(100, {1, 0.5f, 0.25f}, 2), point(200, {0, 1, 1}, 4)},
-                          {0, 200}, "ramp");
+  return TransferFunction({point(0, {0, 0, 0}, 0), point(100, {1, 0.5f, 0.25f}, 2), point(200, {0, 1, 1}, 4)}, {0, 200},
+                          "ramp");
 }
 
 const char* const kExample = R"({ "domain": [0, 255],
@@ -109,9 +111,9 @@ TEST_CASE("a transfer function is constant beyond its end points", "[transfer_fu
 }
 
 TEST_CASE("at a step the right-hand side holds from the step value on", "[transfer_function]") {
-  const TransferFunction tf({point(0, {0, 0, 0}, 0), point(10, {0, 0, 0}, 0), point(10, {1, 1, 1}, 3),
-                             point(20, {1, 1, 1}, 3)},
-                            {0, 20}, "step");
+  const TransferFunction tf(
+      {point(0, {0, 0, 0}, 0), point(10, {0, 0, 0}, 0), point(10, {1, 1, 1}, 3), point(20, {1, 1, 1}, 3)}, {0, 20},
+      "step");
   CHECK(tf(std::nextafter(10.0f, 0.0f)).extinction == Approx(0.0).margin(kFloatLerpMargin));
   CHECK(tf(10.0f).extinction == 3.0f);
   CHECK(tf(10.0f).color == glm::vec3(1.0f));
@@ -202,8 +204,9 @@ TEST_CASE("construction rejects invalid points and domains", "[transfer_function
   const double inf = std::numeric_limits<double>::infinity();
   SECTION("no points") { REQUIRE_THROWS_AS(TransferFunction({}, {0, 1}, "t"), std::invalid_argument); }
   SECTION("unsorted points") {
-    REQUIRE_THROWS_AS(TransferFunction({point(0, grey, 0), point(80, grey, 0), point(40, grey, 0)}, {0, 1}, "bone.json"),
-                      std::invalid_argument);
+    REQUIRE_THROWS_AS(
+        TransferFunction({point(0, grey, 0), point(80, grey, 0), point(40, grey, 0)}, {0, 1}, "bone.json"),
+        std::invalid_argument);
     REQUIRE_THROWS_WITH(
         TransferFunction({point(0, grey, 0), point(80, grey, 0), point(40, grey, 0)}, {0, 1}, "bone.json"),
         "transfer function 'bone.json': points must be sorted by value (point 2 has 40 after 80)");
@@ -224,8 +227,7 @@ TEST_CASE("construction rejects invalid points and domains", "[transfer_function
     REQUIRE_THROWS_AS(TransferFunction({point(0, {-0.1f, 0, 0}, 0)}, {0, 1}, "t"), std::invalid_argument);
   }
   SECTION("a negative extinction") {
-    REQUIRE_THROWS_AS(TransferFunction({point(0, grey, 0), point(1, grey, -0.5)}, {0, 1}, "t"),
-                      std::invalid_argument);
+    REQUIRE_THROWS_AS(TransferFunction({point(0, grey, 0), point(1, grey, -0.5)}, {0, 1}, "t"), std::invalid_argument);
     REQUIRE_THROWS_WITH(TransferFunction({point(0, grey, 0), point(1, grey, -0.5)}, {0, 1}, "t"),
                         Catch::Contains("point 1 has extinction -0.5"));
   }
@@ -263,7 +265,8 @@ TEST_CASE("parse rejects missing or ill-typed fields, naming the field and the p
     parseFails(R"({"points": [)" + ok + R"(, {"color": [0,0,0], "extinction": 0}]})", "point 1: missing field 'value'");
   }
   SECTION("value not a number") {
-    parseFails(R"({"points": [{"value": "0", "color": [0,0,0], "extinction": 0}]})", "point 0: 'value' must be a number");
+    parseFails(R"({"points": [{"value": "0", "color": [0,0,0], "extinction": 0}]})",
+               "point 0: 'value' must be a number");
   }
   SECTION("missing color") {
     parseFails(R"({"points": [{"value": 0, "extinction": 0}]})", "point 0: missing field 'color'");
@@ -362,15 +365,14 @@ TEST_CASE("dataDirectory ignores NYQVOL_DATA_DIR when it names a missing folder"
   CHECK(fs::equivalent(dataDirectory(), fs::path(NYQVOL_TEST_DATA_DIR)));
 }
 
-TEST_CASE("the bucketed lookup stays exact for spans from subnormal to twice the float range",
-          "[transfer_function]") {
+TEST_CASE("the bucketed lookup stays exact for spans from subnormal to twice the float range", "[transfer_function]") {
   // Found by fuzz_raw: a float32 volume of 0 and 7.3e-40 gave a function over a subnormal span,
   // whose float bucket scale was infinite (0 * inf = NaN, converted to an index: undefined).
   const float maxF = std::numeric_limits<float>::max();
   const float sub = std::numeric_limits<float>::denorm_min();
   const std::vector<std::vector<double>> cases = {
-      {0.0, 7.3e-40},                  // the fuzzer's
-      {0.0, double(sub)},              // the smallest span there is
+      {0.0, 7.3e-40},      // the fuzzer's
+      {0.0, double(sub)},  // the smallest span there is
       {-double(sub), 0.0, double(sub)},
       {-double(maxF), 0.0, 1.0, double(maxF)},  // the whole span overflows float
       {1e-30, 2e-30, 1e30}};
@@ -380,8 +382,19 @@ TEST_CASE("the bucketed lookup stays exact for spans from subnormal to twice the
     const nyqvol::TransferFunction tf(points, {values.front() - 1.0, values.back() + 1.0}, "extreme");
     std::vector<float> fv;
     for (double v : values) fv.push_back(float(v));
-    std::vector<float> probes = {-maxF, -1.0f, -sub, 0.0f, sub, 2 * sub, 1e-39f, 1e-30f, 1.0f, 1e30f, maxF,
-                                 -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity()};
+    std::vector<float> probes = {-maxF,
+                                 -1.0f,
+                                 -sub,
+                                 0.0f,
+                                 sub,
+                                 2 * sub,
+                                 1e-39f,
+                                 1e-30f,
+                                 1.0f,
+                                 1e30f,
+                                 maxF,
+                                 -std::numeric_limits<float>::infinity(),
+                                 std::numeric_limits<float>::infinity()};
     for (float v : fv) {
       probes.push_back(v);
       probes.push_back(std::nextafter(v, -maxF));

@@ -23,8 +23,7 @@ struct RolePath {
 /// links count); one that does not exist yet by its folder's identity and its name. Inputs that do
 /// not exist are ignored (their readers report them). Empty paths are ignored.
 /// @throw InputError "'<out>' (--stats) is the same file as '<in>' (the volume): refusing to replace it"
-NYQVOL_API void checkOutputsAreNotInputs(const std::vector<RolePath>& outputs,
-                                         const std::vector<RolePath>& inputs);
+NYQVOL_API void checkOutputsAreNotInputs(const std::vector<RolePath>& outputs, const std::vector<RolePath>& inputs);
 
 /// Refuses an output folder (a report) that is, or lies above, the folder of an input: replacing
 /// it would replace the input. Compared by identity, as above; a folder that does not exist yet
@@ -34,7 +33,6 @@ NYQVOL_API void checkFolderHoldsNoInputs(const RolePath& folder, const std::vect
 
 /// The files of a loaded input (Volume::inputFiles()) as roles for the checks above: the first is
 /// `role`, the others "<role>'s file".
-NYQVOL_API std::vector<RolePath> inputRoles(const std::string& role,
-                                            const std::vector<std::filesystem::path>& files);
+NYQVOL_API std::vector<RolePath> inputRoles(const std::string& role, const std::vector<std::filesystem::path>& files);
 
 }  // namespace nyqvol

@@ -14,8 +14,7 @@ namespace nyqvol {
 
 /// Parametric interval [tEnter, tExit] (tEnter >= 0) where origin + t dir lies in [lo, hi];
 /// std::nullopt when the ray misses. Robust for axis-parallel rays and degenerate boxes.
-NYQVOL_API std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin,
-                                                                 const glm::dvec3& dir, const glm::dvec3& lo,
-                                                                 const glm::dvec3& hi);
+NYQVOL_API std::optional<std::pair<double, double>> clipRayToBox(const glm::dvec3& origin, const glm::dvec3& dir,
+                                                                 const glm::dvec3& lo, const glm::dvec3& hi);
 
 }  // namespace nyqvol

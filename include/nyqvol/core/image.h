@@ -33,9 +33,7 @@ class NYQVOL_API Image {
   int width() const { return mWidth; }
   int height() const { return mHeight; }
   glm::vec4& at(int col, int row) { return mPixels[static_cast<std::size_t>(row) * mWidth + col]; }
-  const glm::vec4& at(int col, int row) const {
-    return mPixels[static_cast<std::size_t>(row) * mWidth + col];
-  }
+  const glm::vec4& at(int col, int row) const { return mPixels[static_cast<std::size_t>(row) * mWidth + col]; }
   /// Row-major pixels, RGBA interleaved.
   const float* data() const { return &mPixels.data()->x; }
   float* data() { return &mPixels.data()->x; }

@@ -54,8 +54,7 @@ class NYQVOL_API InputFile {
 /// Reads a whole regular file (see InputFile) of at most maxBytes, refusing a larger one by its
 /// size before reading. @throw InputError "'<path>': cannot open (...)", "too large (...)",
 /// "is a character device, not a regular file" and similar.
-NYQVOL_API std::string readFile(const std::filesystem::path& path,
-                                std::uint64_t maxBytes = kMaxTextFileBytes);
+NYQVOL_API std::string readFile(const std::filesystem::path& path, std::uint64_t maxBytes = kMaxTextFileBytes);
 
 /// Throws InputError unless path's folder exists and is a folder ("output folder '<dir>' does not exist").
 NYQVOL_API void checkOutputFolder(const std::filesystem::path& path);

@@ -47,7 +47,7 @@ class NYQVOL_API MappedFile {
 
  private:
   std::filesystem::path mPath;
-  void* mBase = nullptr;       ///< the whole reservation (file pages, then slack)
+  void* mBase = nullptr;  ///< the whole reservation (file pages, then slack)
   std::size_t mBaseBytes = 0;
   const unsigned char* mData = nullptr;
   std::uint64_t mLength = 0;

@@ -15,10 +15,10 @@ namespace nyqvol {
 
 /// One image series found in a DICOM folder, DICOMDIR or file.
 struct DicomSeriesInfo {
-  std::string uid;             ///< SeriesInstanceUID (0020,000E); what LoadOptions::seriesUid selects
-  std::string description;     ///< SeriesDescription (0008,103E), may be empty
-  std::string modality;        ///< Modality (0008,0060): CT, MR, ...
-  int files = 0;               ///< image files of the series
+  std::string uid;          ///< SeriesInstanceUID (0020,000E); what LoadOptions::seriesUid selects
+  std::string description;  ///< SeriesDescription (0008,103E), may be empty
+  std::string modality;     ///< Modality (0008,0060): CT, MR, ...
+  int files = 0;            ///< image files of the series
   /// Columns, rows and slices (files, or the frames of one multi-frame file), in file order:
   /// before loadVolume() reorders axis-aligned series onto the world axes.
   glm::ivec3 dims{0};

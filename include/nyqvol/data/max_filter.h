@@ -39,14 +39,13 @@ NYQVOL_API openvdb::FloatGrid::Ptr maxFilter(const openvdb::FloatGrid& grid, con
                                              int windowVoxels);
 
 /// The same maximum by brute force over each window (O(W^3) per voxel): the reference for tests.
-NYQVOL_API openvdb::FloatGrid::Ptr maxFilterBruteForce(const openvdb::FloatGrid& grid,
-                                                       const openvdb::CoordBBox& domain, int windowVoxels);
+NYQVOL_API openvdb::FloatGrid::Ptr maxFilterBruteForce(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& domain,
+                                                       int windowVoxels);
 
 /// The one-dimensional van Herk / Gil–Werman running maximum over windows [i - before, i + after]
 /// of a line, clipped to the line: out[i] = max(in[max(0,i-before)] .. in[min(n-1,i+after)]).
 /// Exposed for tests. @param scratch is resized as needed (reuse it across lines). out may equal
 /// in (filtering in place). @throw std::invalid_argument for n < 0 or a negative extent.
-NYQVOL_API void runningMax(const float* in, float* out, int n, WindowExtent extent,
-                           std::vector<float>& scratch);
+NYQVOL_API void runningMax(const float* in, float* out, int n, WindowExtent extent, std::vector<float>& scratch);
 
 }  // namespace nyqvol

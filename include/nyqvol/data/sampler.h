@@ -81,8 +81,7 @@ class CellMaxSampler {
     }
     float m = mAccessor.getValue(c0);
     for (int corner = 1; corner < 8; ++corner) {
-      const openvdb::Coord c((corner & 1) ? c1[0] : c0[0], (corner & 2) ? c1[1] : c0[1],
-                             (corner & 4) ? c1[2] : c0[2]);
+      const openvdb::Coord c((corner & 1) ? c1[0] : c0[0], (corner & 2) ? c1[1] : c0[1], (corner & 4) ? c1[2] : c0[2]);
       m = std::max(m, mAccessor.getValue(c));
     }
     return m;
@@ -166,8 +165,8 @@ NYQVOL_API VoxelStorage nativeStorage(const openvdb::FloatGrid& grid);
 
 /// Copies the box [lo, lo + dims - 1] of a grid, x fastest, into `out`, an array of dims' product
 /// voxels of the storage's type (what denseCopy() fills; TBB-parallel).
-NYQVOL_API void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims,
-                          VoxelStorage storage, void* out);
+NYQVOL_API void copyBoxAs(const openvdb::FloatGrid& grid, glm::ivec3 lo, glm::ivec3 dims, VoxelStorage storage,
+                          void* out);
 
 /// The volume's domain box as a DenseGrid in its nativeStorage() (TBB-parallel copy).
 NYQVOL_API DenseGrid denseCopy(const Volume& volume);
@@ -252,8 +251,8 @@ class DenseCellMaxSampler {
     }
     float m = mGrid->at(i0[0], i0[1], i0[2]);
     for (int corner = 1; corner < 8; ++corner)
-      m = std::max(m, mGrid->at((corner & 1) ? i1[0] : i0[0], (corner & 2) ? i1[1] : i0[1],
-                                (corner & 4) ? i1[2] : i0[2]));
+      m = std::max(m,
+                   mGrid->at((corner & 1) ? i1[0] : i0[0], (corner & 2) ? i1[1] : i0[1], (corner & 4) ? i1[2] : i0[2]));
     return m;
   }
 

@@ -40,7 +40,7 @@ struct MappedVoxels {
   /// slabs that tile the file add up to the whole file's. The cell cache's key (cell_cache.h).
   std::uint64_t contentHash = 0;
   glm::ivec2 hashedSlices{0};
-  double budgetBytes = 0.0;              ///< the memory budget the tree must fit (LoadOptions)
+  double budgetBytes = 0.0;  ///< the memory budget the tree must fit (LoadOptions)
   /// The tree, once built (under the mutex).
   mutable std::mutex mutex;
   mutable openvdb::FloatGrid::ConstPtr tree;
@@ -88,8 +88,7 @@ struct NYQVOL_API VolumeData {
 /// (the message names the first bad voxel).
 NYQVOL_API Volume volumeFromGrid(openvdb::FloatGrid::Ptr grid, std::string name,
                                  std::optional<openvdb::CoordBBox> domain = std::nullopt,
-                                 std::filesystem::path sourcePath = {},
-                                 std::vector<GridInfo> gridsInFile = {},
+                                 std::filesystem::path sourcePath = {}, std::vector<GridInfo> gridsInFile = {},
                                  std::optional<glm::dmat4> indexToWorld = std::nullopt);
 
 /// Initialises the OpenVDB library once (thread safe; called by every loader).

@@ -66,9 +66,10 @@ NYQVOL_API double defaultMemoryBudgetBytes();
 
 /// Options for loadVolume().
 struct LoadOptions {
-  std::string gridName;                ///< .vdb: grid to load; empty = the first float grid
-  std::optional<glm::ivec3> rawDims;   ///< raw: dims when the name does not carry them (must agree when it does)
-  std::optional<ScalarType> rawType;   ///< raw: voxel type when the name does not carry a known one (must agree when it does)
+  std::string gridName;               ///< .vdb: grid to load; empty = the first float grid
+  std::optional<glm::ivec3> rawDims;  ///< raw: dims when the name does not carry them (must agree when it does)
+  std::optional<ScalarType>
+      rawType;  ///< raw: voxel type when the name does not carry a known one (must agree when it does)
   /// raw, TIFF stacks: world units per voxel (default 1,1,1); overrides NRRD and NIfTI spacings
   std::optional<glm::dvec3> spacing;
   /// raw, TIFF stacks: world position of voxel (0,0,0) (default 0); overrides a NRRD 'space

@@ -21,16 +21,16 @@ namespace nyqvol {
 /// What to render and compare.
 struct SweepConfig {
   std::vector<double> uniformSteps{4.0, 2.0, 1.0, 0.5, 0.25, 0.125};  ///< voxels
-  std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};  ///< q for global, kraus and adaptive
-  std::vector<int> windows{2, 4, 8};                      ///< W for adaptive
+  std::vector<double> oversampling{0.5, 1.0, 2.0, 4.0};               ///< q for global, kraus and adaptive
+  std::vector<int> windows{2, 4, 8};                                  ///< W for adaptive
   /// Besides the adaptive runs (the composite bound, mode "adaptive"; docs/theory.md), the same q
   /// and W with the paper's bound (mode "paper", labels "paper-q2-W4").
   bool paperAdaptive = true;
   std::vector<double> preintegratedSteps{4.0, 2.0, 1.0, 0.5};  ///< pre-integrated (§4.2) steps
-  bool global = true;                                     ///< eq. 13 over the volume, at each q
-  bool kraus = true;                                      ///< pi v_f v_g, at each q
+  bool global = true;                                          ///< eq. 13 over the volume, at each q
+  bool kraus = true;                                           ///< pi v_f v_g, at each q
   double minStepVoxels = kDefaultMinStepVoxels;
-  std::optional<double> tfBandwidth;                      ///< v_g override
+  std::optional<double> tfBandwidth;  ///< v_g override
   bool jitter = false;
   /// Gradient shading of every render, truths included (by default as the transfer function
   /// says); a shaded sweep leaves pre-integration out (its table holds unshaded colour).
@@ -65,7 +65,8 @@ inline constexpr double kTruthMarginDb = 10.0;
 
 /// One rendered sweep point.
 struct SweepRun {
-  std::string mode;       ///< uniform, global, kraus, adaptive (composite bound), paper (adaptive, the paper's bound), preintegrated
+  std::string
+      mode;  ///< uniform, global, kraus, adaptive (composite bound), paper (adaptive, the paper's bound), preintegrated
   std::string label;      ///< e.g. "uniform-0.5", "adaptive-q2-W4" (file names in the report)
   double stepVoxels = 0;  ///< uniform step (resolved for global and kraus; mean for adaptive)
   double oversampling = 0;
@@ -119,8 +120,7 @@ NYQVOL_API Dominance frontDominates(const std::vector<std::pair<double, double>>
 
 /// Samples the front needs to reach `snr` (interpolated in log samples between front points);
 /// std::nullopt when the front never reaches it.
-NYQVOL_API std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front,
-                                               double snr);
+NYQVOL_API std::optional<double> samplesForSnr(const std::vector<std::pair<double, double>>& front, double snr);
 
 /// How front `a` compares with front `b` where both are defined (the adaptive-versus-uniform
 /// targets): the worst SNR gap a - b at b's points within a's samples range, and over the SNR
@@ -137,8 +137,7 @@ NYQVOL_API FrontComparison compareFronts(const std::vector<std::pair<double, dou
                                          const std::vector<std::pair<double, double>>& b);
 
 /// The front of one mode's runs (x = samples_nonzero, y = SNR).
-NYQVOL_API std::vector<std::pair<double, double>> modeFront(const Comparison& comparison,
-                                                            const std::string& mode);
+NYQVOL_API std::vector<std::pair<double, double>> modeFront(const Comparison& comparison, const std::string& mode);
 
 /// Describes the scene for the report.
 struct ReportInfo {
@@ -158,8 +157,8 @@ NYQVOL_API std::string resultsJson(const Comparison& comparison, const ReportInf
 /// .nyqvol-report. Written into a temporary folder beside `dir` and moved into place at the end, so
 /// a failure leaves nothing; `dir` must be new or empty, or (overwrite) hold an earlier report and
 /// nothing else (report_folder.h). @throw InputError naming the folder.
-NYQVOL_API void writeReport(const Comparison& comparison, const ReportInfo& info,
-                            const std::filesystem::path& dir, bool overwrite = false);
+NYQVOL_API void writeReport(const Comparison& comparison, const ReportInfo& info, const std::filesystem::path& dir,
+                            bool overwrite = false);
 
 /// The CSV columns of results.csv, in order (documented in docs/command-line.md).
 NYQVOL_API const std::vector<std::string>& resultColumns();

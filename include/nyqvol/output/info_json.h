@@ -29,7 +29,6 @@ struct SamplingParameters {
 /// "max_gradient", "v_h", "global_step_voxels", "data_bandwidth", "kraus_step_voxels",
 /// "filtered_gradient_percentiles", "adaptive_samples_per_voxel", "ray_length_voxels",
 /// "predicted_samples_per_ray", "composite"} as compact JSON text.
-NYQVOL_API std::string samplingSummaryJson(const SamplingParameters& parameters,
-                                           const SamplingSummary& summary);
+NYQVOL_API std::string samplingSummaryJson(const SamplingParameters& parameters, const SamplingSummary& summary);
 
 }  // namespace nyqvol

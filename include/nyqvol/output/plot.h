@@ -15,11 +15,11 @@ namespace nyqvol {
 
 /// One polyline with markers, drawn in the order given.
 struct PlotSeries {
-  std::string label;                ///< legend text (empty: not in the legend)
-  std::vector<double> x, y;         ///< same length; non-finite points are skipped (a gap)
-  std::string color;                ///< CSS colour; empty = the next of a fixed palette
-  bool lines = true;                ///< join points with a polyline
-  bool markers = true;              ///< draw a small circle per point
+  std::string label;         ///< legend text (empty: not in the legend)
+  std::vector<double> x, y;  ///< same length; non-finite points are skipped (a gap)
+  std::string color;         ///< CSS colour; empty = the next of a fixed palette
+  bool lines = true;         ///< join points with a polyline
+  bool markers = true;       ///< draw a small circle per point
   bool dashed = false;
 };
 
@@ -35,9 +35,9 @@ struct PlotMarker {
 struct NYQVOL_API Plot {
   std::string title;
   std::string xLabel, yLabel;
-  bool logX = false, logY = false;  ///< log10 axes (non-positive values are skipped)
+  bool logX = false, logY = false;               ///< log10 axes (non-positive values are skipped)
   std::optional<double> xMin, xMax, yMin, yMax;  ///< default: the data's range (with a margin)
-  int width = 720, height = 480;    ///< pixels
+  int width = 720, height = 480;                 ///< pixels
   std::vector<PlotSeries> series;
   std::vector<PlotMarker> markers;
 

@@ -47,7 +47,7 @@ class NYQVOL_API ReportFolder {
   void commit();
 
  private:
-  std::filesystem::path mShown;    ///< as the user spelled it, for messages
+  std::filesystem::path mShown;  ///< as the user spelled it, for messages
   std::filesystem::path mTarget;
   std::filesystem::path mStaging;
   bool mOverwrite = false;

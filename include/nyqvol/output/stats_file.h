@@ -27,7 +27,6 @@ NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera&
                                        const nlohmann::ordered_json& stats);
 
 /// The same with "stats" statsJson(stats) (nyqvol/output/stats_json.h).
-NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera& camera,
-                                       const RenderStats& stats);
+NYQVOL_API std::string renderStatsJson(const RenderRecord& record, const Camera& camera, const RenderStats& stats);
 
 }  // namespace nyqvol

@@ -70,9 +70,9 @@ class NYQVOL_API Camera {
   /// +z, +y for up +x), azimuth 90 from up x that axis (+x for up +y); elevation lifts towards
   /// upAxis. At |elevation| ~ 90 degrees the up vector becomes the azimuth-0 axis.
   /// @throw std::invalid_argument for an empty box, bad aspect/fov, or upAxis not a signed unit axis.
-  static Camera orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg,
-                      double aspect, Projection projection = Projection::Perspective,
-                      double fovYDeg = 30.0, glm::dvec3 upAxis = glm::dvec3(0.0, 1.0, 0.0));
+  static Camera orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg, double aspect,
+                      Projection projection = Projection::Perspective, double fovYDeg = 30.0,
+                      glm::dvec3 upAxis = glm::dvec3(0.0, 1.0, 0.0));
 
   /// orbit() around a volume's domain box in world space (worldBox()).
   static Camera orbit(const Volume& volume, double azimuthDeg, double elevationDeg, double aspect,
@@ -103,8 +103,7 @@ class NYQVOL_API Camera {
   std::string toJson() const;
 
  private:
-  Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg,
-         double height);
+  Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg, double height);
   Projection mProjection;
   glm::dvec3 mEye, mTarget, mUp, mForward, mRight, mTrueUp;
   double mFovYDeg;

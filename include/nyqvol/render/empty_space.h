@@ -16,7 +16,7 @@
 
 namespace nyqvol {
 
-struct DenseGrid;            // data/sampler.h
+struct DenseGrid;           // data/sampler.h
 class PreintegrationTable;  // theory/preintegration.h
 
 /// Macro-cells of kCellVoxels^3 voxels over a DenseGrid. Cell c covers the index box

@@ -5,14 +5,14 @@
 #include <nyqvol/core/export.h>
 
 #include <nyqvol/core/geometry.h>
+#include <nyqvol/core/image.h>
+#include <nyqvol/core/memory.h>
+#include <nyqvol/data/volume.h>
 #include <nyqvol/render/camera.h>
 #include <nyqvol/render/shading.h>
-#include <nyqvol/core/memory.h>
-#include <nyqvol/theory/nyquist.h>
-#include <nyqvol/core/image.h>
-#include <nyqvol/theory/transfer_function.h>
-#include <nyqvol/data/volume.h>
 #include <nyqvol/render/volume_analysis.h>
+#include <nyqvol/theory/nyquist.h>
+#include <nyqvol/theory/transfer_function.h>
 
 #include <glm/glm.hpp>
 
@@ -39,7 +39,7 @@ struct UniformStep {
 /// voxel of the gradient-magnitude volume; clamped to [minStepVoxels, the domain's diagonal]
 /// (v_g max|f'| = 0 means a constant integrand: one segment per ray is exact).
 struct GlobalNyquistStep {
-  double oversampling = kDefaultOversampling;       ///< q > 0
+  double oversampling = kDefaultOversampling;  ///< q > 0
   double minStepVoxels = kDefaultMinStepVoxels;
 };
 
@@ -79,7 +79,7 @@ NYQVOL_API std::string adaptiveBoundName(AdaptiveBound bound);
 /// also counts f's own band where g varies and reads v_g over each macro-cell's value range.
 struct AdaptiveStep {
   double oversampling = kDefaultOversampling;
-  int windowVoxels = kDefaultWindowVoxels;          ///< W >= 1, also the largest step
+  int windowVoxels = kDefaultWindowVoxels;  ///< W >= 1, also the largest step
   double minStepVoxels = kDefaultMinStepVoxels;
   AdaptiveBound bound = AdaptiveBound::Composite;  ///< the default: it measured best (docs/sampling.md)
 };
@@ -97,7 +97,8 @@ inline constexpr double kDefaultTableOversampling = 16.0;
 struct PreintegratedStep {
   double stepVoxels = 1.0;
   int tableResolution = kDefaultTableResolution;  ///< entries per axis over the transfer function's value range
-  double tableOversampling = kDefaultTableOversampling; ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
+  double tableOversampling =
+      kDefaultTableOversampling;  ///< q of the value-domain step (4 leaves ~6e-4 at kinks: tests)
 };
 
 /// Largest adaptive window: keeps adaptiveFilterWindow() within int (larger windows cover any volume).
@@ -129,12 +130,12 @@ inline constexpr const char* kStepPolicyNames = "uniform, global, kraus, adaptiv
 /// policies default them; parseStepPolicy() keeps those its policy reads.
 struct StepPolicyRequest {
   std::string sampling = kDefaultSamplingName;
-  double stepVoxels = kDefaultStepVoxels;  ///< uniform and preintegrated
-  double oversampling = kDefaultOversampling;  ///< q: global, kraus, adaptive
-  int windowVoxels = kDefaultWindowVoxels;  ///< adaptive
-  double minStepVoxels = kDefaultMinStepVoxels;  ///< global, kraus, adaptive
-  std::string adaptiveBound = "composite";  ///< adaptive: "composite" or "paper"
-  int tableResolution = kDefaultTableResolution;  ///< preintegrated
+  double stepVoxels = kDefaultStepVoxels;                ///< uniform and preintegrated
+  double oversampling = kDefaultOversampling;            ///< q: global, kraus, adaptive
+  int windowVoxels = kDefaultWindowVoxels;               ///< adaptive
+  double minStepVoxels = kDefaultMinStepVoxels;          ///< global, kraus, adaptive
+  std::string adaptiveBound = "composite";               ///< adaptive: "composite" or "paper"
+  int tableResolution = kDefaultTableResolution;         ///< preintegrated
   double tableOversampling = kDefaultTableOversampling;  ///< preintegrated
 };
 
@@ -193,7 +194,6 @@ inline constexpr double kDefaultEarlyExit = 1e-6;
 /// on two cores (~12 M samples/s), minutes on a workstation. The bundled volumes at 512x512 and
 /// `nyqvol compare`'s defaults (also at 512x512) stay an order of magnitude below it.
 inline constexpr double kDefaultMaxSamples = 1e11;
-
 
 /// A box of macro-cells [lo, hi) (cells of MacroCells::kCellVoxels^3 voxels of the domain box,
 /// cell (0,0,0) at indexMin()).
@@ -278,31 +278,31 @@ struct RenderOptions {
 
 /// Statistics of one render (docs/conventions.md, "Statistics").
 struct NYQVOL_API RenderStats {
-  std::string mode;                 ///< step policy name
-  double stepVoxels = 0.0;          ///< uniform step (0 for other policies)
-  double oversampling = 0.0;        ///< Nyquist oversampling factor q (0 for uniform)
-  double windowVoxels = 0.0;        ///< max-filter window W (0 unless adaptive)
-  double minStepVoxels = 0.0;       ///< the minimum-step clamp (0 for uniform)
-  double tfBandwidth = 0.0;         ///< v_g used, cycles per data unit (0 for uniform)
-  double maxGradient = 0.0;         ///< global max|f'| (global), data units per voxel
-  double dataBandwidth = 0.0;       ///< v_f (kraus, composite adaptive), cycles per voxel
-  std::string adaptiveBound;        ///< "paper" or "composite" (adaptive only, else empty)
+  std::string mode;            ///< step policy name
+  double stepVoxels = 0.0;     ///< uniform step (0 for other policies)
+  double oversampling = 0.0;   ///< Nyquist oversampling factor q (0 for uniform)
+  double windowVoxels = 0.0;   ///< max-filter window W (0 unless adaptive)
+  double minStepVoxels = 0.0;  ///< the minimum-step clamp (0 for uniform)
+  double tfBandwidth = 0.0;    ///< v_g used, cycles per data unit (0 for uniform)
+  double maxGradient = 0.0;    ///< global max|f'| (global), data units per voxel
+  double dataBandwidth = 0.0;  ///< v_f (kraus, composite adaptive), cycles per voxel
+  std::string adaptiveBound;   ///< "paper" or "composite" (adaptive only, else empty)
   /// Composite adaptive: macro-cells where g is constant over the value range (one exact segment
   /// each) and those stepped (the rest of the non-empty ones); 0 otherwise.
   std::uint64_t constantCells = 0, steppedCells = 0;
-  std::string sampler;              ///< "dense", "chunked" (past kMaxDenseBytes) or "openvdb"
-  std::string denseStorage;         ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
-  std::string integrator;           ///< "fast" or "reference": the one that ran
-  bool mapped = false;              ///< the volume's voxels are read from a memory map of its file
+  std::string sampler;       ///< "dense", "chunked" (past kMaxDenseBytes) or "openvdb"
+  std::string denseStorage;  ///< the dense copy's voxels ("uint8", "float32", ...; VoxelStorage), "" for openvdb
+  std::string integrator;    ///< "fast" or "reference": the one that ran
+  bool mapped = false;       ///< the volume's voxels are read from a memory map of its file
   /// The per-cell tables of a mapped volume past kMaxDenseBytes: "read" from the cache file,
   /// "written" to it, "" when no cache folder is set or none was needed (setCacheFolder()).
   std::string cellCache;
-  std::string simd;                 ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
+  std::string simd;  ///< the packet kernel that ran ("avx512", "avx2", "sse2"), or "off"
   /// Lanes x lockstep iterations of the packet kernels (0 without packets): samples / this is the
   /// share of lanes that did work.
   std::uint64_t packetLaneSteps = 0;
-  bool skipping = false;            ///< empty-space skipping on
-  bool shaded = false;              ///< gradient shading on
+  bool skipping = false;  ///< empty-space skipping on
+  bool shaded = false;    ///< gradient shading on
   /// The shading term folded into the global or adaptive step (ShadingOptions::stepTerm): its
   /// largest value over the non-empty macro-cells, cycles per voxel; 0 when none is folded in.
   double shadingFrequency = 0.0;
@@ -313,31 +313,31 @@ struct NYQVOL_API RenderStats {
   double smallestStepVoxels = 0.0;  ///< smallest step chosen (before shortening at the exit)
   bool jitter = false;
   int width = 0, height = 0;
-  std::uint64_t rays = 0;           ///< one per pixel
-  std::uint64_t raysHit = 0;        ///< rays that intersect the domain
+  std::uint64_t rays = 0;     ///< one per pixel
+  std::uint64_t raysHit = 0;  ///< rays that intersect the domain
   std::uint64_t raysTerminatedEarly = 0;
-  std::uint64_t samples = 0;        ///< every reconstruction of f
-  std::uint64_t samplesNonzero = 0; ///< samples where tau > 0 (the paper's count)
-  std::uint64_t samplesSkipped = 0; ///< uniform segments skipped in empty macro-cells
-  double marchedLength = 0.0;       ///< sum of clipped ray lengths marched, voxels
-  double skippedLength = 0.0;       ///< ray length skipped in empty macro-cells, voxels
+  std::uint64_t samples = 0;         ///< every reconstruction of f
+  std::uint64_t samplesNonzero = 0;  ///< samples where tau > 0 (the paper's count)
+  std::uint64_t samplesSkipped = 0;  ///< uniform segments skipped in empty macro-cells
+  double marchedLength = 0.0;        ///< sum of clipped ray lengths marched, voxels
+  double skippedLength = 0.0;        ///< ray length skipped in empty macro-cells, voxels
   double earlyExitThreshold = 0.0;
-  int threads = 0;                  ///< worker threads used (ExecutionOptions::threads, clamped)
-  double setupSeconds = 0.0;        ///< building derived data for this render
-  double renderSeconds = 0.0;       ///< marching rays only
+  int threads = 0;             ///< worker threads used (ExecutionOptions::threads, clamped)
+  double setupSeconds = 0.0;   ///< building derived data for this render
+  double renderSeconds = 0.0;  ///< marching rays only
   double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
   // As JSON: statsJson() (nyqvol/output/stats_json.h).
 };
 
 /// Result of tracing one ray.
 struct RayResult {
-  glm::vec4 rgba{0.0f};             ///< premultiplied colour, alpha = 1 - T
+  glm::vec4 rgba{0.0f};  ///< premultiplied colour, alpha = 1 - T
   std::uint64_t samples = 0;
   std::uint64_t samplesNonzero = 0;
-  std::uint64_t samplesSkipped = 0; ///< segments skipped in empty macro-cells (uniform policies)
-  double marchedLength = 0.0;       ///< length covered by sampled segments, voxels
-  double skippedLength = 0.0;       ///< length skipped, voxels
-  double smallestStep = 0.0;        ///< smallest step chosen (infinity when no segment)
+  std::uint64_t samplesSkipped = 0;  ///< segments skipped in empty macro-cells (uniform policies)
+  double marchedLength = 0.0;        ///< length covered by sampled segments, voxels
+  double skippedLength = 0.0;        ///< length skipped, voxels
+  double smallestStep = 0.0;         ///< smallest step chosen (infinity when no segment)
   bool hit = false;
   bool terminatedEarly = false;
 };
@@ -410,7 +410,6 @@ class NYQVOL_API RayCaster {
  private:
   std::shared_ptr<const VolumeAnalysis> mAnalysis;
 };
-
 
 /// Throws std::invalid_argument if the options are unusable (non-positive step, threshold outside
 /// [0,1), negative threads, tile size < 1, a negative or NaN maxSamples), naming the option.

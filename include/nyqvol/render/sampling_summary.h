@@ -14,12 +14,12 @@ namespace nyqvol {
 
 /// What the Nyquist estimators predict for one volume and transfer function (`nyqvol info --tf`).
 struct SamplingSummary {
-  double tfBandwidth = 0.0;     ///< v_g, cycles per data unit
-  double maxGradient = 0.0;     ///< max|f'| over the volume, data units per voxel
-  double vh = 0.0;              ///< v_g max|f'|, cycles per voxel (eq. 13)
-  double globalStep = 0.0;      ///< 1 / (2 q v_h), clamped as GlobalNyquistStep does
-  double dataBandwidth = 0.0;   ///< v_f, cycles per voxel
-  double krausStep = 0.0;       ///< 1 / (2 q pi v_f v_g), clamped
+  double tfBandwidth = 0.0;    ///< v_g, cycles per data unit
+  double maxGradient = 0.0;    ///< max|f'| over the volume, data units per voxel
+  double vh = 0.0;             ///< v_g max|f'|, cycles per voxel (eq. 13)
+  double globalStep = 0.0;     ///< 1 / (2 q v_h), clamped as GlobalNyquistStep does
+  double dataBandwidth = 0.0;  ///< v_f, cycles per voxel
+  double krausStep = 0.0;      ///< 1 / (2 q pi v_f v_g), clamped
   /// Filtered-gradient percentiles over the domain's voxels: 0, 50, 90, 99, 100 %.
   std::array<double, 5> filteredPercentiles{};
   double adaptiveSamplesPerVoxel = 0.0;  ///< mean over voxels of 1 / adaptive step
@@ -38,7 +38,6 @@ struct SamplingSummary {
 };
 /// Fills a SamplingSummary for oversampling q, window W and the minimum step.
 NYQVOL_API SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
-                                             double minStepVoxels,
-                                             std::optional<double> tfBandwidth = std::nullopt);
+                                             double minStepVoxels, std::optional<double> tfBandwidth = std::nullopt);
 
 }  // namespace nyqvol

@@ -44,7 +44,8 @@ struct ShadingOptions {
 /// Blinn–Phong for one unit normal n, unit light direction l and unit halfway vector h (all
 /// world space), two-sided: ambient + diffuse |n.l| + specular |n.h|^shininess.
 inline double shadingFactor(const Material& m, const glm::dvec3& n, const glm::dvec3& l, const glm::dvec3& h) {
-  return m.ambient + m.diffuse * std::abs(glm::dot(n, l)) + m.specular * std::pow(std::abs(glm::dot(n, h)), m.shininess);
+  return m.ambient + m.diffuse * std::abs(glm::dot(n, l)) +
+         m.specular * std::pow(std::abs(glm::dot(n, h)), m.shininess);
 }
 
 /// How much of the shading a sample gets from its gradient magnitude g: 0 for g <= t, 1 for

@@ -65,8 +65,8 @@ struct PixelSpan {
 /// crosses the plane meets the lower side first). A ray parallel to the plane meets at most one
 /// side, and one that misses the volume meets none, so their bits do not matter.
 /// `only`: compute just those pixels (the others 0), e.g. SwapSchedule::compositedBy(rank); empty: all.
-NYQVOL_API std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width,
-                                               int height, PixelSpan only = {});
+NYQVOL_API std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height,
+                                               PixelSpan only = {});
 
 /// Binary swap generalised to any number of ranks, over the k-d tree of splitCells(cells, n).
 /// Every rank starts with its whole partial image. At each split (post-order), the split's ranks
@@ -145,7 +145,7 @@ class NYQVOL_API SwapRank {
   const std::uint8_t* mFront = nullptr;
   std::vector<int> mSteps;
   PixelSpan mHeld;
-  std::vector<glm::vec4> mPixels;        // over mHeld
+  std::vector<glm::vec4> mPixels;         // over mHeld
   std::vector<glm::vec4> mLower, mUpper;  // the step's two sides over the new span
 };
 

@@ -21,12 +21,12 @@
 
 namespace nyqvol {
 
-struct DenseGrid;            // data/sampler.h
-class MacroCells;            // render/empty_space.h
-class PreintegrationTable;   // theory/preintegration.h
-class RangeBandwidth;        // theory/local_bandwidth.h
-class TransferFunction2D;    // theory/transfer_function_2d.h
-struct PreintegratedStep;    // render/ray_caster.h
+struct DenseGrid;           // data/sampler.h
+class MacroCells;           // render/empty_space.h
+class PreintegrationTable;  // theory/preintegration.h
+class RangeBandwidth;       // theory/local_bandwidth.h
+class TransferFunction2D;   // theory/transfer_function_2d.h
+struct PreintegratedStep;   // render/ray_caster.h
 
 /// A float grid the analysis derived (the gradient magnitude, its max filter, ...). The OpenVDB
 /// grid stays out of this header; the library reaches it through its render internals.
@@ -96,9 +96,9 @@ class NYQVOL_API VolumeAnalysis {
 
   /// Where the per-cell tables (value ranges and gradient maxima) of a mapped volume past
   /// kMaxDenseBytes are kept between runs: one file per volume, `<stem>-<hash>.nyqcells`, reused
-  /// when the volume file's path, size, modification time, dims, type and voxel content hash match and the file's own checksum holds, rebuilt and
-  /// rewritten (atomically) otherwise; they are the one streaming pass over the whole file a
-  /// render needs. Empty (the default): built in memory each time. Set before rendering.
+  /// when the volume file's path, size, modification time, dims, type and voxel content hash match and the file's own
+  /// checksum holds, rebuilt and rewritten (atomically) otherwise; they are the one streaming pass over the whole file
+  /// a render needs. Empty (the default): built in memory each time. Set before rendering.
   void setCacheFolder(std::filesystem::path folder);
   /// Called with (slabs done, slabs in all) from the worker threads while the per-cell tables of
   /// a mapped volume past kMaxDenseBytes are built (the streaming pass over its file). Set

@@ -18,8 +18,8 @@ namespace nyqvol {
 /// Options for RangeBandwidth.
 struct RangeBandwidthOptions {
   double energyFraction = kDefaultEnergyFraction;  ///< in (0, 1), as transferFunctionBandwidth()
-  int bins = 256;               ///< value bins over the function's range; a power of two, 2 .. 4096
-  int samplesPerBin = 32;       ///< samples of g per bin in each window's spectrum, 4 .. 256
+  int bins = 256;                                  ///< value bins over the function's range; a power of two, 2 .. 4096
+  int samplesPerBin = 32;                          ///< samples of g per bin in each window's spectrum, 4 .. 256
 };
 
 /// v_g(I) in O(1) per query, from a table built once per transfer function.

@@ -8,8 +8,8 @@
 
 #include <nyqvol/core/export.h>
 
-#include <nyqvol/theory/transfer_function.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/theory/transfer_function.h>
 
 #include <cstddef>
 #include <cstdint>
@@ -24,7 +24,7 @@ inline constexpr double kDefaultEnergyFraction = 0.99;
 /// Options for transferFunctionBandwidth().
 struct BandwidthOptions {
   double energyFraction = kDefaultEnergyFraction;  ///< in (0, 1)
-  int samples = 8192;  ///< samples of the function over its value range (before mirroring)
+  int samples = 8192;                              ///< samples of the function over its value range (before mirroring)
 };
 
 /// Essential bandwidth of a sampled real signal: the smallest frequency (cycles per unit of
@@ -36,8 +36,7 @@ struct BandwidthOptions {
 /// Returns 0 for a constant signal (non-DC energy <= 1e-24 of the mean square).
 /// @throw std::invalid_argument for fewer than 2 samples, spacing <= 0 or not finite, fraction
 ///        outside (0,1), or a sample that is not finite.
-NYQVOL_API double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing,
-                                     double energyFraction);
+NYQVOL_API double essentialBandwidth(const std::vector<double>& signal, double sampleSpacing, double energyFraction);
 
 /// v_g: the essential bandwidth, in cycles per data unit, of what the integrand sees — the
 /// extinction tau(v) and the emission k(v) tau(v) per colour channel — the largest of the four,
@@ -53,8 +52,8 @@ NYQVOL_API double transferFunctionBandwidth(const TransferFunction& tf, const Ba
 inline constexpr std::size_t kDataBandwidthMaxLines = std::size_t(1) << 15;
 /// Most values per axis dataBandwidth() transforms (lines times their length): 2^23, what 2^15
 /// lines of 256 hold, so longer lines take proportionally fewer of them (1024^3: 8192 lines of
-/// 1024, every 12th in each direction: 1.3 s instead of 3.9 s on 2 cores, `speed_bench "a 1024 cubed*"`). Every bundled volume
-/// and 256^3 stay at or below it.
+/// 1024, every 12th in each direction: 1.3 s instead of 3.9 s on 2 cores, `speed_bench "a 1024 cubed*"`). Every bundled
+/// volume and 256^3 stay at or below it.
 inline constexpr std::size_t kDataBandwidthMaxSamples = std::size_t(1) << 23;
 
 /// v_f: the data's essential bandwidth along the ray axes, in cycles per voxel: the power
@@ -66,8 +65,7 @@ inline constexpr std::size_t kDataBandwidthMaxSamples = std::size_t(1) << 23;
 /// @param values the domain box, x fastest (dims.x * dims.y * dims.z floats).
 /// @note Threaded with TBB; the result does not depend on the thread count.
 /// @throw std::invalid_argument for energyFraction outside (0,1), dims < 1 or maxLinesPerAxis 0.
-NYQVOL_API double dataBandwidth(const float* values, glm::ivec3 dims,
-                                double energyFraction = kDefaultEnergyFraction,
+NYQVOL_API double dataBandwidth(const float* values, glm::ivec3 dims, double energyFraction = kDefaultEnergyFraction,
                                 std::size_t maxLinesPerAxis = kDataBandwidthMaxLines);
 /// The same over integer voxels (a native-precision dense copy): each value as its float.
 NYQVOL_API double dataBandwidth(const std::uint8_t* values, glm::ivec3 dims,
@@ -111,8 +109,8 @@ NYQVOL_API double krausStep(double tfBandwidth, double dataBandwidth, double dat
 
 /// The §4.1 local step: nyquistStep(v_g, m, q) clamped to [minStepVoxels, windowVoxels];
 /// m = 0 gives windowVoxels. Never NaN: huge m gives minStepVoxels.
-NYQVOL_API double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling,
-                               double minStepVoxels, double windowVoxels);
+NYQVOL_API double adaptiveStep(double tfBandwidth, double maxDerivative, double oversampling, double minStepVoxels,
+                               double windowVoxels);
 
 /// The composite bound's essential frequency of h = g(f) over a region (docs/theory.md, "The
 /// composite bound"): max(v_f, v_g(I) m) where g is not constant over the region's value range I,
@@ -126,14 +124,12 @@ NYQVOL_API double compositeFrequency(double dataBandwidth, double localTfBandwid
 /// The composite bound's step over a region: +infinity where g is constant over it (one exact
 /// segment of any length), else 1 / (2 q compositeFrequency()) clamped to [minStepVoxels,
 /// windowVoxels] (windowVoxels where the frequency is 0).
-NYQVOL_API double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative,
-                                bool constant, double oversampling, double minStepVoxels,
-                                double windowVoxels);
+NYQVOL_API double compositeStep(double dataBandwidth, double localTfBandwidth, double maxDerivative, bool constant,
+                                double oversampling, double minStepVoxels, double windowVoxels);
 
 /// The step for an essential frequency v (cycles per voxel) of a region's integrand: 1 / (2 q v)
 /// clamped to [minStepVoxels, windowVoxels], windowVoxels where v = 0 (and minStepVoxels where v
 /// is +infinity). @throw std::invalid_argument for q <= 0 or a negative or NaN v.
-NYQVOL_API double stepForFrequency(double frequency, double oversampling, double minStepVoxels,
-                                   double windowVoxels);
+NYQVOL_API double stepForFrequency(double frequency, double oversampling, double minStepVoxels, double windowVoxels);
 
 }  // namespace nyqvol

@@ -96,7 +96,7 @@ class NYQVOL_API PreintegrationTable {
 /// with `subSteps` steps): front -> back over lengthVoxels. Premultiplied rgb, opacity a.
 /// @throw std::invalid_argument for a front or back value that is not finite, lengthVoxels <= 0
 ///        or not finite, subSteps < 1.
-NYQVOL_API glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back,
-                                      double lengthVoxels, int subSteps);
+NYQVOL_API glm::vec4 integrateSegment(const TransferFunction& tf, double front, double back, double lengthVoxels,
+                                      int subSteps);
 
 }  // namespace nyqvol

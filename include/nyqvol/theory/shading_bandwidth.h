@@ -20,8 +20,7 @@ namespace nyqvol {
 /// largest over theta0 in [0, pi/2], the angle between the light and the halfway vector; so it
 /// holds whatever the light and the view. 0 when diffuse and specular are both 0.
 /// @throw std::invalid_argument for an invalid material (checkMaterial) or fraction outside (0,1).
-NYQVOL_API double shadingAngularBandwidth(const Material& material,
-                                          double energyFraction = kDefaultEnergyFraction);
+NYQVOL_API double shadingAngularBandwidth(const Material& material, double energyFraction = kDefaultEnergyFraction);
 
 /// v_w: the essential bandwidth (cycles per data unit of |grad f|) of the fade from unshaded to
 /// shaded between |grad f| = threshold and 2 threshold (normalWeight()'s smoothstep), over
@@ -38,7 +37,6 @@ struct ShadingRates {
 
 /// The shading term of a region: v_Phi turn + v_w gradient, cycles per voxel.
 /// @throw std::invalid_argument for a negative or NaN input.
-NYQVOL_API double shadingFrequency(double angularBandwidth, double weightBandwidth,
-                                   const ShadingRates& rates);
+NYQVOL_API double shadingFrequency(double angularBandwidth, double weightBandwidth, const ShadingRates& rates);
 
 }  // namespace nyqvol

@@ -20,18 +20,18 @@ namespace nyqvol {
 
 /// One control point of a piecewise-linear transfer function.
 struct TfPoint {
-  double value = 0.0;              ///< data value (file units)
-  glm::vec3 color{0.0f};           ///< linear RGB in [0,1]
-  double extinction = 0.0;         ///< tau >= 0, per voxel length
+  double value = 0.0;       ///< data value (file units)
+  glm::vec3 color{0.0f};    ///< linear RGB in [0,1]
+  double extinction = 0.0;  ///< tau >= 0, per voxel length
 };
 
 /// Blinn–Phong material of a transfer function: the "shading" object of its JSON (docs/conventions.md,
 /// "Shading"). The shaded emission is k(v) (ambient + diffuse |n.l| + specular |n.h|^shininess).
 struct Material {
-  double ambient = 0.3;    ///< >= 0
-  double diffuse = 0.7;    ///< >= 0
-  double specular = 0.2;   ///< >= 0
-  double shininess = 24.0; ///< >= 1
+  double ambient = 0.3;     ///< >= 0
+  double diffuse = 0.7;     ///< >= 0
+  double specular = 0.2;    ///< >= 0
+  double shininess = 24.0;  ///< >= 1
   bool operator==(const Material& o) const {
     return ambient == o.ambient && diffuse == o.diffuse && specular == o.specular && shininess == o.shininess;
   }

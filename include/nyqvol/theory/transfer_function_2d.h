@@ -122,14 +122,13 @@ class NYQVOL_API TransferFunction2D {
   /// @param name used in messages.
   /// @throw std::invalid_argument "transfer function '<name>': ..." naming the layer, the index,
   ///        the field and the bad value.
-  TransferFunction2D(std::array<double, 2> valueDomain, std::array<double, 2> gradientDomain,
-                     TfLayers2D layers, std::string name);
+  TransferFunction2D(std::array<double, 2> valueDomain, std::array<double, 2> gradientDomain, TfLayers2D layers,
+                     std::string name);
 
   /// A function of the value only, equal to valueOnly for every g (operator() returns exactly
   /// valueOnly(v)). Its value domain is valueOnly's domain widened to hold all its points, as
   /// transferFunctionBandwidth() uses. @param gradientDomain only bounds D (data units per voxel).
-  explicit TransferFunction2D(const TransferFunction& valueOnly,
-                              std::array<double, 2> gradientDomain = {0.0, 1.0});
+  explicit TransferFunction2D(const TransferFunction& valueOnly, std::array<double, 2> gradientDomain = {0.0, 1.0});
 
   /// Parses the JSON format. @param sourceName names the text in messages (usually the file).
   /// @throw InputError for malformed JSON, missing, unknown or ill-typed fields; std::invalid_argument

@@ -1,6 +1,6 @@
-#include <nyqvol/render/camera.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/volume.h>
+#include <nyqvol/render/camera.h>
 
 #include <nlohmann/json.hpp>
 
@@ -45,23 +45,21 @@ bool isFinite(const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(
 
 /// What is wrong with these parameters, or an empty string; shared by the factories (which
 /// throw "camera: ...") and parse() (which names the file).
-std::string problem(Projection projection, const glm::dvec3& eye, const glm::dvec3& target,
-                    const glm::dvec3& up, double fovYDeg, double height) {
+std::string problem(Projection projection, const glm::dvec3& eye, const glm::dvec3& target, const glm::dvec3& up,
+                    double fovYDeg, double height) {
   if (!isFinite(eye)) return "eye " + formatVec(eye) + " must be finite";
   if (!isFinite(target)) return "target " + formatVec(target) + " must be finite";
   if (!isFinite(up)) return "up " + formatVec(up) + " must be finite";
   const glm::dvec3 view = target - eye;
   const double scale = std::max({1.0, glm::length(eye), glm::length(target)});
   // Relative test: far from the origin, a tiny difference is rounding, not a direction.
-  if (!(glm::length(view) > 1e-12 * scale))
-    return "eye " + formatVec(eye) + " equals target (no view direction)";
+  if (!(glm::length(view) > 1e-12 * scale)) return "eye " + formatVec(eye) + " equals target (no view direction)";
   if (!(glm::length(up) > 0.0)) return "up " + formatVec(up) + " must not be zero";
   const glm::dvec3 forward = glm::normalize(view);
   if (glm::length(glm::cross(glm::normalize(up), forward)) < kParallelTolerance)
     return "up " + formatVec(up) + " is parallel to the view direction " + formatVec(forward);
   if (projection == Projection::Perspective) {
-    if (!(fovYDeg > 0.0 && fovYDeg < 180.0))
-      return "fov_y_deg " + formatNumber(fovYDeg) + " must be in (0, 180)";
+    if (!(fovYDeg > 0.0 && fovYDeg < 180.0)) return "fov_y_deg " + formatNumber(fovYDeg) + " must be in (0, 180)";
   } else if (!(height > 0.0) || !std::isfinite(height)) {
     return "height " + formatNumber(height) + " must be finite and > 0";
   }
@@ -129,14 +127,16 @@ void checkClip(const ClipOptions& clip) {
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || !std::isfinite(p.w) ||
         !(glm::length(glm::dvec3(p)) > 0.0))
       throw std::invalid_argument("clip plane: a, b, c, d must be finite and (a, b, c) not zero");
-  if (const auto& b = clip.box)
-    for (int a = 0; a < 3; ++a)
+  if (const auto& b = clip.box) {
+    for (int a = 0; a < 3; ++a) {
       if (!std::isfinite(b->lo[a]) || !std::isfinite(b->hi[a]))
         throw std::invalid_argument("clip box: its corners must be finite");
       else if (b->lo[a] > b->hi[a])  // a swapped pair is a mistake to report, not to guess at
         throw std::invalid_argument("clip box: its low corner must not exceed its high corner (axis " +
                                     std::string(1, "xyz"[a]) + ": " + formatNumber(b->lo[a]) + " > " +
                                     formatNumber(b->hi[a]) + "); give lo,lo,lo,hi,hi,hi");
+    }
+  }
 }
 
 Camera Camera::withClip(ClipOptions clip) const {
@@ -146,8 +146,7 @@ Camera Camera::withClip(ClipOptions clip) const {
   return copy;
 }
 
-Camera::Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg,
-               double height)
+Camera::Camera(Projection projection, glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, double fovYDeg, double height)
     : mProjection(projection), mEye(eye), mTarget(target), mUp(up), mFovYDeg(fovYDeg), mHeight(height) {
   if (const std::string p = problem(projection, eye, target, up, fovYDeg, height); !p.empty())
     throw std::invalid_argument("camera: " + p);
@@ -173,9 +172,8 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
     throw InputError(prefix(sourceName) + "malformed JSON: " + e.what());
   }
   if (!j.is_object()) throw InputError(prefix(sourceName) + "must be a JSON object");
-  if (const std::string problem =
-          detail::unknownField(j, {"description", "projection", "eye", "target", "up", "fov_y_deg", "height",
-                                   "clip_box", "clip_planes"});
+  if (const std::string problem = detail::unknownField(
+          j, {"description", "projection", "eye", "target", "up", "fov_y_deg", "height", "clip_box", "clip_planes"});
       !problem.empty())
     throw InputError(prefix(sourceName) + problem);
 
@@ -184,7 +182,8 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
     if (!it->is_string())
       throw InputError(prefix(sourceName) + "'projection' must be \"perspective\" or \"orthographic\"");
     const std::string p = it->get<std::string>();
-    if (p == "orthographic") projection = Projection::Orthographic;
+    if (p == "orthographic")
+      projection = Projection::Orthographic;
     else if (p != "perspective")
       throw InputError(prefix(sourceName) + "projection '" + p + "' must be perspective or orthographic");
   }
@@ -216,8 +215,8 @@ Camera Camera::parse(std::string_view jsonText, const std::string& sourceName) {
 
 Camera Camera::load(const fs::path& path) { return parse(readFile(path), path.string()); }
 
-Camera Camera::orbit(const Volume& volume, double azimuthDeg, double elevationDeg, double aspect,
-                     Projection projection, double fovYDeg, glm::dvec3 upAxis) {
+Camera Camera::orbit(const Volume& volume, double azimuthDeg, double elevationDeg, double aspect, Projection projection,
+                     double fovYDeg, glm::dvec3 upAxis) {
   const WorldBox box = worldBox(volume);
   return orbit(box.lo, box.hi, azimuthDeg, elevationDeg, aspect, projection, fovYDeg, upAxis);
 }
@@ -233,8 +232,8 @@ glm::dvec3 parseSignedAxis(std::string_view name) {
   throw std::invalid_argument("'" + std::string(name) + "': must be one of +x +y +z -x -y -z");
 }
 
-Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg,
-                     double aspect, Projection projection, double fovYDeg, glm::dvec3 upAxis) {
+Camera Camera::orbit(glm::dvec3 boxMin, glm::dvec3 boxMax, double azimuthDeg, double elevationDeg, double aspect,
+                     Projection projection, double fovYDeg, glm::dvec3 upAxis) {
   if (!isFinite(boxMin) || !isFinite(boxMax) || glm::any(glm::lessThan(boxMax, boxMin)))
     throw std::invalid_argument("camera orbit: box " + formatVec(boxMin) + " - " + formatVec(boxMax) +
                                 " must be finite with min <= max");
@@ -288,8 +287,8 @@ struct PlanePoint {
 
 PlanePoint planePoint(double x, double y, int width, int height) {
   if (width < 1 || height < 1)
-    throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" +
-                                std::to_string(height) + " must be at least 1x1");
+    throw std::invalid_argument("camera ray: image size " + std::to_string(width) + "x" + std::to_string(height) +
+                                " must be at least 1x1");
   return {2.0 * x / width - 1.0, 1.0 - 2.0 * y / height, double(width) / double(height)};
 }
 
@@ -339,8 +338,8 @@ Json cameraJson(const Camera& camera) {
     j["height"] = jsonNumber(camera.height());
   const ClipOptions& clip = camera.clip();
   if (clip.box)
-    j["clip_box"] = {{"lo", jsonVec(clip.box->lo)}, {"hi", jsonVec(clip.box->hi)},
-                     {"space", clip.box->world ? "world" : "index"}};
+    j["clip_box"] = {
+        {"lo", jsonVec(clip.box->lo)}, {"hi", jsonVec(clip.box->hi)}, {"space", clip.box->world ? "world" : "index"}};
   if (!clip.planes.empty()) {
     Json planes = Json::array();
     for (const glm::dvec4& p : clip.planes)

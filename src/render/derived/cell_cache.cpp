@@ -133,7 +133,8 @@ void writeCellCache(const fs::path& path, const CellCacheKey& key, const CellTab
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
     out.write(reinterpret_cast<const char*>(&h), sizeof h);
     out.write(key.file.data(), std::streamsize(key.file.size()));
-    out.write(reinterpret_cast<const char*>(tables.values.data()), std::streamsize(tables.values.size() * sizeof(glm::vec2)));
+    out.write(reinterpret_cast<const char*>(tables.values.data()),
+              std::streamsize(tables.values.size() * sizeof(glm::vec2)));
     out.write(reinterpret_cast<const char*>(tables.gradients.data()),
               std::streamsize(tables.gradients.size() * sizeof(glm::vec2)));
     const std::uint64_t checksum = checksumOf(h, key.file, tables);

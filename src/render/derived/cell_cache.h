@@ -48,7 +48,8 @@ std::filesystem::path cellCachePath(const std::filesystem::path& folder, const C
 /// when it does not exist, holds another key or another format version, or is damaged (a size
 /// other than the key's, wrong magic, a checksum over header, path and tables that does not
 /// match, a range that is not finite or lo > hi): the caller rebuilds and rewrites it.
-std::optional<CellTables> readCellCache(const std::filesystem::path& path, const CellCacheKey& key, std::uint64_t cells);
+std::optional<CellTables> readCellCache(const std::filesystem::path& path, const CellCacheKey& key,
+                                        std::uint64_t cells);
 
 /// Writes the tables atomically (a temporary beside it, renamed), with their checksum.
 /// @throw InputError naming the file when it cannot be written; std::invalid_argument for a key

@@ -40,7 +40,8 @@ std::vector<std::uint8_t> touchedCells(const openvdb::FloatGrid& grid, glm::ivec
     }
     for (int z = c0[2]; z <= c1[2]; ++z)
       for (int y = c0[1]; y <= c1[1]; ++y) {
-        std::uint8_t* row = touched.data() + (std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x);
+        std::uint8_t* row =
+            touched.data() + (std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x);
         std::fill(row + c0[0], row + c1[0] + 1, std::uint8_t(1));
       }
   };
@@ -76,7 +77,8 @@ class CellCounts {
       for (int y = 0; y < cells.y; ++y) {
         std::uint32_t row = 0;
         for (int x = 0; x < cells.x; ++x) {
-          row += touched[(std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x) + std::size_t(x)];
+          row +=
+              touched[(std::size_t(z) * std::size_t(cells.y) + std::size_t(y)) * std::size_t(cells.x) + std::size_t(x)];
           at(x + 1, y + 1, z + 1) = row + at(x + 1, y, z + 1) + at(x + 1, y + 1, z) - at(x + 1, y, z);
         }
       }
@@ -91,7 +93,9 @@ class CellCounts {
 
  private:
   std::uint32_t& at(int x, int y, int z) { return mSum[(std::size_t(z) * mY + std::size_t(y)) * mX + std::size_t(x)]; }
-  std::uint32_t get(int x, int y, int z) const { return mSum[(std::size_t(z) * mY + std::size_t(y)) * mX + std::size_t(x)]; }
+  std::uint32_t get(int x, int y, int z) const {
+    return mSum[(std::size_t(z) * mY + std::size_t(y)) * mX + std::size_t(x)];
+  }
   std::size_t mX, mY;
   std::vector<std::uint32_t> mSum;
 };
@@ -258,7 +262,8 @@ void copyChunks(const openvdb::FloatGrid& grid, const PoolLayout& layout, unsign
     g.borrowed = at;
     for (int z = out.coreLo[c].z; z < out.coreHi[c].z; ++z)
       for (int y = out.coreLo[c].y; y < out.coreHi[c].y; ++y)
-        for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x) out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
+        for (int x = out.coreLo[c].x; x < out.coreHi[c].x; ++x)
+          out.owner[out.cellIndex(x, y, z)] = std::uint32_t(c + 1);
   });
 }
 
@@ -323,8 +328,9 @@ ChunkedGrid chunkedView(const void* voxels, VoxelStorage storage, glm::ivec3 lo,
   const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
   // Core cells per slab: what fits the limit beside the apron's two cells, at least one.
   const std::uint64_t layerBytes = std::uint64_t(plane) * bytes * std::uint64_t(kB);
-  const int per = int(std::clamp<std::uint64_t>(maxChunkBytes / std::max<std::uint64_t>(layerBytes, 1), 3,
-                                                std::uint64_t(cells.z) + 2) - 2);
+  const int per = int(
+      std::clamp<std::uint64_t>(maxChunkBytes / std::max<std::uint64_t>(layerBytes, 1), 3, std::uint64_t(cells.z) + 2) -
+      2);
   for (int z = 0; z < cells.z; z += per) {
     out.coreLo.push_back(glm::ivec3(0, 0, z));
     out.coreHi.push_back(glm::ivec3(cells.x, cells.y, std::min(z + per, cells.z)));

@@ -59,7 +59,7 @@ struct ChunkedGrid {
   /// True for chunkedView(): the chunks are slabs of someone else's voxels, nothing is copied.
   bool view = false;
   static constexpr std::size_t kBackgroundVoxels = 16;
-  std::vector<DenseGrid> chunks;  ///< views (DenseGrid::borrowed) into the pool
+  std::vector<DenseGrid> chunks;           ///< views (DenseGrid::borrowed) into the pool
   std::vector<glm::ivec3> coreLo, coreHi;  ///< per chunk, its core cells [coreLo, coreHi)
   std::vector<std::uint32_t> owner;        ///< per cell (x fastest): 1 + its chunk, 0 = none
   std::vector<Part> parts;                 ///< [0] the background's (strides 0), [1 + c] chunk c's

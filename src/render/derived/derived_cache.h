@@ -33,7 +33,8 @@ inline const openvdb::FloatGrid& vdbGrid(const DerivedGrid& grid);
 
 /// Wraps a derived OpenVDB grid for the public getters.
 inline std::shared_ptr<const DerivedGrid> wrapGrid(openvdb::FloatGrid::ConstPtr grid) {
-  return std::make_shared<const DerivedGrid>(std::make_shared<const DerivedGrid::Impl>(DerivedGrid::Impl{std::move(grid)}));
+  return std::make_shared<const DerivedGrid>(
+      std::make_shared<const DerivedGrid::Impl>(DerivedGrid::Impl{std::move(grid)}));
 }
 
 /// Key of a cached pre-integration table: segment length, resolution, table oversampling.
@@ -45,14 +46,25 @@ inline TableKey tableKey(const PreintegratedStep& step) {
 /// One piece of derived data VolumeAnalysis caches (its getters), with the key of its slot.
 struct Need {
   enum Kind {
-    Dense, DenseGradient, Gradient, GradientGradient, MacroCells, DataBandwidth,
-    Filtered, DenseFiltered, DenseFilteredGradientGradient, Table, GradientCells, ShadingRates, Chunked
+    Dense,
+    DenseGradient,
+    Gradient,
+    GradientGradient,
+    MacroCells,
+    DataBandwidth,
+    Filtered,
+    DenseFiltered,
+    DenseFilteredGradientGradient,
+    Table,
+    GradientCells,
+    ShadingRates,
+    Chunked
   };
   Kind kind;
-  int filterWindow = 0;                 ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
-  TableKey table{};                     ///< Table: tableKey() of its PreintegratedStep
-  double tableEntries = 0.0;            ///< Table: resolution^2
-  double threshold = 0.0;               ///< ShadingRates: the gradient threshold
+  int filterWindow = 0;       ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
+  TableKey table{};           ///< Table: tableKey() of its PreintegratedStep
+  double tableEntries = 0.0;  ///< Table: resolution^2
+  double threshold = 0.0;     ///< ShadingRates: the gradient threshold
 };
 
 struct VolumeAnalysis::Cache {
@@ -76,9 +88,9 @@ struct VolumeAnalysis::Cache {
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
   std::optional<VoxelStorage> storage;
-  std::filesystem::path cacheFolder;           ///< setCacheFolder()
-  std::string cellCacheState;                  ///< cellCacheState()
-  std::shared_ptr<const CellTables> mappedCells;  ///< a mapped chunked volume's, both at once
+  std::filesystem::path cacheFolder;                            ///< setCacheFolder()
+  std::string cellCacheState;                                   ///< cellCacheState()
+  std::shared_ptr<const CellTables> mappedCells;                ///< a mapped chunked volume's, both at once
   std::function<void(std::size_t, std::size_t)> setupProgress;  ///< setSetupProgress()
 };
 

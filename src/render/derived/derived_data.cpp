@@ -112,7 +112,8 @@ void mergeLeaf(const float (&local)[3][3][3], glm::ivec3 base, glm::ivec3 cells,
         if (!(m > 0.0f)) continue;
         const glm::ivec3 c = base + glm::ivec3(dx, dy, dz);
         std::atomic<std::uint32_t>& slot =
-            bits[(std::size_t(c.z) * std::size_t(cells.y) + std::size_t(c.y)) * std::size_t(cells.x) + std::size_t(c.x)];
+            bits[(std::size_t(c.z) * std::size_t(cells.y) + std::size_t(c.y)) * std::size_t(cells.x) +
+                 std::size_t(c.x)];
         std::uint32_t want;
         std::memcpy(&want, &m, sizeof want);
         std::uint32_t have = slot.load(std::memory_order_relaxed);
@@ -136,15 +137,16 @@ std::vector<glm::vec2> cellMaxima(const openvdb::FloatGrid& grid, glm::ivec3 lo,
   std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
   leaves.reserve(grid.tree().leafCount());
   for (auto it = grid.tree().cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t l = r.begin(); l != r.end(); ++l) {
-      const auto& leaf = *leaves[l];
-      const openvdb::Coord origin = leaf.origin();
-      const LeafReach reach(footprints, glm::ivec3(origin.x(), origin.y(), origin.z()) - lo, dims);
-      float local[3][3][3] = {};
-      if (reduceLeaf(leaf, reach, local)) mergeLeaf(local, reach.base, cells, bits);
-    }
-  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t l = r.begin(); l != r.end(); ++l) {
+                        const auto& leaf = *leaves[l];
+                        const openvdb::Coord origin = leaf.origin();
+                        const LeafReach reach(footprints, glm::ivec3(origin.x(), origin.y(), origin.z()) - lo, dims);
+                        float local[3][3][3] = {};
+                        if (reduceLeaf(leaf, reach, local)) mergeLeaf(local, reach.base, cells, bits);
+                      }
+                    });
   std::vector<glm::vec2> ranges(count);
   for (std::size_t i = 0; i < count; ++i) {
     const std::uint32_t b = bits[i].load(std::memory_order_relaxed);
@@ -196,8 +198,7 @@ bool VolumeAnalysis::Cache::holds(const Need& need) const {
 std::size_t DerivedGrid::memUsage() const { return std::size_t(mImpl->grid->memUsage()); }
 
 VolumeAnalysis::VolumeAnalysis(Volume volume, TransferFunction transferFunction)
-    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)),
-      mCache(std::make_shared<Cache>()) {}
+    : mVolume(std::move(volume)), mTransferFunction(std::move(transferFunction)), mCache(std::make_shared<Cache>()) {}
 
 VolumeAnalysis::VolumeAnalysis(Volume volume, TransferFunction2D transferFunction)
     : mVolume(std::move(volume)),
@@ -342,8 +343,9 @@ std::shared_ptr<const MacroCells> VolumeAnalysis::macroCells() const {
     const auto tables = fillSlot(mCache->mappedCells, [&] {
       return mappedCellTables(mVolume, *chunked, mCache->cacheFolder, mCache->cellCacheState, mCache->setupProgress);
     });
-    return fillSlot(mCache->macroCells,
-                    [&] { return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), tables->values); });
+    return fillSlot(mCache->macroCells, [&] {
+      return std::make_shared<const MacroCells>(mVolume.indexMin(), mVolume.dims(), tables->values);
+    });
   }
   if (denseBytes() > kMaxDenseBytes) {
     const auto chunked = chunkedVolume(*this);
@@ -438,8 +440,8 @@ std::shared_ptr<const std::vector<glm::vec2>> VolumeAnalysis::shadingCellRates(d
   const auto dense = denseVolume();
   return cached(mCache->mutex, mCache->shadingRates, threshold, [&] {
     const glm::dmat3 normalMatrix = glm::inverse(glm::transpose(glm::dmat3(mVolume.indexToWorld())));
-    return std::make_shared<const std::vector<glm::vec2>>(nyqvol::shadingCellRates(
-        *dense, normalMatrix, threshold, mTransferFunction2D ? nullptr : &mTransferFunction));
+    return std::make_shared<const std::vector<glm::vec2>>(
+        nyqvol::shadingCellRates(*dense, normalMatrix, threshold, mTransferFunction2D ? nullptr : &mTransferFunction));
   });
 }
 

@@ -1,5 +1,5 @@
-#include <nyqvol/render/empty_space.h>
 #include <nyqvol/data/sampler.h>
+#include <nyqvol/render/empty_space.h>
 #include <nyqvol/theory/preintegration.h>
 
 #include "render/derived/empty_cells.h"
@@ -9,10 +9,10 @@
 
 #include <cmath>
 #include <cstdint>
-#include <type_traits>
+#include <limits>
 #include <stdexcept>
 #include <string>
-#include <limits>
+#include <type_traits>
 
 namespace nyqvol {
 
@@ -170,8 +170,10 @@ using SquaredOf = std::conditional_t<std::is_same_v<T, float>, double,
                                      std::conditional_t<(sizeof(T) == 1), std::int32_t, std::int64_t>>;
 template <class T>
 double squaredMagnitude(SquaredOf<T> s) {
-  if constexpr (std::is_same_v<T, float>) return s;
-  else return double(s) * 0.25;
+  if constexpr (std::is_same_v<T, float>)
+    return s;
+  else
+    return double(s) * 0.25;
 }
 
 }  // namespace
@@ -212,7 +214,8 @@ std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
         }
         // float(sqrt(.)) is monotone: the largest rounded magnitude is the rounded largest.
         glm::vec2* out = ranges.data() + std::size_t(cz) * best.size();
-        for (std::size_t c = 0; c < best.size(); ++c) out[c] = glm::vec2(0.0f, float(std::sqrt(squaredMagnitude<T>(best[c]))));
+        for (std::size_t c = 0; c < best.size(); ++c)
+          out[c] = glm::vec2(0.0f, float(std::sqrt(squaredMagnitude<T>(best[c]))));
       }
     });
   });
@@ -220,13 +223,15 @@ std::vector<glm::vec2> gradientCellRanges(const DenseGrid& grid) {
 }
 
 std::vector<std::uint8_t> MacroCells::classify(const TransferFunction& tf) const {
-  return classifyEmptyCells(mRanges, [&](float lo, float hi) { return tf.zeroExtinctionOver(lo, hi); }, true);
+  return classifyEmptyCells(
+      mRanges, [&](float lo, float hi) { return tf.zeroExtinctionOver(lo, hi); }, true);
 }
 
 std::vector<std::uint8_t> MacroCells::classify(const PreintegrationTable& table) const {
   // The table reads a value exactly on a node from that node alone: a cell of zeros, [0, 0],
   // must not reach the next node (the cloud's tau rises right above 0).
-  return classifyEmptyCells(mRanges, [&](float lo, float hi) { return table.zeroOver(lo, hi); }, false);
+  return classifyEmptyCells(
+      mRanges, [&](float lo, float hi) { return table.zeroOver(lo, hi); }, false);
 }
 
 }  // namespace nyqvol

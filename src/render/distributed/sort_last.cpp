@@ -26,8 +26,8 @@ void split(CellRegion box, int n, int lo, int prefer, std::vector<CellRegion>& l
   }
   const glm::ivec3 ext = box.hi - box.lo;
   // The preferred axis while it has at least two cells for every box on it, else the longest.
-  const int axis = prefer >= 0 && ext[prefer] >= 2 * n ? prefer
-                                                       : (ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2));
+  const int axis =
+      prefer >= 0 && ext[prefer] >= 2 * n ? prefer : (ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2));
   const int a = n / 2;
   CellRegion lower = box, upper = box;
   // The lower part's share of the axis, at least one cell for each side.
@@ -39,7 +39,8 @@ void split(CellRegion box, int n, int lo, int prefer, std::vector<CellRegion>& l
 }
 
 void checkedSplit(glm::ivec3 cells, int n, int prefer, std::vector<CellRegion>& leaves, std::vector<SplitNode>& nodes) {
-  if (prefer < -1 || prefer > 2) throw std::invalid_argument("splitCells: axis " + std::to_string(prefer) + " (need -1, 0, 1 or 2)");
+  if (prefer < -1 || prefer > 2)
+    throw std::invalid_argument("splitCells: axis " + std::to_string(prefer) + " (need -1, 0, 1 or 2)");
   const long long count = static_cast<long long>(cells.x) * cells.y * cells.z;
   if (n < 1 || n > count)
     throw std::invalid_argument("splitCells: " + std::to_string(n) + " boxes of " + std::to_string(count) +
@@ -109,7 +110,8 @@ Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellR
       for (std::size_t i = 0; i < parts.size(); ++i) {
         double entry = std::numeric_limits<double>::infinity();
         if (ray)
-          if (const auto s = clipRayToBox(ray->origin, ray->direction, spans[i].first, spans[i].second)) entry = s->first;
+          if (const auto s = clipRayToBox(ray->origin, ray->direction, spans[i].first, spans[i].second))
+            entry = s->first;
         order[i] = {entry, i};
       }
       std::sort(order.begin(), order.end());
@@ -121,8 +123,7 @@ Image compositeSortLast(const std::vector<Image>& parts, const std::vector<CellR
   return out;
 }
 
-std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height,
-                                    PixelSpan only) {
+std::vector<std::uint8_t> frontBits(const Volume& volume, const Camera& camera, int width, int height, PixelSpan only) {
   const std::size_t w = std::size_t(width), all = w * std::size_t(height);
   if (only.size() == 0) only = {0, all};
   std::vector<std::uint8_t> bits(all, 0);
@@ -156,7 +157,7 @@ SwapSchedule::SwapSchedule(glm::ivec3 cells, int n, std::size_t pixels, int pref
     const std::vector<int> order = dealOrder(node.lo, node.hi);
     for (int k = 0; k < m; ++k)
       step.spans[std::size_t(order[std::size_t(k)] - node.lo)] = {pixels * std::size_t(k) / std::size_t(m),
-                                                                    pixels * std::size_t(k + 1) / std::size_t(m)};
+                                                                  pixels * std::size_t(k + 1) / std::size_t(m)};
     // Each side's spans are sorted by begin in its deal order, so the holders of a new span are a
     // run of that order; pairs that do not overlap give no transfer.
     for (int from = node.lo; from < node.hi; ++from) {

@@ -4,8 +4,8 @@
 /// part.
 #pragma once
 
-#include "render/iterate/cell_walk.h"
 #include "render/integrate/reference/reference_march.h"
+#include "render/iterate/cell_walk.h"
 
 #include <algorithm>
 #include <cmath>
@@ -184,8 +184,8 @@ bool AdaptiveCursor::next(RayResult& r, AdaptiveRun& run) {
 struct CellAdaptiveMarch {
   CellSteps steps;
   template <class Sampler, class TF>
-  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
-                  const EmptySpaceSkipper*, Compositor& comp, RayResult& r) const {
+  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit, const EmptySpaceSkipper*,
+                  Compositor& comp, RayResult& r) const {
     steps.segments(ray, r, [&](double a, double e, double) {
       return nyqvol::segment(sampler, tf, ray, a, e, earlyExit, comp, r);
     });

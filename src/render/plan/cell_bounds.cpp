@@ -22,8 +22,7 @@ CellBound cellBound(const CellBoundRule& rule, glm::vec2 values, double maxGradi
     // adaptiveStep(v_g, m) is stepForFrequency(v_g m), bit for bit; the shading term adds to
     // v_g m.
     b.frequency = rule.tfBandwidth * maxGradient;
-    b.step =
-        stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels, rule.windowVoxels);
+    b.step = stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels, rule.windowVoxels);
     return b;
   }
   const double lo = values.x, hi = values.y;
@@ -34,8 +33,7 @@ CellBound cellBound(const CellBoundRule& rule, glm::vec2 values, double maxGradi
   b.frequency = compositeFrequency(rule.dataBandwidth, b.localTfBandwidth, maxGradient, b.constant);
   b.step = b.constant && shading == 0.0
                ? std::numeric_limits<double>::infinity()
-               : stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels,
-                                  rule.windowVoxels);
+               : stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels, rule.windowVoxels);
   return b;
 }
 

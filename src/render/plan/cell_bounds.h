@@ -17,9 +17,9 @@ struct CellBoundRule {
   AdaptiveBound bound = AdaptiveBound::Composite;
   double oversampling = kDefaultOversampling;
   double minStepVoxels = kDefaultMinStepVoxels;
-  double windowVoxels = kDefaultWindowVoxels;  ///< also the largest step
-  double tfBandwidth = 0.0;                    ///< v_g of the whole transfer function (paper)
-  double dataBandwidth = 0.0;                  ///< v_f (composite)
+  double windowVoxels = kDefaultWindowVoxels;      ///< also the largest step
+  double tfBandwidth = 0.0;                        ///< v_g of the whole transfer function (paper)
+  double dataBandwidth = 0.0;                      ///< v_f (composite)
   const RangeBandwidth* rangeBandwidth = nullptr;  ///< v_g over value ranges (composite)
 };
 

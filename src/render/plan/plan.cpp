@@ -26,9 +26,7 @@ double clampUniform(double step, double minStep, double diagonal) {
   return std::clamp(step, minStep, std::max(diagonal, minStep));
 }
 
-double domainDiagonal(const Volume& volume) {
-  return glm::length(glm::dvec3(volume.dims() - 1));
-}
+double domainDiagonal(const Volume& volume) { return glm::length(glm::dvec3(volume.dims() - 1)); }
 
 double globalStepVoxels(const RayCaster& caster, const GlobalNyquistStep& p, double tfBandwidth, double shading) {
   const double diagonal = domainDiagonal(caster.volume());
@@ -62,8 +60,8 @@ namespace {
 
 /// Whether a render folds the shading term into its steps (see shadingTerm()).
 bool foldsShading(const RayCaster& caster, const RenderOptions& options) {
-  const bool bounded = std::holds_alternative<GlobalNyquistStep>(options.step) ||
-                       std::holds_alternative<AdaptiveStep>(options.step);
+  const bool bounded =
+      std::holds_alternative<GlobalNyquistStep>(options.step) || std::holds_alternative<AdaptiveStep>(options.step);
   return bounded && options.shading.stepTerm && domainVoxels(caster.volume()) <= kMaxDenseVoxels &&
          options.shading.gradientThreshold > 0.0 && renderMaterial(caster, options).has_value();
 }
@@ -143,11 +141,11 @@ void addNeeds1D(const RenderOptions& options, PolicyNeeds& needs) {
     // which kraus and the composite bound need, is measured on the dense copy).
     const auto* a = std::get_if<AdaptiveStep>(&options.step);
     const bool bounded = adaptive || std::holds_alternative<GlobalNyquistStep>(options.step);
-    needs.chunked = needs.fitsChunked && options.engine.sampler == SamplerKind::Dense &&
-                    options.engine.integrator == Integrator::Fast &&
-                    (std::holds_alternative<UniformStep>(options.step) ||
-                     std::holds_alternative<GlobalNyquistStep>(options.step) ||
-                     (a && a->bound == AdaptiveBound::Paper));
+    needs.chunked =
+        needs.fitsChunked && options.engine.sampler == SamplerKind::Dense &&
+        options.engine.integrator == Integrator::Fast &&
+        (std::holds_alternative<UniformStep>(options.step) || std::holds_alternative<GlobalNyquistStep>(options.step) ||
+         (a && a->bound == AdaptiveBound::Paper));
     needs.fast = needs.chunked;
     needs.skip = needs.chunked && options.engine.skipEmpty;
     if (needs.chunked || (bounded && needs.fitsChunked)) needs.derived.push_back({Need::Chunked});
@@ -223,7 +221,7 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
       }
       return chunkedBytesEstimate(volume.data().tree(), volume.dims(), denseStorage);
     case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
-    default: return denseCopy;  // dense float copies of derived grids
+    default: return denseCopy;                                                   // dense float copies of derived grids
   }
 }
 
@@ -236,8 +234,10 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
   if (needs.fitsAnalysis) return;
   if (caster.transferFunction2D())
     throw std::invalid_argument("2D transfer function on '" + volume.name() + "': its domain of " +
-                                std::to_string(domainVoxels(volume)) + " voxels is too large for the dense "
-                                "gradient grid (limit " + std::to_string(kMaxDenseVoxels) + ")");
+                                std::to_string(domainVoxels(volume)) +
+                                " voxels is too large for the dense "
+                                "gradient grid (limit " +
+                                std::to_string(kMaxDenseVoxels) + ")");
   const bool kraus = std::holds_alternative<KrausStep>(options.step);
   if ((kraus || std::holds_alternative<AdaptiveStep>(options.step)) && !needs.fitsDense && !needs.chunked) {
     const auto* a = std::get_if<AdaptiveStep>(&options.step);
@@ -245,27 +245,29 @@ void requireDenseAnalysis(const RayCaster& caster, const RenderOptions& options,
                             : a->bound == AdaptiveBound::Composite
                                 ? "the composite bound needs v_f, measured on the domain's dense copy"
                                 : "the paper's bound on the reference integrator reads the domain's dense copy";
-    throw std::invalid_argument(stepPolicyName(options.step) + " sampling of '" + volume.name() + "': " + why +
-                                ", whose " + std::to_string(caster.analysis().denseBytes()) + " bytes (" +
-                                std::string(toString(caster.analysis().denseStorage())) + ") exceed the " +
-                                std::to_string(kMaxDenseBytes) +
-                                (needs.fitsChunked ? "-byte limit; use the paper's adaptive bound on the fast integrator "
-                                                     "(the chunked copy), or uniform or global sampling"
-                                                   : "-byte limit; use uniform or global sampling"));
+    throw std::invalid_argument(
+        stepPolicyName(options.step) + " sampling of '" + volume.name() + "': " + why + ", whose " +
+        std::to_string(caster.analysis().denseBytes()) + " bytes (" +
+        std::string(toString(caster.analysis().denseStorage())) + ") exceed the " + std::to_string(kMaxDenseBytes) +
+        (needs.fitsChunked ? "-byte limit; use the paper's adaptive bound on the fast integrator "
+                             "(the chunked copy), or uniform or global sampling"
+                           : "-byte limit; use uniform or global sampling"));
   }
   if (needsMaxFilter(options))
-    throw std::invalid_argument("adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
-                                "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
-                                std::to_string(kMaxDenseVoxels) +
-                                " its max-filtered gradient grid can hold; use the composite bound or the fast integrator");
+    throw std::invalid_argument(
+        "adaptive sampling with the paper's bound on the reference integrator of '" + volume.name() +
+        "': its domain of " + std::to_string(domainVoxels(volume)) + " voxels exceeds the " +
+        std::to_string(kMaxDenseVoxels) +
+        " its max-filtered gradient grid can hold; use the composite bound or the fast integrator");
 }
 
 /// Refuses the sort-last region where the plan cannot honour it.
 void requireRegionSupport(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
   if (!options.sortLast.cells) return;
   if (caster.transferFunction2D())
-    throw std::invalid_argument("a sample region (sort-last rendering) needs empty-space skipping, which 2D "
-                                "transfer functions do not have");
+    throw std::invalid_argument(
+        "a sample region (sort-last rendering) needs empty-space skipping, which 2D "
+        "transfer functions do not have");
   const auto* adaptive = std::get_if<AdaptiveStep>(&options.step);
   // Uniform lattices take the region through the skipping tables; adaptive and pre-integrated
   // segments through foreign flags on the midpoints of the whole render's segments.
@@ -277,7 +279,8 @@ void requireRegionSupport(const RayCaster& caster, const RenderOptions& options,
   // The per-cell marches (resolveAdaptive): the composite bound, or the fast integrator.
   if (adaptive && !(adaptive->bound == AdaptiveBound::Composite || needs.fast))
     throw std::invalid_argument("adaptive sampling with a sample region (sort-last rendering) of '" +
-                                caster.volume().name() + "': the paper's bound on the reference integrator walks "
+                                caster.volume().name() +
+                                "': the paper's bound on the reference integrator walks "
                                 "the max-filtered grid, not the cells; use the fast integrator or the composite bound");
 }
 
@@ -287,8 +290,9 @@ void acceptPlan(const RayCaster& caster, const RenderOptions& options, const Pol
   requireDenseAnalysis(caster, options, needs);
   requireRegionSupport(caster, options, needs);
   if (renderMaterial(caster, options) && std::holds_alternative<PreintegratedStep>(options.step))
-    throw std::invalid_argument("shading does not apply to pre-integrated sampling (its table holds unshaded "
-                                "colour); use another sampling or turn shading off");
+    throw std::invalid_argument(
+        "shading does not apply to pre-integrated sampling (its table holds unshaded "
+        "colour); use another sampling or turn shading off");
 }
 
 namespace {
@@ -304,31 +308,38 @@ void resolveMarch2D(const RayCaster& caster, const TransferFunction2D& tf2, cons
                     const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
   if (const auto* uniform = std::get_if<UniformStep>(&options.step))
     return resolveUniform(uniform->stepVoxels, out, stats);
-  std::visit([&](const auto& p) {
-    using P = std::decay_t<decltype(p)>;
-    if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
-      stats.oversampling = p.oversampling;
-      stats.minStepVoxels = p.minStepVoxels;
-      stats.maxGradient = caster.analysis().maxGradient();
-      // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
-      // f' can take, equal to eq. 13 for a value-only function; computed once per render.
-      resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
-    } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
-      stats.oversampling = p.oversampling;
-      stats.minStepVoxels = p.minStepVoxels;
-      stats.windowVoxels = p.windowVoxels;
-      stats.maxGradient = caster.analysis().maxGradient();
-      const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
-      out.denseFiltered = caster.analysis().denseFilteredGradient(filterWindow);
-      out.denseFilteredGradientGradient = caster.analysis().denseFilteredGradientGradient(filterWindow);
-      out.march = Adaptive2DMarch{out.denseFiltered.get(), out.denseFilteredGradientGradient.get(),
-                                  tf2.eq21FrequencyBound(1.0, 0.0), tf2.eq21FrequencyBound(0.0, 1.0),
-                                  p.oversampling, p.minStepVoxels, double(p.windowVoxels), term.largest};
-    } else {
-      throw std::invalid_argument("sampling '" + stepPolicyName(options.step) +
-                                  "' needs a 1D transfer function (2D ones support uniform, global and adaptive)");
-    }
-  }, options.step);
+  std::visit(
+      [&](const auto& p) {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+          stats.oversampling = p.oversampling;
+          stats.minStepVoxels = p.minStepVoxels;
+          stats.maxGradient = caster.analysis().maxGradient();
+          // The box reading of eq. 21 (TransferFunction2D::boxFrequency): exact over the directions
+          // f' can take, equal to eq. 13 for a value-only function; computed once per render.
+          resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
+        } else if constexpr (std::is_same_v<P, AdaptiveStep>) {
+          stats.oversampling = p.oversampling;
+          stats.minStepVoxels = p.minStepVoxels;
+          stats.windowVoxels = p.windowVoxels;
+          stats.maxGradient = caster.analysis().maxGradient();
+          const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
+          out.denseFiltered = caster.analysis().denseFilteredGradient(filterWindow);
+          out.denseFilteredGradientGradient = caster.analysis().denseFilteredGradientGradient(filterWindow);
+          out.march = Adaptive2DMarch{out.denseFiltered.get(),
+                                      out.denseFilteredGradientGradient.get(),
+                                      tf2.eq21FrequencyBound(1.0, 0.0),
+                                      tf2.eq21FrequencyBound(0.0, 1.0),
+                                      p.oversampling,
+                                      p.minStepVoxels,
+                                      double(p.windowVoxels),
+                                      term.largest};
+        } else {
+          throw std::invalid_argument("sampling '" + stepPolicyName(options.step) +
+                                      "' needs a 1D transfer function (2D ones support uniform, global and adaptive)");
+        }
+      },
+      options.step);
 }
 
 /// The paper's bound per macro-cell (cellBound()): eq. 13 over each cell's largest |grad f|.
@@ -379,7 +390,8 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
     else
       paperCellSteps(p, term, out, stats);
     // The walk's cells; their empty flags are set by attachCellFlags.
-    const CellSteps steps{out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}, {}};
+    const CellSteps steps{
+        out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}, {}};
     if (fast)
       out.march = FastAdaptiveMarch{nullptr, nullptr, steps};
     else
@@ -389,45 +401,49 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
   const int filterWindow = adaptiveFilterWindow(p.windowVoxels);
   if (dense) {
     out.denseFiltered = caster.analysis().denseFilteredGradient(filterWindow);
-    out.march = DenseAdaptiveMarch{out.denseFiltered.get(), lo, hi, stats.tfBandwidth, p.oversampling,
-                                   p.minStepVoxels, double(p.windowVoxels), term.largest};
+    out.march =
+        DenseAdaptiveMarch{out.denseFiltered.get(), lo,          hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
+                           double(p.windowVoxels),  term.largest};
   } else {
     out.filtered = caster.analysis().filteredGradient(filterWindow);
-    out.march = AdaptiveMarch{&vdbGrid(*out.filtered), lo, hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
-                              double(p.windowVoxels), term.largest};
+    out.march =
+        AdaptiveMarch{&vdbGrid(*out.filtered), lo,          hi, stats.tfBandwidth, p.oversampling, p.minStepVoxels,
+                      double(p.windowVoxels),  term.largest};
   }
 }
 
 /// The march of a policy over a 1D transfer function.
 void resolveMarch1D(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs,
                     const ShadingTerm& term, ResolvedPolicy& out, RenderStats& stats) {
-  std::visit([&](const auto& p) {
-    using P = std::decay_t<decltype(p)>;
-    if constexpr (std::is_same_v<P, UniformStep>) {
-      resolveUniform(p.stepVoxels, out, stats);
-    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
-      stats.stepVoxels = p.stepVoxels;
-      stats.oversampling = p.tableOversampling;
-      out.table = caster.analysis().preintegrationTable(p);
-      stats.tableSeconds = out.table->buildSeconds();
-      stats.tableBytes = out.table->memoryBytes();
-      stats.tfBandwidth = out.table->tfBandwidth();
-      out.march = PreintegratedMarch{out.table.get(), p.stepVoxels, {}};
-    } else {
-      stats.oversampling = p.oversampling;
-      stats.minStepVoxels = p.minStepVoxels;
-      stats.tfBandwidth = renderTfBandwidth(caster, options);
-      if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
-        stats.maxGradient = caster.analysis().maxGradient();
-        resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
-      } else if constexpr (std::is_same_v<P, KrausStep>) {
-        stats.dataBandwidth = caster.analysis().dataBandwidth();
-        resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
-      } else {
-        resolveAdaptive(caster, p, needs.dense, needs.fast, term, out, stats);
-      }
-    }
-  }, options.step);
+  std::visit(
+      [&](const auto& p) {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, UniformStep>) {
+          resolveUniform(p.stepVoxels, out, stats);
+        } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+          stats.stepVoxels = p.stepVoxels;
+          stats.oversampling = p.tableOversampling;
+          out.table = caster.analysis().preintegrationTable(p);
+          stats.tableSeconds = out.table->buildSeconds();
+          stats.tableBytes = out.table->memoryBytes();
+          stats.tfBandwidth = out.table->tfBandwidth();
+          out.march = PreintegratedMarch{out.table.get(), p.stepVoxels, {}};
+        } else {
+          stats.oversampling = p.oversampling;
+          stats.minStepVoxels = p.minStepVoxels;
+          stats.tfBandwidth = renderTfBandwidth(caster, options);
+          if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+            stats.maxGradient = caster.analysis().maxGradient();
+            resolveUniform(globalStepVoxels(caster, p, stats.tfBandwidth, term.largest), out, stats);
+          } else if constexpr (std::is_same_v<P, KrausStep>) {
+            stats.dataBandwidth = caster.analysis().dataBandwidth();
+            resolveUniform(krausStepVoxels(caster, p, stats.tfBandwidth), out, stats);
+          } else {
+            resolveAdaptive(caster, p, needs.dense, needs.fast, term, out, stats);
+          }
+        }
+      },
+      options.step);
 }
 
 /// Per macro-cell of the domain: 1 outside the region.
@@ -450,8 +466,8 @@ std::vector<std::uint8_t> outsideRegion(const Volume& volume, const CellRegion& 
 void resolveSkipping(const RayCaster& caster, ResolvedPolicy& out, const std::optional<CellRegion>& region,
                      const std::optional<CellRegion>& readCells) {
   // A sort-last box whose other cells are never sampled: only its slab's ranges are needed.
-  out.macroCells = readCells ? caster.analysis().macroCellsOfSlab(readCells->lo.z, readCells->hi.z)
-                             : caster.analysis().macroCells();
+  out.macroCells =
+      readCells ? caster.analysis().macroCellsOfSlab(readCells->lo.z, readCells->hi.z) : caster.analysis().macroCells();
   if (out.table)
     out.empty = out.macroCells->classify(*out.table);  // what the pre-integrated segments read
   else if (out.tables)
@@ -562,7 +578,7 @@ IndexClip indexClip(const Volume& volume, std::initializer_list<const ClipOption
     std::vector<glm::dvec4>& faces = clip->box->world ? world : indexFaces;
     for (int a = 0; a < 3; ++a) {
       glm::dvec4 low(0.0), high(0.0);
-      low[a] = 1.0;    // x_a - lo_a >= 0
+      low[a] = 1.0;  // x_a - lo_a >= 0
       low.w = -lo[a];
       high[a] = -1.0;  // hi_a - x_a >= 0
       high.w = hi[a];
@@ -607,7 +623,8 @@ void resolve2D(const RayCaster& caster, const TransferFunction2D& tf2, const Ren
 void resolveForeign(const RayCaster& caster, const CellRegion& region, ResolvedPolicy& out) {
   out.foreign = outsideRegion(caster.volume(), region);
   if (auto* p = std::get_if<PreintegratedMarch>(&out.march))
-    p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()), glm::dvec3(caster.volume().indexMin())};
+    p->foreign = {out.foreign.data(), MacroCells::cellsFor(caster.volume().dims()),
+                  glm::dvec3(caster.volume().indexMin())};
 }
 
 /// The render-wide fields of stats a 1D render reports: which sampler, storage and integrator ran.

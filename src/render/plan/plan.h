@@ -40,13 +40,13 @@ double renderTfBandwidth(const RayCaster& caster, const RenderOptions& options);
 
 /// What a render with some options needs: the sampler path, skipping, and the derived data.
 struct PolicyNeeds {
-  bool fitsDense = true;     ///< the domain's dense copy is within kMaxDenseBytes
-  bool fitsAnalysis = true;  ///< and the domain within kMaxDenseVoxels (float-per-voxel analyses)
-  bool fitsChunked = true;   ///< the domain is within kMaxChunkedCells (chunkable())
-  bool dense = false;     ///< the dense sampler (else the OpenVDB tree)
-  bool chunked = false;   ///< the fast path over the chunked copy (the dense copy would not fit)
-  bool skip = false;      ///< empty-space skipping over macro-cells
-  bool fast = false;      ///< the float integrator (Integrator::Fast where it applies)
+  bool fitsDense = true;      ///< the domain's dense copy is within kMaxDenseBytes
+  bool fitsAnalysis = true;   ///< and the domain within kMaxDenseVoxels (float-per-voxel analyses)
+  bool fitsChunked = true;    ///< the domain is within kMaxChunkedCells (chunkable())
+  bool dense = false;         ///< the dense sampler (else the OpenVDB tree)
+  bool chunked = false;       ///< the fast path over the chunked copy (the dense copy would not fit)
+  bool skip = false;          ///< empty-space skipping over macro-cells
+  bool fast = false;          ///< the float integrator (Integrator::Fast where it applies)
   std::vector<Need> derived;  ///< in the order the estimate sums them
 };
 
@@ -62,11 +62,11 @@ std::optional<Material> renderMaterial(const RayCaster& caster, const RenderOpti
 
 /// The shading term of a render's step bound (theory/shading_bandwidth.h), per macro-cell.
 struct ShadingTerm {
-  double angular = 0.0;  ///< v_Phi, cycles per radian
-  double weight = 0.0;   ///< v_w, cycles per data unit of |grad f|
+  double angular = 0.0;                                 ///< v_Phi, cycles per radian
+  double weight = 0.0;                                  ///< v_w, cycles per data unit of |grad f|
   std::shared_ptr<const std::vector<glm::vec2>> rates;  ///< per macro-cell (VolumeAnalysis::shadingCellRates)
-  std::vector<std::uint8_t> empty;  ///< per macro-cell: tau = 0 over it (it emits nothing to shade)
-  double largest = 0.0;             ///< the largest term over the cells
+  std::vector<std::uint8_t> empty;                      ///< per macro-cell: tau = 0 over it (it emits nothing to shade)
+  double largest = 0.0;                                 ///< the largest term over the cells
   /// The term of cell i, cycles per voxel (0 without rates, and in an empty cell).
   double at(std::size_t i) const;
 };
@@ -92,10 +92,10 @@ struct ResolvedPolicy {
   std::shared_ptr<const FastTables> tables;         ///< the fast path's transfer-function tables
   std::shared_ptr<const MacroCells> gradientCells;  ///< fast adaptive: |grad f| range per macro-cell
   std::vector<double> cellSteps;                    ///< per-cell adaptive: the step of each macro-cell
-  std::vector<std::uint8_t> empty;                 ///< per macro-cell, for this transfer function
-  std::vector<std::uint8_t> foreign;               ///< per macro-cell: outside sampleCells (adaptive, pre-integrated sort-last)
-  std::shared_ptr<const ShadeSetup> shade;          ///< gradient shading, when on
-  IndexClip clip;                                   ///< clip box and planes in index space
+  std::vector<std::uint8_t> empty;                  ///< per macro-cell, for this transfer function
+  std::vector<std::uint8_t> foreign;  ///< per macro-cell: outside sampleCells (adaptive, pre-integrated sort-last)
+  std::shared_ptr<const ShadeSetup> shade;  ///< gradient shading, when on
+  IndexClip clip;                           ///< clip box and planes in index space
   EmptySpaceSkipper skipper;
   bool skip = false;
 };

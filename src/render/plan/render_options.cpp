@@ -15,19 +15,24 @@
 namespace nyqvol {
 
 std::string stepPolicyName(const StepPolicy& policy) {
-  return std::visit([](const auto& p) -> std::string {
-    using P = std::decay_t<decltype(p)>;
-    if constexpr (std::is_same_v<P, UniformStep>) return "uniform";
-    else if constexpr (std::is_same_v<P, GlobalNyquistStep>) return "global";
-    else if constexpr (std::is_same_v<P, KrausStep>) return "kraus";
-    else if constexpr (std::is_same_v<P, PreintegratedStep>) return "preintegrated";
-    else return "adaptive";
-  }, policy);
+  return std::visit(
+      [](const auto& p) -> std::string {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, UniformStep>)
+          return "uniform";
+        else if constexpr (std::is_same_v<P, GlobalNyquistStep>)
+          return "global";
+        else if constexpr (std::is_same_v<P, KrausStep>)
+          return "kraus";
+        else if constexpr (std::is_same_v<P, PreintegratedStep>)
+          return "preintegrated";
+        else
+          return "adaptive";
+      },
+      policy);
 }
 
-std::string adaptiveBoundName(AdaptiveBound bound) {
-  return bound == AdaptiveBound::Paper ? "paper" : "composite";
-}
+std::string adaptiveBoundName(AdaptiveBound bound) { return bound == AdaptiveBound::Paper ? "paper" : "composite"; }
 
 AdaptiveBound parseAdaptiveBound(const std::string& name) {
   if (name == adaptiveBoundName(AdaptiveBound::Composite)) return AdaptiveBound::Composite;
@@ -41,8 +46,7 @@ StepPolicy parseStepPolicy(const StepPolicyRequest& r) {
   if (r.sampling == "preintegrated") return PreintegratedStep{r.stepVoxels, r.tableResolution, r.tableOversampling};
   if (r.sampling == "global") return GlobalNyquistStep{r.oversampling, r.minStepVoxels};
   if (r.sampling == "kraus") return KrausStep{r.oversampling, r.minStepVoxels};
-  if (r.sampling == "adaptive")
-    return AdaptiveStep{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
+  if (r.sampling == "adaptive") return AdaptiveStep{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
   throw std::invalid_argument("sampling '" + r.sampling + "': must be " + kStepPolicyNames);
 }
 
@@ -56,29 +60,32 @@ void requirePositiveOption(double x, const std::string& what) {
 }  // namespace
 
 void validate(const RenderOptions& options) {
-  std::visit([](const auto& p) {
-    using P = std::decay_t<decltype(p)>;
-    if constexpr (std::is_same_v<P, UniformStep>) {
-      requirePositiveOption(p.stepVoxels, "step (voxels)");
-    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
-      requirePositiveOption(p.stepVoxels, "step (voxels)");
-      requirePositiveOption(p.tableOversampling, "table oversampling");
-      if (p.tableResolution < 2 || p.tableResolution > kMaxPreintegrationResolution)
-        throw std::invalid_argument("table resolution " + std::to_string(p.tableResolution) + ": must be from 2 to " +
-                                    std::to_string(kMaxPreintegrationResolution));
-    } else {
-      requirePositiveOption(p.oversampling, "oversampling");
-      requirePositiveOption(p.minStepVoxels, "min step (voxels)");
-      if constexpr (std::is_same_v<P, AdaptiveStep>) {
-        if (p.windowVoxels < 1 || p.windowVoxels > kMaxWindowVoxels)
-          throw std::invalid_argument("window " + std::to_string(p.windowVoxels) + ": must be from 1 to " +
-                                      std::to_string(kMaxWindowVoxels) + " voxels");
-        if (p.minStepVoxels > p.windowVoxels)
-          throw std::invalid_argument("min step " + std::to_string(p.minStepVoxels) + ": must not exceed the window (" +
-                                      std::to_string(p.windowVoxels) + " voxels)");
-      }
-    }
-  }, options.step);
+  std::visit(
+      [](const auto& p) {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, UniformStep>) {
+          requirePositiveOption(p.stepVoxels, "step (voxels)");
+        } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+          requirePositiveOption(p.stepVoxels, "step (voxels)");
+          requirePositiveOption(p.tableOversampling, "table oversampling");
+          if (p.tableResolution < 2 || p.tableResolution > kMaxPreintegrationResolution)
+            throw std::invalid_argument("table resolution " + std::to_string(p.tableResolution) +
+                                        ": must be from 2 to " + std::to_string(kMaxPreintegrationResolution));
+        } else {
+          requirePositiveOption(p.oversampling, "oversampling");
+          requirePositiveOption(p.minStepVoxels, "min step (voxels)");
+          if constexpr (std::is_same_v<P, AdaptiveStep>) {
+            if (p.windowVoxels < 1 || p.windowVoxels > kMaxWindowVoxels)
+              throw std::invalid_argument("window " + std::to_string(p.windowVoxels) + ": must be from 1 to " +
+                                          std::to_string(kMaxWindowVoxels) + " voxels");
+            if (p.minStepVoxels > p.windowVoxels)
+              throw std::invalid_argument("min step " + std::to_string(p.minStepVoxels) +
+                                          ": must not exceed the window (" + std::to_string(p.windowVoxels) +
+                                          " voxels)");
+          }
+        }
+      },
+      options.step);
   if (options.tfBandwidth && !(*options.tfBandwidth >= 0.0 && std::isfinite(*options.tfBandwidth)))
     throw std::invalid_argument("transfer-function bandwidth " + std::to_string(*options.tfBandwidth) +
                                 ": must be finite and >= 0 (cycles per data unit)");
@@ -117,8 +124,8 @@ void checkSamples(double samples, double limit, const std::string& what) {
 int effectiveThreads(int requested) {
   // TBB runs at most max_allowed_parallelism threads (the hardware's unless a global_control
   // lowers it), whatever an arena asks for: report that, not the request.
-  const int allowed = int(std::min<std::size_t>(
-      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), 1u << 30));
+  const int allowed = int(
+      std::min<std::size_t>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), 1u << 30));
   const int automatic = std::min(tbb::info::default_concurrency(), allowed);
   if (requested <= 0) return std::max(1, automatic);
   return std::max(1, std::min(requested, allowed));

@@ -24,10 +24,10 @@ void checkWork(RenderPlan& plan) {
   const SmallestStep quick = smallestStep(caster, options, false);
   if (samplesFor(quickRayLengths(caster.volume(), plan.width, plan.height), quick) > limit) {
     const SmallestStep step = smallestStep(caster, options, true, &planShading(plan));
-    checkSamples(samplesFor(tightRayLengths(caster.volume(), *plan.camera, plan.width, plan.height,
-                                            options.execution.threads),
-                            step),
-                 limit, step.what + " for " + plan.what);
+    checkSamples(
+        samplesFor(tightRayLengths(caster.volume(), *plan.camera, plan.width, plan.height, options.execution.threads),
+                   step),
+        limit, step.what + " for " + plan.what);
   }
   // A pre-integration table not built yet is work of its own: its transfer-function samples.
   const auto* p = std::get_if<PreintegratedStep>(&options.step);

@@ -66,8 +66,8 @@ void summarizeCells(const RayCaster& caster, double q, int windowVoxels, double 
 
 }  // namespace
 
-SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels,
-                                  double minStepVoxels, std::optional<double> tfBandwidth) {
+SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, int windowVoxels, double minStepVoxels,
+                                  std::optional<double> tfBandwidth) {
   RenderOptions check;
   check.step = AdaptiveStep{oversampling, windowVoxels, minStepVoxels};
   check.tfBandwidth = tfBandwidth;
@@ -81,7 +81,8 @@ SamplingSummary summarizeSampling(const RayCaster& caster, double oversampling, 
   s.vh = s.tfBandwidth * s.maxGradient;
   s.globalStep = clampUniform(nyquistStep(s.tfBandwidth, s.maxGradient, oversampling), minStepVoxels, diagonal);
   s.dataBandwidth = caster.analysis().dataBandwidth();
-  s.krausStep = clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, dataRange(volume), oversampling), minStepVoxels, diagonal);
+  s.krausStep =
+      clampUniform(krausStep(s.tfBandwidth, s.dataBandwidth, dataRange(volume), oversampling), minStepVoxels, diagonal);
 
   const auto filtered = caster.analysis().filteredGradient(adaptiveFilterWindow(windowVoxels));
   const auto acc = vdbGrid(*filtered).getConstAccessor();

@@ -19,49 +19,50 @@ std::string number(double x) {
   return buf;
 }
 
-SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight,
-                          const ShadingTerm* term) {
+SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options, bool tight, const ShadingTerm* term) {
   SmallestStep out;
-  std::visit([&](const auto& p) {
-    using P = std::decay_t<decltype(p)>;
-    if constexpr (std::is_same_v<P, UniformStep>) {
-      out.stepVoxels = p.stepVoxels;
-      out.what = "step " + number(p.stepVoxels) + " voxels (UniformStep::stepVoxels, --step)";
-    } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
-      out.stepVoxels = p.stepVoxels;
-      out.perRay = 3.0;  // f at the front of the first segment too
-      out.what = "pre-integrated step " + number(p.stepVoxels) + " voxels (PreintegratedStep::stepVoxels, --step)";
-    } else {
-      const std::string q = "oversampling " + number(p.oversampling) + " (--oversample)";
-      const std::string minStep = "min step " + number(p.minStepVoxels) + " voxels (--min-step)";
-      out.stepVoxels = p.minStepVoxels;
-      out.what = stepPolicyName(options.step) + " steps down to the " + minStep;
-      if (!tight) return;
-      const double shading = term ? term->largest : shadingTerm(caster, options).largest;
-      if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
-        out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options), shading);
-        out.what = "global step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
-      } else if constexpr (std::is_same_v<P, KrausStep>) {
-        out.stepVoxels = krausStepVoxels(caster, p, renderTfBandwidth(caster, options));
-        out.what = "kraus step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
-      } else {
-        // Every adaptive segment bounds max|f'| over it by at most the largest gradient (the
-        // max-filtered grid's values are the gradient grid's), so no step is below the step for it.
-        const double window = double(p.windowVoxels);
-        if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-          const VolumeAnalysis& analysis = caster.analysis();
-          const double v = analysis.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
-                           analysis.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
-          out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
+  std::visit(
+      [&](const auto& p) {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, UniformStep>) {
+          out.stepVoxels = p.stepVoxels;
+          out.what = "step " + number(p.stepVoxels) + " voxels (UniformStep::stepVoxels, --step)";
+        } else if constexpr (std::is_same_v<P, PreintegratedStep>) {
+          out.stepVoxels = p.stepVoxels;
+          out.perRay = 3.0;  // f at the front of the first segment too
+          out.what = "pre-integrated step " + number(p.stepVoxels) + " voxels (PreintegratedStep::stepVoxels, --step)";
         } else {
-          const double vh = renderTfBandwidth(caster, options) * caster.analysis().maxGradient();
-          out.stepVoxels = stepForFrequency(vh + shading, p.oversampling, p.minStepVoxels, window);
+          const std::string q = "oversampling " + number(p.oversampling) + " (--oversample)";
+          const std::string minStep = "min step " + number(p.minStepVoxels) + " voxels (--min-step)";
+          out.stepVoxels = p.minStepVoxels;
+          out.what = stepPolicyName(options.step) + " steps down to the " + minStep;
+          if (!tight) return;
+          const double shading = term ? term->largest : shadingTerm(caster, options).largest;
+          if constexpr (std::is_same_v<P, GlobalNyquistStep>) {
+            out.stepVoxels = globalStepVoxels(caster, p, renderTfBandwidth(caster, options), shading);
+            out.what = "global step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
+          } else if constexpr (std::is_same_v<P, KrausStep>) {
+            out.stepVoxels = krausStepVoxels(caster, p, renderTfBandwidth(caster, options));
+            out.what = "kraus step " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
+          } else {
+            // Every adaptive segment bounds max|f'| over it by at most the largest gradient (the
+            // max-filtered grid's values are the gradient grid's), so no step is below the step for it.
+            const double window = double(p.windowVoxels);
+            if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+              const VolumeAnalysis& analysis = caster.analysis();
+              const double v = analysis.maxGradient() * tf2->eq21FrequencyBound(1.0, 0.0) +
+                               analysis.maxGradientGradient() * tf2->eq21FrequencyBound(0.0, 1.0) + shading;
+              out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
+            } else {
+              const double vh = renderTfBandwidth(caster, options) * caster.analysis().maxGradient();
+              out.stepVoxels = stepForFrequency(vh + shading, p.oversampling, p.minStepVoxels, window);
+            }
+            out.what =
+                "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
+          }
         }
-        out.what = "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " +
-                   minStep;
-      }
-    }
-  }, options.step);
+      },
+      options.step);
   return out;
 }
 

@@ -117,8 +117,10 @@ std::vector<glm::vec2> shadingCellRates(const DenseGrid& grid, const glm::dmat3&
           for (int k = v0.z; k <= v1.z; ++k)
             for (int j = v0.y; j <= v1.y; ++j)
               for (int i = v0.x; i <= v1.x; ++i)
-                m = glm::max(m, layer[std::size_t(k - z0) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)]);
-          rates[(std::size_t(cz) * std::size_t(cells.y) + std::size_t(cy)) * std::size_t(cells.x) + std::size_t(cx)] = m;
+                m = glm::max(
+                    m, layer[std::size_t(k - z0) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)]);
+          rates[(std::size_t(cz) * std::size_t(cells.y) + std::size_t(cy)) * std::size_t(cells.x) + std::size_t(cx)] =
+              m;
         }
     }
   });

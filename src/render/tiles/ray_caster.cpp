@@ -27,9 +27,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double secondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 struct TileStats {
   std::uint64_t raysHit = 0, raysTerminatedEarly = 0, samples = 0, samplesNonzero = 0, samplesSkipped = 0;
@@ -52,29 +50,31 @@ void addCounts(To& to, const From& from) {
 /// transfer-function kind: the only dispatch of a render.
 template <class F>
 void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
-  std::visit([&](const auto& march) {
-    auto withTf = [&](auto makeSampler) {
-      const ShadeSetup* shade = policy.shade.get();
-      if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-        const Classify2D c{tf2, policy.denseGradient.get()};
-        if (shade)
-          f(march, makeSampler, Shaded<Classify2D>{c, shade});
-        else
-          f(march, makeSampler, c);
-      } else if (shade) {
-        f(march, makeSampler, Shaded<TransferFunction>{caster.transferFunction(), shade});
-      } else {
-        f(march, makeSampler, caster.transferFunction());
-      }
-    };
-    if (policy.dense) {
-      const DenseGrid* grid = policy.dense.get();
-      withTf([grid] { return DenseSampler(*grid); });
-    } else {
-      const Volume* volume = &caster.volume();
-      withTf([volume] { return VdbSampler(*volume); });
-    }
-  }, policy.march);
+  std::visit(
+      [&](const auto& march) {
+        auto withTf = [&](auto makeSampler) {
+          const ShadeSetup* shade = policy.shade.get();
+          if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+            const Classify2D c{tf2, policy.denseGradient.get()};
+            if (shade)
+              f(march, makeSampler, Shaded<Classify2D>{c, shade});
+            else
+              f(march, makeSampler, c);
+          } else if (shade) {
+            f(march, makeSampler, Shaded<TransferFunction>{caster.transferFunction(), shade});
+          } else {
+            f(march, makeSampler, caster.transferFunction());
+          }
+        };
+        if (policy.dense) {
+          const DenseGrid* grid = policy.dense.get();
+          withTf([grid] { return DenseSampler(*grid); });
+        } else {
+          const Volume* volume = &caster.volume();
+          withTf([volume] { return VdbSampler(*volume); });
+        }
+      },
+      policy.march);
 }
 
 /// Pixels [x0, x1) x [y0, y1) of tile t (tiles of `tile` pixels, row-major).
@@ -169,26 +169,28 @@ std::vector<TileStats> renderTiles(const RenderPlan& plan, const ResolvedPolicy&
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tileCount, 1),
-                        [&](const tbb::blocked_range<std::size_t>& range) {
-        const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
-        std::vector<IndexRay> rays;
-        std::vector<glm::ivec2> pixels;
-        std::vector<RayResult> results;
-        for (std::size_t t = range.begin(); t != range.end(); ++t) {
-          if constexpr (kIsFastMarch<M>) {
-            if (kernel)
-              renderPacketTile(t, tilesX, march, *kernel, plan, skip, &policy.clip, image, tileStats[t], rays,
-                               pixels, results);
-            else
-              renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
-          } else {
-            renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
-          }
-          const std::size_t done = ++tilesDone;
-          if (options.execution.progress) options.execution.progress(done, tileCount);
-        }
-      }, tbb::simple_partitioner());
+      tbb::parallel_for(
+          tbb::blocked_range<std::size_t>(0, tileCount, 1),
+          [&](const tbb::blocked_range<std::size_t>& range) {
+            const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
+            std::vector<IndexRay> rays;
+            std::vector<glm::ivec2> pixels;
+            std::vector<RayResult> results;
+            for (std::size_t t = range.begin(); t != range.end(); ++t) {
+              if constexpr (kIsFastMarch<M>) {
+                if (kernel)
+                  renderPacketTile(t, tilesX, march, *kernel, plan, skip, &policy.clip, image, tileStats[t], rays,
+                                   pixels, results);
+                else
+                  renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
+              } else {
+                renderTile(t, tilesX, march, samplers, tf, plan, skip, &policy.clip, image, tileStats[t]);
+              }
+              const std::size_t done = ++tilesDone;
+              if (options.execution.progress) options.execution.progress(done, tileCount);
+            }
+          },
+          tbb::simple_partitioner());
     });
   });
   return tileStats;
@@ -274,14 +276,14 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
     validate(o);
     const SmallestStep step = smallestStep(*this, o, tight);
     if (!rays)  // the rays do not depend on the options (threads only split the pass)
-      rays = tight ? tightRayLengths(volume(), camera, width, height, o.execution.threads) : quickRayLengths(volume(), width, height);
+      rays = tight ? tightRayLengths(volume(), camera, width, height, o.execution.threads)
+                   : quickRayLengths(volume(), width, height);
     bounds.push_back(samplesFor(*rays, step));
   }
   return bounds;
 }
 
-RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
-                                    const RenderOptions& options) const {
+RayCaster::Result RayCaster::render(const Camera& camera, int width, int height, const RenderOptions& options) const {
   // The plan, once: options validated, the combination accepted, memory and work checked.
   RenderPlan plan = planRender(*this, camera, width, height, options);
   const auto setupStart = Clock::now();
@@ -308,7 +310,8 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   const packet::Kernel* kernel = packetKernel(options.engine.simd);
   const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
   const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
-  const bool packets = (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);
+  const bool packets =
+      (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);
   if (!packets || policy.shade) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);

@@ -7,7 +7,6 @@
 // the last bits between CPUs. Wider units need ray packets (docs/performance.md).
 #include "render/integrate/fast/fast_march.h"
 
-
 namespace nyqvol {
 
 namespace {
@@ -78,8 +77,8 @@ bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray,
   return alive;
 }
 
-void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip,
-                           FastCompositor& comp, RayResult& r) const {
+void FastUniformMarch::run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper* skip, FastCompositor& comp,
+                           RayResult& r) const {
   const auto march = [&](const auto& volume) { runWith(volume, ray, earlyExit, skip, comp, r); };
   if (grid)
     withFastVolume(*grid, march);
@@ -167,19 +166,19 @@ void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float
 namespace nyqvol {
 
 // The packet march (fast_packets.cpp) does its lanes' scalar work through these.
-#define NYQVOL_FAST_MARCH_INSTANTIATE(T)                                                                       \
-  template bool FastUniformMarch::samplePartial(const FastVolume<T>&, const IndexRay&, const UniformLattice&,  \
-                                                std::uint64_t, float, FastCompositor&, RayResult&) const;      \
+#define NYQVOL_FAST_MARCH_INSTANTIATE(T)                                                                          \
+  template bool FastUniformMarch::samplePartial(const FastVolume<T>&, const IndexRay&, const UniformLattice&,     \
+                                                std::uint64_t, float, FastCompositor&, RayResult&) const;         \
   template void FastUniformMarch::runWith(const FastVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
                                           FastCompositor&, RayResult&) const;
-#define NYQVOL_CHUNKED_MARCH_INSTANTIATE(T)                                                                  \
-  template bool FastUniformMarch::samplePartial(const ChunkedVolume<T>&, const IndexRay&, const UniformLattice&, \
-                                                std::uint64_t, float, FastCompositor&, RayResult&) const;       \
-  template void FastUniformMarch::runWith(const ChunkedVolume<T>&, const IndexRay&, float,                      \
-                                          const EmptySpaceSkipper*, FastCompositor&, RayResult&) const;         \
-  template bool FastUniformMarch::sampleInterior<false>(const ChunkedVolume<T>&, const IndexRay&,               \
-                                                        const UniformLattice&, std::uint64_t, std::uint64_t,    \
-                                                        float, FastCompositor&, RayResult&) const;
+#define NYQVOL_CHUNKED_MARCH_INSTANTIATE(T)                                                                          \
+  template bool FastUniformMarch::samplePartial(const ChunkedVolume<T>&, const IndexRay&, const UniformLattice&,     \
+                                                std::uint64_t, float, FastCompositor&, RayResult&) const;            \
+  template void FastUniformMarch::runWith(const ChunkedVolume<T>&, const IndexRay&, float, const EmptySpaceSkipper*, \
+                                          FastCompositor&, RayResult&) const;                                        \
+  template bool FastUniformMarch::sampleInterior<false>(const ChunkedVolume<T>&, const IndexRay&,                    \
+                                                        const UniformLattice&, std::uint64_t, std::uint64_t, float,  \
+                                                        FastCompositor&, RayResult&) const;
 NYQVOL_CHUNKED_MARCH_INSTANTIATE(float)
 NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::uint8_t)
 NYQVOL_CHUNKED_MARCH_INSTANTIATE(std::int8_t)

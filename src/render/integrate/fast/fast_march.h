@@ -6,12 +6,12 @@
 /// with.
 #pragma once
 
-#include "render/iterate/adaptive_cursor.h"
 #include "render/derived/chunked_grid.h"
-#include "render/iterate/cell_walk.h"
 #include "render/derived/fast_tables.h"
-#include "render/integrate/reference/reference_march.h"
 #include "render/integrate/packets/packet_kernel.h"
+#include "render/integrate/reference/reference_march.h"
+#include "render/iterate/adaptive_cursor.h"
+#include "render/iterate/cell_walk.h"
 #include "render/shading/shade.h"
 
 #include <glm/glm.hpp>
@@ -112,7 +112,9 @@ struct FloatRay {
   glm::vec3 origin{0.0f}, dir{0.0f};
   float c = 0.0f;
   FloatRay(const IndexRay& ray, const glm::ivec3& boxLo)
-      : origin(ray.origin + ray.direction * ray.t0 - glm::dvec3(boxLo)), dir(ray.direction), c(float(ray.jitter - 0.5)) {}
+      : origin(ray.origin + ray.direction * ray.t0 - glm::dvec3(boxLo)),
+        dir(ray.direction),
+        c(float(ray.jitter - 0.5)) {}
   glm::vec3 at(float k, float step) const { return origin + dir * ((k + c) * step); }
 };
 
@@ -130,8 +132,7 @@ class UniformCursor {
   /// owner: where set (the chunked copy's table, ChunkedGrid::owner, over the walk's cells), a
   /// range also ends where the walk enters a cell of another chunk, so each range reads one
   /// chunk (rangeOwner()); skip must then be set (all cells non-empty without skipping).
-  UniformCursor(const IndexRay& ray, double step, const EmptySpaceSkipper* skip,
-                const std::uint32_t* owner = nullptr)
+  UniformCursor(const IndexRay& ray, double step, const EmptySpaceSkipper* skip, const std::uint32_t* owner = nullptr)
       : mLattice(ray, step), mOwner(owner) {
     if (skip && mLattice.count > 0) mWalk.emplace(*skip, ray.origin, ray.direction, ray.t0, ray.t1);
   }
@@ -233,7 +234,7 @@ struct FastUniformMarch {
   const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
   double step;
-  const ShadeSetup* shade = nullptr;     ///< gradient shading, or none
+  const ShadeSetup* shade = nullptr;    ///< gradient shading, or none
   const ChunkedGrid* chunks = nullptr;  ///< where grid is null
   /// The chunked copy's cells, all non-empty: what the packet march walks to split ranges by
   /// chunk when skipping is off.
@@ -282,7 +283,7 @@ struct FastAdaptiveMarch {
   const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
   CellSteps steps;
-  const ShadeSetup* shade = nullptr;     ///< gradient shading, or none
+  const ShadeSetup* shade = nullptr;    ///< gradient shading, or none
   const ChunkedGrid* chunks = nullptr;  ///< where grid is null
 
   /// The float integrator over the segments (fast_march.cpp).
@@ -313,12 +314,13 @@ struct FastAdaptiveMarch {
 namespace nyqvol {
 
 template <class March>
-inline constexpr bool kIsFastMarch = std::is_same_v<March, FastUniformMarch> || std::is_same_v<March, FastAdaptiveMarch>;
+inline constexpr bool kIsFastMarch =
+    std::is_same_v<March, FastUniformMarch> || std::is_same_v<March, FastAdaptiveMarch>;
 
 /// One ray through any resolved march: the fast ones here, the reference ones by traceWith.
 template <class March, class ValueSampler, class TF>
-RayResult traceAny(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,
-                   IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
+RayResult traceAny(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf, IndexRay ray,
+                   const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
   if constexpr (kIsFastMarch<March>) {
     RayResult r;
     r.hit = true;

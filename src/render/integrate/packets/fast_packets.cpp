@@ -302,9 +302,8 @@ namespace {
 /// (`walked`), whose skipped length and smallest step after each run are kept with the run: where
 /// the ray becomes opaque they are the scalar march's, which walked no further.
 template <class T>
-std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T>& volume,
-                              const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
-                              RayResult* out) {
+std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T>& volume, const packet::Kernel& kernel,
+                              const IndexRay* rays, std::size_t n, float earlyExit, RayResult* out) {
   packet::Scene scene;
   setDense(scene, volume);
   setBoundsAndTable(scene, volume, *march.tables, march.tables->colourTauData());
@@ -421,9 +420,8 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
 
 std::uint64_t FastAdaptiveMarch::runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n,
                                             float earlyExit, const EmptySpaceSkipper*, RayResult* out) const {
-  return withFastVolume(*grid, [&](const auto& volume) {
-    return adaptivePackets(*this, volume, kernel, rays, n, earlyExit, out);
-  });
+  return withFastVolume(
+      *grid, [&](const auto& volume) { return adaptivePackets(*this, volume, kernel, rays, n, earlyExit, out); });
 }
 
 }  // namespace nyqvol

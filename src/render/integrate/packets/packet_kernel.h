@@ -32,14 +32,14 @@ enum class Voxel : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
 struct Scene {
   const void* voxels = nullptr;
   Voxel voxel = Voxel::Float32;
-  std::int32_t strideY = 0, strideZ = 0;           ///< elements between rows and slices
-  std::int32_t nextX = 0, nextY = 0, nextZ = 0;    ///< offset of the +1 neighbour (0 on a one-voxel axis)
-  float hi[3] = {0.0f, 0.0f, 0.0f};                ///< positions clamp to [0, hi]
-  float maxBase[3] = {0.0f, 0.0f, 0.0f};           ///< largest cell origin per axis
-  const float* table = nullptr;                    ///< 4 floats per entry
-  float tableLo = 0.0f, tableScale = 0.0f;         ///< entry position (v - lo) scale ...
-  float tableLast = 0.0f, tableMaxIndex = 0.0f;    ///< ... clamped to [0, last]; lower entry <= maxIndex
-  float step = 0.0f;                               ///< segment length (voxels; uniform)
+  std::int32_t strideY = 0, strideZ = 0;         ///< elements between rows and slices
+  std::int32_t nextX = 0, nextY = 0, nextZ = 0;  ///< offset of the +1 neighbour (0 on a one-voxel axis)
+  float hi[3] = {0.0f, 0.0f, 0.0f};              ///< positions clamp to [0, hi]
+  float maxBase[3] = {0.0f, 0.0f, 0.0f};         ///< largest cell origin per axis
+  const float* table = nullptr;                  ///< 4 floats per entry
+  float tableLo = 0.0f, tableScale = 0.0f;       ///< entry position (v - lo) scale ...
+  float tableLast = 0.0f, tableMaxIndex = 0.0f;  ///< ... clamped to [0, last]; lower entry <= maxIndex
+  float step = 0.0f;                             ///< segment length (voxels; uniform)
   /// The adaptive march's runs (FastAdaptiveMarch): `table` holds (r, g, b, tau) per entry, each
   /// lane runs through its queue of runs (Lanes::q...), each with its own start and step, and
   /// alpha = 1 - exp(-tau step) per sample (oneMinusExp).
@@ -66,8 +66,8 @@ struct Lanes {
   alignas(64) std::int32_t sy[kMaxLanes], sz[kMaxLanes], ny[kMaxLanes], nz[kMaxLanes], off[kMaxLanes];
   /// Scene::adaptive: each lane's queue of runs, entry q of lane l at [q kMaxLanes + l]: its
   /// start (box-relative, so ox ... oz above are unused), step and segment count (the kernel
-  /// leaves the current entry's count in kEnd above). The lane samples entries qHead .. qCount - 1 in turn, k counting from 0 in each; it
-  /// is due once its last entry ends or t < exitBelow.
+  /// leaves the current entry's count in kEnd above). The lane samples entries qHead .. qCount - 1 in turn, k counting
+  /// from 0 in each; it is due once its last entry ends or t < exitBelow.
   alignas(64) float qox[kQueue * kMaxLanes], qoy[kQueue * kMaxLanes], qoz[kQueue * kMaxLanes];
   alignas(64) float qstep[kQueue * kMaxLanes], qn[kQueue * kMaxLanes];
   alignas(64) float qHead[kMaxLanes], qCount[kMaxLanes];

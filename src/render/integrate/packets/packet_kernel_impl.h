@@ -68,7 +68,8 @@ inline Floats<Arch> gatherFloats(const float* base, const Ints<Arch>& index) {
 /// each. AVX-512 and AVX2: pairs of floats through 64-bit gathers (half the elements of 32-bit
 /// gathers of each channel), split into channels by shuffles and permutes; SSE2: lane by lane.
 template <class Arch>
-inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> (&first)[4], Floats<Arch> (&second)[4]) {
+inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> (&first)[4],
+                          Floats<Arch> (&second)[4]) {
 #if XSIMD_WITH_AVX512F
   if constexpr (std::is_same_v<Arch, xsimd::avx512f>) {
     const __m512i index = e;
@@ -98,8 +99,10 @@ inline void gatherEntries(const float* table, const Ints<Arch>& e, Floats<Arch> 
       // shuffle: x0 x1 x4 x5 | x2 x3 x6 x7; the 64-bit permute puts the halves in lane order.
       const __m256 x = _mm256_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0));
       const __m256 y = _mm256_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1));
-      out[pair][0] = Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(x), _MM_SHUFFLE(3, 1, 2, 0))));
-      out[pair][1] = Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(y), _MM_SHUFFLE(3, 1, 2, 0))));
+      out[pair][0] =
+          Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(x), _MM_SHUFFLE(3, 1, 2, 0))));
+      out[pair][1] =
+          Floats<Arch>(_mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(y), _MM_SHUFFLE(3, 1, 2, 0))));
     }
     return;
   }
@@ -228,7 +231,8 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   F r = F::load_aligned(lanes.r), g = F::load_aligned(lanes.g), b = F::load_aligned(lanes.b);
   F a = F::load_aligned(lanes.a), t = F::load_aligned(lanes.t), nonzero = F::load_aligned(lanes.nonzero);
   const F one(1.0f), zero(0.0f);
-  const I sy = Chunked ? I::load_aligned(lanes.sy) : I(s.strideY), sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
+  const I sy = Chunked ? I::load_aligned(lanes.sy) : I(s.strideY),
+          sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
   const I ny = Chunked ? I::load_aligned(lanes.ny) : I(s.nextY), nz = Chunked ? I::load_aligned(lanes.nz) : I(s.nextZ);
   const I off = Chunked ? I::load_aligned(lanes.off) : I(0);
   const F tLo(s.tableLo), tScale(s.tableScale), tLast(s.tableLast), tMax(s.tableMaxIndex);
@@ -258,7 +262,7 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     const F v = c0 + wz * (c1 - c0);
     // FastTables::stepEntry(): position() then lerp() between the two nearest entries.
     F u = (v - tLo) * tScale;
-    u = xsimd::select(zero < u, u, zero);   // std::max(0, u)
+    u = xsimd::select(zero < u, u, zero);    // std::max(0, u)
     u = xsimd::select(tLast < u, tLast, u);  // std::min(u, last)
     F iu = xsimd::to_float(xsimd::to_int(u));
     iu = xsimd::select(tMax < iu, tMax, iu);  // std::min(int(u), entries - 2)
@@ -322,10 +326,13 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
 template <class Arch, class T>
 std::uint64_t runPaired(const Scene& s, Lanes& lanes) {
   if (s.adaptive)  // over the dense copy only
-    return s.nextX == 1 ? runLanes<Arch, T, true, false, true>(s, lanes) : runLanes<Arch, T, false, false, true>(s, lanes);
+    return s.nextX == 1 ? runLanes<Arch, T, true, false, true>(s, lanes)
+                        : runLanes<Arch, T, false, false, true>(s, lanes);
   if (s.chunked)
-    return s.nextX == 1 ? runLanes<Arch, T, true, true, false>(s, lanes) : runLanes<Arch, T, false, true, false>(s, lanes);
-  return s.nextX == 1 ? runLanes<Arch, T, true, false, false>(s, lanes) : runLanes<Arch, T, false, false, false>(s, lanes);
+    return s.nextX == 1 ? runLanes<Arch, T, true, true, false>(s, lanes)
+                        : runLanes<Arch, T, false, true, false>(s, lanes);
+  return s.nextX == 1 ? runLanes<Arch, T, true, false, false>(s, lanes)
+                      : runLanes<Arch, T, false, false, false>(s, lanes);
 }
 
 template <class Arch>

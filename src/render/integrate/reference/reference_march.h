@@ -88,8 +88,8 @@ TfSample classifyAlong(const Shaded<Inner>& c, const Sampler& sampler, const Ray
 
 /// Samples one segment [a, b] at its midpoint and composites it; false once the ray is done.
 template <class Sampler, class TF>
-bool segment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double a, double b,
-             double earlyExit, Compositor& comp, RayResult& r) {
+bool segment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double a, double b, double earlyExit,
+             Compositor& comp, RayResult& r) {
   const TfSample s = classifyAlong(tf, sampler, ray, 0.5 * (a + b));
   ++r.samples;
   r.marchedLength += b - a;
@@ -107,8 +107,8 @@ bool segment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double a
 /// Takes an adaptive segment of step s from a (the first one shortened to fraction s), composites
 /// it and moves a to its end; false once the ray is done.
 template <class Sampler, class TF>
-bool adaptiveSegment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double s, double earlyExit,
-                     double& a, double& fraction, Compositor& comp, RayResult& r) {
+bool adaptiveSegment(const Sampler& sampler, const TF& tf, const IndexRay& ray, double s, double earlyExit, double& a,
+                     double& fraction, Compositor& comp, RayResult& r) {
   r.smallestStep = std::min(r.smallestStep, s);
   const double b = std::min(a + fraction * s, ray.t1);
   fraction = 1.0;
@@ -268,8 +268,8 @@ struct PreintegratedMarch {
   inline bool skipEmptyCell(const EmptySpaceSkipper& skip, const IndexRay& ray, double base, double a, double b,
                             std::uint64_t& i, RayResult& r) const {
     glm::ivec3 cell;
-    const double exit = skip.emptyAt(ray.origin + ray.direction * a, cell) ? skip.exitT(ray.origin, ray.direction, cell)
-                                                                           : -kInf;
+    const double exit =
+        skip.emptyAt(ray.origin + ray.direction * a, cell) ? skip.exitT(ray.origin, ray.direction, cell) : -kInf;
     if (!(b <= exit)) return false;
     // Segments i .. j end inside the cell: b(j) = base + j step <= exit.
     std::uint64_t j = i;
@@ -326,8 +326,8 @@ struct Adaptive2DMarch {
   }
 
   template <class Sampler, class TF, class CellMax>
-  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit,
-                  const EmptySpaceSkipper*, Compositor& comp, RayResult& r, const CellMax& lookups) const {
+  void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit, const EmptySpaceSkipper*,
+                  Compositor& comp, RayResult& r, const CellMax& lookups) const {
     double a = ray.t0;
     double fraction = ray.jitter;
     r.smallestStep = kInf;
@@ -424,7 +424,8 @@ struct TaskSamplers {
     if constexpr (std::is_same_v<March, AdaptiveMarch>) lookup.emplace(*march.lookupSource, march.lo, march.hi);
     if constexpr (std::is_same_v<March, DenseAdaptiveMarch>) lookup.emplace(*march.lookupSource);
     if constexpr (std::is_same_v<March, Adaptive2DMarch>)
-      lookup.emplace(DenseCellMaxSampler(*march.filteredGradient), DenseCellMaxSampler(*march.filteredGradientGradient));
+      lookup.emplace(DenseCellMaxSampler(*march.filteredGradient),
+                     DenseCellMaxSampler(*march.filteredGradientGradient));
   }
   ValueSampler value;
   std::optional<typename LookupFor<March>::Type> lookup;
@@ -433,8 +434,8 @@ struct TaskSamplers {
 struct CellAdaptiveMarch;  // iterate/adaptive_cursor.h
 
 template <class March, class ValueSampler, class TF>
-RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf,
-                    IndexRay ray, const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
+RayResult traceWith(const March& march, const TaskSamplers<March, ValueSampler>& samplers, const TF& tf, IndexRay ray,
+                    const RenderOptions& options, const EmptySpaceSkipper* skip, glm::ivec2 pixel) {
   RayResult r;
   r.hit = true;
   if (options.jitter) ray.jitter = jitterFraction(pixel);
