@@ -211,6 +211,12 @@ void addTileStats(const std::vector<TileStats>& tileStats, RenderStats& stats) {
   stats.smallestStepVoxels = std::isfinite(smallest) ? smallest : 0.0;
 }
 
+/// The float form of the shading (FastShade) for a fast march, once per render.
+void prepareFastShading(ResolvedPolicy& policy) {
+  if (auto* u = std::get_if<FastUniformMarch>(&policy.march)) prepareFastShade(*u);
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&policy.march)) prepareFastShade(*a);
+}
+
 }  // namespace
 
 RayCaster::RayCaster(Volume volume, TransferFunction transferFunction)
@@ -239,6 +245,7 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   RenderStats stats;
   ResolvedPolicy policy = resolvePolicy(plan, stats);
   resolveShading(plan, worldLight(options.shading.light, worldRay.direction), policy, stats);
+  prepareFastShading(policy);
   const auto clipped = toIndexRay(volume, worldRay, &policy.clip);
   if (!clipped) return {};
   ray = clipped;
@@ -299,6 +306,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   ResolvedPolicy policy = resolvePolicy(plan, stats);
   resolveCameraClip(plan, policy, stats);
   resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
+  prepareFastShading(policy);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);

@@ -9,20 +9,6 @@
 
 namespace nyqvol {
 
-namespace {
-
-/// Scales an entry's colour by the shading at ray parameter t (where it has alpha).
-template <class Volume>
-inline void shadeEntry(const ShadeSetup& shade, const Volume& volume, const IndexRay& ray, double t, glm::vec4& e) {
-  if (!(e.w > 0.0f)) return;
-  const float s = float(shade.scaleAt(volume, ray.origin + ray.direction * t, t - ray.t0, ray.cutPlane));
-  e.x *= s;
-  e.y *= s;
-  e.z *= s;
-}
-
-}  // namespace
-
 template <class Volume>
 bool FastUniformMarch::samplePartial(const Volume& volume, const IndexRay& ray, const UniformLattice& lattice,
                                      std::uint64_t k, float earlyExit, FastCompositor& comp, RayResult& r) const {
@@ -30,7 +16,11 @@ bool FastUniformMarch::samplePartial(const Volume& volume, const IndexRay& ray, 
   const float v = volume.value(p);
   const double len = lattice.end(k) - lattice.start(k);
   glm::vec4 e = segmentEntry(tables->colourTau(v), float(len));
-  if (shade) shadeEntry(*shade, volume, ray, lattice.mid(k), e);
+  if (fastShade) {
+    const FastShade& fs = *fastShade;
+    shadeEntry(fs.params(), volume, glm::vec3(p - glm::dvec3(volume.lo())), float(lattice.mid(k) - ray.t0),
+               fs.cutDepth(ray.cutPlane), fs.cutFace(ray.cutPlane), e);
+  }
   ++r.samples;
   r.marchedLength += len;
   r.samplesNonzero += e.w > 0.0f;
@@ -52,14 +42,20 @@ bool FastUniformMarch::sampleInterior(const Volume& volume, const IndexRay& ray,
   const bool inFloat = lattice.count <= kFloatLatticeSegments;
   const glm::dvec3 o = ray.origin, d = ray.direction;
   const glm::dvec3 lo(volume.lo());
+  // Shade: at the sample's float position, depth (k + c) step behind the entry (the kernels').
+  const packet::Shading* sh = Shade ? &fastShade->params() : nullptr;
+  const float cutDepth = Shade ? fastShade->cutDepth(ray.cutPlane) : 0.0f;
+  const float cutFace = Shade ? fastShade->cutFace(ray.cutPlane) : 0.0f;
   std::uint64_t k = a;
   float kf = float(a);
   bool alive = true;
   for (; k < b; ++k, kf += 1.0f) {
-    const float v = inFloat ? volume.valueAt(fr.at(kf, stepF))
-                            : volume.valueAt(glm::vec3(o + d * (lattice.base + (double(k) - 0.5) * step) - lo));
+    const double t = lattice.base + (double(k) - 0.5) * step;  // (the double lattice only)
+    const glm::vec3 q = inFloat ? fr.at(kf, stepF) : glm::vec3(o + d * t - lo);
+    const float v = volume.valueAt(q);
     glm::vec4 e = tables->stepEntry(v);
-    if constexpr (Shade) shadeEntry(*shade, volume, ray, lattice.base + (double(k) - 0.5) * step, e);
+    if constexpr (Shade)
+      shadeEntry(*sh, volume, q, inFloat ? (kf + fr.c) * stepF : float(t - ray.t0), cutDepth, cutFace, e);
     nonzero += e.w > 0.0f;
     color += transmittance * glm::vec3(e);
     alpha += transmittance * e.w;
@@ -95,8 +91,8 @@ void FastUniformMarch::runWith(const Volume& volume, const IndexRay& ray, float 
   const auto partial = [&](std::uint64_t k) { return samplePartial(volume, ray, lattice, k, earlyExit, comp, r); };
   std::uint64_t a = 0, b = 0;
   while (cursor.next(partial, r, a, b)) {
-    const bool alive = shade ? sampleInterior<true>(volume, ray, lattice, a, b, earlyExit, comp, r)
-                             : sampleInterior<false>(volume, ray, lattice, a, b, earlyExit, comp, r);
+    const bool alive = fastShade ? sampleInterior<true>(volume, ray, lattice, a, b, earlyExit, comp, r)
+                                 : sampleInterior<false>(volume, ray, lattice, a, b, earlyExit, comp, r);
     if (!alive) {
       r.terminatedEarly = true;
       return;
@@ -124,13 +120,20 @@ bool FastAdaptiveMarch::sampleRun(const Volume& volume, const IndexRay& ray, con
   const glm::vec3 origin(ray.origin + ray.direction * run.a - glm::dvec3(volume.lo()));
   const glm::vec3 dir(ray.direction);
   const float s = float(run.s);
+  // Shade: at the sample's float position, depth d0 + (j + 1/2) s behind the entry (the kernels').
+  const packet::Shading* sh = Shade ? &fastShade->params() : nullptr;
+  const float cutDepth = Shade ? fastShade->cutDepth(ray.cutPlane) : 0.0f;
+  const float cutFace = Shade ? fastShade->cutFace(ray.cutPlane) : 0.0f;
+  const float d0 = float(run.a - ray.t0);
   std::uint64_t j = 0;
   float jf = 0.0f;
   bool alive = true;
   for (; j < run.n; ++j, jf += 1.0f) {
-    const float v = volume.valueAt(origin + dir * ((jf + 0.5f) * s));
+    const float sp = (jf + 0.5f) * s;
+    const glm::vec3 q = origin + dir * sp;
+    const float v = volume.valueAt(q);
     glm::vec4 e = segmentEntry(tables->colourTau(v), s);
-    if constexpr (Shade) shadeEntry(*shade, volume, ray, run.a + (double(j) + 0.5) * run.s, e);
+    if constexpr (Shade) shadeEntry(*sh, volume, q, d0 + sp, cutDepth, cutFace, e);
     nonzero += e.w > 0.0f;
     color += transmittance * glm::vec3(e);
     alpha += transmittance * e.w;
@@ -155,8 +158,8 @@ void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float
   AdaptiveCursor cursor(steps, ray, r);
   AdaptiveRun run;
   while (cursor.next(r, run)) {
-    const bool alive = shade ? sampleRun<true>(volume, ray, run, earlyExit, comp, r)
-                             : sampleRun<false>(volume, ray, run, earlyExit, comp, r);
+    const bool alive = fastShade ? sampleRun<true>(volume, ray, run, earlyExit, comp, r)
+                                 : sampleRun<false>(volume, ray, run, earlyExit, comp, r);
     if (!alive) return;
   }
 }

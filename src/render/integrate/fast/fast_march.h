@@ -12,6 +12,7 @@
 #include "render/integrate/reference/reference_march.h"
 #include "render/iterate/adaptive_cursor.h"
 #include "render/iterate/cell_walk.h"
+#include "render/shading/fast_shade.h"
 #include "render/shading/shade.h"
 
 #include <glm/glm.hpp>
@@ -20,6 +21,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <optional>
 #include <string>
 #include <type_traits>
@@ -236,6 +238,9 @@ struct FastUniformMarch {
   double step;
   const ShadeSetup* shade = nullptr;    ///< gradient shading, or none
   const ChunkedGrid* chunks = nullptr;  ///< where grid is null
+  /// Where shade is set: its float form for this march's copy (prepareFastShade), which the
+  /// marches shade with.
+  std::shared_ptr<const FastShade> fastShade;
   /// The chunked copy's cells, all non-empty: what the packet march walks to split ranges by
   /// chunk when skipping is off.
   EmptySpaceSkipper chunkCells{};
@@ -261,7 +266,7 @@ struct FastUniformMarch {
            RayResult& r) const;
   /// The rays[0..n) through packets of `kernel`'s width (fast_packets.cpp): out[i] is what run()
   /// and traceAny() give rays[i] (jitter already set), bit for bit, rgba and hit included.
-  /// Unshaded marches only. Returns the kernel's lane-steps (lanes x lockstep iterations).
+  /// Shaded marches over the dense copy only. Returns the kernel's lane-steps (lanes x lockstep iterations).
   std::uint64_t runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
                            const EmptySpaceSkipper* skip, RayResult* out) const;
   template <class Volume>
@@ -283,8 +288,9 @@ struct FastAdaptiveMarch {
   const DenseGrid* grid;  ///< the dense copy, or null: the chunked copy
   const FastTables* tables;
   CellSteps steps;
-  const ShadeSetup* shade = nullptr;    ///< gradient shading, or none
-  const ChunkedGrid* chunks = nullptr;  ///< where grid is null
+  const ShadeSetup* shade = nullptr;           ///< gradient shading, or none
+  const ChunkedGrid* chunks = nullptr;         ///< where grid is null
+  std::shared_ptr<const FastShade> fastShade;  ///< as FastUniformMarch's
 
   /// The float integrator over the segments (fast_march.cpp).
   void run(const IndexRay& ray, float earlyExit, const EmptySpaceSkipper*, FastCompositor& comp, RayResult& r) const;
@@ -312,6 +318,15 @@ struct FastAdaptiveMarch {
 }  // namespace nyqvol
 
 namespace nyqvol {
+
+/// Builds a fast march's FastShade from its ShadeSetup (once per render, after resolveShading):
+/// the specular table and the float constants for the march's copy. Without shading, none.
+template <class March>
+void prepareFastShade(March& march) {
+  march.fastShade.reset();
+  if (march.shade)
+    march.fastShade = std::make_shared<const FastShade>(*march.shade, march.grid ? march.grid->lo : march.chunks->lo);
+}
 
 template <class March>
 inline constexpr bool kIsFastMarch =

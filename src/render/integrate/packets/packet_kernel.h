@@ -27,6 +27,23 @@ inline constexpr int kQueue = 8;
 /// The dense copy's voxel type (VoxelStorage's order).
 enum class Voxel : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
 
+/// Gradient shading of the uniform and adaptive marches over the dense copy (FastShade,
+/// render/shading/fast_shade.h, evaluates the same float operations for the scalar loops): the
+/// gradient by central differences half a voxel either side, clamped to the domain box [lo, hi]
+/// (box-relative) as ShadeSetup::gradientAt is, the normal n = m g, Blinn-Phong with |n.h|^shininess
+/// read from `specularTable` by linear interpolation, faded by normalWeight.
+struct Shading {
+  float m[9] = {1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f};  ///< column-major normal matrix
+  float l[3] = {0.0f, 0.0f, 1.0f}, h[3] = {0.0f, 0.0f, 1.0f};           ///< unit light and halfway vectors
+  float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f;
+  float threshold = 0.0f;  ///< fade threshold (data units per voxel); not > 0: full shading where |g| > 0
+  float lo[3] = {0.0f, 0.0f, 0.0f}, hi[3] = {0.0f, 0.0f, 0.0f};  ///< the domain box, box-relative
+  const float* specularTable = nullptr;  ///< x^shininess at x = i / specularIntervals, i = 0 .. intervals
+  float specularIntervals = 0.0f;
+};
+/// How far behind a cut the plane's normal shades (ShadeSetup::kCutDepth), in float.
+inline constexpr float kCutDepthF = 1.0f;
+
 /// What every lane reads: the dense copy and the step table. Positions are box-relative voxel
 /// coordinates; the table holds (r alpha, g alpha, b alpha, alpha) per entry.
 struct Scene {
@@ -48,6 +65,9 @@ struct Scene {
   /// neighbour offsets and offset (Lanes::sy ... off) from `voxels`, the pool; strideY ... nextZ
   /// above are then unused.
   bool chunked = false;
+  /// Gradient shading (dense copy only), or null: unshaded. Each lane's ray may start at a cut
+  /// (Lanes::cutDepth, cutFace).
+  const Shading* shading = nullptr;
 };
 
 /// The lanes' state, structure of arrays. Lane l samples segment k at origin + dir (k + c) step;
@@ -71,6 +91,12 @@ struct Lanes {
   alignas(64) float qox[kQueue * kMaxLanes], qoy[kQueue * kMaxLanes], qoz[kQueue * kMaxLanes];
   alignas(64) float qstep[kQueue * kMaxLanes], qn[kQueue * kMaxLanes];
   alignas(64) float qHead[kMaxLanes], qCount[kMaxLanes];
+  /// Scene::shading: a sample `depth` voxels behind the ray's entry with depth < cutDepth (kCutDepthF
+  /// where a clip plane cut the ray, else -infinity) blends the cut face's shading factor cutFace
+  /// into its gradient's (ShadeSetup::scaleAt). Depth is (k + c) step, plus qDepth (the run's start
+  /// behind the entry) for the adaptive march.
+  alignas(64) float cutDepth[kMaxLanes], cutFace[kMaxLanes];
+  alignas(64) float qDepth[kQueue * kMaxLanes];
 };
 
 /// The float exp(-x) of the adaptive march (FastAdaptiveMarch's oneMinusExp, scalar, and the
