@@ -103,8 +103,8 @@ TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off o
   o.engine.simd = "";
   CHECK_THROWS_AS(validate(o), std::invalid_argument);
 
-  // auto takes the widest, for uniform and adaptive steps; shaded and reference renders report
-  // the scalar path.
+  // auto takes the widest, for uniform and adaptive steps, shaded or not; reference renders
+  // report the scalar path.
   const Volume v = makeMarschnerLobb(21);
   const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("marschner_lobb")));
   const Camera camera = Camera::orbit(v, 30, 20, 1.0);
@@ -112,7 +112,7 @@ TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off o
   u.step = UniformStep{1.0};
   CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
   u.shading.enabled = true;
-  CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
+  CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
   u.shading.enabled = false;
   u.engine.integrator = Integrator::Reference;
   CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
@@ -120,7 +120,7 @@ TEST_CASE("simdKernels lists what this CPU runs, and the options name one, off o
   u.step = AdaptiveStep{};
   CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
   u.shading.enabled = true;
-  CHECK(caster.render(camera, 8, 8, u).stats.simd == "off");
+  CHECK(caster.render(camera, 8, 8, u).stats.simd == (kernels.empty() ? "off" : kernels.front()));
 }
 
 TEST_CASE("every packet kernel renders the scalar loop's image and statistics bit for bit", "[packets]") {
@@ -250,4 +250,66 @@ TEST_CASE("a ray of more than 2^24 segments takes the double-position loop, with
   CHECK(packets.stats.samples == scalar.stats.samples);
   CHECK(packets.stats.packetLaneSteps == 0);  // the one ray went through the scalar loop
   CHECK(scalar.image.at(0, 0).w > 0.1f);
+}
+
+TEST_CASE("shaded packets render the scalar loop's image bit for bit with and without cut planes at 1 and 2 threads",
+          "[packets][shading]") {
+  struct Case {
+    std::string name;
+    Volume volume;
+    TransferFunction tf;
+    Camera camera;
+  };
+  std::vector<Case> cases;
+  {
+    const auto scene = nyqvol::test::toothScene();
+    Volume v = scene.volume();
+    const Camera camera = nyqvol::test::cameraFor(v, scene);
+    cases.push_back(
+        {"tooth_shaded", std::move(v), TransferFunction::load(resolveTransferFunction("tooth_shaded")), camera});
+  }
+  {
+    Volume v = makeMarschnerLobb(33);  // float32 voxels
+    const Camera camera = Camera::orbit(v, 30, 20, 1.0);
+    cases.push_back(
+        {"marschner_lobb_33", std::move(v), TransferFunction::load(resolveTransferFunction("marschner_lobb")), camera});
+  }
+  for (const Case& c : cases) {
+    const RayCaster caster(c.volume, c.tf);
+    const Volume& v = c.volume;
+    // A world plane through the middle and an index box inside the domain: rays enter through cuts.
+    const glm::dvec3 centre =
+        glm::dvec3(v.indexToWorld() * glm::dvec4(glm::dvec3(v.indexMin()) + 0.5 * glm::dvec3(v.dims() - 1), 1.0));
+    const glm::dvec3 n(1.0, 0.5, 0.25);
+    ClipOptions cut;
+    cut.planes = {glm::dvec4(n, -glm::dot(n, centre))};
+    cut.box = ClipOptions::Box{glm::dvec3(v.indexMin()) + 3.0, glm::dvec3(v.indexMin() + v.dims()) - 5.0, false};
+    for (const std::string& simd : simdKernels())
+      for (const bool clipped : {false, true})
+        for (const int threads : {1, 2}) {
+          INFO(c.name << " " << simd << (clipped ? " clipped" : "") << " threads " << threads);
+          RenderOptions o;
+          o.shading.enabled = true;
+          o.shading.material = Material{0.2, 0.6, 0.4, 12.0};
+          if (clipped) o.clip = cut;
+          o.execution.threads = threads;
+          for (const double step : {0.5, 0.125}) {
+            o.step = UniformStep{step};
+            checkSame(caster, c.camera, 24, o, simd);
+          }
+          o.jitter = true;
+          o.earlyExitThreshold = 0.0;
+          o.execution.tileSize = 7;
+          checkSame(caster, c.camera, 24, o, simd);
+          o.step = AdaptiveStep{2.0, 4};
+          checkSame(caster, c.camera, 24, o, simd);
+          o.jitter = false;
+          o.earlyExitThreshold = 0.3;
+          checkSame(caster, c.camera, 16, o, simd);
+          o.engine.simd = simd;
+          const auto shaded = caster.render(c.camera, 8, 8, o);
+          CHECK(shaded.stats.shaded);
+          CHECK(shaded.stats.clipped == clipped);
+        }
+  }
 }

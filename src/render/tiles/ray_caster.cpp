@@ -312,15 +312,15 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   stats.setupSeconds = secondsSince(setupStart);
 
   const auto renderStart = Clock::now();
-  // Ray packets serve the fast uniform march without shading (over the chunked copy where 32-bit
-  // indices reach its pool) and the fast adaptive march without shading over the dense copy;
-  // everything else is scalar.
+  // Ray packets serve the fast uniform march (over the chunked copy where 32-bit indices reach its
+  // pool, unshaded: the shading's neighbours may lie in another chunk) and the fast adaptive march
+  // over the dense copy, shaded or not; everything else is scalar.
   const packet::Kernel* kernel = packetKernel(options.engine.simd);
   const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
   const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
-  const bool packets =
-      (uniform && (uniform->grid || uniform->chunks->packetAddressable())) || (adaptive && adaptive->grid);
-  if (!packets || policy.shade) kernel = nullptr;
+  const bool packets = (uniform && (uniform->grid || (!policy.shade && uniform->chunks->packetAddressable()))) ||
+                       (adaptive && adaptive->grid);
+  if (!packets) kernel = nullptr;
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);

@@ -112,6 +112,12 @@ void setBoundsAndTable(packet::Scene& scene, const Volume& volume, const FastTab
   scene.tableMaxIndex = float(tables.entries() - 2);
 }
 
+/// Lane l's cut (Lanes::cutDepth, cutFace) for its ray, where the render is shaded.
+void setCut(packet::Lanes& lanes, int l, const FastShade* shade, const IndexRay& ray) {
+  lanes.cutDepth[l] = shade ? shade->cutDepth(ray.cutPlane) : -std::numeric_limits<float>::infinity();
+  lanes.cutFace[l] = shade ? shade->cutFace(ray.cutPlane) : 0.0f;
+}
+
 /// Lane l's compositing state into the kernel's lanes.
 void loadLane(packet::Lanes& lanes, int l, const FastCompositor& comp) {
   lanes.r[l] = comp.color.r;
@@ -178,6 +184,7 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
   setBoundsAndTable(scene, volume, *tables, tables->stepData());
   const float stepF = float(step);
   scene.step = stepF;
+  if constexpr (!kChunked) scene.shading = fastShade ? &fastShade->params() : nullptr;  // (dense copy only)
 
   struct Slot {
     std::size_t ray = 0;
@@ -197,6 +204,8 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
     lanes.exitBelow[l] = -1.0f;
     lanes.t[l] = 1.0f;
     lanes.sy[l] = lanes.sz[l] = lanes.ny[l] = lanes.nz[l] = lanes.off[l] = 0;  // reads the pool's first voxel
+    lanes.cutDepth[l] = -kNever;
+    lanes.cutFace[l] = 0.0f;
     slots[l].live = false;
   };
   // Lane l reads chunk `owner` - 1: voxel (i, j, k) of the domain at off + i + j sy + k sz.
@@ -282,6 +291,7 @@ std::uint64_t FastUniformMarch::packetsWith(const Volume& volume, const packet::
         lanes.dz[l] = fr.dir.z;
         lanes.c[l] = fr.c;
         lanes.exitBelow[l] = earlyExit;
+        setCut(lanes, l, fastShade.get(), rays[i]);
         break;
       }
     }
@@ -308,6 +318,7 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
   setDense(scene, volume);
   setBoundsAndTable(scene, volume, *march.tables, march.tables->colourTauData());
   scene.adaptive = true;
+  scene.shading = march.fastShade ? &march.fastShade->params() : nullptr;
   constexpr int Q = packet::kQueue, W = packet::kMaxLanes;
 
   struct Slot {
@@ -332,6 +343,9 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
     lanes.k[l] = 0.0f;
     lanes.exitBelow[l] = -1.0f;
     lanes.t[l] = 1.0f;
+    lanes.qDepth[l] = 0.0f;
+    lanes.cutDepth[l] = -kNever;
+    lanes.cutFace[l] = 0.0f;
     slots[l].live = false;
   };
   for (int l = 0; l < width; ++l) {
@@ -359,6 +373,7 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
       lanes.qoz[q * W + l] = origin.z;
       lanes.qstep[q * W + l] = float(run.s);
       lanes.qn[q * W + l] = float(run.n);
+      lanes.qDepth[q * W + l] = float(run.a - ray.t0);  // sampleRun's d0
     }
     if (q == 0) return false;
     lanes.qHead[l] = 0.0f;
@@ -398,6 +413,7 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
       lanes.dy[l] = dir.y;
       lanes.dz[l] = dir.z;
       lanes.exitBelow[l] = earlyExit;
+      setCut(lanes, l, march.fastShade.get(), rays[i]);
     }
   };
 

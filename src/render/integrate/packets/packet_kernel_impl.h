@@ -191,19 +191,118 @@ inline Floats<Arch> oneMinusExp(const Floats<Arch>& x) {
   return xsimd::select(x < F(kTaylorBelow), taylor, one - p * scale);
 }
 
+/// Where a lane's voxels are: the copy, its strides and +1 neighbour offsets, and (chunked) the
+/// lane's element offset.
+template <class Arch, class T>
+struct Voxels {
+  const T* vox;
+  Ints<Arch> sy, sz, ny, nz, off;
+};
+
+/// FastVolume::valueAt per lane at box-relative (x, y, z): the cell and weights (cellOf), the
+/// eight corners, then trilinear(): x first, then y, then z.
+template <class Arch, class T, bool PairX, bool Chunked>
+inline Floats<Arch> trilinearAt(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch>& x, const Floats<Arch>& y,
+                                const Floats<Arch>& z) {
+  using F = Floats<Arch>;
+  using I = Ints<Arch>;
+  F ix, iy, iz, wx, wy, wz;
+  cellOf<Arch>(x, s.hi[0], s.maxBase[0], ix, wx);
+  cellOf<Arch>(y, s.hi[1], s.maxBase[1], iy, wy);
+  cellOf<Arch>(z, s.hi[2], s.maxBase[2], iz, wz);
+  I base = xsimd::to_int(ix) + xsimd::to_int(iy) * v.sy + xsimd::to_int(iz) * v.sz;  // wraps mod 2^32
+  if constexpr (Chunked) base = base + v.off;
+  F f000, f100, f010, f110, f001, f101, f011, f111;
+  fetchPair<Arch, T, PairX>(v.vox, base, f000, f100);
+  fetchPair<Arch, T, PairX>(v.vox, base + v.ny, f010, f110);
+  fetchPair<Arch, T, PairX>(v.vox, base + v.nz, f001, f101);
+  fetchPair<Arch, T, PairX>(v.vox, base + v.nz + v.ny, f011, f111);
+  const F c00 = f000 + wx * (f100 - f000);
+  const F c01 = f010 + wx * (f110 - f010);
+  const F c10 = f001 + wx * (f101 - f001);
+  const F c11 = f011 + wx * (f111 - f011);
+  const F c0 = c00 + wy * (c01 - c00);
+  const F c1 = c10 + wy * (c11 - c10);
+  return c0 + wz * (c1 - c0);
+}
+
+/// gradientScale() of fast_shade.h per lane at box-relative p: central differences clamped to
+/// the domain box, the fade weight, the normal, Blinn-Phong with the specular table; std::max,
+/// std::min and std::clamp as their selects, the early returns of 1 as a final select.
+template <class Arch, class T, bool PairX>
+inline Floats<Arch> gradientScaleLanes(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch> (&p)[3]) {
+  using F = Floats<Arch>;
+  const Shading& sh = *s.shading;
+  const F zero(0.0f), one(1.0f), half(0.5f);
+  F g[3];
+  for (int a = 0; a < 3; ++a) {
+    F lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
+    const F down = p[a] - half, up = p[a] + half, boxLo(sh.lo[a]), boxHi(sh.hi[a]);
+    lo[a] = xsimd::select(down < boxLo, boxLo, down);  // std::max(p - 1/2, lo)
+    hi[a] = xsimd::select(boxHi < up, boxHi, up);      // std::min(p + 1/2, hi)
+    const F d = hi[a] - lo[a];
+    const F fHi = trilinearAt<Arch, T, PairX, false>(s, v, hi[0], hi[1], hi[2]);
+    const F fLo = trilinearAt<Arch, T, PairX, false>(s, v, lo[0], lo[1], lo[2]);
+    g[a] = xsimd::select(d > zero, (fHi - fLo) / d, zero);
+  }
+  const F gl = xsimd::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+  F w;
+  if (sh.threshold > 0.0f) {
+    F x = gl / F(sh.threshold) - one;
+    x = xsimd::select(x < zero, zero, xsimd::select(one < x, one, x));  // std::clamp(x, 0, 1)
+    w = x * x * (F(3.0f) - F(2.0f) * x);
+  } else {
+    w = xsimd::select(gl > zero, one, zero);
+  }
+  const F nx = F(sh.m[0]) * g[0] + F(sh.m[3]) * g[1] + F(sh.m[6]) * g[2];
+  const F ny = F(sh.m[1]) * g[0] + F(sh.m[4]) * g[1] + F(sh.m[7]) * g[2];
+  const F nz = F(sh.m[2]) * g[0] + F(sh.m[5]) * g[1] + F(sh.m[8]) * g[2];
+  const F len = xsimd::sqrt(nx * nx + ny * ny + nz * nz);
+  const F nl = xsimd::abs(nx * F(sh.l[0]) + ny * F(sh.l[1]) + nz * F(sh.l[2])) / len;
+  const F nh = xsimd::abs(nx * F(sh.h[0]) + ny * F(sh.h[1]) + nz * F(sh.h[2])) / len;
+  const F intervals(sh.specularIntervals);
+  const F u = xsimd::select(one < nh, one, nh) * intervals;  // std::min(nh, 1) intervals
+  F i = xsimd::to_float(xsimd::to_int(u));
+  i = xsimd::select((intervals - one) < i, intervals - one, i);  // std::min(int(u), intervals - 1)
+  const F f = u - i;
+  const Ints<Arch> e = xsimd::to_int(i);
+  const F e0 = gatherFloats<Arch>(sh.specularTable, e), e1 = gatherFloats<Arch>(sh.specularTable + 1, e);
+  const F spec = e0 + f * (e1 - e0);
+  const F factor = F(sh.ambient) + F(sh.diffuse) * nl + F(sh.specular) * spec;
+  const F scale = one - w + w * factor;
+  return xsimd::select((w == zero) | !(len > zero), one, scale);
+}
+
+/// shadeScale() of fast_shade.h per lane: within cutDepth of a cut, the face's factor blended
+/// into the gradient's.
+template <class Arch, class T, bool PairX>
+inline Floats<Arch> shadeScaleLanes(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch> (&p)[3],
+                                    const Floats<Arch>& depth, const Floats<Arch>& cutDepth,
+                                    const Floats<Arch>& cutFace) {
+  using F = Floats<Arch>;
+  const F zero(0.0f), one(1.0f);
+  const F grad = gradientScaleLanes<Arch, T, PairX>(s, v, p);
+  const F u = xsimd::select(depth < zero, zero, depth) / F(kCutDepthF);  // std::max(depth, 0) / kCutDepthF
+  const F blended = xsimd::select(u == zero, cutFace, (one - u) * cutFace + u * grad);
+  return xsimd::select(depth < cutDepth, blended, grad);
+}
+
 /// PairX: the +x neighbour is the next voxel (nextX = 1); else the box is one voxel wide in x.
 /// Chunked: strides, neighbour offsets and an offset per lane (Scene::chunked); the cell origin
 /// and weights are the same domain-frame floats either way, only the index differs.
 /// Adaptive (Scene::adaptive): a step per lane, the table's entry is (c, tau) and the sample's
 /// alpha 1 - exp(-tau step): FastAdaptiveMarch::sampleRun per lane.
-template <class Arch, class T, bool PairX, bool Chunked, bool Adaptive>
+/// Shade (Scene::shading, dense copy only): each sample with alpha > 0 has its colour scaled by
+/// shadeScaleLanes at its point; where no lane has alpha, nothing is evaluated.
+template <class Arch, class T, bool PairX, bool Chunked, bool Adaptive, bool Shade>
 std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   using F = Floats<Arch>;
   using I = Ints<Arch>;
   const T* vox = static_cast<const T*>(s.voxels);
   // Adaptive: the queue heads in qHead and, lane by lane, in lanes.qHead; the current entries in
   // registers.
-  F ox, oy, oz, kEnd, step, qHead, qCount, laneF(0.0f);
+  static_assert(!(Shade && Chunked));
+  F ox, oy, oz, kEnd, step, qHead, qCount, laneF(0.0f), qDepth(0.0f);
   if constexpr (Adaptive) {
     alignas(64) std::int32_t iota[kMaxLanes];
     for (int l = 0; l < kMaxLanes; ++l) iota[l] = l;
@@ -217,6 +316,7 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
     oz = gatherFloats<Arch>(lanes.qoz, q);
     step = gatherFloats<Arch>(lanes.qstep, q);
     kEnd = gatherFloats<Arch>(lanes.qn, q);
+    if constexpr (Shade) qDepth = gatherFloats<Arch>(lanes.qDepth, q);
   } else {
     ox = F::load_aligned(lanes.ox);
     oy = F::load_aligned(lanes.oy);
@@ -235,31 +335,17 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
           sz = Chunked ? I::load_aligned(lanes.sz) : I(s.strideZ);
   const I ny = Chunked ? I::load_aligned(lanes.ny) : I(s.nextY), nz = Chunked ? I::load_aligned(lanes.nz) : I(s.nextZ);
   const I off = Chunked ? I::load_aligned(lanes.off) : I(0);
+  const Voxels<Arch, T> voxels{vox, sy, sz, ny, nz, off};
+  const F cutDepth = Shade ? F::load_aligned(lanes.cutDepth) : zero;
+  const F cutFace = Shade ? F::load_aligned(lanes.cutFace) : zero;
   const F tLo(s.tableLo), tScale(s.tableScale), tLast(s.tableLast), tMax(s.tableMaxIndex);
   const float* table = s.table;
   std::uint64_t iterations = 0;
   for (;;) {
     ++iterations;
     const F sp = (k + c) * step;
-    F ix, iy, iz, wx, wy, wz;
-    cellOf<Arch>(ox + dx * sp, s.hi[0], s.maxBase[0], ix, wx);
-    cellOf<Arch>(oy + dy * sp, s.hi[1], s.maxBase[1], iy, wy);
-    cellOf<Arch>(oz + dz * sp, s.hi[2], s.maxBase[2], iz, wz);
-    I base = xsimd::to_int(ix) + xsimd::to_int(iy) * sy + xsimd::to_int(iz) * sz;  // wraps mod 2^32
-    if constexpr (Chunked) base = base + off;
-    // trilinear(): x first, then y, then z.
-    F f000, f100, f010, f110, f001, f101, f011, f111;
-    fetchPair<Arch, T, PairX>(vox, base, f000, f100);
-    fetchPair<Arch, T, PairX>(vox, base + ny, f010, f110);
-    fetchPair<Arch, T, PairX>(vox, base + nz, f001, f101);
-    fetchPair<Arch, T, PairX>(vox, base + nz + ny, f011, f111);
-    const F c00 = f000 + wx * (f100 - f000);
-    const F c01 = f010 + wx * (f110 - f010);
-    const F c10 = f001 + wx * (f101 - f001);
-    const F c11 = f011 + wx * (f111 - f011);
-    const F c0 = c00 + wy * (c01 - c00);
-    const F c1 = c10 + wy * (c11 - c10);
-    const F v = c0 + wz * (c1 - c0);
+    const F p[3] = {ox + dx * sp, oy + dy * sp, oz + dz * sp};
+    const F v = trilinearAt<Arch, T, PairX, Chunked>(s, voxels, p[0], p[1], p[2]);
     // FastTables::stepEntry(): position() then lerp() between the two nearest entries.
     F u = (v - tLo) * tScale;
     u = xsimd::select(zero < u, u, zero);    // std::max(0, u)
@@ -278,6 +364,18 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
       er = er * ea;
       eg = eg * ea;
       eb = eb * ea;
+    }
+    if constexpr (Shade) {
+      // shadeEntry(): lanes without alpha keep their colour.
+      const auto lit = ea > zero;
+      if (xsimd::any(lit)) {
+        const F depth = Adaptive ? qDepth + sp : sp;
+        const F scale =
+            xsimd::select(lit, shadeScaleLanes<Arch, T, PairX>(s, voxels, p, depth, cutDepth, cutFace), one);
+        er = er * scale;
+        eg = eg * scale;
+        eb = eb * scale;
+      }
     }
     nonzero = nonzero + xsimd::select(ea > zero, one, zero);
     r = r + t * er;
@@ -303,6 +401,7 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
           oz = xsimd::select(here, F(lanes.qoz[e]), oz);
           step = xsimd::select(here, F(lanes.qstep[e]), step);
           kEnd = xsimd::select(here, F(lanes.qn[e]), kEnd);
+          if constexpr (Shade) qDepth = xsimd::select(here, F(lanes.qDepth[e]), qDepth);
           k = xsimd::select(here, zero, k);
           qHead = xsimd::select(here, qHead + one, qHead);
         }
@@ -323,16 +422,20 @@ std::uint64_t runLanes(const Scene& s, Lanes& lanes) {
   return iterations;
 }
 
+template <class Arch, class T, bool Chunked, bool Adaptive, bool Shade>
+std::uint64_t runPairedX(const Scene& s, Lanes& lanes) {
+  return s.nextX == 1 ? runLanes<Arch, T, true, Chunked, Adaptive, Shade>(s, lanes)
+                      : runLanes<Arch, T, false, Chunked, Adaptive, Shade>(s, lanes);
+}
+
 template <class Arch, class T>
 std::uint64_t runPaired(const Scene& s, Lanes& lanes) {
   if (s.adaptive)  // over the dense copy only
-    return s.nextX == 1 ? runLanes<Arch, T, true, false, true>(s, lanes)
-                        : runLanes<Arch, T, false, false, true>(s, lanes);
-  if (s.chunked)
-    return s.nextX == 1 ? runLanes<Arch, T, true, true, false>(s, lanes)
-                        : runLanes<Arch, T, false, true, false>(s, lanes);
-  return s.nextX == 1 ? runLanes<Arch, T, true, false, false>(s, lanes)
-                      : runLanes<Arch, T, false, false, false>(s, lanes);
+    return s.shading ? runPairedX<Arch, T, false, true, true>(s, lanes)
+                     : runPairedX<Arch, T, false, true, false>(s, lanes);
+  if (s.chunked) return runPairedX<Arch, T, true, false, false>(s, lanes);  // unshaded only
+  return s.shading ? runPairedX<Arch, T, false, false, true>(s, lanes)
+                   : runPairedX<Arch, T, false, false, false>(s, lanes);
 }
 
 template <class Arch>
