@@ -28,6 +28,7 @@ nlohmann::ordered_json statsJson(const RenderStats& s) {
   j["table_bytes"] = s.tableBytes;
   j["skipping"] = s.skipping;
   j["shaded"] = s.shaded;
+  j["shading_threshold"] = s.shadingThreshold;
   j["shading_frequency"] = s.shadingFrequency;
   j["clipped"] = s.clipped;
   j["width"] = s.width;

@@ -137,7 +137,7 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
   if (shadingIt == j.end()) return tf;
   const std::string where = at + "'shading': ";
   if (!shadingIt->is_object()) throw InputError(where + "must be an object");
-  detail::refuseUnknownFields(*shadingIt, {"ambient", "diffuse", "specular", "shininess"}, where);
+  detail::refuseUnknownFields(*shadingIt, {"ambient", "diffuse", "specular", "shininess", "gradient_threshold"}, where);
   Material m;
   const auto number = [&](const char* key, double& out) {
     if (shadingIt->contains(key)) out = detail::requireNumber(*shadingIt, key, where);
@@ -146,8 +146,11 @@ TransferFunction TransferFunction::parse(std::string_view jsonText, const std::s
   number("diffuse", m.diffuse);
   number("specular", m.specular);
   number("shininess", m.shininess);
+  std::optional<double> threshold;
+  if (shadingIt->contains("gradient_threshold"))
+    threshold = detail::requireNumber(*shadingIt, "gradient_threshold", where);
   try {
-    return tf.withMaterial(m);
+    return tf.withMaterial(m).withGradientThreshold(threshold);
   } catch (const std::invalid_argument& e) {
     throw InputError(at + e.what());
   }
@@ -169,6 +172,15 @@ TransferFunction TransferFunction::withMaterial(std::optional<Material> material
   if (material) checkMaterial(*material);
   TransferFunction copy = *this;
   copy.mMaterial = material;
+  return copy;
+}
+
+TransferFunction TransferFunction::withGradientThreshold(std::optional<double> threshold) const {
+  if (threshold && !(*threshold >= 0.0 && std::isfinite(*threshold)))
+    throw std::invalid_argument("shading gradient_threshold " + formatNumber(*threshold) +
+                                ": must be a finite number >= 0 (a fraction of the data range per voxel)");
+  TransferFunction copy = *this;
+  copy.mGradientThreshold = threshold;
   return copy;
 }
 
@@ -216,7 +228,8 @@ std::string TransferFunction::toJson() const {
   if (mMaterial)
     s += ",\n  \"shading\": {\"ambient\": " + formatNumber(mMaterial->ambient) +
          ", \"diffuse\": " + formatNumber(mMaterial->diffuse) + ", \"specular\": " + formatNumber(mMaterial->specular) +
-         ", \"shininess\": " + formatNumber(mMaterial->shininess) + "}";
+         ", \"shininess\": " + formatNumber(mMaterial->shininess) +
+         (mGradientThreshold ? ", \"gradient_threshold\": " + formatNumber(*mGradientThreshold) : "") + "}";
   s += "\n}\n";
   return s;
 }

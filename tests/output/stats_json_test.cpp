@@ -19,7 +19,7 @@ TEST_CASE("statsJson is an object of what the render measured without the figure
   stats.cellCache = "read";
   const nlohmann::ordered_json j = statsJson(stats);
   REQUIRE(j.is_object());
-  CHECK(j.size() == 42);
+  CHECK(j.size() == 43);
   CHECK(j.begin().key() == "mode");
   CHECK((--j.end()).key() == "samples_per_second");
   CHECK(j.at("samples").get<std::uint64_t>() == 600);

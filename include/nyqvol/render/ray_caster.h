@@ -303,6 +303,10 @@ struct NYQVOL_API RenderStats {
   std::uint64_t packetLaneSteps = 0;
   bool skipping = false;  ///< empty-space skipping on
   bool shaded = false;    ///< gradient shading on
+  /// The shading fade's threshold t (normalWeight()), data units per voxel: from
+  /// ShadingOptions::gradientThreshold, the material's "gradient_threshold" or the volume's noise;
+  /// 0 when unshaded.
+  double shadingThreshold = 0.0;
   /// The shading term folded into the global or adaptive step (ShadingOptions::stepTerm): its
   /// largest value over the non-empty macro-cells, cycles per voxel; 0 when none is folded in.
   double shadingFrequency = 0.0;

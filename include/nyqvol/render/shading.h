@@ -33,13 +33,27 @@ struct ShadingOptions {
   /// Overrides the transfer function's material (else its own, else Material's defaults).
   std::optional<Material> material;
   Light light;
-  /// Below this |grad f| (a fraction of the data range per voxel) the normal is undefined: the
-  /// sample is unshaded; shading fades in up to twice this (normalWeight()).
-  double gradientThreshold = 0.01;
+  /// Below the threshold t the normal is undefined: the sample is unshaded; shading fades in up
+  /// to 2t (normalWeight()). Set: t is this fraction of the data range per voxel (finite, >= 0;
+  /// 0: no fade). Unset: the transfer function's "gradient_threshold" (same meaning), else t comes
+  /// from the volume's noise, noiseGradientThreshold(VolumeAnalysis::noiseSigma()).
+  std::optional<double> gradientThreshold;
   /// Fold the shading term (theory/shading_bandwidth.h) into the global and adaptive step bounds:
   /// the steps shrink where normals turn fast. Off: the unshaded bound's steps.
   bool stepTerm = true;
 };
+
+/// The default fade threshold t in multiples of the spread sigma_g = sigma / sqrt(2) that white
+/// noise of sigma per voxel gives each component of the central-difference gradient: |grad f| of
+/// noise alone is then chi-distributed with 3 degrees of freedom and scale sigma_g, and reaches
+/// 2t = 5 sigma_g with probability 1.5e-5 (erfc(5 / sqrt 2) + sqrt(2 / pi) 5 e^-12.5), t itself
+/// with 0.10: noise alone is all but never fully shaded, while any surface whose gradient stands
+/// out of the noise by 5 sigma_g is lit fully.
+inline constexpr double kNoiseFadeMultiple = 2.5;
+
+/// The fade threshold for noise of sigma per voxel (data units): kNoiseFadeMultiple sigma / sqrt(2),
+/// in data units per voxel.
+inline double noiseGradientThreshold(double noiseSigma) { return kNoiseFadeMultiple * noiseSigma / std::sqrt(2.0); }
 
 /// Blinn–Phong for one unit normal n, unit light direction l and unit halfway vector h (all
 /// world space), two-sided: ambient + diffuse |n.l| + specular |n.h|^shininess.

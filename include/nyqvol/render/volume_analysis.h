@@ -60,6 +60,13 @@ class NYQVOL_API VolumeAnalysis {
   double tfBandwidth() const;
   double dataBandwidth() const;
   double maxGradient() const;
+  /// The noise sigma per voxel, data units: a robust estimate from the residual r of each voxel
+  /// against the mean of its 2k neighbours along the k axes of 3 or more voxels, over at most
+  /// 2^20 voxels on a regular lattice (voxels whose neighbours all equal them left out: padding,
+  /// masks, background). White noise of sigma gives Var r = sigma^2 (1 + 1/(2k)), so sigma =
+  /// 1.4826 median|r| / sqrt(1 + 1/(2k)); a smooth field gives ~0 (its curvature, r = -lap f / (2k)).
+  /// Integer storage adds the rounding: at least 1 / sqrt(12). Built on first use and kept.
+  double noiseSigma() const;
   /// The dense copy of the domain (DenseSampler), the macro-cells, and a dense copy of a filtered
   /// gradient grid; built on first use and kept.
   std::shared_ptr<const DenseGrid> denseVolume() const;

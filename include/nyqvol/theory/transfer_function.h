@@ -126,6 +126,14 @@ class NYQVOL_API TransferFunction {
   /// The same function with this material (or none).
   /// @throw std::invalid_argument for a negative coefficient or shininess below 1 (or not finite).
   TransferFunction withMaterial(std::optional<Material> material) const;
+  /// The "gradient_threshold" of the JSON's "shading" object: where the shading fade starts, a
+  /// fraction of the data range per voxel (ShadingOptions::gradientThreshold's meaning); none:
+  /// the render's option, else the volume's noise, decides.
+  const std::optional<double>& gradientThreshold() const { return mGradientThreshold; }
+  /// The same function with this gradient threshold (or none); toJson() writes it in the
+  /// "shading" object, so only along with a material.
+  /// @throw std::invalid_argument for a negative or non-finite threshold.
+  TransferFunction withGradientThreshold(std::optional<double> threshold) const;
   /// Largest extinction over all values.
   double maxExtinction() const;
   /// Per-channel largest colour over all values.
@@ -154,6 +162,7 @@ class NYQVOL_API TransferFunction {
   std::array<double, 2> mDomain;
   std::string mName;
   std::optional<Material> mMaterial;
+  std::optional<double> mGradientThreshold;
 };
 
 }  // namespace nyqvol

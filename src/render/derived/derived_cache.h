@@ -86,7 +86,7 @@ struct VolumeAnalysis::Cache {
   std::shared_ptr<const DenseGrid> denseGradient;
   std::shared_ptr<const DerivedGrid> gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
-  std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient;
+  std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient, noiseSigma;
   std::optional<VoxelStorage> storage;
   std::filesystem::path cacheFolder;                            ///< setCacheFolder()
   std::string cellCacheState;                                   ///< cellCacheState()

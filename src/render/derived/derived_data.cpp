@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -172,6 +173,115 @@ VoxelStorage mappedStorage(ScalarType type) {
 /// The largest value of a derived grid, at least 0.
 double maxOf(const DerivedGrid& grid) {
   return std::max(0.0, double(openvdb::tools::minMax(vdbGrid(grid).tree()).max()));
+}
+
+/// At most this many voxels take part in the noise estimate (noiseSigma()).
+constexpr std::size_t kNoiseVoxels = std::size_t(1) << 20;
+
+/// The regular lattice of voxels the noise estimate reads: along each axis of 3 or more voxels
+/// the interior ones (local 1 .. dims - 2), along a thinner axis all of them; every stride-th,
+/// the stride the smallest that keeps the lattice within kNoiseVoxels.
+struct NoiseLattice {
+  glm::ivec3 dims, first{0}, count{1};
+  int stride = 1;
+  int axes = 0;  ///< axes of 3 or more voxels: the stencil's k
+
+  explicit NoiseLattice(glm::ivec3 d) : dims(d) {
+    glm::ivec3 n;
+    for (int a = 0; a < 3; ++a) {
+      const bool wide = dims[a] >= 3;
+      axes += wide ? 1 : 0;
+      first[a] = wide ? 1 : 0;
+      n[a] = wide ? dims[a] - 2 : dims[a];
+    }
+    const auto total = [&](int s) {
+      std::size_t t = 1;
+      for (int a = 0; a < 3; ++a) t *= std::size_t((n[a] + s - 1) / s);
+      return t;
+    };
+    while (total(stride) > kNoiseVoxels) ++stride;
+    for (int a = 0; a < 3; ++a) count[a] = (n[a] + stride - 1) / stride;
+  }
+  std::size_t size() const { return std::size_t(count.x) * std::size_t(count.y) * std::size_t(count.z); }
+};
+
+/// |r| = |f - the mean of the 2k neighbours| of the lattice's voxels in row (cy, cz), -1 where the
+/// stencil is constant (it tells nothing of the noise). read(i, j, k): the voxel at local indices.
+template <class Read>
+void noiseRow(const Read& read, const NoiseLattice& lattice, int cy, int cz, float* out) {
+  const int y = lattice.first.y + cy * lattice.stride, z = lattice.first.z + cz * lattice.stride;
+  for (int cx = 0; cx < lattice.count.x; ++cx) {
+    const glm::ivec3 p(lattice.first.x + cx * lattice.stride, y, z);
+    const double centre = read(p.x, p.y, p.z);
+    double sum = 0.0;
+    bool constant = true;
+    for (int a = 0; a < 3; ++a) {
+      if (lattice.dims[a] < 3) continue;
+      for (int d : {-1, 1}) {
+        glm::ivec3 q = p;
+        q[a] += d;
+        const double v = read(q.x, q.y, q.z);
+        sum += v;
+        constant = constant && v == centre;
+      }
+    }
+    out[cx] = constant ? -1.0f : float(std::abs(centre - sum / double(2 * lattice.axes)));
+  }
+}
+
+/// noiseRow() over the whole lattice, in parallel over its z rows; makeRead() gives each task its
+/// reader.
+template <class MakeRead>
+std::vector<float> latticeResiduals(const NoiseLattice& lattice, const MakeRead& makeRead) {
+  std::vector<float> out(lattice.size());
+  tbb::parallel_for(tbb::blocked_range<int>(0, lattice.count.z), [&](const tbb::blocked_range<int>& r) {
+    const auto read = makeRead();
+    for (int cz = r.begin(); cz != r.end(); ++cz)
+      for (int cy = 0; cy < lattice.count.y; ++cy)
+        noiseRow(read, lattice, cy, cz,
+                 out.data() +
+                     (std::size_t(cz) * std::size_t(lattice.count.y) + std::size_t(cy)) * std::size_t(lattice.count.x));
+  });
+  return out;
+}
+
+/// The residuals of a volume's lattice: a mapped file's voxels where they lie, else the tree
+/// through an accessor per task (no dense copy is made for it).
+std::vector<float> volumeResiduals(const Volume& volume, VoxelStorage storage, const NoiseLattice& lattice) {
+  const glm::ivec3 dims = volume.dims();
+  if (const auto& mapped = volume.data().mapped) {
+    DenseGrid view;
+    view.storage = storage;
+    view.dims = dims;
+    view.borrowed = mapped->voxels;
+    return view.visit([&](const auto* values) {
+      return latticeResiduals(lattice, [&] {
+        return [values, &view](int i, int j, int k) { return double(values[view.index(i, j, k)]); };
+      });
+    });
+  }
+  const openvdb::FloatGrid& grid = volume.data().tree();
+  const glm::ivec3 lo = volume.indexMin();
+  return latticeResiduals(lattice, [&] {
+    return [accessor = grid.getConstAccessor(), lo](int i, int j, int k) {
+      return double(accessor.getValue(openvdb::Coord(lo.x + i, lo.y + j, lo.z + k)));
+    };
+  });
+}
+
+/// sigma from the residuals (noiseSigma()): 1.4826 median|r| (a Gaussian's sigma from its median
+/// absolute value) / sqrt(1 + 1/(2k)), at least the rounding of integer storage, 1 / sqrt(12).
+double noiseSigmaOf(const Volume& volume, VoxelStorage storage) {
+  const NoiseLattice lattice(volume.dims());
+  const double rounding = storage == VoxelStorage::Float32 ? 0.0 : 1.0 / std::sqrt(12.0);
+  if (lattice.axes == 0) return rounding;
+  std::vector<float> r = volumeResiduals(volume, storage, lattice);
+  r.erase(std::remove_if(r.begin(), r.end(), [](float v) { return v < 0.0f; }), r.end());
+  if (r.empty()) return rounding;
+  const auto middle = r.begin() + std::ptrdiff_t(r.size() / 2);
+  std::nth_element(r.begin(), middle, r.end());
+  const double sigma = 1.482602218505602 * double(*middle) / std::sqrt(1.0 + 1.0 / (2.0 * lattice.axes));
+  return std::max(sigma, rounding);
 }
 
 }  // namespace
@@ -462,6 +572,11 @@ double VolumeAnalysis::dataBandwidth() const {
     if (!dense) return nyqvol::dataBandwidth(mVolume);
     return dense->visit([&](const auto* values) { return nyqvol::dataBandwidth(values, dense->dims); });
   });
+}
+
+double VolumeAnalysis::noiseSigma() const {
+  const VoxelStorage storage = denseStorage();
+  return cached(mCache->mutex, mCache->noiseSigma, [&] { return noiseSigmaOf(mVolume, storage); });
 }
 
 double VolumeAnalysis::maxGradient() const {

@@ -58,16 +58,23 @@ double ShadingTerm::at(std::size_t i) const {
 
 namespace {
 
+/// The fade threshold t (normalWeight()), data units per voxel: ShadingOptions::gradientThreshold,
+/// else the transfer function's "gradient_threshold" (both a fraction of the data range per
+/// voxel), else from the volume's noise.
+double gradientThreshold(const RayCaster& caster, const RenderOptions& options) {
+  const std::optional<double> fraction = options.shading.gradientThreshold
+                                             ? options.shading.gradientThreshold
+                                             : caster.transferFunction().gradientThreshold();
+  if (fraction) return *fraction * dataRange(caster.volume());
+  return noiseGradientThreshold(caster.analysis().noiseSigma());
+}
+
 /// Whether a render folds the shading term into its steps (see shadingTerm()).
 bool foldsShading(const RayCaster& caster, const RenderOptions& options) {
   const bool bounded =
       std::holds_alternative<GlobalNyquistStep>(options.step) || std::holds_alternative<AdaptiveStep>(options.step);
   return bounded && options.shading.stepTerm && domainVoxels(caster.volume()) <= kMaxDenseVoxels &&
-         options.shading.gradientThreshold > 0.0 && renderMaterial(caster, options).has_value();
-}
-
-double gradientThreshold(const RayCaster& caster, const RenderOptions& options) {
-  return options.shading.gradientThreshold * dataRange(caster.volume());
+         renderMaterial(caster, options).has_value() && gradientThreshold(caster, options) > 0.0;
 }
 
 }  // namespace
@@ -557,7 +564,7 @@ void resolveShading(const RenderPlan& plan, const WorldLight& light, ResolvedPol
   setup->normalMatrix = glm::inverse(glm::transpose(glm::dmat3(caster.volume().indexToWorld())));
   setup->l = light.l;
   setup->h = light.h;
-  setup->threshold = options.shading.gradientThreshold * dataRange(caster.volume());
+  setup->threshold = stats.shadingThreshold = gradientThreshold(caster, options);
   setup->domainLo = glm::dvec3(caster.volume().indexMin());
   setup->domainHi = glm::dvec3(caster.volume().indexMin() + caster.volume().dims() - 1);
   setup->cutNormals = out.clip.worldNormals;

@@ -91,8 +91,8 @@ void validate(const RenderOptions& options) {
                                 ": must be finite and >= 0 (cycles per data unit)");
   checkClip(options.clip);
   if (options.shading.material) checkMaterial(*options.shading.material);
-  if (!(options.shading.gradientThreshold >= 0.0 && std::isfinite(options.shading.gradientThreshold)))
-    throw std::invalid_argument("shading gradient threshold " + std::to_string(options.shading.gradientThreshold) +
+  if (const std::optional<double>& t = options.shading.gradientThreshold; t && !(*t >= 0.0 && std::isfinite(*t)))
+    throw std::invalid_argument("shading gradient threshold " + std::to_string(*t) +
                                 ": must be finite and >= 0 (a fraction of the data range per voxel)");
   const glm::dvec3& light = options.shading.light.direction;
   if (!(glm::length(light) > 0.0) || !std::isfinite(light.x + light.y + light.z))
