@@ -1429,3 +1429,144 @@ TEST_CASE(
   }
   std::fflush(stdout);
 }
+
+namespace {
+
+/// The analytic gradient of the trilinear cell that holds q (box-relative, clamped as valueAt
+/// clamps), from its eight corners: the alternative to central differences measured below.
+template <class T>
+glm::vec3 trilinearCellGradient(const FastVolume<T>& volume, const glm::vec3& q) {
+  std::size_t base = 0;
+  float w[3];
+  for (int a = 0; a < 3; ++a) {
+    const float x = std::clamp(q[a], 0.0f, volume.hiF(a));
+    const float i = std::min(float(int(x)), volume.maxBaseF(a));
+    w[a] = x - i;
+    base += std::size_t(i) * volume.strides()[a];
+  }
+  const T* v = volume.values() + base;
+  const std::size_t nx = volume.next()[0], ny = volume.next()[1], nz = volume.next()[2];
+  const float f000 = float(v[0]), f100 = float(v[nx]), f010 = float(v[ny]), f110 = float(v[nx + ny]);
+  const float f001 = float(v[nz]), f101 = float(v[nx + nz]), f011 = float(v[ny + nz]), f111 = float(v[nx + ny + nz]);
+  const auto lerp = [](float a, float b, float t) { return a + t * (b - a); };
+  const float gx = lerp(lerp(f100 - f000, f110 - f010, w[1]), lerp(f101 - f001, f111 - f011, w[1]), w[2]);
+  const float c00 = lerp(f000, f100, w[0]), c01 = lerp(f010, f110, w[0]);
+  const float c10 = lerp(f001, f101, w[0]), c11 = lerp(f011, f111, w[0]);
+  const float gy = lerp(c01 - c00, c11 - c10, w[2]);
+  const float gz = lerp(c10, c11, w[1]) - lerp(c00, c01, w[1]);
+  return {gx, gy, gz};
+}
+
+/// Angles (degrees) between normals, summarised.
+struct AngleStats {
+  std::vector<double> degrees;
+  void add(const glm::dvec3& a, const glm::dvec3& b) {
+    if (!(glm::length(b) > 0.0)) {
+      degrees.push_back(90.0);  // no normal where the reference has one
+      return;
+    }
+    degrees.push_back(std::acos(std::clamp(glm::dot(glm::normalize(a), glm::normalize(b)), -1.0, 1.0)) * 180.0 / M_PI);
+  }
+  double mean() const {
+    double s = 0.0;
+    for (double d : degrees) s += d;
+    return degrees.empty() ? 0.0 : s / double(degrees.size());
+  }
+  double quantile(double q) {
+    if (degrees.empty()) return 0.0;
+    std::sort(degrees.begin(), degrees.end());
+    return degrees[std::min(degrees.size() - 1, std::size_t(q * double(degrees.size())))];
+  }
+};
+
+/// The fast path's two candidate normals against the reference's double central differences
+/// (ShadeSetup::gradientAt) at points along rays where |g| >= 2 t: cost per gradient and angle.
+void compareFloatNormals(const Scene& scene) {
+  const Volume volume = scene.volume();
+  const DenseGrid dense = denseCopy(volume);
+  const DenseSampler sampler(dense);
+  ShadeSetup setup;
+  setup.domainLo = glm::dvec3(dense.lo);
+  setup.domainHi = glm::dvec3(dense.lo + dense.dims - 1);
+  const FastShade fast(setup, dense.lo);
+  std::vector<glm::vec3> points;  // box-relative, every half voxel along parallel oblique rays
+  const glm::vec3 hi = glm::vec3(dense.dims - 1), dir = glm::normalize(glm::vec3(0.8f, 0.5f, 0.33f));
+  for (int v = 0; v < dense.dims.z; v += 2)
+    for (int u = 0; u < dense.dims.y; u += 2)
+      for (float t = 0.0f;; t += 0.5f) {
+        const glm::vec3 p = glm::vec3(0.3f, float(u) + 0.4f, float(v) + 0.7f) + t * dir;
+        if (p.x > hi.x || p.y > hi.y || p.z > hi.z) break;
+        points.push_back(p);
+      }
+  const double threshold = 0.01 * (double(volume.maxValue()) - double(volume.minValue()));
+  withFastVolume(dense, [&](const auto& fv) {
+    glm::vec3 sink(0.0f);
+    const auto timed = [&](auto&& gradient) {
+      return bestSeconds([&] {
+        const auto start = Clock::now();
+        for (const glm::vec3& p : points) sink += glm::vec3(gradient(p));
+        return secondsSince(start);
+      });
+    };
+    const glm::dvec3 lo(dense.lo);
+    const auto reference = [&](const glm::vec3& p) { return setup.gradientAt(sampler, glm::dvec3(p) + lo); };
+    const auto central = [&](const glm::vec3& p) { return floatGradient(fast.params(), fv, p); };
+    const auto analytic = [&](const glm::vec3& p) { return trilinearCellGradient(fv, p); };
+    const double tRef = timed(reference), tCentral = timed(central), tAnalytic = timed(analytic);
+    AngleStats centralAngles, analyticAngles;
+    for (const glm::vec3& p : points) {
+      const glm::dvec3 g = reference(p);
+      if (glm::length(g) < 2.0 * threshold) continue;
+      centralAngles.add(g, glm::dvec3(central(p)));
+      analyticAngles.add(g, glm::dvec3(analytic(p)));
+    }
+    const double n = double(points.size());
+    std::printf("normals on the fast path, %s, %zu points along rays (%zu with |g| >= 2 t), 1 thread%s:\n",
+                scene.name.c_str(), points.size(), centralAngles.degrees.size(), sink.x == 1234.5f ? " " : "");
+    std::printf("  reference double central differences: %7.1f M gradients/s\n", n / tRef / kMega);
+    std::printf(
+        "  float central differences (kept):     %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
+        "%.2g\n",
+        n / tCentral / kMega, centralAngles.mean(), centralAngles.quantile(0.99), centralAngles.quantile(1.0));
+    std::printf(
+        "  analytic trilinear cell gradient:     %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
+        "%.2g\n",
+        n / tAnalytic / kMega, analyticAngles.mean(), analyticAngles.quantile(0.99), analyticAngles.quantile(1.0));
+    CHECK(!centralAngles.degrees.empty());
+  });
+}
+
+}  // namespace
+
+TEST_CASE("shaded ray packets are timed against the scalar fast loop, the reference and unshaded packets", "[bench]") {
+  // Shading in the packet kernels (fast_shade.h): per-core rates at uniform 0.5 without skipping,
+  // one thread, and the ratio shaded packets / unshaded packets; then the float normals' cost and
+  // angle against the reference's.
+  const Setup s(smallConfig() ? hipipScene() : toothScene());
+  const int size = smallConfig() ? kSmallImage : kFullImage;
+  RenderOptions o = options(UniformStep{kBenchStep}, SamplerKind::Dense, false, 1);
+  o.shading.enabled = false;
+  const RayCaster::Result unshaded = bestRender(s, size, o);
+  o.shading.enabled = true;
+  const RayCaster::Result packets = bestRender(s, size, o);
+  o.engine.simd = "off";
+  const RayCaster::Result scalar = bestRender(s, size, o);
+  o.engine.simd = "auto";
+  o.engine.integrator = Integrator::Reference;
+  const RayCaster::Result reference = bestRender(s, size, o);
+  CHECK(packets.stats.shaded);
+  CHECK(sameImage(packets.image, scalar.image));
+  const auto rate = [](const RayCaster::Result& r) { return r.stats.samplesPerSecond() / kMega; };
+  std::printf("\n== shaded ray packets: %s %dx%d, uniform %.2g without skipping, 1 thread ==\n", s.scene.name.c_str(),
+              size, size, kBenchStep);
+  printTimingNote();
+  std::printf("  unshaded packets (%s): %8.1f M samples/s per core\n", unshaded.stats.simd.c_str(), rate(unshaded));
+  std::printf("  shaded packets (%s):   %8.1f M samples/s per core (%.2fx unshaded packets)\n",
+              packets.stats.simd.c_str(), rate(packets), rate(packets) / rate(unshaded));
+  std::printf("  shaded scalar fast:      %8.1f M samples/s per core (packets %.2fx)\n", rate(scalar),
+              rate(packets) / rate(scalar));
+  std::printf("  shaded reference:        %8.1f M samples/s per core (packets %.2fx); fast vs reference %.1f dB\n",
+              rate(reference), rate(packets) / rate(reference), paperSnr(reference.image, packets.image));
+  compareFloatNormals(s.scene);
+  std::fflush(stdout);
+}

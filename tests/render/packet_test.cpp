@@ -274,6 +274,12 @@ TEST_CASE("shaded packets render the scalar loop's image bit for bit with and wi
     cases.push_back(
         {"marschner_lobb_33", std::move(v), TransferFunction::load(resolveTransferFunction("marschner_lobb")), camera});
   }
+  {
+    // Exactly flat margins: lanes there have a zero gradient (no normal) beside lanes with one.
+    Volume v = integerVolume({29, 23, 31}, -3000.0f, 3000.0f, 7);
+    const Camera camera = Camera::orbit(v, 40, 25, 1.0);
+    cases.push_back({"int16", std::move(v), rampOver(-3000.0, 3000.0), camera});
+  }
   for (const Case& c : cases) {
     const RayCaster caster(c.volume, c.tf);
     const Volume& v = c.volume;

@@ -1,6 +1,9 @@
+#include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/shading.h>
+#include <nyqvol/theory/presets.h>
 
+#include "support/bench_scene.h"
 #include "support/images.h"
 
 #include <catch2/catch.hpp>
@@ -162,4 +165,36 @@ TEST_CASE("shading follows the transfer function's material unless the options s
   o.shading.enabled = true;
   o.step = PreintegratedStep{};
   CHECK_THROWS_AS(RayCaster(sphere(), plain).render(camera, 8, 8, o), std::invalid_argument);
+}
+
+TEST_CASE("the fast shaded tooth stays at least 10 dB above each step's own error against the reference integrator",
+          "[shading]") {
+  // The shaded packets' float shading (fast_shade.h: float central differences, the specular table) against the
+  // reference integrator's double central differences and std::pow, at the same step; the step's
+  // own error is its reference render against a fine-step reference truth.
+  const auto scene = nyqvol::test::toothScene();
+  const Volume v = scene.volume();
+  const Camera camera = nyqvol::test::cameraFor(v, scene);
+  const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("tooth_shaded")));
+  constexpr int kSize = 64;
+  RenderOptions o;
+  o.shading.enabled = true;
+  o.engine.integrator = Integrator::Reference;
+  o.step = UniformStep{1.0 / 32.0};
+  const auto truth = caster.render(camera, kSize, kSize, o);
+  REQUIRE(truth.stats.shaded);
+  for (const double step : {1.0, 0.5, 0.125}) {
+    o.step = UniformStep{step};
+    o.engine.integrator = Integrator::Reference;
+    const auto reference = caster.render(camera, kSize, kSize, o);
+    o.engine.integrator = Integrator::Fast;
+    const auto fast = caster.render(camera, kSize, kSize, o);
+    CHECK(fast.stats.shaded);
+    CHECK(fast.stats.integrator == "fast");
+    CHECK(fast.stats.simd == (simdKernels().empty() ? "off" : simdKernels().front()));  // the shaded packets
+    const double stepError = paperSnr(truth.image, reference.image);
+    const double fastError = paperSnr(reference.image, fast.image);
+    INFO("step " << step << ": reference vs truth " << stepError << " dB, fast vs reference " << fastError << " dB");
+    CHECK(fastError >= stepError + 10.0);
+  }
 }

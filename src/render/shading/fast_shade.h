@@ -77,11 +77,11 @@ inline FastShade::FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo) : 
   s.specularIntervals = float(kSpecularIntervals);
 }
 
-/// The colour scale (shadingScale) of the gradient at box-relative point p of `volume` in float:
-/// packet_kernel_impl.h's shadeLanes repeats each operation.
+/// ShadeSetup::gradientAt in float at box-relative point p of `volume`; this and gradientScale
+/// below are what packet_kernel_impl.h's gradientScaleLanes repeats, operation for operation.
 template <class Volume>
-NYQVOL_HOT float gradientScale(const packet::Shading& s, const Volume& volume, const glm::vec3& p) {
-  float g[3];
+NYQVOL_HOT glm::vec3 floatGradient(const packet::Shading& s, const Volume& volume, const glm::vec3& p) {
+  glm::vec3 g;
   for (int a = 0; a < 3; ++a) {
     glm::vec3 lo = p, hi = p;
     lo[a] = std::max(p[a] - 0.5f, s.lo[a]);
@@ -89,6 +89,13 @@ NYQVOL_HOT float gradientScale(const packet::Shading& s, const Volume& volume, c
     const float d = hi[a] - lo[a];
     g[a] = d > 0.0f ? (volume.valueAt(hi) - volume.valueAt(lo)) / d : 0.0f;
   }
+  return g;
+}
+
+/// The colour scale (shadingScale) of the gradient at box-relative point p in float.
+template <class Volume>
+NYQVOL_HOT float gradientScale(const packet::Shading& s, const Volume& volume, const glm::vec3& p) {
+  const glm::vec3 g = floatGradient(s, volume, p);
   const float gl = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
   float w;
   if (s.threshold > 0.0f) {

@@ -266,7 +266,8 @@ struct FastUniformMarch {
            RayResult& r) const;
   /// The rays[0..n) through packets of `kernel`'s width (fast_packets.cpp): out[i] is what run()
   /// and traceAny() give rays[i] (jitter already set), bit for bit, rgba and hit included.
-  /// Shaded marches over the dense copy only. Returns the kernel's lane-steps (lanes x lockstep iterations).
+  /// Shading (fastShade) over the dense copy only. Returns the kernel's lane-steps (lanes x
+  /// lockstep iterations).
   std::uint64_t runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
                            const EmptySpaceSkipper* skip, RayResult* out) const;
   template <class Volume>
@@ -309,7 +310,7 @@ struct FastAdaptiveMarch {
     r.marchedLength += double(taken) * s;
   }
   /// The rays[0..n) through packets of `kernel`'s width (fast_packets.cpp): out[i] is what run()
-  /// and traceAny() give rays[i] (jitter already set), bit for bit. Unshaded marches over the
+  /// and traceAny() give rays[i] (jitter already set), bit for bit, shaded or not. Over the
   /// dense copy only. Returns the kernel's lane-steps.
   std::uint64_t runPackets(const packet::Kernel& kernel, const IndexRay* rays, std::size_t n, float earlyExit,
                            const EmptySpaceSkipper* skip, RayResult* out) const;

@@ -263,6 +263,9 @@ inline Floats<Arch> gradientScaleLanes(const Scene& s, const Voxels<Arch, T>& v,
   const F intervals(sh.specularIntervals);
   const F u = xsimd::select(one < nh, one, nh) * intervals;  // std::min(nh, 1) intervals
   F i = xsimd::to_float(xsimd::to_int(u));
+  // Lanes whose result the final select drops may hold NaN (g = 0: len = 0, nh = 0/0), which
+  // converts to -2^31: read entry 0 there. Where the scalar loop reads the table, 0 <= u.
+  i = xsimd::select(i < zero, zero, i);
   i = xsimd::select((intervals - one) < i, intervals - one, i);  // std::min(int(u), intervals - 1)
   const F f = u - i;
   const Ints<Arch> e = xsimd::to_int(i);
