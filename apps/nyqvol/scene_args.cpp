@@ -55,10 +55,11 @@ ShadingOptions shadingFromArgs(const SceneArgs& a) {
       throw UsageError("--shading '" + a.shading + "': " + e.what());
     }
   }
-  if (a.shadingStep == "off")
-    s.stepTerm = false;
-  else if (a.shadingStep != "on")
-    throw UsageError("--shading-step '" + a.shadingStep + "': must be on or off");
+  try {
+    s.stepTerm = parseShadingStepTerm(a.shadingStep);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--shading-step: ") + e.what());
+  }
   if (a.light != "headlight") {
     std::string text = a.light;
     if (text.rfind("world:", 0) == 0) {
@@ -92,8 +93,9 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
                   "or ambient,diffuse,specular,shininess")
       ->capture_default_str();
   cmd->add_option("--shading-step", a.shadingStep,
-                  "on: global and adaptive steps shrink where shaded normals turn fast (the shading term); "
-                  "off: the unshaded bound's steps")
+                  "off: the unshaded bound's steps; median (or on): global and adaptive steps shrink where "
+                  "shaded normals turn fast, by each macro-cell's opacity-weighted median turn rate; max: by its "
+                  "largest (the worst case)")
       ->capture_default_str();
   cmd->add_option("--clip-box", a.clipBox,
                   "Keep only this box: X0,Y0,Z0,X1,Y1,Z1 in voxels, or world:X0,..,Z1 in world units");

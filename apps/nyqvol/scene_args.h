@@ -34,7 +34,7 @@ struct SceneArgs {
   std::string size = "512x512";
   std::string shading = "auto";
   std::string light = "headlight";
-  std::string shadingStep = "on";
+  std::string shadingStep = "off";
   std::string clipBox;
   std::vector<std::string> clipPlanes;
 };

@@ -195,7 +195,7 @@ struct RenderArgs {
   py::object shading = py::none();
   std::optional<std::array<double, 3>> light;
   std::string lightSpace = "camera";
-  bool shadingStep = true;
+  std::string shadingStep = "off";
   std::optional<std::array<double, 6>> clipBox;
   bool clipBoxWorld = false;
   std::vector<std::array<double, 4>> clipPlanes;
@@ -203,7 +203,7 @@ struct RenderArgs {
 };
 
 ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
-                           const std::string& lightSpace, bool stepTerm) {
+                           const std::string& lightSpace, const std::string& stepTerm) {
   ShadingOptions s;
   if (py::isinstance<py::bool_>(shading))
     s.enabled = shading.cast<bool>();
@@ -219,7 +219,7 @@ ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::a
     s.light.direction = vec3(*light);
     if (!(glm::length(s.light.direction) > 0.0)) throw std::invalid_argument("light: the direction must not be zero");
   }
-  s.stepTerm = stepTerm;
+  s.stepTerm = parseShadingStepTerm(stepTerm);
   return s;
 }
 
@@ -666,7 +666,9 @@ oversampling q = `oversample`; adaptive with max-filter window `window` voxels a
 "composite" or "paper"); min_step clamps the Nyquist policies' steps. precise: the double
 reference integrator. shading: None (as the transfer function says), True, False, or a material
 dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
-z towards the viewer) or "world"; None is the headlight. clip_box: (x0, y0, z0, x1, y1, z1) in
+z towards the viewer) or "world"; None is the headlight. shading_step: how shading enters the
+global and adaptive steps, "off" (the default), "median" (each macro-cell's opacity-weighted median
+normal turn rate) or "max" (its largest). clip_box: (x0, y0, z0, x1, y1, z1) in
 voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
 simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
 one of nyqvol.simd_kernels(); the image is the same bit for bit.
@@ -690,7 +692,7 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
              const std::string& bound, bool jitter, bool skipEmpty, double earlyExit, bool precise,
              const std::string& sampler, int threads, double maxSamples, std::optional<double> tfBandwidth,
              const py::object& shading, std::optional<std::array<double, 3>> light, const std::string& lightSpace,
-             bool shadingStep, int tableResolution, double tableOversample,
+             const std::string& shadingStep, int tableResolution, double tableOversample,
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
              const py::object& progress) {
@@ -822,7 +824,7 @@ void bindCompare(py::module_& m) {
         config.paperAdaptive = paper;
         config.jitter = jitter;
         config.integrator = precise ? Integrator::Reference : Integrator::Fast;
-        config.shading = shadingFrom(shading, std::nullopt, "camera", true);
+        config.shading = shadingFrom(shading, std::nullopt, "camera", "median");
         config.threads = threads;
         config.maxSamples = maxSamples;
         const Comparison c = runSweep(r, camera, w, h, config, progress);

@@ -53,7 +53,7 @@ RenderOptions shadedAdaptive(bool stepTerm) {
   o.shading.enabled = true;
   o.shading.material = Material{0.25, 0.6, 0.35, 16.0};
   o.shading.gradientThreshold = 0.001;
-  o.shading.stepTerm = stepTerm;
+  o.shading.stepTerm = stepTerm ? ShadingStepTerm::Median : ShadingStepTerm::Off;
   o.earlyExitThreshold = 0.0;
   return o;
 }
@@ -126,25 +126,68 @@ TEST_CASE("with the shading term a shaded constant cell is stepped, and converge
   RenderOptions truthOptions = shadedAdaptive(true);
   truthOptions.step = UniformStep{1.0 / 64.0};
   const auto truth = caster.render(cam, 32, 32, truthOptions);
-  const auto at = [&](bool stepTerm, double q) {
-    RenderOptions o = shadedAdaptive(stepTerm);
+  const auto at = [&](ShadingStepTerm term, double q) {
+    RenderOptions o = shadedAdaptive(true);
+    o.shading.stepTerm = term;
     std::get<AdaptiveStep>(o.step).oversampling = q;
     return caster.render(cam, 32, 32, o);
   };
-  const auto without2 = at(false, 2.0), without8 = at(false, 8.0);
-  const auto with2 = at(true, 2.0), with8 = at(true, 8.0);
+  const auto without2 = at(ShadingStepTerm::Off, 2.0), without8 = at(ShadingStepTerm::Off, 8.0);
   // Unshaded, every cell is constant: one exact segment each, shaded at its midpoint, whatever q.
   CHECK(without2.stats.shadingFrequency == 0.0);
   CHECK(without2.stats.steppedCells == 0);
   CHECK(without2.stats.samples == without8.stats.samples);
-  CHECK(with2.stats.shadingFrequency > 0.0);
-  CHECK(with2.stats.constantCells == 0);
-  CHECK(with2.stats.samples > 2 * without2.stats.samples);
-  const double w2 = paperSnr(truth.image, with2.image), w8 = paperSnr(truth.image, with8.image);
   const double u2 = paperSnr(truth.image, without2.image);
-  INFO("SNR with the term: q 2 " << w2 << " dB, q 8 " << w8 << " dB; without " << u2 << " dB");
-  CHECK(w2 > u2 + 3.0);
-  CHECK(w8 > w2 + 5.0);  // it converges as q grows (measured: +6.4 dB)
+  std::uint64_t medianSamples = 0;
+  for (const ShadingStepTerm term : {ShadingStepTerm::Median, ShadingStepTerm::Max}) {
+    INFO("term " << shadingStepTermName(term));
+    const auto with2 = at(term, 2.0), with8 = at(term, 8.0);
+    CHECK(with2.stats.shadingFrequency > 0.0);
+    CHECK(with2.stats.constantCells == 0);
+    CHECK(with2.stats.samples > 3 * without2.stats.samples / 2);
+    const double w2 = paperSnr(truth.image, with2.image), w8 = paperSnr(truth.image, with8.image);
+    INFO("SNR with the term: q 2 " << w2 << " dB, q 8 " << w8 << " dB; without " << u2 << " dB");
+    CHECK(w2 > u2 + 3.0);
+    CHECK(w8 > w2 + 5.0);  // it converges as q grows
+    // The largest rate of a cell is at least its median: the worst case never steps longer.
+    if (term == ShadingStepTerm::Median)
+      medianSamples = with2.stats.samples;
+    else
+      CHECK(with2.stats.samples >= medianSamples);
+  }
+}
+
+TEST_CASE("the median term leaves out the few voxels whose normals turn fastest, the max takes them",
+          "[shading_cells]") {
+  // A linear ramp (normals do not turn) with one spike: the spike's neighbours' normals turn fast.
+  const int n = 24;
+  DenseGrid grid;
+  grid.dims = glm::ivec3(n);
+  grid.values.resize(std::size_t(n) * n * n);
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) grid.values[(std::size_t(z) * n + y) * n + x] = float(x + 0.5 * y);
+  grid.values[(std::size_t(12) * n + 12) * n + 12] += 20.0f;
+  const glm::dmat3 identity(1.0);
+  const std::vector<glm::vec2> largest = shadingCellRates(grid, identity, 0.1, nullptr, 1.0);
+  const std::vector<glm::vec2> median = shadingCellRates(grid, identity, 0.1, nullptr, 0.5);
+  REQUIRE(largest.size() == median.size());
+  float spikeLargest = 0.0f, spikeMedian = 0.0f;
+  for (std::size_t i = 0; i < largest.size(); ++i) {
+    CHECK(median[i].x <= largest[i].x);
+    spikeLargest = std::max(spikeLargest, largest[i].x);
+    spikeMedian = std::max(spikeMedian, median[i].x);
+  }
+  CHECK(spikeLargest > 0.5f);                       // the spike's neighbourhood turns the normal by radians per voxel
+  CHECK(spikeMedian == Approx(0.0f).margin(1e-6));  // the cell's other voxels lie on a plane
+}
+
+TEST_CASE("shading step terms have names, and a misspelt one is refused", "[shading_cells]") {
+  for (const ShadingStepTerm t : {ShadingStepTerm::Off, ShadingStepTerm::Median, ShadingStepTerm::Max})
+    CHECK(parseShadingStepTerm(shadingStepTermName(t)) == t);
+  CHECK(parseShadingStepTerm("on") == ShadingStepTerm::Median);
+  CHECK(RenderOptions().shading.stepTerm == ShadingStepTerm::Off);
+  CHECK_THROWS_WITH(parseShadingStepTerm("maybe"), Catch::Contains("must be off, median (on) or max"));
 }
 
 TEST_CASE("shaded steps with the term: bounds hold, images do not depend on threads", "[shading_cells]") {

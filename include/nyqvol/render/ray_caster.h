@@ -146,6 +146,13 @@ NYQVOL_API StepPolicy parseStepPolicy(const StepPolicyRequest& request);
 /// "composite" or "paper". @throw std::invalid_argument naming the bound.
 NYQVOL_API AdaptiveBound parseAdaptiveBound(const std::string& name);
 
+/// The name of a shading step term: "off", "median" or "max" (`--shading-step`, Python's
+/// `shading_step`).
+NYQVOL_API std::string shadingStepTermName(ShadingStepTerm term);
+/// The term a name gives ("on" is the default, "median").
+/// @throw std::invalid_argument naming the choices for any other name.
+NYQVOL_API ShadingStepTerm parseShadingStepTerm(const std::string& name);
+
 /// Which reconstruction the march reads: a dense copy of the domain (the fast path, default) or
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
 enum class SamplerKind { Dense, OpenVdb };

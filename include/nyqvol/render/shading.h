@@ -26,6 +26,15 @@ struct Light {
   glm::dvec3 direction{0.0, 0.0, 1.0};
 };
 
+/// How the shading term enters the global and adaptive step bounds, per macro-cell.
+enum class ShadingStepTerm {
+  Off,     ///< left out: the unshaded bound's steps
+  Median,  ///< the cell's median turn rate, each voxel weighted by tau(f) w(|grad f|): what it can show
+  Max,     ///< the cell's largest turn rate (the worst case, set by the noisiest voxel)
+};
+/// The cell percentile of each ShadingStepTerm (1 for Max; unused for Off).
+inline double shadingStepFraction(ShadingStepTerm t) { return t == ShadingStepTerm::Median ? 0.5 : 1.0; }
+
 /// Shading options of a render.
 struct ShadingOptions {
   /// On, off, or (none) as the transfer function says: on when it has a material.
@@ -38,9 +47,11 @@ struct ShadingOptions {
   /// 0: no fade). Unset: the transfer function's "gradient_threshold" (same meaning), else t comes
   /// from the volume's noise, noiseGradientThreshold(VolumeAnalysis::noiseSigma()).
   std::optional<double> gradientThreshold;
-  /// Fold the shading term (theory/shading_bandwidth.h) into the global and adaptive step bounds:
-  /// the steps shrink where normals turn fast. Off: the unshaded bound's steps.
-  bool stepTerm = true;
+  /// How the shading term (theory/shading_bandwidth.h) enters the global and adaptive step
+  /// bounds, where the steps shrink as normals turn fast (docs/theory.md, "The shading term").
+  /// Off by default: on the bundled volumes the term cost more samples than it saved at equal
+  /// SNR on all but the one it was built on (docs/shading.md, "The shading step").
+  ShadingStepTerm stepTerm = ShadingStepTerm::Off;
 };
 
 /// The default fade threshold t in multiples of the spread sigma_g = sigma / sqrt(2) that white

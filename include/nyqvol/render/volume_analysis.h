@@ -88,8 +88,10 @@ class NYQVOL_API VolumeAnalysis {
   std::shared_ptr<const RangeBandwidth> rangeBandwidth() const;
   /// Per macro-cell (macroCells()' order), the rates of the shading term for a gradient
   /// threshold in data units per voxel: (|dn/ds|, |d|grad f|/ds|) as ShadingRates holds them,
-  /// over the voxels where the transfer function's tau > 0 (all voxels for a 2D one).
-  std::shared_ptr<const std::vector<glm::vec2>> shadingCellRates(double threshold) const;
+  /// over the voxels where the transfer function's tau > 0 (all voxels for a 2D one): each cell's
+  /// largest (fraction 1) or the percentile `fraction` weighted by each voxel's tau(f) w(|grad f|)
+  /// (docs/theory.md, "The shading term").
+  std::shared_ptr<const std::vector<glm::vec2>> shadingCellRates(double threshold, double fraction = 1.0) const;
   std::shared_ptr<const DenseGrid> denseFilteredGradient(int filterWindowVoxels) const;
   /// The pre-integration table for a segment length (cached per length, resolution and q).
   std::shared_ptr<const PreintegrationTable> preintegrationTable(const PreintegratedStep& step) const;

@@ -20,6 +20,7 @@
 #include <optional>
 #include <tuple>
 #include <type_traits>
+#include <utility>
 
 namespace nyqvol {
 
@@ -65,6 +66,7 @@ struct Need {
   TableKey table{};           ///< Table: tableKey() of its PreintegratedStep
   double tableEntries = 0.0;  ///< Table: resolution^2
   double threshold = 0.0;     ///< ShadingRates: the gradient threshold
+  double fraction = 1.0;      ///< ShadingRates: the cells' percentile (1: the largest)
 };
 
 struct VolumeAnalysis::Cache {
@@ -82,7 +84,8 @@ struct VolumeAnalysis::Cache {
   std::map<int, std::shared_ptr<const DerivedGrid>> filtered;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFiltered;
   std::map<TableKey, std::shared_ptr<const PreintegrationTable>> tables;
-  std::map<double, std::shared_ptr<const std::vector<glm::vec2>>> shadingRates;
+  std::map<std::pair<double, double>, std::shared_ptr<const std::vector<glm::vec2>>>
+      shadingRates;  ///< by (threshold, fraction)
   std::shared_ptr<const DenseGrid> denseGradient;
   std::shared_ptr<const DerivedGrid> gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;

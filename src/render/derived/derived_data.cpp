@@ -299,7 +299,7 @@ bool VolumeAnalysis::Cache::holds(const Need& need) const {
     case Need::DenseFilteredGradientGradient: return denseFilteredGradientGradient.count(need.filterWindow) > 0;
     case Need::Table: return tables.count(need.table) > 0;
     case Need::GradientCells: return bool(gradientCells);
-    case Need::ShadingRates: return shadingRates.count(need.threshold) > 0;
+    case Need::ShadingRates: return shadingRates.count({need.threshold, need.fraction}) > 0;
     case Need::Chunked: return bool(chunked);
   }
   return false;
@@ -546,12 +546,13 @@ std::shared_ptr<const PreintegrationTable> VolumeAnalysis::preintegrationTable(c
   });
 }
 
-std::shared_ptr<const std::vector<glm::vec2>> VolumeAnalysis::shadingCellRates(double threshold) const {
+std::shared_ptr<const std::vector<glm::vec2>> VolumeAnalysis::shadingCellRates(double threshold,
+                                                                               double fraction) const {
   const auto dense = denseVolume();
-  return cached(mCache->mutex, mCache->shadingRates, threshold, [&] {
+  return cached(mCache->mutex, mCache->shadingRates, std::make_pair(threshold, fraction), [&] {
     const glm::dmat3 normalMatrix = glm::inverse(glm::transpose(glm::dmat3(mVolume.indexToWorld())));
-    return std::make_shared<const std::vector<glm::vec2>>(
-        nyqvol::shadingCellRates(*dense, normalMatrix, threshold, mTransferFunction2D ? nullptr : &mTransferFunction));
+    return std::make_shared<const std::vector<glm::vec2>>(nyqvol::shadingCellRates(
+        *dense, normalMatrix, threshold, mTransferFunction2D ? nullptr : &mTransferFunction, fraction));
   });
 }
 

@@ -73,8 +73,9 @@ double gradientThreshold(const RayCaster& caster, const RenderOptions& options) 
 bool foldsShading(const RayCaster& caster, const RenderOptions& options) {
   const bool bounded =
       std::holds_alternative<GlobalNyquistStep>(options.step) || std::holds_alternative<AdaptiveStep>(options.step);
-  return bounded && options.shading.stepTerm && domainVoxels(caster.volume()) <= kMaxDenseVoxels &&
-         renderMaterial(caster, options).has_value() && gradientThreshold(caster, options) > 0.0;
+  return bounded && options.shading.stepTerm != ShadingStepTerm::Off &&
+         domainVoxels(caster.volume()) <= kMaxDenseVoxels && renderMaterial(caster, options).has_value() &&
+         gradientThreshold(caster, options) > 0.0;
 }
 
 }  // namespace
@@ -85,6 +86,7 @@ void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, Poli
   needs.derived.push_back({Need::MacroCells});
   Need rates{Need::ShadingRates};
   rates.threshold = gradientThreshold(caster, options);
+  rates.fraction = shadingStepFraction(options.shading.stepTerm);
   needs.derived.push_back(rates);
 }
 
@@ -95,7 +97,7 @@ ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options) {
   if (!(threshold > 0.0)) return term;  // a constant volume: no gradient, nothing shaded
   term.angular = shadingAngularBandwidth(*renderMaterial(caster, options));
   term.weight = normalWeightBandwidth(threshold);
-  term.rates = caster.analysis().shadingCellRates(threshold);
+  term.rates = caster.analysis().shadingCellRates(threshold, shadingStepFraction(options.shading.stepTerm));
   term.empty = caster.transferFunction2D() ? std::vector<std::uint8_t>(term.rates->size(), 0)
                                            : caster.analysis().macroCells()->classify(caster.transferFunction());
   for (std::size_t i = 0; i < term.rates->size(); ++i) term.largest = std::max(term.largest, term.at(i));

@@ -70,7 +70,7 @@ struct ShadingTerm {
   /// The term of cell i, cycles per voxel (0 without rates, and in an empty cell).
   double at(std::size_t i) const;
 };
-/// The term for a render: none (all 0) unless shading is on, ShadingOptions::stepTerm is set, the
+/// The term for a render: none (all 0) unless shading is on, ShadingOptions::stepTerm is not Off, the
 /// policy is global or adaptive and the domain fits the dense analysis.
 ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options);
 /// The needs of shadingTerm() (appended to a policy's).

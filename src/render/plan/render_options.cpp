@@ -34,6 +34,21 @@ std::string stepPolicyName(const StepPolicy& policy) {
 
 std::string adaptiveBoundName(AdaptiveBound bound) { return bound == AdaptiveBound::Paper ? "paper" : "composite"; }
 
+std::string shadingStepTermName(ShadingStepTerm term) {
+  switch (term) {
+    case ShadingStepTerm::Off: return "off";
+    case ShadingStepTerm::Max: return "max";
+    default: return "median";
+  }
+}
+
+ShadingStepTerm parseShadingStepTerm(const std::string& name) {
+  if (name == "on") return ShadingStepTerm::Median;
+  for (ShadingStepTerm t : {ShadingStepTerm::Off, ShadingStepTerm::Median, ShadingStepTerm::Max})
+    if (name == shadingStepTermName(t)) return t;
+  throw std::invalid_argument("shading step '" + name + "': must be off, median (on) or max");
+}
+
 AdaptiveBound parseAdaptiveBound(const std::string& name) {
   if (name == adaptiveBoundName(AdaptiveBound::Composite)) return AdaptiveBound::Composite;
   if (name == adaptiveBoundName(AdaptiveBound::Paper)) return AdaptiveBound::Paper;

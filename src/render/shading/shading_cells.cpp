@@ -2,6 +2,7 @@
 #include "render/shading/shading_cells.h"
 
 #include <nyqvol/render/empty_space.h>
+#include <nyqvol/render/shading.h>
 
 #include <tbb/parallel_for.h>
 
@@ -59,6 +60,21 @@ struct VoxelDerivatives {
   }
 };
 
+/// The smallest value v of `entries` (value, weight) such that the weight of the entries at or
+/// below v is at least `fraction` of their total weight; 0 for no weight. Sorts `entries`.
+float weightedPercentile(std::vector<glm::vec2>& entries, double fraction) {
+  double total = 0.0;
+  for (const glm::vec2& e : entries) total += double(e.y);
+  if (!(total > 0.0)) return 0.0f;
+  std::sort(entries.begin(), entries.end(), [](const glm::vec2& a, const glm::vec2& b) { return a.x < b.x; });
+  double below = 0.0;
+  for (const glm::vec2& e : entries) {
+    below += double(e.y);
+    if (below >= fraction * total) return e.x;
+  }
+  return entries.back().x;
+}
+
 double frobenius(const glm::dmat3& m) {
   double s = 0.0;
   for (int c = 0; c < 3; ++c) s += glm::dot(m[c], m[c]);
@@ -67,60 +83,105 @@ double frobenius(const glm::dmat3& m) {
 
 }  // namespace
 
-std::vector<glm::vec2> shadingCellRates(const DenseGrid& grid, const glm::dmat3& normalMatrix, double threshold,
-                                        const TransferFunction* tf) {
+namespace {
+
+/// One voxel's rates and how much its shading can show.
+struct VoxelRate {
+  float turn = 0.0f;      ///< the normal's turn rate (0 where unshaded)
+  float gradient = 0.0f;  ///< |H|_F where the fade is under way, else 0
+  float weight = 0.0f;    ///< tau(f) w(|g|): the emission its shading scales (0: counts for nothing)
+  bool counted = false;   ///< shaded (|g| >= threshold / 2) and tau > 0 over its stencil
+};
+
+/// The rates of voxel (i, j, k) (see shadingCellRates()).
+VoxelRate voxelRate(const VoxelDerivatives& derivatives, const glm::dmat3& normalMatrix, double threshold,
+                    const TransferFunction* tf, int i, int j, int k) {
+  glm::dvec3 g;
+  glm::dmat3 h;
+  float lo, hi;
+  derivatives(i, j, k, g, h, lo, hi);
+  VoxelRate out;
+  const double gl = glm::length(g);
+  if (!(gl >= 0.5 * threshold)) return out;
+  if (tf && tf->zeroExtinctionOver(lo, hi)) return out;  // emits nothing to shade
+  // The world normal n = N g / |N g| turns at (I - n n^T) N H d / |N g| along d: only the part
+  // of N H d across n turns it (along n it changes |N g| alone).
+  const glm::dvec3 ng = normalMatrix * g;
+  const double ngl = glm::length(ng);
+  const glm::dvec3 n = ng / ngl;
+  const glm::dmat3 across = (glm::dmat3(1.0) - glm::outerProduct(n, n)) * (normalMatrix * h);
+  out.turn = float(frobenius(across) / ngl);
+  out.gradient = gl <= 3.0 * threshold ? float(frobenius(h)) : 0.0f;
+  const float tau = tf ? tf->extinction(derivatives.at(i, j, k)) : 1.0f;
+  out.weight = float(double(tau) * normalWeight(gl, threshold));
+  out.counted = true;
+  return out;
+}
+
+/// A cell's (turn, gradient) over the voxel rates of its footprint: the largest (fraction >= 1),
+/// or the weighted percentile `fraction` of each (weights VoxelRate::weight).
+glm::vec2 reduceCell(const std::vector<VoxelRate>& rates, double fraction, std::vector<glm::vec2>& turns,
+                     std::vector<glm::vec2>& gradients) {
+  if (fraction >= 1.0) {
+    glm::vec2 m(0.0f);
+    for (const VoxelRate& r : rates)
+      if (r.counted) m = glm::max(m, glm::vec2(r.turn, r.gradient));
+    return m;
+  }
+  turns.clear();
+  gradients.clear();
+  for (const VoxelRate& r : rates) {
+    if (!r.counted || !(r.weight > 0.0f)) continue;
+    turns.push_back({r.turn, r.weight});
+    if (r.gradient > 0.0f) gradients.push_back({r.gradient, r.weight});
+  }
+  return {weightedPercentile(turns, fraction), weightedPercentile(gradients, fraction)};
+}
+
+/// The footprint of cell c (its voxels and one around, clamped to the grid): [v0, v1].
+void cellFootprint(glm::ivec3 c, glm::ivec3 cells, glm::ivec3 dims, glm::ivec3& v0, glm::ivec3& v1) {
   constexpr int kB = MacroCells::kCellVoxels;
+  for (int a = 0; a < 3; ++a) {
+    v0[a] = std::max(0, c[a] * kB - 1);
+    v1[a] = c[a] == cells[a] - 1 ? dims[a] - 1 : std::min(dims[a] - 1, (c[a] + 1) * kB + 1);
+  }
+}
+
+}  // namespace
+
+std::vector<glm::vec2> shadingCellRates(const DenseGrid& grid, const glm::dmat3& normalMatrix, double threshold,
+                                        const TransferFunction* tf, double fraction) {
   const glm::ivec3 dims = grid.dims;
   const glm::ivec3 cells = MacroCells::cellsFor(dims);
   std::vector<glm::vec2> rates(std::size_t(cells.x) * std::size_t(cells.y) * std::size_t(cells.z), glm::vec2(0.0f));
   const VoxelDerivatives derivatives{grid};
-  const double shadedFrom = 0.5 * threshold, fadeTo = 3.0 * threshold;
+  const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
   // One layer of cells per task: the rates of its voxels (z from the layer's footprint), then
-  // each cell's maxima over its footprint, as MacroCells takes its value ranges.
+  // each cell's reduction over its footprint, as MacroCells takes its value ranges.
   tbb::parallel_for(tbb::blocked_range<int>(0, cells.z), [&](const tbb::blocked_range<int>& r) {
-    std::vector<glm::vec2> layer;
+    std::vector<VoxelRate> layer, footprint;
+    std::vector<glm::vec2> turns, gradients;
     for (int cz = r.begin(); cz != r.end(); ++cz) {
-      const int z0 = std::max(0, cz * kB - 1);
-      const int z1 = cz == cells.z - 1 ? dims.z - 1 : std::min(dims.z - 1, (cz + 1) * kB + 1);
-      const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
-      layer.assign(plane * std::size_t(z1 - z0 + 1), glm::vec2(0.0f));
-      for (int k = z0; k <= z1; ++k)
+      glm::ivec3 l0, l1;
+      cellFootprint({0, 0, cz}, cells, dims, l0, l1);
+      layer.assign(plane * std::size_t(l1.z - l0.z + 1), VoxelRate{});
+      for (int k = l0.z; k <= l1.z; ++k)
         for (int j = 0; j < dims.y; ++j)
-          for (int i = 0; i < dims.x; ++i) {
-            glm::dvec3 g;
-            glm::dmat3 h;
-            float lo, hi;
-            derivatives(i, j, k, g, h, lo, hi);
-            const double gl = glm::length(g);
-            if (!(gl >= shadedFrom)) continue;
-            if (tf && tf->zeroExtinctionOver(lo, hi)) continue;  // emits nothing to shade
-            const double hf = frobenius(h);
-            // The world normal n = N g / |N g| turns at (I - n n^T) N H d / |N g| along d: only
-            // the part of N H d across n turns it (along n it changes |N g| alone).
-            const glm::dvec3 ng = normalMatrix * g;
-            const double ngl = glm::length(ng);
-            const glm::dvec3 n = ng / ngl;
-            const glm::dmat3 across = (glm::dmat3(1.0) - glm::outerProduct(n, n)) * (normalMatrix * h);
-            const double turn = frobenius(across) / ngl;
-            layer[std::size_t(k - z0) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)] =
-                glm::vec2(float(turn), gl <= fadeTo ? float(hf) : 0.0f);
-          }
+          for (int i = 0; i < dims.x; ++i)
+            layer[std::size_t(k - l0.z) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)] =
+                voxelRate(derivatives, normalMatrix, threshold, tf, i, j, k);
       for (int cy = 0; cy < cells.y; ++cy)
         for (int cx = 0; cx < cells.x; ++cx) {
-          const glm::ivec3 c(cx, cy, cz);
           glm::ivec3 v0, v1;
-          for (int a = 0; a < 3; ++a) {
-            v0[a] = std::max(0, c[a] * kB - 1);
-            v1[a] = c[a] == cells[a] - 1 ? dims[a] - 1 : std::min(dims[a] - 1, (c[a] + 1) * kB + 1);
-          }
-          glm::vec2 m(0.0f);
+          cellFootprint({cx, cy, cz}, cells, dims, v0, v1);
+          footprint.clear();
           for (int k = v0.z; k <= v1.z; ++k)
             for (int j = v0.y; j <= v1.y; ++j)
               for (int i = v0.x; i <= v1.x; ++i)
-                m = glm::max(
-                    m, layer[std::size_t(k - z0) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)]);
+                footprint.push_back(
+                    layer[std::size_t(k - l0.z) * plane + std::size_t(j) * std::size_t(dims.x) + std::size_t(i)]);
           rates[(std::size_t(cz) * std::size_t(cells.y) + std::size_t(cy)) * std::size_t(cells.x) + std::size_t(cx)] =
-              m;
+              reduceCell(footprint, fraction, turns, gradients);
         }
     }
   });

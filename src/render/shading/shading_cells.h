@@ -23,6 +23,6 @@ namespace nyqvol {
 /// count (a sample with tau = 0 emits nothing to shade). A cell with neither is unshaded or
 /// evenly shaded: its term is 0. TBB-parallel, deterministic.
 std::vector<glm::vec2> shadingCellRates(const DenseGrid& grid, const glm::dmat3& normalMatrix, double threshold,
-                                        const TransferFunction* tf = nullptr);
+                                        const TransferFunction* tf = nullptr, double fraction = 1.0);
 
 }  // namespace nyqvol
