@@ -25,9 +25,8 @@
 
 namespace nyqvol {
 
-/// Intervals of the specular table over |n.h| in [0, 1]: linear interpolation errs by at most
-/// shininess^2 / (8 intervals^2) (the curvature bound), 1e-4 at shininess 36, well under a
-/// specular coefficient's visible step.
+/// Intervals of the specular table over |n.h| in [0, 1] (32 KB): linear interpolation errs by at
+/// most shininess (shininess - 1) / (8 intervals^2), 2e-5 at shininess 100, 2e-6 at 32.
 inline constexpr int kSpecularIntervals = 8192;
 
 /// A render's shading in float: ShadeSetup's material, normal matrix, light and threshold, the
