@@ -3,11 +3,14 @@
 #include "cli_common.h"
 
 #include <nyqvol/core/io.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/data/dicom.h>
 #include <nyqvol/render/shading.h>
 #include <nyqvol/theory/presets.h>
 
 #include <glm/glm.hpp>
+
+#include <cmath>
 
 namespace nyqvol::app {
 
@@ -60,6 +63,10 @@ ShadingOptions shadingFromArgs(const SceneArgs& a) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--shading-step: ") + e.what());
   }
+  if (a.gradientThreshold && !(*a.gradientThreshold >= 0.0 && std::isfinite(*a.gradientThreshold)))
+    throw UsageError("--gradient-threshold " + formatShort(*a.gradientThreshold) +
+                     ": must be finite and >= 0 (a fraction of the data range per voxel; 0: no fade)");
+  s.gradientThreshold = a.gradientThreshold;
   if (a.light != "headlight") {
     std::string text = a.light;
     if (text.rfind("world:", 0) == 0) {
@@ -102,6 +109,9 @@ void addSceneOptions(CLI::App* cmd, SceneArgs& a, const std::string& defaultSize
   cmd->add_option("--clip-plane", a.clipPlanes,
                   "Keep the side A x + B y + C z + D >= 0 of a world-space plane 'A,B,C,D' (up to 6 times)")
       ->allow_extra_args(false);
+  cmd->add_option("--gradient-threshold", a.gradientThreshold,
+                  "Shading fades out below this |grad f|, a fraction of the data range per voxel (0: no fade); "
+                  "default: the transfer function's gradient_threshold, else from the volume's noise");
   cmd->add_option("--light", a.light,
                   "Light direction towards the light: headlight, X,Y,Z in camera space (x right, y up, z towards "
                   "the viewer) or world:X,Y,Z")

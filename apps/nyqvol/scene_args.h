@@ -35,6 +35,7 @@ struct SceneArgs {
   std::string shading = "auto";
   std::string light = "headlight";
   std::string shadingStep = "off";
+  std::optional<double> gradientThreshold;  ///< --gradient-threshold (a fraction of the data range per voxel)
   std::string clipBox;
   std::vector<std::string> clipPlanes;
 };

@@ -116,6 +116,8 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
     requireInputError(runCli("render " + tooth + " --tf tooth --shading 0.3,-1,0,8" + out, dir), "--shading", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --shading on --shading-step maybe" + out, dir),
                       "--shading-step", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --gradient-threshold -1" + out, dir),
+                      "--gradient-threshold -1: must be finite and >= 0", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --light 0,0,0" + out, dir), "--light", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --clip-plane 0,0,0,1" + out, dir), "--clip-plane", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --clip-box 1,2,3" + out, dir), "--clip-box", dir);
