@@ -39,6 +39,7 @@ add_library(nyqvol_objects OBJECT
   render/derived/derived_data.cpp
   render/derived/empty_space.cpp
   render/derived/fast_tables.cpp
+  render/derived/shading_gradient.cpp
   render/distributed/sort_last.cpp
   render/integrate/fast/fast_march.cpp
   render/integrate/packets/fast_packets.cpp

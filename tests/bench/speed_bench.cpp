@@ -20,6 +20,7 @@
 #include <nyqvol/theory/presets.h>
 #include "render/derived/analysis_internals.h"
 #include "render/derived/chunked_grid.h"
+#include "render/derived/shading_gradient.h"
 
 #include <openvdb/tools/RayTracer.h>
 #include <tbb/task_arena.h>
@@ -1479,6 +1480,44 @@ struct AngleStats {
   }
 };
 
+/// The rejected precomputed normals, for the comparison: central differences at the voxels
+/// (int16, scaled by a power of two), trilinearly interpolated or at the nearest voxel.
+struct VoxelGradients {
+  std::vector<std::int16_t> g;  ///< (gx, gy, gz) per voxel
+  glm::ivec3 dims;
+  explicit VoxelGradients(const DenseGrid& dense)
+      : g(3 * std::size_t(dense.dims.x) * std::size_t(dense.dims.y) * std::size_t(dense.dims.z)), dims(dense.dims) {
+    ShadeSetup setup;
+    setup.domainLo = glm::dvec3(dense.lo);
+    setup.domainHi = glm::dvec3(dense.lo + dims - 1);
+    const DenseSampler sampler(dense);
+    for (int z = 0; z < dims.z; ++z)
+      for (int y = 0; y < dims.y; ++y)
+        for (int x = 0; x < dims.x; ++x) {
+          const glm::dvec3 d = setup.gradientAt(sampler, glm::dvec3(dense.lo + glm::ivec3(x, y, z)));
+          for (int a = 0; a < 3; ++a)  // the bench's 8-bit scenes: |g| <= 255
+            g[3 * dense.index(x, y, z) + std::size_t(a)] = std::int16_t(std::lround(d[a] * 64.0));
+        }
+  }
+  glm::vec3 at(int x, int y, int z) const {
+    const std::int16_t* v =
+        &g[3 * ((std::size_t(z) * std::size_t(dims.y) + std::size_t(y)) * std::size_t(dims.x) + std::size_t(x))];
+    return glm::vec3(v[0], v[1], v[2]);
+  }
+  glm::vec3 nearest(const glm::vec3& p) const {
+    const glm::ivec3 i = glm::ivec3(glm::clamp(p, glm::vec3(0.0f), glm::vec3(dims - 1)) + 0.5f);
+    return at(i.x, i.y, i.z);
+  }
+  glm::vec3 trilinear(const glm::vec3& p) const {
+    const glm::vec3 q = glm::clamp(p, glm::vec3(0.0f), glm::vec3(dims - 1));
+    const glm::ivec3 i = glm::min(glm::ivec3(q), glm::max(dims - 2, 0));
+    const glm::vec3 w = q - glm::vec3(i);
+    const glm::ivec3 j = glm::min(i + 1, dims - 1);
+    const auto lx = [&](int y, int z) { return glm::mix(at(i.x, y, z), at(j.x, y, z), w.x); };
+    return glm::mix(glm::mix(lx(i.y, i.z), lx(j.y, i.z), w.y), glm::mix(lx(i.y, j.z), lx(j.y, j.z), w.y), w.z);
+  }
+};
+
 /// The fast path's two candidate normals against the reference's double central differences
 /// (ShadeSetup::gradientAt) at points along rays where |g| >= 2 t: cost per gradient and angle.
 void compareFloatNormals(const Scene& scene) {
@@ -1489,6 +1528,9 @@ void compareFloatNormals(const Scene& scene) {
   setup.domainLo = glm::dvec3(dense.lo);
   setup.domainHi = glm::dvec3(dense.lo + dense.dims - 1);
   const FastShade fast(setup, dense.lo);
+  const ShadingGradient stored = buildShadingGradient(dense);
+  const FastShade precomputed(setup, dense.lo, &stored);
+  const VoxelGradients atVoxels(dense);
   std::vector<glm::vec3> points;  // box-relative, every half voxel along parallel oblique rays
   const glm::vec3 hi = glm::vec3(dense.dims - 1), dir = glm::normalize(glm::vec3(0.8f, 0.5f, 0.33f));
   for (int v = 0; v < dense.dims.z; v += 2)
@@ -1512,13 +1554,20 @@ void compareFloatNormals(const Scene& scene) {
     const auto reference = [&](const glm::vec3& p) { return setup.gradientAt(sampler, glm::dvec3(p) + lo); };
     const auto central = [&](const glm::vec3& p) { return floatGradient(fast.params(), fv, p); };
     const auto analytic = [&](const glm::vec3& p) { return trilinearCellGradient(fv, p); };
+    const auto staggered = [&](const glm::vec3& p) { return storedGradient(precomputed.params(), p); };
+    const auto trilinear = [&](const glm::vec3& p) { return atVoxels.trilinear(p); };
+    const auto nearest = [&](const glm::vec3& p) { return atVoxels.nearest(p); };
     const double tRef = timed(reference), tCentral = timed(central), tAnalytic = timed(analytic);
-    AngleStats centralAngles, analyticAngles;
+    const double tStaggered = timed(staggered), tTrilinear = timed(trilinear), tNearest = timed(nearest);
+    AngleStats centralAngles, analyticAngles, staggeredAngles, trilinearAngles, nearestAngles;
     for (const glm::vec3& p : points) {
       const glm::dvec3 g = reference(p);
       if (glm::length(g) < 2.0 * threshold) continue;
       centralAngles.add(g, glm::dvec3(central(p)));
       analyticAngles.add(g, glm::dvec3(analytic(p)));
+      staggeredAngles.add(g, glm::dvec3(staggered(p)));
+      trilinearAngles.add(g, glm::dvec3(trilinear(p)));
+      nearestAngles.add(g, glm::dvec3(nearest(p)));
     }
     const double n = double(points.size());
     std::printf("normals on the fast path, %s, %zu points along rays (%zu with |g| >= 2 t), 1 thread%s:\n",
@@ -1532,11 +1581,65 @@ void compareFloatNormals(const Scene& scene) {
         "  analytic trilinear cell gradient:     %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
         "%.2g\n",
         n / tAnalytic / kMega, analyticAngles.mean(), analyticAngles.quantile(0.99), analyticAngles.quantile(1.0));
+    std::printf(
+        "  precomputed staggered (kept):         %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
+        "%.2g (%d bytes per voxel)\n",
+        n / tStaggered / kMega, staggeredAngles.mean(), staggeredAngles.quantile(0.99), staggeredAngles.quantile(1.0),
+        kShadingGradientBytes);
+    std::printf(
+        "  voxel central differences, trilinear: %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
+        "%.2g (6 bytes per voxel)\n",
+        n / tTrilinear / kMega, trilinearAngles.mean(), trilinearAngles.quantile(0.99), trilinearAngles.quantile(1.0));
+    std::printf(
+        "  voxel central differences, nearest:   %7.1f M gradients/s; vs reference mean %.2g deg, 99%% %.2g, max "
+        "%.2g\n",
+        n / tNearest / kMega, nearestAngles.mean(), nearestAngles.quantile(0.99), nearestAngles.quantile(1.0));
     CHECK(!centralAngles.degrees.empty());
   });
 }
 
 }  // namespace
+
+/// The precomputed normals (EngineOptions::normals) in shaded packets: rate, ratio to unshaded
+/// packets and SNR against the reference, each checked against its scalar loop.
+void printNormalsVariants(const Setup& s, int size, RenderOptions o, double unshadedRate,
+                          const RayCaster::Result& reference) {
+  const auto rate = [](const RayCaster::Result& r) { return r.stats.samplesPerSecond() / kMega; };
+  for (const char* normals : {"precomputed"}) {
+    o.engine.normals = normals;
+    o.engine.simd = "auto";
+    const RayCaster::Result packets = bestRender(s, size, o);
+    o.engine.simd = "off";
+    const RayCaster::Result scalar = s.caster.render(s.camera, size, size, o);
+    CHECK(sameImage(packets.image, scalar.image));
+    std::printf(
+        "  shaded packets, %-11s normals: %8.1f M samples/s per core (%.2fx unshaded packets); vs reference %.1f dB\n",
+        normals, rate(packets), rate(packets) / unshadedRate, paperSnr(reference.image, packets.image));
+  }
+}
+
+/// The shaded tooth (tooth_shaded) at 256x256, uniform 1 and 0.5, one thread, best render_seconds:
+/// what VTK's shaded fixed-point mapper is compared with (docs/performance.md).
+void printShaded256(const Scene& tooth) {
+  Scene shaded = tooth;
+  shaded.preset = "tooth_shaded";
+  const Setup s(shaded);
+  std::printf("  %s 256x256, 1 thread, render_seconds (ms) at steps 1 / 0.5:", shaded.preset.c_str());
+  for (const char* normals : {"central", "precomputed"}) {
+    std::printf(" %s", normals);
+    for (const double step : {1.0, 0.5}) {
+      RenderOptions o;
+      o.step = UniformStep{step};
+      o.execution.threads = 1;
+      o.engine.normals = normals;
+      const RayCaster::Result r = bestRender(s, 256, o);
+      CHECK(r.stats.shaded);
+      std::printf("%s%.1f", step == 1.0 ? " " : " / ", r.stats.renderSeconds * 1e3);
+    }
+    std::printf(";");
+  }
+  std::printf("\n");
+}
 
 TEST_CASE("shaded ray packets are timed against the scalar fast loop, the reference and unshaded packets", "[bench]") {
   // Shading in the packet kernels (fast_shade.h): per-core rates at uniform 0.5 without skipping,
@@ -1567,6 +1670,9 @@ TEST_CASE("shaded ray packets are timed against the scalar fast loop, the refere
               rate(packets) / rate(scalar));
   std::printf("  shaded reference:        %8.1f M samples/s per core (packets %.2fx); fast vs reference %.1f dB\n",
               rate(reference), rate(packets) / rate(reference), paperSnr(reference.image, packets.image));
+  o.engine.integrator = Integrator::Fast;
+  printNormalsVariants(s, size, o, rate(unshaded), reference);
+  if (s.scene.name == "tooth") printShaded256(s.scene);
   compareFloatNormals(s.scene);
   std::fflush(stdout);
 }

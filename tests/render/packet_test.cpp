@@ -252,8 +252,10 @@ TEST_CASE("a ray of more than 2^24 segments takes the double-position loop, with
   CHECK(scalar.image.at(0, 0).w > 0.1f);
 }
 
-TEST_CASE("shaded packets render the scalar loop's image bit for bit with and without cut planes at 1 and 2 threads",
-          "[packets][shading]") {
+TEST_CASE(
+    "shaded packets render the scalar loop's image bit for bit with and without cut planes at 1 and 2 threads with "
+    "central and precomputed normals",
+    "[packets][shading]") {
   struct Case {
     std::string name;
     Volume volume;
@@ -292,30 +294,32 @@ TEST_CASE("shaded packets render the scalar loop's image bit for bit with and wi
     cut.box = ClipOptions::Box{glm::dvec3(v.indexMin()) + 3.0, glm::dvec3(v.indexMin() + v.dims()) - 5.0, false};
     for (const std::string& simd : simdKernels())
       for (const bool clipped : {false, true})
-        for (const int threads : {1, 2}) {
-          INFO(c.name << " " << simd << (clipped ? " clipped" : "") << " threads " << threads);
-          RenderOptions o;
-          o.shading.enabled = true;
-          o.shading.material = Material{0.2, 0.6, 0.4, 12.0};
-          if (clipped) o.clip = cut;
-          o.execution.threads = threads;
-          for (const double step : {0.5, 0.125}) {
-            o.step = UniformStep{step};
+        for (const int threads : {1, 2})
+          for (const char* normals : {"central", "precomputed"}) {
+            INFO(c.name << " " << simd << (clipped ? " clipped" : "") << " threads " << threads << " " << normals);
+            RenderOptions o;
+            o.engine.normals = normals;
+            o.shading.enabled = true;
+            o.shading.material = Material{0.2, 0.6, 0.4, 12.0};
+            if (clipped) o.clip = cut;
+            o.execution.threads = threads;
+            for (const double step : {0.5, 0.125}) {
+              o.step = UniformStep{step};
+              checkSame(caster, c.camera, 24, o, simd);
+            }
+            o.jitter = true;
+            o.earlyExitThreshold = 0.0;
+            o.execution.tileSize = 7;
             checkSame(caster, c.camera, 24, o, simd);
+            o.step = AdaptiveStep{2.0, 4};
+            checkSame(caster, c.camera, 24, o, simd);
+            o.jitter = false;
+            o.earlyExitThreshold = 0.3;
+            checkSame(caster, c.camera, 16, o, simd);
+            o.engine.simd = simd;
+            const auto shaded = caster.render(c.camera, 8, 8, o);
+            CHECK(shaded.stats.shaded);
+            CHECK(shaded.stats.clipped == clipped);
           }
-          o.jitter = true;
-          o.earlyExitThreshold = 0.0;
-          o.execution.tileSize = 7;
-          checkSame(caster, c.camera, 24, o, simd);
-          o.step = AdaptiveStep{2.0, 4};
-          checkSame(caster, c.camera, 24, o, simd);
-          o.jitter = false;
-          o.earlyExitThreshold = 0.3;
-          checkSame(caster, c.camera, 16, o, simd);
-          o.engine.simd = simd;
-          const auto shaded = caster.render(c.camera, 8, 8, o);
-          CHECK(shaded.stats.shaded);
-          CHECK(shaded.stats.clipped == clipped);
-        }
   }
 }

@@ -167,8 +167,10 @@ TEST_CASE("shading follows the transfer function's material unless the options s
   CHECK_THROWS_AS(RayCaster(sphere(), plain).render(camera, 8, 8, o), std::invalid_argument);
 }
 
-TEST_CASE("the fast shaded tooth stays at least 10 dB above each step's own error against the reference integrator",
-          "[shading]") {
+TEST_CASE(
+    "the fast shaded tooth stays at least 10 dB above each step's own error against the reference integrator with "
+    "central and precomputed normals",
+    "[shading]") {
   // The shaded packets' float shading (fast_shade.h: float central differences, the specular table) against the
   // reference integrator's double central differences and std::pow, at the same step; the step's
   // own error is its reference render against a fine-step reference truth.
@@ -187,14 +189,69 @@ TEST_CASE("the fast shaded tooth stays at least 10 dB above each step's own erro
     o.step = UniformStep{step};
     o.engine.integrator = Integrator::Reference;
     const auto reference = caster.render(camera, kSize, kSize, o);
-    o.engine.integrator = Integrator::Fast;
-    const auto fast = caster.render(camera, kSize, kSize, o);
-    CHECK(fast.stats.shaded);
-    CHECK(fast.stats.integrator == "fast");
-    CHECK(fast.stats.simd == (simdKernels().empty() ? "off" : simdKernels().front()));  // the shaded packets
     const double stepError = paperSnr(truth.image, reference.image);
-    const double fastError = paperSnr(reference.image, fast.image);
-    INFO("step " << step << ": reference vs truth " << stepError << " dB, fast vs reference " << fastError << " dB");
-    CHECK(fastError >= stepError + 10.0);
+    o.engine.integrator = Integrator::Fast;
+    for (const char* normals : {"central", "precomputed"}) {
+      o.engine.normals = normals;
+      const auto fast = caster.render(camera, kSize, kSize, o);
+      CHECK(fast.stats.shaded);
+      CHECK(fast.stats.integrator == "fast");
+      CHECK(fast.stats.simd == (simdKernels().empty() ? "off" : simdKernels().front()));  // the shaded packets
+      const double fastError = paperSnr(reference.image, fast.image);
+      INFO("step " << step << " " << normals << ": reference vs truth " << stepError << " dB, fast vs reference "
+                   << fastError << " dB");
+      CHECK(fastError >= stepError + 10.0);
+    }
+    o.engine.normals = "central";
   }
+}
+
+TEST_CASE("shading normals other than central or precomputed are refused by name", "[shading]") {
+  const auto scene = nyqvol::test::toothScene();
+  const Volume v = scene.volume();
+  const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("tooth_shaded")));
+  RenderOptions o;
+  o.engine.normals = "nearest";
+  REQUIRE_THROWS_WITH(caster.render(nyqvol::test::cameraFor(v, scene), 8, 8, o),
+                      Catch::Contains("shading normals 'nearest': must be central or precomputed"));
+  REQUIRE_THROWS_WITH(caster.memoryEstimate(8, 8, o), Catch::Contains("shading normals 'nearest'"));
+}
+
+TEST_CASE("precomputed normals count 6 bytes a voxel until built and render a mapped volume as a loaded one",
+          "[shading]") {
+  // The precomputed gradient is a new allocation even where the dense copy is a view of a mapped
+  // file; the reference integrator and unshaded renders do not build it.
+  const auto scene = nyqvol::test::toothScene();
+  const std::string file = nyqvol::test::dataFile("tooth_103x94x161_uint8.raw");
+  LoadOptions mapped;
+  mapped.map = MapMode::Always;
+  const Volume loaded = loadVolume(file), view = loadVolume(file, mapped);
+  REQUIRE(view.mapped());
+  const Camera camera = nyqvol::test::cameraFor(loaded, scene);
+  const double voxels = double(loaded.dims().x) * loaded.dims().y * loaded.dims().z;
+  std::vector<Image> images;
+  for (const Volume* v : {&loaded, &view}) {
+    const RayCaster caster(*v, TransferFunction::load(resolveTransferFunction("tooth_shaded")));
+    RenderOptions central, precomputed;
+    precomputed.engine.normals = "precomputed";
+    CHECK(caster.memoryEstimate(32, 32, precomputed) - caster.memoryEstimate(32, 32, central) == Approx(6.0 * voxels));
+    RenderOptions reference = precomputed, unshaded = precomputed;
+    reference.engine.integrator = Integrator::Reference;
+    unshaded.shading.enabled = false;
+    CHECK(caster.memoryEstimate(32, 32, reference) == caster.memoryEstimate(32, 32, [] {
+      RenderOptions o;
+      o.engine.integrator = Integrator::Reference;
+      return o;
+    }()));
+    CHECK(caster.memoryEstimate(32, 32, unshaded) == caster.memoryEstimate(32, 32, [] {
+      RenderOptions o;
+      o.shading.enabled = false;
+      return o;
+    }()));
+    const auto r = caster.render(camera, 32, 32, precomputed);
+    CHECK(r.stats.shaded);
+    CHECK(caster.memoryEstimate(32, 32, precomputed) == caster.memoryEstimate(32, 32, central));  // built and kept
+    images.push_back(r.image);
+  }
+  CHECK(sameImage(images[0], images[1]));
 }

@@ -225,6 +225,13 @@ struct EngineOptions {
   /// uniform policies and pre-integration (bit for bit; pre-integrated segments inside a cell the
   /// table reads as empty are passed over); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
+  /// The fast path's shading normals over the dense copy: "central" (the default), central
+  /// differences of the trilinear field at each shaded sample (six more trilinear samples);
+  /// "precomputed", the same gradient from three trilinear lookups into differences of
+  /// neighbouring voxels built once (VolumeAnalysis::shadingGradient(), 6 bytes per voxel, int16;
+  /// exact for 8-bit voxels). Elsewhere (the reference integrator, the chunked copy) central
+  /// differences.
+  std::string normals = "central";
 };
 
 /// Where and how long the render runs: threads, tiles, the work limit and progress. The image does

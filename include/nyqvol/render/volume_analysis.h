@@ -27,6 +27,7 @@ class PreintegrationTable;  // theory/preintegration.h
 class RangeBandwidth;       // theory/local_bandwidth.h
 class TransferFunction2D;   // theory/transfer_function_2d.h
 struct PreintegratedStep;   // render/ray_caster.h
+struct ShadingGradient;     // the render part's internals (src/render/derived/shading_gradient.h)
 
 /// A float grid the analysis derived (the gradient magnitude, its max filter, ...). The OpenVDB
 /// grid stays out of this header; the library reaches it through its render internals.
@@ -102,6 +103,10 @@ class NYQVOL_API VolumeAnalysis {
   std::shared_ptr<const DerivedGrid> gradientOfGradient() const;
   double maxGradientGradient() const;
   std::shared_ptr<const DenseGrid> denseFilteredGradientGradient(int filterWindowVoxels) const;
+  /// The fast path's precomputed shading gradient (EngineOptions::normals): central differences
+  /// at every voxel of the dense copy, three int16 channels (6 bytes) per voxel, a new allocation
+  /// even where the dense copy is a view of a mapped file. Built on first use and kept.
+  std::shared_ptr<const ShadingGradient> shadingGradient() const;
 
   /// Where the per-cell tables (value ranges and gradient maxima) of a mapped volume past
   /// kMaxDenseBytes are kept between runs: one file per volume, `<stem>-<hash>.nyqcells`, reused

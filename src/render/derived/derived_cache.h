@@ -5,6 +5,7 @@
 
 #include "render/derived/cell_cache.h"
 #include "render/derived/chunked_grid.h"
+#include "render/derived/shading_gradient.h"
 
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -59,7 +60,8 @@ struct Need {
     Table,
     GradientCells,
     ShadingRates,
-    Chunked
+    Chunked,
+    ShadingGradient
   };
   Kind kind;
   int filterWindow = 0;       ///< Filtered, DenseFiltered, DenseFilteredGradientGradient
@@ -87,6 +89,7 @@ struct VolumeAnalysis::Cache {
   std::map<std::pair<double, double>, std::shared_ptr<const std::vector<glm::vec2>>>
       shadingRates;  ///< by (threshold, fraction)
   std::shared_ptr<const DenseGrid> denseGradient;
+  std::shared_ptr<const ShadingGradient> shadingGradient;  ///< shadingGradient()
   std::shared_ptr<const DerivedGrid> gradientGradient;
   std::map<int, std::shared_ptr<const DenseGrid>> denseFilteredGradientGradient;
   std::optional<double> tfBandwidth, dataBandwidth, maxGradient, maxGradientGradient, noiseSigma;

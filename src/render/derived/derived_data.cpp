@@ -301,6 +301,7 @@ bool VolumeAnalysis::Cache::holds(const Need& need) const {
     case Need::GradientCells: return bool(gradientCells);
     case Need::ShadingRates: return shadingRates.count({need.threshold, need.fraction}) > 0;
     case Need::Chunked: return bool(chunked);
+    case Need::ShadingGradient: return bool(shadingGradient);
   }
   return false;
 }
@@ -320,6 +321,12 @@ VolumeAnalysis::VolumeAnalysis(Volume volume, TransferFunction2D transferFunctio
 std::shared_ptr<const DenseGrid> VolumeAnalysis::denseGradient() const {
   const auto gradient = gradientMagnitude();
   return cached(mCache->mutex, mCache->denseGradient, [&] { return denseOver(mVolume, *gradient); });
+}
+
+std::shared_ptr<const ShadingGradient> VolumeAnalysis::shadingGradient() const {
+  const auto dense = denseVolume();
+  return cached(mCache->mutex, mCache->shadingGradient,
+                [&] { return std::make_shared<const ShadingGradient>(buildShadingGradient(*dense)); });
 }
 
 std::shared_ptr<const DerivedGrid> VolumeAnalysis::gradientOfGradient() const {

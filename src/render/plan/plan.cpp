@@ -3,6 +3,7 @@
 #include "render/plan/plan.h"
 
 #include "render/derived/empty_cells.h"
+#include "render/derived/shading_gradient.h"
 #include "render/plan/cell_bounds.h"
 
 #include <nyqvol/theory/nyquist.h>
@@ -88,6 +89,12 @@ void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, Poli
   rates.threshold = gradientThreshold(caster, options);
   rates.fraction = shadingStepFraction(options.shading.stepTerm);
   needs.derived.push_back(rates);
+}
+
+bool usesShadingGradient(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
+  return options.engine.normals != "central" && needs.fast && needs.dense && !needs.chunked &&
+         !caster.transferFunction2D() && domainVoxels(caster.volume()) <= kMaxShadingGradientVoxels &&
+         renderMaterial(caster, options).has_value();
 }
 
 ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options) {
@@ -204,6 +211,7 @@ PolicyNeeds policyNeeds(const RayCaster& caster, const RenderOptions& options) {
   else
     addNeeds1D(options, needs);
   addShadingNeeds(caster, options, needs);
+  if (usesShadingGradient(caster, options, needs)) needs.derived.push_back({Need::ShadingGradient});
   return needs;
 }
 
@@ -230,6 +238,7 @@ double needBytes(const Need& need, const Volume& volume, VoxelStorage denseStora
       }
       return chunkedBytesEstimate(volume.data().tree(), volume.dims(), denseStorage);
     case Need::DataBandwidth: return voxels * double(voxelBytes(denseStorage));  // from the dense copy
+    case Need::ShadingGradient: return voxels * double(kShadingGradientBytes);   // allocated, mapped or not
     default: return denseCopy;                                                   // dense float copies of derived grids
   }
 }
@@ -571,6 +580,7 @@ void resolveShading(const RenderPlan& plan, const WorldLight& light, ResolvedPol
   setup->domainHi = glm::dvec3(caster.volume().indexMin() + caster.volume().dims() - 1);
   setup->cutNormals = out.clip.worldNormals;
   out.shade = setup;
+  if (usesShadingGradient(caster, options, plan.needs)) out.shadingGradient = caster.analysis().shadingGradient();
   if (auto* u = std::get_if<FastUniformMarch>(&out.march)) u->shade = setup.get();
   if (auto* a = std::get_if<FastAdaptiveMarch>(&out.march)) a->shade = setup.get();
   stats.shaded = true;

@@ -75,6 +75,10 @@ struct ShadingTerm {
 ShadingTerm shadingTerm(const RayCaster& caster, const RenderOptions& options);
 /// The needs of shadingTerm() (appended to a policy's).
 void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, PolicyNeeds& needs);
+/// Whether a render shades from the precomputed gradient (EngineOptions::normals not "central"):
+/// shaded, on the fast path over the dense copy, 1D transfer function, the domain within
+/// kMaxShadingGradientVoxels. Such a render needs Need::ShadingGradient.
+bool usesShadingGradient(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs);
 
 /// What a StepPolicy resolves to for one render: a concrete march (holding what it reads).
 using Resolved = std::variant<UniformMarch, AdaptiveMarch, DenseAdaptiveMarch, PreintegratedMarch, Adaptive2DMarch,
@@ -94,8 +98,9 @@ struct ResolvedPolicy {
   std::vector<double> cellSteps;                    ///< per-cell adaptive: the step of each macro-cell
   std::vector<std::uint8_t> empty;                  ///< per macro-cell, for this transfer function
   std::vector<std::uint8_t> foreign;  ///< per macro-cell: outside sampleCells (adaptive, pre-integrated sort-last)
-  std::shared_ptr<const ShadeSetup> shade;  ///< gradient shading, when on
-  IndexClip clip;                           ///< clip box and planes in index space
+  std::shared_ptr<const ShadeSetup> shade;                 ///< gradient shading, when on
+  std::shared_ptr<const ShadingGradient> shadingGradient;  ///< the fast path's precomputed normals, when on
+  IndexClip clip;                                          ///< clip box and planes in index space
   EmptySpaceSkipper skipper;
   bool skip = false;
 };

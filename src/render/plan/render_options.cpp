@@ -125,6 +125,8 @@ void validate(const RenderOptions& options) {
     throw std::invalid_argument("max samples " + std::to_string(options.execution.maxSamples) +
                                 ": must be >= 0 (0 = no limit)");
 }
+  if (const std::string& n = options.engine.normals; n != "central" && n != "precomputed")
+    throw std::invalid_argument("shading normals '" + n + "': must be central or precomputed");
 
 void checkSamples(double samples, double limit, const std::string& what) {
   if (!(limit > 0.0) || std::isinf(limit) || samples <= limit) return;

@@ -13,6 +13,7 @@
 #pragma once
 
 #include "render/derived/fast_tables.h"
+#include "render/derived/shading_gradient.h"
 #include "render/integrate/packets/packet_kernel.h"
 #include "render/shading/shade.h"
 
@@ -35,7 +36,9 @@ class FastShade {
  public:
   /// For the fast path's copy whose box starts at boxLo (index space): positions are relative to
   /// it, and so is the domain box in params().
-  FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo);
+  /// With `gradient` (the dense copy's ShadingGradient, or null: central differences), normals
+  /// come from its staggered differences (storedGradient).
+  FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo, const ShadingGradient* gradient = nullptr);
   FastShade(const FastShade&) = delete;  // params() points into the table
   FastShade& operator=(const FastShade&) = delete;
 
@@ -54,7 +57,28 @@ class FastShade {
   packet::Shading mParams;
 };
 
-inline FastShade::FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo) : mSpecular(kSpecularIntervals + 1) {
+/// The precomputed gradient's grids in s (Shading::gradient): grid c spans dims - e_c, in the
+/// strides of the dense copy it was built from.
+inline void setGradient(packet::Shading& s, const ShadingGradient& gradient) {
+  const glm::ivec3 d = gradient.dims;
+  const std::int32_t stride[3] = {1, d.x, d.x * d.y};  // below kMaxShadingGradientVoxels
+  s.gradient = gradient.values.data();
+  for (int c = 0; c < 3; ++c) {
+    s.gOffset[c] = std::int32_t(std::size_t(c) * gradient.voxels());
+    s.gStride[c] = stride[c];
+    s.gFlat[c] = d[c] < 2;
+    for (int a = 0; a < 3; ++a) {
+      const int n = std::max(a == c ? d[a] - 1 : d[a], 1);  // grid c's points along a
+      s.gHi[3 * c + a] = float(n - 1);
+      s.gMaxBase[3 * c + a] = float(std::max(n - 2, 0));
+      s.gNext[3 * c + a] = n > 1 ? stride[a] : 0;
+    }
+  }
+  s.threshold *= gradient.scale;  // a power of two: exact
+}
+
+inline FastShade::FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo, const ShadingGradient* gradient)
+    : mSpecular(kSpecularIntervals + 1) {
   for (int i = 0; i <= kSpecularIntervals; ++i)
     mSpecular[std::size_t(i)] = float(std::pow(double(i) / kSpecularIntervals, setup.material.shininess));
   for (const glm::dvec3& n : setup.cutNormals)
@@ -74,6 +98,29 @@ inline FastShade::FastShade(const ShadeSetup& setup, const glm::ivec3& boxLo) : 
   s.threshold = float(setup.threshold);
   s.specularTable = mSpecular.data();
   s.specularIntervals = float(kSpecularIntervals);
+  if (gradient) setGradient(s, *gradient);
+}
+
+/// The precomputed gradient (Shading::gradient) at box-relative point p: per component c,
+/// FastVolume::valueAt's cell and weights at p - e_c / 2 in grid c's box and trilinear();
+/// packet_kernel_impl.h's storedGradientLanes repeats it operation for operation.
+NYQVOL_HOT glm::vec3 storedGradient(const packet::Shading& s, const glm::vec3& p) {
+  glm::vec3 g(0.0f);
+  for (int c = 0; c < 3; ++c) {
+    if (s.gFlat[c]) continue;
+    std::size_t base = 0;
+    float w[3];
+    for (int a = 0; a < 3; ++a) {
+      const int k = 3 * c + a;
+      const float x = std::clamp(a == c ? p[a] - 0.5f : p[a], 0.0f, s.gHi[k]);
+      const float i = std::min(float(int(x)), s.gMaxBase[k]);
+      w[a] = x - i;
+      base += std::size_t(i) * std::size_t(s.gStride[a]);
+    }
+    const std::int32_t* n = s.gNext + 3 * c;
+    g[c] = trilinear(s.gradient + s.gOffset[c] + base, std::size_t(n[0]), std::size_t(n[1]), std::size_t(n[2]), w);
+  }
+  return g;
 }
 
 /// ShadeSetup::gradientAt in float at box-relative point p of `volume`; this and gradientScale
@@ -94,7 +141,7 @@ NYQVOL_HOT glm::vec3 floatGradient(const packet::Shading& s, const Volume& volum
 /// The colour scale (shadingScale) of the gradient at box-relative point p in float.
 template <class Volume>
 NYQVOL_HOT float gradientScale(const packet::Shading& s, const Volume& volume, const glm::vec3& p) {
-  const glm::vec3 g = floatGradient(s, volume, p);
+  const glm::vec3 g = s.gradient ? storedGradient(s, p) : floatGradient(s, volume, p);
   const float gl = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
   float w;
   if (s.threshold > 0.0f) {

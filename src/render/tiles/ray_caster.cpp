@@ -211,10 +211,12 @@ void addTileStats(const std::vector<TileStats>& tileStats, RenderStats& stats) {
   stats.smallestStepVoxels = std::isfinite(smallest) ? smallest : 0.0;
 }
 
-/// The float form of the shading (FastShade) for a fast march, once per render.
+/// The float form of the shading (FastShade) for a fast march, once per render, with the
+/// precomputed gradient where the options chose it.
 void prepareFastShading(ResolvedPolicy& policy) {
-  if (auto* u = std::get_if<FastUniformMarch>(&policy.march)) prepareFastShade(*u);
-  if (auto* a = std::get_if<FastAdaptiveMarch>(&policy.march)) prepareFastShade(*a);
+  const ShadingGradient* gradient = policy.shadingGradient.get();
+  if (auto* u = std::get_if<FastUniformMarch>(&policy.march)) prepareFastShade(*u, gradient);
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&policy.march)) prepareFastShade(*a, gradient);
 }
 
 }  // namespace

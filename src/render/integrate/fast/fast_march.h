@@ -322,11 +322,15 @@ namespace nyqvol {
 
 /// Builds a fast march's FastShade from its ShadeSetup (once per render, after resolveShading):
 /// the specular table and the float constants for the march's copy. Without shading, none.
+/// Over the dense copy, `gradient` (or null) gives the normals (FastShade).
 template <class March>
-void prepareFastShade(March& march) {
+void prepareFastShade(March& march, const ShadingGradient* gradient = nullptr) {
   march.fastShade.reset();
-  if (march.shade)
-    march.fastShade = std::make_shared<const FastShade>(*march.shade, march.grid ? march.grid->lo : march.chunks->lo);
+  if (!march.shade) return;
+  if (march.grid)
+    march.fastShade = std::make_shared<const FastShade>(*march.shade, march.grid->lo, gradient);
+  else
+    march.fastShade = std::make_shared<const FastShade>(*march.shade, march.chunks->lo);
 }
 
 template <class March>

@@ -40,6 +40,16 @@ struct Shading {
   float lo[3] = {0.0f, 0.0f, 0.0f}, hi[3] = {0.0f, 0.0f, 0.0f};  ///< the domain box, box-relative
   const float* specularTable = nullptr;  ///< x^shininess at x = i / specularIntervals, i = 0 .. intervals
   float specularIntervals = 0.0f;
+  /// The precomputed gradient (ShadingGradient, render/derived/shading_gradient.h), or null:
+  /// central differences as above. Component c is the trilinear interpolation, at p - e_c / 2, of
+  /// the int16 grid at gradient + gOffset[c] (the dense copy's strides gStride), its position
+  /// along axis a clamped to [0, gHi[3 c + a]], cell origins to gMaxBase[3 c + a], +1 neighbours
+  /// at gNext[3 c + a] (0 or the stride; 1 along x: both from one 4-byte word); 0 where gFlat[c]
+  /// (one voxel along c). threshold is then in the stored units (times the gradient's scale).
+  const std::int16_t* gradient = nullptr;
+  std::int32_t gOffset[3] = {0, 0, 0}, gStride[3] = {0, 0, 0}, gNext[9] = {};
+  float gHi[9] = {}, gMaxBase[9] = {};
+  bool gFlat[3] = {false, false, false};
 };
 /// How far behind a cut the plane's normal shades (ShadeSetup::kCutDepth), in float.
 inline constexpr float kCutDepthF = 1.0f;

@@ -226,15 +226,60 @@ inline Floats<Arch> trilinearAt(const Scene& s, const Voxels<Arch, T>& v, const 
   return c0 + wz * (c1 - c0);
 }
 
-/// gradientScale() of fast_shade.h per lane at box-relative p: central differences clamped to
-/// the domain box, the fade weight, the normal, Blinn-Phong with the specular table; std::max,
-/// std::min and std::clamp as their selects, the early returns of 1 as a final select.
+/// The int16 at grid[n] and at grid[n + 1] (pair) or again grid[n] per lane, as float: one
+/// 4-byte gather; the last element's word reaches into the two elements of slack.
+template <class Arch>
+inline void storedPair(const std::int16_t* grid, const Ints<Arch>& n, bool pair, Floats<Arch>& first,
+                       Floats<Arch>& second) {
+  const Ints<Arch> w = gatherWords<2>(grid, n);
+  first = voxelInWord<std::int16_t, 0>(w);
+  second = pair ? voxelInWord<std::int16_t, 2>(w) : first;
+}
+
+/// storedGradient() of fast_shade.h per lane: per component, cellOf() per axis at p - e_c / 2 in
+/// its grid's box, the four +x pairs, and trilinear()'s interpolation (x, then y, then z).
+template <class Arch>
+inline void storedGradientLanes(const Shading& sh, const Floats<Arch> (&p)[3], Floats<Arch> (&g)[3]) {
+  using F = Floats<Arch>;
+  using I = Ints<Arch>;
+  for (int c = 0; c < 3; ++c) {
+    if (sh.gFlat[c]) {
+      g[c] = F(0.0f);
+      continue;
+    }
+    F w[3];
+    I base(sh.gOffset[c]);
+    for (int a = 0; a < 3; ++a) {
+      const int k = 3 * c + a;
+      F i;
+      cellOf<Arch>(a == c ? p[a] - F(0.5f) : p[a], sh.gHi[k], sh.gMaxBase[k], i, w[a]);
+      base = base + xsimd::to_int(i) * I(sh.gStride[a]);
+    }
+    const std::int32_t* n = sh.gNext + 3 * c;
+    const bool pair = n[0] == 1;
+    const I ny(n[1]), nz(n[2]);
+    F f000, f100, f010, f110, f001, f101, f011, f111;
+    storedPair<Arch>(sh.gradient, base, pair, f000, f100);
+    storedPair<Arch>(sh.gradient, base + ny, pair, f010, f110);
+    storedPair<Arch>(sh.gradient, base + nz, pair, f001, f101);
+    storedPair<Arch>(sh.gradient, base + nz + ny, pair, f011, f111);
+    const F c00 = f000 + w[0] * (f100 - f000);
+    const F c01 = f010 + w[0] * (f110 - f010);
+    const F c10 = f001 + w[0] * (f101 - f001);
+    const F c11 = f011 + w[0] * (f111 - f011);
+    const F c0 = c00 + w[1] * (c01 - c00);
+    const F c1 = c10 + w[1] * (c11 - c10);
+    g[c] = c0 + w[2] * (c1 - c0);
+  }
+}
+
+/// floatGradient() of fast_shade.h per lane: central differences clamped to the domain box.
 template <class Arch, class T, bool PairX>
-inline Floats<Arch> gradientScaleLanes(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch> (&p)[3]) {
+inline void centralGradientLanes(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch> (&p)[3],
+                                 Floats<Arch> (&g)[3]) {
   using F = Floats<Arch>;
   const Shading& sh = *s.shading;
-  const F zero(0.0f), one(1.0f), half(0.5f);
-  F g[3];
+  const F zero(0.0f), half(0.5f);
   for (int a = 0; a < 3; ++a) {
     F lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
     const F down = p[a] - half, up = p[a] + half, boxLo(sh.lo[a]), boxHi(sh.hi[a]);
@@ -245,6 +290,21 @@ inline Floats<Arch> gradientScaleLanes(const Scene& s, const Voxels<Arch, T>& v,
     const F fLo = trilinearAt<Arch, T, PairX, false>(s, v, lo[0], lo[1], lo[2]);
     g[a] = xsimd::select(d > zero, (fHi - fLo) / d, zero);
   }
+}
+
+/// gradientScale() of fast_shade.h per lane at box-relative p: the gradient (stored or central),
+/// the fade weight, the normal, Blinn-Phong with the specular table; std::max, std::min and
+/// std::clamp as their selects, the early returns of 1 as a final select.
+template <class Arch, class T, bool PairX>
+inline Floats<Arch> gradientScaleLanes(const Scene& s, const Voxels<Arch, T>& v, const Floats<Arch> (&p)[3]) {
+  using F = Floats<Arch>;
+  const Shading& sh = *s.shading;
+  const F zero(0.0f), one(1.0f);
+  F g[3];
+  if (sh.gradient)
+    storedGradientLanes<Arch>(sh, p, g);
+  else
+    centralGradientLanes<Arch, T, PairX>(s, v, p, g);
   const F gl = xsimd::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
   F w;
   if (sh.threshold > 0.0f) {
