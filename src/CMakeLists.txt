@@ -47,6 +47,7 @@ add_library(nyqvol_objects OBJECT
   render/integrate/packets/packet_kernel_avx2.cpp
   render/integrate/packets/packet_kernel_avx512.cpp
   render/plan/cell_bounds.cpp
+  render/plan/error_estimate.cpp
   render/plan/plan.cpp
   render/plan/render_plan.cpp
   render/plan/render_options.cpp

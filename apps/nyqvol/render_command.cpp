@@ -10,6 +10,7 @@
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
 #include <nyqvol/core/memory.h>
+#include <nyqvol/core/numeric.h>
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/stats_file.h>
 #include <nyqvol/output/stats_json.h>
@@ -61,6 +62,8 @@ void addSamplingOptions(CLI::App* renderCmd, RenderArgs& render) {
 /// The engine's and the execution's options of `render`.
 void addEngineOptions(CLI::App* renderCmd, RenderArgs& render) {
   renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
+  renderCmd->add_flag("--no-estimate", render.noEstimate,
+                      "Do not estimate the image's error (estimated_snr_db: a pilot render at twice the step)");
   renderCmd->add_flag("--precise", render.precise,
                       "Double-precision reference integrator (exact exp per segment) instead of the float hot loop");
   renderCmd
@@ -138,6 +141,7 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.clip = clipFromArgs(a.scene);
   options.earlyExitThreshold = a.earlyExit;
   options.engine.skipEmpty = !a.noSkip;
+  options.estimateError = !a.noEstimate;
   options.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   options.engine.simd = a.simd;
   if (a.sampler == "dense")
@@ -242,6 +246,9 @@ void printRenderSummary(const fs::path& out, const RenderStats& s) {
   if (s.mapped)
     std::printf("  voxels read through a memory map of the file; setup %.3f s%s%s\n", s.setupSeconds,
                 s.cellCache.empty() ? "" : ", per-cell tables ", s.cellCache.c_str());
+  if (s.estimatedSnrDb)
+    std::printf("  estimated SNR %s dB against the converged image (pilot %.3f s)\n",
+                formatShort(*s.estimatedSnrDb).c_str(), s.estimateSeconds);
 }
 
 }  // namespace

@@ -20,6 +20,7 @@ struct RenderArgs {
   bool jitter = false;
   double earlyExit = kDefaultEarlyExit;
   bool noSkip = false;
+  bool noEstimate = false;  ///< --no-estimate: no pilot render, no estimated_snr_db
   bool precise = false;
   std::string simd = "auto";
   std::string sampler = "dense";

@@ -31,6 +31,8 @@ RenderOptions optionsFor(const SweepConfig& config, StepPolicy policy,
   o.shading = config.shading;
   o.clip = config.clip;
   o.execution.maxSamples = config.maxSamples;
+  // The truth chain and the integrator's reference renders estimate nothing.
+  o.estimateError = !integrator && config.estimateError;
   return o;
 }
 

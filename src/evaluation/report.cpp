@@ -39,8 +39,8 @@ nlohmann::json jsonNumber(double x) {
 
 const std::vector<std::string>& resultColumns() {
   static const std::vector<std::string> kColumns = {
-      "mode",    "label",  "step_voxels", "oversampling", "window_voxels", "samples",         "samples_nonzero",
-      "seconds", "snr_db", "psnr_db",     "rmse",         "max_abs_error", "mean_step_voxels"};
+      "mode",    "label",  "step_voxels",      "oversampling", "window_voxels", "samples",       "samples_nonzero",
+      "seconds", "snr_db", "estimated_snr_db", "psnr_db",      "rmse",          "max_abs_error", "mean_step_voxels"};
   return kColumns;
 }
 
@@ -50,9 +50,10 @@ std::string csvRow(const SweepRun& r) {
   std::ostringstream o;
   o << r.mode << ',' << r.label << ',' << formatShort(r.stepVoxels) << ',' << formatShort(r.oversampling) << ','
     << r.windowVoxels << ',' << r.stats.samples << ',' << r.stats.samplesNonzero << ','
-    << formatShort(r.stats.renderSeconds) << ',' << formatShort(r.errors.snr) << ',' << formatShort(r.errors.psnr)
-    << ',' << formatShort(r.errors.rmse) << ',' << formatShort(r.errors.maxAbsError) << ','
-    << formatShort(r.stats.meanStepVoxels);
+    << formatShort(r.stats.renderSeconds) << ',' << formatShort(r.errors.snr) << ','
+    << (r.stats.estimatedSnrDb ? formatShort(*r.stats.estimatedSnrDb) : std::string()) << ','
+    << formatShort(r.errors.psnr) << ',' << formatShort(r.errors.rmse) << ',' << formatShort(r.errors.maxAbsError)
+    << ',' << formatShort(r.stats.meanStepVoxels);
   return o.str();
 }
 
@@ -148,6 +149,7 @@ nlohmann::json runJson(const SweepRun& r) {
           {"samples_nonzero", r.stats.samplesNonzero},
           {"seconds", r.stats.renderSeconds},
           {"snr_db", jsonNumber(r.errors.snr)},
+          {"estimated_snr_db", r.stats.estimatedSnrDb ? jsonNumber(*r.stats.estimatedSnrDb) : nullptr},
           {"psnr_db", jsonNumber(r.errors.psnr)},
           {"rmse", r.errors.rmse},
           {"max_abs_error", r.errors.maxAbsError},

@@ -48,6 +48,10 @@ nlohmann::ordered_json statsJson(const RenderStats& s) {
   j["setup_seconds"] = s.setupSeconds;
   j["render_seconds"] = s.renderSeconds;
   j["samples_per_second"] = s.samplesPerSecond();
+  if (s.estimatedSnrDb) {  // only where the render estimated its error; an infinite estimate is null
+    j["estimated_snr_db"] = *s.estimatedSnrDb;
+    j["estimate_seconds"] = s.estimateSeconds;
+  }
   return j;
 }
 

@@ -201,3 +201,39 @@ TEST_CASE("uniform stepping converges at second order on smooth data", "[evaluat
   CHECK(order2 < 2.3);
   CHECK(order1 > 1.5);
 }
+
+TEST_CASE("compare reports each run's estimated SNR beside its true SNR and the truth estimates nothing",
+          "[evaluation]") {
+  const RayCaster caster(loadVolume(test::dataFile("hipip_64x64x64_uint8.raw")),
+                         TransferFunction::load(resolveTransferFunction("hipip")));
+  const Camera camera = Camera::orbit(caster.volume(), 30.0, 20.0, 1.0);
+  SweepConfig config;
+  config.uniformSteps = {1.0, 0.5};
+  config.oversampling = {1.0};
+  config.windows = {4};
+  config.preintegratedSteps = {};
+  config.kraus = false;
+  config.paperAdaptive = false;
+  config.truthStepVoxels = 1.0 / 32.0;
+  const Comparison c = runComparison(caster, camera, 32, 32, config, {});
+  CHECK_FALSE(c.truthStats.estimatedSnrDb);
+  const auto j = nlohmann::json::parse(resultsJson(c, {"hipip", "hipip", camera, "test", 32, 32}));
+  REQUIRE(j["runs"].size() == c.runs.size());
+  for (std::size_t i = 0; i < c.runs.size(); ++i) {
+    const SweepRun& r = c.runs[i];
+    INFO(r.label);
+    REQUIRE(r.stats.estimatedSnrDb);
+    CHECK(std::abs(*r.stats.estimatedSnrDb - r.errors.snr) <= 3.0);
+    CHECK(j["runs"][i]["estimated_snr_db"].get<double>() == *r.stats.estimatedSnrDb);
+  }
+  // Off, the runs carry no estimate and the report's field is null.
+  config.estimateError = false;
+  config.uniformSteps = {1.0};
+  config.oversampling = {};
+  const Comparison off = runComparison(caster, camera, 32, 32, config, {});
+  REQUIRE(off.runs.size() == 1);
+  CHECK_FALSE(off.runs[0].stats.estimatedSnrDb);
+  CHECK(
+      nlohmann::json::parse(resultsJson(off, {"hipip", "hipip", camera, "test", 32, 32}))["runs"][0]["estimated_snr_db"]
+          .is_null());
+}

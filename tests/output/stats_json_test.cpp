@@ -48,3 +48,19 @@ TEST_CASE("statsJson writes a non-finite figure as null and keeps every field's 
   CHECK(back.at("mean_step_voxels") == j.at("mean_step_voxels"));
   CHECK(back.size() == j.size());
 }
+
+TEST_CASE("statsJson writes the error estimate and its time only where the render made one", "[stats_json]") {
+  RenderStats stats;
+  CHECK_FALSE(statsJson(stats).contains("estimated_snr_db"));
+  CHECK_FALSE(statsJson(stats).contains("estimate_seconds"));
+  stats.estimatedSnrDb = 31.5;
+  stats.estimateSeconds = 0.25;
+  nlohmann::ordered_json j = statsJson(stats);
+  CHECK(j.size() == 45);
+  CHECK(j.at("estimated_snr_db").get<double>() == 31.5);
+  CHECK(j.at("estimate_seconds").get<double>() == 0.25);
+  // An infinite estimate (the pilot equals the image) is null, as JSON has no infinity.
+  stats.estimatedSnrDb = std::numeric_limits<double>::infinity();
+  j = nlohmann::ordered_json::parse(statsJson(stats).dump());
+  CHECK(j.at("estimated_snr_db").is_null());
+}

@@ -49,6 +49,9 @@ struct SweepConfig {
   /// the step's error. (Adaptive's reference is another discretisation, the paper's per-segment
   /// rule, so the difference would not be the float error.)
   bool measureIntegrator = true;
+  /// Each sweep run estimates its own error (RenderOptions::estimateError; the report's
+  /// estimated_snr_db beside snr_db); the truth chain never does.
+  bool estimateError = true;
   /// Work limit of the whole comparison: runComparison() refuses, before rendering anything, a
   /// sweep whose renders may take more samples in all than this — the truth, its convergence
   /// render and every refinement's (each halving doubles the truth's work), and each sweep run,

@@ -5,6 +5,7 @@
 
 #include "render/derived/analysis_internals.h"
 #include "render/integrate/reference/reference_march.h"
+#include "render/plan/error_estimate.h"
 #include "render/plan/plan.h"
 #include "render/plan/work_bound.h"
 
@@ -327,6 +328,7 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
+  addErrorEstimate(*this, camera, result.image, options, stats);
   return result;
 }
 
