@@ -71,6 +71,11 @@ void addEngineOptions(CLI::App* renderCmd, RenderArgs& render) {
                    "Ray packets on the fast uniform march: auto (widest this CPU runs), off, sse2, avx2 or "
                    "avx512; the image is the same bit for bit")
       ->capture_default_str();
+  renderCmd
+      ->add_option("--normals", render.normals,
+                   "Shading normals on the fast path: auto (precomputed up to 64 Mi voxels), central (differences "
+                   "at each sample) or precomputed (6 bytes a voxel, built once)")
+      ->capture_default_str();
   renderCmd->add_option("--sampler", render.sampler, "Reconstruction path: dense (fast) or openvdb (tree accessors)")
       ->capture_default_str();
   renderCmd->add_option("--early-exit", render.earlyExit, "Stop a ray when its transmittance falls below T (0 = off)")
@@ -144,12 +149,14 @@ RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
   options.estimateError = !a.noEstimate;
   options.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   options.engine.simd = a.simd;
-  if (a.sampler == "dense")
-    options.engine.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb")
-    options.engine.sampler = SamplerKind::OpenVdb;
-  else
-    throw UsageError("--sampler '" + a.sampler + "': must be dense or openvdb");
+  if (a.normals != "auto" && a.normals != "central" && a.normals != "precomputed")
+    throw UsageError("--normals '" + a.normals + "': must be auto, central or precomputed");
+  options.engine.normals = a.normals;
+  try {
+    options.engine.sampler = parseSamplerKind(a.sampler);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--") + e.what());
+  }
   options.execution.threads = a.threads;
   options.execution.maxSamples = a.maxSamples;
   validate(options);

@@ -23,6 +23,7 @@ struct RenderArgs {
   bool noEstimate = false;  ///< --no-estimate: no pilot render, no estimated_snr_db
   bool precise = false;
   std::string simd = "auto";
+  std::string normals = "auto";
   std::string sampler = "dense";
   int threads = 0;
   double maxSamples = kDefaultMaxSamples;

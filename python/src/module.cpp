@@ -200,6 +200,8 @@ struct RenderArgs {
   bool clipBoxWorld = false;
   std::vector<std::array<double, 4>> clipPlanes;
   std::string simd = "auto";
+  std::string normals = "auto";
+  bool estimateError = true;
 };
 
 ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
@@ -240,12 +242,9 @@ RenderOptions optionsFrom(const RenderArgs& a) {
   o.earlyExitThreshold = a.earlyExit;
   o.engine.integrator = a.precise ? Integrator::Reference : Integrator::Fast;
   o.engine.simd = a.simd;
-  if (a.sampler == "dense")
-    o.engine.sampler = SamplerKind::Dense;
-  else if (a.sampler == "openvdb")
-    o.engine.sampler = SamplerKind::OpenVdb;
-  else
-    throw std::invalid_argument("sampler '" + a.sampler + "': must be dense or openvdb");
+  o.engine.normals = a.normals;
+  o.estimateError = a.estimateError;
+  o.engine.sampler = parseSamplerKind(a.sampler);
   o.execution.threads = a.threads;
   o.execution.maxSamples = a.maxSamples;
   o.tfBandwidth = a.tfBandwidth;
@@ -671,7 +670,9 @@ global and adaptive steps, "off" (the default), "median" (each macro-cell's opac
 normal turn rate) or "max" (its largest). clip_box: (x0, y0, z0, x1, y1, z1) in
 voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x + b y + c z + d >= 0.
 simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
-one of nyqvol.simd_kernels(); the image is the same bit for bit.
+one of nyqvol.simd_kernels(); the image is the same bit for bit. normals: the fast path's shading
+normals, "auto" (precomputed for domains up to 64 Mi voxels), "central" or "precomputed".
+estimate_error: also render a pilot at twice the step and report stats["estimated_snr_db"].
 Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
 progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
 50 ms and once at the end; if it raises, the render stops and the exception propagates.
@@ -694,13 +695,13 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
              const py::object& shading, std::optional<std::array<double, 3>> light, const std::string& lightSpace,
              const std::string& shadingStep, int tableResolution, double tableOversample,
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
-             const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd,
-             const py::object& progress) {
+             const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd, const std::string& normals,
+             bool estimateError, const py::object& progress) {
             const StepPolicyRequest policy{sampling, step,  oversample,      window,
                                            minStep,  bound, tableResolution, tableOversample};
-            const RenderArgs a{policy,      jitter,     skipEmpty,    earlyExit,  precise, sampler,
-                               threads,     maxSamples, tfBandwidth,  shading,    light,   lightSpace,
-                               shadingStep, clipBox,    clipBoxWorld, clipPlanes, simd};
+            const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,      sampler,     threads,
+                               maxSamples,   tfBandwidth, shading,   light,     lightSpace,   shadingStep, clipBox,
+                               clipBoxWorld, clipPlanes,  simd,      normals,   estimateError};
             return renderWith(r, cameraObject.cast<const Camera&>(), size ? *size : defaultSize(cameraObject), a,
                               progress);
           },
@@ -712,8 +713,8 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
           "shading"_a = py::none(), "light"_a = py::none(), "light_space"_a = d.lightSpace,
           "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
           "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
-          "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "progress"_a = py::none(),
-          kRenderDoc)
+          "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "normals"_a = d.normals,
+          "estimate_error"_a = d.estimateError, "progress"_a = py::none(), kRenderDoc)
       .def(
           "sample_bound",
           [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,

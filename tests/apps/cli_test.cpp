@@ -118,6 +118,8 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
                       "--shading-step", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --gradient-threshold -1" + out, dir),
                       "--gradient-threshold -1: must be finite and >= 0", dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --normals sobel" + out, dir),
+                      "--normals 'sobel': must be auto, central or precomputed", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --light 0,0,0" + out, dir), "--light", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --clip-plane 0,0,0,1" + out, dir), "--clip-plane", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --clip-box 1,2,3" + out, dir), "--clip-box", dir);

@@ -427,3 +427,16 @@ TEST_CASE("memoryEstimate counts the image and the derived data a render has sti
   CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(24, 20, bad), std::invalid_argument);
   CHECK_THROWS_AS(RayCaster(ml, tf).memoryEstimate(0, 20, uniform(0.5)), std::invalid_argument);
 }
+
+TEST_CASE("the library's option names parse back and a misspelt one is refused naming the choices", "[ray_caster]") {
+  CHECK(parseSamplerKind("dense") == SamplerKind::Dense);
+  CHECK(parseSamplerKind("openvdb") == SamplerKind::OpenVdb);
+  CHECK_THROWS_WITH(parseSamplerKind("tree"), Catch::Contains("sampler 'tree': must be dense or openvdb"));
+  for (const AdaptiveBound b : {AdaptiveBound::Composite, AdaptiveBound::Paper})
+    CHECK(parseAdaptiveBound(adaptiveBoundName(b)) == b);
+  StepPolicyRequest request;
+  request.sampling = "adaptive";
+  CHECK(stepPolicyName(parseStepPolicy(request)) == "adaptive");
+  request.sampling = "nyquist";
+  CHECK_THROWS_WITH(parseStepPolicy(request), Catch::Contains("sampling 'nyquist'"));
+}

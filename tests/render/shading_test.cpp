@@ -206,14 +206,14 @@ TEST_CASE(
   }
 }
 
-TEST_CASE("shading normals other than central or precomputed are refused by name", "[shading]") {
+TEST_CASE("shading normals other than auto, central or precomputed are refused by name", "[shading]") {
   const auto scene = nyqvol::test::toothScene();
   const Volume v = scene.volume();
   const RayCaster caster(v, TransferFunction::load(resolveTransferFunction("tooth_shaded")));
   RenderOptions o;
   o.engine.normals = "nearest";
   REQUIRE_THROWS_WITH(caster.render(nyqvol::test::cameraFor(v, scene), 8, 8, o),
-                      Catch::Contains("shading normals 'nearest': must be central or precomputed"));
+                      Catch::Contains("shading normals 'nearest': must be auto, central or precomputed"));
   REQUIRE_THROWS_WITH(caster.memoryEstimate(8, 8, o), Catch::Contains("shading normals 'nearest'"));
 }
 
@@ -232,8 +232,11 @@ TEST_CASE("precomputed normals count 6 bytes a voxel until built and render a ma
   std::vector<Image> images;
   for (const Volume* v : {&loaded, &view}) {
     const RayCaster caster(*v, TransferFunction::load(resolveTransferFunction("tooth_shaded")));
-    RenderOptions central, precomputed;
+    RenderOptions central, precomputed, automatic;
+    central.engine.normals = "central";
     precomputed.engine.normals = "precomputed";
+    // The default, auto, precomputes them for a domain as small as the tooth's.
+    CHECK(caster.memoryEstimate(32, 32, automatic) == caster.memoryEstimate(32, 32, precomputed));
     CHECK(caster.memoryEstimate(32, 32, precomputed) - caster.memoryEstimate(32, 32, central) == Approx(6.0 * voxels));
     RenderOptions reference = precomputed, unshaded = precomputed;
     reference.engine.integrator = Integrator::Reference;

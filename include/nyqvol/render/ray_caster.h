@@ -157,6 +157,10 @@ NYQVOL_API ShadingStepTerm parseShadingStepTerm(const std::string& name);
 /// the OpenVDB tree through accessors (kept for comparison). Same values to float rounding.
 enum class SamplerKind { Dense, OpenVdb };
 
+/// The sampler a name gives: "dense" or "openvdb" (`--sampler`, Python's `sampler`).
+/// @throw std::invalid_argument naming the choices for any other name.
+NYQVOL_API SamplerKind parseSamplerKind(const std::string& name);
+
 /// Which integrator marches the rays.
 enum class Integrator {
   /// The float hot loop (default): trilinear in float from the dense copy, the transfer function
@@ -186,6 +190,9 @@ inline constexpr double kFastMinStepVoxels = 1.0 / 64.0;
 /// the OpenVDB tree without skipping, and kraus sampling and the composite bound (v_f is
 /// measured on the dense copy) are refused with a clear error.
 inline constexpr std::uint64_t kMaxDenseBytes = std::uint64_t(1) << 30;
+
+/// Largest domain (voxels) for which EngineOptions::normals = "auto" precomputes shading normals.
+inline constexpr std::uint64_t kAutoShadingGradientVoxels = std::uint64_t(1) << 26;
 
 /// Largest domain (voxels) the analyses that hold a float per voxel are built for (1 GiB of
 /// floats): 2D transfer functions (a dense gradient grid), the paper's adaptive rule on the
@@ -221,17 +228,19 @@ struct EngineOptions {
   /// error where the CPU or the build lacks it). The image is the scalar loop's bit for bit
   /// whichever runs; RenderStats::simd says which did.
   std::string simd = "auto";
+  /// The fast path's shading normals over the dense copy: "central", central differences of the
+  /// trilinear field at each shaded sample (six more trilinear samples); "precomputed", the same
+  /// gradient from three trilinear lookups into differences of neighbouring voxels built once
+  /// (VolumeAnalysis::shadingGradient(), 6 bytes per voxel, int16; exact for 8-bit voxels,
+  /// measured 1.2x the shaded packets' rate); "auto" (the default), precomputed for domains of
+  /// up to kAutoShadingGradientVoxels (64 Mi voxels, 384 MiB of differences), central beyond.
+  /// Elsewhere (the reference integrator, the chunked copy) central differences. The images of
+  /// the two agree to float rounding (62-63 dB from the reference integrator's, either way).
+  std::string normals = "auto";
   /// Transfer-function-aware empty-space skipping over macro-cells (empty_space.h): exact for the
   /// uniform policies and pre-integration (bit for bit; pre-integrated segments inside a cell the
   /// table reads as empty are passed over); for adaptive, skipped intervals have tau = 0 exactly.
   bool skipEmpty = true;
-  /// The fast path's shading normals over the dense copy: "central" (the default), central
-  /// differences of the trilinear field at each shaded sample (six more trilinear samples);
-  /// "precomputed", the same gradient from three trilinear lookups into differences of
-  /// neighbouring voxels built once (VolumeAnalysis::shadingGradient(), 6 bytes per voxel, int16;
-  /// exact for 8-bit voxels). Elsewhere (the reference integrator, the chunked copy) central
-  /// differences.
-  std::string normals = "central";
 };
 
 /// Where and how long the render runs: threads, tiles, the work limit and progress. The image does

@@ -92,8 +92,9 @@ void addShadingNeeds(const RayCaster& caster, const RenderOptions& options, Poli
 }
 
 bool usesShadingGradient(const RayCaster& caster, const RenderOptions& options, const PolicyNeeds& needs) {
+  const std::uint64_t limit = options.engine.normals == "auto" ? kAutoShadingGradientVoxels : kMaxShadingGradientVoxels;
   return options.engine.normals != "central" && needs.fast && needs.dense && !needs.chunked &&
-         !caster.transferFunction2D() && domainVoxels(caster.volume()) <= kMaxShadingGradientVoxels &&
+         !caster.transferFunction2D() && domainVoxels(caster.volume()) <= limit &&
          renderMaterial(caster, options).has_value();
 }
 

@@ -34,6 +34,12 @@ std::string stepPolicyName(const StepPolicy& policy) {
 
 std::string adaptiveBoundName(AdaptiveBound bound) { return bound == AdaptiveBound::Paper ? "paper" : "composite"; }
 
+SamplerKind parseSamplerKind(const std::string& name) {
+  if (name == "dense") return SamplerKind::Dense;
+  if (name == "openvdb") return SamplerKind::OpenVdb;
+  throw std::invalid_argument("sampler '" + name + "': must be dense or openvdb");
+}
+
 std::string shadingStepTermName(ShadingStepTerm term) {
   switch (term) {
     case ShadingStepTerm::Off: return "off";
@@ -119,14 +125,14 @@ void validate(const RenderOptions& options) {
     throw std::invalid_argument("threads " + std::to_string(options.execution.threads) +
                                 ": must be >= 0 (0 = all hardware threads)");
   packetKernel(options.engine.simd);  // throws for a name this CPU or build cannot run
+  if (const std::string& n = options.engine.normals; n != "central" && n != "precomputed" && n != "auto")
+    throw std::invalid_argument("shading normals '" + n + "': must be auto, central or precomputed");
   if (options.execution.tileSize < 1)
     throw std::invalid_argument("tile size " + std::to_string(options.execution.tileSize) + ": must be >= 1");
   if (!(options.execution.maxSamples >= 0.0))
     throw std::invalid_argument("max samples " + std::to_string(options.execution.maxSamples) +
                                 ": must be >= 0 (0 = no limit)");
 }
-  if (const std::string& n = options.engine.normals; n != "central" && n != "precomputed")
-    throw std::invalid_argument("shading normals '" + n + "': must be central or precomputed");
 
 void checkSamples(double samples, double limit, const std::string& what) {
   if (!(limit > 0.0) || std::isinf(limit) || samples <= limit) return;
