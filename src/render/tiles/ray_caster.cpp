@@ -293,11 +293,15 @@ std::vector<double> RayCaster::sampleBounds(const Camera& camera, int width, int
   return bounds;
 }
 
-RayCaster::Result RayCaster::render(const Camera& camera, int width, int height, const RenderOptions& options) const {
+namespace {
+
+/// One render of the plan (no estimate): its derived data and tiles are released on return.
+RayCaster::Result renderImage(const RayCaster& caster, const Camera& camera, int width, int height,
+                              const RenderOptions& options) {
   // The plan, once: options validated, the combination accepted, memory and work checked.
-  RenderPlan plan = planRender(*this, camera, width, height, options);
+  RenderPlan plan = planRender(caster, camera, width, height, options);
   const auto setupStart = Clock::now();
-  Result result{Image(width, height), RenderStats{}};
+  RayCaster::Result result{Image(width, height), RenderStats{}};
   RenderStats& stats = result.stats;
   stats.mode = stepPolicyName(options.step);
   stats.width = width;
@@ -328,7 +332,15 @@ RayCaster::Result RayCaster::render(const Camera& camera, int width, int height,
   const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
   addTileStats(tileStats, stats);
-  addErrorEstimate(*this, camera, result.image, options, stats);
+  return result;
+}
+
+}  // namespace
+
+RayCaster::Result RayCaster::render(const Camera& camera, int width, int height, const RenderOptions& options) const {
+  Result result = renderImage(*this, camera, width, height, options);
+  // After the render's own plan and tiles are gone: the pilot reuses the analysis, not them.
+  addErrorEstimate(*this, camera, result.image, options, result.stats);
   return result;
 }
 
