@@ -6,6 +6,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 #include <OpenImageIO/imageio.h>
 
 #include <cstdint>
@@ -59,7 +61,8 @@ Page grey(int w, int h, int bits, std::vector<std::uint32_t> samples) {
 std::vector<float> asFloats(const std::vector<std::uint32_t>& v) { return std::vector<float>(v.begin(), v.end()); }
 
 std::vector<float> domainValues(const Volume& v) {
-  const fs::path tmp = freshFolder("tiff_stack", "values") / "copy_1x1x1_float32.raw";
+  // One folder per process: ctest runs each test case as its own process, several at once.
+  const fs::path tmp = freshFolder("tiff_stack", "values-" + std::to_string(::getpid())) / "copy_1x1x1_float32.raw";
   nyqvol::writeRaw(v, tmp, nyqvol::ScalarType::Float32);
   const std::string bytes = slurp(tmp);
   std::vector<float> out(bytes.size() / sizeof(float));
