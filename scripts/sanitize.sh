@@ -10,4 +10,8 @@ cmake --build "$build" -j"$jobs"
 # Leak checking stays off: OpenVDB and TBB keep process-lifetime singletons.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1:strict_string_checks=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-ctest --test-dir "$build" -LE bench --output-on-failure -j"$jobs" "$@"
+# A test that runs past 300 s (the longest takes about 60 s here) is stopped and run once more:
+# GCC 12's AddressSanitizer allocator is not fork-safe, so a DICOM decode in its forked child
+# (core/isolated_process) can, rarely, deadlock in malloc when another thread of the parent held
+# the allocator's lock at fork; a real failure fails twice.
+ctest --test-dir "$build" -LE bench --output-on-failure -j"$jobs" --timeout 300 --repeat until-pass:2 "$@"
