@@ -154,7 +154,7 @@ if(NYQVOL_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED)
   add_subdirectory(tests)
 endif()
-if(NYQVOL_FUZZ)
+if(NYQVOL_FUZZ OR (NYQVOL_BUILD_TESTS AND NOT NYQVOL_SANITIZE))
   add_subdirectory(fuzz)
 endif()
 

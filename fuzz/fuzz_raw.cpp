@@ -21,7 +21,7 @@ void renderTiny(const Volume& volume) {
   const Camera camera = Camera::orbit({-0.5, -0.5, -0.5}, boxMax - 0.5, 30.0, 20.0, 1.0);
   RenderOptions options;
   options.step = UniformStep{0.5};
-  options.threads = 1;
+  options.execution.threads = 1;
   const RayCaster::Result r = RayCaster(volume, tf).render(camera, 2, 2, options);
   for (const glm::vec4& px : r.image.pixels())
     for (int c = 0; c < 4; ++c)
