@@ -5,7 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${NYQVOL_ASAN_BUILD:-build-asan}
 jobs=${NYQVOL_JOBS:-2}
-cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNYQVOL_SANITIZE=ON -DNYQVOL_PYTHON=OFF
+# -g1: line tables for the reports' stack traces, without the full debug information (which makes
+# the compile about 20% longer and the objects twice the size).
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+  -DNYQVOL_SANITIZE=ON -DNYQVOL_PYTHON=OFF
 cmake --build "$build" -j"$jobs"
 # Leak checking stays off: OpenVDB and TBB keep process-lifetime singletons.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1:strict_string_checks=1}
