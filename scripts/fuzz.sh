@@ -29,7 +29,7 @@ fi
 cc=$(command -v clang-14 || command -v clang) || { echo "fuzz.sh: clang not found (apt-get install -y clang-14 libclang-rt-14-dev)" >&2; exit 2; }
 cxx=$(command -v clang++-14 || command -v clang++)
 cmake -S . -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
-  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNYQVOL_FUZZ=ON -DNYQVOL_SANITIZE=ON \
+  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only -DNDEBUG" -DNYQVOL_FUZZ=ON -DNYQVOL_SANITIZE=ON \
   -DNYQVOL_BUILD_TESTS=OFF -DNYQVOL_BUILD_APPS=OFF -DNYQVOL_INSTALL=OFF -DNYQVOL_PYTHON=OFF >/dev/null
 cmake --build "$build" --target "${targets[@]}" -j"$jobs"
 
