@@ -1,11 +1,12 @@
-// Volumes read through a memory map of their file (LoadOptions::map): the load-time scan, the
-// Auto test, and the OpenVDB tree built on first use.
+// Volumes read through a memory map of their file (LoadOptions::map) or over memory lent to them
+// (borrowVolume): the load-time scan, the Auto test, and the OpenVDB tree built on first use.
 #include "data/readers.h"
 
 #include "core/hash64.h"
 
 #include <nyqvol/core/mapped_file.h>
 #include <nyqvol/core/memory.h>
+#include <nyqvol/data/borrowed_volume.h>
 #include <nyqvol/data/vdb_grid.h>
 
 #include <tbb/blocked_range.h>
@@ -55,9 +56,10 @@ struct Scan {
 /// slice cut in pieces of kContentHashBlockBytes, the block's XXH64 seeded with its index in the
 /// file and the hashes summed, so that the sum does not depend on how the blocks are shared out
 /// (the thread count) and a slab's sum is its part of the file's. The block is hashed while it
-/// is still in the cache from the value pass.
+/// is still in the cache from the value pass. Without `hash` (a borrowed volume: no file to key a
+/// cache on) the blocks are not hashed.
 template <class T>
-Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1) {
+Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1, bool hash) {
   const std::uint64_t chunk = kContentHashBlockBytes / sizeof(T);
   const std::uint64_t perSlice = (slice + chunk - 1) / chunk;
   // About a block's worth of voxels a task at least (many blocks where slices are small).
@@ -66,7 +68,7 @@ Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1) {
       tbb::blocked_range<std::uint64_t>(std::uint64_t(z0) * perSlice, std::uint64_t(z1) * perSlice, grain), Scan{},
       [=](const tbb::blocked_range<std::uint64_t>& r, Scan s) {
         T lo = std::numeric_limits<T>::max(), hi = std::numeric_limits<T>::lowest();
-        std::uint64_t nonzero = 0, hash = 0;
+        std::uint64_t nonzero = 0, sum = 0;
         for (std::uint64_t b = r.begin(); b != r.end(); ++b) {
           const std::uint64_t z = b / perSlice, c = b % perSlice;
           const std::uint64_t begin = z * slice + c * chunk, end = z * slice + std::min(slice, (c + 1) * chunk);
@@ -83,12 +85,12 @@ Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1) {
             hi = std::max(hi, x);
             nonzero += x != T(0);
           }
-          hash += hash64(v + begin, std::size_t(end - begin) * sizeof(T), b);
+          if (hash) sum += hash64(v + begin, std::size_t(end - begin) * sizeof(T), b);
         }
         s.minValue = std::min(s.minValue, float(lo));
         s.maxValue = std::max(s.maxValue, float(hi));
         s.nonzero += nonzero;
-        s.hash += hash;
+        s.hash += sum;
         return s;
       },
       [](Scan a, const Scan& b) {
@@ -97,13 +99,13 @@ Scan scanVoxels(const T* v, std::uint64_t slice, int z0, int z1) {
       });
 }
 
-Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t slice, int z0, int z1) {
+Scan scanMapped(const void* voxels, ScalarType type, std::uint64_t slice, int z0, int z1, bool hash = true) {
   switch (type) {
-    case ScalarType::UInt8: return scanVoxels(static_cast<const std::uint8_t*>(voxels), slice, z0, z1);
-    case ScalarType::Int8: return scanVoxels(static_cast<const std::int8_t*>(voxels), slice, z0, z1);
-    case ScalarType::UInt16: return scanVoxels(static_cast<const std::uint16_t*>(voxels), slice, z0, z1);
-    case ScalarType::Int16: return scanVoxels(static_cast<const std::int16_t*>(voxels), slice, z0, z1);
-    case ScalarType::Float32: return scanVoxels(static_cast<const float*>(voxels), slice, z0, z1);
+    case ScalarType::UInt8: return scanVoxels(static_cast<const std::uint8_t*>(voxels), slice, z0, z1, hash);
+    case ScalarType::Int8: return scanVoxels(static_cast<const std::int8_t*>(voxels), slice, z0, z1, hash);
+    case ScalarType::UInt16: return scanVoxels(static_cast<const std::uint16_t*>(voxels), slice, z0, z1, hash);
+    case ScalarType::Int16: return scanVoxels(static_cast<const std::int16_t*>(voxels), slice, z0, z1, hash);
+    case ScalarType::Float32: return scanVoxels(static_cast<const float*>(voxels), slice, z0, z1, hash);
     default: break;
   }
   throw std::invalid_argument("scanMapped: a type the fast path cannot read as it is");
@@ -214,6 +216,72 @@ Volume mappedVolume(const fs::path& path, const fs::path& dataPath, std::uint64_
 
 }  // namespace readers
 
+bool borrowableType(ScalarType type) { return readers::mappableType(type); }
+
+namespace {
+
+/// borrowVolume()'s checks of its memory, in order: the type, the pointers, the alignment, the
+/// dims and the size. Returns the voxel count.
+std::uint64_t requireBorrowable(ScalarType type, const void* voxels, glm::ivec3 dims, const void* owner,
+                                const std::string& name) {
+  const std::string where = "borrowVolume '" + name + "': ";
+  if (!borrowableType(type))
+    throw std::invalid_argument(where + std::string(toString(type)) +
+                                " voxels cannot be read as they are (uint8, int8, uint16, int16 or float32 can)");
+  if (!voxels || !owner) throw std::invalid_argument(where + "the voxels and their owner must not be null");
+  if (reinterpret_cast<std::uintptr_t>(voxels) % scalarTypeSize(type) != 0)
+    throw std::invalid_argument(where + "the voxels are not aligned for " + std::string(toString(type)));
+  if (dims.x < 1 || dims.y < 1 || dims.z < 1)
+    throw std::invalid_argument(where + "dims must be at least 1 along each axis (got " + std::to_string(dims.x) + "x" +
+                                std::to_string(dims.y) + "x" + std::to_string(dims.z) + ")");
+  const double bytes = double(dims.x) * double(dims.y) * double(dims.z) * double(scalarTypeSize(type));
+  if (bytes > double(kMaxBorrowedBytes))
+    throw std::invalid_argument(where + gibText(bytes) + " of voxels, more than the " +
+                                gibText(double(kMaxBorrowedBytes)) + " a volume may borrow");
+  return voxelsOf(dims);
+}
+
+}  // namespace
+
+Volume borrowVolume(ScalarType type, const void* voxels, glm::ivec3 dims, glm::dvec3 spacing, glm::dvec3 origin,
+                    std::shared_ptr<const void> owner, std::string name) {
+  requireBorrowable(type, voxels, dims, owner.get(), name);
+  // The placement, by the rules a loaded volume's transform follows (one voxel is enough).
+  const Volume probe = makeDenseVolume(glm::ivec3(1), {0.0f}, name, spacing, origin);
+  const Scan scan = scanMapped(voxels, type, std::uint64_t(dims.x) * std::uint64_t(dims.y), 0, dims.z, false);
+  if (scan.firstBad != std::numeric_limits<std::uint64_t>::max()) {
+    const float bad = static_cast<const float*>(voxels)[scan.firstBad];
+    throw std::invalid_argument(
+        "borrowVolume '" + name + "': voxel " + readers::voxelText(std::size_t(scan.firstBad), dims) + " is " +
+        (std::isnan(bad) ? "nan" : (bad > 0 ? "inf" : "-inf")) + " (volumes must hold finite values)");
+  }
+  auto mapped = std::make_shared<MappedVoxels>();
+  // No file: the owner rides in the file's slot, its control block shared with a null pointer
+  // (isBorrowed() tests that null), so that the memory lives exactly as long as the voxels do.
+  mapped->file = std::shared_ptr<const MappedFile>(std::move(owner), nullptr);
+  mapped->voxels = voxels;
+  mapped->type = type;
+  mapped->spacing = spacing;
+  mapped->origin = origin;
+  mapped->nonzero = scan.nonzero;
+  mapped->hashedSlices = glm::ivec2(0);  // no content hash: nothing to key a cache file on
+  mapped->budgetBytes = defaultMemoryBudgetBytes();
+
+  auto data = std::make_shared<VolumeData>(probe.data());
+  data->grid = nullptr;
+  data->mapped = std::move(mapped);
+  data->dims = dims;
+  data->indexMin = glm::ivec3(0);
+  data->minValue = scan.minValue;
+  data->maxValue = scan.maxValue;
+  return Volume(std::move(data));
+}
+
+bool isBorrowed(const Volume& volume) {
+  const auto& mapped = volume.data().mapped;
+  return mapped && !mapped->file;
+}
+
 openvdb::FloatGrid::ConstPtr VolumeData::treePtr() const {
   if (grid) return grid;
   const MappedVoxels& m = *mapped;
@@ -221,13 +289,13 @@ openvdb::FloatGrid::ConstPtr VolumeData::treePtr() const {
   if (m.tree) return m.tree;
   const double need = double(voxelsOf(dims)) * 8.5;  // the decoded floats, then the tree (~4.5 a voxel)
   if (need > m.budgetBytes)
-    throw std::invalid_argument(readers::quoted(sourcePath) +
+    throw std::invalid_argument(readers::quoted(sourcePath.empty() ? name : sourcePath.string()) +
                                 ": this needs the volume as an OpenVDB tree in memory (about " + gibText(need) +
                                 " to build), more than the memory budget of " + gibText(m.budgetBytes) +
                                 "; the fast integrator renders it from the mapped file (uniform, global and the "
                                 "paper's adaptive sampling), or raise --memory-budget");
-  const std::vector<float> values =
-      readers::decodeVoxels(sourcePath, static_cast<const char*>(m.voxels), dims, m.type, false);
+  const std::vector<float> values = readers::decodeVoxels(sourcePath.empty() ? fs::path(name) : sourcePath,
+                                                          static_cast<const char*>(m.voxels), dims, m.type, false);
   m.tree = makeDenseVolume(dims, values, name, m.spacing, m.origin).data().grid;
   return m.tree;
 }

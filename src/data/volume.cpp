@@ -201,7 +201,10 @@ bool Volume::mapped() const { return bool(mData->mapped); }
 std::uint64_t Volume::mappedBytes() const {
   return mData->mapped ? voxelCount(mData->dims) * scalarTypeSize(mData->mapped->type) : 0;
 }
-std::uint64_t Volume::mappedResidentBytes() const { return mData->mapped ? mData->mapped->file->residentBytes() : 0; }
+// A borrowed volume (borrowed_volume.h) has no file: its memory is the lender's.
+std::uint64_t Volume::mappedResidentBytes() const {
+  return mData->mapped && mData->mapped->file ? mData->mapped->file->residentBytes() : 0;
+}
 
 std::string_view toString(ScalarType type) {
   switch (type) {
