@@ -11,16 +11,13 @@ add_library(nyqvol_objects OBJECT
   core/memory.cpp
   core/numeric.cpp
   data/affine_volume.cpp
-  data/dicom_io.cpp
+  data/format_names.cpp
   data/inflate_stream.cpp
   data/mapped_volume.cpp
   data/max_filter.cpp
   data/metaimage_io.cpp
-  data/nifti_io.cpp
-  data/nrrd_io.cpp
   data/openvdb_chunks.cpp
   data/sampler.cpp
-  data/tiff_stack_io.cpp
   data/volume.cpp
   data/volume_io.cpp
   evaluation/evaluation.cpp
@@ -33,6 +30,8 @@ add_library(nyqvol_objects OBJECT
   output/report_folder.cpp
   output/stats_file.cpp
   output/stats_json.cpp
+  plugins/plugin_loader.cpp
+  plugins/plugin_readers.cpp
   render/camera/camera.cpp
   render/derived/cell_cache.cpp
   render/derived/chunked_grid.cpp
@@ -52,6 +51,7 @@ add_library(nyqvol_objects OBJECT
   render/plan/render_plan.cpp
   render/plan/render_options.cpp
   render/plan/sampling_summary.cpp
+  render/plan/target_snr.cpp
   render/plan/work_bound.cpp
   render/shading/shading.cpp
   render/shading/shading_cells.cpp
@@ -93,7 +93,19 @@ set_target_properties(nyqvol_objects PROPERTIES
   VISIBILITY_INLINES_HIDDEN ON)
 # OpenVDB's headers first, under default visibility (core/openvdb_visibility.h says why).
 target_compile_options(nyqvol_objects PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/openvdb_visibility.h)
-add_library(nyqvol $<TARGET_OBJECTS:nyqvol_objects>)
+# The readers and writers that need a heavy library (OpenImageIO and its codecs, GDCM, libnifti2,
+# Teem) are compiled into object libraries of their own (nyqvol_add_plugin below): a plugin
+# module each beside a shared libnyqvol, opened on first use (plugins/plugin_api.h), or built
+# into a static libnyqvol and into nyqvol_internal (plugins/builtin_plugins.cpp).
+set(nyqvol_plugins oiio dicom nifti nrrd)
+if(BUILD_SHARED_LIBS)
+  add_library(nyqvol $<TARGET_OBJECTS:nyqvol_objects> $<TARGET_OBJECTS:nyqvol_no_builtin_plugins>)
+else()
+  add_library(nyqvol $<TARGET_OBJECTS:nyqvol_objects> $<TARGET_OBJECTS:nyqvol_builtin_plugins>)
+  foreach(plugin ${nyqvol_plugins})
+    target_sources(nyqvol PRIVATE $<TARGET_OBJECTS:nyqvol_${plugin}_objects>)
+  endforeach()
+endif()
 add_library(nyqvol::nyqvol ALIAS nyqvol)
 set_target_properties(nyqvol PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
@@ -124,25 +136,67 @@ endforeach()
 # for the users of nyqvol_internal, as are the header-only dependencies they include.
 target_include_directories(nyqvol_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(nyqvol_objects SYSTEM PUBLIC ${NYQVOL_XSIMD_INCLUDE_DIR} ${NYQVOL_KISSFFT_INCLUDE_DIR}
-                           ${NYQVOL_NIFTI_INCLUDE_DIR} ${NYQVOL_TEEM_INCLUDE_DIR} ${NYQVOL_BLOSC_INCLUDE_DIR})
+                           ${NYQVOL_BLOSC_INCLUDE_DIR})
 # OpenVDB, GLM and nlohmann_json appear in public headers (vdb_grid.h, sampler.h; glm vectors
 # everywhere; stats_json.h's JSON object).
-set(nyqvol_private_libraries TBB::tbb OpenImageIO::OpenImageIO ZLIB::ZLIB gdcmMSFF
-    ${NYQVOL_NIFTI_LIBRARIES} ${NYQVOL_TEEM_LIBRARY} ${NYQVOL_BLOSC_LIBRARY})
+# PNG: written by libnyqvol itself through libpng (output/image_io.cpp), as EXR is without a library.
+set(nyqvol_private_libraries TBB::tbb ZLIB::ZLIB PNG::PNG ${NYQVOL_BLOSC_LIBRARY})
 target_link_libraries(nyqvol_objects
   PUBLIC OpenVDB::openvdb glm::glm nlohmann_json::nlohmann_json ${nyqvol_private_libraries}
   PRIVATE nyqvol_warnings)
 target_link_libraries(nyqvol
   PUBLIC OpenVDB::openvdb glm::glm nlohmann_json::nlohmann_json
   PRIVATE ${nyqvol_private_libraries})
+# Object libraries compiled as nyqvol_objects is, against the same headers.
+function(nyqvol_add_objects target)
+  add_library(${target} OBJECT ${ARGN})
+  target_link_libraries(${target} PUBLIC nyqvol_objects PRIVATE nyqvol_warnings)
+  set_target_properties(${target} PROPERTIES
+    POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  target_compile_options(${target} PRIVATE -include ${CMAKE_CURRENT_SOURCE_DIR}/core/openvdb_visibility.h)
+endfunction()
+nyqvol_add_objects(nyqvol_no_builtin_plugins plugins/no_builtin_plugins.cpp)
+nyqvol_add_objects(nyqvol_builtin_plugins plugins/builtin_plugins.cpp)
+nyqvol_add_objects(nyqvol_plugin_host plugins/plugin_host.cpp)
+
+# A plugin: its objects (nyqvol_<name>_objects) and, beside a shared libnyqvol, the module
+# libnyqvol_<name>.so made of them and plugins/plugin_host.cpp, linked to libnyqvol (its public
+# API) and to the plugin's own library.
+function(nyqvol_add_plugin name)
+  cmake_parse_arguments(arg "" "" "SOURCES;LIBRARIES;INCLUDES" ${ARGN})
+  nyqvol_add_objects(nyqvol_${name}_objects ${arg_SOURCES})
+  target_link_libraries(nyqvol_${name}_objects PUBLIC ${arg_LIBRARIES})
+  target_include_directories(nyqvol_${name}_objects SYSTEM PUBLIC ${arg_INCLUDES})
+  if(BUILD_SHARED_LIBS)
+    add_library(nyqvol_${name} MODULE $<TARGET_OBJECTS:nyqvol_${name}_objects> $<TARGET_OBJECTS:nyqvol_plugin_host>)
+    target_link_libraries(nyqvol_${name} PRIVATE nyqvol ${arg_LIBRARIES})
+    set_target_properties(nyqvol_${name} PROPERTIES LINKER_LANGUAGE CXX)
+    add_dependencies(nyqvol_plugins nyqvol_${name})
+    if(NYQVOL_INSTALL)
+      install(TARGETS nyqvol_${name} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    endif()
+  endif()
+endfunction()
+# Every plugin module, for the programs and tests that load them (add_dependencies(... nyqvol_plugins)).
+add_custom_target(nyqvol_plugins)
+nyqvol_add_plugin(oiio SOURCES plugins/oiio_images.cpp data/tiff_stack_io.cpp LIBRARIES OpenImageIO::OpenImageIO)
+nyqvol_add_plugin(dicom SOURCES data/dicom_io.cpp LIBRARIES gdcmMSFF)
+nyqvol_add_plugin(nifti SOURCES data/nifti_io.cpp LIBRARIES ${NYQVOL_NIFTI_LIBRARIES}
+                  INCLUDES ${NYQVOL_NIFTI_INCLUDE_DIR})
+nyqvol_add_plugin(nrrd SOURCES data/nrrd_io.cpp LIBRARIES ${NYQVOL_TEEM_LIBRARY} INCLUDES ${NYQVOL_TEEM_INCLUDE_DIR})
 
 # The same objects as a static library, for the tests and benchmarks of internals (they include
 # src/ headers and call functions libnyqvol does not export): linked instead of nyqvol::nyqvol,
 # never beside it. Its users get every dependency and include folder of the objects. The chunk
 # readers' object is linked into each of them whole: nothing calls it by name, so the archive
 # alone would leave libopenvdb's own readers in place.
-add_library(nyqvol_internal STATIC $<TARGET_OBJECTS:nyqvol_objects>)
+# The plugins are built in (plugins/builtin_plugins.cpp), their libraries linked.
+add_library(nyqvol_internal STATIC $<TARGET_OBJECTS:nyqvol_objects> $<TARGET_OBJECTS:nyqvol_builtin_plugins>)
 target_link_libraries(nyqvol_internal INTERFACE nyqvol_objects)
+foreach(plugin ${nyqvol_plugins})
+  target_sources(nyqvol_internal PRIVATE $<TARGET_OBJECTS:nyqvol_${plugin}_objects>)
+  target_link_libraries(nyqvol_internal INTERFACE nyqvol_${plugin}_objects)
+endforeach()
 target_sources(nyqvol_internal INTERFACE
   "$<FILTER:$<TARGET_OBJECTS:nyqvol_objects>,INCLUDE,/openvdb_chunks[.]cpp[.]o$>")
 

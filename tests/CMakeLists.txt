@@ -26,6 +26,9 @@ function(nyqvol_add_test name)
   target_link_libraries(${name} PRIVATE ${library} nyqvol_test_main Catch2::Catch2
                         nlohmann_json::nlohmann_json nyqvol_warnings)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # "support/..." helpers
+  if(TARGET nyqvol_plugins)
+    add_dependencies(${name} nyqvol_plugins)  # the readers and writers libnyqvol opens (src/plugins/)
+  endif()
   target_compile_definitions(${name} PRIVATE
     NYQVOL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     NYQVOL_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
@@ -72,6 +75,7 @@ nyqvol_add_test(dicom_io_test SOURCE data/dicom_io_test.cpp)
 # Writes its own series with GDCM (the library links GDCM privately).
 target_link_libraries(dicom_io_test PRIVATE gdcmMSFF)
 nyqvol_add_test(sampler_test SOURCE data/sampler_test.cpp)
+nyqvol_add_test(borrowed_volume_test SOURCE data/borrowed_volume_test.cpp)
 nyqvol_add_test(mapped_volume_test SOURCE data/mapped_volume_test.cpp INTERNAL)
 nyqvol_add_test(sort_last_test SOURCE render/sort_last_test.cpp)
 target_include_directories(mapped_volume_test PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the chunked view's internals
@@ -107,6 +111,8 @@ nyqvol_add_test(shading_test SOURCE render/shading_test.cpp)
 nyqvol_add_test(shading_fade_test SOURCE render/shading_fade_test.cpp)
 nyqvol_add_test(error_estimate_test SOURCE render/error_estimate_test.cpp INTERNAL)
 target_include_directories(error_estimate_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
+nyqvol_add_test(target_snr_test SOURCE render/target_snr_test.cpp INTERNAL)
+target_include_directories(target_snr_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(sampling_summary_test SOURCE render/sampling_summary_test.cpp)
 nyqvol_add_test(clip_test SOURCE render/clip_test.cpp)
 nyqvol_add_test(shading_cells_test SOURCE render/shading_cells_test.cpp INTERNAL)
@@ -236,4 +242,9 @@ if(NYQVOL_WITH_PYTHON)
         PASS_REGULAR_EXPRESSION "wrote .*render_numpy.png"
         ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
   endif()
+  # Start-up and footprint: the CLI's and the module's start, Volume(array) beside the same raw file
+  # (tests/bench/startup_bench.py; 128^3 under NYQVOL_BENCH=small).
+  add_test(NAME startup_bench COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/bench/startup_bench.py)
+  set_tests_properties(startup_bench PROPERTIES LABELS bench TIMEOUT 900
+      ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;NYQVOL_CLI_PATH=$<TARGET_FILE:nyqvol_cli>;NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data;NYQVOL_BENCH_OUT_DIR=${PROJECT_BINARY_DIR}/bench")
 endif()

@@ -1,0 +1,92 @@
+/// @file target_snr.h
+/// Rendering to a target quality (`nyqvol render --target-snr DB`, Python's target_snr=): the plan
+/// predicted to reach the paper's SNR `targetDb` against the converged image in the least work,
+/// chosen from pilot renders at a reduced resolution, and rendered (docs/quality.md).
+#pragma once
+
+#include <nyqvol/core/export.h>
+
+#include <nyqvol/render/ray_caster.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace nyqvol {
+
+/// The targets renderToTarget() takes, in dB: above 0 and at most this (the fast integrator is
+/// measured 58 dB or more from the reference; the estimate's own accuracy is about 1 dB).
+inline constexpr double kMaxTargetSnrDb = 80.0;
+
+/// Fixed relative costs of one sample of each policy and of one ray, in units of a uniform sample
+/// (the planner's time model; wall time never enters a choice, so the same inputs give the same
+/// plan). Measured once on the bundled tooth at 256x256, one thread, unshaded, skipping on, as
+/// (render seconds) / (samples) at uniform steps 0.25 to 1 and adaptive q 1 to 4, and the ray
+/// cost from uniform step 4 against step 0.25 (docs/quality.md gives the table).
+inline constexpr double kUniformSampleCost = 1.0;
+inline constexpr double kGlobalSampleCost = 1.0;  ///< a global plan is one uniform step
+inline constexpr double kAdaptiveSampleCost = 1.6;
+inline constexpr double kRayCost = 12.0;
+
+/// One policy family the planner considered: its prediction at the step it settled on.
+struct TargetCandidate {
+  StepPolicy step;                ///< the plan (uniform step, or global / adaptive q)
+  double predictedSnrDb = 0.0;    ///< the pilots' estimate at that plan
+  double order = 0.0;             ///< measured order p (error ratio 2^p per halving of the step)
+  double predictedSamples = 0.0;  ///< at the full resolution, from the pilots' counts
+  double predictedCost = 0.0;     ///< samples x the policy's cost + rays x kRayCost
+  int pilotRounds = 0;            ///< pilot ladders it took
+};
+
+struct NYQVOL_API TargetResult {
+  RayCaster::Result result;  ///< the image and its statistics (stats.estimatedSnrDb: the estimate below)
+  double targetDb = 0.0;
+  StepPolicy plan;                          ///< the plan rendered
+  double estimatedSnrDb = 0.0;              ///< the pilots' estimate for it
+  double order = 0.0;                       ///< the order measured for it
+  int passes = 1;                           ///< planning passes on the chosen policy: 2 when the first missed
+  int pilotRenders = 0;                     ///< reduced-resolution pilot renders in all
+  int pilotWidth = 0, pilotHeight = 0;      ///< their size
+  std::uint64_t pilotSamples = 0;           ///< samples they took in all
+  double pilotSeconds = 0.0;                ///< their time (reported only)
+  double seconds = 0.0;                     ///< pilots and render together (reported only)
+  std::vector<TargetCandidate> candidates;  ///< uniform, global and adaptive, in that order
+};
+
+/// @throw std::invalid_argument "target SNR X dB: must be a number above 0 and at most 80" for
+///        NaN, infinite or out-of-range targets.
+NYQVOL_API void checkTargetSnr(double targetDb);
+
+/// Renders the plan predicted to reach `targetDb` in the least cost. `base` supplies everything
+/// but the step (shading, clipping, engine, threads, the work limit); its adaptive window, minimum
+/// step and bound are kept when its policy is adaptive. The candidates: uniform steps, global q and
+/// adaptive q. For each, pilot ladders (steps x/2, x, 2x at a reduced resolution, pilotSize())
+/// measure the SNR at x and the order p (error_estimate.h); SNR(x') = SNR(x) - 10 p log10(x'/x)
+/// gives the x' of the aim (targetDb + kTargetMarginDb), and the next ladder is rendered there
+/// until the plan lies within the ladder's span; sample counts at x/2, x and 2x give the samples at
+/// x'. The candidate of least predicted cost is verified with a ladder at its plan; where that
+/// estimate falls below the target, a second pass moves the plan by the measured order. The result
+/// is the same for the same inputs at any thread count. The final render takes base.estimateError
+/// off: its estimate is the verifying ladder's.
+/// @throw std::invalid_argument for a bad target (checkTargetSnr) or options render() refuses.
+NYQVOL_API TargetResult renderToTarget(const RayCaster& caster, const Camera& camera, int width, int height,
+                                       const RenderOptions& base, double targetDb);
+
+/// The aim above the target the planner plans for, dB: covers the pilots' estimate error.
+inline constexpr double kTargetMarginDb = 0.5;
+
+/// The pilots' image size for a width x height render: a quarter of each side, at least 32 pixels
+/// (never more than the image).
+NYQVOL_API std::pair<int, int> pilotSize(int width, int height);
+
+/// "uniform step 0.25", "adaptive q 3.2" and the like.
+NYQVOL_API std::string targetPlanName(const StepPolicy& plan);
+
+/// The result for the statistics document ("target" object): target_db, plan, mode, step_voxels or
+/// oversampling, estimated_snr_db, order, passes, pilot_renders, pilot_size, pilot_samples,
+/// pilot_seconds, seconds and the candidates.
+NYQVOL_API nlohmann::ordered_json targetJson(const TargetResult& result);
+
+}  // namespace nyqvol

@@ -1,0 +1,264 @@
+// Rendering to a target SNR (nyqvol/render/target_snr.h): pilot ladders at a reduced resolution,
+// the error model SNR(x) = SNR(x0) - 10 p log10(x / x0) with the order p measured, and a cost
+// model from sample counts and fixed per-sample costs.
+#include <nyqvol/render/target_snr.h>
+
+#include "render/plan/error_estimate.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <stdexcept>
+
+namespace nyqvol {
+
+namespace {
+
+/// The policy families the planner chooses from; x is the step (uniform) or 1 / q.
+enum class Family { Uniform, Global, Adaptive };
+constexpr std::array<Family, 3> kFamilies = {Family::Uniform, Family::Global, Family::Adaptive};
+
+/// Where the first ladder of each family sits (steps x/2, x and 2x): coarse, so it is cheap.
+constexpr double kFirstX = 2.0;
+/// The plans the planner may choose: x from kMinX (a uniform ladder's x/2 stays on the fast
+/// integrator) to kMaxX.
+constexpr double kMinX = 2.0 * kFastMinStepVoxels;
+constexpr double kMaxX = 64.0;
+/// Rounds of exploration per family before it is compared with the others.
+constexpr int kMaxRounds = 4;
+/// A prediction within this factor of the ladder's x is read from that ladder.
+constexpr double kSpan = 2.0;
+/// A verified plan is kept when the re-predicted plan lies within this factor of it.
+constexpr double kKeepFactor = 1.25;
+/// Smallest order the model extrapolates with (a flatter error moves the step too far).
+constexpr double kMinOrder = 0.25;
+
+/// One pilot ladder: the norms and the pilot-resolution sample counts at x/2, x and 2x.
+struct Ladder {
+  double x = 0.0;
+  LadderNorms norms;
+  std::array<double, 3> samples{};
+  double snrDb() const { return ladderSnrDb(norms); }
+  double order() const { return std::max(std::log2(ladderRatio(norms)), kMinOrder); }
+  /// The SNR the model predicts at x2 (exact at x).
+  double snrAt(double x2) const { return snrDb() - 10.0 * order() * std::log10(x2 / x); }
+  /// The x where the model reaches `aimDb`, clamped to the plans allowed.
+  double xFor(double aimDb) const {
+    const double s = snrDb();
+    const double x2 = std::isfinite(s) ? x * std::pow(10.0, (s - aimDb) / (10.0 * order())) : 4.0 * x;
+    return std::clamp(x2, kMinX, kMaxX);
+  }
+  /// Samples at x2 by the local power law of the counts (the half of the ladder x2 lies in).
+  double samplesAt(double x2) const {
+    const double lo = x2 < x ? samples[0] : samples[1], hi = x2 < x ? samples[1] : samples[2];
+    const double c = (lo > 0.0 && hi > 0.0) ? std::clamp(std::log2(lo / hi), 0.0, 3.0) : 1.0;
+    return samples[1] * std::pow(x / x2, c);
+  }
+};
+
+struct Planner {
+  const RayCaster& caster;
+  const Camera& camera;
+  RenderOptions pilot;
+  int pilotWidth, pilotHeight;
+  double pixelScale;  ///< full-resolution pixels per pilot pixel
+  double rays;
+  int renders = 0;
+  std::uint64_t samples = 0;
+
+  StepPolicy policyAt(Family f, double x) const {
+    const double minStep = std::visit([](const auto& p) { return minStepOf(p); }, pilot.step);
+    switch (f) {
+      case Family::Uniform: return UniformStep{x};
+      case Family::Global: return GlobalNyquistStep{1.0 / x, minStep};
+      default: {
+        AdaptiveStep a = adaptiveBase();
+        a.oversampling = 1.0 / x;
+        return a;
+      }
+    }
+  }
+  AdaptiveStep adaptiveBase() const {
+    if (const auto* a = std::get_if<AdaptiveStep>(&pilot.step)) return *a;
+    return AdaptiveStep{};
+  }
+  template <class P>
+  static double minStepOf(const P& p) {
+    if constexpr (std::is_same_v<P, UniformStep> || std::is_same_v<P, PreintegratedStep>)
+      return kDefaultMinStepVoxels;
+    else
+      return p.minStepVoxels;
+  }
+  static double sampleCost(Family f) {
+    return f == Family::Uniform ? kUniformSampleCost : f == Family::Global ? kGlobalSampleCost : kAdaptiveSampleCost;
+  }
+
+  Ladder ladder(Family f, double x) {
+    Ladder l;
+    l.x = x;
+    std::array<Image, 3> images{Image(1, 1), Image(1, 1), Image(1, 1)};
+    const std::array<double, 3> xs = {x / 2.0, x, 2.0 * x};
+    for (int i = 0; i < 3; ++i) {
+      RenderOptions o = pilot;
+      o.step = policyAt(f, xs[std::size_t(i)]);
+      RayCaster::Result r = caster.render(camera, pilotWidth, pilotHeight, o);
+      l.samples[std::size_t(i)] = double(r.stats.samples);
+      samples += r.stats.samples;
+      ++renders;
+      images[std::size_t(i)] = std::move(r.image);
+    }
+    l.norms = ladderNorms(images[0], images[1], images[2]);
+    return l;
+  }
+
+  TargetCandidate candidate(Family f, const Ladder& l, double x, int rounds) const {
+    TargetCandidate c;
+    c.step = policyAt(f, x);
+    c.predictedSnrDb = l.snrAt(x);
+    c.order = l.order();
+    c.predictedSamples = l.samplesAt(x) * pixelScale;
+    c.predictedCost = c.predictedSamples * sampleCost(f) + rays * kRayCost;
+    c.pilotRounds = rounds;
+    return c;
+  }
+
+  /// Ladders from kFirstX towards the aim until the plan lies within a ladder's span.
+  std::pair<TargetCandidate, Ladder> explore(Family f, double aimDb) {
+    Ladder l = ladder(f, kFirstX);
+    int rounds = 1;
+    double x = l.xFor(aimDb);
+    while (rounds < kMaxRounds && std::abs(std::log2(x / l.x)) > std::log2(kSpan)) {
+      l = ladder(f, x);
+      ++rounds;
+      x = l.xFor(aimDb);
+    }
+    return {candidate(f, l, x, rounds), l};
+  }
+};
+
+Family familyOf(const StepPolicy& p) {
+  if (std::holds_alternative<UniformStep>(p)) return Family::Uniform;
+  if (std::holds_alternative<GlobalNyquistStep>(p)) return Family::Global;
+  return Family::Adaptive;
+}
+
+double xOf(const StepPolicy& p) {
+  if (const auto* u = std::get_if<UniformStep>(&p)) return u->stepVoxels;
+  if (const auto* g = std::get_if<GlobalNyquistStep>(&p)) return 1.0 / g->oversampling;
+  return 1.0 / std::get<AdaptiveStep>(p).oversampling;
+}
+
+}  // namespace
+
+void checkTargetSnr(double targetDb) {
+  if (!(targetDb > 0.0 && targetDb <= kMaxTargetSnrDb)) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%g", targetDb);
+    throw std::invalid_argument(std::string("target SNR ") + text + " dB: must be a number above 0 and at most " +
+                                std::to_string(int(kMaxTargetSnrDb)));
+  }
+}
+
+std::pair<int, int> pilotSize(int width, int height) {
+  const auto side = [](int n) { return std::min(n, std::max(32, (n + 3) / 4)); };
+  return {side(width), side(height)};
+}
+
+std::string targetPlanName(const StepPolicy& plan) {
+  char text[64];
+  if (const auto* u = std::get_if<UniformStep>(&plan))
+    std::snprintf(text, sizeof text, "uniform step %.4g", u->stepVoxels);
+  else
+    std::snprintf(text, sizeof text, "%s q %.4g", stepPolicyName(plan).c_str(), 1.0 / xOf(plan));
+  return text;
+}
+
+namespace {
+
+/// The candidates explored, the cheapest verified at its plan and moved once more where the
+/// verification misses the target or re-predicts a plan far from it.
+TargetResult planAndRender(Planner& planner, const RayCaster& caster, const Camera& camera, int width, int height,
+                           const RenderOptions& base, double targetDb) {
+  TargetResult out;
+  out.targetDb = targetDb;
+  const double aim = targetDb + kTargetMarginDb;
+  std::size_t best = 0;
+  for (const Family f : kFamilies) {
+    out.candidates.push_back(planner.explore(f, aim).first);
+    if (out.candidates.back().predictedCost < out.candidates[best].predictedCost) best = out.candidates.size() - 1;
+  }
+  const Family f = familyOf(out.candidates[best].step);
+  double x = xOf(out.candidates[best].step);
+  Ladder verify = planner.ladder(f, x);
+  const double again = verify.xFor(aim);
+  if (verify.snrDb() < targetDb || again > kKeepFactor * x) {
+    x = again;
+    out.passes = 2;
+  }
+  out.plan = planner.policyAt(f, x);
+  out.estimatedSnrDb = verify.snrAt(x);
+  out.order = verify.order();
+  RenderOptions final = base;
+  final.step = out.plan;
+  final.estimateError = false;
+  out.result = caster.render(camera, width, height, final);
+  out.result.stats.estimatedSnrDb = out.estimatedSnrDb;
+  return out;
+}
+
+}  // namespace
+
+TargetResult renderToTarget(const RayCaster& caster, const Camera& camera, int width, int height,
+                            const RenderOptions& base, double targetDb) {
+  checkTargetSnr(targetDb);
+  validate(base);
+  const auto start = std::chrono::steady_clock::now();
+  const auto [pw, ph] = pilotSize(width, height);
+  RenderOptions pilot = base;
+  pilot.estimateError = false;
+  pilot.execution.progress = nullptr;
+  Planner planner{caster, camera, pilot, pw, ph, double(width) * height / (double(pw) * ph), double(width) * height};
+  TargetResult out = planAndRender(planner, caster, camera, width, height, base, targetDb);
+  out.pilotRenders = planner.renders;
+  out.pilotWidth = pw;
+  out.pilotHeight = ph;
+  out.pilotSamples = planner.samples;
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.pilotSeconds = out.seconds - out.result.stats.setupSeconds - out.result.stats.renderSeconds;
+  out.result.stats.estimateSeconds = out.pilotSeconds;
+  return out;
+}
+
+nlohmann::ordered_json targetJson(const TargetResult& r) {
+  nlohmann::ordered_json j;
+  j["target_db"] = r.targetDb;
+  j["plan"] = targetPlanName(r.plan);
+  j["mode"] = stepPolicyName(r.plan);
+  if (familyOf(r.plan) == Family::Uniform)
+    j["step_voxels"] = xOf(r.plan);
+  else
+    j["oversampling"] = 1.0 / xOf(r.plan);
+  j["estimated_snr_db"] = r.estimatedSnrDb;
+  j["order"] = r.order;
+  j["passes"] = r.passes;
+  j["pilot_renders"] = r.pilotRenders;
+  j["pilot_size"] = {r.pilotWidth, r.pilotHeight};
+  j["pilot_samples"] = r.pilotSamples;
+  j["pilot_seconds"] = r.pilotSeconds;
+  j["seconds"] = r.seconds;
+  nlohmann::ordered_json candidates = nlohmann::ordered_json::array();
+  for (const TargetCandidate& c : r.candidates)
+    candidates.push_back({{"plan", targetPlanName(c.step)},
+                          {"predicted_snr_db", c.predictedSnrDb},
+                          {"order", c.order},
+                          {"predicted_samples", c.predictedSamples},
+                          {"predicted_cost", c.predictedCost},
+                          {"pilot_rounds", c.pilotRounds}});
+  j["candidates"] = candidates;
+  return j;
+}
+
+}  // namespace nyqvol
