@@ -210,6 +210,13 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME function_lengths COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/function_lengths.py)
   set_tests_properties(function_lengths PROPERTIES LABELS "unit")
 endif()
+# The viewer (`nyqvol view`): its HTTP server driven from Python (tests/view/).
+if(Python3_Interpreter_FOUND)
+  add_test(NAME view_server COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_server_test.py
+                                    $<TARGET_FILE:nyqvol_cli> ${PROJECT_SOURCE_DIR}/data ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+  set_tests_properties(view_server PROPERTIES LABELS "cli" TIMEOUT 120
+                       ENVIRONMENT "NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+endif()
 
 # The Python module's pytest suite (tests/python), one ctest entry per file, label "python" (in the
 # default run). Needs Debian's python3-pytest beside the module's python3-numpy.

@@ -8,6 +8,7 @@
 #include "render_command.h"
 #include "signals.h"
 #include "spectrum_command.h"
+#include "view_command.h"
 
 #include <nyqvol/core/file_identity.h>
 #include <nyqvol/core/io.h>
@@ -88,10 +89,16 @@ int main(int argc, char** argv) {
   InfoArgs info;
   addInfoCommand(app, info);
   nyqvol::app::addSpectrumCommand(app);
+  ViewArgs view;
+  addViewCommand(app, view);
 
   const char* command = "nyqvol";
   try {
     app.parse(argc, argv);
+    if (app.got_subcommand("view")) {
+      command = "nyqvol view";
+      return runView(view);
+    }
     return runParsed(app, render, compare, info, argc, argv, command);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
