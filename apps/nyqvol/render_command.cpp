@@ -38,6 +38,11 @@ void addSamplingOptions(CLI::App* renderCmd, RenderArgs& render) {
                    "Adaptive: composite (max(v_f, v_g(I) m) per macro-cell, docs/theory.md) or paper "
                    "(eq. 13, v_g m, paper 4.1)")
       ->capture_default_str();
+  renderCmd
+      ->add_option("--adaptive-refine", render.policy.adaptiveRefinements,
+                   "Adaptive: auto (what measured best, docs/theory.md), none, or a list of cell-band, pow2, "
+                   "amplitude, transmittance, each optionally no-")
+      ->capture_default_str();
   renderCmd->add_option("--table-resolution", render.policy.tableResolution, "Pre-integration table entries per axis")
       ->capture_default_str();
   renderCmd
@@ -123,6 +128,7 @@ StepPolicy stepPolicyFromArgs(const StepPolicyRequest& request) {
   } catch (const std::invalid_argument& e) {
     const std::string what = e.what();
     if (what.rfind("adaptive bound ", 0) == 0) throw UsageError("--adaptive-bound " + what.substr(15));
+    if (what.rfind("adaptive refinement ", 0) == 0) throw UsageError("--adaptive-refine " + what.substr(20));
     throw UsageError("--" + what);
   }
 }

@@ -110,6 +110,7 @@ RangeBandwidth::RangeBandwidth(const TransferFunction& tf, const RangeBandwidthO
       mBandwidth.push_back(best);
     }
   }
+  mVariation = variationOver(mLo, mHi);
   mBuildSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
@@ -152,6 +153,65 @@ bool RangeBandwidth::constantOver(double a, double b) const {
     constant = constant && same(p->extinction, glm::dvec3(p->color));
   }
   return zero || constant;
+}
+
+namespace {
+
+/// Running extremes of the four channels over a piecewise-linear function's knots.
+struct ChannelRange {
+  std::array<double, 4> lo{}, hi{};
+  bool any = false;
+  double tau = 0.0;
+  glm::dvec3 color{0.0};
+  void addValue(int k, double v) {
+    lo[k] = std::min(lo[k], v);
+    hi[k] = std::max(hi[k], v);
+  }
+  /// Adds a knot (extinction, colour) after the last one: its four channels and, between the
+  /// two knots where g is linear, the vertex of each k_c tau parabola, k_c(t) tau(t) with
+  /// t* = -(k0 dtau + tau0 dk) / (2 dk dtau).
+  void add(double extinction, const glm::dvec3& c) {
+    if (!any) {
+      lo = hi = {extinction, c.r * extinction, c.g * extinction, c.b * extinction};
+      any = true;
+    } else {
+      const double dtau = extinction - tau;
+      for (int k = 0; k < 3; ++k) {
+        const double dk = c[k] - color[k];
+        if (dk == 0.0 || dtau == 0.0) continue;
+        const double t = -(color[k] * dtau + tau * dk) / (2.0 * dk * dtau);
+        if (t > 0.0 && t < 1.0) addValue(k + 1, (color[k] + dk * t) * (tau + dtau * t));
+      }
+      addValue(0, extinction);
+      for (int k = 0; k < 3; ++k) addValue(k + 1, c[k] * extinction);
+    }
+    tau = extinction;
+    color = c;
+  }
+  double largest() const {
+    double best = 0.0;
+    for (int k = 0; k < 4; ++k) best = std::max(best, hi[k] - lo[k]);
+    return best;
+  }
+};
+
+}  // namespace
+
+double RangeBandwidth::variationOver(double a, double b) const {
+  if (b < a) std::swap(a, b);
+  if (!(a == a) || !(b == b)) return 0.0;
+  ChannelRange range;
+  const TfSampleD first = mTf.evaluateDouble(a), last = mTf.evaluateDouble(b);
+  range.add(first.extinction, first.color);
+  // The points in [a, b], both sides of a step included: their own values (a jump between two
+  // points at one value adds its parabola's vertex too: conservative).
+  for (const TfPoint& p : mTf.points()) {
+    if (p.value < a) continue;
+    if (p.value > b) break;
+    range.add(p.extinction, glm::dvec3(p.color));
+  }
+  range.add(last.extinction, last.color);
+  return range.largest();
 }
 
 double RangeBandwidth::maxBandwidth() const { return mBandwidth.empty() ? 0.0 : mBandwidth.back(); }

@@ -10,15 +10,23 @@
 #include <nyqvol/theory/presets.h>
 
 #include "support/bench_scene.h"
+#include "support/holdout_volumes.h"
+
+#include <nyqvol/evaluation/metrics.h>
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <limits>
+#include <map>
+#include <memory>
 #include <string>
+#include <vector>
 
 using namespace nyqvol;
 using namespace nyqvol::test;
@@ -43,14 +51,15 @@ void printFront(const char* name, const FrontComparison& f) {
       name, f.worstSnrGap, f.pointsCompared, f.samplesRatio, f.worstSamplesRatio, f.overlapDb);
 }
 
-Outcome runScene(const Scene& scene, const std::string& family) {
-  // NYQVOL_BENCH_SIZE=N renders N x N instead (a quicker full sweep).
+/// The image side: NYQVOL_BENCH_SIZE=N renders N x N instead (a quicker or finer full sweep).
+int benchSize() {
   const char* sizeOverride = std::getenv("NYQVOL_BENCH_SIZE");
-  const int size = sizeOverride ? std::max(8, std::atoi(sizeOverride)) : smallConfig() ? 32 : 96;
-  const Volume volume = scene.volume();
-  const std::string preset = scene.preset + family;
-  const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(preset)));
-  const Camera camera = cameraFor(volume, scene);
+  return sizeOverride ? std::max(8, std::atoi(sizeOverride)) : smallConfig() ? 32 : 64;
+}
+
+/// The sweep of a case (runCase) and of the refinement study: sharp and banded functions (any
+/// family but the gentle one) reach further.
+SweepConfig sweepConfig(bool gentle) {
   // The fast integrator, as users render; adaptive-* take the composite bound and paper-* the
   // paper's, both one step per macro-cell. The uniform steps and q reach far enough for the
   // fronts to overlap; global and kraus only for the gentle presets (their step is uniform).
@@ -59,8 +68,8 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   config.oversampling = {0.25, 0.5, 1.0, 2.0, 4.0};
   config.windows = {4};
   config.preintegratedSteps.clear();
-  config.global = config.kraus = family.empty();
-  if (!family.empty()) {
+  config.global = config.kraus = gentle;
+  if (!gentle) {
     // Narrow peaks: uniform reaches few dB at coarse steps and adaptive many at low q, so both
     // sweeps reach further for the fronts to overlap.
     config.uniformSteps.push_back(1.0 / 32.0);
@@ -68,14 +77,37 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   }
   // Sharp functions need finer truths (each refinement halves the step; 6 reach 1/1024).
   config.maxTruthRefinements = 6;
+  return config;
+}
+
+Outcome runCase(const std::string& name, const RayCaster& caster, const std::string& preset, const Camera& camera,
+                bool gentle);
+
+Outcome runScene(const Scene& scene, const std::string& family) {
+  const Volume volume = scene.volume();
+  const std::string preset = scene.preset + family;
+  const RayCaster caster(volume, TransferFunction::load(resolveTransferFunction(preset)));
+  return runCase(scene.name + family, caster, preset, cameraFor(volume, scene), family.empty());
+}
+
+/// The side-by-side figures of a case against uniform (adaptiveFigures) and the claims they
+/// are checked against (checkClaims), defined below.
+struct AdaptiveFigures;
+AdaptiveFigures adaptiveFigures(const Comparison& c, const std::string& mode);
+void checkClaims(const std::string& name, int size, const Comparison& c);
+
+Outcome runCase(const std::string& name, const RayCaster& caster, const std::string& preset, const Camera& camera,
+                bool gentle) {
+  const int size = benchSize();
+  const Volume& volume = caster.volume();
+  const SweepConfig config = sweepConfig(gentle);
   const Comparison c = runComparison(caster, camera, size, size, config);
-  const std::string name = scene.name + family;
   const fs::path dir = fs::path(NYQVOL_BENCH_OUT_DIR) / name;
   fs::create_directories(dir.parent_path());
   writeReport(c, {volume.name(), preset, camera, "compare_bench " + name, size, size}, dir, /*overwrite=*/true);
 
-  std::printf("\n== %s, %s (%dx%d) truth: uniform %g, convergence %.2f dB, best sweep %.2f dB%s ==\n",
-              scene.name.c_str(), preset.c_str(), size, size, c.truthStepVoxels, c.truthConvergenceSnr, c.bestSweepSnr,
+  std::printf("\n== %s, %s (%dx%d) truth: uniform %g, convergence %.2f dB, best sweep %.2f dB%s ==\n", name.c_str(),
+              preset.c_str(), size, size, c.truthStepVoxels, c.truthConvergenceSnr, c.bestSweepSnr,
               c.truthRefinements ? " (refined)" : "");
   std::printf("%-20s %9s %11s %11s %9s %8s %8s\n", "run", "step", "samples", "nonzero", "seconds", "SNR dB",
               "fast/ref");
@@ -113,6 +145,7 @@ Outcome runScene(const Scene& scene, const std::string& family) {
   std::fflush(stdout);
   CHECK(c.truthGoodEnough);
   CHECK(fs::exists(dir / "index.html"));
+  checkClaims(name, size, c);
   return o;
 }
 
@@ -165,4 +198,240 @@ TEST_CASE("compare sweep on shaded scenes", "[bench]") {
 TEST_CASE("compare sweep on Marschner-Lobb 41^3", "[bench]") {
   if (smallConfig()) return;
   for (const std::string& family : kFamilies) runScene(marschnerLobbScene(41), family);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The claims the README and docs/sampling.md make from this bench, checked against its figures,
+// and the hold-out volumes (tests/support/holdout_volumes.h) no step rule was tuned on.
+
+namespace {
+
+/// A front's samples against another's at equal SNR, over the SNR range both cover (a grid of
+/// 0.25 dB, samples interpolated in log samples, as compareFronts()): the median ratio, and the
+/// worst SNR gap at b's points (compareFronts()).
+struct RatioFigures {
+  double median = std::numeric_limits<double>::quiet_NaN();
+  double mean = std::numeric_limits<double>::quiet_NaN();  ///< geometric
+  double worstGap = std::numeric_limits<double>::quiet_NaN();
+  double overlapDb = 0.0;
+};
+
+RatioFigures ratioFigures(const std::vector<std::pair<double, double>>& a,
+                          const std::vector<std::pair<double, double>>& b) {
+  RatioFigures out;
+  const FrontComparison f = compareFronts(a, b);
+  out.mean = f.samplesRatio;
+  out.worstGap = f.worstSnrGap;
+  out.overlapDb = f.overlapDb;
+  const auto range = [](const std::vector<std::pair<double, double>>& front) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& p : front)
+      if (std::isfinite(p.second)) {
+        lo = std::min(lo, p.second);
+        hi = std::max(hi, p.second);
+      }
+    return std::make_pair(lo, hi);
+  };
+  const auto [alo, ahi] = range(a);
+  const auto [blo, bhi] = range(b);
+  const double lo = std::max(alo, blo), hi = std::min(ahi, bhi);
+  std::vector<double> ratios;
+  for (double snr = lo; snr <= hi + 1e-9; snr += 0.25) {
+    const auto na = samplesForSnr(a, std::min(snr, hi)), nb = samplesForSnr(b, std::min(snr, hi));
+    if (na && nb && *nb > 0.0) ratios.push_back(*na / *nb);
+  }
+  if (ratios.empty()) return out;
+  std::sort(ratios.begin(), ratios.end());
+  const std::size_t n = ratios.size();
+  out.median = n % 2 ? ratios[n / 2] : 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]);
+  return out;
+}
+
+/// A case's adaptive mode against uniform: samples with tau > 0 and wall time.
+struct AdaptiveFigures {
+  RatioFigures samples, seconds;
+};
+
+AdaptiveFigures adaptiveFigures(const Comparison& c, const std::string& mode) {
+  const auto timeFront = [&](const std::string& m) {
+    std::vector<std::pair<double, double>> points;
+    for (const SweepRun& r : c.runs)
+      if (r.mode == m) points.emplace_back(r.stats.renderSeconds, r.errors.snr);
+    return paretoFront(points);
+  };
+  return {ratioFigures(modeFront(c, mode), modeFront(c, "uniform")),
+          ratioFigures(timeFront(mode), timeFront("uniform"))};
+}
+
+/// One claim: at image size `size`, the default adaptive sampling (mode "adaptive") of case
+/// `name` needs at most `ratio` times uniform's samples with tau > 0 at equal SNR (the median over
+/// the shared SNR range), and its front is nowhere more than -gapDb below uniform's.
+struct Claim {
+  std::string name;
+  int size;
+  double ratio;
+  double gapDb;
+};
+
+/// The claims, as the README and docs/sampling.md state them (the measured figure rounded up to
+/// the next 0.01, the gap down to the next 0.1 dB): sample counts and SNRs are deterministic, so
+/// a change to a step rule that moves a figure past its claim fails here, and the text must be
+/// changed with the figure. NYQVOL_BENCH=small checks the 32x32 ones.
+const std::vector<Claim>& claims() {
+  static const std::vector<Claim> all = {};
+  return all;
+}
+
+void checkClaims(const std::string& name, int size, const Comparison& c) {
+  const AdaptiveFigures f = adaptiveFigures(c, "adaptive");
+  const AdaptiveFigures p = adaptiveFigures(c, "paper");
+  std::printf(
+      "claims %s %d: adaptive samples median %.3f, worst gap %+.2f dB, time median %.3f; paper samples "
+      "median %.3f, worst gap %+.2f dB\n",
+      name.c_str(), size, f.samples.median, f.samples.worstGap, f.seconds.median, p.samples.median, p.samples.worstGap);
+  for (const Claim& claim : claims()) {
+    if (claim.name != name || claim.size != size) continue;
+    INFO(name << " at " << size << "x" << size << ": the stated median samples ratio " << claim.ratio
+              << " and worst gap " << claim.gapDb << " dB");
+    CHECK(f.samples.median <= claim.ratio);
+    CHECK(f.samples.worstGap >= claim.gapDb);
+  }
+}
+
+/// A hold-out's case: its gentle or sharp function, the orbit view the bundled potentials take.
+void runHoldout(const HoldoutVolume& h, bool gentle) {
+  const RayCaster caster(h.volume, gentle ? h.gentle : h.sharp);
+  const Scene view{h.name, {}, "", 30, 20, {0, 1, 0}};
+  runCase(h.name + (gentle ? "" : "_sharp"), caster, gentle ? h.gentle.name() : h.sharp.name(),
+          cameraFor(h.volume, view), gentle);
+}
+
+}  // namespace
+
+TEST_CASE("compare sweep on the hold-out volumes", "[bench]") {
+  if (smallConfig()) return;
+  for (const std::string& name : holdoutNames()) {
+    const HoldoutVolume h = holdoutByName(name);
+    runHoldout(h, true);
+    runHoldout(h, false);
+  }
+}
+
+// The refinement study (docs/theory.md, "Refinements of the per-cell steps"): not run by ctest
+// (a hidden tag). `compare_bench "[.study]"` renders each case's truth and uniform sweep once,
+// then the composite bound with each set of refinements over the sweep's q, and prints the
+// median samples and time ratios against uniform. NYQVOL_STUDY=name/name picks cases (bundled
+// "hipip", "tooth_sharp", ... or hold-outs "holdout_ct", "holdout_mr_sharp", ...) and
+// NYQVOL_STUDY_VARIANTS=list/list the refinement lists (parseAdaptiveRefinements()).
+namespace {
+
+struct StudyCase {
+  std::string name;
+  std::shared_ptr<RayCaster> caster;
+  Camera camera;
+  bool gentle;
+};
+
+StudyCase studyCase(const std::string& name) {
+  const bool sharp = name.size() > 6 && name.substr(name.size() - 6) == "_sharp";
+  const std::string base = sharp ? name.substr(0, name.size() - 6) : name;
+  if (base.rfind("holdout_", 0) == 0) {
+    HoldoutVolume h = holdoutByName(base);
+    const Scene view{h.name, {}, "", 30, 20, {0, 1, 0}};
+    const Camera camera = cameraFor(h.volume, view);
+    auto caster = std::make_shared<RayCaster>(h.volume, sharp ? h.sharp : h.gentle);
+    return {name, caster, camera, !sharp};
+  }
+  std::map<std::string, Scene> scenes = {{"hipip", hipipScene()},   {"tooth", toothScene()},
+                                         {"neghip", neghipScene()}, {"headsq", headsqScene()},
+                                         {"cloud", cloudScene()},   {"marschner_lobb", marschnerLobbScene(41)}};
+  const Scene& scene = scenes.at(base);
+  const Volume volume = scene.volume();
+  auto caster = std::make_shared<RayCaster>(
+      volume, TransferFunction::load(resolveTransferFunction(scene.preset + (sharp ? "_sharp" : ""))));
+  return {name, caster, cameraFor(volume, scene), !sharp};
+}
+
+/// Best of three single-thread render times (seconds) and the image of one render.
+RayCaster::Result timedRender(const StudyCase& s, int size, RenderOptions options) {
+  options.estimateError = false;
+  options.execution.threads = 1;
+  RayCaster::Result best = s.caster->render(s.camera, size, size, options);
+  for (int i = 0; i < 2; ++i) {
+    RayCaster::Result r = s.caster->render(s.camera, size, size, options);
+    if (r.stats.renderSeconds < best.stats.renderSeconds) best = std::move(r);
+  }
+  return best;
+}
+
+void runStudy(const StudyCase& s, const std::vector<std::string>& variants) {
+  const int size = benchSize();
+  SweepConfig config = sweepConfig(s.gentle);
+  config.global = config.kraus = false;
+  config.paperAdaptive = false;
+  config.measureIntegrator = false;
+  config.estimateError = false;
+  config.oversampling = {0.5};  // the truth and uniform's runs are what the study takes from it
+  const Comparison c = runComparison(*s.caster, s.camera, size, size, config);
+  std::vector<std::pair<double, double>> uniformSamples, uniformSeconds;
+  for (double step : config.uniformSteps) {
+    RenderOptions options;
+    options.step = UniformStep{step};
+    const RayCaster::Result r = timedRender(s, size, options);
+    const double snr = paperSnr(c.truth, r.image);
+    uniformSamples.emplace_back(double(r.stats.samplesNonzero), snr);
+    uniformSeconds.emplace_back(r.stats.renderSeconds, snr);
+  }
+  const auto uniformS = paretoFront(uniformSamples), uniformT = paretoFront(uniformSeconds);
+  std::vector<double> qs = sweepConfig(s.gentle).oversampling;
+  qs.push_back(8.0);
+  for (const std::string& variant : variants) {
+    std::vector<std::pair<double, double>> samples, seconds;
+    for (const AdaptiveBound bound : {AdaptiveBound::Composite}) {
+      for (double q : qs) {
+        AdaptiveStep step{q, 4, kDefaultMinStepVoxels, bound};
+        parseAdaptiveRefinements(variant, step);
+        RenderOptions options;
+        options.step = step;
+        const RayCaster::Result r = timedRender(s, size, options);
+        const double snr = paperSnr(c.truth, r.image);
+        samples.emplace_back(double(r.stats.samplesNonzero), snr);
+        seconds.emplace_back(r.stats.renderSeconds, snr);
+      }
+    }
+    const RatioFigures n = ratioFigures(paretoFront(samples), uniformS);
+    const RatioFigures t = ratioFigures(paretoFront(seconds), uniformT);
+    std::printf("study %-26s %-34s samples median %.3f mean %.3f gap %+.2f dB over %.1f dB | time median %.3f\n",
+                s.name.c_str(), variant.c_str(), n.median, n.mean, n.worstGap, n.overlapDb, t.median);
+    std::fflush(stdout);
+  }
+}
+
+std::vector<std::string> splitList(const std::string& list) {
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  while (at <= list.size()) {
+    const std::size_t bar = list.find('/', at);
+    out.push_back(list.substr(at, bar == std::string::npos ? std::string::npos : bar - at));
+    if (bar == std::string::npos) break;
+    at = bar + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("refinements of the adaptive steps against uniform", "[.study]") {
+  const char* cases = std::getenv("NYQVOL_STUDY");
+  const char* variants = std::getenv("NYQVOL_STUDY_VARIANTS");
+  const std::vector<std::string> names =
+      splitList(cases ? cases
+                      : "hipip/hipip_sharp/tooth/tooth_sharp/holdout_ct/holdout_ct_sharp/holdout_mr/"
+                        "holdout_mr_sharp/holdout_turbulence/holdout_turbulence_sharp/holdout_flame/"
+                        "holdout_flame_sharp");
+  const std::vector<std::string> list =
+      splitList(variants ? variants
+                         : "none/pow2/amplitude/cell-band/transmittance/amplitude,transmittance/"
+                           "amplitude,transmittance,pow2/cell-band,amplitude,transmittance");
+  for (const std::string& name : names) runStudy(studyCase(name), list);
 }

@@ -77,12 +77,32 @@ NYQVOL_API std::string adaptiveBoundName(AdaptiveBound bound);
 ///
 /// Two bounds (AdaptiveBound): the paper's, above, and the composite one (docs/theory.md), which
 /// also counts f's own band where g varies and reads v_g over each macro-cell's value range.
+/// A refinement of the per-macro-cell adaptive steps (docs/theory.md, "Refinements of the per-cell
+/// steps"): Auto takes what measured best for the bound (cellBoundRule(), render/plan/cell_bounds.cpp;
+/// never any for the paper's rule, so `paper` stays the paper's rule), Off and On force it.
+enum class AdaptiveRefinement : std::uint8_t { Auto, Off, On };
+
 struct AdaptiveStep {
   double oversampling = kDefaultOversampling;
   int windowVoxels = kDefaultWindowVoxels;  ///< W >= 1, also the largest step
   double minStepVoxels = kDefaultMinStepVoxels;
   AdaptiveBound bound = AdaptiveBound::Composite;  ///< the default: it measured best (docs/sampling.md)
+  /// Composite: v_f per macro-cell (the data's band over the cell's footprint), not the box's.
+  AdaptiveRefinement cellBand = AdaptiveRefinement::Auto;
+  /// Each cell's step rounded down to W / 2^k, and runs of equal steps continued across cells.
+  AdaptiveRefinement powerOfTwo = AdaptiveRefinement::Auto;
+  /// Each cell's step widened where the integrand varies little over the cell's value range.
+  AdaptiveRefinement amplitude = AdaptiveRefinement::Auto;
+  /// Steps widened where the ray's transmittance is already low.
+  AdaptiveRefinement transmittance = AdaptiveRefinement::Auto;
 };
+
+/// Sets a policy's refinements from a list: "auto", "none", or comma-separated names "cell-band",
+/// "pow2", "amplitude", "transmittance", each optionally prefixed "no-" (Off) (`--adaptive-refine`).
+/// @throw std::invalid_argument "adaptive refinement 'NAME': must be ..." naming the bad entry.
+NYQVOL_API void parseAdaptiveRefinements(const std::string& list, AdaptiveStep& step);
+/// The refinements of a policy as parseAdaptiveRefinements() reads them ("auto" when all are Auto).
+NYQVOL_API std::string adaptiveRefinementsName(const AdaptiveStep& step);
 
 /// Pre-integrated classification (paper §4.2; preintegration.h): uniform segments of stepVoxels,
 /// f read at both ends of each segment, colour and opacity from an Engel–Kraus–Ertl table built
@@ -135,6 +155,7 @@ struct StepPolicyRequest {
   int windowVoxels = kDefaultWindowVoxels;               ///< adaptive
   double minStepVoxels = kDefaultMinStepVoxels;          ///< global, kraus, adaptive
   std::string adaptiveBound = "composite";               ///< adaptive: "composite" or "paper"
+  std::string adaptiveRefinements = "auto";              ///< adaptive: parseAdaptiveRefinements()
   int tableResolution = kDefaultTableResolution;         ///< preintegrated
   double tableOversampling = kDefaultTableOversampling;  ///< preintegrated
 };
@@ -315,6 +336,9 @@ struct NYQVOL_API RenderStats {
   double maxGradient = 0.0;    ///< global max|f'| (global), data units per voxel
   double dataBandwidth = 0.0;  ///< v_f (kraus, composite adaptive), cycles per voxel
   std::string adaptiveBound;   ///< "paper" or "composite" (adaptive only, else empty)
+  /// The refinements that applied (adaptiveRefinementsName() of the resolved ones: "none" or e.g.
+  /// "pow2,amplitude"; adaptive only, else empty).
+  std::string adaptiveRefinements;
   /// Composite adaptive: macro-cells where g is constant over the value range (one exact segment
   /// each) and those stepped (the rest of the non-empty ones); 0 otherwise.
   std::uint64_t constantCells = 0, steppedCells = 0;

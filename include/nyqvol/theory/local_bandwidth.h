@@ -52,6 +52,15 @@ class NYQVOL_API RangeBandwidth {
   /// double at a, b and every point between).
   bool constantOver(double a, double b) const;
 
+  /// The integrand's variation over the data values [a, b] (swapped where b < a): the largest,
+  /// over the four channels (tau and k_c tau), of max - min over [a, b]; exact for the
+  /// piecewise-linear function (each channel's extremes lie at a, b, a point between, or the
+  /// vertex of k_c tau's parabola between two points). 0 for a NaN end.
+  double variationOver(double a, double b) const;
+  /// variationOver() the whole range [lo(), hi()]: what the amplitude refinement measures a
+  /// cell's variation against.
+  double variation() const { return mVariation; }
+
   /// The function's value range the bins cover.
   double lo() const { return mLo; }
   double hi() const { return mHi; }
@@ -72,6 +81,7 @@ class NYQVOL_API RangeBandwidth {
   std::vector<std::size_t> mLevelStart;  // first window of each level in mBandwidth
   std::vector<double> mBandwidth;        // per window, cycles per data unit
   double mBuildSeconds = 0.0;
+  double mVariation = 0.0;
 };
 
 }  // namespace nyqvol

@@ -33,6 +33,18 @@ inline constexpr std::uint64_t kMaxRunSegments = std::uint64_t(1) << 20;
 
 struct CellSteps;
 
+/// Runs a march hands the cursor between transmittance updates (AdaptiveCursor::setTransmittance):
+/// the packet march's queue length, so the scalar and packet marches widen at the same runs.
+inline constexpr int kTransmittanceRuns = 8;
+
+/// The transmittance refinement's widening for a ray whose transmittance is T (docs/theory.md):
+/// the largest power of two 2^j <= T^(-1/2), that is 4^j T <= 1 (1 for T > 1/4), at most 2^20.
+inline double transmittanceFactor(double transmittance) {
+  double factor = 1.0;
+  while (factor < double(1 << 20) && 4.0 * factor * factor * transmittance <= 1.0) factor *= 2.0;
+  return factor;
+}
+
 /// One ray's adaptive segments as a resumable sequence of runs (CellSteps' rule, below). Every
 /// march consumes it, so the reference and float integrators, scalar and in packets, walk the same
 /// segments.
@@ -43,6 +55,11 @@ class AdaptiveCursor {
   /// r, and nothing else. Runs whose midpoint lies in a foreign cell (CellSteps::foreign) are
   /// walked and not handed on.
   inline bool next(RayResult& r, AdaptiveRun& run);
+  /// The ray's transmittance so far, where CellSteps::transmittance: later runs' steps widen by
+  /// transmittanceFactor(T), at most to CellSteps::maxStep. The marches call it every
+  /// kTransmittanceRuns runs (before the first, after each kTransmittanceRuns-th), with the
+  /// compositor's T then.
+  inline void setTransmittance(double t);
 
  private:
   /// Full segments of step s from a that end by `end`: the largest n with a + n s <= end, at
@@ -55,6 +72,11 @@ class AdaptiveCursor {
     return n;
   }
   inline bool foreignAt(double t) const;
+  /// Cell i's step with the transmittance widening.
+  inline double stepAt(std::size_t i) const;
+  /// Where CellSteps::continueRuns: the end of the run of later non-empty cells with step s
+  /// after the walk's cell (the walk's exit, or t1, without such cells).
+  inline double equalStepsEnd(const CellWalk& walk, double s) const;
   /// Where full segments of the cell's step s fit from mA to `end` (no jitter left): run is
   /// the run of them (at most kMaxRunSegments) and mA moves to its end; false where none fits.
   inline bool fullRun(double s, double end, AdaptiveRun& run);
@@ -66,7 +88,7 @@ class AdaptiveCursor {
   const CellSteps* mSteps;
   const IndexRay* mRay;
   std::optional<CellWalk> mWalk;
-  double mA, mFraction;
+  double mA, mFraction, mFactor = 1.0;
 };
 
 /// The per-cell steps of an adaptive render and the segments they give a ray. A cell's step
@@ -83,18 +105,35 @@ struct CellSteps {
   /// its middle) whose midpoint lies in a flagged cell is another renderer's: walked (so the
   /// segments stay the whole render's), not handed on. Null flags: every segment is handed on.
   EmptySpaceSkipper foreign;
+  /// The largest step (W), which the transmittance widening stops at.
+  double maxStep = kInf;
+  /// The power-of-two refinement: a run of full segments continues into later cells of the same
+  /// step (no shortened segment at their faces), up to a cell of another step or an empty one.
+  /// Not with foreign flags (a sort-last part's runs stay within cells).
+  bool continueRuns = false;
+  /// The transmittance refinement (AdaptiveCursor::setTransmittance).
+  bool transmittance = false;
 
   /// Calls segment(a, e, s) for the ray's segments [a, e] in order (s: the step chosen, before
   /// clipping at an empty cell or t1) until it returns false; counts skipped length and the
   /// smallest step into r. The reference integrator walks the segments this way; the float
   /// integrator walks the same ones through AdaptiveCursor.
-  template <class Segment>
-  void segments(const IndexRay& ray, RayResult& r, Segment&& segment) const {
+  /// transmittance() gives the ray's T for the transmittance refinement (every
+  /// kTransmittanceRuns runs).
+  template <class Segment, class Transmittance>
+  void segments(const IndexRay& ray, RayResult& r, Segment&& segment, Transmittance&& transmittance) const {
     AdaptiveCursor cursor(*this, ray, r);
     AdaptiveRun run;
-    while (cursor.next(r, run))
+    for (std::uint64_t runs = 0;; ++runs) {
+      if (runs % kTransmittanceRuns == 0) cursor.setTransmittance(transmittance());
+      if (!cursor.next(r, run)) return;
       for (std::uint64_t j = 0; j < run.n; ++j)
         if (!segment(run.start(j), run.start(j + 1), run.chosen)) return;
+    }
+  }
+  template <class Segment>
+  void segments(const IndexRay& ray, RayResult& r, Segment&& segment) const {
+    segments(ray, r, segment, [] { return 1.0; });
   }
 };
 
@@ -121,6 +160,27 @@ bool AdaptiveCursor::fullRun(double s, double end, AdaptiveRun& run) {
   return true;
 }
 
+void AdaptiveCursor::setTransmittance(double t) {
+  if (mSteps->transmittance) mFactor = transmittanceFactor(t);
+}
+
+double AdaptiveCursor::stepAt(std::size_t i) const {
+  const double s = mSteps->cellStep[i];
+  return mFactor == 1.0 || std::isinf(s) ? s : std::min(s * mFactor, std::max(s, mSteps->maxStep));
+}
+
+double AdaptiveCursor::equalStepsEnd(const CellWalk& walk, double s) const {
+  if (walk.last()) return mRay->t1;
+  CellWalk ahead = walk;
+  double end = walk.exit();
+  while (!ahead.last()) {
+    ahead.next();
+    if (ahead.empty() || stepAt(ahead.index()) != s) break;
+    end = ahead.exit();
+  }
+  return end;
+}
+
 double AdaptiveCursor::reachAhead(const CellWalk& walk, double e, double& s, RayResult& r) const {
   CellWalk ahead = walk;
   do {
@@ -129,7 +189,7 @@ double AdaptiveCursor::reachAhead(const CellWalk& walk, double e, double& s, Ray
       e = std::min(e, ahead.enter());
       break;
     }
-    s = std::min(s, mSteps->cellStep[ahead.index()]);
+    s = std::min(s, stepAt(ahead.index()));
     e = std::min(e, mA + mFraction * s);
   } while (e > ahead.exit() && !ahead.last());
   r.smallestStep = std::min(r.smallestStep, s);
@@ -150,13 +210,15 @@ bool AdaptiveCursor::next(RayResult& r, AdaptiveRun& run) {
       walk.next();
       continue;
     }
-    double s = mSteps->cellStep[walk.index()];
+    double s = stepAt(walk.index());
     double e;
     if (std::isinf(s)) {
       e = walk.exit();  // constant cell: exact to its exit, whatever the jitter
     } else {
       r.smallestStep = std::min(r.smallestStep, s);
-      if (mFraction == 1.0 && s > 0.0 && fullRun(s, walk.last() ? ray.t1 : walk.exit(), run)) {
+      const bool continued = mSteps->continueRuns && !mSteps->foreign.empty;
+      const double runEnd = continued ? equalStepsEnd(walk, s) : walk.last() ? ray.t1 : walk.exit();
+      if (mFraction == 1.0 && s > 0.0 && fullRun(s, runEnd, run)) {
         if (foreignAt(0.5 * (run.a + run.end))) continue;
         return true;
       }
@@ -186,9 +248,9 @@ struct CellAdaptiveMarch {
   template <class Sampler, class TF>
   void operator()(const Sampler& sampler, const TF& tf, const IndexRay& ray, double earlyExit, const EmptySpaceSkipper*,
                   Compositor& comp, RayResult& r) const {
-    steps.segments(ray, r, [&](double a, double e, double) {
-      return nyqvol::segment(sampler, tf, ray, a, e, earlyExit, comp, r);
-    });
+    steps.segments(
+        ray, r, [&](double a, double e, double) { return nyqvol::segment(sampler, tf, ray, a, e, earlyExit, comp, r); },
+        [&] { return comp.transmittance; });
   }
 };
 

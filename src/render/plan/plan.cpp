@@ -386,9 +386,14 @@ void compositeCellSteps(const RayCaster& caster, const AdaptiveStep& p, const Sh
   rule.rangeBandwidth = table.get();
   const auto& gradients = out.gradientCells->ranges();
   const auto& values = cells->ranges();
+  // The cell-band refinement's v_f per cell (over the dense copy; the composite bound needs one).
+  std::vector<double> bands;
+  if (rule.refine.cellBand)
+    bands = cellDataBandwidths(*caster.analysis().denseVolume(), cells->cells(), stats.dataBandwidth);
   out.cellSteps.resize(values.size());
   for (std::size_t i = 0; i < values.size(); ++i)
-    out.cellSteps[i] = cellBound(rule, values[i], double(gradients[i].y), term.at(i)).step;
+    out.cellSteps[i] =
+        cellBound(rule, values[i], double(gradients[i].y), term.at(i), bands.empty() ? -1.0 : bands[i]).step;
 }
 
 /// The adaptive march of a 1D transfer function: per cell (the composite bound on either
@@ -409,8 +414,13 @@ void resolveAdaptive(const RayCaster& caster, const AdaptiveStep& p, bool dense,
     else
       paperCellSteps(p, term, out, stats);
     // The walk's cells; their empty flags are set by attachCellFlags.
-    const CellSteps steps{
+    CellSteps steps{
         out.cellSteps.data(), {nullptr, out.gradientCells->cells(), glm::dvec3(out.gradientCells->lo())}, {}};
+    const CellRefinements refine = resolveRefinements(p);  // (cell_bounds.h)
+    stats.adaptiveRefinements = refinementsName(refine);
+    steps.maxStep = double(p.windowVoxels);
+    steps.continueRuns = refine.powerOfTwo;
+    steps.transmittance = refine.transmittance;
     if (fast)
       out.march = FastAdaptiveMarch{nullptr, nullptr, steps};
     else

@@ -67,7 +67,9 @@ StepPolicy parseStepPolicy(const StepPolicyRequest& r) {
   if (r.sampling == "preintegrated") return PreintegratedStep{r.stepVoxels, r.tableResolution, r.tableOversampling};
   if (r.sampling == "global") return GlobalNyquistStep{r.oversampling, r.minStepVoxels};
   if (r.sampling == "kraus") return KrausStep{r.oversampling, r.minStepVoxels};
-  if (r.sampling == "adaptive") return AdaptiveStep{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
+  AdaptiveStep adaptive{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
+  parseAdaptiveRefinements(r.adaptiveRefinements, adaptive);  // a misspelt refinement too
+  if (r.sampling == "adaptive") return adaptive;
   throw std::invalid_argument("sampling '" + r.sampling + "': must be " + kStepPolicyNames);
 }
 

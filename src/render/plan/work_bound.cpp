@@ -1,5 +1,7 @@
 // Work bounds of a render (work_bound.h): what ExecutionOptions::maxSamples is checked against.
 #include "render/plan/work_bound.h"
+
+#include "render/plan/cell_bounds.h"
 #include "render/plan/plan.h"
 
 #include <tbb/blocked_range.h>
@@ -56,6 +58,9 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
             } else {
               const double vh = renderTfBandwidth(caster, options) * caster.analysis().maxGradient();
               out.stepVoxels = stepForFrequency(vh + shading, p.oversampling, p.minStepVoxels, window);
+              // The power-of-two refinement rounds steps down (cell_bounds.h).
+              if (resolveRefinements(p).powerOfTwo)
+                out.stepVoxels = powerOfTwoStep(out.stepVoxels, p.minStepVoxels, window);
             }
             out.what =
                 "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;

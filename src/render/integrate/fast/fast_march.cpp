@@ -157,7 +157,10 @@ void FastAdaptiveMarch::runWith(const Volume& volume, const IndexRay& ray, float
                                 RayResult& r) const {
   AdaptiveCursor cursor(steps, ray, r);
   AdaptiveRun run;
-  while (cursor.next(r, run)) {
+  for (std::uint64_t runs = 0;; ++runs) {
+    // The packet march queues kTransmittanceRuns runs at a time, from the T before them.
+    if (runs % kTransmittanceRuns == 0) cursor.setTransmittance(comp.transmittance);
+    if (!cursor.next(r, run)) return;
     const bool alive = fastShade ? sampleRun<true>(volume, ray, run, earlyExit, comp, r)
                                  : sampleRun<false>(volume, ray, run, earlyExit, comp, r);
     if (!alive) return;

@@ -358,6 +358,8 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
   const auto refill = [&](int l) {
     Slot& slot = slots[l];
     const IndexRay& ray = rays[slot.ray];
+    static_assert(Q == kTransmittanceRuns, "the scalar march widens its steps every kTransmittanceRuns runs");
+    if (slot.cursor) slot.cursor->setTransmittance(slot.comp.transmittance);
     int q = 0;
     for (; q < Q && slot.cursor; ++q) {
       AdaptiveRun& run = slot.runs[q];
