@@ -210,7 +210,8 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME function_lengths COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/function_lengths.py)
   set_tests_properties(function_lengths PROPERTIES LABELS "unit")
 endif()
-# The viewer (`nyqvol view`): its HTTP server driven from Python (tests/view/).
+# The viewer (`nyqvol view`): the cancellation it relies on, and its HTTP server driven from Python (tests/view/).
+nyqvol_add_test(view_cancel_test SOURCE view/view_cancel_test.cpp)
 if(Python3_Interpreter_FOUND)
   add_test(NAME view_server COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_server_test.py
                                     $<TARGET_FILE:nyqvol_cli> ${PROJECT_SOURCE_DIR}/data ${CMAKE_CURRENT_BINARY_DIR}/tmp)
