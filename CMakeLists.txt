@@ -47,6 +47,8 @@ find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# libpng: libnyqvol writes PNG itself (src/output/image_io.cpp), so a render never loads OpenImageIO.
+find_package(PNG REQUIRED)
 # Blosc (Debian libblosc-dev, which libopenvdb-dev pulls in): OpenVDB 10 reads damaged blosc and
 # zip chunks past the end of its buffers; src/data/openvdb_chunks.cpp replaces those two readers
 # with checked ones and decodes blosc itself.

@@ -5,6 +5,7 @@
 
 pybind11_add_module(_nyqvol MODULE src/module.cpp src/arrays.cpp)
 target_link_libraries(_nyqvol PRIVATE nyqvol nyqvol_warnings)
+add_dependencies(_nyqvol nyqvol_plugins)  # the readers and writers libnyqvol opens (src/plugins/)
 set(nyqvol_python_dir ${CMAKE_BINARY_DIR}/python/nyqvol)
 set_target_properties(_nyqvol PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${nyqvol_python_dir})
 

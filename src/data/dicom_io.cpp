@@ -8,7 +8,9 @@
 // is reported as an InputError naming the file it was reading. The parent never calls GDCM.
 #include "data/dicom_io.h"
 #include "core/isolated_process.h"
+#include "data/format_names.h"
 #include "data/readers.h"
+#include "plugins/plugin_api.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/data/vdb_grid.h>
@@ -365,96 +367,10 @@ std::vector<fs::path> dicomdirFiles(const fs::path& dicomdir) {
   return files;
 }
 
-/// Up to n bytes from the start of a file (fewer when it is shorter; none when it cannot be opened).
-std::string fileStart(const fs::path& path, std::size_t n) {
-  std::string bytes(n, '\0');
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
-  if (fd < 0) return std::string();
-  ssize_t got = 0;
-  while ((got = ::pread(fd, bytes.data(), n, 0)) < 0 && errno == EINTR) {
-  }
-  ::close(fd);
-  bytes.resize(got > 0 ? std::size_t(got) : 0);
-  return bytes;
-}
-
-bool hasDicmPreamble(const fs::path& path) {
-  const std::string bytes = fileStart(path, 132);
-  return bytes.size() == 132 && bytes.compare(128, 4, "DICM") == 0;
-}
-
-/// Whether two bytes are one of DICOM's value representations (explicit VR).
-bool isVr(const char* p) {
-  static const char* const kVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL", "IS", "LO", "LT",
-                                     "OB", "OD", "OF", "OL", "OV", "OW", "PN", "SH", "SL", "SQ", "SS", "ST",
-                                     "SV", "TM", "UC", "UI", "UL", "UN", "UR", "US", "UT", "UV"};
-  for (const char* vr : kVrs)
-    if (p[0] == vr[0] && p[1] == vr[1]) return true;
-  return false;
-}
-
-/// True when a file without the preamble starts like a DICOM data set, as files of old archives
-/// do (ACR-NEMA style, or a meta group without the 128 bytes before it): its first two elements,
-/// little endian with explicit or implicit VR, are a group 0002 or 0008 element of a sane length
-/// followed by one of the same or a later group (up to 0028) and, within the same group, a later
-/// element. Two elements that agree make a chance match by other binary data unlikely.
-bool looksLikeDicomWithoutPreamble(const fs::path& path) {
-  const std::string b = fileStart(path, 4096);
-  auto u16 = [&](std::size_t at) { return unsigned(std::uint8_t(b[at])) | unsigned(std::uint8_t(b[at + 1])) << 8; };
-  auto u32 = [&](std::size_t at) { return std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16; };
-  for (const bool explicitVr : {true, false}) {
-    std::size_t at = 0;
-    unsigned group = 0, element = 0;
-    bool plausible = true;
-    for (int n = 0; n < 2 && plausible; ++n) {
-      if (at + 8 > b.size()) {
-        plausible = false;
-        break;
-      }
-      const unsigned g = u16(at), e = u16(at + 2);
-      std::uint64_t length = 0, head = 8;
-      if (explicitVr) {
-        if (!isVr(b.data() + at + 4)) {
-          plausible = false;
-          break;
-        }
-        const std::string vr = b.substr(at + 4, 2);
-        const bool longForm = vr == "OB" || vr == "OD" || vr == "OF" || vr == "OL" || vr == "OV" || vr == "OW" ||
-                              vr == "SQ" || vr == "SV" || vr == "UC" || vr == "UN" || vr == "UR" || vr == "UT" ||
-                              vr == "UV";
-        if (longForm) {
-          if (at + 12 > b.size()) {
-            plausible = false;
-            break;
-          }
-          length = u32(at + 8);
-          head = 12;
-        } else {
-          length = u16(at + 6);
-        }
-      } else {
-        length = u32(at + 4);
-      }
-      if (n == 0)
-        plausible = (g == 0x0002 || g == 0x0008) && length <= 1024;
-      else
-        plausible = g % 2 == 0 && g <= 0x0028 && (g > group || (g == group && e > element)) &&
-                    (length <= 1024 || (length == 0xFFFFFFFFu && explicitVr));
-      group = g;
-      element = e;
-      at += std::size_t(head + length);
-    }
-    if (plausible) return true;
-  }
-  return false;
-}
-
-bool hasDicomExtension(const fs::path& path) {
-  const std::string ext = lower(path.extension().string());
-  return ext == ".dcm" || ext == ".dicom" || ext == ".ima";
-}
-
-bool isDicomdirName(const fs::path& path) { return lower(path.filename().string()) == "dicomdir"; }
+using readers::hasDicmPreamble;
+using readers::hasDicomExtension;
+using readers::isDicomdirName;
+using readers::looksLikeDicomWithoutPreamble;
 
 /// What gatherInstances() found.
 struct Gathered {
@@ -1267,19 +1183,7 @@ glm::dmat4 multiFrameGeometry(const Geometry& g, DecodedSeries& decoded, std::st
   return gdcmGeometry(decoded.geometry);
 }
 
-}  // namespace
-
-bool isDicomInput(const fs::path& path) {
-  std::error_code ec;
-  // A folder is DICOM unless it is a TIFF stack's (TIFF files and no DICOM file: isTiffStackName).
-  if (fs::is_directory(path, ec)) return !readers::isTiffStackName(path);
-  if (isDicomdirName(path) || hasDicomExtension(path)) return true;
-  const std::string ext = lower(path.extension().string());
-  if (ext == ".vdb" || ext == ".nrrd" || ext == ".nhdr" || ext == ".raw") return false;
-  return fs::is_regular_file(path, ec) && (hasDicmPreamble(path) || looksLikeDicomWithoutPreamble(path));
-}
-
-std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path, bool skipBadFiles) {
+std::vector<DicomSeriesInfo> listSeries(const fs::path& path, bool skipBadFiles) {
   const Gathered gathered = gatherInstances(path, skipBadFiles);
   std::vector<DicomSeriesInfo> out;
   for (const auto& [uid, files] : groupSeries(gathered.instances)) out.push_back(describe(path, uid, files));
@@ -1289,9 +1193,7 @@ std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path, bool skipBadF
   return out;
 }
 
-std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& path) { return listDicomSeries(path, false); }
-
-Volume loadDicom(const fs::path& path, const LoadOptions& options) {
+Volume readDicom(const fs::path& path, const LoadOptions& options) {
   const Gathered gathered = gatherInstances(path, options.skipBadDicomFiles);
   const SeriesMap series = groupSeries(gathered.instances);
   const auto& [uid, chosen] = chosenSeries(path, series, options);
@@ -1314,4 +1216,12 @@ Volume loadDicom(const fs::path& path, const LoadOptions& options) {
   return volume;
 }
 
+}  // namespace
+
 }  // namespace nyqvol
+
+const nyqvol::plugins::DicomFunctions* nyqvolDicomPlugin() {
+  static const nyqvol::plugins::DicomFunctions functions{nyqvol::plugins::kPluginAbi, &nyqvol::readDicom,
+                                                         &nyqvol::listSeries};
+  return &functions;
+}

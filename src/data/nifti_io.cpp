@@ -1,6 +1,7 @@
 // NIfTI-1 and NIfTI-2 volumes through libnifti (Debian libnifti2-dev): .nii and .nii.gz, and
 // header/image pairs (.hdr + .img, either gzipped; NIfTI-1 pairs and Analyze 7.5).
 #include "data/readers.h"
+#include "plugins/plugin_api.h"
 
 #include <nyqvol/core/io.h>
 
@@ -72,21 +73,6 @@ namespace {
 
 bool endsWith(const std::string& name, const std::string& tail) {
   return name.size() > tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0;
-}
-
-/// The .hdr beside an .img (or .img.gz) of the same stem, in the case the .img has; empty if none.
-fs::path pairedHeader(const fs::path& image) {
-  std::string name = image.filename().string();
-  const bool gz = endsWith(lower(name), ".gz");
-  if (gz) name.resize(name.size() - 3);
-  name.resize(name.size() - 4);  // ".img"
-  const bool upper = image.filename().string().find(".IMG") != std::string::npos;
-  for (const char* ext : {".hdr", ".hdr.gz", ".HDR", ".HDR.gz"}) {
-    const fs::path header = image.parent_path() / (name + ext);
-    std::error_code ignored;
-    if ((std::string(ext).find("HDR") != std::string::npos) == upper && fs::exists(header, ignored)) return header;
-  }
-  return {};
 }
 
 /// The header libnifti reads (and, for a .nii, the whole file's layout); refused by name when it
@@ -239,18 +225,7 @@ glm::dmat4 fileMap(const nifti_image& h, const LoadOptions& options) {
   return m;
 }
 
-}  // namespace
-
-bool isNiftiName(const fs::path& path) {
-  const std::string name = lower(path.filename().string());
-  if (endsWith(name, ".nii") || endsWith(name, ".nii.gz") || endsWith(name, ".hdr") || endsWith(name, ".hdr.gz"))
-    return true;
-  // An .img is the image half of a pair only when its header lies beside it (a raw file may be
-  // called .img too).
-  return (endsWith(name, ".img") || endsWith(name, ".img.gz")) && !pairedHeader(path).empty();
-}
-
-Volume loadNifti(const fs::path& path, const LoadOptions& options) {
+Volume readNifti(const fs::path& path, const LoadOptions& options) {
   quietNifti();
   // Refuses what is missing, a folder or a special file (a FIFO would block libnifti) by name;
   // libnifti then opens the file by its name, since it chooses the format by the extension.
@@ -296,4 +271,12 @@ Volume loadNifti(const fs::path& path, const LoadOptions& options) {
   return note.empty() ? volume : withLoadNote(volume, note);
 }
 
+}  // namespace
+
 }  // namespace nyqvol::readers
+
+const nyqvol::plugins::VolumeReaderFunctions* nyqvolNiftiPlugin() {
+  static const nyqvol::plugins::VolumeReaderFunctions functions{nyqvol::plugins::kPluginAbi,
+                                                                &nyqvol::readers::readNifti};
+  return &functions;
+}

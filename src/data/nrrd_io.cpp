@@ -8,6 +8,7 @@
 // sizes are checked against the bytes the file has (a tiny file must not make us allocate what a
 // header claims); Teem's biff messages become one-line InputErrors naming the file and field.
 #include "data/readers.h"
+#include "plugins/plugin_api.h"
 
 #include <nyqvol/core/io.h>
 
@@ -400,31 +401,6 @@ void checkPayloadSize(const fs::path& path, const NrrdEncoding* e, std::uint64_t
                      std::string(toString(type)));
 }
 
-}  // namespace
-
-fs::path resolveDataFile(const fs::path& header, const std::string& name, bool allowOutside, const std::string& field) {
-  const fs::path named(name);
-  const fs::path folder = header.has_parent_path() ? header.parent_path() : fs::path(".");
-  const fs::path resolved = named.is_absolute() ? named : folder / named;
-  if (allowOutside) return resolved;
-  const std::string advice = " (refused unless data outside the header's folder is allowed: --allow-outside-data)";
-  if (named.is_absolute())
-    throw InputError(quoted(header) + ": '" + field + name + "' is an absolute path, outside the header's folder" +
-                     advice);
-  std::error_code ec;
-  const fs::path base = fs::weakly_canonical(fs::absolute(folder, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": cannot resolve the header's folder (" + ec.message() + ")");
-  const fs::path target = fs::weakly_canonical(fs::absolute(resolved, ec), ec);
-  if (ec) throw InputError(quoted(header) + ": '" + field + name + "': cannot resolve (" + ec.message() + ")");
-  const fs::path inside = target.lexically_relative(base);
-  if (inside.empty() || inside == "." || *inside.begin() == "..")
-    throw InputError(quoted(header) + ": '" + field + name + "' resolves to " + quoted(target) +
-                     ", outside the header's folder " + quoted(base) + advice);
-  return resolved;
-}
-
-namespace {
-
 /// The 'data file' fields as the header gives them: a LIST names at least one file, and a
 /// detached header names its data.
 void checkDataFileFields(const fs::path& path, const HeaderScan& scan) {
@@ -709,9 +685,7 @@ Volume loadDataFile(const fs::path& path, const InputFile& file, const HeaderSca
   return dataPath.empty() ? volume : withDataFile(volume, dataPath);
 }
 
-}  // namespace
-
-Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
+Volume readNrrd(const fs::path& path, const LoadOptions& options) {
   const InputFile file(path);
   const std::string text = readNrrdHeaderText(file);
   const HeaderScan scan = scanHeader(path, text);
@@ -729,4 +703,12 @@ Volume loadNrrd(const fs::path& path, const LoadOptions& options) {
   return loadDataFile(path, file, scan, checked, options);
 }
 
+}  // namespace
+
 }  // namespace nyqvol::readers
+
+const nyqvol::plugins::VolumeReaderFunctions* nyqvolNrrdPlugin() {
+  static const nyqvol::plugins::VolumeReaderFunctions functions{nyqvol::plugins::kPluginAbi,
+                                                                &nyqvol::readers::readNrrd};
+  return &functions;
+}

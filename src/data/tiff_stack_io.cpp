@@ -7,10 +7,10 @@
 // An ImageJ hyperstack (channels interleaved with the slices) loads one channel, chosen by
 // LoadOptions::channel; ImageJ time series (frames > 1) are refused.
 #include "data/readers.h"
+#include "plugins/plugin_api.h"
 
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
-#include <nyqvol/data/dicom.h>
 
 #include <OpenImageIO/imageio.h>
 
@@ -35,8 +35,6 @@ namespace {
 /// page claiming more than that of the file's bytes is refused before OpenImageIO allocates it.
 constexpr std::uint64_t kMaxPageExpansion = 1032;
 constexpr std::uint64_t kPageSlackBytes = std::uint64_t(1) << 20;  // headers, tables, tiny files
-/// Entries of a folder looked at for DICOM files before it is taken for a TIFF stack.
-constexpr int kMaxFolderEntriesChecked = 100000;
 /// TIFF PhotometricInterpretation values that are grey.
 constexpr int kMinIsWhite = 0;
 constexpr int kMinIsBlack = 1;
@@ -422,31 +420,7 @@ std::vector<fs::path> tiffFilesOf(const fs::path& folder) {
 
 }  // namespace
 
-bool isTiffStackName(const fs::path& path) {
-  if (hasTiffExtension(path)) return true;
-  // A folder is a TIFF stack when it holds TIFF files and no DICOM file (a DICOM folder may hold
-  // other images beside its series); whether its TIFF files form a stack the reader tells.
-  std::error_code ec;
-  if (!fs::is_directory(path, ec)) return false;
-  bool tiff = false;
-  for (const fs::directory_entry& e : fs::directory_iterator(path, ec)) {
-    std::error_code fec;
-    if (e.is_regular_file(fec) && hasTiffExtension(e.path()) && !isHidden(e.path().filename())) {
-      tiff = true;
-      break;
-    }
-  }
-  if (!tiff || ec) return false;
-  int seen = 0;
-  fs::recursive_directory_iterator it(path, fs::directory_options::skip_permission_denied, ec), end;
-  for (; !ec && it != end && ++seen <= kMaxFolderEntriesChecked; it.increment(ec)) {
-    std::error_code fec;
-    if (it->is_regular_file(fec) && !hasTiffExtension(it->path()) && isDicomInput(it->path())) return false;
-  }
-  return true;
-}
-
-Volume loadTiffStack(const fs::path& path, const LoadOptions& options) {
+Volume loadTiffStackWithOiio(const fs::path& path, const LoadOptions& options) {
   Stack stack;
   std::vector<fs::path> sliceFiles;
   std::error_code ec;

@@ -1,17 +1,27 @@
+// Image files. PNG (through libpng) and EXR (written here: ZIP-compressed float scanlines) are
+// written by libnyqvol itself, so that a render writing them never loads OpenImageIO and its
+// codecs (plugins/plugin_api.h); JPEG and TIFF writing and every read go through OpenImageIO in
+// libnyqvol_oiio.so (plugins/oiio_images.cpp).
+#include "plugins/plugin_loader.h"
+
 #include <nyqvol/core/io.h>
 #include <nyqvol/output/image_io.h>
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+#include <png.h>
+#include <zlib.h>
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
+#include <csetjmp>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <string>
 #include <system_error>
+#include <vector>
 
 namespace nyqvol {
 
@@ -19,7 +29,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr int kJpegQuality = 95;
 /// libjpeg's JPEG_MAX_DIMENSION. OIIO 2.4's JPEG writer leaves libjpeg's default error handler in
 /// place, which calls exit(): larger images must be refused before libjpeg sees them.
 constexpr int kJpegMaxDimension = 65500;
@@ -52,19 +61,6 @@ std::uint8_t toByte(float x) {
 
 std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
 
-/// OIIO reports some errors on the object and some globally; take whichever has text.
-std::string oiioError(const std::string& objectError) {
-  std::string e = objectError.empty() ? OIIO::geterror() : objectError;
-  while (!e.empty() && (e.back() == '\n' || e.back() == ' ')) e.pop_back();
-  return e.empty() ? "unknown OpenImageIO error" : e;
-}
-
-bool isLinearColorSpace(const std::string& name) {
-  std::string n = name;
-  std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return n == "linear" || n == "scene_linear" || n == "lin_srgb" || n == "lin_rec709";
-}
-
 }  // namespace
 
 double imageWriteBytes(int width, int height, const fs::path& path) {
@@ -87,15 +83,6 @@ void checkImageOutputPath(const fs::path& path) {
 
 namespace {
 
-/// The spec and pixels OIIO is handed for one format: the float image as it is (EXR, TIFF) or
-/// its 8-bit sRGB encoding (PNG, JPEG) held in bytes.
-struct EncodedImage {
-  OIIO::ImageSpec spec;
-  std::vector<std::uint8_t> bytes;
-  const void* pixels = nullptr;
-  OIIO::TypeDesc pixelType = OIIO::TypeDesc::FLOAT;
-};
-
 /// The refusals before anything is written: the path, an empty image, JPEG's size limit.
 void checkWritable(const Image& image, const fs::path& path, Format format) {
   checkImageOutputPath(path);
@@ -108,71 +95,192 @@ void checkWritable(const Image& image, const fs::path& path, Format format) {
                      " exceeds JPEG's limit of " + std::to_string(kJpegMaxDimension) + " pixels per side");
 }
 
-/// EXR and TIFF: the float pixels as they are.
-void encodeFloat(const Image& image, EncodedImage& encoded) {
-  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 4, OIIO::TypeDesc::FLOAT);
-  encoded.spec.attribute("oiio:ColorSpace", "Linear");
-  encoded.spec.attribute("compression", "zip");  // lossless, so a float round trip is exact
-  encoded.pixels = image.data();
-  encoded.pixelType = OIIO::TypeDesc::FLOAT;
+/// Writes bytes to tmp, reporting a failed write (disk full, a file-size limit).
+void writeBytes(const std::vector<unsigned char>& bytes, const fs::path& tmp, const fs::path& path) {
+  std::ofstream file(tmp, std::ios::binary);
+  file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  file.close();
+  if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
 }
 
-void encodePng(const Image& image, EncodedImage& encoded) {
+// ---- PNG --------------------------------------------------------------------------------------
+
+/// The 8-bit sRGB rows of a PNG: PNG stores unassociated alpha, so colour is divided by alpha
+/// here, in linear light, before it is encoded.
+std::vector<std::uint8_t> pngRows(const Image& image) {
   const std::size_t n = std::size_t(image.width()) * std::size_t(image.height());
-  // PNG stores unassociated alpha. Divide here, in linear light, and tell OIIO the data is
-  // already unassociated, so that it does not divide a second time (in sRGB).
-  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 4, OIIO::TypeDesc::UINT8);
-  encoded.spec.attribute("oiio:ColorSpace", "sRGB");
-  encoded.spec.attribute("oiio:UnassociatedAlpha", 1);
-  encoded.bytes.resize(n * 4);
+  std::vector<std::uint8_t> bytes(n * 4);
   for (std::size_t i = 0; i < n; ++i) {
     const glm::vec4& p = image.pixels()[i];
     const bool covered = p.a > 0.0f;
-    for (int c = 0; c < 3; ++c) encoded.bytes[4 * i + c] = covered ? toByte(linearToSrgb(p[c] / p.a)) : 0;
-    encoded.bytes[4 * i + 3] = toByte(p.a);
+    for (int c = 0; c < 3; ++c) bytes[4 * i + c] = covered ? toByte(linearToSrgb(p[c] / p.a)) : 0;
+    bytes[4 * i + 3] = toByte(p.a);
   }
-  encoded.pixels = encoded.bytes.data();
-  encoded.pixelType = OIIO::TypeDesc::UINT8;
+  return bytes;
 }
 
-void encodeJpeg(const Image& image, EncodedImage& encoded) {
-  const std::size_t n = std::size_t(image.width()) * std::size_t(image.height());
-  // No alpha in JPEG: premultiplied colour is the image composited over the black background.
-  encoded.spec = OIIO::ImageSpec(image.width(), image.height(), 3, OIIO::TypeDesc::UINT8);
-  encoded.spec.attribute("oiio:ColorSpace", "sRGB");
-  encoded.spec.attribute("Compression", "jpeg:" + std::to_string(kJpegQuality));
-  encoded.bytes.resize(n * 3);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) encoded.bytes[3 * i + c] = toByte(linearToSrgb(image.pixels()[i][c]));
-  encoded.pixels = encoded.bytes.data();
-  encoded.pixelType = OIIO::TypeDesc::UINT8;
+void appendPngBytes(png_structp png, png_bytep data, png_size_t n) {
+  auto* out = static_cast<std::vector<unsigned char>*>(png_get_io_ptr(png));
+  out->insert(out->end(), data, data + n);
 }
 
-void encode(const Image& image, Format format, EncodedImage& encoded) {
-  if (format == Format::Exr || format == Format::Tiff)
-    encodeFloat(image, encoded);
-  else if (format == Format::Png)
-    encodePng(image, encoded);
-  else
-    encodeJpeg(image, encoded);
+void flushPng(png_structp) {}
+
+/// libpng's message on failure, kept where encodePng() can read it after the longjmp.
+void pngFailed(png_structp png, png_const_charp message) {
+  auto* why = static_cast<char*>(png_get_error_ptr(png));
+  std::snprintf(why, 256, "%s", message);
+  png_longjmp(png, 1);
 }
 
-/// Opens, writes and closes out on tmp; each OIIO failure is an InputError naming path.
-void writeThrough(OIIO::ImageOutput& out, const fs::path& tmp, const fs::path& path, const EncodedImage& encoded) {
-  if (!out.open(tmp.string(), encoded.spec)) throw InputError(quoted(path) + ": " + oiioError(out.geterror()));
-  if (!out.write_image(encoded.pixelType, encoded.pixels)) {
-    const std::string e = oiioError(out.geterror());
-    out.close();
-    throw InputError(quoted(path) + ": " + e);
+void pngWarning(png_structp, png_const_charp) {}
+
+/// Encodes RGBA rows into out with libpng (sRGB chunk, default deflate level). Only plain data
+/// lives in this frame, since libpng's errors longjmp back into it. @return libpng's error, or
+/// an empty string.
+std::string encodePng(const std::uint8_t* rows, int w, int h, std::vector<unsigned char>& out) {
+  char why[256] = "";
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, why, pngFailed, pngWarning);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info) {
+    png_destroy_write_struct(&png, nullptr);
+    return "libpng cannot start (out of memory)";
   }
-  if (!out.close()) throw InputError(quoted(path) + ": " + oiioError(out.geterror()));
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    return why[0] ? why : "libpng failed";
+  }
+  png_set_write_fn(png, &out, appendPngBytes, flushPng);
+  png_set_IHDR(png, info, png_uint_32(w), png_uint_32(h), 8, PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_ABSOLUTE);
+  png_write_info(png, info);
+  for (int y = 0; y < h; ++y) png_write_row(png, rows + std::size_t(y) * std::size_t(w) * 4);
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return std::string();
 }
 
-/// Writes the in-memory encoding to tmp, reporting a failed write (disk full, a file-size limit).
-void writeMemory(const OIIO::Filesystem::IOVecOutput& memory, const fs::path& tmp, const fs::path& path) {
+/// The whole PNG is encoded into memory and written by writeBytes(), which reports a failed write.
+void writePng(const Image& image, const fs::path& tmp, const fs::path& path) {
+  std::vector<unsigned char> encoded;
+  {
+    const std::vector<std::uint8_t> rows = pngRows(image);
+    encoded.reserve(rows.size() / 2);
+    const std::string e = encodePng(rows.data(), image.width(), image.height(), encoded);
+    if (!e.empty()) throw InputError(quoted(path) + ": cannot encode the PNG (" + e + ")");
+  }
+  writeBytes(encoded, tmp, path);
+}
+
+// ---- EXR --------------------------------------------------------------------------------------
+// OpenEXR 2's single-part scanline file (openexr.com, "OpenEXR File Layout"): the magic and
+// version, the header's attributes, the offset table, then blocks of 16 scanlines compressed
+// with ZIP_COMPRESSION (bytes split into even and odd halves, delta-coded, zlib). Channels are
+// stored in name order: A, B, G, R; float pixels, little endian.
+
+constexpr int kExrLinesPerBlock = 16;  // ZIP_COMPRESSION's block height
+constexpr std::uint8_t kExrZipCompression = 3;
+constexpr int kExrFloat = 2;  // PixelType FLOAT
+
+void putU32(std::vector<unsigned char>& b, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) b.push_back(static_cast<unsigned char>(v >> (8 * i)));
+}
+void putI32(std::vector<unsigned char>& b, std::int32_t v) { putU32(b, static_cast<std::uint32_t>(v)); }
+void putF32(std::vector<unsigned char>& b, float v) {
+  std::uint32_t bits;
+  std::memcpy(&bits, &v, 4);
+  putU32(b, bits);
+}
+void putText(std::vector<unsigned char>& b, const char* s) { b.insert(b.end(), s, s + std::strlen(s) + 1); }
+
+/// One header attribute: name, type, size, value.
+void putAttribute(std::vector<unsigned char>& b, const char* name, const char* type,
+                  const std::vector<unsigned char>& value) {
+  putText(b, name);
+  putText(b, type);
+  putI32(b, static_cast<std::int32_t>(value.size()));
+  b.insert(b.end(), value.begin(), value.end());
+}
+
+std::vector<unsigned char> exrHeader(int w, int h) {
+  std::vector<unsigned char> b = {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0};
+  std::vector<unsigned char> channels;
+  for (const char* name : {"A", "B", "G", "R"}) {
+    putText(channels, name);
+    putI32(channels, kExrFloat);
+    channels.insert(channels.end(), {0, 0, 0, 0});  // pLinear, reserved
+    putI32(channels, 1);                            // x sampling
+    putI32(channels, 1);                            // y sampling
+  }
+  channels.push_back(0);
+  putAttribute(b, "channels", "chlist", channels);
+  putAttribute(b, "compression", "compression", {kExrZipCompression});
+  std::vector<unsigned char> window;
+  for (std::int32_t v : {0, 0, w - 1, h - 1}) putI32(window, v);
+  putAttribute(b, "dataWindow", "box2i", window);
+  putAttribute(b, "displayWindow", "box2i", window);
+  putAttribute(b, "lineOrder", "lineOrder", {0});  // INCREASING_Y
+  std::vector<unsigned char> one, centre;
+  putF32(one, 1.0f);
+  putF32(centre, 0.0f);
+  putF32(centre, 0.0f);
+  putAttribute(b, "pixelAspectRatio", "float", one);
+  putAttribute(b, "screenWindowCenter", "v2f", centre);
+  putAttribute(b, "screenWindowWidth", "float", one);
+  b.push_back(0);  // end of the header
+  return b;
+}
+
+/// The bytes of scanlines [y0, y1) as stored before compression: per line, each channel's row.
+std::vector<unsigned char> exrRawBlock(const Image& image, int y0, int y1) {
+  const int w = image.width();
+  std::vector<unsigned char> raw;
+  raw.reserve(std::size_t(y1 - y0) * std::size_t(w) * 16);
+  for (int y = y0; y < y1; ++y)
+    for (int c : {3, 2, 1, 0})  // A, B, G, R
+      for (int x = 0; x < w; ++x) putF32(raw, image.pixels()[std::size_t(y) * std::size_t(w) + std::size_t(x)][c]);
+  return raw;
+}
+
+/// ZIP_COMPRESSION of one block; the raw bytes where compression does not make them smaller.
+std::vector<unsigned char> exrZipBlock(const std::vector<unsigned char>& raw) {
+  const std::size_t n = raw.size();
+  std::vector<unsigned char> split(n);
+  std::size_t even = 0, odd = (n + 1) / 2;
+  for (std::size_t i = 0; i < n; ++i) split[i % 2 == 0 ? even++ : odd++] = raw[i];
+  for (std::size_t i = n; i-- > 1;) split[i] = static_cast<unsigned char>(int(split[i]) - int(split[i - 1]) + 384);
+  uLongf size = compressBound(uLong(n));
+  std::vector<unsigned char> packed(size);
+  if (compress2(packed.data(), &size, split.data(), uLong(n), Z_DEFAULT_COMPRESSION) != Z_OK || size >= n) return raw;
+  packed.resize(size);
+  return packed;
+}
+
+/// Writes the EXR to tmp block by block (the offset table is filled in at the end).
+void writeExr(const Image& image, const fs::path& tmp, const fs::path& path) {
+  const int w = image.width();
+  const int h = image.height();
+  const int blocks = (h + kExrLinesPerBlock - 1) / kExrLinesPerBlock;
   std::ofstream file(tmp, std::ios::binary);
-  file.write(reinterpret_cast<const char*>(memory.buffer().data()),
-             static_cast<std::streamsize>(memory.buffer().size()));
+  const std::vector<unsigned char> header = exrHeader(w, h);
+  file.write(reinterpret_cast<const char*>(header.data()), std::streamsize(header.size()));
+  std::vector<unsigned char> table(std::size_t(blocks) * 8, 0);
+  file.write(reinterpret_cast<const char*>(table.data()), std::streamsize(table.size()));
+  std::uint64_t at = header.size() + table.size();
+  for (int b = 0; b < blocks && file; ++b) {
+    for (int i = 0; i < 8; ++i) table[std::size_t(b) * 8 + std::size_t(i)] = static_cast<unsigned char>(at >> (8 * i));
+    const int y0 = b * kExrLinesPerBlock;
+    const std::vector<unsigned char> data = exrZipBlock(exrRawBlock(image, y0, std::min(h, y0 + kExrLinesPerBlock)));
+    std::vector<unsigned char> chunk;
+    putI32(chunk, y0);
+    putI32(chunk, static_cast<std::int32_t>(data.size()));
+    chunk.insert(chunk.end(), data.begin(), data.end());
+    file.write(reinterpret_cast<const char*>(chunk.data()), std::streamsize(chunk.size()));
+    at += chunk.size();
+  }
+  file.seekp(std::streamoff(header.size()));
+  file.write(reinterpret_cast<const char*>(table.data()), std::streamsize(table.size()));
   file.close();
   if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
 }
@@ -182,79 +290,26 @@ void writeMemory(const OIIO::Filesystem::IOVecOutput& memory, const fs::path& tm
 void writeImage(const Image& image, const fs::path& path) {
   const Format format = formatOf(path);
   checkWritable(image, path, format);
-
-  writeAtomically(path, [&](const fs::path& tmp) {
-    // JPEG and PNG are encoded into memory: a libjpeg write error (disk full) would also call exit(),
-    // and OIIO's PNG writer ignores failed writes (a file-size limit left a truncated PNG and exit
-    // 0), while our own write below reports both. Declared first: the writer may flush into it as it dies.
-    const bool inMemory = format == Format::Jpeg || format == Format::Png;
-    OIIO::Filesystem::IOVecOutput memory;
-    auto out = OIIO::ImageOutput::create(tmp.string());
-    if (!out) throw InputError(quoted(path) + ": " + oiioError(""));
-    if (inMemory && !out->set_ioproxy(&memory)) throw InputError(quoted(path) + ": " + oiioError(out->geterror()));
-
-    EncodedImage encoded;
-    encode(image, format, encoded);
-    writeThrough(*out, tmp, path, encoded);
-    if (inMemory) writeMemory(memory, tmp, path);
-  });
+  if (format == Format::Png || format == Format::Exr) {
+    writeAtomically(path, [&](const fs::path& tmp) {
+      if (format == Format::Png)
+        writePng(image, tmp, path);
+      else
+        writeExr(image, tmp, path);
+    });
+    return;
+  }
+  // JPEG and TIFF through OpenImageIO; the plugin is opened before any file is made.
+  const plugins::ImageFunctions& oiio =
+      plugins::oiioPlugin("writing " + quoted(path), format == Format::Jpeg ? "JPEG" : "TIFF");
+  writeAtomically(path, [&](const fs::path& tmp) { oiio.writeImage(image, tmp, path); });
 }
 
 Image readImage(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(quoted(path) + ": no such file");
   if (fs::is_directory(path, ec)) throw InputError(quoted(path) + ": is a folder, not an image");
-
-  // Ask for alpha as stored: PNG's unassociated colour must be sRGB-decoded before it is
-  // multiplied by alpha, and OIIO would multiply the encoded values.
-  OIIO::ImageSpec config;
-  config.attribute("oiio:UnassociatedAlpha", 1);
-  auto in = OIIO::ImageInput::open(path.string(), &config);
-  if (!in) throw InputError(quoted(path) + ": " + oiioError(""));
-  const OIIO::ImageSpec& spec = in->spec();
-  const int w = spec.width;
-  const int h = spec.height;
-  const int nch = spec.nchannels;
-  if (w < 1 || h < 1 || nch < 1 || spec.depth > 1)
-    throw InputError(quoted(path) + ": unsupported image layout " + std::to_string(w) + "x" + std::to_string(h) + "x" +
-                     std::to_string(spec.depth) + " with " + std::to_string(nch) + " channels");
-  if (std::uint64_t(w) * std::uint64_t(h) > kMaxImagePixels)
-    throw InputError(quoted(path) + ": image " + std::to_string(w) + "x" + std::to_string(h) + " is too large");
-
-  std::vector<float> buf(std::size_t(w) * std::size_t(h) * std::size_t(nch));
-  if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, buf.data()))
-    throw InputError(quoted(path) + ": " + oiioError(in->geterror()));
-
-  int alpha = spec.alpha_channel;
-  if (alpha < 0 && (nch == 2 || nch == 4)) alpha = nch - 1;  // unnamed channels: last is alpha
-  int colour[3] = {0, 0, 0};
-  int found = 0;
-  for (int c = 0; c < nch && found < 3; ++c)
-    if (c != alpha) colour[found++] = c;
-  if (found == 1) colour[1] = colour[2] = colour[0];  // grey
-  if (found == 2) colour[2] = colour[1];
-
-  const bool encoded = !spec.format.is_floating_point() &&
-                       !isLinearColorSpace(std::string(spec.get_string_attribute("oiio:ColorSpace", "sRGB")));
-  const bool unassociated = alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 ||
-                                           std::string(in->format_name()) == "png");
-  in->close();
-
-  Image image(w, h);
-  float* dst = image.data();
-  const std::size_t n = std::size_t(w) * std::size_t(h);
-  for (std::size_t i = 0; i < n; ++i) {
-    const float* src = &buf[i * std::size_t(nch)];
-    const float a = alpha >= 0 ? src[alpha] : 1.0f;
-    for (int c = 0; c < 3; ++c) {
-      float v = src[colour[c]];
-      if (encoded) v = srgbToLinear(v);
-      if (unassociated) v *= a;
-      dst[4 * i + c] = v;
-    }
-    dst[4 * i + 3] = a;
-  }
-  return image;
+  return plugins::oiioPlugin("reading " + quoted(path), "image reading").readImage(path);
 }
 
 }  // namespace nyqvol
