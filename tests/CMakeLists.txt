@@ -215,8 +215,12 @@ nyqvol_add_test(view_cancel_test SOURCE view/view_cancel_test.cpp)
 if(Python3_Interpreter_FOUND)
   add_test(NAME view_server COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_server_test.py
                                     $<TARGET_FILE:nyqvol_cli> ${PROJECT_SOURCE_DIR}/data ${CMAKE_CURRENT_BINARY_DIR}/tmp)
-  set_tests_properties(view_server PROPERTIES LABELS "cli" TIMEOUT 120
+  # The page in a headless chromium through the DevTools protocol; a skip (77) without chromium or python3-websocket.
+  add_test(NAME view_browser COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/view/view_browser_test.py
+                                     $<TARGET_FILE:nyqvol_cli> ${PROJECT_SOURCE_DIR}/data ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+  set_tests_properties(view_server view_browser PROPERTIES LABELS "cli" TIMEOUT 120
                        ENVIRONMENT "NYQVOL_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+  set_tests_properties(view_browser PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
 # The Python module's pytest suite (tests/python), one ctest entry per file, label "python" (in the

@@ -14,7 +14,7 @@ const state = {
 };
 const view = {
   frames: 0, coarseFrames: 0, refinedFrames: 0, cancelled: 0, errors: 0, lastKind: '', lastStats: null,
-  digest: 0, firstFrameMs: null, refineAfterInputMs: null, drag: { frames: 0, startMs: 0, endMs: 0 },
+  digest: 0, firstFrameMs: null, firstRefinedMs: null, refineAfterInputMs: null, state, drag: { frames: 0, startMs: 0, endMs: 0 },
   tfPointClient: (i) => tfPointClient(i),
 };
 window.nyqvolView = view;
@@ -123,6 +123,7 @@ async function draw(blob, kind, stats, ms) {
     $('overlay').getContext('2d').clearRect(0, 0, canvas.width, canvas.height);
   } else {
     view.refinedFrames++;
+    if (view.firstRefinedMs === null) view.firstRefinedMs = performance.now();
     view.refineAfterInputMs = performance.now() - state.lastInput;
     state.refinedPng = blob;
     if ($('spp').checked) showSamples();
@@ -145,10 +146,16 @@ function showStats(kind, s, ms) {
   if (d.endMs > d.startMs && d.frames) $('s-fps').textContent = (1000 * d.frames / (d.endMs - d.startMs)).toFixed(1) + ' frames/s';
 }
 
-// A change of the view or the options: a coarse frame now, the refined one when input stops.
-function changed() {
+// A change of the view or the options: a coarse frame now, the refined one when input stops
+// (at once when `final`, the end of a drag; else after a pause, as for the wheel and sliders).
+function changed(final) {
   state.lastInput = performance.now();
   clearTimeout(state.refineTimer);
+  if (final) {
+    state.coarsePending = false;
+    send('refine');
+    return;
+  }
   if (state.coarseInFlight) state.coarsePending = true;
   else send('coarse');
   if (!state.dragging) state.refineTimer = setTimeout(() => send('refine'), 150);
@@ -171,7 +178,7 @@ async function showSamples() {
       ctx.fillRect(c * cw, r * ch, Math.ceil(cw), Math.ceil(ch));
     }
   }
-  $('s-spp').textContent = `0 (blue) to ${map.max} (red) per ray`;
+  $('s-spp').textContent = `≤ ${map.max} per ray (red)`;
 }
 
 // ---- orbit and zoom ----
@@ -199,7 +206,7 @@ function installOrbit() {
     last = null;
     state.dragging = false;
     frame.classList.remove('dragging');
-    changed();
+    changed(true);
   };
   frame.addEventListener('pointerup', end);
   frame.addEventListener('pointercancel', end);
@@ -332,7 +339,7 @@ function installTfEditor() {
     movePoint(dragging, p.value, p.extinction);
     tfEdited();
   });
-  const end = () => { if (dragging < 0) return; dragging = -1; state.dragging = false; changed(); };
+  const end = () => { if (dragging < 0) return; dragging = -1; state.dragging = false; changed(true); };
   c.addEventListener('pointerup', end);
   c.addEventListener('pointercancel', end);
   $('pt-value').addEventListener('change', () => { const p = state.tf.points[state.selected]; movePoint(state.selected, Number($('pt-value').value), p.extinction); tfEdited(); });
@@ -388,6 +395,7 @@ function installControls() {
   for (const id of ['shading', 'headlight', 'light-az', 'light-el', 'clip-axis', 'clip-pos', 'sampling', 'step', 'oversampling', 'estimate', 'size']) {
     $(id).addEventListener(id === 'light-az' || id === 'light-el' || id === 'clip-pos' ? 'input' : 'change', () => {
       if (id === 'size') resizeCanvases();
+      if (id === 'light-az' || id === 'light-el') $('headlight').checked = false;  // moving the light leaves the headlight
       changed();
     });
   }
