@@ -42,6 +42,9 @@ endfunction()
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 
 nyqvol_add_test(io_test SOURCE core/io_test.cpp)
+# Links the shared libnyqvol alone, so what it maps of the plugins' libraries libnyqvol opened.
+nyqvol_add_test(plugin_test SOURCE core/plugin_test.cpp)
+add_dependencies(plugin_test nyqvol_cli)
 nyqvol_add_test(mapped_file_test SOURCE core/mapped_file_test.cpp)
 nyqvol_add_test(image_test SOURCE core/image_test.cpp)
 nyqvol_add_test(numeric_test SOURCE core/numeric_test.cpp)

@@ -61,6 +61,17 @@ std::uint8_t toByte(float x) {
 
 std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
 
+/// "PNG image", "TIFF image", ... for messages: the extension in capitals.
+std::string formatName(const fs::path& path) {
+  std::string ext = lowerExtension(path);
+  if (ext.size() < 2) return "image";
+  if (ext == ".jpg") ext = ".jpeg";
+  if (ext == ".tif") ext = ".tiff";
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+  return ext.substr(1) + " image";
+}
+
 }  // namespace
 
 double imageWriteBytes(int width, int height, const fs::path& path) {
@@ -300,8 +311,7 @@ void writeImage(const Image& image, const fs::path& path) {
     return;
   }
   // JPEG and TIFF through OpenImageIO; the plugin is opened before any file is made.
-  const plugins::ImageFunctions& oiio =
-      plugins::oiioPlugin("writing " + quoted(path), format == Format::Jpeg ? "JPEG" : "TIFF");
+  const plugins::ImageFunctions& oiio = plugins::oiioPlugin("writing " + quoted(path), formatName(path));
   writeAtomically(path, [&](const fs::path& tmp) { oiio.writeImage(image, tmp, path); });
 }
 
@@ -309,7 +319,7 @@ Image readImage(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(quoted(path) + ": no such file");
   if (fs::is_directory(path, ec)) throw InputError(quoted(path) + ": is a folder, not an image");
-  return plugins::oiioPlugin("reading " + quoted(path), "image reading").readImage(path);
+  return plugins::oiioPlugin("reading " + quoted(path), formatName(path)).readImage(path);
 }
 
 }  // namespace nyqvol
