@@ -5,6 +5,7 @@
 #include "view/view_session.h"
 
 #include <nyqvol/core/io.h>
+#include <nyqvol/render/target_snr.h>
 #include <nyqvol/theory/presets.h>
 
 #include <httplib.h>
@@ -31,9 +32,11 @@ void addViewCommand(CLI::App& app, ViewArgs& a) {
       "view", "Explore a volume in the browser: a local server renders what the page asks for (Ctrl-C stops it)");
   addSceneOptions(cmd, a.scene, "512x512");
   cmd->add_option("--sampling", a.policy.sampling,
-                  "The quality refined to: uniform (--step) or adaptive (--oversample)")
-      ->check(CLI::IsMember({"uniform", "adaptive"}))
+                  "The quality refined to: uniform (--step), global or adaptive (--oversample)")
+      ->check(CLI::IsMember({"uniform", "global", "adaptive"}))
       ->capture_default_str();
+  cmd->add_option("--target-snr", a.targetSnr, "Or refine to the plan predicted to reach this SNR in dB")
+      ->check(CLI::Range(0.1, kMaxTargetSnrDb));
   cmd->add_option("--step", a.policy.stepVoxels, "Uniform step in voxels")->capture_default_str();
   cmd->add_option("--oversample", a.policy.oversampling, "Adaptive: oversampling factor q")->capture_default_str();
   cmd->add_flag("--no-estimate", a.noEstimate, "Start without the error estimate (a pilot render at twice the step)");
@@ -47,6 +50,9 @@ void addViewCommand(CLI::App& app, ViewArgs& a) {
 }
 
 namespace {
+
+/// Columns of the samples-per-ray map (rows by the aspect): each is a traceRay() of its own.
+constexpr int kSampleMapColumns = 48;
 
 /// 128 random bits as 32 hex digits: the address's secret.
 std::string randomToken() {
@@ -206,8 +212,15 @@ void addApiRoutes(httplib::Server& server, const std::string& prefix, ViewSessio
     });
   });
   server.Post(prefix + "api/samples", [&session](const httplib::Request& req, httplib::Response& res) {
-    guarded(res,
-            [&] { res.set_content(session.sampleMap(parseFrameRequest(req.body), 64).dump(), "application/json"); });
+    guarded(res, [&] {
+      const FrameRequest request = parseFrameRequest(req.body);
+      const std::optional<nlohmann::ordered_json> map = session.sampleMap(request, kSampleMapColumns, session.begin());
+      if (!map) {
+        res.status = 204;
+        return;
+      }
+      res.set_content(map->dump(), "application/json");
+    });
   });
   server.Post(prefix + "api/command", [&session](const httplib::Request& req, httplib::Response& res) {
     guarded(res, [&] {
@@ -238,7 +251,8 @@ void configureServer(httplib::Server& server, const std::string& prefix) {
 
 nlohmann::ordered_json sceneJson(const ViewSession& session, const ViewArgs& a) {
   nlohmann::ordered_json j = session.describe();
-  j["sampling"] = {{"sampling", a.policy.sampling},
+  j["sampling"] = {{"sampling", a.targetSnr ? "target" : a.policy.sampling},
+                   {"target_snr", a.targetSnr.value_or(30.0)},
                    {"step", a.policy.stepVoxels},
                    {"oversampling", a.policy.oversampling},
                    {"estimate", !a.noEstimate}};

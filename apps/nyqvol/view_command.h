@@ -9,6 +9,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <optional>
 #include <string>
 
 namespace nyqvol::app {
@@ -19,7 +20,8 @@ inline constexpr double kDefaultViewMaxSamples = 2e9;
 
 struct ViewArgs {
   SceneArgs scene;
-  StepPolicyRequest policy;  ///< the quality refined to: --sampling uniform|adaptive, --step, --oversample
+  StepPolicyRequest policy;  ///< the quality refined to: --sampling uniform|global|adaptive, --step, --oversample
+  std::optional<double> targetSnr;  ///< or --target-snr DB: the plan renderToTarget() picks
   int threads = 0;
   double maxSamples = kDefaultViewMaxSamples;
   bool noEstimate = false;

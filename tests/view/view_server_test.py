@@ -101,14 +101,20 @@ edited = json.loads(request(viewer, "GET", t + "api/preset?name=tooth_shaded")[2
 edited["points"][5]["extinction"] = 0.9
 cases = [("flags", frame(step=1.0)),
          ("files", frame(zoom=1.7, tf=edited, tf_name="tooth_shaded", shading="on", light=[0.3, 0.5, 1],
-                         clip_plane=[1, 0, 0, -40], sampling="adaptive", oversampling=1.5))]
+                         clip_plane=[1, 0, 0, -40], sampling="adaptive", oversampling=1.5)),
+         ("target", frame(sampling="target", target_snr=25, azimuth=-70))]
 for name, body in cases:
-    status, _, png = request(viewer, "POST", t + "api/render", body)
+    status, headers, png = request(viewer, "POST", t + "api/render", body)
+    if name == "target":
+        plan = json.loads(headers["X-Nyqvol-Stats"]).get("target", {})
+        check(plan.get("target_db") == 25 and plan.get("plan"), "the target's statistics: %r" % plan)
     status2, _, command = request(viewer, "POST", t + "api/command", body)
     folder = os.path.join(tmp, name)
     os.makedirs(folder, exist_ok=True)
     text = command.decode()
     check(text.count("nyqvol render ") == 1, "the command names nyqvol render once: %s" % text)
+    if name == "target":
+        check("--target-snr 25 " in text and "--step" not in text, "the target's command: %s" % text)
     if name == "files":
         check("view_tf.json" in text and "view_camera.json" in text, "the edited case writes its files: %s" % text)
     script = text.replace("nyqvol render ", "'%s' render " % cli, 1)

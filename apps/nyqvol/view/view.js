@@ -56,15 +56,26 @@ function lightDirection() {
   return [Math.sin(az) * Math.cos(el), Math.sin(el), Math.cos(az) * Math.cos(el)].map((v) => Math.round(v * 1e6) / 1e6);
 }
 
+// The sampling of a frame: the chosen one, or for a coarse frame twice its step (half its q). For
+// a target SNR the server plans the refined frame; coarse ones take the last plan it chose.
+function sampling(coarse) {
+  let mode = $('sampling').value, step = Number($('step').value), q = Number($('oversampling').value);
+  if (mode === 'target') {
+    if (!coarse) return { sampling: 'target', target_snr: Number($('target').value) };
+    const plan = state.targetPlan || { mode: 'uniform', step_voxels: 0.5 };
+    [mode, step, q] = [plan.mode, plan.step_voxels || step, plan.oversampling || q];
+  }
+  return coarse ? { sampling: mode, step: Math.min(64, step * 2), oversampling: Math.max(0.0625, q / 2) }
+    : { sampling: mode, step, oversampling: q };
+}
+
 function frameBody(kind) {
   const [w, h] = size();
   const coarse = kind === 'coarse', s = coarse ? state.coarseScale : 1;
-  const step = Number($('step').value), q = Number($('oversampling').value);
   return {
     azimuth: state.az, elevation: state.el, zoom: state.zoom,
     width: Math.max(1, Math.round(w / s)), height: Math.max(1, Math.round(h / s)),
-    sampling: $('sampling').value,
-    step: coarse ? Math.min(64, step * 2) : step, oversampling: coarse ? Math.max(0.0625, q / 2) : q,
+    ...sampling(coarse),
     shading: $('shading').value, light: lightDirection(), clip_plane: clipPlane(),
     tf: state.tf, tf_name: state.tfName, estimate: coarse ? false : $('estimate').checked,
   };
@@ -126,6 +137,7 @@ async function draw(blob, kind, stats, ms) {
     if (view.firstRefinedMs === null) view.firstRefinedMs = performance.now();
     view.refineAfterInputMs = performance.now() - state.lastInput;
     state.refinedPng = blob;
+    if (stats.target) state.targetPlan = stats.target;
     if ($('spp').checked) showSamples();
   }
   showStats(kind, stats, ms);
@@ -139,7 +151,8 @@ function showStats(kind, s, ms) {
   $('s-time').textContent = fixed(s.render_seconds * 1e3, 1) + ' ms' +
     (s.estimate_seconds ? ` + ${fixed(s.estimate_seconds * 1e3, 1)} ms estimate` : '');
   $('s-rate').textContent = fixed(s.samples_per_second / 1e6, 1);
-  $('s-step').textContent = s.mode === 'uniform' ? fixed(s.step_voxels, 4) : `${s.mode}, mean ${fixed(s.mean_step_voxels, 3)}`;
+  $('s-step').textContent = (s.target ? `${s.target.plan} for ${s.target.target_db} dB: ` : '') +
+    (s.mode === 'uniform' ? fixed(s.step_voxels, 4) : `${s.mode}, mean ${fixed(s.mean_step_voxels, 3)}`);
   $('s-snr').textContent = 'estimated_snr_db' in s ? (s.estimated_snr_db === null ? '∞' : fixed(s.estimated_snr_db, 1) + ' dB') : 'off';
   $('s-spp').textContent = s.rays_hit ? fixed(s.samples / s.rays_hit, 1) + ' mean' : '–';
   const d = view.drag;
@@ -392,7 +405,7 @@ function installTfFiles() {
 // ---- the other controls, and the start ----
 
 function installControls() {
-  for (const id of ['shading', 'headlight', 'light-az', 'light-el', 'clip-axis', 'clip-pos', 'sampling', 'step', 'oversampling', 'estimate', 'size']) {
+  for (const id of ['shading', 'headlight', 'light-az', 'light-el', 'clip-axis', 'clip-pos', 'sampling', 'step', 'oversampling', 'target', 'estimate', 'size']) {
     $(id).addEventListener(id === 'light-az' || id === 'light-el' || id === 'clip-pos' ? 'input' : 'change', () => {
       if (id === 'size') resizeCanvases();
       if (id === 'light-az' || id === 'light-el') $('headlight').checked = false;  // moving the light leaves the headlight
@@ -431,6 +444,7 @@ async function start() {
   $('sampling').value = scene.sampling.sampling;
   $('step').value = scene.sampling.step;
   $('oversampling').value = scene.sampling.oversampling;
+  $('target').value = scene.sampling.target_snr;
   $('estimate').checked = scene.sampling.estimate;
   $('shading').value = scene.shading === 'on' || scene.shading === 'off' ? scene.shading : 'auto';
   installOrbit();

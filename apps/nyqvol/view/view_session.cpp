@@ -6,6 +6,7 @@
 #include <nyqvol/core/numeric.h>
 #include <nyqvol/data/sampler.h>
 #include <nyqvol/output/stats_json.h>
+#include <nyqvol/render/target_snr.h>
 #include <nyqvol/theory/transfer_function_2d.h>
 
 #include <zlib.h>
@@ -13,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <thread>
 
 namespace nyqvol::app {
 
@@ -66,7 +68,11 @@ std::string numberList(const Json& j, const char* key, std::size_t count) {
 }
 
 void parseSampling(const Json& j, FrameRequest& r) {
-  r.policy.sampling = choice(j, "sampling", "uniform", {"uniform", "adaptive"});
+  r.policy.sampling = choice(j, "sampling", "uniform", {"uniform", "global", "adaptive", "target"});
+  if (r.policy.sampling == "target") {
+    r.policy.sampling = "adaptive";  // the target's base, as `nyqvol render --target-snr` takes it
+    r.targetSnr = number(j, "target_snr", 30.0, 0.1, kMaxTargetSnrDb);
+  }
   r.policy.stepVoxels = number(j, "step", kDefaultStepVoxels, kFastMinStepVoxels, 64.0);
   r.policy.oversampling = number(j, "oversampling", kDefaultOversampling, 0.0625, 16.0);
 }
@@ -168,6 +174,15 @@ nlohmann::ordered_json histogram(const VolumeAnalysis& analysis) {
   return {{"lo", lo}, {"hi", hi}, {"counts", counts}};
 }
 
+/// Rethrows a worker's exception, a refusal (std::invalid_argument) as BadRequest.
+[[noreturn]] void rethrowAsBadRequest(const std::exception_ptr& failure) {
+  try {
+    std::rethrow_exception(failure);
+  } catch (const std::invalid_argument& e) {
+    throw BadRequest(e.what());
+  }
+}
+
 }  // namespace
 
 ViewSession::ViewSession(Scene scene, SceneArgs args, RenderOptions base)
@@ -245,10 +260,15 @@ std::optional<Frame> ViewSession::render(const FrameRequest& request, std::uint6
   };
   const Camera camera = cameraFor(request);
   try {
+    if (request.targetSnr) {
+      const TargetResult t =
+          renderToTarget(*caster, camera, request.size.x, request.size.y, options, *request.targetSnr);
+      Frame frame{encodePng(t.result.image), statsJson(t.result.stats)};
+      frame.stats["target"] = targetJson(t);
+      return frame;
+    }
     const RayCaster::Result result = caster->render(camera, request.size.x, request.size.y, options);
-    Frame frame{encodePng(result.image), statsJson(result.stats)};
-    frame.stats["generation"] = generation;
-    return frame;
+    return Frame{encodePng(result.image), statsJson(result.stats)};
   } catch (const RenderCancelled&) {
     return std::nullopt;
   } catch (const std::invalid_argument& e) {
@@ -256,30 +276,44 @@ std::optional<Frame> ViewSession::render(const FrameRequest& request, std::uint6
   }
 }
 
-nlohmann::ordered_json ViewSession::sampleMap(const FrameRequest& request, int columns) {
+std::optional<nlohmann::ordered_json> ViewSession::sampleMap(const FrameRequest& request, int columns,
+                                                             std::uint64_t generation) {
   const std::lock_guard<std::mutex> lock(mRenderMutex);
+  if (mGeneration.load() != generation) return std::nullopt;
   const std::shared_ptr<const RayCaster> caster = casterFor(request);
-  RenderOptions options = optionsFor(request);
+  const RenderOptions options = optionsFor(request);
   const Camera camera = cameraFor(request);
   const int w = request.size.x, h = request.size.y;
-  const int cols = std::clamp(columns, 1, w);
-  const int rows = std::max(1, int(std::lround(double(cols) * h / w)));
-  std::vector<std::uint64_t> samples;
-  samples.reserve(std::size_t(cols) * std::size_t(rows));
-  std::uint64_t most = 0;
-  try {
-    for (int r = 0; r < rows; ++r)
-      for (int c = 0; c < cols; ++c) {
-        // The pixel at the centre of grid cell (c, r): its ray, as the render traces it.
-        const int x = std::min(w - 1, int((c + 0.5) * w / cols)), y = std::min(h - 1, int((r + 0.5) * h / rows));
-        const RayResult ray = caster->traceRay(camera.ray(x + 0.5, y + 0.5, w, h), options, {x, y});
-        samples.push_back(ray.samples);
-        most = std::max(most, ray.samples);
-      }
-  } catch (const std::invalid_argument& e) {
-    throw BadRequest(e.what());
-  }
-  return {{"columns", cols}, {"rows", rows}, {"max", most}, {"samples", samples}};
+  const int cols = std::clamp(columns, 1, w), rows = std::clamp(int(std::lround(double(cols) * h / w)), 1, h);
+  std::vector<std::uint64_t> samples(std::size_t(cols) * std::size_t(rows));
+  // Rows shared out over the threads (traceRay is thread safe); each stops when a newer request began.
+  std::atomic<int> nextRow{0};
+  std::exception_ptr failure;
+  std::mutex failureMutex;
+  const auto work = [&] {
+    try {
+      for (int r; (r = nextRow++) < rows && mGeneration.load() == generation;)
+        for (int c = 0; c < cols; ++c) {
+          // The pixel at the centre of grid cell (c, r), its ray traced as the render traces it.
+          const int x = std::min(w - 1, int((c + 0.5) * w / cols)), y = std::min(h - 1, int((r + 0.5) * h / rows));
+          samples[std::size_t(r) * cols + c] =
+              caster->traceRay(camera.ray(x + 0.5, y + 0.5, w, h), options, {x, y}).samples;
+        }
+    } catch (...) {
+      const std::lock_guard<std::mutex> l(failureMutex);
+      failure = std::current_exception();
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 1; t < effectiveThreads(mBase.execution.threads); ++t) threads.emplace_back(work);
+  work();
+  for (std::thread& t : threads) t.join();
+  if (failure) rethrowAsBadRequest(failure);
+  if (mGeneration.load() != generation) return std::nullopt;
+  return nlohmann::ordered_json{{"columns", cols},
+                                {"rows", rows},
+                                {"max", *std::max_element(samples.begin(), samples.end())},
+                                {"samples", samples}};
 }
 
 }  // namespace nyqvol::app

@@ -35,7 +35,8 @@ struct FrameRequest {
   double azimuth = 30.0, elevation = 20.0;
   double zoom = 1.0;  ///< the eye moved towards the target by this factor (1: --view's framing)
   glm::ivec2 size{512, 512};
-  StepPolicyRequest policy;             ///< "uniform" (step) or "adaptive" (oversampling)
+  StepPolicyRequest policy;             ///< "uniform" (step), "global" or "adaptive" (oversampling)
+  std::optional<double> targetSnr;      ///< "target": renderToTarget() picks the plan (policy: its adaptive base)
   std::string shading = "auto";         ///< --shading auto|on|off
   std::string light = "headlight";      ///< --light
   std::vector<std::string> clipPlanes;  ///< --clip-plane A,B,C,D (at most one from the page)
@@ -69,8 +70,9 @@ class ViewSession {
   /// Renders `request` unless a newer one began first. Returns nothing when cancelled.
   /// @throw BadRequest for options the renderer refuses.
   std::optional<Frame> render(const FrameRequest& request, std::uint64_t generation);
-  /// Samples per ray on a grid of about `columns` columns (the statistics' per-pixel view).
-  nlohmann::ordered_json sampleMap(const FrameRequest& request, int columns);
+  /// Samples per ray on a grid of `columns` columns (the statistics' per-pixel view), the rays
+  /// traced on every thread; nothing when a newer request began first.
+  std::optional<nlohmann::ordered_json> sampleMap(const FrameRequest& request, int columns, std::uint64_t generation);
   /// The scene's description for the page: volume, histogram, transfer function, presets, view.
   nlohmann::ordered_json describe() const;
   /// The shell text that renders the same picture with `nyqvol render`.

@@ -87,11 +87,12 @@ std::string ViewSession::commandLine(const FrameRequest& r, const std::string& p
     prefix += hereDocument("view_camera.json", cameraFor(r).toJson());
     cmd += " --camera view_camera.json";
   }
-  cmd += " --sampling " + r.policy.sampling;
-  if (r.policy.sampling == "uniform")
-    cmd += " --step " + formatNumber(r.policy.stepVoxels);
+  if (r.targetSnr)
+    cmd += " --target-snr " + formatNumber(*r.targetSnr);
+  else if (r.policy.sampling == "uniform")
+    cmd += " --sampling uniform --step " + formatNumber(r.policy.stepVoxels);
   else
-    cmd += " --oversample " + formatNumber(r.policy.oversampling);
+    cmd += " --sampling " + r.policy.sampling + " --oversample " + formatNumber(r.policy.oversampling);
   cmd += " --shading " + r.shading;
   if (r.light != "headlight") cmd += " --light " + r.light;
   if (mArgs.shadingStep != "off") cmd += " --shading-step " + mArgs.shadingStep;
