@@ -35,6 +35,12 @@ run(${clean_env} "${WORK_DIR}/moved/bin/nyqvol" render "${hipip}" --size 16x16 -
 if(NOT EXISTS "${WORK_DIR}/moved.png")
   message(FATAL_ERROR "the relocated nyqvol render wrote no image")
 endif()
+# A .jpg goes through OpenImageIO in libnyqvol_oiio.so, which the moved libnyqvol finds beside itself.
+run(${clean_env} "${WORK_DIR}/moved/bin/nyqvol" render "${hipip}" --size 16x16 --quiet
+    --out "${WORK_DIR}/moved.jpg")
+if(NOT EXISTS "${WORK_DIR}/moved.jpg")
+  message(FATAL_ERROR "the relocated nyqvol render wrote no .jpg (libnyqvol_oiio.so not installed beside libnyqvol?)")
+endif()
 
 # The Python package, installed into the prefix, imports and renders from the moved prefix too
 # (the extension finds libnyqvol by its relative run path).

@@ -1,5 +1,7 @@
 /// @file image_io.h
-/// Image files through OpenImageIO: .exr/.tif linear float RGBA, .png/.jpg 8-bit sRGB.
+/// Image files: .exr/.tif linear float RGBA, .png/.jpg 8-bit sRGB. .png (libpng) and .exr (nyqvol's
+/// own writer) are written by libnyqvol; .jpg, .tif and every read go through OpenImageIO in the
+/// plugin libnyqvol_oiio.so, opened on first use (a missing plugin is an InputError).
 #pragma once
 
 #include <nyqvol/core/export.h>
@@ -18,7 +20,7 @@ NYQVOL_API void checkImageOutputPath(const std::filesystem::path& path);
 /// Bytes writeImage() allocates, beside the image itself, to write a width x height image to
 /// `path`: .png and .jpg hold the 8-bit copy and the encoded file in memory (4 + 4 per pixel for
 /// PNG, whose deflate stream stays within a fraction of a percent of the raw bytes; 3 + 3 for JPEG
-/// at quality 95); 0 for .exr and .tif, which OIIO converts a few scanlines at a time. What a
+/// at quality 95); 0 for .exr and .tif, which are converted a few scanlines at a time. What a
 /// caller adds to a render's memoryEstimate() before rendering.
 NYQVOL_API double imageWriteBytes(int width, int height, const std::filesystem::path& path);
 
