@@ -37,11 +37,14 @@ struct CellSteps;
 /// the packet march's queue length, so the scalar and packet marches widen at the same runs.
 inline constexpr int kTransmittanceRuns = 8;
 
-/// The transmittance refinement's widening for a ray whose transmittance is T (docs/theory.md):
-/// the largest power of two 2^j <= T^(-1/2), that is 4^j T <= 1 (1 for T > 1/4), at most 2^20.
+/// The transmittance refinement's widening for a ray whose transmittance is T (docs/theory.md,
+/// "Steps that grow behind what is already opaque"): the largest power of two 2^j <= T^(-1/3),
+/// that is 8^j T <= 1 (1 for T > 1/8, 2 down to 1/64, 4 down to 1/512, ...), at most 2^20. A
+/// segment's midpoint error grows as the cube of its length and reaches the pixel times T, so a
+/// segment widened by 2^j errs in the pixel at most as much as the unwidened one at T = 1.
 inline double transmittanceFactor(double transmittance) {
   double factor = 1.0;
-  while (factor < double(1 << 20) && 4.0 * factor * factor * transmittance <= 1.0) factor *= 2.0;
+  while (factor < double(1 << 20) && 8.0 * factor * factor * factor * transmittance <= 1.0) factor *= 2.0;
   return factor;
 }
 

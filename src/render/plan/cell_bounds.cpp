@@ -38,6 +38,10 @@ constexpr RefinementName kRefinements[] = {
 CellRefinements defaultRefinements(AdaptiveBound bound) {
   CellRefinements r;
   if (bound == AdaptiveBound::Paper) return r;  // the paper's rule, as the paper states it
+  // Measured on the bundled and the hold-out volumes (docs/theory.md): the transmittance
+  // widening wins or ties on all but one case; the power-of-two steps cost samples (their
+  // rounding down) for little time; the per-cell v_f loses on the potentials.
+  r.transmittance = true;
   return r;
 }
 
