@@ -1,10 +1,16 @@
 #include "arrays.h"
 
+#include <nyqvol/core/memory.h>
+#include <nyqvol/data/borrowed_volume.h>
 #include <nyqvol/data/sampler.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -28,31 +34,64 @@ std::string indexText(std::size_t i, const glm::ivec3& dims) {
   return "[" + std::to_string(z) + ", " + std::to_string(y) + ", " + std::to_string(x) + "]";
 }
 
+/// Whether value v (at flat index i) fits a float voxel; throws naming it [z, y, x] otherwise.
 template <class T>
-void convert(const void* data, std::vector<float>& out, const glm::ivec3& dims) {
-  const T* p = static_cast<const T*>(data);
-  for (std::size_t i = 0; i < out.size(); ++i) {
-    if constexpr (std::is_floating_point_v<T>) {
-      const T v = p[i];
-      if (!std::isfinite(v) || std::abs(double(v)) > double(FLT_MAX)) {
-        char text[64];
-        std::snprintf(text, sizeof text, "%.9g", double(v));
-        throw std::invalid_argument("volume array: value " + std::string(text) + " at " + indexText(i, dims) +
-                                    (std::isfinite(v) ? " is beyond float32's range" : " is not finite"));
-      }
+void requireFloatValue(T v, std::size_t i, const glm::ivec3& dims) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(v) || std::abs(double(v)) > double(FLT_MAX)) {
+      char text[64];
+      std::snprintf(text, sizeof text, "%.9g", double(v));
+      throw std::invalid_argument("volume array: value " + std::string(text) + " at " + indexText(i, dims) +
+                                  (std::isfinite(v) ? " is beyond float32's range" : " is not finite"));
     }
+  }
+}
+
+template <class T>
+void convert(const void* data, float* out, std::size_t count, const glm::ivec3& dims) {
+  const T* p = static_cast<const T*>(data);
+  for (std::size_t i = 0; i < count; ++i) {
+    requireFloatValue(p[i], i, dims);
     out[i] = float(p[i]);
   }
 }
 
-}  // namespace
+/// The library's voxel type of a dtype (kind and size). @throw std::invalid_argument naming it.
+ScalarType scalarTypeOf(const py::dtype& dt) {
+  const char kind = dt.kind();
+  const py::ssize_t size = dt.itemsize();
+  if (kind == 'u' && size == 1) return ScalarType::UInt8;
+  if (kind == 'i' && size == 1) return ScalarType::Int8;
+  if (kind == 'u' && size == 2) return ScalarType::UInt16;
+  if (kind == 'i' && size == 2) return ScalarType::Int16;
+  if (kind == 'u' && size == 4) return ScalarType::UInt32;
+  if (kind == 'i' && size == 4) return ScalarType::Int32;
+  if (kind == 'f' && size == 4) return ScalarType::Float32;
+  if (kind == 'f' && size == 8) return ScalarType::Float64;
+  throw std::invalid_argument("volume array of dtype " + std::string(py::str(py::object(dt))) +
+                              ": must be uint8, int8, uint16, int16, uint32, int32, float32 or float64");
+}
 
-Volume volumeFromArray(const py::handle& object, const glm::dvec3& spacing, const glm::dvec3& origin,
-                       std::string name) {
+/// Converts `count` voxels of `type` to float into `out` (float64's checked for float's range).
+void convertToFloat(ScalarType type, const void* data, float* out, std::size_t count, const glm::ivec3& dims) {
+  switch (type) {
+    case ScalarType::UInt8: return convert<std::uint8_t>(data, out, count, dims);
+    case ScalarType::Int8: return convert<std::int8_t>(data, out, count, dims);
+    case ScalarType::UInt16: return convert<std::uint16_t>(data, out, count, dims);
+    case ScalarType::Int16: return convert<std::int16_t>(data, out, count, dims);
+    case ScalarType::UInt32: return convert<std::uint32_t>(data, out, count, dims);
+    case ScalarType::Int32: return convert<std::int32_t>(data, out, count, dims);
+    case ScalarType::Float32: return convert<float>(data, out, count, dims);
+    case ScalarType::Float64: return convert<double>(data, out, count, dims);
+  }
+}
+
+/// The checks every volume array passes, in order; returns it as an array.
+py::array checkedVolumeArray(const py::handle& object) {
   if (!py::isinstance<py::array>(object))
     throw std::invalid_argument("volume array: expected a numpy array indexed [z, y, x], got " +
                                 std::string(py::str(py::type::of(object).attr("__name__"))));
-  const py::array a = py::reinterpret_borrow<py::array>(object);
+  py::array a = py::reinterpret_borrow<py::array>(object);
   if (a.ndim() != 3)
     throw std::invalid_argument("volume array of shape " + shapeText(a) + ": a volume needs 3 dimensions, [z, y, x]");
   if (a.size() == 0) throw std::invalid_argument("volume array of shape " + shapeText(a) + " is empty");
@@ -66,44 +105,102 @@ Volume volumeFromArray(const py::handle& object, const glm::dvec3& spacing, cons
   if (a.shape(0) > INT32_MAX || a.shape(1) > INT32_MAX || a.shape(2) > INT32_MAX)
     throw std::invalid_argument("volume array of shape " + shapeText(a) +
                                 ": each axis must hold at most 2^31 - 1 voxels");
-  const glm::ivec3 dims(int(a.shape(2)), int(a.shape(1)), int(a.shape(0)));
-  const char kind = dt.kind();
-  const py::ssize_t size = dt.itemsize();
-  std::vector<float> values(std::size_t(a.size()));
-  const void* data = a.data();
-  {
+  return a;
+}
+
+/// A reference to the array that the library may drop from any thread: the deleter takes the GIL
+/// to release it (and leaves it be once the interpreter is gone).
+std::shared_ptr<const void> pythonOwner(const py::array& a) {
+  PyObject* object = a.ptr();
+  Py_INCREF(object);
+  return std::shared_ptr<const void>(object, [](const void* p) {
+    if (!Py_IsInitialized()) return;
+    py::gil_scoped_acquire gil;
+    Py_DECREF(static_cast<PyObject*>(const_cast<void*>(p)));
+  });
+}
+
+/// `bytes` of memory the volume owns (allocateLarge: aligned, with the kernels' slack after it).
+std::shared_ptr<void> ownedBuffer(std::size_t bytes) {
+  return std::shared_ptr<void>(allocateLarge(bytes, 64), [](void* p) { freeLarge(p); });
+}
+
+/// Whether the kernels may read the array's buffer where it lies: aligned for its type, and the
+/// kLargeSlackBytes past its end on the last byte's page (memory is readable a page at a time;
+/// past a page boundary nothing says the next page is mapped).
+bool readableInPlace(const void* data, std::size_t bytes, std::size_t itemSize) {
+  const auto first = reinterpret_cast<std::uintptr_t>(data);
+  const std::uintptr_t page = std::uintptr_t(sysconf(_SC_PAGESIZE));
+  const std::uintptr_t last = first + bytes - 1;
+  return first % itemSize == 0 && last / page == (last + kLargeSlackBytes) / page;
+}
+
+/// The array's voxels as a volume reads them: borrowed where they lie (the fast path's types,
+/// unless `copy` or the buffer is not readableInPlace), else a copy the volume owns, as they are
+/// or (uint32, int32, float64) converted to float32. Sets `type` to the voxels' type.
+std::shared_ptr<const void> voxelsOf(const py::array& a, ScalarType& type, bool copy, const glm::ivec3& dims) {
+  const std::size_t count = std::size_t(a.size()), bytes = std::size_t(a.nbytes());
+  if (borrowableType(type) && !copy && readableInPlace(a.data(), bytes, std::size_t(a.itemsize())))
+    return std::shared_ptr<const void>(pythonOwner(a), a.data());  // the owner's count, the array's data
+  if (borrowableType(type)) {
+    auto owned = ownedBuffer(bytes);
     py::gil_scoped_release release;  // the array stays referenced by `a`
-    if (kind == 'u' && size == 1)
-      convert<std::uint8_t>(data, values, dims);
-    else if (kind == 'i' && size == 1)
-      convert<std::int8_t>(data, values, dims);
-    else if (kind == 'u' && size == 2)
-      convert<std::uint16_t>(data, values, dims);
-    else if (kind == 'i' && size == 2)
-      convert<std::int16_t>(data, values, dims);
-    else if (kind == 'u' && size == 4)
-      convert<std::uint32_t>(data, values, dims);
-    else if (kind == 'i' && size == 4)
-      convert<std::int32_t>(data, values, dims);
-    else if (kind == 'f' && size == 4)
-      convert<float>(data, values, dims);
-    else if (kind == 'f' && size == 8)
-      convert<double>(data, values, dims);
-    else {
-      py::gil_scoped_acquire acquire;
-      throw std::invalid_argument("volume array of dtype " + std::string(py::str(py::object(dt))) +
-                                  ": must be uint8, int8, uint16, int16, uint32, int32, float32 or float64");
-    }
+    std::memcpy(owned.get(), a.data(), bytes);
+    return owned;
   }
-  py::gil_scoped_release release;
-  return makeDenseVolume(dims, values, std::move(name), spacing, origin);
+  auto owned = ownedBuffer(count * sizeof(float));
+  {
+    py::gil_scoped_release release;
+    convertToFloat(type, a.data(), static_cast<float*>(owned.get()), count, dims);
+  }
+  type = ScalarType::Float32;
+  return owned;
+}
+
+/// The first value of the array a float volume cannot hold, named [z, y, x] (throws); returns
+/// when there is none.
+void requireFloatValues(const py::array& a, ScalarType type, const glm::ivec3& dims) {
+  const std::size_t count = std::size_t(a.size());
+  if (type == ScalarType::Float32)
+    for (std::size_t i = 0; i < count; ++i) requireFloatValue(static_cast<const float*>(a.data())[i], i, dims);
+}
+
+}  // namespace
+
+Volume volumeFromArray(const py::handle& object, const glm::dvec3& spacing, const glm::dvec3& origin, std::string name,
+                       bool copy) {
+  const py::array a = checkedVolumeArray(object);
+  const glm::ivec3 dims(int(a.shape(2)), int(a.shape(1)), int(a.shape(0)));
+  ScalarType type = scalarTypeOf(a.dtype());
+  const std::uint64_t held = std::uint64_t(borrowableType(type) ? a.nbytes() : a.size() * py::ssize_t(sizeof(float)));
+  if (held > kMaxBorrowedBytes) {  // too large to borrow: into the volume's OpenVDB float grid
+    std::vector<float> values(std::size_t(a.size()));
+    py::gil_scoped_release release;  // the array stays referenced by `a`
+    convertToFloat(type, a.data(), values.data(), values.size(), dims);
+    return makeDenseVolume(dims, values, std::move(name), spacing, origin);
+  }
+  std::shared_ptr<const void> voxels = voxelsOf(a, type, copy, dims);
+  try {
+    py::gil_scoped_release release;
+    return borrowVolume(type, voxels.get(), dims, spacing, origin, voxels, std::move(name));
+  } catch (const std::invalid_argument&) {
+    requireFloatValues(a, type, dims);  // the message in the array's own [z, y, x] terms
+    throw;
+  }
 }
 
 py::array_t<float> volumeToArray(const Volume& volume) {
   auto dense = std::make_unique<DenseGrid>();
   {
     py::gil_scoped_release release;
-    *dense = denseCopy(volume.data().tree(), volume.indexMin(), volume.dims(), VoxelStorage::Float32);
+    if (const auto& mapped = volume.data().mapped) {  // read in place: converted, without the tree
+      const glm::ivec3 d = volume.dims();
+      dense->dims = d;
+      dense->values.resize(std::size_t(d.x) * std::size_t(d.y) * std::size_t(d.z));
+      convertToFloat(mapped->type, mapped->voxels, dense->values.data(), dense->values.size(), d);
+    } else {
+      *dense = denseCopy(volume.data().tree(), volume.indexMin(), volume.dims(), VoxelStorage::Float32);
+    }
   }
   const glm::ivec3 d = dense->dims;
   float* data = dense->values.data();

@@ -5,6 +5,7 @@
 
 #include <nyqvol/core/image.h>
 #include <nyqvol/core/io.h>
+#include <nyqvol/data/borrowed_volume.h>
 #include <nyqvol/data/volume.h>
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/evaluation/metrics.h>
@@ -350,21 +351,32 @@ py::class_<Volume> bindVolumeConstruction(py::module_& m) {
   py::class_<Volume> volume(m, "Volume", R"doc(
 An immutable scalar volume.
 
-Volume(array, spacing=(1, 1, 1), origin=(0, 0, 0), name="array") builds one from a C-contiguous
-3D numpy array indexed [z, y, x]: x varies fastest in memory, as in the library's (and the raw
-files') order, so a[k, j, i] is voxel (i, j, k). spacing and origin are given in (x, y, z) order,
-the array's axes reversed. uint8, int8, uint16, int16, uint32, int32, float32 and float64 are
-accepted as they are (no astype needed); the values are copied once into the volume's OpenVDB
-float grid, the only storage the library renders from, so the array is never borrowed and later
-changes to it do not reach the volume. Non-contiguous, non-3D, empty arrays, other dtypes and
-NaN, infinite or out-of-float32-range values raise ValueError.
+Volume(array, spacing=(1, 1, 1), origin=(0, 0, 0), name="array", copy=False) builds one from a
+C-contiguous 3D numpy array indexed [z, y, x]: x varies fastest in memory, as in the library's
+(and the raw files') order, so a[k, j, i] is voxel (i, j, k). spacing and origin are given in
+(x, y, z) order, the array's axes reversed. uint8, int8, uint16, int16, uint32, int32, float32 and
+float64 are accepted as they are (no astype needed).
+
+uint8, int8, uint16, int16 and float32 arrays are borrowed: the volume keeps a reference to the
+array and renders its buffer where it lies, in its own precision, as a memory-mapped raw file's
+voxels (no copy; the OpenVDB grid is built only when a sampler, integrator or policy needs it).
+The array stays alive as long as the volume (and any Renderer of it) does, even after `del a`.
+The volume does not follow later changes: mutating a borrowed array afterwards is undefined
+(its value range, and whatever has been derived from it already, keep the old values), and the
+array's writeable flag is left as it is. copy=True copies the voxels, as they are, into memory
+the volume owns: the safe choice for an array that will change. uint32, int32 and float64 are
+converted once to float32 voxels the volume owns (copy makes no difference), as are arrays over
+1 GiB into an OpenVDB float grid.
+Non-contiguous, non-3D, empty arrays, other dtypes and NaN, infinite or out-of-float32-range
+values raise ValueError.
 )doc");
   volume
-      .def(py::init(
-               [](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
-                  std::string name) { return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name)); }),
+      .def(py::init([](const py::handle& array, std::array<double, 3> spacing, std::array<double, 3> origin,
+                       std::string name, bool copy) {
+             return volumeFromArray(array, vec3(spacing), vec3(origin), std::move(name), copy);
+           }),
            "array"_a, "spacing"_a = std::array<double, 3>{1.0, 1.0, 1.0},
-           "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0}, "name"_a = "array")
+           "origin"_a = std::array<double, 3>{0.0, 0.0, 0.0}, "name"_a = "array", py::kw_only(), "copy"_a = false)
       .def("to_numpy", &volumeToArray,
            "The domain box's values as a new float32 array [z, y, x] (a dense copy, owned by the array).");
   return volume;
@@ -385,7 +397,11 @@ void bindVolumeAccessors(py::class_<Volume>& volume) {
       .def_property_readonly("index_min", [](const Volume& v) { return tuple3(v.indexMin()); })
       .def_property_readonly("value_range", [](const Volume& v) { return py::make_tuple(v.minValue(), v.maxValue()); })
       .def_property_readonly("memory_bytes", &Volume::memoryBytes)
-      .def_property_readonly("mapped", &Volume::mapped, "Whether the voxels are read through a memory map of the file.")
+      .def_property_readonly(
+          "mapped", [](const Volume& v) { return v.mapped() && !isBorrowed(v); },
+          "Whether the voxels are read through a memory map of the file.")
+      .def_property_readonly("borrowed", &isBorrowed,
+                             "Whether the voxels are a numpy array's buffer, read where it lies (Volume(array)).")
       .def_property_readonly("source_path", [](const Volume& v) { return v.sourcePath().string(); })
       .def_property_readonly("load_note", &Volume::loadNote)
       .def_property_readonly(

@@ -36,9 +36,9 @@ def test_the_array_is_indexed_z_y_x_and_spacing_is_x_y_z():
     assert v.to_numpy()[3, 1, 0] == 5.0
 
 
-def test_the_volume_owns_its_values():
+def test_a_copied_volume_owns_its_values_and_to_numpy_gives_the_caller_its_own_array():
     a = np.ones((3, 3, 3), np.float32)
-    v = nyqvol.Volume(a)
+    v = nyqvol.Volume(a, copy=True)
     a[:] = 7.0  # the volume copied the array: it does not change
     assert v.value_range == (1.0, 1.0)
     out = v.to_numpy()
