@@ -11,7 +11,8 @@ steps no finer than that, and an adaptive ray caster can step by a max-filtered 
     image, stats = nyqvol.render(vol, tf, nyqvol.Camera.orbit(vol), size=(256, 256))
 
 Arrays are indexed [z, y, x] (x fastest in memory, the library's order); spacing and origin are
-(x, y, z). Images are float32 (height, width, 4), premultiplied linear RGBA, row 0 at the top.
+(x, y, z). Volume(a) borrows a uint8, int8, uint16, int16 or float32 array's buffer, reading it in
+place without a copy: do not change the array afterwards, or pass Volume(a, copy=True). Images are float32 (height, width, 4), premultiplied linear RGBA, row 0 at the top.
 Bad parameters raise ValueError; problems with files and their contents raise nyqvol.InputError.
 """
 

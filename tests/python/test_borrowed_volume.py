@@ -150,3 +150,26 @@ def test_read_only_arrays_and_views_inside_a_larger_buffer_are_borrowed(tmp_path
     for mine, theirs in zip(renders(nyqvol.Volume(half), SETTINGS[:2]), renders(nyqvol.Volume(field("uint8")),
                                                                                  SETTINGS[:2])):
         np.testing.assert_array_equal(mine, theirs)
+
+
+def test_an_array_ending_at_a_page_boundary_is_copied_since_the_kernels_read_a_word_past_its_last_voxel():
+    import mmap
+    page = mmap.PAGESIZE
+    memory = mmap.mmap(-1, 4 * page)  # anonymous pages: what lies past the last one need not be mapped
+    flat = np.frombuffer(memory, dtype=np.uint8)
+    flat[:] = 20
+    a = flat.reshape(4, page // 64, 64)
+    a[1:3, 10:30, 20:40] = 200
+    before = sys.getrefcount(a)
+    volume = nyqvol.Volume(a)
+    assert sys.getrefcount(a) == before  # not borrowed: no reference kept
+    assert volume.borrowed  # its own copy, read in place
+    for mine, theirs in zip(renders(volume, SETTINGS[:2]), renders(nyqvol.Volume(a.copy()), SETTINGS[:2])):
+        np.testing.assert_array_equal(mine, theirs)
+    inside = flat[100:100 + 3 * page].reshape(3, page // 64, 64)  # ends inside a page: borrowed
+    before = sys.getrefcount(inside)
+    kept = nyqvol.Volume(inside)
+    assert sys.getrefcount(inside) == before + 1
+    del kept
+    gc.collect()
+    assert sys.getrefcount(inside) == before
