@@ -15,6 +15,7 @@ add_library(nyqvol_objects OBJECT
   data/inflate_stream.cpp
   data/mapped_volume.cpp
   data/max_filter.cpp
+  data/nrrd_map.cpp
   data/metaimage_io.cpp
   data/openvdb_chunks.cpp
   data/sampler.cpp

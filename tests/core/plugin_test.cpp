@@ -118,8 +118,11 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
   const fs::path nifti = dir / "brain.nii";
   writeText(nifti, std::string(400, '\0'));
   writeText(dir / "scan.dcm", std::string(132, '\0'));
-  const fs::path nrrd = dir / "one.nrrd";
-  writeText(nrrd, "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x07");
+  // A plain NRRD is read without Teem; an ascii-encoded one needs Teem's reader.
+  const fs::path plain = dir / "plain.nrrd";
+  writeText(plain, "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x07");
+  const fs::path nrrd = dir / "ascii.nrrd";
+  writeText(nrrd, "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: ascii\n\n7\n");
   {
     const PluginFolder folder(empty);
     REQUIRE_THROWS_WITH(
@@ -129,6 +132,7 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
     REQUIRE_THROWS_WITH(loadVolume(dir / "scan.dcm"),
                         Catch::Contains("DICOM support (libnyqvol_dicom.so) is not installed"));
     REQUIRE_THROWS_WITH(listDicomSeries(dir), Catch::Contains("DICOM support (libnyqvol_dicom.so) is not installed"));
+    CHECK(loadVolume(plain).dims() == glm::ivec3(1, 1, 1));
     // A file that is no plugin is refused as well, with the loader's reason.
     writeText(empty / "libnyqvol_nrrd.so", "not a shared object");
     REQUIRE_THROWS_WITH(loadVolume(nrrd), Catch::StartsWith("reading '" + nrrd.string() +
@@ -136,6 +140,7 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
                                                             (empty / "libnyqvol_nrrd.so").string()));
   }
   // A failed open is not remembered: with libnyqvol's own folder searched again, the file loads.
+  CHECK(mappedStartingWith("libnyqvol_nrrd.so").empty());
   CHECK(loadVolume(nrrd).dims() == glm::ivec3(1, 1, 1));
   CHECK(mappedStartingWith("libnyqvol_nrrd.so").size() >= 1);
 }
