@@ -14,6 +14,7 @@
 #include <nyqvol/output/image_io.h>
 #include <nyqvol/output/stats_file.h>
 #include <nyqvol/output/stats_json.h>
+#include <nyqvol/render/target_snr.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -62,6 +63,13 @@ void addSamplingOptions(CLI::App* renderCmd, RenderArgs& render) {
   renderCmd->add_option("--tf-bandwidth", render.tfBandwidth,
                         "Override v_g, the transfer function's essential bandwidth (cycles per data unit)");
   renderCmd->add_flag("--jitter", render.jitter, "Offset each ray's first step by a per-pixel random fraction");
+  renderCmd
+      ->add_option("--target-snr", render.targetSnr,
+                   "Render the plan (uniform step, global or adaptive q) predicted to reach this SNR in dB in the "
+                   "least work, from reduced-resolution pilots (docs/quality.md)")
+      ->excludes("--step")
+      ->excludes("--oversample")
+      ->excludes("--sampling");
 }
 
 /// The engine's and the execution's options of `render`.
@@ -143,9 +151,23 @@ std::optional<glm::vec3> parseBackground(const std::string& text) {
   return glm::vec3(bg[0], bg[1], bg[2]);
 }
 
+/// --target-snr DB, refused before any work when it is not a number above 0 and at most 80.
+void checkTargetArg(const RenderArgs& a) {
+  if (!a.targetSnr) return;
+  try {
+    checkTargetSnr(*a.targetSnr);
+  } catch (const std::invalid_argument&) {
+    throw UsageError("--target-snr " + formatShort(*a.targetSnr) + ": must be a number of dB above 0 and at most " +
+                     formatShort(kMaxTargetSnrDb));
+  }
+}
+
 RenderOptions renderOptionsFromArgs(const RenderArgs& a) {
+  checkTargetArg(a);
   RenderOptions options;
-  options.step = stepPolicyFromArgs(a.policy);
+  StepPolicyRequest policy = a.policy;
+  if (a.targetSnr) policy.sampling = "adaptive";  // the target's base: --window, --min-step, --adaptive-bound
+  options.step = stepPolicyFromArgs(policy);
   options.tfBandwidth = a.tfBandwidth;
   options.jitter = a.jitter;
   options.shading = shadingFromArgs(a.scene);
@@ -231,8 +253,8 @@ void checkRenderMemory(const RayCaster& caster, const Scene& scene, const Render
 /// writing the statistics leaves neither file. `imageGuard` (the caller's, held until it returns)
 /// removes the image on an interrupt after it is written.
 void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene& scene,
-                  const RayCaster::Result& result, const RunFigures& figures,
-                  std::optional<TempFileGuard>& imageGuard) {
+                  const RayCaster::Result& result, const RunFigures& figures, std::optional<TempFileGuard>& imageGuard,
+                  const std::optional<TargetResult>& target) {
   const fs::path& out = outputs.out;
   if (outputs.background)
     writeImage(overBackground(result.image, *outputs.background), out);
@@ -241,8 +263,10 @@ void writeOutputs(const RenderArgs& a, const RenderOutputs& outputs, const Scene
   if (a.stats.empty()) return;
   imageGuard.emplace(out);  // an interrupt while the stats are written removes the image too
   try {
+    nlohmann::ordered_json stats = withRunFigures(statsJson(result.stats), figures);
+    if (target) stats["target"] = targetJson(*target);  // the plan chosen, its estimate, the passes
     writeTextFile(a.stats, renderStatsJson({scene.volume.sourcePath().string(), scene.tfName(), out.string()},
-                                           scene.camera, withRunFigures(statsJson(result.stats), figures)));
+                                           scene.camera, stats));
   } catch (...) {
     std::error_code ignored;
     fs::remove(out, ignored);  // the command failed: leave neither file
@@ -276,6 +300,7 @@ int runRender(const RenderArgs& a) {
   // Under mpirun (NYQVOL_MPI): this rank's box of the domain's cells; rank 0 writes the outputs.
   const Ranks r = ranks();
   const std::vector<CellRegion> boxes = rankBoxes(volume);
+  if (r.size > 1 && a.targetSnr) throw UsageError("--target-snr: not under mpirun (its pilots render the whole image)");
   if (r.size > 1) options.sortLast.cells = boxes[std::size_t(r.rank)];
   const bool quiet = a.quiet || r.rank != 0;
   ProgressBar bar("rendering " + volume.name());
@@ -293,7 +318,9 @@ int runRender(const RenderArgs& a) {
     analysis->setSetupProgress([&tablesBar](std::size_t done, std::size_t total) { tablesBar.update(done, total); });
   const RayCaster caster(analysis);
   checkRenderMemory(caster, scene, options, outputs, a);
-  RayCaster::Result result = caster.render(scene.camera, size.x, size.y, options);
+  std::optional<TargetResult> target;
+  if (a.targetSnr) target = renderToTarget(caster, scene.camera, size.x, size.y, options, *a.targetSnr);
+  RayCaster::Result result = target ? target->result : caster.render(scene.camera, size.x, size.y, options);
   bar.finish();
   RunFigures figures;
   if (volume.mapped()) figures.mappedResidentBytes = volume.mappedResidentBytes();
@@ -304,8 +331,13 @@ int runRender(const RenderArgs& a) {
   }
 
   std::optional<TempFileGuard> imageGuard;
-  writeOutputs(a, outputs, scene, result, figures, imageGuard);
+  writeOutputs(a, outputs, scene, result, figures, imageGuard, target);
   if (!quiet) printRenderSummary(outputs.out, result.stats);
+  if (!quiet && target)
+    std::printf("  target %s dB: %s (estimate %s dB, %d pass%s, %d pilots at %dx%d, %.3f s in all)\n",
+                formatShort(target->targetDb).c_str(), targetPlanName(target->plan).c_str(),
+                formatShort(target->estimatedSnrDb).c_str(), target->passes, target->passes == 1 ? "" : "es",
+                target->pilotRenders, target->pilotWidth, target->pilotHeight, target->seconds);
   return 0;
 }
 

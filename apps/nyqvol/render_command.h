@@ -20,7 +20,8 @@ struct RenderArgs {
   bool jitter = false;
   double earlyExit = kDefaultEarlyExit;
   bool noSkip = false;
-  bool noEstimate = false;  ///< --no-estimate: no pilot render, no estimated_snr_db
+  bool noEstimate = false;          ///< --no-estimate: no pilot render, no estimated_snr_db
+  std::optional<double> targetSnr;  ///< --target-snr DB: the cheapest plan predicted to reach it (target_snr.h)
   bool precise = false;
   std::string simd = "auto";
   std::string normals = "auto";

@@ -16,6 +16,7 @@
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/sampling_summary.h>
 #include <nyqvol/render/shading.h>
+#include <nyqvol/render/target_snr.h>
 #include <nyqvol/theory/nyquist.h>
 #include <nyqvol/theory/presets.h>
 #include <nyqvol/theory/transfer_function.h>
@@ -203,6 +204,7 @@ struct RenderArgs {
   std::string simd = "auto";
   std::string normals = "auto";
   bool estimateError = true;
+  std::optional<double> targetSnr;  ///< target_snr=: renderToTarget() chooses the plan (target_snr.h)
 };
 
 ShadingOptions shadingFrom(const py::object& shading, const std::optional<std::array<double, 3>>& light,
@@ -325,6 +327,18 @@ py::tuple renderWith(const Renderer& r, const Camera& camera, const std::array<i
     relay.store(done, total);
   };
   const auto caster = r.caster;
+  if (a.targetSnr) {
+    checkTargetSnr(*a.targetSnr);
+    // The planner's base: the adaptive window, minimum step and bound as given.
+    StepPolicyRequest adaptive = a.policy;
+    adaptive.sampling = "adaptive";
+    o.step = parseStepPolicy(adaptive);
+    TargetResult t = interruptible([&] { return renderToTarget(*caster, camera, w, h, o, *a.targetSnr); }, cancel,
+                                   [&relay](bool final) { return relay.poll(final, false); });
+    nlohmann::ordered_json stats = statsJson(t.result.stats);
+    stats["target"] = targetJson(t);
+    return py::make_tuple(imageToArray(std::move(t.result.image)), pyFromJson(stats));
+  }
   RayCaster::Result result = interruptible([&] { return caster->render(camera, w, h, o); }, cancel,
                                            [&relay](bool final) { return relay.poll(final, false); });
   py::object stats = pyFromJson(statsJson(result.stats));
@@ -688,7 +702,11 @@ voxels (world units with clip_box_world); clip_planes: (a, b, c, d) keeping a x 
 simd: ray packets on the fast uniform and adaptive marches, "auto" (the widest kernel this CPU runs), "off", or
 one of nyqvol.simd_kernels(); the image is the same bit for bit. normals: the fast path's shading
 normals, "auto" (precomputed for domains up to 64 Mi voxels), "central" or "precomputed".
-estimate_error: also render a pilot at twice the step and report stats["estimated_snr_db"].
+estimate_error: also render pilots at half and twice the step and report stats["estimated_snr_db"].
+target_snr: a target SNR in dB (above 0, at most 80): the uniform step, global or adaptive q predicted
+to reach it in the least work is chosen from reduced-resolution pilots and rendered (sampling, step
+and oversample are then not read; window, min_step and bound are); stats["target"] holds the plan,
+its estimate and the passes (docs/quality.md).
 Bad parameters raise ValueError, work over max_samples too (before anything is rendered).
 progress: a callable given (tiles done, tiles in all), from the calling thread, at most every
 50 ms and once at the end; if it raises, the render stops and the exception propagates.
@@ -712,12 +730,12 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
              const std::string& shadingStep, int tableResolution, double tableOversample,
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd, const std::string& normals,
-             bool estimateError, const py::object& progress) {
+             bool estimateError, std::optional<double> targetSnr, const py::object& progress) {
             const StepPolicyRequest policy{sampling, step,  oversample,      window,
                                            minStep,  bound, tableResolution, tableOversample};
-            const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,      sampler,     threads,
-                               maxSamples,   tfBandwidth, shading,   light,     lightSpace,   shadingStep, clipBox,
-                               clipBoxWorld, clipPlanes,  simd,      normals,   estimateError};
+            const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,       sampler,     threads,
+                               maxSamples,   tfBandwidth, shading,   light,     lightSpace,    shadingStep, clipBox,
+                               clipBoxWorld, clipPlanes,  simd,      normals,   estimateError, targetSnr};
             return renderWith(r, cameraObject.cast<const Camera&>(), size ? *size : defaultSize(cameraObject), a,
                               progress);
           },
@@ -730,7 +748,7 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
           "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
           "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
           "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "normals"_a = d.normals,
-          "estimate_error"_a = d.estimateError, "progress"_a = py::none(), kRenderDoc)
+          "estimate_error"_a = d.estimateError, "target_snr"_a = py::none(), "progress"_a = py::none(), kRenderDoc)
       .def(
           "sample_bound",
           [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,

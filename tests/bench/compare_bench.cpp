@@ -11,6 +11,7 @@
 
 #include "support/bench_scene.h"
 #include "support/holdout_volumes.h"
+#include "support/target_bench.h"
 
 #include <nyqvol/evaluation/metrics.h>
 
@@ -434,4 +435,27 @@ TEST_CASE("refinements of the adaptive steps against uniform", "[.study]") {
                          : "none/pow2/amplitude/cell-band/transmittance/amplitude,transmittance/"
                            "amplitude,transmittance,pow2/cell-band,amplitude,transmittance");
   for (const std::string& name : names) runStudy(studyCase(name), list);
+}
+
+TEST_CASE("rendering to a target SNR against the fastest fixed plan of a sweep", "[bench]") {
+  // The plan renderToTarget() chooses for 35 and 45 dB against a sweep of uniform steps and
+  // adaptive q (skipping on), each against the reference at 1/64 voxel (support/target_bench.h); and
+  // the error estimate of the sweep's plans from uniform step 1 to 1/4 and adaptive q 1.
+  const int size = smallConfig() ? 64 : 256;
+  std::vector<std::pair<Scene, bool>> scenes = {{toothScene(), false}};
+  if (!smallConfig()) scenes.insert(scenes.end(), {{toothScene(), true}, {hipipScene(), false}});
+  for (const auto& [scene, shaded] : scenes) {
+    const TargetBench bench(scene, shaded, size);
+    const std::vector<FixedPlan> plans = bench.sweep(3);
+    for (const FixedPlan& p : plans)
+      if (p.inEstimateRange) {
+        INFO(scene.name << ", " << p.name << ": true " << p.trueSnrDb << ", estimate " << p.estimatedSnrDb);
+        CHECK(std::abs(p.estimatedSnrDb - p.trueSnrDb) <= 1.5);
+      }
+    for (const double db : {35.0, 45.0}) {
+      const TargetBenchRow row = bench.target(db, plans, 3);
+      printTargetRow(scene.name + (shaded ? " shaded" : ""), row);
+      CHECK(row.trueSnrDb >= db - 1.0);
+    }
+  }
 }

@@ -3,15 +3,21 @@
 #include "render/plan/error_estimate.h"
 
 #include "support/bench_scene.h"
+#include "support/target_bench.h"
 
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/ray_caster.h>
+#include <nyqvol/render/target_snr.h>
 #include <nyqvol/theory/presets.h>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -47,46 +53,178 @@ struct Fixture {
   }
 };
 
-double dot4(const Image& a, const Image& b, const Image& c, const Image& d) {
-  double s = 0.0;
-  for (int y = 0; y < a.height(); ++y)
-    for (int x = 0; x < a.width(); ++x)
-      s += glm::dot(glm::dvec4(a.at(x, y)) - glm::dvec4(b.at(x, y)), glm::dvec4(c.at(x, y)) - glm::dvec4(d.at(x, y)));
-  return s;
+Scene nucleonScene() { return bundledScene("nucleon", "nucleon_41x41x41_uint8.raw", "nucleon", 30, 20, {0, 1, 0}); }
+
+double xOfPlan(const StepPolicy& p) {
+  if (const auto* u = std::get_if<UniformStep>(&p)) return u->stepVoxels;
+  return std::visit(
+      [](const auto& q) {
+        if constexpr (std::is_same_v<std::decay_t<decltype(q)>, GlobalNyquistStep> ||
+                      std::is_same_v<std::decay_t<decltype(q)>, AdaptiveStep>)
+          return 1.0 / q.oversampling;
+        else
+          return 0.0;
+      },
+      p);
+}
+
+std::vector<Scene> everyBundledScene() {
+  return {toothScene(), hipipScene(), neghipScene(), headsqScene(), cloudScene(), nucleonScene()};
+}
+
+std::vector<std::pair<std::string, StepPolicy>> estimateCases() {
+  return {{"uniform 1", UniformStep{1.0}},     {"uniform 0.7", UniformStep{0.7}},   {"uniform 0.5", UniformStep{0.5}},
+          {"uniform 0.35", UniformStep{0.35}}, {"uniform 0.25", UniformStep{0.25}}, {"adaptive q1", AdaptiveStep{1.0}}};
 }
 
 }  // namespace
 
-TEST_CASE("The error estimate's diagnostics over every bundled scene", "[.estimate_diagnostics]") {
-  const std::vector<Scene> scenes = {
-      toothScene(),  hipipScene(), neghipScene(),
-      headsqScene(), cloudScene(), bundledScene("nucleon", "nucleon_41x41x41_uint8.raw", "nucleon", 30, 20, {0, 1, 0})};
-  const std::vector<std::pair<std::string, StepPolicy>> cases = {
-      {"u1", UniformStep{1.0}},     {"u0.7", UniformStep{0.7}},   {"u0.5", UniformStep{0.5}},
-      {"u0.35", UniformStep{0.35}}, {"u0.25", UniformStep{0.25}}, {"a1", AdaptiveStep{1.0}},
-      {"a2", AdaptiveStep{2.0}}};
-  for (const Scene& scene : scenes)
+TEST_CASE("The error estimate's table over every bundled scene and preset family", "[.estimate_table]") {
+  double worst = 0.0;
+  for (const Scene& scene : everyBundledScene())
     for (const std::string family : {"", "_banded", "_sharp"})
-      for (const bool shaded : {false, true})
-        for (const int px : {64, 32, 16}) {
-          const Fixture f(scene, scene.preset + family, shaded, px);
-          const Image& t = f.truth;
-          for (const auto& [label, step] : cases) {
-            const Image ih = f.render(coarsenedPolicy(step, 0.5)), i1 = f.render(step),
-                        i2 = f.render(coarsenedPolicy(step, 2.0));
-            std::printf(
-                "%s %s %d %d %s n2 %.6e e2 %.6e d0 %.6e d1 %.6e x %.6e\n", scene.name.c_str(),
-                family.empty() ? "-" : family.c_str(), int(shaded), px, label.c_str(),
-                dot4(i1, ih, i1, ih) * 0 +
-                    [&] {
-                      double n = 0;
-                      for (int y = 0; y < i1.height(); ++y)
-                        for (int x = 0; x < i1.width(); ++x)
-                          n += glm::dot(glm::dvec4(i1.at(x, y)), glm::dvec4(i1.at(x, y)));
-                      return n;
-                    }(),
-                dot4(i1, t, i1, t), dot4(i1, ih, i1, ih), dot4(i2, i1, i2, i1), dot4(i1, ih, i2, i1));
-            std::fflush(stdout);
-          }
+      for (const bool shaded : {false, true}) {
+        const Fixture f(scene, scene.preset + family, shaded, 64);
+        for (const auto& [label, step] : estimateCases()) {
+          RenderOptions o = f.options(step);
+          o.estimateError = true;
+          const auto r = f.caster.render(f.camera, f.size, f.size, o);
+          const double truth = paperSnr(f.truth, r.image),
+                       old = estimatedSnrDb(r.image, f.render(coarsenedPolicy(step, 2.0)));
+          worst = std::max(worst, std::abs(*r.stats.estimatedSnrDb - truth));
+          std::printf("| %s%s | %s | %s | %.2f | %+.2f | %+.2f |\n", scene.name.c_str(), family.c_str(),
+                      shaded ? "shaded" : "unshaded", label.c_str(), truth, old - truth,
+                      *r.stats.estimatedSnrDb - truth);
         }
+      }
+  std::printf("largest |estimate - truth|: %.2f dB\n", worst);
+}
+
+TEST_CASE("The error estimate is within 1.5 dB of a precise truth on the tooth at a small size", "[target_snr]") {
+  for (const std::string preset : {"tooth", "tooth_sharp"})
+    for (const bool shaded : {false, true}) {
+      const Fixture f(toothScene(), preset, shaded, 40);
+      for (const auto& [label, step] : estimateCases()) {
+        RenderOptions o = f.options(step);
+        o.estimateError = true;
+        const auto r = f.caster.render(f.camera, f.size, f.size, o);
+        INFO(preset << (shaded ? " shaded, " : ", ") << label);
+        REQUIRE(r.stats.estimatedSnrDb);
+        CHECK(std::abs(*r.stats.estimatedSnrDb - paperSnr(f.truth, r.image)) <= 1.5);
+      }
+    }
+}
+
+TEST_CASE("Rendering to a target SNR meets it on the tooth within 1 dB", "[target_snr]") {
+  const Fixture f(toothScene(), "tooth", false, 64);
+  for (const double target : {35.0, 45.0}) {
+    const TargetResult r = renderToTarget(f.caster, f.camera, f.size, f.size, f.options(UniformStep{}), target);
+    const double truth = paperSnr(f.truth, r.result.image);
+    INFO("target " << target << ": " << targetPlanName(r.plan) << ", estimate " << r.estimatedSnrDb << ", true "
+                   << truth);
+    CHECK(truth >= target - 1.0);
+    CHECK(std::abs(r.estimatedSnrDb - truth) <= 1.5);
+    CHECK(r.result.stats.estimatedSnrDb == r.estimatedSnrDb);
+    CHECK(r.candidates.size() == 3);
+    CHECK((r.passes == 1 || r.passes == 2));
+    CHECK(r.pilotRenders >= 7);  // a ladder of three per family explored and the global step
+    CHECK(r.pilotWidth == 32);
+  }
+}
+
+TEST_CASE("Rendering to a target SNR chooses the same plan twice and the same image at any thread count",
+          "[target_snr]") {
+  const Fixture f(hipipScene(), "hipip", true, 48);
+  RenderOptions o = f.options(UniformStep{});
+  o.execution.threads = 1;
+  const TargetResult one = renderToTarget(f.caster, f.camera, f.size, f.size, o, 30.0);
+  o.execution.threads = 2;
+  o.execution.tileSize = 7;
+  const TargetResult two = renderToTarget(f.caster, f.camera, f.size, f.size, o, 30.0);
+  const TargetResult again = renderToTarget(f.caster, f.camera, f.size, f.size, o, 30.0);
+  CHECK(targetPlanName(one.plan) == targetPlanName(two.plan));
+  CHECK(one.plan.index() == again.plan.index());
+  CHECK(xOfPlan(one.plan) == xOfPlan(again.plan));
+  CHECK(one.estimatedSnrDb == two.estimatedSnrDb);
+  CHECK(one.pilotSamples == two.pilotSamples);
+  CHECK(paperSnr(one.result.image, two.result.image) == std::numeric_limits<double>::infinity());
+}
+
+TEST_CASE("A target SNR that is not a number above 0 and at most 80 dB is refused", "[target_snr]") {
+  const Fixture f(nucleonScene(), "nucleon", false, 8);
+  const RenderOptions o = f.options(UniformStep{});
+  for (const double bad : {-5.0, 0.0, 81.0, std::nan(""), std::numeric_limits<double>::infinity()})
+    REQUIRE_THROWS_WITH(checkTargetSnr(bad), Catch::Contains("must be a number above 0 and at most 80"));
+  REQUIRE_THROWS_WITH(renderToTarget(f.caster, f.camera, 8, 8, o, -5.0),
+                      "target SNR -5 dB: must be a number above 0 and at most 80");
+  REQUIRE_THROWS_WITH(checkTargetSnr(std::nan("")), "target SNR nan dB: must be a number above 0 and at most 80");
+  RenderOptions badThreads = o;
+  badThreads.execution.threads = -1;
+  REQUIRE_THROWS_AS(renderToTarget(f.caster, f.camera, 8, 8, badThreads, 30.0), std::invalid_argument);
+}
+
+TEST_CASE("The target's statistics name the plan, the estimate and the passes", "[target_snr]") {
+  const Fixture f(nucleonScene(), "nucleon", false, 32);
+  const TargetResult r = renderToTarget(f.caster, f.camera, 32, 32, f.options(UniformStep{}), 30.0);
+  const auto j = targetJson(r);
+  CHECK(j.at("target_db").get<double>() == 30.0);
+  CHECK(j.at("plan").get<std::string>() == targetPlanName(r.plan));
+  CHECK(j.at("mode").get<std::string>() == stepPolicyName(r.plan));
+  CHECK(j.at("estimated_snr_db").get<double>() == r.estimatedSnrDb);
+  CHECK(j.at("passes").get<int>() == r.passes);
+  CHECK(j.at("pilot_renders").get<int>() == r.pilotRenders);
+  CHECK(j.at("candidates").size() == 3);
+  CHECK(j.at("seconds").get<double>() >= j.at("pilot_seconds").get<double>());
+}
+
+TEST_CASE("The target benchmark's table", "[.target_bench]") {
+  const char* sizeText = std::getenv("NYQVOL_TARGET_SIZE");
+  const int size = sizeText ? std::atoi(sizeText) : 128;
+  for (const auto& [scene, shaded] :
+       std::vector<std::pair<Scene, bool>>{{toothScene(), false}, {hipipScene(), false}, {toothScene(), true}}) {
+    const TargetBench bench(scene, shaded, size);
+    const auto plans = bench.sweep(3);
+    for (const double db : {35.0, 45.0})
+      printTargetRow(scene.name + (shaded ? " shaded" : ""), bench.target(db, plans, 3));
+  }
+}
+
+TEST_CASE("Pilot render overheads", "[.pilot_overhead]") {
+  for (const bool shaded : {false, true}) {
+    const Fixture f(toothScene(), "tooth", shaded, 8);
+    for (const int px : {1, 32, 64})
+      for (const double s : {0.2, 0.4, 0.2}) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto r = f.caster.render(f.camera, px, px, f.options(UniformStep{s}));
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::printf("shaded %d px %d step %.1f setup %.5f render %.5f wall %.5f samples %llu\n", int(shaded), px, s,
+                    r.stats.setupSeconds, r.stats.renderSeconds, wall, (unsigned long long)r.stats.samples);
+      }
+  }
+}
+
+TEST_CASE("Per-sample costs of the policies", "[.sample_costs]") {
+  for (const bool shaded : {false, true})
+    for (const Scene& scene : {toothScene(), hipipScene()}) {
+      const Fixture f(scene, scene.preset, shaded, 8);
+      for (const auto& [label, step] : std::vector<std::pair<std::string, StepPolicy>>{{"u4", UniformStep{4.0}},
+                                                                                       {"u1", UniformStep{1.0}},
+                                                                                       {"u0.25", UniformStep{0.25}},
+                                                                                       {"u0.1", UniformStep{0.1}},
+                                                                                       {"a1", AdaptiveStep{1.0}},
+                                                                                       {"a4", AdaptiveStep{4.0}},
+                                                                                       {"a8", AdaptiveStep{8.0}}}) {
+        RenderOptions o = f.options(step);
+        o.execution.threads = 1;
+        double best = 1e9;
+        RenderStats st;
+        for (int i = 0; i < 5; ++i) {
+          st = f.caster.render(f.camera, 256, 256, o).stats;
+          best = std::min(best, st.setupSeconds + st.renderSeconds);
+        }
+        std::printf("%s %d %-6s setup %.4f samples %9llu rays %llu s %.4f ns/sample %.2f\n", scene.name.c_str(),
+                    int(shaded), label.c_str(), st.setupSeconds, (unsigned long long)st.samples,
+                    (unsigned long long)st.raysHit, best, best / double(st.samples) * 1e9);
+      }
+    }
 }

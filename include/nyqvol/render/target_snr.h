@@ -20,15 +20,18 @@ namespace nyqvol {
 /// measured 58 dB or more from the reference; the estimate's own accuracy is about 1 dB).
 inline constexpr double kMaxTargetSnrDb = 80.0;
 
-/// Fixed relative costs of one sample of each policy and of one ray, in units of a uniform sample
-/// (the planner's time model; wall time never enters a choice, so the same inputs give the same
-/// plan). Measured once on the bundled tooth at 256x256, one thread, unshaded, skipping on, as
-/// (render seconds) / (samples) at uniform steps 0.25 to 1 and adaptive q 1 to 4, and the ray
-/// cost from uniform step 4 against step 0.25 (docs/quality.md gives the table).
+/// Fixed relative costs of a sample and of a ray that meets the volume, per policy, in units of a
+/// uniform sample: the planner's time model, cost = samples x sample cost + rays hit x ray cost
+/// with the counts of its pilots. Wall time never enters a choice, so the same inputs give the same
+/// plan. Measured once (docs/quality.md): the bundled tooth at 256x256 on one thread, unshaded,
+/// skipping on, best of 5, t = rays hit x c_r + samples x c_s fitted between uniform steps 4 and
+/// 0.1 (c_s 6.4 ns, c_r 270 ns) and between adaptive q 1 and 8 (c_s 5.2 to 6.6 ns, c_r 1.0 to
+/// 1.2 us: the macro-cell walk and the step of each cell); shaded, every sample costs about 2.3
+/// times more and the ratios of the rays fall (19 and 120). A global plan is a uniform step.
 inline constexpr double kUniformSampleCost = 1.0;
-inline constexpr double kGlobalSampleCost = 1.0;  ///< a global plan is one uniform step
-inline constexpr double kAdaptiveSampleCost = 1.6;
-inline constexpr double kRayCost = 12.0;
+inline constexpr double kUniformRayCost = 40.0;
+inline constexpr double kAdaptiveSampleCost = 1.0;
+inline constexpr double kAdaptiveRayCost = 180.0;
 
 /// One policy family the planner considered: its prediction at the step it settled on.
 struct TargetCandidate {
@@ -77,7 +80,7 @@ NYQVOL_API TargetResult renderToTarget(const RayCaster& caster, const Camera& ca
 /// The aim above the target the planner plans for, dB: covers the pilots' estimate error.
 inline constexpr double kTargetMarginDb = 0.5;
 
-/// The pilots' image size for a width x height render: a quarter of each side, at least 32 pixels
+/// The pilots' image size for a width x height render: an eighth of each side, at least 32 pixels
 /// (never more than the image).
 NYQVOL_API std::pair<int, int> pilotSize(int width, int height);
 

@@ -19,7 +19,9 @@ namespace {
 
 /// The policy families the planner chooses from; x is the step (uniform) or 1 / q.
 enum class Family { Uniform, Global, Adaptive };
-constexpr std::array<Family, 3> kFamilies = {Family::Uniform, Family::Global, Family::Adaptive};
+/// The families explored: a global plan is one uniform step (eq. 13's for its q), so the uniform
+/// exploration stands for it (the same images at the same cost; see globalCandidate()).
+constexpr std::array<Family, 2> kExplored = {Family::Uniform, Family::Adaptive};
 
 /// Where the first ladder of each family sits (steps x/2, x and 2x): coarse, so it is cheap.
 constexpr double kFirstX = 2.0;
@@ -29,10 +31,12 @@ constexpr double kMinX = 2.0 * kFastMinStepVoxels;
 constexpr double kMaxX = 64.0;
 /// Rounds of exploration per family before it is compared with the others.
 constexpr int kMaxRounds = 4;
-/// A prediction within this factor of the ladder's x is read from that ladder.
-constexpr double kSpan = 2.0;
-/// A verified plan is kept when the re-predicted plan lies within this factor of it.
+/// A plan within this factor of a ladder's x is read from that ladder; a farther one takes a
+/// ladder of its own.
 constexpr double kKeepFactor = 1.25;
+/// A family whose first prediction costs more than this times the cheapest first prediction is not
+/// refined (nor chosen).
+constexpr double kPruneFactor = 1.5;
 /// Smallest order the model extrapolates with (a flatter error moves the step too far).
 constexpr double kMinOrder = 0.25;
 
@@ -41,6 +45,7 @@ struct Ladder {
   double x = 0.0;
   LadderNorms norms;
   std::array<double, 3> samples{};
+  double raysHit = 0.0;  ///< at x
   double snrDb() const { return ladderSnrDb(norms); }
   double order() const { return std::max(std::log2(ladderRatio(norms)), kMinOrder); }
   /// The SNR the model predicts at x2 (exact at x).
@@ -92,9 +97,8 @@ struct Planner {
     else
       return p.minStepVoxels;
   }
-  static double sampleCost(Family f) {
-    return f == Family::Uniform ? kUniformSampleCost : f == Family::Global ? kGlobalSampleCost : kAdaptiveSampleCost;
-  }
+  static double sampleCost(Family f) { return f == Family::Adaptive ? kAdaptiveSampleCost : kUniformSampleCost; }
+  static double rayCost(Family f) { return f == Family::Adaptive ? kAdaptiveRayCost : kUniformRayCost; }
 
   Ladder ladder(Family f, double x) {
     Ladder l;
@@ -106,6 +110,7 @@ struct Planner {
       o.step = policyAt(f, xs[std::size_t(i)]);
       RayCaster::Result r = caster.render(camera, pilotWidth, pilotHeight, o);
       l.samples[std::size_t(i)] = double(r.stats.samples);
+      if (i == 1) l.raysHit = double(r.stats.raysHit);
       samples += r.stats.samples;
       ++renders;
       images[std::size_t(i)] = std::move(r.image);
@@ -120,22 +125,46 @@ struct Planner {
     c.predictedSnrDb = l.snrAt(x);
     c.order = l.order();
     c.predictedSamples = l.samplesAt(x) * pixelScale;
-    c.predictedCost = c.predictedSamples * sampleCost(f) + rays * kRayCost;
+    c.predictedCost = c.predictedSamples * sampleCost(f) + l.raysHit * pixelScale * rayCost(f);
     c.pilotRounds = rounds;
     return c;
   }
 
-  /// Ladders from kFirstX towards the aim until the plan lies within a ladder's span.
-  std::pair<TargetCandidate, Ladder> explore(Family f, double aimDb) {
-    Ladder l = ladder(f, kFirstX);
-    int rounds = 1;
-    double x = l.xFor(aimDb);
-    while (rounds < kMaxRounds && std::abs(std::log2(x / l.x)) > std::log2(kSpan)) {
-      l = ladder(f, x);
+  /// The uniform candidate as a global plan: q = s(1) / s, s(1) the global step at q = 1 (a
+  /// one-pixel render resolves it); the same samples and cost.
+  TargetCandidate globalCandidate(const TargetCandidate& uniform) {
+    RenderOptions o = pilot;
+    o.step = policyAt(Family::Global, 1.0);
+    const double s1 = caster.render(camera, 1, 1, o).stats.stepVoxels;
+    ++renders;
+    TargetCandidate c = uniform;
+    const double q = s1 / std::get<UniformStep>(uniform.step).stepVoxels;
+    c.step = policyAt(Family::Global, 1.0 / q);
+    c.pilotRounds = 0;
+    return c;
+  }
+
+  /// A family's first, coarse ladder (at kFirstX) and the candidate it predicts.
+  struct Exploration {
+    Family family;
+    Ladder last;
+    TargetCandidate candidate;
+  };
+  Exploration first(Family f, double aimDb) {
+    Exploration e{f, ladder(f, kFirstX), {}};
+    e.candidate = candidate(f, e.last, e.last.xFor(aimDb), 1);
+    return e;
+  }
+  /// Ladders at the predicted plan until it lies within kKeepFactor of the last one's x.
+  void refine(Exploration& e, double aimDb) {
+    int rounds = e.candidate.pilotRounds;
+    double x = e.last.xFor(aimDb);
+    while (rounds < kMaxRounds && std::abs(std::log2(x / e.last.x)) > std::log2(kKeepFactor)) {
+      e.last = ladder(e.family, x);
       ++rounds;
-      x = l.xFor(aimDb);
+      x = e.last.xFor(aimDb);
     }
-    return {candidate(f, l, x, rounds), l};
+    e.candidate = candidate(e.family, e.last, x, rounds);
   }
 };
 
@@ -163,7 +192,7 @@ void checkTargetSnr(double targetDb) {
 }
 
 std::pair<int, int> pilotSize(int width, int height) {
-  const auto side = [](int n) { return std::min(n, std::max(32, (n + 3) / 4)); };
+  const auto side = [](int n) { return std::min(n, std::max(32, (n + 7) / 8)); };
   return {side(width), side(height)};
 }
 
@@ -178,29 +207,32 @@ std::string targetPlanName(const StepPolicy& plan) {
 
 namespace {
 
-/// The candidates explored, the cheapest verified at its plan and moved once more where the
-/// verification misses the target or re-predicts a plan far from it.
+/// Each family's first ladder; those within kPruneFactor of the cheapest refined; the cheapest
+/// refined one rendered, its estimate read from its last ladder (within kKeepFactor of the plan).
 TargetResult planAndRender(Planner& planner, const RayCaster& caster, const Camera& camera, int width, int height,
                            const RenderOptions& base, double targetDb) {
   TargetResult out;
   out.targetDb = targetDb;
   const double aim = targetDb + kTargetMarginDb;
-  std::size_t best = 0;
-  for (const Family f : kFamilies) {
-    out.candidates.push_back(planner.explore(f, aim).first);
-    if (out.candidates.back().predictedCost < out.candidates[best].predictedCost) best = out.candidates.size() - 1;
+  std::vector<Planner::Exploration> explored;
+  double cheapest = std::numeric_limits<double>::infinity();
+  for (const Family f : kExplored) {
+    explored.push_back(planner.first(f, aim));
+    cheapest = std::min(cheapest, explored.back().candidate.predictedCost);
   }
-  const Family f = familyOf(out.candidates[best].step);
-  double x = xOf(out.candidates[best].step);
-  Ladder verify = planner.ladder(f, x);
-  const double again = verify.xFor(aim);
-  if (verify.snrDb() < targetDb || again > kKeepFactor * x) {
-    x = again;
-    out.passes = 2;
+  const Planner::Exploration* best = nullptr;
+  for (Planner::Exploration& e : explored) {
+    if (e.candidate.predictedCost > kPruneFactor * cheapest) continue;
+    planner.refine(e, aim);
+    if (!best || e.candidate.predictedCost < best->candidate.predictedCost) best = &e;
   }
-  out.plan = planner.policyAt(f, x);
-  out.estimatedSnrDb = verify.snrAt(x);
-  out.order = verify.order();
+  for (const Planner::Exploration& e : explored) out.candidates.push_back(e.candidate);
+  out.candidates.insert(out.candidates.begin() + 1, planner.globalCandidate(out.candidates[0]));
+  const double x = xOf(best->candidate.step);
+  out.plan = best->candidate.step;
+  out.estimatedSnrDb = best->last.snrAt(x);
+  out.order = best->last.order();
+  out.passes = std::max(1, best->candidate.pilotRounds - 1);  // the ladders after the coarse first one
   RenderOptions final = base;
   final.step = out.plan;
   final.estimateError = false;
