@@ -33,8 +33,8 @@ namespace {
 /// place, which calls exit(): larger images must be refused before libjpeg sees them.
 constexpr int kJpegMaxDimension = 65500;
 constexpr const char* kSupported = ".exr, .png, .jpg, .jpeg, .tif, .tiff";
-/// The widest EXR whose 16-row block of float RGBA stays within a chunk's 32-bit size.
-constexpr int kExrMaxWidth = 0x7fffffff / (16 * 16);
+/// A 16-row block of float RGBA as wide as an image may be fits an EXR chunk's 32-bit size.
+static_assert(std::int64_t(kMaxImageSide) * 16 * 16 < 0x7fffffff, "an EXR block must fit a chunk");
 
 enum class Format { Exr, Png, Jpeg, Tiff, Unknown };
 
@@ -106,9 +106,6 @@ void checkWritable(const Image& image, const fs::path& path, Format format) {
   if (format == Format::Jpeg && (w > kJpegMaxDimension || h > kJpegMaxDimension))
     throw InputError(quoted(path) + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
                      " exceeds JPEG's limit of " + std::to_string(kJpegMaxDimension) + " pixels per side");
-  if (format == Format::Exr && w > kExrMaxWidth)
-    throw InputError(quoted(path) + ": image width " + std::to_string(w) + " exceeds the EXR writer's limit of " +
-                     std::to_string(kExrMaxWidth) + " pixels (a block of 16 rows must stay below 2 GiB)");
 }
 
 /// Writes bytes to tmp, reporting a failed write (disk full, a file-size limit).
@@ -167,7 +164,6 @@ std::string encodePng(const std::uint8_t* rows, int w, int h, std::vector<unsign
     return why[0] ? why : "libpng failed";
   }
   png_set_write_fn(png, &out, appendPngBytes, flushPng);
-  png_set_user_limits(png, 0x7fffffff, 0x7fffffff);  // PNG's own limits, not libpng's default 1e6
   png_set_IHDR(png, info, png_uint_32(w), png_uint_32(h), 8, PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_ABSOLUTE);

@@ -135,13 +135,6 @@ TEST_CASE("a failed image write leaves no file in the folder", "[image]") {
     REQUIRE_THROWS_WITH(writeImage(Image(65520, 1), dir / "wide.jpg"),
                         Catch::StartsWith("'" + (dir / "wide.jpg").string() + "': "));
   }
-  SECTION("an image too wide for an EXR block") {
-    // 16 rows of float RGBA must fit a chunk's 32-bit size: 8388607 columns at most.
-    REQUIRE_THROWS_WITH(writeImage(Image(8388608, 1), dir / "wide.exr"),
-                        "'" + (dir / "wide.exr").string() +
-                            "': image width 8388608 exceeds the EXR writer's limit of 8388607 pixels (a block of 16 "
-                            "rows must stay below 2 GiB)");
-  }
   CHECK(listFolder(dir).empty());
 }
 
