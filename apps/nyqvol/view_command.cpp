@@ -247,6 +247,12 @@ void configureServer(httplib::Server& server, const std::string& prefix) {
     sendError(res, 500, what);
   });
   server.set_payload_max_length(std::size_t(1) << 20);
+  // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second viewer share a
+  // port in use and take half of the first one's connections (refused: it lacks their token).
+  server.set_socket_options([](socket_t socket) {
+    const int yes = 1;
+    setsockopt(socket, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
 }
 
 nlohmann::ordered_json sceneJson(const ViewSession& session, const ViewArgs& a) {

@@ -130,6 +130,14 @@ samples = json.loads(body)
 check(status == 200 and samples["columns"] * samples["rows"] == len(samples["samples"]) and samples["max"] > 0,
       "the samples map: %d %r" % (status, body[:80]))
 
+# A second viewer on the port in use is refused (exit 2, one line naming it), not given a share of it.
+second = subprocess.run([cli, "view", os.path.join(data, "nucleon_41x41x41_uint8.raw"), "--no-open", "--port",
+                         str(viewer.port)], capture_output=True, text=True, timeout=30)
+check(second.returncode == 2 and "cannot listen" in second.stderr and not second.stdout,
+      "a second viewer on port %d: %d %r" % (viewer.port, second.returncode, second.stderr))
+status, _, _ = request(viewer, "GET", t + "api/scene")
+check(status == 200, "the first viewer serves on after the second was refused: %d" % status)
+
 # Ctrl-C: the server stops and exits 0.
 code = viewer.stop()
 check(code == 0, "SIGINT: exit status %d, not 0: %s" % (code, "".join(viewer.stderr)))

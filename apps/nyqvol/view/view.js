@@ -9,7 +9,7 @@ const $ = (id) => document.getElementById(id);
 // What the page shows and sends; window.nyqvolView exposes it to the browser test.
 const state = {
   scene: null, az: 30, el: 20, zoom: 1, tf: null, tfName: '', extMax: 1, selected: -1,
-  coarseScale: 2, coarseInFlight: false, coarsePending: false, refineTimer: 0, seq: 0, drawnSeq: 0,
+  coarseScale: 2, coarseInFlight: false, coarsePending: false, refinePending: false, refineTimer: 0, seq: 0, drawnSeq: 0,
   dragging: false, lastInput: 0, refinedPng: null, overlay: null,
 };
 const view = {
@@ -110,6 +110,7 @@ async function send(kind) {
     if (kind === 'coarse') {
       state.coarseInFlight = false;
       if (state.coarsePending) { state.coarsePending = false; send('coarse'); }
+      else if (state.refinePending) { state.refinePending = false; send('refine'); }
     }
   }
 }
@@ -164,14 +165,21 @@ function showStats(kind, s, ms) {
 function changed(final) {
   state.lastInput = performance.now();
   clearTimeout(state.refineTimer);
+  state.refinePending = false;
   if (final) {
     state.coarsePending = false;
-    send('refine');
+    refine();
     return;
   }
   if (state.coarseInFlight) state.coarsePending = true;
   else send('coarse');
-  if (!state.dragging) state.refineTimer = setTimeout(() => send('refine'), 150);
+  if (!state.dragging) state.refineTimer = setTimeout(refine, 150);
+}
+
+// The refined frame, after the coarse one in flight (which it would otherwise cancel) comes back.
+function refine() {
+  if (state.coarseInFlight) state.refinePending = true;
+  else send('refine');
 }
 
 // ---- samples per pixel ----
