@@ -11,6 +11,7 @@
 #include <httplib.h>
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -120,6 +121,8 @@ void openBrowser(const std::string& url) {
   posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
   posix_spawn_file_actions_t files;
   posix_spawn_file_actions_init(&files);
+  posix_spawn_file_actions_addopen(&files, 0, "/dev/null", O_RDONLY,
+                                   0);  // a text-mode browser must not take the terminal
   posix_spawn_file_actions_addopen(&files, 1, "/dev/null", O_WRONLY, 0);
   posix_spawn_file_actions_adddup2(&files, 1, 2);
   std::string program = "xdg-open", address = url;
@@ -301,11 +304,15 @@ int runView(const ViewArgs& a) {
   std::fflush(stdout);
   std::fprintf(stderr, "nyqvol view: serving '%s' at the address above; Ctrl-C stops\n", a.scene.volume.path.c_str());
   if (!a.noOpen) openBrowser(url);
-  signals.onSignal([&server, &session] {
+  std::atomic<bool> listening{true};
+  signals.onSignal([&server, &session, &listening] {
     session.cancelAll();
+    // stop() does nothing before listen_after_bind() runs: a signal at once waits for it (or its end).
+    while (!server.is_running() && listening) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     server.stop();
   });
   server.listen_after_bind();
+  listening = false;
   signals.onSignal(nullptr);
   if (signals.signal() != 0) std::fprintf(stderr, "nyqvol view: stopped (%s)\n", strsignal(signals.signal()));
   return 0;
