@@ -432,8 +432,8 @@ TEST_CASE("refinements of the adaptive steps against uniform", "[.study]") {
                         "holdout_flame_sharp");
   const std::vector<std::string> list =
       splitList(variants ? variants
-                         : "none/pow2/amplitude/cell-band/transmittance/amplitude,transmittance/"
-                           "amplitude,transmittance,pow2/cell-band,amplitude,transmittance");
+                         : "none/auto/balance/transmittance/balance,transmittance/pow2/balance,pow2/"
+                           "cell-band/amplitude");
   for (const std::string& name : names) runStudy(studyCase(name), list);
 }
 

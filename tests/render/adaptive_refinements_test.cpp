@@ -16,6 +16,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -79,7 +80,7 @@ TEST_CASE("power-of-two steps are the unquantised steps rounded down to W over a
     const RayCaster caster = casterFor(c);
     for (const AdaptiveBound bound : {AdaptiveBound::Composite, AdaptiveBound::Paper}) {
       for (const int window : {4, 3}) {
-        const std::vector<double> plain = plannedSteps(caster, policy("none", bound, window));
+        const std::vector<double> plain = plannedSteps(caster, policy("no-pow2", bound, window));
         const std::vector<double> rounded = plannedSteps(caster, policy("pow2", bound, window));
         REQUIRE(plain.size() == rounded.size());
         std::size_t differ = 0, mismatches = 0;
@@ -93,6 +94,42 @@ TEST_CASE("power-of-two steps are the unquantised steps rounded down to W over a
         CHECK(differ > 0);
       }
     }
+  }
+}
+
+TEST_CASE("the balance refinement steps each cell for v^(2/3) v_r^(1/3), cell by cell", "[refinements]") {
+  for (double v : {1e-6, 0.01, 0.1, 0.25, 0.3, 2.0, 40.0}) {
+    INFO("v = " << v);
+    CHECK(balancedFrequency(v) == Approx(std::pow(v, 2.0 / 3.0) * std::pow(kBalanceFrequency, 1.0 / 3.0)));
+  }
+  CHECK(balancedFrequency(0.0) == 0.0);
+  CHECK(balancedFrequency(kInf) == kInf);
+  for (const Case& c : cases()) {
+    const RayCaster caster = casterFor(c);
+    // The plain rule's frequency of every cell, as the plan computes it (plan.cpp's inputs).
+    CellBoundRule plain = cellBoundRule(policy("none"));
+    const auto table = caster.analysis().rangeBandwidth();
+    plain.dataBandwidth = caster.analysis().dataBandwidth();
+    plain.rangeBandwidth = table.get();
+    const auto& values = caster.analysis().macroCells()->ranges();
+    const auto& gradients = caster.analysis().gradientCells()->ranges();
+    const std::vector<double> balanced = plannedSteps(caster, policy("balance"));
+    REQUIRE(balanced.size() == values.size());
+    std::size_t mismatches = 0, stepped = 0;
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      const CellBound b = cellBound(plain, values[i], double(gradients[i].y));
+      if (std::isinf(b.step)) {
+        mismatches += !std::isinf(balanced[i]);
+        continue;
+      }
+      ++stepped;
+      const double v = std::pow(b.frequency, 2.0 / 3.0) * std::pow(kBalanceFrequency, 1.0 / 3.0);
+      const double expected = v > 0.0 ? std::clamp(1.0 / (2.0 * 2.0 * v), kDefaultMinStepVoxels, 4.0) : 4.0;
+      mismatches += !(std::abs(balanced[i] - expected) <= 1e-12 * expected);
+    }
+    INFO(c.scene.name << c.family << ": " << stepped << " stepped cells");
+    CHECK(stepped > 0);
+    CHECK(mismatches == 0);
   }
 }
 
@@ -178,7 +215,8 @@ TEST_CASE("each refinement: packets equal the scalar loop bit for bit and images
   for (const Case& c : cases()) {
     const RayCaster caster = casterFor(c);
     const Camera camera = nyqvol::test::cameraFor(caster.volume(), c.scene);
-    for (const std::string list : {"transmittance", "pow2", "pow2,transmittance", "cell-band", "amplitude"}) {
+    for (const std::string list :
+         {"auto", "transmittance", "balance,transmittance", "pow2", "pow2,transmittance", "cell-band", "amplitude"}) {
       RenderOptions o;
       o.step = policy(list);
       o.estimateError = false;
@@ -219,7 +257,7 @@ TEST_CASE(
   for (const Integrator integrator : {Integrator::Fast, Integrator::Reference}) {
     RenderOptions on, off;
     on.step = policy("transmittance");
-    off.step = policy("none");
+    off.step = policy("no-transmittance");
     on.estimateError = off.estimateError = false;
     on.engine.integrator = off.engine.integrator = integrator;
     const auto faintOn = faintCaster.render(camera, 32, 32, on), faintOff = faintCaster.render(camera, 32, 32, off);
@@ -244,7 +282,7 @@ TEST_CASE("adaptive refinements by name: auto, none, lists, no- and the errors",
   CHECK(p.cellBand == AdaptiveRefinement::Auto);
   CHECK(adaptiveRefinementsName(p) == "pow2,no-transmittance");
   parseAdaptiveRefinements("none", p);
-  CHECK(adaptiveRefinementsName(p) == "no-cell-band,no-pow2,no-amplitude,no-transmittance");
+  CHECK(adaptiveRefinementsName(p) == "no-cell-band,no-pow2,no-amplitude,no-balance,no-transmittance");
   CHECK(refinementsName(resolveRefinements(p)) == "none");
   parseAdaptiveRefinements("auto", p);
   CHECK(adaptiveRefinementsName(p) == "auto");
@@ -254,10 +292,10 @@ TEST_CASE("adaptive refinements by name: auto, none, lists, no- and the errors",
   CHECK(refinementsName(resolveRefinements(policy("pow2", AdaptiveBound::Paper))) == "pow2");
   REQUIRE_THROWS_WITH(parseAdaptiveRefinements("pow2,pow3", p),
                       "adaptive refinement 'pow3': must be auto, none, or a list of cell-band, pow2, amplitude, "
-                      "transmittance (each optionally no-)");
+                      "balance, transmittance (each optionally no-)");
   REQUIRE_THROWS_WITH(parseAdaptiveRefinements("", p),
                       "adaptive refinement '': must be auto, none, or a list of cell-band, pow2, amplitude, "
-                      "transmittance (each optionally no-)");
+                      "balance, transmittance (each optionally no-)");
   StepPolicyRequest request;
   request.sampling = "adaptive";
   request.adaptiveRefinements = "amplitude";

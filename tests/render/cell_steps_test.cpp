@@ -26,7 +26,11 @@ namespace {
 
 RenderOptions compositeOptions(Integrator integrator, bool skip = true, int threads = 0) {
   RenderOptions o;
-  o.step = AdaptiveStep{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Composite};
+  // The composite bound itself, without the refinements (adaptive_refinements_test checks them
+  // against it cell by cell).
+  AdaptiveStep p{2.0, 4, kDefaultMinStepVoxels, AdaptiveBound::Composite};
+  parseAdaptiveRefinements("none", p);
+  o.step = p;
   o.engine.integrator = integrator;
   o.engine.skipEmpty = skip;
   o.execution.threads = threads;

@@ -93,12 +93,16 @@ struct AdaptiveStep {
   AdaptiveRefinement powerOfTwo = AdaptiveRefinement::Auto;
   /// Each cell's step widened where the integrand varies little over the cell's value range.
   AdaptiveRefinement amplitude = AdaptiveRefinement::Auto;
+  /// Each cell's step for v^(2/3) v_r^(1/3) instead of its frequency v (v_r = 1/4 cycle per
+  /// voxel): the midpoint rule's error balanced across cells rather than each cell at Nyquist.
+  AdaptiveRefinement balance = AdaptiveRefinement::Auto;
   /// Steps widened where the ray's transmittance is already low.
   AdaptiveRefinement transmittance = AdaptiveRefinement::Auto;
 };
 
 /// Sets a policy's refinements from a list: "auto", "none", or comma-separated names "cell-band",
-/// "pow2", "amplitude", "transmittance", each optionally prefixed "no-" (Off) (`--adaptive-refine`).
+/// "pow2", "amplitude", "balance", "transmittance", each optionally prefixed "no-" (Off)
+/// (`--adaptive-refine`).
 /// @throw std::invalid_argument "adaptive refinement 'NAME': must be ..." naming the bad entry.
 NYQVOL_API void parseAdaptiveRefinements(const std::string& list, AdaptiveStep& step);
 /// The refinements of a policy as parseAdaptiveRefinements() reads them ("auto" when all are Auto).

@@ -114,7 +114,7 @@ struct CellSteps {
   /// step (no shortened segment at their faces), up to a cell of another step or an empty one.
   /// Not with foreign flags (a sort-last part's runs stay within cells).
   bool continueRuns = false;
-  /// The transmittance refinement (AdaptiveCursor::setTransmittance).
+  /// The transmittance refinement (AdaptiveCursor::setTransmittance); not with foreign flags.
   bool transmittance = false;
 
   /// Calls segment(a, e, s) for the ray's segments [a, e] in order (s: the step chosen, before
@@ -164,7 +164,8 @@ bool AdaptiveCursor::fullRun(double s, double end, AdaptiveRun& run) {
 }
 
 void AdaptiveCursor::setTransmittance(double t) {
-  if (mSteps->transmittance) mFactor = transmittanceFactor(t);
+  // Not in a sort-last part: its T is the part's, and its segments must stay the whole render's.
+  if (mSteps->transmittance && !mSteps->foreign.empty) mFactor = transmittanceFactor(t);
 }
 
 double AdaptiveCursor::stepAt(std::size_t i) const {

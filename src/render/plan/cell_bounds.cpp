@@ -30,6 +30,7 @@ constexpr RefinementName kRefinements[] = {
     {"cell-band", &AdaptiveStep::cellBand, &CellRefinements::cellBand},
     {"pow2", &AdaptiveStep::powerOfTwo, &CellRefinements::powerOfTwo},
     {"amplitude", &AdaptiveStep::amplitude, &CellRefinements::amplitude},
+    {"balance", &AdaptiveStep::balance, &CellRefinements::balance},
     {"transmittance", &AdaptiveStep::transmittance, &CellRefinements::transmittance},
 };
 
@@ -38,10 +39,13 @@ constexpr RefinementName kRefinements[] = {
 CellRefinements defaultRefinements(AdaptiveBound bound) {
   CellRefinements r;
   if (bound == AdaptiveBound::Paper) return r;  // the paper's rule, as the paper states it
-  // Measured on the bundled and the hold-out volumes (docs/theory.md): the transmittance
-  // widening wins or ties on all but one case; the power-of-two steps cost samples (their
-  // rounding down) for little time; the per-cell v_f loses on the potentials.
-  r.transmittance = true;
+  // Measured on the bundled and the hold-out volumes (docs/theory.md, compare_bench "[.study]"):
+  // the error balance wins on both (the geometric mean of the samples ratios against uniform
+  // 0.942 -> 0.924 bundled, 0.915 -> 0.901 hold-outs, worst gaps smaller). The transmittance
+  // widening wins more with it but is left to be asked for: a sort-last part cannot know the T
+  // in front of it. The power-of-two steps cost samples (their rounding down) for some time; the
+  // per-cell v_f and the amplitude widening lose on the potentials.
+  r.balance = true;
   return r;
 }
 
@@ -82,8 +86,8 @@ void parseAdaptiveRefinements(const std::string& list, AdaptiveStep& step) {
       }
     if (!found)
       throw std::invalid_argument("adaptive refinement '" + list.substr(at, comma - at) +
-                                  "': must be auto, none, or a list of cell-band, pow2, amplitude, transmittance "
-                                  "(each optionally no-)");
+                                  "': must be auto, none, or a list of cell-band, pow2, amplitude, balance, "
+                                  "transmittance (each optionally no-)");
     if (comma == std::string::npos) break;
     at = comma + 1;
   }
@@ -116,6 +120,11 @@ double powerOfTwoStep(double s, double minStepVoxels, double windowVoxels) {
   return q <= s ? q : s;
 }
 
+double balancedFrequency(double frequency) {
+  if (!(frequency > 0.0) || std::isinf(frequency)) return frequency;
+  return std::cbrt(frequency * frequency * kBalanceFrequency);
+}
+
 double amplitudeFactor(double variation, double reference) {
   if (!(variation > 0.0)) return kInfinity;
   return std::max(1.0, std::sqrt(reference / variation));
@@ -129,7 +138,9 @@ CellBound cellBound(const CellBoundRule& rule, glm::vec2 values, double maxGradi
     // adaptiveStep(v_g, m) is stepForFrequency(v_g m), bit for bit; the shading term adds to
     // v_g m.
     b.frequency = rule.tfBandwidth * maxGradient;
-    b.step = stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels, rule.windowVoxels);
+    const double v = b.frequency + shading;
+    b.step = stepForFrequency(refine.balance ? balancedFrequency(v) : v, rule.oversampling, rule.minStepVoxels,
+                              rule.windowVoxels);
     if (refine.powerOfTwo) b.step = powerOfTwoStep(b.step, rule.minStepVoxels, rule.windowVoxels);
     return b;
   }
@@ -144,7 +155,9 @@ CellBound cellBound(const CellBoundRule& rule, glm::vec2 values, double maxGradi
     b.step = kInfinity;
     return b;
   }
-  b.step = stepForFrequency(b.frequency + shading, rule.oversampling, rule.minStepVoxels, rule.windowVoxels);
+  const double v = b.frequency + shading;
+  b.step = stepForFrequency(refine.balance ? balancedFrequency(v) : v, rule.oversampling, rule.minStepVoxels,
+                            rule.windowVoxels);
   if (refine.amplitude && !b.constant) {
     const double widened =
         b.step * amplitudeFactor(rule.rangeBandwidth->variationOver(lo, hi), rule.rangeBandwidth->variation());

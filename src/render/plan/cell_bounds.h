@@ -21,6 +21,7 @@ struct CellRefinements {
   bool cellBand = false;       ///< composite: v_f per macro-cell
   bool powerOfTwo = false;     ///< steps rounded down to W / 2^k; equal steps continue across cells
   bool amplitude = false;      ///< steps widened by sqrt(A / A_c), A_c the cell's integrand variation
+  bool balance = false;        ///< steps for balancedFrequency(v) instead of v
   bool transmittance = false;  ///< steps widened where the ray's transmittance is low (the cursor)
 };
 
@@ -67,6 +68,15 @@ CellBound cellBound(const CellBoundRule& rule, glm::vec2 values, double maxGradi
 /// that is at least minStep; s itself below the smallest such step (so no step falls below
 /// minStep, which the work bound counts on). +infinity stays.
 double powerOfTwoStep(double s, double minStepVoxels, double windowVoxels);
+
+/// The balance refinement's reference frequency v_r, cycles per voxel: a cell of this frequency
+/// keeps its step.
+inline constexpr double kBalanceFrequency = 0.25;
+
+/// The frequency the balance refinement steps a cell of frequency v by: v^(2/3) v_r^(1/3)
+/// (docs/theory.md, "Balancing the error across cells"); 0 and +infinity stay. Increasing in v,
+/// so the step of the largest frequency is still the smallest.
+double balancedFrequency(double frequency);
 
 /// The widening of a step for the amplitude refinement: sqrt(reference / variation), at least 1
 /// (and +infinity for no variation).

@@ -57,10 +57,13 @@ SmallestStep smallestStep(const RayCaster& caster, const RenderOptions& options,
               out.stepVoxels = v > 0.0 ? std::clamp(1.0 / (2.0 * p.oversampling * v), p.minStepVoxels, window) : window;
             } else {
               const double vh = renderTfBandwidth(caster, options) * caster.analysis().maxGradient();
-              out.stepVoxels = stepForFrequency(vh + shading, p.oversampling, p.minStepVoxels, window);
-              // The power-of-two refinement rounds steps down (cell_bounds.h).
-              if (resolveRefinements(p).powerOfTwo)
-                out.stepVoxels = powerOfTwoStep(out.stepVoxels, p.minStepVoxels, window);
+              // The balance and power-of-two refinements map the frequency and round steps down
+              // (cell_bounds.h), both monotonically.
+              const CellRefinements refine = resolveRefinements(p);
+              const double v = vh + shading;
+              out.stepVoxels =
+                  stepForFrequency(refine.balance ? balancedFrequency(v) : v, p.oversampling, p.minStepVoxels, window);
+              if (refine.powerOfTwo) out.stepVoxels = powerOfTwoStep(out.stepVoxels, p.minStepVoxels, window);
             }
             out.what =
                 "adaptive steps down to " + number(out.stepVoxels) + " voxels from " + q + ", at least the " + minStep;
