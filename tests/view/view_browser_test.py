@@ -14,6 +14,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 
@@ -48,8 +49,9 @@ class Browser:
 
     def __init__(self, folder):
         self.process = subprocess.Popen(
-            [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run", "--mute-audio",
-             "--remote-debugging-port=0", "--remote-allow-origins=*", "--user-data-dir=" + os.path.join(folder, "profile"),
+            [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run",
+             "--mute-audio", "--remote-debugging-port=0", "--remote-allow-origins=*",
+             "--user-data-dir=" + os.path.join(folder, "profile"),
              "--window-size=1100,760", "about:blank"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         endpoint = None
@@ -59,6 +61,8 @@ class Browser:
                 break
         if endpoint is None:
             raise RuntimeError("chromium did not print its DevTools address")
+        # Keep reading its log, so that a full pipe never stops it.
+        threading.Thread(target=lambda: [None for _ in self.process.stderr], daemon=True).start()
         with urllib.request.urlopen("http://%s/json/list" % endpoint, timeout=10) as r:
             page = [t for t in json.load(r) if t["type"] == "page"][0]
         self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=60, suppress_origin=True)
