@@ -41,7 +41,7 @@ def frame(**fields):
     return body
 
 
-viewer = Viewer(cli, os.path.join(data, "tooth_103x94x161_uint8.raw"), "--size", "48x40")
+viewer = Viewer(cli, os.path.join(data, "tooth_103x94x161_uint8.raw"), "--size", "48x40", "--clip-plane", "0,0,-1,140")
 t = "/" + viewer.token + "/"
 check(len(viewer.token) == 32 and all(c in "0123456789abcdef" for c in viewer.token),
       "the token is 128 bits as 32 hex digits: %r" % viewer.token)
@@ -113,6 +113,7 @@ for name, body in cases:
     os.makedirs(folder, exist_ok=True)
     text = command.decode()
     check(text.count("nyqvol render ") == 1, "the command names nyqvol render once: %s" % text)
+    check("--clip-plane 0,0,-1,140 " in text, "%s: the command keeps the viewer's own clip plane: %s" % (name, text))
     if name == "target":
         check("--target-snr 25 " in text and "--step" not in text, "the target's command: %s" % text)
     if name == "files":

@@ -226,7 +226,8 @@ RenderOptions ViewSession::optionsFor(const FrameRequest& request) const {
     SceneArgs s = mArgs;
     s.shading = request.shading;
     s.light = request.light;
-    s.clipPlanes = request.clipPlanes;
+    s.clipPlanes.insert(s.clipPlanes.end(), request.clipPlanes.begin(),
+                        request.clipPlanes.end());  // the command's, then the page's
     o.shading = shadingFromArgs(s);
     o.clip = clipFromArgs(s);
     o.estimateError = request.estimate;

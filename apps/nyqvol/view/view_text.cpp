@@ -98,6 +98,7 @@ std::string ViewSession::commandLine(const FrameRequest& r, const std::string& p
   if (mArgs.shadingStep != "off") cmd += " --shading-step " + mArgs.shadingStep;
   if (mArgs.gradientThreshold) cmd += " --gradient-threshold " + formatNumber(*mArgs.gradientThreshold);
   if (!mArgs.clipBox.empty()) cmd += " --clip-box " + shellWord(mArgs.clipBox);
+  for (const std::string& p : mArgs.clipPlanes) cmd += " --clip-plane " + shellWord(p);
   for (const std::string& p : r.clipPlanes) cmd += " --clip-plane " + shellWord(p);
   if (!r.estimate) cmd += " --no-estimate";
   return prefix + cmd + " --out view.png\n";
