@@ -119,6 +119,7 @@ nyqvol_add_test(error_estimate_test SOURCE render/error_estimate_test.cpp INTERN
 target_include_directories(error_estimate_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 nyqvol_add_test(target_snr_test SOURCE render/target_snr_test.cpp INTERNAL)
 target_include_directories(target_snr_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
+add_dependencies(target_snr_test nyqvol_cli)  # one case runs nyqvol render --target-snr
 nyqvol_add_test(sampling_summary_test SOURCE render/sampling_summary_test.cpp)
 nyqvol_add_test(clip_test SOURCE render/clip_test.cpp)
 nyqvol_add_test(shading_cells_test SOURCE render/shading_cells_test.cpp INTERNAL)

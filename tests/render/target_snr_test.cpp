@@ -3,12 +3,15 @@
 #include "render/plan/error_estimate.h"
 
 #include "support/bench_scene.h"
+#include "support/cli_run.h"
 #include "support/target_bench.h"
 
 #include <nyqvol/evaluation/metrics.h>
 #include <nyqvol/render/ray_caster.h>
 #include <nyqvol/render/target_snr.h>
 #include <nyqvol/theory/presets.h>
+
+#include <nlohmann/json.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -227,4 +230,31 @@ TEST_CASE("Per-sample costs of the policies", "[.sample_costs]") {
                     (unsigned long long)st.raysHit, best, best / double(st.samples) * 1e9);
       }
     }
+}
+
+TEST_CASE("nyqvol render --target-snr writes the plan, the estimate and the passes and refuses bad targets",
+          "[target_snr]") {
+  const fs::path dir = freshFolder("target_snr_test", "cli");
+  const std::string volume = "'" + dataFile("nucleon_41x41x41_uint8.raw") + "' --tf nucleon --size 40x40";
+  const std::string out = " --out '" + (dir / "n.png").string() + "'";
+  const CliRun ok =
+      runCli("render " + volume + " --target-snr 30" + out + " --stats '" + (dir / "n.json").string() + "'", dir);
+  INFO(ok.err);
+  REQUIRE(ok.status == 0);
+  CHECK(ok.out.find("target 30 dB: ") != std::string::npos);
+  const auto stats = nlohmann::json::parse(slurp(dir / "n.json")).at("stats");
+  CHECK(stats.at("target").at("target_db").get<double>() == 30.0);
+  CHECK(stats.at("target").at("estimated_snr_db").get<double>() == stats.at("estimated_snr_db").get<double>());
+  CHECK(stats.at("target").at("passes").get<int>() >= 1);
+  CHECK(stats.at("target").at("mode").get<std::string>() == stats.at("mode").get<std::string>());
+  fs::remove(dir / "n.png");
+  fs::remove(dir / "n.json");
+  requireRefused(runCli("render " + volume + " --target-snr -5" + out, dir),
+                 "--target-snr -5: must be a number of dB above 0 and at most 80");
+  requireRefused(runCli("render " + volume + " --target-snr nan" + out, dir),
+                 "--target-snr nan: must be a number of dB above 0 and at most 80");
+  requireRefused(runCli("render " + volume + " --target-snr 40 --step 0.5" + out, dir), "--step excludes --target-snr");
+  requireRefused(runCli("render " + volume + " --target-snr 40 --sampling adaptive" + out, dir),
+                 "--sampling excludes --target-snr");
+  CHECK(listFolder(dir).empty());
 }

@@ -28,6 +28,7 @@ struct TargetBenchRow {
   double fixedSeconds = 0.0;  ///< the fastest fixed plan of the sweep whose true SNR reaches the target
   std::string fixedPlan;
   double pilotSamples = 0.0, samples = 0.0, fixedSamples = 0.0;  ///< the work behind the times
+  std::string rounds;  ///< pilot ladders per candidate (uniform/global/adaptive)
 };
 
 /// One fixed plan of the sweep: its true SNR, its estimate and its best time of `repeats`.
@@ -115,6 +116,8 @@ struct TargetBench {
     row.passes = first.passes;
     row.pilotSamples = double(first.pilotSamples);
     row.samples = double(first.result.stats.samples);
+    for (const TargetCandidate& c : first.candidates)
+      row.rounds += (row.rounds.empty() ? "" : "/") + std::to_string(c.pilotRounds);
     row.seconds = bestSeconds(
         repeats, [&] { return renderToTarget(caster, camera, size, size, options(UniformStep{}), db).seconds; });
     row.fixedSeconds = std::numeric_limits<double>::infinity();
@@ -131,10 +134,10 @@ struct TargetBench {
 inline void printTargetRow(const std::string& scene, const TargetBenchRow& r) {
   std::printf(
       "%-14s target %4.1f dB: %-22s true %6.2f est %6.2f passes %d  %.4f s | fastest fixed %-20s %.4f s"
-      " | ratio %.2f | samples: pilots %.2f + plan %.2f of the fixed plan's\n",
+      " | ratio %.2f | samples: pilots %.2f + plan %.2f of the fixed plan's | ladders %s\n",
       scene.c_str(), r.targetDb, r.plan.c_str(), r.trueSnrDb, r.estimatedSnrDb, r.passes, r.seconds,
       r.fixedPlan.c_str(), r.fixedSeconds, r.seconds / r.fixedSeconds, r.pilotSamples / r.fixedSamples,
-      r.samples / r.fixedSamples);
+      r.samples / r.fixedSamples, r.rounds.c_str());
 }
 
 }  // namespace nyqvol::test

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 #include <stdexcept>
 
 namespace nyqvol {
@@ -23,20 +24,19 @@ enum class Family { Uniform, Global, Adaptive };
 /// exploration stands for it (the same images at the same cost; see globalCandidate()).
 constexpr std::array<Family, 2> kExplored = {Family::Uniform, Family::Adaptive};
 
-/// Where the first ladder of each family sits (steps x/2, x and 2x): coarse, so it is cheap.
-constexpr double kFirstX = 2.0;
+/// The ladders sit on the lattice x = 2^k; the first of each family at k = 0 (steps 1/2, 1 and 2:
+/// coarse, so it is cheap).
+constexpr int kFirstK = 0;
+int latticeK(double x) { return int(std::lround(std::log2(x))); }
 /// The plans the planner may choose: x from kMinX (a uniform ladder's x/2 stays on the fast
 /// integrator) to kMaxX.
 constexpr double kMinX = 2.0 * kFastMinStepVoxels;
 constexpr double kMaxX = 64.0;
 /// Rounds of exploration per family before it is compared with the others.
 constexpr int kMaxRounds = 4;
-/// A plan within this factor of a ladder's x is read from that ladder; a farther one takes a
-/// ladder of its own.
-constexpr double kKeepFactor = 1.25;
 /// A family whose first prediction costs more than this times the cheapest first prediction is not
 /// refined (nor chosen).
-constexpr double kPruneFactor = 1.5;
+constexpr double kPruneFactor = 2.0;
 /// Smallest order the model extrapolates with (a flatter error moves the step too far).
 constexpr double kMinOrder = 0.25;
 
@@ -100,24 +100,31 @@ struct Planner {
   static double sampleCost(Family f) { return f == Family::Adaptive ? kAdaptiveSampleCost : kUniformSampleCost; }
   static double rayCost(Family f) { return f == Family::Adaptive ? kAdaptiveRayCost : kUniformRayCost; }
 
-  Ladder ladder(Family f, double x) {
+  /// The pilot of family f at x = 2^k, rendered once: ladders on the lattice share two of their
+  /// three renders with the next ladder up or down.
+  const RayCaster::Result& pilotAt(Family f, int k) {
+    const auto key = std::make_pair(int(f), k);
+    auto it = mPilots.find(key);
+    if (it != mPilots.end()) return it->second;
+    RenderOptions o = pilot;
+    o.step = policyAt(f, std::exp2(k));
+    RayCaster::Result r = caster.render(camera, pilotWidth, pilotHeight, o);
+    samples += r.stats.samples;
+    ++renders;
+    return mPilots.emplace(key, std::move(r)).first->second;
+  }
+
+  /// The ladder at x = 2^k: pilots at 2^(k-1), 2^k and 2^(k+1).
+  Ladder ladder(Family f, int k) {
     Ladder l;
-    l.x = x;
-    std::array<Image, 3> images{Image(1, 1), Image(1, 1), Image(1, 1)};
-    const std::array<double, 3> xs = {x / 2.0, x, 2.0 * x};
-    for (int i = 0; i < 3; ++i) {
-      RenderOptions o = pilot;
-      o.step = policyAt(f, xs[std::size_t(i)]);
-      RayCaster::Result r = caster.render(camera, pilotWidth, pilotHeight, o);
-      l.samples[std::size_t(i)] = double(r.stats.samples);
-      if (i == 1) l.raysHit = double(r.stats.raysHit);
-      samples += r.stats.samples;
-      ++renders;
-      images[std::size_t(i)] = std::move(r.image);
-    }
-    l.norms = ladderNorms(images[0], images[1], images[2]);
+    l.x = std::exp2(k);
+    const RayCaster::Result &fine = pilotAt(f, k - 1), &mid = pilotAt(f, k), &coarse = pilotAt(f, k + 1);
+    l.samples = {double(fine.stats.samples), double(mid.stats.samples), double(coarse.stats.samples)};
+    l.raysHit = double(mid.stats.raysHit);
+    l.norms = ladderNorms(fine.image, mid.image, coarse.image);
     return l;
   }
+  std::map<std::pair<int, int>, RayCaster::Result> mPilots;
 
   TargetCandidate candidate(Family f, const Ladder& l, double x, int rounds) const {
     TargetCandidate c;
@@ -151,16 +158,17 @@ struct Planner {
     TargetCandidate candidate;
   };
   Exploration first(Family f, double aimDb) {
-    Exploration e{f, ladder(f, kFirstX), {}};
+    Exploration e{f, ladder(f, kFirstK), {}};
     e.candidate = candidate(f, e.last, e.last.xFor(aimDb), 1);
     return e;
   }
-  /// Ladders at the predicted plan until it lies within kKeepFactor of the last one's x.
+  /// Ladders at the lattice point nearest the predicted plan until the plan lies within a factor
+  /// sqrt 2 of the last one's x (kMaxRounds in all).
   void refine(Exploration& e, double aimDb) {
     int rounds = e.candidate.pilotRounds;
     double x = e.last.xFor(aimDb);
-    while (rounds < kMaxRounds && std::abs(std::log2(x / e.last.x)) > std::log2(kKeepFactor)) {
-      e.last = ladder(e.family, x);
+    while (rounds < kMaxRounds && latticeK(x) != latticeK(e.last.x)) {
+      e.last = ladder(e.family, latticeK(x));
       ++rounds;
       x = e.last.xFor(aimDb);
     }
