@@ -279,7 +279,42 @@ struct Claim {
 /// a change to a step rule that moves a figure past its claim fails here, and the text must be
 /// changed with the figure. NYQVOL_BENCH=small checks the 32x32 ones.
 const std::vector<Claim>& claims() {
-  static const std::vector<Claim> all = {};
+  // Measured 2026-12-24 (docs/sampling.md, "Both bounds against uniform stepping").
+  static const std::vector<Claim> all = {
+      {"hipip", 32, 0.83, 1.1},
+      {"hipip_sharp", 32, 0.83, -0.1},
+      {"headsq", 64, 1.12, -1.2},
+      {"headsq_banded", 64, 0.94, -0.1},
+      {"headsq_shaded", 64, 1.16, -1.3},
+      {"headsq_sharp", 64, 1.01, -0.4},
+      {"hipip", 64, 0.80, 1.0},
+      {"hipip_banded", 64, 0.65, 0.9},
+      {"hipip_sharp", 64, 0.78, -0.2},
+      {"holdout_ct", 64, 0.96, 0.0},
+      {"holdout_ct_sharp", 64, 1.00, -0.5},
+      {"holdout_flame", 64, 0.60, 4.4},
+      {"holdout_flame_sharp", 64, 0.96, -0.1},
+      {"holdout_mr", 64, 1.00, 0.0},
+      {"holdout_mr_sharp", 64, 0.85, 0.0},
+      {"holdout_turbulence", 64, 1.01, -0.6},
+      {"holdout_turbulence_sharp", 64, 0.95, 0.1},
+      {"marschner_lobb_41", 64, 1.11, -1.1},
+      {"marschner_lobb_41_banded", 64, 1.00, -0.2},
+      {"marschner_lobb_41_sharp", 64, 0.99, 0.0},
+      {"neghip", 64, 0.86, 0.9},
+      {"neghip_banded", 64, 0.78, 0.1},
+      {"neghip_sharp", 64, 0.82, 0.0},
+      {"nucleon", 64, 0.82, 1.4},
+      {"nucleon_banded", 64, 0.87, 0.3},
+      {"nucleon_sharp", 64, 0.99, -0.3},
+      {"tooth", 64, 0.97, 0.2},
+      {"tooth_banded", 64, 0.93, -0.1},
+      {"tooth_shaded", 64, 1.07, -1.1},
+      {"tooth_sharp", 64, 1.00, -0.4},
+      {"wdas_cloud", 64, 0.84, 1.1},
+      {"wdas_cloud_banded", 64, 0.94, 0.2},
+      {"wdas_cloud_sharp", 64, 0.97, -0.4},
+  };
   return all;
 }
 
