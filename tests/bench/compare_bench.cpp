@@ -2,10 +2,14 @@
 // family (gentle, sharp, banded presets), the ground truth, uniform steps, adaptive with the
 // composite and with the paper's bound (and global and kraus for the gentle presets), printed as a
 // table with the fronts compared at equal samples and at equal SNR. Reports go to
-// <build>/bench/<name>/. Run times are printed, never asserted.
+// <build>/bench/<name>/. Run times are printed, never asserted. The claims the README and
+// docs/sampling.md make from it (the default adaptive sampling's median samples ratio against
+// uniform at equal SNR and its worst SNR gap, per case) are checked (claims(), below), and the
+// hold-out volumes (support/holdout_volumes.h) run beside the bundled data.
 //
 // NYQVOL_BENCH=small (what CI runs) renders hipip (gentle and sharp) at 32x32; anything else runs
-// every data set and family at 96x96 (docs/sampling.md).
+// every data set, family and hold-out at 64x64 (NYQVOL_BENCH_SIZE=N for N x N; claims are checked
+// at their own size only).
 #include <nyqvol/evaluation/evaluation.h>
 #include <nyqvol/theory/presets.h>
 
