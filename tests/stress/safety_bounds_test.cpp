@@ -407,8 +407,10 @@ TEST_CASE("an image whose PNG copy or background composite does not fit fails be
   requireRefusedQuickly(
       timedCli("render '" + kNucleon + "' --size 14500x14500 --out '" + (dir / "x.png").string() + "'", dir, limit),
       {"GiB", "memory"}, dir);
-  // 11000^2 is 1.8 GiB: the image fits, the --background copy beside it does not.
-  requireRefusedQuickly(timedCli("render '" + kNucleon + "' --size 11000x11000 --background 1,1,1 --out '" +
+  // 11500^2 is 1.97 GiB: the image fits, the --background copy beside it does not (3.94 GiB, more
+  // than the limit whatever the program's own mappings take; at 11000^2 it was the 260 libraries
+  // OpenImageIO mapped that tipped it over, and they are no longer loaded).
+  requireRefusedQuickly(timedCli("render '" + kNucleon + "' --size 11500x11500 --background 1,1,1 --out '" +
                                      (dir / "x.exr").string() + "'",
                                  dir, limit),
                         {"GiB", "memory"}, dir);
