@@ -731,8 +731,15 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd, const std::string& normals,
              bool estimateError, std::optional<double> targetSnr, const py::object& progress) {
-            const StepPolicyRequest policy{sampling, step,  oversample,      window,
-                                           minStep,  bound, tableResolution, tableOversample};
+            StepPolicyRequest policy;  // by field, so a new field keeps its default
+            policy.sampling = sampling;
+            policy.stepVoxels = step;
+            policy.oversampling = oversample;
+            policy.windowVoxels = window;
+            policy.minStepVoxels = minStep;
+            policy.adaptiveBound = bound;
+            policy.tableResolution = tableResolution;
+            policy.tableOversampling = tableOversample;
             const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,       sampler,     threads,
                                maxSamples,   tfBandwidth, shading,   light,     lightSpace,    shadingStep, clipBox,
                                clipBoxWorld, clipPlanes,  simd,      normals,   estimateError, targetSnr};

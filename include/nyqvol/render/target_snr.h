@@ -39,22 +39,22 @@ struct TargetCandidate {
   double predictedSnrDb = 0.0;    ///< the pilots' estimate at that plan
   double order = 0.0;             ///< measured order p (error ratio 2^p per halving of the step)
   double predictedSamples = 0.0;  ///< at the full resolution, from the pilots' counts
-  double predictedCost = 0.0;     ///< samples x the policy's cost + rays x kRayCost
-  int pilotRounds = 0;            ///< pilot ladders it took
+  double predictedCost = 0.0;     ///< samples x the policy's sample cost + rays hit x its ray cost
+  int pilotRounds = 0;            ///< pilot ladders it took (0: global, costed from uniform's)
 };
 
 struct NYQVOL_API TargetResult {
   RayCaster::Result result;  ///< the image and its statistics (stats.estimatedSnrDb: the estimate below)
   double targetDb = 0.0;
-  StepPolicy plan;                          ///< the plan rendered
-  double estimatedSnrDb = 0.0;              ///< the pilots' estimate for it
-  double order = 0.0;                       ///< the order measured for it
-  int passes = 1;                           ///< planning passes on the chosen policy: 2 when the first missed
-  int pilotRenders = 0;                     ///< reduced-resolution pilot renders in all
-  int pilotWidth = 0, pilotHeight = 0;      ///< their size
-  std::uint64_t pilotSamples = 0;           ///< samples they took in all
-  double pilotSeconds = 0.0;                ///< their time (reported only)
-  double seconds = 0.0;                     ///< pilots and render together (reported only)
+  StepPolicy plan;                      ///< the plan rendered
+  double estimatedSnrDb = 0.0;          ///< the pilots' estimate for it
+  double order = 0.0;                   ///< the order measured for it
+  int passes = 1;                       ///< ladders on the chosen policy after its first (1: the first prediction held)
+  int pilotRenders = 0;                 ///< reduced-resolution pilot renders in all
+  int pilotWidth = 0, pilotHeight = 0;  ///< their size
+  std::uint64_t pilotSamples = 0;       ///< samples they took in all
+  double pilotSeconds = 0.0;            ///< their time (reported only)
+  double seconds = 0.0;                 ///< pilots and render together (reported only)
   std::vector<TargetCandidate> candidates;  ///< uniform, global and adaptive, in that order
 };
 
@@ -64,15 +64,20 @@ NYQVOL_API void checkTargetSnr(double targetDb);
 
 /// Renders the plan predicted to reach `targetDb` in the least cost. `base` supplies everything
 /// but the step (shading, clipping, engine, threads, the work limit); its adaptive window, minimum
-/// step and bound are kept when its policy is adaptive. The candidates: uniform steps, global q and
-/// adaptive q. For each, pilot ladders (steps x/2, x, 2x at a reduced resolution, pilotSize())
-/// measure the SNR at x and the order p (error_estimate.h); SNR(x') = SNR(x) - 10 p log10(x'/x)
-/// gives the x' of the aim (targetDb + kTargetMarginDb), and the next ladder is rendered there
-/// until the plan lies within the ladder's span; sample counts at x/2, x and 2x give the samples at
-/// x'. The candidate of least predicted cost is verified with a ladder at its plan; where that
-/// estimate falls below the target, a second pass moves the plan by the measured order. The result
-/// is the same for the same inputs at any thread count. The final render takes base.estimateError
-/// off: its estimate is the verifying ladder's.
+/// step and bound are kept when its policy is adaptive. The candidates: uniform steps, global q
+/// (one uniform step each, so costed from the uniform exploration) and adaptive q; x is the step or
+/// 1/q. A pilot ladder at x = 2^k renders x/2, x and 2x at a reduced resolution (pilotSize()) and
+/// measures the SNR at x and the order p (error_estimate.h); SNR(x') = SNR(x) - 10 p log10(x'/x)
+/// gives the x' of the aim (targetDb + kTargetMarginDb), and the sample counts at x/2, x and 2x
+/// (a local power law) its samples. Each family's first ladder sits at k = 0; families whose first
+/// prediction costs at most twice the cheapest take ladders at the lattice point nearest their
+/// prediction (at most two points finer at once) until it stays there (at most 4 ladders, which
+/// share renders); the cheapest is
+/// rendered, its estimate read from its last ladder (within a factor sqrt 2 of the plan). Pass 1
+/// is that ladder when the first prediction held; each move to another lattice point adds a pass.
+/// Deterministic: the choice reads sample counts and fixed costs, never wall time, so the same
+/// inputs give the same plan and, as render() does, the same image at any thread count. The final
+/// render takes base.estimateError off: its estimate is the pilots'.
 /// @throw std::invalid_argument for a bad target (checkTargetSnr) or options render() refuses.
 NYQVOL_API TargetResult renderToTarget(const RayCaster& caster, const Camera& camera, int width, int height,
                                        const RenderOptions& base, double targetDb);

@@ -28,6 +28,7 @@ constexpr std::array<Family, 2> kExplored = {Family::Uniform, Family::Adaptive};
 /// coarse, so it is cheap).
 constexpr int kFirstK = 0;
 int latticeK(double x) { return int(std::lround(std::log2(x))); }
+constexpr int kMaxFinerMove = 2;
 /// The plans the planner may choose: x from kMinX (a uniform ladder's x/2 stays on the fast
 /// integrator) to kMaxX.
 constexpr double kMinX = 2.0 * kFastMinStepVoxels;
@@ -168,7 +169,9 @@ struct Planner {
     int rounds = e.candidate.pilotRounds;
     double x = e.last.xFor(aimDb);
     while (rounds < kMaxRounds && latticeK(x) != latticeK(e.last.x)) {
-      e.last = ladder(e.family, latticeK(x));
+      // Finer by at most kMaxFinerMove lattice steps at once: a coarse ladder's order is often low
+      // (far from the asymptote) and overshoots, and a ladder too fine costs more than the way there.
+      e.last = ladder(e.family, std::max(latticeK(x), latticeK(e.last.x) - kMaxFinerMove));
       ++rounds;
       x = e.last.xFor(aimDb);
     }
