@@ -12,3 +12,8 @@ tf = nyqvol.TransferFunction.load("hipip")
 image, stats = nyqvol.render(volume, tf, nyqvol.Camera.orbit(volume, size=(8, 8)), size=(8, 8))
 assert image.shape == (8, 8, 4) and stats["rays"] == 64, (image.shape, stats["rays"])
 print("python from the moved prefix:", nyqvol.__file__)
+# Reading an image opens libnyqvol_oiio.so, which the moved libnyqvol finds beside itself.
+out = prefix.rstrip("/") + "-python.exr"
+nyqvol.write_image(out, image)
+assert (nyqvol.read_image(out) == image).all()
+print("python read an image through the moved prefix's OpenImageIO plugin")
