@@ -125,6 +125,8 @@ TEST_CASE("bad input gives one line naming the problem, status 2 and no output",
     requireInputError(runCli("render " + tooth + " --tf tooth --clip-box 1,2,3" + out, dir), "--clip-box", dir);
     requireInputError(runCli("render " + tooth + " --tf tooth --adaptive-bound best" + out, dir), "--adaptive-bound",
                       dir);
+    requireInputError(runCli("render " + tooth + " --tf tooth --adaptive-refine pow3" + out, dir),
+                      "--adaptive-refine 'pow3': must be auto, none, or a list of", dir);
   }
   SECTION("a shading material with an unknown field") {
     const fs::path tf = in / "gloss.json";

@@ -302,4 +302,6 @@ TEST_CASE("adaptive refinements by name: auto, none, lists, no- and the errors",
   CHECK(std::get<AdaptiveStep>(parseStepPolicy(request)).amplitude == AdaptiveRefinement::On);
   request.adaptiveRefinements = "sharp";
   REQUIRE_THROWS_AS(parseStepPolicy(request), std::invalid_argument);
+  request.sampling = "uniform";  // a misspelt refinement is an error for any policy, as a bound is
+  REQUIRE_THROWS_AS(parseStepPolicy(request), std::invalid_argument);
 }

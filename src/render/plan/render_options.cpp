@@ -63,12 +63,12 @@ AdaptiveBound parseAdaptiveBound(const std::string& name) {
 
 StepPolicy parseStepPolicy(const StepPolicyRequest& r) {
   const AdaptiveBound bound = parseAdaptiveBound(r.adaptiveBound);  // a misspelt bound is an error for any policy
+  AdaptiveStep adaptive{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
+  parseAdaptiveRefinements(r.adaptiveRefinements, adaptive);  // and so is a misspelt refinement
   if (r.sampling == "uniform") return UniformStep{r.stepVoxels};
   if (r.sampling == "preintegrated") return PreintegratedStep{r.stepVoxels, r.tableResolution, r.tableOversampling};
   if (r.sampling == "global") return GlobalNyquistStep{r.oversampling, r.minStepVoxels};
   if (r.sampling == "kraus") return KrausStep{r.oversampling, r.minStepVoxels};
-  AdaptiveStep adaptive{r.oversampling, r.windowVoxels, r.minStepVoxels, bound};
-  parseAdaptiveRefinements(r.adaptiveRefinements, adaptive);  // a misspelt refinement too
   if (r.sampling == "adaptive") return adaptive;
   throw std::invalid_argument("sampling '" + r.sampling + "': must be " + kStepPolicyNames);
 }
