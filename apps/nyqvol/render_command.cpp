@@ -76,7 +76,7 @@ void addSamplingOptions(CLI::App* renderCmd, RenderArgs& render) {
 void addEngineOptions(CLI::App* renderCmd, RenderArgs& render) {
   renderCmd->add_flag("--no-skip", render.noSkip, "Turn empty-space skipping off (for comparisons)");
   renderCmd->add_flag("--no-estimate", render.noEstimate,
-                      "Do not estimate the image's error (estimated_snr_db: a pilot render at twice the step)");
+                      "Do not estimate the image's error (estimated_snr_db: pilot renders at half and twice the step)");
   renderCmd->add_flag("--precise", render.precise,
                       "Double-precision reference integrator (exact exp per segment) instead of the float hot loop");
   renderCmd

@@ -712,6 +712,22 @@ progress: a callable given (tiles done, tiles in all), from the calling thread, 
 50 ms and once at the end; if it raises, the render stops and the exception propagates.
 )doc";
 
+/// Renderer.render's policy keywords as a request, by field (a field it does not take keeps its
+/// default).
+StepPolicyRequest policyRequest(const std::string& sampling, double step, double oversample, int window, double minStep,
+                                const std::string& bound, int tableResolution, double tableOversample) {
+  StepPolicyRequest policy;
+  policy.sampling = sampling;
+  policy.stepVoxels = step;
+  policy.oversampling = oversample;
+  policy.windowVoxels = window;
+  policy.minStepVoxels = minStep;
+  policy.adaptiveBound = bound;
+  policy.tableResolution = tableResolution;
+  policy.tableOversampling = tableOversample;
+  return policy;
+}
+
 /// The module's Renderer.
 void bindRenderer(py::module_& m) {
   const RenderArgs d;
@@ -731,15 +747,8 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd, const std::string& normals,
              bool estimateError, std::optional<double> targetSnr, const py::object& progress) {
-            StepPolicyRequest policy;  // by field, so a new field keeps its default
-            policy.sampling = sampling;
-            policy.stepVoxels = step;
-            policy.oversampling = oversample;
-            policy.windowVoxels = window;
-            policy.minStepVoxels = minStep;
-            policy.adaptiveBound = bound;
-            policy.tableResolution = tableResolution;
-            policy.tableOversampling = tableOversample;
+            const StepPolicyRequest policy =
+                policyRequest(sampling, step, oversample, window, minStep, bound, tableResolution, tableOversample);
             const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,       sampler,     threads,
                                maxSamples,   tfBandwidth, shading,   light,     lightSpace,    shadingStep, clipBox,
                                clipBoxWorld, clipPlanes,  simd,      normals,   estimateError, targetSnr};

@@ -1,6 +1,6 @@
 // Rendering to a target SNR (nyqvol/render/target_snr.h): pilot ladders at a reduced resolution,
 // the error model SNR(x) = SNR(x0) - 10 p log10(x / x0) with the order p measured, and a cost
-// model from sample counts and fixed per-sample costs.
+// model from the pilots' sample and ray counts and fixed costs per sample and per ray.
 #include <nyqvol/render/target_snr.h>
 
 #include "render/plan/error_estimate.h"
@@ -28,12 +28,13 @@ constexpr std::array<Family, 2> kExplored = {Family::Uniform, Family::Adaptive};
 /// coarse, so it is cheap).
 constexpr int kFirstK = 0;
 int latticeK(double x) { return int(std::lround(std::log2(x))); }
+/// Lattice points a family moves finer at most per ladder.
 constexpr int kMaxFinerMove = 2;
 /// The plans the planner may choose: x from kMinX (a uniform ladder's x/2 stays on the fast
 /// integrator) to kMaxX.
 constexpr double kMinX = 2.0 * kFastMinStepVoxels;
 constexpr double kMaxX = 64.0;
-/// Rounds of exploration per family before it is compared with the others.
+/// Ladders per family at most.
 constexpr int kMaxRounds = 4;
 /// A family whose first prediction costs more than this times the cheapest first prediction is not
 /// refined (nor chosen).
@@ -71,7 +72,6 @@ struct Planner {
   RenderOptions pilot;
   int pilotWidth, pilotHeight;
   double pixelScale;  ///< full-resolution pixels per pilot pixel
-  double rays;
   int renders = 0;
   std::uint64_t samples = 0;
 
@@ -263,7 +263,7 @@ TargetResult renderToTarget(const RayCaster& caster, const Camera& camera, int w
   RenderOptions pilot = base;
   pilot.estimateError = false;
   pilot.execution.progress = nullptr;
-  Planner planner{caster, camera, pilot, pw, ph, double(width) * height / (double(pw) * ph), double(width) * height};
+  Planner planner{caster, camera, pilot, pw, ph, double(width) * height / (double(pw) * ph), 0, 0, {}};
   TargetResult out = planAndRender(planner, caster, camera, width, height, base, targetDb);
   out.pilotRenders = planner.renders;
   out.pilotWidth = pw;
