@@ -8,7 +8,7 @@ packages=(cmake ninja-build g++ pkg-config
   libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libopenimageio-dev openimageio-tools libglm-dev catch2
   libcli11-dev nlohmann-json3-dev zlib1g-dev libkissfft-dev
-  libnifti2-dev libteem-dev libgdcm-dev libxsimd-dev libblosc-dev libpng-dev python3-pydicom
+  libnifti2-dev libteem-dev libgdcm-dev libxsimd-dev libblosc-dev libpng-dev libopenexr-dev python3-pydicom
   python3-dev pybind11-dev python3-numpy python3-pytest python3-matplotlib
   libopenmpi-dev openmpi-bin clang-format
   libcpp-httplib-dev chromium python3-websocket)

@@ -15,7 +15,6 @@ add_library(nyqvol_objects OBJECT
   data/inflate_stream.cpp
   data/mapped_volume.cpp
   data/max_filter.cpp
-  data/nrrd_map.cpp
   data/metaimage_io.cpp
   data/openvdb_chunks.cpp
   data/sampler.cpp
@@ -140,8 +139,11 @@ target_include_directories(nyqvol_objects SYSTEM PUBLIC ${NYQVOL_XSIMD_INCLUDE_D
                            ${NYQVOL_BLOSC_INCLUDE_DIR})
 # OpenVDB, GLM and nlohmann_json appear in public headers (vdb_grid.h, sampler.h; glm vectors
 # everywhere; stats_json.h's JSON object).
-# PNG: written by libnyqvol itself through libpng (output/image_io.cpp), as EXR is without a library.
-set(nyqvol_private_libraries TBB::tbb ZLIB::ZLIB PNG::PNG ${NYQVOL_BLOSC_LIBRARY})
+# PNG and EXR: written by libnyqvol itself (output/image_io.cpp), through libpng and OpenEXR's
+# library (Debian libopenexr-dev; loading it costs nyqvol --version no measurable CPU time and
+# about 1 MiB, docs/performance.md).
+find_package(OpenEXR REQUIRED CONFIG)
+set(nyqvol_private_libraries TBB::tbb ZLIB::ZLIB PNG::PNG OpenEXR::OpenEXR ${NYQVOL_BLOSC_LIBRARY})
 target_link_libraries(nyqvol_objects
   PUBLIC OpenVDB::openvdb glm::glm nlohmann_json::nlohmann_json ${nyqvol_private_libraries}
   PRIVATE nyqvol_warnings)

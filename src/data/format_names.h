@@ -5,10 +5,7 @@
 /// readers.h's isNiftiName(), isTiffStackName() and resolveDataFile().
 #pragma once
 
-#include <nyqvol/data/volume.h>
-
 #include <filesystem>
-#include <optional>
 
 namespace nyqvol::readers {
 
@@ -21,10 +18,5 @@ bool looksLikeDicomWithoutPreamble(const std::filesystem::path& path);
 bool hasDicomExtension(const std::filesystem::path& path);
 /// A file named DICOMDIR (any case).
 bool isDicomdirName(const std::filesystem::path& path);
-
-/// A plain NRRD (nrrd_map.cpp: raw encoding, the mappable types in this machine's byte order, no
-/// mirrored axis, the common fields only) read or mapped without Teem, as Teem's reader would;
-/// nullopt for any other NRRD, which Teem's reader (libnyqvol_nrrd.so) then reads or refuses.
-std::optional<Volume> loadPlainNrrd(const std::filesystem::path& path, const LoadOptions& options);
 
 }  // namespace nyqvol::readers

@@ -1,23 +1,25 @@
-// Image files. PNG (through libpng) and EXR (written here: ZIP-compressed float scanlines) are
-// written by libnyqvol itself, so that a render writing them never loads OpenImageIO and its
-// codecs (plugins/plugin_api.h); JPEG and TIFF writing and every read go through OpenImageIO in
-// libnyqvol_oiio.so (plugins/oiio_images.cpp).
+// Image files. PNG (through libpng) and EXR (through OpenEXR's library: ZIP-compressed float
+// scanlines) are written by libnyqvol itself, so that a render writing them never loads
+// OpenImageIO and its codecs (plugins/plugin_api.h); JPEG and TIFF writing and every read go
+// through OpenImageIO in libnyqvol_oiio.so (plugins/oiio_images.cpp).
 #include "plugins/plugin_loader.h"
 
 #include <nyqvol/core/io.h>
 #include <nyqvol/output/image_io.h>
 
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStdIO.h>
 #include <png.h>
-#include <zlib.h>
 
 #include <algorithm>
-#include <array>
 #include <cctype>
 #include <cmath>
 #include <csetjmp>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <string>
 #include <system_error>
@@ -33,8 +35,6 @@ namespace {
 /// place, which calls exit(): larger images must be refused before libjpeg sees them.
 constexpr int kJpegMaxDimension = 65500;
 constexpr const char* kSupported = ".exr, .png, .jpg, .jpeg, .tif, .tiff";
-/// A 16-row block of float RGBA as wide as an image may be fits an EXR chunk's 32-bit size.
-static_assert(std::int64_t(kMaxImageSide) * 16 * 16 < 0x7fffffff, "an EXR block must fit a chunk");
 
 enum class Format { Exr, Png, Jpeg, Tiff, Unknown };
 
@@ -187,115 +187,38 @@ void writePng(const Image& image, const fs::path& tmp, const fs::path& path) {
 }
 
 // ---- EXR --------------------------------------------------------------------------------------
-// OpenEXR 2's single-part scanline file (openexr.com, "OpenEXR File Layout"): the magic and
-// version, the header's attributes, the offset table, then blocks of 16 scanlines compressed
-// with ZIP_COMPRESSION (bytes split into even and odd halves, delta-coded, zlib). Channels are
-// stored in name order: A, B, G, R; float pixels, little endian.
 
-constexpr int kExrLinesPerBlock = 16;  // ZIP_COMPRESSION's block height
-constexpr std::uint8_t kExrZipCompression = 3;
-constexpr int kExrFloat = 2;  // PixelType FLOAT
-
-void putU32(std::vector<unsigned char>& b, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) b.push_back(static_cast<unsigned char>(v >> (8 * i)));
-}
-void putI32(std::vector<unsigned char>& b, std::int32_t v) { putU32(b, static_cast<std::uint32_t>(v)); }
-void putF32(std::vector<unsigned char>& b, float v) {
-  std::uint32_t bits;
-  std::memcpy(&bits, &v, 4);
-  putU32(b, bits);
-}
-void putText(std::vector<unsigned char>& b, const char* s) { b.insert(b.end(), s, s + std::strlen(s) + 1); }
-
-/// One header attribute: name, type, size, value.
-void putAttribute(std::vector<unsigned char>& b, const char* name, const char* type,
-                  const std::vector<unsigned char>& value) {
-  putText(b, name);
-  putText(b, type);
-  putI32(b, static_cast<std::int32_t>(value.size()));
-  b.insert(b.end(), value.begin(), value.end());
-}
-
-std::vector<unsigned char> exrHeader(int w, int h) {
-  std::vector<unsigned char> b = {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0};
-  std::vector<unsigned char> channels;
-  for (const char* name : {"A", "B", "G", "R"}) {
-    putText(channels, name);
-    putI32(channels, kExrFloat);
-    channels.insert(channels.end(), {0, 0, 0, 0});  // pLinear, reserved
-    putI32(channels, 1);                            // x sampling
-    putI32(channels, 1);                            // y sampling
-  }
-  channels.push_back(0);
-  putAttribute(b, "channels", "chlist", channels);
-  putAttribute(b, "compression", "compression", {kExrZipCompression});
-  std::vector<unsigned char> window;
-  for (std::int32_t v : {0, 0, w - 1, h - 1}) putI32(window, v);
-  putAttribute(b, "dataWindow", "box2i", window);
-  putAttribute(b, "displayWindow", "box2i", window);
-  putAttribute(b, "lineOrder", "lineOrder", {0});  // INCREASING_Y
-  std::vector<unsigned char> one, centre;
-  putF32(one, 1.0f);
-  putF32(centre, 0.0f);
-  putF32(centre, 0.0f);
-  putAttribute(b, "pixelAspectRatio", "float", one);
-  putAttribute(b, "screenWindowCenter", "v2f", centre);
-  putAttribute(b, "screenWindowWidth", "float", one);
-  b.push_back(0);  // end of the header
-  return b;
-}
-
-/// The bytes of scanlines [y0, y1) as stored before compression: per line, each channel's row.
-std::vector<unsigned char> exrRawBlock(const Image& image, int y0, int y1) {
-  const int w = image.width();
-  std::vector<unsigned char> raw;
-  raw.reserve(std::size_t(y1 - y0) * std::size_t(w) * 16);
-  for (int y = y0; y < y1; ++y)
-    for (int c : {3, 2, 1, 0})  // A, B, G, R
-      for (int x = 0; x < w; ++x) putF32(raw, image.pixels()[std::size_t(y) * std::size_t(w) + std::size_t(x)][c]);
-  return raw;
-}
-
-/// ZIP_COMPRESSION of one block; the raw bytes where compression does not make them smaller.
-std::vector<unsigned char> exrZipBlock(const std::vector<unsigned char>& raw) {
-  const std::size_t n = raw.size();
-  std::vector<unsigned char> split(n);
-  std::size_t even = 0, odd = (n + 1) / 2;
-  for (std::size_t i = 0; i < n; ++i) split[i % 2 == 0 ? even++ : odd++] = raw[i];
-  for (std::size_t i = n; i-- > 1;) split[i] = static_cast<unsigned char>(int(split[i]) - int(split[i - 1]) + 384);
-  uLongf size = compressBound(uLong(n));
-  std::vector<unsigned char> packed(size);
-  if (compress2(packed.data(), &size, split.data(), uLong(n), Z_DEFAULT_COMPRESSION) != Z_OK || size >= n) return raw;
-  packed.resize(size);
-  return packed;
-}
-
-/// Writes the EXR to tmp block by block (the offset table is filled in at the end).
+/// Linear float RGBA, ZIP-compressed scanlines, through OpenEXR's library. The frame buffer's
+/// slices read the image's own pixels (glm::vec4: four floats, R G B A); OpenEXR writes into the
+/// stream given it, and any failure it meets while writing is reported as a failed write.
 void writeExr(const Image& image, const fs::path& tmp, const fs::path& path) {
   const int w = image.width();
   const int h = image.height();
-  const int blocks = (h + kExrLinesPerBlock - 1) / kExrLinesPerBlock;
   std::ofstream file(tmp, std::ios::binary);
-  const std::vector<unsigned char> header = exrHeader(w, h);
-  file.write(reinterpret_cast<const char*>(header.data()), std::streamsize(header.size()));
-  std::vector<unsigned char> table(std::size_t(blocks) * 8, 0);
-  file.write(reinterpret_cast<const char*>(table.data()), std::streamsize(table.size()));
-  std::uint64_t at = header.size() + table.size();
-  for (int b = 0; b < blocks && file; ++b) {
-    for (int i = 0; i < 8; ++i) table[std::size_t(b) * 8 + std::size_t(i)] = static_cast<unsigned char>(at >> (8 * i));
-    const int y0 = b * kExrLinesPerBlock;
-    const std::vector<unsigned char> data = exrZipBlock(exrRawBlock(image, y0, std::min(h, y0 + kExrLinesPerBlock)));
-    std::vector<unsigned char> chunk;
-    putI32(chunk, y0);
-    putI32(chunk, static_cast<std::int32_t>(data.size()));
-    chunk.insert(chunk.end(), data.begin(), data.end());
-    file.write(reinterpret_cast<const char*>(chunk.data()), std::streamsize(chunk.size()));
-    at += chunk.size();
+  bool failed = !file;
+  if (!failed) {
+    try {
+      Imf::StdOFStream stream(file, path.string().c_str());
+      Imf::Header header(w, h);
+      header.compression() = Imf::ZIP_COMPRESSION;
+      Imf::FrameBuffer frame;
+      char* base = reinterpret_cast<char*>(const_cast<glm::vec4*>(image.pixels().data()));
+      const std::size_t xStride = sizeof(glm::vec4);
+      const std::size_t yStride = xStride * std::size_t(w);
+      const char* names[] = {"R", "G", "B", "A"};
+      for (int c = 0; c < 4; ++c) {
+        header.channels().insert(names[c], Imf::Channel(Imf::FLOAT));
+        frame.insert(names[c], Imf::Slice(Imf::FLOAT, base + std::size_t(c) * sizeof(float), xStride, yStride));
+      }
+      Imf::OutputFile out(stream, header);
+      out.setFrameBuffer(frame);
+      out.writePixels(h);
+    } catch (const std::exception&) {
+      failed = true;
+    }
   }
-  file.seekp(std::streamoff(header.size()));
-  file.write(reinterpret_cast<const char*>(table.data()), std::streamsize(table.size()));
   file.close();
-  if (!file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
+  if (failed || !file) throw InputError(quoted(path) + ": write failed (disk full or a file-size limit?)");
 }
 
 }  // namespace

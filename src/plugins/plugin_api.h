@@ -6,7 +6,7 @@
 ///   libnyqvol_oiio.so   OpenImageIO: reading images, writing .jpg and .tif, TIFF stacks
 ///   libnyqvol_dicom.so  GDCM: DICOM series
 ///   libnyqvol_nifti.so  libnifti2: NIfTI-1/2 and Analyze
-///   libnyqvol_nrrd.so   Teem: NRRD other than the plain files nrrd_map.cpp reads itself
+///   libnyqvol_nrrd.so   Teem: NRRD (read or mapped)
 ///
 /// Each plugin exports two C functions: nyqvolPluginHost(), which hands it the library's internal
 /// helpers (HostTable: libnyqvol exports only its public API, so the plugin cannot link them), and

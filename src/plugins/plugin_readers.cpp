@@ -1,6 +1,5 @@
 // The readers whose libraries live in plugins, as libnyqvol declares them (readers.h,
-// dicom_io.h, nyqvol/data/dicom.h): each opens its plugin (plugin_loader.h) and calls it; a plain
-// NRRD is read without Teem (nrrd_map.cpp).
+// dicom_io.h, nyqvol/data/dicom.h): each opens its plugin (plugin_loader.h) and calls it.
 #include "data/dicom_io.h"
 #include "data/format_names.h"
 #include "data/readers.h"
@@ -11,7 +10,6 @@ namespace nyqvol {
 namespace readers {
 
 Volume loadNrrd(const std::filesystem::path& path, const LoadOptions& options) {
-  if (std::optional<Volume> plain = loadPlainNrrd(path, options)) return std::move(*plain);
   return plugins::nrrdPlugin("reading " + quoted(path)).load(path, options);
 }
 

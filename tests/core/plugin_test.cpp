@@ -118,7 +118,7 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
   const fs::path nifti = dir / "brain.nii";
   writeText(nifti, std::string(400, '\0'));
   writeText(dir / "scan.dcm", std::string(132, '\0'));
-  // A plain NRRD is read without Teem; an ascii-encoded one needs Teem's reader.
+  // Every NRRD is read by Teem's reader, a plain raw one as an ascii-encoded one.
   const fs::path plain = dir / "plain.nrrd";
   writeText(plain, "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x07");
   const fs::path nrrd = dir / "ascii.nrrd";
@@ -132,7 +132,9 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
     REQUIRE_THROWS_WITH(loadVolume(dir / "scan.dcm"),
                         Catch::Contains("DICOM support (libnyqvol_dicom.so) is not installed"));
     REQUIRE_THROWS_WITH(listDicomSeries(dir), Catch::Contains("DICOM support (libnyqvol_dicom.so) is not installed"));
-    CHECK(loadVolume(plain).dims() == glm::ivec3(1, 1, 1));
+    REQUIRE_THROWS_WITH(loadVolume(plain), Catch::StartsWith("reading '" + plain.string() +
+                                                             "': NRRD support (libnyqvol_nrrd.so) is not installed: " +
+                                                             (empty / "libnyqvol_nrrd.so").string()));
     // A file that is no plugin is refused as well, with the loader's reason.
     writeText(empty / "libnyqvol_nrrd.so", "not a shared object");
     REQUIRE_THROWS_WITH(loadVolume(nrrd), Catch::StartsWith("reading '" + nrrd.string() +
@@ -143,6 +145,10 @@ TEST_CASE("a missing plugin is one input error naming the format and the plugin 
   CHECK(mappedStartingWith("libnyqvol_nrrd.so").empty());
   CHECK(loadVolume(nrrd).dims() == glm::ivec3(1, 1, 1));
   CHECK(mappedStartingWith("libnyqvol_nrrd.so").size() >= 1);
+  CHECK(!mappedStartingWith("libteem").empty());
+  const Volume plainVolume = loadVolume(plain);
+  CHECK(plainVolume.dims() == glm::ivec3(1, 1, 1));
+  CHECK(plainVolume.maxValue() == 7.0f);
 }
 
 TEST_CASE("the nyqvol program refuses a file whose plugin is missing with exit status 2 and one line", "[plugins]") {
