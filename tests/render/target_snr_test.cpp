@@ -258,3 +258,22 @@ TEST_CASE("nyqvol render --target-snr writes the plan, the estimate and the pass
                  "--sampling excludes --target-snr");
   CHECK(listFolder(dir).empty());
 }
+
+TEST_CASE("Where the finer pilot cannot be rendered the estimate reads the coarse pair", "[target_snr]") {
+  const Fixture f(nucleonScene(), "nucleon", false, 24);
+  // Below 1/32 voxel the finer pilot would leave the fast integrator.
+  RenderOptions fine = f.options(UniformStep{1.0 / 64.0});
+  fine.estimateError = true;
+  const auto r = f.caster.render(f.camera, f.size, f.size, fine);
+  REQUIRE(r.stats.estimatedSnrDb);
+  CHECK(*r.stats.estimatedSnrDb == estimatedSnrDb(r.image, f.render(UniformStep{1.0 / 32.0})));
+  // Over the work limit: the render fits it, the pilot at half the step does not.
+  RenderOptions limited = f.options(UniformStep{0.5});
+  limited.estimateError = true;
+  limited.execution.maxSamples = 1.01 * f.caster.sampleBound(f.camera, f.size, f.size, limited);
+  const auto l = f.caster.render(f.camera, f.size, f.size, limited);
+  REQUIRE(l.stats.estimatedSnrDb);
+  CHECK(*l.stats.estimatedSnrDb == estimatedSnrDb(l.image, f.render(UniformStep{1.0})));
+  limited.execution.maxSamples = 0.0;  // no limit: the ladder, a different figure
+  CHECK(*f.caster.render(f.camera, f.size, f.size, limited).stats.estimatedSnrDb != *l.stats.estimatedSnrDb);
+}
