@@ -140,8 +140,8 @@ target_include_directories(nyqvol_objects SYSTEM PUBLIC ${NYQVOL_XSIMD_INCLUDE_D
 # OpenVDB, GLM and nlohmann_json appear in public headers (vdb_grid.h, sampler.h; glm vectors
 # everywhere; stats_json.h's JSON object).
 # PNG and EXR: written by libnyqvol itself (output/image_io.cpp), through libpng and OpenEXR's
-# library (Debian libopenexr-dev; loading it costs nyqvol --version no measurable CPU time and
-# about 1 MiB, docs/performance.md).
+# library (Debian libopenexr-dev), linked directly: loading it costs nyqvol --version 1 to 2 ms
+# and about 1 MiB (docs/performance.md, "Start-up").
 find_package(OpenEXR REQUIRED CONFIG)
 set(nyqvol_private_libraries TBB::tbb ZLIB::ZLIB PNG::PNG OpenEXR::OpenEXR ${NYQVOL_BLOSC_LIBRARY})
 target_link_libraries(nyqvol_objects

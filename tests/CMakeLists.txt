@@ -71,7 +71,6 @@ nyqvol_add_test(nrrd_io_test SOURCE data/nrrd_io_test.cpp)
 # Writes its fixtures with Teem's own nrrdSave.
 target_link_libraries(nrrd_io_test PRIVATE ${NYQVOL_TEEM_LIBRARY})
 target_include_directories(nrrd_io_test SYSTEM PRIVATE ${NYQVOL_TEEM_INCLUDE_DIR})
-# The plain NRRD reader (without Teem) against Teem's, both built into nyqvol_internal.
 nyqvol_add_test(metaimage_io_test SOURCE data/metaimage_io_test.cpp)
 target_link_libraries(metaimage_io_test PRIVATE ZLIB::ZLIB)  # compresses its fixtures
 nyqvol_add_test(vdb_grid_test SOURCE data/vdb_grid_test.cpp)

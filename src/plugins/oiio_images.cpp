@@ -1,5 +1,5 @@
 // libnyqvol_oiio.so's images (plugin_api.h): reading every format OpenImageIO reads, and writing
-// .jpg and .tif (libnyqvol writes .png and .exr itself: output/image_io.cpp).
+// .jpg and .tif (libnyqvol writes .png and .exr, through libpng and OpenEXR: output/image_io.cpp).
 #include "plugins/plugin_api.h"
 
 #include <nyqvol/core/io.h>
