@@ -358,10 +358,13 @@ std::uint64_t adaptivePackets(const FastAdaptiveMarch& march, const FastVolume<T
   const auto refill = [&](int l) {
     Slot& slot = slots[l];
     const IndexRay& ray = rays[slot.ray];
-    static_assert(Q == kTransmittanceRuns, "the scalar march widens its steps every kTransmittanceRuns runs");
+    // The scalar march reads T every kTransmittanceRuns runs: with the transmittance widening a
+    // refill queues that many (each refill starts at such a run), else the whole queue.
+    static_assert(Q >= kTransmittanceRuns, "a refill must reach the scalar march's next T");
+    const int queue = march.steps.transmittance ? kTransmittanceRuns : Q;
     if (slot.cursor) slot.cursor->setTransmittance(slot.comp.transmittance);
     int q = 0;
-    for (; q < Q && slot.cursor; ++q) {
+    for (; q < queue && slot.cursor; ++q) {
       AdaptiveRun& run = slot.runs[q];
       if (!slot.cursor->next(slot.walked, run)) {
         slot.cursor.reset();

@@ -22,7 +22,7 @@ namespace nyqvol::packet {
 /// The widest packet: 16 float lanes of AVX-512.
 inline constexpr int kMaxLanes = 16;
 /// Runs each lane of the adaptive kernel holds queued (Lanes::q...).
-inline constexpr int kQueue = 8;
+inline constexpr int kQueue = 32;
 
 /// The dense copy's voxel type (VoxelStorage's order).
 enum class Voxel : std::uint8_t { Float32, UInt8, Int8, UInt16, Int16 };
