@@ -692,7 +692,9 @@ render at its next image tile and raises KeyboardInterrupt.
 
 sampling: "uniform" or "preintegrated" (at `step` voxels), "global", "kraus" or "adaptive" (at
 oversampling q = `oversample`; adaptive with max-filter window `window` voxels and `bound`
-"composite" or "paper"); min_step clamps the Nyquist policies' steps. precise: the double
+"composite" or "paper", and `adaptive_refine` the refinements of its per-cell steps: "auto"
+(what measured best, docs/theory.md), "none" or a comma list of "cell-band", "pow2", "amplitude",
+"balance", "transmittance", each optionally "no-"); min_step clamps the Nyquist policies' steps. precise: the double
 reference integrator. shading: None (as the transfer function says), True, False, or a material
 dict; light: a direction (x, y, z) towards the light in `light_space` "camera" (x right, y up,
 z towards the viewer) or "world"; None is the headlight. shading_step: how shading enters the
@@ -715,7 +717,8 @@ progress: a callable given (tiles done, tiles in all), from the calling thread, 
 /// Renderer.render's policy keywords as a request, by field (a field it does not take keeps its
 /// default).
 StepPolicyRequest policyRequest(const std::string& sampling, double step, double oversample, int window, double minStep,
-                                const std::string& bound, int tableResolution, double tableOversample) {
+                                const std::string& bound, const std::string& refine, int tableResolution,
+                                double tableOversample) {
   StepPolicyRequest policy;
   policy.sampling = sampling;
   policy.stepVoxels = step;
@@ -723,6 +726,7 @@ StepPolicyRequest policyRequest(const std::string& sampling, double step, double
   policy.windowVoxels = window;
   policy.minStepVoxels = minStep;
   policy.adaptiveBound = bound;
+  policy.adaptiveRefinements = refine;
   policy.tableResolution = tableResolution;
   policy.tableOversampling = tableOversample;
   return policy;
@@ -740,15 +744,15 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
           "render",
           [](const Renderer& r, const py::object& cameraObject, std::optional<std::array<int, 2>> size,
              const std::string& sampling, double step, double oversample, int window, double minStep,
-             const std::string& bound, bool jitter, bool skipEmpty, double earlyExit, bool precise,
-             const std::string& sampler, int threads, double maxSamples, std::optional<double> tfBandwidth,
-             const py::object& shading, std::optional<std::array<double, 3>> light, const std::string& lightSpace,
-             const std::string& shadingStep, int tableResolution, double tableOversample,
+             const std::string& bound, const std::string& refine, bool jitter, bool skipEmpty, double earlyExit,
+             bool precise, const std::string& sampler, int threads, double maxSamples,
+             std::optional<double> tfBandwidth, const py::object& shading, std::optional<std::array<double, 3>> light,
+             const std::string& lightSpace, const std::string& shadingStep, int tableResolution, double tableOversample,
              std::optional<std::array<double, 6>> clipBox, bool clipBoxWorld,
              const std::vector<std::array<double, 4>>& clipPlanes, const std::string& simd, const std::string& normals,
              bool estimateError, std::optional<double> targetSnr, const py::object& progress) {
-            const StepPolicyRequest policy =
-                policyRequest(sampling, step, oversample, window, minStep, bound, tableResolution, tableOversample);
+            const StepPolicyRequest policy = policyRequest(sampling, step, oversample, window, minStep, bound, refine,
+                                                           tableResolution, tableOversample);
             const RenderArgs a{policy,       jitter,      skipEmpty, earlyExit, precise,       sampler,     threads,
                                maxSamples,   tfBandwidth, shading,   light,     lightSpace,    shadingStep, clipBox,
                                clipBoxWorld, clipPlanes,  simd,      normals,   estimateError, targetSnr};
@@ -757,14 +761,15 @@ Renderer(volume, tf): renders one volume with one transfer function, keeping wha
           },
           "camera"_a, py::kw_only(), "size"_a = py::none(), "sampling"_a = d.policy.sampling,
           "step"_a = d.policy.stepVoxels, "oversample"_a = d.policy.oversampling, "window"_a = d.policy.windowVoxels,
-          "min_step"_a = d.policy.minStepVoxels, "bound"_a = d.policy.adaptiveBound, "jitter"_a = d.jitter,
-          "skip_empty"_a = d.skipEmpty, "early_exit"_a = d.earlyExit, "precise"_a = d.precise, "sampler"_a = d.sampler,
-          "threads"_a = d.threads, "max_samples"_a = d.maxSamples, "tf_bandwidth"_a = py::none(),
-          "shading"_a = py::none(), "light"_a = py::none(), "light_space"_a = d.lightSpace,
-          "shading_step"_a = d.shadingStep, "table_resolution"_a = d.policy.tableResolution,
-          "table_oversample"_a = d.policy.tableOversampling, "clip_box"_a = py::none(), "clip_box_world"_a = false,
-          "clip_planes"_a = std::vector<std::array<double, 4>>{}, "simd"_a = d.simd, "normals"_a = d.normals,
-          "estimate_error"_a = d.estimateError, "target_snr"_a = py::none(), "progress"_a = py::none(), kRenderDoc)
+          "min_step"_a = d.policy.minStepVoxels, "bound"_a = d.policy.adaptiveBound,
+          "adaptive_refine"_a = d.policy.adaptiveRefinements, "jitter"_a = d.jitter, "skip_empty"_a = d.skipEmpty,
+          "early_exit"_a = d.earlyExit, "precise"_a = d.precise, "sampler"_a = d.sampler, "threads"_a = d.threads,
+          "max_samples"_a = d.maxSamples, "tf_bandwidth"_a = py::none(), "shading"_a = py::none(),
+          "light"_a = py::none(), "light_space"_a = d.lightSpace, "shading_step"_a = d.shadingStep,
+          "table_resolution"_a = d.policy.tableResolution, "table_oversample"_a = d.policy.tableOversampling,
+          "clip_box"_a = py::none(), "clip_box_world"_a = false, "clip_planes"_a = std::vector<std::array<double, 4>>{},
+          "simd"_a = d.simd, "normals"_a = d.normals, "estimate_error"_a = d.estimateError, "target_snr"_a = py::none(),
+          "progress"_a = py::none(), kRenderDoc)
       .def(
           "sample_bound",
           [](const Renderer& r, const Camera& camera, std::array<int, 2> size, const std::string& sampling, double step,

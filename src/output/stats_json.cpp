@@ -14,6 +14,7 @@ nlohmann::ordered_json statsJson(const RenderStats& s) {
   j["max_gradient"] = s.maxGradient;
   j["data_bandwidth"] = s.dataBandwidth;
   j["adaptive_bound"] = s.adaptiveBound;
+  j["adaptive_refinements"] = s.adaptiveRefinements;
   j["constant_cells"] = s.constantCells;
   j["stepped_cells"] = s.steppedCells;
   j["jitter"] = s.jitter;

@@ -19,7 +19,7 @@ TEST_CASE("statsJson is an object of what the render measured without the figure
   stats.cellCache = "read";
   const nlohmann::ordered_json j = statsJson(stats);
   REQUIRE(j.is_object());
-  CHECK(j.size() == 43);
+  CHECK(j.size() == 44);
   CHECK(j.begin().key() == "mode");
   CHECK((--j.end()).key() == "samples_per_second");
   CHECK(j.at("samples").get<std::uint64_t>() == 600);
@@ -35,11 +35,13 @@ TEST_CASE("statsJson writes a non-finite figure as null and keeps every field's 
   RenderStats stats;
   stats.mode = "adaptive";
   stats.adaptiveBound = "composite";
+  stats.adaptiveRefinements = "balance";
   stats.meanStepVoxels = 0.25;
   stats.raysHit = 7;
   stats.smallestStepVoxels = std::numeric_limits<double>::infinity();
   const nlohmann::ordered_json j = statsJson(stats);
   CHECK(j.at("adaptive_bound") == "composite");
+  CHECK(j.at("adaptive_refinements") == "balance");
   CHECK(j.at("mean_step_voxels").get<double>() == 0.25);
   CHECK(j.at("rays_hit").get<std::uint64_t>() == 7);
   // Its text is valid JSON whose numeric fields are numbers or null (JSON has no infinity).
@@ -56,7 +58,7 @@ TEST_CASE("statsJson writes the error estimate and its time only where the rende
   stats.estimatedSnrDb = 31.5;
   stats.estimateSeconds = 0.25;
   nlohmann::ordered_json j = statsJson(stats);
-  CHECK(j.size() == 45);
+  CHECK(j.size() == 46);
   CHECK(j.at("estimated_snr_db").get<double>() == 31.5);
   CHECK(j.at("estimate_seconds").get<double>() == 0.25);
   // An infinite estimate (the pilot equals the image) is null, as JSON has no infinity.

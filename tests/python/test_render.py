@@ -71,6 +71,30 @@ def test_python_and_the_cli_render_the_same_image_bit_for_bit(data, cli, tmp_pat
     assert all(stats[k] == cli_stats[k] for k in stats if not k.endswith("seconds") and k != "samples_per_second")
 
 
+def test_adaptive_refinements_are_chosen_by_name_as_on_the_command_line(data, cli, tmp_path):
+    tooth = data / "tooth_103x94x161_uint8.raw"
+    volume = nyqvol.load(tooth)
+    tf = nyqvol.TransferFunction.load("tooth")
+    camera = nyqvol.Camera.orbit(volume, 60, 15, up="+z", size=(32, 32))
+    renderer = nyqvol.Renderer(volume, tf)
+    images = {}
+    for refine in ("none", "balance,transmittance"):
+        out, stats_file = tmp_path / "cli.exr", tmp_path / "cli.json"
+        subprocess.run([cli, "render", str(tooth), "--tf", "tooth", "--size", "32x32", "--view", "60,15", "--up",
+                        "+z", "--sampling", "adaptive", "--adaptive-refine", refine, "--no-estimate", "--quiet",
+                        "--out", str(out), "--stats", str(stats_file)], check=True)
+        image, stats = renderer.render(camera, size=(32, 32), sampling="adaptive", adaptive_refine=refine,
+                                       estimate_error=False)
+        assert np.array_equal(image, nyqvol.read_image(out))
+        cli_stats = json.loads(stats_file.read_text())["stats"]
+        assert stats["adaptive_refinements"] == cli_stats["adaptive_refinements"]
+        images[refine] = (image, stats)
+    assert images["none"][1]["adaptive_refinements"] == "none"
+    assert images["none"][1]["samples"] != images["balance,transmittance"][1]["samples"]
+    with pytest.raises(ValueError, match="sideways"):
+        renderer.render(camera, size=(8, 8), sampling="adaptive", adaptive_refine="sideways")
+
+
 def test_the_same_image_on_one_thread_and_on_all():
     volume, tf, camera = slab_scene()
     renderer = nyqvol.Renderer(volume, tf)
