@@ -178,3 +178,59 @@ TEST_CASE("The pilot's policy doubles every step", "[error_estimate]") {
   CHECK(a.windowVoxels == 8);
   CHECK(a.bound == AdaptiveBound::Paper);
 }
+
+namespace {
+
+/// Whether the subset's traced pixels are the render's own pixels, bit for bit.
+bool subsetIsImage(const Fixture& f, const RenderOptions& o, const EstimateSubset& s) {
+  const Image image = f.caster.render(f.camera, kSize, kSize, o).image;
+  const Image traced = renderSubset(f.caster, f.camera, kSize, kSize, o, s);
+  for (int r = 0; r < s.rows; ++r)
+    for (int c = 0; c < s.columns; ++c)
+      if (traced.at(c, r) != image.at(s.column(c), s.row(r))) return false;
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("The pilots' pixels are the unshaded render's pixels bit for bit on every policy", "[error_estimate]") {
+  const Fixture f(toothScene(), "tooth");
+  std::vector<Case> all = cases();
+  all.push_back({"adaptive q2", AdaptiveStep{2.0}});
+  all.push_back({"kraus q2", KrausStep{2.0}});
+  all.push_back({"preintegrated 1", PreintegratedStep{1.0, 64, 4.0}});
+  for (const bool jitter : {false, true})
+    for (const Case& c : all) {
+      RenderOptions o = withStep(c.step);
+      o.estimateError = false;
+      o.shading.enabled = false;
+      o.jitter = jitter;
+      INFO(c.label << (jitter ? ", jittered" : ""));
+      CHECK(subsetIsImage(f, o, estimateSubset(kSize, kSize, kSize * kSize)));
+      CHECK(subsetIsImage(f, o, estimateSubset(kSize, kSize, 100)));
+      o.engine.integrator = Integrator::Reference;
+      CHECK(subsetIsImage(f, o, estimateSubset(kSize, kSize, 100)));
+    }
+}
+
+TEST_CASE("The pilots' pixels are the shaded and the clipped render's pixels bit for bit", "[error_estimate]") {
+  Fixture f(toothScene(), "tooth");
+  ClipOptions clip;
+  clip.box = ClipOptions::Box{glm::dvec3(0.0), glm::dvec3(50.0, 94.0, 161.0), false};  // the tooth's left half
+  for (const Case& c : cases())
+    for (const bool clipped : {false, true}) {
+      const Camera camera = f.camera;
+      if (clipped) f.camera = camera.withClip(clip);
+      RenderOptions o = withStep(c.step);
+      o.estimateError = false;
+      o.shading.enabled = true;
+      INFO(c.label << (clipped ? ", clipped" : ""));
+      CHECK(subsetIsImage(f, o, estimateSubset(kSize, kSize, 100)));
+      f.camera = camera;
+    }
+  // The box cuts the tooth: the clipped image is not the whole one.
+  RenderOptions o = withStep(UniformStep{0.5});
+  o.estimateError = false;
+  const Image whole = f.caster.render(f.camera, kSize, kSize, o).image;
+  CHECK(paperSnr(whole, f.caster.render(f.camera.withClip(clip), kSize, kSize, o).image) < 20.0);
+}

@@ -2,12 +2,18 @@
 // norms of their differences from the image.
 #include "render/plan/error_estimate.h"
 
+#include "render/tiles/dispatch.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <optional>
 #include <stdexcept>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 namespace nyqvol {
 
@@ -90,27 +96,91 @@ bool finePilotKeepsIntegrator(const RenderOptions& options) {
   return true;
 }
 
+/// The subset's pixels of the image.
+Image subsetOf(const Image& image, const EstimateSubset& subset) {
+  Image out(subset.columns, subset.rows);
+  for (int r = 0; r < subset.rows; ++r)
+    for (int c = 0; c < subset.columns; ++c) out.at(c, r) = image.at(subset.column(c), subset.row(r));
+  return out;
+}
+
+/// Whether the finer pilot over the subset fits the work limit: render()'s bound for the whole
+/// image at s/2 (quick, then tight where the quick one exceeds), scaled to the subset's pixels.
+bool finePilotFitsWorkLimit(const RayCaster& caster, const Camera& camera, int width, int height,
+                            const RenderOptions& fine, const EstimateSubset& subset) {
+  const double limit = fine.execution.maxSamples;
+  if (limit <= 0.0) return true;
+  const double share = double(subset.columns) * subset.rows / (double(width) * height);
+  if (share * caster.sampleBound(camera, width, height, fine, RayCaster::Bound::Quick) <= limit) return true;
+  return share * caster.sampleBound(camera, width, height, fine, RayCaster::Bound::Tight) <= limit;
+}
+
 }  // namespace
 
+EstimateSubset estimateSubset(int width, int height, int minPixels) {
+  const auto count = [&](int m) { return double((width + m - 1) / m) * ((height + m - 1) / m); };
+  int m = std::max(1, int(std::sqrt(double(width) * height / std::max(1, minPixels))));
+  while (m > 1 && count(m) < minPixels) --m;
+  EstimateSubset s;
+  s.stride = m;
+  s.columns = (width + m - 1) / m;
+  s.rows = (height + m - 1) / m;
+  // Centred in each m x m cell where the cell is whole (the last, partial one takes its first pixel).
+  s.offset = std::min(m / 2, std::min(width - 1 - (s.columns - 1) * m, height - 1 - (s.rows - 1) * m));
+  return s;
+}
+
+Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int height, const RenderOptions& options,
+                   const EstimateSubset& subset) {
+  // render()'s plan and resolution (renderImage in render/tiles/ray_caster.cpp), once per pilot.
+  RenderPlan plan = planRender(caster, camera, width, height, options);
+  RenderStats stats;
+  ResolvedPolicy policy = resolvePolicy(plan, stats);
+  resolveCameraClip(plan, policy, stats);
+  resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
+  prepareResolvedFastShading(policy);
+  const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
+  Image out(subset.columns, subset.rows);
+  tbb::task_arena arena(effectiveThreads(options.execution.threads));
+  dispatchResolved(policy, caster, [&](const auto& march, auto makeSampler, const auto& tf) {
+    using M = std::decay_t<decltype(march)>;
+    using S = decltype(makeSampler());
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, subset.rows), [&](const tbb::blocked_range<int>& rows) {
+        const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
+        for (int r = rows.begin(); r != rows.end(); ++r)
+          for (int c = 0; c < subset.columns; ++c) {
+            const int col = subset.column(c), row = subset.row(r);
+            const auto ray = toIndexRay(caster.volume(), camera.ray(col + 0.5, row + 0.5, width, height), &policy.clip);
+            if (ray) out.at(c, r) = traceAny(march, samplers, tf, *ray, options, skip, {col, row}).rgba;
+          }
+      });
+    });
+  });
+  return out;
+}
+
 void addErrorEstimate(const RayCaster& caster, const Camera& camera, const Image& image, const RenderOptions& options,
-                      RenderStats& stats) {
+                      RenderStats& stats, int minPixels) {
   if (!options.estimateError || options.sortLast.cells) return;
   const auto start = std::chrono::steady_clock::now();
+  const int width = image.width(), height = image.height();
+  const EstimateSubset subset = estimateSubset(width, height, minPixels);
   RenderOptions pilot = options;
   pilot.estimateError = false;
   pilot.execution.progress = nullptr;
+  pilot.execution.maxSamples = 0.0;  // bounded for the subset below, not per ray
+  const Image atStep = subsetOf(image, subset);
   pilot.step = coarsenedPolicy(options.step, 2.0);
-  const Image coarse = caster.render(camera, image.width(), image.height(), pilot).image;
+  const Image coarse = renderSubset(caster, camera, width, height, pilot, subset);
   std::optional<Image> fine;
-  if (finePilotKeepsIntegrator(options)) {
-    pilot.step = coarsenedPolicy(options.step, 0.5);
-    try {
-      fine = caster.render(camera, image.width(), image.height(), pilot).image;
-    } catch (const std::invalid_argument&) {
-      // Over the work limit (checked before anything is rendered): the coarse pair's estimate.
-    }
+  pilot.step = coarsenedPolicy(options.step, 0.5);
+  pilot.execution.maxSamples = options.execution.maxSamples;
+  if (finePilotKeepsIntegrator(options) && finePilotFitsWorkLimit(caster, camera, width, height, pilot, subset)) {
+    pilot.execution.maxSamples = 0.0;
+    fine = renderSubset(caster, camera, width, height, pilot, subset);
   }
-  stats.estimatedSnrDb = fine ? ladderSnrDb(ladderNorms(*fine, image, coarse)) : estimatedSnrDb(image, coarse);
+  stats.estimatedSnrDb = fine ? ladderSnrDb(ladderNorms(*fine, atStep, coarse)) : estimatedSnrDb(atStep, coarse);
   stats.estimateSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 

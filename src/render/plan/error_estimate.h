@@ -1,7 +1,8 @@
 /// @file error_estimate.h
 /// A render's estimate of its own error (RenderOptions::estimateError, RenderStats::estimatedSnrDb):
-/// two pilot renders of the same camera and pixels, one at half the step and one at twice it, and
-/// the error of the image read from the ladder of three (docs/quality.md); internal to the render
+/// two pilots of the same camera over a strided subset of the image's pixels, one at half the step
+/// and one at twice it, and the error of the image read from the ladder of three over those pixels
+/// (docs/quality.md); internal to the render
 /// part. The ladder is also what rendering to a target SNR (nyqvol/render/target_snr.h) plans with.
 #pragma once
 
@@ -54,14 +55,42 @@ double ladderErrorNorm(const LadderNorms& norms);
 /// 10 log10(||I(s)|| / ladderErrorNorm()): +infinity where D0 = 0.
 double ladderSnrDb(const LadderNorms& norms);
 
+/// The fewest pixels the estimate's pilots trace: every m-th column and row of the image, m the
+/// largest stride leaving at least this many (m = 1, every pixel, up to 64x64).
+inline constexpr int kEstimatePixels = 4096;
+
+/// The pixels the pilots trace: columns offset + c * stride (c < columns) and rows offset +
+/// r * stride (r < rows) of a width x height image.
+struct EstimateSubset {
+  int stride = 1;
+  int offset = 0;  ///< stride / 2 where the last column and row allow it, so each pixel is centred in its cell
+  int columns = 0, rows = 0;
+  int column(int c) const { return offset + c * stride; }
+  int row(int r) const { return offset + r * stride; }
+};
+/// The largest stride m >= 1 whose subset of a width x height image has at least minPixels pixels
+/// (every pixel where the image has fewer).
+EstimateSubset estimateSubset(int width, int height, int minPixels = kEstimatePixels);
+
+/// The subset's pixels of a width x height render through `camera` with `options`, as a
+/// columns x rows image: render()'s plan, resolution and light (the camera's frame, which
+/// RayCaster::traceRay() would replace by each ray's own), resolved once, and the scalar march of
+/// each pixel's ray with its jitter seed, which is render()'s pixel bit for bit (tested, shaded
+/// and clipped too). Rows in parallel on options.execution.threads; each pixel is written by one
+/// ray, so the image does not depend on the threads. No work limit is checked here.
+Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int height, const RenderOptions& options,
+                   const EstimateSubset& subset);
+
 /// Fills stats.estimatedSnrDb and stats.estimateSeconds for the render of `image` by `caster`
 /// with `options` when options.estimateError is on and the render is not one part of a sort-last
-/// render (whose image is not the picture); else leaves them. The pilots (s/2 and 2s) render
-/// without the progress callback and, as render() does, the same image at any thread count. Where
-/// the finer pilot cannot be rendered (a uniform step below kFastMinStepVoxels on the fast
-/// integrator, which would take the reference; or over the work limit) the coarse pair's
-/// estimatedSnrDb() is used.
+/// render (whose image is not the picture); else leaves them. The pilots (s/2 and 2s) trace only
+/// estimateSubset(width, height, minPixels) of the image's pixels (renderSubset()), and the
+/// ladder is read over those pixels of the three images, summed in pixel order: the same figure at
+/// any thread count. Where the finer pilot cannot be rendered (a uniform step below
+/// kFastMinStepVoxels on the fast integrator, which would take the reference; or render()'s work
+/// bound at s/2, scaled to the subset, over options.execution.maxSamples) the coarse pair's
+/// estimatedSnrDb() over the subset is used.
 void addErrorEstimate(const RayCaster& caster, const Camera& camera, const Image& image, const RenderOptions& options,
-                      RenderStats& stats);
+                      RenderStats& stats, int minPixels = kEstimatePixels);
 
 }  // namespace nyqvol

@@ -1,0 +1,53 @@
+/// @file dispatch.h
+/// The one dispatch of a render over the resolved march, sampler kind and transfer-function kind,
+/// and the fast marches' float shading, for the code that traces a resolved policy's rays outside
+/// render()'s tile loop (the error estimate's pilots, render/plan/error_estimate.cpp). The same
+/// as the tile loop's own (render/tiles/ray_caster.cpp), so its rays give render()'s pixels.
+#pragma once
+
+#include "render/plan/plan.h"
+
+#include <variant>
+
+namespace nyqvol {
+
+/// Calls f(march, valueSamplerFactory, classifier) once for the resolved march, sampler kind and
+/// transfer-function kind.
+template <class F>
+void dispatchResolved(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
+  std::visit(
+      [&](const auto& march) {
+        auto withTf = [&](auto makeSampler) {
+          const ShadeSetup* shade = policy.shade.get();
+          if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
+            const Classify2D c{tf2, policy.denseGradient.get()};
+            if (shade)
+              f(march, makeSampler, Shaded<Classify2D>{c, shade});
+            else
+              f(march, makeSampler, c);
+          } else if (shade) {
+            f(march, makeSampler, Shaded<TransferFunction>{caster.transferFunction(), shade});
+          } else {
+            f(march, makeSampler, caster.transferFunction());
+          }
+        };
+        if (policy.dense) {
+          const DenseGrid* grid = policy.dense.get();
+          withTf([grid] { return DenseSampler(*grid); });
+        } else {
+          const Volume* volume = &caster.volume();
+          withTf([volume] { return VdbSampler(*volume); });
+        }
+      },
+      policy.march);
+}
+
+/// The float form of the shading (FastShade) for a fast march, once per render, with the
+/// precomputed gradient where the options chose it.
+inline void prepareResolvedFastShading(ResolvedPolicy& policy) {
+  const ShadingGradient* gradient = policy.shadingGradient.get();
+  if (auto* u = std::get_if<FastUniformMarch>(&policy.march)) prepareFastShade(*u, gradient);
+  if (auto* a = std::get_if<FastAdaptiveMarch>(&policy.march)) prepareFastShade(*a, gradient);
+}
+
+}  // namespace nyqvol
