@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <new>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -213,8 +214,10 @@ void writeExr(const Image& image, const fs::path& tmp, const fs::path& path) {
       Imf::OutputFile out(stream, header);
       out.setFrameBuffer(frame);
       out.writePixels(h);
+    } catch (const std::bad_alloc&) {
+      throw;
     } catch (const std::exception&) {
-      failed = true;
+      failed = true;  // Iex's exceptions: the stream failed (OpenEXR checks each write)
     }
   }
   file.close();
