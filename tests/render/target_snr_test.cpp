@@ -82,25 +82,50 @@ std::vector<std::pair<std::string, StepPolicy>> estimateCases() {
 
 }  // namespace
 
-TEST_CASE("The error estimate's table over every bundled scene and preset family", "[.estimate_table]") {
-  double worst = 0.0;
+namespace {
+
+/// The estimate's table at px x px: per case the true SNR and, against it, the coarse pair's,
+/// the ladder over every pixel's and the render's own (over estimateSubset(px, px)) estimates,
+/// and the ladder over a subset of at least `fewPixels`; the largest errors at the end.
+void printEstimateTable(int px, int fewPixels) {
+  std::printf("subset at %dx%d: stride %d; the small one: stride %d\n", px, px, estimateSubset(px, px).stride,
+              estimateSubset(px, px, fewPixels).stride);
+  double worstFull = 0.0, worst = 0.0, worstFew = 0.0;
   for (const Scene& scene : everyBundledScene())
     for (const std::string family : {"", "_banded", "_sharp"})
       for (const bool shaded : {false, true}) {
-        const Fixture f(scene, scene.preset + family, shaded, 64);
+        const Fixture f(scene, scene.preset + family, shaded, px);
         for (const auto& [label, step] : estimateCases()) {
           RenderOptions o = f.options(step);
           o.estimateError = true;
           const auto r = f.caster.render(f.camera, f.size, f.size, o);
+          RenderStats full, few;
+          addErrorEstimate(f.caster, f.camera, r.image, o, full, px * px);
+          addErrorEstimate(f.caster, f.camera, r.image, o, few, fewPixels);
           const double truth = paperSnr(f.truth, r.image),
                        old = estimatedSnrDb(r.image, f.render(coarsenedPolicy(step, 2.0)));
+          worstFull = std::max(worstFull, std::abs(*full.estimatedSnrDb - truth));
           worst = std::max(worst, std::abs(*r.stats.estimatedSnrDb - truth));
-          std::printf("| %s%s | %s | %s | %.2f | %+.2f | %+.2f |\n", scene.name.c_str(), family.c_str(),
-                      shaded ? "shaded" : "unshaded", label.c_str(), truth, old - truth,
-                      *r.stats.estimatedSnrDb - truth);
+          worstFew = std::max(worstFew, std::abs(*few.estimatedSnrDb - truth));
+          std::printf("| %s%s | %s | %s | %.2f | %+.2f | %+.2f | %+.2f | %+.2f |\n", scene.name.c_str(), family.c_str(),
+                      shaded ? "shaded" : "unshaded", label.c_str(), truth, old - truth, *full.estimatedSnrDb - truth,
+                      *r.stats.estimatedSnrDb - truth, *few.estimatedSnrDb - truth);
         }
       }
-  std::printf("largest |estimate - truth|: %.2f dB\n", worst);
+  std::printf(
+      "largest |estimate - truth|: every pixel %.2f dB, the render's subset %.2f dB, the small subset %.2f dB\n",
+      worstFull, worst, worstFew);
+}
+
+}  // namespace
+
+TEST_CASE("The error estimate's table over every bundled scene and preset family", "[.estimate_table]") {
+  printEstimateTable(64, 256);
+}
+
+TEST_CASE("The error estimate's table at 192x192, where the render's subset has a stride of 3",
+          "[.estimate_subset_table]") {
+  printEstimateTable(192, 1024);
 }
 
 TEST_CASE("The error estimate is within 1.5 dB of a precise truth on the tooth at a small size", "[target_snr]") {
@@ -116,6 +141,34 @@ TEST_CASE("The error estimate is within 1.5 dB of a precise truth on the tooth a
         CHECK(std::abs(*r.stats.estimatedSnrDb - paperSnr(f.truth, r.image)) <= 1.5);
       }
     }
+}
+
+TEST_CASE(
+    "The estimate over a subset of every fourth pixel is within 1.5 dB of the truth on the tooth and the same "
+    "at 1 and 2 threads",
+    "[target_snr]") {
+  constexpr int kPx = 96, kFew = 576;  // a stride of 4: 24 x 24 pixels
+  REQUIRE(estimateSubset(kPx, kPx, kFew).stride == 4);
+  for (const bool shaded : {false, true}) {
+    const Fixture f(toothScene(), "tooth", shaded, kPx);
+    for (const StepPolicy& step : {StepPolicy(UniformStep{0.5}), StepPolicy(AdaptiveStep{2.0})}) {
+      RenderOptions o = f.options(step);
+      o.estimateError = true;
+      o.execution.threads = 1;
+      const Image image = f.render(step);
+      RenderStats one, two, every;
+      addErrorEstimate(f.caster, f.camera, image, o, one, kFew);
+      o.execution.threads = 2;
+      addErrorEstimate(f.caster, f.camera, image, o, two, kFew);
+      addErrorEstimate(f.caster, f.camera, image, o, every, kPx * kPx);
+      INFO((shaded ? "shaded, " : "") << stepPolicyName(step) << " x " << xOfPlan(step) << ": every pixel "
+                                      << *every.estimatedSnrDb << ", the subset " << *one.estimatedSnrDb);
+      REQUIRE(one.estimatedSnrDb);
+      CHECK(*one.estimatedSnrDb == *two.estimatedSnrDb);
+      CHECK(*one.estimatedSnrDb != *every.estimatedSnrDb);  // a subset, not every pixel
+      CHECK(std::abs(*one.estimatedSnrDb - paperSnr(f.truth, image)) <= 1.5);
+    }
+  }
 }
 
 TEST_CASE("Rendering to a target SNR meets it on the tooth within 1 dB", "[target_snr]") {

@@ -2,6 +2,7 @@
 // norms of their differences from the image.
 #include "render/plan/error_estimate.h"
 
+#include "render/integrate/packets/packet_kernel.h"
 #include "render/tiles/dispatch.h"
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <limits>
 #include <optional>
 #include <stdexcept>
+#include <vector>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -130,6 +132,62 @@ EstimateSubset estimateSubset(int width, int height, int minPixels) {
   return s;
 }
 
+namespace {
+
+/// What every row of a subset's render reads.
+struct SubsetJob {
+  const RayCaster& caster;
+  const Camera& camera;
+  int width, height;
+  const RenderOptions& options;
+  const EstimateSubset& subset;
+  const ResolvedPolicy& policy;
+  const packet::Kernel* kernel;  ///< null: scalar rays
+};
+
+/// The packet kernel render() marches `policy` with, or null where it marches scalar rays
+/// (renderImage in render/tiles/ray_caster.cpp).
+const packet::Kernel* renderKernel(const ResolvedPolicy& policy, const RenderOptions& options) {
+  const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
+  const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
+  const bool packets = (uniform && (uniform->grid || (!policy.shade && uniform->chunks->packetAddressable()))) ||
+                       (adaptive && adaptive->grid);
+  return packets ? packetKernel(options.engine.simd) : nullptr;
+}
+
+/// Row r of the subset into out: the row's rays as one batch of packets where render() takes
+/// packets (the same results as scalar rays, bit for bit), else one scalar ray at a time.
+template <class March, class Samplers, class TF>
+void traceSubsetRow(int r, const SubsetJob& job, const March& march, const Samplers& samplers, const TF& tf, Image& out,
+                    std::vector<IndexRay>& rays, std::vector<int>& columns, std::vector<RayResult>& results) {
+  const EmptySpaceSkipper* skip = job.policy.skip ? &job.policy.skipper : nullptr;
+  const int row = job.subset.row(r);
+  rays.clear();
+  columns.clear();
+  for (int c = 0; c < job.subset.columns; ++c) {
+    const int col = job.subset.column(c);
+    auto ray =
+        toIndexRay(job.caster.volume(), job.camera.ray(col + 0.5, row + 0.5, job.width, job.height), &job.policy.clip);
+    if (!ray) continue;  // the pixel stays 0, as render() leaves it
+    if (!kIsFastMarch<March> || !job.kernel) {
+      out.at(c, r) = traceAny(march, samplers, tf, *ray, job.options, skip, {col, row}).rgba;
+      continue;
+    }
+    if (job.options.jitter) ray->jitter = jitterFraction({col, row});
+    rays.push_back(*ray);
+    columns.push_back(c);
+  }
+  if constexpr (kIsFastMarch<March>) {
+    if (rays.empty()) return;
+    results.resize(rays.size());
+    march.runPackets(*job.kernel, rays.data(), rays.size(), float(job.options.earlyExitThreshold), skip,
+                     results.data());
+    for (std::size_t i = 0; i < rays.size(); ++i) out.at(columns[i], r) = results[i].rgba;
+  }
+}
+
+}  // namespace
+
 Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int height, const RenderOptions& options,
                    const EstimateSubset& subset) {
   // render()'s plan and resolution (renderImage in render/tiles/ray_caster.cpp), once per pilot.
@@ -139,7 +197,7 @@ Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int
   resolveCameraClip(plan, policy, stats);
   resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
   prepareResolvedFastShading(policy);
-  const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
+  const SubsetJob job{caster, camera, width, height, options, subset, policy, renderKernel(policy, options)};
   Image out(subset.columns, subset.rows);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   dispatchResolved(policy, caster, [&](const auto& march, auto makeSampler, const auto& tf) {
@@ -148,12 +206,11 @@ Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int
     arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, subset.rows), [&](const tbb::blocked_range<int>& rows) {
         const TaskSamplers<M, S> samplers(makeSampler(), march);  // accessors are per task, not shared
+        std::vector<IndexRay> rays;
+        std::vector<int> columns;
+        std::vector<RayResult> results;
         for (int r = rows.begin(); r != rows.end(); ++r)
-          for (int c = 0; c < subset.columns; ++c) {
-            const int col = subset.column(c), row = subset.row(r);
-            const auto ray = toIndexRay(caster.volume(), camera.ray(col + 0.5, row + 0.5, width, height), &policy.clip);
-            if (ray) out.at(c, r) = traceAny(march, samplers, tf, *ray, options, skip, {col, row}).rgba;
-          }
+          traceSubsetRow(r, job, march, samplers, tf, out, rays, columns, results);
       });
     });
   });
