@@ -1,5 +1,6 @@
-// The render's error estimate (error_estimate.h): pilot renders at half and twice the step and the
-// norms of their differences from the image.
+// The render's error estimate (error_estimate.h): pilots at half and twice the step over a strided
+// subset of the image's pixels, traced through render()'s own plan, and the norms of their
+// differences from the image there.
 #include "render/plan/error_estimate.h"
 
 #include "render/integrate/packets/packet_kernel.h"
@@ -226,7 +227,7 @@ void addErrorEstimate(const RayCaster& caster, const Camera& camera, const Image
   RenderOptions pilot = options;
   pilot.estimateError = false;
   pilot.execution.progress = nullptr;
-  pilot.execution.maxSamples = 0.0;  // bounded for the subset below, not per ray
+  pilot.execution.maxSamples = 0.0;  // planRender() would bound the whole image: the subset's bound is below
   const Image atStep = subsetOf(image, subset);
   pilot.step = coarsenedPolicy(options.step, 2.0);
   const Image coarse = renderSubset(caster, camera, width, height, pilot, subset);
