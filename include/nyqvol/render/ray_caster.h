@@ -318,10 +318,11 @@ struct RenderOptions {
   ShadingOptions shading;
   /// Clip box and planes (none by default).
   ClipOptions clip;
-  /// Estimate the image's own error (RenderStats::estimatedSnrDb): one pilot render of the same
-  /// camera and pixels at twice the step, measured at 0.6 to 0.9 of the render's time (rays cost
-  /// more than their samples) and reported apart (RenderStats::estimateSeconds); off
-  /// (`--no-estimate`) renders nothing more. Not for a sort-last part.
+  /// Estimate the image's own error (RenderStats::estimatedSnrDb): pilots at half and twice the
+  /// step over every m-th column and row (at least 4096 pixels, the image's own pixels bit for
+  /// bit), about 0.05 to 0.3 of the render's time at 256x256 and larger, reported apart
+  /// (RenderStats::estimateSeconds); off (`--no-estimate`) renders nothing more. Not for a
+  /// sort-last part.
   bool estimateError = true;
 
   EngineOptions engine;        ///< how it is computed
@@ -386,11 +387,12 @@ struct NYQVOL_API RenderStats {
   double setupSeconds = 0.0;   ///< building derived data for this render
   double renderSeconds = 0.0;  ///< marching rays only
   /// The paper's SNR of this image against the converged image of its plan, estimated without a
-  /// truth (RenderOptions::estimateError): 10 log10(||I(s)|| / e), e = ||I(2s) - I(s)|| / sqrt(17)
-  /// (the midpoint rule's order 2, the two errors uncorrelated; measured within 1.7 dB of the truth
-  /// on the bundled data); +infinity where the pilot equals the image; absent when off.
+  /// truth (RenderOptions::estimateError): 10 log10(||I(s)|| / e) over the pilots' pixels, with
+  /// e = ||I(s) - I(s/2)|| / sqrt(1 + 1/k^2) and k = ||I(2s) - I(s)|| / ||I(s) - I(s/2)|| measured
+  /// (docs/quality.md; within 0.9 dB of the truth on the bundled data); +infinity where the pilots
+  /// equal the image; absent when off.
   std::optional<double> estimatedSnrDb;
-  double estimateSeconds = 0.0;  ///< the pilot render's time (not in renderSeconds; 0 when off)
+  double estimateSeconds = 0.0;  ///< the pilots' time (not in renderSeconds; 0 when off)
   double samplesPerSecond() const { return renderSeconds > 0.0 ? double(samples) / renderSeconds : 0.0; }
   // As JSON: statsJson() (nyqvol/output/stats_json.h).
 };

@@ -1,8 +1,8 @@
 /// @file dispatch.h
 /// The one dispatch of a render over the resolved march, sampler kind and transfer-function kind,
-/// and the fast marches' float shading, for the code that traces a resolved policy's rays outside
-/// render()'s tile loop (the error estimate's pilots, render/plan/error_estimate.cpp). The same
-/// as the tile loop's own (render/tiles/ray_caster.cpp), so its rays give render()'s pixels.
+/// and the fast marches' float shading: render()'s tile loop and traceRay()
+/// (render/tiles/ray_caster.cpp) and the error estimate's pilots (render/plan/error_estimate.cpp)
+/// all go through it, so the pilots' rays give render()'s pixels.
 #pragma once
 
 #include "render/plan/plan.h"

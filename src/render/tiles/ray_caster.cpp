@@ -1,6 +1,7 @@
 // RayCaster: construction, the render() and traceRay() entry points with their up-front checks,
-// the one dispatch per render and the tile loop. The marches live in integrate/, the plan in
-// plan/plan.h, the derived data (VolumeAnalysis) in derived/derived_data.cpp.
+// and the tile loop; the one dispatch per render is render/tiles/dispatch.h's. The marches live in
+// integrate/, the plan in plan/plan.h, the derived data (VolumeAnalysis) in
+// derived/derived_data.cpp.
 #include <nyqvol/render/ray_caster.h>
 
 #include "render/derived/analysis_internals.h"
@@ -8,6 +9,7 @@
 #include "render/plan/error_estimate.h"
 #include "render/plan/plan.h"
 #include "render/plan/work_bound.h"
+#include "render/tiles/dispatch.h"
 
 #include <nyqvol/core/memory.h>
 
@@ -45,37 +47,6 @@ void addCounts(To& to, const From& from) {
   to.samplesSkipped += from.samplesSkipped;
   to.marchedLength += from.marchedLength;
   to.skippedLength += from.skippedLength;
-}
-
-/// Calls f(march, valueSamplerFactory, classifier) once for the resolved march, sampler kind and
-/// transfer-function kind: the only dispatch of a render.
-template <class F>
-void dispatch(const ResolvedPolicy& policy, const RayCaster& caster, F&& f) {
-  std::visit(
-      [&](const auto& march) {
-        auto withTf = [&](auto makeSampler) {
-          const ShadeSetup* shade = policy.shade.get();
-          if (const TransferFunction2D* tf2 = caster.transferFunction2D()) {
-            const Classify2D c{tf2, policy.denseGradient.get()};
-            if (shade)
-              f(march, makeSampler, Shaded<Classify2D>{c, shade});
-            else
-              f(march, makeSampler, c);
-          } else if (shade) {
-            f(march, makeSampler, Shaded<TransferFunction>{caster.transferFunction(), shade});
-          } else {
-            f(march, makeSampler, caster.transferFunction());
-          }
-        };
-        if (policy.dense) {
-          const DenseGrid* grid = policy.dense.get();
-          withTf([grid] { return DenseSampler(*grid); });
-        } else {
-          const Volume* volume = &caster.volume();
-          withTf([volume] { return VdbSampler(*volume); });
-        }
-      },
-      policy.march);
 }
 
 /// Pixels [x0, x1) x [y0, y1) of tile t (tiles of `tile` pixels, row-major).
@@ -166,7 +137,7 @@ std::vector<TileStats> renderTiles(const RenderPlan& plan, const ResolvedPolicy&
   std::vector<TileStats> tileStats(tileCount);
   std::atomic<std::size_t> tilesDone{0};
   const EmptySpaceSkipper* skip = policy.skip ? &policy.skipper : nullptr;
-  dispatch(policy, *plan.caster, [&](const auto& march, auto makeSampler, const auto& tf) {
+  dispatchResolved(policy, *plan.caster, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     arena.execute([&] {
@@ -212,14 +183,6 @@ void addTileStats(const std::vector<TileStats>& tileStats, RenderStats& stats) {
   stats.smallestStepVoxels = std::isfinite(smallest) ? smallest : 0.0;
 }
 
-/// The float form of the shading (FastShade) for a fast march, once per render, with the
-/// precomputed gradient where the options chose it.
-void prepareFastShading(ResolvedPolicy& policy) {
-  const ShadingGradient* gradient = policy.shadingGradient.get();
-  if (auto* u = std::get_if<FastUniformMarch>(&policy.march)) prepareFastShade(*u, gradient);
-  if (auto* a = std::get_if<FastAdaptiveMarch>(&policy.march)) prepareFastShade(*a, gradient);
-}
-
 }  // namespace
 
 RayCaster::RayCaster(Volume volume, TransferFunction transferFunction)
@@ -248,12 +211,12 @@ RayResult RayCaster::traceRay(const Ray& worldRay, const RenderOptions& options,
   RenderStats stats;
   ResolvedPolicy policy = resolvePolicy(plan, stats);
   resolveShading(plan, worldLight(options.shading.light, worldRay.direction), policy, stats);
-  prepareFastShading(policy);
+  prepareResolvedFastShading(policy);
   const auto clipped = toIndexRay(volume, worldRay, &policy.clip);
   if (!clipped) return {};
   ray = clipped;
   RayResult result;
-  dispatch(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
+  dispatchResolved(policy, *this, [&](const auto& march, auto makeSampler, const auto& tf) {
     using M = std::decay_t<decltype(march)>;
     using S = decltype(makeSampler());
     const TaskSamplers<M, S> samplers(makeSampler(), march);
@@ -313,7 +276,7 @@ RayCaster::Result renderImage(const RayCaster& caster, const Camera& camera, int
   ResolvedPolicy policy = resolvePolicy(plan, stats);
   resolveCameraClip(plan, policy, stats);
   resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
-  prepareFastShading(policy);
+  prepareResolvedFastShading(policy);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
