@@ -325,16 +325,20 @@ FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
   c.overlapDb = hi - lo;
   constexpr double kGridDb = 0.25;
   double logSum = 0.0;
-  int count = 0;
+  std::vector<double> ratios;
   for (double snr = lo; snr <= hi + 1e-9; snr += kGridDb) {
     const auto na = samplesForSnr(a, std::min(snr, hi)), nb = samplesForSnr(b, std::min(snr, hi));
     if (!na || !nb || !(*nb > 0.0)) continue;
     const double ratio = *na / *nb;
     logSum += std::log(ratio);
-    ++count;
-    c.worstSamplesRatio = count == 1 ? ratio : std::max(c.worstSamplesRatio, ratio);
+    ratios.push_back(ratio);
+    c.worstSamplesRatio = ratios.size() == 1 ? ratio : std::max(c.worstSamplesRatio, ratio);
   }
-  if (count > 0) c.samplesRatio = std::exp(logSum / count);
+  if (ratios.empty()) return c;
+  c.samplesRatio = std::exp(logSum / double(ratios.size()));
+  std::sort(ratios.begin(), ratios.end());
+  const std::size_t n = ratios.size();
+  c.medianSamplesRatio = n % 2 ? ratios[n / 2] : 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]);
   return c;
 }
 

@@ -228,27 +228,7 @@ RatioFigures ratioFigures(const std::vector<std::pair<double, double>>& a,
   out.mean = f.samplesRatio;
   out.worstGap = f.worstSnrGap;
   out.overlapDb = f.overlapDb;
-  const auto range = [](const std::vector<std::pair<double, double>>& front) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const auto& p : front)
-      if (std::isfinite(p.second)) {
-        lo = std::min(lo, p.second);
-        hi = std::max(hi, p.second);
-      }
-    return std::make_pair(lo, hi);
-  };
-  const auto [alo, ahi] = range(a);
-  const auto [blo, bhi] = range(b);
-  const double lo = std::max(alo, blo), hi = std::min(ahi, bhi);
-  std::vector<double> ratios;
-  for (double snr = lo; snr <= hi + 1e-9; snr += 0.25) {
-    const auto na = samplesForSnr(a, std::min(snr, hi)), nb = samplesForSnr(b, std::min(snr, hi));
-    if (na && nb && *nb > 0.0) ratios.push_back(*na / *nb);
-  }
-  if (ratios.empty()) return out;
-  std::sort(ratios.begin(), ratios.end());
-  const std::size_t n = ratios.size();
-  out.median = n % 2 ? ratios[n / 2] : 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]);
+  out.median = f.medianSamplesRatio;
   return out;
 }
 

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -65,10 +66,27 @@ TEST_CASE("compareFronts measures the SNR gap at equal samples and the samples r
   const FrontComparison down = compareFronts(b, a);
   CHECK(down.worstSnrGap == Approx(-3.0));
   CHECK(down.samplesRatio == Approx(std::pow(10.0, 0.3)).epsilon(1e-9));
+  CHECK(up.medianSamplesRatio == Approx(std::pow(10.0, -0.3)).epsilon(1e-9));
   // Disjoint SNR ranges: nothing to compare at equal SNR.
   const FrontComparison apart = compareFronts({{10, 1}, {20, 2}}, b);
   CHECK(apart.overlapDb == 0.0);
   CHECK(std::isnan(apart.samplesRatio));
+  CHECK(std::isnan(apart.medianSamplesRatio));
+}
+
+TEST_CASE("compareFronts' median samples ratio is the median over the 0.25 dB grid of the shared range",
+          "[evaluation]") {
+  // A front whose ratio to b varies along the SNR range, so the median and the mean differ.
+  const std::vector<std::pair<double, double>> b{{100, 20}, {1000, 30}, {10000, 40}};
+  const std::vector<std::pair<double, double>> a{{80, 20}, {300, 29}, {9000, 40}};
+  std::vector<double> ratios;  // the slow obvious way: every grid point, sorted
+  for (double snr = 20.0; snr <= 40.0 + 1e-9; snr += 0.25)
+    ratios.push_back(*samplesForSnr(a, snr) / *samplesForSnr(b, snr));
+  std::sort(ratios.begin(), ratios.end());
+  REQUIRE(ratios.size() % 2 == 1);
+  const FrontComparison c = compareFronts(a, b);
+  CHECK(c.medianSamplesRatio == Approx(ratios[ratios.size() / 2]).epsilon(1e-12));
+  CHECK(c.medianSamplesRatio != Approx(c.samplesRatio).epsilon(1e-3));
 }
 
 TEST_CASE("compare on a tiny synthetic volume writes every file it promises", "[evaluation]") {

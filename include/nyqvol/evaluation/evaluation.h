@@ -133,8 +133,9 @@ struct FrontComparison {
   std::size_t pointsCompared = 0;
   double worstSnrGap = std::numeric_limits<double>::quiet_NaN();  ///< dB; NaN when nothing compared
   double overlapDb = 0.0;  ///< width of the shared SNR range (0 when they do not overlap)
-  double samplesRatio = std::numeric_limits<double>::quiet_NaN();       ///< geometric mean a / b
-  double worstSamplesRatio = std::numeric_limits<double>::quiet_NaN();  ///< largest a / b
+  double samplesRatio = std::numeric_limits<double>::quiet_NaN();        ///< geometric mean a / b
+  double worstSamplesRatio = std::numeric_limits<double>::quiet_NaN();   ///< largest a / b
+  double medianSamplesRatio = std::numeric_limits<double>::quiet_NaN();  ///< median a / b
 };
 NYQVOL_API FrontComparison compareFronts(const std::vector<std::pair<double, double>>& a,
                                          const std::vector<std::pair<double, double>>& b);
