@@ -210,6 +210,11 @@ set_tests_properties(docs_links PROPERTIES LABELS "unit")
 # clang-format), and no function over 60 lines outside the SIMD packet kernels.
 add_test(NAME source_format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/format.sh --check)
 set_tests_properties(source_format PROPERTIES LABELS "unit" SKIP_RETURN_CODE 77)
+# Debian's interpreter, which has the packages scripts/setup.sh installs (python3-websocket for the
+# browser test), ahead of another python3 on PATH; as the top-level file does for the module.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
 find_package(Python3 COMPONENTS Interpreter QUIET)
 if(Python3_Interpreter_FOUND)
   add_test(NAME function_lengths COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/function_lengths.py)
