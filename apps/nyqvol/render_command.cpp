@@ -284,7 +284,7 @@ void printRenderSummary(const fs::path& out, const RenderStats& s) {
     std::printf("  voxels read through a memory map of the file; setup %.3f s%s%s\n", s.setupSeconds,
                 s.cellCache.empty() ? "" : ", per-cell tables ", s.cellCache.c_str());
   if (s.estimatedSnrDb)
-    std::printf("  estimated SNR %s dB against the converged image (pilot %.3f s)\n",
+    std::printf("  estimated SNR %s dB against the converged image (pilots %.3f s)\n",
                 formatShort(*s.estimatedSnrDb).c_str(), s.estimateSeconds);
 }
 
