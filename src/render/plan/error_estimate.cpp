@@ -3,7 +3,6 @@
 // differences from the image there.
 #include "render/plan/error_estimate.h"
 
-#include "render/integrate/packets/packet_kernel.h"
 #include "render/tiles/dispatch.h"
 
 #include <algorithm>
@@ -146,16 +145,6 @@ struct SubsetJob {
   const packet::Kernel* kernel;  ///< null: scalar rays
 };
 
-/// The packet kernel render() marches `policy` with, or null where it marches scalar rays
-/// (renderImage in render/tiles/ray_caster.cpp).
-const packet::Kernel* renderKernel(const ResolvedPolicy& policy, const RenderOptions& options) {
-  const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
-  const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
-  const bool packets = (uniform && (uniform->grid || (!policy.shade && uniform->chunks->packetAddressable()))) ||
-                       (adaptive && adaptive->grid);
-  return packets ? packetKernel(options.engine.simd) : nullptr;
-}
-
 /// Row r of the subset into out: the row's rays as one batch of packets where render() takes
 /// packets (the same results as scalar rays, bit for bit), else one scalar ray at a time.
 template <class March, class Samplers, class TF>
@@ -194,11 +183,9 @@ Image renderSubset(const RayCaster& caster, const Camera& camera, int width, int
   // render()'s plan and resolution (renderImage in render/tiles/ray_caster.cpp), once per pilot.
   RenderPlan plan = planRender(caster, camera, width, height, options);
   RenderStats stats;
-  ResolvedPolicy policy = resolvePolicy(plan, stats);
-  resolveCameraClip(plan, policy, stats);
-  resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
-  prepareResolvedFastShading(policy);
-  const SubsetJob job{caster, camera, width, height, options, subset, policy, renderKernel(policy, options)};
+  const ResolvedPolicy policy = resolveForMarch(plan, camera, stats);
+  const SubsetJob job{caster,  camera, width,  height,
+                      options, subset, policy, resolvedPacketKernel(policy, options.engine.simd)};
   Image out(subset.columns, subset.rows);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   dispatchResolved(policy, caster, [&](const auto& march, auto makeSampler, const auto& tf) {

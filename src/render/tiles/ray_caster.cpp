@@ -273,24 +273,13 @@ RayCaster::Result renderImage(const RayCaster& caster, const Camera& camera, int
   stats.earlyExitThreshold = options.earlyExitThreshold;
   stats.jitter = options.jitter;
 
-  ResolvedPolicy policy = resolvePolicy(plan, stats);
-  resolveCameraClip(plan, policy, stats);
-  resolveShading(plan, worldLight(options.shading.light, camera), policy, stats);
-  prepareResolvedFastShading(policy);
+  ResolvedPolicy policy = resolveForMarch(plan, camera, stats);
   tbb::task_arena arena(effectiveThreads(options.execution.threads));
   stats.threads = arena.max_concurrency();
   stats.setupSeconds = secondsSince(setupStart);
 
   const auto renderStart = Clock::now();
-  // Ray packets serve the fast uniform march (over the chunked copy where 32-bit indices reach its
-  // pool, unshaded: the shading's neighbours may lie in another chunk) and the fast adaptive march
-  // over the dense copy, shaded or not; everything else is scalar.
-  const packet::Kernel* kernel = packetKernel(options.engine.simd);
-  const auto* uniform = std::get_if<FastUniformMarch>(&policy.march);
-  const auto* adaptive = std::get_if<FastAdaptiveMarch>(&policy.march);
-  const bool packets = (uniform && (uniform->grid || (!policy.shade && uniform->chunks->packetAddressable()))) ||
-                       (adaptive && adaptive->grid);
-  if (!packets) kernel = nullptr;
+  const packet::Kernel* kernel = resolvedPacketKernel(policy, options.engine.simd);
   stats.simd = kernel ? kernel->name : "off";
   const std::vector<TileStats> tileStats = renderTiles(plan, policy, arena, result.image, kernel);
   stats.renderSeconds = secondsSince(renderStart);
